@@ -1,0 +1,164 @@
+"""Checking an m-IPD design: step responses, robustness of (35), target and requirements."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+from .margins import Margins, loop_margins
+from .response import StepMetrics, step_metrics
+from .twomass import MipdDesign, closed_loop_polynomial, loop_polynomials, output_numerators
+
+Output = Literal["load", "drive"]
+
+# Thresholds of the fragility warnings: common rules of thumb for a speed loop.
+WARN_PHASE_MARGIN_DEG = 30.0
+WARN_GAIN_MARGIN = 2.0
+WARN_MS = 2.0
+
+
+@dataclass(frozen=True)
+class Target:
+    rise_time_s: float
+    output: Output = "load"
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """Limits a script can gate on; overshoot and settling apply to the target output."""
+
+    overshoot_max_pct: float | None = None
+    settling_time_max_s: float | None = None
+    phase_margin_min_deg: float | None = None
+    gain_margin_min: float | None = None
+    ms_max: float | None = None
+    mt_max: float | None = None
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    limit: float
+    value: float | None
+    met: bool
+
+
+@dataclass(frozen=True)
+class TargetCheck:
+    output: Output
+    rise_time_s: float
+    achieved_rise_time_s: float | None
+    met: bool
+    note: str
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """Physical times in s and frequencies in rad/s (normalized ones scaled by w_a)."""
+
+    load: StepMetrics | None
+    drive: StepMetrics | None
+    margins: Margins
+    target: TargetCheck | None
+    checks: tuple[Check, ...]
+    warnings: tuple[str, ...]
+
+    @property
+    def all_met(self) -> bool:
+        target_met = self.target is None or self.target.met
+        return self.margins.stable and target_met and all(c.met for c in self.checks)
+
+
+def _physical_margins(margins: Margins, omega_a: float) -> Margins:
+    def scale(w):
+        return None if w is None else w * omega_a
+
+    return dataclasses.replace(
+        margins,
+        phase_margin_frequency_rad_s=scale(margins.phase_margin_frequency_rad_s),
+        gain_margin_frequency_rad_s=scale(margins.gain_margin_frequency_rad_s),
+        gain_crossings_rad_s=tuple(w * omega_a for w in margins.gain_crossings_rad_s),
+        ms_frequency_rad_s=margins.ms_frequency_rad_s * omega_a,
+        mt_frequency_rad_s=margins.mt_frequency_rad_s * omega_a,
+        closed_loop_poles=tuple(p * omega_a for p in margins.closed_loop_poles),
+    )
+
+
+def _target_check(target: Target, metrics: StepMetrics | None, design: MipdDesign) -> TargetCheck:
+    achieved = None if metrics is None else metrics.rise_time_s
+    met = achieved is not None and achieved <= target.rise_time_s
+    if achieved is None:
+        note = "the closed loop is unstable: no rise time"
+    elif met:
+        note = f"met: {achieved:.6g} s <= {target.rise_time_s:.6g} s"
+    else:
+        note = (
+            f"not met: with gamma = {list(design.gamma)} the m-IPD time constant is forced by (32) "
+            f"to {design.tau_physical_s:.6g} s, so the {target.output} speed rises in {achieved:.6g} s "
+            f"at best; a faster target needs another gamma assignment or controller"
+        )
+    return TargetCheck(target.output, target.rise_time_s, achieved, met, note)
+
+
+def _requirement_checks(req: Requirements, metrics: StepMetrics | None, margins: Margins) -> list[Check]:
+    def value(attribute: str) -> float | None:
+        return None if metrics is None else getattr(metrics, attribute)
+
+    rows = [
+        ("overshoot_max_pct", req.overshoot_max_pct, value("overshoot_pct"), True),
+        ("settling_time_max_s", req.settling_time_max_s, value("settling_time_s"), True),
+        ("phase_margin_min_deg", req.phase_margin_min_deg, margins.phase_margin_deg, False),
+        ("gain_margin_min", req.gain_margin_min, margins.gain_margin, False),
+        ("ms_max", req.ms_max, margins.ms, True),
+        ("mt_max", req.mt_max, margins.mt, True),
+    ]
+    checks = []
+    for name, limit, measured, is_upper in rows:
+        if limit is None:
+            continue
+        met = measured is not None and (measured <= limit if is_upper else measured >= limit)
+        checks.append(Check(name, limit, measured, bool(met)))
+    return checks
+
+
+def _warnings(design: MipdDesign, margins: Margins) -> list[str]:
+    notes = []
+    if not margins.stable:
+        notes.append("the closed loop is not stable: the assigned gamma violate the stability conditions")
+    if design.gains.Kd < 0:
+        notes.append(
+            f"Kd* = {design.gains.Kd:.4g} < 0: positive feedback of the derivative term, as paper 000 "
+            "observes for large q; it buys damping at the cost of robustness"
+        )
+    pm = margins.phase_margin_deg
+    if pm is not None and pm < WARN_PHASE_MARGIN_DEG:
+        notes.append(f"phase margin {pm:.3g} deg is below {WARN_PHASE_MARGIN_DEG:g} deg: the loop is fragile")
+    if margins.gain_margin is not None and margins.gain_margin < WARN_GAIN_MARGIN:
+        notes.append(f"gain margin {margins.gain_margin:.3g} is below {WARN_GAIN_MARGIN:g} (6 dB)")
+    if margins.ms > WARN_MS:
+        notes.append(f"Ms = {margins.ms:.3g} exceeds {WARN_MS:g}: disturbances are amplified near {margins.ms_frequency_rad_s:.3g} rad/s")
+    return notes
+
+
+def assess_mipd(
+    design: MipdDesign, target: Target | None = None, requirements: Requirements = Requirements()
+) -> Assessment:
+    """Step metrics of load and drive speed (Fig. 9), margins of (35), target and requirements."""
+    q, gains, omega_a = design.plant.q, design.gains, design.plant.omega_a
+    closed = closed_loop_polynomial(q, gains)
+    metrics: dict[str, StepMetrics | None] = {}
+    for output, numerator in output_numerators(gains).items():
+        normalized = step_metrics(numerator, closed)
+        # Normalized time t* = w_a t, so physical times are t*/w_a.
+        metrics[output] = None if normalized is None else normalized.scaled(1.0 / omega_a)
+    margins = _physical_margins(loop_margins(*loop_polynomials(q, gains)), omega_a)
+    chosen = metrics[target.output] if target else metrics["load"]
+    return Assessment(
+        load=metrics["load"],
+        drive=metrics["drive"],
+        margins=margins,
+        target=_target_check(target, chosen, design) if target else None,
+        checks=tuple(_requirement_checks(requirements, chosen, margins)),
+        warnings=tuple(_warnings(design, margins)),
+    )

@@ -1,0 +1,87 @@
+"""Characteristic ratios, time constant and stability limits of a polynomial.
+
+Coefficients are passed highest power first, as in numpy; ratio lists are
+gamma_1 first, as in both papers. Paper 000 writes gamma_i, paper 001 alpha_i.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Sequence
+
+import numpy as np
+
+
+def _ascending(coefficients_high_first: Sequence[float]) -> np.ndarray:
+    a = np.asarray(coefficients_high_first, dtype=float)[::-1]
+    if a.ndim != 1 or a.size < 2:
+        raise ValueError("a polynomial of degree >= 1 is needed")
+    return a
+
+
+def characteristic_ratios(coefficients_high_first: Sequence[float]) -> np.ndarray:
+    """gamma_i = a_i^2 / (a_{i-1} a_{i+1}), i = 1..n-1 (eq. 4 of paper 000, eq. 2 of paper 001)."""
+    a = _ascending(coefficients_high_first)
+    return a[1:-1] ** 2 / (a[:-2] * a[2:])
+
+
+def time_constant(coefficients_high_first: Sequence[float]) -> float:
+    """tau = a_1 / a_0 (eq. 5 of paper 000, eq. 3 of paper 001)."""
+    a = _ascending(coefficients_high_first)
+    return float(a[1] / a[0])
+
+
+def coefficients_from_ratios(gammas: Sequence[float], tau: float, a0: float = 1.0) -> np.ndarray:
+    """Coefficients (highest first) with the given ratios, tau and a_0.
+
+    Eq. (A.8) of paper 000 / eq. (7) of paper 001:
+    a_k = a_0 tau^k / (gamma_{k-1} gamma_{k-2}^2 ... gamma_1^{k-1}),
+    evaluated by the equivalent recursion a_{k+1} = a_k^2 / (gamma_k a_{k-1}),
+    which is eq. (4) solved for a_{k+1}.
+    """
+    g = np.asarray(gammas, dtype=float)
+    a = np.empty(g.size + 2)
+    a[0] = a0
+    a[1] = tau * a0
+    for k in range(1, g.size + 1):
+        a[k + 1] = a[k] ** 2 / (g[k - 1] * a[k - 1])
+    return a[::-1].copy()
+
+
+def stability_limits(gammas: Sequence[float]) -> np.ndarray:
+    """gamma_i* = 1/gamma_{i+1} + 1/gamma_{i-1}, gamma_0 = gamma_n = inf (eq. 4 of paper 001)."""
+    g = np.asarray(gammas, dtype=float)
+    inv = np.concatenate(([0.0], 1.0 / g, [0.0]))
+    return inv[2:] + inv[:-2]
+
+
+def is_hurwitz(coefficients_high_first: Sequence[float]) -> bool:
+    """Exact Hurwitz test: the Routh array in rational arithmetic.
+
+    Each float is converted to the exact rational it stores, so the verdict is
+    free of rounding: all roots lie in the open left half-plane iff every
+    first-column entry is non-zero and of the sign of a_n. A zero entry
+    (roots on or symmetric about the jw axis) therefore means "not Hurwitz".
+    """
+    coefficients = [Fraction(float(c)) for c in coefficients_high_first]
+    while coefficients and coefficients[0] == 0:
+        coefficients.pop(0)
+    if len(coefficients) < 2:
+        return False
+    if coefficients[0] < 0:
+        coefficients = [-c for c in coefficients]
+    if any(c <= 0 for c in coefficients):
+        return False
+    upper = coefficients[0::2]
+    lower = coefficients[1::2]
+    degree = len(coefficients) - 1
+    for _ in range(degree - 1):
+        if lower[0] <= 0:
+            return False
+        lower_padded = lower + [Fraction(0)] * (len(upper) - len(lower) + 1)
+        nxt = [
+            (lower[0] * upper[j + 1] - upper[0] * lower_padded[j + 1]) / lower[0]
+            for j in range(len(upper) - 1)
+        ]
+        upper, lower = lower, nxt if nxt else [Fraction(0)]
+    return lower[0] > 0

@@ -1,0 +1,263 @@
+"""The benchmark two-mass drive and its m-IPD design by characteristic ratio assignment.
+
+Paper 000, section 3. The plant from motor torque to motor speed is (9)
+    P(s) = (s^2 + w_a^2) / (J_m s (s^2 + w_r^2)),
+normalized by s* = s / w_a to (13) P_n(s*) = (s*^2 + 1) / (q s*^3 + s*).
+The m-IPD controller u = [K_i/s (r - w_m) - (K_p + K_d s) w_m] / (T_d s + 1)
+closes the loop with the characteristic polynomial
+    (q s^3 + s)(T_d s^2 + s) + (s^2 + 1)(K_d s^2 + K_p s + K_i),       (19)-(25)
+whose six coefficients (20)-(25) are linear in the four gains (26).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InfeasibleDesign, VerificationError
+from .ratios import characteristic_ratios, coefficients_from_ratios, time_constant
+
+NOMINAL_GAMMA = (2.5, 2.0, 2.0, 2.0)  # eq. (7)
+ASSIGNMENT_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class TwoMassPlant:
+    """Motor inertia Jm and load inertia Jl in kg m^2, shaft stiffness Ks in N m/rad.
+
+    The normalized model (13) is the plant Jm = q, Jl = 1 - q, Ks = 1 - q,
+    for which w_a = 1 and the physical and normalized gains coincide.
+    """
+
+    Jm: float
+    Jl: float
+    Ks: float
+    normalized: bool = False
+
+    @property
+    def q(self) -> float:
+        """Inertia ratio q = Jm / (Jm + Jl), eq. (12)."""
+        return self.Jm / (self.Jm + self.Jl)
+
+    @property
+    def omega_a(self) -> float:
+        """Anti-resonance w_a = sqrt(Ks / Jl) in rad/s, eq. (10)."""
+        return math.sqrt(self.Ks / self.Jl)
+
+    @property
+    def omega_r(self) -> float:
+        """Resonance w_r = sqrt(Ks (1/Jm + 1/Jl)) in rad/s, eq. (10)."""
+        return math.sqrt(self.Ks * (1.0 / self.Jm + 1.0 / self.Jl))
+
+    @classmethod
+    def from_q(cls, q: float) -> "TwoMassPlant":
+        """The normalized model (13)-(14): w_a = 1, w_r = 1/sqrt(q)."""
+        if not 0.0 < q < 1.0:
+            raise ValueError("q must lie in (0, 1)")
+        return cls(Jm=q, Jl=1.0 - q, Ks=1.0 - q, normalized=True)
+
+
+@dataclass(frozen=True)
+class MipdGains:
+    Kp: float
+    Ki: float
+    Kd: float
+    Td: float
+
+
+@dataclass(frozen=True)
+class TauChoice:
+    """The two roots of (32), the limits (30)-(31), and which root was used and why."""
+
+    tau1: float
+    tau2: float
+    tau_min: float
+    tau_max: float
+    chosen: str
+    reason: str
+
+    @property
+    def value(self) -> float:
+        return self.tau1 if self.chosen == "tau1" else self.tau2
+
+
+@dataclass(frozen=True)
+class MipdDesign:
+    plant: TwoMassPlant
+    gamma: tuple[float, ...]
+    tau: TauChoice
+    coefficients: tuple[float, ...]  # a5 .. a0 of (20)-(25)
+    gains: MipdGains  # normalized K*, eq. (26)
+    physical_gains: MipdGains  # eqs. (15)-(18)
+    assignment_error: float  # max relative error of the rebuilt loop's gamma and tau
+
+    @property
+    def tau_physical_s(self) -> float:
+        """tau in seconds: normalized time t* = w_a t."""
+        return self.tau.value / self.plant.omega_a
+
+
+def q_lower_bound(gamma: Sequence[float]) -> float:
+    """Smallest q with a real tau: q >= 4 / (g4 g3^2 g2), the general form of (34)."""
+    g1, g2, g3, g4 = gamma
+    return 4.0 / (g4 * g3**2 * g2)
+
+
+def tau_limits(gamma: Sequence[float]) -> tuple[float, float]:
+    """(tau_min, tau_max) of (30)-(31) with the misprint corrected (g3 inside the root).
+
+    a_0 > 0 in (29) requires tau^4/(g3 g2^2 g1^3) - tau^2/g1 + 1 < 0, a quadratic
+    in tau^2 with roots g1^2 g2^2 g3 (1 -+ sqrt(1 - rho)) / 2, rho = 4/(g3 g2^2 g1).
+    The small root is written as g1^2 g2^2 g3 rho / (2 (1 + sqrt(1 - rho))) to
+    avoid cancellation.
+    """
+    g1, g2, g3, g4 = gamma
+    rho = 4.0 / (g3 * g2**2 * g1)
+    if rho > 1.0:
+        raise InfeasibleDesign(
+            f"no time constant gives a positive K_i* for gamma = {list(gamma)}: "
+            f"4/(g3 g2^2 g1) = {rho:.6g} exceeds 1 (eqs. 29-31)"
+        )
+    root = math.sqrt(1.0 - rho)
+    scale = g1**2 * g2**2 * g3 / 2.0
+    return math.sqrt(scale * rho / (1.0 + root)), math.sqrt(scale * (1.0 + root))
+
+
+def tau_roots(q: float, gamma: Sequence[float]) -> tuple[float, float]:
+    """The roots tau1 >= tau2 of (32), from the quadratic in tau^2.
+
+    tau^2 = q g4 g3^2 g2^2 g1^2 (1 +- sqrt(1 - b/q)) / 2 with b = q_lower_bound;
+    the smaller root is written as (...) (b/q) / (1 + sqrt(1 - b/q)), so that it
+    keeps full precision, and q = b gives the double root exactly.
+    """
+    g1, g2, g3, g4 = gamma
+    bound = q_lower_bound(gamma)
+    if q < bound:
+        raise InfeasibleDesign(
+            f"no m-IPD design: q = {q:.6g} is below the bound 4/(g4 g3^2 g2) = {bound:.6g} "
+            f"of eq. (34) for gamma = {list(gamma)}, so (32) has no real tau. "
+            "For a small inertia ratio the IP controller is the paper's choice (controller: ip)."
+        )
+    root = math.sqrt((q - bound) / q)
+    scale = q * g4 * g3**2 * g2**2 * g1**2 / 2.0
+    return math.sqrt(scale * (1.0 + root)), math.sqrt(scale * (bound / q) / (1.0 + root))
+
+
+def characteristic_coefficients(q: float, tau: float, gamma: Sequence[float]) -> np.ndarray:
+    """a5..a0 of (20)-(25) for tau, with a_0 from (29)."""
+    g1, g2, g3, g4 = gamma
+    a0 = (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
+    return coefficients_from_ratios(gamma, tau, a0)
+
+
+def gains_from_coefficients(coefficients: Sequence[float], q: float) -> MipdGains:
+    """Solve (26) for the normalized gains.
+
+    Rows 1, 2, 5 and 6 of (26) give K_i* = a0, K_p* = a1, K_d* = a4 - q and
+    T_d* = a5 / q directly; rows 3 and 4 are the consistency conditions (27)-(28),
+    checked afterwards on the rebuilt loop.
+    """
+    a5, a4, a3, a2, a1, a0 = coefficients
+    return MipdGains(Kp=a1, Ki=a0, Kd=a4 - q, Td=a5 / q)
+
+
+def physical_gains(gains: MipdGains, plant: TwoMassPlant) -> MipdGains:
+    """Eqs. (15)-(18); (17) read as K_d = K_d* Jm / q, by the same normalization."""
+    q, wa, jm = plant.q, plant.omega_a, plant.Jm
+    return MipdGains(
+        Kp=gains.Kp * jm * wa / q,  # (15)
+        Ki=gains.Ki * jm * wa**2 / q,  # (16)
+        Kd=gains.Kd * jm / q,  # (17), corrected
+        Td=gains.Td / wa,  # (18)
+    )
+
+
+def loop_polynomials(q: float, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator of the normalized loop (35), highest power first.
+
+    L = (s^2 + 1)(K_d s^2 + K_p s + K_i) / ((q s^3 + s)(T_d s^2 + s)).
+    """
+    numerator = np.polymul([1.0, 0.0, 1.0], [gains.Kd, gains.Kp, gains.Ki])
+    denominator = np.polymul([q, 0.0, 1.0, 0.0], [gains.Td, 1.0, 0.0])
+    return numerator, denominator
+
+
+def closed_loop_polynomial(q: float, gains: MipdGains) -> np.ndarray:
+    """Characteristic polynomial of (19): numerator + denominator of (35)."""
+    numerator, denominator = loop_polynomials(q, gains)
+    return np.polyadd(denominator, numerator)
+
+
+def output_numerators(gains: MipdGains) -> dict[str, np.ndarray]:
+    """Numerators of the reference-to-speed responses over (19): load K_i*, drive K_i*(s^2+1)."""
+    return {"load": np.array([gains.Ki]), "drive": gains.Ki * np.array([1.0, 0.0, 1.0])}
+
+
+def _choose_tau(q: float, gamma: Sequence[float]) -> TauChoice:
+    tau_min, tau_max = tau_limits(gamma)
+    tau1, tau2 = tau_roots(q, gamma)
+
+    def admissible(tau: float) -> bool:
+        return tau_min < tau < tau_max  # a_0 > 0 in (29)
+
+    def why_not(tau: float) -> str:
+        side = "above tau_max" if tau >= tau_max else "below tau_min"
+        return f"{tau:.6g} lies {side} = {tau_max if tau >= tau_max else tau_min:.6g}, so a0 < 0 in (29)"
+
+    if admissible(tau2):
+        if tau1 == tau2:
+            reason = "tau1 = tau2: (32) has a double root at the bound of (34)"
+        elif admissible(tau1):
+            reason = "tau1 is admissible too but gives the slower response; tau2 is the paper's choice"
+        else:
+            reason = "tau1 not used: " + why_not(tau1)
+        return TauChoice(tau1, tau2, tau_min, tau_max, "tau2", reason)
+    if admissible(tau1):
+        return TauChoice(tau1, tau2, tau_min, tau_max, "tau1", "tau2 not used: " + why_not(tau2))
+    raise InfeasibleDesign(
+        f"no m-IPD design for q = {q:.6g}, gamma = {list(gamma)}: neither root of (32) is admissible "
+        f"(tau1 {why_not(tau1)}; tau2 {why_not(tau2)})."
+    )
+
+
+def verify_assignment(q: float, gains: MipdGains, gamma: Sequence[float], tau: float) -> float:
+    """Rebuild (19) from the gains and compare its ratios and tau with the assignment.
+
+    Returns the largest relative error; raises VerificationError above 1e-9,
+    which can only mean a bug in the design equations.
+    """
+    closed = closed_loop_polynomial(q, gains)
+    achieved = np.append(characteristic_ratios(closed), time_constant(closed))
+    wanted = np.append(np.asarray(gamma, dtype=float), tau)
+    error = float(np.max(np.abs(achieved / wanted - 1.0)))
+    if not error <= ASSIGNMENT_TOLERANCE:
+        raise VerificationError(
+            f"internal check failed: the loop rebuilt from the gains has gamma = "
+            f"{achieved[:-1].tolist()}, tau = {achieved[-1]!r}, not {list(gamma)}, {tau!r} "
+            f"(relative error {error:.3g} > {ASSIGNMENT_TOLERANCE:g})"
+        )
+    return error
+
+
+def design_mipd(plant: TwoMassPlant, gamma: Sequence[float] = NOMINAL_GAMMA) -> MipdDesign:
+    """The m-IPD design of paper 000, steps (12) -> (32) -> (29) -> (26) -> (15)-(18)."""
+    gamma = tuple(float(g) for g in gamma)
+    if len(gamma) != 4 or not all(g > 0 for g in gamma):
+        raise ValueError("m-IPD needs four positive ratios gamma_1..gamma_4")
+    q = plant.q
+    tau = _choose_tau(q, gamma)
+    coefficients = characteristic_coefficients(q, tau.value, gamma)
+    gains = gains_from_coefficients(coefficients, q)
+    error = verify_assignment(q, gains, gamma, tau.value)
+    return MipdDesign(
+        plant=plant,
+        gamma=gamma,
+        tau=tau,
+        coefficients=tuple(float(c) for c in coefficients),
+        gains=gains,
+        physical_gains=physical_gains(gains, plant),
+        assignment_error=error,
+    )

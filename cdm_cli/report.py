@@ -1,0 +1,208 @@
+"""Results -> plain data (JSON, CSV) and rich tables. Knows nothing of the numerics."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from typing import Any
+
+from .core.assessment import Assessment
+from .core.response import StepMetrics
+from .core.twomass import MipdDesign, MipdGains
+
+
+def _number(value: float | None) -> float | None:
+    """JSON has no inf or NaN: both become null (documented as 'unbounded / undefined')."""
+    if value is None or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _gains(g: MipdGains) -> dict[str, float]:
+    return {"Kp": float(g.Kp), "Ki": float(g.Ki), "Kd": float(g.Kd), "Td": float(g.Td)}
+
+
+def _metrics(m: StepMetrics | None) -> dict[str, Any]:
+    if m is None:
+        return {"rise_time_s": None, "settling_time_s": None, "overshoot_pct": None, "peak_time_s": None}
+    return {
+        "rise_time_s": _number(m.rise_time_s),
+        "settling_time_s": _number(m.settling_time_s),
+        "overshoot_pct": _number(m.overshoot_pct),
+        "peak_time_s": _number(m.peak_time_s),
+    }
+
+
+def design_to_dict(name: str | None, design: MipdDesign, assessment: Assessment) -> dict[str, Any]:
+    plant, tau, margins = design.plant, design.tau, assessment.margins
+    physical = None if plant.normalized else {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks}
+    target = assessment.target
+    return {
+        "name": name,
+        "controller": "m-ipd",
+        "plant": {
+            "form": "normalized" if plant.normalized else "physical",
+            "q": plant.q,
+            "omega_a": plant.omega_a,
+            "omega_r": plant.omega_r,
+            "physical": physical,
+        },
+        "gamma": list(design.gamma),
+        "tau": {
+            "tau1": tau.tau1,
+            "tau2": tau.tau2,
+            "chosen": tau.chosen,
+            "value": tau.value,
+            "min": tau.tau_min,
+            "max": tau.tau_max,
+            "physical_s": design.tau_physical_s,
+            "reason": tau.reason,
+        },
+        "coefficients": list(design.coefficients),
+        "gains": {"normalized": _gains(design.gains), "physical": _gains(design.physical_gains)},
+        "response": {"load": _metrics(assessment.load), "drive": _metrics(assessment.drive)},
+        "robustness": {
+            "phase_margin_deg": _number(margins.phase_margin_deg),
+            "phase_margin_frequency_rad_s": _number(margins.phase_margin_frequency_rad_s),
+            "gain_margin": _number(margins.gain_margin),
+            "gain_margin_db": _number(20 * math.log10(margins.gain_margin)) if margins.gain_margin else None,
+            "gain_margin_frequency_rad_s": _number(margins.gain_margin_frequency_rad_s),
+            "gain_margin_lower": _number(margins.gain_margin_lower),
+            "gain_crossings_rad_s": [_number(w) for w in margins.gain_crossings_rad_s],
+            "phase_margins_deg": [_number(p) for p in margins.phase_margins_deg],
+            "ms": _number(margins.ms),
+            "ms_frequency_rad_s": _number(margins.ms_frequency_rad_s),
+            "mt": _number(margins.mt),
+            "mt_frequency_rad_s": _number(margins.mt_frequency_rad_s),
+            "stable": margins.stable,
+            "closed_loop_poles": [[p.real, p.imag] for p in margins.closed_loop_poles],
+        },
+        "target": None
+        if target is None
+        else {
+            "output": target.output,
+            "rise_time_s": target.rise_time_s,
+            "achieved_rise_time_s": _number(target.achieved_rise_time_s),
+            "met": target.met,
+            "note": target.note,
+        },
+        "requirements": [
+            {"name": c.name, "limit": c.limit, "value": _number(c.value), "met": c.met} for c in assessment.checks
+        ],
+        "warnings": list(assessment.warnings),
+        "all_met": assessment.all_met,
+        "assignment_error": design.assignment_error,
+    }
+
+
+def to_json(data: Any) -> str:
+    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+
+def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    if isinstance(data, dict):
+        for key, value in data.items():
+            flat.update(_flatten(value, f"{prefix}.{key}" if prefix else str(key)))
+    elif isinstance(data, list) and data and isinstance(data[0], (dict, list)):
+        for i, value in enumerate(data):
+            flat.update(_flatten(value, f"{prefix}.{i}"))
+    elif isinstance(data, list):
+        flat[prefix] = " ".join("" if v is None else repr(v) for v in data)
+    else:
+        flat[prefix] = data
+    return flat
+
+
+def to_csv_rows(rows: list[dict[str, Any]]) -> str:
+    """CSV with one header line; nested keys are joined with dots (`gains.physical.Kp`)."""
+    flat = [_flatten(r) for r in rows]
+    header: list[str] = []
+    for row in flat:
+        header.extend(k for k in row if k not in header)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=header, lineterminator="\n")
+    writer.writeheader()
+    for row in flat:
+        writer.writerow({k: "" if v is None else v for k, v in row.items()})
+    return buffer.getvalue()
+
+
+def _fmt(value: Any, unit: str = "") -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf"
+        return f"{value:.6g}{(' ' + unit) if unit else ''}"
+    return f"{value}{(' ' + unit) if unit else ''}"
+
+
+def design_tables(data: dict[str, Any]) -> list:
+    """rich renderables for the design report."""
+    from rich.table import Table
+    from rich.text import Text
+
+    title = f"m-IPD design{': ' + data['name'] if data['name'] else ''}"
+    plant = data["plant"]
+    summary = Table(title=title, show_header=False, title_justify="left")
+    summary.add_column("quantity")
+    summary.add_column("value")
+    summary.add_row("inertia ratio q (12)", _fmt(plant["q"]))
+    summary.add_row("omega_a, omega_r (10)", f"{_fmt(plant['omega_a'])}, {_fmt(plant['omega_r'])} rad/s")
+    summary.add_row("gamma", ", ".join(_fmt(g) for g in data["gamma"]))
+    tau = data["tau"]
+    summary.add_row("tau_min, tau_max (30)-(31)", f"{_fmt(tau['min'])}, {_fmt(tau['max'])}")
+    summary.add_row("tau1, tau2 (32)", f"{_fmt(tau['tau1'])}, {_fmt(tau['tau2'])}")
+    summary.add_row("tau used", f"{tau['chosen']} = {_fmt(tau['value'])} ({_fmt(tau['physical_s'], 's')})")
+    summary.add_row("why", Text(tau["reason"]))
+
+    gains = Table(title="gains", title_justify="left")
+    gains.add_column("gain")
+    gains.add_column("normalized (26)", justify="right")
+    gains.add_column("physical (15)-(18)", justify="right")
+    units = {"Kp": "N m s/rad", "Ki": "N m/rad", "Kd": "N m s^2/rad", "Td": "s"}
+    for key, unit in units.items():
+        gains.add_row(key, _fmt(data["gains"]["normalized"][key]), _fmt(data["gains"]["physical"][key], unit))
+
+    response = Table(title="step response (reference -> speed)", title_justify="left")
+    response.add_column("output")
+    for column in ("rise 10-90 %", "settling 2 %", "overshoot"):
+        response.add_column(column, justify="right")
+    for output in ("load", "drive"):
+        m = data["response"][output]
+        response.add_row(output, _fmt(m["rise_time_s"], "s"), _fmt(m["settling_time_s"], "s"), _fmt(m["overshoot_pct"], "%"))
+
+    rob = data["robustness"]
+    robustness = Table(title="robustness of the loop (35)", show_header=False, title_justify="left")
+    robustness.add_column("quantity")
+    robustness.add_column("value")
+    robustness.add_row("closed loop stable", _fmt(rob["stable"]))
+    robustness.add_row("phase margin", f"{_fmt(rob['phase_margin_deg'], 'deg')} at {_fmt(rob['phase_margin_frequency_rad_s'], 'rad/s')}")
+    gm = "inf (no phase crossing)" if rob["gain_margin"] is None and rob["stable"] else _fmt(rob["gain_margin"])
+    robustness.add_row("gain margin", gm + (f" ({_fmt(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else ""))
+    robustness.add_row("Ms = max|S|", f"{_fmt(rob['ms'])} at {_fmt(rob['ms_frequency_rad_s'], 'rad/s')}")
+    robustness.add_row("Mt = max|T|", f"{_fmt(rob['mt'])} at {_fmt(rob['mt_frequency_rad_s'], 'rad/s')}")
+
+    renderables: list = [summary, gains, response, robustness]
+    checks = Table(title="target and requirements", title_justify="left")
+    checks.add_column("check")
+    checks.add_column("limit", justify="right")
+    checks.add_column("value", justify="right")
+    checks.add_column("met")
+    target = data["target"]
+    if target:
+        checks.add_row(f"rise time ({target['output']})", _fmt(target["rise_time_s"], "s"), _fmt(target["achieved_rise_time_s"], "s"), _fmt(target["met"]))
+    for check in data["requirements"]:
+        checks.add_row(check["name"], _fmt(check["limit"]), _fmt(check["value"]), _fmt(check["met"]))
+    if checks.row_count:
+        renderables.append(checks)
+    if target and not target["met"]:
+        renderables.append(Text("target " + target["note"]))
+    for warning in data["warnings"]:
+        renderables.append(Text("warning: " + warning, style="yellow"))
+    return renderables

@@ -1,0 +1,264 @@
+"""YAML specs: pydantic models, and loading with file:line:col error messages.
+
+PyYAML follows YAML 1.1, where `Jm: 4.016e-3` is a string and duplicate keys
+silently keep the last value. The loader here reads such floats as numbers (as
+YAML 1.2 does), rejects duplicate keys, and remembers where every value stood
+so that a validation error can name the line.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal, Optional, get_args
+
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .core.assessment import Requirements, Target
+from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
+from .errors import SpecError
+
+SCHEMA_FILE_NAME = "cdm-spec.schema.json"
+
+
+# -- YAML reading -------------------------------------------------------------
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads 1e-3 and 4.016E+2 as floats (YAML 1.2 floats)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+Marks = dict[tuple, tuple[int, int]]
+
+
+def _construct(node: yaml.Node, path: tuple, marks: Marks, loader: _Loader, source: str) -> Any:
+    marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if isinstance(node, yaml.MappingNode):
+        result: dict[str, Any] = {}
+        first_seen: dict[str, int] = {}
+        for key_node, value_node in node.value:
+            key = loader.construct_object(key_node) if isinstance(key_node, yaml.ScalarNode) else None
+            line = key_node.start_mark.line + 1
+            where = f"{source}:{line}:{key_node.start_mark.column + 1}"
+            if not isinstance(key, str):
+                raise SpecError(f"{where}: {_dotted(path) or 'top level'}: keys must be names, got {key!r}")
+            if key in first_seen:
+                raise SpecError(
+                    f"{where}: {_dotted(path + (key,))}: duplicate key '{key}' (first given on line {first_seen[key]})"
+                )
+            first_seen[key] = line
+            result[key] = _construct(value_node, path + (key,), marks, loader, source)
+        return result
+    if isinstance(node, yaml.SequenceNode):
+        return [_construct(item, path + (i,), marks, loader, source) for i, item in enumerate(node.value)]
+    return loader.construct_object(node)
+
+
+def _dotted(path: tuple) -> str:
+    text = ""
+    for part in path:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+def read_text(path: Path) -> str:
+    """The spec file's text, or a SpecError for a missing, directory or binary file."""
+    if not path.exists():
+        raise SpecError(f"{path}: no such file")
+    if path.is_dir():
+        raise SpecError(f"{path}: is a directory, not a spec file")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot be read ({exc.strerror})") from None
+    if b"\x00" in raw:
+        raise SpecError(f"{path}: is a binary file, not a YAML spec")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path}: is not UTF-8 text (byte {exc.start}); is it a binary file?") from None
+
+
+def parse_yaml(text: str, source: str) -> tuple[dict, Marks]:
+    """Parse YAML text into plain data and the line/column of every value."""
+    try:
+        node = yaml.compose(text, Loader=_Loader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark else source
+        problem = exc.problem or exc.context or "unreadable YAML"
+        raise SpecError(f"{where}: YAML syntax error: {problem}") from None
+    except yaml.YAMLError as exc:
+        raise SpecError(f"{source}: YAML syntax error: {exc}") from None
+    if node is None:
+        raise SpecError(f"{source}: the file is empty; `cdm init FILE` writes a starter spec")
+    if not isinstance(node, yaml.MappingNode):
+        raise SpecError(f"{source}:{node.start_mark.line + 1}: the spec must be a mapping of keys, such as `plant:`")
+    marks: Marks = {}
+    try:
+        data = _construct(node, (), marks, _Loader(""), source)
+    except yaml.YAMLError as exc:
+        raise SpecError(f"{source}: unreadable value: {exc}") from None
+    return data, marks
+
+
+# -- value types ----------------------------------------------------------------
+def _finite_number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"expected a finite number, got {value}")
+    return float(value)
+
+
+Number = Annotated[float, BeforeValidator(_finite_number)]
+Positive = Annotated[float, BeforeValidator(_finite_number), Field(gt=0)]
+NonNegative = Annotated[float, BeforeValidator(_finite_number), Field(ge=0)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PlantSpec(_Strict):
+    """Either the physical drive (Jm, Jl, Ks) or the normalized model (13) (q alone)."""
+
+    Jm: Optional[Positive] = Field(None, description="motor (drive-side) inertia, kg m^2")
+    Jl: Optional[Positive] = Field(None, description="load inertia, kg m^2")
+    Ks: Optional[Positive] = Field(None, description="shaft stiffness, N m/rad")
+    q: Optional[Annotated[Positive, Field(lt=1)]] = Field(
+        None, description="inertia ratio Jm/(Jm+Jl) of the normalized model (13), with w_a = 1"
+    )
+
+    @model_validator(mode="after")
+    def _one_form(self) -> "PlantSpec":
+        physical = {"Jm": self.Jm, "Jl": self.Jl, "Ks": self.Ks}
+        given = [k for k, v in physical.items() if v is not None]
+        if self.q is not None and given:
+            raise ValueError(f"give either q alone (normalized) or Jm, Jl and Ks (physical), not both: found q and {', '.join(given)}")
+        if self.q is None and len(given) < 3:
+            missing = [k for k, v in physical.items() if v is None]
+            raise ValueError(
+                f"missing {', '.join(missing)}: the physical form needs Jm, Jl and Ks; the normalized form needs q"
+            )
+        return self
+
+    def to_plant(self) -> TwoMassPlant:
+        if self.q is not None:
+            return TwoMassPlant.from_q(self.q)
+        return TwoMassPlant(Jm=self.Jm, Jl=self.Jl, Ks=self.Ks)
+
+
+class TargetSpec(_Strict):
+    rise_time: Positive = Field(description="wanted 10-90 % rise time of the output speed, s")
+    output: Literal["load", "drive"] = Field("load", description="which speed the rise time refers to")
+
+
+class RequirementsSpec(_Strict):
+    """Limits checked after the design; a failed one makes `cdm design` exit 1."""
+
+    overshoot_max_pct: Optional[NonNegative] = Field(None, description="largest overshoot of the target output, %")
+    settling_time_max_s: Optional[Positive] = Field(None, description="largest 2 % settling time of the target output, s")
+    phase_margin_min_deg: Optional[Positive] = Field(None, description="smallest phase margin of the loop (35), deg")
+    gain_margin_min: Optional[Positive] = Field(None, description="smallest upper gain margin (a factor, not dB)")
+    ms_max: Optional[Positive] = Field(None, description="largest max|S(jw)|")
+    mt_max: Optional[Positive] = Field(None, description="largest max|T(jw)|")
+
+
+class DesignSpec(_Strict):
+    """A two-mass drive and its m-IPD design goal (`cdm design`)."""
+
+    name: Optional[str] = Field(None, description="a short name shown in the report")
+    description: Optional[str] = Field(None, description="free text")
+    plant: PlantSpec
+    controller: Literal["m-ipd"] = Field("m-ipd", description="controller family; m-IPD of paper 000")
+    gamma: list[Positive] = Field(
+        list(NOMINAL_GAMMA), description="characteristic ratios gamma_1..gamma_4, gamma_1 first"
+    )
+    target: Optional[TargetSpec] = None
+    requirements: RequirementsSpec = Field(default_factory=RequirementsSpec)
+
+    @field_validator("gamma")
+    @classmethod
+    def _four_ratios(cls, value: list[float]) -> list[float]:
+        if len(value) != 4:
+            raise ValueError(
+                f"the 5th-order m-IPD loop has four ratios gamma_1..gamma_4, got {len(value)}"
+            )
+        return value
+
+    def to_target(self) -> Target | None:
+        return None if self.target is None else Target(self.target.rise_time, self.target.output)
+
+    def to_requirements(self) -> Requirements:
+        return Requirements(**self.requirements.model_dump())
+
+
+# -- validation messages ------------------------------------------------------------
+def _model_at(model: type[BaseModel], path: tuple) -> type[BaseModel] | None:
+    for part in path:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        candidates = [field.annotation, *get_args(field.annotation)]
+        nested = [c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)]
+        if not nested:
+            return None
+        model = nested[0]
+    return model
+
+
+def _message(error: dict, model: type[BaseModel]) -> str:
+    loc = tuple(error["loc"])
+    if error["type"] == "extra_forbidden":
+        parent = _model_at(model, loc[:-1])
+        known = list(parent.model_fields) if parent else []
+        close = difflib.get_close_matches(str(loc[-1]), known, n=1, cutoff=0.5)
+        hint = f"; did you mean '{close[0]}'?" if close else (f"; known keys: {', '.join(known)}" if known else "")
+        return f"unknown key '{loc[-1]}'{hint}"
+    if error["type"] == "missing":
+        return "required field is missing"
+    text = error["msg"]
+    return text[len("Value error, "):] if text.startswith("Value error, ") else text
+
+
+def validate(data: dict, marks: Marks, model: type[BaseModel], source: str) -> BaseModel:
+    """Validate parsed YAML against a model; every error becomes one `file:line:col: field: message` line."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        lines = []
+        for error in exc.errors():
+            loc = tuple(error["loc"])
+            known = loc
+            while known and known not in marks:
+                known = known[:-1]
+            line, column = marks.get(known, (1, 1))
+            field = _dotted(loc) or "spec"
+            lines.append(f"{source}:{line}:{column}: {field}: {_message(error, model)}")
+        raise SpecError("\n".join(lines)) from None
+
+
+def load_design_spec(path: Path) -> DesignSpec:
+    source = str(path)
+    data, marks = parse_yaml(read_text(path), source)
+    return validate(data, marks, DesignSpec, source)
+
+
+def design_schema() -> dict:
+    """JSON Schema (draft-07) of the design spec, for editors."""
+    schema = DesignSpec.model_json_schema(ref_template="#/definitions/{model}")
+    definitions = schema.pop("$defs", {})
+    result = {"$schema": "http://json-schema.org/draft-07/schema#", **schema}
+    if definitions:
+        result["definitions"] = definitions
+    return result
