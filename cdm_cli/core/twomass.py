@@ -248,6 +248,11 @@ def design_mipd(plant: TwoMassPlant, gamma: Sequence[float] = NOMINAL_GAMMA) -> 
     if len(gamma) != 4 or not all(g > 0 for g in gamma):
         raise ValueError("m-IPD needs four positive ratios gamma_1..gamma_4")
     q = plant.q
+    if not 0.0 < q < 1.0:
+        raise InfeasibleDesign(
+            f"q = Jm/(Jm+Jl) = {q!r}: the load inertia is negligible beside the motor's, "
+            "so there is no two-mass resonance to design for (a0 = 0 in (29))"
+        )
     tau = _choose_tau(q, gamma)
     coefficients = characteristic_coefficients(q, tau.value, gamma)
     gains = gains_from_coefficients(coefficients, q)

@@ -1,0 +1,3 @@
+plant:
+  q: 0.5
+controller: pid

@@ -1,0 +1,4 @@
+plant:
+  Jm: 4.016e-3
+  Jl: 2.4e-3
+  Ks: .nan

@@ -1,0 +1,3 @@
+name: café
+plant:
+  q: 0.5

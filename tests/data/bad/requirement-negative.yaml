@@ -1,0 +1,4 @@
+plant:
+  q: 0.5
+requirements:
+  overshoot_max_pct: -1

@@ -1,0 +1,4 @@
+plant:
+  q: 0.5
+target:
+  rise_time: -0.1

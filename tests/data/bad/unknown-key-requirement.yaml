@@ -1,0 +1,4 @@
+plant:
+  q: 0.5
+requirements:
+  phase_margin_deg: 30

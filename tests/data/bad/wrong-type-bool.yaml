@@ -1,0 +1,4 @@
+plant:
+  Jm: true
+  Jl: 2.4e-3
+  Ks: 39.2

@@ -1,0 +1,81 @@
+"""Step responses and metrics against closed forms and an independent simulation."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cdm_cli.core.ratios import coefficients_from_ratios
+from cdm_cli.core.response import StepResponse, step_metrics
+
+
+def test_first_order_closed_form():
+    """1/(T s + 1): y = 1 - exp(-t/T); rise T ln 9, 2 % settling T ln 50, no overshoot."""
+    T = 0.37
+    m = step_metrics([1.0], [T, 1.0])
+    assert m.rise_time_s == pytest.approx(T * math.log(9.0), rel=1e-12)
+    assert m.settling_time_s == pytest.approx(T * math.log(50.0), rel=1e-12)
+    assert m.overshoot_pct == 0.0
+    assert m.peak_time_s is None
+
+
+def test_second_order_overshoot_and_peak_time():
+    """w^2/(s^2 + 2 z w s + w^2): overshoot exp(-z pi / sqrt(1 - z^2)), peak at pi / w_d."""
+    zeta, w = 0.3, 2.0
+    m = step_metrics([w**2], [1.0, 2 * zeta * w, w**2])
+    assert m.overshoot_pct == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)), rel=1e-10)
+    assert m.peak_time_s == pytest.approx(math.pi / (w * math.sqrt(1 - zeta**2)), rel=1e-9)
+
+
+def test_nominal_fifth_order_rise_time_is_1_1160_not_1_0962():
+    """Eq. (8) quotes 1.0962 for [2.5, 2, 2, 2], tau = 1; the exact 10-90 % rise time is 1.1160
+    (papers README). Independent check: a fine-grid python-control simulation, interpolated."""
+    import control
+
+    den = coefficients_from_ratios([2.5, 2, 2, 2], 1.0)
+    m = step_metrics([den[-1]], den)
+    assert m.rise_time_s == pytest.approx(1.1160, abs=5e-5)
+    t = np.linspace(0, 20, 400_001)
+    _, y = control.step_response(control.tf([den[-1]], den), T=t)
+    t10, t90 = np.interp(0.1, y[:50_000], t[:50_000]), np.interp(0.9, y[:100_000], t[:100_000])
+    assert m.rise_time_s == pytest.approx(t90 - t10, abs=1e-6)
+
+
+def test_modal_and_matrix_exponential_paths_agree():
+    den = coefficients_from_ratios([2.5, 2, 2, 2], 1.0)
+    modal = StepResponse([0.3, den[-1]], den)
+    assert modal._use_modal
+    exact = StepResponse([0.3, den[-1]], den)
+    exact._use_modal = False
+    exact._build_state_space(np.array([0.3, den[-1]]))
+    t = np.linspace(0, 10, 23)
+    np.testing.assert_allclose(modal(t), exact(t), atol=1e-12)
+
+
+def test_repeated_poles_use_the_matrix_exponential():
+    """(s + 1)^4: residues cancel; y = 1 - e^-t (1 + t + t^2/2 + t^3/6) in closed form."""
+    response = StepResponse([1.0], [1, 4, 6, 4, 1])
+    assert not response._use_modal
+    t = np.array([0.5, 1.0, 3.0, 7.0])
+    expected = 1 - np.exp(-t) * (1 + t + t**2 / 2 + t**3 / 6)
+    np.testing.assert_allclose(response(t), expected, atol=1e-12)
+
+
+def test_unstable_system_has_no_metrics():
+    assert step_metrics([1.0], [1.0, -1.0]) is None
+    assert step_metrics([1.0], [1.0, 0.0, 1.0]) is None
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(1.8, 4.0), min_size=1, max_size=6), st.floats(0.05, 20.0))
+def test_theorem_4_time_scaling(gammas, tau):
+    """Theorem 4 of paper 001 / eq. (3) of paper 000: tau scales every time metric linearly."""
+    unit = coefficients_from_ratios(gammas, 1.0)
+    scaled = coefficients_from_ratios(gammas, tau)
+    m1 = step_metrics([unit[-1]], unit)
+    m2 = step_metrics([scaled[-1]], scaled)
+    assert m2.rise_time_s == pytest.approx(tau * m1.rise_time_s, rel=1e-8)
+    assert m2.settling_time_s == pytest.approx(tau * m1.settling_time_s, rel=1e-8)
+    assert m2.overshoot_pct == pytest.approx(m1.overshoot_pct, rel=1e-6, abs=1e-9)
