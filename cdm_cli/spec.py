@@ -118,9 +118,9 @@ def _finite_number(value: Any) -> float:
     return float(value)
 
 
-Number = Annotated[float, BeforeValidator(_finite_number)]
-Positive = Annotated[float, BeforeValidator(_finite_number), Field(gt=0)]
-NonNegative = Annotated[float, BeforeValidator(_finite_number), Field(ge=0)]
+# The bound comes before the validator so that it lands in the JSON Schema as exclusiveMinimum.
+Positive = Annotated[float, Field(gt=0), BeforeValidator(_finite_number)]
+NonNegative = Annotated[float, Field(ge=0), BeforeValidator(_finite_number)]
 
 
 class _Strict(BaseModel):
@@ -133,7 +133,7 @@ class PlantSpec(_Strict):
     Jm: Optional[Positive] = Field(None, description="motor (drive-side) inertia, kg m^2")
     Jl: Optional[Positive] = Field(None, description="load inertia, kg m^2")
     Ks: Optional[Positive] = Field(None, description="shaft stiffness, N m/rad")
-    q: Optional[Annotated[Positive, Field(lt=1)]] = Field(
+    q: Optional[Annotated[float, Field(gt=0, lt=1), BeforeValidator(_finite_number)]] = Field(
         None, description="inertia ratio Jm/(Jm+Jl) of the normalized model (13), with w_a = 1"
     )
 
