@@ -1,4 +1,4 @@
-"""Stability margins, Ms and Mt of a loop L = N/D under unit negative feedback.
+"""Stability margins, Ms and Mt of loops L = N/D under unit negative feedback.
 
 Why not ``control.stability_margins``: the two-mass loop has undamped poles
 and zeros on the jw axis. There the phase "crosses" -180 deg where |L| is 0 or
@@ -12,6 +12,9 @@ biproper loops. Here every crossing is a root of a polynomial in x = w^2:
 
 Phase crossings at a jw-axis pole or zero of L (|N| or |D| vanishes there)
 are not crossings of -1/k for any finite gain k, and are discarded.
+
+The work is vectorized over a stack of loops (`loop_margins_rows`), so a sweep
+costs a few array operations; `loop_margins` is the one-loop case.
 """
 
 from __future__ import annotations
@@ -20,23 +23,24 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from numpy.polynomial import polynomial as P
 
-from .ratios import is_hurwitz
+from . import polybatch as pb
+from .ratios import is_hurwitz_rows
 
-_REAL_ROOT_TOLERANCE = 1e-7
 _VANISHING = 1e-9
+_STATIONARY_TOLERANCE = 1e-3  # loose: a spurious candidate only evaluates |S| at a real w
 
 
 @dataclass(frozen=True)
 class Margins:
-    """Margins of the loop; frequencies in rad per time unit of the model.
+    """Margins of one loop; frequencies in rad per time unit of the model.
 
     phase_margin_deg is the margin at the |L| = 1 crossing whose phase is
     closest to -180 deg (all crossings are in gain_crossings_rad_s and
     phase_margins_deg). gain_margin is the upper gain margin (a factor, inf
     when no phase crossing limits it); gain_margin_lower is the largest gain
     reduction factor that destabilizes a conditionally stable loop, or None.
+    Gain margins are None when the closed loop is unstable.
     """
 
     phase_margin_deg: float | None
@@ -54,121 +58,123 @@ class Margins:
     closed_loop_poles: tuple[complex, ...]
 
 
-def _at_jw_squared(even_ascending: np.ndarray) -> np.ndarray:
-    """Polynomial in x = w^2 equal to an even polynomial in s evaluated at s = jw (s^2 = -x)."""
-    coefficients = np.asarray(even_ascending[0::2], dtype=float)
-    return coefficients * (-1.0) ** np.arange(coefficients.size)
+@dataclass(frozen=True)
+class MarginRows:
+    """Margins of a stack of loops, one entry per row; NaN where a value does not exist."""
+
+    phase_margin_deg: np.ndarray
+    phase_margin_frequency: np.ndarray
+    gain_crossings: np.ndarray  # (rows, slots), NaN-padded
+    phase_margins: np.ndarray  # (rows, slots), NaN-padded
+    gain_margin: np.ndarray  # inf: unbounded; NaN: unstable loop
+    gain_margin_lower: np.ndarray  # NaN: none
+    gain_margin_frequency: np.ndarray
+    ms: np.ndarray
+    ms_frequency: np.ndarray
+    mt: np.ndarray
+    mt_frequency: np.ndarray
+    stable: np.ndarray
+    closed_loop_poles: np.ndarray  # (rows, degree), NaN-padded
 
 
-def _mirror(ascending: np.ndarray) -> np.ndarray:
-    """p(-s), ascending coefficients."""
-    return ascending * (-1.0) ** np.arange(ascending.size)
+def _ascending_rows(p: np.ndarray) -> np.ndarray:
+    return np.atleast_2d(np.asarray(p, dtype=float))[:, ::-1]
 
 
-def _positive_real_roots(ascending: np.ndarray, loose: bool = False) -> np.ndarray:
-    ascending = np.trim_zeros(np.asarray(ascending, dtype=float), "b")
-    if ascending.size < 2:
-        return np.zeros(0)
-    roots = P.polyroots(ascending)
-    tolerance = 1e-3 if loose else _REAL_ROOT_TOLERANCE
-    near_real = np.abs(roots.imag) <= tolerance * np.maximum(1.0, np.abs(roots))
-    x = roots.real[near_real]
-    x = x[x > 0]
-    # Two Newton steps polish the roots found by the companion eigenvalues.
-    derivative = P.polyder(ascending)
-    for _ in range(2):
-        slope = P.polyval(x, derivative)
-        safe = slope != 0
-        x[safe] = x[safe] - P.polyval(x[safe], ascending) / slope[safe]
-    return np.sort(x[x > 0])
-
-
-def _magnitude_peak(numerator: np.ndarray, denominator: np.ndarray) -> tuple[float, float]:
-    """max over w >= 0, w -> inf included, of |num(jw)/den(jw)| and the w where it is reached."""
-    r = _at_jw_squared(P.polymul(numerator, _mirror(numerator)))
-    q = _at_jw_squared(P.polymul(denominator, _mirror(denominator)))
-    stationary = P.polysub(P.polymul(P.polyder(r), q), P.polymul(r, P.polyder(q)))
-    candidates = np.concatenate(([0.0], _positive_real_roots(stationary, loose=True)))
+def _magnitude_peak(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """max over w >= 0, w -> inf included, of |num(jw)/den(jw)| per row, and where it is reached."""
+    r = pb.even_at_jw(pb.polymul(numerator, pb.mirror(numerator)))
+    q = pb.even_at_jw(pb.polymul(denominator, pb.mirror(denominator)))
+    stationary = pb.polyadd(pb.polymul(pb.polyder(r), q), -pb.polymul(r, pb.polyder(q)))
+    x = pb.positive_real_roots(stationary, tolerance=_STATIONARY_TOLERANCE)
+    x = np.concatenate((np.zeros((x.shape[0], 1)), x), axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        values = np.abs(P.polyval(candidates, r) / P.polyval(candidates, q))
-    values = np.sqrt(np.where(np.isnan(values), 0.0, values))
-    best = int(np.argmax(values))
-    peak, where = float(values[best]), float(np.sqrt(candidates[best]))
-    r_trim, q_trim = np.trim_zeros(r, "b"), np.trim_zeros(q, "b")
-    if r_trim.size > q_trim.size:
-        return float("inf"), float("inf")
-    if r_trim.size == q_trim.size:
-        at_infinity = float(np.sqrt(abs(r_trim[-1] / q_trim[-1])))
-        if at_infinity > peak:
-            return at_infinity, float("inf")
-    return peak, where
+        values = np.sqrt(np.abs(pb.polyval(x, r) / pb.polyval(x, q)))
+    values = np.where(np.isnan(values), -np.inf, values)
+    best = np.argmax(values, axis=1)
+    rows = np.arange(x.shape[0])
+    peak, where = values[rows, best], np.sqrt(x[rows, best])
+    # w -> infinity: the ratio of the leading terms, when the degrees are equal.
+    r_degree = r.shape[1] - 1 - np.argmax(r[:, ::-1] != 0, axis=1)
+    q_degree = q.shape[1] - 1 - np.argmax(q[:, ::-1] != 0, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at_infinity = np.where(
+            r_degree > q_degree, np.inf,
+            np.where(r_degree == q_degree, np.sqrt(np.abs(r[rows, r_degree] / q[rows, q_degree])), 0.0),
+        )
+    larger = at_infinity > peak
+    return np.where(larger, at_infinity, peak), np.where(larger, np.inf, where)
+
+
+def loop_margins_rows(num: np.ndarray, den: np.ndarray) -> MarginRows:
+    """Margins of the loops num[k]/den[k] (2-D, highest power first, zero-padded in front)."""
+    n, d = _ascending_rows(num), _ascending_rows(den)
+    closed = pb.polyadd(d, n)
+    closed_high_first = closed[:, ::-1]
+    stable = is_hurwitz_rows(closed_high_first[:, np.argmax(np.any(closed_high_first != 0, axis=0)):])
+    poles = pb.roots(closed)
+
+    def loop_at(w: np.ndarray) -> np.ndarray:
+        return pb.polyval(1j * w, n) / pb.polyval(1j * w, d)
+
+    def vanishes(c: np.ndarray, w: np.ndarray) -> np.ndarray:
+        return np.abs(pb.polyval(1j * w, c)) <= _VANISHING * pb.polyval(w, np.abs(c))
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # Gain crossings |L(jw)| = 1, checked on L itself after polishing.
+        crossing = pb.even_at_jw(pb.polyadd(pb.polymul(n, pb.mirror(n)), -pb.polymul(d, pb.mirror(d))))
+        w_gain = np.sqrt(pb.positive_real_roots(crossing))
+        w_gain = np.where(np.abs(np.abs(loop_at(w_gain)) - 1.0) < 1e-6, w_gain, np.nan)
+        pms = (np.degrees(np.angle(loop_at(w_gain))) + 360.0) % 360.0 - 180.0
+        order = np.argmin(np.where(np.isnan(pms), np.inf, np.abs(pms)), axis=1)
+        rows = np.arange(n.shape[0])
+        pm, w_pm = pms[rows, order], w_gain[rows, order]
+
+        # Phase crossings: L(jw) real and negative, |L| finite and non-zero.
+        w_phase = np.sqrt(pb.positive_real_roots(pb.odd_at_jw(pb.polymul(n, pb.mirror(d)))))
+        genuine = ~(vanishes(n, w_phase) | vanishes(d, w_phase))
+        values = loop_at(w_phase)
+        gains = np.where(genuine & (values.real < 0), -1.0 / values.real, np.nan)
+        above = np.where(gains > 1.0, gains, np.inf)
+        k_up = np.argmin(above, axis=1)
+        gm = np.where(stable, above[rows, k_up], np.nan)
+        w_gm = np.where(np.isfinite(gm), w_phase[rows, k_up], np.nan)
+        below = np.where(gains < 1.0, gains, -np.inf)
+        gm_lower = np.max(below, axis=1) if below.shape[1] else np.full(n.shape[0], -np.inf)
+        gm_lower = np.where(stable & np.isfinite(gm_lower), gm_lower, np.nan)
+
+        ms, w_ms = _magnitude_peak(d, closed)
+        mt, w_mt = _magnitude_peak(n, closed)
+    return MarginRows(
+        phase_margin_deg=pm, phase_margin_frequency=w_pm, gain_crossings=w_gain, phase_margins=pms,
+        gain_margin=gm, gain_margin_lower=gm_lower, gain_margin_frequency=w_gm,
+        ms=ms, ms_frequency=w_ms, mt=mt, mt_frequency=w_mt, stable=stable, closed_loop_poles=poles,
+    )
+
+
+def _optional(value: float) -> float | None:
+    return None if np.isnan(value) else float(value)
 
 
 def loop_margins(num: Sequence[float], den: Sequence[float]) -> Margins:
-    """Margins of L = num/den (highest power first) under unit negative feedback."""
-    n = np.asarray(num, dtype=float)[::-1]
-    d = np.asarray(den, dtype=float)[::-1]
-    closed = P.polyadd(d, n)
-    closed_high_first = np.trim_zeros(closed[::-1], "f")
-    stable = is_hurwitz(closed_high_first)
-    poles = tuple(complex(p) for p in np.roots(closed_high_first))
-
-    def loop_at(w: np.ndarray) -> np.ndarray:
-        s = 1j * w
-        return P.polyval(s, n) / P.polyval(s, d)
-
-    def vanishes(coefficients: np.ndarray, w: np.ndarray) -> np.ndarray:
-        value = np.abs(P.polyval(1j * w, coefficients))
-        size = P.polyval(w, np.abs(coefficients))
-        return value <= _VANISHING * size
-
-    # Gain crossings |L(jw)| = 1.
-    crossing_poly = _at_jw_squared(
-        P.polysub(P.polymul(n, _mirror(n)), P.polymul(d, _mirror(d)))
-    )
-    w_gain = np.sqrt(_positive_real_roots(crossing_poly))
-    w_gain = w_gain[np.abs(np.abs(loop_at(w_gain)) - 1.0) < 1e-6]
-    phase_margins = (np.degrees(np.angle(loop_at(w_gain))) + 360.0) % 360.0 - 180.0
-    if w_gain.size:
-        worst = int(np.argmin(np.abs(phase_margins)))
-        pm, w_pm = float(phase_margins[worst]), float(w_gain[worst])
-    else:
-        pm, w_pm = None, None
-
-    # Phase crossings: L(jw) real and negative, |L| finite and non-zero.
-    product = P.polymul(n, _mirror(d))
-    odd = product[1::2]  # odd part of N(s)D(-s) is s * odd(s^2)
-    w_phase = np.sqrt(_positive_real_roots(odd * (-1.0) ** np.arange(odd.size)))
-    genuine = ~(vanishes(n, w_phase) | vanishes(d, w_phase))
-    w_phase = w_phase[genuine]
-    values = loop_at(w_phase)
-    negative = values.real < 0
-    w_phase, gains = w_phase[negative], -1.0 / values.real[negative]
-    gm = gm_lower = w_gm = None
-    if stable:
-        above, below = gains > 1.0, gains < 1.0
-        if np.any(above):
-            k = int(np.argmin(np.where(above, gains, np.inf)))
-            gm, w_gm = float(gains[k]), float(w_phase[k])
-        else:
-            gm = float("inf")
-        if np.any(below):
-            gm_lower = float(np.max(gains[below]))
-
-    ms, w_ms = _magnitude_peak(d, closed)
-    mt, w_mt = _magnitude_peak(n, closed)
+    """Margins of one loop L = num/den (highest power first)."""
+    rows = loop_margins_rows(np.atleast_2d(num), np.atleast_2d(den))
+    crossings = rows.gain_crossings[0]
+    present = ~np.isnan(crossings)
+    order = np.argsort(crossings[present])
+    poles = rows.closed_loop_poles[0]
     return Margins(
-        phase_margin_deg=pm,
-        phase_margin_frequency_rad_s=w_pm,
-        gain_crossings_rad_s=tuple(float(w) for w in w_gain),
-        phase_margins_deg=tuple(float(p) for p in phase_margins),
-        gain_margin=gm,
-        gain_margin_lower=gm_lower,
-        gain_margin_frequency_rad_s=w_gm,
-        ms=ms,
-        ms_frequency_rad_s=w_ms,
-        mt=mt,
-        mt_frequency_rad_s=w_mt,
-        stable=stable,
-        closed_loop_poles=poles,
+        phase_margin_deg=_optional(rows.phase_margin_deg[0]),
+        phase_margin_frequency_rad_s=_optional(rows.phase_margin_frequency[0]),
+        gain_crossings_rad_s=tuple(float(w) for w in crossings[present][order]),
+        phase_margins_deg=tuple(float(p) for p in rows.phase_margins[0][present][order]),
+        gain_margin=_optional(rows.gain_margin[0]),
+        gain_margin_lower=_optional(rows.gain_margin_lower[0]),
+        gain_margin_frequency_rad_s=_optional(rows.gain_margin_frequency[0]),
+        ms=float(rows.ms[0]),
+        ms_frequency_rad_s=float(rows.ms_frequency[0]),
+        mt=float(rows.mt[0]),
+        mt_frequency_rad_s=float(rows.mt_frequency[0]),
+        stable=bool(rows.stable[0]),
+        closed_loop_poles=tuple(complex(p) for p in poles[~np.isnan(poles)]),
     )

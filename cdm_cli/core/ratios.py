@@ -85,3 +85,33 @@ def is_hurwitz(coefficients_high_first: Sequence[float]) -> bool:
         ]
         upper, lower = lower, nxt if nxt else [Fraction(0)]
     return lower[0] > 0
+
+
+def is_hurwitz_rows(coefficients_high_first: np.ndarray, ambiguity: float = 1e-9) -> np.ndarray:
+    """Hurwitz test of every row: the Routh array in floats, vectorized over rows.
+
+    A row whose first-column entry comes within `ambiguity` (relative to its
+    row) of zero is decided again exactly by is_hurwitz, so the verdict agrees
+    with the exact test. Rows must have a non-zero leading coefficient.
+    """
+    c = np.asarray(coefficients_high_first, dtype=float)
+    c = c * np.sign(c[:, :1])
+    stable = np.all(c > 0, axis=1)
+    ambiguous = np.zeros(c.shape[0], dtype=bool)
+    width = (c.shape[1] + 1) // 2
+    upper = np.zeros((c.shape[0], width))
+    lower = np.zeros((c.shape[0], width))
+    upper[:, : c[:, 0::2].shape[1]] = c[:, 0::2]
+    lower[:, : c[:, 1::2].shape[1]] = c[:, 1::2]
+    for _ in range(c.shape[1] - 1):
+        first = lower[:, 0]
+        scale = np.maximum(np.max(np.abs(lower), axis=1), np.max(np.abs(upper), axis=1))
+        ambiguous |= np.abs(first) <= ambiguity * scale
+        stable &= first > 0
+        safe = np.where(first == 0, 1.0, first)[:, None]
+        following = np.zeros_like(upper)
+        following[:, :-1] = (safe * upper[:, 1:] - upper[:, :1] * lower[:, 1:]) / safe
+        upper, lower = lower, following
+    for row in np.nonzero(ambiguous)[0]:
+        stable[row] = is_hurwitz(c[row])
+    return stable

@@ -1,0 +1,96 @@
+"""Polynomial arithmetic on stacks of polynomials: one row per polynomial.
+
+Coefficients are ascending here (c[:, j] multiplies s^j), as in
+numpy.polynomial; rows may carry leading zeros. These loops run over the
+(small) degree and vectorize over the rows, so a sweep of 10,000 loops costs
+a handful of array operations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def polymul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1), dtype=np.result_type(a, b))
+    for j in range(b.shape[1]):
+        out[:, j : j + a.shape[1]] += a * b[:, j : j + 1]
+    return out
+
+
+def polyadd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    width = max(a.shape[1], b.shape[1])
+    out = np.zeros((a.shape[0], width), dtype=np.result_type(a, b))
+    out[:, : a.shape[1]] += a
+    out[:, : b.shape[1]] += b
+    return out
+
+
+def polyder(c: np.ndarray) -> np.ndarray:
+    if c.shape[1] < 2:
+        return np.zeros((c.shape[0], 1))
+    return c[:, 1:] * np.arange(1, c.shape[1])
+
+
+def polyval(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Row k of c evaluated at every entry of row k of x (Horner)."""
+    result = np.zeros(x.shape, dtype=np.result_type(x, c))
+    for j in range(c.shape[1] - 1, -1, -1):
+        result = result * x + c[:, j : j + 1]
+    return result
+
+
+def mirror(c: np.ndarray) -> np.ndarray:
+    """p(-s)."""
+    return c * (-1.0) ** np.arange(c.shape[1])
+
+
+def even_at_jw(even: np.ndarray) -> np.ndarray:
+    """The polynomial in x = w^2 equal to an even polynomial in s at s = jw (s^2 = -x)."""
+    part = even[:, 0::2]
+    return part * (-1.0) ** np.arange(part.shape[1])
+
+
+def odd_at_jw(c: np.ndarray) -> np.ndarray:
+    """h(x) with odd part of c at s = jw equal to j w h(w^2)."""
+    part = c[:, 1::2]
+    return part * (-1.0) ** np.arange(part.shape[1])
+
+
+def roots(c: np.ndarray) -> np.ndarray:
+    """All roots of every row, NaN-padded to the widest degree.
+
+    Rows are grouped by their true degree (leading zeros dropped) and each
+    group is solved by the eigenvalues of its companion matrices.
+    """
+    k, m = c.shape
+    out = np.full((k, max(m - 1, 1)), np.nan, dtype=complex)
+    nonzero = c != 0
+    degree = np.where(nonzero.any(axis=1), m - 1 - np.argmax(nonzero[:, ::-1], axis=1), 0)
+    for d in np.unique(degree):
+        if d < 1:
+            continue
+        rows = np.nonzero(degree == d)[0]
+        monic = c[rows, :d] / c[rows, d : d + 1]
+        companion = np.zeros((rows.size, d, d))
+        companion[:, 1:, :-1] = np.eye(d - 1)
+        companion[:, :, -1] = -monic
+        out[rows, :d] = np.linalg.eigvals(companion)
+    return out
+
+
+def positive_real_roots(c: np.ndarray, tolerance: float = 1e-7, polish: int = 2) -> np.ndarray:
+    """Positive real roots of every row, NaN where a root is complex, negative or missing.
+
+    A root counts as real when |Im| <= tolerance * max(1, |root|); a few Newton
+    steps then polish it on the polynomial itself.
+    """
+    r = roots(c)
+    real = np.abs(r.imag) <= tolerance * np.maximum(1.0, np.abs(r))
+    x = np.where(real & (r.real > 0), r.real, np.nan)
+    derivative = polyder(c)
+    for _ in range(polish):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            step = polyval(x, c) / polyval(x, derivative)
+        x = np.where(np.isfinite(step), x - step, x)
+    return np.where(x > 0, x, np.nan)
