@@ -49,7 +49,7 @@ def test_modal_and_matrix_exponential_paths_agree():
     assert modal._use_modal
     exact = StepResponse([0.3, den[-1]], den)
     exact._use_modal = False
-    exact._build_state_space(np.array([0.3, den[-1]]))
+    exact._build_state_space(den, np.array([0.3, den[-1]]))
     t = np.linspace(0, 10, 23)
     np.testing.assert_allclose(modal(t), exact(t), atol=1e-12)
 

@@ -106,13 +106,16 @@ def _magnitude_peak(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.
     return np.where(larger, at_infinity, peak), np.where(larger, np.inf, where)
 
 
-def loop_margins_rows(num: np.ndarray, den: np.ndarray) -> MarginRows:
-    """Margins of the loops num[k]/den[k] (2-D, highest power first, zero-padded in front)."""
+def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True) -> MarginRows:
+    """Margins of the loops num[k]/den[k] (2-D, highest power first, zero-padded in front).
+
+    with_poles=False skips the closed-loop poles (NaN), which a sweep does not report.
+    """
     n, d = _ascending_rows(num), _ascending_rows(den)
     closed = pb.polyadd(d, n)
     closed_high_first = closed[:, ::-1]
     stable = is_hurwitz_rows(closed_high_first[:, np.argmax(np.any(closed_high_first != 0, axis=0)):])
-    poles = pb.roots(closed)
+    poles = pb.roots(closed) if with_poles else np.full((closed.shape[0], closed.shape[1] - 1), np.nan)
 
     def loop_at(w: np.ndarray) -> np.ndarray:
         return pb.polyval(1j * w, n) / pb.polyval(1j * w, d)

@@ -13,8 +13,9 @@ import numpy as np
 
 
 def _ascending(coefficients_high_first: Sequence[float]) -> np.ndarray:
-    a = np.asarray(coefficients_high_first, dtype=float)[::-1]
-    if a.ndim != 1 or a.size < 2:
+    """Ascending coefficients along the last axis (rows of a 2-D array are polynomials)."""
+    a = np.asarray(coefficients_high_first, dtype=float)[..., ::-1]
+    if a.ndim == 0 or a.shape[-1] < 2:
         raise ValueError("a polynomial of degree >= 1 is needed")
     return a
 
@@ -22,13 +23,14 @@ def _ascending(coefficients_high_first: Sequence[float]) -> np.ndarray:
 def characteristic_ratios(coefficients_high_first: Sequence[float]) -> np.ndarray:
     """gamma_i = a_i^2 / (a_{i-1} a_{i+1}), i = 1..n-1 (eq. 4 of paper 000, eq. 2 of paper 001)."""
     a = _ascending(coefficients_high_first)
-    return a[1:-1] ** 2 / (a[:-2] * a[2:])
+    return a[..., 1:-1] ** 2 / (a[..., :-2] * a[..., 2:])
 
 
-def time_constant(coefficients_high_first: Sequence[float]) -> float:
-    """tau = a_1 / a_0 (eq. 5 of paper 000, eq. 3 of paper 001)."""
+def time_constant(coefficients_high_first: Sequence[float]):
+    """tau = a_1 / a_0 (eq. 5 of paper 000, eq. 3 of paper 001); one per row of a 2-D array."""
     a = _ascending(coefficients_high_first)
-    return float(a[1] / a[0])
+    tau = a[..., 1] / a[..., 0]
+    return float(tau) if np.ndim(tau) == 0 else tau
 
 
 def coefficients_from_ratios(gammas: Sequence[float], tau: float, a0: float = 1.0) -> np.ndarray:

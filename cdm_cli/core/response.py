@@ -22,10 +22,11 @@ from typing import Callable, Sequence
 import numpy as np
 
 SETTLING_BAND = 0.02
-# The response is simulated until the rigorous bound on the transient,
+# The response is simulated until a rigorous bound on the transient,
 # sum_i |c_i| exp(Re(p_i) t), falls below this fraction of the final value.
 _TAIL_TOLERANCE = 1e-7
 _MAX_SAMPLES = 200_000
+_CELLS_PER_CHUNK = 4_000_000
 
 
 @dataclass(frozen=True)
@@ -51,14 +52,26 @@ class StepMetrics:
         )
 
 
+@dataclass(frozen=True)
+class StepMetricRows:
+    """Metrics of a family of responses, one entry per member (see family_step_metrics)."""
+
+    rise_time: np.ndarray
+    settling_time: np.ndarray
+    overshoot_pct: np.ndarray
+    peak: np.ndarray  # relative to the final value
+    peak_time: np.ndarray  # NaN without overshoot
+
+
 class StepResponse:
-    """The exact step response y(t) of num/den, callable at any instants.
+    """The exact step response y(t) of num/den, and its derivatives, at any instants.
 
     With distinct poles p_i the partial fractions give
-        y(t) = G(0) + d + sum_i c_i exp(p_i t),  c_i = r_i / p_i,  r_i = rem(p_i)/den'(p_i),
-    where d is the direct feed-through. Near-repeated poles make the residues
-    cancel badly; then the augmented matrix exponential of a balanced
-    companion realization is used instead (exact for a step input).
+        y(t) = G(0) + sum_i w_i exp(p_i t),  w_i = r_i / p_i,  r_i = rem(p_i)/den'(p_i),
+    (plus the direct feed-through d for t > 0 when num/den is biproper). Near-repeated
+    poles make the residues cancel badly; then the matrix exponential of a balanced
+    companion realization (A, b, c) is used: y = d + c A^-1 (e^{At} - I) b and
+    y^(k) = c A^(k-1) e^{At} b, both exact for a step input.
     """
 
     def __init__(self, num: Sequence[float], den: Sequence[float]):
@@ -68,105 +81,187 @@ class StepResponse:
             raise ValueError("the denominator must have degree >= 1")
         if num.size > den.size:
             raise ValueError("the transfer function must be proper")
-        self.num, self.den = num, den
         self.poles = np.roots(den)
         if np.any(np.abs(self.poles) == 0.0):
             raise ValueError("a pole at s = 0: the step response has no final value")
         self.final_value = float(np.polyval(num, 0.0) / np.polyval(den, 0.0))
         self.stable = bool(np.all(self.poles.real < 0))
-        feedthrough, remainder = np.polydiv(num, den) if num.size == den.size else (np.zeros(1), num)
-        self._feedthrough = float(feedthrough[-1]) if num.size == den.size else 0.0
-        residues = np.polyval(remainder, self.poles) / np.polyval(np.polyder(den), self.poles)
-        self._modal_weights = residues / self.poles
+        if num.size == den.size:
+            feedthrough, remainder = np.polydiv(num, den)
+            self._feedthrough = float(feedthrough[-1])
+        else:
+            remainder, self._feedthrough = num, 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            residues = np.polyval(remainder, self.poles) / np.polyval(np.polyder(den), self.poles)
+        self._weights = residues / self.poles
         scale = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
-        self._use_modal = bool(np.max(np.abs(self._modal_weights)) < 1e6 * scale)
+        self._use_modal = bool(np.all(np.isfinite(self._weights)) and np.max(np.abs(self._weights)) < 1e6 * scale)
         if not self._use_modal:
-            self._build_state_space(remainder)
+            self._build_state_space(den, remainder)
 
-    # -- evaluation ---------------------------------------------------------
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
-        t = np.asarray(t, dtype=float)
-        if self._use_modal:
-            modes = np.exp(np.multiply.outer(t, self.poles))
-            return self.final_value + (modes @ self._modal_weights).real
-        return self._expm_response(t)
+        return self.derivative(t, 0)
 
-    def derivative(self, t: np.ndarray | float) -> np.ndarray:
-        """dy/dt, the impulse response (used to locate the peak)."""
+    def derivative(self, t: np.ndarray | float, order: int = 1) -> np.ndarray:
+        """d^order y / dt^order at t > 0 (order 0: y itself)."""
+        return self.derivatives(t, (order,))[0]
+
+    def derivatives(self, t: np.ndarray | float, orders: Sequence[int]) -> np.ndarray:
+        """The derivatives of the given orders, stacked, from one evaluation of the modes."""
         t = np.asarray(t, dtype=float)
-        if self._use_modal:
-            modes = np.exp(np.multiply.outer(t, self.poles))
-            return (modes @ (self._modal_weights * self.poles)).real
-        step = 1e-7 * max(self.time_scale(), 1e-12)
-        return (self._expm_response(t + step) - self._expm_response(t - step)) / (2 * step)
+        if not self._use_modal:
+            return np.stack([self._expm_derivative(t, k) for k in orders])
+        modes = np.exp(np.multiply.outer(t, self.poles))
+        weights = np.stack([self._weights * self.poles**k for k in orders], axis=1)
+        values = (modes @ weights).real
+        values = np.moveaxis(values, -1, 0)
+        return np.stack([v + self.final_value if k == 0 else v for k, v in zip(orders, values)])
 
     def time_scale(self) -> float:
         """1 / |fastest pole|: the shortest time constant of the system."""
         return 1.0 / float(np.max(np.abs(self.poles)))
 
-    def horizon(self) -> float:
-        """The instant after which the transient is below _TAIL_TOLERANCE of the final value.
-
-        Taken from the poles and mode weights of the system itself, never a default.
-        """
+    def horizon(self, curvature: float = 0.0) -> float:
+        """The instant after which the transient of y + curvature * y'' is below
+        _TAIL_TOLERANCE of the final value: a bound taken from the system's own
+        poles and mode weights, never a default."""
         decay = -self.poles.real
-        weights = np.abs(self._modal_weights)
-        target = _TAIL_TOLERANCE * max(abs(self.final_value), 1e-300) / len(weights)
-        times = np.log(np.maximum(weights, target) / target) / decay
-        return float(max(np.max(times), 10.0 * self.time_scale()))
+        floor = 10.0 * self.time_scale()
+        target = _TAIL_TOLERANCE * max(abs(self.final_value), 1e-300) / len(self.poles)
+        if self._use_modal:
+            weights = np.abs(self._weights * (1.0 + curvature * self.poles**2))
+            times = np.log(np.maximum(weights, target) / target) / decay
+            return float(max(np.max(times), floor))
+        # Repeated poles: t^(m-1) exp(-sigma t) terms; start from the slowest decay
+        # and lengthen until the exact response has settled to the tolerance.
+        horizon = max((np.log(1.0 / target) + 2.0 * len(self.poles)) / float(np.min(decay)), floor)
+        for _ in range(8):
+            tail = abs(self(horizon) + curvature * self.derivative(horizon, 2) - self.final_value)
+            if tail <= target * len(self.poles):
+                break
+            horizon *= 2.0
+        return float(horizon)
 
     # -- fallback: exact step response by the matrix exponential ------------
-    def _build_state_space(self, remainder: np.ndarray) -> None:
+    def _build_state_space(self, den: np.ndarray, remainder: np.ndarray) -> None:
         from scipy.linalg import matrix_balance
 
-        n = self.den.size - 1
-        monic = self.den / self.den[0]
+        n = den.size - 1
         companion = np.zeros((n, n))
-        companion[0, :] = -monic[1:]
+        companion[0, :] = -den[1:] / den[0]
         companion[1:, :-1] = np.eye(n - 1)
         b = np.zeros(n)
         b[0] = 1.0
         c = np.zeros(n)
-        c[n - remainder.size:] = remainder / self.den[0]
+        c[n - remainder.size:] = remainder / den[0]
         balanced, (scaling, _) = matrix_balance(companion, permute=False, separate=True)
-        self._a = balanced
-        self._b = b / scaling
-        self._c = c * scaling
+        self._a, self._b, self._c = balanced, b / scaling, c * scaling
 
-    def _expm_response(self, t: np.ndarray) -> np.ndarray:
-        from scipy.linalg import expm
+    def _expm_derivative(self, t: np.ndarray, order: int) -> np.ndarray:
+        from scipy.linalg import expm, solve
 
-        n = self._a.shape[0]
-        augmented = np.zeros((n + 1, n + 1))
-        augmented[:n, :n] = self._a
-        augmented[:n, n] = self._b
         flat = np.atleast_1d(t).ravel()
-        out = np.empty(flat.size)
-        for k, tk in enumerate(flat):
-            out[k] = self._c @ expm(augmented * tk)[:n, n]
-        return (out + self._feedthrough).reshape(np.shape(t))
-
-
-def _bisect(f: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, iterations: int = 60) -> float:
-    """A root of f in [lo, hi], where f(lo) and f(hi) differ in sign."""
-    f_lo = f(np.array(lo))
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        f_mid = f(np.array(mid))
-        if np.sign(f_mid) == np.sign(f_lo):
-            lo, f_lo = mid, f_mid
+        states = np.empty((flat.size, self._b.size))  # e^{A t_k} b
+        steps = np.diff(flat)
+        if flat.size > 8 and np.all(np.abs(steps - steps[0]) <= 1e-12 * abs(flat[-1])):
+            # A uniform grid: e^{A t_(k+1)} b = e^{A h} e^{A t_k} b, one exponential in all.
+            propagate = expm(self._a * steps[0])
+            states[0] = expm(self._a * flat[0]) @ self._b
+            for k in range(1, flat.size):
+                states[k] = propagate @ states[k - 1]
         else:
-            hi = mid
-    return 0.5 * (lo + hi)
+            for k, tk in enumerate(flat):
+                states[k] = expm(self._a * tk) @ self._b
+        if order == 0:
+            row = solve(self._a.T, self._c)  # c A^-1
+            out = states @ row - row @ self._b + self._feedthrough
+        else:
+            out = states @ (self._c @ np.linalg.matrix_power(self._a, order - 1))
+        return out.reshape(np.shape(t))
 
 
-def _first_crossing(response: StepResponse, t: np.ndarray, y: np.ndarray, level: float) -> float:
-    index = int(np.argmax(y >= level))
-    if y[index] < level:
-        return float("nan")
-    if index == 0:
-        return float(t[0])
-    return _bisect(lambda s: response(s) / response.final_value - level, t[index - 1], t[index])
+def _refine_rows(f_and_slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+                 lo: np.ndarray, hi: np.ndarray, iterations: int = 14) -> np.ndarray:
+    """Per row, the root of f in [lo, hi], where f changes sign.
+
+    Newton steps on the exact f and f', kept inside a bracket that shrinks
+    every step; a step that would leave the bracket is replaced by bisection.
+    """
+    f_lo, _ = f_and_slope(lo)
+    x = 0.5 * (lo + hi)
+    for _ in range(iterations):
+        f, slope = f_and_slope(x)
+        same = np.sign(f) == np.sign(f_lo)
+        lo, f_lo, hi = np.where(same, x, lo), np.where(same, f, f_lo), np.where(same, hi, x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = x - f / slope
+        x = np.where((newton >= lo) & (newton <= hi), newton, 0.5 * (lo + hi))
+    return x
+
+
+def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> StepMetricRows:
+    """Metrics of the family y_c(t) = y(t) + c y''(t), one member per entry c of curvature.
+
+    y is the step response of a stable G with G(0) != 0; y_c is then the step
+    response of (1 + c s^2) G, so c = 0 gives the metrics of G itself. The family
+    shares one grid and one set of modes, so a sweep costs array operations only.
+    The grid (eight samples per shortest time constant, at least 1000) only
+    brackets the crossings; each is then located on the exact response.
+    All values are relative to the final value G(0), shared by the family.
+    """
+    c = np.asarray(curvature, dtype=float)
+    final = response.final_value
+    horizon = max(response.horizon(float(np.max(c))), response.horizon(float(np.min(c))))
+    samples = int(min(max(8.0 * horizon / response.time_scale(), 1000), _MAX_SAMPLES))
+    t = np.linspace(0.0, horizon, samples + 1)
+    base, curve = response.derivatives(t, (0, 2)) / final
+
+    def member(s: np.ndarray, rows: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
+        """d^order y_c and d^(order+1) y_c at s, relative to the final value."""
+        d = response.derivatives(s, (order, order + 1, order + 2, order + 3)) / final
+        return d[0] + c[rows] * d[2], d[1] + c[rows] * d[3]
+
+    rise, settling, overshoot, peak, peak_time = (np.empty(c.size) for _ in range(5))
+    chunk = max(1, _CELLS_PER_CHUNK // t.size)
+    for start in range(0, c.size, chunk):
+        rows = np.arange(start, min(start + chunk, c.size))
+        at = np.arange(rows.size)
+        y = base[None, :] + c[rows, None] * curve[None, :]
+
+        def crossing(level: float) -> np.ndarray:
+            index = np.argmax(y >= level, axis=1)
+            reached = y[at, index] >= level
+
+            def f(s):
+                value, slope = member(s, rows, 0)
+                return value - level, slope
+
+            found = _refine_rows(f, t[np.maximum(index - 1, 0)], t[index])
+            return np.where(reached, np.where(index == 0, t[0], found), np.nan)
+
+        rise[rows] = crossing(0.9) - crossing(0.1)
+
+        outside = np.abs(y - 1.0) > SETTLING_BAND
+        last = y.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
+
+        def band_edge(s):
+            value, slope = member(s, rows, 0)
+            side = np.sign(value - 1.0)
+            return side * (value - 1.0) - SETTLING_BAND, side * slope
+
+        edge = _refine_rows(band_edge, t[last], t[np.minimum(last + 1, samples)])
+        settling[rows] = np.where(outside.any(axis=1), edge, 0.0)
+
+        top = np.argmax(y, axis=1)
+        lo, hi = t[np.maximum(top - 1, 0)], t[np.minimum(top + 1, samples)]
+        slope_lo, slope_hi = member(lo, rows, 1)[0], member(hi, rows, 1)[0]
+        bracketed = (top > 0) & (top < samples) & (np.sign(slope_lo) != np.sign(slope_hi))
+        when = np.where(bracketed, _refine_rows(lambda s: member(s, rows, 1), lo, hi), t[top])
+        highest = np.maximum(member(when, rows, 0)[0], y[at, top])
+        peak[rows] = highest
+        overshoot[rows] = np.maximum(highest - 1.0, 0.0) * 100.0
+        peak_time[rows] = np.where(highest > 1.0, when, np.nan)
+    return StepMetricRows(rise, settling, overshoot, peak, peak_time)
 
 
 def step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | None:
@@ -177,38 +272,13 @@ def step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | No
     response = StepResponse(num, den)
     if not response.stable or response.final_value == 0.0:
         return None
-    horizon = response.horizon()
-    step = min(response.time_scale() / 20.0, horizon / 2000.0)
-    samples = int(min(max(horizon / step, 2000), _MAX_SAMPLES))
-    t = np.linspace(0.0, horizon, samples + 1)
-    y = response(t) / response.final_value
-
-    rise_time = _first_crossing(response, t, y, 0.9) - _first_crossing(response, t, y, 0.1)
-
-    outside = np.nonzero(np.abs(y - 1.0) > SETTLING_BAND)[0]
-    if outside.size == 0:
-        settling_time = 0.0
-    else:
-        last = int(outside[-1])
-        settling_time = _bisect(
-            lambda s: np.abs(response(s) / response.final_value - 1.0) - SETTLING_BAND,
-            t[last], t[min(last + 1, samples)],
-        )
-
-    peak_index = int(np.argmax(y))
-    peak_time = float(t[peak_index])
-    if 0 < peak_index < samples:
-        slope = response.derivative(t[peak_index - 1 : peak_index + 2]) / response.final_value
-        lo, hi = (peak_index - 1, peak_index) if slope[1] < 0 else (peak_index, peak_index + 1)
-        if np.sign(response.derivative(t[lo])) != np.sign(response.derivative(t[hi])):
-            peak_time = _bisect(lambda s: response.derivative(s), t[lo], t[hi])
-    peak = max(float(response(peak_time) / response.final_value), float(y[peak_index]))
-    overshoot = max(peak - 1.0, 0.0) * 100.0
+    rows = family_step_metrics(response, [0.0])
+    overshoot = float(rows.overshoot_pct[0])
     return StepMetrics(
-        rise_time_s=float(rise_time),
-        settling_time_s=float(settling_time),
-        overshoot_pct=float(overshoot),
-        peak=peak * response.final_value,
-        peak_time_s=peak_time if overshoot > 0 else None,
+        rise_time_s=float(rows.rise_time[0]),
+        settling_time_s=float(rows.settling_time[0]),
+        overshoot_pct=overshoot,
+        peak=float(rows.peak[0]) * response.final_value,
+        peak_time_s=None if overshoot == 0.0 else float(rows.peak_time[0]),
         final_value=response.final_value,
     )

@@ -24,9 +24,16 @@ NOMINAL_GAMMA = (2.5, 2.0, 2.0, 2.0)  # eq. (7)
 ASSIGNMENT_TOLERANCE = 1e-9
 
 
+def _plain(value):
+    """A Python float for a scalar, the array itself for a family."""
+    return float(value) if np.ndim(value) == 0 else value
+
+
 @dataclass(frozen=True)
 class TwoMassPlant:
     """Motor inertia Jm and load inertia Jl in kg m^2, shaft stiffness Ks in N m/rad.
+
+    The fields may also be numpy arrays (a family of plants, as in a sweep).
 
     The normalized model (13) is the plant Jm = q, Jl = 1 - q, Ks = 1 - q,
     for which w_a = 1 and the physical and normalized gains coincide.
@@ -45,17 +52,17 @@ class TwoMassPlant:
     @property
     def omega_a(self) -> float:
         """Anti-resonance w_a = sqrt(Ks / Jl) in rad/s, eq. (10)."""
-        return math.sqrt(self.Ks / self.Jl)
+        return _plain(np.sqrt(self.Ks / self.Jl))
 
     @property
     def omega_r(self) -> float:
         """Resonance w_r = sqrt(Ks (1/Jm + 1/Jl)) in rad/s, eq. (10)."""
-        return math.sqrt(self.Ks * (1.0 / self.Jm + 1.0 / self.Jl))
+        return _plain(np.sqrt(self.Ks * (1.0 / self.Jm + 1.0 / self.Jl)))
 
     @classmethod
     def from_q(cls, q: float) -> "TwoMassPlant":
         """The normalized model (13)-(14): w_a = 1, w_r = 1/sqrt(q)."""
-        if not 0.0 < q < 1.0:
+        if not np.all((0.0 < np.asarray(q)) & (np.asarray(q) < 1.0)):
             raise ValueError("q must lie in (0, 1)")
         return cls(Jm=q, Jl=1.0 - q, Ks=1.0 - q, normalized=True)
 
@@ -126,8 +133,8 @@ def tau_limits(gamma: Sequence[float]) -> tuple[float, float]:
     return math.sqrt(scale * rho / (1.0 + root)), math.sqrt(scale * (1.0 + root))
 
 
-def tau_roots(q: float, gamma: Sequence[float]) -> tuple[float, float]:
-    """The roots tau1 >= tau2 of (32), from the quadratic in tau^2.
+def tau_roots_unchecked(q, gamma: Sequence[float]):
+    """The roots tau1 >= tau2 of (32), elementwise over q; NaN where q < the bound.
 
     tau^2 = q g4 g3^2 g2^2 g1^2 (1 +- sqrt(1 - b/q)) / 2 with b = q_lower_bound;
     the smaller root is written as (...) (b/q) / (1 + sqrt(1 - b/q)), so that it
@@ -135,15 +142,29 @@ def tau_roots(q: float, gamma: Sequence[float]) -> tuple[float, float]:
     """
     g1, g2, g3, g4 = gamma
     bound = q_lower_bound(gamma)
+    q = np.asarray(q, dtype=float)
+    with np.errstate(invalid="ignore"):
+        root = np.sqrt((q - bound) / q)
+    scale = q * g4 * g3**2 * g2**2 * g1**2 / 2.0
+    return np.sqrt(scale * (1.0 + root)), np.sqrt(scale * (bound / q) / (1.0 + root))
+
+
+def tau_roots(q: float, gamma: Sequence[float]) -> tuple[float, float]:
+    """The roots tau1 >= tau2 of (32); InfeasibleDesign below the bound of (34)."""
+    bound = q_lower_bound(gamma)
     if q < bound:
         raise InfeasibleDesign(
             f"no m-IPD design: q = {q:.6g} is below the bound 4/(g4 g3^2 g2) = {bound:.6g} "
             f"of eq. (34) for gamma = {list(gamma)}, so (32) has no real tau. "
-            "For a small inertia ratio the IP controller is the paper's choice (controller: ip)."
+            "For a small inertia ratio the paper uses the IP controller instead."
         )
-    root = math.sqrt((q - bound) / q)
-    scale = q * g4 * g3**2 * g2**2 * g1**2 / 2.0
-    return math.sqrt(scale * (1.0 + root)), math.sqrt(scale * (bound / q) / (1.0 + root))
+    tau1, tau2 = tau_roots_unchecked(q, gamma)
+    return float(tau1), float(tau2)
+
+
+def admissible(tau, tau_min: float, tau_max: float):
+    """a_0 > 0 in (29): tau strictly inside (tau_min, tau_max); elementwise."""
+    return (tau_min < tau) & (tau < tau_max)
 
 
 def characteristic_coefficients(q: float, tau: float, gamma: Sequence[float]) -> np.ndarray:
@@ -153,6 +174,18 @@ def characteristic_coefficients(q: float, tau: float, gamma: Sequence[float]) ->
     return coefficients_from_ratios(gamma, tau, a0)
 
 
+def characteristic_coefficients_rows(q: np.ndarray, tau: np.ndarray, gamma: Sequence[float]) -> np.ndarray:
+    """characteristic_coefficients for arrays of q and tau: shape (len(q), 6), a5..a0 per row.
+
+    Each row is a_0(q, tau) times the unit polynomial of (A.8) at tau, a_k = a_0 tau^k u_k.
+    """
+    unit = coefficients_from_ratios(gamma, 1.0, 1.0)  # u5..u0
+    powers = np.arange(unit.size - 1, -1, -1)
+    g1, g2, g3, g4 = gamma
+    a0 = (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
+    return a0[:, None] * unit[None, :] * tau[:, None] ** powers[None, :]
+
+
 def gains_from_coefficients(coefficients: Sequence[float], q: float) -> MipdGains:
     """Solve (26) for the normalized gains.
 
@@ -160,7 +193,8 @@ def gains_from_coefficients(coefficients: Sequence[float], q: float) -> MipdGain
     T_d* = a5 / q directly; rows 3 and 4 are the consistency conditions (27)-(28),
     checked afterwards on the rebuilt loop.
     """
-    a5, a4, a3, a2, a1, a0 = coefficients
+    a = np.asarray(coefficients, dtype=float)
+    a5, a4, a1, a0 = a[..., 0], a[..., 1], a[..., 4], a[..., 5]
     return MipdGains(Kp=a1, Ki=a0, Kd=a4 - q, Td=a5 / q)
 
 
@@ -200,22 +234,19 @@ def _choose_tau(q: float, gamma: Sequence[float]) -> TauChoice:
     tau_min, tau_max = tau_limits(gamma)
     tau1, tau2 = tau_roots(q, gamma)
 
-    def admissible(tau: float) -> bool:
-        return tau_min < tau < tau_max  # a_0 > 0 in (29)
-
     def why_not(tau: float) -> str:
         side = "above tau_max" if tau >= tau_max else "below tau_min"
         return f"{tau:.6g} lies {side} = {tau_max if tau >= tau_max else tau_min:.6g}, so a0 < 0 in (29)"
 
-    if admissible(tau2):
+    if admissible(tau2, tau_min, tau_max):
         if tau1 == tau2:
             reason = "tau1 = tau2: (32) has a double root at the bound of (34)"
-        elif admissible(tau1):
+        elif admissible(tau1, tau_min, tau_max):
             reason = "tau1 is admissible too but gives the slower response; tau2 is the paper's choice"
         else:
             reason = "tau1 not used: " + why_not(tau1)
         return TauChoice(tau1, tau2, tau_min, tau_max, "tau2", reason)
-    if admissible(tau1):
+    if admissible(tau1, tau_min, tau_max):
         return TauChoice(tau1, tau2, tau_min, tau_max, "tau1", "tau2 not used: " + why_not(tau2))
     raise InfeasibleDesign(
         f"no m-IPD design for q = {q:.6g}, gamma = {list(gamma)}: neither root of (32) is admissible "
@@ -223,22 +254,31 @@ def _choose_tau(q: float, gamma: Sequence[float]) -> TauChoice:
     )
 
 
-def verify_assignment(q: float, gains: MipdGains, gamma: Sequence[float], tau: float) -> float:
-    """Rebuild (19) from the gains and compare its ratios and tau with the assignment.
+def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau) -> np.ndarray:
+    """Largest relative error of the ratios and tau of closed-loop polynomials (rows) against the assignment."""
+    achieved = np.concatenate(
+        (characteristic_ratios(closed_high_first), np.atleast_1d(time_constant(closed_high_first))[..., None]
+         if np.ndim(closed_high_first) == 2 else [time_constant(closed_high_first)]), axis=-1,
+    )
+    wanted = np.concatenate((np.broadcast_to(np.asarray(gamma, float), achieved[..., :-1].shape),
+                             np.asarray(tau, float)[..., None] if np.ndim(tau) else [tau]), axis=-1)
+    return np.max(np.abs(achieved / wanted - 1.0), axis=-1)
 
-    Returns the largest relative error; raises VerificationError above 1e-9,
-    which can only mean a bug in the design equations.
-    """
-    closed = closed_loop_polynomial(q, gains)
-    achieved = np.append(characteristic_ratios(closed), time_constant(closed))
-    wanted = np.append(np.asarray(gamma, dtype=float), tau)
-    error = float(np.max(np.abs(achieved / wanted - 1.0)))
-    if not error <= ASSIGNMENT_TOLERANCE:
+
+def check_assignment(error, context: str) -> None:
+    """Raise VerificationError above 1e-9: that can only mean a bug in the design equations."""
+    worst = float(np.max(error))
+    if not worst <= ASSIGNMENT_TOLERANCE:
         raise VerificationError(
-            f"internal check failed: the loop rebuilt from the gains has gamma = "
-            f"{achieved[:-1].tolist()}, tau = {achieved[-1]!r}, not {list(gamma)}, {tau!r} "
-            f"(relative error {error:.3g} > {ASSIGNMENT_TOLERANCE:g})"
+            f"internal check failed: the loop rebuilt from the gains misses the assigned gamma and tau "
+            f"by {worst:.3g} (relative, > {ASSIGNMENT_TOLERANCE:g}) for {context}"
         )
+
+
+def verify_assignment(q: float, gains: MipdGains, gamma: Sequence[float], tau: float) -> float:
+    """Rebuild (19) from the gains and compare its ratios and tau with the assignment."""
+    error = float(assignment_error(closed_loop_polynomial(q, gains), gamma, tau))
+    check_assignment(error, f"q = {q!r}, gamma = {list(gamma)}")
     return error
 
 

@@ -1,0 +1,168 @@
+"""The nominal m-IPD design over a family of plants, vectorized (Figs. 8, 11, 12, 14).
+
+Every step of `design_mipd` and `assess_mipd` runs on arrays here: the closed
+forms (29)-(32) elementwise, the margins on stacks of loops, and the step
+metrics by time scaling. With the ratios fixed, the load response
+K_i*/P(s) = 1/P_1(tau s) is the unit-tau response f stretched by tau (Theorem 4
+of paper 001), so its metrics are those of f times tau. The drive response is
+(s^2 + 1) times the load response; in the scaled time u = t/tau it is
+    y_drive(u) = f(u) + f''(u) / tau^2,
+a one-parameter family on one shared grid (`family_step_metrics`).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from ..errors import InfeasibleDesign
+from . import polybatch as pb
+from .margins import loop_margins_rows
+from .ratios import coefficients_from_ratios
+from .response import StepResponse, family_step_metrics
+from .twomass import (
+    MipdGains,
+    TwoMassPlant,
+    admissible,
+    assignment_error,
+    characteristic_coefficients_rows,
+    check_assignment,
+    gains_from_coefficients,
+    physical_gains,
+    q_lower_bound,
+    tau_limits,
+    tau_roots_unchecked,
+)
+
+Progress = Callable[[int, int], None]
+CHUNK = 2_000
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """One entry per plant; NaN (and stable = False) where the design is infeasible.
+
+    Times are normalized (t* = w_a t) in the fields without `_s`; the `_s`
+    fields are physical seconds. Frequencies are not reported per row.
+    """
+
+    plants: TwoMassPlant  # fields are arrays
+    gamma: tuple[float, ...]
+    q_bound: float
+    tau_min: float
+    tau_max: float
+    feasible: np.ndarray
+    tau1: np.ndarray
+    tau2: np.ndarray
+    tau: np.ndarray  # the root used, tau2 where admissible, else tau1
+    chosen: np.ndarray  # 2, 1, or 0 for none
+    gains: MipdGains  # normalized, arrays
+    physical_gains: MipdGains  # arrays
+    phase_margin_deg: np.ndarray
+    gain_margin: np.ndarray
+    ms: np.ndarray
+    mt: np.ndarray
+    stable: np.ndarray
+    load_rise_time: np.ndarray
+    load_settling_time: np.ndarray
+    load_overshoot_pct: np.ndarray
+    drive_rise_time: np.ndarray
+    drive_settling_time: np.ndarray
+    drive_overshoot_pct: np.ndarray
+
+
+def _loop_rows(q: np.ndarray, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
+    """Numerators and denominators of (35) per row, highest power first (see loop_polynomials)."""
+    ones, zeros = np.ones_like(q), np.zeros_like(q)
+    controller_num = np.stack([gains.Ki, gains.Kp, gains.Kd], axis=1)  # ascending
+    controller_den = np.stack([zeros, ones, gains.Td], axis=1)
+    plant_num = np.stack([ones, zeros, ones], axis=1)
+    plant_den = np.stack([zeros, ones, zeros, q], axis=1)
+    numerator = pb.polymul(plant_num, controller_num)
+    denominator = pb.polymul(plant_den, controller_den)
+    return numerator[:, ::-1], denominator[:, ::-1]
+
+
+def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None) -> SweepResult:
+    """The nominal m-IPD design and its checks for every plant of the family."""
+    gamma = tuple(float(g) for g in gamma)
+    q = np.atleast_1d(np.asarray(plants.q, dtype=float))
+    size = q.size
+    try:
+        tau_min, tau_max = tau_limits(gamma)
+    except InfeasibleDesign:
+        tau_min = tau_max = float("nan")
+    tau1, tau2 = tau_roots_unchecked(q, gamma)
+    ok2, ok1 = admissible(tau2, tau_min, tau_max), admissible(tau1, tau_min, tau_max)
+    chosen = np.where(ok2, 2, np.where(ok1, 1, 0))
+    feasible = (chosen > 0) & (q < 1.0)
+    tau = np.where(chosen == 2, tau2, np.where(chosen == 1, tau1, np.nan))
+
+    def full(fill=np.nan):
+        return np.full(size, fill, dtype=float)
+
+    columns = {name: full() for name in (
+        "pm", "gm", "ms", "mt", "load_rise", "load_settle", "load_over",
+        "drive_rise", "drive_settle", "drive_over", "Kp", "Ki", "Kd", "Td")}
+    stable = np.zeros(size, dtype=bool)
+    index = np.nonzero(feasible)[0]
+    if index.size:
+        coefficients = characteristic_coefficients_rows(q[index], tau[index], gamma)
+        gains = gains_from_coefficients(coefficients, q[index])
+        numerator, denominator = _loop_rows(q[index], gains)
+        closed = np.zeros_like(denominator)
+        closed[:, -numerator.shape[1]:] += numerator
+        closed += denominator
+        check_assignment(assignment_error(closed, gamma, tau[index]), "a q sweep")
+        for name in ("Kp", "Ki", "Kd", "Td"):
+            columns[name][index] = getattr(gains, name)
+
+        unit = StepResponse([1.0], coefficients_from_ratios(gamma, 1.0, 1.0))
+        load = family_step_metrics(unit, [0.0])
+
+        def checks(part: slice):
+            return part, loop_margins_rows(numerator[part], denominator[part], with_poles=False), \
+                family_step_metrics(unit, 1.0 / tau[index[part]] ** 2)
+
+        # LAPACK and large array operations release the GIL: two threads use both cores.
+        parts = [slice(start, start + CHUNK) for start in range(0, index.size, CHUNK)]
+        done = 0
+        with ThreadPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+            futures = [pool.submit(checks, part) for part in parts]
+            for future in as_completed(futures):
+                part, margins, drive = future.result()
+                rows = index[part]
+                columns["pm"][rows] = margins.phase_margin_deg
+                columns["gm"][rows] = margins.gain_margin
+                columns["ms"][rows] = margins.ms
+                columns["mt"][rows] = margins.mt
+                stable[rows] = margins.stable
+                scale = tau[rows]
+                columns["load_rise"][rows] = load.rise_time[0] * scale
+                columns["load_settle"][rows] = load.settling_time[0] * scale
+                columns["load_over"][rows] = load.overshoot_pct[0]
+                columns["drive_rise"][rows] = drive.rise_time * scale
+                columns["drive_settle"][rows] = drive.settling_time * scale
+                columns["drive_over"][rows] = drive.overshoot_pct
+                done += rows.size
+                if progress:
+                    progress(done, index.size)
+    normalized = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])
+    unstable = ~stable
+    for name in ("load_rise", "load_settle", "load_over", "drive_rise", "drive_settle", "drive_over"):
+        columns[name][unstable] = np.nan
+    return SweepResult(
+        plants=plants, gamma=gamma, q_bound=q_lower_bound(gamma), tau_min=tau_min, tau_max=tau_max,
+        feasible=feasible, tau1=tau1, tau2=tau2, tau=tau, chosen=chosen,
+        gains=normalized, physical_gains=physical_gains(normalized, plants),
+        phase_margin_deg=columns["pm"], gain_margin=columns["gm"], ms=columns["ms"], mt=columns["mt"],
+        stable=stable,
+        load_rise_time=columns["load_rise"], load_settling_time=columns["load_settle"],
+        load_overshoot_pct=columns["load_over"],
+        drive_rise_time=columns["drive_rise"], drive_settling_time=columns["drive_settle"],
+        drive_overshoot_pct=columns["drive_over"],
+    )
