@@ -136,6 +136,8 @@ def _fmt(value: Any, unit: str = "") -> str:
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
+        if math.isnan(value):
+            return "-"
         if math.isinf(value):
             return "inf"
         return f"{value:.6g}{(' ' + unit) if unit else ''}"
@@ -206,3 +208,98 @@ def design_tables(data: dict[str, Any]) -> list:
     for warning in data["warnings"]:
         renderables.append(Text("warning: " + warning, style="yellow"))
     return renderables
+
+
+# -- sweeps ---------------------------------------------------------------------
+def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
+    """Ordered columns of a sweep; `parameter` names the swept physical field, if any.
+
+    Times without `_s` are normalized (t* = w_a t); with a physical sweep the
+    physical gains and times in seconds follow.
+    """
+    import numpy as np
+
+    plants, omega_a = result.plants, np.broadcast_to(result.plants.omega_a, result.q_values.shape)
+    columns: dict[str, Any] = {}
+    if parameter:
+        columns[parameter] = np.broadcast_to(getattr(plants, parameter), result.q_values.shape)
+    columns.update({
+        "q": result.q_values, "feasible": result.feasible,
+        "tau1": result.tau1, "tau2": result.tau2, "tau": result.tau,
+        "Kp": result.gains.Kp, "Ki": result.gains.Ki, "Kd": result.gains.Kd, "Td": result.gains.Td,
+        "phase_margin_deg": result.phase_margin_deg, "gain_margin": result.gain_margin,
+        "ms": result.ms, "mt": result.mt, "stable": result.stable,
+        "load_overshoot_pct": result.load_overshoot_pct, "load_rise_time": result.load_rise_time,
+        "load_settling_time": result.load_settling_time,
+        "drive_overshoot_pct": result.drive_overshoot_pct, "drive_rise_time": result.drive_rise_time,
+        "drive_settling_time": result.drive_settling_time,
+    })
+    if parameter:
+        physical = result.physical_gains
+        columns.update({
+            "omega_a": omega_a, "omega_r": np.broadcast_to(plants.omega_r, omega_a.shape),
+            "Kp_physical": physical.Kp, "Ki_physical": physical.Ki,
+            "Kd_physical": physical.Kd, "Td_physical_s": physical.Td,
+            "tau_s": result.tau / omega_a,
+            "load_rise_time_s": result.load_rise_time / omega_a,
+            "load_settling_time_s": result.load_settling_time / omega_a,
+            "drive_rise_time_s": result.drive_rise_time / omega_a,
+            "drive_settling_time_s": result.drive_settling_time / omega_a,
+        })
+    return columns
+
+
+def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any]) -> str:
+    """{..meta.., "rows": [{column: value}]}; NaN and inf become null."""
+    names = list(columns)
+    lists = [columns[n].tolist() for n in names]
+    rows = [
+        {n: (None if isinstance(v, float) and not math.isfinite(v) else v) for n, v in zip(names, values)}
+        for values in zip(*lists)
+    ]
+    return to_json({**meta, "rows": rows})
+
+
+def sweep_to_csv(columns: dict[str, Any]) -> str:
+    """One header line, one row per point; NaN is an empty cell, an unbounded gain margin `inf`."""
+    names = list(columns)
+    lists = [columns[n].tolist() for n in names]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(names)
+    writer.writerows(["" if v != v else v for v in values] for values in zip(*lists))
+    return buffer.getvalue()
+
+
+def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) -> list:
+    """A rich table of at most `limit` evenly spaced rows of the sweep."""
+    from rich.table import Table
+    from rich.text import Text
+
+    import numpy as np
+
+    size = len(columns["q"])
+    shown = np.unique(np.linspace(0, size - 1, min(size, limit)).round().astype(int))
+    headers = {"q": "q", "feasible": "ok", "tau": "tau", "Kp": "Kp*", "Ki": "Ki*", "Kd": "Kd*", "Td": "Td*",
+               "phase_margin_deg": "PM deg", "gain_margin": "GM", "ms": "Ms",
+               "drive_overshoot_pct": "OS drive %", "drive_rise_time": "rise drive"}
+    first = next(iter(columns))
+    if first != "q":
+        headers = {first: first, **headers}
+    from rich import box
+
+    table = Table(title=f"m-IPD sweep, gamma = {meta['gamma']}", title_justify="left",
+                  box=box.SIMPLE_HEAD, pad_edge=False)
+    for header in headers.values():
+        table.add_column(header, justify="right")
+
+    def short(value: Any) -> str:
+        return f"{value:.4g}" if isinstance(value, float) and math.isfinite(value) else _fmt(value)
+
+    for i in shown:
+        table.add_row(*(short(columns[n][i].item()) for n in headers))
+    notes = [table]
+    if len(shown) < size:
+        notes.append(Text(f"{len(shown)} of {size} rows shown; --format csv or json gives them all"))
+    notes.append(Text(f"q bound of (34): {meta['q_bound']:.6g}; tau_min, tau_max = {_fmt(meta['tau_min'])}, {_fmt(meta['tau_max'])}"))
+    return notes

@@ -155,6 +155,21 @@ class PlantSpec(_Strict):
             return TwoMassPlant.from_q(self.q)
         return TwoMassPlant(Jm=self.Jm, Jl=self.Jl, Ks=self.Ks)
 
+    def family(self, parameter: str, values) -> TwoMassPlant:
+        """This plant with one field replaced by an array of values, the others held."""
+        fields = ("q",) if self.q is not None else ("Jm", "Jl", "Ks")
+        if parameter not in fields:
+            raise SpecError(
+                f"--param {parameter}: this spec's plant is given by {', '.join(fields)}; sweep one of those"
+            )
+        if parameter == "q":
+            if not all(0.0 < v < 1.0 for v in (values.min(), values.max())):
+                raise SpecError("--param q: the values must lie in (0, 1)")
+            return TwoMassPlant.from_q(values)
+        held = {name: getattr(self, name) for name in fields}
+        held[parameter] = values
+        return TwoMassPlant(**held)
+
 
 class TargetSpec(_Strict):
     rise_time: Positive = Field(description="wanted 10-90 % rise time of the output speed, s")

@@ -74,6 +74,10 @@ class SweepResult:
     drive_settling_time: np.ndarray
     drive_overshoot_pct: np.ndarray
 
+    @property
+    def q_values(self) -> np.ndarray:
+        return np.atleast_1d(np.asarray(self.plants.q, dtype=float))
+
 
 def _loop_rows(q: np.ndarray, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
     """Numerators and denominators of (35) per row, highest power first (see loop_polynomials)."""
