@@ -63,8 +63,8 @@ def guarded(command: Callable) -> Callable:
     def wrapper(*args, **kwargs):
         try:
             return command(*args, **kwargs)
-        except typer.Exit:
-            raise
+        except (typer.Exit, typer.Abort, typer.BadParameter):
+            raise  # Typer's own: exit codes 0/1 and 2 with a usage message
         except CdmError as exc:
             _fail(str(exc), exc.exit_code)
         except Exception as exc:  # a bug: say so briefly, exit 4

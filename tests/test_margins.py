@@ -97,3 +97,18 @@ def test_biproper_loop_ms_includes_infinity():
     assert np.max(np.abs(1 / (1 + L))) < 10
     assert m.ms == pytest.approx(10.0, rel=1e-12)
     assert m.ms_frequency_rad_s == math.inf
+
+
+def test_rows_agree_with_one_loop_at_a_time():
+    """loop_margins_rows on a stack equals loop_margins row by row (the sweep relies on it)."""
+    from cdm_cli.core.margins import loop_margins_rows
+
+    qs = np.linspace(0.25, 0.95, 15)
+    loops = [loop_polynomials(q, design_mipd(TwoMassPlant.from_q(q)).gains) for q in qs]
+    rows = loop_margins_rows(np.array([n for n, _ in loops]), np.array([d for _, d in loops]))
+    for k, (num, den) in enumerate(loops):
+        single = loop_margins(num, den)
+        assert rows.phase_margin_deg[k] == single.phase_margin_deg
+        assert rows.gain_margin[k] == single.gain_margin
+        assert rows.ms[k] == single.ms and rows.mt[k] == single.mt
+        assert bool(rows.stable[k]) is single.stable

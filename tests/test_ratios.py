@@ -86,3 +86,26 @@ def test_hurwitz_agrees_with_roots_away_from_the_boundary(roots):
     full = roots + [r.conjugate() for r in roots if abs(r.imag) > 1e-9]
     coefficients = np.real(np.poly(full))
     assert is_hurwitz(coefficients) is all(r.real < 0 for r in roots)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.lists(st.floats(-0.5, 3.0), min_size=6, max_size=6), min_size=1, max_size=40))
+def test_row_wise_hurwitz_agrees_with_the_exact_test(rows):
+    from cdm_cli.core.ratios import is_hurwitz_rows
+
+    coefficients = np.array(rows)
+    coefficients[:, 0] = np.where(coefficients[:, 0] == 0, 1.0, coefficients[:, 0])
+    expected = [is_hurwitz(row) for row in coefficients]
+    assert is_hurwitz_rows(coefficients).tolist() == expected
+
+
+def test_row_wise_hurwitz_on_stable_designs():
+    """Nominal 5th-order polynomials at many tau are all stable; the same with gamma_2 = 0.5 are not
+    (Theorem 3 of paper 001: gamma_1 gamma_2 <= 1)."""
+    from cdm_cli.core.ratios import is_hurwitz_rows
+
+    taus = np.linspace(0.1, 10, 50)
+    stable = np.array([coefficients_from_ratios([2.5, 2, 2, 2], t) for t in taus])
+    unstable = np.array([coefficients_from_ratios([1.5, 0.5, 2, 2], t) for t in taus])
+    assert is_hurwitz_rows(stable).all()
+    assert not is_hurwitz_rows(unstable).any()

@@ -79,3 +79,29 @@ def test_theorem_4_time_scaling(gammas, tau):
     assert m2.rise_time_s == pytest.approx(tau * m1.rise_time_s, rel=1e-8)
     assert m2.settling_time_s == pytest.approx(tau * m1.settling_time_s, rel=1e-8)
     assert m2.overshoot_pct == pytest.approx(m1.overshoot_pct, rel=1e-6, abs=1e-9)
+
+
+def test_double_pole_closed_form():
+    """4/(s+2)^2: y = 1 - e^(-2t)(1 + 2t); with u = 2t the 10 % and 90 % levels are the roots of
+    e^-u (1 + u) = 0.9 and 0.1, u = 0.531812 and 3.889720, so the rise time is 1.678954."""
+    m = step_metrics([1.0], [0.25, 1.0, 1.0])
+    assert m.rise_time_s == pytest.approx((3.8897202 - 0.5318116) / 2, abs=1e-6)
+    assert m.overshoot_pct == 0.0
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(1.6, 3.5), min_size=2, max_size=5), st.lists(st.floats(0.0, 0.5), min_size=1, max_size=4))
+def test_family_metrics_equal_the_metrics_of_each_member(gammas, curvatures):
+    """y + c y'' is the step response of (1 + c s^2) G: both routes must give the same metrics."""
+    from cdm_cli.core.response import family_step_metrics
+
+    den = coefficients_from_ratios(gammas, 1.0)
+    base = StepResponse([den[-1]], den)
+    if not base.stable:
+        return
+    rows = family_step_metrics(base, curvatures)
+    for k, c in enumerate(curvatures):
+        single = step_metrics(np.polymul([c, 0.0, 1.0], [den[-1]]), den)
+        assert rows.rise_time[k] == pytest.approx(single.rise_time_s, rel=1e-9)
+        assert rows.settling_time[k] == pytest.approx(single.settling_time_s, rel=1e-9)
+        assert rows.overshoot_pct[k] == pytest.approx(single.overshoot_pct, rel=1e-7, abs=1e-9)

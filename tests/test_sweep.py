@@ -1,0 +1,136 @@
+"""cdm sweep-q: agreement with cdm design, infeasible rows, physical sweeps, pictures, bad options."""
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+
+runner = CliRunner()
+SPECS = Path(__file__).parent.parent / "specs"
+
+REQUIRED_COLUMNS = [
+    "q", "tau1", "tau2", "Kp", "Ki", "Kd", "Td", "phase_margin_deg", "gain_margin", "ms", "mt", "stable",
+    "load_overshoot_pct", "load_rise_time", "drive_overshoot_pct", "drive_rise_time", "feasible",
+]
+
+
+def _sweep(*args):
+    result = runner.invoke(app, ["sweep-q", *args, "--format", "json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def _design(spec_text, tmp_path):
+    spec = tmp_path / "point.yaml"
+    spec.write_text(spec_text)
+    result = runner.invoke(app, ["design", str(spec), "--format", "json"])
+    assert result.exit_code in (0, 1), result.output
+    return json.loads(result.stdout)
+
+
+def _close(a, b, rel):
+    if a is None or b is None:
+        return a is b
+    return a == pytest.approx(b, rel=rel, abs=1e-12)
+
+
+def test_rows_agree_with_cdm_design(tmp_path):
+    """Each row is the design `cdm design` computes for the same q, to 1e-9 relative."""
+    data = _sweep("--q-min", "0.26", "--q-max", "0.9", "--points", "6", "--gamma", "2.5,2,2,2")
+    for row in data["rows"]:
+        single = _design(f"plant:\n  q: {row['q']!r}\n", tmp_path)
+        for gain in ("Kp", "Ki", "Kd", "Td"):
+            assert _close(row[gain], single["gains"]["normalized"][gain], 1e-12)
+        assert row["tau2"] == pytest.approx(single["tau"]["tau2"], rel=1e-14)
+        robustness = single["robustness"]
+        assert row["phase_margin_deg"] == pytest.approx(robustness["phase_margin_deg"], abs=1e-9)
+        for key in ("gain_margin", "ms", "mt", "stable"):
+            assert _close(row[key], robustness[key], 1e-9), key
+        for output in ("load", "drive"):
+            metrics = single["response"][output]
+            assert row[f"{output}_rise_time"] == pytest.approx(metrics["rise_time_s"], rel=1e-9)
+            assert row[f"{output}_settling_time"] == pytest.approx(metrics["settling_time_s"], rel=1e-9)
+            assert row[f"{output}_overshoot_pct"] == pytest.approx(metrics["overshoot_pct"], abs=1e-9)
+
+
+def test_range_across_the_bound_keeps_infeasible_rows():
+    data = _sweep("--q-min", "0.1", "--q-max", "0.4", "--points", "7")
+    assert [row["q"] for row in data["rows"]] == pytest.approx(np.linspace(0.1, 0.4, 7))
+    for row in data["rows"]:
+        assert row["feasible"] is (row["q"] >= 0.25)
+        if not row["feasible"]:
+            assert row["Kp"] is None and row["tau2"] is None and row["stable"] is False
+    assert data["q_bound"] == 0.25
+
+
+def test_general_bound_of_34_follows_gamma():
+    """q >= 4/(g4 g3^2 g2): 4/(3 * 2.2^2 * 2) = 0.1377..."""
+    data = _sweep("--q-min", "0.1", "--q-max", "0.2", "--points", "11", "--gamma", "2.5,2,2.2,3")
+    bound = 4 / (3 * 2.2**2 * 2)
+    assert data["q_bound"] == pytest.approx(bound, rel=1e-15)
+    assert all(row["feasible"] is (row["q"] >= bound) for row in data["rows"])
+
+
+def test_physical_parameter_sweep_matches_design(tmp_path):
+    data = _sweep(str(SPECS / "benchmark-drive.yaml"), "--param", "Jl", "--from", "0.001", "--to", "0.003",
+                  "--points", "3")
+    assert data["parameter"] == "Jl"
+    for row in data["rows"]:
+        single = _design(f"plant:\n  Jm: 4.016e-3\n  Jl: {row['Jl']!r}\n  Ks: 39.2\n", tmp_path)
+        assert row["q"] == pytest.approx(single["plant"]["q"], rel=1e-15)
+        assert row["omega_a"] == pytest.approx(single["plant"]["omega_a"], rel=1e-15)
+        for gain in ("Kp", "Ki", "Kd"):
+            assert row[f"{gain}_physical"] == pytest.approx(single["gains"]["physical"][gain], rel=1e-12)
+        assert row["Td_physical_s"] == pytest.approx(single["gains"]["physical"]["Td"], rel=1e-12)
+        assert row["load_rise_time_s"] == pytest.approx(single["response"]["load"]["rise_time_s"], rel=1e-9)
+        assert row["drive_rise_time_s"] == pytest.approx(single["response"]["drive"]["rise_time_s"], rel=1e-9)
+
+
+def test_csv_columns_and_unbounded_gain_margin():
+    result = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.3", "--points", "5", "-f", "csv"])
+    rows = list(csv.DictReader(io.StringIO(result.stdout)))
+    assert set(REQUIRED_COLUMNS) <= set(rows[0])
+    assert rows[0]["feasible"] == "False" and rows[0]["Kp"] == ""
+    assert rows[2]["q"] == "0.25" and rows[2]["gain_margin"] == "inf"  # no genuine phase crossing
+
+
+@pytest.mark.parametrize("suffix, signature", [(".png", b"\x89PNG"), (".svg", b"<?xml")])
+def test_plot_is_written(tmp_path, suffix, signature):
+    picture = tmp_path / f"sweep{suffix}"
+    result = runner.invoke(app, ["sweep-q", "--points", "40", "--q-min", "0.2", "-f", "csv", "-o",
+                                 str(tmp_path / "s.csv"), "--plot", str(picture)])
+    assert result.exit_code == 0, result.output
+    assert picture.read_bytes().startswith(signature) and picture.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--q-min", "0.9", "--q-max", "0.5"], "--q-min <= --q-max"),
+        (["--q-min", "0", "--q-max", "0.5"], "0 < --q-min"),
+        (["--q-max", "1.0"], "< 1"),
+        (["--gamma", "2.5,2,2"], "four positive"),
+        (["--gamma", "2.5,x,2,2"], "comma-separated"),
+        (["--gamma", "2.5,-2,2,2"], "four positive"),
+        (["--param", "Jl"], "need a SPEC"),
+        (["--points", "0"], "points"),
+        (["--plot", "out.pdf"], ".png or .svg"),
+        ([str(SPECS / "benchmark-drive.yaml"), "--param", "Kss", "--from", "1", "--to", "2"], "Jm, Jl, Ks"),
+        ([str(SPECS / "benchmark-drive.yaml"), "--param", "Jl", "--from", "-1", "--to", "2"], "positive"),
+        ([str(SPECS / "benchmark-drive.yaml")], "--param, --from and --to"),
+        ([str(SPECS / "paper-q04.yaml"), "--param", "q", "--from", "0.5", "--to", "1.5"], "(0, 1)"),
+    ],
+)
+def test_bad_options_exit_2_and_write_nothing(args, message, tmp_path):
+    out = tmp_path / "s.csv"
+    result = runner.invoke(app, ["sweep-q", *args, "-o", str(out)])
+    assert result.exit_code == 2
+    assert message in result.output
+    assert "Traceback" not in result.output
+    assert not out.exists()
