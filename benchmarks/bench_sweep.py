@@ -1,0 +1,103 @@
+"""`cdm sweep-q` against the loop a user would write with python-control.
+
+The baseline is, for each q: the closed form of the m-IPD design (32), (29),
+(26), then `control.margin` on the loop (35) and `control.step_info` on the
+drive and load speed responses. Both run side by side in this one process,
+on the same q values; the script prints their per-point times, the ratio,
+the whole-command wall time of `cdm sweep-q` with 10,000 points (start-up
+included), and the largest differences of phase margin and gains.
+
+    python benchmarks/bench_sweep.py [--points 10000] [--baseline-points 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+
+def baseline(qs: np.ndarray, gamma=(2.5, 2.0, 2.0, 2.0)) -> dict[str, np.ndarray]:
+    """The straightforward per-point loop."""
+    import control
+
+    g1, g2, g3, g4 = gamma
+    out = {k: np.full(qs.size, np.nan) for k in ("Kp", "Ki", "Kd", "Td", "pm", "gm")}
+    for i, q in enumerate(qs):
+        bound = 4 / (g4 * g3**2 * g2)
+        if q < bound:
+            continue
+        tau = np.sqrt(q * g4 * g3**2 * g2**2 * g1**2 / 2 * (1 - np.sqrt(1 - bound / q)))
+        a0 = (1 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1)
+        a5 = a0 * tau**5 / (g4 * g3**2 * g2**3 * g1**4)
+        a4 = a0 * tau**4 / (g3 * g2**2 * g1**3)
+        Kp, Ki, Kd, Td = a0 * tau, a0, a4 - q, a5 / q
+        loop = control.tf([1, 0, 1], [q, 0, 1, 0]) * control.tf([Kd, Kp, Ki], [Td, 1, 0])
+        gm, pm, _, _ = control.margin(loop)
+        closed = np.polyadd(np.polymul([q, 0, 1, 0], [Td, 1, 0]), np.polymul([1, 0, 1], [Kd, Kp, Ki]))
+        control.step_info(control.tf([Ki], closed))
+        control.step_info(control.tf(np.polymul([Ki], [1, 0, 1]), closed))
+        out["Kp"][i], out["Ki"][i], out["Kd"][i], out["Td"][i], out["pm"][i], out["gm"][i] = Kp, Ki, Kd, Td, pm, gm
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=10_000)
+    parser.add_argument("--baseline-points", type=int, default=2_000)
+    parser.add_argument("--runs", type=int, default=5)
+    args = parser.parse_args()
+
+    from cdm_cli.core.sweep import sweep_mipd
+    from cdm_cli.core.twomass import TwoMassPlant
+
+    import control  # noqa: F401  (import cost kept out of the per-point timing)
+
+    qs = np.linspace(0.25, 0.95, args.baseline_points)
+    warnings.simplefilter("ignore")
+    start = time.perf_counter()
+    reference = baseline(qs)
+    baseline_time = time.perf_counter() - start
+    start = time.perf_counter()
+    ours = sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2.0, 2.0, 2.0))
+    sweep_time = time.perf_counter() - start
+
+    per_point_base = baseline_time / qs.size
+    per_point_ours = sweep_time / qs.size
+    print(f"same {qs.size} q values in one process:")
+    print(f"  python-control loop   {baseline_time:8.3f} s   {per_point_base * 1e3:8.4f} ms/point")
+    print(f"  cdm sweep core        {sweep_time:8.3f} s   {per_point_ours * 1e3:8.4f} ms/point")
+    print(f"  ratio                 {per_point_base / per_point_ours:8.1f}x")
+
+    gains = max(float(np.nanmax(np.abs(getattr(ours.gains, k) / reference[k] - 1))) for k in ("Kp", "Ki", "Kd", "Td"))
+    pm_difference = float(np.nanmax(np.abs(ours.phase_margin_deg - reference["pm"])))
+    nonsense = int(np.sum(reference["gm"] < 1e-6))
+    print(f"  largest gain difference      {gains:.2e} (relative)")
+    print(f"  largest phase margin difference {pm_difference:.2e} deg")
+    print(f"  points where control.margin reports a gain margin below 1e-6: {nonsense} (cdm: {int(np.sum(ours.gain_margin < 1e-6))})")
+
+    cdm = shutil.which("cdm")
+    command = ([cdm] if cdm else [sys.executable, "-m", "cdm_cli"]) + [
+        "sweep-q", "--q-min", "0.25", "--q-max", "0.95", "--points", str(args.points), "--format", "csv", "-o"]
+    with tempfile.TemporaryDirectory() as folder:
+        times = []
+        for _ in range(args.runs):
+            begin = time.perf_counter()
+            subprocess.run(command + [str(Path(folder) / "sweep.csv")], check=True)
+            times.append(time.perf_counter() - begin)
+    print(f"whole command, {args.points} points to CSV: median {statistics.median(times):.3f} s, "
+          f"fastest {min(times):.3f} s ({args.runs} runs)")
+    print(f"  python-control loop for {args.points} points at the rate above: {per_point_base * args.points:.1f} s "
+          f"({per_point_base * args.points / statistics.median(times):.0f}x the whole command)")
+
+
+if __name__ == "__main__":
+    main()
