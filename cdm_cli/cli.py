@@ -1,114 +1,34 @@
 """The `cdm` command line: parse, load, call the core, render. Nothing else.
 
-Heavy modules (numpy, pydantic, rich) are imported inside the commands so that
-`cdm --help` and shell completion start fast.
+The two-mass drive commands live here; the polynomial toolkit in cli_poly.
 """
 
 from __future__ import annotations
 
-import functools
-import os
 import sys
-import tempfile
-from enum import Enum
 from pathlib import Path
-from typing import Annotated, Callable, Optional
+from typing import Annotated, Optional
 
 import typer
 
+from .cli_common import (
+    EXIT_CODES_HELP,
+    METRICS_HELP,
+    DebugOption,
+    Format,
+    FormatOption,
+    OutputOption,
+    Progress,
+    app,
+    check_picture,
+    emit,
+    guarded,
+    parse_ratios,
+    picture_option,
+    render_table,
+    write_output,
+)
 from .errors import CdmError
-
-EXIT_CODES_HELP = (
-    "Exit codes: 0 done and every stated requirement met; 1 design computed but a requirement "
-    "or the target is not met (the report is still written); 2 bad command line or bad spec; "
-    "3 no feasible design; 4 internal consistency check failed (a bug)."
-)
-METRICS_HELP = (
-    "Step metrics: rise time 10-90 % of the final value, crossings located exactly on the "
-    "analytic response; settling time in the 2 % band; overshoot in % of the final value."
-)
-
-app = typer.Typer(
-    name="cdm",
-    help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-)
-
-
-class Format(str, Enum):
-    table = "table"
-    json = "json"
-    csv = "csv"
-
-
-FormatOption = Annotated[Format, typer.Option("--format", "-f", help="table for people; json or csv for scripts.")]
-OutputOption = Annotated[
-    Optional[Path], typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
-]
-DebugOption = Annotated[bool, typer.Option("--debug", help="Show the traceback of an unexpected error.")]
-
-
-def _fail(message: str, code: int) -> None:
-    sys.stderr.write(f"cdm: error: {message}\n")
-    raise typer.Exit(code)
-
-
-def guarded(command: Callable) -> Callable:
-    """Turn CdmError into its message and exit code; never show a traceback unless --debug."""
-
-    @functools.wraps(command)
-    def wrapper(*args, **kwargs):
-        try:
-            return command(*args, **kwargs)
-        except (typer.Exit, typer.Abort, typer.BadParameter):
-            raise  # Typer's own: exit codes 0/1 and 2 with a usage message
-        except CdmError as exc:
-            _fail(str(exc), exc.exit_code)
-        except Exception as exc:  # a bug: say so briefly, exit 4
-            if kwargs.get("debug"):
-                raise
-            _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
-
-    return wrapper
-
-
-def write_output(text: str, output: Optional[Path]) -> None:
-    """Print to stdout, or write the file atomically: a temporary file renamed into place."""
-    if output is None:
-        sys.stdout.write(text)
-        return
-    target = output.resolve()
-    if target.is_dir():
-        raise CdmError(f"{output}: is a directory")
-    if not target.parent.is_dir():
-        raise CdmError(f"{output}: the folder {target.parent} does not exist")
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
-            stream.write(text)
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
-def render_table(renderables: list, to_file: bool) -> str:
-    from rich.console import Console
-
-    if not to_file:
-        # A pipe gets a fixed width rather than rich's default of 80 columns.
-        console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
-        for item in renderables:
-            console.print(item)
-        return ""
-    console = Console(record=True, width=110, color_system=None, file=open(os.devnull, "w"), highlight=False)
-    for item in renderables:
-        console.print(item)
-    return console.export_text()
-
 
 @app.command(
     help=(
@@ -122,61 +42,28 @@ def design(
     spec: Annotated[Path, typer.Argument(help="YAML spec; `cdm init FILE` writes a starter.")],
     format: FormatOption = Format.table,
     output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option(
+        "Also draw the step responses of drive and load (Fig. 9), the Bode plots of L and T "
+        "(Figs. 11, 12) and the coefficient diagram of the loop (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.assessment import assess_mipd
+    from .core.assessment import assess_mipd, design_curves
     from .core.twomass import design_mipd
-    from .report import design_tables, design_to_dict, to_csv_rows, to_json
+    from .report import design_tables, design_to_dict
     from .spec import load_design_spec
 
+    check_picture(plot)
     loaded = load_design_spec(spec)
     result = design_mipd(loaded.plant.to_plant(), loaded.gamma)
     assessment = assess_mipd(result, loaded.to_target(), loaded.to_requirements())
     data = design_to_dict(loaded.name, result, assessment)
-    if format is Format.json:
-        text = to_json(data)
-    elif format is Format.csv:
-        text = to_csv_rows([data])
-    else:
-        text = render_table(design_tables(data), to_file=output is not None)
-    write_output(text, output)
+    emit(data, format, output, design_tables)
+    if plot is not None:
+        from .plots import design_figure
+
+        design_figure(design_curves(result, assessment), data, plot)
     if not assessment.all_met:
         raise typer.Exit(1)
-
-
-def parse_gamma(text: Optional[str]) -> Optional[list[float]]:
-    """`2.5,2,2,2` -> [2.5, 2.0, 2.0, 2.0]: four positive finite ratios, gamma_1 first."""
-    if text is None:
-        return None
-    try:
-        values = [float(part) for part in text.split(",")]
-    except ValueError:
-        raise typer.BadParameter(f"{text!r}: expected comma-separated numbers such as 2.5,2,2,2") from None
-    if len(values) != 4 or not all(0.0 < v < float("inf") for v in values):
-        raise typer.BadParameter(f"{text!r}: m-IPD needs four positive finite ratios gamma_1..gamma_4")
-    return values
-
-
-class Progress:
-    """A progress bar on stderr for long runs, and nothing when stderr is not a terminal."""
-
-    def __init__(self, total: int, label: str, minimum: int = 2000):
-        self._bar = None
-        if total >= minimum and sys.stderr.isatty():
-            from rich.console import Console
-            from rich.progress import Progress as RichProgress
-
-            self._bar = RichProgress(console=Console(stderr=True), transient=True)
-            self._task = self._bar.add_task(label, total=total)
-            self._bar.start()
-
-    def __call__(self, done: int, total: int) -> None:
-        if self._bar is not None:
-            self._bar.update(self._task, completed=done, total=total)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.stop()
 
 
 @app.command(
@@ -202,7 +89,7 @@ def sweep_q(
     log: Annotated[bool, typer.Option("--log", help="Space the points geometrically instead of linearly.")] = False,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], typer.Option("--plot", help="Also draw tau, gains and robustness against the swept value (.png or .svg).")] = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw tau, gains and robustness against the swept value (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     import numpy as np
@@ -211,11 +98,8 @@ def sweep_q(
     from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
     from .report import sweep_columns, sweep_table, sweep_to_csv, sweep_to_json
 
-    ratios = parse_gamma(gamma)
-    if plot is not None:
-        from .plots import check_picture_path
-
-        check_picture_path(plot)
+    ratios = parse_ratios(gamma, count=4)
+    check_picture(plot)
     spacing = np.geomspace if log else np.linspace
     if spec is None:
         if param or start is not None or stop is not None:
@@ -307,5 +191,4 @@ def init(
     sys.stderr.write(f"wrote {file}; run `cdm design {file}`\n")
 
 
-def main() -> None:  # pragma: no cover - entry point for `python -m cdm_cli`
-    app()
+from . import cli_poly  # noqa: E402,F401  (registers the polynomial commands on the app)

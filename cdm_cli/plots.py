@@ -91,3 +91,153 @@ def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Pat
     ax_pm.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper right")
     _save(figure, path)
     plt.close(figure)
+
+
+def _diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, title="coefficient diagram"):
+    """The coefficient diagram (Fig. 2 of paper 001) on one axis, in the CDM convention:
+    the order i on the abscissa with the highest power on the left, the a_i on the
+    left log scale, gamma_i, gamma_i* and the tau line (1 at i = 0 to tau at i = 1)
+    on the right log scale."""
+    import numpy as np
+
+    a = np.asarray(coefficients, dtype=float)[::-1]  # a_0 .. a_n
+    order = np.arange(a.size)
+    axis.semilogy(order, np.abs(a), "o-", color="black", label="a_i of P")
+    for label, values, marker in (overlays or []):
+        values = np.asarray(values, dtype=float)[::-1]
+        index = np.arange(values.size)
+        shown = values != 0
+        axis.semilogy(index[shown], np.abs(values[shown]), marker, linestyle="--", fillstyle="none", label=label)
+        negative = shown & (values < 0)
+        if negative.any():
+            axis.semilogy(index[negative], np.abs(values[negative]), "x", color="red", markersize=9,
+                          label="negative (|value| shown)")
+    axis.set_xlim(a.size - 0.5, -0.5)
+    axis.set_xticks(order)
+    axis.set_xlabel("i (power of s)")
+    axis.set_ylabel("coefficient a_i")
+    axis.grid(True, which="both", alpha=0.3)
+    right = axis.twinx()
+    ratio_index = np.arange(1, len(gamma) + 1)
+    right.semilogy(ratio_index, gamma, "s-", color="tab:blue", label="gamma_i")
+    right.semilogy(ratio_index, gamma_star, "v:", color="tab:orange", label="gamma_i* (stability limit)")
+    right.semilogy([0, 1], [1.0, tau], "-", color="tab:green", label=f"tau = {tau:.4g}")
+    right.set_ylabel("gamma_i, gamma_i*, tau")
+    lines = axis.get_legend_handles_labels()
+    more = right.get_legend_handles_labels()
+    axis.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper center",
+                bbox_to_anchor=(0.5, -0.13), ncol=2)
+    axis.set_title(title, fontsize=10)
+
+
+def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=None, title="coefficient diagram") -> None:
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(7, 5))
+    _diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays, title)
+    _save(figure, path)
+    plt.close(figure)
+
+
+def design_figure(curves, data: dict, path: Path) -> None:
+    """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
+    coefficient diagram of the designed loop."""
+    import numpy as np
+
+    plt = _pyplot()
+    figure, axes = plt.subplots(2, 2, figsize=(12, 9))
+    step, bode, comp, diagram = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+    figure.suptitle(f"m-IPD design{': ' + data['name'] if data['name'] else ''} (q = {data['plant']['q']:.4g})")
+    unit = "s" if data["plant"]["form"] == "physical" else "normalized time"
+    step.plot(curves.time, curves.load, label="load speed")
+    step.plot(curves.time, curves.drive, label="drive speed")
+    step.axhline(1.0, color="gray", linewidth=0.6)
+    step.set_xlabel(f"time [{unit}]")
+    step.set_ylabel("speed / reference")
+    step.set_title("step responses (Fig. 9)", fontsize=10)
+    step.legend(fontsize=8)
+    step.grid(True, alpha=0.3)
+
+    w = curves.omega
+    bode.semilogx(w, 20 * np.log10(np.abs(curves.loop)), label="|L|")
+    bode.set_ylabel("|L| [dB]")
+    bode.set_xlabel("frequency [rad/s]")
+    bode.axhline(0.0, color="gray", linewidth=0.6)
+    phase = bode.twinx()
+    # Wrapped into [-360, 0): the jw-axis pole and zero make the phase jump by 180 deg.
+    phase.semilogx(w, np.degrees(np.angle(curves.loop)) % 360.0 - 360.0, color="tab:orange", label="phase L")
+    phase.axhline(-180.0, color="tab:orange", linewidth=0.6, linestyle=":")
+    phase.set_ylabel("phase of L [deg]", color="tab:orange")
+    pm = data["robustness"]["phase_margin_deg"]
+    bode.set_title(f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11", fontsize=10)
+    bode.grid(True, which="both", alpha=0.3)
+
+    comp.semilogx(w, 20 * np.log10(np.abs(curves.complementary)), label="|T|")
+    comp.semilogx(w, 20 * np.log10(np.abs(curves.sensitivity)), label="|S|")
+    comp.axhline(0.0, color="gray", linewidth=0.6)
+    comp.set_xlabel("frequency [rad/s]")
+    comp.set_ylabel("magnitude [dB]")
+    comp.set_title(f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}", fontsize=10)
+    comp.legend(fontsize=8)
+    comp.grid(True, which="both", alpha=0.3)
+
+    _diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
+                  [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
+                   ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^")],
+                  "coefficient diagram of (19), normalized")
+    figure.tight_layout()
+    _save(figure, path)
+    plt.close(figure)
+
+
+def responses_figure(curves: list, title: str, path: Path, time_label: str = "time (tau = 1)") -> None:
+    """Overlaid step responses, one curve per (label, t, y)."""
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(8, 5))
+    for label, t, y in curves:
+        axis.plot(t, y, label=label)
+    axis.axhline(1.0, color="gray", linewidth=0.6)
+    axis.set_xlabel(time_label)
+    axis.set_ylabel("step response")
+    axis.set_title(title, fontsize=10)
+    axis.legend(fontsize=8, ncol=2)
+    axis.grid(True, alpha=0.3)
+    _save(figure, path)
+    plt.close(figure)
+
+
+def gamma1_figure(rows: list[dict], curves: list, path: Path) -> None:
+    """Fig. 2 of paper 000: (a) the smallest non-overshooting gamma_1 per order, (b) the responses."""
+    plt = _pyplot()
+    figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.8))
+    left.plot([r["order"] for r in rows], [r["gamma1"] for r in rows], "o-")
+    left.axhline(2.5, color="gray", linestyle="--", linewidth=0.8, label="2.5 (eq. 7)")
+    left.set_xlabel("order n")
+    left.set_ylabel("smallest gamma_1 without overshoot")
+    left.set_title("(a) gamma_1, the others 2 (Fig. 2a)", fontsize=10)
+    left.legend(fontsize=8)
+    left.grid(True, alpha=0.3)
+    for label, t, y in curves:
+        right.plot(t, y, label=label)
+    right.axhline(1.0, color="gray", linewidth=0.6)
+    right.set_xlabel("time (tau = 1)")
+    right.set_ylabel("step response")
+    right.set_title("(b) step responses at those gamma_1 (Fig. 2b)", fontsize=10)
+    right.legend(fontsize=8, ncol=2)
+    right.grid(True, alpha=0.3)
+    _save(figure, path)
+    plt.close(figure)
+
+
+def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
+    """Fig. 1 of paper 000: |S_gamma_i(jw)| against w."""
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(8, 5))
+    for i, magnitude in enumerate(magnitudes, start=1):
+        axis.loglog(omega, magnitude, label=f"|S_gamma{i}|")
+    axis.set_xlabel("frequency w (tau = 1) [rad/s]")
+    axis.set_ylabel("|S_gamma_i(jw)|")
+    axis.set_title(f"sensitivity to the ratios (eq. 6), gamma = {list(gamma)}", fontsize=10)
+    axis.legend(fontsize=8)
+    axis.grid(True, which="both", alpha=0.3)
+    _save(figure, path)
+    plt.close(figure)

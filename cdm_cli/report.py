@@ -303,3 +303,137 @@ def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) 
         notes.append(Text(f"{len(shown)} of {size} rows shown; --format csv or json gives them all"))
     notes.append(Text(f"q bound of (34): {meta['q_bound']:.6g}; tau_min, tau_max = {_fmt(meta['tau_min'])}, {_fmt(meta['tau_max'])}"))
     return notes
+
+
+# -- polynomial toolkit ---------------------------------------------------------
+def step_to_dict(m: StepMetrics | None) -> dict[str, Any]:
+    return _metrics(m) | ({"peak": _number(m.peak), "final_value": _number(m.final_value)} if m else {})
+
+
+def analysis_to_dict(a) -> dict[str, Any]:
+    return {
+        "coefficients": list(a.coefficients),
+        "gamma": list(a.gamma),
+        "tau": a.tau,
+        "gamma_star": list(a.gamma_star),
+        "beta": list(a.beta),
+        "lipatov_sokolov": {
+            name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion} for name, v in a.verdicts.items()
+        },
+        "stable": a.stable,
+        "roots": [{"re": r.value.real, "im": r.value.imag, "damping": r.damping} for r in a.roots],
+        "step": step_to_dict(a.step),
+        "magnitude": {
+            "monotone": a.magnitude.monotone,
+            "peak_frequency_rad_s": a.magnitude.peak_frequency,
+            "appendix_a": a.magnitude.appendix_a,
+            "corollary_6": a.magnitude.corollary_6,
+            "theorem_5": a.magnitude.theorem_5,
+        },
+    }
+
+
+def _key_value_table(title: str, rows: list[tuple[str, str]]):
+    from rich.table import Table
+
+    table = Table(title=title, show_header=False, title_justify="left")
+    table.add_column("quantity")
+    table.add_column("value")
+    for key, value in rows:
+        table.add_row(key, value)
+    return table
+
+
+def _list(values) -> str:
+    return ", ".join(_fmt(float(v)) for v in values)
+
+
+def analysis_tables(d: dict[str, Any]) -> list:
+    from rich.table import Table
+
+    rows = [
+        ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
+        ("gamma_1 .. gamma_n-1 (eq. 4)", _list(d["gamma"])),
+        ("tau = a1/a0 (eq. 5)", _fmt(d["tau"])),
+        ("gamma* (stability limits)", _list(d["gamma_star"])),
+        ("beta_0 .. beta_n-1 (pulsatances)", _list(d["beta"])),
+        ("Hurwitz stable (exact Routh)", _fmt(d["stable"])),
+    ]
+    verdicts = Table(title="Lipatov-Sokolov conditions (paper 001)", title_justify="left")
+    for column in ("theorem", "condition holds", "index", "conclusion when it holds"):
+        verdicts.add_column(column)
+    for name, v in d["lipatov_sokolov"].items():
+        verdicts.add_row(name, _fmt(v["holds"]), _fmt(v["index"]), v["conclusion"])
+    roots = Table(title="roots", title_justify="left")
+    for column in ("re", "im", "damping"):
+        roots.add_column(column, justify="right")
+    for r in d["roots"]:
+        roots.add_row(_fmt(r["re"]), _fmt(r["im"]), _fmt(r["damping"]))
+    step, mag = d["step"], d["magnitude"]
+    shape = [
+        ("rise time 10-90 %", _fmt(step["rise_time_s"], "s")),
+        ("settling time 2 %", _fmt(step["settling_time_s"], "s")),
+        ("overshoot", _fmt(step["overshoot_pct"], "%")),
+        ("|G(jw)| monotone", _fmt(mag["monotone"]) + (f" (peak at {_fmt(mag['peak_frequency_rad_s'])} rad/s)" if mag["peak_frequency_rad_s"] else "")),
+        ("all A_2k > 0 (Appendix A)", _fmt(mag["appendix_a"])),
+        ("all gamma_i > 2 (Corollary 6)", _fmt(mag["corollary_6"])),
+        ("Theorem 5 assignment", _fmt(mag["theorem_5"])),
+    ]
+    return [_key_value_table("polynomial", rows), verdicts, roots, _key_value_table("all-pole G = a0/P", shape)]
+
+
+def target_to_dict(t) -> dict[str, Any]:
+    return {
+        "order": len(t.coefficients) - 1,
+        "gamma": list(t.gamma),
+        "tau": t.tau,
+        "coefficients": list(t.coefficients),
+        "response": step_to_dict(t.response),
+        "unit_tau_response": step_to_dict(t.unit_response),
+    }
+
+
+def target_tables(d: dict[str, Any]) -> list:
+    r = d["response"]
+    return [_key_value_table(f"target polynomial, order {d['order']}", [
+        ("gamma_1 .. gamma_n-1", _list(d["gamma"])),
+        ("tau", _fmt(d["tau"], "s")),
+        ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
+        ("rise time 10-90 %", _fmt(r["rise_time_s"], "s")),
+        ("settling time 2 %", _fmt(r["settling_time_s"], "s")),
+        ("overshoot", _fmt(r["overshoot_pct"], "%")),
+        ("rise time at tau = 1", _fmt(d["unit_tau_response"]["rise_time_s"], "s")),
+    ])]
+
+
+def rows_table(title: str, rows: list[dict[str, Any]]) -> list:
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left")
+    for key in rows[0]:
+        table.add_column(key, justify="right")
+    for row in rows:
+        table.add_row(*(_fmt(v) if not isinstance(v, list) else _list(v) for v in row.values()))
+    return [table]
+
+
+def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
+    n = len(result.gamma) + 1
+    return {
+        "gamma": list(result.gamma),
+        "tau": result.tau,
+        "peaks": [
+            {"index": i + 1, "peak": _number(float(p)), "frequency_rad_s": _number(float(w)), "limit_at_infinity": n - (i + 1)}
+            for i, (p, w) in enumerate(zip(result.peak, result.peak_frequency))
+        ],
+        "table": [
+            {"omega_rad_s": float(w), **{f"S_gamma{i + 1}": float(m) for i, m in enumerate(column)}}
+            for w, column in zip(omega, magnitudes.T)
+        ],
+    }
+
+
+def sensitivity_tables(d: dict[str, Any]) -> list:
+    peaks = rows_table(f"peaks of |S_gamma_i(jw)|, gamma = {d['gamma']}, tau = {_fmt(d['tau'])}", d["peaks"])
+    step = max(1, len(d["table"]) // 13)
+    return peaks + rows_table("|S_gamma_i(jw)| (every row in --format csv/json)", d["table"][::step])

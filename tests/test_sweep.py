@@ -117,7 +117,7 @@ def test_plot_is_written(tmp_path, suffix, signature):
         (["--q-max", "1.0"], "< 1"),
         (["--gamma", "2.5,2,2"], "four positive"),
         (["--gamma", "2.5,x,2,2"], "comma-separated"),
-        (["--gamma", "2.5,-2,2,2"], "four positive"),
+        (["--gamma", "2.5,-2,2,2"], "positive and finite"),
         (["--param", "Jl"], "need a SPEC"),
         (["--points", "0"], "points"),
         (["--plot", "out.pdf"], ".png or .svg"),

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
 from .margins import Margins, loop_margins
-from .response import StepMetrics, step_metrics
+from .ratios import stability_limits
+from .response import StepMetrics, step_metrics, step_samples
 from .twomass import MipdDesign, closed_loop_polynomial, loop_polynomials, output_numerators
 
 Output = Literal["load", "drive"]
@@ -161,4 +165,39 @@ def assess_mipd(
         target=_target_check(target, chosen, design) if target else None,
         checks=tuple(_requirement_checks(requirements, chosen, margins)),
         warnings=tuple(_warnings(design, margins)),
+    )
+
+
+@dataclass(frozen=True)
+class DesignCurves:
+    """Samples for the design picture: physical time and frequency."""
+
+    time: np.ndarray
+    load: np.ndarray
+    drive: np.ndarray
+    omega: np.ndarray
+    loop: np.ndarray  # L(jw), complex
+    sensitivity: np.ndarray  # S = 1/(1+L)
+    complementary: np.ndarray  # T = L/(1+L)
+    closed_loop: np.ndarray  # normalized (19), highest first
+    ac_ap: np.ndarray
+    bc_bp: np.ndarray
+    gamma_star: np.ndarray
+
+
+def design_curves(design: MipdDesign, assessment: Assessment, points: int = 800) -> DesignCurves:
+    q, gains, omega_a = design.plant.q, design.gains, design.plant.omega_a
+    closed = closed_loop_polynomial(q, gains)
+    numerators = output_numerators(gains)
+    settling = max((m.settling_time_s for m in (assessment.load, assessment.drive) if m), default=0.0)
+    end = 1.5 * settling * omega_a if settling > 0 else None
+    t, load = step_samples(numerators["load"], closed, end, points)
+    _, drive = step_samples(numerators["drive"], closed, t[-1], points)
+    num, den = loop_polynomials(q, gains)
+    w = np.geomspace(1e-2, 1e2, 2000) / math.sqrt(q)  # around w_r* = 1/sqrt(q)
+    loop = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
+    return DesignCurves(
+        time=t / omega_a, load=load, drive=drive, omega=w * omega_a, loop=loop,
+        sensitivity=1 / (1 + loop), complementary=loop / (1 + loop), closed_loop=closed,
+        ac_ap=den, bc_bp=num, gamma_star=stability_limits(design.gamma),
     )

@@ -81,7 +81,7 @@ def _ascending_rows(p: np.ndarray) -> np.ndarray:
     return np.atleast_2d(np.asarray(p, dtype=float))[:, ::-1]
 
 
-def _magnitude_peak(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """max over w >= 0, w -> inf included, of |num(jw)/den(jw)| per row, and where it is reached."""
     r = pb.even_at_jw(pb.polymul(numerator, pb.mirror(numerator)))
     q = pb.even_at_jw(pb.polymul(denominator, pb.mirror(denominator)))
@@ -146,8 +146,8 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         gm_lower = np.max(below, axis=1) if below.shape[1] else np.full(n.shape[0], -np.inf)
         gm_lower = np.where(stable & np.isfinite(gm_lower), gm_lower, np.nan)
 
-        ms, w_ms = _magnitude_peak(d, closed)
-        mt, w_mt = _magnitude_peak(n, closed)
+        ms, w_ms = magnitude_peaks(d, closed)
+        mt, w_mt = magnitude_peaks(n, closed)
     return MarginRows(
         phase_margin_deg=pm, phase_margin_frequency=w_pm, gain_crossings=w_gain, phase_margins=pms,
         gain_margin=gm, gain_margin_lower=gm_lower, gain_margin_frequency=w_gm,

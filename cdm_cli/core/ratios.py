@@ -6,6 +6,7 @@ gamma_1 first, as in both papers. Paper 000 writes gamma_i, paper 001 alpha_i.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import Sequence
 
@@ -117,3 +118,56 @@ def is_hurwitz_rows(coefficients_high_first: np.ndarray, ambiguity: float = 1e-9
     for row in np.nonzero(ambiguous)[0]:
         stable[row] = is_hurwitz(c[row])
     return stable
+
+
+def pulsatances(coefficients_high_first: Sequence[float]) -> np.ndarray:
+    """beta_i = a_i / a_{i+1}, i = 0..n-1 (eq. 5 of paper 001); gamma_i = beta_i / beta_{i-1} (6)."""
+    a = _ascending(coefficients_high_first)
+    return a[..., :-1] / a[..., 1:]
+
+
+# Constants of the Lipatov-Sokolov conditions, Theorems 1 and 2 of paper 001.
+LS_THEOREM_1 = 1.4656
+LS_THEOREM_2 = 1.12374
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A Lipatov-Sokolov condition: whether it holds, and the first index i (gamma_i) deciding it.
+
+    For the sufficient conditions (Theorems 1, 2, 8) `index` is the first i where
+    the condition fails; for Theorem 3 (instability) it is the first i where
+    gamma_i gamma_{i+1} <= 1.
+    """
+
+    holds: bool
+    index: int | None
+    conclusion: str
+
+
+def lipatov_sokolov(gammas: Sequence[float]) -> dict[str, Verdict]:
+    """Theorems 1, 2, 3 and 8 of paper 001 for the ratios gamma_1..gamma_{n-1}.
+
+    Theorem 1: stable if sqrt(g_i g_{i+1}) > 1.4656, i = 1..n-2.
+    Theorem 2: stable if g_i >= 1.12374 g_i*, i = 2..n-2 (g_i* of eq. 4).
+    Theorem 3: unstable if g_i g_{i+1} <= 1 for some i = 1..n-2.
+    Theorem 8: all roots real and negative if g_i > 4 for all i.
+    """
+    g = np.asarray(gammas, dtype=float)
+    star = stability_limits(g) if g.size else g
+
+    def first(mask: np.ndarray, offset: int) -> int | None:
+        hits = np.nonzero(mask)[0]
+        return int(hits[0]) + offset if hits.size else None
+
+    pairs = g[:-1] * g[1:]
+    fail1 = first(~(np.sqrt(pairs) > LS_THEOREM_1), 1)
+    fail2 = first(~(g[1:-1] >= LS_THEOREM_2 * star[1:-1]), 2)
+    hit3 = first(pairs <= 1.0, 1)
+    fail8 = first(~(g > 4.0), 1)
+    return {
+        "theorem1": Verdict(fail1 is None, fail1, "Hurwitz stable (sufficient)"),
+        "theorem2": Verdict(fail2 is None, fail2, "Hurwitz stable (sufficient)"),
+        "theorem3": Verdict(hit3 is not None, hit3, "unstable"),
+        "theorem8": Verdict(fail8 is None, fail8, "all roots real and negative (sufficient)"),
+    }

@@ -282,3 +282,17 @@ def step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | No
         peak_time_s=None if overshoot == 0.0 else float(rows.peak_time[0]),
         final_value=response.final_value,
     )
+
+
+def step_samples(num: Sequence[float], den: Sequence[float], end: float | None = None,
+                 points: int = 800) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) of the exact step response on a uniform grid, for pictures.
+
+    The default end is 1.5 times the 2 % settling time (the horizon if it never settles).
+    """
+    response = StepResponse(num, den)
+    if end is None:
+        metrics = step_metrics(num, den)
+        end = response.horizon() if metrics is None or metrics.settling_time_s == 0 else 1.5 * metrics.settling_time_s
+    t = np.linspace(0.0, end, points)
+    return t, response(t)

@@ -1,0 +1,201 @@
+"""What every `cdm` command shares: the app, output options, error handling, writing files.
+
+Heavy modules (numpy, pydantic, rich) are imported inside the functions that
+need them so that `cdm --help` and shell completion start fast.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import tempfile
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Callable, Optional
+
+import typer
+
+from .errors import CdmError
+
+EXIT_CODES_HELP = (
+    "Exit codes: 0 done and every stated requirement met; 1 design computed but a requirement "
+    "or the target is not met (the report is still written); 2 bad command line or bad spec; "
+    "3 no feasible design; 4 internal consistency check failed (a bug)."
+)
+METRICS_HELP = (
+    "Step metrics: rise time 10-90 % of the final value, crossings located exactly on the "
+    "analytic response; settling time in the 2 % band; overshoot in % of the final value."
+)
+
+app = typer.Typer(
+    name="cdm",
+    help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+class Format(str, Enum):
+    table = "table"
+    json = "json"
+    csv = "csv"
+
+
+FormatOption = Annotated[Format, typer.Option("--format", "-f", help="table for people; json or csv for scripts.")]
+OutputOption = Annotated[
+    Optional[Path], typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
+]
+DebugOption = Annotated[bool, typer.Option("--debug", help="Show the traceback of an unexpected error.")]
+
+
+def _fail(message: str, code: int) -> None:
+    sys.stderr.write(f"cdm: error: {message}\n")
+    raise typer.Exit(code)
+
+
+def guarded(command: Callable) -> Callable:
+    """Turn CdmError into its message and exit code; never show a traceback unless --debug."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except (typer.Exit, typer.Abort, typer.BadParameter):
+            raise  # Typer's own: exit codes 0/1 and 2 with a usage message
+        except CdmError as exc:
+            _fail(str(exc), exc.exit_code)
+        except Exception as exc:  # a bug: say so briefly, exit 4
+            if kwargs.get("debug"):
+                raise
+            _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
+
+    return wrapper
+
+
+def write_output(text: str, output: Optional[Path]) -> None:
+    """Print to stdout, or write the file atomically: a temporary file renamed into place."""
+    if output is None:
+        sys.stdout.write(text)
+        return
+    target = output.resolve()
+    if target.is_dir():
+        raise CdmError(f"{output}: is a directory")
+    if not target.parent.is_dir():
+        raise CdmError(f"{output}: the folder {target.parent} does not exist")
+    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
+            stream.write(text)
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def render_table(renderables: list, to_file: bool) -> str:
+    from rich.console import Console
+
+    if not to_file:
+        # A pipe gets a fixed width rather than rich's default of 80 columns.
+        console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
+        for item in renderables:
+            console.print(item)
+        return ""
+    console = Console(record=True, width=110, color_system=None, file=open(os.devnull, "w"), highlight=False)
+    for item in renderables:
+        console.print(item)
+    return console.export_text()
+
+
+def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: Optional[list] = None) -> None:
+    """Render one result as JSON, CSV (one row per entry of `rows`, default the object itself) or tables."""
+    from .report import to_csv_rows, to_json
+
+    if format is Format.json:
+        text = to_json(data)
+    elif format is Format.csv:
+        text = to_csv_rows(rows if rows is not None else [data])
+    else:
+        text = render_table(tables(data), to_file=output is not None)
+    write_output(text, output)
+
+
+def picture_option(help_text: str):
+    return typer.Option("--plot", help=help_text)
+
+
+def check_picture(plot: Optional[Path]) -> None:
+    if plot is not None:
+        from .plots import check_picture_path
+
+        check_picture_path(plot)
+
+
+def parse_ratios(text: Optional[str], count: Optional[int] = None) -> Optional[list[float]]:
+    """`2.5,2,2,2` -> [2.5, 2.0, 2.0, 2.0]: positive finite ratios, gamma_1 first."""
+    if text is None:
+        return None
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        raise typer.BadParameter(f"{text!r}: expected comma-separated numbers such as 2.5,2,2,2") from None
+    if not all(0.0 < v < float("inf") for v in values):
+        raise typer.BadParameter(f"{text!r}: every ratio must be positive and finite")
+    if count is not None and len(values) != count:
+        raise typer.BadParameter(f"{text!r}: m-IPD needs four positive finite ratios gamma_1..gamma_4")
+    return values
+
+
+def parse_orders(text: str) -> list[int]:
+    """`4-10` or `4,6,8` -> the list of orders."""
+    try:
+        if "-" in text:
+            low, high = (int(part) for part in text.split("-", 1))
+            orders = list(range(low, high + 1))
+        else:
+            orders = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise typer.BadParameter(f"{text!r}: expected a range such as 4-10 or a list such as 4,6,8") from None
+    if not orders or min(orders) < 2 or max(orders) > 30:
+        raise typer.BadParameter(f"{text!r}: orders must lie between 2 and 30")
+    return orders
+
+
+def parse_coefficients(values: list[str]) -> list[float]:
+    """Coefficients given highest power first, as numbers; every one finite and non-zero."""
+    try:
+        numbers = [float(v) for v in values]
+    except ValueError:
+        raise typer.BadParameter(f"{' '.join(values)!r}: coefficients must be numbers, highest power first") from None
+    if len(numbers) < 3:
+        raise typer.BadParameter("give at least three coefficients (degree 2 or more), highest power first")
+    if not all(abs(v) < float("inf") for v in numbers) or any(v == 0 for v in numbers):
+        raise typer.BadParameter("every coefficient must be finite and non-zero (the ratios divide by each)")
+    return numbers
+
+
+class Progress:
+    """A progress bar on stderr for long runs, and nothing when stderr is not a terminal."""
+
+    def __init__(self, total: int, label: str, minimum: int = 2000):
+        self._bar = None
+        if total >= minimum and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import Progress as RichProgress
+
+            self._bar = RichProgress(console=Console(stderr=True), transient=True)
+            self._task = self._bar.add_task(label, total=total)
+            self._bar.start()
+
+    def __call__(self, done: int, total: int) -> None:
+        if self._bar is not None:
+            self._bar.update(self._task, completed=done, total=total)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+
+

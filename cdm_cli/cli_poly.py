@@ -1,0 +1,281 @@
+"""The CDM polynomial toolkit on the command line: analyze, target, diagram, gamma1-search,
+responses, sensitivity. Coefficients are given highest power first; ratio lists gamma_1 first."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .cli_common import (
+    EXIT_CODES_HELP,
+    METRICS_HELP,
+    DebugOption,
+    Format,
+    FormatOption,
+    OutputOption,
+    app,
+    check_picture,
+    emit,
+    guarded,
+    parse_coefficients,
+    parse_orders,
+    parse_ratios,
+    picture_option,
+)
+
+COEFFICIENT_SETTINGS = {"ignore_unknown_options": True}  # so that -2 reads as a coefficient
+CoefficientsArgument = Annotated[
+    list[str], typer.Argument(help="Polynomial coefficients, highest power first, e.g. 0.25 1 2 2 1 0.2.")
+]
+
+
+class Preset(str, Enum):
+    nominal = "nominal"
+    kessler = "kessler"
+    theorem5 = "theorem5"
+
+
+PresetOption = Annotated[Preset, typer.Option(
+    "--preset", help="nominal [2.5, 2, 2, ...] (eq. 7); kessler: all 2; theorem5: Theorem 5 (ii) with --gamma1.")]
+Gamma1Option = Annotated[Optional[float], typer.Option("--gamma1", help="gamma_1 for --preset theorem5 (> 2).")]
+
+
+def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma: Optional[str]) -> list[float]:
+    from .core.target import preset_ratios
+
+    if gamma is not None:
+        if order is not None and len(parse_ratios(gamma)) != order - 1:
+            raise typer.BadParameter(f"--gamma has {len(parse_ratios(gamma))} ratios; order {order} needs {order - 1}")
+        return parse_ratios(gamma)
+    if order is None:
+        raise typer.BadParameter("give --order (with --preset) or --gamma")
+    try:
+        return preset_ratios(preset.value, order, gamma1)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
+@app.command(
+    context_settings=COEFFICIENT_SETTINGS,
+    help=(
+        "Analyze a characteristic polynomial: gamma_i (eq. 4), tau (5), the stability limits gamma_i* "
+        "and pulsatances beta_i of paper 001, the Lipatov-Sokolov Theorems 1, 2 (sufficient for "
+        "stability), 3 (instability) and 8 (real roots) with the index that decides each, exact "
+        "Hurwitz stability, the roots and their damping, and for G = a0/P the step metrics and "
+        "whether |G(jw)| is monotone (Theorem 5, Corollary 6, Appendix A). " + METRICS_HELP
+    ),
+)
+@guarded
+def analyze(
+    coefficients: CoefficientsArgument,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.analysis import analyze as analyze_polynomial
+    from .report import analysis_tables, analysis_to_dict
+
+    emit(analysis_to_dict(analyze_polynomial(parse_coefficients(coefficients))), format, output, analysis_tables)
+
+
+@app.command(
+    help=(
+        "Compose a target polynomial (Steps 1-4 of paper 001): ratios from --order and --preset, or "
+        "--gamma; tau from --tau, --rise-time or --settling-time by the exact time scaling of "
+        "Theorem 4 (the tau = 1 polynomial of the actual order is simulated, never eq. 8's 1.0962). "
+        + METRICS_HELP + " " + EXIT_CODES_HELP
+    ),
+)
+@guarded
+def target(
+    order: Annotated[Optional[int], typer.Option("--order", min=2, max=30, help="Degree n of the polynomial.")] = None,
+    preset: PresetOption = Preset.nominal,
+    gamma1: Gamma1Option = None,
+    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated.")] = None,
+    tau: Annotated[Optional[float], typer.Option("--tau", help="The time constant tau = a1/a0, s.")] = None,
+    rise_time: Annotated[Optional[float], typer.Option("--rise-time", help="Wanted 10-90 % rise time, s.")] = None,
+    settling_time: Annotated[Optional[float], typer.Option("--settling-time", help="Wanted 2 % settling time, s.")] = None,
+    a0: Annotated[float, typer.Option("--a0", help="The constant coefficient a0 (> 0).")] = 1.0,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw the step response (.png or .svg).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.response import step_samples
+    from .core.target import compose_target
+    from .report import target_tables, target_to_dict
+
+    check_picture(plot)
+    times = {"--tau": tau, "--rise-time": rise_time, "--settling-time": settling_time}
+    given = {k: v for k, v in times.items() if v is not None}
+    if len(given) != 1:
+        raise typer.BadParameter("give exactly one of --tau, --rise-time and --settling-time")
+    if not all(0 < v < float("inf") for v in [*given.values(), a0]):
+        raise typer.BadParameter("the time and --a0 must be positive and finite")
+    result = compose_target(_ratios(order, preset, gamma1, gamma), tau=tau, rise_time=rise_time,
+                            settling_time=settling_time, a0=a0)
+    emit(target_to_dict(result), format, output, target_tables)
+    if plot is not None:
+        from .plots import responses_figure
+
+        t, y = step_samples([a0], result.coefficients)
+        responses_figure([(f"tau = {result.tau:.4g} s", t, y)], f"target polynomial, gamma = {list(result.gamma)}",
+                         plot, time_label="time [s]")
+
+
+@app.command(
+    context_settings=COEFFICIENT_SETTINGS,
+    help=(
+        "Draw the coefficient diagram (Fig. 2 of paper 001): a_i on a log scale against i, the highest "
+        "power on the left; gamma_i, gamma_i* and the tau line on the right-hand scale. With --spec, "
+        "the m-IPD loop of a design spec is drawn with its Ac*Ap and Bc*Bp contributions."
+    ),
+)
+@guarded
+def diagram(
+    coefficients: Annotated[Optional[list[str]], typer.Argument(help="Coefficients, highest power first.")] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="The picture (.png or .svg).")] = Path("cd.png"),
+    spec: Annotated[Optional[Path], typer.Option("--spec", help="A design spec: draw its designed loop.")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.ratios import characteristic_ratios, stability_limits, time_constant
+    from .plots import check_picture_path, diagram_figure
+
+    check_picture_path(output)
+    if (spec is None) == (not coefficients):
+        raise typer.BadParameter("give either coefficients or --spec")
+    overlays, title = None, "coefficient diagram"
+    if spec is not None:
+        from .core.twomass import closed_loop_polynomial, design_mipd, loop_polynomials
+        from .spec import load_design_spec
+
+        loaded = load_design_spec(spec)
+        design = design_mipd(loaded.plant.to_plant(), loaded.gamma)
+        numerator, denominator = loop_polynomials(design.plant.q, design.gains)
+        values = closed_loop_polynomial(design.plant.q, design.gains)
+        overlays = [("Ac Ap", denominator, "s"), ("Bc Bp", numerator, "^")]
+        title = f"coefficient diagram of the m-IPD loop (19), q = {design.plant.q:.4g}"
+    else:
+        values = parse_coefficients(coefficients)
+    gammas = characteristic_ratios(values)
+    diagram_figure(values, gammas, stability_limits(gammas), time_constant(values), output, overlays, title)
+
+
+@app.command(
+    "gamma1-search",
+    help=(
+        "For each order, the smallest gamma_1 (the other ratios 2, or --others) whose step response "
+        "does not overshoot (Fig. 2 of paper 000). Criterion: the exact step response of G = a0/P "
+        "never exceeds its final value by more than 1e-6 (relative); bisection to 1e-6 in gamma_1."
+    ),
+)
+@guarded
+def gamma1_search(
+    orders: Annotated[str, typer.Option("--orders", help="A range such as 4-10, or a list such as 4,6,8.")] = "4-10",
+    others: Annotated[float, typer.Option("--others", help="The value of gamma_2..gamma_n-1.")] = 2.0,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw Fig. 2: gamma_1 per order and the step responses.")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.ratios import coefficients_from_ratios
+    from .core.response import step_samples
+    from .core.search import smallest_nonovershooting_gamma1
+    from .report import rows_table, step_to_dict
+
+    check_picture(plot)
+    chosen = parse_orders(orders)
+    if min(chosen) < 3:
+        raise typer.BadParameter("gamma_1 search needs orders of 3 or more")
+    if not 0 < others < float("inf"):
+        raise typer.BadParameter("--others must be positive and finite")
+    results = [smallest_nonovershooting_gamma1(n, others) for n in chosen]
+    rows = [{"order": r.order, "gamma1": r.gamma1, **{k: v for k, v in step_to_dict(r.response).items()
+                                                       if k in ("rise_time_s", "settling_time_s", "overshoot_pct")}}
+            for r in results]
+    emit(rows, format, output, lambda data: rows_table("smallest non-overshooting gamma_1 (tau = 1)", data), rows)
+    if plot is not None:
+        from .plots import gamma1_figure
+
+        curves = []
+        for r in results:
+            den = coefficients_from_ratios([r.gamma1] + [others] * (r.order - 2), 1.0)
+            t, y = step_samples([1.0], den, end=4.0)
+            curves.append((f"n = {r.order}, gamma1 = {r.gamma1:.4f}", t, y))
+        gamma1_figure(rows, curves, plot)
+
+
+@app.command(
+    help=(
+        "Step metrics of the all-pole G = a0/P for several orders under one assignment, tau = 1 "
+        "(Fig. 3 of paper 000 for the nominal [2.5, 2, 2, ...]). " + METRICS_HELP
+    ),
+)
+@guarded
+def responses(
+    orders: Annotated[str, typer.Option("--orders", help="A range such as 2-10, or a list.")] = "2-10",
+    preset: PresetOption = Preset.nominal,
+    gamma1: Gamma1Option = None,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.response import step_samples
+    from .core.target import compose_target
+    from .report import rows_table, step_to_dict
+
+    check_picture(plot)
+    targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in parse_orders(orders)]
+    rows = [{"order": len(t.coefficients) - 1, "gamma": list(t.gamma),
+             **{k: v for k, v in step_to_dict(t.response).items()
+                if k in ("rise_time_s", "settling_time_s", "overshoot_pct")}} for t in targets]
+    emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
+    if plot is not None:
+        from .plots import responses_figure
+
+        curves = [(f"n = {len(t.coefficients) - 1}", *step_samples([1.0], t.coefficients, end=4.0)) for t in targets]
+        responses_figure(curves, f"all-pole step responses, {preset.value} assignment (Fig. 3)", plot)
+
+
+@app.command(
+    help=(
+        "The sensitivity functions S_gamma_i(s) = (dG/G)/(dgamma_i/gamma_i) of G = a0/P, eq. (6) of "
+        "paper 000, in closed form: S_gamma_i = sum_(k>i) (k-i) a_k s^k / P(s). Reports the peak of "
+        "each |S_gamma_i(jw)| and a frequency table; the default is Fig. 1 (5th order, all gamma 2)."
+    ),
+)
+@guarded
+def sensitivity(
+    gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated.")] = "2,2,2,2",
+    tau: Annotated[float, typer.Option("--tau", help="The time constant tau (frequencies scale as 1/tau).")] = 1.0,
+    points: Annotated[int, typer.Option("--points", min=2, max=100_000, help="Frequencies in the table.")] = 61,
+    omega_min: Annotated[float, typer.Option("--omega-min", help="Lowest frequency, rad/s.")] = 0.01,
+    omega_max: Annotated[float, typer.Option("--omega-max", help="Highest frequency, rad/s.")] = 100.0,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    import numpy as np
+
+    from .core.sensitivity import ratio_sensitivities
+    from .report import sensitivity_tables, sensitivity_to_dict
+
+    check_picture(plot)
+    ratios = parse_ratios(gamma)
+    if not (0 < omega_min < omega_max < float("inf")) or not 0 < tau < float("inf"):
+        raise typer.BadParameter("need 0 < --omega-min < --omega-max and a positive --tau")
+    result = ratio_sensitivities(ratios, tau)
+    omega = np.geomspace(omega_min, omega_max, points)
+    magnitudes = result.magnitude(omega)
+    data = sensitivity_to_dict(result, omega, magnitudes)
+    emit(data, format, output, sensitivity_tables, rows=data["table"])
+    if plot is not None:
+        from .plots import sensitivity_figure
+
+        dense = np.geomspace(omega_min, omega_max, 800)
+        sensitivity_figure(dense, result.magnitude(dense), ratios, plot)

@@ -1,0 +1,118 @@
+"""Everything CDM says about one characteristic polynomial (`cdm analyze`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import polybatch as pb
+from .ratios import (
+    Verdict,
+    characteristic_ratios,
+    is_hurwitz,
+    lipatov_sokolov,
+    pulsatances,
+    stability_limits,
+    time_constant,
+)
+from .response import StepMetrics, step_metrics
+
+_THEOREM_5_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Root:
+    value: complex
+    damping: float  # -Re/|s|: 1 for a real negative root
+
+
+@dataclass(frozen=True)
+class MagnitudeShape:
+    """Shape of |G(jw)| for the all-pole G = a0/P.
+
+    monotone is decided on Q(x) = |P(jw)|^2, x = w^2 (A.1-A.5): |G| decreases
+    monotonically iff Q'(x) >= 0 for all x > 0, checked between the positive
+    real roots of Q'. The sufficient conditions are reported beside it.
+    """
+
+    monotone: bool
+    peak_frequency: float | None  # where |G| peaks when it is not monotone
+    appendix_a: bool  # every A_2k of (A.6) positive
+    corollary_6: bool  # every gamma_i > 2
+    theorem_5: bool  # gamma_1 > 2 and gamma_k from Theorem 5 (ii)
+
+
+@dataclass(frozen=True)
+class PolynomialAnalysis:
+    coefficients: tuple[float, ...]
+    gamma: tuple[float, ...]
+    tau: float
+    gamma_star: tuple[float, ...]
+    beta: tuple[float, ...]
+    verdicts: dict[str, Verdict]
+    stable: bool
+    roots: tuple[Root, ...]
+    step: StepMetrics | None  # of G = a0/P, when stable
+    magnitude: MagnitudeShape
+
+
+def theorem5_ratios(order: int, gamma1: float) -> list[float]:
+    """Theorem 5 (ii) of paper 001: gamma_k = (sin(k pi/n) + sin(pi/n)) / (2 sin(k pi/n)) gamma_1, k = 2..n-1."""
+    n = order
+    return [gamma1] + [
+        (math.sin(k * math.pi / n) + math.sin(math.pi / n)) / (2 * math.sin(k * math.pi / n)) * gamma1
+        for k in range(2, n)
+    ]
+
+
+def magnitude_shape(coefficients_high_first: Sequence[float]) -> MagnitudeShape:
+    a = np.asarray(coefficients_high_first, dtype=float)[::-1][None, :]
+    q = pb.even_at_jw(pb.polymul(a, pb.mirror(a)))  # A_0, A_2, ... of (A.5), ascending in x
+    derivative = pb.polyder(q)
+    roots = np.sort(pb.positive_real_roots(derivative, tolerance=1e-6)[0])
+    roots = roots[~np.isnan(roots)]
+    probes = np.concatenate(([roots[0] / 2 if roots.size else 1.0], (roots[:-1] + roots[1:]) / 2,
+                             [roots[-1] * 2 if roots.size else 10.0], [1e-9]))
+    slope = pb.polyval(probes[None, :], derivative)[0]
+    monotone = bool(np.all(slope >= 0))
+    peak = None
+    if not monotone:
+        values = pb.polyval(roots[None, :], q)[0]
+        peak = float(np.sqrt(roots[int(np.argmin(values))]))
+    gammas = characteristic_ratios(coefficients_high_first)
+    theorem5 = bool(gammas.size and gammas[0] > 2 and np.allclose(
+        gammas, theorem5_ratios(gammas.size + 1, float(gammas[0])), rtol=_THEOREM_5_TOLERANCE, atol=0))
+    return MagnitudeShape(
+        monotone=monotone, peak_frequency=peak, appendix_a=bool(np.all(q[0, 1:] > 0)),
+        corollary_6=bool(np.all(gammas > 2)), theorem_5=theorem5,
+    )
+
+
+def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
+    """gamma, tau, gamma*, beta, Lipatov-Sokolov verdicts, exact stability, roots, step and |G| shape.
+
+    Needs a polynomial of degree >= 2 with non-zero coefficients (the ratios divide by each).
+    """
+    a = np.asarray(coefficients_high_first, dtype=float)
+    if a.size < 3:
+        raise ValueError("a polynomial of degree 2 or more is needed")
+    if np.any(a == 0):
+        raise ValueError("every coefficient must be non-zero: the ratios (eq. 4) divide by each")
+    gammas = characteristic_ratios(a)
+    roots = np.roots(a)
+    stable = is_hurwitz(a)
+    return PolynomialAnalysis(
+        coefficients=tuple(float(c) for c in a),
+        gamma=tuple(float(g) for g in gammas),
+        tau=time_constant(a),
+        gamma_star=tuple(float(g) for g in stability_limits(gammas)),
+        beta=tuple(float(b) for b in pulsatances(a)),
+        verdicts=lipatov_sokolov(gammas),
+        stable=stable,
+        roots=tuple(Root(complex(r), float(-r.real / abs(r))) for r in sorted(roots, key=lambda r: (r.real, r.imag))),
+        step=step_metrics([a[-1]], a) if stable else None,
+        magnitude=magnitude_shape(a),
+    )
