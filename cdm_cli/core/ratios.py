@@ -152,6 +152,7 @@ def lipatov_sokolov(gammas: Sequence[float]) -> dict[str, Verdict]:
     Theorem 2: stable if g_i >= 1.12374 g_i*, i = 2..n-2 (g_i* of eq. 4).
     Theorem 3: unstable if g_i g_{i+1} <= 1 for some i = 1..n-2.
     Theorem 8: all roots real and negative if g_i > 4 for all i.
+    Theorem 2 constrains five consecutive coefficients, so it says nothing below order 4.
     """
     g = np.asarray(gammas, dtype=float)
     star = stability_limits(g) if g.size else g
@@ -162,12 +163,12 @@ def lipatov_sokolov(gammas: Sequence[float]) -> dict[str, Verdict]:
 
     pairs = g[:-1] * g[1:]
     fail1 = first(~(np.sqrt(pairs) > LS_THEOREM_1), 1)
-    fail2 = first(~(g[1:-1] >= LS_THEOREM_2 * star[1:-1]), 2)
+    fail2 = first(~(g[1:-1] >= LS_THEOREM_2 * star[1:-1]), 2) if g.size >= 3 else 2
     hit3 = first(pairs <= 1.0, 1)
     fail8 = first(~(g > 4.0), 1)
     return {
         "theorem1": Verdict(fail1 is None, fail1, "Hurwitz stable (sufficient)"),
-        "theorem2": Verdict(fail2 is None, fail2, "Hurwitz stable (sufficient)"),
+        "theorem2": Verdict(fail2 is None, fail2, "Hurwitz stable (sufficient; order 4 and up)"),
         "theorem3": Verdict(hit3 is not None, hit3, "unstable"),
         "theorem8": Verdict(fail8 is None, fail8, "all roots real and negative (sufficient)"),
     }

@@ -1,0 +1,255 @@
+"""The CDM polynomial toolkit against paper 001's numbers, closed forms and independent computations."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+from cdm_cli.core.analysis import analyze, magnitude_shape, theorem5_ratios
+from cdm_cli.core.ratios import coefficients_from_ratios
+from cdm_cli.core.response import StepResponse, step_metrics
+from cdm_cli.core.search import OVERSHOOT_TOLERANCE, overshoot_fraction, smallest_nonovershooting_gamma1
+from cdm_cli.core.sensitivity import ratio_sensitivities
+from cdm_cli.core.target import compose_target, preset_ratios
+
+runner = CliRunner()
+
+
+def _json(*args):
+    result = runner.invoke(app, [*args, "--format", "json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+# -- analyze --------------------------------------------------------------------
+def test_analyze_paper_001_example_on_the_command_line():
+    """Paper 001, 2.4: [0.25 1 2 2 1 0.2] -> gamma = [2.5, 2, 2, 2], tau = 5, gamma* = [0.5, 0.9, 1, 0.5]."""
+    data = _json("analyze", "0.25", "1", "2", "2", "1", "0.2")
+    assert data["gamma"] == pytest.approx([2.5, 2, 2, 2], rel=1e-15)
+    assert data["tau"] == pytest.approx(5.0, rel=1e-15)
+    assert data["gamma_star"] == pytest.approx([0.5, 0.9, 1.0, 0.5], rel=1e-15)
+    assert data["beta"] == pytest.approx([0.2, 0.5, 1.0, 2.0, 4.0], rel=1e-15)
+    assert data["stable"] is True
+    assert data["lipatov_sokolov"]["theorem1"]["holds"] is True
+    assert data["lipatov_sokolov"]["theorem3"]["holds"] is False
+    # Its step response is the nominal 5th-order one stretched by tau = 5 (Theorem 4).
+    assert data["step"]["rise_time_s"] == pytest.approx(5 * 1.11600, abs=5 * 5e-5)
+
+
+def test_roots_and_damping_against_a_known_factorization():
+    """(s + 1)(s^2 + s + 1): roots -1 and -1/2 +- j sqrt(3)/2; damping 1 and 1/2."""
+    result = analyze(np.polymul([1, 1], [1, 1, 1]))
+    dampings = sorted(r.damping for r in result.roots)
+    assert dampings == pytest.approx([0.5, 0.5, 1.0], rel=1e-12)
+    assert result.stable
+
+
+def test_lipatov_sokolov_indices():
+    """gamma = [3, 0.3, 3]: gamma_1 gamma_2 = 0.9 <= 1, so Theorem 3 proves instability at i = 1;
+    Theorem 1 fails at i = 1 (sqrt(0.9) < 1.4656). The exact test agrees: unstable."""
+    coefficients = coefficients_from_ratios([3, 0.3, 3], 1.0)
+    result = analyze(coefficients)
+    assert result.verdicts["theorem3"].holds and result.verdicts["theorem3"].index == 1
+    assert not result.verdicts["theorem1"].holds and result.verdicts["theorem1"].index == 1
+    assert result.stable is False and result.step is None
+
+
+def test_theorem_8_all_real_roots():
+    coefficients = coefficients_from_ratios([4.5, 5, 6, 4.1], 1.0)
+    result = analyze(coefficients)
+    assert result.verdicts["theorem8"].holds
+    assert all(abs(r.value.imag) < 1e-9 for r in result.roots)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(0.5, 6.0), min_size=2, max_size=7))
+def test_sufficient_conditions_never_contradict_the_exact_test(gammas):
+    result = analyze(coefficients_from_ratios(gammas, 1.0))
+    if result.verdicts["theorem1"].holds or result.verdicts["theorem2"].holds:
+        assert result.stable
+    if result.verdicts["theorem3"].holds:
+        assert not result.stable
+    if result.verdicts["theorem8"].holds:
+        assert all(abs(r.value.imag) <= 1e-7 * abs(r.value) for r in result.roots)
+    if result.magnitude.corollary_6 or result.magnitude.appendix_a:
+        assert result.magnitude.monotone
+
+
+def test_magnitude_shape_against_a_dense_grid():
+    """1/(s^2 + 0.5 s + 1): resonant peak at w = sqrt(1 - 2 zeta^2) = 0.9354 (zeta = 0.25)."""
+    shape = magnitude_shape([1.0, 0.5, 1.0])
+    assert not shape.monotone
+    assert shape.peak_frequency == pytest.approx(math.sqrt(1 - 2 * 0.25**2), rel=1e-9)
+    assert magnitude_shape(coefficients_from_ratios([2.5, 2, 2, 2], 1.0)).monotone
+
+
+def test_analyze_rejects_zero_coefficients_with_exit_2():
+    result = runner.invoke(app, ["analyze", "1", "0", "1"])
+    assert result.exit_code == 2 and "non-zero" in result.output
+    assert runner.invoke(app, ["analyze", "1", "x", "1"]).exit_code == 2
+    assert runner.invoke(app, ["analyze", "1", "2"]).exit_code == 2
+
+
+def test_negative_coefficients_are_numbers_not_options():
+    data = _json("analyze", "1", "-2", "3")
+    assert data["stable"] is False
+
+
+# -- target ---------------------------------------------------------------------
+def test_eighth_order_example_of_paper_001():
+    """Paper 001, 3.2: Theorem 5 (ii) with alpha_1 = 2.2, n = 8, tau = 2.83. The printed a_8 = 0.006 is
+    a misprint (that polynomial is unstable); the alpha list gives a_8 = 0.000601 with the rounded
+    ratios printed, 0.000599 with the exact ones. Overshoot < 1 % (0.23-0.24 %), 2 % settling ~ 4.7 s."""
+    assert theorem5_ratios(8, 2.2) == pytest.approx([2.2, 1.695, 1.555, 1.521, 1.555, 1.695, 2.2], abs=1e-3)
+    data = _json("target", "--order", "8", "--preset", "theorem5", "--gamma1", "2.2", "--tau", "2.83")
+    assert data["coefficients"][0] == pytest.approx(0.000599, abs=1e-6)
+    assert data["coefficients"][1:] == pytest.approx([0.011, 0.089, 0.432, 1.348, 2.763, 3.64, 2.83, 1], rel=1e-3, abs=3e-4)
+    assert 0.2 < data["response"]["overshoot_pct"] < 1.0
+    assert data["response"]["settling_time_s"] == pytest.approx(4.7, abs=0.05)
+    printed = [0.006, 0.011, 0.089, 0.432, 1.348, 2.763, 3.64, 2.83, 1]
+    assert analyze(printed).stable is False
+    rounded = compose_target([2.2, 1.695, 1.555, 1.521, 1.555, 1.695, 2.2], tau=2.83)
+    assert rounded.coefficients[0] == pytest.approx(0.000601, abs=5e-7)
+
+
+def test_rise_time_target_uses_the_exact_constant_not_1_0962():
+    """Nominal 5th order: tau = t_r / 1.1160 (the exact 10-90 % rise time at tau = 1), not eq. (8)."""
+    data = _json("target", "--order", "5", "--rise-time", "2.0")
+    assert data["tau"] == pytest.approx(2.0 / 1.1160, rel=5e-5)
+    assert data["response"]["rise_time_s"] == pytest.approx(2.0, rel=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from(["nominal", "kessler"]), st.integers(3, 9), st.floats(0.01, 50.0))
+def test_target_meets_its_settling_time_when_simulated_directly(preset, order, settling):
+    """Theorem 4 scaling, checked by simulating the scaled polynomial itself."""
+    target = compose_target(preset_ratios(preset, order), settling_time=settling)
+    direct = step_metrics([1.0], target.coefficients)
+    assert direct.settling_time_s == pytest.approx(settling, rel=1e-8)
+    assert direct.overshoot_pct == pytest.approx(target.response.overshoot_pct, rel=1e-6, abs=1e-9)
+
+
+def test_target_needs_exactly_one_time_spec():
+    assert runner.invoke(app, ["target", "--order", "5"]).exit_code == 2
+    assert runner.invoke(app, ["target", "--order", "5", "--tau", "1", "--rise-time", "1"]).exit_code == 2
+    assert runner.invoke(app, ["target", "--order", "5", "--preset", "theorem5", "--tau", "1"]).exit_code == 2
+    assert runner.invoke(app, ["target", "--order", "5", "--gamma", "2,2", "--tau", "1"]).exit_code == 2
+
+
+def test_unstable_ratios_give_exit_3():
+    result = runner.invoke(app, ["target", "--gamma", "1,0.5,2", "--tau", "1"])
+    assert result.exit_code == 3 and "unstable" in result.output
+
+
+# -- gamma1 search ----------------------------------------------------------------
+def _mp_step(order, gamma1, times):
+    """Step response of 1/P to 40 digits: mpmath roots and residues, y = 1 + sum r_i/p_i e^(p_i t)."""
+    import mpmath
+
+    mpmath.mp.dps = 40
+    gammas = [mpmath.mpf(gamma1)] + [mpmath.mpf(2)] * (order - 2)
+    a = [mpmath.mpf(1), mpmath.mpf(1)]
+    for k in range(1, order):
+        a.append(a[k] ** 2 / (gammas[k - 1] * a[k - 1]))
+    high_first = a[::-1]
+    poles = mpmath.polyroots(high_first, maxsteps=200, extraprec=200)
+    derivative = [c * (len(high_first) - 1 - i) for i, c in enumerate(high_first[:-1])]
+    values = []
+    for t in times:
+        y = mpmath.mpf(1)
+        for p in poles:
+            y += mpmath.re(1 / (p * mpmath.polyval(derivative, p)) * mpmath.exp(p * t))
+        values.append(float(y))
+    return np.array(values)
+
+
+def test_order_10_response_is_accurate_where_the_search_decides():
+    """Order 10 is stiff. The exact modal response agrees with a 40-digit computation to 1e-12 around
+    the peak, so the 1e-6 criterion is decided on a correct response. python-control's default step
+    response ends before the response settles (it stays ~1 % below the final value), so it cannot
+    decide the criterion at all."""
+    import warnings
+
+    import control
+
+    result = smallest_nonovershooting_gamma1(10)
+    den = coefficients_from_ratios([result.gamma1] + [2.0] * 8, 1.0)
+    times = np.linspace(1.5, 8.0, 14)
+    np.testing.assert_allclose(StepResponse([1.0], den)(times), _mp_step(10, result.gamma1, times), atol=1e-12)
+    assert overshoot_fraction(10, result.gamma1) <= OVERSHOOT_TOLERANCE
+    assert overshoot_fraction(10, result.gamma1 - 2e-5) > OVERSHOOT_TOLERANCE
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, y = control.step_response(control.tf([1.0], den))
+    assert y.max() < 0.995
+
+
+def test_gamma1_search_reproduces_fig_2():
+    """Fig. 2 of paper 000: all gamma_1 'close to 2.5' for orders 4..10."""
+    rows = _json("gamma1-search", "--orders", "4-10")
+    assert [r["order"] for r in rows] == list(range(4, 11))
+    assert all(2.4 < r["gamma1"] < 2.6 for r in rows)
+    assert all(r["overshoot_pct"] <= 100 * OVERSHOOT_TOLERANCE for r in rows)
+
+
+def test_fig_3_responses_of_the_nominal_assignment():
+    """Fig. 3: 'zero or nearly zero' overshoot for orders 2..10 under [2.5, 2, 2, ...]."""
+    rows = _json("responses", "--orders", "2-10")
+    assert [r["order"] for r in rows] == list(range(2, 11))
+    assert all(r["overshoot_pct"] < 2.0 for r in rows)
+    # Order 2: s^2/2.5 + s + 1 has zeta = sqrt(2.5)/2, overshoot exp(-pi zeta / sqrt(1 - zeta^2)).
+    zeta = math.sqrt(2.5) / 2
+    assert rows[0]["overshoot_pct"] == pytest.approx(100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-9)
+
+
+# -- sensitivity ------------------------------------------------------------------
+def test_sensitivity_against_a_finite_difference():
+    """S_gi = (dG/G)/(dg_i/g_i), by a central difference of G(jw) in g_i (an independent route)."""
+    gammas, tau, w = [2.0, 2.0, 2.0, 2.0], 1.0, np.array([0.3, 1.0, 3.0])
+    result = ratio_sensitivities(gammas, tau)
+    closed = result.magnitude(w)
+
+    def G(g):
+        a = coefficients_from_ratios(g, tau)
+        return a[-1] / np.polyval(a, 1j * w)
+
+    for i in range(4):
+        h = 1e-6
+        up, down = list(gammas), list(gammas)
+        up[i] *= 1 + h
+        down[i] *= 1 - h
+        numeric = (G(up) - G(down)) / (2 * h) / G(gammas)
+        np.testing.assert_allclose(closed[i], np.abs(numeric), rtol=1e-6, atol=1e-10)
+
+
+def test_fig_1_lower_indices_dominate():
+    """Fig. 1: 5th order, all gamma 2; the lower the index, the larger |S_gamma_i|, and |S| -> n - i."""
+    data = _json("sensitivity")
+    peaks = [p["peak"] for p in data["peaks"]]
+    assert peaks == sorted(peaks, reverse=True)
+    assert [p["limit_at_infinity"] for p in data["peaks"]] == [4, 3, 2, 1]
+    last = data["table"][-1]
+    assert last["S_gamma4"] == pytest.approx(1.0, rel=1e-3)
+
+
+# -- pictures --------------------------------------------------------------------
+@pytest.mark.parametrize("args", [
+    ["diagram", "0.25", "1", "2", "2", "1", "0.2", "-o"],
+    ["diagram", "--spec", "specs/paper-q08.yaml", "-o"],
+    ["gamma1-search", "--orders", "4-6", "--plot"],
+    ["responses", "--orders", "2-4", "--plot"],
+    ["sensitivity", "--plot"],
+    ["target", "--order", "5", "--tau", "1", "--plot"],
+    ["design", "specs/paper-q04.yaml", "--plot"],
+])
+def test_pictures_are_written(args, tmp_path, root, monkeypatch):
+    monkeypatch.chdir(root)
+    picture = tmp_path / "picture.png"
+    result = runner.invoke(app, [*args, str(picture), *(["-o", str(tmp_path / "data.txt")] if args[0] != "diagram" else [])])
+    assert result.exit_code == 0, result.output
+    assert picture.read_bytes().startswith(b"\x89PNG") and picture.stat().st_size > 10_000
