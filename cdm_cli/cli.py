@@ -48,14 +48,13 @@ def design(
     debug: DebugOption = False,
 ) -> None:
     from .core.assessment import assess_mipd, design_curves
-    from .core.twomass import design_mipd
     from .report import design_tables, design_to_dict
     from .spec import load_design_spec
 
     check_picture(plot)
     loaded = load_design_spec(spec)
-    result = design_mipd(loaded.plant.to_plant(), loaded.gamma)
-    assessment = assess_mipd(result, loaded.to_target(), loaded.to_requirements())
+    result, reachable = loaded.design()
+    assessment = assess_mipd(result, loaded.to_target(), loaded.to_requirements(), reachable)
     data = design_to_dict(loaded.name, result, assessment)
     emit(data, format, output, design_tables)
     if plot is not None:
@@ -119,11 +118,14 @@ def sweep_q(
         if not (0.0 < start < float("inf") and 0.0 < stop < float("inf")):
             raise typer.BadParameter(f"--from and --to must be positive and finite, got {start} and {stop}")
         loaded = load_design_spec(spec)
+        if loaded.controller != "m-ipd" or loaded.free:
+            raise CdmError(f"{spec}: sweep-q maps the nominal m-IPD design; this spec asks for "
+                           f"{loaded.controller}{' with free ' + ', '.join(loaded.free) if loaded.free else ''}")
         plants = loaded.plant.family(param, spacing(start, stop, points))
         swept = None if param == "q" else param
         label = {"q": "inertia ratio q", "Jm": "motor inertia Jm [kg m^2]", "Jl": "load inertia Jl [kg m^2]",
                  "Ks": "shaft stiffness Ks [N m/rad]"}[param]
-        ratios = ratios or loaded.gamma
+        ratios = ratios or loaded.ratios
     progress = Progress(points, "sweeping")
     try:
         result = sweep_mipd(plants, ratios, progress)

@@ -149,15 +149,14 @@ def diagram(
         raise typer.BadParameter("give either coefficients or --spec")
     overlays, title = None, "coefficient diagram"
     if spec is not None:
-        from .core.twomass import closed_loop_polynomial, design_mipd, loop_polynomials
+        from .core.twomass import closed_loop_polynomial, loop_polynomials
         from .spec import load_design_spec
 
-        loaded = load_design_spec(spec)
-        design = design_mipd(loaded.plant.to_plant(), loaded.gamma)
+        design, _ = load_design_spec(spec).design()
         numerator, denominator = loop_polynomials(design.plant.q, design.gains)
         values = closed_loop_polynomial(design.plant.q, design.gains)
         overlays = [("Ac Ap", denominator, "s"), ("Bc Bp", numerator, "^")]
-        title = f"coefficient diagram of the m-IPD loop (19), q = {design.plant.q:.4g}"
+        title = f"coefficient diagram of the {design.controller} loop, q = {design.plant.q:.4g}"
     else:
         values = parse_coefficients(coefficients)
     gammas = characteristic_ratios(values)

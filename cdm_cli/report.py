@@ -10,7 +10,8 @@ from typing import Any
 
 from .core.assessment import Assessment
 from .core.response import StepMetrics
-from .core.twomass import MipdDesign, MipdGains
+from .core.ratios import lipatov_sokolov
+from .core.twomass import TwoMassDesign, MipdGains
 
 
 def _number(value: float | None) -> float | None:
@@ -35,13 +36,14 @@ def _metrics(m: StepMetrics | None) -> dict[str, Any]:
     }
 
 
-def design_to_dict(name: str | None, design: MipdDesign, assessment: Assessment) -> dict[str, Any]:
+def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessment) -> dict[str, Any]:
     plant, tau, margins = design.plant, design.tau, assessment.margins
     physical = None if plant.normalized else {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks}
     target = assessment.target
     return {
         "name": name,
-        "controller": "m-ipd",
+        "controller": design.controller,
+        "free": list(design.free),
         "plant": {
             "form": "normalized" if plant.normalized else "physical",
             "q": plant.q,
@@ -55,8 +57,8 @@ def design_to_dict(name: str | None, design: MipdDesign, assessment: Assessment)
             "tau2": tau.tau2,
             "chosen": tau.chosen,
             "value": tau.value,
-            "min": tau.tau_min,
-            "max": tau.tau_max,
+            "min": _number(tau.tau_min),
+            "max": _number(tau.tau_max),
             "physical_s": design.tau_physical_s,
             "reason": tau.reason,
         },
@@ -87,6 +89,11 @@ def design_to_dict(name: str | None, design: MipdDesign, assessment: Assessment)
             "achieved_rise_time_s": _number(target.achieved_rise_time_s),
             "met": target.met,
             "note": target.note,
+            "reachable_rise_time_s": list(target.reachable_s) if target.reachable_s else None,
+        },
+        "lipatov_sokolov": {
+            name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion}
+            for name, v in lipatov_sokolov(design.gamma).items()
         },
         "requirements": [
             {"name": c.name, "limit": c.limit, "value": _number(c.value), "met": c.met} for c in assessment.checks
@@ -149,7 +156,7 @@ def design_tables(data: dict[str, Any]) -> list:
     from rich.table import Table
     from rich.text import Text
 
-    title = f"m-IPD design{': ' + data['name'] if data['name'] else ''}"
+    title = f"{data['controller']} design{': ' + data['name'] if data['name'] else ''}"
     plant = data["plant"]
     summary = Table(title=title, show_header=False, title_justify="left")
     summary.add_column("quantity")

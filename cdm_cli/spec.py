@@ -15,10 +15,20 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, get_args
 
 import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from .core.assessment import Requirements, Target
-from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
+from .core.families import DEFAULT_GAMMA, RATIO_COUNT
+from .core.twomass import TwoMassPlant
 from .errors import SpecError
 
 SCHEMA_FILE_NAME = "cdm-spec.schema.json"
@@ -193,21 +203,52 @@ class DesignSpec(_Strict):
     name: Optional[str] = Field(None, description="a short name shown in the report")
     description: Optional[str] = Field(None, description="free text")
     plant: PlantSpec
-    controller: Literal["m-ipd"] = Field("m-ipd", description="controller family; m-IPD of paper 000")
-    gamma: list[Positive] = Field(
-        list(NOMINAL_GAMMA), description="characteristic ratios gamma_1..gamma_4, gamma_1 first"
+    controller: Literal["m-ipd", "i-pd", "ip"] = Field(
+        "m-ipd", description="controller family: m-IPD of paper 000, I-PD (Td = 0) or IP (Kd = Td = 0)"
+    )
+    free: list[Literal["gamma4"]] = Field(
+        [], description="m-IPD ratios set by tau instead of assigned; tau then comes from target.rise_time"
+    )
+    gamma: Optional[list[Positive]] = Field(
+        None,
+        description="assigned ratios, gamma_1 first: 4 for m-ipd (3 with gamma4 free), 3 for i-pd, 2 for ip; "
+        "default the nominal [2.5, 2, 2, ...]",
     )
     target: Optional[TargetSpec] = None
     requirements: RequirementsSpec = Field(default_factory=RequirementsSpec)
 
+    @field_validator("free")
+    @classmethod
+    def _free_needs_mipd(cls, value: list[str], info: ValidationInfo) -> list[str]:
+        if value and info.data.get("controller", "m-ipd") != "m-ipd":
+            raise ValueError("free ratios apply to the m-ipd controller only")
+        return value
+
     @field_validator("gamma")
     @classmethod
-    def _four_ratios(cls, value: list[float]) -> list[float]:
-        if len(value) != 4:
-            raise ValueError(
-                f"the 5th-order m-IPD loop has four ratios gamma_1..gamma_4, got {len(value)}"
-            )
+    def _ratio_count(cls, value: list[float] | None, info: ValidationInfo) -> list[float] | None:
+        controller = info.data.get("controller", "m-ipd")
+        wanted = RATIO_COUNT[controller] - len(info.data.get("free") or [])
+        if value is not None and len(value) != wanted:
+            names = ", ".join(f"gamma_{i}" for i in range(1, wanted + 1))
+            free = " (gamma_4 is free)" if info.data.get("free") else ""
+            raise ValueError(f"the {controller} controller takes {wanted} ratios {names}{free}, got {len(value)}")
         return value
+
+    @property
+    def ratios(self) -> list[float]:
+        """The assigned ratios, the family's nominal ones when the spec gives none."""
+        if self.gamma is not None:
+            return list(self.gamma)
+        return list(DEFAULT_GAMMA[self.controller][: RATIO_COUNT[self.controller] - len(self.free)])
+
+    def design(self):
+        """The design this spec asks for: (TwoMassDesign, reachable rise-time range or None)."""
+        from .core.families import design_two_mass
+
+        target = self.target
+        return design_two_mass(self.plant.to_plant(), self.controller, self.ratios, self.free,
+                               target.rise_time if target else None, target.output if target else "load")
 
     def to_target(self) -> Target | None:
         return None if self.target is None else Target(self.target.rise_time, self.target.output)

@@ -43,14 +43,14 @@ BAD_SPECS = {
     "q-above-one.yaml": (2, "plant.q: Input should be less than 1"),
     "q-zero.yaml": (2, "plant.q: Input should be greater than 0"),
     "both-plant-forms.yaml": (2, "not both"),
-    "gamma-too-short.yaml": (3, "four ratios gamma_1..gamma_4, got 3"),
-    "gamma-too-long.yaml": (3, "four ratios gamma_1..gamma_4, got 5"),
+    "gamma-too-short.yaml": (3, "takes 4 ratios gamma_1, gamma_2, gamma_3, gamma_4, got 3"),
+    "gamma-too-long.yaml": (3, "takes 4 ratios gamma_1, gamma_2, gamma_3, gamma_4, got 5"),
     "gamma-zero-entry.yaml": (3, "gamma[1]: Input should be greater than 0"),
     "gamma-negative-entry.yaml": (3, "gamma[2]: Input should be greater than 0"),
     "rise-time-negative.yaml": (4, "target.rise_time: Input should be greater than 0"),
     "target-output-unknown.yaml": (5, "target.output: Input should be 'load' or 'drive'"),
     "requirement-negative.yaml": (4, "requirements.overshoot_max_pct"),
-    "controller-unknown.yaml": (3, "controller: Input should be 'm-ipd'"),
+    "controller-unknown.yaml": (3, "controller: Input should be 'm-ipd', 'i-pd' or 'ip'"),
 }
 
 

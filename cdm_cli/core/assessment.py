@@ -12,7 +12,7 @@ import numpy as np
 from .margins import Margins, loop_margins
 from .ratios import stability_limits
 from .response import StepMetrics, step_metrics, step_samples
-from .twomass import MipdDesign, closed_loop_polynomial, loop_polynomials, output_numerators
+from .twomass import TwoMassDesign, closed_loop_polynomial, loop_polynomials, output_numerators
 
 Output = Literal["load", "drive"]
 
@@ -55,6 +55,7 @@ class TargetCheck:
     achieved_rise_time_s: float | None
     met: bool
     note: str
+    reachable_s: tuple[float, float] | None = None  # with free ratios: the rise times tau can give
 
 
 @dataclass(frozen=True)
@@ -89,20 +90,27 @@ def _physical_margins(margins: Margins, omega_a: float) -> Margins:
     )
 
 
-def _target_check(target: Target, metrics: StepMetrics | None, design: MipdDesign) -> TargetCheck:
+def _target_check(target: Target, metrics: StepMetrics | None, design: TwoMassDesign,
+                  reachable: tuple[float, float] | None) -> TargetCheck:
     achieved = None if metrics is None else metrics.rise_time_s
     met = achieved is not None and achieved <= target.rise_time_s
     if achieved is None:
         note = "the closed loop is unstable: no rise time"
+    elif reachable is not None:
+        note = (f"tau chosen for this rise time with {', '.join(design.free)} free; "
+                f"reachable {reachable[0]:.6g} to {reachable[1]:.6g} s")
     elif met:
         note = f"met: {achieved:.6g} s <= {target.rise_time_s:.6g} s"
+    elif design.controller != "m-ipd":
+        note = (f"not met: the {design.controller} time constant is forced to {design.tau_physical_s:.6g} s, "
+                f"so the {target.output} speed rises in {achieved:.6g} s")
     else:
         note = (
             f"not met: with gamma = {list(design.gamma)} the m-IPD time constant is forced by (32) "
             f"to {design.tau_physical_s:.6g} s, so the {target.output} speed rises in {achieved:.6g} s "
             f"at best; a faster target needs another gamma assignment or controller"
         )
-    return TargetCheck(target.output, target.rise_time_s, achieved, met, note)
+    return TargetCheck(target.output, target.rise_time_s, achieved, met, note, reachable)
 
 
 def _requirement_checks(req: Requirements, metrics: StepMetrics | None, margins: Margins) -> list[Check]:
@@ -126,7 +134,7 @@ def _requirement_checks(req: Requirements, metrics: StepMetrics | None, margins:
     return checks
 
 
-def _warnings(design: MipdDesign, margins: Margins) -> list[str]:
+def _warnings(design: TwoMassDesign, margins: Margins) -> list[str]:
     notes = []
     if not margins.stable:
         notes.append("the closed loop is not stable: the assigned gamma violate the stability conditions")
@@ -135,6 +143,8 @@ def _warnings(design: MipdDesign, margins: Margins) -> list[str]:
             f"Kd* = {design.gains.Kd:.4g} < 0: positive feedback of the derivative term, as paper 000 "
             "observes for large q; it buys damping at the cost of robustness"
         )
+    if design.controller == "ip" and design.gamma[2] < 2:
+        notes.append(f"the forced gamma_3 = {design.gamma[2]:.4g} is below 2: IP damps the resonance poorly at this q")
     pm = margins.phase_margin_deg
     if pm is not None and pm < WARN_PHASE_MARGIN_DEG:
         notes.append(f"phase margin {pm:.3g} deg is below {WARN_PHASE_MARGIN_DEG:g} deg: the loop is fragile")
@@ -146,7 +156,8 @@ def _warnings(design: MipdDesign, margins: Margins) -> list[str]:
 
 
 def assess_mipd(
-    design: MipdDesign, target: Target | None = None, requirements: Requirements = Requirements()
+    design: TwoMassDesign, target: Target | None = None, requirements: Requirements = Requirements(),
+    reachable: tuple[float, float] | None = None,
 ) -> Assessment:
     """Step metrics of load and drive speed (Fig. 9), margins of (35), target and requirements."""
     q, gains, omega_a = design.plant.q, design.gains, design.plant.omega_a
@@ -162,7 +173,7 @@ def assess_mipd(
         load=metrics["load"],
         drive=metrics["drive"],
         margins=margins,
-        target=_target_check(target, chosen, design) if target else None,
+        target=_target_check(target, chosen, design, reachable) if target else None,
         checks=tuple(_requirement_checks(requirements, chosen, margins)),
         warnings=tuple(_warnings(design, margins)),
     )
@@ -185,7 +196,7 @@ class DesignCurves:
     gamma_star: np.ndarray
 
 
-def design_curves(design: MipdDesign, assessment: Assessment, points: int = 800) -> DesignCurves:
+def design_curves(design: TwoMassDesign, assessment: Assessment, points: int = 800) -> DesignCurves:
     q, gains, omega_a = design.plant.q, design.gains, design.plant.omega_a
     closed = closed_loop_polynomial(q, gains)
     numerators = output_numerators(gains)

@@ -92,14 +92,21 @@ class TauChoice:
 
 
 @dataclass(frozen=True)
-class MipdDesign:
+class TwoMassDesign:
+    """A speed controller of the family `controller` (m-ipd, i-pd or ip) for the two-mass plant.
+
+    The I-PD and IP controllers are m-IPD with Td = 0, and with Td = Kd = 0.
+    """
+
     plant: TwoMassPlant
     gamma: tuple[float, ...]
     tau: TauChoice
-    coefficients: tuple[float, ...]  # a5 .. a0 of (20)-(25)
+    coefficients: tuple[float, ...]  # a_n .. a_0 of the closed loop, e.g. (20)-(25)
     gains: MipdGains  # normalized K*, eq. (26)
     physical_gains: MipdGains  # eqs. (15)-(18)
     assignment_error: float  # max relative error of the rebuilt loop's gamma and tau
+    controller: str = "m-ipd"
+    free: tuple[str, ...] = ()  # ratios set by tau instead of assigned
 
     @property
     def tau_physical_s(self) -> float:
@@ -156,7 +163,7 @@ def tau_roots(q: float, gamma: Sequence[float]) -> tuple[float, float]:
         raise InfeasibleDesign(
             f"no m-IPD design: q = {q:.6g} is below the bound 4/(g4 g3^2 g2) = {bound:.6g} "
             f"of eq. (34) for gamma = {list(gamma)}, so (32) has no real tau. "
-            "For a small inertia ratio the paper uses the IP controller instead."
+            "For a small inertia ratio the paper uses the IP controller: set `controller: ip` in the spec."
         )
     tau1, tau2 = tau_roots_unchecked(q, gamma)
     return float(tau1), float(tau2)
@@ -222,7 +229,7 @@ def loop_polynomials(q: float, gains: MipdGains) -> tuple[np.ndarray, np.ndarray
 def closed_loop_polynomial(q: float, gains: MipdGains) -> np.ndarray:
     """Characteristic polynomial of (19): numerator + denominator of (35)."""
     numerator, denominator = loop_polynomials(q, gains)
-    return np.polyadd(denominator, numerator)
+    return np.trim_zeros(np.polyadd(denominator, numerator), "f")  # IP, I-PD: Td = 0 lowers the degree
 
 
 def output_numerators(gains: MipdGains) -> dict[str, np.ndarray]:
@@ -282,7 +289,7 @@ def verify_assignment(q: float, gains: MipdGains, gamma: Sequence[float], tau: f
     return error
 
 
-def design_mipd(plant: TwoMassPlant, gamma: Sequence[float] = NOMINAL_GAMMA) -> MipdDesign:
+def design_mipd(plant: TwoMassPlant, gamma: Sequence[float] = NOMINAL_GAMMA) -> TwoMassDesign:
     """The m-IPD design of paper 000, steps (12) -> (32) -> (29) -> (26) -> (15)-(18)."""
     gamma = tuple(float(g) for g in gamma)
     if len(gamma) != 4 or not all(g > 0 for g in gamma):
@@ -297,7 +304,7 @@ def design_mipd(plant: TwoMassPlant, gamma: Sequence[float] = NOMINAL_GAMMA) -> 
     coefficients = characteristic_coefficients(q, tau.value, gamma)
     gains = gains_from_coefficients(coefficients, q)
     error = verify_assignment(q, gains, gamma, tau.value)
-    return MipdDesign(
+    return TwoMassDesign(
         plant=plant,
         gamma=gamma,
         tau=tau,

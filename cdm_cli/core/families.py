@@ -1,0 +1,209 @@
+"""Controller families for the normalized two-mass plant (13), and m-IPD with a free gamma_4.
+
+All three families share the loop of (35) with some gains fixed at zero:
+    C(s) = (K_d s^2 + K_p s + K_i) / (s (T_d s + 1)),  P_n = (s^2 + 1)/(q s^3 + s),
+and the reference enters through the integrator only, so the load and drive
+speed responses are K_i/P and K_i (s^2 + 1)/P as for m-IPD.
+
+IP (K_d = T_d = 0). The loop is 4th order:
+    P(s) = q s^4 + K_p s^3 + (1 + K_i) s^2 + K_p s + K_i,
+so a_3 = a_1 always. Two gains assign two ratios, gamma_1 and gamma_2:
+    gamma_1 gamma_2 = a_1 a_2 / (a_0 a_3) = (1 + K_i)/K_i  =>  K_i = 1/(gamma_1 gamma_2 - 1),
+    gamma_2 = (1 + K_i)^2 / K_p^2                          =>  K_p = (1 + K_i)/sqrt(gamma_2).
+Forced: tau = K_p/K_i and gamma_3 = a_3^2/(a_2 a_4) = (1 + K_i)/(gamma_2 q).
+Feasible iff gamma_1 gamma_2 > 1; gamma_3 falls as q grows, which is why the IP
+controller suits small q (gamma_3 >= 2 needs q <= (1 + K_i)/(2 gamma_2), 0.3125 nominally).
+
+I-PD (T_d = 0). Also 4th order:
+    P(s) = (q + K_d) s^4 + K_p s^3 + (1 + K_i + K_d) s^2 + K_p s + K_i.
+a_3 = a_1 with (A.8) gives tau^3 a_0/(gamma_2 gamma_1^2) = tau a_0, so tau is forced:
+    tau = gamma_1 sqrt(gamma_2).
+Three gains assign gamma_1, gamma_2, gamma_3. a_2 - a_0 - a_4 = 1 - q then gives
+    K_i = a_0 = (1 - q) / (gamma_1 gamma_2 - 1 - gamma_1/gamma_3),
+    K_p = tau K_i,  K_d = a_4 - q = gamma_1 K_i/gamma_3 - q,
+feasible iff gamma_1 gamma_2 - 1 - gamma_1/gamma_3 > 0 (any q < 1 then).
+
+m-IPD with gamma_4 free. With tau chosen instead of forced by (32), a_0 still
+follows from (27) as (29) (it involves gamma_1..gamma_3 only), and (28),
+a_5 = q (a_3 - a_1), sets gamma_4 in closed form:
+    gamma_4 = tau^4 / (q gamma_3^2 gamma_2^2 gamma_1^2 (tau^2 - gamma_2 gamma_1^2)).
+gamma_4 > 0 needs tau > gamma_1 sqrt(gamma_2) (the I-PD tau, where T_d* -> 0) and
+a_0 > 0 needs tau_min < tau < tau_max (30)-(31); at the roots of (32) gamma_4 is the
+assigned value again.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InfeasibleDesign
+from .twomass import (
+    MipdGains,
+    TauChoice,
+    TwoMassDesign,
+    TwoMassPlant,
+    closed_loop_polynomial,
+    gains_from_coefficients,
+    physical_gains,
+    tau_limits,
+    verify_assignment,
+)
+from .ratios import coefficients_from_ratios
+
+DEFAULT_GAMMA = {"m-ipd": (2.5, 2.0, 2.0, 2.0), "i-pd": (2.5, 2.0, 2.0), "ip": (2.5, 2.0)}
+RATIO_COUNT = {"m-ipd": 4, "i-pd": 3, "ip": 2}
+
+
+def _finish(plant: TwoMassPlant, gamma, tau: TauChoice, gains: MipdGains, controller: str,
+            free: tuple[str, ...] = ()) -> TwoMassDesign:
+    closed = closed_loop_polynomial(plant.q, gains)
+    error = verify_assignment(plant.q, gains, gamma, tau.value)
+    return TwoMassDesign(
+        plant=plant, gamma=tuple(float(g) for g in gamma), tau=tau,
+        coefficients=tuple(float(c) for c in closed), gains=gains,
+        physical_gains=physical_gains(gains, plant), assignment_error=error,
+        controller=controller, free=free,
+    )
+
+
+def _forced(tau: float, reason: str) -> TauChoice:
+    return TauChoice(tau, tau, float("nan"), float("nan"), "forced", reason)
+
+
+def design_ip(plant: TwoMassPlant, gamma: Sequence[float]) -> TwoMassDesign:
+    """IP: assign gamma_1, gamma_2; tau and gamma_3 follow (module docstring)."""
+    g1, g2 = gamma
+    if not g1 * g2 > 1.0:
+        raise InfeasibleDesign(f"no IP design: gamma_1 gamma_2 = {g1 * g2:.6g} must exceed 1")
+    ki = 1.0 / (g1 * g2 - 1.0)
+    kp = (1.0 + ki) / math.sqrt(g2)
+    gains = MipdGains(Kp=kp, Ki=ki, Kd=0.0, Td=0.0)
+    gamma3 = (1.0 + ki) / (g2 * plant.q)
+    tau = _forced(kp / ki, f"IP: tau = Kp*/Ki* is forced; gamma_3 = (1 + Ki*)/(gamma_2 q) = {gamma3:.6g} is forced too")
+    return _finish(plant, (g1, g2, gamma3), tau, gains, "ip")
+
+
+def design_ipd(plant: TwoMassPlant, gamma: Sequence[float]) -> TwoMassDesign:
+    """I-PD: assign gamma_1..gamma_3; tau = gamma_1 sqrt(gamma_2) is forced (module docstring)."""
+    g1, g2, g3 = gamma
+    q = plant.q
+    denominator = g1 * g2 - 1.0 - g1 / g3
+    if not denominator > 0:
+        raise InfeasibleDesign(
+            f"no I-PD design: gamma_1 gamma_2 - 1 - gamma_1/gamma_3 = {denominator:.6g} must be positive"
+        )
+    tau = g1 * math.sqrt(g2)
+    coefficients = coefficients_from_ratios(gamma, tau, (1.0 - q) / denominator)  # a4 .. a0
+    a4, a1, a0 = coefficients[0], coefficients[3], coefficients[4]
+    gains = MipdGains(Kp=a1, Ki=a0, Kd=a4 - q, Td=0.0)
+    return _finish(plant, gamma, _forced(tau, "I-PD: a3 = a1 forces tau = gamma_1 sqrt(gamma_2)"), gains, "i-pd")
+
+
+def gamma4_for_tau(q, tau, gamma3: Sequence[float]):
+    """gamma_4 that (28) requires for tau, elementwise (module docstring)."""
+    g1, g2, g3 = gamma3
+    return tau**4 / (q * g3**2 * g2**2 * g1**2 * (tau**2 - g2 * g1**2))
+
+
+def free_tau_interval(gamma3: Sequence[float]) -> tuple[float, float]:
+    """The open interval of tau with gamma_4 > 0 and a_0 > 0."""
+    g1, g2, g3 = gamma3
+    tau_min, tau_max = tau_limits((g1, g2, g3, 1.0))  # (30)-(31) do not involve gamma_4
+    low = max(tau_min, g1 * math.sqrt(g2))
+    if not low < tau_max:
+        raise InfeasibleDesign(
+            f"no m-IPD design with gamma_4 free for gamma_1..3 = {list(gamma3)}: tau must exceed both "
+            f"gamma_1 sqrt(gamma_2) and tau_min, and stay below tau_max = {tau_max:.6g}"
+        )
+    return low, tau_max
+
+
+def design_mipd_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], tau: float) -> TwoMassDesign:
+    """m-IPD at a chosen tau, with gamma_4 set by (28)."""
+    low, high = free_tau_interval(gamma3)
+    if not low < tau < high:
+        raise InfeasibleDesign(f"tau = {tau:.6g} lies outside ({low:.6g}, {high:.6g}), where gamma_4 > 0 and Ki* > 0")
+    g1, g2, g3 = gamma3
+    q = plant.q
+    gamma = (g1, g2, g3, float(gamma4_for_tau(q, tau, gamma3)))
+    a0 = (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
+    gains = gains_from_coefficients(coefficients_from_ratios(gamma, tau, a0), q)
+    choice = TauChoice(tau, tau, low, high, "free", "tau chosen; gamma_4 follows from (28)")
+    return _finish(plant, gamma, choice, gains, "m-ipd", ("gamma4",))
+
+
+def tau_grid(low: float, high: float, points: int) -> np.ndarray:
+    """Points strictly inside (low, high), denser near both ends where the design changes fast."""
+    u = (np.arange(points) + 0.5) / points
+    return low + (high - low) * (0.5 - 0.5 * np.cos(np.pi * u))
+
+
+def _rise_time(design: TwoMassDesign, output: str) -> float:
+    """Rise time of the output in normalized time; NaN for an unstable loop."""
+    from .response import step_metrics
+    from .twomass import output_numerators
+
+    closed = closed_loop_polynomial(design.plant.q, design.gains)
+    metrics = step_metrics(output_numerators(design.gains)[output], closed)
+    return float("nan") if metrics is None else metrics.rise_time_s
+
+
+def design_for_rise_time(plant: TwoMassPlant, gamma3: Sequence[float], rise_time_s: float, output: str = "load",
+                         points: int = 160) -> tuple[TwoMassDesign, tuple[float, float]]:
+    """m-IPD with gamma_4 free whose `output` speed rises in exactly rise_time_s (to 1e-9 relative, never slower).
+
+    The rise time is not monotone in tau and the stable set is not an interval, so tau is
+    scanned on a grid, every bracket of the target is refined by bisection, and the root
+    with the largest phase margin is kept. Returns the design and the reachable range of
+    rise times in seconds (over the stable grid points).
+    """
+    from .margins import loop_margins
+    from .twomass import loop_polynomials
+
+    low, high = free_tau_interval(gamma3)
+    taus = tau_grid(low, high, points)
+    rises = np.array([_rise_time(design_mipd_free_gamma4(plant, gamma3, t), output) for t in taus])
+    stable = np.isfinite(rises)
+    if not stable.any():
+        raise InfeasibleDesign(f"no stable m-IPD design with gamma_4 free for gamma_1..3 = {list(gamma3)}")
+    reachable = (float(np.min(rises[stable])) / plant.omega_a, float(np.max(rises[stable])) / plant.omega_a)
+    wanted = rise_time_s * plant.omega_a
+    candidates = []
+    for k in np.nonzero(stable[:-1] & stable[1:] & ((rises[:-1] - wanted) * (rises[1:] - wanted) <= 0))[0]:
+        lo, hi = taus[k], taus[k + 1]
+        lo_fast = rises[k] <= wanted  # keep the endpoint whose rise time meets the target
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            r = _rise_time(design_mipd_free_gamma4(plant, gamma3, mid), output)
+            if (r <= wanted) == lo_fast:
+                lo = mid
+            else:
+                hi = mid
+        design = design_mipd_free_gamma4(plant, gamma3, lo if lo_fast else hi)
+        margins = loop_margins(*loop_polynomials(plant.q, design.gains))
+        candidates.append((margins.phase_margin_deg if margins.stable else -np.inf, design))
+    if not candidates:
+        raise InfeasibleDesign(
+            f"no m-IPD design with gamma_4 free gives a {output} rise time of {rise_time_s:.6g} s: "
+            f"the reachable range is {reachable[0]:.6g} to {reachable[1]:.6g} s"
+        )
+    return max(candidates, key=lambda c: c[0] if c[0] is not None else -np.inf)[1], reachable
+
+
+def design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float], free: Sequence[str] = (),
+                    rise_time_s: float | None = None, output: str = "load"):
+    """Dispatch on the family; returns (design, reachable rise-time range in s or None)."""
+    from .twomass import design_mipd
+
+    if controller == "ip":
+        return design_ip(plant, gamma), None
+    if controller == "i-pd":
+        return design_ipd(plant, gamma), None
+    if "gamma4" in free:
+        if rise_time_s is None:
+            raise InfeasibleDesign("with gamma_4 free, tau is chosen from target.rise_time; give one (or use cdm tune)")
+        return design_for_rise_time(plant, gamma, rise_time_s, output)
+    return design_mipd(plant, gamma), None
