@@ -50,6 +50,8 @@ BAD_SPECS = {
     "rise-time-negative.yaml": (4, "target.rise_time: Input should be greater than 0"),
     "target-output-unknown.yaml": (5, "target.output: Input should be 'load' or 'drive'"),
     "requirement-negative.yaml": (4, "requirements.overshoot_max_pct"),
+    "ip-gamma-wrong-length.yaml": (4, "gamma: the ip controller takes 2 ratios gamma_1, gamma_2, got 3"),
+    "free-ratio-on-ipd.yaml": (4, "free: free ratios apply to the m-ipd controller only"),
     "controller-unknown.yaml": (3, "controller: Input should be 'm-ipd', 'i-pd' or 'ip'"),
 }
 

@@ -11,7 +11,8 @@ brackets them. Importing python-control would also cost ~1 s of start-up.
 Definitions (stated in the README and ``--help``):
   rise time      first crossing of 90 % of the final value minus first crossing of 10 %;
   settling time  the last instant at which |y - y_final| = 2 % of |y_final|;
-  overshoot      (max y - y_final) / |y_final| in percent, 0 if y never exceeds y_final.
+  overshoot      (max y - y_final) / |y_final| in percent, 0 if y never exceeds y_final
+                 by more than 1e-7 of it (the resolution of the simulation horizon).
 """
 
 from __future__ import annotations
@@ -258,9 +259,12 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
         bracketed = (top > 0) & (top < samples) & (np.sign(slope_lo) != np.sign(slope_hi))
         when = np.where(bracketed, _refine_rows(lambda s: member(s, rows, 1), lo, hi), t[top])
         highest = np.maximum(member(when, rows, 0)[0], y[at, top])
+        # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
+        # than that is below the resolution of the simulation and counts as none.
+        excess = np.where(highest - 1.0 > _TAIL_TOLERANCE, highest - 1.0, 0.0)
         peak[rows] = highest
-        overshoot[rows] = np.maximum(highest - 1.0, 0.0) * 100.0
-        peak_time[rows] = np.where(highest > 1.0, when, np.nan)
+        overshoot[rows] = excess * 100.0
+        peak_time[rows] = np.where(excess > 0, when, np.nan)
     return StepMetricRows(rise, settling, overshoot, peak, peak_time)
 
 

@@ -1,0 +1,4 @@
+plant:
+  q: 0.5
+controller: i-pd
+free: [gamma4]

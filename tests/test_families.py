@@ -1,0 +1,128 @@
+"""IP, I-PD and m-IPD with a free gamma_4: each closed loop carries what it assigns."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+from cdm_cli.core.families import (
+    design_for_rise_time,
+    design_ip,
+    design_ipd,
+    design_mipd_free_gamma4,
+    free_tau_interval,
+    gamma4_for_tau,
+)
+from cdm_cli.core.ratios import characteristic_ratios, time_constant
+from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.errors import InfeasibleDesign
+
+runner = CliRunner()
+ratio = st.floats(1.5, 4.0)
+
+
+def _closed_loop(q, g):
+    """(q s^3 + s)(Td s^2 + s) + (s^2 + 1)(Kd s^2 + Kp s + Ki), built independently with poly1d."""
+    poly = np.poly1d([q, 0, 1, 0]) * np.poly1d([g.Td, 1, 0]) + np.poly1d([1, 0, 1]) * np.poly1d([g.Kd, g.Kp, g.Ki])
+    return np.trim_zeros(poly.coeffs, "f")
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.floats(0.02, 0.98), ratio, ratio)
+def test_ip_assigns_gamma1_gamma2_and_forces_tau_and_gamma3(q, g1, g2):
+    design = design_ip(TwoMassPlant.from_q(q), (g1, g2))
+    closed = _closed_loop(q, design.gains)
+    assert closed.size == 5  # 4th order
+    gammas = characteristic_ratios(closed)
+    assert gammas[:2] == pytest.approx([g1, g2], rel=1e-12)
+    ki = 1 / (g1 * g2 - 1)
+    assert gammas[2] == pytest.approx((1 + ki) / (g2 * q), rel=1e-12)
+    assert time_constant(closed) == pytest.approx(design.gains.Kp / design.gains.Ki, rel=1e-14)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.floats(0.02, 0.98), ratio, ratio, ratio)
+def test_ipd_assigns_three_ratios_with_tau_forced(q, g1, g2, g3):
+    assume(g1 * g2 - 1 - g1 / g3 > 1e-3)
+    design = design_ipd(TwoMassPlant.from_q(q), (g1, g2, g3))
+    closed = _closed_loop(q, design.gains)
+    assert design.gains.Td == 0
+    np.testing.assert_allclose(characteristic_ratios(closed), [g1, g2, g3], rtol=1e-11)
+    assert time_constant(closed) == pytest.approx(g1 * math.sqrt(g2), rel=1e-12)
+
+
+def test_ipd_infeasible_assignment():
+    with pytest.raises(InfeasibleDesign, match="must be positive"):
+        design_ipd(TwoMassPlant.from_q(0.5), (1.5, 1.0, 1.0))
+
+
+def test_free_gamma4_returns_the_assignment_at_the_roots_of_32():
+    """At tau2 of (32) the gamma_4 that (28) requires is the assigned 2 again."""
+    for q in (0.3, 0.6, 0.9):
+        tau2 = design_mipd(TwoMassPlant.from_q(q)).tau.tau2
+        assert gamma4_for_tau(q, tau2, (2.5, 2.0, 2.0)) == pytest.approx(2.0, rel=1e-12)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.floats(0.05, 0.95), st.floats(0.001, 0.999))
+def test_free_gamma4_loop_carries_gamma1_to_3_and_tau(q, u):
+    low, high = free_tau_interval((2.5, 2.0, 2.0))
+    tau = low + u * (high - low)
+    design = design_mipd_free_gamma4(TwoMassPlant.from_q(q), (2.5, 2.0, 2.0), tau)
+    closed = _closed_loop(q, design.gains)
+    gammas = characteristic_ratios(closed)
+    np.testing.assert_allclose(gammas[:3], [2.5, 2.0, 2.0], rtol=1e-9)
+    assert gammas[3] == pytest.approx(gamma4_for_tau(q, tau, (2.5, 2.0, 2.0)), rel=1e-9)
+    assert time_constant(closed) == pytest.approx(tau, rel=1e-12)
+
+
+def test_free_tau_interval_is_bounded_by_the_ipd_tau_and_tau_max():
+    low, high = free_tau_interval((2.5, 2.0, 2.0))
+    assert low == pytest.approx(2.5 * math.sqrt(2), rel=1e-15)
+    assert high == pytest.approx(5 * math.sqrt(1 + math.sqrt(0.8)), rel=1e-15)
+
+
+def test_rise_time_target_is_met_within_half_a_percent_and_not_exceeded():
+    plant = TwoMassPlant(Jm=4.016e-3, Jl=2.4e-3, Ks=39.2)
+    wanted = 0.04
+    design, reachable = design_for_rise_time(plant, (2.5, 2.0, 2.0), wanted, "load")
+    from cdm_cli.core.assessment import Target, assess_mipd
+
+    achieved = assess_mipd(design, Target(wanted)).load.rise_time_s
+    assert wanted * 0.995 <= achieved <= wanted
+    assert reachable[0] < wanted < reachable[1]
+
+
+def test_unreachable_rise_time_exits_3_with_the_range(tmp_path):
+    spec = tmp_path / "fast.yaml"
+    spec.write_text("plant:\n  q: 0.8\nfree: [gamma4]\ngamma: [2.5, 2, 2]\ntarget:\n  rise_time: 1.0\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 3
+    assert "reachable range is" in result.stderr
+
+
+def test_ip_spec_covers_q_below_the_mipd_bound(root):
+    result = runner.invoke(app, ["design", str(root / "specs" / "ip-q02.yaml"), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["controller"] == "ip" and data["robustness"]["stable"]
+    below = runner.invoke(app, ["design", str(root / "tests" / "data" / "infeasible" / "q-below-bound.yaml")])
+    assert "controller: ip" in below.stderr
+
+
+@pytest.mark.parametrize("text, message", [
+    ("plant:\n  q: 0.5\ncontroller: ip\ngamma: [2.5, 2, 2]\n", "takes 2 ratios"),
+    ("plant:\n  q: 0.5\ncontroller: ip\nfree: [gamma4]\n", "m-ipd controller only"),
+    ("plant:\n  q: 0.5\nfree: [gamma4]\ngamma: [2.5, 2, 2, 2]\n", "(gamma_4 is free)"),
+    ("plant:\n  q: 0.5\nfree: [gamma3]\n", "free[0]"),
+])
+def test_family_spec_errors(text, message, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text)
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 2 and message in result.stderr
