@@ -6,6 +6,7 @@ The two-mass drive commands live here; the polynomial toolkit in cli_poly.
 from __future__ import annotations
 
 import sys
+from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -145,6 +146,66 @@ def sweep_q(
         from .plots import sweep_figure
 
         sweep_figure(columns, meta, swept or "q", label, plot)
+
+
+class Objective(str, Enum):
+    phase_margin = "phase-margin"
+    ms = "ms"
+
+
+@app.command(
+    help=(
+        "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec) for "
+        "the largest phase margin or the smallest Ms, with load and drive overshoot at most "
+        "--overshoot-max, the load rise time at most --rise-time-max, and a stable loop. Prints the "
+        "design report and the nominal design beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
+    )
+)
+@guarded
+def tune(
+    spec: Annotated[Path, typer.Argument(help="YAML spec of the plant (m-ipd; gamma_1..gamma_3 are kept).")],
+    objective: Annotated[Objective, typer.Option("--objective", help="phase-margin (largest) or ms (smallest).")] = Objective.phase_margin,
+    overshoot_max: Annotated[float, typer.Option("--overshoot-max", help="Largest overshoot of load and drive speed, %.")] = 2.0,
+    rise_time_max: Annotated[Optional[float], typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.assessment import assess_mipd
+    from .core.families import DEFAULT_GAMMA
+    from .core.tune import tune_free_gamma4
+    from .core.twomass import design_mipd
+    from .errors import InfeasibleDesign
+    from .report import design_to_dict, tune_tables
+    from .spec import load_design_spec
+
+    check_picture(plot)
+    if not 0 <= overshoot_max < float("inf") or (rise_time_max is not None and not 0 < rise_time_max < float("inf")):
+        raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
+    loaded = load_design_spec(spec)
+    if loaded.controller != "m-ipd":
+        raise CdmError(f"{spec}: cdm tune works on the m-ipd controller with gamma_4 free, not {loaded.controller}")
+    ratios = loaded.ratios
+    gamma3, gamma4 = ratios[:3], (ratios[3] if len(ratios) == 4 else DEFAULT_GAMMA["m-ipd"][3])
+    plant = loaded.plant.to_plant()
+    result = tune_free_gamma4(plant, gamma3, objective.value, overshoot_max, rise_time_max)
+    data = design_to_dict(loaded.name, result.design, result.assessment)
+    try:
+        nominal = design_mipd(plant, [*gamma3, gamma4])
+        nominal_data = design_to_dict(loaded.name, nominal, assess_mipd(nominal))
+    except InfeasibleDesign:
+        nominal_data = None
+    data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in ("gamma", "tau", "gains", "robustness", "response")},
+                          "tuned": {k: data[k] for k in ("gamma", "tau", "gains", "robustness", "response")}}
+    trade = result.trade_off
+    data["search"] = {"objective": objective.value, "overshoot_max_pct": overshoot_max, "rise_time_max_s": rise_time_max,
+                      "points": int(trade.tau.size), "feasible_points": int(trade.feasible.sum())}
+    emit(data, format, output, tune_tables)
+    if plot is not None:
+        from .plots import trade_off_figure
+
+        trade_off_figure(trade, result.design.tau.value, objective.value, plant.omega_a, plot)
 
 
 @app.command(help="Print the JSON Schema (draft-07) of the design spec, for editors that complete and check YAML.")

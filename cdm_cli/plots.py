@@ -241,3 +241,31 @@ def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
     axis.grid(True, which="both", alpha=0.3)
     _save(figure, path)
     plt.close(figure)
+
+
+def trade_off_figure(trade, best_tau: float, objective: str, omega_a: float, path: Path) -> None:
+    """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
+    import numpy as np
+
+    plt = _pyplot()
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    feasible = np.asarray(trade.feasible, dtype=bool)
+    top.plot(trade.tau, trade.phase_margin_deg, ".", markersize=3, color="gray", label="all scanned")
+    top.plot(trade.tau[feasible], trade.phase_margin_deg[feasible], ".", markersize=4, color="tab:blue",
+             label="meets the constraints")
+    top.set_ylabel("phase margin [deg]")
+    ms = top.twinx()
+    ms.semilogy(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, label="Ms")
+    ms.set_ylabel("Ms", color="tab:red")
+    bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray")
+    bottom.plot(trade.tau[feasible], trade.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
+    bottom.set_ylabel("load rise time [s]")
+    bottom.set_xlabel("time constant tau (normalized), gamma_4 from (28)")
+    for axis in (top, bottom):
+        axis.axvline(best_tau, color="black", linestyle="--", linewidth=0.8)
+        axis.grid(True, alpha=0.3)
+    top.set_title(f"trade-off over tau; chosen tau = {best_tau:.4g} (objective {objective})", fontsize=10)
+    lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
+    top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
+    _save(figure, path)
+    plt.close(figure)

@@ -413,14 +413,21 @@ def target_tables(d: dict[str, Any]) -> list:
     ])]
 
 
-def rows_table(title: str, rows: list[dict[str, Any]]) -> list:
+def rows_table(title: str, rows: list[dict[str, Any]], digits: int = 6) -> list:
     from rich.table import Table
+
+    def cell(value: Any) -> str:
+        if isinstance(value, list):
+            return ", ".join(cell(v) for v in value)
+        if isinstance(value, float) and math.isfinite(value):
+            return f"{value:.{digits}g}"
+        return _fmt(value)
 
     table = Table(title=title, title_justify="left")
     for key in rows[0]:
         table.add_column(key, justify="right")
     for row in rows:
-        table.add_row(*(_fmt(v) if not isinstance(v, list) else _list(v) for v in row.values()))
+        table.add_row(*(cell(v) for v in row.values()))
     return [table]
 
 
@@ -444,3 +451,32 @@ def sensitivity_tables(d: dict[str, Any]) -> list:
     peaks = rows_table(f"peaks of |S_gamma_i(jw)|, gamma = {d['gamma']}, tau = {_fmt(d['tau'])}", d["peaks"])
     step = max(1, len(d["table"]) // 13)
     return peaks + rows_table("|S_gamma_i(jw)| (every row in --format csv/json)", d["table"][::step])
+
+
+def comparison_row(label: str, data: dict[str, Any]) -> dict[str, Any]:
+    """One line of the nominal-versus-tuned table, from a design_to_dict result."""
+    return {
+        "design": label,
+        "gamma": data["gamma"],
+        "tau": data["tau"]["value"],
+        "Kp*": data["gains"]["normalized"]["Kp"],
+        "Ki*": data["gains"]["normalized"]["Ki"],
+        "Kd*": data["gains"]["normalized"]["Kd"],
+        "Td*": data["gains"]["normalized"]["Td"],
+        "PM deg": data["robustness"]["phase_margin_deg"],
+        "Ms": data["robustness"]["ms"],
+        "OS load %": data["response"]["load"]["overshoot_pct"],
+        "OS drive %": data["response"]["drive"]["overshoot_pct"],
+        "rise load s": data["response"]["load"]["rise_time_s"],
+    }
+
+
+def tune_tables(data: dict[str, Any]) -> list:
+    from rich.text import Text
+
+    rows = [comparison_row(label, d) for label, d in data["comparison"].items() if d is not None]
+    search = data["search"]
+    note = Text(f"objective {search['objective']}; {search['feasible_points']} of {search['points']} scanned tau "
+                f"values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
+                + (f", load rise time <= {search['rise_time_max_s']} s" if search["rise_time_max_s"] else "") + ")")
+    return design_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
