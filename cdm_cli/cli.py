@@ -208,6 +208,65 @@ def tune(
         trade_off_figure(trade, result.design.tau.value, objective.value, plant.omega_a, plot)
 
 
+def parse_range(text: str) -> tuple[float, float]:
+    """`-20%,+20%` or `-0.2,0.2` -> (-0.2, 0.2): relative changes, the first not above the second."""
+    try:
+        parts = [p.strip() for p in text.split(",")]
+        low, high = (float(p[:-1]) / 100 if p.endswith("%") else float(p) for p in parts)
+    except ValueError:
+        raise typer.BadParameter(f"{text!r}: expected two relative changes such as -20%,+20%") from None
+    if not (-1.0 < low <= high < float("inf")):
+        raise typer.BadParameter(f"{text!r}: the changes must satisfy -100% < low <= high")
+    return low, high
+
+
+@app.command(
+    help=(
+        "Hold the physical controller designed for the nominal plant and vary one plant parameter "
+        "(Jm, Jl or Ks of a physical spec, q of a normalized one), as in Fig. 13: per variation the "
+        "stability, phase margin, Ms and the load and drive overshoot and rise time. A physical "
+        "parameter moves q, w_a and w_r together. " + METRICS_HELP + " " + EXIT_CODES_HELP
+    )
+)
+@guarded
+def vary(
+    spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
+    param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec) or q (normalized spec).")],
+    change: Annotated[str, typer.Option("--range", help="Relative changes, e.g. --range=-20%,+20%.")] = "-20%,+20%",
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    import numpy as np
+
+    from .core.vary import variation_curves, vary_plant
+    from .report import rows_table, variation_rows
+    from .spec import load_design_spec
+
+    check_picture(plot)
+    low, high = parse_range(change)
+    loaded = load_design_spec(spec)
+    allowed = ("q",) if loaded.plant.q is not None else ("Jm", "Jl", "Ks")
+    if param not in allowed:
+        raise typer.BadParameter(f"--param {param}: this spec's plant is given by {', '.join(allowed)}")
+    if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
+        raise typer.BadParameter("--range would take q outside (0, 1)")
+    design, _ = loaded.design()
+    variations = vary_plant(design, param, np.linspace(low, high, points))
+    rows = variation_rows(variations, param)
+    emit(rows, format, output, lambda data: rows_table(f"fixed {design.controller} controller, {param} varied", data, digits=4), rows)
+    if plot is not None:
+        from .plots import variation_figure
+
+        settle = [v.load.settling_time_s for v in variations if v.load] or [design.tau_physical_s * 10]
+        end = 1.5 * max(settle)
+        label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in variations}
+        curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in variations if v.stable]
+        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable])
+
+
 @app.command(help="Print the JSON Schema (draft-07) of the design spec, for editors that complete and check YAML.")
 @guarded
 def schema(output: OutputOption = None, debug: DebugOption = False) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import Sequence
 
 from .errors import SpecError
 
@@ -267,5 +268,25 @@ def trade_off_figure(trade, best_tau: float, objective: str, omega_a: float, pat
     top.set_title(f"trade-off over tau; chosen tau = {best_tau:.4g} (objective {objective})", fontsize=10)
     lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
     top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
+    _save(figure, path)
+    plt.close(figure)
+
+
+def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = ()) -> None:
+    """Step responses of load and drive speed for each plant variation (Fig. 13)."""
+    plt = _pyplot()
+    figure, (load_axis, drive_axis) = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
+    if unstable:
+        figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
+    for label, t, load, drive in curves:
+        load_axis.plot(t, load, label=label)
+        drive_axis.plot(t, drive, label=label)
+    for axis, name in ((load_axis, "load"), (drive_axis, "drive")):
+        axis.axhline(1.0, color="gray", linewidth=0.6)
+        axis.set_xlabel("time [s]")
+        axis.set_title(f"{name} speed, fixed controller, {parameter} varied (Fig. 13)", fontsize=10)
+        axis.grid(True, alpha=0.3)
+    load_axis.set_ylabel("speed / reference")
+    drive_axis.legend(fontsize=8)
     _save(figure, path)
     plt.close(figure)

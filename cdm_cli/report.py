@@ -480,3 +480,23 @@ def tune_tables(data: dict[str, Any]) -> list:
                 f"values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
                 + (f", load rise time <= {search['rise_time_max_s']} s" if search["rise_time_max_s"] else "") + ")")
     return design_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
+
+
+def variation_rows(variations, parameter: str) -> list[dict[str, Any]]:
+    """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's."""
+    rows = []
+    for v in variations:
+        load, drive = v.load, v.drive
+        rows.append({
+            parameter: float(getattr(v.plant, parameter)),
+            "change_pct": 100 * v.change,
+            "q": float(v.plant.q),
+            "stable": v.stable,
+            "phase_margin_deg": _number(v.phase_margin_deg),
+            "ms": _number(v.ms),
+            "overshoot_pct": _number(load.overshoot_pct) if load else None,
+            "rise_time_s": _number(load.rise_time_s) if load else None,
+            "drive_overshoot_pct": _number(drive.overshoot_pct) if drive else None,
+            "drive_rise_time_s": _number(drive.rise_time_s) if drive else None,
+        })
+    return rows

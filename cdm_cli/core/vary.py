@@ -1,0 +1,80 @@
+"""The controller designed for the nominal plant, held fixed while the plant varies (Fig. 13).
+
+A physical parameter changes q, w_a and w_r together, so the varied loop is
+built from the physical plant (9) and the physical gains (15)-(18), in the time
+of the nominal plant, sigma = s / w_a0. Dividing by J_m0 w_a0^4 / q_0 and using
+(15)-(18) for the nominal gains gives well-scaled polynomials:
+    N(sigma) = (sigma^2 + r_a^2)(K_d* sigma^2 + K_p* sigma + K_i*),
+    D(sigma) = q_0 (J_m/J_m0) sigma^2 (sigma^2 + r_r^2)(T_d* sigma + 1),
+with r_a = w_a/w_a0 and r_r = w_r/w_a0. The reference reaches the drive speed
+as K_i* (sigma^2 + r_a^2)/(N + D) and the load speed as K_i* r_a^2/(N + D). For
+the nominal plant (r_a = 1, r_r = 1/sqrt(q_0)) this is the loop (35) again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from .margins import loop_margins_rows
+from .response import StepMetrics, step_metrics, step_samples
+from .twomass import TwoMassDesign, TwoMassPlant
+
+
+@dataclass(frozen=True)
+class Variation:
+    plant: TwoMassPlant
+    change: float  # relative change of the parameter, e.g. -0.2
+    stable: bool
+    phase_margin_deg: float | None
+    ms: float
+    load: StepMetrics | None  # physical seconds
+    drive: StepMetrics | None
+    numerators: dict  # in sigma: {"load": ..., "drive": ...}
+    closed_loop: np.ndarray  # in sigma
+
+
+def varied_plant(nominal: TwoMassPlant, parameter: str, factor: float) -> TwoMassPlant:
+    if parameter == "q":
+        return TwoMassPlant.from_q(nominal.q * factor)
+    return replace(nominal, **{parameter: getattr(nominal, parameter) * factor})
+
+
+def vary_plant(design: TwoMassDesign, parameter: str, changes: Sequence[float]) -> list[Variation]:
+    """One Variation per relative change of `parameter` (Jm, Jl, Ks, or q of a normalized plant)."""
+    nominal, gains = design.plant, design.gains
+    loops, plants = [], []
+    for change in changes:
+        plant = varied_plant(nominal, parameter, 1.0 + change)
+        ra, rr = plant.omega_a / nominal.omega_a, plant.omega_r / nominal.omega_a
+        numerator = np.polymul([1.0, 0.0, ra**2], [gains.Kd, gains.Kp, gains.Ki])
+        denominator = nominal.q * plant.Jm / nominal.Jm * np.polymul([1.0, 0.0, rr**2, 0.0, 0.0], [gains.Td, 1.0])
+        loops.append((numerator, denominator, ra))
+        plants.append(plant)
+    width = max(d.size for _, d, _ in loops)
+    pad = lambda p: np.concatenate((np.zeros(width - p.size), p))  # noqa: E731
+    margins = loop_margins_rows(np.array([pad(n) for n, _, _ in loops]), np.array([pad(d) for _, d, _ in loops]))
+    result = []
+    for k, ((numerator, denominator, ra), plant, change) in enumerate(zip(loops, plants, changes)):
+        closed = np.trim_zeros(np.polyadd(denominator, numerator), "f")
+        numerators = {"load": np.array([gains.Ki * ra**2]), "drive": gains.Ki * np.array([1.0, 0.0, ra**2])}
+        metrics = {}
+        for output, num in numerators.items():
+            m = step_metrics(num, closed) if margins.stable[k] else None
+            metrics[output] = None if m is None else m.scaled(1.0 / nominal.omega_a)
+        pm = margins.phase_margin_deg[k]
+        result.append(Variation(
+            plant=plant, change=float(change), stable=bool(margins.stable[k]),
+            phase_margin_deg=None if np.isnan(pm) else float(pm), ms=float(margins.ms[k]),
+            load=metrics["load"], drive=metrics["drive"], numerators=numerators, closed_loop=closed,
+        ))
+    return result
+
+
+def variation_curves(variation: Variation, omega_a0: float, end_s: float, points: int = 600):
+    """(t in s, load, drive) samples of one variation's step responses, for pictures."""
+    curves = [step_samples(variation.numerators[o], variation.closed_loop, end_s * omega_a0, points)
+              for o in ("load", "drive")]
+    return curves[0][0] / omega_a0, curves[0][1], curves[1][1]

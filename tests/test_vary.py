@@ -1,0 +1,82 @@
+"""cdm vary: the fixed controller on varied plants, checked against an unscaled physical loop."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+from cdm_cli.core.assessment import assess_mipd
+from cdm_cli.core.ratios import is_hurwitz
+from cdm_cli.core.response import step_metrics
+from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.vary import varied_plant, vary_plant
+
+runner = CliRunner()
+
+
+def test_zero_change_is_the_design_itself():
+    design = design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))
+    nominal = assess_mipd(design)
+    (row,) = vary_plant(design, "Ks", [0.0])
+    assert row.phase_margin_deg == pytest.approx(nominal.margins.phase_margin_deg, abs=1e-9)
+    assert row.ms == pytest.approx(nominal.margins.ms, rel=1e-9)
+    assert row.load.rise_time_s == pytest.approx(nominal.load.rise_time_s, rel=1e-9)
+    assert row.drive.overshoot_pct == pytest.approx(nominal.drive.overshoot_pct, abs=1e-9)
+
+
+@pytest.mark.parametrize("parameter", ["Jm", "Jl", "Ks"])
+@pytest.mark.parametrize("change", [-0.2, 0.15])
+def test_physical_variation_against_the_unscaled_physical_loop(parameter, change):
+    """Built directly in s with the physical gains: J_m s (s^2 + w_r^2) s (T_d s + 1) + (s^2 + w_a^2)(K_d s^2 + K_p s + K_i)."""
+    design = design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))
+    (row,) = vary_plant(design, parameter, [change])
+    plant, g = varied_plant(design.plant, parameter, 1 + change), design.physical_gains
+    wa, wr = plant.omega_a, plant.omega_r
+    closed = np.polyadd(np.polymul(plant.Jm * np.array([1, 0, wr**2, 0, 0]), [g.Td, 1]),
+                        np.polymul([1, 0, wa**2], [g.Kd, g.Kp, g.Ki]))
+    assert row.stable is is_hurwitz(closed)
+    assert row.plant.q == pytest.approx(plant.Jm / (plant.Jm + plant.Jl), rel=1e-15)
+    load = step_metrics([g.Ki * wa**2], closed)
+    assert row.load.rise_time_s == pytest.approx(load.rise_time_s, rel=1e-7)
+    assert row.load.overshoot_pct == pytest.approx(load.overshoot_pct, rel=1e-6, abs=1e-7)
+
+
+def test_fig_13_q_variation_at_q_08():
+    """Fig. 13 (c), (d): the q = 0.8 design degrades under +-10 % of q; -10 % loses stability,
+    which the exact test of the normalized loop confirms."""
+    design = design_mipd(TwoMassPlant.from_q(0.8))
+    minus, plus = vary_plant(design, "q", [-0.1, 0.1])
+    g = design.gains
+    closed = np.polyadd(np.polymul([0.72, 0, 1, 0], [g.Td, 1, 0]), np.polymul([1, 0, 1], [g.Kd, g.Kp, g.Ki]))
+    assert minus.stable is False and is_hurwitz(closed) is False
+    assert plus.stable and plus.load.overshoot_pct > 1.0
+
+
+def test_vary_json_rows(root):
+    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q",
+                                 "--range=-10%,+10%", "--points", "3", "-f", "json"])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.stdout)
+    assert [r["change_pct"] for r in rows] == pytest.approx([-10, 0, 10])
+    assert all(r["stable"] and r["overshoot_pct"] is not None for r in rows)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--param", "Jm"], "given by q"),
+    (["--param", "q", "--range=-20,+20%"], "-100% < low <= high"),
+    (["--param", "q", "--range=abc"], "two relative changes"),
+    (["--param", "q", "--range=-10%,+400%"], "outside (0, 1)"),
+])
+def test_vary_bad_options(args, message, root):
+    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), *args])
+    assert result.exit_code == 2 and message in result.output
+
+
+def test_vary_plot(root, tmp_path):
+    picture = tmp_path / "vary.svg"
+    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q", "--range=-10%,+10%",
+                                 "--points", "3", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
+    assert result.exit_code == 0, result.output
+    assert picture.read_text().startswith("<?xml")
