@@ -31,6 +31,17 @@ from .cli_common import (
 )
 from .errors import CdmError
 
+class Method(str, Enum):
+    tustin = "tustin"
+    zoh = "zoh"
+
+
+def positive_time(value: Optional[float]) -> Optional[float]:
+    if value is not None and not 0 < value < float("inf"):
+        raise typer.BadParameter(f"{value}: the sample time must be positive and finite")
+    return value
+
+
 @app.command(
     help=(
         "Design the m-IPD speed controller of a two-mass drive from a YAML spec (paper 000): "
@@ -46,6 +57,10 @@ def design(
     plot: Annotated[Optional[Path], picture_option(
         "Also draw the step responses of drive and load (Fig. 9), the Bode plots of L and T "
         "(Figs. 11, 12) and the coefficient diagram of the loop (.png or .svg).")] = None,
+    sample_time: Annotated[Optional[float], typer.Option(
+        "--sample-time", callback=positive_time,
+        help="Also discretize the controller with this sample time, s, and check the sampled loop.")] = None,
+    method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
     debug: DebugOption = False,
 ) -> None:
     from .core.assessment import assess_mipd, design_curves
@@ -57,12 +72,23 @@ def design(
     result, reachable = loaded.design()
     assessment = assess_mipd(result, loaded.to_target(), loaded.to_requirements(), reachable)
     data = design_to_dict(loaded.name, result, assessment)
-    emit(data, format, output, design_tables)
+    tables = design_tables
+    if sample_time is not None:
+        from .core.discrete import sample_design
+        from .report import sampled_tables, sampled_to_dict
+
+        data["discrete"] = sampled_to_dict(sample_design(result, sample_time, method.value))
+        data["all_met"] = data["all_met"] and data["discrete"]["stable"]
+
+        def tables(d):
+            return design_tables(d) + sampled_tables(d["discrete"])
+
+    emit(data, format, output, tables)
     if plot is not None:
         from .plots import design_figure
 
         design_figure(design_curves(result, assessment), data, plot)
-    if not assessment.all_met:
+    if not data["all_met"]:
         raise typer.Exit(1)
 
 

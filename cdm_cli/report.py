@@ -500,3 +500,42 @@ def variation_rows(variations, parameter: str) -> list[dict[str, Any]]:
             "drive_rise_time_s": _number(drive.rise_time_s) if drive else None,
         })
     return rows
+
+
+def sampled_to_dict(sampled) -> dict[str, Any]:
+    def metrics(m):
+        return {"rise_time_s": m.rise_time_s, "settling_time_s": m.settling_time_s, "overshoot_pct": m.overshoot_pct}
+
+    return {
+        "sample_time_s": sampled.sample_time_s,
+        "method": sampled.method,
+        "controller": {
+            "a": list(sampled.denominator),
+            "b_r": list(sampled.reference_numerator),
+            "b_y": list(sampled.feedback_numerator),
+            "difference_equation": sampled.difference_equation(),
+        },
+        "stable": sampled.stable,
+        "largest_pole_magnitude": sampled.largest_pole_magnitude,
+        "robustness": {"phase_margin_deg": _number(sampled.phase_margin_deg), "gain_margin": _number(sampled.gain_margin),
+                       "ms": _number(sampled.ms), "mt": _number(sampled.mt)},
+        "response": {"load": metrics(sampled.load), "drive": metrics(sampled.drive)},
+        "warnings": list(sampled.warnings),
+    }
+
+
+def sampled_tables(d: dict[str, Any]) -> list:
+    from rich.text import Text
+
+    rob, load, drive = d["robustness"], d["response"]["load"], d["response"]["drive"]
+    rows = [
+        ("sample time, method", f"{_fmt(d['sample_time_s'], 's')}, {d['method']}"),
+        ("stable (largest |z|)", f"{_fmt(d['stable'])} ({_fmt(d['largest_pole_magnitude'])})"),
+        ("phase margin", _fmt(rob["phase_margin_deg"], "deg")),
+        ("gain margin", _fmt(rob["gain_margin"]) if rob["gain_margin"] is not None or not d["stable"] else "inf"),
+        ("Ms, Mt", f"{_fmt(rob['ms'])}, {_fmt(rob['mt'])}"),
+        ("load: rise, settling, overshoot", f"{_fmt(load['rise_time_s'], 's')}, {_fmt(load['settling_time_s'], 's')}, {_fmt(load['overshoot_pct'], '%')}"),
+        ("drive: rise, settling, overshoot", f"{_fmt(drive['rise_time_s'], 's')}, {_fmt(drive['settling_time_s'], 's')}, {_fmt(drive['overshoot_pct'], '%')}"),
+    ]
+    out = [_key_value_table("sampled implementation", rows), Text("controller: " + d["controller"]["difference_equation"])]
+    return out + [Text("warning: " + w, style="yellow") for w in d["warnings"]]

@@ -1,0 +1,229 @@
+"""Sampled implementation of a two-mass speed controller (`cdm design --sample-time`).
+
+The controller u = C_r r - C_y w_m, with C_r = K_i/(s (T_d s + 1)) and
+C_y = (K_d s^2 + K_p s + K_i)/(s (T_d s + 1)) in physical units, is discretized
+by scipy (Tustin or zero-order hold); both parts share one denominator, which
+gives one difference equation. The plant is discretized exactly for a torque
+held over each sample (zero-order hold). The sampled loop L(z) = C_y(z) P(z)
+is then checked like the continuous one: closed-loop poles inside the unit
+circle, margins and Ms, Mt on the unit circle, and the step metrics at the
+sampling instants (crossings interpolated linearly between samples).
+
+Margins here are read on a dense grid of w in (0, pi/T) with every crossing
+refined by bisection; crossings at the plant's poles and zeros on the unit
+circle (the images of +-j w_r and +-j w_a), where |L| is infinite or zero,
+are discarded as in the continuous case.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ..errors import CdmError
+from .response import SETTLING_BAND
+from .twomass import TwoMassDesign
+
+Method = Literal["tustin", "zoh"]
+SAMPLES_PER_RESONANCE = 10  # advisable at least: w_r T <= 2 pi / 10
+_GRID = 20_000
+
+
+@dataclass(frozen=True)
+class SampledMetrics:
+    rise_time_s: float | None
+    settling_time_s: float | None
+    overshoot_pct: float | None
+
+
+@dataclass(frozen=True)
+class SampledDesign:
+    sample_time_s: float
+    method: Method
+    denominator: tuple[float, ...]  # a_0 = 1, a_1, ... of u[k], u[k-1], ...
+    reference_numerator: tuple[float, ...]  # b_r of r[k], r[k-1], ...
+    feedback_numerator: tuple[float, ...]  # b_y of w_m[k], w_m[k-1], ...
+    stable: bool
+    largest_pole_magnitude: float
+    phase_margin_deg: float | None
+    gain_margin: float | None
+    ms: float
+    mt: float
+    load: SampledMetrics
+    drive: SampledMetrics
+    warnings: tuple[str, ...]
+
+    def difference_equation(self) -> str:
+        """u[k] = -a1 u[k-1] - ... + b_r0 r[k] + ... - b_y0 w_m[k] - ..., with full precision."""
+        terms = [f"{-a!r}*u[k-{i}]" for i, a in enumerate(self.denominator) if i > 0 and a != 0]
+        terms += [f"{b!r}*r[k{'-' + str(i) if i else ''}]" for i, b in enumerate(self.reference_numerator) if b != 0]
+        terms += [f"{-b!r}*w_m[k{'-' + str(i) if i else ''}]" for i, b in enumerate(self.feedback_numerator) if b != 0]
+        return "u[k] = " + " + ".join(terms).replace("+ -", "- ")
+
+
+def _discretize(num, den, sample_time: float, method: Method):
+    import warnings
+
+    from scipy.signal import BadCoefficients, cont2discrete
+
+    with warnings.catch_warnings():
+        # Leading coefficients that round to ~0 are trimmed by scipy; the result stays exact enough.
+        warnings.simplefilter("ignore", BadCoefficients)
+        numerator, denominator, _ = cont2discrete((num, den), sample_time,
+                                                  method="bilinear" if method == "tustin" else "zoh")
+    numerator = np.atleast_1d(np.squeeze(numerator))
+    return np.trim_zeros(numerator, "f") if numerator.any() else numerator, np.asarray(denominator, dtype=float)
+
+
+def _metrics(y: np.ndarray, sample_time: float, stable: bool) -> SampledMetrics:
+    if not stable:
+        return SampledMetrics(None, None, None)
+    final = y[-1]
+    t = np.arange(y.size) * sample_time
+    rel = y / final
+
+    def crossing(level: float) -> float:
+        k = int(np.argmax(rel >= level))
+        if k == 0:
+            return 0.0
+        return float(t[k - 1] + (level - rel[k - 1]) / (rel[k] - rel[k - 1]) * sample_time)
+
+    outside = np.nonzero(np.abs(rel - 1.0) > SETTLING_BAND)[0]
+    settling = float(t[outside[-1] + 1]) if outside.size else 0.0
+    return SampledMetrics(crossing(0.9) - crossing(0.1), settling, max(float(rel.max()) - 1.0, 0.0) * 100.0)
+
+
+def _step_states(a: np.ndarray, b: np.ndarray, count: int) -> np.ndarray:
+    """x[k] for x[k+1] = A x[k] + b, x[0] = 0, k < count: by the modes of A when they are well
+    conditioned (x[k] = V diag((l^k - 1)/(l - 1)) V^-1 b), else step by step."""
+    values, vectors = np.linalg.eig(a)
+    if np.linalg.cond(vectors) < 1e8 and np.all(np.abs(values - 1.0) > 1e-12):
+        weights = np.linalg.solve(vectors, b)
+        k = np.arange(count)[:, None]
+        return (((values[None, :] ** k - 1.0) / (values - 1.0)[None, :]) * weights[None, :]) @ vectors.T
+    states = np.zeros((count, b.size))
+    for i in range(1, count):
+        states[i] = a @ states[i - 1] + b
+    return states
+
+
+def _bisect(f, lo: float, hi: float) -> float:
+    f_lo = f(lo)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if np.sign(f(mid)) == np.sign(f_lo):
+            lo, f_lo = mid, f(mid)
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _unit_circle_margins(loop_at, sample_time: float, stable: bool):
+    nyquist = math.pi / sample_time
+    w = np.geomspace(nyquist * 1e-6, nyquist * (1 - 1e-9), _GRID)
+    L = loop_at(w)
+    finite = np.isfinite(L) & (np.abs(L) < 1e8) & (np.abs(L) > 1e-8)
+    pms, gms = [], []
+    magnitude = np.abs(L) - 1.0
+    for k in np.nonzero(finite[:-1] & finite[1:] & (np.sign(magnitude[:-1]) != np.sign(magnitude[1:])))[0]:
+        wc = _bisect(lambda x: abs(loop_at(x)) - 1.0, w[k], w[k + 1])
+        pms.append((math.degrees(np.angle(loop_at(wc))) + 360.0) % 360.0 - 180.0)
+    imaginary = L.imag
+    for k in np.nonzero(finite[:-1] & finite[1:] & (np.sign(imaginary[:-1]) != np.sign(imaginary[1:])))[0]:
+        # A sign change through a pole flips Re L as well; a genuine crossing keeps it negative.
+        if not (L.real[k] < 0 and L.real[k + 1] < 0):
+            continue
+        wp = _bisect(lambda x: loop_at(x).imag, w[k], w[k + 1])
+        value = loop_at(wp)
+        if 1e-8 < abs(value) < 1e8:
+            gms.append(-1.0 / value.real)
+    pm = min(pms, key=abs) if pms else None
+    above = [g for g in gms if g > 1.0]
+    gm = (min(above) if above else float("inf")) if stable else None
+    S, T = 1.0 / (1.0 + L), L / (1.0 + L)
+    return pm, gm, float(np.max(np.abs(S))), float(np.max(np.abs(T)))
+
+
+def _plant_state_space(design: TwoMassDesign):
+    """The two-mass plant in its physical states [w_m, w_l, twist]: Jm w_m' = T - Ks twist,
+    Jl w_l' = Ks twist, twist' = w_m - w_l; a well-conditioned realization of (9)."""
+    p = design.plant
+    a = np.array([[0.0, 0.0, -p.Ks / p.Jm], [0.0, 0.0, p.Ks / p.Jl], [1.0, -1.0, 0.0]])
+    b = np.array([[1.0 / p.Jm], [0.0], [0.0]])
+    return a, b
+
+
+def _observable(numerator: np.ndarray, denominator: np.ndarray):
+    """Observable canonical (A, B, C, D) of numerator/denominator: A and C depend on the
+    denominator only, so two inputs over one denominator share them."""
+    from scipy.signal import tf2ss
+
+    import warnings
+
+    from scipy.signal import BadCoefficients
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BadCoefficients)
+        a, b, c, d = tf2ss(numerator, denominator)
+    return a.T, c.T, b.T, d
+
+
+def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "tustin") -> SampledDesign:
+    """Discretize the physical controller, close the loop with the exact ZOH plant, and check it."""
+    from scipy.signal import cont2discrete
+
+    plant, g = design.plant, design.physical_gains
+    if g.Td == 0 and g.Kd != 0:
+        raise CdmError("the i-pd controller has a pure derivative (Td = 0), which has no sampled form; "
+                       "use m-ipd, whose filter 1/(Td s + 1) makes it proper")
+    controller_den = np.polymul([1.0, 0.0], [g.Td, 1.0]) if g.Td else np.array([1.0, 0.0])
+    by, ad = _discretize([g.Kd, g.Kp, g.Ki], controller_den, sample_time, method)
+    br, ad_r = _discretize([g.Ki], controller_den, sample_time, method)
+    br = br * (ad[0] / ad_r[0])  # the same denominator, scaled alike
+    by, br, ad = by / ad[0], br / ad[0], ad / ad[0]
+    pad = lambda p: np.concatenate((np.zeros(ad.size - p.size), p))  # noqa: E731
+    a_c, b_y, c_c, d_y = _observable(pad(by), ad)
+    _, b_r, _, d_r = _observable(pad(br), ad)
+
+    a_p, b_p = _plant_state_space(design)
+    phi, gamma, *_ = cont2discrete((a_p, b_p, np.eye(3), np.zeros((3, 1))), sample_time, method="zoh")
+    drive, load = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])
+    # Closed loop, u = C_c x_c + D_r r - D_y w_m, with w_m = drive x_p (the plant has no feedthrough).
+    a_cl = np.block([[phi - gamma @ (d_y * drive), gamma @ c_c], [-b_y @ drive, a_c]])
+    b_cl = np.concatenate((gamma @ d_r, b_r)).ravel()
+    poles = np.linalg.eigvals(a_cl)
+    largest = float(np.max(np.abs(poles)))
+    stable = largest < 1.0
+
+    def loop_at(w):
+        """L = C_y(z) P(z) on the unit circle: the plant by solving (zI - phi) x = gamma."""
+        z = np.exp(1j * np.asarray(w, dtype=float) * sample_time)
+        shape = np.shape(z)
+        zf = np.atleast_1d(z).ravel()
+        states = np.linalg.solve(zf[:, None, None] * np.eye(3) - phi, np.broadcast_to(gamma, (zf.size, 3, 1)))
+        plant_z = states[:, 0, 0]
+        return (np.polyval(by, zf) / np.polyval(ad, zf) * plant_z).reshape(shape)
+
+    pm, gm, ms, mt = _unit_circle_margins(loop_at, sample_time, stable)
+    slowest = -math.log(largest) / sample_time if 0 < largest < 1 else None
+    count = int(min(max(12.0 / (slowest * sample_time), 200), 400_000)) if slowest else 200
+    states = _step_states(a_cl, b_cl, count).real if stable else np.zeros((count, a_cl.shape[0]))
+    responses = {name: _metrics(states[:, index], sample_time, stable) for name, index in (("drive", 0), ("load", 1))}
+    wr = plant.omega_r
+    warnings = []
+    if wr * sample_time > 2 * math.pi / SAMPLES_PER_RESONANCE:
+        warnings.append(
+            f"T = {sample_time:g} s is slow for w_r = {wr:.4g} rad/s: {2 * math.pi / (wr * sample_time):.3g} samples "
+            f"per resonance period, fewer than {SAMPLES_PER_RESONANCE}; the sampled loop departs from the design"
+        )
+    if not stable:
+        warnings.append(f"the sampled loop is unstable: a closed-loop pole has |z| = {largest:.6g}")
+    return SampledDesign(
+        sample_time_s=sample_time, method=method, denominator=tuple(float(a) for a in ad),
+        reference_numerator=tuple(float(b) for b in br), feedback_numerator=tuple(float(b) for b in by),
+        stable=stable, largest_pole_magnitude=largest, phase_margin_deg=pm, gain_margin=gm, ms=ms, mt=mt,
+        load=responses["load"], drive=responses["drive"], warnings=tuple(warnings),
+    )

@@ -1,0 +1,81 @@
+"""Sampled implementation: against python-control's discretization and the continuous design."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+from cdm_cli.core.assessment import assess_mipd
+from cdm_cli.core.discrete import sample_design
+from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+
+runner = CliRunner()
+DRIVE = TwoMassPlant(4.016e-3, 2.4e-3, 39.2)
+
+
+@pytest.mark.parametrize("method, control_method", [("tustin", "tustin"), ("zoh", "zoh")])
+@pytest.mark.parametrize("sample_time", [1e-4, 5e-4, 2e-3])
+def test_closed_loop_poles_against_python_control(method, control_method, sample_time):
+    """Independent route: control.c2d of the plant (zoh) and of C_y, then control.feedback."""
+    import control
+
+    design = design_mipd(DRIVE)
+    g, p = design.physical_gains, design.plant
+    plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
+    feedback_part = control.tf([g.Kd, g.Kp, g.Ki], np.polymul([1, 0], [g.Td, 1]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loop = control.c2d(feedback_part, sample_time, control_method) * control.c2d(plant, sample_time, "zoh")
+        poles = control.poles(control.feedback(loop, 1))
+    sampled = sample_design(design, sample_time, method)
+    assert sampled.largest_pole_magnitude == pytest.approx(np.max(np.abs(poles)), rel=1e-6)
+    assert sampled.stable is bool(np.max(np.abs(poles)) < 1)
+
+
+def test_fast_sampling_recovers_the_continuous_design():
+    design = design_mipd(DRIVE)
+    continuous = assess_mipd(design)
+    sampled = sample_design(design, 1e-5, "tustin")
+    assert sampled.phase_margin_deg == pytest.approx(continuous.margins.phase_margin_deg, abs=0.2)
+    assert sampled.ms == pytest.approx(continuous.margins.ms, rel=0.01)
+    assert sampled.load.rise_time_s == pytest.approx(continuous.load.rise_time_s, rel=0.005)
+
+
+def test_difference_equation_is_the_discretized_controller():
+    """Simulating the printed coefficients with an impulse reproduces scipy's cont2discrete of C_y."""
+    from scipy.signal import cont2discrete, dimpulse, lfilter
+
+    design = design_mipd(DRIVE)
+    g = design.physical_gains
+    sampled = sample_design(design, 5e-4, "tustin")
+    num, den, _ = cont2discrete(([g.Kd, g.Kp, g.Ki], np.polymul([1, 0], [g.Td, 1])), 5e-4, method="bilinear")
+    impulse = np.zeros(30)
+    impulse[0] = 1
+    ours = lfilter(sampled.feedback_numerator, sampled.denominator, impulse)
+    theirs = lfilter(np.squeeze(num), den, impulse)
+    np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-12)
+    assert sampled.difference_equation().startswith("u[k] = ")
+
+
+def test_slow_sampling_warns():
+    sampled = sample_design(design_mipd(DRIVE), 1e-2, "tustin")
+    assert any("slow for w_r" in w for w in sampled.warnings)
+
+
+def test_cli_discrete_section_and_exit_code(root):
+    spec = str(root / "specs" / "benchmark-drive.yaml")
+    result = runner.invoke(app, ["design", spec, "--sample-time", "5e-4", "-f", "json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)["discrete"]
+    assert data["stable"] is True and data["method"] == "tustin"
+    assert data["controller"]["a"][0] == 1.0
+    unstable = runner.invoke(app, ["design", spec, "--sample-time", "2e-3", "--method", "zoh", "-f", "json"])
+    assert unstable.exit_code == 1 and json.loads(unstable.stdout)["discrete"]["stable"] is False
+
+
+def test_ipd_cannot_be_sampled(root):
+    result = runner.invoke(app, ["design", str(root / "specs" / "ipd-q05.yaml"), "--sample-time", "0.01"])
+    assert result.exit_code == 2 and "pure derivative" in result.stderr
