@@ -293,13 +293,24 @@ def vary(
         variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable])
 
 
-@app.command(help="Print the JSON Schema (draft-07) of the design spec, for editors that complete and check YAML.")
-@guarded
-def schema(output: OutputOption = None, debug: DebugOption = False) -> None:
-    from .report import to_json
-    from .spec import design_schema
+class SchemaKind(str, Enum):
+    design = "design"
+    loop = "loop"
 
-    write_output(to_json(design_schema()), output)
+
+@app.command(help=(
+    "Print the JSON Schema (draft-07) of a spec, for editors that complete and check YAML: --kind design "
+    "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."))
+@guarded
+def schema(
+    kind: Annotated[SchemaKind, typer.Option("--kind", help="design or loop.")] = SchemaKind.design,
+    output: OutputOption = None,
+    debug: DebugOption = False,
+) -> None:
+    from .report import to_json
+    from .spec import LoopSpec, design_schema
+
+    write_output(to_json(design_schema(LoopSpec if kind is SchemaKind.loop else None)), output)
 
 
 STARTER_SPEC = """\
@@ -339,4 +350,4 @@ def init(
     sys.stderr.write(f"wrote {file}; run `cdm design {file}`\n")
 
 
-from . import cli_poly  # noqa: E402,F401  (registers the polynomial commands on the app)
+from . import cli_loop, cli_poly  # noqa: E402,F401  (register their commands on the app)

@@ -290,3 +290,50 @@ def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequenc
     drive_axis.legend(fontsize=8)
     _save(figure, path)
     plt.close(figure)
+
+
+def loop_figure(data: dict, step, path: Path) -> None:
+    """`cdm loop --plot`: the coefficient diagram with the Ac Ap and Bc Bp contributions, the Bode
+    plots of L, S and T, and the reference step response."""
+    import numpy as np
+
+    plt = _pyplot()
+    figure, axes = plt.subplots(2, 2, figsize=(12, 9))
+    diagram, bode, sens, response = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+    figure.suptitle(f"loop{': ' + data['name'] if data.get('name') else ''}")
+    _diagram_axes(diagram, data["coefficients"], data["gamma"], data["gamma_star"], data["tau"],
+                  [("Ac Ap", data["ac_ap"], "s"), ("Bc Bp", data["bc_bp"], "^")], "coefficient diagram of P")
+    roots = np.array([complex(r["re"], r["im"]) for r in data["roots"]])
+    centre = float(np.median(np.abs(roots))) if roots.size else 1.0
+    w = np.geomspace(centre * 1e-3, centre * 1e3, 2000)
+    loop = np.polyval(data["bc_bp"], 1j * w) / np.polyval(data["ac_ap"], 1j * w)
+    bode.semilogx(w, 20 * np.log10(np.abs(loop)), label="|L|")
+    bode.axhline(0.0, color="gray", linewidth=0.6)
+    bode.set_ylabel("|L| [dB]")
+    phase = bode.twinx()
+    phase.semilogx(w, np.degrees(np.angle(loop)) % 360.0 - 360.0, color="tab:orange")
+    phase.axhline(-180.0, color="tab:orange", linestyle=":", linewidth=0.6)
+    phase.set_ylabel("phase of L [deg]", color="tab:orange")
+    bode.set_xlabel("frequency [rad/s]")
+    bode.set_title("loop L = Bc Bp / (Ac Ap)", fontsize=10)
+    bode.grid(True, which="both", alpha=0.3)
+    sens.semilogx(w, 20 * np.log10(np.abs(1 / (1 + loop))), label="|S|")
+    sens.semilogx(w, 20 * np.log10(np.abs(loop / (1 + loop))), label="|T|")
+    sens.axhline(0.0, color="gray", linewidth=0.6)
+    sens.set_xlabel("frequency [rad/s]")
+    sens.set_ylabel("magnitude [dB]")
+    sens.set_title(f"S and T: Ms = {data['robustness']['ms']:.3g}, Mt = {data['robustness']['mt']:.3g}", fontsize=10)
+    sens.legend(fontsize=8)
+    sens.grid(True, which="both", alpha=0.3)
+    if step is not None:
+        response.plot(*step)
+        response.axhline(1.0, color="gray", linewidth=0.6)
+    else:
+        response.text(0.5, 0.5, "unstable: no step response", ha="center", transform=response.transAxes)
+    response.set_xlabel("time [s]")
+    response.set_ylabel("y / r")
+    response.set_title("reference step response Ba Bp / P", fontsize=10)
+    response.grid(True, alpha=0.3)
+    figure.tight_layout()
+    _save(figure, path)
+    plt.close(figure)

@@ -539,3 +539,60 @@ def sampled_tables(d: dict[str, Any]) -> list:
     ]
     out = [_key_value_table("sampled implementation", rows), Text("controller: " + d["controller"]["difference_equation"])]
     return out + [Text("warning: " + w, style="yellow") for w in d["warnings"]]
+
+
+def solve_to_dict(name: str | None, result) -> dict[str, Any]:
+    s = result.structure
+    return {
+        "name": name,
+        "structure": {"kind": s.kind, "detail": s.detail, "equations": s.equations, "unknowns": s.unknowns,
+                      "full_order": s.full_order},
+        "solutions": [
+            {"tau": x.tau, "controller": x.controller, "coefficients": list(x.coefficients), "gamma": list(x.gamma),
+             "stable": x.stable, "prefilter_Ba": x.prefilter}
+            for x in result.solutions
+        ],
+        "rejected": list(result.rejected),
+    }
+
+
+def solve_tables(d: dict[str, Any]) -> list:
+    from rich.text import Text
+
+    s = d["structure"]
+    head = [Text(f"structure: {s['kind']} ({s['detail']}); {s['equations']} equations, unknowns "
+                 f"{', '.join(s['unknowns'])}" + ("; full-order controller: pole placement through the Sylvester matrix"
+                                                  if s["full_order"] else ""))]
+    rows = [{"tau": x["tau"], **x["controller"], "stable": x["stable"], "Ba": x["prefilter_Ba"], "gamma": x["gamma"]}
+            for x in d["solutions"]]
+    return head + rows_table("solutions", rows) + [Text("rejected: " + r) for r in d["rejected"]]
+
+
+def loop_to_dict(name: str | None, result) -> dict[str, Any]:
+    m = result.margins
+    return {
+        "name": name,
+        **analysis_to_dict(result.polynomial),
+        "ac_ap": result.ac_ap.tolist(),
+        "bc_bp": result.bc_bp.tolist(),
+        "prefilter_Ba": result.prefilter,
+        "robustness": {
+            "phase_margin_deg": _number(m.phase_margin_deg), "gain_margin": _number(m.gain_margin),
+            "gain_margin_lower": _number(m.gain_margin_lower), "ms": _number(m.ms), "mt": _number(m.mt),
+            "stable": m.stable,
+        },
+        "reference_step": step_to_dict(result.reference),
+    }
+
+
+def loop_tables(d: dict[str, Any]) -> list:
+    rob, step = d["robustness"], d["reference_step"]
+    extra = _key_value_table("loop", [
+        ("prefilter B_a = P(0)/B_p(0)", _fmt(d["prefilter_Ba"])),
+        ("phase margin", _fmt(rob["phase_margin_deg"], "deg")),
+        ("gain margin", _fmt(rob["gain_margin"]) if rob["gain_margin"] is not None or not rob["stable"] else "inf"),
+        ("Ms, Mt", f"{_fmt(rob['ms'])}, {_fmt(rob['mt'])}"),
+        ("reference step: rise, settling, overshoot",
+         f"{_fmt(step['rise_time_s'], 's')}, {_fmt(step['settling_time_s'], 's')}, {_fmt(step['overshoot_pct'], '%')}"),
+    ])
+    return analysis_tables(d)[:3] + [extra]

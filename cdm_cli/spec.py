@@ -14,6 +14,7 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, get_args
 
+import numpy as np
 import yaml
 from pydantic import (
     BaseModel,
@@ -32,6 +33,7 @@ from .core.twomass import TwoMassPlant
 from .errors import SpecError
 
 SCHEMA_FILE_NAME = "cdm-spec.schema.json"
+LOOP_SCHEMA_FILE_NAME = "cdm-loop.schema.json"
 
 
 # -- YAML reading -------------------------------------------------------------
@@ -128,6 +130,7 @@ def _finite_number(value: Any) -> float:
     return float(value)
 
 
+Number = Annotated[float, BeforeValidator(_finite_number)]
 # The bound comes before the validator so that it lands in the JSON Schema as exclusiveMinimum.
 Positive = Annotated[float, Field(gt=0), BeforeValidator(_finite_number)]
 NonNegative = Annotated[float, Field(ge=0), BeforeValidator(_finite_number)]
@@ -310,11 +313,114 @@ def load_design_spec(path: Path) -> DesignSpec:
     return validate(data, marks, DesignSpec, source)
 
 
-def design_schema() -> dict:
-    """JSON Schema (draft-07) of the design spec, for editors."""
-    schema = DesignSpec.model_json_schema(ref_template="#/definitions/{model}")
+def design_schema(model: type[BaseModel] | None = None) -> dict:
+    """JSON Schema (draft-07) of a spec model (the design spec by default), for editors."""
+    schema = (model or DesignSpec).model_json_schema(ref_template="#/definitions/{model}")
     definitions = schema.pop("$defs", {})
     result = {"$schema": "http://json-schema.org/draft-07/schema#", **schema}
     if definitions:
         result["definitions"] = definitions
     return result
+
+
+# -- general SISO loops (`cdm solve`, `cdm loop`) ------------------------------------
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _coefficient(value: Any) -> Any:
+    """A controller coefficient: a finite number (fixed) or a name (an unknown)."""
+    if isinstance(value, str):
+        if not _NAME.match(value) or value == "free":
+            raise ValueError(f"expected a number or a name such as k1, got {value!r}")
+        return value
+    return _finite_number(value)
+
+
+def _root(value: Any) -> complex:
+    if isinstance(value, str):
+        try:
+            root = complex(value.replace(" ", ""))
+        except ValueError:
+            raise ValueError(f"expected a number or a complex number such as -1+2j, got {value!r}") from None
+        if not (math.isfinite(root.real) and math.isfinite(root.imag)):
+            raise ValueError(f"expected a finite root, got {value!r}")
+        return root
+    return complex(_finite_number(value))
+
+
+Coefficient = Annotated[Any, BeforeValidator(_coefficient), Field(json_schema_extra={"type": ["number", "string"]})]
+Root = Annotated[Any, BeforeValidator(_root), Field(json_schema_extra={"type": ["number", "string"]})]
+Ratio = Annotated[Any, BeforeValidator(lambda v: v if v == "free" else _positive_ratio(v)),
+                  Field(json_schema_extra={"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"const": "free"}]})]
+
+
+def _positive_ratio(value: Any) -> float:
+    number = _finite_number(value)
+    if not number > 0:
+        raise ValueError(f"a ratio must be positive (or `free`), got {number}")
+    return number
+
+
+def _polynomial_from_roots(roots: list[complex], gain: float) -> list[float]:
+    coefficients = gain * np.poly(roots) if roots else np.array([gain])
+    if np.max(np.abs(np.imag(coefficients)), initial=0.0) > 1e-9 * np.max(np.abs(coefficients)):
+        raise ValueError("complex zeros and poles must come in conjugate pairs")
+    return [float(c) for c in np.real(coefficients)]
+
+
+class TransferSpec(_Strict):
+    """A plant as `num` and `den` (highest power first), or as `zeros`, `poles` and `gain`."""
+
+    num: Optional[list[Number]] = Field(None, description="B_p, highest power first")
+    den: Optional[list[Number]] = Field(None, description="A_p, highest power first")
+    zeros: Optional[list[Root]] = Field(None, description="zeros; complex ones as strings such as -1+2j")
+    poles: Optional[list[Root]] = Field(None, description="poles; complex ones as strings such as -1+2j")
+    gain: Optional[Number] = Field(None, description="gain k of B_p = k prod(s - z_i), A_p = prod(s - p_i)")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> "TransferSpec":
+        polynomial = self.num is not None or self.den is not None
+        factored = self.zeros is not None or self.poles is not None or self.gain is not None
+        if polynomial and factored:
+            raise ValueError("give either num and den, or zeros, poles and gain, not both")
+        if polynomial and (self.num is None or self.den is None):
+            raise ValueError("the polynomial form needs both num and den")
+        if not polynomial and self.poles is None:
+            raise ValueError("give num and den, or poles (with zeros and gain)")
+        numerator, denominator = self.polynomials()
+        if not any(numerator) or not any(denominator):
+            raise ValueError("num and den must not be zero")
+        if len(np.trim_zeros(numerator, "f")) > len(np.trim_zeros(denominator, "f")):
+            raise ValueError("the plant must be proper: deg num <= deg den")
+        return self
+
+    def polynomials(self) -> tuple[list[float], list[float]]:
+        if self.num is not None:
+            return list(self.num), list(self.den)
+        gain = 1.0 if self.gain is None else self.gain
+        return _polynomial_from_roots(self.zeros or [], gain), _polynomial_from_roots(self.poles, 1.0)
+
+
+class ControllerPolynomials(_Strict):
+    Ac: list[Coefficient] = Field(description="A_c, highest power first; numbers are fixed, names unknown")
+    Bc: list[Coefficient] = Field(description="B_c, highest power first; numbers are fixed, names unknown")
+
+
+class LoopSpec(_Strict):
+    """A SISO plant and a two-parameter controller (paper 001, Fig. 1): `cdm solve`, `cdm loop`."""
+
+    name: Optional[str] = None
+    description: Optional[str] = None
+    plant: TransferSpec
+    controller: ControllerPolynomials
+    gamma: Optional[list[Ratio]] = Field(None, description="assigned ratios gamma_1 first; `free` leaves one open")
+    tau: Optional[Positive] = Field(None, description="assigned tau = a1/a0; omitted: it follows from the plant")
+
+    def ratios(self) -> list[float | None]:
+        return [None if g == "free" else float(g) for g in (self.gamma or [])]
+
+
+def load_loop_spec(path: Path) -> LoopSpec:
+    source = str(path)
+    data, marks = parse_yaml(read_text(path), source)
+    return validate(data, marks, LoopSpec, source)

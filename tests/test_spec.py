@@ -112,21 +112,32 @@ def test_loader_raises_only_spec_errors_on_any_structure(data):
     assert isinstance(spec, DesignSpec)
 
 
-def test_every_example_spec_validates_against_the_schema_and_carries_the_modeline():
+def test_every_example_spec_validates_against_its_schema_and_carries_the_modeline():
+    """Each spec names its schema in the modeline: the design schema or the loop schema."""
     import jsonschema
 
-    schema = design_schema()
-    jsonschema.Draft7Validator.check_schema(schema)
-    validator = jsonschema.Draft7Validator(schema)
+    from cdm_cli.spec import LoopSpec, load_loop_spec
+
+    kinds = {
+        "cdm-spec.schema.json": (design_schema(), load_design_spec),
+        "cdm-loop.schema.json": (design_schema(LoopSpec), load_loop_spec),
+    }
     specs = sorted((ROOT / "specs").glob("*.yaml"))
-    assert len(specs) >= 5
+    assert len(specs) >= 8
+    seen = set()
     for path in specs:
         text = path.read_text()
-        assert text.startswith("# yaml-language-server: $schema=cdm-spec.schema.json\n"), path
+        first = text.splitlines()[0]
+        assert first.startswith("# yaml-language-server: $schema="), path
+        name = first.split("=", 1)[1]
+        schema, loader = kinds[name]
+        seen.add(name)
+        jsonschema.Draft7Validator.check_schema(schema)
         data, _ = parse_yaml(text, str(path))
-        errors = list(validator.iter_errors(data))
+        errors = list(jsonschema.Draft7Validator(schema).iter_errors(data))
         assert not errors, (path, errors)
-        load_design_spec(path)
+        loader(path)
+    assert seen == set(kinds)
 
 
 def test_schema_rejects_what_the_loader_rejects():
@@ -138,6 +149,8 @@ def test_schema_rejects_what_the_loader_rejects():
         assert list(validator.iter_errors(data)), name
 
 
-def test_committed_schema_file_is_current():
-    committed = json.loads((ROOT / "specs" / "cdm-spec.schema.json").read_text())
-    assert committed == design_schema()
+def test_committed_schema_files_are_current():
+    from cdm_cli.spec import LoopSpec
+
+    assert json.loads((ROOT / "specs" / "cdm-spec.schema.json").read_text()) == design_schema()
+    assert json.loads((ROOT / "specs" / "cdm-loop.schema.json").read_text()) == design_schema(LoopSpec)

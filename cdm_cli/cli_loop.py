@@ -1,0 +1,98 @@
+"""`cdm solve` and `cdm loop`: CDM design and analysis for any SISO plant (paper 001, Fig. 1)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .cli_common import (
+    EXIT_CODES_HELP,
+    METRICS_HELP,
+    DebugOption,
+    Format,
+    FormatOption,
+    OutputOption,
+    app,
+    check_picture,
+    emit,
+    guarded,
+    picture_option,
+)
+from .errors import SpecError
+
+SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/den or zeros/poles/gain) and controller (Ac, Bc).")]
+
+
+@app.command(
+    help=(
+        "Solve Ac Ap + Bc Bp = P for the named controller coefficients so that P has the assigned "
+        "gamma (entries may be `free`) and, when given, tau. Without tau every candidate tau of the "
+        "consistency conditions (as eq. 32 for the two-mass plant) is listed; candidates with "
+        "non-positive coefficients are dropped, saying so. Reports the structure (determined, under- "
+        "or over-determined), every exact solution with its stability and the prefilter Ba = P(0)/Bp(0). "
+        "Never least-squares: no exact solution exits 3 with the reason. " + EXIT_CODES_HELP
+    )
+)
+@guarded
+def solve(spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None,
+          debug: DebugOption = False) -> None:
+    from .core.diophantine import solve as solve_diophantine
+    from .report import solve_tables, solve_to_dict
+    from .spec import load_loop_spec
+
+    loaded = load_loop_spec(spec)
+    if loaded.gamma is None:
+        raise SpecError(f"{spec}: gamma: cdm solve needs the ratios to assign (entries may be `free`)")
+    names = [c for c in loaded.controller.Ac + loaded.controller.Bc if isinstance(c, str)]
+    if not names:
+        raise SpecError(f"{spec}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
+    num, den = loaded.plant.polynomials()
+    result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(), loaded.tau)
+    data = solve_to_dict(loaded.name, result)
+    emit(data, format, output, solve_tables,
+         rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"]}
+               for s in data["solutions"]])
+
+
+@app.command(
+    help=(
+        "Analyze a plant with a given controller (all coefficients numbers): P = Ac Ap + Bc Bp with its "
+        "gamma, tau, gamma*, Lipatov-Sokolov verdicts and exact stability; phase and gain margin, Ms and Mt "
+        "of L = Bc Bp/(Ac Ap); the step metrics of the reference response Ba Bp/P with Ba = P(0)/Bp(0). "
+        + METRICS_HELP
+    )
+)
+@guarded
+def loop(
+    spec: SpecArgument,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option(
+        "Also draw the coefficient diagram with the Ac Ap and Bc Bp contributions, the Bode plots of L, S "
+        "and T, and the step response (.png or .svg).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.loop import analyze_loop
+    from .report import loop_tables, loop_to_dict
+    from .spec import load_loop_spec
+
+    check_picture(plot)
+    loaded = load_loop_spec(spec)
+    names = [c for c in loaded.controller.Ac + loaded.controller.Bc if isinstance(c, str)]
+    if names:
+        raise SpecError(f"{spec}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)")
+    num, den = loaded.plant.polynomials()
+    result = analyze_loop(den, num, loaded.controller.Ac, loaded.controller.Bc)
+    data = loop_to_dict(loaded.name, result)
+    emit(data, format, output, loop_tables)
+    if plot is not None:
+        import numpy as np
+
+        from .core.response import step_samples
+        from .plots import loop_figure
+
+        stepped = data["stable"] and result.prefilter
+        step = step_samples(result.prefilter * np.asarray(num, float), data["coefficients"]) if stepped else None
+        loop_figure(data, step, plot)
