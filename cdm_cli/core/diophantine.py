@@ -8,13 +8,14 @@ depends on at most one nonlinear parameter p:
   - p = tau when tau is not given, u_k = tau^k / prod_{j<k} gamma_j^(k-j);
   - p = 1/gamma_i when gamma_i is `free` (tau given): u_k carries p^(k-i) for k > i;
   - no p when tau is given and every ratio assigned: a linear system.
-For fixed p the conditions [M, -u(p)] [x; a_0] = -c are linear. With N
-coefficient equations and m + 1 linear unknowns, N >= m + 2 makes every
-(m + 2)-row minor of [M, -u(p), -c] vanish at a solution. Only the column u(p)
-depends on p, so each minor is a polynomial in p whose coefficients are the
-cofactors of that column: its positive real roots are the candidates (for the
-two-mass m-IPD plant this is eq. (32)). Each candidate is solved and kept only
-if the whole system holds to 1e-9; nothing is ever least-squared silently.
+For fixed p the conditions [M, -u(p)] [x; a_0] = -c are linear (when no
+coefficient is fixed the scale is free: a_0 := 1 and M x = u(p)). With more
+equations than linear unknowns, every full-size row minor of the augmented
+matrix vanishes at a solution. Only the column u(p) depends on p, so each
+minor is a polynomial in p whose coefficients are the cofactors of that
+column: its positive real roots are the candidates (for the two-mass m-IPD
+plant this is eq. (32)). Each candidate is solved and kept only if the whole
+system holds to 1e-9; nothing is ever least-squared silently.
 """
 
 from __future__ import annotations
@@ -130,18 +131,36 @@ def _target_column(degree: int, gamma: Sequence[float | None], tau: float | None
     return coefficient, exponent, parameter
 
 
-def _consistency_polynomials(m: np.ndarray, c: np.ndarray, coefficient: np.ndarray, exponent: np.ndarray):
-    """For every (m+2)-row subset, the minor of [M, -u(p), -c] as a polynomial in p (ascending)."""
-    n, unknowns = m.shape[0], m.shape[1] + 1
+def _augmented(m: np.ndarray, c: np.ndarray, u: np.ndarray, homogeneous: bool):
+    """The linear system in y and its augmented matrix [A | rhs]; u fills the one column that depends on p.
+
+    Non-homogeneous: [M, -u] [x; a0] = -c. Homogeneous (no fixed coefficient, so the scale is
+    free): a0 := 1 and M x = u.
+    """
+    if homogeneous:
+        return m, u, np.column_stack((m, u))
+    system = np.column_stack((m, -u))
+    return system, -c, np.column_stack((system, -c))
+
+
+def _consistency_polynomials(m, c, coefficient, exponent, homogeneous: bool):
+    """Every full-size row minor of the augmented matrix as a polynomial in p (ascending).
+
+    Only the column of u depends on p, and it is linear in u_k = coefficient_k p^exponent_k,
+    so each minor is sum_k u_k * cofactor_k: the cofactors are its coefficients.
+    """
+    _, _, template = _augmented(m, c, np.zeros(m.shape[0]), homogeneous)
+    column = m.shape[1]  # where u sits, in both forms
+    sign_u = 1.0 if homogeneous else -1.0
+    size = template.shape[1]
     polynomials = []
-    for rows in itertools.combinations(range(n), unknowns + 1):
+    for rows in itertools.combinations(range(template.shape[0]), size):
         rows = list(rows)
         poly = np.zeros(exponent.max() + 1)
         for position, k in enumerate(rows):
-            minor_rows = rows[:position] + rows[position + 1:]
-            minor = np.column_stack((m[minor_rows], -c[minor_rows]))
-            sign = (-1) ** (position + m.shape[1])
-            poly[exponent[k]] += -coefficient[k] * sign * np.linalg.det(minor) if minor.size else -coefficient[k] * sign
+            minor = np.delete(template[rows][np.arange(size) != position], column, axis=1)
+            cofactor = (-1) ** (position + column) * (np.linalg.det(minor) if minor.size else 1.0)
+            poly[exponent[k]] += sign_u * coefficient[k] * cofactor
         if np.any(np.abs(poly) > 1e-12 * max(1.0, np.max(np.abs(poly)))):
             polynomials.append(poly)
         if len(polynomials) >= 6:
@@ -149,11 +168,11 @@ def _consistency_polynomials(m: np.ndarray, c: np.ndarray, coefficient: np.ndarr
     return polynomials
 
 
-def _solve_linear(m, c, u):
-    """[M, -u] y = -c: the exact solution when consistent and unique, else None and why."""
-    system = np.column_stack((m, -u))
-    solution, _, rank, _ = np.linalg.lstsq(system, -c, rcond=None)
-    residual = np.max(np.abs(system @ solution + c)) / max(1.0, np.max(np.abs(c)), np.max(np.abs(system @ solution)))
+def _solve_linear(system, rhs):
+    """system y = rhs: the exact solution when consistent and unique, else None and why."""
+    solution, _, rank, _ = np.linalg.lstsq(system, rhs, rcond=None)
+    scale = max(1.0, np.max(np.abs(rhs)), np.max(np.abs(system @ solution)))
+    residual = np.max(np.abs(system @ solution - rhs)) / scale
     if rank < system.shape[1]:
         return None, "the coefficient equations do not fix every unknown (rank deficient)"
     if residual > _RESIDUAL:
@@ -170,7 +189,8 @@ def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], b
         raise InfeasibleDesign(f"the closed loop has degree {degree}, so it has {degree - 1} ratios; "
                                f"gamma lists {len(gamma)}")
     coefficient, exponent, parameter = _target_column(degree, gamma, tau)
-    unknowns = names + ["a0"] + ([parameter] if parameter else [])
+    homogeneous = not c.any()  # no fixed coefficient: the scale is free, a0 := 1
+    unknowns = names + ([] if homogeneous else ["a0"]) + ([parameter] if parameter else [])
     equations = degree + 1
     excess = equations - len(unknowns)
     kind = "determined" if excess == 0 else ("over-determined" if excess > 0 else "under-determined")
@@ -192,7 +212,7 @@ def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], b
         candidates = [None]
     else:
         roots: list[float] = []
-        for poly in _consistency_polynomials(m, c, coefficient, exponent):
+        for poly in _consistency_polynomials(m, c, coefficient, exponent, homogeneous):
             high_first = np.trim_zeros(poly[::-1], "f")
             r = np.roots(high_first) if high_first.size > 1 else np.array([])
             for x in r[(np.abs(r.imag) <= 1e-8 * np.maximum(1.0, np.abs(r))) & (r.real > 0)].real:
@@ -208,12 +228,13 @@ def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], b
     solutions, rejected = [], []
     for p in candidates:
         u = coefficient * (1.0 if p is None else p**exponent)
-        y, why = _solve_linear(m, c, u)
+        system, rhs, _ = _augmented(m, c, u, homogeneous)
+        y, why = _solve_linear(system, rhs)
         label = "" if p is None else f"{parameter} = {p:.10g}: "
         if y is None:
             rejected.append(label + why)
             continue
-        x, a0 = y[:-1], y[-1]
+        x = y if homogeneous else y[:-1]
         closed = (m @ x + c)[::-1]
         positive = bool(np.all(closed > 0))
         if not positive:

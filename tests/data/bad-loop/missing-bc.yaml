@@ -1,0 +1,6 @@
+plant:
+  num: [1]
+  den: [1, 1]
+controller:
+  Ac: [1]
+gamma: [2]
