@@ -109,11 +109,13 @@ def is_hurwitz_rows(coefficients_high_first: np.ndarray, ambiguity: float = 1e-9
     for _ in range(c.shape[1] - 1):
         first = lower[:, 0]
         scale = np.maximum(np.max(np.abs(lower), axis=1), np.max(np.abs(upper), axis=1))
-        ambiguous |= np.abs(first) <= ambiguity * scale
+        # A tiny pivot, or an overflow it caused, leaves the float verdict in doubt.
+        ambiguous |= (np.abs(first) <= ambiguity * scale) | ~np.isfinite(scale)
         stable &= first > 0
         safe = np.where(first == 0, 1.0, first)[:, None]
         following = np.zeros_like(upper)
-        following[:, :-1] = (safe * upper[:, 1:] - upper[:, :1] * lower[:, 1:]) / safe
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            following[:, :-1] = (safe * upper[:, 1:] - upper[:, :1] * lower[:, 1:]) / safe
         upper, lower = lower, following
     for row in np.nonzero(ambiguous)[0]:
         stable[row] = is_hurwitz(c[row])
