@@ -274,9 +274,7 @@ def vary(
     check_picture(plot)
     low, high = parse_range(change)
     loaded = load_design_spec(spec)
-    allowed = ("q",) if loaded.plant.q is not None else ("Jm", "Jl", "Ks")
-    if param not in allowed:
-        raise typer.BadParameter(f"--param {param}: this spec's plant is given by {', '.join(allowed)}")
+    loaded.plant.check_parameter(param)
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
         raise typer.BadParameter("--range would take q outside (0, 1)")
     design, _ = loaded.design()

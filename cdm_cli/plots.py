@@ -139,6 +139,31 @@ def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=No
     plt.close(figure)
 
 
+def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -> None:
+    """|L| with its phase (wrapped into [-360, 0): the jw-axis poles and zeros make it jump by
+    180 deg) on one axis, and |S|, |T| on the other."""
+    import numpy as np
+
+    bode.semilogx(w, 20 * np.log10(np.abs(loop)), label="|L|")
+    bode.axhline(0.0, color="gray", linewidth=0.6)
+    bode.set_ylabel("|L| [dB]")
+    bode.set_xlabel("frequency [rad/s]")
+    phase = bode.twinx()
+    phase.semilogx(w, np.degrees(np.angle(loop)) % 360.0 - 360.0, color="tab:orange")
+    phase.axhline(-180.0, color="tab:orange", linewidth=0.6, linestyle=":")
+    phase.set_ylabel("phase of L [deg]", color="tab:orange")
+    bode.set_title(bode_title, fontsize=10)
+    bode.grid(True, which="both", alpha=0.3)
+    closed.semilogx(w, 20 * np.log10(np.abs(loop / (1 + loop))), label="|T|")
+    closed.semilogx(w, 20 * np.log10(np.abs(1 / (1 + loop))), label="|S|")
+    closed.axhline(0.0, color="gray", linewidth=0.6)
+    closed.set_xlabel("frequency [rad/s]")
+    closed.set_ylabel("magnitude [dB]")
+    closed.set_title(closed_title, fontsize=10)
+    closed.legend(fontsize=8)
+    closed.grid(True, which="both", alpha=0.3)
+
+
 def design_figure(curves, data: dict, path: Path) -> None:
     """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
     coefficient diagram of the designed loop."""
@@ -147,39 +172,21 @@ def design_figure(curves, data: dict, path: Path) -> None:
     plt = _pyplot()
     figure, axes = plt.subplots(2, 2, figsize=(12, 9))
     step, bode, comp, diagram = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
-    figure.suptitle(f"m-IPD design{': ' + data['name'] if data['name'] else ''} (q = {data['plant']['q']:.4g})")
-    unit = "s" if data["plant"]["form"] == "physical" else "normalized time"
+    figure.suptitle(f"{data['controller']} design{': ' + data['name'] if data['name'] else ''} (q = {data['plant']['q']:.4g})")
+    unit = "time [s]" if data["plant"]["form"] == "physical" else "time (normalized, w_a = 1)"
     step.plot(curves.time, curves.load, label="load speed")
     step.plot(curves.time, curves.drive, label="drive speed")
     step.axhline(1.0, color="gray", linewidth=0.6)
-    step.set_xlabel(f"time [{unit}]")
+    step.set_xlabel(unit)
     step.set_ylabel("speed / reference")
     step.set_title("step responses (Fig. 9)", fontsize=10)
     step.legend(fontsize=8)
     step.grid(True, alpha=0.3)
 
-    w = curves.omega
-    bode.semilogx(w, 20 * np.log10(np.abs(curves.loop)), label="|L|")
-    bode.set_ylabel("|L| [dB]")
-    bode.set_xlabel("frequency [rad/s]")
-    bode.axhline(0.0, color="gray", linewidth=0.6)
-    phase = bode.twinx()
-    # Wrapped into [-360, 0): the jw-axis pole and zero make the phase jump by 180 deg.
-    phase.semilogx(w, np.degrees(np.angle(curves.loop)) % 360.0 - 360.0, color="tab:orange", label="phase L")
-    phase.axhline(-180.0, color="tab:orange", linewidth=0.6, linestyle=":")
-    phase.set_ylabel("phase of L [deg]", color="tab:orange")
     pm = data["robustness"]["phase_margin_deg"]
-    bode.set_title(f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11", fontsize=10)
-    bode.grid(True, which="both", alpha=0.3)
-
-    comp.semilogx(w, 20 * np.log10(np.abs(curves.complementary)), label="|T|")
-    comp.semilogx(w, 20 * np.log10(np.abs(curves.sensitivity)), label="|S|")
-    comp.axhline(0.0, color="gray", linewidth=0.6)
-    comp.set_xlabel("frequency [rad/s]")
-    comp.set_ylabel("magnitude [dB]")
-    comp.set_title(f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}", fontsize=10)
-    comp.legend(fontsize=8)
-    comp.grid(True, which="both", alpha=0.3)
+    _frequency_axes(bode, comp, curves.omega, curves.loop,
+                    f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11",
+                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}")
 
     _diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
                   [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
@@ -307,24 +314,8 @@ def loop_figure(data: dict, step, path: Path) -> None:
     centre = float(np.median(np.abs(roots))) if roots.size else 1.0
     w = np.geomspace(centre * 1e-3, centre * 1e3, 2000)
     loop = np.polyval(data["bc_bp"], 1j * w) / np.polyval(data["ac_ap"], 1j * w)
-    bode.semilogx(w, 20 * np.log10(np.abs(loop)), label="|L|")
-    bode.axhline(0.0, color="gray", linewidth=0.6)
-    bode.set_ylabel("|L| [dB]")
-    phase = bode.twinx()
-    phase.semilogx(w, np.degrees(np.angle(loop)) % 360.0 - 360.0, color="tab:orange")
-    phase.axhline(-180.0, color="tab:orange", linestyle=":", linewidth=0.6)
-    phase.set_ylabel("phase of L [deg]", color="tab:orange")
-    bode.set_xlabel("frequency [rad/s]")
-    bode.set_title("loop L = Bc Bp / (Ac Ap)", fontsize=10)
-    bode.grid(True, which="both", alpha=0.3)
-    sens.semilogx(w, 20 * np.log10(np.abs(1 / (1 + loop))), label="|S|")
-    sens.semilogx(w, 20 * np.log10(np.abs(loop / (1 + loop))), label="|T|")
-    sens.axhline(0.0, color="gray", linewidth=0.6)
-    sens.set_xlabel("frequency [rad/s]")
-    sens.set_ylabel("magnitude [dB]")
-    sens.set_title(f"S and T: Ms = {data['robustness']['ms']:.3g}, Mt = {data['robustness']['mt']:.3g}", fontsize=10)
-    sens.legend(fontsize=8)
-    sens.grid(True, which="both", alpha=0.3)
+    _frequency_axes(bode, sens, w, loop, "loop L = Bc Bp / (Ac Ap)",
+                    f"S and T: Ms = {data['robustness']['ms']:.3g}, Mt = {data['robustness']['mt']:.3g}")
     if step is not None:
         response.plot(*step)
         response.axhline(1.0, color="gray", linewidth=0.6)

@@ -168,13 +168,19 @@ class PlantSpec(_Strict):
             return TwoMassPlant.from_q(self.q)
         return TwoMassPlant(Jm=self.Jm, Jl=self.Jl, Ks=self.Ks)
 
+    @property
+    def fields(self) -> tuple[str, ...]:
+        """The fields that define this plant: ("q",) or ("Jm", "Jl", "Ks")."""
+        return ("q",) if self.q is not None else ("Jm", "Jl", "Ks")
+
+    def check_parameter(self, parameter: str) -> None:
+        if parameter not in self.fields:
+            raise SpecError(f"--param {parameter}: this spec's plant is given by {', '.join(self.fields)}")
+
     def family(self, parameter: str, values) -> TwoMassPlant:
         """This plant with one field replaced by an array of values, the others held."""
-        fields = ("q",) if self.q is not None else ("Jm", "Jl", "Ks")
-        if parameter not in fields:
-            raise SpecError(
-                f"--param {parameter}: this spec's plant is given by {', '.join(fields)}; sweep one of those"
-            )
+        self.check_parameter(parameter)
+        fields = self.fields
         if parameter == "q":
             if not all(0.0 < v < 1.0 for v in (values.min(), values.max())):
                 raise SpecError("--param q: the values must lie in (0, 1)")
