@@ -31,6 +31,7 @@ from .cli_common import (
 )
 from .errors import CdmError
 
+
 class Method(str, Enum):
     tustin = "tustin"
     zoh = "zoh"
@@ -44,9 +45,10 @@ def positive_time(value: Optional[float]) -> Optional[float]:
 
 @app.command(
     help=(
-        "Design the m-IPD speed controller of a two-mass drive from a YAML spec (paper 000): "
-        "q, w_a, w_r (10), (12); tau from (32); gains (26) and (15)-(18); then check step "
-        "responses, margins, Ms, Mt and the target. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "Design the speed controller of a two-mass drive from a YAML spec (paper 000): q, w_a, w_r "
+        "(10), (12); for m-IPD tau from (32), gains (26) and (15)-(18) (or I-PD, IP, or m-IPD with "
+        "gamma_4 free, as the spec's controller and free say); then check the step responses, margins, "
+        "Ms, Mt, the target and the requirements. " + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
@@ -162,7 +164,7 @@ def sweep_q(
             "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
     columns = sweep_columns(result, swept)
     if format is Format.json:
-        text = sweep_to_json({k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in meta.items()}, columns)
+        text = sweep_to_json(meta, columns)
     elif format is Format.csv:
         text = sweep_to_csv(columns)
     else:
@@ -323,6 +325,7 @@ plant:                 # physical form; or give `q: 0.6` alone for the normalize
   Jl: 2.4e-3           # load inertia, kg m^2
   Ks: 39.2             # shaft stiffness, N m/rad
 
+controller: m-ipd      # or i-pd (gamma_1..gamma_3) or ip (gamma_1, gamma_2)
 gamma: [2.5, 2, 2, 2]  # characteristic ratios gamma_1..gamma_4 (the nominal set, eq. 7)
 
 target:

@@ -258,6 +258,7 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
 
 def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any]) -> str:
     """{..meta.., "rows": [{column: value}]}; NaN and inf become null."""
+    meta = {k: _number(v) if isinstance(v, float) else v for k, v in meta.items()}
     names = list(columns)
     lists = [columns[n].tolist() for n in names]
     rows = [
