@@ -202,7 +202,7 @@ def gains_from_coefficients(coefficients: Sequence[float], q: float) -> MipdGain
     """
     a = np.asarray(coefficients, dtype=float)
     a5, a4, a1, a0 = a[..., 0], a[..., 1], a[..., 4], a[..., 5]
-    return MipdGains(Kp=a1, Ki=a0, Kd=a4 - q, Td=a5 / q)
+    return MipdGains(Kp=_plain(a1), Ki=_plain(a0), Kd=_plain(a4 - q), Td=_plain(a5 / q))
 
 
 def physical_gains(gains: MipdGains, plant: TwoMassPlant) -> MipdGains:
@@ -261,15 +261,15 @@ def _choose_tau(q: float, gamma: Sequence[float]) -> TauChoice:
     )
 
 
-def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau) -> np.ndarray:
-    """Largest relative error of the ratios and tau of closed-loop polynomials (rows) against the assignment."""
-    achieved = np.concatenate(
-        (characteristic_ratios(closed_high_first), np.atleast_1d(time_constant(closed_high_first))[..., None]
-         if np.ndim(closed_high_first) == 2 else [time_constant(closed_high_first)]), axis=-1,
-    )
-    wanted = np.concatenate((np.broadcast_to(np.asarray(gamma, float), achieved[..., :-1].shape),
-                             np.asarray(tau, float)[..., None] if np.ndim(tau) else [tau]), axis=-1)
-    return np.max(np.abs(achieved / wanted - 1.0), axis=-1)
+def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau):
+    """Largest relative error of the ratios and tau of closed-loop polynomials (one per row,
+    or a single one) against the assignment."""
+    rows = np.atleast_2d(closed_high_first)
+    achieved = np.column_stack((characteristic_ratios(rows), rows[:, -2] / rows[:, -1]))
+    wanted = np.column_stack((np.broadcast_to(np.asarray(gamma, float), (rows.shape[0], len(gamma))),
+                              np.broadcast_to(np.asarray(tau, float), rows.shape[0])))
+    error = np.max(np.abs(achieved / wanted - 1.0), axis=1)
+    return error if np.ndim(closed_high_first) == 2 else float(error[0])
 
 
 def check_assignment(error, context: str) -> None:
