@@ -65,14 +65,14 @@ def design(
     method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
     debug: DebugOption = False,
 ) -> None:
-    from .core.assessment import assess_mipd, design_curves
+    from .core.assessment import assess_design, design_curves
     from .report import design_tables, design_to_dict
     from .spec import load_design_spec
 
     check_picture(plot)
     loaded = load_design_spec(spec)
     result, reachable = loaded.design()
-    assessment = assess_mipd(result, loaded.to_target(), loaded.to_requirements(), reachable)
+    assessment = assess_design(result, loaded.to_target(), loaded.to_requirements(), reachable)
     data = design_to_dict(loaded.name, result, assessment)
     tables = design_tables
     if sample_time is not None:
@@ -200,7 +200,7 @@ def tune(
     plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.assessment import assess_mipd
+    from .core.assessment import assess_design
     from .core.families import DEFAULT_GAMMA
     from .core.tune import tune_free_gamma4
     from .core.twomass import design_mipd
@@ -221,7 +221,7 @@ def tune(
     data = design_to_dict(loaded.name, result.design, result.assessment)
     try:
         nominal = design_mipd(plant, [*gamma3, gamma4])
-        nominal_data = design_to_dict(loaded.name, nominal, assess_mipd(nominal))
+        nominal_data = design_to_dict(loaded.name, nominal, assess_design(nominal))
     except InfeasibleDesign:
         nominal_data = None
     data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in ("gamma", "tau", "gains", "robustness", "response")},

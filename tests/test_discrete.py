@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.assessment import assess_mipd
+from cdm_cli.core.assessment import assess_design
 from cdm_cli.core.discrete import sample_design
 from cdm_cli.core.twomass import TwoMassPlant, design_mipd
 
@@ -37,7 +37,7 @@ def test_closed_loop_poles_against_python_control(method, control_method, sample
 
 def test_fast_sampling_recovers_the_continuous_design():
     design = design_mipd(DRIVE)
-    continuous = assess_mipd(design)
+    continuous = assess_design(design)
     sampled = sample_design(design, 1e-5, "tustin")
     assert sampled.phase_margin_deg == pytest.approx(continuous.margins.phase_margin_deg, abs=0.2)
     assert sampled.ms == pytest.approx(continuous.margins.ms, rel=0.01)

@@ -91,9 +91,9 @@ def test_rise_time_target_is_met_within_half_a_percent_and_not_exceeded():
     plant = TwoMassPlant(Jm=4.016e-3, Jl=2.4e-3, Ks=39.2)
     wanted = 0.04
     design, reachable = design_for_rise_time(plant, (2.5, 2.0, 2.0), wanted, "load")
-    from cdm_cli.core.assessment import Target, assess_mipd
+    from cdm_cli.core.assessment import Target, assess_design
 
-    achieved = assess_mipd(design, Target(wanted)).load.rise_time_s
+    achieved = assess_design(design, Target(wanted)).load.rise_time_s
     assert wanted * 0.995 <= achieved <= wanted
     assert reachable[0] < wanted < reachable[1]
 

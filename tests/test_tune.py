@@ -50,9 +50,9 @@ def test_tuned_optimum_is_not_beaten_on_a_finer_independent_scan():
         design = design_mipd_free_gamma4(plant, (2.5, 2.0, 2.0), tau)
         margins = loop_margins(*loop_polynomials(0.8, design.gains))
         if margins.stable and margins.phase_margin_deg > best:
-            from cdm_cli.core.assessment import assess_mipd
+            from cdm_cli.core.assessment import assess_design
 
-            a = assess_mipd(design)
+            a = assess_design(design)
             if a.load.overshoot_pct <= 2 and a.drive.overshoot_pct <= 2:
                 best = margins.phase_margin_deg
     assert result.assessment.margins.phase_margin_deg >= best - 0.05

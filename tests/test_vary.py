@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.assessment import assess_mipd
+from cdm_cli.core.assessment import assess_design
 from cdm_cli.core.ratios import is_hurwitz
 from cdm_cli.core.response import step_metrics
 from cdm_cli.core.twomass import TwoMassPlant, design_mipd
@@ -18,7 +18,7 @@ runner = CliRunner()
 
 def test_zero_change_is_the_design_itself():
     design = design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))
-    nominal = assess_mipd(design)
+    nominal = assess_design(design)
     (row,) = vary_plant(design, "Ks", [0.0])
     assert row.phase_margin_deg == pytest.approx(nominal.margins.phase_margin_deg, abs=1e-9)
     assert row.ms == pytest.approx(nominal.margins.ms, rel=1e-9)

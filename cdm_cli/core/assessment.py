@@ -1,4 +1,4 @@
-"""Checking an m-IPD design: step responses, robustness of (35), target and requirements."""
+"""Checking a two-mass design: step responses, robustness of (35), target and requirements."""
 
 from __future__ import annotations
 
@@ -155,7 +155,7 @@ def _warnings(design: TwoMassDesign, margins: Margins) -> list[str]:
     return notes
 
 
-def assess_mipd(
+def assess_design(
     design: TwoMassDesign, target: Target | None = None, requirements: Requirements = Requirements(),
     reachable: tuple[float, float] | None = None,
 ) -> Assessment:

@@ -1,6 +1,6 @@
 """The nominal m-IPD design over a family of plants, vectorized (Figs. 8, 11, 12, 14).
 
-Every step of `design_mipd` and `assess_mipd` runs on arrays here: the closed
+Every step of `design_mipd` and `assess_design` runs on arrays here: the closed
 forms (29)-(32) elementwise, the margins on stacks of loops, and the step
 metrics by time scaling. With the ratios fixed, the load response
 K_i*/P(s) = 1/P_1(tau s) is the unit-tau response f stretched by tau (Theorem 4

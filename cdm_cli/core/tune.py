@@ -19,7 +19,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from ..errors import InfeasibleDesign, VerificationError
-from .assessment import Assessment, assess_mipd
+from .assessment import Assessment, assess_design
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .margins import loop_margins_rows
 from .response import step_metrics
@@ -106,7 +106,7 @@ def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Ob
             f"{fastest if fastest is None else f'{fastest:.4g} s'}"
         )
     design = design_mipd_free_gamma4(plant, gamma3, float(trade.tau[best]))
-    assessment = assess_mipd(design)
+    assessment = assess_design(design)
     # Recompute from the returned gains: the scan and the full check must agree.
     found = trade.phase_margin_deg[best] if objective == "phase-margin" else trade.ms[best]
     again = assessment.margins.phase_margin_deg if objective == "phase-margin" else assessment.margins.ms
