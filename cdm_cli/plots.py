@@ -167,7 +167,6 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -
 def design_figure(curves, data: dict, path: Path) -> None:
     """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
     coefficient diagram of the designed loop."""
-    import numpy as np
 
     plt = _pyplot()
     figure, axes = plt.subplots(2, 2, figsize=(12, 9))

@@ -32,8 +32,6 @@ from .core.families import DEFAULT_GAMMA, RATIO_COUNT
 from .core.twomass import TwoMassPlant
 from .errors import SpecError
 
-SCHEMA_FILE_NAME = "cdm-spec.schema.json"
-LOOP_SCHEMA_FILE_NAME = "cdm-loop.schema.json"
 
 
 # -- YAML reading -------------------------------------------------------------

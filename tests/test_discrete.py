@@ -46,7 +46,7 @@ def test_fast_sampling_recovers_the_continuous_design():
 
 def test_difference_equation_is_the_discretized_controller():
     """Simulating the printed coefficients with an impulse reproduces scipy's cont2discrete of C_y."""
-    from scipy.signal import cont2discrete, dimpulse, lfilter
+    from scipy.signal import cont2discrete, lfilter
 
     design = design_mipd(DRIVE)
     g = design.physical_gains

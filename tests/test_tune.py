@@ -11,7 +11,7 @@ from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval
 from cdm_cli.core.margins import loop_margins
 from cdm_cli.core.ratios import characteristic_ratios, time_constant
 from cdm_cli.core.tune import tune_free_gamma4
-from cdm_cli.core.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials
+from cdm_cli.core.twomass import TwoMassPlant, loop_polynomials
 
 runner = CliRunner()
 

@@ -190,7 +190,7 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
 
     a_p, b_p = _plant_state_space(design)
     phi, gamma, *_ = cont2discrete((a_p, b_p, np.eye(3), np.zeros((3, 1))), sample_time, method="zoh")
-    drive, load = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])
+    drive = np.array([[1.0, 0.0, 0.0]])  # w_m; the load speed is the second state
     # Closed loop, u = C_c x_c + D_r r - D_y w_m, with w_m = drive x_p (the plant has no feedthrough).
     a_cl = np.block([[phi - gamma @ (d_y * drive), gamma @ c_c], [-b_y @ drive, a_c]])
     b_cl = np.concatenate((gamma @ d_r, b_r)).ravel()

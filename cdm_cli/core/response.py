@@ -182,11 +182,12 @@ class StepResponse:
 
 
 def _refine_rows(f_and_slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-                 lo: np.ndarray, hi: np.ndarray, iterations: int = 14) -> np.ndarray:
+                 lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarray:
     """Per row, the root of f in [lo, hi], where f changes sign.
 
     Newton steps on the exact f and f', kept inside a bracket that shrinks
     every step; a step that would leave the bracket is replaced by bisection.
+    Stops when every row has converged to a few ulps (usually 4-6 steps).
     """
     f_lo, _ = f_and_slope(lo)
     x = 0.5 * (lo + hi)
@@ -196,7 +197,11 @@ def _refine_rows(f_and_slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarra
         lo, f_lo, hi = np.where(same, x, lo), np.where(same, f, f_lo), np.where(same, hi, x)
         with np.errstate(divide="ignore", invalid="ignore"):
             newton = x - f / slope
-        x = np.where((newton >= lo) & (newton <= hi), newton, 0.5 * (lo + hi))
+        following = np.where((newton >= lo) & (newton <= hi), newton, 0.5 * (lo + hi))
+        converged = np.all(np.abs(following - x) <= 4 * np.finfo(float).eps * np.maximum(np.abs(x), 1e-300))
+        x = following
+        if converged:
+            break
     return x
 
 

@@ -14,7 +14,6 @@ from typing import Sequence
 
 import numpy as np
 
-from . import polybatch as pb
 from .margins import magnitude_peaks
 from .ratios import coefficients_from_ratios
 

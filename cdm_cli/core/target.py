@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, Sequence
 
-import numpy as np
 
 from ..errors import InfeasibleDesign
 from .analysis import theorem5_ratios
