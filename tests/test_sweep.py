@@ -134,3 +134,28 @@ def test_bad_options_exit_2_and_write_nothing(args, message, tmp_path):
     assert message in result.output
     assert "Traceback" not in result.output
     assert not out.exists()
+
+
+def test_progress_is_reported_in_chunks_and_shown_only_on_a_terminal(monkeypatch):
+    import io
+
+    from cdm_cli.cli_common import Progress
+    from cdm_cli.core.sweep import sweep_mipd
+    from cdm_cli.core.twomass import TwoMassPlant
+
+    calls = []
+    sweep_mipd(TwoMassPlant.from_q(np.linspace(0.3, 0.9, 4500)), (2.5, 2, 2, 2), lambda done, total: calls.append((done, total)))
+    assert [done for done, _ in calls] == sorted(done for done, _ in calls) and calls[-1] == (4500, 4500)
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr("sys.stderr", Terminal())
+    shown = Progress(5000, "sweeping")
+    shown(2500, 5000)
+    shown.close()
+    assert shown._bar is not None
+    monkeypatch.setattr("sys.stderr", io.StringIO())
+    assert Progress(5000, "sweeping")._bar is None
+    assert Progress(10, "sweeping")._bar is None
