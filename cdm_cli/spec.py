@@ -178,12 +178,11 @@ class PlantSpec(_Strict):
     def family(self, parameter: str, values) -> TwoMassPlant:
         """This plant with one field replaced by an array of values, the others held."""
         self.check_parameter(parameter)
-        fields = self.fields
         if parameter == "q":
             if not all(0.0 < v < 1.0 for v in (values.min(), values.max())):
                 raise SpecError("--param q: the values must lie in (0, 1)")
             return TwoMassPlant.from_q(values)
-        held = {name: getattr(self, name) for name in fields}
+        held = {name: getattr(self, name) for name in self.fields}
         held[parameter] = values
         return TwoMassPlant(**held)
 
@@ -205,7 +204,7 @@ class RequirementsSpec(_Strict):
 
 
 class DesignSpec(_Strict):
-    """A two-mass drive and its m-IPD design goal (`cdm design`)."""
+    """A two-mass drive, its controller family and its design goal (`cdm design`, `tune`, `vary`, `sweep-q`)."""
 
     name: Optional[str] = Field(None, description="a short name shown in the report")
     description: Optional[str] = Field(None, description="free text")
