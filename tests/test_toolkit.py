@@ -149,8 +149,11 @@ def test_unstable_ratios_give_exit_3():
 # -- gamma1 search ----------------------------------------------------------------
 def _mp_step(order, gamma1, times):
     """Step response of 1/P to 40 digits: mpmath roots and residues, y = 1 + sum r_i/p_i e^(p_i t)."""
+    import warnings
+
     import mpmath
 
+    warnings.filterwarnings("ignore", "Descending", DeprecationWarning)  # newer mpmath prefers asc=True
     mpmath.mp.dps = 40
     gammas = [mpmath.mpf(gamma1)] + [mpmath.mpf(2)] * (order - 2)
     a = [mpmath.mpf(1), mpmath.mpf(1)]
