@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 import sys
 import tempfile
 from enum import Enum
@@ -61,6 +62,9 @@ def guarded(command: Callable) -> Callable:
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
+        # Overflow and 0/0 in extreme inputs end as NaN or inf, reported as null or "-",
+        # so numpy's RuntimeWarnings would only add noise to stderr.
+        warnings.simplefilter("ignore", RuntimeWarning)
         try:
             return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, typer.BadParameter):

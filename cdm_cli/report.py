@@ -104,8 +104,19 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
     }
 
 
+def _finite(data: Any) -> Any:
+    """NaN and inf become None (JSON null: undefined or unbounded), everywhere in the structure."""
+    if isinstance(data, float):
+        return data if math.isfinite(data) else None
+    if isinstance(data, dict):
+        return {k: _finite(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [_finite(v) for v in data]
+    return data
+
+
 def to_json(data: Any) -> str:
-    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+    return json.dumps(_finite(data), indent=2, allow_nan=False) + "\n"
 
 
 def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:

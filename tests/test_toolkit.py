@@ -256,3 +256,26 @@ def test_pictures_are_written(args, tmp_path, root, monkeypatch):
     result = runner.invoke(app, [*args, str(picture), *(["-o", str(tmp_path / "data.txt")] if args[0] != "diagram" else [])])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG") and picture.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, code", [
+    (["gamma1-search", "--others", "0.5"], 3),
+    (["target", "--order", "30", "--tau", "1e-300"], 3),
+    (["target", "--order", "30", "--rise-time", "1e300"], 3),
+    (["gamma1-search", "--orders", "2-4"], 2),
+    (["gamma1-search", "--orders", "x"], 2),
+    (["sensitivity", "--omega-min", "10", "--omega-max", "1"], 2),
+])
+def test_extreme_requests_get_a_message_not_a_traceback(args, code):
+    result = runner.invoke(app, args)
+    assert result.exit_code == code, result.output
+    assert "internal error" not in result.output and "Traceback" not in result.output
+
+
+def test_analysis_is_scale_free_even_at_the_edge_of_double_precision():
+    """gamma, tau and the roots do not depend on the scale of P: 1e300 P analyses like P."""
+    small = _json("analyze", "0.25", "1", "2", "2", "1", "0.2")
+    huge = _json("analyze", "0.25e300", "1e300", "2e300", "2e300", "1e300", "0.2e300")
+    assert huge["gamma"] == pytest.approx(small["gamma"], rel=1e-14)
+    assert huge["tau"] == pytest.approx(small["tau"], rel=1e-14)
+    assert huge["coefficients"][0] == 0.25e300

@@ -96,16 +96,19 @@ def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
 
     Needs a polynomial of degree >= 2 with non-zero coefficients (the ratios divide by each).
     """
-    a = np.asarray(coefficients_high_first, dtype=float)
-    if a.size < 3:
+    given = np.asarray(coefficients_high_first, dtype=float)
+    if given.size < 3:
         raise ValueError("a polynomial of degree 2 or more is needed")
-    if np.any(a == 0):
+    if np.any(given == 0):
         raise ValueError("every coefficient must be non-zero: the ratios (eq. 4) divide by each")
+    # Ratios, tau, roots and the response of a0/P do not depend on the scale of P;
+    # dividing by the largest coefficient keeps their products inside double precision.
+    a = given / np.max(np.abs(given))
     gammas = characteristic_ratios(a)
     roots = np.roots(a)
     stable = is_hurwitz(a)
     return PolynomialAnalysis(
-        coefficients=tuple(float(c) for c in a),
+        coefficients=tuple(float(c) for c in given),
         gamma=tuple(float(g) for g in gammas),
         tau=time_constant(a),
         gamma_star=tuple(float(g) for g in stability_limits(gammas)),

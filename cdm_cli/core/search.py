@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import InfeasibleDesign
 from .ratios import coefficients_from_ratios
 from .response import StepMetrics, step_metrics
 
@@ -37,7 +38,10 @@ def smallest_nonovershooting_gamma1(order: int, others: float = 2.0, low: float 
     if order < 3:
         raise ValueError("the order must be 3 or more (gamma_1 and at least one other ratio)")
     if overshoot_fraction(order, high, others) > OVERSHOOT_TOLERANCE:
-        raise ValueError(f"even gamma_1 = {high} overshoots at order {order}")
+        raise InfeasibleDesign(
+            f"no gamma_1 up to {high} gives a non-overshooting response at order {order} "
+            f"with the other ratios {others:g}"
+        )
     while high - low > GAMMA1_RESOLUTION:
         middle = 0.5 * (low + high)
         if overshoot_fraction(order, middle, others) > OVERSHOOT_TOLERANCE:

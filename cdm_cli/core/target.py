@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, Sequence
 
+import numpy as np
+
 
 from ..errors import InfeasibleDesign
 from .analysis import theorem5_ratios
@@ -42,9 +44,16 @@ class TargetPolynomial:
     response: StepMetrics  # of G = a0/P at the chosen tau
 
 
+def _representable(coefficients, what: str):
+    if not np.all(np.isfinite(coefficients) & (coefficients > 0)):
+        raise InfeasibleDesign(f"{what} has coefficients outside the range of double precision "
+                               f"({coefficients[0]:.3g} .. {coefficients[-1]:.3g}); choose a tau or ratios nearer 1")
+    return coefficients
+
+
 def unit_step_metrics(gammas: Sequence[float], a0: float = 1.0) -> StepMetrics:
     """Step 2: the step metrics of the all-pole G = a0/P at tau = 1, simulated exactly."""
-    unit = coefficients_from_ratios(gammas, 1.0, a0)
+    unit = _representable(coefficients_from_ratios(gammas, 1.0, a0), "the tau = 1 polynomial")
     metrics = step_metrics([a0], unit)
     if metrics is None:
         raise InfeasibleDesign(f"the ratios {list(gammas)} give an unstable polynomial: no step response to scale")
@@ -68,7 +77,7 @@ def compose_target(gammas: Sequence[float], *, tau: float | None = None, rise_ti
         tau = rise_time / unit.rise_time_s
     elif settling_time is not None:
         tau = settling_time / unit.settling_time_s
-    coefficients = coefficients_from_ratios(gammas, tau, a0)
+    coefficients = _representable(coefficients_from_ratios(gammas, tau, a0), f"the polynomial with tau = {tau:.3g}")
     return TargetPolynomial(
         gamma=tuple(float(g) for g in gammas),
         tau=float(tau),
