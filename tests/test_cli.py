@@ -165,3 +165,21 @@ def test_every_command_has_help_text():
         assert command.help and len(command.help) > 20, name
         result = runner.invoke(app, [name or command.callback.__name__, "--help"])
         assert result.exit_code == 0
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+magnitude = st.floats(1e-150, 1e150)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(magnitude, magnitude, magnitude)
+def test_any_physical_drive_gets_a_report_or_a_message(tmp_path, jm, jl, ks):
+    """Over 300 decades of inertia and stiffness: a design (0, 1) or an infeasible one (3), never a bug (4)."""
+    spec = tmp_path / "drive.yaml"
+    spec.write_text(f"plant:\n  Jm: {jm!r}\n  Jl: {jl!r}\n  Ks: {ks!r}\ntarget:\n  rise_time: 1.0\n")
+    result = runner.invoke(app, ["design", str(spec), "-f", "json"])
+    assert result.exit_code in (0, 1, 3), result.output
+    if result.exit_code != 3:
+        json.loads(result.stdout)

@@ -154,3 +154,14 @@ def test_committed_schema_files_are_current():
 
     assert json.loads((ROOT / "specs" / "cdm-spec.schema.json").read_text()) == design_schema()
     assert json.loads((ROOT / "specs" / "cdm-loop.schema.json").read_text()) == design_schema(LoopSpec)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.dictionaries(st.sampled_from(["plant", "controller", "gamma", "tau", "num", "Ac"]), yaml_values))
+def test_loop_loader_raises_only_spec_errors_on_any_structure(data):
+    from cdm_cli.spec import LoopSpec
+
+    try:
+        validate(*parse_yaml(yaml.safe_dump(data), "fuzz.yaml"), LoopSpec, "fuzz.yaml")
+    except SpecError:
+        pass
