@@ -183,7 +183,8 @@ class Objective(str, Enum):
 
 @app.command(
     help=(
-        "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec) for "
+        "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec), or "
+        "tau and gamma_3 with --free gamma3,gamma4, for "
         "the largest phase margin or the smallest Ms, with load and drive overshoot at most "
         "--overshoot-max, the load rise time at most --rise-time-max, and a stable loop. Prints the "
         "design report and the nominal design beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
@@ -191,10 +192,12 @@ class Objective(str, Enum):
 )
 @guarded
 def tune(
-    spec: Annotated[Path, typer.Argument(help="YAML spec of the plant (m-ipd; gamma_1..gamma_3 are kept).")],
+    spec: Annotated[Path, typer.Argument(help="YAML spec of the plant (m-ipd; its assigned ratios are kept).")],
     objective: Annotated[Objective, typer.Option("--objective", help="phase-margin (largest) or ms (smallest).")] = Objective.phase_margin,
     overshoot_max: Annotated[float, typer.Option("--overshoot-max", help="Largest overshoot of load and drive speed, %.")] = 2.0,
     rise_time_max: Annotated[Optional[float], typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
+    free_ratios: Annotated[Optional[str], typer.Option(
+        "--free", help="gamma4 (default, or the spec's free) or gamma3,gamma4: gamma_3 is searched too (slower).")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
@@ -202,7 +205,7 @@ def tune(
 ) -> None:
     from .core.assessment import assess_design
     from .core.families import DEFAULT_GAMMA
-    from .core.tune import tune_free_gamma4
+    from .core.tune import tune_free_gamma3_gamma4, tune_free_gamma4
     from .core.twomass import design_mipd
     from .errors import InfeasibleDesign
     from .report import design_to_dict, tune_tables
@@ -213,14 +216,20 @@ def tune(
         raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
     loaded = load_design_spec(spec)
     if loaded.controller != "m-ipd":
-        raise CdmError(f"{spec}: cdm tune works on the m-ipd controller with gamma_4 free, not {loaded.controller}")
-    ratios = loaded.ratios
-    gamma3, gamma4 = ratios[:3], (ratios[3] if len(ratios) == 4 else DEFAULT_GAMMA["m-ipd"][3])
+        raise CdmError(f"{spec}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
+    free = [r.strip() for r in free_ratios.split(",")] if free_ratios else (loaded.free or ["gamma4"])
+    if sorted(free) not in (["gamma4"], ["gamma3", "gamma4"]):
+        raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
+    nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
+    nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
-    result = tune_free_gamma4(plant, gamma3, objective.value, overshoot_max, rise_time_max)
+    if "gamma3" in free:
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective.value, overshoot_max, rise_time_max)
+    else:
+        result = tune_free_gamma4(plant, nominal_ratios[:3], objective.value, overshoot_max, rise_time_max)
     data = design_to_dict(loaded.name, result.design, result.assessment)
     try:
-        nominal = design_mipd(plant, [*gamma3, gamma4])
+        nominal = design_mipd(plant, nominal_ratios)
         nominal_data = design_to_dict(loaded.name, nominal, assess_design(nominal))
     except InfeasibleDesign:
         nominal_data = None

@@ -212,8 +212,9 @@ class DesignSpec(_Strict):
     controller: Literal["m-ipd", "i-pd", "ip"] = Field(
         "m-ipd", description="controller family: m-IPD of paper 000, I-PD (Td = 0) or IP (Kd = Td = 0)"
     )
-    free: list[Literal["gamma4"]] = Field(
-        [], description="m-IPD ratios set by tau instead of assigned; tau then comes from target.rise_time"
+    free: list[Literal["gamma3", "gamma4"]] = Field(
+        [], description="m-IPD ratios set by tau instead of assigned: [gamma4] (tau then comes from "
+        "target.rise_time) or [gamma3, gamma4] (for cdm tune, which also searches gamma3)"
     )
     gamma: Optional[list[Positive]] = Field(
         None,
@@ -228,7 +229,9 @@ class DesignSpec(_Strict):
     def _free_needs_mipd(cls, value: list[str], info: ValidationInfo) -> list[str]:
         if value and info.data.get("controller", "m-ipd") != "m-ipd":
             raise ValueError("free ratios apply to the m-ipd controller only")
-        return value
+        if value and sorted(set(value)) not in (["gamma4"], ["gamma3", "gamma4"]) or len(set(value)) != len(value):
+            raise ValueError("free is [gamma4] or [gamma3, gamma4]: the highest-index ratios follow tau")
+        return sorted(value)
 
     @field_validator("gamma")
     @classmethod
@@ -237,7 +240,7 @@ class DesignSpec(_Strict):
         wanted = RATIO_COUNT[controller] - len(info.data.get("free") or [])
         if value is not None and len(value) != wanted:
             names = ", ".join(f"gamma_{i}" for i in range(1, wanted + 1))
-            free = " (gamma_4 is free)" if info.data.get("free") else ""
+            free = {1: " (gamma_4 is free)", 2: " (gamma_3 and gamma_4 are free)"}.get(len(info.data.get("free") or []), "")
             raise ValueError(f"the {controller} controller takes {wanted} ratios {names}{free}, got {len(value)}")
         return value
 

@@ -119,7 +119,9 @@ def test_ip_spec_covers_q_below_the_mipd_bound(root):
     ("plant:\n  q: 0.5\ncontroller: ip\ngamma: [2.5, 2, 2]\n", "takes 2 ratios"),
     ("plant:\n  q: 0.5\ncontroller: ip\nfree: [gamma4]\n", "m-ipd controller only"),
     ("plant:\n  q: 0.5\nfree: [gamma4]\ngamma: [2.5, 2, 2, 2]\n", "(gamma_4 is free)"),
-    ("plant:\n  q: 0.5\nfree: [gamma3]\n", "free[0]"),
+    ("plant:\n  q: 0.5\nfree: [gamma2]\n", "free[0]"),
+    ("plant:\n  q: 0.5\nfree: [gamma3]\n", "[gamma4] or [gamma3, gamma4]"),
+    ("plant:\n  q: 0.5\nfree: [gamma3, gamma4]\ngamma: [2.5, 2, 2]\n", "(gamma_3 and gamma_4 are free)"),
 ])
 def test_family_spec_errors(text, message, tmp_path):
     spec = tmp_path / "s.yaml"

@@ -76,3 +76,29 @@ def test_tune_plot(tmp_path):
     result = runner.invoke(app, ["tune", str(spec), "--objective", "ms", "--plot", str(picture), "-o", str(tmp_path / "t.txt")])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG")
+
+
+def test_gamma3_free_searches_a_larger_set_and_keeps_the_constraints(tmp_path):
+    """With gamma_3 free as well, the best design is at least as robust as with gamma_4 alone
+    (up to the grids), meets the constraints, and its loop still carries gamma_1, gamma_2 and tau."""
+    four = json.loads(_tune(tmp_path, 0.8, "--overshoot-max", "2").stdout)
+    result = _tune(tmp_path, 0.8, "--overshoot-max", "2", "--free", "gamma3,gamma4")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["free"] == ["gamma3", "gamma4"]
+    assert data["robustness"]["phase_margin_deg"] >= four["robustness"]["phase_margin_deg"] - 0.5
+    assert data["response"]["load"]["overshoot_pct"] <= 2 and data["response"]["drive"]["overshoot_pct"] <= 2
+    g = data["gains"]["normalized"]
+    poly = (np.poly1d([0.8, 0, 1, 0]) * np.poly1d([g["Td"], 1, 0]) + np.poly1d([1, 0, 1]) * np.poly1d([g["Kd"], g["Kp"], g["Ki"]])).coeffs
+    np.testing.assert_allclose(characteristic_ratios(poly)[:2], [2.5, 2.0], rtol=1e-9)
+    np.testing.assert_allclose(characteristic_ratios(poly)[2:], data["gamma"][2:], rtol=1e-9)
+
+
+def test_design_with_gamma3_and_gamma4_free_points_to_tune(tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("plant:\n  q: 0.8\nfree: [gamma3, gamma4]\ngamma: [2.5, 2]\ntarget:\n  rise_time: 6\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 3 and "cdm tune" in result.stderr
+    spec.write_text("plant:\n  q: 0.8\nfree: [gamma3]\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 2 and "[gamma4] or [gamma3, gamma4]" in result.stderr

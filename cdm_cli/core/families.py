@@ -202,6 +202,11 @@ def design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float]
         return design_ip(plant, gamma), None
     if controller == "i-pd":
         return design_ipd(plant, gamma), None
+    if "gamma3" in free:
+        raise InfeasibleDesign(
+            "with gamma_3 and gamma_4 free, a rise time leaves one degree of freedom open; "
+            "cdm tune searches it for the most robust design"
+        )
     if "gamma4" in free:
         if rise_time_s is None:
             raise InfeasibleDesign("with gamma_4 free, tau is chosen from target.rise_time; give one (or use cdm tune)")

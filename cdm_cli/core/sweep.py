@@ -34,6 +34,7 @@ from .twomass import (
     gains_from_coefficients,
     physical_gains,
     q_lower_bound,
+    rounding_condition,
     tau_limits,
     tau_roots_unchecked,
 )
@@ -121,7 +122,11 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
         closed = np.zeros_like(denominator)
         closed[:, -numerator.shape[1]:] += numerator
         closed += denominator
-        check_assignment(assignment_error(closed, gamma, tau[index]), "a q sweep")
+        absolute = MipdGains(*(np.abs(getattr(gains, name)) for name in ("Kp", "Ki", "Kd", "Td")))
+        magnitude_num, magnitude_den = _loop_rows(q[index], absolute)
+        magnitude = magnitude_den.copy()
+        magnitude[:, -magnitude_num.shape[1]:] += magnitude_num
+        check_assignment(assignment_error(closed, gamma, tau[index]), rounding_condition(closed, magnitude), "a q sweep")
         for name in ("Kp", "Ki", "Kd", "Td"):
             columns[name][index] = getattr(gains, name)
 

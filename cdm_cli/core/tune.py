@@ -13,7 +13,7 @@ on a grid, and the grid is refined twice around the best feasible point.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, Sequence
 
 import numpy as np
@@ -106,6 +106,10 @@ def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Ob
             f"{fastest if fastest is None else f'{fastest:.4g} s'}"
         )
     design = design_mipd_free_gamma4(plant, gamma3, float(trade.tau[best]))
+    return _verified(design, trade, best, objective)
+
+
+def _verified(design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective) -> TuneResult:
     assessment = assess_design(design)
     # Recompute from the returned gains: the scan and the full check must agree.
     found = trade.phase_margin_deg[best] if objective == "phase-margin" else trade.ms[best]
@@ -113,3 +117,35 @@ def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Ob
     if again is None or not abs(again - found) <= 1e-9 * max(1.0, abs(found)):
         raise VerificationError(f"internal check failed: the tuned design gives {again}, the search found {found}")
     return TuneResult(design, assessment, trade, objective)
+
+
+def _objective_value(result: TuneResult) -> float:
+    margins = result.assessment.margins
+    return margins.phase_margin_deg if result.objective == "phase-margin" else -margins.ms
+
+
+def tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objective: Objective,
+                            overshoot_max_pct: float, rise_time_max_s: float | None = None,
+                            gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13))) -> TuneResult:
+    """The same search with gamma_3 free too: gamma_3 on a grid (then refined between the
+    neighbours of the best), and for each gamma_3 the tau search above."""
+    g1, g2 = gamma12
+
+    def attempt(g3: float, points: int) -> TuneResult | None:
+        try:
+            return tune_free_gamma4(plant, (g1, g2, float(g3)), objective, overshoot_max_pct, rise_time_max_s,
+                                    points=points, refine=15)
+        except InfeasibleDesign:
+            return None
+
+    values = np.asarray(gamma3_values, dtype=float)
+    coarse = [attempt(g3, 50) for g3 in values]
+    scores = np.array([-np.inf if r is None else _objective_value(r) for r in coarse])
+    if not np.isfinite(scores).any():
+        raise InfeasibleDesign(f"no gamma_3 in [{values[0]:.3g}, {values[-1]:.3g}] and tau meet the constraints")
+    k = int(np.argmax(scores))
+    finer = np.linspace(values[max(k - 1, 0)], values[min(k + 1, values.size - 1)], 7)[1:-1]
+    refined = [r for r in (attempt(g3, 80) for g3 in finer) if r is not None]
+    best = max(refined + [coarse[k]], key=_objective_value)
+    final = tune_free_gamma4(plant, best.design.gamma[:3], objective, overshoot_max_pct, rise_time_max_s)
+    return replace(final, design=replace(final.design, free=("gamma3", "gamma4")))

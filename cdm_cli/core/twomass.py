@@ -272,20 +272,34 @@ def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau)
     return error if np.ndim(closed_high_first) == 2 else float(error[0])
 
 
-def check_assignment(error, context: str) -> None:
-    """Raise VerificationError above 1e-9: that can only mean a bug in the design equations."""
-    worst = float(np.max(error))
-    if not worst <= ASSIGNMENT_TOLERANCE:
+def rounding_condition(closed_high_first: np.ndarray, magnitude_high_first: np.ndarray):
+    """max_k (sum of |terms| of a_k) / |a_k|: how much rounding the rebuilt coefficients can carry.
+
+    Near q = 1 every a_k shrinks like 1 - q while a_4 = q + K_d* still adds terms of size q,
+    so the rebuilt loop can only be as exact as eps times this ratio.
+    """
+    return np.max(np.abs(magnitude_high_first) / np.abs(closed_high_first), axis=-1)
+
+
+def check_assignment(error, condition, context: str) -> None:
+    """Raise VerificationError when the error exceeds 1e-9 and the rounding bound of the
+    rebuilt loop: that can only mean a bug in the design equations."""
+    tolerance = np.maximum(ASSIGNMENT_TOLERANCE, 64 * np.finfo(float).eps * np.asarray(condition))
+    excess = np.asarray(error) / tolerance
+    if not np.max(excess) <= 1.0:
+        worst = int(np.argmax(excess)) if excess.ndim else 0
         raise VerificationError(
             f"internal check failed: the loop rebuilt from the gains misses the assigned gamma and tau "
-            f"by {worst:.3g} (relative, > {ASSIGNMENT_TOLERANCE:g}) for {context}"
+            f"by {float(np.ravel(error)[worst]):.3g} (relative, above {float(np.ravel(tolerance)[worst]):.3g}) for {context}"
         )
 
 
 def verify_assignment(q: float, gains: MipdGains, gamma: Sequence[float], tau: float) -> float:
     """Rebuild (19) from the gains and compare its ratios and tau with the assignment."""
-    error = float(assignment_error(closed_loop_polynomial(q, gains), gamma, tau))
-    check_assignment(error, f"q = {q!r}, gamma = {list(gamma)}")
+    closed = closed_loop_polynomial(q, gains)
+    magnitude = closed_loop_polynomial(abs(q), MipdGains(abs(gains.Kp), abs(gains.Ki), abs(gains.Kd), abs(gains.Td)))
+    error = float(assignment_error(closed, gamma, tau))
+    check_assignment(error, rounding_condition(closed, magnitude), f"q = {q!r}, gamma = {list(gamma)}")
     return error
 
 
