@@ -44,6 +44,7 @@ def positive_time(value: Optional[float]) -> Optional[float]:
 
 
 @app.command(
+    short_help="Design a two-mass speed controller from a spec and check it.",
     help=(
         "Design the speed controller of a two-mass drive from a YAML spec (paper 000): q, w_a, w_r "
         "(10), (12); for m-IPD tau from (32), gains (26) and (15)-(18) (or I-PD, IP, or m-IPD with "
@@ -96,6 +97,7 @@ def design(
 
 @app.command(
     "sweep-q",
+    short_help="The nominal m-IPD design over a range of q or of a plant field.",
     help=(
         "The nominal m-IPD design over a range of inertia ratios q (paper 000, Figs. 8, 11, 12, 14): "
         "tau1, tau2, gains, margins, Ms, Mt and step metrics per point; points below the bound of "
@@ -182,6 +184,7 @@ class Objective(str, Enum):
 
 
 @app.command(
+    short_help="The most robust m-IPD design with free gamma_4 (and gamma_3).",
     help=(
         "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec), or "
         "tau and gamma_3 with --free gamma3,gamma4, for "
@@ -258,6 +261,7 @@ def parse_range(text: str) -> tuple[float, float]:
 
 
 @app.command(
+    short_help="Fixed controller, varied plant (Fig. 13).",
     help=(
         "Hold the physical controller designed for the nominal plant and vary one plant parameter "
         "(Jm, Jl or Ks of a physical spec, q of a normalized one), as in Fig. 13: per variation the "
@@ -307,7 +311,8 @@ class SchemaKind(str, Enum):
     loop = "loop"
 
 
-@app.command(help=(
+@app.command(
+    short_help="Print the JSON Schema of the design or loop spec.",help=(
     "Print the JSON Schema (draft-07) of a spec, for editors that complete and check YAML: --kind design "
     "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."))
 @guarded

@@ -26,6 +26,7 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
 
 
 @app.command(
+    short_help="Solve the CDM design of any SISO plant exactly.",
     help=(
         "Solve Ac Ap + Bc Bp = P for the named controller coefficients so that P has the assigned "
         "gamma (entries may be `free`) and, when given, tau. Without tau every candidate tau of the "
@@ -57,6 +58,7 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
 
 
 @app.command(
+    short_help="Analyze a plant with a given controller.",
     help=(
         "Analyze a plant with a given controller (all coefficients numbers): P = Ac Ap + Bc Bp with its "
         "gamma, tau, gamma*, Lipatov-Sokolov verdicts and exact stability; phase and gain margin, Ms and Mt "

@@ -59,6 +59,7 @@ def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma
 
 
 @app.command(
+    short_help="Ratios, tau, stability tests and response of a polynomial.",
     context_settings=COEFFICIENT_SETTINGS,
     help=(
         "Analyze a characteristic polynomial: gamma_i (eq. 4), tau (5), the stability limits gamma_i* "
@@ -82,6 +83,7 @@ def analyze(
 
 
 @app.command(
+    short_help="Compose a target polynomial from a time spec.",
     help=(
         "Compose a target polynomial (Steps 1-4 of paper 001): ratios from --order and --preset, or "
         "--gamma; tau from --tau, --rise-time or --settling-time by the exact time scaling of "
@@ -127,6 +129,7 @@ def target(
 
 
 @app.command(
+    short_help="Draw the coefficient diagram of a polynomial or a design.",
     context_settings=COEFFICIENT_SETTINGS,
     help=(
         "Draw the coefficient diagram (Fig. 2 of paper 001): a_i on a log scale against i, the highest "
@@ -165,6 +168,7 @@ def diagram(
 
 @app.command(
     "gamma1-search",
+    short_help="Smallest non-overshooting gamma_1 per order (Fig. 2).",
     help=(
         "For each order, the smallest gamma_1 (the other ratios 2, or --others) whose step response "
         "does not overshoot (Fig. 2 of paper 000). Criterion: the exact step response of G = a0/P "
@@ -208,6 +212,7 @@ def gamma1_search(
 
 
 @app.command(
+    short_help="Step metrics of several orders under one assignment (Fig. 3).",
     help=(
         "Step metrics of the all-pole G = a0/P for several orders under one assignment, tau = 1 "
         "(Fig. 3 of paper 000 for the nominal [2.5, 2, 2, ...]). " + METRICS_HELP
@@ -241,6 +246,7 @@ def responses(
 
 
 @app.command(
+    short_help="Sensitivity of G to each ratio, eq. (6) (Fig. 1).",
     help=(
         "The sensitivity functions S_gamma_i(s) = (dG/G)/(dgamma_i/gamma_i) of G = a0/P, eq. (6) of "
         "paper 000, in closed form: S_gamma_i = sum_(k>i) (k-i) a_k s^k / P(s). Reports the peak of "

@@ -48,6 +48,7 @@ from .twomass import (
     closed_loop_polynomial,
     gains_from_coefficients,
     physical_gains,
+    require_two_masses,
     tau_limits,
     verify_assignment,
 )
@@ -76,6 +77,7 @@ def _forced(tau: float, reason: str) -> TauChoice:
 def design_ip(plant: TwoMassPlant, gamma: Sequence[float]) -> TwoMassDesign:
     """IP: assign gamma_1, gamma_2; tau and gamma_3 follow (module docstring)."""
     g1, g2 = gamma
+    require_two_masses(plant)
     if not g1 * g2 > 1.0:
         raise InfeasibleDesign(f"no IP design: gamma_1 gamma_2 = {g1 * g2:.6g} must exceed 1")
     ki = 1.0 / (g1 * g2 - 1.0)
@@ -89,7 +91,7 @@ def design_ip(plant: TwoMassPlant, gamma: Sequence[float]) -> TwoMassDesign:
 def design_ipd(plant: TwoMassPlant, gamma: Sequence[float]) -> TwoMassDesign:
     """I-PD: assign gamma_1..gamma_3; tau = gamma_1 sqrt(gamma_2) is forced (module docstring)."""
     g1, g2, g3 = gamma
-    q = plant.q
+    q = require_two_masses(plant)
     denominator = g1 * g2 - 1.0 - g1 / g3
     if not denominator > 0:
         raise InfeasibleDesign(
@@ -127,7 +129,7 @@ def design_mipd_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], tau: f
     if not low < tau < high:
         raise InfeasibleDesign(f"tau = {tau:.6g} lies outside ({low:.6g}, {high:.6g}), where gamma_4 > 0 and Ki* > 0")
     g1, g2, g3 = gamma3
-    q = plant.q
+    q = require_two_masses(plant)
     gamma = (g1, g2, g3, float(gamma4_for_tau(q, tau, gamma3)))
     a0 = (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
     gains = gains_from_coefficients(coefficients_from_ratios(gamma, tau, a0), q)

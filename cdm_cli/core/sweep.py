@@ -25,6 +25,7 @@ from .margins import loop_margins_rows
 from .ratios import coefficients_from_ratios
 from .response import StepResponse, family_step_metrics
 from .twomass import (
+    NEGLIGIBLE_LOAD,
     MipdGains,
     TwoMassPlant,
     admissible,
@@ -104,7 +105,7 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
     tau1, tau2 = tau_roots_unchecked(q, gamma)
     ok2, ok1 = admissible(tau2, tau_min, tau_max), admissible(tau1, tau_min, tau_max)
     chosen = np.where(ok2, 2, np.where(ok1, 1, 0))
-    feasible = (chosen > 0) & (q < 1.0)
+    feasible = (chosen > 0) & (1.0 - q > NEGLIGIBLE_LOAD)  # as require_two_masses
     tau = np.where(chosen == 2, tau2, np.where(chosen == 1, tau1, np.nan))
 
     def full(fill=np.nan):

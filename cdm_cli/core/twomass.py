@@ -303,17 +303,27 @@ def verify_assignment(q: float, gains: MipdGains, gamma: Sequence[float], tau: f
     return error
 
 
+NEGLIGIBLE_LOAD = 1e-12
+
+
+def require_two_masses(plant: TwoMassPlant) -> float:
+    """q, or InfeasibleDesign when the load share 1 - q is below 1e-12: a0 of (29) is then lost
+    to rounding and there is no two-mass resonance left to design for."""
+    q = plant.q
+    if not (0.0 < q and 1.0 - q > NEGLIGIBLE_LOAD):
+        raise InfeasibleDesign(
+            f"q = Jm/(Jm+Jl) = {q!r}: the load inertia is negligible beside the motor's "
+            f"(1 - q below {NEGLIGIBLE_LOAD:g}), so there is no two-mass resonance to design for"
+        )
+    return q
+
+
 def design_mipd(plant: TwoMassPlant, gamma: Sequence[float] = NOMINAL_GAMMA) -> TwoMassDesign:
     """The m-IPD design of paper 000, steps (12) -> (32) -> (29) -> (26) -> (15)-(18)."""
     gamma = tuple(float(g) for g in gamma)
     if len(gamma) != 4 or not all(g > 0 for g in gamma):
         raise ValueError("m-IPD needs four positive ratios gamma_1..gamma_4")
-    q = plant.q
-    if not 0.0 < q < 1.0:
-        raise InfeasibleDesign(
-            f"q = Jm/(Jm+Jl) = {q!r}: the load inertia is negligible beside the motor's, "
-            "so there is no two-mass resonance to design for (a0 = 0 in (29))"
-        )
+    q = require_two_masses(plant)
     tau = _choose_tau(q, gamma)
     coefficients = characteristic_coefficients(q, tau.value, gamma)
     gains = gains_from_coefficients(coefficients, q)
