@@ -176,8 +176,11 @@ def design_tables(data: dict[str, Any]) -> list:
     summary.add_row("omega_a, omega_r (10)", f"{_fmt(plant['omega_a'])}, {_fmt(plant['omega_r'])} rad/s")
     summary.add_row("gamma", ", ".join(_fmt(g) for g in data["gamma"]))
     tau = data["tau"]
-    summary.add_row("tau_min, tau_max (30)-(31)", f"{_fmt(tau['min'])}, {_fmt(tau['max'])}")
-    summary.add_row("tau1, tau2 (32)", f"{_fmt(tau['tau1'])}, {_fmt(tau['tau2'])}")
+    if tau["chosen"] in ("tau1", "tau2"):  # the roots of (32); forced and free tau have none
+        summary.add_row("tau_min, tau_max (30)-(31)", f"{_fmt(tau['min'])}, {_fmt(tau['max'])}")
+        summary.add_row("tau1, tau2 (32)", f"{_fmt(tau['tau1'])}, {_fmt(tau['tau2'])}")
+    elif tau["chosen"] == "free":
+        summary.add_row("admissible tau", f"({_fmt(tau['min'])}, {_fmt(tau['max'])})")
     summary.add_row("tau used", f"{tau['chosen']} = {_fmt(tau['value'])} ({_fmt(tau['physical_s'], 's')})")
     summary.add_row("why", Text(tau["reason"]))
 
