@@ -46,8 +46,7 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
     loaded = load_loop_spec(spec)
     if loaded.gamma is None:
         raise SpecError(f"{spec}: gamma: cdm solve needs the ratios to assign (entries may be `free`)")
-    names = [c for c in loaded.controller.Ac + loaded.controller.Bc if isinstance(c, str)]
-    if not names:
+    if not loaded.unknowns():
         raise SpecError(f"{spec}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
     num, den = loaded.plant.polynomials()
     result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(), loaded.tau)
@@ -82,7 +81,7 @@ def loop(
 
     check_picture(plot)
     loaded = load_loop_spec(spec)
-    names = [c for c in loaded.controller.Ac + loaded.controller.Bc if isinstance(c, str)]
+    names = loaded.unknowns()
     if names:
         raise SpecError(f"{spec}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)")
     num, den = loaded.plant.polynomials()

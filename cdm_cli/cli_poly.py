@@ -187,7 +187,7 @@ def gamma1_search(
     from .core.ratios import coefficients_from_ratios
     from .core.response import step_samples
     from .core.search import smallest_nonovershooting_gamma1
-    from .report import rows_table, step_to_dict
+    from .report import rows_table, step_summary
 
     check_picture(plot)
     chosen = parse_orders(orders)
@@ -196,9 +196,7 @@ def gamma1_search(
     if not 0 < others < float("inf"):
         raise typer.BadParameter("--others must be positive and finite")
     results = [smallest_nonovershooting_gamma1(n, others) for n in chosen]
-    rows = [{"order": r.order, "gamma1": r.gamma1, **{k: v for k, v in step_to_dict(r.response).items()
-                                                       if k in ("rise_time_s", "settling_time_s", "overshoot_pct")}}
-            for r in results]
+    rows = [{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in results]
     emit(rows, format, output, lambda data: rows_table("smallest non-overshooting gamma_1 (tau = 1)", data), rows)
     if plot is not None:
         from .plots import gamma1_figure
@@ -230,13 +228,11 @@ def responses(
 ) -> None:
     from .core.response import step_samples
     from .core.target import compose_target
-    from .report import rows_table, step_to_dict
+    from .report import rows_table, step_summary
 
     check_picture(plot)
     targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in parse_orders(orders)]
-    rows = [{"order": len(t.coefficients) - 1, "gamma": list(t.gamma),
-             **{k: v for k, v in step_to_dict(t.response).items()
-                if k in ("rise_time_s", "settling_time_s", "overshoot_pct")}} for t in targets]
+    rows = [{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)} for t in targets]
     emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
     if plot is not None:
         from .plots import responses_figure

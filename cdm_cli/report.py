@@ -328,6 +328,12 @@ def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) 
 
 
 # -- polynomial toolkit ---------------------------------------------------------
+def step_summary(m: StepMetrics | None) -> dict[str, Any]:
+    """Rise time, settling time and overshoot only: the columns of per-order tables."""
+    metrics = _metrics(m)
+    return {k: metrics[k] for k in ("rise_time_s", "settling_time_s", "overshoot_pct")}
+
+
 def step_to_dict(m: StepMetrics | None) -> dict[str, Any]:
     return _metrics(m) | ({"peak": _number(m.peak), "final_value": _number(m.final_value)} if m else {})
 

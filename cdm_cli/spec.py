@@ -425,6 +425,10 @@ class LoopSpec(_Strict):
     def ratios(self) -> list[float | None]:
         return [None if g == "free" else float(g) for g in (self.gamma or [])]
 
+    def unknowns(self) -> list[str]:
+        """The controller coefficients given as names."""
+        return [c for c in self.controller.Ac + self.controller.Bc if isinstance(c, str)]
+
 
 def load_loop_spec(path: Path) -> LoopSpec:
     source = str(path)

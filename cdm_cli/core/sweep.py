@@ -48,8 +48,8 @@ CHUNK = 2_000
 class SweepResult:
     """One entry per plant; NaN (and stable = False) where the design is infeasible.
 
-    Times are normalized (t* = w_a t) in the fields without `_s`; the `_s`
-    fields are physical seconds. Frequencies are not reported per row.
+    Times are normalized (t* = w_a t); divide by plants.omega_a for seconds.
+    Frequencies are not reported per row.
     """
 
     plants: TwoMassPlant  # fields are arrays
@@ -93,6 +93,14 @@ def _loop_rows(q: np.ndarray, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]
     return numerator[:, ::-1], denominator[:, ::-1]
 
 
+def _closed_rows(q: np.ndarray, gains: MipdGains) -> np.ndarray:
+    """Characteristic polynomials (19) per row: numerator + denominator of (35)."""
+    numerator, denominator = _loop_rows(q, gains)
+    closed = denominator.copy()
+    closed[:, -numerator.shape[1]:] += numerator
+    return closed
+
+
 def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None) -> SweepResult:
     """The nominal m-IPD design and its checks for every plant of the family."""
     gamma = tuple(float(g) for g in gamma)
@@ -108,10 +116,7 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
     feasible = (chosen > 0) & (1.0 - q > NEGLIGIBLE_LOAD)  # as require_two_masses
     tau = np.where(chosen == 2, tau2, np.where(chosen == 1, tau1, np.nan))
 
-    def full(fill=np.nan):
-        return np.full(size, fill, dtype=float)
-
-    columns = {name: full() for name in (
+    columns = {name: np.full(size, np.nan) for name in (
         "pm", "gm", "ms", "mt", "load_rise", "load_settle", "load_over",
         "drive_rise", "drive_settle", "drive_over", "Kp", "Ki", "Kd", "Td")}
     stable = np.zeros(size, dtype=bool)
@@ -120,13 +125,9 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
         coefficients = characteristic_coefficients_rows(q[index], tau[index], gamma)
         gains = gains_from_coefficients(coefficients, q[index])
         numerator, denominator = _loop_rows(q[index], gains)
-        closed = np.zeros_like(denominator)
-        closed[:, -numerator.shape[1]:] += numerator
-        closed += denominator
+        closed = _closed_rows(q[index], gains)
         absolute = MipdGains(*(np.abs(getattr(gains, name)) for name in ("Kp", "Ki", "Kd", "Td")))
-        magnitude_num, magnitude_den = _loop_rows(q[index], absolute)
-        magnitude = magnitude_den.copy()
-        magnitude[:, -magnitude_num.shape[1]:] += magnitude_num
+        magnitude = _closed_rows(q[index], absolute)
         check_assignment(assignment_error(closed, gamma, tau[index]), rounding_condition(closed, magnitude), "a q sweep")
         for name in ("Kp", "Ki", "Kd", "Td"):
             columns[name][index] = getattr(gains, name)
