@@ -211,7 +211,7 @@ def tune(
     from .core.tune import tune_free_gamma3_gamma4, tune_free_gamma4
     from .core.twomass import design_mipd
     from .errors import InfeasibleDesign
-    from .report import design_to_dict, tune_tables
+    from .report import tune_tables, tune_to_dict
     from .spec import load_design_spec
 
     check_picture(plot)
@@ -230,22 +230,17 @@ def tune(
         result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective.value, overshoot_max, rise_time_max)
     else:
         result = tune_free_gamma4(plant, nominal_ratios[:3], objective.value, overshoot_max, rise_time_max)
-    data = design_to_dict(loaded.name, result.design, result.assessment)
     try:
-        nominal = design_mipd(plant, nominal_ratios)
-        nominal_data = design_to_dict(loaded.name, nominal, assess_design(nominal))
+        design = design_mipd(plant, nominal_ratios)
+        nominal = (design, assess_design(design))
     except InfeasibleDesign:
-        nominal_data = None
-    data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in ("gamma", "tau", "gains", "robustness", "response")},
-                          "tuned": {k: data[k] for k in ("gamma", "tau", "gains", "robustness", "response")}}
-    trade = result.trade_off
-    data["search"] = {"objective": objective.value, "overshoot_max_pct": overshoot_max, "rise_time_max_s": rise_time_max,
-                      "points": int(trade.tau.size), "feasible_points": int(trade.feasible.sum())}
-    emit(data, format, output, tune_tables)
+        nominal = None
+    search = {"overshoot_max_pct": overshoot_max, "rise_time_max_s": rise_time_max}
+    emit(tune_to_dict(loaded.name, result, nominal, search), format, output, tune_tables)
     if plot is not None:
         from .plots import trade_off_figure
 
-        trade_off_figure(trade, result.design.tau.value, objective.value, plant.omega_a, plot)
+        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot)
 
 
 def parse_range(text: str) -> tuple[float, float]:

@@ -250,7 +250,7 @@ def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
     plt.close(figure)
 
 
-def trade_off_figure(trade, best_tau: float, objective: str, omega_a: float, path: Path) -> None:
+def trade_off_figure(trade, best_tau: float, objective: str, path: Path) -> None:
     """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
     import numpy as np
 

@@ -474,6 +474,20 @@ def sensitivity_tables(d: dict[str, Any]) -> list:
     return peaks + rows_table("|S_gamma_i(jw)| (every row in --format csv/json)", d["table"][::step])
 
 
+def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> dict[str, Any]:
+    """The tuned design's report, the nominal design beside it (None when it does not exist),
+    and how the search went."""
+    data = design_to_dict(name, result.design, result.assessment)
+    keys = ("gamma", "tau", "gains", "robustness", "response")
+    nominal_data = None if nominal is None else design_to_dict(name, *nominal)
+    data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in keys},
+                          "tuned": {k: data[k] for k in keys}}
+    trade = result.trade_off
+    data["search"] = {**search, "objective": result.objective, "points": int(trade.tau.size),
+                      "feasible_points": int(trade.feasible.sum())}
+    return data
+
+
 def comparison_row(label: str, data: dict[str, Any]) -> dict[str, Any]:
     """One line of the nominal-versus-tuned table, from a design_to_dict result."""
     return {
