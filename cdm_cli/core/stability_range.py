@@ -1,0 +1,140 @@
+"""The exact interval of a parameter k in which P(s, k) = P0(s) + k P1(s) is Hurwitz.
+
+A root can leave the open left half-plane only by crossing the jw axis, or by
+passing through infinity when the degree drops. So stability can change only
+where
+    - a0(k) = 0: a real root through s = 0;
+    - P0(jw) + k P1(jw) = 0 for some w > 0: a pair through +-jw. With real k the
+      real and imaginary parts both vanish, so eliminating k gives the polynomial
+      Re P0(jw) Im P1(jw) - Re P1(jw) Im P0(jw) = 0 in w, and k = -P0(jw)/P1(jw);
+    - an(k) = 0: the leading coefficient vanishes.
+These finitely many k split the real line into intervals of constant root
+count; one exact Routh test per interval (ratios.is_hurwitz) decides each. No
+grid is involved, so a narrow stable window cannot be missed.
+
+Supported: a closed-loop polynomial affine in one parameter, as when the
+parameter enters the plant's numerator and denominator coefficients linearly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .ratios import is_hurwitz
+
+
+@dataclass(frozen=True)
+class Boundary:
+    value: float  # the parameter k at which a root reaches the jw axis or infinity
+    kind: str  # "s = 0", "s = +-jw" or "infinity"
+    omega: float | None  # the crossing frequency for "s = +-jw", in the loop's unit
+
+
+@dataclass(frozen=True)
+class StabilityRange:
+    """The open intervals (low, high) of k with a Hurwitz P, ±inf for unbounded ends."""
+
+    intervals: tuple[tuple[float, float], ...]
+    boundaries: tuple[Boundary, ...]
+
+    def containing(self, value: float) -> tuple[float, float] | None:
+        """The stable interval that contains `value`, or None."""
+        return next(((lo, hi) for lo, hi in self.intervals if lo < value < hi), None)
+
+
+def _on_axis(coefficients_ascending: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Re P(jw) and Im P(jw) as polynomials in w, ascending powers."""
+    powers = np.arange(len(coefficients_ascending)) % 4  # j^i cycles 1, j, -1, -j
+    real = coefficients_ascending * np.select([powers == 0, powers == 2], [1.0, -1.0], 0.0)
+    imaginary = coefficients_ascending * np.select([powers == 1, powers == 3], [1.0, -1.0], 0.0)
+    return real, imaginary
+
+
+def _polish(p0: np.ndarray, p1: np.ndarray, omega: float, k: float) -> tuple[float, float]:
+    """Newton on P0(jw) + k P1(jw) = 0 in the two real unknowns (w, k)."""
+    d0, d1 = np.polyder(p0), np.polyder(p1)
+    for _ in range(8):
+        s = 1j * omega
+        residual = np.polyval(p0, s) + k * np.polyval(p1, s)
+        d_omega = 1j * (np.polyval(d0, s) + k * np.polyval(d1, s))
+        d_k = np.polyval(p1, s)
+        jacobian = np.array([[d_omega.real, d_k.real], [d_omega.imag, d_k.imag]])
+        try:
+            step = np.linalg.solve(jacobian, -np.array([residual.real, residual.imag]))
+        except np.linalg.LinAlgError:
+            break
+        omega, k = omega + step[0], k + step[1]
+        if abs(step[1]) <= 1e-15 * max(abs(k), 1e-300):
+            break
+    return omega, k
+
+
+def _axis_crossings(p0: np.ndarray, p1: np.ndarray) -> list[Boundary]:
+    r0, i0 = _on_axis(p0[::-1])
+    r1, i1 = _on_axis(p1[::-1])
+    eliminated = np.polynomial.polynomial.polysub(np.polynomial.polynomial.polymul(r0, i1),
+                                                   np.polynomial.polynomial.polymul(r1, i0))
+    eliminated = np.trim_zeros(eliminated, "b")
+    if len(eliminated) < 2:
+        return []
+    found = []
+    for root in np.polynomial.polynomial.polyroots(eliminated):
+        if root.real <= 0 or abs(root.imag) > 1e-6 * abs(root):
+            continue
+        omega = root.real
+        denominator = np.polyval(p1, 1j * omega)
+        if abs(denominator) == 0:
+            continue
+        k = -(np.polyval(p0, 1j * omega) / denominator).real
+        omega, k = _polish(p0, p1, omega, k)
+        # keep only true crossings: both parts vanish relative to the terms' size
+        terms = np.abs(p0) + abs(k) * np.abs(p1)
+        size = np.polyval(terms, abs(omega))
+        if math.isfinite(k) and abs(np.polyval(p0, 1j * omega) + k * np.polyval(p1, 1j * omega)) <= 1e-8 * size:
+            found.append(Boundary(float(k), "s = +-jw", float(omega)))
+    return found
+
+
+def _linear_root(c0: float, c1: float) -> list[float]:
+    return [float(-c0 / c1) + 0.0] if c1 != 0 else []  # + 0.0 turns -0.0 into 0.0
+
+
+def stability_range(p0: Sequence[float], p1: Sequence[float]) -> StabilityRange:
+    """Every interval of k in which P0 + k P1 (coefficients highest power first) is Hurwitz.
+
+    Raises ValueError when P1 is zero (the parameter does not enter the loop).
+    """
+    size = max(len(p0), len(p1))
+    a = np.concatenate([np.zeros(size - len(p0)), np.asarray(p0, float)])
+    b = np.concatenate([np.zeros(size - len(p1)), np.asarray(p1, float)])
+    if not np.any(b):
+        raise ValueError("the parameter does not enter the closed-loop polynomial")
+    boundaries = [Boundary(k, "s = 0", 0.0) for k in _linear_root(a[-1], b[-1])]
+    boundaries += [Boundary(k, "infinity", None) for k in _linear_root(a[0], b[0])]
+    boundaries += _axis_crossings(a, b)
+    boundaries.sort(key=lambda bound: bound.value)
+    edges = [-math.inf] + [bound.value for bound in boundaries] + [math.inf]
+
+    def probe(lo: float, hi: float) -> float:
+        if math.isinf(lo) and math.isinf(hi):
+            return 0.0
+        if math.isinf(lo):
+            return hi - max(1.0, abs(hi))
+        if math.isinf(hi):
+            return lo + max(1.0, abs(lo))
+        return 0.5 * (lo + hi)
+
+    intervals: list[tuple[float, float]] = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if not hi > lo or not is_hurwitz(a + probe(lo, hi) * b):
+            continue
+        if intervals and intervals[-1][1] == lo and is_hurwitz(a + lo * b):
+            intervals[-1] = (intervals[-1][0], hi)  # a tangency, not a change of stability
+        else:
+            intervals.append((lo, hi))
+    used = {edge for interval in intervals for edge in interval}
+    return StabilityRange(tuple(intervals), tuple(b for b in boundaries if b.value in used))
