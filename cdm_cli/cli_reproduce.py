@@ -1,0 +1,133 @@
+"""`cdm reproduce paper000|paper001 -o DIR`: the papers' computed figures and printed numbers, regenerated."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+from contextlib import contextmanager
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .cli_common import DebugOption, app, guarded, render_table, write_output
+from .errors import CdmError
+
+
+class Paper(str, Enum):
+    paper000 = "paper000"
+    paper001 = "paper001"
+
+
+def _prepare_folder(folder: Path, files: list[str]) -> None:
+    """Refuse an unusable output folder before any work: create it if only it is missing."""
+    if folder.exists() and not folder.is_dir():
+        raise CdmError(f"{folder}: exists and is not a folder")
+    if not folder.exists():
+        if not folder.resolve().parent.is_dir():
+            raise CdmError(f"{folder}: its parent folder {folder.resolve().parent} does not exist")
+        try:
+            folder.mkdir()
+        except OSError as exc:
+            raise CdmError(f"cannot create {folder}: {exc.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CdmError(f"cannot write into {folder}: permission denied")
+    for name in files:
+        if (folder / name).is_dir():
+            raise CdmError(f"{folder / name}: is a folder")
+
+
+@contextmanager
+def _terminate_cleanly():
+    """SIGTERM raises SystemExit, so that a half-written temporary file is removed on the way out."""
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    try:
+        previous = signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread (as under some test runners): leave the handler alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _summary_table(paper: str, entries) -> list:
+    from rich.table import Table
+    from rich.text import Text
+
+    table = Table(title=f"{paper}: printed and computed", title_justify="left")
+    for column in ("source", "quantity", "printed", "computed", "agrees"):
+        table.add_column(column, overflow="fold")
+
+    def short(value) -> str:
+        if isinstance(value, float):
+            return f"{value:.6g}"
+        if isinstance(value, (list, tuple)):
+            return "[" + ", ".join(short(v) for v in value) + "]"
+        if isinstance(value, dict):
+            return "; ".join(f"{k}: {v}" for k, v in value.items())
+        return str(value)
+
+    for e in entries:
+        verdict = "yes" if e.agrees else ("no, known: see note" if e.known_discrepancy else "NO: unexpected")
+        table.add_row(*(Text(x) for x in (e.source, e.quantity, short(e.printed), short(e.computed), verdict)))
+    return [table]
+
+
+@app.command(
+    short_help="Regenerate the papers' figures and numbers (figNN.png, numbers.json).",
+    help=(
+        "Reproduce a paper: draw every figure of it that is a computation as DIR/figNN.png, numbered "
+        "as in the paper (block diagrams and sketches are skipped), and compare every number it prints "
+        "with the tool's own computation in DIR/numbers.json, one entry "
+        "{source, quantity, printed, computed, agrees, rule, note, known_discrepancy} each. agrees is "
+        "decided by a tolerance that follows the printed digits (the rule field names it); where the "
+        "paper is a misprint or imprecise, agrees is false and the note says why. A table of the "
+        "entries goes to stdout, progress to stderr. "
+        "Example: cdm reproduce paper000 -o paper000-figures. "
+        "Exit codes: 0 every entry as expected; 1 an entry the paper prints correctly disagrees "
+        "(a regression), or a known misprint no longer shows; 2 the folder cannot be written; "
+        "4 an internal consistency check failed."
+    ),
+)
+@guarded
+def reproduce(
+    paper: Annotated[Paper, typer.Argument(help="paper000 (Ma, Qiao, Cao) or paper001 (Kim, Keel, Manabe).")],
+    output: Annotated[Path, typer.Option(
+        "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist).")],
+    debug: DebugOption = False,
+) -> None:
+    from .plots_reproduce import draw
+    from .reproduce import reproduction, summary
+
+    plan = reproduction(paper.value)
+    _prepare_folder(output, [f.file for f in plan.figures] + ["numbers.json"])
+    with _terminate_cleanly():
+        for figure in plan.figures:
+            sys.stderr.write(f"{paper.value}: {figure.file} ({figure.figure}) ...\n")
+            sys.stderr.flush()
+            draw(figure, figure.build(), f"{figure.figure} of {paper.value}: {figure.caption}",
+                 output / figure.file)
+        sys.stderr.write(f"{paper.value}: numbers.json ...\n")
+        entries = plan.entries()
+        data = summary(paper.value, plan.figures, plan.skipped, entries)
+        write_output(json.dumps(data, indent=2, allow_nan=False) + "\n", output / "numbers.json")
+    counts = data["counts"]
+    render_table(_summary_table(paper.value, entries), to_file=False)
+    sys.stderr.write(
+        f"{paper.value}: wrote {len(plan.figures)} figures and numbers.json to {output}; {counts['entries']} "
+        f"entries, {counts['agree']} agree, {counts['known_discrepancies']} known discrepancies in the paper, "
+        f"{counts['unexpected']} unexpected\n"
+    )
+    if counts["unexpected"]:
+        for e in entries:
+            if not e.expected:
+                sys.stderr.write(f"cdm: unexpected: {e.source}: {e.quantity}: printed {e.printed}, "
+                                 f"computed {e.computed}\n")
+        raise typer.Exit(1)
