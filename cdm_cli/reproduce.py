@@ -113,13 +113,13 @@ def formula(source: str, quantity: str, expression: str, names: dict[str, float]
     try:
         value = float(eval(expression, {"__builtins__": {}}, namespace))  # the expression is ours, not user input
     except NameError as exc:
-        value, why = None, f"as printed it cannot be evaluated ({exc}). "
+        value, why = None, f"as printed it cannot be evaluated ({exc})"
     else:
-        why = f"as printed it gives {value:.6g}. "
+        why = f"as printed it gives {value:.6g}"
     agrees = value is not None and abs(value - computed) <= FORMULA_TOLERANCE * abs(computed)
     return Entry(source, quantity, expression, float(computed), bool(agrees),
                  f"formula: printed expression = computed to {FORMULA_TOLERANCE:g} relative",
-                 (why + note).strip(), known)
+                 f"{why}; {note}" if note else why, known)
 
 
 def identity(source: str, quantity: str, residual: float, scale: float, note: str = "") -> Entry:
@@ -472,6 +472,16 @@ class Paper000:
                     + (f"K_d* J_m / q = {star.Kd * jm / q:.6g}, by the normalization of (15), (16), (18)" if known else ""))
             out.append(formula(f"eq. ({number}), section 3.2", f"physical {name} of the drive", printed[name], given,
                                getattr(physical, name), note.rstrip("; "), known=known))
+
+        # The physical loop of the tool's gains (15)-(18) has the assigned ratios and tau/w_a.
+        g = design.physical_gains
+        wr = plant.omega_r
+        loop = [jm * g.Td, jm + g.Kd, jm * wr**2 * g.Td + g.Kp, jm * wr**2 + g.Ki + g.Kd * wa**2, g.Kp * wa**2,
+                g.Ki * wa**2]
+        error = max(np.max(np.abs(characteristic_ratios(loop) / np.asarray(self.gamma) - 1)),
+                    abs(time_constant(loop) / design.tau_physical_s - 1))
+        out.append(identity("eqs. (9), (15)-(18)", "ratios and tau of the drive's physical loop with the gains "
+                            "(15)-(18) (relative error)", error, 1.0, "(17) read as K_d = K_d* J_m / q"))
 
         # (26)-(28) at the Fig. 9 designs.
         ranks, residual27, residual28 = set(), 0.0, 0.0
