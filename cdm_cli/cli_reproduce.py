@@ -41,6 +41,22 @@ def _prepare_folder(folder: Path, files: list[str]) -> None:
 
 
 @contextmanager
+def _writing(path: Path):
+    """An OSError while writing is exit 2 with the file and the reason, not an internal error."""
+    try:
+        yield
+    except OSError as exc:
+        raise CdmError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def _usual_mode(path: Path) -> None:
+    """A new file gets 0666 & ~umask (the temporary file it was renamed from had 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
+@contextmanager
 def _terminate_cleanly():
     """SIGTERM raises SystemExit, so that a half-written temporary file is removed on the way out."""
     def stop(signum, frame):
@@ -112,12 +128,15 @@ def reproduce(
         for figure in plan.figures:
             sys.stderr.write(f"{paper.value}: {figure.file} ({figure.figure}) ...\n")
             sys.stderr.flush()
-            draw(figure, figure.build(), f"{figure.figure} of {paper.value}: {figure.caption}",
-                 output / figure.file)
+            data = figure.build()
+            with _writing(output / figure.file):
+                draw(figure, data, f"{figure.figure} of {paper.value}: {figure.caption}", output / figure.file)
         sys.stderr.write(f"{paper.value}: numbers.json ...\n")
         entries = plan.entries()
         data = summary(paper.value, plan.figures, plan.skipped, entries)
-        write_output(json.dumps(data, indent=2, allow_nan=False) + "\n", output / "numbers.json")
+        with _writing(output / "numbers.json"):
+            write_output(json.dumps(data, indent=2, allow_nan=False) + "\n", output / "numbers.json")
+            _usual_mode(output / "numbers.json")
     counts = data["counts"]
     render_table(_summary_table(paper.value, entries), to_file=False)
     sys.stderr.write(

@@ -184,3 +184,23 @@ def test_bad_output_folders_exit_2_before_any_work(tmp_path):
 def test_help_has_an_example():
     result = runner.invoke(app, ["reproduce", "--help"])
     assert result.exit_code == 0 and "cdm reproduce paper000 -o" in result.stdout
+
+
+def test_sigterm_leaves_no_temporary_file(tmp_path, root):
+    """Stopped part-way, the command leaves only whole files (no temporaries) and exits 128 + SIGTERM."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    process = subprocess.Popen([sys.executable, "-m", "cdm_cli", "reproduce", "paper000", "-o", str(tmp_path)],
+                               cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    for line in process.stderr:
+        if "fig03.png" in line:
+            process.send_signal(signal.SIGTERM)
+            break
+    process.communicate(timeout=60)
+    assert process.returncode == 128 + signal.SIGTERM
+    names = [p.name for p in tmp_path.iterdir()]
+    assert "fig01.png" in names and not [n for n in names if n.startswith(".")] and "numbers.json" not in names
