@@ -456,6 +456,11 @@ class Paper000:
         q, wa = plant.q, plant.omega_a
         out.append(formula("eq. (14), section 3.1", "w_r*/w_a* of the drive Jm, Jl, Ks = 4.016e-3, 2.4e-3, 39.2 "
                            "(from (10))", "1 / sqrt(q)", {"q": q}, plant.omega_r / plant.omega_a))
+        s_star = 0.7  # any point off the poles: (11) is (9) with s = w_a s*
+        s = wa * s_star
+        out.append(formula("eq. (11), section 3.1", "P of (9) at s = 0.7 w_a, the drive above",
+                           "q / Jm / wa * (x**2 + 1) / (q * x**3 + x)", {"q": q, "Jm": jm, "wa": wa, "x": s_star},
+                           (s**2 + wa**2) / (jm * s * (s**2 + plant.omega_r**2))))
         out.append(formula("eq. (13), section 3.1", "leading coefficient of the denominator of P_n (the q of (11))",
                            "a", {}, q, "(11) shows q s*^3 + s*; the transcription of (13) reads a for q",
                            known=True))
@@ -533,6 +538,10 @@ class Paper000:
             worst = max(assessment.load.overshoot_pct, assessment.drive.overshoot_pct)
             out.append(nearly_zero_overshoot("Fig. 9, section 3.2", f"overshoot of drive and load speed, q = {q9:g}",
                                              "nearly zero", worst))
+        rises = [self.designs[q9][1].load.rise_time_s for q9 in self.Q_FIG9]
+        faster = bool(np.all(np.diff(rises) < 0))
+        out.append(claim("Fig. 9, section 3.2", "the load speed rises faster for larger q (q = 1/4, 0.4, 0.6, 0.8)",
+                         faster, [float(r) for r in rises], "computed: 10-90 % rise times, normalized"))
         # The designed loops have exactly the assigned ratios and tau.
         for q9 in self.Q_FIG9:
             d, _ = self.designs[q9]
@@ -551,6 +560,15 @@ class Paper000:
                          f"nearly zero: |phase margin| < {DEGENERATE_PHASE_MARGIN_DEG:g} deg",
                          f"imprecise: {pm:.3g} deg is small (the loop is fragile, as the paper says) but not zero",
                          known_discrepancy=True))
+        from .core.twomass import loop_polynomials
+
+        num, den = loop_polynomials(self.Q_TEXT, design.gains)
+        x = 0.5j
+        loop = np.polyval(num, x) / np.polyval(den, x)
+        printed_t = (x**2 + 1) * np.polyval([design.gains.Kd, design.gains.Kp, design.gains.Ki], x) / np.polyval(
+            design.coefficients, x)
+        out.append(identity("eq. (36), section 3.3", "T of (36) minus L/(1 + L) of (35) at s* = 0.5j, q = 0.85",
+                            abs(printed_t - loop / (1 + loop)), abs(printed_t) + abs(loop / (1 + loop))))
         mts = [self.designs[q][1].margins.mt for q in (*self.Q_FIG9, self.Q_TEXT)]
         rising = bool(np.all(np.diff(mts) > 0))
         out.append(claim("Fig. 12, section 3.3", "max|T| grows with q (q = 1/4, 0.4, 0.6, 0.8, 0.85)", rising,
@@ -711,6 +729,16 @@ class Paper001:
                 note = f"imprecise in the last digit: {note}"
             out.append(rounded("section 3.2, example", f"a_{index} of the 8th-order target", printed, value, note,
                                known=index in self.MISPRINTED_COEFFICIENTS | self.IMPRECISE_COEFFICIENTS))
+        from .core.analysis import magnitude_shape
+        from .core.target import unit_step_metrics
+
+        monotone = magnitude_shape(exact_coefficients).monotone
+        out.append(claim("section 3.2, Theorem 5", "|G(jw)| of the 8th-order target decreases monotonically",
+                         monotone, monotone, "decided exactly on |P(jw)|^2, Theorem 5 (ii) ratios"))
+        unit = unit_step_metrics([float(a) for a in self.EIGHTH_ALPHA])
+        scaled = abs(metrics.settling_time_s / (self.EIGHTH_TAU * unit.settling_time_s) - 1)
+        out.append(claim("section 3.2, Theorem 4, Step 3", "settling time at tau = 2.83 is 2.83 times that at tau = 1",
+                         scaled <= 1e-9, scaled, "computed: relative deviation, each tau simulated on its own"))
         out.append(bound("section 3.2, example", "overshoot of the 8th-order target, %", "< 1 %",
                          metrics.overshoot_pct, 1.0))
         out.append(approximate("section 3.2, example", "2 % settling time of the 8th-order target, s "
