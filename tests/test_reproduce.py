@@ -16,7 +16,6 @@ Reference values and where they come from:
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
