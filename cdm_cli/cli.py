@@ -360,4 +360,4 @@ def init(
     sys.stderr.write(f"wrote {file}; run `cdm design {file}`\n")
 
 
-from . import cli_loop, cli_poly  # noqa: E402,F401  (register their commands on the app)
+from . import cli_identify, cli_loop, cli_poly  # noqa: E402,F401  (register their commands on the app)

@@ -1,0 +1,118 @@
+"""`cdm identify`: a measured frequency response of the drive -> the damped two-mass model and a design spec."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import shlex
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .cli_common import DebugOption, Format, FormatOption, app, check_picture, emit, guarded, picture_option, write_output
+from .errors import SpecError
+
+IDENTIFY_EXIT_CODES = (
+    "Exit codes: 0 identified; 1 identified, but the model misses the data by more than 3 dB or 20 deg rms "
+    "(the report and spec are still written); 2 bad command line or bad measurement file (with its line "
+    "and column); 3 the data do not determine a parameter (no notch or peak inside the band, or a 1-sigma "
+    "relative error over 50 %): fix it or widen the sweep."
+)
+
+
+def parse_fix(values: list[str]) -> dict[str, float]:
+    """`--fix Jm=4.016e-3 --fix cs=0` (or `Jm=...,cs=0`) -> {"Jm": 0.004016, "cs": 0.0}."""
+    fixed: dict[str, float] = {}
+    for part in (p.strip() for value in values for p in value.split(",")):
+        name, sep, text = (s.strip() for s in part.partition("="))
+        try:
+            number = float(text)
+        except ValueError:
+            number = None
+        if not sep or not name or number is None:
+            raise typer.BadParameter(f"--fix {part!r}: expected NAME=VALUE, such as Jm=4.016e-3")
+        if name in fixed:
+            raise typer.BadParameter(f"--fix {name}: given twice")
+        fixed[name] = number
+    return fixed
+
+
+def _check_spec_path(output: Optional[Path], frf: Path) -> None:
+    """Refuse an unwritable spec path, or the measurement itself, before any work is done."""
+    if output is None:
+        return
+    target = output.resolve()
+    if target.is_dir():
+        raise SpecError(f"{output}: is a directory")
+    if not target.parent.is_dir():
+        raise SpecError(f"{output}: the folder {target.parent} does not exist")
+    if str(frf) != "-" and target.exists() and frf.exists() and os.path.samefile(target, frf):
+        raise SpecError(f"{output}: is the measurement itself; write the spec to another file")
+
+
+@app.command(
+    short_help="Identify the drive from a measured frequency response; write a design spec.",
+    help=(
+        "Fit the damped two-mass drive wm/Tm = (Jl s^2 + cs s + Ks) / (s (Jm Jl s^2 + cs J s + Ks J)), "
+        "J = Jm + Jl, to a measured frequency response of motor speed over torque command (rad/s per N m), "
+        "times 1/(T s + 1) with --with-lag and e^(-s Td) with --with-delay. The CSV has a header: "
+        "frequency_hz or omega_rad_s; magnitude_db or linear magnitude with phase_deg (wrapped or not), "
+        "or real and imag. At least 20 points, 1 MiB at most. The start comes from the notch and peak "
+        "of |G| w and its asymptotes; the fit is least squares on the complex log (log-magnitude and "
+        "phase). Reports plant.{Jm, Jl, Ks, cs, omega_a, omega_r, q}, the lag and delay, the rms error "
+        "and each parameter's 1-sigma relative error from the Jacobian. " + IDENTIFY_EXIT_CODES
+    ),
+)
+@guarded
+def identify(
+    frf: Annotated[Path, typer.Argument(help="Measured response, CSV with a header (or - for stdin).")],
+    with_lag: Annotated[bool, typer.Option("--with-lag", help="Also fit the torque loop as 1/(T s + 1).")] = False,
+    with_delay: Annotated[bool, typer.Option("--with-delay", help="Also fit a measurement delay e^(-s Td).")] = False,
+    fix: Annotated[Optional[list[str]], typer.Option(
+        "--fix", help="Hold a parameter at a known value, e.g. Jm=4.016e-3 (repeatable): Jm, Jl, Ks, cs, "
+        "torque_lag_s, delay_s, in SI units.")] = None,
+    columns: Annotated[Optional[str], typer.Option(
+        "--columns", help="Map other column names, e.g. Freq=frequency_hz,Gain=magnitude_db,Phase=phase_deg; "
+        "NAME=skip ignores a column.")] = None,
+    format: FormatOption = Format.table,
+    output: Annotated[Optional[Path], typer.Option(
+        "--output", "-o", help="Write the identified design spec (YAML) here, whole or not at all; "
+        "the report still goes to stdout.")] = None,
+    plot: Annotated[Optional[Path], picture_option(
+        "Also draw the measured and fitted Bode plots with the residuals (.png or .svg).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.identify import SYSTEMATIC_CORRELATION, fit_curves, fit_drive, systematic_note
+    from .core.twomass import NOMINAL_GAMMA, q_lower_bound
+    from .frf import parse_columns, read_frf
+    from .report_identify import identified_spec, identify_tables, identify_to_dict
+
+    fixed = parse_fix(fix or [])
+    mapping = parse_columns(columns)
+    check_picture(plot)
+    _check_spec_path(output, frf)
+    measured = read_frf(frf, mapping)
+    fit = fit_drive(measured.omega, measured.response, with_lag, with_delay, fixed)
+    data = identify_to_dict(fit, measured.source, float(measured.omega[0]), float(measured.omega[-1]))
+    emit(data, format, None, identify_tables)
+    if output is not None:
+        options = [str(frf)] + ["--with-lag"] * with_lag + ["--with-delay"] * with_delay
+        options += [f"--fix {k}={v:g}" for k, v in fixed.items()]
+        command = "cdm identify " + " ".join(shlex.quote(o) if not o.startswith("--fix") else o for o in options)
+        controller = "m-ipd" if fit.q >= q_lower_bound(NOMINAL_GAMMA) else "ip"
+        name = Path(measured.source).stem if measured.source != "<stdin>" else "identified-drive"
+        write_output(identified_spec(data, name, datetime.date.today().isoformat(), command, controller), output)
+        sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
+    if plot is not None:
+        from .plots_identify import identify_figure
+
+        identify_figure(fit_curves(fit, measured.omega, measured.response), data, plot)
+    if fit.residual_correlation > SYSTEMATIC_CORRELATION:
+        sys.stderr.write(f"cdm: warning: {systematic_note(fit)}\n")
+    if not data["fit"]["describes_data"]:
+        sys.stderr.write(
+            f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
+            f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n")
+        raise typer.Exit(1)

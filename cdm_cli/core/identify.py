@@ -1,0 +1,387 @@
+"""The damped two-mass drive identified from a measured frequency response.
+
+The measurement is motor speed over torque command, G(jw) in rad/s per N m.
+The model is DrivePlant.frequency_response (core/drive.py) with bl = 0:
+    G(s) = (Jl s^2 + cs s + Ks) / (s (Jm Jl s^2 + cs J s + Ks J)),  J = Jm + Jl,
+times 1/(T s + 1) for the torque lag and e^{-s Td} for the measurement delay.
+
+The fit starts from features of |G| w, which is 1/J below the notch, 1/Jm far
+above the peak, has its notch at w_a = sqrt(Ks/Jl) and its peak at
+w_r = sqrt(Ks J/(Jm Jl)) (eq. 10), and half-power peak width 2 zeta_r w_r =
+cs J/(Jm Jl). It then minimizes the complex log of G_model/G_measured: the real
+part is the log-magnitude error (nepers), the imaginary part the phase error
+(rad), taken on the principal branch so that a wrapped or offset measured phase
+changes nothing. Parameters are fitted as logarithms, which keeps them positive
+and makes the result independent of the units.
+
+The 1-sigma errors come from the Jacobian J at the solution scaled by the
+residual variance, cov = s^2 (J^T J)^-1 with s^2 = |r|^2/(2N - p): the
+standard (Gauss-Newton) covariance, exact for small independent complex
+log-normal noise. Residuals correlated along frequency (a model that misses
+part of the drive, or smoothed measurement noise) widen it by (1 + rho)/(1 - rho).
+A parameter whose relative error exceeds MAX_RELATIVE_SIGMA is not determined
+by the data, and the fit refuses it rather than print it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import InfeasibleDesign, SpecError
+from .drive import DrivePlant
+
+PARAMETERS = ("Jm", "Jl", "Ks", "cs", "torque_lag_s", "delay_s")
+UNITS = {"Jm": "kg m^2", "Jl": "kg m^2", "Ks": "N m/rad", "cs": "N m s/rad", "torque_lag_s": "s",
+         "delay_s": "s", "omega_a": "rad/s", "omega_r": "rad/s", "q": ""}
+MIN_POINTS = 20
+# Above 50 % at 1 sigma the data cannot tell the value from half or twice it.
+MAX_RELATIVE_SIGMA = 0.5
+# Residuals this correlated along frequency are a pattern the model misses, not noise.
+SYSTEMATIC_CORRELATION = 0.5
+# A start for a lag or delay the data show no sign of: small against the band.
+_SMALL_TIME = 0.05
+# Log-parameters stay within e^±25 of the start, so a vanishing one ends at a bound.
+_LOG_RANGE = 25.0
+
+
+class UndeterminedParameter(InfeasibleDesign):
+    """The measurement does not determine a parameter of the model (exit 3)."""
+
+
+@dataclass(frozen=True)
+class Features:
+    """Starting values read off |G| w: the notch, the peak, the asymptotes and the peak width."""
+
+    omega_a: float
+    omega_r: float
+    Jm: float
+    Jl: float
+    Ks: float
+    cs: float
+    torque_lag_s: float
+    delay_s: float
+
+
+@dataclass(frozen=True)
+class DriveFit:
+    """The identified drive and how well the data determine it.
+
+    `relative_sigma` holds the 1-sigma relative standard error of every fitted
+    parameter and of the derived omega_a, omega_r and q; fixed parameters are
+    absent from it. `covariance` is that of the logarithms of `fitted`, in order.
+    """
+
+    plant: DrivePlant
+    fitted: tuple[str, ...]
+    fixed: Mapping[str, float]
+    with_lag: bool
+    with_delay: bool
+    relative_sigma: Mapping[str, float]
+    covariance: np.ndarray = field(repr=False)
+    points: int
+    rms_error_db: float
+    rms_error_deg: float
+    residual_correlation: float  # lag-1, along frequency
+    sigma_inflation: float  # factor on the 1-sigma errors for that correlation, >= 1
+    start: Features
+    evaluations: int
+
+    @property
+    def omega_a(self) -> float:
+        return math.sqrt(self.plant.Ks / self.plant.Jl)
+
+    @property
+    def omega_r(self) -> float:
+        p = self.plant
+        return math.sqrt(p.Ks * (p.Jm + p.Jl) / (p.Jm * p.Jl))
+
+    @property
+    def q(self) -> float:
+        return self.plant.Jm / (self.plant.Jm + self.plant.Jl)
+
+    def value(self, name: str) -> float:
+        """A parameter (PARAMETERS) or a derived quantity (omega_a, omega_r, q)."""
+        return getattr(self, name) if name in ("omega_a", "omega_r", "q") else getattr(self.plant, name)
+
+
+def _plant(values: Mapping[str, float]) -> DrivePlant:
+    return DrivePlant(Jm=values["Jm"], Jl=values["Jl"], Ks=values["Ks"], cs=values["cs"],
+                      torque_lag_s=values["torque_lag_s"], delay_s=values["delay_s"])
+
+
+def check_measurement(omega: np.ndarray, response: np.ndarray) -> None:
+    """The array checks the CSV reader makes with row numbers, for callers that pass arrays."""
+    if omega.ndim != 1 or omega.shape != response.shape:
+        raise SpecError("the frequencies and the response must be 1-D arrays of one length")
+    if len(omega) < MIN_POINTS:
+        raise SpecError(f"{len(omega)} points: identification needs at least {MIN_POINTS}")
+    if not (np.all(np.isfinite(omega)) and np.all(np.isfinite(response))):
+        raise SpecError("the frequencies and the response must be finite")
+    if omega[0] <= 0 or np.any(np.diff(omega) <= 0):
+        raise SpecError("the frequencies must be positive and strictly increasing")
+    if np.any(response == 0):
+        raise SpecError("the response must be non-zero at every frequency (its logarithm is fitted)")
+
+
+def _vertex(x: np.ndarray, y: np.ndarray, i: int) -> float:
+    """Abscissa of the parabola through three points around index i (the extremum between samples)."""
+    if i == 0 or i == len(x) - 1:
+        return float(x[i])
+    x0, x1, x2 = x[i - 1: i + 2]
+    y0, y1, y2 = y[i - 1: i + 2]
+    denominator = (x0 - x1) * (x0 - x2) * (x1 - x2)
+    a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / denominator
+    b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / denominator
+    return float(np.clip(-b / (2 * a), x0, x2)) if a != 0 else float(x1)
+
+
+def _crossing(log_w: np.ndarray, level: np.ndarray, start: int, step: int, threshold: float) -> float | None:
+    """log w where `level` first falls below `threshold` walking from `start` by `step`, interpolated."""
+    i = start
+    while 0 <= i + step < len(level):
+        if level[i + step] < threshold:
+            t = (level[i] - threshold) / (level[i] - level[i + step])
+            return float(log_w[i] + t * (log_w[i + step] - log_w[i]))
+        i += step
+    return None
+
+
+def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float] | None = None,
+             with_lag: bool = False, with_delay: bool = False) -> Features:
+    """Starting values from the shape of |G| w (module docstring); refuses a band without notch or peak."""
+    fixed = fixed or {}
+    log_w = np.log(omega)
+    inertia = np.log(np.abs(response) * omega)  # log(1/J_effective)
+    band = f"{omega[0]:.4g}-{omega[-1]:.4g} rad/s"
+    peak = int(np.argmax(inertia))
+    if peak == len(omega) - 1 or peak == 0:
+        raise UndeterminedParameter(
+            f"no resonance peak of |G| w inside the measured band {band}: the sweep must extend "
+            "above the resonance w_r to determine Jm, Jl and Ks")
+    notch = int(np.argmin(inertia[:peak]))
+    if notch == 0:
+        raise UndeterminedParameter(
+            f"no anti-resonance (notch of |G| w) below the resonance inside the measured band {band}: "
+            "Jl and Ks cannot be determined; the sweep must start below the notch w_a")
+    omega_a = math.exp(_vertex(log_w, inertia, notch))
+    omega_r = math.exp(_vertex(log_w, inertia, peak))
+    if not omega_a < omega_r:
+        raise UndeterminedParameter(f"the notch ({omega_a:.4g} rad/s) is not below the peak ({omega_r:.4g} rad/s)")
+
+    # |G| w = h(w)/Jm for the undamped model without lag, h = |w_a^2 - w^2| / |w_r^2 - w^2|.
+    h = np.abs(omega_a**2 - omega**2) / np.abs(omega_r**2 - omega**2)
+    away = (np.abs(log_w - math.log(omega_a)) > 0.2) & (np.abs(log_w - math.log(omega_r)) > 0.2)
+    away &= omega < 4 * omega_r  # a torque lag bends the top of the band
+    ratios = h[away] / np.exp(inertia[away]) if np.any(away) else h / np.exp(inertia)
+    q = (omega_a / omega_r) ** 2
+    if "Jm" in fixed:
+        Jm = fixed["Jm"]
+    elif "Jl" in fixed:
+        Jm = fixed["Jl"] * q / (1 - q)
+    elif "Ks" in fixed:
+        Jm = fixed["Ks"] / omega_a**2 * q / (1 - q)
+    else:
+        Jm = float(np.median(ratios))
+    Jl = fixed.get("Jl", Jm * (1 / q - 1))
+    Ks = fixed.get("Ks", Jl * omega_a**2)
+
+    # Half-power width of the peak: cs J/(Jm Jl) = 2 zeta_r w_r = delta w.
+    threshold = inertia[peak] - 0.5 * math.log(2.0)
+    left = _crossing(log_w, inertia, peak, -1, threshold)
+    right = _crossing(log_w, inertia, peak, +1, threshold)
+    sides = [abs(x - math.log(omega_r)) for x in (left, right) if x is not None]
+    width = omega_r * 2 * (math.exp(sum(sides) / len(sides)) - 1) if sides else 0.2 * omega_r
+    cs = fixed.get("cs", width * Jm * Jl / (Jm + Jl))
+
+    torque_lag, delay = fixed.get("torque_lag_s", 0.0), fixed.get("delay_s", 0.0)
+    mechanics = DrivePlant(Jm, Jl, Ks, cs=cs).frequency_response(omega)
+    ratio = response / mechanics
+    top = omega > 2 * omega_r
+    if not np.any(top):
+        top = omega >= omega[len(omega) * 3 // 4]
+    if with_lag and "torque_lag_s" not in fixed:
+        # |1/(jwT + 1)| = rho gives T = sqrt(rho^-2 - 1)/w where the roll-off shows.
+        rho = np.abs(ratio[top]) * np.median(1 / np.abs(ratio[~top])) if np.any(~top) else np.abs(ratio[top])
+        seen = rho < 0.95
+        torque_lag = float(np.median(np.sqrt(1 / rho[seen] ** 2 - 1) / omega[top][seen])) if np.any(seen) else 0.0
+        torque_lag = torque_lag if torque_lag > 0 else _SMALL_TIME / omega[-1]
+    if with_delay and "delay_s" not in fixed:
+        # The phase left after the mechanics and the lag falls as -w Td; fitted through the origin.
+        phase = np.unwrap(np.angle(ratio))
+        phase -= 2 * math.pi * round(phase[0] / (2 * math.pi))
+        phase += np.arctan(omega * torque_lag)
+        delay = float(-np.sum(phase[top] * omega[top]) / np.sum(omega[top] ** 2))
+        delay = delay if delay > 0 else _SMALL_TIME / omega[-1]
+    return Features(omega_a, omega_r, Jm, Jl, Ks, cs, torque_lag, delay)
+
+
+def residual_correlation(residual: np.ndarray) -> float:
+    """Lag-1 autocorrelation of the residuals along frequency, real and imaginary parts pooled."""
+    n = len(residual) // 2
+    parts = (residual[:n], residual[n:])
+    energy = sum(float(p @ p) for p in parts)
+    return sum(float(p[:-1] @ p[1:]) for p in parts) / energy if energy > 0 else 0.0
+
+
+def _covariance(jacobian: np.ndarray, residual: np.ndarray, inflation: float) -> np.ndarray:
+    """inflation s^2 (J^T J)^-1 by the SVD; a direction the data do not see gets infinite variance."""
+    dof = max(jacobian.shape[0] - jacobian.shape[1], 1)
+    variance = inflation * float(residual @ residual) / dof
+    _, singular, vt = np.linalg.svd(jacobian, full_matrices=False)
+    keep = singular > singular[0] * 1e-12 if singular.size and singular[0] > 0 else np.zeros_like(singular, bool)
+    inverse = np.where(keep, 1.0 / np.where(keep, singular, 1.0) ** 2, np.inf)
+    with np.errstate(invalid="ignore"):
+        cov = (vt.T * inverse) @ vt
+    # 0 * inf is NaN where a parameter has no share in a blind direction: it is still unknown.
+    cov[~np.isfinite(cov)] = np.inf
+    blind = ~keep
+    if np.any(blind):
+        touched = np.any(np.abs(vt[blind]) > 1e-9, axis=0)
+        cov[np.ix_(touched, touched)] = np.inf
+    return variance * cov
+
+
+def _derived_gradients(values: Mapping[str, float]) -> dict[str, dict[str, float]]:
+    """d log(derived)/d log(parameter), from (10) and (12)."""
+    J = values["Jm"] + values["Jl"]
+    shares = {"Jm": values["Jm"] / J, "Jl": values["Jl"] / J}
+    return {
+        "omega_a": {"Ks": 0.5, "Jl": -0.5},
+        "omega_r": {"Ks": 0.5, "Jm": 0.5 * (shares["Jm"] - 1), "Jl": 0.5 * (shares["Jl"] - 1)},
+        "q": {"Jm": 1 - shares["Jm"], "Jl": -shares["Jl"]},
+    }
+
+
+def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
+              fixed: Mapping[str, float] | None = None) -> DriveFit:
+    """Identify the damped two-mass drive from its frequency response.
+
+    Parameters
+    ----------
+    omega : increasing positive frequencies, rad/s.
+    response : complex motor speed over torque command at omega, rad/s per N m.
+    with_lag, with_delay : also fit the torque lag 1/(T s + 1) and the delay e^{-s Td}.
+    fixed : parameters held at known values (e.g. Jm from the datasheet); fixing
+        torque_lag_s or delay_s includes that part of the model at the value given.
+
+    Raises UndeterminedParameter (exit 3) when the band lacks the notch or the
+    peak, or a fitted parameter's relative 1-sigma error exceeds MAX_RELATIVE_SIGMA.
+    """
+    from scipy.optimize import least_squares
+
+    omega = np.asarray(omega, dtype=float)
+    response = np.asarray(response, dtype=complex)
+    check_measurement(omega, response)
+    fixed = dict(fixed or {})
+    for name, value in fixed.items():
+        if name not in PARAMETERS:
+            raise SpecError(f"--fix {name}: not a model parameter; choose from {', '.join(PARAMETERS)}")
+        floor_ok = value > 0 if name in ("Jm", "Jl", "Ks") else value >= 0
+        if not (floor_ok and math.isfinite(value)):
+            raise SpecError(f"--fix {name}={value}: must be {'positive' if name in ('Jm', 'Jl', 'Ks') else 'non-negative'} and finite")
+    with_lag = with_lag or "torque_lag_s" in fixed
+    with_delay = with_delay or "delay_s" in fixed
+    optional = tuple(n for n, on in (("torque_lag_s", with_lag), ("delay_s", with_delay)) if on)
+    fitted = tuple(n for n in PARAMETERS[:4] + optional if n not in fixed)
+    if not fitted:
+        raise SpecError("every parameter is fixed: nothing is left to identify")
+    start = features(omega, response, fixed, with_lag, with_delay)
+    base = {n: getattr(start, n) for n in PARAMETERS}
+    base.update(fixed)
+    for name in PARAMETERS[4:]:
+        if name not in optional:
+            base[name] = 0.0
+    x0 = np.log([base[n] for n in fitted])
+
+    def model(x: np.ndarray) -> np.ndarray:
+        values = dict(base)
+        values.update(zip(fitted, np.exp(x)))
+        return _plant(values).frequency_response(omega)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        error = np.log(model(x) / response)  # principal branch: phase error in (-pi, pi]
+        return np.concatenate([error.real, error.imag])
+
+    solution = least_squares(residuals, x0, method="trf", x_scale=1.0, jac="3-point",
+                             bounds=(x0 - _LOG_RANGE, x0 + _LOG_RANGE), xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    values = dict(base)
+    values.update(zip(fitted, np.exp(solution.x)))
+    residual = solution.fun
+    n = len(omega)
+    correlation = residual_correlation(residual)
+    # Residuals correlated along frequency carry fewer independent errors than points: an AR(1)
+    # sequence with lag-1 correlation rho has N (1 - rho)/(1 + rho) of them. A model that misses
+    # part of the drive leaves such residuals, and its errors widen to say so.
+    rho = min(max(correlation, 0.0), 0.99)
+    inflation = (1 + rho) / (1 - rho)
+    covariance = _covariance(solution.jac, residual, inflation)
+    sigma = {name: float(math.sqrt(covariance[i, i])) for i, name in enumerate(fitted)}
+    for derived, gradient in _derived_gradients(values).items():
+        g = np.array([gradient.get(name, 0.0) for name in fitted])
+        used = g != 0
+        sigma[derived] = float(math.sqrt(g[used] @ covariance[np.ix_(used, used)] @ g[used])) if np.any(used) else 0.0
+    plant = _plant(values)
+    result = DriveFit(
+        plant=plant, fitted=fitted, fixed=dict((k, v) for k, v in fixed.items()), with_lag=with_lag,
+        with_delay=with_delay, relative_sigma=sigma, covariance=covariance, points=n,
+        rms_error_db=float(20 / math.log(10) * math.sqrt(np.mean(residual[:n] ** 2))),
+        rms_error_deg=float(math.degrees(math.sqrt(np.mean(residual[n:] ** 2)))),
+        residual_correlation=correlation, sigma_inflation=math.sqrt(inflation),
+        start=start, evaluations=int(solution.nfev))
+    _refuse_undetermined(result, omega)
+    return result
+
+
+def systematic_note(fit: DriveFit) -> str:
+    """Why errors were widened: residuals that follow a pattern rather than noise."""
+    missing = " or ".join(o for o, on in (("--with-lag", not fit.with_lag), ("--with-delay", not fit.with_delay)) if on)
+    return (f"the residuals are systematic (lag-1 correlation {fit.residual_correlation:.2f}, 1-sigma errors "
+            f"widened x{fit.sigma_inflation:.3g}): the model misses part of the measurement"
+            + (f"; try {missing}" if missing else ""))
+
+
+_HINTS = {
+    "torque_lag_s": "the measurement shows no torque lag within its band; drop --with-lag or give it with --fix torque_lag_s=VALUE",
+    "delay_s": "the measurement shows no delay within its band; drop --with-delay or give it with --fix delay_s=VALUE",
+    "cs": "the shaft damping is below what the data resolve; hold it with --fix cs=VALUE (0 for none)",
+}
+
+
+def _refuse_undetermined(fit: DriveFit, omega: np.ndarray) -> None:
+    loose = [n for n in fit.fitted if not fit.relative_sigma[n] <= MAX_RELATIVE_SIGMA]
+    if not loose:
+        return
+    lines = []
+    for name in loose:
+        error = fit.relative_sigma[name]
+        size = "unbounded" if not math.isfinite(error) else f"{100 * error:.3g} %"
+        hint = _HINTS.get(name, f"the band {omega[0]:.4g}-{omega[-1]:.4g} rad/s does not pin it down; "
+                                f"widen the sweep or hold it with --fix {name}=VALUE")
+        lines.append(f"{name} is not determined by the data (1-sigma relative error {size}): {hint}")
+    if fit.residual_correlation > SYSTEMATIC_CORRELATION:
+        lines.append(systematic_note(fit))
+    raise UndeterminedParameter("\n".join(lines))
+
+
+@dataclass(frozen=True)
+class FitCurves:
+    """Measured and fitted response on the measured frequencies, and the residuals (model - data)."""
+
+    omega: np.ndarray
+    measured: np.ndarray
+    model: np.ndarray
+    residual_db: np.ndarray
+    residual_deg: np.ndarray
+
+
+def fit_curves(fit: DriveFit, omega, response) -> FitCurves:
+    """The curves behind a Bode comparison of `fit` with the measurement it came from."""
+    omega = np.asarray(omega, dtype=float)
+    response = np.asarray(response, dtype=complex)
+    model = fit.plant.frequency_response(omega)
+    error = np.log(model / response)
+    return FitCurves(omega, response, model, 20 / math.log(10) * error.real, np.degrees(error.imag))

@@ -1,0 +1,227 @@
+"""Reading a measured frequency response (CSV) into arrays, with the line and column of every error.
+
+A drive's frequency sweep exports a table with a header: the frequency
+(`frequency_hz` or `omega_rad_s`), then `magnitude_db` or linear `magnitude`
+with `phase_deg`, or `real` and `imag`, of motor speed over torque command
+(rad/s per N m). The response is kept as complex numbers, so a phase wrapped
+to +-180 deg or offset by whole turns is the same measurement: the fit
+compares complex logarithms on the principal branch and never needs the
+unwrapped phase.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import stat
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Optional
+
+import numpy as np
+
+from .core.identify import MIN_POINTS
+from .errors import SpecError
+
+MAX_BYTES = 1 << 20  # 1 MiB: some 25,000 rows, far beyond any drive's sweep
+FREQUENCY = ("frequency_hz", "omega_rad_s")
+MAGNITUDE = ("magnitude_db", "magnitude")
+ACCEPTED = FREQUENCY + MAGNITUDE + ("phase_deg", "real", "imag")
+SKIP = "skip"
+_ACCEPTED_TEXT = (
+    "accepted columns: frequency_hz or omega_rad_s; magnitude_db or magnitude with phase_deg, "
+    "or real and imag; --columns NAME=ACCEPTED maps another name, NAME=skip ignores a column"
+)
+
+
+@dataclass(frozen=True)
+class FrequencyResponse:
+    """A measured response: frequencies in rad/s and complex values in rad/s per N m."""
+
+    omega: np.ndarray = field(repr=False)
+    response: np.ndarray = field(repr=False)
+    source: str
+    columns: tuple[str, ...]  # the accepted names used, in file order
+
+    @property
+    def points(self) -> int:
+        return len(self.omega)
+
+
+def parse_columns(text: Optional[str]) -> dict[str, str]:
+    """`Freq=frequency_hz,Gain=magnitude_db,Coh=skip` -> {"Freq": "frequency_hz", ...}."""
+    if not text:
+        return {}
+    mapping: dict[str, str] = {}
+    for part in text.split(","):
+        name, sep, target = (p.strip() for p in part.partition("="))
+        if not sep or not name or target not in ACCEPTED + (SKIP,):
+            raise SpecError(f"--columns {part.strip()!r}: expected NAME=ACCEPTED with ACCEPTED one of "
+                            f"{', '.join(ACCEPTED)} or {SKIP}")
+        if name in mapping:
+            raise SpecError(f"--columns: {name!r} is mapped twice")
+        mapping[name] = target
+    return mapping
+
+
+def _read_bytes(path: Path) -> tuple[bytes, str]:
+    if str(path) == "-":
+        raw = sys.stdin.buffer.read(MAX_BYTES + 1)
+        source = "<stdin>"
+    else:
+        source = str(path)
+        try:
+            info = os.stat(path)
+        except FileNotFoundError:
+            raise SpecError(f"{source}: no such file") from None
+        except OSError as exc:
+            raise SpecError(f"{source}: cannot be read ({exc.strerror})") from None
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a directory" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+            raise SpecError(f"{source}: is {kind}; give a CSV file (or - for stdin)")
+        if info.st_size > MAX_BYTES:
+            raise SpecError(f"{source}: {info.st_size} bytes is over the size cap of {MAX_BYTES} bytes (1 MiB)")
+        try:
+            with open(path, "rb") as stream:
+                raw = stream.read(MAX_BYTES + 1)
+        except OSError as exc:
+            raise SpecError(f"{source}: cannot be read ({exc.strerror})") from None
+    if len(raw) > MAX_BYTES:  # stdin, or a file that grew while read
+        raise SpecError(f"{source}: over the size cap of {MAX_BYTES} bytes (1 MiB)")
+    return raw, source
+
+
+def _text(raw: bytes, source: str) -> str:
+    if b"\x00" in raw:
+        raise SpecError(f"{source}: is a binary file, not a CSV table")
+    try:
+        return raw.decode("utf-8-sig")  # spreadsheet exports often start with a byte-order mark
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{source}: is not UTF-8 text (byte {exc.start})") from None
+
+
+def _number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]) -> list[str | None]:
+    """The accepted name of every column (None for a skipped one), or an error naming the problem."""
+    if all(_number(n) is not None for n in names if n):
+        raise SpecError(f"{source}:{line}: the first line must be a header naming the columns; {_ACCEPTED_TEXT}")
+    for name in mapping:
+        if name not in names:
+            raise SpecError(f"{source}:{line}: --columns {name}: no such column in the header "
+                            f"(found: {', '.join(names)})")
+    roles: list[str | None] = []
+    for index, name in enumerate(names, start=1):
+        role = mapping.get(name, name.lower())
+        if role == SKIP:
+            roles.append(None)
+            continue
+        if role not in ACCEPTED:
+            raise SpecError(f"{source}:{line}: column {index} {name!r}: unknown column; {_ACCEPTED_TEXT}")
+        if role in roles:
+            raise SpecError(f"{source}:{line}: column {index} {name!r}: {role} is given twice")
+        roles.append(role)
+    given = set(roles) - {None}
+    if not given & set(FREQUENCY):
+        raise SpecError(f"{source}:{line}: missing column frequency_hz or omega_rad_s; {_ACCEPTED_TEXT}")
+    if set(FREQUENCY) <= given:
+        raise SpecError(f"{source}:{line}: give one of frequency_hz and omega_rad_s, not both")
+    if set(MAGNITUDE) <= given:
+        raise SpecError(f"{source}:{line}: give one of magnitude_db and magnitude, not both")
+    polar = given & {"magnitude_db", "magnitude", "phase_deg"}
+    rectangular = given & {"real", "imag"}
+    if polar and rectangular:
+        raise SpecError(f"{source}:{line}: give magnitude and phase_deg, or real and imag, not both")
+    if rectangular and rectangular != {"real", "imag"}:
+        missing = ({"real", "imag"} - rectangular).pop()
+        raise SpecError(f"{source}:{line}: missing column {missing}; {_ACCEPTED_TEXT}")
+    if not rectangular:
+        if not given & set(MAGNITUDE):
+            raise SpecError(f"{source}:{line}: missing column magnitude_db or magnitude; {_ACCEPTED_TEXT}")
+        if "phase_deg" not in given:
+            raise SpecError(f"{source}:{line}: missing column phase_deg (the magnitude needs a phase); {_ACCEPTED_TEXT}")
+    return roles
+
+
+def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> FrequencyResponse:
+    """Read and check a measured response; every bad value is a SpecError with its line and column."""
+    raw, source = _read_bytes(path)
+    lines = _text(raw, source).splitlines()
+    numbered = [(i, text) for i, text in enumerate(lines, start=1) if text.strip() and not text.lstrip().startswith("#")]
+    if not numbered:
+        raise SpecError(f"{source}: the file has no header and no data; {_ACCEPTED_TEXT}")
+    header_line, header_text = numbered[0]
+    delimiter = max(",;\t", key=header_text.count)
+    rows = list(csv.reader([text for _, text in numbered], delimiter=delimiter))
+    names = [n.strip() for n in rows[0]]
+    roles = _header(names, header_line, source, mapping or {})
+    data_rows = numbered[1:]
+    if len(data_rows) < MIN_POINTS:
+        raise SpecError(f"{source}: {len(data_rows)} data rows: identification needs at least {MIN_POINTS} points")
+    used = [(index, role) for index, role in enumerate(roles) if role is not None]
+    values = {role: np.empty(len(data_rows)) for _, role in used}
+    for row, ((line, _), fields) in enumerate(zip(data_rows, rows[1:])):
+        where = f"{source}:{line}: row {row + 1}"
+        if len(fields) != len(names):
+            raise SpecError(f"{where}: {len(fields)} fields, but the header has {len(names)}")
+        for index, role in used:
+            text = fields[index].strip()
+            number = _number(text)
+            if number is None or not math.isfinite(number):
+                what = "a finite number" if number is not None else "a number"
+                raise SpecError(f"{where}, column {index + 1} {names[index]!r}: expected {what}, got {text!r}")
+            values[role][row] = number
+    _check_rows(values, data_rows, names, roles, source)
+    frequency_role = next(r for r in FREQUENCY if r in values)
+    omega = values[frequency_role] * (2 * math.pi if frequency_role == "frequency_hz" else 1.0)
+    if "real" in values:
+        response = values["real"] + 1j * values["imag"]
+    else:
+        magnitude = 10 ** (values["magnitude_db"] / 20) if "magnitude_db" in values else values["magnitude"]
+        response = magnitude * np.exp(1j * np.radians(values["phase_deg"]))
+    return FrequencyResponse(omega=omega, response=response, source=source,
+                             columns=tuple(role for role in roles if role is not None))
+
+
+def _check_rows(values: dict, data_rows: list, names: list[str], roles: list, source: str) -> None:
+    """Positive, strictly increasing frequencies; a non-zero response on every row."""
+
+    def fail(row: int, role: str, message: str) -> None:
+        index = roles.index(role)
+        raise SpecError(f"{source}:{data_rows[row][0]}: row {row + 1}, column {index + 1} {names[index]!r}: {message}")
+
+    role = next(r for r in FREQUENCY if r in values)
+    frequency = values[role]
+    bad = np.flatnonzero(frequency <= 0)
+    if bad.size:
+        fail(int(bad[0]), role, f"frequency {frequency[bad[0]]:g} is not positive")
+    bad = np.flatnonzero(np.diff(frequency) <= 0)
+    if bad.size:
+        row = int(bad[0]) + 1
+        fail(row, role, f"frequency {frequency[row]:g} is not above the one before it ({frequency[row - 1]:g}, "
+                        f"line {data_rows[row - 1][0]}): rows must be in increasing frequency, without repeats")
+    if "magnitude" in values:
+        bad = np.flatnonzero(values["magnitude"] <= 0)
+        if bad.size:
+            fail(int(bad[0]), "magnitude", f"linear magnitude {values['magnitude'][bad[0]]:g} is not positive")
+    if "magnitude_db" in values:
+        # 10^(dB/20) leaves floating point above about 6000 dB; no drive measures that.
+        bad = np.flatnonzero(np.abs(values["magnitude_db"]) > 3000)
+        if bad.size:
+            fail(int(bad[0]), "magnitude_db", f"{values['magnitude_db'][bad[0]]:g} dB is outside +-3000 dB")
+    if "phase_deg" in values:
+        # cos and sin of a phase beyond 1e7 deg keep fewer than 9 digits of it.
+        bad = np.flatnonzero(np.abs(values["phase_deg"]) > 1e7)
+        if bad.size:
+            fail(int(bad[0]), "phase_deg", f"{values['phase_deg'][bad[0]]:g} deg is outside +-1e7 deg")
+    if "real" in values:
+        bad = np.flatnonzero((values["real"] == 0) & (values["imag"] == 0))
+        if bad.size:
+            fail(int(bad[0]), "real", "the response is zero (real = imag = 0); its logarithm is fitted")
