@@ -204,11 +204,10 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
     if not np.any(top):
         top = omega >= omega[len(omega) * 3 // 4]
     if with_lag and "torque_lag_s" not in fixed:
-        # |1/(jwT + 1)| = rho gives T = sqrt(rho^-2 - 1)/w where the roll-off shows.
+        # |1/(jwT + 1)|^-2 - 1 = w^2 T^2 on the top of the band, fitted through the origin.
         rho = np.abs(ratio[top]) * np.median(1 / np.abs(ratio[~top])) if np.any(~top) else np.abs(ratio[top])
-        seen = rho < 0.95
-        torque_lag = float(np.median(np.sqrt(1 / rho[seen] ** 2 - 1) / omega[top][seen])) if np.any(seen) else 0.0
-        torque_lag = torque_lag if torque_lag > 0 else _SMALL_TIME / omega[-1]
+        square = float(np.sum((rho**-2 - 1) * omega[top] ** 2) / np.sum(omega[top] ** 4))
+        torque_lag = math.sqrt(square) if square > 0 else _SMALL_TIME / omega[-1]
     if with_delay and "delay_s" not in fixed:
         # The phase left after the mechanics and the lag falls as -w Td; fitted through the origin.
         phase = np.unwrap(np.angle(ratio))
