@@ -44,7 +44,7 @@ MAX_RELATIVE_SIGMA = 0.5
 SYSTEMATIC_CORRELATION = 0.5
 # A start for a lag or delay the data show no sign of: small against the band.
 _SMALL_TIME = 0.05
-# Log-parameters stay within e^±25 of the start, so a vanishing one ends at a bound.
+# Log-parameters are held within e^±25 of the start: a vanishing one stops there, unresolved.
 _LOG_RANGE = 25.0
 
 
@@ -161,7 +161,8 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
     if peak == len(omega) - 1 or peak == 0:
         raise UndeterminedParameter(
             f"no resonance peak of |G| w inside the measured band {band}: the sweep must extend "
-            "above the resonance w_r to determine Jm, Jl and Ks")
+            "above the resonance w_r to determine Jm, Jl and Ks (or the shaft damps the resonance "
+            "out, and the drive acts as one inertia)")
     notch = int(np.argmin(inertia[:peak]))
     if notch == 0:
         raise UndeterminedParameter(
@@ -226,22 +227,44 @@ def residual_correlation(residual: np.ndarray) -> float:
     return sum(float(p[:-1] @ p[1:]) for p in parts) / energy if energy > 0 else 0.0
 
 
+def central_jacobian(function, x: np.ndarray, step: float = 1e-6) -> np.ndarray:
+    """d function/dx by central differences: O(step^2) error, about 1e-12 here in log parameters."""
+    columns = []
+    for i in range(len(x)):
+        dx = np.zeros_like(x)
+        dx[i] = step
+        columns.append((function(x + dx) - function(x - dx)) / (2 * step))
+    return np.column_stack(columns)
+
+
 def _covariance(jacobian: np.ndarray, residual: np.ndarray, inflation: float) -> np.ndarray:
-    """inflation s^2 (J^T J)^-1 by the SVD; a direction the data do not see gets infinite variance."""
+    """inflation s^2 (J^T J)^-1; a direction the data do not see gets infinite variance.
+
+    J^T J is p x p with p <= 6, formed and inverted without the threaded BLAS, which on a busy
+    machine costs more than the whole fit. The columns are scaled to unit length first, so an
+    eigenvalue below 1e-14 means a genuinely blind direction (singular ratio 1e-7), not units.
+    """
     dof = max(jacobian.shape[0] - jacobian.shape[1], 1)
     variance = inflation * float(residual @ residual) / dof
-    _, singular, vt = np.linalg.svd(jacobian, full_matrices=False)
-    keep = singular > singular[0] * 1e-12 if singular.size and singular[0] > 0 else np.zeros_like(singular, bool)
-    inverse = np.where(keep, 1.0 / np.where(keep, singular, 1.0) ** 2, np.inf)
+    scale = np.sqrt(np.einsum("ki,ki->i", jacobian, jacobian))
+    if not np.all(scale > 0):
+        cov = np.full((jacobian.shape[1],) * 2, np.inf)
+        seen = scale > 0
+        if np.any(seen):
+            cov[np.ix_(seen, seen)] = _covariance(jacobian[:, seen], residual, inflation) / variance
+        return variance * cov
+    unit = jacobian / scale
+    eigenvalues, vectors = np.linalg.eigh(np.einsum("ki,kj->ij", unit, unit))
+    keep = eigenvalues > 1e-14 * eigenvalues[-1]
+    inverse = np.where(keep, 1.0 / np.where(keep, eigenvalues, 1.0), np.inf)
     with np.errstate(invalid="ignore"):
-        cov = (vt.T * inverse) @ vt
+        cov = (vectors * inverse) @ vectors.T
     # 0 * inf is NaN where a parameter has no share in a blind direction: it is still unknown.
     cov[~np.isfinite(cov)] = np.inf
-    blind = ~keep
-    if np.any(blind):
-        touched = np.any(np.abs(vt[blind]) > 1e-9, axis=0)
+    if not np.all(keep):
+        touched = np.any(np.abs(vectors[:, ~keep]) > 1e-9, axis=1)
         cov[np.ix_(touched, touched)] = np.inf
-    return variance * cov
+    return variance * cov / np.outer(scale, scale)
 
 
 def _derived_gradients(values: Mapping[str, float]) -> dict[str, dict[str, float]]:
@@ -305,11 +328,12 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
         error = np.log(model(x) / response)  # principal branch: phase error in (-pi, pi]
         return np.concatenate([error.real, error.imag])
 
-    solution = least_squares(residuals, x0, method="trf", x_scale=1.0, jac="3-point",
-                             bounds=(x0 - _LOG_RANGE, x0 + _LOG_RANGE), xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    # Levenberg-Marquardt (MINPACK) needs no dense SVD per step, unlike the bounded methods.
+    solution = least_squares(residuals, x0, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    x = np.clip(solution.x, x0 - _LOG_RANGE, x0 + _LOG_RANGE)  # a vanishing parameter, held finite
     values = dict(base)
-    values.update(zip(fitted, np.exp(solution.x)))
-    residual = solution.fun
+    values.update(zip(fitted, np.exp(x)))
+    residual = residuals(x)
     n = len(omega)
     correlation = residual_correlation(residual)
     # Residuals correlated along frequency carry fewer independent errors than points: an AR(1)
@@ -317,7 +341,7 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
     # part of the drive leaves such residuals, and its errors widen to say so.
     rho = min(max(correlation, 0.0), 0.99)
     inflation = (1 + rho) / (1 - rho)
-    covariance = _covariance(solution.jac, residual, inflation)
+    covariance = _covariance(central_jacobian(residuals, x), residual, inflation)
     sigma = {name: float(math.sqrt(covariance[i, i])) for i, name in enumerate(fitted)}
     for derived, gradient in _derived_gradients(values).items():
         g = np.array([gradient.get(name, 0.0) for name in fitted])
