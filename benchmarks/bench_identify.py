@@ -87,7 +87,7 @@ def main() -> None:
             fit = fit_drive(measured.omega, measured.response, True, True)
         fitting = (time.perf_counter() - start) / 20
         print(f"core: read_frf {1e3 * read:.1f} ms, fit_drive {1e3 * fitting:.1f} ms "
-              f"({fit.evaluations} residual evaluations, rms {fit.rms_error_db:.3f} dB, {fit.rms_error_deg:.2f} deg)")
+              f"({fit.evaluations} model evaluations, rms {fit.rms_error_db:.3f} dB, {fit.rms_error_deg:.2f} deg)")
 
 
 if __name__ == "__main__":

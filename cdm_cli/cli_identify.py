@@ -15,7 +15,7 @@ from .cli_common import DebugOption, Format, FormatOption, app, check_picture, e
 from .errors import SpecError
 
 IDENTIFY_EXIT_CODES = (
-    "Exit codes: 0 identified; 1 identified, but the model misses the data by more than 3 dB or 20 deg rms "
+    "Exit codes: 0 identified; 1 identified, but the model misses the data by more than 2 dB or 13 deg rms "
     "(the report and spec are still written); 2 bad command line or bad measurement file (with its line "
     "and column); 3 the data do not determine a parameter (no notch or peak inside the band, or a 1-sigma "
     "relative error over 50 %): fix it or widen the sweep."

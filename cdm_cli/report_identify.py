@@ -10,7 +10,7 @@ from .core.identify import UNITS, DriveFit
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
 # Beyond these the model does not describe the measurement; `cdm identify` exits 1.
-FIT_LIMIT_DB, FIT_LIMIT_DEG = 3.0, 20.0
+FIT_LIMIT_DB, FIT_LIMIT_DEG = 2.0, 13.0  # the same noise level: 0.23 neper, 0.23 rad
 
 
 def identify_to_dict(fit: DriveFit, source: str, omega_min: float, omega_max: float) -> dict[str, Any]:

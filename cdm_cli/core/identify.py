@@ -88,7 +88,7 @@ class DriveFit:
     residual_correlation: float  # lag-1, along frequency
     sigma_inflation: float  # factor on the 1-sigma errors for that correlation, >= 1
     start: Features
-    evaluations: int
+    evaluations: int  # of the model, the Jacobians' included
 
     @property
     def omega_a(self) -> float:
@@ -324,7 +324,10 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
         values.update(zip(fitted, np.exp(x)))
         return _plant(values).frequency_response(omega)
 
+    calls = [0]
+
     def residuals(x: np.ndarray) -> np.ndarray:
+        calls[0] += 1
         error = np.log(model(x) / response)  # principal branch: phase error in (-pi, pi]
         return np.concatenate([error.real, error.imag])
 
@@ -354,7 +357,7 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
         rms_error_db=float(20 / math.log(10) * math.sqrt(np.mean(residual[:n] ** 2))),
         rms_error_deg=float(math.degrees(math.sqrt(np.mean(residual[n:] ** 2)))),
         residual_correlation=correlation, sigma_inflation=math.sqrt(inflation),
-        start=start, evaluations=int(solution.nfev))
+        start=start, evaluations=calls[0])
     _refuse_undetermined(result, omega)
     return result
 
