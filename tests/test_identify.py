@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
@@ -479,3 +481,29 @@ def test_written_spec_of_a_small_q_drive_names_the_ip_controller(tmp_path):
 def test_identify_has_help_text():
     result = runner.invoke(app, ["identify", "--help"])
     assert result.exit_code == 0 and "--with-lag" in result.stdout and "1 MiB" in result.stdout
+
+
+def test_spec_folder_is_checked_before_the_fit(tmp_path):
+    path = write_csv(tmp_path / "frf.csv", *measurement(points=100))
+    result = runner.invoke(app, ["identify", str(path), "-o", str(tmp_path / "no" / "spec.yaml")])
+    assert result.exit_code == 2 and "does not exist" in result.stderr and result.stdout == ""
+
+
+_CELLS = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=6),
+                   st.sampled_from(["", "1e400", "-0", "0x10", "1,5"]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(header=st.lists(st.sampled_from(["frequency_hz", "omega_rad_s", "magnitude_db", "magnitude", "phase_deg",
+                                        "real", "imag", "x", ""]), min_size=0, max_size=5),
+       cells=st.lists(st.lists(_CELLS, min_size=0, max_size=5), min_size=0, max_size=30),
+       delimiter=st.sampled_from([",", ";", "\t"]))
+def test_reader_raises_only_spec_errors(tmp_path_factory, header, cells, delimiter):
+    """Whatever the table holds, read_frf returns checked arrays or raises SpecError."""
+    path = tmp_path_factory.mktemp("frf") / "any.csv"
+    path.write_text("\n".join([delimiter.join(header)] + [delimiter.join(row) for row in cells]) + "\n")
+    try:
+        read = read_frf(path)
+    except SpecError:
+        return
+    assert read.points >= 20 and np.all(np.diff(read.omega) > 0) and np.all(np.isfinite(read.response))
