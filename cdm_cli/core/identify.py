@@ -174,6 +174,8 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
         raise UndeterminedParameter(f"the notch ({omega_a:.4g} rad/s) is not below the peak ({omega_r:.4g} rad/s)")
 
     # |G| w = h(w)/Jm for the undamped model without lag, h = |w_a^2 - w^2| / |w_r^2 - w^2|.
+    # Below the notch h -> q and |G| w -> 1/J, above the peak h -> 1 and |G| w -> 1/Jm:
+    # both asymptotes give Jm = h/(|G| w), and so does every point between, undamped.
     h = np.abs(omega_a**2 - omega**2) / np.abs(omega_r**2 - omega**2)
     away = (np.abs(log_w - math.log(omega_a)) > 0.2) & (np.abs(log_w - math.log(omega_r)) > 0.2)
     away &= omega < 4 * omega_r  # a torque lag bends the top of the band
@@ -196,10 +198,12 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
     right = _crossing(log_w, inertia, peak, +1, threshold)
     sides = [abs(x - math.log(omega_r)) for x in (left, right) if x is not None]
     width = omega_r * 2 * (math.exp(sum(sides) / len(sides)) - 1) if sides else 0.2 * omega_r
-    cs = fixed.get("cs", width * Jm * Jl / (Jm + Jl))
+    seen_damping = width * Jm * Jl / (Jm + Jl)
+    cs = fixed.get("cs", seen_damping)
 
     torque_lag, delay = fixed.get("torque_lag_s", 0.0), fixed.get("delay_s", 0.0)
-    mechanics = DrivePlant(Jm, Jl, Ks, cs=cs).frequency_response(omega)
+    # The damping the data show, even when cs is fixed: the ratio stays smooth through the features.
+    mechanics = DrivePlant(Jm, Jl, Ks, cs=seen_damping).frequency_response(omega)
     ratio = response / mechanics
     top = omega > 2 * omega_r
     if not np.any(top):
@@ -210,12 +214,11 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
         square = float(np.sum((rho**-2 - 1) * omega[top] ** 2) / np.sum(omega[top] ** 4))
         torque_lag = math.sqrt(square) if square > 0 else _SMALL_TIME / omega[-1]
     if with_delay and "delay_s" not in fixed:
-        # The phase left after the mechanics and the lag falls as -w Td; fitted through the origin.
-        phase = np.unwrap(np.angle(ratio))
-        phase -= 2 * math.pi * round(phase[0] / (2 * math.pi))
-        phase += np.arctan(omega * torque_lag)
-        delay = float(-np.sum(phase[top] * omega[top]) / np.sum(omega[top] ** 2))
-        delay = delay if delay > 0 else _SMALL_TIME / omega[-1]
+        # The phase left after the mechanics and the lag falls as -w Td. Its slope, not its level,
+        # gives Td: a whole turn lost while unwrapping through the features shifts only the level.
+        phase = np.unwrap(np.angle(ratio)) + np.arctan(omega * torque_lag)
+        slope = np.polyfit(omega[top], phase[top], 1)[0] if np.count_nonzero(top) > 2 else 0.0
+        delay = float(-slope) if slope < 0 else _SMALL_TIME / omega[-1]
     return Features(omega_a, omega_r, Jm, Jl, Ks, cs, torque_lag, delay)
 
 
