@@ -21,9 +21,11 @@ def identify_figure(curves, data: dict, path: Path) -> None:
     figure, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True,
                                 gridspec_kw={"height_ratios": [3, 1, 3, 1]})
     plant, fit = data["plant"], data["fit"]
+    extras = "".join(f", {label} {1e3 * data[part][key]:.3g} ms" for part, key, label in
+                     (("actuator", "torque_lag_s", "lag"), ("sensor", "delay_s", "delay")) if part in data)
     figure.suptitle(f"{data['source']}: Jm {plant['Jm']:.4g}, Jl {plant['Jl']:.4g} kg m^2, Ks {plant['Ks']:.4g} N m/rad, "
-                    f"cs {plant['cs']:.3g} N m s/rad\nrms error {fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg",
-                    fontsize=10)
+                    f"cs {plant['cs']:.3g} N m s/rad{extras}\n"
+                    f"rms error {fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg", fontsize=10)
     magnitude, mag_residual, phase, phase_residual = axes
     magnitude.semilogx(hz, 20 * np.log10(np.abs(curves.measured)), ".", markersize=3, label="measured")
     magnitude.semilogx(hz, 20 * np.log10(np.abs(curves.model)), label="fitted model")

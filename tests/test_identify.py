@@ -507,3 +507,20 @@ def test_reader_raises_only_spec_errors(tmp_path_factory, header, cells, delimit
     except SpecError:
         return
     assert read.points >= 20 and np.all(np.diff(read.omega) > 0) and np.all(np.isfinite(read.response))
+
+
+def test_fixed_values_from_the_command_line_reach_report_and_spec(tmp_path):
+    path = write_csv(tmp_path / "frf.csv", *measurement(seed=12, lag=LAG))
+    spec = tmp_path / "spec.yaml"
+    result = runner.invoke(app, ["identify", str(path), "--fix", "Jm=4.016e-3", "--fix", "torque_lag_s=5e-4",
+                                 "-f", "json", "-o", str(spec)])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["model"]["fixed"] == {"Jm": 4.016e-3, "torque_lag_s": 5e-4}
+    assert data["model"]["fitted"] == ["Jl", "Ks", "cs"] and data["model"]["with_lag"] is True
+    assert data["plant"]["Jm"] == 4.016e-3 and data["actuator"]["torque_lag_s"] == 5e-4
+    assert "Jm" not in data["uncertainty"]
+    text = spec.read_text()
+    assert "--fix Jm=0.004016 --fix torque_lag_s=0.0005" in text
+    assert re.search(r"^  Jm: 0\.004016 .*held by --fix$", text, re.M)
+    assert re.search(r"^  torque_lag_s: 0\.0005 .*held by --fix$", text, re.M)
