@@ -84,7 +84,8 @@ def identify(
         "Also draw the measured and fitted Bode plots with the residuals (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.identify import SYSTEMATIC_CORRELATION, fit_curves, fit_drive, systematic_note
+    from .core.identify import (SYSTEMATIC_CORRELATION, BadMeasurement, UndeterminedParameter, fit_curves,
+                                fit_drive, systematic_note)
     from .core.twomass import NOMINAL_GAMMA, q_lower_bound
     from .frf import parse_columns, read_frf
     from .report_identify import identified_spec, identify_tables, identify_to_dict
@@ -94,7 +95,10 @@ def identify(
     check_picture(plot)
     _check_spec_path(output, frf)
     measured = read_frf(frf, mapping)
-    fit = fit_drive(measured.omega, measured.response, with_lag, with_delay, fixed)
+    try:
+        fit = fit_drive(measured.omega, measured.response, with_lag, with_delay, fixed)
+    except (BadMeasurement, UndeterminedParameter) as exc:
+        raise type(exc)(f"{measured.source}: {exc}") from None
     data = identify_to_dict(fit, measured.source, float(measured.omega[0]), float(measured.omega[-1]))
     emit(data, format, None, identify_tables)
     if output is not None:

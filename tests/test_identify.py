@@ -524,3 +524,13 @@ def test_fixed_values_from_the_command_line_reach_report_and_spec(tmp_path):
     assert "--fix Jm=0.004016 --fix torque_lag_s=0.0005" in text
     assert re.search(r"^  Jm: 0\.004016 .*held by --fix$", text, re.M)
     assert re.search(r"^  torque_lag_s: 0\.0005 .*held by --fix$", text, re.M)
+
+
+def test_inverted_response_is_a_bad_measurement(tmp_path):
+    """Speed and torque of opposite sign conventions: G becomes -G, +90 deg at low frequency."""
+    omega, response = measurement(points=200, seed=13)
+    with pytest.raises(SpecError, match="looks inverted"):
+        fit_drive(omega, -response)
+    path = write_csv(tmp_path / "frf.csv", omega, -response)
+    result = runner.invoke(app, ["identify", str(path)])
+    assert result.exit_code == 2 and result.stderr.startswith(f"cdm: error: {path}: the phase below the notch")

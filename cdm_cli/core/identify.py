@@ -48,6 +48,10 @@ _SMALL_TIME = 0.05
 _LOG_RANGE = 25.0
 
 
+class BadMeasurement(SpecError):
+    """The response cannot be a measurement of the drive as given (exit 2)."""
+
+
 class UndeterminedParameter(InfeasibleDesign):
     """The measurement does not determine a parameter of the model (exit 3)."""
 
@@ -116,15 +120,15 @@ def _plant(values: Mapping[str, float]) -> DrivePlant:
 def check_measurement(omega: np.ndarray, response: np.ndarray) -> None:
     """The array checks the CSV reader makes with row numbers, for callers that pass arrays."""
     if omega.ndim != 1 or omega.shape != response.shape:
-        raise SpecError("the frequencies and the response must be 1-D arrays of one length")
+        raise BadMeasurement("the frequencies and the response must be 1-D arrays of one length")
     if len(omega) < MIN_POINTS:
-        raise SpecError(f"{len(omega)} points: identification needs at least {MIN_POINTS}")
+        raise BadMeasurement(f"{len(omega)} points: identification needs at least {MIN_POINTS}")
     if not (np.all(np.isfinite(omega)) and np.all(np.isfinite(response))):
-        raise SpecError("the frequencies and the response must be finite")
+        raise BadMeasurement("the frequencies and the response must be finite")
     if omega[0] <= 0 or np.any(np.diff(omega) <= 0):
-        raise SpecError("the frequencies must be positive and strictly increasing")
+        raise BadMeasurement("the frequencies must be positive and strictly increasing")
     if np.any(response == 0):
-        raise SpecError("the response must be non-zero at every frequency (its logarithm is fitted)")
+        raise BadMeasurement("the response must be non-zero at every frequency (its logarithm is fitted)")
 
 
 def _vertex(x: np.ndarray, y: np.ndarray, i: int) -> float:
@@ -172,6 +176,12 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
     omega_r = math.exp(_vertex(log_w, inertia, peak))
     if not omega_a < omega_r:
         raise UndeterminedParameter(f"the notch ({omega_a:.4g} rad/s) is not below the peak ({omega_r:.4g} rad/s)")
+
+    below = omega < omega_a / 2
+    # Far below the notch G = 1/(j w J): j G is positive real. A negative one is a sign slip.
+    if np.count_nonzero(below) >= 3 and np.mean((1j * response[below] / np.abs(response[below])).real) < 0:
+        raise BadMeasurement("the phase below the notch is near +90 deg, not -90 deg: the response looks inverted; "
+                        "it must be motor speed over torque command, with speed and torque of one sign convention")
 
     # |G| w = h(w)/Jm for the undamped model without lag, h = |w_a^2 - w^2| / |w_r^2 - w^2|.
     # Below the notch h -> q and |G| w -> 1/J, above the peak h -> 1 and |G| w -> 1/Jm:
