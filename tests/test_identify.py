@@ -534,3 +534,12 @@ def test_inverted_response_is_a_bad_measurement(tmp_path):
     path = write_csv(tmp_path / "frf.csv", omega, -response)
     result = runner.invoke(app, ["identify", str(path)])
     assert result.exit_code == 2 and result.stderr.startswith(f"cdm: error: {path}: the phase below the notch")
+
+
+def test_the_readme_sweep_gives_back_its_drive():
+    """specs/drive-frf.csv (its header names the drive it was made from): as the README says,
+    every fitted and derived value lies within 2 of its stated sigma."""
+    read = read_frf(Path(__file__).resolve().parent.parent / "specs" / "drive-frf.csv")
+    fit = fit_drive(read.omega, read.response, with_lag=True, with_delay=True)
+    for name, z in normalized_errors(fit, true_values(LAG, DELAY)).items():
+        assert abs(z) < 2, (name, z)
