@@ -18,7 +18,7 @@ IDENTIFY_EXIT_CODES = (
     "Exit codes: 0 identified; 1 identified, but the model misses the data by more than 2 dB or 13 deg rms "
     "(the report and spec are still written); 2 bad command line or bad measurement file (with its line "
     "and column); 3 the data do not determine a parameter (no notch or peak inside the band, or a 1-sigma "
-    "relative error over 50 %): fix it or widen the sweep."
+    "relative error over 50 %): fix it or widen the sweep; 4 internal consistency check failed (a bug)."
 )
 
 
@@ -71,10 +71,10 @@ def identify(
     with_lag: Annotated[bool, typer.Option("--with-lag", help="Also fit the torque loop as 1/(T s + 1).")] = False,
     with_delay: Annotated[bool, typer.Option("--with-delay", help="Also fit a measurement delay e^(-s Td).")] = False,
     fix: Annotated[Optional[list[str]], typer.Option(
-        "--fix", help="Hold a parameter at a known value, e.g. Jm=4.016e-3 (repeatable): Jm, Jl, Ks, cs, "
+        "--fix", metavar="NAME=VALUE", help="Hold a parameter at a known value, e.g. Jm=4.016e-3 (repeatable): Jm, Jl, Ks, cs, "
         "torque_lag_s, delay_s, in SI units.")] = None,
     columns: Annotated[Optional[str], typer.Option(
-        "--columns", help="Map other column names, e.g. Freq=frequency_hz,Gain=magnitude_db,Phase=phase_deg; "
+        "--columns", metavar="NAME=ACCEPTED,...", help="Map other column names, e.g. Freq=frequency_hz,Gain=magnitude_db,Phase=phase_deg; "
         "NAME=skip ignores a column.")] = None,
     format: FormatOption = Format.table,
     output: Annotated[Optional[Path], typer.Option(
