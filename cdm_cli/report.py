@@ -584,7 +584,7 @@ def solve_to_dict(name: str | None, result) -> dict[str, Any]:
                       "full_order": s.full_order},
         "solutions": [
             {"tau": x.tau, "controller": x.controller, "coefficients": list(x.coefficients), "gamma": list(x.gamma),
-             "stable": x.stable, "prefilter_Ba": x.prefilter}
+             "stable": x.stable, "prefilter_Ba": x.prefilter, "sign": x.sign}
             for x in result.solutions
         ],
         "rejected": list(result.rejected),
@@ -600,7 +600,11 @@ def solve_tables(d: dict[str, Any]) -> list:
                                                   if s["full_order"] else ""))]
     rows = [{"tau": x["tau"], **x["controller"], "stable": x["stable"], "Ba": x["prefilter_Ba"], "gamma": x["gamma"]}
             for x in d["solutions"]]
-    return head + rows_table("solutions", rows) + [Text("rejected: " + r) for r in d["rejected"]]
+    flipped = [f"tau = {x['tau']:.6g}: every coefficient of Ac Ap + Bc Bp is negative, a sign choice (the same "
+               "controller as -Ac, -Bc); coefficients and gamma are of -(Ac Ap + Bc Bp), Ba of Ac Ap + Bc Bp"
+               for x in d["solutions"] if x["sign"] < 0]
+    return (head + rows_table("solutions", rows) + [Text("note: " + f) for f in flipped]
+            + [Text("rejected: " + r) for r in d["rejected"]])
 
 
 def loop_to_dict(name: str | None, result) -> dict[str, Any]:

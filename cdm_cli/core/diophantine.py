@@ -9,18 +9,25 @@ depends on at most one nonlinear parameter p:
   - p = 1/gamma_i when gamma_i is `free` (tau given): u_k carries p^(k-i) for k > i;
   - no p when tau is given and every ratio assigned: a linear system.
 For fixed p the conditions [M, -u(p)] [x; a_0] = -c are linear (when no
-coefficient is fixed the scale is free: a_0 := 1 and M x = u(p)). With more
-equations than linear unknowns, every full-size row minor of the augmented
-matrix vanishes at a solution. Only the column u(p) depends on p, so each
-minor is a polynomial in p whose coefficients are the cofactors of that
-column: its positive real roots are the candidates (for the two-mass m-IPD
-plant this is eq. (32)). Each candidate is solved and kept only if the whole
-system holds to 1e-9; nothing is ever least-squared silently.
+coefficient is fixed the scale is free: a_0 := 1 and M x = u(p)). They hold iff
+u(p) lies in the column space of [M, c] (of M when homogeneous): n^T u(p) = 0 for
+every left null vector n, one polynomial in p each. Their positive real roots are
+the candidates (for the two-mass m-IPD plant this is eq. (32)).
+
+Units. A change of time unit multiplies row k by T^k, a change of gain unit a
+column by a constant. So the rows are first put in the time unit omega_0 fitted
+to the plant (tau becomes tau omega_0) and the columns are equilibrated; each
+candidate is then polished by Gauss-Newton on the whole system and kept only if
+every equation holds to 1e-9 relative to the size of its terms. Nothing is ever
+least-squared silently, and no threshold is in absolute units.
+
+Sign. a = a_0 u(p) with u > 0, so every coefficient has the sign of a_0. A
+negative a_0 (Ac = l1 s + 1 where l1 s - 1 was meant) is the same controller
+Bc/Ac and the same roots: the closed loop is reported as -P, with sign = -1.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from typing import Sequence, Union
 
@@ -30,7 +37,9 @@ from ..errors import InfeasibleDesign
 from .ratios import characteristic_ratios, is_hurwitz, time_constant
 
 Coefficient = Union[float, str]
-_RESIDUAL = 1e-9
+_RESIDUAL = 1e-9  # largest residual of an equation, relative to the size of its terms
+_RANK = 1e-11  # singular values below this fraction of the largest count as zero (equilibrated)
+_CHECK = 1e-7  # the rebuilt closed loop must carry the assigned ratios to this relative accuracy
 
 
 @dataclass(frozen=True)
@@ -38,11 +47,12 @@ class Solution:
     parameter: float | None  # tau or 1/gamma_i found, None when none was unknown
     tau: float
     controller: dict[str, float]
-    coefficients: tuple[float, ...]  # closed loop, highest first
+    coefficients: tuple[float, ...]  # closed loop P, highest first, sign normalized: every one > 0
     gamma: tuple[float, ...]
     stable: bool
-    prefilter: float | None  # B_a = P(0)/B_p(0) for zero steady-state error
-    positive: bool  # every closed-loop coefficient > 0
+    prefilter: float | None  # B_a = (A_c A_p + B_c B_p)(0)/B_p(0) for zero steady-state error
+    positive: bool  # every coefficient of P > 0 (always, after the sign normalization)
+    sign: int = 1  # A_c A_p + B_c B_p = sign * P
 
 
 @dataclass(frozen=True)
@@ -131,67 +141,209 @@ def _target_column(degree: int, gamma: Sequence[float | None], tau: float | None
     return coefficient, exponent, parameter
 
 
-def _augmented(m: np.ndarray, c: np.ndarray, u: np.ndarray, homogeneous: bool):
-    """The linear system in y and its augmented matrix [A | rhs]; u fills the one column that depends on p.
+def _time_scale(m: np.ndarray, c: np.ndarray, tau: float | None) -> float:
+    """omega_0 that balances the rows: log|[M c]_kj| = o_j - k log omega_0, least squares over the nonzero entries.
 
-    Non-homogeneous: [M, -u] [x; a0] = -c. Homogeneous (no fixed coefficient, so the scale is
-    free): a0 := 1 and M x = u.
+    A new time unit multiplies row k by T^k and a new gain unit a column by a constant, so omega_0 follows
+    both exactly. Without any slope information (monomial plants) the given tau sets the unit.
     """
-    if homogeneous:
-        return m, u, np.column_stack((m, u))
-    system = np.column_stack((m, -u))
-    return system, -c, np.column_stack((system, -c))
+    augmented = np.column_stack((m, c))
+    rows, cols = np.nonzero(augmented)
+    design = np.zeros((rows.size, augmented.shape[1] + 1))
+    design[np.arange(rows.size), cols] = 1.0
+    design[:, -1] = -rows
+    if rows.size == 0 or np.linalg.matrix_rank(design) < np.linalg.matrix_rank(design[:, :-1]) + 1:
+        return 1.0 / tau if tau else 1.0
+    fit = np.linalg.lstsq(design, np.log(np.abs(augmented[rows, cols])), rcond=None)[0]
+    return float(np.exp(fit[-1]))
 
 
-def _consistency_polynomials(m, c, coefficient, exponent, homogeneous: bool):
-    """Every full-size row minor of the augmented matrix as a polynomial in p (ascending).
+def _scaled_lstsq(a: np.ndarray, b: np.ndarray, row_size: np.ndarray | None = None):
+    """a y = b by least squares on the equilibrated system; returns y and min/max singular value.
 
-    Only the column of u depends on p, and it is linear in u_k = coefficient_k p^exponent_k,
-    so each minor is sum_k u_k * cofactor_k: the cofactors are its coefficients.
+    Rows are divided by row_size (the size of their terms) when given, else [a | b] is equilibrated by
+    Ruiz's iteration (scaling b is scaling y): the unknowns may differ by many orders of magnitude.
     """
-    _, _, template = _augmented(m, c, np.zeros(m.shape[0]), homogeneous)
-    column = m.shape[1]  # where u sits, in both forms
-    sign_u = 1.0 if homogeneous else -1.0
-    size = template.shape[1]
-    polynomials = []
-    for rows in itertools.combinations(range(template.shape[0]), size):
-        rows = list(rows)
-        poly = np.zeros(exponent.max() + 1)
-        for position, k in enumerate(rows):
-            minor = np.delete(template[rows][np.arange(size) != position], column, axis=1)
-            cofactor = (-1) ** (position + column) * (np.linalg.det(minor) if minor.size else 1.0)
-            poly[exponent[k]] += sign_u * coefficient[k] * cofactor
-        if np.any(np.abs(poly) > 1e-12 * max(1.0, np.max(np.abs(poly)))):
-            polynomials.append(poly)
-        if len(polynomials) >= 6:
+    if row_size is not None:
+        w, d, db = 1.0 / np.where(row_size > 0, row_size, 1.0), np.ones(a.shape[1]), 1.0
+    else:
+        w, d = _ruiz(np.column_stack((a, b)))
+        d, db = d[:-1], d[-1]
+    aw = a * w[:, None] * d
+    norms = np.linalg.norm(aw, axis=0)
+    d = d / np.where(norms > 0, norms, 1.0)
+    aw = a * w[:, None] * d
+    z, *_ = np.linalg.lstsq(aw, b * w * db, rcond=None)
+    singular = np.linalg.svd(aw, compute_uv=False)
+    spread = float(singular[-1] / singular[0]) if singular.size and singular[0] > 0 else 0.0
+    if a.shape[0] < a.shape[1]:
+        spread = 0.0
+    return z * d / db, spread
+
+
+def _ruiz(a: np.ndarray, sweeps: int = 30):
+    """Row and column scales r, d with every row and column of diag(r) a diag(d) of largest entry ~1."""
+    r, d = np.ones(a.shape[0]), np.ones(a.shape[1])
+    for _ in range(sweeps):
+        scaled = np.abs(a * r[:, None] * d)
+        rows, cols = scaled.max(axis=1), scaled.max(axis=0)
+        if np.all(np.abs(rows[rows > 0] - 1) < 1e-3) and np.all(np.abs(cols[cols > 0] - 1) < 1e-3):
             break
-    return polynomials
+        r /= np.sqrt(np.where(rows > 0, rows, 1.0))
+        d /= np.sqrt(np.where(cols > 0, cols, 1.0))
+    return r, d
 
 
-def _solve_linear(system, rhs):
-    """system y = rhs: the exact solution when consistent and unique, else None and why."""
-    solution, _, rank, _ = np.linalg.lstsq(system, rhs, rcond=None)
-    scale = max(1.0, np.max(np.abs(rhs)), np.max(np.abs(system @ solution)))
-    residual = np.max(np.abs(system @ solution - rhs)) / scale
-    if rank < system.shape[1]:
-        return None, "the coefficient equations do not fix every unknown (rank deficient)"
-    if residual > _RESIDUAL:
-        return None, f"the coefficient equations are inconsistent (residual {residual:.2g})"
-    return solution, None
+def _left_null(a: np.ndarray) -> np.ndarray:
+    """Columns spanning {n : n^T a = 0} of an equilibrated matrix."""
+    if a.shape[1] == 0:
+        return np.eye(a.shape[0])
+    u, singular, _ = np.linalg.svd(a, full_matrices=True)
+    rank = int(np.sum(singular > _RANK * singular[0])) if singular.size and singular[0] > 0 else 0
+    return u[:, rank:]
 
 
-def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], bc: Sequence[Coefficient],
-          gamma: Sequence[float | None], tau: float | None = None) -> SolveResult:
-    """Every real solution of A_c A_p + B_c B_p = a_0 u(p) with the assigned ratios (module docstring)."""
-    m, c, names = closed_loop_affine(ap, bp, ac, bc)
-    degree = m.shape[0] - 1
-    if len(gamma) != degree - 1:
-        raise InfeasibleDesign(f"the closed loop has degree {degree}, so it has {degree - 1} ratios; "
-                               f"gamma lists {len(gamma)}")
-    coefficient, exponent, parameter = _target_column(degree, gamma, tau)
-    homogeneous = not c.any()  # no fixed coefficient: the scale is free, a0 := 1
-    unknowns = names + ([] if homogeneous else ["a0"]) + ([parameter] if parameter else [])
-    equations = degree + 1
+def _equilibrated(m: np.ndarray, c: np.ndarray):
+    """Row weights and column scales with every row and column of [M c] of largest entry ~1 (Ruiz)."""
+    return _ruiz(np.column_stack((m, c)))
+
+
+def _candidates(m, c, coefficient, exponent, homogeneous: bool) -> list[float]:
+    """Positive real p with u(p) in the column space of [M c] (of M when homogeneous): roots of n^T u(p)."""
+    r, col = _equilibrated(m, c)
+    basis = (m * r[:, None]) * col[:-1] if homogeneous else np.column_stack((m, c)) * r[:, None] * col
+    weights = r * coefficient
+    roots: list[float] = []
+    for n in _left_null(basis).T:
+        poly, scale = np.zeros(exponent.max() + 1), np.zeros(exponent.max() + 1)
+        np.add.at(poly, exponent, n * weights)
+        np.maximum.at(scale, exponent, np.abs(weights))
+        poly[np.abs(poly) <= 1e-12 * scale] = 0.0  # rounding in n, not a term (it made roots near 0)
+        if np.max(np.abs(poly)) <= 1e-12 * np.max(np.abs(weights)):
+            continue  # this condition does not involve p
+        high_first = np.trim_zeros(poly[::-1], "f")
+        if high_first.size < 2:
+            continue
+        found = np.roots(high_first)
+        roots.extend(float(x) for x in found[(np.abs(found.imag) <= 1e-6 * np.abs(found)) & (found.real > 0)].real)
+    return sorted(roots)
+
+
+def _target(coefficient, exponent, p):
+    if p is None:
+        return coefficient, np.zeros_like(coefficient)
+    return coefficient * p**exponent, coefficient * exponent * p ** np.maximum(exponent - 1, 0)
+
+
+@dataclass(frozen=True)
+class _Refined:
+    x: np.ndarray
+    a0: float
+    p: float | None
+    residual: float  # max over equations of |residual| / size of its terms
+    spread: float  # min/max singular value of the equilibrated linear part
+
+
+def _refine(m, c, coefficient, exponent, homogeneous: bool, p: float | None) -> _Refined:
+    """The linear solution at p, then Gauss-Newton on M x + c = a0 u(p) in (x, a0, p), rows weighted by
+    the size of their terms, columns equilibrated."""
+    n = m.shape[1]
+
+    def linear(p):
+        u, du = _target(coefficient, exponent, p)
+        return (m, u) if homogeneous else (np.column_stack((m, -u)), -c)
+
+    def evaluate(y, p):
+        x, a0 = (y, 1.0) if homogeneous else (y[:n], y[n])
+        u, du = _target(coefficient, exponent, p)
+        f = m @ x + c - a0 * u
+        size = np.abs(m) @ np.abs(x) + np.abs(c) + abs(a0) * np.abs(u)
+        return f, size, a0, du
+
+    def measure(f, size):
+        active = size > 0
+        return float(np.max(np.abs(f[active]) / size[active])) if active.any() else 0.0
+
+    system, rhs = linear(p)
+    y, _ = _scaled_lstsq(system, rhs)
+    f, size, a0, du = evaluate(y, p)
+    best = measure(f, size)
+    for _ in range(60 if p is not None else 3):
+        if best < 1e-15 or not np.all(np.isfinite(y)):
+            break
+        system, _ = linear(p)
+        jacobian = system if p is None else np.column_stack((system, -a0 * du))
+        step, _ = _scaled_lstsq(jacobian, -f, row_size=np.where(size > 0, size, 1.0))
+        for _ in range(12):  # halve the step until the relative residual falls
+            y_new = y + step[: y.size]
+            p_new = p if p is None else p + step[-1]
+            if p_new is None or p_new > 0:
+                f_new, size_new, a0_new, du_new = evaluate(y_new, p_new)
+                value = measure(f_new, size_new)
+                if value < best:
+                    break
+            step = step / 2
+        else:
+            break
+        y, p, f, size, a0, du, best = y_new, p_new, f_new, size_new, a0_new, du_new, value
+    system, _ = linear(p)
+    _, spread = _scaled_lstsq(system, np.zeros(system.shape[0]), row_size=np.where(size > 0, size, 1.0))
+    return _Refined(y if homogeneous else y[:n], a0, p, best, spread)
+
+
+def _fixed_relations(m: np.ndarray, c: np.ndarray) -> list[str]:
+    """What the plant and the fixed controller coefficients force, whatever the unknowns: coefficients
+    a_k with a zero row of M, and the linear relations n^T a = n^T c (n^T M = 0) among the others."""
+    fixed = [k for k in range(m.shape[0]) if not m[k].any()]
+    out = []
+    if fixed:
+        out.append("the plant and the fixed controller coefficients fix "
+                   + ", ".join(f"a{k} = {c[k]:.6g}" for k in reversed(fixed)))
+    free_rows = [k for k in range(m.shape[0]) if m[k].any()]
+    if not free_rows:
+        return out
+    r, col = _equilibrated(m[free_rows], c[free_rows])
+    null = _left_null(m[free_rows] * r[:, None] * col[:-1]).T * r  # back to the unscaled rows
+    for n in _reduced(null):
+        terms = [(n[i], free_rows[i]) for i in np.flatnonzero(np.abs(n) > 1e-12 * np.max(np.abs(n)))]
+        value = float(n @ c[free_rows])
+        if len(terms) == 2 and value == 0:
+            (p, i), (q, j) = terms
+            out.append(f"a{j}/a{i} = {-p / q:.6g} whatever the unknowns")
+        else:
+            out.append(f"{_combination(terms)} = {value:.6g} whatever the unknowns")
+    return out
+
+
+def _combination(terms: list[tuple[float, int]]) -> str:
+    """8 a6 - 3 a5 + a3, highest power first."""
+    text = ""
+    for w, k in sorted(terms, key=lambda t: -t[1]):
+        size = "" if abs(abs(w) - 1) < 1e-12 else f"{abs(w):.6g} "
+        text += (("-" if w < 0 else "") if not text else (" - " if w < 0 else " + ")) + f"{size}a{k}"
+    return text
+
+
+def _reduced(null: np.ndarray) -> np.ndarray:
+    """Reduced row echelon form of the rows of `null`: each relation then involves few coefficients."""
+    a = np.array(null, dtype=float)
+    row = 0
+    for column in range(a.shape[1]):
+        if row >= a.shape[0]:
+            break
+        pivot = row + int(np.argmax(np.abs(a[row:, column])))
+        if abs(a[pivot, column]) <= 1e-10 * max(1.0, np.max(np.abs(a))):
+            continue
+        a[[row, pivot]] = a[[pivot, row]]
+        a[row] /= a[row, column]
+        for other in range(a.shape[0]):
+            if other != row:
+                a[other] -= a[other, column] * a[row]
+        row += 1
+    return a[:row]
+
+
+def _structure(ac, bc, ap, unknowns: list[str], equations: int, parameter: str | None) -> Structure:
     excess = equations - len(unknowns)
     kind = "determined" if excess == 0 else ("over-determined" if excess > 0 else "under-determined")
     detail = {
@@ -203,49 +355,145 @@ def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], b
     # so that M is the Sylvester matrix of A_p and B_p: the pole-placement case.
     full_order = (len(ac) == len(bc) == len(ap) - 1 and all(isinstance(x, str) for x in bc)
                   and all(isinstance(x, str) for x in ac[1:]))
-    structure = Structure(equations, unknowns, kind, detail, bool(full_order))
-    if kind == "under-determined":
-        raise InfeasibleDesign(f"under-determined: {detail} (unknowns {', '.join(unknowns)}; {equations} equations)")
+    return Structure(equations, unknowns, kind, detail, bool(full_order))
 
-    candidates: list[float | None]
-    if parameter is None:
-        candidates = [None]
-    else:
-        roots: list[float] = []
-        for poly in _consistency_polynomials(m, c, coefficient, exponent, homogeneous):
-            high_first = np.trim_zeros(poly[::-1], "f")
-            r = np.roots(high_first) if high_first.size > 1 else np.array([])
-            for x in r[(np.abs(r.imag) <= 1e-8 * np.maximum(1.0, np.abs(r))) & (r.real > 0)].real:
-                slope = np.polyder(high_first)
-                for _ in range(3):  # Newton polishes the companion-matrix root
-                    d = np.polyval(slope, x)
-                    x = x - np.polyval(high_first, x) / d if d else x
-                roots.append(float(x))
-        candidates = sorted(set(round(x, 12) for x in roots))
-        if not candidates:
-            raise InfeasibleDesign(f"no positive real {parameter} makes the coefficient equations consistent")
 
-    solutions, rejected = [], []
+def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], bc: Sequence[Coefficient],
+          gamma: Sequence[float | None], tau: float | None = None) -> SolveResult:
+    """Every real solution of A_c A_p + B_c B_p = a_0 u(p) with the assigned ratios (module docstring).
+
+    No exact solution raises InfeasibleDesign saying what the structure forces (which coefficients the
+    plant and the fixed controller coefficients fix, and the tau or ratio that would agree with them).
+    """
+    result, m, c, reasons = _solve(ap, bp, ac, bc, gamma, tau)
+    if result.solutions:
+        return result
+    raise InfeasibleDesign(_explain(ap, bp, ac, bc, gamma, tau, m, c, reasons))
+
+
+def _solve(ap, bp, ac, bc, gamma, tau):
+    m, c, names = closed_loop_affine(ap, bp, ac, bc)
+    if not (np.all(np.isfinite(m)) and np.all(np.isfinite(c))):
+        raise InfeasibleDesign("the plant coefficients leave floating point (non-finite products)")
+    degree = m.shape[0] - 1
+    if len(gamma) != degree - 1:
+        raise InfeasibleDesign(f"the closed loop has degree {degree}, so it has {degree - 1} ratios; "
+                               f"gamma lists {len(gamma)}")
+    omega0 = _time_scale(m, c, tau)
+    powers = omega0 ** np.arange(degree + 1)
+    if not (np.all(np.isfinite(powers)) and np.all(powers > 0)):
+        raise InfeasibleDesign(f"the plant's time scale {omega0:.3g} rad/s leaves floating point at degree {degree}")
+    ms, cs = m * powers[:, None], c * powers  # rows in the time unit 1/omega_0
+    coefficient, exponent, parameter = _target_column(degree, gamma, None if tau is None else tau * omega0)
+    homogeneous = not c.any()  # no fixed coefficient: the scale is free, a0 := 1
+    unknowns = names + ([] if homogeneous else ["a0"]) + ([parameter] if parameter else [])
+    structure = _structure(ac, bc, ap, unknowns, degree + 1, parameter)
+    if structure.kind == "under-determined":
+        raise InfeasibleDesign(f"under-determined: {structure.detail} (unknowns {', '.join(unknowns)}; "
+                               f"{structure.equations} equations)")
+
+    candidates = [None] if parameter is None else _candidates(ms, cs, coefficient, exponent, homogeneous)
+    unit = omega0 if parameter == "tau" else 1.0  # p in the scaled rows = p * unit
+    refined: list[_Refined] = []
     for p in candidates:
-        u = coefficient * (1.0 if p is None else p**exponent)
-        system, rhs, _ = _augmented(m, c, u, homogeneous)
-        y, why = _solve_linear(system, rhs)
+        r = _refine(ms, cs, coefficient, exponent, homogeneous, p)
+        if all(r.p is None or abs(r.p - other.p) > 1e-9 * abs(r.p) for other in refined):
+            refined.append(r)
+    if parameter is not None and not refined:
+        return SolveResult(structure, (), ()), m, c, [f"no positive real {parameter} makes the coefficient "
+                                                      "equations consistent"]
+    solutions, rejected = [], []
+    bp0 = float(np.asarray(bp, float)[-1])
+    assigned = [(i, g) for i, g in enumerate(gamma) if g is not None]
+    for r in sorted(refined, key=lambda r: -1.0 if r.p is None else r.p):
+        p = None if r.p is None else r.p / unit
         label = "" if p is None else f"{parameter} = {p:.10g}: "
-        if y is None:
-            rejected.append(label + why)
+        if r.spread < _RANK:
+            rejected.append(label + "the coefficient equations do not fix every unknown (rank deficient)")
             continue
-        x = y if homogeneous else y[:-1]
-        closed = (m @ x + c)[::-1]
-        positive = bool(np.all(closed > 0))
-        if not positive:
-            rejected.append(label + "gives non-positive closed-loop coefficients, so no ratios exist")
+        if r.residual > _RESIDUAL:
+            rejected.append(label + f"the coefficient equations are inconsistent (relative residual {r.residual:.2g})")
             continue
-        bp0 = float(np.asarray(bp, float)[-1])
+        if r.a0 == 0:
+            rejected.append(label + "the closed loop vanishes (a0 = 0)")
+            continue
+        actual = (m @ r.x + c)[::-1]  # A_c A_p + B_c B_p in the plant's own units
+        sign = 1 if r.a0 > 0 else -1
+        closed = sign * actual
+        if not np.all(closed > 0):
+            rejected.append(label + "gives closed-loop coefficients of both signs, so no ratios exist")
+            continue
+        ratios = characteristic_ratios(closed)
+        tau_found = time_constant(closed)
+        off = [abs(ratios[i] / g - 1) for i, g in assigned] + ([abs(tau_found / tau - 1)] if tau else [])
+        if off and max(off) > _CHECK:
+            rejected.append(label + f"the rebuilt closed loop misses the assignment by {max(off):.2g} (accuracy lost)")
+            continue
         solutions.append(Solution(
-            parameter=p, tau=time_constant(closed), controller=dict(zip(names, map(float, x))),
-            coefficients=tuple(float(v) for v in closed), gamma=tuple(float(g) for g in characteristic_ratios(closed)),
-            stable=is_hurwitz(closed), prefilter=float(closed[-1] / bp0) if bp0 != 0 else None, positive=positive,
+            parameter=p, tau=tau_found, controller=dict(zip(names, map(float, r.x))),
+            coefficients=tuple(float(v) for v in closed), gamma=tuple(float(g) for g in ratios),
+            stable=is_hurwitz(closed), prefilter=float(actual[-1] / bp0) if bp0 != 0 else None, positive=True,
+            sign=sign,
         ))
-    if not solutions:
-        raise InfeasibleDesign("no exact solution: " + "; ".join(rejected))
-    return SolveResult(structure, tuple(solutions), tuple(rejected))
+    return SolveResult(structure, tuple(solutions), tuple(rejected)), m, c, rejected
+
+
+def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
+    """Why no exact solution exists: what the structure fixes, and the tau or ratio that agrees with it.
+
+    Every tau or ratio suggested is one that was solved for and checked, never an estimate.
+    """
+    facts = "; ".join(_fixed_relations(m, c))
+    free = [i for i, g in enumerate(gamma) if g is None]
+    hints = []
+    if tau is not None and not free:
+        implied = _quiet(ap, bp, ac, bc, gamma, None)
+        if implied:
+            taus = ", ".join(f"{s.tau:.12g}" for s in implied)
+            facts += (", so " if facts else "with these ratios ") + (
+                f"tau = {taus}" if len(implied) == 1 else f"tau is one of {taus}")
+            hints.append(f"give `tau: {implied[0].tau:.12g}`")
+        for i in range(len(gamma)):
+            opened = list(gamma)
+            opened[i] = None
+            found = _quiet(ap, bp, ac, bc, opened, tau)
+            if found:
+                verdict = "" if found[0].stable else ", unstable"
+                hints.append(f"free gamma_{i + 1} (then {found[0].gamma[i]:.6g}{verdict})")
+        if not hints:
+            hints.append("make another controller coefficient a name")
+    elif tau is None:
+        forced = _pairs(m, c, gamma)
+        facts = "; ".join(([facts] if facts else []) + forced)
+        hints.append("free a ratio (with tau given) or make another controller coefficient a name")
+    else:
+        hints.append(f"no positive gamma_{free[0] + 1} agrees with them at tau = {tau:.6g}: change tau, or make "
+                     "another controller coefficient a name")
+    text = "no exact solution" + (": " + facts if facts else "")
+    text += ("; " if facts else ": ") + " or ".join(hints)
+    if facts:  # the structure says why; the residuals of each candidate add nothing
+        reasons = [r for r in reasons if "inconsistent" not in r and "no positive real" not in r]
+    return text + (" (" + "; ".join(reasons) + ")" if reasons else "")
+
+
+def _quiet(ap, bp, ac, bc, gamma, tau) -> tuple[Solution, ...]:
+    try:
+        return _solve(ap, bp, ac, bc, gamma, tau)[0].solutions
+    except InfeasibleDesign:
+        return ()
+
+
+def _pairs(m: np.ndarray, c: np.ndarray, gamma) -> list[str]:
+    """The tau that each pair of consecutive fixed coefficients forces: a_j/a_i = tau^(j-i) u_j(1)/u_i(1),
+    with u from (A.8)."""
+    fixed = [k for k in range(m.shape[0]) if not m[k].any()]
+    out = [f"a{k} = 0 is fixed, so the ratios do not exist" for k in fixed if c[k] == 0]
+    fixed = [k for k in fixed if c[k] != 0]
+    coefficient, _, _ = _target_column(m.shape[0] - 1, gamma, 1.0)
+    for i, j in zip(fixed, fixed[1:]):
+        if c[i] * c[j] < 0:
+            out.append(f"a{j} and a{i} have opposite signs, so no closed loop with positive ratios has them")
+        else:
+            forced = (c[j] / c[i] * coefficient[i] / coefficient[j]) ** (1.0 / (j - i))
+            out.append(f"a{j} and a{i} force tau = {forced:.6g}")
+    return out
