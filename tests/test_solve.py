@@ -36,19 +36,36 @@ def test_pid_example_of_paper_001():
     assert data["structure"]["kind"] == "over-determined"
 
 
-@pytest.mark.parametrize("q", [0.3, 0.6, 0.9])
+# tau1 of (32) against the admissible range (tau_min, tau_max) of (30)-(31) for the nominal ratios
+# (1.6246, 6.8819): inside it a0 > 0; above it a0 < 0 in (29), every coefficient negative.
+TAU1_SIGN = {0.3: 1, 0.6: -1, 0.9: -1}
+
+
+@pytest.mark.parametrize("q", sorted(TAU1_SIGN))
 def test_two_mass_as_a_general_plant_reproduces_tau1_and_tau2(q):
-    """The consistency condition is (32): tau2 gives the gains of cdm design, tau1 has a0 < 0 and is dropped."""
-    result = solve([q, 0, 1, 0], [1, 0, 1], ["Td", 1, 0], ["Kd", "Kp", "Ki"], [2.5, 2, 2, 2])
+    """The consistency condition is (32), so solve finds both of its roots, and nothing else.
+
+    tau2 gives the gains of cdm design. tau1 is a solution too: at q = 0.3 it is admissible (a0 > 0,
+    "tau1 is admissible too" in design), at q = 0.6 and 0.9 it lies above tau_max, so a0 = Ki < 0 in (29)
+    and every coefficient is negative: the same controller Bc/Ac and the same roots as -P, reported with
+    sign -1. Either way the rebuilt A_c A_p + B_c B_p carries the nominal ratios and tau1.
+    """
     design = design_mipd(TwoMassPlant.from_q(q))
-    taus = [s.tau for s in result.solutions]
-    assert any(t == pytest.approx(design.tau.tau2, rel=1e-9) for t in taus)
-    chosen = next(s for s in result.solutions if s.tau == pytest.approx(design.tau.tau2, rel=1e-9))
+    result = solve([q, 0, 1, 0], [1, 0, 1], ["Td", 1, 0], ["Kd", "Kp", "Ki"], [2.5, 2, 2, 2])
+    assert not result.rejected
+    fast, slow = result.solutions  # sorted by tau
+    assert fast.tau == pytest.approx(design.tau.tau2, rel=1e-12) and fast.sign == 1
     for name in ("Kp", "Ki", "Kd", "Td"):
-        assert chosen.controller[name] == pytest.approx(float(getattr(design.gains, name)), rel=1e-9)
-    tau1_found = any(t == pytest.approx(design.tau.tau1, rel=1e-9) for t in taus)
-    tau1_rejected = any(f"{design.tau.tau1:.6g}"[:5] in r for r in result.rejected)
-    assert tau1_found or tau1_rejected
+        assert fast.controller[name] == pytest.approx(float(getattr(design.gains, name)), rel=1e-10)
+    assert slow.tau == pytest.approx(design.tau.tau1, rel=1e-12)
+    assert slow.sign == TAU1_SIGN[q]
+    assert (design.tau.tau_min < design.tau.tau1 < design.tau.tau_max) == (TAU1_SIGN[q] == 1)
+    k = slow.controller
+    rebuilt = np.polyadd(np.polymul([k["Td"], 1, 0], [q, 0, 1, 0]), np.polymul([k["Kd"], k["Kp"], k["Ki"]], [1, 0, 1]))
+    assert np.sign(rebuilt).tolist() == [TAU1_SIGN[q]] * 6 and np.sign(k["Ki"]) == TAU1_SIGN[q]
+    np.testing.assert_allclose(characteristic_ratios(rebuilt), [2.5, 2, 2, 2], rtol=1e-10)
+    assert time_constant(rebuilt) == pytest.approx(design.tau.tau1, rel=1e-10)
+    np.testing.assert_allclose(slow.coefficients, TAU1_SIGN[q] * rebuilt, rtol=1e-12)
 
 
 @settings(max_examples=60, deadline=None)
@@ -91,13 +108,161 @@ def test_full_order_pole_placement_through_the_sylvester_matrix():
 
 
 def test_under_determined_and_inconsistent_requests_exit_3(tmp_path):
+    """(l2 s^2 + l1 s)(s^4 + 3s^3 + 3s^2 + s) + k2 s^2 + k1 s + k0: a6 = l2, a5 = 3 l2 + l1,
+    a4 = 3 l2 + 3 l1, a3 = l2 + 3 l1 whatever the unknowns, so 8 a6 - 3 a5 + a3 = 0 and
+    6 a6 - 3 a5 + a4 = 0: two relations no tau satisfies with the nominal ratios."""
     spec = tmp_path / "under.yaml"
     spec.write_text("plant:\n  num: [1]\n  den: [1, 3, 3, 1]\ncontroller:\n  Ac: [1, l1, l0]\n  Bc: [k2, k1, k0]\n"
                     "gamma: [2.5, 2, 2, 2]\n")
     result = runner.invoke(app, ["solve", str(spec)])
     assert result.exit_code == 3 and "under-determined" in result.stderr
-    with pytest.raises(InfeasibleDesign, match="consistent"):
+    with pytest.raises(InfeasibleDesign) as error:
         solve([1, 3, 3, 1, 0], [1], ["l2", "l1", 0], ["k2", "k1", "k0"], [2.5, 2, 2, 2, 2])
+    assert "8 a6 - 3 a5 + a3 = 0 whatever the unknowns" in str(error.value)
+    assert "6 a6 - 3 a5 + a4 = 0 whatever the unknowns" in str(error.value)
+
+
+# The two-inertia drive of the CDM literature, SI units (kg m^2, N m/rad).
+JM, JL, KS = 4.016e-3, 2.921e-3, 39.21
+
+
+def two_inertia(jm=JM, jl=JL, ks=KS, unit=1.0, gain=1.0):
+    """Ap, Bp of the motor speed over torque, in the time unit 1/unit s and with Bp scaled by gain.
+
+    A time unit T (t' = T t, so s = T s'): G'(s') = gain G(T s'); the coefficient of s^i gets T^i and
+    both polynomials are divided by T^3 to keep Ap monic.
+    """
+    num = np.array([1 / jm, 0, ks / (jm * jl)]) * unit ** np.array([2.0, 1, 0]) * gain / unit**3
+    den = np.array([1, 0, ks * (1 / jm + 1 / jl), 0]) * unit ** np.array([3.0, 2, 1, 0]) / unit**3
+    return den, num
+
+
+def test_two_inertia_drive_in_si_units_solves_with_the_closed_form_tau():
+    """With Ac = s and Bc = k2 s^2 + k1 s + k0 on Bp = b2 s^2 + b0, P has a3 = k1 b2 and a1 = k1 b0 whatever
+    the gains, so a3/a1 = b2/b0 = Jl/Ks. By (A.8) a3/a1 = tau^2/(gamma1^2 gamma2), hence
+    tau = gamma1 sqrt(gamma2 Jl/Ks) = 30.5156 ms. The solution is also checked by rebuilding
+    P = Ac Ap + Bc Bp with numpy and reading its ratios and tau. Before equilibration this plant was
+    refused ("inconsistent, residual 1e-06")."""
+    result = runner.invoke(app, ["solve", str(ROOT / "specs" / "two-inertia-si-solve.yaml"), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    (solution,) = json.loads(result.stdout)["solutions"]
+    expected_tau = 2.5 * np.sqrt(2 * JL / KS)
+    assert solution["tau"] == pytest.approx(expected_tau, rel=1e-12)
+    den, num = two_inertia()
+    k = solution["controller"]
+    rebuilt = np.polyadd(np.polymul([1, 0], den), np.polymul([k["k2"], k["k1"], k["k0"]], num))
+    np.testing.assert_allclose(characteristic_ratios(rebuilt), [2.5, 2, 2], rtol=1e-12)
+    assert time_constant(rebuilt) == pytest.approx(expected_tau, rel=1e-12)
+    np.testing.assert_allclose(solution["coefficients"], rebuilt, rtol=1e-12)
+    assert solution["stable"] is True and solution["sign"] == 1
+
+
+TIME_UNITS = {"s": 1.0, "ms": 1e3, "normalized": np.sqrt(KS / JL)}  # normalized: 1/omega_a, omega_a^2 = Ks/Jl
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(sorted(TIME_UNITS)), st.integers(-8, 8), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+def test_solve_is_invariant_under_time_and_gain_units(unit_name, decade, log_jm, log_ks):
+    """The same drive in s, ms or normalized time, with Bp scaled by g = 10^k, gives the same design.
+
+    Derivation: with t' = T t we have s = T s' and G'(s') = g G(T s'). The same controller reads
+    C'(s') = C(T s')/g; Ac(T s') = T s', so dividing Ac and Bc by T keeps Ac' = s' and gives
+    k'_j = k_j T^(j-1)/g for the coefficient of s^j. Then P'(s') = P(T s')/T^4: the same roots in s',
+    the same ratios, and tau' = a'_1/a'_0 = T tau. References: the SI solution transformed, the closed
+    form tau = gamma1 sqrt(gamma2 Jl/Ks) (previous test), and P' rebuilt from the solution.
+    """
+    jm, ks = JM * 10**log_jm, KS * 10**log_ks
+    unit, gain = TIME_UNITS[unit_name], 10.0**decade
+    reference = solve(*two_inertia(jm, JL, ks), [1, 0], ["k2", "k1", "k0"], [2.5, 2, 2])
+    scaled = solve(*two_inertia(jm, JL, ks, unit, gain), [1, 0], ["k2", "k1", "k0"], [2.5, 2, 2])
+    (si,), (other,) = reference.solutions, scaled.solutions
+    assert not reference.rejected and not scaled.rejected
+    assert si.tau == pytest.approx(2.5 * np.sqrt(2 * JL / ks), rel=1e-11)
+    assert other.tau == pytest.approx(unit * si.tau, rel=1e-11)
+    for name, power in (("k2", 2), ("k1", 1), ("k0", 0)):
+        assert other.controller[name] == pytest.approx(si.controller[name] * unit ** (power - 1) / gain, rel=1e-10)
+    den, num = two_inertia(jm, JL, ks, unit, gain)
+    k = other.controller
+    rebuilt = np.polyadd(np.polymul([1, 0], den), np.polymul([k["k2"], k["k1"], k["k0"]], num))
+    np.testing.assert_allclose(characteristic_ratios(rebuilt), [2.5, 2, 2], rtol=1e-10)
+    assert time_constant(rebuilt) == pytest.approx(unit * 2.5 * np.sqrt(2 * JL / ks), rel=1e-10)
+
+
+def test_every_coefficient_negative_is_a_sign_choice():
+    """1/(s^2 + s), Bc = k1 s + k0, gamma = [2.5, 2], tau = 2.5.
+
+    With Ac = l1 s - 1: P = l1 s^3 + (l1 - 1) s^2 + (k1 - 1) s + k0 = a0 (tau^3/12.5 s^3 + tau^2/2.5 s^2 + tau s + 1)
+    by (A.8). a3 - a2 = 1 gives a0 (1.25 - 2.5) = 1, a0 = -0.8, so l1 = -1, k1 = -1, k0 = -0.8 and
+    P = -(s^3 + 2 s^2 + 2 s + 0.8). With Ac = l1 s + 1 the same steps give a0 = 0.8, l1 = 1, k1 = 1,
+    k0 = 0.8: the same controller (s + 0.8)/(s + 1) and the same closed-loop roots.
+    """
+    flipped = solve([1, 1, 0], [1], ["l1", -1], ["k1", "k0"], [2.5, 2], tau=2.5)
+    plain = solve([1, 1, 0], [1], ["l1", 1], ["k1", "k0"], [2.5, 2], tau=2.5)
+    (f,), (p,) = flipped.solutions, plain.solutions
+    assert f.sign == -1 and p.sign == 1
+    assert f.controller == pytest.approx({"l1": -1.0, "k1": -1.0, "k0": -0.8}, rel=1e-12)
+    assert p.controller == pytest.approx({"l1": 1.0, "k1": 1.0, "k0": 0.8}, rel=1e-12)
+    np.testing.assert_allclose(f.coefficients, [1, 2, 2, 0.8], rtol=1e-12)
+    np.testing.assert_allclose(p.coefficients, [1, 2, 2, 0.8], rtol=1e-12)
+    assert f.stable and p.stable
+    # B_a follows A_c A_p + B_c B_p as implemented: -0.8 over -P is the same unit-DC-gain reference response.
+    assert f.prefilter == pytest.approx(-0.8, rel=1e-12) and p.prefilter == pytest.approx(0.8, rel=1e-12)
+
+
+def test_sign_choice_in_the_cli_is_reported(tmp_path):
+    spec = tmp_path / "flip.yaml"
+    spec.write_text("plant:\n  num: [1]\n  den: [1, 1, 0]\ncontroller:\n  Ac: [l1, -1]\n  Bc: [k1, k0]\n"
+                    "gamma: [2.5, 2]\ntau: 2.5\n")
+    result = runner.invoke(app, ["solve", str(spec), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    (solution,) = json.loads(result.stdout)["solutions"]
+    assert solution["sign"] == -1 and solution["coefficients"] == pytest.approx([1, 2, 2, 0.8], rel=1e-12)
+    table = runner.invoke(app, ["solve", str(spec)])
+    assert table.exit_code == 0 and "every coefficient of Ac Ap + Bc Bp is negative" in table.stdout
+
+
+def test_no_solution_says_which_coefficients_are_fixed_and_the_tau_they_force(tmp_path):
+    """1/(s^3 + s^2) with Ac = 1, Bc = k1 s + k0: P = s^3 + s^2 + k1 s + k0, so a3 = a2 = 1 whatever the
+    gains. By (A.8) a3/a2 = tau/(gamma1 gamma2), hence tau = 5 with the nominal ratios, and tau = 1 cannot
+    hold. With tau = 5: a0 = a2 gamma1/tau^2 = 0.1 = k0 and k1 = a0 tau = 0.5."""
+    spec = tmp_path / "fixed.yaml"
+    spec.write_text("plant:\n  num: [1]\n  den: [1, 1, 0, 0]\ncontroller:\n  Ac: [1]\n  Bc: [k1, k0]\n"
+                    "gamma: [2.5, 2]\ntau: 1\n")
+    result = runner.invoke(app, ["solve", str(spec)])
+    assert result.exit_code == 3
+    message = " ".join(result.stderr.split())
+    assert "fix a3 = 1, a2 = 1, so tau = 5; give `tau: 5`" in message, message
+    assert "residual" not in message
+    spec.write_text(spec.read_text().replace("tau: 1", "tau: 5"))
+    fixed = runner.invoke(app, ["solve", str(spec), "-f", "json"])
+    assert fixed.exit_code == 0, fixed.output
+    (solution,) = json.loads(fixed.stdout)["solutions"]
+    assert solution["controller"] == pytest.approx({"k1": 0.5, "k0": 0.1}, rel=1e-12)
+
+
+def test_no_solution_names_the_ratio_the_structure_fixes():
+    """The SI drive with tau given: a3/a1 = Jl/Ks is fixed (see the closed-form test), so the message
+    names that ratio and the only tau, gamma1 sqrt(gamma2 Jl/Ks), printed to 12 digits so that it can be
+    pasted back; pasting it back solves."""
+    den, num = two_inertia()
+    with pytest.raises(InfeasibleDesign) as error:
+        solve(den, num, [1, 0], ["k2", "k1", "k0"], [2.5, 2, 2], tau=0.02)
+    message = str(error.value)
+    assert f"a3/a1 = {JL / KS:.6g} whatever the unknowns" in message
+    tau = 2.5 * np.sqrt(2 * JL / KS)
+    assert f"so tau = {tau:.12g}; give `tau: {tau:.12g}`" in message
+    (again,) = solve(den, num, [1, 0], ["k2", "k1", "k0"], [2.5, 2, 2], tau=float(f"{tau:.12g}")).solutions
+    assert again.tau == pytest.approx(tau, rel=1e-11)
+
+
+def test_fixed_coefficients_that_disagree_are_named_with_their_tau():
+    """P = s^4 + 2 s^3 + 3 s^2 + k1 s + k0 (Ac = 1 on 1/(s^4 + 2s^3 + 3s^2)): by (A.8) a4/a3 = tau/(g1 g2 g3)
+    = tau/10 forces tau = 5 and a3/a2 = tau/(g1 g2) = tau/5 forces tau = 10/3; no tau is consistent."""
+    with pytest.raises(InfeasibleDesign) as error:
+        solve([1, 2, 3, 0, 0], [1], [1], ["k1", "k0"], [2.5, 2, 2])
+    message = str(error.value)
+    assert "fix a4 = 1, a3 = 2, a2 = 3" in message
+    assert "a3 and a2 force tau = 3.33333" in message and "a4 and a3 force tau = 5" in message
 
 
 def test_loop_reproduces_paper_001_and_python_control_margins():
