@@ -30,10 +30,11 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
     help=(
         "Solve Ac Ap + Bc Bp = P for the named controller coefficients so that P has the assigned "
         "gamma (entries may be `free`) and, when given, tau. Without tau every candidate tau of the "
-        "consistency conditions (as eq. 32 for the two-mass plant) is listed; candidates with "
-        "non-positive coefficients are dropped, saying so. Reports the structure (determined, under- "
-        "or over-determined), every exact solution with its stability and the prefilter Ba = P(0)/Bp(0). "
-        "Never least-squares: no exact solution exits 3 with the reason. " + EXIT_CODES_HELP
+        "consistency conditions (as eq. 32 for the two-mass plant) is listed; a closed loop with every "
+        "coefficient negative is the same loop as its negative (sign -1). Independent of the time and gain "
+        "units. Reports the structure (determined, under- or over-determined), every exact solution with "
+        "its stability and the prefilter Ba = P(0)/Bp(0). Never least-squares: no exact solution exits 3 "
+        "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
     )
 )
 @guarded
