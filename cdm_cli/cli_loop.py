@@ -29,7 +29,8 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
     short_help="Solve the CDM design of any SISO plant exactly.",
     help=(
         "Solve Ac Ap + Bc Bp = P for the named controller coefficients so that P has the assigned "
-        "gamma (entries may be `free`) and, when given, tau. Without tau every candidate tau of the "
+        "gamma (entries may be `free`) and, when given, tau; or P = lambda * target_polynomial, lambda "
+        "unknown unless a0 fixes P(0). Without tau every candidate tau of the "
         "consistency conditions (as eq. 32 for the two-mass plant) is listed; a closed loop with every "
         "coefficient negative is the same loop as its negative (sign -1). Independent of the time and gain "
         "units. Reports the structure (determined, under- or over-determined), every exact solution with "
@@ -45,12 +46,20 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
     from .spec import load_loop_spec
 
     loaded = load_loop_spec(spec)
-    if loaded.gamma is None:
-        raise SpecError(f"{spec}: gamma: cdm solve needs the ratios to assign (entries may be `free`)")
+    if loaded.gamma is None and loaded.target_polynomial is None:
+        raise SpecError(f"{spec}: gamma: cdm solve needs the ratios to assign (entries may be `free`), "
+                        "or a target_polynomial")
     if not loaded.unknowns():
         raise SpecError(f"{spec}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
     num, den = loaded.plant.polynomials()
-    result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(), loaded.tau)
+    if loaded.target_polynomial is not None:
+        from .core.diophantine import solve_target
+
+        result = solve_target(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.target_polynomial,
+                              loaded.a0)
+    else:
+        result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(),
+                                   loaded.tau)
     data = solve_to_dict(loaded.name, result)
     emit(data, format, output, solve_tables,
          rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"]}

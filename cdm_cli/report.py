@@ -584,7 +584,7 @@ def solve_to_dict(name: str | None, result) -> dict[str, Any]:
                       "full_order": s.full_order},
         "solutions": [
             {"tau": x.tau, "controller": x.controller, "coefficients": list(x.coefficients), "gamma": list(x.gamma),
-             "stable": x.stable, "prefilter_Ba": x.prefilter, "sign": x.sign}
+             "stable": x.stable, "prefilter_Ba": x.prefilter, "sign": x.sign, "target_scale": x.scale}
             for x in result.solutions
         ],
         "rejected": list(result.rejected),

@@ -421,6 +421,17 @@ class LoopSpec(_Strict):
     controller: ControllerPolynomials
     gamma: Optional[list[Ratio]] = Field(None, description="assigned ratios gamma_1 first; `free` leaves one open")
     tau: Optional[Positive] = Field(None, description="assigned tau = a1/a0; omitted: it follows from the plant")
+    target_polynomial: Optional[list[Positive]] = Field(
+        None, min_length=2, description="P up to a factor lambda, highest power first; replaces gamma and tau")
+    a0: Optional[Positive] = Field(None, description="with target_polynomial: P(0), which fixes lambda")
+
+    @model_validator(mode="after")
+    def _ratios_or_target(self) -> "LoopSpec":
+        if self.target_polynomial is not None and (self.gamma is not None or self.tau is not None):
+            raise ValueError("give target_polynomial or gamma and tau, not both")
+        if self.a0 is not None and self.target_polynomial is None:
+            raise ValueError("a0 fixes the scale of target_polynomial; give target_polynomial too")
+        return self
 
     def ratios(self) -> list[float | None]:
         return [None if g == "free" else float(g) for g in (self.gamma or [])]

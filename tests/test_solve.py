@@ -324,3 +324,64 @@ def test_loop_plot(tmp_path):
                                  "-o", str(tmp_path / "l.txt")])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG")
+
+
+def test_target_polynomial_reproduces_cdmtool_manual_vector():
+    """CDMTOOL's manual vector (a2c): Ap = s^4 + s^2, Bp = 1, Ac = l3 s^3 + l2 s^2 + l1 s + 1,
+    Bc = k3 s^3 + k2 s^2 + k1 s + k0, target [2^-9, 2^-5, 2^-2, 1, 2, 2, 1, 0.2]; CDMTOOL prints
+    ac = [0.0020161, 0.032258, 0.25605, 1], bc = [1.8085, 1.0645, 1.0323, 0.20645].
+
+    Closed form: the s^4 row reads 1 + l2 = lambda and the s^6 row l2 = lambda/32, so lambda = 32/31;
+    then l3 = lambda/512, l1 = lambda/4 - l3, k3 = 2 lambda - l1, k2 = 2 lambda - 1, k1 = lambda,
+    k0 = 0.2 lambda.
+    """
+    lam = 32 / 31
+    l3, l2 = lam / 512, lam / 32
+    l1 = lam / 4 - l3
+    expected = {"l3": l3, "l2": l2, "l1": l1, "k3": 2 * lam - l1, "k2": 2 * lam - 1, "k1": lam, "k0": 0.2 * lam}
+    result = runner.invoke(app, ["solve", str(ROOT / "specs" / "target-polynomial-solve.yaml"), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    (solution,) = data["solutions"]
+    assert solution["controller"] == pytest.approx(expected, rel=1e-12)
+    assert solution["target_scale"] == pytest.approx(lam, rel=1e-12)
+    np.testing.assert_allclose([solution["controller"][k] for k in ("l3", "l2", "l1")], [0.0020161, 0.032258, 0.25605],
+                               rtol=5e-5)  # CDMTOOL's printed digits
+    np.testing.assert_allclose([solution["controller"][k] for k in ("k3", "k2", "k1", "k0")],
+                               [1.8085, 1.0645, 1.0323, 0.20645], rtol=5e-5)
+    target = np.array([2**-9, 2**-5, 2**-2, 1, 2, 2, 1, 0.2])
+    np.testing.assert_allclose(solution["coefficients"], lam * target, rtol=1e-12)
+    assert data["structure"]["kind"] == "determined" and "lambda" in data["structure"]["unknowns"]
+
+
+def test_target_polynomial_with_a0_fixes_lambda(tmp_path):
+    """a0 = 0.2 * 32/31 is the lambda the structure forces (previous test): it solves. a0 = 0.2 asks for
+    lambda = 1, but the s^4 and s^6 rows give a4 - a6 = 1 whatever the unknowns, and 1 - 2^-5 != 1."""
+    spec = tmp_path / "t.yaml"
+    base = (ROOT / "specs" / "target-polynomial-solve.yaml").read_text()
+    spec.write_text(base + f"a0: {0.2 * 32 / 31!r}\n")
+    result = runner.invoke(app, ["solve", str(spec), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["solutions"][0]["target_scale"] == pytest.approx(32 / 31, rel=1e-12)
+    spec.write_text(base + "a0: 0.2\n")
+    result = runner.invoke(app, ["solve", str(spec)])
+    assert result.exit_code == 3
+    assert "-a6 + a4 = 1 whatever the unknowns, and the target does not satisfy them" in " ".join(result.stderr.split())
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("gamma: [2.5, 2, 2, 2, 2, 2]\n", "give target_polynomial or gamma and tau, not both"),
+    ("tau: 5\n", "give target_polynomial or gamma and tau, not both"),
+])
+def test_target_polynomial_with_ratios_is_a_bad_spec(tmp_path, extra, message):
+    spec = tmp_path / "t.yaml"
+    spec.write_text((ROOT / "specs" / "target-polynomial-solve.yaml").read_text() + extra)
+    result = runner.invoke(app, ["solve", str(spec)])
+    assert result.exit_code == 2 and message in result.stderr, result.output
+
+
+def test_a0_without_target_polynomial_is_a_bad_spec(tmp_path):
+    spec = tmp_path / "t.yaml"
+    spec.write_text((ROOT / "specs" / "pid-paper001.yaml").read_text() + "a0: 1\n")
+    result = runner.invoke(app, ["solve", str(spec)])
+    assert result.exit_code == 2 and "give target_polynomial too" in result.stderr, result.output

@@ -53,6 +53,7 @@ class Solution:
     prefilter: float | None  # B_a = (A_c A_p + B_c B_p)(0)/B_p(0) for zero steady-state error
     positive: bool  # every coefficient of P > 0 (always, after the sign normalization)
     sign: int = 1  # A_c A_p + B_c B_p = sign * P
+    scale: float | None = None  # lambda of P = lambda * target, for a target polynomial
 
 
 @dataclass(frozen=True)
@@ -246,12 +247,12 @@ class _Refined:
 
 def _refine(m, c, coefficient, exponent, homogeneous: bool, p: float | None) -> _Refined:
     """The linear solution at p, then Gauss-Newton on M x + c = a0 u(p) in (x, a0, p), rows weighted by
-    the size of their terms, columns equilibrated."""
+    the size of their terms, columns equilibrated. homogeneous: a0 is not an unknown but 1."""
     n = m.shape[1]
 
     def linear(p):
         u, du = _target(coefficient, exponent, p)
-        return (m, u) if homogeneous else (np.column_stack((m, -u)), -c)
+        return (m, u - c) if homogeneous else (np.column_stack((m, -u)), -c)
 
     def evaluate(y, p):
         x, a0 = (y, 1.0) if homogeneous else (y[:n], y[n])
@@ -497,3 +498,54 @@ def _pairs(m: np.ndarray, c: np.ndarray, gamma) -> list[str]:
             forced = (c[j] / c[i] * coefficient[i] / coefficient[j]) ** (1.0 / (j - i))
             out.append(f"a{j} and a{i} force tau = {forced:.6g}")
     return out
+
+
+def solve_target(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], bc: Sequence[Coefficient],
+                 target: Sequence[float], a0: float | None = None) -> SolveResult:
+    """A_c A_p + B_c B_p = lambda * target (CDMTOOL's a2c), lambda unknown unless a0 fixes P(0).
+
+    Linear in (x, lambda); with no fixed coefficient and no a0 the scale is free and lambda := 1. Solved
+    like the ratio case: time unit fitted to the plant, equilibrated, residuals relative to the terms.
+    """
+    m, c, names = closed_loop_affine(ap, bp, ac, bc)
+    if not (np.all(np.isfinite(m)) and np.all(np.isfinite(c))):
+        raise InfeasibleDesign("the plant coefficients leave floating point (non-finite products)")
+    t = np.trim_zeros(np.asarray(target, float), "f")[::-1]  # ascending
+    degree = m.shape[0] - 1
+    if t.size - 1 != degree:
+        raise InfeasibleDesign(f"the closed loop has degree {degree}; target_polynomial has degree {t.size - 1}")
+    omega0 = _time_scale(m, c, None)
+    powers = omega0 ** np.arange(degree + 1)
+    if not (np.all(np.isfinite(powers)) and np.all(powers > 0)):
+        raise InfeasibleDesign(f"the plant's time scale {omega0:.3g} rad/s leaves floating point at degree {degree}")
+    ms, cs = m * powers[:, None], c * powers
+    fixed_scale = a0 is not None or not c.any()
+    scale = (a0 / t[0]) if a0 is not None else 1.0
+    unknowns = names + ([] if fixed_scale else ["lambda"])
+    structure = _structure(ac, bc, ap, unknowns, degree + 1, None)
+    if structure.kind == "under-determined":
+        raise InfeasibleDesign(f"under-determined: {structure.detail} (unknowns {', '.join(unknowns)}; "
+                               f"{structure.equations} equations)")
+    r = _refine(ms, cs, scale * t * powers if fixed_scale else t * powers, np.zeros(t.size, dtype=int),
+                fixed_scale, None)
+    lam = scale if fixed_scale else r.a0
+    if r.spread < _RANK:
+        raise InfeasibleDesign("the coefficient equations do not fix every unknown (rank deficient)")
+    if r.residual > _RESIDUAL or lam == 0:
+        facts = "; ".join(_fixed_relations(m, c))
+        raise InfeasibleDesign("no exact solution: " + (facts + ", and the target does not satisfy them" if facts
+                               else f"the coefficient equations are inconsistent (relative residual {r.residual:.2g})"))
+    actual = (m @ r.x + c)[::-1]
+    sign = 1 if lam > 0 else -1
+    closed = sign * actual
+    off = float(np.max(np.abs(actual[::-1] / (lam * t) - 1)))
+    if off > _CHECK:
+        raise InfeasibleDesign(f"the rebuilt closed loop misses the target by {off:.2g} (accuracy lost)")
+    bp0 = float(np.asarray(bp, float)[-1])
+    solution = Solution(
+        parameter=None, tau=time_constant(closed), controller=dict(zip(names, map(float, r.x))),
+        coefficients=tuple(float(v) for v in closed), gamma=tuple(float(g) for g in characteristic_ratios(closed)),
+        stable=is_hurwitz(closed), prefilter=float(actual[-1] / bp0) if bp0 != 0 else None, positive=True,
+        sign=sign, scale=float(lam),
+    )
+    return SolveResult(structure, (solution,), ())
