@@ -385,3 +385,36 @@ def test_a0_without_target_polynomial_is_a_bad_spec(tmp_path):
     spec.write_text((ROOT / "specs" / "pid-paper001.yaml").read_text() + "a0: 1\n")
     result = runner.invoke(app, ["solve", str(spec)])
     assert result.exit_code == 2 and "give target_polynomial too" in result.stderr, result.output
+
+
+def _exact_ratios(ac, ap, bc):
+    """gamma_i and tau of Ac Ap + Bc (Bp = 1) in rational arithmetic: free of the rounding under test."""
+    from fractions import Fraction
+
+    ac, ap, bc = ([Fraction(float(v)) for v in p][::-1] for p in (ac, ap, bc))
+    p = [Fraction(0)] * (len(ac) + len(ap) - 1)
+    for i, x in enumerate(ac):
+        for j, y in enumerate(ap):
+            p[i + j] += x * y
+    for i, x in enumerate(bc):
+        p[i] += x
+    return [float(p[i] ** 2 / (p[i - 1] * p[i + 1])) for i in range(1, len(p) - 1)], float(p[1] / p[0])
+
+
+@pytest.mark.parametrize("unit", [1.0, 1e-3, 1e3])
+def test_sixth_order_solutions_carry_the_ratios_exactly_in_any_time_unit(unit):
+    """specs/sixth-order-solve.yaml: three real solutions. Each, rebuilt in rational arithmetic, has the
+    nominal ratios to 1e-10 (an unscaled solve left gamma_1 = 2.4999988 on the tau = 41.16 one). In the
+    time unit T (s = T s', Ap(T s'), Ac(T s')/T^2 monic) every tau scales by T; the tau values listed are
+    the rebuilt ones at T = 1, kept to catch a lost or moved root."""
+    ap = np.array([0.25, 1, 2, 1.5, 0]) * unit ** np.arange(4, -1, -1.0)
+    result = solve(ap, [1.0], [1, "l1", "l0"], ["k2", "k1", "k0"], [2.5, 2, 2, 2, 2])
+    assert len(result.solutions) == 3 and not result.rejected
+    taus = []
+    for s in result.solutions:
+        k = s.controller
+        ratios, tau = _exact_ratios([1, k["l1"], k["l0"]], ap, [k["k2"], k["k1"], k["k0"]])
+        np.testing.assert_allclose(ratios, [2.5, 2, 2, 2, 2], rtol=1e-10)
+        assert tau == pytest.approx(s.tau, rel=1e-10)
+        taus.append(tau / unit)
+    np.testing.assert_allclose(taus, [3.932262687501572, 8.23720945210486, 41.16386119373399], rtol=1e-9)
