@@ -62,8 +62,8 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
                                    loaded.tau)
     data = solve_to_dict(loaded.name, result)
     emit(data, format, output, solve_tables,
-         rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"]}
-               for s in data["solutions"]])
+         rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"],
+                "sign": s["sign"]} for s in data["solutions"]])
 
 
 @app.command(

@@ -224,7 +224,9 @@ def test_sign_choice_in_the_cli_is_reported(tmp_path):
 def test_no_solution_says_which_coefficients_are_fixed_and_the_tau_they_force(tmp_path):
     """1/(s^3 + s^2) with Ac = 1, Bc = k1 s + k0: P = s^3 + s^2 + k1 s + k0, so a3 = a2 = 1 whatever the
     gains. By (A.8) a3/a2 = tau/(gamma1 gamma2), hence tau = 5 with the nominal ratios, and tau = 1 cannot
-    hold. With tau = 5: a0 = a2 gamma1/tau^2 = 0.1 = k0 and k1 = a0 tau = 0.5."""
+    hold. With tau = 5: a0 = a2 gamma1/tau^2 = 0.1 = k0 and k1 = a0 tau = 0.5. Freeing gamma_2 at tau = 1
+    gives gamma_2 = tau/gamma_1 = 0.4, and gamma_1 gamma_2 = 1 is the third-order Hurwitz limit
+    (a2 a1 > a3 a0 iff gamma_1 gamma_2 > 1)."""
     spec = tmp_path / "fixed.yaml"
     spec.write_text("plant:\n  num: [1]\n  den: [1, 1, 0, 0]\ncontroller:\n  Ac: [1]\n  Bc: [k1, k0]\n"
                     "gamma: [2.5, 2]\ntau: 1\n")
@@ -233,6 +235,7 @@ def test_no_solution_says_which_coefficients_are_fixed_and_the_tau_they_force(tm
     message = " ".join(result.stderr.split())
     assert "fix a3 = 1, a2 = 1, so tau = 5; give `tau: 5`" in message, message
     assert "residual" not in message
+    assert "free gamma_2 (then 0.4, at the stability limit)" in message
     spec.write_text(spec.read_text().replace("tau: 1", "tau: 5"))
     fixed = runner.invoke(app, ["solve", str(spec), "-f", "json"])
     assert fixed.exit_code == 0, fixed.output

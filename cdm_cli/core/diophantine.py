@@ -460,6 +460,9 @@ def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
             found = _quiet(ap, bp, ac, bc, opened, tau)
             if found:
                 verdict = "" if found[0].stable else ", unstable"
+                roots = np.roots(found[0].coefficients)
+                if np.max(roots.real / np.abs(roots)) > -1e-6:  # Routh on rounded floats cannot decide
+                    verdict = ", at the stability limit"
                 hints.append(f"free gamma_{i + 1} (then {found[0].gamma[i]:.6g}{verdict})")
         if not hints:
             hints.append("make another controller coefficient a name")
