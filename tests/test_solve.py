@@ -161,7 +161,7 @@ TIME_UNITS = {"s": 1.0, "ms": 1e3, "normalized": np.sqrt(KS / JL)}  # normalized
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.sampled_from(sorted(TIME_UNITS)), st.integers(-8, 8), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+@given(st.sampled_from(sorted(TIME_UNITS)), st.integers(-200, 200), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
 def test_solve_is_invariant_under_time_and_gain_units(unit_name, decade, log_jm, log_ks):
     """The same drive in s, ms or normalized time, with Bp scaled by g = 10^k, gives the same design.
 
@@ -421,3 +421,28 @@ def test_sixth_order_solutions_carry_the_ratios_exactly_in_any_time_unit(unit):
         assert tau == pytest.approx(s.tau, rel=1e-10)
         taus.append(tau / unit)
     np.testing.assert_allclose(taus, [3.932262687501572, 8.23720945210486, 41.16386119373399], rtol=1e-9)
+
+
+@pytest.mark.parametrize("bp, gamma, tau", [
+    ([5e-324], [2.5, 2], None),  # k0 = a0/b0 = 0.1/5e-324 = 2e322 > 1.8e308, the largest double
+    ([1.0], [1e300, 2], None),  # u_3 = tau^3/(gamma1^2 gamma2) underflows while u_1 = tau does not
+    ([1.0], [2.5, 2], 1e300),  # tau^3 overflows
+])
+def test_numbers_that_leave_floating_point_exit_3(tmp_path, bp, gamma, tau):
+    """1/(s^3 + s^2) with Ac = 1 (see the fixed-coefficient test: tau = 5, a0 = 0.1): each request needs a
+    number beyond the doubles. The CLI exits 3 with a message, never 0 with a number or 4."""
+    spec = tmp_path / "fp.yaml"
+    spec.write_text(f"plant:\n  num: {bp}\n  den: [1, 1, 0, 0]\ncontroller:\n  Ac: [1]\n  Bc: [k1, k0]\n"
+                    f"gamma: {gamma}\n" + ("" if tau is None else f"tau: {tau}\n"))
+    result = runner.invoke(app, ["solve", str(spec)])
+    assert result.exit_code == 3, result.output
+    assert "floating point" in result.stderr and "Traceback" not in result.output
+
+
+def test_gains_near_the_ends_of_floating_point_still_solve():
+    """Bp = 1e300 or 1e-300 on 1/(s^3 + s^2)-like P = s^3 + s^2 + b0 (k1 s + k0): tau = 5, a0 = 0.1, so
+    k0 = 0.1/b0 and k1 = 0.5/b0, both representable."""
+    for b0 in (1e300, 1e-300):
+        (s,) = solve([1, 1, 0], [b0], [1, 0], ["k1", "k0"], [2.5, 2]).solutions
+        assert s.tau == pytest.approx(5, rel=1e-12)
+        assert s.controller == pytest.approx({"k1": 0.5 / b0, "k0": 0.1 / b0}, rel=1e-12)

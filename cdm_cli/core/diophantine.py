@@ -28,6 +28,7 @@ Bc/Ac and the same roots: the closed loop is reported as -P, with sign = -1.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from typing import Sequence, Union
 
@@ -171,7 +172,7 @@ def _scaled_lstsq(a: np.ndarray, b: np.ndarray, row_size: np.ndarray | None = No
         w, d = _ruiz(np.column_stack((a, b)))
         d, db = d[:-1], d[-1]
     aw = a * w[:, None] * d
-    norms = np.linalg.norm(aw, axis=0)
+    norms = np.max(np.abs(aw), axis=0, initial=0.0)  # not the 2-norm: its squares leave floating point
     d = d / np.where(norms > 0, norms, 1.0)
     aw = a * w[:, None] * d
     z, *_ = np.linalg.lstsq(aw, b * w * db, rcond=None)
@@ -219,9 +220,7 @@ def _candidates(m, c, coefficient, exponent, homogeneous: bool) -> list[float]:
         poly, scale = np.zeros(exponent.max() + 1), np.zeros(exponent.max() + 1)
         np.add.at(poly, exponent, n * weights)
         np.maximum.at(scale, exponent, np.abs(weights))
-        poly[np.abs(poly) <= 1e-12 * scale] = 0.0  # rounding in n, not a term (it made roots near 0)
-        if np.max(np.abs(poly)) <= 1e-12 * np.max(np.abs(weights)):
-            continue  # this condition does not involve p
+        poly[np.abs(poly) <= 1e-12 * scale] = 0.0  # rounding in n (about eps |weight|), not a term
         high_first = np.trim_zeros(poly[::-1], "f")
         if high_first.size < 2:
             continue
@@ -366,10 +365,23 @@ def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], b
     No exact solution raises InfeasibleDesign saying what the structure forces (which coefficients the
     plant and the fixed controller coefficients fix, and the tau or ratio that would agree with them).
     """
-    result, m, c, reasons = _solve(ap, bp, ac, bc, gamma, tau)
-    if result.solutions:
-        return result
-    raise InfeasibleDesign(_explain(ap, bp, ac, bc, gamma, tau, m, c, reasons))
+    with _floating_point():
+        result, m, c, reasons = _solve(ap, bp, ac, bc, gamma, tau)
+        if result.solutions:
+            return result
+        raise InfeasibleDesign(_explain(ap, bp, ac, bc, gamma, tau, m, c, reasons))
+
+
+@contextlib.contextmanager
+def _floating_point():
+    """Overflow and invalid operations raise; they become InfeasibleDesign (exit 3), never a number."""
+    try:
+        with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
+            yield
+    except (FloatingPointError, OverflowError, ZeroDivisionError) as error:
+        kind = "overflow" if isinstance(error, OverflowError) else str(error)
+        raise InfeasibleDesign(f"the numbers leave floating point ({kind}): check the plant's units, the ratios "
+                               "and tau") from None
 
 
 def _solve(ap, bp, ac, bc, gamma, tau):
@@ -396,20 +408,29 @@ def _solve(ap, bp, ac, bc, gamma, tau):
     candidates = [None] if parameter is None else _candidates(ms, cs, coefficient, exponent, homogeneous)
     unit = omega0 if parameter == "tau" else 1.0  # p in the scaled rows = p * unit
     refined: list[_Refined] = []
+    overflowed: list[str] = []
     for p in candidates:
-        r = _refine(ms, cs, coefficient, exponent, homogeneous, p)
+        try:
+            r = _refine(ms, cs, coefficient, exponent, homogeneous, p)
+        except (FloatingPointError, OverflowError, ZeroDivisionError):
+            where = "" if p is None else f"{parameter} = {p / (omega0 if parameter == 'tau' else 1.0):.10g}: "
+            overflowed.append(where + "the solution leaves floating point")
+            continue
         if all(r.p is None or abs(r.p - other.p) > 1e-9 * abs(r.p) for other in refined):
             refined.append(r)
-    if parameter is not None and not refined:
-        return SolveResult(structure, (), ()), m, c, [f"no positive real {parameter} makes the coefficient "
-                                                      "equations consistent"]
-    solutions, rejected = [], []
+    if not refined:
+        return SolveResult(structure, (), ()), m, c, overflowed or [
+            f"no positive real {parameter} makes the coefficient equations consistent"]
+    solutions, rejected = [], list(overflowed)
     bp0 = float(np.asarray(bp, float)[-1])
     assigned = [(i, g) for i, g in enumerate(gamma) if g is not None]
     for r in sorted(refined, key=lambda r: -1.0 if r.p is None else r.p):
         p = None if r.p is None else r.p / unit
         label = "" if p is None else f"{parameter} = {p:.10g}: "
-        if r.spread < _RANK:
+        if not (np.all(np.isfinite(r.x)) and np.isfinite(r.a0) and np.isfinite(r.residual)):
+            rejected.append(label + "the solution leaves floating point")
+            continue
+        if not r.spread >= _RANK:
             rejected.append(label + "the coefficient equations do not fix every unknown (rank deficient)")
             continue
         if r.residual > _RESIDUAL:
@@ -510,6 +531,11 @@ def solve_target(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coeffici
     Linear in (x, lambda); with no fixed coefficient and no a0 the scale is free and lambda := 1. Solved
     like the ratio case: time unit fitted to the plant, equilibrated, residuals relative to the terms.
     """
+    with _floating_point():
+        return _solve_target(ap, bp, ac, bc, target, a0)
+
+
+def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
     m, c, names = closed_loop_affine(ap, bp, ac, bc)
     if not (np.all(np.isfinite(m)) and np.all(np.isfinite(c))):
         raise InfeasibleDesign("the plant coefficients leave floating point (non-finite products)")
@@ -532,7 +558,9 @@ def solve_target(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coeffici
     r = _refine(ms, cs, scale * t * powers if fixed_scale else t * powers, np.zeros(t.size, dtype=int),
                 fixed_scale, None)
     lam = scale if fixed_scale else r.a0
-    if r.spread < _RANK:
+    if not (np.all(np.isfinite(r.x)) and np.isfinite(lam) and np.isfinite(r.residual)):
+        raise InfeasibleDesign("the solution leaves floating point")
+    if not r.spread >= _RANK:
         raise InfeasibleDesign("the coefficient equations do not fix every unknown (rank deficient)")
     if r.residual > _RESIDUAL or lam == 0:
         facts = "; ".join(_fixed_relations(m, c))
