@@ -188,6 +188,27 @@ def test_solve_is_invariant_under_time_and_gain_units(unit_name, decade, log_jm,
     assert time_constant(rebuilt) == pytest.approx(unit * 2.5 * np.sqrt(2 * JL / ks), rel=1e-10)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-4.0, 4.0), st.integers(-50, 50))
+def test_free_ratio_is_invariant_under_time_and_gain_units(log_unit, decade):
+    """The normalized two-mass plant (13) at q = 0.6 with tau = 6.5 given and gamma_4 free, in the time unit
+    T (s = T s') with Bp scaled by g = 10^k. Ap(T s') = q T^3 s'^3 + T s', Bp' = g (T^2 s'^2 + 1);
+    Ac(T s')/T = Td T s'^2 + s' keeps the fixed 1, so Td' = Td T, and Bc' = Bc(T s')/(g T) gives
+    Kd' = Kd T/g, Kp' = Kp/g, Ki' = Ki/(g T), with tau' = T tau. gamma_4 is unchanged and equals the
+    closed form of families.gamma4_for_tau."""
+    from cdm_cli.core.families import gamma4_for_tau
+
+    unit, gain = 10.0**log_unit, 10.0**decade
+    (ref,) = solve([0.6, 0, 1, 0], [1, 0, 1], ["Td", 1, 0], ["Kd", "Kp", "Ki"], [2.5, 2, 2, None], tau=6.5).solutions
+    ap = np.array([0.6, 0, 1, 0]) * unit ** np.arange(3, -1, -1.0)
+    bp = gain * np.array([1, 0, 1]) * unit ** np.arange(2, -1, -1.0)
+    (s,) = solve(ap, bp, ["Td", 1, 0], ["Kd", "Kp", "Ki"], [2.5, 2, 2, None], tau=6.5 * unit).solutions
+    assert s.gamma[3] == pytest.approx(gamma4_for_tau(0.6, 6.5, (2.5, 2, 2)), rel=1e-9)
+    r = ref.controller
+    expected = {"Td": r["Td"] * unit, "Kd": r["Kd"] * unit / gain, "Kp": r["Kp"] / gain, "Ki": r["Ki"] / (gain * unit)}
+    assert s.controller == pytest.approx(expected, rel=1e-9)
+
+
 def test_every_coefficient_negative_is_a_sign_choice():
     """1/(s^2 + s), Bc = k1 s + k0, gamma = [2.5, 2], tau = 2.5.
 

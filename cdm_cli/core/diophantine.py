@@ -16,9 +16,11 @@ the candidates (for the two-mass m-IPD plant this is eq. (32)).
 
 Units. A change of time unit multiplies row k by T^k, a change of gain unit a
 column by a constant. So the rows are first put in the time unit omega_0 fitted
-to the plant (tau becomes tau omega_0) and the columns are equilibrated; each
-candidate is then polished by Gauss-Newton on the whole system and kept only if
-every equation holds to 1e-9 relative to the size of its terms. Nothing is ever
+to the plant (tau becomes tau omega_0), and rows and columns are balanced by a
+least-squares fit of the entries' logarithms, which follows any diagonal
+scaling exactly. Each candidate is then polished by Gauss-Newton on the whole
+system and kept only if every equation holds to 1e-9 relative to the size of
+its terms and the rebuilt P carries the assignment. Nothing is ever
 least-squared silently, and no threshold is in absolute units.
 
 Sign. a = a_0 u(p) with u > 0, so every coefficient has the sign of a_0. A
@@ -163,13 +165,13 @@ def _time_scale(m: np.ndarray, c: np.ndarray, tau: float | None) -> float:
 def _scaled_lstsq(a: np.ndarray, b: np.ndarray, row_size: np.ndarray | None = None):
     """a y = b by least squares on the equilibrated system; returns y and min/max singular value.
 
-    Rows are divided by row_size (the size of their terms) when given, else [a | b] is equilibrated by
-    Ruiz's iteration (scaling b is scaling y): the unknowns may differ by many orders of magnitude.
+    Rows are divided by row_size (the size of their terms) when given, else [a | b] is balanced (scaling
+    b is scaling y): the unknowns may differ by many orders of magnitude.
     """
     if row_size is not None:
         w, d, db = 1.0 / np.where(row_size > 0, row_size, 1.0), np.ones(a.shape[1]), 1.0
     else:
-        w, d = _ruiz(np.column_stack((a, b)))
+        w, d = _balance(np.column_stack((a, b)))
         d, db = d[:-1], d[-1]
     aw = a * w[:, None] * d
     norms = np.max(np.abs(aw), axis=0, initial=0.0)  # not the 2-norm: its squares leave floating point
@@ -183,17 +185,19 @@ def _scaled_lstsq(a: np.ndarray, b: np.ndarray, row_size: np.ndarray | None = No
     return z * d / db, spread
 
 
-def _ruiz(a: np.ndarray, sweeps: int = 30):
-    """Row and column scales r, d with every row and column of diag(r) a diag(d) of largest entry ~1."""
+def _balance(a: np.ndarray):
+    """Row and column scales r, d with log|r_k a_kj d_j| = 0 in the least-squares sense over the nonzero
+    entries. The fitted values are unique, so inputs that differ by diagonal scalings (time and gain units)
+    give the same balanced matrix, unlike iterative max-equilibration on a sparse pattern."""
+    rows, cols = np.nonzero(a)
     r, d = np.ones(a.shape[0]), np.ones(a.shape[1])
-    for _ in range(sweeps):
-        scaled = np.abs(a * r[:, None] * d)
-        rows, cols = scaled.max(axis=1), scaled.max(axis=0)
-        if np.all(np.abs(rows[rows > 0] - 1) < 1e-3) and np.all(np.abs(cols[cols > 0] - 1) < 1e-3):
-            break
-        r /= np.sqrt(np.where(rows > 0, rows, 1.0))
-        d /= np.sqrt(np.where(cols > 0, cols, 1.0))
-    return r, d
+    if rows.size == 0:
+        return r, d
+    design = np.zeros((rows.size, a.shape[0] + a.shape[1]))
+    design[np.arange(rows.size), rows] = 1.0
+    design[np.arange(rows.size), a.shape[0] + cols] = 1.0
+    fit = np.linalg.lstsq(design, -np.log(np.abs(a[rows, cols])), rcond=None)[0]
+    return np.exp(fit[: a.shape[0]]), np.exp(fit[a.shape[0]:])
 
 
 def _left_null(a: np.ndarray) -> np.ndarray:
@@ -206,14 +210,14 @@ def _left_null(a: np.ndarray) -> np.ndarray:
 
 
 def _equilibrated(m: np.ndarray, c: np.ndarray):
-    """Row weights and column scales with every row and column of [M c] of largest entry ~1 (Ruiz)."""
-    return _ruiz(np.column_stack((m, c)))
+    """Row weights and column scales that balance [M c] (see _balance)."""
+    return _balance(np.column_stack((m, c)))
 
 
 def _candidates(m, c, coefficient, exponent, homogeneous: bool) -> list[float]:
     """Positive real p with u(p) in the column space of [M c] (of M when homogeneous): roots of n^T u(p)."""
-    r, col = _equilibrated(m, c)
-    basis = (m * r[:, None]) * col[:-1] if homogeneous else np.column_stack((m, c)) * r[:, None] * col
+    r, col = _balance(np.column_stack((m, c, coefficient)))  # u(1) too: its rows are weighed alike
+    basis = (m * r[:, None]) * col[:-2] if homogeneous else np.column_stack((m, c)) * r[:, None] * col[:-1]
     weights = r * coefficient
     roots: list[float] = []
     for n in _left_null(basis).T:
