@@ -267,7 +267,9 @@ def test_no_solution_says_which_coefficients_are_fixed_and_the_tau_they_force(tm
 def test_no_solution_names_the_ratio_the_structure_fixes():
     """The SI drive with tau given: a3/a1 = Jl/Ks is fixed (see the closed-form test), so the message
     names that ratio and the only tau, gamma1 sqrt(gamma2 Jl/Ks), printed to 12 digits so that it can be
-    pasted back; pasting it back solves."""
+    pasted back; pasting it back solves. Freeing gamma_2 at tau = 0.02 instead: a3/a1 = tau^2/(gamma1^2
+    gamma2) gives gamma2 = tau^2 Ks/(gamma1^2 Jl) = 0.859103, and a quartic is Hurwitz iff
+    1/(gamma1 gamma2) + 1/(gamma2 gamma3) < 1, here 1.048: unstable."""
     den, num = two_inertia()
     with pytest.raises(InfeasibleDesign) as error:
         solve(den, num, [1, 0], ["k2", "k1", "k0"], [2.5, 2, 2], tau=0.02)
@@ -275,6 +277,9 @@ def test_no_solution_names_the_ratio_the_structure_fixes():
     assert f"a3/a1 = {JL / KS:.6g} whatever the unknowns" in message
     tau = 2.5 * np.sqrt(2 * JL / KS)
     assert f"so tau = {tau:.12g}; give `tau: {tau:.12g}`" in message
+    gamma2 = 0.02**2 * KS / (2.5**2 * JL)
+    assert f"free gamma_2 (then {gamma2:.6g}, unstable)" in message
+    assert 1 / (2.5 * gamma2) + 1 / (2 * gamma2) > 1
     (again,) = solve(den, num, [1, 0], ["k2", "k1", "k0"], [2.5, 2, 2], tau=float(f"{tau:.12g}")).solutions
     assert again.tau == pytest.approx(tau, rel=1e-11)
 

@@ -307,10 +307,15 @@ def _fixed_relations(m: np.ndarray, c: np.ndarray) -> list[str]:
     if not free_rows:
         return out
     r, col = _equilibrated(m[free_rows], c[free_rows])
-    null = _left_null(m[free_rows] * r[:, None] * col[:-1]).T * r  # back to the unscaled rows
-    for n in _reduced(null):
-        terms = [(n[i], free_rows[i]) for i in np.flatnonzero(np.abs(n) > 1e-12 * np.max(np.abs(n)))]
+    for balanced in _reduced(_left_null(m[free_rows] * r[:, None] * col[:-1]).T):
+        involved = np.flatnonzero(np.abs(balanced) > 1e-12 * np.max(np.abs(balanced)))  # in balanced rows
+        n = np.zeros_like(balanced)
+        n[involved] = balanced[involved] * r[involved]  # back to the unscaled rows, a_k itself
+        n /= n[involved[0]]
+        terms = [(n[i], free_rows[i]) for i in involved]
         value = float(n @ c[free_rows])
+        if abs(value) <= 1e-12 * float(np.abs(n) @ np.abs(c[free_rows])):
+            value = 0.0  # rounding of terms that cancel
         if len(terms) == 2 and value == 0:
             (p, i), (q, j) = terms
             out.append(f"a{j}/a{i} = {-p / q:.6g} whatever the unknowns")
@@ -336,7 +341,7 @@ def _reduced(null: np.ndarray) -> np.ndarray:
         if row >= a.shape[0]:
             break
         pivot = row + int(np.argmax(np.abs(a[row:, column])))
-        if abs(a[pivot, column]) <= 1e-10 * max(1.0, np.max(np.abs(a))):
+        if abs(a[pivot, column]) <= 1e-10 * np.max(np.abs(a)):
             continue
         a[[row, pivot]] = a[[pivot, row]]
         a[row] /= a[row, column]
@@ -486,7 +491,7 @@ def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
             if found:
                 verdict = "" if found[0].stable else ", unstable"
                 roots = np.roots(found[0].coefficients)
-                if np.max(roots.real / np.abs(roots)) > -1e-6:  # Routh on rounded floats cannot decide
+                if abs(np.max(roots.real / np.abs(roots))) <= 1e-6:  # Routh on rounded floats cannot decide
                     verdict = ", at the stability limit"
                 hints.append(f"free gamma_{i + 1} (then {found[0].gamma[i]:.6g}{verdict})")
         if not hints:
