@@ -7,10 +7,11 @@ need them so that `cdm --help` and shell completion start fast.
 from __future__ import annotations
 
 import functools
+import io
 import os
-import warnings
+import signal
 import sys
-import tempfile
+import warnings
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Callable, Optional
@@ -52,13 +53,43 @@ OutputOption = Annotated[
 DebugOption = Annotated[bool, typer.Option("--debug", help="Show the traceback of an unexpected error.")]
 
 
+def _printable(message: str) -> str:
+    """The message with control characters (other than newlines) and lone surrogates escaped."""
+    text = message.encode("utf-8", "backslashreplace").decode("utf-8")
+    return "".join(c if c == "\n" or c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _fail(message: str, code: int) -> None:
-    sys.stderr.write(f"cdm: error: {message}\n")
+    sys.stderr.write(f"cdm: error: {_printable(message)}\n")
     raise typer.Exit(code)
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised where the program stands so that `finally` clauses clean up (exit 143)."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated()
+
+
+def _check_paths(kwargs: dict) -> None:
+    """Every output of a command (`output`, `plot`) is checked against its input (`spec`) before any work."""
+    from .files import check_outputs
+
+    outputs = [kwargs.get("output"), kwargs.get("plot")]
+    plot = kwargs.get("plot")
+    if isinstance(plot, Path):
+        from .plots import check_picture_path
+
+        check_picture_path(plot)
+    check_outputs([p for p in outputs if isinstance(p, Path)], [kwargs.get("spec")])
+
+
 def guarded(command: Callable) -> Callable:
-    """Turn CdmError into its message and exit code; never show a traceback unless --debug."""
+    """Run a command: outputs checked first; CdmError -> message and exit code; SIGTERM -> 143, SIGINT -> 130.
+
+    Never a traceback, unless --debug.
+    """
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
@@ -66,37 +97,58 @@ def guarded(command: Callable) -> Callable:
         # so numpy's RuntimeWarnings would only add noise to stderr.
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
+            previous = signal.signal(signal.SIGTERM, _terminate)
+        except ValueError:  # not the main thread: leave signals alone
+            previous = None
+        try:
+            _check_paths(kwargs)
             return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, typer.BadParameter):
             raise  # Typer's own: exit codes 0/1 and 2 with a usage message
         except CdmError as exc:
             _fail(str(exc), exc.exit_code)
+        except KeyboardInterrupt:
+            sys.stderr.write("cdm: interrupted\n")
+            raise typer.Exit(130) from None
+        except Terminated:
+            sys.stderr.write("cdm: terminated\n")
+            raise typer.Exit(143) from None
         except Exception as exc:  # a bug: say so briefly, exit 4
             if kwargs.get("debug"):
                 raise
             _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     return wrapper
 
 
-def write_output(text: str, output: Optional[Path]) -> None:
-    """Print to stdout, or write the file atomically: a temporary file renamed into place."""
-    if output is None:
-        sys.stdout.write(text)
-        return
-    target = output.resolve()
-    if target.is_dir():
-        raise CdmError(f"{output}: is a directory")
-    if not target.parent.is_dir():
-        raise CdmError(f"{output}: the folder {target.parent} does not exist")
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+def _stdout_failed(exc: OSError) -> None:
+    """Report a failed write to stdout; point fd 1 at /dev/null so that the exit flush cannot fail again."""
     try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
-            stream.write(text)
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass
+    if isinstance(exc, BrokenPipeError):
+        raise typer.Exit(141)  # the reader left (`cdm ... | head`): quiet, as if killed by SIGPIPE
+    raise CdmError(f"cannot write standard output: {exc.strerror or exc}")
+
+
+def write_output(text: str, output: Optional[Path]) -> None:
+    """Print to stdout, or write the file whole or not at all (files.write_file)."""
+    if output is None:
+        try:
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        except OSError as exc:
+            _stdout_failed(exc)
+        return
+    from .files import write_file
+
+    write_file(output, text.encode("utf-8"))
 
 
 def render_table(renderables: list, to_file: bool) -> str:
@@ -105,8 +157,12 @@ def render_table(renderables: list, to_file: bool) -> str:
     if not to_file:
         # A pipe gets a fixed width rather than rich's default of 80 columns.
         console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
-        for item in renderables:
-            console.print(item)
+        try:
+            for item in renderables:
+                console.print(item)
+            sys.stdout.flush()
+        except OSError as exc:
+            _stdout_failed(exc)
         return ""
     console = Console(record=True, width=110, color_system=None, file=open(os.devnull, "w"), highlight=False)
     for item in renderables:

@@ -2,35 +2,28 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 from pathlib import Path
 from typing import Sequence
 
 from .errors import SpecError
+from .files import check_output, write_file
 
 PICTURE_SUFFIXES = (".png", ".svg")
 
 
 def check_picture_path(path: Path) -> None:
-    """Refuse a picture path before any work is done: wrong suffix or missing folder."""
+    """Refuse a picture path before any work is done: wrong suffix, missing or read-only folder."""
     if path.suffix.lower() not in PICTURE_SUFFIXES:
         raise SpecError(f"{path}: a picture must end in .png or .svg")
-    if not path.resolve().parent.is_dir():
-        raise SpecError(f"{path}: the folder {path.resolve().parent} does not exist")
+    check_output(path)
 
 
 def _save(figure, path: Path) -> None:
-    """Write the picture whole or not at all: a temporary file renamed into place."""
-    target = path.resolve()
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=path.suffix)
-    os.close(handle)
-    try:
-        figure.savefig(temporary, format=path.suffix.lower()[1:], dpi=130, bbox_inches="tight")
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    """Render the picture in memory, then write it whole or not at all (files.write_file)."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=path.suffix.lower()[1:], dpi=130, bbox_inches="tight")
+    write_file(path, buffer.getvalue())
 
 
 def _pyplot():

@@ -1,0 +1,201 @@
+"""Writing output files so that nothing the user has is lost.
+
+- A regular file (new or existing) is written to a temporary file in the same
+  folder and renamed into place, so that it is written whole or not at all. A new
+  file gets 0666 & ~umask, as a shell redirection would give it; an existing one
+  keeps its mode (and, where permitted, its owner and group). The rename gives
+  the name a new inode, so other hard links to the old file keep the old text.
+- An existing file that is not a regular file (/dev/null, /dev/stdout, a FIFO)
+  is written in place: renaming over it would replace the device by a file.
+- Every failure is a `CdmError` "cannot write FILE: reason" (exit 2), and the
+  temporary file is removed, also when SIGTERM or SIGINT arrives mid-write.
+- `check_output` runs before any computing: the folder exists and is writable,
+  the name fits, the path is neither a folder nor one of the inputs.
+
+Imports only the standard library, so that the figures (plots.py) and the
+command line (cli_common.py) share it.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import secrets
+import stat
+from pathlib import Path
+from typing import Iterable, Optional
+
+from .errors import CdmError
+
+CHUNK = 1 << 20  # bytes per os.write: a signal is handled between chunks
+
+
+def cannot_write(path, reason: str) -> CdmError:
+    return CdmError(f"cannot write {path}: {reason}")
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+def _stat(path, shown) -> Optional[os.stat_result]:
+    """os.stat following symlinks; None if nothing is there (or a symlink dangles)."""
+    try:
+        return os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except OSError as exc:  # a name too long, a symlink loop, a folder we may not enter
+        raise cannot_write(shown, _reason(exc)) from None
+
+
+def default_mode() -> int:
+    """0666 & ~umask: the mode a shell redirection gives a new file."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _name_max(folder: str) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
+
+
+def same_file(a: os.stat_result, b: os.stat_result) -> bool:
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def input_identities(inputs: Iterable[Optional[Path]]) -> list[tuple[str, os.stat_result]]:
+    """(name, stat) of each input that exists; `-` is standard input."""
+    found = []
+    for path in inputs:
+        if path is None:
+            continue
+        try:
+            found.append(("standard input", os.fstat(0)) if str(path) == "-" else (str(path), os.stat(path)))
+        except OSError:
+            continue  # a missing input is reported by the reader
+    return found
+
+
+def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
+    """Refuse an output path before any work is done, with the reason.
+
+    Checks that it is not a folder, not the same file as an input (also through
+    a symlink or a hard link), that its folder exists and is writable (the
+    temporary file goes there), that an existing file is writable, and that its
+    name is not too long.
+    """
+    target = os.path.realpath(path)
+    folder, name = os.path.split(target)
+    status = _stat(target, path)
+    for shown, identity in input_identities(inputs):
+        if status is not None and same_file(status, identity):
+            raise cannot_write(path, f"it is the input {shown}; refusing to overwrite it")
+    if status is not None and stat.S_ISDIR(status.st_mode):
+        raise cannot_write(path, "is a directory")
+    if status is not None and not stat.S_ISREG(status.st_mode):
+        if not os.access(target, os.W_OK):
+            raise cannot_write(path, os.strerror(errno.EACCES))
+        return  # a device or FIFO is written in place
+    if not os.path.isdir(folder):
+        raise cannot_write(path, f"the folder {folder} does not exist")
+    if len(os.fsencode(name)) > _name_max(folder):
+        raise cannot_write(path, os.strerror(errno.ENAMETOOLONG))
+    if not os.access(folder, os.W_OK | os.X_OK):
+        # access(2) also answers EROFS for a read-only file system.
+        raise cannot_write(path, f"the folder {folder} is not writable")
+    if status is not None and not os.access(target, os.W_OK):
+        raise cannot_write(path, f"{os.strerror(errno.EACCES)} (the file is read-only)")
+
+
+def check_outputs(outputs: Iterable[Optional[Path]], inputs: Iterable[Optional[Path]] = ()) -> None:
+    """check_output for each given output, and refuse two outputs that are one file."""
+    given = [p for p in outputs if p is not None]
+    inputs = list(inputs)
+    seen: dict[str, Path] = {}
+    for path in given:
+        check_output(path, inputs)
+        target = os.path.realpath(path)
+        status = _stat(target, path)
+        key = f"{status.st_dev}:{status.st_ino}" if status is not None and stat.S_ISREG(status.st_mode) else target
+        if key in seen:
+            raise cannot_write(path, f"it is also the output {seen[key]}; give two different files")
+        seen[key] = path
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """os.write until everything is written (writes may be partial), a chunk at a time."""
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view[:CHUNK])
+        view = view[written:]
+
+
+def _write_in_place(path, target: str, data: bytes) -> None:
+    """Write into an existing device or FIFO, as `> target` would."""
+    try:
+        fd = os.open(target, os.O_WRONLY | os.O_TRUNC | os.O_CLOEXEC)
+    except OSError as exc:
+        raise cannot_write(path, _reason(exc)) from None
+    try:
+        _write_all(fd, data)
+    except OSError as exc:
+        raise cannot_write(path, _reason(exc)) from None
+    finally:
+        os.close(fd)
+
+
+def _create_temporary(folder: str, name: str, pending: list[str]) -> int:
+    """Create `.NAME.RANDOM.tmp` exclusively; its name is in `pending` before it exists."""
+    stem = os.fsdecode(os.fsencode(name)[:100])  # leave room in NAME_MAX for the decoration
+    while True:
+        candidate = os.path.join(folder, f".{stem}.{secrets.token_hex(4)}.tmp")
+        pending.append(candidate)
+        try:
+            return os.open(candidate, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o600)
+        except FileExistsError:
+            pending.pop()  # someone else's file: never remove it
+
+
+def write_file(path, data: bytes) -> None:
+    """Write `data` to `path` whole or not at all (see the module docstring)."""
+    target = os.path.realpath(path)
+    folder, name = os.path.split(target)
+    status = _stat(target, path)
+    if status is not None and stat.S_ISDIR(status.st_mode):
+        raise cannot_write(path, "is a directory")
+    if status is not None and not stat.S_ISREG(status.st_mode):
+        _write_in_place(path, target, data)
+        return
+    if not os.path.isdir(folder):
+        raise cannot_write(path, f"the folder {folder} does not exist")
+    pending: list[str] = []
+    try:
+        fd = _create_temporary(folder, name, pending)
+        try:
+            if status is not None:
+                os.fchmod(fd, stat.S_IMODE(status.st_mode))
+                if (status.st_uid, status.st_gid) != (os.geteuid(), os.getegid()):
+                    try:
+                        os.fchown(fd, status.st_uid, status.st_gid)
+                    except OSError:
+                        pass  # only root may give a file away; the new file is then ours
+            else:
+                os.fchmod(fd, default_mode())
+            _write_all(fd, data)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(pending[-1], target)
+        pending.clear()
+    except OSError as exc:
+        raise cannot_write(path, _reason(exc)) from None
+    finally:
+        # Also on SIGTERM and SIGINT, which arrive here as exceptions (see cli_common.guarded).
+        for leftover in pending:
+            try:
+                os.unlink(leftover)
+            except OSError:
+                pass
