@@ -21,6 +21,7 @@ from __future__ import annotations
 import errno
 import os
 import secrets
+import signal
 import stat
 from pathlib import Path
 from typing import Iterable, Optional
@@ -73,7 +74,8 @@ def input_identities(inputs: Iterable[Optional[Path]]) -> list[tuple[str, os.sta
         if path is None:
             continue
         try:
-            found.append(("standard input", os.fstat(0)) if str(path) == "-" else (str(path), os.stat(path)))
+            found.append(("the input on standard input", os.fstat(0)) if str(path) == "-"
+                         else (f"the input {path}", os.stat(path)))
         except OSError:
             continue  # a missing input is reported by the reader
     return found
@@ -92,7 +94,7 @@ def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
     status = _stat(target, path)
     for shown, identity in input_identities(inputs):
         if status is not None and same_file(status, identity):
-            raise cannot_write(path, f"it is the input {shown}; refusing to overwrite it")
+            raise cannot_write(path, f"it is {shown}; refusing to overwrite it")
     if status is not None and stat.S_ISDIR(status.st_mode):
         raise cannot_write(path, "is a directory")
     if status is not None and not stat.S_ISREG(status.st_mode):
@@ -193,9 +195,15 @@ def write_file(path, data: bytes) -> None:
     except OSError as exc:
         raise cannot_write(path, _reason(exc)) from None
     finally:
-        # Also on SIGTERM and SIGINT, which arrive here as exceptions (see cli_common.guarded).
-        for leftover in pending:
+        # Also on SIGTERM and SIGINT, which arrive here as exceptions (see cli_common.guarded);
+        # a second signal waits until the temporary file is gone.
+        if pending:
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
             try:
-                os.unlink(leftover)
-            except OSError:
-                pass
+                for leftover in pending:
+                    try:
+                        os.unlink(leftover)
+                    except OSError:
+                        pass
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)

@@ -1,0 +1,2 @@
+plant:
+  q: !!float nope

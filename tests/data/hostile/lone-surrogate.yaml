@@ -1,0 +1,3 @@
+plant:
+  q: 0.6
+name: "drive \ud800"

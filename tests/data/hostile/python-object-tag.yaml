@@ -1,0 +1,1 @@
+plant: !!python/object/apply:os.system ["echo owned > /tmp/cdm-owned"]
