@@ -194,10 +194,16 @@ def check_picture(plot: Optional[Path]) -> None:
         check_picture_path(plot)
 
 
+MAX_ORDER = 30  # the highest polynomial degree any command accepts
+MAX_RATIOS = MAX_ORDER - 1  # gamma_1..gamma_29
+
+
 def parse_ratios(text: Optional[str], count: Optional[int] = None) -> Optional[list[float]]:
-    """`2.5,2,2,2` -> [2.5, 2.0, 2.0, 2.0]: positive finite ratios, gamma_1 first."""
+    """`2.5,2,2,2` -> [2.5, 2.0, 2.0, 2.0]: positive finite ratios, gamma_1 first, at most MAX_RATIOS."""
     if text is None:
         return None
+    if text.count(",") >= MAX_RATIOS:  # counted before anything is allocated
+        raise typer.BadParameter(f"{text.count(',') + 1} ratios: at most {MAX_RATIOS} (order {MAX_ORDER})")
     try:
         values = [float(part) for part in text.split(",")]
     except ValueError:
@@ -210,22 +216,34 @@ def parse_ratios(text: Optional[str], count: Optional[int] = None) -> Optional[l
 
 
 def parse_orders(text: str) -> list[int]:
-    """`4-10` or `4,6,8` -> the list of orders."""
+    """`4-10` or `4,6,8` -> the list of orders, each between 2 and MAX_ORDER, none twice.
+
+    The bounds are checked before the list is built: `4-1000000000` allocates nothing.
+    """
+    wrong = typer.BadParameter(f"{text[:40]!r}: orders must lie between 2 and {MAX_ORDER}")
+    if text.count(",") >= MAX_ORDER:
+        raise wrong
     try:
         if "-" in text:
             low, high = (int(part) for part in text.split("-", 1))
+            if not 2 <= low <= high <= MAX_ORDER:
+                raise wrong
             orders = list(range(low, high + 1))
         else:
             orders = [int(part) for part in text.split(",")]
     except ValueError:
-        raise typer.BadParameter(f"{text!r}: expected a range such as 4-10 or a list such as 4,6,8") from None
-    if not orders or min(orders) < 2 or max(orders) > 30:
-        raise typer.BadParameter(f"{text!r}: orders must lie between 2 and 30")
+        raise typer.BadParameter(f"{text[:40]!r}: expected a range such as 4-10 or a list such as 4,6,8") from None
+    if not orders or min(orders) < 2 or max(orders) > MAX_ORDER:
+        raise wrong
+    if len(set(orders)) != len(orders):
+        raise typer.BadParameter(f"{text!r}: an order is given twice")
     return orders
 
 
 def parse_coefficients(values: list[str]) -> list[float]:
-    """Coefficients given highest power first, as numbers; every one finite and non-zero."""
+    """Coefficients given highest power first, as numbers; every one finite and non-zero; degree at most MAX_ORDER."""
+    if len(values) > MAX_ORDER + 1:
+        raise typer.BadParameter(f"{len(values)} coefficients: at most {MAX_ORDER + 1} (degree {MAX_ORDER})")
     try:
         numbers = [float(v) for v in values]
     except ValueError:

@@ -14,6 +14,7 @@ from .cli_common import (
     METRICS_HELP,
     DebugOption,
     Format,
+    MAX_ORDER,
     FormatOption,
     OutputOption,
     app,
@@ -28,7 +29,7 @@ from .cli_common import (
 
 COEFFICIENT_SETTINGS = {"ignore_unknown_options": True}  # so that -2 reads as a coefficient
 CoefficientsArgument = Annotated[
-    list[str], typer.Argument(help="Polynomial coefficients, highest power first, e.g. 0.25 1 2 2 1 0.2.")
+    list[str], typer.Argument(help="Polynomial coefficients, highest power first, e.g. 0.25 1 2 2 1 0.2; 3 to 31 (degree 2 to 30).")
 ]
 
 
@@ -93,10 +94,10 @@ def analyze(
 )
 @guarded
 def target(
-    order: Annotated[Optional[int], typer.Option("--order", min=2, max=30, help="Degree n of the polynomial.")] = None,
+    order: Annotated[Optional[int], typer.Option("--order", min=2, max=MAX_ORDER, help="Degree n of the polynomial, 2 to 30.")] = None,
     preset: PresetOption = Preset.nominal,
     gamma1: Gamma1Option = None,
-    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated.")] = None,
+    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = None,
     tau: Annotated[Optional[float], typer.Option("--tau", help="The time constant tau = a1/a0, s.")] = None,
     rise_time: Annotated[Optional[float], typer.Option("--rise-time", help="Wanted 10-90 % rise time, s.")] = None,
     settling_time: Annotated[Optional[float], typer.Option("--settling-time", help="Wanted 2 % settling time, s.")] = None,
@@ -139,7 +140,7 @@ def target(
 )
 @guarded
 def diagram(
-    coefficients: Annotated[Optional[list[str]], typer.Argument(help="Coefficients, highest power first.")] = None,
+    coefficients: Annotated[Optional[list[str]], typer.Argument(help="Coefficients, highest power first; at most 31 (degree 30).")] = None,
     output: Annotated[Path, typer.Option("--output", "-o", help="The picture (.png or .svg).")] = Path("cd.png"),
     spec: Annotated[Optional[Path], typer.Option("--spec", help="A design spec: draw its designed loop.")] = None,
     debug: DebugOption = False,
@@ -177,7 +178,7 @@ def diagram(
 )
 @guarded
 def gamma1_search(
-    orders: Annotated[str, typer.Option("--orders", help="A range such as 4-10, or a list such as 4,6,8.")] = "4-10",
+    orders: Annotated[str, typer.Option("--orders", help="A range such as 4-10, or a list such as 4,6,8; orders 3 to 30, each about a second (order 30: several).")] = "4-10",
     others: Annotated[float, typer.Option("--others", help="The value of gamma_2..gamma_n-1.")] = 2.0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
@@ -218,7 +219,7 @@ def gamma1_search(
 )
 @guarded
 def responses(
-    orders: Annotated[str, typer.Option("--orders", help="A range such as 2-10, or a list.")] = "2-10",
+    orders: Annotated[str, typer.Option("--orders", help="A range such as 2-10, or a list such as 4,6,8; orders 2 to 30.")] = "2-10",
     preset: PresetOption = Preset.nominal,
     gamma1: Gamma1Option = None,
     format: FormatOption = Format.table,
@@ -251,7 +252,7 @@ def responses(
 )
 @guarded
 def sensitivity(
-    gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated.")] = "2,2,2,2",
+    gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = "2,2,2,2",
     tau: Annotated[float, typer.Option("--tau", help="The time constant tau (frequencies scale as 1/tau).")] = 1.0,
     points: Annotated[int, typer.Option("--points", min=2, max=100_000, help="Frequencies in the table.")] = 61,
     omega_min: Annotated[float, typer.Option("--omega-min", help="Lowest frequency, rad/s.")] = 0.01,
