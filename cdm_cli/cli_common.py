@@ -163,6 +163,10 @@ def render_table(renderables: list, to_file: bool) -> str:
             sys.stdout.flush()
         except OSError as exc:
             _stdout_failed(exc)
+        except SystemExit:
+            if console.quiet:  # rich's answer to a broken pipe: quiet, then SystemExit(1)
+                raise typer.Exit(141) from None
+            raise
         return ""
     console = Console(record=True, width=110, color_system=None, file=open(os.devnull, "w"), highlight=False)
     for item in renderables:
