@@ -103,13 +103,14 @@ class _Loader(Reader, Scanner, Parser, Composer, BaseResolver):
         self.nodes += 1
         if self.nodes > MAX_VALUES:
             raise SpecError(f"{_where(self.source, mark)}: more than {MAX_VALUES} values; a spec needs far fewer")
-        self.depth += 1
+        level = 1 if self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent) else 0
+        self.depth += level
         if self.depth > MAX_DEPTH:
             raise SpecError(f"{_where(self.source, mark)}: nested deeper than {MAX_DEPTH} levels")
         try:
             return super().compose_node(parent, index)
         finally:
-            self.depth -= 1
+            self.depth -= level
 
 
 
@@ -205,7 +206,7 @@ def _construct(node: yaml.Node, path: tuple, marks: Marks, state: _Building) -> 
         raise SpecError(f"{where}: the aliases expand to more than {MAX_VALUES} values; a spec needs far fewer")
     if id(node) in state.open:
         raise SpecError(f"{where}: {_dotted(path) or 'top level'}: recursive alias (a value contains itself)")
-    if len(path) >= MAX_DEPTH:
+    if len(path) >= MAX_DEPTH and not isinstance(node, yaml.ScalarNode):  # path: the collections around it
         raise SpecError(f"{where}: nested deeper than {MAX_DEPTH} levels")
     marks.setdefault(path, (node.start_mark.line + 1, node.start_mark.column + 1))
     if isinstance(node, yaml.ScalarNode):
