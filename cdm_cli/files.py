@@ -81,6 +81,12 @@ def input_identities(inputs: Iterable[Optional[Path]]) -> list[tuple[str, os.sta
     return found
 
 
+def _refuse_inputs(path, status: Optional[os.stat_result], inputs) -> None:
+    for shown, identity in input_identities(inputs):
+        if status is not None and same_file(status, identity):
+            raise cannot_write(path, f"it is {shown}; refusing to overwrite it")
+
+
 def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
     """Refuse an output path before any work is done, with the reason.
 
@@ -89,18 +95,16 @@ def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
     temporary file goes there), that an existing file is writable, and that its
     name is not too long.
     """
-    target = os.path.realpath(path)
-    folder, name = os.path.split(target)
-    status = _stat(target, path)
-    for shown, identity in input_identities(inputs):
-        if status is not None and same_file(status, identity):
-            raise cannot_write(path, f"it is {shown}; refusing to overwrite it")
+    status = _stat(path, path)
+    _refuse_inputs(path, status, inputs)
     if status is not None and stat.S_ISDIR(status.st_mode):
         raise cannot_write(path, "is a directory")
     if status is not None and not stat.S_ISREG(status.st_mode):
-        if not os.access(target, os.W_OK):
+        if not os.access(path, os.W_OK):
             raise cannot_write(path, os.strerror(errno.EACCES))
         return  # a device or FIFO is written in place
+    target = os.path.realpath(path)
+    folder, name = os.path.split(target)
     if not os.path.isdir(folder):
         raise cannot_write(path, f"the folder {folder} does not exist")
     if len(os.fsencode(name)) > _name_max(folder):
@@ -119,9 +123,8 @@ def check_outputs(outputs: Iterable[Optional[Path]], inputs: Iterable[Optional[P
     seen: dict[str, Path] = {}
     for path in given:
         check_output(path, inputs)
-        target = os.path.realpath(path)
-        status = _stat(target, path)
-        key = f"{status.st_dev}:{status.st_ino}" if status is not None and stat.S_ISREG(status.st_mode) else target
+        status = _stat(path, path)
+        key = f"{status.st_dev}:{status.st_ino}" if status is not None else os.path.realpath(path)
         if key in seen:
             raise cannot_write(path, f"it is also the output {seen[key]}; give two different files")
         seen[key] = path
@@ -163,14 +166,14 @@ def _create_temporary(folder: str, name: str, pending: list[str]) -> int:
 
 def write_file(path, data: bytes) -> None:
     """Write `data` to `path` whole or not at all (see the module docstring)."""
-    target = os.path.realpath(path)
-    folder, name = os.path.split(target)
-    status = _stat(target, path)
+    status = _stat(path, path)
     if status is not None and stat.S_ISDIR(status.st_mode):
         raise cannot_write(path, "is a directory")
     if status is not None and not stat.S_ISREG(status.st_mode):
-        _write_in_place(path, target, data)
+        _write_in_place(path, os.fspath(path), data)  # by its own name: /dev/stdout may resolve to no path
         return
+    target = os.path.realpath(path)
+    folder, name = os.path.split(target)
     if not os.path.isdir(folder):
         raise cannot_write(path, f"the folder {folder} does not exist")
     pending: list[str] = []

@@ -230,6 +230,20 @@ def test_a_fifo_is_written_into_and_stays_a_fifo(tmp_path):
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
 
 
+def test_dev_stdout_on_a_pipe_is_written_in_place():
+    """/dev/stdout on a pipe resolves to no path (pipe:[...]); it is opened by its own name."""
+    result = cdm("design", str(SPEC), "-f", "json", "-o", "/dev/stdout")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["name"] == "paper-q0.6"
+
+
+def test_schema_output_is_checked_like_any_other(tmp_path):
+    result = runner.invoke(app, ["schema", "-o", str(tmp_path)])
+    assert result.exit_code == 2 and "is a directory" in result.stderr
+    result = runner.invoke(app, ["schema", "-o", "/dev/null"])
+    assert result.exit_code == 0 and stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
 # -- write errors are exit 2 -------------------------------------------------------------------
 def test_output_onto_dev_full():
     result = cdm("design", str(SPEC), "-o", "/dev/full")
