@@ -1,9 +1,10 @@
 """YAML specs: pydantic models, and loading with file:line:col error messages.
 
-PyYAML follows YAML 1.1, where `Jm: 4.016e-3` is a string and duplicate keys
-silently keep the last value. The loader here reads such floats as numbers (as
-YAML 1.2 does), rejects duplicate keys, and remembers where every value stood
-so that a validation error can name the line.
+PyYAML follows YAML 1.1, where `Jm: 4.016e-3` is a string, `010` is 8, `1:30` is 90,
+`on` is true, and duplicate keys silently keep the last value. The loader here
+resolves scalars by the YAML 1.2 core schema, builds plain data only, rejects
+duplicate keys, bounds what a file can make it do (size, values, depth, digits),
+and remembers where every value stood so that a validation error can name the line.
 """
 
 from __future__ import annotations
