@@ -152,6 +152,18 @@ def _write_in_place(path, target: str, data: bytes) -> None:
         os.close(fd)
 
 
+def _keep_owner(fd: int, status: os.stat_result) -> None:
+    """Give the new file the old one's owner and group, as far as we may: root may do both, others the group."""
+    if (status.st_uid, status.st_gid) == (os.geteuid(), os.getegid()):
+        return
+    for owner in (status.st_uid, -1):
+        try:
+            os.fchown(fd, owner, status.st_gid)
+            return
+        except OSError:
+            continue
+
+
 def _create_temporary(folder: str, name: str, pending: list[str]) -> int:
     """Create `.NAME.RANDOM.tmp` exclusively; its name is in `pending` before it exists."""
     stem = os.fsdecode(os.fsencode(name)[:100])  # leave room in NAME_MAX for the decoration
@@ -181,12 +193,8 @@ def write_file(path, data: bytes) -> None:
         fd = _create_temporary(folder, name, pending)
         try:
             if status is not None:
-                os.fchmod(fd, stat.S_IMODE(status.st_mode))
-                if (status.st_uid, status.st_gid) != (os.geteuid(), os.getegid()):
-                    try:
-                        os.fchown(fd, status.st_uid, status.st_gid)
-                    except OSError:
-                        pass  # only root may give a file away; the new file is then ours
+                _keep_owner(fd, status)
+                os.fchmod(fd, stat.S_IMODE(status.st_mode) & 0o777)  # never carry set-user-ID over to a report
             else:
                 os.fchmod(fd, default_mode())
             _write_all(fd, data)

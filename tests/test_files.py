@@ -198,6 +198,19 @@ def test_an_existing_file_keeps_its_mode(tmp_path, spec):
     assert other.read_text() == "old"
 
 
+@pytest.mark.skipif(os.geteuid() != 0, reason="only root may give a file to another owner")
+def test_an_existing_file_keeps_its_owner_and_group(tmp_path, spec):
+    report = tmp_path / "report.json"
+    report.write_text("old")
+    os.chown(report, 1234, 5678)
+    report.chmod(0o4755)  # set-user-ID is not carried over to a report
+    result = runner.invoke(app, ["design", str(spec), "-f", "json", "-o", str(report)])
+    assert result.exit_code == 0
+    status = report.stat()
+    assert (status.st_uid, status.st_gid) == (1234, 5678)
+    assert stat.S_IMODE(status.st_mode) == 0o755
+
+
 def test_a_symlinked_output_replaces_its_target_and_keeps_the_link(tmp_path, spec):
     target = tmp_path / "real.json"
     target.write_text("old")
