@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import sys
-from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import Annotated
@@ -38,39 +36,6 @@ def _prepare_folder(folder: Path, files: list[str]) -> None:
     for name in files:
         if (folder / name).is_dir():
             raise CdmError(f"{folder / name}: is a folder")
-
-
-@contextmanager
-def _writing(path: Path):
-    """An OSError while writing is exit 2 with the file and the reason, not an internal error."""
-    try:
-        yield
-    except OSError as exc:
-        raise CdmError(f"cannot write {path}: {exc.strerror or exc}") from None
-
-
-def _usual_mode(path: Path) -> None:
-    """A new file gets 0666 & ~umask (the temporary file it was renamed from had 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
-
-
-@contextmanager
-def _terminate_cleanly():
-    """SIGTERM raises SystemExit, so that a half-written temporary file is removed on the way out."""
-    def stop(signum, frame):
-        raise SystemExit(128 + signum)
-
-    try:
-        previous = signal.signal(signal.SIGTERM, stop)
-    except ValueError:  # not the main thread (as under some test runners): leave the handler alone
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _summary_table(paper: str, entries) -> list:
@@ -115,7 +80,7 @@ def _summary_table(paper: str, entries) -> list:
 @guarded
 def reproduce(
     paper: Annotated[Paper, typer.Argument(help="paper000 (Ma, Qiao, Cao) or paper001 (Kim, Keel, Manabe).")],
-    output: Annotated[Path, typer.Option(
+    folder: Annotated[Path, typer.Option(
         "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist).")],
     debug: DebugOption = False,
 ) -> None:
@@ -123,24 +88,20 @@ def reproduce(
     from .reproduce import reproduction, summary
 
     plan = reproduction(paper.value)
-    _prepare_folder(output, [f.file for f in plan.figures] + ["numbers.json"])
-    with _terminate_cleanly():
-        for figure in plan.figures:
-            sys.stderr.write(f"{paper.value}: {figure.file} ({figure.figure}) ...\n")
-            sys.stderr.flush()
-            data = figure.build()
-            with _writing(output / figure.file):
-                draw(figure, data, f"{figure.figure} of {paper.value}: {figure.caption}", output / figure.file)
-        sys.stderr.write(f"{paper.value}: numbers.json ...\n")
-        entries = plan.entries()
-        data = summary(paper.value, plan.figures, plan.skipped, entries)
-        with _writing(output / "numbers.json"):
-            write_output(json.dumps(data, indent=2, allow_nan=False) + "\n", output / "numbers.json")
-            _usual_mode(output / "numbers.json")
+    _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
+    for figure in plan.figures:
+        sys.stderr.write(f"{paper.value}: {figure.file} ({figure.figure}) ...\n")
+        sys.stderr.flush()
+        data = figure.build()
+        draw(figure, data, f"{figure.figure} of {paper.value}: {figure.caption}", folder / figure.file)
+    sys.stderr.write(f"{paper.value}: numbers.json ...\n")
+    entries = plan.entries()
+    data = summary(paper.value, plan.figures, plan.skipped, entries)
+    write_output(json.dumps(data, indent=2, allow_nan=False) + "\n", folder / "numbers.json")
     counts = data["counts"]
     render_table(_summary_table(paper.value, entries), to_file=False)
     sys.stderr.write(
-        f"{paper.value}: wrote {len(plan.figures)} figures and numbers.json to {output}; {counts['entries']} "
+        f"{paper.value}: wrote {len(plan.figures)} figures and numbers.json to {folder}; {counts['entries']} "
         f"entries, {counts['agree']} agree, {counts['known_discrepancies']} known discrepancies in the paper, "
         f"{counts['unexpected']} unexpected\n"
     )

@@ -7,31 +7,22 @@ eleven figures of paper 000 stay within the time budget of the command.
 
 from __future__ import annotations
 
+import io
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
+from .files import write_file
 from .plots import _diagram_axes, _pyplot
 
 _DPI = 100
 
 
 def save_png(figure, path: Path) -> None:
-    """Write the picture whole or not at all (a temporary file renamed into place), mode 0666 & ~umask."""
-    target = path.resolve()
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".png")
-    os.close(handle)
-    try:
-        figure.savefig(temporary, format="png", dpi=_DPI)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    """Render the picture in memory, then write it whole or not at all (files.write_file)."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=_DPI)
+    write_file(path, buffer.getvalue())
 
 
 def _draw_panel(axis, panel) -> None:
