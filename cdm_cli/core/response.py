@@ -26,6 +26,10 @@ SETTLING_BAND = 0.02
 # The response is simulated until a rigorous bound on the transient,
 # sum_i |c_i| exp(Re(p_i) t), falls below this fraction of the final value.
 _TAIL_TOLERANCE = 1e-7
+# The modal expansion is used when it reproduces G to this fraction of the response.
+MODAL_TOLERANCE = 1e-9
+# Responses the coefficients determine no better than this (relative) are refused.
+ACCURACY_LIMIT = 1e-6
 _MAX_SAMPLES = 200_000
 _CELLS_PER_CHUNK = 4_000_000
 
@@ -69,10 +73,15 @@ class StepResponse:
 
     With distinct poles p_i the partial fractions give
         y(t) = G(0) + sum_i w_i exp(p_i t),  w_i = r_i / p_i,  r_i = rem(p_i)/den'(p_i),
-    (plus the direct feed-through d for t > 0 when num/den is biproper). Near-repeated
-    poles make the residues cancel badly; then the matrix exponential of a balanced
-    companion realization (A, b, c) is used: y = d + c A^-1 (e^{At} - I) b and
-    y^(k) = c A^(k-1) e^{At} b, both exact for a step input.
+    (plus the direct feed-through d for t > 0 when num/den is biproper). This modal form
+    is only as good as the computed poles. Near-repeated poles make the residues cancel
+    badly, and from order ~30 a cluster of poles is not determined by the coefficients
+    at all (the roots of (s + 1)^50 + 0.5 come out wrong by ~0.5). So the expansion is
+    used only when it reproduces G itself (`_modal_error`); otherwise the matrix
+    exponential of a balanced companion realization (A, b, c) gives
+    y = d + c A^-1 (e^{At} - I) b and y^(k) = c A^(k-1) e^{At} b, exact for a step and
+    as accurate as the coefficients allow. When even that accuracy (`accuracy`) is
+    worse than ACCURACY_LIMIT, the response is refused (InfeasibleDesign, exit 3).
     """
 
     def __init__(self, num: Sequence[float], den: Sequence[float]):
@@ -82,23 +91,37 @@ class StepResponse:
             raise ValueError("the denominator must have degree >= 1")
         if num.size > den.size:
             raise ValueError("the transfer function must be proper")
-        self.poles = np.roots(den)
-        if np.any(np.abs(self.poles) == 0.0):
+        if den[-1] == 0.0:
             raise ValueError("a pole at s = 0: the step response has no final value")
+        self.order = den.size - 1
+        self.poles = np.roots(den)
         self.final_value = float(np.polyval(num, 0.0) / np.polyval(den, 0.0))
-        self.stable = bool(np.all(self.poles.real < 0))
         if num.size == den.size:
             feedthrough, remainder = np.polydiv(num, den)
             self._feedthrough = float(feedthrough[-1])
         else:
             remainder, self._feedthrough = num, 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            residues = np.polyval(remainder, self.poles) / np.polyval(np.polyder(den), self.poles)
-        self._weights = residues / self.poles
-        scale = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
-        self._use_modal = bool(np.all(np.isfinite(self._weights)) and np.max(np.abs(self._weights)) < 1e6 * scale)
-        if not self._use_modal:
-            self._build_state_space(den, remainder)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            self._residues = np.polyval(remainder, self.poles) / np.polyval(np.polyder(den), self.poles)
+            self._weights = self._residues / self.poles
+        self.accuracy = self._modal_error(num, den)
+        self._use_modal = self.accuracy <= MODAL_TOLERANCE
+        if self._use_modal:
+            self.stable = bool(np.all(self.poles.real < 0))
+            return
+        from .ratios import is_hurwitz
+
+        self.stable = is_hurwitz(den)  # the computed poles cannot decide it here
+        self._build_state_space(den, remainder)
+        self.accuracy = self._state_space_error()
+        if not self.accuracy <= ACCURACY_LIMIT:
+            from ..errors import InfeasibleDesign
+
+            raise InfeasibleDesign(
+                f"the step response of this order-{self.order} system cannot be computed reliably in double "
+                f"precision: two exact solutions of its state equations differ by {self.accuracy:.1g} of the "
+                f"response (the limit is {ACCURACY_LIMIT:g}), so no step metrics are given"
+            )
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
         return self.derivative(t, 0)
@@ -111,7 +134,7 @@ class StepResponse:
         """The derivatives of the given orders, stacked, from one evaluation of the modes."""
         t = np.asarray(t, dtype=float)
         if not self._use_modal:
-            return np.stack([self._expm_derivative(t, k) for k in orders])
+            return self._expm_derivatives(t, orders)
         modes = np.exp(np.multiply.outer(t, self.poles))
         weights = np.stack([self._weights * self.poles**k for k in orders], axis=1)
         values = (modes @ weights).real
@@ -128,24 +151,43 @@ class StepResponse:
         poles and mode weights, never a default."""
         decay = -self.poles.real
         floor = 10.0 * self.time_scale()
-        target = _TAIL_TOLERANCE * max(abs(self.final_value), 1e-300) / len(self.poles)
+        target = _TAIL_TOLERANCE * max(abs(self.final_value), 1e-300)
         if self._use_modal:
             weights = np.abs(self._weights * (1.0 + curvature * self.poles**2))
-            times = np.log(np.maximum(weights, target) / target) / decay
+            per_mode = target / len(self.poles)
+            times = np.log(np.maximum(weights, per_mode) / per_mode) / decay
             return float(max(np.max(times), floor))
-        # Repeated poles: t^(m-1) exp(-sigma t) terms; start from the slowest decay
-        # and lengthen until the exact response has settled to the tolerance.
-        horizon = max((np.log(1.0 / target) + 2.0 * len(self.poles)) / float(np.min(decay)), floor)
-        for _ in range(8):
-            tail = abs(self(horizon) + curvature * self.derivative(horizon, 2) - self.final_value)
-            if tail <= target * len(self.poles):
+        # No trusted poles: start from the slowest computed decay and lengthen until the
+        # bound |c' x(t)| <= |c'| |x(t)|, x(t) = e^{At} b, holds at t and at later instants.
+        slowest = float(np.min(decay)) if np.all(decay > 0) else 1.0 / floor
+        horizon = max(np.log(1.0 / _TAIL_TOLERANCE) / slowest, floor)
+        weight = np.linalg.norm(self._row0) + abs(curvature) * np.linalg.norm(self._power_row(2))
+        for _ in range(60):
+            states = self._states(np.array([horizon, 1.5 * horizon, 2.0 * horizon]))
+            if weight * np.max(np.linalg.norm(states, axis=1)) <= target:
                 break
-            horizon *= 2.0
+            horizon *= 1.5
         return float(horizon)
 
     # -- fallback: exact step response by the matrix exponential ------------
+    def _modal_error(self, num: np.ndarray, den: np.ndarray) -> float:
+        """How far the modal expansion d + sum r_i/(s - p_i) is from num/den itself, relative
+        to the size of the response: at s = 0 (the same as y(0+) = d) and at s = j|p_i|.
+        Infinite when the residues cancel (|w_i| > 1e6 times the response)."""
+        scale = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
+        if not np.all(np.isfinite(self._weights)) or np.max(np.abs(self._weights)) >= 1e6 * scale:
+            return np.inf
+        at_zero = abs(self.final_value + float(np.sum(self._weights).real) - self._feedthrough)
+        s = 1j * np.unique(np.abs(self.poles))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            exact = np.polyval(num, s) / np.polyval(den, s)
+            modal = self._feedthrough + (self._residues / (s[:, None] - self.poles)).sum(axis=1)
+            scale = max(scale, float(np.max(np.abs(exact))))
+            error = max(at_zero, float(np.max(np.abs(modal - exact))))
+        return error / scale if np.isfinite(error) else np.inf
+
     def _build_state_space(self, den: np.ndarray, remainder: np.ndarray) -> None:
-        from scipy.linalg import matrix_balance
+        from scipy.linalg import expm, matrix_balance, solve
 
         n = den.size - 1
         companion = np.zeros((n, n))
@@ -157,28 +199,82 @@ class StepResponse:
         c[n - remainder.size:] = remainder / den[0]
         balanced, (scaling, _) = matrix_balance(companion, permute=False, separate=True)
         self._a, self._b, self._c = balanced, b / scaling, c * scaling
+        self._row0 = solve(self._a.T, self._c)  # c A^-1
+        self._rows = {1: self._c}
+        # States on a mesh of one time constant: e^{A t} b is stepped from mesh point to mesh
+        # point, never computed at a large t at once (scaling and squaring e^{At} there
+        # multiplies the rounding by |e^{At}|, up to 1e20 at order 60).
+        self._mesh_step = self.time_scale()
+        self._mesh_propagator = expm(self._a * self._mesh_step)
+        self._mesh = self._b[None, :]
 
-    def _expm_derivative(self, t: np.ndarray, order: int) -> np.ndarray:
-        from scipy.linalg import expm, solve
+    def _state_space_error(self) -> float:
+        """An a posteriori error of the state-space response, relative to its size: the
+        largest difference on the mesh between y = c A^-1 e^{At} b - c A^-1 b stepped forward
+        from b and from its dual e^{A't} (A^-T c), times 10. The two recurrences round
+        differently; at orders 20-80 of (s + 1)^n + 0.5 their difference is within a factor
+        3 of the true error (checked against the exact roots). Also checks y(inf) = G(0)."""
+        from scipy.linalg import expm
 
-        flat = np.atleast_1d(t).ravel()
-        states = np.empty((flat.size, self._b.size))  # e^{A t_k} b
+        scale = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
+        realized = self._feedthrough - float(self._row0 @ self._b)
+        end = self.horizon() if self.stable else 100.0 * self._mesh_step
+        self._extend_mesh(end)
+        dual = expm(self._a.T * self._mesh_step)
+        z, worst = self._row0.copy(), 0.0
+        for x in self._mesh:
+            worst = max(worst, abs(float(self._row0 @ x) - float(z @ self._b)))
+            z = dual @ z
+        return max(10.0 * worst, abs(realized - self.final_value)) / scale
+
+    def _extend_mesh(self, until: float) -> None:
+        count = int(np.ceil(until / self._mesh_step)) + 2
+        if count <= self._mesh.shape[0]:
+            return
+        states = np.empty((count, self._b.size))
+        states[: self._mesh.shape[0]] = self._mesh
+        for k in range(self._mesh.shape[0], count):
+            states[k] = self._mesh_propagator @ states[k - 1]
+        self._mesh = states
+
+    def _power_row(self, order: int) -> np.ndarray:
+        """c A^(order-1), order >= 1, cached."""
+        if order not in self._rows:
+            self._rows[order] = self._power_row(order - 1) @ self._a
+        return self._rows[order]
+
+    def _states(self, flat: np.ndarray) -> np.ndarray:
+        """e^{A t_k} b for every t_k >= 0 of a flat array: from the nearest mesh point below
+        it by one short exponential, and along a uniform grid step by step."""
+        from scipy.linalg import expm
+
+        self._extend_mesh(float(np.max(flat)))
+        index = np.floor(flat / self._mesh_step).astype(int)
         steps = np.diff(flat)
-        if flat.size > 8 and np.all(np.abs(steps - steps[0]) <= 1e-12 * abs(flat[-1])):
-            # A uniform grid: e^{A t_(k+1)} b = e^{A h} e^{A t_k} b, one exponential in all.
-            propagate = expm(self._a * steps[0])
-            states[0] = expm(self._a * flat[0]) @ self._b
+        if flat.size > 8 and np.all(np.abs(steps - steps[0]) <= 1e-12 * abs(flat[-1])) and steps[0] > 0:
+            states = np.empty((flat.size, self._b.size))
+            states[0] = expm(self._a * (flat[0] - index[0] * self._mesh_step)) @ self._mesh[index[0]]
+            step = expm(self._a * steps[0])
             for k in range(1, flat.size):
-                states[k] = propagate @ states[k - 1]
-        else:
-            for k, tk in enumerate(flat):
-                states[k] = expm(self._a * tk) @ self._b
-        if order == 0:
-            row = solve(self._a.T, self._c)  # c A^-1
-            out = states @ row - row @ self._b + self._feedthrough
-        else:
-            out = states @ (self._c @ np.linalg.matrix_power(self._a, order - 1))
-        return out.reshape(np.shape(t))
+                states[k] = step @ states[k - 1]
+            return states
+        states = self._mesh[index].copy()
+        for k, offset in enumerate(flat - index * self._mesh_step):
+            if offset != 0.0:
+                states[k] = expm(self._a * offset) @ states[k]
+        return states
+
+    def _expm_derivatives(self, t: np.ndarray, orders: Sequence[int]) -> np.ndarray:
+        flat = np.atleast_1d(t).ravel()
+        states = self._states(flat)
+        out = []
+        for order in orders:
+            if order == 0:
+                values = states @ self._row0 - self._row0 @ self._b + self._feedthrough
+            else:
+                values = states @ self._power_row(order)
+            out.append(values.reshape(np.shape(t)))
+        return np.stack(out)
 
 
 def _refine_rows(f_and_slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
@@ -221,6 +317,7 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     samples = int(min(max(8.0 * horizon / response.time_scale(), 1000), _MAX_SAMPLES))
     t = np.linspace(0.0, horizon, samples + 1)
     base, curve = response.derivatives(t, (0, 2)) / final
+    resolution = max(_TAIL_TOLERANCE, response.accuracy)
 
     def member(s: np.ndarray, rows: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
         """d^order y_c and d^(order+1) y_c at s, relative to the final value."""
@@ -265,8 +362,8 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
         when = np.where(bracketed, _refine_rows(lambda s: member(s, rows, 1), lo, hi), t[top])
         highest = np.maximum(member(when, rows, 0)[0], y[at, top])
         # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
-        # than that is below the resolution of the simulation and counts as none.
-        excess = np.where(highest - 1.0 > _TAIL_TOLERANCE, highest - 1.0, 0.0)
+        # than that, or than the response's own accuracy, is below the resolution and counts as none.
+        excess = np.where(highest - 1.0 > resolution, highest - 1.0, 0.0)
         peak[rows] = highest
         overshoot[rows] = excess * 100.0
         peak_time[rows] = np.where(excess > 0, when, np.nan)
