@@ -112,3 +112,136 @@ def test_rows_agree_with_one_loop_at_a_time():
         assert rows.gain_margin[k] == single.gain_margin
         assert rows.ms[k] == single.ms and rows.mt[k] == single.mt
         assert bool(rows.stable[k]) is single.stable
+
+
+# -- the limits w -> 0 and w -> inf ------------------------------------------------------------
+
+def _stable_at(num, den, k):
+    """Hurwitz test by numpy roots, independent of cdm: den + k num, leading zeros dropped."""
+    p = np.trim_zeros(np.polyadd(den, k * np.asarray(num, float)), "f")
+    return p.size > 1 and bool(np.all(np.roots(p).real < 0))
+
+
+def _stable_gain_interval(num, den, lo=1e-4, hi=1e4, points=1201):
+    """Brute force: the ends of the interval of loop gains k around k = 1 for which den + k num
+    is Hurwitz, by a geometric scan of k on [lo, hi] and bisection of each end to 1e-12.
+    Returns (upper, lower): upper is inf and lower None when no end lies in [lo, hi]."""
+    ks = np.geomspace(lo, hi, points)
+    one = int(np.searchsorted(ks, 1.0))
+    ks = np.insert(ks, one, 1.0)
+    ok = np.array([_stable_at(num, den, k) for k in ks])
+    assert ok[one], "the loop must be stable at k = 1"
+
+    def bisect(stable_k, unstable_k):
+        for _ in range(100):
+            mid = math.sqrt(stable_k * unstable_k)
+            stable_k, unstable_k = (mid, unstable_k) if _stable_at(num, den, mid) else (stable_k, mid)
+        return unstable_k
+
+    up, down = np.nonzero(~ok[one:])[0], np.nonzero(~ok[: one + 1])[0]
+    upper = bisect(ks[one + up[0] - 1], ks[one + up[0]]) if up.size else math.inf
+    lower = bisect(ks[down[-1] + 1], ks[down[-1]]) if down.size else None
+    return upper, lower
+
+
+def _si_two_inertia_ipd():
+    """The SI two-inertia drive (Jm = 4.016e-3, Jl = 2.921e-3, Ks = 39.21) with I-PD, Ac = s,
+    Bc = k2 s^2 + k1 s + k0, gamma = [2.5, 2, 2], solved by hand. With b = 1/Jm, c = Ks/(Jm Jl),
+    a = Ks (1/Jm + 1/Jl): P = (1 + b k2) s^4 + b k1 s^3 + (a + b k0 + c k2) s^2 + c k1 s + c k0.
+    gamma_2 = 2 gives a2 = k1 r with r = sqrt(2 b c); gamma_1 = 2.5 gives k0 = c k1 / (2.5 r);
+    gamma_3 = 2 gives k2 = (b^2 k1 / (2 r) - 1) / b; a2 = a + b k0 + c k2 is then linear in k1."""
+    from cdm_cli.core.ratios import characteristic_ratios
+
+    Jm, Jl, Ks = 4.016e-3, 2.921e-3, 39.21
+    b, c, a = 1 / Jm, Ks / (Jm * Jl), Ks * (1 / Jm + 1 / Jl)
+    r = math.sqrt(2 * b * c)
+    k1 = (c / b - a) / (c * b / (2.5 * r) + c * b / (2 * r) - r)
+    k0, k2 = c * k1 / (2.5 * r), (b**2 * k1 / (2 * r) - 1) / b
+    ap, bp, ac, bc = [1, 0, a, 0], [b, 0, c], [1, 0], [k2, k1, k0]
+    closed = np.polyadd(np.polymul(ac, ap), np.polymul(bc, bp))
+    np.testing.assert_allclose(characteristic_ratios(closed), [2.5, 2, 2], rtol=1e-12)
+    return ap, bp, ac, bc
+
+
+def test_si_two_inertia_ipd_gain_margin_is_at_infinity():
+    """The I-PD loop is biproper: L(inf) = b k2 = k2/Jm < 0, so the leading coefficient
+    1 + k b k2 of Ac Ap + k Bc Bp vanishes at k = -Jm/k2 = 1.494 (closed form) and a root
+    passes through infinity into the right half plane. Brute force over k agrees; the generic
+    reading (no phase crossing at finite w) said the margin is infinite."""
+    from cdm_cli.core.loop import analyze_loop
+
+    ap, bp, ac, bc = _si_two_inertia_ipd()
+    num, den = np.polymul(bc, bp), np.polymul(ac, ap)
+    analysis = analyze_loop(ap, bp, ac, bc)
+    m = analysis.margins
+    closed_form = -4.016e-3 / bc[0]
+    assert closed_form == pytest.approx(1.494, abs=5e-4)
+    upper, lower = _stable_gain_interval(num, den)
+    assert m.gain_margin == pytest.approx(closed_form, rel=1e-12)
+    assert m.gain_margin == pytest.approx(upper, rel=1e-9)
+    assert m.gain_margin_frequency_rad_s == math.inf
+    assert lower is None and m.gain_margin_lower is None
+    # |S(inf)| = 1/|1 + L(inf)| is the largest |S| (a dense grid stays below it).
+    L_inf = bc[0] / 4.016e-3
+    w = np.geomspace(1e-2, 1e7, 400_001)
+    L = _grid_response(num, den, w)
+    assert m.ms == pytest.approx(1 / (1 + L_inf), rel=1e-12) and m.ms_frequency_rad_s == math.inf
+    assert np.max(np.abs(1 / (1 + L))) <= m.ms * (1 + 1e-9)
+    assert m.mt == pytest.approx(np.max(np.abs(L / (1 + L))), rel=1e-6)
+
+
+def test_gain_margin_at_zero_frequency():
+    """L = -0.5/(s + 1): the closed loop s + 1 - 0.5 k has its root at s = 0 for k = 2, the
+    w -> 0 limit of the Nyquist curve (L(0) = -0.5); |S| = |s + 1|/|s + 0.5| peaks at w = 0 with 2."""
+    m = loop_margins([-0.5], [1.0, 1.0])
+    assert m.stable
+    assert m.gain_margin == pytest.approx(2.0, rel=1e-15)
+    assert m.gain_margin_frequency_rad_s == 0.0
+    assert m.ms == pytest.approx(2.0, rel=1e-15) and m.ms_frequency_rad_s == 0.0
+    assert m.gain_margin == pytest.approx(_stable_gain_interval([-0.5], [1.0, 1.0])[0], rel=1e-9)
+
+
+def test_lower_gain_margin_at_both_limits():
+    """L = -(2 s + 3)/(s + 1): the closed loop (1 - 2k) s + (1 - 3k) is stable for k < 1/3 and
+    k > 1/2 (both coefficients of one sign). At k = 1 it is stable, with no upper margin and the
+    lower margin 1/2, where the root passes through infinity; k = 1/3 (root at s = 0) is the
+    other end of the unstable gap. |T| = |2s + 3|/|s + 2| peaks at w -> inf with 2."""
+    num, den = [-2.0, -3.0], [1.0, 1.0]
+    m = loop_margins(num, den)
+    assert m.stable and m.gain_margin == math.inf
+    assert m.gain_margin_lower == pytest.approx(0.5, rel=1e-15)
+    assert m.mt == pytest.approx(2.0, rel=1e-15) and m.mt_frequency_rad_s == math.inf
+    upper, lower = _stable_gain_interval(num, den)
+    assert upper == math.inf and lower == pytest.approx(0.5, rel=1e-9)
+    assert not _stable_at(num, den, 0.4) and _stable_at(num, den, 0.3)
+
+
+def _random_stable_loops(count, seed=7):
+    """Loops num/den with random normal coefficients, deg num <= deg den <= 6, a third of them
+    with an integrator, about half biproper; kept when the closed loop is stable at k = 1."""
+    rng = np.random.default_rng(seed)
+    loops = []
+    while len(loops) < count:
+        n = int(rng.integers(1, 7))
+        den, num = rng.normal(size=n + 1), rng.normal(size=int(rng.integers(0, n + 1)) + 1)
+        if rng.random() < 0.3:
+            den[-1] = 0.0
+        if _stable_at(num, den, 1.0):
+            loops.append((np.concatenate((np.zeros(n + 1 - num.size), num)), den))
+    return loops
+
+
+@pytest.mark.parametrize("num, den", _random_stable_loops(40))
+def test_gain_margins_against_a_brute_force_sweep_of_the_gain(num, den):
+    """Both gain margins equal the ends of the interval of stabilizing gains k, found by brute
+    force. (Before the limits were included, 21 of 60 such loops disagreed.)"""
+    m = loop_margins(num, den)
+    upper, lower = _stable_gain_interval(num, den)
+    if math.isinf(upper):
+        assert m.gain_margin > 1e4
+    else:
+        assert m.gain_margin == pytest.approx(upper, rel=1e-7)
+    if lower is None:
+        assert m.gain_margin_lower is None or m.gain_margin_lower < 1e-4
+    else:
+        assert m.gain_margin_lower == pytest.approx(lower, rel=1e-7)

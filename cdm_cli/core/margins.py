@@ -13,6 +13,13 @@ biproper loops. Here every crossing is a root of a polynomial in x = w^2:
 Phase crossings at a jw-axis pole or zero of L (|N| or |D| vanishes there)
 are not crossings of -1/k for any finite gain k, and are discarded.
 
+The limits w -> 0 and w -> inf are frequencies too. L(0) and L(inf) are real,
+and when one is negative the gain k = -1/L there moves a closed-loop root
+through s = 0 or through infinity (the leading coefficient of D + k N
+vanishes). A biproper loop such as I-PD (L(inf) = Kd b0 < 0 for the two-mass
+drive) has its gain margin there, which a search of finite crossings misses.
+Ms and Mt take |S| and |T| at w = 0 and w -> inf as candidates as well.
+
 The work is vectorized over a stack of loops (`loop_margins_rows`), so a sweep
 costs a few array operations; `loop_margins` is the one-loop case.
 """
@@ -40,7 +47,9 @@ class Margins:
     phase_margins_deg). gain_margin is the upper gain margin (a factor, inf
     when no phase crossing limits it); gain_margin_lower is the largest gain
     reduction factor that destabilizes a conditionally stable loop, or None.
-    Gain margins are None when the closed loop is unstable.
+    Both include the limits w = 0 and w -> inf (gain_margin_frequency_rad_s is
+    then 0 or inf), as do ms and mt. Gain margins are None when the closed loop
+    is unstable.
     """
 
     phase_margin_deg: float | None
@@ -106,6 +115,26 @@ def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.
     return np.where(larger, at_infinity, peak), np.where(larger, np.inf, where)
 
 
+def limit_values(n: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Columns [L(0), L(inf)] of the loops n/d (rows of ascending coefficients): the ratio of
+    the lowest (highest) non-zero coefficients when their powers agree, else 0 or inf."""
+    width = max(n.shape[1], d.shape[1])
+    n = np.pad(n, ((0, 0), (0, width - n.shape[1])))
+    d = np.pad(d, ((0, 0), (0, width - d.shape[1])))
+    rows = np.arange(n.shape[0])
+    out = np.full((n.shape[0], 2), np.nan)
+    present = np.any(n != 0, axis=1) & np.any(d != 0, axis=1)
+    low_n, low_d = np.argmax(n != 0, axis=1), np.argmax(d != 0, axis=1)
+    high_n = width - 1 - np.argmax(n[:, ::-1] != 0, axis=1)
+    high_d = width - 1 - np.argmax(d[:, ::-1] != 0, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for column, (pn, pd, vanishes) in enumerate(((low_n, low_d, low_n > low_d), (high_n, high_d, high_n < high_d))):
+            ratio = n[rows, pn] / d[rows, pd]
+            out[:, column] = np.where(pn == pd, ratio, np.where(vanishes, 0.0, np.inf))
+    out[~present] = np.nan
+    return out
+
+
 def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True) -> MarginRows:
     """Margins of the loops num[k]/den[k] (2-D, highest power first, zero-padded in front).
 
@@ -138,6 +167,13 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         genuine = ~(vanishes(n, w_phase) | vanishes(d, w_phase))
         values = loop_at(w_phase)
         gains = np.where(genuine & (values.real < 0), -1.0 / values.real, np.nan)
+        # The limits w -> 0 and w -> inf, where L is real too: den + k num gets a root at
+        # s = 0 when k = -1/L(0), and one through infinity (its leading coefficient vanishes)
+        # when k = -1/L(inf). A biproper loop with L(inf) < 0 has a finite margin there.
+        limits = limit_values(n, d)
+        with_limits = np.where(limits < 0, -1.0 / limits, np.nan)
+        gains = np.concatenate((gains, with_limits), axis=1)
+        w_phase = np.concatenate((w_phase, np.broadcast_to([0.0, np.inf], with_limits.shape)), axis=1)
         above = np.where(gains > 1.0, gains, np.inf)
         k_up = np.argmin(above, axis=1)
         gm = np.where(stable, above[rows, k_up], np.nan)
