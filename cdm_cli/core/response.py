@@ -26,10 +26,11 @@ SETTLING_BAND = 0.02
 # The response is simulated until a rigorous bound on the transient,
 # sum_i |c_i| exp(Re(p_i) t), falls below this fraction of the final value.
 _TAIL_TOLERANCE = 1e-7
-# The modal expansion is used when it reproduces G to this fraction of the response.
-MODAL_TOLERANCE = 1e-9
+# The modal expansion is used when its estimated error is below this fraction of the response.
+MODAL_TOLERANCE = 1e-8
 # Responses the coefficients determine no better than this (relative) are refused.
 ACCURACY_LIMIT = 1e-6
+_HOP_BITS = 24
 _MAX_SAMPLES = 200_000
 _CELLS_PER_CHUNK = 4_000_000
 
@@ -171,20 +172,24 @@ class StepResponse:
 
     # -- fallback: exact step response by the matrix exponential ------------
     def _modal_error(self, num: np.ndarray, den: np.ndarray) -> float:
-        """How far the modal expansion d + sum r_i/(s - p_i) is from num/den itself, relative
-        to the size of the response: at s = 0 (the same as y(0+) = d) and at s = j|p_i|.
+        """An estimate of the modal response's error, relative to the size of the response:
+        10 times the largest distance of the expansion d + sum r_i/(s - p_i) from num/den
+        itself, at s = 0 (the same as y(0+) = d) and at s = j|p_i|, plus the rounding of
+        sum_i w_i e^{p_i t}. The factor 10 covers the ratio of the response's error to this
+        distance, 1-2 for (s + 1)^n + 0.5, n = 10-30 (checked against the exact roots).
         Infinite when the residues cancel (|w_i| > 1e6 times the response)."""
-        scale = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
-        if not np.all(np.isfinite(self._weights)) or np.max(np.abs(self._weights)) >= 1e6 * scale:
+        size = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
+        if not np.all(np.isfinite(self._weights)) or np.max(np.abs(self._weights)) >= 1e6 * size:
             return np.inf
         at_zero = abs(self.final_value + float(np.sum(self._weights).real) - self._feedthrough)
         s = 1j * np.unique(np.abs(self.poles))
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             exact = np.polyval(num, s) / np.polyval(den, s)
             modal = self._feedthrough + (self._residues / (s[:, None] - self.poles)).sum(axis=1)
-            scale = max(scale, float(np.max(np.abs(exact))))
-            error = max(at_zero, float(np.max(np.abs(modal - exact))))
-        return error / scale if np.isfinite(error) else np.inf
+            distance = max(at_zero / size, float(np.max(np.abs(modal - exact))) / max(size, float(np.max(np.abs(exact)))))
+        rounding = 4.0 * np.finfo(float).eps * float(np.sum(np.abs(self._weights))) / size
+        error = 10.0 * distance + rounding
+        return error if np.isfinite(error) else np.inf
 
     def _build_state_space(self, den: np.ndarray, remainder: np.ndarray) -> None:
         from scipy.linalg import expm, matrix_balance, solve
@@ -198,7 +203,7 @@ class StepResponse:
         c = np.zeros(n)
         c[n - remainder.size:] = remainder / den[0]
         balanced, (scaling, _) = matrix_balance(companion, permute=False, separate=True)
-        self._a, self._b, self._c = balanced, b / scaling, c * scaling
+        self._a, self._b, self._c = np.ascontiguousarray(balanced), b / scaling, c * scaling
         self._row0 = solve(self._a.T, self._c)  # c A^-1
         self._rows = {1: self._c}
         # States on a mesh of one time constant: e^{A t} b is stepped from mesh point to mesh
@@ -207,6 +212,9 @@ class StepResponse:
         self._mesh_step = self.time_scale()
         self._mesh_propagator = expm(self._a * self._mesh_step)
         self._mesh = self._b[None, :]
+        # e^{A h 2^-j}, j = 1.._HOP_BITS: a hop of any length below h is a product of these
+        # and a short Taylor step, applied to many points at once.
+        self._halvings = [expm(self._a * (self._mesh_step * 0.5**j)) for j in range(1, _HOP_BITS + 1)]
 
     def _state_space_error(self) -> float:
         """An a posteriori error of the state-space response, relative to its size: the
@@ -258,11 +266,24 @@ class StepResponse:
             for k in range(1, flat.size):
                 states[k] = step @ states[k - 1]
             return states
-        states = self._mesh[index].copy()
-        for k, offset in enumerate(flat - index * self._mesh_step):
-            if offset != 0.0:
-                states[k] = expm(self._a * offset) @ states[k]
-        return states
+        return self._hop(self._mesh[index], flat - index * self._mesh_step)
+
+    def _hop(self, states: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """e^{A offset_k} states_k for offsets in [0, h): the binary digits of offset/h pick
+        the factors e^{A h 2^-j}; the rest, below h 2^-_HOP_BITS, is a third-order Taylor
+        step (its error, |A h 2^-24|^4 / 24, is far below rounding)."""
+        states = states.copy()
+        fraction = np.clip(offsets / self._mesh_step, 0.0, 1.0 - 2.0**-_HOP_BITS)
+        for factor in self._halvings:
+            fraction = fraction * 2.0
+            bit = fraction >= 1.0
+            fraction = np.where(bit, fraction - 1.0, fraction)
+            if np.any(bit):
+                states[bit] = states[bit] @ factor.T
+        rest = (fraction * self._mesh_step * 0.5**_HOP_BITS)[:, None]
+        first = states @ self._a.T
+        second = first @ self._a.T
+        return states + rest * (first + rest / 2.0 * (second + rest / 3.0 * (second @ self._a.T)))
 
     def _expm_derivatives(self, t: np.ndarray, orders: Sequence[int]) -> np.ndarray:
         flat = np.atleast_1d(t).ravel()
