@@ -198,6 +198,7 @@ def test_gain_margin_at_zero_frequency():
     assert m.gain_margin == pytest.approx(2.0, rel=1e-15)
     assert m.gain_margin_frequency_rad_s == 0.0
     assert m.ms == pytest.approx(2.0, rel=1e-15) and m.ms_frequency_rad_s == 0.0
+    assert m.mt == pytest.approx(1.0, rel=1e-15) and m.mt_frequency_rad_s == 0.0  # |T| = 0.5/|s + 0.5|
     assert m.gain_margin == pytest.approx(_stable_gain_interval([-0.5], [1.0, 1.0])[0], rel=1e-9)
 
 

@@ -8,6 +8,11 @@ evaluated in closed form at any instant, so every crossing is located to
 machine precision by bisection on the exact response; the sample grid only
 brackets them. Importing python-control would also cost ~1 s of start-up.
 
+The closed form is the partial-fraction (modal) sum while it reproduces the
+transfer function; from order ~20-30, where computed poles of clustered roots
+go wrong, a state-space solution checked against its dual takes over, and a
+response neither can give to 1e-6 is refused (see StepResponse).
+
 Definitions (stated in the README and ``--help``):
   rise time      first crossing of 90 % of the final value minus first crossing of 10 %;
   settling time  the last instant at which |y - y_final| = 2 % of |y_final|;
@@ -80,9 +85,11 @@ class StepResponse:
     at all (the roots of (s + 1)^50 + 0.5 come out wrong by ~0.5). So the expansion is
     used only when it reproduces G itself (`_modal_error`); otherwise the matrix
     exponential of a balanced companion realization (A, b, c) gives
-    y = d + c A^-1 (e^{At} - I) b and y^(k) = c A^(k-1) e^{At} b, exact for a step and
-    as accurate as the coefficients allow. When even that accuracy (`accuracy`) is
-    worse than ACCURACY_LIMIT, the response is refused (InfeasibleDesign, exit 3).
+    y = d + c A^-1 (e^{At} - I) b and y^(k) = c A^(k-1) e^{At} b, exact for a step,
+    stepped along a mesh and checked a posteriori (`_state_space_error`). `accuracy` is
+    the estimated error of y relative to its final value; when it exceeds
+    ACCURACY_LIMIT the response is refused (InfeasibleDesign, exit 3). Stability is
+    then decided by the exact Routh test, not by the computed poles.
     """
 
     def __init__(self, num: Sequence[float], den: Sequence[float]):
@@ -120,8 +127,8 @@ class StepResponse:
 
             raise InfeasibleDesign(
                 f"the step response of this order-{self.order} system cannot be computed reliably in double "
-                f"precision: two exact solutions of its state equations differ by {self.accuracy:.1g} of the "
-                f"response (the limit is {ACCURACY_LIMIT:g}), so no step metrics are given"
+                f"precision: its estimated error is {self.accuracy:.2g} of the final value, above the limit "
+                f"{ACCURACY_LIMIT:g}, so no step metrics are given"
             )
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
@@ -258,22 +265,27 @@ class StepResponse:
 
         self._extend_mesh(float(np.max(flat)))
         index = np.floor(flat / self._mesh_step).astype(int)
+        offset = flat - index * self._mesh_step
+        # Rounding can leave the offset a hair outside [0, h): move to the neighbouring mesh point.
+        index = np.where(offset >= self._mesh_step, index + 1, np.where(offset < 0, index - 1, index))
+        index = np.clip(index, 0, self._mesh.shape[0] - 1)
+        offset = flat - index * self._mesh_step
         steps = np.diff(flat)
         if flat.size > 8 and np.all(np.abs(steps - steps[0]) <= 1e-12 * abs(flat[-1])) and steps[0] > 0:
             states = np.empty((flat.size, self._b.size))
-            states[0] = expm(self._a * (flat[0] - index[0] * self._mesh_step)) @ self._mesh[index[0]]
+            states[0] = self._hop(self._mesh[index[:1]], offset[:1])[0]
             step = expm(self._a * steps[0])
             for k in range(1, flat.size):
                 states[k] = step @ states[k - 1]
             return states
-        return self._hop(self._mesh[index], flat - index * self._mesh_step)
+        return self._hop(self._mesh[index], offset)
 
     def _hop(self, states: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         """e^{A offset_k} states_k for offsets in [0, h): the binary digits of offset/h pick
         the factors e^{A h 2^-j}; the rest, below h 2^-_HOP_BITS, is a third-order Taylor
         step (its error, |A h 2^-24|^4 / 24, is far below rounding)."""
         states = states.copy()
-        fraction = np.clip(offsets / self._mesh_step, 0.0, 1.0 - 2.0**-_HOP_BITS)
+        fraction = np.clip(offsets / self._mesh_step, 0.0, 1.0 - np.finfo(float).eps)
         for factor in self._halvings:
             fraction = fraction * 2.0
             bit = fraction >= 1.0
