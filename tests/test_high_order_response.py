@@ -140,3 +140,21 @@ def test_cdm_loop_refuses_seventy_lags(tmp_path):
     result = CliRunner().invoke(app, ["loop", str(_loop_spec(tmp_path / "lag70.yaml", 70))])
     assert result.exit_code == 3, result.output
     assert "order-70" in result.output
+
+
+def test_unstable_cluster_has_no_metrics_and_a_correct_response():
+    """(s + 1)^4 (s - 0.1) goes to the state-space path (its residues cancel). Unstable: no
+    metrics, and the samples for a picture match the cascade x1' = 0.1 x1 + u,
+    x_(i+1)' = -x_(i+1) + x_i, y = x5, integrated by scipy.linalg.expm of the cascade."""
+    from scipy.linalg import expm
+
+    from cdm_cli.core.response import step_samples
+
+    den = np.polymul([1.0, 4.0, 6.0, 4.0, 1.0], [1.0, -0.1])
+    assert step_metrics([1.0], den) is None
+    t, y = step_samples([1.0], den, points=50)
+    a = np.diag([0.1, -1.0, -1.0, -1.0, -1.0]) + np.eye(5, k=-1)
+    augmented = np.zeros((6, 6))  # [x; u] with u' = 0: e^{M t} gives the forced response
+    augmented[:5, :5], augmented[0, 5] = a, 1.0
+    reference = np.array([expm(augmented * tk)[4, 5] for tk in t])
+    assert np.max(np.abs(y - reference)) <= 1e-9 * np.max(np.abs(reference))

@@ -36,6 +36,7 @@ MODAL_TOLERANCE = 1e-8
 # Responses the coefficients determine no better than this (relative) are refused.
 ACCURACY_LIMIT = 1e-6
 _HOP_BITS = 24
+_MAX_MESH = 500_000  # mesh states kept: 500k x order floats (200 MB at order 50)
 _MAX_SAMPLES = 200_000
 _CELLS_PER_CHUNK = 4_000_000
 
@@ -167,10 +168,13 @@ class StepResponse:
             return float(max(np.max(times), floor))
         # No trusted poles: start from the slowest computed decay and lengthen until the
         # bound |c' x(t)| <= |c'| |x(t)|, x(t) = e^{At} b, holds at t and at later instants.
-        slowest = float(np.min(decay)) if np.all(decay > 0) else 1.0 / floor
+        decaying = decay[decay > 0]
+        slowest = float(np.min(decaying)) if decaying.size else 1.0 / floor
         horizon = max(np.log(1.0 / _TAIL_TOLERANCE) / slowest, floor)
+        if not self.stable:  # no final value to settle to: the stable modes' span, as above
+            return float(horizon)
         weight = np.linalg.norm(self._row0) + abs(curvature) * np.linalg.norm(self._power_row(2))
-        for _ in range(60):
+        for _ in range(40):
             states = self._states(np.array([horizon, 1.5 * horizon, 2.0 * horizon]))
             if weight * np.max(np.linalg.norm(states, axis=1)) <= target:
                 break
@@ -246,6 +250,13 @@ class StepResponse:
         count = int(np.ceil(until / self._mesh_step)) + 2
         if count <= self._mesh.shape[0]:
             return
+        if count > _MAX_MESH:
+            from ..errors import InfeasibleDesign
+
+            raise InfeasibleDesign(
+                f"the step response of this order-{self.order} system does not settle within {_MAX_MESH:,} of its "
+                f"shortest time constants; its time scales are too far apart for step metrics"
+            )
         states = np.empty((count, self._b.size))
         states[: self._mesh.shape[0]] = self._mesh
         for k in range(self._mesh.shape[0], count):
