@@ -246,3 +246,25 @@ def test_gain_margins_against_a_brute_force_sweep_of_the_gain(num, den):
         assert m.gain_margin_lower is None or m.gain_margin_lower < 1e-4
     else:
         assert m.gain_margin_lower == pytest.approx(lower, rel=1e-7)
+
+
+def test_rows_with_limit_crossings_agree_with_one_loop_at_a_time():
+    """A stack mixing the w = 0 and w -> inf cases with strictly proper loops, zero-padded in
+    front to one width as a sweep does, gives the same margins as each loop alone."""
+    from cdm_cli.core.margins import loop_margins_rows
+
+    loops = [([-0.5], [1.0, 1.0]), ([-2.0, -3.0], [1.0, 1.0]), ([1.0], [1.0, 3.0, 2.0, 0.0]),
+             ([2.0], [1.0, 3.0, 2.0, 0.0]), ([-0.4, 0.3, 1.0], [1.0, 2.0, 3.0])]
+    width = max(len(d) for _, d in loops)
+    pad = lambda p: np.concatenate((np.zeros(width - len(p)), p))  # noqa: E731
+    rows = loop_margins_rows(np.array([pad(n) for n, _ in loops]), np.array([pad(d) for _, d in loops]))
+    for k, (num, den) in enumerate(loops):
+        single = loop_margins(num, den)
+        assert rows.gain_margin[k] == pytest.approx(single.gain_margin, rel=1e-12)
+        lower = rows.gain_margin_lower[k]
+        assert (single.gain_margin_lower is None) == bool(np.isnan(lower))
+        if single.gain_margin_lower is not None:
+            assert lower == pytest.approx(single.gain_margin_lower, rel=1e-12)
+        assert rows.ms[k] == pytest.approx(single.ms, rel=1e-12) and rows.mt[k] == pytest.approx(single.mt, rel=1e-12)
+        upper, low = _stable_gain_interval(num, den)
+        assert single.gain_margin == (math.inf if math.isinf(upper) else pytest.approx(upper, rel=1e-7))

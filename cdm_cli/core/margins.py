@@ -115,6 +115,17 @@ def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.
     return np.where(larger, at_infinity, peak), np.where(larger, np.inf, where)
 
 
+def _hurwitz_rows_any_degree(high_first: np.ndarray) -> np.ndarray:
+    """is_hurwitz_rows on rows of different degrees (zero-padded in front), one group per degree."""
+    nonzero = high_first != 0
+    lead = np.where(nonzero.any(axis=1), np.argmax(nonzero, axis=1), high_first.shape[1])
+    stable = np.zeros(high_first.shape[0], dtype=bool)
+    for start in np.unique(lead[lead < high_first.shape[1] - 1]):
+        group = lead == start
+        stable[group] = is_hurwitz_rows(high_first[group, start:])
+    return stable
+
+
 def limit_values(n: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Columns [L(0), L(inf)] of the loops n/d (rows of ascending coefficients): the ratio of
     the lowest (highest) non-zero coefficients when their powers agree, else 0 or inf."""
@@ -143,7 +154,7 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
     n, d = _ascending_rows(num), _ascending_rows(den)
     closed = pb.polyadd(d, n)
     closed_high_first = closed[:, ::-1]
-    stable = is_hurwitz_rows(closed_high_first[:, np.argmax(np.any(closed_high_first != 0, axis=0)):])
+    stable = _hurwitz_rows_any_degree(closed_high_first)
     poles = pb.roots(closed) if with_poles else np.full((closed.shape[0], closed.shape[1] - 1), np.nan)
 
     def loop_at(w: np.ndarray) -> np.ndarray:
