@@ -158,3 +158,16 @@ def test_unstable_cluster_has_no_metrics_and_a_correct_response():
     augmented[:5, :5], augmented[0, 5] = a, 1.0
     reference = np.array([expm(augmented * tk)[4, 5] for tk in t])
     assert np.max(np.abs(y - reference)) <= 1e-9 * np.max(np.abs(reference))
+
+
+@pytest.mark.parametrize("unit", [1e-3, 1e3, 1e5])
+def test_time_unit_does_not_change_the_high_order_answer(unit):
+    """Theorem 4 of paper 001: P(unit s) has the response of P in the time t / unit, so every
+    time scales by unit and the overshoot stays. At order 50 the coefficients then spread over
+    150 decades (np.roots of them loses the small poles unless time is normalized first)."""
+    base = _loop_polynomial(50)
+    scaled = base * unit ** np.arange(50, -1, -1)
+    m1, m2 = step_metrics([1.0 + GAIN], base), step_metrics([1.0 + GAIN], scaled)
+    assert m2.rise_time_s == pytest.approx(unit * m1.rise_time_s, rel=1e-7)
+    assert m2.settling_time_s == pytest.approx(unit * m1.settling_time_s, rel=1e-7)
+    assert m2.overshoot_pct == pytest.approx(m1.overshoot_pct, abs=1e-5)

@@ -103,7 +103,12 @@ class StepResponse:
         if den[-1] == 0.0:
             raise ValueError("a pole at s = 0: the step response has no final value")
         self.order = den.size - 1
-        self.poles = np.roots(den)
+        self._a0 = float(den[-1])
+        # Poles of G(rho s) times rho, rho = |a0/an|^(1/n) the geometric mean of the pole
+        # magnitudes: the time unit never matters (a plant in ms has coefficients a_i 1e3^i,
+        # and np.roots of such spread coefficients loses the small poles).
+        self._rho = float(np.exp((np.log(abs(den[-1])) - np.log(abs(den[0]))) / self.order))
+        self.poles = self._rho * np.roots(self._in_scaled_time(den))
         self.final_value = float(np.polyval(num, 0.0) / np.polyval(den, 0.0))
         if num.size == den.size:
             feedthrough, remainder = np.polydiv(num, den)
@@ -202,19 +207,30 @@ class StepResponse:
         error = 10.0 * distance + rounding
         return error if np.isfinite(error) else np.inf
 
+    def _in_scaled_time(self, p: np.ndarray) -> np.ndarray:
+        """The coefficients of p(rho s) / |a0 of the denominator|, highest power first,
+        formed in logarithms so that rho^i never overflows."""
+        powers = np.arange(p.size - 1, -1, -1) * np.log(self._rho)
+        with np.errstate(divide="ignore"):
+            magnitude = np.exp(np.log(np.abs(p)) + powers - np.log(abs(self._a0)))
+        return np.sign(p) * magnitude
+
     def _build_state_space(self, den: np.ndarray, remainder: np.ndarray) -> None:
         from scipy.linalg import expm, matrix_balance, solve
 
         n = den.size - 1
+        # Realize G(rho s) (see __init__); A = rho A~ and c = rho c~ then give y(t) itself.
+        scaled = self._in_scaled_time(den)
         companion = np.zeros((n, n))
-        companion[0, :] = -den[1:] / den[0]
+        companion[0, :] = -scaled[1:] / scaled[0]
         companion[1:, :-1] = np.eye(n - 1)
         b = np.zeros(n)
         b[0] = 1.0
         c = np.zeros(n)
-        c[n - remainder.size:] = remainder / den[0]
+        c[n - remainder.size:] = self._in_scaled_time(remainder) / scaled[0]
         balanced, (scaling, _) = matrix_balance(companion, permute=False, separate=True)
-        self._a, self._b, self._c = np.ascontiguousarray(balanced), b / scaling, c * scaling
+        self._a, self._b = self._rho * np.ascontiguousarray(balanced), b / scaling
+        self._c = self._rho * c * scaling
         self._row0 = solve(self._a.T, self._c)  # c A^-1
         self._rows = {1: self._c}
         # States on a mesh of one time constant: e^{A t} b is stepped from mesh point to mesh
