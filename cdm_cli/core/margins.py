@@ -16,8 +16,9 @@ are not crossings of -1/k for any finite gain k, and are discarded.
 The limits w -> 0 and w -> inf are frequencies too. L(0) and L(inf) are real,
 and when one is negative the gain k = -1/L there moves a closed-loop root
 through s = 0 or through infinity (the leading coefficient of D + k N
-vanishes). A biproper loop such as I-PD (L(inf) = Kd b0 < 0 for the two-mass
-drive) has its gain margin there, which a search of finite crossings misses.
+vanishes). A biproper loop such as I-PD with Ac = s has L(inf) = Kd/Jm; where
+that is negative (the SI two-inertia drive of the literature: gain margin
+1.494) the margin lies at w -> inf, which a search of finite crossings misses.
 Ms and Mt take |S| and |T| at w = 0 and w -> inf as candidates as well.
 
 The work is vectorized over a stack of loops (`loop_margins_rows`), so a sweep
