@@ -29,7 +29,7 @@ GAIN = 0.5
 
 
 def _loop_polynomial(n):
-    """(s + 1)^n + k, highest power first; exact in floats up to n = 55 (binomials < 2^53)."""
+    """(s + 1)^n + k, highest power first; exact in floats up to n = 56 (binomials below 2^53)."""
     p = np.array([math.comb(n, i) for i in range(n + 1)], dtype=float)
     p[-1] += GAIN
     return p
