@@ -95,7 +95,7 @@ def test_rise_time_target_is_met_within_half_a_percent_and_not_exceeded():
 
     achieved = assess_design(design, Target(wanted)).load.rise_time_s
     assert wanted * 0.995 <= achieved <= wanted
-    assert reachable[0] < wanted < reachable[1]
+    assert reachable.contains(wanted)
 
 
 def test_unreachable_rise_time_exits_3_with_the_range(tmp_path):
@@ -103,7 +103,59 @@ def test_unreachable_rise_time_exits_3_with_the_range(tmp_path):
     spec.write_text("plant:\n  q: 0.8\nfree: [gamma4]\ngamma: [2.5, 2, 2]\ntarget:\n  rise_time: 1.0\n")
     result = runner.invoke(app, ["design", str(spec)])
     assert result.exit_code == 3
-    assert "reachable range is" in result.stderr
+    assert "the reachable rise times are 3.875" in result.stderr
+
+
+def _brute_force_runs(q, gamma3, count=3000):
+    """Stable runs of tau on a fine uniform grid, each with its range of load rise times:
+    every design rebuilt and checked by the exact Hurwitz test and step response."""
+    from cdm_cli.core.ratios import is_hurwitz
+    from cdm_cli.core.response import step_metrics
+    from cdm_cli.core.twomass import closed_loop_polynomial, output_numerators
+
+    plant = TwoMassPlant.from_q(q)
+    low, high = free_tau_interval(gamma3)
+    taus = np.linspace(low, high, count + 2)[1:-1]
+    rises = np.full(taus.size, np.nan)
+    for k, tau in enumerate(taus):
+        gains = design_mipd_free_gamma4(plant, gamma3, tau).gains
+        closed = _closed_loop(q, gains)
+        if is_hurwitz(closed):
+            rises[k] = step_metrics([gains.Ki], closed).rise_time_s
+    stable = np.isfinite(rises)
+    runs = np.split(np.arange(taus.size), np.nonzero(np.diff(stable.astype(int)))[0] + 1)
+    return ([(rises[r].min(), rises[r].max()) for r in runs if stable[r[0]]],
+            [(taus[r[0]], taus[r[-1]]) for r in runs if not stable[r[0]]], taus[1] - taus[0])
+
+
+def test_reachable_rise_times_are_a_union_with_the_unstable_gap_against_a_brute_force_scan(tmp_path):
+    """q = 0.8, gamma_1..3 nominal, gamma_4 free: a 3,000-point scan of tau finds two stable runs;
+    between them (tau about 4.62 to 5.49) the loop is unstable, so a rise time of 6 is not reachable
+    although it lies between the slowest and the fastest."""
+    intervals, gaps, step = _brute_force_runs(0.8, (2.5, 2.0, 2.0))
+    assert len(intervals) == 2 and len(gaps) == 1
+    spec = tmp_path / "gap.yaml"
+    spec.write_text("plant:\n  q: 0.8\nfree: [gamma4]\ngamma: [2.5, 2, 2]\ntarget:\n  rise_time: 6.0\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 3
+    assert "unstable loop" in result.stderr and "too small for a Hurwitz P" in result.stderr
+    from cdm_cli.core.families import Reachable  # noqa: F401
+
+    _, reachable = design_for_rise_time(TwoMassPlant.from_q(0.8), (2.5, 2.0, 2.0), 7.5)
+    assert len(reachable.intervals) == 2 and not reachable.contains(6.0)
+    for (low, high), (ref_low, ref_high) in zip(reachable.intervals, intervals):
+        # The scan's ends lie a grid step inside the open runs: agreement to 1e-3 relative.
+        assert low == pytest.approx(ref_low, rel=1e-3) and high == pytest.approx(ref_high, rel=1e-3)
+    (gap,), (ref_gap,) = reachable.unstable_tau, gaps
+    assert ref_gap[0] - step <= gap[0] <= ref_gap[0] and ref_gap[1] <= gap[1] <= ref_gap[1] + step
+    # gamma_4 really is too small there: at the gap's middle a larger gamma_4 gives a Hurwitz P.
+    from cdm_cli.core.ratios import coefficients_from_ratios, is_hurwitz
+
+    middle = 0.5 * (gap[0] + gap[1])
+    g4 = gamma4_for_tau(0.8, middle, (2.5, 2.0, 2.0))
+    assert reachable.unstable_gamma4[0][0] <= g4 <= reachable.unstable_gamma4[0][1]
+    assert not is_hurwitz(coefficients_from_ratios([2.5, 2, 2, g4], middle))
+    assert is_hurwitz(coefficients_from_ratios([2.5, 2, 2, 2 * g4], middle))
 
 
 def test_ip_spec_covers_q_below_the_mipd_bound(root):

@@ -35,6 +35,7 @@ assigned value again.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -53,6 +54,49 @@ from .twomass import (
     verify_assignment,
 )
 from .ratios import coefficients_from_ratios
+
+_TINY = np.finfo(float).tiny  # the smallest normal double: below it precision is lost
+
+
+def _out_of_range(value: float) -> bool:
+    return not (math.isfinite(value) and abs(value) >= _TINY)
+
+
+def check_numeric_range(plant: TwoMassPlant, gamma: Sequence[float]) -> None:
+    """InfeasibleDesign (exit 3) when the plant or the ratios take the design out of floating point:
+    q, 1 - q, w_a, w_r or the unit-tau polynomial of (A.8) overflow or underflow."""
+    jm, jl, ks = plant.Jm, plant.Jl, plant.Ks
+    with np.errstate(all="ignore"):
+        values = {
+            "Jm + Jl": jm + jl, "q = Jm/(Jm+Jl)": plant.q, "1 - q = Jl/(Jm+Jl)": jl / (jm + jl),
+            "w_a = sqrt(Ks/Jl)": plant.omega_a, "w_r = sqrt(Ks (1/Jm + 1/Jl))": plant.omega_r,
+            "Ks/Jm": ks / jm, "Ks/Jl": ks / jl,
+        }
+        unit = coefficients_from_ratios(list(gamma), 1.0, 1.0)
+    bad = [f"{name} = {value!r}" for name, value in values.items() if _out_of_range(float(value))]
+    if bad:
+        raise InfeasibleDesign(
+            f"the plant Jm = {jm!r}, Jl = {jl!r}, Ks = {ks!r} leaves floating point: {'; '.join(bad)} "
+            "(overflow or underflow); give the plant in units that keep these quantities between 1e-300 and 1e300"
+        )
+    if any(_out_of_range(float(c)) for c in unit):
+        raise InfeasibleDesign(
+            f"gamma = {list(gamma)} leaves floating point: the coefficients of (A.8), products of powers "
+            f"of the ratios, overflow or underflow ({', '.join(f'{c:.3g}' for c in unit)})"
+        )
+
+
+def check_design_range(design: TwoMassDesign) -> TwoMassDesign:
+    """InfeasibleDesign (exit 3) when a gain, tau or a coefficient of the design is not a finite double."""
+    values = {"tau": design.tau.value, **{f"{k}* (normalized)": getattr(design.gains, k) for k in ("Kp", "Ki", "Kd", "Td")},
+              **{f"{k} (physical, (15)-(18))": getattr(design.physical_gains, k) for k in ("Kp", "Ki", "Kd", "Td")}}
+    values.update({f"a_{len(design.coefficients) - 1 - i}": c for i, c in enumerate(design.coefficients)})
+    bad = [f"{name} = {value!r}" for name, value in values.items() if not math.isfinite(value)]
+    if bad:
+        raise InfeasibleDesign(f"the design leaves floating point: {'; '.join(bad)}; give the plant in units "
+                               "that keep the gains within double precision")
+    return design
+
 
 DEFAULT_GAMMA = {"m-ipd": (2.5, 2.0, 2.0, 2.0), "i-pd": (2.5, 2.0, 2.0), "ip": (2.5, 2.0)}
 RATIO_COUNT = {"m-ipd": 4, "i-pd": 3, "ip": 2}
@@ -153,14 +197,79 @@ def _rise_time(design: TwoMassDesign, output: str) -> float:
     return float("nan") if metrics is None else metrics.rise_time_s
 
 
+@dataclass(frozen=True)
+class Reachable:
+    """The rise times that tau can give with gamma_4 free: a union of intervals, one per run of
+    tau with a stable loop (the rise time is continuous there). Between runs the loop is unstable:
+    unstable_tau lists those tau ranges (normalized) and unstable_gamma4 the gamma_4 that (28)
+    gives there. Rise times in s, or normalized for the model (13)."""
+
+    intervals: tuple[tuple[float, float], ...]
+    unstable_tau: tuple[tuple[float, float], ...]
+    unstable_gamma4: tuple[tuple[float, float], ...]
+
+    def contains(self, value: float) -> bool:
+        return any(low <= value <= high for low, high in self.intervals)
+
+    def describe(self, unit: str) -> str:
+        parts = " or ".join(f"{low:.6g} to {high:.6g} {unit}" for low, high in self.intervals)
+        gaps = "; ".join(
+            f"tau in ({t0:.6g}, {t1:.6g}) gives an unstable loop (gamma_4 from (28) is {g0:.4g} to {g1:.4g} "
+            "there, too small for a Hurwitz P)"
+            for (t0, t1), (g0, g1) in zip(self.unstable_tau, self.unstable_gamma4))
+        return parts + (f"; between them {gaps}" if gaps else "")
+
+
+def _stability_edge(stable_at, inside: float, outside: float) -> float:
+    """The stable side of the stability boundary between two tau, by bisection to 1e-9 relative."""
+    while abs(outside - inside) > 1e-9 * abs(inside):
+        middle = 0.5 * (inside + outside)
+        if stable_at(middle):
+            inside = middle
+        else:
+            outside = middle
+    return inside
+
+
+def reachable_rise_times(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, rises: np.ndarray,
+                         output: str) -> Reachable:
+    """Group the scanned tau into stable runs, refine each run's ends, and take the rise-time range per run."""
+    from .ratios import is_hurwitz
+
+    def stable_at(tau: float) -> bool:
+        return is_hurwitz(closed_loop_polynomial(plant.q, design_mipd_free_gamma4(plant, gamma3, tau).gains))
+
+    stable = np.isfinite(rises)
+    intervals, gaps, gamma4 = [], [], []
+    edges = np.nonzero(np.diff(stable.astype(int)))[0]
+    bounds = np.concatenate(([0], edges + 1, [taus.size]))
+    for first, end in zip(bounds[:-1], bounds[1:]):
+        if stable[first]:
+            values = list(rises[first:end])
+            for inside, outside in ((first, first - 1), (end - 1, end)):
+                if 0 <= outside < taus.size:  # refine toward the unstable neighbour
+                    edge = _stability_edge(stable_at, taus[inside], taus[outside])
+                    values.append(_rise_time(design_mipd_free_gamma4(plant, gamma3, edge), output))
+            values = np.array(values)
+            values = values[np.isfinite(values)]
+            intervals.append((float(values.min()) / plant.omega_a, float(values.max()) / plant.omega_a))
+        elif first > 0 and end < taus.size:
+            low = _stability_edge(stable_at, taus[first - 1], taus[first])
+            high = _stability_edge(stable_at, taus[end], taus[end - 1])
+            gaps.append((float(low), float(high)))
+            g4 = gamma4_for_tau(plant.q, np.linspace(low, high, 50), gamma3)
+            gamma4.append((float(np.min(g4)), float(np.max(g4))))
+    return Reachable(tuple(intervals), tuple(gaps), tuple(gamma4))
+
+
 def design_for_rise_time(plant: TwoMassPlant, gamma3: Sequence[float], rise_time_s: float, output: str = "load",
-                         points: int = 160) -> tuple[TwoMassDesign, tuple[float, float]]:
+                         points: int = 160) -> tuple[TwoMassDesign, Reachable]:
     """m-IPD with gamma_4 free whose `output` speed rises in exactly rise_time_s (to 1e-9 relative, never slower).
 
     The rise time is not monotone in tau and the stable set is not an interval, so tau is
     scanned on a grid, every bracket of the target is refined by bisection, and the root
-    with the largest phase margin is kept. Returns the design and the reachable range of
-    rise times in seconds (over the stable grid points).
+    with the largest phase margin is kept. Returns the design and the reachable rise times,
+    a union of intervals (`Reachable`).
     """
     from .margins import loop_margins
     from .twomass import loop_polynomials
@@ -171,7 +280,7 @@ def design_for_rise_time(plant: TwoMassPlant, gamma3: Sequence[float], rise_time
     stable = np.isfinite(rises)
     if not stable.any():
         raise InfeasibleDesign(f"no stable m-IPD design with gamma_4 free for gamma_1..3 = {list(gamma3)}")
-    reachable = (float(np.min(rises[stable])) / plant.omega_a, float(np.max(rises[stable])) / plant.omega_a)
+    reachable = reachable_rise_times(plant, gamma3, taus, rises, output)
     wanted = rise_time_s * plant.omega_a
     candidates = []
     for k in np.nonzero(stable[:-1] & stable[1:] & ((rises[:-1] - wanted) * (rises[1:] - wanted) <= 0))[0]:
@@ -188,16 +297,28 @@ def design_for_rise_time(plant: TwoMassPlant, gamma3: Sequence[float], rise_time
         margins = loop_margins(*loop_polynomials(plant.q, design.gains))
         candidates.append((margins.phase_margin_deg if margins.stable else -np.inf, design))
     if not candidates:
+        unit = "(normalized time)" if plant.normalized else "s"
         raise InfeasibleDesign(
-            f"no m-IPD design with gamma_4 free gives a {output} rise time of {rise_time_s:.6g} s: "
-            f"the reachable range is {reachable[0]:.6g} to {reachable[1]:.6g} s"
+            f"no m-IPD design with gamma_4 free gives a {output} rise time of {rise_time_s:.6g} {unit}: "
+            f"the reachable rise times are {reachable.describe(unit)}"
         )
     return max(candidates, key=lambda c: c[0] if c[0] is not None else -np.inf)[1], reachable
 
 
 def design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float], free: Sequence[str] = (),
                     rise_time_s: float | None = None, output: str = "load"):
-    """Dispatch on the family; returns (design, reachable rise-time range in s or None)."""
+    """Dispatch on the family; returns (design, Reachable or None). Plants and ratios that leave
+    floating point, and designs whose numbers do, are InfeasibleDesign (exit 3)."""
+    check_numeric_range(plant, gamma)
+    try:
+        design, reachable = _design_two_mass(plant, controller, gamma, free, rise_time_s, output)
+    except (OverflowError, ZeroDivisionError, FloatingPointError) as exc:
+        raise InfeasibleDesign(f"the design leaves floating point ({exc}) for this plant and gamma = {list(gamma)}") from None
+    return check_design_range(design), reachable
+
+
+def _design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float], free: Sequence[str],
+                     rise_time_s: float | None, output: str):
     from .twomass import design_mipd
 
     if controller == "ip":
