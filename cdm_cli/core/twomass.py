@@ -156,12 +156,22 @@ def tau_roots_unchecked(q, gamma: Sequence[float]):
     return np.sqrt(scale * (1.0 + root)), np.sqrt(scale * (bound / q) / (1.0 + root))
 
 
+def distinct_digits(value: float, other: float, least: int = 6) -> tuple[str, str]:
+    """value and other with the fewest significant digits (at least `least`) that tell them apart."""
+    for digits in range(least, 18):
+        a, b = f"{value:.{digits}g}", f"{other:.{digits}g}"
+        if a != b or value == other:
+            return a, b
+    return repr(value), repr(other)
+
+
 def tau_roots(q: float, gamma: Sequence[float]) -> tuple[float, float]:
     """The roots tau1 >= tau2 of (32); InfeasibleDesign below the bound of (34)."""
     bound = q_lower_bound(gamma)
     if q < bound:
+        shown_q, shown_bound = distinct_digits(q, bound)
         raise InfeasibleDesign(
-            f"no m-IPD design: q = {q:.6g} is below the bound 4/(g4 g3^2 g2) = {bound:.6g} "
+            f"no m-IPD design: q = {shown_q} is below the bound 4/(g4 g3^2 g2) = {shown_bound} "
             f"of eq. (34) for gamma = {list(gamma)}, so (32) has no real tau. "
             "For a small inertia ratio the paper uses the IP controller: set `controller: ip` in the spec."
         )
@@ -243,7 +253,8 @@ def _choose_tau(q: float, gamma: Sequence[float]) -> TauChoice:
 
     def why_not(tau: float) -> str:
         side = "above tau_max" if tau >= tau_max else "below tau_min"
-        return f"{tau:.6g} lies {side} = {tau_max if tau >= tau_max else tau_min:.6g}, so a0 < 0 in (29)"
+        shown, limit = distinct_digits(tau, tau_max if tau >= tau_max else tau_min)
+        return f"{shown} lies {side} = {limit}, so a0 < 0 in (29)"
 
     if admissible(tau2, tau_min, tau_max):
         if tau1 == tau2:
