@@ -80,8 +80,11 @@ def design(
         from .core.discrete import sample_design
         from .report import sampled_tables, sampled_to_dict
 
-        data["discrete"] = sampled_to_dict(sample_design(result, sample_time, method.value))
-        data["all_met"] = data["all_met"] and data["discrete"]["stable"]
+        target = loaded.to_target()
+        sampled = sample_design(result, sample_time, method.value, loaded.to_requirements(),
+                                target.output if target else "load")
+        data["discrete"] = sampled_to_dict(sampled)
+        data["all_met"] = data["all_met"] and sampled.all_met
 
         def tables(d):
             return design_tables(d) + sampled_tables(d["discrete"])

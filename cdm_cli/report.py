@@ -40,6 +40,8 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
     plant, tau, margins = design.plant, design.tau, assessment.margins
     physical = None if plant.normalized else {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks}
     target = assessment.target
+    reachable = target.reachable if target else None
+    roots = tau.chosen in ("tau1", "tau2")  # tau1, tau2 are the roots of (32): m-IPD only
     return {
         "name": name,
         "controller": design.controller,
@@ -50,20 +52,22 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
             "omega_a": plant.omega_a,
             "omega_r": plant.omega_r,
             "physical": physical,
+            "time_unit": "normalized" if plant.normalized else "s",
         },
         "gamma": list(design.gamma),
         "tau": {
-            "tau1": tau.tau1,
-            "tau2": tau.tau2,
+            "tau1": tau.tau1 if roots else None,
+            "tau2": tau.tau2 if roots else None,
             "chosen": tau.chosen,
             "value": tau.value,
             "min": _number(tau.tau_min),
             "max": _number(tau.tau_max),
-            "physical_s": design.tau_physical_s,
+            "physical_s": None if plant.normalized else design.tau_physical_s,
             "reason": tau.reason,
         },
         "coefficients": list(design.coefficients),
-        "gains": {"normalized": _gains(design.gains), "physical": _gains(design.physical_gains)},
+        "gains": {"normalized": _gains(design.gains),
+                  "physical": None if plant.normalized else _gains(design.physical_gains)},
         "response": {"load": _metrics(assessment.load), "drive": _metrics(assessment.drive)},
         "robustness": {
             "phase_margin_deg": _number(margins.phase_margin_deg),
@@ -89,7 +93,8 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
             "achieved_rise_time_s": _number(target.achieved_rise_time_s),
             "met": target.met,
             "note": target.note,
-            "reachable_rise_time_s": list(target.reachable_s) if target.reachable_s else None,
+            "reachable_rise_time_s": [list(i) for i in reachable.intervals] if reachable else None,
+            "unstable_tau": [list(i) for i in reachable.unstable_tau] if reachable else None,
         },
         "lipatov_sokolov": {
             name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion}
@@ -99,6 +104,7 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
             {"name": c.name, "limit": c.limit, "value": _number(c.value), "met": c.met} for c in assessment.checks
         ],
         "warnings": list(assessment.warnings),
+        "degenerate": assessment.degenerate,
         "all_met": assessment.all_met,
         "assignment_error": design.assignment_error,
     }
@@ -163,17 +169,21 @@ def _fmt(value: Any, unit: str = "") -> str:
 
 
 def design_tables(data: dict[str, Any]) -> list:
-    """rich renderables for the design report."""
+    """rich renderables for the design report; a normalized plant's times are labelled normalized."""
     from rich.table import Table
     from rich.text import Text
 
     title = f"{data['controller']} design{': ' + data['name'] if data['name'] else ''}"
     plant = data["plant"]
+    normalized = plant["form"] == "normalized"
+    seconds = "" if normalized else "s"  # the unit of times in the cells
+    rad_s = "" if normalized else "rad/s"
     summary = Table(title=title, show_header=False, title_justify="left")
     summary.add_column("quantity")
     summary.add_column("value")
     summary.add_row("inertia ratio q (12)", _fmt(plant["q"]))
-    summary.add_row("omega_a, omega_r (10)", f"{_fmt(plant['omega_a'])}, {_fmt(plant['omega_r'])} rad/s")
+    summary.add_row("omega_a, omega_r (10)" + (", normalized (w_a = 1)" if normalized else ""),
+                    f"{_fmt(plant['omega_a'])}, {_fmt(plant['omega_r'], rad_s)}")
     summary.add_row("gamma", ", ".join(_fmt(g) for g in data["gamma"]))
     tau = data["tau"]
     if tau["chosen"] in ("tau1", "tau2"):  # the roots of (32); forced and free tau have none
@@ -181,35 +191,43 @@ def design_tables(data: dict[str, Any]) -> list:
         summary.add_row("tau1, tau2 (32)", f"{_fmt(tau['tau1'])}, {_fmt(tau['tau2'])}")
     elif tau["chosen"] == "free":
         summary.add_row("admissible tau", f"({_fmt(tau['min'])}, {_fmt(tau['max'])})")
-    summary.add_row("tau used", f"{tau['chosen']} = {_fmt(tau['value'])} ({_fmt(tau['physical_s'], 's')})")
+    used = f"{tau['chosen']} = {_fmt(tau['value'])}"
+    summary.add_row("tau used" + (" (normalized time)" if normalized else ""),
+                    used if normalized else f"{used} ({_fmt(tau['physical_s'], 's')})")
     summary.add_row("why", Text(tau["reason"]))
 
     gains = Table(title="gains", title_justify="left")
     gains.add_column("gain")
     gains.add_column("normalized (26)", justify="right")
-    gains.add_column("physical (15)-(18)", justify="right")
+    if not normalized:
+        gains.add_column("physical (15)-(18)", justify="right")
     units = {"Kp": "N m s/rad", "Ki": "N m/rad", "Kd": "N m s^2/rad", "Td": "s"}
     for key, unit in units.items():
-        gains.add_row(key, _fmt(data["gains"]["normalized"][key]), _fmt(data["gains"]["physical"][key], unit))
+        cells = [_fmt(data["gains"]["normalized"][key])]
+        if not normalized:
+            cells.append(_fmt(data["gains"]["physical"][key], unit))
+        gains.add_row(key, *cells)
 
-    response = Table(title="step response (reference -> speed)", title_justify="left")
+    response = Table(title="step response (reference -> speed)" + (", normalized time" if normalized else ""),
+                     title_justify="left")
     response.add_column("output")
     for column in ("rise 10-90 %", "settling 2 %", "overshoot"):
         response.add_column(column, justify="right")
     for output in ("load", "drive"):
         m = data["response"][output]
-        response.add_row(output, _fmt(m["rise_time_s"], "s"), _fmt(m["settling_time_s"], "s"), _fmt(m["overshoot_pct"], "%"))
+        response.add_row(output, _fmt(m["rise_time_s"], seconds), _fmt(m["settling_time_s"], seconds), _fmt(m["overshoot_pct"], "%"))
 
     rob = data["robustness"]
-    robustness = Table(title="robustness of the loop (35)", show_header=False, title_justify="left")
+    robustness = Table(title="robustness of the loop (35)" + (", normalized" if normalized else ""),
+                       show_header=False, title_justify="left")
     robustness.add_column("quantity")
     robustness.add_column("value")
     robustness.add_row("closed loop stable", _fmt(rob["stable"]))
-    robustness.add_row("phase margin", f"{_fmt(rob['phase_margin_deg'], 'deg')} at {_fmt(rob['phase_margin_frequency_rad_s'], 'rad/s')}")
+    robustness.add_row("phase margin", f"{_fmt(rob['phase_margin_deg'], 'deg')} at {_fmt(rob['phase_margin_frequency_rad_s'], rad_s)}")
     gm = "inf (no phase crossing)" if rob["gain_margin"] is None and rob["stable"] else _fmt(rob["gain_margin"])
     robustness.add_row("gain margin", gm + (f" ({_fmt(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else ""))
-    robustness.add_row("Ms = max|S|", f"{_fmt(rob['ms'])} at {_fmt(rob['ms_frequency_rad_s'], 'rad/s')}")
-    robustness.add_row("Mt = max|T|", f"{_fmt(rob['mt'])} at {_fmt(rob['mt_frequency_rad_s'], 'rad/s')}")
+    robustness.add_row("Ms = max|S|", f"{_fmt(rob['ms'])} at {_fmt(rob['ms_frequency_rad_s'], rad_s)}")
+    robustness.add_row("Mt = max|T|", f"{_fmt(rob['mt'])} at {_fmt(rob['mt_frequency_rad_s'], rad_s)}")
 
     renderables: list = [summary, gains, response, robustness]
     checks = Table(title="target and requirements", title_justify="left")
@@ -219,12 +237,19 @@ def design_tables(data: dict[str, Any]) -> list:
     checks.add_column("met")
     target = data["target"]
     if target:
-        checks.add_row(f"rise time ({target['output']})", _fmt(target["rise_time_s"], "s"), _fmt(target["achieved_rise_time_s"], "s"), _fmt(target["met"]))
+        checks.add_row(f"rise time ({target['output']})" + (", normalized" if normalized else ""),
+                       _fmt(target["rise_time_s"], seconds), _fmt(target["achieved_rise_time_s"], seconds), _fmt(target["met"]))
     for check in data["requirements"]:
-        checks.add_row(check["name"], _fmt(check["limit"]), _fmt(check["value"]), _fmt(check["met"]))
+        checks.add_row(check["name"] + (", normalized" if normalized and check["name"].endswith("_s") else ""),
+                       _fmt(check["limit"]), _fmt(check["value"]), _fmt(check["met"]))
+    if data.get("degenerate"):
+        checks.add_row("not degenerate", "PM >= 1 deg, Ms, Mt <= 100",
+                       f"PM {_fmt(rob['phase_margin_deg'])}, Ms {_fmt(rob['ms'])}, Mt {_fmt(rob['mt'])}", _fmt(False))
     if checks.row_count:
         renderables.append(checks)
     if target and not target["met"]:
+        renderables.append(Text("target " + target["note"]))
+    elif target and target.get("reachable_rise_time_s"):
         renderables.append(Text("target " + target["note"]))
     for warning in data["warnings"]:
         renderables.append(Text("warning: " + warning, style="yellow"))
@@ -541,6 +566,7 @@ def sampled_to_dict(sampled) -> dict[str, Any]:
     def metrics(m):
         return {"rise_time_s": m.rise_time_s, "settling_time_s": m.settling_time_s, "overshoot_pct": m.overshoot_pct}
 
+    stable = sampled.stable
     return {
         "sample_time_s": sampled.sample_time_s,
         "method": sampled.method,
@@ -552,9 +578,15 @@ def sampled_to_dict(sampled) -> dict[str, Any]:
         },
         "stable": sampled.stable,
         "largest_pole_magnitude": sampled.largest_pole_magnitude,
-        "robustness": {"phase_margin_deg": _number(sampled.phase_margin_deg), "gain_margin": _number(sampled.gain_margin),
-                       "ms": _number(sampled.ms), "mt": _number(sampled.mt)},
+        # An unstable loop has no margins: null, not the numbers of a loop that does not settle.
+        "robustness": {"phase_margin_deg": _number(sampled.phase_margin_deg) if stable else None,
+                       "gain_margin": _number(sampled.gain_margin) if stable else None,
+                       "ms": _number(sampled.ms) if stable else None, "mt": _number(sampled.mt) if stable else None},
         "response": {"load": metrics(sampled.load), "drive": metrics(sampled.drive)},
+        "requirements": [{"name": c.name, "limit": c.limit, "value": _number(c.value), "met": c.met}
+                         for c in sampled.checks],
+        "degenerate": sampled.degenerate,
+        "all_met": sampled.all_met,
         "warnings": list(sampled.warnings),
     }
 
@@ -572,6 +604,8 @@ def sampled_tables(d: dict[str, Any]) -> list:
         ("load: rise, settling, overshoot", f"{_fmt(load['rise_time_s'], 's')}, {_fmt(load['settling_time_s'], 's')}, {_fmt(load['overshoot_pct'], '%')}"),
         ("drive: rise, settling, overshoot", f"{_fmt(drive['rise_time_s'], 's')}, {_fmt(drive['settling_time_s'], 's')}, {_fmt(drive['overshoot_pct'], '%')}"),
     ]
+    rows += [(f"requirement {c['name']}", f"{_fmt(c['value'])} (limit {_fmt(c['limit'])}): "
+              f"{'met' if c['met'] else 'not met'}") for c in d.get("requirements", [])]
     out = [_key_value_table("sampled implementation", rows), Text("controller: " + d["controller"]["difference_equation"])]
     return out + [Text("warning: " + w, style="yellow") for w in d["warnings"]]
 

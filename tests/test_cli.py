@@ -38,11 +38,14 @@ def _get(data, path):
 def test_json_contract_and_paper_values_at_q_quarter():
     result, data = _design_json(SPECS / "paper-q025.yaml")
     assert result.exit_code == 0, result.output
+    physical = _design_json(SPECS / "benchmark-drive.yaml")[1]
     for path in CONTRACT:
-        _get(data, path)
+        _get(physical, path)
     assert data["tau"]["tau1"] == data["tau"]["tau2"] == 5.0
     assert data["gains"]["normalized"] == pytest.approx({"Kp": 0.9375, "Ki": 0.1875, "Kd": 0.6875, "Td": 0.9375})
-    assert data["gains"]["physical"] == pytest.approx(data["gains"]["normalized"])
+    # A normalized spec has no physical units: physical gains and tau in s are null, times normalized.
+    assert data["gains"]["physical"] is None and data["tau"]["physical_s"] is None
+    assert data["plant"]["time_unit"] == "normalized" and physical["plant"]["time_unit"] == "s"
     # Normalized model: w_a = 1, w_r = 1/sqrt(q) = 2 (14).
     assert data["plant"]["omega_a"] == 1.0 and data["plant"]["omega_r"] == pytest.approx(2.0)
     # Load speed is the all-pole nominal 5th-order loop: rise time = 1.1160 tau (Theorem 4).

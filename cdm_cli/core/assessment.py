@@ -5,14 +5,17 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from .margins import Margins, loop_margins
 from .ratios import stability_limits
 from .response import StepMetrics, step_metrics, step_samples
-from .twomass import TwoMassDesign, closed_loop_polynomial, loop_polynomials, output_numerators
+from .twomass import TwoMassDesign, TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
+
+if TYPE_CHECKING:
+    from .families import Reachable
 
 Output = Literal["load", "drive"]
 
@@ -20,6 +23,15 @@ Output = Literal["load", "drive"]
 WARN_PHASE_MARGIN_DEG = 30.0
 WARN_GAIN_MARGIN = 2.0
 WARN_MS = 2.0
+# A loop this close to instability is useless whatever it meets (GUIDE 6): not met, exit 1.
+DEGENERATE_PHASE_MARGIN_DEG = 1.0
+DEGENERATE_PEAK = 100.0
+# Plausible two-mass drives; outside these a unit slip is the likely cause.
+PLAUSIBLE_INERTIA_RATIO = 1e4
+PLAUSIBLE_OMEGA_A_RAD_S = (1e-2, 1e6)
+PLAUSIBLE_LOAD_SHARE = 1e-4  # 1 - q
+# Factors between common inertia units and kg m^2.
+_INERTIA_UNITS = {1e3: "g m^2", 1e4: "kg cm^2", 1e6: "kg mm^2", 1e7: "g cm^2", 1e9: "g mm^2"}
 
 
 @dataclass(frozen=True)
@@ -55,7 +67,7 @@ class TargetCheck:
     achieved_rise_time_s: float | None
     met: bool
     note: str
-    reachable_s: tuple[float, float] | None = None  # with free ratios: the rise times tau can give
+    reachable: "Reachable | None" = None  # with free ratios: the rise times tau can give
 
 
 @dataclass(frozen=True)
@@ -68,11 +80,53 @@ class Assessment:
     target: TargetCheck | None
     checks: tuple[Check, ...]
     warnings: tuple[str, ...]
+    degenerate: bool = False  # phase margin < 1 deg, or Ms or Mt > 100
 
     @property
     def all_met(self) -> bool:
         target_met = self.target is None or self.target.met
-        return self.margins.stable and target_met and all(c.met for c in self.checks)
+        return self.margins.stable and not self.degenerate and target_met and all(c.met for c in self.checks)
+
+
+def is_degenerate(phase_margin_deg: float | None, ms: float | None, mt: float | None) -> bool:
+    """A stable loop whose margins make it useless: PM < 1 deg, or Ms or Mt > 100."""
+    pm_small = phase_margin_deg is not None and abs(phase_margin_deg) < DEGENERATE_PHASE_MARGIN_DEG
+    peaks = [m for m in (ms, mt) if m is not None]
+    return bool(pm_small or any(not m <= DEGENERATE_PEAK for m in peaks))
+
+
+def degenerate_note(phase_margin_deg: float | None, ms: float | None, mt: float | None, cause: str) -> str:
+    values = ", ".join(f"{name} = {value:.3g}{unit}" for name, value, unit in (
+        ("phase margin", phase_margin_deg, " deg"), ("Ms", ms, ""), ("Mt", mt, "")) if value is not None)
+    return (f"degenerate design, not usable ({values}; limits: phase margin >= "
+            f"{DEGENERATE_PHASE_MARGIN_DEG:g} deg, Ms and Mt <= {DEGENERATE_PEAK:g}): {cause}")
+
+
+def _unit_slip(ratio: float) -> str:
+    """The inertia unit whose factor best explains a ratio far from 1."""
+    factor = min(_INERTIA_UNITS, key=lambda f: abs(math.log10(max(ratio, 1 / ratio) / f)))
+    return f"is one of them in {_INERTIA_UNITS[factor]} (1 {_INERTIA_UNITS[factor]} = {1 / factor:g} kg m^2)?"
+
+
+def plant_warnings(plant: TwoMassPlant) -> list[str]:
+    """Implausible physical plants, with the unit slip that would explain them."""
+    notes = []
+    q = plant.q
+    if not plant.normalized:
+        ratio = plant.Jm / plant.Jl
+        if not 1 / PLAUSIBLE_INERTIA_RATIO <= ratio <= PLAUSIBLE_INERTIA_RATIO:
+            notes.append(f"implausible plant: Jm/Jl = {ratio:.3g}, beyond {PLAUSIBLE_INERTIA_RATIO:g} either way; "
+                         f"Jm and Jl must both be in kg m^2: " + _unit_slip(ratio))
+        low, high = PLAUSIBLE_OMEGA_A_RAD_S
+        if not low <= plant.omega_a <= high:
+            notes.append(f"implausible plant: w_a = sqrt(Ks/Jl) = {plant.omega_a:.3g} rad/s is "
+                         f"{'below' if plant.omega_a < low else 'above'} {low if plant.omega_a < low else high:g} rad/s; "
+                         "check that Ks is in N m/rad (not N m/deg or N mm/rad) and Jl in kg m^2 (not g cm^2)")
+    if 1.0 - q < PLAUSIBLE_LOAD_SHARE:
+        notes.append(f"implausible plant: q = 1 - {1.0 - q:.2g}, within {PLAUSIBLE_LOAD_SHARE:g} of 1: the load "
+                     "inertia is negligible beside the motor's, so there is hardly a two-mass resonance; "
+                     + ("is Jm in another unit than Jl?" if not plant.normalized else "is q meant?"))
+    return notes
 
 
 def _physical_margins(margins: Margins, omega_a: float) -> Margins:
@@ -90,54 +144,79 @@ def _physical_margins(margins: Margins, omega_a: float) -> Margins:
     )
 
 
+def time_unit(plant: TwoMassPlant) -> str:
+    """The unit of the reported times: seconds, or normalized time t* = w_a t for the model (13)."""
+    return "(normalized time)" if plant.normalized else "s"
+
+
 def _target_check(target: Target, metrics: StepMetrics | None, design: TwoMassDesign,
-                  reachable: tuple[float, float] | None) -> TargetCheck:
+                  reachable: "Reachable | None") -> TargetCheck:
     achieved = None if metrics is None else metrics.rise_time_s
     met = achieved is not None and achieved <= target.rise_time_s
+    u = time_unit(design.plant)
     if achieved is None:
         note = "the closed loop is unstable: no rise time"
     elif reachable is not None:
         note = (f"tau chosen for this rise time with {', '.join(design.free)} free; "
-                f"reachable {reachable[0]:.6g} to {reachable[1]:.6g} s")
+                f"reachable {reachable.describe(u)}")
     elif met:
-        note = f"met: {achieved:.6g} s <= {target.rise_time_s:.6g} s"
+        note = f"met: {achieved:.6g} {u} <= {target.rise_time_s:.6g} {u}"
     elif design.controller != "m-ipd":
-        note = (f"not met: the {design.controller} time constant is forced to {design.tau_physical_s:.6g} s, "
-                f"so the {target.output} speed rises in {achieved:.6g} s")
+        note = (f"not met: the {design.controller} time constant is forced to {design.tau_physical_s:.6g} {u}, "
+                f"so the {target.output} speed rises in {achieved:.6g} {u}")
     else:
         note = (
             f"not met: with gamma = {list(design.gamma)} the m-IPD time constant is forced by (32) "
-            f"to {design.tau_physical_s:.6g} s, so the {target.output} speed rises in {achieved:.6g} s "
+            f"to {design.tau_physical_s:.6g} {u}, so the {target.output} speed rises in {achieved:.6g} {u} "
             f"at best; a faster target needs another gamma assignment or controller"
         )
     return TargetCheck(target.output, target.rise_time_s, achieved, met, note, reachable)
 
 
-def _requirement_checks(req: Requirements, metrics: StepMetrics | None, margins: Margins) -> list[Check]:
-    def value(attribute: str) -> float | None:
-        return None if metrics is None else getattr(metrics, attribute)
-
+def requirement_checks(req: Requirements, overshoot_pct: float | None, settling_time_s: float | None,
+                       phase_margin_deg: float | None, gain_margin: float | None,
+                       ms: float | None, mt: float | None) -> list[Check]:
+    """The stated limits against measured values; a missing value (unstable loop) fails.
+    A gain margin of inf (unbounded) meets any minimum."""
     rows = [
-        ("overshoot_max_pct", req.overshoot_max_pct, value("overshoot_pct"), True),
-        ("settling_time_max_s", req.settling_time_max_s, value("settling_time_s"), True),
-        ("phase_margin_min_deg", req.phase_margin_min_deg, margins.phase_margin_deg, False),
-        ("gain_margin_min", req.gain_margin_min, margins.gain_margin, False),
-        ("ms_max", req.ms_max, margins.ms, True),
-        ("mt_max", req.mt_max, margins.mt, True),
+        ("overshoot_max_pct", req.overshoot_max_pct, overshoot_pct, True),
+        ("settling_time_max_s", req.settling_time_max_s, settling_time_s, True),
+        ("phase_margin_min_deg", req.phase_margin_min_deg, phase_margin_deg, False),
+        ("gain_margin_min", req.gain_margin_min, gain_margin, False),
+        ("ms_max", req.ms_max, ms, True),
+        ("mt_max", req.mt_max, mt, True),
     ]
     checks = []
     for name, limit, measured, is_upper in rows:
         if limit is None:
             continue
-        met = measured is not None and (measured <= limit if is_upper else measured >= limit)
+        met = measured is not None and not math.isnan(measured) and (measured <= limit if is_upper else measured >= limit)
         checks.append(Check(name, limit, measured, bool(met)))
     return checks
 
 
+def _requirement_checks(req: Requirements, metrics: StepMetrics | None, margins: Margins) -> list[Check]:
+    stable = margins.stable
+    return requirement_checks(
+        req, None if metrics is None else metrics.overshoot_pct, None if metrics is None else metrics.settling_time_s,
+        margins.phase_margin_deg if stable else None,
+        (float("inf") if margins.gain_margin is None else margins.gain_margin) if stable else None,
+        margins.ms if stable else None, margins.mt if stable else None)
+
+
+def _degenerate_cause(design: TwoMassDesign) -> str:
+    if 1.0 - design.plant.q < PLAUSIBLE_LOAD_SHARE:
+        return (f"q = 1 - {1.0 - design.plant.q:.2g} leaves almost no two-mass resonance to control; "
+                "most likely Jm or Jl is in the wrong unit (see the plant warning)")
+    return "the assigned gamma leave the loop on the edge of stability; raise gamma_4 or free it (cdm tune)"
+
+
 def _warnings(design: TwoMassDesign, margins: Margins) -> list[str]:
-    notes = []
+    notes = plant_warnings(design.plant)
     if not margins.stable:
         notes.append("the closed loop is not stable: the assigned gamma violate the stability conditions")
+    elif is_degenerate(margins.phase_margin_deg, margins.ms, margins.mt):
+        notes.append(degenerate_note(margins.phase_margin_deg, margins.ms, margins.mt, _degenerate_cause(design)))
     if design.gains.Kd < 0:
         notes.append(
             f"Kd* = {design.gains.Kd:.4g} < 0: positive feedback of the derivative term, as paper 000 "
@@ -151,13 +230,14 @@ def _warnings(design: TwoMassDesign, margins: Margins) -> list[str]:
     if margins.gain_margin is not None and margins.gain_margin < WARN_GAIN_MARGIN:
         notes.append(f"gain margin {margins.gain_margin:.3g} is below {WARN_GAIN_MARGIN:g} (6 dB)")
     if margins.ms > WARN_MS:
-        notes.append(f"Ms = {margins.ms:.3g} exceeds {WARN_MS:g}: disturbances are amplified near {margins.ms_frequency_rad_s:.3g} rad/s")
+        unit = "rad/s" if not design.plant.normalized else "(normalized frequency)"
+        notes.append(f"Ms = {margins.ms:.3g} exceeds {WARN_MS:g}: disturbances are amplified near {margins.ms_frequency_rad_s:.3g} {unit}")
     return notes
 
 
 def assess_design(
     design: TwoMassDesign, target: Target | None = None, requirements: Requirements = Requirements(),
-    reachable: tuple[float, float] | None = None,
+    reachable: "Reachable | None" = None,
 ) -> Assessment:
     """Step metrics of load and drive speed (Fig. 9), margins of (35), target and requirements."""
     q, gains, omega_a = design.plant.q, design.gains, design.plant.omega_a
@@ -176,6 +256,7 @@ def assess_design(
         target=_target_check(target, chosen, design, reachable) if target else None,
         checks=tuple(_requirement_checks(requirements, chosen, margins)),
         warnings=tuple(_warnings(design, margins)),
+        degenerate=margins.stable and is_degenerate(margins.phase_margin_deg, margins.ms, margins.mt),
     )
 
 

@@ -55,6 +55,12 @@ class SampledDesign:
     load: SampledMetrics
     drive: SampledMetrics
     warnings: tuple[str, ...]
+    checks: tuple = ()  # the spec's requirements on the sampled loop (assessment.Check)
+    degenerate: bool = False  # phase margin < 1 deg, or Ms or Mt > 100
+
+    @property
+    def all_met(self) -> bool:
+        return self.stable and not self.degenerate and all(c.met for c in self.checks)
 
     def difference_equation(self) -> str:
         """u[k] = -a1 u[k-1] - ... + b_r0 r[k] + ... - b_y0 w_m[k] - ..., with full precision."""
@@ -171,7 +177,8 @@ def _observable(numerator: np.ndarray, denominator: np.ndarray):
     return a.T, c.T, b.T, d
 
 
-def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "tustin") -> SampledDesign:
+def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "tustin",
+                  requirements=None, output: str = "load") -> SampledDesign:
     """Discretize the physical controller, close the loop with the exact ZOH plant, and check it."""
     from scipy.signal import cont2discrete
 
@@ -221,9 +228,20 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
         )
     if not stable:
         warnings.append(f"the sampled loop is unstable: a closed-loop pole has |z| = {largest:.6g}")
+    from .assessment import Requirements, degenerate_note, is_degenerate, requirement_checks
+
+    # The spec's requirements hold for the loop as implemented, too; an unstable loop has no margins.
+    metrics = responses[output]
+    checks = requirement_checks(requirements or Requirements(), metrics.overshoot_pct, metrics.settling_time_s,
+                                pm if stable else None, gm if stable else None,
+                                ms if stable else None, mt if stable else None)
+    degenerate = stable and is_degenerate(pm, ms, mt)
+    if degenerate:
+        warnings.append(degenerate_note(pm, ms, mt, f"the sample time {sample_time:g} is too slow for this loop"))
     return SampledDesign(
         sample_time_s=sample_time, method=method, denominator=tuple(float(a) for a in ad),
         reference_numerator=tuple(float(b) for b in br), feedback_numerator=tuple(float(b) for b in by),
         stable=stable, largest_pole_magnitude=largest, phase_margin_deg=pm, gain_margin=gm, ms=ms, mt=mt,
         load=responses["load"], drive=responses["drive"], warnings=tuple(warnings),
+        checks=tuple(checks), degenerate=degenerate,
     )
