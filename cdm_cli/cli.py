@@ -247,12 +247,20 @@ def tune(
 
 
 def parse_range(text: str) -> tuple[float, float]:
-    """`-20%,+20%` or `-0.2,0.2` -> (-0.2, 0.2): relative changes, the first not above the second."""
+    """`-20%,+20%` -> (-0.2, 0.2): relative changes in percent, the first not above the second.
+
+    Bare numbers are refused: `0.8,1.2` could mean factors or fractions, and reading it either
+    way silently gives another range than meant."""
+    form = "give relative changes in percent, e.g. --range=-20%,+20% (the = keeps the leading minus)"
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise typer.BadParameter(f"{text!r}: expected two relative changes; {form}")
+    if not all(p.endswith("%") for p in parts):
+        raise typer.BadParameter(f"{text!r}: bare numbers are ambiguous (factors? fractions?); {form}")
     try:
-        parts = [p.strip() for p in text.split(",")]
-        low, high = (float(p[:-1]) / 100 if p.endswith("%") else float(p) for p in parts)
+        low, high = (float(p[:-1]) / 100 for p in parts)
     except ValueError:
-        raise typer.BadParameter(f"{text!r}: expected two relative changes such as -20%,+20%") from None
+        raise typer.BadParameter(f"{text!r}: expected two relative changes; {form}") from None
     if not (-1.0 < low <= high < float("inf")):
         raise typer.BadParameter(f"{text!r}: the changes must satisfy -100% < low <= high")
     return low, high
@@ -263,25 +271,28 @@ def parse_range(text: str) -> tuple[float, float]:
     help=(
         "Hold the physical controller designed for the nominal plant and vary one plant parameter "
         "(Jm, Jl or Ks of a physical spec, q of a normalized one), as in Fig. 13: per variation the "
-        "stability, phase margin, Ms and the load and drive overshoot and rise time. A physical "
-        "parameter moves q, w_a and w_r together. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "stability, phase and gain margin, Ms, Mt and the load and drive overshoot and rise time, and "
+        "whether the spec's requirements hold (null margins for an unstable variation). A physical "
+        "parameter moves q, w_a and w_r together. Exits 1 when any variation is unstable, degenerate "
+        "or fails a requirement. " + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
 def vary(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
     param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec) or q (normalized spec).")],
-    change: Annotated[str, typer.Option("--range", help="Relative changes, e.g. --range=-20%,+20%.")] = "-20%,+20%",
+    change: Annotated[str, typer.Option("--range", help="Relative changes in percent, e.g. --range=-20%,+20%.")] = "-20%,+20%",
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
+    plot: Annotated[Optional[Path], picture_option(
+        "Also draw the step responses overlaid and the margins against the change, unstable ones shaded (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     import numpy as np
 
     from .core.vary import variation_curves, vary_plant
-    from .report import rows_table, variation_rows
+    from .report import variation_rows, variation_table
     from .spec import load_design_spec
 
     check_picture(plot)
@@ -292,8 +303,11 @@ def vary(
         raise typer.BadParameter("--range would take q outside (0, 1)")
     design, _ = loaded.design()
     variations = vary_plant(design, param, np.linspace(low, high, points))
-    rows = variation_rows(variations, param)
-    emit(rows, format, output, lambda data: rows_table(f"fixed {design.controller} controller, {param} varied", data, digits=4), rows)
+    target = loaded.to_target()
+    rows = variation_rows(variations, param, loaded.to_requirements(), target.output if target else "load")
+    times = ", times normalized" if design.plant.normalized else ""
+    emit(rows, format, output, lambda data: variation_table(
+        f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
     if plot is not None:
         from .plots import variation_figure
 
@@ -301,7 +315,14 @@ def vary(
         end = 1.5 * max(settle)
         label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in variations}
         curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in variations if v.stable]
-        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable])
+        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable],
+                         rows, normalized=design.plant.normalized)
+    failed = [r for r in rows if not r["met"]]
+    if failed:
+        sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "
+                         + "; ".join(f"{param} {r['change_pct']:+.4g} %: {r['failed']}" for r in failed[:5])
+                         + ("; ..." if len(failed) > 5 else "") + "\n")
+        raise typer.Exit(1)
 
 
 class SchemaKind(str, Enum):

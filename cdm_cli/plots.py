@@ -278,10 +278,16 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path) -> None
     plt.close(figure)
 
 
-def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = ()) -> None:
-    """Step responses of load and drive speed for each plant variation (Fig. 13)."""
+def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = (),
+                     rows: Sequence[dict] = (), normalized: bool = False) -> None:
+    """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
+    margin and Ms against the change, with the unstable variations shaded."""
+    import numpy as np
+
     plt = _pyplot()
-    figure, (load_axis, drive_axis) = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
+    figure, axes = plt.subplots(1, 3 if rows else 2, figsize=(18 if rows else 12, 4.8))
+    load_axis, drive_axis = axes[0], axes[1]
+    drive_axis.sharey(load_axis)
     if unstable:
         figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
     for label, t, load, drive in curves:
@@ -289,11 +295,35 @@ def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequenc
         drive_axis.plot(t, drive, label=label)
     for axis, name in ((load_axis, "load"), (drive_axis, "drive")):
         axis.axhline(1.0, color="gray", linewidth=0.6)
-        axis.set_xlabel("time [s]")
+        axis.set_xlabel("time (normalized, w_a = 1)" if normalized else "time [s]")
         axis.set_title(f"{name} speed, fixed controller, {parameter} varied (Fig. 13)", fontsize=10)
         axis.grid(True, alpha=0.3)
     load_axis.set_ylabel("speed / reference")
     drive_axis.legend(fontsize=8)
+    if rows:
+        margins = axes[2]
+        change = np.array([r["change_pct"] for r in rows], dtype=float)
+        pm = np.array([np.nan if r["phase_margin_deg"] is None else r["phase_margin_deg"] for r in rows], dtype=float)
+        ms = np.array([np.nan if r["ms"] is None else r["ms"] for r in rows], dtype=float)
+        bad = np.array([not r["stable"] for r in rows])
+        margins.plot(change, pm, "o-", color="tab:blue", label="phase margin")
+        margins.set_ylabel("phase margin [deg]", color="tab:blue")
+        margins.set_xlabel(f"change of {parameter} [%]")
+        peak = margins.twinx()
+        peak.semilogy(change, ms, "s--", color="tab:red", label="Ms")
+        peak.set_ylabel("Ms", color="tab:red")
+        if bad.any():
+            # Shade each unstable variation up to halfway to its neighbours.
+            edges = np.concatenate(([change[0]], 0.5 * (change[:-1] + change[1:]), [change[-1]]))
+            for k in np.nonzero(bad)[0]:
+                low, high = edges[k], edges[k + 1]
+                if high == low:
+                    low, high = low - 0.5, high + 0.5
+                margins.axvspan(low, high, color="tab:red", alpha=0.15,
+                                label="unstable" if k == np.nonzero(bad)[0][0] else None)
+        margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
+        margins.grid(True, alpha=0.3)
+        margins.legend(fontsize=8, loc="best")
     _save(figure, path)
     plt.close(figure)
 

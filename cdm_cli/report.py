@@ -542,24 +542,49 @@ def tune_tables(data: dict[str, Any]) -> list:
     return design_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
 
 
-def variation_rows(variations, parameter: str) -> list[dict[str, Any]]:
-    """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's."""
+def variation_rows(variations, parameter: str, requirements=None, output: str = "load") -> list[dict[str, Any]]:
+    """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's.
+    An unstable variation has null margins; `met` is stability, the spec's requirements and no
+    degenerate margins, with the failed ones named in `failed`."""
+    from .core.assessment import Requirements
+    from .core.vary import variation_checks
+
     rows = []
     for v in variations:
         load, drive = v.load, v.drive
+        checks, degenerate = variation_checks(v, requirements or Requirements(), output)
+        # An unstable loop fails everything; saying so once is enough.
+        failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
         rows.append({
             parameter: float(getattr(v.plant, parameter)),
             "change_pct": 100 * v.change,
             "q": float(v.plant.q),
             "stable": v.stable,
             "phase_margin_deg": _number(v.phase_margin_deg),
+            "gain_margin": _number(v.gain_margin),
             "ms": _number(v.ms),
+            "mt": _number(v.mt),
             "overshoot_pct": _number(load.overshoot_pct) if load else None,
             "rise_time_s": _number(load.rise_time_s) if load else None,
             "drive_overshoot_pct": _number(drive.overshoot_pct) if drive else None,
             "drive_rise_time_s": _number(drive.rise_time_s) if drive else None,
+            "met": not failed,
+            "failed": " ".join(failed),
         })
     return rows
+
+
+def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, normalized: bool) -> list:
+    """The variation rows with short headers; times in s, or normalized for the model (13)."""
+    unit = "" if normalized else " s"
+    names = {parameter: parameter, "change_pct": "change %", "q": "q",
+             "phase_margin_deg": "PM deg", "gain_margin": "GM", "ms": "Ms", "mt": "Mt",
+             "overshoot_pct": "OS load %", "rise_time_s": "rise load" + unit,
+             "drive_overshoot_pct": "OS drive %"}
+    short = [{**{names[k]: v for k, v in row.items() if k in names},
+              **({"GM": "inf"} if row["stable"] and row["gain_margin"] is None else {}),
+              "met": "yes" if row["met"] else "no: " + row["failed"]} for row in rows]
+    return rows_table(title, short, digits=4)
 
 
 def sampled_to_dict(sampled) -> dict[str, Any]:

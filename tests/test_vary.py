@@ -63,9 +63,46 @@ def test_vary_json_rows(root):
     assert all(r["stable"] and r["overshoot_pct"] is not None for r in rows)
 
 
+def test_unstable_variation_has_null_margins_and_exits_1(root):
+    """Fig. 13 (c): q -10 % of the q = 0.8 design is unstable (the exact Hurwitz test above);
+    its row carries no margins and the command exits 1, naming it."""
+    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q",
+                                 "--range=-10%,+10%", "--points", "3", "-f", "json"])
+    assert result.exit_code == 1
+    rows = json.loads(result.stdout)
+    minus = rows[0]
+    assert minus["stable"] is False and minus["met"] is False and minus["failed"] == "unstable"
+    assert all(minus[k] is None for k in ("phase_margin_deg", "gain_margin", "ms", "mt", "overshoot_pct"))
+    assert rows[1]["phase_margin_deg"] == pytest.approx(7.5379, abs=1e-3)
+    assert "q -10 %: unstable" in result.stderr
+
+
+def test_failed_requirement_of_a_variation_exits_1(root, tmp_path):
+    """Every variation stable, but the spec asks for Ms <= 4: the nominal drive has Ms = 4.079
+    (cdm design) and Ks -20 % lowers it below 4, so exactly the other rows fail."""
+    spec = tmp_path / "ms.yaml"
+    spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\nrequirements:\n  ms_max: 4\n")
+    result = runner.invoke(app, ["vary", str(spec), "--param", "Ks", "--points", "3", "-f", "json"])
+    assert result.exit_code == 1
+    rows = json.loads(result.stdout)
+    nominal = assess_design(design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))).margins.ms
+    assert rows[1]["ms"] == pytest.approx(nominal, rel=1e-9) and nominal > 4
+    assert [r["met"] for r in rows] == [r["ms"] <= 4 for r in rows] == [True, False, False]
+    assert [r["failed"] for r in rows] == ["", "ms_max", "ms_max"]
+    spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\nrequirements:\n  ms_max: 5\n")
+    assert runner.invoke(app, ["vary", str(spec), "--param", "Ks", "--points", "3"]).exit_code == 0
+
+
+@pytest.mark.parametrize("text", ["0.8,1.2", "-0.2,0.2", "-20,+20%", "-20%,20"])
+def test_bare_numbers_in_range_are_refused_with_the_right_form(text, root):
+    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q", f"--range={text}"])
+    assert result.exit_code == 2
+    assert "--range=-20%,+20%" in result.output and "bare numbers" in result.output
+
+
 @pytest.mark.parametrize("args, message", [
     (["--param", "Jm"], "given by q"),
-    (["--param", "q", "--range=-20,+20%"], "-100% < low <= high"),
+    (["--param", "q", "--range=+20%,-20%"], "-100% < low <= high"),
     (["--param", "q", "--range=abc"], "two relative changes"),
     (["--param", "q", "--range=-10%,+400%"], "outside (0, 1)"),
 ])
@@ -78,5 +115,6 @@ def test_vary_plot(root, tmp_path):
     picture = tmp_path / "vary.svg"
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q", "--range=-10%,+10%",
                                  "--points", "3", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
-    assert result.exit_code == 0, result.output
-    assert picture.read_text().startswith("<?xml")
+    assert result.exit_code == 1, result.output  # q -10 % is unstable
+    text = picture.read_text()
+    assert text.startswith("<?xml") and "unstable" in text and "time (normalized" in text

@@ -28,9 +28,11 @@ class Variation:
     plant: TwoMassPlant
     change: float  # relative change of the parameter, e.g. -0.2
     stable: bool
-    phase_margin_deg: float | None
-    ms: float
-    load: StepMetrics | None  # physical seconds
+    phase_margin_deg: float | None  # margins are None for an unstable variation
+    gain_margin: float | None  # inf: unbounded
+    ms: float | None
+    mt: float | None
+    load: StepMetrics | None  # physical seconds (normalized time for the model (13))
     drive: StepMetrics | None
     numerators: dict  # in sigma: {"load": ..., "drive": ...}
     closed_loop: np.ndarray  # in sigma
@@ -64,13 +66,32 @@ def vary_plant(design: TwoMassDesign, parameter: str, changes: Sequence[float]) 
         for output, num in numerators.items():
             m = step_metrics(num, closed) if margins.stable[k] else None
             metrics[output] = None if m is None else m.scaled(1.0 / nominal.omega_a)
-        pm = margins.phase_margin_deg[k]
+        stable = bool(margins.stable[k])
+
+        def kept(values) -> float | None:  # no margins for a loop that does not settle
+            value = float(values[k])
+            return value if stable and not np.isnan(value) else None
+
         result.append(Variation(
-            plant=plant, change=float(change), stable=bool(margins.stable[k]),
-            phase_margin_deg=None if np.isnan(pm) else float(pm), ms=float(margins.ms[k]),
+            plant=plant, change=float(change), stable=stable,
+            phase_margin_deg=kept(margins.phase_margin_deg), gain_margin=kept(margins.gain_margin),
+            ms=kept(margins.ms), mt=kept(margins.mt),
             load=metrics["load"], drive=metrics["drive"], numerators=numerators, closed_loop=closed,
         ))
     return result
+
+
+def variation_checks(variation: Variation, requirements, output: str = "load"):
+    """The spec's requirements on one variation (overshoot and settling of `output`), and whether
+    the varied loop is degenerate (phase margin < 1 deg, Ms or Mt > 100)."""
+    from .assessment import is_degenerate, requirement_checks
+
+    metrics = variation.load if output == "load" else variation.drive
+    checks = requirement_checks(requirements, None if metrics is None else metrics.overshoot_pct,
+                                None if metrics is None else metrics.settling_time_s, variation.phase_margin_deg,
+                                variation.gain_margin, variation.ms, variation.mt)
+    degenerate = variation.stable and is_degenerate(variation.phase_margin_deg, variation.ms, variation.mt)
+    return checks, degenerate
 
 
 def variation_curves(variation: Variation, omega_a0: float, end_s: float, points: int = 600):
