@@ -104,7 +104,7 @@ def design(
     help=(
         "The nominal m-IPD design over a range of inertia ratios q (paper 000, Figs. 8, 11, 12, 14): "
         "tau1, tau2, gains, margins, Ms, Mt and step metrics per point; points below the bound of "
-        "(34) are kept as infeasible rows. With a SPEC, --param sweeps one plant field (Jm, Jl or "
+        "(34) are kept as infeasible rows; a sweep with no feasible point exits 3. With a SPEC, --param sweeps one plant field (Jm, Jl or "
         "Ks; q for a normalized spec) with the others held, and adds physical gains and times in s. "
         "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
@@ -129,6 +129,7 @@ def sweep_q(
 
     from .core.sweep import sweep_mipd
     from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
+    from .errors import InfeasibleDesign
     from .report import sweep_columns, sweep_table, sweep_to_csv, sweep_to_json
 
     ratios = parse_ratios(gamma, count=4)
@@ -165,6 +166,15 @@ def sweep_q(
         result = sweep_mipd(plants, ratios, progress)
     finally:
         progress.close()
+    if not result.feasible.any():
+        from .core.twomass import distinct_digits
+
+        q = result.q_values
+        shown = distinct_digits(float(q.max()), result.q_bound)
+        raise InfeasibleDesign(
+            f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
+            f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
+            f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
     meta = {"gamma": list(result.gamma), "q_bound": result.q_bound, "tau_min": result.tau_min,
             "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
     columns = sweep_columns(result, swept)
@@ -192,8 +202,10 @@ class Objective(str, Enum):
         "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec), or "
         "tau and gamma_3 with --free gamma3,gamma4, for "
         "the largest phase margin or the smallest Ms, with load and drive overshoot at most "
-        "--overshoot-max, the load rise time at most --rise-time-max, and a stable loop. Prints the "
-        "design report and the nominal design beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "--overshoot-max, the load rise time at most --rise-time-max, a stable, non-degenerate loop, "
+        "and the spec's target and requirements; when no tau meets the spec, the best design without "
+        "it is reported and the command exits 1. Prints the design report and the nominal design "
+        "beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
@@ -211,7 +223,8 @@ def tune(
 ) -> None:
     from .core.assessment import assess_design
     from .core.families import DEFAULT_GAMMA
-    from .core.tune import tune_free_gamma3_gamma4, tune_free_gamma4
+    from .core.families import check_numeric_range
+    from .core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
     from .core.twomass import design_mipd
     from .errors import InfeasibleDesign
     from .report import tune_tables, tune_to_dict
@@ -229,21 +242,31 @@ def tune(
     nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
     nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
+    check_numeric_range(plant, nominal_ratios)
+    constraints = SpecConstraints(loaded.to_target(), loaded.to_requirements())
     if "gamma3" in free:
-        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective.value, overshoot_max, rise_time_max)
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective.value, overshoot_max, rise_time_max,
+                                         spec=constraints)
     else:
-        result = tune_free_gamma4(plant, nominal_ratios[:3], objective.value, overshoot_max, rise_time_max)
+        result = tune_free_gamma4(plant, nominal_ratios[:3], objective.value, overshoot_max, rise_time_max,
+                                  spec=constraints)
     try:
         design = design_mipd(plant, nominal_ratios)
         nominal = (design, assess_design(design))
     except InfeasibleDesign:
         nominal = None
     search = {"overshoot_max_pct": overshoot_max, "rise_time_max_s": rise_time_max}
-    emit(tune_to_dict(loaded.name, result, nominal, search), format, output, tune_tables)
+    data = tune_to_dict(loaded.name, result, nominal, search)
+    emit(data, format, output, tune_tables)
     if plot is not None:
         from .plots import trade_off_figure
 
-        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot)
+        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, plant.normalized)
+    if not data["all_met"]:
+        if result.relaxed:
+            sys.stderr.write("cdm: no tau meets the spec's target and requirements together with the search's "
+                             "constraints; the design shown is the best without them and misses the spec\n")
+        raise typer.Exit(1)
 
 
 def parse_range(text: str) -> tuple[float, float]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -62,7 +63,8 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
         "Analyze a plant with a given controller (all coefficients numbers): P = Ac Ap + Bc Bp with its "
         "gamma, tau, gamma*, Lipatov-Sokolov verdicts and exact stability; phase and gain margin, Ms and Mt "
         "of L = Bc Bp/(Ac Ap); the step metrics of the reference response Ba Bp/P with Ba = P(0)/Bp(0). "
-        + METRICS_HELP
+        "Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, Ms or Mt over 100). "
+        + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
@@ -97,3 +99,15 @@ def loop(
         stepped = data["stable"] and result.prefilter
         step = step_samples(result.prefilter * np.asarray(num, float), data["coefficients"]) if stepped else None
         loop_figure(data, step, plot)
+    if not data["stable"]:
+        unstable = [r for r in data["roots"] if r["re"] >= 0]
+        sys.stderr.write(f"cdm: the closed loop is unstable: {len(unstable)} of {len(data['roots'])} roots of P "
+                         f"have Re >= 0 (largest real part {max(r['re'] for r in data['roots']):.6g})\n")
+        raise typer.Exit(1)
+    if data["degenerate"]:
+        from .core.assessment import degenerate_note
+
+        rob = data["robustness"]
+        sys.stderr.write("cdm: " + degenerate_note(rob["phase_margin_deg"], rob["ms"], rob["mt"],
+                                                   "the loop is on the edge of stability") + "\n")
+        raise typer.Exit(1)

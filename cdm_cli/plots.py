@@ -250,7 +250,7 @@ def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
     plt.close(figure)
 
 
-def trade_off_figure(trade, best_tau: float, objective: str, path: Path) -> None:
+def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normalized: bool = False) -> None:
     """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
     import numpy as np
 
@@ -266,7 +266,7 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path) -> None
     ms.set_ylabel("Ms", color="tab:red")
     bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray")
     bottom.plot(trade.tau[feasible], trade.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
-    bottom.set_ylabel("load rise time [s]")
+    bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
     bottom.set_xlabel("time constant tau (normalized), gamma_4 from (28)")
     for axis in (top, bottom):
         axis.axvline(best_tau, color="black", linestyle="--", linewidth=0.8)

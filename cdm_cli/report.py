@@ -509,7 +509,7 @@ def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> d
                           "tuned": {k: data[k] for k in keys}}
     trade = result.trade_off
     data["search"] = {**search, "objective": result.objective, "points": int(trade.tau.size),
-                      "feasible_points": int(trade.feasible.sum())}
+                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed}
     return data
 
 
@@ -538,7 +538,10 @@ def tune_tables(data: dict[str, Any]) -> list:
     search = data["search"]
     note = Text(f"objective {search['objective']}; {search['feasible_points']} of {search['points']} scanned tau "
                 f"values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
-                + (f", load rise time <= {search['rise_time_max_s']} s" if search["rise_time_max_s"] else "") + ")")
+                + (f", load rise time <= {search['rise_time_max_s']} {'s' if data['plant']['form'] == 'physical' else '(normalized)'}"
+                   if search["rise_time_max_s"] else "")
+                + (", the spec's target and requirements" if not search["spec_relaxed"] else
+                   "; no tau meets the spec's target and requirements as well, so they were dropped") + ")")
     return design_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
 
 
@@ -663,7 +666,10 @@ def solve_tables(d: dict[str, Any]) -> list:
 
 
 def loop_to_dict(name: str | None, result) -> dict[str, Any]:
+    from .core.assessment import is_degenerate
+
     m = result.margins
+    degenerate = m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt)
     return {
         "name": name,
         **analysis_to_dict(result.polynomial),
@@ -676,6 +682,8 @@ def loop_to_dict(name: str | None, result) -> dict[str, Any]:
             "stable": m.stable,
         },
         "reference_step": step_to_dict(result.reference),
+        "degenerate": degenerate,
+        "all_met": bool(m.stable and not degenerate),
     }
 
 

@@ -173,16 +173,20 @@ def test_every_command_has_help_text():
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-magnitude = st.floats(1e-150, 1e150)
+magnitude = st.floats(1e-300, 1e300)
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(magnitude, magnitude, magnitude)
 def test_any_physical_drive_gets_a_report_or_a_message(tmp_path, jm, jl, ks):
-    """Over 300 decades of inertia and stiffness: a design (0, 1) or an infeasible one (3), never a bug (4)."""
+    """Over 600 decades of inertia and stiffness: a design (0, 1) or an infeasible one (3), never a bug (4)."""
     spec = tmp_path / "drive.yaml"
     spec.write_text(f"plant:\n  Jm: {jm!r}\n  Jl: {jl!r}\n  Ks: {ks!r}\ntarget:\n  rise_time: 1.0\n")
     result = runner.invoke(app, ["design", str(spec), "-f", "json"])
     assert result.exit_code in (0, 1, 3), result.output
     if result.exit_code != 3:
-        json.loads(result.stdout)
+        data = json.loads(result.stdout)
+        # A report is never a report of nothing: every gain a finite number.
+        assert all(v is not None for kind in ("normalized", "physical") for v in data["gains"][kind].values())
+    else:
+        assert result.stderr.startswith("cdm: error: ") and result.stdout == ""

@@ -55,6 +55,7 @@ from .twomass import (
 )
 from .ratios import coefficients_from_ratios
 
+NEGLIGIBLE_MOTOR = 1e-12  # smallest q, as NEGLIGIBLE_LOAD bounds 1 - q
 _TINY = np.finfo(float).tiny  # the smallest normal double: below it precision is lost
 
 
@@ -78,6 +79,13 @@ def check_numeric_range(plant: TwoMassPlant, gamma: Sequence[float]) -> None:
         raise InfeasibleDesign(
             f"the plant Jm = {jm!r}, Jl = {jl!r}, Ks = {ks!r} leaves floating point: {'; '.join(bad)} "
             "(overflow or underflow); give the plant in units that keep these quantities between 1e-300 and 1e300"
+        )
+    if plant.q < NEGLIGIBLE_MOTOR:
+        # The normalized loop then spans more than 12 decades: its roots and responses are lost to rounding.
+        raise InfeasibleDesign(
+            f"q = Jm/(Jm+Jl) = {plant.q!r}: the motor inertia is negligible beside the load's (q below "
+            f"{NEGLIGIBLE_MOTOR:g}); the normalized loop cannot be computed in double precision. "
+            "Are Jm and Jl in the same unit?"
         )
     if any(_out_of_range(float(c)) for c in unit):
         raise InfeasibleDesign(
@@ -309,11 +317,19 @@ def design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float]
                     rise_time_s: float | None = None, output: str = "load"):
     """Dispatch on the family; returns (design, Reachable or None). Plants and ratios that leave
     floating point, and designs whose numbers do, are InfeasibleDesign (exit 3)."""
+    from .assessment import plant_warnings
+
     check_numeric_range(plant, gamma)
     try:
         design, reachable = _design_two_mass(plant, controller, gamma, free, rise_time_s, output)
     except (OverflowError, ZeroDivisionError, FloatingPointError) as exc:
         raise InfeasibleDesign(f"the design leaves floating point ({exc}) for this plant and gamma = {list(gamma)}") from None
+    except InfeasibleDesign as exc:
+        # A unit slip is the likelier cause of an infeasible plant than the design: say so.
+        notes = plant_warnings(plant)
+        if notes:
+            raise InfeasibleDesign(f"{exc}\nnote: " + "\nnote: ".join(notes)) from None
+        raise
     return check_design_range(design), reachable
 
 

@@ -3,8 +3,11 @@
 gamma_1..gamma_3 stay assigned; tau is searched over the open interval where
 gamma_4 > 0 and Ki* > 0 (families.free_tau_interval), gamma_4 following from
 (28). Objective: the largest phase margin, or the smallest Ms. Constraints: a
-stable loop, load and drive overshoot at most the limit, and the load rise
-time at most its maximum when one is given.
+stable, non-degenerate loop (phase margin >= 1 deg, Ms and Mt <= 100), load
+and drive overshoot at most the limit, the load rise time at most its maximum
+when one is given, and the spec's target and requirements. When no tau meets
+the spec's target and requirements, the search drops them (`relaxed`) and the
+design returned misses them: the command then exits 1.
 
 The feasible set in tau is not an interval and the margins jump where gain
 crossings appear or vanish, so no local optimizer is trusted: tau is scanned
@@ -19,7 +22,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from ..errors import InfeasibleDesign, VerificationError
-from .assessment import Assessment, assess_design
+from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .margins import loop_margins_rows
 from .response import step_metrics
@@ -40,6 +43,11 @@ class TradeOff:
     load_overshoot_pct: np.ndarray
     drive_overshoot_pct: np.ndarray
     feasible: np.ndarray
+    gain_margin: np.ndarray  # inf: unbounded
+    mt: np.ndarray
+    drive_rise_time_s: np.ndarray
+    load_settling_time_s: np.ndarray
+    drive_settling_time_s: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -48,27 +56,65 @@ class TuneResult:
     assessment: Assessment
     trade_off: TradeOff
     objective: Objective
+    relaxed: bool = False  # no tau met the spec's target and requirements; the search dropped them
+
+
+@dataclass(frozen=True)
+class SpecConstraints:
+    """The spec's target and requirements, as constraints of the search (times in s)."""
+
+    target: Target | None = None
+    requirements: Requirements = Requirements()
+
+    @property
+    def empty(self) -> bool:
+        return self.target is None and self.requirements == Requirements()
+
+
+def _spec_feasible(trade: TradeOff, spec: SpecConstraints) -> np.ndarray:
+    """Elementwise: the target output's rise time, overshoot and settling time, and the margins,
+    within the spec's limits (NaN, an unstable loop, fails every limit)."""
+    ok = np.ones(trade.tau.size, dtype=bool)
+    output = spec.target.output if spec.target else "load"
+    rise = trade.load_rise_time_s if output == "load" else trade.drive_rise_time_s
+    overshoot = trade.load_overshoot_pct if output == "load" else trade.drive_overshoot_pct
+    settling = trade.load_settling_time_s if output == "load" else trade.drive_settling_time_s
+    if spec.target is not None:
+        ok &= rise <= spec.target.rise_time_s
+    req = spec.requirements
+    for limit, values, upper in ((req.overshoot_max_pct, overshoot, True), (req.settling_time_max_s, settling, True),
+                                 (req.phase_margin_min_deg, trade.phase_margin_deg, False),
+                                 (req.gain_margin_min, trade.gain_margin, False),
+                                 (req.ms_max, trade.ms, True), (req.mt_max, trade.mt, True)):
+        if limit is not None:
+            ok &= (values <= limit) if upper else (values >= limit)
+    return ok
 
 
 def _evaluate(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, overshoot_max_pct: float,
-              rise_time_max_s: float | None) -> TradeOff:
+              rise_time_max_s: float | None, spec: SpecConstraints = SpecConstraints()) -> TradeOff:
     designs = [design_mipd_free_gamma4(plant, gamma3, t) for t in taus]
     loops = [loop_polynomials(plant.q, d.gains) for d in designs]
     margins = loop_margins_rows(np.array([n for n, _ in loops]), np.array([d for _, d in loops]), with_poles=False)
-    rise, load_os, drive_os = (np.full(taus.size, np.nan) for _ in range(3))
+    rise, load_os, drive_os, drive_rise, load_settle, drive_settle = (np.full(taus.size, np.nan) for _ in range(6))
     for k, design in enumerate(designs):
         if not margins.stable[k]:
             continue
         closed = closed_loop_polynomial(plant.q, design.gains)
         numerators = output_numerators(design.gains)
         load, drive = step_metrics(numerators["load"], closed), step_metrics(numerators["drive"], closed)
-        rise[k] = load.rise_time_s / plant.omega_a
+        rise[k], drive_rise[k] = load.rise_time_s / plant.omega_a, drive.rise_time_s / plant.omega_a
+        load_settle[k], drive_settle[k] = load.settling_time_s / plant.omega_a, drive.settling_time_s / plant.omega_a
         load_os[k], drive_os[k] = load.overshoot_pct, drive.overshoot_pct
-    feasible = margins.stable & (load_os <= overshoot_max_pct) & (drive_os <= overshoot_max_pct)
+    pm, ms, mt = margins.phase_margin_deg, margins.ms, margins.mt
+    # A stable loop with PM < 1 deg or a peak above 100 is degenerate: never a result.
+    sound = ~(np.abs(pm) < DEGENERATE_PHASE_MARGIN_DEG) & (ms <= DEGENERATE_PEAK) & (mt <= DEGENERATE_PEAK)
+    feasible = margins.stable & sound & (load_os <= overshoot_max_pct) & (drive_os <= overshoot_max_pct)
     if rise_time_max_s is not None:
         feasible &= rise <= rise_time_max_s
-    return TradeOff(taus, np.array([d.gamma[3] for d in designs]), margins.phase_margin_deg, margins.ms,
-                    rise, load_os, drive_os, feasible)
+    trade = TradeOff(taus, np.array([d.gamma[3] for d in designs]), pm, ms, rise, load_os, drive_os, feasible,
+                     margins.gain_margin, mt, drive_rise, load_settle, drive_settle)
+    return replace(trade, feasible=feasible & _spec_feasible(trade, spec)) if not spec.empty else trade
 
 
 def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
@@ -82,9 +128,24 @@ def _merge(a: TradeOff, b: TradeOff) -> TradeOff:
 
 
 def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Objective, overshoot_max_pct: float,
-                     rise_time_max_s: float | None = None, points: int = 200, refine: int = 30) -> TuneResult:
+                     rise_time_max_s: float | None = None, points: int = 200, refine: int = 30,
+                     spec: SpecConstraints = SpecConstraints()) -> TuneResult:
+    """The search of the module docstring; the spec's target and requirements first as constraints,
+    then, when no tau meets them, without them (the result is then `relaxed`)."""
+    try:
+        return _tune_free_gamma4(plant, gamma3, objective, overshoot_max_pct, rise_time_max_s, points, refine, spec)
+    except InfeasibleDesign:
+        if spec.empty:
+            raise
+    result = _tune_free_gamma4(plant, gamma3, objective, overshoot_max_pct, rise_time_max_s, points, refine)
+    return replace(result, assessment=assess_design(result.design, spec.target, spec.requirements), relaxed=True)
+
+
+def _tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Objective, overshoot_max_pct: float,
+                      rise_time_max_s: float | None = None, points: int = 200, refine: int = 30,
+                      spec: SpecConstraints = SpecConstraints()) -> TuneResult:
     low, high = free_tau_interval(gamma3)
-    trade = _evaluate(plant, gamma3, tau_grid(low, high, points), overshoot_max_pct, rise_time_max_s)
+    trade = _evaluate(plant, gamma3, tau_grid(low, high, points), overshoot_max_pct, rise_time_max_s, spec)
     for _ in range(2):
         score = _score(trade, objective)
         best = int(np.argmax(score))
@@ -93,7 +154,7 @@ def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Ob
         lo = trade.tau[best - 1] if best > 0 else low
         hi = trade.tau[best + 1] if best + 1 < trade.tau.size else high
         finer = np.linspace(lo, hi, refine + 2)[1:-1]
-        trade = _merge(trade, _evaluate(plant, gamma3, finer, overshoot_max_pct, rise_time_max_s))
+        trade = _merge(trade, _evaluate(plant, gamma3, finer, overshoot_max_pct, rise_time_max_s, spec))
     score = _score(trade, objective)
     best = int(np.argmax(score))
     if not np.isfinite(score[best]):
@@ -101,16 +162,18 @@ def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Ob
         least = float(np.nanmin(np.maximum(trade.load_overshoot_pct, trade.drive_overshoot_pct))) if stable.any() else None
         fastest = float(np.nanmin(trade.load_rise_time_s)) if stable.any() else None
         raise InfeasibleDesign(
-            f"no tau in ({low:.6g}, {high:.6g}) meets the constraints: the least overshoot of a stable design "
+            f"no tau in ({low:.6g}, {high:.6g}) meets the constraints{'' if spec.empty else ' and the spec'}: "
+            f"the least overshoot of a stable design "
             f"is {least if least is None else f'{least:.4g} %'} and the fastest load rise time "
             f"{fastest if fastest is None else f'{fastest:.4g} s'}"
         )
     design = design_mipd_free_gamma4(plant, gamma3, float(trade.tau[best]))
-    return _verified(design, trade, best, objective)
+    return _verified(design, trade, best, objective, spec)
 
 
-def _verified(design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective) -> TuneResult:
-    assessment = assess_design(design)
+def _verified(design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective,
+              spec: SpecConstraints = SpecConstraints()) -> TuneResult:
+    assessment = assess_design(design, spec.target, spec.requirements)
     # Recompute from the returned gains: the scan and the full check must agree.
     found = trade.phase_margin_deg[best] if objective == "phase-margin" else trade.ms[best]
     again = assessment.margins.phase_margin_deg if objective == "phase-margin" else assessment.margins.ms
@@ -126,15 +189,30 @@ def _objective_value(result: TuneResult) -> float:
 
 def tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objective: Objective,
                             overshoot_max_pct: float, rise_time_max_s: float | None = None,
-                            gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13))) -> TuneResult:
+                            gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13)),
+                            spec: SpecConstraints = SpecConstraints()) -> TuneResult:
     """The same search with gamma_3 free too: gamma_3 on a grid (then refined between the
-    neighbours of the best), and for each gamma_3 the tau search above."""
+    neighbours of the best), and for each gamma_3 the tau search above; the spec's target and
+    requirements as in tune_free_gamma4."""
+    try:
+        return _tune_free_gamma3_gamma4(plant, gamma12, objective, overshoot_max_pct, rise_time_max_s,
+                                        gamma3_values, spec)
+    except InfeasibleDesign:
+        if spec.empty:
+            raise
+    result = _tune_free_gamma3_gamma4(plant, gamma12, objective, overshoot_max_pct, rise_time_max_s, gamma3_values)
+    return replace(result, assessment=assess_design(result.design, spec.target, spec.requirements), relaxed=True)
+
+
+def _tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objective: Objective,
+                             overshoot_max_pct: float, rise_time_max_s: float | None,
+                             gamma3_values: Sequence[float], spec: SpecConstraints = SpecConstraints()) -> TuneResult:
     g1, g2 = gamma12
 
     def attempt(g3: float, points: int) -> TuneResult | None:
         try:
-            return tune_free_gamma4(plant, (g1, g2, float(g3)), objective, overshoot_max_pct, rise_time_max_s,
-                                    points=points, refine=15)
+            return _tune_free_gamma4(plant, (g1, g2, float(g3)), objective, overshoot_max_pct, rise_time_max_s,
+                                     points=points, refine=15, spec=spec)
         except InfeasibleDesign:
             return None
 
@@ -147,5 +225,5 @@ def tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objec
     finer = np.linspace(values[max(k - 1, 0)], values[min(k + 1, values.size - 1)], 7)[1:-1]
     refined = [r for r in (attempt(g3, 80) for g3 in finer) if r is not None]
     best = max(refined + [coarse[k]], key=_objective_value)
-    final = tune_free_gamma4(plant, best.design.gamma[:3], objective, overshoot_max_pct, rise_time_max_s)
+    final = _tune_free_gamma4(plant, best.design.gamma[:3], objective, overshoot_max_pct, rise_time_max_s, spec=spec)
     return replace(final, design=replace(final.design, free=("gamma3", "gamma4")))

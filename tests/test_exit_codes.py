@@ -1,0 +1,222 @@
+"""Exit codes of every command: a usable design exits 0, anything else says so (GUIDE 2, 6).
+
+Each case has an independent reference: a closed form, a brute-force scan, or the
+same design with the units corrected.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "tests" / "data"
+SPECS = ROOT / "specs"
+runner = CliRunner()
+
+
+def _json(result):
+    return json.loads(result.stdout)
+
+
+# -- degenerate and implausible designs -------------------------------------------
+def test_unit_slip_is_degenerate_exits_1_and_names_the_unit(tmp_path):
+    """Jm = 40160 (g cm^2) beside Jl = 2.4e-3 (kg m^2): 1 - q = Jl/(Jm+Jl) = 5.976e-8 in closed form.
+    The rise time is 'met', but the loop is useless; with Jm in kg m^2 the same drive exits 0."""
+    spec = DATA / "degenerate" / "unit-slip-jm-g-cm2.yaml"
+    out = tmp_path / "slip.json"
+    result = runner.invoke(app, ["design", str(spec), "-f", "json", "-o", str(out)])
+    assert result.exit_code == 1
+    data = json.loads(out.read_text())
+    assert 1 - data["plant"]["q"] == pytest.approx(2.4e-3 / (40160 + 2.4e-3), rel=1e-6)
+    assert data["target"]["met"] is True and data["robustness"]["stable"] is True
+    assert data["robustness"]["phase_margin_deg"] < 1 and data["robustness"]["ms"] > 100
+    assert data["degenerate"] is True and data["all_met"] is False
+    warnings = " ".join(data["warnings"])
+    assert "Jm/Jl = 1.67e+07" in warnings and "g cm^2" in warnings
+    assert "q = 1 - 6e-08" in warnings and "degenerate design" in warnings and "wrong unit" in warnings
+    fixed = tmp_path / "fixed.yaml"
+    fixed.write_text(spec.read_text().replace("Jm: 40160", "Jm: 4.016e-3"))
+    again = runner.invoke(app, ["design", str(fixed), "-f", "json"])
+    assert again.exit_code == 0 and _json(again)["degenerate"] is False
+    assert not any("implausible" in w for w in _json(again)["warnings"])
+
+
+@pytest.mark.parametrize("plant, words", [
+    ("Jm: 4.016e-3\n  Jl: 24000\n  Ks: 39.2", ["Jm/Jl = 1.67e-07", "g cm^2"]),  # Jl in g cm^2
+    ("Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 1e-8", ["w_a = sqrt(Ks/Jl) = 0.00204", "below 0.01"]),
+    ("Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 1e10", ["w_a = sqrt(Ks/Jl) = 2.04e+06", "above 1e+06"]),
+])
+def test_implausible_plants_warn(plant, words, tmp_path):
+    """Jm/Jl = 4.016e-3/24000 = 1.67e-7; w_a = sqrt(Ks/Jl): sqrt(1e-8/2.4e-3) = 2.04e-3, sqrt(1e10/2.4e-3) = 2.04e6.
+    IP designs every q, so the warnings show beside a report."""
+    spec = tmp_path / "p.yaml"
+    spec.write_text(f"plant:\n  {plant}\ncontroller: ip\n")
+    result = runner.invoke(app, ["design", str(spec), "-f", "json"])
+    assert result.exit_code in (0, 1)
+    warnings = " ".join(_json(result)["warnings"])
+    for word in words:
+        assert word in warnings, warnings
+
+
+def test_infeasible_unit_slip_names_the_unit_in_the_message(tmp_path):
+    """Jl in g cm^2 makes q = 1.67e-7, far below the bound 1/4 of (34): exit 3, and the message says why."""
+    spec = tmp_path / "p.yaml"
+    spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 24000\n  Ks: 39.2\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 3
+    assert "below the bound" in result.stderr and "note: implausible plant: Jm/Jl = 1.67e-07" in result.stderr
+    assert "g cm^2" in result.stderr
+
+
+def test_q_near_one_warns_on_a_normalized_spec(tmp_path):
+    spec = tmp_path / "q.yaml"
+    spec.write_text("plant:\n  q: 0.99995\n")
+    result = runner.invoke(app, ["design", str(spec), "-f", "json"])
+    assert "within 0.0001 of 1" in " ".join(_json(result)["warnings"])
+
+
+@pytest.mark.parametrize("name, words", [
+    ("overflow-jm-subnormal.yaml", ["w_r = sqrt(Ks (1/Jm + 1/Jl)) = inf", "q = Jm/(Jm+Jl) = 2.06e-321"]),
+    ("overflow-gamma-1e300.yaml", ["gamma = [1e+300, 2.0", "coefficients of (A.8)"]),
+    ("underflow-huge-inertias-tiny-stiffness.yaml", ["w_a = sqrt(Ks/Jl) = 0.0", "Ks/Jl = 0.0"]),
+])
+@pytest.mark.parametrize("controller", ["m-ipd", "ip", "i-pd"])
+def test_numbers_leaving_floating_point_exit_3_with_a_message(name, words, controller, tmp_path):
+    """Never exit 0 with null gains and never exit 4 (a bug): exit 3, naming what overflowed,
+    for every command that designs (design, vary, tune) and every controller family."""
+    count = {"m-ipd": 4, "ip": 2, "i-pd": 3}[controller]
+    lines = [line for line in (DATA / "infeasible" / name).read_text().splitlines()
+             if not line.startswith(("controller", "gamma"))]
+    if "gamma" in name:
+        lines.append("gamma: [" + ", ".join(["1e300"] + ["2"] * (count - 1)) + "]")
+    spec = tmp_path / name
+    spec.write_text("\n".join(lines) + f"\ncontroller: {controller}\n")
+    out = tmp_path / "out.json"
+    commands = [["design"], ["vary", "--param", "Jm"]] + ([["tune"]] if controller == "m-ipd" else [])
+    for command in commands:
+        result = runner.invoke(app, [command[0], str(spec), *command[1:], "-o", str(out)])
+        assert result.exit_code == 3, (command, result.output)
+        assert not out.exists()
+        assert "leaves floating point" in result.stderr
+        for word in words:
+            assert word in result.stderr, result.stderr
+
+
+def test_bound_message_shows_the_digits_that_differ(tmp_path):
+    """q = 0.2499999999 against the bound 4/(g4 g3^2 g2) = 1/4: both printed so that they differ."""
+    spec = tmp_path / "q.yaml"
+    spec.write_text("plant:\n  q: 0.2499999999\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 3
+    assert "q = 0.2499999999 is below the bound 4/(g4 g3^2 g2) = 0.25 " in result.stderr
+
+
+# -- cdm loop ---------------------------------------------------------------------
+def test_loop_unstable_closed_loop_exits_1(tmp_path):
+    """P = s (s + 1) - 2 = (s + 2)(s - 1): a root at s = 1."""
+    spec = tmp_path / "unstable.yaml"
+    spec.write_text("plant:\n  num: [1]\n  den: [1, 1, 0]\ncontroller:\n  Ac: [1]\n  Bc: [-2]\n")
+    result = runner.invoke(app, ["loop", str(spec), "-f", "json"])
+    assert result.exit_code == 1
+    data = _json(result)
+    assert data["stable"] is False and data["all_met"] is False
+    assert sorted(r["re"] for r in data["roots"]) == pytest.approx([-2.0, 1.0], abs=1e-12)
+    assert "unstable" in result.stderr and "largest real part 1" in result.stderr
+
+
+def test_loop_degenerate_closed_loop_exits_1(tmp_path):
+    """L = 1/(s^2 + e s), e = 1e-3: |L| = 1 at w^2 = (sqrt(e^4 + 4) - e^2)/2 and
+    PM = atan(e/w) = 0.0573 deg; stable (P = s^2 + e s + 1), but useless."""
+    e = 1e-3
+    spec = tmp_path / "edge.yaml"
+    spec.write_text(f"plant:\n  num: [1]\n  den: [1, {e}, 0]\ncontroller:\n  Ac: [1]\n  Bc: [1]\n")
+    result = runner.invoke(app, ["loop", str(spec), "-f", "json"])
+    assert result.exit_code == 1
+    data = _json(result)
+    w = math.sqrt((math.sqrt(e**4 + 4) - e**2) / 2)
+    assert data["stable"] is True and data["degenerate"] is True
+    assert data["robustness"]["phase_margin_deg"] == pytest.approx(math.degrees(math.atan(e / w)), rel=1e-6)
+    assert "degenerate design" in result.stderr
+    assert runner.invoke(app, ["loop", str(SPECS / "pid-paper001-loop.yaml")]).exit_code == 0
+
+
+# -- cdm sweep-q -------------------------------------------------------------------
+def test_sweep_with_no_feasible_point_exits_3_and_writes_nothing(tmp_path):
+    """Every q in [0.1, 0.2] lies below the bound 1/4 of (34) for the nominal ratios."""
+    out = tmp_path / "sweep.csv"
+    result = runner.invoke(app, ["sweep-q", "--q-min", "0.1", "--q-max", "0.2", "-n", "7", "-f", "csv", "-o", str(out)])
+    assert result.exit_code == 3 and "no point of the sweep" in result.stderr and "0.25" in result.stderr
+    assert not out.exists()
+    partly = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.3", "-n", "3", "-f", "json"])
+    assert partly.exit_code == 0 and [r["feasible"] for r in _json(partly)["rows"]] == [False, True, True]
+
+
+# -- design --sample-time ------------------------------------------------------------
+def test_requirements_apply_to_the_sampled_loop():
+    """The drive's continuous loop has PM 19.2 deg >= 15 (met); sampled at 1 ms (Tustin) the loop
+    keeps stable but its PM falls below 15 (about 11.4 deg; a Tustin controller with a ZOH plant
+    adds the phase lag w T/2 of the hold, 0.3 rad at w ~ 600 rad/s): exit 1."""
+    spec = str(SPECS / "benchmark-drive.yaml")
+    result = runner.invoke(app, ["design", spec, "--sample-time", "1e-3", "-f", "json"])
+    assert result.exit_code == 1
+    data = _json(result)
+    assert all(c["met"] for c in data["requirements"]) and data["target"]["met"]
+    discrete = data["discrete"]
+    assert discrete["stable"] is True and discrete["all_met"] is False and data["all_met"] is False
+    check = {c["name"]: c for c in discrete["requirements"]}["phase_margin_min_deg"]
+    assert check["met"] is False and check["value"] == discrete["robustness"]["phase_margin_deg"] < 15
+    fast = runner.invoke(app, ["design", spec, "--sample-time", "5e-5", "-f", "json"])
+    assert fast.exit_code == 0 and _json(fast)["discrete"]["all_met"] is True
+
+
+# -- cdm tune --------------------------------------------------------------------------
+def _scan(q, gamma3, count=1200):
+    """Every stable design of a uniform tau grid: (tau, load rise time, phase margin, overshoots)."""
+    from cdm_cli.core.assessment import assess_design
+    from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval
+    from cdm_cli.core.twomass import TwoMassPlant
+
+    plant = TwoMassPlant.from_q(q)
+    low, high = free_tau_interval(gamma3)
+    rows = []
+    for tau in np.linspace(low, high, count + 2)[1:-1]:
+        a = assess_design(design_mipd_free_gamma4(plant, gamma3, tau))
+        if a.margins.stable:
+            rows.append((tau, a.load.rise_time_s, a.margins.phase_margin_deg,
+                         max(a.load.overshoot_pct, a.drive.overshoot_pct)))
+    return np.array(rows)
+
+
+def test_tune_exits_1_when_no_tau_meets_the_spec_and_still_writes_the_report(tmp_path):
+    """paper-q08.yaml asks for a load rise time <= 4.5 and PM >= 30 deg. A scan of tau shows no stable
+    design with both (and overshoot <= 2 %): the fast designs have PM < 30. tune reports its best
+    design without the spec's limits and exits 1."""
+    rows = _scan(0.8, (2.5, 2.0, 2.0))
+    both = (rows[:, 1] <= 4.5) & (rows[:, 2] >= 30) & (rows[:, 3] <= 2)
+    assert not both.any() and (rows[:, 2] >= 30).any() and (rows[:, 1] <= 4.5).any()
+    out = tmp_path / "tune.json"
+    result = runner.invoke(app, ["tune", str(SPECS / "paper-q08.yaml"), "-f", "json", "-o", str(out)])
+    assert result.exit_code == 1
+    data = json.loads(out.read_text())
+    assert data["search"]["spec_relaxed"] is True and data["all_met"] is False
+    assert data["target"]["met"] is False and data["target"]["achieved_rise_time_s"] > 4.5
+    assert "misses the spec" in result.stderr
+
+
+def test_tune_keeps_the_spec_as_constraints_and_exits_0_when_met():
+    """q08-free-gamma4.yaml: rise time <= 7.5, PM >= 30, overshoot <= 2 %. The scan's best feasible
+    phase margin under those limits is matched by tune (to its grid), and the target holds."""
+    rows = _scan(0.8, (2.5, 2.0, 2.0))
+    feasible = (rows[:, 1] <= 7.5) & (rows[:, 2] >= 30) & (rows[:, 3] <= 2)
+    result = runner.invoke(app, ["tune", str(SPECS / "q08-free-gamma4.yaml"), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    data = _json(result)
+    assert data["search"]["spec_relaxed"] is False and data["all_met"] is True
+    assert data["target"]["achieved_rise_time_s"] <= 7.5
+    assert data["robustness"]["phase_margin_deg"] >= rows[feasible, 2].max() - 0.05
