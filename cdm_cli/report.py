@@ -286,7 +286,7 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
             "omega_a": omega_a, "omega_r": np.broadcast_to(plants.omega_r, omega_a.shape),
             "Kp_physical": physical.Kp, "Ki_physical": physical.Ki,
             "Kd_physical": physical.Kd, "Td_physical_s": physical.Td,
-            "tau_s": result.tau / omega_a,
+            "tau_s": np.where(result.feasible, result.tau / omega_a, np.nan),
             "load_rise_time_s": result.load_rise_time / omega_a,
             "load_settling_time_s": result.load_settling_time / omega_a,
             "drive_rise_time_s": result.drive_rise_time / omega_a,

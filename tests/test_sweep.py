@@ -77,12 +77,15 @@ def test_general_bound_of_34_follows_gamma():
     assert all(row["feasible"] is (row["q"] >= bound) for row in data["rows"])
 
 
-def test_physical_parameter_sweep_matches_design(tmp_path):
-    data = _sweep(str(SPECS / "benchmark-drive.yaml"), "--param", "Jl", "--from", "0.001", "--to", "0.003",
+@pytest.mark.parametrize("param, start, stop", [("Jl", "0.001", "0.003"), ("Ks", "10", "100")])
+def test_physical_parameter_sweep_matches_design(param, start, stop, tmp_path):
+    """Ks leaves q unchanged: the sweep still has one row per value (q broadcast)."""
+    data = _sweep(str(SPECS / "benchmark-drive.yaml"), "--param", param, "--from", start, "--to", stop,
                   "--points", "3")
-    assert data["parameter"] == "Jl"
+    assert data["parameter"] == param and len(data["rows"]) == 3
     for row in data["rows"]:
-        single = _design(f"plant:\n  Jm: 4.016e-3\n  Jl: {row['Jl']!r}\n  Ks: 39.2\n", tmp_path)
+        plant = {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2, param: row[param]}
+        single = _design("plant:\n" + "".join(f"  {k}: {v!r}\n" for k, v in plant.items()), tmp_path)
         assert row["q"] == pytest.approx(single["plant"]["q"], rel=1e-15)
         assert row["omega_a"] == pytest.approx(single["plant"]["omega_a"], rel=1e-15)
         for gain in ("Kp", "Ki", "Kd"):
@@ -90,6 +93,17 @@ def test_physical_parameter_sweep_matches_design(tmp_path):
         assert row["Td_physical_s"] == pytest.approx(single["gains"]["physical"]["Td"], rel=1e-12)
         assert row["load_rise_time_s"] == pytest.approx(single["response"]["load"]["rise_time_s"], rel=1e-9)
         assert row["drive_rise_time_s"] == pytest.approx(single["response"]["drive"]["rise_time_s"], rel=1e-9)
+
+
+def test_plants_leaving_floating_point_are_infeasible_rows():
+    """Ks = 1e308 with Jl = 2.4e-3: Ks/Jl overflows, so w_a = inf; such a row has no design,
+    never physical times of 0 s; Ks = 1e300 still has one (w_a = sqrt(1e300/2.4e-3) = 2.04e151)."""
+    data = _sweep(str(SPECS / "benchmark-drive.yaml"), "--param", "Ks", "--from", "1e300", "--to", "1e308",
+                  "--points", "3")
+    first, *rest = data["rows"]
+    assert first["feasible"] and first["omega_a"] == pytest.approx(np.sqrt(1e300 / 2.4e-3), rel=1e-15)
+    for row in rest:
+        assert row["feasible"] is False and row["tau_s"] is None and row["load_rise_time_s"] is None
 
 
 def test_csv_columns_and_unbounded_gain_margin():

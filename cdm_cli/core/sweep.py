@@ -78,7 +78,13 @@ class SweepResult:
 
     @property
     def q_values(self) -> np.ndarray:
-        return np.atleast_1d(np.asarray(self.plants.q, dtype=float))
+        return _family_q(self.plants)
+
+
+def _family_q(plants: TwoMassPlant) -> np.ndarray:
+    """q per member of the family; a Ks sweep leaves q constant, so broadcast it to the family."""
+    shape = np.broadcast(np.asarray(plants.Jm), np.asarray(plants.Jl), np.asarray(plants.Ks)).shape
+    return np.array(np.broadcast_to(np.asarray(plants.q, dtype=float), shape or (1,)), dtype=float)
 
 
 def _loop_rows(q: np.ndarray, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +110,7 @@ def _closed_rows(q: np.ndarray, gains: MipdGains) -> np.ndarray:
 def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None) -> SweepResult:
     """The nominal m-IPD design and its checks for every plant of the family."""
     gamma = tuple(float(g) for g in gamma)
-    q = np.atleast_1d(np.asarray(plants.q, dtype=float))
+    q = _family_q(plants)
     size = q.size
     try:
         tau_min, tau_max = tau_limits(gamma)
@@ -114,6 +120,11 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
     ok2, ok1 = admissible(tau2, tau_min, tau_max), admissible(tau1, tau_min, tau_max)
     chosen = np.where(ok2, 2, np.where(ok1, 1, 0))
     feasible = (chosen > 0) & (1.0 - q > NEGLIGIBLE_LOAD)  # as require_two_masses
+    # As families.check_numeric_range: plants whose w_a or w_r leave floating point have no design.
+    with np.errstate(all="ignore"):
+        for value in (plants.omega_a, plants.omega_r):
+            value = np.broadcast_to(np.asarray(value, dtype=float), q.shape)
+            feasible &= np.isfinite(value) & (value >= np.finfo(float).tiny)
     tau = np.where(chosen == 2, tau2, np.where(chosen == 1, tau1, np.nan))
 
     columns = {name: np.full(size, np.nan) for name in (
