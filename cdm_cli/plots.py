@@ -139,7 +139,8 @@ def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=No
     plt.close(figure)
 
 
-def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -> None:
+def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
+                    frequency_label: str = "frequency [rad/s]") -> None:
     """|L| with its phase (wrapped into [-360, 0): the jw-axis poles and zeros make it jump by
     180 deg) on one axis, and |S|, |T| on the other."""
     import numpy as np
@@ -147,7 +148,7 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -
     bode.semilogx(w, 20 * np.log10(np.abs(loop)), label="|L|")
     bode.axhline(0.0, color="gray", linewidth=0.6)
     bode.set_ylabel("|L| [dB]")
-    bode.set_xlabel("frequency [rad/s]")
+    bode.set_xlabel(frequency_label)
     phase = bode.twinx()
     phase.semilogx(w, np.degrees(np.angle(loop)) % 360.0 - 360.0, color="tab:orange")
     phase.axhline(-180.0, color="tab:orange", linewidth=0.6, linestyle=":")
@@ -157,7 +158,7 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -
     closed.semilogx(w, 20 * np.log10(np.abs(loop / (1 + loop))), label="|T|")
     closed.semilogx(w, 20 * np.log10(np.abs(1 / (1 + loop))), label="|S|")
     closed.axhline(0.0, color="gray", linewidth=0.6)
-    closed.set_xlabel("frequency [rad/s]")
+    closed.set_xlabel(frequency_label)
     closed.set_ylabel("magnitude [dB]")
     closed.set_title(closed_title, fontsize=10)
     closed.legend(fontsize=8)
@@ -185,7 +186,8 @@ def design_figure(curves, data: dict, path: Path) -> None:
     pm = data["robustness"]["phase_margin_deg"]
     _frequency_axes(bode, comp, curves.omega, curves.loop,
                     f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11",
-                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}")
+                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}",
+                    "frequency [rad/s]" if data["plant"]["form"] == "physical" else "frequency (normalized, w_a = 1)")
 
     _diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
                   [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),

@@ -1,6 +1,7 @@
 """The command line: JSON contract, exit codes, bad specs, no half-written files."""
 
 import csv
+import math
 import io
 import json
 from pathlib import Path
@@ -190,3 +191,31 @@ def test_any_physical_drive_gets_a_report_or_a_message(tmp_path, jm, jl, ks):
         assert all(v is not None for kind in ("normalized", "physical") for v in data["gains"][kind].values())
     else:
         assert result.stderr.startswith("cdm: error: ") and result.stdout == ""
+
+
+def test_normalized_spec_labels_times_normalized_in_tables_and_plots(tmp_path):
+    """The model (13) has w_a = 1 and no units: its times are t* = w_a t, not seconds."""
+    picture = tmp_path / "q025.svg"
+    table = tmp_path / "q025.txt"
+    result = runner.invoke(app, ["design", str(SPECS / "paper-q025.yaml"), "--plot", str(picture), "-o", str(table)])
+    assert result.exit_code == 0, result.output
+    text = table.read_text()
+    assert "step response (reference -> speed), normalized time" in text and "tau used (normalized time)" in text
+    assert "physical (15)-(18)" not in text and " s " not in text and "rad/s" not in text
+    drawing = picture.read_text()
+    assert "time (normalized, w_a = 1)" in drawing and "frequency (normalized, w_a = 1)" in drawing
+    physical = tmp_path / "drive.txt"
+    runner.invoke(app, ["design", str(SPECS / "benchmark-drive.yaml"), "-o", str(physical)])
+    assert "physical (15)-(18)" in physical.read_text() and "rad/s" in physical.read_text()
+
+
+@pytest.mark.parametrize("spec, chosen", [("ip-q02.yaml", "forced"), ("ipd-q05.yaml", "forced"),
+                                          ("q08-free-gamma4.yaml", "free")])
+def test_tau_roots_of_32_only_for_mipd(spec, chosen):
+    """tau1, tau2 are the roots of (32), which only the m-IPD design with assigned gamma_4 solves."""
+    result, data = _design_json(SPECS / spec)
+    assert data["tau"]["chosen"] == chosen and data["tau"]["tau1"] is None and data["tau"]["tau2"] is None
+    _, mipd = _design_json(SPECS / "paper-q08.yaml")
+    # (32) at q = 0.8, nominal gamma: tau^2 = q g4 g3^2 g2^2 g1^2 (1 +- sqrt(1 - 0.25/q)) / 2 = 80 (1 +- sqrt(0.6875)).
+    assert mipd["tau"]["tau1"] == pytest.approx(math.sqrt(80 * (1 + math.sqrt(0.6875))), rel=1e-14)
+    assert mipd["tau"]["tau2"] == pytest.approx(math.sqrt(80 * (1 - math.sqrt(0.6875))), rel=1e-12)
