@@ -20,9 +20,11 @@ import typer
 from .errors import CdmError
 
 EXIT_CODES_HELP = (
-    "Exit codes: 0 done and every stated requirement met; 1 design computed but a requirement "
-    "or the target is not met (the report is still written); 2 bad command line or bad spec; "
-    "3 no feasible design; 4 internal consistency check failed (a bug)."
+    "Exit codes: 0 done, the loop stable and every stated requirement and target met; 1 computed, "
+    "but a requirement or the target is not met, a loop (nominal, varied or sampled) is unstable, "
+    "or the design is degenerate (phase margin under 1 deg, Ms or Mt over 100); the report is "
+    "still written; 2 bad command line or bad spec; 3 no feasible design, or the numbers leave "
+    "floating point; 4 internal consistency check failed (a bug)."
 )
 METRICS_HELP = (
     "Step metrics: rise time 10-90 % of the final value, crossings located exactly on the "
