@@ -193,7 +193,7 @@ class TargetSpec(_Strict):
 
 
 class RequirementsSpec(_Strict):
-    """Limits checked after the design; a failed one makes `cdm design` exit 1."""
+    """Limits checked on the design, the sampled loop, each variation (vary) and the search (tune); a failed one exits 1."""
 
     overshoot_max_pct: Optional[NonNegative] = Field(None, description="largest overshoot of the target output, %")
     settling_time_max_s: Optional[Positive] = Field(None, description="largest 2 % settling time of the target output, s")
