@@ -87,7 +87,7 @@ def design(
         data["all_met"] = data["all_met"] and sampled.all_met
 
         def tables(d):
-            return design_tables(d) + sampled_tables(d["discrete"])
+            return design_tables(d) + sampled_tables(d["discrete"], d["plant"]["form"] == "normalized")
 
     emit(data, format, output, tables)
     if plot is not None:

@@ -513,7 +513,7 @@ def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> d
     return data
 
 
-def comparison_row(label: str, data: dict[str, Any]) -> dict[str, Any]:
+def comparison_row(label: str, data: dict[str, Any], normalized: bool = False) -> dict[str, Any]:
     """One line of the nominal-versus-tuned table, from a design_to_dict result."""
     return {
         "design": label,
@@ -527,14 +527,15 @@ def comparison_row(label: str, data: dict[str, Any]) -> dict[str, Any]:
         "Ms": data["robustness"]["ms"],
         "OS load %": data["response"]["load"]["overshoot_pct"],
         "OS drive %": data["response"]["drive"]["overshoot_pct"],
-        "rise load s": data["response"]["load"]["rise_time_s"],
+        "rise load" if normalized else "rise load s": data["response"]["load"]["rise_time_s"],
     }
 
 
 def tune_tables(data: dict[str, Any]) -> list:
     from rich.text import Text
 
-    rows = [comparison_row(label, d) for label, d in data["comparison"].items() if d is not None]
+    normalized = data["plant"]["form"] == "normalized"
+    rows = [comparison_row(label, d, normalized) for label, d in data["comparison"].items() if d is not None]
     search = data["search"]
     note = Text(f"objective {search['objective']}; {search['feasible_points']} of {search['points']} scanned tau "
                 f"values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
@@ -619,22 +620,24 @@ def sampled_to_dict(sampled) -> dict[str, Any]:
     }
 
 
-def sampled_tables(d: dict[str, Any]) -> list:
+def sampled_tables(d: dict[str, Any], normalized: bool = False) -> list:
     from rich.text import Text
+
+    sec = "" if normalized else "s"  # the model (13) has normalized time
 
     rob, load, drive = d["robustness"], d["response"]["load"], d["response"]["drive"]
     rows = [
-        ("sample time, method", f"{_fmt(d['sample_time_s'], 's')}, {d['method']}"),
+        ("sample time, method", f"{_fmt(d['sample_time_s'], sec)}, {d['method']}"),
         ("stable (largest |z|)", f"{_fmt(d['stable'])} ({_fmt(d['largest_pole_magnitude'])})"),
         ("phase margin", _fmt(rob["phase_margin_deg"], "deg")),
         ("gain margin", _fmt(rob["gain_margin"]) if rob["gain_margin"] is not None or not d["stable"] else "inf"),
         ("Ms, Mt", f"{_fmt(rob['ms'])}, {_fmt(rob['mt'])}"),
-        ("load: rise, settling, overshoot", f"{_fmt(load['rise_time_s'], 's')}, {_fmt(load['settling_time_s'], 's')}, {_fmt(load['overshoot_pct'], '%')}"),
-        ("drive: rise, settling, overshoot", f"{_fmt(drive['rise_time_s'], 's')}, {_fmt(drive['settling_time_s'], 's')}, {_fmt(drive['overshoot_pct'], '%')}"),
+        ("load: rise, settling, overshoot", f"{_fmt(load['rise_time_s'], sec)}, {_fmt(load['settling_time_s'], sec)}, {_fmt(load['overshoot_pct'], '%')}"),
+        ("drive: rise, settling, overshoot", f"{_fmt(drive['rise_time_s'], sec)}, {_fmt(drive['settling_time_s'], sec)}, {_fmt(drive['overshoot_pct'], '%')}"),
     ]
     rows += [(f"requirement {c['name']}", f"{_fmt(c['value'])} (limit {_fmt(c['limit'])}): "
               f"{'met' if c['met'] else 'not met'}") for c in d.get("requirements", [])]
-    out = [_key_value_table("sampled implementation", rows), Text("controller: " + d["controller"]["difference_equation"])]
+    out = [_key_value_table("sampled implementation" + (", normalized time" if normalized else ""), rows), Text("controller: " + d["controller"]["difference_equation"])]
     return out + [Text("warning: " + w, style="yellow") for w in d["warnings"]]
 
 
