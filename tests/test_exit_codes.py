@@ -220,3 +220,15 @@ def test_tune_keeps_the_spec_as_constraints_and_exits_0_when_met():
     assert data["search"]["spec_relaxed"] is False and data["all_met"] is True
     assert data["target"]["achieved_rise_time_s"] <= 7.5
     assert data["robustness"]["phase_margin_deg"] >= rows[feasible, 2].max() - 0.05
+
+
+def test_unbounded_gain_margin_meets_any_minimum(tmp_path):
+    """q = 0.25, nominal gamma: no genuine phase crossing, so the gain margin is unbounded (null in
+    JSON); a required minimum of 10 is met, not failed for want of a number."""
+    spec = tmp_path / "gm.yaml"
+    spec.write_text("plant:\n  q: 0.25\nrequirements:\n  gain_margin_min: 10\n")
+    result = runner.invoke(app, ["design", str(spec), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    data = _json(result)
+    assert data["robustness"]["gain_margin"] is None and data["robustness"]["stable"] is True
+    assert data["requirements"] == [{"name": "gain_margin_min", "limit": 10.0, "value": None, "met": True}]
