@@ -104,8 +104,9 @@ def design(
     help=(
         "The nominal m-IPD design over a range of inertia ratios q (paper 000, Figs. 8, 11, 12, 14): "
         "tau1, tau2, gains, margins, Ms, Mt and step metrics per point; points below the bound of "
-        "(34) are kept as infeasible rows; a sweep with no feasible point exits 3. With a SPEC, --param sweeps one plant field (Jm, Jl or "
-        "Ks; q for a normalized spec) with the others held, and adds physical gains and times in s. "
+        "(34) are kept as infeasible rows, and a sweep with no feasible point exits 3. With a SPEC, "
+        "--param sweeps one plant field (Jm, Jl or Ks; q for a normalized spec) with the others held, "
+        "and adds physical gains and times in s. "
         "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
 )
@@ -222,8 +223,7 @@ def tune(
     debug: DebugOption = False,
 ) -> None:
     from .core.assessment import assess_design
-    from .core.families import DEFAULT_GAMMA
-    from .core.families import check_numeric_range
+    from .core.families import DEFAULT_GAMMA, check_numeric_range
     from .core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
     from .core.twomass import design_mipd
     from .errors import InfeasibleDesign
