@@ -232,3 +232,33 @@ def test_unbounded_gain_margin_meets_any_minimum(tmp_path):
     data = _json(result)
     assert data["robustness"]["gain_margin"] is None and data["robustness"]["stable"] is True
     assert data["requirements"] == [{"name": "gain_margin_min", "limit": 10.0, "value": None, "met": True}]
+
+
+def test_sampled_loop_on_the_edge_of_stability_is_degenerate(tmp_path):
+    """The drive's m-IPD controller sampled every 2.2 ms (Tustin, ZOH plant): stable, the largest pole
+    at |z| = 0.9976 (python-control's c2d and feedback, independently), but PM under 1 deg and Ms
+    over 100: exit 1 although the spec states no requirement."""
+    import warnings
+
+    import control
+
+    from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+
+    design = design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))
+    g, p = design.physical_gains, design.plant
+    plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
+    controller = control.tf([g.Kd, g.Kp, g.Ki], np.polymul([1, 0], [g.Td, 1]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loop = control.c2d(controller, 2.2e-3, "tustin") * control.c2d(plant, 2.2e-3, "zoh")
+        largest = np.max(np.abs(control.poles(control.feedback(loop, 1))))
+    spec = tmp_path / "drive.yaml"
+    spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\n")
+    result = runner.invoke(app, ["design", str(spec), "--sample-time", "2.2e-3", "-f", "json"])
+    assert result.exit_code == 1
+    discrete = _json(result)["discrete"]
+    assert discrete["largest_pole_magnitude"] == pytest.approx(largest, rel=1e-6) and largest < 1
+    assert discrete["stable"] is True and discrete["degenerate"] is True and discrete["requirements"] == []
+    assert discrete["robustness"]["phase_margin_deg"] < 1 and discrete["robustness"]["ms"] > 100
+    assert any("degenerate design" in w for w in discrete["warnings"])
+    assert runner.invoke(app, ["design", str(spec), "--sample-time", "5e-4"]).exit_code == 0

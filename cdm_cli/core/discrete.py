@@ -237,7 +237,8 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
                                 ms if stable else None, mt if stable else None)
     degenerate = stable and is_degenerate(pm, ms, mt)
     if degenerate:
-        warnings.append(degenerate_note(pm, ms, mt, f"the sample time {sample_time:g} is too slow for this loop"))
+        warnings.append(degenerate_note(pm, ms, mt, f"the loop sampled every {sample_time:g} is on the edge of "
+                                        "stability; a shorter sample time, or a more robust continuous design"))
     return SampledDesign(
         sample_time_s=sample_time, method=method, denominator=tuple(float(a) for a in ad),
         reference_numerator=tuple(float(b) for b in br), feedback_numerator=tuple(float(b) for b in by),
