@@ -80,11 +80,14 @@ def design(
         from .core.discrete import sample_design
         from .report import sampled_tables, sampled_to_dict
 
-        data["discrete"] = sampled_to_dict(sample_design(result, sample_time, method.value))
-        data["all_met"] = data["all_met"] and data["discrete"]["stable"]
+        target = loaded.to_target()
+        sampled = sample_design(result, sample_time, method.value, loaded.to_requirements(),
+                                target.output if target else "load")
+        data["discrete"] = sampled_to_dict(sampled)
+        data["all_met"] = data["all_met"] and sampled.all_met
 
         def tables(d):
-            return design_tables(d) + sampled_tables(d["discrete"])
+            return design_tables(d) + sampled_tables(d["discrete"], d["plant"]["form"] == "normalized")
 
     emit(data, format, output, tables)
     if plot is not None:
@@ -101,8 +104,9 @@ def design(
     help=(
         "The nominal m-IPD design over a range of inertia ratios q (paper 000, Figs. 8, 11, 12, 14): "
         "tau1, tau2, gains, margins, Ms, Mt and step metrics per point; points below the bound of "
-        "(34) are kept as infeasible rows. With a SPEC, --param sweeps one plant field (Jm, Jl or "
-        "Ks; q for a normalized spec) with the others held, and adds physical gains and times in s. "
+        "(34) are kept as infeasible rows, and a sweep with no feasible point exits 3. With a SPEC, "
+        "--param sweeps one plant field (Jm, Jl or Ks; q for a normalized spec) with the others held, "
+        "and adds physical gains and times in s. "
         "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
 )
@@ -126,6 +130,7 @@ def sweep_q(
 
     from .core.sweep import sweep_mipd
     from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
+    from .errors import InfeasibleDesign
     from .report import sweep_columns, sweep_table, sweep_to_csv, sweep_to_json
 
     ratios = parse_ratios(gamma, count=4)
@@ -162,6 +167,15 @@ def sweep_q(
         result = sweep_mipd(plants, ratios, progress)
     finally:
         progress.close()
+    if not result.feasible.any():
+        from .core.twomass import distinct_digits
+
+        q = result.q_values
+        shown = distinct_digits(float(q.max()), result.q_bound)
+        raise InfeasibleDesign(
+            f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
+            f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
+            f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
     meta = {"gamma": list(result.gamma), "q_bound": result.q_bound, "tau_min": result.tau_min,
             "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
     columns = sweep_columns(result, swept)
@@ -189,8 +203,10 @@ class Objective(str, Enum):
         "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec), or "
         "tau and gamma_3 with --free gamma3,gamma4, for "
         "the largest phase margin or the smallest Ms, with load and drive overshoot at most "
-        "--overshoot-max, the load rise time at most --rise-time-max, and a stable loop. Prints the "
-        "design report and the nominal design beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "--overshoot-max, the load rise time at most --rise-time-max, a stable, non-degenerate loop, "
+        "and the spec's target and requirements; when no tau meets the spec, the best design without "
+        "it is reported and the command exits 1. Prints the design report and the nominal design "
+        "beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
@@ -207,8 +223,8 @@ def tune(
     debug: DebugOption = False,
 ) -> None:
     from .core.assessment import assess_design
-    from .core.families import DEFAULT_GAMMA
-    from .core.tune import tune_free_gamma3_gamma4, tune_free_gamma4
+    from .core.families import DEFAULT_GAMMA, check_numeric_range
+    from .core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
     from .core.twomass import design_mipd
     from .errors import InfeasibleDesign
     from .report import tune_tables, tune_to_dict
@@ -226,30 +242,48 @@ def tune(
     nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
     nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
+    check_numeric_range(plant, nominal_ratios)
+    constraints = SpecConstraints(loaded.to_target(), loaded.to_requirements())
     if "gamma3" in free:
-        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective.value, overshoot_max, rise_time_max)
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective.value, overshoot_max, rise_time_max,
+                                         spec=constraints)
     else:
-        result = tune_free_gamma4(plant, nominal_ratios[:3], objective.value, overshoot_max, rise_time_max)
+        result = tune_free_gamma4(plant, nominal_ratios[:3], objective.value, overshoot_max, rise_time_max,
+                                  spec=constraints)
     try:
         design = design_mipd(plant, nominal_ratios)
         nominal = (design, assess_design(design))
     except InfeasibleDesign:
         nominal = None
     search = {"overshoot_max_pct": overshoot_max, "rise_time_max_s": rise_time_max}
-    emit(tune_to_dict(loaded.name, result, nominal, search), format, output, tune_tables)
+    data = tune_to_dict(loaded.name, result, nominal, search)
+    emit(data, format, output, tune_tables)
     if plot is not None:
         from .plots import trade_off_figure
 
-        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot)
+        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, plant.normalized)
+    if not data["all_met"]:
+        if result.relaxed:
+            sys.stderr.write("cdm: no tau meets the spec's target and requirements together with the search's "
+                             "constraints; the design shown is the best without them and misses the spec\n")
+        raise typer.Exit(1)
 
 
 def parse_range(text: str) -> tuple[float, float]:
-    """`-20%,+20%` or `-0.2,0.2` -> (-0.2, 0.2): relative changes, the first not above the second."""
+    """`-20%,+20%` -> (-0.2, 0.2): relative changes in percent, the first not above the second.
+
+    Bare numbers are refused: `0.8,1.2` could mean factors or fractions, and reading it either
+    way silently gives another range than meant."""
+    form = "give relative changes in percent, e.g. --range=-20%,+20% (the = keeps the leading minus)"
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise typer.BadParameter(f"{text!r}: expected two relative changes; {form}")
+    if not all(p.endswith("%") for p in parts):
+        raise typer.BadParameter(f"{text!r}: bare numbers are ambiguous (factors? fractions?); {form}")
     try:
-        parts = [p.strip() for p in text.split(",")]
-        low, high = (float(p[:-1]) / 100 if p.endswith("%") else float(p) for p in parts)
+        low, high = (float(p[:-1]) / 100 for p in parts)
     except ValueError:
-        raise typer.BadParameter(f"{text!r}: expected two relative changes such as -20%,+20%") from None
+        raise typer.BadParameter(f"{text!r}: expected two relative changes; {form}") from None
     if not (-1.0 < low <= high < float("inf")):
         raise typer.BadParameter(f"{text!r}: the changes must satisfy -100% < low <= high")
     return low, high
@@ -260,25 +294,28 @@ def parse_range(text: str) -> tuple[float, float]:
     help=(
         "Hold the physical controller designed for the nominal plant and vary one plant parameter "
         "(Jm, Jl or Ks of a physical spec, q of a normalized one), as in Fig. 13: per variation the "
-        "stability, phase margin, Ms and the load and drive overshoot and rise time. A physical "
-        "parameter moves q, w_a and w_r together. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "stability, phase and gain margin, Ms, Mt and the load and drive overshoot and rise time, and "
+        "whether the spec's requirements hold (null margins for an unstable variation). A physical "
+        "parameter moves q, w_a and w_r together. Exits 1 when any variation is unstable, degenerate "
+        "or fails a requirement. " + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
 def vary(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
     param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec) or q (normalized spec).")],
-    change: Annotated[str, typer.Option("--range", help="Relative changes, e.g. --range=-20%,+20%.")] = "-20%,+20%",
+    change: Annotated[str, typer.Option("--range", help="Relative changes in percent, e.g. --range=-20%,+20%.")] = "-20%,+20%",
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
+    plot: Annotated[Optional[Path], picture_option(
+        "Also draw the step responses overlaid and the margins against the change, unstable ones shaded (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     import numpy as np
 
     from .core.vary import variation_curves, vary_plant
-    from .report import rows_table, variation_rows
+    from .report import variation_rows, variation_table
     from .spec import load_design_spec
 
     check_picture(plot)
@@ -289,8 +326,11 @@ def vary(
         raise typer.BadParameter("--range would take q outside (0, 1)")
     design, _ = loaded.design()
     variations = vary_plant(design, param, np.linspace(low, high, points))
-    rows = variation_rows(variations, param)
-    emit(rows, format, output, lambda data: rows_table(f"fixed {design.controller} controller, {param} varied", data, digits=4), rows)
+    target = loaded.to_target()
+    rows = variation_rows(variations, param, loaded.to_requirements(), target.output if target else "load")
+    times = ", times normalized" if design.plant.normalized else ""
+    emit(rows, format, output, lambda data: variation_table(
+        f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
     if plot is not None:
         from .plots import variation_figure
 
@@ -298,7 +338,14 @@ def vary(
         end = 1.5 * max(settle)
         label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in variations}
         curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in variations if v.stable]
-        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable])
+        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable],
+                         rows, normalized=design.plant.normalized)
+    failed = [r for r in rows if not r["met"]]
+    if failed:
+        sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "
+                         + "; ".join(f"{param} {r['change_pct']:+.4g} %: {r['failed']}" for r in failed[:5])
+                         + ("; ..." if len(failed) > 5 else "") + "\n")
+        raise typer.Exit(1)
 
 
 class SchemaKind(str, Enum):

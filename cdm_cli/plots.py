@@ -132,7 +132,8 @@ def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=No
     plt.close(figure)
 
 
-def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -> None:
+def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
+                    frequency_label: str = "frequency [rad/s]") -> None:
     """|L| with its phase (wrapped into [-360, 0): the jw-axis poles and zeros make it jump by
     180 deg) on one axis, and |S|, |T| on the other."""
     import numpy as np
@@ -140,7 +141,7 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -
     bode.semilogx(w, 20 * np.log10(np.abs(loop)), label="|L|")
     bode.axhline(0.0, color="gray", linewidth=0.6)
     bode.set_ylabel("|L| [dB]")
-    bode.set_xlabel("frequency [rad/s]")
+    bode.set_xlabel(frequency_label)
     phase = bode.twinx()
     phase.semilogx(w, np.degrees(np.angle(loop)) % 360.0 - 360.0, color="tab:orange")
     phase.axhline(-180.0, color="tab:orange", linewidth=0.6, linestyle=":")
@@ -150,7 +151,7 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str) -
     closed.semilogx(w, 20 * np.log10(np.abs(loop / (1 + loop))), label="|T|")
     closed.semilogx(w, 20 * np.log10(np.abs(1 / (1 + loop))), label="|S|")
     closed.axhline(0.0, color="gray", linewidth=0.6)
-    closed.set_xlabel("frequency [rad/s]")
+    closed.set_xlabel(frequency_label)
     closed.set_ylabel("magnitude [dB]")
     closed.set_title(closed_title, fontsize=10)
     closed.legend(fontsize=8)
@@ -178,7 +179,8 @@ def design_figure(curves, data: dict, path: Path) -> None:
     pm = data["robustness"]["phase_margin_deg"]
     _frequency_axes(bode, comp, curves.omega, curves.loop,
                     f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11",
-                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}")
+                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}",
+                    "frequency [rad/s]" if data["plant"]["form"] == "physical" else "frequency (normalized, w_a = 1)")
 
     _diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
                   [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
@@ -243,7 +245,7 @@ def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
     plt.close(figure)
 
 
-def trade_off_figure(trade, best_tau: float, objective: str, path: Path) -> None:
+def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normalized: bool = False) -> None:
     """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
     import numpy as np
 
@@ -259,7 +261,7 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path) -> None
     ms.set_ylabel("Ms", color="tab:red")
     bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray")
     bottom.plot(trade.tau[feasible], trade.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
-    bottom.set_ylabel("load rise time [s]")
+    bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
     bottom.set_xlabel("time constant tau (normalized), gamma_4 from (28)")
     for axis in (top, bottom):
         axis.axvline(best_tau, color="black", linestyle="--", linewidth=0.8)
@@ -271,10 +273,16 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path) -> None
     plt.close(figure)
 
 
-def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = ()) -> None:
-    """Step responses of load and drive speed for each plant variation (Fig. 13)."""
+def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = (),
+                     rows: Sequence[dict] = (), normalized: bool = False) -> None:
+    """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
+    margin and Ms against the change, with the unstable variations shaded."""
+    import numpy as np
+
     plt = _pyplot()
-    figure, (load_axis, drive_axis) = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
+    figure, axes = plt.subplots(1, 3 if rows else 2, figsize=(18 if rows else 12, 4.8))
+    load_axis, drive_axis = axes[0], axes[1]
+    drive_axis.sharey(load_axis)
     if unstable:
         figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
     for label, t, load, drive in curves:
@@ -282,11 +290,35 @@ def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequenc
         drive_axis.plot(t, drive, label=label)
     for axis, name in ((load_axis, "load"), (drive_axis, "drive")):
         axis.axhline(1.0, color="gray", linewidth=0.6)
-        axis.set_xlabel("time [s]")
+        axis.set_xlabel("time (normalized, w_a = 1)" if normalized else "time [s]")
         axis.set_title(f"{name} speed, fixed controller, {parameter} varied (Fig. 13)", fontsize=10)
         axis.grid(True, alpha=0.3)
     load_axis.set_ylabel("speed / reference")
     drive_axis.legend(fontsize=8)
+    if rows:
+        margins = axes[2]
+        change = np.array([r["change_pct"] for r in rows], dtype=float)
+        pm = np.array([np.nan if r["phase_margin_deg"] is None else r["phase_margin_deg"] for r in rows], dtype=float)
+        ms = np.array([np.nan if r["ms"] is None else r["ms"] for r in rows], dtype=float)
+        bad = np.array([not r["stable"] for r in rows])
+        margins.plot(change, pm, "o-", color="tab:blue", label="phase margin")
+        margins.set_ylabel("phase margin [deg]", color="tab:blue")
+        margins.set_xlabel(f"change of {parameter} [%]")
+        peak = margins.twinx()
+        peak.semilogy(change, ms, "s--", color="tab:red", label="Ms")
+        peak.set_ylabel("Ms", color="tab:red")
+        if bad.any():
+            # Shade each unstable variation up to halfway to its neighbours.
+            edges = np.concatenate(([change[0]], 0.5 * (change[:-1] + change[1:]), [change[-1]]))
+            for k in np.nonzero(bad)[0]:
+                low, high = edges[k], edges[k + 1]
+                if high == low:
+                    low, high = low - 0.5, high + 0.5
+                margins.axvspan(low, high, color="tab:red", alpha=0.15,
+                                label="unstable" if k == np.nonzero(bad)[0][0] else None)
+        margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
+        margins.grid(True, alpha=0.3)
+        margins.legend(fontsize=8, loc="best")
     _save(figure, path)
     plt.close(figure)
 
