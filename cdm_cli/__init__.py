@@ -1,3 +1,47 @@
-"""cdm: controller design by the Coefficient Diagram Method."""
+"""cdm: controller design by the Coefficient Diagram Method.
+
+The public Python API, one function per command (see `cdm_cli.api`)::
+
+    import cdm_cli
+    report = cdm_cli.design("specs/benchmark-drive.yaml")
+    report.to_dict()      # what `cdm design -f json` prints
+    report.to_control()   # python-control transfer functions
+
+The names are loaded on first use, so that `cdm --help` and shell completion
+do not pay for numpy, pydantic or python-control.
+"""
+
+
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
+
+_API = (
+    "load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
+)
+_ERRORS = ("CdmError", "SpecError", "InfeasibleDesign", "VerificationError")
+__all__ = [*_API, *_ERRORS, "__version__"]
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .api import (
+        AnalysisReport, DesignReport, LoopReport, SolveReport, SweepReport, TuneReport, VaryReport,
+        analyze, design, load_spec, loop, solve, sweep_q, tune, vary,
+    )
+    from .errors import CdmError, InfeasibleDesign, SpecError, VerificationError
+
+
+def __getattr__(name: str):
+    if name in _API:
+        from . import api as module
+    elif name in _ERRORS:
+        from . import errors as module
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(module, name)
+    globals()[name] = value  # later lookups skip this hook
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,969 @@
+"""The Python API of cdm: one function per command, each returning a frozen report.
+
+Every function makes the same calls as its command, so ``report.to_dict()`` is
+exactly what ``cdm COMMAND ... --format json`` prints (parsed), and
+``report.to_control()`` gives the loop as python-control ``TransferFunction``
+objects. numpy, pydantic and python-control are imported inside the functions
+that need them, so that ``import cdm_cli`` costs the command line's start-up
+nothing.
+
+Units: a physical spec (Jm, Jl, Ks) gives times in s and frequencies in rad/s;
+a normalized one (q alone) is in the normalized time t* = w_a t of (13), where
+w_a = 1. Polynomial coefficients are listed highest power first, ratio lists
+gamma_1 first.
+
+Errors: every function raises `cdm_cli.errors.CdmError` subclasses only, for a
+bad spec or argument `SpecError`, for a request without a design
+`InfeasibleDesign`, and `VerificationError` for a failed internal check.
+
+References
+----------
+.. [000] C. Ma, Y. Qiao, J. Cao, "Control of Transient Response via Polynomial
+   Method": the two-mass drive (9)-(14), the m-IPD design (15)-(34), the loop
+   L (35) and T (36)-(37).
+.. [001] Y.C. Kim, L.H. Keel, S. Manabe, "Controller Design for Time Domain
+   Specifications": the two-parameter configuration and P = Ac Ap + Bc Bp (1),
+   the reference response (8) and the Diophantine equation (9).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from numbers import Integral, Real
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Optional, Union
+
+from .errors import SpecError
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    from control import TransferFunction
+
+    from .core.analysis import PolynomialAnalysis
+    from .core.assessment import Assessment
+    from .core.diophantine import SolveResult
+    from .core.discrete import SampledDesign
+    from .core.loop import LoopAnalysis
+    from .core.sweep import SweepResult
+    from .core.tune import TuneResult
+    from .core.twomass import MipdGains, TwoMassDesign, TwoMassPlant
+    from .core.vary import Variation
+    from .spec import DesignSpec, LoopSpec
+
+__all__ = [
+    "load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
+]
+
+SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec"]
+_LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
+MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
+MAX_VARY_POINTS = 10_000
+
+
+# -- loading ----------------------------------------------------------------------
+def _is_yaml_text(text: str) -> bool:
+    """A string is YAML text when it spans lines or holds a mapping; otherwise it is a path."""
+    return "\n" in text or text.lstrip().startswith("{") or ": " in text
+
+
+def _guess_kind(data: Mapping) -> str:
+    controller, plant = data.get("controller"), data.get("plant")
+    if isinstance(controller, Mapping) or (isinstance(plant, Mapping) and any(k in plant for k in _LOOP_PLANT_KEYS)):
+        return "loop"
+    return "design"
+
+
+def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
+    """(validated spec, the name errors use for it): the same reading and validation as the commands."""
+    from .spec import DesignSpec, LoopSpec, parse_yaml, read_text, validate
+
+    models = {"design": DesignSpec, "loop": LoopSpec}
+    if kind is not None and kind not in models:
+        raise SpecError(f"kind {kind!r}: expected 'design' or 'loop'")
+    if isinstance(source, (DesignSpec, LoopSpec)):
+        found = "design" if isinstance(source, DesignSpec) else "loop"
+        if kind is not None and kind != found:
+            raise SpecError(f"expected a {kind} spec, got a {found} spec")
+        return source, source.name or f"<{found} spec>"
+    if isinstance(source, Mapping):
+        label, data, marks = "<dict>", dict(source), None
+    elif isinstance(source, (str, os.PathLike)):
+        if isinstance(source, str) and _is_yaml_text(source):
+            label, text = "<string>", source
+        else:
+            label, text = str(source), read_text(Path(source))
+        data, marks = parse_yaml(text, label)
+    else:
+        raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
+    model = models[kind or _guess_kind(data)]
+    if marks is not None:
+        return validate(data, marks, model, label), label
+    try:
+        return validate(data, {}, model, label), label
+    except SpecError as exc:
+        # A mapping has no lines: drop the 1:1 that validate puts where no mark is known.
+        raise SpecError(str(exc).replace(f"{label}:1:1: ", f"{label}: ")) from None
+
+
+def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | LoopSpec":
+    r"""Read and validate a spec, as every command does with its SPEC argument.
+
+    Parameters
+    ----------
+    source : str, os.PathLike, Mapping, DesignSpec or LoopSpec
+        A path to a YAML file; YAML text (a string that spans lines, starts with
+        ``{`` or holds ``": "``); or the parsed data as a mapping. A spec object
+        is returned as it is.
+    kind : {None, 'design', 'loop'}
+        ``'design'`` for a two-mass drive (``cdm design``, ``sweep-q``, ``tune``,
+        ``vary``), ``'loop'`` for a plant and controller polynomials (``cdm
+        solve``, ``loop``). None guesses it: a loop spec has ``controller: {Ac,
+        Bc}`` or a plant given by ``num``/``den`` or ``zeros``/``poles``/``gain``.
+
+    Returns
+    -------
+    DesignSpec or LoopSpec
+        The validated, frozen spec model.
+
+    Raises
+    ------
+    SpecError
+        The file is missing or unreadable, the YAML is malformed, or the data
+        fail validation: one ``source:line:column: field: message`` line per
+        problem (``<dict>: field: message`` for a mapping).
+
+    References
+    ----------
+    The design spec's fields follow [000]_, eqs. (9)-(14) for the plant and (7)
+    for the nominal ratios; the loop spec's follow [001]_, eq. (1).
+
+    Examples
+    --------
+    >>> from cdm_cli import load_spec
+    >>> spec = load_spec({"plant": {"q": 0.25}})
+    >>> spec.plant.q, spec.controller, spec.ratios
+    (0.25, 'm-ipd', [2.5, 2.0, 2.0, 2.0])
+    >>> load_spec("plant: {q: 0.6}\ngama: [2.5, 2, 2, 2]\n")
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.SpecError: <string>:2:7: gama: unknown key 'gama'; did you mean 'gamma'?
+    """
+    return _load(source, kind)[0]
+
+
+# -- python-control objects ---------------------------------------------------------
+def _polynomial(values) -> "Any":
+    """A float array without leading zeros (a zero polynomial stays [0])."""
+    import numpy as np
+
+    trimmed = np.trim_zeros(np.asarray(values, dtype=float), "f")
+    return trimmed if trimmed.size else np.zeros(1)
+
+
+def _tf(numerator, denominator, name: str) -> "TransferFunction":
+    import control
+
+    return control.tf(_polynomial(numerator), _polynomial(denominator), name=name)
+
+
+def _two_mass_systems(plant: "TwoMassPlant", gains: "MipdGains") -> dict[str, "TransferFunction"]:
+    """The two-mass loop in the plant's own units, from the physical gains.
+
+    Plant (9): P = (s^2 + w_a^2) / (Jm s (s^2 + w_r^2)), torque to motor speed.
+    Controller (feedback part): C = (Kd s^2 + Kp s + Ki) / (s (Td s + 1)); the
+    reference enters as Ki / (s (Td s + 1)), so that, with the characteristic
+    polynomial N + D of L = C P = N/D, the reference reaches the motor speed as
+    Ki (s^2 + w_a^2) / (N + D) and the load speed as Ki w_a^2 / (N + D).
+    """
+    import numpy as np
+
+    wa2 = plant.Ks / plant.Jl  # (10)
+    wr2 = plant.Ks * (1.0 / plant.Jm + 1.0 / plant.Jl)  # (10)
+    plant_num, plant_den = np.array([1.0, 0.0, wa2]), plant.Jm * np.array([1.0, 0.0, wr2, 0.0])
+    controller_num = _polynomial([gains.Kd, gains.Kp, gains.Ki])
+    controller_den = _polynomial(np.polymul([gains.Td, 1.0], [1.0, 0.0]))  # Td = 0: I-PD and IP
+    numerator, denominator = np.polymul(controller_num, plant_num), np.polymul(controller_den, plant_den)
+    closed = _polynomial(np.polyadd(denominator, numerator))
+    return {
+        "plant": _tf(plant_num, plant_den, "plant"),
+        "controller": _tf(controller_num, controller_den, "controller"),
+        "loop": _tf(numerator, denominator, "loop"),
+        "load": _tf([gains.Ki * wa2], closed, "load"),
+        "drive": _tf(gains.Ki * plant_num, closed, "drive"),
+        "sensitivity": _tf(denominator, closed, "sensitivity"),
+        "complementary": _tf(numerator, closed, "complementary"),
+    }
+
+
+def _loop_systems(bp, ap, bc, ac) -> dict[str, "TransferFunction"]:
+    """The two-parameter loop of [001] Fig. 1: L = Bc Bp/(Ac Ap), P = Ac Ap + Bc Bp (1), y/r = Ba Bp/P (8)."""
+    import numpy as np
+
+    ac_ap, bc_bp = np.polymul(ac, ap), np.polymul(bc, bp)
+    closed = _polynomial(np.polyadd(ac_ap, bc_bp))  # as core.loop.analyze_loop
+    systems = {
+        "plant": _tf(bp, ap, "plant"),
+        "controller": _tf(bc, ac, "controller"),
+        "loop": _tf(bc_bp, ac_ap, "loop"),
+        "sensitivity": _tf(ac_ap, closed, "sensitivity"),
+        "complementary": _tf(bc_bp, closed, "complementary"),
+    }
+    bp0 = float(np.asarray(bp, float)[-1])
+    if bp0 != 0:  # the prefilter Ba = P(0)/Bp(0) gives zero steady-state error
+        systems["reference"] = _tf(closed[-1] / bp0 * np.asarray(bp, float), closed, "reference")
+    return systems
+
+
+def _json_data(data: Any) -> Any:
+    """The data as the command prints it: NaN and inf as None, tuples as lists."""
+    import json
+
+    from .report import to_json
+
+    return json.loads(to_json(data))
+
+
+# -- checks of arguments ------------------------------------------------------------
+def _positive(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not 0 < value < float("inf"):
+        raise SpecError(f"{what} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def _count(value: Any, what: str, largest: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= largest:
+        raise SpecError(f"{what} must be a whole number from 1 to {largest}, got {value!r}")
+    return int(value)
+
+
+def _pair(value: Any, what: str) -> tuple[float, float]:
+    try:
+        low, high = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise SpecError(f"{what} must be two numbers (low, high), got {value!r}") from None
+    return low, high
+
+
+def _design_spec(source: SpecSource) -> tuple["DesignSpec", str]:
+    return _load(source, "design")
+
+
+def _loop_spec(source: SpecSource) -> tuple["LoopSpec", str]:
+    return _load(source, "loop")
+
+
+# -- cdm design -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class DesignReport:
+    """A two-mass design and its checks, as ``cdm design`` reports them.
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    design : TwoMassDesign
+        Gains, ratios, tau and the closed-loop coefficients ([000]_, (15)-(32)).
+    assessment : Assessment
+        Step metrics, margins of (35), target and requirement checks.
+    sampled : SampledDesign or None
+        The sampled controller and loop, when a sample time was given.
+    """
+
+    spec: "DesignSpec"
+    design: "TwoMassDesign"
+    assessment: "Assessment"
+    sampled: Optional["SampledDesign"] = None
+
+    @property
+    def all_met(self) -> bool:
+        """The loop (and the sampled loop) is stable and the target and every requirement are met."""
+        return self.assessment.all_met and (self.sampled is None or self.sampled.stable)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm design -f json`` (with ``--sample-time``: its ``discrete`` part), as a new dict."""
+        from .report import design_to_dict, sampled_to_dict
+
+        data = design_to_dict(self.spec.name, self.design, self.assessment)
+        if self.sampled is not None:
+            data["discrete"] = sampled_to_dict(self.sampled)
+            data["all_met"] = data["all_met"] and data["discrete"]["stable"]
+        return _json_data(data)
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """python-control transfer functions of the continuous design, in the plant's units.
+
+        Keys: ``plant`` (torque to motor speed, (9)), ``controller`` (the
+        feedback part, from the motor speed), ``loop`` L (35), ``load`` and
+        ``drive`` (closed loop, reference to load and to motor speed),
+        ``sensitivity`` S = 1/(1 + L) and ``complementary`` T = L/(1 + L) (36).
+        """
+        return _two_mass_systems(self.design.plant, self.design.physical_gains)
+
+
+def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin") -> DesignReport:
+    """Design the speed controller of a two-mass drive and check it (``cdm design``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec
+        The design spec, as `load_spec` reads it.
+    sample_time : float, optional
+        Also discretize the controller with this sample time (s) and check the
+        sampled loop with the exact zero-order-hold plant.
+    method : {'tustin', 'zoh'}
+        Discretization of the controller.
+
+    Returns
+    -------
+    DesignReport
+        ``to_dict()`` is the JSON of ``cdm design``; ``all_met`` is False where
+        the command exits 1.
+
+    Raises
+    ------
+    SpecError
+        A bad spec, sample time or method.
+    InfeasibleDesign
+        No design exists, e.g. q below the bound of (34) for m-IPD.
+    VerificationError
+        The loop rebuilt from the gains misses the assigned ratios: a bug.
+
+    References
+    ----------
+    [000]_: q, w_a, w_r (10), (12); tau from (32) with the limits (30)-(31);
+    a_0 (29); the gains (26) and (15)-(18); the loop (35).
+
+    Examples
+    --------
+    Paper 000, Fig. 9(a): at q = 1/4, (32) has the double root tau = 5.
+
+    >>> from cdm_cli import design
+    >>> report = design({"plant": {"q": 0.25}})
+    >>> data = report.to_dict()
+    >>> data["tau"]["tau1"], data["tau"]["tau2"]
+    (5.0, 5.0)
+    >>> {k: round(v, 12) for k, v in data["gains"]["normalized"].items()}
+    {'Kp': 0.9375, 'Ki': 0.1875, 'Kd': 0.6875, 'Td': 0.9375}
+    >>> systems = report.to_control()
+    >>> sorted(systems)
+    ['complementary', 'controller', 'drive', 'load', 'loop', 'plant', 'sensitivity']
+    >>> round(float(systems["load"].dcgain()), 12)
+    1.0
+    """
+    from .core.assessment import assess_design
+
+    loaded, _ = _design_spec(spec)
+    if sample_time is not None:
+        sample_time = _positive(sample_time, "the sample time")
+    if method not in ("tustin", "zoh"):
+        raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
+    result, reachable = loaded.design()
+    assessment = assess_design(result, loaded.to_target(), loaded.to_requirements(), reachable)
+    sampled = None
+    if sample_time is not None:
+        from .core.discrete import sample_design
+
+        sampled = sample_design(result, sample_time, method)
+    return DesignReport(loaded, result, assessment, sampled)
+
+
+# -- cdm sweep-q ------------------------------------------------------------------------
+_SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [kg m^2]",
+                 "Jl": "load inertia Jl [kg m^2]", "Ks": "shaft stiffness Ks [N m/rad]"}
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """The nominal m-IPD design over a family of plants, as ``cdm sweep-q`` reports it.
+
+    Attributes
+    ----------
+    result : SweepResult
+        One entry per plant, NaN where the design is infeasible; times normalized.
+    parameter : str or None
+        The swept physical field (Jm, Jl, Ks), or None for a sweep of q.
+    points : int
+        The number of plants.
+    """
+
+    result: "SweepResult"
+    parameter: Optional[str]
+    points: int
+
+    @property
+    def label(self) -> str:
+        """What was swept, with its unit, for axes."""
+        return _SWEEP_LABELS[self.parameter or "q"]
+
+    def meta(self) -> dict[str, Any]:
+        """The fields of the JSON beside its rows."""
+        r = self.result
+        return {"gamma": list(r.gamma), "q_bound": r.q_bound, "tau_min": r.tau_min, "tau_max": r.tau_max,
+                "parameter": self.parameter or "q", "points": self.points}
+
+    def columns(self) -> dict[str, Any]:
+        """The ordered columns of the sweep (arrays), as in its CSV."""
+        from .report import sweep_columns
+
+        return sweep_columns(self.result, self.parameter)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""
+        import json
+
+        from .report import sweep_to_json
+
+        return json.loads(sweep_to_json(self.meta(), self.columns()))
+
+    def to_control(self) -> list[Optional[dict[str, "TransferFunction"]]]:
+        """One mapping per plant with the keys of `DesignReport.to_control`, None where infeasible."""
+        import numpy as np
+
+        from .core.twomass import MipdGains, TwoMassPlant
+
+        r = self.result
+        shape = r.q_values.shape
+        fields = {name: np.broadcast_to(getattr(r.plants, name), shape) for name in ("Jm", "Jl", "Ks")}
+        gains = {name: getattr(r.physical_gains, name) for name in ("Kp", "Ki", "Kd", "Td")}
+        systems: list[Optional[dict[str, Any]]] = []
+        for k in range(shape[0]):
+            if not r.feasible[k]:
+                systems.append(None)
+                continue
+            plant = TwoMassPlant(**{name: float(v[k]) for name, v in fields.items()})
+            systems.append(_two_mass_systems(plant, MipdGains(**{n: float(v[k]) for n, v in gains.items()})))
+        return systems
+
+
+def _ratios(gamma: Any) -> Optional[list[float]]:
+    if gamma is None:
+        return None
+    try:
+        values = [float(g) for g in gamma]
+    except (TypeError, ValueError):
+        raise SpecError(f"gamma {gamma!r}: expected four numbers gamma_1..gamma_4") from None
+    if len(values) != 4 or not all(0.0 < v < float("inf") for v in values):
+        raise SpecError(f"gamma {gamma!r}: m-IPD needs four positive finite ratios gamma_1..gamma_4")
+    return values
+
+
+def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
+            bounds: Optional[Sequence[float]] = None, points: int = 200,
+            gamma: Optional[Sequence[float]] = None, log: bool = False,
+            progress: Optional[Callable[[int, int], None]] = None) -> SweepReport:
+    """The nominal m-IPD design over a range of q, or of one plant field (``cdm sweep-q``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec, optional
+        Without a spec, the normalized plant (13) is swept over q. With one,
+        `param` names the field of its plant to sweep, the others held.
+    param : {'Jm', 'Jl', 'Ks', 'q'}, optional
+        With a spec: the field to sweep (q for a normalized spec).
+    bounds : (float, float), optional
+        First and last value: of q without a spec (default (0.25, 0.95),
+        within (0, 1)); of `param` with one (SI units, positive, required).
+    points : int
+        Number of plants, 1 to 1,000,000.
+    gamma : sequence of 4 floats, optional
+        The ratios gamma_1..gamma_4; default the spec's, else the nominal (7).
+    log : bool
+        Space the values geometrically instead of linearly.
+    progress : callable, optional
+        Called as ``progress(done, total)`` while the checks run.
+
+    Returns
+    -------
+    SweepReport
+        ``to_dict()`` is the JSON of ``cdm sweep-q``: a row per plant, with
+        ``feasible`` false and null values below the bound of (34).
+
+    Raises
+    ------
+    SpecError
+        A bad spec or argument, or a spec that is not the nominal m-IPD design.
+
+    References
+    ----------
+    [000]_, Figs. 8, 11, 12 and 14: tau (30)-(32), the gains (26), the margins
+    of (35); the bound (34) in its general form q >= 4/(g4 g3^2 g2).
+
+    Examples
+    --------
+    Below q = 1/4 the nominal ratios have no design (34):
+
+    >>> from cdm_cli import sweep_q
+    >>> rows = sweep_q(bounds=(0.2, 0.3), points=3).to_dict()["rows"]
+    >>> [(round(r["q"], 6), r["feasible"], r["tau"] and round(r["tau"], 6)) for r in rows]
+    [(0.2, False, None), (0.25, True, 5.0), (0.3, True, 4.213378)]
+    """
+    import numpy as np
+
+    from .core.sweep import sweep_mipd
+    from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
+
+    ratios = _ratios(gamma)
+    points = _count(points, "points", MAX_SWEEP_POINTS)
+    spacing = np.geomspace if log else np.linspace
+    if spec is None:
+        if param not in (None, "q"):
+            raise SpecError(f"param {param!r}: sweeping a plant field needs a spec; without one, q is swept")
+        low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
+        if not 0.0 < low <= high < 1.0:
+            raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
+        plants, swept = TwoMassPlant.from_q(spacing(low, high, points)), None
+        ratios = ratios or list(NOMINAL_GAMMA)
+    else:
+        loaded, label = _design_spec(spec)
+        if param is None or bounds is None:
+            raise SpecError("with a spec, give param (the plant field to sweep) and bounds")
+        low, high = _pair(bounds, "bounds")
+        if not (0.0 < low < float("inf") and 0.0 < high < float("inf")):
+            raise SpecError(f"bounds must be positive and finite, got {low} and {high}")
+        if loaded.controller != "m-ipd" or loaded.free:
+            free = " with free " + ", ".join(loaded.free) if loaded.free else ""
+            raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; this spec asks for {loaded.controller}{free}")
+        plants = loaded.plant.family(param, spacing(low, high, points))
+        swept = None if param == "q" else param
+        ratios = ratios or loaded.ratios
+    return SweepReport(sweep_mipd(plants, ratios, progress), swept, points)
+
+
+# -- cdm tune -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TuneReport:
+    """The most robust m-IPD design with free ratios, as ``cdm tune`` reports it.
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    tuned : TuneResult
+        The tuned design, its assessment and the scanned trade-off.
+    nominal : (TwoMassDesign, Assessment) or None
+        The nominal design beside it; None where it does not exist.
+    overshoot_max_pct, rise_time_max_s : float, float or None
+        The constraints of the search.
+    """
+
+    spec: "DesignSpec"
+    tuned: "TuneResult"
+    nominal: Optional[tuple["TwoMassDesign", "Assessment"]]
+    overshoot_max_pct: float
+    rise_time_max_s: Optional[float]
+
+    @property
+    def design(self) -> "TwoMassDesign":
+        return self.tuned.design
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm tune -f json``: the design report with ``comparison`` and ``search``."""
+        from .report import tune_to_dict
+
+        search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
+        return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """The tuned design's transfer functions, keyed as in `DesignReport.to_control`."""
+        return _two_mass_systems(self.tuned.design.plant, self.tuned.design.physical_gains)
+
+
+def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct: float = 2.0,
+         rise_time_max_s: Optional[float] = None, free: Optional[Union[str, Sequence[str]]] = None) -> TuneReport:
+    """The most robust m-IPD design with gamma_4 (and gamma_3) free (``cdm tune``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec
+        An m-IPD design spec; its assigned ratios are kept.
+    objective : {'phase-margin', 'ms'}
+        Maximize the phase margin, or minimize Ms.
+    overshoot_max_pct : float
+        Largest overshoot of the load and the drive speed, %.
+    rise_time_max_s : float, optional
+        Largest rise time of the load speed, s.
+    free : {'gamma4', ('gamma3', 'gamma4')}, optional
+        The ratios set by the search; default the spec's ``free``, else gamma4.
+
+    Returns
+    -------
+    TuneReport
+        ``to_dict()`` is the JSON of ``cdm tune``.
+
+    Raises
+    ------
+    SpecError
+        A bad spec or argument, or a controller other than m-ipd.
+    InfeasibleDesign
+        No tau (and gamma_3) meets the constraints.
+    VerificationError
+        The tuned design disagrees with the search that found it: a bug.
+
+    References
+    ----------
+    [000]_: gamma_4 from tau by (28), a_0 from (29), the gains (26) and the loop
+    (35); the search answers the paper's open trade-off between damping and
+    robustness.
+
+    Examples
+    --------
+    >>> from cdm_cli import tune
+    >>> data = tune({"plant": {"q": 0.5}}).to_dict()
+    >>> round(data["robustness"]["phase_margin_deg"], 1), round(data["comparison"]["nominal"]["robustness"]["phase_margin_deg"], 1)
+    (66.0, 33.9)
+    """
+    from .core.assessment import assess_design
+    from .core.families import DEFAULT_GAMMA
+    from .core.tune import tune_free_gamma3_gamma4, tune_free_gamma4
+    from .core.twomass import design_mipd
+    from .errors import InfeasibleDesign
+
+    if objective not in ("phase-margin", "ms"):
+        raise SpecError(f"objective {objective!r}: expected 'phase-margin' or 'ms'")
+    overshoot = overshoot_max_pct
+    if isinstance(overshoot, bool) or not isinstance(overshoot, Real) or not 0 <= overshoot < float("inf"):
+        raise SpecError(f"overshoot_max_pct must be a finite number >= 0, got {overshoot!r}")
+    rise = None if rise_time_max_s is None else _positive(rise_time_max_s, "rise_time_max_s")
+    loaded, label = _design_spec(spec)
+    if loaded.controller != "m-ipd":
+        raise SpecError(f"{label}: tune works on the m-ipd controller with free ratios, not {loaded.controller}")
+    names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
+    names = names or loaded.free or ["gamma4"]
+    if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
+        raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
+    nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
+    nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
+    plant = loaded.plant.to_plant()
+    if "gamma3" in names:
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, float(overshoot), rise)
+    else:
+        result = tune_free_gamma4(plant, nominal_ratios[:3], objective, float(overshoot), rise)
+    try:
+        nominal_design = design_mipd(plant, nominal_ratios)
+        nominal = (nominal_design, assess_design(nominal_design))
+    except InfeasibleDesign:
+        nominal = None
+    return TuneReport(loaded, result, nominal, float(overshoot), rise)
+
+
+# -- cdm vary --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class VaryReport:
+    """A fixed controller on varied plants, as ``cdm vary`` reports it (Fig. 13).
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    design : TwoMassDesign
+        The controller, designed for the nominal plant and held fixed.
+    parameter : str
+        The varied plant field.
+    variations : tuple of Variation
+        One per relative change, with its plant, stability, margins and step metrics.
+    """
+
+    spec: "DesignSpec"
+    design: "TwoMassDesign"
+    parameter: str
+    variations: tuple["Variation", ...]
+
+    def to_dict(self) -> list[dict[str, Any]]:
+        """The JSON of ``cdm vary -f json``: a list with one row per variation."""
+        from .report import variation_rows
+
+        return _json_data(variation_rows(self.variations, self.parameter))
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per variation, keyed as in `DesignReport.to_control`: the varied plant
+        with the nominal physical gains, in the plant's units."""
+        return [_two_mass_systems(v.plant, self.design.physical_gains) for v in self.variations]
+
+
+def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5) -> VaryReport:
+    """Hold the nominal controller and vary one plant parameter (``cdm vary``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec
+        The design spec; its design is the fixed controller.
+    param : {'Jm', 'Jl', 'Ks', 'q'}
+        The field to vary: Jm, Jl or Ks of a physical spec, q of a normalized one.
+        A physical field moves q, w_a and w_r together.
+    change : (float, float)
+        The smallest and largest relative change, e.g. (-0.2, 0.2) for -20 % to
+        +20 %; -1 < low <= high.
+    points : int
+        Number of variations, evenly spaced, 1 to 10,000.
+
+    Returns
+    -------
+    VaryReport
+        ``to_dict()`` is the JSON of ``cdm vary``: a list of rows.
+
+    Raises
+    ------
+    SpecError
+        A bad spec or argument, a field the spec's plant does not have, or a
+        change that takes q outside (0, 1).
+    InfeasibleDesign
+        The nominal plant has no design.
+
+    References
+    ----------
+    [000]_, Fig. 13: the m-IPD controller (15)-(18) held while q varies.
+
+    Examples
+    --------
+    >>> from cdm_cli import vary
+    >>> rows = vary({"plant": {"q": 0.6}}, "q", change=(-0.2, 0.2), points=3).to_dict()
+    >>> [(round(r["q"], 2), r["stable"]) for r in rows]
+    [(0.48, True), (0.6, True), (0.72, True)]
+    """
+    import numpy as np
+
+    from .core.vary import vary_plant
+
+    low, high = _pair(change, "change")
+    if not (-1.0 < low <= high < float("inf")):
+        raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
+    points = _count(points, "points", MAX_VARY_POINTS)
+    loaded, _ = _design_spec(spec)
+    loaded.plant.check_parameter(param)
+    if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
+        raise SpecError("the change would take q outside (0, 1)")
+    result, _ = loaded.design()
+    return VaryReport(loaded, result, param, tuple(vary_plant(result, param, np.linspace(low, high, points))))
+
+
+# -- cdm solve -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SolveReport:
+    """Every exact CDM solution for a SISO plant, as ``cdm solve`` reports it.
+
+    Attributes
+    ----------
+    spec : LoopSpec
+        The validated loop spec; its controller coefficients that are names are the unknowns.
+    result : SolveResult
+        The structure of the equations, the solutions and the rejected candidates.
+    """
+
+    spec: "LoopSpec"
+    result: "SolveResult"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm solve -f json``."""
+        from .report import solve_to_dict
+
+        return _json_data(solve_to_dict(self.spec.name, self.result))
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per solution (in the order of ``solutions``), with the keys of
+        `LoopReport.to_control`: the controller's names replaced by the solved values."""
+        num, den = self.spec.plant.polynomials()
+        ac, bc = self.spec.controller.Ac, self.spec.controller.Bc
+        systems = []
+        for solution in self.result.solutions:
+            value = solution.controller
+            fill = [value[c] if isinstance(c, str) else c for c in ac], [value[c] if isinstance(c, str) else c for c in bc]
+            systems.append(_loop_systems(num, den, fill[1], fill[0]))
+        return systems
+
+
+def solve(spec: SpecSource) -> SolveReport:
+    """Solve the CDM design of a SISO plant exactly (``cdm solve``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or LoopSpec
+        A loop spec with the plant, the controller polynomials Ac and Bc (a
+        name is an unknown, a number is fixed), the ratios ``gamma`` (entries may
+        be ``free``) and optionally ``tau``.
+
+    Returns
+    -------
+    SolveReport
+        ``to_dict()`` is the JSON of ``cdm solve``.
+
+    Raises
+    ------
+    SpecError
+        A bad spec, one without gamma, or one without unknowns.
+    InfeasibleDesign
+        No exact solution, or an under-determined request; the message says why.
+
+    References
+    ----------
+    [001]_: Ac Ap + Bc Bp = P (1), (9), with P written by its ratios and tau
+    (2)-(5); the prefilter Ba = P(0)/Bp(0) of the reference response (8).
+
+    Examples
+    --------
+    Paper 001, section 2.4: a PID controller for a 4th-order plant.
+
+    >>> from cdm_cli import solve
+    >>> spec = {"plant": {"num": [1], "den": [0.25, 1, 2, 1.5, 0]},
+    ...         "controller": {"Ac": [1, 0], "Bc": ["k2", "k1", "k0"]}, "gamma": [2.5, 2, 2, 2]}
+    >>> [(round(s["tau"], 9), {k: round(v, 9) for k, v in s["controller"].items()})
+    ...  for s in solve(spec).to_dict()["solutions"]]
+    [(5.0, {'k2': 0.5, 'k1': 1.0, 'k0': 0.2})]
+    """
+    from .core.diophantine import solve as solve_diophantine
+
+    loaded, label = _loop_spec(spec)
+    if loaded.gamma is None:
+        raise SpecError(f"{label}: gamma: solve needs the ratios to assign (entries may be `free`)")
+    if not loaded.unknowns():
+        raise SpecError(f"{label}: controller: no coefficient is a name, so there is nothing to solve; use loop")
+    num, den = loaded.plant.polynomials()
+    result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(), loaded.tau)
+    return SolveReport(loaded, result)
+
+
+# -- cdm loop ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LoopReport:
+    """A SISO plant with a given controller, as ``cdm loop`` reports it.
+
+    Attributes
+    ----------
+    spec : LoopSpec
+        The validated loop spec (every controller coefficient a number).
+    result : LoopAnalysis
+        P = Ac Ap + Bc Bp analysed, the margins of L and the reference step.
+    """
+
+    spec: "LoopSpec"
+    result: "LoopAnalysis"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm loop -f json``."""
+        from .report import loop_to_dict
+
+        return _json_data(loop_to_dict(self.spec.name, self.result))
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """``plant`` Bp/Ap, ``controller`` Bc/Ac (the feedback part), ``loop`` L = Bc Bp/(Ac Ap),
+        ``sensitivity`` Ac Ap/P, ``complementary`` Bc Bp/P and, when Bp(0) != 0, ``reference``
+        Ba Bp/P with Ba = P(0)/Bp(0) ([001]_, (1), (8))."""
+        num, den = self.spec.plant.polynomials()
+        return _loop_systems(num, den, self.spec.controller.Bc, self.spec.controller.Ac)
+
+
+def loop(spec: SpecSource) -> LoopReport:
+    """Analyze a SISO plant with a given two-parameter controller (``cdm loop``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or LoopSpec
+        A loop spec whose controller coefficients are all numbers.
+
+    Returns
+    -------
+    LoopReport
+        ``to_dict()`` is the JSON of ``cdm loop``.
+
+    Raises
+    ------
+    SpecError
+        A bad spec, or controller coefficients given as names.
+    InfeasibleDesign
+        The closed loop has a zero coefficient, so its ratios do not exist.
+
+    References
+    ----------
+    [001]_: P = Ac Ap + Bc Bp (1) with its ratios, tau, stability limits and the
+    Lipatov-Sokolov conditions (2)-(7); the reference response Ba Bp/P (8).
+
+    Examples
+    --------
+    >>> from cdm_cli import loop
+    >>> spec = {"plant": {"num": [1], "den": [0.25, 1, 2, 1.5, 0]},
+    ...         "controller": {"Ac": [1, 0], "Bc": [0.5, 1, 0.2]}}
+    >>> data = loop(spec).to_dict()
+    >>> [round(g, 12) for g in data["gamma"]], round(data["tau"], 12), data["stable"]
+    ([2.5, 2.0, 2.0, 2.0], 5.0, True)
+    """
+    from .core.loop import analyze_loop
+
+    loaded, label = _loop_spec(spec)
+    names = loaded.unknowns()
+    if names:
+        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; loop needs numbers (solve finds them)")
+    num, den = loaded.plant.polynomials()
+    return LoopReport(loaded, analyze_loop(den, num, loaded.controller.Ac, loaded.controller.Bc))
+
+
+# -- cdm analyze ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class AnalysisReport:
+    """Everything CDM says about one characteristic polynomial, as ``cdm analyze`` reports it.
+
+    Attributes
+    ----------
+    analysis : PolynomialAnalysis
+        Ratios, tau, stability limits, Lipatov-Sokolov verdicts, roots, the step
+        metrics and magnitude shape of G = a0/P.
+    """
+
+    analysis: "PolynomialAnalysis"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm analyze -f json``."""
+        from .report import analysis_to_dict
+
+        return _json_data(analysis_to_dict(self.analysis))
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """``reference``: the all-pole G = a0/P, the reference response of a loop with this
+        characteristic polynomial and zero steady-state error."""
+        coefficients = self.analysis.coefficients
+        return {"reference": _tf([coefficients[-1]], coefficients, "reference")}
+
+
+def analyze(coefficients: Sequence[float]) -> AnalysisReport:
+    """Ratios, tau, stability tests and the response of a polynomial (``cdm analyze``).
+
+    Parameters
+    ----------
+    coefficients : sequence of float
+        a_n .. a_0, highest power first: degree 2 or more, every one finite and
+        non-zero (the ratios divide by each).
+
+    Returns
+    -------
+    AnalysisReport
+        ``to_dict()`` is the JSON of ``cdm analyze``.
+
+    Raises
+    ------
+    SpecError
+        Too few coefficients, or one that is not a finite non-zero number.
+
+    References
+    ----------
+    [001]_: the ratios and tau (2)-(5) (paper 000, (4)-(5)), the stability
+    limits gamma* and pulsatances beta, the Lipatov-Sokolov Theorems 1-3 and 8,
+    Theorem 5 and Corollary 6 on the magnitude of G; [000]_, Appendix A.
+
+    Examples
+    --------
+    >>> from cdm_cli import analyze
+    >>> data = analyze([0.25, 1, 2, 2, 1, 0.2]).to_dict()
+    >>> [round(g, 12) for g in data["gamma"]], round(data["tau"], 12), data["stable"]
+    ([2.5, 2.0, 2.0, 2.0], 5.0, True)
+    """
+    from .core.analysis import analyze as analyze_polynomial
+
+    try:
+        values = [float(c) for c in coefficients]
+    except (TypeError, ValueError):
+        raise SpecError(f"{coefficients!r}: coefficients must be numbers, highest power first") from None
+    if len(values) < 3:
+        raise SpecError("give at least three coefficients (degree 2 or more), highest power first")
+    if not all(abs(v) < float("inf") for v in values) or any(v == 0 for v in values):
+        raise SpecError("every coefficient must be finite and non-zero (the ratios divide by each)")
+    return AnalysisReport(analyze_polynomial(values))
