@@ -525,8 +525,12 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
         if loaded.controller != "m-ipd" or loaded.free:
             free = " with free " + ", ".join(loaded.free) if loaded.free else ""
             raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; this spec asks for {loaded.controller}{free}")
-        plants = loaded.plant.family(param, spacing(low, high, points))
-        swept = None if param == "q" else param
+        family = loaded.plant.family(param, spacing(low, high, points))
+        if param == "Ks":
+            # q does not depend on Ks, so the family's q would be one scalar and the sweep one
+            # row; every field as an array keeps one row per plant.
+            family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
+        plants, swept = family, None if param == "q" else param
         ratios = ratios or loaded.ratios
     return SweepReport(sweep_mipd(plants, ratios, progress), swept, points)
 
@@ -628,7 +632,7 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     rise = None if rise_time_max_s is None else _positive(rise_time_max_s, "rise_time_max_s")
     loaded, label = _design_spec(spec)
     if loaded.controller != "m-ipd":
-        raise SpecError(f"{label}: tune works on the m-ipd controller with free ratios, not {loaded.controller}")
+        raise SpecError(f"{label}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
     names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
     names = names or loaded.free or ["gamma4"]
     if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
@@ -815,9 +819,9 @@ def solve(spec: SpecSource) -> SolveReport:
 
     loaded, label = _loop_spec(spec)
     if loaded.gamma is None:
-        raise SpecError(f"{label}: gamma: solve needs the ratios to assign (entries may be `free`)")
+        raise SpecError(f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`)")
     if not loaded.unknowns():
-        raise SpecError(f"{label}: controller: no coefficient is a name, so there is nothing to solve; use loop")
+        raise SpecError(f"{label}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
     num, den = loaded.plant.polynomials()
     result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(), loaded.tau)
     return SolveReport(loaded, result)
@@ -892,7 +896,7 @@ def loop(spec: SpecSource) -> LoopReport:
     loaded, label = _loop_spec(spec)
     names = loaded.unknowns()
     if names:
-        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; loop needs numbers (solve finds them)")
+        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)")
     num, den = loaded.plant.polynomials()
     return LoopReport(loaded, analyze_loop(den, num, loaded.controller.Ac, loaded.controller.Bc))
 
