@@ -1,0 +1,555 @@
+"""The Python API: each report's to_dict() is its command's JSON, and to_control() is the same loop.
+
+The python-control objects are checked against what the core computes by other
+means: the closed-loop poles of the report, its margins and Ms, Mt, the ideal
+drive of core/drive.py, and the normalized loop (35) of paper 000.
+"""
+
+import dataclasses
+import doctest
+import json
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+import cdm_cli
+from cdm_cli import api
+from cdm_cli.cli import app
+from cdm_cli.core.drive import DrivePlant
+from cdm_cli.core.twomass import loop_polynomials
+from cdm_cli.errors import CdmError, InfeasibleDesign, SpecError
+from cdm_cli.report import to_json
+
+ROOT = Path(__file__).resolve().parent.parent
+SPECS = ROOT / "specs"
+DATA = ROOT / "tests" / "data"
+DESIGN_SPECS = ["benchmark-drive", "ip-q02", "ipd-q05", "paper-q025", "paper-q04", "paper-q06", "paper-q08",
+                "q08-free-gamma4"]
+SOLVE_SPECS = ["pid-paper001", "sixth-order-solve", "two-mass-general"]
+runner = CliRunner()
+PID_LOOP = {"plant": {"num": [1], "den": [0.25, 1, 2, 1.5, 0]}, "controller": {"Ac": [1, 0], "Bc": [0.5, 1, 0.2]}}
+
+
+def _command(*args):
+    """(exit code, parsed JSON or None, stderr) of one command; its warning filter does not leak."""
+    with warnings.catch_warnings():
+        result = runner.invoke(app, [*args, "--format", "json"])
+    return result.exit_code, (json.loads(result.stdout) if result.stdout.strip() else None), result.stderr
+
+
+def _spec(name: str) -> str:
+    return str(SPECS / f"{name}.yaml")
+
+
+def _json(report):
+    """What the command would print for this report, parsed."""
+    return json.loads(to_json(report.to_dict()))
+
+
+# -- to_dict() is the command's JSON ----------------------------------------------------
+@pytest.fixture(scope="module")
+def designs():
+    return {name: cdm_cli.design(_spec(name)) for name in DESIGN_SPECS}
+
+
+@pytest.fixture(scope="module")
+def tuned():
+    """The one tune search of this module (the expensive call), shared by its tests."""
+    return cdm_cli.tune(_spec("q08-free-gamma4"), objective="ms")
+
+
+@pytest.mark.parametrize("name", DESIGN_SPECS)
+def test_design_json_is_the_command_json(name, designs):
+    code, data, _ = _command("design", _spec(name))
+    report = designs[name]
+    assert _json(report) == data == report.to_dict()
+    # The command exits 1 exactly where the report says a requirement or the target fails.
+    assert code == (0 if report.all_met else 1)
+    assert report.all_met == data["all_met"]
+
+
+@pytest.mark.parametrize("method", ["tustin", "zoh"])
+def test_sampled_design_json_is_the_command_json(method):
+    code, data, _ = _command("design", _spec("benchmark-drive"), "--sample-time", "0.002", "--method", method)
+    report = cdm_cli.design(_spec("benchmark-drive"), sample_time=0.002, method=method)
+    assert _json(report) == data
+    assert data["discrete"]["method"] == method and data["discrete"]["sample_time_s"] == 0.002
+    assert code == (0 if report.all_met else 1)
+
+
+@pytest.mark.parametrize("args, kwargs", [
+    ((), {}),
+    (("--q-min", "0.1", "--q-max", "0.9", "--points", "17", "--gamma", "2.5,2,2.2,3"),
+     {"bounds": (0.1, 0.9), "points": 17, "gamma": [2.5, 2, 2.2, 3]}),
+    ((_spec("benchmark-drive"), "--param", "Jl", "--from", "0.001", "--to", "0.02", "--points", "9", "--log"),
+     {"spec": _spec("benchmark-drive"), "param": "Jl", "bounds": (0.001, 0.02), "points": 9, "log": True}),
+    ((_spec("paper-q06"), "--param", "q", "--from", "0.2", "--to", "0.9", "--points", "8"),
+     {"spec": _spec("paper-q06"), "param": "q", "bounds": (0.2, 0.9), "points": 8}),
+], ids=["default", "q-range-gamma", "physical-Jl-log", "normalized-q"])
+def test_sweep_json_is_the_command_json(args, kwargs):
+    code, data, _ = _command("sweep-q", *args)
+    report = cdm_cli.sweep_q(**kwargs)
+    assert code == 0
+    assert _json(report) == data == report.to_dict()
+    assert len(data["rows"]) == data["points"]
+
+
+def test_tune_json_is_the_command_json(tuned):
+    code, data, _ = _command("tune", _spec("q08-free-gamma4"), "--objective", "ms")
+    assert code == 0
+    assert _json(tuned) == data
+    assert data["search"]["objective"] == "ms" and data["comparison"]["nominal"] is not None
+
+
+@pytest.mark.parametrize("name, param, change, option", [
+    ("benchmark-drive", "Ks", (-0.3, 0.1), "--range=-30%,+10%"),
+    ("paper-q06", "q", (-0.2, 0.2), "--range=-20%,+20%"),
+])
+def test_vary_json_is_the_command_json(name, param, change, option):
+    code, data, _ = _command("vary", _spec(name), "--param", param, option, "--points", "4")
+    report = cdm_cli.vary(_spec(name), param, change=change, points=4)
+    assert code == 0
+    assert _json(report) == data
+    assert [round(row["change_pct"], 9) for row in data] == pytest.approx(list(np.linspace(*change, 4) * 100))
+
+
+@pytest.mark.parametrize("name", SOLVE_SPECS)
+def test_solve_json_is_the_command_json(name):
+    code, data, _ = _command("solve", _spec(name))
+    assert code == 0
+    assert _json(cdm_cli.solve(_spec(name))) == data
+
+
+def test_loop_json_is_the_command_json():
+    code, data, _ = _command("loop", _spec("pid-paper001-loop"))
+    assert code == 0
+    assert _json(cdm_cli.loop(_spec("pid-paper001-loop"))) == data
+
+
+@pytest.mark.parametrize("coefficients", [
+    [0.25, 1, 2, 2, 1, 0.2],  # paper 001, section 2.4
+    [1, 1, 1, 1, 1],  # unstable: no step metrics
+    [1, -3, 2],
+])
+def test_analyze_json_is_the_command_json(coefficients):
+    code, data, _ = _command("analyze", *map(str, coefficients))
+    assert code == 0
+    assert _json(cdm_cli.analyze(coefficients)) == data
+
+
+def test_to_dict_is_json_data_and_a_new_object_each_time(designs):
+    report = designs["paper-q08"]
+    first = report.to_dict()
+    assert json.loads(json.dumps(first, allow_nan=False)) == first  # plain JSON values only
+    first["gains"]["normalized"]["Kp"] = -1.0
+    assert report.to_dict()["gains"]["normalized"]["Kp"] > 0
+
+
+def test_reports_are_frozen(designs, tuned):
+    for report in (designs["paper-q025"], tuned, cdm_cli.analyze([1, 3, 3, 1])):
+        field = dataclasses.fields(report)[0].name
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(report, field, None)
+
+
+# -- loading ----------------------------------------------------------------------
+def _bad_specs():
+    return sorted((DATA / "bad").iterdir()) + [DATA / "bad" / "no-such-file.yaml"]
+
+
+@pytest.mark.parametrize("path", _bad_specs(), ids=lambda p: p.name)
+def test_bad_spec_gives_the_command_message(path):
+    code, _, stderr = _command("design", str(path))
+    with pytest.raises(SpecError) as caught:
+        cdm_cli.load_spec(path, kind="design")
+    assert code == 2 == caught.value.exit_code
+    assert stderr == f"cdm: error: {caught.value}\n"
+    with pytest.raises(SpecError) as again:
+        cdm_cli.design(str(path))
+    assert str(again.value) == str(caught.value)
+
+
+@pytest.mark.parametrize("path", [p for p in _bad_specs() if p.is_file() and b"\0" not in p.read_bytes()
+                                  and p.name != "not-utf8.yaml"], ids=lambda p: p.name)
+def test_yaml_text_is_validated_like_the_file(path):
+    """The same text as a string: the same messages, at the same lines, with <string> for the file name."""
+    with pytest.raises(SpecError) as from_file:
+        cdm_cli.load_spec(path, kind="design")
+    text = path.read_text()
+    if not api._is_yaml_text(text):  # a one-line scalar document would be read as a path
+        text += "\n"
+    with pytest.raises(SpecError) as from_text:
+        cdm_cli.load_spec(text, kind="design")
+    assert str(from_text.value) == str(from_file.value).replace(str(path), "<string>")
+
+
+@pytest.mark.parametrize("path", sorted((DATA / "bad-loop").iterdir()), ids=lambda p: p.name)
+def test_bad_loop_spec_gives_the_command_message(path):
+    code, _, stderr = _command("solve", str(path))
+    with pytest.raises(SpecError) as caught:
+        cdm_cli.solve(path)
+    assert code == 2
+    assert stderr == f"cdm: error: {caught.value}\n"
+
+
+@pytest.mark.parametrize("path", sorted((DATA / "infeasible").iterdir()), ids=lambda p: p.name)
+def test_infeasible_spec_gives_the_command_message(path):
+    code, _, stderr = _command("design", str(path))
+    with pytest.raises(InfeasibleDesign) as caught:
+        cdm_cli.design(path)
+    assert code == 3 == caught.value.exit_code
+    assert stderr == f"cdm: error: {caught.value}\n"
+
+
+def test_a_path_text_and_mapping_give_the_same_spec():
+    path = SPECS / "benchmark-drive.yaml"
+    data = {"name": "benchmark-drive", "description": "laboratory two-mass drive with a flexible coupling",
+            "plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "gamma": [2.5, 2, 2, 2],
+            "target": {"rise_time": 0.05}, "requirements": {"overshoot_max_pct": 2, "phase_margin_min_deg": 15}}
+    specs = [cdm_cli.load_spec(path), cdm_cli.load_spec(str(path)), cdm_cli.load_spec(path.read_text()),
+             cdm_cli.load_spec(data)]
+    assert all(s == specs[0] for s in specs)
+    assert cdm_cli.load_spec(specs[0]) is specs[0]
+    assert cdm_cli.design(data).to_dict() == cdm_cli.design(path).to_dict()
+
+
+def test_the_kind_is_guessed_and_can_be_forced():
+    from cdm_cli.spec import DesignSpec, LoopSpec
+
+    assert isinstance(cdm_cli.load_spec(_spec("pid-paper001")), LoopSpec)
+    assert isinstance(cdm_cli.load_spec(_spec("two-mass-general")), LoopSpec)  # zeros/poles plant
+    assert isinstance(cdm_cli.load_spec(_spec("ip-q02")), DesignSpec)
+    with pytest.raises(SpecError, match="unknown key 'controller'|controller"):
+        cdm_cli.load_spec(_spec("pid-paper001"), kind="design")
+    with pytest.raises(SpecError, match="expected a design spec, got a loop spec"):
+        cdm_cli.design(cdm_cli.load_spec(_spec("pid-paper001")))
+    with pytest.raises(SpecError, match="kind 'plant'"):
+        cdm_cli.load_spec(_spec("ip-q02"), kind="plant")
+
+
+def test_a_mapping_is_validated_without_line_numbers():
+    with pytest.raises(SpecError) as caught:
+        cdm_cli.load_spec({"plant": {"q": 0.5, "Ks": 1.0}, "gama": [2.5, 2, 2, 2]})
+    lines = str(caught.value).splitlines()
+    assert lines == ["<dict>: plant: give either q alone (normalized) or Jm, Jl and Ks (physical), not both: found q and Ks",
+                     "<dict>: gama: unknown key 'gama'; did you mean 'gamma'?"]
+
+
+@pytest.mark.parametrize("source, message", [
+    (42, "expected a path, YAML text or a mapping, got int"),
+    ([{"plant": {"q": 0.5}}], "expected a path, YAML text or a mapping, got list"),
+    ("no-such-spec.yaml", "no-such-spec.yaml: no such file"),
+    ("- 1\n- 2\n", "<string>:1: the spec must be a mapping"),
+])
+def test_other_sources_are_refused(source, message):
+    with pytest.raises(SpecError, match=message):
+        cdm_cli.load_spec(source)
+
+
+_SCALARS = st.none() | st.booleans() | st.floats() | st.integers(-3, 3) | st.sampled_from(["free", "k1", "m-ipd", "ip", "-1+2j", ""])
+_VALUES = _SCALARS | st.lists(_SCALARS, max_size=6)
+_KEYS = st.sampled_from(["name", "plant", "controller", "gamma", "free", "target", "requirements", "tau",
+                         "q", "Jm", "Jl", "Ks", "num", "den", "zeros", "poles", "gain", "Ac", "Bc", "rise_time"])
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.dictionaries(_KEYS, st.dictionaries(_KEYS, _VALUES, max_size=4) | _VALUES, max_size=5),
+       st.sampled_from([None, "design", "loop"]))
+def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
+    try:
+        spec = cdm_cli.load_spec(data, kind=kind)
+    except SpecError as exc:
+        assert str(exc).startswith("<dict>")
+    else:
+        assert spec.plant is not None
+
+
+# -- arguments ----------------------------------------------------------------------
+@pytest.mark.parametrize("call, message", [
+    (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=-1.0), "sample time must be a positive finite"),
+    (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=float("nan")), "sample time"),
+    (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=0.1, method="foh"), "method 'foh'"),
+    (lambda: cdm_cli.sweep_q(bounds=(0.5, 0.4)), "need 0 < low <= high < 1"),
+    (lambda: cdm_cli.sweep_q(bounds=(0.5,)), "two numbers"),
+    (lambda: cdm_cli.sweep_q(param="Jl"), "needs a spec"),
+    (lambda: cdm_cli.sweep_q(points=0), "points must be a whole number from 1 to 1000000"),
+    (lambda: cdm_cli.sweep_q(points=2.5), "points"),
+    (lambda: cdm_cli.sweep_q(gamma=[2.5, 2, 2]), "four positive finite ratios"),
+    (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl"), "give param"),
+    (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl", bounds=(0, 1)), "positive and finite"),
+    (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="q", bounds=(0.1, 1)), "plant is given by Jm, Jl, Ks"),
+    (lambda: cdm_cli.sweep_q(_spec("ip-q02"), param="q", bounds=(0.1, 0.2)), "nominal m-IPD design; this spec asks for ip"),
+    (lambda: cdm_cli.tune(_spec("paper-q08"), objective="gm"), "objective 'gm'"),
+    (lambda: cdm_cli.tune(_spec("paper-q08"), overshoot_max_pct=-1), "overshoot_max_pct"),
+    (lambda: cdm_cli.tune(_spec("paper-q08"), rise_time_max_s=0), "rise_time_max_s"),
+    (lambda: cdm_cli.tune(_spec("paper-q08"), free="gamma2"), "free 'gamma2'"),
+    (lambda: cdm_cli.tune(_spec("ipd-q05")), "m-ipd controller with free ratios, not i-pd"),
+    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(-1.0, 0.2)), "-1 < low <= high"),
+    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(0.2, -0.2)), "-1 < low <= high"),
+    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(-0.2, 0.7)), "outside \\(0, 1\\)"),
+    (lambda: cdm_cli.vary(_spec("paper-q06"), "Jm"), "plant is given by q"),
+    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", points=10_001), "points"),
+    (lambda: cdm_cli.solve({**PID_LOOP, "gamma": [2.5, 2, 2, 2]}), "no coefficient is a name"),
+    (lambda: cdm_cli.solve(PID_LOOP), "cdm solve needs the ratios"),
+    (lambda: cdm_cli.loop(_spec("pid-paper001")), "k2, k1, k0 are unknowns"),
+    (lambda: cdm_cli.analyze([1, 2]), "at least three coefficients"),
+    (lambda: cdm_cli.analyze([1, 0, 2]), "finite and non-zero"),
+    (lambda: cdm_cli.analyze([1, float("inf"), 2]), "finite and non-zero"),
+    (lambda: cdm_cli.analyze(["a", 1, 2]), "must be numbers"),
+])
+def test_bad_arguments_are_spec_errors(call, message):
+    with pytest.raises(SpecError, match=message) as caught:
+        call()
+    assert caught.value.exit_code == 2  # as the command's bad option
+
+
+def test_the_command_refuses_what_the_api_refuses():
+    """The same requests on the command line exit 2 too (spot checks)."""
+    assert _command("design", _spec("paper-q04"), "--sample-time", "-1")[0] == 2
+    assert _command("sweep-q", "--q-min", "0.5", "--q-max", "0.4")[0] == 2
+    assert _command("vary", _spec("paper-q06"), "--param", "Jm")[0] == 2
+    assert _command("tune", _spec("ipd-q05"))[0] == 2
+
+
+# -- to_control() is the same loop ----------------------------------------------------------
+def _sorted_poles(values):
+    return sorted((complex(p) for p in values), key=lambda p: (round(p.real, 6), p.imag))
+
+
+def _close(a, b, rtol):
+    scale = np.maximum(np.abs(a), np.abs(b))
+    return np.all(np.abs(np.asarray(a) - np.asarray(b)) <= rtol * np.maximum(scale, 1e-300))
+
+
+def _frequencies(report) -> np.ndarray:
+    """Around w_a and w_r of the plant, away from its jw-axis poles and zeros."""
+    plant = report.design.plant
+    w = np.geomspace(plant.omega_a * 1e-2, plant.omega_r * 1e2, 97)
+    far = (np.abs(w / plant.omega_a - 1) > 1e-3) & (np.abs(w / plant.omega_r - 1) > 1e-3)
+    return w[far]
+
+
+@pytest.mark.parametrize("name", DESIGN_SPECS)
+def test_design_systems_have_the_reported_poles_and_unit_dc_gain(name, designs):
+    import control
+
+    report = designs[name]
+    systems = report.to_control()
+    assert set(systems) == {"plant", "controller", "loop", "load", "drive", "sensitivity", "complementary"}
+    assert all(isinstance(s, control.TransferFunction) for s in systems.values())
+    reported = [complex(*p) for p in report.to_dict()["robustness"]["closed_loop_poles"]]
+    for key in ("load", "drive", "sensitivity", "complementary"):
+        got = _sorted_poles(control.poles(systems[key]))
+        assert len(got) == len(reported) == len(report.design.coefficients) - 1
+        assert _close(got, _sorted_poles(reported), 1e-6), key
+    # The reference enters through the integrator: no steady-state error at either speed.
+    assert float(systems["load"].dcgain()) == pytest.approx(1.0, rel=1e-12)
+    assert float(systems["drive"].dcgain()) == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", DESIGN_SPECS)
+def test_design_systems_obey_the_loop_identities(name, designs):
+    report = designs[name]
+    systems = report.to_control()
+    s = 1j * _frequencies(report)
+    plant, controller, loop = (systems[k](s) for k in ("plant", "controller", "loop"))
+    sensitivity, complementary = systems["sensitivity"](s), systems["complementary"](s)
+    assert _close(loop, controller * plant, 1e-9)
+    assert np.max(np.abs(sensitivity + complementary - 1)) < 1e-9
+    assert _close(sensitivity, 1 / (1 + loop), 1e-9)
+    # The load follows the drive through the shaft: w_l/w_m = w_a^2/(s^2 + w_a^2).
+    wa2 = report.design.plant.omega_a ** 2
+    assert _close(systems["load"](s), systems["drive"](s) * wa2 / (s**2 + wa2), 1e-9)
+
+
+@pytest.mark.parametrize("name", DESIGN_SPECS)
+def test_design_plant_and_loop_match_the_drive_model_and_eq_35(name, designs):
+    report = designs[name]
+    p, gains = report.design.plant, report.design.gains
+    w = _frequencies(report)
+    systems = report.to_control()
+    # core/drive.py with no damping, lag or delay is (9), derived from the mechanics.
+    ideal = DrivePlant(Jm=float(p.Jm), Jl=float(p.Jl), Ks=float(p.Ks))
+    assert _close(systems["plant"](1j * w), ideal.frequency_response(w, "drive"), 1e-9)
+    # The physical loop at s is the normalized loop (35) at s* = s / w_a, with the gains of (26).
+    numerator, denominator = loop_polynomials(p.q, gains)
+    s_star = 1j * w / p.omega_a
+    assert _close(systems["loop"](1j * w), np.polyval(numerator, s_star) / np.polyval(denominator, s_star), 1e-8)
+
+
+@pytest.mark.parametrize("name", DESIGN_SPECS)
+def test_design_systems_have_the_reported_margins(name, designs):
+    report = designs[name]
+    rob = report.to_dict()["robustness"]
+    systems = report.to_control()
+    loop = systems["loop"]
+    for w, pm in zip(rob["gain_crossings_rad_s"], rob["phase_margins_deg"]):
+        value = loop(1j * w)
+        assert abs(value) == pytest.approx(1.0, rel=1e-7)
+        assert (np.degrees(np.angle(value)) + 360) % 360 - 180 == pytest.approx(pm, abs=1e-6)
+    # Ms and Mt: reached at the reported frequency (or at infinity), never exceeded on a dense grid.
+    dense = np.geomspace(1e-4, 1e4, 20001) * report.design.plant.omega_a
+    for key, peak, where in (("sensitivity", rob["ms"], rob["ms_frequency_rad_s"]),
+                             ("complementary", rob["mt"], rob["mt_frequency_rad_s"])):
+        at = abs(systems[key](1j * where)) if where is not None else abs(systems[key](1j * 1e12))
+        assert at == pytest.approx(peak, rel=1e-7)
+        assert np.max(np.abs(systems[key](1j * dense))) <= peak * (1 + 1e-9)
+
+
+def test_design_step_response_of_python_control_has_the_reported_rise_time(designs):
+    """python-control's own simulation of the load TF on a fine grid agrees with the exact metrics."""
+    import control
+
+    report = designs["benchmark-drive"]
+    load = report.to_dict()["response"]["load"]
+    t = np.linspace(0, 6 * load["settling_time_s"], 60001)
+    _, y = control.step_response(report.to_control()["load"], t)
+    crossing = [np.interp(level, y[: np.argmax(y >= level) + 1], t[: np.argmax(y >= level) + 1]) for level in (0.1, 0.9)]
+    assert crossing[1] - crossing[0] == pytest.approx(load["rise_time_s"], rel=1e-4)
+    assert y[-1] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_tuned_systems_are_the_tuned_design(tuned):
+    import control
+
+    data = tuned.to_dict()
+    systems = tuned.to_control()
+    reported = _sorted_poles(complex(*p) for p in data["robustness"]["closed_loop_poles"])
+    assert _close(_sorted_poles(control.poles(systems["load"])), reported, 1e-6)
+    w = data["robustness"]["phase_margin_frequency_rad_s"]
+    pm = (np.degrees(np.angle(systems["loop"](1j * w))) + 360) % 360 - 180
+    assert pm == pytest.approx(data["robustness"]["phase_margin_deg"], abs=1e-6)
+    assert data["free"] == ["gamma4"] and tuned.design is tuned.tuned.design
+
+
+def test_sweep_rows_are_the_designs_of_their_plants():
+    """A sweep of Ks, which leaves q alone: still one row per plant, each the design of that plant."""
+    report = cdm_cli.sweep_q(_spec("benchmark-drive"), param="Ks", bounds=(10.0, 80.0), points=5)
+    rows = report.to_control()
+    data = report.to_dict()["rows"]
+    assert len(rows) == len(data) == 5 and all(r is not None for r in rows)
+    for value, systems, row in zip(np.linspace(10.0, 80.0, 5), rows, data):
+        single = cdm_cli.design({"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": float(value)}})
+        assert row["Ks"] == pytest.approx(value, rel=1e-15)
+        assert row["Kp_physical"] == pytest.approx(single.to_dict()["gains"]["physical"]["Kp"], rel=1e-9)
+        assert row["phase_margin_deg"] == pytest.approx(single.to_dict()["robustness"]["phase_margin_deg"], rel=1e-9)
+        one = single.to_control()
+        s = 1j * np.geomspace(1.0, 1e4, 31)
+        for key in one:
+            assert _close(systems[key](s), one[key](s), 1e-9), key
+    below = cdm_cli.sweep_q(bounds=(0.2, 0.3), points=3).to_control()
+    assert below[0] is None and below[1] is not None  # q = 0.2 is below the bound of (34)
+
+
+def test_varied_systems_have_the_varied_closed_loop():
+    import control
+
+    report = cdm_cli.vary(_spec("benchmark-drive"), "Jl", change=(-0.5, 0.5), points=5)
+    nominal = cdm_cli.design(_spec("benchmark-drive")).to_control()
+    wa0 = report.design.plant.omega_a
+    for variation, systems in zip(report.variations, report.to_control()):
+        # core/vary.py builds the loop in sigma = s / w_a0; its roots times w_a0 are the poles.
+        expected = _sorted_poles(np.roots(variation.closed_loop) * wa0)
+        got = _sorted_poles(control.poles(systems["load"]))
+        assert _close(got, expected, 1e-6)
+        assert variation.stable == bool(np.all(np.real(got) < 0))
+        assert _close(systems["controller"](1j * wa0), nominal["controller"](1j * wa0), 1e-12)  # held fixed
+    middle = report.to_control()[2]  # change 0: the nominal loop
+    s = 1j * np.geomspace(1.0, 1e4, 31)
+    assert all(_close(middle[key](s), nominal[key](s), 1e-9) for key in nominal)
+
+
+@pytest.mark.parametrize("name", SOLVE_SPECS)
+def test_solved_systems_have_the_solved_polynomial(name):
+    import control
+
+    report = cdm_cli.solve(_spec(name))
+    solutions = report.to_dict()["solutions"]
+    systems = report.to_control()
+    assert len(systems) == len(solutions) >= 1
+    for solution, one in zip(solutions, systems):
+        assert set(one) == {"plant", "controller", "loop", "sensitivity", "complementary", "reference"}
+        assert _close(_sorted_poles(control.poles(one["complementary"])),
+                      _sorted_poles(np.roots(solution["coefficients"])), 1e-7)
+        assert float(one["reference"].dcgain()) == pytest.approx(1.0, rel=1e-9)
+        s = 1j * np.geomspace(1e-2, 1e2, 25)
+        assert np.max(np.abs(one["sensitivity"](s) + one["complementary"](s) - 1)) < 1e-9
+
+
+def test_the_general_solve_of_the_two_mass_plant_is_the_two_mass_design():
+    """specs/two-mass-general.yaml poses the q = 0.6 m-IPD design as a general plant."""
+    solved = cdm_cli.solve(_spec("two-mass-general")).to_control()
+    designed = cdm_cli.design({"plant": {"q": 0.6}}).to_control()
+    assert len(solved) == 1
+    s = 1j * np.geomspace(1e-2, 1e2, 41)
+    s = s[np.abs(np.abs(s) - 1) > 1e-2]
+    for key in ("plant", "controller", "loop", "sensitivity", "complementary"):
+        assert _close(solved[0][key](s), designed[key](s), 1e-8), key
+    assert _close(solved[0]["reference"](s), designed["drive"](s), 1e-8)  # y is the motor speed
+
+
+def test_loop_systems_have_the_analysed_polynomial_and_peaks():
+    import control
+
+    report = cdm_cli.loop(_spec("pid-paper001-loop"))
+    data = report.to_dict()
+    systems = report.to_control()
+    assert _close(_sorted_poles(control.poles(systems["reference"])),
+                  _sorted_poles(complex(r["re"], r["im"]) for r in data["roots"]), 1e-7)
+    assert float(systems["reference"].dcgain()) == pytest.approx(1.0, rel=1e-12)
+    w = np.geomspace(1e-3, 1e3, 40001)
+    ms = np.max(np.abs(systems["sensitivity"](1j * w)))
+    assert ms <= data["robustness"]["ms"] * (1 + 1e-9) and ms == pytest.approx(data["robustness"]["ms"], rel=1e-5)
+
+
+def test_analysed_polynomial_as_a_system():
+    import control
+
+    report = cdm_cli.analyze([0.25, 1, 2, 2, 1, 0.2])
+    data = report.to_dict()
+    system = report.to_control()["reference"]
+    assert _close(_sorted_poles(control.poles(system)),
+                  _sorted_poles(complex(r["re"], r["im"]) for r in data["roots"]), 1e-9)
+    assert float(system.dcgain()) == 1.0
+
+
+# -- the package ---------------------------------------------------------------------------------
+def test_every_public_name_resolves_and_is_documented():
+    assert set(cdm_cli.__all__) >= set(api.__all__) and set(dir(cdm_cli)) >= set(cdm_cli.__all__)
+    for name in cdm_cli.__all__:
+        assert getattr(cdm_cli, name) is not None
+    with pytest.raises(AttributeError, match="no attribute 'desing'"):
+        cdm_cli.desing  # noqa: B018
+    for name in ("load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze"):
+        doc = getattr(api, name).__doc__
+        for section in ("Parameters", "Returns", "Raises", "References", "Examples"):
+            assert f"\n    {section}\n    {'-' * len(section)}\n" in doc, (name, section)
+
+
+def test_docstring_examples_run():
+    """Every Examples section of cdm_cli.api runs as a doctest, as it is printed."""
+    with warnings.catch_warnings():
+        result = doctest.testmod(api, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0
+    assert result.attempted >= 25
+
+
+def _fresh(code: str) -> str:
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+
+
+def test_importing_the_package_stays_light():
+    """`cdm --help` imports cdm_cli first: it must not pull in the numerics."""
+    heavy = "[m for m in ('numpy', 'pydantic', 'yaml', 'control', 'scipy', 'matplotlib') if m in sys.modules]"
+    assert _fresh(f"import sys, cdm_cli; print({heavy}); import cdm_cli.cli; print({heavy})") == "[]\n[]\n"
+    # Designing and reporting need no python-control; only to_control() imports it.
+    out = _fresh("import sys, cdm_cli; r = cdm_cli.design({'plant': {'q': 0.5}}); r.to_dict(); "
+                 "print('control' in sys.modules); r.to_control(); print('control' in sys.modules)")
+    assert out == "False\nTrue\n"
