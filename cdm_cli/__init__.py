@@ -18,15 +18,18 @@ __version__ = "0.1.0"
 
 _API = (
     "load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+    "target", "responses", "gamma1_search", "sensitivity",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
+    "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
 )
 _ERRORS = ("CdmError", "SpecError", "InfeasibleDesign", "VerificationError")
 __all__ = [*_API, *_ERRORS, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import (
-        AnalysisReport, DesignReport, LoopReport, SolveReport, SweepReport, TuneReport, VaryReport,
-        analyze, design, load_spec, loop, solve, sweep_q, tune, vary,
+        AnalysisReport, DesignReport, Gamma1Report, LoopReport, ResponsesReport, SensitivityReport, SolveReport,
+        SweepReport, TargetReport, TuneReport, VaryReport,
+        analyze, design, gamma1_search, load_spec, loop, responses, sensitivity, solve, sweep_q, target, tune, vary,
     )
     from .errors import CdmError, InfeasibleDesign, SpecError, VerificationError
 

@@ -45,6 +45,9 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.diophantine import SolveResult
     from .core.discrete import SampledDesign
     from .core.loop import LoopAnalysis
+    from .core.search import Gamma1Result
+    from .core.sensitivity import Sensitivities
+    from .core.target import TargetPolynomial
     from .core.sweep import SweepResult
     from .core.tune import TuneResult
     from .core.twomass import MipdGains, TwoMassDesign, TwoMassPlant
@@ -53,7 +56,9 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 
 __all__ = [
     "load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+    "target", "responses", "gamma1_search", "sensitivity",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
+    "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
 ]
 
 SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec"]
@@ -971,3 +976,351 @@ def analyze(coefficients: Sequence[float]) -> AnalysisReport:
     if not all(abs(v) < float("inf") for v in values) or any(v == 0 for v in values):
         raise SpecError("every coefficient must be finite and non-zero (the ratios divide by each)")
     return AnalysisReport(analyze_polynomial(values))
+
+
+# -- the polynomial toolkit: cdm target, responses, gamma1-search, sensitivity -----------------
+MAX_ORDER = 30  # as the command line
+
+
+def _ratio_list(gamma: Any, what: str = "gamma") -> list[float]:
+    try:
+        values = [float(g) for g in gamma]
+    except (TypeError, ValueError):
+        raise SpecError(f"{what} {gamma!r}: expected numbers such as [2.5, 2, 2, 2], gamma_1 first") from None
+    if not values or not all(0.0 < v < float("inf") for v in values):
+        raise SpecError(f"{what} {gamma!r}: every ratio must be positive and finite")
+    return values
+
+
+def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float], gamma: Any) -> list[float]:
+    """The ratios of `gamma`, or of a named preset for `order`: as the commands choose them."""
+    from .core.target import preset_ratios
+
+    if order is not None:
+        if isinstance(order, bool) or not isinstance(order, Integral) or not 2 <= order <= MAX_ORDER:
+            raise SpecError(f"order must be a whole number from 2 to {MAX_ORDER}, got {order!r}")
+    if gamma is not None:
+        values = _ratio_list(gamma)
+        if order is not None and len(values) != order - 1:
+            raise SpecError(f"gamma has {len(values)} ratios; order {order} needs {order - 1}")
+        return values
+    if order is None:
+        raise SpecError("give order (with preset) or gamma")
+    if preset not in ("nominal", "kessler", "theorem5"):
+        raise SpecError(f"preset {preset!r}: expected 'nominal', 'kessler' or 'theorem5'")
+    try:
+        return preset_ratios(preset, int(order), gamma1)
+    except ValueError as exc:
+        raise SpecError(str(exc)) from None
+
+
+def _orders(orders: Any, lowest: int) -> list[int]:
+    try:
+        values = list(orders)
+    except TypeError:
+        raise SpecError(f"orders {orders!r}: expected whole numbers such as range(4, 11)") from None
+    if not values or not all(isinstance(n, Integral) and not isinstance(n, bool) for n in values):
+        raise SpecError(f"orders {orders!r}: expected whole numbers such as range(4, 11)")
+    if min(values) < lowest or max(values) > MAX_ORDER:
+        raise SpecError(f"orders must lie between {lowest} and {MAX_ORDER}, got {min(values)} to {max(values)}")
+    return [int(n) for n in values]
+
+
+def _all_pole(coefficients) -> dict[str, "TransferFunction"]:
+    return {"reference": _tf([coefficients[-1]], coefficients, "reference")}
+
+
+@dataclass(frozen=True)
+class TargetReport:
+    """A target polynomial composed from a time spec, as ``cdm target`` reports it.
+
+    Attributes
+    ----------
+    target : TargetPolynomial
+        Ratios, tau, coefficients (highest power first) and the step metrics of a0/P.
+    """
+
+    target: "TargetPolynomial"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm target -f json``."""
+        from .report import target_to_dict
+
+        return _json_data(target_to_dict(self.target))
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """``reference``: the all-pole G = a0/P whose step metrics are reported."""
+        return _all_pole(self.target.coefficients)
+
+
+def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Optional[float] = None,
+           gamma: Optional[Sequence[float]] = None, tau: Optional[float] = None,
+           rise_time_s: Optional[float] = None, settling_time_s: Optional[float] = None,
+           a0: float = 1.0) -> TargetReport:
+    """Compose a target polynomial from a time spec (``cdm target``).
+
+    Parameters
+    ----------
+    order : int, optional
+        Degree n of the polynomial, 2 to 30, for a preset.
+    preset : {'nominal', 'kessler', 'theorem5'}
+        nominal [2.5, 2, 2, ...] (paper 000, eq. 7); kessler: all 2; theorem5:
+        Theorem 5 (ii) with `gamma1`.
+    gamma1 : float, optional
+        gamma_1 (> 2) for the theorem5 preset.
+    gamma : sequence of float, optional
+        The ratios gamma_1..gamma_{n-1} instead of a preset.
+    tau, rise_time_s, settling_time_s : float
+        Exactly one: the time constant tau = a1/a0, or the wanted 10-90 % rise
+        time or 2 % settling time, in s.
+    a0 : float
+        The constant coefficient, > 0.
+
+    Returns
+    -------
+    TargetReport
+        ``to_dict()`` is the JSON of ``cdm target``.
+
+    Raises
+    ------
+    SpecError
+        Ratios and times missing, contradictory or not positive and finite.
+    InfeasibleDesign
+        The ratios give an unstable polynomial, or coefficients beyond double precision.
+
+    References
+    ----------
+    [001]_, section 3.2, Steps 1-4: the ratios, then tau by the time scaling
+    of Theorem 4, with the tau = 1 response simulated for the actual order.
+
+    Examples
+    --------
+    The 8th-order example of paper 001 (Theorem 5 (ii), gamma_1 = 2.2, tau = 2.83):
+
+    >>> from cdm_cli import target
+    >>> data = target(order=8, preset="theorem5", gamma1=2.2, tau=2.83).to_dict()
+    >>> round(data["coefficients"][0], 7), round(data["response"]["overshoot_pct"], 2)
+    (0.0005987, 0.24)
+    """
+    from .core.target import compose_target
+
+    ratios = _preset_or_gamma(order, preset, gamma1, gamma)
+    times = {"tau": tau, "rise_time_s": rise_time_s, "settling_time_s": settling_time_s}
+    given = {k: v for k, v in times.items() if v is not None}
+    if len(given) != 1:
+        raise SpecError("give exactly one of tau, rise_time_s and settling_time_s")
+    for what, value in [*given.items(), ("a0", a0)]:
+        _positive(value, what)
+    return TargetReport(compose_target(ratios, tau=tau, rise_time=rise_time_s, settling_time=settling_time_s,
+                                       a0=float(a0)))
+
+
+@dataclass(frozen=True)
+class ResponsesReport:
+    """Step metrics of several orders under one assignment, as ``cdm responses`` reports them (Fig. 3).
+
+    Attributes
+    ----------
+    targets : tuple of TargetPolynomial
+        One per order, at tau = 1.
+    """
+
+    targets: tuple["TargetPolynomial", ...]
+
+    def to_dict(self) -> list[dict[str, Any]]:
+        """The JSON of ``cdm responses -f json``: a list with one row per order."""
+        from .report import step_summary
+
+        return _json_data([{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)}
+                           for t in self.targets])
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per order: ``reference``, the all-pole G = a0/P."""
+        return [_all_pole(t.coefficients) for t in self.targets]
+
+
+def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
+              gamma1: Optional[float] = None) -> ResponsesReport:
+    """Step metrics of the all-pole G = a0/P for several orders, tau = 1 (``cdm responses``).
+
+    Parameters
+    ----------
+    orders : sequence of int
+        The degrees, 2 to 30.
+    preset : {'nominal', 'kessler', 'theorem5'}
+        The assignment, as in `target`.
+    gamma1 : float, optional
+        gamma_1 (> 2) for the theorem5 preset.
+
+    Returns
+    -------
+    ResponsesReport
+        ``to_dict()`` is the JSON of ``cdm responses``: a list of rows.
+
+    Raises
+    ------
+    SpecError
+        An order outside 2..30, or a bad preset.
+
+    References
+    ----------
+    [000]_, Fig. 3 and eq. (7): the nominal assignment responds with (nearly)
+    no overshoot at every order.
+
+    Examples
+    --------
+    >>> from cdm_cli import responses
+    >>> [(r["order"], round(r["overshoot_pct"], 3)) for r in responses([2, 3, 5]).to_dict()]
+    [(2, 1.732), (3, 0.964), (5, 0.0)]
+    """
+    from .core.target import compose_target
+
+    chosen = _orders(orders, 2)
+    return ResponsesReport(tuple(compose_target(_preset_or_gamma(n, preset, gamma1, None), tau=1.0) for n in chosen))
+
+
+@dataclass(frozen=True)
+class Gamma1Report:
+    """The smallest non-overshooting gamma_1 per order, as ``cdm gamma1-search`` reports it (Fig. 2).
+
+    Attributes
+    ----------
+    results : tuple of Gamma1Result
+        One per order: gamma_1 and the step metrics at it (tau = 1).
+    """
+
+    results: tuple["Gamma1Result", ...]
+
+    def to_dict(self) -> list[dict[str, Any]]:
+        """The JSON of ``cdm gamma1-search -f json``: a list with one row per order."""
+        from .report import step_summary
+
+        return _json_data([{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in self.results])
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per order: ``reference``, the all-pole G = a0/P at the gamma_1 found, tau = 1."""
+        from .core.ratios import coefficients_from_ratios
+
+        return [_all_pole(coefficients_from_ratios([r.gamma1] + [r.others] * (r.order - 2), 1.0)) for r in self.results]
+
+
+def gamma1_search(orders: Sequence[int] = range(4, 11), *, others: float = 2.0) -> Gamma1Report:
+    """For each order, the smallest gamma_1 whose step response does not overshoot (``cdm gamma1-search``).
+
+    Parameters
+    ----------
+    orders : sequence of int
+        The degrees, 3 to 30.
+    others : float
+        The value of gamma_2..gamma_{n-1}.
+
+    Returns
+    -------
+    Gamma1Report
+        ``to_dict()`` is the JSON of ``cdm gamma1-search``: a list of rows.
+
+    Raises
+    ------
+    SpecError
+        An order outside 3..30, or `others` not positive and finite.
+    InfeasibleDesign
+        No gamma_1 up to 6 removes the overshoot.
+
+    References
+    ----------
+    [000]_, Fig. 2: the exact step response of G = a0/P exceeds its final value
+    by at most 1e-6 (relative); gamma_1 bisected to 1e-6.
+
+    Examples
+    --------
+    >>> from cdm_cli import gamma1_search
+    >>> [(r["order"], round(r["gamma1"], 4)) for r in gamma1_search([4, 5]).to_dict()]
+    [(4, 2.5892), (5, 2.4799)]
+    """
+    from .core.search import smallest_nonovershooting_gamma1
+
+    chosen = _orders(orders, 3)
+    ratio = _positive(others, "others")
+    return Gamma1Report(tuple(smallest_nonovershooting_gamma1(n, ratio) for n in chosen))
+
+
+@dataclass(frozen=True)
+class SensitivityReport:
+    """The sensitivity of G = a0/P to each ratio, as ``cdm sensitivity`` reports it (Fig. 1).
+
+    Attributes
+    ----------
+    result : Sensitivities
+        The numerators of S_gamma_i over P, their peaks and where they occur.
+    omega : tuple of float
+        The frequencies of the table, rad/s.
+    """
+
+    result: "Sensitivities"
+    omega: tuple[float, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm sensitivity -f json``: the peaks and the frequency table."""
+        import numpy as np
+
+        from .report import sensitivity_to_dict
+
+        omega = np.array(self.omega)
+        return _json_data(sensitivity_to_dict(self.result, omega, self.result.magnitude(omega)))
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """``S_gamma1`` .. ``S_gamma{n-1}`` of eq. (6), and ``reference``, G = a0/P itself."""
+        den = self.result.denominator
+        systems = {f"S_gamma{i + 1}": _tf(num, den, f"S_gamma{i + 1}") for i, num in enumerate(self.result.numerators)}
+        return {**systems, **_all_pole(den)}
+
+
+def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1.0, points: int = 61,
+                omega: Sequence[float] = (0.01, 100.0)) -> SensitivityReport:
+    """The sensitivity of G = a0/P to each characteristic ratio, eq. (6) (``cdm sensitivity``).
+
+    Parameters
+    ----------
+    gamma : sequence of float
+        The ratios gamma_1..gamma_{n-1}; default Fig. 1 (5th order, all 2).
+    tau : float
+        The time constant; frequencies scale as 1/tau.
+    points : int
+        Frequencies in the table, 2 to 100,000, spaced geometrically.
+    omega : (float, float)
+        The lowest and highest frequency of the table, rad/s.
+
+    Returns
+    -------
+    SensitivityReport
+        ``to_dict()`` is the JSON of ``cdm sensitivity``.
+
+    Raises
+    ------
+    SpecError
+        Ratios, tau, points or frequencies out of range.
+
+    References
+    ----------
+    [000]_, eq. (6) and Fig. 1: S_gamma_i = (dG/G)/(dgamma_i/gamma_i) =
+    sum_(k>i) (k-i) a_k s^k / P(s), from (A.8); |S_gamma_i| tends to n - i.
+
+    Examples
+    --------
+    >>> from cdm_cli import sensitivity
+    >>> [(p["index"], round(p["peak"], 3), p["limit_at_infinity"]) for p in sensitivity().to_dict()["peaks"]]
+    [(1, 4.102, 4), (2, 3.269, 3), (3, 2.303, 2), (4, 1.0, 1)]
+    """
+    import numpy as np
+
+    from .core.sensitivity import ratio_sensitivities
+
+    ratios = _ratio_list(gamma)
+    tau = _positive(tau, "tau")
+    if isinstance(points, bool) or not isinstance(points, Integral) or not 2 <= points <= 100_000:
+        raise SpecError(f"points must be a whole number from 2 to 100000, got {points!r}")
+    low, high = _pair(omega, "omega")
+    if not 0 < low < high < float("inf"):
+        raise SpecError(f"omega ({low}, {high}): need 0 < low < high, finite")
+    grid = np.geomspace(low, high, int(points))
+    return SensitivityReport(ratio_sensitivities(ratios, tau), tuple(float(w) for w in grid))

@@ -144,6 +144,33 @@ def test_analyze_json_is_the_command_json(coefficients):
     assert _json(cdm_cli.analyze(coefficients)) == data
 
 
+@pytest.mark.parametrize("args, kwargs", [
+    (("--order", "8", "--preset", "theorem5", "--gamma1", "2.2", "--tau", "2.83"),
+     {"order": 8, "preset": "theorem5", "gamma1": 2.2, "tau": 2.83}),
+    (("--gamma", "2.5,2,2", "--rise-time", "3"), {"gamma": [2.5, 2, 2], "rise_time_s": 3.0}),
+    (("--order", "5", "--preset", "kessler", "--settling-time", "10", "--a0", "2"),
+     {"order": 5, "preset": "kessler", "settling_time_s": 10.0, "a0": 2.0}),
+], ids=["paper001-example", "gamma-rise-time", "kessler-settling"])
+def test_target_json_is_the_command_json(args, kwargs):
+    code, data, _ = _command("target", *args)
+    assert code == 0
+    assert _json(cdm_cli.target(**kwargs)) == data
+
+
+def test_responses_and_gamma1_search_json_are_the_command_json():
+    code, data, _ = _command("responses", "--orders", "2-6", "--preset", "kessler")
+    assert code == 0 and _json(cdm_cli.responses(range(2, 7), preset="kessler")) == data
+    code, data, _ = _command("gamma1-search", "--orders", "4,6", "--others", "2.2")
+    assert code == 0 and _json(cdm_cli.gamma1_search([4, 6], others=2.2)) == data
+
+
+def test_sensitivity_json_is_the_command_json():
+    code, data, _ = _command("sensitivity", "--gamma", "2.5,2,2", "--tau", "2", "--points", "7",
+                             "--omega-min", "0.1", "--omega-max", "10")
+    assert code == 0
+    assert _json(cdm_cli.sensitivity([2.5, 2, 2], tau=2.0, points=7, omega=(0.1, 10.0))) == data
+
+
 def test_to_dict_is_json_data_and_a_new_object_each_time(designs):
     report = designs["paper-q08"]
     first = report.to_dict()
@@ -303,6 +330,25 @@ def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
     (lambda: cdm_cli.analyze([1, 0, 2]), "finite and non-zero"),
     (lambda: cdm_cli.analyze([1, float("inf"), 2]), "finite and non-zero"),
     (lambda: cdm_cli.analyze(["a", 1, 2]), "must be numbers"),
+    (lambda: cdm_cli.target(order=1, tau=1.0), "order must be a whole number from 2 to 30"),
+    (lambda: cdm_cli.target(order=31, tau=1.0), "order"),
+    (lambda: cdm_cli.target(tau=1.0), "give order"),
+    (lambda: cdm_cli.target(order=5, gamma=[2.5, 2, 2], tau=1.0), "gamma has 3 ratios; order 5 needs 4"),
+    (lambda: cdm_cli.target(order=5), "exactly one of tau"),
+    (lambda: cdm_cli.target(order=5, tau=1.0, rise_time_s=2.0), "exactly one of tau"),
+    (lambda: cdm_cli.target(order=5, tau=-1.0), "tau must be a positive finite"),
+    (lambda: cdm_cli.target(order=5, tau=1.0, a0=0), "a0 must be a positive finite"),
+    (lambda: cdm_cli.target(order=5, preset="butterworth", tau=1.0), "preset 'butterworth'"),
+    (lambda: cdm_cli.target(order=5, preset="theorem5", tau=1.0), "theorem5 preset needs gamma1 > 2"),
+    (lambda: cdm_cli.target(gamma=[2.5, 0], tau=1.0), "positive and finite"),
+    (lambda: cdm_cli.responses([]), "orders"),
+    (lambda: cdm_cli.responses([1, 2]), "between 2 and 30"),
+    (lambda: cdm_cli.responses([2.5]), "whole numbers"),
+    (lambda: cdm_cli.gamma1_search([2, 3]), "between 3 and 30"),
+    (lambda: cdm_cli.gamma1_search([4], others=0), "others must be a positive finite"),
+    (lambda: cdm_cli.sensitivity(points=1), "points must be a whole number from 2"),
+    (lambda: cdm_cli.sensitivity(omega=(10, 1)), "need 0 < low < high"),
+    (lambda: cdm_cli.sensitivity(tau=0), "tau"),
 ])
 def test_bad_arguments_are_spec_errors(call, message):
     with pytest.raises(SpecError, match=message) as caught:
@@ -316,6 +362,8 @@ def test_the_command_refuses_what_the_api_refuses():
     assert _command("sweep-q", "--q-min", "0.5", "--q-max", "0.4")[0] == 2
     assert _command("vary", _spec("paper-q06"), "--param", "Jm")[0] == 2
     assert _command("tune", _spec("ipd-q05"))[0] == 2
+    assert _command("target", "--order", "5", "--preset", "theorem5", "--tau", "1")[0] == 2
+    assert _command("gamma1-search", "--orders", "2-3")[0] == 2
 
 
 # -- to_control() is the same loop ----------------------------------------------------------
@@ -520,6 +568,54 @@ def test_analysed_polynomial_as_a_system():
     assert float(system.dcgain()) == 1.0
 
 
+def test_target_and_responses_as_systems():
+    import control
+
+    report = cdm_cli.target(order=8, preset="theorem5", gamma1=2.2, tau=2.83)
+    system = report.to_control()["reference"]
+    coefficients = report.to_dict()["coefficients"]
+    assert _close(_sorted_poles(control.poles(system)), _sorted_poles(np.roots(coefficients)), 1e-9)
+    assert float(system.dcgain()) == pytest.approx(1.0, rel=1e-12)
+    rows = cdm_cli.responses([2, 5, 9]).to_control()
+    assert [len(control.poles(r["reference"])) for r in rows] == [2, 5, 9]
+    assert all(float(r["reference"].dcgain()) == pytest.approx(1.0, rel=1e-12) for r in rows)
+
+
+def test_gamma1_systems_carry_the_gamma1_found():
+    from cdm_cli.core.ratios import characteristic_ratios
+
+    report = cdm_cli.gamma1_search([4, 7], others=2.0)
+    for row, systems in zip(report.to_dict(), report.to_control()):
+        den = np.asarray(systems["reference"].den[0][0], float)
+        assert den.size == row["order"] + 1
+        expected = [row["gamma1"]] + [2.0] * (row["order"] - 2)
+        assert np.allclose(characteristic_ratios(den), expected, rtol=1e-12, atol=0)
+        assert den[-2] / den[-1] == pytest.approx(1.0, rel=1e-12)  # tau = 1
+
+
+def test_ratio_sensitivities_are_the_relative_derivative_of_g():
+    """S_gamma_i of eq. (6) against a central difference of G in gamma_i, tau and a0 held (A.8)."""
+    from cdm_cli.core.ratios import coefficients_from_ratios
+
+    gamma, tau, h = [2.5, 2.0, 2.2, 1.8], 1.5, 1e-6
+    report = cdm_cli.sensitivity(gamma, tau=tau, points=5)
+    systems = report.to_control()
+    s = 1j * np.geomspace(0.05, 20, 9)
+    g = np.polyval([1.0], s) / np.polyval(coefficients_from_ratios(gamma, tau), s)
+    assert _close(systems["reference"](s), g, 1e-12)
+    for i in range(len(gamma)):
+        up, down = list(gamma), list(gamma)
+        up[i] *= 1 + h
+        down[i] *= 1 - h
+        dg = 1 / np.polyval(coefficients_from_ratios(up, tau), s) - 1 / np.polyval(coefficients_from_ratios(down, tau), s)
+        # Rounding in the difference is about eps/h = 2e-10 of |G|: an absolute floor, where S is small.
+        assert np.allclose(systems[f"S_gamma{i + 1}"](s), dg / (2 * h) / g, rtol=1e-6, atol=1e-8), i
+    for peak in report.to_dict()["peaks"]:
+        w = peak["frequency_rad_s"]
+        at = abs(systems[f"S_gamma{peak['index']}"](1j * (w if w is not None else 1e9)))
+        assert at == pytest.approx(peak["peak"], rel=1e-6)
+
+
 # -- the package ---------------------------------------------------------------------------------
 def test_every_public_name_resolves_and_is_documented():
     assert set(cdm_cli.__all__) >= set(api.__all__) and set(dir(cdm_cli)) >= set(cdm_cli.__all__)
@@ -527,7 +623,8 @@ def test_every_public_name_resolves_and_is_documented():
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):
         cdm_cli.desing  # noqa: B018
-    for name in ("load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze"):
+    for name in ("load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+                 "target", "responses", "gamma1_search", "sensitivity"):
         doc = getattr(api, name).__doc__
         for section in ("Parameters", "Returns", "Raises", "References", "Examples"):
             assert f"\n    {section}\n    {'-' * len(section)}\n" in doc, (name, section)
