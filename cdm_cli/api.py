@@ -529,7 +529,8 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
             raise SpecError(f"bounds must be positive and finite, got {low} and {high}")
         if loaded.controller != "m-ipd" or loaded.free:
             free = " with free " + ", ".join(loaded.free) if loaded.free else ""
-            raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; this spec asks for {loaded.controller}{free}")
+            raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; "
+                            f"this spec asks for {loaded.controller}{free}")
         family = loaded.plant.family(param, spacing(low, high, points))
         if param == "Ks":
             # q does not depend on Ks, so the family's q would be one scalar and the sweep one
@@ -618,9 +619,12 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
 
     Examples
     --------
+    At q = 0.5 the nominal ratios leave a phase margin of 34 deg; gamma_4 free buys 66 deg:
+
     >>> from cdm_cli import tune
     >>> data = tune({"plant": {"q": 0.5}}).to_dict()
-    >>> round(data["robustness"]["phase_margin_deg"], 1), round(data["comparison"]["nominal"]["robustness"]["phase_margin_deg"], 1)
+    >>> tuned, nominal = data["comparison"]["tuned"], data["comparison"]["nominal"]
+    >>> round(tuned["robustness"]["phase_margin_deg"], 1), round(nominal["robustness"]["phase_margin_deg"], 1)
     (66.0, 33.9)
     """
     from .core.assessment import assess_design
@@ -777,8 +781,9 @@ class SolveReport:
         systems = []
         for solution in self.result.solutions:
             value = solution.controller
-            fill = [value[c] if isinstance(c, str) else c for c in ac], [value[c] if isinstance(c, str) else c for c in bc]
-            systems.append(_loop_systems(num, den, fill[1], fill[0]))
+            filled_ac = [value[c] if isinstance(c, str) else c for c in ac]
+            filled_bc = [value[c] if isinstance(c, str) else c for c in bc]
+            systems.append(_loop_systems(num, den, filled_bc, filled_ac))
         return systems
 
 
@@ -901,7 +906,8 @@ def loop(spec: SpecSource) -> LoopReport:
     loaded, label = _loop_spec(spec)
     names = loaded.unknowns()
     if names:
-        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)")
+        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; "
+                        "cdm loop needs numbers (cdm solve finds them)")
     num, den = loaded.plant.polynomials()
     return LoopReport(loaded, analyze_loop(den, num, loaded.controller.Ac, loaded.controller.Bc))
 

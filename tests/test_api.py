@@ -24,7 +24,7 @@ from cdm_cli import api
 from cdm_cli.cli import app
 from cdm_cli.core.drive import DrivePlant
 from cdm_cli.core.twomass import loop_polynomials
-from cdm_cli.errors import CdmError, InfeasibleDesign, SpecError
+from cdm_cli.errors import InfeasibleDesign, SpecError
 from cdm_cli.report import to_json
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -265,8 +265,10 @@ def test_a_mapping_is_validated_without_line_numbers():
     with pytest.raises(SpecError) as caught:
         cdm_cli.load_spec({"plant": {"q": 0.5, "Ks": 1.0}, "gama": [2.5, 2, 2, 2]})
     lines = str(caught.value).splitlines()
-    assert lines == ["<dict>: plant: give either q alone (normalized) or Jm, Jl and Ks (physical), not both: found q and Ks",
-                     "<dict>: gama: unknown key 'gama'; did you mean 'gamma'?"]
+    assert lines == [
+        "<dict>: plant: give either q alone (normalized) or Jm, Jl and Ks (physical), not both: found q and Ks",
+        "<dict>: gama: unknown key 'gama'; did you mean 'gamma'?",
+    ]
 
 
 @pytest.mark.parametrize("source, message", [
@@ -280,7 +282,8 @@ def test_other_sources_are_refused(source, message):
         cdm_cli.load_spec(source)
 
 
-_SCALARS = st.none() | st.booleans() | st.floats() | st.integers(-3, 3) | st.sampled_from(["free", "k1", "m-ipd", "ip", "-1+2j", ""])
+_SCALARS = (st.none() | st.booleans() | st.floats() | st.integers(-3, 3)
+            | st.sampled_from(["free", "k1", "m-ipd", "ip", "-1+2j", ""]))
 _VALUES = _SCALARS | st.lists(_SCALARS, max_size=6)
 _KEYS = st.sampled_from(["name", "plant", "controller", "gamma", "free", "target", "requirements", "tau",
                          "q", "Jm", "Jl", "Ks", "num", "den", "zeros", "poles", "gain", "Ac", "Bc", "rise_time"])
@@ -312,7 +315,8 @@ def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
     (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl"), "give param"),
     (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl", bounds=(0, 1)), "positive and finite"),
     (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="q", bounds=(0.1, 1)), "plant is given by Jm, Jl, Ks"),
-    (lambda: cdm_cli.sweep_q(_spec("ip-q02"), param="q", bounds=(0.1, 0.2)), "nominal m-IPD design; this spec asks for ip"),
+    (lambda: cdm_cli.sweep_q(_spec("ip-q02"), param="q", bounds=(0.1, 0.2)),
+     "nominal m-IPD design; this spec asks for ip"),
     (lambda: cdm_cli.tune(_spec("paper-q08"), objective="gm"), "objective 'gm'"),
     (lambda: cdm_cli.tune(_spec("paper-q08"), overshoot_max_pct=-1), "overshoot_max_pct"),
     (lambda: cdm_cli.tune(_spec("paper-q08"), rise_time_max_s=0), "rise_time_max_s"),
@@ -459,8 +463,12 @@ def test_design_step_response_of_python_control_has_the_reported_rise_time(desig
     load = report.to_dict()["response"]["load"]
     t = np.linspace(0, 6 * load["settling_time_s"], 60001)
     _, y = control.step_response(report.to_control()["load"], t)
-    crossing = [np.interp(level, y[: np.argmax(y >= level) + 1], t[: np.argmax(y >= level) + 1]) for level in (0.1, 0.9)]
-    assert crossing[1] - crossing[0] == pytest.approx(load["rise_time_s"], rel=1e-4)
+
+    def crossing(level):
+        k = int(np.argmax(y >= level))  # the first sample at or above the level
+        return t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1])
+
+    assert crossing(0.9) - crossing(0.1) == pytest.approx(load["rise_time_s"], rel=1e-4)
     assert y[-1] == pytest.approx(1.0, abs=1e-6)
 
 
@@ -607,7 +615,8 @@ def test_ratio_sensitivities_are_the_relative_derivative_of_g():
         up, down = list(gamma), list(gamma)
         up[i] *= 1 + h
         down[i] *= 1 - h
-        dg = 1 / np.polyval(coefficients_from_ratios(up, tau), s) - 1 / np.polyval(coefficients_from_ratios(down, tau), s)
+        dg = 1 / np.polyval(coefficients_from_ratios(up, tau), s) - 1 / np.polyval(
+            coefficients_from_ratios(down, tau), s)
         # Rounding in the difference is about eps/h = 2e-10 of |G|: an absolute floor, where S is small.
         assert np.allclose(systems[f"S_gamma{i + 1}"](s), dg / (2 * h) / g, rtol=1e-6, atol=1e-8), i
     for peak in report.to_dict()["peaks"]:
