@@ -119,8 +119,8 @@ def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | L
     ----------
     source : str, os.PathLike, Mapping, DesignSpec or LoopSpec
         A path to a YAML file; YAML text (a string that spans lines, starts with
-        ``{`` or holds ``": "``); or the parsed data as a mapping. A spec object
-        is returned as it is.
+        ``{`` or holds ``": "``; a `pathlib.Path` is always a path); or the
+        parsed data as a mapping. A spec object is returned as it is.
     kind : {None, 'design', 'loop'}
         ``'design'`` for a two-mass drive (``cdm design``, ``sweep-q``, ``tune``,
         ``vary``), ``'loop'`` for a plant and controller polynomials (``cdm
@@ -303,6 +303,8 @@ class DesignReport:
         feedback part, from the motor speed), ``loop`` L (35), ``load`` and
         ``drive`` (closed loop, reference to load and to motor speed),
         ``sensitivity`` S = 1/(1 + L) and ``complementary`` T = L/(1 + L) (36).
+        The i-pd controller (Td = 0) has a pure derivative, so its ``controller``
+        is improper; L and the closed loops are proper for every family.
         """
         return _two_mass_systems(self.design.plant, self.design.physical_gains)
 
@@ -332,6 +334,8 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         A bad spec, sample time or method.
     InfeasibleDesign
         No design exists, e.g. q below the bound of (34) for m-IPD.
+    CdmError
+        A sample time for the i-pd controller, whose pure derivative has no sampled form.
     VerificationError
         The loop rebuilt from the gains misses the assigned ratios: a bug.
 

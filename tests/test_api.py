@@ -24,7 +24,7 @@ from cdm_cli import api
 from cdm_cli.cli import app
 from cdm_cli.core.drive import DrivePlant
 from cdm_cli.core.twomass import loop_polynomials
-from cdm_cli.errors import InfeasibleDesign, SpecError
+from cdm_cli.errors import CdmError, InfeasibleDesign, SpecError
 from cdm_cli.report import to_json
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -99,6 +99,19 @@ def test_sweep_json_is_the_command_json(args, kwargs):
     assert code == 0
     assert _json(report) == data == report.to_dict()
     assert len(data["rows"]) == data["points"]
+
+
+def test_sweep_reports_its_progress():
+    calls = []
+    report = cdm_cli.sweep_q(bounds=(0.2, 0.9), points=50, progress=lambda done, total: calls.append((done, total)))
+    feasible = int(sum(row["feasible"] for row in report.to_dict()["rows"]))
+    assert calls and calls[-1] == (feasible, feasible) and 0 < feasible < 50
+
+
+def test_a_sample_time_for_the_ipd_controller_is_refused():
+    with pytest.raises(CdmError, match="pure derivative"):
+        cdm_cli.design(_spec("ipd-q05"), sample_time=0.01)
+    assert _command("design", _spec("ipd-q05"), "--sample-time", "0.01")[0] == 2
 
 
 def test_tune_json_is_the_command_json(tuned):
