@@ -202,6 +202,41 @@ def _two_mass_systems(plant: "TwoMassPlant", gains: "MipdGains") -> dict[str, "T
     }
 
 
+def _sampled_systems(plant: "TwoMassPlant", sampled: "SampledDesign") -> dict[str, "TransferFunction"]:
+    """The sampled two-mass loop: u[k] from C_r(z) r - C_y(z) w_m (one denominator a(z), as the
+    report's difference equation), the plant (9) and its load speed under a zero-order hold.
+
+    With P = nP/dP, load path nL/dP and C_y = bY/a, C_r = bR/a, the closed loop is
+    a dP + bY nP; the reference reaches the motor speed as bR nP over it, the load as bR nL.
+    """
+    import control
+    import numpy as np
+
+    T = sampled.sample_time_s
+    wa2, wr2 = plant.Ks / plant.Jl, plant.Ks * (1.0 / plant.Jm + 1.0 / plant.Jl)
+    held = {name: control.sample_system(control.tf(num, plant.Jm * np.array([1.0, 0.0, wr2, 0.0])), T, "zoh")
+            for name, num in (("drive", [1.0, 0.0, wa2]), ("load", [wa2]))}
+    n_p, d_p = (np.asarray(p[0][0], float) for p in (held["drive"].num, held["drive"].den))
+    n_l = np.asarray(held["load"].num[0][0], float) / held["load"].den[0][0][0] * d_p[0]  # over the same dP
+    a = np.asarray(sampled.denominator, float)
+    b_y, b_r = np.asarray(sampled.feedback_numerator, float), np.asarray(sampled.reference_numerator, float)
+    numerator, denominator = np.polymul(b_y, n_p), np.polymul(a, d_p)
+    closed = _polynomial(np.polyadd(denominator, numerator))
+
+    def tf(num, den, name):
+        return control.tf(_polynomial(num), _polynomial(den), T, name=name)
+
+    return {
+        "plant": tf(n_p, d_p, "plant"),
+        "controller": tf(b_y, a, "controller"),
+        "loop": tf(numerator, denominator, "loop"),
+        "load": tf(np.polymul(b_r, n_l), closed, "load"),
+        "drive": tf(np.polymul(b_r, n_p), closed, "drive"),
+        "sensitivity": tf(denominator, closed, "sensitivity"),
+        "complementary": tf(numerator, closed, "complementary"),
+    }
+
+
 def _loop_systems(bp, ap, bc, ac) -> dict[str, "TransferFunction"]:
     """The two-parameter loop of [001] Fig. 1: L = Bc Bp/(Ac Ap), P = Ac Ap + Bc Bp (1), y/r = Ba Bp/P (8)."""
     import numpy as np
@@ -305,8 +340,15 @@ class DesignReport:
         ``sensitivity`` S = 1/(1 + L) and ``complementary`` T = L/(1 + L) (36).
         The i-pd controller (Td = 0) has a pure derivative, so its ``controller``
         is improper; L and the closed loops are proper for every family.
+
+        With a sample time, ``sampled`` maps the same keys to the sampled loop
+        (discrete time, dt = T): the controller of the report, and the plant
+        held by a zero-order hold (python-control's ``sample_system``).
         """
-        return _two_mass_systems(self.design.plant, self.design.physical_gains)
+        systems: dict[str, Any] = _two_mass_systems(self.design.plant, self.design.physical_gains)
+        if self.sampled is not None:
+            systems["sampled"] = _sampled_systems(self.design.plant, self.sampled)
+        return systems
 
 
 def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin") -> DesignReport:

@@ -485,6 +485,43 @@ def test_design_step_response_of_python_control_has_the_reported_rise_time(desig
     assert y[-1] == pytest.approx(1.0, abs=1e-6)
 
 
+@pytest.mark.parametrize("name, sample_time, method, stable", [
+    ("benchmark-drive", 0.001, "tustin", True),
+    ("benchmark-drive", 0.002, "zoh", False),  # two holds, about wT/2 = 15 deg each at crossover: over the 19 deg margin
+    ("paper-q04", 0.1, "tustin", True),
+])
+def test_sampled_systems_have_the_reported_poles_peaks_and_step(name, sample_time, method, stable):
+    """python-control's zero-order hold of the plant, closed with the report's difference equation,
+    against core/discrete.py's own state-space loop."""
+    import control
+
+    report = cdm_cli.design(_spec(name), sample_time=sample_time, method=method)
+    sampled = report.to_dict()["discrete"]
+    systems = report.to_control()["sampled"]
+    assert set(systems) == set(report.to_control()) - {"sampled"}
+    assert all(system.dt == sample_time for system in systems.values())
+    poles = control.poles(systems["load"])
+    assert np.max(np.abs(poles)) == pytest.approx(sampled["largest_pole_magnitude"], rel=1e-9)
+    assert sampled["stable"] is stable is bool(np.all(np.abs(poles) < 1))
+    # Ms and Mt on the report's grid of the unit circle, up to the Nyquist frequency.
+    z = np.exp(1j * np.geomspace(1e-6, 1 - 1e-9, 20000) * np.pi)
+    for key, peak in (("sensitivity", sampled["robustness"]["ms"]), ("complementary", sampled["robustness"]["mt"])):
+        assert np.max(np.abs(systems[key](z))) == pytest.approx(peak, rel=1e-7)
+    assert np.max(np.abs(systems["sensitivity"](z) + systems["complementary"](z) - 1)) < 1e-9
+    if not stable:
+        return  # no step response to compare
+    assert float(systems["load"].dcgain()) == pytest.approx(1.0, rel=1e-8)
+    assert float(systems["drive"].dcgain()) == pytest.approx(1.0, rel=1e-8)
+    t = np.arange(int(round(20 * sampled["response"]["load"]["settling_time_s"] / sample_time))) * sample_time
+    _, y = control.step_response(systems["load"], t)
+
+    def crossing(level):  # linear between the samples, as discrete.py reads its responses
+        k = int(np.argmax(y >= level))
+        return t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * sample_time
+
+    assert crossing(0.9) - crossing(0.1) == pytest.approx(sampled["response"]["load"]["rise_time_s"], rel=1e-4)
+
+
 def test_tuned_systems_are_the_tuned_design(tuned):
     import control
 
