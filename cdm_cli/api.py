@@ -141,8 +141,9 @@ def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | L
 
     References
     ----------
-    The design spec's fields follow [000]_, eqs. (9)-(14) for the plant and (7)
-    for the nominal ratios; the loop spec's follow [001]_, eq. (1).
+    The design spec's fields follow Ma, Qiao, Cao [000]_, eqs. (9)-(14) for the plant
+    and (7) for the nominal ratios; the loop spec's follow Kim, Keel, Manabe [001]_,
+    eq. (1).
 
     Examples
     --------
@@ -304,7 +305,7 @@ class DesignReport:
     spec : DesignSpec
         The validated spec.
     design : TwoMassDesign
-        Gains, ratios, tau and the closed-loop coefficients ([000]_, (15)-(32)).
+        Gains, ratios, tau and the closed-loop coefficients (Ma, Qiao, Cao [000]_, (15)-(32)).
     assessment : Assessment
         Step metrics, margins of (35), target and requirement checks.
     sampled : SampledDesign or None
@@ -383,8 +384,8 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
 
     References
     ----------
-    [000]_: q, w_a, w_r (10), (12); tau from (32) with the limits (30)-(31);
-    a_0 (29); the gains (26) and (15)-(18); the loop (35).
+    Ma, Qiao, Cao [000]_: q, w_a, w_r (10), (12); tau from (32) with the limits
+    (30)-(31); a_0 (29); the gains (26) and (15)-(18); the loop (35).
 
     Examples
     --------
@@ -538,8 +539,8 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
 
     References
     ----------
-    [000]_, Figs. 8, 11, 12 and 14: tau (30)-(32), the gains (26), the margins
-    of (35); the bound (34) in its general form q >= 4/(g4 g3^2 g2).
+    Ma, Qiao, Cao [000]_, Figs. 8, 11, 12 and 14: tau (30)-(32), the gains (26), the
+    margins of (35); the bound (34) in its general form q >= 4/(g4 g3^2 g2).
 
     Examples
     --------
@@ -659,8 +660,8 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
 
     References
     ----------
-    [000]_: gamma_4 from tau by (28), a_0 from (29), the gains (26) and the loop
-    (35); the search answers the paper's open trade-off between damping and
+    Ma, Qiao, Cao [000]_: gamma_4 from tau by (28), a_0 from (29), the gains (26) and
+    the loop (35); the search answers the paper's open trade-off between damping and
     robustness.
 
     Examples
@@ -772,7 +773,7 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
 
     References
     ----------
-    [000]_, Fig. 13: the m-IPD controller (15)-(18) held while q varies.
+    Ma, Qiao, Cao [000]_, Fig. 13: the m-IPD controller (15)-(18) held while q varies.
 
     Examples
     --------
@@ -857,8 +858,8 @@ def solve(spec: SpecSource) -> SolveReport:
 
     References
     ----------
-    [001]_: Ac Ap + Bc Bp = P (1), (9), with P written by its ratios and tau
-    (2)-(5); the prefilter Ba = P(0)/Bp(0) of the reference response (8).
+    Kim, Keel, Manabe [001]_: Ac Ap + Bc Bp = P (1), (9), with P written by its ratios
+    and tau (2)-(5); the prefilter Ba = P(0)/Bp(0) of the reference response (8).
 
     Examples
     --------
@@ -908,7 +909,7 @@ class LoopReport:
     def to_control(self) -> dict[str, "TransferFunction"]:
         """``plant`` Bp/Ap, ``controller`` Bc/Ac (the feedback part), ``loop`` L = Bc Bp/(Ac Ap),
         ``sensitivity`` Ac Ap/P, ``complementary`` Bc Bp/P and, when Bp(0) != 0, ``reference``
-        Ba Bp/P with Ba = P(0)/Bp(0) ([001]_, (1), (8))."""
+        Ba Bp/P with Ba = P(0)/Bp(0) (Kim, Keel, Manabe [001]_, (1), (8))."""
         num, den = self.spec.plant.polynomials()
         return _loop_systems(num, den, self.spec.controller.Bc, self.spec.controller.Ac)
 
@@ -935,8 +936,9 @@ def loop(spec: SpecSource) -> LoopReport:
 
     References
     ----------
-    [001]_: P = Ac Ap + Bc Bp (1) with its ratios, tau, stability limits and the
-    Lipatov-Sokolov conditions (2)-(7); the reference response Ba Bp/P (8).
+    Kim, Keel, Manabe [001]_: P = Ac Ap + Bc Bp (1) with its ratios, tau, stability
+    limits and the Lipatov-Sokolov conditions (2)-(7); the reference response Ba Bp/P
+    (8).
 
     Examples
     --------
@@ -1006,9 +1008,10 @@ def analyze(coefficients: Sequence[float]) -> AnalysisReport:
 
     References
     ----------
-    [001]_: the ratios and tau (2)-(5) (paper 000, (4)-(5)), the stability
-    limits gamma* and pulsatances beta, the Lipatov-Sokolov Theorems 1-3 and 8,
-    Theorem 5 and Corollary 6 on the magnitude of G; [000]_, Appendix A.
+    Kim, Keel, Manabe [001]_: the ratios and tau (2)-(5) (paper 000, (4)-(5)), the
+    stability limits gamma* and pulsatances beta, the Lipatov-Sokolov Theorems 1-3 and
+    8, Theorem 5 and Corollary 6 on the magnitude of G; Ma, Qiao, Cao [000]_, Appendix
+    A.
 
     Examples
     --------
@@ -1142,8 +1145,8 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
 
     References
     ----------
-    [001]_, section 3.2, Steps 1-4: the ratios, then tau by the time scaling
-    of Theorem 4, with the tau = 1 response simulated for the actual order.
+    Kim, Keel, Manabe [001]_, section 3.2, Steps 1-4: the ratios, then tau by the time
+    scaling of Theorem 4, with the tau = 1 response simulated for the actual order.
 
     Examples
     --------
@@ -1216,8 +1219,8 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
 
     References
     ----------
-    [000]_, Fig. 3 and eq. (7): the nominal assignment responds with (nearly)
-    no overshoot at every order.
+    Ma, Qiao, Cao [000]_, Fig. 3 and eq. (7): the nominal assignment responds with
+    (nearly) no overshoot at every order.
 
     Examples
     --------
@@ -1280,8 +1283,8 @@ def gamma1_search(orders: Sequence[int] = range(4, 11), *, others: float = 2.0) 
 
     References
     ----------
-    [000]_, Fig. 2: the exact step response of G = a0/P exceeds its final value
-    by at most 1e-6 (relative); gamma_1 bisected to 1e-6.
+    Ma, Qiao, Cao [000]_, Fig. 2: the exact step response of G = a0/P exceeds its final
+    value by at most 1e-6 (relative); gamma_1 bisected to 1e-6.
 
     Examples
     --------
@@ -1354,7 +1357,7 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
 
     References
     ----------
-    [000]_, eq. (6) and Fig. 1: S_gamma_i = (dG/G)/(dgamma_i/gamma_i) =
+    Ma, Qiao, Cao [000]_, eq. (6) and Fig. 1: S_gamma_i = (dG/G)/(dgamma_i/gamma_i) =
     sum_(k>i) (k-i) a_k s^k / P(s), from (A.8); |S_gamma_i| tends to n - i.
 
     Examples

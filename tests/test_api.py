@@ -487,7 +487,7 @@ def test_design_step_response_of_python_control_has_the_reported_rise_time(desig
 
 @pytest.mark.parametrize("name, sample_time, method, stable", [
     ("benchmark-drive", 0.001, "tustin", True),
-    ("benchmark-drive", 0.002, "zoh", False),  # two holds, about wT/2 = 15 deg each at crossover: over the 19 deg margin
+    ("benchmark-drive", 0.002, "zoh", False),  # two holds, about wT/2 = 15 deg each: over the margin
     ("paper-q04", 0.1, "tustin", True),
 ])
 def test_sampled_systems_have_the_reported_poles_peaks_and_step(name, sample_time, method, stable):
