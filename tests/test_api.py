@@ -101,6 +101,25 @@ def test_sweep_json_is_the_command_json(args, kwargs):
     assert len(data["rows"]) == data["points"]
 
 
+@pytest.mark.parametrize("free", ["gamma3,gamma4", ["gamma4", "gamma3"], None])
+def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
+    """free=gamma3,gamma4 (or the spec's free) reaches the gamma_3 search with gamma_1, gamma_2
+    only, as the command does; the search itself is tested in test_tune.py."""
+    import cdm_cli.core.tune as core_tune
+
+    calls = []
+
+    def search(plant, gamma12, objective, overshoot, rise):
+        calls.append((float(plant.q), list(gamma12), objective, overshoot, rise))
+        raise InfeasibleDesign("stopped here")
+
+    monkeypatch.setattr(core_tune, "tune_free_gamma3_gamma4", search)
+    spec = {"plant": {"q": 0.7}, "gamma": [2.4, 2.1], "free": ["gamma3", "gamma4"]}
+    with pytest.raises(InfeasibleDesign, match="stopped here"):
+        cdm_cli.tune(spec, objective="ms", overshoot_max_pct=1, rise_time_max_s=9.0, free=free)
+    assert calls == [(0.7, [2.4, 2.1], "ms", 1.0, 9.0)]
+
+
 def test_sweep_reports_its_progress():
     calls = []
     report = cdm_cli.sweep_q(bounds=(0.2, 0.9), points=50, progress=lambda done, total: calls.append((done, total)))
