@@ -174,6 +174,15 @@ def _tf(numerator, denominator, name: str) -> "TransferFunction":
     return control.tf(_polynomial(numerator), _polynomial(denominator), name=name)
 
 
+def _two_mass_plant(plant: "TwoMassPlant"):
+    """Numerators to the motor and the load speed over the common denominator, from the torque:
+    (s^2 + w_a^2) and w_a^2 over Jm s (s^2 + w_r^2), as (9), with w_a and w_r of (10)."""
+    import numpy as np
+
+    wa2, wr2 = float(plant.omega_a) ** 2, float(plant.omega_r) ** 2
+    return np.array([1.0, 0.0, wa2]), np.array([wa2]), plant.Jm * np.array([1.0, 0.0, wr2, 0.0])
+
+
 def _two_mass_systems(plant: "TwoMassPlant", gains: "MipdGains") -> dict[str, "TransferFunction"]:
     """The two-mass loop in the plant's own units, from the physical gains.
 
@@ -185,9 +194,7 @@ def _two_mass_systems(plant: "TwoMassPlant", gains: "MipdGains") -> dict[str, "T
     """
     import numpy as np
 
-    wa2 = plant.Ks / plant.Jl  # (10)
-    wr2 = plant.Ks * (1.0 / plant.Jm + 1.0 / plant.Jl)  # (10)
-    plant_num, plant_den = np.array([1.0, 0.0, wa2]), plant.Jm * np.array([1.0, 0.0, wr2, 0.0])
+    plant_num, load_num, plant_den = _two_mass_plant(plant)
     controller_num = _polynomial([gains.Kd, gains.Kp, gains.Ki])
     controller_den = _polynomial(np.polymul([gains.Td, 1.0], [1.0, 0.0]))  # Td = 0: I-PD and IP
     numerator, denominator = np.polymul(controller_num, plant_num), np.polymul(controller_den, plant_den)
@@ -196,7 +203,7 @@ def _two_mass_systems(plant: "TwoMassPlant", gains: "MipdGains") -> dict[str, "T
         "plant": _tf(plant_num, plant_den, "plant"),
         "controller": _tf(controller_num, controller_den, "controller"),
         "loop": _tf(numerator, denominator, "loop"),
-        "load": _tf([gains.Ki * wa2], closed, "load"),
+        "load": _tf(gains.Ki * load_num, closed, "load"),
         "drive": _tf(gains.Ki * plant_num, closed, "drive"),
         "sensitivity": _tf(denominator, closed, "sensitivity"),
         "complementary": _tf(numerator, closed, "complementary"),
@@ -214,9 +221,9 @@ def _sampled_systems(plant: "TwoMassPlant", sampled: "SampledDesign") -> dict[st
     import numpy as np
 
     T = sampled.sample_time_s
-    wa2, wr2 = plant.Ks / plant.Jl, plant.Ks * (1.0 / plant.Jm + 1.0 / plant.Jl)
-    held = {name: control.sample_system(control.tf(num, plant.Jm * np.array([1.0, 0.0, wr2, 0.0])), T, "zoh")
-            for name, num in (("drive", [1.0, 0.0, wa2]), ("load", [wa2]))}
+    drive_num, load_num, den = _two_mass_plant(plant)
+    held = {name: control.sample_system(control.tf(num, den), T, "zoh")
+            for name, num in (("drive", drive_num), ("load", load_num))}
     n_p, d_p = (np.asarray(p[0][0], float) for p in (held["drive"].num, held["drive"].den))
     n_l = np.asarray(held["load"].num[0][0], float) / held["load"].den[0][0][0] * d_p[0]  # over the same dP
     a = np.asarray(sampled.denominator, float)
