@@ -18,10 +18,10 @@ bad spec or argument `SpecError`, for a request without a design
 
 References
 ----------
-.. [000] C. Ma, Y. Qiao, J. Cao, "Control of Transient Response via Polynomial
+.. [000] Paper 000, "Control of Transient Response via Polynomial
    Method": the two-mass drive (9)-(14), the m-IPD design (15)-(34), the loop
    L (35) and T (36)-(37).
-.. [001] Y.C. Kim, L.H. Keel, S. Manabe, "Controller Design for Time Domain
+.. [001] Paper 001, "Controller Design for Time Domain
    Specifications": the two-parameter configuration and P = Ac Ap + Bc Bp (1),
    the reference response (8) and the Diophantine equation (9).
 """
@@ -141,8 +141,8 @@ def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | L
 
     References
     ----------
-    The design spec's fields follow Ma, Qiao, Cao [000]_, eqs. (9)-(14) for the plant
-    and (7) for the nominal ratios; the loop spec's follow Kim, Keel, Manabe [001]_,
+    The design spec's fields follow Paper 000 [000]_, eqs. (9)-(14) for the plant
+    and (7) for the nominal ratios; the loop spec's follow Paper 001 [001]_,
     eq. (1).
 
     Examples
@@ -312,7 +312,7 @@ class DesignReport:
     spec : DesignSpec
         The validated spec.
     design : TwoMassDesign
-        Gains, ratios, tau and the closed-loop coefficients (Ma, Qiao, Cao [000]_, (15)-(32)).
+        Gains, ratios, tau and the closed-loop coefficients (Paper 000 [000]_, (15)-(32)).
     assessment : Assessment
         Step metrics, margins of (35), target and requirement checks.
     sampled : SampledDesign or None
@@ -391,7 +391,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
 
     References
     ----------
-    Ma, Qiao, Cao [000]_: q, w_a, w_r (10), (12); tau from (32) with the limits
+    Paper 000 [000]_: q, w_a, w_r (10), (12); tau from (32) with the limits
     (30)-(31); a_0 (29); the gains (26) and (15)-(18); the loop (35).
 
     Examples
@@ -546,7 +546,7 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
 
     References
     ----------
-    Ma, Qiao, Cao [000]_, Figs. 8, 11, 12 and 14: tau (30)-(32), the gains (26), the
+    Paper 000 [000]_, Figs. 8, 11, 12 and 14: tau (30)-(32), the gains (26), the
     margins of (35); the bound (34) in its general form q >= 4/(g4 g3^2 g2).
 
     Examples
@@ -667,7 +667,7 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
 
     References
     ----------
-    Ma, Qiao, Cao [000]_: gamma_4 from tau by (28), a_0 from (29), the gains (26) and
+    Paper 000 [000]_: gamma_4 from tau by (28), a_0 from (29), the gains (26) and
     the loop (35); the search answers the paper's open trade-off between damping and
     robustness.
 
@@ -780,7 +780,7 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
 
     References
     ----------
-    Ma, Qiao, Cao [000]_, Fig. 13: the m-IPD controller (15)-(18) held while q varies.
+    Paper 000 [000]_, Fig. 13: the m-IPD controller (15)-(18) held while q varies.
 
     Examples
     --------
@@ -865,7 +865,7 @@ def solve(spec: SpecSource) -> SolveReport:
 
     References
     ----------
-    Kim, Keel, Manabe [001]_: Ac Ap + Bc Bp = P (1), (9), with P written by its ratios
+    Paper 001 [001]_: Ac Ap + Bc Bp = P (1), (9), with P written by its ratios
     and tau (2)-(5); the prefilter Ba = P(0)/Bp(0) of the reference response (8).
 
     Examples
@@ -916,7 +916,7 @@ class LoopReport:
     def to_control(self) -> dict[str, "TransferFunction"]:
         """``plant`` Bp/Ap, ``controller`` Bc/Ac (the feedback part), ``loop`` L = Bc Bp/(Ac Ap),
         ``sensitivity`` Ac Ap/P, ``complementary`` Bc Bp/P and, when Bp(0) != 0, ``reference``
-        Ba Bp/P with Ba = P(0)/Bp(0) (Kim, Keel, Manabe [001]_, (1), (8))."""
+        Ba Bp/P with Ba = P(0)/Bp(0) (Paper 001 [001]_, (1), (8))."""
         num, den = self.spec.plant.polynomials()
         return _loop_systems(num, den, self.spec.controller.Bc, self.spec.controller.Ac)
 
@@ -943,7 +943,7 @@ def loop(spec: SpecSource) -> LoopReport:
 
     References
     ----------
-    Kim, Keel, Manabe [001]_: P = Ac Ap + Bc Bp (1) with its ratios, tau, stability
+    Paper 001 [001]_: P = Ac Ap + Bc Bp (1) with its ratios, tau, stability
     limits and the Lipatov-Sokolov conditions (2)-(7); the reference response Ba Bp/P
     (8).
 
@@ -1015,9 +1015,9 @@ def analyze(coefficients: Sequence[float]) -> AnalysisReport:
 
     References
     ----------
-    Kim, Keel, Manabe [001]_: the ratios and tau (2)-(5) (paper 000, (4)-(5)), the
+    Paper 001 [001]_: the ratios and tau (2)-(5) (paper 000, (4)-(5)), the
     stability limits gamma* and pulsatances beta, the Lipatov-Sokolov Theorems 1-3 and
-    8, Theorem 5 and Corollary 6 on the magnitude of G; Ma, Qiao, Cao [000]_, Appendix
+    8, Theorem 5 and Corollary 6 on the magnitude of G; Paper 000 [000]_, Appendix
     A.
 
     Examples
@@ -1152,7 +1152,7 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
 
     References
     ----------
-    Kim, Keel, Manabe [001]_, section 3.2, Steps 1-4: the ratios, then tau by the time
+    Paper 001 [001]_, section 3.2, Steps 1-4: the ratios, then tau by the time
     scaling of Theorem 4, with the tau = 1 response simulated for the actual order.
 
     Examples
@@ -1226,7 +1226,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
 
     References
     ----------
-    Ma, Qiao, Cao [000]_, Fig. 3 and eq. (7): the nominal assignment responds with
+    Paper 000 [000]_, Fig. 3 and eq. (7): the nominal assignment responds with
     (nearly) no overshoot at every order.
 
     Examples
@@ -1290,7 +1290,7 @@ def gamma1_search(orders: Sequence[int] = range(4, 11), *, others: float = 2.0) 
 
     References
     ----------
-    Ma, Qiao, Cao [000]_, Fig. 2: the exact step response of G = a0/P exceeds its final
+    Paper 000 [000]_, Fig. 2: the exact step response of G = a0/P exceeds its final
     value by at most 1e-6 (relative); gamma_1 bisected to 1e-6.
 
     Examples
@@ -1364,7 +1364,7 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
 
     References
     ----------
-    Ma, Qiao, Cao [000]_, eq. (6) and Fig. 1: S_gamma_i = (dG/G)/(dgamma_i/gamma_i) =
+    Paper 000 [000]_, eq. (6) and Fig. 1: S_gamma_i = (dG/G)/(dgamma_i/gamma_i) =
     sum_(k>i) (k-i) a_k s^k / P(s), from (A.8); |S_gamma_i| tends to n - i.
 
     Examples

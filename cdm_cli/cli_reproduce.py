@@ -79,7 +79,7 @@ def _summary_table(paper: str, entries) -> list:
 )
 @guarded
 def reproduce(
-    paper: Annotated[Paper, typer.Argument(help="paper000 (Ma, Qiao, Cao) or paper001 (Kim, Keel, Manabe).")],
+    paper: Annotated[Paper, typer.Argument(help="paper000 (Control of Transient Response via Polynomial Method) or paper001 (Controller Design for Time Domain Specifications).")],
     folder: Annotated[Path, typer.Option(
         "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist).")],
     debug: DebugOption = False,

@@ -23,8 +23,8 @@ import numpy as np
 
 PAPERS = ("paper000", "paper001")
 TITLES = {
-    "paper000": "Ma, Qiao, Cao: Control of Transient Response via Polynomial Method",
-    "paper001": "Kim, Keel, Manabe: Controller Design for Time Domain Specifications",
+    "paper000": "Control of Transient Response via Polynomial Method",
+    "paper001": "Controller Design for Time Domain Specifications",
 }
 SETTLING_BAND_PCT = 2.0
 DEGENERATE_PHASE_MARGIN_DEG = 1.0
@@ -198,7 +198,7 @@ class Reproduction:
 
 # -- paper 000 ------------------------------------------------------------------------------
 class Paper000:
-    """Ma, Qiao, Cao. Cases as in the text: q of Fig. 9, 0.85 of section 3.3, tau of Fig. 4."""
+    """Paper 000. Cases as in the text: q of Fig. 9, 0.85 of section 3.3, tau of Fig. 4."""
 
     Q_FIG9 = (0.25, 0.4, 0.6, 0.8)
     Q_TEXT = 0.85  # section 3.3: "when q is equal with 0.85 in the figures"
@@ -608,7 +608,7 @@ def _physical_gains(plant, gamma: Sequence[float], tau_normalized: float):
 
 # -- paper 001 ------------------------------------------------------------------------------
 class Paper001:
-    """Kim, Keel, Manabe: the PID example of section 2.4 and the 8th-order example of section 3.2."""
+    """Paper 001: the PID example of section 2.4 and the 8th-order example of section 3.2."""
 
     AP = (0.25, 1.0, 2.0, 1.5, 0.0)  # A_p(s) = 0.25 s^4 + s^3 + 2 s^2 + 1.5 s
     BP = (1.0,)

@@ -535,7 +535,7 @@ def _pairs(m: np.ndarray, c: np.ndarray, gamma) -> list[str]:
 
 def solve_target(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], bc: Sequence[Coefficient],
                  target: Sequence[float], a0: float | None = None) -> SolveResult:
-    """A_c A_p + B_c B_p = lambda * target (CDMTOOL's a2c), lambda unknown unless a0 fixes P(0).
+    """A_c A_p + B_c B_p = lambda * target, lambda unknown unless a0 fixes P(0).
 
     Linear in (x, lambda); with no fixed coefficient and no a0 the scale is free and lambda := 1. Solved
     like the ratio case: time unit fitted to the plant, equilibrated, residuals relative to the terms.
