@@ -239,6 +239,22 @@ def _stability_edge(stable_at, inside: float, outside: float) -> float:
     return inside
 
 
+def _rise_time_near_edge(plant: TwoMassPlant, gamma3: Sequence[float], edge: float, inside: float,
+                         output: str) -> float:
+    """The rise time at the stable side of a stability edge (NaN if none can be had).
+
+    On the edge itself the loop barely decays, so its step response does not settle within
+    the response's horizon and has no metrics; the closest tau toward the stable grid point
+    whose response does settle stands for it (the rise time is continuous in tau there).
+    """
+    for fraction in (0.0, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1):
+        try:
+            return _rise_time(design_mipd_free_gamma4(plant, gamma3, edge + fraction * (inside - edge)), output)
+        except InfeasibleDesign:
+            continue
+    return float("nan")
+
+
 def reachable_rise_times(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, rises: np.ndarray,
                          output: str) -> Reachable:
     """Group the scanned tau into stable runs, refine each run's ends, and take the rise-time range per run."""
@@ -257,7 +273,7 @@ def reachable_rise_times(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.
             for inside, outside in ((first, first - 1), (end - 1, end)):
                 if 0 <= outside < taus.size:  # refine toward the unstable neighbour
                     edge = _stability_edge(stable_at, taus[inside], taus[outside])
-                    values.append(_rise_time(design_mipd_free_gamma4(plant, gamma3, edge), output))
+                    values.append(_rise_time_near_edge(plant, gamma3, edge, taus[inside], output))
             values = np.array(values)
             values = values[np.isfinite(values)]
             intervals.append((float(values.min()) / plant.omega_a, float(values.max()) / plant.omega_a))
