@@ -23,6 +23,7 @@ import os
 import secrets
 import signal
 import stat
+import sys
 from pathlib import Path
 from typing import Iterable, Optional
 
@@ -218,3 +219,52 @@ def write_file(path, data: bytes) -> None:
                         pass
             finally:
                 signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
+MAX_INPUT_BYTES = 1 << 20  # 1 MiB: far beyond any spec or measured sweep
+
+
+def input_name(path) -> str:
+    """How messages name an input: its path, or <stdin> for `-`."""
+    return "<stdin>" if str(path) == "-" else str(path)
+
+
+def read_input(path, what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of an input: a regular file of at most `limit` bytes, or standard input for `-`.
+
+    FIFOs, devices and sockets are refused before they are opened (reading /dev/zero
+    or a FIFO nobody writes would never end). `what` names the input in messages
+    ("spec", "CSV table"). Every refusal is a SpecError (exit 2).
+    """
+    from .errors import SpecError
+
+    source = input_name(path)
+    cap = f"{limit} bytes ({limit / (1 << 20):g} MiB)"
+
+    def capped(stream) -> bytes:
+        raw = stream.read(limit + 1)
+        if len(raw) > limit:  # stdin, or a file that grew while read
+            raise SpecError(f"{source}: larger than {cap}, the most a {what} may be")
+        return raw
+
+    try:
+        if str(path) == "-":
+            return capped(sys.stdin.buffer)
+        try:
+            status = os.stat(path)
+        except FileNotFoundError:
+            raise SpecError(f"{source}: no such file") from None
+        if stat.S_ISDIR(status.st_mode):
+            raise SpecError(f"{source}: is a directory, not a {what} file")
+        if not stat.S_ISREG(status.st_mode):
+            raise SpecError(f"{source}: is not a regular file (a FIFO, device or socket); "
+                            f"give a {what} file, or - for standard input")
+        if status.st_size > limit:
+            raise SpecError(f"{source}: is {status.st_size} bytes; a {what} may be at most {cap}")
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        with os.fdopen(fd, "rb") as stream:
+            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):  # swapped since the stat
+                raise SpecError(f"{source}: is not a regular file")
+            return capped(stream)
+    except OSError as exc:
+        raise SpecError(f"{source}: cannot be read ({_reason(exc)})") from None

@@ -13,9 +13,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import stat
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Optional
@@ -24,8 +21,9 @@ import numpy as np
 
 from .core.identify import MIN_POINTS
 from .errors import SpecError
+from .files import MAX_INPUT_BYTES, input_name, read_input
 
-MAX_BYTES = 1 << 20  # 1 MiB: some 25,000 rows, far beyond any drive's sweep
+MAX_BYTES = MAX_INPUT_BYTES  # 1 MiB: some 25,000 rows, far beyond any drive's sweep
 FREQUENCY = ("frequency_hz", "omega_rad_s")
 MAGNITUDE = ("magnitude_db", "magnitude")
 ACCEPTED = FREQUENCY + MAGNITUDE + ("phase_deg", "real", "imag")
@@ -64,33 +62,6 @@ def parse_columns(text: Optional[str]) -> dict[str, str]:
             raise SpecError(f"--columns: {name!r} is mapped twice")
         mapping[name] = target
     return mapping
-
-
-def _read_bytes(path: Path) -> tuple[bytes, str]:
-    if str(path) == "-":
-        raw = sys.stdin.buffer.read(MAX_BYTES + 1)
-        source = "<stdin>"
-    else:
-        source = str(path)
-        try:
-            info = os.stat(path)
-        except FileNotFoundError:
-            raise SpecError(f"{source}: no such file") from None
-        except OSError as exc:
-            raise SpecError(f"{source}: cannot be read ({exc.strerror})") from None
-        if not stat.S_ISREG(info.st_mode):
-            kind = "a directory" if stat.S_ISDIR(info.st_mode) else "not a regular file"
-            raise SpecError(f"{source}: is {kind}; give a CSV file (or - for stdin)")
-        if info.st_size > MAX_BYTES:
-            raise SpecError(f"{source}: {info.st_size} bytes is over the size cap of {MAX_BYTES} bytes (1 MiB)")
-        try:
-            with open(path, "rb") as stream:
-                raw = stream.read(MAX_BYTES + 1)
-        except OSError as exc:
-            raise SpecError(f"{source}: cannot be read ({exc.strerror})") from None
-    if len(raw) > MAX_BYTES:  # stdin, or a file that grew while read
-        raise SpecError(f"{source}: over the size cap of {MAX_BYTES} bytes (1 MiB)")
-    return raw, source
 
 
 def _text(raw: bytes, source: str) -> str:
@@ -152,7 +123,8 @@ def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]
 
 def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> FrequencyResponse:
     """Read and check a measured response; every bad value is a SpecError with its line and column."""
-    raw, source = _read_bytes(path)
+    source = input_name(path)
+    raw = read_input(path, "CSV table", MAX_BYTES)
     lines = _text(raw, source).splitlines()
     numbered = [(i, text) for i, text in enumerate(lines, start=1) if text.strip() and not text.lstrip().startswith("#")]
     if not numbered:

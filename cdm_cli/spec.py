@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import difflib
 import math
-import os
 import re
-import stat
-import sys
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, get_args
 
@@ -40,6 +37,7 @@ from .core.assessment import Requirements, Target
 from .core.families import DEFAULT_GAMMA, RATIO_COUNT
 from .core.twomass import TwoMassPlant
 from .errors import SpecError
+from .files import MAX_INPUT_BYTES, input_name, read_input
 
 
 
@@ -47,7 +45,7 @@ from .errors import SpecError
 # Limits on what a spec may make the loader do. A real spec has a few dozen values,
 # four levels of nesting and a few kilobytes; these leave a wide margin and still stop
 # an alias bomb (a 478-byte file expands to 10^9 values) or a 50 MB file at once.
-MAX_SPEC_BYTES = 1 << 20  # 1 MiB
+MAX_SPEC_BYTES = MAX_INPUT_BYTES
 MAX_VALUES = 10_000  # nodes composed, and values built with every alias expanded
 MAX_DEPTH = 32  # levels of nested mappings and lists
 MAX_INT_DIGITS = 400  # digits of an integer; any integer must also fit in a double
@@ -249,52 +247,16 @@ def _dotted(path: tuple) -> str:
     return text
 
 
-def source_name(path: Path) -> str:
-    """How messages name a spec: its path, or <stdin> for `-`."""
-    return "<stdin>" if str(path) == "-" else str(path)
-
-
-def _read_capped(stream, source: str) -> bytes:
-    raw = stream.read(MAX_SPEC_BYTES + 1)
-    if len(raw) > MAX_SPEC_BYTES:
-        raise SpecError(f"{source}: larger than {MAX_SPEC_BYTES} bytes (1 MiB), the most a spec may be")
-    return raw
+source_name = input_name  # how messages name a spec: its path, or <stdin> for `-`
 
 
 def read_text(path: Path) -> str:
-    """The spec's text: a regular file of at most 1 MiB, or standard input for `-`.
+    """The spec's text: a regular file of at most 1 MiB, or standard input for `-` (files.read_input).
 
-    FIFOs, devices and sockets are refused before they are opened (reading /dev/zero
-    or a FIFO nobody writes would never end); binary or non-UTF-8 content is refused.
+    Binary or non-UTF-8 content is refused.
     """
     source = source_name(path)
-    if str(path) == "-":
-        try:
-            raw = _read_capped(sys.stdin.buffer, source)
-        except OSError as exc:
-            raise SpecError(f"{source}: cannot be read ({exc.strerror})") from None
-    else:
-        try:
-            status = os.stat(path)
-        except FileNotFoundError:
-            raise SpecError(f"{path}: no such file") from None
-        except OSError as exc:
-            raise SpecError(f"{path}: cannot be read ({exc.strerror})") from None
-        if stat.S_ISDIR(status.st_mode):
-            raise SpecError(f"{path}: is a directory, not a spec file")
-        if not stat.S_ISREG(status.st_mode):
-            raise SpecError(f"{path}: is not a regular file (a FIFO, device or socket); "
-                            "give a spec file, or - for standard input")
-        if status.st_size > MAX_SPEC_BYTES:
-            raise SpecError(f"{path}: is {status.st_size} bytes; a spec may be at most {MAX_SPEC_BYTES} bytes (1 MiB)")
-        try:
-            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
-            with os.fdopen(fd, "rb") as stream:
-                if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):  # swapped since the stat
-                    raise SpecError(f"{path}: is not a regular file")
-                raw = _read_capped(stream, source)
-        except OSError as exc:
-            raise SpecError(f"{path}: cannot be read ({exc.strerror})") from None
+    raw = read_input(path, "spec", MAX_SPEC_BYTES)
     if b"\x00" in raw:
         raise SpecError(f"{source}: is a binary file, not a YAML spec")
     try:

@@ -304,7 +304,7 @@ def test_file_over_the_size_cap_and_special_files_are_refused(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     result = runner.invoke(app, ["identify", str(big), "-o", str(out / "spec.yaml")])
-    _assert_refused(result, big, ["over the size cap of 1048576 bytes (1 MiB)"], out)
+    _assert_refused(result, big, ["a CSV table may be at most 1048576 bytes (1 MiB)"], out)
     for path, fragment in ((Path("/dev/null"), "not a regular file"), (tmp_path / "none.csv", "no such file")):
         result = runner.invoke(app, ["identify", str(path), "-o", str(out / "spec.yaml")])
         _assert_refused(result, path, [fragment], out)
@@ -317,7 +317,7 @@ def test_stdin_is_read_and_capped(tmp_path):
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout)["source"] == "<stdin>"
     result = runner.invoke(app, ["identify", "-"], input="x" * (MAX_BYTES + 1))
-    assert result.exit_code == 2 and "<stdin>: over the size cap" in result.stderr
+    assert result.exit_code == 2 and "<stdin>: larger than 1048576 bytes (1 MiB)" in result.stderr
 
 
 # -- the command -------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cdm_cli import files
 from cdm_cli import spec as loader
 from cdm_cli.errors import SpecError
 from cdm_cli.spec import MAX_DEPTH, MAX_SPEC_BYTES, MAX_VALUES, load_design_spec, parse_yaml, read_text
@@ -187,7 +188,7 @@ def test_a_file_that_reports_size_zero_is_still_capped(monkeypatch, tmp_path):
         def __init__(self, status):
             self.st_mode, self.st_size = status.st_mode, 0
 
-    monkeypatch.setattr(loader.os, "stat", lambda p, *a, **k: Zero(real_stat(p, *a, **k)))
+    monkeypatch.setattr(files.os, "stat", lambda p, *a, **k: Zero(real_stat(p, *a, **k)))
     with pytest.raises(SpecError, match="larger than 1048576 bytes"):
         read_text(path)
 
