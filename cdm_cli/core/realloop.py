@@ -199,17 +199,34 @@ def _bisect(f, lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarr
     return 0.5 * (lo + hi)
 
 
-def _peak(values_of, w: np.ndarray) -> tuple[float, float]:
-    from scipy.optimize import minimize_scalar
+def golden_maximum(f, lo: float, hi: float, iterations: int = 80) -> tuple[float, float]:
+    """(max f, argmax) of a unimodal f on [lo, hi] by golden-section search (scipy.optimize
+    would cost a second of import)."""
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(iterations):
+        if b - a <= 1e-13 * max(abs(b), 1e-300):
+            break
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - ratio * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + ratio * (b - a)
+            fd = f(d)
+    return (fc, c) if fc >= fd else (fd, d)
 
+
+def _peak(values_of, w: np.ndarray) -> tuple[float, float]:
     values = values_of(w)
     k = int(np.argmax(values))
     if k == 0 or k == w.size - 1:
         return float(values[k]), float(w[k])
-    result = minimize_scalar(lambda x: -values_of(np.array([x]))[0], bounds=(w[k - 1], w[k + 1]),
-                             method="bounded", options={"xatol": 1e-12 * w[k]})
-    best = max(float(-result.fun), float(values[k]))
-    return best, float(result.x) if best > values[k] else float(w[k])
+    best, where = golden_maximum(lambda x: float(values_of(np.array([x]))[0]), w[k - 1], w[k + 1])
+    return (best, where) if best > values[k] else (float(values[k]), float(w[k]))
 
 
 def _closed_loop_unstable_roots(loop: _Loop, w: np.ndarray) -> int:

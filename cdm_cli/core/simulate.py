@@ -120,6 +120,29 @@ def _model(plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: boo
     return A, Bz, By, (cv, dv_r, dv_y)
 
 
+def expm(M: np.ndarray) -> np.ndarray:
+    """e^M by scaling and squaring with the diagonal [8/8] Pade approximant, numpy only
+    (scipy.linalg costs a third of a second to import). With ||M/2^j||_1 <= 1/2 the
+    Pade error is below 1e-18 relative, far under rounding; the tests compare with scipy."""
+    norm = float(np.max(np.sum(np.abs(M), axis=0))) if M.size else 0.0
+    j = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    A = M / 2.0**j
+    q = 8
+    c = 1.0
+    N = np.eye(M.shape[0])
+    D = np.eye(M.shape[0])
+    power = np.eye(M.shape[0])
+    for k in range(1, q + 1):
+        c = c * (q - k + 1) / (k * (2 * q - k + 1))
+        power = power @ A
+        N = N + c * power
+        D = D + (-1) ** k * c * power
+    E = np.linalg.solve(D, N)
+    for _ in range(j):
+        E = E @ E
+    return E
+
+
 def _discretize(A, Bz, By, h: float, feedback: bool):
     """One matrix [Phi, Gamma_zoh, G0 - G1, G1] with x+ = Phi x + Gz v + G0 y_k + G1 (y_k+1 - y_k).
 
@@ -127,8 +150,6 @@ def _discretize(A, Bz, By, h: float, feedback: bool):
     int_0^h e^{As} (h - s) ds B; the first-order-hold terms are G0 = the second, G1 = the third / h.
     With feedback (no delay) y = w_m is inside A and the y columns vanish.
     """
-    from scipy.linalg import expm
-
     n = A.shape[0]
     if feedback:
         A = A.copy()
@@ -143,6 +164,14 @@ def _discretize(A, Bz, By, h: float, feedback: bool):
     phi, g0, g1 = E[:n, :n], E[:n, n:n + m], E[:n, n + m:] / h
     gz, g0y, g1y = g0[:, :3], g0[:, 3], g1[:, 3]
     return np.column_stack((phi, gz, g0y - g1y, g1y))
+
+
+def _torque_row(cv: np.ndarray, matrix: np.ndarray, n: int, dv_r: float, dv_y: float) -> np.ndarray:
+    """v_(k+1) = c_v x_(k+1) + d_r r + d_y y_(k+1) as a row acting on (x_k, r, T_L, T_sat, y_k, y_(k+1))."""
+    row = cv @ matrix
+    row[n] += dv_r
+    row[n + 4] += dv_y
+    return row
 
 
 def default_step(plant: DrivePlant) -> float:
@@ -182,40 +211,42 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
         modes[key] = _discretize(A, Bz, By, h, feedback)
     cv, dv_r, dv_y = row
     n = A.shape[0]
-    i_int = 3 + (plant.torque_lag_s > 0)
+    # One product per step: rows 0..n-1 give x_(k+1); row n the unsaturated torque v_(k+1)
+    # = c_v x_(k+1) + d_r r + d_y y_(k+1), from buf = (x_k, r, T_L, T_sat, y_k, y_(k+1)).
+    if feedback:
+        cv = cv.copy()
+        cv[0] += dv_y  # y = w_m inside the loop
+    for key, matrix in modes.items():
+        modes[key] = np.vstack((matrix, _torque_row(cv, matrix, n, dv_r, 0.0 if feedback else dv_y)))
 
     load_index = int(round(scenario.load_at_s / h))
     r = scenario.reference
-    x = np.zeros(n)
-    wm = np.zeros(steps + 1)
     state = np.zeros((steps + 1, n))
     torque = np.zeros(steps + 1)
     sat = np.zeros(steps + 1, bool)
-    zoh = np.array([r, 0.0, 0.0])
+    buf = np.zeros(n + 5)
+    buf[n] = r
+    wm = state[:, 0]
     linear = modes[(0, False)]
+    v = dv_r * r
     for k in range(steps + 1):
-        state[k] = x
-        wm[k] = x[0]
-        y = x[0] if feedback else (wm[k - N] if k >= N else 0.0)
-        v = float(cv @ x) + dv_r * r + dv_y * y
-        key = (0, False)
+        y = 0.0 if feedback or k < N else wm[k - N]
         if limit is not None and abs(v) > limit:
             side = 1 if v > 0 else -1
-            winding = scenario.anti_windup and (r - y) * side > 0
-            key = (side, winding)
+            matrix = modes[(side, scenario.anti_windup and (r - y) * side > 0)]
             torque[k], sat[k] = side * limit, True
         else:
+            matrix = linear
             torque[k] = v
         if k == steps:
             break
-        zoh[1] = scenario.load_torque if k >= load_index else 0.0
-        zoh[2] = torque[k]
-        if feedback:
-            y_next = 0.0
-        else:
-            y_next = wm[k + 1 - N] if k + 1 >= N else 0.0
-        matrix = linear if key == (0, False) else modes[key]
-        x = matrix @ np.concatenate((x, zoh, (y, y_next)))
+        buf[n + 1] = scenario.load_torque if k >= load_index else 0.0
+        buf[n + 2] = torque[k]
+        buf[n + 3] = y
+        buf[n + 4] = 0.0 if feedback or k + 1 < N else wm[k + 1 - N]
+        result = matrix @ buf
+        buf[:n] = state[k + 1] = result[:n]
+        v = result[n]
     t = np.arange(steps + 1) * h
     shaft = plant.Ks * state[:, 2] + plant.cs * (state[:, 0] - state[:, 1])
     load = np.where(np.arange(steps + 1) >= load_index, scenario.load_torque, 0.0)

@@ -1,0 +1,223 @@
+"""Responses of the loop as built: reference steps, load-torque steps, and their metrics.
+
+Without a measurement delay the loop is rational (core.realloop.closed_loop) and
+every response is the exact one of core.response; crossings and peaks are
+refined on it. With a delay the responses come from core.simulate (fixed step,
+first-order hold of the delayed measurement, error O(h^2)); crossings are then
+interpolated linearly between samples and a peak by the parabola through the
+three samples around it.
+
+Load-torque metrics, for the speed deviation d(t) after a step of the load torque:
+  peak_deviation    max |d|, rad/s (a positive load torque slows the drive: d < 0 there);
+  peak_time_s       when |d| is largest, from the load step;
+  recovery_time_s   from the load step to the last instant with |d| = 2 % of the peak;
+  iae               integral of |d| dt, rad (trapezoids on the samples).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from .drive import DrivePlant
+from .margins import Margins
+from .realloop import SpeedController, actual_margins, closed_loop, golden_maximum
+from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
+from .simulate import Scenario, Trace, default_step, simulate
+
+RECOVERY_BAND = 0.02
+_EXACT_SAMPLES = 20_001
+
+
+@dataclass(frozen=True)
+class DisturbanceMetrics:
+    peak_deviation: float
+    peak_time_s: float
+    recovery_time_s: float
+    iae: float
+
+
+@dataclass(frozen=True)
+class ActualAssessment:
+    """The designed controller on the plant as built."""
+
+    plant: DrivePlant
+    margins: Margins
+    load: Optional[StepMetrics]
+    drive: Optional[StepMetrics]
+    method: str  # "exact" or "fixed step"
+    step_s: Optional[float]  # the simulation step, with a delay
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """First instant at which y reaches level (linear interpolation); NaN if never."""
+    above = np.nonzero(y >= level)[0]
+    if above.size == 0:
+        return math.nan
+    k = int(above[0])
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1]))
+
+
+def _last_exit(t: np.ndarray, outside: np.ndarray, excess: np.ndarray) -> float:
+    """The last instant at which the signal leaves its band; excess = |signal| - band."""
+    if not outside.any():
+        return 0.0
+    k = int(np.nonzero(outside)[0][-1])
+    if k == t.size - 1:
+        return math.inf  # still outside at the end of the trace
+    return float(t[k] + excess[k] / (excess[k] - excess[k + 1]) * (t[k + 1] - t[k]))
+
+
+def _parabola_peak(t: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
+    if k == 0 or k == y.size - 1:
+        return float(y[k]), float(t[k])
+    y0, y1, y2 = y[k - 1], y[k], y[k + 1]
+    curvature = y0 - 2 * y1 + y2
+    if curvature == 0:
+        return float(y1), float(t[k])
+    offset = 0.5 * (y0 - y2) / curvature
+    return float(y1 - 0.25 * (y0 - y2) * offset), float(t[k] + offset * (t[k + 1] - t[k]))
+
+
+def sampled_step_metrics(t: np.ndarray, y: np.ndarray, final: float) -> StepMetrics:
+    """Rise time 10-90 %, 2 % settling time and overshoot of samples y(t) of a step response."""
+    rise = _crossing(t, y / final, 0.9) - _crossing(t, y / final, 0.1)
+    error = np.abs(y / final - 1.0)
+    settling = _last_exit(t, error > SETTLING_BAND, error - SETTLING_BAND)
+    k = int(np.argmax(y / final))
+    peak, when = _parabola_peak(t, y / final, k)
+    excess = peak - 1.0 if peak - 1.0 > 1e-7 else 0.0
+    return StepMetrics(rise_time_s=rise, settling_time_s=settling, overshoot_pct=100 * excess,
+                       peak=peak * final, peak_time_s=when if excess > 0 else None, final_value=final)
+
+
+def sampled_disturbance_metrics(t: np.ndarray, d: np.ndarray,
+                                refine: Optional[Callable[[float, float], tuple[float, float]]] = None) -> DisturbanceMetrics:
+    """Metrics of the deviation samples d(t), t from the load step (module docstring)."""
+    magnitude = np.abs(d)
+    k = int(np.argmax(magnitude))
+    peak, when = _parabola_peak(t, magnitude, k) if refine is None else refine(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)])
+    band = RECOVERY_BAND * peak
+    recovery = _last_exit(t, magnitude > band, magnitude - band)
+    return DisturbanceMetrics(peak_deviation=peak, peak_time_s=when, recovery_time_s=recovery,
+                              iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)))
+
+
+def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> Callable:
+    """The exact step response of a strictly proper num/den with num(0) = 0, as a callable.
+
+    core.response.StepResponse scales its conditioning test by the final value, which is 0
+    here, and so always takes its slower matrix-exponential path. Partial fractions,
+    y(t) = sum_i w_i e^{p_i t} with w_i = num(p_i)/(den'(p_i) p_i), are used instead while
+    their terms cancel by less than 1e6 on the grid t; otherwise StepResponse is used.
+    """
+    poles = np.roots(den)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weights = np.polyval(num, poles) / (np.polyval(np.polyder(den), poles) * poles)
+
+    def modal(s):
+        s = np.asarray(s, dtype=float)
+        return (np.exp(np.multiply.outer(s, poles)) @ weights).real
+
+    if np.all(np.isfinite(weights)) and np.all(poles != 0):
+        values = modal(t)
+        if np.sum(np.abs(weights)) < 1e6 * max(float(np.max(np.abs(values))), 1e-300):
+            return modal
+    return StepResponse(num, den)
+
+
+def _exact_disturbance(num: np.ndarray, den: np.ndarray, amplitude: float, horizon: float) -> DisturbanceMetrics:
+    t = np.linspace(0.0, horizon, _EXACT_SAMPLES)
+    response = _zero_final_step(num, den, t)
+    d = amplitude * response(t)
+
+    def refine(lo: float, hi: float) -> tuple[float, float]:
+        return golden_maximum(lambda s: abs(amplitude * float(response(s))), lo, hi)
+
+    metrics = sampled_disturbance_metrics(t, d, refine)
+    if math.isfinite(metrics.recovery_time_s) and metrics.recovery_time_s > 0:
+        # Polish the last exit from the band on the exact response.
+        band = RECOVERY_BAND * metrics.peak_deviation
+        k = int(np.searchsorted(t, metrics.recovery_time_s))
+        lo, hi = t[max(k - 1, 0)], t[min(k, t.size - 1)]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if abs(amplitude * float(response(mid))) > band:
+                lo = mid
+            else:
+                hi = mid
+        metrics = DisturbanceMetrics(metrics.peak_deviation, metrics.peak_time_s, 0.5 * (lo + hi), metrics.iae)
+    return metrics
+
+
+def _settled(t: np.ndarray, signal: np.ndarray, reference: float, scale: float) -> bool:
+    """True when the last quarter of the samples stays within 0.5 % of scale around reference."""
+    tail = signal[t >= 0.75 * t[-1]]
+    return bool(np.all(np.abs(tail - reference) <= 0.005 * scale))
+
+
+def response_horizon(plant: DrivePlant, controller: SpeedController) -> float:
+    """From the delay-free loop's own poles: the exact step response's horizon (core.response)."""
+    loop = closed_loop(DrivePlant(plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl, plant.torque_lag_s), controller)
+    response = StepResponse(loop.reference["load"], loop.characteristic)
+    return response.horizon() if response.stable else 10.0 * response.time_scale()
+
+
+def simulate_until_settled(plant: DrivePlant, controller: SpeedController, scenario: Scenario,
+                           signal: Callable[[Trace], tuple[np.ndarray, float, float]],
+                           step: Optional[float] = None, start: Optional[float] = None) -> Trace:
+    """Simulate, doubling the horizon (up to 64 times) until the signal has settled."""
+    horizon = start if start is not None else response_horizon(plant, controller)
+    for _ in range(7):
+        trace = simulate(plant, controller, scenario, horizon, step)
+        values, reference, scale = signal(trace)
+        if _settled(trace.t, values, reference, scale):
+            break
+        horizon *= 2.0
+    return trace
+
+
+def reference_responses(plant: DrivePlant, controller: SpeedController,
+                        step: Optional[float] = None) -> tuple[dict, str, Optional[float]]:
+    """{load, drive}: StepMetrics of a unit reference step (None when unstable), the method, the step."""
+    if plant.delay_s == 0:
+        loop = closed_loop(plant, controller)
+        return ({k: step_metrics(loop.reference[k], loop.characteristic) for k in ("load", "drive")},
+                "exact", None)
+    trace = simulate_until_settled(plant, controller, Scenario(reference=1.0),
+                                   lambda tr: (np.column_stack((tr.load_speed, tr.motor_speed)), 1.0, 1.0), step)
+    return ({"load": sampled_step_metrics(trace.t, trace.load_speed, 1.0),
+             "drive": sampled_step_metrics(trace.t, trace.motor_speed, 1.0)}, "fixed step", trace.step_s)
+
+
+def disturbance_responses(plant: DrivePlant, controller: SpeedController, load_torque: float,
+                          step: Optional[float] = None) -> dict:
+    """{load, drive}: DisturbanceMetrics after a step load_torque on the load at t = 0, r = 0."""
+    loop = closed_loop(DrivePlant(plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl, plant.torque_lag_s), controller)
+    if plant.delay_s == 0:
+        reference = StepResponse(loop.reference["load"], loop.characteristic)
+        horizon = reference.horizon()
+        return {k: _exact_disturbance(loop.load_torque[k], loop.characteristic, load_torque, horizon)
+                for k in ("load", "drive")}
+
+    def signal(tr: Trace):
+        both = np.column_stack((tr.load_speed, tr.motor_speed))
+        return both, 0.0, max(float(np.max(np.abs(both))), 1e-300)
+
+    trace = simulate_until_settled(plant, controller, Scenario(reference=0.0, load_torque=load_torque), signal, step)
+    return {"load": sampled_disturbance_metrics(trace.t, trace.load_speed),
+            "drive": sampled_disturbance_metrics(trace.t, trace.motor_speed)}
+
+
+def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional[float] = None) -> ActualAssessment:
+    """Margins (delay exact) and reference-step metrics of the controller on the plant as built."""
+    margins = actual_margins(plant, controller)
+    if not margins.stable:
+        return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
+    metrics, method, h = reference_responses(plant, controller, step)
+    return ActualAssessment(plant, margins, metrics["load"], metrics["drive"], method, h)
