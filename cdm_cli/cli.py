@@ -86,6 +86,9 @@ def design(
         def tables(d):
             return design_tables(d) + sampled_tables(d["discrete"])
 
+    from .cli_simulate import add_drive_report
+
+    tables = add_drive_report(loaded, result, data, tables)
     emit(data, format, output, tables)
     if plot is not None:
         from .plots import design_figure
@@ -360,4 +363,4 @@ def init(
     sys.stderr.write(f"wrote {file}; run `cdm design {file}`\n")
 
 
-from . import cli_loop, cli_poly  # noqa: E402,F401  (register their commands on the app)
+from . import cli_loop, cli_poly, cli_simulate  # noqa: E402,F401  (register their commands on the app)

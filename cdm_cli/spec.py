@@ -139,7 +139,8 @@ class _Strict(BaseModel):
 
 
 class PlantSpec(_Strict):
-    """Either the physical drive (Jm, Jl, Ks) or the normalized model (13) (q alone)."""
+    """The physical drive (Jm, Jl, Ks), the measured one (Jm or J with omega_a, omega_r or
+    f_a_hz, f_r_hz), or the normalized model (13) (q alone); cs and bl with any of them."""
 
     Jm: Optional[Positive] = Field(None, description="motor (drive-side) inertia, kg m^2")
     Jl: Optional[Positive] = Field(None, description="load inertia, kg m^2")
@@ -147,24 +148,71 @@ class PlantSpec(_Strict):
     q: Optional[Annotated[float, Field(gt=0, lt=1), BeforeValidator(_finite_number)]] = Field(
         None, description="inertia ratio Jm/(Jm+Jl) of the normalized model (13), with w_a = 1"
     )
+    J: Optional[Positive] = Field(None, description="measured form: total inertia Jm + Jl, kg m^2 (instead of Jm)")
+    omega_a: Optional[Positive] = Field(None, description="measured form: anti-resonance, rad/s")
+    omega_r: Optional[Positive] = Field(None, description="measured form: resonance, rad/s")
+    f_a_hz: Optional[Positive] = Field(None, description="measured form: anti-resonance, Hz (instead of omega_a)")
+    f_r_hz: Optional[Positive] = Field(None, description="measured form: resonance, Hz (instead of omega_r)")
+    cs: NonNegative = Field(0.0, description="shaft damping, N m s/rad (the design ignores it; `actual` does not)")
+    bl: NonNegative = Field(0.0, description="load viscous friction, N m s/rad")
 
     @model_validator(mode="after")
     def _one_form(self) -> "PlantSpec":
-        physical = {"Jm": self.Jm, "Jl": self.Jl, "Ks": self.Ks}
-        given = [k for k, v in physical.items() if v is not None]
-        if self.q is not None and given:
-            raise ValueError(f"give either q alone (normalized) or Jm, Jl and Ks (physical), not both: found q and {', '.join(given)}")
+        given = [k for k in ("q", "Jm", "Jl", "Ks", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")
+                 if getattr(self, k) is not None]
+        measured = [k for k in ("J", "omega_a", "omega_r", "f_a_hz", "f_r_hz") if k in given]
+        if self.q is not None and len(given) > 1:
+            raise ValueError(f"give q alone (normalized), not with {', '.join(k for k in given if k != 'q')}")
+        if measured:
+            physical = [k for k in ("Jl", "Ks") if k in given]
+            if physical:
+                raise ValueError(f"the measured form (Jm or J with omega_a, omega_r) derives Jl and Ks; "
+                                 f"found {', '.join(physical)} beside {', '.join(measured)}: give one form")
+            if (self.Jm is None) == (self.J is None):
+                raise ValueError("the measured form needs exactly one of Jm and J = Jm + Jl")
+            rad = (self.omega_a is not None, self.omega_r is not None)
+            hz = (self.f_a_hz is not None, self.f_r_hz is not None)
+            if not ((all(rad) and not any(hz)) or (all(hz) and not any(rad))):
+                raise ValueError("the measured form needs omega_a and omega_r (rad/s) or f_a_hz and f_r_hz (Hz), "
+                                 "both of one pair and nothing of the other")
+            wa, wr = self.resonances
+            if not wa < wr:
+                raise ValueError(f"the anti-resonance {wa:.6g} rad/s must lie below the resonance {wr:.6g} rad/s")
+            return self
         if self.q is None and len(given) < 3:
-            missing = [k for k, v in physical.items() if v is None]
+            missing = [k for k in ("Jm", "Jl", "Ks") if getattr(self, k) is None]
             raise ValueError(
-                f"missing {', '.join(missing)}: the physical form needs Jm, Jl and Ks; the normalized form needs q"
+                f"missing {', '.join(missing)}: the physical form needs Jm, Jl and Ks; the measured form Jm "
+                "(or J) with omega_a and omega_r; the normalized form q"
             )
         return self
+
+    @property
+    def form(self) -> str:
+        if self.q is not None:
+            return "normalized"
+        return "measured" if self.Jl is None else "physical"
+
+    @property
+    def resonances(self) -> tuple[float, float]:
+        """(omega_a, omega_r) in rad/s of the measured form."""
+        if self.omega_a is not None:
+            return self.omega_a, self.omega_r
+        return 2 * math.pi * self.f_a_hz, 2 * math.pi * self.f_r_hz
+
+    def physical(self) -> dict[str, float]:
+        """Jm, Jl, Ks of the drive (derived from the resonances in the measured form)."""
+        if self.form == "measured":
+            from .core.drive import DrivePlant
+
+            drive = DrivePlant.from_resonances(*self.resonances, Jm=self.Jm, J=self.J)
+            return {"Jm": drive.Jm, "Jl": drive.Jl, "Ks": drive.Ks}
+        return {"Jm": self.Jm, "Jl": self.Jl, "Ks": self.Ks}
 
     def to_plant(self) -> TwoMassPlant:
         if self.q is not None:
             return TwoMassPlant.from_q(self.q)
-        return TwoMassPlant(Jm=self.Jm, Jl=self.Jl, Ks=self.Ks)
+        return TwoMassPlant(**self.physical())
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -182,7 +230,7 @@ class PlantSpec(_Strict):
             if not all(0.0 < v < 1.0 for v in (values.min(), values.max())):
                 raise SpecError("--param q: the values must lie in (0, 1)")
             return TwoMassPlant.from_q(values)
-        held = {name: getattr(self, name) for name in self.fields}
+        held = self.physical()
         held[parameter] = values
         return TwoMassPlant(**held)
 
@@ -201,6 +249,26 @@ class RequirementsSpec(_Strict):
     gain_margin_min: Optional[Positive] = Field(None, description="smallest upper gain margin (a factor, not dB)")
     ms_max: Optional[Positive] = Field(None, description="largest max|S(jw)|")
     mt_max: Optional[Positive] = Field(None, description="largest max|T(jw)|")
+
+
+class ActuatorSpec(_Strict):
+    torque_lag_s: NonNegative = Field(0.0, description="torque loop as 1/(T s + 1), s")
+    torque_max: Optional[Positive] = Field(None, description="motor torque limit for `cdm simulate`, N m")
+
+
+class SensorSpec(_Strict):
+    delay_s: NonNegative = Field(0.0, description="speed measurement delay, s (exact in the margins)")
+
+
+class DisturbanceSpec(_Strict):
+    load_torque: Number = Field(1.0, description="step of the load torque for the disturbance figures, N m")
+
+    @field_validator("load_torque")
+    @classmethod
+    def _nonzero(cls, value: float) -> float:
+        if value == 0:
+            raise ValueError("a load-torque step of 0 shows nothing; give a non-zero value")
+        return value
 
 
 class DesignSpec(_Strict):
@@ -223,6 +291,17 @@ class DesignSpec(_Strict):
     )
     target: Optional[TargetSpec] = None
     requirements: RequirementsSpec = Field(default_factory=RequirementsSpec)
+    actuator: ActuatorSpec = Field(default_factory=ActuatorSpec)
+    sensor: SensorSpec = Field(default_factory=SensorSpec)
+    disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
+
+    def to_drive(self):
+        """The drive as built (core.drive.DrivePlant): the design's plant with cs, bl, lag and delay."""
+        from .core.drive import DrivePlant
+
+        plant = self.plant.to_plant()
+        return DrivePlant(Jm=float(plant.Jm), Jl=float(plant.Jl), Ks=float(plant.Ks), cs=self.plant.cs,
+                          bl=self.plant.bl, torque_lag_s=self.actuator.torque_lag_s, delay_s=self.sensor.delay_s)
 
     @field_validator("free")
     @classmethod

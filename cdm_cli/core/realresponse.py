@@ -221,3 +221,65 @@ def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional
         return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
     metrics, method, h = reference_responses(plant, controller, step)
     return ActualAssessment(plant, margins, metrics["load"], metrics["drive"], method, h)
+
+
+# -- one simulated run: `cdm simulate` --------------------------------------------------------
+@dataclass(frozen=True)
+class RunMetrics:
+    """Figures of one simulated run.
+
+    load, drive: step metrics of the reference step, on the samples before the load step;
+    oscillation: how often each speed crosses the reference before its 2 % settling time;
+    disturbance: DisturbanceMetrics of the deviation w - r after the load step (None without one).
+    """
+
+    load: Optional[StepMetrics]
+    drive: Optional[StepMetrics]
+    motor_torque_peak: float
+    saturated: bool
+    oscillation: dict
+    disturbance: Optional[dict]
+
+
+@dataclass(frozen=True)
+class Run:
+    plant: DrivePlant
+    scenario: Scenario
+    trace: Trace
+    metrics: RunMetrics
+
+
+def reference_crossings(t: np.ndarray, y: np.ndarray, reference: float, until: float) -> int:
+    """Sign changes of y - reference on the samples with t <= until (the settling time)."""
+    error = np.sign(y[t <= until] - reference)
+    error = error[error != 0]
+    return int(np.count_nonzero(np.diff(error)))
+
+
+def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
+    with_load = scenario.load_torque != 0
+    before = trace.t < trace.load_at_s if with_load and trace.load_at_s > 0 else np.ones(trace.t.size, bool)
+    steps, crossings = {}, {}
+    for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed)):
+        if scenario.reference != 0 and before.sum() > 2:
+            m = sampled_step_metrics(trace.t[before], speed[before], scenario.reference)
+            steps[key] = m
+            until = m.settling_time_s if math.isfinite(m.settling_time_s) else trace.t[before][-1]
+            crossings[f"{key}_crossings"] = reference_crossings(trace.t[before], speed[before], scenario.reference, until)
+        else:
+            steps[key], crossings[f"{key}_crossings"] = None, None
+    disturbance = None
+    if with_load:
+        after = trace.t >= trace.load_at_s
+        t = trace.t[after] - trace.load_at_s
+        disturbance = {key: sampled_disturbance_metrics(t, speed[after] - scenario.reference)
+                       for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed))}
+    return RunMetrics(load=steps["load"], drive=steps["drive"],
+                      motor_torque_peak=float(np.max(np.abs(trace.motor_torque))),
+                      saturated=bool(trace.saturated.any()), oscillation=crossings, disturbance=disturbance)
+
+
+def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration: float,
+                 step: Optional[float] = None) -> Run:
+    trace = simulate(plant, controller, scenario, duration, step)
+    return Run(plant, scenario, trace, run_metrics(trace, scenario))

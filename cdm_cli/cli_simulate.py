@@ -1,0 +1,184 @@
+"""`cdm simulate`, and the drive-as-built sections that `cdm design` adds to its report."""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Callable, Optional
+
+import typer
+
+from .cli_common import (
+    EXIT_CODES_HELP,
+    METRICS_HELP,
+    DebugOption,
+    Format,
+    FormatOption,
+    OutputOption,
+    app,
+    check_picture,
+    guarded,
+    picture_option,
+    render_table,
+    write_output,
+)
+
+MAX_SAMPLES = 5_000_000
+
+
+def add_drive_report(loaded, design, data: dict, tables: Callable) -> Callable:
+    """Add plant.measured, `actual` (when the spec has cs, bl, a torque lag or a delay) and
+    `disturbance` to a design report; return the tables with the drive's appended."""
+    from .core.realloop import SpeedController
+    from .core.realresponse import assess_actual, disturbance_responses
+    from .report_drive import actual_to_dict, disturbance_to_dict, drive_tables, measured_plant
+
+    drive = loaded.to_drive()
+    controller = SpeedController.from_gains(design.physical_gains)
+    measured = measured_plant(loaded.plant)
+    if measured is not None:
+        data["plant"]["form"] = "measured"
+        data["plant"]["measured"] = measured
+    if not drive.ideal:
+        actual = assess_actual(drive, controller)
+        data["actual"] = actual_to_dict(actual)
+        data["all_met"] = data["all_met"] and actual.margins.stable
+        if not actual.margins.stable:
+            data["warnings"].append("the controller does not stabilize the drive as built (see actual)")
+    stable = data["actual"]["robustness"]["stable"] if "actual" in data else data["robustness"]["stable"]
+    if stable and controller_simulable(design, drive):
+        amplitude = loaded.disturbance.load_torque
+        data["disturbance"] = disturbance_to_dict(disturbance_responses(drive, controller, amplitude), amplitude,
+                                                  "ideal" if drive.ideal else "actual")
+    else:
+        data["disturbance"] = None
+
+    def both(d):
+        return tables(d) + drive_tables(d)
+
+    return both
+
+
+def controller_simulable(design, drive) -> bool:
+    """I-PD (Td = 0, Kd != 0) differentiates the measured speed: without a delay its loop is
+    rational and exact; with one it is not simulated."""
+    return drive.delay_s == 0 or design.physical_gains.Td > 0 or design.physical_gains.Kd == 0
+
+
+class Baseline(str, Enum):
+    pi = "pi"
+
+
+def _positive(name: str, value: Optional[float], allow_zero: bool = False) -> None:
+    if value is None:
+        return
+    ok = (0 <= value if allow_zero else 0 < value) and math.isfinite(value)
+    if not ok:
+        raise typer.BadParameter(f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {value}")
+
+
+@app.command(
+    short_help="Time response on the drive as built: reference and load steps, torque limit, PI baseline.",
+    help=(
+        "Simulate the spec's design on the drive as built (cs, bl, torque lag, measurement delay): a "
+        "speed step --reference at t = 0, a load-torque step at --load-at, the motor torque limited to "
+        "+-Tmax with clamping anti-windup of the integrator. Fixed step: the rational part is "
+        "discretized exactly, the delay is a whole number of steps with a first-order hold of the "
+        "delayed speed (error O(h^2)). --baseline pi adds the bandwidth-tuned 2DOF PI "
+        "T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J, ki = alpha^2 J, kt = alpha J, with alpha "
+        "for the fastest 2 % load settling unless --alpha. " + METRICS_HELP + " " + EXIT_CODES_HELP
+    ),
+)
+@guarded
+def simulate(
+    spec: Annotated[Path, typer.Argument(help="YAML spec; its design is simulated on its actual plant.")],
+    reference: Annotated[float, typer.Option("--reference", help="Speed step at t = 0, rad/s.")] = 1.0,
+    load_torque: Annotated[Optional[float], typer.Option(
+        "--load-torque", help="Load-torque step, N m (default: the spec's disturbance.load_torque if it has one; 0: none).")] = None,
+    load_at: Annotated[Optional[float], typer.Option(
+        "--load-at", help="When the load step comes, s (default: twice the ideal design's settling time, "
+        "plus the time to reach the reference at the torque limit).")] = None,
+    torque_max: Annotated[Optional[float], typer.Option(
+        "--torque-max", help="Motor torque limit, N m (default: the spec's actuator.torque_max; none without).")] = None,
+    no_anti_windup: Annotated[bool, typer.Option("--no-anti-windup", help="Plain saturation, to see the windup.")] = False,
+    duration: Annotated[Optional[float], typer.Option(
+        "--duration", help="Simulated time, s (default: from the design's settling time).")] = None,
+    step: Annotated[Optional[float], typer.Option(
+        "--step", help="Sample and integration step, s; the delay must be a whole number of steps "
+        "(default: 1/400 of the resonance period, a whole fraction of the delay).")] = None,
+    baseline: Annotated[Optional[Baseline], typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
+    alpha: Annotated[Optional[float], typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")] = None,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from .core.assessment import assess_design
+    from .core.baseline import fastest_alpha, given_alpha
+    from .core.realloop import SpeedController, actual_margins
+    from .core.realresponse import run_scenario
+    from .core.simulate import Scenario, default_step, delay_steps
+    from .report import to_json
+    from .report_drive import simulation_csv, simulation_tables, simulation_to_dict
+    from .spec import load_design_spec
+
+    for name, value, zero in (("--load-at", load_at, True), ("--torque-max", torque_max, False),
+                              ("--duration", duration, False), ("--step", step, False), ("--alpha", alpha, False)):
+        _positive(name, value, zero)
+    if not math.isfinite(reference) or (load_torque is not None and not math.isfinite(load_torque)):
+        raise typer.BadParameter("--reference and --load-torque must be finite")
+    if alpha is not None and baseline is None:
+        raise typer.BadParameter("--alpha sets the PI baseline's bandwidth: give --baseline pi too")
+    check_picture(plot)
+    loaded = load_design_spec(spec)
+    design, _ = loaded.design()
+    drive = loaded.to_drive()
+    h = default_step(drive) if step is None else step
+    if drive.delay_s > 0:
+        try:
+            delay_steps(drive.delay_s, h)
+        except ValueError as exc:
+            raise typer.BadParameter(f"--step {h:g}: {exc}") from None
+    if load_torque is None:
+        load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
+    if torque_max is None:
+        torque_max = loaded.actuator.torque_max
+    ideal = assess_design(design)
+    settle = max((m.settling_time_s for m in (ideal.load, ideal.drive) if m), default=design.tau_physical_s * 10)
+    if torque_max is not None:  # at the limit the drive accelerates at torque_max / J at most
+        settle += (drive.Jm + drive.Jl) * abs(reference) / torque_max
+    if load_at is None:
+        load_at = 2.0 * settle if load_torque else 0.0
+    if duration is None:
+        duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+    if duration / h > MAX_SAMPLES:
+        raise typer.BadParameter(f"--duration {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
+                                 f"above the limit of {MAX_SAMPLES}")
+    if load_torque and load_at >= duration:
+        raise typer.BadParameter(f"--load-at {load_at:g} s lies beyond the simulated {duration:g} s")
+
+    scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
+                        torque_max=torque_max, anti_windup=not no_anti_windup)
+    controller = SpeedController.from_gains(design.physical_gains)
+    run = run_scenario(drive, controller, scenario, duration, h)
+    stable = actual_margins(drive, controller).stable
+    pi = None
+    if baseline is not None:
+        chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+        pi = (chosen, run_scenario(drive, chosen.controller, scenario, duration, h))
+    data = simulation_to_dict(loaded.name, design, run, pi)
+    data["stable"] = stable
+    if format is Format.json:
+        text = to_json(data)
+    elif format is Format.csv:
+        text = simulation_csv(data)
+    else:
+        text = render_table(simulation_tables(data), to_file=output is not None)
+    write_output(text, output)
+    if plot is not None:
+        from .plots_drive import simulation_figure
+
+        simulation_figure(data, plot)
+    if not stable:
+        raise typer.Exit(1)

@@ -1,0 +1,192 @@
+"""The drive as built, as plain data and tables: `actual`, `disturbance` and `cdm simulate`."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from typing import Any, Optional
+
+from .report import _fmt, _metrics, _number
+
+
+def measured_plant(spec_plant) -> Optional[dict[str, Any]]:
+    """The measured form's inputs, for plant.measured; None for the other forms."""
+    if spec_plant.form != "measured":
+        return None
+    omega_a, omega_r = spec_plant.resonances
+    return {"Jm": spec_plant.Jm, "J": spec_plant.J, "omega_a": omega_a, "omega_r": omega_r}
+
+
+def drive_to_dict(plant) -> dict[str, Any]:
+    return {"cs": plant.cs, "bl": plant.bl, "torque_lag_s": plant.torque_lag_s, "delay_s": plant.delay_s}
+
+
+def margins_to_dict(margins) -> dict[str, Any]:
+    gm = margins.gain_margin
+    return {
+        "phase_margin_deg": _number(margins.phase_margin_deg),
+        "phase_margin_frequency_rad_s": _number(margins.phase_margin_frequency_rad_s),
+        "gain_margin": _number(gm),
+        "gain_margin_db": _number(20 * math.log10(gm)) if gm and math.isfinite(gm) else None,
+        "gain_margin_frequency_rad_s": _number(margins.gain_margin_frequency_rad_s),
+        "ms": _number(margins.ms),
+        "mt": _number(margins.mt),
+        "stable": margins.stable,
+    }
+
+
+def actual_to_dict(actual) -> dict[str, Any]:
+    return {
+        "plant": drive_to_dict(actual.plant),
+        "robustness": margins_to_dict(actual.margins),
+        "response": {"load": _metrics(actual.load), "drive": _metrics(actual.drive)},
+        "method": actual.method,
+        "step_s": actual.step_s,
+    }
+
+
+def disturbance_to_dict(metrics: dict, load_torque: float, on: str) -> dict[str, Any]:
+    def one(m):
+        return {"peak_deviation": _number(m.peak_deviation), "peak_time_s": _number(m.peak_time_s),
+                "recovery_time_s": _number(m.recovery_time_s), "iae": _number(m.iae)}
+
+    return {"load_torque": load_torque, "plant": on, "load": one(metrics["load"]), "drive": one(metrics["drive"])}
+
+
+def drive_tables(data: dict[str, Any]) -> list:
+    """Ideal beside actual (when there is an actual plant), then the load-torque step."""
+    from rich.table import Table
+
+    out = []
+    actual = data.get("actual")
+    if actual is not None:
+        p = actual["plant"]
+        table = Table(title=(f"ideal plant and the drive as built (cs {_fmt(p['cs'])}, bl {_fmt(p['bl'])}, "
+                             f"torque lag {_fmt(p['torque_lag_s'], 's')}, delay {_fmt(p['delay_s'], 's')})"),
+                      title_justify="left")
+        for column in ("quantity", "ideal", "actual"):
+            table.add_column(column, justify="left" if column == "quantity" else "right")
+        ideal, real = data["robustness"], actual["robustness"]
+        table.add_row("closed loop stable", _fmt(ideal["stable"]), _fmt(real["stable"]))
+        table.add_row("phase margin, deg", _fmt(ideal["phase_margin_deg"]), _fmt(real["phase_margin_deg"]))
+        table.add_row("gain margin", _fmt(ideal["gain_margin"]), _fmt(real["gain_margin"]))
+        table.add_row("Ms, Mt", f"{_fmt(ideal['ms'])}, {_fmt(ideal['mt'])}", f"{_fmt(real['ms'])}, {_fmt(real['mt'])}")
+        for output in ("load", "drive"):
+            a, b = data["response"][output], actual["response"][output]
+            table.add_row(f"{output}: rise 10-90 %, s", _fmt(a["rise_time_s"]), _fmt(b["rise_time_s"]))
+            table.add_row(f"{output}: settling 2 %, s", _fmt(a["settling_time_s"]), _fmt(b["settling_time_s"]))
+            table.add_row(f"{output}: overshoot, %", _fmt(a["overshoot_pct"]), _fmt(b["overshoot_pct"]))
+        out.append(table)
+    disturbance = data.get("disturbance")
+    if disturbance is not None:
+        table = Table(title=f"load-torque step of {_fmt(disturbance['load_torque'])} N m ({disturbance['plant']} plant)",
+                      title_justify="left")
+        for column in ("speed", "peak deviation", "at", "recovery 2 %", "IAE"):
+            table.add_column(column, justify="right")
+        for output in ("load", "drive"):
+            m = disturbance[output]
+            table.add_row(output, _fmt(m["peak_deviation"], "rad/s"), _fmt(m["peak_time_s"], "s"),
+                          _fmt(m["recovery_time_s"], "s"), _fmt(m["iae"], "rad"))
+        out.append(table)
+    return out
+
+
+# -- cdm simulate -----------------------------------------------------------------------------
+TRACE_COLUMNS = ("t", "reference", "motor_speed", "load_speed", "motor_torque", "shaft_torque")
+
+
+def trace_to_dict(trace) -> dict[str, list]:
+    return {name: getattr(trace, name).tolist() for name in TRACE_COLUMNS}
+
+
+def run_metrics_to_dict(metrics) -> dict[str, Any]:
+    data = {
+        "load": _metrics(metrics.load), "drive": _metrics(metrics.drive),
+        "motor_torque_peak": _number(metrics.motor_torque_peak),
+        "saturated": metrics.saturated,
+        "oscillation": dict(metrics.oscillation),
+    }
+    if metrics.disturbance is not None:
+        data["disturbance"] = {k: {"peak_deviation": _number(m.peak_deviation), "peak_time_s": _number(m.peak_time_s),
+                                   "recovery_time_s": _number(m.recovery_time_s), "iae": _number(m.iae)}
+                               for k, m in metrics.disturbance.items()}
+    return data
+
+
+def simulation_to_dict(name, design, run, baseline=None) -> dict[str, Any]:
+    """The JSON of `cdm simulate`: the scenario, the m-IPD run and, with --baseline pi, the PI's."""
+    data = {
+        "name": name,
+        "controller": design.controller,
+        "gains": {k: float(getattr(design.physical_gains, k)) for k in ("Kp", "Ki", "Kd", "Td")},
+        "plant": {"Jm": run.plant.Jm, "Jl": run.plant.Jl, "Ks": run.plant.Ks, **drive_to_dict(run.plant)},
+        "scenario": {
+            "reference": run.scenario.reference, "load_torque": run.scenario.load_torque,
+            "load_at_s": run.trace.load_at_s if run.scenario.load_torque else None,
+            "torque_max": run.scenario.torque_max, "anti_windup": "clamping" if run.scenario.torque_max else None,
+            "duration_s": float(run.trace.t[-1]), "step_s": run.trace.step_s,
+        },
+        "metrics": run_metrics_to_dict(run.metrics),
+        "trace": trace_to_dict(run.trace),
+    }
+    if baseline is not None:
+        pi, pi_run = baseline
+        data["baseline"] = {
+            "controller": "pi",
+            "gains": {"kp": pi.kp, "ki": pi.ki, "kt": pi.kt, "alpha": pi.alpha},
+            "alpha_chosen": pi.chosen,
+            "metrics": run_metrics_to_dict(pi_run.metrics),
+            "trace": trace_to_dict(pi_run.trace),
+        }
+    return data
+
+
+def simulation_csv(data: dict[str, Any]) -> str:
+    """One row per sample; with a baseline its columns follow, prefixed `pi_`."""
+    names = list(TRACE_COLUMNS)
+    columns = [data["trace"][n] for n in names]
+    if "baseline" in data:
+        names += [f"pi_{n}" for n in TRACE_COLUMNS[2:]]
+        columns += [data["baseline"]["trace"][n] for n in TRACE_COLUMNS[2:]]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(names)
+    writer.writerows(zip(*columns))
+    return buffer.getvalue()
+
+
+def simulation_tables(data: dict[str, Any]) -> list:
+    from rich.table import Table
+    from rich.text import Text
+
+    s = data["scenario"]
+    runs = [(data["controller"], data["metrics"])]
+    if "baseline" in data:
+        g = data["baseline"]["gains"]
+        runs.append((f"PI (alpha {g['alpha']:.4g} rad/s)", data["baseline"]["metrics"]))
+    table = Table(title=(f"simulation: reference {_fmt(s['reference'])} rad/s"
+                         + (f", load {_fmt(s['load_torque'])} N m at {_fmt(s['load_at_s'], 's')}" if s["load_at_s"] is not None else "")
+                         + (f", torque limit {_fmt(s['torque_max'])} N m (clamping anti-windup)" if s["torque_max"] else "")),
+                  title_justify="left")
+    table.add_column("quantity")
+    for label, _ in runs:
+        table.add_column(label, justify="right")
+
+    def row(label, get):
+        table.add_row(label, *(_fmt(get(m)) for _, m in runs))
+
+    row("load: rise 10-90 %, s", lambda m: m["load"]["rise_time_s"])
+    row("load: settling 2 %, s", lambda m: m["load"]["settling_time_s"])
+    row("load: overshoot, %", lambda m: m["load"]["overshoot_pct"])
+    row("drive: overshoot, %", lambda m: m["drive"]["overshoot_pct"])
+    row("load: crossings of r before settling", lambda m: m["oscillation"]["load_crossings"])
+    row("drive: crossings of r before settling", lambda m: m["oscillation"]["drive_crossings"])
+    row("motor torque peak, N m", lambda m: m["motor_torque_peak"])
+    row("torque saturated", lambda m: m["saturated"])
+    if "disturbance" in data["metrics"]:
+        for output in ("load", "drive"):
+            row(f"{output}: load-step peak deviation, rad/s", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
+            row(f"{output}: load-step recovery 2 %, s", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
+    return [table, Text(f"{len(data['trace']['t'])} samples, step {_fmt(s['step_s'], 's')}; "
+                        "the whole trace is in --format json or csv")]
