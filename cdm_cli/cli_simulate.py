@@ -150,6 +150,8 @@ def simulate(
         settle += (drive.Jm + drive.Jl) * abs(reference) / torque_max
     if load_at is None:
         load_at = 2.0 * settle if load_torque else 0.0
+        if duration is not None and load_at >= duration:
+            load_at = duration / 2  # a shorter run still shows the load step
     if duration is None:
         duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
     if duration / h > MAX_SAMPLES:

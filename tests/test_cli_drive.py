@@ -1,0 +1,205 @@
+"""The drive as built on the command line: the measured spec, `actual`, `disturbance`, `cdm simulate`.
+
+Reference values: the measured form's closed form q = (w_a/w_r)^2, Jl = Jm (1/q - 1),
+Ks = Jl w_a^2 (eqs. 10, 12); linearity (the load-step figures scale with the step);
+the PI gains kp = 2 alpha J, ki = alpha^2 J, kt = alpha J; the trace of a linear run
+against the exact delay-free response (core.response, partial fractions).
+"""
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+
+SPECS = Path(__file__).parent.parent / "specs"
+runner = CliRunner()
+
+JM, WA, WR = 4.016e-3, 115.86, 152.27
+
+
+def _write(tmp_path, text, name="spec.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _json(*args):
+    result = runner.invoke(app, list(args))
+    return result, (json.loads(result.stdout) if result.stdout.strip().startswith("{") else None)
+
+
+def test_measured_form_derives_the_physical_plant(tmp_path):
+    q = (WA / WR) ** 2
+    jl = JM * (1 / q - 1)
+    expected = {"Jm": JM, "Jl": jl, "Ks": jl * WA**2}
+    forms = {
+        "rad": f"plant:\n  Jm: {JM}\n  omega_a: {WA}\n  omega_r: {WR}\n",
+        "hz": f"plant:\n  Jm: {JM}\n  f_a_hz: {WA / (2 * math.pi)!r}\n  f_r_hz: {WR / (2 * math.pi)!r}\n",
+        "J": f"plant:\n  J: {JM / q!r}\n  omega_a: {WA}\n  omega_r: {WR}\n",
+    }
+    for name, text in forms.items():
+        result, data = _json("design", str(_write(tmp_path, text, f"{name}.yaml")), "-f", "json")
+        assert data is not None, result.output
+        assert data["plant"]["form"] == "measured"
+        assert data["plant"]["physical"] == pytest.approx(expected, rel=1e-12)
+        assert data["plant"]["q"] == pytest.approx(q, rel=1e-12)
+        assert data["plant"]["omega_a"] == pytest.approx(WA, rel=1e-12)
+        assert data["plant"]["omega_r"] == pytest.approx(WR, rel=1e-12)
+        assert "actual" not in data  # no damping, lag or delay: the ideal plant
+
+
+@pytest.mark.parametrize("plant, words", [
+    (f"Jm: {JM}\n  Jl: 2.4e-3\n  omega_a: {WA}\n  omega_r: {WR}", "derives Jl and Ks"),
+    (f"Jm: {JM}\n  J: 0.007\n  omega_a: {WA}\n  omega_r: {WR}", "exactly one of Jm and J"),
+    (f"Jm: {JM}\n  omega_a: {WA}\n  f_r_hz: 24.2", "omega_a and omega_r"),
+    (f"Jm: {JM}\n  omega_a: {WR}\n  omega_r: {WA}", "must lie below the resonance"),
+    (f"q: 0.5\n  omega_a: {WA}\n  omega_r: {WR}", "give q alone"),
+])
+def test_inconsistent_forms_exit_2_with_the_line(tmp_path, plant, words):
+    spec = _write(tmp_path, f"name: x\nplant:\n  {plant}\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 2
+    assert f"{spec}:3:3: plant: " in result.output and words in result.output
+
+
+def test_sections_reject_unknown_and_negative_values(tmp_path):
+    spec = _write(tmp_path, "plant:\n  q: 0.5\nsensor:\n  delay_s: -1\nactuator:\n  torque_lagg: 1\n")
+    result = runner.invoke(app, ["design", str(spec)])
+    assert result.exit_code == 2
+    assert f"{spec}:4:12: sensor.delay_s:" in result.output
+    assert "did you mean 'torque_lag_s'" in result.output
+
+
+def test_design_reports_actual_beside_ideal_and_keeps_the_ideal_gains(tmp_path):
+    result, measured = _json("design", str(SPECS / "measured-drive.yaml"), "-f", "json")
+    assert result.exit_code == 0, result.output
+    ideal_spec = _write(tmp_path, f"plant:\n  Jm: {JM}\n  omega_a: {WA}\n  omega_r: {WR}\n")
+    _, ideal = _json("design", str(ideal_spec), "-f", "json")
+    assert measured["gains"] == ideal["gains"]  # the paper's design for the ideal plant
+    actual = measured["actual"]
+    assert actual["plant"] == {"cs": 0.05, "bl": 0.0, "torque_lag_s": 5e-4, "delay_s": 2e-4}
+    assert actual["method"] == "fixed step" and actual["step_s"] > 0
+    assert actual["robustness"]["stable"] is True
+    for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+        assert actual["robustness"][key] is not None
+    # Lag and delay cost phase: less margin, larger peaks than on the ideal plant.
+    assert actual["robustness"]["phase_margin_deg"] < measured["robustness"]["phase_margin_deg"]
+    assert actual["robustness"]["ms"] > measured["robustness"]["ms"]
+    for output in ("load", "drive"):
+        assert set(actual["response"][output]) >= {"rise_time_s", "settling_time_s", "overshoot_pct"}
+
+
+def test_disturbance_scales_with_the_load_step_and_names_its_plant(tmp_path):
+    base = f"plant:\n  Jm: {JM}\n  omega_a: {WA}\n  omega_r: {WR}\n  cs: 0.05\n"
+    _, one = _json("design", str(_write(tmp_path, base + "disturbance:\n  load_torque: 1.0\n", "a.yaml")), "-f", "json")
+    _, half = _json("design", str(_write(tmp_path, base + "disturbance:\n  load_torque: -0.5\n", "b.yaml")), "-f", "json")
+    assert one["disturbance"]["plant"] == "actual"
+    for output in ("load", "drive"):
+        a, b = one["disturbance"][output], half["disturbance"][output]
+        assert b["peak_deviation"] == pytest.approx(0.5 * a["peak_deviation"], rel=1e-9)
+        assert b["iae"] == pytest.approx(0.5 * a["iae"], rel=1e-9)
+        assert b["peak_time_s"] == pytest.approx(a["peak_time_s"], rel=1e-6)
+        assert b["recovery_time_s"] == pytest.approx(a["recovery_time_s"], rel=1e-9)
+    _, ideal = _json("design", str(SPECS / "benchmark-drive.yaml"), "-f", "json")
+    assert ideal["disturbance"]["plant"] == "ideal" and ideal["disturbance"]["load_torque"] == 1.0
+    assert "actual" not in ideal
+
+
+def test_simulate_json_linear_run_is_the_exact_response(tmp_path):
+    """No limit, no delay: the simulated load speed equals the exact closed-loop step response."""
+    from cdm_cli.core.realloop import SpeedController, closed_loop
+    from cdm_cli.core.response import StepResponse
+    from cdm_cli.spec import load_design_spec
+
+    spec = _write(tmp_path, f"plant:\n  Jm: {JM}\n  omega_a: {WA}\n  omega_r: {WR}\n  cs: 0.05\n"
+                            "actuator:\n  torque_lag_s: 5.0e-4\n")
+    result, data = _json("simulate", str(spec), "--reference", "3", "--duration", "0.2", "--step", "1e-4", "-f", "json")
+    assert result.exit_code == 0, result.output
+    trace = data["trace"]
+    assert len(trace["t"]) == 2001 and trace["t"][1] == pytest.approx(1e-4)
+    loaded = load_design_spec(spec)
+    design, _ = loaded.design()
+    loop = closed_loop(loaded.to_drive(), SpeedController.from_gains(design.physical_gains))
+    exact = 3.0 * StepResponse(loop.reference["load"], loop.characteristic)(np.array(trace["t"]))
+    np.testing.assert_allclose(trace["load_speed"], exact, atol=1e-9 * 3.0)
+    assert data["metrics"]["saturated"] is False and "disturbance" not in data["metrics"]
+    assert data["metrics"]["motor_torque_peak"] == pytest.approx(max(abs(v) for v in trace["motor_torque"]))
+
+
+def test_simulate_load_step_and_torque_limit(tmp_path):
+    result, data = _json("simulate", str(SPECS / "measured-drive.yaml"), "--reference", "100", "-f", "json")
+    assert result.exit_code == 0, result.output
+    m, s = data["metrics"], data["scenario"]
+    assert s["torque_max"] == 5.0 and s["load_torque"] == 0.5 and s["anti_windup"] == "clamping"
+    assert m["saturated"] is True and m["motor_torque_peak"] == pytest.approx(5.0)
+    assert max(abs(v) for v in data["trace"]["motor_torque"]) <= 5.0
+    # The load step comes after the reference has settled: its deviation is that of the
+    # design's linear load-step figure (the drive does not saturate on 0.5 N m).
+    _, design = _json("design", str(SPECS / "measured-drive.yaml"), "-f", "json")
+    for output in ("load", "drive"):
+        assert m["disturbance"][output]["peak_deviation"] == pytest.approx(
+            design["disturbance"][output]["peak_deviation"], rel=1e-3)
+
+
+def test_simulate_csv_is_the_trace(tmp_path):
+    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--duration", "0.05", "-f", "csv"])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.reader(io.StringIO(result.stdout)))
+    assert rows[0] == ["t", "reference", "motor_speed", "load_speed", "motor_torque", "shaft_torque"]
+    _, data = _json("simulate", str(SPECS / "measured-drive.yaml"), "--duration", "0.05", "-f", "json")
+    assert len(rows) - 1 == len(data["trace"]["t"])
+    np.testing.assert_allclose([float(r[3]) for r in rows[1:]], data["trace"]["load_speed"], rtol=1e-15)
+
+
+def test_simulate_pi_baseline_gains(tmp_path):
+    result, data = _json("simulate", str(SPECS / "measured-drive.yaml"), "--baseline", "pi", "--alpha", "40",
+                         "--duration", "0.3", "-f", "json")
+    assert result.exit_code == 0, result.output
+    J = data["plant"]["Jm"] + data["plant"]["Jl"]
+    assert data["baseline"]["gains"] == pytest.approx({"kp": 80 * J, "ki": 1600 * J, "kt": 40 * J, "alpha": 40.0})
+    assert len(data["baseline"]["trace"]["t"]) == len(data["trace"]["t"])
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--step", "3e-5"], "whole number of steps"),
+    (["--alpha", "40"], "--baseline pi"),
+    (["--duration", "-1"], "positive"),
+    (["--duration", "1000", "--step", "1e-5"], "above the limit"),
+])
+def test_simulate_bad_options_exit_2(args, words):
+    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), *args])
+    assert result.exit_code == 2 and words in result.output
+
+
+def test_simulate_plot_draws_the_trace(tmp_path, monkeypatch):
+    import cdm_cli.plots_drive as plots_drive
+
+    drawn = {}
+
+    def capture(figure, path):
+        drawn["lines"] = {line.get_label(): line.get_ydata() for axis in figure.axes for line in axis.get_lines()}
+        Path(path).write_bytes(b"\x89PNG")
+
+    monkeypatch.setattr(plots_drive, "_save", capture)
+    picture = tmp_path / "run.png"
+    out = tmp_path / "run.json"
+    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--duration", "0.05", "--plot",
+                                 str(picture), "-f", "json", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    data = json.loads(out.read_text())
+    np.testing.assert_array_equal(drawn["lines"]["m-ipd: load speed"], data["trace"]["load_speed"])
+    np.testing.assert_array_equal(drawn["lines"]["m-ipd: shaft torque"], data["trace"]["shaft_torque"])
+    assert picture.exists()
+
+
+def test_i_pd_with_a_delay_is_refused_with_exit_3(tmp_path):
+    spec = _write(tmp_path, "plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\ncontroller: i-pd\nsensor:\n  delay_s: 1.0e-4\n")
+    result = runner.invoke(app, ["simulate", str(spec)])
+    assert result.exit_code == 3 and "pure derivative" in result.output
