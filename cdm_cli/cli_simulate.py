@@ -31,7 +31,7 @@ def add_drive_report(loaded, design, data: dict, tables: Callable) -> Callable:
     """Add plant.measured, `actual` (when the spec has cs, bl, a torque lag or a delay) and
     `disturbance` to a design report; return the tables with the drive's appended."""
     from .core.realloop import SpeedController
-    from .core.realresponse import assess_actual, disturbance_responses
+    from .core.realresponse import assess_actual, load_step_figures
     from .report_drive import actual_to_dict, disturbance_to_dict, drive_tables, measured_plant
 
     drive = loaded.to_drive()
@@ -49,7 +49,7 @@ def add_drive_report(loaded, design, data: dict, tables: Callable) -> Callable:
     stable = data["actual"]["robustness"]["stable"] if "actual" in data else data["robustness"]["stable"]
     if stable and controller_simulable(design, drive):
         amplitude = loaded.disturbance.load_torque
-        data["disturbance"] = disturbance_to_dict(disturbance_responses(drive, controller, amplitude), amplitude,
+        data["disturbance"] = disturbance_to_dict(load_step_figures(drive, controller, amplitude), amplitude,
                                                   "ideal" if drive.ideal else "actual")
     else:
         data["disturbance"] = None

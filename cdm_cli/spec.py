@@ -162,7 +162,8 @@ class PlantSpec(_Strict):
                  if getattr(self, k) is not None]
         measured = [k for k in ("J", "omega_a", "omega_r", "f_a_hz", "f_r_hz") if k in given]
         if self.q is not None and len(given) > 1:
-            raise ValueError(f"give q alone (normalized), not with {', '.join(k for k in given if k != 'q')}")
+            raise ValueError("give either q alone (normalized) or Jm, Jl and Ks (physical), not both: "
+                             f"found q and {', '.join(k for k in given if k != 'q')}")
         if measured:
             physical = [k for k in ("Jl", "Ks") if k in given]
             if physical:

@@ -60,7 +60,7 @@ def test_measured_form_derives_the_physical_plant(tmp_path):
     (f"Jm: {JM}\n  J: 0.007\n  omega_a: {WA}\n  omega_r: {WR}", "exactly one of Jm and J"),
     (f"Jm: {JM}\n  omega_a: {WA}\n  f_r_hz: 24.2", "omega_a and omega_r"),
     (f"Jm: {JM}\n  omega_a: {WR}\n  omega_r: {WA}", "must lie below the resonance"),
-    (f"q: 0.5\n  omega_a: {WA}\n  omega_r: {WR}", "give q alone"),
+    (f"q: 0.5\n  omega_a: {WA}\n  omega_r: {WR}", "give either q alone"),
 ])
 def test_inconsistent_forms_exit_2_with_the_line(tmp_path, plant, words):
     spec = _write(tmp_path, f"name: x\nplant:\n  {plant}\n")

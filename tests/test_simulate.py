@@ -214,3 +214,25 @@ def test_exact_disturbance_metrics_against_a_dense_lsim(losses):
         assert m.recovery_time_s == pytest.approx(t[outside], abs=2 * (t[1] - t[0]))
         assert m.iae == pytest.approx(np.trapezoid(np.abs(d), t), rel=1e-6)
         assert d[k] < 0  # a positive load torque slows the drive
+
+
+def test_figures_do_not_depend_on_the_units():
+    """Inertias and stiffness times 1e9 (same w_a, w_r), gains and torques times 1e9: the speeds,
+    times and margins stay, the torques scale (guide section 6)."""
+    from cdm_cli.core.realresponse import assess_actual, load_step_figures, run_scenario
+
+    k = 1e9
+    small = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4, delay_s=2e-4)
+    big = DrivePlant(JM * k, JL * k, KS * k, cs=0.05 * k, torque_lag_s=5e-4, delay_s=2e-4)
+    big_ctrl = SpeedController(ki=MIPD.ki * k, kp=MIPD.kp * k, kd=MIPD.kd * k, Td=MIPD.Td)
+    a, b = assess_actual(small, MIPD), assess_actual(big, big_ctrl)
+    assert b.margins.phase_margin_deg == pytest.approx(a.margins.phase_margin_deg, rel=1e-9)
+    assert b.margins.ms == pytest.approx(a.margins.ms, rel=1e-9)
+    assert b.load.settling_time_s == pytest.approx(a.load.settling_time_s, rel=1e-9)
+    da, db = load_step_figures(small, MIPD, 0.5), load_step_figures(big, big_ctrl, 0.5 * k)
+    assert db["load"].peak_deviation == pytest.approx(da["load"].peak_deviation, rel=1e-9)
+    assert db["load"].recovery_time_s == pytest.approx(da["load"].recovery_time_s, rel=1e-9)
+    ra = run_scenario(small, MIPD, Scenario(reference=10.0, torque_max=0.3), 0.2)
+    rb = run_scenario(big, big_ctrl, Scenario(reference=10.0, torque_max=0.3 * k), 0.2)
+    np.testing.assert_allclose(rb.trace.load_speed, ra.trace.load_speed, rtol=0, atol=1e-9 * 10)
+    np.testing.assert_allclose(rb.trace.motor_torque, ra.trace.motor_torque * k, rtol=0, atol=1e-9 * 0.3 * k)

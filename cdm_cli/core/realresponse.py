@@ -16,6 +16,7 @@ Load-torque metrics, for the speed deviation d(t) after a step of the load torqu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable, Optional
@@ -214,13 +215,67 @@ def disturbance_responses(plant: DrivePlant, controller: SpeedController, load_t
             "drive": sampled_disturbance_metrics(trace.t, trace.motor_speed)}
 
 
+@dataclass(frozen=True)
+class _Scales:
+    omega_a: float  # time t* = omega_a t
+    torque: float  # T = torque T*, Jm omega_a / q as in (15)
+
+
+def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlant, SpeedController, _Scales]:
+    """The same loop in the normalized units of (13): t* = w_a t, torque / (Jm w_a / q), speeds as they are.
+
+    Then Jm* = q, Jl* = Ks* = 1 - q, and the gains are those of (15)-(18) read backwards,
+    so that badly scaled physical units (inertias of 1e120) cost no accuracy.
+    """
+    wa = math.sqrt(plant.Ks / plant.Jl)
+    q = plant.Jm / (plant.Jm + plant.Jl)
+    torque = plant.Jm * wa / q
+    scaled = DrivePlant(Jm=q, Jl=1.0 - q, Ks=1.0 - q, cs=plant.cs / torque, bl=plant.bl / torque,
+                        torque_lag_s=plant.torque_lag_s * wa, delay_s=plant.delay_s * wa)
+    ctrl = SpeedController(ki=controller.ki / (torque * wa), kp=controller.kp / torque,
+                           kd=controller.kd * wa / torque, Td=controller.Td * wa, kr=controller.kr / torque)
+    return scaled, ctrl, _Scales(wa, torque)
+
+
+def _physical_margins(margins: Margins, wa: float) -> Margins:
+    def scale(w):
+        return None if w is None else w * wa
+
+    return dataclasses.replace(
+        margins,
+        phase_margin_frequency_rad_s=scale(margins.phase_margin_frequency_rad_s),
+        gain_margin_frequency_rad_s=scale(margins.gain_margin_frequency_rad_s),
+        gain_crossings_rad_s=tuple(w * wa for w in margins.gain_crossings_rad_s),
+        ms_frequency_rad_s=margins.ms_frequency_rad_s * wa,
+        mt_frequency_rad_s=margins.mt_frequency_rad_s * wa,
+        closed_loop_poles=tuple(p * wa for p in margins.closed_loop_poles),
+    )
+
+
+def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:
+    return None if m is None else m.scaled(1.0 / wa)
+
+
 def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional[float] = None) -> ActualAssessment:
-    """Margins (delay exact) and reference-step metrics of the controller on the plant as built."""
-    margins = actual_margins(plant, controller)
+    """Margins (delay exact) and reference-step metrics of the controller on the plant as built,
+    computed in normalized units and reported in physical ones."""
+    p, c, k = normalize(plant, controller)
+    margins = _physical_margins(actual_margins(p, c), k.omega_a)
     if not margins.stable:
         return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
-    metrics, method, h = reference_responses(plant, controller, step)
-    return ActualAssessment(plant, margins, metrics["load"], metrics["drive"], method, h)
+    metrics, method, h = reference_responses(p, c, None if step is None else step * k.omega_a)
+    return ActualAssessment(plant, margins, _physical_step(metrics["load"], k.omega_a),
+                            _physical_step(metrics["drive"], k.omega_a), method,
+                            None if h is None else h / k.omega_a)
+
+
+def load_step_figures(plant: DrivePlant, controller: SpeedController, load_torque: float,
+                      step: Optional[float] = None) -> dict:
+    """disturbance_responses in normalized units (see normalize), reported in physical ones."""
+    p, c, k = normalize(plant, controller)
+    metrics = disturbance_responses(p, c, load_torque / k.torque, None if step is None else step * k.omega_a)
+    return {key: DisturbanceMetrics(m.peak_deviation, m.peak_time_s / k.omega_a, m.recovery_time_s / k.omega_a,
+                                    m.iae / k.omega_a) for key, m in metrics.items()}
 
 
 # -- one simulated run: `cdm simulate` --------------------------------------------------------
@@ -281,5 +336,16 @@ def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
 
 def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration: float,
                  step: Optional[float] = None) -> Run:
-    trace = simulate(plant, controller, scenario, duration, step)
+    """Simulate in the normalized units of `normalize`, then report the trace in physical units."""
+    p, c, k = normalize(plant, controller)
+    wa, torque = k.omega_a, k.torque
+    scaled = Scenario(reference=scenario.reference, load_torque=scenario.load_torque / torque,
+                      load_at_s=scenario.load_at_s * wa,
+                      torque_max=None if scenario.torque_max is None else scenario.torque_max / torque,
+                      anti_windup=scenario.anti_windup)
+    raw = simulate(p, c, scaled, duration * wa, None if step is None else step * wa)
+    trace = Trace(t=raw.t / wa, reference=raw.reference, motor_speed=raw.motor_speed, load_speed=raw.load_speed,
+                  motor_torque=raw.motor_torque * torque, shaft_torque=raw.shaft_torque * torque,
+                  load_torque=raw.load_torque * torque, saturated=raw.saturated, step_s=raw.step_s / wa,
+                  load_at_s=raw.load_at_s / wa)
     return Run(plant, scenario, trace, run_metrics(trace, scenario))
