@@ -168,6 +168,11 @@ def sweep_q(
     meta = {"gamma": list(result.gamma), "q_bound": result.q_bound, "tau_min": result.tau_min,
             "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
     columns = sweep_columns(result, swept)
+    from .core.realresponse import ideal_load_step_peaks
+    from .report_drive import disturbance_columns
+
+    load_torque = loaded.disturbance.load_torque if spec is not None else 1.0
+    columns.update(disturbance_columns(result, ideal_load_step_peaks(result.q_values, result.gains), swept, load_torque))
     if format is Format.json:
         text = sweep_to_json(meta, columns)
     elif format is Format.csv:
@@ -293,6 +298,11 @@ def vary(
     design, _ = loaded.design()
     variations = vary_plant(design, param, np.linspace(low, high, points))
     rows = variation_rows(variations, param)
+    from .core.realresponse import varied_load_step_peaks
+    from .report_drive import add_disturbance_to_variations
+
+    add_disturbance_to_variations(rows, varied_load_step_peaks(loaded.to_drive(), design, variations,
+                                                                loaded.disturbance.load_torque), param == "q")
     emit(rows, format, output, lambda data: rows_table(f"fixed {design.controller} controller, {param} varied", data, digits=4), rows)
     if plot is not None:
         from .plots import variation_figure

@@ -190,3 +190,25 @@ def simulation_tables(data: dict[str, Any]) -> list:
             row(f"{output}: load-step recovery 2 %, s", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
     return [table, Text(f"{len(data['trace']['t'])} samples, step {_fmt(s['step_s'], 's')}; "
                         "the whole trace is in --format json or csv")]
+
+
+# -- sweep-q and vary: the load-step peak column --------------------------------------------
+def disturbance_columns(result, peaks, parameter, load_torque: float) -> dict:
+    """`load_disturbance_peak`: max |w_l| after a unit load-torque step in normalized units;
+    with a physical sweep also `load_disturbance_peak_rad_s` for the spec's load torque
+    (a normalized torque T* = T q / (Jm w_a), speeds unscaled)."""
+    import numpy as np
+
+    columns = {"load_disturbance_peak": peaks}
+    if parameter:
+        plants = result.plants
+        scale = np.broadcast_to(plants.q / (plants.Jm * plants.omega_a), peaks.shape)
+        columns["load_disturbance_peak_rad_s"] = peaks * abs(load_torque) * scale
+    return columns
+
+
+def add_disturbance_to_variations(rows: list, values: list, normalized: bool) -> None:
+    """The load-step peak of each varied plant beside its other figures."""
+    key = "load_disturbance_peak" if normalized else "load_disturbance_peak_rad_s"
+    for row, value in zip(rows, values):
+        row[key] = _number(value) if value is not None else None

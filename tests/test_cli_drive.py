@@ -203,3 +203,41 @@ def test_i_pd_with_a_delay_is_refused_with_exit_3(tmp_path):
     spec = _write(tmp_path, "plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\ncontroller: i-pd\nsensor:\n  delay_s: 1.0e-4\n")
     result = runner.invoke(app, ["simulate", str(spec)])
     assert result.exit_code == 3 and "pure derivative" in result.output
+
+
+def test_sweep_q_disturbance_column_against_the_exact_figure():
+    """Each row's peak against load_step_figures (partial fractions, golden-section peak) on
+    that row's normalized plant, and in rad/s for a physical sweep."""
+    from cdm_cli.core.drive import DrivePlant
+    from cdm_cli.core.realloop import SpeedController
+    from cdm_cli.core.realresponse import load_step_figures
+    from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+
+    _, data = _json("sweep-q", "--q-min", "0.3", "--q-max", "0.9", "-n", "4", "-f", "json")
+    for row in data["rows"]:
+        q = row["q"]
+        design = design_mipd(TwoMassPlant.from_q(q))
+        exact = load_step_figures(DrivePlant(q, 1 - q, 1 - q), SpeedController.from_gains(design.physical_gains), 1.0)
+        assert row["load_disturbance_peak"] == pytest.approx(exact["load"].peak_deviation, rel=1e-7)
+    _, data = _json("sweep-q", str(SPECS / "benchmark-drive.yaml"), "--param", "Jl", "--from", "1e-3", "--to", "4e-3",
+                    "-n", "3", "-f", "json")
+    for row in data["rows"]:
+        plant = TwoMassPlant(4.016e-3, row["Jl"], 39.2)
+        design = design_mipd(plant)
+        exact = load_step_figures(DrivePlant(plant.Jm, plant.Jl, plant.Ks),
+                                  SpeedController.from_gains(design.physical_gains), 1.0)
+        assert row["load_disturbance_peak_rad_s"] == pytest.approx(exact["load"].peak_deviation, rel=1e-7)
+
+
+def test_vary_disturbance_column_at_the_nominal_plant_is_the_design_figure():
+    _, design = _json("design", str(SPECS / "measured-drive.yaml"), "-f", "json")
+    result, rows = _json_list("vary", str(SPECS / "measured-drive.yaml"), "--param", "Ks", "-n", "3", "-f", "json")
+    assert result.exit_code in (0, 1), result.output
+    nominal = [r for r in rows if r["change_pct"] == 0][0]
+    assert nominal["load_disturbance_peak_rad_s"] == pytest.approx(design["disturbance"]["load"]["peak_deviation"],
+                                                                   rel=1e-9)
+
+
+def _json_list(*args):
+    result = runner.invoke(app, list(args))
+    return result, json.loads(result.stdout)
