@@ -101,6 +101,7 @@ def simulate(
         "plus the time to reach the reference at the torque limit).")] = None,
     torque_max: Annotated[Optional[float], typer.Option(
         "--torque-max", help="Motor torque limit, N m (default: the spec's actuator.torque_max; none without).")] = None,
+    no_limit: Annotated[bool, typer.Option("--no-limit", help="Ignore the spec's torque limit: the linear loop.")] = False,
     no_anti_windup: Annotated[bool, typer.Option("--no-anti-windup", help="Plain saturation, to see the windup.")] = False,
     duration: Annotated[Optional[float], typer.Option(
         "--duration", help="Simulated time, s (default: from the design's settling time).")] = None,
@@ -142,7 +143,9 @@ def simulate(
             raise typer.BadParameter(f"--step {h:g}: {exc}") from None
     if load_torque is None:
         load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
-    if torque_max is None:
+    if no_limit and torque_max is not None:
+        raise typer.BadParameter("give --torque-max or --no-limit, not both")
+    if torque_max is None and not no_limit:
         torque_max = loaded.actuator.torque_max
     ideal = assess_design(design)
     settle = max((m.settling_time_s for m in (ideal.load, ideal.drive) if m), default=design.tau_physical_s * 10)
