@@ -40,14 +40,18 @@ def add_drive_report(loaded, design, data: dict, tables: Callable) -> Callable:
     if measured is not None:
         data["plant"]["form"] = "measured"
         data["plant"]["measured"] = measured
+    simulable = controller_simulable(design, drive)
     if not drive.ideal:
-        actual = assess_actual(drive, controller)
+        actual = assess_actual(drive, controller, responses=simulable)
         data["actual"] = actual_to_dict(actual)
         data["all_met"] = data["all_met"] and actual.margins.stable
         if not actual.margins.stable:
             data["warnings"].append("the controller does not stabilize the drive as built (see actual)")
+        elif not simulable:
+            data["warnings"].append("I-PD differentiates the delayed speed measurement: its actual time "
+                                    "responses are not simulated (margins are exact)")
     stable = data["actual"]["robustness"]["stable"] if "actual" in data else data["robustness"]["stable"]
-    if stable and controller_simulable(design, drive):
+    if stable and simulable:
         amplitude = loaded.disturbance.load_torque
         data["disturbance"] = disturbance_to_dict(load_step_figures(drive, controller, amplitude), amplitude,
                                                   "ideal" if drive.ideal else "actual")

@@ -241,3 +241,16 @@ def test_vary_disturbance_column_at_the_nominal_plant_is_the_design_figure():
 def _json_list(*args):
     result = runner.invoke(app, list(args))
     return result, json.loads(result.stdout)
+
+
+def test_i_pd_with_a_delay_gets_exact_margins_and_no_time_responses(tmp_path):
+    base = "plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\ncontroller: i-pd\nsensor:\n  delay_s: 1.0e-4\n"
+    result = runner.invoke(app, ["design", str(_write(tmp_path, base, "neutral.yaml"))])
+    assert result.exit_code == 3 and "neutral type" in result.output  # biproper loop with a delay
+    spec = _write(tmp_path, base + "actuator:\n  torque_lag_s: 2.0e-4\n")
+    result, data = _json("design", str(spec), "-f", "json")
+    assert data is not None, result.output
+    assert data["actual"]["robustness"]["stable"] is True
+    assert data["actual"]["response"]["load"]["rise_time_s"] is None
+    assert data["disturbance"] is None
+    assert any("not simulated" in w for w in data["warnings"])

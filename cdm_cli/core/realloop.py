@@ -15,20 +15,25 @@ Margins with the exact delay (`delayed_margins`). The delay does not change
 |L|, so the |L| = 1 crossings are the polynomial ones of the rational part
 (core.margins, exact); the phase there is arg L_r - w T_m. Everything else is
 found on the exact L(jw) on a dense grid followed by refinement:
-  * the grid runs from 1e-3 of the smallest to the frequency where |L| < 1e-4
-    (and falls from there on), 200 points per decade, refined until the phase
-    of L and of Q moves less than 0.1 rad between neighbours;
+  * the grid runs from 1e-3 of the smallest pole, zero or 1/T_m to beyond ten
+    times the largest of them and of the |L| = 1 crossings, until |L| < 0.01,
+    200 points per decade, refined until the phase of L and of Q moves less
+    than 0.1 rad between neighbours (a jump of pi at a jw-axis pole or zero
+    of L_r excepted);
   * phase crossings: the phase arg L_r (summed over the poles and zeros, so it
     is continuous) minus w T_m crosses an odd multiple of pi; each bracket is
-    bisected to 1e-13 relative; gain margins above 1e4 are reported as unbounded;
+    bisected to 1e-13 relative. Beyond the grid |L| only falls and the phase
+    only decreases, so the next crossing there has the largest |L| of all
+    later ones and is the only one solved for; gain margins above 1e6 are
+    reported as unbounded;
   * Ms and Mt: the largest grid value, polished by a bounded scalar search
     between the neighbours (S -> 1 and T -> 0 at w -> infinity: L is strictly proper);
   * stability: the argument principle on F(s) = Q(s)/(s + 1)^n, n = deg a D (T s + 1),
     which has no poles in the right half plane and tends to 1 on its large
     semicircle (deg b_y N_d < n). The number of closed-loop roots with Re s >= 0 is
         Z = (n pi/2 - [arg Q(j inf) - arg Q(0)]) / pi,
-    the phase change of Q being unwrapped on the grid and the tail beyond it
-    taken exactly from the roots of the rational part. A Z that is not within
+    the phase change of Q being unwrapped on the grid; beyond it |L| < 1, so
+    1 + L winds no more and the tail is arg D_r's, exact from its roots. A Z that is not within
     0.05 of an integer is an internal error. The tests cross-check Z against
     a high-order Pade approximant and the closed form of k e^{-sT}/s.
 With T_m = 0 the loop is rational and `delayed_margins` is core.margins.loop_margins.
@@ -41,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import VerificationError
+from ..errors import InfeasibleDesign, VerificationError
 from .drive import DrivePlant
 from .margins import Margins, loop_margins
 
@@ -253,7 +258,9 @@ def delayed_margins(numerator, denominator, delay: float, force_grid: bool = Fal
     if delay == 0.0 and not force_grid:
         return loop_margins(numerator, denominator)
     if numerator.size >= denominator.size:
-        raise ValueError("a delayed loop must be strictly proper (deg N < deg D), or it is of neutral type")
+        raise InfeasibleDesign(
+            "the loop is biproper (an I-PD derivative of the measured speed with no torque lag), so with the "
+            "measurement delay it is of neutral type and its margins are not computed; give actuator.torque_lag_s")
     loop = _Loop(numerator, denominator, delay)
     rational = loop_margins(numerator, denominator)
     crossings = rational.gain_crossings_rad_s

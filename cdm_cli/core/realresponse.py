@@ -256,12 +256,13 @@ def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]
     return None if m is None else m.scaled(1.0 / wa)
 
 
-def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional[float] = None) -> ActualAssessment:
+def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional[float] = None,
+                  responses: bool = True) -> ActualAssessment:
     """Margins (delay exact) and reference-step metrics of the controller on the plant as built,
-    computed in normalized units and reported in physical ones."""
+    computed in normalized units and reported in physical ones; responses=False: margins only."""
     p, c, k = normalize(plant, controller)
     margins = _physical_margins(actual_margins(p, c), k.omega_a)
-    if not margins.stable:
+    if not margins.stable or not responses:
         return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
     metrics, method, h = reference_responses(p, c, None if step is None else step * k.omega_a)
     return ActualAssessment(plant, margins, _physical_step(metrics["load"], k.omega_a),

@@ -198,8 +198,7 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
     steps = int(math.ceil(duration / h - 1e-9))
     if steps > _MAX_STEPS:
         raise InfeasibleDesign(f"{steps} steps of {h:g} s exceed the limit of {_MAX_STEPS}; use a longer step")
-    lag = plant.delay_s
-    N = delay_steps(lag, h) if lag > 0 else 0
+    N = delay_steps(plant.delay_s, h) if plant.delay_s > 0 else 0
     feedback = N == 0
     limit = scenario.torque_max
     modes = {}
