@@ -236,3 +236,38 @@ def test_figures_do_not_depend_on_the_units():
     rb = run_scenario(big, big_ctrl, Scenario(reference=10.0, torque_max=0.3 * k), 0.2)
     np.testing.assert_allclose(rb.trace.load_speed, ra.trace.load_speed, rtol=0, atol=1e-9 * 10)
     np.testing.assert_allclose(rb.trace.motor_torque, ra.trace.motor_torque * k, rtol=0, atol=1e-9 * 0.3 * k)
+
+
+def test_delayed_load_step_metrics_against_the_delay_equation():
+    """Peak, recovery and IAE of the load step with a 0.5 ms delay against the method-of-steps
+    solution sampled on 8000 points (the metrics read off those samples here, by numpy)."""
+    plant = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4, delay_s=5e-4)
+    metrics = disturbance_responses(plant, MIPD, 0.5)
+    _, wl = reference_dde(plant, 0.4, 0.0, 0.5, 0.0)
+    t = np.linspace(0.0, 0.4, 8001)
+    d = np.abs([wl(s) for s in t])
+    k = int(np.argmax(d))
+    assert metrics["load"].peak_deviation == pytest.approx(d[k], rel=1e-5)
+    last = np.nonzero(d > 0.02 * d[k])[0][-1]
+    assert metrics["load"].recovery_time_s == pytest.approx(t[last], abs=2 * (t[1] - t[0]))
+    assert metrics["load"].iae == pytest.approx(np.trapezoid(d, t), rel=1e-4)
+
+
+def test_oscillation_counts_the_crossings_of_the_exact_response():
+    """The PI on the damped drive rings through r; count sign changes of the exact response
+    (core.response, 1e5 points) before its settling time and compare with the run's figure."""
+    from cdm_cli.core.baseline import pi_controller
+    from cdm_cli.core.realloop import closed_loop
+    from cdm_cli.core.realresponse import run_scenario
+    from cdm_cli.core.response import StepResponse
+
+    plant = DrivePlant.from_resonances(115.86, 152.27, Jm=4.016e-3, cs=0.05, torque_lag_s=5e-4)
+    for alpha in (30.0, 50.0, 90.0):
+        ctrl = pi_controller(plant, alpha)
+        run = run_scenario(plant, ctrl, Scenario(reference=1.0), 0.5, step=1e-5)
+        loop = closed_loop(plant, ctrl)
+        exact = step_metrics(loop.reference["load"], loop.characteristic)
+        t = np.linspace(0.0, exact.settling_time_s, 100_001)
+        y = StepResponse(loop.reference["load"], loop.characteristic)(t) - 1.0
+        signs = np.sign(y[np.abs(y) > 1e-12])
+        assert run.metrics.oscillation["load_crossings"] == int(np.count_nonzero(np.diff(signs)))
