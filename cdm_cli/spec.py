@@ -179,6 +179,15 @@ class PlantSpec(_Strict):
             wa, wr = self.resonances
             if not wa < wr:
                 raise ValueError(f"the anti-resonance {wa:.6g} rad/s must lie below the resonance {wr:.6g} rad/s")
+            with np.errstate(all="ignore"):  # numpy floats: overflow gives inf, not an exception
+                wa64, wr64 = np.float64(wa), np.float64(wr)
+                q = (wa64 / wr64) ** 2
+                jm = np.float64(self.Jm) if self.Jm is not None else q * np.float64(self.J)
+                jl = jm * (1.0 / q - 1.0) if q > 0 else np.inf
+                ks = jl * wa64**2
+            if not (q > 0 and all(0 < v < math.inf for v in (jm, jl, ks))):
+                raise ValueError(f"omega_a/omega_r = {wa / wr:.3g} with this inertia gives Jm, Jl, Ks outside "
+                                 "floating point: check the units")
             return self
         if self.q is None and len(given) < 3:
             missing = [k for k in ("Jm", "Jl", "Ks") if getattr(self, k) is None]

@@ -254,3 +254,10 @@ def test_i_pd_with_a_delay_gets_exact_margins_and_no_time_responses(tmp_path):
     assert data["actual"]["response"]["load"]["rise_time_s"] is None
     assert data["disturbance"] is None
     assert any("not simulated" in w for w in data["warnings"])
+
+
+@pytest.mark.parametrize("plant", ["Jm: 1.0\n  omega_a: 1.0e-200\n  omega_r: 1.0e+200",
+                                   "J: 1.0e+300\n  omega_a: 1.0e+200\n  omega_r: 2.0e+200"])
+def test_measured_form_out_of_floating_point_is_a_spec_error(tmp_path, plant):
+    result = runner.invoke(app, ["design", str(_write(tmp_path, f"plant:\n  {plant}\n"))])
+    assert result.exit_code == 2 and "outside floating point" in result.output

@@ -185,7 +185,8 @@ def _grid(loop: _Loop, crossings: tuple[float, ...]) -> np.ndarray:
             break
         extra = np.minimum(np.ceil(jump[coarse] / _PHASE_STEP), 1000).astype(int)
         if w.size + extra.sum() > _MAX_GRID:
-            raise VerificationError(f"internal check failed: the frequency grid would exceed {_MAX_GRID} points")
+            raise InfeasibleDesign(f"the delay spans too many periods of the loop's dynamics: resolving its phase "
+                                   f"would take more than {_MAX_GRID} frequencies")
         starts, stops = w[:-1][coarse], w[1:][coarse]
         inserted = [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(starts, stops, extra)]
         w = np.unique(np.concatenate([w, *inserted]))
