@@ -9,7 +9,6 @@ the input samples); with a delay by the method of steps, solve_ivp on intervals 
 one delay, the delayed speed taken from the dense output of the previous interval.
 """
 
-import math
 
 import numpy as np
 import pytest

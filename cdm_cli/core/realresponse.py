@@ -27,7 +27,7 @@ from .drive import DrivePlant
 from .margins import Margins
 from .realloop import SpeedController, actual_margins, closed_loop, golden_maximum
 from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
-from .simulate import Scenario, Trace, default_step, simulate
+from .simulate import Scenario, Trace, simulate
 
 RECOVERY_BAND = 0.02
 _EXACT_SAMPLES = 20_001
