@@ -11,7 +11,6 @@ import typer
 
 from .cli_common import (
     EXIT_CODES_HELP,
-    METRICS_HELP,
     DebugOption,
     Format,
     FormatOption,
@@ -25,6 +24,11 @@ from .cli_common import (
 )
 
 MAX_SAMPLES = 5_000_000
+SAMPLED_METRICS_HELP = (
+    "Step metrics on the simulated samples: rise time 10-90 % of the reference, settling time in the "
+    "2 % band, overshoot in % of the reference, crossings interpolated linearly between samples; "
+    "after the load step the peak deviation |w - r| and its 2 % recovery time."
+)
 
 
 def add_drive_report(loaded, design, data: dict, tables: Callable) -> Callable:
@@ -91,7 +95,7 @@ def _positive(name: str, value: Optional[float], allow_zero: bool = False) -> No
         "discretized exactly, the delay is a whole number of steps with a first-order hold of the "
         "delayed speed (error O(h^2)). --baseline pi adds the bandwidth-tuned 2DOF PI "
         "T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J, ki = alpha^2 J, kt = alpha J, with alpha "
-        "for the fastest 2 % load settling unless --alpha. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "for the fastest 2 % load settling unless --alpha. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
     ),
 )
 @guarded
