@@ -58,7 +58,13 @@ def drive_tables(data: dict[str, Any]) -> list:
     """Ideal beside actual (when there is an actual plant), then the load-torque step."""
     from rich.table import Table
 
+    from rich.text import Text
+
     out = []
+    if data["plant"].get("form") == "measured":
+        p = data["plant"]["physical"]
+        out.append(Text(f"measured plant: Jm {_fmt(p['Jm'], 'kg m^2')}, derived Jl {_fmt(p['Jl'], 'kg m^2')}, "
+                        f"Ks {_fmt(p['Ks'], 'N m/rad')} (q = (omega_a/omega_r)^2, Jl = Jm (1/q - 1), Ks = Jl omega_a^2)"))
     actual = data.get("actual")
     if actual is not None:
         p = actual["plant"]
