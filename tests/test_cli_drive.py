@@ -261,3 +261,13 @@ def test_i_pd_with_a_delay_gets_exact_margins_and_no_time_responses(tmp_path):
 def test_measured_form_out_of_floating_point_is_a_spec_error(tmp_path, plant):
     result = runner.invoke(app, ["design", str(_write(tmp_path, f"plant:\n  {plant}\n"))])
     assert result.exit_code == 2 and "outside floating point" in result.output
+
+
+def test_simulate_csv_with_the_baseline_has_its_columns():
+    args = ["simulate", str(SPECS / "measured-drive.yaml"), "--duration", "0.05", "--baseline", "pi", "--alpha", "45"]
+    result = runner.invoke(app, args + ["-f", "csv"])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.reader(io.StringIO(result.stdout)))
+    assert rows[0][6:] == ["pi_motor_speed", "pi_load_speed", "pi_motor_torque", "pi_shaft_torque"]
+    _, data = _json(*args, "-f", "json")
+    np.testing.assert_allclose([float(r[7]) for r in rows[1:]], data["baseline"]["trace"]["load_speed"], rtol=1e-15)
