@@ -229,10 +229,11 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
     linear = modes[(0, False)]
     v = dv_r * r
     for k in range(steps + 1):
-        y = 0.0 if feedback or k < N else wm[k - N]
+        y = 0.0 if feedback or k < N else wm[k - N]  # the FOH input (unused with feedback)
         if limit is not None and abs(v) > limit:
             side = 1 if v > 0 else -1
-            matrix = modes[(side, scenario.anti_windup and (r - y) * side > 0)]
+            measured = wm[k] if feedback else y
+            matrix = modes[(side, scenario.anti_windup and (r - measured) * side > 0)]
             torque[k], sat[k] = side * limit, True
         else:
             matrix = linear
