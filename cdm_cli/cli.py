@@ -89,6 +89,9 @@ def design(
         def tables(d):
             return design_tables(d) + sampled_tables(d["discrete"], d["plant"]["form"] == "normalized")
 
+    from .cli_simulate import add_drive_report
+
+    tables = add_drive_report(loaded, result, data, tables)
     emit(data, format, output, tables)
     if plot is not None:
         from .plots import design_figure
@@ -179,6 +182,11 @@ def sweep_q(
     meta = {"gamma": list(result.gamma), "q_bound": result.q_bound, "tau_min": result.tau_min,
             "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
     columns = sweep_columns(result, swept)
+    from .core.realresponse import ideal_load_step_peaks
+    from .report_drive import disturbance_columns
+
+    load_torque = loaded.disturbance.load_torque if spec is not None else 1.0
+    columns.update(disturbance_columns(result, ideal_load_step_peaks(result.q_values, result.gains), swept, load_torque))
     if format is Format.json:
         text = sweep_to_json(meta, columns)
     elif format is Format.csv:
@@ -328,6 +336,11 @@ def vary(
     variations = vary_plant(design, param, np.linspace(low, high, points))
     target = loaded.to_target()
     rows = variation_rows(variations, param, loaded.to_requirements(), target.output if target else "load")
+    from .core.realresponse import varied_load_step_peaks
+    from .report_drive import add_disturbance_to_variations
+
+    add_disturbance_to_variations(rows, varied_load_step_peaks(loaded.to_drive(), design, variations,
+                                                                loaded.disturbance.load_torque), param == "q")
     times = ", times normalized" if design.plant.normalized else ""
     emit(rows, format, output, lambda data: variation_table(
         f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
@@ -407,4 +420,4 @@ def init(
     sys.stderr.write(f"wrote {file}; run `cdm design {file}`\n")
 
 
-from . import cli_identify, cli_loop, cli_poly, cli_reproduce  # noqa: E402,F401  (register their commands on the app)
+from . import cli_identify, cli_loop, cli_poly, cli_reproduce, cli_simulate  # noqa: E402,F401  (register their commands on the app)
