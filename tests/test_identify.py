@@ -395,32 +395,10 @@ def test_poor_fit_exits_1_but_reports(tmp_path):
 
 # -- the written spec designs the true plant's controller ---------------------------------------
 def _load_written_spec(path: Path):
-    """The project's design-spec loader, on the spec as written.
-
-    Until the loader knows the real-drive keys (plant.cs, actuator, sensor), it refuses them; only
-    then are they removed before loading. They do not enter the ideal-plant design compared here.
-    Drop this fallback once the keys exist.
-    """
+    """The project's design-spec loader, on the spec exactly as written (damping, lag and delay included)."""
     from cdm_cli.spec import load_design_spec
 
-    try:
-        return load_design_spec(path)
-    except SpecError as exc:
-        if not re.search(r"unknown key '(cs|actuator|sensor)'", str(exc)):
-            raise
-    kept, block = [], False
-    for line in path.read_text().splitlines():
-        if re.match(r"^(actuator|sensor):", line):
-            block = True
-            continue
-        if block and line.startswith("  "):
-            continue
-        block = False
-        if not re.match(r"^  cs:", line):
-            kept.append(line)
-    stripped = path.with_name("stripped-" + path.name)
-    stripped.write_text("\n".join(kept) + "\n")
-    return load_design_spec(stripped)
+    return load_design_spec(path)
 
 
 def _gains(Jm, Jl, Ks):
