@@ -45,6 +45,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.diophantine import SolveResult
     from .core.discrete import SampledDesign
     from .core.loop import LoopAnalysis
+    from .core.realresponse import DriveAssessment
     from .core.search import Gamma1Result
     from .core.sensitivity import Sensitivities
     from .core.target import TargetPolynomial
@@ -317,26 +318,32 @@ class DesignReport:
         Step metrics, margins of (35), target and requirement checks.
     sampled : SampledDesign or None
         The sampled controller and loop, when a sample time was given.
+    drive : DriveAssessment
+        The design on the drive as built (damping, friction, torque lag, delay) and its
+        load-torque step response.
     """
 
     spec: "DesignSpec"
     design: "TwoMassDesign"
     assessment: "Assessment"
-    sampled: Optional["SampledDesign"] = None
+    sampled: Optional["SampledDesign"]
+    drive: "DriveAssessment"
 
     @property
     def all_met(self) -> bool:
-        """The loop (and the sampled loop) is stable and the target and every requirement are met."""
-        return self.assessment.all_met and (self.sampled is None or self.sampled.stable)
+        """Stable (ideal, sampled and actual loop), not degenerate, and the target and every requirement met."""
+        return self.to_dict()["all_met"]
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``cdm design -f json`` (with ``--sample-time``: its ``discrete`` part), as a new dict."""
+        """The JSON of ``cdm design -f json``, as a new dict."""
         from .report import design_to_dict, sampled_to_dict
+        from .report_drive import add_drive_to_dict
 
         data = design_to_dict(self.spec.name, self.design, self.assessment)
         if self.sampled is not None:
             data["discrete"] = sampled_to_dict(self.sampled)
-            data["all_met"] = data["all_met"] and data["discrete"]["stable"]
+            data["all_met"] = data["all_met"] and self.sampled.all_met
+        add_drive_to_dict(data, self.spec, self.drive)
         return _json_data(data)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
@@ -412,6 +419,8 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     1.0
     """
     from .core.assessment import assess_design
+    from .core.realloop import SpeedController
+    from .core.realresponse import assess_drive
 
     loaded, _ = _design_spec(spec)
     if sample_time is not None:
@@ -419,13 +428,16 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     if method not in ("tustin", "zoh"):
         raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
     result, reachable = loaded.design()
-    assessment = assess_design(result, loaded.to_target(), loaded.to_requirements(), reachable)
+    target, requirements = loaded.to_target(), loaded.to_requirements()
+    assessment = assess_design(result, target, requirements, reachable)
     sampled = None
     if sample_time is not None:
         from .core.discrete import sample_design
 
-        sampled = sample_design(result, sample_time, method)
-    return DesignReport(loaded, result, assessment, sampled)
+        sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
+    drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
+                         loaded.disturbance.load_torque, assessment.margins.stable)
+    return DesignReport(loaded, result, assessment, sampled, drive)
 
 
 # -- cdm sweep-q ------------------------------------------------------------------------

@@ -66,37 +66,18 @@ def design(
     method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
     debug: DebugOption = False,
 ) -> None:
-    from .core.assessment import assess_design, design_curves
-    from .report import design_tables, design_to_dict
-    from .spec import load_design_spec
+    from .api import design as design_api
+    from .report import design_report_tables
 
     check_picture(plot)
-    loaded = load_design_spec(spec)
-    result, reachable = loaded.design()
-    assessment = assess_design(result, loaded.to_target(), loaded.to_requirements(), reachable)
-    data = design_to_dict(loaded.name, result, assessment)
-    tables = design_tables
-    if sample_time is not None:
-        from .core.discrete import sample_design
-        from .report import sampled_tables, sampled_to_dict
-
-        target = loaded.to_target()
-        sampled = sample_design(result, sample_time, method.value, loaded.to_requirements(),
-                                target.output if target else "load")
-        data["discrete"] = sampled_to_dict(sampled)
-        data["all_met"] = data["all_met"] and sampled.all_met
-
-        def tables(d):
-            return design_tables(d) + sampled_tables(d["discrete"], d["plant"]["form"] == "normalized")
-
-    from .cli_simulate import add_drive_report
-
-    tables = add_drive_report(loaded, result, data, tables)
-    emit(data, format, output, tables)
+    report = design_api(spec, sample_time=sample_time, method=method.value)
+    data = report.to_dict()
+    emit(data, format, output, design_report_tables)
     if plot is not None:
+        from .core.assessment import design_curves
         from .plots import design_figure
 
-        design_figure(design_curves(result, assessment), data, plot)
+        design_figure(design_curves(report.design, report.assessment), data, plot)
     if not data["all_met"]:
         raise typer.Exit(1)
 

@@ -1,11 +1,11 @@
-"""`cdm simulate`, and the drive-as-built sections that `cdm design` adds to its report."""
+"""`cdm simulate`: the time response of the drive as built, beside the PI baseline."""
 
 from __future__ import annotations
 
 import math
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Callable, Optional
+from typing import Annotated, Optional
 
 import typer
 
@@ -29,49 +29,6 @@ SAMPLED_METRICS_HELP = (
     "2 % band, overshoot in % of the reference, crossings interpolated linearly between samples; "
     "after the load step the peak deviation |w - r| and its 2 % recovery time."
 )
-
-
-def add_drive_report(loaded, design, data: dict, tables: Callable) -> Callable:
-    """Add plant.measured, `actual` (when the spec has cs, bl, a torque lag or a delay) and
-    `disturbance` to a design report; return the tables with the drive's appended."""
-    from .core.realloop import SpeedController
-    from .core.realresponse import assess_actual, load_step_figures
-    from .report_drive import actual_to_dict, disturbance_to_dict, drive_tables, measured_plant
-
-    drive = loaded.to_drive()
-    controller = SpeedController.from_gains(design.physical_gains)
-    measured = measured_plant(loaded.plant)
-    if measured is not None:
-        data["plant"]["form"] = "measured"
-        data["plant"]["measured"] = measured
-    simulable = controller_simulable(design, drive)
-    if not drive.ideal:
-        actual = assess_actual(drive, controller, responses=simulable)
-        data["actual"] = actual_to_dict(actual)
-        data["all_met"] = data["all_met"] and actual.margins.stable
-        if not actual.margins.stable:
-            data["warnings"].append("the controller does not stabilize the drive as built (see actual)")
-        elif not simulable:
-            data["warnings"].append("I-PD differentiates the delayed speed measurement: its actual time "
-                                    "responses are not simulated (margins are exact)")
-    stable = data["actual"]["robustness"]["stable"] if "actual" in data else data["robustness"]["stable"]
-    if stable and simulable:
-        amplitude = loaded.disturbance.load_torque
-        data["disturbance"] = disturbance_to_dict(load_step_figures(drive, controller, amplitude), amplitude,
-                                                  "ideal" if drive.ideal else "actual")
-    else:
-        data["disturbance"] = None
-
-    def both(d):
-        return tables(d) + drive_tables(d)
-
-    return both
-
-
-def controller_simulable(design, drive) -> bool:
-    """I-PD (Td = 0, Kd != 0) differentiates the measured speed: without a delay its loop is
-    rational and exact; with one it is not simulated."""
-    return drive.delay_s == 0 or design.physical_gains.Td > 0 or design.physical_gains.Kd == 0
 
 
 class Baseline(str, Enum):

@@ -705,3 +705,13 @@ def loop_tables(d: dict[str, Any]) -> list:
          f"{_fmt(step['rise_time_s'], 's')}, {_fmt(step['settling_time_s'], 's')}, {_fmt(step['overshoot_pct'], '%')}"),
     ])
     return analysis_tables(d)[:3] + [extra]
+
+
+def design_report_tables(data: dict[str, Any]) -> list:
+    """The tables of `cdm design`: the design, the sampled loop (with --sample-time), the drive as built."""
+    from .report_drive import drive_tables
+
+    tables = design_tables(data)
+    if "discrete" in data:
+        tables += sampled_tables(data["discrete"], data["plant"]["form"] == "normalized")
+    return tables + drive_tables(data)

@@ -54,6 +54,26 @@ def disturbance_to_dict(metrics: dict, load_torque: float, on: str) -> dict[str,
     return {"load_torque": load_torque, "plant": on, "load": one(metrics["load"]), "drive": one(metrics["drive"])}
 
 
+def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
+    """Add plant.measured, `actual` (on a plant with cs, bl, a torque lag or a delay) and
+    `disturbance` (a DriveAssessment) to a design report, with their warnings and all_met."""
+    measured = measured_plant(spec.plant)
+    if measured is not None:
+        data["plant"]["form"] = "measured"
+        data["plant"]["measured"] = measured
+    actual = drive.actual
+    if actual is not None:
+        data["actual"] = actual_to_dict(actual)
+        data["all_met"] = data["all_met"] and actual.margins.stable
+        if not actual.margins.stable:
+            data["warnings"].append("the controller does not stabilize the drive as built (see actual)")
+        elif not drive.simulable:
+            data["warnings"].append("I-PD differentiates the delayed speed measurement: its actual time "
+                                    "responses are not simulated (margins are exact)")
+    data["disturbance"] = None if drive.disturbance is None else disturbance_to_dict(
+        drive.disturbance, drive.load_torque, "ideal" if actual is None else "actual")
+
+
 def drive_tables(data: dict[str, Any]) -> list:
     """Ideal beside actual (when there is an actual plant), then the load-torque step."""
     from rich.table import Table
@@ -86,14 +106,18 @@ def drive_tables(data: dict[str, Any]) -> list:
         out.append(table)
     disturbance = data.get("disturbance")
     if disturbance is not None:
-        table = Table(title=f"load-torque step of {_fmt(disturbance['load_torque'])} N m ({disturbance['plant']} plant)",
+        # the normalized model (13) has no units: torque, speed and time are all normalized
+        normalized = data["plant"]["form"] == "normalized"
+        torque, speed, time, angle = ("", "", "", "") if normalized else ("N m", "rad/s", "s", "rad")
+        where = "normalized plant, all figures normalized" if normalized else f"{disturbance['plant']} plant"
+        table = Table(title=f"load-torque step of {_fmt(disturbance['load_torque'], torque)} ({where})",
                       title_justify="left")
         for column in ("speed", "peak deviation", "at", "recovery 2 %", "IAE"):
             table.add_column(column, justify="right")
         for output in ("load", "drive"):
             m = disturbance[output]
-            table.add_row(output, _fmt(m["peak_deviation"], "rad/s"), _fmt(m["peak_time_s"], "s"),
-                          _fmt(m["recovery_time_s"], "s"), _fmt(m["iae"], "rad"))
+            table.add_row(output, _fmt(m["peak_deviation"], speed), _fmt(m["peak_time_s"], time),
+                          _fmt(m["recovery_time_s"], time), _fmt(m["iae"], angle))
         out.append(table)
     return out
 

@@ -279,6 +279,38 @@ def load_step_figures(plant: DrivePlant, controller: SpeedController, load_torqu
                                     m.iae / k.omega_a) for key, m in metrics.items()}
 
 
+@dataclass(frozen=True)
+class DriveAssessment:
+    """A design on the drive as built.
+
+    actual: margins and reference steps on the real plant (None when the plant is the ideal (9));
+    disturbance: the load-step figures of load_step_figures, on the actual plant when there is one
+    (None when that loop is unstable or cannot be simulated); simulable: see controller_simulable.
+    """
+
+    plant: DrivePlant
+    actual: Optional[ActualAssessment]
+    disturbance: Optional[dict]
+    load_torque: float
+    simulable: bool
+
+
+def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool:
+    """I-PD (Td = 0, Kd != 0) differentiates the measured speed: without a delay its loop is
+    rational and exact; with one it is not simulated."""
+    return plant.delay_s == 0 or controller.Td > 0 or controller.kd == 0
+
+
+def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: float,
+                 ideal_stable: bool) -> DriveAssessment:
+    """The controller designed for the ideal plant, on the plant as built, and its load-torque step."""
+    simulable = controller_simulable(controller, plant)
+    actual = None if plant.ideal else assess_actual(plant, controller, responses=simulable)
+    stable = actual.margins.stable if actual is not None else ideal_stable
+    disturbance = load_step_figures(plant, controller, load_torque) if stable and simulable else None
+    return DriveAssessment(plant, actual, disturbance, load_torque, simulable)
+
+
 # -- one simulated run: `cdm simulate` --------------------------------------------------------
 @dataclass(frozen=True)
 class RunMetrics:
