@@ -462,6 +462,7 @@ class SweepReport:
     result: "SweepResult"
     parameter: Optional[str]
     points: int
+    load_torque: float = 1.0  # N m, for the load-step peak column of a physical sweep
 
     @property
     def label(self) -> str:
@@ -476,9 +477,14 @@ class SweepReport:
 
     def columns(self) -> dict[str, Any]:
         """The ordered columns of the sweep (arrays), as in its CSV."""
+        from .core.realresponse import ideal_load_step_peaks
         from .report import sweep_columns
+        from .report_drive import disturbance_columns
 
-        return sweep_columns(self.result, self.parameter)
+        columns = sweep_columns(self.result, self.parameter)
+        peaks = ideal_load_step_peaks(self.result.q_values, self.result.gains)
+        columns.update(disturbance_columns(self.result, peaks, self.parameter, self.load_torque))
+        return columns
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""
@@ -604,7 +610,8 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
             family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
         plants, swept = family, None if param == "q" else param
         ratios = ratios or loaded.ratios
-    return SweepReport(sweep_mipd(plants, ratios, progress), swept, points)
+    load_torque = 1.0 if spec is None else loaded.disturbance.load_torque
+    return SweepReport(sweep_mipd(plants, ratios, progress), swept, points, load_torque)
 
 
 # -- cdm tune -----------------------------------------------------------------------------
@@ -694,8 +701,8 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     (66.0, 33.9)
     """
     from .core.assessment import assess_design
-    from .core.families import DEFAULT_GAMMA
-    from .core.tune import tune_free_gamma3_gamma4, tune_free_gamma4
+    from .core.families import DEFAULT_GAMMA, check_numeric_range
+    from .core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
     from .core.twomass import design_mipd
     from .errors import InfeasibleDesign
 
@@ -715,10 +722,13 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
     nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
+    check_numeric_range(plant, nominal_ratios)
+    constraints = SpecConstraints(loaded.to_target(), loaded.to_requirements())
     if "gamma3" in names:
-        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, float(overshoot), rise)
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, float(overshoot), rise,
+                                         spec=constraints)
     else:
-        result = tune_free_gamma4(plant, nominal_ratios[:3], objective, float(overshoot), rise)
+        result = tune_free_gamma4(plant, nominal_ratios[:3], objective, float(overshoot), rise, spec=constraints)
     try:
         nominal_design = design_mipd(plant, nominal_ratios)
         nominal = (nominal_design, assess_design(nominal_design))
@@ -749,11 +759,18 @@ class VaryReport:
     parameter: str
     variations: tuple["Variation", ...]
 
+    load_steps: Any  # the load-torque step peaks per variation (core.realresponse.varied_load_step_peaks)
+
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm vary -f json``: a list with one row per variation."""
         from .report import variation_rows
+        from .report_drive import add_disturbance_to_variations
 
-        return _json_data(variation_rows(self.variations, self.parameter))
+        target = self.spec.to_target()
+        rows = variation_rows(self.variations, self.parameter, self.spec.to_requirements(),
+                              target.output if target else "load")
+        add_disturbance_to_variations(rows, self.load_steps, self.parameter == "q")
+        return _json_data(rows)
 
     def to_control(self) -> list[dict[str, "TransferFunction"]]:
         """One mapping per variation, keyed as in `DesignReport.to_control`: the varied plant
@@ -803,6 +820,7 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
     """
     import numpy as np
 
+    from .core.realresponse import varied_load_step_peaks
     from .core.vary import vary_plant
 
     low, high = _pair(change, "change")
@@ -814,7 +832,9 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
         raise SpecError("the change would take q outside (0, 1)")
     result, _ = loaded.design()
-    return VaryReport(loaded, result, param, tuple(vary_plant(result, param, np.linspace(low, high, points))))
+    variations = tuple(vary_plant(result, param, np.linspace(low, high, points)))
+    load_steps = varied_load_step_peaks(loaded.to_drive(), result, variations, loaded.disturbance.load_torque)
+    return VaryReport(loaded, result, param, variations, load_steps)
 
 
 # -- cdm solve -----------------------------------------------------------------------------
@@ -892,14 +912,20 @@ def solve(spec: SpecSource) -> SolveReport:
     [(5.0, {'k2': 0.5, 'k1': 1.0, 'k0': 0.2})]
     """
     from .core.diophantine import solve as solve_diophantine
+    from .core.diophantine import solve_target
 
     loaded, label = _loop_spec(spec)
-    if loaded.gamma is None:
-        raise SpecError(f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`)")
+    if loaded.gamma is None and loaded.target_polynomial is None:
+        raise SpecError(f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`), "
+                        "or a target_polynomial")
     if not loaded.unknowns():
         raise SpecError(f"{label}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
     num, den = loaded.plant.polynomials()
-    result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(), loaded.tau)
+    ac, bc = loaded.controller.Ac, loaded.controller.Bc
+    if loaded.target_polynomial is not None:
+        result = solve_target(den, num, ac, bc, loaded.target_polynomial, loaded.a0)
+    else:
+        result = solve_diophantine(den, num, ac, bc, loaded.ratios(), loaded.tau)
     return SolveReport(loaded, result)
 
 

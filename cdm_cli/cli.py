@@ -211,46 +211,23 @@ def tune(
     plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.assessment import assess_design
-    from .core.families import DEFAULT_GAMMA, check_numeric_range
-    from .core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
-    from .core.twomass import design_mipd
-    from .errors import InfeasibleDesign
-    from .report import tune_tables, tune_to_dict
-    from .spec import load_design_spec
+    from .api import tune as tune_api
+    from .report import tune_tables
 
     check_picture(plot)
+    if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
+        raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
     if not 0 <= overshoot_max < float("inf") or (rise_time_max is not None and not 0 < rise_time_max < float("inf")):
         raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
-    loaded = load_design_spec(spec)
-    if loaded.controller != "m-ipd":
-        raise CdmError(f"{spec}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
-    free = [r.strip() for r in free_ratios.split(",")] if free_ratios else (loaded.free or ["gamma4"])
-    if sorted(free) not in (["gamma4"], ["gamma3", "gamma4"]):
-        raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
-    nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
-    nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
-    plant = loaded.plant.to_plant()
-    check_numeric_range(plant, nominal_ratios)
-    constraints = SpecConstraints(loaded.to_target(), loaded.to_requirements())
-    if "gamma3" in free:
-        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective.value, overshoot_max, rise_time_max,
-                                         spec=constraints)
-    else:
-        result = tune_free_gamma4(plant, nominal_ratios[:3], objective.value, overshoot_max, rise_time_max,
-                                  spec=constraints)
-    try:
-        design = design_mipd(plant, nominal_ratios)
-        nominal = (design, assess_design(design))
-    except InfeasibleDesign:
-        nominal = None
-    search = {"overshoot_max_pct": overshoot_max, "rise_time_max_s": rise_time_max}
-    data = tune_to_dict(loaded.name, result, nominal, search)
+    report = tune_api(spec, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
+                      free=free_ratios)
+    result = report.tuned
+    data = report.to_dict()
     emit(data, format, output, tune_tables)
     if plot is not None:
         from .plots import trade_off_figure
 
-        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, plant.normalized)
+        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized)
     if not data["all_met"]:
         if result.relaxed:
             sys.stderr.write("cdm: no tau meets the spec's target and requirements together with the search's "
@@ -301,27 +278,15 @@ def vary(
         "Also draw the step responses overlaid and the margins against the change, unstable ones shaded (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    import numpy as np
-
-    from .core.vary import variation_curves, vary_plant
-    from .report import variation_rows, variation_table
-    from .spec import load_design_spec
+    from .api import vary as vary_api
+    from .core.vary import variation_curves
+    from .report import variation_table
 
     check_picture(plot)
     low, high = parse_range(change)
-    loaded = load_design_spec(spec)
-    loaded.plant.check_parameter(param)
-    if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
-        raise typer.BadParameter("--range would take q outside (0, 1)")
-    design, _ = loaded.design()
-    variations = vary_plant(design, param, np.linspace(low, high, points))
-    target = loaded.to_target()
-    rows = variation_rows(variations, param, loaded.to_requirements(), target.output if target else "load")
-    from .core.realresponse import varied_load_step_peaks
-    from .report_drive import add_disturbance_to_variations
-
-    add_disturbance_to_variations(rows, varied_load_step_peaks(loaded.to_drive(), design, variations,
-                                                                loaded.disturbance.load_torque), param == "q")
+    report = vary_api(spec, param, change=(low, high), points=points)
+    design, variations = report.design, report.variations
+    rows = report.to_dict()
     times = ", times normalized" if design.plant.normalized else ""
     emit(rows, format, output, lambda data: variation_table(
         f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)

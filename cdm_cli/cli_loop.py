@@ -42,26 +42,10 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
 @guarded
 def solve(spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None,
           debug: DebugOption = False) -> None:
-    from .core.diophantine import solve as solve_diophantine
-    from .report import solve_tables, solve_to_dict
-    from .spec import load_loop_spec
+    from .api import solve as solve_api
+    from .report import solve_tables
 
-    loaded = load_loop_spec(spec)
-    if loaded.gamma is None and loaded.target_polynomial is None:
-        raise SpecError(f"{spec}: gamma: cdm solve needs the ratios to assign (entries may be `free`), "
-                        "or a target_polynomial")
-    if not loaded.unknowns():
-        raise SpecError(f"{spec}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
-    num, den = loaded.plant.polynomials()
-    if loaded.target_polynomial is not None:
-        from .core.diophantine import solve_target
-
-        result = solve_target(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.target_polynomial,
-                              loaded.a0)
-    else:
-        result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(),
-                                   loaded.tau)
-    data = solve_to_dict(loaded.name, result)
+    data = solve_api(spec).to_dict()
     emit(data, format, output, solve_tables,
          rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"],
                 "sign": s["sign"]} for s in data["solutions"]])

@@ -109,7 +109,7 @@ def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
 
     calls = []
 
-    def search(plant, gamma12, objective, overshoot, rise):
+    def search(plant, gamma12, objective, overshoot, rise, spec=None):
         calls.append((float(plant.q), list(gamma12), objective, overshoot, rise))
         raise InfeasibleDesign("stopped here")
 
@@ -147,7 +147,7 @@ def test_tune_json_is_the_command_json(tuned):
 def test_vary_json_is_the_command_json(name, param, change, option):
     code, data, _ = _command("vary", _spec(name), "--param", param, option, "--points", "4")
     report = cdm_cli.vary(_spec(name), param, change=change, points=4)
-    assert code == 0
+    assert code == (0 if all(row["met"] for row in data) else 1)
     assert _json(report) == data
     assert [round(row["change_pct"], 9) for row in data] == pytest.approx(list(np.linspace(*change, 4) * 100))
 
@@ -522,13 +522,14 @@ def test_sampled_systems_have_the_reported_poles_peaks_and_step(name, sample_tim
     poles = control.poles(systems["load"])
     assert np.max(np.abs(poles)) == pytest.approx(sampled["largest_pole_magnitude"], rel=1e-9)
     assert sampled["stable"] is stable is bool(np.all(np.abs(poles) < 1))
-    # Ms and Mt on the report's grid of the unit circle, up to the Nyquist frequency.
     z = np.exp(1j * np.geomspace(1e-6, 1 - 1e-9, 20000) * np.pi)
+    assert np.max(np.abs(systems["sensitivity"](z) + systems["complementary"](z) - 1)) < 1e-9
+    if not stable:  # an unstable loop has no margins and no step response to compare
+        assert sampled["robustness"]["ms"] is None and sampled["robustness"]["mt"] is None
+        return
+    # Ms and Mt on the report's grid of the unit circle, up to the Nyquist frequency.
     for key, peak in (("sensitivity", sampled["robustness"]["ms"]), ("complementary", sampled["robustness"]["mt"])):
         assert np.max(np.abs(systems[key](z))) == pytest.approx(peak, rel=1e-7)
-    assert np.max(np.abs(systems["sensitivity"](z) + systems["complementary"](z) - 1)) < 1e-9
-    if not stable:
-        return  # no step response to compare
     assert float(systems["load"].dcgain()) == pytest.approx(1.0, rel=1e-8)
     assert float(systems["drive"].dcgain()) == pytest.approx(1.0, rel=1e-8)
     t = np.arange(int(round(20 * sampled["response"]["load"]["settling_time_s"] / sample_time))) * sample_time
@@ -609,10 +610,14 @@ def test_solved_systems_have_the_solved_polynomial(name):
 
 
 def test_the_general_solve_of_the_two_mass_plant_is_the_two_mass_design():
-    """specs/two-mass-general.yaml poses the q = 0.6 m-IPD design as a general plant."""
-    solved = cdm_cli.solve(_spec("two-mass-general")).to_control()
+    """specs/two-mass-general.yaml poses the q = 0.6 m-IPD design as a general plant. Both roots
+    of (32) solve it there (tau1 with every coefficient negative, a sign choice); the m-IPD design
+    uses tau2, the solution with the positive polynomial."""
+    report = cdm_cli.solve(_spec("two-mass-general"))
+    signs = [s["sign"] for s in report.to_dict()["solutions"]]
+    assert sorted(signs) == [-1, 1]
+    solved = [report.to_control()[signs.index(1)]]
     designed = cdm_cli.design({"plant": {"q": 0.6}}).to_control()
-    assert len(solved) == 1
     s = 1j * np.geomspace(1e-2, 1e2, 41)
     s = s[np.abs(np.abs(s) - 1) > 1e-2]
     for key in ("plant", "controller", "loop", "sensitivity", "complementary"):
