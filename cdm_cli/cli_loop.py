@@ -51,15 +51,13 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
                         "or a target_polynomial")
     if not loaded.unknowns():
         raise SpecError(f"{spec}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
-    num, den = loaded.plant.polynomials()
+    den, num, ac, bc = loaded.problem()  # num and bc are lists with several outputs
     if loaded.target_polynomial is not None:
         from .core.diophantine import solve_target
 
-        result = solve_target(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.target_polynomial,
-                              loaded.a0)
+        result = solve_target(den, num, ac, bc, loaded.target_polynomial, loaded.a0)
     else:
-        result = solve_diophantine(den, num, loaded.controller.Ac, loaded.controller.Bc, loaded.ratios(),
-                                   loaded.tau)
+        result = solve_diophantine(den, num, ac, bc, loaded.ratios(), loaded.tau)
     data = solve_to_dict(loaded.name, result)
     emit(data, format, output, solve_tables,
          rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"],
@@ -85,6 +83,8 @@ def loop(
         "and T, and the step response (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
+    import numpy as np
+
     from .core.loop import analyze_loop
     from .report import loop_tables, loop_to_dict
     from .spec import load_loop_spec
@@ -94,16 +94,44 @@ def loop(
     names = loaded.unknowns()
     if names:
         raise SpecError(f"{spec}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)")
-    num, den = loaded.plant.polynomials()
-    result = analyze_loop(den, num, loaded.controller.Ac, loaded.controller.Bc)
+    if loaded.plant.outputs is not None:
+        return _loop_outputs(loaded, format, output, plot)
+    den, num, ac, bc = loaded.problem()
+    result = analyze_loop(den, num, ac, bc)
     data = loop_to_dict(loaded.name, result)
-    emit(data, format, output, loop_tables)
-    if plot is not None:
-        import numpy as np
+    if result.polynomial.stable:
+        from .core.multi_output import single_output_responses
+        from .report_general import effort_tables, responses_to_dict
 
+        closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
+        data.update(responses_to_dict(single_output_responses(den, num, ac, bc, closed, result.prefilter), ["y"]))
+        emit(data, format, output, lambda d: loop_tables(d) + effort_tables(d))
+    else:
+        emit(data, format, output, loop_tables)
+    if plot is not None:
         from .core.response import step_samples
         from .plots import loop_figure
 
         stepped = data["stable"] and result.prefilter
         step = step_samples(result.prefilter * np.asarray(num, float), data["coefficients"]) if stepped else None
+        loop_figure(data, step, plot)
+
+
+def _loop_outputs(loaded, format, output, plot) -> None:
+    """cdm loop for a plant with several measured outputs: the loop broken at the plant input."""
+    import numpy as np
+
+    from .core.multi_output import analyze_outputs
+    from .report_general import multi_loop_tables, multi_loop_to_dict
+
+    den, nums, ac, bcs = loaded.problem()
+    result = analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names())
+    data = multi_loop_to_dict(loaded.name, result)
+    emit(data, format, output, multi_loop_tables)
+    if plot is not None:
+        from .core.response import step_samples
+        from .plots import loop_figure
+
+        stepped = data["stable"] and result.prefilter
+        step = step_samples(result.prefilter * np.asarray(nums[0], float), data["coefficients"]) if stepped else None
         loop_figure(data, step, plot)

@@ -12,7 +12,7 @@ import difflib
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional, get_args
+from typing import Annotated, Any, Literal, Optional, Union, get_args
 
 import numpy as np
 import yaml
@@ -374,49 +374,118 @@ def _polynomial_from_roots(roots: list[complex], gain: float) -> list[float]:
     return [float(c) for c in np.real(coefficients)]
 
 
-class TransferSpec(_Strict):
-    """A plant as `num` and `den` (highest power first), or as `zeros`, `poles` and `gain`."""
+def _plant_coefficient(value: Any) -> Any:
+    """A plant coefficient: a finite number, or an arithmetic expression in the spec's parameters."""
+    if isinstance(value, str):
+        from .expressions import ExpressionError, parse
 
-    num: Optional[list[Number]] = Field(None, description="B_p, highest power first")
-    den: Optional[list[Number]] = Field(None, description="A_p, highest power first")
+        try:
+            parse(value)
+        except ExpressionError as error:
+            raise ValueError(f"{value!r}: {error} (column {error.column} of the expression)") from None
+        return value
+    return _finite_number(value)
+
+
+PlantCoefficient = Annotated[Any, BeforeValidator(_plant_coefficient),
+                             Field(json_schema_extra={"type": ["number", "string"]})]
+
+
+def _evaluate(coefficients: list, values: dict[str, float]) -> list[float]:
+    """Numbers as they are, expressions evaluated with the parameter values (ExpressionError otherwise)."""
+    from .expressions import parse
+
+    return [parse(c).evaluate(values) if isinstance(c, str) else float(c) for c in coefficients]
+
+
+class OutputSpec(_Strict):
+    num: list[PlantCoefficient] = Field(min_length=1, description="B_pk of this output, highest power first")
+
+
+class TransferSpec(_Strict):
+    """A plant as `num` and `den` (highest power first), as `zeros`, `poles` and `gain`, or as `den` with
+    one numerator per measured output under `outputs`. Coefficients of num and den may be expressions
+    in the spec's parameters, such as "k*(m1 + m2)"."""
+
+    num: Optional[list[PlantCoefficient]] = Field(None, description="B_p, highest power first")
+    den: Optional[list[PlantCoefficient]] = Field(None, description="A_p, highest power first")
+    outputs: Optional[dict[str, OutputSpec]] = Field(
+        None, min_length=1, description="several measured outputs, one numerator each (replaces num); the "
+        "reference acts on the first")
     zeros: Optional[list[Root]] = Field(None, description="zeros; complex ones as strings such as -1+2j")
     poles: Optional[list[Root]] = Field(None, description="poles; complex ones as strings such as -1+2j")
     gain: Optional[Number] = Field(None, description="gain k of B_p = k prod(s - z_i), A_p = prod(s - p_i)")
 
     @model_validator(mode="after")
     def _one_form(self) -> "TransferSpec":
-        polynomial = self.num is not None or self.den is not None
+        polynomial = self.num is not None or self.den is not None or self.outputs is not None
         factored = self.zeros is not None or self.poles is not None or self.gain is not None
         if polynomial and factored:
             raise ValueError("give either num and den, or zeros, poles and gain, not both")
-        if polynomial and (self.num is None or self.den is None):
-            raise ValueError("the polynomial form needs both num and den")
+        if self.outputs is not None and self.num is not None:
+            raise ValueError("give num (one output) or outputs (several), not both")
+        if self.outputs is not None:
+            bad = [name for name in self.outputs if not _NAME.match(name)]
+            if bad:
+                raise ValueError(f"output names must be names such as x or phi, got {bad[0]!r}")
+        if polynomial and (self.den is None or (self.num is None and self.outputs is None)):
+            raise ValueError("the polynomial form needs den, and num or outputs")
         if not polynomial and self.poles is None:
             raise ValueError("give num and den, or poles (with zeros and gain)")
-        numerator, denominator = self.polynomials()
-        if not any(numerator) or not any(denominator):
-            raise ValueError("num and den must not be zero")
-        if len(np.trim_zeros(numerator, "f")) > len(np.trim_zeros(denominator, "f")):
-            raise ValueError("the plant must be proper: deg num <= deg den")
+        if not self.parametric:
+            self.check(*self.polynomials_at({}))
         return self
 
-    def polynomials(self) -> tuple[list[float], list[float]]:
+    @property
+    def parametric(self) -> bool:
+        """Whether a coefficient is an expression, which needs the parameters to evaluate."""
+        numerators = [o.num for o in (self.outputs or {}).values()] + [self.num or []]
+        return any(isinstance(c, str) for p in numerators + [self.den or []] for c in p)
+
+    @staticmethod
+    def check(numerators: list[list[float]], denominator: list[float]) -> None:
+        """ValueError unless every numerator and the denominator are non-zero and the plant is proper."""
+        if not any(denominator) or not all(any(n) for n in numerators):
+            raise ValueError("num and den must not be zero")
+        if max(len(np.trim_zeros(n, "f")) for n in numerators) > len(np.trim_zeros(denominator, "f")):
+            raise ValueError("the plant must be proper: deg num <= deg den")
+
+    def output_names(self) -> list[str]:
+        return list(self.outputs) if self.outputs is not None else ["y"]
+
+    def polynomials_at(self, values: dict[str, float]) -> tuple[list[list[float]], list[float]]:
+        """(one numerator per output, den) with the parameters at `values`; ExpressionError if one fails."""
+        if self.outputs is not None:
+            return [_evaluate(o.num, values) for o in self.outputs.values()], _evaluate(self.den, values)
         if self.num is not None:
-            return list(self.num), list(self.den)
+            return [_evaluate(self.num, values)], _evaluate(self.den, values)
         gain = 1.0 if self.gain is None else self.gain
-        return _polynomial_from_roots(self.zeros or [], gain), _polynomial_from_roots(self.poles, 1.0)
+        return [_polynomial_from_roots(self.zeros or [], gain)], _polynomial_from_roots(self.poles, 1.0)
+
+    def polynomials(self) -> tuple[list[float], list[float]]:
+        """(num, den) of a one-output plant without parameters."""
+        numerators, denominator = self.polynomials_at({})
+        return numerators[0], denominator
+
+
+Feedback = Annotated[list[Coefficient], Field(min_length=1)]
 
 
 class ControllerPolynomials(_Strict):
     Ac: list[Coefficient] = Field(description="A_c, highest power first; numbers are fixed, names unknown")
-    Bc: list[Coefficient] = Field(description="B_c, highest power first; numbers are fixed, names unknown")
+    Bc: Union[list[Coefficient], dict[str, Feedback]] = Field(
+        description="B_c, highest power first; numbers are fixed, names unknown. With several outputs, "
+        "a mapping: one polynomial B_ck per output of the plant")
 
 
 class LoopSpec(_Strict):
-    """A SISO plant and a two-parameter controller (paper 001, Fig. 1): `cdm solve`, `cdm loop`."""
+    """A SISO plant and a two-parameter controller (paper 001, Fig. 1): `cdm solve`, `cdm loop`, `cdm vary`.
+    With several measured outputs, P = A_c A_p + sum_k B_ck B_pk."""
 
     name: Optional[str] = None
     description: Optional[str] = None
+    parameters: Optional[dict[str, Number]] = Field(
+        None, description="named plant parameters and their nominal values, used in coefficient expressions")
     plant: TransferSpec
     controller: ControllerPolynomials
     gamma: Optional[list[Ratio]] = Field(None, description="assigned ratios gamma_1 first; `free` leaves one open")
@@ -431,17 +500,147 @@ class LoopSpec(_Strict):
             raise ValueError("give target_polynomial or gamma and tau, not both")
         if self.a0 is not None and self.target_polynomial is None:
             raise ValueError("a0 fixes the scale of target_polynomial; give target_polynomial too")
+        for problem in _loop_problems(self.parameters or {}, self.plant.outputs, self.controller.Bc):
+            raise ValueError(problem[1])
+        if self.plant.parametric:
+            try:
+                TransferSpec.check(*self.plant.polynomials_at(dict(self.parameters or {})))
+            except ValueError as error:  # ExpressionError included: an unknown name, a division by zero
+                raise ValueError(f"plant at the nominal parameters: {error}") from None
+        clash = sorted(set(self.parameters or {}) & set(self.unknowns()))
+        if clash:
+            raise ValueError(f"{clash[0]} is both a parameter and a controller unknown: rename one")
         return self
 
     def ratios(self) -> list[float | None]:
         return [None if g == "free" else float(g) for g in (self.gamma or [])]
 
+    def feedback(self) -> list[list[Any]]:
+        """B_ck per output, in the order of plant.outputs."""
+        bc = self.controller.Bc
+        return [list(bc[name]) for name in self.plant.outputs] if isinstance(bc, dict) else [list(bc)]
+
     def unknowns(self) -> list[str]:
         """The controller coefficients given as names."""
-        return [c for c in self.controller.Ac + self.controller.Bc if isinstance(c, str)]
+        names: list[str] = []
+        for c in self.controller.Ac + [c for b in self.feedback() for c in b]:
+            if isinstance(c, str) and c not in names:
+                names.append(c)
+        return names
+
+    def problem(self, values: dict[str, float] | None = None):
+        """(Ap, Bp, Ac, Bc) for the core: Bp and Bc are one polynomial each for one output, lists for
+        several. `values` overrides nominal parameters; an expression that fails raises SpecError."""
+        from .expressions import ExpressionError
+
+        given = {**(self.parameters or {}), **(values or {})}
+        try:
+            numerators, denominator = self.plant.polynomials_at(given)
+        except ExpressionError as error:
+            at = ", ".join(f"{k} = {v:g}" for k, v in (values or {}).items())
+            raise SpecError(f"plant{' at ' + at if at else ''}: {error}") from None
+        feedback = self.feedback()
+        if self.plant.outputs is None:
+            return denominator, numerators[0], list(self.controller.Ac), feedback[0]
+        return denominator, numerators, list(self.controller.Ac), feedback
+
+
+def _loop_problems(parameters: dict, outputs: Any, bc: Any) -> list[tuple[tuple, str]]:
+    """(path, message) of each mismatch between the plant's outputs and the controller's B_c entries."""
+    problems: list[tuple[tuple, str]] = []
+    bad = [name for name in parameters if not isinstance(name, str) or not _NAME.match(name)]
+    if bad:
+        problems.append((("parameters", bad[0]), f"parameter names must be names such as k or m1, got {bad[0]!r}"))
+    several = isinstance(outputs, dict)
+    if several and isinstance(bc, list):
+        problems.append((("controller", "Bc"), f"the plant has several outputs ({', '.join(map(str, outputs))}): "
+                         "give Bc as a mapping with one polynomial per output"))
+    elif isinstance(bc, dict) and not several:
+        problems.append((("controller", "Bc"), "Bc is a mapping of outputs, but the plant has one output: give "
+                         "plant.outputs, or Bc as one polynomial"))
+    elif several and isinstance(bc, dict):
+        for name in outputs:
+            if name not in bc:
+                problems.append((("plant", "outputs", name), f"output '{name}' has no entry in controller.Bc "
+                                 f"(entries: {', '.join(map(str, bc)) or 'none'})"))
+        for name in bc:
+            if name not in outputs:
+                problems.append((("controller", "Bc", name), f"no output '{name}' in plant.outputs (outputs: "
+                                 f"{', '.join(map(str, outputs))})"))
+    return problems
+
+
+def _expression_problems(data: dict, text: str, marks: Marks) -> list[tuple[tuple[int, int], str, str]]:
+    """((line, column), field, message) of each plant expression that is malformed, names an unknown
+    parameter, or fails at the nominal values. The column is that of the offending part inside the
+    expression, offset by where the expression starts in the YAML value (after a quote)."""
+    from .expressions import ExpressionError, parse
+
+    plant = data.get("plant") if isinstance(data, dict) else None
+    parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+    if not isinstance(plant, dict):
+        return []
+    places: list[tuple] = []
+    for key in ("num", "den"):
+        if isinstance(plant.get(key), list):
+            places += [("plant", key, i) for i in range(len(plant[key]))]
+    if isinstance(plant.get("outputs"), dict):
+        for name, output in plant["outputs"].items():
+            if isinstance(output, dict) and isinstance(output.get("num"), list):
+                places += [("plant", "outputs", name, "num", i) for i in range(len(output["num"]))]
+    lines = text.splitlines()
+    values = {k: v for k, v in parameters.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    problems = []
+    for path in places:
+        value = plant
+        for part in path[1:]:
+            value = value[part]
+        if not isinstance(value, str) or path not in marks:
+            continue
+        line, column = marks[path]
+        row = lines[line - 1] if line - 1 < len(lines) else ""
+        start = column + (1 if row[column - 1: column] in ("'", '"') else 0) + len(value) - len(value.lstrip())
+        try:
+            expression = parse(value)
+            unknown = [n for n in ast_names(expression) if n[0] not in parameters]
+            if unknown:
+                known = ", ".join(map(str, parameters)) or "none; add a parameters: mapping"
+                raise ExpressionError(f"unknown parameter {unknown[0][0]!r} (parameters: {known})", unknown[0][1])
+            if set(expression.names) <= set(values):
+                expression.evaluate(values)
+        except ExpressionError as error:
+            problems.append(((line, start + error.column - 1), _dotted(path), str(error)))
+    return problems
+
+
+def ast_names(expression) -> list[tuple[str, int]]:
+    """(name, 1-based column) of every name in a parsed expression, in order."""
+    import ast
+
+    found = [(node.id, node.col_offset + 1) for node in ast.walk(expression.tree) if isinstance(node, ast.Name)]
+    return sorted(found, key=lambda item: item[1])
 
 
 def load_loop_spec(path: Path) -> LoopSpec:
     source = str(path)
-    data, marks = parse_yaml(read_text(path), source)
+    text = read_text(path)
+    data, marks = parse_yaml(text, source)
+    _check_loop_positions(data, marks, text, source)
     return validate(data, marks, LoopSpec, source)
+
+
+def _check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> None:
+    """Expression and output errors with the line and column of the offending part, before validation
+    (which knows only where each value starts)."""
+    lines = [f"{source}:{line}:{column}: {field}: {message}"
+             for (line, column), field, message in _expression_problems(data, text, marks)]
+    controller = data.get("controller")
+    plant = data.get("plant")
+    parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+    outputs = plant.get("outputs") if isinstance(plant, dict) else None
+    bc = controller.get("Bc") if isinstance(controller, dict) else None
+    for path, message in _loop_problems(parameters, outputs, bc):
+        line, column = marks.get(path, (1, 1))
+        lines.append(f"{source}:{line}:{column}: {_dotted(path)}: {message}")
+    if lines:
+        raise SpecError("\n".join(lines))

@@ -106,14 +106,29 @@ def _convolve_columns(matrix: np.ndarray, constant: np.ndarray, factor_ascending
     return out_m, out_c
 
 
-def closed_loop_affine(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], bc: Sequence[Coefficient]):
-    """M, c and the unknown names with P = A_c A_p + B_c B_p = M x + c (ascending)."""
-    names = _names(ac, bc)
-    ap_a, bp_a = np.asarray(ap, float)[::-1], np.asarray(bp, float)[::-1]
-    size = max(len(ac) + ap_a.size - 1, len(bc) + bp_a.size - 1)
-    m1, c1 = _convolve_columns(*_affine(ac, names), ap_a, size)
-    m2, c2 = _convolve_columns(*_affine(bc, names), bp_a, size)
-    m, c = m1 + m2, c1 + c2
+def channels(bp, bc) -> list[tuple[Sequence[float], Sequence[Coefficient]]]:
+    """The (B_pk, B_ck) pairs: one numerator and its feedback polynomial per measured output.
+
+    bp and bc are either one polynomial each (one output) or equally long lists of them
+    (several outputs, P = A_c A_p + sum_k B_ck B_pk, cdmtb's g2c with a list of B_p).
+    """
+    if len(bp) and isinstance(bp[0], (list, tuple, np.ndarray)):
+        if len(bp) != len(bc):
+            raise InfeasibleDesign(f"{len(bp)} plant numerators but {len(bc)} feedback polynomials")
+        return list(zip(bp, bc))
+    return [(bp, bc)]
+
+
+def closed_loop_affine(ap: Sequence[float], bp, ac: Sequence[Coefficient], bc):
+    """M, c and the unknown names with P = A_c A_p + sum_k B_ck B_pk = M x + c (ascending)."""
+    pairs = channels(bp, bc)
+    names = _names(ac, *(b for _, b in pairs))
+    ap_a = np.asarray(ap, float)[::-1]
+    size = max([len(ac) + ap_a.size - 1] + [len(b) + len(n) - 1 for n, b in pairs])
+    m, c = _convolve_columns(*_affine(ac, names), ap_a, size)
+    for numerator, feedback in pairs:
+        mk, ck = _convolve_columns(*_affine(feedback, names), np.asarray(numerator, float)[::-1], size)
+        m, c = m + mk, c + ck
     while m.shape[0] > 1 and not m[-1].any() and c[-1] == 0:  # leading powers that vanish
         m, c = m[:-1], c[:-1]
     return m, c, names
@@ -362,6 +377,7 @@ def _structure(ac, bc, ap, unknowns: list[str], equations: int, parameter: str |
     }[kind]
     # Full order: deg A_c = deg B_c = deg A_p - 1 with every coefficient unknown (A_c may be monic),
     # so that M is the Sylvester matrix of A_p and B_p: the pole-placement case.
+    # (several outputs: bc is a list of lists, never full order in this sense)
     full_order = (len(ac) == len(bc) == len(ap) - 1 and all(isinstance(x, str) for x in bc)
                   and all(isinstance(x, str) for x in ac[1:]))
     return Structure(equations, unknowns, kind, detail, bool(full_order))
@@ -431,7 +447,7 @@ def _solve(ap, bp, ac, bc, gamma, tau):
         return SolveResult(structure, (), ()), m, c, overflowed or [
             f"no positive real {parameter} makes the coefficient equations consistent"]
     solutions, rejected = [], list(overflowed)
-    bp0 = float(np.asarray(bp, float)[-1])
+    bp0 = float(np.asarray(channels(bp, bc)[0][0], float)[-1])  # the reference acts on the first output
     assigned = [(i, g) for i, g in enumerate(gamma) if g is not None]
     for r in sorted(refined, key=lambda r: -1.0 if r.p is None else r.p):
         p = None if r.p is None else r.p / unit
@@ -581,7 +597,7 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
     off = float(np.max(np.abs(actual[::-1] / (lam * t) - 1)))
     if off > _CHECK:
         raise InfeasibleDesign(f"the rebuilt closed loop misses the target by {off:.2g} (accuracy lost)")
-    bp0 = float(np.asarray(bp, float)[-1])
+    bp0 = float(np.asarray(channels(bp, bc)[0][0], float)[-1])  # the reference acts on the first output
     solution = Solution(
         parameter=None, tau=time_constant(closed), controller=dict(zip(names, map(float, r.x))),
         coefficients=tuple(float(v) for v in closed), gamma=tuple(float(g) for g in characteristic_ratios(closed)),

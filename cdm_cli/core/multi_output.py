@@ -1,0 +1,172 @@
+"""One input, several measured outputs: P = A_c A_p + sum_k B_ck B_pk, and every loop's responses.
+
+The plant is y_k = (B_pk / A_p)(u + d), with d a disturbance at the plant input,
+and the controller A_c u = B_a r - sum_k B_ck y_k (paper 001, Fig. 1, with one
+feedback polynomial per output; cdmtb's g2c with a list of B_p). Eliminating u:
+    y_k / r = B_a B_pk / P,   u / r = B_a A_p / P,
+    y_k / d = A_c B_pk / P,   u / d = -(sum_k B_ck B_pk) / P,
+with B_a = P(0) / B_p1(0), so that the first output follows r without
+steady-state error. The only scalar loop is the one broken at the plant input:
+L = sum_k B_ck B_pk / (A_c A_p), whose return difference 1 + L = P / (A_c A_p)
+gives the closed-loop poles; its margins are those of that single break point.
+One output is the ordinary loop of core/loop.py, with the same P, L and B_a.
+
+Responses whose final value is zero (a pendulum angle, a rejected disturbance)
+have no rise time or overshoot in % of the final value. For those the settling
+time is measured in a 2 % band of the largest excursion max |y(t) - y(inf)|,
+and the peak is the value of largest magnitude. A response with a non-zero
+final value also gets the usual step metrics (10-90 % rise, 2 % of the final
+value, overshoot in %).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InfeasibleDesign
+from .analysis import PolynomialAnalysis, analyze
+from .margins import Margins, loop_margins
+from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
+
+_GRID_PER_TIME_CONSTANT = 8
+_MIN_SAMPLES = 2000
+_MAX_SAMPLES = 200_000
+
+
+@dataclass(frozen=True)
+class Excursion:
+    """The step response of num/den summarized by its value of largest magnitude; times in the model's unit."""
+
+    final_value: float
+    peak: float  # the signed value of largest |y(t)|, t >= 0 (t = 0+ included for a biproper system)
+    peak_time: float
+    settling_time: float  # last instant |y - y(inf)| = 2 % of the band reference (module docstring)
+    metrics: StepMetrics | None  # rise, settling, overshoot when the final value is non-zero
+
+
+@dataclass(frozen=True)
+class MultiLoopAnalysis:
+    outputs: tuple[str, ...]
+    ac_ap: np.ndarray
+    feedback: np.ndarray  # sum_k B_ck B_pk
+    polynomial: PolynomialAnalysis
+    margins: Margins  # of L = sum_k B_ck B_pk / (A_c A_p), broken at the plant input
+    prefilter: float | None
+    reference: dict[str, Excursion] | None  # y_k for a unit step of r on the first output
+    control_effort: Excursion | None  # u for that step: B_a A_p / P
+    disturbance: dict[str, Excursion] | None  # y_k for a unit step d at the plant input: A_c B_pk / P
+    disturbance_control: Excursion | None  # u for that step: -sum_k B_ck B_pk / P
+
+
+def _pad(p: np.ndarray, width: int) -> np.ndarray:
+    return np.concatenate((np.zeros(width - p.size), p))
+
+
+def excursion(num: Sequence[float], den: Sequence[float]) -> Excursion:
+    """Peak, its time and the settling time of the exact step response of a stable num/den.
+
+    The peak is searched on a grid of eight samples per shortest time constant up to a horizon
+    where every mode has decayed to 1e-7 of its weight, then refined to the zero of y' between
+    the neighbouring samples (bisection on the exact derivative).
+    """
+    response = StepResponse(num, den)
+    if not response.stable:
+        raise ValueError("the response of an unstable system has no peak")
+    decay = float(np.min(-response.poles.real))
+    # (t^m e^{-sigma t} of repeated poles decays a little later: 2 x the single-mode time)
+    horizon = max(2.0 * np.log(1e7) / decay, 10.0 * response.time_scale())
+    if response.final_value != 0.0:
+        horizon = max(horizon, response.horizon())
+    samples = int(min(max(_GRID_PER_TIME_CONSTANT * horizon / response.time_scale(), _MIN_SAMPLES), _MAX_SAMPLES))
+    t = np.linspace(0.0, horizon, samples + 1)
+    y = response(t)
+    k = int(np.argmax(np.abs(y)))
+    peak_time, peak = float(t[k]), float(y[k])
+    if 0 < k < samples:  # the extremum lies between the neighbouring samples
+        peak_time, peak = _zoom(response, t[k - 1], t[k + 1], lambda s, v: np.argmax(np.abs(v)))
+        if abs(peak) < abs(y[k]):
+            peak_time, peak = float(t[k]), float(y[k])
+    final = response.final_value
+    metrics = step_metrics(num, den) if final != 0.0 else None
+    if metrics is not None:
+        settling = metrics.settling_time_s
+    else:
+        band = SETTLING_BAND * float(np.max(np.abs(y - final)))
+        outside = np.flatnonzero(np.abs(y - final) > band)
+        settling = 0.0
+        if outside.size:  # the last exit from the band, on the exact response
+            last = outside[-1]
+
+            def exit_index(s, v):
+                beyond = np.flatnonzero(np.abs(v - final) > band)
+                return beyond[-1] if beyond.size else 0
+
+            settling, _ = _zoom(response, t[last], t[min(last + 1, samples)], exit_index)
+    return Excursion(final_value=float(final), peak=peak, peak_time=peak_time, settling_time=settling,
+                     metrics=metrics)
+
+
+def _zoom(response: StepResponse, lo: float, hi: float, pick, rounds: int = 3, points: int = 64):
+    """(t, y) of the sample `pick(t, y)` chooses, on ever finer uniform grids around it: each round
+    narrows the bracket 32-fold, with one evaluation of the response per round."""
+    for _ in range(rounds):
+        s = np.linspace(lo, hi, points + 1)
+        v = response(s)
+        i = int(pick(s, v))
+        lo, hi = s[max(i - 1, 0)], s[min(i + 1, points)]
+    return float(s[i]), float(v[i])
+
+
+def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float],
+                    bcs: Sequence[Sequence[float]], outputs: Sequence[str]) -> MultiLoopAnalysis:
+    """P, the margins at the plant input, and the reference and disturbance responses of every output."""
+    if not (len(bps) == len(bcs) == len(outputs)) or not outputs:
+        raise ValueError("one numerator and one feedback polynomial per output")
+    ap = np.asarray(ap, float)
+    ac_ap = np.polymul(ac, ap)
+    products = [np.polymul(bc, bp) for bc, bp in zip(bcs, bps)]
+    width = max([ac_ap.size] + [p.size for p in products])
+    feedback = sum((_pad(p, width) for p in products), np.zeros(width))
+    closed = np.trim_zeros(_pad(ac_ap, width) + feedback, "f")
+    if closed.size < 3 or np.any(closed == 0):
+        raise InfeasibleDesign(f"the closed loop {closed.tolist()} has a zero coefficient: its ratios do not exist")
+    polynomial = analyze(closed)
+    margins = loop_margins(feedback, _pad(ac_ap, width))
+    bp0 = float(np.asarray(bps[0], float)[-1])
+    prefilter = float(closed[-1] / bp0) if bp0 != 0 else None
+    found = (responses(ap, bps, ac, feedback, closed, prefilter, outputs) if polynomial.stable
+             else LoopResponses(None, None, None, None))
+    return MultiLoopAnalysis(tuple(outputs), ac_ap, feedback, polynomial, margins, prefilter, found.reference,
+                             found.control_effort, found.disturbance, found.disturbance_control)
+
+
+@dataclass(frozen=True)
+class LoopResponses:
+    reference: dict[str, Excursion] | None
+    control_effort: Excursion | None
+    disturbance: dict[str, Excursion] | None
+    disturbance_control: Excursion | None
+
+
+def responses(ap, bps, ac, feedback, closed, prefilter: float | None, outputs: Sequence[str],
+              with_reference: bool = True) -> LoopResponses:
+    """The step responses of a stable loop (module docstring); `feedback` is sum_k B_ck B_pk."""
+    ap = np.asarray(ap, float)
+    reference = effort = None
+    if prefilter is not None:
+        if with_reference:
+            reference = {name: excursion(prefilter * np.asarray(bp, float), closed) for name, bp in zip(outputs, bps)}
+        effort = excursion(prefilter * ap, closed)
+    disturbance = {name: excursion(np.polymul(ac, bp), closed) for name, bp in zip(outputs, bps)}
+    feedback = np.trim_zeros(np.asarray(feedback, float), "f")
+    disturbance_u = excursion(-feedback, closed) if feedback.size else None
+    return LoopResponses(reference, effort, disturbance, disturbance_u)
+
+
+def single_output_responses(ap, bp, ac, bc, closed, prefilter: float | None) -> LoopResponses:
+    """Control effort and input-disturbance responses of a one-output loop (its reference step is
+    core/loop.py's)."""
+    return responses(ap, [bp], ac, np.polymul(bc, bp), closed, prefilter, ["y"], with_reference=False)

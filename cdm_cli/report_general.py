@@ -1,0 +1,120 @@
+"""Loops with several outputs, control effort, input disturbances and loop variations -> plain data and tables."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .report import _fmt, _key_value_table, _number, analysis_tables, analysis_to_dict, rows_table
+
+
+def excursion_to_dict(e) -> dict[str, Any] | None:
+    """A step response: final value, the value of largest magnitude and when, the settling time; rise
+    time and overshoot only where the final value is non-zero."""
+    if e is None:
+        return None
+    m = e.metrics
+    return {
+        "final_value": _number(e.final_value),
+        "peak": _number(e.peak),
+        "peak_time_s": _number(e.peak_time),
+        "settling_time_s": _number(e.settling_time),
+        "rise_time_s": _number(m.rise_time_s) if m else None,
+        "overshoot_pct": _number(m.overshoot_pct) if m else None,
+    }
+
+
+def responses_to_dict(found, outputs) -> dict[str, Any]:
+    """`control_effort` (u for a unit reference step) and `disturbance_step` (every output and u for a
+    unit step at the plant input)."""
+    effort = excursion_to_dict(found.control_effort)
+    return {
+        "control_effort": None if effort is None else {"peak_u": effort["peak"], **effort},
+        "disturbance_step": None if found.disturbance is None else {
+            "outputs": {name: excursion_to_dict(found.disturbance[name]) for name in outputs},
+            "u": excursion_to_dict(found.disturbance_control),
+        },
+    }
+
+
+def _robustness(m) -> dict[str, Any]:
+    return {"phase_margin_deg": _number(m.phase_margin_deg), "gain_margin": _number(m.gain_margin),
+            "gain_margin_lower": _number(m.gain_margin_lower), "ms": _number(m.ms), "mt": _number(m.mt),
+            "stable": m.stable}
+
+
+def multi_loop_to_dict(name: str | None, result) -> dict[str, Any]:
+    """cdm loop with several outputs. `bc_bp` is sum_k B_ck B_pk; the margins are of the loop broken
+    at the plant input."""
+    return {
+        "name": name,
+        "outputs": list(result.outputs),
+        **analysis_to_dict(result.polynomial),
+        "ac_ap": result.ac_ap.tolist(),
+        "bc_bp": result.feedback.tolist(),
+        "prefilter_Ba": result.prefilter,
+        "loop": "broken at the plant input: L = sum_k Bck Bpk / (Ac Ap)",
+        "robustness": _robustness(result.margins),
+        "reference_step": None if result.reference is None else {
+            n: excursion_to_dict(result.reference[n]) for n in result.outputs},
+        **responses_to_dict(result, result.outputs),
+    }
+
+
+def _response_row(label: str, e: dict[str, Any] | None) -> dict[str, Any]:
+    e = e or {}
+    return {"response": label, "final": e.get("final_value"), "peak": e.get("peak"), "peak at": e.get("peak_time_s"),
+            "settling": e.get("settling_time_s"), "rise": e.get("rise_time_s"), "overshoot %": e.get("overshoot_pct")}
+
+
+def response_rows(d: dict[str, Any], first: str | None) -> list[dict[str, Any]]:
+    rows = []
+    if isinstance(d.get("reference_step"), dict) and "outputs" in d:
+        rows += [_response_row(f"{n} / r ({first} reference)", e) for n, e in d["reference_step"].items()]
+    if d.get("control_effort"):
+        rows.append(_response_row("u / r (control effort)", d["control_effort"]))
+    if d.get("disturbance_step"):
+        rows += [_response_row(f"{n} / d (input disturbance)", e) for n, e in d["disturbance_step"]["outputs"].items()]
+        if d["disturbance_step"]["u"]:
+            rows.append(_response_row("u / d", d["disturbance_step"]["u"]))
+    return rows
+
+
+def multi_loop_tables(d: dict[str, Any]) -> list:
+    rob = d["robustness"]
+    extra = _key_value_table("loop broken at the plant input, L = sum Bck Bpk / (Ac Ap)", [
+        ("outputs (the reference acts on the first)", ", ".join(d["outputs"])),
+        (f"prefilter B_a = P(0)/B_p,{d['outputs'][0]}(0)", _fmt(d["prefilter_Ba"])),
+        ("phase margin", _fmt(rob["phase_margin_deg"], "deg")),
+        ("gain margin (upper, lower)", (_fmt(rob["gain_margin"]) if rob["gain_margin"] is not None
+                                        or not rob["stable"] else "inf") + f", {_fmt(rob['gain_margin_lower'])}"),
+        ("Ms, Mt", f"{_fmt(rob['ms'])}, {_fmt(rob['mt'])}"),
+    ])
+    rows = response_rows(d, d["outputs"][0])
+    out = analysis_tables(d)[:3] + [extra]
+    return out + (rows_table("unit step responses (times in the plant's unit)", rows, digits=5) if rows else [])
+
+
+def effort_tables(d: dict[str, Any]) -> list:
+    """The control-effort and disturbance rows added to a one-output cdm loop report."""
+    rows = response_rows(d, None)
+    return rows_table("unit step responses (times in the plant's unit)", rows, digits=5) if rows else []
+
+
+def loop_variation_rows(rows) -> list[dict[str, Any]]:
+    """cdm vary on a loop spec: one flat row per parameter value (outputs prefixed by their name)."""
+    out = []
+    for r in rows:
+        row = {r.parameter: r.value, "change_pct": 100 * r.change, "stable": r.stable,
+               "phase_margin_deg": _number(r.margins.phase_margin_deg) if r.margins else None,
+               "gain_margin": _number(r.margins.gain_margin) if r.margins else None,
+               "ms": _number(r.margins.ms) if r.margins else None,
+               "mt": _number(r.margins.mt) if r.margins else None}
+        for name in r.outputs:
+            e = excursion_to_dict(r.reference[name]) if r.reference else None
+            for key, label in (("overshoot_pct", "overshoot_pct"), ("rise_time_s", "rise_time_s"),
+                               ("settling_time_s", "settling_time_s"), ("peak", "peak")):
+                row[f"{name}_{label}"] = e[key] if e else None
+        effort = excursion_to_dict(r.control_effort)
+        row["peak_u"] = effort["peak"] if effort else None
+        out.append(row)
+    return out
