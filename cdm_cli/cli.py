@@ -261,20 +261,36 @@ def parse_range(text: str) -> tuple[float, float]:
         "Hold the physical controller designed for the nominal plant and vary one plant parameter "
         "(Jm, Jl or Ks of a physical spec, q of a normalized one), as in Fig. 13: per variation the "
         "stability, phase margin, Ms and the load and drive overshoot and rise time. A physical "
-        "parameter moves q, w_a and w_r together. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "parameter moves q, w_a and w_r together. With a loop spec (cdm solve/loop), --param names one "
+        "of its parameters: the controller (the spec's numbers, or its solution at the nominal "
+        "parameters) is held, and each row gives stability, margins, the step metrics of every output "
+        "and the peak control effort; --stability-range adds the exact stable interval of the "
+        "parameter. " + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
 def vary(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
-    param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec) or q (normalized spec).")],
+    param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec), q (normalized spec), or a "
+                                       "parameter of a loop spec.")],
     change: Annotated[str, typer.Option("--range", help="Relative changes, e.g. --range=-20%,+20%.")] = "-20%,+20%",
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
+    stability: Annotated[bool, typer.Option(
+        "--stability-range", help="Loop specs: also the exact interval of the parameter with a stable loop, "
+        "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
     debug: DebugOption = False,
 ) -> None:
+    from .spec import is_loop_spec
+
+    if is_loop_spec(spec):
+        from .cli_vary_loop import vary_loop_spec
+
+        return vary_loop_spec(spec, param, change, points, stability, format, output, plot)
+    if stability:
+        raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
     import numpy as np
 
     from .core.vary import variation_curves, vary_plant

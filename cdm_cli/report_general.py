@@ -118,3 +118,39 @@ def loop_variation_rows(rows) -> list[dict[str, Any]]:
         row["peak_u"] = effort["peak"] if effort else None
         out.append(row)
     return out
+
+
+def parameter_range_to_dict(r) -> dict[str, Any]:
+    """The exact stability intervals of the varied parameter (null ends are unbounded)."""
+    return {
+        "parameter": r.parameter,
+        "nominal": r.nominal,
+        "intervals": [[_number(lo), _number(hi)] for lo, hi in r.result.intervals],
+        "nominal_interval": None if r.nominal_interval is None else [_number(x) for x in r.nominal_interval],
+        "boundaries": [{"value": b.value, "kind": b.kind, "omega_rad_s": b.omega} for b in r.result.boundaries],
+        "p0": list(r.p0),
+        "p1": list(r.p1),
+        "method": "P(k) = P0 + k P1 (affinity checked at four values); boundaries from the jw-axis conditions, "
+                  "one exact Routh test per interval",
+    }
+
+
+def variation_tables(d: dict[str, Any]) -> list:
+    from rich.text import Text
+
+    out = rows_table(f"fixed controller, {d['parameter']} varied (nominal {_fmt(d['nominal'])})", d["rows"], digits=4)
+    r = d["stability_range"]
+    if r is not None:
+        def edge(x):
+            return "inf" if x is None else f"{x:.10g}"
+
+        spans = ", ".join(f"({edge(lo) if lo is not None else '-inf'}, {edge(hi)})" for lo, hi in r["intervals"])
+        here = r["nominal_interval"]
+        out.append(Text(f"exact stability range of {r['parameter']}: " + (
+            f"{edge(here[0]) if here[0] is not None else '-inf'} < {r['parameter']} < {edge(here[1])} around the nominal "
+            f"{_fmt(r['nominal'])}" if here else f"the nominal {_fmt(r['nominal'])} is not in a stable interval")
+            + (f"; every stable interval: {spans}" if len(r["intervals"]) > 1 or not here else "")))
+        for b in r["boundaries"]:
+            where = f" at w = {b['omega_rad_s']:.6g} rad/s" if b["omega_rad_s"] else ""
+            out.append(Text(f"  {r['parameter']} = {b['value']:.10g}: a root reaches {b['kind']}{where}"))
+    return out

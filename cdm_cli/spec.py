@@ -644,3 +644,13 @@ def _check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> N
         lines.append(f"{source}:{line}:{column}: {_dotted(path)}: {message}")
     if lines:
         raise SpecError("\n".join(lines))
+
+
+def is_loop_spec(path: Path) -> bool:
+    """Whether a spec file is a loop spec (controller polynomials) rather than a two-mass design spec;
+    an unreadable file counts as a design spec, whose loader reports why."""
+    try:
+        data, _ = parse_yaml(read_text(path), str(path))
+    except SpecError:
+        return False
+    return isinstance(data.get("controller"), dict)

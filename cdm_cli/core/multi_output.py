@@ -121,8 +121,10 @@ def _zoom(response: StepResponse, lo: float, hi: float, pick, rounds: int = 3, p
 
 
 def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float],
-                    bcs: Sequence[Sequence[float]], outputs: Sequence[str]) -> MultiLoopAnalysis:
-    """P, the margins at the plant input, and the reference and disturbance responses of every output."""
+                    bcs: Sequence[Sequence[float]], outputs: Sequence[str], disturbances: bool = True
+                    ) -> MultiLoopAnalysis:
+    """P, the margins at the plant input, and the reference and (unless disturbances=False) the input
+    disturbance responses of every output."""
     if not (len(bps) == len(bcs) == len(outputs)) or not outputs:
         raise ValueError("one numerator and one feedback polynomial per output")
     ap = np.asarray(ap, float)
@@ -137,7 +139,8 @@ def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Seq
     margins = loop_margins(feedback, _pad(ac_ap, width))
     bp0 = float(np.asarray(bps[0], float)[-1])
     prefilter = float(closed[-1] / bp0) if bp0 != 0 else None
-    found = (responses(ap, bps, ac, feedback, closed, prefilter, outputs) if polynomial.stable
+    found = (responses(ap, bps, ac, feedback, closed, prefilter, outputs, disturbances=disturbances)
+             if polynomial.stable
              else LoopResponses(None, None, None, None))
     return MultiLoopAnalysis(tuple(outputs), ac_ap, feedback, polynomial, margins, prefilter, found.reference,
                              found.control_effort, found.disturbance, found.disturbance_control)
@@ -152,7 +155,7 @@ class LoopResponses:
 
 
 def responses(ap, bps, ac, feedback, closed, prefilter: float | None, outputs: Sequence[str],
-              with_reference: bool = True) -> LoopResponses:
+              with_reference: bool = True, disturbances: bool = True) -> LoopResponses:
     """The step responses of a stable loop (module docstring); `feedback` is sum_k B_ck B_pk."""
     ap = np.asarray(ap, float)
     reference = effort = None
@@ -160,6 +163,8 @@ def responses(ap, bps, ac, feedback, closed, prefilter: float | None, outputs: S
         if with_reference:
             reference = {name: excursion(prefilter * np.asarray(bp, float), closed) for name, bp in zip(outputs, bps)}
         effort = excursion(prefilter * ap, closed)
+    if not disturbances:
+        return LoopResponses(reference, effort, None, None)
     disturbance = {name: excursion(np.polymul(ac, bp), closed) for name, bp in zip(outputs, bps)}
     feedback = np.trim_zeros(np.asarray(feedback, float), "f")
     disturbance_u = excursion(-feedback, closed) if feedback.size else None

@@ -1,0 +1,164 @@
+"""A fixed controller on a plant whose coefficients depend on one parameter k (`cdm vary` on loop specs).
+
+The plant is given as a function k -> (A_p, [B_pk]) (the spec evaluates its
+expressions), and the controller (A_c, [B_ck]) is held. Each value of k gives
+P(k) = A_c A_p(k) + sum_j B_cj B_pj(k), analysed as in core/multi_output.py.
+
+The exact stability interval needs P affine in k, P(k) = P0 + k P1, as when k
+enters the plant's coefficients linearly (cdmtb's ACC benchmark with
+A_p = m1 m2 s^4 + k (m1 + m2) s^2, B_p = k: the same plant as the sample's
+A_p = m1 m2/k s^4 + (m1 + m2) s^2, B_p = 1, multiplied through by k). P0 and
+P1 come from two values of k and the affinity is checked at two more, relative
+to the size of the terms; anything else is refused rather than approximated
+by a grid. The interval itself is core/stability_range.py: boundaries from the
+roots of the jw-axis conditions, one exact Routh test per interval.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import InfeasibleDesign
+from .margins import Margins
+from .multi_output import Excursion, analyze_outputs
+from .stability_range import StabilityRange, stability_range
+
+Problem = tuple  # (ap, [bp_k], ac, [bc_k])
+_AFFINE = 1e-10  # relative to the size of the terms of P
+
+
+@dataclass(frozen=True)
+class LoopVariation:
+    parameter: str
+    value: float
+    change: float  # relative to the nominal value
+    outputs: tuple[str, ...]
+    stable: bool
+    margins: Margins | None
+    reference: dict[str, Excursion] | None  # every output, for a unit reference step on the first
+    control_effort: Excursion | None  # u for that step
+    closed_loop: tuple[float, ...]
+
+
+def closed_loop(problem: Problem) -> np.ndarray:
+    """P = A_c A_p + sum_k B_ck B_pk, highest power first, not trimmed."""
+    ap, bps, ac, bcs = problem
+    terms = [np.polymul(ac, ap)] + [np.polymul(bc, bp) for bc, bp in zip(bcs, bps)]
+    width = max(t.size for t in terms)
+    return sum(np.concatenate((np.zeros(width - t.size), t)) for t in terms)
+
+
+def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
+              outputs: Sequence[str]) -> list[LoopVariation]:
+    """One LoopVariation per relative change of the parameter, the controller held."""
+    rows = []
+    for change in changes:
+        value = nominal * (1.0 + change)
+        ap, bps, ac, bcs = problem_at(value)
+        closed = np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f")
+        if closed.size < 2 or np.any(closed == 0):  # a zero coefficient: not Hurwitz, no ratios
+            rows.append(LoopVariation(parameter, value, float(change), tuple(outputs), False, None, None, None,
+                                      tuple(map(float, closed))))
+            continue
+        result = analyze_outputs(ap, bps, ac, bcs, outputs, disturbances=False)
+        rows.append(LoopVariation(parameter, value, float(change), tuple(outputs), result.polynomial.stable,
+                                  result.margins, result.reference, result.control_effort,
+                                  tuple(map(float, closed))))
+    return rows
+
+
+@dataclass(frozen=True)
+class ParameterRange:
+    parameter: str
+    nominal: float
+    p0: tuple[float, ...]  # P(k) = P0 + k P1, highest power first
+    p1: tuple[float, ...]
+    result: StabilityRange
+    nominal_interval: tuple[float, float] | None  # the stable interval containing the nominal value
+
+
+def affine_parts(problem_at: Callable[[float], Problem], nominal: float) -> tuple[np.ndarray, np.ndarray]:
+    """P0, P1 with P(k) = P0 + k P1, from k = nominal and 2 nominal, checked at 0.5 and 1.37 nominal.
+
+    InfeasibleDesign when P is not affine in k (the parameter enters a product or a quotient of
+    itself, or the controller depends on it)."""
+    scale = abs(nominal) if nominal != 0 else 1.0
+    points = [nominal, nominal + scale, nominal - 0.5 * scale, nominal + 0.37 * scale]
+    values = [closed_loop(problem_at(k)) for k in points]
+    width = max(v.size for v in values)
+    values = [np.concatenate((np.zeros(width - v.size), v)) for v in values]
+    p1 = (values[1] - values[0]) / (points[1] - points[0])
+    p0 = values[0] - points[0] * p1
+    for k, v in zip(points[2:], values[2:]):
+        size = np.abs(p0) + abs(k) * np.abs(p1) + np.abs(v)
+        off = np.abs(p0 + k * p1 - v)
+        if np.any(off > _AFFINE * np.where(size > 0, size, 1.0)):
+            raise InfeasibleDesign(
+                "the closed-loop polynomial is not affine in the parameter (checked at four values), so its exact "
+                "stability interval is not computed: --stability-range supports a parameter that enters the plant's "
+                "coefficients linearly (for example B_p = k, A_p = m1 m2 s^4 + k (m1 + m2) s^2); the rows of "
+                "cdm vary still show stability value by value")
+    if not np.any(p1):
+        raise InfeasibleDesign("the parameter does not enter the closed-loop polynomial")
+    return p0, p1
+
+
+def exact_hurwitz(p0: Sequence[float], p1: Sequence[float], k: float) -> bool | None:
+    """Routh's test of P0 + k P1 in rational arithmetic on the given doubles: no rounding at all.
+    None when a first-column entry vanishes (a root on the axis, or a degenerate array)."""
+    from fractions import Fraction
+
+    c = [Fraction(a) + Fraction(k) * Fraction(b) for a, b in zip(p0, p1)]
+    while c and c[0] == 0:
+        c = c[1:]
+    if len(c) < 2:
+        return None
+    if c[0] < 0:
+        c = [-x for x in c]
+    if any(x <= 0 for x in c):  # Stodola: every coefficient of a Hurwitz polynomial is positive
+        return False
+    width = (len(c) + 1) // 2
+    rows = [c[0::2] + [Fraction(0)] * (width - len(c[0::2])), c[1::2] + [Fraction(0)] * (width - len(c[1::2]))]
+    for _ in range(len(c) - 2):
+        upper, lower = rows[-2], rows[-1]
+        if lower[0] == 0:
+            return None
+        rows.append([(lower[0] * upper[j + 1] - upper[0] * lower[j + 1]) / lower[0] for j in range(width - 1)]
+                    + [Fraction(0)])
+    return all(row[0] > 0 for row in rows)
+
+
+def _confirmed(p0: np.ndarray, p1: np.ndarray, k: float) -> bool:
+    signs = np.where(np.arange(len(p0)) % 2 == 0, 1.0, -1.0)
+    variants = [(p0, p1)] + [(p0 * (1 + d * signs), p1 * (1 - d * signs)) for d in (1e-12, -1e-12)]
+    return all(exact_hurwitz(a, b, k) for a, b in variants)
+
+
+def _probe(lo: float, hi: float) -> float:
+    if np.isinf(lo) and np.isinf(hi):
+        return 0.0
+    if np.isinf(lo):
+        return hi - max(1.0, abs(hi))
+    if np.isinf(hi):
+        return lo + max(1.0, abs(lo))
+    return 0.5 * (lo + hi)
+
+
+def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nominal: float) -> ParameterRange:
+    """The exact intervals of the parameter with a Hurwitz P, and the one containing the nominal value.
+
+    Each interval is confirmed by Routh's test in rational arithmetic at a point inside it, also with
+    P0 and P1 perturbed by 1e-12 relative (the rounding of the coefficients). Far from the nominal value
+    (|k| ~ 1e15 for the ACC benchmark) stability can hang on the last digits of the coefficients; such an
+    interval is an artefact of rounding, not a property of the plant, and is dropped rather than reported.
+    """
+    p0, p1 = affine_parts(problem_at, nominal)
+    result = stability_range(p0, p1)
+    kept = tuple((lo, hi) for lo, hi in result.intervals if _confirmed(p0, p1, _probe(lo, hi)))
+    edges = {edge for interval in kept for edge in interval}
+    result = StabilityRange(kept, tuple(b for b in result.boundaries if b.value in edges))
+    return ParameterRange(parameter, nominal, tuple(map(float, p0)), tuple(map(float, p1)), result,
+                          result.containing(nominal))
