@@ -281,3 +281,42 @@ def test_parametric_plant_equals_its_numbers(tmp_path):
     numeric.write_text((SPECS / "acc-benchmark.yaml").read_text().replace('["k"]', "[1]")
                        .replace('["m1*m2", 0, "k*(m1 + m2)", 0, 0]', "[1, 0, 2, 0, 0]"))
     assert run_json("solve", numeric)["solutions"] == run_json("solve", SPECS / "acc-benchmark.yaml")["solutions"]
+
+
+def test_loop_loader_raises_only_spec_errors_on_outputs_and_parameters(tmp_path):
+    """Random plants with outputs, parameters and expressions (good and bad), controllers keyed by output
+    or not: loading and evaluating the plant raises SpecError or nothing."""
+    import yaml
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from cdm_cli.errors import SpecError
+    from cdm_cli.spec import load_loop_spec
+
+    coefficient = st.one_of(st.integers(-3, 3), st.floats(-5, 5), st.sampled_from(
+        ["k", "k*(", "m1*m2", "1/(k-1)", "k**99", "2**k", "k/0", "-k", "a b", "__import__('os')"]))
+    polynomial = st.lists(coefficient, max_size=4)
+    names = st.sampled_from(["x", "phi", "1a"])
+    spec = st.fixed_dictionaries({
+        "parameters": st.dictionaries(st.sampled_from(["k", "m1", "kx1"]), st.one_of(st.integers(-2, 2), st.text(max_size=2)),
+                                      max_size=3),
+        "plant": st.one_of(st.fixed_dictionaries({"den": polynomial, "outputs": st.dictionaries(
+            names, st.fixed_dictionaries({"num": polynomial}), max_size=3)}),
+            st.fixed_dictionaries({"den": polynomial, "num": polynomial})),
+        "controller": st.fixed_dictionaries({"Ac": st.lists(st.sampled_from([1, "l1", "k"]), max_size=3), "Bc": st.one_of(
+            st.lists(st.sampled_from(["kx1", 1]), max_size=3),
+            st.dictionaries(names, st.lists(st.sampled_from(["kx1", 1, "kp1"]), max_size=3), max_size=3))}),
+        "gamma": st.just([2.5, 2]),
+    })
+    path = tmp_path / "fuzz.yaml"
+
+    @settings(max_examples=200, deadline=None)
+    @given(spec)
+    def check(data):
+        path.write_text(yaml.safe_dump(data))
+        try:
+            load_loop_spec(path).problem()
+        except SpecError:
+            pass
+
+    check()
