@@ -118,10 +118,13 @@ def loop(
 
 
 def _loop_outputs(loaded, format, output, plot) -> None:
-    """cdm loop for a plant with several measured outputs: the loop broken at the plant input."""
+    """cdm loop for a plant with several measured outputs: the loop broken at the plant input. Exits 1
+    when the loop is unstable or degenerate."""
+    import sys
+
     import numpy as np
 
-    from .core.multi_output import analyze_outputs
+    from .core.multi_output import analyze_outputs, verdict
     from .report_general import multi_loop_tables, multi_loop_to_dict
 
     den, nums, ac, bcs = loaded.problem()
@@ -135,3 +138,7 @@ def _loop_outputs(loaded, format, output, plot) -> None:
         stepped = data["stable"] and result.prefilter
         step = step_samples(result.prefilter * np.asarray(nums[0], float), data["coefficients"]) if stepped else None
         loop_figure(data, step, plot)
+    problem = verdict(result.polynomial.stable, result.margins)
+    if problem:
+        sys.stderr.write(f"cdm: the loop is {problem}\n")
+        raise typer.Exit(1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Optional
 
@@ -40,6 +41,7 @@ def _fixed_controller(loaded, path: Path):
 def vary_loop_spec(spec: Path, param: str, change: str, points: int, with_range: bool, format: Format,
                    output: Optional[Path], plot: Optional[Path]) -> None:
     from .cli import parse_range
+    from .core.multi_output import verdict
     from .core.parametric import parameter_range, vary_loop
     from .report_general import loop_variation_rows, parameter_range_to_dict, variation_tables
     from .spec import load_loop_spec
@@ -61,11 +63,18 @@ def vary_loop_spec(spec: Path, param: str, change: str, points: int, with_range:
         return den, (nums if loaded.plant.outputs is not None else [nums]), ac, feedback
 
     nominal = parameters[param]
+    if nominal == 0:
+        raise SpecError(f"--param {param}: its nominal value is 0, so relative changes (--range) cannot move it; "
+                        "give it a non-zero nominal value")
     rows = vary_loop(problem_at, param, nominal, np.linspace(low, high, points), loaded.plant.output_names())
     data = {"name": loaded.name, "parameter": param, "nominal": nominal, "controller": {"Ac": ac, "Bc": feedback},
             "rows": loop_variation_rows(rows),
             "stability_range": parameter_range_to_dict(parameter_range(problem_at, param, nominal))
             if with_range else None}
     emit(data, format, output, variation_tables, rows=data["rows"])
-    if not all(r.stable for r in rows) or (with_range and data["stability_range"]["nominal_interval"] is None):
+    failed = [(r, verdict(r.stable, r.margins)) for r in rows]
+    for r, problem in failed:
+        if problem:
+            sys.stderr.write(f"cdm: {param} = {r.value:.6g}: the loop is {problem}\n")
+    if any(problem for _, problem in failed) or (with_range and data["stability_range"]["nominal_interval"] is None):
         raise typer.Exit(1)

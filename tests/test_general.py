@@ -320,3 +320,14 @@ def test_loop_loader_raises_only_spec_errors_on_outputs_and_parameters(tmp_path)
             pass
 
     check()
+
+
+def test_unstable_cart_pole_loop_exits_1(tmp_path):
+    """With kp0 of the other sign, a0 of P is still -73.5 kx0 > 0 but a2 = kx0 - 39.0625 kp0 - 73.5 turns
+    negative (-2.69 - 254 - 73.5 < 0), so P is not Hurwitz: the report is written and the exit is 1."""
+    spec = tmp_path / "flipped.yaml"
+    spec.write_text((SPECS / "cart-pole-loop.yaml").read_text().replace("-6.501510976736376", "6.501510976736376"))
+    result = runner.invoke(app, ["loop", str(spec), "-f", "json"])
+    assert result.exit_code == 1 and "unstable" in result.stderr
+    data = json.loads(result.stdout)
+    assert data["stable"] is False and data["reference_step"] is None and data["control_effort"] is None

@@ -61,6 +61,19 @@ class MultiLoopAnalysis:
     disturbance_control: Excursion | None  # u for that step: -sum_k B_ck B_pk / P
 
 
+def verdict(stable: bool, margins: Margins | None) -> str | None:
+    """Why a computed loop fails (exit 1), or None: unstable, or stable but degenerate, that is
+    |phase margin| under 1 deg, Ms or Mt over 100 (one more degree of phase or 1 % of gain from the edge)."""
+    if not stable:
+        return "unstable"
+    if margins is None:
+        return None
+    pm = margins.phase_margin_deg
+    if (pm is not None and abs(pm) < 1.0) or margins.ms > 100 or margins.mt > 100:
+        return "degenerate (|phase margin| under 1 deg, or Ms or Mt over 100)"
+    return None
+
+
 def _pad(p: np.ndarray, width: int) -> np.ndarray:
     return np.concatenate((np.zeros(width - p.size), p))
 
