@@ -33,7 +33,9 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
         "unknown unless a0 fixes P(0). Without tau every candidate tau of the "
         "consistency conditions (as eq. 32 for the two-mass plant) is listed; a closed loop with every "
         "coefficient negative is the same loop as its negative (sign -1). Independent of the time and gain "
-        "units. Reports the structure (determined, under- or over-determined), every exact solution with "
+        "units. With several measured outputs (plant.outputs, and Bc as a mapping by output) P = Ac Ap + "
+        "sum Bck Bpk and Ba = P(0)/Bp1(0) for the first output; plant coefficients may be expressions in "
+        "the spec's parameters. Reports the structure (determined, under- or over-determined), every exact solution with "
         "its stability and the prefilter Ba = P(0)/Bp(0). Never least-squares: no exact solution exits 3 "
         "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
     )
@@ -69,8 +71,12 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
     help=(
         "Analyze a plant with a given controller (all coefficients numbers): P = Ac Ap + Bc Bp with its "
         "gamma, tau, gamma*, Lipatov-Sokolov verdicts and exact stability; phase and gain margin, Ms and Mt "
-        "of L = Bc Bp/(Ac Ap); the step metrics of the reference response Ba Bp/P with Ba = P(0)/Bp(0). "
-        + METRICS_HELP
+        "of L = Bc Bp/(Ac Ap); the step metrics of the reference response Ba Bp/P with Ba = P(0)/Bp(0); "
+        "the control effort u = Ba Ap/P for a unit reference step (peak_u) and the responses Ac Bp/P and "
+        "-Bc Bp/P to a unit step disturbance at the plant input. With several outputs (plant.outputs, Bc by "
+        "output) the loop is broken at the plant input, L = sum Bck Bpk/(Ac Ap), and every output gets its "
+        "reference and disturbance responses. Plant coefficients may be expressions in the spec's "
+        "parameters. " + METRICS_HELP
     )
 )
 @guarded
