@@ -20,7 +20,9 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -303,7 +305,7 @@ def validate(data: dict, marks: Marks, model: type[BaseModel], source: str) -> B
     except ValidationError as exc:
         lines = []
         for error in exc.errors():
-            loc = tuple(error["loc"])
+            loc = tuple(part for part in error["loc"] if part not in _BC_TAGS)
             known = loc
             while known and known not in marks:
                 known = known[:-1]
@@ -471,9 +473,17 @@ class TransferSpec(_Strict):
 Feedback = Annotated[list[Coefficient], Field(min_length=1)]
 
 
+# The two forms of B_c, told apart by their YAML type; the tags never reach a message (validate drops them).
+_BC_TAGS = ("B_c polynomial", "B_c by output")
+FeedbackForms = Annotated[
+    Union[Annotated[list[Coefficient], Tag(_BC_TAGS[0])], Annotated[dict[str, Feedback], Tag(_BC_TAGS[1])]],
+    Discriminator(lambda value: _BC_TAGS[1] if isinstance(value, dict) else _BC_TAGS[0]),
+]
+
+
 class ControllerPolynomials(_Strict):
     Ac: list[Coefficient] = Field(description="A_c, highest power first; numbers are fixed, names unknown")
-    Bc: Union[list[Coefficient], dict[str, Feedback]] = Field(
+    Bc: FeedbackForms = Field(
         description="B_c, highest power first; numbers are fixed, names unknown. With several outputs, "
         "a mapping: one polynomial B_ck per output of the plant")
 
