@@ -331,3 +331,39 @@ def test_unstable_cart_pole_loop_exits_1(tmp_path):
     assert result.exit_code == 1 and "unstable" in result.stderr
     data = json.loads(result.stdout)
     assert data["stable"] is False and data["reference_step"] is None and data["control_effort"] is None
+
+
+def test_several_outputs_solve_in_any_time_and_gain_unit():
+    """The cart-pole in the time unit T (s -> s'/T, every polynomial times T^4) with the angle measured in
+    units c times smaller (B_phi times c): the solution with tau' = tau/T carries the ratios and tau'
+    exactly, and kp' = kp/c at T = 1 (the same loop, the angle's gain undone)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from cdm_cli.core.diophantine import solve
+
+    def scaled(p, t, degree=4):  # p(s'/T) T^degree, highest power first
+        n = len(p) - 1
+        return [c * t ** (degree - (n - i)) for i, c in enumerate(p)]
+
+    base = solve([1, 0, -73.5, 0, 0], [[1, 0, -73.5], [-39.0625, 0, 0]], [1], [["kx1", "kx0"], ["kp1", "kp0"]],
+                 GAMMA, TAU).solutions[0].controller
+
+    @settings(max_examples=40, deadline=None)
+    @given(st.floats(-3, 3), st.floats(-3, 3))
+    def check(log_t, log_c):
+        t, c = 10.0**log_t, 10.0**log_c
+        ap = scaled([1, 0, -73.5, 0, 0], t)
+        bx, bphi = scaled([1, 0, -73.5], t), [c * v for v in scaled([-39.0625, 0, 0], t)]
+        (solution,) = solve(ap, [bx, bphi], [1], [["kx1", "kx0"], ["kp1", "kp0"]], GAMMA, TAU / t).solutions
+        k = solution.controller
+        p = np.polyadd(np.polyadd(ap, np.polymul([k["kx1"], k["kx0"]], bx)), np.polymul([k["kp1"], k["kp0"]], bphi))
+        np.testing.assert_allclose(characteristic_ratios(p), GAMMA, rtol=1e-9)
+        assert time_constant(p) == pytest.approx(TAU / t, rel=1e-9)
+        unscaled = solve([1, 0, -73.5, 0, 0], [[1, 0, -73.5], [c * -39.0625, 0, 0]], [1],
+                         [["kx1", "kx0"], ["kp1", "kp0"]], GAMMA, TAU).solutions[0].controller
+        assert unscaled["kp1"] * c == pytest.approx(base["kp1"], rel=1e-9)
+        assert unscaled["kp0"] * c == pytest.approx(base["kp0"], rel=1e-9)
+        assert unscaled["kx0"] == pytest.approx(base["kx0"], rel=1e-9)
+
+    check()
