@@ -111,6 +111,12 @@ def loop(
 
         closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
         data.update(responses_to_dict(single_output_responses(den, num, ac, bc, closed, result.prefilter), ["y"]))
+        if loaded.plant.disturbances:
+            from .core.multi_output import disturbance_input
+            from .report_general import disturbance_inputs_to_dict
+
+            data["disturbance_inputs"] = disturbance_inputs_to_dict(
+                {name: disturbance_input(bd, ac, bc, closed) for name, bd in loaded.disturbances().items()})
         emit(data, format, output, lambda d: loop_tables(d) + effort_tables(d))
     else:
         emit(data, format, output, loop_tables)

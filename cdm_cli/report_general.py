@@ -76,7 +76,19 @@ def response_rows(d: dict[str, Any], first: str | None) -> list[dict[str, Any]]:
         rows += [_response_row(f"{n} / d (input disturbance)", e) for n, e in d["disturbance_step"]["outputs"].items()]
         if d["disturbance_step"]["u"]:
             rows.append(_response_row("u / d", d["disturbance_step"]["u"]))
+    for name, w in (d.get("disturbance_inputs") or {}).items():
+        for kind in ("step", "impulse"):
+            for signal in ("y", "u"):
+                if w[kind][signal]:
+                    rows.append(_response_row(f"{signal} / {name} ({kind})", w[kind][signal]))
     return rows
+
+
+def disturbance_inputs_to_dict(found: dict) -> dict[str, Any]:
+    """Per disturbance input w: the output y and the control u for a unit step and a unit impulse of w."""
+    return {name: {"step": {"y": excursion_to_dict(d.step_output), "u": excursion_to_dict(d.step_control)},
+                   "impulse": {"y": excursion_to_dict(d.impulse_output), "u": excursion_to_dict(d.impulse_control)}}
+            for name, d in found.items()}
 
 
 def multi_loop_tables(d: dict[str, Any]) -> list:
@@ -91,13 +103,13 @@ def multi_loop_tables(d: dict[str, Any]) -> list:
     ])
     rows = response_rows(d, d["outputs"][0])
     out = analysis_tables(d)[:3] + [extra]
-    return out + (rows_table("unit step responses (times in the plant's unit)", rows, digits=5) if rows else [])
+    return out + (rows_table("unit step and impulse responses (times in the plant's unit)", rows, digits=5) if rows else [])
 
 
 def effort_tables(d: dict[str, Any]) -> list:
     """The control-effort and disturbance rows added to a one-output cdm loop report."""
     rows = response_rows(d, None)
-    return rows_table("unit step responses (times in the plant's unit)", rows, digits=5) if rows else []
+    return rows_table("unit step and impulse responses (times in the plant's unit)", rows, digits=5) if rows else []
 
 
 def loop_variation_rows(rows) -> list[dict[str, Any]]:

@@ -414,12 +414,18 @@ class TransferSpec(_Strict):
     outputs: Optional[dict[str, OutputSpec]] = Field(
         None, min_length=1, description="several measured outputs, one numerator each (replaces num); the "
         "reference acts on the first")
+    disturbances: Optional[dict[str, OutputSpec]] = Field(
+        None, min_length=1, description="other inputs w with their own numerators, y = (B_p u + B_d w)/A_p (one "
+        "output, num/den form); cdm loop reports their step and impulse responses")
     zeros: Optional[list[Root]] = Field(None, description="zeros; complex ones as strings such as -1+2j")
     poles: Optional[list[Root]] = Field(None, description="poles; complex ones as strings such as -1+2j")
     gain: Optional[Number] = Field(None, description="gain k of B_p = k prod(s - z_i), A_p = prod(s - p_i)")
 
     @model_validator(mode="after")
     def _one_form(self) -> "TransferSpec":
+        if self.disturbances is not None and (self.num is None or self.den is None):
+            raise ValueError("disturbances need the num/den form with one output (several outputs would need "
+                             "one disturbance numerator per output, which is not supported)")
         polynomial = self.num is not None or self.den is not None or self.outputs is not None
         factored = self.zeros is not None or self.poles is not None or self.gain is not None
         if polynomial and factored:
@@ -436,12 +442,14 @@ class TransferSpec(_Strict):
             raise ValueError("give num and den, or poles (with zeros and gain)")
         if not self.parametric:
             self.check(*self.polynomials_at({}))
+            self.check(list(self.disturbances_at({}).values()) or [[1.0]], self.polynomials_at({})[1])
         return self
 
     @property
     def parametric(self) -> bool:
         """Whether a coefficient is an expression, which needs the parameters to evaluate."""
-        numerators = [o.num for o in (self.outputs or {}).values()] + [self.num or []]
+        numerators = ([o.num for o in (self.outputs or {}).values()] + [d.num for d in (self.disturbances or {}).values()]
+                      + [self.num or []])
         return any(isinstance(c, str) for p in numerators + [self.den or []] for c in p)
 
     @staticmethod
@@ -451,6 +459,10 @@ class TransferSpec(_Strict):
             raise ValueError("num and den must not be zero")
         if max(len(np.trim_zeros(n, "f")) for n in numerators) > len(np.trim_zeros(denominator, "f")):
             raise ValueError("the plant must be proper: deg num <= deg den")
+
+    def disturbances_at(self, values: dict[str, float]) -> dict[str, list[float]]:
+        """B_d of each disturbance input with the parameters at `values`."""
+        return {name: _evaluate(d.num, values) for name, d in (self.disturbances or {}).items()}
 
     def output_names(self) -> list[str]:
         return list(self.outputs) if self.outputs is not None else ["y"]
@@ -514,7 +526,9 @@ class LoopSpec(_Strict):
             raise ValueError(problem[1])
         if self.plant.parametric:
             try:
-                TransferSpec.check(*self.plant.polynomials_at(dict(self.parameters or {})))
+                nominal = dict(self.parameters or {})
+                numerators, denominator = self.plant.polynomials_at(nominal)
+                TransferSpec.check(numerators + list(self.plant.disturbances_at(nominal).values()), denominator)
             except ValueError as error:  # ExpressionError included: an unknown name, a division by zero
                 raise ValueError(f"plant at the nominal parameters: {error}") from None
         clash = sorted(set(self.parameters or {}) & set(self.unknowns()))
@@ -537,6 +551,15 @@ class LoopSpec(_Strict):
             if isinstance(c, str) and c not in names:
                 names.append(c)
         return names
+
+    def disturbances(self, values: dict[str, float] | None = None) -> dict[str, list[float]]:
+        """B_d of each disturbance input at the nominal parameters, `values` overriding them."""
+        from .expressions import ExpressionError
+
+        try:
+            return self.plant.disturbances_at({**(self.parameters or {}), **(values or {})})
+        except ExpressionError as error:
+            raise SpecError(f"plant.disturbances: {error}") from None
 
     def problem(self, values: dict[str, float] | None = None):
         """(Ap, Bp, Ac, Bc) for the core: Bp and Bc are one polynomial each for one output, lists for
@@ -594,10 +617,11 @@ def _expression_problems(data: dict, text: str, marks: Marks) -> list[tuple[tupl
     for key in ("num", "den"):
         if isinstance(plant.get(key), list):
             places += [("plant", key, i) for i in range(len(plant[key]))]
-    if isinstance(plant.get("outputs"), dict):
-        for name, output in plant["outputs"].items():
-            if isinstance(output, dict) and isinstance(output.get("num"), list):
-                places += [("plant", "outputs", name, "num", i) for i in range(len(output["num"]))]
+    for group in ("outputs", "disturbances"):
+        if isinstance(plant.get(group), dict):
+            for name, output in plant[group].items():
+                if isinstance(output, dict) and isinstance(output.get("num"), list):
+                    places += [("plant", group, name, "num", i) for i in range(len(output["num"]))]
     lines = text.splitlines()
     values = {k: v for k, v in parameters.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
     problems = []

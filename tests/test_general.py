@@ -367,3 +367,29 @@ def test_several_outputs_solve_in_any_time_and_gain_unit():
         assert unscaled["kx0"] == pytest.approx(base["kx0"], rel=1e-9)
 
     check()
+
+
+# cdmtb samples/example_acc.py, get_index: umax = max |u| of the impulse response of -Bc Bd/P (the unit
+# impulse of force on m2, w2, with Bd = m1/k s^2 + 1) on its 0.01 s grid over 40 s; for CDM-4 (modified)
+# python-control 0.10.2 gives 0.781046387132116. The grid samples the peak at t = 0.12.
+ACC_UMAX = 0.781046387132116
+
+
+def test_acc_disturbance_on_the_second_mass_reproduces_the_sample_umax():
+    data = run_json("loop", SPECS / "acc-benchmark-loop.yaml")
+    w2 = data["disturbance_inputs"]["w2"]
+    u = w2["impulse"]["u"]
+    assert ACC_UMAX <= abs(u["peak"]) <= ACC_UMAX * (1 + 1e-4)  # the exact peak, at or above the grid's
+    assert u["peak_time_s"] == pytest.approx(0.12, abs=0.005)
+    # a step of w2: y = Ac Bd/P ends at Ac(0) Bd(0)/P(0) = l0 k/(k k0), u = -Bc Bd/P at -Bd(0)/Bp(0) = -1
+    assert w2["step"]["y"]["final_value"] == pytest.approx(1 / ACC_BC[-1], rel=1e-9)
+    assert w2["step"]["u"]["final_value"] == pytest.approx(-1.0, rel=1e-12)
+    assert w2["impulse"]["y"]["final_value"] == 0.0
+
+
+def test_disturbances_need_one_output(tmp_path):
+    spec = tmp_path / "d.yaml"
+    spec.write_text((SPECS / "cart-pole-loop.yaml").read_text().replace(
+        "controller:", "  disturbances:\n    w: {num: [1]}\ncontroller:"))
+    result = runner.invoke(app, ["loop", str(spec)])
+    assert result.exit_code == 2 and "disturbances need the num/den form with one output" in result.stderr

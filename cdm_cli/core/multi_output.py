@@ -78,31 +78,36 @@ def _pad(p: np.ndarray, width: int) -> np.ndarray:
     return np.concatenate((np.zeros(width - p.size), p))
 
 
-def excursion(num: Sequence[float], den: Sequence[float]) -> Excursion:
-    """Peak, its time and the settling time of the exact step response of a stable num/den.
+def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False) -> Excursion:
+    """Peak, its time and the settling time of the exact step response of a stable num/den (with
+    impulse=True: of its impulse response, the derivative of the step response; num/den strictly proper).
 
     The peak is searched on a grid of eight samples per shortest time constant up to a horizon
-    where every mode has decayed to 1e-7 of its weight, then refined to the zero of y' between
-    the neighbouring samples (bisection on the exact derivative).
+    where every mode has decayed to 1e-7 of its weight, then located on ever finer grids between
+    the neighbouring samples (three rounds, each 32 times finer).
     """
     response = StepResponse(num, den)
     if not response.stable:
         raise ValueError("the response of an unstable system has no peak")
+    if impulse and np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f").size >= \
+            np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f").size:
+        raise ValueError("the impulse response of a biproper system has an impulse at t = 0")
+    signal = (lambda s: response.derivative(s, 1)) if impulse else response  # noqa: E731
     decay = float(np.min(-response.poles.real))
     # (t^m e^{-sigma t} of repeated poles decays a little later: 2 x the single-mode time)
     horizon = max(2.0 * np.log(1e7) / decay, 10.0 * response.time_scale())
-    if response.final_value != 0.0:
+    final = 0.0 if impulse else response.final_value
+    if final != 0.0:
         horizon = max(horizon, response.horizon())
     samples = int(min(max(_GRID_PER_TIME_CONSTANT * horizon / response.time_scale(), _MIN_SAMPLES), _MAX_SAMPLES))
     t = np.linspace(0.0, horizon, samples + 1)
-    y = response(t)
+    y = signal(t)
     k = int(np.argmax(np.abs(y)))
     peak_time, peak = float(t[k]), float(y[k])
     if 0 < k < samples:  # the extremum lies between the neighbouring samples
-        peak_time, peak = _zoom(response, t[k - 1], t[k + 1], lambda s, v: np.argmax(np.abs(v)))
+        peak_time, peak = _zoom(signal, t[k - 1], t[k + 1], lambda s, v: np.argmax(np.abs(v)))
         if abs(peak) < abs(y[k]):
             peak_time, peak = float(t[k]), float(y[k])
-    final = response.final_value
     metrics = step_metrics(num, den) if final != 0.0 else None
     if metrics is not None:
         settling = metrics.settling_time_s
@@ -117,20 +122,45 @@ def excursion(num: Sequence[float], den: Sequence[float]) -> Excursion:
                 beyond = np.flatnonzero(np.abs(v - final) > band)
                 return beyond[-1] if beyond.size else 0
 
-            settling, _ = _zoom(response, t[last], t[min(last + 1, samples)], exit_index)
+            settling, _ = _zoom(signal, t[last], t[min(last + 1, samples)], exit_index)
     return Excursion(final_value=float(final), peak=peak, peak_time=peak_time, settling_time=settling,
                      metrics=metrics)
 
 
-def _zoom(response: StepResponse, lo: float, hi: float, pick, rounds: int = 3, points: int = 64):
+def _zoom(signal, lo: float, hi: float, pick, rounds: int = 3, points: int = 64):
     """(t, y) of the sample `pick(t, y)` chooses, on ever finer uniform grids around it: each round
-    narrows the bracket 32-fold, with one evaluation of the response per round."""
+    narrows the bracket 32-fold, with one evaluation of the signal per round."""
     for _ in range(rounds):
         s = np.linspace(lo, hi, points + 1)
-        v = response(s)
+        v = signal(s)
         i = int(pick(s, v))
         lo, hi = s[max(i - 1, 0)], s[min(i + 1, points)]
     return float(s[i]), float(v[i])
+
+
+@dataclass(frozen=True)
+class DisturbanceInput:
+    """A disturbance w that reaches the output through its own numerator: y = (B_p u + B_d w) / A_p,
+    so y/w = A_c B_d / P and u/w = -B_c B_d / P (unit step and unit impulse)."""
+
+    step_output: Excursion
+    step_control: Excursion
+    impulse_output: Excursion | None  # None when A_c B_d / P is biproper
+    impulse_control: Excursion | None
+
+
+def disturbance_input(bd: Sequence[float], ac: Sequence[float], bc: Sequence[float],
+                      closed: Sequence[float]) -> DisturbanceInput:
+    """The responses of a stable one-output loop to a disturbance with numerator B_d."""
+    y, u = np.polymul(ac, bd), -np.polymul(bc, bd)
+    order = np.trim_zeros(np.asarray(closed, float), "f").size
+
+    def proper(p):
+        return np.trim_zeros(p, "f").size < order
+
+    return DisturbanceInput(excursion(y, closed), excursion(u, closed),
+                            excursion(y, closed, impulse=True) if proper(y) else None,
+                            excursion(u, closed, impulse=True) if proper(u) else None)
 
 
 def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float],
