@@ -49,7 +49,9 @@ def vary_loop_spec(spec: Path, param: str, change: str, points: int, with_range:
     import numpy as np
 
     if plot is not None:
-        raise typer.BadParameter("--plot draws the two-mass variations; for a loop spec use cdm loop --plot")
+        from .plots import check_picture_path
+
+        check_picture_path(plot)
     low, high = parse_range(change)
     loaded = load_loop_spec(spec)
     parameters = dict(loaded.parameters or {})
@@ -72,6 +74,16 @@ def vary_loop_spec(spec: Path, param: str, change: str, points: int, with_range:
             "stability_range": parameter_range_to_dict(parameter_range(problem_at, param, nominal))
             if with_range else None}
     emit(data, format, output, variation_tables, rows=data["rows"])
+    if plot is not None:
+        from .core.parametric import variation_curves
+        from .plots import loop_variation_figure
+
+        settled = [e.settling_time for r in rows if r.reference for e in r.reference.values()]
+        end = 1.5 * max(settled) if settled and max(settled) > 0 else None
+        label = lambda r: f"{param} = {r.value:.4g}"  # noqa: E731
+        curves = [(label(r), *variation_curves(problem_at, r, end)) for r in rows if r.stable and end]
+        loop_variation_figure(curves, loaded.plant.output_names(), param, plot,
+                              [label(r) for r in rows if not r.stable])
     failed = [(r, verdict(r.stable, r.margins)) for r in rows]
     for r, problem in failed:
         if problem:

@@ -327,3 +327,25 @@ def loop_figure(data: dict, step, path: Path) -> None:
     figure.tight_layout()
     _save(figure, path)
     plt.close(figure)
+
+
+def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, path: Path,
+                          unstable: Sequence[str] = ()) -> None:
+    """`cdm vary LOOPSPEC --plot`: the reference step of every output and the control effort, one curve
+    per value of the parameter. curves: (label, t, {output: y}, u)."""
+    plt = _pyplot()
+    figure, axes = plt.subplots(1, len(outputs) + 1, figsize=(5.5 * (len(outputs) + 1), 4.5), squeeze=False)
+    axes = axes[0]
+    if unstable:
+        figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
+    for label, t, ys, u in curves:
+        for axis, name in zip(axes, outputs):
+            axis.plot(t, ys[name], label=label)
+        axes[-1].plot(t, u, label=label)
+    for axis, name in zip(axes, list(outputs) + ["u"]):
+        axis.set_xlabel("time")
+        axis.set_title(f"{name} for a unit reference step, {parameter} varied", fontsize=10)
+        axis.grid(True, alpha=0.3)
+    axes[-1].legend(fontsize=8)
+    _save(figure, path)
+    plt.close(figure)

@@ -393,3 +393,11 @@ def test_disturbances_need_one_output(tmp_path):
         "controller:", "  disturbances:\n    w: {num: [1]}\ncontroller:"))
     result = runner.invoke(app, ["loop", str(spec)])
     assert result.exit_code == 2 and "disturbances need the num/den form with one output" in result.stderr
+
+
+def test_vary_loop_plot(tmp_path):
+    picture = tmp_path / "vary.png"
+    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--range=-25%,+25%",
+                                 "--points", "2", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
+    assert result.exit_code == 0, result.output
+    assert picture.read_bytes().startswith(b"\x89PNG")

@@ -162,3 +162,17 @@ def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nomi
     result = StabilityRange(kept, tuple(b for b in result.boundaries if b.value in edges))
     return ParameterRange(parameter, nominal, tuple(map(float, p0)), tuple(map(float, p1)), result,
                           result.containing(nominal))
+
+
+def variation_curves(problem_at: Callable[[float], Problem], row: LoopVariation, end: float, points: int = 600):
+    """(t, {output: y}, u) of one stable variation's reference step, for pictures."""
+    from .response import step_samples
+
+    ap, bps, ac, bcs = problem_at(row.value)
+    closed = np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f")
+    prefilter = closed[-1] / float(np.asarray(bps[0], float)[-1])
+    curves = {name: step_samples(prefilter * np.asarray(bp, float), closed, end, points)
+              for name, bp in zip(row.outputs, bps)}
+    t = next(iter(curves.values()))[0]
+    return t, {name: y for name, (_, y) in curves.items()}, step_samples(prefilter * np.asarray(ap, float), closed,
+                                                                         end, points)[1]
