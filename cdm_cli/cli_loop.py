@@ -93,6 +93,7 @@ def loop(
 
     from .core.loop import analyze_loop
     from .report import loop_tables, loop_to_dict
+    from .report_general import effort_tables
     from .spec import load_loop_spec
 
     check_picture(plot)
@@ -104,22 +105,8 @@ def loop(
         return _loop_outputs(loaded, format, output, plot)
     den, num, ac, bc = loaded.problem()
     result = analyze_loop(den, num, ac, bc)
-    data = loop_to_dict(loaded.name, result)
-    if result.polynomial.stable:
-        from .core.multi_output import single_output_responses
-        from .report_general import effort_tables, responses_to_dict
-
-        closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
-        data.update(responses_to_dict(single_output_responses(den, num, ac, bc, closed, result.prefilter), ["y"]))
-        if loaded.plant.disturbances:
-            from .core.multi_output import disturbance_input
-            from .report_general import disturbance_inputs_to_dict
-
-            data["disturbance_inputs"] = disturbance_inputs_to_dict(
-                {name: disturbance_input(bd, ac, bc, closed) for name, bd in loaded.disturbances().items()})
-        emit(data, format, output, lambda d: loop_tables(d) + effort_tables(d))
-    else:
-        emit(data, format, output, loop_tables)
+    data = loop_to_dict(loaded.name, result) | _effort_and_disturbances(loaded, result, den, num, ac, bc)
+    emit(data, format, output, lambda d: loop_tables(d) + effort_tables(d))
     if plot is not None:
         from .core.response import step_samples
         from .plots import loop_figure
@@ -127,6 +114,24 @@ def loop(
         stepped = data["stable"] and result.prefilter
         step = step_samples(result.prefilter * np.asarray(num, float), data["coefficients"]) if stepped else None
         loop_figure(data, step, plot)
+
+
+def _effort_and_disturbances(loaded, result, den, num, ac, bc) -> dict:
+    """control_effort, disturbance_step and disturbance_inputs of a one-output loop (null when unstable)."""
+    import numpy as np
+
+    from .core.multi_output import disturbance_input, single_output_responses
+    from .report_general import disturbance_inputs_to_dict, responses_to_dict
+
+    named = loaded.disturbances()
+    if not result.polynomial.stable:
+        return {"control_effort": None, "disturbance_step": None} | ({"disturbance_inputs": None} if named else {})
+    closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
+    data = responses_to_dict(single_output_responses(den, num, ac, bc, closed, result.prefilter), ["y"])
+    if named:
+        data["disturbance_inputs"] = disturbance_inputs_to_dict(
+            {name: disturbance_input(bd, ac, bc, closed) for name, bd in named.items()})
+    return data
 
 
 def _loop_outputs(loaded, format, output, plot) -> None:
