@@ -69,7 +69,8 @@ def vary_loop_spec(spec: Path, param: str, change: str, points: int, with_range:
         raise SpecError(f"--param {param}: its nominal value is 0, so relative changes (--range) cannot move it; "
                         "give it a non-zero nominal value")
     rows = vary_loop(problem_at, param, nominal, np.linspace(low, high, points), loaded.plant.output_names())
-    data = {"name": loaded.name, "parameter": param, "nominal": nominal, "controller": {"Ac": ac, "Bc": feedback},
+    data = {"name": loaded.name, "parameter": param, "nominal": nominal, "outputs": loaded.plant.output_names(),
+            "controller": {"Ac": ac, "Bc": feedback},
             "rows": loop_variation_rows(rows),
             "stability_range": parameter_range_to_dict(parameter_range(problem_at, param, nominal))
             if with_range else None}

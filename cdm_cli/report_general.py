@@ -147,10 +147,35 @@ def parameter_range_to_dict(r) -> dict[str, Any]:
     }
 
 
+_SHORT = {"change_pct": "change %", "phase_margin_deg": "PM deg", "gain_margin": "GM", "ms": "Ms", "mt": "Mt",
+          "overshoot_pct": "OS %", "rise_time_s": "rise", "settling_time_s": "settling", "peak": "peak",
+          "peak_u": "peak u"}
+
+
+def _short(row: dict[str, Any]) -> dict[str, Any]:
+    """A row with the table's short headings; an unbounded gain margin of a stable loop shows as inf."""
+    out = {}
+    for key, value in row.items():
+        if key == "gain_margin" and value is None and row["stable"]:
+            value = "inf"
+        head, _, tail = key.partition("_")
+        label = _SHORT.get(key) or (f"{head} {_SHORT[tail]}" if tail in _SHORT and key not in _SHORT else key)
+        out[label] = value
+    return out
+
+
 def variation_tables(d: dict[str, Any]) -> list:
     from rich.text import Text
 
-    out = rows_table(f"fixed controller, {d['parameter']} varied (nominal {_fmt(d['nominal'])})", d["rows"], digits=4)
+    rows = [_short(row) for row in d["rows"]]
+    name = d["parameter"]
+    loop_keys = [name, "change %", "stable", "PM deg", "GM", "Ms", "Mt", "peak u"]
+    out = rows_table(f"fixed controller, {name} varied (nominal {_fmt(d['nominal'])})",
+                     [{k: r[k] for k in loop_keys} for r in rows], digits=4)
+    for output in d["outputs"]:
+        columns = [k for k in (rows[0] if rows else {}) if k.startswith(f"{output} ")]
+        out += rows_table(f"{output} for a unit reference step",
+                          [{name: r[name], **{k: r[k] for k in columns}} for r in rows], digits=4)
     r = d["stability_range"]
     if r is not None:
         def edge(x):
