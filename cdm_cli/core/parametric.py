@@ -21,7 +21,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
+from ..errors import CdmError, InfeasibleDesign
 from .margins import Margins
 from .multi_output import Excursion, analyze_outputs
 from .stability_range import StabilityRange, stability_range
@@ -87,7 +87,12 @@ def affine_parts(problem_at: Callable[[float], Problem], nominal: float) -> tupl
     itself, or the controller depends on it)."""
     scale = abs(nominal) if nominal != 0 else 1.0
     points = [nominal, nominal + scale, nominal - 0.5 * scale, nominal + 0.37 * scale]
-    values = [closed_loop(problem_at(k)) for k in points]
+    try:
+        values = [closed_loop(problem_at(k)) for k in points]
+    except CdmError as error:  # e.g. 1/(k - 2) at k = 2: not affine either
+        raise InfeasibleDesign(f"the closed-loop polynomial is not affine in the parameter ({error}); "
+                               "--stability-range supports a parameter that enters the plant's coefficients "
+                               "linearly") from None
     width = max(v.size for v in values)
     values = [np.concatenate((np.zeros(width - v.size), v)) for v in values]
     p1 = (values[1] - values[0]) / (points[1] - points[0])
