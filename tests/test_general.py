@@ -401,3 +401,15 @@ def test_vary_loop_plot(tmp_path):
                                  "--points", "2", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG")
+
+
+def test_rows_agree_with_the_exact_interval():
+    """Each row's stability (its own Routh test of P(k)) agrees with membership of k in the exact
+    interval, on a grid that crosses both edges; the exit is 1 because rows are unstable."""
+    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--range=-70%,+250%",
+                                 "--points", "17", "--stability-range", "-f", "json"])
+    assert result.exit_code == 1, result.output
+    data = json.loads(result.stdout)
+    low, high = data["stability_range"]["nominal_interval"]
+    assert [r["stable"] for r in data["rows"]] == [low < r["k"] < high for r in data["rows"]]
+    assert any(r["stable"] for r in data["rows"]) and not all(r["stable"] for r in data["rows"])
