@@ -83,7 +83,7 @@ def _guess_kind(data: Mapping) -> str:
 
 def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
     """(validated spec, the name errors use for it): the same reading and validation as the commands."""
-    from .spec import DesignSpec, LoopSpec, parse_yaml, read_text, validate
+    from .spec import DesignSpec, LoopSpec, check_loop_positions, parse_yaml, read_text, validate
 
     models = {"design": DesignSpec, "loop": LoopSpec}
     if kind is not None and kind not in models:
@@ -105,6 +105,8 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
         raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
     model = models[kind or _guess_kind(data)]
     if marks is not None:
+        if model is LoopSpec:
+            check_loop_positions(data, marks, text, label)
         return validate(data, marks, model, label), label
     try:
         return validate(data, {}, model, label), label
@@ -920,8 +922,7 @@ def solve(spec: SpecSource) -> SolveReport:
                         "or a target_polynomial")
     if not loaded.unknowns():
         raise SpecError(f"{label}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
-    num, den = loaded.plant.polynomials()
-    ac, bc = loaded.controller.Ac, loaded.controller.Bc
+    den, num, ac, bc = loaded.problem()  # num and bc are lists with several outputs
     if loaded.target_polynomial is not None:
         result = solve_target(den, num, ac, bc, loaded.target_polynomial, loaded.a0)
     else:
@@ -943,20 +944,33 @@ class LoopReport:
     """
 
     spec: "LoopSpec"
-    result: "LoopAnalysis"
+    result: Any  # LoopAnalysis; MultiLoopAnalysis for a plant with several outputs
+    responses: Any = None  # one output: LoopResponses (control effort, input disturbance); None if unstable
+    disturbance_inputs: Optional[dict[str, Any]] = None  # one output: DisturbanceInput per named input
+
+    @property
+    def several_outputs(self) -> bool:
+        return self.spec.plant.outputs is not None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm loop -f json``."""
         from .report import loop_to_dict
+        from .report_general import loop_responses_to_dict, multi_loop_to_dict
 
-        return _json_data(loop_to_dict(self.spec.name, self.result))
+        if self.several_outputs:
+            return _json_data(multi_loop_to_dict(self.spec.name, self.result))
+        data = loop_to_dict(self.spec.name, self.result)
+        data |= loop_responses_to_dict(self.responses, self.disturbance_inputs, bool(self.spec.disturbances()))
+        return _json_data(data)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """``plant`` Bp/Ap, ``controller`` Bc/Ac (the feedback part), ``loop`` L = Bc Bp/(Ac Ap),
         ``sensitivity`` Ac Ap/P, ``complementary`` Bc Bp/P and, when Bp(0) != 0, ``reference``
-        Ba Bp/P with Ba = P(0)/Bp(0) (Paper 001 [001]_, (1), (8))."""
-        num, den = self.spec.plant.polynomials()
-        return _loop_systems(num, den, self.spec.controller.Bc, self.spec.controller.Ac)
+        Ba Bp/P with Ba = P(0)/Bp(0) (Paper 001 [001]_, (1), (8)). One output only."""
+        if self.several_outputs:
+            raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
+        den, num, ac, bc = self.spec.problem()
+        return _loop_systems(num, den, bc, ac)
 
 
 def loop(spec: SpecSource) -> LoopReport:
@@ -1001,8 +1015,23 @@ def loop(spec: SpecSource) -> LoopReport:
     if names:
         raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; "
                         "cdm loop needs numbers (cdm solve finds them)")
-    num, den = loaded.plant.polynomials()
-    return LoopReport(loaded, analyze_loop(den, num, loaded.controller.Ac, loaded.controller.Bc))
+    if loaded.plant.outputs is not None:
+        from .core.multi_output import analyze_outputs
+
+        den, nums, ac, bcs = loaded.problem()
+        return LoopReport(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
+    import numpy as np
+
+    from .core.multi_output import disturbance_input, single_output_responses
+
+    den, num, ac, bc = loaded.problem()
+    result = analyze_loop(den, num, ac, bc)
+    if not result.polynomial.stable:
+        return LoopReport(loaded, result)
+    closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
+    responses = single_output_responses(den, num, ac, bc, closed, result.prefilter)
+    inputs = {name: disturbance_input(bd, ac, bc, closed) for name, bd in loaded.disturbances().items()}
+    return LoopReport(loaded, result, responses, inputs)
 
 
 # -- cdm analyze ---------------------------------------------------------------------------------

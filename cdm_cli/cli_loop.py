@@ -34,7 +34,9 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
         "unknown unless a0 fixes P(0). Without tau every candidate tau of the "
         "consistency conditions (as eq. 32 for the two-mass plant) is listed; a closed loop with every "
         "coefficient negative is the same loop as its negative (sign -1). Independent of the time and gain "
-        "units. Reports the structure (determined, under- or over-determined), every exact solution with "
+        "units. With several measured outputs (plant.outputs, and Bc as a mapping by output) P = Ac Ap + "
+        "sum Bck Bpk and Ba = P(0)/Bp1(0) for the first output; plant coefficients may be expressions in "
+        "the spec's parameters. Reports the structure (determined, under- or over-determined), every exact solution with "
         "its stability and the prefilter Ba = P(0)/Bp(0). Never least-squares: no exact solution exits 3 "
         "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
     )
@@ -56,9 +58,13 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
     help=(
         "Analyze a plant with a given controller (all coefficients numbers): P = Ac Ap + Bc Bp with its "
         "gamma, tau, gamma*, Lipatov-Sokolov verdicts and exact stability; phase and gain margin, Ms and Mt "
-        "of L = Bc Bp/(Ac Ap); the step metrics of the reference response Ba Bp/P with Ba = P(0)/Bp(0). "
-        "Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, Ms or Mt over 100). "
-        + METRICS_HELP + " " + EXIT_CODES_HELP
+        "of L = Bc Bp/(Ac Ap); the step metrics of the reference response Ba Bp/P with Ba = P(0)/Bp(0); "
+        "the control effort u = Ba Ap/P for a unit reference step (peak_u) and the responses Ac Bp/P and "
+        "-Bc Bp/P to a unit step disturbance at the plant input. With several outputs (plant.outputs, Bc by "
+        "output) the loop is broken at the plant input, L = sum Bck Bpk/(Ac Ap), and every output gets its "
+        "reference and disturbance responses. Plant coefficients may be expressions in the spec's "
+        "parameters. Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, "
+        "Ms or Mt over 100). " + METRICS_HELP + " " + EXIT_CODES_HELP
     )
 )
 @guarded
@@ -71,28 +77,34 @@ def loop(
         "and T, and the step response (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.loop import analyze_loop
-    from .report import loop_tables, loop_to_dict
-    from .spec import load_loop_spec
+    import numpy as np
+
+    from .api import loop as loop_api
+    from .report import loop_tables
+    from .report_general import effort_tables, multi_loop_tables
 
     check_picture(plot)
-    loaded = load_loop_spec(spec)
-    names = loaded.unknowns()
-    if names:
-        raise SpecError(f"{spec}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)")
-    num, den = loaded.plant.polynomials()
-    result = analyze_loop(den, num, loaded.controller.Ac, loaded.controller.Bc)
-    data = loop_to_dict(loaded.name, result)
-    emit(data, format, output, loop_tables)
+    report = loop_api(spec)
+    data = report.to_dict()
+    several = report.several_outputs
+    emit(data, format, output, multi_loop_tables if several else (lambda d: loop_tables(d) + effort_tables(d)))
     if plot is not None:
-        import numpy as np
-
         from .core.response import step_samples
         from .plots import loop_figure
 
-        stepped = data["stable"] and result.prefilter
-        step = step_samples(result.prefilter * np.asarray(num, float), data["coefficients"]) if stepped else None
+        first = report.spec.problem()[1]  # the numerator of the output the reference acts on
+        first = first[0] if several else first
+        prefilter = report.result.prefilter
+        step = step_samples(prefilter * np.asarray(first, float), data["coefficients"]) if data["stable"] and prefilter else None
         loop_figure(data, step, plot)
+    if several:
+        from .core.multi_output import verdict
+
+        problem = verdict(report.result.polynomial.stable, report.result.margins)
+        if problem:
+            sys.stderr.write(f"cdm: the loop is {problem}\n")
+            raise typer.Exit(1)
+        return
     if not data["stable"]:
         unstable = [r for r in data["roots"] if r["re"] >= 0]
         sys.stderr.write(f"cdm: the closed loop is unstable: {len(unstable)} of {len(data['roots'])} roots of P "
