@@ -118,6 +118,13 @@ class StepResponse:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             self._residues = np.polyval(remainder, self.poles) / np.polyval(np.polyder(den), self.poles)
             self._weights = self._residues / self.poles
+            # The size errors and tails are judged against: the final value (or feedthrough), or for
+            # a response that returns to zero (a rejected disturbance) the gain |G| at the poles' frequencies.
+            gain = np.abs(np.polyval(num, 1j * np.abs(self.poles)) / np.polyval(den, 1j * np.abs(self.poles)))
+        finite_gain = gain[np.isfinite(gain)]
+        self._size = max(abs(self.final_value), abs(self._feedthrough))
+        if self._size == 0.0:
+            self._size = max(float(np.max(finite_gain)) if finite_gain.size else 0.0, 1e-300)
         self.accuracy = self._modal_error(num, den)
         self._use_modal = self.accuracy <= MODAL_TOLERANCE
         if self._use_modal:
@@ -165,7 +172,7 @@ class StepResponse:
         poles and mode weights, never a default."""
         decay = -self.poles.real
         floor = 10.0 * self.time_scale()
-        target = _TAIL_TOLERANCE * max(abs(self.final_value), 1e-300)
+        target = _TAIL_TOLERANCE * self._size
         if self._use_modal:
             weights = np.abs(self._weights * (1.0 + curvature * self.poles**2))
             per_mode = target / len(self.poles)
@@ -194,7 +201,7 @@ class StepResponse:
         sum_i w_i e^{p_i t}. The factor 10 covers the ratio of the response's error to this
         distance, 1-2 for (s + 1)^n + 0.5, n = 10-30 (checked against the exact roots).
         Infinite when the residues cancel (|w_i| > 1e6 times the response)."""
-        size = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
+        size = self._size
         if not np.all(np.isfinite(self._weights)) or np.max(np.abs(self._weights)) >= 1e6 * size:
             return np.inf
         at_zero = abs(self.final_value + float(np.sum(self._weights).real) - self._feedthrough)
@@ -251,7 +258,7 @@ class StepResponse:
         3 of the true error (checked against the exact roots). Also checks y(inf) = G(0)."""
         from scipy.linalg import expm
 
-        scale = max(abs(self.final_value), abs(self._feedthrough), 1e-300)
+        scale = self._size
         realized = self._feedthrough - float(self._row0 @ self._b)
         end = self.horizon() if self.stable else 100.0 * self._mesh_step
         self._extend_mesh(end)
