@@ -35,7 +35,7 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
         "consistency conditions (as eq. 32 for the two-mass plant) is listed; a closed loop with every "
         "coefficient negative is the same loop as its negative (sign -1). Independent of the time and gain "
         "units. Reports the structure (determined, under- or over-determined), every exact solution with "
-        "its stability and the prefilter Ba = P(0)/Bp(0). Never least-squares: no exact solution exits 3 "
+        "its stability and the prefilter Ba = P(0)/Bp(0); exits 1 when every solution is unstable. Never least-squares: no exact solution exits 3 "
         "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
     )
 )
@@ -65,6 +65,11 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
     emit(data, format, output, solve_tables,
          rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"],
                 "sign": s["sign"]} for s in data["solutions"]])
+    if data["solutions"] and not any(s["stable"] for s in data["solutions"]):
+        # Computed, but no solution is a usable loop: exit 1 after the report, as loop does.
+        sys.stderr.write(f"cdm: every solution is unstable ({len(data['solutions'])} found): none is a "
+                         "usable loop (cdm analyze on a solution's coefficients gives the Lipatov-Sokolov verdicts)\n")
+        raise typer.Exit(1)
 
 
 @app.command(

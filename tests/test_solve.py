@@ -472,3 +472,23 @@ def test_gains_near_the_ends_of_floating_point_still_solve():
         (s,) = solve([1, 1, 0], [b0], [1, 0], ["k1", "k0"], [2.5, 2]).solutions
         assert s.tau == pytest.approx(5, rel=1e-12)
         assert s.controller == pytest.approx({"k1": 0.5 / b0, "k0": 0.1 / b0}, rel=1e-12)
+
+
+def test_solve_exits_1_when_every_solution_is_unstable(tmp_path):
+    """1/(s(s+1)) with Ac = s + l0, Bc = k1 s + k0 gives the cubic P = s^3 + (1 + l0) s^2 + (l0 + k1) s + k0,
+    Hurwitz iff a2 a1 > a3 a0, i.e. gamma1 gamma2 > 1 (Routh, closed form). gamma = [0.9, 0.9] has
+    gamma1 gamma2 = 0.81: the one solution is unstable, so the report is written and the exit is 1;
+    gamma = [2.5, 2] is stable and exits 0."""
+    spec = tmp_path / "unstable.yaml"
+    body = "plant:\n  num: [1]\n  den: [1, 1, 0]\ncontroller:\n  Ac: [1, l0]\n  Bc: [k1, k0]\ntau: 2\n"
+    spec.write_text(body + "gamma: [0.9, 0.9]\n")
+    result = runner.invoke(app, ["solve", str(spec), "-f", "json"])
+    assert result.exit_code == 1, result.output
+    (solution,) = json.loads(result.stdout)["solutions"]
+    a3, a2, a1, a0 = solution["coefficients"]
+    assert a2 * a1 < a3 * a0 and solution["stable"] is False
+    assert "every solution is unstable" in result.stderr
+    spec.write_text(body + "gamma: [2.5, 2]\n")
+    stable = runner.invoke(app, ["solve", str(spec), "-f", "json"])
+    assert stable.exit_code == 0, stable.output
+    assert json.loads(stable.stdout)["solutions"][0]["stable"] is True
