@@ -279,3 +279,56 @@ def test_analysis_is_scale_free_even_at_the_edge_of_double_precision():
     assert huge["gamma"] == pytest.approx(small["gamma"], rel=1e-14)
     assert huge["tau"] == pytest.approx(small["tau"], rel=1e-14)
     assert huge["coefficients"][0] == 0.25e300
+
+
+def _mpmath_sensitivity_peak(gammas, i):
+    """max_w |S_gi(jw)| at tau = 1 in 40-digit arithmetic: a_k = 1/prod_{j<k} g_j^(k-j) (A.8) exactly,
+    |S_gi| on a grid of log10 w from -3 to 12, then a golden-section search around the grid maximum.
+    Independent of the float route (no polynomial roots, no squares)."""
+    import mpmath as mp
+
+    with mp.workdps(40):
+        n = len(gammas) + 1
+        a = [mp.mpf(1) / mp.fprod(mp.mpf(gammas[j - 1]) ** (k - j) for j in range(1, k)) for k in range(n + 1)]
+
+        def magnitude(log_w):
+            s = 1j * mp.power(10, log_w)
+            return abs(mp.fsum((k - i) * a[k] * s**k for k in range(i + 1, n + 1)) / mp.fsum(a[k] * s**k for k in range(n + 1)))
+
+        grid = [mp.mpf(-3) + mp.mpf(15) * k / 1200 for k in range(1201)]
+        values = [magnitude(g) for g in grid]
+        best = max(range(len(values)), key=values.__getitem__)
+        assert 0 < best < len(grid) - 1, "the peak is inside the grid"
+        lo, hi, ratio = grid[best - 1], grid[best + 1], (mp.sqrt(5) - 1) / 2
+        for _ in range(120):
+            c, d = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+            lo, hi = (lo, d) if magnitude(c) > magnitude(d) else (c, hi)
+        return float(magnitude((lo + hi) / 2)), float(mp.power(10, (lo + hi) / 2))
+
+
+@pytest.mark.parametrize("order", [23, 30])
+def test_sensitivity_of_high_orders_against_mpmath(order):
+    """From order 23 (all gamma 2: a_n = 2^(-n(n-1)/2) = 7e-77) the products |P|^2 behind the peaks
+    underflowed and the command exited 4. The peaks of S_g1 and S_g(n/2) against 40-digit mpmath."""
+    result = ratio_sensitivities([2.0] * (order - 1), 1.0)
+    for i in (1, order // 2):
+        peak, frequency = _mpmath_sensitivity_peak([2.0] * (order - 1), i)
+        assert result.peak[i - 1] == pytest.approx(peak, rel=1e-12)
+        assert result.peak_frequency[i - 1] == pytest.approx(frequency, rel=1e-6)
+    assert result.peak[-1] == pytest.approx(1.0, rel=1e-12)  # S_g(n-1) -> 1 = n - i at w -> inf, its maximum
+
+
+def test_sensitivity_scales_with_tau_and_refuses_what_leaves_floating_point():
+    """Theorem 4: S_gi(jw; tau) = S_gi(jw tau; 1), so at tau = 1e-9 (coefficients tau^k a_k below
+    1e-300 at order 30) peaks are the same and their frequencies 1e9 times higher. gamma = 1e-20
+    makes a_k = 1e20^(k(k-1)/2) overflow: exit 3, never 4."""
+    gammas = [2.0] * 29
+    unit, fast = ratio_sensitivities(gammas, 1.0), ratio_sensitivities(gammas, 1e-9)
+    np.testing.assert_allclose(fast.peak, unit.peak, rtol=1e-15)
+    np.testing.assert_allclose(fast.peak_frequency, unit.peak_frequency * 1e9, rtol=1e-15)
+    w = np.geomspace(1e-3, 1e12, 40)
+    np.testing.assert_allclose(fast.magnitude(w * 1e9), unit.magnitude(w), rtol=1e-12)
+    result = runner.invoke(app, ["sensitivity", "--gamma", ",".join(["1e-20"] * 5)])
+    assert result.exit_code == 3 and "leaves floating point" in result.stderr
+    data = _json("sensitivity", "--gamma", ",".join(["2"] * 22))  # order 23 exited 4
+    assert data["peaks"][0]["peak"] == pytest.approx(22.0022305585346, rel=1e-12)  # _mpmath_sensitivity_peak

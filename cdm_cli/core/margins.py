@@ -91,8 +91,38 @@ def _ascending_rows(p: np.ndarray) -> np.ndarray:
     return np.atleast_2d(np.asarray(p, dtype=float))[:, ::-1]
 
 
+def _power_of_two_balance(numerator: np.ndarray, denominator: np.ndarray):
+    """Rows rescaled exactly by powers of two: s = 2^e sigma with e from the denominator's extreme
+    non-zero coefficients, then each polynomial divided by 2^m so its largest coefficient is near 1.
+
+    CDM polynomials of high order spread their coefficients over hundreds of decades (all gamma 2,
+    order 23: a_n = 7e-77), and the products |P|^2 behind |S| underflow; the balanced rows keep
+    them in range. Returns the rows, e, and m_num - m_den (|num/den| = 2^(m_num - m_den) |scaled|).
+    """
+    width = denominator.shape[1]
+    nonzero = denominator != 0
+    low = np.argmax(nonzero, axis=1)
+    high = width - 1 - np.argmax(nonzero[:, ::-1], axis=1)
+    rows = np.arange(denominator.shape[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        spread = (np.log2(np.abs(denominator[rows, low])) - np.log2(np.abs(denominator[rows, high]))) / (high - low)
+    e = np.where((high > low) & np.isfinite(spread), np.round(spread), 0.0).astype(int)
+
+    def scaled(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        shifts = e[:, None] * np.arange(c.shape[1])[None, :]
+        exponents = np.where(c != 0, np.frexp(c)[1] + shifts, np.iinfo(np.int64).min)
+        m = np.max(exponents, axis=1)
+        m = np.where(m == np.iinfo(np.int64).min, 0, m)
+        return np.ldexp(c, shifts - m[:, None]), m
+
+    n, m_n = scaled(numerator)
+    d, m_d = scaled(denominator)
+    return n, d, e, m_n - m_d
+
+
 def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """max over w >= 0, w -> inf included, of |num(jw)/den(jw)| per row, and where it is reached."""
+    numerator, denominator, e, shift = _power_of_two_balance(numerator, denominator)
     r = pb.even_at_jw(pb.polymul(numerator, pb.mirror(numerator)))
     q = pb.even_at_jw(pb.polymul(denominator, pb.mirror(denominator)))
     stationary = pb.polyadd(pb.polymul(pb.polyder(r), q), -pb.polymul(r, pb.polyder(q)))
@@ -113,7 +143,10 @@ def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.
             np.where(r_degree == q_degree, np.sqrt(np.abs(r[rows, r_degree] / q[rows, q_degree])), 0.0),
         )
     larger = at_infinity > peak
-    return np.where(larger, at_infinity, peak), np.where(larger, np.inf, where)
+    with np.errstate(over="ignore"):
+        value = np.ldexp(np.where(larger, at_infinity, peak), shift)
+        frequency = np.ldexp(np.where(larger, np.inf, where), e)
+    return value, frequency
 
 
 def _hurwitz_rows_any_degree(high_first: np.ndarray) -> np.ndarray:

@@ -90,7 +90,7 @@ def positive_real_roots(c: np.ndarray, tolerance: float = 1e-7, polish: int = 2)
     x = np.where(real & (r.real > 0), r.real, np.nan)
     derivative = polyder(c)
     for _ in range(polish):
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # inf/inf: that root stays unpolished
             step = polyval(x, c) / polyval(x, derivative)
         x = np.where(np.isfinite(step), x - step, x)
     return np.where(x > 0, x, np.nan)

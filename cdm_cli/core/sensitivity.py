@@ -14,27 +14,45 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import InfeasibleDesign
 from .margins import magnitude_peaks
 from .ratios import coefficients_from_ratios
 
 
 @dataclass(frozen=True)
 class Sensitivities:
+    """S_gi for ratios gamma and time constant tau. numerators and denominator are those of tau = 1
+    (Theorem 4: S_gi(s; tau) = S_gi(tau s; 1)), so that tau never takes them out of floating point."""
+
     gamma: tuple[float, ...]
     tau: float
-    numerators: np.ndarray  # row i-1: numerator of S_gi, highest power first
-    denominator: np.ndarray  # P, highest power first
+    numerators: np.ndarray  # row i-1: numerator of S_gi at tau = 1, highest power first
+    denominator: np.ndarray  # P at tau = 1, highest power first
     peak: np.ndarray  # max_w |S_gi(jw)|
-    peak_frequency: np.ndarray
+    peak_frequency: np.ndarray  # rad/s for this tau; inf where the peak is the limit w -> inf
 
     def magnitude(self, omega: np.ndarray) -> np.ndarray:
         """|S_gi(jw)|, one row per ratio."""
-        s = 1j * np.asarray(omega, dtype=float)
-        return np.abs(np.array([np.polyval(n, s) for n in self.numerators]) / np.polyval(self.denominator, s))
+        x = np.asarray(omega, dtype=float) * self.tau
+        n = self.denominator.size - 1
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            # Above |s| = 1 both polynomials are divided by s^n (evaluated in 1/s), so that a large
+            # w * tau gives the limit n - i instead of inf/inf.
+            low = np.abs(np.array([np.polyval(c, 1j * x) for c in self.numerators]) / np.polyval(self.denominator, 1j * x))
+            t = 1.0 / (1j * x)
+            high = np.abs(np.array([np.polyval(c[::-1], t) for c in self.numerators])
+                          / np.polyval(self.denominator[::-1], t))
+        return np.where(x <= 1.0, low, high)
+
 
 
 def ratio_sensitivities(gammas: Sequence[float], tau: float = 1.0) -> Sensitivities:
-    a = coefficients_from_ratios(gammas, tau)[::-1]  # ascending, a0 = 1
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        a = coefficients_from_ratios(gammas, 1.0)[::-1]  # ascending, a0 = 1, tau = 1
+    smallest = np.finfo(float).tiny
+    if not np.all(np.isfinite(a)) or np.any(np.abs(a) < smallest):
+        raise InfeasibleDesign(f"gamma = {list(gammas)} leaves floating point: the coefficients of (A.8), "
+                               f"a_k = 1/prod g_j^(k-j), reach {np.min(np.abs(a)):.3g} to {np.max(np.abs(a)):.3g}")
     n = a.size - 1
     numerators = np.zeros((n - 1, n + 1))  # ascending
     for i in range(1, n):
@@ -42,7 +60,12 @@ def ratio_sensitivities(gammas: Sequence[float], tau: float = 1.0) -> Sensitivit
         numerators[i - 1, k] = (k - i) * a[k]
     denominator = np.broadcast_to(a, numerators.shape)
     peak, where = magnitude_peaks(numerators, np.ascontiguousarray(denominator))
+    with np.errstate(over="ignore", under="ignore"):
+        frequency = where / tau
+    if np.any((frequency == 0) & (where > 0)) or np.any(np.isinf(frequency) & np.isfinite(where)):
+        raise InfeasibleDesign(f"tau = {tau!r} takes the peak frequencies of S_gamma_i (up to {np.max(where[np.isfinite(where)], initial=0):.3g} / tau rad/s) "
+                               "out of floating point")
     return Sensitivities(
         gamma=tuple(float(g) for g in gammas), tau=float(tau), numerators=numerators[:, ::-1].copy(),
-        denominator=a[::-1].copy(), peak=peak, peak_frequency=where,
+        denominator=a[::-1].copy(), peak=peak, peak_frequency=frequency,
     )
