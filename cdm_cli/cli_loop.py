@@ -115,9 +115,12 @@ def loop(
         step = step_samples(result.prefilter * np.asarray(num, float), data["coefficients"]) if stepped else None
         loop_figure(data, step, plot)
     if not data["stable"]:
-        unstable = [r for r in data["roots"] if r["re"] >= 0]
-        sys.stderr.write(f"cdm: the closed loop is unstable: {len(unstable)} of {len(data['roots'])} roots of P "
-                         f"have Re >= 0 (largest real part {max(r['re'] for r in data['roots']):.6g})\n")
+        # Stability is the exact Routh test; the roots are quoted only where they are certain.
+        listed = [r for r in data["roots"] if r["re"] is not None]
+        unstable = [r for r in listed if r["re"] >= 0]
+        detail = (f": {len(unstable)} of the {len(listed)} roots of P listed have Re >= 0 (largest real part "
+                  f"{max(r['re'] for r in unstable):.6g})" if unstable else "")
+        sys.stderr.write(f"cdm: the closed loop is unstable (exact Routh test of P){detail}\n")
         raise typer.Exit(1)
     if data["degenerate"]:
         from .core.assessment import degenerate_note

@@ -334,8 +334,9 @@ def loop_figure(data: dict, step, path: Path) -> None:
     figure.suptitle(f"loop{': ' + data['name'] if data.get('name') else ''}")
     _diagram_axes(diagram, data["coefficients"], data["gamma"], data["gamma_star"], data["tau"],
                   [("Ac Ap", data["ac_ap"], "s"), ("Bc Bp", data["bc_bp"], "^")], "coefficient diagram of P")
-    roots = np.array([complex(r["re"], r["im"]) for r in data["roots"]])
-    centre = float(np.median(np.abs(roots))) if roots.size else 1.0
+    # The geometric mean of the root magnitudes, exact from the end coefficients (roots may be unlisted).
+    ends = np.trim_zeros(np.asarray(data["coefficients"], dtype=float))
+    centre = float(abs(ends[-1] / ends[0]) ** (1.0 / (ends.size - 1))) if ends.size > 1 else 1.0
     w = np.geomspace(centre * 1e-3, centre * 1e3, 2000)
     loop = np.polyval(data["bc_bp"], 1j * w) / np.polyval(data["ac_ap"], 1j * w)
     _frequency_axes(bode, sens, w, loop, "loop L = Bc Bp / (Ac Ap)",

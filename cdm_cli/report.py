@@ -83,7 +83,8 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
             "mt": _number(margins.mt),
             "mt_frequency_rad_s": _number(margins.mt_frequency_rad_s),
             "stable": margins.stable,
-            "closed_loop_poles": [[p.real, p.imag] for p in margins.closed_loop_poles],
+            "closed_loop_poles": [None if p is None else [p.real, p.imag] for p in margins.closed_loop_poles],
+            "closed_loop_poles_note": margins.closed_loop_poles_note,
         },
         "target": None
         if target is None
@@ -374,7 +375,10 @@ def analysis_to_dict(a) -> dict[str, Any]:
             name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion} for name, v in a.verdicts.items()
         },
         "stable": a.stable,
-        "roots": [{"re": r.value.real, "im": r.value.imag, "damping": r.damping} for r in a.roots],
+        # A root that is not certain to the digits printed is null, with the bound and a note.
+        "roots": [{"re": None if r.value is None else r.value.real, "im": None if r.value is None else r.value.imag,
+                   "damping": r.damping, "error_bound": _number(r.error_bound)} for r in a.roots],
+        "roots_note": a.roots_note,
         "step": step_to_dict(a.step),
         "magnitude": {
             "monotone": a.magnitude.monotone,
@@ -418,10 +422,16 @@ def analysis_tables(d: dict[str, Any]) -> list:
     for name, v in d["lipatov_sokolov"].items():
         verdicts.add_row(name, _fmt(v["holds"]), _fmt(v["index"]), v["conclusion"])
     roots = Table(title="roots", title_justify="left")
-    for column in ("re", "im", "damping"):
+    for column in ("re", "im", "damping", "error bound"):
         roots.add_column(column, justify="right")
     for r in d["roots"]:
-        roots.add_row(_fmt(r["re"]), _fmt(r["im"]), _fmt(r["damping"]))
+        roots.add_row(*("—" if r[k] is None else _fmt(r[k]) for k in ("re", "im", "damping")),
+                      "none holds" if r["error_bound"] is None else f"{r['error_bound']:.2g}")
+    if d.get("roots_note"):
+        from rich.console import Group
+        from rich.text import Text
+
+        roots = Group(roots, Text("note: " + d["roots_note"]))
     step, mag = d["step"], d["magnitude"]
     shape = [
         ("rise time 10-90 %", _fmt(step["rise_time_s"], "s")),

@@ -19,14 +19,16 @@ from .ratios import (
     time_constant,
 )
 from .response import StepMetrics, step_metrics
+from .roots import certified_roots, uncertain_note
 
 _THEOREM_5_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
 class Root:
-    value: complex
-    damping: float  # -Re/|s|: 1 for a real negative root
+    value: complex | None  # None where its error bound exceeds roots.ROOT_TOLERANCE
+    damping: float | None  # -Re/|s|: 1 for a real negative root
+    error_bound: float  # |true - value| <= error_bound (inf: none holds)
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,7 @@ class PolynomialAnalysis:
     verdicts: dict[str, Verdict]
     stable: bool
     roots: tuple[Root, ...]
+    roots_note: str | None  # why some roots are not listed
     step: StepMetrics | None  # of G = a0/P, when stable
     magnitude: MagnitudeShape
 
@@ -105,7 +108,7 @@ def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
     # dividing by the largest coefficient keeps their products inside double precision.
     a = given / np.max(np.abs(given))
     gammas = characteristic_ratios(a)
-    roots = np.roots(a)
+    roots = certified_roots(a)
     stable = is_hurwitz(a)
     return PolynomialAnalysis(
         coefficients=tuple(float(c) for c in given),
@@ -115,7 +118,9 @@ def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
         beta=tuple(float(b) for b in pulsatances(a)),
         verdicts=lipatov_sokolov(gammas),
         stable=stable,
-        roots=tuple(Root(complex(r), float(-r.real / abs(r))) for r in sorted(roots, key=lambda r: (r.real, r.imag))),
+        roots=tuple(Root(r.value, None if r.value is None else float(-r.value.real / abs(r.value)), r.error_bound)
+                    for r in roots),
+        roots_note=uncertain_note(roots),
         step=step_metrics([a[-1]], a) if stable else None,
         magnitude=magnitude_shape(a),
     )

@@ -140,7 +140,7 @@ def _physical_margins(margins: Margins, omega_a: float) -> Margins:
         gain_crossings_rad_s=tuple(w * omega_a for w in margins.gain_crossings_rad_s),
         ms_frequency_rad_s=margins.ms_frequency_rad_s * omega_a,
         mt_frequency_rad_s=margins.mt_frequency_rad_s * omega_a,
-        closed_loop_poles=tuple(p * omega_a for p in margins.closed_loop_poles),
+        closed_loop_poles=tuple(None if p is None else p * omega_a for p in margins.closed_loop_poles),
     )
 
 

@@ -34,6 +34,7 @@ import numpy as np
 
 from . import polybatch as pb
 from .ratios import is_hurwitz_rows
+from .roots import certified_roots, uncertain_note
 
 _VANISHING = 1e-9
 _STATIONARY_TOLERANCE = 1e-3  # loose: a spurious candidate only evaluates |S| at a real w
@@ -65,7 +66,8 @@ class Margins:
     mt: float
     mt_frequency_rad_s: float
     stable: bool
-    closed_loop_poles: tuple[complex, ...]
+    closed_loop_poles: tuple[complex | None, ...]  # None: not certain to roots.ROOT_TOLERANCE
+    closed_loop_poles_note: str | None = None  # why some poles are not listed
 
 
 @dataclass(frozen=True)
@@ -84,45 +86,16 @@ class MarginRows:
     mt: np.ndarray
     mt_frequency: np.ndarray
     stable: np.ndarray
-    closed_loop_poles: np.ndarray  # (rows, degree), NaN-padded
+    closed_loop_poles: np.ndarray  # (rows, degree), NaN-padded; uncertified (loop_margins certifies)
 
 
 def _ascending_rows(p: np.ndarray) -> np.ndarray:
     return np.atleast_2d(np.asarray(p, dtype=float))[:, ::-1]
 
 
-def _power_of_two_balance(numerator: np.ndarray, denominator: np.ndarray):
-    """Rows rescaled exactly by powers of two: s = 2^e sigma with e from the denominator's extreme
-    non-zero coefficients, then each polynomial divided by 2^m so its largest coefficient is near 1.
-
-    CDM polynomials of high order spread their coefficients over hundreds of decades (all gamma 2,
-    order 23: a_n = 7e-77), and the products |P|^2 behind |S| underflow; the balanced rows keep
-    them in range. Returns the rows, e, and m_num - m_den (|num/den| = 2^(m_num - m_den) |scaled|).
-    """
-    width = denominator.shape[1]
-    nonzero = denominator != 0
-    low = np.argmax(nonzero, axis=1)
-    high = width - 1 - np.argmax(nonzero[:, ::-1], axis=1)
-    rows = np.arange(denominator.shape[0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        spread = (np.log2(np.abs(denominator[rows, low])) - np.log2(np.abs(denominator[rows, high]))) / (high - low)
-    e = np.where((high > low) & np.isfinite(spread), np.round(spread), 0.0).astype(int)
-
-    def scaled(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        shifts = e[:, None] * np.arange(c.shape[1])[None, :]
-        exponents = np.where(c != 0, np.frexp(c)[1] + shifts, np.iinfo(np.int64).min)
-        m = np.max(exponents, axis=1)
-        m = np.where(m == np.iinfo(np.int64).min, 0, m)
-        return np.ldexp(c, shifts - m[:, None]), m
-
-    n, m_n = scaled(numerator)
-    d, m_d = scaled(denominator)
-    return n, d, e, m_n - m_d
-
-
 def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """max over w >= 0, w -> inf included, of |num(jw)/den(jw)| per row, and where it is reached."""
-    numerator, denominator, e, shift = _power_of_two_balance(numerator, denominator)
+    numerator, denominator, e, shift = pb.power_of_two_balance(numerator, denominator)
     r = pb.even_at_jw(pb.polymul(numerator, pb.mirror(numerator)))
     q = pb.even_at_jw(pb.polymul(denominator, pb.mirror(denominator)))
     stationary = pb.polyadd(pb.polymul(pb.polyder(r), q), -pb.polymul(r, pb.polyder(q)))
@@ -242,11 +215,11 @@ def _optional(value: float) -> float | None:
 
 def loop_margins(num: Sequence[float], den: Sequence[float]) -> Margins:
     """Margins of one loop L = num/den (highest power first)."""
-    rows = loop_margins_rows(np.atleast_2d(num), np.atleast_2d(den))
+    rows = loop_margins_rows(np.atleast_2d(num), np.atleast_2d(den), with_poles=False)
     crossings = rows.gain_crossings[0]
     present = ~np.isnan(crossings)
     order = np.argsort(crossings[present])
-    poles = rows.closed_loop_poles[0]
+    poles = certified_roots(np.polyadd(np.asarray(den, dtype=float), np.asarray(num, dtype=float)))
     return Margins(
         phase_margin_deg=_optional(rows.phase_margin_deg[0]),
         phase_margin_frequency_rad_s=_optional(rows.phase_margin_frequency[0]),
@@ -260,5 +233,6 @@ def loop_margins(num: Sequence[float], den: Sequence[float]) -> Margins:
         mt=float(rows.mt[0]),
         mt_frequency_rad_s=float(rows.mt_frequency[0]),
         stable=bool(rows.stable[0]),
-        closed_loop_poles=tuple(complex(p) for p in poles[~np.isnan(poles)]),
+        closed_loop_poles=tuple(p.value for p in poles),
+        closed_loop_poles_note=uncertain_note(poles),
     )

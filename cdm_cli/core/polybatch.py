@@ -57,6 +57,35 @@ def odd_at_jw(c: np.ndarray) -> np.ndarray:
     return part * (-1.0) ** np.arange(part.shape[1])
 
 
+def power_of_two_balance(numerator: np.ndarray, denominator: np.ndarray):
+    """Rows rescaled exactly by powers of two: s = 2^e sigma with e from the denominator's extreme
+    non-zero coefficients, then each polynomial divided by 2^m so its largest coefficient is near 1.
+
+    CDM polynomials of high order spread their coefficients over hundreds of decades (all gamma 2,
+    order 23: a_n = 7e-77), and the products |P|^2 behind |S| underflow; the balanced rows keep
+    them in range. Returns the rows, e, and m_num - m_den (|num/den| = 2^(m_num - m_den) |scaled|).
+    """
+    width = denominator.shape[1]
+    nonzero = denominator != 0
+    low = np.argmax(nonzero, axis=1)
+    high = width - 1 - np.argmax(nonzero[:, ::-1], axis=1)
+    rows = np.arange(denominator.shape[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        spread = (np.log2(np.abs(denominator[rows, low])) - np.log2(np.abs(denominator[rows, high]))) / (high - low)
+    e = np.where((high > low) & np.isfinite(spread), np.round(spread), 0.0).astype(int)
+
+    def scaled(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        shifts = e[:, None] * np.arange(c.shape[1])[None, :]
+        exponents = np.where(c != 0, np.frexp(c)[1] + shifts, np.iinfo(np.int64).min)
+        m = np.max(exponents, axis=1)
+        m = np.where(m == np.iinfo(np.int64).min, 0, m)
+        return np.ldexp(c, shifts - m[:, None]), m
+
+    n, m_n = scaled(numerator)
+    d, m_d = scaled(denominator)
+    return n, d, e, m_n - m_d
+
+
 def roots(c: np.ndarray) -> np.ndarray:
     """All roots of every row, NaN-padded to the widest degree.
 

@@ -1,0 +1,100 @@
+"""Roots with error bounds (core/roots.py) against closed forms and 50-digit mpmath.
+
+Reference: (s + 1)^n + 1/2 has the roots -1 + 2^(-1/n) e^(j (2m + 1) pi / n), m = 0..n-1 (closed
+form). Its binomial coefficients are exact in floats up to order 56, so the polynomial is exactly
+the one the closed form solves. numpy.roots at order 50 gives real parts -2.875 to -0.0157 where
+the truth is -1.984 to -0.0157: the left roots are lost in rounding.
+"""
+
+import json
+
+import mpmath as mp
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+from cdm_cli.core.analysis import analyze
+from cdm_cli.core.margins import loop_margins
+from cdm_cli.core.roots import ROOT_TOLERANCE, certified_roots
+
+runner = CliRunner()
+
+
+def _closed_form(n):
+    return -1 + 0.5 ** (1 / n) * np.exp(1j * (2 * np.arange(n) + 1) * np.pi / n)
+
+
+def _lag_chain(n):
+    p = np.poly([-1.0] * n)
+    p[-1] += 0.5
+    return p
+
+
+@pytest.mark.parametrize("order, least_listed", [(10, 10), (20, 8), (30, 4), (50, 4)])
+def test_listed_roots_are_the_closed_form_roots_to_the_digits_printed(order, least_listed):
+    """Every listed root is a distinct closed-form root, within its bound and within ROOT_TOLERANCE
+    of its modulus; every finite bound holds for the unlisted ones too. Order 10 lists all; the
+    roots near s = 0 stay listed at order 50 (they are well conditioned: sum |a_k| |r|^k is small)."""
+    truth = _closed_form(order)
+    roots = certified_roots(_lag_chain(order))
+    assert len(roots) == order
+    matched = set()
+    for r in roots:
+        nearest = int(np.argmin(np.abs(truth - r.computed)))
+        if np.isfinite(r.error_bound):
+            assert abs(truth[nearest] - r.computed) <= r.error_bound
+        if r.value is not None:
+            assert abs(truth[nearest] - r.value) <= ROOT_TOLERANCE * abs(truth[nearest])
+            assert abs(truth[nearest].real - r.value.real) <= ROOT_TOLERANCE * abs(truth[nearest].real)
+            assert nearest not in matched
+            matched.add(nearest)
+    assert len(matched) >= least_listed
+    if order == 10:
+        assert len(matched) == order
+    if order == 50:  # the wrong left-most real part of the companion eigenvalues is never listed
+        assert min(r.value.real for r in roots if r.value is not None) > -1.0
+
+
+def test_well_conditioned_roots_are_all_listed_against_mpmath():
+    """Paper 001's PID loop 0.25 s^5 + s^4 + 2 s^3 + 2 s^2 + s + 0.2 and a real-root example
+    (s + 1)(s + 2)(s + 3) 10^3 scaled in time: every root listed, against 50-digit mpmath.polyroots;
+    a real root is printed with imaginary part exactly 0."""
+    for p in ([0.25, 1, 2, 2, 1, 0.2], list(np.poly([-1e3, -2e3, -3e3]))):
+        with mp.workdps(50):
+            reference = sorted((complex(r) for r in mp.polyroots([mp.mpf(c) for c in p], maxsteps=200, extraprec=200)),
+                               key=lambda r: (r.real, r.imag))
+        roots = certified_roots(p)
+        assert all(r.value is not None for r in roots)
+        for r, ref in zip(roots, reference):
+            assert abs(r.value - ref) <= max(r.error_bound, 1e-15 * abs(ref))
+            assert r.error_bound <= 1e-10 * abs(ref)
+            if abs(ref.imag) < 1e-30:
+                assert r.value.imag == 0.0
+
+
+def test_a_triple_root_is_not_listed():
+    """(s + 1)^3: the computed roots are off by about eps^(1/3) = 6e-6, more than the six digits allow."""
+    roots = certified_roots([1, 3, 3, 1])
+    assert all(r.value is None for r in roots)
+    assert "not listed" in analyze([1, 3, 3, 1]).roots_note
+
+
+def test_loop_and_design_report_only_certain_roots(tmp_path):
+    """cdm loop on 1/(s+1)^50 with Bc = 0.5: listed roots match the closed form, the others are null
+    with a note; stability is the Routh test (stable). The closed-loop poles of Margins alike."""
+    den = np.poly([-1.0] * 50)
+    spec = f"plant:\n  num: [1]\n  den: {den.tolist()}\ncontroller:\n  Ac: [1]\n  Bc: [0.5]\n"
+    (tmp_path / "lags.yaml").write_text(spec)
+    result = runner.invoke(app, ["loop", str(tmp_path / "lags.yaml"), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    truth = _closed_form(50)
+    listed = [complex(r["re"], r["im"]) for r in data["roots"] if r["re"] is not None]
+    assert 4 <= len(listed) < 50 and data["stable"] is True and "not listed" in data["roots_note"]
+    assert all(np.min(np.abs(truth - r)) <= ROOT_TOLERANCE * abs(r) for r in listed)
+    assert all(r["damping"] is None for r in data["roots"] if r["re"] is None)
+    margins = loop_margins([0.5], den)
+    poles = [p for p in margins.closed_loop_poles if p is not None]
+    assert len(poles) == len(listed) and margins.closed_loop_poles_note
+    assert all(np.min(np.abs(truth - p)) <= ROOT_TOLERANCE * abs(p) for p in poles)
