@@ -79,3 +79,58 @@ def test_cli_discrete_section_and_exit_code(root):
 def test_ipd_cannot_be_sampled(root):
     result = runner.invoke(app, ["design", str(root / "specs" / "ipd-q05.yaml"), "--sample-time", "0.01"])
     assert result.exit_code == 2 and "pure derivative" in result.stderr
+
+
+@pytest.mark.parametrize("method, sample_time", [("tustin", 1e-4), ("tustin", 1e-3), ("zoh", 1e-4)])
+def test_sampled_two_mass_margins_against_a_brute_force_gain_sweep(method, sample_time):
+    """The sampled loop of the drive, built independently with control.c2d (z-domain polynomials):
+    the gain margin is the smallest k > 1 at which den + k num gets a root with |z| >= 1 (numpy),
+    found by a scan of k and bisection; the phase margin is the angle of L(e^(j w T)) + 180 deg at
+    the reported crossing, where |L| must be 1. Both at moderate T, where the z polynomials are exact
+    enough for numpy (|L| = 1 to 1e-6: at T = 1e-4 the z coefficients have lost about 8 digits).
+    ZOH at T = 1e-3 is unstable and has no margins."""
+    import control
+
+    design = design_mipd(DRIVE)
+    g, p = design.physical_gains, design.plant
+    plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
+    feedback_part = control.tf([g.Kd, g.Kp, g.Ki], np.polymul([1, 0], [g.Td, 1]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loop = control.c2d(feedback_part, sample_time, method) * control.c2d(plant, sample_time, "zoh")
+    num, den = np.squeeze(loop.num[0][0]), np.squeeze(loop.den[0][0])
+    sampled = sample_design(design, sample_time, method)
+    assert sampled.stable
+
+    def unstable(k):
+        return np.max(np.abs(np.roots(np.polyadd(den, k * num)))) >= 1.0
+
+    ks = np.linspace(1.0, 3.0, 2001)
+    first = next(i for i, k in enumerate(ks) if unstable(k))
+    lo, hi = ks[first - 1], ks[first]
+    for _ in range(50):
+        lo, hi = (lo, (lo + hi) / 2) if unstable((lo + hi) / 2) else ((lo + hi) / 2, hi)
+    assert sampled.gain_margin == pytest.approx(hi, rel=1e-7)
+    from cdm_cli.core.margins import sampled_loop_margins
+
+    m = sampled_loop_margins(num, den, sample_time)
+    z = np.exp(1j * m.phase_margin_frequency_rad_s * sample_time)
+    value = np.polyval(num, z) / np.polyval(den, z)
+    assert abs(value) == pytest.approx(1.0, rel=1e-6)
+    assert sampled.phase_margin_deg == pytest.approx(np.degrees(np.angle(value)) + 180.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("method", ["tustin", "zoh"])
+def test_very_fast_sampling_converges_to_the_continuous_margins(method):
+    """As T -> 0 the sampled loop tends to the continuous one, the differences shrinking like T
+    (reference: the continuous margins, exact from polynomial roots). At T = 1e-9 (w_r T = 1.6e-7)
+    the z-domain polynomials have lost nearly all digits; the loop is written in w from the state
+    space, so the margins still agree to about w_r T."""
+    design = design_mipd(DRIVE)
+    continuous = assess_design(design).margins
+    sampled = sample_design(design, 1e-9, method)
+    assert sampled.stable
+    assert sampled.phase_margin_deg == pytest.approx(continuous.phase_margin_deg, rel=1e-5)
+    assert sampled.gain_margin == pytest.approx(continuous.gain_margin, rel=1e-5)
+    assert sampled.ms == pytest.approx(continuous.ms, rel=1e-5)
+    assert sampled.mt == pytest.approx(continuous.mt, rel=1e-5)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.margins import loop_margins
+from cdm_cli.core.margins import loop_margins, sampled_loop_margins
 from cdm_cli.core.twomass import TwoMassPlant, design_mipd, loop_polynomials
 
 
@@ -268,3 +268,53 @@ def test_rows_with_limit_crossings_agree_with_one_loop_at_a_time():
         assert rows.ms[k] == pytest.approx(single.ms, rel=1e-12) and rows.mt[k] == pytest.approx(single.mt, rel=1e-12)
         upper, low = _stable_gain_interval(num, den)
         assert single.gain_margin == (math.inf if math.isinf(upper) else pytest.approx(upper, rel=1e-7))
+
+
+# -- sampled loops (margins.sampled_loop_margins) ---------------------------------------
+def _brute_force_sampled_gain_margin(num, den, k_max=50.0):
+    """Smallest k > 1 at which den + k num gets a root on or outside the unit circle (numpy roots),
+    from a scan of k then bisection: the definition of the gain margin, with no frequency in it."""
+    def unstable(k):
+        return np.max(np.abs(np.roots(np.polyadd(den, k * np.asarray(num, float))))) >= 1.0
+
+    ks = np.linspace(1.0, k_max, 4901)
+    first = next((i for i, k in enumerate(ks) if unstable(k)), None)
+    if first is None:
+        return np.inf
+    lo, hi = ks[first - 1], ks[first]
+    for _ in range(60):
+        lo, hi = (lo, (lo + hi) / 2) if unstable((lo + hi) / 2) else ((lo + hi) / 2, hi)
+    return hi
+
+
+def test_sampled_gain_margin_at_the_nyquist_frequency():
+    """L(z) = 0.4/(z + 0.2), T = 0.1: L(-1) = -0.5, so the closed loop z + 0.2 + 0.4 k loses stability
+    through z = -1 at k = 2 (closed form), at the Nyquist frequency pi/T; there Ms = 1/|1 + L(-1)| = 2.
+    A scan of w in (0, pi/T) never sees it (python-control reports an infinite margin)."""
+    m = sampled_loop_margins([0.4], [1.0, 0.2], 0.1)
+    assert m.stable
+    assert m.gain_margin == pytest.approx(2.0, rel=1e-12)
+    assert m.gain_margin == pytest.approx(_brute_force_sampled_gain_margin([0.4], [1.0, 0.2]), rel=1e-9)
+    assert m.gain_margin_frequency_rad_s == pytest.approx(np.pi / 0.1, rel=1e-12)
+    assert m.ms == pytest.approx(2.0, rel=1e-12) and m.ms_frequency_rad_s == pytest.approx(np.pi / 0.1, rel=1e-12)
+
+
+@pytest.mark.parametrize("num, den", [([0.1, 0.08], [1.0, -1.6, 0.6]), ([0.3, 0.1], [1.0, -0.9, 0.2])])
+def test_sampled_margins_against_python_control_and_brute_force(num, den):
+    """Loops whose crossings are inside (0, pi/T), where control.stability_margins is right: one with
+    an integrator (z = 1), one without. Gain margin also by the brute-force sweep of the loop gain."""
+    import warnings
+
+    import control
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gm, pm, sm, wpc, wgc, _ = control.stability_margins(control.tf(num, den, 0.1))
+    m = sampled_loop_margins(num, den, 0.1)
+    assert m.gain_margin == pytest.approx(gm, rel=1e-9)
+    assert m.gain_margin_frequency_rad_s == pytest.approx(wpc, rel=1e-9)
+    assert m.phase_margin_deg == pytest.approx(pm, rel=1e-9)
+    assert m.phase_margin_frequency_rad_s == pytest.approx(wgc, rel=1e-9)
+    assert m.ms >= 1 / sm * (1 - 1e-9)  # control's Ms is read off a grid: a lower bound
+    assert m.ms == pytest.approx(1 / sm, rel=1e-6)
+    assert m.gain_margin == pytest.approx(_brute_force_sampled_gain_margin(num, den), rel=1e-9)

@@ -9,10 +9,12 @@ is then checked like the continuous one: closed-loop poles inside the unit
 circle, margins and Ms, Mt on the unit circle, and the step metrics at the
 sampling instants (crossings interpolated linearly between samples).
 
-Margins here are read on a dense grid of w in (0, pi/T) with every crossing
-refined by bisection; crossings at the plant's poles and zeros on the unit
-circle (the images of +-j w_r and +-j w_a), where |L| is infinite or zero,
-are discarded as in the continuous case.
+Margins are those of margins.sampled_margins: the loop is written in w,
+z = (1 + w)/(1 - w), straight from the state space (no z-domain polynomial,
+whose roots crowd at z = 1), so the unit circle is the imaginary w axis and
+z = 1, z = -1 (the Nyquist frequency) are its limits w = 0 and w -> inf.
+Crossings at the plant's poles and zeros on the unit circle (the images of
++-j w_r and +-j w_a) are discarded as in the continuous case.
 """
 
 from __future__ import annotations
@@ -23,13 +25,12 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import CdmError
+from ..errors import CdmError, InfeasibleDesign
 from .response import SETTLING_BAND
 from .twomass import TwoMassDesign
 
 Method = Literal["tustin", "zoh"]
 SAMPLES_PER_RESONANCE = 10  # advisable at least: w_r T <= 2 pi / 10
-_GRID = 20_000
 
 
 @dataclass(frozen=True)
@@ -116,41 +117,67 @@ def _step_states(a: np.ndarray, b: np.ndarray, count: int) -> np.ndarray:
     return states
 
 
-def _bisect(f, lo: float, hi: float) -> float:
-    f_lo = f(lo)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if np.sign(f(mid)) == np.sign(f_lo):
-            lo, f_lo = mid, f(mid)
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+def _zoh_in_w(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time: float):
+    """The zero-order-hold discretization of (a, b, c, d) as polynomials in w, z = (1 + w)/(1 - w).
+
+    zI - Phi = ((I - Phi) + w (I + Phi)) / (1 - w), so G(z) = (1 - w) c (wI - A_w)^-1 B_w + d with
+    A_w = (I + Phi)^-1 (Phi - I) and B_w = (I + Phi)^-1 Gamma. Phi - I = a Psi, Psi = int_0^T e^(a t) dt,
+    is taken from one matrix exponential: forming e^(aT) - I would cancel all digits of a fast
+    sample time, and so would the z-domain polynomials (their roots crowd at z = 1).
+    """
+    from scipy.linalg import expm
+    from scipy.signal import ss2tf
+
+    n = a.shape[0]
+    block = np.zeros((2 * n, 2 * n))
+    block[:n, :n], block[:n, n:] = a * sample_time, np.eye(n) * sample_time
+    psi = expm(block)[:n, n:]
+    change = a @ psi
+    middle = 2.0 * np.eye(n) + change
+    a_w, b_w = np.linalg.solve(middle, change), np.linalg.solve(middle, psi @ b)
+    num, den = ss2tf(a_w, b_w, c, np.zeros((1, 1)))
+    return np.polyadd(np.polymul([-1.0, 1.0], num[0]), d * den), den
 
 
-def _unit_circle_margins(loop_at, sample_time: float, stable: bool):
-    nyquist = math.pi / sample_time
-    w = np.geomspace(nyquist * 1e-6, nyquist * (1 - 1e-9), _GRID)
-    L = loop_at(w)
-    finite = np.isfinite(L) & (np.abs(L) < 1e8) & (np.abs(L) > 1e-8)
-    pms, gms = [], []
-    magnitude = np.abs(L) - 1.0
-    for k in np.nonzero(finite[:-1] & finite[1:] & (np.sign(magnitude[:-1]) != np.sign(magnitude[1:])))[0]:
-        wc = _bisect(lambda x: abs(loop_at(x)) - 1.0, w[k], w[k + 1])
-        pms.append((math.degrees(np.angle(loop_at(wc))) + 360.0) % 360.0 - 180.0)
-    imaginary = L.imag
-    for k in np.nonzero(finite[:-1] & finite[1:] & (np.sign(imaginary[:-1]) != np.sign(imaginary[1:])))[0]:
-        # A sign change through a pole flips Re L as well; a genuine crossing keeps it negative.
-        if not (L.real[k] < 0 and L.real[k + 1] < 0):
-            continue
-        wp = _bisect(lambda x: loop_at(x).imag, w[k], w[k + 1])
-        value = loop_at(wp)
-        if 1e-8 < abs(value) < 1e8:
-            gms.append(-1.0 / value.real)
-    pm = min(pms, key=abs) if pms else None
-    above = [g for g in gms if g > 1.0]
-    gm = (min(above) if above else float("inf")) if stable else None
-    S, T = 1.0 / (1.0 + L), L / (1.0 + L)
-    return pm, gm, float(np.max(np.abs(S))), float(np.max(np.abs(T)))
+def _controller_in_w(g, sample_time: float, method: Method):
+    """C_y = (Kd s^2 + Kp s + Ki) / (s (Td s + 1)) in w: Tustin is s = (2/T) w exactly; ZOH by _zoh_in_w."""
+    num, den = np.array([g.Kd, g.Kp, g.Ki]), np.polymul([1.0, 0.0], [g.Td, 1.0]) if g.Td else np.array([1.0, 0.0])
+    if method == "tustin":
+        def scaled(p):
+            return p * (2.0 / sample_time) ** np.arange(p.size - 1, -1, -1)
+
+        return scaled(num), scaled(den)
+    a, b, c, d = _observable(np.concatenate((np.zeros(den.size - num.size), num)) if den.size > num.size else num, den)
+    return _zoh_in_w(a, b, c, float(np.squeeze(d)), sample_time)
+
+
+def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float, method: Method, loop_at,
+                     controller_z):
+    """Margins of L = C_y P on the unit circle, z = +-1 included, exactly in w (margins.sampled_margins);
+    each crossing and peak is checked against L evaluated directly in z, and refused when they differ by
+    more than 1e-6 plus the rounding error of the z-domain controller polynomials there."""
+    from .margins import sampled_margins
+
+    plant_num, plant_den = _zoh_in_w(a_p, b_p, drive, 0.0, sample_time)
+    controller_num, controller_den = _controller_in_w(design.physical_gains, sample_time, method)
+    num, den = np.polymul(controller_num, plant_num), np.polymul(controller_den, plant_den)
+    margins = sampled_margins(num, den, sample_time)
+    checked = [w for w in (margins.phase_margin_frequency_rad_s, margins.gain_margin_frequency_rad_s,
+                           margins.ms_frequency_rad_s, margins.mt_frequency_rad_s, *margins.gain_crossings_rad_s)
+               if w is not None and 0 < w < math.pi / sample_time]
+    if checked:
+        nu = np.tan(np.asarray(checked) * sample_time / 2)
+        in_w = np.polyval(num, 1j * nu) / np.polyval(den, 1j * nu)
+        direct = loop_at(np.asarray(checked))
+        z = np.exp(1j * np.asarray(checked) * sample_time)
+        # Its coefficients cancel where the roots crowd at z = 1: that error is the check's own.
+        own = 16 * np.finfo(float).eps * sum(np.sum(np.abs(c)) / np.abs(np.polyval(c, z)) for c in controller_z)
+        if not np.all(np.abs(in_w - direct) <= (1e-6 + own) * np.maximum(np.abs(direct), 1.0)):
+            raise InfeasibleDesign(
+                f"the margins of the loop sampled every {sample_time:g} leave floating point: the loop in w and "
+                f"in z differ by {float(np.max(np.abs(in_w - direct) / np.maximum(np.abs(direct), 1.0))):.2g} "
+                "(relative); a sample time nearer the loop's time scale keeps them")
+    return margins
 
 
 def _plant_state_space(design: TwoMassDesign):
@@ -214,7 +241,11 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
         plant_z = states[:, 0, 0]
         return (np.polyval(by, zf) / np.polyval(ad, zf) * plant_z).reshape(shape)
 
-    pm, gm, ms, mt = _unit_circle_margins(loop_at, sample_time, stable)
+    margins = _sampled_margins(design, a_p, b_p, drive, sample_time, method, loop_at, (by, ad))
+    if margins.stable != stable:
+        # At the edge: the eigenvalues and the exact test of the w-domain loop disagree. Not usable.
+        stable = False
+    pm, gm, ms, mt = margins.phase_margin_deg, margins.gain_margin, margins.ms, margins.mt
     slowest = -math.log(largest) / sample_time if 0 < largest < 1 else None
     count = int(min(max(12.0 / (slowest * sample_time), 200), 400_000)) if slowest else 200
     states = _step_states(a_cl, b_cl, count).real if stable else np.zeros((count, a_cl.shape[0]))

@@ -236,3 +236,61 @@ def loop_margins(num: Sequence[float], den: Sequence[float]) -> Margins:
         closed_loop_poles=tuple(p.value for p in poles),
         closed_loop_poles_note=uncertain_note(poles),
     )
+
+
+# -- sampled loops ------------------------------------------------------------------
+def bilinear(num_z: Sequence[float], den_z: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """L(z) = num/den (highest power first) as a rational function of w, z = (1 + w)/(1 - w).
+
+    The unit circle z = e^(j w T) maps onto the imaginary axis w = j tan(w T / 2), its inside onto
+    the left half-plane, z = 1 onto w = 0 and z = -1 (the Nyquist frequency) onto w -> inf. Both
+    polynomials are multiplied by (1 - w)^d, d the larger degree, which leaves L unchanged.
+    """
+    num_z, den_z = np.trim_zeros(np.asarray(num_z, float), "f"), np.trim_zeros(np.asarray(den_z, float), "f")
+    d = max(num_z.size, den_z.size) - 1
+
+    def power(base: list[float], k: int) -> np.ndarray:
+        out = np.array([1.0])
+        for _ in range(k):
+            out = np.polymul(out, base)
+        return out
+
+    def mapped(p: np.ndarray) -> np.ndarray:
+        out = np.zeros(d + 1)
+        for k, c in enumerate(p[::-1]):  # c multiplies z^k -> c (1 + w)^k (1 - w)^(d - k)
+            out = np.polyadd(out, c * np.polymul(power([1.0, 1.0], k), power([-1.0, 1.0], d - k)))
+        return out
+
+    return mapped(num_z), mapped(den_z)
+
+
+def sampled_margins(num_w: Sequence[float], den_w: Sequence[float], sample_time: float) -> Margins:
+    """Margins of a sampled loop given in w (see `bilinear`), with frequencies in rad/s.
+
+    Every crossing is the exact one of `loop_margins` on the imaginary w axis, mapped back by
+    w = (2/T) atan(nu): the limits w -> 0 (z = 1) and w -> inf (z = -1, w = pi/T) are candidates
+    as for a continuous loop. A gain margin or peak at z = -1 is at the Nyquist frequency pi/T.
+    Closed-loop poles are not given here (they are z-domain eigenvalues, see discrete.py).
+    """
+    m = loop_margins(num_w, den_w)
+
+    def omega(nu: float | None) -> float | None:
+        return None if nu is None else float(2.0 / sample_time * np.arctan(nu))
+
+    return Margins(
+        phase_margin_deg=m.phase_margin_deg,
+        phase_margin_frequency_rad_s=omega(m.phase_margin_frequency_rad_s),
+        gain_crossings_rad_s=tuple(omega(w) for w in m.gain_crossings_rad_s),
+        phase_margins_deg=m.phase_margins_deg,
+        gain_margin=m.gain_margin,
+        gain_margin_lower=m.gain_margin_lower,
+        gain_margin_frequency_rad_s=omega(m.gain_margin_frequency_rad_s),
+        ms=m.ms, ms_frequency_rad_s=omega(m.ms_frequency_rad_s),
+        mt=m.mt, mt_frequency_rad_s=omega(m.mt_frequency_rad_s),
+        stable=m.stable, closed_loop_poles=(),
+    )
+
+
+def sampled_loop_margins(num_z: Sequence[float], den_z: Sequence[float], sample_time: float) -> Margins:
+    """Margins of the sampled loop L(z) = num/den (highest power first), unit circle and z = +-1 included."""
+    return sampled_margins(*bilinear(num_z, den_z), sample_time)
