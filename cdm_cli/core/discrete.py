@@ -242,9 +242,9 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
         return (np.polyval(by, zf) / np.polyval(ad, zf) * plant_z).reshape(shape)
 
     margins = _sampled_margins(design, a_p, b_p, drive, sample_time, method, loop_at, (by, ad))
-    if margins.stable != stable:
-        # At the edge: the eigenvalues and the exact test of the w-domain loop disagree. Not usable.
-        stable = False
+    # At the edge the eigenvalues and the Routh test of the w-domain loop can disagree: not usable.
+    undecided = margins.stable != stable
+    stable = stable and not undecided
     pm, gm, ms, mt = margins.phase_margin_deg, margins.gain_margin, margins.ms, margins.mt
     slowest = -math.log(largest) / sample_time if 0 < largest < 1 else None
     count = int(min(max(12.0 / (slowest * sample_time), 200), 400_000)) if slowest else 200
@@ -257,7 +257,10 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
             f"T = {sample_time:g} s is slow for w_r = {wr:.4g} rad/s: {2 * math.pi / (wr * sample_time):.3g} samples "
             f"per resonance period, fewer than {SAMPLES_PER_RESONANCE}; the sampled loop departs from the design"
         )
-    if not stable:
+    if undecided:
+        warnings.append(f"the sampled loop is on the stability boundary: its largest pole has |z| = {largest!r}, "
+                        "and the Routh test of the loop in w disagrees with that; it is treated as unstable")
+    elif not stable:
         warnings.append(f"the sampled loop is unstable: a closed-loop pole has |z| = {largest:.6g}")
     from .assessment import Requirements, degenerate_note, is_degenerate, requirement_checks
 
