@@ -2,8 +2,9 @@
 
 Reference: (s + 1)^n + 1/2 has the roots -1 + 2^(-1/n) e^(j (2m + 1) pi / n), m = 0..n-1 (closed
 form). Its binomial coefficients are exact in floats up to order 56, so the polynomial is exactly
-the one the closed form solves. numpy.roots at order 50 gives real parts -2.875 to -0.0157 where
-the truth is -1.984 to -0.0157: the left roots are lost in rounding.
+the one the closed form solves. The companion eigenvalues at order 50 gave real parts -2.875 to -0.0157 where
+the truth is -1.984 to -0.0157: the left roots are lost in rounding. (Quoted elsewhere as
+-1.986 to -0.0138: those are -1 -+ 2^(-1/50), the circle the roots lie on, not roots.)
 """
 
 import json

@@ -1,24 +1,27 @@
 """Roots of a real polynomial, each with a rigorous error bound, listed only where that bound is small.
 
 No floating-point method recovers clustered roots from coefficients: the closed loop
-(s + 1)^50 + 0.5 has roots -1 + 0.5^(1/50) e^(j(2m+1)pi/50), real parts -1.986 to -0.0138, and
-the companion eigenvalues give -2.875 to -0.0157. So every root carries a bound:
+(s + 1)^50 + 0.5 has roots -1 + 0.5^(1/50) e^(j(2m+1)pi/50), real parts -1.984 to -0.0157, and
+the companion eigenvalues reach -2.875 on the left. So every root carries a bound:
 
 1. approximations z_i: eigenvalues of the balanced companion matrix (numpy.roots), then
    Aberth-Ehrlich steps on the polynomial itself, whose Horner evaluation is accurate to the
    coefficients' own rounding (|delta p| <= eps sum |a_k| |z|^k), where the eigenvalues are only
    accurate to the largest coefficient;
-2. an inclusion: with the Weierstrass corrections W_i = p(z_i) / (a_n prod_{j != i} (z_i - z_j)),
-   the roots of p are the eigenvalues of diag(z) - W 1^T (p/a_n = prod (z - z_i) (1 + sum W_i/(z - z_i))),
-   so by Gerschgorin they lie in the discs |z - z_i| <= n |W_i|, and a connected group of m discs
-   holds exactly m roots. |W_i| is bounded above with the rounding error of p(z_i) included.
-   A root alone in its disc is within its radius of z_i; in a group, within the group's diameter.
+2. an inclusion by Rouche's theorem on the Taylor expansion p(z_i + h) = sum b_k h^k: where
+   |b_1| r > |b_0| + sum_{k>=2} |b_k| r^k, p has exactly one root in |h| <= r, as b_1 h has. The
+   b_k come from synthetic division, their rounding is bounded from the same passes on |a|, |z|.
+   The smallest such r is the root's bound; the largest tells a real root (its conjugate lies in
+   the same disc, so it is the same root). This test is local: the badly placed approximations of
+   other, ill-conditioned roots do not spoil it, as they would a Gerschgorin inclusion of all roots.
+   Two approximations of one root (overlapping discs) are listed once.
 
 A root is listed only when its bound is below ROOT_TOLERANCE of its modulus and of each non-zero
 part, so that the six digits printed are right; a part within the bound of zero is printed as 0.
-Otherwise it is None, and the bound says how far the computed value may be off. The work is done
-on the polynomial rescaled by an exact power of two (s = 2^e sigma), so that the roots of a
-polynomial in any time unit come out alike and |z|^n stays in range.
+Otherwise it is None, and the bound says how far the computed value may be off (inf: no disc
+isolates it, as for a multiple root). The work is done on the polynomial rescaled by an exact power
+of two (s = 2^e sigma), so that the roots of a polynomial in any time unit come out alike and
+|z|^n stays in range.
 """
 
 from __future__ import annotations
