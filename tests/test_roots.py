@@ -99,3 +99,17 @@ def test_loop_and_design_report_only_certain_roots(tmp_path):
     poles = [p for p in margins.closed_loop_poles if p is not None]
     assert len(poles) == len(listed) and margins.closed_loop_poles_note
     assert all(np.min(np.abs(truth - p)) <= ROOT_TOLERANCE * abs(p) for p in poles)
+
+
+@pytest.mark.parametrize("unit", [1e-3, 1.0, 7.3e4])
+def test_the_time_unit_never_changes_which_roots_are_listed(unit):
+    """s -> s / unit scales every root by unit and leaves the relative bounds alike (GUIDE 6):
+    (s + 1)^20 + 0.5 and paper 001's PID loop, in three time units."""
+    for p in (_lag_chain(20), np.array([0.25, 1, 2, 2, 1, 0.2])):
+        n = p.size - 1
+        scaled = p / unit ** np.arange(n, -1, -1)  # roots of p(s / unit)... times unit
+        base, other = certified_roots(p), certified_roots(scaled)
+        assert [r.value is None for r in base] == [r.value is None for r in other]
+        for a, b in zip(base, other):
+            if a.value is not None:
+                assert b.value == pytest.approx(a.value * unit, rel=2 * ROOT_TOLERANCE)
