@@ -134,3 +134,33 @@ def test_very_fast_sampling_converges_to_the_continuous_margins(method):
     assert sampled.gain_margin == pytest.approx(continuous.gain_margin, rel=1e-5)
     assert sampled.ms == pytest.approx(continuous.ms, rel=1e-5)
     assert sampled.mt == pytest.approx(continuous.mt, rel=1e-5)
+
+
+@pytest.mark.parametrize("method", ["tustin", "zoh"])
+def test_ip_loop_has_its_sampled_gain_margin_at_the_nyquist_frequency(root, method):
+    """specs/ip-q02.yaml sampled at T = 1e-3: L(z = -1) is real and negative (about -0.00221), so the
+    gain -1/L(-1) = 452.5 puts a closed-loop pole through z = -1. A scan of w in (0, pi/T) reported
+    an unbounded margin. Reference: L(-1) of the loop built with control.c2d, and the first unstable
+    gain of den + k num (numpy roots), found by bisection."""
+    import control
+
+    from cdm_cli.spec import load_design_spec
+
+    design, _ = load_design_spec(root / "specs" / "ip-q02.yaml").design()
+    g, p = design.physical_gains, design.plant
+    plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loop = control.c2d(control.tf([g.Kp, g.Ki], [1, 0]), 1e-3, method) * control.c2d(plant, 1e-3, "zoh")
+    num, den = np.squeeze(loop.num[0][0]), np.squeeze(loop.den[0][0])
+
+    def unstable(k):
+        return np.max(np.abs(np.roots(np.polyadd(den, k * num)))) >= 1.0
+
+    lo, hi = 100.0, 1000.0
+    assert not unstable(lo) and unstable(hi)
+    for _ in range(60):
+        lo, hi = (lo, (lo + hi) / 2) if unstable((lo + hi) / 2) else ((lo + hi) / 2, hi)
+    sampled = sample_design(design, 1e-3, method)
+    assert sampled.gain_margin == pytest.approx(-np.polyval(den, -1.0) / np.polyval(num, -1.0), rel=1e-9)
+    assert sampled.gain_margin == pytest.approx(hi, rel=1e-9)
