@@ -37,7 +37,7 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
         "units. With several measured outputs (plant.outputs, and Bc as a mapping by output) P = Ac Ap + "
         "sum Bck Bpk and Ba = P(0)/Bp1(0) for the first output; plant coefficients may be expressions in "
         "the spec's parameters. Reports the structure (determined, under- or over-determined), every exact solution with "
-        "its stability and the prefilter Ba = P(0)/Bp(0). Never least-squares: no exact solution exits 3 "
+        "its stability and the prefilter Ba = P(0)/Bp(0); exits 1 when every solution is unstable. Never least-squares: no exact solution exits 3 "
         "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
     )
 )
@@ -51,6 +51,11 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
     emit(data, format, output, solve_tables,
          rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"],
                 "sign": s["sign"]} for s in data["solutions"]])
+    if data["solutions"] and not any(s["stable"] for s in data["solutions"]):
+        # Computed, but no solution is a usable loop: exit 1 after the report, as loop does.
+        sys.stderr.write(f"cdm: every solution is unstable ({len(data['solutions'])} found): none is a "
+                         "usable loop (cdm analyze on a solution's coefficients gives the Lipatov-Sokolov verdicts)\n")
+        raise typer.Exit(1)
 
 
 @app.command(
@@ -106,9 +111,12 @@ def loop(
             raise typer.Exit(1)
         return
     if not data["stable"]:
-        unstable = [r for r in data["roots"] if r["re"] >= 0]
-        sys.stderr.write(f"cdm: the closed loop is unstable: {len(unstable)} of {len(data['roots'])} roots of P "
-                         f"have Re >= 0 (largest real part {max(r['re'] for r in data['roots']):.6g})\n")
+        # Stability is the exact Routh test; the roots are quoted only where they are certain.
+        listed = [r for r in data["roots"] if r["re"] is not None]
+        unstable = [r for r in listed if r["re"] >= 0]
+        detail = (f": {len(unstable)} of the {len(listed)} roots of P listed have Re >= 0 (largest real part "
+                  f"{max(r['re'] for r in unstable):.6g})" if unstable else "")
+        sys.stderr.write(f"cdm: the closed loop is unstable (exact Routh test of P){detail}\n")
         raise typer.Exit(1)
     if data["degenerate"]:
         from .core.assessment import degenerate_note
