@@ -1398,9 +1398,18 @@ class SensitivityReport:
         return _json_data(sensitivity_to_dict(self.result, omega, self.result.magnitude(omega)))
 
     def to_control(self) -> dict[str, "TransferFunction"]:
-        """``S_gamma1`` .. ``S_gamma{n-1}`` of eq. (6), and ``reference``, G = a0/P itself."""
-        den = self.result.denominator
-        systems = {f"S_gamma{i + 1}": _tf(num, den, f"S_gamma{i + 1}") for i, num in enumerate(self.result.numerators)}
+        """``S_gamma1`` .. ``S_gamma{n-1}`` of eq. (6), and ``reference``, G = a0/P itself.
+
+        The core keeps them at tau = 1; Theorem 4 gives S(s; tau) = S(tau s; 1), so each
+        coefficient of s^k is scaled by tau^k here."""
+        import numpy as np
+
+        def at_tau(c):
+            return np.asarray(c, float) * self.result.tau ** np.arange(len(c) - 1, -1, -1)
+
+        den = at_tau(self.result.denominator)
+        systems = {f"S_gamma{i + 1}": _tf(at_tau(num), den, f"S_gamma{i + 1}")
+                   for i, num in enumerate(self.result.numerators)}
         return {**systems, **_all_pole(den)}
 
 

@@ -528,8 +528,10 @@ def test_sampled_systems_have_the_reported_poles_peaks_and_step(name, sample_tim
         assert sampled["robustness"]["ms"] is None and sampled["robustness"]["mt"] is None
         return
     # Ms and Mt on the report's grid of the unit circle, up to the Nyquist frequency.
+    # The report's peaks are exact (margins.py); a grid can only fall short of them, by its spacing.
     for key, peak in (("sensitivity", sampled["robustness"]["ms"]), ("complementary", sampled["robustness"]["mt"])):
-        assert np.max(np.abs(systems[key](z))) == pytest.approx(peak, rel=1e-7)
+        on_grid = np.max(np.abs(systems[key](z)))
+        assert peak * (1 - 1e-5) <= on_grid <= peak * (1 + 1e-9)
     assert float(systems["load"].dcgain()) == pytest.approx(1.0, rel=1e-8)
     assert float(systems["drive"].dcgain()) == pytest.approx(1.0, rel=1e-8)
     t = np.arange(int(round(20 * sampled["response"]["load"]["settling_time_s"] / sample_time))) * sample_time
