@@ -42,10 +42,12 @@ import numpy as np
 
 from ..errors import InfeasibleDesign
 from .twomass import (
+    NOMINAL_GAMMA,
     MipdGains,
     TauChoice,
     TwoMassDesign,
     TwoMassPlant,
+    a0_from_tau,
     closed_loop_polynomial,
     gains_from_coefficients,
     physical_gains,
@@ -106,7 +108,7 @@ def check_design_range(design: TwoMassDesign) -> TwoMassDesign:
     return design
 
 
-DEFAULT_GAMMA = {"m-ipd": (2.5, 2.0, 2.0, 2.0), "i-pd": (2.5, 2.0, 2.0), "ip": (2.5, 2.0)}
+DEFAULT_GAMMA = {"m-ipd": NOMINAL_GAMMA, "i-pd": NOMINAL_GAMMA[:3], "ip": NOMINAL_GAMMA[:2]}  # eq. (7)
 RATIO_COUNT = {"m-ipd": 4, "i-pd": 3, "ip": 2}
 
 
@@ -183,8 +185,7 @@ def design_mipd_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], tau: f
     g1, g2, g3 = gamma3
     q = require_two_masses(plant)
     gamma = (g1, g2, g3, float(gamma4_for_tau(q, tau, gamma3)))
-    a0 = (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
-    gains = gains_from_coefficients(coefficients_from_ratios(gamma, tau, a0), q)
+    gains = gains_from_coefficients(coefficients_from_ratios(gamma, tau, a0_from_tau(q, tau, gamma3)), q)
     choice = TauChoice(tau, tau, low, high, "free", "tau chosen; gamma_4 follows from (28)")
     return _finish(plant, gamma, choice, gains, "m-ipd", ("gamma4",))
 

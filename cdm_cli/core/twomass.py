@@ -184,11 +184,17 @@ def admissible(tau, tau_min: float, tau_max: float):
     return (tau_min < tau) & (tau < tau_max)
 
 
+def a0_from_tau(q, tau, gamma: Sequence[float]):
+    """a_0 of (29), a_0 = (1 - q) / (tau^2/g1 - tau^4/(g3 g2^2 g1^3) - 1); elementwise.
+
+    Only gamma_1..gamma_3 enter, so it also serves m-IPD with gamma_4 free."""
+    g1, g2, g3 = gamma[:3]
+    return (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
+
+
 def characteristic_coefficients(q: float, tau: float, gamma: Sequence[float]) -> np.ndarray:
     """a5..a0 of (20)-(25) for tau, with a_0 from (29)."""
-    g1, g2, g3, g4 = gamma
-    a0 = (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
-    return coefficients_from_ratios(gamma, tau, a0)
+    return coefficients_from_ratios(gamma, tau, a0_from_tau(q, tau, gamma))
 
 
 def characteristic_coefficients_rows(q: np.ndarray, tau: np.ndarray, gamma: Sequence[float]) -> np.ndarray:
@@ -198,8 +204,7 @@ def characteristic_coefficients_rows(q: np.ndarray, tau: np.ndarray, gamma: Sequ
     """
     unit = coefficients_from_ratios(gamma, 1.0, 1.0)  # u5..u0
     powers = np.arange(unit.size - 1, -1, -1)
-    g1, g2, g3, g4 = gamma
-    a0 = (1.0 - q) / (tau**2 / g1 - tau**4 / (g3 * g2**2 * g1**3) - 1.0)  # (29)
+    a0 = a0_from_tau(q, tau, gamma)
     return a0[:, None] * unit[None, :] * tau[:, None] ** powers[None, :]
 
 
