@@ -105,3 +105,77 @@ def test_family_metrics_equal_the_metrics_of_each_member(gammas, curvatures):
         assert rows.rise_time[k] == pytest.approx(single.rise_time_s, rel=1e-9)
         assert rows.settling_time[k] == pytest.approx(single.settling_time_s, rel=1e-9)
         assert rows.overshoot_pct[k] == pytest.approx(single.overshoot_pct, rel=1e-7, abs=1e-9)
+
+
+def _tune_rows():
+    """Load and drive responses of m-IPD designs with gamma_4 free over the whole tau range
+    (the rows `cdm tune` evaluates), for two plants and two gamma_3."""
+    from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
+    from cdm_cli.core.twomass import TwoMassPlant, closed_loop_polynomial, output_numerators
+
+    rows = []
+    for q, g3 in ((0.5, 2.0), (0.8, 4.5), (0.626, 6.0)):
+        plant = TwoMassPlant.from_q(q)
+        low, high = free_tau_interval((2.5, 2.0, g3))
+        for tau in tau_grid(low, high, 30):
+            design = design_mipd_free_gamma4(plant, (2.5, 2.0, g3), float(tau))
+            closed = closed_loop_polynomial(q, design.gains)
+            numerators = output_numerators(design.gains)
+            rows += [(numerators["load"], closed), (numerators["drive"], closed)]
+    return rows
+
+
+def _settling_by_dense_samples(num, den, near: float) -> tuple[float, float]:
+    """The last sample outside the 2 % band on a grid of 2e-4 time constants around `near`,
+    and the largest |y - 1| of the samples after it: an independent check of a settling time."""
+    response = StepResponse(num, den)
+    step = 2e-4 * response.time_scale()
+    t = np.arange(max(near - 2000 * step, 0.0), near + 2000 * step, step)
+    y = response(t) / response.final_value
+    outside = np.abs(y - 1.0) > 0.02
+    last = int(np.nonzero(outside)[0][-1])
+    return float(t[last]), float(np.max(np.abs(y[last + 1:] - 1.0)))
+
+
+def test_rows_engine_agrees_with_step_metrics():
+    """step_metrics_rows (row-vectorized, graded grids cut by the transient bound) against
+    step_metrics, one row at a time (uniform grid on the whole horizon): the same rise
+    times, overshoot and peak times to 1e-9. Settling times agree to 1e-9, or, where a
+    uniform grid of eight samples per time constant stepped over a brief exit from the
+    band, the batched value is the last exit on a grid 1,000 times finer (checked there)."""
+    from cdm_cli.core.response import step_metrics_rows
+
+    rows = _tune_rows()
+    batched = step_metrics_rows([n for n, _ in rows], [d for _, d in rows])
+    assert len(batched) == len(rows)
+    moved = 0
+    for (num, den), fast in zip(rows, batched):
+        single = step_metrics(num, den)
+        assert (single is None) == (fast is None)
+        if single is None:
+            continue
+        assert fast.rise_time_s == pytest.approx(single.rise_time_s, rel=1e-9)
+        assert fast.overshoot_pct == pytest.approx(single.overshoot_pct, rel=1e-9, abs=1e-9)
+        assert fast.final_value == pytest.approx(single.final_value, rel=1e-12)
+        assert (fast.peak_time_s is None) == (single.peak_time_s is None)
+        if fast.peak_time_s is not None:
+            assert fast.peak_time_s == pytest.approx(single.peak_time_s, rel=1e-9)
+            assert fast.peak == pytest.approx(single.peak, rel=1e-12)
+        if fast.settling_time_s != pytest.approx(single.settling_time_s, rel=1e-9):
+            moved += 1
+            last, after = _settling_by_dense_samples(num, den, fast.settling_time_s)
+            assert fast.settling_time_s == pytest.approx(last, abs=4e-4 * StepResponse(num, den).time_scale())
+            assert after <= 0.02
+    assert moved <= len(rows) // 20
+
+
+def test_rows_engine_falls_back_per_row():
+    """Rows the modal expansion cannot serve (biproper, a pole at 0 is an error, unstable,
+    high order) give what step_metrics gives."""
+    from cdm_cli.core.response import step_metrics_rows
+
+    high = np.poly(-np.ones(40)) + np.r_[np.zeros(40), 0.5]
+    nums = [[1.0, 2.0], [1.0], [1.0], [0.5]]
+    dens = [[1.0, 3.0], [1.0, -1.0], [1.0, 2.0, 1.0], high]
+    for fast, (num, den) in zip(step_metrics_rows(nums, dens), zip(nums, dens)):
+        assert fast == step_metrics(num, den)

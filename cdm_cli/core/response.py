@@ -343,10 +343,17 @@ def _refine_rows(f_and_slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarra
 
     Newton steps on the exact f and f', kept inside a bracket that shrinks
     every step; a step that would leave the bracket is replaced by bisection.
-    Stops when every row has converged to a few ulps (usually 4-6 steps).
+    A row is done when its step, or its bracket, is within 4 ulps of x, or when
+    f(x) is exactly zero; iteration stops when every row is done (usually after
+    4-6 steps). A done row keeps its x: where rounding makes f flicker around
+    zero, Newton steps of a few ulps would otherwise go on to the cap.
     """
+    if lo.size == 0:
+        return np.asarray(lo, dtype=float).copy()
+    tiny = 4 * np.finfo(float).eps
     f_lo, _ = f_and_slope(lo)
     x = 0.5 * (lo + hi)
+    done = np.zeros(x.shape, dtype=bool)
     for _ in range(iterations):
         f, slope = f_and_slope(x)
         same = np.sign(f) == np.sign(f_lo)
@@ -354,11 +361,121 @@ def _refine_rows(f_and_slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarra
         with np.errstate(divide="ignore", invalid="ignore"):
             newton = x - f / slope
         following = np.where((newton >= lo) & (newton <= hi), newton, 0.5 * (lo + hi))
-        converged = np.all(np.abs(following - x) <= 4 * np.finfo(float).eps * np.maximum(np.abs(x), 1e-300))
-        x = following
-        if converged:
+        scale = tiny * np.maximum(np.abs(x), 1e-300)
+        now = (np.abs(following - x) <= scale) | (hi - lo <= scale) | (f == 0)
+        x = np.where(done | (f == 0), x, following)
+        done |= now
+        if np.all(done):
             break
     return x
+
+
+def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
+                  member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+                  resolution: np.ndarray,
+                  curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
+    """Rise time, settling time, overshoot, peak and peak time of rows of responses
+    relative to their final value, sampled as y[r, k] at t[r, k] (samples 0..last[r]
+    of row r; later samples, if any, repeat sample last[r]).
+
+    member(s, rows, order) gives d^order y and d^(order+1) y of the listed rows at the
+    instants s, one per row, on the exact response: the grid only brackets the
+    crossings, which are then refined there. Only rows with a bracket are refined.
+
+    With curvature_bound(rows, t), a bound of |y''| on [t, later) per listed row, no exit
+    from the settling band between two samples inside it is missed: between samples h
+    apart y departs from its chord by at most h^2/8 max|y''|, and where that could reach
+    the band the extremum of y there is located and checked.
+    """
+    count = y.shape[0]
+    at = np.arange(count)
+
+    def refine(f, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return _refine_rows(lambda s: f(s, rows), lo[rows], hi[rows])
+
+    def crossing(level: float) -> np.ndarray:
+        index = np.argmax(y >= level, axis=1)
+        reached = y[at, index] >= level
+        out = np.where(reached, t[at, 0], np.nan)
+        inside = np.nonzero(reached & (index > 0))[0]
+
+        def f(s, rows):
+            value, slope = member(s, rows, 0)
+            return value - level, slope
+
+        out[inside] = refine(f, inside, t[at, np.maximum(index - 1, 0)], t[at, index])
+        return out
+
+    rise = crossing(0.9) - crossing(0.1)
+
+    outside = np.abs(y - 1.0) > SETTLING_BAND
+    edge_index = y.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
+    leaves = outside.any(axis=1)
+    settling = np.zeros(count)
+    # A row still outside the band at its last sample has nothing to bracket (lo = hi).
+    edge_index = np.minimum(edge_index, last)
+
+    def band_edge(s, rows):
+        value, slope = member(s, rows, 0)
+        side = np.sign(value - 1.0)
+        return side * (value - 1.0) - SETTLING_BAND, side * slope
+
+    lo_edge, hi_edge = t[at, edge_index], t[at, np.minimum(edge_index + 1, last)]
+    ends = np.nonzero(leaves)[0]
+    settling[ends] = refine(band_edge, ends, lo_edge, hi_edge)
+    if curvature_bound is not None and y.shape[1] > 1:
+        settling = _late_exits(t, y, last, edge_index, settling, member, curvature_bound, band_edge)
+
+    top = np.argmax(y, axis=1)
+    top = np.minimum(top, last)
+    lo, hi = t[at, np.maximum(top - 1, 0)], t[at, np.minimum(top + 1, last)]
+    inner = np.nonzero((top > 0) & (top < last))[0]
+    bracketed = np.zeros(count, dtype=bool)
+    if inner.size:
+        slope_lo, slope_hi = member(lo[inner], inner, 1)[0], member(hi[inner], inner, 1)[0]
+        bracketed[inner] = np.sign(slope_lo) != np.sign(slope_hi)
+    when = t[at, top].copy()
+    peaked = np.nonzero(bracketed)[0]
+    when[peaked] = refine(lambda s, rows: member(s, rows, 1), peaked, lo, hi)
+    highest = y[at, top].copy()
+    if peaked.size:
+        highest[peaked] = np.maximum(member(when[peaked], peaked, 0)[0], highest[peaked])
+    # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
+    # than that, or than the response's own accuracy, is below the resolution and counts as none.
+    excess = np.where(highest - 1.0 > resolution, highest - 1.0, 0.0)
+    return rise, settling, excess * 100.0, highest, np.where(excess > 0, when, np.nan)
+
+
+def _late_exits(t, y, last, edge_index, settling, member, curvature_bound, band_edge) -> np.ndarray:
+    """Settling times moved to band exits between samples that are both inside the band
+    (see _grid_metrics): per row the latest exit found, else the one given."""
+    column = np.arange(y.shape[1] - 1)[None, :]
+    h = t[:, 1:] - t[:, :-1]
+    deviation = np.abs(y - 1.0)
+    chord = np.maximum(deviation[:, :-1], deviation[:, 1:])
+    everywhere = curvature_bound(np.arange(y.shape[0]), t[:, :1])  # the bound from t = 0 on
+    late = (column > edge_index[:, None]) & (column < last[:, None])
+    rows, k = np.nonzero(late & (chord + h**2 / 8.0 * everywhere > SETTLING_BAND))
+    if rows.size:
+        sharp = chord[rows, k] + h[rows, k] ** 2 / 8.0 * curvature_bound(rows, t[rows, k][:, None])[:, 0]
+        keep = sharp > SETTLING_BAND
+        rows, k = rows[keep], k[keep]
+    if rows.size == 0:
+        return settling
+    lo, hi = t[rows, k], t[rows, k + 1]
+    slope_lo, slope_hi = member(lo, rows, 1)[0], member(hi, rows, 1)[0]
+    turning = np.sign(slope_lo) != np.sign(slope_hi)
+    rows, lo, hi = rows[turning], lo[turning], hi[turning]
+    extremum = _refine_rows(lambda s: member(s, rows, 1), lo, hi)
+    value = member(extremum, rows, 0)[0]
+    out = np.abs(value - 1.0) > SETTLING_BAND
+    rows, extremum, hi = rows[out], extremum[out], hi[out]
+    if rows.size == 0:
+        return settling
+    exit_ = _refine_rows(lambda s: band_edge(s, rows), extremum, hi)
+    settling = settling.copy()
+    np.maximum.at(settling, rows, exit_)
+    return settling
 
 
 def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> StepMetricRows:
@@ -379,54 +496,22 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     base, curve = response.derivatives(t, (0, 2)) / final
     resolution = max(_TAIL_TOLERANCE, response.accuracy)
 
-    def member(s: np.ndarray, rows: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
-        """d^order y_c and d^(order+1) y_c at s, relative to the final value."""
-        d = response.derivatives(s, (order, order + 1, order + 2, order + 3)) / final
-        return d[0] + c[rows] * d[2], d[1] + c[rows] * d[3]
-
     rise, settling, overshoot, peak, peak_time = (np.empty(c.size) for _ in range(5))
     chunk = max(1, _CELLS_PER_CHUNK // t.size)
     for start in range(0, c.size, chunk):
         rows = np.arange(start, min(start + chunk, c.size))
-        at = np.arange(rows.size)
         y = base[None, :] + c[rows, None] * curve[None, :]
 
-        def crossing(level: float) -> np.ndarray:
-            index = np.argmax(y >= level, axis=1)
-            reached = y[at, index] >= level
+        def member(s: np.ndarray, subset: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
+            """d^order y_c and d^(order+1) y_c at s, relative to the final value."""
+            d = response.derivatives(s, (order, order + 1, order + 2, order + 3)) / final
+            weight = c[rows[subset]]
+            return d[0] + weight * d[2], d[1] + weight * d[3]
 
-            def f(s):
-                value, slope = member(s, rows, 0)
-                return value - level, slope
-
-            found = _refine_rows(f, t[np.maximum(index - 1, 0)], t[index])
-            return np.where(reached, np.where(index == 0, t[0], found), np.nan)
-
-        rise[rows] = crossing(0.9) - crossing(0.1)
-
-        outside = np.abs(y - 1.0) > SETTLING_BAND
-        last = y.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
-
-        def band_edge(s):
-            value, slope = member(s, rows, 0)
-            side = np.sign(value - 1.0)
-            return side * (value - 1.0) - SETTLING_BAND, side * slope
-
-        edge = _refine_rows(band_edge, t[last], t[np.minimum(last + 1, samples)])
-        settling[rows] = np.where(outside.any(axis=1), edge, 0.0)
-
-        top = np.argmax(y, axis=1)
-        lo, hi = t[np.maximum(top - 1, 0)], t[np.minimum(top + 1, samples)]
-        slope_lo, slope_hi = member(lo, rows, 1)[0], member(hi, rows, 1)[0]
-        bracketed = (top > 0) & (top < samples) & (np.sign(slope_lo) != np.sign(slope_hi))
-        when = np.where(bracketed, _refine_rows(lambda s: member(s, rows, 1), lo, hi), t[top])
-        highest = np.maximum(member(when, rows, 0)[0], y[at, top])
-        # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
-        # than that, or than the response's own accuracy, is below the resolution and counts as none.
-        excess = np.where(highest - 1.0 > resolution, highest - 1.0, 0.0)
-        peak[rows] = highest
-        overshoot[rows] = excess * 100.0
-        peak_time[rows] = np.where(excess > 0, when, np.nan)
+        grid = np.broadcast_to(t, y.shape)
+        last = np.full(rows.size, samples)
+        (rise[rows], settling[rows], overshoot[rows], peak[rows],
+         peak_time[rows]) = _grid_metrics(grid, y, last, member, np.full(rows.size, resolution))
     return StepMetricRows(rise, settling, overshoot, peak, peak_time)
 
 
@@ -462,3 +547,244 @@ def step_samples(num: Sequence[float], den: Sequence[float], end: float | None =
         end = response.horizon() if metrics is None or metrics.settling_time_s == 0 else 1.5 * metrics.settling_time_s
     t = np.linspace(0.0, end, points)
     return t, response(t)
+
+
+class _ModalRows:
+    """The modal step responses of a stack of strictly proper num/den of one degree, the
+    same arithmetic as StepResponse row by row: poles from np.roots' companion matrix of
+    den(rho s), residues, weights, the modal error estimate and the horizon."""
+
+    def __init__(self, num: np.ndarray, den: np.ndarray):
+        order = den.shape[1] - 1
+        self.order = order
+        a0 = den[:, -1]
+        rho = np.exp((np.log(np.abs(a0)) - np.log(np.abs(den[:, 0]))) / order)
+        powers = np.arange(order, -1, -1)[None, :] * np.log(rho)[:, None]
+        with np.errstate(divide="ignore"):
+            scaled = np.sign(den) * np.exp(np.log(np.abs(den)) + powers - np.log(np.abs(a0))[:, None])
+        companion = np.zeros((den.shape[0], order, order))
+        if order > 1:
+            companion[:, 1:, :-1] = np.eye(order - 1)
+        companion[:, 0, :] = -scaled[:, 1:] / scaled[:, :1]
+        self.poles = rho[:, None] * np.linalg.eigvals(companion)
+        self.final_value = num[:, -1] / a0
+        derivative = den[:, :-1] * np.arange(order, 0, -1)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            self.residues = _horner(num, self.poles) / _horner(derivative, self.poles)
+            self.weights = self.residues / self.poles
+        self.accuracy = self._modal_error(num, den)
+
+    def _modal_error(self, num: np.ndarray, den: np.ndarray) -> np.ndarray:
+        """StepResponse._modal_error row by row (duplicate |p_i| change no maximum)."""
+        size = np.maximum(np.abs(self.final_value), 1e-300)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            cancel = ~np.all(np.isfinite(self.weights), axis=1) | (np.max(np.abs(self.weights), axis=1) >= 1e6 * size)
+            at_zero = np.abs(self.final_value + np.sum(self.weights, axis=1).real)
+            s = 1j * np.abs(self.poles)
+            exact = _horner(num, s) / _horner(den, s)
+            modal = (self.residues[:, None, :] / (s[:, :, None] - self.poles[:, None, :])).sum(axis=2)
+            distance = np.maximum(at_zero / size, np.max(np.abs(modal - exact), axis=1)
+                                  / np.maximum(size, np.max(np.abs(exact), axis=1)))
+            rounding = 4.0 * np.finfo(float).eps * np.sum(np.abs(self.weights), axis=1) / size
+            error = 10.0 * distance + rounding
+        return np.where(cancel | ~np.isfinite(error), np.inf, error)
+
+    def fade_times(self) -> np.ndarray:
+        """Per row and mode, the instant after which |w_i e^{p_i t}| stays below
+        _TAIL_TOLERANCE / order of the final value (the terms of StepResponse.horizon)."""
+        target = _TAIL_TOLERANCE * np.maximum(np.abs(self.final_value), 1e-300)
+        per_mode = (target / self.order)[:, None]
+        return np.log(np.maximum(np.abs(self.weights), per_mode) / per_mode) / -self.poles.real
+
+    def horizon(self) -> np.ndarray:
+        """StepResponse.horizon() row by row (modal case, no curvature)."""
+        return np.maximum(np.max(self.fade_times(), axis=1), 10.0 * self.time_scale())
+
+    def time_scale(self) -> np.ndarray:
+        return 1.0 / np.max(np.abs(self.poles), axis=1)
+
+    def envelope_time(self, rows: np.ndarray, level: np.ndarray) -> np.ndarray:
+        """Per row, an instant T after which |y(t)/y_final - 1| <= sum_i |w_i| e^{Re p_i t} / |y_final|
+        stays below level (a rigorous bound of the modal transient; it only decreases),
+        bisected to 1e-6 of T, and at most the horizon."""
+        magnitude = np.abs(self.weights[rows]) / np.abs(self.final_value[rows])[:, None]
+        decay = -self.poles[rows].real
+        lo, hi = np.zeros(rows.size), self.horizon()[rows]
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            above = np.sum(magnitude * np.exp(-decay * mid[:, None]), axis=1) > level
+            lo, hi = np.where(above, mid, lo), np.where(above, hi, mid)
+        return np.maximum(hi, 10.0 * self.time_scale()[rows])
+
+    def derivatives(self, rows: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
+        """d^order y / dt^order of the listed rows at t (rows, ...), relative to the final value."""
+        poles = self.poles[rows]
+        weights = self.weights[rows] * poles**order
+        shape = (rows.size,) + (1,) * (t.ndim - 1) + (self.order,)
+        modes = np.exp(t[..., None] * poles.reshape(shape))
+        values = np.sum(modes * weights.reshape(shape), axis=-1).real
+        final = self.final_value[rows].reshape(shape[:-1])
+        return values / final + (1.0 if order == 0 else 0.0)
+
+
+def _horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Row k of c (highest power first) at every entry of row k of x, as np.polyval."""
+    result = np.zeros(x.shape, dtype=np.result_type(x, c))
+    for j in range(c.shape[1]):
+        result = result * x + c[:, j: j + 1]
+    return result
+
+
+def step_metrics_rows(nums: Sequence[Sequence[float]], dens: Sequence[Sequence[float]]) -> list[StepMetrics | None]:
+    """step_metrics(nums[k], dens[k]) for every k, with the work on all rows at once.
+
+    Rows of one degree whose modal expansion passes the check of StepResponse
+    (MODAL_TOLERANCE) share the array operations: grids of their own horizon and
+    sample count (the rule of family_step_metrics), the bracketing and the
+    refinement of every crossing on the exact responses. Every other row
+    (biproper, high order, badly conditioned, a pole at 0) goes through step_metrics
+    itself, fallback and refusal included.
+    """
+    out: list[StepMetrics | None] = [None] * len(dens)
+    groups: dict[tuple[int, int], list[int]] = {}
+    trimmed = []
+    for k, (num, den) in enumerate(zip(nums, dens)):
+        n = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+        d = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+        trimmed.append((n, d))
+        if 0 < n.size < d.size and d.size >= 2 and d[-1] != 0.0 and np.all(np.isfinite(d)) and np.all(np.isfinite(n)):
+            groups.setdefault((n.size, d.size), []).append(k)
+        else:
+            groups.setdefault((-1, -1), []).append(k)
+    single = groups.pop((-1, -1), [])
+    for (width, _), members in groups.items():
+        index = np.array(members)
+        num = np.array([trimmed[k][0] for k in members])
+        den = np.array([trimmed[k][1] for k in members])
+        modal = _ModalRows(num, den)
+        good = (modal.accuracy <= MODAL_TOLERANCE) & (modal.final_value != 0.0)
+        stable = np.all(modal.poles.real < 0, axis=1)
+        single += [int(k) for k in index[~good]]
+        for k, metrics in zip(index[good & stable], _rows_metrics(modal, np.nonzero(good & stable)[0])):
+            out[int(k)] = metrics
+    for k in single:
+        out[k] = step_metrics(*trimmed[k])
+    return out
+
+
+def _graded_grids(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, sample instants from 0 to horizon[row], padded with it, and the index of
+    the last sample.
+
+    The uniform grid of family_step_metrics spends eight samples per shortest time
+    constant on the whole horizon, up to _MAX_SAMPLES, though a fast mode has faded
+    long before a slow one settles. Here the horizon is cut where modes fade
+    (`fade_times`: after it a mode stays below _TAIL_TOLERANCE / order of the final
+    value, the tolerance that ends the horizon itself), and each piece gets eight
+    samples per time constant of the fastest mode still above it, and at least 1000
+    per horizon: until the first mode fades the grid is the uniform one. Where the
+    pieces would need more than _MAX_SAMPLES, the uniform grid of _MAX_SAMPLES is used.
+    """
+    fades = modal.fade_times()[rows]
+    speed = np.abs(modal.poles[rows])
+    ends = np.sort(fades, axis=1)
+    ends = np.concatenate((ends, horizon[:, None]), axis=1)
+    ends = np.minimum(ends, horizon[:, None])
+    begins = np.concatenate((np.zeros((rows.size, 1)), ends[:, :-1]), axis=1)
+    # The fastest mode that has not faded by the end of each piece (none after the last fade).
+    alive = fades[:, None, :] >= ends[:, :, None] * (1.0 - 1e-12)
+    alive[:, 0, :] = True
+    fastest = np.max(np.where(alive, speed[:, None, :], 0.0), axis=2)
+    density = np.maximum(8.0 * fastest, 1000.0 / horizon[:, None])
+    pieces = np.ceil(np.maximum(ends - begins, 0.0) * density).astype(int)
+    pieces[:, 0] = np.maximum(pieces[:, 0], 1)
+    total = pieces.sum(axis=1)
+    uniform = total > _MAX_SAMPLES
+    pieces[uniform] = 0
+    pieces[uniform, 0] = _MAX_SAMPLES
+    ends[uniform, 0], begins[uniform, 0] = horizon[uniform], 0.0
+    total = pieces.sum(axis=1)
+    width = int(total.max()) + 1
+    column = np.arange(width)[None, :]
+    bounds = np.cumsum(pieces, axis=1)
+    piece = np.minimum(np.sum(column[:, :, None] >= bounds[:, None, :], axis=2), pieces.shape[1] - 1)
+    start = np.take_along_axis(bounds - pieces, piece, axis=1)
+    count = np.take_along_axis(pieces, piece, axis=1)
+    lo = np.take_along_axis(begins, piece, axis=1)
+    hi = np.take_along_axis(ends, piece, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = lo + (column - start) * ((hi - lo) / count)
+    t = np.where(column >= total[:, None], horizon[:, None], t)
+    t[:, 0] = 0.0
+    return t, total
+
+
+def _rows_metrics(modal: _ModalRows, rows: np.ndarray) -> list[StepMetrics]:
+    """The metrics of the listed (stable, modal) rows.
+
+    The grid need not span the whole horizon. After T(0.02), where the bound of the
+    transient (`envelope_time`) falls below the settling band, y stays in the band:
+    every crossing of 10 %, 90 % and the band lies before it. A later peak is at most
+    that bound above the final value, so only rows whose overshoot before T(0.02) is
+    below 2 % are done again, up to T(their overshoot), or to the resolution of the
+    overshoot where they have none: no peak after it can be higher.
+    """
+    if rows.size == 0:
+        return []
+    results: list[StepMetrics | None] = [None] * rows.size
+    band = np.full(rows.size, SETTLING_BAND)
+    first = _rows_pass(modal, rows, modal.envelope_time(rows, band))
+    resolution = np.maximum(_TAIL_TOLERANCE, modal.accuracy[rows])
+    again = np.nonzero(first[2] / 100.0 < SETTLING_BAND)[0]
+    level = np.maximum(first[2][again] / 100.0, resolution[again])
+    second = _rows_pass(modal, rows[again], modal.envelope_time(rows[again], level))
+    # Without overshoot the peak is the highest sample, at the end of the horizon.
+    flat = again[second[2] == 0.0]
+    if flat.size:
+        ends = modal.horizon()[rows[flat]]
+        second[3][np.isin(again, flat)] = np.maximum(second[3][np.isin(again, flat)],
+                                                      modal.derivatives(rows[flat], ends, 0))
+    for values, part in ((first, np.arange(rows.size)), (second, again)):
+        for j, p in enumerate(part):
+            final = float(modal.final_value[rows[p]])
+            overshoot = float(values[2][j])
+            results[p] = StepMetrics(
+                rise_time_s=float(values[0][j]), settling_time_s=float(values[1][j]), overshoot_pct=overshoot,
+                peak=float(values[3][j]) * final, peak_time_s=None if overshoot == 0.0 else float(values[4][j]),
+                final_value=final,
+            )
+    return results
+
+
+def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tuple[np.ndarray, ...]:
+    """_grid_metrics of the listed rows on graded grids up to horizon, in chunks of similar sizes."""
+    out = tuple(np.empty(rows.size) for _ in range(5))
+    if rows.size == 0:
+        return out
+    self_weights = modal.weights
+    # A rough count to group rows of similar grids.
+    samples = np.minimum(np.maximum(8.0 * horizon / modal.time_scale()[rows], 1000), _MAX_SAMPLES).astype(int)
+    order = np.argsort(samples, kind="stable")
+    start = 0
+    budget = _CELLS_PER_CHUNK // 4
+    while start < order.size:
+        stop = min(start + max(1, budget // ((int(samples[order[start]]) + 1) * modal.order)), order.size)
+        part = order[start:stop]
+        chunk = rows[part]
+        t, last = _graded_grids(modal, chunk, horizon[part])
+        y = modal.derivatives(chunk, t, 0)
+
+        def member(s: np.ndarray, subset: np.ndarray, order_: int) -> tuple[np.ndarray, np.ndarray]:
+            which = chunk[subset]
+            return modal.derivatives(which, s, order_), modal.derivatives(which, s, order_ + 1)
+
+        def curvature_bound(subset: np.ndarray, at: np.ndarray) -> np.ndarray:
+            which = chunk[subset]
+            size = np.abs(self_weights[which] * modal.poles[which] ** 2) / np.abs(modal.final_value[which])[:, None]
+            return np.sum(size[:, None, :] * np.exp(modal.poles[which].real[:, None, :] * at[..., None]), axis=-1)
+
+        resolution = np.maximum(_TAIL_TOLERANCE, modal.accuracy[chunk])
+        for target, values in zip(out, _grid_metrics(t, y, last, member, resolution, curvature_bound)):
+            target[part] = values
+        start = stop
+    return out

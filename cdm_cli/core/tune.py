@@ -25,7 +25,7 @@ from ..errors import InfeasibleDesign, VerificationError
 from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .margins import loop_margins_rows
-from .response import step_metrics
+from .response import step_metrics_rows
 from .twomass import TwoMassDesign, TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
 
 Objective = Literal["phase-margin", "ms"]
@@ -97,12 +97,17 @@ def _evaluate(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, ov
     loops = [loop_polynomials(plant.q, d.gains) for d in designs]
     margins = loop_margins_rows(np.array([n for n, _ in loops]), np.array([d for _, d in loops]), with_poles=False)
     rise, load_os, drive_os, drive_rise, load_settle, drive_settle = (np.full(taus.size, np.nan) for _ in range(6))
-    for k, design in enumerate(designs):
-        if not margins.stable[k]:
-            continue
-        closed = closed_loop_polynomial(plant.q, design.gains)
-        numerators = output_numerators(design.gains)
-        load, drive = step_metrics(numerators["load"], closed), step_metrics(numerators["drive"], closed)
+    stable = np.nonzero(margins.stable)[0]
+    nums, dens = [], []
+    for k in stable:
+        closed = closed_loop_polynomial(plant.q, designs[k].gains)
+        numerators = output_numerators(designs[k].gains)
+        nums += [numerators["load"], numerators["drive"]]
+        dens += [closed, closed]
+    # Every candidate's load and drive responses in one row-vectorized call.
+    metrics = step_metrics_rows(nums, dens)
+    for j, k in enumerate(stable):
+        load, drive = metrics[2 * j], metrics[2 * j + 1]
         rise[k], drive_rise[k] = load.rise_time_s / plant.omega_a, drive.rise_time_s / plant.omega_a
         load_settle[k], drive_settle[k] = load.settling_time_s / plant.omega_a, drive.settling_time_s / plant.omega_a
         load_os[k], drive_os[k] = load.overshoot_pct, drive.overshoot_pct
