@@ -28,6 +28,7 @@ from .cli_common import (
     picture_option,
     render_table,
     write_output,
+    write_output_blocks,
 )
 from .errors import CdmError
 
@@ -162,22 +163,17 @@ def sweep_q(
         label = {"q": "inertia ratio q", "Jm": "motor inertia Jm [kg m^2]", "Jl": "load inertia Jl [kg m^2]",
                  "Ks": "shaft stiffness Ks [N m/rad]"}[param]
         ratios = ratios or loaded.ratios
+    if format is not Format.table and plot is None:
+        # CSV and JSON are written block by block as the sweep computes them.
+        _stream_sweep(plants, ratios, swept, points, format, output)
+        return
     progress = Progress(points, "sweeping")
     try:
         result = sweep_mipd(plants, ratios, progress)
     finally:
         progress.close()
-    if not result.feasible.any():
-        from .core.twomass import distinct_digits
-
-        q = result.q_values
-        shown = distinct_digits(float(q.max()), result.q_bound)
-        raise InfeasibleDesign(
-            f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
-            f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
-            f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
-    meta = {"gamma": list(result.gamma), "q_bound": result.q_bound, "tau_min": result.tau_min,
-            "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
+    _check_sweep_feasible(result)
+    meta = _sweep_meta(result, swept, points)
     columns = sweep_columns(result, swept)
     if format is Format.json:
         text = sweep_to_json(meta, columns)
@@ -190,6 +186,50 @@ def sweep_q(
         from .plots import sweep_figure
 
         sweep_figure(columns, meta, swept or "q", label, plot)
+
+
+def _sweep_meta(result, swept: Optional[str], points: int) -> dict:
+    return {"gamma": list(result.gamma), "q_bound": result.q_bound, "tau_min": result.tau_min,
+            "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
+
+
+def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: Format, output: Optional[Path]) -> None:
+    """sweep-q to CSV or JSON in blocks (core.sweep.sweep_blocks): each block is formatted,
+    written and dropped, so memory stays that of one block. With no feasible point nothing
+    is written (exit 3), as without streaming."""
+    from .core.sweep import BLOCK, any_feasible, sweep_blocks, sweep_mipd
+    from .report import sweep_columns, sweep_csv_blocks, sweep_json_blocks
+
+    if not any_feasible(plants, ratios):
+        _check_sweep_feasible(sweep_mipd(plants, ratios))
+    progress = Progress(points, "sweeping")
+    blocks = sweep_blocks(plants, ratios, progress, block=BLOCK)
+    first = next(blocks)
+
+    def columns():
+        yield sweep_columns(first, swept)
+        for result in blocks:
+            yield sweep_columns(result, swept)
+
+    meta = _sweep_meta(first, swept, points)
+    text = sweep_json_blocks(meta, columns()) if format is Format.json else sweep_csv_blocks(columns())
+    try:
+        write_output_blocks(text, output)
+    finally:
+        progress.close()
+
+
+def _check_sweep_feasible(result) -> None:
+    if not result.feasible.any():
+        from .core.twomass import distinct_digits
+        from .errors import InfeasibleDesign
+
+        q = result.q_values
+        shown = distinct_digits(float(q.max()), result.q_bound)
+        raise InfeasibleDesign(
+            f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
+            f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
+            f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
 
 
 class Objective(str, Enum):

@@ -14,7 +14,7 @@ import sys
 import warnings
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Callable, Optional
+from typing import Annotated, Callable, Iterable, Optional
 
 import typer
 
@@ -151,6 +151,22 @@ def write_output(text: str, output: Optional[Path]) -> None:
     from .files import write_file
 
     write_file(output, text.encode("utf-8"))
+
+
+def write_output_blocks(blocks: Iterable[str], output: Optional[Path]) -> None:
+    """write_output of text produced block by block (a streamed sweep): to stdout as it
+    comes, or into the file whole or not at all, with nothing held in memory but one block."""
+    if output is None:
+        try:
+            for block in blocks:
+                sys.stdout.write(block)
+            sys.stdout.flush()
+        except OSError as exc:
+            _stdout_failed(exc)
+        return
+    from .files import write_file
+
+    write_file(output, (block.encode("utf-8") for block in blocks))
 
 
 def render_table(renderables: list, to_file: bool) -> str:

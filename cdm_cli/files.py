@@ -130,15 +130,17 @@ def check_outputs(outputs: Iterable[Optional[Path]], inputs: Iterable[Optional[P
         seen[key] = path
 
 
-def _write_all(fd: int, data: bytes) -> None:
-    """os.write until everything is written (writes may be partial), a chunk at a time."""
-    view = memoryview(data)
-    while view:
-        written = os.write(fd, view[:CHUNK])
-        view = view[written:]
+def _write_all(fd: int, data: "bytes | Iterable[bytes]") -> None:
+    """os.write until everything is written (writes may be partial), a chunk at a time;
+    data may also be an iterable of blocks, written as they come (a streamed report)."""
+    for block in ((data,) if isinstance(data, (bytes, bytearray, memoryview)) else data):
+        view = memoryview(block)
+        while view:
+            written = os.write(fd, view[:CHUNK])
+            view = view[written:]
 
 
-def _write_in_place(path, target: str, data: bytes) -> None:
+def _write_in_place(path, target: str, data: "bytes | Iterable[bytes]") -> None:
     """Write into an existing device or FIFO, as `> target` would."""
     try:
         fd = os.open(target, os.O_WRONLY | os.O_TRUNC | os.O_CLOEXEC)
@@ -176,8 +178,9 @@ def _create_temporary(folder: str, name: str, pending: list[str]) -> int:
             pending.pop()  # someone else's file: never remove it
 
 
-def write_file(path, data: bytes) -> None:
-    """Write `data` to `path` whole or not at all (see the module docstring)."""
+def write_file(path, data: "bytes | Iterable[bytes]") -> None:
+    """Write `data` (bytes, or an iterable of byte blocks) to `path` whole or not at all
+    (see the module docstring)."""
     status = _stat(path, path)
     if status is not None and stat.S_ISDIR(status.st_mode):
         raise cannot_write(path, "is a directory")

@@ -6,7 +6,7 @@ import csv
 import io
 import json
 import math
-from typing import Any
+from typing import Any, Iterable, Iterator
 
 from .core.assessment import Assessment
 from .core.response import StepMetrics
@@ -297,25 +297,49 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
 
 def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any]) -> str:
     """{..meta.., "rows": [{column: value}]}; NaN and inf become null."""
+    return "".join(sweep_json_blocks(meta, [columns]))
+
+
+def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
+    """sweep_to_json of the concatenated blocks of columns, as text one block at a time
+    (the same bytes): a long sweep is written as it is computed, never held whole."""
     meta = {k: _number(v) if isinstance(v, float) else v for k, v in meta.items()}
-    names = list(columns)
-    lists = [columns[n].tolist() for n in names]
-    rows = [
-        {n: (None if isinstance(v, float) and not math.isfinite(v) else v) for n, v in zip(names, values)}
-        for values in zip(*lists)
-    ]
-    return to_json({**meta, "rows": rows})
+    head, tail = to_json({**meta, "rows": [0]}).rsplit("0", 1)
+    yield head.rstrip(" ").rstrip("\n")
+    first = True
+    for columns in blocks:
+        names = list(columns)
+        lists = [columns[n].tolist() for n in names]
+        rows = [
+            json.dumps({n: (None if isinstance(v, float) and not math.isfinite(v) else v) for n, v in zip(names, values)},
+                       indent=2, allow_nan=False)
+            for values in zip(*lists)
+        ]
+        if rows:
+            text = ",\n".join(rows).replace("\n", "\n    ")
+            yield ("\n    " if first else ",\n    ") + text
+            first = False
+    yield tail if not first else "]" + tail.split("]", 1)[1]
 
 
 def sweep_to_csv(columns: dict[str, Any]) -> str:
     """One header line, one row per point; NaN is an empty cell, an unbounded gain margin `inf`."""
-    names = list(columns)
-    lists = [columns[n].tolist() for n in names]
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(names)
-    writer.writerows(["" if v != v else v for v in values] for values in zip(*lists))
-    return buffer.getvalue()
+    return "".join(sweep_csv_blocks([columns]))
+
+
+def sweep_csv_blocks(blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
+    """sweep_to_csv of the concatenated blocks of columns, one block of text at a time."""
+    header = True
+    for columns in blocks:
+        names = list(columns)
+        lists = [columns[n].tolist() for n in names]
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        if header:
+            writer.writerow(names)
+            header = False
+        writer.writerows(["" if v != v else v for v in values] for values in zip(*lists))
+        yield buffer.getvalue()
 
 
 def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) -> list:

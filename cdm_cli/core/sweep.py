@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
+from dataclasses import dataclass, replace
+from typing import Callable, Iterator, Optional, Sequence
 
 import numpy as np
 
@@ -42,6 +42,7 @@ from .twomass import (
 
 Progress = Callable[[int, int], None]
 CHUNK = 2_000
+BLOCK = 50_000  # points per block of a streamed sweep (sweep_blocks)
 
 
 @dataclass(frozen=True)
@@ -107,11 +108,9 @@ def _closed_rows(q: np.ndarray, gains: MipdGains) -> np.ndarray:
     return closed
 
 
-def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None) -> SweepResult:
-    """The nominal m-IPD design and its checks for every plant of the family."""
-    gamma = tuple(float(g) for g in gamma)
+def _feasibility(plants: TwoMassPlant, gamma: tuple[float, ...]):
+    """q, tau_min, tau_max, tau1, tau2, the root chosen and feasibility per member (closed forms)."""
     q = _family_q(plants)
-    size = q.size
     try:
         tau_min, tau_max = tau_limits(gamma)
     except InfeasibleDesign:
@@ -125,6 +124,43 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
         for value in (plants.omega_a, plants.omega_r):
             value = np.broadcast_to(np.asarray(value, dtype=float), q.shape)
             feasible &= np.isfinite(value) & (value >= np.finfo(float).tiny)
+    return q, tau_min, tau_max, tau1, tau2, chosen, feasible
+
+
+def any_feasible(plants: TwoMassPlant, gamma: Sequence[float]) -> bool:
+    """Whether some member of the family has a design (the closed forms only, no checks)."""
+    return bool(_feasibility(plants, tuple(float(g) for g in gamma))[-1].any())
+
+
+def _part(plants: TwoMassPlant, size: int, part: slice) -> TwoMassPlant:
+    """The members `part` of a family of `size` plants."""
+    def cut(value):
+        value = np.asarray(value)
+        return np.broadcast_to(value, (size,))[part].copy() if value.ndim else value
+    return replace(plants, Jm=cut(plants.Jm), Jl=cut(plants.Jl), Ks=cut(plants.Ks))
+
+
+def sweep_blocks(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None,
+                 block: int = BLOCK) -> Iterator[SweepResult]:
+    """sweep_mipd of the family, one block of `block` consecutive members at a time: the
+    rows are the same, and a consumer that writes each block out and drops it keeps the
+    memory of one block, whatever the length of the sweep."""
+    size = _family_q(plants).size
+    for start in range(0, size, block):
+        part = slice(start, min(start + block, size))
+
+        def step(done: int, total: int, offset: int = start) -> None:
+            if progress:
+                progress(offset + done, size)
+
+        yield sweep_mipd(_part(plants, size, part), gamma, step)
+
+
+def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None) -> SweepResult:
+    """The nominal m-IPD design and its checks for every plant of the family."""
+    gamma = tuple(float(g) for g in gamma)
+    q, tau_min, tau_max, tau1, tau2, chosen, feasible = _feasibility(plants, gamma)
+    size = q.size
     tau = np.where(chosen == 2, tau2, np.where(chosen == 1, tau1, np.nan))
 
     columns = {name: np.full(size, np.nan) for name in (
