@@ -79,3 +79,56 @@ def test_cli_discrete_section_and_exit_code(root):
 def test_ipd_cannot_be_sampled(root):
     result = runner.invoke(app, ["design", str(root / "specs" / "ipd-q05.yaml"), "--sample-time", "0.01"])
     assert result.exit_code == 2 and "pure derivative" in result.stderr
+
+
+def _closed_form_reference(ki: float, td: float, t: float, method: str):
+    """C_r = K_i / (s (T_d s + 1)) sampled, in 40-digit arithmetic, numerator and denominator
+    normalized to a monic denominator. ZOH: (1 - 1/z) Z{y(kT)} with the step response
+    y(t) = K_i (t - T_d (1 - e^{-t/T_d})), i.e. K_i T/(z - 1) - K_i T_d (1 - e)/(z - e),
+    e = e^{-T/T_d}. Tustin: s = (2/T)(z - 1)/(z + 1) substituted, times (z + 1)^2."""
+    import mpmath
+
+    with mpmath.workdps(40):
+        ki, td, t = mpmath.mpf(ki), mpmath.mpf(td), mpmath.mpf(t)
+        if method == "zoh":
+            e = mpmath.e ** (-t / td)
+            num = [ki * t - ki * td * (1 - e), -ki * t * e + ki * td * (1 - e)]
+            den = [1, -(1 + e), e]
+        else:
+            k = 2 / t  # s (T_d s + 1) -> k (z - 1)(T_d k (z - 1) + (z + 1)) / (z + 1)^2
+            lead = k * (td * k + 1)
+            den = [lead / lead, k * (-2 * td * k) / lead, k * (td * k - 1) / lead]
+            num = [ki / lead, 2 * ki / lead, ki / lead]
+        return [float(x) for x in num], [float(x) for x in den]
+
+
+@pytest.mark.parametrize("method", ["tustin", "zoh"])
+@pytest.mark.parametrize("sample_time", [1e-5, 1e-4, 1e-3, 1e-2])
+def test_discretization_against_closed_forms(method, sample_time):
+    """The numpy discretization (no scipy.signal) against the closed forms of
+    _closed_form_reference, to 1e-13: both coefficients of a small numerator (K_i T^2) keep
+    their digits, where scipy's cont2discrete loses up to 1e-8 of them to cancellation."""
+    from cdm_cli.core.discrete import _discretize
+
+    g = design_mipd(DRIVE).physical_gains
+    num, den = _discretize([g.Ki], np.polymul([1.0, 0.0], [g.Td, 1.0]), sample_time, method)
+    num, den = num / den[0], den / den[0]
+    ref_num, ref_den = _closed_form_reference(g.Ki, g.Td, sample_time, method)
+    np.testing.assert_allclose(den, ref_den, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(num[-len(ref_num):], ref_num, rtol=1e-13, atol=0)
+
+
+def test_matrix_exponential_against_scipy():
+    """discrete._expm (numpy, Taylor after scaling and squaring) against scipy.linalg.expm, to
+    1e-15 times the norm of the argument (the conditioning of e^A grows with it; the sampled
+    loops have |A T| of order 1)."""
+    from scipy.linalg import expm
+
+    from cdm_cli.core.discrete import _expm
+
+    rng = np.random.default_rng(7)
+    for scale in (1e-6, 1e-2, 1.0, 30.0):
+        a = rng.normal(size=(6, 6)) * scale
+        reference = expm(a)
+        norm = np.max(np.sum(np.abs(a), axis=1))
+        assert np.max(np.abs(_expm(a) - reference)) <= 1e-15 * max(norm, 4.0) * np.max(np.abs(reference))

@@ -2,7 +2,7 @@
 
 The controller u = C_r r - C_y w_m, with C_r = K_i/(s (T_d s + 1)) and
 C_y = (K_d s^2 + K_p s + K_i)/(s (T_d s + 1)) in physical units, is discretized
-by scipy (Tustin or zero-order hold); both parts share one denominator, which
+in numpy (Tustin or zero-order hold, see _discretize); both parts share one denominator, which
 gives one difference equation. The plant is discretized exactly for a torque
 held over each sample (zero-order hold). The sampled loop L(z) = C_y(z) P(z)
 is then checked like the continuous one: closed-loop poles inside the unit
@@ -70,17 +70,81 @@ class SampledDesign:
         return "u[k] = " + " + ".join(terms).replace("+ -", "- ")
 
 
+def _expm(a: np.ndarray) -> np.ndarray:
+    """e^a of a small matrix by scaling and squaring: a / 2^s with norm at most 1/2, a
+    Taylor polynomial of degree 20 there (truncation below 1e-25), squared s times.
+    numpy only: scipy.linalg costs half a second to import, more than the whole design."""
+    norm = float(np.max(np.sum(np.abs(a), axis=1))) if a.size else 0.0
+    squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    scaled = a / 2.0**squarings
+    result = np.eye(a.shape[0])
+    term = np.eye(a.shape[0])
+    for k in range(1, 21):
+        term = term @ scaled / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """Phi = e^{A T} and Gamma = int_0^T e^{A s} ds B from one exponential of [[A, B], [0, 0]] T."""
+    n, m = a.shape[0], b.shape[1]
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = a, b
+    exponential = _expm(block * sample_time)
+    return exponential[:n, :n], exponential[:n, n:]
+
+
+def _controllable(num: np.ndarray, den: np.ndarray):
+    """Controller canonical (A, B, C, D) of a proper num/den, as scipy.signal.tf2ss builds it."""
+    num = np.atleast_1d(np.asarray(num, dtype=float))
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    num = np.concatenate((np.zeros(max(den.size - num.size, 0)), num))[-den.size:]
+    num, den = num / den[0], den / den[0]
+    n = den.size - 1
+    d = np.array([[num[0]]])
+    a = np.zeros((n, n))
+    a[0, :] = -den[1:]
+    a[1:, :-1] = np.eye(n - 1)
+    b = np.zeros((n, 1))
+    b[0, 0] = 1.0
+    c = (num[1:] - num[0] * den[1:])[None, :]
+    return a, b, c, d
+
+
 def _discretize(num, den, sample_time: float, method: Method):
-    import warnings
+    """The sampled num/den: Tustin, s = (2/T)(z - 1)/(z + 1) substituted into the
+    polynomials, or the zero-order hold of its canonical realization. Highest power first;
+    the numerator without leading zeros."""
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    n = den.size - 1
+    if method == "tustin":
+        k = 2.0 / sample_time
 
-    from scipy.signal import BadCoefficients, cont2discrete
+        def substitute(p: np.ndarray) -> np.ndarray:
+            out = np.zeros(n + 1)
+            for power, coefficient in enumerate(p[::-1]):  # coefficient of s^power
+                term = np.polymul(np.poly(np.ones(power)), np.poly(-np.ones(n - power)))
+                out = np.polyadd(out, coefficient * k**power * term)
+            return out
 
-    with warnings.catch_warnings():
-        # Leading coefficients that round to ~0 are trimmed by scipy; the result stays exact enough.
-        warnings.simplefilter("ignore", BadCoefficients)
-        numerator, denominator, _ = cont2discrete((num, den), sample_time,
-                                                  method="bilinear" if method == "tustin" else "zoh")
-    numerator = np.atleast_1d(np.squeeze(numerator))
+        numerator, denominator = substitute(num), substitute(den)
+        numerator, denominator = numerator / denominator[0], denominator / denominator[0]
+    else:
+        a, b, c, d = _controllable(num, den)
+        phi, gamma = _zoh(a, b, sample_time)
+        # den = det(zI - Phi); num = den(z) H(z) from the Markov parameters h_0 = D, h_k = C Phi^(k-1) Gamma:
+        # num_j = sum_i den_i h_(j-i). (scipy's ss2tf forms det(zI - Phi + Gamma C) - det(zI - Phi), which
+        # loses the digits of a small numerator such as K_i T^2 to cancellation.)
+        denominator = np.poly(phi)
+        markov, state = [d[0, 0]], gamma
+        for _ in range(n):
+            markov.append(float((c @ state)[0, 0]))
+            state = phi @ state
+        numerator = np.array([sum(denominator[i] * markov[j - i] for i in range(j + 1)) for j in range(n + 1)])
+    numerator = np.atleast_1d(numerator)
     return np.trim_zeros(numerator, "f") if numerator.any() else numerator, np.asarray(denominator, dtype=float)
 
 
@@ -165,23 +229,13 @@ def _plant_state_space(design: TwoMassDesign):
 def _observable(numerator: np.ndarray, denominator: np.ndarray):
     """Observable canonical (A, B, C, D) of numerator/denominator: A and C depend on the
     denominator only, so two inputs over one denominator share them."""
-    from scipy.signal import tf2ss
-
-    import warnings
-
-    from scipy.signal import BadCoefficients
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", BadCoefficients)
-        a, b, c, d = tf2ss(numerator, denominator)
+    a, b, c, d = _controllable(numerator, denominator)
     return a.T, c.T, b.T, d
 
 
 def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "tustin",
                   requirements=None, output: str = "load") -> SampledDesign:
     """Discretize the physical controller, close the loop with the exact ZOH plant, and check it."""
-    from scipy.signal import cont2discrete
-
     plant, g = design.plant, design.physical_gains
     if g.Td == 0 and g.Kd != 0:
         raise CdmError("the i-pd controller has a pure derivative (Td = 0), which has no sampled form; "
@@ -196,7 +250,7 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
     _, b_r, _, d_r = _observable(pad(br), ad)
 
     a_p, b_p = _plant_state_space(design)
-    phi, gamma, *_ = cont2discrete((a_p, b_p, np.eye(3), np.zeros((3, 1))), sample_time, method="zoh")
+    phi, gamma = _zoh(a_p, b_p, sample_time)
     drive = np.array([[1.0, 0.0, 0.0]])  # w_m; the load speed is the second state
     # Closed loop, u = C_c x_c + D_r r - D_y w_m, with w_m = drive x_p (the plant has no feedthrough).
     a_cl = np.block([[phi - gamma @ (d_y * drive), gamma @ c_c], [-b_y @ drive, a_c]])
