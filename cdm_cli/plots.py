@@ -22,17 +22,33 @@ def check_picture_path(path: Path) -> None:
 def _save(figure, path: Path) -> None:
     """Render the picture in memory, then write it whole or not at all (files.write_file)."""
     buffer = io.BytesIO()
-    figure.savefig(buffer, format=path.suffix.lower()[1:], dpi=130, bbox_inches="tight")
+    # One layout pass, then one draw: bbox_inches="tight" would draw the figure twice, and a
+    # tight_layout before it a third time; the laid-out figure already fits its canvas.
+    figure.tight_layout()
+    figure.savefig(buffer, format=path.suffix.lower()[1:], dpi=130)
     write_file(path, buffer.getvalue())
 
 
+class _Figures:
+    """The two calls of pyplot used here, on bare Agg figures: pyplot costs twice the import
+    time of matplotlib.figure, and its global figure registry is of no use to a command."""
+
+    @staticmethod
+    def subplots(*args, figsize=None, **kwargs):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        figure = Figure(figsize=figsize)
+        FigureCanvasAgg(figure)
+        return figure, figure.subplots(*args, **kwargs)
+
+    @staticmethod
+    def close(figure) -> None:
+        """Nothing to release: no registry holds the figure."""
+
+
 def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return _Figures
 
 
 def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Path) -> None:
@@ -186,7 +202,6 @@ def design_figure(curves, data: dict, path: Path) -> None:
                   [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
                    ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^")],
                   "coefficient diagram of (19), normalized")
-    figure.tight_layout()
     _save(figure, path)
     plt.close(figure)
 
@@ -349,6 +364,5 @@ def loop_figure(data: dict, step, path: Path) -> None:
     response.set_ylabel("y / r")
     response.set_title("reference step response Ba Bp / P", fontsize=10)
     response.grid(True, alpha=0.3)
-    figure.tight_layout()
     _save(figure, path)
     plt.close(figure)
