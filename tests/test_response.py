@@ -139,18 +139,18 @@ def _settling_by_dense_samples(num, den, near: float) -> tuple[float, float]:
 
 def test_rows_engine_agrees_with_step_metrics():
     """step_metrics_rows (row-vectorized, graded grids cut by the transient bound) against
-    step_metrics, one row at a time (uniform grid on the whole horizon): the same rise
+    uniform_step_metrics, one row at a time (uniform grid on the whole horizon): the same rise
     times, overshoot and peak times to 1e-9. Settling times agree to 1e-9, or, where a
     uniform grid of eight samples per time constant stepped over a brief exit from the
     band, the batched value is the last exit on a grid 1,000 times finer (checked there)."""
-    from cdm_cli.core.response import step_metrics_rows
+    from cdm_cli.core.response import step_metrics_rows, uniform_step_metrics
 
     rows = _tune_rows()
     batched = step_metrics_rows([n for n, _ in rows], [d for _, d in rows])
     assert len(batched) == len(rows)
     moved = 0
     for (num, den), fast in zip(rows, batched):
-        single = step_metrics(num, den)
+        single = uniform_step_metrics(num, den)
         assert (single is None) == (fast is None)
         if single is None:
             continue
@@ -170,12 +170,12 @@ def test_rows_engine_agrees_with_step_metrics():
 
 
 def test_rows_engine_falls_back_per_row():
-    """Rows the modal expansion cannot serve (biproper, a pole at 0 is an error, unstable,
-    high order) give what step_metrics gives."""
-    from cdm_cli.core.response import step_metrics_rows
+    """Rows the modal expansion cannot serve (biproper, unstable, high order) give what the
+    uniform engine gives."""
+    from cdm_cli.core.response import step_metrics_rows, uniform_step_metrics
 
     high = np.poly(-np.ones(40)) + np.r_[np.zeros(40), 0.5]
     nums = [[1.0, 2.0], [1.0], [1.0], [0.5]]
     dens = [[1.0, 3.0], [1.0, -1.0], [1.0, 2.0, 1.0], high]
     for fast, (num, den) in zip(step_metrics_rows(nums, dens), zip(nums, dens)):
-        assert fast == step_metrics(num, den)
+        assert fast == uniform_step_metrics(num, den)

@@ -519,7 +519,15 @@ def step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | No
     """Rise time, 2 % settling time and overshoot of the step response of num/den.
 
     Returns None when the system is not asymptotically stable (no final value).
+    The modal responses go through step_metrics_rows; the others through
+    uniform_step_metrics, on the state-space fallback of StepResponse.
     """
+    return step_metrics_rows([num], [den])[0]
+
+
+def uniform_step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | None:
+    """step_metrics on StepResponse and family_step_metrics: one uniform grid over the whole
+    horizon (any response, modal or state space)."""
     response = StepResponse(num, den)
     if not response.stable or response.final_value == 0.0:
         return None
@@ -642,8 +650,8 @@ def step_metrics_rows(nums: Sequence[Sequence[float]], dens: Sequence[Sequence[f
     (MODAL_TOLERANCE) share the array operations: grids of their own horizon and
     sample count (the rule of family_step_metrics), the bracketing and the
     refinement of every crossing on the exact responses. Every other row
-    (biproper, high order, badly conditioned, a pole at 0) goes through step_metrics
-    itself, fallback and refusal included.
+    (biproper, high order, badly conditioned, a pole at 0) goes through
+    uniform_step_metrics, state-space fallback and refusal included.
     """
     out: list[StepMetrics | None] = [None] * len(dens)
     groups: dict[tuple[int, int], list[int]] = {}
@@ -668,7 +676,7 @@ def step_metrics_rows(nums: Sequence[Sequence[float]], dens: Sequence[Sequence[f
         for k, metrics in zip(index[good & stable], _rows_metrics(modal, np.nonzero(good & stable)[0])):
             out[int(k)] = metrics
     for k in single:
-        out[k] = step_metrics(*trimmed[k])
+        out[k] = uniform_step_metrics(*trimmed[k])
     return out
 
 
