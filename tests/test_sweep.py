@@ -173,3 +173,36 @@ def test_progress_is_reported_in_chunks_and_shown_only_on_a_terminal(monkeypatch
     monkeypatch.setattr("sys.stderr", io.StringIO())
     assert Progress(5000, "sweeping")._bar is None
     assert Progress(10, "sweeping")._bar is None
+
+
+def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
+    """sweep-q writes CSV and JSON block by block (core.sweep.sweep_blocks): with chunks of 7
+    points and blocks of 14, the rows and the bytes are those of one sweep_mipd over all 40
+    points. (The drive metrics of a chunk share one grid, whose horizon depends on the chunk,
+    so a block is a whole number of chunks: then the rows agree to the last bit.)"""
+    import json as json_module
+
+    import cdm_cli.core.sweep as sweep_module
+    from cdm_cli.core.sweep import sweep_blocks, sweep_mipd
+    from cdm_cli.core.twomass import TwoMassPlant
+    from cdm_cli.report import sweep_columns, sweep_to_csv
+
+    assert sweep_module.BLOCK % sweep_module.CHUNK == 0
+    monkeypatch.setattr(sweep_module, "CHUNK", 7)
+    qs = np.linspace(0.2, 0.95, 40)
+    whole = sweep_columns(sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2, 2, 2)))
+    parts = [sweep_columns(r) for r in sweep_blocks(TwoMassPlant.from_q(qs), (2.5, 2, 2, 2), block=14)]
+    for name, column in whole.items():
+        np.testing.assert_array_equal(np.concatenate([p[name] for p in parts]), column)
+    monkeypatch.setattr(sweep_module, "BLOCK", 14)
+    from typer.testing import CliRunner
+
+    from cdm_cli.cli import app
+
+    runner = CliRunner()
+    streamed = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.95", "-n", "40", "-f", "csv"])
+    assert streamed.exit_code == 0
+    assert streamed.stdout == sweep_to_csv(whole)
+    as_json = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.95", "-n", "40", "-f", "json"])
+    rows = json_module.loads(as_json.stdout)["rows"]
+    assert len(rows) == 40 and rows[-1]["q"] == whole["q"][-1]

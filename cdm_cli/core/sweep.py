@@ -42,7 +42,8 @@ from .twomass import (
 
 Progress = Callable[[int, int], None]
 CHUNK = 2_000
-BLOCK = 50_000  # points per block of a streamed sweep (sweep_blocks)
+BLOCK = 50_000  # points per block of a streamed sweep (sweep_blocks); a multiple of CHUNK, so that
+# the chunks, whose drive metrics share one grid, and hence the rows are those of one sweep_mipd
 
 
 @dataclass(frozen=True)
@@ -187,7 +188,10 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
                 family_step_metrics(unit, 1.0 / tau[index[part]] ** 2)
 
         # LAPACK and large array operations release the GIL: two threads use both cores.
-        parts = [slice(start, start + CHUNK) for start in range(0, index.size, CHUNK)]
+        # Chunks by the position in the family (rows k CHUNK .. (k + 1) CHUNK - 1, the feasible ones),
+        # so that a block of sweep_blocks, a whole number of chunks, gets the same chunks.
+        bounds = np.searchsorted(index, np.arange(0, size + CHUNK, CHUNK))
+        parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
         done = 0
         with ThreadPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
             futures = [pool.submit(checks, part) for part in parts]
