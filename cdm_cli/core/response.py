@@ -624,15 +624,19 @@ class _ModalRows:
             lo, hi = np.where(above, mid, lo), np.where(above, hi, mid)
         return np.maximum(hi, 10.0 * self.time_scale()[rows])
 
-    def derivatives(self, rows: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
-        """d^order y / dt^order of the listed rows at t (rows, ...), relative to the final value."""
+    def derivatives(self, rows: np.ndarray, t: np.ndarray, order: int, count: int = 1):
+        """d^order y / dt^order of the listed rows at t (rows, ...), relative to the final value;
+        with count > 1 a list of the derivatives order .. order + count - 1, from one set of modes."""
         poles = self.poles[rows]
-        weights = self.weights[rows] * poles**order
         shape = (rows.size,) + (1,) * (t.ndim - 1) + (self.order,)
         modes = np.exp(t[..., None] * poles.reshape(shape))
-        values = np.sum(modes * weights.reshape(shape), axis=-1).real
         final = self.final_value[rows].reshape(shape[:-1])
-        return values / final + (1.0 if order == 0 else 0.0)
+        out = []
+        for k in range(order, order + count):
+            weights = self.weights[rows] * poles**k
+            values = np.sum(modes * weights.reshape(shape), axis=-1).real
+            out.append(values / final + (1.0 if k == 0 else 0.0))
+        return out[0] if count == 1 else out
 
 
 def _horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -784,7 +788,8 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
 
         def member(s: np.ndarray, subset: np.ndarray, order_: int) -> tuple[np.ndarray, np.ndarray]:
             which = chunk[subset]
-            return modal.derivatives(which, s, order_), modal.derivatives(which, s, order_ + 1)
+            value, slope = modal.derivatives(which, s, order_, 2)
+            return value, slope
 
         def curvature_bound(subset: np.ndarray, at: np.ndarray) -> np.ndarray:
             which = chunk[subset]

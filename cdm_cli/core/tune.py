@@ -26,7 +26,8 @@ from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .margins import loop_margins_rows
 from .response import step_metrics_rows
-from .twomass import TwoMassDesign, TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
+from .sweep import _closed_rows, _loop_rows
+from .twomass import MipdGains, TwoMassDesign, TwoMassPlant
 
 Objective = Literal["phase-margin", "ms"]
 
@@ -94,16 +95,19 @@ def _spec_feasible(trade: TradeOff, spec: SpecConstraints) -> np.ndarray:
 def _evaluate(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, overshoot_max_pct: float,
               rise_time_max_s: float | None, spec: SpecConstraints = SpecConstraints()) -> TradeOff:
     designs = [design_mipd_free_gamma4(plant, gamma3, t) for t in taus]
-    loops = [loop_polynomials(plant.q, d.gains) for d in designs]
-    margins = loop_margins_rows(np.array([n for n, _ in loops]), np.array([d for _, d in loops]), with_poles=False)
+    # The loops (35) and closed loops (19) of all candidates as rows (see loop_polynomials).
+    gains = MipdGains(*(np.array([getattr(d.gains, name) for d in designs]) for name in ("Kp", "Ki", "Kd", "Td")))
+    q = np.full(taus.size, float(plant.q))
+    numerator, denominator = _loop_rows(q, gains)
+    margins = loop_margins_rows(numerator, denominator, with_poles=False)
+    closed = _closed_rows(q, gains)
     rise, load_os, drive_os, drive_rise, load_settle, drive_settle = (np.full(taus.size, np.nan) for _ in range(6))
     stable = np.nonzero(margins.stable)[0]
     nums, dens = [], []
     for k in stable:
-        closed = closed_loop_polynomial(plant.q, designs[k].gains)
-        numerators = output_numerators(designs[k].gains)
-        nums += [numerators["load"], numerators["drive"]]
-        dens += [closed, closed]
+        # Output numerators over (19): load K_i*, drive K_i* (s^2 + 1) (twomass.output_numerators).
+        nums += [gains.Ki[k:k + 1], gains.Ki[k] * np.array([1.0, 0.0, 1.0])]
+        dens += [closed[k], closed[k]]
     # Every candidate's load and drive responses in one row-vectorized call.
     metrics = step_metrics_rows(nums, dens)
     for j, k in enumerate(stable):
