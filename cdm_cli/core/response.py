@@ -661,8 +661,9 @@ def step_metrics_rows(nums: Sequence[Sequence[float]], dens: Sequence[Sequence[f
     groups: dict[tuple[int, int], list[int]] = {}
     trimmed = []
     for k, (num, den) in enumerate(zip(nums, dens)):
-        n = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-        d = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+        n, d = np.atleast_1d(np.asarray(num, dtype=float)), np.atleast_1d(np.asarray(den, dtype=float))
+        n = n if n.size and n[0] != 0 else np.trim_zeros(n, "f")
+        d = d if d.size and d[0] != 0 else np.trim_zeros(d, "f")
         trimmed.append((n, d))
         if 0 < n.size < d.size and d.size >= 2 and d[-1] != 0.0 and np.all(np.isfinite(d)) and np.all(np.isfinite(n)):
             groups.setdefault((n.size, d.size), []).append(k)
