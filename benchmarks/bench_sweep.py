@@ -7,13 +7,22 @@ on the same q values; the script prints their per-point times, the ratio,
 the whole-command wall time of `cdm sweep-q` with 10,000 points (start-up
 included), and the largest differences of phase margin and gains.
 
-    python benchmarks/bench_sweep.py [--points 10000] [--baseline-points 2000]
+    python benchmarks/bench_sweep.py [--points 10000] [--baseline-points 2000] [--million]
+
+BLAS runs on one thread (as the per-point loop would on a busy machine); the
+sweep core itself runs its chunks on two threads. With --million it also runs
+`cdm sweep-q --points 1000000 -f csv -o FILE` beside `cdm design`, interleaved,
+and prints the ratio of the medians and the peak resident memory of the sweep.
 """
 
 from __future__ import annotations
 
+import os
+
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
 import argparse
-import shutil
 import statistics
 import subprocess
 import sys
@@ -23,6 +32,9 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # this checkout's cdm_cli, not an installed one
 
 
 def baseline(qs: np.ndarray, gamma=(2.5, 2.0, 2.0, 2.0)) -> dict[str, np.ndarray]:
@@ -54,6 +66,7 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=10_000)
     parser.add_argument("--baseline-points", type=int, default=2_000)
     parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--million", action="store_true", help="also the 10^6-point sweep against cdm design")
     args = parser.parse_args()
 
     from cdm_cli.core.sweep import sweep_mipd
@@ -84,19 +97,42 @@ def main() -> None:
     print(f"  largest phase margin difference {pm_difference:.2e} deg")
     print(f"  points where control.margin reports a gain margin below 1e-6: {nonsense} (cdm: {int(np.sum(ours.gain_margin < 1e-6))})")
 
-    cdm = shutil.which("cdm")
-    command = ([cdm] if cdm else [sys.executable, "-m", "cdm_cli"]) + [
+    # This checkout (run from its root), never another `cdm` on the PATH.
+    base = [sys.executable, "-m", "cdm_cli"]
+    command = base + [
         "sweep-q", "--q-min", "0.25", "--q-max", "0.95", "--points", str(args.points), "--format", "csv", "-o"]
     with tempfile.TemporaryDirectory() as folder:
         times = []
         for _ in range(args.runs):
             begin = time.perf_counter()
-            subprocess.run(command + [str(Path(folder) / "sweep.csv")], check=True)
+            subprocess.run(command + [str(Path(folder) / "sweep.csv")], check=True, cwd=ROOT)
             times.append(time.perf_counter() - begin)
     print(f"whole command, {args.points} points to CSV: median {statistics.median(times):.3f} s, "
           f"fastest {min(times):.3f} s ({args.runs} runs)")
     print(f"  python-control loop for {args.points} points at the rate above: {per_point_base * args.points:.1f} s "
           f"({per_point_base * args.points / statistics.median(times):.0f}x the whole command)")
+    if args.million:
+        million(base, max(1, args.runs // 2))
+
+
+def million(base: list[str], runs: int) -> None:
+    """10^6 points to CSV beside `cdm design`, interleaved; the peak RSS of the sweep."""
+    spec = str(ROOT / "specs" / "benchmark-drive.yaml")
+    design, sweep, peak = [], [], 0
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(runs):
+            begin = time.perf_counter()
+            subprocess.run(base + ["design", spec, "-f", "json"], check=False, stdout=subprocess.DEVNULL, cwd=ROOT)
+            design.append(time.perf_counter() - begin)
+            begin = time.perf_counter()
+            child = subprocess.Popen(base + ["sweep-q", "--q-min", "0.25", "--q-max", "0.95", "--points", "1000000",
+                                             "--format", "csv", "-o", str(Path(folder) / "million.csv")], cwd=ROOT)
+            _, _, usage = os.wait4(child.pid, 0)
+            sweep.append(time.perf_counter() - begin)
+            peak = max(peak, usage.ru_maxrss)
+    ratio = statistics.median(sweep) / statistics.median(design)
+    print(f"10^6 points to CSV: median {statistics.median(sweep):.1f} s, cdm design {statistics.median(design):.3f} s "
+          f"({runs} interleaved runs): {ratio:.0f}x cdm design; peak RSS {peak / 1024:.0f} MiB")
 
 
 if __name__ == "__main__":
