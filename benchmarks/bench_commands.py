@@ -11,7 +11,6 @@ performance work (README, "Performance").
 from __future__ import annotations
 
 import argparse
-import shutil
 import statistics
 import subprocess
 import sys
@@ -40,8 +39,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=7)
     parser.add_argument("--only", default="", help="comma-separated case names (design is always run)")
     args = parser.parse_args()
-    cdm = shutil.which("cdm") if "--installed" in sys.argv else None
-    base = [cdm] if cdm else [sys.executable, "-m", "cdm_cli"]
+    base = [sys.executable, "-m", "cdm_cli"]  # this checkout (run from its root), not a `cdm` on the PATH
     with tempfile.TemporaryDirectory() as folder:
         table = cases(folder)
         chosen = [n for n in table if n == "design" or not args.only or n in args.only.split(",")]

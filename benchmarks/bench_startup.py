@@ -11,7 +11,6 @@ control.step_info), so the two can be compared as a ratio within one run.
 from __future__ import annotations
 
 import argparse
-import shutil
 import statistics
 import subprocess
 import sys
@@ -39,7 +38,7 @@ def _time(command: list[str], runs: int) -> list[float]:
     times = []
     for _ in range(runs):
         start = time.perf_counter()
-        subprocess.run(command, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        subprocess.run(command, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
         times.append(time.perf_counter() - start)
     return times
 
@@ -48,8 +47,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=15)
     runs = parser.parse_args().runs
-    cdm = shutil.which("cdm")
-    base = [cdm] if cdm else [sys.executable, "-m", "cdm_cli"]
+    base = [sys.executable, "-m", "cdm_cli"]  # this checkout (run from its root), not a `cdm` on the PATH
     cases = {
         "cdm --help": base + ["--help"],
         "cdm design (json)": base + ["design", str(SPEC), "--format", "json"],
