@@ -25,8 +25,9 @@ from ..errors import InfeasibleDesign, VerificationError
 from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .margins import loop_margins_rows
-from .response import step_metrics
-from .twomass import TwoMassDesign, TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
+from .response import step_metrics_rows
+from .sweep import _closed_rows, _loop_rows
+from .twomass import MipdGains, TwoMassDesign, TwoMassPlant
 
 Objective = Literal["phase-margin", "ms"]
 
@@ -94,15 +95,23 @@ def _spec_feasible(trade: TradeOff, spec: SpecConstraints) -> np.ndarray:
 def _evaluate(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, overshoot_max_pct: float,
               rise_time_max_s: float | None, spec: SpecConstraints = SpecConstraints()) -> TradeOff:
     designs = [design_mipd_free_gamma4(plant, gamma3, t) for t in taus]
-    loops = [loop_polynomials(plant.q, d.gains) for d in designs]
-    margins = loop_margins_rows(np.array([n for n, _ in loops]), np.array([d for _, d in loops]), with_poles=False)
+    # The loops (35) and closed loops (19) of all candidates as rows (see loop_polynomials).
+    gains = MipdGains(*(np.array([getattr(d.gains, name) for d in designs]) for name in ("Kp", "Ki", "Kd", "Td")))
+    q = np.full(taus.size, float(plant.q))
+    numerator, denominator = _loop_rows(q, gains)
+    margins = loop_margins_rows(numerator, denominator, with_poles=False)
+    closed = _closed_rows(q, gains)
     rise, load_os, drive_os, drive_rise, load_settle, drive_settle = (np.full(taus.size, np.nan) for _ in range(6))
-    for k, design in enumerate(designs):
-        if not margins.stable[k]:
-            continue
-        closed = closed_loop_polynomial(plant.q, design.gains)
-        numerators = output_numerators(design.gains)
-        load, drive = step_metrics(numerators["load"], closed), step_metrics(numerators["drive"], closed)
+    stable = np.nonzero(margins.stable)[0]
+    nums, dens = [], []
+    for k in stable:
+        # Output numerators over (19): load K_i*, drive K_i* (s^2 + 1) (twomass.output_numerators).
+        nums += [gains.Ki[k:k + 1], gains.Ki[k] * np.array([1.0, 0.0, 1.0])]
+        dens += [closed[k], closed[k]]
+    # Every candidate's load and drive responses in one row-vectorized call.
+    metrics = step_metrics_rows(nums, dens)
+    for j, k in enumerate(stable):
+        load, drive = metrics[2 * j], metrics[2 * j + 1]
         rise[k], drive_rise[k] = load.rise_time_s / plant.omega_a, drive.rise_time_s / plant.omega_a
         load_settle[k], drive_settle[k] = load.settling_time_s / plant.omega_a, drive.settling_time_s / plant.omega_a
         load_os[k], drive_os[k] = load.overshoot_pct, drive.overshoot_pct
