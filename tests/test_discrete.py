@@ -204,12 +204,12 @@ def test_discretization_against_closed_forms(method, sample_time):
 
 
 def test_matrix_exponential_against_scipy():
-    """discrete._expm (numpy, Taylor after scaling and squaring) against scipy.linalg.expm, to
+    """linalg.expm (numpy, Pade after scaling and squaring) against scipy.linalg.expm, to
     1e-15 times the norm of the argument (the conditioning of e^A grows with it; the sampled
     loops have |A T| of order 1)."""
     from scipy.linalg import expm
 
-    from cdm_cli.core.discrete import _expm
+    from cdm_cli.core.linalg import expm as _expm
 
     rng = np.random.default_rng(7)
     for scale in (1e-6, 1e-2, 1.0, 30.0):

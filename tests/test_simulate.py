@@ -23,7 +23,8 @@ from cdm_cli.core.realresponse import (
     sampled_step_metrics,
 )
 from cdm_cli.core.response import step_metrics
-from cdm_cli.core.simulate import Scenario, expm, simulate
+from cdm_cli.core.linalg import expm
+from cdm_cli.core.simulate import Scenario, simulate
 from cdm_cli.core.twomass import TwoMassPlant, design_mipd
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import CdmError, InfeasibleDesign
 from .response import SETTLING_BAND
+from .linalg import expm
 from .twomass import TwoMassDesign
 
 Method = Literal["tustin", "zoh"]
@@ -71,29 +72,12 @@ class SampledDesign:
         return "u[k] = " + " + ".join(terms).replace("+ -", "- ")
 
 
-def _expm(a: np.ndarray) -> np.ndarray:
-    """e^a of a small matrix by scaling and squaring: a / 2^s with norm at most 1/2, a
-    Taylor polynomial of degree 20 there (truncation below 1e-25), squared s times.
-    numpy only: scipy.linalg costs half a second to import, more than the whole design."""
-    norm = float(np.max(np.sum(np.abs(a), axis=1))) if a.size else 0.0
-    squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
-    scaled = a / 2.0**squarings
-    result = np.eye(a.shape[0])
-    term = np.eye(a.shape[0])
-    for k in range(1, 21):
-        term = term @ scaled / k
-        result = result + term
-    for _ in range(squarings):
-        result = result @ result
-    return result
-
-
 def _zoh(a: np.ndarray, b: np.ndarray, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
     """Phi = e^{A T} and Gamma = int_0^T e^{A s} ds B from one exponential of [[A, B], [0, 0]] T."""
     n, m = a.shape[0], b.shape[1]
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = a, b
-    exponential = _expm(block * sample_time)
+    exponential = expm(block * sample_time)
     return exponential[:n, :n], exponential[:n, n:]
 
 

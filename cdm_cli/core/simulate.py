@@ -38,6 +38,7 @@ import numpy as np
 
 from ..errors import InfeasibleDesign
 from .drive import DrivePlant
+from .linalg import expm
 from .realloop import SpeedController
 
 _MAX_STEPS = 5_000_000
@@ -118,29 +119,6 @@ def _model(plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: boo
         Bz[i_int, 0] = 1.0
         By[i_int] = -1.0
     return A, Bz, By, (cv, dv_r, dv_y)
-
-
-def expm(M: np.ndarray) -> np.ndarray:
-    """e^M by scaling and squaring with the diagonal [8/8] Pade approximant, numpy only
-    (scipy.linalg costs a third of a second to import). With ||M/2^j||_1 <= 1/2 the
-    Pade error is below 1e-18 relative, far under rounding; the tests compare with scipy."""
-    norm = float(np.max(np.sum(np.abs(M), axis=0))) if M.size else 0.0
-    j = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
-    A = M / 2.0**j
-    q = 8
-    c = 1.0
-    N = np.eye(M.shape[0])
-    D = np.eye(M.shape[0])
-    power = np.eye(M.shape[0])
-    for k in range(1, q + 1):
-        c = c * (q - k + 1) / (k * (2 * q - k + 1))
-        power = power @ A
-        N = N + c * power
-        D = D + (-1) ** k * c * power
-    E = np.linalg.solve(D, N)
-    for _ in range(j):
-        E = E @ E
-    return E
 
 
 def _discretize(A, Bz, By, h: float, feedback: bool):
