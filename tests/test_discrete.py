@@ -217,3 +217,24 @@ def test_matrix_exponential_against_scipy():
         reference = expm(a)
         norm = np.max(np.sum(np.abs(a), axis=1))
         assert np.max(np.abs(_expm(a) - reference)) <= 1e-15 * max(norm, 4.0) * np.max(np.abs(reference))
+
+
+@pytest.mark.parametrize("sample_time", [1e-4, 1e-3])
+def test_zoh_difference_equation_reproduces_the_sampled_reference_path(sample_time):
+    """The printed controller, run as written (r = 1 from k = 0, w_m = 0), gives u[k] = y(kT),
+    where y(t) = K_i (t - T_d (1 - e^{-t/T_d})) is the step response of K_i / (s (T_d s + 1)):
+    a zero-order hold samples a step exactly. A numerator that lost its leading zero would
+    give y((k + 1) T) instead."""
+    design = design_mipd(DRIVE)
+    g = design.physical_gains
+    sampled = sample_design(design, sample_time, "zoh")
+    a, b_r = sampled.denominator, sampled.reference_numerator
+    assert len(b_r) == len(a) and b_r[0] == 0.0  # strictly proper: no r[k] term
+    steps = 40
+    u = np.zeros(steps)
+    for k in range(steps):
+        u[k] = sum(b_r[i] for i in range(len(b_r)) if k - i >= 0) - sum(
+            a[i] * u[k - i] for i in range(1, len(a)) if k - i >= 0)
+    t = np.arange(steps) * sample_time
+    exact = g.Ki * (t - g.Td * (1 - np.exp(-t / g.Td)))
+    np.testing.assert_allclose(u, exact, rtol=1e-9, atol=1e-12 * np.max(np.abs(exact)))

@@ -313,7 +313,9 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
                                         "stability; a shorter sample time, or a more robust continuous design"))
     return SampledDesign(
         sample_time_s=sample_time, method=method, denominator=tuple(float(a) for a in ad),
-        reference_numerator=tuple(float(b) for b in br), feedback_numerator=tuple(float(b) for b in by),
+        # padded to the denominator's length, so that b_r[i] multiplies r[k-i]: a strictly proper
+        # sampled part (ZOH of K_i/(s (Td s + 1))) starts at r[k-1]
+        reference_numerator=tuple(float(b) for b in pad(br)), feedback_numerator=tuple(float(b) for b in pad(by)),
         stable=stable, largest_pole_magnitude=largest, phase_margin_deg=pm, gain_margin=gm, ms=ms, mt=mt,
         load=responses["load"], drive=responses["drive"], warnings=tuple(warnings),
         checks=tuple(checks), degenerate=degenerate,
