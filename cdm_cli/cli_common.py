@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Annotated, Callable, Optional
 
 import typer
+from typer.core import TyperCommand, TyperGroup
 
 from .errors import CdmError
 
@@ -32,14 +33,153 @@ METRICS_HELP = (
     "analytic response; settling time in the 2 % band; overshoot in % of the final value."
 )
 
+# typer ships its own click: its exception classes are reached through the public BadParameter.
+UsageError = typer.BadParameter.__mro__[1]
+ClickException = typer.BadParameter.__mro__[2]
+
+
+def _option_names(ctx) -> list[str]:
+    return [name for param in ctx.command.params for name in getattr(param, "opts", []) if name.startswith("-")]
+
+
+def _did_you_mean(name: str, ctx) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, _option_names(ctx) if ctx is not None else [], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def _param_name(param) -> str:
+    opts = [o for o in getattr(param, "opts", []) if o.startswith("--")]
+    return opts[0] if opts else (param.human_readable_name or param.name or "").upper()
+
+
+def _coercion_message(exc, value_hint: str) -> str:
+    """The reason a value was refused, in our words (typer coerces through pydantic)."""
+    errors = exc.errors() if hasattr(exc, "errors") else []
+    if not errors:
+        return value_hint
+    error = errors[0]
+    kind, got, ctx = error.get("type", ""), error.get("input"), error.get("ctx") or {}
+    shown = f"{got!r}" if isinstance(got, str) else str(got)
+    if kind.startswith("int_"):
+        return f"expected a whole number, got {shown}"
+    if kind.startswith("float_"):
+        return f"expected a number, got {shown}"
+    if kind.startswith("bool_"):
+        return f"expected true or false, got {shown}"
+    bounds = {"greater_than_equal": ("at least", "ge"), "greater_than": ("above", "gt"),
+              "less_than_equal": ("at most", "le"), "less_than": ("below", "lt")}
+    if kind in bounds:
+        word, key = bounds[kind]
+        return f"{got} is out of range: it must be {word} {ctx.get(key)}"
+    text = str(error.get("msg", value_hint))
+    return text.replace("Value error, ", "").replace("Input should be", "expected")
+
+
+def usage_message(exc) -> str:
+    """One line for a command-line error: the option named, the reason in plain words."""
+    ctx = getattr(exc, "ctx", None)
+    option = getattr(exc, "option_name", None)
+    if option is not None and type(exc).__name__ == "NoSuchOption":
+        return f"no such option: {option}{_did_you_mean(option, ctx)}"
+    param = getattr(exc, "param", None)
+    message = exc.message
+    if type(exc).__name__ == "MissingParameter" and param is not None:
+        kind = "option" if getattr(param, "opts", [""])[0].startswith("-") else "argument"
+        return f"missing {kind} {_param_name(param)}"
+    if type(exc).__name__ == "BadParameter" or isinstance(exc, typer.BadParameter):
+        cause = exc.__cause__
+        if cause is not None and type(cause).__name__ == "ValidationError":
+            message = _coercion_message(cause, message)
+        message = message.replace("Input should be", "expected")
+        return f"{_param_name(param)}: {message}" if param is not None else message
+    if type(exc).__name__ == "NoSuchCommand" or message.startswith("No such command"):
+        return message[0].lower() + message[1:].rstrip(".")
+    return message[0].lower() + message[1:] if message[:1].isupper() and message[1:2].islower() else message
+
+
+def _show_usage_error(exc, file=None) -> None:
+    ctx = getattr(exc, "ctx", None)
+    where = f"{ctx.command_path} -h" if ctx is not None else "cdm -h"
+    sys.stderr.write(f"cdm: error: {_printable(usage_message(exc).rstrip('.'))}\nTry '{where}' for help.\n")
+
+
+def _restyle(exc):
+    """Usage errors speak as every other error: `cdm: error: ...`, exit 2."""
+    if isinstance(exc, UsageError):
+        exc.show = _show_usage_error.__get__(exc)
+        exc.exit_code = 2
+    return exc
+
+
+class CdmGroup(TyperGroup):
+    """The top-level group: usage errors raised anywhere below it get the one error style."""
+
+    def make_context(self, *args, **kwargs):
+        try:
+            return super().make_context(*args, **kwargs)
+        except ClickException as exc:
+            raise _restyle(exc)
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except ClickException as exc:
+            raise _restyle(exc)
+
+
+class CoefficientCommand(TyperCommand):
+    """A command whose arguments are coefficients, negative ones too (with ignore_unknown_options,
+    `-2` is a number, not an option).
+
+    A word such as `--fromat` is still named as a mistyped option, not reported as a bad number.
+    """
+
+    def parse_args(self, ctx, args):
+        rest = super().parse_args(ctx, args)
+        for value in ctx.params.get("coefficients") or []:
+            if value.startswith("-") and not _is_number(value):
+                raise UsageError(f"no such option: {value}{_did_you_mean(value, ctx)}", ctx)
+        return rest
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def examples(*lines: str) -> str:
+    """An Examples block for a command's help, one command a line (\\b keeps click from rewrapping it)."""
+    return "\n\nExamples:\n\n\b\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        sys.stdout.write(f"cdm {__version__}\n")
+        raise typer.Exit()
+
+
 app = typer.Typer(
     name="cdm",
-    help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
+    cls=CdmGroup,
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+@app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP)
+def _main(version: Annotated[bool, typer.Option(
+        "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
+    pass
 
 
 class Format(str, Enum):

@@ -17,6 +17,7 @@ from .cli_common import (
     MAX_ORDER,
     FormatOption,
     OutputOption,
+    CoefficientCommand,
     app,
     check_picture,
     emit,
@@ -61,6 +62,7 @@ def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma
 
 @app.command(
     short_help="Ratios, tau, stability tests and response of a polynomial.",
+    cls=CoefficientCommand,
     context_settings=COEFFICIENT_SETTINGS,
     help=(
         "Analyze a characteristic polynomial: gamma_i (eq. 4), tau (5), the stability limits gamma_i* "
@@ -131,6 +133,7 @@ def target(
 
 @app.command(
     short_help="Draw the coefficient diagram of a polynomial or a design.",
+    cls=CoefficientCommand,
     context_settings=COEFFICIENT_SETTINGS,
     help=(
         "Draw the coefficient diagram (Fig. 2 of paper 001): a_i on a log scale against i, the highest "
