@@ -235,16 +235,17 @@ def guarded(command: Callable) -> Callable:
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
-        # Overflow and 0/0 in extreme inputs end as NaN or inf, reported as null or "-",
-        # so numpy's RuntimeWarnings would only add noise to stderr.
-        warnings.simplefilter("ignore", RuntimeWarning)
         try:
             previous = signal.signal(signal.SIGTERM, _terminate)
         except ValueError:  # not the main thread: leave signals alone
             previous = None
         try:
             _check_paths(kwargs)
-            return command(*args, **kwargs)
+            # Overflow and 0/0 in extreme inputs end as NaN or inf, reported as null or "—", so
+            # numpy's RuntimeWarnings would only add noise to stderr; scoped, not a global filter.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, typer.BadParameter):
             raise  # Typer's own: exit codes 0/1 and 2 with a usage message
         except CdmError as exc:

@@ -504,9 +504,10 @@ def test_reader_raises_only_spec_errors(tmp_path_factory, header, cells, delimit
     path.write_text("\n".join([delimiter.join(header)] + [delimiter.join(row) for row in cells]) + "\n")
     try:
         read = read_frf(path)
-    except SpecError:
-        return
-    assert read.points >= 20 and np.all(np.diff(read.omega) > 0) and np.all(np.isfinite(read.response))
+    except SpecError as exc:
+        assert str(exc)  # refused, with a message
+    else:
+        assert read.points >= 20 and np.all(np.diff(read.omega) > 0) and np.all(np.isfinite(read.response))
 
 
 def test_fixed_values_from_the_command_line_reach_report_and_spec(tmp_path):

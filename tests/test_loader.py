@@ -109,10 +109,6 @@ TAGS = ["", "!!str ", "!!int ", "!!float ", "!!bool ", "!!null ", "!!binary ", "
 def test_no_tag_builds_anything_but_plain_data(tag, text, shape):
     """Whatever the tag and value, the loader gives str/int/float/bool/None/list/dict, or a SpecError."""
     document = "v: " + shape.format(tag + text.replace("\n", " ")) + "\n"
-    try:
-        data, _ = parse_yaml(document, "t.yaml")
-    except SpecError:
-        return
 
     def plain(value):
         if isinstance(value, dict):
@@ -121,7 +117,12 @@ def test_no_tag_builds_anything_but_plain_data(tag, text, shape):
             return all(plain(v) for v in value)
         return value is None or type(value) in (str, int, float, bool)
 
-    assert plain(data)
+    try:
+        data, _ = parse_yaml(document, "t.yaml")
+    except SpecError as exc:
+        assert str(exc)  # refused, with a message
+    else:
+        assert plain(data)
 
 
 # -- caps -----------------------------------------------------------------------------------

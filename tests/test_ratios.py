@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from cdm_cli.core.ratios import (
@@ -81,8 +81,7 @@ def test_hurwitz_known_cases(coefficients, expected):
 def test_hurwitz_agrees_with_roots_away_from_the_boundary(roots):
     """A polynomial built from chosen roots: Hurwitz iff every real part is negative."""
     roots = [r for r in roots if abs(r.real) > 1e-2]
-    if not roots:
-        return
+    assume(roots)
     full = roots + [r.conjugate() for r in roots if abs(r.imag) > 1e-9]
     coefficients = np.real(np.poly(full))
     assert is_hurwitz(coefficients) is all(r.real < 0 for r in roots)

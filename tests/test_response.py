@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from cdm_cli.core.ratios import coefficients_from_ratios
@@ -97,8 +97,7 @@ def test_family_metrics_equal_the_metrics_of_each_member(gammas, curvatures):
 
     den = coefficients_from_ratios(gammas, 1.0)
     base = StepResponse([den[-1]], den)
-    if not base.stable:
-        return
+    assume(base.stable)
     rows = family_step_metrics(base, curvatures)
     for k, c in enumerate(curvatures):
         single = step_metrics(np.polymul([c, 0.0, 1.0], [den[-1]]), den)

@@ -107,9 +107,10 @@ def test_loader_raises_only_spec_errors_on_any_structure(data):
     text = yaml.safe_dump(data)
     try:
         spec = validate(*parse_yaml(text, "fuzz.yaml"), DesignSpec, "fuzz.yaml")
-    except SpecError:
-        return
-    assert isinstance(spec, DesignSpec)
+    except SpecError as exc:
+        assert str(exc)  # refused, with a message
+    else:
+        assert isinstance(spec, DesignSpec)
 
 
 def test_every_example_spec_validates_against_its_schema_and_carries_the_modeline():

@@ -153,21 +153,22 @@ def _mp_step(order, gamma1, times):
 
     import mpmath
 
-    warnings.filterwarnings("ignore", "Descending", DeprecationWarning)  # newer mpmath prefers asc=True
-    mpmath.mp.dps = 40
-    gammas = [mpmath.mpf(gamma1)] + [mpmath.mpf(2)] * (order - 2)
-    a = [mpmath.mpf(1), mpmath.mpf(1)]
-    for k in range(1, order):
-        a.append(a[k] ** 2 / (gammas[k - 1] * a[k - 1]))
-    high_first = a[::-1]
-    poles = mpmath.polyroots(high_first, maxsteps=200, extraprec=200)
-    derivative = [c * (len(high_first) - 1 - i) for i, c in enumerate(high_first[:-1])]
-    values = []
-    for t in times:
-        y = mpmath.mpf(1)
-        for p in poles:
-            y += mpmath.re(1 / (p * mpmath.polyval(derivative, p)) * mpmath.exp(p * t))
-        values.append(float(y))
+    # Precision and warning filter scoped to this computation: nothing leaks into other tests.
+    with mpmath.workdps(40), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Descending", DeprecationWarning)  # newer mpmath prefers asc=True
+        gammas = [mpmath.mpf(gamma1)] + [mpmath.mpf(2)] * (order - 2)
+        a = [mpmath.mpf(1), mpmath.mpf(1)]
+        for k in range(1, order):
+            a.append(a[k] ** 2 / (gammas[k - 1] * a[k - 1]))
+        high_first = a[::-1]
+        poles = mpmath.polyroots(high_first, maxsteps=200, extraprec=200)
+        derivative = [c * (len(high_first) - 1 - i) for i, c in enumerate(high_first[:-1])]
+        values = []
+        for t in times:
+            y = mpmath.mpf(1)
+            for p in poles:
+                y += mpmath.re(1 / (p * mpmath.polyval(derivative, p)) * mpmath.exp(p * t))
+            values.append(float(y))
     return np.array(values)
 
 
