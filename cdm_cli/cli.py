@@ -23,9 +23,11 @@ from .cli_common import (
     app,
     check_picture,
     emit,
+    examples,
     guarded,
     parse_ratios,
     picture_option,
+    range_end,
     render_table,
     write_output,
 )
@@ -50,6 +52,10 @@ def positive_time(value: Optional[float]) -> Optional[float]:
         "(10), (12); for m-IPD tau from (32), gains (26) and (15)-(18) (or I-PD, IP, or m-IPD with "
         "gamma_4 free, as the spec's controller and free say); then check the step responses, margins, "
         "Ms, Mt, the target and the requirements. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        + examples("cdm design specs/benchmark-drive.yaml",
+                   "cdm design specs/benchmark-drive.yaml -f json -o design.json --plot design.png",
+                   "cdm design specs/benchmark-drive.yaml --sample-time 1e-3 --method zoh",
+                   "cat drive.yaml | cdm design -")
     )
 )
 @guarded
@@ -113,17 +119,19 @@ def design(
 @guarded
 def sweep_q(
     spec: Annotated[Optional[Path], typer.Argument(help="Optional YAML spec whose plant is swept by --param.")] = None,
-    q_min: Annotated[Optional[float], typer.Option("--q-min", help="Smallest q (without a spec; default 0.25).")] = None,
-    q_max: Annotated[Optional[float], typer.Option("--q-max", help="Largest q (without a spec; default 0.95).")] = None,
+    start: Annotated[Optional[float], typer.Option(
+        "--from", help="First value: of q without a SPEC (default 0.25; also --q-min), of --param with one (SI units).")] = None,
+    stop: Annotated[Optional[float], typer.Option(
+        "--to", help="Last value: of q without a SPEC (default 0.95; also --q-max), of --param with one (SI units).")] = None,
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=1_000_000, help="Number of points.")] = 200,
     gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_4, comma-separated; default: the spec's, else 2.5,2,2,2.")] = None,
     param: Annotated[Optional[str], typer.Option("--param", help="With a spec: the plant field to sweep (Jm, Jl, Ks or q).")] = None,
-    start: Annotated[Optional[float], typer.Option("--from", help="With --param: first value (SI units).")] = None,
-    stop: Annotated[Optional[float], typer.Option("--to", help="With --param: last value (SI units).")] = None,
     log: Annotated[bool, typer.Option("--log", help="Space the points geometrically instead of linearly.")] = False,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw tau, gains and robustness against the swept value (.png or .svg).")] = None,
+    q_min: Annotated[Optional[float], typer.Option("--q-min", hidden=True, help="Older spelling of --from without a SPEC.")] = None,
+    q_max: Annotated[Optional[float], typer.Option("--q-max", hidden=True, help="Older spelling of --to without a SPEC.")] = None,
     debug: DebugOption = False,
 ) -> None:
     import numpy as np
@@ -136,19 +144,20 @@ def sweep_q(
     ratios = parse_ratios(gamma, count=4)
     check_picture(plot)
     spacing = np.geomspace if log else np.linspace
-    if spec is None:
-        if param or start is not None or stop is not None:
-            raise typer.BadParameter("--param, --from and --to need a SPEC; without one, use --q-min and --q-max")
+    if spec is None:  # --from/--to is the range of q; --q-min/--q-max its older spelling
+        q_min, q_max = range_end("--from", start, "--q-min", q_min), range_end("--to", stop, "--q-max", q_max)
+        if param:
+            raise typer.BadParameter("--param needs a SPEC; without one, --from and --to give the range of q")
         low, high = 0.25 if q_min is None else q_min, 0.95 if q_max is None else q_max
         if not 0.0 < low <= high < 1.0:
-            raise typer.BadParameter(f"need 0 < --q-min <= --q-max < 1, got {low} and {high}")
+            raise typer.BadParameter(f"need 0 < --from <= --to < 1 for q, got {low} and {high}")
         plants, swept, label = TwoMassPlant.from_q(spacing(low, high, points)), None, "inertia ratio q = Jm/(Jm+Jl)"
         ratios = ratios or list(NOMINAL_GAMMA)
     else:
         from .spec import load_design_spec
 
         if q_min is not None or q_max is not None:
-            raise typer.BadParameter("with a SPEC, sweep a plant field with --param, --from and --to")
+            raise typer.BadParameter("--q-min and --q-max sweep q without a SPEC; with one, give --param, --from and --to")
         if param is None or start is None or stop is None:
             raise typer.BadParameter("with a SPEC, give --param, --from and --to")
         if not (0.0 < start < float("inf") and 0.0 < stop < float("inf")):
@@ -269,23 +278,37 @@ def tune(
         raise typer.Exit(1)
 
 
-def parse_range(text: str) -> tuple[float, float]:
-    """`-20%,+20%` -> (-0.2, 0.2): relative changes in percent, the first not above the second.
+def parse_change(name: str, text: str) -> float:
+    """`-20%` -> -0.2: one relative change, in percent.
 
-    Bare numbers are refused: `0.8,1.2` could mean factors or fractions, and reading it either
+    Bare numbers are refused: `0.8` could mean a factor or a fraction, and reading it either
     way silently gives another range than meant."""
-    form = "give relative changes in percent, e.g. --range=-20%,+20% (the = keeps the leading minus)"
-    parts = [p.strip() for p in text.split(",")]
-    if len(parts) != 2 or not all(parts):
-        raise typer.BadParameter(f"{text!r}: expected two relative changes; {form}")
-    if not all(p.endswith("%") for p in parts):
-        raise typer.BadParameter(f"{text!r}: bare numbers are ambiguous (factors? fractions?); {form}")
+    form = "give relative changes in percent, e.g. --from -20% --to +20%"
+    part = text.strip()
+    if not part.endswith("%"):
+        raise typer.BadParameter(f"{name} {text!r}: bare numbers are ambiguous (factors? fractions?); {form}")
     try:
-        low, high = (float(p[:-1]) / 100 for p in parts)
+        value = float(part[:-1]) / 100
     except ValueError:
-        raise typer.BadParameter(f"{text!r}: expected two relative changes; {form}") from None
-    if not (-1.0 < low <= high < float("inf")):
-        raise typer.BadParameter(f"{text!r}: the changes must satisfy -100% < low <= high")
+        raise typer.BadParameter(f"{name} {text!r}: expected a relative change; {form}") from None
+    if not -1.0 < value < float("inf"):
+        raise typer.BadParameter(f"{name} {text!r}: a change must lie above -100%")
+    return value
+
+
+def change_range(start: Optional[str], stop: Optional[str], legacy: Optional[str]) -> tuple[float, float]:
+    """--from -20% --to +20% (the default), or the older --range=-20%,+20%: relative changes as fractions."""
+    if legacy is not None:
+        if start is not None or stop is not None:
+            raise typer.BadParameter("give --from/--to or their older spelling --range, not both")
+        parts = legacy.split(",")
+        if len(parts) != 2 or not all(p.strip() for p in parts):
+            raise typer.BadParameter(f"--range {legacy!r}: expected two relative changes, e.g. --range=-20%,+20%")
+        start, stop = parts
+    low = parse_change("--from", "-20%" if start is None else start)
+    high = parse_change("--to", "+20%" if stop is None else stop)
+    if low > high:
+        raise typer.BadParameter(f"the changes must satisfy -100% < --from <= --to, got {100 * low:+.4g}% and {100 * high:+.4g}%")
     return low, high
 
 
@@ -304,7 +327,12 @@ def parse_range(text: str) -> tuple[float, float]:
 def vary(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
     param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec) or q (normalized spec).")],
-    change: Annotated[str, typer.Option("--range", help="Relative changes in percent, e.g. --range=-20%,+20%.")] = "-20%,+20%",
+    start: Annotated[Optional[str], typer.Option(
+        "--from", help="The first relative change, in percent (default -20%).")] = None,
+    stop: Annotated[Optional[str], typer.Option(
+        "--to", help="The last relative change, in percent (default +20%).")] = None,
+    change: Annotated[Optional[str], typer.Option(
+        "--range", hidden=True, help="Older spelling of --from/--to: --range=-20%,+20%.")] = None,
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
     format: FormatOption = Format.table,
     output: OutputOption = None,
@@ -319,11 +347,11 @@ def vary(
     from .spec import load_design_spec
 
     check_picture(plot)
-    low, high = parse_range(change)
+    low, high = change_range(start, stop, change)
     loaded = load_design_spec(spec)
     loaded.plant.check_parameter(param)
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
-        raise typer.BadParameter("--range would take q outside (0, 1)")
+        raise typer.BadParameter("--from/--to would take q outside (0, 1)")
     design, _ = loaded.design()
     variations = vary_plant(design, param, np.linspace(low, high, points))
     target = loaded.to_target()

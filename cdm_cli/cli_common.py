@@ -153,8 +153,8 @@ def _is_number(text: str) -> bool:
 
 
 def examples(*lines: str) -> str:
-    """An Examples block for a command's help, one command a line (\\b keeps click from rewrapping it)."""
-    return "\n\nExamples:\n\n\b\n" + "\n".join(f"  {line}" for line in lines)
+    """The Examples block closing a command's help, one command a line (\\b keeps click from rewrapping it)."""
+    return "Examples:\n\n\b\n" + "\n".join(f"  {line}" for line in lines)
 
 
 def _print_version(value: bool) -> None:
@@ -385,6 +385,31 @@ def parse_orders(text: str) -> list[int]:
     if len(set(orders)) != len(orders):
         raise typer.BadParameter(f"{text!r}: an order is given twice")
     return orders
+
+
+RANGE_HELP = (
+    "Ranges are written --from LOW --to HIGH in every command (the older spellings --q-min/--q-max, "
+    "--omega-min/--omega-max, --range=LOW%,HIGH% and --orders LOW-HIGH still work)."
+)
+
+
+def range_end(name: str, value, alias: str, alias_value):
+    """One end of a range, given as `name` or by its older spelling `alias`, not both."""
+    if value is not None and alias_value is not None:
+        raise typer.BadParameter(f"give {name} or its older spelling {alias}, not both")
+    return value if value is not None else alias_value
+
+
+def order_range(orders: Optional[str], start: Optional[int], stop: Optional[int], low: int, high: int) -> list[int]:
+    """The orders from --from/--to (default low..high), or the list or range of --orders."""
+    if orders is not None:
+        if start is not None or stop is not None:
+            raise typer.BadParameter("give --from/--to or a list in --orders, not both")
+        return parse_orders(orders)
+    first, last = low if start is None else start, high if stop is None else stop
+    if not 2 <= first <= last <= MAX_ORDER:
+        raise typer.BadParameter(f"--from {first} --to {last}: orders must satisfy 2 <= --from <= --to <= {MAX_ORDER}")
+    return list(range(first, last + 1))
 
 
 def parse_coefficients(values: list[str]) -> list[float]:

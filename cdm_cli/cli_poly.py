@@ -23,7 +23,7 @@ from .cli_common import (
     emit,
     guarded,
     parse_coefficients,
-    parse_orders,
+    order_range,
     parse_ratios,
     picture_option,
 )
@@ -181,7 +181,9 @@ def diagram(
 )
 @guarded
 def gamma1_search(
-    orders: Annotated[str, typer.Option("--orders", help="A range such as 4-10, or a list such as 4,6,8; orders 3 to 30, each about a second (order 30: several).")] = "4-10",
+    start: Annotated[Optional[int], typer.Option("--from", help="Lowest order (default 4); orders 3 to 30, each about a second (order 30: several).")] = None,
+    stop: Annotated[Optional[int], typer.Option("--to", help="Highest order (default 10).")] = None,
+    orders: Annotated[Optional[str], typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 4-10).")] = None,
     others: Annotated[float, typer.Option("--others", help="The value of gamma_2..gamma_n-1.")] = 2.0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
@@ -194,7 +196,7 @@ def gamma1_search(
     from .report import rows_table, step_summary
 
     check_picture(plot)
-    chosen = parse_orders(orders)
+    chosen = order_range(orders, start, stop, 4, 10)
     if min(chosen) < 3:
         raise typer.BadParameter("gamma_1 search needs orders of 3 or more")
     if not 0 < others < float("inf"):
@@ -222,7 +224,9 @@ def gamma1_search(
 )
 @guarded
 def responses(
-    orders: Annotated[str, typer.Option("--orders", help="A range such as 2-10, or a list such as 4,6,8; orders 2 to 30.")] = "2-10",
+    start: Annotated[Optional[int], typer.Option("--from", help="Lowest order (default 2); orders 2 to 30.")] = None,
+    stop: Annotated[Optional[int], typer.Option("--to", help="Highest order (default 10).")] = None,
+    orders: Annotated[Optional[str], typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 2-10).")] = None,
     preset: PresetOption = Preset.nominal,
     gamma1: Gamma1Option = None,
     format: FormatOption = Format.table,
@@ -235,7 +239,7 @@ def responses(
     from .report import rows_table, step_summary
 
     check_picture(plot)
-    targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in parse_orders(orders)]
+    targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in order_range(orders, start, stop, 2, 10)]
     rows = [{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)} for t in targets]
     emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
     if plot is not None:
@@ -258,8 +262,8 @@ def sensitivity(
     gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = "2,2,2,2",
     tau: Annotated[float, typer.Option("--tau", help="The time constant tau (frequencies scale as 1/tau).")] = 1.0,
     points: Annotated[int, typer.Option("--points", min=2, max=100_000, help="Frequencies in the table.")] = 61,
-    omega_min: Annotated[float, typer.Option("--omega-min", help="Lowest frequency, rad/s.")] = 0.01,
-    omega_max: Annotated[float, typer.Option("--omega-max", help="Highest frequency, rad/s.")] = 100.0,
+    omega_min: Annotated[float, typer.Option("--from", "--omega-min", help="Lowest frequency, rad/s (also --omega-min).")] = 0.01,
+    omega_max: Annotated[float, typer.Option("--to", "--omega-max", help="Highest frequency, rad/s (also --omega-max).")] = 100.0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
@@ -273,7 +277,7 @@ def sensitivity(
     check_picture(plot)
     ratios = parse_ratios(gamma)
     if not (0 < omega_min < omega_max < float("inf")) or not 0 < tau < float("inf"):
-        raise typer.BadParameter("need 0 < --omega-min < --omega-max and a positive --tau")
+        raise typer.BadParameter("need 0 < --from < --to (rad/s) and a positive --tau")
     result = ratio_sensitivities(ratios, tau)
     omega = np.geomspace(omega_min, omega_max, points)
     magnitudes = result.magnitude(omega)

@@ -126,13 +126,15 @@ def test_plot_is_written(tmp_path, suffix, signature):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--q-min", "0.9", "--q-max", "0.5"], "--q-min <= --q-max"),
-        (["--q-min", "0", "--q-max", "0.5"], "0 < --q-min"),
+        (["--q-min", "0.9", "--q-max", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
+        (["--from", "0.9", "--to", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
+        (["--q-min", "0", "--q-max", "0.5"], "0 < --from"),
+        (["--from", "0.3", "--q-min", "0.3"], "give --from or its older spelling --q-min, not both"),
         (["--q-max", "1.0"], "< 1"),
         (["--gamma", "2.5,2,2"], "four positive"),
         (["--gamma", "2.5,x,2,2"], "comma-separated"),
         (["--gamma", "2.5,-2,2,2"], "positive and finite"),
-        (["--param", "Jl"], "need a SPEC"),
+        (["--param", "Jl"], "--param needs a SPEC"),
         (["--points", "0"], "points"),
         (["--plot", "out.pdf"], ".png or .svg"),
         ([str(SPECS / "benchmark-drive.yaml"), "--param", "Kss", "--from", "1", "--to", "2"], "Jm, Jl, Ks"),

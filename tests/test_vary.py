@@ -97,12 +97,17 @@ def test_failed_requirement_of_a_variation_exits_1(root, tmp_path):
 def test_bare_numbers_in_range_are_refused_with_the_right_form(text, root):
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q", f"--range={text}"])
     assert result.exit_code == 2
-    assert "--range=-20%,+20%" in result.output and "bare numbers" in result.output
+    side = "--from" if not text.split(",")[0].endswith("%") else "--to"
+    assert result.stderr == (f"cdm: error: {side} {text.split(',')[side == '--to']!r}: bare numbers are ambiguous "
+                             "(factors? fractions?); give relative changes in percent, e.g. --from -20% --to +20%\n"
+                             "Try 'cdm vary -h' for help.\n")
 
 
 @pytest.mark.parametrize("args, message", [
     (["--param", "Jm"], "given by q"),
-    (["--param", "q", "--range=+20%,-20%"], "-100% < low <= high"),
+    (["--param", "q", "--range=+20%,-20%"], "-100% < --from <= --to, got +20% and -20%"),
+    (["--param", "q", "--from", "+20%", "--to", "-20%"], "-100% < --from <= --to, got +20% and -20%"),
+    (["--param", "q", "--from", "-20%", "--range=-10%,+10%"], "give --from/--to or their older spelling --range"),
     (["--param", "q", "--range=abc"], "two relative changes"),
     (["--param", "q", "--range=-10%,+400%"], "outside (0, 1)"),
 ])
