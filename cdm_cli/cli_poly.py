@@ -136,22 +136,28 @@ def target(
     cls=CoefficientCommand,
     context_settings=COEFFICIENT_SETTINGS,
     help=(
-        "Draw the coefficient diagram (Fig. 2 of paper 001): a_i on a log scale against i, the highest "
-        "power on the left; gamma_i, gamma_i* and the tau line on the right-hand scale. With --spec, "
-        "the m-IPD loop of a design spec is drawn with its Ac*Ap and Bc*Bp contributions."
+        "The coefficient diagram (Fig. 2 of paper 001): a_i, gamma_i, gamma_i* and tau as data, and with "
+        "--plot the picture: a_i on a log scale against i, the highest power on the left; gamma_i, "
+        "gamma_i* and the tau line on the right-hand scale. With --spec, the m-IPD loop of a design "
+        "spec, with its Ac*Ap and Bc*Bp contributions."
     ),
 )
 @guarded
 def diagram(
     coefficients: Annotated[Optional[list[str]], typer.Argument(help="Coefficients, highest power first; at most 31 (degree 30).")] = None,
-    output: Annotated[Path, typer.Option("--output", "-o", help="The picture (.png or .svg).")] = Path("cd.png"),
     spec: Annotated[Optional[Path], typer.Option("--spec", help="A design spec: draw its designed loop.")] = None,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Draw the coefficient diagram here (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     from .core.ratios import characteristic_ratios, stability_limits, time_constant
-    from .plots import check_picture_path, diagram_figure
+    from .report import diagram_tables, diagram_to_dict
 
-    check_picture_path(output)
+    if output is not None and output.suffix.lower() in (".png", ".svg"):
+        raise typer.BadParameter(f"-o is the data output (table, JSON, CSV or Markdown); draw the picture "
+                                 f"with --plot {output}")
+    check_picture(plot)
     if (spec is None) == (not coefficients):
         raise typer.BadParameter("give either coefficients or --spec")
     overlays, title = None, "coefficient diagram"
@@ -167,7 +173,12 @@ def diagram(
     else:
         values = parse_coefficients(coefficients)
     gammas = characteristic_ratios(values)
-    diagram_figure(values, gammas, stability_limits(gammas), time_constant(values), output, overlays, title)
+    limits, tau = stability_limits(gammas), time_constant(values)
+    emit(diagram_to_dict(values, gammas, limits, tau, overlays), format, output, diagram_tables)
+    if plot is not None:
+        from .plots import diagram_figure
+
+        diagram_figure(values, gammas, limits, tau, plot, overlays, title)
 
 
 @app.command(

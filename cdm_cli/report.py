@@ -363,6 +363,29 @@ def step_to_dict(m: StepMetrics | None) -> dict[str, Any]:
     return _metrics(m) | ({"peak": _number(m.peak), "final_value": _number(m.final_value)} if m else {})
 
 
+def diagram_to_dict(coefficients, gamma, gamma_star, tau, overlays=None) -> dict[str, Any]:
+    """What the coefficient diagram shows; `ac_ap`, `bc_bp` are the loop's parts (null for a bare polynomial)."""
+    parts = {name: list(map(float, values)) for name, values, _ in overlays or []}
+    return {
+        "coefficients": [float(c) for c in coefficients],
+        "gamma": [float(g) for g in gamma],
+        "gamma_star": [float(g) for g in gamma_star],
+        "tau": float(tau),
+        "ac_ap": parts.get("Ac Ap"),
+        "bc_bp": parts.get("Bc Bp"),
+    }
+
+
+def diagram_tables(d: dict[str, Any]) -> list:
+    rows = [("coefficients (a_n .. a_0)", _list(d["coefficients"])),
+            ("gamma_1 .. gamma_n-1 (eq. 4)", _list(d["gamma"])),
+            ("gamma* (stability limits)", _list(d["gamma_star"])),
+            ("tau = a1/a0 (eq. 5)", _fmt(d["tau"]))]
+    if d["ac_ap"] is not None:
+        rows += [("Ac Ap", _list(d["ac_ap"])), ("Bc Bp", _list(d["bc_bp"]))]
+    return [_key_value_table("coefficient diagram", rows)]
+
+
 def analysis_to_dict(a) -> dict[str, Any]:
     return {
         "coefficients": list(a.coefficients),

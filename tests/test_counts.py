@@ -22,7 +22,7 @@ HUGE = [
     (["target", "--gamma", ",".join(["2"] * 30), "--tau", "1"], "30 ratios: at most 29 (order 30)"),
     (["sweep-q", "--gamma", ",".join(["2"] * 100_000)], "100000 ratios: at most 29"),
     (["analyze", *["1"] * 32], "32 coefficients: at most 31 (degree 30)"),
-    (["diagram", *["1"] * 500, "-o", "{tmp}/cd.png"], "500 coefficients: at most 31 (degree 30)"),
+    (["diagram", *["1"] * 500, "--plot", "{tmp}/cd.png"], "500 coefficients: at most 31 (degree 30)"),
 ]
 
 

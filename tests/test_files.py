@@ -86,7 +86,7 @@ def test_picture_onto_the_spec_is_refused(tmp_path):
     spec.write_bytes(SPEC.read_bytes())
     original = spec.read_bytes()
     _refused_onto(["design", str(spec), "--plot", str(spec)], spec, original, str(spec))
-    _refused_onto(["diagram", "--spec", str(spec), "-o", str(spec)], spec, original, str(spec))
+    _refused_onto(["diagram", "--spec", str(spec), "--plot", str(spec)], spec, original, str(spec))
 
 
 def test_output_onto_a_spec_read_from_standard_input_is_refused(spec):

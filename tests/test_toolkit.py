@@ -243,8 +243,8 @@ def test_fig_1_lower_indices_dominate():
 
 # -- pictures --------------------------------------------------------------------
 @pytest.mark.parametrize("args", [
-    ["diagram", "0.25", "1", "2", "2", "1", "0.2", "-o"],
-    ["diagram", "--spec", "specs/paper-q08.yaml", "-o"],
+    ["diagram", "0.25", "1", "2", "2", "1", "0.2", "--plot"],
+    ["diagram", "--spec", "specs/paper-q08.yaml", "--plot"],
     ["gamma1-search", "--orders", "4-6", "--plot"],
     ["responses", "--orders", "2-4", "--plot"],
     ["sensitivity", "--plot"],
@@ -254,7 +254,7 @@ def test_fig_1_lower_indices_dominate():
 def test_pictures_are_written(args, tmp_path, root, monkeypatch):
     monkeypatch.chdir(root)
     picture = tmp_path / "picture.png"
-    result = runner.invoke(app, [*args, str(picture), *(["-o", str(tmp_path / "data.txt")] if args[0] != "diagram" else [])])
+    result = runner.invoke(app, [*args, str(picture), "-o", str(tmp_path / "data.txt")])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG") and picture.stat().st_size > 10_000
 
