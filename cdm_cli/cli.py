@@ -52,11 +52,12 @@ def positive_time(value: Optional[float]) -> Optional[float]:
         "(10), (12); for m-IPD tau from (32), gains (26) and (15)-(18) (or I-PD, IP, or m-IPD with "
         "gamma_4 free, as the spec's controller and free say); then check the step responses, margins, "
         "Ms, Mt, the target and the requirements. " + METRICS_HELP + " " + EXIT_CODES_HELP
-        + examples("cdm design specs/benchmark-drive.yaml",
-                   "cdm design specs/benchmark-drive.yaml -f json -o design.json --plot design.png",
-                   "cdm design specs/benchmark-drive.yaml --sample-time 1e-3 --method zoh",
-                   "cat drive.yaml | cdm design -")
-    )
+    ),
+    epilog=examples("cdm design specs/benchmark-drive.yaml",
+                    "cdm design specs/benchmark-drive.yaml -f json -o design.json --plot design.png",
+                    "cdm design specs/benchmark-drive.yaml --sample-time 1e-3 --method zoh",
+                    "cdm design specs/paper-q08.yaml -f markdown >> \"$GITHUB_STEP_SUMMARY\"",
+                    "cat drive.yaml | cdm design -"),
 )
 @guarded
 def design(
@@ -115,6 +116,9 @@ def design(
         "and adds physical gains and times in s. "
         "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
+    epilog=examples("cdm sweep-q --from 0.25 --to 0.95 --points 200 -f csv -o sweep.csv --plot sweep.png",
+                    "cdm sweep-q --from 0.1 --to 0.95 --gamma 2.5,2,2.2,3",
+                    "cdm sweep-q specs/benchmark-drive.yaml --param Jl --from 0.001 --to 0.02 --points 50 --log"),
 )
 @guarded
 def sweep_q(
@@ -216,7 +220,10 @@ class Objective(str, Enum):
         "and the spec's target and requirements; when no tau meets the spec, the best design without "
         "it is reported and the command exits 1. Prints the design report and the nominal design "
         "beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
-    )
+    ),
+    epilog=examples("cdm tune specs/q08-free-gamma4.yaml",
+                    "cdm tune specs/q08-free-gamma4.yaml --objective ms --overshoot-max 5 -f json",
+                    "cdm tune specs/q08-free-gamma4.yaml --free gamma3,gamma4 --plot trade-off.png"),
 )
 @guarded
 def tune(
@@ -321,7 +328,9 @@ def change_range(start: Optional[str], stop: Optional[str], legacy: Optional[str
         "whether the spec's requirements hold (null margins for an unstable variation). A physical "
         "parameter moves q, w_a and w_r together. Exits 1 when any variation is unstable, degenerate "
         "or fails a requirement. " + METRICS_HELP + " " + EXIT_CODES_HELP
-    )
+    ),
+    epilog=examples("cdm vary specs/paper-q08.yaml --param q --from -10% --to +10% --points 5 --plot vary.png",
+                    "cdm vary specs/benchmark-drive.yaml --param Ks --from -20% --to +20% -f json"),
 )
 @guarded
 def vary(
@@ -384,7 +393,8 @@ class SchemaKind(str, Enum):
 @app.command(
     short_help="Print the JSON Schema of the design or loop spec.",help=(
     "Print the JSON Schema (draft-07) of a spec, for editors that complete and check YAML: --kind design "
-    "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."))
+    "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."),
+    epilog=examples("cdm schema -o cdm-spec.schema.json", "cdm schema --kind loop -o cdm-loop.schema.json"))
 @guarded
 def schema(
     kind: Annotated[SchemaKind, typer.Option("--kind", help="design or loop.")] = SchemaKind.design,
@@ -422,7 +432,8 @@ requirements:          # each failed limit makes `cdm design` exit 1
 """
 
 
-@app.command(help="Write a commented starter spec that `cdm design` accepts.")
+@app.command(help="Write a commented starter spec that `cdm design` accepts.",
+             epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm init drive.yaml --force"))
 @guarded
 def init(
     file: Annotated[Path, typer.Argument(help="Where to write the spec.")],

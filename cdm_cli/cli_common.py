@@ -51,7 +51,7 @@ def _did_you_mean(name: str, ctx) -> str:
 
 def _param_name(param) -> str:
     opts = [o for o in getattr(param, "opts", []) if o.startswith("--")]
-    return opts[0] if opts else (param.human_readable_name or param.name or "").upper()
+    return opts[0] if opts else (param.name or "").upper()
 
 
 def _coercion_message(exc, value_hint: str) -> str:
@@ -107,7 +107,7 @@ def _show_usage_error(exc, file=None) -> None:
 
 def _restyle(exc):
     """Usage errors speak as every other error: `cdm: error: ...`, exit 2."""
-    if isinstance(exc, UsageError):
+    if isinstance(exc, UsageError) and type(exc).__name__ != "NoArgsIsHelpError":  # that one shows the help
         exc.show = _show_usage_error.__get__(exc)
         exc.exit_code = 2
     return exc
@@ -176,7 +176,9 @@ app = typer.Typer(
 )
 
 
-@app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP)
+@app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
+              epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm design -h",
+                              "cdm --install-completion   # complete commands and options in bash, zsh, fish"))
 def _main(version: Annotated[bool, typer.Option(
         "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
     pass

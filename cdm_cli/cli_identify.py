@@ -11,7 +11,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from .cli_common import DebugOption, Format, FormatOption, app, check_picture, emit, guarded, picture_option, write_output
+from .cli_common import (DebugOption, Format, FormatOption, app, check_picture, emit, examples, guarded,
+                         picture_option, write_output)
 from .errors import SpecError
 
 IDENTIFY_EXIT_CODES = (
@@ -64,6 +65,9 @@ def _check_spec_path(output: Optional[Path], frf: Path) -> None:
         "phase). Reports plant.{Jm, Jl, Ks, cs, omega_a, omega_r, q}, the lag and delay, the rms error "
         "and each parameter's 1-sigma relative error from the Jacobian. " + IDENTIFY_EXIT_CODES
     ),
+    epilog=examples("cdm identify specs/drive-frf.csv --with-lag --with-delay -o drive.yaml --plot drive-fit.png",
+                    "cdm identify specs/drive-frf.csv --with-lag --with-delay --fix Jm=4.016e-3 -f json",
+                    "cdm identify - --with-lag --with-delay < sweep.csv"),
 )
 @guarded
 def identify(

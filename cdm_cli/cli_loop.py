@@ -18,6 +18,7 @@ from .cli_common import (
     app,
     check_picture,
     emit,
+    examples,
     guarded,
     picture_option,
 )
@@ -37,7 +38,9 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
         "units. Reports the structure (determined, under- or over-determined), every exact solution with "
         "its stability and the prefilter Ba = P(0)/Bp(0). Never least-squares: no exact solution exits 3 "
         "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
-    )
+    ),
+    epilog=examples("cdm solve specs/pid-paper001.yaml", "cdm solve specs/sixth-order-solve.yaml -f json",
+                    "cdm solve specs/target-polynomial-solve.yaml -f csv"),
 )
 @guarded
 def solve(spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None,
@@ -75,7 +78,9 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
         "of L = Bc Bp/(Ac Ap); the step metrics of the reference response Ba Bp/P with Ba = P(0)/Bp(0). "
         "Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, Ms or Mt over 100). "
         + METRICS_HELP + " " + EXIT_CODES_HELP
-    )
+    ),
+    epilog=examples("cdm loop specs/pid-paper001-loop.yaml",
+                    "cdm loop specs/pid-paper001-loop.yaml -f json --plot loop.png"),
 )
 @guarded
 def loop(

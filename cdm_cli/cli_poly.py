@@ -21,6 +21,7 @@ from .cli_common import (
     app,
     check_picture,
     emit,
+    examples,
     guarded,
     parse_coefficients,
     order_range,
@@ -71,6 +72,7 @@ def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma
         "Hurwitz stability, the roots and their damping, and for G = a0/P the step metrics and "
         "whether |G(jw)| is monotone (Theorem 5, Corollary 6, Appendix A). " + METRICS_HELP
     ),
+    epilog=examples("cdm analyze 0.25 1 2 2 1 0.2", "cdm analyze 1 -2 3 1 -f json   # negative coefficients too"),
 )
 @guarded
 def analyze(
@@ -93,6 +95,8 @@ def analyze(
         "Theorem 4 (the tau = 1 polynomial of the actual order is simulated, never eq. 8's 1.0962). "
         + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
+    epilog=examples("cdm target --order 8 --preset theorem5 --gamma1 2.2 --tau 2.83",
+                    "cdm target --gamma 2.5,2,2,2 --rise-time 0.05 -f json --plot target.png"),
 )
 @guarded
 def target(
@@ -141,6 +145,8 @@ def target(
         "gamma_i* and the tau line on the right-hand scale. With --spec, the m-IPD loop of a design "
         "spec, with its Ac*Ap and Bc*Bp contributions."
     ),
+    epilog=examples("cdm diagram 0.25 1 2 2 1 0.2 --plot cd.png",
+                    "cdm diagram --spec specs/paper-q08.yaml --plot loop-cd.svg -f json"),
 )
 @guarded
 def diagram(
@@ -189,6 +195,7 @@ def diagram(
         "does not overshoot (Fig. 2 of paper 000). Criterion: the exact step response of G = a0/P "
         "never exceeds its final value by more than 1e-6 (relative); bisection to 1e-6 in gamma_1."
     ),
+    epilog=examples("cdm gamma1-search --from 4 --to 10 --plot fig2.png", "cdm gamma1-search --orders 4,6,8 -f csv"),
 )
 @guarded
 def gamma1_search(
@@ -232,6 +239,7 @@ def gamma1_search(
         "Step metrics of the all-pole G = a0/P for several orders under one assignment, tau = 1 "
         "(Fig. 3 of paper 000 for the nominal [2.5, 2, 2, ...]). " + METRICS_HELP
     ),
+    epilog=examples("cdm responses --from 2 --to 10 --plot fig3.png", "cdm responses --orders 4,8 --preset kessler -f json"),
 )
 @guarded
 def responses(
@@ -267,6 +275,8 @@ def responses(
         "paper 000, in closed form: S_gamma_i = sum_(k>i) (k-i) a_k s^k / P(s). Reports the peak of "
         "each |S_gamma_i(jw)| and a frequency table; the default is Fig. 1 (5th order, all gamma 2)."
     ),
+    epilog=examples("cdm sensitivity --gamma 2,2,2,2 --plot fig1.png",
+                    "cdm sensitivity --gamma 2.5,2,2 --from 0.1 --to 10 --points 21 -f csv"),
 )
 @guarded
 def sensitivity(

@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from .cli_common import DebugOption, app, guarded, render_table, write_output
+from .cli_common import DebugOption, app, examples, guarded, render_table, write_output
 from .errors import CdmError
 
 
@@ -71,11 +71,11 @@ def _summary_table(paper: str, entries) -> list:
         "decided by a tolerance that follows the printed digits (the rule field names it); where the "
         "paper is a misprint or imprecise, agrees is false and the note says why. A table of the "
         "entries goes to stdout, progress to stderr. "
-        "Example: cdm reproduce paper000 -o paper000-figures. "
         "Exit codes: 0 every entry as expected; 1 an entry the paper prints correctly disagrees "
         "(a regression), or a known misprint no longer shows; 2 the folder cannot be written; "
         "4 an internal consistency check failed."
     ),
+    epilog=examples("cdm reproduce paper000 -o paper000-figures", "cdm reproduce paper001 -o paper001-figures"),
 )
 @guarded
 def reproduce(
