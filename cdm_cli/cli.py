@@ -29,6 +29,7 @@ from .cli_common import (
     picture_option,
     range_end,
     render_table,
+    render_tables,
     write_output,
 )
 from .errors import CdmError
@@ -197,7 +198,7 @@ def sweep_q(
     elif format is Format.csv:
         text = sweep_to_csv(columns)
     else:
-        text = render_table(sweep_table(meta, columns), to_file=output is not None)
+        text = render_tables(sweep_table(meta, columns), format, output)
     write_output(text, output)
     if plot is not None:
         from .plots import sweep_figure

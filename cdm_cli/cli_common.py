@@ -188,9 +188,11 @@ class Format(str, Enum):
     table = "table"
     json = "json"
     csv = "csv"
+    markdown = "markdown"
 
 
-FormatOption = Annotated[Format, typer.Option("--format", "-f", help="table for people; json or csv for scripts.")]
+FormatOption = Annotated[Format, typer.Option(
+    "--format", "-f", help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
 OutputOption = Annotated[
     Optional[Path], typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
 ]
@@ -296,12 +298,30 @@ def write_output(text: str, output: Optional[Path]) -> None:
     write_file(output, text.encode("utf-8"))
 
 
+def table_width() -> int:
+    """COLUMNS when set (also for a pipe or a file), else the terminal's width, else 80."""
+    import shutil
+
+    columns = os.environ.get("COLUMNS", "").strip()
+    if columns.isdigit() and int(columns) > 0:
+        return max(int(columns), 20)
+    try:
+        if sys.stdout.isatty():
+            return shutil.get_terminal_size().columns
+    except (AttributeError, ValueError, OSError):
+        pass
+    return 80
+
+
 def render_table(renderables: list, to_file: bool) -> str:
     from rich.console import Console
 
+    from .report import fit_to_width
+
+    width = table_width()
+    renderables = fit_to_width(renderables, width)
     if not to_file:
-        # A pipe gets a fixed width rather than rich's default of 80 columns.
-        console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
+        console = Console(highlight=False, width=width)
         try:
             for item in renderables:
                 console.print(item)
@@ -313,7 +333,7 @@ def render_table(renderables: list, to_file: bool) -> str:
                 raise typer.Exit(141) from None
             raise
         return ""
-    console = Console(record=True, width=110, color_system=None, file=open(os.devnull, "w"), highlight=False)
+    console = Console(record=True, width=width, color_system=None, file=io.StringIO(), highlight=False)
     for item in renderables:
         console.print(item)
     return console.export_text()
@@ -328,8 +348,17 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
     elif format is Format.csv:
         text = to_csv_rows(rows if rows is not None else [data])
     else:
-        text = render_table(tables(data), to_file=output is not None)
+        text = render_tables(tables(data), format, output)
     write_output(text, output)
+
+
+def render_tables(renderables: list, format: Format, output: Optional[Path]) -> str:
+    """Tables for people, or Markdown: the text to write (empty when printed to the terminal already)."""
+    if format is Format.markdown:
+        from .report import to_markdown
+
+        return to_markdown(renderables)
+    return render_table(renderables, to_file=output is not None)
 
 
 def picture_option(help_text: str):

@@ -1,4 +1,8 @@
-"""Results -> plain data (JSON, CSV) and rich tables. Knows nothing of the numerics."""
+"""Results -> plain data (JSON, CSV, Markdown) and rich tables. Knows nothing of the numerics.
+
+One rule for NaN and +-inf (undefined or unbounded) in every encoder: null in JSON, an empty
+cell in CSV, and "—" in tables and Markdown.
+"""
 
 from __future__ import annotations
 
@@ -126,44 +130,58 @@ def to_json(data: Any) -> str:
 
 
 def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
+    """Nested mappings -> dotted keys; a list stays one value (one CSV cell, JSON-encoded)."""
     flat: dict[str, Any] = {}
     if isinstance(data, dict):
         for key, value in data.items():
             flat.update(_flatten(value, f"{prefix}.{key}" if prefix else str(key)))
-    elif isinstance(data, list) and data and isinstance(data[0], (dict, list)):
-        for i, value in enumerate(data):
-            flat.update(_flatten(value, f"{prefix}.{i}"))
-    elif isinstance(data, list):
-        flat[prefix] = " ".join("" if v is None else repr(v) for v in data)
     else:
         flat[prefix] = data
     return flat
 
 
+def csv_cell(value: Any) -> Any:
+    """A CSV cell: true/false, lists as JSON (null inside), NaN, inf and None as an empty cell."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and not math.isfinite(value):
+        return ""
+    if isinstance(value, (list, tuple, dict)):
+        return json.dumps(_finite(value), allow_nan=False)
+    return value
+
+
 def to_csv_rows(rows: list[dict[str, Any]]) -> str:
-    """CSV with one header line; nested keys are joined with dots (`gains.physical.Kp`)."""
+    """CSV with one header line; nested keys are joined with dots (`gains.physical.Kp`), lists JSON-encoded."""
     flat = [_flatten(r) for r in rows]
     header: list[str] = []
+    seen: set[str] = set()
     for row in flat:
-        header.extend(k for k in row if k not in header)
+        for key in row:
+            if key not in seen:
+                seen.add(key)
+                header.append(key)
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=header, lineterminator="\n")
     writer.writeheader()
     for row in flat:
-        writer.writerow({k: "" if v is None else v for k, v in row.items()})
+        writer.writerow({k: csv_cell(v) for k, v in row.items()})
     return buffer.getvalue()
+
+
+NOT_A_NUMBER = "—"  # NaN, +-inf and None in tables and Markdown
 
 
 def _fmt(value: Any, unit: str = "") -> str:
     if value is None:
-        return "-"
+        return NOT_A_NUMBER
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
-        if math.isnan(value):
-            return "-"
-        if math.isinf(value):
-            return "inf"
+        if not math.isfinite(value):
+            return NOT_A_NUMBER
         return f"{value:.6g}{(' ' + unit) if unit else ''}"
     return f"{value}{(' ' + unit) if unit else ''}"
 
@@ -201,21 +219,23 @@ def design_tables(data: dict[str, Any]) -> list:
     gains.add_column("normalized (26)", justify="right")
     if not normalized:
         gains.add_column("physical (15)-(18)", justify="right")
+        gains.add_column("unit")
     units = {"Kp": "N m s/rad", "Ki": "N m/rad", "Kd": "N m s^2/rad", "Td": "s"}
     for key, unit in units.items():
         cells = [_fmt(data["gains"]["normalized"][key])]
         if not normalized:
-            cells.append(_fmt(data["gains"]["physical"][key], unit))
+            cells += [_fmt(data["gains"]["physical"][key]), unit]
         gains.add_row(key, *cells)
 
-    response = Table(title="step response (reference -> speed)" + (", normalized time" if normalized else ""),
-                     title_justify="left")
+    response = Table(title="step response (reference -> speed; rise 10-90 %, settling 2 %)"
+                     + (", normalized time" if normalized else ""), title_justify="left")
     response.add_column("output")
-    for column in ("rise 10-90 %", "settling 2 %", "overshoot"):
+    unit = f" {seconds}" if seconds else ""  # units in the short headers, bare numbers in the cells
+    for column in (f"rise{unit}", f"settling{unit}", "overshoot %"):
         response.add_column(column, justify="right")
     for output in ("load", "drive"):
         m = data["response"][output]
-        response.add_row(output, _fmt(m["rise_time_s"], seconds), _fmt(m["settling_time_s"], seconds), _fmt(m["overshoot_pct"], "%"))
+        response.add_row(output, _fmt(m["rise_time_s"]), _fmt(m["settling_time_s"]), _fmt(m["overshoot_pct"]))
 
     rob = data["robustness"]
     robustness = Table(title="robustness of the loop (35)" + (", normalized" if normalized else ""),
@@ -308,13 +328,13 @@ def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any]) -> str:
 
 
 def sweep_to_csv(columns: dict[str, Any]) -> str:
-    """One header line, one row per point; NaN is an empty cell, an unbounded gain margin `inf`."""
+    """One header line, one row per point; NaN and inf (an unbounded gain margin) are empty cells."""
     names = list(columns)
     lists = [columns[n].tolist() for n in names]
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(names)
-    writer.writerows(["" if v != v else v for v in values] for values in zip(*lists))
+    writer.writerows([csv_cell(v) for v in values] for values in zip(*lists))
     return buffer.getvalue()
 
 
@@ -482,6 +502,14 @@ def target_tables(d: dict[str, Any]) -> list:
     ])]
 
 
+# Short headers that carry the unit, for the JSON keys of row tables.
+SHORT_HEADERS = {
+    "rise_time_s": "rise s", "settling_time_s": "settling s", "overshoot_pct": "overshoot %",
+    "omega_rad_s": "w rad/s", "frequency_rad_s": "w rad/s", "limit_at_infinity": "at w -> inf",
+    "phase_margin_deg": "PM deg", "prefilter_Ba": "Ba",
+}
+
+
 def rows_table(title: str, rows: list[dict[str, Any]], digits: int = 6) -> list:
     from rich.table import Table
 
@@ -494,7 +522,7 @@ def rows_table(title: str, rows: list[dict[str, Any]], digits: int = 6) -> list:
 
     table = Table(title=title, title_justify="left")
     for key in rows[0]:
-        table.add_column(key, justify="right")
+        table.add_column(SHORT_HEADERS.get(key, key), justify="right")
     for row in rows:
         table.add_row(*(cell(v) for v in row.values()))
     return [table]
@@ -728,3 +756,111 @@ def loop_tables(d: dict[str, Any]) -> list:
          f"{_fmt(step['rise_time_s'], 's')}, {_fmt(step['settling_time_s'], 's')}, {_fmt(step['overshoot_pct'], '%')}"),
     ])
     return analysis_tables(d)[:3] + [extra]
+
+
+# -- tables that fit, and Markdown ------------------------------------------------
+def _plain(cell: Any) -> str:
+    return cell.plain if hasattr(cell, "plain") else str(cell)
+
+
+def _widths(table) -> tuple[int, int]:
+    """The width a table needs with every word whole (cells wrapped at spaces), and with no cell wrapped."""
+    from rich.console import Console
+    from rich.measure import Measurement
+
+    probe = Console(width=100_000, file=io.StringIO(), color_system=None)
+    measured = Measurement.get(probe, probe.options, table)
+    return measured.minimum, measured.maximum
+
+
+def _natural_width(table) -> int:
+    return _widths(table)[1]
+
+
+def _least_width(table) -> int:
+    return _widths(table)[0]
+
+
+def _copy(table, columns: list[int] | None = None, transpose: bool = False):
+    """The table with only the given columns, or turned so that each record is a column."""
+    from rich.table import Table
+
+    kept = table.columns if columns is None else [table.columns[i] for i in columns]
+    new = Table(title=table.title, title_justify=table.title_justify, box=table.box,
+                show_header=table.show_header, pad_edge=table.pad_edge)
+    if transpose:
+        first, rest = kept[0], kept[1:]
+        new.add_column(_plain(first.header))
+        for cell in first.cells:
+            new.add_column(_plain(cell), justify="right")
+        for column in rest:
+            new.add_row(_plain(column.header), *column.cells)
+        return new
+    for column in kept:
+        new.add_column(column.header, justify=column.justify)
+    for row in zip(*(column.cells for column in kept)):
+        new.add_row(*row)
+    return new
+
+
+def _wrap_words(table):
+    """Cells may wrap at spaces (and fold a word longer than the column), never end in an ellipsis."""
+    for column in table.columns:
+        column.overflow = "fold"
+    return table
+
+
+def fit_to_width(renderables: list, width: int) -> list:
+    """Tables that fit `width` characters with every number whole.
+
+    A table too wide wraps its cells at spaces while every word (every number) still fits whole;
+    beyond that it is turned (records as columns) when it has at most 4 records, and a longer one
+    loses columns from the right, with a note naming them.
+    """
+    from rich.table import Table
+    from rich.text import Text
+
+    fitted: list = []
+    for item in renderables:
+        if not isinstance(item, Table) or _natural_width(item) <= width:
+            fitted.append(item)
+            continue
+        if _least_width(item) <= width or not item.show_header or len(item.columns) < 2:
+            fitted.append(_wrap_words(item))
+            continue
+        if item.row_count <= 4:
+            fitted.append(_wrap_words(_copy(item, transpose=True)))
+            continue
+        count = len(item.columns) - 1
+        while count > 1 and _least_width(_copy(item, list(range(count)))) > width:
+            count -= 1
+        fitted.append(_wrap_words(_copy(item, list(range(count)))))
+        dropped = [_plain(c.header) for c in item.columns[count:]]
+        fitted.append(Text(f"not shown at {width} columns: {', '.join(dropped)} (a wider COLUMNS, or "
+                           "--format csv, json or markdown, shows them)"))
+    return fitted
+
+
+def _markdown_cell(text: str) -> str:
+    for char in ("\\", "|", "*", "`", "<"):
+        text = text.replace(char, "\\" + char)
+    return text.replace("\n", "<br>")
+
+
+def to_markdown(renderables: list) -> str:
+    """The tables as GitHub Markdown (for CI job summaries): a bold title, then a pipe table; text as paragraphs."""
+    from rich.table import Table
+
+    blocks = []
+    for item in renderables:
+        if not isinstance(item, Table):
+            blocks.append(_markdown_cell(_plain(item)))
+            continue
+        lines = [f"**{_markdown_cell(_plain(item.title))}**", ""] if item.title else []
+        headers = [_markdown_cell(_plain(c.header)) or " " for c in item.columns]
+        lines.append("| " + " | ".join(headers) + " |")
+        lines.append("|" + "|".join("---:" if c.justify == "right" else "---" for c in item.columns) + "|")
+        for row in zip(*(c.cells for c in item.columns)):
+            lines.append("| " + " | ".join(_markdown_cell(_plain(cell)) for cell in row) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks) + "\n"

@@ -200,7 +200,8 @@ def test_normalized_spec_labels_times_normalized_in_tables_and_plots(tmp_path):
     result = runner.invoke(app, ["design", str(SPECS / "paper-q025.yaml"), "--plot", str(picture), "-o", str(table)])
     assert result.exit_code == 0, result.output
     text = table.read_text()
-    assert "step response (reference -> speed), normalized time" in text and "tau used (normalized time)" in text
+    assert "step response (reference -> speed; rise 10-90 %, settling 2 %), normalized time" in " ".join(text.split())
+    assert "tau used (normalized time)" in text
     assert "physical (15)-(18)" not in text and " s " not in text and "rad/s" not in text
     drawing = picture.read_text()
     assert "time (normalized, w_a = 1)" in drawing and "frequency (normalized, w_a = 1)" in drawing

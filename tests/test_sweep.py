@@ -110,8 +110,9 @@ def test_csv_columns_and_unbounded_gain_margin():
     result = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.3", "--points", "5", "-f", "csv"])
     rows = list(csv.DictReader(io.StringIO(result.stdout)))
     assert set(REQUIRED_COLUMNS) <= set(rows[0])
-    assert rows[0]["feasible"] == "False" and rows[0]["Kp"] == ""
-    assert rows[2]["q"] == "0.25" and rows[2]["gain_margin"] == "inf"  # no genuine phase crossing
+    assert rows[0]["feasible"] == "false" and rows[0]["Kp"] == "" and rows[2]["feasible"] == "true"
+    # No genuine phase crossing: unbounded, an empty cell as null in JSON.
+    assert rows[2]["q"] == "0.25" and rows[2]["gain_margin"] == "" and rows[2]["stable"] == "true"
 
 
 @pytest.mark.parametrize("suffix, signature", [(".png", b"\x89PNG"), (".svg", b"<?xml")])
