@@ -511,8 +511,40 @@ def _message(error: dict, model: type[BaseModel]) -> str:
         return f"unknown key '{loc[-1]}'{hint}"
     if error["type"] == "missing":
         return "required field is missing"
+    kind, ctx, value = error["type"], error.get("ctx") or {}, error.get("input")
+    # The reason in our words, never pydantic's ("Input should be ..."), with what was given.
+    got = _given(value)
+    bounds = {"greater_than": ("above", "gt"), "greater_than_equal": ("at least", "ge"),
+              "less_than": ("below", "lt"), "less_than_equal": ("at most", "le")}
+    if kind in bounds:
+        word, key = bounds[kind]
+        return f"must be {word} {_given(ctx.get(key))}, got {got}"
+    if kind in ("literal_error", "enum"):
+        return f"expected one of {ctx.get('expected', '')}, got {got}"
+    named = {"list_type": "a list", "tuple_type": "a list", "dict_type": "a mapping (key: value)",
+             "model_type": "a mapping (key: value)", "model_attributes_type": "a mapping (key: value)",
+             "string_type": "text", "bool_type": "true or false", "bool_parsing": "true or false",
+             "int_type": "a whole number", "int_parsing": "a whole number", "int_from_float": "a whole number",
+             "float_type": "a number", "float_parsing": "a number"}
+    if kind in named:
+        return f"expected {named[kind]}, got {got}"
     text = error["msg"]
-    return text[len("Value error, "):] if text.startswith("Value error, ") else text
+    text = text[len("Value error, "):] if text.startswith("Value error, ") else text
+    return text.replace("Input should be", "expected")
+
+
+def _given(value: Any) -> str:
+    """What the spec gave, briefly: a mapping or a list by its kind, a scalar as written."""
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    text = f"{value:.12g}" if isinstance(value, float) else repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def validate(data: dict, marks: Marks, model: type[BaseModel], source: str) -> BaseModel:

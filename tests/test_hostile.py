@@ -52,7 +52,8 @@ LOADER_REFUSES = {
 # file -> (design's message, loop's message): YAML 1.2 reads these as strings or inf, which the models refuse.
 MODELS_REFUSE = {
     "sexagesimal.yaml": (":3:6: plant.q: expected a number, got '1:30'", ":3:6: plant.q: unknown key 'q'"),
-    "yaml11-on.yaml": (":2:8: plant: Input should be a valid dictionary", ":2:8: plant: Input should be a valid dictionary"),
+    "yaml11-on.yaml": (":2:8: plant: expected a mapping (key: value), got 'on'",
+                       ":2:8: plant: expected a mapping (key: value), got 'on'"),
     "float-overflow.yaml": (":2:6: plant.q: expected a finite number, got inf", ":2:6: plant.q: unknown key 'q'"),
 }
 

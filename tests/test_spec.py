@@ -26,8 +26,8 @@ BAD_SPECS = {
     "wrong-type-string.yaml": (2, "plant.Jm: expected a number, got 'heavy'"),
     "wrong-type-quoted-number.yaml": (2, "plant.Jm: expected a number"),
     "wrong-type-bool.yaml": (2, "plant.Jm: expected a number, got True"),
-    "wrong-type-plant-list.yaml": (1, "plant: "),
-    "wrong-type-gamma-scalar.yaml": (3, "gamma: Input should be a valid list"),
+    "wrong-type-plant-list.yaml": (1, "plant: expected a mapping (key: value), got a list"),
+    "wrong-type-gamma-scalar.yaml": (3, "gamma: expected a list, got 2.5"),
     "missing-plant.yaml": (1, "plant: required field is missing"),
     "missing-ks.yaml": (2, "plant: missing Ks"),
     "missing-rise-time.yaml": (4, "target.rise_time: required field is missing"),
@@ -36,23 +36,23 @@ BAD_SPECS = {
     "unknown-key-requirement.yaml": (4, "did you mean 'phase_margin_min_deg'?"),
     "duplicate-key.yaml": (5, "plant.Jm: duplicate key 'Jm' (first given on line 2)"),
     "duplicate-top-key.yaml": (3, "duplicate key 'plant'"),
-    "zero-jm.yaml": (2, "plant.Jm: Input should be greater than 0"),
-    "negative-jl.yaml": (3, "plant.Jl: Input should be greater than 0"),
+    "zero-jm.yaml": (2, "plant.Jm: must be above 0, got 0"),
+    "negative-jl.yaml": (3, "plant.Jl: must be above 0, got -0.0024"),
     "nan-ks.yaml": (4, "plant.Ks: expected a finite number, got nan"),
     "infinite-jm.yaml": (2, "plant.Jm: expected a finite number, got inf"),
-    "q-above-one.yaml": (2, "plant.q: Input should be less than 1"),
-    "q-zero.yaml": (2, "plant.q: Input should be greater than 0"),
+    "q-above-one.yaml": (2, "plant.q: must be below 1, got 1.2"),
+    "q-zero.yaml": (2, "plant.q: must be above 0, got 0"),
     "both-plant-forms.yaml": (2, "not both"),
     "gamma-too-short.yaml": (3, "takes 4 ratios gamma_1, gamma_2, gamma_3, gamma_4, got 3"),
     "gamma-too-long.yaml": (3, "takes 4 ratios gamma_1, gamma_2, gamma_3, gamma_4, got 5"),
-    "gamma-zero-entry.yaml": (3, "gamma[1]: Input should be greater than 0"),
-    "gamma-negative-entry.yaml": (3, "gamma[2]: Input should be greater than 0"),
-    "rise-time-negative.yaml": (4, "target.rise_time: Input should be greater than 0"),
-    "target-output-unknown.yaml": (5, "target.output: Input should be 'load' or 'drive'"),
-    "requirement-negative.yaml": (4, "requirements.overshoot_max_pct"),
+    "gamma-zero-entry.yaml": (3, "gamma[1]: must be above 0, got 0"),
+    "gamma-negative-entry.yaml": (3, "gamma[2]: must be above 0, got -2"),
+    "rise-time-negative.yaml": (4, "target.rise_time: must be above 0, got -0.1"),
+    "target-output-unknown.yaml": (5, "target.output: expected one of 'load' or 'drive', got 'torque'"),
+    "requirement-negative.yaml": (4, "requirements.overshoot_max_pct: must be at least 0, got -1"),
     "ip-gamma-wrong-length.yaml": (4, "gamma: the ip controller takes 2 ratios gamma_1, gamma_2, got 3"),
     "free-ratio-on-ipd.yaml": (4, "free: free ratios apply to the m-ipd controller only"),
-    "controller-unknown.yaml": (3, "controller: Input should be 'm-ipd', 'i-pd' or 'ip'"),
+    "controller-unknown.yaml": (3, "controller: expected one of 'm-ipd', 'i-pd' or 'ip', got 'pid'"),
 }
 
 
@@ -108,7 +108,7 @@ def test_loader_raises_only_spec_errors_on_any_structure(data):
     try:
         spec = validate(*parse_yaml(text, "fuzz.yaml"), DesignSpec, "fuzz.yaml")
     except SpecError as exc:
-        assert str(exc)  # refused, with a message
+        assert str(exc) and "Input should" not in str(exc)  # refused, in our words
     else:
         assert isinstance(spec, DesignSpec)
 
@@ -164,5 +164,5 @@ def test_loop_loader_raises_only_spec_errors_on_any_structure(data):
 
     try:
         validate(*parse_yaml(yaml.safe_dump(data), "fuzz.yaml"), LoopSpec, "fuzz.yaml")
-    except SpecError:
-        pass
+    except SpecError as exc:
+        assert str(exc) and "Input should" not in str(exc)  # refused, in our words
