@@ -58,7 +58,7 @@ def positive_time(value: Optional[float]) -> Optional[float]:
                     "cdm design specs/benchmark-drive.yaml -f json -o design.json --plot design.png",
                     "cdm design specs/benchmark-drive.yaml --sample-time 1e-3 --method zoh",
                     "cdm design specs/paper-q08.yaml -f markdown >> \"$GITHUB_STEP_SUMMARY\"",
-                    "cat drive.yaml | cdm design -"),
+                    "cdm design - < drive.yaml"),
 )
 @guarded
 def design(
