@@ -22,9 +22,22 @@ def _tune(tmp_path, q, *args):
     return runner.invoke(app, ["tune", str(spec), *args, "-f", "json"])
 
 
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory):
+    """`cdm tune` runs, each computed once per module: tuning is the slowest thing the suite does."""
+    runs = {}
+
+    def run(q, *args):
+        if (q, args) not in runs:
+            runs[q, args] = _tune(tmp_path_factory.mktemp("tune"), q, *args)
+        return runs[q, args]
+
+    return run
+
+
 @pytest.mark.parametrize("q", [0.5, 0.8])
-def test_tuned_design_meets_constraints_and_beats_nominal(q, tmp_path):
-    result = _tune(tmp_path, q, "--overshoot-max", "2")
+def test_tuned_design_meets_constraints_and_beats_nominal(q, tuned):
+    result = tuned(q, "--overshoot-max", "2")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     tuned, nominal = data["comparison"]["tuned"], data["comparison"]["nominal"]
@@ -78,11 +91,11 @@ def test_tune_plot(tmp_path):
     assert picture.read_bytes().startswith(b"\x89PNG")
 
 
-def test_gamma3_free_searches_a_larger_set_and_keeps_the_constraints(tmp_path):
+def test_gamma3_free_searches_a_larger_set_and_keeps_the_constraints(tuned):
     """With gamma_3 free as well, the best design is at least as robust as with gamma_4 alone
     (up to the grids), meets the constraints, and its loop still carries gamma_1, gamma_2 and tau."""
-    four = json.loads(_tune(tmp_path, 0.8, "--overshoot-max", "2").stdout)
-    result = _tune(tmp_path, 0.8, "--overshoot-max", "2", "--free", "gamma3,gamma4")
+    four = json.loads(tuned(0.8, "--overshoot-max", "2").stdout)
+    result = tuned(0.8, "--overshoot-max", "2", "--free", "gamma3,gamma4")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["free"] == ["gamma3", "gamma4"]
