@@ -62,6 +62,17 @@ def test_completion_is_offered():
     assert "--install-completion" in result.stdout and "--show-completion" in result.stdout
 
 
+@pytest.mark.parametrize("words, expected", [
+    ("cdm sw", ["sweep-q"]),
+    ("cdm sweep-q --fr", ["--from"]),
+    ("cdm design -f ", ["table", "json", "csv", "markdown"]),
+])
+def test_completion_completes_commands_options_and_choices(words, expected):
+    env = {"_CDM_COMPLETE": "complete_bash", "COMP_WORDS": words, "COMP_CWORD": str(len(words.split(" ")) - 1)}
+    result = runner.invoke(app, [], env=env, prog_name="cdm")
+    assert result.exit_code == 0 and result.stdout.split() == expected
+
+
 @pytest.mark.parametrize("args, message", [
     (["sweep-q", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
     (["analyze", "1", "2", "2", "1", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
