@@ -11,7 +11,8 @@ from typing import Annotated
 
 import typer
 
-from .cli_common import DebugOption, app, examples, guarded, render_table, write_output
+from .cli_common import (DebugOption, Format, app, examples, guarded, render_tables,
+                         write_output)
 from .errors import CdmError
 
 
@@ -61,6 +62,18 @@ def _summary_table(paper: str, entries) -> list:
     return [table]
 
 
+def _print_summary(format: Format, paper: str, entries, data: dict) -> None:
+    """The summary on stdout: the table, numbers.json itself, one CSV row per entry, or Markdown."""
+    from .report import to_csv_rows, to_json
+
+    if format is Format.json:
+        write_output(to_json(data), None)
+    elif format is Format.csv:
+        write_output(to_csv_rows(data["entries"]), None)
+    else:
+        write_output(render_tables(_summary_table(paper, entries), format, None), None)
+
+
 @app.command(
     short_help="Regenerate the papers' figures and numbers (figNN.png, numbers.json).",
     help=(
@@ -75,13 +88,17 @@ def _summary_table(paper: str, entries) -> list:
         "(a regression), or a known misprint no longer shows; 2 the folder cannot be written; "
         "4 an internal consistency check failed."
     ),
-    epilog=examples("cdm reproduce paper000 -o paper000-figures", "cdm reproduce paper001 -o paper001-figures"),
+    epilog=examples("cdm reproduce paper000 -o paper000-figures",
+                    "cdm reproduce paper001 -o paper001-figures -f markdown >> \"$GITHUB_STEP_SUMMARY\""),
 )
 @guarded
 def reproduce(
     paper: Annotated[Paper, typer.Argument(help="paper000 (Ma, Qiao, Cao) or paper001 (Kim, Keel, Manabe).")],
     folder: Annotated[Path, typer.Option(
         "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist).")],
+    format: Annotated[Format, typer.Option(
+        "--format", "-f", help="The summary on stdout: table, json (numbers.json), csv (one row per entry) "
+        "or markdown.")] = Format.table,
     debug: DebugOption = False,
 ) -> None:
     from .plots_reproduce import draw
@@ -99,7 +116,7 @@ def reproduce(
     data = summary(paper.value, plan.figures, plan.skipped, entries)
     write_output(json.dumps(data, indent=2, allow_nan=False) + "\n", folder / "numbers.json")
     counts = data["counts"]
-    render_table(_summary_table(paper.value, entries), to_file=False)
+    _print_summary(format, paper.value, entries, data)
     sys.stderr.write(
         f"{paper.value}: wrote {len(plan.figures)} figures and numbers.json to {folder}; {counts['entries']} "
         f"entries, {counts['agree']} agree, {counts['known_discrepancies']} known discrepancies in the paper, "

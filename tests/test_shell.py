@@ -282,3 +282,14 @@ def test_property_tests_assume_instead_of_returning():
             offenders += [f"{path.name}:{n.lineno}" for n in ast.walk(node)
                           if isinstance(n, ast.Return) and id(n) not in inner]
     assert offenders == []
+
+
+def test_reproduce_summary_in_every_format(tmp_path):
+    result = _run("reproduce", "paper001", "-o", str(tmp_path), "-f", "csv")
+    assert result.exit_code == 0, result.output
+    numbers = json.loads((tmp_path / "numbers.json").read_text())
+    rows = list(csv.DictReader(io.StringIO(result.stdout)))
+    assert len(rows) == numbers["counts"]["entries"] and {r["agrees"] for r in rows} <= {"true", "false"}
+    assert [r["quantity"] for r in rows] == [e["quantity"] for e in numbers["entries"]]
+    as_json = _run("reproduce", "paper001", "-o", str(tmp_path), "-f", "json")
+    assert json.loads(as_json.stdout) == numbers
