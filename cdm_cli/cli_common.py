@@ -101,7 +101,7 @@ def usage_message(exc) -> str:
 
 def _show_usage_error(exc, file=None) -> None:
     ctx = getattr(exc, "ctx", None)
-    where = f"{ctx.command_path} -h" if ctx is not None else "cdm -h"
+    where = f"{ctx.command_path} -h" if ctx is not None else getattr(exc, "cdm_help", "cdm -h")
     sys.stderr.write(f"cdm: error: {_printable(usage_message(exc).rstrip('.'))}\nTry '{where}' for help.\n")
 
 
@@ -123,9 +123,13 @@ class CdmGroup(TyperGroup):
             raise _restyle(exc)
 
     def invoke(self, ctx):
+        # The command's name, for the help hint of errors raised before its context exists.
+        words = [*getattr(ctx, "_protected_args", []), *ctx.args]
         try:
             return super().invoke(ctx)
         except ClickException as exc:
+            if words and words[0] in self.commands:
+                exc.cdm_help = f"{ctx.command_path} {words[0]} -h"
             raise _restyle(exc)
 
 

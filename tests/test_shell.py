@@ -84,6 +84,7 @@ def test_completion_completes_commands_options_and_choices(words, expected):
     (["vary", str(SPECS / "paper-q08.yaml")], "missing option --param"),
     (["design"], "missing argument SPEC"),
     (["nosuch"], "no such command 'nosuch'"),
+    (["target", "--tau"], "option '--tau' requires an argument"),
 ])
 def test_usage_errors_have_one_style_and_exit_2(args, message):
     result = _run(*args)
