@@ -39,15 +39,12 @@ def identify_to_dict(fit: DriveFit, source: str, omega_min: float, omega_max: fl
     return data
 
 
-def _value(value: float, unit: str) -> str:
-    return f"{value:.6g}" + (f" {unit}" if unit else "")
-
-
 def identify_tables(data: dict[str, Any]) -> list:
     from rich.table import Table
 
     table = Table(title=f"identified drive: {data['source']}", title_justify="left")
-    for column, justify in (("parameter", "left"), ("value", "right"), ("1-sigma", "right"), ("", "left")):
+    for column, justify in (("parameter", "left"), ("value", "right"), ("unit", "left"), ("1-sigma", "right"),
+                            ("", "left")):
         table.add_column(column, justify=justify)
     rows = [(k, data["plant"][k]) for k in PLANT_KEYS]
     rows += [(k, v) for part in ("actuator", "sensor") for k, v in data.get(part, {}).items()]
@@ -57,7 +54,7 @@ def identify_tables(data: dict[str, Any]) -> list:
             sigma, note = "fixed", "held (--fix), not fitted"
         else:
             sigma, note = f"{100 * data['uncertainty'][key]:.2g} %", notes.get(key, "")
-        table.add_row(key, _value(value, UNITS[key]), sigma, note)
+        table.add_row(key, f"{value:.6g}", UNITS[key], sigma, note)
     fit = data["fit"]
     quality = Table(title="fit", show_header=False, title_justify="left")
     quality.add_column("quantity")

@@ -294,3 +294,18 @@ def test_reproduce_summary_in_every_format(tmp_path):
     assert [r["quantity"] for r in rows] == [e["quantity"] for e in numbers["entries"]]
     as_json = _run("reproduce", "paper001", "-o", str(tmp_path), "-f", "json")
     assert json.loads(as_json.stdout) == numbers
+
+
+@pytest.mark.parametrize("args, spec", [
+    (["design", "{}"], "paper-q04.yaml"),
+    (["solve", "{}"], "pid-paper001.yaml"),
+    (["loop", "{}"], "pid-paper001-loop.yaml"),
+    (["vary", "{}", "--param", "q", "-n", "2"], "paper-q04.yaml"),
+    (["diagram", "--spec", "{}"], "paper-q04.yaml"),
+])
+def test_dash_reads_the_spec_from_stdin(args, spec):
+    path = SPECS / spec
+    from_file = _run(*[a.format(path) for a in args], "-f", "json")
+    piped = runner.invoke(app, [a.format("-") for a in args] + ["-f", "json"], input=path.read_text())
+    assert from_file.exit_code == piped.exit_code == 0, piped.output
+    assert json.loads(piped.stdout) == json.loads(from_file.stdout)
