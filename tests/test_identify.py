@@ -9,6 +9,8 @@ reports is the exact large-sample covariance, so the normalized errors (estimate
 should scatter like a standard normal.
 """
 
+import csv
+import io
 import json
 import math
 import re
@@ -336,8 +338,9 @@ def test_json_report_carries_the_fit(tmp_path):
     assert data["fit"]["points"] == 1000 and data["fit"]["describes_data"] is True
     assert set(data["uncertainty"]) == {"Jm", "Jl", "Ks", "cs", "torque_lag_s", "omega_a", "omega_r", "q"}
     csv_result = runner.invoke(app, ["identify", str(path), "--with-lag", "-f", "csv"])
-    header, row = csv_result.stdout.strip().split("\n")
-    assert float(row.split(",")[header.split(",").index("plant.Ks")]) == pytest.approx(fit.plant.Ks, rel=1e-12)
+    (row,) = csv.DictReader(io.StringIO(csv_result.stdout))
+    assert float(row["plant.Ks"]) == pytest.approx(fit.plant.Ks, rel=1e-12)
+    assert json.loads(row["model.fitted"]) == data["model"]["fitted"]  # a list is one cell, JSON-encoded
     table = runner.invoke(app, ["identify", str(path), "--with-lag"])
     assert table.exit_code == 0 and "torque_lag_s" in table.stdout and "rms error" in table.stdout
 
