@@ -36,6 +36,7 @@ METRICS_HELP = (
 # typer ships its own click: its exception classes are reached through the public BadParameter.
 UsageError = typer.BadParameter.__mro__[1]
 ClickException = typer.BadParameter.__mro__[2]
+assert (UsageError.__name__, ClickException.__name__) == ("UsageError", "ClickException")
 
 
 def _option_names(ctx) -> list[str]:
@@ -88,7 +89,7 @@ def usage_message(exc) -> str:
     if type(exc).__name__ == "MissingParameter" and param is not None:
         kind = "option" if getattr(param, "opts", [""])[0].startswith("-") else "argument"
         return f"missing {kind} {_param_name(param)}"
-    if type(exc).__name__ == "BadParameter" or isinstance(exc, typer.BadParameter):
+    if isinstance(exc, typer.BadParameter):
         cause = exc.__cause__
         if cause is not None and type(cause).__name__ == "ValidationError":
             message = _coercion_message(cause, message)
