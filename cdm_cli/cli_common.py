@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Annotated, Callable, Iterable, Optional
 
 import typer
+from typer.core import TyperCommand, TyperGroup
 
 from .errors import CdmError
 
@@ -32,23 +33,171 @@ METRICS_HELP = (
     "analytic response; settling time in the 2 % band; overshoot in % of the final value."
 )
 
+# typer ships its own click: its exception classes are reached through the public BadParameter.
+UsageError = typer.BadParameter.__mro__[1]
+ClickException = typer.BadParameter.__mro__[2]
+assert (UsageError.__name__, ClickException.__name__) == ("UsageError", "ClickException")
+
+
+def _option_names(ctx) -> list[str]:
+    return [name for param in ctx.command.params for name in getattr(param, "opts", []) if name.startswith("-")]
+
+
+def _did_you_mean(name: str, ctx) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, _option_names(ctx) if ctx is not None else [], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def _param_name(param) -> str:
+    opts = [o for o in getattr(param, "opts", []) if o.startswith("--")]
+    return opts[0] if opts else (param.name or "").upper()
+
+
+def _coercion_message(exc, value_hint: str) -> str:
+    """The reason a value was refused, in our words (typer coerces through pydantic)."""
+    errors = exc.errors() if hasattr(exc, "errors") else []
+    if not errors:
+        return value_hint
+    error = errors[0]
+    kind, got, ctx = error.get("type", ""), error.get("input"), error.get("ctx") or {}
+    shown = f"{got!r}" if isinstance(got, str) else str(got)
+    if kind.startswith("int_"):
+        return f"expected a whole number, got {shown}"
+    if kind.startswith("float_"):
+        return f"expected a number, got {shown}"
+    if kind.startswith("bool_"):
+        return f"expected true or false, got {shown}"
+    bounds = {"greater_than_equal": ("at least", "ge"), "greater_than": ("above", "gt"),
+              "less_than_equal": ("at most", "le"), "less_than": ("below", "lt")}
+    if kind in bounds:
+        word, key = bounds[kind]
+        return f"{got} is out of range: it must be {word} {ctx.get(key)}"
+    text = str(error.get("msg", value_hint))
+    return text.replace("Value error, ", "").replace("Input should be", "expected")
+
+
+def usage_message(exc) -> str:
+    """One line for a command-line error: the option named, the reason in plain words."""
+    ctx = getattr(exc, "ctx", None)
+    option = getattr(exc, "option_name", None)
+    if option is not None and type(exc).__name__ == "NoSuchOption":
+        return f"no such option: {option}{_did_you_mean(option, ctx)}"
+    param = getattr(exc, "param", None)
+    message = exc.message
+    if type(exc).__name__ == "MissingParameter" and param is not None:
+        kind = "option" if getattr(param, "opts", [""])[0].startswith("-") else "argument"
+        return f"missing {kind} {_param_name(param)}"
+    if isinstance(exc, typer.BadParameter):
+        cause = exc.__cause__
+        if cause is not None and type(cause).__name__ == "ValidationError":
+            message = _coercion_message(cause, message)
+        message = message.replace("Input should be", "expected")
+        return f"{_param_name(param)}: {message}" if param is not None else message
+    if type(exc).__name__ == "NoSuchCommand" or message.startswith("No such command"):
+        return message[0].lower() + message[1:].rstrip(".")
+    return message[0].lower() + message[1:] if message[:1].isupper() and message[1:2].islower() else message
+
+
+def _show_usage_error(exc, file=None) -> None:
+    ctx = getattr(exc, "ctx", None)
+    where = f"{ctx.command_path} -h" if ctx is not None else getattr(exc, "cdm_help", "cdm -h")
+    sys.stderr.write(f"cdm: error: {_printable(usage_message(exc).rstrip('.'))}\nTry '{where}' for help.\n")
+
+
+def _restyle(exc):
+    """Usage errors speak as every other error: `cdm: error: ...`, exit 2."""
+    if isinstance(exc, UsageError) and type(exc).__name__ != "NoArgsIsHelpError":  # that one shows the help
+        exc.show = _show_usage_error.__get__(exc)
+        exc.exit_code = 2
+    return exc
+
+
+class CdmGroup(TyperGroup):
+    """The top-level group: usage errors raised anywhere below it get the one error style."""
+
+    def make_context(self, *args, **kwargs):
+        try:
+            return super().make_context(*args, **kwargs)
+        except ClickException as exc:
+            raise _restyle(exc)
+
+    def invoke(self, ctx):
+        # The command's name, for the help hint of errors raised before its context exists.
+        words = [*getattr(ctx, "_protected_args", []), *ctx.args]
+        try:
+            return super().invoke(ctx)
+        except ClickException as exc:
+            if words and words[0] in self.commands:
+                exc.cdm_help = f"{ctx.command_path} {words[0]} -h"
+            raise _restyle(exc)
+
+
+class CoefficientCommand(TyperCommand):
+    """A command whose arguments are coefficients, negative ones too (with ignore_unknown_options,
+    `-2` is a number, not an option).
+
+    A word such as `--fromat` is still named as a mistyped option, not reported as a bad number.
+    """
+
+    def parse_args(self, ctx, args):
+        rest = super().parse_args(ctx, args)
+        for value in ctx.params.get("coefficients") or []:
+            if value.startswith("-") and not _is_number(value):
+                raise UsageError(f"no such option: {value}{_did_you_mean(value, ctx)}", ctx)
+        return rest
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def examples(*lines: str) -> str:
+    """The Examples block closing a command's help, one command a line (\\b keeps click from rewrapping it)."""
+    return "Examples:\n\n\b\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        sys.stdout.write(f"cdm {__version__}\n")
+        raise typer.Exit()
+
+
 app = typer.Typer(
     name="cdm",
-    help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
+    cls=CdmGroup,
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+@app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
+              epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm design -h",
+                              "cdm --install-completion   # complete commands and options in bash, zsh, fish"))
+def _main(version: Annotated[bool, typer.Option(
+        "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
+    pass
 
 
 class Format(str, Enum):
     table = "table"
     json = "json"
     csv = "csv"
+    markdown = "markdown"
 
 
-FormatOption = Annotated[Format, typer.Option("--format", "-f", help="table for people; json or csv for scripts.")]
+FormatOption = Annotated[Format, typer.Option(
+    "--format", "-f", help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
 OutputOption = Annotated[
     Optional[Path], typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
 ]
@@ -95,16 +244,17 @@ def guarded(command: Callable) -> Callable:
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
-        # Overflow and 0/0 in extreme inputs end as NaN or inf, reported as null or "-",
-        # so numpy's RuntimeWarnings would only add noise to stderr.
-        warnings.simplefilter("ignore", RuntimeWarning)
         try:
             previous = signal.signal(signal.SIGTERM, _terminate)
         except ValueError:  # not the main thread: leave signals alone
             previous = None
         try:
             _check_paths(kwargs)
-            return command(*args, **kwargs)
+            # Overflow and 0/0 in extreme inputs end as NaN or inf, reported as null or "—", so
+            # numpy's RuntimeWarnings would only add noise to stderr; scoped, not a global filter.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, typer.BadParameter):
             raise  # Typer's own: exit codes 0/1 and 2 with a usage message
         except CdmError as exc:
@@ -169,12 +319,30 @@ def write_output_blocks(blocks: Iterable[str], output: Optional[Path]) -> None:
     write_file(output, (block.encode("utf-8") for block in blocks))
 
 
+def table_width() -> int:
+    """COLUMNS when set (also for a pipe or a file), else the terminal's width, else 80."""
+    import shutil
+
+    columns = os.environ.get("COLUMNS", "").strip()
+    if columns.isdigit() and int(columns) > 0:
+        return max(int(columns), 20)
+    try:
+        if sys.stdout.isatty():
+            return shutil.get_terminal_size().columns
+    except (AttributeError, ValueError, OSError):
+        pass
+    return 80
+
+
 def render_table(renderables: list, to_file: bool) -> str:
     from rich.console import Console
 
+    from .report import fit_to_width
+
+    width = table_width()
+    renderables = fit_to_width(renderables, width)
     if not to_file:
-        # A pipe gets a fixed width rather than rich's default of 80 columns.
-        console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
+        console = Console(highlight=False, width=width)
         try:
             for item in renderables:
                 console.print(item)
@@ -186,7 +354,7 @@ def render_table(renderables: list, to_file: bool) -> str:
                 raise typer.Exit(141) from None
             raise
         return ""
-    console = Console(record=True, width=110, color_system=None, file=open(os.devnull, "w"), highlight=False)
+    console = Console(record=True, width=width, color_system=None, file=io.StringIO(), highlight=False)
     for item in renderables:
         console.print(item)
     return console.export_text()
@@ -201,8 +369,17 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
     elif format is Format.csv:
         text = to_csv_rows(rows if rows is not None else [data])
     else:
-        text = render_table(tables(data), to_file=output is not None)
+        text = render_tables(tables(data), format, output)
     write_output(text, output)
+
+
+def render_tables(renderables: list, format: Format, output: Optional[Path]) -> str:
+    """Tables for people, or Markdown: the text to write (empty when printed to the terminal already)."""
+    if format is Format.markdown:
+        from .report import to_markdown
+
+        return to_markdown(renderables)
+    return render_table(renderables, to_file=output is not None)
 
 
 def picture_option(help_text: str):
@@ -260,6 +437,31 @@ def parse_orders(text: str) -> list[int]:
     if len(set(orders)) != len(orders):
         raise typer.BadParameter(f"{text!r}: an order is given twice")
     return orders
+
+
+RANGE_HELP = (
+    "Ranges are written --from LOW --to HIGH in every command (the older spellings --q-min/--q-max, "
+    "--omega-min/--omega-max, --range=LOW%,HIGH% and --orders LOW-HIGH still work)."
+)
+
+
+def range_end(name: str, value, alias: str, alias_value):
+    """One end of a range, given as `name` or by its older spelling `alias`, not both."""
+    if value is not None and alias_value is not None:
+        raise typer.BadParameter(f"give {name} or its older spelling {alias}, not both")
+    return value if value is not None else alias_value
+
+
+def order_range(orders: Optional[str], start: Optional[int], stop: Optional[int], low: int, high: int) -> list[int]:
+    """The orders from --from/--to (default low..high), or the list or range of --orders."""
+    if orders is not None:
+        if start is not None or stop is not None:
+            raise typer.BadParameter("give --from/--to or a list in --orders, not both")
+        return parse_orders(orders)
+    first, last = low if start is None else start, high if stop is None else stop
+    if not 2 <= first <= last <= MAX_ORDER:
+        raise typer.BadParameter(f"--from {first} --to {last}: orders must satisfy 2 <= --from <= --to <= {MAX_ORDER}")
+    return list(range(first, last + 1))
 
 
 def parse_coefficients(values: list[str]) -> list[float]:

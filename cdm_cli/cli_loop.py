@@ -18,6 +18,7 @@ from .cli_common import (
     app,
     check_picture,
     emit,
+    examples,
     guarded,
     picture_option,
 )
@@ -39,7 +40,9 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
         "the spec's parameters. Reports the structure (determined, under- or over-determined), every exact solution with "
         "its stability and the prefilter Ba = P(0)/Bp(0); exits 1 when every solution is unstable. Never least-squares: no exact solution exits 3 "
         "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
-    )
+    ),
+    epilog=examples("cdm solve specs/pid-paper001.yaml", "cdm solve specs/sixth-order-solve.yaml -f json",
+                    "cdm solve specs/target-polynomial-solve.yaml -f csv"),
 )
 @guarded
 def solve(spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None,
@@ -70,7 +73,10 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
         "reference and disturbance responses. Plant coefficients may be expressions in the spec's "
         "parameters. Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, "
         "Ms or Mt over 100). " + METRICS_HELP + " " + EXIT_CODES_HELP
-    )
+    ),
+    epilog=examples("cdm loop specs/pid-paper001-loop.yaml",
+                    "cdm loop specs/pid-paper001-loop.yaml -f json --plot loop.png",
+                    "cdm loop specs/cart-pole-loop.yaml"),
 )
 @guarded
 def loop(

@@ -17,12 +17,14 @@ from .cli_common import (
     MAX_ORDER,
     FormatOption,
     OutputOption,
+    CoefficientCommand,
     app,
     check_picture,
     emit,
+    examples,
     guarded,
     parse_coefficients,
-    parse_orders,
+    order_range,
     parse_ratios,
     picture_option,
 )
@@ -61,6 +63,7 @@ def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma
 
 @app.command(
     short_help="Ratios, tau, stability tests and response of a polynomial.",
+    cls=CoefficientCommand,
     context_settings=COEFFICIENT_SETTINGS,
     help=(
         "Analyze a characteristic polynomial: gamma_i (eq. 4), tau (5), the stability limits gamma_i* "
@@ -69,6 +72,7 @@ def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma
         "Hurwitz stability, the roots and their damping, and for G = a0/P the step metrics and "
         "whether |G(jw)| is monotone (Theorem 5, Corollary 6, Appendix A). " + METRICS_HELP
     ),
+    epilog=examples("cdm analyze 0.25 1 2 2 1 0.2", "cdm analyze 1 -2 3 1 -f json   # negative coefficients too"),
 )
 @guarded
 def analyze(
@@ -91,6 +95,8 @@ def analyze(
         "Theorem 4 (the tau = 1 polynomial of the actual order is simulated, never eq. 8's 1.0962). "
         + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
+    epilog=examples("cdm target --order 8 --preset theorem5 --gamma1 2.2 --tau 2.83",
+                    "cdm target --gamma 2.5,2,2,2 --rise-time 0.05 -f json --plot target.png"),
 )
 @guarded
 def target(
@@ -131,24 +137,33 @@ def target(
 
 @app.command(
     short_help="Draw the coefficient diagram of a polynomial or a design.",
+    cls=CoefficientCommand,
     context_settings=COEFFICIENT_SETTINGS,
     help=(
-        "Draw the coefficient diagram (Fig. 2 of paper 001): a_i on a log scale against i, the highest "
-        "power on the left; gamma_i, gamma_i* and the tau line on the right-hand scale. With --spec, "
-        "the m-IPD loop of a design spec is drawn with its Ac*Ap and Bc*Bp contributions."
+        "The coefficient diagram (Fig. 2 of paper 001): a_i, gamma_i, gamma_i* and tau as data, and with "
+        "--plot the picture: a_i on a log scale against i, the highest power on the left; gamma_i, "
+        "gamma_i* and the tau line on the right-hand scale. With --spec, the m-IPD loop of a design "
+        "spec, with its Ac*Ap and Bc*Bp contributions."
     ),
+    epilog=examples("cdm diagram 0.25 1 2 2 1 0.2 --plot cd.png",
+                    "cdm diagram --spec specs/paper-q08.yaml --plot loop-cd.svg -f json"),
 )
 @guarded
 def diagram(
     coefficients: Annotated[Optional[list[str]], typer.Argument(help="Coefficients, highest power first; at most 31 (degree 30).")] = None,
-    output: Annotated[Path, typer.Option("--output", "-o", help="The picture (.png or .svg).")] = Path("cd.png"),
     spec: Annotated[Optional[Path], typer.Option("--spec", help="A design spec: draw its designed loop.")] = None,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Draw the coefficient diagram here (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     from .core.ratios import characteristic_ratios, stability_limits, time_constant
-    from .plots import check_picture_path, diagram_figure
+    from .report import diagram_tables, diagram_to_dict
 
-    check_picture_path(output)
+    if output is not None and output.suffix.lower() in (".png", ".svg"):
+        raise typer.BadParameter(f"-o is the data output (table, JSON, CSV or Markdown); draw the picture "
+                                 f"with --plot {output}")
+    check_picture(plot)
     if (spec is None) == (not coefficients):
         raise typer.BadParameter("give either coefficients or --spec")
     overlays, title = None, "coefficient diagram"
@@ -164,7 +179,12 @@ def diagram(
     else:
         values = parse_coefficients(coefficients)
     gammas = characteristic_ratios(values)
-    diagram_figure(values, gammas, stability_limits(gammas), time_constant(values), output, overlays, title)
+    limits, tau = stability_limits(gammas), time_constant(values)
+    emit(diagram_to_dict(values, gammas, limits, tau, overlays), format, output, diagram_tables)
+    if plot is not None:
+        from .plots import diagram_figure
+
+        diagram_figure(values, gammas, limits, tau, plot, overlays, title)
 
 
 @app.command(
@@ -175,10 +195,13 @@ def diagram(
         "does not overshoot (Fig. 2 of paper 000). Criterion: the exact step response of G = a0/P "
         "never exceeds its final value by more than 1e-6 (relative); bisection to 1e-6 in gamma_1."
     ),
+    epilog=examples("cdm gamma1-search --from 4 --to 10 --plot fig2.png", "cdm gamma1-search --orders 4,6,8 -f csv"),
 )
 @guarded
 def gamma1_search(
-    orders: Annotated[str, typer.Option("--orders", help="A range such as 4-10, or a list such as 4,6,8; orders 3 to 30, each about a second (order 30: several).")] = "4-10",
+    start: Annotated[Optional[int], typer.Option("--from", help="Lowest order (default 4); orders 3 to 30, each about a second (order 30: several).")] = None,
+    stop: Annotated[Optional[int], typer.Option("--to", help="Highest order (default 10).")] = None,
+    orders: Annotated[Optional[str], typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 4-10).")] = None,
     others: Annotated[float, typer.Option("--others", help="The value of gamma_2..gamma_n-1.")] = 2.0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
@@ -191,7 +214,7 @@ def gamma1_search(
     from .report import rows_table, step_summary
 
     check_picture(plot)
-    chosen = parse_orders(orders)
+    chosen = order_range(orders, start, stop, 4, 10)
     if min(chosen) < 3:
         raise typer.BadParameter("gamma_1 search needs orders of 3 or more")
     if not 0 < others < float("inf"):
@@ -216,10 +239,13 @@ def gamma1_search(
         "Step metrics of the all-pole G = a0/P for several orders under one assignment, tau = 1 "
         "(Fig. 3 of paper 000 for the nominal [2.5, 2, 2, ...]). " + METRICS_HELP
     ),
+    epilog=examples("cdm responses --from 2 --to 10 --plot fig3.png", "cdm responses --orders 4,8 --preset kessler -f json"),
 )
 @guarded
 def responses(
-    orders: Annotated[str, typer.Option("--orders", help="A range such as 2-10, or a list such as 4,6,8; orders 2 to 30.")] = "2-10",
+    start: Annotated[Optional[int], typer.Option("--from", help="Lowest order (default 2); orders 2 to 30.")] = None,
+    stop: Annotated[Optional[int], typer.Option("--to", help="Highest order (default 10).")] = None,
+    orders: Annotated[Optional[str], typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 2-10).")] = None,
     preset: PresetOption = Preset.nominal,
     gamma1: Gamma1Option = None,
     format: FormatOption = Format.table,
@@ -232,7 +258,7 @@ def responses(
     from .report import rows_table, step_summary
 
     check_picture(plot)
-    targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in parse_orders(orders)]
+    targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in order_range(orders, start, stop, 2, 10)]
     rows = [{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)} for t in targets]
     emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
     if plot is not None:
@@ -249,14 +275,16 @@ def responses(
         "paper 000, in closed form: S_gamma_i = sum_(k>i) (k-i) a_k s^k / P(s). Reports the peak of "
         "each |S_gamma_i(jw)| and a frequency table; the default is Fig. 1 (5th order, all gamma 2)."
     ),
+    epilog=examples("cdm sensitivity --gamma 2,2,2,2 --plot fig1.png",
+                    "cdm sensitivity --gamma 2.5,2,2 --from 0.1 --to 10 --points 21 -f csv"),
 )
 @guarded
 def sensitivity(
     gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = "2,2,2,2",
     tau: Annotated[float, typer.Option("--tau", help="The time constant tau (frequencies scale as 1/tau).")] = 1.0,
     points: Annotated[int, typer.Option("--points", min=2, max=100_000, help="Frequencies in the table.")] = 61,
-    omega_min: Annotated[float, typer.Option("--omega-min", help="Lowest frequency, rad/s.")] = 0.01,
-    omega_max: Annotated[float, typer.Option("--omega-max", help="Highest frequency, rad/s.")] = 100.0,
+    omega_min: Annotated[float, typer.Option("--from", "--omega-min", help="Lowest frequency, rad/s (also --omega-min).")] = 0.01,
+    omega_max: Annotated[float, typer.Option("--to", "--omega-max", help="Highest frequency, rad/s (also --omega-max).")] = 100.0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
@@ -270,7 +298,7 @@ def sensitivity(
     check_picture(plot)
     ratios = parse_ratios(gamma)
     if not (0 < omega_min < omega_max < float("inf")) or not 0 < tau < float("inf"):
-        raise typer.BadParameter("need 0 < --omega-min < --omega-max and a positive --tau")
+        raise typer.BadParameter("need 0 < --from < --to (rad/s) and a positive --tau")
     result = ratio_sensitivities(ratios, tau)
     omega = np.geomspace(omega_min, omega_max, points)
     magnitudes = result.magnitude(omega)

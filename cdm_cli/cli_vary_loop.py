@@ -38,9 +38,8 @@ def _fixed_controller(loaded, path: Path):
     return fill(ac), [fill(b) for b in feedback]
 
 
-def vary_loop_spec(spec: Path, param: str, change: str, points: int, with_range: bool, format: Format,
+def vary_loop_spec(spec: Path, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
                    output: Optional[Path], plot: Optional[Path]) -> None:
-    from .cli import parse_range
     from .core.multi_output import verdict
     from .core.parametric import parameter_range, vary_loop
     from .report_general import loop_variation_rows, parameter_range_to_dict, variation_tables
@@ -52,7 +51,7 @@ def vary_loop_spec(spec: Path, param: str, change: str, points: int, with_range:
         from .plots import check_picture_path
 
         check_picture_path(plot)
-    low, high = parse_range(change)
+    low, high = change
     loaded = load_loop_spec(spec)
     parameters = dict(loaded.parameters or {})
     if param not in parameters:

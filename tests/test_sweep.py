@@ -110,8 +110,9 @@ def test_csv_columns_and_unbounded_gain_margin():
     result = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.3", "--points", "5", "-f", "csv"])
     rows = list(csv.DictReader(io.StringIO(result.stdout)))
     assert set(REQUIRED_COLUMNS) <= set(rows[0])
-    assert rows[0]["feasible"] == "False" and rows[0]["Kp"] == ""
-    assert rows[2]["q"] == "0.25" and rows[2]["gain_margin"] == "inf"  # no genuine phase crossing
+    assert rows[0]["feasible"] == "false" and rows[0]["Kp"] == "" and rows[2]["feasible"] == "true"
+    # No genuine phase crossing: unbounded, an empty cell as null in JSON.
+    assert rows[2]["q"] == "0.25" and rows[2]["gain_margin"] == "" and rows[2]["stable"] == "true"
 
 
 @pytest.mark.parametrize("suffix, signature", [(".png", b"\x89PNG"), (".svg", b"<?xml")])
@@ -126,13 +127,15 @@ def test_plot_is_written(tmp_path, suffix, signature):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--q-min", "0.9", "--q-max", "0.5"], "--q-min <= --q-max"),
-        (["--q-min", "0", "--q-max", "0.5"], "0 < --q-min"),
+        (["--q-min", "0.9", "--q-max", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
+        (["--from", "0.9", "--to", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
+        (["--q-min", "0", "--q-max", "0.5"], "0 < --from"),
+        (["--from", "0.3", "--q-min", "0.3"], "give --from or its older spelling --q-min, not both"),
         (["--q-max", "1.0"], "< 1"),
         (["--gamma", "2.5,2,2"], "four positive"),
         (["--gamma", "2.5,x,2,2"], "comma-separated"),
         (["--gamma", "2.5,-2,2,2"], "positive and finite"),
-        (["--param", "Jl"], "need a SPEC"),
+        (["--param", "Jl"], "--param needs a SPEC"),
         (["--points", "0"], "points"),
         (["--plot", "out.pdf"], ".png or .svg"),
         ([str(SPECS / "benchmark-drive.yaml"), "--param", "Kss", "--from", "1", "--to", "2"], "Jm, Jl, Ks"),

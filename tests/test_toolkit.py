@@ -153,21 +153,22 @@ def _mp_step(order, gamma1, times):
 
     import mpmath
 
-    warnings.filterwarnings("ignore", "Descending", DeprecationWarning)  # newer mpmath prefers asc=True
-    mpmath.mp.dps = 40
-    gammas = [mpmath.mpf(gamma1)] + [mpmath.mpf(2)] * (order - 2)
-    a = [mpmath.mpf(1), mpmath.mpf(1)]
-    for k in range(1, order):
-        a.append(a[k] ** 2 / (gammas[k - 1] * a[k - 1]))
-    high_first = a[::-1]
-    poles = mpmath.polyroots(high_first, maxsteps=200, extraprec=200)
-    derivative = [c * (len(high_first) - 1 - i) for i, c in enumerate(high_first[:-1])]
-    values = []
-    for t in times:
-        y = mpmath.mpf(1)
-        for p in poles:
-            y += mpmath.re(1 / (p * mpmath.polyval(derivative, p)) * mpmath.exp(p * t))
-        values.append(float(y))
+    # Precision and warning filter scoped to this computation: nothing leaks into other tests.
+    with mpmath.workdps(40), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Descending", DeprecationWarning)  # newer mpmath prefers asc=True
+        gammas = [mpmath.mpf(gamma1)] + [mpmath.mpf(2)] * (order - 2)
+        a = [mpmath.mpf(1), mpmath.mpf(1)]
+        for k in range(1, order):
+            a.append(a[k] ** 2 / (gammas[k - 1] * a[k - 1]))
+        high_first = a[::-1]
+        poles = mpmath.polyroots(high_first, maxsteps=200, extraprec=200)
+        derivative = [c * (len(high_first) - 1 - i) for i, c in enumerate(high_first[:-1])]
+        values = []
+        for t in times:
+            y = mpmath.mpf(1)
+            for p in poles:
+                y += mpmath.re(1 / (p * mpmath.polyval(derivative, p)) * mpmath.exp(p * t))
+            values.append(float(y))
     return np.array(values)
 
 
@@ -242,8 +243,8 @@ def test_fig_1_lower_indices_dominate():
 
 # -- pictures --------------------------------------------------------------------
 @pytest.mark.parametrize("args", [
-    ["diagram", "0.25", "1", "2", "2", "1", "0.2", "-o"],
-    ["diagram", "--spec", "specs/paper-q08.yaml", "-o"],
+    ["diagram", "0.25", "1", "2", "2", "1", "0.2", "--plot"],
+    ["diagram", "--spec", "specs/paper-q08.yaml", "--plot"],
     ["gamma1-search", "--orders", "4-6", "--plot"],
     ["responses", "--orders", "2-4", "--plot"],
     ["sensitivity", "--plot"],
@@ -253,7 +254,7 @@ def test_fig_1_lower_indices_dominate():
 def test_pictures_are_written(args, tmp_path, root, monkeypatch):
     monkeypatch.chdir(root)
     picture = tmp_path / "picture.png"
-    result = runner.invoke(app, [*args, str(picture), *(["-o", str(tmp_path / "data.txt")] if args[0] != "diagram" else [])])
+    result = runner.invoke(app, [*args, str(picture), "-o", str(tmp_path / "data.txt")])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG") and picture.stat().st_size > 10_000
 
