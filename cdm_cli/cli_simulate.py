@@ -17,9 +17,10 @@ from .cli_common import (
     OutputOption,
     app,
     check_picture,
+    examples,
     guarded,
     picture_option,
-    render_table,
+    render_tables,
     write_output,
 )
 
@@ -54,6 +55,9 @@ def _positive(name: str, value: Optional[float], allow_zero: bool = False) -> No
         "T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J, ki = alpha^2 J, kt = alpha J, with alpha "
         "for the fastest 2 % load settling unless --alpha. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
     ),
+    epilog=examples("cdm simulate specs/measured-drive.yaml",
+                    "cdm simulate specs/measured-drive.yaml --reference 100 --load-torque 0.5 --load-at 0.1 --plot sim.png",
+                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json"),
 )
 @guarded
 def simulate(
@@ -144,7 +148,7 @@ def simulate(
     elif format is Format.csv:
         text = simulation_csv(data)
     else:
-        text = render_table(simulation_tables(data), to_file=output is not None)
+        text = render_tables(simulation_tables(data), format, output)
     write_output(text, output)
     if plot is not None:
         from .plots_drive import simulation_figure
