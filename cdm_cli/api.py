@@ -447,6 +447,18 @@ _SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [k
                  "Jl": "load inertia Jl [kg m^2]", "Ks": "shaft stiffness Ks [N m/rad]"}
 
 
+def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float) -> dict:
+    """The columns of a sweep (or of one streamed block of it), the load-torque step peak included."""
+    from .core.realresponse import ideal_load_step_peaks
+    from .report import sweep_columns
+    from .report_drive import disturbance_columns
+
+    columns = sweep_columns(result, parameter)
+    peaks = ideal_load_step_peaks(result.q_values, result.gains)
+    columns.update(disturbance_columns(result, peaks, parameter, load_torque))
+    return columns
+
+
 @dataclass(frozen=True)
 class SweepReport:
     """The nominal m-IPD design over a family of plants, as ``cdm sweep-q`` reports it.
@@ -479,14 +491,7 @@ class SweepReport:
 
     def columns(self) -> dict[str, Any]:
         """The ordered columns of the sweep (arrays), as in its CSV."""
-        from .core.realresponse import ideal_load_step_peaks
-        from .report import sweep_columns
-        from .report_drive import disturbance_columns
-
-        columns = sweep_columns(self.result, self.parameter)
-        peaks = ideal_load_step_peaks(self.result.q_values, self.result.gains)
-        columns.update(disturbance_columns(self.result, peaks, self.parameter, self.load_torque))
-        return columns
+        return sweep_columns_with_disturbance(self.result, self.parameter, self.load_torque)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""

@@ -161,9 +161,12 @@ def sweep_q(
         label = {"q": "inertia ratio q", "Jm": "motor inertia Jm [kg m^2]", "Jl": "load inertia Jl [kg m^2]",
                  "Ks": "shaft stiffness Ks [N m/rad]"}[param]
         ratios = ratios or loaded.ratios
-    if format is not Format.table and plot is None:
+    from .api import sweep_columns_with_disturbance
+
+    load_torque = loaded.disturbance.load_torque if spec is not None else 1.0
+    if format in (Format.json, Format.csv) and plot is None:
         # CSV and JSON are written block by block as the sweep computes them.
-        _stream_sweep(plants, ratios, swept, points, format, output)
+        _stream_sweep(plants, ratios, swept, points, format, output, load_torque)
         return
     progress = Progress(points, "sweeping")
     try:
@@ -172,12 +175,7 @@ def sweep_q(
         progress.close()
     _check_sweep_feasible(result)
     meta = _sweep_meta(result, swept, points)
-    columns = sweep_columns(result, swept)
-    from .core.realresponse import ideal_load_step_peaks
-    from .report_drive import disturbance_columns
-
-    load_torque = loaded.disturbance.load_torque if spec is not None else 1.0
-    columns.update(disturbance_columns(result, ideal_load_step_peaks(result.q_values, result.gains), swept, load_torque))
+    columns = sweep_columns_with_disturbance(result, swept, load_torque)
     if format is Format.json:
         text = sweep_to_json(meta, columns)
     elif format is Format.csv:
@@ -196,12 +194,14 @@ def _sweep_meta(result, swept: Optional[str], points: int) -> dict:
             "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
 
 
-def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: Format, output: Optional[Path]) -> None:
+def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: Format, output: Optional[Path],
+                  load_torque: float) -> None:
     """sweep-q to CSV or JSON in blocks (core.sweep.sweep_blocks): each block is formatted,
     written and dropped, so memory stays that of one block. With no feasible point nothing
     is written (exit 3), as without streaming."""
+    from .api import sweep_columns_with_disturbance
     from .core.sweep import BLOCK, any_feasible, sweep_blocks, sweep_mipd
-    from .report import sweep_columns, sweep_csv_blocks, sweep_json_blocks
+    from .report import sweep_csv_blocks, sweep_json_blocks
 
     if not any_feasible(plants, ratios):
         _check_sweep_feasible(sweep_mipd(plants, ratios))
@@ -210,9 +210,9 @@ def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: For
     first = next(blocks)
 
     def columns():
-        yield sweep_columns(first, swept)
+        yield sweep_columns_with_disturbance(first, swept, load_torque)
         for result in blocks:
-            yield sweep_columns(result, swept)
+            yield sweep_columns_with_disturbance(result, swept, load_torque)
 
     meta = _sweep_meta(first, swept, points)
     text = sweep_json_blocks(meta, columns()) if format is Format.json else sweep_csv_blocks(columns())
@@ -365,13 +365,14 @@ def vary(
         "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
     debug: DebugOption = False,
 ) -> None:
-    from .spec import is_loop_spec
+    from .spec import is_loop_spec, read_text
 
     low, high = change_range(start, stop, change)
-    if is_loop_spec(spec):
+    source = read_text(spec) if str(spec) == "-" else spec  # standard input can be read only once
+    if is_loop_spec(source):
         from .cli_vary_loop import vary_loop_spec
 
-        return vary_loop_spec(spec, param, (low, high), points, stability, format, output, plot)
+        return vary_loop_spec(source, param, (low, high), points, stability, format, output, plot)
     if stability:
         raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
     from .api import vary as vary_api
@@ -379,7 +380,7 @@ def vary(
     from .report import variation_table
 
     check_picture(plot)
-    report = vary_api(spec, param, change=(low, high), points=points)
+    report = vary_api(source, param, change=(low, high), points=points)
     design, variations = report.design, report.variations
     rows = report.to_dict()
     times = ", times normalized" if design.plant.normalized else ""

@@ -38,7 +38,7 @@ def _fixed_controller(loaded, path: Path):
     return fill(ac), [fill(b) for b in feedback]
 
 
-def vary_loop_spec(spec: Path, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
+def vary_loop_spec(spec: Path | str, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
                    output: Optional[Path], plot: Optional[Path]) -> None:
     from .core.multi_output import verdict
     from .core.parametric import parameter_range, vary_loop
@@ -52,7 +52,12 @@ def vary_loop_spec(spec: Path, param: str, change: tuple[float, float], points: 
 
         check_picture_path(plot)
     low, high = change
-    loaded = load_loop_spec(spec)
+    if isinstance(spec, str):  # the YAML text read from standard input
+        from .api import load_spec
+
+        loaded = load_spec(spec, kind="loop")
+    else:
+        loaded = load_loop_spec(spec)
     parameters = dict(loaded.parameters or {})
     if param not in parameters:
         known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"

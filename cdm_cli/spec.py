@@ -984,11 +984,12 @@ def check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> No
         raise SpecError("\n".join(lines))
 
 
-def is_loop_spec(path: Path) -> bool:
-    """Whether a spec file is a loop spec (controller polynomials) rather than a two-mass design spec;
-    an unreadable file counts as a design spec, whose loader reports why."""
+def is_loop_spec(path: Path | str) -> bool:
+    """Whether a spec file (or, given a str, the spec's YAML text) is a loop spec (controller
+    polynomials) rather than a two-mass design spec; an unreadable file counts as a design spec,
+    whose loader reports why."""
     try:
-        data, _ = parse_yaml(read_text(path), str(path))
+        data, _ = parse_yaml(path if isinstance(path, str) else read_text(path), str(path))
     except SpecError:
         return False
     return isinstance(data.get("controller"), dict)

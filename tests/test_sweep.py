@@ -205,7 +205,9 @@ def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
     runner = CliRunner()
     streamed = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.95", "-n", "40", "-f", "csv"])
     assert streamed.exit_code == 0
-    assert streamed.stdout == sweep_to_csv(whole)
+    from cdm_cli.api import sweep_columns_with_disturbance
+
+    assert streamed.stdout == sweep_to_csv(sweep_columns_with_disturbance(sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2, 2, 2)), None, 1.0))
     as_json = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.95", "-n", "40", "-f", "json"])
     rows = json_module.loads(as_json.stdout)["rows"]
     assert len(rows) == 40 and rows[-1]["q"] == whole["q"][-1]
