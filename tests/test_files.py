@@ -394,7 +394,8 @@ def test_sigterm_while_blocked_writing_into_a_fifo(tmp_path):
 
 def test_sigterm_while_computing_writes_nothing(tmp_path):
     report = tmp_path / "report.json"
-    child = subprocess.Popen([sys.executable, "-m", "cdm_cli", "gamma1-search", "--orders", "26-30", "-o",
+    # a table of a million-point sweep is written only at the end, and takes minutes to compute
+    child = subprocess.Popen([sys.executable, "-m", "cdm_cli", "sweep-q", "-n", "1000000", "-o",
                               str(report)], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True)
     time.sleep(2.0)
     child.send_signal(signal.SIGTERM)
