@@ -333,3 +333,27 @@ def test_sensitivity_scales_with_tau_and_refuses_what_leaves_floating_point():
     assert result.exit_code == 3 and "leaves floating point" in result.stderr
     data = _json("sensitivity", "--gamma", ",".join(["2"] * 22))  # order 23 exited 4
     assert data["peaks"][0]["peak"] == pytest.approx(22.0022305585346, rel=1e-12)  # _mpmath_sensitivity_peak
+
+
+def test_lipatov_sokolov_does_not_apply_to_mixed_signs():
+    """(s - 1)(s^2 - 9 s + 1) = s^3 - 10 s^2 + 10 s - 1 has every root in the right half-plane
+    (1 and (9 +- sqrt 77)/2), yet its ratios (10, 10) equal those of the Hurwitz P(-s): the
+    theorems presume positive coefficients, so none may be quoted as holding."""
+    from cdm_cli.core.analysis import analyze
+
+    result = analyze([1, -10, 10, -1])
+    assert not result.stable
+    assert all(not v.holds and "does not apply" in v.conclusion for v in result.verdicts.values())
+    mirrored = analyze([1, 10, 10, 1])  # P(-s) up to sign: (s + 1)(s^2 + 9 s + 1), Hurwitz
+    assert mirrored.stable and mirrored.verdicts["theorem1"].holds  # sqrt(10 * 10) > 1.4656
+
+
+def test_coefficients_beyond_double_precision_are_refused():
+    """1e200 s^2 + s + 1e-200 is Hurwitz with roots (-1 +- j sqrt 3)/2e200; scaled by its largest
+    coefficient the last one underflows to 0, which would make it look marginal with a root at 0.
+    Refused (exit 3) instead."""
+    from cdm_cli.core.analysis import analyze
+    from cdm_cli.errors import InfeasibleDesign
+
+    with pytest.raises(InfeasibleDesign, match="beyond double precision"):
+        analyze([1e200, 1.0, 1e-200])

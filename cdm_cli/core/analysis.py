@@ -8,6 +8,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import InfeasibleDesign
+
 from . import polybatch as pb
 from .ratios import (
     Verdict,
@@ -107,6 +109,11 @@ def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
     # Ratios, tau, roots and the response of a0/P do not depend on the scale of P;
     # dividing by the largest coefficient keeps their products inside double precision.
     a = given / np.max(np.abs(given))
+    if np.any(np.abs(a) < np.finfo(float).tiny):
+        raise InfeasibleDesign(
+            f"the coefficients run from {np.max(np.abs(given)):.3g} to {np.min(np.abs(given)):.3g} in magnitude, "
+            "beyond double precision: "
+            "scaled by the largest, the smallest underflows; rescale the time unit (Theorem 4)")
     gammas = characteristic_ratios(a)
     roots = certified_roots(a)
     stable = is_hurwitz(a)
@@ -116,9 +123,10 @@ def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
         tau=time_constant(a),
         gamma_star=tuple(float(g) for g in stability_limits(gammas)),
         beta=tuple(float(b) for b in pulsatances(a)),
-        verdicts=lipatov_sokolov(gammas),
+        verdicts=lipatov_sokolov(gammas, positive=bool(np.all(a > 0) or np.all(a < 0))),
         stable=stable,
-        roots=tuple(Root(r.value, None if r.value is None else float(-r.value.real / abs(r.value)), r.error_bound)
+        roots=tuple(Root(r.value, None if r.value is None or r.value == 0 else float(-r.value.real / abs(r.value)),
+                         r.error_bound)
                     for r in roots),
         roots_note=uncertain_note(roots),
         step=step_metrics([a[-1]], a) if stable else None,

@@ -147,8 +147,12 @@ class Verdict:
     conclusion: str
 
 
-def lipatov_sokolov(gammas: Sequence[float]) -> dict[str, Verdict]:
+def lipatov_sokolov(gammas: Sequence[float], positive: bool = True) -> dict[str, Verdict]:
     """Theorems 1, 2, 3 and 8 of paper 001 for the ratios gamma_1..gamma_{n-1}.
+
+    Every theorem presumes a polynomial with positive coefficients: the ratios of P(-s), whose
+    roots are mirrored into the right half-plane, equal those of P(s). With positive=False (the
+    coefficients are not all of one sign) none applies, and each verdict says so.
 
     Theorem 1: stable if sqrt(g_i g_{i+1}) > 1.4656, i = 1..n-2.
     Theorem 2: stable if g_i >= 1.12374 g_i*, i = 2..n-2 (g_i* of eq. 4).
@@ -156,6 +160,9 @@ def lipatov_sokolov(gammas: Sequence[float]) -> dict[str, Verdict]:
     Theorem 8: all roots real and negative if g_i > 4 for all i.
     Theorem 2 constrains five consecutive coefficients, so it says nothing below order 4.
     """
+    if not positive:
+        why = "does not apply: the coefficients are not all of one sign (P is not Hurwitz)"
+        return {name: Verdict(False, None, why) for name in ("theorem1", "theorem2", "theorem3", "theorem8")}
     g = np.asarray(gammas, dtype=float)
     star = stability_limits(g) if g.size else g
 
