@@ -259,6 +259,13 @@ def guarded(command: Callable) -> Callable:
             raise  # Typer's own: exit codes 0/1 and 2 with a usage message
         except CdmError as exc:
             _fail(str(exc), exc.exit_code)
+        except OverflowError as exc:
+            # Float arithmetic beyond double precision (math.sqrt, **) on extreme inputs: the
+            # numbers leave floating point, which is exit 3, not a bug.
+            if kwargs.get("debug"):
+                raise
+            _fail(f"the numbers leave floating point ({exc.args[-1] if exc.args else exc}); "
+                  "give the plant and the ratios in units that keep them within double precision", 3)
         except KeyboardInterrupt:
             sys.stderr.write("cdm: interrupted\n")
             raise typer.Exit(130) from None

@@ -262,3 +262,15 @@ def test_sampled_loop_on_the_edge_of_stability_is_degenerate(tmp_path):
     assert discrete["robustness"]["phase_margin_deg"] < 1 and discrete["robustness"]["ms"] > 100
     assert any("degenerate design" in w for w in discrete["warnings"])
     assert runner.invoke(app, ["design", str(spec), "--sample-time", "5e-4"]).exit_code == 0
+
+
+def test_ratios_that_overflow_in_a_sweep_exit_3():
+    """gamma_1 = gamma_2 = 1e308: g1^2 g2^2 g3 of (30)-(31) overflows a double; the numbers leave
+    floating point, which is exit 3 with a message, never an internal error (exit 4)."""
+    from typer.testing import CliRunner
+
+    from cdm_cli.cli import app
+
+    result = CliRunner().invoke(app, ["sweep-q", "--gamma", "1e308,1e308,2,2", "-n", "2"])
+    assert result.exit_code == 3, result.output
+    assert "floating point" in result.stderr and "internal error" not in result.stderr

@@ -128,15 +128,20 @@ def tau_limits(gamma: Sequence[float]) -> tuple[float, float]:
     The small root is written as g1^2 g2^2 g3 rho / (2 (1 + sqrt(1 - rho))) to
     avoid cancellation.
     """
-    g1, g2, g3, g4 = gamma
-    rho = 4.0 / (g3 * g2**2 * g1)
+    g1, g2, g3, g4 = (float(g) for g in gamma)
+    try:
+        rho = 4.0 / (g3 * g2**2 * g1)
+        scale = g1**2 * g2**2 * g3 / 2.0
+    except (OverflowError, ZeroDivisionError):
+        rho = scale = math.inf
+    if not (math.isfinite(scale) and rho > 0.0):
+        raise InfeasibleDesign(f"gamma = {list(gamma)} takes the limits (30)-(31) of tau out of floating point")
     if rho > 1.0:
         raise InfeasibleDesign(
             f"no time constant gives a positive K_i* for gamma = {list(gamma)}: "
             f"4/(g3 g2^2 g1) = {rho:.6g} exceeds 1 (eqs. 29-31)"
         )
     root = math.sqrt(1.0 - rho)
-    scale = g1**2 * g2**2 * g3 / 2.0
     return math.sqrt(scale * rho / (1.0 + root)), math.sqrt(scale * (1.0 + root))
 
 
