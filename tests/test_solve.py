@@ -492,3 +492,13 @@ def test_solve_exits_1_when_every_solution_is_unstable(tmp_path):
     stable = runner.invoke(app, ["solve", str(spec), "-f", "json"])
     assert stable.exit_code == 0, stable.output
     assert json.loads(stable.stdout)["solutions"][0]["stable"] is True
+
+
+def test_a_gamma_list_of_the_wrong_length_is_a_spec_error(tmp_path):
+    """s (s + 1) with Ac = 1, Bc = k1 s + k0: P = s^2 + (1 + k1) s + k0 has degree 2 and one ratio,
+    so gamma [2.5, 2, 2] is a mistake in the spec (exit 2, naming gamma), not an infeasible design."""
+    spec = tmp_path / "long-gamma.yaml"
+    spec.write_text("plant: {num: [1], den: [1, 1, 0]}\ncontroller: {Ac: [1], Bc: [k1, k0]}\ngamma: [2.5, 2, 2]\n")
+    result = runner.invoke(app, ["solve", str(spec)])
+    assert result.exit_code == 2
+    assert "gamma: the closed loop has degree 2, so it has 1 ratio; gamma lists 3" in result.stderr

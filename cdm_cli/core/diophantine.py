@@ -36,7 +36,7 @@ from typing import Sequence, Union
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
+from ..errors import InfeasibleDesign, SpecError
 from .ratios import characteristic_ratios, is_hurwitz, time_constant
 
 Coefficient = Union[float, str]
@@ -415,7 +415,7 @@ def _solve(ap, bp, ac, bc, gamma, tau):
         raise InfeasibleDesign("the plant coefficients leave floating point (non-finite products)")
     degree = m.shape[0] - 1
     if len(gamma) != degree - 1:
-        raise InfeasibleDesign(f"the closed loop has degree {degree}, so it has {degree - 1} ratios; "
+        raise SpecError(f"gamma: the closed loop has degree {degree}, so it has {degree - 1} ratio{'s' if degree != 2 else ''}; "
                                f"gamma lists {len(gamma)}")
     omega0 = _time_scale(m, c, tau)
     powers = omega0 ** np.arange(degree + 1)
@@ -567,7 +567,7 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
     t = np.trim_zeros(np.asarray(target, float), "f")[::-1]  # ascending
     degree = m.shape[0] - 1
     if t.size - 1 != degree:
-        raise InfeasibleDesign(f"the closed loop has degree {degree}; target_polynomial has degree {t.size - 1}")
+        raise SpecError(f"target_polynomial: the closed loop has degree {degree}; target_polynomial has degree {t.size - 1}")
     omega0 = _time_scale(m, c, None)
     powers = omega0 ** np.arange(degree + 1)
     if not (np.all(np.isfinite(powers)) and np.all(powers > 0)):
