@@ -438,7 +438,8 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
 
         sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
     drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
-                         loaded.disturbance.load_torque, assessment.margins.stable)
+                         loaded.disturbance.load_torque, assessment.margins.stable, requirements,
+                         target.output if target else "load")
     return DesignReport(loaded, result, assessment, sampled, drive)
 
 

@@ -64,7 +64,12 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
     actual = drive.actual
     if actual is not None:
         data["actual"] = actual_to_dict(actual)
-        data["all_met"] = data["all_met"] and actual.margins.stable
+        data["actual"]["requirements"] = [{"name": c.name, "limit": c.limit, "value": _number(c.value), "met": c.met}
+                                          for c in drive.checks]
+        failed = [c.name for c in drive.checks if not c.met]
+        data["all_met"] = data["all_met"] and actual.margins.stable and not failed
+        if failed:
+            data["warnings"].append(f"on the drive as built the design misses {', '.join(failed)} (see actual)")
         if not actual.margins.stable:
             data["warnings"].append("the controller does not stabilize the drive as built (see actual)")
         elif not drive.simulable:

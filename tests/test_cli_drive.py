@@ -271,3 +271,39 @@ def test_simulate_csv_with_the_baseline_has_its_columns():
     assert rows[0][6:] == ["pi_motor_speed", "pi_load_speed", "pi_motor_torque", "pi_shaft_torque"]
     _, data = _json(*args, "-f", "json")
     np.testing.assert_allclose([float(r[7]) for r in rows[1:]], data["baseline"]["trace"]["load_speed"], rtol=1e-15)
+
+
+def test_requirements_are_checked_on_the_drive_as_built(tmp_path):
+    """specs/measured-drive.yaml with a 22 deg phase margin required: the ideal loop has 23.85 deg,
+    the drive as built less. Reference: L(jw) = C(jw) G(jw) e^{-jwT_d}/(jw T + 1), with G from the
+    mechanics written here as a state-space model (wm over Tm) and C = (Kd s^2 + Kp s + Ki)/(s (Td s + 1))
+    from the report's gains; its |L| = 1 crossing by a dense grid and bisection."""
+    spec = tmp_path / "required.yaml"
+    spec.write_text((SPECS / "measured-drive.yaml").read_text() + "requirements:\n  phase_margin_min_deg: 22\n")
+    result = runner.invoke(app, ["design", str(spec), "-f", "json"])
+    data = json.loads(result.stdout)
+    jm, jl, ks = (data["plant"]["physical"][k] for k in ("Jm", "Jl", "Ks"))
+    cs, lag, delay = 0.05, 5e-4, 2e-4
+    g = data["gains"]["physical"]
+    a = np.array([[-cs / jm, cs / jm, -ks / jm], [cs / jl, -cs / jl, ks / jl], [1.0, -1.0, 0.0]])
+
+    def loop(w):
+        s = 1j * w
+        plant = np.linalg.solve(s * np.eye(3) - a, np.array([1.0 / jm, 0.0, 0.0]))[0]
+        controller = (g["Kd"] * s**2 + g["Kp"] * s + g["Ki"]) / (s * (g["Td"] * s + 1))
+        return controller * plant * np.exp(-s * delay) / (s * lag + 1)
+
+    w = np.geomspace(10.0, 5000.0, 20001)
+    magnitude = np.array([abs(loop(x)) for x in w])
+    k = int(np.nonzero((magnitude[:-1] - 1) * (magnitude[1:] - 1) <= 0)[0][-1])
+    lo, hi = w[k], w[k + 1]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if (abs(loop(mid)) - 1) * (abs(loop(lo)) - 1) > 0 else (lo, mid)
+    pm = 180.0 + math.degrees(np.angle(loop(lo)))
+    assert data["actual"]["robustness"]["phase_margin_deg"] == pytest.approx(pm, abs=1e-6)
+    assert pm < 22.0 < data["robustness"]["phase_margin_deg"]
+    (ideal,) = data["requirements"]
+    (actual,) = data["actual"]["requirements"]
+    assert ideal["met"] and not actual["met"] and actual["value"] == pytest.approx(pm, abs=1e-6)
+    assert result.exit_code == 1 and data["all_met"] is False

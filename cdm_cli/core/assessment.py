@@ -195,7 +195,8 @@ def requirement_checks(req: Requirements, overshoot_pct: float | None, settling_
     return checks
 
 
-def _requirement_checks(req: Requirements, metrics: StepMetrics | None, margins: Margins) -> list[Check]:
+def loop_requirement_checks(req: Requirements, metrics: StepMetrics | None, margins: Margins) -> list[Check]:
+    """The requirements against a loop's step metrics and margins; an unstable loop has no margins."""
     stable = margins.stable
     return requirement_checks(
         req, None if metrics is None else metrics.overshoot_pct, None if metrics is None else metrics.settling_time_s,
@@ -254,7 +255,7 @@ def assess_design(
         drive=metrics["drive"],
         margins=margins,
         target=_target_check(target, chosen, design, reachable) if target else None,
-        checks=tuple(_requirement_checks(requirements, chosen, margins)),
+        checks=tuple(loop_requirement_checks(requirements, chosen, margins)),
         warnings=tuple(_warnings(design, margins)),
         degenerate=margins.stable and is_degenerate(margins.phase_margin_deg, margins.ms, margins.mt),
     )

@@ -293,6 +293,7 @@ class DriveAssessment:
     disturbance: Optional[dict]
     load_torque: float
     simulable: bool
+    checks: tuple = ()  # the spec's requirements on the actual loop (assessment.Check)
 
 
 def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool:
@@ -302,13 +303,19 @@ def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool
 
 
 def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: float,
-                 ideal_stable: bool) -> DriveAssessment:
-    """The controller designed for the ideal plant, on the plant as built, and its load-torque step."""
+                 ideal_stable: bool, requirements=None, output: str = "load") -> DriveAssessment:
+    """The controller designed for the ideal plant, on the plant as built, and its load-torque step;
+    the requirements (assessment.Requirements) are checked on the actual loop too."""
+    from .assessment import loop_requirement_checks
+
     simulable = controller_simulable(controller, plant)
     actual = None if plant.ideal else assess_actual(plant, controller, responses=simulable)
     stable = actual.margins.stable if actual is not None else ideal_stable
     disturbance = load_step_figures(plant, controller, load_torque) if stable and simulable else None
-    return DriveAssessment(plant, actual, disturbance, load_torque, simulable)
+    checks = ()
+    if actual is not None and requirements is not None:
+        checks = tuple(loop_requirement_checks(requirements, getattr(actual, output), actual.margins))
+    return DriveAssessment(plant, actual, disturbance, load_torque, simulable, checks)
 
 
 # -- one simulated run: `cdm simulate` --------------------------------------------------------
