@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
@@ -143,6 +144,14 @@ def simulate(
         pi = (chosen, run_scenario(drive, chosen.controller, scenario, duration, h))
     data = simulation_to_dict(loaded.name, design, run, pi)
     data["stable"] = stable
+    problems = [] if stable else ["the m-IPD loop on the drive as built is unstable"]
+    if pi is not None:
+        data["baseline"]["stable"] = actual_margins(drive, pi[0].controller).stable
+        if not data["baseline"]["stable"]:
+            problems.append(f"the PI baseline (alpha = {pi[0].alpha:g} rad/s) is unstable on this drive")
+    if torque_max is not None and load_torque and abs(load_torque) >= torque_max:
+        problems.append(f"the load torque {abs(load_torque):g} N m is not below the torque limit {torque_max:g} N m: "
+                        "the drive cannot hold the load, and its speed runs away")
     if format is Format.json:
         text = to_json(data)
     elif format is Format.csv:
@@ -154,5 +163,6 @@ def simulate(
         from .plots_drive import simulation_figure
 
         simulation_figure(data, plot)
-    if not stable:
+    if problems:
+        sys.stderr.write("".join(f"cdm: {p}\n" for p in problems))
         raise typer.Exit(1)

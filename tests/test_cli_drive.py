@@ -307,3 +307,21 @@ def test_requirements_are_checked_on_the_drive_as_built(tmp_path):
     (actual,) = data["actual"]["requirements"]
     assert ideal["met"] and not actual["met"] and actual["value"] == pytest.approx(pm, abs=1e-6)
     assert result.exit_code == 1 and data["all_met"] is False
+
+
+def test_an_unstable_baseline_or_a_torque_limit_below_the_load_exits_1():
+    """--alpha 1e6: kp = 2 alpha J puts the PI's crossover near 2e6 rad/s, where the 0.2 ms delay
+    alone lags the phase by some 400 rad: the baseline is unstable (its simulated load speed runs
+    far beyond the reference), so the run is not usable. A 0.1 N m torque limit cannot hold a
+    0.5 N m load: the speed runs away. Both exit 1, naming the reason; the default PI is stable."""
+    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--alpha", "1e6",
+                                 "--baseline", "pi", "--duration", "0.05", "-f", "json"])
+    data = json.loads(result.stdout)
+    assert result.exit_code == 1 and "the PI baseline (alpha = 1e+06 rad/s) is unstable" in result.stderr
+    assert data["baseline"]["stable"] is False and data["stable"] is True
+    assert max(abs(v) for v in data["baseline"]["trace"]["load_speed"]) > 10 * abs(data["trace"]["reference"][-1])
+    held = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--torque-max", "0.1"])
+    assert held.exit_code == 1 and "cannot hold the load" in held.stderr
+    default = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--baseline", "pi",
+                                  "--no-limit", "-f", "json"])
+    assert default.exit_code == 0 and json.loads(default.stdout)["baseline"]["stable"] is True
