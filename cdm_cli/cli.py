@@ -166,7 +166,7 @@ def sweep_q(
     load_torque = loaded.disturbance.load_torque if spec is not None else 1.0
     if format in (Format.json, Format.csv) and plot is None:
         # CSV and JSON are written block by block as the sweep computes them.
-        _stream_sweep(plants, ratios, swept, points, format, output, load_torque)
+        _exit_if_degenerate(_stream_sweep(plants, ratios, swept, points, format, output, load_torque))
         return
     progress = Progress(points, "sweeping")
     try:
@@ -187,6 +187,15 @@ def sweep_q(
         from .plots import sweep_figure
 
         sweep_figure(columns, meta, swept or "q", label, plot)
+    _exit_if_degenerate(int(np.count_nonzero(columns["degenerate"])))
+
+
+def _exit_if_degenerate(count: int) -> None:
+    """A sweep with degenerate designs (PM < 1 deg, Ms or Mt > 100) among its rows is not usable as it stands."""
+    if count:
+        sys.stderr.write(f"cdm: {count} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
+                         "or Ms or Mt over 100): see the degenerate column\n")
+        raise typer.Exit(1)
 
 
 def _sweep_meta(result, swept: Optional[str], points: int) -> dict:
@@ -195,10 +204,14 @@ def _sweep_meta(result, swept: Optional[str], points: int) -> dict:
 
 
 def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: Format, output: Optional[Path],
-                  load_torque: float) -> None:
+                  load_torque: float) -> int:
     """sweep-q to CSV or JSON in blocks (core.sweep.sweep_blocks): each block is formatted,
     written and dropped, so memory stays that of one block. With no feasible point nothing
-    is written (exit 3), as without streaming."""
+    is written (exit 3), as without streaming. Returns the number of degenerate rows."""
+    import itertools
+
+    import numpy as np
+
     from .api import sweep_columns_with_disturbance
     from .core.sweep import BLOCK, any_feasible, sweep_blocks, sweep_mipd
     from .report import sweep_csv_blocks, sweep_json_blocks
@@ -209,10 +222,13 @@ def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: For
     blocks = sweep_blocks(plants, ratios, progress, block=BLOCK)
     first = next(blocks)
 
+    degenerate = [0]
+
     def columns():
-        yield sweep_columns_with_disturbance(first, swept, load_torque)
-        for result in blocks:
-            yield sweep_columns_with_disturbance(result, swept, load_torque)
+        for result in itertools.chain([first], blocks):
+            block = sweep_columns_with_disturbance(result, swept, load_torque)
+            degenerate[0] += int(np.count_nonzero(block["degenerate"]))
+            yield block
 
     meta = _sweep_meta(first, swept, points)
     text = sweep_json_blocks(meta, columns()) if format is Format.json else sweep_csv_blocks(columns())
@@ -220,6 +236,7 @@ def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: For
         write_output_blocks(text, output)
     finally:
         progress.close()
+    return degenerate[0]
 
 
 def _check_sweep_feasible(result) -> None:

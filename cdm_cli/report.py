@@ -286,6 +286,8 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
     """
     import numpy as np
 
+    from .core.assessment import degenerate_rows
+
     plants, omega_a = result.plants, np.broadcast_to(result.plants.omega_a, result.q_values.shape)
     columns: dict[str, Any] = {}
     if parameter:
@@ -296,6 +298,7 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
         "Kp": result.gains.Kp, "Ki": result.gains.Ki, "Kd": result.gains.Kd, "Td": result.gains.Td,
         "phase_margin_deg": result.phase_margin_deg, "gain_margin": result.gain_margin,
         "ms": result.ms, "mt": result.mt, "stable": result.stable,
+        "degenerate": degenerate_rows(result.phase_margin_deg, result.ms, result.mt, result.stable),
         "load_overshoot_pct": result.load_overshoot_pct, "load_rise_time": result.load_rise_time,
         "load_settling_time": result.load_settling_time,
         "drive_overshoot_pct": result.drive_overshoot_pct, "drive_rise_time": result.drive_rise_time,

@@ -211,3 +211,27 @@ def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
     as_json = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.95", "-n", "40", "-f", "json"])
     rows = json_module.loads(as_json.stdout)["rows"]
     assert len(rows) == 40 and rows[-1]["q"] == whole["q"][-1]
+
+
+def test_degenerate_points_are_flagged_and_exit_1():
+    """Near q = 1 the nominal design has a phase margin far under 1 deg (the single design at the
+    same q, a separate code path, says the same): such rows are degenerate, and the sweep exits 1
+    in every format; an ordinary sweep has none."""
+    import json as json_module
+
+    from typer.testing import CliRunner
+
+    from cdm_cli.cli import app
+    from cdm_cli.core.assessment import assess_design
+    from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+
+    runner = CliRunner()
+    args = ["sweep-q", "--q-min", "0.99999999", "--q-max", "0.999999999", "-n", "2"]
+    as_json = runner.invoke(app, args + ["-f", "json"])
+    rows = json_module.loads(as_json.stdout)["rows"]
+    single = assess_design(design_mipd(TwoMassPlant.from_q(0.99999999))).margins.phase_margin_deg
+    assert rows[0]["phase_margin_deg"] == pytest.approx(single, rel=1e-6) and single < 1.0
+    assert as_json.exit_code == 1 and all(r["degenerate"] for r in rows)
+    assert runner.invoke(app, args).exit_code == 1
+    ordinary = runner.invoke(app, ["sweep-q", "-n", "20", "-f", "json"])
+    assert ordinary.exit_code == 0 and not any(r["degenerate"] for r in json_module.loads(ordinary.stdout)["rows"])

@@ -95,6 +95,16 @@ def is_degenerate(phase_margin_deg: float | None, ms: float | None, mt: float | 
     return bool(pm_small or any(not m <= DEGENERATE_PEAK for m in peaks))
 
 
+def degenerate_rows(phase_margin_deg, ms, mt, stable):
+    """is_degenerate row by row (arrays; NaN where a row has no design): only stable rows count."""
+    import numpy as np
+
+    with np.errstate(invalid="ignore"):
+        small = np.abs(phase_margin_deg) < DEGENERATE_PHASE_MARGIN_DEG
+        peaks = (ms > DEGENERATE_PEAK) | (mt > DEGENERATE_PEAK)
+    return np.asarray(stable, bool) & (small | peaks)
+
+
 def degenerate_note(phase_margin_deg: float | None, ms: float | None, mt: float | None, cause: str) -> str:
     values = ", ".join(f"{name} = {value:.3g}{unit}" for name, value, unit in (
         ("phase margin", phase_margin_deg, " deg"), ("Ms", ms, ""), ("Mt", mt, "")) if value is not None)
