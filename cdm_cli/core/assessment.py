@@ -139,7 +139,8 @@ def plant_warnings(plant: TwoMassPlant) -> list[str]:
     return notes
 
 
-def _physical_margins(margins: Margins, omega_a: float) -> Margins:
+def physical_margins(margins: Margins, omega_a: float) -> Margins:
+    """Margins of the normalized loop with their frequencies in rad/s: normalized ones times w_a."""
     def scale(w):
         return None if w is None else w * omega_a
 
@@ -258,7 +259,7 @@ def assess_design(
         normalized = step_metrics(numerator, closed)
         # Normalized time t* = w_a t, so physical times are t*/w_a.
         metrics[output] = None if normalized is None else normalized.scaled(1.0 / omega_a)
-    margins = _physical_margins(loop_margins(*loop_polynomials(q, gains)), omega_a)
+    margins = physical_margins(loop_margins(*loop_polynomials(q, gains)), omega_a)
     chosen = metrics[target.output] if target else metrics["load"]
     return Assessment(
         load=metrics["load"],

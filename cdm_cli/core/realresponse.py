@@ -237,21 +237,6 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
     return scaled, ctrl, _Scales(wa, torque)
 
 
-def _physical_margins(margins: Margins, wa: float) -> Margins:
-    def scale(w):
-        return None if w is None else w * wa
-
-    return dataclasses.replace(
-        margins,
-        phase_margin_frequency_rad_s=scale(margins.phase_margin_frequency_rad_s),
-        gain_margin_frequency_rad_s=scale(margins.gain_margin_frequency_rad_s),
-        gain_crossings_rad_s=tuple(w * wa for w in margins.gain_crossings_rad_s),
-        ms_frequency_rad_s=margins.ms_frequency_rad_s * wa,
-        mt_frequency_rad_s=margins.mt_frequency_rad_s * wa,
-        closed_loop_poles=tuple(p * wa for p in margins.closed_loop_poles),
-    )
-
-
 def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:
     return None if m is None else m.scaled(1.0 / wa)
 
@@ -261,7 +246,9 @@ def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional
     """Margins (delay exact) and reference-step metrics of the controller on the plant as built,
     computed in normalized units and reported in physical ones; responses=False: margins only."""
     p, c, k = normalize(plant, controller)
-    margins = _physical_margins(actual_margins(p, c), k.omega_a)
+    from .assessment import physical_margins
+
+    margins = physical_margins(actual_margins(p, c), k.omega_a)
     if not margins.stable or not responses:
         return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
     metrics, method, h = reference_responses(p, c, None if step is None else step * k.omega_a)
