@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import CdmError, InfeasibleDesign
 from .margins import Margins
 from .multi_output import Excursion, analyze_outputs
-from .stability_range import StabilityRange, stability_range
+from .stability_range import StabilityRange, interval_probe, stability_range
 
 Problem = tuple  # (ap, [bp_k], ac, [bc_k])
 _AFFINE = 1e-10  # relative to the size of the terms of P
@@ -142,16 +142,6 @@ def _confirmed(p0: np.ndarray, p1: np.ndarray, k: float) -> bool:
     return all(exact_hurwitz(a, b, k) for a, b in variants)
 
 
-def _probe(lo: float, hi: float) -> float:
-    if np.isinf(lo) and np.isinf(hi):
-        return 0.0
-    if np.isinf(lo):
-        return hi - max(1.0, abs(hi))
-    if np.isinf(hi):
-        return lo + max(1.0, abs(lo))
-    return 0.5 * (lo + hi)
-
-
 def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nominal: float) -> ParameterRange:
     """The exact intervals of the parameter with a Hurwitz P, and the one containing the nominal value.
 
@@ -162,7 +152,7 @@ def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nomi
     """
     p0, p1 = affine_parts(problem_at, nominal)
     result = stability_range(p0, p1)
-    kept = tuple((lo, hi) for lo, hi in result.intervals if _confirmed(p0, p1, _probe(lo, hi)))
+    kept = tuple((lo, hi) for lo, hi in result.intervals if _confirmed(p0, p1, interval_probe(lo, hi)))
     edges = {edge for interval in kept for edge in interval}
     result = StabilityRange(kept, tuple(b for b in result.boundaries if b.value in edges))
     return ParameterRange(parameter, nominal, tuple(map(float, p0)), tuple(map(float, p1)), result,

@@ -103,6 +103,17 @@ def _linear_root(c0: float, c1: float) -> list[float]:
     return [float(-c0 / c1) + 0.0] if c1 != 0 else []  # + 0.0 turns -0.0 into 0.0
 
 
+def interval_probe(lo: float, hi: float) -> float:
+    """A point inside the open interval (lo, hi), whose ends may be infinite."""
+    if math.isinf(lo) and math.isinf(hi):
+        return 0.0
+    if math.isinf(lo):
+        return hi - max(1.0, abs(hi))
+    if math.isinf(hi):
+        return lo + max(1.0, abs(lo))
+    return 0.5 * (lo + hi)
+
+
 def stability_range(p0: Sequence[float], p1: Sequence[float]) -> StabilityRange:
     """Every interval of k in which P0 + k P1 (coefficients highest power first) is Hurwitz.
 
@@ -119,18 +130,9 @@ def stability_range(p0: Sequence[float], p1: Sequence[float]) -> StabilityRange:
     boundaries.sort(key=lambda bound: bound.value)
     edges = [-math.inf] + [bound.value for bound in boundaries] + [math.inf]
 
-    def probe(lo: float, hi: float) -> float:
-        if math.isinf(lo) and math.isinf(hi):
-            return 0.0
-        if math.isinf(lo):
-            return hi - max(1.0, abs(hi))
-        if math.isinf(hi):
-            return lo + max(1.0, abs(lo))
-        return 0.5 * (lo + hi)
-
     intervals: list[tuple[float, float]] = []
     for lo, hi in zip(edges[:-1], edges[1:]):
-        if not hi > lo or not is_hurwitz(a + probe(lo, hi) * b):
+        if not hi > lo or not is_hurwitz(a + interval_probe(lo, hi) * b):
             continue
         if intervals and intervals[-1][1] == lo and is_hurwitz(a + lo * b):
             intervals[-1] = (intervals[-1][0], hi)  # a tangency, not a change of stability
