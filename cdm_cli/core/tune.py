@@ -174,7 +174,7 @@ def _tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: O
             f"no tau in ({low:.6g}, {high:.6g}) meets the constraints{'' if spec.empty else ' and the spec'}: "
             f"the least overshoot of a stable design "
             f"is {least if least is None else f'{least:.4g} %'} and the fastest load rise time "
-            f"{fastest if fastest is None else f'{fastest:.4g} s'}"
+            f"{fastest if fastest is None else f'{fastest:.4g} ' + ('(normalized time)' if plant.normalized else 's')}"
         )
     design = design_mipd_free_gamma4(plant, gamma3, float(trade.tau[best]))
     return _verified(design, trade, best, objective, spec)
