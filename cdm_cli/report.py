@@ -472,7 +472,7 @@ def _key_value_table(title: str, rows: list[tuple[str, str]]):
 
 
 def _list(values) -> str:
-    return ", ".join(_fmt(float(v)) for v in values)
+    return ", ".join(_fmt(None if v is None else float(v)) for v in values)
 
 
 def analysis_tables(d: dict[str, Any]) -> list:

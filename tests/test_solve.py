@@ -310,9 +310,13 @@ def test_loop_reproduces_paper_001_and_python_control_margins():
     assert data["reference_step"]["rise_time_s"] == pytest.approx(5 * 1.1160, abs=5 * 5e-5)
 
 
-def test_loop_analysis_of_a_zero_coefficient_is_infeasible():
-    with pytest.raises(InfeasibleDesign, match="zero coefficient"):
-        analyze_loop([1, 0, 1], [1], [1], [0])
+def test_loop_analysis_of_a_zero_coefficient_is_an_unstable_loop():
+    """P = s^2 + 1 (Bc = 0): roots +-j on the axis, so not Hurwitz; the analysis is computed (exit 1
+    in the command), and only a loop without degree 2 or with a root at s = 0 has no analysis."""
+    result = analyze_loop([1, 0, 1], [1], [1], [0])
+    assert not result.polynomial.stable and result.reference is None
+    with pytest.raises(InfeasibleDesign, match="root at s = 0"):
+        analyze_loop([1, 1, 0], [1], [1], [0])
 
 
 BAD_LOOP_SPECS = {
@@ -502,3 +506,19 @@ def test_a_gamma_list_of_the_wrong_length_is_a_spec_error(tmp_path):
     result = runner.invoke(app, ["solve", str(spec)])
     assert result.exit_code == 2
     assert "gamma: the closed loop has degree 2, so it has 1 ratio; gamma lists 3" in result.stderr
+
+
+def test_an_undamped_loop_is_reported_unstable_not_refused(tmp_path):
+    """1/(s^2 + 1) with Ac = 1, Bc = 1: P = s^2 + 2 (closed form), roots +-j sqrt 2 on the axis.
+    Its a1 = 0 leaves gamma_1 = a1^2/(a2 a0) = 0 and tau = a1/a0 = 0; the loop is computed and
+    not Hurwitz, so cdm loop reports it and exits 1 (it used to refuse with exit 3)."""
+    spec = tmp_path / "undamped.yaml"
+    spec.write_text("plant: {num: [1], den: [1, 0, 1]}\ncontroller: {Ac: [1], Bc: [1]}\n")
+    result = runner.invoke(app, ["loop", str(spec), "-f", "json"])
+    data = json.loads(result.stdout)
+    assert result.exit_code == 1 and "unstable" in result.stderr
+    assert data["coefficients"] == [1.0, 0.0, 2.0] and data["gamma"] == [0.0] and data["tau"] == 0.0
+    assert data["stable"] is False and not any(v["holds"] for v in data["lipatov_sokolov"].values())
+    roots = sorted(complex(r["re"], r["im"]).imag for r in data["roots"])
+    assert roots == pytest.approx([-np.sqrt(2.0), np.sqrt(2.0)], rel=1e-12)
+    assert runner.invoke(app, ["loop", str(spec)]).exit_code == 1  # the table renders too

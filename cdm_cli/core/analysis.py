@@ -99,33 +99,37 @@ def magnitude_shape(coefficients_high_first: Sequence[float]) -> MagnitudeShape:
 def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
     """gamma, tau, gamma*, beta, Lipatov-Sokolov verdicts, exact stability, roots, step and |G| shape.
 
-    Needs a polynomial of degree >= 2 with non-zero coefficients (the ratios divide by each).
+    Needs a polynomial of degree >= 2. A zero coefficient (a loop that is not Hurwitz, e.g. an
+    undamped one) is allowed: the ratios that divide by it are infinite or undefined (null in
+    JSON), the verdicts do not apply, and stability is still the exact Routh test.
     """
     given = np.asarray(coefficients_high_first, dtype=float)
     if given.size < 3:
         raise ValueError("a polynomial of degree 2 or more is needed")
-    if np.any(given == 0):
-        raise ValueError("every coefficient must be non-zero: the ratios (eq. 4) divide by each")
+    if given[0] == 0 or given[-1] == 0:
+        raise ValueError("the leading and the constant coefficient must be non-zero")
     # Ratios, tau, roots and the response of a0/P do not depend on the scale of P;
     # dividing by the largest coefficient keeps their products inside double precision.
     a = given / np.max(np.abs(given))
-    if np.any(np.abs(a) < np.finfo(float).tiny):
+    if np.any((np.abs(a) < np.finfo(float).tiny) & (given != 0)):
         raise InfeasibleDesign(
-            f"the coefficients run from {np.max(np.abs(given)):.3g} to {np.min(np.abs(given)):.3g} in magnitude, "
+            f"the coefficients run from {np.max(np.abs(given)):.3g} to {np.min(np.abs(given[given != 0])):.3g} in magnitude, "
             "beyond double precision: "
             "scaled by the largest, the smallest underflows; rescale the time unit (Theorem 4)")
-    gammas = characteristic_ratios(a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gammas = characteristic_ratios(a)
+        limits, pulsatance, tau = stability_limits(gammas), pulsatances(a), time_constant(a)
     roots = certified_roots(a)
     stable = is_hurwitz(a)
     return PolynomialAnalysis(
         coefficients=tuple(float(c) for c in given),
         gamma=tuple(float(g) for g in gammas),
-        tau=time_constant(a),
-        gamma_star=tuple(float(g) for g in stability_limits(gammas)),
-        beta=tuple(float(b) for b in pulsatances(a)),
+        tau=tau,
+        gamma_star=tuple(float(g) for g in limits),
+        beta=tuple(float(b) for b in pulsatance),
         verdicts=lipatov_sokolov(gammas, positive=bool(np.all(a > 0) or np.all(a < 0))),
         stable=stable,
-        roots=tuple(Root(r.value, None if r.value is None or r.value == 0 else float(-r.value.real / abs(r.value)),
+        roots=tuple(Root(r.value, None if r.value is None or r.value == 0 else float(-r.value.real / abs(r.value)) + 0.0,
                          r.error_bound)
                     for r in roots),
         roots_note=uncertain_note(roots),

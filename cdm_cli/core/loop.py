@@ -31,8 +31,9 @@ class LoopAnalysis:
 def analyze_loop(ap: Sequence[float], bp: Sequence[float], ac: Sequence[float], bc: Sequence[float]) -> LoopAnalysis:
     ac_ap, bc_bp = np.polymul(ac, ap), np.polymul(bc, bp)
     closed = np.trim_zeros(np.polyadd(ac_ap, bc_bp), "f")
-    if closed.size < 3 or np.any(closed == 0):
-        raise InfeasibleDesign(f"the closed loop {closed.tolist()} has a zero coefficient: its ratios do not exist")
+    if closed.size < 3 or closed[-1] == 0:
+        raise InfeasibleDesign(f"the closed loop {closed.tolist()} has degree below 2 or a root at s = 0: "
+                               "it has no ratios and no reference response")
     width = max(ac_ap.size, bc_bp.size)
     pad = lambda p: np.concatenate((np.zeros(width - p.size), p))  # noqa: E731
     bp0 = float(np.asarray(bp, float)[-1])

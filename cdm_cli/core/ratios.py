@@ -152,7 +152,7 @@ def lipatov_sokolov(gammas: Sequence[float], positive: bool = True) -> dict[str,
 
     Every theorem presumes a polynomial with positive coefficients: the ratios of P(-s), whose
     roots are mirrored into the right half-plane, equal those of P(s). With positive=False (the
-    coefficients are not all of one sign) none applies, and each verdict says so.
+    coefficients are not all of one sign, or one is zero) none applies, and each verdict says so.
 
     Theorem 1: stable if sqrt(g_i g_{i+1}) > 1.4656, i = 1..n-2.
     Theorem 2: stable if g_i >= 1.12374 g_i*, i = 2..n-2 (g_i* of eq. 4).
@@ -161,7 +161,7 @@ def lipatov_sokolov(gammas: Sequence[float], positive: bool = True) -> dict[str,
     Theorem 2 constrains five consecutive coefficients, so it says nothing below order 4.
     """
     if not positive:
-        why = "does not apply: the coefficients are not all of one sign (P is not Hurwitz)"
+        why = "does not apply: the coefficients are not all positive (P is not Hurwitz)"
         return {name: Verdict(False, None, why) for name in ("theorem1", "theorem2", "theorem3", "theorem8")}
     g = np.asarray(gammas, dtype=float)
     star = stability_limits(g) if g.size else g
