@@ -155,7 +155,9 @@ def simulation_to_dict(name, design, run, baseline=None) -> dict[str, Any]:
         "name": name,
         "controller": design.controller,
         "gains": {k: float(getattr(design.physical_gains, k)) for k in ("Kp", "Ki", "Kd", "Td")},
-        "plant": {"Jm": run.plant.Jm, "Jl": run.plant.Jl, "Ks": run.plant.Ks, **drive_to_dict(run.plant)},
+        "plant": {"Jm": run.plant.Jm, "Jl": run.plant.Jl, "Ks": run.plant.Ks, **drive_to_dict(run.plant),
+                  # the normalized model (13) has no units: its times, speeds and torques are normalized
+                  "time_unit": "normalized" if design.plant.normalized else "s"},
         "scenario": {
             "reference": run.scenario.reference, "load_torque": run.scenario.load_torque,
             "load_at_s": run.trace.load_at_s if run.scenario.load_torque else None,
@@ -196,13 +198,15 @@ def simulation_tables(data: dict[str, Any]) -> list:
     from rich.text import Text
 
     s = data["scenario"]
+    normalized = data["plant"].get("time_unit") == "normalized"
+    speed, torque, time = ("normalized", "normalized", "normalized time") if normalized else ("rad/s", "N m", "s")
     runs = [(data["controller"], data["metrics"])]
     if "baseline" in data:
         g = data["baseline"]["gains"]
         runs.append((f"PI (alpha {g['alpha']:.4g} rad/s)", data["baseline"]["metrics"]))
-    table = Table(title=(f"simulation: reference {_fmt(s['reference'])} rad/s"
-                         + (f", load {_fmt(s['load_torque'])} N m at {_fmt(s['load_at_s'], 's')}" if s["load_at_s"] is not None else "")
-                         + (f", torque limit {_fmt(s['torque_max'])} N m (clamping anti-windup)" if s["torque_max"] else "")),
+    table = Table(title=(f"simulation: reference {_fmt(s['reference'])} {speed}"
+                         + (f", load {_fmt(s['load_torque'])} {torque} at {_fmt(s['load_at_s'], time)}" if s["load_at_s"] is not None else "")
+                         + (f", torque limit {_fmt(s['torque_max'])} {torque} (clamping anti-windup)" if s["torque_max"] else "")),
                   title_justify="left")
     table.add_column("quantity")
     for label, _ in runs:
@@ -211,19 +215,19 @@ def simulation_tables(data: dict[str, Any]) -> list:
     def row(label, get):
         table.add_row(label, *(_fmt(get(m)) for _, m in runs))
 
-    row("load: rise 10-90 %, s", lambda m: m["load"]["rise_time_s"])
-    row("load: settling 2 %, s", lambda m: m["load"]["settling_time_s"])
+    row(f"load: rise 10-90 %, {time}", lambda m: m["load"]["rise_time_s"])
+    row(f"load: settling 2 %, {time}", lambda m: m["load"]["settling_time_s"])
     row("load: overshoot, %", lambda m: m["load"]["overshoot_pct"])
     row("drive: overshoot, %", lambda m: m["drive"]["overshoot_pct"])
     row("load: crossings of r before settling", lambda m: m["oscillation"]["load_crossings"])
     row("drive: crossings of r before settling", lambda m: m["oscillation"]["drive_crossings"])
-    row("motor torque peak, N m", lambda m: m["motor_torque_peak"])
+    row(f"motor torque peak, {torque}", lambda m: m["motor_torque_peak"])
     row("torque saturated", lambda m: m["saturated"])
     if "disturbance" in data["metrics"]:
         for output in ("load", "drive"):
-            row(f"{output}: load-step peak deviation, rad/s", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
-            row(f"{output}: load-step recovery 2 %, s", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
-    return [table, Text(f"{len(data['trace']['t'])} samples, step {_fmt(s['step_s'], 's')}; "
+            row(f"{output}: load-step peak deviation, {speed}", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
+            row(f"{output}: load-step recovery 2 %, {time}", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
+    return [table, Text(f"{len(data['trace']['t'])} samples, step {_fmt(s['step_s'], time)}; "
                         "the whole trace is in --format json or csv")]
 
 

@@ -325,3 +325,16 @@ def test_an_unstable_baseline_or_a_torque_limit_below_the_load_exits_1():
     default = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--baseline", "pi",
                                   "--no-limit", "-f", "json"])
     assert default.exit_code == 0 and json.loads(default.stdout)["baseline"]["stable"] is True
+
+
+def test_simulate_labels_a_normalized_spec_normalized():
+    """specs/paper-q08.yaml gives only q: the model (13) has no units, so the simulated rise time
+    (which equals cdm design's normalized load rise time, a separate exact computation) is labelled
+    normalized time, never seconds."""
+    table = runner.invoke(app, ["simulate", str(SPECS / "paper-q08.yaml")])
+    assert table.exit_code == 0
+    assert "load: rise 10-90 %, normalized time" in table.stdout and "rise 10-90 %, s " not in table.stdout
+    data = json.loads(runner.invoke(app, ["simulate", str(SPECS / "paper-q08.yaml"), "-f", "json"]).stdout)
+    design = json.loads(runner.invoke(app, ["design", str(SPECS / "paper-q08.yaml"), "-f", "json"]).stdout)
+    assert data["plant"]["time_unit"] == "normalized"
+    assert data["metrics"]["load"]["rise_time_s"] == pytest.approx(design["response"]["load"]["rise_time_s"], rel=1e-3)
