@@ -274,3 +274,20 @@ def test_ratios_that_overflow_in_a_sweep_exit_3():
     result = CliRunner().invoke(app, ["sweep-q", "--gamma", "1e308,1e308,2,2", "-n", "2"])
     assert result.exit_code == 3, result.output
     assert "floating point" in result.stderr and "internal error" not in result.stderr
+
+
+def test_a_degenerate_design_with_inertias_far_apart_names_the_unit_slip(tmp_path):
+    """Jm = 4.016 (g instead of kg: the drive's 4.016e-3 kg m^2) beside Jl = 2.921e-3 kg m^2:
+    q = 4.016/(4.016 + 0.002921) = 0.99927, phase margin 0.02 deg; exit 1, and the warning asks
+    whether an inertia is in another unit."""
+    from typer.testing import CliRunner
+
+    from cdm_cli.cli import app
+
+    spec = tmp_path / "slip.yaml"
+    spec.write_text("plant: {Jm: 4.016, Jl: 2.921e-3, Ks: 39.21}\n")
+    result = CliRunner().invoke(app, ["design", str(spec), "-f", "json"])
+    data = json.loads(result.stdout)
+    assert result.exit_code == 1 and data["plant"]["q"] == pytest.approx(4.016 / (4.016 + 2.921e-3), rel=1e-12)
+    assert data["robustness"]["phase_margin_deg"] < 1.0
+    assert any("Jm/Jl = 1.37e+03: is one of the inertias in another unit?" in w for w in data["warnings"])

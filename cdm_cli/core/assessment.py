@@ -220,6 +220,13 @@ def _degenerate_cause(design: TwoMassDesign) -> str:
     if 1.0 - design.plant.q < PLAUSIBLE_LOAD_SHARE:
         return (f"q = 1 - {1.0 - design.plant.q:.2g} leaves almost no two-mass resonance to control; "
                 "most likely Jm or Jl is in the wrong unit (see the plant warning)")
+    plant = design.plant
+    ratio = max(plant.Jm / plant.Jl, plant.Jl / plant.Jm)
+    if not plant.normalized and ratio > 100:
+        # a degenerate loop on a plant whose inertias differ by orders of magnitude: most often
+        # one inertia given in another unit (kg m^2 against g cm^2 is 1e7, against kg cm^2 1e4)
+        return (f"Jm/Jl = {plant.Jm / plant.Jl:.3g}: is one of the inertias "
+                "in another unit? Otherwise raise gamma_4 or free it (cdm tune)")
     return "the assigned gamma leave the loop on the edge of stability; raise gamma_4 or free it (cdm tune)"
 
 
