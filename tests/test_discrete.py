@@ -16,6 +16,19 @@ runner = CliRunner()
 DRIVE = TwoMassPlant(4.016e-3, 2.4e-3, 39.2)
 
 
+def _c2d_loop(design, sample_time: float, method: str):
+    """The sampled loop built independently: control.c2d of the feedback part C_y (by `method`)
+    times the zero-order hold of the plant (9)."""
+    import control
+
+    g, p = design.physical_gains, design.plant
+    plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
+    feedback_part = control.tf([g.Kd, g.Kp, g.Ki], np.polymul([1, 0], [g.Td, 1]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return control.c2d(feedback_part, sample_time, method) * control.c2d(plant, sample_time, "zoh")
+
+
 @pytest.mark.parametrize("method, control_method", [("tustin", "tustin"), ("zoh", "zoh")])
 @pytest.mark.parametrize("sample_time", [1e-4, 5e-4, 2e-3])
 def test_closed_loop_poles_against_python_control(method, control_method, sample_time):
@@ -23,12 +36,9 @@ def test_closed_loop_poles_against_python_control(method, control_method, sample
     import control
 
     design = design_mipd(DRIVE)
-    g, p = design.physical_gains, design.plant
-    plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
-    feedback_part = control.tf([g.Kd, g.Kp, g.Ki], np.polymul([1, 0], [g.Td, 1]))
+    loop = _c2d_loop(design, sample_time, control_method)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        loop = control.c2d(feedback_part, sample_time, control_method) * control.c2d(plant, sample_time, "zoh")
         poles = control.poles(control.feedback(loop, 1))
     sampled = sample_design(design, sample_time, method)
     assert sampled.largest_pole_magnitude == pytest.approx(np.max(np.abs(poles)), rel=1e-6)
@@ -89,15 +99,8 @@ def test_sampled_two_mass_margins_against_a_brute_force_gain_sweep(method, sampl
     the reported crossing, where |L| must be 1. Both at moderate T, where the z polynomials are exact
     enough for numpy (|L| = 1 to 1e-6: at T = 1e-4 the z coefficients have lost about 8 digits).
     ZOH at T = 1e-3 is unstable and has no margins."""
-    import control
-
     design = design_mipd(DRIVE)
-    g, p = design.physical_gains, design.plant
-    plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
-    feedback_part = control.tf([g.Kd, g.Kp, g.Ki], np.polymul([1, 0], [g.Td, 1]))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        loop = control.c2d(feedback_part, sample_time, method) * control.c2d(plant, sample_time, "zoh")
+    loop = _c2d_loop(design, sample_time, method)
     num, den = np.squeeze(loop.num[0][0]), np.squeeze(loop.den[0][0])
     sampled = sample_design(design, sample_time, method)
     assert sampled.stable

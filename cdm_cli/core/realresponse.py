@@ -23,6 +23,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from .assessment import loop_requirement_checks, physical_margins
 from .drive import DrivePlant
 from .margins import Margins
 from .realloop import SpeedController, actual_margins, closed_loop, golden_maximum
@@ -246,8 +247,6 @@ def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional
     """Margins (delay exact) and reference-step metrics of the controller on the plant as built,
     computed in normalized units and reported in physical ones; responses=False: margins only."""
     p, c, k = normalize(plant, controller)
-    from .assessment import physical_margins
-
     margins = physical_margins(actual_margins(p, c), k.omega_a)
     if not margins.stable or not responses:
         return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
@@ -293,8 +292,6 @@ def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: fl
                  ideal_stable: bool, requirements=None, output: str = "load") -> DriveAssessment:
     """The controller designed for the ideal plant, on the plant as built, and its load-torque step;
     the requirements (assessment.Requirements) are checked on the actual loop too."""
-    from .assessment import loop_requirement_checks
-
     simulable = controller_simulable(controller, plant)
     actual = None if plant.ideal else assess_actual(plant, controller, responses=simulable)
     stable = actual.margins.stable if actual is not None else ideal_stable
