@@ -162,6 +162,16 @@ class StepResponse:
         values = np.moveaxis(values, -1, 0)
         return np.stack([v + self.final_value if k == 0 else v for k, v in zip(orders, values)])
 
+    @property
+    def modal(self) -> bool:
+        """Whether y is the modal expansion final + sum_i weights_i e^{p_i t} (else the state-space fallback)."""
+        return self._use_modal
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The modal weights w_i = r_i / p_i (meaningful when `modal`)."""
+        return self._weights
+
     def time_scale(self) -> float:
         """1 / |fastest pole|: the shortest time constant of the system."""
         return 1.0 / float(np.max(np.abs(self.poles)))
@@ -344,37 +354,106 @@ class StepResponse:
         return np.stack(out)
 
 
-def _refine_rows(f_and_slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+def _refine_rows(f_and_slope: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
                  lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarray:
     """Per row, the root of f in [lo, hi], where f changes sign.
 
+    f_and_slope(x, which) gives f and f' at x[k] for row which[k] (indices into lo).
     Newton steps on the exact f and f', kept inside a bracket that shrinks
     every step; a step that would leave the bracket is replaced by bisection.
-    A row is done when its step, or its bracket, is within 4 ulps of x, or when
-    f(x) is exactly zero; iteration stops when every row is done (usually after
-    4-6 steps). A done row keeps its x: where rounding makes f flicker around
-    zero, Newton steps of a few ulps would otherwise go on to the cap.
+    A row is done when its step, or its bracket, is within 4 ulps of x, when f(x)
+    is exactly zero, or when its steps, within 64 ulps of x, stop shrinking: there
+    rounding makes f flicker around zero, and Newton steps of a few ulps would
+    otherwise go on to the cap. Only rows not yet done are evaluated again, until
+    all are (usually after 4-6 steps). A done row keeps its x.
     """
+    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
     if lo.size == 0:
-        return np.asarray(lo, dtype=float).copy()
+        return lo
     tiny = 4 * np.finfo(float).eps
-    f_lo, _ = f_and_slope(lo)
+    active = np.arange(lo.size)
+    f_lo, _ = f_and_slope(lo, active)
     x = 0.5 * (lo + hi)
-    done = np.zeros(x.shape, dtype=bool)
+    previous = np.full(lo.size, np.inf)
     for _ in range(iterations):
-        f, slope = f_and_slope(x)
-        same = np.sign(f) == np.sign(f_lo)
-        lo, f_lo, hi = np.where(same, x, lo), np.where(same, f, f_lo), np.where(same, hi, x)
+        xa, a_lo, a_hi = x[active], lo[active], hi[active]
+        f, slope = f_and_slope(xa, active)
+        same = np.sign(f) == np.sign(f_lo[active])
+        a_lo, a_hi = np.where(same, xa, a_lo), np.where(same, a_hi, xa)
+        f_lo[active] = np.where(same, f, f_lo[active])
         with np.errstate(divide="ignore", invalid="ignore"):
-            newton = x - f / slope
-        following = np.where((newton >= lo) & (newton <= hi), newton, 0.5 * (lo + hi))
-        scale = tiny * np.maximum(np.abs(x), 1e-300)
-        now = (np.abs(following - x) <= scale) | (hi - lo <= scale) | (f == 0)
-        x = np.where(done | (f == 0), x, following)
-        done |= now
-        if np.all(done):
+            newton = xa - f / slope
+        following = np.where((newton >= a_lo) & (newton <= a_hi), newton, 0.5 * (a_lo + a_hi))
+        scale = tiny * np.maximum(np.abs(xa), 1e-300)
+        step = np.abs(following - xa)
+        stalled = (step >= 0.5 * previous[active]) & (step <= 16.0 * scale)
+        now = (step <= scale) | (a_hi - a_lo <= scale) | (f == 0) | stalled
+        x[active] = np.where(f == 0, xa, following)
+        lo[active], hi[active], previous[active] = a_lo, a_hi, step
+        active = active[~now]
+        if active.size == 0:
             break
     return x
+
+
+def _interval_extrema(t: np.ndarray, rows: np.ndarray, k: np.ndarray,
+                      member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]]):
+    """The extrema of y inside the sample intervals [t[r, k], t[r, k + 1]] listed by (rows, k)
+    where y' changes sign: (rows, k, instant, value) of each."""
+    lo, hi = t[rows, k], t[rows, k + 1]
+    turning = np.sign(member(lo, rows, 1)[0]) != np.sign(member(hi, rows, 1)[0])
+    rows, k, lo, hi = rows[turning], k[turning], lo[turning], hi[turning]
+    extremum = _refine_rows(lambda s, which: member(s, rows[which], 1), lo, hi)
+    return rows, k, extremum, member(extremum, rows, 0)[0]
+
+
+class _Chords:
+    """Where y may reach a value between two samples that neither sample shows.
+
+    On a sample interval of width h, y departs from its chord by at most h^2/8 max|y''|.
+    The grid is cut into a few segments; per segment the range of its samples, widened by
+    that slack with a bound of |y''| from the segment's start on (the bound only decreases
+    with t), says whether any of its intervals can be suspect. Only the intervals of suspect
+    segments are looked at one by one, with the bound from their own start.
+    """
+
+    def __init__(self, t: np.ndarray, y: np.ndarray,
+                 curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray], segments: int = 32):
+        self.t, self.y, self.curvature_bound = t, y, curvature_bound
+        gaps = y.shape[1] - 1
+        self.step = max(1, -(-gaps // segments))
+        self.starts = np.arange(0, gaps, self.step)
+        ends = np.minimum(self.starts + self.step, gaps)
+        shared = t.strides[0] == 0  # one grid for every row (family_step_metrics)
+        h = np.diff(t[:1] if shared else t, axis=1)
+        widest = np.maximum.reduceat(h, self.starts, axis=1)
+        self.slack = widest**2 / 8.0 * curvature_bound(np.arange(y.shape[0]), t[:, self.starts])
+        samples = y[:, :gaps]
+        self.high = np.maximum(np.maximum.reduceat(samples, self.starts, axis=1), y[:, ends])
+        self.low = np.minimum(np.minimum.reduceat(samples, self.starts, axis=1), y[:, ends])
+
+    def suspects(self, first: np.ndarray, stop: np.ndarray,
+                 reaches: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, k) of the intervals first[r] <= k < stop[r] on which y may take a value that
+        reaches(low, high, rows) accepts, y staying within [low, high] there."""
+        starts = self.starts[None, :]
+        overlap = (starts + self.step > first[:, None]) & (starts < stop[:, None])
+        rows, segment = np.nonzero(overlap & reaches(self.low - self.slack, self.high + self.slack,
+                                                     np.arange(self.y.shape[0])[:, None]))
+        k = self.starts[segment][:, None] + np.arange(self.step)[None, :]
+        slack = np.broadcast_to(self.slack[rows, segment][:, None], k.shape)
+        rows = np.broadcast_to(rows[:, None], k.shape)
+        keep = (k >= first[rows]) & (k < stop[rows]) & (k < self.y.shape[1] - 1)
+        rows, k, slack = rows[keep], k[keep], slack[keep]
+        t, y = self.t, self.y
+        low, high = np.minimum(y[rows, k], y[rows, k + 1]), np.maximum(y[rows, k], y[rows, k + 1])
+        for sharper in (False, True):  # the segment's slack first, then the interval's own
+            if sharper and rows.size:
+                h = t[rows, k + 1] - t[rows, k]
+                slack = h**2 / 8.0 * self.curvature_bound(rows, t[rows, k][:, None])[:, 0]
+            inside = reaches(low - slack, high + slack, rows)
+            rows, k, low, high, slack = rows[inside], k[inside], low[inside], high[inside], slack[inside]
+        return rows, k
 
 
 def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
@@ -389,16 +468,19 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     instants s, one per row, on the exact response: the grid only brackets the
     crossings, which are then refined there. Only rows with a bracket are refined.
 
-    With curvature_bound(rows, t), a bound of |y''| on [t, later) per listed row, no exit
-    from the settling band between two samples inside it is missed: between samples h
-    apart y departs from its chord by at most h^2/8 max|y''|, and where that could reach
-    the band the extremum of y there is located and checked.
+    With curvature_bound(rows, t), a bound of |y''| on [t, later) per listed row, nothing
+    between two samples is missed (`_Chords`): no crossing of 10 % or 90 % before the
+    first one sampled, no peak above the highest sample's, and no exit from the settling
+    band between two samples inside it. Between samples h apart y departs from its chord
+    by at most h^2/8 max|y''|; where that could matter, the extremum of y there is
+    located and checked.
     """
     count = y.shape[0]
     at = np.arange(count)
+    chords = _Chords(t, y, curvature_bound) if curvature_bound is not None and y.shape[1] > 1 else None
 
     def refine(f, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        return _refine_rows(lambda s: f(s, rows), lo[rows], hi[rows])
+        return _refine_rows(lambda s, which: f(s, rows[which]), lo[rows], hi[rows])
 
     def crossing(level: float) -> np.ndarray:
         index = np.argmax(y >= level, axis=1)
@@ -411,6 +493,20 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
             return value - level, slope
 
         out[inside] = refine(f, inside, t[at, np.maximum(index - 1, 0)], t[at, index])
+        if chords is None:
+            return out
+        # A crossing stepped over: y above the level between two earlier samples below it.
+        before = np.where(reached, index - 1, last)
+        rows, k = chords.suspects(np.zeros(count, dtype=int), before, lambda low, high, rows: high >= level)
+        rows, k, extremum, value = _interval_extrema(t, rows, k, member)
+        over = value >= level
+        rows, k, extremum = rows[over], k[over], extremum[over]
+        if rows.size:
+            first = np.full(count, y.shape[1])
+            np.minimum.at(first, rows, k)
+            pick = k == first[rows]
+            rows, k, extremum = rows[pick], k[pick], extremum[pick]
+            out[rows] = _refine_rows(lambda s, which: f(s, rows[which]), t[rows, k], extremum)
         return out
 
     rise = crossing(0.9) - crossing(0.1)
@@ -430,8 +526,8 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     lo_edge, hi_edge = t[at, edge_index], t[at, np.minimum(edge_index + 1, last)]
     ends = np.nonzero(leaves)[0]
     settling[ends] = refine(band_edge, ends, lo_edge, hi_edge)
-    if curvature_bound is not None and y.shape[1] > 1:
-        settling = _late_exits(t, y, last, edge_index, settling, member, curvature_bound, band_edge)
+    if chords is not None:
+        settling = _late_exits(chords, last, edge_index, settling, member, band_edge)
 
     top = np.argmax(y, axis=1)
     top = np.minimum(top, last)
@@ -447,39 +543,37 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     highest = y[at, top].copy()
     if peaked.size:
         highest[peaked] = np.maximum(member(when[peaked], peaked, 0)[0], highest[peaked])
+    if chords is not None:
+        # A higher peak stepped over, between two samples below the one found. Below the
+        # resolution above the final value it would change no overshoot, and the peak by less.
+        threshold = np.maximum(highest, 1.0 + resolution)
+        rows, k = chords.suspects(np.zeros(count, dtype=int), last,
+                                  lambda low, high, rows: high >= threshold[rows])
+        apart = (k < top[rows] - 1) | (k > top[rows])  # the intervals around the top are refined above
+        rows, k, extremum, value = _interval_extrema(t, rows[apart], k[apart], member)
+        higher = value > threshold[rows]
+        for r, instant, v in zip(rows[higher], extremum[higher], value[higher]):
+            if v > highest[r]:
+                highest[r], when[r] = v, instant
     # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
     # than that, or than the response's own accuracy, is below the resolution and counts as none.
     excess = np.where(highest - 1.0 > resolution, highest - 1.0, 0.0)
     return rise, settling, excess * 100.0, highest, np.where(excess > 0, when, np.nan)
 
 
-def _late_exits(t, y, last, edge_index, settling, member, curvature_bound, band_edge) -> np.ndarray:
+def _late_exits(chords: _Chords, last, edge_index, settling, member, band_edge) -> np.ndarray:
     """Settling times moved to band exits between samples that are both inside the band
     (see _grid_metrics): per row the latest exit found, else the one given."""
-    column = np.arange(y.shape[1] - 1)[None, :]
-    h = t[:, 1:] - t[:, :-1]
-    deviation = np.abs(y - 1.0)
-    chord = np.maximum(deviation[:, :-1], deviation[:, 1:])
-    everywhere = curvature_bound(np.arange(y.shape[0]), t[:, :1])  # the bound from t = 0 on
-    late = (column > edge_index[:, None]) & (column < last[:, None])
-    rows, k = np.nonzero(late & (chord + h**2 / 8.0 * everywhere > SETTLING_BAND))
-    if rows.size:
-        sharp = chord[rows, k] + h[rows, k] ** 2 / 8.0 * curvature_bound(rows, t[rows, k][:, None])[:, 0]
-        keep = sharp > SETTLING_BAND
-        rows, k = rows[keep], k[keep]
-    if rows.size == 0:
-        return settling
-    lo, hi = t[rows, k], t[rows, k + 1]
-    slope_lo, slope_hi = member(lo, rows, 1)[0], member(hi, rows, 1)[0]
-    turning = np.sign(slope_lo) != np.sign(slope_hi)
-    rows, lo, hi = rows[turning], lo[turning], hi[turning]
-    extremum = _refine_rows(lambda s: member(s, rows, 1), lo, hi)
-    value = member(extremum, rows, 0)[0]
+    def leaves(low, high, rows):
+        return (high >= 1.0 + SETTLING_BAND) | (low <= 1.0 - SETTLING_BAND)
+
+    rows, k = chords.suspects(edge_index + 1, last, leaves)
+    rows, k, extremum, value = _interval_extrema(chords.t, rows, k, member)
     out = np.abs(value - 1.0) > SETTLING_BAND
-    rows, extremum, hi = rows[out], extremum[out], hi[out]
+    rows, extremum, hi = rows[out], extremum[out], chords.t[rows[out], k[out] + 1]
     if rows.size == 0:
         return settling
-    exit_ = _refine_rows(lambda s: band_edge(s, rows), extremum, hi)
+    exit_ = _refine_rows(lambda s, which: band_edge(s, rows[which]), extremum, hi)
     settling = settling.copy()
     np.maximum.at(settling, rows, exit_)
     return settling
@@ -491,19 +585,25 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     y is the step response of a stable G with G(0) != 0; y_c is then the step
     response of (1 + c s^2) G, so c = 0 gives the metrics of G itself. The family
     shares one grid and one set of modes, so a sweep costs array operations only.
-    The grid (eight samples per shortest time constant, at least 1000) only
-    brackets the crossings; each is then located on the exact response.
+    The grid (eight samples per shortest time constant; at least 1000 for the
+    state-space fallback, which has no bound of y'' to catch what it steps over)
+    only brackets the crossings; each is then located on the exact response.
     All values are relative to the final value G(0), shared by the family.
     """
     c = np.asarray(curvature, dtype=float)
     final = response.final_value
     horizon = max(response.horizon(float(np.max(c))), response.horizon(float(np.min(c))))
-    samples = int(min(max(8.0 * horizon / response.time_scale(), 1000), _MAX_SAMPLES))
+    # With modes, a bound of |y_c''| catches what the samples step over (_grid_metrics), and
+    # eight samples per shortest time constant suffice; without, the grid alone must.
+    floor = 0 if response.modal else 1000
+    samples = int(min(max(8.0 * horizon / response.time_scale(), floor), _MAX_SAMPLES))
     t = np.linspace(0.0, horizon, samples + 1)
     base, curve = response.derivatives(t, (0, 2)) / final
     resolution = max(_TAIL_TOLERANCE, response.accuracy)
 
     rise, settling, overshoot, peak, peak_time = (np.empty(c.size) for _ in range(5))
+    if response.modal:  # the weights of the modes in y'' and in its second derivative
+        second, fourth = response.weights * response.poles**2, response.weights * response.poles**4
     chunk = max(1, _CELLS_PER_CHUNK // t.size)
     for start in range(0, c.size, chunk):
         rows = np.arange(start, min(start + chunk, c.size))
@@ -515,10 +615,18 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
             weight = c[rows[subset]]
             return d[0] + weight * d[2], d[1] + weight * d[3]
 
+        def curvature_bound(subset: np.ndarray, at: np.ndarray) -> np.ndarray:
+            """sum_i |w_i p_i^2 (1 + c p_i^2)| e^{Re p_i t}: |y_c''| from t = at on, relative to the final value."""
+            size = np.abs(np.multiply.outer(c[rows[subset]], fourth) + second) / abs(final)
+            if at.shape[0] > 1 and at.strides[0] == 0:  # instants shared by the rows: one product
+                return size @ np.exp(np.multiply.outer(response.poles.real, at[0]))
+            return np.sum(size[:, None, :] * np.exp(response.poles.real * at[..., None]), axis=-1)
+
         grid = np.broadcast_to(t, y.shape)
         last = np.full(rows.size, samples)
         (rise[rows], settling[rows], overshoot[rows], peak[rows],
-         peak_time[rows]) = _grid_metrics(grid, y, last, member, np.full(rows.size, resolution))
+         peak_time[rows]) = _grid_metrics(grid, y, last, member, np.full(rows.size, resolution),
+                                          curvature_bound if response.modal else None)
     return StepMetricRows(rise, settling, overshoot, peak, peak_time)
 
 
@@ -701,8 +809,9 @@ def _graded_grids(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> t
     long before a slow one settles. Here the horizon is cut where modes fade
     (`fade_times`: after it a mode stays below _TAIL_TOLERANCE / order of the final
     value, the tolerance that ends the horizon itself), and each piece gets eight
-    samples per time constant of the fastest mode still above it, and at least 1000
-    per horizon: until the first mode fades the grid is the uniform one. Where the
+    samples per time constant of the fastest mode still above it (a bound of |y''|
+    catches what the samples step over, see _grid_metrics): until the first mode
+    fades the grid is the uniform one. Where the
     pieces would need more than _MAX_SAMPLES, the uniform grid of _MAX_SAMPLES is used.
     """
     fades = modal.fade_times()[rows]
@@ -715,7 +824,7 @@ def _graded_grids(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> t
     alive = fades[:, None, :] >= ends[:, :, None] * (1.0 - 1e-12)
     alive[:, 0, :] = True
     fastest = np.max(np.where(alive, speed[:, None, :], 0.0), axis=2)
-    density = np.maximum(8.0 * fastest, 1000.0 / horizon[:, None])
+    density = 8.0 * fastest
     pieces = np.ceil(np.maximum(ends - begins, 0.0) * density).astype(int)
     pieces[:, 0] = np.maximum(pieces[:, 0], 1)
     total = pieces.sum(axis=1)
@@ -783,7 +892,7 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
         return out
     self_weights = modal.weights
     # A rough count to group rows of similar grids.
-    samples = np.minimum(np.maximum(8.0 * horizon / modal.time_scale()[rows], 1000), _MAX_SAMPLES).astype(int)
+    samples = np.minimum(8.0 * horizon / modal.time_scale()[rows], _MAX_SAMPLES).astype(int)
     order = np.argsort(samples, kind="stable")
     start = 0
     budget = _CELLS_PER_CHUNK // 4
