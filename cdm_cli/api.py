@@ -450,12 +450,12 @@ _SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [k
 
 def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float) -> dict:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included."""
-    from .core.realresponse import ideal_load_step_peaks
+    from .core.sweep import load_step_peaks
     from .report import sweep_columns
     from .report_drive import disturbance_columns
 
     columns = sweep_columns(result, parameter)
-    peaks = ideal_load_step_peaks(result.q_values, result.gains)
+    peaks = load_step_peaks(result)
     columns.update(disturbance_columns(result, peaks, parameter, load_torque))
     return columns
 

@@ -324,24 +324,49 @@ def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any]) -> str:
     return "".join(sweep_json_blocks(meta, [columns]))
 
 
+def _column_text(values: Any, missing: str) -> list[str] | None:
+    """The cells of one numeric or boolean column as text, as json and csv write them
+    (floats by repr, booleans true/false), non-finite values as `missing`; None for any other
+    column. A column at a time, not a cell at a time: a million-row sweep has 20 million cells."""
+    import numpy as np
+
+    values = np.asarray(values)
+    if values.dtype == bool:
+        return np.where(values, "true", "false").tolist()
+    if values.dtype.kind in "iu":
+        return [str(v) for v in values.tolist()]
+    if values.dtype.kind != "f":
+        return None
+    finite = np.isfinite(values)
+    cells = list(map(repr, values.tolist()))
+    if not finite.all():
+        for i in np.nonzero(~finite)[0].tolist():
+            cells[i] = missing
+    return cells
+
+
 def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
     """sweep_to_json of the concatenated blocks of columns, as text one block at a time
     (the same bytes): a long sweep is written as it is computed, never held whole."""
+    import numpy as np
+
     meta = {k: _number(v) if isinstance(v, float) else v for k, v in meta.items()}
     head, tail = to_json({**meta, "rows": [0]}).rsplit("0", 1)
     yield head.rstrip(" ").rstrip("\n")
     first = True
     for columns in blocks:
         names = list(columns)
-        lists = [columns[n].tolist() for n in names]
-        rows = [
-            json.dumps({n: (None if isinstance(v, float) and not math.isfinite(v) else v) for n, v in zip(names, values)},
-                       indent=2, allow_nan=False)
-            for values in zip(*lists)
-        ]
+        cells = [_column_text(columns[n], "null") for n in names]
+        if any(c is None for c in cells):  # a column of other values: json.dumps row by row
+            lists = [np.asarray(columns[n]).tolist() for n in names]
+            rows = [json.dumps({n: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                                for n, v in zip(names, values)}, indent=2, allow_nan=False).replace("\n", "\n    ")
+                    for values in zip(*lists)]
+        else:  # the layout of json.dumps(row, indent=2), indented by four
+            keys = [json.dumps(n) + ": " for n in names]
+            rows = ["{\n      " + ",\n      ".join(map(str.__add__, keys, values)) + "\n    }" for values in zip(*cells)]
         if rows:
-            text = ",\n".join(rows).replace("\n", "\n    ")
-            yield ("\n    " if first else ",\n    ") + text
+            yield ("\n    " if first else ",\n    ") + ",\n    ".join(rows)
             first = False
     yield tail if not first else "]" + tail.split("]", 1)[1]
 
@@ -353,16 +378,22 @@ def sweep_to_csv(columns: dict[str, Any]) -> str:
 
 def sweep_csv_blocks(blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
     """sweep_to_csv of the concatenated blocks of columns, one block of text at a time."""
+    import numpy as np
+
     header = True
     for columns in blocks:
         names = list(columns)
-        lists = [columns[n].tolist() for n in names]
+        cells = [_column_text(columns[n], "") for n in names]
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         if header:
             writer.writerow(names)
             header = False
-        writer.writerows([csv_cell(v) for v in values] for values in zip(*lists))
+        if any(c is None for c in cells):  # a column of other values: the csv module, cell by cell
+            lists = [np.asarray(columns[n]).tolist() for n in names]
+            writer.writerows([csv_cell(v) for v in values] for values in zip(*lists))
+        elif cells and cells[0]:  # numbers and booleans need no quoting
+            buffer.write("\n".join(map(",".join, zip(*cells))) + "\n")
         yield buffer.getvalue()
 
 

@@ -376,64 +376,6 @@ def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scena
 
 
 # -- a column for sweeps: the load-step peak of many ideal designs at once -------------------
-_PEAK_SAMPLES = 240  # coarse grid to 12 slowest time constants
-_FINE_SAMPLES = 41  # between the neighbours of the coarse maximum
-
-
-def ideal_load_step_peaks(q: np.ndarray, gains) -> np.ndarray:
-    """max |w_l(t)| after a unit load-torque step, per row, for the normalized ideal plant (13)
-    with the m-IPD gains of that row (arrays); NaN where the loop is not stable.
-
-    In normalized units (Jm = q, Jl = Ks = 1 - q, cs = bl = 0), closed_loop gives
-    D = (1 - q)(q s^3 + s), N_d = (1 - q)(s^2 + 1), so its characteristic polynomial is (1 - q) P with
-        P = q Td s^5 + (q + Kd) s^4 + (Td + Kp) s^3 + (1 + Kd + Ki) s^2 + Kp s + Ki,   (19)
-        w_l / T_L = -s [q Td s^3 + (q + Kd) s^2 + ((1 - q) Td + Kp) s + 1 - q + Ki] / ((1 - q) P).
-    The response is the partial-fraction sum evaluated for all rows on a grid of 240
-    points to 12 times the slowest time constant of each row, then on 41 points between
-    the neighbours of the largest sample, whose parabola gives the peak (the tests
-    compare with the exact figure to 1e-7).
-    """
-    from . import polybatch as pb
-
-    q = np.asarray(q, dtype=float)
-    Kp, Ki, Kd, Td = (np.broadcast_to(np.asarray(getattr(gains, k), dtype=float), q.shape) for k in ("Kp", "Ki", "Kd", "Td"))
-    phi = np.column_stack((q * Td, q + Kd, Td + Kp, 1 + Kd + Ki, Kp, Ki))  # highest first
-    num = -np.column_stack((q * Td, q + Kd, (1 - q) * Td + Kp, 1 - q + Ki, np.zeros(q.size)))
-    peaks = np.full(q.size, np.nan)
-    ok = np.all(np.isfinite(phi), axis=1) & np.all(np.isfinite(num), axis=1)
-    # Rows with Td = 0 (a lower degree) are solved with the leading zero dropped by pb.roots.
-    for start in range(0, q.size, 2000):
-        rows = np.nonzero(ok[start:start + 2000])[0] + start
-        if rows.size == 0:
-            continue
-        poles = pb.roots(phi[rows, ::-1])  # polybatch is lowest power first
-        slope = pb.polyder(phi[rows, ::-1])
-        valid = ~np.isnan(poles)
-        safe = np.where(valid, poles, -1.0)
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            weights = pb.polyval(safe, num[rows, ::-1]) / (pb.polyval(safe, slope) * safe)
-            weights = np.where(valid, weights, 0.0)
-            stable = np.all(np.where(valid, safe.real < 0, True), axis=1)
-            slowest = np.min(np.where(valid, -safe.real, np.inf), axis=1)
-            horizon = 12.0 / slowest
-
-            def response(t):
-                return np.abs(np.einsum("rk,rtk->rt", weights, np.exp(t[:, :, None] * safe[:, None, :])).real)
-
-            t = horizon[:, None] * np.linspace(0.0, 1.0, _PEAK_SAMPLES)[None, :]
-            k = np.clip(np.argmax(response(t), axis=1), 1, _PEAK_SAMPLES - 2)
-            at = np.arange(rows.size)
-            fine = t[at, k - 1][:, None] + (t[at, k + 1] - t[at, k - 1])[:, None] * np.linspace(0, 1, _FINE_SAMPLES)[None, :]
-            d = response(fine)
-        k = np.clip(np.argmax(d, axis=1), 1, _FINE_SAMPLES - 2)
-        y0, y1, y2 = d[at, k - 1], d[at, k], d[at, k + 1]
-        curvature = y0 - 2 * y1 + y2
-        with np.errstate(invalid="ignore", divide="ignore"):
-            polished = np.where(curvature < 0, y1 - (y0 - y2) ** 2 / (8 * curvature), y1)
-        peaks[rows] = np.where(stable, np.maximum(polished, y1), np.nan) / (1.0 - q[rows])
-    return peaks
-
-
 def varied_load_step_peaks(drive: DrivePlant, design, variations, load_torque: float) -> list:
     """max |w_l| after the load step for each varied plant (cdm vary), with the fixed physical
     controller and the losses, lag and delay of the drive as built; None where unstable."""

@@ -630,6 +630,83 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     return StepMetricRows(rise, settling, overshoot, peak, peak_time)
 
 
+def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """max over t >= 0 of |z_r(t)|, z_r = sum_j weights[r, j] y^(orders[j]), per row r, and when.
+
+    y is the modal step response of a stable G (orders >= 1, so that z_r returns to zero);
+    z_r is the response of sum_j weights[r, j] s^orders[j] G to a unit step. The rows share
+    one grid (eight samples per shortest time constant); the largest |z| sample is refined to
+    the extremum on the exact response, and a bound of |z''| (`_Chords`) catches a larger one
+    between samples. The grid ends where a bound of |z| has fallen below the peak found.
+    """
+    if not response.modal:
+        raise ValueError("family_peaks needs the modal response")
+    weights = np.atleast_2d(np.asarray(weights, dtype=float))
+    orders = list(orders)
+    poles = response.poles
+
+    def mode_weights(rows: np.ndarray, extra: int) -> np.ndarray:
+        """Per listed row and mode, the weight of e^{p_i t} in d^extra z_r / dt^extra."""
+        powers = np.stack([poles ** (k + extra) for k in orders])  # (orders, modes)
+        return weights[rows] @ (response.weights * powers)
+
+    def member(s: np.ndarray, rows: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
+        d = response.derivatives(s, [k + e for e in (order, order + 1) for k in orders])
+        w = weights[rows]
+        return np.sum(w * d[: len(orders)].T, axis=1), np.sum(w * d[len(orders):].T, axis=1)
+
+    def envelope(rows: np.ndarray, extra: int, at: np.ndarray) -> np.ndarray:
+        """sum_i |weight_i| e^{Re p_i t}: a bound of |d^extra z / dt^extra| from t = at on."""
+        size = np.abs(mode_weights(rows, extra))
+        if at.shape[0] > 1 and at.strides[0] == 0:  # instants shared by the rows: one product
+            return size @ np.exp(np.multiply.outer(poles.real, at[0]))
+        return np.sum(size[:, None, :] * np.exp(poles.real * at[..., None]), axis=-1)
+
+    count = weights.shape[0]
+    peak, when = np.full(count, np.nan), np.full(count, np.nan)
+    horizon = response.horizon()
+    pending = np.arange(count)
+    for _ in range(8):  # lengthened where a later peak cannot be excluded
+        samples = int(min(8.0 * horizon / response.time_scale(), _MAX_SAMPLES))
+        t = np.linspace(0.0, horizon, samples + 1)
+        basis = response.derivatives(t, orders)  # (orders, samples)
+        chunk = max(1, _CELLS_PER_CHUNK // t.size)
+        for start in range(0, pending.size, chunk):
+            rows = pending[start:start + chunk]
+            z = weights[rows] @ basis
+            grid = np.broadcast_to(t, z.shape)
+            top = np.argmax(np.abs(z), axis=1)
+            at = np.arange(rows.size)
+            sign = np.where(z[at, top] < 0, -1.0, 1.0)
+            value, instant = np.abs(z[at, top]), t[top]
+            inner = np.nonzero((top > 0) & (top < samples))[0]
+            lo, hi = t[top[inner] - 1], t[top[inner] + 1]
+            turning = (sign[inner] * member(lo, rows[inner], 1)[0] > 0) & (sign[inner] * member(hi, rows[inner], 1)[0] < 0)
+            inner, lo, hi = inner[turning], lo[turning], hi[turning]
+            extremum = _refine_rows(lambda s, which: member(s, rows[inner[which]], 1), lo, hi)
+            refined = np.abs(member(extremum, rows[inner], 0)[0])
+            better = refined >= value[inner]
+            value[inner[better]], instant[inner[better]] = refined[better], extremum[better]
+
+            chords = _Chords(grid, z, lambda subset, at_: envelope(rows[subset], 2, at_))
+            suspects, k = chords.suspects(np.zeros(rows.size, dtype=int), np.full(rows.size, samples),
+                                          lambda low, high, which: (high >= value[which]) | (low <= -value[which]))
+            apart = (k < top[suspects] - 1) | (k > top[suspects])
+            local = lambda s, subset, order: member(s, rows[subset], order)  # noqa: E731
+            suspects, k, extremum, found = _interval_extrema(grid, suspects[apart], k[apart], local)
+            for r, s, v in zip(suspects, extremum, np.abs(found)):
+                if v > value[r]:
+                    value[r], instant[r] = v, s
+            peak[rows], when[rows] = value, instant
+        # After the horizon |z| is below its envelope there; rows where that may still exceed the peak go on.
+        tail = envelope(pending, 0, np.full((pending.size, 1), horizon))[:, 0]
+        pending = pending[~(tail <= peak[pending])]
+        if pending.size == 0:
+            break
+        horizon *= 2.0
+    return peak, when
+
+
 def step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | None:
     """Rise time, 2 % settling time and overshoot of the step response of num/den.
 

@@ -23,7 +23,7 @@ from ..errors import InfeasibleDesign
 from . import polybatch as pb
 from .margins import loop_margins_rows
 from .ratios import coefficients_from_ratios
-from .response import StepResponse, family_step_metrics
+from .response import StepResponse, family_peaks, family_step_metrics
 from .twomass import (
     NEGLIGIBLE_LOAD,
     MipdGains,
@@ -41,7 +41,7 @@ from .twomass import (
 )
 
 Progress = Callable[[int, int], None]
-CHUNK = 2_000
+CHUNK = 1_000  # rows per thread task: a sweep of 2,000 points already uses both cores
 BLOCK = 50_000  # points per block of a streamed sweep (sweep_blocks); a multiple of CHUNK, so that
 # the chunks, whose drive metrics share one grid, and hence the rows are those of one sweep_mipd
 
@@ -228,3 +228,29 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
         drive_rise_time=columns["drive_rise"], drive_settling_time=columns["drive_settle"],
         drive_overshoot_pct=columns["drive_over"],
     )
+
+
+def load_step_peaks(result: SweepResult) -> np.ndarray:
+    """max |w_l(t)| after a unit load-torque step, per plant of the sweep, normalized (13);
+    NaN where there is no stable design.
+
+    In normalized units the loop gives w_l / T_L = -s M(s) / ((1 - q) P(s)) with
+        M(s) = q Td s^3 + (q + Kd) s^2 + ((1 - q) Td + Kp) s + 1 - q + Ki,
+    so a unit step of T_L gives W_l(s) = -M(s) / ((1 - q) P(s)); the design makes
+    P(s) = a_0 P_1(tau s), P_1 the unit polynomial of the ratios (A.8) and a_0 = Ki. In the
+    scaled time u = t/tau (Theorem 4 of paper 001 once more)
+        w_l(u) = sum_k c_k f^(k+1)(u),  c_k = -m_k tau^-(k+1) / ((1 - q) a_0),
+    m_k the coefficient of s^k in M and f the step response of 1/P_1: a family of four
+    weights on one grid (`family_peaks`).
+    """
+    peaks = np.full(result.tau.shape, np.nan)
+    rows = np.nonzero(result.feasible & result.stable)[0]
+    if rows.size == 0:
+        return peaks
+    q, tau = result.q_values[rows], result.tau[rows]
+    Kp, Ki, Kd, Td = (getattr(result.gains, name)[rows] for name in ("Kp", "Ki", "Kd", "Td"))
+    m = np.stack([1.0 - q + Ki, (1.0 - q) * Td + Kp, q + Kd, q * Td], axis=1)  # m_0 .. m_3
+    weights = -m * tau[:, None] ** -np.arange(1.0, 5.0) / ((1.0 - q) * Ki)[:, None]
+    unit = StepResponse([1.0], coefficients_from_ratios(result.gamma, 1.0, 1.0))
+    peaks[rows] = family_peaks(unit, weights, range(1, 5))[0]
+    return peaks
