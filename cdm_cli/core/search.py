@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 from ..errors import InfeasibleDesign
 from .ratios import coefficients_from_ratios
-from .response import StepMetrics, step_metrics
+from .response import StepMetrics, step_metrics, step_metrics_rows
 
 OVERSHOOT_TOLERANCE = 1e-6
 GAMMA1_RESOLUTION = 1e-6
+_LOOKAHEAD = 4  # bisection steps evaluated at once: the 15 midpoints they can visit, in one call
 
 
 @dataclass(frozen=True)
@@ -28,13 +29,27 @@ class Gamma1Result:
 
 
 def overshoot_fraction(order: int, gamma1: float, others: float = 2.0) -> float:
-    den = coefficients_from_ratios([gamma1] + [others] * (order - 2), 1.0)
-    metrics = step_metrics([den[-1]], den)
-    return float("inf") if metrics is None else metrics.overshoot_pct / 100.0
+    return overshoot_fractions(order, [gamma1], others)[0]
+
+
+def overshoot_fractions(order: int, gamma1s: list[float], others: float = 2.0) -> list[float]:
+    """overshoot_fraction of each gamma_1, the step responses computed together."""
+    dens = [coefficients_from_ratios([g] + [others] * (order - 2), 1.0) for g in gamma1s]
+    metrics = step_metrics_rows([[den[-1]] for den in dens], dens)
+    return [float("inf") if m is None else m.overshoot_pct / 100.0 for m in metrics]
+
+
+def _midpoints(low: float, high: float, depth: int) -> list[float]:
+    """Every midpoint that `depth` bisection steps from [low, high] can visit, as they compute it."""
+    if depth == 0:
+        return []
+    middle = 0.5 * (low + high)
+    return [middle] + _midpoints(low, middle, depth - 1) + _midpoints(middle, high, depth - 1)
 
 
 def smallest_nonovershooting_gamma1(order: int, others: float = 2.0, low: float = 1.0, high: float = 6.0) -> Gamma1Result:
-    """Bisection on gamma_1 in [low, high] for the criterion above."""
+    """Bisection on gamma_1 in [low, high] for the criterion above (a few steps per call of the
+    step-metric engine, see _LOOKAHEAD)."""
     if order < 3:
         raise ValueError("the order must be 3 or more (gamma_1 and at least one other ratio)")
     if overshoot_fraction(order, high, others) > OVERSHOOT_TOLERANCE:
@@ -43,10 +58,17 @@ def smallest_nonovershooting_gamma1(order: int, others: float = 2.0, low: float 
             f"with the other ratios {others:g}"
         )
     while high - low > GAMMA1_RESOLUTION:
-        middle = 0.5 * (low + high)
-        if overshoot_fraction(order, middle, others) > OVERSHOOT_TOLERANCE:
-            low = middle
-        else:
-            high = middle
+        # The next bisection steps are taken from the fractions at all their possible midpoints,
+        # computed in one call: the same steps, the same floating-point midpoints, fewer calls.
+        candidates = _midpoints(low, high, _LOOKAHEAD)
+        fraction = dict(zip(candidates, overshoot_fractions(order, candidates, others)))
+        for _ in range(_LOOKAHEAD):
+            if not high - low > GAMMA1_RESOLUTION:
+                break
+            middle = 0.5 * (low + high)
+            if fraction[middle] > OVERSHOOT_TOLERANCE:
+                low = middle
+            else:
+                high = middle
     den = coefficients_from_ratios([high] + [others] * (order - 2), 1.0)
     return Gamma1Result(order, high, others, step_metrics([den[-1]], den))
