@@ -19,46 +19,114 @@ def check_picture_path(path: Path) -> None:
     check_output(path)
 
 
-def _save(figure, path: Path) -> None:
-    """Render the picture in memory, then write it whole or not at all (files.write_file)."""
-    buffer = io.BytesIO()
-    # One layout pass, then one draw: bbox_inches="tight" would draw the figure twice, and a
-    # tight_layout before it a third time; the laid-out figure already fits its canvas.
+DPI = 130
+
+_SUPERSCRIPTS = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
+    """A bare Agg figure and its subplots (the arguments of Figure.subplots).
+
+    No pyplot: its import costs twice that of matplotlib.figure, and its global
+    registry of figures is of no use to a command. Nothing needs closing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=figsize)
+    FigureCanvasAgg(figure)
+    return figure, figure.subplots(nrows, ncols, **kwargs)
+
+
+def fixed_margins(figure, *, left: float, right: float, bottom: float, top: float,
+                  wspace: float = 0.0, hspace: float = 0.0) -> None:
+    """Place the subplot grid with margins and gaps in inches, whatever the figure size.
+
+    A fixed layout costs nothing at draw time; tight_layout measures every text
+    once more, and leaves a placeholder engine behind that makes savefig lay the
+    figure out and measure it a third time."""
+    width, height = figure.get_size_inches()
+    rows, columns = figure.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    axes_width = (width - left - right - (columns - 1) * wspace) / columns
+    axes_height = (height - bottom - top - (rows - 1) * hspace) / rows
+    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
+                           top=1 - top / height, wspace=wspace / axes_width, hspace=hspace / axes_height)
+
+
+def fit_layout(figure) -> None:
+    """tight_layout for the figures whose margins depend on their data, without the engine it
+    leaves behind (with one, savefig would lay out and measure every text again)."""
     figure.tight_layout()
-    figure.savefig(buffer, format=path.suffix.lower()[1:], dpi=130)
+    figure.set_layout_engine(None)
+
+
+def _plain_log_formatter(old):
+    """The labels of matplotlib's log formatter (10^n, and k x 10^n where few decades are shown)
+    as plain Unicode text: its mathtext labels cost a mathtext parser, 0.3 s to build."""
+    import math
+
+    import matplotlib as mpl
+    from matplotlib.ticker import LogFormatter
+
+    class PlainLogFormatter(LogFormatter):
+        def __call__(self, x, pos=None):
+            if x <= 0:
+                return ""
+            fx = math.log10(x)
+            decade = abs(fx - round(fx)) < 1e-10
+            exponent = round(fx) if decade else math.floor(fx)
+            coefficient = 10.0 ** (fx - exponent)
+            # The same choice of labelled ticks as LogFormatterSciNotation (set_locs sets _sublabels).
+            if self.labelOnlyBase and not decade:
+                return ""
+            if self._sublabels is not None and round(coefficient) not in self._sublabels:
+                return ""
+            power = "10" + str(exponent).translate(_SUPERSCRIPTS)
+            if abs(fx) < mpl.rcParams["axes.formatter.min_exponent"]:
+                return f"{x:g}"
+            if decade:
+                return power
+            if abs(coefficient - round(coefficient)) < 1e-10:
+                coefficient = round(coefficient)
+            return f"{coefficient:g}\u2009\u00d7\u2009{power}"
+
+    return PlainLogFormatter(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds)
+
+
+def plain_log_labels(figure) -> None:
+    """Swap the default formatters of every base-10 log axis for plain-text ones."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    for axes in figure.axes:
+        for axis in (axes.xaxis, axes.yaxis):
+            if axis.get_scale() != "log" or getattr(axis.get_transform(), "base", None) != 10:
+                continue
+            if isinstance(axis.get_major_formatter(), LogFormatterSciNotation):
+                axis.set_major_formatter(_plain_log_formatter(axis.get_major_formatter()))
+            if isinstance(axis.get_minor_formatter(), LogFormatterSciNotation):
+                axis.set_minor_formatter(_plain_log_formatter(axis.get_minor_formatter()))
+
+
+def save_figure(figure, path: Path, dpi: int = DPI) -> None:
+    """Draw the laid-out figure once, in memory, and write it whole or not at all (files.write_file).
+
+    The margins are set before (fixed_margins or fit_layout): no bbox_inches="tight", which
+    would draw the figure twice."""
+    plain_log_labels(figure)
+    buffer = io.BytesIO()
+    kind = path.suffix.lower()[1:]
+    # zlib level 1 instead of 6: the same pixels, in 40 % of the encoding time, for a file about 12 % larger.
+    extra = {"pil_kwargs": {"compress_level": 1}} if kind == "png" else {}
+    figure.savefig(buffer, format=kind, dpi=dpi, **extra)
     write_file(path, buffer.getvalue())
-
-
-class _Figures:
-    """The two calls of pyplot used here, on bare Agg figures: pyplot costs twice the import
-    time of matplotlib.figure, and its global figure registry is of no use to a command."""
-
-    @staticmethod
-    def subplots(*args, figsize=None, **kwargs):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        figure = Figure(figsize=figsize)
-        FigureCanvasAgg(figure)
-        return figure, figure.subplots(*args, **kwargs)
-
-    @staticmethod
-    def close(figure) -> None:
-        """Nothing to release: no registry holds the figure."""
-
-
-def _pyplot():
-    return _Figures
 
 
 def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Path) -> None:
     """Fig. 8 (tau1, tau2 with the limits), Fig. 14 (gains) and the robustness, against x."""
     import numpy as np
 
-    plt = _pyplot()
     x = np.asarray(columns[x_name], dtype=float)
     feasible = np.asarray(columns["feasible"], dtype=bool)
-    figure, (ax_tau, ax_gain, ax_pm) = plt.subplots(3, 1, figsize=(8, 10), sharex=True)
+    figure, (ax_tau, ax_gain, ax_pm) = new_figure(3, 1, figsize=(8, 10), sharex=True)
     figure.suptitle(f"Nominal m-IPD design, gamma = {meta['gamma']}")
 
     ax_tau.plot(x, columns["tau1"], label="tau1 (32)")
@@ -99,11 +167,11 @@ def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Pat
     ax_gain.legend(fontsize=8, loc="best")
     lines = ax_pm.get_legend_handles_labels()[0] + ax_ms.get_legend_handles_labels()[0]
     ax_pm.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper right")
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
-def _diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, title="coefficient diagram"):
+def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, title="coefficient diagram"):
     """The coefficient diagram (Fig. 2 of paper 001) on one axis, in the CDM convention:
     the order i on the abscissa with the highest power on the left, the a_i on the
     left log scale, gamma_i, gamma_i* and the tau line (1 at i = 0 to tau at i = 1)
@@ -141,11 +209,10 @@ def _diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, tit
 
 
 def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=None, title="coefficient diagram") -> None:
-    plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(7, 5))
-    _diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays, title)
-    _save(figure, path)
-    plt.close(figure)
+    figure, axis = new_figure(figsize=(7, 5))
+    diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays, title)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
 def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
@@ -178,8 +245,7 @@ def design_figure(curves, data: dict, path: Path) -> None:
     """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
     coefficient diagram of the designed loop."""
 
-    plt = _pyplot()
-    figure, axes = plt.subplots(2, 2, figsize=(12, 9))
+    figure, axes = new_figure(2, 2, figsize=(12, 9))
     step, bode, comp, diagram = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     figure.suptitle(f"{data['controller']} design{': ' + data['name'] if data['name'] else ''} (q = {data['plant']['q']:.4g})")
     unit = "time [s]" if data["plant"]["form"] == "physical" else "time (normalized, w_a = 1)"
@@ -198,18 +264,19 @@ def design_figure(curves, data: dict, path: Path) -> None:
                     f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}",
                     "frequency [rad/s]" if data["plant"]["form"] == "physical" else "frequency (normalized, w_a = 1)")
 
-    _diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
+    diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
                   [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
                    ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^")],
                   "coefficient diagram of (19), normalized")
-    _save(figure, path)
-    plt.close(figure)
+    # Room for the tick labels and axis labels, the twin axes on the right, and the diagram's
+    # legend beneath it (up to four rows), as tight_layout found it on the example specs.
+    fixed_margins(figure, left=0.8, right=1.05, bottom=1.3, top=0.7, wspace=1.05, hspace=0.85)
+    save_figure(figure, path)
 
 
 def responses_figure(curves: list, title: str, path: Path, time_label: str = "time (tau = 1)") -> None:
     """Overlaid step responses, one curve per (label, t, y)."""
-    plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(8, 5))
+    figure, axis = new_figure(figsize=(8, 5))
     for label, t, y in curves:
         axis.plot(t, y, label=label)
     axis.axhline(1.0, color="gray", linewidth=0.6)
@@ -218,14 +285,13 @@ def responses_figure(curves: list, title: str, path: Path, time_label: str = "ti
     axis.set_title(title, fontsize=10)
     axis.legend(fontsize=8, ncol=2)
     axis.grid(True, alpha=0.3)
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
 def gamma1_figure(rows: list[dict], curves: list, path: Path) -> None:
     """Fig. 2 of paper 000: (a) the smallest non-overshooting gamma_1 per order, (b) the responses."""
-    plt = _pyplot()
-    figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.8))
+    figure, (left, right) = new_figure(1, 2, figsize=(12, 4.8))
     left.plot([r["order"] for r in rows], [r["gamma1"] for r in rows], "o-")
     left.axhline(2.5, color="gray", linestyle="--", linewidth=0.8, label="2.5 (eq. 7)")
     left.set_xlabel("order n")
@@ -241,14 +307,13 @@ def gamma1_figure(rows: list[dict], curves: list, path: Path) -> None:
     right.set_title("(b) step responses at those gamma_1 (Fig. 2b)", fontsize=10)
     right.legend(fontsize=8, ncol=2)
     right.grid(True, alpha=0.3)
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
 def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
     """Fig. 1 of paper 000: |S_gamma_i(jw)| against w."""
-    plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(8, 5))
+    figure, axis = new_figure(figsize=(8, 5))
     for i, magnitude in enumerate(magnitudes, start=1):
         axis.loglog(omega, magnitude, label=f"|S_gamma{i}|")
     axis.set_xlabel("frequency w (tau = 1) [rad/s]")
@@ -256,16 +321,15 @@ def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
     axis.set_title(f"sensitivity to the ratios (eq. 6), gamma = {list(gamma)}", fontsize=10)
     axis.legend(fontsize=8)
     axis.grid(True, which="both", alpha=0.3)
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
 def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normalized: bool = False) -> None:
     """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
     import numpy as np
 
-    plt = _pyplot()
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    figure, (top, bottom) = new_figure(2, 1, figsize=(8, 7), sharex=True)
     feasible = np.asarray(trade.feasible, dtype=bool)
     top.plot(trade.tau, trade.phase_margin_deg, ".", markersize=3, color="gray", label="all scanned")
     top.plot(trade.tau[feasible], trade.phase_margin_deg[feasible], ".", markersize=4, color="tab:blue",
@@ -284,8 +348,8 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normali
     top.set_title(f"trade-off over tau; chosen tau = {best_tau:.4g} (objective {objective})", fontsize=10)
     lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
     top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
 def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = (),
@@ -294,8 +358,7 @@ def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequenc
     margin and Ms against the change, with the unstable variations shaded."""
     import numpy as np
 
-    plt = _pyplot()
-    figure, axes = plt.subplots(1, 3 if rows else 2, figsize=(18 if rows else 12, 4.8))
+    figure, axes = new_figure(1, 3 if rows else 2, figsize=(18 if rows else 12, 4.8))
     load_axis, drive_axis = axes[0], axes[1]
     drive_axis.sharey(load_axis)
     if unstable:
@@ -334,8 +397,8 @@ def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequenc
         margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
         margins.grid(True, alpha=0.3)
         margins.legend(fontsize=8, loc="best")
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
 def loop_figure(data: dict, step, path: Path) -> None:
@@ -343,11 +406,10 @@ def loop_figure(data: dict, step, path: Path) -> None:
     plots of L, S and T, and the reference step response."""
     import numpy as np
 
-    plt = _pyplot()
-    figure, axes = plt.subplots(2, 2, figsize=(12, 9))
+    figure, axes = new_figure(2, 2, figsize=(12, 9))
     diagram, bode, sens, response = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     figure.suptitle(f"loop{': ' + data['name'] if data.get('name') else ''}")
-    _diagram_axes(diagram, data["coefficients"], data["gamma"], data["gamma_star"], data["tau"],
+    diagram_axes(diagram, data["coefficients"], data["gamma"], data["gamma_star"], data["tau"],
                   [("Ac Ap", data["ac_ap"], "s"), ("Bc Bp", data["bc_bp"], "^")], "coefficient diagram of P")
     # The geometric mean of the root magnitudes, exact from the end coefficients (roots may be unlisted).
     ends = np.trim_zeros(np.asarray(data["coefficients"], dtype=float))
@@ -365,16 +427,15 @@ def loop_figure(data: dict, step, path: Path) -> None:
     response.set_ylabel("y / r")
     response.set_title("reference step response Ba Bp / P", fontsize=10)
     response.grid(True, alpha=0.3)
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)
 
 
 def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, path: Path,
                           unstable: Sequence[str] = ()) -> None:
     """`cdm vary LOOPSPEC --plot`: the reference step of every output and the control effort, one curve
     per value of the parameter. curves: (label, t, {output: y}, u)."""
-    plt = _pyplot()
-    figure, axes = plt.subplots(1, len(outputs) + 1, figsize=(5.5 * (len(outputs) + 1), 4.5), squeeze=False)
+    figure, axes = new_figure(1, len(outputs) + 1, figsize=(5.5 * (len(outputs) + 1), 4.5), squeeze=False)
     axes = axes[0]
     if unstable:
         figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
@@ -387,5 +448,5 @@ def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, 
         axis.set_title(f"{name} for a unit reference step, {parameter} varied", fontsize=10)
         axis.grid(True, alpha=0.3)
     axes[-1].legend(fontsize=8)
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)

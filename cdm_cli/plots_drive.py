@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .plots import _pyplot, _save
+from .plots import fit_layout, new_figure
+# Bound under this module's own name, so that a test can capture the figure here (tests/test_cli_drive.py).
+from .plots import save_figure as _save
 
 
 def simulation_figure(data: dict, path: Path) -> None:
     """Speeds (top) and torques (bottom) of the m-IPD run, and the PI baseline's dashed beside them."""
-    plt = _pyplot()
-    figure, (speeds, torques) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    figure, (speeds, torques) = new_figure(2, 1, figsize=(8, 7), sharex=True)
     scenario = data["scenario"]
     title = f"{data['controller']} on the drive as built"
     if scenario["torque_max"]:
@@ -38,5 +39,5 @@ def simulation_figure(data: dict, path: Path) -> None:
     for axis in (speeds, torques):
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=7, loc="best")
+    fit_layout(figure)
     _save(figure, path)
-    plt.close(figure)

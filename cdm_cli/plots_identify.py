@@ -5,20 +5,19 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .plots import _pyplot, _save
+from .plots import fit_layout, new_figure, save_figure
 
 
 def identify_figure(curves, data: dict, path: Path) -> None:
     """Magnitude and phase of the measurement and the fit against Hz, and the residuals beneath them."""
     import numpy as np
 
-    plt = _pyplot()
     hz = curves.omega / (2 * math.pi)
     # Both phases unwrapped from the same turn, so the curves overlay however the file wrapped it.
     measured_phase = np.degrees(np.unwrap(np.angle(curves.measured)))
     model_phase = np.degrees(np.unwrap(np.angle(curves.model)))
     measured_phase += 360.0 * np.round((model_phase[0] - measured_phase[0]) / 360.0)
-    figure, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True,
+    figure, axes = new_figure(4, 1, figsize=(8, 10), sharex=True,
                                 gridspec_kw={"height_ratios": [3, 1, 3, 1]})
     plant, fit = data["plant"], data["fit"]
     extras = "".join(f", {label} {1e3 * data[part][key]:.3g} ms" for part, key, label in
@@ -48,5 +47,5 @@ def identify_figure(curves, data: dict, path: Path) -> None:
             axis.axvline(plant[key] / (2 * math.pi), color="gray", linestyle=style, linewidth=0.8,
                          label=f"fitted {key}" if axis is magnitude else None)
     magnitude.legend()
-    _save(figure, path)
-    plt.close(figure)
+    fit_layout(figure)
+    save_figure(figure, path)

@@ -7,22 +7,13 @@ eleven figures of paper 000 stay within the time budget of the command.
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 from typing import Sequence
 
-from .files import write_file
-from .plots import _diagram_axes, _pyplot
+from .plots import diagram_axes, new_figure, save_figure
 
 _DPI = 100
-
-
-def save_png(figure, path: Path) -> None:
-    """Render the picture in memory, then write it whole or not at all (files.write_file)."""
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=_DPI)
-    write_file(path, buffer.getvalue())
 
 
 def _draw_panel(axis, panel) -> None:
@@ -47,30 +38,26 @@ def _draw_panel(axis, panel) -> None:
 
 def panels_figure(panels: Sequence, title: str, path: Path, columns: int = 1) -> None:
     """A grid of panels (cdm_cli.reproduce.Panel), `columns` wide."""
-    plt = _pyplot()
     rows = math.ceil(len(panels) / columns)
     width, height = 5.6 * columns, 3.9 * rows + 0.5
-    figure, axes = plt.subplots(rows, columns, figsize=(width, height), squeeze=False)
+    figure, axes = new_figure(rows, columns, figsize=(width, height), squeeze=False)
     for axis, panel in zip(axes.flat, panels):
         _draw_panel(axis, panel)
     figure.suptitle(title, fontsize=10)
     # Fixed margins, in inches turned into fractions: room for labels, titles and the suptitle.
     figure.subplots_adjust(left=0.65 / width, right=1 - 0.2 / width, bottom=0.5 / height, top=1 - 0.75 / height,
                            wspace=0.8 / 5.6 * columns / max(columns, 1), hspace=0.9 / 3.9)
-    save_png(figure, path)
-    plt.close(figure)
+    save_figure(figure, path, _DPI)
 
 
 def diagram_figure(diagram, title: str, path: Path) -> None:
     """The coefficient diagram (Fig. 2 of paper 001) with its Ac Ap and Bc Bp contributions."""
-    plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(7.5, 6.0))
-    _diagram_axes(axis, diagram.coefficients, diagram.gamma, diagram.gamma_star, diagram.tau,
+    figure, axis = new_figure(figsize=(7.5, 6.0))
+    diagram_axes(axis, diagram.coefficients, diagram.gamma, diagram.gamma_star, diagram.tau,
                   [(label, values, marker) for label, values, marker in diagram.overlays], diagram.title)
     figure.suptitle(title, fontsize=10)
     figure.subplots_adjust(left=0.15, right=0.85, bottom=0.3, top=0.88)
-    save_png(figure, path)
-    plt.close(figure)
+    save_figure(figure, path, _DPI)
 
 
 def draw(plan, data, title: str, path: Path) -> None:
