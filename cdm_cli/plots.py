@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import functools
 import io
+import math
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from .errors import SpecError
 from .files import check_output, write_file
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 PICTURE_SUFFIXES = (".png", ".svg")
 
@@ -44,6 +49,7 @@ def fixed_margins(figure, *, left: float, right: float, bottom: float, top: floa
     A fixed layout costs nothing at draw time; tight_layout measures every text
     once more, and leaves a placeholder engine behind that makes savefig lay the
     figure out and measure it a third time."""
+    plain_log_labels(figure)  # the labels the margins were chosen for
     width, height = figure.get_size_inches()
     rows, columns = figure.axes[0].get_subplotspec().get_gridspec().get_geometry()
     axes_width = (width - left - right - (columns - 1) * wspace) / columns
@@ -55,15 +61,16 @@ def fixed_margins(figure, *, left: float, right: float, bottom: float, top: floa
 def fit_layout(figure) -> None:
     """tight_layout for the figures whose margins depend on their data, without the engine it
     leaves behind (with one, savefig would lay out and measure every text again)."""
+    plain_log_labels(figure)  # measure the labels that will be drawn
     figure.tight_layout()
     figure.set_layout_engine(None)
 
 
-def _plain_log_formatter(old):
-    """The labels of matplotlib's log formatter (10^n, and k x 10^n where few decades are shown)
-    as plain Unicode text: its mathtext labels cost a mathtext parser, 0.3 s to build."""
-    import math
-
+@functools.lru_cache(maxsize=None)
+def _plain_log_formatter_class():
+    """LogFormatterSciNotation's labels (10^n, and k x 10^n where few decades are shown) as plain
+    Unicode text. Mathtext labels cost a parser and a parse per label: about 0.1 s of the design
+    picture. Defined on first use, so that importing this module does not import matplotlib."""
     import matplotlib as mpl
     from matplotlib.ticker import LogFormatter
 
@@ -75,35 +82,37 @@ def _plain_log_formatter(old):
             decade = abs(fx - round(fx)) < 1e-10
             exponent = round(fx) if decade else math.floor(fx)
             coefficient = 10.0 ** (fx - exponent)
-            # The same choice of labelled ticks as LogFormatterSciNotation (set_locs sets _sublabels).
+            # The ticks LogFormatterSciNotation labels: set_locs chose _sublabels from the view.
             if self.labelOnlyBase and not decade:
                 return ""
             if self._sublabels is not None and round(coefficient) not in self._sublabels:
                 return ""
-            power = "10" + str(exponent).translate(_SUPERSCRIPTS)
             if abs(fx) < mpl.rcParams["axes.formatter.min_exponent"]:
                 return f"{x:g}"
+            power = "10" + str(exponent).translate(_SUPERSCRIPTS)
             if decade:
                 return power
             if abs(coefficient - round(coefficient)) < 1e-10:
                 coefficient = round(coefficient)
             return f"{coefficient:g}\u2009\u00d7\u2009{power}"
 
-    return PlainLogFormatter(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds)
+    return PlainLogFormatter
 
 
 def plain_log_labels(figure) -> None:
-    """Swap the default formatters of every base-10 log axis for plain-text ones."""
+    """Swap matplotlib's default formatters of every base-10 log axis for plain-text ones with
+    the same settings (idempotent)."""
     from matplotlib.ticker import LogFormatterSciNotation
 
+    plain = _plain_log_formatter_class()
     for axes in figure.axes:
         for axis in (axes.xaxis, axes.yaxis):
             if axis.get_scale() != "log" or getattr(axis.get_transform(), "base", None) != 10:
                 continue
-            if isinstance(axis.get_major_formatter(), LogFormatterSciNotation):
-                axis.set_major_formatter(_plain_log_formatter(axis.get_major_formatter()))
-            if isinstance(axis.get_minor_formatter(), LogFormatterSciNotation):
-                axis.set_minor_formatter(_plain_log_formatter(axis.get_minor_formatter()))
+            for old, setter in ((axis.get_major_formatter(), axis.set_major_formatter),
+                                (axis.get_minor_formatter(), axis.set_minor_formatter)):
+                if isinstance(old, LogFormatterSciNotation):
+                    setter(plain(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds))
 
 
 def save_figure(figure, path: Path, dpi: int = DPI) -> None:
@@ -120,7 +129,7 @@ def save_figure(figure, path: Path, dpi: int = DPI) -> None:
     write_file(path, buffer.getvalue())
 
 
-def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Path) -> None:
+def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     """Fig. 8 (tau1, tau2 with the limits), Fig. 14 (gains) and the robustness, against x."""
     import numpy as np
 
@@ -168,7 +177,12 @@ def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Pat
     lines = ax_pm.get_legend_handles_labels()[0] + ax_ms.get_legend_handles_labels()[0]
     ax_pm.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper right")
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
+
+
+def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Path) -> None:
+    """draw_sweep, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_sweep(columns, meta, x_name, x_label), path)
 
 
 def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, title="coefficient diagram"):
@@ -208,11 +222,17 @@ def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, titl
     axis.set_title(title, fontsize=10)
 
 
-def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=None, title="coefficient diagram") -> None:
+def draw_diagram(coefficients, gamma, gamma_star, tau, overlays=None, title="coefficient diagram") -> Figure:
+    """The coefficient diagram alone (`cdm diagram --plot`); overlays as in diagram_axes."""
     figure, axis = new_figure(figsize=(7, 5))
     diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays, title)
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
+
+
+def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=None, title="coefficient diagram") -> None:
+    """draw_diagram, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_diagram(coefficients, gamma, gamma_star, tau, overlays=overlays, title=title), path)
 
 
 def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
@@ -241,7 +261,7 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
     closed.grid(True, which="both", alpha=0.3)
 
 
-def design_figure(curves, data: dict, path: Path) -> None:
+def draw_design(curves, data: dict) -> Figure:
     """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
     coefficient diagram of the designed loop."""
 
@@ -271,10 +291,15 @@ def design_figure(curves, data: dict, path: Path) -> None:
     # Room for the tick labels and axis labels, the twin axes on the right, and the diagram's
     # legend beneath it (up to four rows), as tight_layout found it on the example specs.
     fixed_margins(figure, left=0.8, right=1.05, bottom=1.3, top=0.7, wspace=1.05, hspace=0.85)
-    save_figure(figure, path)
+    return figure
 
 
-def responses_figure(curves: list, title: str, path: Path, time_label: str = "time (tau = 1)") -> None:
+def design_figure(curves, data: dict, path: Path) -> None:
+    """draw_design, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_design(curves, data), path)
+
+
+def draw_responses(curves: list, title: str, time_label: str = "time (tau = 1)") -> Figure:
     """Overlaid step responses, one curve per (label, t, y)."""
     figure, axis = new_figure(figsize=(8, 5))
     for label, t, y in curves:
@@ -286,10 +311,15 @@ def responses_figure(curves: list, title: str, path: Path, time_label: str = "ti
     axis.legend(fontsize=8, ncol=2)
     axis.grid(True, alpha=0.3)
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
 
 
-def gamma1_figure(rows: list[dict], curves: list, path: Path) -> None:
+def responses_figure(curves: list, title: str, path: Path, time_label: str = "time (tau = 1)") -> None:
+    """draw_responses, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_responses(curves, title, time_label=time_label), path)
+
+
+def draw_gamma1(rows: list[dict], curves: list) -> Figure:
     """Fig. 2 of paper 000: (a) the smallest non-overshooting gamma_1 per order, (b) the responses."""
     figure, (left, right) = new_figure(1, 2, figsize=(12, 4.8))
     left.plot([r["order"] for r in rows], [r["gamma1"] for r in rows], "o-")
@@ -308,10 +338,15 @@ def gamma1_figure(rows: list[dict], curves: list, path: Path) -> None:
     right.legend(fontsize=8, ncol=2)
     right.grid(True, alpha=0.3)
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
 
 
-def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
+def gamma1_figure(rows: list[dict], curves: list, path: Path) -> None:
+    """draw_gamma1, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_gamma1(rows, curves), path)
+
+
+def draw_sensitivity(omega, magnitudes, gamma) -> Figure:
     """Fig. 1 of paper 000: |S_gamma_i(jw)| against w."""
     figure, axis = new_figure(figsize=(8, 5))
     for i, magnitude in enumerate(magnitudes, start=1):
@@ -322,10 +357,15 @@ def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
     axis.legend(fontsize=8)
     axis.grid(True, which="both", alpha=0.3)
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
 
 
-def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normalized: bool = False) -> None:
+def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
+    """draw_sensitivity, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_sensitivity(omega, magnitudes, gamma), path)
+
+
+def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = False) -> Figure:
     """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
     import numpy as np
 
@@ -349,11 +389,16 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normali
     lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
     top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
 
 
-def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = (),
-                     rows: Sequence[dict] = (), normalized: bool = False) -> None:
+def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normalized: bool = False) -> None:
+    """draw_trade_off, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_trade_off(trade, best_tau, objective, normalized=normalized), path)
+
+
+def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
+                   rows: Sequence[dict] = (), normalized: bool = False) -> Figure:
     """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
     margin and Ms against the change, with the unstable variations shaded."""
     import numpy as np
@@ -398,10 +443,16 @@ def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequenc
         margins.grid(True, alpha=0.3)
         margins.legend(fontsize=8, loc="best")
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
 
 
-def loop_figure(data: dict, step, path: Path) -> None:
+def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = (),
+                     rows: Sequence[dict] = (), normalized: bool = False) -> None:
+    """draw_variation, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_variation(curves, parameter, unstable=unstable, rows=rows, normalized=normalized), path)
+
+
+def draw_loop(data: dict, step) -> Figure:
     """`cdm loop --plot`: the coefficient diagram with the Ac Ap and Bc Bp contributions, the Bode
     plots of L, S and T, and the reference step response."""
     import numpy as np
@@ -428,11 +479,16 @@ def loop_figure(data: dict, step, path: Path) -> None:
     response.set_title("reference step response Ba Bp / P", fontsize=10)
     response.grid(True, alpha=0.3)
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
 
 
-def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, path: Path,
-                          unstable: Sequence[str] = ()) -> None:
+def loop_figure(data: dict, step, path: Path) -> None:
+    """draw_loop, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_loop(data, step), path)
+
+
+def draw_loop_variation(curves: list, outputs: Sequence[str], parameter: str,
+                        unstable: Sequence[str] = ()) -> Figure:
     """`cdm vary LOOPSPEC --plot`: the reference step of every output and the control effort, one curve
     per value of the parameter. curves: (label, t, {output: y}, u)."""
     figure, axes = new_figure(1, len(outputs) + 1, figsize=(5.5 * (len(outputs) + 1), 4.5), squeeze=False)
@@ -449,4 +505,10 @@ def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, 
         axis.grid(True, alpha=0.3)
     axes[-1].legend(fontsize=8)
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
+
+
+def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, path: Path,
+                          unstable: Sequence[str] = ()) -> None:
+    """draw_loop_variation, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_loop_variation(curves, outputs, parameter, unstable=unstable), path)

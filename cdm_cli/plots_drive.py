@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .plots import fit_layout, new_figure
 # Bound under this module's own name, so that a test can capture the figure here (tests/test_cli_drive.py).
 from .plots import save_figure as _save
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-def simulation_figure(data: dict, path: Path) -> None:
+
+def draw_simulation(data: dict) -> Figure:
     """Speeds (top) and torques (bottom) of the m-IPD run, and the PI baseline's dashed beside them."""
     figure, (speeds, torques) = new_figure(2, 1, figsize=(8, 7), sharex=True)
     scenario = data["scenario"]
@@ -40,4 +44,9 @@ def simulation_figure(data: dict, path: Path) -> None:
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=7, loc="best")
     fit_layout(figure)
-    _save(figure, path)
+    return figure
+
+
+def simulation_figure(data: dict, path: Path) -> None:
+    """draw_simulation, saved to path (.png or .svg): written whole or not at all."""
+    _save(draw_simulation(data), path)

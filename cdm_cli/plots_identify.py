@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .plots import fit_layout, new_figure, save_figure
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-def identify_figure(curves, data: dict, path: Path) -> None:
+
+def draw_identify(curves, data: dict) -> Figure:
     """Magnitude and phase of the measurement and the fit against Hz, and the residuals beneath them."""
     import numpy as np
 
@@ -48,4 +52,9 @@ def identify_figure(curves, data: dict, path: Path) -> None:
                          label=f"fitted {key}" if axis is magnitude else None)
     magnitude.legend()
     fit_layout(figure)
-    save_figure(figure, path)
+    return figure
+
+
+def identify_figure(curves, data: dict, path: Path) -> None:
+    """draw_identify, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_identify(curves, data), path)

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from .plots import diagram_axes, new_figure, save_figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 _DPI = 100
 
@@ -36,7 +39,7 @@ def _draw_panel(axis, panel) -> None:
         axis.legend(fontsize=7, ncol=2 if len(panel.series) > 5 else 1)
 
 
-def panels_figure(panels: Sequence, title: str, path: Path, columns: int = 1) -> None:
+def draw_panels(panels: Sequence, title: str, columns: int = 1) -> Figure:
     """A grid of panels (cdm_cli.reproduce.Panel), `columns` wide."""
     rows = math.ceil(len(panels) / columns)
     width, height = 5.6 * columns, 3.9 * rows + 0.5
@@ -47,17 +50,27 @@ def panels_figure(panels: Sequence, title: str, path: Path, columns: int = 1) ->
     # Fixed margins, in inches turned into fractions: room for labels, titles and the suptitle.
     figure.subplots_adjust(left=0.65 / width, right=1 - 0.2 / width, bottom=0.5 / height, top=1 - 0.75 / height,
                            wspace=0.8 / 5.6 * columns / max(columns, 1), hspace=0.9 / 3.9)
-    save_figure(figure, path, _DPI)
+    return figure
 
 
-def diagram_figure(diagram, title: str, path: Path) -> None:
+def panels_figure(panels: Sequence, title: str, path: Path, columns: int = 1) -> None:
+    """draw_panels, saved to path as PNG: written whole or not at all."""
+    save_figure(draw_panels(panels, title, columns=columns), path, _DPI)
+
+
+def draw_diagram(diagram, title: str) -> Figure:
     """The coefficient diagram (Fig. 2 of paper 001) with its Ac Ap and Bc Bp contributions."""
     figure, axis = new_figure(figsize=(7.5, 6.0))
     diagram_axes(axis, diagram.coefficients, diagram.gamma, diagram.gamma_star, diagram.tau,
                   [(label, values, marker) for label, values, marker in diagram.overlays], diagram.title)
     figure.suptitle(title, fontsize=10)
     figure.subplots_adjust(left=0.15, right=0.85, bottom=0.3, top=0.88)
-    save_figure(figure, path, _DPI)
+    return figure
+
+
+def diagram_figure(diagram, title: str, path: Path) -> None:
+    """draw_diagram, saved to path as PNG: written whole or not at all."""
+    save_figure(draw_diagram(diagram, title), path, _DPI)
 
 
 def draw(plan, data, title: str, path: Path) -> None:
