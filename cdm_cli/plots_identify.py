@@ -26,7 +26,8 @@ def draw_identify(curves, data: dict) -> Figure:
     plant, fit = data["plant"], data["fit"]
     extras = "".join(f", {label} {1e3 * data[part][key]:.3g} ms" for part, key, label in
                      (("actuator", "torque_lag_s", "lag"), ("sensor", "delay_s", "delay")) if part in data)
-    figure.suptitle(f"{data['source']}: Jm {plant['Jm']:.4g}, Jl {plant['Jl']:.4g} kg m^2, Ks {plant['Ks']:.4g} N m/rad, "
+    # The source on a line of its own: with the lag and the delay, one line overran the figure's width.
+    figure.suptitle(f"{data['source']}\nJm {plant['Jm']:.4g}, Jl {plant['Jl']:.4g} kg m^2, Ks {plant['Ks']:.4g} N m/rad, "
                     f"cs {plant['cs']:.3g} N m s/rad{extras}\n"
                     f"rms error {fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg", fontsize=10)
     magnitude, mag_residual, phase, phase_residual = axes

@@ -291,3 +291,31 @@ def test_save_figure_writes_the_figure_it_is_given(tmp_path):
         pixels = np.asarray(image.convert("RGB"))
     assert pixels.shape == (100, 100, 3)
     assert np.all(pixels == [255, 0, 0])
+
+
+def test_identify_figure_draws_the_measurement_and_the_fit_within_the_canvas():
+    """Measured and fitted magnitude in dB against Hz, the residuals beneath, and a title that
+    fits the figure's width even with the lag and the delay in it."""
+    from cdm_cli.core.identify import fit_curves, fit_drive
+    from cdm_cli.frf import parse_columns, read_frf
+    from cdm_cli.plots_identify import draw_identify
+    from cdm_cli.report_identify import identify_to_dict
+
+    measured = read_frf(SPECS / "drive-frf.csv", parse_columns(None))
+    fit = fit_drive(measured.omega, measured.response, True, True, {})
+    data = identify_to_dict(fit, measured.source, float(measured.omega[0]), float(measured.omega[-1]))
+    curves = fit_curves(fit, measured.omega, measured.response)
+    figure = draw_identify(curves, data)
+    magnitude = figure.axes[0]
+    hz = curves.omega / (2 * math.pi)
+    np.testing.assert_allclose(_line(magnitude, "measured").get_xdata(), hz, rtol=1e-15)
+    np.testing.assert_allclose(_line(magnitude, "measured").get_ydata(), 20 * np.log10(np.abs(curves.measured)), rtol=1e-12)
+    np.testing.assert_allclose(_line(magnitude, "fitted model").get_ydata(), 20 * np.log10(np.abs(curves.model)), rtol=1e-12)
+    np.testing.assert_array_equal(figure.axes[1].get_lines()[0].get_ydata(), curves.residual_db)
+    assert figure.axes[-1].get_xlabel() == "frequency (Hz)"
+    title_text = figure.get_suptitle()
+    assert f"lag {1e3 * data['actuator']['torque_lag_s']:.3g} ms" in title_text
+    assert f"delay {1e3 * data['sensor']['delay_s']:.3g} ms" in title_text
+    figure.canvas.draw()
+    title = figure._suptitle.get_window_extent(figure.canvas.get_renderer())
+    assert figure.bbox.x0 <= title.x0 and title.x1 <= figure.bbox.x1
