@@ -173,8 +173,7 @@ def _zoh_in_w(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time
     is taken from one matrix exponential: forming e^(aT) - I would cancel all digits of a fast
     sample time, and so would the z-domain polynomials (their roots crowd at z = 1).
     """
-    from scipy.linalg import expm
-    from scipy.signal import ss2tf
+    from .linalg import expm  # numpy only: scipy.signal alone costs a second to import
 
     n = a.shape[0]
     block = np.zeros((2 * n, 2 * n))
@@ -183,8 +182,10 @@ def _zoh_in_w(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time
     change = a @ psi
     middle = 2.0 * np.eye(n) + change
     a_w, b_w = np.linalg.solve(middle, change), np.linalg.solve(middle, psi @ b)
-    num, den = ss2tf(a_w, b_w, c, np.zeros((1, 1)))
-    return np.polyadd(np.polymul([-1.0, 1.0], num[0]), d * den), den
+    # c (wI - A)^-1 b = (det(wI - A + b c) - det(wI - A)) / det(wI - A), as scipy.signal.ss2tf forms it
+    den = np.poly(a_w)
+    num = np.poly(a_w - np.outer(b_w, c)) - den
+    return np.polyadd(np.polymul([-1.0, 1.0], num), d * den), den
 
 
 def _controller_in_w(g, sample_time: float, method: Method):
