@@ -345,6 +345,19 @@ def _column_text(values: Any, missing: str) -> list[str] | None:
     return cells
 
 
+_TEXT_ROWS = 4_096  # rows formatted at a time: their cells are Python strings, 50 bytes each
+
+
+def _row_slices(blocks: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+    """The blocks of columns cut into pieces of at most _TEXT_ROWS rows (at least one piece per block)."""
+    import numpy as np
+
+    for columns in blocks:
+        size = len(next(iter(columns.values()))) if columns else 0
+        for start in range(0, max(size, 1), _TEXT_ROWS):
+            yield {n: np.asarray(v)[start:start + _TEXT_ROWS] for n, v in columns.items()}
+
+
 def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
     """sweep_to_json of the concatenated blocks of columns, as text one block at a time
     (the same bytes): a long sweep is written as it is computed, never held whole."""
@@ -354,7 +367,7 @@ def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) ->
     head, tail = to_json({**meta, "rows": [0]}).rsplit("0", 1)
     yield head.rstrip(" ").rstrip("\n")
     first = True
-    for columns in blocks:
+    for columns in _row_slices(blocks):
         names = list(columns)
         cells = [_column_text(columns[n], "null") for n in names]
         if any(c is None for c in cells):  # a column of other values: json.dumps row by row
@@ -381,7 +394,7 @@ def sweep_csv_blocks(blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
     import numpy as np
 
     header = True
-    for columns in blocks:
+    for columns in _row_slices(blocks):
         names = list(columns)
         cells = [_column_text(columns[n], "") for n in names]
         buffer = io.StringIO()

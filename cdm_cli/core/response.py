@@ -38,7 +38,7 @@ ACCURACY_LIMIT = 1e-6
 _HOP_BITS = 24
 _MAX_MESH = 500_000  # mesh states kept: 500k x order floats (200 MB at order 50)
 _MAX_SAMPLES = 200_000
-_CELLS_PER_CHUNK = 4_000_000
+_CELLS_PER_CHUNK = 1_000_000  # grid cells per chunk of rows: 8 MB arrays, cheap to allocate, bounded memory
 
 
 @dataclass(frozen=True)
