@@ -13,7 +13,7 @@
   the name fits, the path is neither a folder nor one of the inputs.
 
 Imports only the standard library, so that the figures (plots.py) and the
-command line (cli_common.py) share it.
+command line (cli/common.py) share it.
 """
 
 from __future__ import annotations
@@ -210,7 +210,7 @@ def write_file(path, data: "bytes | Iterable[bytes]") -> None:
     except OSError as exc:
         raise cannot_write(path, _reason(exc)) from None
     finally:
-        # Also on SIGTERM and SIGINT, which arrive here as exceptions (see cli_common.guarded);
+        # Also on SIGTERM and SIGINT, which arrive here as exceptions (see cli.common.guarded);
         # a second signal waits until the temporary file is gone.
         if pending:
             blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})

@@ -3,7 +3,7 @@
 `reproduction(paper)` returns the figure plans (computed lazily, one at a time,
 so that progress can be shown) and the entries of numbers.json. The numerics
 all come from cdm_cli.core; this module only chooses the cases the papers show
-and compares. Nothing here draws (plots_reproduce.py) or writes (cli_reproduce.py).
+and compares. Nothing here draws (plots_reproduce.py) or writes (cli/reproduce.py).
 
 How `agrees` is decided is stated in RULES (and written into numbers.json).
 `known_discrepancy` marks the entries where the paper itself is wrong or imprecise

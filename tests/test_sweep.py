@@ -156,7 +156,7 @@ def test_bad_options_exit_2_and_write_nothing(args, message, tmp_path):
 def test_progress_is_reported_in_chunks_and_shown_only_on_a_terminal(monkeypatch):
     import io
 
-    from cdm_cli.cli_common import Progress
+    from cdm_cli.cli.common import Progress
     from cdm_cli.core.sweep import sweep_mipd
     from cdm_cli.core.twomass import TwoMassPlant
 

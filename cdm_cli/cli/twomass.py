@@ -1,7 +1,5 @@
-"""The `cdm` command line: parse, load, call the core, render. Nothing else.
-
-The two-mass drive commands live here; the polynomial toolkit in cli_poly.
-"""
+"""The two-mass drive commands: `cdm design`, `sweep-q`, `tune`, `vary`, and `schema` and
+`init` for their specs. Each parses, calls the API and renders."""
 
 from __future__ import annotations
 
@@ -12,7 +10,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from .cli_common import (
+from .common import (
     EXIT_CODES_HELP,
     METRICS_HELP,
     DebugOption,
@@ -20,7 +18,7 @@ from .cli_common import (
     FormatOption,
     OutputOption,
     Progress,
-    app,
+    command,
     check_picture,
     emit,
     examples,
@@ -33,7 +31,7 @@ from .cli_common import (
     write_output,
     write_output_blocks,
 )
-from .errors import CdmError
+from ..errors import CdmError
 
 
 class Method(str, Enum):
@@ -47,7 +45,7 @@ def positive_time(value: Optional[float]) -> Optional[float]:
     return value
 
 
-@app.command(
+@command(
     short_help="Design a two-mass speed controller from a spec and check it.",
     help=(
         "Design the speed controller of a two-mass drive from a YAML spec (paper 000): q, w_a, w_r "
@@ -75,23 +73,23 @@ def design(
     method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
     debug: DebugOption = False,
 ) -> None:
-    from .api import design as design_api
-    from .report import design_report_tables
+    from ..api import design as design_api
+    from ..report import design_report_tables
 
     check_picture(plot)
     report = design_api(spec, sample_time=sample_time, method=method.value)
     data = report.to_dict()
     emit(data, format, output, design_report_tables)
     if plot is not None:
-        from .core.assessment import design_curves
-        from .plots import design_figure
+        from ..core.assessment import design_curves
+        from ..plots import design_figure
 
         design_figure(design_curves(report.design, report.assessment), data, plot)
     if not data["all_met"]:
         raise typer.Exit(1)
 
 
-@app.command(
+@command(
     "sweep-q",
     short_help="The nominal m-IPD design over a range of q or of a plant field.",
     help=(
@@ -126,10 +124,10 @@ def sweep_q(
 ) -> None:
     import numpy as np
 
-    from .core.sweep import sweep_mipd
-    from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
-    from .errors import InfeasibleDesign
-    from .report import sweep_columns, sweep_table, sweep_to_csv, sweep_to_json
+    from ..core.sweep import sweep_mipd
+    from ..core.twomass import NOMINAL_GAMMA, TwoMassPlant
+    from ..errors import InfeasibleDesign
+    from ..report import sweep_columns, sweep_table, sweep_to_csv, sweep_to_json
 
     ratios = parse_ratios(gamma, count=4)
     check_picture(plot)
@@ -144,7 +142,7 @@ def sweep_q(
         plants, swept, label = TwoMassPlant.from_q(spacing(low, high, points)), None, "inertia ratio q = Jm/(Jm+Jl)"
         ratios = ratios or list(NOMINAL_GAMMA)
     else:
-        from .spec import load_design_spec
+        from ..spec import load_design_spec
 
         if q_min is not None or q_max is not None:
             raise typer.BadParameter("--q-min and --q-max sweep q without a SPEC; with one, give --param, --from and --to")
@@ -161,7 +159,7 @@ def sweep_q(
         label = {"q": "inertia ratio q", "Jm": "motor inertia Jm [kg m^2]", "Jl": "load inertia Jl [kg m^2]",
                  "Ks": "shaft stiffness Ks [N m/rad]"}[param]
         ratios = ratios or loaded.ratios
-    from .api import sweep_columns_with_disturbance
+    from ..api import sweep_columns_with_disturbance
 
     load_torque = loaded.disturbance.load_torque if spec is not None else 1.0
     if format in (Format.json, Format.csv) and plot is None:
@@ -184,7 +182,7 @@ def sweep_q(
         text = render_tables(sweep_table(meta, columns), format, output)
     write_output(text, output)
     if plot is not None:
-        from .plots import sweep_figure
+        from ..plots import sweep_figure
 
         sweep_figure(columns, meta, swept or "q", label, plot)
     _exit_if_degenerate(int(np.count_nonzero(columns["degenerate"])))
@@ -212,9 +210,9 @@ def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: For
 
     import numpy as np
 
-    from .api import sweep_columns_with_disturbance
-    from .core.sweep import BLOCK, any_feasible, sweep_blocks, sweep_mipd
-    from .report import sweep_csv_blocks, sweep_json_blocks
+    from ..api import sweep_columns_with_disturbance
+    from ..core.sweep import BLOCK, any_feasible, sweep_blocks, sweep_mipd
+    from ..report import sweep_csv_blocks, sweep_json_blocks
 
     if not any_feasible(plants, ratios):
         _check_sweep_feasible(sweep_mipd(plants, ratios))
@@ -241,8 +239,8 @@ def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: For
 
 def _check_sweep_feasible(result) -> None:
     if not result.feasible.any():
-        from .core.twomass import distinct_digits
-        from .errors import InfeasibleDesign
+        from ..core.twomass import distinct_digits
+        from ..errors import InfeasibleDesign
 
         q = result.q_values
         shown = distinct_digits(float(q.max()), result.q_bound)
@@ -257,7 +255,7 @@ class Objective(str, Enum):
     ms = "ms"
 
 
-@app.command(
+@command(
     short_help="The most robust m-IPD design with free gamma_4 (and gamma_3).",
     help=(
         "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec), or "
@@ -285,8 +283,8 @@ def tune(
     plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .api import tune as tune_api
-    from .report import tune_tables
+    from ..api import tune as tune_api
+    from ..report import tune_tables
 
     check_picture(plot)
     if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
@@ -299,7 +297,7 @@ def tune(
     data = report.to_dict()
     emit(data, format, output, tune_tables)
     if plot is not None:
-        from .plots import trade_off_figure
+        from ..plots import trade_off_figure
 
         trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized)
     if not data["all_met"]:
@@ -343,7 +341,7 @@ def change_range(start: Optional[str], stop: Optional[str], legacy: Optional[str
     return low, high
 
 
-@app.command(
+@command(
     short_help="Fixed controller, varied plant (Fig. 13).",
     help=(
         "Hold the physical controller designed for the nominal plant and vary one plant parameter "
@@ -382,19 +380,19 @@ def vary(
         "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
     debug: DebugOption = False,
 ) -> None:
-    from .spec import is_loop_spec, read_text
+    from ..spec import is_loop_spec, read_text
 
     low, high = change_range(start, stop, change)
     source = read_text(spec) if str(spec) == "-" else spec  # standard input can be read only once
     if is_loop_spec(source):
-        from .cli_vary_loop import vary_loop_spec
+        from .vary_loop import vary_loop_spec
 
         return vary_loop_spec(source, param, (low, high), points, stability, format, output, plot)
     if stability:
         raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
-    from .api import vary as vary_api
-    from .core.vary import variation_curves
-    from .report import variation_table
+    from ..api import vary as vary_api
+    from ..core.vary import variation_curves
+    from ..report import variation_table
 
     check_picture(plot)
     report = vary_api(source, param, change=(low, high), points=points)
@@ -404,7 +402,7 @@ def vary(
     emit(rows, format, output, lambda data: variation_table(
         f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
     if plot is not None:
-        from .plots import variation_figure
+        from ..plots import variation_figure
 
         settle = [v.load.settling_time_s for v in variations if v.load] or [design.tau_physical_s * 10]
         end = 1.5 * max(settle)
@@ -425,7 +423,7 @@ class SchemaKind(str, Enum):
     loop = "loop"
 
 
-@app.command(
+@command(
     short_help="Print the JSON Schema of the design or loop spec.",help=(
     "Print the JSON Schema (draft-07) of a spec, for editors that complete and check YAML: --kind design "
     "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."),
@@ -436,8 +434,8 @@ def schema(
     output: OutputOption = None,
     debug: DebugOption = False,
 ) -> None:
-    from .report import to_json
-    from .spec import LoopSpec, design_schema
+    from ..report import to_json
+    from ..spec import LoopSpec, design_schema
 
     write_output(to_json(design_schema(LoopSpec if kind is SchemaKind.loop else None)), output)
 
@@ -467,7 +465,7 @@ requirements:          # each failed limit makes `cdm design` exit 1
 """
 
 
-@app.command(help="Write a commented starter spec that `cdm design` accepts.",
+@command(help="Write a commented starter spec that `cdm design` accepts.",
              epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm init drive.yaml --force"))
 @guarded
 def init(
@@ -481,4 +479,4 @@ def init(
     sys.stderr.write(f"wrote {file}; run `cdm design {file}`\n")
 
 
-from . import cli_identify, cli_loop, cli_poly, cli_reproduce, cli_simulate  # noqa: E402,F401  (register their commands on the app)
+COMMANDS = (design, sweep_q, tune, vary, schema, init)  # listed in this order by `cdm --help`

@@ -11,9 +11,9 @@ from typing import Annotated
 
 import typer
 
-from .cli_common import (DebugOption, Format, app, examples, guarded, render_tables,
+from .common import (DebugOption, Format, command, examples, guarded, render_tables,
                          write_output)
-from .errors import CdmError
+from ..errors import CdmError
 
 
 class Paper(str, Enum):
@@ -64,7 +64,7 @@ def _summary_table(paper: str, entries) -> list:
 
 def _print_summary(format: Format, paper: str, entries, data: dict) -> None:
     """The summary on stdout: the table, numbers.json itself, one CSV row per entry, or Markdown."""
-    from .report import to_csv_rows, to_json
+    from ..report import to_csv_rows, to_json
 
     if format is Format.json:
         write_output(to_json(data), None)
@@ -74,7 +74,7 @@ def _print_summary(format: Format, paper: str, entries, data: dict) -> None:
         write_output(render_tables(_summary_table(paper, entries), format, None), None)
 
 
-@app.command(
+@command(
     short_help="Regenerate the papers' figures and numbers (figNN.png, numbers.json).",
     help=(
         "Reproduce a paper: draw every figure of it that is a computation as DIR/figNN.png, numbered "
@@ -101,8 +101,8 @@ def reproduce(
         "or markdown.")] = Format.table,
     debug: DebugOption = False,
 ) -> None:
-    from .plots_reproduce import draw
-    from .reproduce import reproduction, summary
+    from ..plots_reproduce import draw
+    from ..reproduce import reproduction, summary
 
     plan = reproduction(paper.value)
     _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
@@ -128,3 +128,6 @@ def reproduce(
                 sys.stderr.write(f"cdm: unexpected: {e.source}: {e.quantity}: printed {e.printed}, "
                                  f"computed {e.computed}\n")
         raise typer.Exit(1)
+
+
+COMMANDS = (reproduce,)  # listed in this order by `cdm --help`

@@ -10,13 +10,13 @@ from typing import Annotated, Optional
 
 import typer
 
-from .cli_common import (
+from .common import (
     EXIT_CODES_HELP,
     DebugOption,
     Format,
     FormatOption,
     OutputOption,
-    app,
+    command,
     check_picture,
     examples,
     guarded,
@@ -45,7 +45,7 @@ def _positive(name: str, value: Optional[float], allow_zero: bool = False) -> No
         raise typer.BadParameter(f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {value}")
 
 
-@app.command(
+@command(
     short_help="Time response on the drive as built: reference and load steps, torque limit, PI baseline.",
     help=(
         "Simulate the spec's design on the drive as built (cs, bl, torque lag, measurement delay): a "
@@ -85,14 +85,14 @@ def simulate(
     plot: Annotated[Optional[Path], picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.assessment import assess_design
-    from .core.baseline import fastest_alpha, given_alpha
-    from .core.realloop import SpeedController, actual_margins
-    from .core.realresponse import run_scenario
-    from .core.simulate import Scenario, default_step, delay_steps
-    from .report import to_json
-    from .report_drive import simulation_csv, simulation_tables, simulation_to_dict
-    from .spec import load_design_spec
+    from ..core.assessment import assess_design
+    from ..core.baseline import fastest_alpha, given_alpha
+    from ..core.realloop import SpeedController, actual_margins
+    from ..core.realresponse import run_scenario
+    from ..core.simulate import Scenario, default_step, delay_steps
+    from ..report import to_json
+    from ..report_drive import simulation_csv, simulation_tables, simulation_to_dict
+    from ..spec import load_design_spec
 
     for name, value, zero in (("--load-at", load_at, True), ("--torque-max", torque_max, False),
                               ("--duration", duration, False), ("--step", step, False), ("--alpha", alpha, False)):
@@ -160,9 +160,12 @@ def simulate(
         text = render_tables(simulation_tables(data), format, output)
     write_output(text, output)
     if plot is not None:
-        from .plots_drive import simulation_figure
+        from ..plots_drive import simulation_figure
 
         simulation_figure(data, plot)
     if problems:
         sys.stderr.write("".join(f"cdm: {p}\n" for p in problems))
         raise typer.Exit(1)
+
+
+COMMANDS = (simulate,)  # listed in this order by `cdm --help`

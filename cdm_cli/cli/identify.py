@@ -11,9 +11,9 @@ from typing import Annotated, Optional
 
 import typer
 
-from .cli_common import (DebugOption, Format, FormatOption, app, check_picture, emit, examples, guarded,
+from .common import (DebugOption, Format, FormatOption, check_picture, command, emit, examples, guarded,
                          picture_option, write_output)
-from .errors import SpecError
+from ..errors import SpecError
 
 IDENTIFY_EXIT_CODES = (
     "Exit codes: 0 identified; 1 identified, but the model misses the data by more than 2 dB or 13 deg rms "
@@ -53,7 +53,7 @@ def _check_spec_path(output: Optional[Path], frf: Path) -> None:
         raise SpecError(f"{output}: is the measurement itself; write the spec to another file")
 
 
-@app.command(
+@command(
     short_help="Identify the drive from a measured frequency response; write a design spec.",
     help=(
         "Fit the damped two-mass drive wm/Tm = (Jl s^2 + cs s + Ks) / (s (Jm Jl s^2 + cs J s + Ks J)), "
@@ -88,11 +88,11 @@ def identify(
         "Also draw the measured and fitted Bode plots with the residuals (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.identify import (SYSTEMATIC_CORRELATION, BadMeasurement, UndeterminedParameter, fit_curves,
+    from ..core.identify import (SYSTEMATIC_CORRELATION, BadMeasurement, UndeterminedParameter, fit_curves,
                                 fit_drive, systematic_note)
-    from .core.twomass import NOMINAL_GAMMA, q_lower_bound
-    from .frf import parse_columns, read_frf
-    from .report_identify import identified_spec, identify_tables, identify_to_dict
+    from ..core.twomass import NOMINAL_GAMMA, q_lower_bound
+    from ..frf import parse_columns, read_frf
+    from ..report_identify import identified_spec, identify_tables, identify_to_dict
 
     fixed = parse_fix(fix or [])
     mapping = parse_columns(columns)
@@ -114,7 +114,7 @@ def identify(
         write_output(identified_spec(data, name, datetime.date.today().isoformat(), command, controller), output)
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:
-        from .plots_identify import identify_figure
+        from ..plots_identify import identify_figure
 
         identify_figure(fit_curves(fit, measured.omega, measured.response), data, plot)
     if fit.residual_correlation > SYSTEMATIC_CORRELATION:
@@ -124,3 +124,6 @@ def identify(
             f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
             f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n")
         raise typer.Exit(1)
+
+
+COMMANDS = (identify,)  # listed in this order by `cdm --help`

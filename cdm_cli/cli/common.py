@@ -19,7 +19,7 @@ from typing import Annotated, Callable, Iterable, Optional
 import typer
 from typer.core import TyperCommand, TyperGroup
 
-from .errors import CdmError
+from ..errors import CdmError
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 done, the loop stable and every stated requirement and target met; 1 computed, "
@@ -164,29 +164,50 @@ def examples(*lines: str) -> str:
 
 def _print_version(value: bool) -> None:
     if value:
-        from . import __version__
+        from .. import __version__
 
         sys.stdout.write(f"cdm {__version__}\n")
         raise typer.Exit()
 
 
-app = typer.Typer(
-    name="cdm",
-    cls=CdmGroup,
-    no_args_is_help=True,
-    add_completion=True,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
+def build_app() -> typer.Typer:
+    """The `cdm` app without its commands (cdm_cli.cli adds each group's COMMANDS)."""
+    app = typer.Typer(
+        name="cdm",
+        cls=CdmGroup,
+        no_args_is_help=True,
+        add_completion=True,
+        pretty_exceptions_enable=False,
+        rich_markup_mode=None,
+        context_settings={"help_option_names": ["-h", "--help"]},
+    )
+
+    @app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
+                  epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm design -h",
+                                  "cdm --install-completion   # complete commands and options in bash, zsh, fish"))
+    def _main(version: Annotated[bool, typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
+        pass
+
+    return app
 
 
-@app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
-              epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm design -h",
-                              "cdm --install-completion   # complete commands and options in bash, zsh, fish"))
-def _main(version: Annotated[bool, typer.Option(
-        "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
-    pass
+def command(name: Optional[str] = None, **settings) -> Callable:
+    """A command's Typer settings (help, epilog, ...), kept on the function beside its code;
+    `add_commands` registers it on the app."""
+
+    def keep(function: Callable) -> Callable:
+        function.command_settings = (name, settings)
+        return function
+
+    return keep
+
+
+def add_commands(app: typer.Typer, commands: Iterable[Callable]) -> None:
+    """Register functions marked by `command` on the app, in the order given."""
+    for function in commands:
+        name, settings = function.command_settings
+        app.command(name, **settings)(function)
 
 
 class Format(str, Enum):
@@ -225,12 +246,12 @@ def _terminate(signum, frame) -> None:
 
 def _check_paths(kwargs: dict) -> None:
     """Every output of a command (`output`, `plot`) is checked against its input (`spec`) before any work."""
-    from .files import check_outputs
+    from ..files import check_outputs
 
     outputs = [kwargs.get("output"), kwargs.get("plot")]
     plot = kwargs.get("plot")
     if isinstance(plot, Path):
-        from .plots import check_picture_path
+        from ..plots import check_picture_path
 
         check_picture_path(plot)
     check_outputs([p for p in outputs if isinstance(p, Path)], [kwargs.get("spec")])
@@ -305,7 +326,7 @@ def write_output(text: str, output: Optional[Path]) -> None:
         except OSError as exc:
             _stdout_failed(exc)
         return
-    from .files import write_file
+    from ..files import write_file
 
     write_file(output, text.encode("utf-8"))
 
@@ -321,7 +342,7 @@ def write_output_blocks(blocks: Iterable[str], output: Optional[Path]) -> None:
         except OSError as exc:
             _stdout_failed(exc)
         return
-    from .files import write_file
+    from ..files import write_file
 
     write_file(output, (block.encode("utf-8") for block in blocks))
 
@@ -344,7 +365,7 @@ def table_width() -> int:
 def render_table(renderables: list, to_file: bool) -> str:
     from rich.console import Console
 
-    from .report import fit_to_width
+    from ..report import fit_to_width
 
     width = table_width()
     renderables = fit_to_width(renderables, width)
@@ -369,7 +390,7 @@ def render_table(renderables: list, to_file: bool) -> str:
 
 def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: Optional[list] = None) -> None:
     """Render one result as JSON, CSV (one row per entry of `rows`, default the object itself) or tables."""
-    from .report import to_csv_rows, to_json
+    from ..report import to_csv_rows, to_json
 
     if format is Format.json:
         text = to_json(data)
@@ -383,7 +404,7 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
 def render_tables(renderables: list, format: Format, output: Optional[Path]) -> str:
     """Tables for people, or Markdown: the text to write (empty when printed to the terminal already)."""
     if format is Format.markdown:
-        from .report import to_markdown
+        from ..report import to_markdown
 
         return to_markdown(renderables)
     return render_table(renderables, to_file=output is not None)
@@ -395,7 +416,7 @@ def picture_option(help_text: str):
 
 def check_picture(plot: Optional[Path]) -> None:
     if plot is not None:
-        from .plots import check_picture_path
+        from ..plots import check_picture_path
 
         check_picture_path(plot)
 

@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from .cli_common import (
+from .common import (
     EXIT_CODES_HELP,
     METRICS_HELP,
     DebugOption,
@@ -18,7 +18,7 @@ from .cli_common import (
     FormatOption,
     OutputOption,
     CoefficientCommand,
-    app,
+    command,
     check_picture,
     emit,
     examples,
@@ -47,7 +47,7 @@ Gamma1Option = Annotated[Optional[float], typer.Option("--gamma1", help="gamma_1
 
 
 def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma: Optional[str]) -> list[float]:
-    from .core.target import preset_ratios
+    from ..core.target import preset_ratios
 
     if gamma is not None:
         if order is not None and len(parse_ratios(gamma)) != order - 1:
@@ -61,7 +61,7 @@ def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma
         raise typer.BadParameter(str(exc)) from None
 
 
-@app.command(
+@command(
     short_help="Ratios, tau, stability tests and response of a polynomial.",
     cls=CoefficientCommand,
     context_settings=COEFFICIENT_SETTINGS,
@@ -81,13 +81,13 @@ def analyze(
     output: OutputOption = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.analysis import analyze as analyze_polynomial
-    from .report import analysis_tables, analysis_to_dict
+    from ..core.analysis import analyze as analyze_polynomial
+    from ..report import analysis_tables, analysis_to_dict
 
     emit(analysis_to_dict(analyze_polynomial(parse_coefficients(coefficients))), format, output, analysis_tables)
 
 
-@app.command(
+@command(
     short_help="Compose a target polynomial from a time spec.",
     help=(
         "Compose a target polynomial (Steps 1-4 of paper 001): ratios from --order and --preset, or "
@@ -113,9 +113,9 @@ def target(
     plot: Annotated[Optional[Path], picture_option("Also draw the step response (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.response import step_samples
-    from .core.target import compose_target
-    from .report import target_tables, target_to_dict
+    from ..core.response import step_samples
+    from ..core.target import compose_target
+    from ..report import target_tables, target_to_dict
 
     check_picture(plot)
     times = {"--tau": tau, "--rise-time": rise_time, "--settling-time": settling_time}
@@ -128,14 +128,14 @@ def target(
                             settling_time=settling_time, a0=a0)
     emit(target_to_dict(result), format, output, target_tables)
     if plot is not None:
-        from .plots import responses_figure
+        from ..plots import responses_figure
 
         t, y = step_samples([a0], result.coefficients)
         responses_figure([(f"tau = {result.tau:.4g} s", t, y)], f"target polynomial, gamma = {list(result.gamma)}",
                          plot, time_label="time [s]")
 
 
-@app.command(
+@command(
     short_help="Draw the coefficient diagram of a polynomial or a design.",
     cls=CoefficientCommand,
     context_settings=COEFFICIENT_SETTINGS,
@@ -157,8 +157,8 @@ def diagram(
     plot: Annotated[Optional[Path], picture_option("Draw the coefficient diagram here (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.ratios import characteristic_ratios, stability_limits, time_constant
-    from .report import diagram_tables, diagram_to_dict
+    from ..core.ratios import characteristic_ratios, stability_limits, time_constant
+    from ..report import diagram_tables, diagram_to_dict
 
     if output is not None and output.suffix.lower() in (".png", ".svg"):
         raise typer.BadParameter(f"-o is the data output (table, JSON, CSV or Markdown); draw the picture "
@@ -168,8 +168,8 @@ def diagram(
         raise typer.BadParameter("give either coefficients or --spec")
     overlays, title = None, "coefficient diagram"
     if spec is not None:
-        from .core.twomass import closed_loop_polynomial, loop_polynomials
-        from .spec import load_design_spec
+        from ..core.twomass import closed_loop_polynomial, loop_polynomials
+        from ..spec import load_design_spec
 
         design, _ = load_design_spec(spec).design()
         numerator, denominator = loop_polynomials(design.plant.q, design.gains)
@@ -182,12 +182,12 @@ def diagram(
     limits, tau = stability_limits(gammas), time_constant(values)
     emit(diagram_to_dict(values, gammas, limits, tau, overlays), format, output, diagram_tables)
     if plot is not None:
-        from .plots import diagram_figure
+        from ..plots import diagram_figure
 
         diagram_figure(values, gammas, limits, tau, plot, overlays, title)
 
 
-@app.command(
+@command(
     "gamma1-search",
     short_help="Smallest non-overshooting gamma_1 per order (Fig. 2).",
     help=(
@@ -208,10 +208,10 @@ def gamma1_search(
     plot: Annotated[Optional[Path], picture_option("Also draw Fig. 2: gamma_1 per order and the step responses.")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.ratios import coefficients_from_ratios
-    from .core.response import step_samples
-    from .core.search import smallest_nonovershooting_gamma1
-    from .report import rows_table, step_summary
+    from ..core.ratios import coefficients_from_ratios
+    from ..core.response import step_samples
+    from ..core.search import smallest_nonovershooting_gamma1
+    from ..report import rows_table, step_summary
 
     check_picture(plot)
     chosen = order_range(orders, start, stop, 4, 10)
@@ -223,7 +223,7 @@ def gamma1_search(
     rows = [{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in results]
     emit(rows, format, output, lambda data: rows_table("smallest non-overshooting gamma_1 (tau = 1)", data), rows)
     if plot is not None:
-        from .plots import gamma1_figure
+        from ..plots import gamma1_figure
 
         curves = []
         for r in results:
@@ -233,7 +233,7 @@ def gamma1_search(
         gamma1_figure(rows, curves, plot)
 
 
-@app.command(
+@command(
     short_help="Step metrics of several orders under one assignment (Fig. 3).",
     help=(
         "Step metrics of the all-pole G = a0/P for several orders under one assignment, tau = 1 "
@@ -253,22 +253,22 @@ def responses(
     plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from .core.response import step_samples
-    from .core.target import compose_target
-    from .report import rows_table, step_summary
+    from ..core.response import step_samples
+    from ..core.target import compose_target
+    from ..report import rows_table, step_summary
 
     check_picture(plot)
     targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in order_range(orders, start, stop, 2, 10)]
     rows = [{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)} for t in targets]
     emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
     if plot is not None:
-        from .plots import responses_figure
+        from ..plots import responses_figure
 
         curves = [(f"n = {len(t.coefficients) - 1}", *step_samples([1.0], t.coefficients, end=4.0)) for t in targets]
         responses_figure(curves, f"all-pole step responses, {preset.value} assignment (Fig. 3)", plot)
 
 
-@app.command(
+@command(
     short_help="Sensitivity of G to each ratio, eq. (6) (Fig. 1).",
     help=(
         "The sensitivity functions S_gamma_i(s) = (dG/G)/(dgamma_i/gamma_i) of G = a0/P, eq. (6) of "
@@ -292,8 +292,8 @@ def sensitivity(
 ) -> None:
     import numpy as np
 
-    from .core.sensitivity import ratio_sensitivities
-    from .report import sensitivity_tables, sensitivity_to_dict
+    from ..core.sensitivity import ratio_sensitivities
+    from ..report import sensitivity_tables, sensitivity_to_dict
 
     check_picture(plot)
     ratios = parse_ratios(gamma)
@@ -305,7 +305,10 @@ def sensitivity(
     data = sensitivity_to_dict(result, omega, magnitudes)
     emit(data, format, output, sensitivity_tables, rows=data["table"])
     if plot is not None:
-        from .plots import sensitivity_figure
+        from ..plots import sensitivity_figure
 
         dense = np.geomspace(omega_min, omega_max, 800)
         sensitivity_figure(dense, result.magnitude(dense), ratios, plot)
+
+
+COMMANDS = (analyze, target, diagram, gamma1_search, responses, sensitivity)  # listed in this order by `cdm --help`

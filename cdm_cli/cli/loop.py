@@ -8,26 +8,26 @@ from typing import Annotated, Optional
 
 import typer
 
-from .cli_common import (
+from .common import (
     EXIT_CODES_HELP,
     METRICS_HELP,
     DebugOption,
     Format,
     FormatOption,
     OutputOption,
-    app,
+    command,
     check_picture,
     emit,
     examples,
     guarded,
     picture_option,
 )
-from .errors import SpecError
+from ..errors import SpecError
 
 SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/den or zeros/poles/gain) and controller (Ac, Bc).")]
 
 
-@app.command(
+@command(
     short_help="Solve the CDM design of any SISO plant exactly.",
     help=(
         "Solve Ac Ap + Bc Bp = P for the named controller coefficients so that P has the assigned "
@@ -47,8 +47,8 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
 @guarded
 def solve(spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None,
           debug: DebugOption = False) -> None:
-    from .api import solve as solve_api
-    from .report import solve_tables
+    from ..api import solve as solve_api
+    from ..report import solve_tables
 
     data = solve_api(spec).to_dict()
     emit(data, format, output, solve_tables,
@@ -61,7 +61,7 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
         raise typer.Exit(1)
 
 
-@app.command(
+@command(
     short_help="Analyze a plant with a given controller.",
     help=(
         "Analyze a plant with a given controller (all coefficients numbers): P = Ac Ap + Bc Bp with its "
@@ -90,9 +90,9 @@ def loop(
 ) -> None:
     import numpy as np
 
-    from .api import loop as loop_api
-    from .report import loop_tables
-    from .report_general import effort_tables, multi_loop_tables
+    from ..api import loop as loop_api
+    from ..report import loop_tables
+    from ..report_general import effort_tables, multi_loop_tables
 
     check_picture(plot)
     report = loop_api(spec)
@@ -100,8 +100,8 @@ def loop(
     several = report.several_outputs
     emit(data, format, output, multi_loop_tables if several else (lambda d: loop_tables(d) + effort_tables(d)))
     if plot is not None:
-        from .core.response import step_samples
-        from .plots import loop_figure
+        from ..core.response import step_samples
+        from ..plots import loop_figure
 
         first = report.spec.problem()[1]  # the numerator of the output the reference acts on
         first = first[0] if several else first
@@ -109,7 +109,7 @@ def loop(
         step = step_samples(prefilter * np.asarray(first, float), data["coefficients"]) if data["stable"] and prefilter else None
         loop_figure(data, step, plot)
     if several:
-        from .core.multi_output import verdict
+        from ..core.multi_output import verdict
 
         problem = verdict(report.result.polynomial.stable, report.result.margins)
         if problem:
@@ -125,9 +125,12 @@ def loop(
         sys.stderr.write(f"cdm: the closed loop is unstable (exact Routh test of P){detail}\n")
         raise typer.Exit(1)
     if data["degenerate"]:
-        from .core.assessment import degenerate_note
+        from ..core.assessment import degenerate_note
 
         rob = data["robustness"]
         sys.stderr.write("cdm: " + degenerate_note(rob["phase_margin_deg"], rob["ms"], rob["mt"],
                                                    "the loop is on the edge of stability") + "\n")
         raise typer.Exit(1)
+
+
+COMMANDS = (solve, loop)  # listed in this order by `cdm --help`

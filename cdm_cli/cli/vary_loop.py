@@ -8,8 +8,8 @@ from typing import Optional
 
 import typer
 
-from .cli_common import Format, emit
-from .errors import SpecError
+from .common import Format, emit
+from ..errors import SpecError
 
 
 def _fixed_controller(loaded, path: Path):
@@ -22,7 +22,7 @@ def _fixed_controller(loaded, path: Path):
     if loaded.gamma is None and loaded.target_polynomial is None:
         raise SpecError(f"{path}: controller: {', '.join(names)} are unknowns and the spec gives neither gamma nor "
                         "target_polynomial to solve for them; give numbers or the ratios")
-    from .core.diophantine import solve, solve_target
+    from ..core.diophantine import solve, solve_target
 
     den, num, a, b = loaded.problem()
     if loaded.target_polynomial is not None:
@@ -40,20 +40,20 @@ def _fixed_controller(loaded, path: Path):
 
 def vary_loop_spec(spec: Path | str, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
                    output: Optional[Path], plot: Optional[Path]) -> None:
-    from .core.multi_output import verdict
-    from .core.parametric import parameter_range, vary_loop
-    from .report_general import loop_variation_rows, parameter_range_to_dict, variation_tables
-    from .spec import load_loop_spec
+    from ..core.multi_output import verdict
+    from ..core.parametric import parameter_range, vary_loop
+    from ..report_general import loop_variation_rows, parameter_range_to_dict, variation_tables
+    from ..spec import load_loop_spec
 
     import numpy as np
 
     if plot is not None:
-        from .plots import check_picture_path
+        from ..plots import check_picture_path
 
         check_picture_path(plot)
     low, high = change
     if isinstance(spec, str):  # the YAML text read from standard input
-        from .api import load_spec
+        from ..api import load_spec
 
         loaded = load_spec(spec, kind="loop")
     else:
@@ -80,8 +80,8 @@ def vary_loop_spec(spec: Path | str, param: str, change: tuple[float, float], po
             if with_range else None}
     emit(data, format, output, variation_tables, rows=data["rows"])
     if plot is not None:
-        from .core.parametric import variation_curves
-        from .plots import loop_variation_figure
+        from ..core.parametric import variation_curves
+        from ..plots import loop_variation_figure
 
         settled = [e.settling_time for r in rows if r.reference for e in r.reference.values()]
         end = 1.5 * max(settled) if settled and max(settled) > 0 else None
