@@ -271,7 +271,7 @@ def _json_data(data: Any) -> Any:
     """The data as the command prints it: NaN and inf as None, tuples as lists."""
     import json
 
-    from .report import to_json
+    from .report.encode import to_json
 
     return json.loads(to_json(data))
 
@@ -338,8 +338,8 @@ class DesignReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm design -f json``, as a new dict."""
-        from .report import design_to_dict, sampled_to_dict
-        from .report_drive import add_drive_to_dict
+        from .report.serialize import design_to_dict, sampled_to_dict
+        from .report.drive import add_drive_to_dict
 
         data = design_to_dict(self.spec.name, self.design, self.assessment)
         if self.sampled is not None:
@@ -451,8 +451,8 @@ _SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [k
 def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float) -> dict:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included."""
     from .core.realresponse import ideal_load_step_peaks
-    from .report import sweep_columns
-    from .report_drive import disturbance_columns
+    from .report.serialize import sweep_columns
+    from .report.drive import disturbance_columns
 
     columns = sweep_columns(result, parameter)
     peaks = ideal_load_step_peaks(result.q_values, result.gains)
@@ -498,7 +498,7 @@ class SweepReport:
         """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""
         import json
 
-        from .report import sweep_to_json
+        from .report.encode import sweep_to_json
 
         return json.loads(sweep_to_json(self.meta(), self.columns()))
 
@@ -651,7 +651,7 @@ class TuneReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm tune -f json``: the design report with ``comparison`` and ``search``."""
-        from .report import tune_to_dict
+        from .report.serialize import tune_to_dict
 
         search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
         return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
@@ -771,8 +771,8 @@ class VaryReport:
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm vary -f json``: a list with one row per variation."""
-        from .report import variation_rows
-        from .report_drive import add_disturbance_to_variations
+        from .report.serialize import variation_rows
+        from .report.drive import add_disturbance_to_variations
 
         target = self.spec.to_target()
         rows = variation_rows(self.variations, self.parameter, self.spec.to_requirements(),
@@ -863,7 +863,7 @@ class SolveReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm solve -f json``."""
-        from .report import solve_to_dict
+        from .report.serialize import solve_to_dict
 
         return _json_data(solve_to_dict(self.spec.name, self.result))
 
@@ -960,8 +960,8 @@ class LoopReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm loop -f json``."""
-        from .report import loop_to_dict
-        from .report_general import loop_responses_to_dict, multi_loop_to_dict
+        from .report.serialize import loop_to_dict
+        from .report.general import loop_responses_to_dict, multi_loop_to_dict
 
         if self.several_outputs:
             return _json_data(multi_loop_to_dict(self.spec.name, self.result))
@@ -1056,7 +1056,7 @@ class AnalysisReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm analyze -f json``."""
-        from .report import analysis_to_dict
+        from .report.serialize import analysis_to_dict
 
         return _json_data(analysis_to_dict(self.analysis))
 
@@ -1179,7 +1179,7 @@ class TargetReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm target -f json``."""
-        from .report import target_to_dict
+        from .report.serialize import target_to_dict
 
         return _json_data(target_to_dict(self.target))
 
@@ -1264,7 +1264,7 @@ class ResponsesReport:
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm responses -f json``: a list with one row per order."""
-        from .report import step_summary
+        from .report.serialize import step_summary
 
         return _json_data([{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)}
                            for t in self.targets])
@@ -1328,7 +1328,7 @@ class Gamma1Report:
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm gamma1-search -f json``: a list with one row per order."""
-        from .report import step_summary
+        from .report.serialize import step_summary
 
         return _json_data([{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in self.results])
 
@@ -1398,7 +1398,7 @@ class SensitivityReport:
         """The JSON of ``cdm sensitivity -f json``: the peaks and the frequency table."""
         import numpy as np
 
-        from .report import sensitivity_to_dict
+        from .report.serialize import sensitivity_to_dict
 
         omega = np.array(self.omega)
         return _json_data(sensitivity_to_dict(self.result, omega, self.result.magnitude(omega)))

@@ -25,7 +25,7 @@ from cdm_cli.cli import app
 from cdm_cli.core.drive import DrivePlant
 from cdm_cli.core.twomass import loop_polynomials
 from cdm_cli.errors import CdmError, InfeasibleDesign, SpecError
-from cdm_cli.report import to_json
+from cdm_cli.report.encode import to_json
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"

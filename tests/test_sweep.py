@@ -188,7 +188,8 @@ def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
     import cdm_cli.core.sweep as sweep_module
     from cdm_cli.core.sweep import sweep_blocks, sweep_mipd
     from cdm_cli.core.twomass import TwoMassPlant
-    from cdm_cli.report import sweep_columns, sweep_to_csv
+    from cdm_cli.report.encode import sweep_to_csv
+    from cdm_cli.report.serialize import sweep_columns
 
     assert sweep_module.BLOCK % sweep_module.CHUNK == 0
     monkeypatch.setattr(sweep_module, "CHUNK", 7)

@@ -365,7 +365,7 @@ def table_width() -> int:
 def render_table(renderables: list, to_file: bool) -> str:
     from rich.console import Console
 
-    from ..report import fit_to_width
+    from ..report.tables import fit_to_width
 
     width = table_width()
     renderables = fit_to_width(renderables, width)
@@ -390,7 +390,7 @@ def render_table(renderables: list, to_file: bool) -> str:
 
 def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: Optional[list] = None) -> None:
     """Render one result as JSON, CSV (one row per entry of `rows`, default the object itself) or tables."""
-    from ..report import to_csv_rows, to_json
+    from ..report.encode import to_csv_rows, to_json
 
     if format is Format.json:
         text = to_json(data)
@@ -404,7 +404,7 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
 def render_tables(renderables: list, format: Format, output: Optional[Path]) -> str:
     """Tables for people, or Markdown: the text to write (empty when printed to the terminal already)."""
     if format is Format.markdown:
-        from ..report import to_markdown
+        from ..report.encode import to_markdown
 
         return to_markdown(renderables)
     return render_table(renderables, to_file=output is not None)

@@ -92,7 +92,7 @@ def identify(
                                 fit_drive, systematic_note)
     from ..core.twomass import NOMINAL_GAMMA, q_lower_bound
     from ..frf import parse_columns, read_frf
-    from ..report_identify import identified_spec, identify_tables, identify_to_dict
+    from ..report.identify import identified_spec, identify_tables, identify_to_dict
 
     fixed = parse_fix(fix or [])
     mapping = parse_columns(columns)

@@ -48,7 +48,7 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
 def solve(spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None,
           debug: DebugOption = False) -> None:
     from ..api import solve as solve_api
-    from ..report import solve_tables
+    from ..report.tables import solve_tables
 
     data = solve_api(spec).to_dict()
     emit(data, format, output, solve_tables,
@@ -91,8 +91,8 @@ def loop(
     import numpy as np
 
     from ..api import loop as loop_api
-    from ..report import loop_tables
-    from ..report_general import effort_tables, multi_loop_tables
+    from ..report.tables import loop_tables
+    from ..report.general import effort_tables, multi_loop_tables
 
     check_picture(plot)
     report = loop_api(spec)

@@ -82,7 +82,8 @@ def analyze(
     debug: DebugOption = False,
 ) -> None:
     from ..core.analysis import analyze as analyze_polynomial
-    from ..report import analysis_tables, analysis_to_dict
+    from ..report.serialize import analysis_to_dict
+    from ..report.tables import analysis_tables
 
     emit(analysis_to_dict(analyze_polynomial(parse_coefficients(coefficients))), format, output, analysis_tables)
 
@@ -115,7 +116,8 @@ def target(
 ) -> None:
     from ..core.response import step_samples
     from ..core.target import compose_target
-    from ..report import target_tables, target_to_dict
+    from ..report.serialize import target_to_dict
+    from ..report.tables import target_tables
 
     check_picture(plot)
     times = {"--tau": tau, "--rise-time": rise_time, "--settling-time": settling_time}
@@ -158,7 +160,8 @@ def diagram(
     debug: DebugOption = False,
 ) -> None:
     from ..core.ratios import characteristic_ratios, stability_limits, time_constant
-    from ..report import diagram_tables, diagram_to_dict
+    from ..report.serialize import diagram_to_dict
+    from ..report.tables import diagram_tables
 
     if output is not None and output.suffix.lower() in (".png", ".svg"):
         raise typer.BadParameter(f"-o is the data output (table, JSON, CSV or Markdown); draw the picture "
@@ -211,7 +214,8 @@ def gamma1_search(
     from ..core.ratios import coefficients_from_ratios
     from ..core.response import step_samples
     from ..core.search import smallest_nonovershooting_gamma1
-    from ..report import rows_table, step_summary
+    from ..report.serialize import step_summary
+    from ..report.tables import rows_table
 
     check_picture(plot)
     chosen = order_range(orders, start, stop, 4, 10)
@@ -255,7 +259,8 @@ def responses(
 ) -> None:
     from ..core.response import step_samples
     from ..core.target import compose_target
-    from ..report import rows_table, step_summary
+    from ..report.serialize import step_summary
+    from ..report.tables import rows_table
 
     check_picture(plot)
     targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in order_range(orders, start, stop, 2, 10)]
@@ -293,7 +298,8 @@ def sensitivity(
     import numpy as np
 
     from ..core.sensitivity import ratio_sensitivities
-    from ..report import sensitivity_tables, sensitivity_to_dict
+    from ..report.serialize import sensitivity_to_dict
+    from ..report.tables import sensitivity_tables
 
     check_picture(plot)
     ratios = parse_ratios(gamma)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from enum import Enum
@@ -64,7 +63,7 @@ def _summary_table(paper: str, entries) -> list:
 
 def _print_summary(format: Format, paper: str, entries, data: dict) -> None:
     """The summary on stdout: the table, numbers.json itself, one CSV row per entry, or Markdown."""
-    from ..report import to_csv_rows, to_json
+    from ..report.encode import to_csv_rows, to_json
 
     if format is Format.json:
         write_output(to_json(data), None)
@@ -102,6 +101,7 @@ def reproduce(
     debug: DebugOption = False,
 ) -> None:
     from ..plots_reproduce import draw
+    from ..report.encode import to_json
     from ..reproduce import reproduction, summary
 
     plan = reproduction(paper.value)
@@ -114,7 +114,7 @@ def reproduce(
     sys.stderr.write(f"{paper.value}: numbers.json ...\n")
     entries = plan.entries()
     data = summary(paper.value, plan.figures, plan.skipped, entries)
-    write_output(json.dumps(data, indent=2, allow_nan=False) + "\n", folder / "numbers.json")
+    write_output(to_json(data), folder / "numbers.json")
     counts = data["counts"]
     _print_summary(format, paper.value, entries, data)
     sys.stderr.write(

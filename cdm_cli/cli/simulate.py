@@ -90,8 +90,8 @@ def simulate(
     from ..core.realloop import SpeedController, actual_margins
     from ..core.realresponse import run_scenario
     from ..core.simulate import Scenario, default_step, delay_steps
-    from ..report import to_json
-    from ..report_drive import simulation_csv, simulation_tables, simulation_to_dict
+    from ..report.encode import to_json
+    from ..report.drive import simulation_csv, simulation_tables, simulation_to_dict
     from ..spec import load_design_spec
 
     for name, value, zero in (("--load-at", load_at, True), ("--torque-max", torque_max, False),

@@ -74,7 +74,7 @@ def design(
     debug: DebugOption = False,
 ) -> None:
     from ..api import design as design_api
-    from ..report import design_report_tables
+    from ..report.tables import design_report_tables
 
     check_picture(plot)
     report = design_api(spec, sample_time=sample_time, method=method.value)
@@ -127,7 +127,9 @@ def sweep_q(
     from ..core.sweep import sweep_mipd
     from ..core.twomass import NOMINAL_GAMMA, TwoMassPlant
     from ..errors import InfeasibleDesign
-    from ..report import sweep_columns, sweep_table, sweep_to_csv, sweep_to_json
+    from ..report.encode import sweep_to_csv, sweep_to_json
+    from ..report.serialize import sweep_columns
+    from ..report.tables import sweep_table
 
     ratios = parse_ratios(gamma, count=4)
     check_picture(plot)
@@ -212,7 +214,7 @@ def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: For
 
     from ..api import sweep_columns_with_disturbance
     from ..core.sweep import BLOCK, any_feasible, sweep_blocks, sweep_mipd
-    from ..report import sweep_csv_blocks, sweep_json_blocks
+    from ..report.encode import sweep_csv_blocks, sweep_json_blocks
 
     if not any_feasible(plants, ratios):
         _check_sweep_feasible(sweep_mipd(plants, ratios))
@@ -284,7 +286,7 @@ def tune(
     debug: DebugOption = False,
 ) -> None:
     from ..api import tune as tune_api
-    from ..report import tune_tables
+    from ..report.tables import tune_tables
 
     check_picture(plot)
     if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
@@ -392,7 +394,7 @@ def vary(
         raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
     from ..api import vary as vary_api
     from ..core.vary import variation_curves
-    from ..report import variation_table
+    from ..report.tables import variation_table
 
     check_picture(plot)
     report = vary_api(source, param, change=(low, high), points=points)
@@ -434,7 +436,7 @@ def schema(
     output: OutputOption = None,
     debug: DebugOption = False,
 ) -> None:
-    from ..report import to_json
+    from ..report.encode import to_json
     from ..spec import LoopSpec, design_schema
 
     write_output(to_json(design_schema(LoopSpec if kind is SchemaKind.loop else None)), output)

@@ -42,7 +42,7 @@ def vary_loop_spec(spec: Path | str, param: str, change: tuple[float, float], po
                    output: Optional[Path], plot: Optional[Path]) -> None:
     from ..core.multi_output import verdict
     from ..core.parametric import parameter_range, vary_loop
-    from ..report_general import loop_variation_rows, parameter_range_to_dict, variation_tables
+    from ..report.general import loop_variation_rows, parameter_range_to_dict, variation_tables
     from ..spec import load_loop_spec
 
     import numpy as np

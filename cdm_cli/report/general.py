@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from .report import _fmt, _key_value_table, _number, analysis_tables, analysis_to_dict, rows_table
+from .encode import json_number, text_cell
+from .serialize import analysis_to_dict
+from .tables import analysis_tables, key_value_table, rows_table
 
 
 def excursion_to_dict(e) -> dict[str, Any] | None:
@@ -14,12 +16,12 @@ def excursion_to_dict(e) -> dict[str, Any] | None:
         return None
     m = e.metrics
     return {
-        "final_value": _number(e.final_value),
-        "peak": _number(e.peak),
-        "peak_time_s": _number(e.peak_time),
-        "settling_time_s": _number(e.settling_time),
-        "rise_time_s": _number(m.rise_time_s) if m else None,
-        "overshoot_pct": _number(m.overshoot_pct) if m else None,
+        "final_value": json_number(e.final_value),
+        "peak": json_number(e.peak),
+        "peak_time_s": json_number(e.peak_time),
+        "settling_time_s": json_number(e.settling_time),
+        "rise_time_s": json_number(m.rise_time_s) if m else None,
+        "overshoot_pct": json_number(m.overshoot_pct) if m else None,
     }
 
 
@@ -37,8 +39,8 @@ def responses_to_dict(found, outputs) -> dict[str, Any]:
 
 
 def _robustness(m) -> dict[str, Any]:
-    return {"phase_margin_deg": _number(m.phase_margin_deg), "gain_margin": _number(m.gain_margin),
-            "gain_margin_lower": _number(m.gain_margin_lower), "ms": _number(m.ms), "mt": _number(m.mt),
+    return {"phase_margin_deg": json_number(m.phase_margin_deg), "gain_margin": json_number(m.gain_margin),
+            "gain_margin_lower": json_number(m.gain_margin_lower), "ms": json_number(m.ms), "mt": json_number(m.mt),
             "stable": m.stable}
 
 
@@ -93,13 +95,13 @@ def disturbance_inputs_to_dict(found: dict) -> dict[str, Any]:
 
 def multi_loop_tables(d: dict[str, Any]) -> list:
     rob = d["robustness"]
-    extra = _key_value_table("loop broken at the plant input, L = sum Bck Bpk / (Ac Ap)", [
+    extra = key_value_table("loop broken at the plant input, L = sum Bck Bpk / (Ac Ap)", [
         ("outputs (the reference acts on the first)", ", ".join(d["outputs"])),
-        (f"prefilter B_a = P(0)/B_p,{d['outputs'][0]}(0)", _fmt(d["prefilter_Ba"])),
-        ("phase margin", _fmt(rob["phase_margin_deg"], "deg")),
-        ("gain margin (upper, lower)", (_fmt(rob["gain_margin"]) if rob["gain_margin"] is not None
-                                        or not rob["stable"] else "inf") + f", {_fmt(rob['gain_margin_lower'])}"),
-        ("Ms, Mt", f"{_fmt(rob['ms'])}, {_fmt(rob['mt'])}"),
+        (f"prefilter B_a = P(0)/B_p,{d['outputs'][0]}(0)", text_cell(d["prefilter_Ba"])),
+        ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
+        ("gain margin (upper, lower)", (text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None
+                                        or not rob["stable"] else "inf") + f", {text_cell(rob['gain_margin_lower'])}"),
+        ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
     ])
     rows = response_rows(d, d["outputs"][0])
     out = analysis_tables(d)[:3] + [extra]
@@ -117,10 +119,10 @@ def loop_variation_rows(rows) -> list[dict[str, Any]]:
     out = []
     for r in rows:
         row = {r.parameter: r.value, "change_pct": 100 * r.change, "stable": r.stable,
-               "phase_margin_deg": _number(r.margins.phase_margin_deg) if r.margins else None,
-               "gain_margin": _number(r.margins.gain_margin) if r.margins else None,
-               "ms": _number(r.margins.ms) if r.margins else None,
-               "mt": _number(r.margins.mt) if r.margins else None}
+               "phase_margin_deg": json_number(r.margins.phase_margin_deg) if r.margins else None,
+               "gain_margin": json_number(r.margins.gain_margin) if r.margins else None,
+               "ms": json_number(r.margins.ms) if r.margins else None,
+               "mt": json_number(r.margins.mt) if r.margins else None}
         for name in r.outputs:
             e = excursion_to_dict(r.reference[name]) if r.reference else None
             for key, label in (("overshoot_pct", "overshoot_pct"), ("rise_time_s", "rise_time_s"),
@@ -137,8 +139,8 @@ def parameter_range_to_dict(r) -> dict[str, Any]:
     return {
         "parameter": r.parameter,
         "nominal": r.nominal,
-        "intervals": [[_number(lo), _number(hi)] for lo, hi in r.result.intervals],
-        "nominal_interval": None if r.nominal_interval is None else [_number(x) for x in r.nominal_interval],
+        "intervals": [[json_number(lo), json_number(hi)] for lo, hi in r.result.intervals],
+        "nominal_interval": None if r.nominal_interval is None else [json_number(x) for x in r.nominal_interval],
         "boundaries": [{"value": b.value, "kind": b.kind, "omega_rad_s": b.omega} for b in r.result.boundaries],
         "p0": list(r.p0),
         "p1": list(r.p1),
@@ -170,7 +172,7 @@ def variation_tables(d: dict[str, Any]) -> list:
     rows = [_short(row) for row in d["rows"]]
     name = d["parameter"]
     loop_keys = [name, "change %", "stable", "PM deg", "GM", "Ms", "Mt", "peak u"]
-    out = rows_table(f"fixed controller, {name} varied (nominal {_fmt(d['nominal'])})",
+    out = rows_table(f"fixed controller, {name} varied (nominal {text_cell(d['nominal'])})",
                      [{k: r[k] for k in loop_keys} for r in rows], digits=4)
     for output in d["outputs"]:
         columns = [k for k in (rows[0] if rows else {}) if k.startswith(f"{output} ")]
@@ -185,7 +187,7 @@ def variation_tables(d: dict[str, Any]) -> list:
         here = r["nominal_interval"]
         out.append(Text(f"exact stability range of {r['parameter']}: " + (
             f"{edge(here[0]) if here[0] is not None else '-inf'} < {r['parameter']} < {edge(here[1])} around the nominal "
-            f"{_fmt(r['nominal'])}" if here else f"the nominal {_fmt(r['nominal'])} is not in a stable interval")
+            f"{text_cell(r['nominal'])}" if here else f"the nominal {text_cell(r['nominal'])} is not in a stable interval")
             + (f"; every stable interval: {spans}" if len(r["intervals"]) > 1 or not here else "")))
         for b in r["boundaries"]:
             where = f" at w = {b['omega_rad_s']:.6g} rad/s" if b["omega_rad_s"] else ""

@@ -7,7 +7,8 @@ import io
 import math
 from typing import Any, Optional
 
-from .report import _fmt, _metrics, _number
+from .encode import csv_cell, json_number, text_cell
+from .serialize import metrics_to_dict
 
 
 def measured_plant(spec_plant) -> Optional[dict[str, Any]]:
@@ -25,13 +26,13 @@ def drive_to_dict(plant) -> dict[str, Any]:
 def margins_to_dict(margins) -> dict[str, Any]:
     gm = margins.gain_margin
     return {
-        "phase_margin_deg": _number(margins.phase_margin_deg),
-        "phase_margin_frequency_rad_s": _number(margins.phase_margin_frequency_rad_s),
-        "gain_margin": _number(gm),
-        "gain_margin_db": _number(20 * math.log10(gm)) if gm and math.isfinite(gm) else None,
-        "gain_margin_frequency_rad_s": _number(margins.gain_margin_frequency_rad_s),
-        "ms": _number(margins.ms),
-        "mt": _number(margins.mt),
+        "phase_margin_deg": json_number(margins.phase_margin_deg),
+        "phase_margin_frequency_rad_s": json_number(margins.phase_margin_frequency_rad_s),
+        "gain_margin": json_number(gm),
+        "gain_margin_db": json_number(20 * math.log10(gm)) if gm and math.isfinite(gm) else None,
+        "gain_margin_frequency_rad_s": json_number(margins.gain_margin_frequency_rad_s),
+        "ms": json_number(margins.ms),
+        "mt": json_number(margins.mt),
         "stable": margins.stable,
     }
 
@@ -40,7 +41,7 @@ def actual_to_dict(actual) -> dict[str, Any]:
     return {
         "plant": drive_to_dict(actual.plant),
         "robustness": margins_to_dict(actual.margins),
-        "response": {"load": _metrics(actual.load), "drive": _metrics(actual.drive)},
+        "response": {"load": metrics_to_dict(actual.load), "drive": metrics_to_dict(actual.drive)},
         "method": actual.method,
         "step_s": actual.step_s,
     }
@@ -48,8 +49,8 @@ def actual_to_dict(actual) -> dict[str, Any]:
 
 def disturbance_to_dict(metrics: dict, load_torque: float, on: str) -> dict[str, Any]:
     def one(m):
-        return {"peak_deviation": _number(m.peak_deviation), "peak_time_s": _number(m.peak_time_s),
-                "recovery_time_s": _number(m.recovery_time_s), "iae": _number(m.iae)}
+        return {"peak_deviation": json_number(m.peak_deviation), "peak_time_s": json_number(m.peak_time_s),
+                "recovery_time_s": json_number(m.recovery_time_s), "iae": json_number(m.iae)}
 
     return {"load_torque": load_torque, "plant": on, "load": one(metrics["load"]), "drive": one(metrics["drive"])}
 
@@ -64,7 +65,7 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
     actual = drive.actual
     if actual is not None:
         data["actual"] = actual_to_dict(actual)
-        data["actual"]["requirements"] = [{"name": c.name, "limit": c.limit, "value": _number(c.value), "met": c.met}
+        data["actual"]["requirements"] = [{"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met}
                                           for c in drive.checks]
         failed = [c.name for c in drive.checks if not c.met]
         data["all_met"] = data["all_met"] and actual.margins.stable and not failed
@@ -88,26 +89,26 @@ def drive_tables(data: dict[str, Any]) -> list:
     out = []
     if data["plant"].get("form") == "measured":
         p = data["plant"]["physical"]
-        out.append(Text(f"measured plant: Jm {_fmt(p['Jm'], 'kg m^2')}, derived Jl {_fmt(p['Jl'], 'kg m^2')}, "
-                        f"Ks {_fmt(p['Ks'], 'N m/rad')} (q = (omega_a/omega_r)^2, Jl = Jm (1/q - 1), Ks = Jl omega_a^2)"))
+        out.append(Text(f"measured plant: Jm {text_cell(p['Jm'], 'kg m^2')}, derived Jl {text_cell(p['Jl'], 'kg m^2')}, "
+                        f"Ks {text_cell(p['Ks'], 'N m/rad')} (q = (omega_a/omega_r)^2, Jl = Jm (1/q - 1), Ks = Jl omega_a^2)"))
     actual = data.get("actual")
     if actual is not None:
         p = actual["plant"]
-        table = Table(title=(f"ideal plant and the drive as built (cs {_fmt(p['cs'])}, bl {_fmt(p['bl'])}, "
-                             f"torque lag {_fmt(p['torque_lag_s'], 's')}, delay {_fmt(p['delay_s'], 's')})"),
+        table = Table(title=(f"ideal plant and the drive as built (cs {text_cell(p['cs'])}, bl {text_cell(p['bl'])}, "
+                             f"torque lag {text_cell(p['torque_lag_s'], 's')}, delay {text_cell(p['delay_s'], 's')})"),
                       title_justify="left")
         for column in ("quantity", "ideal", "actual"):
             table.add_column(column, justify="left" if column == "quantity" else "right")
         ideal, real = data["robustness"], actual["robustness"]
-        table.add_row("closed loop stable", _fmt(ideal["stable"]), _fmt(real["stable"]))
-        table.add_row("phase margin, deg", _fmt(ideal["phase_margin_deg"]), _fmt(real["phase_margin_deg"]))
-        table.add_row("gain margin", _fmt(ideal["gain_margin"]), _fmt(real["gain_margin"]))
-        table.add_row("Ms, Mt", f"{_fmt(ideal['ms'])}, {_fmt(ideal['mt'])}", f"{_fmt(real['ms'])}, {_fmt(real['mt'])}")
+        table.add_row("closed loop stable", text_cell(ideal["stable"]), text_cell(real["stable"]))
+        table.add_row("phase margin, deg", text_cell(ideal["phase_margin_deg"]), text_cell(real["phase_margin_deg"]))
+        table.add_row("gain margin", text_cell(ideal["gain_margin"]), text_cell(real["gain_margin"]))
+        table.add_row("Ms, Mt", f"{text_cell(ideal['ms'])}, {text_cell(ideal['mt'])}", f"{text_cell(real['ms'])}, {text_cell(real['mt'])}")
         for output in ("load", "drive"):
             a, b = data["response"][output], actual["response"][output]
-            table.add_row(f"{output}: rise 10-90 %, s", _fmt(a["rise_time_s"]), _fmt(b["rise_time_s"]))
-            table.add_row(f"{output}: settling 2 %, s", _fmt(a["settling_time_s"]), _fmt(b["settling_time_s"]))
-            table.add_row(f"{output}: overshoot, %", _fmt(a["overshoot_pct"]), _fmt(b["overshoot_pct"]))
+            table.add_row(f"{output}: rise 10-90 %, s", text_cell(a["rise_time_s"]), text_cell(b["rise_time_s"]))
+            table.add_row(f"{output}: settling 2 %, s", text_cell(a["settling_time_s"]), text_cell(b["settling_time_s"]))
+            table.add_row(f"{output}: overshoot, %", text_cell(a["overshoot_pct"]), text_cell(b["overshoot_pct"]))
         out.append(table)
     disturbance = data.get("disturbance")
     if disturbance is not None:
@@ -115,14 +116,14 @@ def drive_tables(data: dict[str, Any]) -> list:
         normalized = data["plant"]["form"] == "normalized"
         torque, speed, time, angle = ("", "", "", "") if normalized else ("N m", "rad/s", "s", "rad")
         where = "normalized plant, all figures normalized" if normalized else f"{disturbance['plant']} plant"
-        table = Table(title=f"load-torque step of {_fmt(disturbance['load_torque'], torque)} ({where})",
+        table = Table(title=f"load-torque step of {text_cell(disturbance['load_torque'], torque)} ({where})",
                       title_justify="left")
         for column in ("speed", "peak deviation", "at", "recovery 2 %", "IAE"):
             table.add_column(column, justify="right")
         for output in ("load", "drive"):
             m = disturbance[output]
-            table.add_row(output, _fmt(m["peak_deviation"], speed), _fmt(m["peak_time_s"], time),
-                          _fmt(m["recovery_time_s"], time), _fmt(m["iae"], angle))
+            table.add_row(output, text_cell(m["peak_deviation"], speed), text_cell(m["peak_time_s"], time),
+                          text_cell(m["recovery_time_s"], time), text_cell(m["iae"], angle))
         out.append(table)
     return out
 
@@ -137,14 +138,14 @@ def trace_to_dict(trace) -> dict[str, list]:
 
 def run_metrics_to_dict(metrics) -> dict[str, Any]:
     data = {
-        "load": _metrics(metrics.load), "drive": _metrics(metrics.drive),
-        "motor_torque_peak": _number(metrics.motor_torque_peak),
+        "load": metrics_to_dict(metrics.load), "drive": metrics_to_dict(metrics.drive),
+        "motor_torque_peak": json_number(metrics.motor_torque_peak),
         "saturated": metrics.saturated,
         "oscillation": dict(metrics.oscillation),
     }
     if metrics.disturbance is not None:
-        data["disturbance"] = {k: {"peak_deviation": _number(m.peak_deviation), "peak_time_s": _number(m.peak_time_s),
-                                   "recovery_time_s": _number(m.recovery_time_s), "iae": _number(m.iae)}
+        data["disturbance"] = {k: {"peak_deviation": json_number(m.peak_deviation), "peak_time_s": json_number(m.peak_time_s),
+                                   "recovery_time_s": json_number(m.recovery_time_s), "iae": json_number(m.iae)}
                                for k, m in metrics.disturbance.items()}
     return data
 
@@ -189,7 +190,7 @@ def simulation_csv(data: dict[str, Any]) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(names)
-    writer.writerows(zip(*columns))
+    writer.writerows([csv_cell(v) for v in row] for row in zip(*columns))
     return buffer.getvalue()
 
 
@@ -204,16 +205,16 @@ def simulation_tables(data: dict[str, Any]) -> list:
     if "baseline" in data:
         g = data["baseline"]["gains"]
         runs.append((f"PI (alpha {g['alpha']:.4g} rad/s)", data["baseline"]["metrics"]))
-    table = Table(title=(f"simulation: reference {_fmt(s['reference'])} {speed}"
-                         + (f", load {_fmt(s['load_torque'])} {torque} at {_fmt(s['load_at_s'], time)}" if s["load_at_s"] is not None else "")
-                         + (f", torque limit {_fmt(s['torque_max'])} {torque} (clamping anti-windup)" if s["torque_max"] else "")),
+    table = Table(title=(f"simulation: reference {text_cell(s['reference'])} {speed}"
+                         + (f", load {text_cell(s['load_torque'])} {torque} at {text_cell(s['load_at_s'], time)}" if s["load_at_s"] is not None else "")
+                         + (f", torque limit {text_cell(s['torque_max'])} {torque} (clamping anti-windup)" if s["torque_max"] else "")),
                   title_justify="left")
     table.add_column("quantity")
     for label, _ in runs:
         table.add_column(label, justify="right")
 
     def row(label, get):
-        table.add_row(label, *(_fmt(get(m)) for _, m in runs))
+        table.add_row(label, *(text_cell(get(m)) for _, m in runs))
 
     row(f"load: rise 10-90 %, {time}", lambda m: m["load"]["rise_time_s"])
     row(f"load: settling 2 %, {time}", lambda m: m["load"]["settling_time_s"])
@@ -227,7 +228,7 @@ def simulation_tables(data: dict[str, Any]) -> list:
         for output in ("load", "drive"):
             row(f"{output}: load-step peak deviation, {speed}", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
             row(f"{output}: load-step recovery 2 %, {time}", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
-    return [table, Text(f"{len(data['trace']['t'])} samples, step {_fmt(s['step_s'], time)}; "
+    return [table, Text(f"{len(data['trace']['t'])} samples, step {text_cell(s['step_s'], time)}; "
                         "the whole trace is in --format json or csv")]
 
 
@@ -250,4 +251,4 @@ def add_disturbance_to_variations(rows: list, values: list, normalized: bool) ->
     """The load-step peak of each varied plant beside its other figures."""
     key = "load_disturbance_peak" if normalized else "load_disturbance_peak_rad_s"
     for row, value in zip(rows, values):
-        row[key] = _number(value) if value is not None else None
+        row[key] = json_number(value) if value is not None else None

@@ -1,0 +1,168 @@
+"""Encoders: plain data -> JSON, CSV and Markdown text, and the text of a table cell.
+
+One rule for NaN and +-inf (undefined or unbounded) in every encoder: null in JSON, an empty
+cell in CSV, and "—" (NOT_A_NUMBER) in tables and Markdown.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from typing import Any, Iterable, Iterator
+
+
+def json_number(value: float | None) -> float | None:
+    """JSON has no inf or NaN: both become null (documented as 'unbounded / undefined')."""
+    if value is None or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def json_safe(data: Any) -> Any:
+    """NaN and inf become None (JSON null: undefined or unbounded), everywhere in the structure."""
+    if isinstance(data, float):
+        return data if math.isfinite(data) else None
+    if isinstance(data, dict):
+        return {k: json_safe(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [json_safe(v) for v in data]
+    return data
+
+
+def to_json(data: Any) -> str:
+    return json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n"
+
+
+def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
+    """Nested mappings -> dotted keys; a list stays one value (one CSV cell, JSON-encoded)."""
+    flat: dict[str, Any] = {}
+    if isinstance(data, dict):
+        for key, value in data.items():
+            flat.update(_flatten(value, f"{prefix}.{key}" if prefix else str(key)))
+    else:
+        flat[prefix] = data
+    return flat
+
+
+def csv_cell(value: Any) -> Any:
+    """A CSV cell: true/false, lists as JSON (null inside), NaN, inf and None as an empty cell."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and not math.isfinite(value):
+        return ""
+    if isinstance(value, (list, tuple, dict)):
+        return json.dumps(json_safe(value), allow_nan=False)
+    return value
+
+
+def to_csv_rows(rows: list[dict[str, Any]]) -> str:
+    """CSV with one header line; nested keys are joined with dots (`gains.physical.Kp`), lists JSON-encoded."""
+    flat = [_flatten(r) for r in rows]
+    header: list[str] = []
+    seen: set[str] = set()
+    for row in flat:
+        for key in row:
+            if key not in seen:
+                seen.add(key)
+                header.append(key)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=header, lineterminator="\n")
+    writer.writeheader()
+    for row in flat:
+        writer.writerow({k: csv_cell(v) for k, v in row.items()})
+    return buffer.getvalue()
+
+
+def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any]) -> str:
+    """{..meta.., "rows": [{column: value}]}; NaN and inf become null."""
+    return "".join(sweep_json_blocks(meta, [columns]))
+
+
+def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
+    """sweep_to_json of the concatenated blocks of columns, as text one block at a time
+    (the same bytes): a long sweep is written as it is computed, never held whole."""
+    meta = {k: json_number(v) if isinstance(v, float) else v for k, v in meta.items()}
+    head, tail = to_json({**meta, "rows": [0]}).rsplit("0", 1)
+    yield head.rstrip(" ").rstrip("\n")
+    first = True
+    for columns in blocks:
+        names = list(columns)
+        lists = [columns[n].tolist() for n in names]
+        rows = [
+            json.dumps(json_safe(dict(zip(names, values))), indent=2, allow_nan=False)
+            for values in zip(*lists)
+        ]
+        if rows:
+            text = ",\n".join(rows).replace("\n", "\n    ")
+            yield ("\n    " if first else ",\n    ") + text
+            first = False
+    yield tail if not first else "]" + tail.split("]", 1)[1]
+
+
+def sweep_to_csv(columns: dict[str, Any]) -> str:
+    """One header line, one row per point; NaN and inf (an unbounded gain margin) are empty cells."""
+    return "".join(sweep_csv_blocks([columns]))
+
+
+def sweep_csv_blocks(blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
+    """sweep_to_csv of the concatenated blocks of columns, one block of text at a time."""
+    header = True
+    for columns in blocks:
+        names = list(columns)
+        lists = [columns[n].tolist() for n in names]
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        if header:
+            writer.writerow(names)
+            header = False
+        writer.writerows([csv_cell(v) for v in values] for values in zip(*lists))
+        yield buffer.getvalue()
+
+
+NOT_A_NUMBER = "—"  # NaN, +-inf and None in tables and Markdown
+
+
+def text_cell(value: Any, unit: str = "") -> str:
+    if value is None:
+        return NOT_A_NUMBER
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return NOT_A_NUMBER
+        return f"{value:.6g}{(' ' + unit) if unit else ''}"
+    return f"{value}{(' ' + unit) if unit else ''}"
+
+
+# -- Markdown ----------------------------------------------------------------------
+def plain_text(cell: Any) -> str:
+    return cell.plain if hasattr(cell, "plain") else str(cell)
+
+
+def _markdown_cell(text: str) -> str:
+    for char in ("\\", "|", "*", "`", "<"):
+        text = text.replace(char, "\\" + char)
+    return text.replace("\n", "<br>")
+
+
+def to_markdown(renderables: list) -> str:
+    """The tables as GitHub Markdown (for CI job summaries): a bold title, then a pipe table; text as paragraphs."""
+    from rich.table import Table
+
+    blocks = []
+    for item in renderables:
+        if not isinstance(item, Table):
+            blocks.append(_markdown_cell(plain_text(item)))
+            continue
+        lines = [f"**{_markdown_cell(plain_text(item.title))}**", ""] if item.title else []
+        headers = [_markdown_cell(plain_text(c.header)) or " " for c in item.columns]
+        lines.append("| " + " | ".join(headers) + " |")
+        lines.append("|" + "|".join("---:" if c.justify == "right" else "---" for c in item.columns) + "|")
+        for row in zip(*(c.cells for c in item.columns)):
+            lines.append("| " + " | ".join(_markdown_cell(plain_text(cell)) for cell in row) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks) + "\n"
