@@ -29,13 +29,14 @@ References
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from numbers import Integral, Real
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
-from .errors import SpecError
+from .errors import ArgumentError, SpecError
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
@@ -295,6 +296,15 @@ def _pair(value: Any, what: str) -> tuple[float, float]:
     except (TypeError, ValueError):
         raise SpecError(f"{what} must be two numbers (low, high), got {value!r}") from None
     return low, high
+
+
+@contextmanager
+def _argument(name: str, value: Any) -> Iterator[None]:
+    """A SpecError raised about one argument (the spec says why) becomes that argument's ArgumentError."""
+    try:
+        yield
+    except SpecError as exc:
+        raise ArgumentError(name, value, str(exc)) from None
 
 
 def _design_spec(source: SpecSource) -> tuple["DesignSpec", str]:
@@ -611,7 +621,8 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
             free = " with free " + ", ".join(loaded.free) if loaded.free else ""
             raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; "
                             f"this spec asks for {loaded.controller}{free}")
-        family = loaded.plant.family(param, spacing(low, high, points))
+        with _argument("param", param):
+            family = loaded.plant.family(param, spacing(low, high, points))
         if param == "Ks":
             # q does not depend on Ks, so the family's q would be one scalar and the sweep one
             # row; every field as an array keeps one row per plant.
@@ -836,7 +847,8 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
         raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
     points = _count(points, "points", MAX_VARY_POINTS)
     loaded, _ = _design_spec(spec)
-    loaded.plant.check_parameter(param)
+    with _argument("param", param):
+        loaded.plant.check_parameter(param)
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
         raise SpecError("the change would take q outside (0, 1)")
     result, _ = loaded.design()

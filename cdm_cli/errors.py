@@ -13,6 +13,16 @@ class SpecError(CdmError):
     exit_code = 2
 
 
+class ArgumentError(SpecError):
+    """A bad argument of an API function (exit 2). `argument` is its name in the API, so that the
+    command line can name its own option instead: `param 'Jm': ...` in Python, `--param Jm: ...`
+    on the command line."""
+
+    def __init__(self, argument: str, value: object, reason: str):
+        self.argument, self.value, self.reason = argument, value, reason
+        super().__init__(f"{argument} {value!r}: {reason}")
+
+
 class InfeasibleDesign(CdmError):
     """No design exists for the request, e.g. q below the bound of eq. (34) (exit 3)."""
 

@@ -19,7 +19,7 @@ from typing import Annotated, Callable, Iterable, Optional
 import typer
 from typer.core import TyperCommand, TyperGroup
 
-from ..errors import CdmError
+from ..errors import ArgumentError, CdmError
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 done, the loop stable and every stated requirement and target met; 1 computed, "
@@ -278,6 +278,8 @@ def guarded(command: Callable) -> Callable:
                 return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, typer.BadParameter):
             raise  # Typer's own: exit codes 0/1 and 2 with a usage message
+        except ArgumentError as exc:  # named as the command line spells it: --param Jm, not param 'Jm'
+            _fail(f"--{exc.argument.replace('_', '-')} {exc.value}: {exc.reason}", exc.exit_code)
         except CdmError as exc:
             _fail(str(exc), exc.exit_code)
         except OverflowError as exc:

@@ -31,7 +31,7 @@ from .common import (
     write_output,
     write_output_blocks,
 )
-from ..errors import CdmError
+from ..errors import CdmError, SpecError
 
 
 class Method(str, Enum):
@@ -156,7 +156,10 @@ def sweep_q(
         if loaded.controller != "m-ipd" or loaded.free:
             raise CdmError(f"{spec}: sweep-q maps the nominal m-IPD design; this spec asks for "
                            f"{loaded.controller}{' with free ' + ', '.join(loaded.free) if loaded.free else ''}")
-        plants = loaded.plant.family(param, spacing(start, stop, points))
+        try:
+            plants = loaded.plant.family(param, spacing(start, stop, points))
+        except SpecError as exc:
+            raise SpecError(f"--param {param}: {exc}") from None
         swept = None if param == "q" else param
         label = {"q": "inertia ratio q", "Jm": "motor inertia Jm [kg m^2]", "Jl": "load inertia Jl [kg m^2]",
                  "Ks": "shaft stiffness Ks [N m/rad]"}[param]

@@ -1,0 +1,382 @@
+"""The loop spec: any SISO plant and a two-parameter controller (`cdm solve`, `loop`, `vary`)."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, ClassVar, Optional, Union
+
+import numpy as np
+from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
+
+from ..errors import SpecError
+from .fields import Number, Positive, StrictModel, finite_number
+from .loader import Marks, dotted, parse_yaml, read_text, source_name, validate
+
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _coefficient(value: Any) -> Any:
+    """A controller coefficient: a finite number (fixed) or a name (an unknown)."""
+    if isinstance(value, str):
+        if not _NAME.match(value) or value == "free":
+            raise ValueError(f"expected a number or a name such as k1, got {value!r}")
+        return value
+    return finite_number(value)
+
+
+def _root(value: Any) -> complex:
+    if isinstance(value, str):
+        try:
+            root = complex(value.replace(" ", ""))
+        except ValueError:
+            raise ValueError(f"expected a number or a complex number such as -1+2j, got {value!r}") from None
+        if not (math.isfinite(root.real) and math.isfinite(root.imag)):
+            raise ValueError(f"expected a finite root, got {value!r}")
+        return root
+    return complex(finite_number(value))
+
+
+Coefficient = Annotated[Any, BeforeValidator(_coefficient), Field(json_schema_extra={"type": ["number", "string"]})]
+
+
+Root = Annotated[Any, BeforeValidator(_root), Field(json_schema_extra={"type": ["number", "string"]})]
+
+
+Ratio = Annotated[Any, BeforeValidator(lambda v: v if v == "free" else _positive_ratio(v)),
+                  Field(json_schema_extra={"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"const": "free"}]})]
+
+
+def _positive_ratio(value: Any) -> float:
+    number = finite_number(value)
+    if not number > 0:
+        raise ValueError(f"a ratio must be positive (or `free`), got {number}")
+    return number
+
+
+def _polynomial_from_roots(roots: list[complex], gain: float) -> list[float]:
+    coefficients = gain * np.poly(roots) if roots else np.array([gain])
+    if np.max(np.abs(np.imag(coefficients)), initial=0.0) > 1e-9 * np.max(np.abs(coefficients)):
+        raise ValueError("complex zeros and poles must come in conjugate pairs")
+    return [float(c) for c in np.real(coefficients)]
+
+
+def _plant_coefficient(value: Any) -> Any:
+    """A plant coefficient: a finite number, or an arithmetic expression in the spec's parameters."""
+    if isinstance(value, str):
+        from ..expressions import ExpressionError, parse
+
+        try:
+            parse(value)
+        except ExpressionError as error:
+            raise ValueError(f"{value!r}: {error} (column {error.column} of the expression)") from None
+        return value
+    return finite_number(value)
+
+
+PlantCoefficient = Annotated[Any, BeforeValidator(_plant_coefficient),
+                             Field(json_schema_extra={"type": ["number", "string"]})]
+
+
+def _evaluate(coefficients: list, values: dict[str, float]) -> list[float]:
+    """Numbers as they are, expressions evaluated with the parameter values (ExpressionError otherwise)."""
+    from ..expressions import parse
+
+    return [parse(c).evaluate(values) if isinstance(c, str) else float(c) for c in coefficients]
+
+
+class OutputSpec(StrictModel):
+    num: list[PlantCoefficient] = Field(min_length=1, description="B_pk of this output, highest power first")
+
+
+class TransferSpec(StrictModel):
+    """A plant as `num` and `den` (highest power first), as `zeros`, `poles` and `gain`, or as `den` with
+    one numerator per measured output under `outputs`. Coefficients of num and den may be expressions
+    in the spec's parameters, such as "k*(m1 + m2)"."""
+
+    num: Optional[list[PlantCoefficient]] = Field(None, description="B_p, highest power first")
+    den: Optional[list[PlantCoefficient]] = Field(None, description="A_p, highest power first")
+    outputs: Optional[dict[str, OutputSpec]] = Field(
+        None, min_length=1, description="several measured outputs, one numerator each (replaces num); the "
+        "reference acts on the first")
+    disturbances: Optional[dict[str, OutputSpec]] = Field(
+        None, min_length=1, description="other inputs w with their own numerators, y = (B_p u + B_d w)/A_p (one "
+        "output, num/den form); cdm loop reports their step and impulse responses")
+    zeros: Optional[list[Root]] = Field(None, description="zeros; complex ones as strings such as -1+2j")
+    poles: Optional[list[Root]] = Field(None, description="poles; complex ones as strings such as -1+2j")
+    gain: Optional[Number] = Field(None, description="gain k of B_p = k prod(s - z_i), A_p = prod(s - p_i)")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> "TransferSpec":
+        if self.disturbances is not None and (self.num is None or self.den is None):
+            raise ValueError("disturbances need the num/den form with one output (several outputs would need "
+                             "one disturbance numerator per output, which is not supported)")
+        polynomial = self.num is not None or self.den is not None or self.outputs is not None
+        factored = self.zeros is not None or self.poles is not None or self.gain is not None
+        if polynomial and factored:
+            raise ValueError("give either num and den, or zeros, poles and gain, not both")
+        if self.outputs is not None and self.num is not None:
+            raise ValueError("give num (one output) or outputs (several), not both")
+        if self.outputs is not None:
+            bad = [name for name in self.outputs if not _NAME.match(name)]
+            if bad:
+                raise ValueError(f"output names must be names such as x or phi, got {bad[0]!r}")
+        if polynomial and (self.den is None or (self.num is None and self.outputs is None)):
+            raise ValueError("the polynomial form needs den, and num or outputs")
+        if not polynomial and self.poles is None:
+            raise ValueError("give num and den, or poles (with zeros and gain)")
+        if not self.parametric:
+            self.check(*self.polynomials_at({}))
+            self.check(list(self.disturbances_at({}).values()) or [[1.0]], self.polynomials_at({})[1])
+        return self
+
+    @property
+    def parametric(self) -> bool:
+        """Whether a coefficient is an expression, which needs the parameters to evaluate."""
+        numerators = ([o.num for o in (self.outputs or {}).values()] + [d.num for d in (self.disturbances or {}).values()]
+                      + [self.num or []])
+        return any(isinstance(c, str) for p in numerators + [self.den or []] for c in p)
+
+    @staticmethod
+    def check(numerators: list[list[float]], denominator: list[float]) -> None:
+        """ValueError unless every numerator and the denominator are non-zero and the plant is proper."""
+        if not any(denominator) or not all(any(n) for n in numerators):
+            raise ValueError("num and den must not be zero")
+        if max(len(np.trim_zeros(n, "f")) for n in numerators) > len(np.trim_zeros(denominator, "f")):
+            raise ValueError("the plant must be proper: deg num <= deg den")
+
+    def disturbances_at(self, values: dict[str, float]) -> dict[str, list[float]]:
+        """B_d of each disturbance input with the parameters at `values`."""
+        return {name: _evaluate(d.num, values) for name, d in (self.disturbances or {}).items()}
+
+    def output_names(self) -> list[str]:
+        return list(self.outputs) if self.outputs is not None else ["y"]
+
+    def polynomials_at(self, values: dict[str, float]) -> tuple[list[list[float]], list[float]]:
+        """(one numerator per output, den) with the parameters at `values`; ExpressionError if one fails."""
+        if self.outputs is not None:
+            return [_evaluate(o.num, values) for o in self.outputs.values()], _evaluate(self.den, values)
+        if self.num is not None:
+            return [_evaluate(self.num, values)], _evaluate(self.den, values)
+        gain = 1.0 if self.gain is None else self.gain
+        return [_polynomial_from_roots(self.zeros or [], gain)], _polynomial_from_roots(self.poles, 1.0)
+
+    def polynomials(self) -> tuple[list[float], list[float]]:
+        """(num, den) of a one-output plant without parameters."""
+        numerators, denominator = self.polynomials_at({})
+        return numerators[0], denominator
+
+
+Feedback = Annotated[list[Coefficient], Field(min_length=1)]
+
+
+# The two forms of B_c, told apart by their YAML type; the tags never reach a message (LoopSpec.UNION_TAGS).
+_BC_TAGS = ("B_c polynomial", "B_c by output")
+
+
+FeedbackForms = Annotated[
+    Union[Annotated[list[Coefficient], Tag(_BC_TAGS[0])], Annotated[dict[str, Feedback], Tag(_BC_TAGS[1])]],
+    Discriminator(lambda value: _BC_TAGS[1] if isinstance(value, dict) else _BC_TAGS[0]),
+]
+
+
+class ControllerPolynomials(StrictModel):
+    Ac: list[Coefficient] = Field(description="A_c, highest power first; numbers are fixed, names unknown")
+    Bc: FeedbackForms = Field(
+        description="B_c, highest power first; numbers are fixed, names unknown. With several outputs, "
+        "a mapping: one polynomial B_ck per output of the plant")
+
+
+class LoopSpec(StrictModel):
+    """A SISO plant and a two-parameter controller (paper 001, Fig. 1): `cdm solve`, `cdm loop`, `cdm vary`.
+    With several measured outputs, P = A_c A_p + sum_k B_ck B_pk."""
+
+    UNION_TAGS: ClassVar[tuple[str, ...]] = _BC_TAGS  # dropped from the field paths of messages (validate)
+
+    name: Optional[str] = None
+    description: Optional[str] = None
+    parameters: Optional[dict[str, Number]] = Field(
+        None, description="named plant parameters and their nominal values, used in coefficient expressions")
+    plant: TransferSpec
+    controller: ControllerPolynomials
+    gamma: Optional[list[Ratio]] = Field(None, description="assigned ratios gamma_1 first; `free` leaves one open")
+    tau: Optional[Positive] = Field(None, description="assigned tau = a1/a0; omitted: it follows from the plant")
+    target_polynomial: Optional[list[Positive]] = Field(
+        None, min_length=2, description="P up to a factor lambda, highest power first; replaces gamma and tau")
+    a0: Optional[Positive] = Field(None, description="with target_polynomial: P(0), which fixes lambda")
+
+    @model_validator(mode="after")
+    def _ratios_or_target(self) -> "LoopSpec":
+        if self.target_polynomial is not None and (self.gamma is not None or self.tau is not None):
+            raise ValueError("give target_polynomial or gamma and tau, not both")
+        if self.a0 is not None and self.target_polynomial is None:
+            raise ValueError("a0 fixes the scale of target_polynomial; give target_polynomial too")
+        for problem in _loop_problems(self.parameters or {}, self.plant.outputs, self.controller.Bc):
+            raise ValueError(problem[1])
+        if self.plant.parametric:
+            try:
+                nominal = dict(self.parameters or {})
+                numerators, denominator = self.plant.polynomials_at(nominal)
+                TransferSpec.check(numerators + list(self.plant.disturbances_at(nominal).values()), denominator)
+            except ValueError as error:  # ExpressionError included: an unknown name, a division by zero
+                raise ValueError(f"plant at the nominal parameters: {error}") from None
+        clash = sorted(set(self.parameters or {}) & set(self.unknowns()))
+        if clash:
+            raise ValueError(f"{clash[0]} is both a parameter and a controller unknown: rename one")
+        return self
+
+    def ratios(self) -> list[float | None]:
+        return [None if g == "free" else float(g) for g in (self.gamma or [])]
+
+    def feedback(self) -> list[list[Any]]:
+        """B_ck per output, in the order of plant.outputs."""
+        bc = self.controller.Bc
+        return [list(bc[name]) for name in self.plant.outputs] if isinstance(bc, dict) else [list(bc)]
+
+    def unknowns(self) -> list[str]:
+        """The controller coefficients given as names."""
+        names: list[str] = []
+        for c in self.controller.Ac + [c for b in self.feedback() for c in b]:
+            if isinstance(c, str) and c not in names:
+                names.append(c)
+        return names
+
+    def disturbances(self, values: dict[str, float] | None = None) -> dict[str, list[float]]:
+        """B_d of each disturbance input at the nominal parameters, `values` overriding them."""
+        from ..expressions import ExpressionError
+
+        try:
+            return self.plant.disturbances_at({**(self.parameters or {}), **(values or {})})
+        except ExpressionError as error:
+            raise SpecError(f"plant.disturbances: {error}") from None
+
+    def problem(self, values: dict[str, float] | None = None):
+        """(Ap, Bp, Ac, Bc) for the core: Bp and Bc are one polynomial each for one output, lists for
+        several. `values` overrides nominal parameters; an expression that fails raises SpecError."""
+        from ..expressions import ExpressionError
+
+        given = {**(self.parameters or {}), **(values or {})}
+        try:
+            numerators, denominator = self.plant.polynomials_at(given)
+        except ExpressionError as error:
+            at = ", ".join(f"{k} = {v:g}" for k, v in (values or {}).items())
+            raise SpecError(f"plant{' at ' + at if at else ''}: {error}") from None
+        feedback = self.feedback()
+        if self.plant.outputs is None:
+            return denominator, numerators[0], list(self.controller.Ac), feedback[0]
+        return denominator, numerators, list(self.controller.Ac), feedback
+
+
+def _loop_problems(parameters: dict, outputs: Any, bc: Any) -> list[tuple[tuple, str]]:
+    """(path, message) of each mismatch between the plant's outputs and the controller's B_c entries."""
+    problems: list[tuple[tuple, str]] = []
+    bad = [name for name in parameters if not isinstance(name, str) or not _NAME.match(name)]
+    if bad:
+        problems.append((("parameters", bad[0]), f"parameter names must be names such as k or m1, got {bad[0]!r}"))
+    several = isinstance(outputs, dict)
+    if several and isinstance(bc, list):
+        problems.append((("controller", "Bc"), f"the plant has several outputs ({', '.join(map(str, outputs))}): "
+                         "give Bc as a mapping with one polynomial per output"))
+    elif isinstance(bc, dict) and not several:
+        problems.append((("controller", "Bc"), "Bc is a mapping of outputs, but the plant has one output: give "
+                         "plant.outputs, or Bc as one polynomial"))
+    elif several and isinstance(bc, dict):
+        for name in outputs:
+            if name not in bc:
+                problems.append((("plant", "outputs", name), f"output '{name}' has no entry in controller.Bc "
+                                 f"(entries: {', '.join(map(str, bc)) or 'none'})"))
+        for name in bc:
+            if name not in outputs:
+                problems.append((("controller", "Bc", name), f"no output '{name}' in plant.outputs (outputs: "
+                                 f"{', '.join(map(str, outputs))})"))
+    return problems
+
+
+def _expression_problems(data: dict, text: str, marks: Marks) -> list[tuple[tuple[int, int], str, str]]:
+    """((line, column), field, message) of each plant expression that is malformed, names an unknown
+    parameter, or fails at the nominal values. The column is that of the offending part inside the
+    expression, offset by where the expression starts in the YAML value (after a quote)."""
+    from ..expressions import ExpressionError, parse
+
+    plant = data.get("plant") if isinstance(data, dict) else None
+    parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+    if not isinstance(plant, dict):
+        return []
+    places: list[tuple] = []
+    for key in ("num", "den"):
+        if isinstance(plant.get(key), list):
+            places += [("plant", key, i) for i in range(len(plant[key]))]
+    for group in ("outputs", "disturbances"):
+        if isinstance(plant.get(group), dict):
+            for name, output in plant[group].items():
+                if isinstance(output, dict) and isinstance(output.get("num"), list):
+                    places += [("plant", group, name, "num", i) for i in range(len(output["num"]))]
+    lines = text.splitlines()
+    values = {k: v for k, v in parameters.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    problems = []
+    for path in places:
+        value = plant
+        for part in path[1:]:
+            value = value[part]
+        if not isinstance(value, str) or path not in marks:
+            continue
+        line, column = marks[path]
+        row = lines[line - 1] if line - 1 < len(lines) else ""
+        start = column + (1 if row[column - 1: column] in ("'", '"') else 0) + len(value) - len(value.lstrip())
+        try:
+            expression = parse(value)
+            unknown = [n for n in ast_names(expression) if n[0] not in parameters]
+            if unknown:
+                known = ", ".join(map(str, parameters)) or "none; add a parameters: mapping"
+                raise ExpressionError(f"unknown parameter {unknown[0][0]!r} (parameters: {known})", unknown[0][1])
+            if set(expression.names) <= set(values):
+                expression.evaluate(values)
+        except ExpressionError as error:
+            problems.append(((line, start + error.column - 1), dotted(path), str(error)))
+    return problems
+
+
+def ast_names(expression) -> list[tuple[str, int]]:
+    """(name, 1-based column) of every name in a parsed expression, in order."""
+    import ast
+
+    found = [(node.id, node.col_offset + 1) for node in ast.walk(expression.tree) if isinstance(node, ast.Name)]
+    return sorted(found, key=lambda item: item[1])
+
+
+def load_loop_spec(path: Path) -> LoopSpec:
+    source = source_name(path)
+    text = read_text(path)
+    data, marks = parse_yaml(text, source)
+    check_loop_positions(data, marks, text, source)
+    return validate(data, marks, LoopSpec, source)
+
+
+def check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> None:
+    """Expression and output errors with the line and column of the offending part, before validation
+    (which knows only where each value starts)."""
+    lines = [f"{source}:{line}:{column}: {field}: {message}"
+             for (line, column), field, message in _expression_problems(data, text, marks)]
+    controller = data.get("controller")
+    plant = data.get("plant")
+    parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+    outputs = plant.get("outputs") if isinstance(plant, dict) else None
+    bc = controller.get("Bc") if isinstance(controller, dict) else None
+    for path, message in _loop_problems(parameters, outputs, bc):
+        line, column = marks.get(path, (1, 1))
+        lines.append(f"{source}:{line}:{column}: {dotted(path)}: {message}")
+    if lines:
+        raise SpecError("\n".join(lines))
+
+
+def is_loop_spec(path: Path | str) -> bool:
+    """Whether a spec file (or, given a str, the spec's YAML text) is a loop spec (controller
+    polynomials) rather than a two-mass design spec; an unreadable file counts as a design spec,
+    whose loader reports why."""
+    try:
+        data, _ = parse_yaml(path if isinstance(path, str) else read_text(path), str(path))
+    except SpecError:
+        return False
+    return isinstance(data.get("controller"), dict)
