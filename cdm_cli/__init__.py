@@ -17,21 +17,21 @@ from typing import TYPE_CHECKING
 __version__ = "0.1.0"
 
 _API = (
-    "load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "solve", "loop", "analyze",
     "target", "responses", "gamma1_search", "sensitivity",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
     "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
 )
-_ERRORS = ("CdmError", "SpecError", "InfeasibleDesign", "VerificationError")
+_ERRORS = ("CdmError", "SpecError", "ArgumentError", "InfeasibleDesign", "VerificationError")
 __all__ = [*_API, *_ERRORS, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import (
         AnalysisReport, DesignReport, Gamma1Report, LoopReport, ResponsesReport, SensitivityReport, SolveReport,
         SweepReport, TargetReport, TuneReport, VaryReport,
-        analyze, design, gamma1_search, load_spec, loop, responses, sensitivity, solve, sweep_q, target, tune, vary,
+        analyze, design, gamma1_search, load_spec, loop, responses, sensitivity, solve, sweep_q, sweep_q_blocks, target, tune, vary,
     )
-    from .errors import CdmError, InfeasibleDesign, SpecError, VerificationError
+    from .errors import ArgumentError, CdmError, InfeasibleDesign, SpecError, VerificationError
 
 
 def __getattr__(name: str):

@@ -57,7 +57,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .spec import DesignSpec, LoopSpec
 
 __all__ = [
-    "load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "solve", "loop", "analyze",
     "target", "responses", "gamma1_search", "sensitivity",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
     "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
@@ -84,7 +84,7 @@ def _guess_kind(data: Mapping) -> str:
 
 def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
     """(validated spec, the name errors use for it): the same reading and validation as the commands."""
-    from .spec import DesignSpec, LoopSpec, check_loop_positions, parse_yaml, read_text, validate
+    from .spec import DesignSpec, LoopSpec, check_loop_positions, parse_yaml, read_text, source_name, validate
 
     models = {"design": DesignSpec, "loop": LoopSpec}
     if kind is not None and kind not in models:
@@ -100,7 +100,7 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
         if isinstance(source, str) and _is_yaml_text(source):
             label, text = "<string>", source
         else:
-            label, text = str(source), read_text(Path(source))
+            label, text = source_name(Path(source)), read_text(Path(source))  # <stdin> for -
         data, marks = parse_yaml(text, label)
     else:
         raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
@@ -544,6 +544,74 @@ def _ratios(gamma: Any) -> Optional[list[float]]:
     return values
 
 
+@dataclass(frozen=True)
+class _SweepPlan:
+    """What a sweep computes: the family of plants and the ratios, checked, before any design."""
+
+    plants: "TwoMassPlant"
+    ratios: list[float]
+    parameter: Optional[str]
+    points: int
+    load_torque: float
+
+    def report(self, result: "SweepResult") -> SweepReport:
+        return SweepReport(result, self.parameter, self.points, self.load_torque)
+
+
+def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Optional[Sequence[float]], points: int,
+                gamma: Optional[Sequence[float]], log: bool) -> _SweepPlan:
+    import numpy as np
+
+    from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
+
+    ratios = _ratios(gamma)
+    points = _count(points, "points", MAX_SWEEP_POINTS)
+    spacing = np.geomspace if log else np.linspace
+    if spec is None:
+        if param not in (None, "q"):
+            raise SpecError(f"param {param!r}: sweeping a plant field needs a spec; without one, q is swept")
+        low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
+        if not 0.0 < low <= high < 1.0:
+            raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
+        return _SweepPlan(TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None,
+                          points, 1.0)
+    loaded, label = _design_spec(spec)
+    if param is None or bounds is None:
+        raise SpecError("with a spec, give param (the plant field to sweep) and bounds")
+    low, high = _pair(bounds, "bounds")
+    if not (0.0 < low < float("inf") and 0.0 < high < float("inf")):
+        raise SpecError(f"bounds must be positive and finite, got {low} and {high}")
+    if loaded.controller != "m-ipd" or loaded.free:
+        free = " with free " + ", ".join(loaded.free) if loaded.free else ""
+        raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; "
+                        f"this spec asks for {loaded.controller}{free}")
+    with _argument("param", param):
+        family = loaded.plant.family(param, spacing(low, high, points))
+    if param == "Ks":
+        # q does not depend on Ks, so the family's q would be one scalar and the sweep one
+        # row; every field as an array keeps one row per plant.
+        family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
+    return _SweepPlan(family, ratios or loaded.ratios, None if param == "q" else param, points,
+                      loaded.disturbance.load_torque)
+
+
+def _require_feasible(plan: _SweepPlan) -> None:
+    """InfeasibleDesign, saying why, when no plant of the sweep has an m-IPD design."""
+    from .core.sweep import any_feasible, sweep_mipd
+    from .core.twomass import distinct_digits
+    from .errors import InfeasibleDesign
+
+    if any_feasible(plan.plants, plan.ratios):
+        return
+    result = sweep_mipd(plan.plants, plan.ratios)  # no point passes the closed forms: no checks to run
+    q = result.q_values
+    shown = distinct_digits(float(q.max()), result.q_bound)
+    raise InfeasibleDesign(
+        f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
+        f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
+        f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
+
+
 def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
             bounds: Optional[Sequence[float]] = None, points: int = 200,
             gamma: Optional[Sequence[float]] = None, log: bool = False,
@@ -574,11 +642,14 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
     SweepReport
         ``to_dict()`` is the JSON of ``cdm sweep-q``: a row per plant, with
         ``feasible`` false and null values below the bound of (34).
+        `sweep_q_blocks` gives the same rows block by block.
 
     Raises
     ------
     SpecError
         A bad spec or argument, or a spec that is not the nominal m-IPD design.
+    InfeasibleDesign
+        No point of the sweep has a design (the command exits 3).
 
     References
     ----------
@@ -594,43 +665,57 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
     >>> [(round(r["q"], 6), r["feasible"], r["tau"] and round(r["tau"], 6)) for r in rows]
     [(0.2, False, None), (0.25, True, 5.0), (0.3, True, 4.213378)]
     """
-    import numpy as np
-
     from .core.sweep import sweep_mipd
-    from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
 
-    ratios = _ratios(gamma)
-    points = _count(points, "points", MAX_SWEEP_POINTS)
-    spacing = np.geomspace if log else np.linspace
-    if spec is None:
-        if param not in (None, "q"):
-            raise SpecError(f"param {param!r}: sweeping a plant field needs a spec; without one, q is swept")
-        low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
-        if not 0.0 < low <= high < 1.0:
-            raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
-        plants, swept = TwoMassPlant.from_q(spacing(low, high, points)), None
-        ratios = ratios or list(NOMINAL_GAMMA)
-    else:
-        loaded, label = _design_spec(spec)
-        if param is None or bounds is None:
-            raise SpecError("with a spec, give param (the plant field to sweep) and bounds")
-        low, high = _pair(bounds, "bounds")
-        if not (0.0 < low < float("inf") and 0.0 < high < float("inf")):
-            raise SpecError(f"bounds must be positive and finite, got {low} and {high}")
-        if loaded.controller != "m-ipd" or loaded.free:
-            free = " with free " + ", ".join(loaded.free) if loaded.free else ""
-            raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; "
-                            f"this spec asks for {loaded.controller}{free}")
-        with _argument("param", param):
-            family = loaded.plant.family(param, spacing(low, high, points))
-        if param == "Ks":
-            # q does not depend on Ks, so the family's q would be one scalar and the sweep one
-            # row; every field as an array keeps one row per plant.
-            family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
-        plants, swept = family, None if param == "q" else param
-        ratios = ratios or loaded.ratios
-    load_torque = 1.0 if spec is None else loaded.disturbance.load_torque
-    return SweepReport(sweep_mipd(plants, ratios, progress), swept, points, load_torque)
+    plan = _sweep_plan(spec, param, bounds, points, gamma, log)
+    _require_feasible(plan)
+    return plan.report(sweep_mipd(plan.plants, plan.ratios, progress))
+
+
+def sweep_q_blocks(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
+                   bounds: Optional[Sequence[float]] = None, points: int = 200,
+                   gamma: Optional[Sequence[float]] = None, log: bool = False,
+                   progress: Optional[Callable[[int, int], None]] = None) -> Iterator[SweepReport]:
+    """`sweep_q` computed block by block, for sweeps too long to hold (``cdm sweep-q -f csv``).
+
+    The arguments are checked, and a sweep without a feasible point refused, when this is
+    called, before any block is computed.
+
+    Parameters
+    ----------
+    spec, param, bounds, points, gamma, log, progress
+        As for `sweep_q`; ``progress(done, total)`` counts over the whole sweep.
+
+    Returns
+    -------
+    iterator of SweepReport
+        One report per block of consecutive plants (``core.sweep.BLOCK`` of them): their rows,
+        in order, are those of ``sweep_q(...)``, and ``meta()`` is the whole sweep's. Only
+        the block being consumed is held in memory.
+
+    Raises
+    ------
+    SpecError
+        A bad spec or argument, as for `sweep_q`.
+    InfeasibleDesign
+        No point of the sweep has a design.
+
+    References
+    ----------
+    Paper 000 [000]_: as for `sweep_q`.
+
+    Examples
+    --------
+    >>> from cdm_cli import sweep_q_blocks
+    >>> blocks = list(sweep_q_blocks(bounds=(0.2, 0.3), points=3))
+    >>> len(blocks), [r["feasible"] for r in blocks[0].to_dict()["rows"]]
+    (1, [False, True, True])
+    """
+    from .core.sweep import BLOCK, sweep_blocks
+
+    plan = _sweep_plan(spec, param, bounds, points, gamma, log)
+    _require_feasible(plan)
+    return (plan.report(result) for result in sweep_blocks(plan.plants, plan.ratios, progress, block=BLOCK))
 
 
 # -- cdm tune -----------------------------------------------------------------------------

@@ -120,6 +120,45 @@ def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
     assert calls == [(0.7, [2.4, 2.1], "ms", 1.0, 9.0)]
 
 
+def test_sweep_blocks_are_the_sweep(monkeypatch):
+    """sweep_q_blocks, with chunks of 7 points and blocks of 14 (a whole number of chunks, as
+    core.sweep requires): the rows of the blocks, in order, are those of sweep_q, and every
+    block carries the whole sweep's meta fields."""
+    import cdm_cli.core.sweep as sweep_module
+
+    monkeypatch.setattr(sweep_module, "CHUNK", 7)
+    monkeypatch.setattr(sweep_module, "BLOCK", 14)
+    kwargs = {"spec": _spec("benchmark-drive"), "param": "Ks", "bounds": (10.0, 80.0), "points": 40}
+    whole = cdm_cli.sweep_q(**kwargs).to_dict()
+    blocks = [block.to_dict() for block in cdm_cli.sweep_q_blocks(**kwargs)]
+    assert [len(b["rows"]) for b in blocks] == [14, 14, 12]
+    assert [row for b in blocks for row in b["rows"]] == whole["rows"]
+    meta = {k: v for k, v in whole.items() if k != "rows"}
+    assert meta["points"] == 40 and all({k: v for k, v in b.items() if k != "rows"} == meta for b in blocks)
+
+
+def test_a_sweep_without_a_feasible_point_is_refused_as_the_command_refuses_it():
+    """Below the bound of (34) everywhere: InfeasibleDesign (the command's exit 3, same message),
+    from sweep_q_blocks before any block is computed."""
+    code, data, stderr = _command("sweep-q", "--from", "0.1", "--to", "0.2", "--points", "5")
+    assert code == 3 and data is None
+    for call in (cdm_cli.sweep_q, cdm_cli.sweep_q_blocks):
+        with pytest.raises(InfeasibleDesign) as refused:
+            call(bounds=(0.1, 0.2), points=5)
+        assert f"cdm: error: {refused.value}\n" == stderr
+
+
+def test_a_bad_parameter_is_named_as_each_layer_spells_it():
+    """The spec's plant says why a field cannot be swept or varied; the API names its argument
+    `param`, the command line its option --param."""
+    with pytest.raises(cdm_cli.ArgumentError) as refused:
+        cdm_cli.vary(_spec("paper-q06"), "Jm")
+    assert str(refused.value) == "param 'Jm': this spec's plant is given by q"
+    assert (refused.value.argument, refused.value.value) == ("param", "Jm")
+    code, _, stderr = _command("vary", _spec("paper-q06"), "--param", "Jm")
+    assert code == 2 and stderr == "cdm: error: --param Jm: this spec's plant is given by q\n"
+
+
 def test_sweep_reports_its_progress():
     calls = []
     report = cdm_cli.sweep_q(bounds=(0.2, 0.9), points=50, progress=lambda done, total: calls.append((done, total)))

@@ -22,7 +22,6 @@ from .common import (
     guarded,
     picture_option,
 )
-from ..errors import SpecError
 
 SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/den or zeros/poles/gain) and controller (Ac, Bc).")]
 

@@ -26,12 +26,11 @@ from .common import (
     parse_ratios,
     picture_option,
     range_end,
-    render_table,
     render_tables,
     write_output,
     write_output_blocks,
 )
-from ..errors import CdmError, SpecError
+from ..errors import CdmError
 
 
 class Method(str, Enum):
@@ -122,18 +121,11 @@ def sweep_q(
     q_max: Annotated[Optional[float], typer.Option("--q-max", hidden=True, help="Older spelling of --to without a SPEC.")] = None,
     debug: DebugOption = False,
 ) -> None:
-    import numpy as np
-
-    from ..core.sweep import sweep_mipd
-    from ..core.twomass import NOMINAL_GAMMA, TwoMassPlant
-    from ..errors import InfeasibleDesign
-    from ..report.encode import sweep_to_csv, sweep_to_json
-    from ..report.serialize import sweep_columns
-    from ..report.tables import sweep_table
+    from ..api import sweep_q as sweep_api
+    from ..api import sweep_q_blocks
 
     ratios = parse_ratios(gamma, count=4)
     check_picture(plot)
-    spacing = np.geomspace if log else np.linspace
     if spec is None:  # --from/--to is the range of q; --q-min/--q-max its older spelling
         q_min, q_max = range_end("--from", start, "--q-min", q_min), range_end("--to", stop, "--q-max", q_max)
         if param:
@@ -141,44 +133,43 @@ def sweep_q(
         low, high = 0.25 if q_min is None else q_min, 0.95 if q_max is None else q_max
         if not 0.0 < low <= high < 1.0:
             raise typer.BadParameter(f"need 0 < --from <= --to < 1 for q, got {low} and {high}")
-        plants, swept, label = TwoMassPlant.from_q(spacing(low, high, points)), None, "inertia ratio q = Jm/(Jm+Jl)"
-        ratios = ratios or list(NOMINAL_GAMMA)
     else:
-        from ..spec import load_design_spec
-
         if q_min is not None or q_max is not None:
             raise typer.BadParameter("--q-min and --q-max sweep q without a SPEC; with one, give --param, --from and --to")
         if param is None or start is None or stop is None:
             raise typer.BadParameter("with a SPEC, give --param, --from and --to")
         if not (0.0 < start < float("inf") and 0.0 < stop < float("inf")):
             raise typer.BadParameter(f"--from and --to must be positive and finite, got {start} and {stop}")
-        loaded = load_design_spec(spec)
-        if loaded.controller != "m-ipd" or loaded.free:
-            raise CdmError(f"{spec}: sweep-q maps the nominal m-IPD design; this spec asks for "
-                           f"{loaded.controller}{' with free ' + ', '.join(loaded.free) if loaded.free else ''}")
-        try:
-            plants = loaded.plant.family(param, spacing(start, stop, points))
-        except SpecError as exc:
-            raise SpecError(f"--param {param}: {exc}") from None
-        swept = None if param == "q" else param
-        label = {"q": "inertia ratio q", "Jm": "motor inertia Jm [kg m^2]", "Jl": "load inertia Jl [kg m^2]",
-                 "Ks": "shaft stiffness Ks [N m/rad]"}[param]
-        ratios = ratios or loaded.ratios
-    from ..api import sweep_columns_with_disturbance
-
-    load_torque = loaded.disturbance.load_torque if spec is not None else 1.0
-    if format in (Format.json, Format.csv) and plot is None:
-        # CSV and JSON are written block by block as the sweep computes them.
-        _exit_if_degenerate(_stream_sweep(plants, ratios, swept, points, format, output, load_torque))
-        return
+        low, high = start, stop
+    arguments = dict(param=param, bounds=(low, high), points=points, gamma=ratios, log=log)
     progress = Progress(points, "sweeping")
     try:
-        result = sweep_mipd(plants, ratios, progress)
+        if format in (Format.json, Format.csv) and plot is None:
+            # CSV and JSON are written block by block as the sweep computes them.
+            degenerate = _stream_sweep(sweep_q_blocks(spec, progress=progress, **arguments), format, output)
+        else:
+            degenerate = _write_sweep(sweep_api(spec, progress=progress, **arguments), format, output, plot)
     finally:
         progress.close()
-    _check_sweep_feasible(result)
-    meta = _sweep_meta(result, swept, points)
-    columns = sweep_columns_with_disturbance(result, swept, load_torque)
+    if degenerate:
+        sys.stderr.write(f"cdm: {degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
+                         "or Ms or Mt over 100): see the degenerate column\n")
+        raise typer.Exit(1)
+
+
+def _degenerate(columns: dict) -> int:
+    """The rows with a degenerate design (PM < 1 deg, Ms or Mt > 100): such a sweep is not usable as it stands."""
+    import numpy as np
+
+    return int(np.count_nonzero(columns["degenerate"]))
+
+
+def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[Path]) -> int:
+    """The whole sweep as one text (and the picture); returns the number of degenerate rows."""
+    from ..report.encode import sweep_to_csv, sweep_to_json
+    from ..report.tables import sweep_table
+
+    meta, columns = report.meta(), report.columns()
     if format is Format.json:
         text = sweep_to_json(meta, columns)
     elif format is Format.csv:
@@ -189,70 +180,30 @@ def sweep_q(
     if plot is not None:
         from ..plots import sweep_figure
 
-        sweep_figure(columns, meta, swept or "q", label, plot)
-    _exit_if_degenerate(int(np.count_nonzero(columns["degenerate"])))
+        sweep_figure(columns, meta, report.parameter or "q", report.label, plot)
+    return _degenerate(columns)
 
 
-def _exit_if_degenerate(count: int) -> None:
-    """A sweep with degenerate designs (PM < 1 deg, Ms or Mt > 100) among its rows is not usable as it stands."""
-    if count:
-        sys.stderr.write(f"cdm: {count} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
-                         "or Ms or Mt over 100): see the degenerate column\n")
-        raise typer.Exit(1)
-
-
-def _sweep_meta(result, swept: Optional[str], points: int) -> dict:
-    return {"gamma": list(result.gamma), "q_bound": result.q_bound, "tau_min": result.tau_min,
-            "tau_max": result.tau_max, "parameter": swept or "q", "points": points}
-
-
-def _stream_sweep(plants, ratios, swept: Optional[str], points: int, format: Format, output: Optional[Path],
-                  load_torque: float) -> int:
-    """sweep-q to CSV or JSON in blocks (core.sweep.sweep_blocks): each block is formatted,
-    written and dropped, so memory stays that of one block. With no feasible point nothing
-    is written (exit 3), as without streaming. Returns the number of degenerate rows."""
+def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
+    """The sweep to CSV or JSON block by block (api.sweep_q_blocks): each block is formatted,
+    written and dropped, so memory stays that of one block. Returns the number of degenerate rows."""
     import itertools
 
-    import numpy as np
-
-    from ..api import sweep_columns_with_disturbance
-    from ..core.sweep import BLOCK, any_feasible, sweep_blocks, sweep_mipd
     from ..report.encode import sweep_csv_blocks, sweep_json_blocks
 
-    if not any_feasible(plants, ratios):
-        _check_sweep_feasible(sweep_mipd(plants, ratios))
-    progress = Progress(points, "sweeping")
-    blocks = sweep_blocks(plants, ratios, progress, block=BLOCK)
     first = next(blocks)
-
-    degenerate = [0]
+    degenerate = 0
 
     def columns():
-        for result in itertools.chain([first], blocks):
-            block = sweep_columns_with_disturbance(result, swept, load_torque)
-            degenerate[0] += int(np.count_nonzero(block["degenerate"]))
+        nonlocal degenerate
+        for report in itertools.chain([first], blocks):
+            block = report.columns()
+            degenerate += _degenerate(block)
             yield block
 
-    meta = _sweep_meta(first, swept, points)
-    text = sweep_json_blocks(meta, columns()) if format is Format.json else sweep_csv_blocks(columns())
-    try:
-        write_output_blocks(text, output)
-    finally:
-        progress.close()
-    return degenerate[0]
-
-
-def _check_sweep_feasible(result) -> None:
-    if not result.feasible.any():
-        from ..core.twomass import distinct_digits
-        from ..errors import InfeasibleDesign
-
-        q = result.q_values
-        shown = distinct_digits(float(q.max()), result.q_bound)
-        raise InfeasibleDesign(
-            f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
-            f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
-            f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
+    text = sweep_json_blocks(first.meta(), columns()) if format is Format.json else sweep_csv_blocks(columns())
+    write_output_blocks(text, output)
+    return degenerate
 
 
 class Objective(str, Enum):
