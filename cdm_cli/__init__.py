@@ -9,6 +9,9 @@ The public Python API, one function per command (see `cdm_cli.api`)::
 
 The names are loaded on first use, so that `cdm --help` and shell completion
 do not pay for numpy, pydantic or python-control.
+
+`reproduce_paper` is `cdm_cli.api.reproduce` (``cdm reproduce``): the name
+`cdm_cli.reproduce` is the module of the papers' figures and numbers.
 """
 
 
@@ -21,27 +24,31 @@ _API = (
     "target", "responses", "gamma1_search", "sensitivity",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
     "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
+    "simulate", "identify", "SimulationReport", "IdentifyReport", "ReproductionReport",
 )
+_RENAMED = {"reproduce_paper": "reproduce"}  # package name -> name in api
 _ERRORS = ("CdmError", "SpecError", "ArgumentError", "InfeasibleDesign", "VerificationError")
-__all__ = [*_API, *_ERRORS, "__version__"]
+__all__ = [*_API, *_RENAMED, *_ERRORS, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import (
-        AnalysisReport, DesignReport, Gamma1Report, LoopReport, ResponsesReport, SensitivityReport, SolveReport,
-        SweepReport, TargetReport, TuneReport, VaryReport,
-        analyze, design, gamma1_search, load_spec, loop, responses, sensitivity, solve, sweep_q, sweep_q_blocks, target, tune, vary,
+        AnalysisReport, DesignReport, Gamma1Report, IdentifyReport, LoopReport, ReproductionReport, ResponsesReport,
+        SensitivityReport, SimulationReport, SolveReport, SweepReport, TargetReport, TuneReport, VaryReport,
+        analyze, design, gamma1_search, identify, load_spec, loop, responses, sensitivity, simulate, solve, sweep_q,
+        sweep_q_blocks, target, tune, vary,
     )
+    from .api import reproduce as reproduce_paper
     from .errors import ArgumentError, CdmError, InfeasibleDesign, SpecError, VerificationError
 
 
 def __getattr__(name: str):
-    if name in _API:
+    if name in _API or name in _RENAMED:
         from . import api as module
     elif name in _ERRORS:
         from . import errors as module
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(module, name)
+    value = getattr(module, _RENAMED.get(name, name))
     globals()[name] = value  # later lookups skip this hook
     return value
 

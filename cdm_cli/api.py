@@ -28,6 +28,7 @@ References
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -45,7 +46,10 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.assessment import Assessment
     from .core.diophantine import SolveResult
     from .core.discrete import SampledDesign
+    from .core.drive import DrivePlant
+    from .core.identify import DriveFit
     from .core.loop import LoopAnalysis
+    from .core.realloop import SpeedController
     from .core.realresponse import DriveAssessment
     from .core.search import Gamma1Result
     from .core.sensitivity import Sensitivities
@@ -54,6 +58,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.tune import TuneResult
     from .core.twomass import MipdGains, TwoMassDesign, TwoMassPlant
     from .core.vary import Variation
+    from .frf import FrequencyResponse
     from .spec import DesignSpec, LoopSpec
 
 __all__ = [
@@ -61,7 +66,8 @@ __all__ = [
     "target", "responses", "gamma1_search", "sensitivity",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
     "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-]
+    "simulate", "identify", "SimulationReport", "IdentifyReport", "ReproductionReport",
+]  # and reproduce, which the package exports as reproduce_paper (cdm_cli.reproduce is a module)
 
 SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec"]
 _LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
@@ -304,7 +310,7 @@ def _argument(name: str, value: Any) -> Iterator[None]:
     try:
         yield
     except SpecError as exc:
-        raise ArgumentError(name, value, str(exc)) from None
+        raise ArgumentError(f"{{{name}}} {value}: {exc}", name) from None
 
 
 def _design_spec(source: SpecSource) -> tuple["DesignSpec", str]:
@@ -1565,3 +1571,507 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
         raise SpecError(f"omega ({low}, {high}): need 0 < low < high, finite")
     grid = np.geomspace(low, high, int(points))
     return SensitivityReport(ratio_sensitivities(ratios, tau), tuple(float(w) for w in grid))
+
+
+# -- cdm simulate ---------------------------------------------------------------------------------
+MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
+
+
+def _drive_systems(drive: "DrivePlant", controller: "SpeedController") -> dict[str, "TransferFunction"]:
+    """The delay-free loop of a speed controller on the drive as built (core.realloop): ``plant``
+    N_d/(D lag), ``controller`` b_y/a, ``loop`` L, ``sensitivity``, ``complementary``, and
+    ``load``, ``drive`` (reference to speed) over the characteristic polynomial Phi."""
+    import numpy as np
+
+    from .core.realloop import closed_loop, loop_polynomials
+
+    numerator, denominator = loop_polynomials(drive, controller)
+    closed = closed_loop(drive, controller)
+    phi = closed.characteristic
+    return {
+        "plant": _tf(drive.torque_numerators()["drive"], np.polymul(drive.denominator(), drive.torque_lag()), "plant"),
+        "controller": _tf(controller.feedback_numerator(), controller.denominator(), "controller"),
+        "loop": _tf(numerator, denominator, "loop"),
+        "sensitivity": _tf(denominator, phi, "sensitivity"),
+        "complementary": _tf(numerator, phi, "complementary"),
+        "load": _tf(closed.reference["load"], phi, "load"),
+        "drive": _tf(closed.reference["drive"], phi, "drive"),
+    }
+
+
+@dataclass(frozen=True)
+class SimulationReport:
+    """The design simulated on the drive as built, as ``cdm simulate`` reports it.
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    design : TwoMassDesign
+        The controller designed for the spec's ideal plant.
+    drive : DrivePlant
+        The drive as built: damping, friction, torque lag and measurement delay.
+    run : Run
+        The trace (t, reference, speeds, torques) and its metrics.
+    stable : bool
+        Whether the loop on the drive as built is stable (exact delay).
+    baseline : (PiBaseline, Run) or None
+        The PI baseline and its run, when asked for.
+    baseline_stable : bool or None
+        Whether the PI baseline's loop is stable.
+    """
+
+    spec: "DesignSpec"
+    design: "TwoMassDesign"
+    drive: "DrivePlant"
+    run: Any  # core.realresponse.Run
+    stable: bool
+    baseline: Optional[tuple[Any, Any]] = None  # (core.baseline.PiBaseline, Run)
+    baseline_stable: Optional[bool] = None
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """Why the command exits 1: an unstable loop or PI baseline, or a load the torque limit cannot hold."""
+        problems = [] if self.stable else ["the m-IPD loop on the drive as built is unstable"]
+        if self.baseline is not None and not self.baseline_stable:
+            problems.append(f"the PI baseline (alpha = {self.baseline[0].alpha:g} rad/s) is unstable on this drive")
+        scenario = self.run.scenario
+        if scenario.torque_max is not None and scenario.load_torque and abs(scenario.load_torque) >= scenario.torque_max:
+            problems.append(f"the load torque {abs(scenario.load_torque):g} N m is not below the torque limit "
+                            f"{scenario.torque_max:g} N m: the drive cannot hold the load, and its speed runs away")
+        return tuple(problems)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm simulate -f json``."""
+        from .report.drive import simulation_to_dict
+
+        data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
+        data["stable"] = self.stable
+        if self.baseline is not None:
+            data["baseline"]["stable"] = self.baseline_stable
+        return _json_data(data)
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """The loop on the drive as built, without the measurement delay (python-control's
+        transfer functions have none; ``control.pade`` approximates e^(-s delay_s)).
+
+        Keys: ``plant`` (torque command to motor speed, torque lag included), ``controller``
+        (the feedback part), ``loop`` L, ``sensitivity``, ``complementary``, and ``load`` and
+        ``drive`` (reference to speed); the torque limit is not in them. With a baseline,
+        ``baseline`` maps the same keys for the PI.
+        """
+        from .core.realloop import SpeedController
+
+        systems: dict[str, Any] = _drive_systems(self.drive, SpeedController.from_gains(self.design.physical_gains))
+        if self.baseline is not None:
+            systems["baseline"] = _drive_systems(self.drive, self.baseline[0].controller)
+        return systems
+
+
+def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float]:
+    """None, or a finite number above 0 (at least 0 with allow_zero)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
+    if not ((0 <= value if allow_zero else 0 < value) and math.isfinite(value)):
+        raise ArgumentError(f"{{{name}}} must be {'non-negative' if allow_zero else 'positive'} and finite, "
+                            f"got {value}", name)
+    return float(value)
+
+
+def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
+             load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
+             anti_windup: bool = True, duration: Optional[float] = None, step: Optional[float] = None,
+             baseline: Optional[str] = None, alpha: Optional[float] = None) -> SimulationReport:
+    """Simulate the spec's design in time on the drive as built (``cdm simulate``).
+
+    A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
+    motor torque limited to +-`torque_max` with clamping anti-windup of the integrator. Fixed
+    step: the rational part is discretized exactly, the delay is a whole number of steps with
+    a first-order hold of the delayed speed.
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec
+        The design spec; its ``actual`` drive (cs, bl, torque lag, delay) is simulated.
+    reference : float
+        Speed step at t = 0, rad/s.
+    load_torque : float, optional
+        Load-torque step, N m; default the spec's ``disturbance.load_torque`` if it gives one, else 0 (none).
+    load_at : float, optional
+        When the load step comes, s; default twice the ideal design's settling time plus the
+        time to reach the reference at the torque limit.
+    torque_max : float, optional
+        Motor torque limit, N m; default the spec's ``actuator.torque_max`` (none without).
+    limit : bool
+        False ignores the spec's torque limit: the linear loop.
+    anti_windup : bool
+        False: plain saturation, to see the windup.
+    duration : float, optional
+        Simulated time, s; default from the design's settling time.
+    step : float, optional
+        Sample and integration step, s; the delay must be a whole number of steps. Default
+        1/400 of the resonance period, a whole fraction of the delay.
+    baseline : {None, 'pi'}
+        Also simulate the bandwidth-tuned 2DOF PI T = kt r - kp w_m + ki int(r - w_m),
+        kp = 2 alpha J, ki = alpha^2 J, kt = alpha J.
+    alpha : float, optional
+        The PI's bandwidth, rad/s; default the fastest 2 % load settling.
+
+    Returns
+    -------
+    SimulationReport
+        ``to_dict()`` is the JSON of ``cdm simulate``; ``problems`` lists why the command exits 1.
+
+    Raises
+    ------
+    ArgumentError
+        An argument out of range, a step that does not divide the delay, more than 5,000,000
+        samples, or a load step after the end.
+    SpecError
+        A bad spec.
+    InfeasibleDesign
+        The spec has no design.
+
+    References
+    ----------
+    Paper 000 [000]_: the m-IPD controller (15)-(18) on the two-mass drive (9), here with the
+    damping, friction, torque lag and delay the paper's design leaves out.
+
+    Examples
+    --------
+    >>> from cdm_cli import simulate
+    >>> spec = {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}}
+    >>> data = simulate(spec, reference=10.0, load_torque=0.5).to_dict()
+    >>> data["stable"], data["scenario"]["torque_max"], data["metrics"]["saturated"]
+    (True, 5.0, False)
+    >>> round(data["trace"]["load_speed"][-1], 3)
+    10.0
+    """
+    from .core.assessment import assess_design
+    from .core.baseline import fastest_alpha, given_alpha
+    from .core.realloop import SpeedController, actual_margins
+    from .core.realresponse import run_scenario
+    from .core.simulate import Scenario, default_step, delay_steps
+
+    load_at = _at_least("load_at", load_at, allow_zero=True)
+    torque_max, duration = _at_least("torque_max", torque_max), _at_least("duration", duration)
+    step, alpha = _at_least("step", step), _at_least("alpha", alpha)
+    for name, value in (("reference", reference), ("load_torque", load_torque)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, Real)):
+            raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
+    if not math.isfinite(reference) or (load_torque is not None and not math.isfinite(load_torque)):
+        raise ArgumentError("{reference} and {load_torque} must be finite", "reference", "load_torque")
+    if baseline not in (None, "pi"):
+        raise ArgumentError(f"{{baseline}} {baseline!r}: expected 'pi' or None", "baseline")
+    if alpha is not None and baseline is None:
+        raise ArgumentError("{alpha} sets the PI baseline's bandwidth: give {baseline} pi too", "alpha", "baseline")
+    if not limit and torque_max is not None:
+        raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
+    loaded, _ = _design_spec(spec)
+    design, _ = loaded.design()
+    drive = loaded.to_drive()
+    h = default_step(drive) if step is None else step
+    if drive.delay_s > 0:
+        try:
+            delay_steps(drive.delay_s, h)
+        except ValueError as exc:
+            raise ArgumentError(f"{{step}} {h:g}: {exc}", "step") from None
+    if load_torque is None:
+        load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
+    if torque_max is None and limit:
+        torque_max = loaded.actuator.torque_max
+    ideal = assess_design(design)
+    settle = max((m.settling_time_s for m in (ideal.load, ideal.drive) if m), default=design.tau_physical_s * 10)
+    if torque_max is not None:  # at the limit the drive accelerates at torque_max / J at most
+        settle += (drive.Jm + drive.Jl) * abs(reference) / torque_max
+    if load_at is None:
+        load_at = 2.0 * settle if load_torque else 0.0
+        if duration is not None and load_at >= duration:
+            load_at = duration / 2  # a shorter run still shows the load step
+    if duration is None:
+        duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+    if duration / h > MAX_SIMULATION_SAMPLES:
+        raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
+                            f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
+    if load_torque and load_at >= duration:
+        raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
+
+    scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
+                        torque_max=torque_max, anti_windup=anti_windup)
+    controller = SpeedController.from_gains(design.physical_gains)
+    run = run_scenario(drive, controller, scenario, duration, h)
+    stable = actual_margins(drive, controller).stable
+    if baseline is None:
+        return SimulationReport(loaded, design, drive, run, stable)
+    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
+    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
+                            actual_margins(drive, chosen.controller).stable)
+
+
+# -- cdm identify ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class IdentifyReport:
+    """The damped two-mass model fitted to a measured frequency response, as ``cdm identify`` reports it.
+
+    Attributes
+    ----------
+    fit : DriveFit
+        The identified drive, the fit's quality and each parameter's 1-sigma relative error.
+    measured : FrequencyResponse
+        The measurement: frequencies in rad/s, complex response in rad/s per N m, its source.
+    """
+
+    fit: "DriveFit"
+    measured: "FrequencyResponse"
+
+    @property
+    def controller(self) -> str:
+        """The controller family the identified spec proposes: m-ipd when q admits the nominal
+        m-IPD design (34), else ip."""
+        from .core.twomass import NOMINAL_GAMMA, q_lower_bound
+
+        return "m-ipd" if self.fit.q >= q_lower_bound(NOMINAL_GAMMA) else "ip"
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """A residual that follows a pattern along frequency: an effect the model lacks."""
+        from .core.identify import SYSTEMATIC_CORRELATION, systematic_note
+
+        return (systematic_note(self.fit),) if self.fit.residual_correlation > SYSTEMATIC_CORRELATION else ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm identify -f json``."""
+        from .report.identify import identify_to_dict
+
+        m = self.measured
+        return _json_data(identify_to_dict(self.fit, m.source, float(m.omega[0]), float(m.omega[-1])))
+
+    def to_spec(self, name: Optional[str] = None, date: Optional[str] = None, command: Optional[str] = None) -> str:
+        """The identified design spec, YAML text as ``cdm identify -o FILE`` writes it.
+
+        `name` defaults to the measurement's file name, `date` to today (ISO), and `command`
+        (how the spec was made, in its header comment) to a call of this function.
+        """
+        import datetime
+
+        from .report.identify import identified_spec
+
+        source = self.measured.source
+        if name is None:
+            name = Path(source).stem if not source.startswith("<") else "identified-drive"
+        date = date or datetime.date.today().isoformat()
+        return identified_spec(self.to_dict(), name, date, command or f"cdm_cli.identify({source!r})", self.controller)
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """``plant``: torque command to motor speed of the identified drive, torque lag included;
+        the delay e^(-s delay_s) is left out (``control.pade`` approximates it)."""
+        import numpy as np
+
+        drive = self.fit.plant
+        return {"plant": _tf(drive.torque_numerators()["drive"], np.polymul(drive.denominator(), drive.torque_lag()),
+                             "plant")}
+
+
+def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, with_lag: bool = False,
+             with_delay: bool = False, fix: Optional[Mapping[str, float]] = None,
+             columns: Optional[Mapping[str, str]] = None) -> IdentifyReport:
+    """Fit the damped two-mass drive to a measured frequency response (``cdm identify``).
+
+    The model is wm/Tm = (Jl s^2 + cs s + Ks) / (s (Jm Jl s^2 + cs J s + Ks J)), J = Jm + Jl,
+    times 1/(T s + 1) with `with_lag` and e^(-s Td) with `with_delay`; the fit is least
+    squares on the complex log (log-magnitude and phase), started from the notch and peak of
+    |G| w and its asymptotes.
+
+    Parameters
+    ----------
+    measurement : str, os.PathLike or (array, array)
+        A CSV file with a header (frequency_hz or omega_rad_s; magnitude_db or magnitude with
+        phase_deg, or real and imag), ``-`` for standard input; or the pair (omega in rad/s,
+        complex response in rad/s per N m). At least 20 points.
+    with_lag, with_delay : bool
+        Also fit the torque loop 1/(T s + 1), and a measurement delay.
+    fix : mapping, optional
+        Parameters held at known values, in SI units: Jm, Jl, Ks, cs, torque_lag_s, delay_s.
+    columns : mapping, optional
+        Other column names of the CSV mapped to the accepted ones (a name to ``skip`` ignores it).
+
+    Returns
+    -------
+    IdentifyReport
+        ``to_dict()`` is the JSON of ``cdm identify``, ``to_spec()`` the design spec it writes.
+
+    Raises
+    ------
+    SpecError
+        An unreadable or malformed measurement (with its line and column), or a bad `fix`.
+    InfeasibleDesign
+        The data do not determine a parameter: no notch or peak inside the band, or a 1-sigma
+        relative error over 50 %.
+
+    References
+    ----------
+    Paper 000 [000]_: the two-mass model (9) and its anti-resonance and resonance (10), with
+    the damping cs the paper's design leaves out.
+
+    Examples
+    --------
+    A response computed from a known drive gives the drive back:
+
+    >>> import numpy as np
+    >>> from cdm_cli import identify
+    >>> from cdm_cli.core.drive import DrivePlant
+    >>> w = np.geomspace(2 * np.pi, 2 * np.pi * 1000, 200)
+    >>> drive = DrivePlant(Jm=4.016e-3, Jl=2.4e-3, Ks=39.2, cs=0.01)
+    >>> report = identify((w, drive.frequency_response(w)))
+    >>> data = report.to_dict()
+    >>> [round(data["plant"][k], 6) for k in ("Jm", "Jl", "Ks", "cs")], data["fit"]["describes_data"]
+    ([0.004016, 0.0024, 39.2, 0.01], True)
+    >>> report.controller
+    'm-ipd'
+    """
+    from .core.identify import BadMeasurement, UndeterminedParameter, fit_drive
+    from .frf import FrequencyResponse, read_frf
+
+    if isinstance(measurement, tuple):
+        import numpy as np
+
+        try:
+            omega, response = (np.asarray(part) for part in measurement)
+            omega = omega.astype(float)
+            response = response.astype(complex)
+        except (TypeError, ValueError):
+            raise ArgumentError("{measurement}: expected (omega, response) arrays of numbers", "measurement") from None
+        measured = FrequencyResponse(omega, response, "<arrays>", ())
+    elif isinstance(measurement, (str, os.PathLike)):
+        measured = read_frf(Path(measurement), dict(columns or {}))
+    else:
+        raise ArgumentError(f"{{measurement}}: expected a path or (omega, response), got "
+                            f"{type(measurement).__name__}", "measurement")
+    try:
+        fit = fit_drive(measured.omega, measured.response, with_lag, with_delay, dict(fix or {}))
+    except (BadMeasurement, UndeterminedParameter) as exc:
+        raise type(exc)(f"{measured.source}: {exc}") from None
+    return IdentifyReport(fit, measured)
+
+
+# -- cdm reproduce --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ReproductionReport:
+    """A paper's printed numbers recomputed and compared, as ``cdm reproduce`` reports them.
+
+    Attributes
+    ----------
+    paper : str
+        ``paper000`` or ``paper001``.
+    figures : tuple of FigurePlan
+        The paper's figures that are computations (file, figure, caption).
+    skipped : tuple of (str, str)
+        The figures not drawn (block diagrams, sketches), and why.
+    entries : tuple of Entry
+        One per printed number: printed, computed, whether they agree, the rule and a note.
+    """
+
+    paper: str
+    figures: tuple[Any, ...]
+    skipped: tuple[tuple[str, str], ...]
+    entries: tuple[Any, ...]
+
+    @property
+    def unexpected(self) -> tuple[Any, ...]:
+        """The entries that disagree where the paper is right, or a known misprint that no longer shows."""
+        return tuple(e for e in self.entries if not e.expected)
+
+    def to_dict(self) -> dict[str, Any]:
+        """numbers.json, as ``cdm reproduce`` writes it (and prints with ``-f json``)."""
+        from .reproduce import summary
+
+        return _json_data(summary(self.paper, self.figures, self.skipped, self.entries))
+
+
+def _prepare_folder(folder: Path, files: list[str]) -> None:
+    """Refuse an unusable output folder before any work: create it if only it is missing."""
+    from .errors import CdmError
+
+    if folder.exists() and not folder.is_dir():
+        raise CdmError(f"{folder}: exists and is not a folder")
+    if not folder.exists():
+        if not folder.resolve().parent.is_dir():
+            raise CdmError(f"{folder}: its parent folder {folder.resolve().parent} does not exist")
+        try:
+            folder.mkdir()
+        except OSError as exc:
+            raise CdmError(f"cannot create {folder}: {exc.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CdmError(f"cannot write into {folder}: permission denied")
+    for name in files:
+        if (folder / name).is_dir():
+            raise CdmError(f"{folder / name}: is a folder")
+
+
+def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = None, *,
+              progress: Optional[Callable[[str], None]] = None) -> ReproductionReport:
+    """Recompute every number a paper prints and compare (``cdm reproduce``); with a folder, also
+    draw its computed figures as figNN.png and write numbers.json there.
+
+    Parameters
+    ----------
+    paper : {'paper000', 'paper001'}
+        Paper 000 (Control of Transient Response via Polynomial Method) or Paper 001
+        (Controller Design for Time Domain Specifications).
+    folder : str or os.PathLike, optional
+        Where to write the figures and numbers.json; created if missing (its parent must
+        exist). None computes the numbers only.
+    progress : callable, optional
+        Called with the name of each file (``"fig08.png (Fig. 8)"``, ``"numbers.json"``)
+        before it is computed.
+
+    Returns
+    -------
+    ReproductionReport
+        ``to_dict()`` is numbers.json; ``unexpected`` the entries the command exits 1 for.
+
+    Raises
+    ------
+    SpecError
+        An unknown paper.
+    CdmError
+        The folder cannot be created or written.
+
+    References
+    ----------
+    Paper 000 [000]_ and Paper 001 [001]_: every figure that is a computation and every
+    number printed; agreement follows the printed digits.
+
+    Examples
+    --------
+    >>> from cdm_cli import reproduce_paper  # cdm_cli.api.reproduce
+    >>> report = reproduce_paper("paper001")
+    >>> counts = report.to_dict()["counts"]
+    >>> counts["entries"] == counts["agree"] + counts["known_discrepancies"], report.unexpected
+    (True, ())
+    """
+    from .report.encode import to_json
+    from .reproduce import PAPERS, reproduction
+
+    if paper not in PAPERS:
+        raise ArgumentError(f"{{paper}} {paper!r}: expected one of {', '.join(PAPERS)}", "paper")
+    plan = reproduction(paper)
+    if folder is not None:
+        from .files import write_file
+        from .plots_reproduce import draw
+
+        folder = Path(folder)
+        _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
+        for figure in plan.figures:
+            if progress:
+                progress(f"{figure.file} ({figure.figure})")
+            draw(figure, figure.build(), f"{figure.figure} of {paper}: {figure.caption}", folder / figure.file)
+    if progress:
+        progress("numbers.json")
+    report = ReproductionReport(paper, plan.figures, plan.skipped, tuple(plan.entries()))
+    if folder is not None:
+        write_file(folder / "numbers.json", to_json(report.to_dict()).encode("utf-8"))
+    return report

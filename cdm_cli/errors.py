@@ -14,13 +14,20 @@ class SpecError(CdmError):
 
 
 class ArgumentError(SpecError):
-    """A bad argument of an API function (exit 2). `argument` is its name in the API, so that the
-    command line can name its own option instead: `param 'Jm': ...` in Python, `--param Jm: ...`
-    on the command line."""
+    """A bad argument of an API function (exit 2), its message written with each argument it names
+    in braces, so that every caller can spell the names its own way: `duration` in Python,
+    `--duration` on the command line (`naming`)."""
 
-    def __init__(self, argument: str, value: object, reason: str):
-        self.argument, self.value, self.reason = argument, value, reason
-        super().__init__(f"{argument} {value!r}: {reason}")
+    def __init__(self, template: str, *arguments: str):
+        self.template, self.arguments = template, arguments
+        super().__init__(self.naming(lambda name: name))
+
+    def naming(self, spell) -> str:
+        """The message with each argument named by spell(name)."""
+        text = self.template
+        for name in self.arguments:
+            text = text.replace("{" + name + "}", spell(name))
+        return text
 
 
 class InfeasibleDesign(CdmError):

@@ -153,8 +153,7 @@ def test_a_bad_parameter_is_named_as_each_layer_spells_it():
     `param`, the command line its option --param."""
     with pytest.raises(cdm_cli.ArgumentError) as refused:
         cdm_cli.vary(_spec("paper-q06"), "Jm")
-    assert str(refused.value) == "param 'Jm': this spec's plant is given by q"
-    assert (refused.value.argument, refused.value.value) == ("param", "Jm")
+    assert str(refused.value) == "param Jm: this spec's plant is given by q" and refused.value.arguments == ("param",)
     code, _, stderr = _command("vary", _spec("paper-q06"), "--param", "Jm")
     assert code == 2 and stderr == "cdm: error: --param Jm: this spec's plant is given by q\n"
 
@@ -740,6 +739,105 @@ def test_ratio_sensitivities_are_the_relative_derivative_of_g():
         assert at == pytest.approx(peak["peak"], rel=1e-6)
 
 
+@pytest.mark.parametrize("args, kwargs", [
+    ((), {}),
+    (("--baseline", "pi", "--reference", "100"), {"baseline": "pi", "reference": 100.0}),
+    (("--no-limit", "--load-torque", "0.5", "--no-anti-windup"), {"limit": False, "load_torque": 0.5, "anti_windup": False}),
+    (("--torque-max", "0.1", "--load-torque", "0.5", "--duration", "0.05"),
+     {"torque_max": 0.1, "load_torque": 0.5, "duration": 0.05}),
+], ids=["default", "pi-baseline", "linear", "load-beyond-the-limit"])
+def test_simulate_json_is_the_command_json(args, kwargs):
+    code, data, stderr = _command("simulate", _spec("measured-drive"), *args)
+    report = cdm_cli.simulate(_spec("measured-drive"), **kwargs)
+    assert _json(report) == data == report.to_dict()
+    # The command exits 1 exactly for the report's problems, and says each.
+    assert code == (1 if report.problems else 0)
+    assert stderr == "".join(f"cdm: {p}\n" for p in report.problems)
+    assert data["scenario"]["torque_max"] == (None if kwargs.get("limit") is False else kwargs.get("torque_max", 5.0))
+
+
+def test_simulate_refuses_what_the_command_refuses_naming_its_own_arguments():
+    """The API names its arguments (step, duration, load_at, alpha and baseline); the command
+    the options, as usage errors."""
+    cases = [({"step": 0.0001234}, ["--step", "0.0001234"], "{step} 0.0001234: the delay"),
+             ({"duration": 1000.0, "step": 1e-4}, ["--duration", "1000", "--step", "0.0001"], "{duration} 1000 s at"),
+             ({"load_at": 0.2, "duration": 0.1, "load_torque": 1.0},
+              ["--load-at", "0.2", "--duration", "0.1", "--load-torque", "1"], "{load_at} 0.2 s lies beyond"),
+             ({"alpha": 3.0}, ["--alpha", "3"], "{alpha} sets the PI baseline's bandwidth: give {baseline} pi too"),
+             ({"load_at": -1.0}, ["--load-at", "-1"], "{load_at} must be non-negative and finite, got -1.0")]
+    for kwargs, options, start in cases:
+        with pytest.raises(cdm_cli.ArgumentError) as refused:
+            cdm_cli.simulate(_spec("measured-drive"), **kwargs)
+        assert str(refused.value).startswith(start.replace("{", "").replace("}", ""))
+        code, data, stderr = _command("simulate", _spec("measured-drive"), *options)
+        spelled = start.replace("{load_at}", "--load-at").replace("{", "--").replace("}", "")
+        assert code == 2 and data is None and stderr.startswith(f"cdm: error: {spelled}"), stderr
+        assert "Try '" in stderr
+
+
+def test_simulated_systems_are_the_loop_on_the_drive_as_built():
+    """to_control: L = C P with the drive's lag, S + T = 1, the closed loop's poles are the roots of
+    1 + L, and the integral action gives a unit DC gain from the reference to the load speed."""
+    report = cdm_cli.simulate(_spec("measured-drive"), baseline="pi")
+    for systems in (report.to_control(), report.to_control()["baseline"]):
+        s = 1j * np.array([3.0, 150.0, 2000.0])
+        loop = systems["loop"](s)
+        np.testing.assert_allclose(systems["controller"](s) * systems["plant"](s), loop, rtol=1e-9)
+        np.testing.assert_allclose(systems["sensitivity"](s) + systems["complementary"](s), 1.0, rtol=1e-9)
+        np.testing.assert_allclose(systems["sensitivity"](s), 1 / (1 + loop), rtol=1e-9)
+        assert float(systems["load"].dcgain()) == pytest.approx(1.0, rel=1e-9)
+    # The plant is the drive of the spec (core/drive.py), its delay left out.
+    w = np.array([10.0, 100.0, 1000.0])
+    expected = report.drive.frequency_response(w) * np.exp(1j * w * report.drive.delay_s)
+    np.testing.assert_allclose(report.to_control()["plant"](1j * w), expected, rtol=1e-9)
+
+
+def test_identify_json_and_spec_are_the_command_json_and_spec(tmp_path):
+    import datetime
+
+    frf = str(SPECS / "drive-frf.csv")
+    code, data, _ = _command("identify", frf, "--with-lag", "--with-delay", "-o", str(tmp_path / "drive.yaml"))
+    report = cdm_cli.identify(frf, with_lag=True, with_delay=True)
+    assert code == 0 and _json(report) == data == report.to_dict()
+    assert report.warnings == () and report.controller == "m-ipd"
+    written = (tmp_path / "drive.yaml").read_text()
+    command = f"cdm identify {frf} --with-lag --with-delay"
+    assert report.to_spec(command=command, date=datetime.date.today().isoformat()) == written
+    # The spec is a design spec of the identified drive (its numbers written to seven digits).
+    designed = cdm_cli.design(report.to_spec()).to_dict()["plant"]
+    assert designed["q"] == pytest.approx(data["plant"]["q"], rel=1e-6)
+    # The fitted plant as a transfer function: the drive's response, its delay left out.
+    w = report.measured.omega[::50]
+    expected = report.fit.plant.frequency_response(w) * np.exp(1j * w * report.fit.plant.delay_s)
+    np.testing.assert_allclose(report.to_control()["plant"](1j * w), expected, rtol=1e-9)
+
+
+def test_identify_refuses_what_the_command_refuses():
+    frf = str(SPECS / "drive-frf.csv")
+    code, _, stderr = _command("identify", frf)
+    with pytest.raises(InfeasibleDesign) as refused:
+        cdm_cli.identify(frf)
+    assert code == 3 and stderr == f"cdm: error: {refused.value}\n"
+    with pytest.raises(cdm_cli.ArgumentError, match="expected a path or"):
+        cdm_cli.identify(42)
+
+
+def test_reproduce_json_is_numbers_json(tmp_path):
+    code, data, _ = _command("reproduce", "paper001", "-o", str(tmp_path / "cli"))
+    steps = []
+    report = cdm_cli.reproduce_paper("paper001", tmp_path / "api", progress=steps.append)
+    assert code == 0 and report.unexpected == ()
+    assert _json(report) == data == report.to_dict() == json.loads((tmp_path / "api" / "numbers.json").read_text())
+    assert (tmp_path / "api" / "numbers.json").read_bytes() == (tmp_path / "cli" / "numbers.json").read_bytes()
+    files = sorted(p.name for p in (tmp_path / "api").iterdir())
+    assert files == sorted([f["file"] for f in data["figures"]] + ["numbers.json"])
+    assert steps == [f"{f['file']} ({f['figure']})" for f in data["figures"]] + ["numbers.json"]
+    # Without a folder, the numbers only: nothing is drawn.
+    assert cdm_cli.reproduce_paper("paper001").to_dict() == data
+    with pytest.raises(cdm_cli.ArgumentError, match="paper 'paper002'"):
+        cdm_cli.reproduce_paper("paper002")
+
+
 # -- the package ---------------------------------------------------------------------------------
 def test_every_public_name_resolves_and_is_documented():
     assert set(cdm_cli.__all__) >= set(api.__all__) and set(dir(cdm_cli)) >= set(cdm_cli.__all__)
@@ -747,8 +845,8 @@ def test_every_public_name_resolves_and_is_documented():
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):
         cdm_cli.desing  # noqa: B018
-    for name in ("load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
-                 "target", "responses", "gamma1_search", "sensitivity"):
+    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "solve", "loop", "analyze",
+                 "target", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce"):
         doc = getattr(api, name).__doc__
         for section in ("Parameters", "Returns", "Raises", "References", "Examples"):
             assert f"\n    {section}\n    {'-' * len(section)}\n" in doc, (name, section)

@@ -236,6 +236,11 @@ def _fail(message: str, code: int) -> None:
     raise typer.Exit(code)
 
 
+def option(argument: str) -> str:
+    """The command-line option of an API argument: load_at -> --load-at."""
+    return "--" + argument.replace("_", "-")
+
+
 class Terminated(BaseException):
     """SIGTERM, raised where the program stands so that `finally` clauses clean up (exit 143)."""
 
@@ -278,8 +283,8 @@ def guarded(command: Callable) -> Callable:
                 return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, typer.BadParameter):
             raise  # Typer's own: exit codes 0/1 and 2 with a usage message
-        except ArgumentError as exc:  # named as the command line spells it: --param Jm, not param 'Jm'
-            _fail(f"--{exc.argument.replace('_', '-')} {exc.value}: {exc.reason}", exc.exit_code)
+        except ArgumentError as exc:  # named as the command line spells them: --param, not param
+            _fail(exc.naming(option), exc.exit_code)
         except CdmError as exc:
             _fail(str(exc), exc.exit_code)
         except OverflowError as exc:

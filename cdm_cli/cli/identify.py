@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import datetime
 import os
 import shlex
 import sys
@@ -88,42 +87,34 @@ def identify(
         "Also draw the measured and fitted Bode plots with the residuals (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from ..core.identify import (SYSTEMATIC_CORRELATION, BadMeasurement, UndeterminedParameter, fit_curves,
-                                fit_drive, systematic_note)
-    from ..core.twomass import NOMINAL_GAMMA, q_lower_bound
-    from ..frf import parse_columns, read_frf
-    from ..report.identify import identified_spec, identify_tables, identify_to_dict
+    from ..api import identify as identify_api
+    from ..frf import parse_columns
+    from ..report.identify import identify_tables
 
     fixed = parse_fix(fix or [])
     mapping = parse_columns(columns)
     check_picture(plot)
     _check_spec_path(output, frf)
-    measured = read_frf(frf, mapping)
-    try:
-        fit = fit_drive(measured.omega, measured.response, with_lag, with_delay, fixed)
-    except (BadMeasurement, UndeterminedParameter) as exc:
-        raise type(exc)(f"{measured.source}: {exc}") from None
-    data = identify_to_dict(fit, measured.source, float(measured.omega[0]), float(measured.omega[-1]))
+    report = identify_api(frf, with_lag=with_lag, with_delay=with_delay, fix=fixed, columns=mapping)
+    data = report.to_dict()
     emit(data, format, None, identify_tables)
     if output is not None:
         options = [str(frf)] + ["--with-lag"] * with_lag + ["--with-delay"] * with_delay
         options += [f"--fix {k}={v:g}" for k, v in fixed.items()]
         command = "cdm identify " + " ".join(shlex.quote(o) if not o.startswith("--fix") else o for o in options)
-        controller = "m-ipd" if fit.q >= q_lower_bound(NOMINAL_GAMMA) else "ip"
-        name = Path(measured.source).stem if measured.source != "<stdin>" else "identified-drive"
-        write_output(identified_spec(data, name, datetime.date.today().isoformat(), command, controller), output)
+        write_output(report.to_spec(command=command), output)
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:
+        from ..core.identify import fit_curves
         from ..plots_identify import identify_figure
 
-        identify_figure(fit_curves(fit, measured.omega, measured.response), data, plot)
-    if fit.residual_correlation > SYSTEMATIC_CORRELATION:
-        sys.stderr.write(f"cdm: warning: {systematic_note(fit)}\n")
+        identify_figure(fit_curves(report.fit, report.measured.omega, report.measured.response), data, plot)
+    for warning in report.warnings:
+        sys.stderr.write(f"cdm: warning: {warning}\n")
     if not data["fit"]["describes_data"]:
         sys.stderr.write(
             f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
             f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n")
         raise typer.Exit(1)
-
 
 COMMANDS = (identify,)  # listed in this order by `cdm --help`

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from enum import Enum
 from pathlib import Path
@@ -10,32 +9,12 @@ from typing import Annotated
 
 import typer
 
-from .common import (DebugOption, Format, command, examples, guarded, render_tables,
-                         write_output)
-from ..errors import CdmError
+from .common import DebugOption, Format, command, examples, guarded, render_tables, write_output
 
 
 class Paper(str, Enum):
     paper000 = "paper000"
     paper001 = "paper001"
-
-
-def _prepare_folder(folder: Path, files: list[str]) -> None:
-    """Refuse an unusable output folder before any work: create it if only it is missing."""
-    if folder.exists() and not folder.is_dir():
-        raise CdmError(f"{folder}: exists and is not a folder")
-    if not folder.exists():
-        if not folder.resolve().parent.is_dir():
-            raise CdmError(f"{folder}: its parent folder {folder.resolve().parent} does not exist")
-        try:
-            folder.mkdir()
-        except OSError as exc:
-            raise CdmError(f"cannot create {folder}: {exc.strerror}") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise CdmError(f"cannot write into {folder}: permission denied")
-    for name in files:
-        if (folder / name).is_dir():
-            raise CdmError(f"{folder / name}: is a folder")
 
 
 def _summary_table(paper: str, entries) -> list:
@@ -100,34 +79,25 @@ def reproduce(
         "or markdown.")] = Format.table,
     debug: DebugOption = False,
 ) -> None:
-    from ..plots_reproduce import draw
-    from ..report.encode import to_json
-    from ..reproduce import reproduction, summary
+    from ..api import reproduce as reproduce_api
 
-    plan = reproduction(paper.value)
-    _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
-    for figure in plan.figures:
-        sys.stderr.write(f"{paper.value}: {figure.file} ({figure.figure}) ...\n")
+    def progress(step: str) -> None:
+        sys.stderr.write(f"{paper.value}: {step} ...\n")
         sys.stderr.flush()
-        data = figure.build()
-        draw(figure, data, f"{figure.figure} of {paper.value}: {figure.caption}", folder / figure.file)
-    sys.stderr.write(f"{paper.value}: numbers.json ...\n")
-    entries = plan.entries()
-    data = summary(paper.value, plan.figures, plan.skipped, entries)
-    write_output(to_json(data), folder / "numbers.json")
+
+    report = reproduce_api(paper.value, folder, progress=progress)
+    data = report.to_dict()
     counts = data["counts"]
-    _print_summary(format, paper.value, entries, data)
+    _print_summary(format, paper.value, report.entries, data)
     sys.stderr.write(
-        f"{paper.value}: wrote {len(plan.figures)} figures and numbers.json to {folder}; {counts['entries']} "
+        f"{paper.value}: wrote {len(report.figures)} figures and numbers.json to {folder}; {counts['entries']} "
         f"entries, {counts['agree']} agree, {counts['known_discrepancies']} known discrepancies in the paper, "
         f"{counts['unexpected']} unexpected\n"
     )
-    if counts["unexpected"]:
-        for e in entries:
-            if not e.expected:
-                sys.stderr.write(f"cdm: unexpected: {e.source}: {e.quantity}: printed {e.printed}, "
-                                 f"computed {e.computed}\n")
+    if report.unexpected:
+        for e in report.unexpected:
+            sys.stderr.write(f"cdm: unexpected: {e.source}: {e.quantity}: printed {e.printed}, "
+                             f"computed {e.computed}\n")
         raise typer.Exit(1)
-
 
 COMMANDS = (reproduce,)  # listed in this order by `cdm --help`
