@@ -1577,19 +1577,25 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
 MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
 
 
+def _drive_plant(drive: "DrivePlant") -> "TransferFunction":
+    """Torque command to motor speed of the drive as built (core.drive), its torque lag
+    included and its measurement delay left out: N_d / (D (T s + 1))."""
+    import numpy as np
+
+    return _tf(drive.torque_numerators()["drive"], np.polymul(drive.denominator(), drive.torque_lag()), "plant")
+
+
 def _drive_systems(drive: "DrivePlant", controller: "SpeedController") -> dict[str, "TransferFunction"]:
     """The delay-free loop of a speed controller on the drive as built (core.realloop): ``plant``
     N_d/(D lag), ``controller`` b_y/a, ``loop`` L, ``sensitivity``, ``complementary``, and
     ``load``, ``drive`` (reference to speed) over the characteristic polynomial Phi."""
-    import numpy as np
-
     from .core.realloop import closed_loop, loop_polynomials
 
     numerator, denominator = loop_polynomials(drive, controller)
     closed = closed_loop(drive, controller)
     phi = closed.characteristic
     return {
-        "plant": _tf(drive.torque_numerators()["drive"], np.polymul(drive.denominator(), drive.torque_lag()), "plant"),
+        "plant": _drive_plant(drive),
         "controller": _tf(controller.feedback_numerator(), controller.denominator(), "controller"),
         "loop": _tf(numerator, denominator, "loop"),
         "sensitivity": _tf(denominator, phi, "sensitivity"),
@@ -1868,11 +1874,7 @@ class IdentifyReport:
     def to_control(self) -> dict[str, "TransferFunction"]:
         """``plant``: torque command to motor speed of the identified drive, torque lag included;
         the delay e^(-s delay_s) is left out (``control.pade`` approximates it)."""
-        import numpy as np
-
-        drive = self.fit.plant
-        return {"plant": _tf(drive.torque_numerators()["drive"], np.polymul(drive.denominator(), drive.torque_lag()),
-                             "plant")}
+        return {"plant": _drive_plant(self.fit.plant)}
 
 
 def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, with_lag: bool = False,
