@@ -9,6 +9,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 
 def finite_number(value: Any) -> float:
+    """A finite int or float as a float (bools and text refused), for the number fields."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"expected a number, got {value!r}")
     if not math.isfinite(value):
@@ -17,14 +18,12 @@ def finite_number(value: Any) -> float:
 
 
 Number = Annotated[float, BeforeValidator(finite_number)]
-
-
 # The bound comes before the validator so that it lands in the JSON Schema as exclusiveMinimum.
 Positive = Annotated[float, Field(gt=0), BeforeValidator(finite_number)]
-
-
 NonNegative = Annotated[float, Field(ge=0), BeforeValidator(finite_number)]
 
 
 class StrictModel(BaseModel):
+    """Unknown keys refused, and the validated spec frozen."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
