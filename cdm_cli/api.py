@@ -28,14 +28,16 @@ References
 
 from __future__ import annotations
 
+import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from numbers import Integral, Real
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
-from .errors import SpecError
+from .errors import ArgumentError, SpecError
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
@@ -44,7 +46,10 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.assessment import Assessment
     from .core.diophantine import SolveResult
     from .core.discrete import SampledDesign
+    from .core.drive import DrivePlant
+    from .core.identify import DriveFit
     from .core.loop import LoopAnalysis
+    from .core.realloop import SpeedController
     from .core.realresponse import DriveAssessment
     from .core.search import Gamma1Result
     from .core.sensitivity import Sensitivities
@@ -53,14 +58,16 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.tune import TuneResult
     from .core.twomass import MipdGains, TwoMassDesign, TwoMassPlant
     from .core.vary import Variation
+    from .frf import FrequencyResponse
     from .spec import DesignSpec, LoopSpec
 
 __all__ = [
-    "load_spec", "design", "sweep_q", "tune", "vary", "solve", "loop", "analyze",
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "solve", "loop", "analyze",
     "target", "responses", "gamma1_search", "sensitivity",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
     "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-]
+    "simulate", "identify", "SimulationReport", "IdentifyReport", "ReproductionReport",
+]  # and reproduce, which the package exports as reproduce_paper (cdm_cli.reproduce is a module)
 
 SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec"]
 _LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
@@ -83,7 +90,7 @@ def _guess_kind(data: Mapping) -> str:
 
 def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
     """(validated spec, the name errors use for it): the same reading and validation as the commands."""
-    from .spec import DesignSpec, LoopSpec, check_loop_positions, parse_yaml, read_text, validate
+    from .spec import DesignSpec, LoopSpec, check_loop_positions, parse_yaml, read_text, source_name, validate
 
     models = {"design": DesignSpec, "loop": LoopSpec}
     if kind is not None and kind not in models:
@@ -99,7 +106,7 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
         if isinstance(source, str) and _is_yaml_text(source):
             label, text = "<string>", source
         else:
-            label, text = str(source), read_text(Path(source))
+            label, text = source_name(Path(source)), read_text(Path(source))  # <stdin> for -
         data, marks = parse_yaml(text, label)
     else:
         raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
@@ -271,7 +278,7 @@ def _json_data(data: Any) -> Any:
     """The data as the command prints it: NaN and inf as None, tuples as lists."""
     import json
 
-    from .report import to_json
+    from .report.encode import to_json
 
     return json.loads(to_json(data))
 
@@ -295,6 +302,15 @@ def _pair(value: Any, what: str) -> tuple[float, float]:
     except (TypeError, ValueError):
         raise SpecError(f"{what} must be two numbers (low, high), got {value!r}") from None
     return low, high
+
+
+@contextmanager
+def _argument(name: str, value: Any) -> Iterator[None]:
+    """A SpecError raised about one argument (the spec says why) becomes that argument's ArgumentError."""
+    try:
+        yield
+    except SpecError as exc:
+        raise ArgumentError(f"{{{name}}} {value}: {exc}", name) from None
 
 
 def _design_spec(source: SpecSource) -> tuple["DesignSpec", str]:
@@ -338,8 +354,8 @@ class DesignReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm design -f json``, as a new dict."""
-        from .report import design_to_dict, sampled_to_dict
-        from .report_drive import add_drive_to_dict
+        from .report.serialize import design_to_dict, sampled_to_dict
+        from .report.drive import add_drive_to_dict
 
         data = design_to_dict(self.spec.name, self.design, self.assessment)
         if self.sampled is not None:
@@ -451,8 +467,8 @@ _SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [k
 def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float) -> dict:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included."""
     from .core.sweep import load_step_peaks
-    from .report import sweep_columns
-    from .report_drive import disturbance_columns
+    from .report.serialize import sweep_columns
+    from .report.drive import disturbance_columns
 
     columns = sweep_columns(result, parameter)
     peaks = load_step_peaks(result)
@@ -498,7 +514,7 @@ class SweepReport:
         """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""
         import json
 
-        from .report import sweep_to_json
+        from .report.encode import sweep_to_json
 
         return json.loads(sweep_to_json(self.meta(), self.columns()))
 
@@ -534,6 +550,74 @@ def _ratios(gamma: Any) -> Optional[list[float]]:
     return values
 
 
+@dataclass(frozen=True)
+class _SweepPlan:
+    """What a sweep computes: the family of plants and the ratios, checked, before any design."""
+
+    plants: "TwoMassPlant"
+    ratios: list[float]
+    parameter: Optional[str]
+    points: int
+    load_torque: float
+
+    def report(self, result: "SweepResult") -> SweepReport:
+        return SweepReport(result, self.parameter, self.points, self.load_torque)
+
+
+def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Optional[Sequence[float]], points: int,
+                gamma: Optional[Sequence[float]], log: bool) -> _SweepPlan:
+    import numpy as np
+
+    from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
+
+    ratios = _ratios(gamma)
+    points = _count(points, "points", MAX_SWEEP_POINTS)
+    spacing = np.geomspace if log else np.linspace
+    if spec is None:
+        if param not in (None, "q"):
+            raise SpecError(f"param {param!r}: sweeping a plant field needs a spec; without one, q is swept")
+        low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
+        if not 0.0 < low <= high < 1.0:
+            raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
+        return _SweepPlan(TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None,
+                          points, 1.0)
+    loaded, label = _design_spec(spec)
+    if param is None or bounds is None:
+        raise SpecError("with a spec, give param (the plant field to sweep) and bounds")
+    low, high = _pair(bounds, "bounds")
+    if not (0.0 < low < float("inf") and 0.0 < high < float("inf")):
+        raise SpecError(f"bounds must be positive and finite, got {low} and {high}")
+    if loaded.controller != "m-ipd" or loaded.free:
+        free = " with free " + ", ".join(loaded.free) if loaded.free else ""
+        raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; "
+                        f"this spec asks for {loaded.controller}{free}")
+    with _argument("param", param):
+        family = loaded.plant.family(param, spacing(low, high, points))
+    if param == "Ks":
+        # q does not depend on Ks, so the family's q would be one scalar and the sweep one
+        # row; every field as an array keeps one row per plant.
+        family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
+    return _SweepPlan(family, ratios or loaded.ratios, None if param == "q" else param, points,
+                      loaded.disturbance.load_torque)
+
+
+def _require_feasible(plan: _SweepPlan) -> None:
+    """InfeasibleDesign, saying why, when no plant of the sweep has an m-IPD design."""
+    from .core.sweep import any_feasible, sweep_mipd
+    from .core.twomass import distinct_digits
+    from .errors import InfeasibleDesign
+
+    if any_feasible(plan.plants, plan.ratios):
+        return
+    result = sweep_mipd(plan.plants, plan.ratios)  # no point passes the closed forms: no checks to run
+    q = result.q_values
+    shown = distinct_digits(float(q.max()), result.q_bound)
+    raise InfeasibleDesign(
+        f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
+        f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
+        f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
+
+
 def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
             bounds: Optional[Sequence[float]] = None, points: int = 200,
             gamma: Optional[Sequence[float]] = None, log: bool = False,
@@ -564,11 +648,14 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
     SweepReport
         ``to_dict()`` is the JSON of ``cdm sweep-q``: a row per plant, with
         ``feasible`` false and null values below the bound of (34).
+        `sweep_q_blocks` gives the same rows block by block.
 
     Raises
     ------
     SpecError
         A bad spec or argument, or a spec that is not the nominal m-IPD design.
+    InfeasibleDesign
+        No point of the sweep has a design (the command exits 3).
 
     References
     ----------
@@ -584,42 +671,57 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
     >>> [(round(r["q"], 6), r["feasible"], r["tau"] and round(r["tau"], 6)) for r in rows]
     [(0.2, False, None), (0.25, True, 5.0), (0.3, True, 4.213378)]
     """
-    import numpy as np
-
     from .core.sweep import sweep_mipd
-    from .core.twomass import NOMINAL_GAMMA, TwoMassPlant
 
-    ratios = _ratios(gamma)
-    points = _count(points, "points", MAX_SWEEP_POINTS)
-    spacing = np.geomspace if log else np.linspace
-    if spec is None:
-        if param not in (None, "q"):
-            raise SpecError(f"param {param!r}: sweeping a plant field needs a spec; without one, q is swept")
-        low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
-        if not 0.0 < low <= high < 1.0:
-            raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
-        plants, swept = TwoMassPlant.from_q(spacing(low, high, points)), None
-        ratios = ratios or list(NOMINAL_GAMMA)
-    else:
-        loaded, label = _design_spec(spec)
-        if param is None or bounds is None:
-            raise SpecError("with a spec, give param (the plant field to sweep) and bounds")
-        low, high = _pair(bounds, "bounds")
-        if not (0.0 < low < float("inf") and 0.0 < high < float("inf")):
-            raise SpecError(f"bounds must be positive and finite, got {low} and {high}")
-        if loaded.controller != "m-ipd" or loaded.free:
-            free = " with free " + ", ".join(loaded.free) if loaded.free else ""
-            raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; "
-                            f"this spec asks for {loaded.controller}{free}")
-        family = loaded.plant.family(param, spacing(low, high, points))
-        if param == "Ks":
-            # q does not depend on Ks, so the family's q would be one scalar and the sweep one
-            # row; every field as an array keeps one row per plant.
-            family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
-        plants, swept = family, None if param == "q" else param
-        ratios = ratios or loaded.ratios
-    load_torque = 1.0 if spec is None else loaded.disturbance.load_torque
-    return SweepReport(sweep_mipd(plants, ratios, progress), swept, points, load_torque)
+    plan = _sweep_plan(spec, param, bounds, points, gamma, log)
+    _require_feasible(plan)
+    return plan.report(sweep_mipd(plan.plants, plan.ratios, progress))
+
+
+def sweep_q_blocks(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
+                   bounds: Optional[Sequence[float]] = None, points: int = 200,
+                   gamma: Optional[Sequence[float]] = None, log: bool = False,
+                   progress: Optional[Callable[[int, int], None]] = None) -> Iterator[SweepReport]:
+    """`sweep_q` computed block by block, for sweeps too long to hold (``cdm sweep-q -f csv``).
+
+    The arguments are checked, and a sweep without a feasible point refused, when this is
+    called, before any block is computed.
+
+    Parameters
+    ----------
+    spec, param, bounds, points, gamma, log, progress
+        As for `sweep_q`; ``progress(done, total)`` counts over the whole sweep.
+
+    Returns
+    -------
+    iterator of SweepReport
+        One report per block of consecutive plants (``core.sweep.BLOCK`` of them): their rows,
+        in order, are those of ``sweep_q(...)``, and ``meta()`` is the whole sweep's. Only
+        the block being consumed is held in memory.
+
+    Raises
+    ------
+    SpecError
+        A bad spec or argument, as for `sweep_q`.
+    InfeasibleDesign
+        No point of the sweep has a design.
+
+    References
+    ----------
+    Paper 000 [000]_: as for `sweep_q`.
+
+    Examples
+    --------
+    >>> from cdm_cli import sweep_q_blocks
+    >>> blocks = list(sweep_q_blocks(bounds=(0.2, 0.3), points=3))
+    >>> len(blocks), [r["feasible"] for r in blocks[0].to_dict()["rows"]]
+    (1, [False, True, True])
+    """
+    from .core.sweep import BLOCK, sweep_blocks
+
+    plan = _sweep_plan(spec, param, bounds, points, gamma, log)
+    _require_feasible(plan)
+    return (plan.report(result) for result in sweep_blocks(plan.plants, plan.ratios, progress, block=BLOCK))
 
 
 # -- cdm tune -----------------------------------------------------------------------------
@@ -651,7 +753,7 @@ class TuneReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm tune -f json``: the design report with ``comparison`` and ``search``."""
-        from .report import tune_to_dict
+        from .report.serialize import tune_to_dict
 
         search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
         return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
@@ -771,8 +873,8 @@ class VaryReport:
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm vary -f json``: a list with one row per variation."""
-        from .report import variation_rows
-        from .report_drive import add_disturbance_to_variations
+        from .report.serialize import variation_rows
+        from .report.drive import add_disturbance_to_variations
 
         target = self.spec.to_target()
         rows = variation_rows(self.variations, self.parameter, self.spec.to_requirements(),
@@ -836,7 +938,8 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
         raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
     points = _count(points, "points", MAX_VARY_POINTS)
     loaded, _ = _design_spec(spec)
-    loaded.plant.check_parameter(param)
+    with _argument("param", param):
+        loaded.plant.check_parameter(param)
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
         raise SpecError("the change would take q outside (0, 1)")
     result, _ = loaded.design()
@@ -863,7 +966,7 @@ class SolveReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm solve -f json``."""
-        from .report import solve_to_dict
+        from .report.serialize import solve_to_dict
 
         return _json_data(solve_to_dict(self.spec.name, self.result))
 
@@ -960,8 +1063,8 @@ class LoopReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm loop -f json``."""
-        from .report import loop_to_dict
-        from .report_general import loop_responses_to_dict, multi_loop_to_dict
+        from .report.serialize import loop_to_dict
+        from .report.general import loop_responses_to_dict, multi_loop_to_dict
 
         if self.several_outputs:
             return _json_data(multi_loop_to_dict(self.spec.name, self.result))
@@ -1056,7 +1159,7 @@ class AnalysisReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm analyze -f json``."""
-        from .report import analysis_to_dict
+        from .report.serialize import analysis_to_dict
 
         return _json_data(analysis_to_dict(self.analysis))
 
@@ -1179,7 +1282,7 @@ class TargetReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm target -f json``."""
-        from .report import target_to_dict
+        from .report.serialize import target_to_dict
 
         return _json_data(target_to_dict(self.target))
 
@@ -1264,7 +1367,7 @@ class ResponsesReport:
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm responses -f json``: a list with one row per order."""
-        from .report import step_summary
+        from .report.serialize import step_summary
 
         return _json_data([{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)}
                            for t in self.targets])
@@ -1328,7 +1431,7 @@ class Gamma1Report:
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm gamma1-search -f json``: a list with one row per order."""
-        from .report import step_summary
+        from .report.serialize import step_summary
 
         return _json_data([{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in self.results])
 
@@ -1398,7 +1501,7 @@ class SensitivityReport:
         """The JSON of ``cdm sensitivity -f json``: the peaks and the frequency table."""
         import numpy as np
 
-        from .report import sensitivity_to_dict
+        from .report.serialize import sensitivity_to_dict
 
         omega = np.array(self.omega)
         return _json_data(sensitivity_to_dict(self.result, omega, self.result.magnitude(omega)))
@@ -1468,3 +1571,509 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
         raise SpecError(f"omega ({low}, {high}): need 0 < low < high, finite")
     grid = np.geomspace(low, high, int(points))
     return SensitivityReport(ratio_sensitivities(ratios, tau), tuple(float(w) for w in grid))
+
+
+# -- cdm simulate ---------------------------------------------------------------------------------
+MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
+
+
+def _drive_plant(drive: "DrivePlant") -> "TransferFunction":
+    """Torque command to motor speed of the drive as built (core.drive), its torque lag
+    included and its measurement delay left out: N_d / (D (T s + 1))."""
+    import numpy as np
+
+    return _tf(drive.torque_numerators()["drive"], np.polymul(drive.denominator(), drive.torque_lag()), "plant")
+
+
+def _drive_systems(drive: "DrivePlant", controller: "SpeedController") -> dict[str, "TransferFunction"]:
+    """The delay-free loop of a speed controller on the drive as built (core.realloop): ``plant``
+    N_d/(D lag), ``controller`` b_y/a, ``loop`` L, ``sensitivity``, ``complementary``, and
+    ``load``, ``drive`` (reference to speed) over the characteristic polynomial Phi."""
+    from .core.realloop import closed_loop, loop_polynomials
+
+    numerator, denominator = loop_polynomials(drive, controller)
+    closed = closed_loop(drive, controller)
+    phi = closed.characteristic
+    return {
+        "plant": _drive_plant(drive),
+        "controller": _tf(controller.feedback_numerator(), controller.denominator(), "controller"),
+        "loop": _tf(numerator, denominator, "loop"),
+        "sensitivity": _tf(denominator, phi, "sensitivity"),
+        "complementary": _tf(numerator, phi, "complementary"),
+        "load": _tf(closed.reference["load"], phi, "load"),
+        "drive": _tf(closed.reference["drive"], phi, "drive"),
+    }
+
+
+@dataclass(frozen=True)
+class SimulationReport:
+    """The design simulated on the drive as built, as ``cdm simulate`` reports it.
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    design : TwoMassDesign
+        The controller designed for the spec's ideal plant.
+    drive : DrivePlant
+        The drive as built: damping, friction, torque lag and measurement delay.
+    run : Run
+        The trace (t, reference, speeds, torques) and its metrics.
+    stable : bool
+        Whether the loop on the drive as built is stable (exact delay).
+    baseline : (PiBaseline, Run) or None
+        The PI baseline and its run, when asked for.
+    baseline_stable : bool or None
+        Whether the PI baseline's loop is stable.
+    """
+
+    spec: "DesignSpec"
+    design: "TwoMassDesign"
+    drive: "DrivePlant"
+    run: Any  # core.realresponse.Run
+    stable: bool
+    baseline: Optional[tuple[Any, Any]] = None  # (core.baseline.PiBaseline, Run)
+    baseline_stable: Optional[bool] = None
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """Why the command exits 1: an unstable loop or PI baseline, or a load the torque limit cannot hold."""
+        problems = [] if self.stable else ["the m-IPD loop on the drive as built is unstable"]
+        if self.baseline is not None and not self.baseline_stable:
+            problems.append(f"the PI baseline (alpha = {self.baseline[0].alpha:g} rad/s) is unstable on this drive")
+        scenario = self.run.scenario
+        if scenario.torque_max is not None and scenario.load_torque and abs(scenario.load_torque) >= scenario.torque_max:
+            problems.append(f"the load torque {abs(scenario.load_torque):g} N m is not below the torque limit "
+                            f"{scenario.torque_max:g} N m: the drive cannot hold the load, and its speed runs away")
+        return tuple(problems)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm simulate -f json``."""
+        from .report.drive import simulation_to_dict
+
+        data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
+        data["stable"] = self.stable
+        if self.baseline is not None:
+            data["baseline"]["stable"] = self.baseline_stable
+        return _json_data(data)
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """The loop on the drive as built, without the measurement delay (python-control's
+        transfer functions have none; ``control.pade`` approximates e^(-s delay_s)).
+
+        Keys: ``plant`` (torque command to motor speed, torque lag included), ``controller``
+        (the feedback part), ``loop`` L, ``sensitivity``, ``complementary``, and ``load`` and
+        ``drive`` (reference to speed); the torque limit is not in them. With a baseline,
+        ``baseline`` maps the same keys for the PI.
+        """
+        from .core.realloop import SpeedController
+
+        systems: dict[str, Any] = _drive_systems(self.drive, SpeedController.from_gains(self.design.physical_gains))
+        if self.baseline is not None:
+            systems["baseline"] = _drive_systems(self.drive, self.baseline[0].controller)
+        return systems
+
+
+def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float]:
+    """None, or a finite number above 0 (at least 0 with allow_zero)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
+    if not ((0 <= value if allow_zero else 0 < value) and math.isfinite(value)):
+        raise ArgumentError(f"{{{name}}} must be {'non-negative' if allow_zero else 'positive'} and finite, "
+                            f"got {value}", name)
+    return float(value)
+
+
+def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
+             load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
+             anti_windup: bool = True, duration: Optional[float] = None, step: Optional[float] = None,
+             baseline: Optional[str] = None, alpha: Optional[float] = None) -> SimulationReport:
+    """Simulate the spec's design in time on the drive as built (``cdm simulate``).
+
+    A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
+    motor torque limited to +-`torque_max` with clamping anti-windup of the integrator. Fixed
+    step: the rational part is discretized exactly, the delay is a whole number of steps with
+    a first-order hold of the delayed speed.
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec
+        The design spec; its ``actual`` drive (cs, bl, torque lag, delay) is simulated.
+    reference : float
+        Speed step at t = 0, rad/s.
+    load_torque : float, optional
+        Load-torque step, N m; default the spec's ``disturbance.load_torque`` if it gives one, else 0 (none).
+    load_at : float, optional
+        When the load step comes, s; default twice the ideal design's settling time plus the
+        time to reach the reference at the torque limit.
+    torque_max : float, optional
+        Motor torque limit, N m; default the spec's ``actuator.torque_max`` (none without).
+    limit : bool
+        False ignores the spec's torque limit: the linear loop.
+    anti_windup : bool
+        False: plain saturation, to see the windup.
+    duration : float, optional
+        Simulated time, s; default from the design's settling time.
+    step : float, optional
+        Sample and integration step, s; the delay must be a whole number of steps. Default
+        1/400 of the resonance period, a whole fraction of the delay.
+    baseline : {None, 'pi'}
+        Also simulate the bandwidth-tuned 2DOF PI T = kt r - kp w_m + ki int(r - w_m),
+        kp = 2 alpha J, ki = alpha^2 J, kt = alpha J.
+    alpha : float, optional
+        The PI's bandwidth, rad/s; default the fastest 2 % load settling.
+
+    Returns
+    -------
+    SimulationReport
+        ``to_dict()`` is the JSON of ``cdm simulate``; ``problems`` lists why the command exits 1.
+
+    Raises
+    ------
+    ArgumentError
+        An argument out of range, a step that does not divide the delay, more than 5,000,000
+        samples, or a load step after the end.
+    SpecError
+        A bad spec.
+    InfeasibleDesign
+        The spec has no design.
+
+    References
+    ----------
+    Paper 000 [000]_: the m-IPD controller (15)-(18) on the two-mass drive (9), here with the
+    damping, friction, torque lag and delay the paper's design leaves out.
+
+    Examples
+    --------
+    >>> from cdm_cli import simulate
+    >>> spec = {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}}
+    >>> data = simulate(spec, reference=10.0, load_torque=0.5).to_dict()
+    >>> data["stable"], data["scenario"]["torque_max"], data["metrics"]["saturated"]
+    (True, 5.0, False)
+    >>> round(data["trace"]["load_speed"][-1], 3)
+    10.0
+    """
+    from .core.assessment import assess_design
+    from .core.baseline import fastest_alpha, given_alpha
+    from .core.realloop import SpeedController, actual_margins
+    from .core.realresponse import run_scenario
+    from .core.simulate import Scenario, default_step, delay_steps
+
+    load_at = _at_least("load_at", load_at, allow_zero=True)
+    torque_max, duration = _at_least("torque_max", torque_max), _at_least("duration", duration)
+    step, alpha = _at_least("step", step), _at_least("alpha", alpha)
+    for name, value in (("reference", reference), ("load_torque", load_torque)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, Real)):
+            raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
+    if not math.isfinite(reference) or (load_torque is not None and not math.isfinite(load_torque)):
+        raise ArgumentError("{reference} and {load_torque} must be finite", "reference", "load_torque")
+    if baseline not in (None, "pi"):
+        raise ArgumentError(f"{{baseline}} {baseline!r}: expected 'pi' or None", "baseline")
+    if alpha is not None and baseline is None:
+        raise ArgumentError("{alpha} sets the PI baseline's bandwidth: give {baseline} pi too", "alpha", "baseline")
+    if not limit and torque_max is not None:
+        raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
+    loaded, _ = _design_spec(spec)
+    design, _ = loaded.design()
+    drive = loaded.to_drive()
+    h = default_step(drive) if step is None else step
+    if drive.delay_s > 0:
+        try:
+            delay_steps(drive.delay_s, h)
+        except ValueError as exc:
+            raise ArgumentError(f"{{step}} {h:g}: {exc}", "step") from None
+    if load_torque is None:
+        load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
+    if torque_max is None and limit:
+        torque_max = loaded.actuator.torque_max
+    ideal = assess_design(design)
+    settle = max((m.settling_time_s for m in (ideal.load, ideal.drive) if m), default=design.tau_physical_s * 10)
+    if torque_max is not None:  # at the limit the drive accelerates at torque_max / J at most
+        settle += (drive.Jm + drive.Jl) * abs(reference) / torque_max
+    if load_at is None:
+        load_at = 2.0 * settle if load_torque else 0.0
+        if duration is not None and load_at >= duration:
+            load_at = duration / 2  # a shorter run still shows the load step
+    if duration is None:
+        duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+    if duration / h > MAX_SIMULATION_SAMPLES:
+        raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
+                            f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
+    if load_torque and load_at >= duration:
+        raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
+
+    scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
+                        torque_max=torque_max, anti_windup=anti_windup)
+    controller = SpeedController.from_gains(design.physical_gains)
+    run = run_scenario(drive, controller, scenario, duration, h)
+    stable = actual_margins(drive, controller).stable
+    if baseline is None:
+        return SimulationReport(loaded, design, drive, run, stable)
+    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
+    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
+                            actual_margins(drive, chosen.controller).stable)
+
+
+# -- cdm identify ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class IdentifyReport:
+    """The damped two-mass model fitted to a measured frequency response, as ``cdm identify`` reports it.
+
+    Attributes
+    ----------
+    fit : DriveFit
+        The identified drive, the fit's quality and each parameter's 1-sigma relative error.
+    measured : FrequencyResponse
+        The measurement: frequencies in rad/s, complex response in rad/s per N m, its source.
+    """
+
+    fit: "DriveFit"
+    measured: "FrequencyResponse"
+
+    @property
+    def controller(self) -> str:
+        """The controller family the identified spec proposes: m-ipd when q admits the nominal
+        m-IPD design (34), else ip."""
+        from .core.twomass import NOMINAL_GAMMA, q_lower_bound
+
+        return "m-ipd" if self.fit.q >= q_lower_bound(NOMINAL_GAMMA) else "ip"
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """A residual that follows a pattern along frequency: an effect the model lacks."""
+        from .core.identify import SYSTEMATIC_CORRELATION, systematic_note
+
+        return (systematic_note(self.fit),) if self.fit.residual_correlation > SYSTEMATIC_CORRELATION else ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm identify -f json``."""
+        from .report.identify import identify_to_dict
+
+        m = self.measured
+        return _json_data(identify_to_dict(self.fit, m.source, float(m.omega[0]), float(m.omega[-1])))
+
+    def to_spec(self, name: Optional[str] = None, date: Optional[str] = None, command: Optional[str] = None) -> str:
+        """The identified design spec, YAML text as ``cdm identify -o FILE`` writes it.
+
+        `name` defaults to the measurement's file name, `date` to today (ISO), and `command`
+        (how the spec was made, in its header comment) to a call of this function.
+        """
+        import datetime
+
+        from .report.identify import identified_spec
+
+        source = self.measured.source
+        if name is None:
+            name = Path(source).stem if not source.startswith("<") else "identified-drive"
+        date = date or datetime.date.today().isoformat()
+        return identified_spec(self.to_dict(), name, date, command or f"cdm_cli.identify({source!r})", self.controller)
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """``plant``: torque command to motor speed of the identified drive, torque lag included;
+        the delay e^(-s delay_s) is left out (``control.pade`` approximates it)."""
+        return {"plant": _drive_plant(self.fit.plant)}
+
+
+def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, with_lag: bool = False,
+             with_delay: bool = False, fix: Optional[Mapping[str, float]] = None,
+             columns: Optional[Mapping[str, str]] = None) -> IdentifyReport:
+    """Fit the damped two-mass drive to a measured frequency response (``cdm identify``).
+
+    The model is wm/Tm = (Jl s^2 + cs s + Ks) / (s (Jm Jl s^2 + cs J s + Ks J)), J = Jm + Jl,
+    times 1/(T s + 1) with `with_lag` and e^(-s Td) with `with_delay`; the fit is least
+    squares on the complex log (log-magnitude and phase), started from the notch and peak of
+    |G| w and its asymptotes.
+
+    Parameters
+    ----------
+    measurement : str, os.PathLike or (array, array)
+        A CSV file with a header (frequency_hz or omega_rad_s; magnitude_db or magnitude with
+        phase_deg, or real and imag), ``-`` for standard input; or the pair (omega in rad/s,
+        complex response in rad/s per N m). At least 20 points.
+    with_lag, with_delay : bool
+        Also fit the torque loop 1/(T s + 1), and a measurement delay.
+    fix : mapping, optional
+        Parameters held at known values, in SI units: Jm, Jl, Ks, cs, torque_lag_s, delay_s.
+    columns : mapping, optional
+        Other column names of the CSV mapped to the accepted ones (a name to ``skip`` ignores it).
+
+    Returns
+    -------
+    IdentifyReport
+        ``to_dict()`` is the JSON of ``cdm identify``, ``to_spec()`` the design spec it writes.
+
+    Raises
+    ------
+    SpecError
+        An unreadable or malformed measurement (with its line and column), or a bad `fix`.
+    InfeasibleDesign
+        The data do not determine a parameter: no notch or peak inside the band, or a 1-sigma
+        relative error over 50 %.
+
+    References
+    ----------
+    Paper 000 [000]_: the two-mass model (9) and its anti-resonance and resonance (10), with
+    the damping cs the paper's design leaves out.
+
+    Examples
+    --------
+    A response computed from a known drive gives the drive back:
+
+    >>> import numpy as np
+    >>> from cdm_cli import identify
+    >>> from cdm_cli.core.drive import DrivePlant
+    >>> w = np.geomspace(2 * np.pi, 2 * np.pi * 1000, 200)
+    >>> drive = DrivePlant(Jm=4.016e-3, Jl=2.4e-3, Ks=39.2, cs=0.01)
+    >>> report = identify((w, drive.frequency_response(w)))
+    >>> data = report.to_dict()
+    >>> [round(data["plant"][k], 6) for k in ("Jm", "Jl", "Ks", "cs")], data["fit"]["describes_data"]
+    ([0.004016, 0.0024, 39.2, 0.01], True)
+    >>> report.controller
+    'm-ipd'
+    """
+    from .core.identify import BadMeasurement, UndeterminedParameter, fit_drive
+    from .frf import FrequencyResponse, read_frf
+
+    if isinstance(measurement, tuple):
+        import numpy as np
+
+        try:
+            omega, response = (np.asarray(part) for part in measurement)
+            omega = omega.astype(float)
+            response = response.astype(complex)
+        except (TypeError, ValueError):
+            raise ArgumentError("{measurement}: expected (omega, response) arrays of numbers", "measurement") from None
+        measured = FrequencyResponse(omega, response, "<arrays>", ())
+    elif isinstance(measurement, (str, os.PathLike)):
+        measured = read_frf(Path(measurement), dict(columns or {}))
+    else:
+        raise ArgumentError(f"{{measurement}}: expected a path or (omega, response), got "
+                            f"{type(measurement).__name__}", "measurement")
+    try:
+        fit = fit_drive(measured.omega, measured.response, with_lag, with_delay, dict(fix or {}))
+    except (BadMeasurement, UndeterminedParameter) as exc:
+        raise type(exc)(f"{measured.source}: {exc}") from None
+    return IdentifyReport(fit, measured)
+
+
+# -- cdm reproduce --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ReproductionReport:
+    """A paper's printed numbers recomputed and compared, as ``cdm reproduce`` reports them.
+
+    Attributes
+    ----------
+    paper : str
+        ``paper000`` or ``paper001``.
+    figures : tuple of FigurePlan
+        The paper's figures that are computations (file, figure, caption).
+    skipped : tuple of (str, str)
+        The figures not drawn (block diagrams, sketches), and why.
+    entries : tuple of Entry
+        One per printed number: printed, computed, whether they agree, the rule and a note.
+    """
+
+    paper: str
+    figures: tuple[Any, ...]
+    skipped: tuple[tuple[str, str], ...]
+    entries: tuple[Any, ...]
+
+    @property
+    def unexpected(self) -> tuple[Any, ...]:
+        """The entries that disagree where the paper is right, or a known misprint that no longer shows."""
+        return tuple(e for e in self.entries if not e.expected)
+
+    def to_dict(self) -> dict[str, Any]:
+        """numbers.json, as ``cdm reproduce`` writes it (and prints with ``-f json``)."""
+        from .reproduce import summary
+
+        return _json_data(summary(self.paper, self.figures, self.skipped, self.entries))
+
+
+def _prepare_folder(folder: Path, files: list[str]) -> None:
+    """Refuse an unusable output folder before any work: create it if only it is missing."""
+    from .errors import CdmError
+
+    if folder.exists() and not folder.is_dir():
+        raise CdmError(f"{folder}: exists and is not a folder")
+    if not folder.exists():
+        if not folder.resolve().parent.is_dir():
+            raise CdmError(f"{folder}: its parent folder {folder.resolve().parent} does not exist")
+        try:
+            folder.mkdir()
+        except OSError as exc:
+            raise CdmError(f"cannot create {folder}: {exc.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CdmError(f"cannot write into {folder}: permission denied")
+    for name in files:
+        if (folder / name).is_dir():
+            raise CdmError(f"{folder / name}: is a folder")
+
+
+def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = None, *,
+              progress: Optional[Callable[[str], None]] = None) -> ReproductionReport:
+    """Recompute every number a paper prints and compare (``cdm reproduce``); with a folder, also
+    draw its computed figures as figNN.png and write numbers.json there.
+
+    Parameters
+    ----------
+    paper : {'paper000', 'paper001'}
+        Paper 000 (Control of Transient Response via Polynomial Method) or Paper 001
+        (Controller Design for Time Domain Specifications).
+    folder : str or os.PathLike, optional
+        Where to write the figures and numbers.json; created if missing (its parent must
+        exist). None computes the numbers only.
+    progress : callable, optional
+        Called with the name of each file (``"fig08.png (Fig. 8)"``, ``"numbers.json"``)
+        before it is computed.
+
+    Returns
+    -------
+    ReproductionReport
+        ``to_dict()`` is numbers.json; ``unexpected`` the entries the command exits 1 for.
+
+    Raises
+    ------
+    SpecError
+        An unknown paper.
+    CdmError
+        The folder cannot be created or written.
+
+    References
+    ----------
+    Paper 000 [000]_ and Paper 001 [001]_: every figure that is a computation and every
+    number printed; agreement follows the printed digits.
+
+    Examples
+    --------
+    >>> from cdm_cli import reproduce_paper  # cdm_cli.api.reproduce
+    >>> report = reproduce_paper("paper001")
+    >>> counts = report.to_dict()["counts"]
+    >>> counts["entries"] == counts["agree"] + counts["known_discrepancies"], report.unexpected
+    (True, ())
+    """
+    from .report.encode import to_json
+    from .reproduce import PAPERS, reproduction
+
+    if paper not in PAPERS:
+        raise ArgumentError(f"{{paper}} {paper!r}: expected one of {', '.join(PAPERS)}", "paper")
+    plan = reproduction(paper)
+    if folder is not None:
+        from .files import write_file
+        from .plots_reproduce import draw
+
+        folder = Path(folder)
+        _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
+        for figure in plan.figures:
+            if progress:
+                progress(f"{figure.file} ({figure.figure})")
+            draw(figure, figure.build(), f"{figure.figure} of {paper}: {figure.caption}", folder / figure.file)
+    if progress:
+        progress("numbers.json")
+    report = ReproductionReport(paper, plan.figures, plan.skipped, tuple(plan.entries()))
+    if folder is not None:
+        write_file(folder / "numbers.json", to_json(report.to_dict()).encode("utf-8"))
+    return report

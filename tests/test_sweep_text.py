@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from cdm_cli.report import sweep_csv_blocks, sweep_json_blocks
+from cdm_cli.report.encode import sweep_csv_blocks, sweep_json_blocks
 
 
 def columns(seed: int, size: int) -> dict:
