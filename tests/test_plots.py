@@ -299,7 +299,7 @@ def test_identify_figure_draws_the_measurement_and_the_fit_within_the_canvas():
     from cdm_cli.core.identify import fit_curves, fit_drive
     from cdm_cli.frf import parse_columns, read_frf
     from cdm_cli.plots_identify import draw_identify
-    from cdm_cli.report_identify import identify_to_dict
+    from cdm_cli.report.identify import identify_to_dict
 
     measured = read_frf(SPECS / "drive-frf.csv", parse_columns(None))
     fit = fit_drive(measured.omega, measured.response, True, True, {})
