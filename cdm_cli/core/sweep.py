@@ -20,7 +20,6 @@ from typing import Callable, Iterator, Optional, Sequence
 import numpy as np
 
 from ..errors import InfeasibleDesign
-from . import polybatch as pb
 from .margins import loop_margins_rows
 from .ratios import coefficients_from_ratios
 from .response import StepResponse, family_peaks, family_step_metrics
@@ -32,7 +31,9 @@ from .twomass import (
     assignment_error,
     characteristic_coefficients_rows,
     check_assignment,
+    closed_loop_rows,
     gains_from_coefficients,
+    loop_polynomial_rows,
     physical_gains,
     q_lower_bound,
     rounding_condition,
@@ -87,26 +88,6 @@ def _family_q(plants: TwoMassPlant) -> np.ndarray:
     """q per member of the family; a Ks sweep leaves q constant, so broadcast it to the family."""
     shape = np.broadcast(np.asarray(plants.Jm), np.asarray(plants.Jl), np.asarray(plants.Ks)).shape
     return np.array(np.broadcast_to(np.asarray(plants.q, dtype=float), shape or (1,)), dtype=float)
-
-
-def _loop_rows(q: np.ndarray, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
-    """Numerators and denominators of (35) per row, highest power first (see loop_polynomials)."""
-    ones, zeros = np.ones_like(q), np.zeros_like(q)
-    controller_num = np.stack([gains.Ki, gains.Kp, gains.Kd], axis=1)  # ascending
-    controller_den = np.stack([zeros, ones, gains.Td], axis=1)
-    plant_num = np.stack([ones, zeros, ones], axis=1)
-    plant_den = np.stack([zeros, ones, zeros, q], axis=1)
-    numerator = pb.polymul(plant_num, controller_num)
-    denominator = pb.polymul(plant_den, controller_den)
-    return numerator[:, ::-1], denominator[:, ::-1]
-
-
-def _closed_rows(q: np.ndarray, gains: MipdGains) -> np.ndarray:
-    """Characteristic polynomials (19) per row: numerator + denominator of (35)."""
-    numerator, denominator = _loop_rows(q, gains)
-    closed = denominator.copy()
-    closed[:, -numerator.shape[1]:] += numerator
-    return closed
 
 
 def _feasibility(plants: TwoMassPlant, gamma: tuple[float, ...]):
@@ -172,10 +153,10 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
     if index.size:
         coefficients = characteristic_coefficients_rows(q[index], tau[index], gamma)
         gains = gains_from_coefficients(coefficients, q[index])
-        numerator, denominator = _loop_rows(q[index], gains)
-        closed = _closed_rows(q[index], gains)
+        numerator, denominator = loop_polynomial_rows(q[index], gains)
+        closed = closed_loop_rows(q[index], gains)
         absolute = MipdGains(*(np.abs(getattr(gains, name)) for name in ("Kp", "Ki", "Kd", "Td")))
-        magnitude = _closed_rows(q[index], absolute)
+        magnitude = closed_loop_rows(q[index], absolute)
         check_assignment(assignment_error(closed, gamma, tau[index]), rounding_condition(closed, magnitude), "a q sweep")
         for name in ("Kp", "Ki", "Kd", "Td"):
             columns[name][index] = getattr(gains, name)

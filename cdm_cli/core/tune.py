@@ -26,8 +26,7 @@ from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .margins import loop_margins_rows
 from .response import step_metrics_rows
-from .sweep import _closed_rows, _loop_rows
-from .twomass import MipdGains, TwoMassDesign, TwoMassPlant
+from .twomass import MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
 
 Objective = Literal["phase-margin", "ms"]
 
@@ -95,12 +94,12 @@ def _spec_feasible(trade: TradeOff, spec: SpecConstraints) -> np.ndarray:
 def _evaluate(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, overshoot_max_pct: float,
               rise_time_max_s: float | None, spec: SpecConstraints = SpecConstraints()) -> TradeOff:
     designs = [design_mipd_free_gamma4(plant, gamma3, t) for t in taus]
-    # The loops (35) and closed loops (19) of all candidates as rows (see loop_polynomials).
+    # The loops (35) and closed loops (19) of all candidates as rows.
     gains = MipdGains(*(np.array([getattr(d.gains, name) for d in designs]) for name in ("Kp", "Ki", "Kd", "Td")))
     q = np.full(taus.size, float(plant.q))
-    numerator, denominator = _loop_rows(q, gains)
+    numerator, denominator = loop_polynomial_rows(q, gains)
     margins = loop_margins_rows(numerator, denominator, with_poles=False)
-    closed = _closed_rows(q, gains)
+    closed = closed_loop_rows(q, gains)
     rise, load_os, drive_os, drive_rise, load_settle, drive_settle = (np.full(taus.size, np.nan) for _ in range(6))
     stable = np.nonzero(margins.stable)[0]
     nums, dens = [], []

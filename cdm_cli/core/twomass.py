@@ -236,20 +236,38 @@ def physical_gains(gains: MipdGains, plant: TwoMassPlant) -> MipdGains:
     )
 
 
-def loop_polynomials(q: float, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
-    """Numerator and denominator of the normalized loop (35), highest power first.
+def loop_polynomial_rows(q, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
+    """Numerators and denominators of the normalized loop (35), one row per q (q and the gains
+    numbers or arrays), highest power first:
 
-    L = (s^2 + 1)(K_d s^2 + K_p s + K_i) / ((q s^3 + s)(T_d s^2 + s)).
+        L = (s^2 + 1)(K_d s^2 + K_p s + K_i) / ((q s^3 + s)(T_d s^2 + s)).
     """
-    numerator = np.polymul([1.0, 0.0, 1.0], [gains.Kd, gains.Kp, gains.Ki])
-    denominator = np.polymul([q, 0.0, 1.0, 0.0], [gains.Td, 1.0, 0.0])
+    q = np.atleast_1d(np.asarray(q, dtype=float))
+    Kp, Ki, Kd, Td = (np.broadcast_to(np.asarray(getattr(gains, name), dtype=float), q.shape)
+                      for name in ("Kp", "Ki", "Kd", "Td"))
+    numerator = np.stack([Kd, Kp, Ki + Kd, Kp, Ki], axis=1)
+    ones, zeros = np.ones_like(q), np.zeros_like(q)
+    denominator = np.stack([q * Td, q, Td, ones, zeros, zeros], axis=1)
     return numerator, denominator
 
 
+def closed_loop_rows(q, gains: MipdGains) -> np.ndarray:
+    """Characteristic polynomials (19) per row: numerator + denominator of (35), all of width 6."""
+    numerator, denominator = loop_polynomial_rows(q, gains)
+    closed = denominator.copy()
+    closed[:, 1:] += numerator
+    return closed
+
+
+def loop_polynomials(q: float, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
+    """The loop (35) of one plant: loop_polynomial_rows with one row."""
+    numerator, denominator = loop_polynomial_rows(q, gains)
+    return numerator[0], denominator[0]
+
+
 def closed_loop_polynomial(q: float, gains: MipdGains) -> np.ndarray:
-    """Characteristic polynomial of (19): numerator + denominator of (35)."""
-    numerator, denominator = loop_polynomials(q, gains)
-    return np.trim_zeros(np.polyadd(denominator, numerator), "f")  # IP, I-PD: Td = 0 lowers the degree
+    """Characteristic polynomial of (19) of one plant, leading zeros dropped (IP, I-PD: Td = 0 lowers the degree)."""
+    return np.trim_zeros(closed_loop_rows(q, gains)[0], "f")
 
 
 def output_numerators(gains: MipdGains) -> dict[str, np.ndarray]:
