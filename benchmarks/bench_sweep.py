@@ -76,12 +76,12 @@ def main() -> None:
 
     qs = np.linspace(0.25, 0.95, args.baseline_points)
     warnings.simplefilter("ignore")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     reference = baseline(qs)
-    baseline_time = time.perf_counter() - start
-    start = time.perf_counter()
+    baseline_time, baseline_cpu = time.perf_counter() - start, time.process_time() - cpu
+    start, cpu = time.perf_counter(), time.process_time()
     ours = sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2.0, 2.0, 2.0))
-    sweep_time = time.perf_counter() - start
+    sweep_time, sweep_cpu = time.perf_counter() - start, time.process_time() - cpu
 
     per_point_base = baseline_time / qs.size
     per_point_ours = sweep_time / qs.size
@@ -89,6 +89,10 @@ def main() -> None:
     print(f"  python-control loop   {baseline_time:8.3f} s   {per_point_base * 1e3:8.4f} ms/point")
     print(f"  cdm sweep core        {sweep_time:8.3f} s   {per_point_ours * 1e3:8.4f} ms/point")
     print(f"  ratio                 {per_point_base / per_point_ours:8.1f}x")
+    # CPU time of this process (both threads of the sweep core): the cost per point, which other
+    # load on the machine disturbs less than the wall time.
+    print(f"  CPU time: python-control {baseline_cpu / qs.size * 1e3:.4f} ms/point, cdm {sweep_cpu / qs.size * 1e3:.4f}"
+          f" ms/point, ratio {baseline_cpu / sweep_cpu:.1f}x")
 
     gains = max(float(np.nanmax(np.abs(getattr(ours.gains, k) / reference[k] - 1))) for k in ("Kp", "Ki", "Kd", "Td"))
     pm_difference = float(np.nanmax(np.abs(ours.phase_margin_deg - reference["pm"])))
