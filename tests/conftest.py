@@ -1,3 +1,4 @@
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -42,3 +43,108 @@ def no_leaked_state(_libraries_imported):
     yield
     assert warnings.filters == filters, "the test left the warning filters changed"
     assert _precision() == precision, "the test left mpmath.mp.dps changed"
+
+
+# -- child processes of `python -m cdm_cli`, forked from a pre-imported copy ------------------
+class CdmChild:
+    """Runs `python -m cdm_cli ARGS` as a real child process (its own descriptors, environment, umask
+    and resource limits; exit status from wait) forked from tests/cdm_zygote.py, which has already
+    imported the package: each run then costs milliseconds, not the 0.3-1 s of an interpreter's
+    start-up. Tests about the start-up itself, exec, capabilities or signals use subprocess instead.
+    The answer is a subprocess.CompletedProcess, decoded as subprocess does with text=True."""
+
+    def __init__(self, env: dict[str, str]):
+        import socket
+        import subprocess
+
+        self.env = dict(env)
+        self._socket, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        self._server = subprocess.Popen([sys.executable, str(ROOT / "tests" / "cdm_zygote.py"), str(theirs.fileno())],
+                                        cwd=ROOT, env=self.env, pass_fds=[theirs.fileno()],
+                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+        theirs.close()
+
+    def close(self) -> None:
+        self._socket.close()  # the server reads end of file and exits
+        self._server.wait(timeout=30)
+
+    def run(self, args, *, stdin=None, stdout=None, stderr=None, timeout: float = 60.0,
+            umask: int | None = None, rlimits: dict[str, tuple[int, int]] | None = None):
+        """stdin, stdout, stderr: an open file, whose descriptor the child gets; by default stdin is
+        /dev/null and stdout and stderr are pipes, read into the result (capture_output=True)."""
+        import json
+        import locale
+        import selectors
+        import signal
+        import socket
+        import subprocess
+        import time
+
+        args = [str(a) for a in args]
+        owned, theirs, pipes = [], [], {}
+        with open(os.devnull, "rb") as null:
+            for stream, given in (("stdin", stdin), ("stdout", stdout), ("stderr", stderr)):
+                if given is not None:
+                    theirs.append(given.fileno())
+                elif stream == "stdin":
+                    theirs.append(os.dup(null.fileno()))
+                    owned.append(theirs[-1])
+                else:
+                    read, write = os.pipe()
+                    pipes[stream] = read
+                    theirs.append(write)
+                    owned.append(write)
+            request = {"args": args, "env": self.env, "umask": umask, "rlimits": rlimits or {}}
+            socket.send_fds(self._socket, [json.dumps(request).encode()], theirs)
+        for fd in owned:
+            os.close(fd)
+        pid = json.loads(self._socket.recv(4096))["pid"]
+        chunks = {name: [] for name in pipes}
+        deadline = time.monotonic() + timeout
+        with selectors.DefaultSelector() as selector:
+            for name, fd in pipes.items():
+                selector.register(fd, selectors.EVENT_READ, name)
+            while selector.get_map():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    os.kill(pid, signal.SIGKILL)
+                    self._socket.recv(4096)
+                    for fd in pipes.values():
+                        os.close(fd)
+                    raise subprocess.TimeoutExpired(["python", "-m", "cdm_cli", *args], timeout)
+                for key, _ in selector.select(left):
+                    data = os.read(key.fd, 1 << 16)
+                    if data:
+                        chunks[key.data].append(data)
+                    else:
+                        selector.unregister(key.fd)
+                        os.close(key.fd)
+        self._socket.settimeout(max(deadline - time.monotonic(), 0.001))
+        try:
+            status = json.loads(self._socket.recv(4096))["status"]
+        except TimeoutError:
+            os.kill(pid, signal.SIGKILL)
+            self._socket.settimeout(None)
+            self._socket.recv(4096)
+            raise subprocess.TimeoutExpired(["python", "-m", "cdm_cli", *args], timeout) from None
+        self._socket.settimeout(None)
+        encoding = locale.getpreferredencoding(False)
+
+        def text(name):  # as subprocess.run(..., text=True) decodes
+            if name not in chunks:
+                return None
+            return b"".join(chunks[name]).decode(encoding).replace("\r\n", "\n").replace("\r", "\n")
+
+        return subprocess.CompletedProcess(["python", "-m", "cdm_cli", *args], os.waitstatus_to_exitcode(status),
+                                           text("stdout"), text("stderr"))
+
+
+# The environment every child of the tests gets: one BLAS thread, no bytecode written into the tree.
+CHILD_ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
+
+
+@pytest.fixture(scope="session")
+def cdm_child():
+    child = CdmChild(CHILD_ENV)
+    yield child
+    child.close()

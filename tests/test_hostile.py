@@ -4,7 +4,9 @@ Each file of tests/data/hostile/ (and the large or special ones generated here) 
 run through `cdm design`, `cdm solve` and `cdm loop` in a child process limited to
 512 MiB of address space (`resource.setrlimit(RLIMIT_AS)`) and a few seconds. Before
 the loader's caps a 342-byte alias bomb grew past 3 GB, and a FIFO or /dev/zero as
-the spec path never returned.
+the spec path never returned. The children are forked from a copy of cdm that has
+already imported itself (conftest.CdmChild), so that the hundred runs do not each pay
+an interpreter's start-up; one run is `python -m cdm_cli` itself, start-up included.
 """
 
 from __future__ import annotations
@@ -62,11 +64,26 @@ def _limited() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY, MEMORY))
 
 
-def run_cdm(*args: str, stdin=subprocess.DEVNULL) -> tuple[subprocess.CompletedProcess, float]:
+@pytest.fixture
+def run_cdm(cdm_child):
+    """`cdm ARGS` in a child process limited to MEMORY, forked from a pre-imported cdm (conftest.CdmChild):
+    the child is as `python -m cdm_cli` is once started. The start-up itself is run and timed, under the
+    same limit, by test_the_alias_bomb_is_small_and_refused_fast."""
+
+    def run(*args: str, stdin=None) -> tuple[subprocess.CompletedProcess, float]:
+        start = time.monotonic()
+        result = cdm_child.run(args, stdin=stdin, timeout=TIMEOUT, rlimits={"RLIMIT_AS": (MEMORY, MEMORY)})
+        return result, time.monotonic() - start
+
+    return run
+
+
+def run_python_m(*args: str) -> tuple[subprocess.CompletedProcess, float]:
+    """`python -m cdm_cli ARGS`, start-up included, in a child limited to MEMORY."""
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
     start = time.monotonic()
-    result = subprocess.run([sys.executable, "-m", "cdm_cli", *args], cwd=ROOT, stdin=stdin, capture_output=True,
-                            text=True, timeout=TIMEOUT, preexec_fn=_limited, env=env)
+    result = subprocess.run([sys.executable, "-m", "cdm_cli", *args], cwd=ROOT, stdin=subprocess.DEVNULL,
+                            capture_output=True, text=True, timeout=TIMEOUT, preexec_fn=_limited, env=env)
     return result, time.monotonic() - start
 
 
@@ -90,7 +107,7 @@ def test_the_corpus_is_the_one_tested():
 
 @pytest.mark.parametrize("command", COMMANDS)
 @pytest.mark.parametrize("name", sorted(LOADER_REFUSES))
-def test_corpus_file_refused_by_the_loader(name, command):
+def test_corpus_file_refused_by_the_loader(name, command, run_cdm):
     path = f"tests/data/hostile/{name}"
     owned = Path("/tmp/cdm-owned")  # what python-object-tag.yaml would write if its tag were constructed
     owned.unlink(missing_ok=True)
@@ -101,7 +118,7 @@ def test_corpus_file_refused_by_the_loader(name, command):
 
 @pytest.mark.parametrize("command", COMMANDS)
 @pytest.mark.parametrize("name", sorted(MODELS_REFUSE))
-def test_corpus_file_refused_by_the_models(name, command):
+def test_corpus_file_refused_by_the_models(name, command, run_cdm):
     path = f"tests/data/hostile/{name}"
     result, _ = run_cdm(command, path)
     design_words, loop_words = MODELS_REFUSE[name]
@@ -109,9 +126,9 @@ def test_corpus_file_refused_by_the_models(name, command):
 
 
 def test_the_alias_bomb_is_small_and_refused_fast():
-    """342 bytes that expand to 9^9 = 387,420,489 strings."""
+    """342 bytes that expand to 9^9 = 387,420,489 strings; refused by `python -m cdm_cli`, start-up included."""
     assert (HOSTILE / "billion-laughs.yaml").stat().st_size < 478
-    result, elapsed = run_cdm("design", "tests/data/hostile/billion-laughs.yaml")
+    result, elapsed = run_python_m("design", "tests/data/hostile/billion-laughs.yaml")
     assert_refused(result, "tests/data/hostile/billion-laughs.yaml", "aliases expand")
     assert elapsed < TIMEOUT
 
@@ -141,27 +158,27 @@ def _large(tmp_path: Path) -> dict[str, tuple[Path, str]]:
 
 @pytest.mark.parametrize("command", COMMANDS)
 @pytest.mark.parametrize("name", ["two-mib", "fifty-mb", "wide-list", "fifo", "dev-zero", "directory"])
-def test_generated_file_refused(tmp_path, name, command):
+def test_generated_file_refused(tmp_path, name, command, run_cdm):
     path, words = _large(tmp_path)[name]
     result, _ = run_cdm(command, str(path))
     assert_refused(result, str(path), words)
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_endless_standard_input_is_capped(command):
+def test_endless_standard_input_is_capped(command, run_cdm):
     with open("/dev/zero", "rb") as zeros:
         result, _ = run_cdm(command, "-", stdin=zeros)
     assert_refused(result, "<stdin>", "larger than 1048576 bytes (1 MiB)")
 
 
-def test_a_spec_on_standard_input_is_read(tmp_path):
+def test_a_spec_on_standard_input_is_read(tmp_path, run_cdm):
     with open(ROOT / "specs" / "paper-q06.yaml", "rb") as spec:
         result, _ = run_cdm("design", "-", "--format", "json", stdin=spec)
     assert result.returncode == 0, result.stderr
     assert '"name": "paper-q0.6"' in result.stdout
 
 
-def test_thousands_of_problems_are_summarized(tmp_path):
+def test_thousands_of_problems_are_summarized(tmp_path, run_cdm):
     """3000 unknown keys: 20 located lines and a count, not 3000 lines."""
     path = tmp_path / "many-problems.yaml"
     path.write_text("plant: {q: 0.6}\nrequirements: {" + ", ".join(f"k{i}: 1" for i in range(3000)) + "}\n")
@@ -171,7 +188,7 @@ def test_thousands_of_problems_are_summarized(tmp_path):
     assert len(lines) == 21 and lines[-1] == f"{path}: and 2980 more problems"
 
 
-def test_the_name_of_an_output_cannot_hide_control_characters(tmp_path):
+def test_the_name_of_an_output_cannot_hide_control_characters(tmp_path, run_cdm):
     """A message that echoes a path or a value escapes control characters: nothing reaches the terminal raw."""
     result, _ = run_cdm("design", str(tmp_path / "x\x1b[2Jy.yaml"))
     assert result.returncode == 2
