@@ -4,6 +4,7 @@ Each case has an independent reference: a closed form, a brute-force scan, or th
 same design with the units corrected.
 """
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -176,8 +177,10 @@ def test_requirements_apply_to_the_sampled_loop():
 
 
 # -- cdm tune --------------------------------------------------------------------------
+@functools.cache
 def _scan(q, gamma3, count=1200):
-    """Every stable design of a uniform tau grid: (tau, load rise time, phase margin, overshoots)."""
+    """Every stable design of a uniform tau grid: (tau, load rise time, phase margin, overshoots).
+    Computed once for the tests that share it (1200 assessments take seconds); read-only."""
     from cdm_cli.core.assessment import assess_design
     from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval
     from cdm_cli.core.twomass import TwoMassPlant
@@ -190,9 +193,12 @@ def _scan(q, gamma3, count=1200):
         if a.margins.stable:
             rows.append((tau, a.load.rise_time_s, a.margins.phase_margin_deg,
                          max(a.load.overshoot_pct, a.drive.overshoot_pct)))
-    return np.array(rows)
+    rows = np.array(rows)
+    rows.setflags(write=False)
+    return rows
 
 
+@pytest.mark.heavy(8)
 def test_tune_exits_1_when_no_tau_meets_the_spec_and_still_writes_the_report(tmp_path):
     """paper-q08.yaml asks for a load rise time <= 4.5 and PM >= 30 deg. A scan of tau shows no stable
     design with both (and overshoot <= 2 %): the fast designs have PM < 30. tune reports its best
@@ -209,6 +215,7 @@ def test_tune_exits_1_when_no_tau_meets_the_spec_and_still_writes_the_report(tmp
     assert "misses the spec" in result.stderr
 
 
+@pytest.mark.heavy(1)
 def test_tune_keeps_the_spec_as_constraints_and_exits_0_when_met():
     """q08-free-gamma4.yaml: rise time <= 7.5, PM >= 30, overshoot <= 2 %. The scan's best feasible
     phase margin under those limits is matched by tune (to its grid), and the target holds."""

@@ -108,26 +108,31 @@ def test_unreachable_rise_time_exits_3_with_the_range(tmp_path):
 
 def _brute_force_runs(q, gamma3, count=3000):
     """Stable runs of tau on a fine uniform grid, each with its range of load rise times:
-    every design rebuilt and checked by the exact Hurwitz test and step response."""
+    every design rebuilt and checked by the exact Hurwitz test and step response (step_metrics of
+    each stable design, all of them in one call of step_metrics_rows, which is step_metrics row by row)."""
     from cdm_cli.core.ratios import is_hurwitz
-    from cdm_cli.core.response import step_metrics
-    from cdm_cli.core.twomass import closed_loop_polynomial, output_numerators
+    from cdm_cli.core.response import step_metrics_rows
 
     plant = TwoMassPlant.from_q(q)
     low, high = free_tau_interval(gamma3)
     taus = np.linspace(low, high, count + 2)[1:-1]
     rises = np.full(taus.size, np.nan)
+    stable_k, nums, dens = [], [], []
     for k, tau in enumerate(taus):
         gains = design_mipd_free_gamma4(plant, gamma3, tau).gains
         closed = _closed_loop(q, gains)
         if is_hurwitz(closed):
-            rises[k] = step_metrics([gains.Ki], closed).rise_time_s
+            stable_k.append(k)
+            nums.append([gains.Ki])
+            dens.append(closed)
+    rises[stable_k] = [metrics.rise_time_s for metrics in step_metrics_rows(nums, dens)]
     stable = np.isfinite(rises)
     runs = np.split(np.arange(taus.size), np.nonzero(np.diff(stable.astype(int)))[0] + 1)
     return ([(rises[r].min(), rises[r].max()) for r in runs if stable[r[0]]],
             [(taus[r[0]], taus[r[-1]]) for r in runs if not stable[r[0]]], taus[1] - taus[0])
 
 
+@pytest.mark.heavy(3)
 def test_reachable_rise_times_are_a_union_with_the_unstable_gap_against_a_brute_force_scan(tmp_path):
     """q = 0.8, gamma_1..3 nominal, gamma_4 free: a 3,000-point scan of tau finds two stable runs;
     between them (tau about 4.62 to 5.49) the loop is unstable, so a rise time of 6 is not reachable
