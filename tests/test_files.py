@@ -1,7 +1,8 @@
 """Outputs that lose nothing: never onto an input, devices in place, modes kept, signals and full disks.
 
 Signals, devices and disk-full cases run `cdm` in a child process with real signals
-(os.kill) and real special files (/dev/full, /dev/null, os.mkfifo). Permission cases
+(os.kill) and real special files (/dev/full, /dev/null, os.mkfifo); those that are not
+about the interpreter's start-up, exec or signals fork it from a pre-imported copy. Permission cases
 as root drop CAP_DAC_OVERRIDE from the child, so that file modes bind it as they bind
 a user.
 """
@@ -41,6 +42,18 @@ def cdm(*args: str, **options) -> subprocess.CompletedProcess:
         options["capture_output"] = True
     return subprocess.run([sys.executable, "-m", "cdm_cli", *args], cwd=ROOT, text=True, env=ENV,
                           timeout=options.pop("timeout", 60), **options)
+
+
+@pytest.fixture
+def forked(cdm_child):
+    """`cdm ARGS` in a child process forked from a pre-imported cdm (conftest.CdmChild): its own
+    descriptors (stdin, stdout, stderr as given, pipes by default) and umask, without the start-up.
+    Tests about exec, capabilities, signals or SIGPIPE at start-up use cdm() instead."""
+
+    def run(*args: str, **options) -> subprocess.CompletedProcess:
+        return cdm_child.run(args, timeout=60, **options)
+
+    return run
 
 
 def temporaries(folder: Path) -> list[str]:
@@ -89,10 +102,10 @@ def test_picture_onto_the_spec_is_refused(tmp_path):
     _refused_onto(["diagram", "--spec", str(spec), "--plot", str(spec)], spec, original, str(spec))
 
 
-def test_output_onto_a_spec_read_from_standard_input_is_refused(spec):
+def test_output_onto_a_spec_read_from_standard_input_is_refused(spec, forked):
     original = spec.read_bytes()
     with open(spec, "rb") as stdin:
-        result = cdm("design", "-", "-o", str(spec), stdin=stdin)
+        result = forked("design", "-", "-o", str(spec), stdin=stdin)
     assert result.returncode == 2
     assert "it is the input on standard input; refusing to overwrite it" in result.stderr
     assert spec.read_bytes() == original
@@ -176,9 +189,9 @@ def test_a_read_only_file_is_not_replaced(tmp_path, spec):
 
 # -- modes ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("mask", [0o022, 0o027, 0o077])
-def test_a_new_file_gets_0666_minus_the_umask(tmp_path, spec, mask):
+def test_a_new_file_gets_0666_minus_the_umask(tmp_path, spec, mask, forked):
     report, picture = tmp_path / "report.txt", tmp_path / "picture.png"
-    result = cdm("design", str(spec), "-o", str(report), "--plot", str(picture), preexec_fn=lambda: os.umask(mask))
+    result = forked("design", str(spec), "-o", str(report), "--plot", str(picture), umask=mask)
     assert result.returncode == 0, result.stderr
     assert stat.S_IMODE(report.stat().st_mode) == 0o666 & ~mask
     assert stat.S_IMODE(picture.stat().st_mode) == 0o666 & ~mask
@@ -230,22 +243,22 @@ def test_dev_null_stays_a_device():
     assert stat.S_ISCHR(after.st_mode) and after.st_rdev == before.st_rdev
 
 
-def test_a_fifo_is_written_into_and_stays_a_fifo(tmp_path):
+def test_a_fifo_is_written_into_and_stays_a_fifo(tmp_path, forked):
     fifo = tmp_path / "out.fifo"
     os.mkfifo(fifo)
     received = []
     reader = threading.Thread(target=lambda: received.append(fifo.read_bytes()))
     reader.start()
-    result = cdm("design", str(SPEC), "-f", "json", "-o", str(fifo))
+    result = forked("design", str(SPEC), "-f", "json", "-o", str(fifo))
     reader.join(30)
     assert result.returncode == 0, result.stderr
     assert json.loads(received[0])["name"] == "paper-q0.6"
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
 
 
-def test_dev_stdout_on_a_pipe_is_written_in_place():
+def test_dev_stdout_on_a_pipe_is_written_in_place(forked):
     """/dev/stdout on a pipe resolves to no path (pipe:[...]); it is opened by its own name."""
-    result = cdm("design", str(SPEC), "-f", "json", "-o", "/dev/stdout")
+    result = forked("design", str(SPEC), "-f", "json", "-o", "/dev/stdout")
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["name"] == "paper-q0.6"
 
@@ -258,24 +271,24 @@ def test_schema_output_is_checked_like_any_other(tmp_path):
 
 
 # -- write errors are exit 2 -------------------------------------------------------------------
-def test_output_onto_dev_full():
-    result = cdm("design", str(SPEC), "-o", "/dev/full")
+def test_output_onto_dev_full(forked):
+    result = forked("design", str(SPEC), "-o", "/dev/full")
     assert result.returncode == 2
     assert result.stderr == "cdm: error: cannot write /dev/full: No space left on device\n"
 
 
-def test_picture_onto_dev_full_through_a_symlink(tmp_path):
+def test_picture_onto_dev_full_through_a_symlink(tmp_path, forked):
     (tmp_path / "full.png").symlink_to("/dev/full")
-    result = cdm("design", str(SPEC), "--plot", str(tmp_path / "full.png"), "-o", "/dev/null")
+    result = forked("design", str(SPEC), "--plot", str(tmp_path / "full.png"), "-o", "/dev/null")
     assert result.returncode == 2
     assert result.stderr == f"cdm: error: cannot write {tmp_path / 'full.png'}: No space left on device\n"
     assert stat.S_ISCHR(os.stat(tmp_path / "full.png").st_mode)
 
 
 @pytest.mark.parametrize("format", ["json", "table", "csv"])
-def test_standard_output_on_dev_full(format):
+def test_standard_output_on_dev_full(format, forked):
     with open("/dev/full", "w") as full:
-        result = cdm("design", str(SPEC), "-f", format, stdout=full, stderr=subprocess.PIPE)
+        result = forked("design", str(SPEC), "-f", format, stdout=full)  # stderr: a pipe
     assert result.returncode == 2
     assert result.stderr == "cdm: error: cannot write standard output: No space left on device\n"
 
