@@ -1,6 +1,8 @@
 """The command line: JSON contract, exit codes, bad specs, no half-written files."""
 
+import copy
 import csv
+import functools
 import math
 import io
 import json
@@ -26,6 +28,17 @@ CONTRACT = [
 
 
 def _design_json(spec: Path, *extra: str):
+    """`cdm design SPEC --format json`: (result, data). The example specs do not change during
+    the run, so each of their designs is computed once; a test gets its own copy of the data."""
+    if spec.parent == SPECS:
+        result, data = _example_design_json(spec, extra)
+        return result, copy.deepcopy(data)
+    result = runner.invoke(app, ["design", str(spec), "--format", "json", *extra])
+    return result, (json.loads(result.stdout) if result.stdout.strip() else None)
+
+
+@functools.cache
+def _example_design_json(spec: Path, extra: tuple[str, ...]):
     result = runner.invoke(app, ["design", str(spec), "--format", "json", *extra])
     return result, (json.loads(result.stdout) if result.stdout.strip() else None)
 
