@@ -38,6 +38,7 @@ ACCURACY_LIMIT = 1e-6
 _HOP_BITS = 24
 _MAX_MESH = 500_000  # mesh states kept: 500k x order floats (200 MB at order 50)
 _MAX_SAMPLES = 200_000
+_SAMPLES_PER_TIME_CONSTANT = 4  # grids of modal responses; a bound of |y''| covers what they step over
 _CELLS_PER_CHUNK = 1_000_000  # grid cells per chunk of rows: 8 MB arrays, cheap to allocate, bounded memory
 
 
@@ -585,8 +586,9 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     y is the step response of a stable G with G(0) != 0; y_c is then the step
     response of (1 + c s^2) G, so c = 0 gives the metrics of G itself. The family
     shares one grid and one set of modes, so a sweep costs array operations only.
-    The grid (eight samples per shortest time constant; at least 1000 for the
-    state-space fallback, which has no bound of y'' to catch what it steps over)
+    The grid (_SAMPLES_PER_TIME_CONSTANT samples per shortest time constant; eight, and
+    at least 1000, for the state-space fallback, which has no bound of y'' to catch what
+    it steps over)
     only brackets the crossings; each is then located on the exact response.
     All values are relative to the final value G(0), shared by the family.
     """
@@ -594,9 +596,10 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     final = response.final_value
     horizon = max(response.horizon(float(np.max(c))), response.horizon(float(np.min(c))))
     # With modes, a bound of |y_c''| catches what the samples step over (_grid_metrics), and
-    # eight samples per shortest time constant suffice; without, the grid alone must.
+    # a few samples per shortest time constant suffice; without, the grid alone must.
     floor = 0 if response.modal else 1000
-    samples = int(min(max(8.0 * horizon / response.time_scale(), floor), _MAX_SAMPLES))
+    density = _SAMPLES_PER_TIME_CONSTANT if response.modal else 8.0
+    samples = int(min(max(density * horizon / response.time_scale(), floor), _MAX_SAMPLES))
     t = np.linspace(0.0, horizon, samples + 1)
     base, curve = response.derivatives(t, (0, 2)) / final
     resolution = max(_TAIL_TOLERANCE, response.accuracy)
@@ -635,7 +638,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
 
     y is the modal step response of a stable G (orders >= 1, so that z_r returns to zero);
     z_r is the response of sum_j weights[r, j] s^orders[j] G to a unit step. The rows share
-    one grid (eight samples per shortest time constant); the largest |z| sample is refined to
+    one grid (_SAMPLES_PER_TIME_CONSTANT per shortest time constant); the largest |z| sample is refined to
     the extremum on the exact response, and a bound of |z''| (`_Chords`) catches a larger one
     between samples. The grid ends where a bound of |z| has fallen below the peak found.
     """
@@ -667,7 +670,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
     horizon = response.horizon()
     pending = np.arange(count)
     for _ in range(8):  # lengthened where a later peak cannot be excluded
-        samples = int(min(8.0 * horizon / response.time_scale(), _MAX_SAMPLES))
+        samples = int(min(_SAMPLES_PER_TIME_CONSTANT * horizon / response.time_scale(), _MAX_SAMPLES))
         t = np.linspace(0.0, horizon, samples + 1)
         basis = response.derivatives(t, orders)  # (orders, samples)
         chunk = max(1, _CELLS_PER_CHUNK // t.size)
@@ -881,12 +884,12 @@ def _graded_grids(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> t
     """Per row, sample instants from 0 to horizon[row], padded with it, and the index of
     the last sample.
 
-    The uniform grid of family_step_metrics spends eight samples per shortest time
+    The uniform grid of family_step_metrics spends the same samples per shortest time
     constant on the whole horizon, up to _MAX_SAMPLES, though a fast mode has faded
     long before a slow one settles. Here the horizon is cut where modes fade
     (`fade_times`: after it a mode stays below _TAIL_TOLERANCE / order of the final
-    value, the tolerance that ends the horizon itself), and each piece gets eight
-    samples per time constant of the fastest mode still above it (a bound of |y''|
+    value, the tolerance that ends the horizon itself), and each piece gets
+    _SAMPLES_PER_TIME_CONSTANT samples per time constant of the fastest mode still above it (a bound of |y''|
     catches what the samples step over, see _grid_metrics): until the first mode
     fades the grid is the uniform one. Where the
     pieces would need more than _MAX_SAMPLES, the uniform grid of _MAX_SAMPLES is used.
@@ -901,7 +904,7 @@ def _graded_grids(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> t
     alive = fades[:, None, :] >= ends[:, :, None] * (1.0 - 1e-12)
     alive[:, 0, :] = True
     fastest = np.max(np.where(alive, speed[:, None, :], 0.0), axis=2)
-    density = 8.0 * fastest
+    density = _SAMPLES_PER_TIME_CONSTANT * fastest
     pieces = np.ceil(np.maximum(ends - begins, 0.0) * density).astype(int)
     pieces[:, 0] = np.maximum(pieces[:, 0], 1)
     total = pieces.sum(axis=1)
@@ -969,7 +972,7 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
         return out
     self_weights = modal.weights
     # A rough count to group rows of similar grids.
-    samples = np.minimum(8.0 * horizon / modal.time_scale()[rows], _MAX_SAMPLES).astype(int)
+    samples = np.minimum(_SAMPLES_PER_TIME_CONSTANT * horizon / modal.time_scale()[rows], _MAX_SAMPLES).astype(int)
     order = np.argsort(samples, kind="stable")
     start = 0
     budget = _CELLS_PER_CHUNK // 4
