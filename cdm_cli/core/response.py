@@ -828,8 +828,8 @@ class _ModalRows:
         final = self.final_value[rows].reshape(shape[:-1])
         out = []
         for k in range(order, order + count):
-            weights = self.weights[rows] * poles**k
-            values = np.sum(modes * weights.reshape(shape), axis=-1).real
+            weights = (self.weights[rows] * poles**k).reshape(shape[:1] + (1,) * (t.ndim - 1) + shape[-1:] + (1,))
+            values = np.matmul(modes[..., None, :], weights)[..., 0, 0].real  # sum over the modes
             out.append(values / final + (1.0 if k == 0 else 0.0))
         return out[0] if count == 1 else out
 
