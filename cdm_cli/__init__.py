@@ -9,9 +9,6 @@ The public Python API, one function per command (see `cdm_cli.api`)::
 
 The names are loaded on first use, so that `cdm --help` and shell completion
 do not pay for numpy, pydantic or python-control.
-
-`reproduce_paper` is `cdm_cli.api.reproduce` (``cdm reproduce``): the name
-`cdm_cli.reproduce` is the module of the papers' figures and numbers.
 """
 
 
@@ -20,35 +17,33 @@ from typing import TYPE_CHECKING
 __version__ = "0.1.0"
 
 _API = (
-    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "solve", "loop", "analyze",
-    "target", "responses", "gamma1_search", "sensitivity",
-    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
-    "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-    "simulate", "identify", "SimulationReport", "IdentifyReport", "ReproductionReport",
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
+    "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
+    "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
+    "SimulationReport", "IdentifyReport", "ReproductionReport",
 )
-_RENAMED = {"reproduce_paper": "reproduce"}  # package name -> name in api
 _ERRORS = ("CdmError", "SpecError", "ArgumentError", "InfeasibleDesign", "VerificationError")
-__all__ = [*_API, *_RENAMED, *_ERRORS, "__version__"]
+__all__ = [*_API, *_ERRORS, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import (
-        AnalysisReport, DesignReport, Gamma1Report, IdentifyReport, LoopReport, ReproductionReport, ResponsesReport,
-        SensitivityReport, SimulationReport, SolveReport, SweepReport, TargetReport, TuneReport, VaryReport,
-        analyze, design, gamma1_search, identify, load_spec, loop, responses, sensitivity, simulate, solve, sweep_q,
-        sweep_q_blocks, target, tune, vary,
+        AnalysisReport, DesignReport, DiagramReport, Gamma1Report, IdentifyReport, LoopReport, LoopVaryReport,
+        ReproductionReport, ResponsesReport, SensitivityReport, SimulationReport, SolveReport, SweepReport,
+        TargetReport, TuneReport, VaryReport, analyze, design, diagram, gamma1_search, identify, load_spec, loop,
+        reproduce, responses, sensitivity, simulate, solve, sweep_q, sweep_q_blocks, target, tune, vary, vary_loop,
     )
-    from .api import reproduce as reproduce_paper
     from .errors import ArgumentError, CdmError, InfeasibleDesign, SpecError, VerificationError
 
 
 def __getattr__(name: str):
-    if name in _API or name in _RENAMED:
+    if name in _API:
         from . import api as module
     elif name in _ERRORS:
         from . import errors as module
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(module, _RENAMED.get(name, name))
+    value = getattr(module, name)
     globals()[name] = value  # later lookups skip this hook
     return value
 

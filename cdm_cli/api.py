@@ -62,17 +62,18 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .spec import DesignSpec, LoopSpec
 
 __all__ = [
-    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "solve", "loop", "analyze",
-    "target", "responses", "gamma1_search", "sensitivity",
-    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "SolveReport", "LoopReport", "AnalysisReport",
-    "TargetReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-    "simulate", "identify", "SimulationReport", "IdentifyReport", "ReproductionReport",
-]  # and reproduce, which the package exports as reproduce_paper (cdm_cli.reproduce is a module)
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
+    "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
+    "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
+    "SimulationReport", "IdentifyReport", "ReproductionReport",
+]
 
 SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec"]
 _LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
 MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
 MAX_VARY_POINTS = 10_000
+MAX_ORDER = 30  # the highest polynomial degree, as the command line
 
 
 # -- loading ----------------------------------------------------------------------
@@ -948,6 +949,195 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
     return VaryReport(loaded, result, param, variations, load_steps)
 
 
+# -- cdm vary on a loop spec ----------------------------------------------------------------
+def _fixed_controller(loaded: "LoopSpec", label: str) -> tuple[list[float], list[list[float]]]:
+    """(Ac, [Bck]) as numbers: the spec's, or the one solution of its gamma/tau or target at the
+    nominal parameters when the coefficients are names."""
+    ac, feedback = list(loaded.controller.Ac), loaded.feedback()
+    names = loaded.unknowns()
+    if not names:
+        return ac, feedback
+    if loaded.gamma is None and loaded.target_polynomial is None:
+        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns and the spec gives neither gamma nor "
+                        "target_polynomial to solve for them; give numbers or the ratios")
+    result = solve(loaded).result
+    if len(result.solutions) != 1:
+        taus = ", ".join(f"{s.tau:.6g}" for s in result.solutions)
+        raise SpecError(f"{label}: the design has {len(result.solutions)} solutions (tau = {taus}); give tau, or "
+                        "the controller as numbers, to say which one is held")
+    values = result.solutions[0].controller
+    fill = lambda p: [values[c] if isinstance(c, str) else c for c in p]  # noqa: E731
+    return fill(ac), [fill(b) for b in feedback]
+
+
+@dataclass(frozen=True)
+class LoopVaryReport:
+    """A loop spec's controller held while one of its parameters varies, as ``cdm vary`` reports it
+    for a loop spec (cdmtb's robustness study of the ACC benchmark).
+
+    Attributes
+    ----------
+    spec : LoopSpec
+        The validated loop spec.
+    parameter : str
+        The varied name of the spec's ``parameters``.
+    nominal : float
+        Its nominal value.
+    controller : (list of float, list of list of float)
+        The held Ac and the feedback numerators Bc (one per output): the spec's numbers, or its
+        solution at the nominal parameters.
+    rows : tuple of LoopVariation
+        One per value: stability, margins, every output's step metrics and the control effort.
+    stability_range : ParameterRange or None
+        The exact intervals of the parameter with a stable loop, when asked for.
+    """
+
+    spec: "LoopSpec"
+    parameter: str
+    nominal: float
+    controller: tuple[list[float], list[list[float]]]
+    rows: tuple[Any, ...]
+    stability_range: Any = None  # core.parametric.ParameterRange
+
+    def problem_at(self, value: float) -> tuple[Any, list[Any], list[float], list[list[float]]]:
+        """(Ap, [Bpk], Ac, [Bck]) of the loop with the parameter at `value`, the controller held."""
+        den, nums, _, _ = self.spec.problem({self.parameter: value})
+        return den, (nums if self.spec.plant.outputs is not None else [nums]), *self.controller
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """One line per value whose loop is unstable or degenerate."""
+        from .core.multi_output import verdict
+
+        found = ((r, verdict(r.stable, r.margins)) for r in self.rows)
+        return tuple(f"{self.parameter} = {r.value:.6g}: the loop is {problem}" for r, problem in found if problem)
+
+    @property
+    def all_met(self) -> bool:
+        """Every loop stable and not degenerate, and, with a stability range, the nominal value inside one."""
+        return not self.problems and (self.stability_range is None or self.stability_range.nominal_interval is not None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm vary -f json`` for a loop spec."""
+        from .report.general import loop_variation_rows, parameter_range_to_dict
+
+        ac, feedback = self.controller
+        r = self.stability_range
+        return _json_data({"name": self.spec.name, "parameter": self.parameter, "nominal": self.nominal,
+                           "outputs": self.spec.plant.output_names(), "controller": {"Ac": ac, "Bc": feedback},
+                           "rows": loop_variation_rows(self.rows),
+                           "stability_range": None if r is None else parameter_range_to_dict(r)})
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per value, keyed as `LoopReport.to_control`: the varied plant, the held controller.
+        One output only."""
+        if self.spec.plant.outputs is not None:
+            raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
+        systems = []
+        for row in self.rows:
+            den, nums, ac, feedback = self.problem_at(row.value)
+            systems.append(_loop_systems(nums[0], den, feedback[0], ac))
+        return systems
+
+    def steps(self) -> tuple[list[tuple[str, Any, dict[str, Any], Any]], list[str]]:
+        """For pictures: (label, t, {output: y}, u) of each stable loop's reference step, over 1.5 times
+        the longest settling time; and the labels of the unstable loops."""
+        from .core.parametric import variation_curves
+
+        settled = [e.settling_time for r in self.rows if r.reference for e in r.reference.values()]
+        end = 1.5 * max(settled) if settled and max(settled) > 0 else None
+        label = lambda r: f"{self.parameter} = {r.value:.4g}"  # noqa: E731
+        curves = [(label(r), *variation_curves(self.problem_at, r, end)) for r in self.rows if r.stable and end]
+        return curves, [label(r) for r in self.rows if not r.stable]
+
+
+def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
+              stability_range: bool = False) -> LoopVaryReport:
+    """Hold a loop spec's controller and vary one of its parameters (``cdm vary`` on a loop spec).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or LoopSpec
+        A loop spec with ``parameters``, used by name in its plant. The controller is held: its
+        numbers, or, when its coefficients are names, the one solution of its gamma (and tau) or
+        target polynomial at the nominal parameters.
+    param : str
+        The name of the parameter to vary.
+    change : (float, float)
+        The smallest and largest relative change, e.g. (-0.5, 1.0) for -50 % to +100 %;
+        -1 < low <= high.
+    points : int
+        Number of values, evenly spaced, 1 to 10,000.
+    stability_range : bool
+        Also the exact intervals of the parameter with a stable loop; the parameter must enter
+        the closed-loop polynomial affinely.
+
+    Returns
+    -------
+    LoopVaryReport
+        ``to_dict()`` is the JSON of ``cdm vary``; ``problems`` and ``all_met`` say why the command
+        exits 1.
+
+    Raises
+    ------
+    ArgumentError
+        A bad change or count, a name that is not a parameter of the spec, or a parameter whose
+        nominal value is 0 (relative changes cannot move it).
+    SpecError
+        A bad spec, or a controller that cannot be held: unknowns without ratios, or several solutions.
+    InfeasibleDesign
+        The controller's design has no solution, or the stability range is asked of a parameter
+        that does not enter the polynomial affinely.
+
+    References
+    ----------
+    Paper 001 [001]_: the characteristic polynomial P = Ac Ap + Bc Bp (1), solved for the nominal
+    plant by (9); the stability range from P(k) = P0 + k P1 on the jw axis, with Routh's test.
+
+    Examples
+    --------
+    The ACC benchmark of specs/acc-benchmark.yaml, its controller solved at k = 1 and held:
+    stable for 0.4711 < k < 2.680.
+
+    >>> from cdm_cli import vary_loop
+    >>> acc = {"parameters": {"m1": 1, "m2": 1, "k": 1},
+    ...        "plant": {"num": ["k"], "den": ["m1*m2", 0, "k*(m1 + m2)", 0, 0]},
+    ...        "controller": {"Ac": ["l3", "l2", "l1", "l0"], "Bc": ["k3", "k2", "k1", "k0"]},
+    ...        "gamma": [2.0, 2.5, 1.5, 1.5, 1.5, 6], "tau": 6.05}
+    >>> data = vary_loop(acc, "k", change=(-0.5, 1.0), points=3, stability_range=True).to_dict()
+    >>> [(r["k"], r["stable"]) for r in data["rows"]], [round(x, 4) for x in data["stability_range"]["nominal_interval"]]
+    ([(0.5, True), (1.25, True), (2.0, True)], [0.4711, 2.68])
+    >>> vary_loop(acc, "c")
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.ArgumentError: param c: not a parameter of <dict> (parameters: m1, m2, k)
+    """
+    import numpy as np
+
+    from .core.parametric import parameter_range
+    from .core.parametric import vary_loop as vary_parameter
+
+    low, high = _pair(change, "change")
+    if not (-1.0 < low <= high < float("inf")):
+        raise ArgumentError(f"{{change}} ({low}, {high}): the changes must satisfy -1 < low <= high", "change")
+    points = _count(points, "points", MAX_VARY_POINTS)
+    loaded, label = _loop_spec(spec)
+    parameters = dict(loaded.parameters or {})
+    if param not in parameters:
+        known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
+        raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
+    controller = _fixed_controller(loaded, label)
+    nominal = parameters[param]
+    if nominal == 0:
+        raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
+                            "move it; give it a non-zero nominal value", "param", "change")
+    held = LoopVaryReport(loaded, param, nominal, controller, ())
+    rows = tuple(vary_parameter(held.problem_at, param, nominal, np.linspace(low, high, points),
+                                loaded.plant.output_names()))
+    found = parameter_range(held.problem_at, param, nominal) if stability_range else None
+    return LoopVaryReport(loaded, param, nominal, controller, rows, found)
+
+
 # -- cdm solve -----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class SolveReport:
@@ -1186,8 +1376,8 @@ def analyze(coefficients: Sequence[float]) -> AnalysisReport:
 
     Raises
     ------
-    SpecError
-        Too few coefficients, or one that is not a finite non-zero number.
+    ArgumentError
+        Fewer than 3 or more than 31 coefficients, or one that is not a finite non-zero number.
 
     References
     ----------
@@ -1205,28 +1395,46 @@ def analyze(coefficients: Sequence[float]) -> AnalysisReport:
     """
     from .core.analysis import analyze as analyze_polynomial
 
+    return AnalysisReport(analyze_polynomial(_coefficients(coefficients)))
+
+
+def _coefficients(coefficients: Any) -> list[float]:
+    """a_n .. a_0 as floats (numbers, or their text as typed on a command line), checked as every
+    command checks a polynomial: 3 to MAX_ORDER + 1 of them, each finite and non-zero."""
     try:
-        values = [float(c) for c in coefficients]
+        if isinstance(coefficients, (str, bytes)):
+            raise TypeError  # a string is not a list of its characters
+        values = list(coefficients)
+    except TypeError:
+        raise ArgumentError(f"{{coefficients}} {coefficients!r}: expected a sequence of numbers, highest power first",
+                            "coefficients") from None
+    if len(values) > MAX_ORDER + 1:  # counted before anything else is built
+        raise ArgumentError(f"{len(values)} coefficients: at most {MAX_ORDER + 1} (degree {MAX_ORDER})", "coefficients")
+    try:
+        numbers = [float(v) for v in values]
     except (TypeError, ValueError):
-        raise SpecError(f"{coefficients!r}: coefficients must be numbers, highest power first") from None
-    if len(values) < 3:
-        raise SpecError("give at least three coefficients (degree 2 or more), highest power first")
-    if not all(abs(v) < float("inf") for v in values) or any(v == 0 for v in values):
-        raise SpecError("every coefficient must be finite and non-zero (the ratios divide by each)")
-    return AnalysisReport(analyze_polynomial(values))
+        shown = " ".join(map(str, values))
+        raise ArgumentError(f"{shown!r}: coefficients must be numbers, highest power first", "coefficients") from None
+    if len(numbers) < 3:
+        raise ArgumentError("give at least three coefficients (degree 2 or more), highest power first", "coefficients")
+    if not all(abs(v) < float("inf") for v in numbers) or any(v == 0 for v in numbers):
+        raise ArgumentError("every coefficient must be finite and non-zero (the ratios divide by each)", "coefficients")
+    return numbers
 
 
-# -- the polynomial toolkit: cdm target, responses, gamma1-search, sensitivity -----------------
-MAX_ORDER = 30  # as the command line
+# -- the polynomial toolkit: cdm target, diagram, responses, gamma1-search, sensitivity ---------
 
-
-def _ratio_list(gamma: Any, what: str = "gamma") -> list[float]:
+def _ratio_list(gamma: Any) -> list[float]:
+    """gamma_1 .. gamma_{n-1}, each positive and finite; at most MAX_ORDER - 1 of them."""
     try:
         values = [float(g) for g in gamma]
     except (TypeError, ValueError):
-        raise SpecError(f"{what} {gamma!r}: expected numbers such as [2.5, 2, 2, 2], gamma_1 first") from None
+        raise ArgumentError(f"{{gamma}} {gamma!r}: expected numbers such as [2.5, 2, 2, 2], gamma_1 first",
+                            "gamma") from None
+    if len(values) > MAX_ORDER - 1:
+        raise ArgumentError(f"{{gamma}}: {len(values)} ratios, at most {MAX_ORDER - 1} (order {MAX_ORDER})", "gamma")
     if not values or not all(0.0 < v < float("inf") for v in values):
-        raise SpecError(f"{what} {gamma!r}: every ratio must be positive and finite")
+        raise ArgumentError(f"{{gamma}} {gamma!r}: every ratio must be positive and finite", "gamma")
     return values
 
 
@@ -1236,36 +1444,52 @@ def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float],
 
     if order is not None:
         if isinstance(order, bool) or not isinstance(order, Integral) or not 2 <= order <= MAX_ORDER:
-            raise SpecError(f"order must be a whole number from 2 to {MAX_ORDER}, got {order!r}")
+            raise ArgumentError(f"{{order}} must be a whole number from 2 to {MAX_ORDER}, got {order!r}", "order")
     if gamma is not None:
         values = _ratio_list(gamma)
         if order is not None and len(values) != order - 1:
-            raise SpecError(f"gamma has {len(values)} ratios; order {order} needs {order - 1}")
+            raise ArgumentError(f"{{gamma}} has {len(values)} ratios; order {order} needs {order - 1}", "gamma")
         return values
     if order is None:
-        raise SpecError("give order (with preset) or gamma")
+        raise ArgumentError("give {order} (with {preset}) or {gamma}", "order", "preset", "gamma")
     if preset not in ("nominal", "kessler", "theorem5"):
-        raise SpecError(f"preset {preset!r}: expected 'nominal', 'kessler' or 'theorem5'")
+        raise ArgumentError(f"{{preset}} {preset!r}: expected 'nominal', 'kessler' or 'theorem5'", "preset")
     try:
         return preset_ratios(preset, int(order), gamma1)
-    except ValueError as exc:
-        raise SpecError(str(exc)) from None
+    except ValueError as exc:  # the theorem5 preset without a gamma1 above 2
+        raise ArgumentError(str(exc), "gamma1") from None
 
 
-def _orders(orders: Any, lowest: int) -> list[int]:
+def _orders(orders: Any, lowest: int, too_low: str) -> list[int]:
+    """Whole numbers from `lowest` to MAX_ORDER; `too_low` says why a lower one is refused."""
     try:
         values = list(orders)
     except TypeError:
-        raise SpecError(f"orders {orders!r}: expected whole numbers such as range(4, 11)") from None
+        raise ArgumentError(f"{{orders}} {orders!r}: expected whole numbers such as range(4, 11)", "orders") from None
     if not values or not all(isinstance(n, Integral) and not isinstance(n, bool) for n in values):
-        raise SpecError(f"orders {orders!r}: expected whole numbers such as range(4, 11)")
-    if min(values) < lowest or max(values) > MAX_ORDER:
-        raise SpecError(f"orders must lie between {lowest} and {MAX_ORDER}, got {min(values)} to {max(values)}")
+        raise ArgumentError(f"{{orders}} {orders!r}: expected whole numbers such as range(4, 11)", "orders")
+    if min(values) < lowest:
+        raise ArgumentError(too_low, "orders")
+    if max(values) > MAX_ORDER:
+        raise ArgumentError(f"{{orders}} must lie between {lowest} and {MAX_ORDER}, got {min(values)} to "
+                            f"{max(values)}", "orders")
     return [int(n) for n in values]
+
+
+def _finite_positive(*named: tuple[str, Any]) -> bool:
+    """Whether every value is a number above 0 and finite (bool is not a number here)."""
+    return all(not isinstance(v, bool) and isinstance(v, Real) and 0 < v < float("inf") for _, v in named)
 
 
 def _all_pole(coefficients) -> dict[str, "TransferFunction"]:
     return {"reference": _tf([coefficients[-1]], coefficients, "reference")}
+
+
+def _unit_steps(denominators, end: Optional[float] = None) -> list[tuple[Any, Any]]:
+    """(t, y) of the step response of the all-pole a0/P for each P, for pictures."""
+    from .core.response import step_samples
+
+    return [step_samples([den[-1]], den, end=end) for den in denominators]
 
 
 @dataclass(frozen=True)
@@ -1290,6 +1514,10 @@ class TargetReport:
         """``reference``: the all-pole G = a0/P whose step metrics are reported."""
         return _all_pole(self.target.coefficients)
 
+    def step(self) -> tuple[Any, Any]:
+        """(t, y): the step response of a0/P on a grid to past its settling, for pictures."""
+        return _unit_steps([self.target.coefficients])[0]
+
 
 def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Optional[float] = None,
            gamma: Optional[Sequence[float]] = None, tau: Optional[float] = None,
@@ -1307,7 +1535,7 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
     gamma1 : float, optional
         gamma_1 (> 2) for the theorem5 preset.
     gamma : sequence of float, optional
-        The ratios gamma_1..gamma_{n-1} instead of a preset.
+        The ratios gamma_1..gamma_{n-1} (at most 29) instead of a preset.
     tau, rise_time_s, settling_time_s : float
         Exactly one: the time constant tau = a1/a0, or the wanted 10-90 % rise
         time or 2 % settling time, in s.
@@ -1317,11 +1545,11 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
     Returns
     -------
     TargetReport
-        ``to_dict()`` is the JSON of ``cdm target``.
+        ``to_dict()`` is the JSON of ``cdm target``; ``step()`` its step response.
 
     Raises
     ------
-    SpecError
+    ArgumentError
         Ratios and times missing, contradictory or not positive and finite.
     InfeasibleDesign
         The ratios give an unstable polynomial, or coefficients beyond double precision.
@@ -1339,20 +1567,145 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
     >>> data = target(order=8, preset="theorem5", gamma1=2.2, tau=2.83).to_dict()
     >>> round(data["coefficients"][0], 7), round(data["response"]["overshoot_pct"], 2)
     (0.0005987, 0.24)
+    >>> target(order=8, tau=-1.0)
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.ArgumentError: the time and a0 must be positive and finite
     """
     from .core.target import compose_target
 
-    ratios = _preset_or_gamma(order, preset, gamma1, gamma)
+    # The checks run in the command's order, so that both say the same about the same request.
     times = {"tau": tau, "rise_time_s": rise_time_s, "settling_time_s": settling_time_s}
     given = {k: v for k, v in times.items() if v is not None}
     if len(given) != 1:
-        raise SpecError("give exactly one of tau, rise_time_s and settling_time_s")
-    for what, value in [*given.items(), ("a0", a0)]:
-        _positive(value, what)
+        raise ArgumentError("give exactly one of {tau}, {rise_time_s} and {settling_time_s}", *times)
+    if not _finite_positive(*given.items(), ("a0", a0)):
+        raise ArgumentError("the time and {a0} must be positive and finite", "a0", *given)
+    ratios = _preset_or_gamma(order, preset, gamma1, gamma)
     return TargetReport(compose_target(ratios, tau=tau, rise_time=rise_time_s, settling_time=settling_time_s,
                                        a0=float(a0)))
 
 
+# -- cdm diagram ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DiagramReport:
+    """What the coefficient diagram shows, as ``cdm diagram`` reports it (Fig. 2 of paper 001).
+
+    Attributes
+    ----------
+    coefficients : tuple of float
+        a_n .. a_0, highest power first: the polynomial given, or the closed loop of a design.
+    gamma, gamma_star : tuple of float
+        The ratios gamma_1..gamma_{n-1} and their stability limits gamma_i*.
+    tau : float
+        a_1 / a_0.
+    design : TwoMassDesign or None
+        The design of a spec, whose loop the diagram draws; None for a bare polynomial.
+    ac_ap, bc_bp : tuple of float or None
+        The design's two parts of the characteristic polynomial, Ac Ap and Bc Bp.
+    """
+
+    coefficients: tuple[float, ...]
+    gamma: tuple[float, ...]
+    gamma_star: tuple[float, ...]
+    tau: float
+    design: Optional["TwoMassDesign"] = None
+    ac_ap: Optional[tuple[float, ...]] = None
+    bc_bp: Optional[tuple[float, ...]] = None
+
+    @property
+    def title(self) -> str:
+        """What the diagram is of, for pictures."""
+        if self.design is None:
+            return "coefficient diagram"
+        return f"coefficient diagram of the {self.design.controller} loop, q = {self.design.plant.q:.4g}"
+
+    def parts(self) -> list[tuple[str, tuple[float, ...]]]:
+        """The loop's parts by name, ``Ac Ap`` and ``Bc Bp``; none for a bare polynomial."""
+        return [] if self.ac_ap is None else [("Ac Ap", self.ac_ap), ("Bc Bp", self.bc_bp)]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm diagram -f json``."""
+        from .report.serialize import diagram_to_dict
+
+        parts = [(name, values, None) for name, values in self.parts()]
+        return _json_data(diagram_to_dict(self.coefficients, self.gamma, self.gamma_star, self.tau, parts))
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """For a design, the keys of `DesignReport.to_control` (the loop in the plant's units); for a
+        polynomial, ``reference``: the all-pole G = a0/P."""
+        if self.design is not None:
+            return _two_mass_systems(self.design.plant, self.design.physical_gains)
+        return _all_pole(self.coefficients)
+
+
+def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[SpecSource] = None) -> DiagramReport:
+    """The coefficient diagram of a polynomial, or of a design's loop (``cdm diagram``).
+
+    Parameters
+    ----------
+    coefficients : sequence of float, optional
+        a_n .. a_0, highest power first: 3 to 31 of them, each finite and non-zero.
+    spec : str, os.PathLike, Mapping or DesignSpec, optional
+        Instead, a design spec: the diagram of its closed loop (normalized, as (19)-(25)), with
+        the parts Ac Ap and Bc Bp.
+
+    Returns
+    -------
+    DiagramReport
+        ``to_dict()`` is the JSON of ``cdm diagram``.
+
+    Raises
+    ------
+    ArgumentError
+        Both or neither of `coefficients` and `spec`, or bad coefficients.
+    SpecError
+        A bad spec.
+    InfeasibleDesign
+        The spec has no design.
+
+    References
+    ----------
+    Paper 001 [001]_, Fig. 2: a_i on a log scale against i, with gamma_i (2), gamma_i* (4) and
+    tau (3); Paper 000 [000]_, (19)-(25) for the m-IPD loop's polynomial.
+
+    Examples
+    --------
+    >>> from cdm_cli import diagram
+    >>> data = diagram([0.25, 1, 2, 2, 1, 0.2]).to_dict()
+    >>> [round(g, 12) for g in data["gamma"]], [round(g, 12) for g in data["gamma_star"]], round(data["tau"], 12)
+    ([2.5, 2.0, 2.0, 2.0], [0.5, 0.9, 1.0, 0.5], 5.0)
+    >>> diagram([1, 2, 3], spec={"plant": {"q": 0.5}})
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.ArgumentError: give either coefficients or spec
+    """
+    from .core.ratios import characteristic_ratios, stability_limits, time_constant
+
+    if coefficients is not None and not isinstance(coefficients, (str, bytes)):
+        try:
+            coefficients = list(coefficients)
+        except TypeError:
+            pass  # not a sequence: _coefficients says so
+    if (spec is None) == (coefficients is None or coefficients == []):
+        raise ArgumentError("give either {coefficients} or {spec}", "coefficients", "spec")
+    design = ac_ap = bc_bp = None
+    if spec is not None:
+        from .core.twomass import closed_loop_polynomial, loop_polynomials
+
+        design, _ = _design_spec(spec)[0].design()
+        numerator, denominator = loop_polynomials(design.plant.q, design.gains)
+        values = closed_loop_polynomial(design.plant.q, design.gains)
+        ac_ap, bc_bp = (tuple(map(float, part)) for part in (denominator, numerator))
+    else:
+        values = _coefficients(coefficients)
+    gammas = characteristic_ratios(values)
+    return DiagramReport(tuple(map(float, values)), tuple(map(float, gammas)),
+                         tuple(map(float, stability_limits(gammas))), float(time_constant(values)), design, ac_ap,
+                         bc_bp)
+
+
+# -- cdm responses, gamma1-search, sensitivity -----------------------------------------------------
 @dataclass(frozen=True)
 class ResponsesReport:
     """Step metrics of several orders under one assignment, as ``cdm responses`` reports them (Fig. 3).
@@ -1376,6 +1729,11 @@ class ResponsesReport:
         """One mapping per order: ``reference``, the all-pole G = a0/P."""
         return [_all_pole(t.coefficients) for t in self.targets]
 
+    def steps(self, end: float = 4.0) -> list[tuple[int, Any, Any]]:
+        """(order, t, y) of each order's step response up to `end` (tau = 1), for pictures."""
+        return [(len(t.coefficients) - 1, *ty)
+                for t, ty in zip(self.targets, _unit_steps([t.coefficients for t in self.targets], end))]
+
 
 def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
               gamma1: Optional[float] = None) -> ResponsesReport:
@@ -1397,7 +1755,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
 
     Raises
     ------
-    SpecError
+    ArgumentError
         An order outside 2..30, or a bad preset.
 
     References
@@ -1413,7 +1771,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
     """
     from .core.target import compose_target
 
-    chosen = _orders(orders, 2)
+    chosen = _orders(orders, 2, f"{{orders}} must lie between 2 and {MAX_ORDER}")
     return ResponsesReport(tuple(compose_target(_preset_or_gamma(n, preset, gamma1, None), tau=1.0) for n in chosen))
 
 
@@ -1435,11 +1793,18 @@ class Gamma1Report:
 
         return _json_data([{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in self.results])
 
-    def to_control(self) -> list[dict[str, "TransferFunction"]]:
-        """One mapping per order: ``reference``, the all-pole G = a0/P at the gamma_1 found, tau = 1."""
+    def _polynomials(self) -> list[Any]:
         from .core.ratios import coefficients_from_ratios
 
-        return [_all_pole(coefficients_from_ratios([r.gamma1] + [r.others] * (r.order - 2), 1.0)) for r in self.results]
+        return [coefficients_from_ratios([r.gamma1] + [r.others] * (r.order - 2), 1.0) for r in self.results]
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per order: ``reference``, the all-pole G = a0/P at the gamma_1 found, tau = 1."""
+        return [_all_pole(den) for den in self._polynomials()]
+
+    def steps(self, end: float = 4.0) -> list[tuple["Gamma1Result", Any, Any]]:
+        """(result, t, y) of each order's step response at the gamma_1 found, up to `end`, for pictures."""
+        return [(r, *ty) for r, ty in zip(self.results, _unit_steps(self._polynomials(), end))]
 
 
 def gamma1_search(orders: Sequence[int] = range(4, 11), *, others: float = 2.0) -> Gamma1Report:
@@ -1459,7 +1824,7 @@ def gamma1_search(orders: Sequence[int] = range(4, 11), *, others: float = 2.0) 
 
     Raises
     ------
-    SpecError
+    ArgumentError
         An order outside 3..30, or `others` not positive and finite.
     InfeasibleDesign
         No gamma_1 up to 6 removes the overshoot.
@@ -1474,12 +1839,17 @@ def gamma1_search(orders: Sequence[int] = range(4, 11), *, others: float = 2.0) 
     >>> from cdm_cli import gamma1_search
     >>> [(r["order"], round(r["gamma1"], 4)) for r in gamma1_search([4, 5]).to_dict()]
     [(4, 2.5892), (5, 2.4799)]
+    >>> gamma1_search([2, 3])
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.ArgumentError: gamma_1 search needs orders of 3 or more
     """
     from .core.search import smallest_nonovershooting_gamma1
 
-    chosen = _orders(orders, 3)
-    ratio = _positive(others, "others")
-    return Gamma1Report(tuple(smallest_nonovershooting_gamma1(n, ratio) for n in chosen))
+    chosen = _orders(orders, 3, "gamma_1 search needs orders of 3 or more")
+    if not _finite_positive(("others", others)):
+        raise ArgumentError("{others} must be positive and finite", "others")
+    return Gamma1Report(tuple(smallest_nonovershooting_gamma1(n, float(others)) for n in chosen))
 
 
 @dataclass(frozen=True)
@@ -1506,6 +1876,13 @@ class SensitivityReport:
         omega = np.array(self.omega)
         return _json_data(sensitivity_to_dict(self.result, omega, self.result.magnitude(omega)))
 
+    def magnitudes(self, points: int = 800) -> tuple[Any, Any]:
+        """(omega, |S_gamma_i(j omega)| per i) on `points` frequencies across the table's range, for pictures."""
+        import numpy as np
+
+        dense = np.geomspace(self.omega[0], self.omega[-1], points)
+        return dense, self.result.magnitude(dense)
+
     def to_control(self) -> dict[str, "TransferFunction"]:
         """``S_gamma1`` .. ``S_gamma{n-1}`` of eq. (6), and ``reference``, G = a0/P itself.
 
@@ -1523,18 +1900,18 @@ class SensitivityReport:
 
 
 def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1.0, points: int = 61,
-                omega: Sequence[float] = (0.01, 100.0)) -> SensitivityReport:
+                omega_min: float = 0.01, omega_max: float = 100.0) -> SensitivityReport:
     """The sensitivity of G = a0/P to each characteristic ratio, eq. (6) (``cdm sensitivity``).
 
     Parameters
     ----------
     gamma : sequence of float
-        The ratios gamma_1..gamma_{n-1}; default Fig. 1 (5th order, all 2).
+        The ratios gamma_1..gamma_{n-1} (at most 29); default Fig. 1 (5th order, all 2).
     tau : float
         The time constant; frequencies scale as 1/tau.
     points : int
         Frequencies in the table, 2 to 100,000, spaced geometrically.
-    omega : (float, float)
+    omega_min, omega_max : float
         The lowest and highest frequency of the table, rad/s.
 
     Returns
@@ -1544,7 +1921,7 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
 
     Raises
     ------
-    SpecError
+    ArgumentError
         Ratios, tau, points or frequencies out of range.
 
     References
@@ -1557,20 +1934,24 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
     >>> from cdm_cli import sensitivity
     >>> [(p["index"], round(p["peak"], 3), p["limit_at_infinity"]) for p in sensitivity().to_dict()["peaks"]]
     [(1, 4.102, 4), (2, 3.269, 3), (3, 2.303, 2), (4, 1.0, 1)]
+    >>> sensitivity(omega_min=10, omega_max=1)
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.ArgumentError: need 0 < omega_min < omega_max (rad/s) and a positive tau
     """
     import numpy as np
 
     from .core.sensitivity import ratio_sensitivities
 
     ratios = _ratio_list(gamma)
-    tau = _positive(tau, "tau")
+    if not (_finite_positive(("omega_min", omega_min), ("omega_max", omega_max), ("tau", tau))
+            and omega_min < omega_max):
+        raise ArgumentError("need 0 < {omega_min} < {omega_max} (rad/s) and a positive {tau}",
+                            "omega_min", "omega_max", "tau")
     if isinstance(points, bool) or not isinstance(points, Integral) or not 2 <= points <= 100_000:
-        raise SpecError(f"points must be a whole number from 2 to 100000, got {points!r}")
-    low, high = _pair(omega, "omega")
-    if not 0 < low < high < float("inf"):
-        raise SpecError(f"omega ({low}, {high}): need 0 < low < high, finite")
-    grid = np.geomspace(low, high, int(points))
-    return SensitivityReport(ratio_sensitivities(ratios, tau), tuple(float(w) for w in grid))
+        raise ArgumentError(f"{{points}} must be a whole number from 2 to 100000, got {points!r}", "points")
+    grid = np.geomspace(float(omega_min), float(omega_max), int(points))
+    return SensitivityReport(ratio_sensitivities(ratios, float(tau)), tuple(float(w) for w in grid))
 
 
 # -- cdm simulate ---------------------------------------------------------------------------------
@@ -1988,7 +2369,7 @@ class ReproductionReport:
 
     def to_dict(self) -> dict[str, Any]:
         """numbers.json, as ``cdm reproduce`` writes it (and prints with ``-f json``)."""
-        from .reproduce import summary
+        from .papers import summary
 
         return _json_data(summary(self.paper, self.figures, self.skipped, self.entries))
 
@@ -2049,14 +2430,14 @@ def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = Non
 
     Examples
     --------
-    >>> from cdm_cli import reproduce_paper  # cdm_cli.api.reproduce
-    >>> report = reproduce_paper("paper001")
+    >>> from cdm_cli import reproduce
+    >>> report = reproduce("paper001")
     >>> counts = report.to_dict()["counts"]
     >>> counts["entries"] == counts["agree"] + counts["known_discrepancies"], report.unexpected
     (True, ())
     """
     from .report.encode import to_json
-    from .reproduce import PAPERS, reproduction
+    from .papers import PAPERS, reproduction
 
     if paper not in PAPERS:
         raise ArgumentError(f"{{paper}} {paper!r}: expected one of {', '.join(PAPERS)}", "paper")

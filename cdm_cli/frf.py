@@ -20,7 +20,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 from .core.identify import MIN_POINTS
-from .errors import SpecError
+from .errors import ArgumentError, SpecError
 from .files import MAX_INPUT_BYTES, input_name, read_input
 
 MAX_BYTES = MAX_INPUT_BYTES  # 1 MiB: some 25,000 rows, far beyond any drive's sweep
@@ -30,8 +30,8 @@ ACCEPTED = FREQUENCY + MAGNITUDE + ("phase_deg", "real", "imag")
 SKIP = "skip"
 _ACCEPTED_TEXT = (
     "accepted columns: frequency_hz or omega_rad_s; magnitude_db or magnitude with phase_deg, "
-    "or real and imag; --columns NAME=ACCEPTED maps another name, NAME=skip ignores a column"
-)
+    "or real and imag; {columns} NAME=ACCEPTED maps another name, NAME=skip ignores a column"
+)  # an ArgumentError's template: {columns} is spelled --columns on the command line, columns in Python
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,11 @@ class FrequencyResponse:
         return len(self.omega)
 
 
+def _bad_pair(text: str) -> ArgumentError:
+    return ArgumentError(f"{{columns}} {text!r}: expected NAME=ACCEPTED with ACCEPTED one of "
+                         f"{', '.join(ACCEPTED)} or {SKIP}", "columns")
+
+
 def parse_columns(text: Optional[str]) -> dict[str, str]:
     """`Freq=frequency_hz,Gain=magnitude_db,Coh=skip` -> {"Freq": "frequency_hz", ...}."""
     if not text:
@@ -56,10 +61,9 @@ def parse_columns(text: Optional[str]) -> dict[str, str]:
     for part in text.split(","):
         name, sep, target = (p.strip() for p in part.partition("="))
         if not sep or not name or target not in ACCEPTED + (SKIP,):
-            raise SpecError(f"--columns {part.strip()!r}: expected NAME=ACCEPTED with ACCEPTED one of "
-                            f"{', '.join(ACCEPTED)} or {SKIP}")
+            raise _bad_pair(part.strip())
         if name in mapping:
-            raise SpecError(f"--columns: {name!r} is mapped twice")
+            raise ArgumentError(f"{{columns}}: {name!r} is mapped twice", "columns")
         mapping[name] = target
     return mapping
 
@@ -80,14 +84,21 @@ def _number(text: str) -> float | None:
         return None
 
 
+def _header_error(message: str) -> ArgumentError:
+    """A header the reader cannot use: the message ends by naming the `columns` argument that maps names."""
+    return ArgumentError(message, "columns")
+
+
 def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]) -> list[str | None]:
     """The accepted name of every column (None for a skipped one), or an error naming the problem."""
     if all(_number(n) is not None for n in names if n):
-        raise SpecError(f"{source}:{line}: the first line must be a header naming the columns; {_ACCEPTED_TEXT}")
-    for name in mapping:
+        raise _header_error(f"{source}:{line}: the first line must be a header naming the columns; {_ACCEPTED_TEXT}")
+    for name, target in mapping.items():
+        if target not in ACCEPTED + (SKIP,):  # a mapping given in Python, not parsed by parse_columns
+            raise _bad_pair(f"{name}={target}")
         if name not in names:
-            raise SpecError(f"{source}:{line}: --columns {name}: no such column in the header "
-                            f"(found: {', '.join(names)})")
+            raise ArgumentError(f"{source}:{line}: {{columns}} {name}: no such column in the header "
+                                f"(found: {', '.join(names)})", "columns")
     roles: list[str | None] = []
     for index, name in enumerate(names, start=1):
         role = mapping.get(name, name.lower())
@@ -95,13 +106,13 @@ def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]
             roles.append(None)
             continue
         if role not in ACCEPTED:
-            raise SpecError(f"{source}:{line}: column {index} {name!r}: unknown column; {_ACCEPTED_TEXT}")
+            raise _header_error(f"{source}:{line}: column {index} {name!r}: unknown column; {_ACCEPTED_TEXT}")
         if role in roles:
             raise SpecError(f"{source}:{line}: column {index} {name!r}: {role} is given twice")
         roles.append(role)
     given = set(roles) - {None}
     if not given & set(FREQUENCY):
-        raise SpecError(f"{source}:{line}: missing column frequency_hz or omega_rad_s; {_ACCEPTED_TEXT}")
+        raise _header_error(f"{source}:{line}: missing column frequency_hz or omega_rad_s; {_ACCEPTED_TEXT}")
     if set(FREQUENCY) <= given:
         raise SpecError(f"{source}:{line}: give one of frequency_hz and omega_rad_s, not both")
     if set(MAGNITUDE) <= given:
@@ -112,12 +123,12 @@ def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]
         raise SpecError(f"{source}:{line}: give magnitude and phase_deg, or real and imag, not both")
     if rectangular and rectangular != {"real", "imag"}:
         missing = ({"real", "imag"} - rectangular).pop()
-        raise SpecError(f"{source}:{line}: missing column {missing}; {_ACCEPTED_TEXT}")
+        raise _header_error(f"{source}:{line}: missing column {missing}; {_ACCEPTED_TEXT}")
     if not rectangular:
         if not given & set(MAGNITUDE):
-            raise SpecError(f"{source}:{line}: missing column magnitude_db or magnitude; {_ACCEPTED_TEXT}")
+            raise _header_error(f"{source}:{line}: missing column magnitude_db or magnitude; {_ACCEPTED_TEXT}")
         if "phase_deg" not in given:
-            raise SpecError(f"{source}:{line}: missing column phase_deg (the magnitude needs a phase); {_ACCEPTED_TEXT}")
+            raise _header_error(f"{source}:{line}: missing column phase_deg (the magnitude needs a phase); {_ACCEPTED_TEXT}")
     return roles
 
 
@@ -128,7 +139,7 @@ def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> Frequen
     lines = _text(raw, source).splitlines()
     numbered = [(i, text) for i, text in enumerate(lines, start=1) if text.strip() and not text.lstrip().startswith("#")]
     if not numbered:
-        raise SpecError(f"{source}: the file has no header and no data; {_ACCEPTED_TEXT}")
+        raise _header_error(f"{source}: the file has no header and no data; {_ACCEPTED_TEXT}")
     header_line, header_text = numbered[0]
     delimiter = max(",;\t", key=header_text.count)
     rows = list(csv.reader([text for _, text in numbered], delimiter=delimiter))

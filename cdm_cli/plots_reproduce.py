@@ -75,7 +75,7 @@ def diagram_figure(diagram, title: str, path: Path) -> None:
 
 def draw(plan, data, title: str, path: Path) -> None:
     """One figure of a reproduction: a coefficient diagram, or a grid of panels."""
-    from .reproduce import Diagram
+    from .papers import Diagram
 
     if isinstance(data, Diagram):
         diagram_figure(data, title, path)

@@ -238,7 +238,146 @@ def test_sensitivity_json_is_the_command_json():
     code, data, _ = _command("sensitivity", "--gamma", "2.5,2,2", "--tau", "2", "--points", "7",
                              "--omega-min", "0.1", "--omega-max", "10")
     assert code == 0
-    assert _json(cdm_cli.sensitivity([2.5, 2, 2], tau=2.0, points=7, omega=(0.1, 10.0))) == data
+    assert _json(cdm_cli.sensitivity([2.5, 2, 2], tau=2.0, points=7, omega_min=0.1, omega_max=10.0)) == data
+
+
+@pytest.mark.parametrize("args, kwargs", [
+    (("0.25", "1", "2", "2", "1", "0.2"), {"coefficients": [0.25, 1, 2, 2, 1, 0.2]}),
+    (("1", "-2", "3"), {"coefficients": [1, -2, 3]}),
+    (("--spec", _spec("paper-q08")), {"spec": _spec("paper-q08")}),
+], ids=["paper001-example", "negative", "design-loop"])
+def test_diagram_json_is_the_command_json(args, kwargs):
+    code, data, _ = _command("diagram", *args)
+    report = cdm_cli.diagram(**kwargs)
+    assert code == 0
+    assert _json(report) == data == report.to_dict()
+    assert (data["ac_ap"] is None) == ("spec" not in kwargs)
+
+
+@pytest.mark.parametrize("name, param, change, options", [
+    ("acc-benchmark", "k", (-0.5, 1.0), ("--range=-50%,+100%", "--points", "7", "--stability-range")),
+    ("acc-benchmark", "k", (-0.9, 9.0), ("--from", "-90%", "--to", "+900%", "--points", "5", "--stability-range")),
+    ("acc-benchmark-loop", "m2", (-0.2, 0.2), ("--points", "3")),
+], ids=["acc-stable", "acc-beyond-the-range", "numbers-held"])
+def test_vary_on_a_loop_spec_json_is_the_command_json(name, param, change, options):
+    code, data, stderr = _command("vary", _spec(name), "--param", param, *options)
+    report = cdm_cli.vary_loop(_spec(name), param, change=change, points=int(options[options.index("--points") + 1]),
+                               stability_range="--stability-range" in options)
+    assert _json(report) == data == report.to_dict()
+    # The command exits 1 exactly where the report is not met, and says why for each loop.
+    assert code == (0 if report.all_met else 1)
+    assert stderr == "".join(f"cdm: {p}\n" for p in report.problems)
+    assert len(data["rows"]) == len(report.rows) and (data["stability_range"] is None) == ("--stability-range" not in options)
+
+
+def test_toolkit_reports_draw_what_they_report():
+    """The curves the pictures take come from the reported polynomials: each all-pole step
+    settles at 1, and the sensitivity magnitudes on the table's own frequencies are the table."""
+    for report in (cdm_cli.responses([2, 5]), cdm_cli.gamma1_search([4])):
+        for *_, t, y in report.steps():
+            assert t[-1] == 4.0 and abs(y[0]) < 1e-12 and y[-1] == pytest.approx(1.0, abs=0.05)
+    t, y = cdm_cli.target(order=5, tau=2.0).step()
+    assert y[-1] == pytest.approx(1.0, abs=0.02) and t[-1] > 2.0
+    report = cdm_cli.sensitivity([2.5, 2, 2], points=9, omega_min=0.1, omega_max=10.0)
+    omega, magnitudes = report.magnitudes(len(report.omega))
+    table = report.to_dict()["table"]
+    assert list(omega) == [row["omega_rad_s"] for row in table]
+    for i in range(3):
+        assert list(magnitudes[i]) == pytest.approx([row[f"S_gamma{i + 1}"] for row in table], rel=1e-12)
+
+
+# What the API says of a bad argument, and how the command line says it: the same words, each
+# argument named as its layer spells it (usage errors, with the hint to the command's help).
+TOOLKIT_REFUSALS = [
+    (lambda: cdm_cli.analyze([1, 2]), ["analyze", "1", "2"],
+     "give at least three coefficients (degree 2 or more), highest power first", None),
+    (lambda: cdm_cli.analyze([1, 0, 2]), ["analyze", "1", "0", "2"],
+     "every coefficient must be finite and non-zero (the ratios divide by each)", None),
+    (lambda: cdm_cli.analyze(["1", "x", "2"]), ["analyze", "1", "x", "2"],
+     "'1 x 2': coefficients must be numbers, highest power first", None),
+    (lambda: cdm_cli.target(order=5), ["target", "--order", "5"],
+     "give exactly one of tau, rise_time_s and settling_time_s",
+     "give exactly one of --tau, --rise-time and --settling-time"),
+    (lambda: cdm_cli.target(order=5, tau=-1.0), ["target", "--order", "5", "--tau", "-1"],
+     "the time and a0 must be positive and finite", "the time and --a0 must be positive and finite"),
+    (lambda: cdm_cli.target(tau=1.0), ["target", "--tau", "1"],
+     "give order (with preset) or gamma", "give --order (with --preset) or --gamma"),
+    (lambda: cdm_cli.target(order=5, gamma=[2.5, 2], tau=1.0), ["target", "--order", "5", "--gamma", "2.5,2", "--tau", "1"],
+     "gamma has 2 ratios; order 5 needs 4", "--gamma has 2 ratios; order 5 needs 4"),
+    (lambda: cdm_cli.target(order=5, preset="theorem5", tau=1.0), ["target", "--order", "5", "--preset", "theorem5", "--tau", "1"],
+     "the theorem5 preset needs gamma1 > 2 (Theorem 5 (i))", None),
+    (lambda: cdm_cli.diagram(), ["diagram"], "give either coefficients or spec", "give either coefficients or --spec"),
+    (lambda: cdm_cli.diagram([1, 0, 3]), ["diagram", "1", "0", "3"],
+     "every coefficient must be finite and non-zero (the ratios divide by each)", None),
+    (lambda: cdm_cli.gamma1_search([2, 3]), ["gamma1-search", "--orders", "2,3"],
+     "gamma_1 search needs orders of 3 or more", None),
+    (lambda: cdm_cli.gamma1_search([4], others=0.0), ["gamma1-search", "--orders", "4", "--others", "0"],
+     "others must be positive and finite", "--others must be positive and finite"),
+    (lambda: cdm_cli.responses([4], preset="theorem5"), ["responses", "--orders", "4", "--preset", "theorem5"],
+     "the theorem5 preset needs gamma1 > 2 (Theorem 5 (i))", None),
+    (lambda: cdm_cli.sensitivity(omega_min=10.0, omega_max=1.0), ["sensitivity", "--from", "10", "--to", "1"],
+     "need 0 < omega_min < omega_max (rad/s) and a positive tau", "need 0 < --from < --to (rad/s) and a positive --tau"),
+    (lambda: cdm_cli.sensitivity(tau=0.0), ["sensitivity", "--tau", "0"],
+     "need 0 < omega_min < omega_max (rad/s) and a positive tau", "need 0 < --from < --to (rad/s) and a positive --tau"),
+]
+
+
+@pytest.mark.parametrize("call, args, said, spelled", TOOLKIT_REFUSALS, ids=lambda v: v[0] if isinstance(v, list) else None)
+def test_a_toolkit_refusal_reads_the_same_in_both_layers(call, args, said, spelled):
+    with pytest.raises(cdm_cli.ArgumentError) as refused:
+        call()
+    assert str(refused.value) == said and refused.value.exit_code == 2
+    code, data, stderr = _command(*args)
+    assert code == 2 and data is None
+    first, hint = stderr.splitlines()
+    assert first == f"cdm: error: {spelled or said}" and hint.startswith("Try '") and f" {args[0]} -h" in hint
+
+
+def test_a_loop_variation_refusal_reads_the_same_in_both_layers(tmp_path):
+    """Not a parameter, a nominal value of 0, and unknowns with nothing to solve them by: the API
+    names `param` and `change`, the command line --param and --range (exit 2 both)."""
+    acc = (SPECS / "acc-benchmark.yaml").read_text()
+    zero = tmp_path / "zero.yaml"
+    zero.write_text(acc.replace("k: 1}", "k: 1, c: 0}").replace('den: ["m1*m2", 0,', 'den: ["m1*m2", "c",'))
+    unsolved = tmp_path / "unsolved.yaml"
+    unsolved.write_text("".join(line for line in acc.splitlines(True) if not line.startswith(("gamma", "tau"))))
+    cases = [
+        (_spec("acc-benchmark"), "nope", cdm_cli.ArgumentError,
+         f"{{}} nope: not a parameter of {_spec('acc-benchmark')} (parameters: m1, m2, k)"),
+        (str(zero), "c", cdm_cli.ArgumentError,
+         "{} c: its nominal value is 0, so relative changes ({}) cannot move it; give it a non-zero nominal value"),
+        (str(unsolved), "k", SpecError,
+         f"{unsolved}: controller: l3, l2, l1, l0, k3, k2, k1, k0 are unknowns and the spec gives neither gamma nor "
+         "target_polynomial to solve for them; give numbers or the ratios"),
+    ]
+    for path, param, kind, message in cases:
+        with pytest.raises(kind) as refused:
+            cdm_cli.vary_loop(path, param, points=3)
+        assert str(refused.value) == message.format("param", "change")
+        code, data, stderr = _command("vary", path, "--param", param, "--points", "3")
+        assert code == 2 and data is None and stderr == f"cdm: error: {message.format('--param', '--range')}\n"
+
+
+def test_diagram_and_loop_variation_systems():
+    """A design's diagram is its loop (the keys of design().to_control()); a varied loop's closed
+    loop has the roots of the reported characteristic polynomial, the controller held."""
+    import control
+
+    spec = {"plant": {"q": 0.6}}
+    systems, designed = cdm_cli.diagram(spec=spec).to_control(), cdm_cli.design(spec).to_control()
+    s = 1j * np.geomspace(1e-2, 1e2, 31)
+    s = s[np.abs(np.abs(s) - 1) > 1e-2]
+    assert set(systems) == set(designed) and all(_close(systems[k](s), designed[k](s), 1e-12) for k in systems)
+    polynomial = cdm_cli.diagram([0.25, 1, 2, 2, 1, 0.2]).to_control()["reference"]
+    assert _close(_sorted_poles(control.poles(polynomial)), _sorted_poles(np.roots([0.25, 1, 2, 2, 1, 0.2])), 1e-9)
+    report = cdm_cli.vary_loop(_spec("acc-benchmark"), "k", change=(-0.9, 1.0), points=4)
+    varied = report.to_control()
+    assert len(varied) == len(report.rows) == 4
+    for row, one in zip(report.rows, varied):
+        poles = _sorted_poles(control.poles(one["complementary"]))
+        assert _close(poles, _sorted_poles(np.roots(row.closed_loop)), 1e-6)
+        assert row.stable == all(p.real < 0 for p in poles)
+        assert _close(one["controller"](s), varied[0]["controller"](s), 1e-12)  # held fixed
 
 
 def test_to_dict_is_json_data_and_a_new_object_each_time(designs):
@@ -410,19 +549,30 @@ def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
     (lambda: cdm_cli.target(order=5, gamma=[2.5, 2, 2], tau=1.0), "gamma has 3 ratios; order 5 needs 4"),
     (lambda: cdm_cli.target(order=5), "exactly one of tau"),
     (lambda: cdm_cli.target(order=5, tau=1.0, rise_time_s=2.0), "exactly one of tau"),
-    (lambda: cdm_cli.target(order=5, tau=-1.0), "tau must be a positive finite"),
-    (lambda: cdm_cli.target(order=5, tau=1.0, a0=0), "a0 must be a positive finite"),
+    (lambda: cdm_cli.target(order=5, tau=-1.0), "the time and a0 must be positive and finite"),
+    (lambda: cdm_cli.target(order=5, tau=1.0, a0=0), "the time and a0 must be positive and finite"),
+    (lambda: cdm_cli.target(gamma=[2.0] * 30, tau=1.0), "30 ratios, at most 29"),
     (lambda: cdm_cli.target(order=5, preset="butterworth", tau=1.0), "preset 'butterworth'"),
     (lambda: cdm_cli.target(order=5, preset="theorem5", tau=1.0), "theorem5 preset needs gamma1 > 2"),
     (lambda: cdm_cli.target(gamma=[2.5, 0], tau=1.0), "positive and finite"),
     (lambda: cdm_cli.responses([]), "orders"),
     (lambda: cdm_cli.responses([1, 2]), "between 2 and 30"),
     (lambda: cdm_cli.responses([2.5]), "whole numbers"),
-    (lambda: cdm_cli.gamma1_search([2, 3]), "between 3 and 30"),
-    (lambda: cdm_cli.gamma1_search([4], others=0), "others must be a positive finite"),
+    (lambda: cdm_cli.gamma1_search([2, 3]), "gamma_1 search needs orders of 3 or more"),
+    (lambda: cdm_cli.gamma1_search([4, 31]), "between 3 and 30"),
+    (lambda: cdm_cli.gamma1_search([4], others=0), "others must be positive and finite"),
     (lambda: cdm_cli.sensitivity(points=1), "points must be a whole number from 2"),
-    (lambda: cdm_cli.sensitivity(omega=(10, 1)), "need 0 < low < high"),
-    (lambda: cdm_cli.sensitivity(tau=0), "tau"),
+    (lambda: cdm_cli.sensitivity(omega_min=10, omega_max=1), "need 0 < omega_min < omega_max"),
+    (lambda: cdm_cli.sensitivity(tau=0), "positive tau"),
+    (lambda: cdm_cli.analyze("1 2 3"), "expected a sequence of numbers"),
+    (lambda: cdm_cli.analyze([1.0] * 32), "32 coefficients: at most 31"),
+    (lambda: cdm_cli.diagram(), "give either coefficients or spec"),
+    (lambda: cdm_cli.diagram([1, 2, 3], spec={"plant": {"q": 0.5}}), "give either coefficients or spec"),
+    (lambda: cdm_cli.diagram([1, 0, 3]), "finite and non-zero"),
+    (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", change=(-1.0, 0.5)), "-1 < low <= high"),
+    (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", points=0), "points"),
+    (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "c"), "param c: not a parameter of"),
+    (lambda: cdm_cli.vary_loop(_spec("paper-q06"), "q"), "plant"),
 ])
 def test_bad_arguments_are_spec_errors(call, message):
     with pytest.raises(SpecError, match=message) as caught:
@@ -822,10 +972,23 @@ def test_identify_refuses_what_the_command_refuses():
         cdm_cli.identify(42)
 
 
+def test_a_column_mapping_is_named_as_each_layer_spells_it():
+    """frf.py names the `columns` argument in its template: columns in Python, --columns on the command line."""
+    frf = str(SPECS / "drive-frf.csv")
+    with pytest.raises(cdm_cli.ArgumentError) as refused:
+        cdm_cli.identify(frf, columns={"Gian": "magnitude_db"})
+    assert refused.value.arguments == ("columns",) and "--columns" not in str(refused.value)
+    assert str(refused.value).startswith(f"{frf}:5: columns Gian: no such column in the header")
+    code, _, stderr = _command("identify", frf, "--columns", "Gian=magnitude_db")
+    assert code == 2 and stderr == f"cdm: error: {refused.value.naming(lambda name: '--' + name)}\n"
+    with pytest.raises(cdm_cli.ArgumentError, match="^columns 'Gain=decibel': expected NAME=ACCEPTED"):
+        cdm_cli.identify(frf, columns={"Gain": "decibel"})
+
+
 def test_reproduce_json_is_numbers_json(tmp_path):
     code, data, _ = _command("reproduce", "paper001", "-o", str(tmp_path / "cli"))
     steps = []
-    report = cdm_cli.reproduce_paper("paper001", tmp_path / "api", progress=steps.append)
+    report = cdm_cli.reproduce("paper001", tmp_path / "api", progress=steps.append)
     assert code == 0 and report.unexpected == ()
     assert _json(report) == data == report.to_dict() == json.loads((tmp_path / "api" / "numbers.json").read_text())
     assert (tmp_path / "api" / "numbers.json").read_bytes() == (tmp_path / "cli" / "numbers.json").read_bytes()
@@ -833,20 +996,22 @@ def test_reproduce_json_is_numbers_json(tmp_path):
     assert files == sorted([f["file"] for f in data["figures"]] + ["numbers.json"])
     assert steps == [f"{f['file']} ({f['figure']})" for f in data["figures"]] + ["numbers.json"]
     # Without a folder, the numbers only: nothing is drawn.
-    assert cdm_cli.reproduce_paper("paper001").to_dict() == data
+    assert cdm_cli.reproduce("paper001").to_dict() == data
     with pytest.raises(cdm_cli.ArgumentError, match="paper 'paper002'"):
-        cdm_cli.reproduce_paper("paper002")
+        cdm_cli.reproduce("paper002")
 
 
 # -- the package ---------------------------------------------------------------------------------
 def test_every_public_name_resolves_and_is_documented():
     assert set(cdm_cli.__all__) >= set(api.__all__) and set(dir(cdm_cli)) >= set(cdm_cli.__all__)
+    assert cdm_cli.reproduce is api.reproduce  # the papers' module is cdm_cli.papers
     for name in cdm_cli.__all__:
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):
         cdm_cli.desing  # noqa: B018
-    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "solve", "loop", "analyze",
-                 "target", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce"):
+    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop",
+                 "analyze", "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify",
+                 "reproduce"):
         doc = getattr(api, name).__doc__
         for section in ("Parameters", "Returns", "Raises", "References", "Examples"):
             assert f"\n    {section}\n    {'-' * len(section)}\n" in doc, (name, section)

@@ -3,6 +3,7 @@ responses, sensitivity. Coefficients are given highest power first; ratio lists 
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
@@ -19,15 +20,15 @@ from .common import (
     OutputOption,
     CoefficientCommand,
     command,
-    check_picture,
     emit,
     examples,
     guarded,
-    parse_coefficients,
+    option,
     order_range,
     parse_ratios,
     picture_option,
 )
+from ..errors import ArgumentError
 
 COEFFICIENT_SETTINGS = {"ignore_unknown_options": True}  # so that -2 reads as a coefficient
 CoefficientsArgument = Annotated[
@@ -46,19 +47,14 @@ PresetOption = Annotated[Preset, typer.Option(
 Gamma1Option = Annotated[Optional[float], typer.Option("--gamma1", help="gamma_1 for --preset theorem5 (> 2).")]
 
 
-def _ratios(order: Optional[int], preset: Preset, gamma1: Optional[float], gamma: Optional[str]) -> list[float]:
-    from ..core.target import preset_ratios
-
-    if gamma is not None:
-        if order is not None and len(parse_ratios(gamma)) != order - 1:
-            raise typer.BadParameter(f"--gamma has {len(parse_ratios(gamma))} ratios; order {order} needs {order - 1}")
-        return parse_ratios(gamma)
-    if order is None:
-        raise typer.BadParameter("give --order (with --preset) or --gamma")
+@contextmanager
+def usage(**spelled: str):
+    """A bad argument of the API is a usage error here, each argument named by its option
+    (gamma1 -> --gamma1), or as `spelled` says (rise_time_s="--rise-time")."""
     try:
-        return preset_ratios(preset.value, order, gamma1)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
+        yield
+    except ArgumentError as exc:
+        raise typer.BadParameter(exc.naming(lambda name: spelled.get(name) or option(name))) from None
 
 
 @command(
@@ -81,11 +77,12 @@ def analyze(
     output: OutputOption = None,
     debug: DebugOption = False,
 ) -> None:
-    from ..core.analysis import analyze as analyze_polynomial
-    from ..report.serialize import analysis_to_dict
+    from ..api import analyze as analyze_api
     from ..report.tables import analysis_tables
 
-    emit(analysis_to_dict(analyze_polynomial(parse_coefficients(coefficients))), format, output, analysis_tables)
+    with usage():
+        report = analyze_api(coefficients)
+    emit(report.to_dict(), format, output, analysis_tables)
 
 
 @command(
@@ -114,27 +111,19 @@ def target(
     plot: Annotated[Optional[Path], picture_option("Also draw the step response (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from ..core.response import step_samples
-    from ..core.target import compose_target
-    from ..report.serialize import target_to_dict
+    from ..api import target as target_api
     from ..report.tables import target_tables
 
-    check_picture(plot)
-    times = {"--tau": tau, "--rise-time": rise_time, "--settling-time": settling_time}
-    given = {k: v for k, v in times.items() if v is not None}
-    if len(given) != 1:
-        raise typer.BadParameter("give exactly one of --tau, --rise-time and --settling-time")
-    if not all(0 < v < float("inf") for v in [*given.values(), a0]):
-        raise typer.BadParameter("the time and --a0 must be positive and finite")
-    result = compose_target(_ratios(order, preset, gamma1, gamma), tau=tau, rise_time=rise_time,
-                            settling_time=settling_time, a0=a0)
-    emit(target_to_dict(result), format, output, target_tables)
+    with usage(rise_time_s="--rise-time", settling_time_s="--settling-time"):
+        report = target_api(order=order, preset=preset.value, gamma1=gamma1, gamma=parse_ratios(gamma), tau=tau,
+                            rise_time_s=rise_time, settling_time_s=settling_time, a0=a0)
+    emit(report.to_dict(), format, output, target_tables)
     if plot is not None:
         from ..plots import responses_figure
 
-        t, y = step_samples([a0], result.coefficients)
-        responses_figure([(f"tau = {result.tau:.4g} s", t, y)], f"target polynomial, gamma = {list(result.gamma)}",
-                         plot, time_label="time [s]")
+        result = report.target
+        responses_figure([(f"tau = {result.tau:.4g} s", *report.step())],
+                         f"target polynomial, gamma = {list(result.gamma)}", plot, time_label="time [s]")
 
 
 @command(
@@ -159,35 +148,21 @@ def diagram(
     plot: Annotated[Optional[Path], picture_option("Draw the coefficient diagram here (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from ..core.ratios import characteristic_ratios, stability_limits, time_constant
-    from ..report.serialize import diagram_to_dict
+    from ..api import diagram as diagram_api
     from ..report.tables import diagram_tables
 
     if output is not None and output.suffix.lower() in (".png", ".svg"):
         raise typer.BadParameter(f"-o is the data output (table, JSON, CSV or Markdown); draw the picture "
                                  f"with --plot {output}")
-    check_picture(plot)
-    if (spec is None) == (not coefficients):
-        raise typer.BadParameter("give either coefficients or --spec")
-    overlays, title = None, "coefficient diagram"
-    if spec is not None:
-        from ..core.twomass import closed_loop_polynomial, loop_polynomials
-        from ..spec import load_design_spec
-
-        design, _ = load_design_spec(spec).design()
-        numerator, denominator = loop_polynomials(design.plant.q, design.gains)
-        values = closed_loop_polynomial(design.plant.q, design.gains)
-        overlays = [("Ac Ap", denominator, "s"), ("Bc Bp", numerator, "^")]
-        title = f"coefficient diagram of the {design.controller} loop, q = {design.plant.q:.4g}"
-    else:
-        values = parse_coefficients(coefficients)
-    gammas = characteristic_ratios(values)
-    limits, tau = stability_limits(gammas), time_constant(values)
-    emit(diagram_to_dict(values, gammas, limits, tau, overlays), format, output, diagram_tables)
+    with usage(coefficients="coefficients"):  # the argument, not an option
+        report = diagram_api(coefficients or None, spec=spec)
+    emit(report.to_dict(), format, output, diagram_tables)
     if plot is not None:
         from ..plots import diagram_figure
 
-        diagram_figure(values, gammas, limits, tau, plot, overlays, title)
+        markers = {"Ac Ap": "s", "Bc Bp": "^"}
+        overlays = [(name, values, markers[name]) for name, values in report.parts()] or None
+        diagram_figure(report.coefficients, report.gamma, report.gamma_star, report.tau, plot, overlays, report.title)
 
 
 @command(
@@ -211,29 +186,18 @@ def gamma1_search(
     plot: Annotated[Optional[Path], picture_option("Also draw Fig. 2: gamma_1 per order and the step responses.")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from ..core.ratios import coefficients_from_ratios
-    from ..core.response import step_samples
-    from ..core.search import smallest_nonovershooting_gamma1
-    from ..report.serialize import step_summary
+    from ..api import gamma1_search as gamma1_search_api
     from ..report.tables import rows_table
 
-    check_picture(plot)
     chosen = order_range(orders, start, stop, 4, 10)
-    if min(chosen) < 3:
-        raise typer.BadParameter("gamma_1 search needs orders of 3 or more")
-    if not 0 < others < float("inf"):
-        raise typer.BadParameter("--others must be positive and finite")
-    results = [smallest_nonovershooting_gamma1(n, others) for n in chosen]
-    rows = [{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in results]
+    with usage():
+        report = gamma1_search_api(chosen, others=others)
+    rows = report.to_dict()
     emit(rows, format, output, lambda data: rows_table("smallest non-overshooting gamma_1 (tau = 1)", data), rows)
     if plot is not None:
         from ..plots import gamma1_figure
 
-        curves = []
-        for r in results:
-            den = coefficients_from_ratios([r.gamma1] + [others] * (r.order - 2), 1.0)
-            t, y = step_samples([1.0], den, end=4.0)
-            curves.append((f"n = {r.order}, gamma1 = {r.gamma1:.4f}", t, y))
+        curves = [(f"n = {r.order}, gamma1 = {r.gamma1:.4f}", t, y) for r, t, y in report.steps()]
         gamma1_figure(rows, curves, plot)
 
 
@@ -257,19 +221,18 @@ def responses(
     plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    from ..core.response import step_samples
-    from ..core.target import compose_target
-    from ..report.serialize import step_summary
+    from ..api import responses as responses_api
     from ..report.tables import rows_table
 
-    check_picture(plot)
-    targets = [compose_target(_ratios(n, preset, gamma1, None), tau=1.0) for n in order_range(orders, start, stop, 2, 10)]
-    rows = [{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)} for t in targets]
+    chosen = order_range(orders, start, stop, 2, 10)
+    with usage():
+        report = responses_api(chosen, preset=preset.value, gamma1=gamma1)
+    rows = report.to_dict()
     emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
     if plot is not None:
         from ..plots import responses_figure
 
-        curves = [(f"n = {len(t.coefficients) - 1}", *step_samples([1.0], t.coefficients, end=4.0)) for t in targets]
+        curves = [(f"n = {n}", t, y) for n, t, y in report.steps()]
         responses_figure(curves, f"all-pole step responses, {preset.value} assignment (Fig. 3)", plot)
 
 
@@ -295,26 +258,18 @@ def sensitivity(
     plot: Annotated[Optional[Path], picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    import numpy as np
-
-    from ..core.sensitivity import ratio_sensitivities
-    from ..report.serialize import sensitivity_to_dict
+    from ..api import sensitivity as sensitivity_api
     from ..report.tables import sensitivity_tables
 
-    check_picture(plot)
     ratios = parse_ratios(gamma)
-    if not (0 < omega_min < omega_max < float("inf")) or not 0 < tau < float("inf"):
-        raise typer.BadParameter("need 0 < --from < --to (rad/s) and a positive --tau")
-    result = ratio_sensitivities(ratios, tau)
-    omega = np.geomspace(omega_min, omega_max, points)
-    magnitudes = result.magnitude(omega)
-    data = sensitivity_to_dict(result, omega, magnitudes)
+    with usage(omega_min="--from", omega_max="--to"):
+        report = sensitivity_api(ratios, tau=tau, points=points, omega_min=omega_min, omega_max=omega_max)
+    data = report.to_dict()
     emit(data, format, output, sensitivity_tables, rows=data["table"])
     if plot is not None:
         from ..plots import sensitivity_figure
 
-        dense = np.geomspace(omega_min, omega_max, 800)
-        sensitivity_figure(dense, result.magnitude(dense), ratios, plot)
+        sensitivity_figure(*report.magnitudes(800), ratios, plot)
 
 
 COMMANDS = (analyze, target, diagram, gamma1_search, responses, sensitivity)  # listed in this order by `cdm --help`
