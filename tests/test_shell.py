@@ -77,6 +77,8 @@ def test_completion_completes_commands_options_and_choices(words, expected):
     (["sweep-q", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
     (["analyze", "1", "2", "2", "1", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
     (["diagram", "1", "2", "2", "1", "--plt", "x.png"], "no such option: --plt (did you mean --plot?)"),
+    (["analyze", "--", "1", "3", "3", "1", "-f", "json"],
+     "-f comes after --, where every word is a coefficient: give the options before --"),
     (["sweep-q", "--points", "x"], "--points: expected a whole number, got 'x'"),
     (["sweep-q", "--points", "0"], "--points: 0 is out of range: it must be at least 1"),
     (["target", "--order", "2.5", "--tau", "1"], "--order: expected a whole number, got '2.5'"),

@@ -142,9 +142,13 @@ class CoefficientCommand(TyperCommand):
     """
 
     def parse_args(self, ctx, args):
+        after_end = args[args.index("--") + 1:] if "--" in args else []  # words after -- are never options
         rest = super().parse_args(ctx, args)
         for value in ctx.params.get("coefficients") or []:
             if value.startswith("-") and not _is_number(value):
+                if value in after_end:
+                    raise UsageError(f"{value} comes after --, where every word is a coefficient: "
+                                     f"give the options before --", ctx)
                 raise UsageError(f"no such option: {value}{_did_you_mean(value, ctx)}", ctx)
         return rest
 
@@ -497,21 +501,6 @@ def order_range(orders: Optional[str], start: Optional[int], stop: Optional[int]
     if not 2 <= first <= last <= MAX_ORDER:
         raise typer.BadParameter(f"--from {first} --to {last}: orders must satisfy 2 <= --from <= --to <= {MAX_ORDER}")
     return list(range(first, last + 1))
-
-
-def parse_coefficients(values: list[str]) -> list[float]:
-    """Coefficients given highest power first, as numbers; every one finite and non-zero; degree at most MAX_ORDER."""
-    if len(values) > MAX_ORDER + 1:
-        raise typer.BadParameter(f"{len(values)} coefficients: at most {MAX_ORDER + 1} (degree {MAX_ORDER})")
-    try:
-        numbers = [float(v) for v in values]
-    except ValueError:
-        raise typer.BadParameter(f"{' '.join(values)!r}: coefficients must be numbers, highest power first") from None
-    if len(numbers) < 3:
-        raise typer.BadParameter("give at least three coefficients (degree 2 or more), highest power first")
-    if not all(abs(v) < float("inf") for v in numbers) or any(v == 0 for v in numbers):
-        raise typer.BadParameter("every coefficient must be finite and non-zero (the ratios divide by each)")
-    return numbers
 
 
 class Progress:
