@@ -503,7 +503,8 @@ def draw_loop_variation(curves: list, outputs: Sequence[str], parameter: str,
         axis.set_xlabel("time")
         axis.set_title(f"{name} for a unit reference step, {parameter} varied", fontsize=10)
         axis.grid(True, alpha=0.3)
-    axes[-1].legend(fontsize=8)
+    if curves:  # every loop unstable: nothing drawn, and no legend to give
+        axes[-1].legend(fontsize=8)
     fit_layout(figure)
     return figure
 

@@ -40,7 +40,7 @@ def _draw_panel(axis, panel) -> None:
 
 
 def draw_panels(panels: Sequence, title: str, columns: int = 1) -> Figure:
-    """A grid of panels (cdm_cli.reproduce.Panel), `columns` wide."""
+    """A grid of panels (cdm_cli.papers.Panel), `columns` wide."""
     rows = math.ceil(len(panels) / columns)
     width, height = 5.6 * columns, 3.9 * rows + 0.5
     figure, axes = new_figure(rows, columns, figsize=(width, height), squeeze=False)
