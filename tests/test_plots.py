@@ -319,3 +319,19 @@ def test_identify_figure_draws_the_measurement_and_the_fit_within_the_canvas():
     figure.canvas.draw()
     title = figure._suptitle.get_window_extent(figure.canvas.get_renderer())
     assert figure.bbox.x0 <= title.x0 and title.x1 <= figure.bbox.x1
+
+
+def test_a_variation_with_every_loop_unstable_draws_titles_and_no_legend():
+    """cdm vary --plot where no loop is stable: the axes say what was varied, the title names the
+    unstable values, and no empty legend (with its warning) is drawn."""
+    import warnings
+
+    from cdm_cli.plots import draw_loop_variation
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        figure = draw_loop_variation([], ["y1"], "k", unstable=["k = 0.001", "k = 0.01"])
+    axes = figure.axes
+    assert [a.get_title() for a in axes] == ["y1 for a unit reference step, k varied", "u for a unit reference step, k varied"]
+    assert all(a.get_legend() is None for a in axes)
+    assert "k = 0.001, k = 0.01" in figure._suptitle.get_text()
