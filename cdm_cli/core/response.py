@@ -880,19 +880,19 @@ def step_metrics_rows(nums: Sequence[Sequence[float]], dens: Sequence[Sequence[f
     return out
 
 
-def _graded_grids(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per row, sample instants from 0 to horizon[row], padded with it, and the index of
-    the last sample.
+def _graded_pieces(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray):
+    """Per row, the pieces of its graded grid from 0 to horizon[row]: (begins, ends, samples per
+    piece), and the total count of samples.
 
     The uniform grid of family_step_metrics spends the same samples per shortest time
     constant on the whole horizon, up to _MAX_SAMPLES, though a fast mode has faded
     long before a slow one settles. Here the horizon is cut where modes fade
     (`fade_times`: after it a mode stays below _TAIL_TOLERANCE / order of the final
     value, the tolerance that ends the horizon itself), and each piece gets
-    _SAMPLES_PER_TIME_CONSTANT samples per time constant of the fastest mode still above it (a bound of |y''|
-    catches what the samples step over, see _grid_metrics): until the first mode
-    fades the grid is the uniform one. Where the
-    pieces would need more than _MAX_SAMPLES, the uniform grid of _MAX_SAMPLES is used.
+    _SAMPLES_PER_TIME_CONSTANT samples per time constant of the fastest mode still above it
+    (a bound of |y''| catches what the samples step over, see _grid_metrics): until the first
+    mode fades the grid is the uniform one. Where the pieces would need more than
+    _MAX_SAMPLES, the uniform grid of _MAX_SAMPLES is used.
     """
     fades = modal.fade_times()[rows]
     speed = np.abs(modal.poles[rows])
@@ -907,11 +907,16 @@ def _graded_grids(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> t
     density = _SAMPLES_PER_TIME_CONSTANT * fastest
     pieces = np.ceil(np.maximum(ends - begins, 0.0) * density).astype(int)
     pieces[:, 0] = np.maximum(pieces[:, 0], 1)
-    total = pieces.sum(axis=1)
-    uniform = total > _MAX_SAMPLES
+    uniform = pieces.sum(axis=1) > _MAX_SAMPLES
     pieces[uniform] = 0
     pieces[uniform, 0] = _MAX_SAMPLES
     ends[uniform, 0], begins[uniform, 0] = horizon[uniform], 0.0
+    return begins, ends, pieces, pieces.sum(axis=1)
+
+
+def _graded_grids(begins: np.ndarray, ends: np.ndarray, pieces: np.ndarray, horizon: np.ndarray):
+    """The sample instants of the pieces (_graded_pieces) per row, padded with horizon[row] to the
+    longest row, and the index of each row's last sample."""
     total = pieces.sum(axis=1)
     width = int(total.max()) + 1
     column = np.arange(width)[None, :]
@@ -971,16 +976,19 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
     if rows.size == 0:
         return out
     self_weights = modal.weights
-    # A rough count to group rows of similar grids.
-    samples = np.minimum(_SAMPLES_PER_TIME_CONSTANT * horizon / modal.time_scale()[rows], _MAX_SAMPLES).astype(int)
+    begins, ends, pieces, samples = _graded_pieces(modal, rows, horizon)
+    # Rows in order of their grid's length, chunked so that a chunk, padded to its longest row,
+    # stays within the budget of cells: little padding, bounded memory.
     order = np.argsort(samples, kind="stable")
+    cells = (np.arange(order.size) + 1) * (samples[order] + 1) * modal.order
     start = 0
     budget = _CELLS_PER_CHUNK // 4
     while start < order.size:
-        stop = min(start + max(1, budget // ((int(samples[order[start]]) + 1) * modal.order)), order.size)
+        within = np.searchsorted(cells[start:] - start * (samples[order[start:]] + 1) * modal.order, budget, "right")
+        stop = min(start + max(1, int(within)), order.size)
         part = order[start:stop]
         chunk = rows[part]
-        t, last = _graded_grids(modal, chunk, horizon[part])
+        t, last = _graded_grids(begins[part], ends[part], pieces[part], horizon[part])
         y = modal.derivatives(chunk, t, 0)
 
         def member(s: np.ndarray, subset: np.ndarray, order_: int) -> tuple[np.ndarray, np.ndarray]:
