@@ -180,20 +180,28 @@ def test_requirements_apply_to_the_sampled_loop():
 @functools.cache
 def _scan(q, gamma3, count=1200):
     """Every stable design of a uniform tau grid: (tau, load rise time, phase margin, overshoots).
-    Computed once for the tests that share it (1200 assessments take seconds); read-only."""
-    from cdm_cli.core.assessment import assess_design
+    Computed once for the tests that share it, all designs in one call of the row engines (the
+    margins of loop_margins_rows, the responses of step_metrics_rows); read-only."""
     from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval
-    from cdm_cli.core.twomass import TwoMassPlant
+    from cdm_cli.core.margins import loop_margins_rows
+    from cdm_cli.core.response import step_metrics_rows
+    from cdm_cli.core.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
 
     plant = TwoMassPlant.from_q(q)
     low, high = free_tau_interval(gamma3)
-    rows = []
-    for tau in np.linspace(low, high, count + 2)[1:-1]:
-        a = assess_design(design_mipd_free_gamma4(plant, gamma3, tau))
-        if a.margins.stable:
-            rows.append((tau, a.load.rise_time_s, a.margins.phase_margin_deg,
-                         max(a.load.overshoot_pct, a.drive.overshoot_pct)))
-    rows = np.array(rows)
+    taus = np.linspace(low, high, count + 2)[1:-1]
+    designs = [design_mipd_free_gamma4(plant, gamma3, tau) for tau in taus]
+    loops = [loop_polynomials(plant.q, d.gains) for d in designs]
+    margins = loop_margins_rows(np.array([n for n, _ in loops]), np.array([d for _, d in loops]), with_poles=False)
+    stable = np.nonzero(margins.stable)[0]
+    nums, dens = [], []
+    for k in stable:
+        closed, outputs = closed_loop_polynomial(plant.q, designs[k].gains), output_numerators(designs[k].gains)
+        nums += [outputs["load"], outputs["drive"]]
+        dens += [closed, closed]
+    metrics = step_metrics_rows(nums, dens)
+    rows = np.array([(taus[k], metrics[2 * i].rise_time_s, margins.phase_margin_deg[k],
+                      max(metrics[2 * i].overshoot_pct, metrics[2 * i + 1].overshoot_pct)) for i, k in enumerate(stable)])
     rows.setflags(write=False)
     return rows
 
