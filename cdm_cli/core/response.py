@@ -695,7 +695,10 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
             suspects, k = chords.suspects(np.zeros(rows.size, dtype=int), np.full(rows.size, samples),
                                           lambda low, high, which: (high >= value[which]) | (low <= -value[which]))
             apart = (k < top[suspects] - 1) | (k > top[suspects])
-            local = lambda s, subset, order: member(s, rows[subset], order)  # noqa: E731
+
+            def local(s: np.ndarray, subset: np.ndarray, order: int, rows: np.ndarray = rows):
+                return member(s, rows[subset], order)
+
             suspects, k, extremum, found = _interval_extrema(grid, suspects[apart], k[apart], local)
             for r, s, v in zip(suspects, extremum, np.abs(found)):
                 if v > value[r]:
@@ -707,6 +710,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
         if pending.size == 0:
             break
         horizon *= 2.0
+    peak[pending] = when[pending] = np.nan  # a later peak not excluded: no figure rather than a wrong one
     return peak, when
 
 
