@@ -67,7 +67,12 @@ def main() -> None:
     parser.add_argument("--baseline-points", type=int, default=2_000)
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--million", action="store_true", help="also the 10^6-point sweep against cdm design")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="only the CPU time per point of each part of a sweep, and the points per second on one core")
     args = parser.parse_args()
+    if args.breakdown:
+        breakdown()
+        return
 
     from cdm_cli.core.sweep import sweep_mipd
     from cdm_cli.core.twomass import TwoMassPlant
@@ -117,6 +122,48 @@ def main() -> None:
           f"({per_point_base * args.points / statistics.median(times):.0f}x the whole command)")
     if args.million:
         million(base, max(1, args.runs // 2))
+
+
+def breakdown(points: int = 100_000) -> None:
+    """CPU time per point of the parts of `cdm sweep-q` (one thread, one core), and the points per
+    second of `sweep_mipd` on one core: the figures behind the README's account of where the time goes."""
+    from cdm_cli.core.margins import loop_margins_rows
+    from cdm_cli.core.ratios import coefficients_from_ratios
+    from cdm_cli.core.response import StepResponse, family_step_metrics
+    from cdm_cli.core import sweep
+    from cdm_cli.core.twomass import (TwoMassPlant, characteristic_coefficients_rows, gains_from_coefficients,
+                                      loop_polynomial_rows)
+    from cdm_cli.report.encode import sweep_csv_blocks
+    from cdm_cli.report.serialize import sweep_columns
+
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core, so the two threads share it
+    gamma = (2.5, 2.0, 2.0, 2.0)
+    q = np.random.default_rng(0).uniform(0.26, 0.95, points)
+    sweep.sweep_mipd(TwoMassPlant.from_q(q[:1000]), gamma)  # first calls out of the timing
+
+    def cpu(work) -> float:
+        start = time.process_time()
+        work()
+        return (time.process_time() - start) / points * 1e6
+
+    begin = time.perf_counter()
+    result = sweep.sweep_mipd(TwoMassPlant.from_q(q), gamma)
+    rate = points / (time.perf_counter() - begin)
+    coefficients = characteristic_coefficients_rows(result.q_values, result.tau, gamma)
+    numerator, denominator = loop_polynomial_rows(result.q_values, gains_from_coefficients(coefficients, result.q_values))
+    unit = StepResponse([1.0], coefficients_from_ratios(gamma, 1.0, 1.0))
+    columns = sweep_columns(result)
+    parts = {
+        "sweep_mipd (all below but the peak and the text)": lambda: sweep.sweep_mipd(TwoMassPlant.from_q(q), gamma),
+        "  margins (PM, GM, Ms, Mt, stability)": lambda: loop_margins_rows(numerator, denominator, with_poles=False),
+        "  drive response family": lambda: family_step_metrics(unit, 1.0 / result.tau**2),
+        "load-step peak": lambda: sweep.load_step_peaks(result),
+        "CSV text": lambda: "".join(sweep_csv_blocks([columns])),
+    }
+    print(f"CPU time per point, {points} random q, one thread on one core:")
+    for name, work in parts.items():
+        print(f"  {name:50s} {cpu(work):6.1f} us")
+    print(f"sweep_mipd on one core: {rate:,.0f} points per second")
 
 
 def million(base: list[str], runs: int) -> None:
