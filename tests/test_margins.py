@@ -318,3 +318,17 @@ def test_sampled_margins_against_python_control_and_brute_force(num, den):
     assert m.ms >= 1 / sm * (1 - 1e-9)  # control's Ms is read off a grid: a lower bound
     assert m.ms == pytest.approx(1 / sm, rel=1e-6)
     assert m.gain_margin == pytest.approx(_brute_force_sampled_gain_margin(num, den), rel=1e-9)
+
+
+def test_an_unstable_loop_has_no_sensitivity_peaks():
+    """L = (10 s + 5) / (s^2 (s^2 + s + 1)): P = s^4 + s^3 + s^2 + 10 s + 5, whose Routh array has
+    the third row 1 - 10 = -9 < 0: unstable. max |S(jw)| is finite (about 1.01) but says nothing of
+    a loop that diverges: Ms and Mt are NaN, as the gain margin is None; the phase margin stays
+    (negative here). L = (s + 1) / (s (s^2 + s + 1)) gives P = s^3 + s^2 + 2 s + 1 (1 * 2 > 1 * 1:
+    stable), whose peaks are given."""
+    m = loop_margins([10.0, 5.0], [1.0, 1.0, 1.0, 0.0, 0.0])
+    assert m.stable is False
+    assert math.isnan(m.ms) and math.isnan(m.mt) and m.gain_margin is None
+    assert m.phase_margin_deg is not None and m.phase_margin_deg < 0
+    stable = loop_margins([1.0, 1.0], [1.0, 1.0, 1.0, 0.0])
+    assert stable.stable is True and stable.ms > 1.0 and stable.mt > 1.0

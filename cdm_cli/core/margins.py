@@ -50,8 +50,8 @@ class Margins:
     when no phase crossing limits it); gain_margin_lower is the largest gain
     reduction factor that destabilizes a conditionally stable loop, or None.
     Both include the limits w = 0 and w -> inf (gain_margin_frequency_rad_s is
-    then 0 or inf), as do ms and mt. Gain margins are None when the closed loop
-    is unstable.
+    then 0 or inf), as do ms and mt. Gain margins are None, and ms and mt NaN, when
+    the closed loop is unstable: they are margins of a stable loop only.
     """
 
     phase_margin_deg: float | None
@@ -202,6 +202,9 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
 
         ms, w_ms = magnitude_peaks(d, closed)
         mt, w_mt = magnitude_peaks(n, closed)
+        # Ms and Mt are robustness margins of a stable loop only: of an unstable one, max |S(jw)|
+        # measures nothing (1.01 says "robust" of a loop that diverges), so none is given, as for GM.
+        ms, w_ms, mt, w_mt = (np.where(stable, value, np.nan) for value in (ms, w_ms, mt, w_mt))
     return MarginRows(
         phase_margin_deg=pm, phase_margin_frequency=w_pm, gain_crossings=w_gain, phase_margins=pms,
         gain_margin=gm, gain_margin_lower=gm_lower, gain_margin_frequency=w_gm,
