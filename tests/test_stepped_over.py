@@ -37,9 +37,9 @@ def member(s: np.ndarray, rows: np.ndarray, order: int):
     return d[0], d[1]
 
 
-def curvature_bound(rows: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """sum_i |w_i p_i^2| e^{Re p_i t}, a bound of |y''| from t = at on."""
-    size = np.abs(RESPONSE.weights * RESPONSE.poles**2)
+def curvature_bound(rows: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
+    """sum_i |w_i p_i^k| e^{Re p_i t}, a bound of the k-th derivative of y from t = at on (k = order)."""
+    size = np.abs(RESPONSE.weights * RESPONSE.poles**order)
     return np.sum(size * np.exp(RESPONSE.poles.real * np.asarray(at)[..., None]), axis=-1)
 
 

@@ -397,15 +397,69 @@ def _refine_rows(f_and_slope: Callable[[np.ndarray, np.ndarray], tuple[np.ndarra
     return x
 
 
-def _interval_extrema(t: np.ndarray, rows: np.ndarray, k: np.ndarray,
+def _interval_extrema(rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                       member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]]):
-    """The extrema of y inside the sample intervals [t[r, k], t[r, k + 1]] listed by (rows, k)
-    where y' changes sign: (rows, k, instant, value) of each."""
-    lo, hi = t[rows, k], t[rows, k + 1]
+    """The extrema of y inside the intervals [lo, hi] of the listed rows where y' changes sign:
+    (rows, lo, hi, instant, value) of each."""
     turning = np.sign(member(lo, rows, 1)[0]) != np.sign(member(hi, rows, 1)[0])
-    rows, k, lo, hi = rows[turning], k[turning], lo[turning], hi[turning]
+    rows, lo, hi = rows[turning], lo[turning], hi[turning]
     extremum = _refine_rows(lambda s, which: member(s, rows[which], 1), lo, hi)
-    return rows, k, extremum, member(extremum, rows, 0)[0]
+    return rows, lo, hi, extremum, member(extremum, rows, 0)[0]
+
+
+_SPLIT_LEVELS = 16  # halvings of a suspect interval at most: its chord slack falls by 4^16, 4e9
+
+
+def _pieces(rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+            member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+            curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
+            keep: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]):
+    """The pieces of the intervals [lo, hi] of the listed rows on which y may take a value that
+    keep(low, high, rows) accepts (y within [low, high] there), each halved until y is certified
+    monotone on it, so that its range is that of its end values, or _SPLIT_LEVELS times:
+    (rows, a, b, y(a), y(b), monotone), one entry per piece.
+
+    y is monotone on [a, b] when y' has one sign s at both ends and s (y'(a) + y'(b)) > (b - a)
+    max|y''|: y' moves by at most max|y''| per unit time from either end, so on [a, b] s y' is at
+    least (s y'(a) + s y'(b) - (b - a) max|y''|) / 2 > 0. Elsewhere y stays within (b - a)^2/8
+    max|y''| of its chord. So a crossing, an extremum or a band exit is never lost between two
+    samples: it is in a piece that is kept. A piece where y' changes sign is not split further
+    when, by the same argument one derivative up (curvature_bound(rows, t, 3) bounds the third derivative), y'
+    is monotone there: it holds a single extremum, which _interval_extrema then finds.
+    """
+    y_lo, s_lo = member(lo, rows, 0)
+    y_hi, s_hi = member(hi, rows, 0)
+    found = []
+    for level in range(_SPLIT_LEVELS + 1):
+        if rows.size == 0:
+            break
+        h = hi - lo
+        bound = curvature_bound(rows, lo[:, None])[:, 0]
+        sign = np.sign(s_lo)
+        monotone = (np.sign(s_hi) == sign) & (sign * (s_lo + s_hi) > h * bound)
+        slack = np.where(monotone, 0.0, h * h / 8.0 * bound)
+        alive = keep(np.minimum(y_lo, y_hi) - slack, np.maximum(y_lo, y_hi) + slack, rows)
+        single = np.zeros(rows.size, dtype=bool)
+        turning = np.nonzero(alive & (sign * np.sign(s_hi) < 0))[0]  # y' changes sign: one extremum?
+        if turning.size:
+            r, a_, b_ = rows[turning], lo[turning], hi[turning]
+            bent_lo, bent_hi = member(a_, r, 1)[1], member(b_, r, 1)[1]
+            bend = np.sign(bent_lo)
+            third = curvature_bound(r, a_[:, None], 3)[:, 0]
+            single[turning] = (np.sign(bent_hi) == bend) & (bend * (bent_lo + bent_hi) > (b_ - a_) * third)
+        final = alive & (monotone | single | (level == _SPLIT_LEVELS))
+        found.append(tuple(x[final] for x in (rows, lo, hi, y_lo, y_hi, monotone)))
+        split = alive & ~final
+        rows, lo, hi, y_lo, y_hi, s_lo, s_hi = (x[split] for x in (rows, lo, hi, y_lo, y_hi, s_lo, s_hi))
+        middle = 0.5 * (lo + hi)
+        y_middle, s_middle = member(middle, rows, 0)
+        rows, lo, hi = np.concatenate((rows, rows)), np.concatenate((lo, middle)), np.concatenate((middle, hi))
+        y_lo, y_hi = np.concatenate((y_lo, y_middle)), np.concatenate((y_middle, y_hi))
+        s_lo, s_hi = np.concatenate((s_lo, s_middle)), np.concatenate((s_middle, s_hi))
+    if not found:
+        empty = np.zeros(0)
+        return rows[:0], empty, empty, empty, empty, np.zeros(0, dtype=bool)
+    return tuple(np.concatenate(parts) for parts in zip(*found))
 
 
 class _Chords:
@@ -469,12 +523,12 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     instants s, one per row, on the exact response: the grid only brackets the
     crossings, which are then refined there. Only rows with a bracket are refined.
 
-    With curvature_bound(rows, t), a bound of |y''| on [t, later) per listed row, nothing
-    between two samples is missed (`_Chords`): no crossing of 10 % or 90 % before the
-    first one sampled, no peak above the highest sample's, and no exit from the settling
-    band between two samples inside it. Between samples h apart y departs from its chord
-    by at most h^2/8 max|y''|; where that could matter, the extremum of y there is
-    located and checked.
+    With curvature_bound(rows, t, order=2), a bound of the order-th derivative of y (2 or 3) on
+    [t, later) per listed row, nothing between two samples is missed (`_Chords`, `_pieces`):
+    the first crossing of 10 % and 90 %, the highest peak and the last exit from the settling
+    band are found in the intervals that bracket them on the grid, or in intervals that the
+    chord bound (y departs from its chord by at most h^2/8 max|y''|) cannot clear, each
+    resolved into pieces on which y is monotone or has a single extremum.
     """
     count = y.shape[0]
     at = np.arange(count)
@@ -493,21 +547,29 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
             value, slope = member(s, rows, 0)
             return value - level, slope
 
-        out[inside] = refine(f, inside, t[at, np.maximum(index - 1, 0)], t[at, index])
         if chords is None:
+            out[inside] = refine(f, inside, t[at, np.maximum(index - 1, 0)], t[at, index])
             return out
-        # A crossing stepped over: y above the level between two earlier samples below it.
+        # The first crossing lies in the interval that brackets the first sample at or above the
+        # level, or in an earlier one that the chord bound cannot clear: resolve them all into pieces.
         before = np.where(reached, index - 1, last)
         rows, k = chords.suspects(np.zeros(count, dtype=int), before, lambda low, high, rows: high >= level)
-        rows, k, extremum, value = _interval_extrema(t, rows, k, member)
+        rows, k = np.concatenate((rows, inside)), np.concatenate((k, index[inside] - 1))
+        rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
+                                                 lambda low, high, rows: high >= level)
+        first = np.full(count, np.inf)
+        starts = y_a >= level
+        np.minimum.at(first, rows[starts], a[starts])
+        # A piece below the level at its start reaches it before its end, or (not monotone) up to its extremum.
+        hidden = ~starts & (y_b < level) & ~monotone
+        e_rows, e_lo, _, extremum, value = _interval_extrema(rows[hidden], a[hidden], b[hidden], member)
         over = value >= level
-        rows, k, extremum = rows[over], k[over], extremum[over]
-        if rows.size:
-            first = np.full(count, y.shape[1])
-            np.minimum.at(first, rows, k)
-            pick = k == first[rows]
-            rows, k, extremum = rows[pick], k[pick], extremum[pick]
-            out[rows] = _refine_rows(lambda s, which: f(s, rows[which]), t[rows, k], extremum)
+        ends = ~starts & (y_b >= level)
+        lo = np.concatenate((a[ends], e_lo[over]))
+        hi = np.concatenate((b[ends], extremum[over]))
+        which = np.concatenate((rows[ends], e_rows[over]))
+        np.minimum.at(first, which, _refine_rows(lambda s, w: f(s, which[w]), lo, hi))
+        out = np.where(np.isfinite(first), first, out)
         return out
 
     rise = crossing(0.9) - crossing(0.1)
@@ -526,9 +588,10 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
 
     lo_edge, hi_edge = t[at, edge_index], t[at, np.minimum(edge_index + 1, last)]
     ends = np.nonzero(leaves)[0]
-    settling[ends] = refine(band_edge, ends, lo_edge, hi_edge)
-    if chords is not None:
-        settling = _late_exits(chords, last, edge_index, settling, member, band_edge)
+    if chords is None:
+        settling[ends] = refine(band_edge, ends, lo_edge, hi_edge)
+    else:
+        settling = _last_exits(chords, t, last, edge_index, ends, member, curvature_bound, band_edge)
 
     top = np.argmax(y, axis=1)
     top = np.minimum(top, last)
@@ -545,16 +608,24 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     if peaked.size:
         highest[peaked] = np.maximum(member(when[peaked], peaked, 0)[0], highest[peaked])
     if chords is not None:
-        # A higher peak stepped over, between two samples below the one found. Below the
-        # resolution above the final value it would change no overshoot, and the peak by less.
+        # A higher peak stepped over, between samples below the one found, or a second extremum
+        # beside it. Below the resolution above the final value it would change no overshoot,
+        # and the peak by less.
         threshold = np.maximum(highest, 1.0 + resolution)
         rows, k = chords.suspects(np.zeros(count, dtype=int), last,
                                   lambda low, high, rows: high >= threshold[rows])
-        apart = (k < top[rows] - 1) | (k > top[rows])  # the intervals around the top are refined above
-        rows, k, extremum, value = _interval_extrema(t, rows[apart], k[apart], member)
-        higher = value > threshold[rows]
-        for r, instant, v in zip(rows[higher], extremum[higher], value[higher]):
-            if v > highest[r]:
+        around = np.nonzero(top < last)[0]
+        rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around]))
+        around = np.nonzero(top > 0)[0]
+        rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around] - 1))
+        rows, a, b, _, _, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
+                                             lambda low, high, rows: high >= threshold[rows])
+        # A peak is an extremum, inside a piece that is not monotone (a split point where y' = 0
+        # makes the pieces beside it not monotone); the ends of the pieces are no candidates, or
+        # rounding at a flat top would move the peak time.
+        e_rows, _, _, extremum, value = _interval_extrema(rows[~monotone], a[~monotone], b[~monotone], member)
+        for r, instant, v in zip(e_rows, extremum, value):
+            if v > threshold[r] and v > highest[r]:
                 highest[r], when[r] = v, instant
     # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
     # than that, or than the response's own accuracy, is below the resolution and counts as none.
@@ -562,21 +633,34 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     return rise, settling, excess * 100.0, highest, np.where(excess > 0, when, np.nan)
 
 
-def _late_exits(chords: _Chords, last, edge_index, settling, member, band_edge) -> np.ndarray:
-    """Settling times moved to band exits between samples that are both inside the band
-    (see _grid_metrics): per row the latest exit found, else the one given."""
+def _last_exits(chords: _Chords, t, last, edge_index, ends, member, curvature_bound, band_edge) -> np.ndarray:
+    """Per row, the last exit from the settling band (see _grid_metrics): in the interval after the
+    last sample outside the band, or in a later one that the chord bound cannot clear, resolved into
+    pieces; 0 for a row that never leaves, and its last instant for one still outside there."""
+    count = edge_index.size
+    settling = np.zeros(count)
+    outside_at_end = ends[edge_index[ends] >= last[ends]]
+    settling[outside_at_end] = t[outside_at_end, last[outside_at_end]]
+    brackets = ends[edge_index[ends] < last[ends]]
+
     def leaves(low, high, rows):
         return (high >= 1.0 + SETTLING_BAND) | (low <= 1.0 - SETTLING_BAND)
 
     rows, k = chords.suspects(edge_index + 1, last, leaves)
-    rows, k, extremum, value = _interval_extrema(chords.t, rows, k, member)
+    rows, k = np.concatenate((rows, brackets)), np.concatenate((k, edge_index[brackets]))
+    rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound, leaves)
+    outside_a, outside_b = np.abs(y_a - 1.0) > SETTLING_BAND, np.abs(y_b - 1.0) > SETTLING_BAND
+    np.maximum.at(settling, rows[outside_b], b[outside_b])  # outside at its end: the exit is later
+    # Outside at its start and inside at its end: the exit is between; a piece that is not monotone
+    # and inside at both ends may leave at its extremum, and the exit is after it.
+    hidden = ~outside_a & ~outside_b & ~monotone
+    e_rows, _, e_hi, extremum, value = _interval_extrema(rows[hidden], a[hidden], b[hidden], member)
     out = np.abs(value - 1.0) > SETTLING_BAND
-    rows, extremum, hi = rows[out], extremum[out], chords.t[rows[out], k[out] + 1]
-    if rows.size == 0:
-        return settling
-    exit_ = _refine_rows(lambda s, which: band_edge(s, rows[which]), extremum, hi)
-    settling = settling.copy()
-    np.maximum.at(settling, rows, exit_)
+    between = outside_a & ~outside_b
+    lo = np.concatenate((a[between], extremum[out]))
+    hi = np.concatenate((b[between], e_hi[out]))
+    which = np.concatenate((rows[between], e_rows[out]))
+    np.maximum.at(settling, which, _refine_rows(lambda s, w: band_edge(s, which[w]), lo, hi))
     return settling
 
 
@@ -605,8 +689,8 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     resolution = max(_TAIL_TOLERANCE, response.accuracy)
 
     rise, settling, overshoot, peak, peak_time = (np.empty(c.size) for _ in range(5))
-    if response.modal:  # the weights of the modes in y'' and in its second derivative
-        second, fourth = response.weights * response.poles**2, response.weights * response.poles**4
+    if response.modal:  # the weights of the modes in the derivatives of y that bound those of y_c
+        second, third, fourth, fifth = (response.weights * response.poles**k for k in (2, 3, 4, 5))
     chunk = max(1, _CELLS_PER_CHUNK // t.size)
     for start in range(0, c.size, chunk):
         rows = np.arange(start, min(start + chunk, c.size))
@@ -618,9 +702,11 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
             weight = c[rows[subset]]
             return d[0] + weight * d[2], d[1] + weight * d[3]
 
-        def curvature_bound(subset: np.ndarray, at: np.ndarray) -> np.ndarray:
-            """sum_i |w_i p_i^2 (1 + c p_i^2)| e^{Re p_i t}: |y_c''| from t = at on, relative to the final value."""
-            size = np.abs(np.multiply.outer(c[rows[subset]], fourth) + second) / abs(final)
+        def curvature_bound(subset: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
+            """sum_i |w_i p_i^k (1 + c p_i^2)| e^{Re p_i t}: |d^k y_c / dt^k| from t = at on (k = order,
+            2 or 3), relative to the final value."""
+            low, high = (second, fourth) if order == 2 else (third, fifth)
+            size = np.abs(np.multiply.outer(c[rows[subset]], high) + low) / abs(final)
             if at.shape[0] > 1 and at.strides[0] == 0:  # instants shared by the rows: one product
                 return size @ np.exp(np.multiply.outer(response.poles.real, at[0]))
             return np.sum(size[:, None, :] * np.exp(response.poles.real * at[..., None]), axis=-1)
@@ -691,16 +777,23 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
             better = refined >= value[inner]
             value[inner[better]], instant[inner[better]] = refined[better], extremum[better]
 
-            chords = _Chords(grid, z, lambda subset, at_: envelope(rows[subset], 2, at_))
-            suspects, k = chords.suspects(np.zeros(rows.size, dtype=int), np.full(rows.size, samples),
-                                          lambda low, high, which: (high >= value[which]) | (low <= -value[which]))
-            apart = (k < top[suspects] - 1) | (k > top[suspects])
+            def bound(subset: np.ndarray, at_: np.ndarray, order: int = 2, rows: np.ndarray = rows) -> np.ndarray:
+                return envelope(rows[subset], order, at_)
 
             def local(s: np.ndarray, subset: np.ndarray, order: int, rows: np.ndarray = rows):
                 return member(s, rows[subset], order)
 
-            suspects, k, extremum, found = _interval_extrema(grid, suspects[apart], k[apart], local)
-            for r, s, v in zip(suspects, extremum, np.abs(found)):
+            def larger(low, high, which, value=value):
+                return (high >= value[which]) | (low <= -value[which])
+
+            # A larger |z| stepped over, or a second extremum beside the one found: pieces (_pieces).
+            chords = _Chords(grid, z, bound)
+            suspects, k = chords.suspects(np.zeros(rows.size, dtype=int), np.full(rows.size, samples), larger)
+            for side, near in ((0, np.nonzero(top < samples)[0]), (-1, np.nonzero(top > 0)[0])):
+                suspects, k = np.concatenate((suspects, near)), np.concatenate((k, top[near] + side))
+            p_rows, a, b, _, _, monotone = _pieces(suspects, t[k], t[k + 1], local, bound, larger)
+            e_rows, _, _, extremum, found = _interval_extrema(p_rows[~monotone], a[~monotone], b[~monotone], local)
+            for r, s, v in zip(e_rows, extremum, np.abs(found)):  # extrema only, as in _grid_metrics
                 if v > value[r]:
                     value[r], instant[r] = v, s
             peak[rows], when[rows] = value, instant
@@ -1000,9 +1093,9 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
             value, slope = modal.derivatives(which, s, order_, 2)
             return value, slope
 
-        def curvature_bound(subset: np.ndarray, at: np.ndarray) -> np.ndarray:
+        def curvature_bound(subset: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
             which = chunk[subset]
-            size = np.abs(self_weights[which] * modal.poles[which] ** 2) / np.abs(modal.final_value[which])[:, None]
+            size = np.abs(self_weights[which] * modal.poles[which] ** order) / np.abs(modal.final_value[which])[:, None]
             return np.sum(size[:, None, :] * np.exp(modal.poles[which].real[:, None, :] * at[..., None]), axis=-1)
 
         resolution = np.maximum(_TAIL_TOLERANCE, modal.accuracy[chunk])
