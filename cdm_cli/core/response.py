@@ -724,9 +724,9 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
 
     y is the modal step response of a stable G (orders >= 1, so that z_r returns to zero);
     z_r is the response of sum_j weights[r, j] s^orders[j] G to a unit step. The rows share
-    one grid (_SAMPLES_PER_TIME_CONSTANT per shortest time constant); the largest |z| sample is refined to
-    the extremum on the exact response, and a bound of |z''| (`_Chords`) catches a larger one
-    between samples. The grid ends where a bound of |z| has fallen below the peak found.
+    one grid (_SAMPLES_PER_TIME_CONSTANT per shortest time constant); the extremum beside the largest
+    |z| sample is located on the exact response, and a bound of |z''| (`_Chords`, `_pieces`) catches a
+    larger one between samples. The grid ends where a bound of |z| has fallen below the peak found.
     """
     if not response.modal:
         raise ValueError("family_peaks needs the modal response")
@@ -765,17 +765,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
             z = weights[rows] @ basis
             grid = np.broadcast_to(t, z.shape)
             top = np.argmax(np.abs(z), axis=1)
-            at = np.arange(rows.size)
-            sign = np.where(z[at, top] < 0, -1.0, 1.0)
-            value, instant = np.abs(z[at, top]), t[top]
-            inner = np.nonzero((top > 0) & (top < samples))[0]
-            lo, hi = t[top[inner] - 1], t[top[inner] + 1]
-            turning = (sign[inner] * member(lo, rows[inner], 1)[0] > 0) & (sign[inner] * member(hi, rows[inner], 1)[0] < 0)
-            inner, lo, hi = inner[turning], lo[turning], hi[turning]
-            extremum = _refine_rows(lambda s, which: member(s, rows[inner[which]], 1), lo, hi)
-            refined = np.abs(member(extremum, rows[inner], 0)[0])
-            better = refined >= value[inner]
-            value[inner[better]], instant[inner[better]] = refined[better], extremum[better]
+            value, instant = np.abs(z[np.arange(rows.size), top]), t[top]
 
             def bound(subset: np.ndarray, at_: np.ndarray, order: int = 2, rows: np.ndarray = rows) -> np.ndarray:
                 return envelope(rows[subset], order, at_)
@@ -786,7 +776,8 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
             def larger(low, high, which, value=value):
                 return (high >= value[which]) | (low <= -value[which])
 
-            # A larger |z| stepped over, or a second extremum beside the one found: pieces (_pieces).
+            # The extremum beside the largest sample, a larger |z| stepped over, or a second extremum
+            # beside it, in the pieces (_pieces) of the intervals around the top and of the suspects.
             chords = _Chords(grid, z, bound)
             suspects, k = chords.suspects(np.zeros(rows.size, dtype=int), np.full(rows.size, samples), larger)
             for side, near in ((0, np.nonzero(top < samples)[0]), (-1, np.nonzero(top > 0)[0])):
