@@ -94,3 +94,32 @@ def test_a_band_exit_between_two_samples_inside_the_band_is_found():
     assert max(values) <= 0.02  # no sample after t = 2 is outside the band
     settling = metrics(sorted(samples))[1][0]
     assert settling == pytest.approx(exact, rel=1e-10)
+
+
+def test_a_response_that_starts_inside_the_band_and_leaves_it_between_samples():
+    """G = 1 + k s / (s^2 + 2 zeta s + 1), k = 0.05: y(t) = 1 + k e^{-zeta t} sin(w_d t) / w_d starts
+    at 1, inside the 2 % band, leaves it near t = 1.2 and is back for good before t = 10. On
+    samples that are all inside the band the settling time is still the last exit (closed form +
+    brentq on a dense scan)."""
+    k = 0.05
+    biproper = StepResponse([1.0, 2.0 * ZETA + k, 1.0], [1.0, 2.0 * ZETA, 1.0])
+
+    def exact(s: float) -> float:
+        return 1.0 + k * math.exp(-ZETA * s) * math.sin(W_D * s) / W_D
+
+    def own_member(s, rows, order):
+        d = biproper.derivatives(s, (order, order + 1))
+        return d[0], d[1]
+
+    def own_bound(rows, at, order=2):
+        size = np.abs(biproper.weights * biproper.poles**order)
+        return np.sum(size * np.exp(biproper.poles.real * np.asarray(at)[..., None]), axis=-1)
+
+    dense = np.linspace(0.0, 20.0, 200_001)
+    outside = np.nonzero(np.abs([exact(s) - 1.0 for s in dense]) > 0.02)[0]
+    assert outside.size  # it does leave the band
+    last_exit = brentq(lambda s: abs(exact(s) - 1.0) - 0.02, dense[outside[-1]], dense[outside[-1] + 1], xtol=1e-15)
+    samples = np.array([[0.0, 12.0, 40.0]])
+    assert np.all(np.abs(biproper(samples) - 1.0) <= 0.02)  # no sample outside the band
+    metrics = _grid_metrics(samples, biproper(samples), np.array([2]), own_member, np.array([1e-9]), own_bound)
+    assert metrics[1][0] == pytest.approx(last_exit, rel=1e-10)

@@ -646,7 +646,11 @@ def _last_exits(chords: _Chords, t, last, edge_index, ends, member, curvature_bo
     def leaves(low, high, rows):
         return (high >= 1.0 + SETTLING_BAND) | (low <= 1.0 - SETTLING_BAND)
 
-    rows, k = chords.suspects(edge_index + 1, last, leaves)
+    # After the last sample outside the band; from the start where no sample is outside (a
+    # biproper response may start inside the band and leave it between two samples).
+    after = np.zeros(count, dtype=int)
+    after[ends] = edge_index[ends] + 1
+    rows, k = chords.suspects(after, last, leaves)
     rows, k = np.concatenate((rows, brackets)), np.concatenate((k, edge_index[brackets]))
     rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound, leaves)
     outside_a, outside_b = np.abs(y_a - 1.0) > SETTLING_BAND, np.abs(y_b - 1.0) > SETTLING_BAND
