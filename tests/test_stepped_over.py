@@ -32,15 +32,22 @@ def closed_form(t: float) -> float:
 RESPONSE = StepResponse([1.0], [1.0, 2.0 * ZETA, 1.0])
 
 
-def member(s: np.ndarray, rows: np.ndarray, order: int):
-    d = RESPONSE.derivatives(s, (order, order + 1))
-    return d[0], d[1]
+def engine_functions(response: StepResponse):
+    """What _grid_metrics asks of a response: member(s, rows, order), the derivatives of the orders
+    order and order + 1 at s, and curvature_bound(rows, at, order), sum_i |w_i p_i^k| e^{Re p_i t},
+    a bound of the k-th derivative of y from t = at on (k = order)."""
+    def member(s: np.ndarray, rows: np.ndarray, order: int):
+        d = response.derivatives(s, (order, order + 1))
+        return d[0], d[1]
+
+    def curvature_bound(rows: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
+        size = np.abs(response.weights * response.poles**order)
+        return np.sum(size * np.exp(response.poles.real * np.asarray(at)[..., None]), axis=-1)
+
+    return member, curvature_bound
 
 
-def curvature_bound(rows: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
-    """sum_i |w_i p_i^k| e^{Re p_i t}, a bound of the k-th derivative of y from t = at on (k = order)."""
-    size = np.abs(RESPONSE.weights * RESPONSE.poles**order)
-    return np.sum(size * np.exp(RESPONSE.poles.real * np.asarray(at)[..., None]), axis=-1)
+member, curvature_bound = engine_functions(RESPONSE)
 
 
 def metrics(samples, bound=True):
@@ -107,14 +114,7 @@ def test_a_response_that_starts_inside_the_band_and_leaves_it_between_samples():
     def exact(s: float) -> float:
         return 1.0 + k * math.exp(-ZETA * s) * math.sin(W_D * s) / W_D
 
-    def own_member(s, rows, order):
-        d = biproper.derivatives(s, (order, order + 1))
-        return d[0], d[1]
-
-    def own_bound(rows, at, order=2):
-        size = np.abs(biproper.weights * biproper.poles**order)
-        return np.sum(size * np.exp(biproper.poles.real * np.asarray(at)[..., None]), axis=-1)
-
+    own_member, own_bound = engine_functions(biproper)
     dense = np.linspace(0.0, 20.0, 200_001)
     outside = np.nonzero(np.abs([exact(s) - 1.0 for s in dense]) > 0.02)[0]
     assert outside.size  # it does leave the band
