@@ -298,6 +298,13 @@ def guarded(command: Callable) -> Callable:
                 raise
             _fail(f"the numbers leave floating point ({exc.args[-1] if exc.args else exc}); "
                   "give the plant and the ratios in units that keep them within double precision", 3)
+        except ValueError as exc:  # numpy's LinAlgError too
+            if kwargs.get("debug") or not _left_floating_point(exc):
+                if kwargs.get("debug"):
+                    raise
+                _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
+            _fail(f"the numbers leave floating point ({exc}); give the inputs in units that keep them "
+                  "within double precision", 3)
         except KeyboardInterrupt:
             sys.stderr.write("cdm: interrupted\n")
             raise typer.Exit(130) from None
@@ -313,6 +320,15 @@ def guarded(command: Callable) -> Callable:
                 signal.signal(signal.SIGTERM, previous)
 
     return wrapper
+
+
+# What numpy and scipy say when an infinity or a NaN, from inputs at the ends of double precision,
+# reaches them: those numbers left floating point (exit 3), which is no bug of cdm (exit 4).
+_NON_FINITE_WORDS = ("infs or nans", "not finite", "must have finite", "did not converge")
+
+
+def _left_floating_point(exc: ValueError) -> bool:
+    return any(words in str(exc).lower() for words in _NON_FINITE_WORDS)
 
 
 def _stdout_failed(exc: OSError) -> None:

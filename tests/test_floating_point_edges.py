@@ -1,0 +1,29 @@
+"""Inputs at the ends of double precision that send an infinity or a NaN into numpy or scipy:
+the numbers leave floating point, which is exit 3 with a message, never an internal error
+(exit 4). Each case exited 4 before (numpy's LinAlgError or scipy's ValueError escaped)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+
+SPECS = Path(__file__).resolve().parent.parent / "specs"
+runner = CliRunner()
+
+
+@pytest.mark.parametrize("args", [
+    ["design", str(SPECS / "paper-q04.yaml"), "--sample-time", "1e-320"],
+    ["gamma1-search", "--others", "1e308"],
+    ["gamma1-search", "--others", "1e-320"],
+    ["identify", str(SPECS / "drive-frf.csv"), "--with-lag", "--with-delay", "--fix", "Ks=1e308"],
+    ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from", "-50%", "--to", "1e300%"],
+], ids=["sample-time", "others-huge", "others-tiny", "identify-fix", "vary-range"])
+def test_numbers_beyond_double_precision_exit_3(args):
+    result = runner.invoke(app, args + ["-f", "json"])
+    assert result.exit_code == 3, result.output
+    assert "floating point" in result.stderr and "internal error" not in result.stderr
+    assert result.stdout == ""
