@@ -425,10 +425,13 @@ requirements:          # each failed limit makes `cdm design` exit 1
              epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm init drive.yaml --force"))
 @guarded
 def init(
-    file: Annotated[Path, typer.Argument(help="Where to write the spec.")],
+    file: Annotated[Path, typer.Argument(help="Where to write the spec; - for standard output.")],
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
     debug: DebugOption = False,
 ) -> None:
+    if str(file) == "-":  # as everywhere else: standard output, not a file named "-"
+        sys.stdout.write(STARTER_SPEC)
+        return
     if file.exists() and not force:
         raise CdmError(f"{file}: exists already; use --force to overwrite it")
     write_output(STARTER_SPEC, file)

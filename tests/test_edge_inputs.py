@@ -1,6 +1,7 @@
-"""Inputs at the ends of double precision that send an infinity or a NaN into numpy or scipy:
-the numbers leave floating point, which is exit 3 with a message, never an internal error
-(exit 4). Each case exited 4 before (numpy's LinAlgError or scipy's ValueError escaped)."""
+"""Inputs found by a hunt for wrong exit codes. Numbers at the ends of double precision that
+send an infinity or a NaN into numpy or scipy leave floating point: exit 3 with a message,
+never an internal error (exit 4; each case below exited 4 before, numpy's LinAlgError or
+scipy's ValueError escaping). And `-` as the file of `cdm init` is standard output."""
 
 from __future__ import annotations
 
@@ -27,3 +28,13 @@ def test_numbers_beyond_double_precision_exit_3(args):
     assert result.exit_code == 3, result.output
     assert "floating point" in result.stderr and "internal error" not in result.stderr
     assert result.stdout == ""
+
+
+def test_init_to_standard_output_writes_no_file_named_dash(tmp_path, monkeypatch):
+    """`cdm init -` prints the starter spec (which `cdm design -` accepts) instead of writing a
+    file called "-"."""
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(app, ["init", "-"])
+    assert result.exit_code == 0 and not (tmp_path / "-").exists()
+    design = runner.invoke(app, ["design", "-", "-f", "json"], input=result.stdout)
+    assert design.exit_code in (0, 1) and '"gains"' in design.stdout
