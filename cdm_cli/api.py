@@ -1956,6 +1956,7 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
 
 # -- cdm simulate ---------------------------------------------------------------------------------
 MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
+MIN_SIMULATION_SAMPLES = 10  # fewer steps than this over the run give no response to speak of
 
 
 def _drive_plant(drive: "DrivePlant") -> "TransferFunction":
@@ -2182,6 +2183,9 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     if duration / h > MAX_SIMULATION_SAMPLES:
         raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
                             f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
+    if not duration / h >= MIN_SIMULATION_SAMPLES:
+        raise ArgumentError(f"{{duration}} {duration:g} s at a {{step}} of {h:g} s is {duration / h:.3g} samples; "
+                            f"give at least {MIN_SIMULATION_SAMPLES}", "duration", "step")
     if load_torque and load_at >= duration:
         raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
 

@@ -38,3 +38,14 @@ def test_init_to_standard_output_writes_no_file_named_dash(tmp_path, monkeypatch
     assert result.exit_code == 0 and not (tmp_path / "-").exists()
     design = runner.invoke(app, ["design", "-", "-f", "json"], input=result.stdout)
     assert design.exit_code in (0, 1) and '"gains"' in design.stdout
+
+
+@pytest.mark.parametrize("extra", [["--step", "10"], ["--duration", "1", "--step", "2"], ["--duration", "1e-320"],
+                                   ["--step", "1e308"]])
+def test_a_simulation_of_fewer_than_ten_steps_is_refused(extra):
+    """A step not well below the duration gave exit 0 with every metric null; it is a bad command
+    line (exit 2) naming both options."""
+    result = runner.invoke(app, ["simulate", str(SPECS / "benchmark-drive.yaml"), "-f", "json", *extra])
+    assert result.exit_code == 2, result.output
+    assert "--duration" in result.stderr and "--step" in result.stderr and "give at least 10" in result.stderr
+    assert result.stdout == ""
