@@ -291,29 +291,19 @@ def guarded(command: Callable) -> Callable:
             _fail(exc.naming(option), exc.exit_code)
         except CdmError as exc:
             _fail(str(exc), exc.exit_code)
-        except OverflowError as exc:
-            # Float arithmetic beyond double precision (math.sqrt, **) on extreme inputs: the
-            # numbers leave floating point, which is exit 3, not a bug.
-            if kwargs.get("debug"):
-                raise
-            _fail(f"the numbers leave floating point ({exc.args[-1] if exc.args else exc}); "
-                  "give the plant and the ratios in units that keep them within double precision", 3)
-        except ValueError as exc:  # numpy's LinAlgError too
-            if kwargs.get("debug") or not _left_floating_point(exc):
-                if kwargs.get("debug"):
-                    raise
-                _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
-            _fail(f"the numbers leave floating point ({exc}); give the inputs in units that keep them "
-                  "within double precision", 3)
         except KeyboardInterrupt:
             sys.stderr.write("cdm: interrupted\n")
             raise typer.Exit(130) from None
         except Terminated:
             sys.stderr.write("cdm: terminated\n")
             raise typer.Exit(143) from None
-        except Exception as exc:  # a bug: say so briefly, exit 4
+        except Exception as exc:  # a bug: say so briefly, exit 4; unless the numbers left floating point
             if kwargs.get("debug"):
                 raise
+            if _left_floating_point(exc):
+                detail = exc.args[-1] if isinstance(exc, OverflowError) and exc.args else exc
+                _fail(f"the numbers leave floating point ({detail}); give the inputs in units that keep them "
+                      "within double precision", 3)
             _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
         finally:
             if previous is not None:
@@ -327,8 +317,12 @@ def guarded(command: Callable) -> Callable:
 _NON_FINITE_WORDS = ("infs or nans", "not finite", "must have finite", "did not converge")
 
 
-def _left_floating_point(exc: ValueError) -> bool:
-    return any(words in str(exc).lower() for words in _NON_FINITE_WORDS)
+def _left_floating_point(exc: Exception) -> bool:
+    """Float arithmetic beyond double precision (math.sqrt, ** on extreme inputs: OverflowError), or
+    numpy's LinAlgError and scipy's ValueError on the infinities and NaNs it leaves."""
+    if isinstance(exc, OverflowError):
+        return True
+    return isinstance(exc, ValueError) and any(words in str(exc).lower() for words in _NON_FINITE_WORDS)
 
 
 def _stdout_failed(exc: OSError) -> None:
