@@ -134,6 +134,21 @@ def test_target_meets_its_settling_time_when_simulated_directly(preset, order, s
     assert direct.overshoot_pct == pytest.approx(target.response.overshoot_pct, rel=1e-6, abs=1e-9)
 
 
+def test_a_huge_or_tiny_a0_scales_the_target_and_not_its_response():
+    """(A.8) is linear in a0: a_k = a0 tau^k / prod gamma_j^(k-j). The nominal 4th order at tau = 1
+    is [8, 80, 400, 1000, 1000] a0 / 1000 (paper 001's recursion by hand). a0 = 1e200 had been
+    refused as outside double precision (the recursion squared a_k = 1e200), with 'nan' in the
+    message; the response of a0/P does not depend on a0."""
+    unit = [8.0, 80.0, 400.0, 1000.0, 1000.0]
+    for a0 in (1e200, 1e-300, 1.0):
+        data = _json("target", "--order", "4", "--tau", "1", "--a0", repr(a0))
+        assert data["coefficients"] == pytest.approx([c * a0 / 1000 for c in unit], rel=4e-16 * 4)
+        assert data["response"]["rise_time_s"] == pytest.approx(_json("target", "--order", "4", "--tau", "1")
+                                                                 ["response"]["rise_time_s"], rel=1e-15)
+    result = runner.invoke(app, ["target", "--order", "8", "--tau", "1e5", "--a0", "1e300"])
+    assert result.exit_code == 3 and "(inf .. 1e+300)" in result.stderr  # a_8 = 1e300 1e40 / ... overflows
+
+
 def test_target_needs_exactly_one_time_spec():
     assert runner.invoke(app, ["target", "--order", "5"]).exit_code == 2
     assert runner.invoke(app, ["target", "--order", "5", "--tau", "1", "--rise-time", "1"]).exit_code == 2
@@ -321,16 +336,24 @@ def test_sensitivity_of_high_orders_against_mpmath(order):
 
 def test_sensitivity_scales_with_tau_and_refuses_what_leaves_floating_point():
     """Theorem 4: S_gi(jw; tau) = S_gi(jw tau; 1), so at tau = 1e-9 (coefficients tau^k a_k below
-    1e-300 at order 30) peaks are the same and their frequencies 1e9 times higher. gamma = 1e-20
-    makes a_k = 1e20^(k(k-1)/2) overflow: exit 3, never 4."""
+    1e-300 at order 30) peaks are the same and their frequencies 1e9 times higher. gamma = 1e-40
+    makes a_k = 1e40^(k(k-1)/2) overflow (a_6 = 1e600): exit 3, never 4. gamma = 1e-20 keeps every
+    a_k representable (a_6 = 1e300), but P(j 1e-50) is 1e-50 of its terms, below rounding: the peak
+    had been printed as null with exit 0; it is refused too. tau = 1e308 takes w tau beyond double
+    precision above w = 1.8, where |S| is its limit at infinity (the table had nulls there)."""
     gammas = [2.0] * 29
     unit, fast = ratio_sensitivities(gammas, 1.0), ratio_sensitivities(gammas, 1e-9)
     np.testing.assert_allclose(fast.peak, unit.peak, rtol=1e-15)
     np.testing.assert_allclose(fast.peak_frequency, unit.peak_frequency * 1e9, rtol=1e-15)
     w = np.geomspace(1e-3, 1e12, 40)
     np.testing.assert_allclose(fast.magnitude(w * 1e9), unit.magnitude(w), rtol=1e-12)
-    result = runner.invoke(app, ["sensitivity", "--gamma", ",".join(["1e-20"] * 5)])
+    result = runner.invoke(app, ["sensitivity", "--gamma", ",".join(["1e-40"] * 5)])
     assert result.exit_code == 3 and "leaves floating point" in result.stderr
+    result = runner.invoke(app, ["sensitivity", "--gamma", ",".join(["1e-20"] * 5)])
+    assert result.exit_code == 3 and "vanishes to rounding near w = 1e-50 rad/s" in result.stderr
+    assert result.stdout == ""
+    far = _json("sensitivity", "--tau", "1e308", "--points", "5", "--from", "0.01", "--to", "100")
+    assert [row["S_gamma1"] for row in far["table"]][-2:] == [4.0, 4.0]  # n - i = 5 - 1 at w -> inf
     data = _json("sensitivity", "--gamma", ",".join(["2"] * 22))  # order 23 exited 4
     assert data["peaks"][0]["peak"] == pytest.approx(22.0022305585346, rel=1e-12)  # _mpmath_sensitivity_peak
 

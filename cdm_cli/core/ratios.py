@@ -39,15 +39,20 @@ def coefficients_from_ratios(gammas: Sequence[float], tau: float, a0: float = 1.
 
     Eq. (A.8) of paper 000 / eq. (7) of paper 001:
     a_k = a_0 tau^k / (gamma_{k-1} gamma_{k-2}^2 ... gamma_1^{k-1}),
-    evaluated by the equivalent recursion a_{k+1} = a_k^2 / (gamma_k a_{k-1}),
-    which is eq. (4) solved for a_{k+1}.
+    evaluated by the equivalent recursion of the successive ratios,
+    a_{k+1}/a_k = (a_k/a_{k-1}) / gamma_k, which is eq. (4) solved for a_{k+1}.
+    The ratios, not a_k^2 / (gamma_k a_{k-1}), keep every intermediate within
+    the range of the coefficients themselves (a_0 = 1e200 is representable,
+    its square is not).
     """
     g = np.asarray(gammas, dtype=float)
     a = np.empty(g.size + 2)
     a[0] = a0
-    a[1] = tau * a0
+    step = float(tau)  # a_1 / a_0
+    a[1] = a0 * step
     for k in range(1, g.size + 1):
-        a[k + 1] = a[k] ** 2 / (g[k - 1] * a[k - 1])
+        step = step / g[k - 1]
+        a[k + 1] = a[k] * step
     return a[::-1].copy()
 
 

@@ -39,7 +39,7 @@ class Sensitivities:
             # Above |s| = 1 both polynomials are divided by s^n (evaluated in 1/s), so that a large
             # w * tau gives the limit n - i instead of inf/inf.
             low = np.abs(np.array([np.polyval(c, 1j * x) for c in self.numerators]) / np.polyval(self.denominator, 1j * x))
-            t = 1.0 / (1j * x)
+            t = -1j / x  # not 1 / (1j x): at x = inf (w tau beyond double precision) 1j * inf is nan + inf j
             high = np.abs(np.array([np.polyval(c[::-1], t) for c in self.numerators])
                           / np.polyval(self.denominator[::-1], t))
         return np.where(x <= 1.0, low, high)
@@ -60,6 +60,14 @@ def ratio_sensitivities(gammas: Sequence[float], tau: float = 1.0) -> Sensitivit
         numerators[i - 1, k] = (k - i) * a[k]
     denominator = np.broadcast_to(a, numerators.shape)
     peak, where = magnitude_peaks(numerators, np.ascontiguousarray(denominator))
+    # A peak that is not finite is either a root of P on the imaginary axis or one within rounding of
+    # it (gamma = 1e-20: |P(jw)| is 1e-50 of its terms), where the true peak may be anything above
+    # 1e16; double precision cannot tell the two apart, so neither is reported as a number.
+    if not np.all(np.isfinite(peak)):
+        i = int(np.argmax(~np.isfinite(peak)))
+        raise InfeasibleDesign(f"gamma = {list(gammas)}: P(jw) vanishes to rounding near w = {where[i] / tau:.6g} "
+                               "rad/s (a root on or next to the imaginary axis), so max |S_gamma_i| is unbounded in "
+                               "double precision; choose ratios above the stability limits gamma_i*")
     with np.errstate(over="ignore", under="ignore"):
         frequency = where / tau
     if np.any((frequency == 0) & (where > 0)) or np.any(np.isinf(frequency) & np.isfinite(where)):

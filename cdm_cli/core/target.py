@@ -51,10 +51,13 @@ def _representable(coefficients, what: str):
     return coefficients
 
 
-def unit_step_metrics(gammas: Sequence[float], a0: float = 1.0) -> StepMetrics:
-    """Step 2: the step metrics of the all-pole G = a0/P at tau = 1, simulated exactly."""
-    unit = _representable(coefficients_from_ratios(gammas, 1.0, a0), "the tau = 1 polynomial")
-    metrics = step_metrics([a0], unit)
+def unit_step_metrics(gammas: Sequence[float]) -> StepMetrics:
+    """Step 2: the step metrics of the all-pole G = a0/P at tau = 1, simulated exactly.
+
+    They do not depend on a0, so a0 = 1 here: an a0 of 1e200 scales the target, not its response.
+    """
+    unit = _representable(coefficients_from_ratios(gammas, 1.0), "the tau = 1 polynomial")
+    metrics = step_metrics([1.0], unit)
     if metrics is None:
         raise InfeasibleDesign(f"the ratios {list(gammas)} give an unstable polynomial: no step response to scale")
     return metrics
@@ -72,7 +75,7 @@ def compose_target(gammas: Sequence[float], *, tau: float | None = None, rise_ti
     given = [x is not None for x in (tau, rise_time, settling_time)]
     if sum(given) != 1:
         raise ValueError("give exactly one of tau, rise_time and settling_time")
-    unit = unit_step_metrics(gammas, a0)
+    unit = unit_step_metrics(gammas)
     if rise_time is not None:
         tau = rise_time / unit.rise_time_s
     elif settling_time is not None:
