@@ -2178,8 +2178,15 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         load_at = 2.0 * settle if load_torque else 0.0
         if duration is not None and load_at >= duration:
             load_at = duration / 2  # a shorter run still shows the load step
-    if duration is None:
+    derived = duration is None
+    if derived:
         duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+    if derived and torque_max is not None and duration / h > MAX_SIMULATION_SAMPLES:
+        raise ArgumentError(f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
+                            f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
+                            f"{duration / h:.3g} samples at a step of {h:g} s, above the limit of "
+                            f"{MAX_SIMULATION_SAMPLES}; give a larger torque limit or a {{duration}}",
+                            "reference", "torque_max", "duration")
     if duration / h > MAX_SIMULATION_SAMPLES:
         raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
                             f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")

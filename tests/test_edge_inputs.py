@@ -49,3 +49,35 @@ def test_a_simulation_of_fewer_than_ten_steps_is_refused(extra):
     assert result.exit_code == 2, result.output
     assert "--duration" in result.stderr and "--step" in result.stderr and "give at least 10" in result.stderr
     assert result.stdout == ""
+
+
+@pytest.mark.parametrize("extra", [["--reference", "1e308"], ["--load-torque", "1e308"], ["--load-torque", "-1e308"],
+                                   ["--reference", "1e-320"], ["--reference", "0", "--load-torque", "1e-300"]])
+def test_a_simulation_beyond_double_precision_exits_3(extra):
+    """A reference of 1e308 overflowed the states (exit 0, every metric null, 1,924 'crossings'); one
+    of 1e-320 left them subnormal (exit 0 with a 6 % overshoot that the drive does not have)."""
+    result = runner.invoke(app, ["simulate", str(SPECS / "benchmark-drive.yaml"), "-f", "json", *extra])
+    assert result.exit_code == 3, result.output
+    assert "leaves floating point" in result.stderr and result.stdout == ""
+
+
+def test_a_simulation_scales_with_its_reference_down_to_1e_minus_280():
+    """The loop is linear without a torque limit: the step metrics of a 1e-280 rad/s step are those
+    of a 1 rad/s step (rise and settling times to 1e-12), and the torque peak scales with it."""
+    import json
+
+    unit, tiny = (json.loads(runner.invoke(app, ["simulate", str(SPECS / "benchmark-drive.yaml"), "-f", "json",
+                                                 "--reference", r]).stdout)["metrics"] for r in ("1", "1e-280"))
+    for signal in ("load", "drive"):
+        for key in ("rise_time_s", "settling_time_s"):
+            assert tiny[signal][key] == pytest.approx(unit[signal][key], rel=1e-12)
+    assert tiny["motor_torque_peak"] == pytest.approx(unit["motor_torque_peak"] * 1e-280, rel=1e-12)
+
+
+@pytest.mark.parametrize("limit", ["1e-320", "1e-6"])
+def test_a_torque_limit_too_small_for_the_default_duration_is_named(limit):
+    """The default duration adds the time to reach the reference at the limit, (Jm + Jl) r / Tmax;
+    a tiny limit made it too long, and the message had named only --duration, which was not given."""
+    result = runner.invoke(app, ["simulate", str(SPECS / "benchmark-drive.yaml"), "--torque-max", limit])
+    assert result.exit_code == 2, result.output
+    assert "--torque-max" in result.stderr and "default duration" in result.stderr and result.stdout == ""

@@ -44,6 +44,9 @@ from .realloop import SpeedController
 _MAX_STEPS = 5_000_000
 
 
+_FULL_PRECISION = np.finfo(float).tiny / np.finfo(float).eps  # 1e-292: above it, an ulp is relative
+
+
 @dataclass(frozen=True)
 class Scenario:
     """What happens: a reference step at t = 0, a load-torque step at load_at_s, a torque limit."""
@@ -226,7 +229,18 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
         buf[:n] = state[k + 1] = result[:n]
         v = result[n]
     t = np.arange(steps + 1) * h
-    shaft = plant.Ks * state[:, 2] + plant.cs * (state[:, 0] - state[:, 1])
+    with np.errstate(over="ignore", invalid="ignore"):
+        shaft = plant.Ks * state[:, 2] + plant.cs * (state[:, 0] - state[:, 1])
+    if not (np.isfinite(state).all() and np.isfinite(torque).all() and np.isfinite(shaft).all()):
+        # A reference or load torque near 1e308 takes the states past double precision.
+        raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques overflow; "
+                               "give a smaller reference or load torque")
+    peaks = np.max(np.abs(np.column_stack((state, torque))), axis=0)
+    if np.any((peaks > 0) & (peaks < _FULL_PRECISION)):
+        # Subnormal samples have fewer than 53 bits: a reference of 1e-320 had given a 6 % overshoot.
+        raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques are below "
+                               f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger reference "
+                               "or load torque")
     load = np.where(np.arange(steps + 1) >= load_index, scenario.load_torque, 0.0)
     return Trace(t=t, reference=np.full(steps + 1, r), motor_speed=state[:, 0], load_speed=state[:, 1],
                  motor_torque=torque, shaft_torque=shaft, load_torque=load, saturated=sat,
