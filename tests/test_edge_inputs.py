@@ -22,7 +22,11 @@ runner = CliRunner()
     ["gamma1-search", "--others", "1e-320"],
     ["identify", str(SPECS / "drive-frf.csv"), "--with-lag", "--with-delay", "--fix", "Ks=1e308"],
     ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from", "-50%", "--to", "1e300%"],
-], ids=["sample-time", "others-huge", "others-tiny", "identify-fix", "vary-range"])
+    ["identify", str(SPECS / "drive-frf.csv"), "--with-lag", "--with-delay", "--fix", "Jm=1e308"],
+    ["identify", str(SPECS / "drive-frf.csv"), "--fix", "Jl=1e308"],
+    ["identify", str(SPECS / "drive-frf.csv"), "--fix", "Jm=1e-300"],
+], ids=["sample-time", "others-huge", "others-tiny", "identify-fix", "vary-range", "identify-fix-Jm-huge",
+        "identify-fix-Jl-huge", "identify-fix-Jm-tiny"])
 def test_numbers_beyond_double_precision_exit_3(args):
     result = runner.invoke(app, args + ["-f", "json"])
     assert result.exit_code == 3, result.output
@@ -81,3 +85,18 @@ def test_a_torque_limit_too_small_for_the_default_duration_is_named(limit):
     result = runner.invoke(app, ["simulate", str(SPECS / "benchmark-drive.yaml"), "--torque-max", limit])
     assert result.exit_code == 2, result.output
     assert "--torque-max" in result.stderr and "default duration" in result.stderr and result.stdout == ""
+
+
+def test_a_measurement_in_units_beyond_double_precision_exits_3(tmp_path):
+    """The README's measurement with every frequency times 1e-300: the starting values from its
+    notch and peak (Ks = Jl w_a^2 ...) underflow. It had exited 4 (scipy's 'Initial guess is
+    outside of provided bounds'); the message points at the units."""
+    lines = (SPECS / "drive-frf.csv").read_text().splitlines()
+    scaled = [line if not line[:1].isdigit() else ",".join([repr(float(line.split(",")[0]) * 1e-300)]
+                                                            + line.split(",")[1:]) for line in lines]
+    path = tmp_path / "tiny.csv"
+    path.write_text("\n".join(scaled) + "\n")
+    result = runner.invoke(app, ["identify", str(path), "-f", "json"])
+    assert result.exit_code == 3, result.output
+    assert "leave floating point" in result.stderr and "units of the measurement" in result.stderr
+    assert result.stdout == ""

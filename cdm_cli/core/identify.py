@@ -330,7 +330,15 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
     for name in PARAMETERS[4:]:
         if name not in optional:
             base[name] = 0.0
-    x0 = np.log([base[n] for n in fitted])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x0 = np.log([base[n] for n in fitted])
+    if not np.all(np.isfinite(x0)):  # e.g. --fix Jm=1e308: the rest of the start overflows
+        held = ", ".join(f"{k}={v:g}" for k, v in fixed.items())
+        bad = ", ".join(f"{n} = {base[n]:g}" for n, v in zip(fitted, x0) if not np.isfinite(v))
+        check = "the fixed values and their units (kg m^2, N m/rad, s)" if fixed else "the units of the measurement"
+        raise InfeasibleDesign(f"the starting values read from the measurement (from {omega[0]:.3g} to "
+                               f"{omega[-1]:.3g} rad/s){' with ' + held + ' fixed' if fixed else ''} leave "
+                               f"floating point ({bad}): check {check}")
 
     def model(x: np.ndarray) -> np.ndarray:
         values = dict(base)
