@@ -329,6 +329,8 @@ BAD_LOOP_SPECS = {
     "missing-bc.yaml": ("solve", "controller.Bc: required field is missing"),
     "unknown-key.yaml": ("loop", "unknown key 'Ba'"),
     "zero-denominator.yaml": ("loop", "must not be zero"),
+    "too-long-den.yaml": ("loop", "plant.den: at most 101 entries, got 3001"),
+    "too-many-poles.yaml": ("solve", "plant.poles: at most 100 entries, got 150"),
 }
 
 

@@ -16,6 +16,10 @@ from .loader import Marks, dotted, parse_yaml, read_text, source_name, validate
 
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+MAX_DEGREE = 100  # of any polynomial of a loop spec: bounded before anything is built (order 70 is
+# already refused by the step engine, exit 3; a 3,000-coefficient den had run for minutes)
+_COEFFICIENTS = MAX_DEGREE + 1
+MAX_NAMED = 50  # outputs, disturbances or parameters of one spec
 
 
 def _coefficient(value: Any) -> Any:
@@ -88,7 +92,8 @@ def _evaluate(coefficients: list, values: dict[str, float]) -> list[float]:
 
 
 class OutputSpec(StrictModel):
-    num: list[PlantCoefficient] = Field(min_length=1, description="B_pk of this output, highest power first")
+    num: list[PlantCoefficient] = Field(min_length=1, max_length=_COEFFICIENTS,
+                                        description="B_pk of this output, highest power first")
 
 
 class TransferSpec(StrictModel):
@@ -96,16 +101,16 @@ class TransferSpec(StrictModel):
     one numerator per measured output under `outputs`. Coefficients of num and den may be expressions
     in the spec's parameters, such as "k*(m1 + m2)"."""
 
-    num: Optional[list[PlantCoefficient]] = Field(None, description="B_p, highest power first")
-    den: Optional[list[PlantCoefficient]] = Field(None, description="A_p, highest power first")
+    num: Optional[list[PlantCoefficient]] = Field(None, max_length=_COEFFICIENTS, description="B_p, highest power first")
+    den: Optional[list[PlantCoefficient]] = Field(None, max_length=_COEFFICIENTS, description="A_p, highest power first")
     outputs: Optional[dict[str, OutputSpec]] = Field(
-        None, min_length=1, description="several measured outputs, one numerator each (replaces num); the "
+        None, min_length=1, max_length=MAX_NAMED, description="several measured outputs, one numerator each (replaces num); the "
         "reference acts on the first")
     disturbances: Optional[dict[str, OutputSpec]] = Field(
-        None, min_length=1, description="other inputs w with their own numerators, y = (B_p u + B_d w)/A_p (one "
+        None, min_length=1, max_length=MAX_NAMED, description="other inputs w with their own numerators, y = (B_p u + B_d w)/A_p (one "
         "output, num/den form); cdm loop reports their step and impulse responses")
-    zeros: Optional[list[Root]] = Field(None, description="zeros; complex ones as strings such as -1+2j")
-    poles: Optional[list[Root]] = Field(None, description="poles; complex ones as strings such as -1+2j")
+    zeros: Optional[list[Root]] = Field(None, max_length=MAX_DEGREE, description="zeros; complex ones as strings such as -1+2j")
+    poles: Optional[list[Root]] = Field(None, max_length=MAX_DEGREE, description="poles; complex ones as strings such as -1+2j")
     gain: Optional[Number] = Field(None, description="gain k of B_p = k prod(s - z_i), A_p = prod(s - p_i)")
 
     @model_validator(mode="after")
@@ -169,7 +174,7 @@ class TransferSpec(StrictModel):
         return numerators[0], denominator
 
 
-Feedback = Annotated[list[Coefficient], Field(min_length=1)]
+Feedback = Annotated[list[Coefficient], Field(min_length=1, max_length=_COEFFICIENTS)]
 
 
 # The two forms of B_c, told apart by their YAML type; the tags never reach a message (LoopSpec.UNION_TAGS).
@@ -177,13 +182,14 @@ _BC_TAGS = ("B_c polynomial", "B_c by output")
 
 
 FeedbackForms = Annotated[
-    Union[Annotated[list[Coefficient], Tag(_BC_TAGS[0])], Annotated[dict[str, Feedback], Tag(_BC_TAGS[1])]],
+    Union[Annotated[list[Coefficient], Field(max_length=_COEFFICIENTS), Tag(_BC_TAGS[0])],
+          Annotated[dict[str, Feedback], Field(max_length=MAX_NAMED), Tag(_BC_TAGS[1])]],
     Discriminator(lambda value: _BC_TAGS[1] if isinstance(value, dict) else _BC_TAGS[0]),
 ]
 
 
 class ControllerPolynomials(StrictModel):
-    Ac: list[Coefficient] = Field(description="A_c, highest power first; numbers are fixed, names unknown")
+    Ac: list[Coefficient] = Field(max_length=_COEFFICIENTS, description="A_c, highest power first; numbers are fixed, names unknown")
     Bc: FeedbackForms = Field(
         description="B_c, highest power first; numbers are fixed, names unknown. With several outputs, "
         "a mapping: one polynomial B_ck per output of the plant")
@@ -198,13 +204,13 @@ class LoopSpec(StrictModel):
     name: Optional[str] = None
     description: Optional[str] = None
     parameters: Optional[dict[str, Number]] = Field(
-        None, description="named plant parameters and their nominal values, used in coefficient expressions")
+        None, max_length=MAX_NAMED, description="named plant parameters and their nominal values, used in coefficient expressions")
     plant: TransferSpec
     controller: ControllerPolynomials
-    gamma: Optional[list[Ratio]] = Field(None, description="assigned ratios gamma_1 first; `free` leaves one open")
+    gamma: Optional[list[Ratio]] = Field(None, max_length=MAX_DEGREE - 1, description="assigned ratios gamma_1 first; `free` leaves one open")
     tau: Optional[Positive] = Field(None, description="assigned tau = a1/a0; omitted: it follows from the plant")
     target_polynomial: Optional[list[Positive]] = Field(
-        None, min_length=2, description="P up to a factor lambda, highest power first; replaces gamma and tau")
+        None, min_length=2, max_length=_COEFFICIENTS, description="P up to a factor lambda, highest power first; replaces gamma and tau")
     a0: Optional[Positive] = Field(None, description="with target_polynomial: P(0), which fixes lambda")
 
     @model_validator(mode="after")
