@@ -889,7 +889,8 @@ class VaryReport:
         return [_two_mass_systems(v.plant, self.design.physical_gains) for v in self.variations]
 
 
-def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5) -> VaryReport:
+def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
+         progress: Optional[Callable[[int, int], None]] = None) -> VaryReport:
     """Hold the nominal controller and vary one plant parameter (``cdm vary``).
 
     Parameters
@@ -904,6 +905,8 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
         +20 %; -1 < low <= high.
     points : int
         Number of variations, evenly spaced, 1 to 10,000.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the variations are checked.
 
     Returns
     -------
@@ -945,7 +948,8 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
         raise SpecError("the change would take q outside (0, 1)")
     result, _ = loaded.design()
     variations = tuple(vary_plant(result, param, np.linspace(low, high, points)))
-    load_steps = varied_load_step_peaks(loaded.to_drive(), result, variations, loaded.disturbance.load_torque)
+    load_steps = varied_load_step_peaks(loaded.to_drive(), result, variations, loaded.disturbance.load_torque,
+                                        progress)
     return VaryReport(loaded, result, param, variations, load_steps)
 
 
@@ -1052,7 +1056,7 @@ class LoopVaryReport:
 
 
 def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
-              stability_range: bool = False) -> LoopVaryReport:
+              stability_range: bool = False, progress: Optional[Callable[[int, int], None]] = None) -> LoopVaryReport:
     """Hold a loop spec's controller and vary one of its parameters (``cdm vary`` on a loop spec).
 
     Parameters
@@ -1071,6 +1075,8 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
     stability_range : bool
         Also the exact intervals of the parameter with a stable loop; the parameter must enter
         the closed-loop polynomial affinely.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the values are checked.
 
     Returns
     -------
@@ -1133,7 +1139,7 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
                             "move it; give it a non-zero nominal value", "param", "change")
     held = LoopVaryReport(loaded, param, nominal, controller, ())
     rows = tuple(vary_parameter(held.problem_at, param, nominal, np.linspace(low, high, points),
-                                loaded.plant.output_names()))
+                                loaded.plant.output_names(), progress))
     found = parameter_range(held.problem_at, param, nominal) if stability_range else None
     return LoopVaryReport(loaded, param, nominal, controller, rows, found)
 

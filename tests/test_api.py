@@ -1037,3 +1037,24 @@ def test_importing_the_package_stays_light():
     out = _fresh("import sys, cdm_cli; r = cdm_cli.design({'plant': {'q': 0.5}}); r.to_dict(); "
                  "print('control' in sys.modules); r.to_control(); print('control' in sys.modules)")
     assert out == "False\nTrue\n"
+
+
+def test_vary_reports_progress_and_batched_metrics_equal_one_at_a_time():
+    """`vary` (drive) and `vary_loop` call progress(done, total) up to (total, total); the drive's
+    step metrics, now from one call of the rows engine for all variations, are those of
+    step_metrics on each varied loop by itself."""
+    from cdm_cli.core.response import step_metrics
+
+    calls = []
+    report = cdm_cli.vary(str(SPECS / "benchmark-drive.yaml"), "Ks", change=(-0.5, 0.5), points=7,
+                          progress=lambda done, total: calls.append((done, total)))
+    assert calls[-1] == (7, 7) and [d for d, _ in calls] == sorted(d for d, _ in calls)
+    for v in report.variations:
+        alone = step_metrics(v.numerators["load"], v.closed_loop).scaled(1.0 / report.design.plant.omega_a)
+        assert v.load.rise_time_s == pytest.approx(alone.rise_time_s, rel=1e-12)
+        assert v.load.settling_time_s == pytest.approx(alone.settling_time_s, rel=1e-12)
+        assert v.load.overshoot_pct == pytest.approx(alone.overshoot_pct, rel=1e-9, abs=1e-12)
+    calls.clear()
+    cdm_cli.vary_loop(str(SPECS / "acc-benchmark-loop.yaml"), "k", change=(-0.5, 1.0), points=5,
+                      progress=lambda done, total: calls.append((done, total)))
+    assert calls[-1] == (5, 5)

@@ -513,6 +513,9 @@ def order_range(orders: Optional[str], start: Optional[int], stop: Optional[int]
     return list(range(first, last + 1))
 
 
+VARY_PROGRESS_FROM = 200  # a variation takes milliseconds (margins, responses), a sweep point microseconds
+
+
 class Progress:
     """A progress bar on stderr for long runs, and nothing when stderr is not a terminal."""
 

@@ -18,6 +18,7 @@ from .common import (
     FormatOption,
     OutputOption,
     Progress,
+    VARY_PROGRESS_FROM,
     command,
     check_picture,
     emit,
@@ -351,7 +352,11 @@ def vary(
     from ..report.tables import variation_table
 
     check_picture(plot)
-    report = vary_api(source, param, change=(low, high), points=points)
+    progress = Progress(points, "varying", minimum=VARY_PROGRESS_FROM)
+    try:
+        report = vary_api(source, param, change=(low, high), points=points, progress=progress)
+    finally:
+        progress.close()
     design, variations = report.design, report.variations
     rows = report.to_dict()
     times = ", times normalized" if design.plant.normalized else ""

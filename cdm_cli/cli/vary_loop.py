@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from .common import Format, emit, option
+from .common import VARY_PROGRESS_FROM, Format, Progress, emit, option
 from ..errors import ArgumentError, SpecError
 
 # The relative changes of `cdm vary` are given by --from/--to, or by their older spelling --range.
@@ -21,10 +21,13 @@ def vary_loop_spec(spec: Path | str, param: str, change: tuple[float, float], po
     from ..api import vary_loop
     from ..report.general import variation_tables
 
+    progress = Progress(points, "varying", minimum=VARY_PROGRESS_FROM)
     try:
-        report = vary_loop(spec, param, change=change, points=points, stability_range=with_range)
+        report = vary_loop(spec, param, change=change, points=points, stability_range=with_range, progress=progress)
     except ArgumentError as exc:
         raise SpecError(exc.naming(lambda name: SPELLED.get(name) or option(name))) from None
+    finally:
+        progress.close()
     data = report.to_dict()
     emit(data, format, output, variation_tables, rows=data["rows"])
     if plot is not None:

@@ -100,8 +100,7 @@ def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False)
     if final != 0.0:
         horizon = max(horizon, response.horizon())
     samples = int(min(max(_GRID_PER_TIME_CONSTANT * horizon / response.time_scale(), _MIN_SAMPLES), _MAX_SAMPLES))
-    t = np.linspace(0.0, horizon, samples + 1)
-    y = signal(t)
+    t, y = response.uniform_samples(horizon, samples + 1, 1 if impulse else 0)
     k = int(np.argmax(np.abs(y)))
     peak_time, peak = float(t[k]), float(y[k])
     if 0 < k < samples:  # the extremum lies between the neighbouring samples

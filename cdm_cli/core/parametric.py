@@ -17,7 +17,7 @@ roots of the jw-axis conditions, one exact Routh test per interval.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -52,10 +52,13 @@ def closed_loop(problem: Problem) -> np.ndarray:
 
 
 def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
-              outputs: Sequence[str]) -> list[LoopVariation]:
-    """One LoopVariation per relative change of the parameter, the controller held."""
+              outputs: Sequence[str], progress: Optional[Callable[[int, int], None]] = None) -> list[LoopVariation]:
+    """One LoopVariation per relative change of the parameter, the controller held; progress(done,
+    total) after each."""
     rows = []
     for change in changes:
+        if progress is not None and rows:
+            progress(len(rows), len(changes))
         value = nominal * (1.0 + change)
         ap, bps, ac, bcs = problem_at(value)
         closed = np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f")
@@ -67,6 +70,8 @@ def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: f
         rows.append(LoopVariation(parameter, value, float(change), tuple(outputs), result.polynomial.stable,
                                   result.margins, result.reference, result.control_effort,
                                   tuple(map(float, closed))))
+    if progress is not None:
+        progress(len(rows), len(changes))
     return rows
 
 

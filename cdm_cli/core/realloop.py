@@ -205,25 +205,37 @@ def _bisect(f, lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarr
     return 0.5 * (lo + hi)
 
 
-def golden_maximum(f, lo: float, hi: float, iterations: int = 80) -> tuple[float, float]:
-    """(max f, argmax) of a unimodal f on [lo, hi] by golden-section search (scipy.optimize
-    would cost a second of import)."""
-    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+def zoom_maximum(values_of, lo: float, hi: float, points: int = 33) -> tuple[float, float]:
+    """(max, argmax) of a unimodal function on [lo, hi]; values_of takes an array of abscissae.
+
+    Each round samples the bracket at `points` abscissae in one vectorized call and keeps the two
+    intervals around the best, a 16-fold shrink: about 9 calls where golden-section search needs
+    60 scalar ones (scipy.optimize would cost a second of import)."""
     a, b = lo, hi
-    c, d = b - ratio * (b - a), a + ratio * (b - a)
-    fc, fd = f(c), f(d)
-    for _ in range(iterations):
+    best, where = -math.inf, lo
+    while True:
+        s = np.linspace(a, b, points)
+        values = np.asarray(values_of(s), dtype=float)
+        k = int(np.argmax(values))
+        if values[k] > best:
+            best, where = float(values[k]), float(s[k])
+        a, b = s[max(k - 1, 0)], s[min(k + 1, points - 1)]
         if b - a <= 1e-13 * max(abs(b), 1e-300):
+            return best, where
+
+
+def zoom_last_exit(above, lo: float, hi: float, points: int = 65) -> float:
+    """The abscissa in [lo, hi] where the boolean `above` (vectorized, True at lo, False at hi) turns
+    False for the last time, to 1e-15 relative: 64 subintervals per round where bisection has two."""
+    a, b = lo, hi
+    while b - a > 1e-15 * max(abs(b), 1e-300):
+        s = np.linspace(a, b, points)
+        inside = np.nonzero(np.asarray(above(s), dtype=bool))[0]
+        k = int(inside[-1]) if inside.size else 0
+        if k == points - 1:  # rounding at the ends: the bracket no longer shrinks
             break
-        if fc >= fd:
-            b, d, fd = d, c, fc
-            c = b - ratio * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + ratio * (b - a)
-            fd = f(d)
-    return (fc, c) if fc >= fd else (fd, d)
+        a, b = s[k], s[k + 1]
+    return 0.5 * (a + b)
 
 
 def _peak(values_of, w: np.ndarray) -> tuple[float, float]:
@@ -231,7 +243,7 @@ def _peak(values_of, w: np.ndarray) -> tuple[float, float]:
     k = int(np.argmax(values))
     if k == 0 or k == w.size - 1:
         return float(values[k]), float(w[k])
-    best, where = golden_maximum(lambda x: float(values_of(np.array([x]))[0]), w[k - 1], w[k + 1])
+    best, where = zoom_maximum(values_of, w[k - 1], w[k + 1])
     return (best, where) if best > values[k] else (float(values[k]), float(w[k]))
 
 

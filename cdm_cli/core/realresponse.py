@@ -19,15 +19,16 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from .assessment import loop_requirement_checks, physical_margins
 from .drive import DrivePlant
-from .margins import Margins
-from .realloop import SpeedController, actual_margins, closed_loop, golden_maximum
-from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
+from .margins import Margins, loop_margins_rows
+from .realloop import (SpeedController, actual_margins, closed_loop, loop_polynomials, zoom_last_exit,
+                       zoom_maximum)
+from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
 from .simulate import Scenario, Trace, simulate
 
 RECOVERY_BAND = 0.02
@@ -110,8 +111,9 @@ def sampled_disturbance_metrics(t: np.ndarray, d: np.ndarray,
                               iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)))
 
 
-def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> Callable:
-    """The exact step response of a strictly proper num/den with num(0) = 0, as a callable.
+def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> tuple[Callable, np.ndarray]:
+    """The exact step response of a strictly proper num/den with num(0) = 0, as a callable, and its
+    values on the uniform grid t (from 0).
 
     core.response.StepResponse scales its conditioning test by the final value, which is 0
     here, and so always takes its slower matrix-exponential path. Partial fractions,
@@ -127,33 +129,29 @@ def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> Callabl
         return (np.exp(np.multiply.outer(s, poles)) @ weights).real
 
     if np.all(np.isfinite(weights)) and np.all(poles != 0):
-        values = modal(t)
+        values = (uniform_modes(poles, t[1], t.size) @ weights).real if t.size > 1 else modal(t)
         if np.sum(np.abs(weights)) < 1e6 * max(float(np.max(np.abs(values))), 1e-300):
-            return modal
-    return StepResponse(num, den)
+            return modal, values
+    response = StepResponse(num, den)
+    return response, response(t)
 
 
 def _exact_disturbance(num: np.ndarray, den: np.ndarray, amplitude: float, horizon: float) -> DisturbanceMetrics:
     t = np.linspace(0.0, horizon, _EXACT_SAMPLES)
-    response = _zero_final_step(num, den, t)
-    d = amplitude * response(t)
+    response, values = _zero_final_step(num, den, t)
+    d = amplitude * values
 
     def refine(lo: float, hi: float) -> tuple[float, float]:
-        return golden_maximum(lambda s: abs(amplitude * float(response(s))), lo, hi)
+        return zoom_maximum(lambda s: np.abs(amplitude * response(s)), lo, hi)
 
     metrics = sampled_disturbance_metrics(t, d, refine)
     if math.isfinite(metrics.recovery_time_s) and metrics.recovery_time_s > 0:
         # Polish the last exit from the band on the exact response.
         band = RECOVERY_BAND * metrics.peak_deviation
         k = int(np.searchsorted(t, metrics.recovery_time_s))
-        lo, hi = t[max(k - 1, 0)], t[min(k, t.size - 1)]
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if abs(amplitude * float(response(mid))) > band:
-                lo = mid
-            else:
-                hi = mid
-        metrics = DisturbanceMetrics(metrics.peak_deviation, metrics.peak_time_s, 0.5 * (lo + hi), metrics.iae)
+        exit_time = zoom_last_exit(lambda s: np.abs(amplitude * response(s)) > band,
+                                   t[max(k - 1, 0)], t[min(k, t.size - 1)])
+        metrics = DisturbanceMetrics(metrics.peak_deviation, metrics.peak_time_s, exit_time, metrics.iae)
     return metrics
 
 
@@ -376,16 +374,32 @@ def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scena
 
 
 # -- a column for sweeps: the load-step peak of many ideal designs at once -------------------
-def varied_load_step_peaks(drive: DrivePlant, design, variations, load_torque: float) -> list:
+def varied_load_step_peaks(drive: DrivePlant, design, variations, load_torque: float,
+                           progress: Optional[Callable[[int, int], None]] = None) -> list:
     """max |w_l| after the load step for each varied plant (cdm vary), with the fixed physical
-    controller and the losses, lag and delay of the drive as built; None where unstable."""
+    controller and the losses, lag and delay of the drive as built; None where unstable.
+    progress(done, total) is called after each variation."""
     controller = SpeedController.from_gains(design.physical_gains)
+    plants = [dataclasses.replace(drive, Jm=float(v.plant.Jm), Jl=float(v.plant.Jl), Ks=float(v.plant.Ks))
+              for v in variations]
+    stable = actual_stability(plants, controller)
     peaks = []
-    for v in variations:
-        plant = dataclasses.replace(drive, Jm=float(v.plant.Jm), Jl=float(v.plant.Jl), Ks=float(v.plant.Ks))
-        p, c, _ = normalize(plant, controller)
-        if not v.stable or not actual_margins(p, c).stable:
-            peaks.append(None)
-            continue
-        peaks.append(load_step_figures(plant, controller, load_torque)["load"].peak_deviation)
+    for plant, v, ok in zip(plants, variations, stable):
+        peaks.append(load_step_figures(plant, controller, load_torque)["load"].peak_deviation if v.stable and ok
+                     else None)
+        if progress is not None:
+            progress(len(peaks), len(plants))
     return peaks
+
+
+def actual_stability(plants: Sequence[DrivePlant], controller: SpeedController) -> list[bool]:
+    """actual_margins(plant, controller).stable for each plant (normalized as load_step_figures
+    does); without a delay, the Hurwitz test of all the loops in one call of loop_margins_rows."""
+    normalized = [normalize(plant, controller)[:2] for plant in plants]
+    if any(p.delay_s > 0 for p, _ in normalized) or not normalized:
+        return [actual_margins(p, c).stable for p, c in normalized]
+    loops = [loop_polynomials(p, c) for p, c in normalized]
+    width = max(max(n.size, d.size) for n, d in loops)
+    rows = lambda polynomials: np.array([np.pad(p, (width - p.size, 0)) for p in polynomials])  # noqa: E731
+    return [bool(s) for s in loop_margins_rows(rows([n for n, _ in loops]), rows([d for _, d in loops]),
+                                               with_poles=False).stable]

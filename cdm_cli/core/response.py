@@ -76,6 +76,17 @@ class StepMetricRows:
     peak_time: np.ndarray  # NaN without overshoot
 
 
+def uniform_modes(poles: np.ndarray, step: float, count: int) -> np.ndarray:
+    """e^{p_i k step} for k = 0 .. count-1 (rows) and every pole (columns), as products
+    e^{p (j m + i) step} = e^{p j m step} e^{p i step} of two tables of about sqrt(count) rows:
+    a few hundred exponentials instead of count of them, each entry within two roundings of the
+    direct one. The step-response samples of long uniform grids cost their exponentials."""
+    m = max(1, int(np.ceil(np.sqrt(count))))
+    fine = np.exp(np.multiply.outer(np.arange(m) * step, poles))  # e^{p i step}, i < m
+    coarse = np.exp(np.multiply.outer(np.arange((count + m - 1) // m) * (m * step), poles))  # e^{p j m step}
+    return (coarse[:, None, :] * fine[None, :, :]).reshape(-1, poles.size)[:count]
+
+
 class StepResponse:
     """The exact step response y(t) of num/den, and its derivatives, at any instants.
 
@@ -162,6 +173,15 @@ class StepResponse:
         values = (modes @ weights).real
         values = np.moveaxis(values, -1, 0)
         return np.stack([v + self.final_value if k == 0 else v for k, v in zip(orders, values)])
+
+    def uniform_samples(self, horizon: float, count: int, order: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(t, d^order y/dt^order) on t = linspace(0, horizon, count): derivatives(t, (order,)) with
+        the modes from uniform_modes, two exponentials per sqrt(count) abscissae."""
+        t = np.linspace(0.0, horizon, count)
+        if not self._use_modal or count < 2:
+            return t, self.derivatives(t, (order,))[0]
+        values = (uniform_modes(self.poles, t[1], count) @ (self._weights * self.poles**order)).real
+        return t, values + self.final_value if order == 0 else values
 
     @property
     def modal(self) -> bool:

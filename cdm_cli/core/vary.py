@@ -19,7 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from .margins import loop_margins_rows
-from .response import StepMetrics, step_metrics, step_samples
+from .response import StepMetrics, step_metrics_rows, step_samples
 from .twomass import TwoMassDesign, TwoMassPlant
 
 
@@ -58,14 +58,18 @@ def vary_plant(design: TwoMassDesign, parameter: str, changes: Sequence[float]) 
     width = max(d.size for _, d, _ in loops)
     pad = lambda p: np.concatenate((np.zeros(width - p.size), p))  # noqa: E731
     margins = loop_margins_rows(np.array([pad(n) for n, _, _ in loops]), np.array([pad(d) for _, d, _ in loops]))
+    closed_loops = [np.trim_zeros(np.polyadd(d, n), "f") for n, d, _ in loops]
+    outputs = [{"load": np.array([gains.Ki * ra**2]), "drive": gains.Ki * np.array([1.0, 0.0, ra**2])}
+               for _, _, ra in loops]
+    stable_rows = [k for k in range(len(loops)) if margins.stable[k]]
+    # Every step response of every stable variation in one call of the rows engine.
+    jobs = [(k, output) for k in stable_rows for output in ("load", "drive")]
+    computed = step_metrics_rows([outputs[k][o] for k, o in jobs], [closed_loops[k] for k, _ in jobs])
+    step = {job: (None if m is None else m.scaled(1.0 / nominal.omega_a)) for job, m in zip(jobs, computed)}
     result = []
-    for k, ((numerator, denominator, ra), plant, change) in enumerate(zip(loops, plants, changes)):
-        closed = np.trim_zeros(np.polyadd(denominator, numerator), "f")
-        numerators = {"load": np.array([gains.Ki * ra**2]), "drive": gains.Ki * np.array([1.0, 0.0, ra**2])}
-        metrics = {}
-        for output, num in numerators.items():
-            m = step_metrics(num, closed) if margins.stable[k] else None
-            metrics[output] = None if m is None else m.scaled(1.0 / nominal.omega_a)
+    for k, (plant, change) in enumerate(zip(plants, changes)):
+        closed, numerators = closed_loops[k], outputs[k]
+        metrics = {output: step.get((k, output)) for output in ("load", "drive")}
         stable = bool(margins.stable[k])
 
         def kept(values) -> float | None:  # no margins for a loop that does not settle
