@@ -30,6 +30,7 @@ from ..errors import InfeasibleDesign
 from .analysis import PolynomialAnalysis, analyze
 from .margins import Margins, loop_margins
 from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
+from .zoom import zoom
 
 _GRID_PER_TIME_CONSTANT = 8
 _MIN_SAMPLES = 2000
@@ -104,7 +105,7 @@ def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False)
     k = int(np.argmax(np.abs(y)))
     peak_time, peak = float(t[k]), float(y[k])
     if 0 < k < samples:  # the extremum lies between the neighbouring samples
-        peak_time, peak = _zoom(signal, t[k - 1], t[k + 1], lambda s, v: np.argmax(np.abs(v)))
+        peak_time, peak = zoom(signal, t[k - 1], t[k + 1], lambda s, v: np.argmax(np.abs(v)), rounds=3)
         if abs(peak) < abs(y[k]):
             peak_time, peak = float(t[k]), float(y[k])
     metrics = step_metrics(num, den) if final != 0.0 else None
@@ -121,20 +122,9 @@ def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False)
                 beyond = np.flatnonzero(np.abs(v - final) > band)
                 return beyond[-1] if beyond.size else 0
 
-            settling, _ = _zoom(signal, t[last], t[min(last + 1, samples)], exit_index)
+            settling, _ = zoom(signal, t[last], t[min(last + 1, samples)], exit_index, rounds=3)
     return Excursion(final_value=float(final), peak=peak, peak_time=peak_time, settling_time=settling,
                      metrics=metrics)
-
-
-def _zoom(signal, lo: float, hi: float, pick, rounds: int = 3, points: int = 64):
-    """(t, y) of the sample `pick(t, y)` chooses, on ever finer uniform grids around it: each round
-    narrows the bracket 32-fold, with one evaluation of the signal per round."""
-    for _ in range(rounds):
-        s = np.linspace(lo, hi, points + 1)
-        v = signal(s)
-        i = int(pick(s, v))
-        lo, hi = s[max(i - 1, 0)], s[min(i + 1, points)]
-    return float(s[i]), float(v[i])
 
 
 @dataclass(frozen=True)

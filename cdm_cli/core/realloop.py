@@ -49,6 +49,7 @@ import numpy as np
 from ..errors import InfeasibleDesign, VerificationError
 from .drive import DrivePlant
 from .margins import Margins, loop_margins
+from .zoom import zoom_maximum
 
 _GAIN_FLOOR = 1e-6  # gain margins above 1/_GAIN_FLOOR are reported as unbounded
 _PHASE_STEP = 0.1  # rad between neighbouring grid points
@@ -203,39 +204,6 @@ def _bisect(f, lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarr
         if np.all(hi - lo <= 1e-13 * hi):
             break
     return 0.5 * (lo + hi)
-
-
-def zoom_maximum(values_of, lo: float, hi: float, points: int = 33) -> tuple[float, float]:
-    """(max, argmax) of a unimodal function on [lo, hi]; values_of takes an array of abscissae.
-
-    Each round samples the bracket at `points` abscissae in one vectorized call and keeps the two
-    intervals around the best, a 16-fold shrink: about 9 calls where golden-section search needs
-    60 scalar ones (scipy.optimize would cost a second of import)."""
-    a, b = lo, hi
-    best, where = -math.inf, lo
-    while True:
-        s = np.linspace(a, b, points)
-        values = np.asarray(values_of(s), dtype=float)
-        k = int(np.argmax(values))
-        if values[k] > best:
-            best, where = float(values[k]), float(s[k])
-        a, b = s[max(k - 1, 0)], s[min(k + 1, points - 1)]
-        if b - a <= 1e-13 * max(abs(b), 1e-300):
-            return best, where
-
-
-def zoom_last_exit(above, lo: float, hi: float, points: int = 65) -> float:
-    """The abscissa in [lo, hi] where the boolean `above` (vectorized, True at lo, False at hi) turns
-    False for the last time, to 1e-15 relative: 64 subintervals per round where bisection has two."""
-    a, b = lo, hi
-    while b - a > 1e-15 * max(abs(b), 1e-300):
-        s = np.linspace(a, b, points)
-        inside = np.nonzero(np.asarray(above(s), dtype=bool))[0]
-        k = int(inside[-1]) if inside.size else 0
-        if k == points - 1:  # rounding at the ends: the bracket no longer shrinks
-            break
-        a, b = s[k], s[k + 1]
-    return 0.5 * (a + b)
 
 
 def _peak(values_of, w: np.ndarray) -> tuple[float, float]:

@@ -26,10 +26,10 @@ import numpy as np
 from .assessment import loop_requirement_checks, physical_margins
 from .drive import DrivePlant
 from .margins import Margins, loop_margins_rows
-from .realloop import (SpeedController, actual_margins, closed_loop, loop_polynomials, zoom_last_exit,
-                       zoom_maximum)
+from .realloop import SpeedController, actual_margins, closed_loop, loop_polynomials
 from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
 from .simulate import Scenario, Trace, simulate
+from .zoom import zoom_last_exit, zoom_maximum
 
 RECOVERY_BAND = 0.02
 _EXACT_SAMPLES = 20_001
