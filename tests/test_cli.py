@@ -184,7 +184,7 @@ def test_every_command_has_help_text():
         assert result.exit_code == 0
 
 
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 magnitude = st.floats(1e-300, 1e300)
@@ -192,8 +192,11 @@ magnitude = st.floats(1e-300, 1e300)
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(magnitude, magnitude, magnitude)
+@example(jm=5103100113.0, jl=1.0, ks=3.5227471433109254e+298)
 def test_any_physical_drive_gets_a_report_or_a_message(tmp_path, jm, jl, ks):
-    """Over 600 decades of inertia and stiffness: a design (0, 1) or an infeasible one (3), never a bug (4)."""
+    """Over 600 decades of inertia and stiffness: a design (0, 1) or an infeasible one (3), never a bug (4).
+    The example exited 4: normalizing Ki by (torque unit x w_a) = 1.8e308 overflowed, Ki became 0,
+    and the load-step response had a pole at s = 0."""
     spec = tmp_path / "drive.yaml"
     spec.write_text(f"plant:\n  Jm: {jm!r}\n  Jl: {jl!r}\n  Ks: {ks!r}\ntarget:\n  rise_time: 1.0\n")
     result = runner.invoke(app, ["design", str(spec), "-f", "json"])

@@ -96,6 +96,23 @@ def magnitude_shape(coefficients_high_first: Sequence[float]) -> MagnitudeShape:
     )
 
 
+def scaled_coefficients(given: np.ndarray) -> np.ndarray:
+    """P divided by its largest coefficient (degree 2 or more, non-zero ends), or InfeasibleDesign
+    where the smallest then underflows. Ratios, tau, roots, stability and the response of a0/P
+    do not depend on the scale of P; the division keeps their products inside double precision."""
+    if given.size < 3:
+        raise ValueError("a polynomial of degree 2 or more is needed")
+    if given[0] == 0 or given[-1] == 0:
+        raise ValueError("the leading and the constant coefficient must be non-zero")
+    a = given / np.max(np.abs(given))
+    if np.any((np.abs(a) < np.finfo(float).tiny) & (given != 0)):
+        raise InfeasibleDesign(
+            f"the coefficients run from {np.max(np.abs(given)):.3g} to {np.min(np.abs(given[given != 0])):.3g} in magnitude, "
+            "beyond double precision: "
+            "scaled by the largest, the smallest underflows; rescale the time unit (Theorem 4)")
+    return a
+
+
 def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
     """gamma, tau, gamma*, beta, Lipatov-Sokolov verdicts, exact stability, roots, step and |G| shape.
 
@@ -104,18 +121,7 @@ def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
     JSON), the verdicts do not apply, and stability is still the exact Routh test.
     """
     given = np.asarray(coefficients_high_first, dtype=float)
-    if given.size < 3:
-        raise ValueError("a polynomial of degree 2 or more is needed")
-    if given[0] == 0 or given[-1] == 0:
-        raise ValueError("the leading and the constant coefficient must be non-zero")
-    # Ratios, tau, roots and the response of a0/P do not depend on the scale of P;
-    # dividing by the largest coefficient keeps their products inside double precision.
-    a = given / np.max(np.abs(given))
-    if np.any((np.abs(a) < np.finfo(float).tiny) & (given != 0)):
-        raise InfeasibleDesign(
-            f"the coefficients run from {np.max(np.abs(given)):.3g} to {np.min(np.abs(given[given != 0])):.3g} in magnitude, "
-            "beyond double precision: "
-            "scaled by the largest, the smallest underflows; rescale the time unit (Theorem 4)")
+    a = scaled_coefficients(given)
     with np.errstate(divide="ignore", invalid="ignore"):
         gammas = characteristic_ratios(a)
         limits, pulsatance, tau = stability_limits(gammas), pulsatances(a), time_constant(a)

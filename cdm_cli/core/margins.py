@@ -219,25 +219,31 @@ def _optional(value: float) -> float | None:
 def loop_margins(num: Sequence[float], den: Sequence[float]) -> Margins:
     """Margins of one loop L = num/den (highest power first)."""
     rows = loop_margins_rows(np.atleast_2d(num), np.atleast_2d(den), with_poles=False)
-    crossings = rows.gain_crossings[0]
+    poles = certified_roots(np.polyadd(np.asarray(den, dtype=float), np.asarray(num, dtype=float)))
+    return margins_of_row(rows, 0, tuple(p.value for p in poles), uncertain_note(poles))
+
+
+def margins_of_row(rows: MarginRows, k: int, poles: tuple = (), poles_note: str | None = None) -> Margins:
+    """Row k of loop_margins_rows as Margins, crossings sorted; the closed-loop poles as given
+    (none: a study of many loops that reports no poles)."""
+    crossings = rows.gain_crossings[k]
     present = ~np.isnan(crossings)
     order = np.argsort(crossings[present])
-    poles = certified_roots(np.polyadd(np.asarray(den, dtype=float), np.asarray(num, dtype=float)))
     return Margins(
-        phase_margin_deg=_optional(rows.phase_margin_deg[0]),
-        phase_margin_frequency_rad_s=_optional(rows.phase_margin_frequency[0]),
+        phase_margin_deg=_optional(rows.phase_margin_deg[k]),
+        phase_margin_frequency_rad_s=_optional(rows.phase_margin_frequency[k]),
         gain_crossings_rad_s=tuple(float(w) for w in crossings[present][order]),
-        phase_margins_deg=tuple(float(p) for p in rows.phase_margins[0][present][order]),
-        gain_margin=_optional(rows.gain_margin[0]),
-        gain_margin_lower=_optional(rows.gain_margin_lower[0]),
-        gain_margin_frequency_rad_s=_optional(rows.gain_margin_frequency[0]),
-        ms=float(rows.ms[0]),
-        ms_frequency_rad_s=float(rows.ms_frequency[0]),
-        mt=float(rows.mt[0]),
-        mt_frequency_rad_s=float(rows.mt_frequency[0]),
-        stable=bool(rows.stable[0]),
-        closed_loop_poles=tuple(p.value for p in poles),
-        closed_loop_poles_note=uncertain_note(poles),
+        phase_margins_deg=tuple(float(p) for p in rows.phase_margins[k][present][order]),
+        gain_margin=_optional(rows.gain_margin[k]),
+        gain_margin_lower=_optional(rows.gain_margin_lower[k]),
+        gain_margin_frequency_rad_s=_optional(rows.gain_margin_frequency[k]),
+        ms=float(rows.ms[k]),
+        ms_frequency_rad_s=float(rows.ms_frequency[k]),
+        mt=float(rows.mt[k]),
+        mt_frequency_rad_s=float(rows.mt_frequency[k]),
+        stable=bool(rows.stable[k]),
+        closed_loop_poles=poles,
+        closed_loop_poles_note=poles_note,
     )
 
 

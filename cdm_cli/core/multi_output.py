@@ -79,9 +79,11 @@ def _pad(p: np.ndarray, width: int) -> np.ndarray:
     return np.concatenate((np.zeros(width - p.size), p))
 
 
-def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False) -> Excursion:
+def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False,
+              metrics: StepMetrics | None = None) -> Excursion:
     """Peak, its time and the settling time of the exact step response of a stable num/den (with
     impulse=True: of its impulse response, the derivative of the step response; num/den strictly proper).
+    `metrics`, when given, are step_metrics(num, den) computed already (with many loops at once).
 
     The peak is searched on a grid of eight samples per shortest time constant up to a horizon
     where every mode has decayed to 1e-7 of its weight, then located on ever finer grids between
@@ -108,7 +110,10 @@ def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False)
         peak_time, peak = zoom(signal, t[k - 1], t[k + 1], lambda s, v: np.argmax(np.abs(v)), rounds=3)
         if abs(peak) < abs(y[k]):
             peak_time, peak = float(t[k]), float(y[k])
-    metrics = step_metrics(num, den) if final != 0.0 else None
+    if final == 0.0:
+        metrics = None
+    elif metrics is None:
+        metrics = step_metrics(num, den)
     if metrics is not None:
         settling = metrics.settling_time_s
     else:
@@ -152,6 +157,16 @@ def disturbance_input(bd: Sequence[float], ac: Sequence[float], bc: Sequence[flo
                             excursion(u, closed, impulse=True) if proper(u) else None)
 
 
+def loop_parts(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float],
+               bcs: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A_c A_p, sum_k B_ck B_pk (zero-padded to the width of the wider) and P (leading zeros trimmed)."""
+    ac_ap = np.polymul(ac, np.asarray(ap, float))
+    products = [np.polymul(bc, bp) for bc, bp in zip(bcs, bps)]
+    width = max([ac_ap.size] + [p.size for p in products])
+    feedback = sum((_pad(p, width) for p in products), np.zeros(width))
+    return ac_ap, feedback, np.trim_zeros(_pad(ac_ap, width) + feedback, "f")
+
+
 def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float],
                     bcs: Sequence[Sequence[float]], outputs: Sequence[str], disturbances: bool = True
                     ) -> MultiLoopAnalysis:
@@ -159,16 +174,11 @@ def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Seq
     disturbance responses of every output."""
     if not (len(bps) == len(bcs) == len(outputs)) or not outputs:
         raise ValueError("one numerator and one feedback polynomial per output")
-    ap = np.asarray(ap, float)
-    ac_ap = np.polymul(ac, ap)
-    products = [np.polymul(bc, bp) for bc, bp in zip(bcs, bps)]
-    width = max([ac_ap.size] + [p.size for p in products])
-    feedback = sum((_pad(p, width) for p in products), np.zeros(width))
-    closed = np.trim_zeros(_pad(ac_ap, width) + feedback, "f")
+    ac_ap, feedback, closed = loop_parts(ap, bps, ac, bcs)
     if closed.size < 3 or np.any(closed == 0):
         raise InfeasibleDesign(f"the closed loop {closed.tolist()} has a zero coefficient: its ratios do not exist")
     polynomial = analyze(closed)
-    margins = loop_margins(feedback, _pad(ac_ap, width))
+    margins = loop_margins(feedback, _pad(ac_ap, feedback.size))
     bp0 = float(np.asarray(bps[0], float)[-1])
     prefilter = float(closed[-1] / bp0) if bp0 != 0 else None
     found = (responses(ap, bps, ac, feedback, closed, prefilter, outputs, disturbances=disturbances)

@@ -22,8 +22,11 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import CdmError, InfeasibleDesign
-from .margins import Margins
-from .multi_output import Excursion, analyze_outputs
+from .analysis import scaled_coefficients
+from .margins import Margins, loop_margins_rows, margins_of_row
+from .multi_output import Excursion, excursion, loop_parts
+from .ratios import is_hurwitz
+from .response import step_metrics_rows
 from .stability_range import StabilityRange, interval_probe, stability_range
 
 Problem = tuple  # (ap, [bp_k], ac, [bc_k])
@@ -54,25 +57,62 @@ def closed_loop(problem: Problem) -> np.ndarray:
 def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
               outputs: Sequence[str], progress: Optional[Callable[[int, int], None]] = None) -> list[LoopVariation]:
     """One LoopVariation per relative change of the parameter, the controller held; progress(done,
-    total) after each."""
-    rows = []
-    for change in changes:
-        if progress is not None and rows:
-            progress(len(rows), len(changes))
-        value = nominal * (1.0 + change)
+    total) after each.
+
+    Each row has what analyze_outputs gives one loop (exact stability, the margins at the plant
+    input, the reference excursion of every output and of u), without what no row reports (the
+    roots, the ratios, the response of a0/P); the margins and the step metrics of all the values
+    are computed in one call each.
+    """
+    values = [nominal * (1.0 + change) for change in changes]
+    parts = []  # (ap, bps, ac_ap, feedback, P, stable) per value, None where a coefficient of P is zero
+    reported = []  # P as the rows give it
+    for value in values:
         ap, bps, ac, bcs = problem_at(value)
-        closed = np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f")
+        reported.append(tuple(map(float, np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f"))))
+        ac_ap, feedback, closed = loop_parts(ap, bps, ac, bcs)
         if closed.size < 2 or np.any(closed == 0):  # a zero coefficient: not Hurwitz, no ratios
-            rows.append(LoopVariation(parameter, value, float(change), tuple(outputs), False, None, None, None,
-                                      tuple(map(float, closed))))
+            parts.append(None)
             continue
-        result = analyze_outputs(ap, bps, ac, bcs, outputs, disturbances=False)
-        rows.append(LoopVariation(parameter, value, float(change), tuple(outputs), result.polynomial.stable,
-                                  result.margins, result.reference, result.control_effort,
-                                  tuple(map(float, closed))))
-    if progress is not None:
-        progress(len(rows), len(changes))
-    return rows
+        if closed.size < 3:
+            raise InfeasibleDesign(f"the closed loop {closed.tolist()} has a zero coefficient: its ratios do not exist")
+        parts.append((np.asarray(ap, float), bps, ac_ap, feedback, closed, is_hurwitz(scaled_coefficients(closed))))
+    present = [k for k, part in enumerate(parts) if part is not None]
+    margins = {}
+    if present:
+        width = max(parts[k][3].size for k in present)
+        rows = lambda polynomials: np.array([np.pad(p, (width - p.size, 0)) for p in polynomials])  # noqa: E731
+        found = loop_margins_rows(rows([parts[k][3] for k in present]), rows([parts[k][2] for k in present]),
+                                  with_poles=False)
+        margins = {k: margins_of_row(found, i) for i, k in enumerate(present)}
+    # The reference responses of every output and of u, for the stable values: B_a B_pk / P and B_a A_p / P.
+    jobs = {}
+    for k in present:
+        ap, bps, _, _, closed, stable = parts[k]
+        bp0 = float(np.asarray(bps[0], float)[-1])
+        if stable and bp0 != 0:
+            prefilter = float(closed[-1] / bp0)
+            for name, bp in zip(outputs, bps):
+                jobs[(k, name)] = (prefilter * np.asarray(bp, float), closed)
+            jobs[(k, None)] = (prefilter * ap, closed)
+    with_final = [job for job, (num, _) in jobs.items() if num[-1] != 0]  # step metrics need y(inf) != 0
+    metrics = dict(zip(with_final, step_metrics_rows([jobs[j][0] for j in with_final], [jobs[j][1] for j in with_final])))
+    rows_out = []
+    for k, (value, change) in enumerate(zip(values, changes)):
+        if parts[k] is None:
+            rows_out.append(LoopVariation(parameter, value, float(change), tuple(outputs), False, None, None, None,
+                                          reported[k]))
+        else:
+            stable = parts[k][5]
+            answered = (k, None) in jobs
+            reference = ({name: excursion(*jobs[(k, name)], metrics=metrics.get((k, name))) for name in outputs}
+                         if answered else None)
+            effort = excursion(*jobs[(k, None)], metrics=metrics.get((k, None))) if answered else None
+            rows_out.append(LoopVariation(parameter, value, float(change), tuple(outputs), stable, margins[k],
+                                          reference, effort, reported[k]))
+        if progress is not None:
+            progress(len(rows_out), len(values))
+    return rows_out
 
 
 @dataclass(frozen=True)

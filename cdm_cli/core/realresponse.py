@@ -23,6 +23,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from ..errors import InfeasibleDesign
 from .assessment import loop_requirement_checks, physical_margins
 from .drive import DrivePlant
 from .margins import Margins, loop_margins_rows
@@ -231,8 +232,14 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
     torque = plant.Jm * wa / q
     scaled = DrivePlant(Jm=q, Jl=1.0 - q, Ks=1.0 - q, cs=plant.cs / torque, bl=plant.bl / torque,
                         torque_lag_s=plant.torque_lag_s * wa, delay_s=plant.delay_s * wa)
-    ctrl = SpeedController(ki=controller.ki / (torque * wa), kp=controller.kp / torque,
-                           kd=controller.kd * wa / torque, Td=controller.Td * wa, kr=controller.kr / torque)
+    # ki / torque / wa, not ki / (torque wa): the product overflows for inertias of 1e9 and a Ks of 1e298.
+    ctrl = SpeedController(ki=controller.ki / torque / wa, kp=controller.kp / torque,
+                           kd=controller.kd / torque * wa, Td=controller.Td * wa, kr=controller.kr / torque)
+    given = (controller.ki, controller.kp, controller.kd, controller.Td, controller.kr)
+    scaled_gains = (ctrl.ki, ctrl.kp, ctrl.kd, ctrl.Td, ctrl.kr)
+    if any(not math.isfinite(b) or (a != 0 and b == 0) for a, b in zip(given, scaled_gains)):
+        raise InfeasibleDesign(f"the controller's gains leave floating point in the normalized units of the drive "
+                               f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks")
     return scaled, ctrl, _Scales(wa, torque)
 
 
