@@ -3,7 +3,12 @@ import sys
 import warnings
 from pathlib import Path
 
-import pytest
+# As the command line does (cdm_cli/cli/__init__.py), before numpy is imported: one BLAS thread per
+# process, here per test worker, so that two workers on two cores do not spin four BLAS threads.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data"

@@ -8,8 +8,18 @@ every command imports the numerics it needs when it runs, so that `cdm --help`
 and shell completion start fast.
 """
 
-from . import identify, loop, poly, reproduce, simulate, twomass
-from .common import add_commands, build_app
+import os
+
+# One BLAS thread per process unless the user chose otherwise, set before any command imports
+# numpy: the numerics work on many small matrices (companions of degree 4 to 30, grids of a few
+# thousand samples), where BLAS threads only add start-up and synchronization, and the sweep runs
+# two threads of its own. On two cores this took cdm design from 0.77 to 0.51 s and a
+# 100,000-point sweep-q from 13.5 to 8.7 s (benchmarks/bench_blas_threads.py).
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+from . import identify, loop, poly, reproduce, simulate, twomass  # noqa: E402
+from .common import add_commands, build_app  # noqa: E402
 
 app = build_app()
 for _group in (twomass, identify, loop, poly, reproduce, simulate):
