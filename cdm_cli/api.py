@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 from .errors import ArgumentError, SpecError
+from .numerals import as_float
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
@@ -299,7 +300,7 @@ def _count(value: Any, what: str, largest: int) -> int:
 
 def _pair(value: Any, what: str) -> tuple[float, float]:
     try:
-        low, high = (float(v) for v in value)
+        low, high = (as_float(v) for v in value)
     except (TypeError, ValueError):
         raise SpecError(f"{what} must be two numbers (low, high), got {value!r}") from None
     return low, high
@@ -543,7 +544,7 @@ def _ratios(gamma: Any) -> Optional[list[float]]:
     if gamma is None:
         return None
     try:
-        values = [float(g) for g in gamma]
+        values = [as_float(g) for g in gamma]
     except (TypeError, ValueError):
         raise SpecError(f"gamma {gamma!r}: expected four numbers gamma_1..gamma_4") from None
     if len(values) != 4 or not all(0.0 < v < float("inf") for v in values):
@@ -1416,11 +1417,13 @@ def _coefficients(coefficients: Any) -> list[float]:
                             "coefficients") from None
     if len(values) > MAX_ORDER + 1:  # counted before anything else is built
         raise ArgumentError(f"{len(values)} coefficients: at most {MAX_ORDER + 1} (degree {MAX_ORDER})", "coefficients")
-    try:
-        numbers = [float(v) for v in values]
-    except (TypeError, ValueError):
-        shown = " ".join(map(str, values))
-        raise ArgumentError(f"{shown!r}: coefficients must be numbers, highest power first", "coefficients") from None
+    numbers = []
+    for value in values:
+        try:
+            numbers.append(as_float(value))
+        except (TypeError, ValueError):
+            raise ArgumentError(f"{value!r} is not a number: coefficients must be numbers, highest power first",
+                                "coefficients") from None
     if len(numbers) < 3:
         raise ArgumentError("give at least three coefficients (degree 2 or more), highest power first", "coefficients")
     if not all(abs(v) < float("inf") for v in numbers) or any(v == 0 for v in numbers):
@@ -1433,7 +1436,7 @@ def _coefficients(coefficients: Any) -> list[float]:
 def _ratio_list(gamma: Any) -> list[float]:
     """gamma_1 .. gamma_{n-1}, each positive and finite; at most MAX_ORDER - 1 of them."""
     try:
-        values = [float(g) for g in gamma]
+        values = [as_float(g) for g in gamma]
     except (TypeError, ValueError):
         raise ArgumentError(f"{{gamma}} {gamma!r}: expected numbers such as [2.5, 2, 2, 2], gamma_1 first",
                             "gamma") from None

@@ -1,6 +1,6 @@
 """Arithmetic in named parameters, for plant coefficients such as "k*(m1 + m2)".
 
-Only numbers, names, + - * / **, unary signs and parentheses are accepted. The
+Only decimal numbers, names, + - * / **, unary signs and parentheses are accepted. The
 text is parsed by `ast` and every node is checked against that list before
 anything is computed; nothing is ever passed to eval. Arithmetic is in floats,
 so 10**400 is an overflow error rather than a huge integer.
@@ -13,6 +13,8 @@ import math
 import operator
 from dataclasses import dataclass
 from typing import Mapping
+
+from .numerals import is_number
 
 MAX_LENGTH = 1000  # characters: a coefficient is a short formula
 MAX_EXPONENT = 64.0  # |b| in a**b; larger powers of a plant parameter are a typo
@@ -67,8 +69,9 @@ def parse(text: str) -> Expression:
     """Parse and check `text`; ExpressionError with the column of the first offending part."""
     if len(text) > MAX_LENGTH:
         raise ExpressionError(f"longer than {MAX_LENGTH} characters", 1)
+    source = text.strip()
     try:
-        tree = ast.parse(text.strip(), mode="eval").body
+        tree = ast.parse(source, mode="eval").body
     except SyntaxError as exc:
         raise ExpressionError(f"not an arithmetic expression ({exc.msg})", exc.offset or 1) from None
     except (ValueError, MemoryError, RecursionError):
@@ -77,6 +80,12 @@ def parse(text: str) -> Expression:
         _check(tree)
     except RecursionError:
         raise ExpressionError("nested too deeply", 1) from None
+    for node in ast.walk(tree):
+        # Python reads 1_0 as 10 and 0x10 as 16; numbers here are decimal, as on the command
+        # line and in CSV tables (numerals).
+        written = ast.get_source_segment(source, node) if isinstance(node, ast.Constant) else None
+        if written is not None and not is_number(written):
+            raise ExpressionError(f"{written!r} is not a number", _column(node))
     names = frozenset(node.id for node in ast.walk(tree) if isinstance(node, ast.Name))
     return Expression(text, tree, names)
 

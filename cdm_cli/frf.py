@@ -22,6 +22,7 @@ import numpy as np
 from .core.identify import MIN_POINTS
 from .errors import ArgumentError, SpecError
 from .files import MAX_INPUT_BYTES, input_name, read_input
+from .numerals import parse_number
 
 MAX_BYTES = MAX_INPUT_BYTES  # 1 MiB: some 25,000 rows, far beyond any drive's sweep
 FREQUENCY = ("frequency_hz", "omega_rad_s")
@@ -79,7 +80,7 @@ def _text(raw: bytes, source: str) -> str:
 
 def _number(text: str) -> float | None:
     try:
-        return float(text)
+        return parse_number(text)
     except ValueError:
         return None
 

@@ -294,7 +294,7 @@ TOOLKIT_REFUSALS = [
     (lambda: cdm_cli.analyze([1, 0, 2]), ["analyze", "1", "0", "2"],
      "every coefficient must be finite and non-zero (the ratios divide by each)", None),
     (lambda: cdm_cli.analyze(["1", "x", "2"]), ["analyze", "1", "x", "2"],
-     "'1 x 2': coefficients must be numbers, highest power first", None),
+     "'x' is not a number: coefficients must be numbers, highest power first", None),
     (lambda: cdm_cli.target(order=5), ["target", "--order", "5"],
      "give exactly one of tau, rise_time_s and settling_time_s",
      "give exactly one of --tau, --rise-time and --settling-time"),

@@ -29,6 +29,8 @@ def test_names_are_collected():
     ("'k'", "is not a number", 1),
     ("True", "is not a number", 1),
     ("1j", "is not a number", 1),
+    ("1_0*k", "'1_0' is not a number", 1),  # Python's 10
+    ("k + 0x10", "'0x10' is not a number", 5),  # Python's 16
     ("k // 2", "FloorDiv is not allowed", 1),
     ("lambda: 1", "Lambda is not allowed", 1),
     ("k +", "not an arithmetic expression", None),

@@ -260,6 +260,7 @@ BAD_GENERAL = {
     "controller-without-output.yaml": "controller-without-output.yaml:12:12: controller.Bc.theta: no output 'theta'",
     "several-outputs-one-bc.yaml": "several-outputs-one-bc.yaml:9:7: controller.Bc: the plant has several outputs",
     "unsafe-expression.yaml": "unsafe-expression.yaml:4:10: plant.num[0]: Call is not allowed",
+    "underscore-number.yaml": "underscore-number.yaml:5:19: plant.den[2]: '1_0' is not a number",
 }
 
 

@@ -272,6 +272,7 @@ BAD_FILES = {
     "too-few-points.csv": ["19 data rows", "at least 20"],
     "unknown-column.csv": [":1:", "column 4 'coherence': unknown column", "frequency_hz or omega_rad_s",
                            "NAME=skip"],
+    "underscore-number.csv": [":5: row 4, column 2 'magnitude_db'", "expected a number, got '15_6159'"],
     "unordered-frequency.csv": [":12: row 11, column 1 'frequency_hz'", "increasing frequency"],
     "zero-frequency.csv": [":2: row 1, column 1 'frequency_hz'", "not positive"],
     "zero-linear-magnitude.csv": [":6: row 5, column 2 'magnitude'", "not positive"],

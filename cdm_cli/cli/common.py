@@ -20,6 +20,7 @@ import typer
 from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ArgumentError, CdmError
+from ..numerals import is_number, parse_number, parse_whole
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 done, the loop stable and every stated requirement and target met; 1 computed, "
@@ -134,7 +135,32 @@ class CdmGroup(TyperGroup):
             raise _restyle(exc)
 
 
-class CoefficientCommand(TyperCommand):
+class CdmCommand(TyperCommand):
+    """Every `cdm` command: the words given to numbers are checked as typed, before typer
+    converts them.
+
+    Converted, `1_0` is 10 (typer reads numbers through pydantic, which takes underscores as
+    Python does); so the command line is parsed once more to see each word as it was given.
+    """
+
+    def parse_args(self, ctx, args):
+        if not ctx.resilient_parsing:  # shell completion parses half-typed lines
+            given, _, _ = self.make_parser(ctx).parse_args(args=list(args))
+            for param in self.get_params(ctx):
+                _check_word(ctx, param, given.get(param.name))
+        return super().parse_args(ctx, args)
+
+
+def _check_word(ctx, param, word) -> None:
+    descriptor = getattr(param, "type_descriptor", None)
+    if not isinstance(word, str) or descriptor is None:
+        return
+    if descriptor.annotation in (int, float) and not is_number(word):  # worded as _coercion_message
+        kind = "a whole number" if descriptor.annotation is int else "a number"
+        raise typer.BadParameter(f"expected {kind}, got {word!r}", ctx=ctx, param=param)
+
+
+class CoefficientCommand(CdmCommand):
     """A command whose arguments are coefficients, negative ones too (with ignore_unknown_options,
     `-2` is a number, not an option).
 
@@ -145,20 +171,13 @@ class CoefficientCommand(TyperCommand):
         after_end = args[args.index("--") + 1:] if "--" in args else []  # words after -- are never options
         rest = super().parse_args(ctx, args)
         for value in ctx.params.get("coefficients") or []:
-            if value.startswith("-") and not _is_number(value):
+            # -2 and -inf are numbers, and -1_0 a mistyped one (the API names it as such)
+            if value.startswith("-") and not (is_number(value) or value[1:2].isdigit() or value[1:2] == "."):
                 if value in after_end:
                     raise UsageError(f"{value} comes after --, where every word is a coefficient: "
                                      f"give the options before --", ctx)
                 raise UsageError(f"no such option: {value}{_did_you_mean(value, ctx)}", ctx)
         return rest
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def examples(*lines: str) -> str:
@@ -208,10 +227,11 @@ def command(name: Optional[str] = None, **settings) -> Callable:
 
 
 def add_commands(app: typer.Typer, commands: Iterable[Callable]) -> None:
-    """Register functions marked by `command` on the app, in the order given."""
+    """Register functions marked by `command` on the app, in the order given, each a CdmCommand
+    unless it names a class of its own."""
     for function in commands:
         name, settings = function.command_settings
-        app.command(name, **settings)(function)
+        app.command(name, **{"cls": CdmCommand, **settings})(function)
 
 
 class Format(str, Enum):
@@ -453,9 +473,9 @@ def parse_ratios(text: Optional[str], count: Optional[int] = None) -> Optional[l
     if text.count(",") >= MAX_RATIOS:  # counted before anything is allocated
         raise typer.BadParameter(f"{text.count(',') + 1} ratios: at most {MAX_RATIOS} (order {MAX_ORDER})")
     try:
-        values = [float(part) for part in text.split(",")]
-    except ValueError:
-        raise typer.BadParameter(f"{text!r}: expected comma-separated numbers such as 2.5,2,2,2") from None
+        values = [parse_number(part) for part in text.split(",")]
+    except ValueError as exc:  # names the part that is not a number
+        raise typer.BadParameter(f"{exc}; expected comma-separated numbers such as 2.5,2,2,2") from None
     if not all(0.0 < v < float("inf") for v in values):
         raise typer.BadParameter(f"{text!r}: every ratio must be positive and finite")
     if count is not None and len(values) != count:
@@ -473,12 +493,12 @@ def parse_orders(text: str) -> list[int]:
         raise wrong
     try:
         if "-" in text:
-            low, high = (int(part) for part in text.split("-", 1))
+            low, high = (parse_whole(part) for part in text.split("-", 1))
             if not 2 <= low <= high <= MAX_ORDER:
                 raise wrong
             orders = list(range(low, high + 1))
         else:
-            orders = [int(part) for part in text.split(",")]
+            orders = [parse_whole(part) for part in text.split(",")]
     except ValueError:
         raise typer.BadParameter(f"{text[:40]!r}: expected a range such as 4-10 or a list such as 4,6,8") from None
     if not orders or min(orders) < 2 or max(orders) > MAX_ORDER:

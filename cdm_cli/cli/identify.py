@@ -13,6 +13,7 @@ import typer
 from .common import (DebugOption, Format, FormatOption, check_picture, command, emit, examples, guarded,
                          picture_option, write_output)
 from ..errors import SpecError
+from ..numerals import parse_number
 
 IDENTIFY_EXIT_CODES = (
     "Exit codes: 0 identified; 1 identified, but the model misses the data by more than 2 dB or 13 deg rms "
@@ -28,7 +29,7 @@ def parse_fix(values: list[str]) -> dict[str, float]:
     for part in (p.strip() for value in values for p in value.split(",")):
         name, sep, text = (s.strip() for s in part.partition("="))
         try:
-            number = float(text)
+            number = parse_number(text)
         except ValueError:
             number = None
         if not sep or not name or number is None:

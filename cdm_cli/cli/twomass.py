@@ -32,6 +32,7 @@ from .common import (
     write_output_blocks,
 )
 from ..errors import CdmError
+from ..numerals import parse_number
 
 
 class Method(str, Enum):
@@ -274,7 +275,7 @@ def parse_change(name: str, text: str) -> float:
     if not part.endswith("%"):
         raise typer.BadParameter(f"{name} {text!r}: bare numbers are ambiguous (factors? fractions?); {form}")
     try:
-        value = float(part[:-1]) / 100
+        value = parse_number(part[:-1]) / 100
     except ValueError:
         raise typer.BadParameter(f"{name} {text!r}: expected a relative change; {form}") from None
     if not -1.0 < value < float("inf"):

@@ -1,0 +1,64 @@
+"""Inputs that one command read differently from the others, or from what was typed: each is
+refused as a bad command line or spec (exit 2) with a message that names it, and writes nothing
+to stdout."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli.cli import app
+from cdm_cli.numerals import is_number, parse_number
+
+ROOT = Path(__file__).resolve().parent.parent
+SPECS = ROOT / "specs"
+runner = CliRunner()
+
+
+def refused(args: list[str], *fragments: str, input: str | None = None):
+    result = runner.invoke(app, args, input=input)
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("cdm: error: ")
+    for fragment in fragments:
+        assert fragment in result.stderr, (fragment, result.stderr)
+    assert result.stdout == "" and "Traceback" not in result.output
+    return result
+
+
+# -- numbers as typed: float() and int() read 1_0 as 10 ------------------------------------------
+@pytest.mark.parametrize("text, number", [("1", 1.0), ("-2.5", -2.5), ("+.5", 0.5), ("1.", 1.0), ("1e-3", 1e-3),
+                                          (" 4E+2 ", 400.0), ("inf", float("inf")), ("-Infinity", float("-inf"))])
+def test_decimal_numbers_read_as_float_reads_them(text, number):
+    assert parse_number(text) == number
+
+
+@pytest.mark.parametrize("text", ["1_0", "1_000.5", "0x10", "\u0661\u0660", "\uff11", "1e", ".", "", "1j", "1,5"])
+def test_other_text_float_would_take_or_refuse_is_not_a_number(text):
+    assert not is_number(text)
+    with pytest.raises(ValueError, match="is not a number"):
+        parse_number(text)
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["analyze", "1", "3_0", "3", "1"], ["'3_0' is not a number", "coefficients"]),
+    (["analyze", "1", "-3_0", "3", "1"], ["'-3_0' is not a number"]),
+    (["analyze", "1", "\u0663", "3", "1"], ["'\u0663' is not a number"]),  # an Arabic-Indic 3
+    (["diagram", "1", "3", "3_0", "1"], ["'3_0' is not a number"]),
+    (["target", "--order", "4", "--tau", "1_0"], ["--tau: expected a number, got '1_0'"]),
+    (["sweep-q", "--points", "1_0"], ["--points: expected a whole number, got '1_0'"]),
+    (["sensitivity", "--gamma", "2,2_0"], ["'2_0' is not a number"]),
+    (["sensitivity", "--from", "1_0"], ["--from: expected a number, got '1_0'"]),
+    (["responses", "--orders", "2,1_0"], ["'2,1_0'", "expected a range"]),
+    (["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k", "--from", "-1_0%"], ["--from '-1_0%'"]),
+    (["identify", str(SPECS / "drive-frf.csv"), "--fix", "Jm=1_0"], ["--fix 'Jm=1_0'"]),
+], ids=["analyze", "analyze-negative", "analyze-arabic-digit", "diagram", "target-tau", "sweep-points",
+        "sensitivity-gamma", "sensitivity-from", "responses-orders", "vary-percent", "identify-fix"])
+def test_a_number_with_an_underscore_is_refused(args, fragments):
+    refused(args, *fragments)
+
+
+def test_a_csv_cell_with_an_underscore_is_refused():
+    path = ROOT / "tests" / "data" / "bad-frf" / "underscore-number.csv"
+    refused(["identify", str(path)], f"{path}:5: row 4, column 2 'magnitude_db'", "expected a number, got '15_6159'")
