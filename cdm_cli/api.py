@@ -108,7 +108,7 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
         if isinstance(source, str) and _is_yaml_text(source):
             label, text = "<string>", source
         else:
-            label, text = source_name(Path(source)), read_text(Path(source))  # <stdin> for -
+            label, text = source_name(source), read_text(source)  # <stdin> for -
         data, marks = parse_yaml(text, label)
     else:
         raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
@@ -2349,7 +2349,7 @@ def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, wi
             raise ArgumentError("{measurement}: expected (omega, response) arrays of numbers", "measurement") from None
         measured = FrequencyResponse(omega, response, "<arrays>", ())
     elif isinstance(measurement, (str, os.PathLike)):
-        measured = read_frf(Path(measurement), dict(columns or {}))
+        measured = read_frf(measurement, dict(columns or {}))
     else:
         raise ArgumentError(f"{{measurement}}: expected a path or (omega, response), got "
                             f"{type(measurement).__name__}", "measurement")
@@ -2463,9 +2463,11 @@ def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = Non
         raise ArgumentError(f"{{paper}} {paper!r}: expected one of {', '.join(PAPERS)}", "paper")
     plan = reproduction(paper)
     if folder is not None:
-        from .files import write_file
+        from .files import EMPTY_PATH, is_empty_path, write_file
         from .plots_reproduce import draw
 
+        if is_empty_path(folder):  # Path('') is the current folder
+            raise ArgumentError(f"{{folder}}: {EMPTY_PATH}; give a folder", "folder")
         folder = Path(folder)
         _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
         for figure in plan.figures:

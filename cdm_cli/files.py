@@ -32,8 +32,21 @@ from .errors import CdmError
 CHUNK = 1 << 20  # bytes per os.write: a signal is handled between chunks
 
 
+EMPTY_PATH = "empty path ''"
+
+
+def is_empty_path(path) -> bool:
+    """An empty name ('' on a command line) names no file; Path('') would be '.', the current folder."""
+    return os.fspath(path) == ""
+
+
 def cannot_write(path, reason: str) -> CdmError:
     return CdmError(f"cannot write {path}: {reason}")
+
+
+def _refuse_empty(path) -> None:
+    if is_empty_path(path):
+        raise cannot_write("''", "it is an empty path; give a file name")
 
 
 def _reason(exc: OSError) -> str:
@@ -96,6 +109,7 @@ def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
     temporary file goes there), that an existing file is writable, and that its
     name is not too long.
     """
+    _refuse_empty(path)
     status = _stat(path, path)
     _refuse_inputs(path, status, inputs)
     if status is not None and stat.S_ISDIR(status.st_mode):
@@ -182,6 +196,7 @@ def _create_temporary(folder: str, name: str, pending: list[str]) -> int:
 def write_file(path, data: "bytes | Iterable[bytes]") -> None:
     """Write `data` (bytes, or an iterable of byte blocks) to `path` whole or not at all
     (see the module docstring)."""
+    _refuse_empty(path)
     status = _stat(path, path)
     if status is not None and stat.S_ISDIR(status.st_mode):
         raise cannot_write(path, "is a directory")
@@ -250,6 +265,8 @@ def read_input(path, what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
             raise SpecError(f"{source}: larger than {cap}, the most a {what} may be")
         return raw
 
+    if is_empty_path(path):
+        raise SpecError(f"{EMPTY_PATH}: give a {what} file, or - for standard input")
     try:
         if str(path) == "-":
             return capped(sys.stdin.buffer)

@@ -62,3 +62,36 @@ def test_a_number_with_an_underscore_is_refused(args, fragments):
 def test_a_csv_cell_with_an_underscore_is_refused():
     path = ROOT / "tests" / "data" / "bad-frf" / "underscore-number.csv"
     refused(["identify", str(path)], f"{path}:5: row 4, column 2 'magnitude_db'", "expected a number, got '15_6159'")
+
+
+# -- an empty path is no file: Path('') had been '.', the current folder ---------------------------
+@pytest.mark.parametrize("args, named", [
+    (["design", ""], "SPEC"),
+    (["loop", ""], "SPEC"),
+    (["identify", ""], "FRF"),
+    (["design", str(SPECS / "paper-q04.yaml"), "-o", ""], "--output"),
+    (["analyze", "1", "3", "3", "1", "-o", ""], "--output"),
+    (["design", str(SPECS / "paper-q04.yaml"), "--plot", ""], "--plot"),
+    (["reproduce", "paper000", "-o", ""], "--output"),
+], ids=["design", "loop", "identify", "design-output", "analyze-output", "plot", "reproduce-folder"])
+def test_an_empty_path_is_named_as_such(args, named, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = refused(args, f"{named}: empty path ''")
+    assert "cdm: error: .:" not in result.stderr and "cannot write .:" not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_api_refuses_an_empty_path_too(tmp_path, monkeypatch):
+    import cdm_cli
+    from cdm_cli.errors import CdmError, SpecError
+    from cdm_cli.files import check_output, write_file
+
+    monkeypatch.chdir(tmp_path)
+    for call in (lambda: cdm_cli.load_spec(""), lambda: cdm_cli.identify(""),
+                 lambda: cdm_cli.reproduce("paper000", folder="")):
+        with pytest.raises(SpecError, match="empty path ''"):
+            call()
+    for call in (lambda: check_output(""), lambda: write_file("", b"text")):
+        with pytest.raises(CdmError, match="cannot write '': it is an empty path"):
+            call()
+    assert list(tmp_path.iterdir()) == []

@@ -20,6 +20,7 @@ import typer
 from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ArgumentError, CdmError
+from ..files import EMPTY_PATH
 from ..numerals import is_number, parse_number, parse_whole
 
 EXIT_CODES_HELP = (
@@ -136,11 +137,12 @@ class CdmGroup(TyperGroup):
 
 
 class CdmCommand(TyperCommand):
-    """Every `cdm` command: the words given to numbers are checked as typed, before typer
-    converts them.
+    """Every `cdm` command: the words given to paths and numbers are checked as typed, before
+    typer converts them.
 
-    Converted, `1_0` is 10 (typer reads numbers through pydantic, which takes underscores as
-    Python does); so the command line is parsed once more to see each word as it was given.
+    Converted, an empty path is Path('') == Path('.'), the current folder, and `1_0` is 10
+    (typer reads numbers through pydantic, which takes underscores as Python does); so the
+    command line is parsed once more to see each word as it was given.
     """
 
     def parse_args(self, ctx, args):
@@ -155,6 +157,8 @@ def _check_word(ctx, param, word) -> None:
     descriptor = getattr(param, "type_descriptor", None)
     if not isinstance(word, str) or descriptor is None:
         return
+    if descriptor.is_path and word == "":
+        raise typer.BadParameter(f"{EMPTY_PATH}; give a file name", ctx=ctx, param=param)
     if descriptor.annotation in (int, float) and not is_number(word):  # worded as _coercion_message
         kind = "a whole number" if descriptor.annotation is int else "a number"
         raise typer.BadParameter(f"expected {kind}, got {word!r}", ctx=ctx, param=param)
