@@ -9,8 +9,8 @@
   is written in place: renaming over it would replace the device by a file.
 - Every failure is a `CdmError` "cannot write FILE: reason" (exit 2), and the
   temporary file is removed, also when SIGTERM or SIGINT arrives mid-write.
-- `check_output` runs before any computing: the folder exists and is writable,
-  the name fits, the path is neither a folder nor one of the inputs.
+- `check_output` runs before any computing: the folder exists and takes a new
+  file, the name fits, the path is neither a folder nor one of the inputs.
 
 Imports only the standard library, so that the figures (plots.py) and the
 command line (cli/common.py) share it.
@@ -105,7 +105,7 @@ def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
     """Refuse an output path before any work is done, with the reason.
 
     Checks that it is not a folder, not the same file as an input (also through
-    a symlink or a hard link), that its folder exists and is writable (the
+    a symlink or a hard link), that its folder exists and takes a new file (the
     temporary file goes there), that an existing file is writable, and that its
     name is not too long.
     """
@@ -129,6 +129,13 @@ def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
         raise cannot_write(path, f"the folder {folder} is not writable")
     if status is not None and not os.access(target, os.W_OK):
         raise cannot_write(path, f"{os.strerror(errno.EACCES)} (the file is read-only)")
+    # access(2) grants root every permission, yet a file system may refuse new files all the
+    # same (/proc, /sys): create the temporary file write_file would, and remove it.
+    pending: list[str] = []
+    try:
+        os.close(_create_temporary(path, folder, name, pending))
+    finally:
+        _remove(pending)
 
 
 def check_outputs(outputs: Iterable[Optional[Path]], inputs: Iterable[Optional[Path]] = ()) -> None:
@@ -181,8 +188,13 @@ def _keep_owner(fd: int, status: os.stat_result) -> None:
             continue
 
 
-def _create_temporary(folder: str, name: str, pending: list[str]) -> int:
-    """Create `.NAME.RANDOM.tmp` exclusively; its name is in `pending` before it exists."""
+def _create_temporary(path, folder: str, name: str, pending: list[str]) -> int:
+    """Create `.NAME.RANDOM.tmp` in `folder` exclusively; its name is in `pending` before it exists.
+
+    A failure is "cannot write PATH: reason" (exit 2). In a folder that exists, ENOENT means
+    that its file system takes no new names (procfs answers so): said as such, since "No such
+    file or directory" would be read as PATH missing.
+    """
     stem = os.fsdecode(os.fsencode(name)[:100])  # leave room in NAME_MAX for the decoration
     while True:
         candidate = os.path.join(folder, f".{stem}.{secrets.token_hex(4)}.tmp")
@@ -191,6 +203,28 @@ def _create_temporary(folder: str, name: str, pending: list[str]) -> int:
             return os.open(candidate, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o600)
         except FileExistsError:
             pending.pop()  # someone else's file: never remove it
+        except OSError as exc:
+            pending.pop()  # nothing was created
+            if exc.errno == errno.ENOENT and os.path.isdir(folder):
+                raise cannot_write(path, f"the folder {folder} takes no new files ({_reason(exc)}); the output "
+                                         "is written to a new file beside it, then renamed into place") from None
+            raise cannot_write(path, _reason(exc)) from None
+
+
+def _remove(pending: list[str]) -> None:
+    """Remove the temporary files in `pending`, also on SIGTERM and SIGINT, which arrive as
+    exceptions (see cli.common.guarded); a second signal waits until they are gone."""
+    if not pending:
+        return
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        for leftover in pending:
+            try:
+                os.unlink(leftover)
+            except OSError:
+                pass
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 def write_file(path, data: "bytes | Iterable[bytes]") -> None:
@@ -209,7 +243,7 @@ def write_file(path, data: "bytes | Iterable[bytes]") -> None:
         raise cannot_write(path, f"the folder {folder} does not exist")
     pending: list[str] = []
     try:
-        fd = _create_temporary(folder, name, pending)
+        fd = _create_temporary(path, folder, name, pending)
         try:
             if status is not None:
                 _keep_owner(fd, status)
@@ -225,18 +259,7 @@ def write_file(path, data: "bytes | Iterable[bytes]") -> None:
     except OSError as exc:
         raise cannot_write(path, _reason(exc)) from None
     finally:
-        # Also on SIGTERM and SIGINT, which arrive here as exceptions (see cli.common.guarded);
-        # a second signal waits until the temporary file is gone.
-        if pending:
-            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-            try:
-                for leftover in pending:
-                    try:
-                        os.unlink(leftover)
-                    except OSError:
-                        pass
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        _remove(pending)
 
 
 MAX_INPUT_BYTES = 1 << 20  # 1 MiB: far beyond any spec or measured sweep

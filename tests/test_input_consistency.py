@@ -95,3 +95,27 @@ def test_the_api_refuses_an_empty_path_too(tmp_path, monkeypatch):
         with pytest.raises(CdmError, match="cannot write '': it is an empty path"):
             call()
     assert list(tmp_path.iterdir()) == []
+
+
+# -- an output its file system will not take -------------------------------------------------------
+@pytest.mark.skipif(not Path("/proc/version").is_file(), reason="needs Linux's /proc")
+def test_an_output_in_proc_says_why_it_cannot_be_written(tmp_path):
+    """/proc/version exists and is a regular file, which is replaced by a temporary file renamed
+    over it; procfs refuses to create that file with ENOENT, which had been reported as
+    "cannot write /proc/version: No such file or directory", as if it were missing. Without root,
+    its mode (0444) already refuses it."""
+    import os
+
+    before = Path("/proc/version").read_text()
+    result = refused(["analyze", "1", "3", "3", "1", "-o", "/proc/version"], "cannot write /proc/version: ")
+    if os.geteuid() == 0:  # access(2) allows root everything: the refusal comes from the file system
+        assert "the folder /proc takes no new files (No such file or directory)" in result.stderr
+    else:
+        assert "Permission denied (the file is read-only)" in result.stderr
+    assert Path("/proc/version").read_text() == before
+
+
+def test_a_device_is_still_written_in_place():
+    result = runner.invoke(app, ["analyze", "1", "3", "3", "1", "-o", "/dev/null"])
+    assert result.exit_code == 0, result.output
+    assert Path("/dev/null").is_char_device()
