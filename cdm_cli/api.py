@@ -1448,12 +1448,17 @@ def _ratio_list(gamma: Any) -> list[float]:
 
 
 def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float], gamma: Any) -> list[float]:
-    """The ratios of `gamma`, or of a named preset for `order`: as the commands choose them."""
+    """The ratios of `gamma`, or of a named preset for `order`: as the commands choose them.
+
+    gamma1 belongs to the theorem5 preset; with gamma or another preset it would be ignored, so
+    it is refused."""
     from .core.target import preset_ratios
 
     if order is not None:
         if isinstance(order, bool) or not isinstance(order, Integral) or not 2 <= order <= MAX_ORDER:
             raise ArgumentError(f"{{order}} must be a whole number from 2 to {MAX_ORDER}, got {order!r}", "order")
+    if gamma is not None and gamma1 is not None:
+        raise ArgumentError("give {gamma} or {gamma1} (with {preset} theorem5), not both", "gamma", "gamma1", "preset")
     if gamma is not None:
         values = _ratio_list(gamma)
         if order is not None and len(values) != order - 1:
@@ -1463,6 +1468,9 @@ def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float],
         raise ArgumentError("give {order} (with {preset}) or {gamma}", "order", "preset", "gamma")
     if preset not in ("nominal", "kessler", "theorem5"):
         raise ArgumentError(f"{{preset}} {preset!r}: expected 'nominal', 'kessler' or 'theorem5'", "preset")
+    if gamma1 is not None and preset != "theorem5":
+        raise ArgumentError(f"{{gamma1}} is for {{preset}} theorem5; {{preset}} {preset} sets gamma_1 itself",
+                            "gamma1", "preset")
     try:
         return preset_ratios(preset, int(order), gamma1)
     except ValueError as exc:  # the theorem5 preset without a gamma1 above 2
@@ -1542,7 +1550,7 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
         nominal [2.5, 2, 2, ...] (paper 000, eq. 7); kessler: all 2; theorem5:
         Theorem 5 (ii) with `gamma1`.
     gamma1 : float, optional
-        gamma_1 (> 2) for the theorem5 preset.
+        gamma_1 (> 2) for the theorem5 preset; refused with another preset.
     gamma : sequence of float, optional
         The ratios gamma_1..gamma_{n-1} (at most 29) instead of a preset.
     tau, rise_time_s, settling_time_s : float
@@ -1755,7 +1763,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
     preset : {'nominal', 'kessler', 'theorem5'}
         The assignment, as in `target`.
     gamma1 : float, optional
-        gamma_1 (> 2) for the theorem5 preset.
+        gamma_1 (> 2) for the theorem5 preset; refused with another preset.
 
     Returns
     -------
@@ -1765,7 +1773,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
     Raises
     ------
     ArgumentError
-        An order outside 2..30, or a bad preset.
+        An order outside 2..30, a bad preset, or gamma1 with a preset other than theorem5.
 
     References
     ----------

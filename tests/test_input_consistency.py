@@ -119,3 +119,32 @@ def test_a_device_is_still_written_in_place():
     result = runner.invoke(app, ["analyze", "1", "3", "3", "1", "-o", "/dev/null"])
     assert result.exit_code == 0, result.output
     assert Path("/dev/null").is_char_device()
+
+
+# -- --gamma1 belongs to --preset theorem5 ------------------------------------------------------------
+@pytest.mark.parametrize("args", [
+    ["responses", "--preset", "nominal", "--gamma1", "3"],
+    ["responses", "--preset", "kessler", "--gamma1", "3"],
+    ["responses", "--gamma1", "3"],  # the nominal preset by default
+    ["target", "--order", "4", "--preset", "kessler", "--gamma1", "3", "--tau", "1"],
+    ["target", "--order", "4", "--gamma1", "3", "--tau", "1"],
+], ids=["responses-nominal", "responses-kessler", "responses-default", "target-kessler", "target-default"])
+def test_gamma1_with_another_preset_is_refused_not_ignored(args):
+    """The nominal and kessler presets set gamma_1 themselves: --gamma1 had been ignored without a word."""
+    preset = args[args.index("--preset") + 1] if "--preset" in args else "nominal"
+    refused(args, "--gamma1 is for --preset theorem5", f"--preset {preset} sets gamma_1 itself")
+
+
+def test_gamma1_with_explicit_ratios_is_refused():
+    refused(["target", "--gamma", "2.5,2,2", "--gamma1", "3", "--tau", "1"],
+            "give --gamma or --gamma1 (with --preset theorem5), not both")
+
+
+def test_gamma1_applies_to_the_theorem5_preset_in_both_commands():
+    import json
+
+    rows = json.loads(runner.invoke(app, ["responses", "--preset", "theorem5", "--gamma1", "3", "--orders", "4",
+                                          "-f", "json"]).stdout)
+    target = json.loads(runner.invoke(app, ["target", "--order", "4", "--preset", "theorem5", "--gamma1", "3",
+                                            "--tau", "1", "-f", "json"]).stdout)
+    assert rows[0]["gamma"][0] == 3.0 and rows[0]["gamma"] == target["gamma"]
