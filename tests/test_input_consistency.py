@@ -164,3 +164,20 @@ def test_the_older_spelling_of_the_frequency_range_still_works():
     old = runner.invoke(app, ["sensitivity", "--omega-min", "0.1", "--omega-max", "10", "--points", "5", "-f", "csv"])
     new = runner.invoke(app, ["sensitivity", "--from", "0.1", "--to", "10", "--points", "5", "-f", "csv"])
     assert old.exit_code == new.exit_code == 0 and old.stdout == new.stdout
+
+
+# -- an empty controller polynomial is a bad spec, not an infeasible design ------------------------------
+@pytest.mark.parametrize("name, field", [("empty-bc.yaml", "controller.Bc"), ("empty-ac.yaml", "controller.Ac")])
+@pytest.mark.parametrize("command", ["solve", "loop", "vary"])
+def test_an_empty_controller_polynomial_is_a_bad_spec(name, field, command):
+    """Bc: [] had reached the solver and exited 3 (no exact solution)."""
+    path = ROOT / "tests" / "data" / "bad-loop" / name
+    extra = ["--param", "k"] if command == "vary" else []
+    refused([command, str(path), *extra], f"{path}:", f"{field}: at least 1 entry, got 0")
+
+
+def test_an_empty_feedback_polynomial_of_one_output_is_a_bad_spec(tmp_path):
+    spec = tmp_path / "outputs.yaml"
+    spec.write_text("plant:\n  den: [1, 1, 0]\n  outputs: {x: {num: [1]}, y: {num: [1, 0]}}\n"
+                    "controller:\n  Ac: [1, l0]\n  Bc: {x: [], y: [k0]}\ngamma: [2.5, 2]\n")
+    refused(["solve", str(spec)], "controller.Bc.x: at least 1 entry, got 0")

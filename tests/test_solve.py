@@ -327,6 +327,8 @@ BAD_LOOP_SPECS = {
     "bad-coefficient-name.yaml": ("solve", "expected a number or a name"),
     "bad-ratio.yaml": ("solve", "gamma[1]"),
     "missing-bc.yaml": ("solve", "controller.Bc: required field is missing"),
+    "empty-bc.yaml": ("solve", "empty-bc.yaml:7:7: controller.Bc: at least 1 entry, got 0"),  # had exited 3
+    "empty-ac.yaml": ("loop", "empty-ac.yaml:6:7: controller.Ac: at least 1 entry, got 0"),
     "unknown-key.yaml": ("loop", "unknown key 'Ba'"),
     "zero-denominator.yaml": ("loop", "must not be zero"),
     "too-long-den.yaml": ("loop", "plant.den: at most 101 entries, got 3001"),

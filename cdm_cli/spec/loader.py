@@ -351,7 +351,8 @@ def _message(error: dict, model: type[BaseModel]) -> str:
     if kind == "too_long":  # a bound on a count the user controls (GUIDE 7)
         return f"at most {ctx.get('max_length')} entries, got {ctx.get('actual_length')}"
     if kind == "too_short":
-        return f"at least {ctx.get('min_length')} entries, got {ctx.get('actual_length')}"
+        least = ctx.get("min_length")
+        return f"at least {least} {'entry' if least == 1 else 'entries'}, got {ctx.get('actual_length')}"
     if kind in ("literal_error", "enum"):
         return f"expected one of {ctx.get('expected', '')}, got {got}"
     named = {"list_type": "a list", "tuple_type": "a list", "dict_type": "a mapping (key: value)",

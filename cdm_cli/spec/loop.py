@@ -174,6 +174,8 @@ class TransferSpec(StrictModel):
         return numerators[0], denominator
 
 
+# A controller polynomial has a coefficient at least: an empty A_c or B_c is a bad spec, which
+# would otherwise reach the solver as a closed loop without a controller (exit 3).
 Feedback = Annotated[list[Coefficient], Field(min_length=1, max_length=_COEFFICIENTS)]
 
 
@@ -182,14 +184,15 @@ _BC_TAGS = ("B_c polynomial", "B_c by output")
 
 
 FeedbackForms = Annotated[
-    Union[Annotated[list[Coefficient], Field(max_length=_COEFFICIENTS), Tag(_BC_TAGS[0])],
+    Union[Annotated[Feedback, Tag(_BC_TAGS[0])],
           Annotated[dict[str, Feedback], Field(max_length=MAX_NAMED), Tag(_BC_TAGS[1])]],
     Discriminator(lambda value: _BC_TAGS[1] if isinstance(value, dict) else _BC_TAGS[0]),
 ]
 
 
 class ControllerPolynomials(StrictModel):
-    Ac: list[Coefficient] = Field(max_length=_COEFFICIENTS, description="A_c, highest power first; numbers are fixed, names unknown")
+    Ac: list[Coefficient] = Field(min_length=1, max_length=_COEFFICIENTS,
+                                  description="A_c, highest power first; numbers are fixed, names unknown")
     Bc: FeedbackForms = Field(
         description="B_c, highest power first; numbers are fixed, names unknown. With several outputs, "
         "a mapping: one polynomial B_ck per output of the plant")
