@@ -60,7 +60,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.twomass import MipdGains, TwoMassDesign, TwoMassPlant
     from .core.vary import Variation
     from .frf import FrequencyResponse
-    from .spec import DesignSpec, LoopSpec
+    from .spec import DesignSpec, LoopSpec, SpecText
 
 __all__ = [
     "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
@@ -70,7 +70,7 @@ __all__ = [
     "SimulationReport", "IdentifyReport", "ReproductionReport",
 ]
 
-SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec"]
+SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec", "SpecText"]
 _LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
 MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
 MAX_VARY_POINTS = 10_000
@@ -92,7 +92,8 @@ def _guess_kind(data: Mapping) -> str:
 
 def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
     """(validated spec, the name errors use for it): the same reading and validation as the commands."""
-    from .spec import DesignSpec, LoopSpec, check_loop_positions, parse_yaml, read_text, source_name, validate
+    from .spec import (DesignSpec, LoopSpec, SpecText, check_loop_positions, parse_yaml, read_text, source_name,
+                       validate)
 
     models = {"design": DesignSpec, "loop": LoopSpec}
     if kind is not None and kind not in models:
@@ -104,8 +105,10 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
         return source, source.name or f"<{found} spec>"
     if isinstance(source, Mapping):
         label, data, marks = "<dict>", dict(source), None
-    elif isinstance(source, (str, os.PathLike)):
-        if isinstance(source, str) and _is_yaml_text(source):
+    elif isinstance(source, (str, os.PathLike, SpecText)):
+        if isinstance(source, SpecText):
+            label, text = source.name, source.text
+        elif isinstance(source, str) and _is_yaml_text(source):
             label, text = "<string>", source
         else:
             label, text = source_name(source), read_text(source)  # <stdin> for -
@@ -129,10 +132,11 @@ def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | L
 
     Parameters
     ----------
-    source : str, os.PathLike, Mapping, DesignSpec or LoopSpec
+    source : str, os.PathLike, Mapping, DesignSpec, LoopSpec or SpecText
         A path to a YAML file; YAML text (a string that spans lines, starts with
         ``{`` or holds ``": "``; a `pathlib.Path` is always a path); or the
-        parsed data as a mapping. A spec object is returned as it is.
+        parsed data as a mapping. A spec object is returned as it is. A
+        `cdm_cli.spec.SpecText` is YAML text with the name messages give it.
     kind : {None, 'design', 'loop'}
         ``'design'`` for a two-mass drive (``cdm design``, ``sweep-q``, ``tune``,
         ``vary``), ``'loop'`` for a plant and controller polynomials (``cdm

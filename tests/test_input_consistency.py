@@ -181,3 +181,24 @@ def test_an_empty_feedback_polynomial_of_one_output_is_a_bad_spec(tmp_path):
     spec.write_text("plant:\n  den: [1, 1, 0]\n  outputs: {x: {num: [1]}, y: {num: [1, 0]}}\n"
                     "controller:\n  Ac: [1, l0]\n  Bc: {x: [], y: [k0]}\ngamma: [2.5, 2]\n")
     refused(["solve", str(spec)], "controller.Bc.x: at least 1 entry, got 0")
+
+
+# -- a spec on standard input is <stdin> in every message -------------------------------------------------
+@pytest.mark.parametrize("spec, args, message", [
+    (SPECS / "acc-benchmark.yaml", ["--param", "kk"], "--param kk: not a parameter of <stdin>"),
+    (ROOT / "tests" / "data" / "bad-loop" / "unknown-key.yaml", ["--param", "k"], "<stdin>:7:7: controller.Ba"),
+    (ROOT / "tests" / "data" / "bad" / "unknown-key-gama.yaml", ["--param", "q"], "<stdin>:3:7: gama: unknown key"),
+], ids=["loop-parameter", "loop-spec", "design-spec"])
+def test_vary_names_a_spec_on_standard_input_stdin(spec, args, message):
+    """vary reads standard input itself, to tell a loop spec from a design spec, and had passed the
+    text on as YAML text given in Python, named <string>."""
+    result = refused(["vary", "-", *args], message, input=spec.read_text())
+    assert "<string>" not in result.stderr
+
+
+def test_vary_on_standard_input_gives_the_rows_of_the_file():
+    spec = SPECS / "acc-benchmark.yaml"
+    args = ["--param", "k", "--points", "3", "-f", "csv"]
+    piped = runner.invoke(app, ["vary", "-", *args], input=spec.read_text())
+    direct = runner.invoke(app, ["vary", str(spec), *args])
+    assert piped.exit_code == direct.exit_code == 0 and piped.stdout == direct.stdout

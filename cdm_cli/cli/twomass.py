@@ -338,10 +338,10 @@ def vary(
         "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
     debug: DebugOption = False,
 ) -> None:
-    from ..spec import is_loop_spec, read_text
+    from ..spec import SpecText, is_loop_spec
 
     low, high = change_range(start, stop, change)
-    source = read_text(spec) if str(spec) == "-" else spec  # standard input can be read only once
+    source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
     if is_loop_spec(source):
         from .vary_loop import vary_loop_spec
 

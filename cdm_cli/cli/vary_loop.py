@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 import typer
 
 from .common import VARY_PROGRESS_FROM, Format, Progress, emit, option
 from ..errors import ArgumentError, SpecError
 
+if TYPE_CHECKING:  # pragma: no cover - the spec models import pydantic
+    from ..spec import SpecText
+
 # The relative changes of `cdm vary` are given by --from/--to, or by their older spelling --range.
 SPELLED = {"change": "--range"}
 
 
-def vary_loop_spec(spec: Path | str, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
+def vary_loop_spec(spec: Path | SpecText, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
                    output: Optional[Path], plot: Optional[Path]) -> None:
-    """Parse, call api.vary_loop, render; `spec` is a path, or the YAML text read from standard input."""
+    """Parse, call api.vary_loop, render; `spec` is a path, or the text read from standard input."""
     from ..api import vary_loop
     from ..report.general import variation_tables
 

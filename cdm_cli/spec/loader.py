@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import difflib
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, get_args
 
@@ -277,6 +278,23 @@ def read_text(path: Path) -> str:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise SpecError(f"{source}: is not UTF-8 text (byte {exc.start}); is it a binary file?") from None
+
+
+@dataclass(frozen=True)
+class SpecText:
+    """A spec's text read already, with the name its messages give it.
+
+    Standard input can be read only once: a command that must look into a spec before the API
+    loads it (`cdm vary` tells a loop spec from a design spec) passes the text on this way, so
+    that messages still say <stdin>, not <string> as for YAML text given in Python.
+    """
+
+    text: str
+    name: str
+
+    @classmethod
+    def read(cls, path: Path) -> "SpecText":
+        return cls(read_text(path), source_name(path))
 
 
 def parse_yaml(text: str, source: str) -> tuple[dict, Marks]:
