@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 from .errors import ArgumentError, SpecError
+from .numerals import as_float
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
@@ -59,7 +60,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from .core.twomass import MipdGains, TwoMassDesign, TwoMassPlant
     from .core.vary import Variation
     from .frf import FrequencyResponse
-    from .spec import DesignSpec, LoopSpec
+    from .spec import DesignSpec, LoopSpec, SpecText
 
 __all__ = [
     "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
@@ -69,7 +70,7 @@ __all__ = [
     "SimulationReport", "IdentifyReport", "ReproductionReport",
 ]
 
-SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec"]
+SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec", "SpecText"]
 _LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
 MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
 MAX_VARY_POINTS = 10_000
@@ -91,7 +92,8 @@ def _guess_kind(data: Mapping) -> str:
 
 def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
     """(validated spec, the name errors use for it): the same reading and validation as the commands."""
-    from .spec import DesignSpec, LoopSpec, check_loop_positions, parse_yaml, read_text, source_name, validate
+    from .spec import (DesignSpec, LoopSpec, SpecText, check_loop_positions, parse_yaml, read_text, source_name,
+                       validate)
 
     models = {"design": DesignSpec, "loop": LoopSpec}
     if kind is not None and kind not in models:
@@ -103,11 +105,13 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
         return source, source.name or f"<{found} spec>"
     if isinstance(source, Mapping):
         label, data, marks = "<dict>", dict(source), None
-    elif isinstance(source, (str, os.PathLike)):
-        if isinstance(source, str) and _is_yaml_text(source):
+    elif isinstance(source, (str, os.PathLike, SpecText)):
+        if isinstance(source, SpecText):
+            label, text = source.name, source.text
+        elif isinstance(source, str) and _is_yaml_text(source):
             label, text = "<string>", source
         else:
-            label, text = source_name(Path(source)), read_text(Path(source))  # <stdin> for -
+            label, text = source_name(source), read_text(source)  # <stdin> for -
         data, marks = parse_yaml(text, label)
     else:
         raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
@@ -128,10 +132,11 @@ def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | L
 
     Parameters
     ----------
-    source : str, os.PathLike, Mapping, DesignSpec or LoopSpec
+    source : str, os.PathLike, Mapping, DesignSpec, LoopSpec or SpecText
         A path to a YAML file; YAML text (a string that spans lines, starts with
         ``{`` or holds ``": "``; a `pathlib.Path` is always a path); or the
-        parsed data as a mapping. A spec object is returned as it is.
+        parsed data as a mapping. A spec object is returned as it is. A
+        `cdm_cli.spec.SpecText` is YAML text with the name messages give it.
     kind : {None, 'design', 'loop'}
         ``'design'`` for a two-mass drive (``cdm design``, ``sweep-q``, ``tune``,
         ``vary``), ``'loop'`` for a plant and controller polynomials (``cdm
@@ -299,7 +304,7 @@ def _count(value: Any, what: str, largest: int) -> int:
 
 def _pair(value: Any, what: str) -> tuple[float, float]:
     try:
-        low, high = (float(v) for v in value)
+        low, high = (as_float(v) for v in value)
     except (TypeError, ValueError):
         raise SpecError(f"{what} must be two numbers (low, high), got {value!r}") from None
     return low, high
@@ -543,7 +548,7 @@ def _ratios(gamma: Any) -> Optional[list[float]]:
     if gamma is None:
         return None
     try:
-        values = [float(g) for g in gamma]
+        values = [as_float(g) for g in gamma]
     except (TypeError, ValueError):
         raise SpecError(f"gamma {gamma!r}: expected four numbers gamma_1..gamma_4") from None
     if len(values) != 4 or not all(0.0 < v < float("inf") for v in values):
@@ -1416,11 +1421,13 @@ def _coefficients(coefficients: Any) -> list[float]:
                             "coefficients") from None
     if len(values) > MAX_ORDER + 1:  # counted before anything else is built
         raise ArgumentError(f"{len(values)} coefficients: at most {MAX_ORDER + 1} (degree {MAX_ORDER})", "coefficients")
-    try:
-        numbers = [float(v) for v in values]
-    except (TypeError, ValueError):
-        shown = " ".join(map(str, values))
-        raise ArgumentError(f"{shown!r}: coefficients must be numbers, highest power first", "coefficients") from None
+    numbers = []
+    for value in values:
+        try:
+            numbers.append(as_float(value))
+        except (TypeError, ValueError):
+            raise ArgumentError(f"{value!r} is not a number: coefficients must be numbers, highest power first",
+                                "coefficients") from None
     if len(numbers) < 3:
         raise ArgumentError("give at least three coefficients (degree 2 or more), highest power first", "coefficients")
     if not all(abs(v) < float("inf") for v in numbers) or any(v == 0 for v in numbers):
@@ -1433,7 +1440,7 @@ def _coefficients(coefficients: Any) -> list[float]:
 def _ratio_list(gamma: Any) -> list[float]:
     """gamma_1 .. gamma_{n-1}, each positive and finite; at most MAX_ORDER - 1 of them."""
     try:
-        values = [float(g) for g in gamma]
+        values = [as_float(g) for g in gamma]
     except (TypeError, ValueError):
         raise ArgumentError(f"{{gamma}} {gamma!r}: expected numbers such as [2.5, 2, 2, 2], gamma_1 first",
                             "gamma") from None
@@ -1445,12 +1452,17 @@ def _ratio_list(gamma: Any) -> list[float]:
 
 
 def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float], gamma: Any) -> list[float]:
-    """The ratios of `gamma`, or of a named preset for `order`: as the commands choose them."""
+    """The ratios of `gamma`, or of a named preset for `order`: as the commands choose them.
+
+    gamma1 belongs to the theorem5 preset; with gamma or another preset it would be ignored, so
+    it is refused."""
     from .core.target import preset_ratios
 
     if order is not None:
         if isinstance(order, bool) or not isinstance(order, Integral) or not 2 <= order <= MAX_ORDER:
             raise ArgumentError(f"{{order}} must be a whole number from 2 to {MAX_ORDER}, got {order!r}", "order")
+    if gamma is not None and gamma1 is not None:
+        raise ArgumentError("give {gamma} or {gamma1} (with {preset} theorem5), not both", "gamma", "gamma1", "preset")
     if gamma is not None:
         values = _ratio_list(gamma)
         if order is not None and len(values) != order - 1:
@@ -1460,6 +1472,9 @@ def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float],
         raise ArgumentError("give {order} (with {preset}) or {gamma}", "order", "preset", "gamma")
     if preset not in ("nominal", "kessler", "theorem5"):
         raise ArgumentError(f"{{preset}} {preset!r}: expected 'nominal', 'kessler' or 'theorem5'", "preset")
+    if gamma1 is not None and preset != "theorem5":
+        raise ArgumentError(f"{{gamma1}} is for {{preset}} theorem5; {{preset}} {preset} sets gamma_1 itself",
+                            "gamma1", "preset")
     try:
         return preset_ratios(preset, int(order), gamma1)
     except ValueError as exc:  # the theorem5 preset without a gamma1 above 2
@@ -1539,7 +1554,7 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
         nominal [2.5, 2, 2, ...] (paper 000, eq. 7); kessler: all 2; theorem5:
         Theorem 5 (ii) with `gamma1`.
     gamma1 : float, optional
-        gamma_1 (> 2) for the theorem5 preset.
+        gamma_1 (> 2) for the theorem5 preset; refused with another preset.
     gamma : sequence of float, optional
         The ratios gamma_1..gamma_{n-1} (at most 29) instead of a preset.
     tau, rise_time_s, settling_time_s : float
@@ -1752,7 +1767,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
     preset : {'nominal', 'kessler', 'theorem5'}
         The assignment, as in `target`.
     gamma1 : float, optional
-        gamma_1 (> 2) for the theorem5 preset.
+        gamma_1 (> 2) for the theorem5 preset; refused with another preset.
 
     Returns
     -------
@@ -1762,7 +1777,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
     Raises
     ------
     ArgumentError
-        An order outside 2..30, or a bad preset.
+        An order outside 2..30, a bad preset, or gamma1 with a preset other than theorem5.
 
     References
     ----------
@@ -2346,7 +2361,7 @@ def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, wi
             raise ArgumentError("{measurement}: expected (omega, response) arrays of numbers", "measurement") from None
         measured = FrequencyResponse(omega, response, "<arrays>", ())
     elif isinstance(measurement, (str, os.PathLike)):
-        measured = read_frf(Path(measurement), dict(columns or {}))
+        measured = read_frf(measurement, dict(columns or {}))
     else:
         raise ArgumentError(f"{{measurement}}: expected a path or (omega, response), got "
                             f"{type(measurement).__name__}", "measurement")
@@ -2460,9 +2475,11 @@ def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = Non
         raise ArgumentError(f"{{paper}} {paper!r}: expected one of {', '.join(PAPERS)}", "paper")
     plan = reproduction(paper)
     if folder is not None:
-        from .files import write_file
+        from .files import EMPTY_PATH, is_empty_path, write_file
         from .plots_reproduce import draw
 
+        if is_empty_path(folder):  # Path('') is the current folder
+            raise ArgumentError(f"{{folder}}: {EMPTY_PATH}; give a folder", "folder")
         folder = Path(folder)
         _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
         for figure in plan.figures:

@@ -32,6 +32,7 @@ from .common import (
     write_output_blocks,
 )
 from ..errors import CdmError
+from ..numerals import parse_number
 
 
 class Method(str, Enum):
@@ -274,7 +275,7 @@ def parse_change(name: str, text: str) -> float:
     if not part.endswith("%"):
         raise typer.BadParameter(f"{name} {text!r}: bare numbers are ambiguous (factors? fractions?); {form}")
     try:
-        value = float(part[:-1]) / 100
+        value = parse_number(part[:-1]) / 100
     except ValueError:
         raise typer.BadParameter(f"{name} {text!r}: expected a relative change; {form}") from None
     if not -1.0 < value < float("inf"):
@@ -337,10 +338,10 @@ def vary(
         "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
     debug: DebugOption = False,
 ) -> None:
-    from ..spec import is_loop_spec, read_text
+    from ..spec import SpecText, is_loop_spec
 
     low, high = change_range(start, stop, change)
-    source = read_text(spec) if str(spec) == "-" else spec  # standard input can be read only once
+    source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
     if is_loop_spec(source):
         from .vary_loop import vary_loop_spec
 

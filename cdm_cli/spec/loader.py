@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import difflib
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, get_args
 
@@ -279,6 +280,23 @@ def read_text(path: Path) -> str:
         raise SpecError(f"{source}: is not UTF-8 text (byte {exc.start}); is it a binary file?") from None
 
 
+@dataclass(frozen=True)
+class SpecText:
+    """A spec's text read already, with the name its messages give it.
+
+    Standard input can be read only once: a command that must look into a spec before the API
+    loads it (`cdm vary` tells a loop spec from a design spec) passes the text on this way, so
+    that messages still say <stdin>, not <string> as for YAML text given in Python.
+    """
+
+    text: str
+    name: str
+
+    @classmethod
+    def read(cls, path: Path) -> "SpecText":
+        return cls(read_text(path), source_name(path))
+
+
 def parse_yaml(text: str, source: str) -> tuple[dict, Marks]:
     """Parse YAML text into plain data and the line/column of every value."""
     loader = None
@@ -351,7 +369,8 @@ def _message(error: dict, model: type[BaseModel]) -> str:
     if kind == "too_long":  # a bound on a count the user controls (GUIDE 7)
         return f"at most {ctx.get('max_length')} entries, got {ctx.get('actual_length')}"
     if kind == "too_short":
-        return f"at least {ctx.get('min_length')} entries, got {ctx.get('actual_length')}"
+        least = ctx.get("min_length")
+        return f"at least {least} {'entry' if least == 1 else 'entries'}, got {ctx.get('actual_length')}"
     if kind in ("literal_error", "enum"):
         return f"expected one of {ctx.get('expected', '')}, got {got}"
     named = {"list_type": "a list", "tuple_type": "a list", "dict_type": "a mapping (key: value)",

@@ -12,7 +12,7 @@ from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
 from ..errors import SpecError
 from .fields import Number, Positive, StrictModel, finite_number
-from .loader import Marks, dotted, parse_yaml, read_text, source_name, validate
+from .loader import Marks, SpecText, dotted, parse_yaml, read_text, source_name, validate
 
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -174,6 +174,8 @@ class TransferSpec(StrictModel):
         return numerators[0], denominator
 
 
+# A controller polynomial has a coefficient at least: an empty A_c or B_c is a bad spec, which
+# would otherwise reach the solver as a closed loop without a controller (exit 3).
 Feedback = Annotated[list[Coefficient], Field(min_length=1, max_length=_COEFFICIENTS)]
 
 
@@ -182,14 +184,15 @@ _BC_TAGS = ("B_c polynomial", "B_c by output")
 
 
 FeedbackForms = Annotated[
-    Union[Annotated[list[Coefficient], Field(max_length=_COEFFICIENTS), Tag(_BC_TAGS[0])],
+    Union[Annotated[Feedback, Tag(_BC_TAGS[0])],
           Annotated[dict[str, Feedback], Field(max_length=MAX_NAMED), Tag(_BC_TAGS[1])]],
     Discriminator(lambda value: _BC_TAGS[1] if isinstance(value, dict) else _BC_TAGS[0]),
 ]
 
 
 class ControllerPolynomials(StrictModel):
-    Ac: list[Coefficient] = Field(max_length=_COEFFICIENTS, description="A_c, highest power first; numbers are fixed, names unknown")
+    Ac: list[Coefficient] = Field(min_length=1, max_length=_COEFFICIENTS,
+                                  description="A_c, highest power first; numbers are fixed, names unknown")
     Bc: FeedbackForms = Field(
         description="B_c, highest power first; numbers are fixed, names unknown. With several outputs, "
         "a mapping: one polynomial B_ck per output of the plant")
@@ -377,12 +380,13 @@ def check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> No
         raise SpecError("\n".join(lines))
 
 
-def is_loop_spec(path: Path | str) -> bool:
-    """Whether a spec file (or, given a str, the spec's YAML text) is a loop spec (controller
+def is_loop_spec(path: Path | SpecText) -> bool:
+    """Whether a spec file (or a spec's text read already) is a loop spec (controller
     polynomials) rather than a two-mass design spec; an unreadable file counts as a design spec,
     whose loader reports why."""
     try:
-        data, _ = parse_yaml(path if isinstance(path, str) else read_text(path), str(path))
+        data, _ = (parse_yaml(path.text, path.name) if isinstance(path, SpecText)
+                   else parse_yaml(read_text(path), source_name(path)))
     except SpecError:
         return False
     return isinstance(data.get("controller"), dict)
