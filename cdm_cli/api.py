@@ -1451,11 +1451,12 @@ def _ratio_list(gamma: Any) -> list[float]:
     return values
 
 
-def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float], gamma: Any) -> list[float]:
-    """The ratios of `gamma`, or of a named preset for `order`: as the commands choose them.
+def _preset_or_gamma(order: Optional[int], preset: Optional[str], gamma1: Optional[float], gamma: Any) -> list[float]:
+    """The ratios of `gamma`, or of a named preset (None: nominal) for `order`: as the commands
+    choose them.
 
-    gamma1 belongs to the theorem5 preset; with gamma or another preset it would be ignored, so
-    it is refused."""
+    gamma1 belongs to the theorem5 preset, and a preset to an order; with gamma or another preset
+    either would be ignored, so it is refused."""
     from .core.target import preset_ratios
 
     if order is not None:
@@ -1463,6 +1464,10 @@ def _preset_or_gamma(order: Optional[int], preset: str, gamma1: Optional[float],
             raise ArgumentError(f"{{order}} must be a whole number from 2 to {MAX_ORDER}, got {order!r}", "order")
     if gamma is not None and gamma1 is not None:
         raise ArgumentError("give {gamma} or {gamma1} (with {preset} theorem5), not both", "gamma", "gamma1", "preset")
+    if gamma is not None and preset is not None:
+        raise ArgumentError("give {gamma} or {preset} (with {order}), not both: the ratios are one or the other",
+                            "gamma", "preset", "order")
+    preset = "nominal" if preset is None else preset
     if gamma is not None:
         values = _ratio_list(gamma)
         if order is not None and len(values) != order - 1:
@@ -1540,7 +1545,7 @@ class TargetReport:
         return _unit_steps([self.target.coefficients])[0]
 
 
-def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Optional[float] = None,
+def target(*, order: Optional[int] = None, preset: Optional[str] = None, gamma1: Optional[float] = None,
            gamma: Optional[Sequence[float]] = None, tau: Optional[float] = None,
            rise_time_s: Optional[float] = None, settling_time_s: Optional[float] = None,
            a0: float = 1.0) -> TargetReport:
@@ -1550,13 +1555,13 @@ def target(*, order: Optional[int] = None, preset: str = "nominal", gamma1: Opti
     ----------
     order : int, optional
         Degree n of the polynomial, 2 to 30, for a preset.
-    preset : {'nominal', 'kessler', 'theorem5'}
-        nominal [2.5, 2, 2, ...] (paper 000, eq. 7); kessler: all 2; theorem5:
-        Theorem 5 (ii) with `gamma1`.
+    preset : {'nominal', 'kessler', 'theorem5'}, optional
+        nominal [2.5, 2, 2, ...] (paper 000, eq. 7; the default); kessler: all 2;
+        theorem5: Theorem 5 (ii) with `gamma1`.
     gamma1 : float, optional
         gamma_1 (> 2) for the theorem5 preset; refused with another preset.
     gamma : sequence of float, optional
-        The ratios gamma_1..gamma_{n-1} (at most 29) instead of a preset.
+        The ratios gamma_1..gamma_{n-1} (at most 29) instead of a preset; refused with one.
     tau, rise_time_s, settling_time_s : float
         Exactly one: the time constant tau = a1/a0, or the wanted 10-90 % rise
         time or 2 % settling time, in s.

@@ -140,6 +140,13 @@ def test_gamma1_with_explicit_ratios_is_refused():
             "give --gamma or --gamma1 (with --preset theorem5), not both")
 
 
+@pytest.mark.parametrize("preset", ["nominal", "kessler", "theorem5"])
+def test_a_preset_with_explicit_ratios_is_refused(preset):
+    """--gamma gives the ratios and --preset names others: the preset had been ignored without a word."""
+    refused(["target", "--preset", preset, "--gamma", "2.5,2,2", "--tau", "1"],
+            "give --gamma or --preset (with --order), not both")
+
+
 def test_gamma1_applies_to_the_theorem5_preset_in_both_commands():
     import json
 

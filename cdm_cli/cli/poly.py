@@ -100,9 +100,11 @@ def analyze(
 @guarded
 def target(
     order: Annotated[Optional[int], typer.Option("--order", min=2, max=MAX_ORDER, help="Degree n of the polynomial, 2 to 30.")] = None,
-    preset: PresetOption = Preset.nominal,
+    preset: Annotated[Optional[Preset], typer.Option(
+        "--preset", help="With --order: nominal [2.5, 2, 2, ...] (eq. 7; the default); kessler: all 2; "
+        "theorem5: Theorem 5 (ii) with --gamma1.")] = None,
     gamma1: Gamma1Option = None,
-    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = None,
+    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30); instead of --order and --preset.")] = None,
     tau: Annotated[Optional[float], typer.Option("--tau", help="The time constant tau = a1/a0, s.")] = None,
     rise_time: Annotated[Optional[float], typer.Option("--rise-time", help="Wanted 10-90 % rise time, s.")] = None,
     settling_time: Annotated[Optional[float], typer.Option("--settling-time", help="Wanted 2 % settling time, s.")] = None,
@@ -116,7 +118,8 @@ def target(
     from ..report.tables import target_tables
 
     with usage(rise_time_s="--rise-time", settling_time_s="--settling-time"):
-        report = target_api(order=order, preset=preset.value, gamma1=gamma1, gamma=parse_ratios(gamma), tau=tau,
+        report = target_api(order=order, preset=None if preset is None else preset.value, gamma1=gamma1,
+                            gamma=parse_ratios(gamma), tau=tau,
                             rise_time_s=rise_time, settling_time_s=settling_time, a0=a0)
     emit(report.to_dict(), format, output, target_tables)
     if plot is not None:
