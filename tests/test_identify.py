@@ -361,7 +361,7 @@ def test_spec_is_never_written_onto_the_measurement(tmp_path):
     path = write_csv(tmp_path / "frf.csv", omega, response)
     before = path.read_bytes()
     result = runner.invoke(app, ["identify", str(path), "-o", str(path)])
-    assert result.exit_code == 2 and "is the measurement itself" in result.stderr
+    assert result.exit_code == 2 and f"it is the input {path}; refusing to overwrite it" in result.stderr
     assert path.read_bytes() == before
 
 

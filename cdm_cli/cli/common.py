@@ -277,8 +277,12 @@ def _terminate(signum, frame) -> None:
     raise Terminated()
 
 
+INPUT_ARGUMENTS = ("spec", "frf")  # the parameter names of the commands' input files
+
+
 def _check_paths(kwargs: dict) -> None:
-    """Every output of a command (`output`, `plot`) is checked against its input (`spec`) before any work."""
+    """Every output of a command (`output`, `plot`) is checked against its input (`spec`, or the
+    measurement `frf` of identify) before any work."""
     from ..files import check_outputs
 
     outputs = [kwargs.get("output"), kwargs.get("plot")]
@@ -287,7 +291,7 @@ def _check_paths(kwargs: dict) -> None:
         from ..plots import check_picture_path
 
         check_picture_path(plot)
-    check_outputs([p for p in outputs if isinstance(p, Path)], [kwargs.get("spec")])
+    check_outputs([p for p in outputs if isinstance(p, Path)], [kwargs.get(name) for name in INPUT_ARGUMENTS])
 
 
 def guarded(command: Callable) -> Callable:

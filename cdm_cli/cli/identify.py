@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import shlex
 import sys
 from pathlib import Path
@@ -12,7 +11,6 @@ import typer
 
 from .common import (DebugOption, Format, FormatOption, check_picture, command, emit, examples, guarded,
                          picture_option, write_output)
-from ..errors import SpecError
 from ..numerals import parse_number
 
 IDENTIFY_EXIT_CODES = (
@@ -38,19 +36,6 @@ def parse_fix(values: list[str]) -> dict[str, float]:
             raise typer.BadParameter(f"--fix {name}: given twice")
         fixed[name] = number
     return fixed
-
-
-def _check_spec_path(output: Optional[Path], frf: Path) -> None:
-    """Refuse an unwritable spec path, or the measurement itself, before any work is done."""
-    if output is None:
-        return
-    target = output.resolve()
-    if target.is_dir():
-        raise SpecError(f"{output}: is a directory")
-    if not target.parent.is_dir():
-        raise SpecError(f"{output}: the folder {target.parent} does not exist")
-    if str(frf) != "-" and target.exists() and frf.exists() and os.path.samefile(target, frf):
-        raise SpecError(f"{output}: is the measurement itself; write the spec to another file")
 
 
 @command(
@@ -95,7 +80,6 @@ def identify(
     fixed = parse_fix(fix or [])
     mapping = parse_columns(columns)
     check_picture(plot)
-    _check_spec_path(output, frf)
     report = identify_api(frf, with_lag=with_lag, with_delay=with_delay, fix=fixed, columns=mapping)
     data = report.to_dict()
     emit(data, format, None, identify_tables)
