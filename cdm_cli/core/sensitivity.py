@@ -34,7 +34,6 @@ class Sensitivities:
     def magnitude(self, omega: np.ndarray) -> np.ndarray:
         """|S_gi(jw)|, one row per ratio."""
         x = np.asarray(omega, dtype=float) * self.tau
-        n = self.denominator.size - 1
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             # Above |s| = 1 both polynomials are divided by s^n (evaluated in 1/s), so that a large
             # w * tau gives the limit n - i instead of inf/inf.
