@@ -67,3 +67,10 @@ def test_zoom_last_exit_matches_bisection_on_the_closed_form():
         a, b = (mid, b) if magnitude(mid) > band else (a, mid)
     assert exit_time == pytest.approx(0.5 * (a + b), rel=4e-16)
     assert magnitude(exit_time - 1e-12) > band > magnitude(exit_time + 1e-12)
+
+
+@pytest.mark.parametrize("lo, hi", [(math.nan, 1.0), (0.0, math.inf), (2.0, 1.0)])
+def test_zoom_refuses_a_bracket_that_is_not_finite(lo, hi):
+    """A NaN bracket never narrows (NaN compares unequal to itself): it had looped forever."""
+    with pytest.raises(ValueError, match="finite bracket"):
+        zoom_maximum(lambda s: s, lo, hi)

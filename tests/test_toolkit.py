@@ -350,12 +350,28 @@ def test_sensitivity_scales_with_tau_and_refuses_what_leaves_floating_point():
     result = runner.invoke(app, ["sensitivity", "--gamma", ",".join(["1e-40"] * 5)])
     assert result.exit_code == 3 and "leaves floating point" in result.stderr
     result = runner.invoke(app, ["sensitivity", "--gamma", ",".join(["1e-20"] * 5)])
-    assert result.exit_code == 3 and "vanishes to rounding near w = 1e-50 rad/s" in result.stderr
-    assert result.stdout == ""
+    assert result.exit_code == 3 and "near w = 1e-50 rad/s" in result.stderr
+    assert "not certain to 1e-06" in result.stderr and result.stdout == ""
     far = _json("sensitivity", "--tau", "1e308", "--points", "5", "--from", "0.01", "--to", "100")
     assert [row["S_gamma1"] for row in far["table"]][-2:] == [4.0, 4.0]  # n - i = 5 - 1 at w -> inf
     data = _json("sensitivity", "--gamma", ",".join(["2"] * 22))  # order 23 exited 4
     assert data["peaks"][0]["peak"] == pytest.approx(22.0022305585346, rel=1e-12)  # _mpmath_sensitivity_peak
+
+
+def test_a_sharp_peak_beside_the_axis_is_exact_or_refused():
+    """gamma = [1, 1 + 1e-6] is stable (gamma_1 gamma_2 > 1) with a root 1e-7 from the imaginary axis:
+    its peaks are 3.16e6 and 1.41e6 (40-digit mpmath). From |P|^2 they had come out 4.5e-5 off;
+    from P(jw) itself they are right to 1e-9. At 1 + 1e-10, P(jw) is 2e-11 of its terms and rounding
+    leaves the peak (3.16e10) uncertain beyond 1e-6: refused (it had been refused as 'unbounded');
+    at gamma = [1, 1] the root is on the axis."""
+    result = ratio_sensitivities([1.0, 1.000001], 1.0)
+    for i in (1, 2):
+        peak, frequency = _mpmath_sensitivity_peak([1.0, 1.000001], i)
+        assert result.peak[i - 1] == pytest.approx(peak, rel=1e-9)
+        assert result.peak_frequency[i - 1] == pytest.approx(frequency, rel=1e-6)
+    for gamma, about in (("1,1.0000000001", "(about 3.16228e+10)"), ("1,1", "(unbounded)")):
+        refused = runner.invoke(app, ["sensitivity", "--gamma", gamma])
+        assert refused.exit_code == 3 and about in refused.stderr and "not certain to 1e-06" in refused.stderr
 
 
 def test_lipatov_sokolov_does_not_apply_to_mixed_signs():

@@ -101,8 +101,11 @@ def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.
     stationary = pb.polyadd(pb.polymul(pb.polyder(r), q), -pb.polymul(r, pb.polyder(q)))
     x = pb.positive_real_roots(stationary, tolerance=_STATIONARY_TOLERANCE)
     x = np.concatenate((np.zeros((x.shape[0], 1)), x), axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        values = np.sqrt(np.abs(pb.polyval(x, r) / pb.polyval(x, q)))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # The value from num and den at s = jw, not sqrt(r/q): near a root of den on the axis,
+        # |den(jw)| = d of its terms loses eps/d of accuracy, and its square |den|^2 = q eps/d^2.
+        s = 1j * np.sqrt(x)
+        values = np.abs(pb.polyval(s, numerator)) / np.abs(pb.polyval(s, denominator))
     values = np.where(np.isnan(values), -np.inf, values)
     best = np.argmax(values, axis=1)
     rows = np.arange(x.shape[0])

@@ -45,6 +45,31 @@ class Sensitivities:
 
 
 
+_PEAK_TOLERANCE = 1e-6  # relative: a peak less certain than this is refused, not printed
+
+
+def _refuse_uncertain_peaks(gammas, a: np.ndarray, peak: np.ndarray, where: np.ndarray, tau: float) -> None:
+    """Refuse the peaks that double precision does not give to _PEAK_TOLERANCE.
+
+    Near a root of P at or beside the imaginary axis, |P(jw)| is a small part d of its terms
+    sum |a_k| w^k, and rounding leaves it only to about n eps / d: gamma = [1, 1 + 1e-10] (stable,
+    its peak 3.16e10) comes out 1e-7 off, and gamma = 1e-20 (|P| = 1e-50 of its terms) anything."""
+    finite = np.isfinite(where)
+    w = np.where(finite, where, 0.0)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        size = np.polynomial.polynomial.polyval(w, np.abs(a))
+        value = np.abs(np.polynomial.polynomial.polyval(1j * w, a))
+        bound = np.where(finite, a.size * np.finfo(float).eps * size / value, 0.0)
+    uncertain = ~np.isfinite(peak) | ~(bound <= _PEAK_TOLERANCE)
+    if np.any(uncertain):
+        i = int(np.argmax(uncertain))
+        about = f"about {peak[i]:.6g}" if np.isfinite(peak[i]) else "unbounded"
+        raise InfeasibleDesign(
+            f"gamma = {list(gammas)}: near w = {where[i] / tau:.6g} rad/s P(jw) is only {value[i] / size[i]:.1e} of "
+            f"its terms (a root on or next to the imaginary axis), so max |S_gamma_{i + 1}| ({about}) is not "
+            f"certain to {_PEAK_TOLERANCE:g} in double precision")
+
+
 def ratio_sensitivities(gammas: Sequence[float], tau: float = 1.0) -> Sensitivities:
     with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
         a = coefficients_from_ratios(gammas, 1.0)[::-1]  # ascending, a0 = 1, tau = 1
@@ -59,14 +84,7 @@ def ratio_sensitivities(gammas: Sequence[float], tau: float = 1.0) -> Sensitivit
         numerators[i - 1, k] = (k - i) * a[k]
     denominator = np.broadcast_to(a, numerators.shape)
     peak, where = magnitude_peaks(numerators, np.ascontiguousarray(denominator))
-    # A peak that is not finite is either a root of P on the imaginary axis or one within rounding of
-    # it (gamma = 1e-20: |P(jw)| is 1e-50 of its terms), where the true peak may be anything above
-    # 1e16; double precision cannot tell the two apart, so neither is reported as a number.
-    if not np.all(np.isfinite(peak)):
-        i = int(np.argmax(~np.isfinite(peak)))
-        raise InfeasibleDesign(f"gamma = {list(gammas)}: P(jw) vanishes to rounding near w = {where[i] / tau:.6g} "
-                               "rad/s (a root on or next to the imaginary axis), so max |S_gamma_i| is unbounded in "
-                               "double precision; choose ratios above the stability limits gamma_i*")
+    _refuse_uncertain_peaks(gammas, a, peak, where, tau)
     with np.errstate(over="ignore", under="ignore"):
         frequency = where / tau
     if np.any((frequency == 0) & (where > 0)) or np.any(np.isinf(frequency) & np.isfinite(where)):

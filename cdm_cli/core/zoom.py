@@ -16,12 +16,15 @@ import numpy as np
 
 _POINTS = 64  # intervals per round
 _RELATIVE_WIDTH = 1e-15  # of the bracket, where rounds stop without a fixed count
+_MAX_ROUNDS = 24  # 32^24 = 1e36: any finite bracket of doubles is down to rounding well before
 
 
 def zoom(signal: Callable[[np.ndarray], np.ndarray], lo: float, hi: float,
          pick: Callable[[np.ndarray, np.ndarray], int], rounds: Optional[int] = None) -> tuple[float, float]:
     """(t, signal(t)) of the sample pick(s, values) chooses, bracket by bracket, for `rounds` rounds
     or, without a count, until the bracket is 1e-15 of |t| wide (rounding: it stops shrinking)."""
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+        raise ValueError(f"zoom needs a finite bracket lo <= hi, got [{lo}, {hi}]")
     done = 0
     while True:
         s = np.linspace(lo, hi, _POINTS + 1)
@@ -30,7 +33,8 @@ def zoom(signal: Callable[[np.ndarray], np.ndarray], lo: float, hi: float,
         new_lo, new_hi = s[max(i - 1, 0)], s[min(i + 1, _POINTS)]
         done += 1
         narrow = new_hi - new_lo <= _RELATIVE_WIDTH * max(abs(new_hi), abs(new_lo), 1e-300)
-        if (rounds is not None and done >= rounds) or (rounds is None and (narrow or (new_lo, new_hi) == (lo, hi))):
+        stalled = narrow or (new_lo, new_hi) == (lo, hi) or done >= _MAX_ROUNDS
+        if (rounds is not None and done >= rounds) or (rounds is None and stalled):
             return float(s[i]), float(v[i])
         lo, hi = new_lo, new_hi
 
