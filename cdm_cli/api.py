@@ -75,6 +75,7 @@ _LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
 MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
 MAX_VARY_POINTS = 10_000
 MAX_ORDER = 30  # the highest polynomial degree, as the command line
+UNSETTLED_SHARE = 1e-3  # of the load-step peak: a larger leftover of the reference step is warned of
 
 
 # -- loading ----------------------------------------------------------------------
@@ -2054,6 +2055,21 @@ class SimulationReport:
             problems.append(f"the load torque {abs(scenario.load_torque):g} N m is not below the torque limit "
                             f"{scenario.torque_max:g} N m: the drive cannot hold the load, and its speed runs away")
         return tuple(problems)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What makes the figures read differently than meant: a load step that comes before the
+        reference step has settled, so that the load-step figures (|w - r| after it) include its tail."""
+        metrics, scenario = self.run.metrics, self.run.scenario
+        if metrics.disturbance is None or not metrics.unsettled_at_load:
+            return ()
+        peak = max(m.peak_deviation for m in metrics.disturbance.values())
+        if not metrics.unsettled_at_load > UNSETTLED_SHARE * peak:
+            return ()
+        return (f"the reference step has not settled when the load torque comes: |w - r| = "
+                f"{metrics.unsettled_at_load:.3g} rad/s at {scenario.load_at_s:g} s is "
+                f"{100 * metrics.unsettled_at_load / peak:.0f} % of the load-step peak deviation, so the load-step "
+                "figures include the reference step's tail; give a later --load-at or a larger --load-torque",)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm simulate -f json``."""

@@ -900,9 +900,9 @@ def test_simulate_json_is_the_command_json(args, kwargs):
     code, data, stderr = _command("simulate", _spec("measured-drive"), *args)
     report = cdm_cli.simulate(_spec("measured-drive"), **kwargs)
     assert _json(report) == data == report.to_dict()
-    # The command exits 1 exactly for the report's problems, and says each.
+    # The command exits 1 exactly for the report's problems, and says each, after its warnings.
     assert code == (1 if report.problems else 0)
-    assert stderr == "".join(f"cdm: {p}\n" for p in report.problems)
+    assert stderr == "".join([f"cdm: warning: {w}\n" for w in report.warnings] + [f"cdm: {p}\n" for p in report.problems])
     assert data["scenario"]["torque_max"] == (None if kwargs.get("limit") is False else kwargs.get("torque_max", 5.0))
 
 

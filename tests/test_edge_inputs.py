@@ -100,3 +100,23 @@ def test_a_measurement_in_units_beyond_double_precision_exits_3(tmp_path):
     assert result.exit_code == 3, result.output
     assert "leave floating point" in result.stderr and "units of the measurement" in result.stderr
     assert result.stdout == ""
+
+
+def test_a_subnormal_simulation_under_a_tiny_torque_limit_names_the_limit():
+    """At a limit of 1e-300 N m the torque saturates and the speeds turn subnormal: the advice is a
+    larger torque limit, not a larger reference."""
+    result = runner.invoke(app, ["simulate", str(SPECS / "benchmark-drive.yaml"), "--torque-max", "1e-300",
+                                 "--duration", "1"])
+    assert result.exit_code == 3 and "give a larger torque limit" in result.stderr
+
+
+@pytest.mark.parametrize("extra, warned", [(["--load-torque", "1e-10"], True), (["--load-torque", "1e-3"], True),
+                                           (["--load-torque", "0.1"], False),
+                                           (["--reference", "0", "--load-torque", "1e-10"], False)])
+def test_a_load_step_smaller_than_the_reference_steps_tail_is_warned_of(extra, warned):
+    """The load step comes at twice the settling time, when |w - r| of the unit reference step is
+    still 2e-5 rad/s. A load of 1e-10 N m then gave a load-step peak of 1.5e-5 rad/s at t = 0 (the
+    tail, not the load: with no reference step it is 3.6e-10), with exit 0 and no word."""
+    result = runner.invoke(app, ["simulate", str(SPECS / "benchmark-drive.yaml"), "-f", "json", *extra])
+    assert result.exit_code == 0, result.output
+    assert ("has not settled when the load torque comes" in result.stderr) is warned

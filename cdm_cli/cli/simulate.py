@@ -100,6 +100,8 @@ def simulate(
         from ..plots_drive import simulation_figure
 
         simulation_figure(data, plot)
+    for warning in report.warnings:
+        sys.stderr.write(f"cdm: warning: {warning}\n")
     if report.problems:
         sys.stderr.write("".join(f"cdm: {p}\n" for p in report.problems))
         raise typer.Exit(1)

@@ -314,7 +314,9 @@ class RunMetrics:
 
     load, drive: step metrics of the reference step, on the samples before the load step;
     oscillation: how often each speed crosses the reference before its 2 % settling time;
-    disturbance: DisturbanceMetrics of the deviation w - r after the load step (None without one).
+    disturbance: DisturbanceMetrics of the deviation w - r after the load step (None without one);
+    unsettled_at_load: the larger |w - r| of the two speeds at the load step, what is left of the
+    reference step there (0 without a reference step, None without a load step).
     """
 
     load: Optional[StepMetrics]
@@ -323,6 +325,7 @@ class RunMetrics:
     saturated: bool
     oscillation: dict
     disturbance: Optional[dict]
+    unsettled_at_load: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -352,15 +355,18 @@ def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
             crossings[f"{key}_crossings"] = reference_crossings(trace.t[before], speed[before], scenario.reference, until)
         else:
             steps[key], crossings[f"{key}_crossings"] = None, None
-    disturbance = None
+    disturbance = unsettled = None
     if with_load:
         after = trace.t >= trace.load_at_s
         t = trace.t[after] - trace.load_at_s
         disturbance = {key: sampled_disturbance_metrics(t, speed[after] - scenario.reference)
                        for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed))}
+        first = int(np.argmax(after))
+        unsettled = max(abs(float(speed[first]) - scenario.reference) for speed in (trace.load_speed, trace.motor_speed))
     return RunMetrics(load=steps["load"], drive=steps["drive"],
                       motor_torque_peak=float(np.max(np.abs(trace.motor_torque))),
-                      saturated=bool(trace.saturated.any()), oscillation=crossings, disturbance=disturbance)
+                      saturated=bool(trace.saturated.any()), oscillation=crossings, disturbance=disturbance,
+                      unsettled_at_load=unsettled)
 
 
 def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration: float,

@@ -238,9 +238,9 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
     peaks = np.max(np.abs(np.column_stack((state, torque))), axis=0)
     if np.any((peaks > 0) & (peaks < _FULL_PRECISION)):
         # Subnormal samples have fewer than 53 bits: a reference of 1e-320 had given a 6 % overshoot.
+        cause = "torque limit" if sat.any() else "reference or load torque"
         raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques are below "
-                               f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger reference "
-                               "or load torque")
+                               f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger {cause}")
     load = np.where(np.arange(steps + 1) >= load_index, scenario.load_torque, 0.0)
     return Trace(t=t, reference=np.full(steps + 1, r), motor_speed=state[:, 0], load_speed=state[:, 1],
                  motor_torque=torque, shaft_torque=shaft, load_torque=load, saturated=sat,
