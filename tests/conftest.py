@@ -3,11 +3,9 @@ import sys
 import warnings
 from pathlib import Path
 
-# As the command line does (cdm_cli/cli/__init__.py), before numpy is imported: one BLAS thread per
-# process, here per test worker, so that two workers on two cores do not spin four BLAS threads.
-for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
-
+# Imported before numpy, the command line sets one BLAS thread per process (cdm_cli/cli/__init__.py):
+# here per test worker, so that two workers on two cores do not run four BLAS threads.
+import cdm_cli.cli  # noqa: E402, F401
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

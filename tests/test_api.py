@@ -1042,7 +1042,8 @@ def test_importing_the_package_stays_light():
 def test_vary_reports_progress_and_batched_metrics_equal_one_at_a_time():
     """`vary` (drive) and `vary_loop` call progress(done, total) up to (total, total); the drive's
     step metrics, now from one call of the rows engine for all variations, are those of
-    step_metrics on each varied loop by itself."""
+    step_metrics on each varied loop by itself. (A check of the batching, not of the engine, which
+    tests/test_engine_crosscheck.py compares with scipy.signal.)"""
     from cdm_cli.core.response import step_metrics
 
     calls = []

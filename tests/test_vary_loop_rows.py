@@ -34,19 +34,31 @@ def _same(a, b):
     return a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))
 
 
+def pole_first(gain):
+    """The cart-pole with phi as the first output: B_p1(0) = 0, so there is no prefilter and no
+    reference response (the rows have margins only)."""
+    ap, (bx, bphi), ac, (cx, cphi) = cart_pole(gain)
+    return ap, [bphi, bx], ac, [cphi, cx]
+
+
 @pytest.mark.parametrize("problem_at, nominal, outputs, changes", [
     (cart_pole, 39.0625, ("x", "phi"), np.linspace(-0.9, 3.0, 14)),
-    (acc, 1.0, ("y",), np.linspace(-0.6, 2.0, 14)),
-], ids=["cart-pole", "acc"])
+    (pole_first, 39.0625, ("phi", "x"), np.linspace(-0.5, 0.5, 3)),
+    (acc, 1.0, ("y",), np.concatenate(([-1.0], np.linspace(-0.6, 2.0, 14)))),  # k = 0: P = Ac s^4, zeros
+], ids=["cart-pole", "no-prefilter", "acc"])
 def test_every_row_is_the_one_loop_analysis_of_its_value(problem_at, nominal, outputs, changes):
     rows = vary_loop(problem_at, "p", nominal, changes, outputs)
-    assert len(rows) == len(changes) and any(r.stable for r in rows) and any(not r.stable for r in rows)
+    assert len(rows) == len(changes) and any(r.stable for r in rows)
     for row in rows:
+        if row.margins is None:  # a zero coefficient of P: no analysis, as analyze_outputs refuses it
+            assert not row.stable and row.value == 0.0 and 0.0 in row.closed_loop
+            continue
         alone = analyze_outputs(*problem_at(row.value), outputs, disturbances=False)
+        assert row.closed_loop == tuple(alone.polynomial.coefficients)
         assert row.stable == alone.polynomial.stable
         for key in ("phase_margin_deg", "gain_margin", "ms", "mt", "stable", "gain_crossings_rad_s"):
             assert _same(getattr(row.margins, key), getattr(alone.margins, key)), key
-        if not row.stable:
+        if not row.stable or alone.prefilter is None:
             assert row.reference is None and row.control_effort is None
             continue
         for name in outputs:

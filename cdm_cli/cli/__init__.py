@@ -12,9 +12,8 @@ import os
 
 # One BLAS thread per process unless the user chose otherwise, set before any command imports
 # numpy: the numerics work on many small matrices (companions of degree 4 to 30, grids of a few
-# thousand samples), where BLAS threads only add start-up and synchronization, and the sweep runs
-# two threads of its own. On two cores this took cdm design from 0.77 to 0.51 s and a
-# 100,000-point sweep-q from 13.5 to 8.7 s (benchmarks/bench_blas_threads.py).
+# thousand samples), where BLAS threads gain nothing and, on a busy machine, cost much waiting;
+# the sweep runs two threads of its own (benchmarks/bench_blas_threads.py).
 for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 

@@ -25,6 +25,7 @@ from ..errors import CdmError, InfeasibleDesign
 from .analysis import scaled_coefficients
 from .margins import Margins, loop_margins_rows, margins_of_row
 from .multi_output import Excursion, excursion, loop_parts
+from .polybatch import stack_high_first
 from .ratios import is_hurwitz
 from .response import step_metrics_rows
 from .stability_range import StabilityRange, interval_probe, stability_range
@@ -47,11 +48,10 @@ class LoopVariation:
 
 
 def closed_loop(problem: Problem) -> np.ndarray:
-    """P = A_c A_p + sum_k B_ck B_pk, highest power first, not trimmed."""
-    ap, bps, ac, bcs = problem
-    terms = [np.polymul(ac, ap)] + [np.polymul(bc, bp) for bc, bp in zip(bcs, bps)]
-    width = max(t.size for t in terms)
-    return sum(np.concatenate((np.zeros(width - t.size), t)) for t in terms)
+    """P = A_c A_p + sum_k B_ck B_pk, highest power first, not trimmed: summed as loop_parts sums
+    it, so that a reported P is the P analysed."""
+    ac_ap, feedback, _ = loop_parts(*problem)
+    return np.pad(ac_ap, (feedback.size - ac_ap.size, 0)) + feedback
 
 
 def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
@@ -66,24 +66,24 @@ def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: f
     """
     values = [nominal * (1.0 + change) for change in changes]
     parts = []  # (ap, bps, ac_ap, feedback, P, stable) per value, None where a coefficient of P is zero
-    reported = []  # P as the rows give it
+    reported = []  # P, leading zeros trimmed, as each row gives it
     for value in values:
         ap, bps, ac, bcs = problem_at(value)
-        reported.append(tuple(map(float, np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f"))))
         ac_ap, feedback, closed = loop_parts(ap, bps, ac, bcs)
+        reported.append(tuple(map(float, closed)))
         if closed.size < 2 or np.any(closed == 0):  # a zero coefficient: not Hurwitz, no ratios
             parts.append(None)
             continue
         if closed.size < 3:
-            raise InfeasibleDesign(f"the closed loop {closed.tolist()} has a zero coefficient: its ratios do not exist")
+            raise InfeasibleDesign(f"the closed loop {closed.tolist()} has degree 1: the margins and responses "
+                                   "here are those of loops of degree 2 or more")
         parts.append((np.asarray(ap, float), bps, ac_ap, feedback, closed, is_hurwitz(scaled_coefficients(closed))))
     present = [k for k, part in enumerate(parts) if part is not None]
     margins = {}
     if present:
         width = max(parts[k][3].size for k in present)
-        rows = lambda polynomials: np.array([np.pad(p, (width - p.size, 0)) for p in polynomials])  # noqa: E731
-        found = loop_margins_rows(rows([parts[k][3] for k in present]), rows([parts[k][2] for k in present]),
-                                  with_poles=False)
+        found = loop_margins_rows(stack_high_first([parts[k][3] for k in present], width),
+                                  stack_high_first([parts[k][2] for k in present], width), with_poles=False)
         margins = {k: margins_of_row(found, i) for i, k in enumerate(present)}
     # The reference responses of every output and of u, for the stable values: B_a B_pk / P and B_a A_p / P.
     jobs = {}

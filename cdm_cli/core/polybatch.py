@@ -11,6 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 
+def stack_high_first(polynomials, width: int | None = None) -> np.ndarray:
+    """Polynomials of any degrees, highest power first, as the rows of one array, zero-padded in
+    front to `width` (default: the widest); the form loop_margins_rows takes."""
+    polynomials = [np.atleast_1d(np.asarray(p, dtype=float)) for p in polynomials]
+    width = max(p.size for p in polynomials) if width is None else width
+    return np.array([np.pad(p, (width - p.size, 0)) for p in polynomials]).reshape(len(polynomials), width)
+
+
 def polymul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1), dtype=np.result_type(a, b))
     for j in range(b.shape[1]):

@@ -27,6 +27,7 @@ from ..errors import InfeasibleDesign
 from .assessment import loop_requirement_checks, physical_margins
 from .drive import DrivePlant
 from .margins import Margins, loop_margins_rows
+from .polybatch import stack_high_first
 from .realloop import SpeedController, actual_margins, closed_loop, loop_polynomials
 from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
 from .simulate import Scenario, Trace, simulate
@@ -413,6 +414,5 @@ def actual_stability(plants: Sequence[DrivePlant], controller: SpeedController) 
         return [actual_margins(p, c).stable for p, c in normalized]
     loops = [loop_polynomials(p, c) for p, c in normalized]
     width = max(max(n.size, d.size) for n, d in loops)
-    rows = lambda polynomials: np.array([np.pad(p, (width - p.size, 0)) for p in polynomials])  # noqa: E731
-    return [bool(s) for s in loop_margins_rows(rows([n for n, _ in loops]), rows([d for _, d in loops]),
-                                               with_poles=False).stable]
+    return [bool(s) for s in loop_margins_rows(stack_high_first([n for n, _ in loops], width),
+                                               stack_high_first([d for _, d in loops], width), with_poles=False).stable]

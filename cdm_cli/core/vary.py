@@ -19,6 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from .margins import loop_margins_rows
+from .polybatch import stack_high_first
 from .response import StepMetrics, step_metrics_rows, step_samples
 from .twomass import TwoMassDesign, TwoMassPlant
 
@@ -56,8 +57,8 @@ def vary_plant(design: TwoMassDesign, parameter: str, changes: Sequence[float]) 
         loops.append((numerator, denominator, ra))
         plants.append(plant)
     width = max(d.size for _, d, _ in loops)
-    pad = lambda p: np.concatenate((np.zeros(width - p.size), p))  # noqa: E731
-    margins = loop_margins_rows(np.array([pad(n) for n, _, _ in loops]), np.array([pad(d) for _, d, _ in loops]))
+    margins = loop_margins_rows(stack_high_first([n for n, _, _ in loops], width),
+                                stack_high_first([d for _, d, _ in loops], width))
     closed_loops = [np.trim_zeros(np.polyadd(d, n), "f") for n, d, _ in loops]
     outputs = [{"load": np.array([gains.Ki * ra**2]), "drive": gains.Ki * np.array([1.0, 0.0, ra**2])}
                for _, _, ra in loops]
