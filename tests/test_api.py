@@ -7,7 +7,9 @@ drive of core/drive.py, and the normalized loop (35) of paper 000.
 
 import dataclasses
 import doctest
+import importlib
 import json
+import pkgutil
 import subprocess
 import sys
 import warnings
@@ -1018,11 +1020,17 @@ def test_every_public_name_resolves_and_is_documented():
 
 
 def test_docstring_examples_run():
-    """Every Examples section of cdm_cli.api runs as a doctest, as it is printed."""
+    """Every Examples section of cdm_cli.api runs as a doctest, as it is printed: the package's and
+    each of its modules' (doctest finds in a module only what the module defines)."""
+    names = ["cdm_cli.api", *(m.name for m in pkgutil.iter_modules(api.__path__, "cdm_cli.api."))]
+    attempted = 0
     with warnings.catch_warnings():
-        result = doctest.testmod(api, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0
-    assert result.attempted >= 25
+        for name in names:
+            result = doctest.testmod(importlib.import_module(name),
+                                     optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+            assert result.failed == 0, name
+            attempted += result.attempted
+    assert attempted >= 74  # the examples of the 18 functions
 
 
 def _fresh(code: str) -> str:

@@ -1,0 +1,62 @@
+"""The Python API of cdm: one function per command, each returning a frozen report.
+
+Every function makes the same calls as its command, so ``report.to_dict()`` is
+exactly what ``cdm COMMAND ... --format json`` prints (parsed), and
+``report.to_control()`` gives the loop as python-control ``TransferFunction``
+objects. numpy, pydantic and python-control are imported inside the functions
+that need them, so that ``import cdm_cli`` costs the command line's start-up
+nothing.
+
+The functions live in modules by command group, and all are imported here:
+`cdm_cli.api.drive` (design, sweep_q, sweep_q_blocks, tune, vary),
+`cdm_cli.api.general` (solve, loop, vary_loop), `cdm_cli.api.toolkit`
+(analyze, target, diagram, responses, gamma1_search, sensitivity),
+`cdm_cli.api.simulation` (simulate), `cdm_cli.api.identification` (identify)
+and `cdm_cli.api.reproduction` (reproduce);
+`cdm_cli.api._shared` holds load_spec and what the commands share (the
+reading of a spec, the checks of arguments, the bounds such as MAX_ORDER),
+`cdm_cli.api._systems` the python-control objects of ``to_control()``.
+
+Units: a physical spec (Jm, Jl, Ks) gives times in s and frequencies in rad/s;
+a normalized one (q alone) is in the normalized time t* = w_a t of (13), where
+w_a = 1. Polynomial coefficients are listed highest power first, ratio lists
+gamma_1 first.
+
+Errors: every function raises `cdm_cli.errors.CdmError` subclasses only, for a
+bad spec or argument `SpecError`, for a request without a design
+`InfeasibleDesign`, and `VerificationError` for a failed internal check.
+
+References
+----------
+.. [000] Paper 000, "Control of Transient Response via Polynomial
+   Method": the two-mass drive (9)-(14), the m-IPD design (15)-(34), the loop
+   L (35) and T (36)-(37).
+.. [001] Paper 001, "Controller Design for Time Domain
+   Specifications": the two-parameter configuration and P = Ac Ap + Bc Bp (1),
+   the reference response (8) and the Diophantine equation (9).
+"""
+
+from ._shared import load_spec
+from .drive import DesignReport, SweepReport, TuneReport, VaryReport, design, sweep_q, sweep_q_blocks, tune, vary
+from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
+from .identification import IdentifyReport, identify
+from .reproduction import ReproductionReport, reproduce
+from .simulation import SimulationReport, simulate
+from .toolkit import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
+                      analyze, diagram, gamma1_search, responses, sensitivity, target)
+
+# Also cdm_cli.api.NAME, as before the split: the errors, the spec argument's type, the bounds, the
+# sweep's columns and the reading of specs.
+from ..errors import ArgumentError, SpecError  # noqa: F401
+from ._shared import (MAX_ORDER, MAX_SWEEP_POINTS, MAX_VARY_POINTS, UNSETTLED_SHARE, SpecSource,  # noqa: F401
+                      _design_spec, _is_yaml_text, _load, _loop_spec)
+from .drive import sweep_columns_with_disturbance  # noqa: F401
+from .simulation import MAX_SIMULATION_SAMPLES, MIN_SIMULATION_SAMPLES  # noqa: F401
+
+__all__ = [
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
+    "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
+    "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
+    "SimulationReport", "IdentifyReport", "ReproductionReport",
+]

@@ -1,0 +1,174 @@
+"""What the commands of the API share: the spec argument (`SpecSource`, `load_spec`), the bounds
+the commands share with the command line (MAX_ORDER, ...), the checks of arguments and the JSON of a
+report.
+
+The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.api`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from numbers import Integral, Real
+from typing import TYPE_CHECKING, Any, Optional, Union
+
+from ..errors import ArgumentError, SpecError
+from ..numerals import as_float
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    from ..spec import DesignSpec, LoopSpec, SpecText
+
+
+
+SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec", "SpecText"]
+_LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
+MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
+MAX_VARY_POINTS = 10_000
+MAX_ORDER = 30  # the highest polynomial degree, as the command line
+UNSETTLED_SHARE = 1e-3  # of the load-step peak: a larger leftover of the reference step is warned of
+
+
+# -- loading ----------------------------------------------------------------------
+def _is_yaml_text(text: str) -> bool:
+    """A string is YAML text when it spans lines or holds a mapping; otherwise it is a path."""
+    return "\n" in text or text.lstrip().startswith("{") or ": " in text
+
+
+def _guess_kind(data: Mapping) -> str:
+    controller, plant = data.get("controller"), data.get("plant")
+    if isinstance(controller, Mapping) or (isinstance(plant, Mapping) and any(k in plant for k in _LOOP_PLANT_KEYS)):
+        return "loop"
+    return "design"
+
+
+def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
+    """(validated spec, the name errors use for it): the same reading and validation as the commands."""
+    from ..spec import (DesignSpec, LoopSpec, SpecText, check_loop_positions, parse_yaml, read_text, source_name,
+                       validate)
+
+    models = {"design": DesignSpec, "loop": LoopSpec}
+    if kind is not None and kind not in models:
+        raise SpecError(f"kind {kind!r}: expected 'design' or 'loop'")
+    if isinstance(source, (DesignSpec, LoopSpec)):
+        found = "design" if isinstance(source, DesignSpec) else "loop"
+        if kind is not None and kind != found:
+            raise SpecError(f"expected a {kind} spec, got a {found} spec")
+        return source, source.name or f"<{found} spec>"
+    if isinstance(source, Mapping):
+        label, data, marks = "<dict>", dict(source), None
+    elif isinstance(source, (str, os.PathLike, SpecText)):
+        if isinstance(source, SpecText):
+            label, text = source.name, source.text
+        elif isinstance(source, str) and _is_yaml_text(source):
+            label, text = "<string>", source
+        else:
+            label, text = source_name(source), read_text(source)  # <stdin> for -
+        data, marks = parse_yaml(text, label)
+    else:
+        raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
+    model = models[kind or _guess_kind(data)]
+    if marks is not None:
+        if model is LoopSpec:
+            check_loop_positions(data, marks, text, label)
+        return validate(data, marks, model, label), label
+    try:
+        return validate(data, {}, model, label), label
+    except SpecError as exc:
+        # A mapping has no lines: drop the 1:1 that validate puts where no mark is known.
+        raise SpecError(str(exc).replace(f"{label}:1:1: ", f"{label}: ")) from None
+
+
+def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | LoopSpec":
+    r"""Read and validate a spec, as every command does with its SPEC argument.
+
+    Parameters
+    ----------
+    source : str, os.PathLike, Mapping, DesignSpec, LoopSpec or SpecText
+        A path to a YAML file; YAML text (a string that spans lines, starts with
+        ``{`` or holds ``": "``; a `pathlib.Path` is always a path); or the
+        parsed data as a mapping. A spec object is returned as it is. A
+        `cdm_cli.spec.SpecText` is YAML text with the name messages give it.
+    kind : {None, 'design', 'loop'}
+        ``'design'`` for a two-mass drive (``cdm design``, ``sweep-q``, ``tune``,
+        ``vary``), ``'loop'`` for a plant and controller polynomials (``cdm
+        solve``, ``loop``). None guesses it: a loop spec has ``controller: {Ac,
+        Bc}`` or a plant given by ``num``/``den`` or ``zeros``/``poles``/``gain``.
+
+    Returns
+    -------
+    DesignSpec or LoopSpec
+        The validated, frozen spec model.
+
+    Raises
+    ------
+    SpecError
+        The file is missing or unreadable, the YAML is malformed, or the data
+        fail validation: one ``source:line:column: field: message`` line per
+        problem (``<dict>: field: message`` for a mapping).
+
+    References
+    ----------
+    The design spec's fields follow Paper 000 [000]_, eqs. (9)-(14) for the plant
+    and (7) for the nominal ratios; the loop spec's follow Paper 001 [001]_,
+    eq. (1).
+
+    Examples
+    --------
+    >>> from cdm_cli import load_spec
+    >>> spec = load_spec({"plant": {"q": 0.25}})
+    >>> spec.plant.q, spec.controller, spec.ratios
+    (0.25, 'm-ipd', [2.5, 2.0, 2.0, 2.0])
+    >>> load_spec("plant: {q: 0.6}\ngama: [2.5, 2, 2, 2]\n")
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.SpecError: <string>:2:7: gama: unknown key 'gama'; did you mean 'gamma'?
+    """
+    return _load(source, kind)[0]
+
+
+def _json_data(data: Any) -> Any:
+    """The data as the command prints it: NaN and inf as None, tuples as lists."""
+    import json
+
+    from ..report.encode import to_json
+
+    return json.loads(to_json(data))
+
+
+# -- checks of arguments ------------------------------------------------------------
+def _positive(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not 0 < value < float("inf"):
+        raise SpecError(f"{what} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def _count(value: Any, what: str, largest: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= largest:
+        raise SpecError(f"{what} must be a whole number from 1 to {largest}, got {value!r}")
+    return int(value)
+
+
+def _pair(value: Any, what: str) -> tuple[float, float]:
+    try:
+        low, high = (as_float(v) for v in value)
+    except (TypeError, ValueError):
+        raise SpecError(f"{what} must be two numbers (low, high), got {value!r}") from None
+    return low, high
+
+
+@contextmanager
+def _argument(name: str, value: Any) -> Iterator[None]:
+    """A SpecError raised about one argument (the spec says why) becomes that argument's ArgumentError."""
+    try:
+        yield
+    except SpecError as exc:
+        raise ArgumentError(f"{{{name}}} {value}: {exc}", name) from None
+
+
+def _design_spec(source: SpecSource) -> tuple["DesignSpec", str]:
+    return _load(source, "design")
+
+
+def _loop_spec(source: SpecSource) -> tuple["LoopSpec", str]:
+    return _load(source, "loop")

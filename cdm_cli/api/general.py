@@ -1,0 +1,408 @@
+"""Any SISO plant: `solve`, `loop` and `vary_loop` (``cdm solve``, ``loop``, and ``vary`` on a
+loop spec) and their reports.
+
+The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.api`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Optional
+
+from ..errors import ArgumentError, SpecError
+from ._shared import MAX_VARY_POINTS, SpecSource, _count, _json_data, _loop_spec, _pair
+from ._systems import _loop_systems
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    from control import TransferFunction
+
+    from ..core.diophantine import SolveResult
+    from ..core.loop import LoopAnalysis
+    from ..spec import LoopSpec
+
+
+# -- cdm vary on a loop spec ----------------------------------------------------------------
+def _fixed_controller(loaded: "LoopSpec", label: str) -> tuple[list[float], list[list[float]]]:
+    """(Ac, [Bck]) as numbers: the spec's, or the one solution of its gamma/tau or target at the
+    nominal parameters when the coefficients are names."""
+    ac, feedback = list(loaded.controller.Ac), loaded.feedback()
+    names = loaded.unknowns()
+    if not names:
+        return ac, feedback
+    if loaded.gamma is None and loaded.target_polynomial is None:
+        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns and the spec gives neither gamma nor "
+                        "target_polynomial to solve for them; give numbers or the ratios")
+    result = solve(loaded).result
+    if len(result.solutions) != 1:
+        taus = ", ".join(f"{s.tau:.6g}" for s in result.solutions)
+        raise SpecError(f"{label}: the design has {len(result.solutions)} solutions (tau = {taus}); give tau, or "
+                        "the controller as numbers, to say which one is held")
+    values = result.solutions[0].controller
+    fill = lambda p: [values[c] if isinstance(c, str) else c for c in p]  # noqa: E731
+    return fill(ac), [fill(b) for b in feedback]
+
+
+@dataclass(frozen=True)
+class LoopVaryReport:
+    """A loop spec's controller held while one of its parameters varies, as ``cdm vary`` reports it
+    for a loop spec (cdmtb's robustness study of the ACC benchmark).
+
+    Attributes
+    ----------
+    spec : LoopSpec
+        The validated loop spec.
+    parameter : str
+        The varied name of the spec's ``parameters``.
+    nominal : float
+        Its nominal value.
+    controller : (list of float, list of list of float)
+        The held Ac and the feedback numerators Bc (one per output): the spec's numbers, or its
+        solution at the nominal parameters.
+    rows : tuple of LoopVariation
+        One per value: stability, margins, every output's step metrics and the control effort.
+    stability_range : ParameterRange or None
+        The exact intervals of the parameter with a stable loop, when asked for.
+    """
+
+    spec: "LoopSpec"
+    parameter: str
+    nominal: float
+    controller: tuple[list[float], list[list[float]]]
+    rows: tuple[Any, ...]
+    stability_range: Any = None  # core.parametric.ParameterRange
+
+    def problem_at(self, value: float) -> tuple[Any, list[Any], list[float], list[list[float]]]:
+        """(Ap, [Bpk], Ac, [Bck]) of the loop with the parameter at `value`, the controller held."""
+        den, nums, _, _ = self.spec.problem({self.parameter: value})
+        return den, (nums if self.spec.plant.outputs is not None else [nums]), *self.controller
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """One line per value whose loop is unstable or degenerate."""
+        from ..core.multi_output import verdict
+
+        found = ((r, verdict(r.stable, r.margins)) for r in self.rows)
+        return tuple(f"{self.parameter} = {r.value:.6g}: the loop is {problem}" for r, problem in found if problem)
+
+    @property
+    def all_met(self) -> bool:
+        """Every loop stable and not degenerate, and, with a stability range, the nominal value inside one."""
+        return not self.problems and (self.stability_range is None or self.stability_range.nominal_interval is not None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm vary -f json`` for a loop spec."""
+        from ..report.general import loop_variation_rows, parameter_range_to_dict
+
+        ac, feedback = self.controller
+        r = self.stability_range
+        return _json_data({"name": self.spec.name, "parameter": self.parameter, "nominal": self.nominal,
+                           "outputs": self.spec.plant.output_names(), "controller": {"Ac": ac, "Bc": feedback},
+                           "rows": loop_variation_rows(self.rows),
+                           "stability_range": None if r is None else parameter_range_to_dict(r)})
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per value, keyed as `LoopReport.to_control`: the varied plant, the held controller.
+        One output only."""
+        if self.spec.plant.outputs is not None:
+            raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
+        systems = []
+        for row in self.rows:
+            den, nums, ac, feedback = self.problem_at(row.value)
+            systems.append(_loop_systems(nums[0], den, feedback[0], ac))
+        return systems
+
+    def steps(self) -> tuple[list[tuple[str, Any, dict[str, Any], Any]], list[str]]:
+        """For pictures: (label, t, {output: y}, u) of each stable loop's reference step, over 1.5 times
+        the longest settling time; and the labels of the unstable loops."""
+        from ..core.parametric import variation_curves
+
+        settled = [e.settling_time for r in self.rows if r.reference for e in r.reference.values()]
+        end = 1.5 * max(settled) if settled and max(settled) > 0 else None
+        label = lambda r: f"{self.parameter} = {r.value:.4g}"  # noqa: E731
+        curves = [(label(r), *variation_curves(self.problem_at, r, end)) for r in self.rows if r.stable and end]
+        return curves, [label(r) for r in self.rows if not r.stable]
+
+
+def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
+              stability_range: bool = False, progress: Optional[Callable[[int, int], None]] = None) -> LoopVaryReport:
+    """Hold a loop spec's controller and vary one of its parameters (``cdm vary`` on a loop spec).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or LoopSpec
+        A loop spec with ``parameters``, used by name in its plant. The controller is held: its
+        numbers, or, when its coefficients are names, the one solution of its gamma (and tau) or
+        target polynomial at the nominal parameters.
+    param : str
+        The name of the parameter to vary.
+    change : (float, float)
+        The smallest and largest relative change, e.g. (-0.5, 1.0) for -50 % to +100 %;
+        -1 < low <= high.
+    points : int
+        Number of values, evenly spaced, 1 to 10,000.
+    stability_range : bool
+        Also the exact intervals of the parameter with a stable loop; the parameter must enter
+        the closed-loop polynomial affinely.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the values are checked.
+
+    Returns
+    -------
+    LoopVaryReport
+        ``to_dict()`` is the JSON of ``cdm vary``; ``problems`` and ``all_met`` say why the command
+        exits 1.
+
+    Raises
+    ------
+    ArgumentError
+        A bad change or count, a name that is not a parameter of the spec, or a parameter whose
+        nominal value is 0 (relative changes cannot move it).
+    SpecError
+        A bad spec, or a controller that cannot be held: unknowns without ratios, or several solutions.
+    InfeasibleDesign
+        The controller's design has no solution, or the stability range is asked of a parameter
+        that does not enter the polynomial affinely.
+
+    References
+    ----------
+    Paper 001 [001]_: the characteristic polynomial P = Ac Ap + Bc Bp (1), solved for the nominal
+    plant by (9); the stability range from P(k) = P0 + k P1 on the jw axis, with Routh's test.
+
+    Examples
+    --------
+    The ACC benchmark of specs/acc-benchmark.yaml, its controller solved at k = 1 and held:
+    stable for 0.4711 < k < 2.680.
+
+    >>> from cdm_cli import vary_loop
+    >>> acc = {"parameters": {"m1": 1, "m2": 1, "k": 1},
+    ...        "plant": {"num": ["k"], "den": ["m1*m2", 0, "k*(m1 + m2)", 0, 0]},
+    ...        "controller": {"Ac": ["l3", "l2", "l1", "l0"], "Bc": ["k3", "k2", "k1", "k0"]},
+    ...        "gamma": [2.0, 2.5, 1.5, 1.5, 1.5, 6], "tau": 6.05}
+    >>> data = vary_loop(acc, "k", change=(-0.5, 1.0), points=3, stability_range=True).to_dict()
+    >>> [(r["k"], r["stable"]) for r in data["rows"]], [round(x, 4) for x in data["stability_range"]["nominal_interval"]]
+    ([(0.5, True), (1.25, True), (2.0, True)], [0.4711, 2.68])
+    >>> vary_loop(acc, "c")
+    Traceback (most recent call last):
+        ...
+    cdm_cli.errors.ArgumentError: param c: not a parameter of <dict> (parameters: m1, m2, k)
+    """
+    import numpy as np
+
+    from ..core.parametric import parameter_range
+    from ..core.parametric import vary_loop as vary_parameter
+
+    low, high = _pair(change, "change")
+    if not (-1.0 < low <= high < float("inf")):
+        raise ArgumentError(f"{{change}} ({low}, {high}): the changes must satisfy -1 < low <= high", "change")
+    points = _count(points, "points", MAX_VARY_POINTS)
+    loaded, label = _loop_spec(spec)
+    parameters = dict(loaded.parameters or {})
+    if param not in parameters:
+        known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
+        raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
+    controller = _fixed_controller(loaded, label)
+    nominal = parameters[param]
+    if nominal == 0:
+        raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
+                            "move it; give it a non-zero nominal value", "param", "change")
+    held = LoopVaryReport(loaded, param, nominal, controller, ())
+    rows = tuple(vary_parameter(held.problem_at, param, nominal, np.linspace(low, high, points),
+                                loaded.plant.output_names(), progress))
+    found = parameter_range(held.problem_at, param, nominal) if stability_range else None
+    return LoopVaryReport(loaded, param, nominal, controller, rows, found)
+
+
+# -- cdm solve -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SolveReport:
+    """Every exact CDM solution for a SISO plant, as ``cdm solve`` reports it.
+
+    Attributes
+    ----------
+    spec : LoopSpec
+        The validated loop spec; its controller coefficients that are names are the unknowns.
+    result : SolveResult
+        The structure of the equations, the solutions and the rejected candidates.
+    """
+
+    spec: "LoopSpec"
+    result: "SolveResult"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm solve -f json``."""
+        from ..report.serialize import solve_to_dict
+
+        return _json_data(solve_to_dict(self.spec.name, self.result))
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per solution (in the order of ``solutions``), with the keys of
+        `LoopReport.to_control`: the controller's names replaced by the solved values."""
+        num, den = self.spec.plant.polynomials()
+        ac, bc = self.spec.controller.Ac, self.spec.controller.Bc
+        systems = []
+        for solution in self.result.solutions:
+            value = solution.controller
+            filled_ac = [value[c] if isinstance(c, str) else c for c in ac]
+            filled_bc = [value[c] if isinstance(c, str) else c for c in bc]
+            systems.append(_loop_systems(num, den, filled_bc, filled_ac))
+        return systems
+
+
+def solve(spec: SpecSource) -> SolveReport:
+    """Solve the CDM design of a SISO plant exactly (``cdm solve``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or LoopSpec
+        A loop spec with the plant, the controller polynomials Ac and Bc (a
+        name is an unknown, a number is fixed), the ratios ``gamma`` (entries may
+        be ``free``) and optionally ``tau``.
+
+    Returns
+    -------
+    SolveReport
+        ``to_dict()`` is the JSON of ``cdm solve``.
+
+    Raises
+    ------
+    SpecError
+        A bad spec, one without gamma, or one without unknowns.
+    InfeasibleDesign
+        No exact solution, or an under-determined request; the message says why.
+
+    References
+    ----------
+    Paper 001 [001]_: Ac Ap + Bc Bp = P (1), (9), with P written by its ratios
+    and tau (2)-(5); the prefilter Ba = P(0)/Bp(0) of the reference response (8).
+
+    Examples
+    --------
+    Paper 001, section 2.4: a PID controller for a 4th-order plant.
+
+    >>> from cdm_cli import solve
+    >>> spec = {"plant": {"num": [1], "den": [0.25, 1, 2, 1.5, 0]},
+    ...         "controller": {"Ac": [1, 0], "Bc": ["k2", "k1", "k0"]}, "gamma": [2.5, 2, 2, 2]}
+    >>> [(round(s["tau"], 9), {k: round(v, 9) for k, v in s["controller"].items()})
+    ...  for s in solve(spec).to_dict()["solutions"]]
+    [(5.0, {'k2': 0.5, 'k1': 1.0, 'k0': 0.2})]
+    """
+    from ..core.diophantine import solve as solve_diophantine
+    from ..core.diophantine import solve_target
+
+    loaded, label = _loop_spec(spec)
+    if loaded.gamma is None and loaded.target_polynomial is None:
+        raise SpecError(f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`), "
+                        "or a target_polynomial")
+    if not loaded.unknowns():
+        raise SpecError(f"{label}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
+    den, num, ac, bc = loaded.problem()  # num and bc are lists with several outputs
+    if loaded.target_polynomial is not None:
+        result = solve_target(den, num, ac, bc, loaded.target_polynomial, loaded.a0)
+    else:
+        result = solve_diophantine(den, num, ac, bc, loaded.ratios(), loaded.tau)
+    return SolveReport(loaded, result)
+
+
+# -- cdm loop ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LoopReport:
+    """A SISO plant with a given controller, as ``cdm loop`` reports it.
+
+    Attributes
+    ----------
+    spec : LoopSpec
+        The validated loop spec (every controller coefficient a number).
+    result : LoopAnalysis
+        P = Ac Ap + Bc Bp analysed, the margins of L and the reference step.
+    """
+
+    spec: "LoopSpec"
+    result: Any  # LoopAnalysis; MultiLoopAnalysis for a plant with several outputs
+    responses: Any = None  # one output: LoopResponses (control effort, input disturbance); None if unstable
+    disturbance_inputs: Optional[dict[str, Any]] = None  # one output: DisturbanceInput per named input
+
+    @property
+    def several_outputs(self) -> bool:
+        return self.spec.plant.outputs is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm loop -f json``."""
+        from ..report.serialize import loop_to_dict
+        from ..report.general import loop_responses_to_dict, multi_loop_to_dict
+
+        if self.several_outputs:
+            return _json_data(multi_loop_to_dict(self.spec.name, self.result))
+        data = loop_to_dict(self.spec.name, self.result)
+        data |= loop_responses_to_dict(self.responses, self.disturbance_inputs, bool(self.spec.disturbances()))
+        return _json_data(data)
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """``plant`` Bp/Ap, ``controller`` Bc/Ac (the feedback part), ``loop`` L = Bc Bp/(Ac Ap),
+        ``sensitivity`` Ac Ap/P, ``complementary`` Bc Bp/P and, when Bp(0) != 0, ``reference``
+        Ba Bp/P with Ba = P(0)/Bp(0) (Paper 001 [001]_, (1), (8)). One output only."""
+        if self.several_outputs:
+            raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
+        den, num, ac, bc = self.spec.problem()
+        return _loop_systems(num, den, bc, ac)
+
+
+def loop(spec: SpecSource) -> LoopReport:
+    """Analyze a SISO plant with a given two-parameter controller (``cdm loop``).
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or LoopSpec
+        A loop spec whose controller coefficients are all numbers.
+
+    Returns
+    -------
+    LoopReport
+        ``to_dict()`` is the JSON of ``cdm loop``.
+
+    Raises
+    ------
+    SpecError
+        A bad spec, or controller coefficients given as names.
+    InfeasibleDesign
+        The closed loop has a zero coefficient, so its ratios do not exist.
+
+    References
+    ----------
+    Paper 001 [001]_: P = Ac Ap + Bc Bp (1) with its ratios, tau, stability
+    limits and the Lipatov-Sokolov conditions (2)-(7); the reference response Ba Bp/P
+    (8).
+
+    Examples
+    --------
+    >>> from cdm_cli import loop
+    >>> spec = {"plant": {"num": [1], "den": [0.25, 1, 2, 1.5, 0]},
+    ...         "controller": {"Ac": [1, 0], "Bc": [0.5, 1, 0.2]}}
+    >>> data = loop(spec).to_dict()
+    >>> [round(g, 12) for g in data["gamma"]], round(data["tau"], 12), data["stable"]
+    ([2.5, 2.0, 2.0, 2.0], 5.0, True)
+    """
+    from ..core.loop import analyze_loop
+
+    loaded, label = _loop_spec(spec)
+    names = loaded.unknowns()
+    if names:
+        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; "
+                        "cdm loop needs numbers (cdm solve finds them)")
+    if loaded.plant.outputs is not None:
+        from ..core.multi_output import analyze_outputs
+
+        den, nums, ac, bcs = loaded.problem()
+        return LoopReport(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
+    import numpy as np
+
+    from ..core.multi_output import disturbance_input, single_output_responses
+
+    den, num, ac, bc = loaded.problem()
+    result = analyze_loop(den, num, ac, bc)
+    if not result.polynomial.stable:
+        return LoopReport(loaded, result)
+    closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
+    responses = single_output_responses(den, num, ac, bc, closed, result.prefilter)
+    inputs = {name: disturbance_input(bd, ac, bc, closed) for name, bd in loaded.disturbances().items()}
+    return LoopReport(loaded, result, responses, inputs)

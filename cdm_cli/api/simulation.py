@@ -1,0 +1,264 @@
+"""`simulate` (``cdm simulate``): the design in time on the drive as built, and its report.
+
+The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.api`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from numbers import Real
+from typing import TYPE_CHECKING, Any, Optional
+
+from ..errors import ArgumentError
+from ._shared import UNSETTLED_SHARE, SpecSource, _design_spec, _json_data
+from ._systems import _drive_systems
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    from control import TransferFunction
+
+    from ..core.drive import DrivePlant
+    from ..core.twomass import TwoMassDesign
+    from ..spec import DesignSpec
+
+
+# -- cdm simulate ---------------------------------------------------------------------------------
+MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
+MIN_SIMULATION_SAMPLES = 10  # fewer steps than this over the run give no response to speak of
+
+
+@dataclass(frozen=True)
+class SimulationReport:
+    """The design simulated on the drive as built, as ``cdm simulate`` reports it.
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    design : TwoMassDesign
+        The controller designed for the spec's ideal plant.
+    drive : DrivePlant
+        The drive as built: damping, friction, torque lag and measurement delay.
+    run : Run
+        The trace (t, reference, speeds, torques) and its metrics.
+    stable : bool
+        Whether the loop on the drive as built is stable (exact delay).
+    baseline : (PiBaseline, Run) or None
+        The PI baseline and its run, when asked for.
+    baseline_stable : bool or None
+        Whether the PI baseline's loop is stable.
+    """
+
+    spec: "DesignSpec"
+    design: "TwoMassDesign"
+    drive: "DrivePlant"
+    run: Any  # core.realresponse.Run
+    stable: bool
+    baseline: Optional[tuple[Any, Any]] = None  # (core.baseline.PiBaseline, Run)
+    baseline_stable: Optional[bool] = None
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """Why the command exits 1: an unstable loop or PI baseline, or a load the torque limit cannot hold."""
+        problems = [] if self.stable else ["the m-IPD loop on the drive as built is unstable"]
+        if self.baseline is not None and not self.baseline_stable:
+            problems.append(f"the PI baseline (alpha = {self.baseline[0].alpha:g} rad/s) is unstable on this drive")
+        scenario = self.run.scenario
+        if scenario.torque_max is not None and scenario.load_torque and abs(scenario.load_torque) >= scenario.torque_max:
+            problems.append(f"the load torque {abs(scenario.load_torque):g} N m is not below the torque limit "
+                            f"{scenario.torque_max:g} N m: the drive cannot hold the load, and its speed runs away")
+        return tuple(problems)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What makes the figures read differently than meant: a load step that comes before the
+        reference step has settled, so that the load-step figures (|w - r| after it) include its tail."""
+        metrics, scenario = self.run.metrics, self.run.scenario
+        if metrics.disturbance is None or not metrics.unsettled_at_load:
+            return ()
+        peak = max(m.peak_deviation for m in metrics.disturbance.values())
+        if not metrics.unsettled_at_load > UNSETTLED_SHARE * peak:
+            return ()
+        return (f"the reference step has not settled when the load torque comes: |w - r| = "
+                f"{metrics.unsettled_at_load:.3g} rad/s at {scenario.load_at_s:g} s is "
+                f"{100 * metrics.unsettled_at_load / peak:.0f} % of the load-step peak deviation, so the load-step "
+                "figures include the reference step's tail; give a later --load-at or a larger --load-torque",)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm simulate -f json``."""
+        from ..report.drive import simulation_to_dict
+
+        data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
+        data["stable"] = self.stable
+        if self.baseline is not None:
+            data["baseline"]["stable"] = self.baseline_stable
+        return _json_data(data)
+
+    def to_control(self) -> dict[str, "TransferFunction"]:
+        """The loop on the drive as built, without the measurement delay (python-control's
+        transfer functions have none; ``control.pade`` approximates e^(-s delay_s)).
+
+        Keys: ``plant`` (torque command to motor speed, torque lag included), ``controller``
+        (the feedback part), ``loop`` L, ``sensitivity``, ``complementary``, and ``load`` and
+        ``drive`` (reference to speed); the torque limit is not in them. With a baseline,
+        ``baseline`` maps the same keys for the PI.
+        """
+        from ..core.realloop import SpeedController
+
+        systems: dict[str, Any] = _drive_systems(self.drive, SpeedController.from_gains(self.design.physical_gains))
+        if self.baseline is not None:
+            systems["baseline"] = _drive_systems(self.drive, self.baseline[0].controller)
+        return systems
+
+
+def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float]:
+    """None, or a finite number above 0 (at least 0 with allow_zero)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
+    if not ((0 <= value if allow_zero else 0 < value) and math.isfinite(value)):
+        raise ArgumentError(f"{{{name}}} must be {'non-negative' if allow_zero else 'positive'} and finite, "
+                            f"got {value}", name)
+    return float(value)
+
+
+def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
+             load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
+             anti_windup: bool = True, duration: Optional[float] = None, step: Optional[float] = None,
+             baseline: Optional[str] = None, alpha: Optional[float] = None) -> SimulationReport:
+    """Simulate the spec's design in time on the drive as built (``cdm simulate``).
+
+    A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
+    motor torque limited to +-`torque_max` with clamping anti-windup of the integrator. Fixed
+    step: the rational part is discretized exactly, the delay is a whole number of steps with
+    a first-order hold of the delayed speed.
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec
+        The design spec; its ``actual`` drive (cs, bl, torque lag, delay) is simulated.
+    reference : float
+        Speed step at t = 0, rad/s.
+    load_torque : float, optional
+        Load-torque step, N m; default the spec's ``disturbance.load_torque`` if it gives one, else 0 (none).
+    load_at : float, optional
+        When the load step comes, s; default twice the ideal design's settling time plus the
+        time to reach the reference at the torque limit.
+    torque_max : float, optional
+        Motor torque limit, N m; default the spec's ``actuator.torque_max`` (none without).
+    limit : bool
+        False ignores the spec's torque limit: the linear loop.
+    anti_windup : bool
+        False: plain saturation, to see the windup.
+    duration : float, optional
+        Simulated time, s; default from the design's settling time.
+    step : float, optional
+        Sample and integration step, s; the delay must be a whole number of steps. Default
+        1/400 of the resonance period, a whole fraction of the delay.
+    baseline : {None, 'pi'}
+        Also simulate the bandwidth-tuned 2DOF PI T = kt r - kp w_m + ki int(r - w_m),
+        kp = 2 alpha J, ki = alpha^2 J, kt = alpha J.
+    alpha : float, optional
+        The PI's bandwidth, rad/s; default the fastest 2 % load settling.
+
+    Returns
+    -------
+    SimulationReport
+        ``to_dict()`` is the JSON of ``cdm simulate``; ``problems`` lists why the command exits 1.
+
+    Raises
+    ------
+    ArgumentError
+        An argument out of range, a step that does not divide the delay, more than 5,000,000
+        samples, or a load step after the end.
+    SpecError
+        A bad spec.
+    InfeasibleDesign
+        The spec has no design.
+
+    References
+    ----------
+    Paper 000 [000]_: the m-IPD controller (15)-(18) on the two-mass drive (9), here with the
+    damping, friction, torque lag and delay the paper's design leaves out.
+
+    Examples
+    --------
+    >>> from cdm_cli import simulate
+    >>> spec = {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}}
+    >>> data = simulate(spec, reference=10.0, load_torque=0.5).to_dict()
+    >>> data["stable"], data["scenario"]["torque_max"], data["metrics"]["saturated"]
+    (True, 5.0, False)
+    >>> round(data["trace"]["load_speed"][-1], 3)
+    10.0
+    """
+    from ..core.assessment import assess_design
+    from ..core.baseline import fastest_alpha, given_alpha
+    from ..core.realloop import SpeedController, actual_margins
+    from ..core.realresponse import run_scenario
+    from ..core.simulate import Scenario, default_step, delay_steps
+
+    load_at = _at_least("load_at", load_at, allow_zero=True)
+    torque_max, duration = _at_least("torque_max", torque_max), _at_least("duration", duration)
+    step, alpha = _at_least("step", step), _at_least("alpha", alpha)
+    for name, value in (("reference", reference), ("load_torque", load_torque)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, Real)):
+            raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
+    if not math.isfinite(reference) or (load_torque is not None and not math.isfinite(load_torque)):
+        raise ArgumentError("{reference} and {load_torque} must be finite", "reference", "load_torque")
+    if baseline not in (None, "pi"):
+        raise ArgumentError(f"{{baseline}} {baseline!r}: expected 'pi' or None", "baseline")
+    if alpha is not None and baseline is None:
+        raise ArgumentError("{alpha} sets the PI baseline's bandwidth: give {baseline} pi too", "alpha", "baseline")
+    if not limit and torque_max is not None:
+        raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
+    loaded, _ = _design_spec(spec)
+    design, _ = loaded.design()
+    drive = loaded.to_drive()
+    h = default_step(drive) if step is None else step
+    if drive.delay_s > 0:
+        try:
+            delay_steps(drive.delay_s, h)
+        except ValueError as exc:
+            raise ArgumentError(f"{{step}} {h:g}: {exc}", "step") from None
+    if load_torque is None:
+        load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
+    if torque_max is None and limit:
+        torque_max = loaded.actuator.torque_max
+    ideal = assess_design(design)
+    settle = max((m.settling_time_s for m in (ideal.load, ideal.drive) if m), default=design.tau_physical_s * 10)
+    if torque_max is not None:  # at the limit the drive accelerates at torque_max / J at most
+        settle += (drive.Jm + drive.Jl) * abs(reference) / torque_max
+    if load_at is None:
+        load_at = 2.0 * settle if load_torque else 0.0
+        if duration is not None and load_at >= duration:
+            load_at = duration / 2  # a shorter run still shows the load step
+    derived = duration is None
+    if derived:
+        duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+    if derived and torque_max is not None and duration / h > MAX_SIMULATION_SAMPLES:
+        raise ArgumentError(f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
+                            f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
+                            f"{duration / h:.3g} samples at a step of {h:g} s, above the limit of "
+                            f"{MAX_SIMULATION_SAMPLES}; give a larger torque limit or a {{duration}}",
+                            "reference", "torque_max", "duration")
+    if duration / h > MAX_SIMULATION_SAMPLES:
+        raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
+                            f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
+    if not duration / h >= MIN_SIMULATION_SAMPLES:
+        raise ArgumentError(f"{{duration}} {duration:g} s at a {{step}} of {h:g} s is {duration / h:.3g} samples; "
+                            f"give at least {MIN_SIMULATION_SAMPLES}", "duration", "step")
+    if load_torque and load_at >= duration:
+        raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
+
+    scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
+                        torque_max=torque_max, anti_windup=anti_windup)
+    controller = SpeedController.from_gains(design.physical_gains)
+    run = run_scenario(drive, controller, scenario, duration, h)
+    stable = actual_margins(drive, controller).stable
+    if baseline is None:
+        return SimulationReport(loaded, design, drive, run, stable)
+    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
+    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
+                            actual_margins(drive, chosen.controller).stable)
