@@ -26,7 +26,6 @@ _LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
 MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
 MAX_VARY_POINTS = 10_000
 MAX_ORDER = 30  # the highest polynomial degree, as the command line
-UNSETTLED_SHARE = 1e-3  # of the load-step peak: a larger leftover of the reference step is warned of
 
 
 # -- loading ----------------------------------------------------------------------

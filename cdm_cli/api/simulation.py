@@ -11,7 +11,7 @@ from numbers import Real
 from typing import TYPE_CHECKING, Any, Optional
 
 from ..errors import ArgumentError
-from ._shared import UNSETTLED_SHARE, SpecSource, _design_spec, _json_data
+from ._shared import SpecSource, _design_spec, _json_data
 from ._systems import _drive_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 # -- cdm simulate ---------------------------------------------------------------------------------
 MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
 MIN_SIMULATION_SAMPLES = 10  # fewer steps than this over the run give no response to speak of
+UNSETTLED_SHARE = 1e-3  # of the load-step peak: a larger leftover of the reference step is warned of
 
 
 @dataclass(frozen=True)
