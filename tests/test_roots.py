@@ -113,3 +113,25 @@ def test_the_time_unit_never_changes_which_roots_are_listed(unit):
         for a, b in zip(base, other):
             if a.value is not None:
                 assert b.value == pytest.approx(a.value * unit, rel=2 * ROOT_TOLERANCE)
+
+
+def test_batched_roots_set_exact_zero_roots_and_solve_the_rest():
+    """polybatch.roots splits off the roots at exactly 0 (zero lowest coefficients, as the s^2 of a
+    two-mass loop gives the phase-crossing and |S| polynomials) and solves the rest: rows of the
+    same degree with different numbers of zero roots, against the factors they were built from."""
+    import numpy as np
+
+    from cdm_cli.core import polybatch as pb
+
+    ascending = np.array([
+        np.polynomial.polynomial.polyfromroots([0, 0, -1, -2]),  # s^2 (s + 1)(s + 2)
+        np.polynomial.polynomial.polyfromroots([-1, -2, -3, 4]),  # no zero root
+        np.polynomial.polynomial.polyfromroots([0, 0, 0, 0]),  # s^4
+        np.concatenate((np.polynomial.polynomial.polyfromroots([0, -1]), [0, 0])),  # degree 2, padded
+    ])
+    found = pb.roots(ascending)
+    expected = [[0, 0, -1, -2], [-1, -2, -3, 4], [0, 0, 0, 0], [0, -1]]
+    for row, roots in zip(found, expected):
+        listed = np.sort_complex(row[~np.isnan(row)])
+        np.testing.assert_allclose(listed, np.sort_complex(np.array(roots, dtype=complex)), atol=1e-12)
+        assert np.sum(listed == 0) == roots.count(0)  # exactly zero, not 1e-17

@@ -97,22 +97,30 @@ def power_of_two_balance(numerator: np.ndarray, denominator: np.ndarray):
 def roots(c: np.ndarray) -> np.ndarray:
     """All roots of every row, NaN-padded to the widest degree.
 
-    Rows are grouped by their true degree (leading zeros dropped) and each
-    group is solved by the eigenvalues of its companion matrices.
+    Rows are grouped by their true degree (leading zeros dropped) and by their
+    roots at exactly 0 (zero coefficients of the lowest powers: s^2 of a
+    two-mass loop makes them). Those are exact and set as such; the rest of each
+    group is solved by the eigenvalues of its companion matrices, one size smaller
+    per zero root (an 8 x 8 eigenproblem costs about a third more than a 7 x 7).
     """
     k, m = c.shape
     out = np.full((k, max(m - 1, 1)), np.nan, dtype=complex)
     nonzero = c != 0
     degree = np.where(nonzero.any(axis=1), m - 1 - np.argmax(nonzero[:, ::-1], axis=1), 0)
-    for d in np.unique(degree):
+    zeros = np.where(nonzero.any(axis=1), np.argmax(nonzero, axis=1), 0)
+    for d, z in set(zip(degree.tolist(), zeros.tolist())):
         if d < 1:
             continue
-        rows = np.nonzero(degree == d)[0]
-        monic = c[rows, :d] / c[rows, d : d + 1]
-        companion = np.zeros((rows.size, d, d))
-        companion[:, 1:, :-1] = np.eye(d - 1)
+        rows = np.nonzero((degree == d) & (zeros == z))[0]
+        out[rows, :z] = 0.0
+        n = d - z
+        if n < 1:
+            continue
+        monic = c[rows, z:d] / c[rows, d : d + 1]
+        companion = np.zeros((rows.size, n, n))
+        companion[:, 1:, :-1] = np.eye(n - 1)
         companion[:, :, -1] = -monic
-        out[rows, :d] = np.linalg.eigvals(companion)
+        out[rows, z:d] = np.linalg.eigvals(companion)
     return out
 
 
