@@ -26,7 +26,7 @@ found on the exact L(jw) on a dense grid followed by refinement:
     only decreases, so the next crossing there has the largest |L| of all
     later ones and is the only one solved for; gain margins above 1e6 are
     reported as unbounded;
-  * Ms and Mt: the largest grid value, polished by a bounded scalar search
+  * Ms and Mt: the largest grid value, polished by zooms on finer grids (core/zoom.py)
     between the neighbours (S -> 1 and T -> 0 at w -> infinity: L is strictly proper);
   * stability: the argument principle on F(s) = Q(s)/(s + 1)^n, n = deg a D (T s + 1),
     which has no poles in the right half plane and tends to 1 on its large
