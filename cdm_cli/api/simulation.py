@@ -48,6 +48,9 @@ class SimulationReport:
         The PI baseline and its run, when asked for.
     baseline_stable : bool or None
         Whether the PI baseline's loop is stable.
+    sampled : SampledRun or None
+        With a sample time: the sampled controller (as `cdm export` writes it), its computation
+        delay and anti-windup, and the stability of the sampled loop on the drive as built.
     """
 
     spec: "DesignSpec"
@@ -57,11 +60,15 @@ class SimulationReport:
     stable: bool
     baseline: Optional[tuple[Any, Any]] = None  # (core.baseline.PiBaseline, Run)
     baseline_stable: Optional[bool] = None
+    sampled: Optional[Any] = None  # api.sampled.SampledRun, with a sample time
 
     @property
     def problems(self) -> tuple[str, ...]:
         """Why the command exits 1: an unstable loop or PI baseline, or a load the torque limit cannot hold."""
-        problems = [] if self.stable else ["the m-IPD loop on the drive as built is unstable"]
+        problems = [] if self.stable else [
+            "the m-IPD loop on the drive as built is unstable" if self.sampled is None else
+            f"the sampled m-IPD loop on the drive as built is unstable: a closed-loop pole has "
+            f"|z| = {self.sampled.largest_pole_magnitude:.6g}"]
         if self.baseline is not None and not self.baseline_stable:
             problems.append(f"the PI baseline (alpha = {self.baseline[0].alpha:g} rad/s) is unstable on this drive")
         scenario = self.run.scenario
@@ -93,6 +100,10 @@ class SimulationReport:
         data["stable"] = self.stable
         if self.baseline is not None:
             data["baseline"]["stable"] = self.baseline_stable
+        if self.sampled is not None:
+            from ..report.drive import sampled_run_to_dict
+
+            sampled_run_to_dict(data, self.sampled, self.run.trace)
         return _json_data(data)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
@@ -127,7 +138,9 @@ def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float
 def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
              load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
              anti_windup: bool = True, duration: Optional[float] = None, step: Optional[float] = None,
-             baseline: Optional[str] = None, alpha: Optional[float] = None) -> SimulationReport:
+             baseline: Optional[str] = None, alpha: Optional[float] = None,
+             sample_time: Optional[float] = None, computation_delay: Optional[int] = None,
+             tracking_time: Optional[float] = None) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
     A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
@@ -162,6 +175,17 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         kp = 2 alpha J, ki = alpha^2 J, kt = alpha J.
     alpha : float, optional
         The PI's bandwidth, rad/s; default the fastest 2 % load settling.
+    sample_time : float, optional
+        Run the controller sampled every `sample_time` s, exactly as ``cdm export`` writes it
+        (Tustin, with its torque limit and anti-windup), on the continuous drive as built, exact
+        between samples (the command is held; the measurement delay, fractions of a sample
+        included, is exact). The trace is then at the samples, with the controller's samples
+        ``measured_speed`` and ``torque_command``. Not with `step` or `baseline`.
+    computation_delay : int, optional
+        With `sample_time`: samples from the measurement to the command's application; default
+        the spec's ``sampling.computation_delay``, else 1; 0 allowed.
+    tracking_time : float, optional
+        With `sample_time` and back-calculation: its tracking time Tt, s; default sqrt(Kd/Ki).
 
     Returns
     -------
@@ -213,11 +237,21 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError("{alpha} sets the PI baseline's bandwidth: give {baseline} pi too", "alpha", "baseline")
     if not limit and torque_max is not None:
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
+    sample_time = _at_least("sample_time", sample_time)
+    if sample_time is not None:
+        from .sampled import check_sampled_arguments
+
+        anti_windup = check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time)
+    elif computation_delay is not None or tracking_time is not None:
+        raise ArgumentError("{computation_delay} and {tracking_time} apply to the sampled controller: give "
+                            "{sample_time} too", "computation_delay", "tracking_time", "sample_time")
     loaded, _ = _design_spec(spec)
     design, _ = loaded.design()
     drive = loaded.to_drive()
     h = default_step(drive) if step is None else step
-    if drive.delay_s > 0:
+    if sample_time is not None:
+        h = sample_time
+    elif drive.delay_s > 0:
         try:
             delay_steps(drive.delay_s, h)
         except ValueError as exc:
@@ -254,6 +288,12 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
 
     scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
                         torque_max=torque_max, anti_windup=anti_windup)
+    if sample_time is not None:
+        from .sampled import sampled_run
+
+        run, sampled = sampled_run(loaded, design, drive, scenario, duration, sample_time, computation_delay,
+                                   anti_windup, tracking_time)
+        return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled)
     controller = SpeedController.from_gains(design.physical_gains)
     run = run_scenario(drive, controller, scenario, duration, h)
     stable = actual_margins(drive, controller).stable

@@ -44,11 +44,15 @@ class Baseline(str, Enum):
         "discretized exactly, the delay is a whole number of steps with a first-order hold of the "
         "delayed speed (error O(h^2)). --baseline pi adds the bandwidth-tuned 2DOF PI "
         "T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J, ki = alpha^2 J, kt = alpha J, with alpha "
-        "for the fastest 2 % load settling unless --alpha. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
+        "for the fastest 2 % load settling unless --alpha. With --sample-time T the controller runs sampled, "
+        "in exactly the arithmetic `cdm export` writes, with a --computation-delay, on the drive as built, "
+        "exact between samples (the command held, the measurement delay exact to fractions of a sample); "
+        "the exit code then judges the sampled loop. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples("cdm simulate specs/measured-drive.yaml",
                     "cdm simulate specs/measured-drive.yaml --reference 100 --load-torque 0.5 --load-at 0.1 --plot sim.png",
-                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json"),
+                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json",
+                    "cdm simulate specs/measured-drive.yaml --sample-time 1e-4 --reference 100 -f csv -o run.csv"),
 )
 @guarded
 def simulate(
@@ -68,6 +72,15 @@ def simulate(
     step: Annotated[Optional[float], typer.Option(
         "--step", help="Sample and integration step, s; the delay must be a whole number of steps "
         "(default: 1/400 of the resonance period, a whole fraction of the delay).")] = None,
+    sample_time: Annotated[Optional[float], typer.Option(
+        "--sample-time", help="Run the controller sampled every T s, as `cdm export` writes it (Tustin, with "
+        "its torque limit and anti-windup), on the continuous drive, exact between samples; the trace is at "
+        "the samples, with the controller's measured_speed and torque_command. "
+        "Example: --sample-time 1e-4.")] = None,
+    computation_delay: Annotated[Optional[int], typer.Option(
+        "--computation-delay", help="With --sample-time: samples from the measurement to the command's "
+        "application (default: the spec's sampling.computation_delay, else 1; 0 allowed). "
+        "Example: --computation-delay 0.")] = None,
     baseline: Annotated[Optional[Baseline], typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
     alpha: Annotated[Optional[float], typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")] = None,
     format: FormatOption = Format.table,
@@ -85,7 +98,8 @@ def simulate(
     try:
         report = simulate_api(spec, reference=reference, load_torque=load_torque, load_at=load_at,
                               torque_max=torque_max, limit=not no_limit, anti_windup=not no_anti_windup,
-                              duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha)
+                              duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha,
+                              sample_time=sample_time, computation_delay=computation_delay)
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
         raise typer.BadParameter(exc.naming(option)) from None
     data = report.to_dict()

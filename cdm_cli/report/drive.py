@@ -180,9 +180,29 @@ def simulation_to_dict(name, design, run, baseline=None) -> dict[str, Any]:
     return data
 
 
+SAMPLED_TRACE_COLUMNS = ("measured_speed", "torque_command", "saturated")
+
+
+def sampled_run_to_dict(data: dict[str, Any], sampled, trace) -> None:
+    """With a sample time: the controller's samples in the trace, the anti-windup by name, and
+    `sampled` (the controller as exported, its computation delay, the sampled loop's stability)."""
+    controller = sampled.controller
+    data["trace"].update({"measured_speed": trace.measured_speed.tolist(),
+                          "torque_command": trace.torque_command.tolist(), "saturated": trace.saturated.tolist()})
+    data["scenario"]["anti_windup"] = controller.anti_windup if controller.limited else None
+    data["sampled"] = {
+        "sample_time_s": controller.sample_time_s, "computation_delay_samples": sampled.computation_delay,
+        "discretization": "tustin", "anti_windup": controller.anti_windup if controller.limited else None,
+        "tracking_time_s": controller.tracking_time if controller.limited and controller.anti_windup == "back-calculation" else None,
+        "constants": {k.name: k.value for k in controller.constants()},
+        "stable": sampled.stable, "largest_pole_magnitude": sampled.largest_pole_magnitude,
+    }
+
+
 def simulation_csv(data: dict[str, Any]) -> str:
-    """One row per sample; with a baseline its columns follow, prefixed `pi_`."""
-    names = list(TRACE_COLUMNS)
+    """One row per sample; with a baseline its columns follow, prefixed `pi_`; with a sample time the
+    controller's samples follow (measured_speed, torque_command, saturated)."""
+    names = list(TRACE_COLUMNS) + [n for n in SAMPLED_TRACE_COLUMNS if "sampled" in data]
     columns = [data["trace"][n] for n in names]
     if "baseline" in data:
         names += [f"pi_{n}" for n in TRACE_COLUMNS[2:]]
@@ -207,7 +227,7 @@ def simulation_tables(data: dict[str, Any]) -> list:
         runs.append((f"PI (alpha {g['alpha']:.4g} rad/s)", data["baseline"]["metrics"]))
     table = Table(title=(f"simulation: reference {text_cell(s['reference'])} {speed}"
                          + (f", load {text_cell(s['load_torque'])} {torque} at {text_cell(s['load_at_s'], time)}" if s["load_at_s"] is not None else "")
-                         + (f", torque limit {text_cell(s['torque_max'])} {torque} (clamping anti-windup)" if s["torque_max"] else "")),
+                         + (f", torque limit {text_cell(s['torque_max'])} {torque} ({s['anti_windup'] if 'sampled' in data else 'clamping'} anti-windup)" if s["torque_max"] else "")),
                   title_justify="left")
     table.add_column("quantity")
     for label, _ in runs:
@@ -228,6 +248,15 @@ def simulation_tables(data: dict[str, Any]) -> list:
         for output in ("load", "drive"):
             row(f"{output}: load-step peak deviation, {speed}", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
             row(f"{output}: load-step recovery 2 %, {time}", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
+    if "sampled" in data:
+        sampled = data["sampled"]
+        row_label = "sampled loop stable (largest |z|)"
+        table.add_row(row_label, f"{text_cell(sampled['stable'])} ({sampled['largest_pole_magnitude']:.6g})")
+        anti_windup = s["anti_windup"] or "no limit"
+        return [table, Text(f"{len(data['trace']['t'])} samples of the controller sampled every "
+                            f"{text_cell(s['step_s'], time)} (Tustin, computation delay "
+                            f"{sampled['computation_delay_samples']} samples, anti-windup {anti_windup}); "
+                            "the whole trace is in --format json or csv")]
     return [table, Text(f"{len(data['trace']['t'])} samples, step {text_cell(s['step_s'], time)}; "
                         "the whole trace is in --format json or csv")]
 

@@ -150,6 +150,24 @@ class SensorSpec(StrictModel):
     delay_s: NonNegative = Field(0.0, description="speed measurement delay, s (exact in the margins)")
 
 
+MAX_COMPUTATION_DELAY = 1000  # samples
+
+
+def _whole_samples(value):
+    """A whole number of samples (an int, or a float with no fraction); bools and text refused."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value != int(value):
+        raise ValueError(f"expected a whole number of samples, got {value!r}")
+    return int(value)
+
+
+class SamplingSpec(StrictModel):
+    computation_delay: Optional[Annotated[int, Field(ge=0, le=MAX_COMPUTATION_DELAY),
+                                          BeforeValidator(_whole_samples)]] = Field(
+        None, description="samples from the speed measurement to the torque command's application, for "
+        "`--sample-time` (cdm simulate, cdm export); default 1, 0 allowed")
+
+
 class DisturbanceSpec(StrictModel):
     load_torque: Number = Field(1.0, description="step of the load torque for the disturbance figures, N m")
 
@@ -183,6 +201,7 @@ class DesignSpec(StrictModel):
     requirements: RequirementsSpec = Field(default_factory=RequirementsSpec)
     actuator: ActuatorSpec = Field(default_factory=ActuatorSpec)
     sensor: SensorSpec = Field(default_factory=SensorSpec)
+    sampling: SamplingSpec = Field(default_factory=SamplingSpec)
     disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
 
     def to_drive(self):

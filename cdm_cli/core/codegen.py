@@ -1,0 +1,228 @@
+"""Source code of the sampled controller (`cdm export`): a C99 header and a Python module.
+
+Both are rendered from one core.sampled_controller.Program, with every operation in
+parentheses, so that C (IEEE doubles, FLT_EVAL_METHOD 0, no contraction under -std=c99) and
+Python compute the same numbers in the same order; `cdm simulate --sample-time` runs the
+Python rendering itself (`python_controller`). The constants are written with repr, which
+reads back to the same double. The C needs no libm: the limit is two comparisons.
+
+User text (the spec's name) reaches the comments only through `comment_text`, which keeps
+letters, digits, spaces and harmless punctuation and writes every other character as \\xNN or
+\\uNNNN: no `*/`, `\"\"\"`, newline, backslash or `??` trigraph can end a comment or splice a line.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Optional
+
+from ..errors import CdmError
+from .sampled_controller import (Assign, Choose, Let, Negate, Num, Op, Program, Ref, SampledController,
+                                 When)
+
+_SAFE = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 -_.,:;()+=[]{}#@!$%&'^~|<>/")
+PREFIX_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,39}")
+_C_WORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline int "
+    "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
+    "volatile while _Bool _Complex _Imaginary".split())
+_PY_OPS = {"and": "and", "or": "or"}
+_C_OPS = {"and": "&&", "or": "||"}
+
+
+def comment_text(text: str) -> str:
+    """text with each character outside a small safe set written as \\xNN, \\uNNNN or \\UNNNNNNNN."""
+    out = []
+    for char in text:
+        code = ord(char)
+        if char in _SAFE:
+            out.append(char)
+        elif code < 0x100:
+            out.append(f"\\x{code:02x}")
+        elif code < 0x10000:
+            out.append(f"\\u{code:04x}")
+        else:
+            out.append(f"\\U{code:08x}")
+    return "".join(out)
+
+
+def check_prefix(prefix: str) -> str:
+    """A C identifier of up to 40 characters that is not a keyword, nor reserved (no leading _)."""
+    if not PREFIX_PATTERN.fullmatch(prefix) or prefix in _C_WORDS:
+        raise CdmError(f"name {comment_text(prefix)!r}: expected a C identifier (a letter, then letters, digits "
+                       "or _, up to 40 characters) that is not a C keyword")
+    return prefix
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where the code comes from, for its opening comment."""
+
+    spec_name: Optional[str]
+    spec_sha256: str
+    hashed: str  # what was hashed: "the spec file" or "the spec's canonical JSON"
+    version: str
+    computation_delay: int
+    controller_family: str  # m-ipd or ip
+
+
+def _literal(value: float, single: bool) -> str:
+    text = repr(float(value))
+    return text + "f" if single else text
+
+
+def _render(expr, language: str, constants: set, single: bool) -> str:
+    def go(e) -> str:
+        if isinstance(e, Ref):
+            if e.state:
+                return f"s->{e.name}" if language == "c" else f"self.{e.name}"
+            return e.name.upper() if language == "python" and e.name in constants else e.name
+        if isinstance(e, Num):
+            return _literal(e.value, single) if language == "c" else repr(float(e.value))
+        if isinstance(e, Negate):
+            return f"(-{go(e.operand)})"
+        if isinstance(e, Choose):
+            if language == "c":
+                return f"({go(e.condition)} ? {go(e.then)} : {go(e.otherwise)})"
+            return f"({go(e.then)} if {go(e.condition)} else {go(e.otherwise)})"
+        if isinstance(e, Op):
+            op = (_C_OPS if language == "c" else _PY_OPS).get(e.op, e.op)
+            return f"({go(e.left)} {op} {go(e.right)})"
+        raise TypeError(f"not an expression: {e!r}")
+
+    return go(expr)
+
+
+def _statements(body, language: str, constants: set, single: bool, indent: str) -> list[str]:
+    real = "float" if single else "double"
+    lines = []
+    for item in body:
+        if isinstance(item, Let):
+            value = _render(item.value, language, constants, single)
+            if language == "python":
+                target = f"self.{item.name}" if item.state else item.name
+                lines.append(f"{indent}{target} = {value}")
+            elif item.state:
+                lines.append(f"{indent}s->{item.name} = {value};")
+            else:
+                lines.append(f"{indent}{'' if item.reassigned else 'const '}{real} {item.name} = {value};")
+        elif isinstance(item, Assign):
+            value = _render(item.value, language, constants, single)
+            lines.append(f"{indent}{item.name} = {value}" + (";" if language == "c" else ""))
+        elif isinstance(item, When):
+            condition = _render(item.condition, language, constants, single)
+            inner = _statements(item.body, language, constants, single, indent + "    ")
+            if language == "c":
+                lines += [f"{indent}if {condition} {{", *inner, f"{indent}}}"]
+            else:
+                lines += [f"{indent}if {condition}:", *inner]
+        else:
+            raise TypeError(f"not a statement: {item!r}")
+    return lines
+
+
+def _g(value: float) -> str:
+    return repr(float(value))
+
+
+def header_lines(controller: SampledController, provenance: Provenance, prefix: str, language: str,
+                 single: bool) -> list[str]:
+    """The opening comment: origin, gains in continuous, parallel and discrete forms, limit, anti-windup."""
+    c, T = controller, controller.sample_time_s
+    name = "(none)" if provenance.spec_name is None else '"' + comment_text(provenance.spec_name) + '"'
+    call = (f"{prefix}_step(&state, reference, motor_speed)" if language == "c"
+            else "Controller().step(reference, motor_speed)")
+    parallel = c.parallel_form()
+    lines = [
+        f"Speed controller of a two-mass drive, generated by cdm {comment_text(provenance.version)} (cdm export).",
+        f"Spec: name {name}, sha256 {provenance.spec_sha256} ({provenance.hashed}).",
+        f"Controller: {provenance.controller_family} of paper 000 (Ma, Qiao, Cao), sampled by Tustin every "
+        f"T = {_g(T)} s, in {'float' if single else 'double'}.",
+        f"Call {call} once per sample: reference and measured motor speed in rad/s, torque command in N m.",
+        f"Timing: the loop was checked with a computation delay of {provenance.computation_delay} sample(s), "
+        "the command applied that many samples after its measurement.",
+        "",
+        "Continuous gains, paper 000 (15)-(18), physical units:",
+        "  u = [Ki (r - y)/s - (Kp + Kd s) y] / (Td s + 1),  y the measured motor speed",
+        f"  Ki = {_g(c.Ki)} N m/rad, Kp = {_g(c.Kp)} N m s/rad, Kd = {_g(c.Kd)} N m s^2/rad, Td = {_g(c.Td)} s",
+        "Parallel form with derivative filter (feedback part C_y, reference part C_r):",
+        "  C_y = Ki/s + Kp' + Kd' s/(Tf s + 1),  C_r = Ki/s - Ki Tf/(Tf s + 1)",
+        f"  Ki = {_g(parallel['Ki'])} N m/rad, Kp' = {_g(parallel['Kp'])} N m s/rad, "
+        f"Kd' = {_g(parallel['Kd'])} N m s^2/rad, Tf = {_g(parallel['Tf'])} s",
+        "Discrete form (Tustin), per sample k, e = r - y:",
+        "  I[k] = I[k-1] + ki_half (e[k] + e[k-1])"
+        + (" + k_track (torque[k-1] - u[k-1])" if c.limited and c.anti_windup == "back-calculation" else ""),
+        "  w[k] = I[k] - kp y[k]",
+        ("  u[k] = a_f u[k-1] + b_f (w[k] + w[k-1]) - c_d (y[k] - y[k-1])" if c.filtered else "  u[k] = w[k]"),
+    ]
+    lines += [f"  {k.name} = {_g(k.value)}  ({k.meaning})" for k in c.constants()]
+    if c.limited:
+        lines.append(f"Torque limit: the command is held within +-{_g(c.torque_max)} N m (before the torque loop).")
+        lines.append("Anti-windup: " + {
+            "clamp": "clamp: while the command lies beyond the limit and the error drives it further, "
+                     "the integral I keeps its previous value.",
+            "back-calculation": f"back-calculation: I tracks the limited command with Tt = {_g(c.tracking_time)} s.",
+            "none": "none: the integral runs on; only the output is limited.",
+        }[c.anti_windup])
+    else:
+        lines.append("Torque limit: none (the spec gives no actuator.torque_max); no anti-windup.")
+    lines.append("State: " + "; ".join(f"{f.name}: {f.meaning}" for f in c.state_fields()) + ".")
+    return lines
+
+
+def c_header(controller: SampledController, provenance: Provenance, prefix: str = "cdm_speed",
+             single: bool = False) -> str:
+    """One C99 header: the state struct, <prefix>_init and <prefix>_step (module docstring)."""
+    prefix = check_prefix(prefix)
+    program: Program = controller.program()
+    real = "float" if single else "double"
+    constants = {k.name for k in program.constants}
+    comment = ["/*"] + [(" * " + line).rstrip() for line in
+                        header_lines(controller, provenance, prefix, "c", single)] + [" */"]
+    guard = prefix.upper() + "_H"
+    zero = _literal(0.0, single)
+    lines = [*comment, f"#ifndef {guard}", f"#define {guard}", "", "typedef struct {"]
+    lines += [f"    {real} {f.name}; /* {f.meaning} */" for f in program.state]
+    lines += [f"}} {prefix}_state;", "",
+              "/* The controller at rest: call once before the first sample. */",
+              f"static inline void {prefix}_init({prefix}_state *s)", "{"]
+    lines += [f"    s->{f.name} = {zero};" for f in program.state]
+    lines += ["}", "",
+              "/* One sample: reference and measured motor speed, rad/s; returns the torque command, N m. */",
+              f"static inline {real} {prefix}_step({prefix}_state *s, {real} reference, {real} motor_speed)", "{"]
+    lines += [f"    const {real} {k.name} = {_literal(k.value, single)}; /* {k.meaning} */" for k in program.constants]
+    lines += _statements(program.body, "c", constants, single, "    ")
+    lines += ["    return torque;", "}", "", f"#endif /* {guard} */", ""]
+    return "\n".join(lines)
+
+
+def python_module(controller: SampledController, provenance: Provenance) -> str:
+    """One dependency-free module with class Controller: reset() and step(reference, motor_speed)."""
+    program = controller.program()
+    constants = {k.name for k in program.constants}
+    lines = [("# " + line).rstrip() for line in header_lines(controller, provenance, "", "python", False)]
+    lines += ['"""The sampled speed controller: Controller().step(reference, motor_speed) -> torque command."""', ""]
+    lines += [f"{k.name.upper()} = {_g(k.value)}  # {k.meaning}" for k in program.constants]
+    fields = ", ".join(f'"{f.name}"' for f in program.state)
+    lines += ["", "", "class Controller:",
+              '    """One instance per drive; step() once per sample."""', "",
+              f"    __slots__ = ({fields},)", "",
+              "    def __init__(self):", "        self.reset()", "",
+              "    def reset(self):", '        """The controller at rest: call before the first sample."""']
+    lines += [f"        self.{f.name} = 0.0  # {f.meaning}" for f in program.state]
+    lines += ["", "    def step(self, reference, motor_speed):",
+              '        """Reference and measured motor speed, rad/s; returns the torque command, N m."""',
+              "        reference = float(reference)", "        motor_speed = float(motor_speed)"]
+    lines += _statements(program.body, "python", constants, False, "        ")
+    lines += ["        return torque", ""]
+    return "\n".join(lines)
+
+
+def python_controller(controller: SampledController):
+    """An instance of the Controller class of `python_module`, compiled in memory: the controller
+    `cdm simulate --sample-time` runs is the one `cdm export --language python` writes."""
+    provenance = Provenance(None, "", "", "", 0, "")
+    namespace: dict = {"__name__": "cdm_exported_controller"}
+    exec(compile(python_module(controller, provenance), "<cdm export>", "exec"), namespace)  # noqa: S102
+    return namespace["Controller"]()
