@@ -21,17 +21,19 @@ _API = (
     "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
     "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-    "SimulationReport", "IdentifyReport", "ReproductionReport",
+    "SimulationReport", "IdentifyReport", "ReproductionReport", "export", "ExportReport",
 )
 _ERRORS = ("CdmError", "SpecError", "ArgumentError", "InfeasibleDesign", "VerificationError")
 __all__ = [*_API, *_ERRORS, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import (
-        AnalysisReport, DesignReport, DiagramReport, Gamma1Report, IdentifyReport, LoopReport, LoopVaryReport,
+        AnalysisReport, DesignReport, DiagramReport, ExportReport, Gamma1Report, IdentifyReport, LoopReport,
+        LoopVaryReport,
         ReproductionReport, ResponsesReport, SensitivityReport, SimulationReport, SolveReport, SweepReport,
         TargetReport, TuneReport, VaryReport, analyze, design, diagram, gamma1_search, identify, load_spec, loop,
         reproduce, responses, sensitivity, simulate, solve, sweep_q, sweep_q_blocks, target, tune, vary, vary_loop,
+        export,
     )
     from .errors import ArgumentError, CdmError, InfeasibleDesign, SpecError, VerificationError
 

@@ -41,6 +41,7 @@ from .drive import DesignReport, SweepReport, TuneReport, VaryReport, design, sw
 from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
 from .identification import IdentifyReport, identify
 from .reproduction import ReproductionReport, reproduce
+from .export import ExportReport, export
 from .simulation import SimulationReport, simulate
 from .toolkit import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
                       analyze, diagram, gamma1_search, responses, sensitivity, target)
@@ -58,5 +59,5 @@ __all__ = [
     "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
     "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-    "SimulationReport", "IdentifyReport", "ReproductionReport",
+    "SimulationReport", "IdentifyReport", "ReproductionReport", "export", "ExportReport",
 ]

@@ -151,9 +151,9 @@ def header_lines(controller: SampledController, provenance: Provenance, prefix: 
         f"  Ki = {_g(parallel['Ki'])} N m/rad, Kp' = {_g(parallel['Kp'])} N m s/rad, "
         f"Kd' = {_g(parallel['Kd'])} N m s^2/rad, Tf = {_g(parallel['Tf'])} s",
         "Discrete form (Tustin), per sample k, e = r - y:",
-        "  I[k] = I[k-1] + ki_half (e[k] + e[k-1])"
+        "  J[k] = J[k-1] - kp (r[k] - r[k-1]) + ki_half (e[k] + e[k-1])"
         + (" + k_track (torque[k-1] - u[k-1])" if c.limited and c.anti_windup == "back-calculation" else ""),
-        "  w[k] = I[k] - kp y[k]",
+        "  w[k] = J[k] + kp e[k]  (J = I - Kp r, I the integral: w = I - Kp y)",
         ("  u[k] = a_f u[k-1] + b_f (w[k] + w[k-1]) - c_d (y[k] - y[k-1])" if c.filtered else "  u[k] = w[k]"),
     ]
     lines += [f"  {k.name} = {_g(k.value)}  ({k.meaning})" for k in c.constants()]
@@ -161,7 +161,7 @@ def header_lines(controller: SampledController, provenance: Provenance, prefix: 
         lines.append(f"Torque limit: the command is held within +-{_g(c.torque_max)} N m (before the torque loop).")
         lines.append("Anti-windup: " + {
             "clamp": "clamp: while the command lies beyond the limit and the error drives it further, "
-                     "the integral I keeps its previous value.",
+                     "the integral I keeps its previous value (J = I - Kp r moves with r only).",
             "back-calculation": f"back-calculation: I tracks the limited command with Tt = {_g(c.tracking_time)} s.",
             "none": "none: the integral runs on; only the output is limited.",
         }[c.anti_windup])

@@ -13,7 +13,10 @@ Tustin transform of C_r and C_y that core.discrete.sample_design analyses:
     derivative Kd s/(Td s + 1) -> c_d (1 - z^-1)/(1 - a_f z^-1),  c_d = 2 Kd/(2 Td + T),
 which share the filter's pole, so that with w = I - Kp y
     u[k] = a_f u[k-1] + b_f (w[k] + w[k-1]) - c_d (y[k] - y[k-1]).
-With Td = 0 (the IP controller, Kd = 0) u = w.
+With Td = 0 (the IP controller, Kd = 0) u = w. The state kept is J = I - Kp r, so that
+w = J + Kp e: near the reference I ~ Kp r, and in float the small increments of a large I
+were lost (2.4e-4 N m off after 6000 samples on specs/measured-drive.yaml); J stays near the
+load torque, and J[k] = J[k-1] - Kp (r[k] - r[k-1]) + (Ki T/2)(e[k] + e[k-1]).
 
 The same controller in parallel form with a derivative filter (partial fractions of C_y):
     C_y = Ki/s + Kp' + Kd' s/(Td s + 1),  Kp' = Kp - Ki Td,  Kd' = Kd - Kp' Td,
@@ -22,8 +25,8 @@ The same controller in parallel form with a derivative filter (partial fractions
 The torque limit acts on the command u (before the torque loop), torque = min(max(u, -Tmax), Tmax).
 Anti-windup of the integral (the names of `cdm simulate --anti-windup`):
   * clamp (conditional integration): when the new command lies beyond the limit and the error
-    drives it further (u > Tmax with e > 0, or u < -Tmax with e < 0), the integral keeps its
-    previous value and the command is computed again with it;
+    drives it further (u > Tmax with e > 0, or u < -Tmax with e < 0), the integral I keeps its
+    previous value (J moves with the reference only) and the command is computed again with it;
   * back-calculation: the integral also tracks the limited command,
     I[k] = I[k-1] + (Ki T/2)(e[k] + e[k-1]) + (T/Tt)(torque[k-1] - u[k-1]), the discrete
     form of I' = Ki e + (torque - u)/Tt; the tracking time Tt defaults to sqrt(Kd/Ki) for m-IPD
@@ -208,7 +211,8 @@ class SampledController:
         return tuple(items)
 
     def state_fields(self) -> tuple[StateField, ...]:
-        fields = [StateField("integral", "I, the integral Ki int(r - y) dt, N m"),
+        fields = [StateField("integral", "J = I - Kp r, I the integral Ki int(r - y) dt, N m"),
+                  StateField("reference", "r[k-1], rad/s"),
                   StateField("error", "e[k-1] = r - y, rad/s")]
         if self.filtered:
             fields += [StateField("speed", "y[k-1], rad/s"),
@@ -227,14 +231,17 @@ class SampledController:
         k = Ref
         clamp = self.limited and self.anti_windup == "clamp"
         body: list = [Let("e", _sub(r, y))]
+        # J = I - Kp r is kept instead of I: near the reference I ~ Kp r, and the increments of a
+        # large I are lost in float; J stays near the load torque. The reference change moves it.
+        moved = _sub(s("integral"), _mul(k("kp"), _sub(r, s("reference"))))
         increment = _mul(k("ki_half"), _add(Ref("e"), s("error")))
-        integral = _add(s("integral"), increment)
+        integral = _add(moved, increment)
         if self.limited and self.anti_windup == "back-calculation":
             integral = _add(integral, _mul(k("k_track"), _sub(s("torque"), s("command"))))
         body.append(Let("integral", integral, reassigned=clamp))
 
         def command_of() -> list:
-            w = _sub(Ref("integral"), _mul(k("kp"), y))
+            w = _add(Ref("integral"), _mul(k("kp"), Ref("e")))
             if not self.filtered:
                 return [("u", w)]
             u = _sub(_add(_mul(k("a_f"), s("command")), _mul(k("b_f"), _add(Ref("w"), s("filter_input")))),
@@ -245,7 +252,7 @@ class SampledController:
         if clamp:
             high = Op("and", Op(">", Ref("u"), k("torque_max")), Op(">", Ref("e"), Num(0.0)))
             low = Op("and", Op("<", Ref("u"), Negate(k("torque_max"))), Op("<", Ref("e"), Num(0.0)))
-            again = [Assign("integral", s("integral"))] + [Assign(name, value) for name, value in command_of()]
+            again = [Assign("integral", moved)] + [Assign(name, value) for name, value in command_of()]
             body.append(When(Op("or", high, low), tuple(again)))
         if self.limited:
             limit = k("torque_max")
@@ -253,7 +260,7 @@ class SampledController:
                                              Choose(Op("<", Ref("u"), Negate(limit)), Negate(limit), Ref("u")))))
         else:
             body.append(Let("torque", Ref("u")))
-        updates = {"integral": Ref("integral"), "error": Ref("e"), "speed": y, "filter_input": Ref("w"),
+        updates = {"integral": Ref("integral"), "reference": r, "error": Ref("e"), "speed": y, "filter_input": Ref("w"),
                    "command": Ref("u"), "torque": Ref("torque")}
         body += [Let(f.name, updates[f.name], state=True) for f in self.state_fields()]
         return Program(self.constants(), self.state_fields(), tuple(body))
