@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from numbers import Real
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
-from ..errors import SpecError
+from ..errors import ArgumentError, SpecError
 from ..numerals import as_float
 from ._shared import (MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _argument, _count, _design_spec, _json_data,
                       _pair, _positive)
@@ -48,6 +48,10 @@ class DesignReport:
     drive : DriveAssessment
         The design on the drive as built (damping, friction, torque lag, delay) and its
         load-torque step response.
+    sampled_actual : (SampledActual, checks) or None
+        With a sample time (Tustin): the controller as `cdm export` writes it, sampled on the
+        drive as built with the computation delay; its margins, delay margin, step and load-step
+        figures, and the requirements checked on it.
     """
 
     spec: "DesignSpec"
@@ -55,6 +59,7 @@ class DesignReport:
     assessment: "Assessment"
     sampled: Optional["SampledDesign"]
     drive: "DriveAssessment"
+    sampled_actual: Optional[tuple[Any, tuple]] = None  # (core.sampled_loop.SampledActual, checks)
 
     @property
     def all_met(self) -> bool:
@@ -70,6 +75,11 @@ class DesignReport:
         if self.sampled is not None:
             data["discrete"] = sampled_to_dict(self.sampled)
             data["all_met"] = data["all_met"] and self.sampled.all_met
+        if self.sampled_actual is not None:
+            from ..report.drive import sampled_actual_to_dict
+
+            data["discrete"]["actual"] = sampled_actual_to_dict(*self.sampled_actual)
+            data["all_met"] = data["all_met"] and data["discrete"]["actual"]["all_met"]
         add_drive_to_dict(data, self.spec, self.drive)
         return _json_data(data)
 
@@ -93,7 +103,8 @@ class DesignReport:
         return systems
 
 
-def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin") -> DesignReport:
+def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin",
+           computation_delay: Optional[int] = None) -> DesignReport:
     """Design the speed controller of a two-mass drive and check it (``cdm design``).
 
     Parameters
@@ -104,7 +115,13 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         Also discretize the controller with this sample time (s) and check the
         sampled loop with the exact zero-order-hold plant.
     method : {'tustin', 'zoh'}
-        Discretization of the controller.
+        Discretization of the controller. With 'tustin' (the form `cdm export` writes) the
+        sampled loop is also checked on the drive as built (``sampled_actual``, JSON
+        ``discrete.actual``): zero-order hold, damping, torque lag, the measurement delay with
+        its fraction of a sample, and the computation delay.
+    computation_delay : int, optional
+        Samples from the measurement to the command's application, for ``discrete.actual``;
+        default the spec's ``sampling.computation_delay``, else 1.
 
     Returns
     -------
@@ -162,10 +179,20 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         from ..core.discrete import sample_design
 
         sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
+    sampled_actual = None
+    if computation_delay is not None and (sample_time is None or method != "tustin"):
+        raise ArgumentError("{computation_delay} applies to the sampled loop on the drive as built: give "
+                            "{sample_time} with the tustin {method}", "computation_delay", "sample_time", "method")
+    if sample_time is not None and method == "tustin":
+        from .sampled import check_computation_delay, sampled_as_built
+
+        check_computation_delay(computation_delay)
+        sampled_actual = sampled_as_built(loaded, result, sample_time, computation_delay, requirements,
+                                          target.output if target else "load")
     drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
                          loaded.disturbance.load_torque, assessment.margins.stable, requirements,
                          target.output if target else "load")
-    return DesignReport(loaded, result, assessment, sampled, drive)
+    return DesignReport(loaded, result, assessment, sampled, drive, sampled_actual)
 
 
 # -- cdm sweep-q ------------------------------------------------------------------------

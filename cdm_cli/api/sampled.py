@@ -119,3 +119,20 @@ def sampled_run(loaded: "DesignSpec", design, drive, scenario, duration: float, 
                              load_at_s=scenario.load_at_s, duration_s=duration, computation_delay=delay)
     stable, largest = sampled_loop_stable(drive, controller, delay)
     return Run(drive, scenario, trace, run_metrics(trace, scenario)), SampledRun(controller, delay, stable, largest)
+
+
+def sampled_as_built(loaded: "DesignSpec", design, sample_time: float, computation_delay: Optional[int],
+                     requirements, output: str):
+    """(SampledActual, requirement checks): the exported controller's sampled loop on the drive as built."""
+    from ..core.assessment import requirement_checks
+    from ..core.sampled_loop import sampled_actual
+
+    delay = spec_computation_delay(loaded, computation_delay)
+    controller = sampled_controller(design, sample_time, None, "clamp", None)
+    actual = sampled_actual(loaded.to_drive(), controller, delay, float(loaded.disturbance.load_torque))
+    m, metrics = actual.margins, getattr(actual, output)
+    checks = requirement_checks(requirements, metrics.overshoot_pct if metrics else None,
+                                metrics.settling_time_s if metrics else None,
+                                m.phase_margin_deg if m else None, m.gain_margin if m else None,
+                                m.ms if m else None, m.mt if m else None)
+    return actual, tuple(checks)

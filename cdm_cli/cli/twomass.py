@@ -70,15 +70,22 @@ def design(
         "(Figs. 11, 12) and the coefficient diagram of the loop (.png or .svg).")] = None,
     sample_time: Annotated[Optional[float], typer.Option(
         "--sample-time", callback=positive_time,
-        help="Also discretize the controller with this sample time, s, and check the sampled loop.")] = None,
+        help="Also discretize the controller with this sample time, s, and check the sampled loop: on the "
+        "ideal plant (discrete) and, with tustin, on the drive as built with ZOH, damping, torque lag, the "
+        "measurement delay (fractions of a sample exact) and --computation-delay (discrete.actual: margins, "
+        "delay margin, step and load-step figures).")] = None,
     method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
+    computation_delay: Annotated[Optional[int], typer.Option(
+        "--computation-delay", help="With --sample-time (tustin): samples from the measurement to the command's "
+        "application, for the sampled loop on the drive as built, discrete.actual (default: the spec's "
+        "sampling.computation_delay, else 1; 0 allowed). Example: --computation-delay 0.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import design as design_api
     from ..report.tables import design_report_tables
 
     check_picture(plot)
-    report = design_api(spec, sample_time=sample_time, method=method.value)
+    report = design_api(spec, sample_time=sample_time, method=method.value, computation_delay=computation_delay)
     data = report.to_dict()
     emit(data, format, output, design_report_tables)
     if plot is not None:

@@ -180,6 +180,40 @@ def simulation_to_dict(name, design, run, baseline=None) -> dict[str, Any]:
     return data
 
 
+def sampled_actual_to_dict(actual, checks) -> dict[str, Any]:
+    """`discrete.actual` of cdm design: the controller as exported on the drive as built, sampled."""
+    m = actual.margins
+
+    def number(name):
+        return json_number(getattr(m, name)) if m is not None else None
+
+    data: dict[str, Any] = {
+        "controller": "tustin (as cdm export writes it)",
+        "computation_delay_samples": actual.computation_delay,
+        "stable": actual.stable, "largest_pole_magnitude": actual.largest_pole_magnitude,
+        # An unstable loop has no margins: null, not the numbers of a loop that does not settle.
+        "robustness": {
+            "phase_margin_deg": number("phase_margin_deg"),
+            "phase_margin_frequency_rad_s": number("phase_margin_frequency_rad_s"),
+            "gain_margin": number("gain_margin"), "gain_margin_frequency_rad_s": number("gain_margin_frequency_rad_s"),
+            "ms": number("ms"), "mt": number("mt"),
+            "delay_margin_s": json_number(actual.delay_margin_s),
+            "delay_margin_samples": json_number(actual.delay_margin_samples),
+        },
+        "response": {"load": metrics_to_dict(actual.load), "drive": metrics_to_dict(actual.drive)},
+        "disturbance": None if actual.disturbance is None else {
+            "load_torque": actual.load_torque,
+            **{k: {"peak_deviation": json_number(d.peak_deviation), "peak_time_s": json_number(d.peak_time_s),
+                   "recovery_time_s": json_number(d.recovery_time_s), "iae": json_number(d.iae)}
+               for k, d in actual.disturbance.items()}},
+        "requirements": [{"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met}
+                         for c in checks],
+        "warnings": list(actual.warnings),
+    }
+    data["all_met"] = actual.stable and all(c.met for c in checks)
+    return data
+
+
 SAMPLED_TRACE_COLUMNS = ("measured_speed", "torque_command", "saturated")
 
 

@@ -307,7 +307,35 @@ def sampled_tables(d: dict[str, Any], normalized: bool = False) -> list:
     rows += [(f"requirement {c['name']}", f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): "
               f"{'met' if c['met'] else 'not met'}") for c in d.get("requirements", [])]
     out = [key_value_table("sampled implementation" + (", normalized time" if normalized else ""), rows), Text("controller: " + d["controller"]["difference_equation"])]
-    return out + [Text("warning: " + w, style="yellow") for w in d["warnings"]]
+    out += [Text("warning: " + w, style="yellow") for w in d["warnings"]]
+    if d.get("actual") is not None:
+        out += _sampled_actual_tables(d["actual"], sec)
+    return out
+
+
+def _sampled_actual_tables(a: dict[str, Any], sec: str) -> list:
+    """discrete.actual: the exported controller sampled on the drive as built."""
+    from rich.text import Text
+
+    rob, load, drive = a["robustness"], a["response"]["load"], a["response"]["drive"]
+    rows = [
+        ("stable (largest |z|)", f"{text_cell(a['stable'])} ({a['largest_pole_magnitude']:.6g})"),
+        ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
+        ("gain margin", text_cell(rob["gain_margin"])),
+        ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
+        ("delay margin", f"{text_cell(rob['delay_margin_s'], sec)} ({text_cell(rob['delay_margin_samples'])} samples)"),
+        ("load: rise, settling, overshoot", f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}"),
+        ("drive: rise, settling, overshoot", f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}"),
+    ]
+    if a["disturbance"] is not None:
+        for output in ("load", "drive"):
+            dist = a["disturbance"][output]
+            rows.append((f"{output}: load-step peak, recovery 2 %",
+                         f"{text_cell(dist['peak_deviation'])} rad/s, {text_cell(dist['recovery_time_s'], sec)}"))
+    rows += [(f"requirement {c['name']}", f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): "
+              f"{'met' if c['met'] else 'not met'}") for c in a["requirements"]]
+    title = f"sampled on the drive as built (computation delay {a['computation_delay_samples']} samples)"
+    return [key_value_table(title, rows)] + [Text("warning: " + w, style="yellow") for w in a["warnings"]]
 
 
 def solve_tables(d: dict[str, Any]) -> list:
