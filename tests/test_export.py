@@ -16,7 +16,6 @@ import importlib.util
 import json
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -175,7 +174,7 @@ def test_the_linear_controller_is_the_tustin_difference_equation_of_sample_desig
     ours = np.array([controller.step(rk, yk) for rk, yk in zip(r, y)])
     direct = np.zeros(r.size)
     for k in range(r.size):
-        past = lambda x, i: x[k - i] if k >= i else 0.0  # noqa: E731
+        past = lambda x, i, k=k: x[k - i] if k >= i else 0.0  # noqa: E731
         direct[k] = (sum(br[i] * past(r, i) - by[i] * past(y, i) for i in range(a.size))
                      - sum(a[i] * past(direct, i) for i in range(1, a.size)))
     assert np.max(np.abs(ours - direct)) <= 1e-10 * np.max(np.abs(direct))

@@ -19,6 +19,7 @@ References, computed independently here:
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 import json
 
 import numpy as np
@@ -157,5 +158,5 @@ def test_a_computation_delay_needs_the_tustin_sample_time(arguments):
 
 
 def test_the_spec_sets_the_computation_delay():
-    text = open(SPEC).read() + "sampling:\n  computation_delay: 0\n"
+    text = Path(SPEC).read_text() + "sampling:\n  computation_delay: 0\n"
     assert design(text, sample_time=1e-4).to_dict()["discrete"]["actual"]["computation_delay_samples"] == 0

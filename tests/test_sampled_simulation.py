@@ -17,6 +17,7 @@ RK4's error at these steps is below 1e-10 of the peak; the tolerances are 1e-8 o
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 import math
 
 import numpy as np
@@ -231,7 +232,7 @@ def test_a_computation_delay_needs_a_sample_time_and_the_spec_sets_it():
 
     with pytest.raises(ArgumentError):
         simulate(SPEC, computation_delay=1)
-    text = open(SPEC).read() + "sampling:\n  computation_delay: 0\n"
+    text = Path(SPEC).read_text() + "sampling:\n  computation_delay: 0\n"
     data = simulate(text, sample_time=1e-4).to_dict()
     assert data["sampled"]["computation_delay_samples"] == 0
     assert simulate(text, sample_time=1e-4, computation_delay=2).to_dict()["sampled"]["computation_delay_samples"] == 2

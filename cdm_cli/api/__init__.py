@@ -41,7 +41,7 @@ from .drive import DesignReport, SweepReport, TuneReport, VaryReport, design, sw
 from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
 from .identification import IdentifyReport, identify
 from .reproduction import ReproductionReport, reproduce
-from .export import ExportReport, export
+from .firmware import ExportReport, export
 from .simulation import SimulationReport, simulate
 from .toolkit import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
                       analyze, diagram, gamma1_search, responses, sensitivity, target)

@@ -5,7 +5,6 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from numbers import Integral, Real
 from typing import TYPE_CHECKING, Any, Optional
@@ -60,7 +59,7 @@ def anti_windup_mode(value: Any) -> str:
 def check_computation_delay(value: Any) -> Optional[int]:
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, Integral) or not 0 <= value <= MAX_COMPUTATION_DELAY:
+    if isinstance(value, bool) or not isinstance(value, Integral) or not 0 <= int(value) <= MAX_COMPUTATION_DELAY:
         raise ArgumentError(f"{{computation_delay}} must be a whole number of samples from 0 to "
                             f"{MAX_COMPUTATION_DELAY}, got {value!r}", "computation_delay")
     return int(value)
@@ -78,7 +77,8 @@ def check_sampled_arguments(step: Any, baseline: Any, computation_delay: Any, an
     check_computation_delay(computation_delay)
     mode = anti_windup_mode(anti_windup)
     if tracking_time is not None:
-        if isinstance(tracking_time, bool) or not isinstance(tracking_time, Real) or not 0 < tracking_time < float("inf"):
+        if isinstance(tracking_time, bool) or not isinstance(tracking_time, Real) \
+                or not 0 < float(tracking_time) < float("inf"):
             raise ArgumentError(f"{{tracking_time}} must be a positive finite time, s, got {tracking_time!r}",
                                 "tracking_time")
         if mode != "back-calculation":
@@ -114,7 +114,6 @@ def sampled_run(loaded: "DesignSpec", design, drive, scenario, duration: float, 
 
     delay = spec_computation_delay(loaded, computation_delay)
     controller = sampled_controller(design, sample_time, scenario.torque_max, anti_windup, tracking_time)
-    scenario = dataclasses.replace(scenario, anti_windup=anti_windup != "none")
     trace = simulate_sampled(drive, controller, reference=scenario.reference, load_torque=scenario.load_torque,
                              load_at_s=scenario.load_at_s, duration_s=duration, computation_delay=delay)
     stable, largest = sampled_loop_stable(drive, controller, delay)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from numbers import Real
-from typing import TYPE_CHECKING, Any, Optional
+from typing import TYPE_CHECKING, Any, Optional, Union
 
 from ..errors import ArgumentError
 from ._shared import SpecSource, _design_spec, _json_data
@@ -137,7 +137,7 @@ def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float
 
 def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
              load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
-             anti_windup: bool = True, duration: Optional[float] = None, step: Optional[float] = None,
+             anti_windup: Union[bool, str] = True, duration: Optional[float] = None, step: Optional[float] = None,
              baseline: Optional[str] = None, alpha: Optional[float] = None,
              sample_time: Optional[float] = None, computation_delay: Optional[int] = None,
              tracking_time: Optional[float] = None) -> SimulationReport:
@@ -163,8 +163,9 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         Motor torque limit, N m; default the spec's ``actuator.torque_max`` (none without).
     limit : bool
         False ignores the spec's torque limit: the linear loop.
-    anti_windup : bool
-        False: plain saturation, to see the windup.
+    anti_windup : bool or {'clamp', 'back-calculation', 'none'}
+        False: plain saturation, to see the windup. With `sample_time` also by name (True is
+        'clamp', False 'none'); see core.sampled_controller.
     duration : float, optional
         Simulated time, s; default from the design's settling time.
     step : float, optional
@@ -238,13 +239,17 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     if not limit and torque_max is not None:
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
     sample_time = _at_least("sample_time", sample_time)
+    sampled_mode = "clamp"
     if sample_time is not None:
         from .sampled import check_sampled_arguments
 
-        anti_windup = check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time)
+        sampled_mode = check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time)
     elif computation_delay is not None or tracking_time is not None:
         raise ArgumentError("{computation_delay} and {tracking_time} apply to the sampled controller: give "
                             "{sample_time} too", "computation_delay", "tracking_time", "sample_time")
+    elif not isinstance(anti_windup, bool):
+        raise ArgumentError(f"{{anti_windup}} {anti_windup!r}: True or False here; by name with {{sample_time}}",
+                            "anti_windup", "sample_time")
     loaded, _ = _design_spec(spec)
     design, _ = loaded.design()
     drive = loaded.to_drive()
@@ -287,12 +292,14 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
 
     scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
-                        torque_max=torque_max, anti_windup=anti_windup)
+                        torque_max=torque_max, anti_windup=bool(anti_windup) if sample_time is None else
+                        sampled_mode != "none")
     if sample_time is not None:
         from .sampled import sampled_run
 
+        assert duration is not None  # derived above when not given
         run, sampled = sampled_run(loaded, design, drive, scenario, duration, sample_time, computation_delay,
-                                   anti_windup, tracking_time)
+                                   sampled_mode, tracking_time)
         return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled)
     controller = SpeedController.from_gains(design.physical_gains)
     run = run_scenario(drive, controller, scenario, duration, h)

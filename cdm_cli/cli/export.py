@@ -86,7 +86,7 @@ def export(
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
         raise typer.BadParameter(exc.naming(lambda n: "--float" if n == "single" else option(n))) from None
     write_output(report.code, output)
-    if test_vectors is not None:
+    if test_vectors is not None and report.vectors is not None:
         write_output(report.vectors_csv(), test_vectors)
         scenario = report.vectors.run.scenario
         sys.stderr.write(f"cdm: {report.vectors.run.trace.t.size} test vectors: cdm simulate {spec} --sample-time "

@@ -157,7 +157,7 @@ def header_lines(controller: SampledController, provenance: Provenance, prefix: 
         ("  u[k] = a_f u[k-1] + b_f (w[k] + w[k-1]) - c_d (y[k] - y[k-1])" if c.filtered else "  u[k] = w[k]"),
     ]
     lines += [f"  {k.name} = {_g(k.value)}  ({k.meaning})" for k in c.constants()]
-    if c.limited:
+    if c.torque_max is not None:
         lines.append(f"Torque limit: the command is held within +-{_g(c.torque_max)} N m (before the torque loop).")
         lines.append("Anti-windup: " + {
             "clamp": "clamp: while the command lies beyond the limit and the error drives it further, "

@@ -204,7 +204,7 @@ class SampledController:
             items += [Constant("a_f", (2.0 * td - T) / (2.0 * td + T), "filter pole (2 Td - T)/(2 Td + T), 1"),
                       Constant("b_f", T / (2.0 * td + T), "filter gain T/(2 Td + T), 1"),
                       Constant("c_d", 2.0 * self.Kd / (2.0 * td + T), "derivative 2 Kd/(2 Td + T), N m s/rad")]
-        if self.limited:
+        if self.torque_max is not None:
             items.append(Constant("torque_max", float(self.torque_max), "torque limit, N m"))
             if self.anti_windup == "back-calculation":
                 items.append(Constant("k_track", T / self.tracking_time, "T/Tt, back-calculation gain, 1"))

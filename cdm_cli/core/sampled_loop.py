@@ -107,7 +107,8 @@ def loop_in_z(plant: DrivePlant, controller: SampledController, computation_dela
     model = sampled_plant(plant, T)
     z = np.exp(1j * np.atleast_1d(np.asarray(omega, dtype=float)) * T)
     n = model.phi.shape[0]
-    states = np.linalg.solve(z[:, None, None] * np.eye(n) - model.phi, np.broadcast_to(model.gamma[:, :1], (z.size, n, 1)))
+    states = np.linalg.solve(z[:, None, None] * np.eye(n) - model.phi,
+                             np.broadcast_to(model.gamma[:, :1], (z.size, n, 1)))
     measured = states[:, :, 0] @ model.c_p + model.d_p[0]
     s = 2.0 / T * (z - 1.0) / (z + 1.0)
     c = controller

@@ -225,7 +225,9 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
         raise ArgumentError("{single} (float) is for C; Python floats are doubles", "single", "language")
     if sample_time is None:
         raise ArgumentError("{sample_time} is required", "sample_time")
-    sample_time = _at_least("sample_time", sample_time)
+    checked_time = _at_least("sample_time", sample_time)
+    assert checked_time is not None
+    sample_time = checked_time
     mode = check_sampled_arguments(None, None, computation_delay, anti_windup, tracking_time)
     if reference is not None and (isinstance(reference, bool) or not isinstance(reference, Real)
                                   or not abs(reference) < float("inf")):
