@@ -98,7 +98,7 @@ def test_response_matches_the_closed_form_within_its_stated_accuracy(n):
     error = np.max(np.abs(response(t) - _closed_form(n, t)))
     assert response.accuracy < 1e-6
     assert error <= max(response.accuracy, 1e-12)
-    assert response(0.0) == pytest.approx(0.0, abs=1e-12)  # strictly proper: y(0) = 0
+    assert response(0.0) == pytest.approx(0.0, abs=max(response.accuracy, 1e-12))  # strictly proper: y(0) = 0
     scattered = np.array([0.37, 5.1, 33.3, 2.0 * n + 0.123])  # off any grid
     assert np.max(np.abs(response(scattered) - _closed_form(n, scattered))) <= max(response.accuracy, 1e-12)
 

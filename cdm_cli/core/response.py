@@ -170,7 +170,7 @@ class StepResponse:
             return self._expm_derivatives(t, orders)
         modes = np.exp(np.multiply.outer(t, self.poles))
         weights = np.stack([self._weights * self.poles**k for k in orders], axis=1)
-        values = (modes @ weights).real
+        values = _ordered_matmul(modes, weights).real
         values = np.moveaxis(values, -1, 0)
         return np.stack([v + self.final_value if k == 0 else v for k, v in zip(orders, values)])
 
@@ -743,6 +743,17 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
     return StepMetricRows(rise, settling, overshoot, peak, peak_time)
 
 
+def _ordered_matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b (a (..., m), b (m, ...)), summed over the short inner axis in one fixed order, so that
+    each row of the result depends on its own row of a only. BLAS picks its kernels by the number
+    of rows, and that changed the last bits of a row between a streamed block of a sweep and the
+    whole sweep."""
+    total = a[..., :1] * b[0]
+    for i in range(1, b.shape[0]):
+        total = total + a[..., i:i + 1] * b[i]
+    return total
+
+
 def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
     """max over t >= 0 of |z_r(t)|, z_r = sum_j weights[r, j] y^(orders[j]), per row r, and when.
 
@@ -761,7 +772,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
     def mode_weights(rows: np.ndarray, extra: int) -> np.ndarray:
         """Per listed row and mode, the weight of e^{p_i t} in d^extra z_r / dt^extra."""
         powers = np.stack([poles ** (k + extra) for k in orders])  # (orders, modes)
-        return weights[rows] @ (response.weights * powers)
+        return _ordered_matmul(weights[rows], response.weights * powers)
 
     def member(s: np.ndarray, rows: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
         d = response.derivatives(s, [k + e for e in (order, order + 1) for k in orders])
@@ -772,7 +783,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
         """sum_i |weight_i| e^{Re p_i t}: a bound of |d^extra z / dt^extra| from t = at on."""
         size = np.abs(mode_weights(rows, extra))
         if at.shape[0] > 1 and at.strides[0] == 0:  # instants shared by the rows: one product
-            return size @ np.exp(np.multiply.outer(poles.real, at[0]))
+            return _ordered_matmul(size, np.exp(np.multiply.outer(poles.real, at[0])))
         return np.sum(size[:, None, :] * np.exp(poles.real * at[..., None]), axis=-1)
 
     count = weights.shape[0]
@@ -786,7 +797,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
         chunk = max(1, _CELLS_PER_CHUNK // t.size)
         for start in range(0, pending.size, chunk):
             rows = pending[start:start + chunk]
-            z = weights[rows] @ basis
+            z = _ordered_matmul(weights[rows], basis)
             grid = np.broadcast_to(t, z.shape)
             top = np.argmax(np.abs(z), axis=1)
             value, instant = np.abs(z[np.arange(rows.size), top]), t[top]
