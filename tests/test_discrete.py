@@ -77,11 +77,16 @@ def test_slow_sampling_warns():
 
 def test_cli_discrete_section_and_exit_code(root):
     spec = str(root / "specs" / "benchmark-drive.yaml")
-    result = runner.invoke(app, ["design", spec, "--sample-time", "5e-4", "-f", "json"])
+    result = runner.invoke(app, ["design", spec, "--sample-time", "5e-4", "--computation-delay", "0", "-f", "json"])
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)["discrete"]
     assert data["stable"] is True and data["method"] == "tustin"
     assert data["controller"]["a"][0] == 1.0
+    # With the default computation delay of one sample the phase margin falls below the spec's 15 deg.
+    delayed = runner.invoke(app, ["design", spec, "--sample-time", "5e-4", "-f", "json"])
+    actual = json.loads(delayed.stdout)["discrete"]["actual"]
+    assert delayed.exit_code == 1 and actual["stable"] is True
+    assert [c["met"] for c in actual["requirements"] if c["name"] == "phase_margin_min_deg"] == [False]
     unstable = runner.invoke(app, ["design", spec, "--sample-time", "2e-3", "--method", "zoh", "-f", "json"])
     assert unstable.exit_code == 1 and json.loads(unstable.stdout)["discrete"]["stable"] is False
 

@@ -160,3 +160,15 @@ def test_a_computation_delay_needs_the_tustin_sample_time(arguments):
 def test_the_spec_sets_the_computation_delay():
     text = Path(SPEC).read_text() + "sampling:\n  computation_delay: 0\n"
     assert design(text, sample_time=1e-4).to_dict()["discrete"]["actual"]["computation_delay_samples"] == 0
+
+
+@pytest.mark.parametrize("sample_time", [1e-4, 5e-4])
+def test_on_the_ideal_plant_without_computation_delay_it_is_the_ideal_sampled_loop(sample_time):
+    """The benchmark drive has no damping, lag or delay: with N = 0 the loop is the one core.discrete
+    builds on its own (its plant in the physical states [w_m, w_l, twist], its controller from the
+    polynomials): the same margins to 1e-9 and the same largest pole."""
+    data = design("specs/benchmark-drive.yaml", sample_time=sample_time, computation_delay=0).to_dict()
+    ideal, actual = data["discrete"], data["discrete"]["actual"]
+    for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+        assert actual["robustness"][key] == pytest.approx(ideal["robustness"][key], rel=1e-9), key
+    assert actual["largest_pole_magnitude"] == pytest.approx(ideal["largest_pole_magnitude"], abs=1e-12)
