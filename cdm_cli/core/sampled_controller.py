@@ -217,7 +217,7 @@ class SampledController:
         if self.filtered:
             fields += [StateField("speed", "y[k-1], rad/s"),
                        StateField("filter_input", "w[k-1] = I - Kp y, N m"),
-                       StateField("command", "u[k-1] before the limit, N m")]
+                       StateField("command", "u[k-1], the filter's output (before the limit), N m")]
         elif self.limited and self.anti_windup == "back-calculation":
             fields.append(StateField("command", "u[k-1] before the limit, N m"))
         if self.limited and self.anti_windup == "back-calculation":
