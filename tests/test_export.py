@@ -272,3 +272,22 @@ def test_cli_exit_1_when_the_sampled_loop_is_unstable(tmp_path):
     speed = np.abs(run.run.trace.motor_speed)
     assert speed[-50:].max() > 1e3 * max(speed[:50].max(), 1.0)
     assert json.loads(json.dumps(run.to_dict()))["sampled"]["stable"] is False
+
+
+def test_a_normalized_spec_is_refused_and_an_unstable_loop_gets_a_unit_step(tmp_path):
+    """q alone has no units, so no firmware; an unstable sampled loop has no torque to 'reach the
+    limit' with, and its vectors take a unit step (exit 1 says the loop is unstable)."""
+    result = runner.invoke(app, ["export", str(ROOT / "specs" / "ip-q02.yaml"), "--sample-time", "0.01"])
+    assert result.exit_code == 2 and "normalized plant" in result.stderr
+    vectors = tmp_path / "v.csv"
+    result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1", "-o", str(tmp_path / "x.h"),
+                                 "--test-vectors", str(vectors)])
+    assert result.exit_code == 1 and "unstable" in result.stderr
+    assert set(_vectors(vectors.read_text())[:, 0]) == {1.0}
+
+
+def test_a_run_too_long_for_the_vectors_names_the_vectors(tmp_path):
+    result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1e-7", "-o", str(tmp_path / "x.h"),
+                                 "--test-vectors", str(tmp_path / "v.csv")])
+    assert result.exit_code == 2 and "--test-vectors: their run" in result.stderr
+    assert not (tmp_path / "x.h").exists() and not (tmp_path / "v.csv").exists()

@@ -236,3 +236,13 @@ def test_a_computation_delay_needs_a_sample_time_and_the_spec_sets_it():
     data = simulate(text, sample_time=1e-4).to_dict()
     assert data["sampled"]["computation_delay_samples"] == 0
     assert simulate(text, sample_time=1e-4, computation_delay=2).to_dict()["sampled"]["computation_delay_samples"] == 2
+
+
+def test_a_slow_sample_time_gets_a_run_of_its_own_length_and_too_short_a_run_names_the_sample_time():
+    run = simulate(SPEC, sample_time=0.05)
+    assert run.run.trace.t.size >= 200
+    from cdm_cli.errors import ArgumentError
+
+    with pytest.raises(ArgumentError) as caught:
+        simulate(SPEC, sample_time=1e-3, duration=0.005)
+    assert caught.value.arguments == ("duration", "sample_time")

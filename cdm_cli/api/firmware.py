@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import math
 import io
 import json
 import os
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 from numbers import Real
 from typing import TYPE_CHECKING, Any, Optional
 
-from ..errors import ArgumentError
+from ..errors import ArgumentError, SpecError
 from ._shared import SpecSource, _design_spec, _is_yaml_text, _json_data
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -149,6 +150,8 @@ def _vector_scenario(loaded: "DesignSpec", sample_time: float, computation_delay
     linear = simulate(loaded, reference=1.0, load_torque=0.0, limit=False, sample_time=sample_time,
                       computation_delay=computation_delay)
     peak = float(abs(linear.run.trace.torque_command).max())
+    if not (peak > 0 and math.isfinite(SATURATING_FACTOR * limit / peak)):
+        return 1.0, load
     return float(f"{SATURATING_FACTOR * limit / peak:.3g}"), load
 
 
@@ -182,7 +185,8 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     tracking_time : float, optional
         Back-calculation's tracking time, s; default sqrt(Kd/Ki).
     reference : float, optional
-        The vectors' speed step, rad/s; default twice what the linear loop needs to reach the limit.
+        The vectors' speed step, rad/s; default the step that asks twice the torque limit of the
+        linear loop (3 digits), or 1 without a limit or with an unstable loop.
     test_vectors : bool
         Also run the vectors' simulation (``vectors`` and ``vectors_csv()``).
 
@@ -195,7 +199,7 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     ArgumentError
         A bad language, name, sample time, computation delay or anti-windup.
     SpecError
-        A bad spec.
+        A bad spec, or a normalized one (q alone: firmware needs physical units).
 
     References
     ----------
@@ -235,6 +239,10 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     source, digest, hashed = _text_and_hash(spec)
     loaded, _ = _design_spec(source)
     design, _ = loaded.design()
+    if design.plant.normalized:
+        raise SpecError("the spec gives the normalized plant (q alone), whose time, speed and torque have no "
+                        "units; firmware needs the physical drive: give Jm, Jl, Ks (or Jm or J with omega_a, "
+                        "omega_r)")
     delay = spec_computation_delay(loaded, computation_delay)
     controller = sampled_controller(design, sample_time, loaded.actuator.torque_max, mode, tracking_time)
     provenance = Provenance(loaded.name, digest, hashed, __version__, delay, design.controller)
@@ -245,7 +253,13 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     stable, largest = sampled_loop_stable(loaded.to_drive(), controller, delay)
     vectors = None
     if test_vectors:
-        speed, load = _vector_scenario(loaded, sample_time, delay, mode, reference)
-        vectors = simulate(loaded, reference=speed, load_torque=load, sample_time=sample_time,
-                           computation_delay=delay, anti_windup=mode, tracking_time=tracking_time)
+        # an unstable loop has no torque "to reach the limit": its vectors take a unit step
+        speed, load = _vector_scenario(loaded, sample_time, delay, mode, reference if stable or reference
+                                       else 1.0)
+        try:
+            vectors = simulate(loaded, reference=speed, load_torque=load, sample_time=sample_time,
+                               computation_delay=delay, anti_windup=mode, tracking_time=tracking_time)
+        except ArgumentError as exc:  # its arguments are not export's: say what was run
+            raise ArgumentError(f"{{test_vectors}}: their run, simulate(reference={speed!r}, load_torque={load!r}, "
+                                f"sample_time={sample_time!r}), is refused: {exc}", "test_vectors") from None
     return ExportReport(loaded, controller, language, name, single, code, digest, delay, stable, largest, vectors)

@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 # -- cdm simulate ---------------------------------------------------------------------------------
 MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
 MIN_SIMULATION_SAMPLES = 10  # fewer steps than this over the run give no response to speak of
+MIN_SAMPLED_SAMPLES = 200  # the default duration of a sampled run spans at least this many samples
 UNSETTLED_SHARE = 1e-3  # of the load-step peak: a larger leftover of the reference step is warned of
 
 
@@ -276,6 +277,8 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     derived = duration is None
     if derived:
         duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+        if sample_time is not None:  # a slow sample time is a time scale of the loop too
+            duration = max(duration, MIN_SAMPLED_SAMPLES * sample_time)
     if derived and torque_max is not None and duration / h > MAX_SIMULATION_SAMPLES:
         raise ArgumentError(f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
                             f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
@@ -286,8 +289,9 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
                             f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
     if not duration / h >= MIN_SIMULATION_SAMPLES:
-        raise ArgumentError(f"{{duration}} {duration:g} s at a {{step}} of {h:g} s is {duration / h:.3g} samples; "
-                            f"give at least {MIN_SIMULATION_SAMPLES}", "duration", "step")
+        step_name = "step" if sample_time is None else "sample_time"
+        raise ArgumentError(f"{{duration}} {duration:g} s at a {{{step_name}}} of {h:g} s is {duration / h:.3g} "
+                            f"samples; give at least {MIN_SIMULATION_SAMPLES}", "duration", step_name)
     if load_torque and load_at >= duration:
         raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
 
