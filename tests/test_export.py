@@ -256,7 +256,7 @@ def test_cli_refuses_an_output_onto_the_spec_and_a_sampled_i_pd(tmp_path):
     result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1e-4", "-o", str(SPEC)])
     assert result.exit_code == 2 and "cannot write" in result.stderr
     spec = tmp_path / "ipd.yaml"
-    spec.write_text("plant: {q: 0.5}\ncontroller: i-pd\n")
+    spec.write_text("plant: {Jm: 4.016e-3, Jl: 2.4e-3, Ks: 39.2}\ncontroller: i-pd\n")
     result = runner.invoke(app, ["export", str(spec), "--sample-time", "1e-3"])
     assert result.exit_code == 2 and "pure derivative" in result.stderr
 
@@ -287,7 +287,9 @@ def test_a_normalized_spec_is_refused_and_an_unstable_loop_gets_a_unit_step(tmp_
 
 
 def test_a_run_too_long_for_the_vectors_names_the_vectors(tmp_path):
-    result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1e-7", "-o", str(tmp_path / "x.h"),
+    spec = tmp_path / "fast.yaml"
+    spec.write_text("plant: {Jm: 4.016e-3, Jl: 2.4e-3, Ks: 39.2}\nactuator: {torque_max: 5.0}\n")
+    result = runner.invoke(app, ["export", str(spec), "--sample-time", "1e-7", "-o", str(tmp_path / "x.h"),
                                  "--test-vectors", str(tmp_path / "v.csv")])
     assert result.exit_code == 2 and "--test-vectors: their run" in result.stderr
     assert not (tmp_path / "x.h").exists() and not (tmp_path / "v.csv").exists()

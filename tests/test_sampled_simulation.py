@@ -246,3 +246,10 @@ def test_a_slow_sample_time_gets_a_run_of_its_own_length_and_too_short_a_run_nam
     with pytest.raises(ArgumentError) as caught:
         simulate(SPEC, sample_time=1e-3, duration=0.005)
     assert caught.value.arguments == ("duration", "sample_time")
+
+
+def test_a_delay_of_more_than_1000_samples_is_refused_with_exit_3():
+    from cdm_cli.errors import InfeasibleDesign
+
+    with pytest.raises(InfeasibleDesign, match="1000"):
+        simulate(SPEC, sample_time=1e-7, duration=1e-3)

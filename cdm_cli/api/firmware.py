@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 
 LANGUAGES = ("c", "python")
 VECTOR_COLUMNS = ("reference", "motor_speed", "torque")
+PEAK_SAMPLES = 50_000  # the longest run that looks for the linear loop's peak command
 SATURATING_FACTOR = 2.0  # the vectors' reference asks this many times the torque limit of the linear loop
 
 
@@ -133,7 +134,7 @@ def _text_and_hash(spec: SpecSource) -> tuple[SpecSource, str, str]:
     return loaded, hashlib.sha256(canonical.encode("utf-8")).hexdigest(), "the spec's canonical JSON"
 
 
-def _vector_scenario(loaded: "DesignSpec", sample_time: float, computation_delay: int, anti_windup: str,
+def _vector_scenario(loaded: "DesignSpec", design, sample_time: float, computation_delay: int,
                      reference: Optional[float]) -> tuple[float, float]:
     """(reference, load torque) of the vectors: a reference that asks SATURATING_FACTOR times the torque
     limit of the linear loop (3 significant digits), and the spec's load torque, below the limit."""
@@ -147,8 +148,11 @@ def _vector_scenario(loaded: "DesignSpec", sample_time: float, computation_delay
         return reference, load
     if limit is None:
         return 1.0, load
+    # The command peaks early in the step: ten tau (the design's time scale) hold it, at most
+    # PEAK_SAMPLES samples and at least 200.
+    horizon = max(min(10.0 * design.tau_physical_s, PEAK_SAMPLES * sample_time), 200 * sample_time)
     linear = simulate(loaded, reference=1.0, load_torque=0.0, limit=False, sample_time=sample_time,
-                      computation_delay=computation_delay)
+                      computation_delay=computation_delay, duration=horizon)
     peak = float(abs(linear.run.trace.torque_command).max())
     if not (peak > 0 and math.isfinite(SATURATING_FACTOR * limit / peak)):
         return 1.0, load
@@ -254,7 +258,7 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     vectors = None
     if test_vectors:
         # an unstable loop has no torque "to reach the limit": its vectors take a unit step
-        speed, load = _vector_scenario(loaded, sample_time, delay, mode, reference if stable or reference
+        speed, load = _vector_scenario(loaded, design, sample_time, delay, reference if stable or reference
                                        else 1.0)
         try:
             vectors = simulate(loaded, reference=speed, load_torque=load, sample_time=sample_time,

@@ -32,6 +32,7 @@ from .sampled_controller import SampledController
 from .simulate import Trace
 
 _FULL_PRECISION = np.finfo(float).tiny / np.finfo(float).eps
+MAX_LOOP_DELAY = 1000  # samples of delay in the closed-loop matrix, whose eigenvalues decide stability
 _FRACTION_SNAP = 1e-9  # a delay within this many samples of a whole number is that number
 
 
@@ -191,6 +192,11 @@ def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computa
     model = sampled_plant(plant, controller.sample_time_s)
     n, m, lag, nc = model.phi.shape[0], len(fields), model.lag, computation_delay
     size = n + m + lag + nc
+    if lag + nc > MAX_LOOP_DELAY:
+        raise InfeasibleDesign(
+            f"the measurement and computation delays span {lag + nc} samples of {controller.sample_time_s:g} s; the "
+            f"stability of the sampled loop is decided for up to {MAX_LOOP_DELAY} (its eigenvalues, one per "
+            "sample of delay); give a longer sample time")
     matrix = np.zeros((size, size))
     for column in range(size):
         z = np.zeros(size)
