@@ -24,8 +24,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cdm_cli.core.drive import DrivePlant  # noqa: E402
-from cdm_cli.core.identify import fit_drive  # noqa: E402
+from cdm_cli.core.drive.as_built import DrivePlant  # noqa: E402
+from cdm_cli.core.drive.identify import fit_drive  # noqa: E402
 from cdm_cli.frf import read_frf  # noqa: E402
 
 SPEC = ROOT / "specs" / "benchmark-drive.yaml"

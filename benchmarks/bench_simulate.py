@@ -28,9 +28,9 @@ def _once(command: list[str]) -> float:
 
 def _core(runs: int) -> float:
     sys.path.insert(0, str(ROOT))
-    from cdm_cli.core.realloop import SpeedController
-    from cdm_cli.core.realresponse import run_scenario
-    from cdm_cli.core.simulate import Scenario
+    from cdm_cli.core.drive.as_built_loop import SpeedController
+    from cdm_cli.core.drive.as_built_response import run_scenario
+    from cdm_cli.core.drive.simulate import Scenario
     from cdm_cli.spec import load_design_spec
 
     spec = load_design_spec(SPEC)

@@ -74,8 +74,8 @@ def main() -> None:
         breakdown()
         return
 
-    from cdm_cli.core.sweep import sweep_mipd
-    from cdm_cli.core.twomass import TwoMassPlant
+    from cdm_cli.core.drive.sweep import sweep_mipd
+    from cdm_cli.core.drive.twomass import TwoMassPlant
 
     import control  # noqa: F401  (import cost kept out of the per-point timing)
 
@@ -127,11 +127,11 @@ def main() -> None:
 def breakdown(points: int = 100_000) -> None:
     """CPU time per point of the parts of `cdm sweep-q` (one thread, one core), and the points per
     second of `sweep_mipd` on one core: the figures behind the README's account of where the time goes."""
-    from cdm_cli.core.margins import loop_margins_rows
-    from cdm_cli.core.ratios import coefficients_from_ratios
+    from cdm_cli.core.numerics.margins import loop_margins_rows
+    from cdm_cli.core.poly.ratios import coefficients_from_ratios
     from cdm_cli.core.response import StepResponse, family_step_metrics
-    from cdm_cli.core import sweep
-    from cdm_cli.core.twomass import (TwoMassPlant, characteristic_coefficients_rows, gains_from_coefficients,
+    from cdm_cli.core.drive import sweep
+    from cdm_cli.core.drive.twomass import (TwoMassPlant, characteristic_coefficients_rows, gains_from_coefficients,
                                       loop_polynomial_rows)
     from cdm_cli.report.encode import sweep_csv_blocks
     from cdm_cli.report.serialize import sweep_columns

@@ -19,7 +19,7 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-from .core.identify import MIN_POINTS
+from .core.drive.identify import MIN_POINTS
 from .errors import ArgumentError, SpecError
 from .files import MAX_INPUT_BYTES, input_name, read_input
 from .numerals import parse_number

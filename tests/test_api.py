@@ -2,7 +2,7 @@
 
 The python-control objects are checked against what the core computes by other
 means: the closed-loop poles of the report, its margins and Ms, Mt, the ideal
-drive of core/drive.py, and the normalized loop (35) of paper 000.
+drive of core/drive/as_built.py, and the normalized loop (35) of paper 000.
 """
 
 import dataclasses
@@ -24,8 +24,8 @@ from typer.testing import CliRunner
 import cdm_cli
 from cdm_cli import api
 from cdm_cli.cli import app
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.twomass import loop_polynomials
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.twomass import loop_polynomials
 from cdm_cli.errors import CdmError, InfeasibleDesign, SpecError
 from cdm_cli.report.encode import to_json
 
@@ -107,7 +107,7 @@ def test_sweep_json_is_the_command_json(args, kwargs):
 def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
     """free=gamma3,gamma4 (or the spec's free) reaches the gamma_3 search with gamma_1, gamma_2
     only, as the command does; the search itself is tested in test_tune.py."""
-    import cdm_cli.core.tune as core_tune
+    import cdm_cli.core.drive.tune as core_tune
 
     calls = []
 
@@ -124,9 +124,9 @@ def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
 
 def test_sweep_blocks_are_the_sweep(monkeypatch):
     """sweep_q_blocks, with chunks of 7 points and blocks of 14 (a whole number of chunks, as
-    core.sweep requires): the rows of the blocks, in order, are those of sweep_q, and every
+    core.drive.sweep requires): the rows of the blocks, in order, are those of sweep_q, and every
     block carries the whole sweep's meta fields."""
-    import cdm_cli.core.sweep as sweep_module
+    import cdm_cli.core.drive.sweep as sweep_module
 
     monkeypatch.setattr(sweep_module, "CHUNK", 7)
     monkeypatch.setattr(sweep_module, "BLOCK", 14)
@@ -649,7 +649,7 @@ def test_design_plant_and_loop_match_the_drive_model_and_eq_35(name, designs):
     p, gains = report.design.plant, report.design.gains
     w = _frequencies(report)
     systems = report.to_control()
-    # core/drive.py with no damping, lag or delay is (9), derived from the mechanics.
+    # core/drive/as_built.py with no damping, lag or delay is (9), derived from the mechanics.
     ideal = DrivePlant(Jm=float(p.Jm), Jl=float(p.Jl), Ks=float(p.Ks))
     assert _close(systems["plant"](1j * w), ideal.frequency_response(w, "drive"), 1e-9)
     # The physical loop at s is the normalized loop (35) at s* = s / w_a, with the gains of (26).
@@ -701,7 +701,7 @@ def test_design_step_response_of_python_control_has_the_reported_rise_time(desig
 ])
 def test_sampled_systems_have_the_reported_poles_peaks_and_step(name, sample_time, method, stable):
     """python-control's zero-order hold of the plant, closed with the report's difference equation,
-    against core/discrete.py's own state-space loop."""
+    against core/drive/discrete.py's own state-space loop."""
     import control
 
     report = cdm_cli.design(_spec(name), sample_time=sample_time, method=method)
@@ -773,7 +773,7 @@ def test_varied_systems_have_the_varied_closed_loop():
     nominal = cdm_cli.design(_spec("benchmark-drive")).to_control()
     wa0 = report.design.plant.omega_a
     for variation, systems in zip(report.variations, report.to_control()):
-        # core/vary.py builds the loop in sigma = s / w_a0; its roots times w_a0 are the poles.
+        # core/drive/vary.py builds the loop in sigma = s / w_a0; its roots times w_a0 are the poles.
         expected = _sorted_poles(np.roots(variation.closed_loop) * wa0)
         got = _sorted_poles(control.poles(systems["load"]))
         assert _close(got, expected, 1e-6)
@@ -856,7 +856,7 @@ def test_target_and_responses_as_systems():
 
 
 def test_gamma1_systems_carry_the_gamma1_found():
-    from cdm_cli.core.ratios import characteristic_ratios
+    from cdm_cli.core.poly.ratios import characteristic_ratios
 
     report = cdm_cli.gamma1_search([4, 7], others=2.0)
     for row, systems in zip(report.to_dict(), report.to_control()):
@@ -869,7 +869,7 @@ def test_gamma1_systems_carry_the_gamma1_found():
 
 def test_ratio_sensitivities_are_the_relative_derivative_of_g():
     """S_gamma_i of eq. (6) against a central difference of G in gamma_i, tau and a0 held (A.8)."""
-    from cdm_cli.core.ratios import coefficients_from_ratios
+    from cdm_cli.core.poly.ratios import coefficients_from_ratios
 
     gamma, tau, h = [2.5, 2.0, 2.2, 1.8], 1.5, 1e-6
     report = cdm_cli.sensitivity(gamma, tau=tau, points=5)
@@ -938,7 +938,7 @@ def test_simulated_systems_are_the_loop_on_the_drive_as_built():
         np.testing.assert_allclose(systems["sensitivity"](s) + systems["complementary"](s), 1.0, rtol=1e-9)
         np.testing.assert_allclose(systems["sensitivity"](s), 1 / (1 + loop), rtol=1e-9)
         assert float(systems["load"].dcgain()) == pytest.approx(1.0, rel=1e-9)
-    # The plant is the drive of the spec (core/drive.py), its delay left out.
+    # The plant is the drive of the spec (core/drive/as_built.py), its delay left out.
     w = np.array([10.0, 100.0, 1000.0])
     expected = report.drive.frequency_response(w) * np.exp(1j * w * report.drive.delay_s)
     np.testing.assert_allclose(report.to_control()["plant"](1j * w), expected, rtol=1e-9)

@@ -1,5 +1,5 @@
 """The stability test `cdm vary` runs on all the varied drives at once
-(core.realresponse.actual_stability) against the one `cdm design` runs on each
+(core.drive.as_built_response.actual_stability) against the one `cdm design` runs on each
 (actual_margins(...).stable: the Hurwitz test of the delay-free loop, or the Nyquist count
 with a delay), and the refusal of gains that leave floating point when normalized."""
 
@@ -10,9 +10,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.realloop import SpeedController, actual_margins
-from cdm_cli.core.realresponse import actual_stability, normalize
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.as_built_loop import SpeedController, actual_margins
+from cdm_cli.core.drive.as_built_response import actual_stability, normalize
 from cdm_cli.errors import InfeasibleDesign
 from cdm_cli.spec import load_design_spec
 

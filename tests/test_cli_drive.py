@@ -114,7 +114,7 @@ def test_disturbance_scales_with_the_load_step_and_names_its_plant(tmp_path):
 
 def test_simulate_json_linear_run_is_the_exact_response(tmp_path):
     """No limit, no delay: the simulated load speed equals the exact closed-loop step response."""
-    from cdm_cli.core.realloop import SpeedController, closed_loop
+    from cdm_cli.core.drive.as_built_loop import SpeedController, closed_loop
     from cdm_cli.core.response import StepResponse
     from cdm_cli.spec import load_design_spec
 
@@ -208,10 +208,10 @@ def test_i_pd_with_a_delay_is_refused_with_exit_3(tmp_path):
 def test_sweep_q_disturbance_column_against_the_exact_figure():
     """Each row's peak against load_step_figures (partial fractions, golden-section peak) on
     that row's normalized plant, and in rad/s for a physical sweep."""
-    from cdm_cli.core.drive import DrivePlant
-    from cdm_cli.core.realloop import SpeedController
-    from cdm_cli.core.realresponse import load_step_figures
-    from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+    from cdm_cli.core.drive.as_built import DrivePlant
+    from cdm_cli.core.drive.as_built_loop import SpeedController
+    from cdm_cli.core.drive.as_built_response import load_step_figures
+    from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
     _, data = _json("sweep-q", "--q-min", "0.3", "--q-max", "0.9", "-n", "4", "-f", "json")
     for row in data["rows"]:

@@ -8,9 +8,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.assessment import assess_design
-from cdm_cli.core.discrete import sample_design
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.drive.assessment import assess_design
+from cdm_cli.core.drive.discrete import sample_design
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
 runner = CliRunner()
 DRIVE = TwoMassPlant(4.016e-3, 2.4e-3, 39.2)
@@ -114,7 +114,7 @@ def test_sampled_two_mass_margins_against_a_brute_force_gain_sweep(method, sampl
     for _ in range(50):
         lo, hi = (lo, (lo + hi) / 2) if unstable((lo + hi) / 2) else ((lo + hi) / 2, hi)
     assert sampled.gain_margin == pytest.approx(hi, rel=1e-7)
-    from cdm_cli.core.margins import sampled_loop_margins
+    from cdm_cli.core.numerics.margins import sampled_loop_margins
 
     m = sampled_loop_margins(num, den, sample_time)
     z = np.exp(1j * m.phase_margin_frequency_rad_s * sample_time)
@@ -196,7 +196,7 @@ def test_discretization_against_closed_forms(method, sample_time):
     """The numpy discretization (no scipy.signal) against the closed forms of
     _closed_form_reference, to 1e-13: both coefficients of a small numerator (K_i T^2) keep
     their digits, where scipy's cont2discrete loses up to 1e-8 of them to cancellation."""
-    from cdm_cli.core.discrete import _discretize
+    from cdm_cli.core.drive.discrete import _discretize
 
     g = design_mipd(DRIVE).physical_gains
     num, den = _discretize([g.Ki], np.polymul([1.0, 0.0], [g.Td, 1.0]), sample_time, method)
@@ -212,7 +212,7 @@ def test_matrix_exponential_against_scipy():
     loops have |A T| of order 1)."""
     from scipy.linalg import expm
 
-    from cdm_cli.core.linalg import expm as _expm
+    from cdm_cli.core.numerics.linalg import expm as _expm
 
     rng = np.random.default_rng(7)
     for scale in (1e-6, 1e-2, 1.0, 30.0):

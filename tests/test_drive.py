@@ -9,7 +9,7 @@ and G(jw) = C (jw I - A)^-1 B evaluated by a linear solve, with no polynomial al
 import numpy as np
 import pytest
 
-from cdm_cli.core.drive import DrivePlant
+from cdm_cli.core.drive.as_built import DrivePlant
 
 # The two-inertia drive of the CDM literature (cdmtb's two-inertia sample): kg m^2, N m/rad.
 JM, JL, KS = 4.016e-3, 2.921e-3, 39.21

@@ -27,10 +27,10 @@ from scipy import signal
 from scipy.linalg import expm
 from scipy.optimize import brentq, minimize_scalar
 
-from cdm_cli.core.ratios import coefficients_from_ratios
+from cdm_cli.core.poly.ratios import coefficients_from_ratios
 from cdm_cli.core.response import StepResponse, family_peaks, family_step_metrics, step_metrics, step_metrics_rows
-from cdm_cli.core.sweep import load_step_peaks, sweep_mipd
-from cdm_cli.core.twomass import TwoMassPlant
+from cdm_cli.core.drive.sweep import load_step_peaks, sweep_mipd
+from cdm_cli.core.drive.twomass import TwoMassPlant
 
 REL = 1e-7
 BAND = 0.02

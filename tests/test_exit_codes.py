@@ -182,10 +182,10 @@ def _scan(q, gamma3, count=1200):
     """Every stable design of a uniform tau grid: (tau, load rise time, phase margin, overshoots).
     Computed once for the tests that share it, all designs in one call of the row engines (the
     margins of loop_margins_rows, the responses of step_metrics_rows); read-only."""
-    from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval
-    from cdm_cli.core.margins import loop_margins_rows
+    from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval
+    from cdm_cli.core.numerics.margins import loop_margins_rows
     from cdm_cli.core.response import step_metrics_rows
-    from cdm_cli.core.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
+    from cdm_cli.core.drive.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
 
     plant = TwoMassPlant.from_q(q)
     low, high = free_tau_interval(gamma3)
@@ -257,7 +257,7 @@ def test_sampled_loop_on_the_edge_of_stability_is_degenerate(tmp_path):
 
     import control
 
-    from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+    from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
     design = design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))
     g, p = design.physical_gains, design.plant

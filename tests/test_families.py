@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.families import (
+from cdm_cli.core.drive.families import (
     design_for_rise_time,
     design_ip,
     design_ipd,
@@ -18,8 +18,8 @@ from cdm_cli.core.families import (
     free_tau_interval,
     gamma4_for_tau,
 )
-from cdm_cli.core.ratios import characteristic_ratios, time_constant
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 from cdm_cli.errors import InfeasibleDesign
 
 runner = CliRunner()
@@ -91,7 +91,7 @@ def test_rise_time_target_is_met_within_half_a_percent_and_not_exceeded():
     plant = TwoMassPlant(Jm=4.016e-3, Jl=2.4e-3, Ks=39.2)
     wanted = 0.04
     design, reachable = design_for_rise_time(plant, (2.5, 2.0, 2.0), wanted, "load")
-    from cdm_cli.core.assessment import Target, assess_design
+    from cdm_cli.core.drive.assessment import Target, assess_design
 
     achieved = assess_design(design, Target(wanted)).load.rise_time_s
     assert wanted * 0.995 <= achieved <= wanted
@@ -110,7 +110,7 @@ def _brute_force_runs(q, gamma3, count=3000):
     """Stable runs of tau on a fine uniform grid, each with its range of load rise times:
     every design rebuilt and checked by the exact Hurwitz test and step response (step_metrics of
     each stable design, all of them in one call of step_metrics_rows, which is step_metrics row by row)."""
-    from cdm_cli.core.ratios import is_hurwitz
+    from cdm_cli.core.poly.ratios import is_hurwitz
     from cdm_cli.core.response import step_metrics_rows
 
     plant = TwoMassPlant.from_q(q)
@@ -144,7 +144,7 @@ def test_reachable_rise_times_are_a_union_with_the_unstable_gap_against_a_brute_
     result = runner.invoke(app, ["design", str(spec)])
     assert result.exit_code == 3
     assert "unstable loop" in result.stderr and "too small for a Hurwitz P" in result.stderr
-    from cdm_cli.core.families import Reachable  # noqa: F401
+    from cdm_cli.core.drive.families import Reachable  # noqa: F401
 
     _, reachable = design_for_rise_time(TwoMassPlant.from_q(0.8), (2.5, 2.0, 2.0), 7.5)
     assert len(reachable.intervals) == 2 and not reachable.contains(6.0)
@@ -154,7 +154,7 @@ def test_reachable_rise_times_are_a_union_with_the_unstable_gap_against_a_brute_
     (gap,), (ref_gap,) = reachable.unstable_tau, gaps
     assert ref_gap[0] - step <= gap[0] <= ref_gap[0] and ref_gap[1] <= gap[1] <= ref_gap[1] + step
     # gamma_4 really is too small there: at the gap's middle a larger gamma_4 gives a Hurwitz P.
-    from cdm_cli.core.ratios import coefficients_from_ratios, is_hurwitz
+    from cdm_cli.core.poly.ratios import coefficients_from_ratios, is_hurwitz
 
     middle = 0.5 * (gap[0] + gap[1])
     g4 = gamma4_for_tau(0.8, middle, (2.5, 2.0, 2.0))

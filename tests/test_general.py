@@ -13,7 +13,7 @@ from scipy.linalg import expm
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.ratios import characteristic_ratios, time_constant
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
 
 runner = CliRunner()
 ROOT = Path(__file__).parent.parent
@@ -341,7 +341,7 @@ def test_several_outputs_solve_in_any_time_and_gain_unit():
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
-    from cdm_cli.core.diophantine import solve
+    from cdm_cli.core.general.diophantine import solve
 
     def scaled(p, t, degree=4):  # p(s'/T) T^degree, highest power first
         n = len(p) - 1

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.zoom import zoom_last_exit, zoom_maximum
+from cdm_cli.core.numerics.zoom import zoom_last_exit, zoom_maximum
 from cdm_cli.core.response import StepResponse, uniform_modes
 
 

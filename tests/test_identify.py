@@ -23,8 +23,8 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.identify import MAX_RELATIVE_SIGMA, UndeterminedParameter, features, fit_drive
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.identify import MAX_RELATIVE_SIGMA, UndeterminedParameter, features, fit_drive
 from cdm_cli.errors import SpecError
 from cdm_cli.frf import MAX_BYTES, read_frf
 
@@ -406,7 +406,7 @@ def _load_written_spec(path: Path):
 
 
 def _gains(Jm, Jl, Ks):
-    from cdm_cli.core.twomass import NOMINAL_GAMMA, TwoMassPlant, design_mipd
+    from cdm_cli.core.drive.twomass import NOMINAL_GAMMA, TwoMassPlant, design_mipd
 
     g = design_mipd(TwoMassPlant(Jm=Jm, Jl=Jl, Ks=Ks), list(NOMINAL_GAMMA)).physical_gains
     return np.array([g.Kp, g.Ki, g.Kd, g.Td])

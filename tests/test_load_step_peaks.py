@@ -1,4 +1,4 @@
-"""The load-torque step peak of a sweep (`core.sweep.load_step_peaks`), computed as one
+"""The load-torque step peak of a sweep (`core.drive.sweep.load_step_peaks`), computed as one
 family in scaled time, against the step response of the transfer function itself.
 
 In normalized units the m-IPD loop gives w_l / T_L = -s M(s) / ((1 - q) P(s)),
@@ -15,8 +15,8 @@ import pytest
 from scipy import signal
 from scipy.optimize import minimize_scalar
 
-from cdm_cli.core.sweep import load_step_peaks, sweep_mipd
-from cdm_cli.core.twomass import TwoMassPlant
+from cdm_cli.core.drive.sweep import load_step_peaks, sweep_mipd
+from cdm_cli.core.drive.twomass import TwoMassPlant
 
 
 def reference_peak(q: float, Kp: float, Ki: float, Kd: float, Td: float) -> float:

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.realloop import SpeedController, loop_polynomials as drive_loop
-from cdm_cli.core.twomass import (TwoMassPlant, closed_loop_polynomial, closed_loop_rows, design_mipd,
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.as_built_loop import SpeedController, loop_polynomials as drive_loop
+from cdm_cli.core.drive.twomass import (TwoMassPlant, closed_loop_polynomial, closed_loop_rows, design_mipd,
                                   loop_polynomial_rows, loop_polynomials)
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2  # the benchmark drive (specs/benchmark-drive.yaml)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.margins import loop_margins, sampled_loop_margins
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd, loop_polynomials
+from cdm_cli.core.numerics.margins import loop_margins, sampled_loop_margins
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd, loop_polynomials
 
 
 def _grid_response(num, den, w):
@@ -101,7 +101,7 @@ def test_biproper_loop_ms_includes_infinity():
 
 def test_rows_agree_with_one_loop_at_a_time():
     """loop_margins_rows on a stack equals loop_margins row by row (the sweep relies on it)."""
-    from cdm_cli.core.margins import loop_margins_rows
+    from cdm_cli.core.numerics.margins import loop_margins_rows
 
     qs = np.linspace(0.25, 0.95, 15)
     loops = [loop_polynomials(q, design_mipd(TwoMassPlant.from_q(q)).gains) for q in qs]
@@ -150,7 +150,7 @@ def _si_two_inertia_ipd():
     a = Ks (1/Jm + 1/Jl): P = (1 + b k2) s^4 + b k1 s^3 + (a + b k0 + c k2) s^2 + c k1 s + c k0.
     gamma_2 = 2 gives a2 = k1 r with r = sqrt(2 b c); gamma_1 = 2.5 gives k0 = c k1 / (2.5 r);
     gamma_3 = 2 gives k2 = (b^2 k1 / (2 r) - 1) / b; a2 = a + b k0 + c k2 is then linear in k1."""
-    from cdm_cli.core.ratios import characteristic_ratios
+    from cdm_cli.core.poly.ratios import characteristic_ratios
 
     Jm, Jl, Ks = 4.016e-3, 2.921e-3, 39.21
     b, c, a = 1 / Jm, Ks / (Jm * Jl), Ks * (1 / Jm + 1 / Jl)
@@ -168,7 +168,7 @@ def test_si_two_inertia_ipd_gain_margin_is_at_infinity():
     1 + k b k2 of Ac Ap + k Bc Bp vanishes at k = -Jm/k2 = 1.494 (closed form) and a root
     passes through infinity into the right half plane. Brute force over k agrees; the generic
     reading (no phase crossing at finite w) said the margin is infinite."""
-    from cdm_cli.core.loop import analyze_loop
+    from cdm_cli.core.general.loop import analyze_loop
 
     ap, bp, ac, bc = _si_two_inertia_ipd()
     num, den = np.polymul(bc, bp), np.polymul(ac, ap)
@@ -251,7 +251,7 @@ def test_gain_margins_against_a_brute_force_sweep_of_the_gain(num, den):
 def test_rows_with_limit_crossings_agree_with_one_loop_at_a_time():
     """A stack mixing the w = 0 and w -> inf cases with strictly proper loops, zero-padded in
     front to one width as a sweep does, gives the same margins as each loop alone."""
-    from cdm_cli.core.margins import loop_margins_rows
+    from cdm_cli.core.numerics.margins import loop_margins_rows
 
     loops = [([-0.5], [1.0, 1.0]), ([-2.0, -3.0], [1.0, 1.0]), ([1.0], [1.0, 3.0, 2.0, 0.0]),
              ([2.0], [1.0, 3.0, 2.0, 0.0]), ([-0.4, 0.3, 1.0], [1.0, 2.0, 3.0])]

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cdm_cli import api
-from cdm_cli.core.assessment import design_curves
+from cdm_cli.core.drive.assessment import design_curves
 from cdm_cli.plots import draw_design, draw_loop, draw_sweep, new_figure, plain_log_labels, save_figure
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -296,7 +296,7 @@ def test_save_figure_writes_the_figure_it_is_given(tmp_path):
 def test_identify_figure_draws_the_measurement_and_the_fit_within_the_canvas():
     """Measured and fitted magnitude in dB against Hz, the residuals beneath, and a title that
     fits the figure's width even with the lag and the delay in it."""
-    from cdm_cli.core.identify import fit_curves, fit_drive
+    from cdm_cli.core.drive.identify import fit_curves, fit_drive
     from cdm_cli.frf import parse_columns, read_frf
     from cdm_cli.plots_identify import draw_identify
     from cdm_cli.report.identify import identify_to_dict

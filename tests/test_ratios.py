@@ -5,7 +5,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from cdm_cli.core.ratios import (
+from cdm_cli.core.poly.ratios import (
     characteristic_ratios,
     coefficients_from_ratios,
     is_hurwitz,
@@ -90,7 +90,7 @@ def test_hurwitz_agrees_with_roots_away_from_the_boundary(roots):
 @settings(max_examples=100, deadline=None)
 @given(st.lists(st.lists(st.floats(-0.5, 3.0), min_size=6, max_size=6), min_size=1, max_size=40))
 def test_row_wise_hurwitz_agrees_with_the_exact_test(rows):
-    from cdm_cli.core.ratios import is_hurwitz_rows
+    from cdm_cli.core.poly.ratios import is_hurwitz_rows
 
     coefficients = np.array(rows)
     coefficients[:, 0] = np.where(coefficients[:, 0] == 0, 1.0, coefficients[:, 0])
@@ -101,7 +101,7 @@ def test_row_wise_hurwitz_agrees_with_the_exact_test(rows):
 def test_row_wise_hurwitz_on_stable_designs():
     """Nominal 5th-order polynomials at many tau are all stable; the same with gamma_2 = 0.5 are not
     (Theorem 3 of paper 001: gamma_1 gamma_2 <= 1)."""
-    from cdm_cli.core.ratios import is_hurwitz_rows
+    from cdm_cli.core.poly.ratios import is_hurwitz_rows
 
     taus = np.linspace(0.1, 10, 50)
     stable = np.array([coefficients_from_ratios([2.5, 2, 2, 2], t) for t in taus])

@@ -1,7 +1,7 @@
 """Margins of the loop as built, with the measurement delay exact.
 
 References, each independent of the grid method under test:
-  * delay 0: core.margins.loop_margins, which finds every crossing as a polynomial root;
+  * delay 0: core.numerics.margins.loop_margins, which finds every crossing as a polynomial root;
   * L = k e^{-sT}/s in closed form: |L| = 1 at w = k, PM = 90 deg - kT rad, the phase
     -90 deg - wT reaches -180 deg at w = pi/(2T), so GM = pi/(2kT); stable iff kT < pi/2;
   * the delay margin: a loop with phase margins PM_i at crossings w_i stays stable for
@@ -16,9 +16,9 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.margins import loop_margins
-from cdm_cli.core.realloop import (
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.numerics.margins import loop_margins
+from cdm_cli.core.drive.as_built_loop import (
     SpeedController,
     _Loop,
     _closed_loop_unstable_roots,
@@ -26,7 +26,7 @@ from cdm_cli.core.realloop import (
     delayed_margins,
     loop_polynomials,
 )
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
 DESIGN = design_mipd(TwoMassPlant(JM, JL, KS))

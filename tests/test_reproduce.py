@@ -106,8 +106,8 @@ def test_paper000_values_against_closed_forms(reproduced):
 
 
 def test_paper000_phase_margin_at_q_085_by_a_dense_grid(reproduced):
-    """Independent of core.margins: |L| = 1 located by bisection on L(jw) of (35) itself."""
-    from cdm_cli.core.twomass import TwoMassPlant, design_mipd, loop_polynomials
+    """Independent of core.numerics.margins: |L| = 1 located by bisection on L(jw) of (35) itself."""
+    from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd, loop_polynomials
 
     design = design_mipd(TwoMassPlant.from_q(0.85))
     num, den = loop_polynomials(0.85, design.gains)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from cdm_cli.core.ratios import coefficients_from_ratios
+from cdm_cli.core.poly.ratios import coefficients_from_ratios
 from cdm_cli.core.response import StepResponse, step_metrics
 
 
@@ -109,8 +109,8 @@ def test_family_metrics_equal_the_metrics_of_each_member(gammas, curvatures):
 def _tune_rows():
     """Load and drive responses of m-IPD designs with gamma_4 free over the whole tau range
     (the rows `cdm tune` evaluates), for two plants and two gamma_3."""
-    from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
-    from cdm_cli.core.twomass import TwoMassPlant, closed_loop_polynomial, output_numerators
+    from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
+    from cdm_cli.core.drive.twomass import TwoMassPlant, closed_loop_polynomial, output_numerators
 
     rows = []
     for q, g3 in ((0.5, 2.0), (0.8, 4.5), (0.626, 6.0)):

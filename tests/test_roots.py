@@ -1,4 +1,4 @@
-"""Roots with error bounds (core/roots.py) against closed forms and 50-digit mpmath.
+"""Roots with error bounds (core/poly/roots.py) against closed forms and 50-digit mpmath.
 
 Reference: (s + 1)^n + 1/2 has the roots -1 + 2^(-1/n) e^(j (2m + 1) pi / n), m = 0..n-1 (closed
 form). Its binomial coefficients are exact in floats up to order 56, so the polynomial is exactly
@@ -15,9 +15,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.analysis import analyze
-from cdm_cli.core.margins import loop_margins
-from cdm_cli.core.roots import ROOT_TOLERANCE, certified_roots
+from cdm_cli.core.poly.analysis import analyze
+from cdm_cli.core.numerics.margins import loop_margins
+from cdm_cli.core.poly.roots import ROOT_TOLERANCE, certified_roots
 
 runner = CliRunner()
 
@@ -121,7 +121,7 @@ def test_batched_roots_set_exact_zero_roots_and_solve_the_rest():
     same degree with different numbers of zero roots, against the factors they were built from."""
     import numpy as np
 
-    from cdm_cli.core import polybatch as pb
+    from cdm_cli.core.poly import polybatch as pb
 
     ascending = np.array([
         np.polynomial.polynomial.polyfromroots([0, 0, -1, -2]),  # s^2 (s + 1)(s + 2)

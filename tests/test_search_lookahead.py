@@ -1,11 +1,11 @@
-"""gamma1-search evaluates several bisection steps per call (core.search._LOOKAHEAD); the
+"""gamma1-search evaluates several bisection steps per call (core.poly.search._LOOKAHEAD); the
 gamma_1 found must be that of the plain bisection, bit for bit."""
 
 from __future__ import annotations
 
 import pytest
 
-from cdm_cli.core.search import (GAMMA1_RESOLUTION, OVERSHOOT_TOLERANCE, overshoot_fraction,
+from cdm_cli.core.poly.search import (GAMMA1_RESOLUTION, OVERSHOOT_TOLERANCE, overshoot_fraction,
                                  smallest_nonovershooting_gamma1)
 
 

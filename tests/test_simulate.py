@@ -1,4 +1,4 @@
-"""The fixed-step simulation against simulations written here, independently of core.simulate.
+"""The fixed-step simulation against simulations written here, independently of core.drive.simulate.
 
 The reference model: the mechanics (w_m, w_l, theta) and the torque lag written
 from their equations, and the controller as the two transfer functions
@@ -15,17 +15,17 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.signal import lsim, tf2ss
 
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.realloop import SpeedController
-from cdm_cli.core.realresponse import (
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.as_built_loop import SpeedController
+from cdm_cli.core.drive.as_built_response import (
     disturbance_responses,
     reference_responses,
     sampled_step_metrics,
 )
 from cdm_cli.core.response import step_metrics
-from cdm_cli.core.linalg import expm
-from cdm_cli.core.simulate import Scenario, simulate
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.numerics.linalg import expm
+from cdm_cli.core.drive.simulate import Scenario, simulate
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
 GAINS = design_mipd(TwoMassPlant(JM, JL, KS)).physical_gains
@@ -171,7 +171,7 @@ def test_anti_windup_keeps_the_overshoot_bounded_where_plain_saturation_winds_up
 def test_sampled_metrics_match_the_exact_ones():
     """Rise, settling and overshoot interpolated on 1e-5 s samples against core.response (exact)."""
     plant = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4)
-    from cdm_cli.core.realloop import closed_loop
+    from cdm_cli.core.drive.as_built_loop import closed_loop
 
     loop = closed_loop(plant, MIPD)
     exact = step_metrics(loop.reference["load"], loop.characteristic)
@@ -219,7 +219,7 @@ def test_exact_disturbance_metrics_against_a_dense_lsim(losses):
 def test_figures_do_not_depend_on_the_units():
     """Inertias and stiffness times 1e9 (same w_a, w_r), gains and torques times 1e9: the speeds,
     times and margins stay, the torques scale (guide section 6)."""
-    from cdm_cli.core.realresponse import assess_actual, load_step_figures, run_scenario
+    from cdm_cli.core.drive.as_built_response import assess_actual, load_step_figures, run_scenario
 
     k = 1e9
     small = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4, delay_s=2e-4)
@@ -256,9 +256,9 @@ def test_delayed_load_step_metrics_against_the_delay_equation():
 def test_oscillation_counts_the_crossings_of_the_exact_response():
     """The PI on the damped drive rings through r; count sign changes of the exact response
     (core.response, 1e5 points) before its settling time and compare with the run's figure."""
-    from cdm_cli.core.baseline import pi_controller
-    from cdm_cli.core.realloop import closed_loop
-    from cdm_cli.core.realresponse import run_scenario
+    from cdm_cli.core.drive.baseline import pi_controller
+    from cdm_cli.core.drive.as_built_loop import closed_loop
+    from cdm_cli.core.drive.as_built_response import run_scenario
     from cdm_cli.core.response import StepResponse
 
     plant = DrivePlant.from_resonances(115.86, 152.27, Jm=4.016e-3, cs=0.05, torque_lag_s=5e-4)

@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.diophantine import solve
-from cdm_cli.core.loop import analyze_loop
-from cdm_cli.core.ratios import characteristic_ratios, time_constant
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.general.diophantine import solve
+from cdm_cli.core.general.loop import analyze_loop
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 from cdm_cli.errors import InfeasibleDesign
 
 runner = CliRunner()
@@ -87,7 +87,7 @@ def test_a_known_controller_is_recovered_and_solutions_carry_the_ratios(plant_ta
 
 
 def test_free_ratio_with_tau_given_matches_the_closed_form_gamma4():
-    from cdm_cli.core.families import gamma4_for_tau
+    from cdm_cli.core.drive.families import gamma4_for_tau
 
     result = solve([0.6, 0, 1, 0], [1, 0, 1], ["Td", 1, 0], ["Kd", "Kp", "Ki"], [2.5, 2, 2, None], tau=6.5)
     (s,) = result.solutions
@@ -98,7 +98,7 @@ def test_free_ratio_with_tau_given_matches_the_closed_form_gamma4():
 def test_full_order_pole_placement_through_the_sylvester_matrix():
     """1/(s(s+1)) with Ac = s + l0 (monic) and Bc = k1 s + k0: the whole cubic target is assigned by
     gamma = [2.5, 2] and tau = 2, and the solution must equal that target polynomial."""
-    from cdm_cli.core.ratios import coefficients_from_ratios
+    from cdm_cli.core.poly.ratios import coefficients_from_ratios
 
     result = solve([1, 1, 0], [1], [1, "l0"], ["k1", "k0"], [2.5, 2.0], tau=2.0)
     assert result.structure.full_order and result.structure.kind == "determined"
@@ -196,7 +196,7 @@ def test_free_ratio_is_invariant_under_time_and_gain_units(log_unit, decade):
     Ac(T s')/T = Td T s'^2 + s' keeps the fixed 1, so Td' = Td T, and Bc' = Bc(T s')/(g T) gives
     Kd' = Kd T/g, Kp' = Kp/g, Ki' = Ki/(g T), with tau' = T tau. gamma_4 is unchanged and equals the
     closed form of families.gamma4_for_tau."""
-    from cdm_cli.core.families import gamma4_for_tau
+    from cdm_cli.core.drive.families import gamma4_for_tau
 
     unit, gain = 10.0**log_unit, 10.0**decade
     (ref,) = solve([0.6, 0, 1, 0], [1, 0, 1], ["Td", 1, 0], ["Kd", "Kp", "Ki"], [2.5, 2, 2, None], tau=6.5).solutions

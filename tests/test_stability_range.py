@@ -5,8 +5,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from cdm_cli.core.diophantine import solve
-from cdm_cli.core.stability_range import stability_range
+from cdm_cli.core.general.diophantine import solve
+from cdm_cli.core.general.stability_range import stability_range
 
 
 def roots_stable(coefficients) -> bool:

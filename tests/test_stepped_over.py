@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from cdm_cli.core.response import StepResponse, _grid_metrics
+from cdm_cli.core.response import StepResponse
+from cdm_cli.core.response.grids import _grid_metrics
 
 ZETA = 0.3
 W_D = math.sqrt(1.0 - ZETA**2)

@@ -157,8 +157,8 @@ def test_progress_is_reported_in_chunks_and_shown_only_on_a_terminal(monkeypatch
     import io
 
     from cdm_cli.cli.common import Progress
-    from cdm_cli.core.sweep import sweep_mipd
-    from cdm_cli.core.twomass import TwoMassPlant
+    from cdm_cli.core.drive.sweep import sweep_mipd
+    from cdm_cli.core.drive.twomass import TwoMassPlant
 
     calls = []
     sweep_mipd(TwoMassPlant.from_q(np.linspace(0.3, 0.9, 4500)), (2.5, 2, 2, 2), lambda done, total: calls.append((done, total)))
@@ -179,15 +179,15 @@ def test_progress_is_reported_in_chunks_and_shown_only_on_a_terminal(monkeypatch
 
 
 def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
-    """sweep-q writes CSV and JSON block by block (core.sweep.sweep_blocks): with chunks of 7
+    """sweep-q writes CSV and JSON block by block (core.drive.sweep.sweep_blocks): with chunks of 7
     points and blocks of 14, the rows and the bytes are those of one sweep_mipd over all 40
     points. (The drive metrics of a chunk share one grid, whose horizon depends on the chunk,
     so a block is a whole number of chunks: then the rows agree to the last bit.)"""
     import json as json_module
 
-    import cdm_cli.core.sweep as sweep_module
-    from cdm_cli.core.sweep import sweep_blocks, sweep_mipd
-    from cdm_cli.core.twomass import TwoMassPlant
+    import cdm_cli.core.drive.sweep as sweep_module
+    from cdm_cli.core.drive.sweep import sweep_blocks, sweep_mipd
+    from cdm_cli.core.drive.twomass import TwoMassPlant
     from cdm_cli.report.encode import sweep_to_csv
     from cdm_cli.report.serialize import sweep_columns
 
@@ -223,8 +223,8 @@ def test_degenerate_points_are_flagged_and_exit_1():
     from typer.testing import CliRunner
 
     from cdm_cli.cli import app
-    from cdm_cli.core.assessment import assess_design
-    from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+    from cdm_cli.core.drive.assessment import assess_design
+    from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
     runner = CliRunner()
     args = ["sweep-q", "--q-min", "0.99999999", "--q-max", "0.999999999", "-n", "2"]

@@ -10,12 +10,12 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.analysis import analyze, magnitude_shape, theorem5_ratios
-from cdm_cli.core.ratios import coefficients_from_ratios
+from cdm_cli.core.poly.analysis import analyze, magnitude_shape, theorem5_ratios
+from cdm_cli.core.poly.ratios import coefficients_from_ratios
 from cdm_cli.core.response import StepResponse, step_metrics
-from cdm_cli.core.search import OVERSHOOT_TOLERANCE, overshoot_fraction, smallest_nonovershooting_gamma1
-from cdm_cli.core.sensitivity import ratio_sensitivities
-from cdm_cli.core.target import compose_target, preset_ratios
+from cdm_cli.core.poly.search import OVERSHOOT_TOLERANCE, overshoot_fraction, smallest_nonovershooting_gamma1
+from cdm_cli.core.poly.sensitivity import ratio_sensitivities
+from cdm_cli.core.poly.target import compose_target, preset_ratios
 
 runner = CliRunner()
 
@@ -378,7 +378,7 @@ def test_lipatov_sokolov_does_not_apply_to_mixed_signs():
     """(s - 1)(s^2 - 9 s + 1) = s^3 - 10 s^2 + 10 s - 1 has every root in the right half-plane
     (1 and (9 +- sqrt 77)/2), yet its ratios (10, 10) equal those of the Hurwitz P(-s): the
     theorems presume positive coefficients, so none may be quoted as holding."""
-    from cdm_cli.core.analysis import analyze
+    from cdm_cli.core.poly.analysis import analyze
 
     result = analyze([1, -10, 10, -1])
     assert not result.stable
@@ -391,7 +391,7 @@ def test_coefficients_beyond_double_precision_are_refused():
     """1e200 s^2 + s + 1e-200 is Hurwitz with roots (-1 +- j sqrt 3)/2e200; scaled by its largest
     coefficient the last one underflows to 0, which would make it look marginal with a root at 0.
     Refused (exit 3) instead."""
-    from cdm_cli.core.analysis import analyze
+    from cdm_cli.core.poly.analysis import analyze
     from cdm_cli.errors import InfeasibleDesign
 
     with pytest.raises(InfeasibleDesign, match="beyond double precision"):

@@ -7,11 +7,11 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval
-from cdm_cli.core.margins import loop_margins
-from cdm_cli.core.ratios import characteristic_ratios, time_constant
-from cdm_cli.core.tune import tune_free_gamma4
-from cdm_cli.core.twomass import TwoMassPlant, loop_polynomials
+from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval
+from cdm_cli.core.numerics.margins import loop_margins
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
+from cdm_cli.core.drive.tune import tune_free_gamma4
+from cdm_cli.core.drive.twomass import TwoMassPlant, loop_polynomials
 
 runner = CliRunner()
 
@@ -66,7 +66,7 @@ def test_tuned_optimum_is_not_beaten_on_a_finer_independent_scan():
         design = design_mipd_free_gamma4(plant, (2.5, 2.0, 2.0), tau)
         margins = loop_margins(*loop_polynomials(0.8, design.gains))
         if margins.stable and margins.phase_margin_deg > best:
-            from cdm_cli.core.assessment import assess_design
+            from cdm_cli.core.drive.assessment import assess_design
 
             a = assess_design(design)
             if a.load.overshoot_pct <= 2 and a.drive.overshoot_pct <= 2:

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from cdm_cli.core.ratios import characteristic_ratios, time_constant
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
 from cdm_cli.core.response import StepResponse
-from cdm_cli.core.twomass import (
+from cdm_cli.core.drive.twomass import (
     NOMINAL_GAMMA,
     TwoMassPlant,
     characteristic_coefficients,

@@ -7,11 +7,11 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.assessment import assess_design
-from cdm_cli.core.ratios import is_hurwitz
+from cdm_cli.core.drive.assessment import assess_design
+from cdm_cli.core.poly.ratios import is_hurwitz
 from cdm_cli.core.response import step_metrics
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
-from cdm_cli.core.vary import varied_plant, vary_plant
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.drive.vary import varied_plant, vary_plant
 
 runner = CliRunner()
 

@@ -1,6 +1,6 @@
-"""`cdm vary` on a loop spec computes its rows in batches (core.parametric.vary_loop): the margins
+"""`cdm vary` on a loop spec computes its rows in batches (core.general.parametric.vary_loop): the margins
 of all values in one call, the step metrics in one call, no roots. Each row must be what the
-one-loop analysis (core.multi_output.analyze_outputs, behind `cdm loop`) gives that value.
+one-loop analysis (core.general.multi_output.analyze_outputs, behind `cdm loop`) gives that value.
 
 Plants: the cart-pole of specs/cart-pole-loop.yaml (two outputs, x and phi, the gain of the phi
 numerator varied: unstable at small and large gains) and the ACC benchmark of
@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.multi_output import analyze_outputs
-from cdm_cli.core.parametric import vary_loop
+from cdm_cli.core.general.multi_output import analyze_outputs
+from cdm_cli.core.general.parametric import vary_loop
 
 CART_POLE_BC = ([-4.031242126480226, -2.6874947509868172], [-0.7858664651045609, -6.501510976736376])
 

@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.discrete import SampledDesign
-    from ..core.drive import DrivePlant
-    from ..core.realloop import SpeedController
-    from ..core.twomass import MipdGains, TwoMassPlant
+    from ..core.drive.discrete import SampledDesign
+    from ..core.drive.as_built import DrivePlant
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.twomass import MipdGains, TwoMassPlant
 
 
 # -- python-control objects ---------------------------------------------------------
@@ -109,7 +109,7 @@ def _loop_systems(bp, ap, bc, ac) -> dict[str, "TransferFunction"]:
     import numpy as np
 
     ac_ap, bc_bp = np.polymul(ac, ap), np.polymul(bc, bp)
-    closed = _polynomial(np.polyadd(ac_ap, bc_bp))  # as core.loop.analyze_loop
+    closed = _polynomial(np.polyadd(ac_ap, bc_bp))  # as core.general.loop.analyze_loop
     systems = {
         "plant": _tf(bp, ap, "plant"),
         "controller": _tf(bc, ac, "controller"),
@@ -124,7 +124,7 @@ def _loop_systems(bp, ap, bc, ac) -> dict[str, "TransferFunction"]:
 
 
 def _drive_plant(drive: "DrivePlant") -> "TransferFunction":
-    """Torque command to motor speed of the drive as built (core.drive), its torque lag
+    """Torque command to motor speed of the drive as built (core.drive.as_built), its torque lag
     included and its measurement delay left out: N_d / (D (T s + 1))."""
     import numpy as np
 
@@ -132,10 +132,10 @@ def _drive_plant(drive: "DrivePlant") -> "TransferFunction":
 
 
 def _drive_systems(drive: "DrivePlant", controller: "SpeedController") -> dict[str, "TransferFunction"]:
-    """The delay-free loop of a speed controller on the drive as built (core.realloop): ``plant``
+    """The delay-free loop of a speed controller on the drive as built (core.drive.as_built_loop): ``plant``
     N_d/(D lag), ``controller`` b_y/a, ``loop`` L, ``sensitivity``, ``complementary``, and
     ``load``, ``drive`` (reference to speed) over the characteristic polynomial Phi."""
-    from ..core.realloop import closed_loop, loop_polynomials
+    from ..core.drive.as_built_loop import closed_loop, loop_polynomials
 
     numerator, denominator = loop_polynomials(drive, controller)
     closed = closed_loop(drive, controller)

@@ -20,13 +20,13 @@ from ._systems import _sampled_systems, _two_mass_systems
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.assessment import Assessment
-    from ..core.discrete import SampledDesign
-    from ..core.realresponse import DriveAssessment
-    from ..core.sweep import SweepResult
-    from ..core.tune import TuneResult
-    from ..core.twomass import TwoMassDesign, TwoMassPlant
-    from ..core.vary import Variation
+    from ..core.drive.assessment import Assessment
+    from ..core.drive.discrete import SampledDesign
+    from ..core.drive.as_built_response import DriveAssessment
+    from ..core.drive.sweep import SweepResult
+    from ..core.drive.tune import TuneResult
+    from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
+    from ..core.drive.vary import Variation
     from ..spec import DesignSpec
 
 
@@ -145,9 +145,9 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     >>> round(float(systems["load"].dcgain()), 12)
     1.0
     """
-    from ..core.assessment import assess_design
-    from ..core.realloop import SpeedController
-    from ..core.realresponse import assess_drive
+    from ..core.drive.assessment import assess_design
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.as_built_response import assess_drive
 
     loaded, _ = _design_spec(spec)
     if sample_time is not None:
@@ -159,7 +159,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     assessment = assess_design(result, target, requirements, reachable)
     sampled = None
     if sample_time is not None:
-        from ..core.discrete import sample_design
+        from ..core.drive.discrete import sample_design
 
         sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
     drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
@@ -175,7 +175,7 @@ _SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [k
 
 def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float) -> dict:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included."""
-    from ..core.sweep import load_step_peaks
+    from ..core.drive.sweep import load_step_peaks
     from ..report.serialize import sweep_columns
     from ..report.drive import disturbance_columns
 
@@ -231,7 +231,7 @@ class SweepReport:
         """One mapping per plant with the keys of `DesignReport.to_control`, None where infeasible."""
         import numpy as np
 
-        from ..core.twomass import MipdGains, TwoMassPlant
+        from ..core.drive.twomass import MipdGains, TwoMassPlant
 
         r = self.result
         shape = r.q_values.shape
@@ -277,7 +277,7 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
                 gamma: Optional[Sequence[float]], log: bool) -> _SweepPlan:
     import numpy as np
 
-    from ..core.twomass import NOMINAL_GAMMA, TwoMassPlant
+    from ..core.drive.twomass import NOMINAL_GAMMA, TwoMassPlant
 
     ratios = _ratios(gamma)
     points = _count(points, "points", MAX_SWEEP_POINTS)
@@ -312,8 +312,8 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
 
 def _require_feasible(plan: _SweepPlan) -> None:
     """InfeasibleDesign, saying why, when no plant of the sweep has an m-IPD design."""
-    from ..core.sweep import any_feasible, sweep_mipd
-    from ..core.twomass import distinct_digits
+    from ..core.drive.sweep import any_feasible, sweep_mipd
+    from ..core.drive.twomass import distinct_digits
     from ..errors import InfeasibleDesign
 
     if any_feasible(plan.plants, plan.ratios):
@@ -380,7 +380,7 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
     >>> [(round(r["q"], 6), r["feasible"], r["tau"] and round(r["tau"], 6)) for r in rows]
     [(0.2, False, None), (0.25, True, 5.0), (0.3, True, 4.213378)]
     """
-    from ..core.sweep import sweep_mipd
+    from ..core.drive.sweep import sweep_mipd
 
     plan = _sweep_plan(spec, param, bounds, points, gamma, log)
     _require_feasible(plan)
@@ -404,7 +404,7 @@ def sweep_q_blocks(spec: Optional[SpecSource] = None, *, param: Optional[str] = 
     Returns
     -------
     iterator of SweepReport
-        One report per block of consecutive plants (``core.sweep.BLOCK`` of them): their rows,
+        One report per block of consecutive plants (``core.drive.sweep.BLOCK`` of them): their rows,
         in order, are those of ``sweep_q(...)``, and ``meta()`` is the whole sweep's. Only
         the block being consumed is held in memory.
 
@@ -426,7 +426,7 @@ def sweep_q_blocks(spec: Optional[SpecSource] = None, *, param: Optional[str] = 
     >>> len(blocks), [r["feasible"] for r in blocks[0].to_dict()["rows"]]
     (1, [False, True, True])
     """
-    from ..core.sweep import BLOCK, sweep_blocks
+    from ..core.drive.sweep import BLOCK, sweep_blocks
 
     plan = _sweep_plan(spec, param, bounds, points, gamma, log)
     _require_feasible(plan)
@@ -519,10 +519,10 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     >>> round(tuned["robustness"]["phase_margin_deg"], 1), round(nominal["robustness"]["phase_margin_deg"], 1)
     (66.0, 33.9)
     """
-    from ..core.assessment import assess_design
-    from ..core.families import DEFAULT_GAMMA, check_numeric_range
-    from ..core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
-    from ..core.twomass import design_mipd
+    from ..core.drive.assessment import assess_design
+    from ..core.drive.families import DEFAULT_GAMMA, check_numeric_range
+    from ..core.drive.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
+    from ..core.drive.twomass import design_mipd
     from ..errors import InfeasibleDesign
 
     if objective not in ("phase-margin", "ms"):
@@ -578,7 +578,7 @@ class VaryReport:
     parameter: str
     variations: tuple["Variation", ...]
 
-    load_steps: Any  # the load-torque step peaks per variation (core.realresponse.varied_load_step_peaks)
+    load_steps: Any  # the load-torque step peaks per variation (core.drive.as_built_response.varied_load_step_peaks)
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm vary -f json``: a list with one row per variation."""
@@ -642,8 +642,8 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
     """
     import numpy as np
 
-    from ..core.realresponse import varied_load_step_peaks
-    from ..core.vary import vary_plant
+    from ..core.drive.as_built_response import varied_load_step_peaks
+    from ..core.drive.vary import vary_plant
 
     low, high = _pair(change, "change")
     if not (-1.0 < low <= high < float("inf")):

@@ -17,8 +17,8 @@ from ._systems import _loop_systems
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.diophantine import SolveResult
-    from ..core.loop import LoopAnalysis
+    from ..core.general.diophantine import SolveResult
+    from ..core.general.loop import LoopAnalysis
     from ..spec import LoopSpec
 
 
@@ -70,7 +70,7 @@ class LoopVaryReport:
     nominal: float
     controller: tuple[list[float], list[list[float]]]
     rows: tuple[Any, ...]
-    stability_range: Any = None  # core.parametric.ParameterRange
+    stability_range: Any = None  # core.general.parametric.ParameterRange
 
     def problem_at(self, value: float) -> tuple[Any, list[Any], list[float], list[list[float]]]:
         """(Ap, [Bpk], Ac, [Bck]) of the loop with the parameter at `value`, the controller held."""
@@ -80,7 +80,7 @@ class LoopVaryReport:
     @property
     def problems(self) -> tuple[str, ...]:
         """One line per value whose loop is unstable or degenerate."""
-        from ..core.multi_output import verdict
+        from ..core.general.multi_output import verdict
 
         found = ((r, verdict(r.stable, r.margins)) for r in self.rows)
         return tuple(f"{self.parameter} = {r.value:.6g}: the loop is {problem}" for r, problem in found if problem)
@@ -115,7 +115,7 @@ class LoopVaryReport:
     def steps(self) -> tuple[list[tuple[str, Any, dict[str, Any], Any]], list[str]]:
         """For pictures: (label, t, {output: y}, u) of each stable loop's reference step, over 1.5 times
         the longest settling time; and the labels of the unstable loops."""
-        from ..core.parametric import variation_curves
+        from ..core.general.parametric import variation_curves
 
         settled = [e.settling_time for r in self.rows if r.reference for e in r.reference.values()]
         end = 1.5 * max(settled) if settled and max(settled) > 0 else None
@@ -189,8 +189,8 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
     """
     import numpy as np
 
-    from ..core.parametric import parameter_range
-    from ..core.parametric import vary_loop as vary_parameter
+    from ..core.general.parametric import parameter_range
+    from ..core.general.parametric import vary_loop as vary_parameter
 
     low, high = _pair(change, "change")
     if not (-1.0 < low <= high < float("inf")):
@@ -287,8 +287,8 @@ def solve(spec: SpecSource) -> SolveReport:
     ...  for s in solve(spec).to_dict()["solutions"]]
     [(5.0, {'k2': 0.5, 'k1': 1.0, 'k0': 0.2})]
     """
-    from ..core.diophantine import solve as solve_diophantine
-    from ..core.diophantine import solve_target
+    from ..core.general.diophantine import solve as solve_diophantine
+    from ..core.general.diophantine import solve_target
 
     loaded, label = _loop_spec(spec)
     if loaded.gamma is None and loaded.target_polynomial is None:
@@ -382,7 +382,7 @@ def loop(spec: SpecSource) -> LoopReport:
     >>> [round(g, 12) for g in data["gamma"]], round(data["tau"], 12), data["stable"]
     ([2.5, 2.0, 2.0, 2.0], 5.0, True)
     """
-    from ..core.loop import analyze_loop
+    from ..core.general.loop import analyze_loop
 
     loaded, label = _loop_spec(spec)
     names = loaded.unknowns()
@@ -390,13 +390,13 @@ def loop(spec: SpecSource) -> LoopReport:
         raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; "
                         "cdm loop needs numbers (cdm solve finds them)")
     if loaded.plant.outputs is not None:
-        from ..core.multi_output import analyze_outputs
+        from ..core.general.multi_output import analyze_outputs
 
         den, nums, ac, bcs = loaded.problem()
         return LoopReport(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
     import numpy as np
 
-    from ..core.multi_output import disturbance_input, single_output_responses
+    from ..core.general.multi_output import disturbance_input, single_output_responses
 
     den, num, ac, bc = loaded.problem()
     result = analyze_loop(den, num, ac, bc)

@@ -19,7 +19,7 @@ from ._systems import _drive_plant
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.identify import DriveFit
+    from ..core.drive.identify import DriveFit
     from ..frf import FrequencyResponse
 
 
@@ -43,14 +43,14 @@ class IdentifyReport:
     def controller(self) -> str:
         """The controller family the identified spec proposes: m-ipd when q admits the nominal
         m-IPD design (34), else ip."""
-        from ..core.twomass import NOMINAL_GAMMA, q_lower_bound
+        from ..core.drive.twomass import NOMINAL_GAMMA, q_lower_bound
 
         return "m-ipd" if self.fit.q >= q_lower_bound(NOMINAL_GAMMA) else "ip"
 
     @property
     def warnings(self) -> tuple[str, ...]:
         """A residual that follows a pattern along frequency: an effect the model lacks."""
-        from ..core.identify import SYSTEMATIC_CORRELATION, systematic_note
+        from ..core.drive.identify import SYSTEMATIC_CORRELATION, systematic_note
 
         return (systematic_note(self.fit),) if self.fit.residual_correlation > SYSTEMATIC_CORRELATION else ()
 
@@ -130,7 +130,7 @@ def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, wi
 
     >>> import numpy as np
     >>> from cdm_cli import identify
-    >>> from cdm_cli.core.drive import DrivePlant
+    >>> from cdm_cli.core.drive.as_built import DrivePlant
     >>> w = np.geomspace(2 * np.pi, 2 * np.pi * 1000, 200)
     >>> drive = DrivePlant(Jm=4.016e-3, Jl=2.4e-3, Ks=39.2, cs=0.01)
     >>> report = identify((w, drive.frequency_response(w)))
@@ -140,7 +140,7 @@ def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, wi
     >>> report.controller
     'm-ipd'
     """
-    from ..core.identify import BadMeasurement, UndeterminedParameter, fit_drive
+    from ..core.drive.identify import BadMeasurement, UndeterminedParameter, fit_drive
     from ..frf import FrequencyResponse, read_frf
 
     if isinstance(measurement, tuple):

@@ -17,8 +17,8 @@ from ._systems import _drive_systems
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.drive import DrivePlant
-    from ..core.twomass import TwoMassDesign
+    from ..core.drive.as_built import DrivePlant
+    from ..core.drive.twomass import TwoMassDesign
     from ..spec import DesignSpec
 
 
@@ -53,9 +53,9 @@ class SimulationReport:
     spec: "DesignSpec"
     design: "TwoMassDesign"
     drive: "DrivePlant"
-    run: Any  # core.realresponse.Run
+    run: Any  # core.drive.as_built_response.Run
     stable: bool
-    baseline: Optional[tuple[Any, Any]] = None  # (core.baseline.PiBaseline, Run)
+    baseline: Optional[tuple[Any, Any]] = None  # (core.drive.baseline.PiBaseline, Run)
     baseline_stable: Optional[bool] = None
 
     @property
@@ -104,7 +104,7 @@ class SimulationReport:
         ``drive`` (reference to speed); the torque limit is not in them. With a baseline,
         ``baseline`` maps the same keys for the PI.
         """
-        from ..core.realloop import SpeedController
+        from ..core.drive.as_built_loop import SpeedController
 
         systems: dict[str, Any] = _drive_systems(self.drive, SpeedController.from_gains(self.design.physical_gains))
         if self.baseline is not None:
@@ -193,11 +193,11 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     >>> round(data["trace"]["load_speed"][-1], 3)
     10.0
     """
-    from ..core.assessment import assess_design
-    from ..core.baseline import fastest_alpha, given_alpha
-    from ..core.realloop import SpeedController, actual_margins
-    from ..core.realresponse import run_scenario
-    from ..core.simulate import Scenario, default_step, delay_steps
+    from ..core.drive.assessment import assess_design
+    from ..core.drive.baseline import fastest_alpha, given_alpha
+    from ..core.drive.as_built_loop import SpeedController, actual_margins
+    from ..core.drive.as_built_response import run_scenario
+    from ..core.drive.simulate import Scenario, default_step, delay_steps
 
     load_at = _at_least("load_at", load_at, allow_zero=True)
     torque_max, duration = _at_least("torque_max", torque_max), _at_least("duration", duration)

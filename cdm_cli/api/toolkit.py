@@ -20,11 +20,11 @@ from ._systems import _tf, _two_mass_systems
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.analysis import PolynomialAnalysis
-    from ..core.search import Gamma1Result
-    from ..core.sensitivity import Sensitivities
-    from ..core.target import TargetPolynomial
-    from ..core.twomass import TwoMassDesign
+    from ..core.poly.analysis import PolynomialAnalysis
+    from ..core.poly.search import Gamma1Result
+    from ..core.poly.sensitivity import Sensitivities
+    from ..core.poly.target import TargetPolynomial
+    from ..core.drive.twomass import TwoMassDesign
 
 
 # -- cdm analyze ---------------------------------------------------------------------------------
@@ -87,7 +87,7 @@ def analyze(coefficients: Sequence[float]) -> AnalysisReport:
     >>> [round(g, 12) for g in data["gamma"]], round(data["tau"], 12), data["stable"]
     ([2.5, 2.0, 2.0, 2.0], 5.0, True)
     """
-    from ..core.analysis import analyze as analyze_polynomial
+    from ..core.poly.analysis import analyze as analyze_polynomial
 
     return AnalysisReport(analyze_polynomial(_coefficients(coefficients)))
 
@@ -140,7 +140,7 @@ def _preset_or_gamma(order: Optional[int], preset: Optional[str], gamma1: Option
 
     gamma1 belongs to the theorem5 preset, and a preset to an order; with gamma or another preset
     either would be ignored, so it is refused."""
-    from ..core.target import preset_ratios
+    from ..core.poly.target import preset_ratios
 
     if order is not None:
         if isinstance(order, bool) or not isinstance(order, Integral) or not 2 <= order <= MAX_ORDER:
@@ -281,7 +281,7 @@ def target(*, order: Optional[int] = None, preset: Optional[str] = None, gamma1:
         ...
     cdm_cli.errors.ArgumentError: the time and a0 must be positive and finite
     """
-    from ..core.target import compose_target
+    from ..core.poly.target import compose_target
 
     # The checks run in the command's order, so that both say the same about the same request.
     times = {"tau": tau, "rise_time_s": rise_time_s, "settling_time_s": settling_time_s}
@@ -389,7 +389,7 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
         ...
     cdm_cli.errors.ArgumentError: give either coefficients or spec
     """
-    from ..core.ratios import characteristic_ratios, stability_limits, time_constant
+    from ..core.poly.ratios import characteristic_ratios, stability_limits, time_constant
 
     if coefficients is not None and not isinstance(coefficients, (str, bytes)):
         try:
@@ -400,7 +400,7 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
         raise ArgumentError("give either {coefficients} or {spec}", "coefficients", "spec")
     design = ac_ap = bc_bp = None
     if spec is not None:
-        from ..core.twomass import closed_loop_polynomial, loop_polynomials
+        from ..core.drive.twomass import closed_loop_polynomial, loop_polynomials
 
         design, _ = _design_spec(spec)[0].design()
         numerator, denominator = loop_polynomials(design.plant.q, design.gains)
@@ -478,7 +478,7 @@ def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
     >>> [(r["order"], round(r["overshoot_pct"], 3)) for r in responses([2, 3, 5]).to_dict()]
     [(2, 1.732), (3, 0.964), (5, 0.0)]
     """
-    from ..core.target import compose_target
+    from ..core.poly.target import compose_target
 
     chosen = _orders(orders, 2, f"{{orders}} must lie between 2 and {MAX_ORDER}")
     return ResponsesReport(tuple(compose_target(_preset_or_gamma(n, preset, gamma1, None), tau=1.0) for n in chosen))
@@ -503,7 +503,7 @@ class Gamma1Report:
         return _json_data([{"order": r.order, "gamma1": r.gamma1, **step_summary(r.response)} for r in self.results])
 
     def _polynomials(self) -> list[Any]:
-        from ..core.ratios import coefficients_from_ratios
+        from ..core.poly.ratios import coefficients_from_ratios
 
         return [coefficients_from_ratios([r.gamma1] + [r.others] * (r.order - 2), 1.0) for r in self.results]
 
@@ -553,7 +553,7 @@ def gamma1_search(orders: Sequence[int] = range(4, 11), *, others: float = 2.0) 
         ...
     cdm_cli.errors.ArgumentError: gamma_1 search needs orders of 3 or more
     """
-    from ..core.search import smallest_nonovershooting_gamma1
+    from ..core.poly.search import smallest_nonovershooting_gamma1
 
     chosen = _orders(orders, 3, "gamma_1 search needs orders of 3 or more")
     if not _finite_positive(("others", others)):
@@ -650,7 +650,7 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
     """
     import numpy as np
 
-    from ..core.sensitivity import ratio_sensitivities
+    from ..core.poly.sensitivity import ratio_sensitivities
 
     ratios = _ratio_list(gamma)
     if not (_finite_positive(("omega_min", omega_min), ("omega_max", omega_max), ("tau", tau))

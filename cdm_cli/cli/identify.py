@@ -90,7 +90,7 @@ def identify(
         write_output(report.to_spec(command=command), output)
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:
-        from ..core.identify import fit_curves
+        from ..core.drive.identify import fit_curves
         from ..plots_identify import identify_figure
 
         identify_figure(fit_curves(report.fit, report.measured.omega, report.measured.response), data, plot)

@@ -108,7 +108,7 @@ def loop(
         step = step_samples(prefilter * np.asarray(first, float), data["coefficients"]) if data["stable"] and prefilter else None
         loop_figure(data, step, plot)
     if several:
-        from ..core.multi_output import verdict
+        from ..core.general.multi_output import verdict
 
         problem = verdict(report.result.polynomial.stable, report.result.margins)
         if problem:
@@ -124,7 +124,7 @@ def loop(
         sys.stderr.write(f"cdm: the closed loop is unstable (exact Routh test of P){detail}\n")
         raise typer.Exit(1)
     if data["degenerate"]:
-        from ..core.assessment import degenerate_note
+        from ..core.drive.assessment import degenerate_note
 
         rob = data["robustness"]
         sys.stderr.write("cdm: " + degenerate_note(rob["phase_margin_deg"], rob["ms"], rob["mt"],

@@ -82,7 +82,7 @@ def design(
     data = report.to_dict()
     emit(data, format, output, design_report_tables)
     if plot is not None:
-        from ..core.assessment import design_curves
+        from ..core.drive.assessment import design_curves
         from ..plots import design_figure
 
         design_figure(design_curves(report.design, report.assessment), data, plot)
@@ -349,7 +349,7 @@ def vary(
     if stability:
         raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
     from ..api import vary as vary_api
-    from ..core.vary import variation_curves
+    from ..core.drive.vary import variation_curves
     from ..report.tables import variation_table
 
     check_picture(plot)

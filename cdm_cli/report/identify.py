@@ -6,7 +6,7 @@ import json
 import math
 from typing import Any
 
-from ..core.identify import UNITS, DriveFit
+from ..core.drive.identify import UNITS, DriveFit
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
 # Beyond these the model does not describe the measurement; `cdm identify` exits 1.

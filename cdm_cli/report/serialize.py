@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..core.assessment import Assessment
-from ..core.ratios import lipatov_sokolov
+from ..core.drive.assessment import Assessment
+from ..core.poly.ratios import lipatov_sokolov
 from ..core.response import StepMetrics
-from ..core.twomass import MipdGains, TwoMassDesign
+from ..core.drive.twomass import MipdGains, TwoMassDesign
 from .encode import json_number
 
 
@@ -115,7 +115,7 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
     """
     import numpy as np
 
-    from ..core.assessment import degenerate_rows
+    from ..core.drive.assessment import degenerate_rows
 
     plants, omega_a = result.plants, np.broadcast_to(result.plants.omega_a, result.q_values.shape)
     columns: dict[str, Any] = {}
@@ -243,8 +243,8 @@ def variation_rows(variations, parameter: str, requirements=None, output: str = 
     """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's.
     An unstable variation has null margins; `met` is stability, the spec's requirements and no
     degenerate margins, with the failed ones named in `failed`."""
-    from ..core.assessment import Requirements
-    from ..core.vary import variation_checks
+    from ..core.drive.assessment import Requirements
+    from ..core.drive.vary import variation_checks
 
     rows = []
     for v in variations:
@@ -316,7 +316,7 @@ def solve_to_dict(name: str | None, result) -> dict[str, Any]:
 
 
 def loop_to_dict(name: str | None, result) -> dict[str, Any]:
-    from ..core.assessment import is_degenerate
+    from ..core.drive.assessment import is_degenerate
 
     m = result.margins
     degenerate = m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt)

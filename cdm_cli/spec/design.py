@@ -9,9 +9,9 @@ from typing import Annotated, Literal, Optional
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
-from ..core.assessment import Requirements, Target
-from ..core.families import DEFAULT_GAMMA, RATIO_COUNT
-from ..core.twomass import TwoMassPlant
+from ..core.drive.assessment import Requirements, Target
+from ..core.drive.families import DEFAULT_GAMMA, RATIO_COUNT
+from ..core.drive.twomass import TwoMassPlant
 from ..errors import SpecError
 from .fields import NonNegative, Number, Positive, StrictModel, finite_number
 from .loader import parse_yaml, read_text, source_name, validate
@@ -92,7 +92,7 @@ class PlantSpec(StrictModel):
     def physical(self) -> dict[str, float]:
         """Jm, Jl, Ks of the drive (derived from the resonances in the measured form)."""
         if self.form == "measured":
-            from ..core.drive import DrivePlant
+            from ..core.drive.as_built import DrivePlant
 
             drive = DrivePlant.from_resonances(*self.resonances, Jm=self.Jm, J=self.J)
             return {"Jm": drive.Jm, "Jl": drive.Jl, "Ks": drive.Ks}
@@ -186,8 +186,8 @@ class DesignSpec(StrictModel):
     disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
 
     def to_drive(self):
-        """The drive as built (core.drive.DrivePlant): the design's plant with cs, bl, lag and delay."""
-        from ..core.drive import DrivePlant
+        """The drive as built (core.drive.as_built.DrivePlant): the design's plant with cs, bl, lag and delay."""
+        from ..core.drive.as_built import DrivePlant
 
         plant = self.plant.to_plant()
         return DrivePlant(Jm=float(plant.Jm), Jl=float(plant.Jl), Ks=float(plant.Ks), cs=self.plant.cs,
@@ -222,7 +222,7 @@ class DesignSpec(StrictModel):
 
     def design(self):
         """The design this spec asks for: (TwoMassDesign, reachable rise-time range or None)."""
-        from ..core.families import design_two_mass
+        from ..core.drive.families import design_two_mass
 
         target = self.target
         return design_two_mass(self.plant.to_plant(), self.controller, self.ratios, self.free,

@@ -18,9 +18,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .margins import loop_margins_rows
-from .polybatch import stack_high_first
-from .response import StepMetrics, step_metrics_rows, step_samples
+from ..numerics.margins import loop_margins_rows
+from ..poly.polybatch import stack_high_first
+from ..response import StepMetrics, step_metrics_rows, step_samples
 from .twomass import TwoMassDesign, TwoMassPlant
 
 

@@ -19,10 +19,10 @@ from typing import Callable, Iterator, Optional, Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
-from .margins import loop_margins_rows
-from .ratios import coefficients_from_ratios
-from .response import StepResponse, family_peaks, family_step_metrics
+from ...errors import InfeasibleDesign
+from ..numerics.margins import loop_margins_rows
+from ..poly.ratios import coefficients_from_ratios
+from ..response import StepResponse, family_peaks, family_step_metrics
 from .twomass import (
     NEGLIGIBLE_LOAD,
     MipdGains,

@@ -40,7 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
+from ...errors import InfeasibleDesign
 from .twomass import (
     NOMINAL_GAMMA,
     MipdGains,
@@ -55,7 +55,7 @@ from .twomass import (
     tau_limits,
     verify_assignment,
 )
-from .ratios import coefficients_from_ratios
+from ..poly.ratios import coefficients_from_ratios
 
 NEGLIGIBLE_MOTOR = 1e-12  # smallest q, as NEGLIGIBLE_LOAD bounds 1 - q
 _TINY = np.finfo(float).tiny  # the smallest normal double: below it precision is lost
@@ -198,7 +198,7 @@ def tau_grid(low: float, high: float, points: int) -> np.ndarray:
 
 def _rise_time(design: TwoMassDesign, output: str) -> float:
     """Rise time of the output in normalized time; NaN for an unstable loop."""
-    from .response import step_metrics
+    from ..response import step_metrics
     from .twomass import output_numerators
 
     closed = closed_loop_polynomial(design.plant.q, design.gains)
@@ -259,7 +259,7 @@ def _rise_time_near_edge(plant: TwoMassPlant, gamma3: Sequence[float], edge: flo
 def reachable_rise_times(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, rises: np.ndarray,
                          output: str) -> Reachable:
     """Group the scanned tau into stable runs, refine each run's ends, and take the rise-time range per run."""
-    from .ratios import is_hurwitz
+    from ..poly.ratios import is_hurwitz
 
     def stable_at(tau: float) -> bool:
         return is_hurwitz(closed_loop_polynomial(plant.q, design_mipd_free_gamma4(plant, gamma3, tau).gains))
@@ -296,7 +296,7 @@ def design_for_rise_time(plant: TwoMassPlant, gamma3: Sequence[float], rise_time
     with the largest phase margin is kept. Returns the design and the reachable rise times,
     a union of intervals (`Reachable`).
     """
-    from .margins import loop_margins
+    from ..numerics.margins import loop_margins
     from .twomass import loop_polynomials
 
     low, high = free_tau_interval(gamma3)

@@ -32,9 +32,9 @@ from typing import Sequence
 
 import numpy as np
 
-from . import polybatch as pb
-from .ratios import is_hurwitz_rows
-from .roots import certified_roots, uncertain_note
+from ..poly import polybatch as pb
+from ..poly.ratios import is_hurwitz_rows
+from ..poly.roots import certified_roots, uncertain_note
 
 _VANISHING = 1e-9
 _STATIONARY_TOLERANCE = 1e-3  # loose: a spurious candidate only evaluates |S| at a real w

@@ -36,8 +36,8 @@ from typing import Sequence, Union
 
 import numpy as np
 
-from ..errors import InfeasibleDesign, SpecError
-from .ratios import characteristic_ratios, is_hurwitz, time_constant
+from ...errors import InfeasibleDesign, SpecError
+from ..poly.ratios import characteristic_ratios, is_hurwitz, time_constant
 
 Coefficient = Union[float, str]
 _RESIDUAL = 1e-9  # largest residual of an equation, relative to the size of its terms

@@ -17,8 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign, VerificationError
-from .ratios import characteristic_ratios, coefficients_from_ratios
+from ...errors import InfeasibleDesign, VerificationError
+from ..poly.ratios import characteristic_ratios, coefficients_from_ratios
 
 NOMINAL_GAMMA = (2.5, 2.0, 2.0, 2.0)  # eq. (7)
 ASSIGNMENT_TOLERANCE = 1e-9

@@ -9,7 +9,7 @@ with B_a = P(0) / B_p1(0), so that the first output follows r without
 steady-state error. The only scalar loop is the one broken at the plant input:
 L = sum_k B_ck B_pk / (A_c A_p), whose return difference 1 + L = P / (A_c A_p)
 gives the closed-loop poles; its margins are those of that single break point.
-One output is the ordinary loop of core/loop.py, with the same P, L and B_a.
+One output is the ordinary loop of core/general/loop.py, with the same P, L and B_a.
 
 Responses whose final value is zero (a pendulum angle, a rejected disturbance)
 have no rise time or overshoot in % of the final value. For those the settling
@@ -26,11 +26,11 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
-from .analysis import PolynomialAnalysis, analyze
-from .margins import Margins, loop_margins
-from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
-from .zoom import zoom
+from ...errors import InfeasibleDesign
+from ..poly.analysis import PolynomialAnalysis, analyze
+from ..numerics.margins import Margins, loop_margins
+from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
+from ..numerics.zoom import zoom
 
 _GRID_PER_TIME_CONSTANT = 8
 _MIN_SAMPLES = 2000
@@ -215,5 +215,5 @@ def responses(ap, bps, ac, feedback, closed, prefilter: float | None, outputs: S
 
 def single_output_responses(ap, bp, ac, bc, closed, prefilter: float | None) -> LoopResponses:
     """Control effort and input-disturbance responses of a one-output loop (its reference step is
-    core/loop.py's)."""
+    core/general/loop.py's)."""
     return responses(ap, [bp], ac, np.polymul(bc, bp), closed, prefilter, ["y"], with_reference=False)

@@ -8,10 +8,10 @@ from typing import Literal, Sequence
 import numpy as np
 
 
-from ..errors import InfeasibleDesign
+from ...errors import InfeasibleDesign
 from .analysis import theorem5_ratios
 from .ratios import coefficients_from_ratios
-from .response import StepMetrics, step_metrics
+from ..response import StepMetrics, step_metrics
 
 Preset = Literal["nominal", "kessler", "theorem5"]
 

@@ -9,9 +9,9 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from .margins import Margins, loop_margins
-from .ratios import stability_limits
-from .response import StepMetrics, step_metrics, step_samples
+from ..numerics.margins import Margins, loop_margins
+from ..poly.ratios import stability_limits
+from ..response import StepMetrics, step_metrics, step_samples
 from .twomass import TwoMassDesign, TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
 
 if TYPE_CHECKING:

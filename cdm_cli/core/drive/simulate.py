@@ -1,7 +1,7 @@
 """Time simulation of a speed controller on the drive as built: delay, torque lag, torque limit.
 
-Method. The rational part (mechanics of core.drive, torque lag, controller of
-core.realloop.SpeedController) is discretized exactly on a fixed step h by the
+Method. The rational part (mechanics of core.drive.as_built, torque lag, controller of
+core.drive.as_built_loop.SpeedController) is discretized exactly on a fixed step h by the
 matrix exponential; the measurement delay T_m is a whole number N of steps.
 Within a step:
   * the reference and the load torque are constant (steps land on the grid: a
@@ -36,10 +36,10 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
-from .drive import DrivePlant
-from .linalg import expm
-from .realloop import SpeedController
+from ...errors import InfeasibleDesign
+from .as_built import DrivePlant
+from ..numerics.linalg import expm
+from .as_built_loop import SpeedController
 
 _MAX_STEPS = 5_000_000
 

@@ -12,10 +12,10 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
-from .analysis import PolynomialAnalysis, analyze
-from .margins import Margins, loop_margins
-from .response import StepMetrics, step_metrics
+from ...errors import InfeasibleDesign
+from ..poly.analysis import PolynomialAnalysis, analyze
+from ..numerics.margins import Margins, loop_margins
+from ..response import StepMetrics, step_metrics
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 The plant is given as a function k -> (A_p, [B_pk]) (the spec evaluates its
 expressions), and the controller (A_c, [B_ck]) is held. Each value of k gives
-P(k) = A_c A_p(k) + sum_j B_cj B_pj(k), analysed as in core/multi_output.py.
+P(k) = A_c A_p(k) + sum_j B_cj B_pj(k), analysed as in core/general/multi_output.py.
 
 The exact stability interval needs P affine in k, P(k) = P0 + k P1, as when k
 enters the plant's coefficients linearly (cdmtb's ACC benchmark with
@@ -10,7 +10,7 @@ A_p = m1 m2 s^4 + k (m1 + m2) s^2, B_p = k: the same plant as the sample's
 A_p = m1 m2/k s^4 + (m1 + m2) s^2, B_p = 1, multiplied through by k). P0 and
 P1 come from two values of k and the affinity is checked at two more, relative
 to the size of the terms; anything else is refused rather than approximated
-by a grid. The interval itself is core/stability_range.py: boundaries from the
+by a grid. The interval itself is core/general/stability_range.py: boundaries from the
 roots of the jw-axis conditions, one exact Routh test per interval.
 """
 
@@ -21,13 +21,13 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ..errors import CdmError, InfeasibleDesign
-from .analysis import scaled_coefficients
-from .margins import Margins, loop_margins_rows, margins_of_row
+from ...errors import CdmError, InfeasibleDesign
+from ..poly.analysis import scaled_coefficients
+from ..numerics.margins import Margins, loop_margins_rows, margins_of_row
 from .multi_output import Excursion, excursion, loop_parts
-from .polybatch import stack_high_first
-from .ratios import is_hurwitz
-from .response import step_metrics_rows
+from ..poly.polybatch import stack_high_first
+from ..poly.ratios import is_hurwitz
+from ..response import step_metrics_rows
 from .stability_range import StabilityRange, interval_probe, stability_range
 
 Problem = tuple  # (ap, [bp_k], ac, [bc_k])
@@ -206,7 +206,7 @@ def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nomi
 
 def variation_curves(problem_at: Callable[[float], Problem], row: LoopVariation, end: float, points: int = 600):
     """(t, {output: y}, u) of one stable variation's reference step, for pictures."""
-    from .response import step_samples
+    from ..response import step_samples
 
     ap, bps, ac, bcs = problem_at(row.value)
     closed = np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f")

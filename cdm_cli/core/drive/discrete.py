@@ -25,9 +25,9 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import CdmError, InfeasibleDesign
-from .response import SETTLING_BAND
-from .linalg import expm
+from ...errors import CdmError, InfeasibleDesign
+from ..response import SETTLING_BAND
+from ..numerics.linalg import expm
 from .twomass import TwoMassDesign
 
 Method = Literal["tustin", "zoh"]
@@ -173,7 +173,7 @@ def _zoh_in_w(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time
     is taken from one matrix exponential: forming e^(aT) - I would cancel all digits of a fast
     sample time, and so would the z-domain polynomials (their roots crowd at z = 1).
     """
-    from .linalg import expm  # numpy only: scipy.signal alone costs a second to import
+    from ..numerics.linalg import expm  # numpy only: scipy.signal alone costs a second to import
 
     n = a.shape[0]
     block = np.zeros((2 * n, 2 * n))
@@ -205,7 +205,7 @@ def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float,
     """Margins of L = C_y P on the unit circle, z = +-1 included, exactly in w (margins.sampled_margins);
     each crossing and peak is checked against L evaluated directly in z, and refused when they differ by
     more than 1e-6 plus the rounding error of the z-domain controller polynomials there."""
-    from .margins import sampled_margins
+    from ..numerics.margins import sampled_margins
 
     plant_num, plant_den = _zoh_in_w(a_p, b_p, drive, 0.0, sample_time)
     controller_num, controller_den = _controller_in_w(design.physical_gains, sample_time, method)

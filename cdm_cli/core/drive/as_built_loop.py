@@ -5,7 +5,7 @@ The speed controllers here all have the two-degree-of-freedom form
 which is paper 000's m-IPD (kr = 0), its I-PD (Td = 0) and IP (kd = Td = 0),
 and the bandwidth-tuned PI (kd = Td = 0, kr = kt). As polynomials,
     a(s) = s (Td s + 1),  b_r(s) = kr s + ki,  b_y(s) = kd s^2 + kp s + ki.
-The plant is core.drive.DrivePlant: motor speed N_d(s) / (D(s) (T s + 1)) per
+The plant is core.drive.as_built.DrivePlant: motor speed N_d(s) / (D(s) (T s + 1)) per
 torque command, with the measurement e^{-s T_m}. The loop is
     L(s) = L_r(s) e^{-s T_m},   L_r = b_y N_d / (a D (T s + 1)),
 and the closed-loop characteristic function is the quasi-polynomial
@@ -13,7 +13,7 @@ and the closed-loop characteristic function is the quasi-polynomial
 
 Margins with the exact delay (`delayed_margins`). The delay does not change
 |L|, so the |L| = 1 crossings are the polynomial ones of the rational part
-(core.margins, exact); the phase there is arg L_r - w T_m. Everything else is
+(core.numerics.margins, exact); the phase there is arg L_r - w T_m. Everything else is
 found on the exact L(jw) on a dense grid followed by refinement:
   * the grid runs from 1e-3 of the smallest pole, zero or 1/T_m to beyond ten
     times the largest of them and of the |L| = 1 crossings, until |L| < 0.01,
@@ -26,7 +26,7 @@ found on the exact L(jw) on a dense grid followed by refinement:
     only decreases, so the next crossing there has the largest |L| of all
     later ones and is the only one solved for; gain margins above 1e6 are
     reported as unbounded;
-  * Ms and Mt: the largest grid value, polished by zooms on finer grids (core/zoom.py)
+  * Ms and Mt: the largest grid value, polished by zooms on finer grids (core/numerics/zoom.py)
     between the neighbours (S -> 1 and T -> 0 at w -> infinity: L is strictly proper);
   * stability: the argument principle on F(s) = Q(s)/(s + 1)^n, n = deg a D (T s + 1),
     which has no poles in the right half plane and tends to 1 on its large
@@ -36,7 +36,7 @@ found on the exact L(jw) on a dense grid followed by refinement:
     1 + L winds no more and the tail is arg D_r's, exact from its roots. A Z that is not within
     0.05 of an integer is an internal error. The tests cross-check Z against
     a high-order Pade approximant and the closed form of k e^{-sT}/s.
-With T_m = 0 the loop is rational and `delayed_margins` is core.margins.loop_margins.
+With T_m = 0 the loop is rational and `delayed_margins` is core.numerics.margins.loop_margins.
 """
 
 from __future__ import annotations
@@ -46,10 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InfeasibleDesign, VerificationError
-from .drive import DrivePlant
-from .margins import Margins, loop_margins
-from .zoom import zoom_maximum
+from ...errors import InfeasibleDesign, VerificationError
+from .as_built import DrivePlant
+from ..numerics.margins import Margins, loop_margins
+from ..numerics.zoom import zoom_maximum
 
 _GAIN_FLOOR = 1e-6  # gain margins above 1/_GAIN_FLOOR are reported as unbounded
 _PHASE_STEP = 0.1  # rad between neighbouring grid points
@@ -106,7 +106,7 @@ class ClosedLoop:
 def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
     """Transfer functions of the loop without delay.
 
-    With u = (b_r r - b_y w_m)/a and the plant of core.drive,
+    With u = (b_r r - b_y w_m)/a and the plant of core.drive.as_built,
         w_x / r   = b_r N_x / Phi,                   Phi = a D lag + b_y N_d,
         w_m / T_L = M_d a lag / Phi,
         w_l / T_L = (M_l a lag - s b_y) / Phi,

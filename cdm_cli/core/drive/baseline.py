@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
-from .drive import DrivePlant
-from .realloop import SpeedController, actual_margins
-from .realresponse import reference_responses
+from ...errors import InfeasibleDesign
+from .as_built import DrivePlant
+from .as_built_loop import SpeedController, actual_margins
+from .as_built_response import reference_responses
 
 _SCAN_POINTS = 16
 _REFINE_POINTS = 7

@@ -14,8 +14,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
-from .margins import magnitude_peaks
+from ...errors import InfeasibleDesign
+from ..numerics.margins import magnitude_peaks
 from .ratios import coefficients_from_ratios
 
 

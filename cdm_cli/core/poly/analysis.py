@@ -8,7 +8,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
+from ...errors import InfeasibleDesign
 
 from . import polybatch as pb
 from .ratios import (
@@ -20,7 +20,7 @@ from .ratios import (
     stability_limits,
     time_constant,
 )
-from .response import StepMetrics, step_metrics
+from ..response import StepMetrics, step_metrics
 from .roots import certified_roots, uncertain_note
 
 _THEOREM_5_TOLERANCE = 1e-9

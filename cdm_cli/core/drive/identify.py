@@ -1,7 +1,7 @@
 """The damped two-mass drive identified from a measured frequency response.
 
 The measurement is motor speed over torque command, G(jw) in rad/s per N m.
-The model is DrivePlant.frequency_response (core/drive.py) with bl = 0:
+The model is DrivePlant.frequency_response (core/drive/as_built.py) with bl = 0:
     G(s) = (Jl s^2 + cs s + Ks) / (s (Jm Jl s^2 + cs J s + Ks J)),  J = Jm + Jl,
 times 1/(T s + 1) for the torque lag and e^{-s Td} for the measurement delay.
 
@@ -31,8 +31,8 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import InfeasibleDesign, SpecError
-from .drive import DrivePlant
+from ...errors import InfeasibleDesign, SpecError
+from .as_built import DrivePlant
 
 PARAMETERS = ("Jm", "Jl", "Ks", "cs", "torque_lag_s", "delay_s")
 UNITS = {"Jm": "kg m^2", "Jl": "kg m^2", "Ks": "N m/rad", "cs": "N m s/rad", "torque_lag_s": "s",

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..errors import InfeasibleDesign
+from ...errors import InfeasibleDesign
 from .ratios import coefficients_from_ratios
-from .response import StepMetrics, step_metrics, step_metrics_rows
+from ..response import StepMetrics, step_metrics, step_metrics_rows
 
 OVERSHOOT_TOLERANCE = 1e-6
 GAMMA1_RESOLUTION = 1e-6

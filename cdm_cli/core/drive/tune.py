@@ -21,11 +21,11 @@ from typing import Literal, Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign, VerificationError
+from ...errors import InfeasibleDesign, VerificationError
 from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
-from .margins import loop_margins_rows
-from .response import step_metrics_rows
+from ..numerics.margins import loop_margins_rows
+from ..response import step_metrics_rows
 from .twomass import MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
 
 Objective = Literal["phase-margin", "ms"]

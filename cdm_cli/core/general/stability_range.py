@@ -24,7 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .ratios import is_hurwitz
+from ..poly.ratios import is_hurwitz
 
 
 @dataclass(frozen=True)

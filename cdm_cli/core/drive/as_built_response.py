@@ -1,8 +1,8 @@
 """Responses of the loop as built: reference steps, load-torque steps, and their metrics.
 
-Without a measurement delay the loop is rational (core.realloop.closed_loop) and
+Without a measurement delay the loop is rational (core.drive.as_built_loop.closed_loop) and
 every response is the exact one of core.response; crossings and peaks are
-refined on it. With a delay the responses come from core.simulate (fixed step,
+refined on it. With a delay the responses come from core.drive.simulate (fixed step,
 first-order hold of the delayed measurement, error O(h^2)); crossings are then
 interpolated linearly between samples and a peak by the parabola through the
 three samples around it.
@@ -23,15 +23,15 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ..errors import InfeasibleDesign
+from ...errors import InfeasibleDesign
 from .assessment import loop_requirement_checks, physical_margins
-from .drive import DrivePlant
-from .margins import Margins, loop_margins_rows
-from .polybatch import stack_high_first
-from .realloop import SpeedController, actual_margins, closed_loop, loop_polynomials
-from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
+from .as_built import DrivePlant
+from ..numerics.margins import Margins, loop_margins_rows
+from ..poly.polybatch import stack_high_first
+from .as_built_loop import SpeedController, actual_margins, closed_loop, loop_polynomials
+from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
 from .simulate import Scenario, Trace, simulate
-from .zoom import zoom_last_exit, zoom_maximum
+from ..numerics.zoom import zoom_last_exit, zoom_maximum
 
 RECOVERY_BAND = 0.02
 _EXACT_SAMPLES = 20_001

@@ -1,0 +1,2 @@
+"""Any SISO or SIMO loop: the Diophantine solve, given controllers, several outputs, parametric plants,
+stability ranges."""

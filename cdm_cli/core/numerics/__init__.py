@@ -1,0 +1,1 @@
+"""Numerics shared by every domain: loop margins, refined maxima and exits, the matrix exponential."""

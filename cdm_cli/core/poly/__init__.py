@@ -1,0 +1,1 @@
+"""CDM polynomials: characteristic ratios, targets, analysis, certified roots, sensitivity, the gamma_1 search."""
