@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from cdm_cli.core.drive.as_built import DrivePlant  # noqa: E402
 from cdm_cli.core.drive.identify import fit_drive  # noqa: E402
-from cdm_cli.frf import read_frf  # noqa: E402
+from cdm_cli.io.frf import read_frf  # noqa: E402
 
 SPEC = ROOT / "specs" / "benchmark-drive.yaml"
 # The two-inertia drive of test_identify.py with a 0.5 ms torque lag and a 0.2 ms delay.

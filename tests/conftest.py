@@ -35,7 +35,7 @@ def _libraries_imported():
         except ImportError:
             pass
         if name == "matplotlib":
-            sys.modules[name].use("Agg")  # as plots.py does; no display is needed
+            sys.modules[name].use("Agg")  # as plots/figures.py does; no display is needed
             importlib.import_module("matplotlib.pyplot")
 
 

@@ -975,7 +975,7 @@ def test_identify_refuses_what_the_command_refuses():
 
 
 def test_a_column_mapping_is_named_as_each_layer_spells_it():
-    """frf.py names the `columns` argument in its template: columns in Python, --columns on the command line."""
+    """io/frf.py names the `columns` argument in its template: columns in Python, --columns on the command line."""
     frf = str(SPECS / "drive-frf.csv")
     with pytest.raises(cdm_cli.ArgumentError) as refused:
         cdm_cli.identify(frf, columns={"Gian": "magnitude_db"})
@@ -1006,7 +1006,7 @@ def test_reproduce_json_is_numbers_json(tmp_path):
 # -- the package ---------------------------------------------------------------------------------
 def test_every_public_name_resolves_and_is_documented():
     assert set(cdm_cli.__all__) >= set(api.__all__) and set(dir(cdm_cli)) >= set(cdm_cli.__all__)
-    assert cdm_cli.reproduce is api.reproduce  # the papers' module is cdm_cli.papers
+    assert cdm_cli.reproduce is api.reproduce  # the papers' module is cdm_cli.reproduction.papers
     for name in cdm_cli.__all__:
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):

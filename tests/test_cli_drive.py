@@ -179,7 +179,7 @@ def test_simulate_bad_options_exit_2(args, words):
 
 
 def test_simulate_plot_draws_the_trace(tmp_path, monkeypatch):
-    import cdm_cli.plots_drive as plots_drive
+    import cdm_cli.plots.drive as plots_drive
 
     drawn = {}
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from cdm_cli.expressions import ExpressionError, parse
+from cdm_cli.spec.expressions import ExpressionError, parse
 
 VALUES = {"m1": 1.5, "m2": 0.5, "k": 2.0}
 

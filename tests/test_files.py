@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from cdm_cli import files
+from cdm_cli.io import files
 from cdm_cli.cli import app
 from cdm_cli.errors import CdmError
 
@@ -353,7 +353,7 @@ def test_write_file_raises_only_cdm_errors_and_cleans_up(tmp_path, monkeypatch):
 # -- signals --------------------------------------------------------------------------------------
 SLOW_WRITER = """
 import sys, time
-from cdm_cli import files
+from cdm_cli.io import files
 
 def slow(fd, data):
     import os

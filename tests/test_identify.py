@@ -26,7 +26,7 @@ from cdm_cli.cli import app
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.identify import MAX_RELATIVE_SIGMA, UndeterminedParameter, features, fit_drive
 from cdm_cli.errors import SpecError
-from cdm_cli.frf import MAX_BYTES, read_frf
+from cdm_cli.io.frf import MAX_BYTES, read_frf
 
 DATA = Path(__file__).resolve().parent / "data"
 runner = CliRunner()

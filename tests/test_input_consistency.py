@@ -84,7 +84,7 @@ def test_an_empty_path_is_named_as_such(args, named, tmp_path, monkeypatch):
 def test_the_api_refuses_an_empty_path_too(tmp_path, monkeypatch):
     import cdm_cli
     from cdm_cli.errors import CdmError, SpecError
-    from cdm_cli.files import check_output, write_file
+    from cdm_cli.io.files import check_output, write_file
 
     monkeypatch.chdir(tmp_path)
     for call in (lambda: cdm_cli.load_spec(""), lambda: cdm_cli.identify(""),

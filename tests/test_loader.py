@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cdm_cli import files
+from cdm_cli.io import files
 from cdm_cli import spec as loader
 from cdm_cli.errors import SpecError
 from cdm_cli.spec import MAX_DEPTH, MAX_SPEC_BYTES, MAX_VALUES, load_design_spec, parse_yaml, read_text

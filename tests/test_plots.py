@@ -17,7 +17,7 @@ import pytest
 
 from cdm_cli import api
 from cdm_cli.core.drive.assessment import design_curves
-from cdm_cli.plots import draw_design, draw_loop, draw_sweep, new_figure, plain_log_labels, save_figure
+from cdm_cli.plots.figures import draw_design, draw_loop, draw_sweep, new_figure, plain_log_labels, save_figure
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
@@ -208,7 +208,7 @@ def test_plain_log_labels_label_the_same_ticks_as_matplotlib_with_the_same_value
 def test_design_figure_is_written_at_the_stated_size(tmp_path, benchmark_design):
     from PIL import Image
 
-    from cdm_cli.plots import DPI, design_figure
+    from cdm_cli.plots.figures import DPI, design_figure
 
     data, curves, _ = benchmark_design
     picture = tmp_path / "design.png"
@@ -225,7 +225,7 @@ def test_design_figure_is_written_at_the_stated_size(tmp_path, benchmark_design)
 def test_save_figure_leaves_no_layout_engine_to_rerun():
     """fit_layout's figures are laid out once: savefig would lay out and measure a figure again
     if a layout engine, even tight_layout's placeholder, were left on it."""
-    from cdm_cli.plots import fit_layout
+    from cdm_cli.plots.figures import fit_layout
 
     figure, axes = new_figure(figsize=(4, 3))
     axes.plot([0, 1], [0, 1])
@@ -270,8 +270,10 @@ def test_sweep_figure_draws_the_columns_against_q():
 
 
 def test_no_plots_module_imports_a_private_name_of_another():
-    """The shared drawing helpers have public names (plots.py); a private name stays in its module."""
-    for path in sorted((ROOT / "cdm_cli").glob("plots*.py")):
+    """The shared drawing helpers have public names (plots/figures.py); a private name stays in its module."""
+    paths = sorted((ROOT / "cdm_cli" / "plots").glob("*.py"))
+    assert len(paths) >= 4
+    for path in paths:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.level:
                 private = [alias.name for alias in node.names if alias.name.startswith("_")]
@@ -297,8 +299,8 @@ def test_identify_figure_draws_the_measurement_and_the_fit_within_the_canvas():
     """Measured and fitted magnitude in dB against Hz, the residuals beneath, and a title that
     fits the figure's width even with the lag and the delay in it."""
     from cdm_cli.core.drive.identify import fit_curves, fit_drive
-    from cdm_cli.frf import parse_columns, read_frf
-    from cdm_cli.plots_identify import draw_identify
+    from cdm_cli.io.frf import parse_columns, read_frf
+    from cdm_cli.plots.identify import draw_identify
     from cdm_cli.report.identify import identify_to_dict
 
     measured = read_frf(SPECS / "drive-frf.csv", parse_columns(None))
@@ -326,7 +328,7 @@ def test_a_variation_with_every_loop_unstable_draws_titles_and_no_legend():
     unstable values, and no empty legend (with its warning) is drawn."""
     import warnings
 
-    from cdm_cli.plots import draw_loop_variation
+    from cdm_cli.plots.figures import draw_loop_variation
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cdm_cli import papers as rp
+from cdm_cli.reproduction import papers as rp
 from cdm_cli.cli import app
 
 runner = CliRunner()

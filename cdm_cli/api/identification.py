@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from control import TransferFunction
 
     from ..core.drive.identify import DriveFit
-    from ..frf import FrequencyResponse
+    from ..io.frf import FrequencyResponse
 
 
 # -- cdm identify ---------------------------------------------------------------------------------
@@ -141,7 +141,7 @@ def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, wi
     'm-ipd'
     """
     from ..core.drive.identify import BadMeasurement, UndeterminedParameter, fit_drive
-    from ..frf import FrequencyResponse, read_frf
+    from ..io.frf import FrequencyResponse, read_frf
 
     if isinstance(measurement, tuple):
         import numpy as np

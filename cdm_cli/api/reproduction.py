@@ -44,7 +44,7 @@ class ReproductionReport:
 
     def to_dict(self) -> dict[str, Any]:
         """numbers.json, as ``cdm reproduce`` writes it (and prints with ``-f json``)."""
-        from ..papers import summary
+        from ..reproduction.papers import summary
 
         return _json_data(summary(self.paper, self.figures, self.skipped, self.entries))
 
@@ -112,14 +112,14 @@ def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = Non
     (True, ())
     """
     from ..report.encode import to_json
-    from ..papers import PAPERS, reproduction
+    from ..reproduction.papers import PAPERS, reproduction
 
     if paper not in PAPERS:
         raise ArgumentError(f"{{paper}} {paper!r}: expected one of {', '.join(PAPERS)}", "paper")
     plan = reproduction(paper)
     if folder is not None:
-        from ..files import EMPTY_PATH, is_empty_path, write_file
-        from ..plots_reproduce import draw
+        from ..io.files import EMPTY_PATH, is_empty_path, write_file
+        from ..plots.reproduction import draw
 
         if is_empty_path(folder):  # Path('') is the current folder
             raise ArgumentError(f"{{folder}}: {EMPTY_PATH}; give a folder", "folder")

@@ -20,7 +20,7 @@ import typer
 from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ArgumentError, CdmError
-from ..files import EMPTY_PATH
+from ..io.files import EMPTY_PATH
 from ..numerals import is_number, parse_number, parse_whole
 
 EXIT_CODES_HELP = (
@@ -283,12 +283,12 @@ INPUT_ARGUMENTS = ("spec", "frf")  # the parameter names of the commands' input 
 def _check_paths(kwargs: dict) -> None:
     """Every output of a command (`output`, `plot`) is checked against its input (`spec`, or the
     measurement `frf` of identify) before any work."""
-    from ..files import check_outputs
+    from ..io.files import check_outputs
 
     outputs = [kwargs.get("output"), kwargs.get("plot")]
     plot = kwargs.get("plot")
     if isinstance(plot, Path):
-        from ..plots import check_picture_path
+        from ..plots.figures import check_picture_path
 
         check_picture_path(plot)
     check_outputs([p for p in outputs if isinstance(p, Path)], [kwargs.get(name) for name in INPUT_ARGUMENTS])
@@ -375,7 +375,7 @@ def write_output(text: str, output: Optional[Path]) -> None:
         except OSError as exc:
             _stdout_failed(exc)
         return
-    from ..files import write_file
+    from ..io.files import write_file
 
     write_file(output, text.encode("utf-8"))
 
@@ -391,7 +391,7 @@ def write_output_blocks(blocks: Iterable[str], output: Optional[Path]) -> None:
         except OSError as exc:
             _stdout_failed(exc)
         return
-    from ..files import write_file
+    from ..io.files import write_file
 
     write_file(output, (block.encode("utf-8") for block in blocks))
 
@@ -465,7 +465,7 @@ def picture_option(help_text: str):
 
 def check_picture(plot: Optional[Path]) -> None:
     if plot is not None:
-        from ..plots import check_picture_path
+        from ..plots.figures import check_picture_path
 
         check_picture_path(plot)
 

@@ -74,7 +74,7 @@ def identify(
     debug: DebugOption = False,
 ) -> None:
     from ..api import identify as identify_api
-    from ..frf import parse_columns
+    from ..io.frf import parse_columns
     from ..report.identify import identify_tables
 
     fixed = parse_fix(fix or [])
@@ -91,7 +91,7 @@ def identify(
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:
         from ..core.drive.identify import fit_curves
-        from ..plots_identify import identify_figure
+        from ..plots.identify import identify_figure
 
         identify_figure(fit_curves(report.fit, report.measured.omega, report.measured.response), data, plot)
     for warning in report.warnings:

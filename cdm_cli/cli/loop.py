@@ -100,7 +100,7 @@ def loop(
     emit(data, format, output, multi_loop_tables if several else (lambda d: loop_tables(d) + effort_tables(d)))
     if plot is not None:
         from ..core.response import step_samples
-        from ..plots import loop_figure
+        from ..plots.figures import loop_figure
 
         first = report.spec.problem()[1]  # the numerator of the output the reference acts on
         first = first[0] if several else first

@@ -123,7 +123,7 @@ def target(
                             rise_time_s=rise_time, settling_time_s=settling_time, a0=a0)
     emit(report.to_dict(), format, output, target_tables)
     if plot is not None:
-        from ..plots import responses_figure
+        from ..plots.figures import responses_figure
 
         result = report.target
         responses_figure([(f"tau = {result.tau:.4g} s", *report.step())],
@@ -162,7 +162,7 @@ def diagram(
         report = diagram_api(coefficients or None, spec=spec)
     emit(report.to_dict(), format, output, diagram_tables)
     if plot is not None:
-        from ..plots import diagram_figure
+        from ..plots.figures import diagram_figure
 
         markers = {"Ac Ap": "s", "Bc Bp": "^"}
         overlays = [(name, values, markers[name]) for name, values in report.parts()] or None
@@ -199,7 +199,7 @@ def gamma1_search(
     rows = report.to_dict()
     emit(rows, format, output, lambda data: rows_table("smallest non-overshooting gamma_1 (tau = 1)", data), rows)
     if plot is not None:
-        from ..plots import gamma1_figure
+        from ..plots.figures import gamma1_figure
 
         curves = [(f"n = {r.order}, gamma1 = {r.gamma1:.4f}", t, y) for r, t, y in report.steps()]
         gamma1_figure(rows, curves, plot)
@@ -234,7 +234,7 @@ def responses(
     rows = report.to_dict()
     emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
     if plot is not None:
-        from ..plots import responses_figure
+        from ..plots.figures import responses_figure
 
         curves = [(f"n = {n}", t, y) for n, t, y in report.steps()]
         responses_figure(curves, f"all-pole step responses, {preset.value} assignment (Fig. 3)", plot)
@@ -276,7 +276,7 @@ def sensitivity(
     data = report.to_dict()
     emit(data, format, output, sensitivity_tables, rows=data["table"])
     if plot is not None:
-        from ..plots import sensitivity_figure
+        from ..plots.figures import sensitivity_figure
 
         sensitivity_figure(*report.magnitudes(800), ratios, plot)
 

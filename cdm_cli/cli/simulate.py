@@ -97,7 +97,7 @@ def simulate(
         text = render_tables(simulation_tables(data), format, output)
     write_output(text, output)
     if plot is not None:
-        from ..plots_drive import simulation_figure
+        from ..plots.drive import simulation_figure
 
         simulation_figure(data, plot)
     for warning in report.warnings:

@@ -83,7 +83,7 @@ def design(
     emit(data, format, output, design_report_tables)
     if plot is not None:
         from ..core.drive.assessment import design_curves
-        from ..plots import design_figure
+        from ..plots.figures import design_figure
 
         design_figure(design_curves(report.design, report.assessment), data, plot)
     if not data["all_met"]:
@@ -180,7 +180,7 @@ def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[
         text = render_tables(sweep_table(meta, columns), format, output)
     write_output(text, output)
     if plot is not None:
-        from ..plots import sweep_figure
+        from ..plots.figures import sweep_figure
 
         sweep_figure(columns, meta, report.parameter or "q", report.label, plot)
     return _degenerate(columns)
@@ -255,7 +255,7 @@ def tune(
     data = report.to_dict()
     emit(data, format, output, tune_tables)
     if plot is not None:
-        from ..plots import trade_off_figure
+        from ..plots.figures import trade_off_figure
 
         trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized)
     if not data["all_met"]:
@@ -364,7 +364,7 @@ def vary(
     emit(rows, format, output, lambda data: variation_table(
         f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
     if plot is not None:
-        from ..plots import variation_figure
+        from ..plots.figures import variation_figure
 
         settle = [v.load.settling_time_s for v in variations if v.load] or [design.tau_physical_s * 10]
         end = 1.5 * max(settle)

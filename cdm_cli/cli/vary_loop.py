@@ -34,7 +34,7 @@ def vary_loop_spec(spec: Path | SpecText, param: str, change: tuple[float, float
     data = report.to_dict()
     emit(data, format, output, variation_tables, rows=data["rows"])
     if plot is not None:
-        from ..plots import loop_variation_figure
+        from ..plots.figures import loop_variation_figure
 
         curves, unstable = report.steps()
         loop_variation_figure(curves, report.spec.plant.output_names(), param, plot, unstable)

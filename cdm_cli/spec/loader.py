@@ -25,7 +25,7 @@ from yaml.resolver import BaseResolver
 from yaml.scanner import Scanner
 
 from ..errors import SpecError
-from ..files import MAX_INPUT_BYTES, input_name, read_input
+from ..io.files import MAX_INPUT_BYTES, input_name, read_input
 
 
 # -- YAML reading -------------------------------------------------------------

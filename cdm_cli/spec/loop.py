@@ -70,7 +70,7 @@ def _polynomial_from_roots(roots: list[complex], gain: float) -> list[float]:
 def _plant_coefficient(value: Any) -> Any:
     """A plant coefficient: a finite number, or an arithmetic expression in the spec's parameters."""
     if isinstance(value, str):
-        from ..expressions import ExpressionError, parse
+        from .expressions import ExpressionError, parse
 
         try:
             parse(value)
@@ -86,7 +86,7 @@ PlantCoefficient = Annotated[Any, BeforeValidator(_plant_coefficient),
 
 def _evaluate(coefficients: list, values: dict[str, float]) -> list[float]:
     """Numbers as they are, expressions evaluated with the parameter values (ExpressionError otherwise)."""
-    from ..expressions import parse
+    from .expressions import parse
 
     return [parse(c).evaluate(values) if isinstance(c, str) else float(c) for c in coefficients]
 
@@ -254,7 +254,7 @@ class LoopSpec(StrictModel):
 
     def disturbances(self, values: dict[str, float] | None = None) -> dict[str, list[float]]:
         """B_d of each disturbance input at the nominal parameters, `values` overriding them."""
-        from ..expressions import ExpressionError
+        from .expressions import ExpressionError
 
         try:
             return self.plant.disturbances_at({**(self.parameters or {}), **(values or {})})
@@ -264,7 +264,7 @@ class LoopSpec(StrictModel):
     def problem(self, values: dict[str, float] | None = None):
         """(Ap, Bp, Ac, Bc) for the core: Bp and Bc are one polynomial each for one output, lists for
         several. `values` overrides nominal parameters; an expression that fails raises SpecError."""
-        from ..expressions import ExpressionError
+        from .expressions import ExpressionError
 
         given = {**(self.parameters or {}), **(values or {})}
         try:
@@ -307,7 +307,7 @@ def _expression_problems(data: dict, text: str, marks: Marks) -> list[tuple[tupl
     """((line, column), field, message) of each plant expression that is malformed, names an unknown
     parameter, or fails at the nominal values. The column is that of the offending part inside the
     expression, offset by where the expression starts in the YAML value (after a quote)."""
-    from ..expressions import ExpressionError, parse
+    from .expressions import ExpressionError, parse
 
     plant = data.get("plant") if isinstance(data, dict) else None
     parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}

@@ -12,7 +12,7 @@
 - `check_output` runs before any computing: the folder exists and takes a new
   file, the name fits, the path is neither a folder nor one of the inputs.
 
-Imports only the standard library, so that the figures (plots.py) and the
+Imports only the standard library, so that the figures (plots/) and the
 command line (cli/common.py) share it.
 """
 
@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Iterable, Optional
 
-from .errors import CdmError
+from ..errors import CdmError
 
 CHUNK = 1 << 20  # bytes per os.write: a signal is handled between chunks
 
@@ -277,7 +277,7 @@ def read_input(path, what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
     or a FIFO nobody writes would never end). `what` names the input in messages
     ("spec", "CSV table"). Every refusal is a SpecError (exit 2).
     """
-    from .errors import SpecError
+    from ..errors import SpecError
 
     source = input_name(path)
     cap = f"{limit} bytes ({limit / (1 << 20):g} MiB)"

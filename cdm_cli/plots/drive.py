@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .plots import fit_layout, new_figure
+from .figures import fit_layout, new_figure
 # Bound under this module's own name, so that a test can capture the figure here (tests/test_cli_drive.py).
-from .plots import save_figure as _save
+from .figures import save_figure as _save
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -3,7 +3,7 @@
 `reproduction(paper)` returns the figure plans (computed lazily, one at a time,
 so that progress can be shown) and the entries of numbers.json. The numerics
 all come from cdm_cli.core; this module only chooses the cases the papers show
-and compares. Nothing here draws (plots_reproduce.py) or writes (cli/reproduce.py).
+and compares. Nothing here draws (plots/reproduction.py) or writes (cli/reproduce.py).
 
 How `agrees` is decided is stated in RULES (and written into numbers.json).
 `known_discrepancy` marks the entries where the paper itself is wrong or imprecise
@@ -209,15 +209,15 @@ class Paper000:
     DRIVE = (4.016e-3, 2.4e-3, 39.2)
 
     def __init__(self) -> None:
-        from .core.drive.twomass import NOMINAL_GAMMA
+        from ..core.drive.twomass import NOMINAL_GAMMA
 
         self.gamma = NOMINAL_GAMMA
 
     @cached_property
     def designs(self) -> dict:
         """q -> (design, assessment) of the nominal m-IPD design on the normalized plant (13)."""
-        from .core.drive.assessment import assess_design
-        from .core.drive.twomass import TwoMassPlant, design_mipd
+        from ..core.drive.assessment import assess_design
+        from ..core.drive.twomass import TwoMassPlant, design_mipd
 
         out = {}
         for q in (*self.Q_FIG9, self.Q_TEXT):
@@ -227,21 +227,21 @@ class Paper000:
 
     @cached_property
     def gamma1(self) -> list:
-        from .core.poly.search import smallest_nonovershooting_gamma1
+        from ..core.poly.search import smallest_nonovershooting_gamma1
 
         return [smallest_nonovershooting_gamma1(n) for n in self.ORDERS_FIG2]
 
     @cached_property
     def nominal(self) -> dict:
         """order -> the all-pole nominal polynomial [2.5, 2, 2, ...] at tau = 1 (Fig. 3)."""
-        from .core.poly.target import compose_target, preset_ratios
+        from ..core.poly.target import compose_target, preset_ratios
 
         return {n: compose_target(preset_ratios("nominal", n), tau=1.0) for n in self.ORDERS_FIG3}
 
     @cached_property
     def q_grid(self) -> dict:
         """tau1, tau2 (32) and the gains (26) on a grid of q from the bound (34) to 0.99 (Figs. 8, 14)."""
-        from .core.drive.twomass import (characteristic_coefficients_rows, gains_from_coefficients, q_lower_bound,
+        from ..core.drive.twomass import (characteristic_coefficients_rows, gains_from_coefficients, q_lower_bound,
                                    tau_limits, tau_roots_unchecked)
 
         q = np.linspace(q_lower_bound(self.gamma), 0.99, 300)
@@ -253,15 +253,15 @@ class Paper000:
     @cached_property
     def variations(self) -> dict:
         """q0 -> the designs at q0 on plants with q -10 % and +10 % (Fig. 13)."""
-        from .core.drive.twomass import TwoMassPlant, design_mipd
-        from .core.drive.vary import vary_plant
+        from ..core.drive.twomass import TwoMassPlant, design_mipd
+        from ..core.drive.vary import vary_plant
 
         return {q0: vary_plant(design_mipd(TwoMassPlant.from_q(q0), self.gamma), "q", [-0.1, 0.1])
                 for q0 in (0.25, 0.8)}
 
     # figures ----------------------------------------------------------------------------
     def fig01(self):
-        from .core.poly.sensitivity import ratio_sensitivities
+        from ..core.poly.sensitivity import ratio_sensitivities
 
         result = ratio_sensitivities([2.0] * 4, 1.0)
         w = np.geomspace(1e-2, 1e2, 400)
@@ -271,8 +271,8 @@ class Paper000:
                       "|S_gamma_i(jw)|", series, x_log=True, y_log=True),)
 
     def fig02(self):
-        from .core.poly.ratios import coefficients_from_ratios
-        from .core.response import step_samples
+        from ..core.poly.ratios import coefficients_from_ratios
+        from ..core.response import step_samples
 
         orders = np.array([r.order for r in self.gamma1], dtype=float)
         values = np.array([r.gamma1 for r in self.gamma1])
@@ -287,7 +287,7 @@ class Paper000:
         return left, right
 
     def fig03(self):
-        from .core.response import step_samples
+        from ..core.response import step_samples
 
         curves = tuple(Series(f"n = {n}", *step_samples([1.0], t.coefficients, end=5.0, points=300))
                        for n, t in self.nominal.items())
@@ -295,8 +295,8 @@ class Paper000:
                       lines=(1.0,)),)
 
     def fig04(self):
-        from .core.poly.ratios import coefficients_from_ratios
-        from .core.response import step_samples
+        from ..core.poly.ratios import coefficients_from_ratios
+        from ..core.response import step_samples
 
         curves = []
         for tau in self.TAU_FIG4:
@@ -328,7 +328,7 @@ class Paper000:
         return (Panel("roots of (32), nominal ratios", "q", "tau (normalized)", series),)
 
     def fig09(self):
-        from .core.drive.assessment import design_curves
+        from ..core.drive.assessment import design_curves
 
         panels = []
         for label, q in zip("abcd", self.Q_FIG9):
@@ -341,7 +341,7 @@ class Paper000:
         return tuple(panels)
 
     def _loops(self):
-        from .core.drive.twomass import loop_polynomials
+        from ..core.drive.twomass import loop_polynomials
 
         w = np.geomspace(1e-2, 1e2, 1200)
         for q in (*self.Q_FIG9, self.Q_TEXT):
@@ -368,7 +368,7 @@ class Paper000:
                       y_limits=(-60.0, 30.0), lines=(0.0,)),)
 
     def fig13(self):
-        from .core.drive.vary import variation_curves
+        from ..core.drive.vary import variation_curves
 
         panels = []
         labels = iter("abcd")
@@ -409,10 +409,10 @@ class Paper000:
         return [*self._all_pole(), *self._two_mass(), *self._robustness()]
 
     def _all_pole(self) -> list[Entry]:
-        from .core.poly.analysis import magnitude_shape
-        from .core.poly.ratios import coefficients_from_ratios
-        from .core.response import step_metrics
-        from .core.poly.sensitivity import ratio_sensitivities
+        from ..core.poly.analysis import magnitude_shape
+        from ..core.poly.ratios import coefficients_from_ratios
+        from ..core.response import step_metrics
+        from ..core.poly.sensitivity import ratio_sensitivities
 
         out = []
         peaks = ratio_sensitivities([2.0] * 4, 1.0).peak
@@ -444,8 +444,8 @@ class Paper000:
         return out
 
     def _two_mass(self) -> list[Entry]:
-        from .core.poly.ratios import characteristic_ratios, time_constant
-        from .core.drive.twomass import TwoMassPlant, design_mipd, q_lower_bound, tau_limits, tau_roots
+        from ..core.poly.ratios import characteristic_ratios, time_constant
+        from ..core.drive.twomass import TwoMassPlant, design_mipd, q_lower_bound, tau_limits, tau_roots
 
         g1, g2, g3, g4 = self.gamma
         names = {"g1": g1, "g2": g2, "g3": g3, "g4": g4}
@@ -560,7 +560,7 @@ class Paper000:
                          f"nearly zero: |phase margin| < {DEGENERATE_PHASE_MARGIN_DEG:g} deg",
                          f"imprecise: {pm:.3g} deg is small (the loop is fragile, as the paper says) but not zero",
                          known_discrepancy=True))
-        from .core.drive.twomass import loop_polynomials
+        from ..core.drive.twomass import loop_polynomials
 
         num, den = loop_polynomials(self.Q_TEXT, design.gains)
         x = 0.5j
@@ -595,8 +595,8 @@ def _physical_gains(plant, gamma: Sequence[float], tau_normalized: float):
     With the ratios and tau_p = tau*/w_a assigned, c_k = c_0 tau_p^k u_k (A.8), so
     c_1/c_0 gives Kp = Ki tau_p, the s^4 and s^5 rows give Kd and Td, and the s^2 row gives c_0.
     """
-    from .core.poly.ratios import coefficients_from_ratios
-    from .core.drive.twomass import MipdGains
+    from ..core.poly.ratios import coefficients_from_ratios
+    from ..core.drive.twomass import MipdGains
 
     jm, wa, wr = plant.Jm, plant.omega_a, plant.omega_r
     tau = tau_normalized / wa
@@ -635,14 +635,14 @@ class Paper001:
     @cached_property
     def eighth(self):
         """The 8th-order target from the printed ratios and tau = 2.83 (eq. 7), and its step metrics."""
-        from .core.poly.ratios import coefficients_from_ratios
-        from .core.response import step_metrics
+        from ..core.poly.ratios import coefficients_from_ratios
+        from ..core.response import step_metrics
 
         coefficients = coefficients_from_ratios([float(a) for a in self.EIGHTH_ALPHA], self.EIGHTH_TAU)
         return coefficients, step_metrics([1.0], coefficients)
 
     def fig02(self):
-        from .core.poly.ratios import characteristic_ratios, stability_limits, time_constant
+        from ..core.poly.ratios import characteristic_ratios, stability_limits, time_constant
 
         ac_ap, bc_bp, p = self.pid
         gamma = characteristic_ratios(p)
@@ -651,7 +651,7 @@ class Paper001:
                        "PID example of section 2.4: P = 0.25 s^5 + s^4 + 2 s^3 + 2 s^2 + s + 0.2")
 
     def fig04(self):
-        from .core.response import step_samples
+        from ..core.response import step_samples
 
         coefficients, metrics = self.eighth
         t, y = step_samples([1.0], coefficients, end=10.0, points=500)
@@ -673,9 +673,9 @@ class Paper001:
         )
 
     def entries(self) -> list[Entry]:
-        from .core.poly.analysis import theorem5_ratios
-        from .core.general.diophantine import solve
-        from .core.poly.ratios import (characteristic_ratios, coefficients_from_ratios, is_hurwitz, stability_limits,
+        from ..core.poly.analysis import theorem5_ratios
+        from ..core.general.diophantine import solve
+        from ..core.poly.ratios import (characteristic_ratios, coefficients_from_ratios, is_hurwitz, stability_limits,
                                   time_constant)
 
         out = []
@@ -729,8 +729,8 @@ class Paper001:
                 note = f"imprecise in the last digit: {note}"
             out.append(rounded("section 3.2, example", f"a_{index} of the 8th-order target", printed, value, note,
                                known=index in self.MISPRINTED_COEFFICIENTS | self.IMPRECISE_COEFFICIENTS))
-        from .core.poly.analysis import magnitude_shape
-        from .core.poly.target import unit_step_metrics
+        from ..core.poly.analysis import magnitude_shape
+        from ..core.poly.target import unit_step_metrics
 
         monotone = magnitude_shape(exact_coefficients).monotone
         out.append(claim("section 3.2, Theorem 5", "|G(jw)| of the 8th-order target decreases monotonically",

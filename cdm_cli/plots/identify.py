@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .plots import fit_layout, new_figure, save_figure
+from .figures import fit_layout, new_figure, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

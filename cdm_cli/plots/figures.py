@@ -8,8 +8,8 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
-from .errors import SpecError
-from .files import check_output, write_file
+from ..errors import SpecError
+from ..io.files import check_output, write_file
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -14,7 +14,7 @@ import operator
 from dataclasses import dataclass
 from typing import Mapping
 
-from .numerals import is_number
+from ..numerals import is_number
 
 MAX_LENGTH = 1000  # characters: a coefficient is a short formula
 MAX_EXPONENT = 64.0  # |b| in a**b; larger powers of a plant parameter are a typo

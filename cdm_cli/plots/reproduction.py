@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
-from .plots import diagram_axes, new_figure, save_figure
+from .figures import diagram_axes, new_figure, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -40,7 +40,7 @@ def _draw_panel(axis, panel) -> None:
 
 
 def draw_panels(panels: Sequence, title: str, columns: int = 1) -> Figure:
-    """A grid of panels (cdm_cli.papers.Panel), `columns` wide."""
+    """A grid of panels (cdm_cli.reproduction.papers.Panel), `columns` wide."""
     rows = math.ceil(len(panels) / columns)
     width, height = 5.6 * columns, 3.9 * rows + 0.5
     figure, axes = new_figure(rows, columns, figsize=(width, height), squeeze=False)
@@ -75,7 +75,7 @@ def diagram_figure(diagram, title: str, path: Path) -> None:
 
 def draw(plan, data, title: str, path: Path) -> None:
     """One figure of a reproduction: a coefficient diagram, or a grid of panels."""
-    from .papers import Diagram
+    from ..reproduction.papers import Diagram
 
     if isinstance(data, Diagram):
         diagram_figure(data, title, path)

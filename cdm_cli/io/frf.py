@@ -19,10 +19,10 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-from .core.drive.identify import MIN_POINTS
-from .errors import ArgumentError, SpecError
+from ..core.drive.identify import MIN_POINTS
+from ..errors import ArgumentError, SpecError
 from .files import MAX_INPUT_BYTES, input_name, read_input
-from .numerals import parse_number
+from ..numerals import parse_number
 
 MAX_BYTES = MAX_INPUT_BYTES  # 1 MiB: some 25,000 rows, far beyond any drive's sweep
 FREQUENCY = ("frequency_hz", "omega_rad_s")

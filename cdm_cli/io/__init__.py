@@ -1,0 +1,1 @@
+"""Input and output: measurements read (`frf`), files read and written whole or not at all (`files`)."""

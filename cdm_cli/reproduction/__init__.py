@@ -1,0 +1,1 @@
+"""The two papers, computed: their cases, figures and printed numbers (`papers`)."""
