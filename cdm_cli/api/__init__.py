@@ -9,7 +9,7 @@ nothing.
 
 The functions live in modules by command group, and all are imported here:
 `cdm_cli.api.drive` (design, sweep_q, sweep_q_blocks, tune, vary),
-`cdm_cli.api.general` (solve, loop, vary_loop), `cdm_cli.api.toolkit`
+`cdm_cli.api.general` (solve, loop, vary_loop), `cdm_cli.api.poly`
 (analyze, target, diagram, responses, gamma1_search, sensitivity),
 `cdm_cli.api.simulation` (simulate), `cdm_cli.api.identification` (identify)
 and `cdm_cli.api.reproduction` (reproduce);
@@ -42,7 +42,7 @@ from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_
 from .identification import IdentifyReport, identify
 from .reproduction import ReproductionReport, reproduce
 from .simulation import SimulationReport, simulate
-from .toolkit import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
+from .poly import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
                       analyze, diagram, gamma1_search, responses, sensitivity, target)
 
 # Also cdm_cli.api.NAME, as before the split: the errors, the spec argument's type, the bounds, the

@@ -17,11 +17,11 @@ import os
 for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
-from . import identify, loop, poly, reproduce, simulate, twomass  # noqa: E402
+from . import drive, general, identify, poly, reproduce, simulate  # noqa: E402
 from .common import add_commands, build_app  # noqa: E402
 
 app = build_app()
-for _group in (twomass, identify, loop, poly, reproduce, simulate):
+for _group in (drive, identify, general, poly, reproduce, simulate):
     add_commands(app, _group.COMMANDS)
 
 __all__ = ["app"]

@@ -343,7 +343,7 @@ def vary(
     low, high = change_range(start, stop, change)
     source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
     if is_loop_spec(source):
-        from .vary_loop import vary_loop_spec
+        from .vary_general import vary_loop_spec
 
         return vary_loop_spec(source, param, (low, high), points, stability, format, output, plot)
     if stability:
