@@ -23,6 +23,7 @@ from typer.testing import CliRunner
 
 import cdm_cli
 from cdm_cli import api
+from cdm_cli.api import _shared
 from cdm_cli.cli import app
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.twomass import loop_polynomials
@@ -88,7 +89,7 @@ def test_sampled_design_json_is_the_command_json(method):
 
 @pytest.mark.parametrize("args, kwargs", [
     ((), {}),
-    (("--q-min", "0.1", "--q-max", "0.9", "--points", "17", "--gamma", "2.5,2,2.2,3"),
+    (("--from", "0.1", "--to", "0.9", "--points", "17", "--gamma", "2.5,2,2.2,3"),
      {"bounds": (0.1, 0.9), "points": 17, "gamma": [2.5, 2, 2.2, 3]}),
     ((_spec("benchmark-drive"), "--param", "Jl", "--from", "0.001", "--to", "0.02", "--points", "9", "--log"),
      {"spec": _spec("benchmark-drive"), "param": "Jl", "bounds": (0.001, 0.02), "points": 9, "log": True}),
@@ -180,12 +181,12 @@ def test_tune_json_is_the_command_json(tuned):
     assert data["search"]["objective"] == "ms" and data["comparison"]["nominal"] is not None
 
 
-@pytest.mark.parametrize("name, param, change, option", [
-    ("benchmark-drive", "Ks", (-0.3, 0.1), "--range=-30%,+10%"),
-    ("paper-q06", "q", (-0.2, 0.2), "--range=-20%,+20%"),
+@pytest.mark.parametrize("name, param, change, options", [
+    ("benchmark-drive", "Ks", (-0.3, 0.1), ("--from=-30%", "--to=+10%")),
+    ("paper-q06", "q", (-0.2, 0.2), ("--from=-20%", "--to=+20%")),
 ])
-def test_vary_json_is_the_command_json(name, param, change, option):
-    code, data, _ = _command("vary", _spec(name), "--param", param, option, "--points", "4")
+def test_vary_json_is_the_command_json(name, param, change, options):
+    code, data, _ = _command("vary", _spec(name), "--param", param, *options, "--points", "4")
     report = cdm_cli.vary(_spec(name), param, change=change, points=4)
     assert code == (0 if all(row["met"] for row in data) else 1)
     assert _json(report) == data
@@ -238,7 +239,7 @@ def test_responses_and_gamma1_search_json_are_the_command_json():
 
 def test_sensitivity_json_is_the_command_json():
     code, data, _ = _command("sensitivity", "--gamma", "2.5,2,2", "--tau", "2", "--points", "7",
-                             "--omega-min", "0.1", "--omega-max", "10")
+                             "--from", "0.1", "--to", "10")
     assert code == 0
     assert _json(cdm_cli.sensitivity([2.5, 2, 2], tau=2.0, points=7, omega_min=0.1, omega_max=10.0)) == data
 
@@ -257,7 +258,7 @@ def test_diagram_json_is_the_command_json(args, kwargs):
 
 
 @pytest.mark.parametrize("name, param, change, options", [
-    ("acc-benchmark", "k", (-0.5, 1.0), ("--range=-50%,+100%", "--points", "7", "--stability-range")),
+    ("acc-benchmark", "k", (-0.5, 1.0), ("--from=-50%", "--to=+100%", "--points", "7", "--stability-range")),
     ("acc-benchmark", "k", (-0.9, 9.0), ("--from", "-90%", "--to", "+900%", "--points", "5", "--stability-range")),
     ("acc-benchmark-loop", "m2", (-0.2, 0.2), ("--points", "3")),
 ], ids=["acc-stable", "acc-beyond-the-range", "numbers-held"])
@@ -337,7 +338,7 @@ def test_a_toolkit_refusal_reads_the_same_in_both_layers(call, args, said, spell
 
 def test_a_loop_variation_refusal_reads_the_same_in_both_layers(tmp_path):
     """Not a parameter, a nominal value of 0, and unknowns with nothing to solve them by: the API
-    names `param` and `change`, the command line --param and --range (exit 2 both)."""
+    names `param` and `change`, the command line --param and --from/--to (exit 2 both)."""
     acc = (SPECS / "acc-benchmark.yaml").read_text()
     zero = tmp_path / "zero.yaml"
     zero.write_text(acc.replace("k: 1}", "k: 1, c: 0}").replace('den: ["m1*m2", 0,', 'den: ["m1*m2", "c",'))
@@ -357,7 +358,7 @@ def test_a_loop_variation_refusal_reads_the_same_in_both_layers(tmp_path):
             cdm_cli.vary_loop(path, param, points=3)
         assert str(refused.value) == message.format("param", "change")
         code, data, stderr = _command("vary", path, "--param", param, "--points", "3")
-        assert code == 2 and data is None and stderr == f"cdm: error: {message.format('--param', '--range')}\n"
+        assert code == 2 and data is None and stderr == f"cdm: error: {message.format('--param', '--from/--to')}\n"
 
 
 def test_diagram_and_loop_variation_systems():
@@ -421,7 +422,7 @@ def test_yaml_text_is_validated_like_the_file(path):
     with pytest.raises(SpecError) as from_file:
         cdm_cli.load_spec(path, kind="design")
     text = path.read_text()
-    if not api._is_yaml_text(text):  # a one-line scalar document would be read as a path
+    if not _shared._is_yaml_text(text):  # a one-line scalar document would be read as a path
         text += "\n"
     with pytest.raises(SpecError) as from_text:
         cdm_cli.load_spec(text, kind="design")
@@ -585,7 +586,7 @@ def test_bad_arguments_are_spec_errors(call, message):
 def test_the_command_refuses_what_the_api_refuses():
     """The same requests on the command line exit 2 too (spot checks)."""
     assert _command("design", _spec("paper-q04"), "--sample-time", "-1")[0] == 2
-    assert _command("sweep-q", "--q-min", "0.5", "--q-max", "0.4")[0] == 2
+    assert _command("sweep-q", "--from", "0.5", "--to", "0.4")[0] == 2
     assert _command("vary", _spec("paper-q06"), "--param", "Jm")[0] == 2
     assert _command("tune", _spec("ipd-q05"))[0] == 2
     assert _command("target", "--order", "5", "--preset", "theorem5", "--tau", "1")[0] == 2

@@ -213,7 +213,7 @@ def test_sweep_q_disturbance_column_against_the_exact_figure():
     from cdm_cli.core.drive.as_built_response import load_step_figures
     from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
-    _, data = _json("sweep-q", "--q-min", "0.3", "--q-max", "0.9", "-n", "4", "-f", "json")
+    _, data = _json("sweep-q", "--from", "0.3", "--to", "0.9", "-n", "4", "-f", "json")
     for row in data["rows"]:
         q = row["q"]
         design = design_mipd(TwoMassPlant.from_q(q))

@@ -151,10 +151,10 @@ def test_loop_degenerate_closed_loop_exits_1(tmp_path):
 def test_sweep_with_no_feasible_point_exits_3_and_writes_nothing(tmp_path):
     """Every q in [0.1, 0.2] lies below the bound 1/4 of (34) for the nominal ratios."""
     out = tmp_path / "sweep.csv"
-    result = runner.invoke(app, ["sweep-q", "--q-min", "0.1", "--q-max", "0.2", "-n", "7", "-f", "csv", "-o", str(out)])
+    result = runner.invoke(app, ["sweep-q", "--from", "0.1", "--to", "0.2", "-n", "7", "-f", "csv", "-o", str(out)])
     assert result.exit_code == 3 and "no point of the sweep" in result.stderr and "0.25" in result.stderr
     assert not out.exists()
-    partly = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.3", "-n", "3", "-f", "json"])
+    partly = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.3", "-n", "3", "-f", "json"])
     assert partly.exit_code == 0 and [r["feasible"] for r in _json(partly)["rows"]] == [False, True, True]
 
 

@@ -182,7 +182,7 @@ def test_acc_robustness_study_from_k_05_to_2():
     """The sample's study: the controller held while the spring constant k goes from 0.5 to 2; every loop
     stays stable (the benchmark's requirement), and the exact interval agrees with the sample's scan of k
     in steps of 0.01 from k = 1 (its kmin, kmax) and with bisection on the roots."""
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k", "--range=-50%,+100%",
+    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k", "--from=-50%", "--to=+100%",
                                  "--points", "7", "--stability-range", "-f", "json"])
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
@@ -211,7 +211,7 @@ def test_acc_robustness_study_from_k_05_to_2():
 
 
 def test_vary_beyond_the_stable_interval_exits_1():
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--range=-60%,+200%",
+    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from=-60%", "--to=+200%",
                                  "--points", "3", "-f", "json"])
     assert result.exit_code == 1, result.output
     rows = json.loads(result.stdout)["rows"]
@@ -221,7 +221,7 @@ def test_vary_beyond_the_stable_interval_exits_1():
 def test_stability_range_refuses_a_parameter_that_does_not_enter_affinely(tmp_path):
     spec = tmp_path / "square.yaml"
     spec.write_text((SPECS / "acc-benchmark-loop.yaml").read_text().replace('"m1*m2"', '"m1**2*m2"'))
-    result = runner.invoke(app, ["vary", str(spec), "--param", "m1", "--range=-10%,+10%", "--stability-range"])
+    result = runner.invoke(app, ["vary", str(spec), "--param", "m1", "--from=-10%", "--to=+10%", "--stability-range"])
     assert result.exit_code == 3, result.output
     assert "not affine in the parameter" in result.stderr and "enters the plant's coefficients linearly" in result.stderr
 
@@ -398,7 +398,7 @@ def test_disturbances_need_one_output(tmp_path):
 
 def test_vary_loop_plot(tmp_path):
     picture = tmp_path / "vary.png"
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--range=-25%,+25%",
+    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from=-25%", "--to=+25%",
                                  "--points", "2", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG")
@@ -407,7 +407,7 @@ def test_vary_loop_plot(tmp_path):
 def test_rows_agree_with_the_exact_interval():
     """Each row's stability (its own Routh test of P(k)) agrees with membership of k in the exact
     interval, on a grid that crosses both edges; the exit is 1 because rows are unstable."""
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--range=-70%,+250%",
+    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from=-70%", "--to=+250%",
                                  "--points", "17", "--stability-range", "-f", "json"])
     assert result.exit_code == 1, result.output
     data = json.loads(result.stdout)

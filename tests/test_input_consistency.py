@@ -157,20 +157,18 @@ def test_gamma1_applies_to_the_theorem5_preset_in_both_commands():
     assert rows[0]["gamma"][0] == 3.0 and rows[0]["gamma"] == target["gamma"]
 
 
-# -- a range end given twice, by --from and by its older spelling ---------------------------------------
-@pytest.mark.parametrize("args, new, old", [
-    (["sensitivity", "--omega-min", "0.1", "--from", "0.1"], "--from", "--omega-min"),
-    (["sensitivity", "--to", "10", "--omega-max", "5"], "--to", "--omega-max"),
-    (["sweep-q", "--q-min", "0.3", "--from", "0.3"], "--from", "--q-min"),  # as sweep-q has refused it
+# -- a range is --from/--to in every command; no other spelling was ever released ------------------------
+@pytest.mark.parametrize("args, spelling", [
+    (["sensitivity", "--omega-min", "0.1"], "--omega-min"),
+    (["sensitivity", "--omega-max", "10"], "--omega-max"),
+    (["sweep-q", "--q-min", "0.3"], "--q-min"),
+    (["sweep-q", "--q-max", "0.5"], "--q-max"),
+    (["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--range=-10%,+10%"], "--range"),
 ])
-def test_a_range_end_and_its_older_spelling_together_are_refused(args, new, old):
-    refused(args, f"give {new} or its older spelling {old}, not both")
-
-
-def test_the_older_spelling_of_the_frequency_range_still_works():
-    old = runner.invoke(app, ["sensitivity", "--omega-min", "0.1", "--omega-max", "10", "--points", "5", "-f", "csv"])
-    new = runner.invoke(app, ["sensitivity", "--from", "0.1", "--to", "10", "--points", "5", "-f", "csv"])
-    assert old.exit_code == new.exit_code == 0 and old.stdout == new.stdout
+def test_ranges_have_one_spelling(args, spelling):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2
+    assert f"no such option: {spelling}" in result.stderr
 
 
 # -- an empty controller polynomial is a bad spec, not an infeasible design ------------------------------

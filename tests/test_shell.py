@@ -117,11 +117,6 @@ def test_the_format_choice_is_named():
 
 # -- ranges: --from/--to everywhere, the documented spellings as aliases ----------------
 @pytest.mark.parametrize("new, old", [
-    (["sweep-q", "--from", "0.3", "--to", "0.5", "-n", "3"], ["sweep-q", "--q-min", "0.3", "--q-max", "0.5", "-n", "3"]),
-    (["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--from", "-10%", "--to", "+10%", "-n", "3"],
-     ["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--range=-10%,+10%", "-n", "3"]),
-    (["sensitivity", "--from", "0.1", "--to", "10", "--points", "5"],
-     ["sensitivity", "--omega-min", "0.1", "--omega-max", "10", "--points", "5"]),
     (["responses", "--from", "3", "--to", "5"], ["responses", "--orders", "3-5"]),
 ])
 def test_old_range_spellings_give_the_same_result(new, old):
@@ -142,7 +137,6 @@ def test_default_ranges():
 @pytest.mark.parametrize("args, message", [
     (["responses", "--from", "5", "--to", "3"], "--from 5 --to 3: orders must satisfy 2 <= --from <= --to <= 30"),
     (["responses", "--from", "3", "--orders", "4,5"], "give --from/--to or a list in --orders, not both"),
-    (["sweep-q", "--from", "0.3", "--q-min", "0.3"], "give --from or its older spelling --q-min, not both"),
     (["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--from", "-10"],
      "--from '-10': bare numbers are ambiguous (factors? fractions?); give relative changes in percent, "
      "e.g. --from -20% --to +20%"),

@@ -42,7 +42,7 @@ def _close(a, b, rel):
 
 def test_rows_agree_with_cdm_design(tmp_path):
     """Each row is the design `cdm design` computes for the same q, to 1e-9 relative."""
-    data = _sweep("--q-min", "0.26", "--q-max", "0.9", "--points", "6", "--gamma", "2.5,2,2,2")
+    data = _sweep("--from", "0.26", "--to", "0.9", "--points", "6", "--gamma", "2.5,2,2,2")
     for row in data["rows"]:
         single = _design(f"plant:\n  q: {row['q']!r}\n", tmp_path)
         for gain in ("Kp", "Ki", "Kd", "Td"):
@@ -60,7 +60,7 @@ def test_rows_agree_with_cdm_design(tmp_path):
 
 
 def test_range_across_the_bound_keeps_infeasible_rows():
-    data = _sweep("--q-min", "0.1", "--q-max", "0.4", "--points", "7")
+    data = _sweep("--from", "0.1", "--to", "0.4", "--points", "7")
     assert [row["q"] for row in data["rows"]] == pytest.approx(np.linspace(0.1, 0.4, 7))
     for row in data["rows"]:
         assert row["feasible"] is (row["q"] >= 0.25)
@@ -71,7 +71,7 @@ def test_range_across_the_bound_keeps_infeasible_rows():
 
 def test_general_bound_of_34_follows_gamma():
     """q >= 4/(g4 g3^2 g2): 4/(3 * 2.2^2 * 2) = 0.1377..."""
-    data = _sweep("--q-min", "0.1", "--q-max", "0.2", "--points", "11", "--gamma", "2.5,2,2.2,3")
+    data = _sweep("--from", "0.1", "--to", "0.2", "--points", "11", "--gamma", "2.5,2,2.2,3")
     bound = 4 / (3 * 2.2**2 * 2)
     assert data["q_bound"] == pytest.approx(bound, rel=1e-15)
     assert all(row["feasible"] is (row["q"] >= bound) for row in data["rows"])
@@ -107,7 +107,7 @@ def test_plants_leaving_floating_point_are_infeasible_rows():
 
 
 def test_csv_columns_and_unbounded_gain_margin():
-    result = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.3", "--points", "5", "-f", "csv"])
+    result = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.3", "--points", "5", "-f", "csv"])
     rows = list(csv.DictReader(io.StringIO(result.stdout)))
     assert set(REQUIRED_COLUMNS) <= set(rows[0])
     assert rows[0]["feasible"] == "false" and rows[0]["Kp"] == "" and rows[2]["feasible"] == "true"
@@ -118,7 +118,7 @@ def test_csv_columns_and_unbounded_gain_margin():
 @pytest.mark.parametrize("suffix, signature", [(".png", b"\x89PNG"), (".svg", b"<?xml")])
 def test_plot_is_written(tmp_path, suffix, signature):
     picture = tmp_path / f"sweep{suffix}"
-    result = runner.invoke(app, ["sweep-q", "--points", "40", "--q-min", "0.2", "-f", "csv", "-o",
+    result = runner.invoke(app, ["sweep-q", "--points", "40", "--from", "0.2", "-f", "csv", "-o",
                                  str(tmp_path / "s.csv"), "--plot", str(picture)])
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(signature) and picture.stat().st_size > 10_000
@@ -127,11 +127,10 @@ def test_plot_is_written(tmp_path, suffix, signature):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--q-min", "0.9", "--q-max", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
         (["--from", "0.9", "--to", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
-        (["--q-min", "0", "--q-max", "0.5"], "0 < --from"),
-        (["--from", "0.3", "--q-min", "0.3"], "give --from or its older spelling --q-min, not both"),
-        (["--q-max", "1.0"], "< 1"),
+        (["--from", "0.9", "--to", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
+        (["--from", "0", "--to", "0.5"], "0 < --from"),
+        (["--to", "1.0"], "< 1"),
         (["--gamma", "2.5,2,2"], "four positive"),
         (["--gamma", "2.5,x,2,2"], "comma-separated"),
         (["--gamma", "2.5,-2,2,2"], "positive and finite"),
@@ -204,12 +203,12 @@ def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
     from cdm_cli.cli import app
 
     runner = CliRunner()
-    streamed = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.95", "-n", "40", "-f", "csv"])
+    streamed = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.95", "-n", "40", "-f", "csv"])
     assert streamed.exit_code == 0
-    from cdm_cli.api import sweep_columns_with_disturbance
+    from cdm_cli.api.drive import sweep_columns_with_disturbance
 
     assert streamed.stdout == sweep_to_csv(sweep_columns_with_disturbance(sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2, 2, 2)), None, 1.0))
-    as_json = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.95", "-n", "40", "-f", "json"])
+    as_json = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.95", "-n", "40", "-f", "json"])
     rows = json_module.loads(as_json.stdout)["rows"]
     assert len(rows) == 40 and rows[-1]["q"] == whole["q"][-1]
 
@@ -227,7 +226,7 @@ def test_degenerate_points_are_flagged_and_exit_1():
     from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
     runner = CliRunner()
-    args = ["sweep-q", "--q-min", "0.99999999", "--q-max", "0.999999999", "-n", "2"]
+    args = ["sweep-q", "--from", "0.99999999", "--to", "0.999999999", "-n", "2"]
     as_json = runner.invoke(app, args + ["-f", "json"])
     rows = json_module.loads(as_json.stdout)["rows"]
     single = assess_design(design_mipd(TwoMassPlant.from_q(0.99999999))).margins.phase_margin_deg

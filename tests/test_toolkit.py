@@ -280,7 +280,7 @@ def test_pictures_are_written(args, tmp_path, root, monkeypatch):
     (["target", "--order", "30", "--rise-time", "1e300"], 3),
     (["gamma1-search", "--orders", "2-4"], 2),
     (["gamma1-search", "--orders", "x"], 2),
-    (["sensitivity", "--omega-min", "10", "--omega-max", "1"], 2),
+    (["sensitivity", "--from", "10", "--to", "1"], 2),
 ])
 def test_extreme_requests_get_a_message_not_a_traceback(args, code):
     result = runner.invoke(app, args)

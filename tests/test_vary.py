@@ -56,7 +56,7 @@ def test_fig_13_q_variation_at_q_08():
 
 def test_vary_json_rows(root):
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q",
-                                 "--range=-10%,+10%", "--points", "3", "-f", "json"])
+                                 "--from=-10%", "--to=+10%", "--points", "3", "-f", "json"])
     assert result.exit_code == 0, result.output
     rows = json.loads(result.stdout)
     assert [r["change_pct"] for r in rows] == pytest.approx([-10, 0, 10])
@@ -67,7 +67,7 @@ def test_unstable_variation_has_null_margins_and_exits_1(root):
     """Fig. 13 (c): q -10 % of the q = 0.8 design is unstable (the exact Hurwitz test above);
     its row carries no margins and the command exits 1, naming it."""
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q",
-                                 "--range=-10%,+10%", "--points", "3", "-f", "json"])
+                                 "--from=-10%", "--to=+10%", "--points", "3", "-f", "json"])
     assert result.exit_code == 1
     rows = json.loads(result.stdout)
     minus = rows[0]
@@ -95,7 +95,9 @@ def test_failed_requirement_of_a_variation_exits_1(root, tmp_path):
 
 @pytest.mark.parametrize("text", ["0.8,1.2", "-0.2,0.2", "-20,+20%", "-20%,20"])
 def test_bare_numbers_in_range_are_refused_with_the_right_form(text, root):
-    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q", f"--range={text}"])
+    low, high = text.split(",")
+    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q", f"--from={low}",
+                                 f"--to={high}"])
     assert result.exit_code == 2
     side = "--from" if not text.split(",")[0].endswith("%") else "--to"
     assert result.stderr == (f"cdm: error: {side} {text.split(',')[side == '--to']!r}: bare numbers are ambiguous "
@@ -105,11 +107,9 @@ def test_bare_numbers_in_range_are_refused_with_the_right_form(text, root):
 
 @pytest.mark.parametrize("args, message", [
     (["--param", "Jm"], "given by q"),
-    (["--param", "q", "--range=+20%,-20%"], "-100% < --from <= --to, got +20% and -20%"),
+    (["--param", "q", "--from=+20%", "--to=-20%"], "-100% < --from <= --to, got +20% and -20%"),
     (["--param", "q", "--from", "+20%", "--to", "-20%"], "-100% < --from <= --to, got +20% and -20%"),
-    (["--param", "q", "--from", "-20%", "--range=-10%,+10%"], "give --from/--to or their older spelling --range"),
-    (["--param", "q", "--range=abc"], "two relative changes"),
-    (["--param", "q", "--range=-10%,+400%"], "outside (0, 1)"),
+    (["--param", "q", "--from=-10%", "--to=+400%"], "outside (0, 1)"),
 ])
 def test_vary_bad_options(args, message, root):
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), *args])
@@ -118,7 +118,7 @@ def test_vary_bad_options(args, message, root):
 
 def test_vary_plot(root, tmp_path):
     picture = tmp_path / "vary.svg"
-    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q", "--range=-10%,+10%",
+    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q", "--from=-10%", "--to=+10%",
                                  "--points", "3", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
     assert result.exit_code == 1, result.output  # q -10 % is unstable
     text = picture.read_text()

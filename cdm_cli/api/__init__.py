@@ -45,14 +45,6 @@ from .simulation import SimulationReport, simulate
 from .poly import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
                       analyze, diagram, gamma1_search, responses, sensitivity, target)
 
-# Also cdm_cli.api.NAME, as before the split: the errors, the spec argument's type, the bounds, the
-# sweep's columns and the reading of specs.
-from ..errors import ArgumentError, SpecError  # noqa: F401
-from ._shared import (MAX_ORDER, MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _design_spec,  # noqa: F401
-                      _is_yaml_text, _load, _loop_spec)
-from .drive import sweep_columns_with_disturbance  # noqa: F401
-from .simulation import MAX_SIMULATION_SAMPLES, MIN_SIMULATION_SAMPLES, UNSETTLED_SHARE  # noqa: F401
-
 __all__ = [
     "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
     "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",

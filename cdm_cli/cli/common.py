@@ -516,19 +516,6 @@ def parse_orders(text: str) -> list[int]:
     return orders
 
 
-RANGE_HELP = (
-    "Ranges are written --from LOW --to HIGH in every command (the older spellings --q-min/--q-max, "
-    "--omega-min/--omega-max, --range=LOW%,HIGH% and --orders LOW-HIGH still work)."
-)
-
-
-def range_end(name: str, value, alias: str, alias_value):
-    """One end of a range, given as `name` or by its older spelling `alias`, not both."""
-    if value is not None and alias_value is not None:
-        raise typer.BadParameter(f"give {name} or its older spelling {alias}, not both")
-    return value if value is not None else alias_value
-
-
 def order_range(orders: Optional[str], start: Optional[int], stop: Optional[int], low: int, high: int) -> list[int]:
     """The orders from --from/--to (default low..high), or the list or range of --orders."""
     if orders is not None:

@@ -26,7 +26,6 @@ from .common import (
     guarded,
     parse_ratios,
     picture_option,
-    range_end,
     render_tables,
     write_output,
     write_output_blocks,
@@ -109,9 +108,9 @@ def design(
 def sweep_q(
     spec: Annotated[Optional[Path], typer.Argument(help="Optional YAML spec whose plant is swept by --param.")] = None,
     start: Annotated[Optional[float], typer.Option(
-        "--from", help="First value: of q without a SPEC (default 0.25; also --q-min), of --param with one (SI units).")] = None,
+        "--from", help="First value: of q without a SPEC (default 0.25), of --param with one (SI units).")] = None,
     stop: Annotated[Optional[float], typer.Option(
-        "--to", help="Last value: of q without a SPEC (default 0.95; also --q-max), of --param with one (SI units).")] = None,
+        "--to", help="Last value: of q without a SPEC (default 0.95), of --param with one (SI units).")] = None,
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=1_000_000, help="Number of points.")] = 200,
     gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_4, comma-separated; default: the spec's, else 2.5,2,2,2.")] = None,
     param: Annotated[Optional[str], typer.Option("--param", help="With a spec: the plant field to sweep (Jm, Jl, Ks or q).")] = None,
@@ -119,8 +118,6 @@ def sweep_q(
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw tau, gains and robustness against the swept value (.png or .svg).")] = None,
-    q_min: Annotated[Optional[float], typer.Option("--q-min", hidden=True, help="Older spelling of --from without a SPEC.")] = None,
-    q_max: Annotated[Optional[float], typer.Option("--q-max", hidden=True, help="Older spelling of --to without a SPEC.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import sweep_q as sweep_api
@@ -128,16 +125,13 @@ def sweep_q(
 
     ratios = parse_ratios(gamma, count=4)
     check_picture(plot)
-    if spec is None:  # --from/--to is the range of q; --q-min/--q-max its older spelling
-        q_min, q_max = range_end("--from", start, "--q-min", q_min), range_end("--to", stop, "--q-max", q_max)
+    if spec is None:  # --from/--to is the range of q
         if param:
             raise typer.BadParameter("--param needs a SPEC; without one, --from and --to give the range of q")
-        low, high = 0.25 if q_min is None else q_min, 0.95 if q_max is None else q_max
+        low, high = 0.25 if start is None else start, 0.95 if stop is None else stop
         if not 0.0 < low <= high < 1.0:
             raise typer.BadParameter(f"need 0 < --from <= --to < 1 for q, got {low} and {high}")
     else:
-        if q_min is not None or q_max is not None:
-            raise typer.BadParameter("--q-min and --q-max sweep q without a SPEC; with one, give --param, --from and --to")
         if param is None or start is None or stop is None:
             raise typer.BadParameter("with a SPEC, give --param, --from and --to")
         if not (0.0 < start < float("inf") and 0.0 < stop < float("inf")):
@@ -283,15 +277,8 @@ def parse_change(name: str, text: str) -> float:
     return value
 
 
-def change_range(start: Optional[str], stop: Optional[str], legacy: Optional[str]) -> tuple[float, float]:
-    """--from -20% --to +20% (the default), or the older --range=-20%,+20%: relative changes as fractions."""
-    if legacy is not None:
-        if start is not None or stop is not None:
-            raise typer.BadParameter("give --from/--to or their older spelling --range, not both")
-        parts = legacy.split(",")
-        if len(parts) != 2 or not all(p.strip() for p in parts):
-            raise typer.BadParameter(f"--range {legacy!r}: expected two relative changes, e.g. --range=-20%,+20%")
-        start, stop = parts
+def change_range(start: Optional[str], stop: Optional[str]) -> tuple[float, float]:
+    """--from -20% --to +20% (the default): relative changes as fractions."""
     low = parse_change("--from", "-20%" if start is None else start)
     high = parse_change("--to", "+20%" if stop is None else stop)
     if low > high:
@@ -326,8 +313,6 @@ def vary(
         "--from", help="The first relative change, in percent (default -20%).")] = None,
     stop: Annotated[Optional[str], typer.Option(
         "--to", help="The last relative change, in percent (default +20%).")] = None,
-    change: Annotated[Optional[str], typer.Option(
-        "--range", hidden=True, help="Older spelling of --from/--to: --range=-20%,+20%.")] = None,
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
     format: FormatOption = Format.table,
     output: OutputOption = None,
@@ -340,7 +325,7 @@ def vary(
 ) -> None:
     from ..spec import SpecText, is_loop_spec
 
-    low, high = change_range(start, stop, change)
+    low, high = change_range(start, stop)
     source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
     if is_loop_spec(source):
         from .vary_general import vary_loop_spec

@@ -27,7 +27,6 @@ from .common import (
     order_range,
     parse_ratios,
     picture_option,
-    range_end,
 )
 from ..errors import ArgumentError
 
@@ -255,22 +254,18 @@ def sensitivity(
     gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = "2,2,2,2",
     tau: Annotated[float, typer.Option("--tau", help="The time constant tau (frequencies scale as 1/tau).")] = 1.0,
     points: Annotated[int, typer.Option("--points", min=2, max=100_000, help="Frequencies in the table.")] = 61,
-    start: Annotated[Optional[float], typer.Option("--from", help="Lowest frequency, rad/s (default 0.01; also --omega-min).")] = None,
-    stop: Annotated[Optional[float], typer.Option("--to", help="Highest frequency, rad/s (default 100; also --omega-max).")] = None,
+    start: Annotated[Optional[float], typer.Option("--from", help="Lowest frequency, rad/s (default 0.01).")] = None,
+    stop: Annotated[Optional[float], typer.Option("--to", help="Highest frequency, rad/s (default 100).")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
-    omega_min: Annotated[Optional[float], typer.Option("--omega-min", hidden=True, help="Older spelling of --from.")] = None,
-    omega_max: Annotated[Optional[float], typer.Option("--omega-max", hidden=True, help="Older spelling of --to.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import sensitivity as sensitivity_api
     from ..report.tables import sensitivity_tables
 
     ratios = parse_ratios(gamma)
-    omega_min = range_end("--from", start, "--omega-min", omega_min)
-    omega_max = range_end("--to", stop, "--omega-max", omega_max)
-    omega_min, omega_max = 0.01 if omega_min is None else omega_min, 100.0 if omega_max is None else omega_max
+    omega_min, omega_max = 0.01 if start is None else start, 100.0 if stop is None else stop
     with usage(omega_min="--from", omega_max="--to"):
         report = sensitivity_api(ratios, tau=tau, points=points, omega_min=omega_min, omega_max=omega_max)
     data = report.to_dict()

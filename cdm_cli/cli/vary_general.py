@@ -14,8 +14,8 @@ from ..errors import ArgumentError, SpecError
 if TYPE_CHECKING:  # pragma: no cover - the spec models import pydantic
     from ..spec import SpecText
 
-# The relative changes of `cdm vary` are given by --from/--to, or by their older spelling --range.
-SPELLED = {"change": "--range"}
+# The relative changes of `cdm vary` (the API's `change`) are given by --from and --to.
+SPELLED = {"change": "--from/--to"}
 
 
 def vary_loop_spec(spec: Path | SpecText, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
