@@ -128,7 +128,6 @@ def test_plot_is_written(tmp_path, suffix, signature):
     "args, message",
     [
         (["--from", "0.9", "--to", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
-        (["--from", "0.9", "--to", "0.5"], "need 0 < --from <= --to < 1 for q, got 0.9 and 0.5"),
         (["--from", "0", "--to", "0.5"], "0 < --from"),
         (["--to", "1.0"], "< 1"),
         (["--gamma", "2.5,2,2"], "four positive"),
