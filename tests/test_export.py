@@ -5,7 +5,7 @@ References. The vectors' torques are those of the simulation (the Python renderi
 program); the C must match them to 1e-12 relative in double and 1e-5 in float, the Python
 module to 1e-12, the error taken relative to the largest |torque| of the run (the torque
 passes through zero, where a pointwise relative error means nothing). The linear part is
-checked against the Tustin difference equation of core.discrete.sample_design, derived there
+checked against the Tustin difference equation of core.drive.discrete.sample_design, derived there
 independently by substituting s = (2/T)(z - 1)/(z + 1) into the controller's polynomials.
 """
 
@@ -159,8 +159,8 @@ def test_the_python_module_reproduces_the_vectors(tmp_path):
 
 def test_the_linear_controller_is_the_tustin_difference_equation_of_sample_design(tmp_path):
     """Without the limit the program is linear: its response to a random reference and speed equals
-    that of u[k] = -a1 u[k-1] - ... + b_r . r - b_y . y from core.discrete (Tustin), to 1e-10."""
-    from cdm_cli.core.discrete import sample_design
+    that of u[k] = -a1 u[k-1] - ... + b_r . r - b_y . y from core.drive.discrete (Tustin), to 1e-10."""
+    from cdm_cli.core.drive.discrete import sample_design
 
     spec = {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}}
     report = export(spec, sample_time=1e-4, language="python", test_vectors=False)

@@ -2,15 +2,15 @@
 
 References, computed independently here:
   * the loop from the modified z-transform: the drive's transfer function P(s) = N(s)/(s Q(s))
-    of core/drive.py (bl = 0: a rigid-body pole at 0) over (T_l s + 1), its step response g(t)
+    of core/drive/as_built.py (bl = 0: a rigid-body pole at 0) over (T_l s + 1), its step response g(t)
     by partial fractions written out in closed form (a double pole at 0, simple poles q_i:
     residues N(q_i)/(q_i^2 Q'(q_i)), and at 0 the coefficients N(0)/Q(0) of 1/s^2 and
     (N'(0) Q(0) - N(0) Q'(0))/Q(0)^2 of 1/s), then, for the delay T_m = (d + phi) T, m = 1 - phi,
         P(z) = (1 - z^-1) z^-(d+1) sum_k g((k + m) T) z^-k,
     sum_k e^(p (k+m) T) z^-k = e^(p m T)/(1 - e^(pT) z^-1) and sum_k (k+m) T z^-k =
-    T z^-1/(1 - z^-1)^2 + m T/(1 - z^-1); the controller is core.discrete.sample_design's Tustin
+    T z^-1/(1 - z^-1)^2 + m T/(1 - z^-1); the controller is core.drive.discrete.sample_design's Tustin
     difference equation; the phase margin is found by brentq on |L| - 1 over a log grid;
-  * the continuous loop on the drive as built with the exact delay (core.realloop, `actual` of
+  * the continuous loop on the drive as built with the exact delay (core.drive.as_built_loop, `actual` of
     cdm design), which a fast sample time without a computation delay must approach;
   * z^-1 = e^(-j w T) on the unit circle: one more sample of computation delay takes exactly one
     sample off the delay margin.
@@ -28,9 +28,9 @@ from typer.testing import CliRunner
 
 from cdm_cli.api import design, load_spec
 from cdm_cli.cli import app
-from cdm_cli.core.discrete import sample_design
-from cdm_cli.core.sampled_controller import SampledController
-from cdm_cli.core.sampled_loop import loop_in_z, sampled_actual
+from cdm_cli.core.drive.discrete import sample_design
+from cdm_cli.core.drive.sampled_controller import SampledController
+from cdm_cli.core.drive.sampled_loop import loop_in_z, sampled_actual
 
 SPEC = "specs/measured-drive.yaml"
 runner = CliRunner()
@@ -46,7 +46,7 @@ def _setup(delay_s=2.5e-4):
 def _modified_z_plant(drive, sample_time, omega):
     jm, jl, ks, cs, lag = drive.Jm, drive.Jl, drive.Ks, drive.cs, drive.torque_lag_s
     assert drive.bl == 0
-    n = np.array([jl, cs, ks])  # wm/Tm numerator, core/drive.py
+    n = np.array([jl, cs, ks])  # wm/Tm numerator, core/drive/as_built.py
     q = np.polymul([jm * jl, cs * (jm + jl), ks * (jm + jl)], [lag, 1.0])  # D = s * mechanics, times the lag
     dq = np.polyder(q)
     poles = np.roots(q)
@@ -164,7 +164,7 @@ def test_the_spec_sets_the_computation_delay():
 
 @pytest.mark.parametrize("sample_time", [1e-4, 5e-4])
 def test_on_the_ideal_plant_without_computation_delay_it_is_the_ideal_sampled_loop(sample_time):
-    """The benchmark drive has no damping, lag or delay: with N = 0 the loop is the one core.discrete
+    """The benchmark drive has no damping, lag or delay: with N = 0 the loop is the one core.drive.discrete
     builds on its own (its plant in the physical states [w_m, w_l, twist], its controller from the
     polynomials): the same margins to 1e-9 and the same largest pole."""
     data = design("specs/benchmark-drive.yaml", sample_time=sample_time, computation_delay=0).to_dict()

@@ -2,13 +2,13 @@
 
 References, each computed independently in this file:
   * a fine-grained simulation: classical RK4 with 32 (or 30) steps per sample on the drive's
-    differential equations written out here from core/drive.py's docstring, the command held
+    differential equations written out here from core/drive/as_built.py's docstring, the command held
     over each sample, the measurement delay read off the fine grid (the delays are chosen to
     land on it) and the computation delay as a queue of commands;
   * for the linear loop the controller is the Tustin difference equation of
-    core.discrete.sample_design (its polynomials substituted, not this program);
+    core.drive.discrete.sample_design (its polynomials substituted, not this program);
   * with the torque limit, the clamping controller is written again below in the integral I
-    (the program keeps J = I - Kp r), from the equations of core/sampled_controller.py's docstring;
+    (the program keeps J = I - Kp r), from the equations of core/drive/sampled_controller.py's docstring;
   * the poles of the sampled loop from python-control (c2d of the drive, a delay of whole
     samples as z^-n, the controller's transfer function, feedback).
 RK4's error at these steps is below 1e-10 of the peak; the tolerances are 1e-8 of the peak.
@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 
 from cdm_cli.api import load_spec, simulate
-from cdm_cli.core.discrete import sample_design
-from cdm_cli.core.sampled_controller import SampledController
-from cdm_cli.core.sampled_simulation import sampled_loop_stable, simulate_sampled, split_delay
+from cdm_cli.core.drive.discrete import sample_design
+from cdm_cli.core.drive.sampled_controller import SampledController
+from cdm_cli.core.drive.sampled_simulation import sampled_loop_stable, simulate_sampled, split_delay
 
 SPEC = "specs/measured-drive.yaml"
 
@@ -42,7 +42,7 @@ def _drive_and_design(delay_s=None):
 
 def _derivative(drive, x, u, load):
     """Jm wm' = Tm - Ts, Jl wl' = Ts - TL - bl wl, Ts = Ks th + cs (wm - wl), th' = wm - wl,
-    T Tm' = u - Tm (core/drive.py)."""
+    T Tm' = u - Tm (core/drive/as_built.py)."""
     wm, wl, th, tm = x
     ts = drive.Ks * th + drive.cs * (wm - wl)
     return np.array([(tm - ts) / drive.Jm, (ts - load - drive.bl * wl) / drive.Jl, wm - wl,
@@ -75,7 +75,7 @@ def _fine_run(drive, sample_time, samples, substeps, controller_step, computatio
 
 
 def _difference_equation(design, sample_time, reference):
-    """u[k] from the Tustin coefficients of core.discrete.sample_design."""
+    """u[k] from the Tustin coefficients of core.drive.discrete.sample_design."""
     sampled = sample_design(design, sample_time, "tustin")
     a, br, by = (np.array(v) for v in (sampled.denominator, sampled.reference_numerator,
                                        sampled.feedback_numerator))
@@ -93,7 +93,7 @@ def _difference_equation(design, sample_time, reference):
 
 
 def _clamping_controller(gains, sample_time, reference, limit):
-    """The clamp of core/sampled_controller.py in the integral I itself: I += Ki T/2 (e + e_prev)
+    """The clamp of core/drive/sampled_controller.py in the integral I itself: I += Ki T/2 (e + e_prev)
     unless u lies beyond the limit with the error driving it further."""
     ki, kp, kd, td = gains.Ki, gains.Kp, gains.Kd, gains.Td
     a_f, b_f, c_d = (2 * td - sample_time) / (2 * td + sample_time), sample_time / (2 * td + sample_time), \

@@ -19,7 +19,7 @@ from ..errors import ArgumentError, SpecError
 from ._shared import SpecSource, _design_spec, _is_yaml_text, _json_data
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
-    from ..core.sampled_controller import SampledController
+    from ..core.drive.sampled_controller import SampledController
     from ..spec import DesignSpec
     from .simulation import SimulationReport
 
@@ -218,7 +218,7 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     True
     """
     from .. import __version__
-    from ..core.codegen import Provenance, c_header, check_prefix, python_module
+    from ..core.drive.codegen import Provenance, c_header, check_prefix, python_module
     from ..errors import CdmError
     from .sampled import check_sampled_arguments, sampled_controller, spec_computation_delay
     from .simulation import _at_least, simulate
@@ -252,7 +252,7 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     provenance = Provenance(loaded.name, digest, hashed, __version__, delay, design.controller)
     code = (c_header(controller, provenance, name, single) if language == "c"
             else python_module(controller, provenance))
-    from ..core.sampled_simulation import sampled_loop_stable
+    from ..core.drive.sampled_simulation import sampled_loop_stable
 
     stable, largest = sampled_loop_stable(loaded.to_drive(), controller, delay)
     vectors = None

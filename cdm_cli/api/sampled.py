@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, Optional
 from ..errors import ArgumentError
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
-    from ..core.sampled_controller import SampledController
+    from ..core.drive.sampled_controller import SampledController
     from ..spec import DesignSpec
 
 DEFAULT_COMPUTATION_DELAY = 1  # samples: the command computed from y[k] is applied at k + 1
@@ -44,7 +44,7 @@ class SampledRun:
 
 def anti_windup_mode(value: Any) -> str:
     """'clamp', 'back-calculation' or 'none'; True is 'clamp' and False 'none' (the older switch)."""
-    from ..core.sampled_controller import ANTI_WINDUP_MODES
+    from ..core.drive.sampled_controller import ANTI_WINDUP_MODES
 
     if value is True:
         return "clamp"
@@ -96,7 +96,7 @@ def spec_computation_delay(loaded: "DesignSpec", given: Optional[int]) -> int:
 
 def sampled_controller(design, sample_time: float, torque_max: Optional[float], anti_windup: str,
                        tracking_time: Optional[float]) -> "SampledController":
-    from ..core.sampled_controller import SampledController
+    from ..core.drive.sampled_controller import SampledController
     from ..errors import CdmError
 
     try:
@@ -108,9 +108,9 @@ def sampled_controller(design, sample_time: float, torque_max: Optional[float], 
 
 def sampled_run(loaded: "DesignSpec", design, drive, scenario, duration: float, sample_time: float,
                 computation_delay: Optional[int], anti_windup: str, tracking_time: Optional[float]):
-    """(Run, SampledRun): the sampled controller on the drive as built (core.sampled_simulation)."""
-    from ..core.realresponse import Run, run_metrics
-    from ..core.sampled_simulation import sampled_loop_stable, simulate_sampled
+    """(Run, SampledRun): the sampled controller on the drive as built (core.drive.sampled_simulation)."""
+    from ..core.drive.as_built_response import Run, run_metrics
+    from ..core.drive.sampled_simulation import sampled_loop_stable, simulate_sampled
 
     delay = spec_computation_delay(loaded, computation_delay)
     controller = sampled_controller(design, sample_time, scenario.torque_max, anti_windup, tracking_time)
@@ -123,8 +123,8 @@ def sampled_run(loaded: "DesignSpec", design, drive, scenario, duration: float, 
 def sampled_as_built(loaded: "DesignSpec", design, sample_time: float, computation_delay: Optional[int],
                      requirements, output: str):
     """(SampledActual, requirement checks): the exported controller's sampled loop on the drive as built."""
-    from ..core.assessment import requirement_checks
-    from ..core.sampled_loop import sampled_actual
+    from ..core.drive.assessment import requirement_checks
+    from ..core.drive.sampled_loop import sampled_actual
 
     delay = spec_computation_delay(loaded, computation_delay)
     controller = sampled_controller(design, sample_time, None, "clamp", None)

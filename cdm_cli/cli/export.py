@@ -76,7 +76,7 @@ def export(
 ) -> None:
     from ..api import export as export_api
     from ..errors import ArgumentError
-    from ..files import check_outputs
+    from ..io.files import check_outputs
 
     check_outputs([output, test_vectors], [spec])
     try:

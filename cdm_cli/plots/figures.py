@@ -1,0 +1,515 @@
+"""Results -> matplotlib figures (Agg backend), saved as PNG or SVG. Computes nothing."""
+
+from __future__ import annotations
+
+import functools
+import io
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+from ..errors import SpecError
+from ..io.files import check_output, write_file
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+PICTURE_SUFFIXES = (".png", ".svg")
+
+
+def check_picture_path(path: Path) -> None:
+    """Refuse a picture path before any work is done: wrong suffix, missing or read-only folder."""
+    if path.suffix.lower() not in PICTURE_SUFFIXES:
+        raise SpecError(f"{path}: a picture must end in .png or .svg")
+    check_output(path)
+
+
+DPI = 130
+
+_SUPERSCRIPTS = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
+    """A bare Agg figure and its subplots (the arguments of Figure.subplots).
+
+    No pyplot: its import costs twice that of matplotlib.figure, and its global
+    registry of figures is of no use to a command. Nothing needs closing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=figsize)
+    FigureCanvasAgg(figure)
+    return figure, figure.subplots(nrows, ncols, **kwargs)
+
+
+def fixed_margins(figure, *, left: float, right: float, bottom: float, top: float,
+                  wspace: float = 0.0, hspace: float = 0.0) -> None:
+    """Place the subplot grid with margins and gaps in inches, whatever the figure size.
+
+    A fixed layout costs nothing at draw time; tight_layout measures every text
+    once more, and leaves a placeholder engine behind that makes savefig lay the
+    figure out and measure it a third time."""
+    plain_log_labels(figure)  # the labels the margins were chosen for
+    width, height = figure.get_size_inches()
+    rows, columns = figure.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    axes_width = (width - left - right - (columns - 1) * wspace) / columns
+    axes_height = (height - bottom - top - (rows - 1) * hspace) / rows
+    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
+                           top=1 - top / height, wspace=wspace / axes_width, hspace=hspace / axes_height)
+
+
+def fit_layout(figure) -> None:
+    """tight_layout for the figures whose margins depend on their data, without the engine it
+    leaves behind (with one, savefig would lay out and measure every text again)."""
+    plain_log_labels(figure)  # measure the labels that will be drawn
+    figure.tight_layout()
+    figure.set_layout_engine(None)
+
+
+@functools.lru_cache(maxsize=None)
+def _plain_log_formatter_class():
+    """LogFormatterSciNotation's labels (10^n, and k x 10^n where few decades are shown) as plain
+    Unicode text. Mathtext labels cost a parser and a parse per label: about 0.1 s of the design
+    picture. Defined on first use, so that importing this module does not import matplotlib."""
+    import matplotlib as mpl
+    from matplotlib.ticker import LogFormatter
+
+    class PlainLogFormatter(LogFormatter):
+        def __call__(self, x, pos=None):
+            if x <= 0:
+                return ""
+            fx = math.log10(x)
+            decade = abs(fx - round(fx)) < 1e-10
+            exponent = round(fx) if decade else math.floor(fx)
+            coefficient = 10.0 ** (fx - exponent)
+            # The ticks LogFormatterSciNotation labels: set_locs chose _sublabels from the view.
+            if self.labelOnlyBase and not decade:
+                return ""
+            if self._sublabels is not None and round(coefficient) not in self._sublabels:
+                return ""
+            if abs(fx) < mpl.rcParams["axes.formatter.min_exponent"]:
+                return f"{x:g}"
+            power = "10" + str(exponent).translate(_SUPERSCRIPTS)
+            if decade:
+                return power
+            if abs(coefficient - round(coefficient)) < 1e-10:
+                coefficient = round(coefficient)
+            return f"{coefficient:g}\u2009\u00d7\u2009{power}"
+
+    return PlainLogFormatter
+
+
+def plain_log_labels(figure) -> None:
+    """Swap matplotlib's default formatters of every base-10 log axis for plain-text ones with
+    the same settings (idempotent)."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    plain = _plain_log_formatter_class()
+    for axes in figure.axes:
+        for axis in (axes.xaxis, axes.yaxis):
+            if axis.get_scale() != "log" or getattr(axis.get_transform(), "base", None) != 10:
+                continue
+            for old, setter in ((axis.get_major_formatter(), axis.set_major_formatter),
+                                (axis.get_minor_formatter(), axis.set_minor_formatter)):
+                if isinstance(old, LogFormatterSciNotation):
+                    setter(plain(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds))
+
+
+def save_figure(figure, path: Path, dpi: int = DPI) -> None:
+    """Draw the laid-out figure once, in memory, and write it whole or not at all (files.write_file).
+
+    The margins are set before (fixed_margins or fit_layout): no bbox_inches="tight", which
+    would draw the figure twice."""
+    plain_log_labels(figure)
+    buffer = io.BytesIO()
+    kind = path.suffix.lower()[1:]
+    # zlib level 1 instead of 6: the same pixels, in 40 % of the encoding time, for a file about 12 % larger.
+    extra = {"pil_kwargs": {"compress_level": 1}} if kind == "png" else {}
+    figure.savefig(buffer, format=kind, dpi=dpi, **extra)
+    write_file(path, buffer.getvalue())
+
+
+def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
+    """Fig. 8 (tau1, tau2 with the limits), Fig. 14 (gains) and the robustness, against x."""
+    import numpy as np
+
+    x = np.asarray(columns[x_name], dtype=float)
+    feasible = np.asarray(columns["feasible"], dtype=bool)
+    figure, (ax_tau, ax_gain, ax_pm) = new_figure(3, 1, figsize=(8, 10), sharex=True)
+    figure.suptitle(f"Nominal m-IPD design, gamma = {meta['gamma']}")
+
+    ax_tau.plot(x, columns["tau1"], label="tau1 (32)")
+    ax_tau.plot(x, columns["tau2"], label="tau2 (32), used")
+    for value, name, style in ((meta["tau_max"], "tau_max (30)", "--"), (meta["tau_min"], "tau_min (31)", ":")):
+        if np.isfinite(value):
+            ax_tau.axhline(value, color="gray", linestyle=style, label=name)
+    ax_tau.set_ylabel("time constant tau (normalized)")
+    ax_tau.set_title("time constants (Fig. 8)", fontsize=10)
+
+    for name in ("Kp", "Ki", "Kd", "Td"):
+        ax_gain.plot(x, columns[name], label=f"{name}*")
+    ax_gain.axhline(0.0, color="black", linewidth=0.6)
+    ax_gain.set_ylabel("normalized gain")
+    ax_gain.set_title("m-IPD gains (Fig. 14)", fontsize=10)
+
+    ax_pm.plot(x, columns["phase_margin_deg"], color="tab:blue", label="phase margin")
+    ax_pm.set_ylabel("phase margin [deg]", color="tab:blue")
+    ax_ms = ax_pm.twinx()
+    ax_ms.plot(x, columns["ms"], color="tab:red", label="Ms = max|S|")
+    ax_ms.set_ylabel("Ms", color="tab:red")
+    ax_ms.set_yscale("log")
+    ax_pm.set_title("robustness of the loop (35)", fontsize=10)
+    ax_pm.set_xlabel(x_label)
+
+    for axis in (ax_tau, ax_gain, ax_pm):
+        axis.grid(True, alpha=0.3)
+        if not feasible.all():
+            axis.fill_between(x, 0, 1, where=~feasible, transform=axis.get_xaxis_transform(),
+                              color="gray", alpha=0.15, label="infeasible" if axis is ax_tau else None)
+    if x_name == "q" and x.min() <= meta["q_bound"] <= x.max():
+        for axis in (ax_tau, ax_gain, ax_pm):
+            axis.axvline(meta["q_bound"], color="black", linestyle="--", linewidth=0.8)
+        ax_tau.annotate(f"bound (34): q = {meta['q_bound']:.3g}", (meta["q_bound"], 0.04),
+                        xycoords=("data", "axes fraction"), xytext=(4, 0), textcoords="offset points",
+                        fontsize=8, va="bottom")
+    ax_tau.legend(fontsize=8, loc="center right")
+    ax_gain.legend(fontsize=8, loc="best")
+    lines = ax_pm.get_legend_handles_labels()[0] + ax_ms.get_legend_handles_labels()[0]
+    ax_pm.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper right")
+    fit_layout(figure)
+    return figure
+
+
+def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Path) -> None:
+    """draw_sweep, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_sweep(columns, meta, x_name, x_label), path)
+
+
+def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, title="coefficient diagram"):
+    """The coefficient diagram (Fig. 2 of paper 001) on one axis, in the CDM convention:
+    the order i on the abscissa with the highest power on the left, the a_i on the
+    left log scale, gamma_i, gamma_i* and the tau line (1 at i = 0 to tau at i = 1)
+    on the right log scale."""
+    import numpy as np
+
+    a = np.asarray(coefficients, dtype=float)[::-1]  # a_0 .. a_n
+    order = np.arange(a.size)
+    axis.semilogy(order, np.abs(a), "o-", color="black", label="a_i of P")
+    for label, values, marker in (overlays or []):
+        values = np.asarray(values, dtype=float)[::-1]
+        index = np.arange(values.size)
+        shown = values != 0
+        axis.semilogy(index[shown], np.abs(values[shown]), marker, linestyle="--", fillstyle="none", label=label)
+        negative = shown & (values < 0)
+        if negative.any():
+            axis.semilogy(index[negative], np.abs(values[negative]), "x", color="red", markersize=9,
+                          label="negative (|value| shown)")
+    axis.set_xlim(a.size - 0.5, -0.5)
+    axis.set_xticks(order)
+    axis.set_xlabel("i (power of s)")
+    axis.set_ylabel("coefficient a_i")
+    axis.grid(True, which="both", alpha=0.3)
+    right = axis.twinx()
+    ratio_index = np.arange(1, len(gamma) + 1)
+    right.semilogy(ratio_index, gamma, "s-", color="tab:blue", label="gamma_i")
+    right.semilogy(ratio_index, gamma_star, "v:", color="tab:orange", label="gamma_i* (stability limit)")
+    right.semilogy([0, 1], [1.0, tau], "-", color="tab:green", label=f"tau = {tau:.4g}")
+    right.set_ylabel("gamma_i, gamma_i*, tau")
+    lines = axis.get_legend_handles_labels()
+    more = right.get_legend_handles_labels()
+    axis.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper center",
+                bbox_to_anchor=(0.5, -0.13), ncol=2)
+    axis.set_title(title, fontsize=10)
+
+
+def draw_diagram(coefficients, gamma, gamma_star, tau, overlays=None, title="coefficient diagram") -> Figure:
+    """The coefficient diagram alone (`cdm diagram --plot`); overlays as in diagram_axes."""
+    figure, axis = new_figure(figsize=(7, 5))
+    diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays, title)
+    fit_layout(figure)
+    return figure
+
+
+def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=None, title="coefficient diagram") -> None:
+    """draw_diagram, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_diagram(coefficients, gamma, gamma_star, tau, overlays=overlays, title=title), path)
+
+
+def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
+                    frequency_label: str = "frequency [rad/s]") -> None:
+    """|L| with its phase (wrapped into [-360, 0): the jw-axis poles and zeros make it jump by
+    180 deg) on one axis, and |S|, |T| on the other."""
+    import numpy as np
+
+    bode.semilogx(w, 20 * np.log10(np.abs(loop)), label="|L|")
+    bode.axhline(0.0, color="gray", linewidth=0.6)
+    bode.set_ylabel("|L| [dB]")
+    bode.set_xlabel(frequency_label)
+    phase = bode.twinx()
+    phase.semilogx(w, np.degrees(np.angle(loop)) % 360.0 - 360.0, color="tab:orange")
+    phase.axhline(-180.0, color="tab:orange", linewidth=0.6, linestyle=":")
+    phase.set_ylabel("phase of L [deg]", color="tab:orange")
+    bode.set_title(bode_title, fontsize=10)
+    bode.grid(True, which="both", alpha=0.3)
+    closed.semilogx(w, 20 * np.log10(np.abs(loop / (1 + loop))), label="|T|")
+    closed.semilogx(w, 20 * np.log10(np.abs(1 / (1 + loop))), label="|S|")
+    closed.axhline(0.0, color="gray", linewidth=0.6)
+    closed.set_xlabel(frequency_label)
+    closed.set_ylabel("magnitude [dB]")
+    closed.set_title(closed_title, fontsize=10)
+    closed.legend(fontsize=8)
+    closed.grid(True, which="both", alpha=0.3)
+
+
+def draw_design(curves, data: dict) -> Figure:
+    """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
+    coefficient diagram of the designed loop."""
+
+    figure, axes = new_figure(2, 2, figsize=(12, 9))
+    step, bode, comp, diagram = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+    figure.suptitle(f"{data['controller']} design{': ' + data['name'] if data['name'] else ''} (q = {data['plant']['q']:.4g})")
+    unit = "time [s]" if data["plant"]["form"] == "physical" else "time (normalized, w_a = 1)"
+    step.plot(curves.time, curves.load, label="load speed")
+    step.plot(curves.time, curves.drive, label="drive speed")
+    step.axhline(1.0, color="gray", linewidth=0.6)
+    step.set_xlabel(unit)
+    step.set_ylabel("speed / reference")
+    step.set_title("step responses (Fig. 9)", fontsize=10)
+    step.legend(fontsize=8)
+    step.grid(True, alpha=0.3)
+
+    pm = data["robustness"]["phase_margin_deg"]
+    _frequency_axes(bode, comp, curves.omega, curves.loop,
+                    f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11",
+                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}",
+                    "frequency [rad/s]" if data["plant"]["form"] == "physical" else "frequency (normalized, w_a = 1)")
+
+    diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
+                  [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
+                   ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^")],
+                  "coefficient diagram of (19), normalized")
+    # Room for the tick labels and axis labels, the twin axes on the right, and the diagram's
+    # legend beneath it (up to four rows), as tight_layout found it on the example specs.
+    fixed_margins(figure, left=0.8, right=1.05, bottom=1.3, top=0.7, wspace=1.05, hspace=0.85)
+    return figure
+
+
+def design_figure(curves, data: dict, path: Path) -> None:
+    """draw_design, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_design(curves, data), path)
+
+
+def draw_responses(curves: list, title: str, time_label: str = "time (tau = 1)") -> Figure:
+    """Overlaid step responses, one curve per (label, t, y)."""
+    figure, axis = new_figure(figsize=(8, 5))
+    for label, t, y in curves:
+        axis.plot(t, y, label=label)
+    axis.axhline(1.0, color="gray", linewidth=0.6)
+    axis.set_xlabel(time_label)
+    axis.set_ylabel("step response")
+    axis.set_title(title, fontsize=10)
+    axis.legend(fontsize=8, ncol=2)
+    axis.grid(True, alpha=0.3)
+    fit_layout(figure)
+    return figure
+
+
+def responses_figure(curves: list, title: str, path: Path, time_label: str = "time (tau = 1)") -> None:
+    """draw_responses, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_responses(curves, title, time_label=time_label), path)
+
+
+def draw_gamma1(rows: list[dict], curves: list) -> Figure:
+    """Fig. 2 of paper 000: (a) the smallest non-overshooting gamma_1 per order, (b) the responses."""
+    figure, (left, right) = new_figure(1, 2, figsize=(12, 4.8))
+    left.plot([r["order"] for r in rows], [r["gamma1"] for r in rows], "o-")
+    left.axhline(2.5, color="gray", linestyle="--", linewidth=0.8, label="2.5 (eq. 7)")
+    left.set_xlabel("order n")
+    left.set_ylabel("smallest gamma_1 without overshoot")
+    left.set_title("(a) gamma_1, the others 2 (Fig. 2a)", fontsize=10)
+    left.legend(fontsize=8)
+    left.grid(True, alpha=0.3)
+    for label, t, y in curves:
+        right.plot(t, y, label=label)
+    right.axhline(1.0, color="gray", linewidth=0.6)
+    right.set_xlabel("time (tau = 1)")
+    right.set_ylabel("step response")
+    right.set_title("(b) step responses at those gamma_1 (Fig. 2b)", fontsize=10)
+    right.legend(fontsize=8, ncol=2)
+    right.grid(True, alpha=0.3)
+    fit_layout(figure)
+    return figure
+
+
+def gamma1_figure(rows: list[dict], curves: list, path: Path) -> None:
+    """draw_gamma1, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_gamma1(rows, curves), path)
+
+
+def draw_sensitivity(omega, magnitudes, gamma) -> Figure:
+    """Fig. 1 of paper 000: |S_gamma_i(jw)| against w."""
+    figure, axis = new_figure(figsize=(8, 5))
+    for i, magnitude in enumerate(magnitudes, start=1):
+        axis.loglog(omega, magnitude, label=f"|S_gamma{i}|")
+    axis.set_xlabel("frequency w (tau = 1) [rad/s]")
+    axis.set_ylabel("|S_gamma_i(jw)|")
+    axis.set_title(f"sensitivity to the ratios (eq. 6), gamma = {list(gamma)}", fontsize=10)
+    axis.legend(fontsize=8)
+    axis.grid(True, which="both", alpha=0.3)
+    fit_layout(figure)
+    return figure
+
+
+def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
+    """draw_sensitivity, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_sensitivity(omega, magnitudes, gamma), path)
+
+
+def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = False) -> Figure:
+    """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
+    import numpy as np
+
+    figure, (top, bottom) = new_figure(2, 1, figsize=(8, 7), sharex=True)
+    feasible = np.asarray(trade.feasible, dtype=bool)
+    top.plot(trade.tau, trade.phase_margin_deg, ".", markersize=3, color="gray", label="all scanned")
+    top.plot(trade.tau[feasible], trade.phase_margin_deg[feasible], ".", markersize=4, color="tab:blue",
+             label="meets the constraints")
+    top.set_ylabel("phase margin [deg]")
+    ms = top.twinx()
+    ms.semilogy(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, label="Ms")
+    ms.set_ylabel("Ms", color="tab:red")
+    bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray")
+    bottom.plot(trade.tau[feasible], trade.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
+    bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
+    bottom.set_xlabel("time constant tau (normalized), gamma_4 from (28)")
+    for axis in (top, bottom):
+        axis.axvline(best_tau, color="black", linestyle="--", linewidth=0.8)
+        axis.grid(True, alpha=0.3)
+    top.set_title(f"trade-off over tau; chosen tau = {best_tau:.4g} (objective {objective})", fontsize=10)
+    lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
+    top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
+    fit_layout(figure)
+    return figure
+
+
+def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normalized: bool = False) -> None:
+    """draw_trade_off, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_trade_off(trade, best_tau, objective, normalized=normalized), path)
+
+
+def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
+                   rows: Sequence[dict] = (), normalized: bool = False) -> Figure:
+    """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
+    margin and Ms against the change, with the unstable variations shaded."""
+    import numpy as np
+
+    figure, axes = new_figure(1, 3 if rows else 2, figsize=(18 if rows else 12, 4.8))
+    load_axis, drive_axis = axes[0], axes[1]
+    drive_axis.sharey(load_axis)
+    if unstable:
+        figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
+    for label, t, load, drive in curves:
+        load_axis.plot(t, load, label=label)
+        drive_axis.plot(t, drive, label=label)
+    for axis, name in ((load_axis, "load"), (drive_axis, "drive")):
+        axis.axhline(1.0, color="gray", linewidth=0.6)
+        axis.set_xlabel("time (normalized, w_a = 1)" if normalized else "time [s]")
+        axis.set_title(f"{name} speed, fixed controller, {parameter} varied (Fig. 13)", fontsize=10)
+        axis.grid(True, alpha=0.3)
+    load_axis.set_ylabel("speed / reference")
+    drive_axis.legend(fontsize=8)
+    if rows:
+        margins = axes[2]
+        change = np.array([r["change_pct"] for r in rows], dtype=float)
+        pm = np.array([np.nan if r["phase_margin_deg"] is None else r["phase_margin_deg"] for r in rows], dtype=float)
+        ms = np.array([np.nan if r["ms"] is None else r["ms"] for r in rows], dtype=float)
+        bad = np.array([not r["stable"] for r in rows])
+        margins.plot(change, pm, "o-", color="tab:blue", label="phase margin")
+        margins.set_ylabel("phase margin [deg]", color="tab:blue")
+        margins.set_xlabel(f"change of {parameter} [%]")
+        peak = margins.twinx()
+        peak.semilogy(change, ms, "s--", color="tab:red", label="Ms")
+        peak.set_ylabel("Ms", color="tab:red")
+        if bad.any():
+            # Shade each unstable variation up to halfway to its neighbours.
+            edges = np.concatenate(([change[0]], 0.5 * (change[:-1] + change[1:]), [change[-1]]))
+            for k in np.nonzero(bad)[0]:
+                low, high = edges[k], edges[k + 1]
+                if high == low:
+                    low, high = low - 0.5, high + 0.5
+                margins.axvspan(low, high, color="tab:red", alpha=0.15,
+                                label="unstable" if k == np.nonzero(bad)[0][0] else None)
+        margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
+        margins.grid(True, alpha=0.3)
+        margins.legend(fontsize=8, loc="best")
+    fit_layout(figure)
+    return figure
+
+
+def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = (),
+                     rows: Sequence[dict] = (), normalized: bool = False) -> None:
+    """draw_variation, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_variation(curves, parameter, unstable=unstable, rows=rows, normalized=normalized), path)
+
+
+def draw_loop(data: dict, step) -> Figure:
+    """`cdm loop --plot`: the coefficient diagram with the Ac Ap and Bc Bp contributions, the Bode
+    plots of L, S and T, and the reference step response."""
+    import numpy as np
+
+    figure, axes = new_figure(2, 2, figsize=(12, 9))
+    diagram, bode, sens, response = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+    figure.suptitle(f"loop{': ' + data['name'] if data.get('name') else ''}")
+    diagram_axes(diagram, data["coefficients"], data["gamma"], data["gamma_star"], data["tau"],
+                  [("Ac Ap", data["ac_ap"], "s"), ("Bc Bp", data["bc_bp"], "^")], "coefficient diagram of P")
+    # The geometric mean of the root magnitudes, exact from the end coefficients (roots may be unlisted).
+    ends = np.trim_zeros(np.asarray(data["coefficients"], dtype=float))
+    centre = float(abs(ends[-1] / ends[0]) ** (1.0 / (ends.size - 1))) if ends.size > 1 else 1.0
+    w = np.geomspace(centre * 1e-3, centre * 1e3, 2000)
+    loop = np.polyval(data["bc_bp"], 1j * w) / np.polyval(data["ac_ap"], 1j * w)
+    _frequency_axes(bode, sens, w, loop, "loop L = Bc Bp / (Ac Ap)",
+                    f"S and T: Ms = {data['robustness']['ms']:.3g}, Mt = {data['robustness']['mt']:.3g}")
+    if step is not None:
+        response.plot(*step)
+        response.axhline(1.0, color="gray", linewidth=0.6)
+    else:
+        response.text(0.5, 0.5, "unstable: no step response", ha="center", transform=response.transAxes)
+    response.set_xlabel("time [s]")
+    response.set_ylabel("y / r")
+    response.set_title("reference step response Ba Bp / P", fontsize=10)
+    response.grid(True, alpha=0.3)
+    fit_layout(figure)
+    return figure
+
+
+def loop_figure(data: dict, step, path: Path) -> None:
+    """draw_loop, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_loop(data, step), path)
+
+
+def draw_loop_variation(curves: list, outputs: Sequence[str], parameter: str,
+                        unstable: Sequence[str] = ()) -> Figure:
+    """`cdm vary LOOPSPEC --plot`: the reference step of every output and the control effort, one curve
+    per value of the parameter. curves: (label, t, {output: y}, u)."""
+    figure, axes = new_figure(1, len(outputs) + 1, figsize=(5.5 * (len(outputs) + 1), 4.5), squeeze=False)
+    axes = axes[0]
+    if unstable:
+        figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
+    for label, t, ys, u in curves:
+        for axis, name in zip(axes, outputs):
+            axis.plot(t, ys[name], label=label)
+        axes[-1].plot(t, u, label=label)
+    for axis, name in zip(axes, list(outputs) + ["u"]):
+        axis.set_xlabel("time")
+        axis.set_title(f"{name} for a unit reference step, {parameter} varied", fontsize=10)
+        axis.grid(True, alpha=0.3)
+    if curves:  # every loop unstable: nothing drawn, and no legend to give
+        axes[-1].legend(fontsize=8)
+    fit_layout(figure)
+    return figure
+
+
+def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, path: Path,
+                          unstable: Sequence[str] = ()) -> None:
+    """draw_loop_variation, saved to path (.png or .svg): written whole or not at all."""
+    save_figure(draw_loop_variation(curves, outputs, parameter, unstable=unstable), path)
