@@ -293,3 +293,33 @@ def test_a_run_too_long_for_the_vectors_names_the_vectors(tmp_path):
                                  "--test-vectors", str(tmp_path / "v.csv")])
     assert result.exit_code == 2 and "--test-vectors: their run" in result.stderr
     assert not (tmp_path / "x.h").exists() and not (tmp_path / "v.csv").exists()
+
+
+@needs_cc
+@pytest.mark.parametrize("single", [False, True])
+def test_the_generated_test_driver_passes_the_vectors_and_fails_a_changed_one(single, tmp_path):
+    header, vectors, driver = tmp_path / "speed_ctrl.h", tmp_path / "vectors.csv", tmp_path / "check.c"
+    line = ["export", str(SPEC), "--sample-time", "1e-4", "-o", str(header), "--test-vectors", str(vectors),
+            "--test-driver", str(driver)] + (["--float"] if single else [])
+    assert runner.invoke(app, line).exit_code == 0
+    build = subprocess.run([CC, *FLAGS, "-o", str(tmp_path / "check"), str(driver)], capture_output=True, text=True)
+    assert build.returncode == 0 and build.stderr == "", build.stderr
+    ran = subprocess.run([str(tmp_path / "check"), str(vectors)], capture_output=True, text=True)
+    assert ran.returncode == 0 and ran.stdout.startswith("6170 samples"), ran.stdout
+    rows = vectors.read_text().splitlines()
+    reference, speed, torque = rows[500].split(",")
+    rows[500] = f"{reference},{speed},{float(torque) + (1e-3 if single else 1e-9)!r}"  # beyond the tolerance
+    vectors.write_text("\n".join(rows) + "\n")
+    assert subprocess.run([str(tmp_path / "check"), str(vectors)], capture_output=True).returncode == 1
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--test-driver", "check.c"], "-o FILE.h"),
+    (["--language", "python", "-o", "ctrl.py", "--test-driver", "check.c"], "--language c"),
+    (["-o", 'bad"name.h', "--test-driver", "check.c"], "plain file"),
+])
+def test_the_test_driver_needs_a_plain_c_header(arguments, message, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1e-4", *arguments])
+    assert result.exit_code == 2 and message in result.stderr, result.stderr
+    assert not (tmp_path / "check.c").exists() and list(tmp_path.iterdir()) == []

@@ -91,6 +91,19 @@ class ExportReport:
                          for r, y, u in zip(trace.reference, trace.measured_speed, trace.torque_command))
         return buffer.getvalue()
 
+    def test_driver(self, header: str) -> str:
+        """A C program that includes `header` (this code's file name), runs it on the vectors and exits 0
+        when every torque is within 1e-12 (float: 1e-5) of the vectors' peak (`--test-driver`)."""
+        from ..core.drive.codegen import c_test_driver
+        from ..errors import CdmError
+
+        if self.language != "c":
+            raise ArgumentError("{test_driver} is a C program: give {language} c", "test_driver", "language")
+        try:
+            return c_test_driver(self.prefix, header, self.single)
+        except CdmError as exc:
+            raise ArgumentError(f"{{test_driver}}: {exc}", "test_driver") from None
+
     def to_dict(self) -> dict[str, Any]:
         """What was exported: origin, the gains in their three forms, limits and the vectors' scenario."""
         c = self.controller

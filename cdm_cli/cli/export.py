@@ -72,20 +72,29 @@ def export(
     test_vectors: Annotated[Optional[Path], typer.Option(
         "--test-vectors", help="Also write reference,motor_speed,torque, one row per sample, from "
         "`cdm simulate --sample-time`. Example: --test-vectors vectors.csv.")] = None,
+    test_driver: Annotated[Optional[Path], typer.Option(
+        "--test-driver", help="Also write a C program that includes the -o header, runs it on the vectors and "
+        "exits 0 when they match (1e-12 of the peak torque; 1e-5 with --float). "
+        "Example: --test-driver check.c.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import export as export_api
     from ..errors import ArgumentError
     from ..io.files import check_outputs
 
-    check_outputs([output, test_vectors], [spec])
+    check_outputs([output, test_vectors, test_driver], [spec])
+    if test_driver is not None and output is None:
+        raise typer.BadParameter("--test-driver includes the header by its file name: give -o FILE.h too")
     try:
         report = export_api(spec, sample_time=sample_time, language=language.value, name=name, single=single,
                             computation_delay=computation_delay, anti_windup=anti_windup.value,
                             tracking_time=tracking_time, reference=reference, test_vectors=test_vectors is not None)
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
         raise typer.BadParameter(exc.naming(lambda n: "--float" if n == "single" else option(n))) from None
+    driver = report.test_driver(output.name) if test_driver is not None and output is not None else None
     write_output(report.code, output)
+    if driver is not None:
+        write_output(driver, test_driver)
     if test_vectors is not None and report.vectors is not None:
         write_output(report.vectors_csv(), test_vectors)
         scenario = report.vectors.run.scenario
