@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Optional
@@ -133,35 +134,74 @@ def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]
     return roles
 
 
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")  # CSV's line breaks (RFC 4180): not str.splitlines's U+2028, U+0085, \f
+
+
+def _fields(text: str, line: int, delimiter: str, source: str) -> list[str]:
+    """The fields of one line. A quoted field must close on its line: one left open would take the
+    next line into itself, and every line after it would be counted under the wrong number."""
+    try:
+        [fields] = csv.reader([text], delimiter=delimiter, strict=True)
+    except csv.Error as exc:
+        if "field limit" in str(exc):
+            reason = f"a field is longer than {csv.field_size_limit()} characters"
+        elif "end of data" in str(exc):
+            reason = f"the quote opened at character {_open_quote(text, delimiter) + 1} is not closed on this line"
+        else:
+            reason = f"a quoted field is followed by other text ({exc})"
+        raise SpecError(f"{source}:{line}: {reason}") from None
+    return fields
+
+
+def _open_quote(text: str, delimiter: str) -> int:
+    """The index of the quote that opens the field left open at the end of `text` (csv's rules: a
+    quote opens a field only as its first character, and "" inside it is a quote)."""
+    opened, field_start, i = -1, True, 0
+    while i < len(text):
+        char = text[i]
+        if opened < 0:
+            if char == '"' and field_start:
+                opened = i
+            field_start = char == delimiter
+        elif char == '"':
+            if text[i + 1:i + 2] == '"':
+                i += 1
+            else:
+                opened = -1
+        i += 1
+    return opened
+
+
 def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> FrequencyResponse:
     """Read and check a measured response; every bad value is a SpecError with its line and column."""
     source = input_name(path)
     raw = read_input(path, "CSV table", MAX_BYTES)
-    lines = _text(raw, source).splitlines()
+    lines = _LINE_BREAK.split(_text(raw, source))
     numbered = [(i, text) for i, text in enumerate(lines, start=1) if text.strip() and not text.lstrip().startswith("#")]
     if not numbered:
         raise _header_error(f"{source}: the file has no header and no data; {_ACCEPTED_TEXT}")
     header_line, header_text = numbered[0]
     delimiter = max(",;\t", key=header_text.count)
-    rows = list(csv.reader([text for _, text in numbered], delimiter=delimiter))
-    names = [n.strip() for n in rows[0]]
+    names = [n.strip() for n in _fields(header_text, header_line, delimiter, source)]
     roles = _header(names, header_line, source, mapping or {})
     data_rows = numbered[1:]
     if len(data_rows) < MIN_POINTS:
         raise SpecError(f"{source}: {len(data_rows)} data rows: identification needs at least {MIN_POINTS} points")
     used = [(index, role) for index, role in enumerate(roles) if role is not None]
-    values = {role: np.empty(len(data_rows)) for _, role in used}
-    for row, ((line, _), fields) in enumerate(zip(data_rows, rows[1:])):
+    columns: dict[str, list[float]] = {role: [] for _, role in used}
+    for row, (line, text) in enumerate(data_rows):
         where = f"{source}:{line}: row {row + 1}"
+        fields = _fields(text, line, delimiter, source)
         if len(fields) != len(names):
             raise SpecError(f"{where}: {len(fields)} fields, but the header has {len(names)}")
         for index, role in used:
-            text = fields[index].strip()
-            number = _number(text)
+            field_text = fields[index].strip()
+            number = _number(field_text)
             if number is None or not math.isfinite(number):
                 what = "a finite number" if number is not None else "a number"
-                raise SpecError(f"{where}, column {index + 1} {names[index]!r}: expected {what}, got {text!r}")
-            values[role][row] = number
+                raise SpecError(f"{where}, column {index + 1} {names[index]!r}: expected {what}, got {_shown(field_text)}")
+            columns[role].append(number)
+    values = {role: np.array(numbers, dtype=float) for role, numbers in columns.items()}  # every row filled
     _check_rows(values, data_rows, names, roles, source)
     frequency_role = next(r for r in FREQUENCY if r in values)
     omega = values[frequency_role] * (2 * math.pi if frequency_role == "frequency_hz" else 1.0)
@@ -172,6 +212,11 @@ def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> Frequen
         response = magnitude * np.exp(1j * np.radians(values["phase_deg"]))
     return FrequencyResponse(omega=omega, response=response, source=source,
                              columns=tuple(role for role in roles if role is not None))
+
+
+def _shown(text: str, limit: int = 40) -> str:
+    """A field as messages quote it: at most `limit` characters (a field may hold 100,000)."""
+    return repr(text if len(text) <= limit else text[:limit] + "...")
 
 
 def _check_rows(values: dict, data_rows: list, names: list[str], roles: list, source: str) -> None:

@@ -232,6 +232,31 @@ def test_every_accepted_form_reads_the_same_response(tmp_path):
         np.testing.assert_allclose(read.response, response, rtol=1e-12)
 
 
+def test_quoted_fields_and_every_line_ending_read_as_plain_ones(tmp_path):
+    """Quoted fields closed on their line are read as csv does, and CR, LF and CR LF all end a line;
+    the values are those of an unquoted LF file, row for row (no slot left unfilled)."""
+    omega, response = measurement(points=30, seed=5)
+    rows = [(f"{w / (2 * np.pi):.15g}", f"{20 * np.log10(abs(g)):.15g}", f"{math.degrees(np.angle(g)):.15g}")
+            for w, g in zip(omega, response)]
+    plain = tmp_path / "plain.csv"
+    plain.write_text("frequency_hz,magnitude_db,phase_deg\n" + "".join(",".join(r) + "\n" for r in rows))
+    expected = read_frf(plain)
+    for ending in ("\r\n", "\r", "\n"):
+        quoted = tmp_path / "quoted.csv"
+        quoted.write_bytes(("frequency_hz,\"magnitude_db\",phase_deg" + ending
+                            + "".join(f'"{a}","{b}",{c}{ending}' for a, b, c in rows)).encode())
+        read = read_frf(quoted)
+        np.testing.assert_array_equal(read.omega, expected.omega)
+        np.testing.assert_array_equal(read.response, expected.response)
+
+
+def test_an_open_quote_is_named_by_its_own_line_not_the_last(tmp_path):
+    """Before, the quote opened on line 13 took line 14 into its field: 30 rows filled 29 slots of an
+    np.empty array, and the frequency the checks saw last was whatever the memory held (6.9e-310)."""
+    with pytest.raises(SpecError, match=r"open-quote-merges-two-lines.csv:13: the quote opened at character 17"):
+        read_frf(DATA / "bad-frf" / "open-quote-merges-two-lines.csv")
+
+
 def test_columns_option_maps_and_skips(tmp_path):
     omega, response = measurement(points=40, seed=8)
     path = tmp_path / "drive.csv"
@@ -265,6 +290,9 @@ BAD_FILES = {
     "nan-phase.csv": [":8: row 7, column 3 'phase_deg'", "'nan'"],
     "negative-frequency.csv": [":2: row 1, column 1 'frequency_hz'", "not positive"],
     "no-header.csv": [":1:", "must be a header", "accepted columns"],
+    "open-quote-merges-two-lines.csv": [":13: the quote opened at character 17 is not closed on this line"],
+    "field-over-the-csv-limit.csv": [":8: a field is longer than 131072 characters"],
+    "line-separator-inside-a-row.csv": [":10: row 9, column 2 'magnitude_db'", "got '25.\\u20289492'"],
     "not-a-number.csv": [":5: row 4, column 2 'magnitude_db'", "expected a number, got 'n/a'"],
     "polar-and-rectangular.csv": [":1:", "or real and imag, not both"],
     "repeated-frequency.csv": [":17: row 16, column 1 'frequency_hz'", "not above the one before it", "line 16"],
