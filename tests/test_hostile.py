@@ -11,6 +11,7 @@ an interpreter's start-up; one run is `python -m cdm_cli` itself, start-up inclu
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import subprocess
@@ -50,6 +51,17 @@ LOADER_REFUSES = {
     "two-documents.yaml": ":3:1: YAML syntax error: but found another document",
     "undefined-alias.yaml": ":2:6: YAML syntax error: found undefined alias",
     "long-key.yaml": ":3:1: top level: a key of 300 characters",
+    # YAML 1.2 (section 5.4) breaks lines at LF and CR only: after U+2028, U+2029 or U+0085 the line
+    # goes on, and the key after it is a syntax error where YAML 1.1 (PyYAML) read a second key.
+    "line-separator-hides-a-target.yaml": ":2:35: YAML syntax error: mapping values are not allowed here",
+    "paragraph-separator-hides-requirements.yaml": ":2:16: YAML syntax error: expected <block end>",
+    "next-line-hides-a-target.yaml": ":1:19: YAML syntax error: mapping values are not allowed here",
+}
+# file -> (line of the value of `plant:`, the description): U+2028 is an ordinary character of a comment or a
+# string, so the spec has no target; and the lines are counted at LF only.
+READ_AS_TEXT = {
+    "line-separator-in-a-comment.yaml": (4, None),
+    "line-separator-in-a-quoted-description.yaml": (4, "two-mass drive\u2028target: {rise_time: 1e-9}"),
 }
 # file -> (design's message, loop's message): YAML 1.2 reads these as strings or inf, which the models refuse.
 MODELS_REFUSE = {
@@ -102,7 +114,7 @@ def assert_refused(result: subprocess.CompletedProcess, source: str, words: str,
 
 def test_the_corpus_is_the_one_tested():
     on_disk = {p.name for p in HOSTILE.iterdir()}
-    assert on_disk == set(LOADER_REFUSES) | set(MODELS_REFUSE)
+    assert on_disk == set(LOADER_REFUSES) | set(MODELS_REFUSE) | set(READ_AS_TEXT)
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -123,6 +135,21 @@ def test_corpus_file_refused_by_the_models(name, command, run_cdm):
     result, _ = run_cdm(command, path)
     design_words, loop_words = MODELS_REFUSE[name]
     assert_refused(result, path, design_words if command == "design" else loop_words, one_line=command == "design")
+
+
+@pytest.mark.parametrize("name", sorted(READ_AS_TEXT))
+def test_corpus_file_whose_line_separator_is_text(name, run_cdm):
+    """Before, YAML 1.1's breaks made `target: {rise_time: 1e-9}` a live key of these specs."""
+    from cdm_cli.spec.loader import parse_yaml
+
+    path = HOSTILE / name
+    plant_line, description = READ_AS_TEXT[name]
+    data, marks = parse_yaml(path.read_text(encoding="utf-8"), name)
+    assert "target" not in data and data.get("description") == description
+    assert marks[("plant",)][0] == plant_line
+    result, _ = run_cdm("design", str(path), "-f", "json")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["target"] is None
 
 
 def test_the_alias_bomb_is_small_and_refused_fast():

@@ -200,3 +200,26 @@ def test_special_files_are_refused_before_they_are_opened(tmp_path):
     for path in (fifo, Path("/dev/zero"), Path("/dev/null")):
         with pytest.raises(SpecError, match=f"^{path}: is not a regular file"):
             read_text(path)
+
+
+# -- YAML 1.2 line breaks: LF and CR only (YAML 1.2.2, section 5.4) ------------------------------
+@pytest.mark.parametrize("character", ["\u2028", "\u2029"])
+def test_unicode_separators_are_characters_of_the_text(character):
+    """Where YAML 1.1 (and PyYAML) break the line, YAML 1.2 keeps the character in the value, and the
+    line count goes on at LF only; the escapes \\L and \\P of double-quoted text still give them."""
+    from cdm_cli.spec.loader import parse_yaml
+
+    data, marks = parse_yaml(f"a: x{character}y\nb: 'p{character}q'\nc: \"\\L\\P\"\nd: [{character}z]\n", "t.yaml")
+    assert data == {"a": f"x{character}y", "b": f"p{character}q", "c": "\u2028\u2029", "d": [f"{character}z"]}
+    assert marks[("d",)] == (4, 4)
+
+
+def test_escapes_that_give_lone_surrogates_are_still_refused_beside_separators():
+    """The scanner reads U+2028 as a stand-in (a lone surrogate); an escaped surrogate in the same
+    value is not taken for one."""
+    from cdm_cli.spec.loader import parse_yaml
+
+    with pytest.raises(SpecError, match=r"t.yaml:1:4: the text holds a lone surrogate U\+D801"):
+        parse_yaml('a: "\u2028\\ud801"\n', "t.yaml")
+    with pytest.raises(SpecError, match=r"t.yaml:1:4: the text holds a lone surrogate U\+D800"):
+        parse_yaml('a: "\\ud800"\n', "t.yaml")

@@ -89,6 +89,16 @@ _CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 _SURROGATE = re.compile("[\ud800-\udfff]")
 
 
+# YAML 1.1 reads U+0085, U+2028 and U+2029 as line breaks, and PyYAML's scanner does so (a `target:`
+# after a U+2028 in a description became a key of its own); in YAML 1.2 (section 5.4) they are
+# ordinary characters and only LF and CR break lines. The scanner is given each as a stand-in it
+# treats as ordinary, a lone surrogate, which UTF-8 text cannot hold; the values get them back.
+_STAND_INS = {"\x85": "\ud800", "\u2028": "\ud801", "\u2029": "\ud802"}
+_TO_STAND_INS = str.maketrans(_STAND_INS)
+_FROM_STAND_INS = str.maketrans({v: k for k, v in _STAND_INS.items()})
+_STAND_IN = re.compile("[\ud800-\ud802]")
+
+
 class _Loader(Reader, Scanner, Parser, Composer, BaseResolver):
     """PyYAML's reader, scanner, parser and composer with the YAML 1.2 core resolver.
 
@@ -101,6 +111,11 @@ class _Loader(Reader, Scanner, Parser, Composer, BaseResolver):
     yaml_implicit_resolvers: dict = {}
 
     def __init__(self, text: str, source: str):
+        if _STAND_IN.search(text) is None and not _SURROGATE.search(text):
+            # the stand-ins pass the reader's check of printable characters; no other surrogate does
+            self.NON_PRINTABLE = re.compile(Reader.NON_PRINTABLE.pattern[:-1] + "\ud800-\ud802]")
+            text = text.translate(_TO_STAND_INS)
+        self.text = text
         Reader.__init__(self, text)
         Scanner.__init__(self)
         Parser.__init__(self)
@@ -167,10 +182,30 @@ def _integer(text: str, where: str) -> int:
     return value
 
 
-def _scalar(node: yaml.ScalarNode, source: str) -> Any:
+def _without_stand_ins(message: str) -> str:
+    """A scanner's message naming a stand-in (as itself, or escaped by repr) names the character."""
+    for character, stand_in in _STAND_INS.items():
+        message = message.replace(stand_in, character).replace(f"\\u{ord(stand_in):04x}", f"\\u{ord(character):04x}")
+    return message
+
+
+def _restored(node: yaml.ScalarNode, text: str, read: str) -> str:
+    """The value with its stand-ins turned back into U+0085, U+2028 and U+2029 (see _STAND_INS).
+
+    `read` is the text the scanner read. Each such character of the scalar's own text is one
+    stand-in of its value; any more came from escapes (`"\\ud800"`), and are left as the lone
+    surrogates they are, which _scalar refuses."""
+    found = len(_STAND_IN.findall(text))
+    if found and found == len(_STAND_IN.findall(read, node.start_mark.index, node.end_mark.index)):
+        return text.translate(_FROM_STAND_INS)
+    return text
+
+
+def _scalar(node: yaml.ScalarNode, state: "_Building") -> Any:
     """A scalar node's value by its (resolved or explicit) tag, refusing mismatches and other tags."""
+    source = state.source
     where = _where(source, node.start_mark)
-    tag, text = node.tag, node.value
+    tag, text = node.tag, _restored(node, node.value, state.read)
     surrogate = _SURROGATE.search(text)
     if surrogate:
         raise SpecError(f"{where}: the text holds a lone surrogate U+{ord(surrogate.group()):04X}, "
@@ -207,8 +242,9 @@ def _scalar(node: yaml.ScalarNode, source: str) -> Any:
 class _Building:
     """The state of one `_construct` walk: values built so far, nodes on the current path."""
 
-    def __init__(self, source: str):
+    def __init__(self, source: str, read: str):
         self.source = source
+        self.read = read  # the text the scanner read, stand-ins and all
         self.values = 0
         self.open: set[int] = set()
 
@@ -224,7 +260,7 @@ def _construct(node: yaml.Node, path: tuple, marks: Marks, state: _Building) -> 
         raise SpecError(f"{where}: nested deeper than {MAX_DEPTH} levels")
     marks.setdefault(path, (node.start_mark.line + 1, node.start_mark.column + 1))
     if isinstance(node, yaml.ScalarNode):
-        return _scalar(node, state.source)
+        return _scalar(node, state)
     expected = _MAP if isinstance(node, yaml.MappingNode) else _SEQ
     if node.tag != expected:
         raise SpecError(f"{where}: the tag {_shown(_short_tag(node.tag))} is not allowed in a spec "
@@ -236,7 +272,7 @@ def _construct(node: yaml.Node, path: tuple, marks: Marks, state: _Building) -> 
         result: dict[str, Any] = {}
         first_seen: dict[str, int] = {}
         for key_node, value_node in node.value:
-            key = _scalar(key_node, state.source) if isinstance(key_node, yaml.ScalarNode) else None
+            key = _scalar(key_node, state) if isinstance(key_node, yaml.ScalarNode) else None
             line = key_node.start_mark.line + 1
             key_where = _where(state.source, key_node.start_mark)
             if not isinstance(key, str):
@@ -302,11 +338,12 @@ def parse_yaml(text: str, source: str) -> tuple[dict, Marks]:
     loader = None
     try:
         loader = _Loader(text, source)
+        read = loader.text
         node = loader.get_single_node()
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = _where(source, mark) if mark else source
-        problem = exc.problem or exc.context or "unreadable YAML"
+        problem = _without_stand_ins(exc.problem or exc.context or "unreadable YAML")
         raise SpecError(f"{where}: YAML syntax error: {problem}") from None
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, exc.position) + 1
@@ -326,7 +363,7 @@ def parse_yaml(text: str, source: str) -> tuple[dict, Marks]:
         raise SpecError(f"{source}:{node.start_mark.line + 1}: the spec must be a mapping of keys, such as `plant:`")
     marks: Marks = {}
     try:
-        data = _construct(node, (), marks, _Building(source))
+        data = _construct(node, (), marks, _Building(source, read))
     except RecursionError:
         raise SpecError(f"{source}: nested too deeply") from None
     return data, marks

@@ -1,0 +1,3 @@
+name: drivetarget: {rise_time: 1e-9}
+plant:
+  q: 0.6
