@@ -42,6 +42,24 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
     return figure, figure.subplots(nrows, ncols, **kwargs)
 
 
+def literal_texts(figure) -> None:
+    """Show every text of the figure as written, line by line printable (report.encode.one_line).
+
+    No text of ours is mathtext, while a spec's name or a file name in a title may hold `$`: parsed,
+    `a $\\frac{$` raised a ValueError, and `$x^2$` would be drawn as a formula instead of the name.
+    A byte of a file name that is not UTF-8 (a lone surrogate) made the font raise a TypeError, and
+    a control character has no glyph."""
+    from matplotlib.text import Text
+
+    from .report.encode import one_line
+
+    for text in figure.findobj(Text):
+        text.set_parse_math(False)
+        shown = text.get_text()
+        if not shown.replace("\n", "").isprintable():
+            text.set_text("\n".join(one_line(line) for line in shown.split("\n")))
+
+
 def fixed_margins(figure, *, left: float, right: float, bottom: float, top: float,
                   wspace: float = 0.0, hspace: float = 0.0) -> None:
     """Place the subplot grid with margins and gaps in inches, whatever the figure size.
@@ -50,6 +68,7 @@ def fixed_margins(figure, *, left: float, right: float, bottom: float, top: floa
     once more, and leaves a placeholder engine behind that makes savefig lay the
     figure out and measure it a third time."""
     plain_log_labels(figure)  # the labels the margins were chosen for
+    literal_texts(figure)
     width, height = figure.get_size_inches()
     rows, columns = figure.axes[0].get_subplotspec().get_gridspec().get_geometry()
     axes_width = (width - left - right - (columns - 1) * wspace) / columns
@@ -62,6 +81,7 @@ def fit_layout(figure) -> None:
     """tight_layout for the figures whose margins depend on their data, without the engine it
     leaves behind (with one, savefig would lay out and measure every text again)."""
     plain_log_labels(figure)  # measure the labels that will be drawn
+    literal_texts(figure)
     figure.tight_layout()
     figure.set_layout_engine(None)
 
@@ -121,6 +141,7 @@ def save_figure(figure, path: Path, dpi: int = DPI) -> None:
     The margins are set before (fixed_margins or fit_layout): no bbox_inches="tight", which
     would draw the figure twice."""
     plain_log_labels(figure)
+    literal_texts(figure)
     buffer = io.BytesIO()
     kind = path.suffix.lower()[1:]
     # zlib level 1 instead of 6: the same pixels, in 40 % of the encoding time, for a file about 12 % larger.

@@ -414,10 +414,10 @@ def table_width() -> int:
 def render_table(renderables: list, to_file: bool) -> str:
     from rich.console import Console
 
-    from ..report.tables import fit_to_width
+    from ..report.tables import fit_to_width, printable_texts
 
     width = table_width()
-    renderables = fit_to_width(renderables, width)
+    renderables = fit_to_width(printable_texts(renderables), width)
     if not to_file:
         console = Console(highlight=False, width=width)
         try:

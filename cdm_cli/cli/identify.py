@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shlex
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
@@ -75,6 +74,7 @@ def identify(
 ) -> None:
     from ..api import identify as identify_api
     from ..frf import parse_columns
+    from ..report.encode import shell_word
     from ..report.identify import identify_tables
 
     fixed = parse_fix(fix or [])
@@ -86,7 +86,7 @@ def identify(
     if output is not None:
         options = [str(frf)] + ["--with-lag"] * with_lag + ["--with-delay"] * with_delay
         options += [f"--fix {k}={v:g}" for k, v in fixed.items()]
-        command = "cdm identify " + " ".join(shlex.quote(o) if not o.startswith("--fix") else o for o in options)
+        command = "cdm identify " + " ".join(shell_word(o) if not o.startswith("--fix") else o for o in options)
         write_output(report.to_spec(command=command), output)
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:

@@ -47,7 +47,8 @@ def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def csv_cell(value: Any) -> Any:
-    """A CSV cell: true/false, lists as JSON (null inside), NaN, inf and None as an empty cell."""
+    """A CSV cell: true/false, lists as JSON (null inside), NaN, inf and None as an empty cell, text
+    on one line (one_line)."""
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -56,6 +57,8 @@ def csv_cell(value: Any) -> Any:
         return ""
     if isinstance(value, (list, tuple, dict)):
         return json.dumps(json_safe(value), allow_nan=False)
+    if isinstance(value, str):  # csv quotes LF only: a CR, U+2028 or ESC would reach the reader raw
+        return one_line(value)
     return value
 
 
@@ -167,6 +170,37 @@ def sweep_csv_blocks(blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
         yield buffer.getvalue()
 
 
+# -- text from the user (file names, spec names) inside written files -------------------
+def _escape(char: str) -> str:
+    """A character that is not printable as an escape: a lone surrogate \\udcXX (a byte of a file
+    name that is not UTF-8) as the byte \\xXX it stands for, others as Python writes them."""
+    code = ord(char)
+    if 0xDC80 <= code <= 0xDCFF:
+        return f"\\x{code - 0xDC00:02x}"
+    if code < 0x80:
+        return {"\n": "\\n", "\r": "\\r", "\t": "\\t"}.get(char, f"\\x{code:02x}")
+    return f"\\u{code:04x}" if code <= 0xFFFF else f"\\U{code:08x}"
+
+
+def one_line(text: str) -> str:
+    """The text with every character that is not printable written as an escape: line breaks of
+    every kind (LF, CR, U+0085, U+2028, U+2029), controls and lone surrogates. What a comment or
+    a cell holds then stays on its line in every reader."""
+    return text if text.isprintable() else "".join(c if c.isprintable() else _escape(c) for c in text)
+
+
+def shell_word(text: str) -> str:
+    """The text as one word a POSIX shell reads back as it is: shlex.quote, or bash's $'...' for a
+    text with characters that are not printable (a file name holding a line break)."""
+    import shlex
+
+    if text.isprintable():
+        return shlex.quote(text)
+    body = "".join(c if c.isprintable() and c not in "\\'" else ("\\" + c if c in "\\'" else _escape(c))
+                   for c in text)
+    return f"$'{body}'"
+
+
 NOT_A_NUMBER = "—"  # NaN, +-inf and None in tables and Markdown
 
 
@@ -190,7 +224,7 @@ def plain_text(cell: Any) -> str:
 def _markdown_cell(text: str) -> str:
     for char in ("\\", "|", "*", "`", "<"):
         text = text.replace(char, "\\" + char)
-    return text.replace("\n", "<br>")
+    return "<br>".join(one_line(line) for line in text.split("\n"))  # a CR would end the row
 
 
 def to_markdown(renderables: list) -> str:

@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from ..core.identify import UNITS, DriveFit
+from .encode import one_line
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
 # Beyond these the model does not describe the measurement; `cdm identify` exits 1.
@@ -86,7 +87,7 @@ def identified_spec(data: dict[str, Any], name: str, date: str, command: str, co
         return f"# {unit + ', ' if unit else ''}{spread}"
 
     lines = [
-        f"# Identified by `{command}` on {date}",
+        f"# Identified by `{one_line(command)}` on {one_line(date)}",  # a line break would end the comment
         f"# from {fit['points']} points, {fit['frequency_min_hz']:.4g}-{fit['frequency_max_hz']:.4g} Hz.",
         f"# Fit: rms error {fit['rms_error_db']:.3g} dB and {fit['rms_error_deg']:.3g} deg; "
         f"omega_a {data['plant']['omega_a']:.5g} rad/s, omega_r {data['plant']['omega_r']:.5g} rad/s, "
@@ -94,9 +95,10 @@ def identified_spec(data: dict[str, Any], name: str, date: str, command: str, co
     ]
     if not fit["describes_data"]:
         lines.append("# WARNING: the model does not describe the measurement well; check the data.")
-    # JSON strings are YAML scalars: a file name with ':' or '#' stays one value.
-    lines += [f"name: {json.dumps(name)}",
-              f"description: {json.dumps('two-mass drive identified from ' + data['source'])}", "plant:"]
+    # JSON strings are YAML scalars: a file name with ':' or '#' stays one value; one_line writes a
+    # lone surrogate (a byte of a name that is not UTF-8), which a spec may not hold, as \\xNN.
+    lines += [f"name: {json.dumps(one_line(name))}",
+              f"description: {json.dumps('two-mass drive identified from ' + one_line(data['source']))}", "plant:"]
     for key in ("Jm", "Jl", "Ks", "cs"):
         lines.append(f"  {key}: {_yaml_number(data['plant'][key])}   {note(key)}")
     for part, key in (("actuator", "torque_lag_s"), ("sensor", "delay_s")):

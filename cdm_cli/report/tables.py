@@ -6,7 +6,7 @@ import io
 import math
 from typing import Any
 
-from .encode import plain_text, text_cell
+from .encode import one_line, plain_text, text_cell
 
 
 def design_tables(data: dict[str, Any]) -> list:
@@ -395,6 +395,35 @@ def _wrap_words(table):
     for column in table.columns:
         column.overflow = "fold"
     return table
+
+
+def _printable_cell(cell: Any) -> Any:
+    """A cell with its characters that are not printable (an ESC of a file name, a CR, U+2028) written
+    as escapes, line by line: rich passes an escape sequence through to the terminal or the file."""
+    text = plain_text(cell)
+    if all(line.isprintable() for line in text.split("\n")):
+        return cell
+    return "\n".join(one_line(line) for line in text.split("\n"))
+
+
+def printable_texts(renderables: list) -> list:
+    """The renderables with every title, header, cell and text printable (see _printable_cell);
+    texts that are already printable keep their style."""
+    from rich.table import Table
+    from rich.text import Text
+
+    shown: list = []
+    for item in renderables:
+        if isinstance(item, Table):
+            if item.title is not None:
+                item.title = _printable_cell(item.title)
+            for column in item.columns:
+                column.header = _printable_cell(column.header)
+                column._cells = [_printable_cell(cell) for cell in column._cells]
+        elif isinstance(item, (str, Text)):
+            item = _printable_cell(item)
+        shown.append(item)
+    return shown
 
 
 def fit_to_width(renderables: list, width: int) -> list:
