@@ -6,7 +6,10 @@
   keeps its mode (and, where permitted, its owner and group). The rename gives
   the name a new inode, so other hard links to the old file keep the old text.
 - An existing file that is not a regular file (/dev/null, /dev/stdout, a FIFO)
-  is written in place: renaming over it would replace the device by a file.
+  is written in place: renaming over it would replace the device by a file. A FIFO
+  that no process reads is refused, where opening it would wait for ever.
+- A symbolic link the user names is followed, as `>` follows it; inside an output
+  folder (reproduce -o DIR) a link is replaced, never followed out of the folder.
 - Every failure is a `CdmError` "cannot write FILE: reason" (exit 2), and the
   temporary file is removed, also when SIGTERM or SIGINT arrives mid-write.
 - `check_output` runs before any computing: the folder exists and takes a new
@@ -163,17 +166,35 @@ def _write_all(fd: int, data: "bytes | Iterable[bytes]") -> None:
 
 
 def _write_in_place(path, target: str, data: "bytes | Iterable[bytes]") -> None:
-    """Write into an existing device or FIFO, as `> target` would."""
+    """Write into an existing device or FIFO, as `> target` would, except that a FIFO no process
+    reads is refused (ENXIO) where open(2) would wait for a reader for ever."""
     try:
-        fd = os.open(target, os.O_WRONLY | os.O_TRUNC | os.O_CLOEXEC)
+        fd = os.open(target, os.O_WRONLY | os.O_TRUNC | os.O_CLOEXEC | os.O_NONBLOCK)
     except OSError as exc:
+        if exc.errno == errno.ENXIO and _is_fifo(target):
+            raise cannot_write(path, "no process is reading this FIFO; start its reader first") from None
         raise cannot_write(path, _reason(exc)) from None
     try:
+        os.set_blocking(fd, True)  # once open, writes wait for the reader as they would after `>`
         _write_all(fd, data)
     except OSError as exc:
         raise cannot_write(path, _reason(exc)) from None
     finally:
         os.close(fd)
+
+
+def _is_fifo(path: str) -> bool:
+    try:
+        return stat.S_ISFIFO(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
+def _is_link(path) -> bool:
+    try:
+        return stat.S_ISLNK(os.lstat(path).st_mode)
+    except OSError:
+        return False
 
 
 def _keep_owner(fd: int, status: os.stat_result) -> None:
@@ -227,17 +248,27 @@ def _remove(pending: list[str]) -> None:
         signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
-def write_file(path, data: "bytes | Iterable[bytes]") -> None:
+def write_file(path, data: "bytes | Iterable[bytes]", *, replace_link: bool = False) -> None:
     """Write `data` (bytes, or an iterable of byte blocks) to `path` whole or not at all
-    (see the module docstring)."""
+    (see the module docstring).
+
+    With `replace_link`, a symbolic link at `path` is replaced by the new file, its target left
+    as it is: for the names cdm chooses inside an output folder (`cdm reproduce -o DIR`), where a
+    link planted in DIR must not carry the output out of it. A path the user names is followed,
+    as a shell's `>` follows it."""
     _refuse_empty(path)
-    status = _stat(path, path)
+    if replace_link and _is_link(path):
+        status = None
+        folder = os.path.realpath(os.path.dirname(os.path.abspath(path)))
+        target = os.path.join(folder, os.path.basename(path))
+    else:
+        status = _stat(path, path)
+        target = os.path.realpath(path)
     if status is not None and stat.S_ISDIR(status.st_mode):
         raise cannot_write(path, "is a directory")
     if status is not None and not stat.S_ISREG(status.st_mode):
         _write_in_place(path, os.fspath(path), data)  # by its own name: /dev/stdout may resolve to no path
         return
-    target = os.path.realpath(path)
     folder, name = os.path.split(target)
     if not os.path.isdir(folder):
         raise cannot_write(path, f"the folder {folder} does not exist")

@@ -135,7 +135,7 @@ def plain_log_labels(figure) -> None:
                     setter(plain(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds))
 
 
-def save_figure(figure, path: Path, dpi: int = DPI) -> None:
+def save_figure(figure, path: Path, dpi: int = DPI, *, replace_link: bool = False) -> None:
     """Draw the laid-out figure once, in memory, and write it whole or not at all (files.write_file).
 
     The margins are set before (fixed_margins or fit_layout): no bbox_inches="tight", which
@@ -147,7 +147,7 @@ def save_figure(figure, path: Path, dpi: int = DPI) -> None:
     # zlib level 1 instead of 6: the same pixels, in 40 % of the encoding time, for a file about 12 % larger.
     extra = {"pil_kwargs": {"compress_level": 1}} if kind == "png" else {}
     figure.savefig(buffer, format=kind, dpi=dpi, **extra)
-    write_file(path, buffer.getvalue())
+    write_file(path, buffer.getvalue(), replace_link=replace_link)
 
 
 def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:

@@ -53,11 +53,6 @@ def draw_panels(panels: Sequence, title: str, columns: int = 1) -> Figure:
     return figure
 
 
-def panels_figure(panels: Sequence, title: str, path: Path, columns: int = 1) -> None:
-    """draw_panels, saved to path as PNG: written whole or not at all."""
-    save_figure(draw_panels(panels, title, columns=columns), path, _DPI)
-
-
 def draw_diagram(diagram, title: str) -> Figure:
     """The coefficient diagram (Fig. 2 of paper 001) with its Ac Ap and Bc Bp contributions."""
     figure, axis = new_figure(figsize=(7.5, 6.0))
@@ -68,16 +63,12 @@ def draw_diagram(diagram, title: str) -> Figure:
     return figure
 
 
-def diagram_figure(diagram, title: str, path: Path) -> None:
-    """draw_diagram, saved to path as PNG: written whole or not at all."""
-    save_figure(draw_diagram(diagram, title), path, _DPI)
-
-
 def draw(plan, data, title: str, path: Path) -> None:
-    """One figure of a reproduction: a coefficient diagram, or a grid of panels."""
+    """One figure of a reproduction, a coefficient diagram or a grid of panels, saved to path as PNG.
+
+    The path is a name cdm chose inside the output folder: a symbolic link there is replaced by the
+    figure, never followed out of the folder (files.write_file, replace_link)."""
     from .papers import Diagram
 
-    if isinstance(data, Diagram):
-        diagram_figure(data, title, path)
-    else:
-        panels_figure(data, title, path, plan.columns)
+    figure = draw_diagram(data, title) if isinstance(data, Diagram) else draw_panels(data, title, columns=plan.columns)
+    save_figure(figure, path, _DPI, replace_link=True)

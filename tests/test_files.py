@@ -14,6 +14,7 @@ import errno
 import json
 import os
 import resource
+import select
 import signal
 import stat
 import subprocess
@@ -247,13 +248,63 @@ def test_a_fifo_is_written_into_and_stays_a_fifo(tmp_path, forked):
     fifo = tmp_path / "out.fifo"
     os.mkfifo(fifo)
     received = []
-    reader = threading.Thread(target=lambda: received.append(fifo.read_bytes()))
+    reader_end = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # the reader is there before cdm opens the FIFO
+
+    def read() -> None:
+        select.select([reader_end], [], [], 30)  # a writer came: its data or its close
+        os.set_blocking(reader_end, True)
+        with os.fdopen(reader_end, "rb") as stream:
+            received.append(stream.read())
+
+    reader = threading.Thread(target=read)
     reader.start()
     result = forked("design", str(SPEC), "-f", "json", "-o", str(fifo))
     reader.join(30)
     assert result.returncode == 0, result.stderr
     assert json.loads(received[0])["name"] == "paper-q0.6"
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
+
+
+def test_a_fifo_nobody_reads_is_refused_not_waited_on(tmp_path, forked):
+    """Before, open(2) of a FIFO without a reader blocked for ever; now cdm opens it without
+    blocking, and the kernel's ENXIO (no reader) is exit 2."""
+    fifo = tmp_path / "out.fifo"
+    os.mkfifo(fifo)
+    result = forked("design", str(SPEC), "-f", "json", "-o", str(fifo))
+    assert result.returncode == 2
+    assert result.stderr == f"cdm: error: cannot write {fifo}: no process is reading this FIFO; start its reader first\n"
+    assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
+
+
+def test_a_fifo_in_the_reproduction_folder_is_refused_without_a_reader(tmp_path, forked):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    os.mkfifo(folder / "numbers.json")
+    result = forked("reproduce", "paper001", "-o", str(folder))
+    assert result.returncode == 2
+    assert result.stderr.endswith(f"cdm: error: cannot write {folder / 'numbers.json'}: no process is reading "
+                                  "this FIFO; start its reader first\n")
+    assert stat.S_ISFIFO((folder / "numbers.json").lstat().st_mode) and temporaries(folder) == []
+
+
+def test_links_in_the_reproduction_folder_are_replaced_not_followed(tmp_path):
+    """A link planted in DIR (to ../precious.txt) would have carried numbers.json, or a figure, out of
+    the folder onto its target; the folder's files are cdm's own names, so the link itself is replaced."""
+    folder = tmp_path / "out"
+    folder.mkdir()
+    precious, picture = tmp_path / "precious.txt", tmp_path / "precious.png"
+    precious.write_text("keep me")
+    picture.write_text("keep me too")
+    (folder / "numbers.json").symlink_to("../precious.txt")
+    (folder / "fig02.png").symlink_to(picture)
+    (folder / "fig04.png").symlink_to(tmp_path)  # a link to a folder is a link as well
+    result = runner.invoke(app, ["reproduce", "paper001", "-o", str(folder)])
+    assert result.exit_code == 0, result.output
+    assert precious.read_text() == "keep me" and picture.read_text() == "keep me too"
+    for name in ("numbers.json", "fig02.png", "fig04.png"):
+        assert not (folder / name).is_symlink() and (folder / name).is_file()
+    assert json.loads((folder / "numbers.json").read_text())["paper"] == "paper001"
+    assert (folder / "fig02.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and temporaries(folder) == []
 
 
 def test_dev_stdout_on_a_pipe_is_written_in_place(forked):

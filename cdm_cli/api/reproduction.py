@@ -64,8 +64,8 @@ def _prepare_folder(folder: Path, files: list[str]) -> None:
             raise CdmError(f"cannot create {folder}: {exc.strerror}") from None
     if not os.access(folder, os.W_OK | os.X_OK):
         raise CdmError(f"cannot write into {folder}: permission denied")
-    for name in files:
-        if (folder / name).is_dir():
+    for name in files:  # a link is replaced, not followed out of the folder (files.write_file)
+        if (folder / name).is_dir() and not (folder / name).is_symlink():
             raise CdmError(f"{folder / name}: is a folder")
 
 
@@ -133,5 +133,5 @@ def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = Non
         progress("numbers.json")
     report = ReproductionReport(paper, plan.figures, plan.skipped, tuple(plan.entries()))
     if folder is not None:
-        write_file(folder / "numbers.json", to_json(report.to_dict()).encode("utf-8"))
+        write_file(folder / "numbers.json", to_json(report.to_dict()).encode("utf-8"), replace_link=True)
     return report
