@@ -11,7 +11,8 @@
 - A symbolic link the user names is followed, as `>` follows it; inside an output
   folder (reproduce -o DIR) a link is replaced, never followed out of the folder.
 - Every failure is a `CdmError` "cannot write FILE: reason" (exit 2), and the
-  temporary file is removed, also when SIGTERM or SIGINT arrives mid-write.
+  temporary file is removed, also when a signal that ends the process (ENDING_SIGNALS:
+  SIGTERM, SIGINT, SIGHUP, SIGQUIT, ...) arrives mid-write.
 - `check_output` runs before any computing: the folder exists and takes a new
   file, the name fits, the path is neither a folder nor one of the inputs.
 
@@ -33,6 +34,25 @@ from typing import Iterable, Optional
 from .errors import CdmError
 
 CHUNK = 1 << 20  # bytes per os.write: a signal is handled between chunks
+
+
+def _ending_signals() -> frozenset[int]:
+    """The signals whose default action ends the process and that a handler can catch, as they come
+    from outside: HUP (a closed terminal), INT, QUIT, TERM, USR1, USR2, ALRM, VTALRM, PROF, XCPU,
+    IO, PWR, STKFLT and the real-time signals (signal(7)).
+
+    Left out: KILL and STOP, which nothing catches; SEGV, BUS, FPE, ILL, ABRT, SYS and TRAP, the
+    process's own faults, after which no Python code can run safely; PIPE and XFSZ, which Python
+    ignores so that a write fails with EPIPE or EFBIG (handled as errors) instead."""
+    names = ("SIGHUP", "SIGINT", "SIGQUIT", "SIGTERM", "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM",
+             "SIGPROF", "SIGXCPU", "SIGIO", "SIGPWR", "SIGSTKFLT")
+    found = {getattr(signal, name) for name in names if hasattr(signal, name)}
+    if hasattr(signal, "SIGRTMIN"):
+        found |= set(range(signal.SIGRTMIN, signal.SIGRTMAX + 1))
+    return frozenset(int(s) for s in found) & {int(s) for s in signal.valid_signals()}
+
+
+ENDING_SIGNALS = _ending_signals()
 
 
 EMPTY_PATH = "empty path ''"
@@ -233,11 +253,11 @@ def _create_temporary(path, folder: str, name: str, pending: list[str]) -> int:
 
 
 def _remove(pending: list[str]) -> None:
-    """Remove the temporary files in `pending`, also on SIGTERM and SIGINT, which arrive as
-    exceptions (see cli.common.guarded); a second signal waits until they are gone."""
+    """Remove the temporary files in `pending`, also on a signal of ENDING_SIGNALS, which arrives as
+    an exception (see cli.common.guarded); a second signal waits until they are gone."""
     if not pending:
         return
-    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, ENDING_SIGNALS)
     try:
         for leftover in pending:
             try:
@@ -321,9 +341,15 @@ def read_input(path, what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
 
     if is_empty_path(path):
         raise SpecError(f"{EMPTY_PATH}: give a {what} file, or - for standard input")
+    if str(path) == "-":
+        stream = getattr(sys.stdin, "buffer", None)  # None: the interpreter found descriptor 0 closed
+        try:
+            if stream is None:
+                raise OSError(errno.EBADF, "it is closed")
+            return capped(stream)
+        except OSError as exc:
+            raise SpecError(f"cannot read standard input: {_reason(exc)}") from None
     try:
-        if str(path) == "-":
-            return capped(sys.stdin.buffer)
         try:
             status = os.stat(path)
         except FileNotFoundError:

@@ -441,6 +441,77 @@ def test_a_signal_mid_write_removes_the_temporary_file(tmp_path, spec, signum, c
     assert temporaries(tmp_path) == [] and report.read_text() == "old report"
 
 
+SLOW_BLOCKS = """
+import os, sys, time
+from cdm_cli import files
+
+def slow(fd, data):
+    for index, block in enumerate([data] if isinstance(data, bytes) else data):
+        os.write(fd, block)
+        if index == 0:
+            sys.stderr.write("first block written\\n")
+            sys.stderr.flush()
+            time.sleep(60)
+
+files._write_all = slow
+sys.argv = ["cdm", *sys.argv[1:]]
+from cdm_cli.cli import app
+app()
+"""
+
+
+@pytest.mark.parametrize("name", ["SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM", "SIGXCPU",
+                                  "SIGRTMIN"])
+def test_every_ending_signal_mid_sweep_removes_the_temporary_file(tmp_path, name):
+    """Before, only TERM and INT were caught: HUP (a closed terminal), QUIT, USR1, ALRM and the rest
+    ended the process by their default action and left .out.csv.XXXXXXXX.tmp behind. The child is
+    cdm with its writes slowed (the sweep's first block, then a pause), so that the signal lands
+    while the temporary file is open."""
+    signum = getattr(signal, name)
+    out = tmp_path / "out.csv"
+    child = subprocess.Popen([sys.executable, "-c", SLOW_BLOCKS, "sweep-q", "--points", "5000", "-f", "csv", "-o",
+                              str(out)], cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert child.stderr.readline() == "first block written\n"
+    [name_of_temporary] = temporaries(tmp_path)
+    assert (tmp_path / name_of_temporary).read_text().startswith("q,")
+    child.send_signal(signum)
+    assert child.wait(30) == 128 + signum
+    assert child.stderr.read() == f"cdm: {signal.strsignal(signum)[0].lower()}{signal.strsignal(signum)[1:]}\n"
+    assert temporaries(tmp_path) == [] and not out.exists()
+
+
+def test_the_ending_signals_are_those_of_signal_7():
+    """signal(7), Linux: the signals whose default action is Term or Core, less those no handler can
+    catch (KILL) and those the process raises on itself by a fault (SEGV, BUS, FPE, ILL, ABRT, SYS,
+    TRAP), and PIPE and XFSZ, which Python ignores so that writes fail with EPIPE and EFBIG."""
+    term_or_core = {"SIGHUP", "SIGINT", "SIGQUIT", "SIGILL", "SIGTRAP", "SIGABRT", "SIGBUS", "SIGFPE", "SIGKILL",
+                    "SIGUSR1", "SIGSEGV", "SIGUSR2", "SIGPIPE", "SIGALRM", "SIGTERM", "SIGSTKFLT", "SIGXCPU",
+                    "SIGXFSZ", "SIGVTALRM", "SIGPROF", "SIGIO", "SIGPWR", "SIGSYS"}
+    left_out = {"SIGKILL", "SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL", "SIGABRT", "SIGSYS", "SIGTRAP", "SIGPIPE",
+                "SIGXFSZ"}
+    expected = {getattr(signal, n) for n in term_or_core - left_out}
+    expected |= set(range(signal.SIGRTMIN, signal.SIGRTMAX + 1))  # real-time signals: Term
+    assert files.ENDING_SIGNALS == expected
+
+
+def test_a_hangup_the_caller_ignores_stays_ignored(tmp_path):
+    """Under nohup (SIGHUP ignored) cdm does not start catching it: a HUP changes nothing, and the
+    TERM after it ends the run as TERM does."""
+    def nohup() -> None:
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+    child = subprocess.Popen([sys.executable, "-c", SLOW_BLOCKS, "sweep-q", "--points", "5000", "-f", "csv", "-o",
+                              str(tmp_path / "out.csv")], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=nohup)
+    assert child.stderr.readline() == "first block written\n"
+    child.send_signal(signal.SIGHUP)
+    time.sleep(0.5)
+    assert child.poll() is None
+    child.send_signal(signal.SIGTERM)
+    assert child.wait(30) == 143 and child.stderr.read() == "cdm: terminated\n"
+    assert temporaries(tmp_path) == []
+
+
 def test_sigterm_while_blocked_writing_into_a_fifo(tmp_path):
     """The test reads a FIFO slowly: cdm blocks in write(2), and SIGTERM still ends it at once."""
     fifo = tmp_path / "out.fifo"

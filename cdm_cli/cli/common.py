@@ -6,6 +6,7 @@ need them so that `cdm --help` and shell completion start fast.
 
 from __future__ import annotations
 
+import errno
 import functools
 import io
 import os
@@ -22,6 +23,7 @@ from typer.core import TyperCommand, TyperGroup
 from ..errors import ArgumentError, CdmError
 from ..files import EMPTY_PATH
 from ..numerals import is_number, parse_number, parse_whole
+from .streams import StandardOutputError
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 done, the loop stable and every stated requirement and target met; 1 computed, "
@@ -105,7 +107,7 @@ def usage_message(exc) -> str:
 def _show_usage_error(exc, file=None) -> None:
     ctx = getattr(exc, "ctx", None)
     where = f"{ctx.command_path} -h" if ctx is not None else getattr(exc, "cdm_help", "cdm -h")
-    sys.stderr.write(f"cdm: error: {_printable(usage_message(exc).rstrip('.'))}\nTry '{where}' for help.\n")
+    _say(f"cdm: error: {_printable(usage_message(exc).rstrip('.'))}\nTry '{where}' for help.\n")
 
 
 def _restyle(exc):
@@ -193,13 +195,40 @@ def _print_version(value: bool) -> None:
     if value:
         from .. import __version__
 
-        sys.stdout.write(f"cdm {__version__}\n")
+        try:
+            sys.stdout.write(f"cdm {__version__}\n")
+            sys.stdout.flush()  # here, not at exit, where a failure would be exit 120 and a traceback
+        except OSError as exc:
+            _stdout_failed(exc)
         raise typer.Exit()
+
+
+class CdmTyper(typer.Typer):
+    """The app as a process runs it: its standard streams made safe first (cli.streams), and a
+    failure to write standard output outside a command (the help, --version) is exit 2 as inside one."""
+
+    def __call__(self, *args, **kwargs):
+        from . import streams
+
+        streams.prepare()
+        try:
+            return super().__call__(*args, **kwargs)
+        except StandardOutputError as exc:
+            try:
+                _stdout_failed(exc)
+            except CdmError as error:
+                _say(f"cdm: error: {error}\n")
+                sys.exit(error.exit_code)
+            except typer.Exit as done:
+                sys.exit(done.exit_code)
+        except CdmError as exc:
+            _say(f"cdm: error: {_printable(str(exc))}\n")
+            sys.exit(exc.exit_code)
 
 
 def build_app() -> typer.Typer:
     """The `cdm` app without its commands (cdm_cli.cli adds each group's COMMANDS)."""
-    app = typer.Typer(
+    app = CdmTyper(
         name="cdm",
         cls=CdmGroup,
         no_args_is_help=True,
@@ -259,8 +288,18 @@ def _printable(message: str) -> str:
     return "".join(c if c == "\n" or c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def _say(text: str) -> None:
+    """A message on stderr, best effort: one that cannot be written never changes the exit code
+    (in a process, cli.streams makes every write to stderr so; this covers stderr given by a caller)."""
+    try:
+        sys.stderr.write(text)
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def _fail(message: str, code: int) -> None:
-    sys.stderr.write(f"cdm: error: {_printable(message)}\n")
+    _say(f"cdm: error: {_printable(message)}\n")
     raise typer.Exit(code)
 
 
@@ -270,11 +309,37 @@ def option(argument: str) -> str:
 
 
 class Terminated(BaseException):
-    """SIGTERM, raised where the program stands so that `finally` clauses clean up (exit 143)."""
+    """A signal that ends the process (files.ENDING_SIGNALS: TERM, HUP, QUIT, USR1, ALRM, ...), raised
+    where the program stands so that `finally` clauses clean up; exit 128 + its number (143 for TERM)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
 
 
 def _terminate(signum, frame) -> None:
-    raise Terminated()
+    raise Terminated(signum)
+
+
+def _catch_ending_signals() -> dict[int, object]:
+    """A handler for every ending signal but INT (KeyboardInterrupt already) that is at its default
+    action; one the caller ignores (HUP under nohup) stays ignored. Returns the previous handlers."""
+    from ..files import ENDING_SIGNALS
+
+    previous: dict[int, object] = {}
+    try:
+        for signum in sorted(ENDING_SIGNALS - {signal.SIGINT}):
+            if signal.getsignal(signum) == signal.SIG_DFL:
+                previous[signum] = signal.signal(signum, _terminate)
+    except ValueError:  # not the main thread: leave signals alone
+        pass
+    return previous
+
+
+def _signal_words(signum: int) -> str:
+    """`terminated`, `hangup`, `quit`, `user defined signal 1`: how the system names the signal."""
+    name = signal.strsignal(signum) or f"signal {signum}"
+    return name[0].lower() + name[1:]
 
 
 INPUT_ARGUMENTS = ("spec", "frf")  # the parameter names of the commands' input files
@@ -295,17 +360,15 @@ def _check_paths(kwargs: dict) -> None:
 
 
 def guarded(command: Callable) -> Callable:
-    """Run a command: outputs checked first; CdmError -> message and exit code; SIGTERM -> 143, SIGINT -> 130.
+    """Run a command: outputs checked first; CdmError -> message and exit code; SIGINT -> 130, and a
+    signal that ends the process (SIGTERM, SIGHUP, ...) -> 128 + its number, temporary files removed.
 
     Never a traceback, unless --debug.
     """
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
-        try:
-            previous = signal.signal(signal.SIGTERM, _terminate)
-        except ValueError:  # not the main thread: leave signals alone
-            previous = None
+        previous = _catch_ending_signals()
         try:
             _check_paths(kwargs)
             # Overflow and 0/0 in extreme inputs end as NaN or inf, reported as null or "—", so
@@ -319,12 +382,17 @@ def guarded(command: Callable) -> Callable:
             _fail(exc.naming(option), exc.exit_code)
         except CdmError as exc:
             _fail(str(exc), exc.exit_code)
+        except StandardOutputError as exc:  # a write to stdout not made through write_output
+            try:
+                _stdout_failed(exc)
+            except CdmError as error:
+                _fail(str(error), error.exit_code)
         except KeyboardInterrupt:
-            sys.stderr.write("cdm: interrupted\n")
+            _say("cdm: interrupted\n")
             raise typer.Exit(130) from None
-        except Terminated:
-            sys.stderr.write("cdm: terminated\n")
-            raise typer.Exit(143) from None
+        except Terminated as stop:
+            _say(f"cdm: {_signal_words(stop.signum)}\n")
+            raise typer.Exit(128 + stop.signum) from None
         except Exception as exc:  # a bug: say so briefly, exit 4; unless the numbers left floating point
             if kwargs.get("debug"):
                 raise
@@ -334,8 +402,8 @@ def guarded(command: Callable) -> Callable:
                       "within double precision", 3)
             _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
 
     return wrapper
 
@@ -361,7 +429,7 @@ def _stdout_failed(exc: OSError) -> None:
         os.close(devnull)
     except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
         pass
-    if isinstance(exc, BrokenPipeError):
+    if exc.errno == errno.EPIPE:
         raise typer.Exit(141)  # the reader left (`cdm ... | head`): quiet, as if killed by SIGPIPE
     raise CdmError(f"cannot write standard output: {exc.strerror or exc}")
 

@@ -436,7 +436,7 @@ def init(
     debug: DebugOption = False,
 ) -> None:
     if str(file) == "-":  # as everywhere else: standard output, not a file named "-"
-        sys.stdout.write(STARTER_SPEC)
+        write_output(STARTER_SPEC, None)
         return
     if file.exists() and not force:
         raise CdmError(f"{file}: exists already; use --force to overwrite it")
