@@ -527,12 +527,26 @@ def test_sigterm_while_blocked_writing_into_a_fifo(tmp_path):
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
 
 
+def wait_until_caught(pid: int, signum: int, timeout: float = 60.0) -> None:
+    """Until the process has a handler for the signal: its bit in SigCgt of /proc/PID/status
+    (proc(5)), set once cdm's command has started; before, the default action would end it."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        status = Path(f"/proc/{pid}/status").read_text()
+        caught = int(next(line for line in status.splitlines() if line.startswith("SigCgt:")).split()[1], 16)
+        if caught >> (signum - 1) & 1:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no handler for signal {signum} after {timeout} s")
+
+
 def test_sigterm_while_computing_writes_nothing(tmp_path):
     report = tmp_path / "report.json"
     # a table of a million-point sweep is written only at the end, and takes minutes to compute
     child = subprocess.Popen([sys.executable, "-m", "cdm_cli", "sweep-q", "-n", "1000000", "-o",
                               str(report)], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.0)
+    wait_until_caught(child.pid, signal.SIGTERM)  # a fixed pause lost the race on a busy machine
+    time.sleep(0.5)
     child.send_signal(signal.SIGTERM)
     assert child.wait(30) == 143
     assert child.stderr.read() == "cdm: terminated\n"
