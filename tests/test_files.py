@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from cdm_cli import files
+from cdm_cli.io import files
 from cdm_cli.cli import app
 from cdm_cli.errors import CdmError
 
@@ -404,7 +404,7 @@ def test_write_file_raises_only_cdm_errors_and_cleans_up(tmp_path, monkeypatch):
 # -- signals --------------------------------------------------------------------------------------
 SLOW_WRITER = """
 import sys, time
-from cdm_cli import files
+from cdm_cli.io import files
 
 def slow(fd, data):
     import os
@@ -443,7 +443,7 @@ def test_a_signal_mid_write_removes_the_temporary_file(tmp_path, spec, signum, c
 
 SLOW_BLOCKS = """
 import os, sys, time
-from cdm_cli import files
+from cdm_cli.io import files
 
 def slow(fd, data):
     for index, block in enumerate([data] if isinstance(data, bytes) else data):

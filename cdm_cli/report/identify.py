@@ -6,7 +6,7 @@ import json
 import math
 from typing import Any
 
-from ..core.identify import UNITS, DriveFit
+from ..core.drive.identify import UNITS, DriveFit
 from .encode import one_line
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
