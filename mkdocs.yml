@@ -17,6 +17,7 @@ nav:
       - Reproducing the papers: reproduce.md
       - From design to firmware: firmware.md
   - Conventions: conventions.md
+  - Input cdm cannot trust: hostile-input.md
   - Departures from the papers: departures.md
   - Python API: api.md
   - Command-line reference: cli.md
