@@ -116,20 +116,19 @@ def _matches(expected: tuple[str, ...], actual: list[str]) -> bool:
     return ok and _matches(rest, actual[1:])
 
 
-@pytest.fixture(scope="module")
-def workdir(tmp_path_factory) -> dict[str, str]:
-    folder = tmp_path_factory.mktemp("docs")
-    shutil.copytree(ROOT / "specs", folder / "specs")
-    shim = folder / "bin" / "cdm"
+def _folder(tmp_path: Path) -> dict[str, str]:
+    """A folder with a copy of specs/ and a `cdm` that runs the working tree, and its environment."""
+    shutil.copytree(ROOT / "specs", tmp_path / "specs")
+    shim = tmp_path / "bin" / "cdm"
     shim.parent.mkdir()
     shim.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m cdm_cli "$@"\n')
     shim.chmod(0o755)
-    env = dict(os.environ, PATH=f"{shim.parent}{os.pathsep}{os.environ.get('PATH', '')}",
-               PYTHONPATH=str(ROOT), COLUMNS="80", NO_COLOR="1", TERM="dumb")
-    return {"cwd": str(folder), **{f"env:{k}": v for k, v in env.items()}}
+    return dict(os.environ, PATH=f"{shim.parent}{os.pathsep}{os.environ.get('PATH', '')}",
+                PYTHONPATH=str(ROOT), COLUMNS="80", NO_COLOR="1", TERM="dumb")
 
 
 EXAMPLES = _examples()
+PAGES_WITH_EXAMPLES = sorted({e.page for e in EXAMPLES})
 
 
 def test_the_pages_have_examples():
@@ -150,13 +149,17 @@ def test_wildcards():
     assert not _matches(("x = 1.3...",), ["x = 1.2345"])
 
 
-@pytest.mark.parametrize("example", EXAMPLES, ids=[e.id for e in EXAMPLES])
-def test_example(example: Example, workdir):
-    env = {k[4:]: v for k, v in workdir.items() if k.startswith("env:")}
-    done = subprocess.run(["bash", "-o", "pipefail", "-c", example.command], cwd=workdir["cwd"], env=env,
-                          stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=300)
-    said = done.stdout + done.stderr
-    assert done.returncode == example.exit_code, f"{example.id}: `{example.command}` exited {done.returncode}\n{said}"
-    if example.output is not None:
-        assert _matches(example.output, said.rstrip("\n").split("\n") if said else []), \
-            f"{example.id}: `{example.command}` printed\n{said}"
+@pytest.mark.parametrize("page", PAGES_WITH_EXAMPLES)
+def test_page_examples(page: str, tmp_path):
+    """A page's examples run in their order, in one folder, as a reader would type them: a later
+    one may use a file that an earlier one wrote."""
+    env = _folder(tmp_path)
+    for example in (e for e in EXAMPLES if e.page == page):
+        done = subprocess.run(["bash", "-o", "pipefail", "-c", example.command], cwd=tmp_path, env=env,
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=300)
+        said = done.stdout + done.stderr
+        assert done.returncode == example.exit_code, \
+            f"{example.id}: `{example.command}` exited {done.returncode}\n{said}"
+        if example.output is not None:
+            assert _matches(example.output, said.rstrip("\n").split("\n") if said else []), \
+                f"{example.id}: `{example.command}` printed\n{said}"
