@@ -50,3 +50,56 @@ def draw_simulation(data: dict) -> Figure:
 def simulation_figure(data: dict, path: Path) -> None:
     """draw_simulation, saved to path (.png or .svg): written whole or not at all."""
     _save(draw_simulation(data), path)
+
+
+def draw_vary_drive(points: dict, meta: dict) -> Figure:
+    """`cdm vary SPEC --plot`: the phase margin against Ms, one dot per drive (the ideal plant and the
+    drive as built), the spec's limits drawn; beside it the phase margins against the first
+    parameter's change. points: {"ideal": [(ms, pm)], "as_built": [(ms, pm)], "change": [...]}."""
+    import numpy as np
+    from matplotlib.ticker import ScalarFormatter
+
+    figure, (scatter, against) = new_figure(1, 2, figsize=(13, 5.2))
+    size = 14 if len(points["change"]) <= 2000 else 3
+    styles = {"ideal": ("tab:blue", "ideal plant (9)"), "as_built": ("tab:orange", "drive as built")}
+    first = meta["parameters"][0]["name"]
+    change = 100 * np.asarray(points["change"], dtype=float)
+    unstable = []
+    for loop, (color, label) in styles.items():
+        pairs = np.array([(np.nan if ms is None else ms, np.nan if pm is None else pm) for ms, pm in points[loop]],
+                         dtype=float).reshape(-1, 2)
+        drawn = np.isfinite(pairs).all(axis=1)
+        unstable.append(f"{int((~drawn).sum())} {label}")
+        scatter.scatter(pairs[drawn, 0], pairs[drawn, 1], s=size, color=color, alpha=0.6,
+                        label=f"{label}: {int(drawn.sum())} stable drives", edgecolors="none")
+        against.scatter(change[drawn], pairs[drawn, 1], s=size, color=color, alpha=0.6, label=label, edgecolors="none")
+    limits = meta.get("requirements", {})
+    if "phase_margin_min_deg" in limits:
+        for axis in (scatter, against):
+            axis.axhline(limits["phase_margin_min_deg"], color="tab:red", linestyle="--", linewidth=1,
+                         label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg")
+    if "ms_max" in limits:
+        scatter.axvline(limits["ms_max"], color="tab:purple", linestyle=":", linewidth=1.2,
+                        label=f"required Ms <= {limits['ms_max']:g}")
+    scatter.set_xlabel("Ms = max |S(jw)|")
+    against.set_xlabel(f"change of {first} [%]")
+    for axis in (scatter, against):
+        axis.set_ylabel("phase margin [deg]")
+        axis.grid(True, alpha=0.3)
+        for ticks in (axis.xaxis, axis.yaxis):
+            formatter = ScalarFormatter(useOffset=False)
+            formatter.set_scientific(False)
+            ticks.set_major_formatter(formatter)
+        axis.legend(fontsize=8, loc="best")
+    scatter.set_title("phase margin against Ms, one dot per drive", fontsize=10)
+    against.set_title(f"phase margin against the change of {first}", fontsize=10)
+    names = ", ".join(p["name"] for p in meta["parameters"])
+    figure.suptitle(f"fixed {meta['controller']} controller, {names} varied ({meta['mode']}); "
+                    f"unstable, not drawn: {', '.join(unstable)}", fontsize=10)
+    fit_layout(figure)
+    return figure
+
+
+def vary_drive_figure(points: dict, meta: dict, path: Path) -> None:
+    """draw_vary_drive, saved to path (.png or .svg): written whole or not at all."""
+    _save(draw_vary_drive(points, meta), path)

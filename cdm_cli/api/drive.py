@@ -557,9 +557,12 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
 
 
 # -- cdm vary --------------------------------------------------------------------------------
+MAX_VARY_ROWS = 1_000_000  # grid rows (points ** parameters) or Monte-Carlo samples
+
+
 @dataclass(frozen=True)
-class VaryReport:
-    """A fixed controller on varied plants, as ``cdm vary`` reports it (Fig. 13).
+class VarySetup:
+    """A checked ``cdm vary`` of a design spec, before any row is computed.
 
     Attributes
     ----------
@@ -567,65 +570,278 @@ class VaryReport:
         The validated spec.
     design : TwoMassDesign
         The controller, designed for the nominal plant and held fixed.
-    parameter : str
-        The varied plant field.
-    variations : tuple of Variation
-        One per relative change, with its plant, stability, margins and step metrics.
+    plan : core.vary.VaryPlan
+        What every block depends on (picklable: ship it to other processes or machines);
+        ``core.vary.vary_block(plan, b)`` computes block b, b = 0 .. plan.blocks - 1.
     """
 
     spec: "DesignSpec"
     design: "TwoMassDesign"
-    parameter: str
-    variations: tuple["Variation", ...]
+    plan: Any
 
-    load_steps: Any  # the load-torque step peaks per variation (core.realresponse.varied_load_step_peaks)
+    def block(self, index: int, progress: Optional[Callable[[int, int], None]] = None) -> list:
+        """The rows (core.vary.VaryRow) of block `index`: a pure function of the plan and the index."""
+        from ..core.vary import vary_block
 
-    def to_dict(self) -> list[dict[str, Any]]:
-        """The JSON of ``cdm vary -f json``: a list with one row per variation."""
-        from ..report.serialize import variation_rows
-        from ..report.drive import add_disturbance_to_variations
+        return vary_block(self.plan, index, progress)
 
-        target = self.spec.to_target()
-        rows = variation_rows(self.variations, self.parameter, self.spec.to_requirements(),
-                              target.output if target else "load")
-        add_disturbance_to_variations(rows, self.load_steps, self.parameter == "q")
-        return _json_data(rows)
+    def meta(self) -> dict[str, Any]:
+        """The fields of the JSON beside its rows."""
+        from ..report.drive import vary_meta
 
-    def to_control(self) -> list[dict[str, "TransferFunction"]]:
-        """One mapping per variation, keyed as in `DesignReport.to_control`: the varied plant
-        with the nominal physical gains, in the plant's units."""
-        return [_two_mass_systems(v.plant, self.design.physical_gains) for v in self.variations]
+        return vary_meta(self)
 
 
-def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
-         progress: Optional[Callable[[int, int], None]] = None) -> VaryReport:
-    """Hold the nominal controller and vary one plant parameter (``cdm vary``).
+def _change_of(name: str, value: Any) -> Any:
+    """One parameter's change: (low, high) relative changes, or ("normal", sigma)."""
+    from ..core.vary import ParameterChange
+
+    if isinstance(value, (tuple, list)) and len(value) == 2 and value[0] == "normal":
+        sigma = as_float(value[1]) if not isinstance(value[1], bool) else float("nan")
+        if not 0.0 < sigma < float("inf"):
+            raise SpecError(f"params {name}: the relative standard deviation must be positive, got {value[1]!r}")
+        return ParameterChange(name, distribution="normal", sigma=sigma)
+    low, high = _pair(value, f"params {name}")
+    if not (-1.0 < low <= high < float("inf")):
+        raise SpecError(f"params {name} ({low}, {high}): the changes must satisfy -1 < low <= high")
+    return ParameterChange(name, low, high)
+
+
+def _nominal_drive(loaded: "DesignSpec") -> Any:
+    from ..core.vary import NominalDrive
+
+    plant = loaded.plant
+    losses = {"cs": plant.cs, "bl": plant.bl, "torque_lag_s": loaded.actuator.torque_lag_s,
+              "delay_s": loaded.sensor.delay_s}
+    if plant.form == "normalized":
+        return NominalDrive("normalized", {"q": plant.q, **losses})
+    if plant.form == "measured":
+        given = {k: getattr(plant, k) for k in ("Jm", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")
+                 if getattr(plant, k) is not None}
+        return NominalDrive("measured", {**given, **losses})
+    return NominalDrive("physical", {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks, **losses})
+
+
+def _check_changes(nominal: Any, changes: list) -> None:
+    """SpecError, naming the parameter, for a field this spec does not have or cannot move."""
+    from ..core.vary import DERIVED_FIELDS, LOSS_FIELDS
+
+    names = [c.name for c in changes]
+    if len(set(names)) != len(names):
+        raise SpecError(f"params: each parameter once, got {', '.join(names)}")
+    mechanics = [k for k in nominal.values if k not in LOSS_FIELDS]
+    measured = nominal.form == "measured"
+    if measured and any(n in DERIVED_FIELDS for n in names) and any(n in mechanics and n != "Jm" for n in names):
+        raise SpecError("params: Jl and Ks of a measured spec are derived from its resonances; vary them or "
+                        "J, omega_a, omega_r (f_a_hz, f_r_hz), not both")
+    fields = mechanics + (list(DERIVED_FIELDS) if measured else [])
+    for change in changes:
+        if change.name in LOSS_FIELDS:
+            if nominal.values[change.name] == 0:
+                with _argument("param", change.name):
+                    raise SpecError("its nominal value is 0, so relative changes cannot move it; "
+                                    "give it a non-zero value in the spec")
+        elif change.name not in fields:
+            with _argument("param", change.name):
+                raise SpecError(f"this spec's plant is given by {', '.join(fields)} "
+                                f"(and the drive as built by {', '.join(LOSS_FIELDS)})")
+
+
+def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[float] = (-0.2, 0.2),
+              points: int = 5, params: Optional[Any] = None, samples: Optional[int] = None,
+              seed: int = 0) -> VarySetup:
+    """Check a ``cdm vary`` of a design spec and design its fixed controller; no row is computed.
 
     Parameters
     ----------
     spec : str, os.PathLike, Mapping or DesignSpec
         The design spec; its design is the fixed controller.
-    param : {'Jm', 'Jl', 'Ks', 'q'}
-        The field to vary: Jm, Jl or Ks of a physical spec, q of a normalized one.
-        A physical field moves q, w_a and w_r together.
+    param : str, optional
+        One field to vary over `change` (the older form of `params`).
     change : (float, float)
-        The smallest and largest relative change, e.g. (-0.2, 0.2) for -20 % to
-        +20 %; -1 < low <= high.
+        With `param`: the smallest and largest relative change, -1 < low <= high.
     points : int
-        Number of variations, evenly spaced, 1 to 10,000.
-    progress : callable, optional
-        Called as ``progress(done, total)`` as the variations are checked.
-
-    Returns
-    -------
-    VaryReport
-        ``to_dict()`` is the JSON of ``cdm vary``: a list of rows.
+        Grid: values per parameter, evenly spaced, 1 to 10,000; the grid has points ** len(params) rows.
+    params : mapping of str to (low, high) or ("normal", sigma), optional
+        The fields to vary and how: relative changes from low to high (grid values, or uniform
+        samples), or normal samples of relative standard deviation sigma (Monte-Carlo only).
+        Any field of the drive: Jm, Jl, Ks (physical spec), q (normalized), Jm or J, omega_a,
+        omega_r or f_a_hz, f_r_hz (measured), and cs, bl, torque_lag_s, delay_s of every form.
+    samples : int, optional
+        Monte-Carlo: this many random drives (1 to 1,000,000) instead of a grid.
+    seed : int
+        The Monte-Carlo seed (core.vary.monte_carlo_changes: block b draws from
+        SeedSequence(seed, spawn_key=(b,))).
 
     Raises
     ------
     SpecError
-        A bad spec or argument, a field the spec's plant does not have, or a
-        change that takes q outside (0, 1).
+        A bad spec or argument, or a field the spec's drive does not have.
+    InfeasibleDesign
+        The nominal plant has no design.
+    """
+    from ..core.realloop import SpeedController
+    from ..core.vary import VaryPlan
+
+    loaded, _ = _design_spec(spec)
+    if params is None:
+        if param is None:
+            raise SpecError("give param (with change) or params")
+        low, high = _pair(change, "change")
+        if not (-1.0 < low <= high < float("inf")):
+            raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
+        params = {param: (low, high)}
+    elif param is not None:
+        raise SpecError("give param (with change) or params, not both")
+    if not hasattr(params, "items") or not params:
+        raise SpecError(f"params {params!r}: expected a mapping of field names to (low, high) or ('normal', sigma)")
+    changes = [_change_of(str(name), value) for name, value in params.items()]
+    nominal = _nominal_drive(loaded)
+    _check_changes(nominal, changes)
+    points = _count(points, "points", MAX_VARY_POINTS)
+    if samples is None:
+        if any(c.distribution == "normal" for c in changes):
+            raise SpecError("a normal distribution needs samples (Monte-Carlo); a grid takes (low, high)")
+        if points ** len(changes) > MAX_VARY_ROWS:
+            raise SpecError(f"the grid has {points}^{len(changes)} = {points ** len(changes):,} rows, more than "
+                            f"{MAX_VARY_ROWS:,}; give fewer points or use samples")
+        _check_grid_corners(nominal, changes)
+    else:
+        samples = _count(samples, "samples", MAX_VARY_ROWS)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise SpecError(f"seed must be a whole number >= 0, got {seed!r}")
+    result, _ = loaded.design()
+    target = loaded.to_target()
+    plan = VaryPlan(nominal, SpeedController.from_gains(result.physical_gains), tuple(changes),
+                    loaded.disturbance.load_torque, loaded.to_requirements(), target.output if target else "load",
+                    points, samples, seed)
+    return VarySetup(loaded, result, plan)
+
+
+def _check_grid_corners(nominal: Any, changes: list) -> None:
+    """A grid whose corners make no drive (q outside (0, 1), w_a at or above w_r) is refused before any work."""
+    import itertools
+
+    for corner in itertools.product(*[(c.low, c.high) for c in changes]):
+        try:
+            nominal.drive({c.name: 1.0 + x for c, x in zip(changes, corner)})
+        except ValueError as why:
+            shown = ", ".join(f"{c.name} {100 * x:+.4g} %" for c, x in zip(changes, corner))
+            raise SpecError(f"the change would take the drive outside its range at {shown}: {why}") from None
+
+
+def vary_blocks(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[float] = (-0.2, 0.2),
+                points: int = 5, params: Optional[Any] = None, samples: Optional[int] = None, seed: int = 0,
+                progress: Optional[Callable[[int, int], None]] = None) -> Iterator[list]:
+    """`vary` block by block, for runs too long to hold: checked when called, then one list of
+    core.vary.VaryRow per block of core.vary.MONTE_CARLO_BLOCK rows, in order.
+
+    Each block is ``core.vary.vary_block(setup.plan, b)`` with setup = ``vary_plan(...)``: a pure
+    function of the spec, the seed and b, so that blocks computed elsewhere (docs/robustness.md: on
+    Dask) give the same rows, bit for bit. Arguments as for `vary_plan`; progress(done, total) counts
+    rows over the whole run.
+    """
+    setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
+    return _blocks(setup, progress)
+
+
+def _blocks(setup: VarySetup, progress: Optional[Callable[[int, int], None]]) -> Iterator[list]:
+    plan = setup.plan
+    for b in range(plan.blocks):
+        rows = setup.block(b)
+        if progress:
+            progress(min((b + 1) * plan.block_size, plan.rows), plan.rows)
+        yield rows
+
+
+@dataclass(frozen=True)
+class VaryReport:
+    """A fixed controller on varied drives, as ``cdm vary`` reports it (Fig. 13, and the drive as built).
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    design : TwoMassDesign
+        The controller, designed for the nominal plant and held fixed.
+    setup : VarySetup
+        The plan of the run.
+    rows : tuple of core.vary.VaryRow
+        One per drive: its plant, the ideal and the as-built figures, the checks, met and failed.
+    summary : core.vary.VarySummary
+        Worst case per figure and loop, with the row that gives it; the share that meets the spec.
+    """
+
+    spec: "DesignSpec"
+    design: "TwoMassDesign"
+    setup: VarySetup
+    rows: tuple
+    summary: Any
+
+    @property
+    def parameter(self) -> str:
+        """The first varied field."""
+        return self.setup.plan.parameters[0].name
+
+    @property
+    def all_met(self) -> bool:
+        """Every row's ideal and as-built loop stable, not degenerate, and meeting the requirements."""
+        return self.summary.met == self.summary.rows
+
+    @property
+    def variations(self) -> tuple["Variation", ...]:
+        """The ideal loops of the rows (core.vary.Variation, built in the nominal plant's time)."""
+        from ..core.twomass import TwoMassPlant
+        from ..core.vary import vary_plants
+
+        plants = [TwoMassPlant(r.plant.Jm, r.plant.Jl, r.plant.Ks) if self.design.plant.normalized is False
+                  else TwoMassPlant.from_q(r.plant.Jm / (r.plant.Jm + r.plant.Jl)) for r in self.rows if r.plant]
+        changes = [r.changes[0] for r in self.rows if r.plant]
+        return tuple(vary_plants(self.design, plants, changes))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``cdm vary -f json``: the meta fields, ``rows`` and ``summary``."""
+        from ..report.drive import vary_row_to_dict, vary_summary_to_dict
+
+        names = [p.name for p in self.setup.plan.parameters]
+        normalized = self.design.plant.normalized
+        return _json_data({**self.setup.meta(), "rows": [vary_row_to_dict(r, names, normalized) for r in self.rows],
+                           "summary": vary_summary_to_dict(self.summary, names), "all_met": self.all_met})
+
+    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+        """One mapping per row with a drive, keyed as in `DesignReport.to_control`: the varied ideal
+        plant with the nominal physical gains, in the plant's units."""
+        return [_two_mass_systems(v.plant, self.design.physical_gains) for v in self.variations]
+
+
+def vary(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
+         params: Optional[Any] = None, samples: Optional[int] = None, seed: int = 0,
+         progress: Optional[Callable[[int, int], None]] = None) -> VaryReport:
+    """Hold the nominal controller and vary the drive (``cdm vary``): a grid or Monte-Carlo.
+
+    Parameters
+    ----------
+    spec : str, os.PathLike, Mapping or DesignSpec
+        The design spec; its design is the fixed controller.
+    param, change, points, params, samples, seed
+        As for `vary_plan`: one field over `change`, or several by `params`, on a grid of `points`
+        values each, or `samples` random drives from `seed`.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the rows are computed.
+
+    Returns
+    -------
+    VaryReport
+        ``to_dict()`` is the JSON of ``cdm vary``; each row holds the ideal plant's figures and
+        the drive as built's (margins with the exact delay, step metrics, load step); `summary`
+        the worst cases and the share of rows that meet the spec; ``all_met`` is False where the
+        command exits 1.
+
+    Raises
+    ------
+    SpecError
+        A bad spec or argument, a field the spec's drive does not have, or a change that takes
+        the drive outside its range (q outside (0, 1)).
     InfeasibleDesign
         The nominal plant has no design.
 
@@ -636,26 +852,64 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
     Examples
     --------
     >>> from cdm_cli import vary
-    >>> rows = vary({"plant": {"q": 0.6}}, "q", change=(-0.2, 0.2), points=3).to_dict()
-    >>> [(round(r["q"], 2), r["stable"]) for r in rows]
+    >>> rows = vary({"plant": {"q": 0.6}}, "q", change=(-0.2, 0.2), points=3).to_dict()["rows"]
+    >>> [(round(r["q"], 2), r["ideal_stable"]) for r in rows]
     [(0.48, True), (0.6, True), (0.72, True)]
     """
-    import numpy as np
+    from ..core.vary import SummaryBuilder
 
-    from ..core.realresponse import varied_load_step_peaks
-    from ..core.vary import vary_plant
+    setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
+    summary = SummaryBuilder()
+    rows: list = []
+    for block in _blocks(setup, progress):
+        summary.add(block)
+        rows.extend(block)
+    return VaryReport(setup.spec, setup.design, setup, tuple(rows), summary.result())
 
-    low, high = _pair(change, "change")
-    if not (-1.0 < low <= high < float("inf")):
-        raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
-    points = _count(points, "points", MAX_VARY_POINTS)
-    loaded, _ = _design_spec(spec)
-    with _argument("param", param):
-        loaded.plant.check_parameter(param)
-    if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
-        raise SpecError("the change would take q outside (0, 1)")
-    result, _ = loaded.design()
-    variations = tuple(vary_plant(result, param, np.linspace(low, high, points)))
-    load_steps = varied_load_step_peaks(loaded.to_drive(), result, variations, loaded.disturbance.load_torque,
-                                        progress)
-    return VaryReport(loaded, result, param, variations, load_steps)
+
+class VaryRun:
+    """`cdm vary` streamed: the rows as plain data block by block, the summary accumulated as they
+    pass (none of them kept), and per row the phase margin and Ms of both loops for the picture.
+
+    ``row_blocks()`` may be consumed once; ``summary`` and ``all_met`` are final after that."""
+
+    def __init__(self, setup: VarySetup, progress: Optional[Callable[[int, int], None]] = None):
+        from ..core.vary import SummaryBuilder
+
+        self.setup = setup
+        self._progress = progress
+        self._builder = SummaryBuilder()
+        self.points: dict[str, list] = {"ideal": [], "as_built": [], "change": []}
+
+    def meta(self) -> dict[str, Any]:
+        return self.setup.meta()
+
+    def row_blocks(self) -> Iterator[list[dict[str, Any]]]:
+        from ..core.vary import metric_value
+        from ..report.drive import vary_row_to_dict
+
+        names = [p.name for p in self.setup.plan.parameters]
+        normalized = self.setup.design.plant.normalized
+        for block in _blocks(self.setup, self._progress):
+            self._builder.add(block)
+            for row in block:
+                for loop in ("ideal", "as_built"):
+                    figures = getattr(row, loop)
+                    self.points[loop].append((metric_value(figures, "ms"), metric_value(figures, "phase_margin_deg")))
+                self.points["change"].append(row.changes[0])
+            yield _json_data([vary_row_to_dict(row, names, normalized) for row in block])
+
+    @property
+    def summary(self) -> Any:
+        """core.vary.VarySummary of the rows consumed so far."""
+        return self._builder.result()
+
+    @property
+    def all_met(self) -> bool:
+        s = self.summary
+        return s.met == s.rows
+
+    def summary_dict(self) -> dict[str, Any]:
+        from ..report.drive import vary_summary_to_dict
+
+        return _json_data(vary_summary_to_dict(self.summary, [p.name for p in self.setup.plan.parameters]))

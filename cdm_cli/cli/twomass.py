@@ -299,40 +299,77 @@ def change_range(start: Optional[str], stop: Optional[str], legacy: Optional[str
     return low, high
 
 
+def parse_param(text: str) -> tuple[str, object]:
+    """`Jl=-20%:+20%` -> ("Jl", (-0.2, 0.2)); `Jl=normal:5%` -> ("Jl", ("normal", 0.05)); a bare
+    `0` is a change of 0 % (the one bare number that reads the same as a factor or a fraction... of nothing)."""
+    name, _, value = text.partition("=")
+    name = name.strip()
+    form = "give NAME=LOW:HIGH (e.g. Jl=-20%:+20%) or NAME=normal:SIGMA (e.g. Jl=normal:5%)"
+    if not name or not value:
+        raise typer.BadParameter(f"--param {text!r}: {form}")
+    parts = [p.strip() for p in value.split(":")]
+    if parts[0] == "normal":
+        if len(parts) != 2:
+            raise typer.BadParameter(f"--param {text!r}: {form}")
+        sigma = parse_change("--param", parts[1])
+        if not sigma > 0:
+            raise typer.BadParameter(f"--param {text!r}: the standard deviation must be positive")
+        return name, ("normal", sigma)
+    if len(parts) != 2:
+        raise typer.BadParameter(f"--param {text!r}: {form}")
+    low, high = (0.0 if p in ("0", "+0", "-0") else parse_change("--param", p) for p in parts)
+    if low > high:
+        raise typer.BadParameter(f"--param {text!r}: the changes must satisfy -100% < LOW <= HIGH")
+    return name, (low, high)
+
+
 @command(
-    short_help="Fixed controller, varied plant (Fig. 13).",
+    short_help="Fixed controller, varied drive: grids and Monte-Carlo, ideal and as built (Fig. 13).",
     help=(
-        "Hold the physical controller designed for the nominal plant and vary one plant parameter "
-        "(Jm, Jl or Ks of a physical spec, q of a normalized one), as in Fig. 13: per variation the "
-        "stability, phase and gain margin, Ms, Mt and the load and drive overshoot and rise time, and "
-        "whether the spec's requirements hold (null margins for an unstable variation). A physical "
-        "parameter moves q, w_a and w_r together. Exits 1 when any variation is unstable, degenerate "
-        "or fails a requirement. With a loop spec (cdm solve/loop), --param names one "
-        "of its parameters: the controller (the spec's numbers, or its solution at the nominal "
-        "parameters) is held, and each row gives stability, margins, the step metrics of every output "
-        "and the peak control effort; --stability-range adds the exact stable interval of the "
-        "parameter. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "Hold the physical controller designed for the nominal plant and vary the drive, as in Fig. 13. "
+        "--param NAME=LOW:HIGH (repeatable) moves any field of the drive by relative changes: Jm, Jl, Ks "
+        "(physical spec), q (normalized), Jm or J, omega_a, omega_r or f_a_hz, f_r_hz (measured; also its "
+        "derived Jl and Ks), and cs, bl, torque_lag_s, delay_s of every spec. Several parameters make a "
+        "grid of --points values each; --samples N draws N random drives instead (uniform on LOW:HIGH, or "
+        "NAME=normal:SIGMA), reproducible from --seed. Every row gives the ideal plant's figures (ideal_) "
+        "and the drive as built's (as_built_: damping, friction, torque lag, the delay exact in the "
+        "margins): stability, phase and gain margin, Ms, Mt, load and drive step metrics and the "
+        "load-torque step; then a summary: the worst case of each figure and the row that gives it, and "
+        "the share of drives that meet the spec. Exits 1 when any ideal or as-built loop is unstable, "
+        "degenerate or fails a requirement. The older --param NAME --from -20% --to +20% still works. "
+        "With a loop spec (cdm solve/loop), --param names one of its parameters: the controller is held, "
+        "and each row gives stability, margins, the step metrics of every output and the peak control "
+        "effort; --stability-range adds the exact stable interval of the parameter. "
+        + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm vary specs/paper-q08.yaml --param q --from -10% --to +10% --points 5 --plot vary.png",
-                    "cdm vary specs/benchmark-drive.yaml --param Ks --from -20% --to +20% -f json",
+    epilog=examples("cdm vary specs/paper-q08.yaml --param q=-10%:+10% --points 5 --plot vary.png",
+                    "cdm vary specs/measured-drive.yaml --param Jl=-20%:+20% --param delay_s=0:+100% -f json",
+                    "cdm vary specs/measured-drive.yaml --param Jl=normal:10% --param torque_lag_s=-50%:+50% "
+                    "--samples 10000 --seed 7 -f csv -o mc.csv --plot mc.png",
                     "cdm vary specs/acc-benchmark.yaml --param k --from -50% --to +100% --stability-range"),
 )
 @guarded
 def vary(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
-    param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec), q (normalized spec), or a "
-                                       "parameter of a loop spec.")],
+    param: Annotated[list[str], typer.Option(
+        "--param", help="A field and its changes, e.g. --param Jl=-20%:+20% --param delay_s=0:+100%, or "
+        "--param Ks=normal:5% with --samples; repeat for several. Alone (--param Jl), --from/--to give the range.")],
     start: Annotated[Optional[str], typer.Option(
-        "--from", help="The first relative change, in percent (default -20%).")] = None,
+        "--from", help="With a bare --param NAME: the first relative change, e.g. --from -20% (default -20%).")] = None,
     stop: Annotated[Optional[str], typer.Option(
-        "--to", help="The last relative change, in percent (default +20%).")] = None,
+        "--to", help="With a bare --param NAME: the last relative change, e.g. --to +20% (default +20%).")] = None,
     change: Annotated[Optional[str], typer.Option(
         "--range", hidden=True, help="Older spelling of --from/--to: --range=-20%,+20%.")] = None,
-    points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000,
+                                        help="Grid values per parameter, e.g. --points 5.")] = 5,
+    samples: Annotated[Optional[int], typer.Option(
+        "--samples", min=1, max=1_000_000, help="Monte-Carlo: this many random drives, e.g. --samples 10000.")] = None,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Monte-Carlo seed, e.g. --seed 7 (default 0).")] = 0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option(
-        "Also draw the step responses overlaid and the margins against the change, unstable ones shaded (.png or .svg).")] = None,
+        "Also draw the phase margin against Ms, one dot per drive, ideal and as built, with the spec's "
+        "limits, and the phase margins against the first parameter's change, e.g. --plot vary.png.")] = None,
     stability: Annotated[bool, typer.Option(
         "--stability-range", help="Loop specs: also the exact interval of the parameter with a stable loop, "
         "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
@@ -340,43 +377,61 @@ def vary(
 ) -> None:
     from ..spec import SpecText, is_loop_spec
 
-    low, high = change_range(start, stop, change)
+    legacy = len(param) == 1 and "=" not in param[0]
+    if legacy:
+        low, high = change_range(start, stop, change)
+    elif start is not None or stop is not None or change is not None:
+        raise typer.BadParameter("--from/--to go with one bare --param NAME; with --param NAME=LOW:HIGH give the range there")
     source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
     if is_loop_spec(source):
+        if not legacy or samples is not None:
+            raise typer.BadParameter("a loop spec varies one parameter: --param NAME --from LOW --to HIGH")
         from .vary_loop import vary_loop_spec
 
-        return vary_loop_spec(source, param, (low, high), points, stability, format, output, plot)
+        return vary_loop_spec(source, param[0], (low, high), points, stability, format, output, plot)
     if stability:
         raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
-    from ..api import vary as vary_api
-    from ..core.vary import variation_curves
-    from ..report.tables import variation_table
+    params = dict([(param[0], (low, high))] if legacy else [parse_param(p) for p in param])
+    if len(params) != len(param):
+        raise typer.BadParameter("give each --param once")
+    _vary_drive(source, params, points, samples, seed, format, output, plot)
+
+
+def _vary_drive(source, params: dict, points: int, samples: Optional[int], seed: int, format: Format,
+                output: Optional[Path], plot: Optional[Path]) -> None:
+    """`cdm vary` on a design spec: rows streamed to CSV and JSON, the summary after them."""
+    from ..api.drive import VaryRun, vary_plan
+    from ..report.drive import vary_csv_blocks, vary_json_blocks, vary_tables
 
     check_picture(plot)
-    progress = Progress(points, "varying", minimum=VARY_PROGRESS_FROM)
+    setup = vary_plan(source, params=params, points=points, samples=samples, seed=seed)
+    total = setup.plan.rows
+    progress = Progress(total, "varying", minimum=VARY_PROGRESS_FROM)
+    run = VaryRun(setup, progress)
     try:
-        report = vary_api(source, param, change=(low, high), points=points, progress=progress)
+        if format is Format.json:
+            write_output_blocks(vary_json_blocks(run.meta(), run.row_blocks(),
+                                                 lambda: {"summary": run.summary_dict(), "all_met": run.all_met}), output)
+        elif format is Format.csv:
+            write_output_blocks(vary_csv_blocks(run.row_blocks()), output)
+        else:
+            shown: list = []
+            for block in run.row_blocks():
+                shown.extend(block[: max(0, 30 - len(shown))])
+            write_output(render_tables(vary_tables(run.meta(), shown, run.summary_dict(), total), format, output), output)
     finally:
         progress.close()
-    design, variations = report.design, report.variations
-    rows = report.to_dict()
-    times = ", times normalized" if design.plant.normalized else ""
-    emit(rows, format, output, lambda data: variation_table(
-        f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
     if plot is not None:
-        from ..plots import variation_figure
+        from ..plots_drive import vary_drive_figure
 
-        settle = [v.load.settling_time_s for v in variations if v.load] or [design.tau_physical_s * 10]
-        end = 1.5 * max(settle)
-        label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in variations}
-        curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in variations if v.stable]
-        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable],
-                         rows, normalized=design.plant.normalized)
-    failed = [r for r in rows if not r["met"]]
-    if failed:
-        sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "
-                         + "; ".join(f"{param} {r['change_pct']:+.4g} %: {r['failed']}" for r in failed[:5])
-                         + ("; ..." if len(failed) > 5 else "") + "\n")
+        vary_drive_figure(run.points, run.meta(), plot)
+    summary = run.summary
+    if format is Format.csv:
+        sys.stderr.write(f"cdm: {summary.met} of {summary.rows} drives meet the spec "
+                         f"({100 * summary.share_met:.4g} %); the summary is in --format json or table\n")
+    if not run.all_met:
+        sys.stderr.write(f"cdm: {summary.rows - summary.met} of {summary.rows} varied drives fail (unstable: "
+                         f"{summary.unstable_ideal} ideal, {summary.unstable_as_built} as built); see met and failed\n")
         raise typer.Exit(1)
 
 

@@ -13,10 +13,14 @@ the nominal plant (r_a = 1, r_r = 1/sqrt(q_0)) this is the loop (35) again.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
+
+from .drive import DrivePlant
+from .realloop import SpeedController
 
 from .margins import loop_margins_rows
 from .polybatch import stack_high_first
@@ -47,15 +51,19 @@ def varied_plant(nominal: TwoMassPlant, parameter: str, factor: float) -> TwoMas
 
 def vary_plant(design: TwoMassDesign, parameter: str, changes: Sequence[float]) -> list[Variation]:
     """One Variation per relative change of `parameter` (Jm, Jl, Ks, or q of a normalized plant)."""
+    plants = [varied_plant(design.plant, parameter, 1.0 + change) for change in changes]
+    return vary_plants(design, plants, changes)
+
+
+def vary_plants(design: TwoMassDesign, plants: Sequence[TwoMassPlant], changes: Sequence[float]) -> list[Variation]:
+    """One Variation per plant (its `change` as given), the nominal controller held."""
     nominal, gains = design.plant, design.gains
-    loops, plants = [], []
-    for change in changes:
-        plant = varied_plant(nominal, parameter, 1.0 + change)
+    loops = []
+    for plant in plants:
         ra, rr = plant.omega_a / nominal.omega_a, plant.omega_r / nominal.omega_a
         numerator = np.polymul([1.0, 0.0, ra**2], [gains.Kd, gains.Kp, gains.Ki])
         denominator = nominal.q * plant.Jm / nominal.Jm * np.polymul([1.0, 0.0, rr**2, 0.0, 0.0], [gains.Td, 1.0])
         loops.append((numerator, denominator, ra))
-        plants.append(plant)
     width = max(d.size for _, d, _ in loops)
     margins = loop_margins_rows(stack_high_first([n for n, _, _ in loops], width),
                                 stack_high_first([d for _, d, _ in loops], width))
@@ -104,3 +112,285 @@ def variation_curves(variation: Variation, omega_a0: float, end_s: float, points
     curves = [step_samples(variation.numerators[o], variation.closed_loop, end_s * omega_a0, points)
               for o in ("load", "drive")]
     return curves[0][0] / omega_a0, curves[0][1], curves[1][1]
+
+
+# -- the drive as built under many parameter changes: grids and Monte-Carlo ---------------------
+# Fields a change may act on, by the form of the plant; every form takes the losses, lag and delay.
+LOSS_FIELDS = ("cs", "bl", "torque_lag_s", "delay_s")
+FORM_FIELDS = {"physical": ("Jm", "Jl", "Ks"), "normalized": ("q",),
+               "measured": ("Jm", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")}
+DERIVED_FIELDS = ("Jl", "Ks")  # of a measured drive: varied with Jm held, not beside its resonances
+MONTE_CARLO_BLOCK = 1_000  # samples per block: block b holds samples b * 1000 .. b * 1000 + 999
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """How one field moves: relative changes from low to high (grid points, or uniform samples),
+    or normal samples of relative standard deviation sigma (redrawn while at or below -100 %)."""
+
+    name: str
+    low: float = 0.0
+    high: float = 0.0
+    distribution: str = "uniform"  # "uniform" or "normal"
+    sigma: float = 0.0
+
+
+@dataclass(frozen=True)
+class NominalDrive:
+    """The nominal values of the fields of a drive spec and how the mechanics follow from them."""
+
+    form: str  # "physical", "measured" or "normalized"
+    values: dict  # the given fields (Jm, Jl, Ks; or Jm or J with omega_a, omega_r or f_a_hz, f_r_hz; or q), and the losses
+
+    def value(self, name: str) -> float:
+        """The nominal value of a field, a derived one (Jl, Ks of a measured drive) included."""
+        return self.values[name] if name in self.values else getattr(self.drive({}), name)
+
+    def drive(self, factors: dict) -> DrivePlant:
+        """The drive as built with each named field times its factor (1 + change); ValueError,
+        saying why, when the changed fields make no two-mass drive."""
+        from .drive import DrivePlant
+
+        v = {k: value * factors.get(k, 1.0) for k, value in self.values.items()}
+        losses = {k: v[k] for k in LOSS_FIELDS}
+        if self.form == "normalized":
+            if not 0.0 < v["q"] < 1.0:
+                raise ValueError(f"q = {v['q']:.6g} lies outside (0, 1)")
+            return DrivePlant(Jm=v["q"], Jl=1.0 - v["q"], Ks=1.0 - v["q"], **losses)
+        if self.form == "measured":
+            scale = 2 * np.pi if "f_a_hz" in v else 1.0
+            wa, wr = (v["f_a_hz"], v["f_r_hz"]) if "f_a_hz" in v else (v["omega_a"], v["omega_r"])
+            if not wa < wr:
+                raise ValueError(f"the anti-resonance {wa * scale:.6g} rad/s reaches the resonance {wr * scale:.6g} rad/s")
+            plant = DrivePlant.from_resonances(wa * scale, wr * scale, Jm=v.get("Jm"), J=v.get("J"), **losses)
+            if not any(k in factors for k in DERIVED_FIELDS):
+                return plant
+            # Jl or Ks of a measured drive: the derived mechanics move, Jm held (not with the resonances).
+            return replace(plant, Jl=plant.Jl * factors.get("Jl", 1.0), Ks=plant.Ks * factors.get("Ks", 1.0))
+        return DrivePlant(Jm=v["Jm"], Jl=v["Jl"], Ks=v["Ks"], **losses)
+
+
+@dataclass(frozen=True)
+class VaryPlan:
+    """Everything a block of rows depends on: the nominal drive, the fixed controller, the changes,
+    grid (points per parameter) or Monte-Carlo (samples, seed), the load torque and the requirements."""
+
+    nominal: NominalDrive
+    controller: SpeedController
+    parameters: tuple  # of ParameterChange
+    load_torque: float
+    requirements: Any  # assessment.Requirements
+    output: str  # the output the requirements refer to, "load" or "drive"
+    points: int = 5  # grid: values per parameter
+    samples: Optional[int] = None  # Monte-Carlo: number of samples
+    seed: int = 0
+
+    @property
+    def rows(self) -> int:
+        return self.samples if self.samples is not None else self.points ** len(self.parameters)
+
+    @property
+    def block_size(self) -> int:
+        return MONTE_CARLO_BLOCK
+
+    @property
+    def blocks(self) -> int:
+        return -(-self.rows // self.block_size)
+
+
+def monte_carlo_changes(plan: VaryPlan, block: int) -> np.ndarray:
+    """The relative changes (rows, parameters) of Monte-Carlo block `block`.
+
+    Seeding: block b draws from numpy's PCG64 seeded by SeedSequence(seed, spawn_key=(b,)), the
+    parameters in the order given, each a column of the block's size: uniform on [low, high], or
+    normal(0, sigma) with every draw at or below -100 % drawn again. A block is thus a pure function
+    of the plan and its index, whichever process computes it."""
+    size = min(plan.block_size, plan.samples - block * plan.block_size)
+    generator = np.random.Generator(np.random.PCG64(np.random.SeedSequence(plan.seed, spawn_key=(block,))))
+    columns = []
+    for p in plan.parameters:
+        if p.distribution == "normal":
+            values = generator.normal(0.0, p.sigma, size)
+            for _ in range(1000):
+                bad = values <= -1.0
+                if not bad.any():
+                    break
+                values[bad] = generator.normal(0.0, p.sigma, int(bad.sum()))
+        else:
+            values = generator.uniform(p.low, p.high, size)
+        columns.append(values)
+    return np.column_stack(columns) if columns else np.zeros((size, 0))
+
+
+def grid_changes(plan: VaryPlan, block: int) -> np.ndarray:
+    """The relative changes (rows, parameters) of grid block `block`: every combination of `points`
+    evenly spaced values per parameter, the last parameter fastest."""
+    axes = [np.linspace(p.low, p.high, plan.points) for p in plan.parameters]
+    start = block * plan.block_size
+    index = np.arange(start, min(start + plan.block_size, plan.rows))
+    digits = np.unravel_index(index, [plan.points] * len(axes))
+    return np.column_stack([axis[d] for axis, d in zip(axes, digits)])
+
+
+@dataclass(frozen=True)
+class VaryRow:
+    """One varied drive: the ideal plant (9) of its mechanics and the drive as built, both under the
+    nominal controller; requirement checks (assessment.Check) on each; met: both loops stable, not
+    degenerate and every requirement met; failed: why not, each entry prefixed `ideal` or `as built`."""
+
+    index: int
+    changes: tuple  # relative change per parameter, in the plan's order
+    plant: Optional[DrivePlant]  # None: the changes make no drive (invalid)
+    ideal: Optional[Any]  # asbuilt_rows.AsBuiltRow of the plant without losses, lag and delay
+    as_built: Optional[Any]  # asbuilt_rows.AsBuiltRow of the plant as built
+    ideal_checks: tuple
+    as_built_checks: tuple
+    met: bool
+    failed: tuple
+    invalid: Optional[str] = None
+
+
+def _checks(row, requirements, output: str) -> tuple[tuple, list[str]]:
+    from .assessment import is_degenerate, loop_requirement_checks
+
+    actual = row.actual
+    checks = tuple(loop_requirement_checks(requirements, getattr(actual, output), actual.margins))
+    if not actual.margins.stable:
+        return checks, ["unstable"]
+    m = actual.margins
+    degenerate = is_degenerate(m.phase_margin_deg, m.ms, m.mt)
+    return checks, [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
+
+
+def vary_block(plan: VaryPlan, block: int, progress: Optional[Callable[[int, int], None]] = None) -> list[VaryRow]:
+    """The rows of block `block` of the plan (a pure function of the plan and the index)."""
+    import dataclasses
+
+    from .asbuilt_rows import as_built_rows
+
+    changes = monte_carlo_changes(plan, block) if plan.samples is not None else grid_changes(plan, block)
+    first = block * plan.block_size
+    plants: list[Optional[DrivePlant]] = []
+    reasons: list[Optional[str]] = []
+    for row in changes:
+        try:
+            plants.append(plan.nominal.drive({p.name: 1.0 + c for p, c in zip(plan.parameters, row)}))
+            reasons.append(None)
+        except ValueError as why:
+            plants.append(None)
+            reasons.append(str(why))
+    valid = [k for k, p in enumerate(plants) if p is not None]
+    built = [plants[k] for k in valid]
+    ideal_plants = [dataclasses.replace(p, cs=0.0, bl=0.0, torque_lag_s=0.0, delay_s=0.0) for p in built]
+    ideal = as_built_rows(ideal_plants, plan.controller, plan.load_torque)
+    real = [k for k, p in enumerate(built) if not p.ideal]
+    computed = as_built_rows([built[k] for k in real], plan.controller, plan.load_torque, progress)
+    as_built = list(ideal)
+    for k, row in zip(real, computed):
+        as_built[k] = row
+    out = []
+    results = dict(zip(valid, zip(ideal, as_built)))
+    for k, row in enumerate(changes):
+        if k not in results:
+            out.append(VaryRow(first + k, tuple(float(c) for c in row), None, None, None, (), (), False,
+                               ("no drive: " + reasons[k],), reasons[k]))
+            continue
+        i, a = results[k]
+        ideal_checks, ideal_failed = _checks(i, plan.requirements, plan.output)
+        real_checks, real_failed = _checks(a, plan.requirements, plan.output)
+        failed = tuple(f"ideal {f}" for f in ideal_failed) + tuple(f"as built {f}" for f in real_failed)
+        out.append(VaryRow(first + k, tuple(float(c) for c in row), plants[k], i, a, ideal_checks, real_checks,
+                           not failed, failed))
+    return out
+
+
+# -- the summary: worst cases and the share that meets the requirements ------------------------
+# (metric, which loop, larger is worse): read from a VaryRow by `metric_value`
+SUMMARY_METRICS = (
+    ("phase_margin_deg", False), ("gain_margin", False), ("ms", True), ("mt", True),
+    ("load_overshoot_pct", True), ("load_rise_time_s", True), ("load_settling_time_s", True),
+    ("drive_overshoot_pct", True), ("load_step_peak", True), ("load_step_recovery_time_s", True),
+)
+
+
+def metric_value(figures, metric: str) -> Optional[float]:
+    """One figure of an AsBuiltRow by its summary name; None where it does not exist."""
+    if figures is None:
+        return None
+    actual = figures.actual
+    m = actual.margins
+    if metric in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+        if not m.stable:
+            return None
+        value = getattr(m, metric)
+        return math.inf if metric == "gain_margin" and value is None else value
+    if metric.startswith("load_step_"):
+        if figures.disturbance is None:
+            return None
+        d = figures.disturbance["load"]
+        return d.peak_deviation if metric == "load_step_peak" else d.recovery_time_s
+    output, name = metric.split("_", 1)
+    steps = getattr(actual, output)
+    return None if steps is None else getattr(steps, name)
+
+
+@dataclass(frozen=True)
+class WorstCase:
+    """The worst value of one figure over the stable rows, and the row (index, changes) that gives it."""
+
+    loop: str  # "ideal" or "as_built"
+    metric: str
+    value: Optional[float]
+    index: Optional[int]
+    changes: Optional[tuple]
+
+
+@dataclass(frozen=True)
+class VarySummary:
+    """rows: how many; met: how many meet everything (share_met = met / rows); unstable and invalid
+    counts per loop; worst: a WorstCase per loop and metric."""
+
+    rows: int
+    met: int
+    share_met: float
+    unstable_ideal: int
+    unstable_as_built: int
+    invalid: int
+    worst: tuple
+
+
+class SummaryBuilder:
+    """Accumulates VarySummary block by block (streamed rows are dropped after `add`)."""
+
+    def __init__(self) -> None:
+        self.rows = self.met = self.unstable_ideal = self.unstable_as_built = self.invalid = 0
+        self._worst: dict = {}
+
+    def add(self, rows: Sequence[VaryRow]) -> None:
+        for row in rows:
+            self.rows += 1
+            self.met += row.met
+            if row.plant is None:
+                self.invalid += 1
+                continue
+            self.unstable_ideal += not row.ideal.actual.margins.stable
+            self.unstable_as_built += not row.as_built.actual.margins.stable
+            for loop, figures in (("ideal", row.ideal), ("as_built", row.as_built)):
+                for metric, larger_worse in SUMMARY_METRICS:
+                    value = metric_value(figures, metric)
+                    if value is None or math.isnan(value):
+                        continue
+                    key = (loop, metric)
+                    best = self._worst.get(key)
+                    worse = best is None or (value > best[0] if larger_worse else value < best[0])
+                    if worse:
+                        self._worst[key] = (value, row.index, row.changes)
+
+    def result(self) -> VarySummary:
+        worst = []
+        for loop in ("ideal", "as_built"):
+            for metric, _ in SUMMARY_METRICS:
+                value, index, changes = self._worst.get((loop, metric), (None, None, None))
+                worst.append(WorstCase(loop, metric, value, index, changes))
+        return VarySummary(self.rows, self.met, self.met / self.rows if self.rows else 0.0, self.unstable_ideal,
+                           self.unstable_as_built, self.invalid, tuple(worst))

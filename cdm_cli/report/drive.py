@@ -252,3 +252,186 @@ def add_disturbance_to_variations(rows: list, values: list, normalized: bool) ->
     key = "load_disturbance_peak" if normalized else "load_disturbance_peak_rad_s"
     for row, value in zip(rows, values):
         row[key] = json_number(value) if value is not None else None
+
+
+# -- cdm vary on a design spec: the ideal plant and the drive as built, row by row ----------------
+VARY_LOOPS = (("ideal", "ideal"), ("as_built", "as built"))
+
+
+def vary_meta(setup) -> dict[str, Any]:
+    """The fields of `cdm vary`'s JSON beside its rows (api.VarySetup)."""
+    plan = setup.plan
+    parameters = []
+    for p in plan.parameters:
+        entry = {"name": p.name, "nominal": plan.nominal.value(p.name), "distribution": p.distribution}
+        if p.distribution == "normal":
+            entry["sigma_pct"] = 100 * p.sigma
+        else:
+            entry.update({"low_pct": 100 * p.low, "high_pct": 100 * p.high})
+        parameters.append(entry)
+    return {"name": setup.spec.name, "controller": setup.design.controller,
+            "mode": "grid" if plan.samples is None else "monte-carlo",
+            "parameters": parameters, "points": plan.points if plan.samples is None else None,
+            "samples": plan.samples, "seed": plan.seed if plan.samples is not None else None,
+            "block_size": plan.block_size,
+            "time_unit": "normalized" if setup.design.plant.normalized else "s",
+            "requirements": {k: v for k, v in vars(plan.requirements).items() if v is not None}}
+
+
+def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
+    """The flat columns of one loop of a row (asbuilt_rows.AsBuiltRow): `prefix_...`."""
+    speed = "" if normalized else "_rad_s"
+    keys = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt"]
+    keys += [f"{o}_{m}" for o in ("load", "drive") for m in ("rise_time_s", "settling_time_s", "overshoot_pct")]
+    keys += [f"load_step_peak{speed}", "load_step_recovery_time_s", "load_step_drive_peak" + speed]
+    out = {f"{prefix}_{k}": None for k in keys}
+    if figures is None:
+        return out
+    actual = figures.actual
+    m = actual.margins
+    out[f"{prefix}_stable"] = m.stable
+    if m.stable:
+        for k in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+            out[f"{prefix}_{k}"] = json_number(getattr(m, k))
+    for o in ("load", "drive"):
+        steps = getattr(actual, o)
+        if steps is not None:
+            for k in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+                out[f"{prefix}_{o}_{k}"] = json_number(getattr(steps, k))
+    if figures.disturbance is not None:
+        out[f"{prefix}_load_step_peak{speed}"] = json_number(figures.disturbance["load"].peak_deviation)
+        out[f"{prefix}_load_step_recovery_time_s"] = json_number(figures.disturbance["load"].recovery_time_s)
+        out[f"{prefix}_load_step_drive_peak{speed}"] = json_number(figures.disturbance["drive"].peak_deviation)
+    return out
+
+
+def vary_row_to_dict(row, names, normalized: bool, nominal=None) -> dict[str, Any]:
+    """One row of `cdm vary` (core.vary.VaryRow) as flat columns: the changes, the drive, the ideal
+    plant's figures (`ideal_`), the drive as built's (`as_built_`), met and failed."""
+    out: dict[str, Any] = {"index": row.index}
+    for name, change in zip(names, row.changes):
+        out[f"{name}_change_pct"] = 100 * change
+    plant = row.plant
+    fields = ("Jm", "Jl", "Ks") + ("cs", "bl", "torque_lag_s", "delay_s")
+    for field in fields:
+        out[field] = None if plant is None else getattr(plant, field)
+    out["q"] = None if plant is None else plant.Jm / (plant.Jm + plant.Jl)
+    out.update(_figures_to_dict("ideal", row.ideal, normalized))
+    out.update(_figures_to_dict("as_built", row.as_built, normalized))
+    out["met"] = row.met
+    out["failed"] = "; ".join(row.failed)
+    return out
+
+
+def vary_summary_to_dict(summary, names) -> dict[str, Any]:
+    """core.vary.VarySummary as plain data: counts, the share met, and the worst case of each figure."""
+    return {
+        "rows": summary.rows, "met": summary.met, "share_met": summary.share_met,
+        "unstable_ideal": summary.unstable_ideal, "unstable_as_built": summary.unstable_as_built,
+        "invalid": summary.invalid,
+        "worst": [{"loop": w.loop, "metric": w.metric, "value": json_number(w.value), "index": w.index,
+                   "changes_pct": None if w.changes is None else {n: 100 * c for n, c in zip(names, w.changes)}}
+                  for w in summary.worst],
+    }
+
+
+_VARY_SHORT = {"phase_margin_deg": "PM deg", "ms": "Ms", "load_overshoot_pct": "OS load %",
+               "load_step_peak": "load step peak"}
+
+
+def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[str, Any], total: int) -> list:
+    """The rows (at most the first 30) with the ideal and the as-built figures side by side, then the summary."""
+    from rich.table import Table
+    from rich.text import Text
+
+    names = [p["name"] for p in meta["parameters"]]
+    normalized = meta["time_unit"] == "normalized"
+    speed = "" if normalized else "_rad_s"
+    table = Table(title=f"fixed {meta['controller']} controller, {', '.join(names)} varied ({meta['mode']})"
+                  + (", times normalized" if normalized else ""), title_justify="left")
+    for name in names:
+        table.add_column(f"{name} %", justify="right")
+    for key, label in (("phase_margin_deg", "PM deg"), ("ms", "Ms"), ("load_overshoot_pct", "OS %"),
+                       (f"load_step_peak{speed}", "load step")):
+        table.add_column(f"{label} ideal", justify="right")
+        table.add_column(f"{label} as built", justify="right")
+    table.add_column("met")
+    for row in rows[:30]:
+        cells = [f"{row[f'{n}_change_pct']:+.4g}" for n in names]
+        for key in ("phase_margin_deg", "ms", "load_overshoot_pct", f"load_step_peak{speed}"):
+            cells += [_short(row[f"ideal_{key}"], row["ideal_stable"]), _short(row[f"as_built_{key}"], row["as_built_stable"])]
+        cells.append("yes" if row["met"] else "no: " + row["failed"])
+        table.add_row(*cells)
+    out: list = [table]
+    if total > 30:
+        out.append(Text(f"the first 30 of {total} rows; --format csv or json gives every row"))
+    out += vary_summary_tables(summary, normalized)
+    return out
+
+
+def _short(value, stable) -> str:
+    if stable is False:
+        return "unstable"
+    return "-" if value is None else f"{value:.4g}"
+
+
+def vary_summary_tables(summary: dict[str, Any], normalized: bool) -> list:
+    """Worst case per figure, ideal beside as built, with the row that gives it; the share met."""
+    from rich.table import Table
+    from rich.text import Text
+
+    table = Table(title="worst case over the stable rows (row index)", title_justify="left")
+    for column in ("figure", "ideal", "as built"):
+        table.add_column(column, justify="left" if column == "figure" else "right")
+    worst = {(w["loop"], w["metric"]): w for w in summary["worst"]}
+    unit = "" if normalized else " s"
+    labels = {"phase_margin_deg": "phase margin, deg (least)", "gain_margin": "gain margin (least)",
+              "ms": "Ms (largest)", "mt": "Mt (largest)", "load_overshoot_pct": "load overshoot, %",
+              "load_rise_time_s": "load rise 10-90 %" + unit, "load_settling_time_s": "load settling 2 %" + unit,
+              "drive_overshoot_pct": "drive overshoot, %",
+              "load_step_peak": "load-step peak" + ("" if normalized else ", rad/s"),
+              "load_step_recovery_time_s": "load-step recovery 2 %" + unit}
+    for metric, label in labels.items():
+        cells = []
+        for loop in ("ideal", "as_built"):
+            w = worst[(loop, metric)]
+            cells.append("-" if w["value"] is None else f"{w['value']:.4g} ({w['index']})")
+        table.add_row(label, *cells)
+    share = (f"{summary['met']} of {summary['rows']} drives ({100 * summary['share_met']:.4g} %) meet the spec; "
+             f"unstable: {summary['unstable_ideal']} ideal, {summary['unstable_as_built']} as built")
+    if summary["invalid"]:
+        share += f"; {summary['invalid']} changes make no drive"
+    return [table, Text(share)]
+
+
+def vary_json_blocks(meta: dict[str, Any], blocks, tail) -> Any:
+    """`cdm vary`'s JSON, {meta..., "rows": [...], "summary": ..., "all_met": ...}, as text one block of
+    rows at a time; tail() gives the fields after the rows once every block has passed."""
+    import json
+
+    from .encode import json_safe
+
+    head = json.dumps(json_safe(meta), indent=2, allow_nan=False)
+    yield head[:-2] + ',\n  "rows": ['
+    first = True
+    for rows in blocks:
+        if rows:
+            text = ",\n    ".join(json.dumps(json_safe(r), allow_nan=False) for r in rows)
+            yield ("\n    " if first else ",\n    ") + text
+            first = False
+    end = json.dumps(json_safe(tail()), indent=2, allow_nan=False)
+    yield ("\n  ]," if not first else "],") + end[1:] + "\n"
+
+
+def vary_csv_blocks(blocks) -> Any:
+    """The rows of `cdm vary` as CSV, one block of text at a time (one header line)."""
+    header = None
+    for rows in blocks:
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        for row in rows:
+            if header is None:
+                header = list(row)
+                writer.writerow(header)
+            writer.writerow([csv_cell(row[k]) for k in header])
+        yield buffer.getvalue()

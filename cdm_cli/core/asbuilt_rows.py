@@ -1,0 +1,484 @@
+"""The controller on many drives as built at once: margins with the exact delay, step and
+load-step figures, row by row with the work on arrays (cdm vary over thousands of plants).
+
+Every figure has the definition of the one-plant functions of core.realloop and
+core.realresponse, evaluated on stacks of loops; a row whose loop falls outside
+what the stacked method resolves is computed by those functions themselves.
+
+Margins (`delayed_margins_rows`): the method of core.realloop.delayed_margins
+on one frequency grid shared by the rows of a group (the loops of one degree,
+in the normalized units of core.realresponse.normalize):
+  * gain crossings: the rational part's, from core.margins.loop_margins_rows;
+    the phase there is the angle of L(jw) with the delay;
+  * the grid runs from 1e-3 of the smallest mark (pole, zero, 1/T_m, crossing)
+    of any row to beyond ten times the largest, until |L| < 0.01 on every row,
+    200 points per decade, refined until the phase of L and of Q moves less than
+    0.1 rad between neighbours on every row;
+  * stability by the argument principle, phase crossings bracketed on the grid
+    and bisected, Ms and Mt from the grid peak polished by zooms, as there.
+A row with a jw-axis pole or zero of L_r other than s = 0 (an undamped shaft)
+or a grid that would grow past core.realloop's bound goes through
+delayed_margins itself.
+
+Responses (`linear_traces`): the fixed-step simulation of core.simulate
+(matrix exponential of each row's rational part, the delay a whole number of
+steps, first-order hold of the delayed measurement; exact samples without a
+delay) for the loop without a torque limit, run for all rows together. The
+unit reference step and the load-torque step are two input columns of one run
+(the loop is linear). Each row keeps its own step (core.simulate.default_step)
+and its own horizon (core.realresponse.response_horizon, from the modal
+expansion of the delay-free loop); a row whose responses have not settled by
+then (core.realresponse's test) is simulated again by the one-plant functions,
+which lengthen the horizon.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..errors import CdmError
+from . import polybatch as pb
+from .assessment import physical_margins
+from .drive import DrivePlant
+from .margins import Margins, loop_margins_rows, margins_of_row
+from .polybatch import stack_high_first
+from .realloop import _GAIN_FLOOR, _MAX_GRID, _PER_DECADE, _PHASE_STEP, SpeedController, closed_loop, \
+    delayed_margins, loop_polynomials
+from .realresponse import (ActualAssessment, DisturbanceMetrics, _settled, disturbance_responses, normalize,
+                           reference_responses, response_horizon, sampled_disturbance_metrics, sampled_step_metrics)
+from .response import StepMetrics, _ModalRows, step_metrics_rows
+from .simulate import _discretize, _model, default_step, delay_steps
+from .zoom import _POINTS
+
+_MAX_ROW_STEPS = 400_000  # longer traces are left to the one-plant simulation
+_TRACE_BUDGET = 3_000_000  # rows x samples held at once by linear_traces (4 doubles each)
+
+
+# -- margins --------------------------------------------------------------------------------
+def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.ndarray, delay: np.ndarray) -> np.ndarray:
+    """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (realloop._Loop.phase);
+    NaN-padded roots count for nothing."""
+    def angles(roots):
+        a = np.arctan2(w[..., None] - roots.imag[:, None, :], -roots.real[:, None, :])
+        return np.nansum(a, axis=-1)
+
+    return base[:, None] + angles(zeros) - angles(poles) - w * delay[:, None]
+
+
+def _values(w: np.ndarray, num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> np.ndarray:
+    """L(jw) per row; num and den ascending rows, w (rows, freq)."""
+    s = 1j * w
+    return pb.polyval(s, num) / pb.polyval(s, den) * np.exp(-s * delay[:, None])
+
+
+def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> Optional[np.ndarray]:
+    """One grid for all rows (module docstring); None when it would exceed realloop's bound."""
+    roots = np.concatenate((zeros, poles), axis=1)
+    magnitudes = np.abs(roots[np.isfinite(roots)])
+    marks = np.concatenate((magnitudes[magnitudes > 0], 1.0 / delay, crossings[np.isfinite(crossings)]))
+    low = 1e-3 * float(np.min(marks))
+    high = 10.0 * float(np.max(np.concatenate((marks, [low * 1e3]))))
+    for _ in range(60):
+        if np.all(np.abs(_values(np.full((num.shape[0], 1), high), num, den, delay)) < 1e-2):
+            break
+        high *= 2.0
+    else:
+        return None
+    w = np.geomspace(low, high, int(_PER_DECADE * math.log10(high / low)) + 2)
+    for _ in range(6):
+        grid = np.broadcast_to(w, (num.shape[0], w.size))
+        phase = _phase_rows(grid, zeros, poles, base, delay)
+        q = pb.polyval(1j * grid, den) + pb.polyval(1j * grid, num) * np.exp(-1j * grid * delay[:, None])
+        q_phase = np.unwrap(np.angle(q), axis=1)
+        jump = np.max(np.maximum(np.abs(np.diff(phase, axis=1)), np.abs(np.diff(q_phase, axis=1))), axis=0)
+        coarse = jump > _PHASE_STEP
+        if not coarse.any():
+            break
+        extra = np.minimum(np.ceil(jump[coarse] / _PHASE_STEP), 1000).astype(int)
+        if w.size + extra.sum() > _MAX_GRID // max(1, num.shape[0]) + w.size:
+            return None
+        inserted = [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(w[:-1][coarse], w[1:][coarse], extra)]
+        w = np.unique(np.concatenate([w, *inserted]))
+    return np.concatenate(([0.0], w))
+
+
+def _unstable_counts(num, den, delay, poles, degree, w) -> np.ndarray:
+    """realloop._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
+    grid = np.broadcast_to(w, (num.shape[0], w.size))
+    s = 1j * grid
+    d_val, n_val = pb.polyval(s, den), pb.polyval(s, num)
+    q = d_val + n_val * np.exp(-s * delay[:, None])
+    on_axis = np.min(np.abs(q) / (np.abs(d_val) + np.abs(n_val)), axis=1) < 1e-12
+    change = np.sum(np.diff(np.unwrap(np.angle(q), axis=1), axis=1), axis=1)
+    high = w[-1]
+    change += np.nansum(math.pi / 2 - np.arctan2(high - poles.imag, -poles.real), axis=1)
+    change -= np.angle(1.0 + _values(np.full((num.shape[0], 1), high), num, den, delay)[:, 0])
+    count = (degree * math.pi / 2 - change) / math.pi
+    count = np.where(np.abs(count - np.round(count)) > 0.05, np.nan, np.round(count))
+    return np.where(on_axis, 1.0, count)
+
+
+def _bisect_rows(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """realloop._bisect, each bracket with its own row (f takes the brackets' abscissae)."""
+    f_lo = f(lo)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        f_mid = f(mid)
+        same = np.sign(f_mid) == np.sign(f_lo)
+        lo, f_lo, hi = np.where(same, mid, lo), np.where(same, f_mid, f_lo), np.where(same, hi, mid)
+        if np.all(hi - lo <= 1e-13 * hi):
+            break
+    return 0.5 * (lo + hi)
+
+
+def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """core.zoom.zoom_maximum on every row at once: (max, argmax) on [lo, hi] per row."""
+    rows = np.arange(lo.size)
+    best = where = None
+    for _ in range(24):
+        s = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _POINTS + 1)
+        v = values_of(s)
+        i = np.argmax(v, axis=1)
+        best, where = v[rows, i], s[rows, i]
+        new_lo, new_hi = s[rows, np.maximum(i - 1, 0)], s[rows, np.minimum(i + 1, _POINTS)]
+        if np.all(new_hi - new_lo <= 1e-15 * np.maximum(np.abs(new_hi), 1e-300)):
+            break
+        lo, hi = new_lo, new_hi
+    return best, where
+
+
+def _peak_rows(values_of, w: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """realloop._peak row by row: the grid maximum, polished between its neighbours."""
+    grid = np.broadcast_to(w, (rows, w.size))
+    values = values_of(grid)
+    k = np.argmax(values, axis=1)
+    index = np.arange(rows)
+    best, where = values[index, k], w[k]
+    inner = (k > 0) & (k < w.size - 1)
+    if inner.any():
+        sub = np.nonzero(inner)[0]
+        zoomed, at = _zoom_rows(lambda s: values_of(s, sub), w[k[sub] - 1], w[k[sub] + 1])
+        better = zoomed > best[sub]
+        best[sub] = np.where(better, zoomed, best[sub])
+        where = where.astype(float)
+        where[sub] = np.where(better, at, where[sub])
+    return best, where
+
+
+def _phase_crossing_gains(num, den, delay, zeros, poles, base, w):
+    """1/|L| at every phase crossing, per row a list (realloop.delayed_margins' search)."""
+    rows = num.shape[0]
+    grid = np.broadcast_to(w[1:], (rows, w.size - 1))
+    phase = _phase_rows(grid, zeros, poles, base, delay)
+    index = np.floor((phase + math.pi) / (2 * math.pi))
+    r, c = np.nonzero(np.diff(index, axis=1) != 0)
+    level = (2 * np.maximum(index[r, c], index[r, c + 1]) - 1) * math.pi
+
+    def phase_at(x, which):  # x (brackets,), each at the row `which`
+        return _phase_rows(x[:, None], zeros[which], poles[which], base[which], delay[which])[:, 0]
+
+    found = _bisect_rows(lambda x: phase_at(x, r) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
+    genuine = np.abs(phase_at(found, r) - level) < 1e-6 if r.size else np.zeros(0, bool)
+    r, found = r[genuine], found[genuine]
+    # Beyond the grid: the next odd multiple of pi below the last grid phase (delayed_margins).
+    every = np.arange(rows)
+    top = np.full(rows, w[-1])
+    level_next = (2 * np.floor((phase_at(top, every) + math.pi) / (2 * math.pi)) - 1) * math.pi
+    span = top.copy()
+    for _ in range(200):
+        above = phase_at(top + span, every) > level_next
+        if not above.any():
+            break
+        span = np.where(above, 2.0 * span, span)
+    last = _bisect_rows(lambda x: phase_at(x, every) - level_next, top.copy(), top + span)
+    r, found = np.concatenate((r, every)), np.concatenate((found, last))
+    values = _values(found[:, None], num[r], den[r], delay[r])[:, 0]
+    return r, found, 1.0 / np.abs(values)
+
+
+def _group_margins(num, den, delay) -> list[Optional[Margins]]:
+    """Margins of the rows of one degree (ascending rows), None for a row left to delayed_margins."""
+    rows = num.shape[0]
+    rational = loop_margins_rows(num[:, ::-1], den[:, ::-1], with_poles=False)
+    zeros, poles = pb.roots(num), pb.roots(den)
+    lead = num[np.arange(rows), num.shape[1] - 1 - np.argmax(num[:, ::-1] != 0, axis=1)]
+    base = np.where(lead / den[:, -1] > 0, 0.0, math.pi)  # the sign of the gain, as realloop._Loop
+    both = np.concatenate((zeros, poles), axis=1)
+    undamped = np.any(np.isfinite(both) & (np.abs(both.real) <= 1e-9 * np.abs(both)) & (np.abs(both) > 0), axis=1)
+    out: list[Optional[Margins]] = [None] * rows
+    keep = np.nonzero(~undamped)[0]
+    if keep.size == 0:
+        return out
+    num, den, delay, zeros, poles, base = num[keep], den[keep], delay[keep], zeros[keep], poles[keep], base[keep]
+    crossings = rational.gain_crossings[keep]
+    w = _grid_rows(num, den, delay, zeros, poles, base, crossings)
+    if w is None:
+        return out
+    counts = _unstable_counts(num, den, delay, poles, den.shape[1] - 1, w)
+    at = np.where(np.isfinite(crossings), crossings, 0.0)
+    pms = (np.degrees(np.angle(_values(at, num, den, delay))) + 360.0) % 360.0 - 180.0
+    pms = np.where(np.isfinite(crossings), pms, np.nan)
+    r, found, gains = _phase_crossing_gains(num, den, delay, zeros, poles, base, w)
+
+    def s_mag(x, sub=slice(None)):
+        return 1.0 / np.abs(1.0 + _values(x, num[sub], den[sub], delay[sub]))
+
+    def t_mag(x, sub=slice(None)):
+        value = _values(x, num[sub], den[sub], delay[sub])
+        return np.abs(value / (1.0 + value))
+
+    ms, w_ms = _peak_rows(s_mag, w[1:], keep.size)
+    mt, w_mt = _peak_rows(t_mag, w[1:], keep.size)
+    for j, k in enumerate(keep):
+        if np.isnan(counts[j]):
+            continue  # left to delayed_margins, which names the failed check
+        out[k] = _margins(crossings[j], pms[j], gains[r == j], found[r == j], counts[j] == 0,
+                          (ms[j], w_ms[j]), (mt[j], w_mt[j]))
+    return out
+
+
+def _margins(crossings, pms, gains, found, stable: bool, peak_s, peak_t) -> Margins:
+    """One row's Margins from its crossings and peaks, as realloop.delayed_margins builds them."""
+    ok = np.isfinite(crossings)
+    order = np.argsort(crossings[ok])
+    crossings, pms = tuple(float(x) for x in crossings[ok][order]), tuple(float(x) for x in pms[ok][order])
+    best = int(np.argmin(np.abs(pms))) if pms else None
+    up = gains > 1.0
+    gm = float(np.min(gains[up])) if up.any() else math.inf
+    w_gm = float(found[up][np.argmin(gains[up])]) if up.any() else None
+    if gm > 1.0 / _GAIN_FLOOR:
+        gm, w_gm = math.inf, None
+    below = gains[gains < 1.0]
+    gm_lower = float(np.max(below)) if below.size else None
+    ms, w_ms = (float(peak_s[0]), float(peak_s[1])) if peak_s[0] >= 1.0 else (1.0, math.inf)
+    return Margins(
+        phase_margin_deg=pms[best] if best is not None else None,
+        phase_margin_frequency_rad_s=crossings[best] if best is not None else None,
+        gain_crossings_rad_s=crossings, phase_margins_deg=pms,
+        gain_margin=gm if stable else None, gain_margin_lower=gm_lower if stable else None,
+        gain_margin_frequency_rad_s=w_gm if stable else None,
+        ms=ms, ms_frequency_rad_s=w_ms, mt=float(peak_t[0]), mt_frequency_rad_s=float(peak_t[1]),
+        stable=bool(stable), closed_loop_poles=())
+
+
+def delayed_margins_rows(loops: Sequence[tuple[np.ndarray, np.ndarray]], delays: Sequence[float]) -> list[Margins]:
+    """realloop.delayed_margins(num, den, delay) for every loop (module docstring)."""
+    out: list[Optional[Margins]] = [None] * len(loops)
+    groups: dict[tuple[int, int, bool], list[int]] = {}
+    for k, ((num, den), delay) in enumerate(zip(loops, delays)):
+        groups.setdefault((num.size, den.size, delay > 0), []).append(k)
+    for (n_size, d_size, delayed), members in groups.items():
+        if not delayed or n_size >= d_size:
+            continue  # rational loops, and the biproper refusal, as delayed_margins
+        num = stack_high_first([loops[k][0] for k in members], d_size)[:, ::-1]
+        den = stack_high_first([loops[k][1] for k in members], d_size)[:, ::-1]
+        with np.errstate(all="ignore"):
+            found = _group_margins(num, den, np.array([delays[k] for k in members], dtype=float))
+        for k, m in zip(members, found):
+            out[k] = m
+    rational = [k for k, m in enumerate(out) if m is None and delays[k] == 0 and loops[k][0].size < loops[k][1].size]
+    if rational:
+        width = max(loops[k][1].size for k in rational)
+        rows = loop_margins_rows(stack_high_first([loops[k][0] for k in rational], width),
+                                 stack_high_first([loops[k][1] for k in rational], width), with_poles=False)
+        for j, k in enumerate(rational):
+            out[k] = margins_of_row(rows, j)
+    return [m if m is not None else delayed_margins(*loops[k], delays[k]) for k, m in enumerate(out)]
+
+
+# -- responses --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Traces:
+    """Samples k h of one row: the unit reference step and the load-torque step, both speeds."""
+
+    t: np.ndarray
+    reference: tuple[np.ndarray, np.ndarray]  # (load speed, motor speed)
+    load_step: tuple[np.ndarray, np.ndarray]
+
+
+def _horizons(plants: Sequence[DrivePlant], controllers: Sequence[SpeedController]) -> list[float]:
+    """core.realresponse.response_horizon of every row: from the modal expansion of the delay-free
+    loop where it is trusted (core.response), else by the one-row function."""
+    out: list[Optional[float]] = [None] * len(plants)
+    groups: dict[int, list[int]] = {}
+    loops = []
+    for k, (p, c) in enumerate(zip(plants, controllers)):
+        loop = closed_loop(dataclasses.replace(p, delay_s=0.0), c)
+        loops.append(loop)
+        groups.setdefault(loop.characteristic.size, []).append(k)
+    from .response import MODAL_TOLERANCE
+
+    for size, members in groups.items():
+        den = np.array([loops[k].characteristic for k in members])
+        num = stack_high_first([loops[k].reference["load"] for k in members], size - 1)
+        if num.shape[1] != size - 1:
+            continue
+        modal = _ModalRows(num, den)
+        good = (modal.accuracy <= MODAL_TOLERANCE) & (modal.final_value != 0.0) & np.all(modal.poles.real < 0, axis=1)
+        horizon = modal.horizon()
+        for j, k in enumerate(members):
+            if good[j]:
+                out[k] = float(horizon[j])
+    return [h if h is not None else response_horizon(p, c) for h, p, c in zip(out, plants, controllers)]
+
+
+def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float):
+    """(Phi, constant input per column, g0, g1) of core.simulate's linear mode on the step h."""
+    feedback = plant.delay_s == 0
+    A, Bz, By, _ = _model(plant, controller, 0, False)
+    matrix = _discretize(A, Bz, By, h, feedback)
+    n = A.shape[0]
+    return matrix[:, :n], matrix[:, n:n + 2], matrix[:, n + 3], matrix[:, n + 4]
+
+
+def linear_traces(plants: Sequence[DrivePlant], controllers: Sequence[SpeedController], load_torques: Sequence[float],
+                  horizons: Sequence[float]) -> list[Optional[_Traces]]:
+    """core.simulate.simulate of each row without a torque limit, over its horizon, for a unit
+    reference step and, separately, a step of its load torque at t = 0 (module docstring);
+    None for a row whose trace would be longer than _MAX_ROW_STEPS."""
+    out: list[Optional[_Traces]] = [None] * len(plants)
+    groups: dict[tuple[int, int], list] = {}
+    for k, (p, c, horizon) in enumerate(zip(plants, controllers, horizons)):
+        h = default_step(p)
+        steps = int(math.ceil(horizon / h - 1e-9))
+        if steps > _MAX_ROW_STEPS:
+            continue
+        delay = delay_steps(p.delay_s, h) if p.delay_s > 0 else 0
+        matrices = _step_matrices(p, c, h)
+        groups.setdefault((matrices[0].shape[0], delay), []).append((k, h, steps, matrices))
+    for (_, delay), items in groups.items():
+        items.sort(key=lambda item: item[2])
+        start = 0
+        while start < len(items):
+            stop = start + 1
+            while stop < len(items) and (stop - start + 1) * (items[stop][2] + 1) <= _TRACE_BUDGET:
+                stop += 1
+            _run(items[start:stop], delay, load_torques, out)
+            start = stop
+    return out
+
+
+def _run(items: list, delay: int, load_torques: Sequence[float], out: list) -> None:
+    """The recursion x_(k+1) = Phi x_k + Gz u + G0 y_k + G1 y_(k+1) of core.simulate for rows of one
+    state dimension and one delay (in steps), both input columns at once: one product per step of
+    [Phi, G0, G1, Gz u] and the stacked (x_k, y_k, y_(k+1), 1)."""
+    rows = len(items)
+    n = items[0][3][0].shape[0]
+    inputs = np.zeros((rows, 2, 2))  # (r, T_L) of the reference step and of the load step
+    inputs[:, 0, 0] = 1.0
+    inputs[:, 1, 1] = [load_torques[item[0]] for item in items]
+    step = np.zeros((rows, n, n + 4))
+    step[:, :, :n] = [m[0] for *_, m in items]
+    step[:, :, n] = [m[2] for *_, m in items]
+    step[:, :, n + 1] = [m[3] for *_, m in items]
+    step[:, :, n + 2:] = np.array([m[1] for *_, m in items]) @ inputs
+    steps = max(item[2] for item in items)
+    # motor[delay + k] holds w_m at step k; the first `delay` entries are the zeros before t = 0
+    motor = np.zeros((steps + 1 + delay, rows, 2))
+    load = np.zeros((steps + 1, rows, 2))
+    state = np.zeros((rows, n + 4, 2))
+    state[:, n + 2, 0] = state[:, n + 3, 1] = 1.0  # the columns' constant inputs
+    for k in range(steps):
+        if delay:
+            state[:, n] = motor[k]  # y_k = w_m at step k - delay
+            state[:, n + 1] = motor[k + 1]
+        x = step @ state
+        state[:, :n] = x
+        motor[delay + k + 1], load[k + 1] = x[:, 0], x[:, 1]
+    for j, (k, h, count, _) in enumerate(items):
+        t = np.arange(count + 1) * h
+        out[k] = _Traces(t, (load[:count + 1, j, 0].copy(), motor[delay:delay + count + 1, j, 0].copy()),
+                         (load[:count + 1, j, 1].copy(), motor[delay:delay + count + 1, j, 1].copy()))
+
+
+def _settled_traces(traces: _Traces) -> bool:
+    """core.realresponse.simulate_until_settled's test on both runs."""
+    reference = np.column_stack(traces.reference)
+    load = np.column_stack(traces.load_step)
+    return _settled(traces.t, reference, 1.0, 1.0) and _settled(traces.t, load, 0.0, max(float(np.max(np.abs(load))), 1e-300))
+
+
+@dataclass(frozen=True)
+class AsBuiltRow:
+    """One plant as built under the fixed controller, in physical units.
+
+    actual: margins (delay exact) and the reference-step metrics, as assess_actual;
+    disturbance: {load, drive} DisturbanceMetrics of the load-torque step (None when unstable
+    or not simulated: an I-PD with a delay)."""
+
+    actual: ActualAssessment
+    disturbance: Optional[dict]
+
+
+def _physical_disturbance(metrics: dict, wa: float) -> dict:
+    return {key: DisturbanceMetrics(m.peak_deviation, m.peak_time_s / wa, m.recovery_time_s / wa, m.iae / wa)
+            for key, m in metrics.items()}
+
+
+def as_built_rows(plants: Sequence[DrivePlant], controller: SpeedController, load_torque: float,
+                  progress=None) -> list[AsBuiltRow]:
+    """assess_actual and load_step_figures of the controller on every plant (module docstring);
+    progress(done, total) after each group of rows."""
+    from .realresponse import controller_simulable
+
+    scaled = [normalize(p, controller) for p in plants]
+    loops = [loop_polynomials(p, c) for p, c, _ in scaled]
+    margins = delayed_margins_rows(loops, [p.delay_s for p, _, _ in scaled])
+    stable = [k for k, m in enumerate(margins) if m.stable and controller_simulable(controller, plants[k])]
+    if progress:
+        progress(len(plants) - len(stable), len(plants))
+    subset = [scaled[k] for k in stable]
+    horizons = _horizons([p for p, _, _ in subset], [c for _, c, _ in subset])
+    traces = linear_traces([p for p, _, _ in subset], [c for _, c, _ in subset],
+                           [load_torque / s.torque for _, _, s in subset], horizons)
+    exact = _exact_references([subset[j] for j, k in enumerate(stable) if plants[k].delay_s == 0])
+    exact_rows = iter(exact)
+    responses: dict[int, tuple] = {}
+    for j, k in enumerate(stable):
+        p, c, s = subset[j]
+        trace = traces[j]
+        if trace is None or not _settled_traces(trace):
+            reference, method, h = reference_responses(p, c)
+            disturbance = disturbance_responses(p, c, load_torque / s.torque)
+            if plants[k].delay_s == 0:
+                next(exact_rows)
+        else:
+            method = "exact" if plants[k].delay_s == 0 else "fixed step"
+            h = None if plants[k].delay_s == 0 else float(trace.t[1])
+            reference = next(exact_rows) if plants[k].delay_s == 0 else {
+                "load": sampled_step_metrics(trace.t, trace.reference[0], 1.0),
+                "drive": sampled_step_metrics(trace.t, trace.reference[1], 1.0)}
+            disturbance = {"load": sampled_disturbance_metrics(trace.t, trace.load_step[0]),
+                           "drive": sampled_disturbance_metrics(trace.t, trace.load_step[1])}
+        responses[k] = (reference, method, h, disturbance)
+    out = []
+    for k, (plant, (_, _, s)) in enumerate(zip(plants, scaled)):
+        wa = s.omega_a
+        physical = physical_margins(margins[k], wa)
+        if k not in responses:
+            method = "exact" if plant.delay_s == 0 else "fixed step"
+            out.append(AsBuiltRow(ActualAssessment(plant, physical, None, None, method, None), None))
+            continue
+        reference, method, h, disturbance = responses[k]
+        steps = {key: None if m is None else m.scaled(1.0 / wa) for key, m in reference.items()}
+        actual = ActualAssessment(plant, physical, steps["load"], steps["drive"], method, None if h is None else h / wa)
+        out.append(AsBuiltRow(actual, _physical_disturbance(disturbance, wa)))
+    if progress:
+        progress(len(plants), len(plants))
+    return out
+
+
+def _exact_references(rows: list) -> list[dict]:
+    """{load, drive} reference-step metrics of delay-free loops, exact (core.response), all at once."""
+    loops = [closed_loop(p, c) for p, c, _ in rows]
+    jobs = [(j, key) for j in range(len(rows)) for key in ("load", "drive")]
+    metrics = step_metrics_rows([loops[j].reference[key] for j, key in jobs], [loops[j].characteristic for j, _ in jobs])
+    out: list[dict] = [{} for _ in rows]
+    for (j, key), m in zip(jobs, metrics):
+        out[j][key] = m
+    return out
