@@ -187,9 +187,9 @@ def test_tune_json_is_the_command_json(tuned):
 def test_vary_json_is_the_command_json(name, param, change, option):
     code, data, _ = _command("vary", _spec(name), "--param", param, option, "--points", "4")
     report = cdm_cli.vary(_spec(name), param, change=change, points=4)
-    assert code == (0 if all(row["met"] for row in data) else 1)
+    assert code == (0 if all(row["met"] for row in data["rows"]) else 1) == (0 if report.all_met else 1)
     assert _json(report) == data
-    assert [round(row["change_pct"], 9) for row in data] == pytest.approx(list(np.linspace(*change, 4) * 100))
+    assert [round(row[f"{param}_change_pct"], 9) for row in data["rows"]] == pytest.approx(list(np.linspace(*change, 4) * 100))
 
 
 @pytest.mark.parametrize("name", SOLVE_SPECS)

@@ -231,11 +231,18 @@ def test_sweep_q_disturbance_column_against_the_exact_figure():
 
 def test_vary_disturbance_column_at_the_nominal_plant_is_the_design_figure():
     _, design = _json("design", str(SPECS / "measured-drive.yaml"), "-f", "json")
-    result, rows = _json_list("vary", str(SPECS / "measured-drive.yaml"), "--param", "Ks", "-n", "3", "-f", "json")
+    result, data = _json_list("vary", str(SPECS / "measured-drive.yaml"), "--param", "Ks", "-n", "3", "-f", "json")
     assert result.exit_code in (0, 1), result.output
-    nominal = [r for r in rows if r["change_pct"] == 0][0]
-    assert nominal["load_disturbance_peak_rad_s"] == pytest.approx(design["disturbance"]["load"]["peak_deviation"],
-                                                                   rel=1e-9)
+    nominal = [r for r in data["rows"] if r["Ks_change_pct"] == 0][0]
+    # the same simulation, fixed step and metrics as cdm design's, on the same drive
+    assert nominal["as_built_load_step_peak_rad_s"] == pytest.approx(design["disturbance"]["load"]["peak_deviation"],
+                                                                     rel=1e-9)
+    for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+        assert nominal[f"as_built_{key}"] == pytest.approx(design["actual"]["robustness"][key], rel=1e-9)
+        assert nominal[f"ideal_{key}"] == pytest.approx(design["robustness"][key], rel=1e-9)
+    for key in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+        assert nominal[f"as_built_load_{key}"] == pytest.approx(design["actual"]["response"]["load"][key], rel=1e-9)
+        assert nominal[f"ideal_load_{key}"] == pytest.approx(design["response"]["load"][key], rel=1e-9, abs=1e-12)
 
 
 def _json_list(*args):

@@ -58,9 +58,9 @@ def test_vary_json_rows(root):
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q",
                                  "--range=-10%,+10%", "--points", "3", "-f", "json"])
     assert result.exit_code == 0, result.output
-    rows = json.loads(result.stdout)
-    assert [r["change_pct"] for r in rows] == pytest.approx([-10, 0, 10])
-    assert all(r["stable"] and r["overshoot_pct"] is not None for r in rows)
+    rows = json.loads(result.stdout)["rows"]
+    assert [r["q_change_pct"] for r in rows] == pytest.approx([-10, 0, 10])
+    assert all(r["ideal_stable"] and r["ideal_load_overshoot_pct"] is not None for r in rows)
 
 
 def test_unstable_variation_has_null_margins_and_exits_1(root):
@@ -69,12 +69,16 @@ def test_unstable_variation_has_null_margins_and_exits_1(root):
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q",
                                  "--range=-10%,+10%", "--points", "3", "-f", "json"])
     assert result.exit_code == 1
-    rows = json.loads(result.stdout)
+    rows = json.loads(result.stdout)["rows"]
     minus = rows[0]
-    assert minus["stable"] is False and minus["met"] is False and minus["failed"] == "unstable"
-    assert all(minus[k] is None for k in ("phase_margin_deg", "gain_margin", "ms", "mt", "overshoot_pct"))
-    assert rows[1]["phase_margin_deg"] == pytest.approx(7.5379, abs=1e-3)
-    assert "q -10 %: unstable" in result.stderr
+    # the normalized spec has no losses, lag or delay: the drive as built is the ideal plant
+    assert minus["ideal_stable"] is minus["as_built_stable"] is False and minus["met"] is False
+    assert minus["failed"] == "ideal unstable; as built unstable"
+    assert all(minus[f"{loop}_{k}"] is None for loop in ("ideal", "as_built")
+               for k in ("phase_margin_deg", "gain_margin", "ms", "mt", "load_overshoot_pct"))
+    assert rows[1]["ideal_phase_margin_deg"] == pytest.approx(7.5379, abs=1e-3)
+    assert "3 of 3 varied drives fail (unstable: 1 ideal, 1 as built): q -10 %: ideal unstable; as built unstable" \
+        in result.stderr  # the others miss the spec's phase margin of 30 deg
 
 
 def test_failed_requirement_of_a_variation_exits_1(root, tmp_path):
@@ -84,11 +88,11 @@ def test_failed_requirement_of_a_variation_exits_1(root, tmp_path):
     spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\nrequirements:\n  ms_max: 4\n")
     result = runner.invoke(app, ["vary", str(spec), "--param", "Ks", "--points", "3", "-f", "json"])
     assert result.exit_code == 1
-    rows = json.loads(result.stdout)
+    rows = json.loads(result.stdout)["rows"]
     nominal = assess_design(design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))).margins.ms
-    assert rows[1]["ms"] == pytest.approx(nominal, rel=1e-9) and nominal > 4
-    assert [r["met"] for r in rows] == [r["ms"] <= 4 for r in rows] == [True, False, False]
-    assert [r["failed"] for r in rows] == ["", "ms_max", "ms_max"]
+    assert rows[1]["ideal_ms"] == pytest.approx(nominal, rel=1e-9) and nominal > 4
+    assert [r["met"] for r in rows] == [r["ideal_ms"] <= 4 for r in rows] == [True, False, False]
+    assert [r["failed"] for r in rows] == ["", "ideal ms_max; as built ms_max", "ideal ms_max; as built ms_max"]
     spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\nrequirements:\n  ms_max: 5\n")
     assert runner.invoke(app, ["vary", str(spec), "--param", "Ks", "--points", "3"]).exit_code == 0
 
@@ -122,4 +126,5 @@ def test_vary_plot(root, tmp_path):
                                  "--points", "3", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
     assert result.exit_code == 1, result.output  # q -10 % is unstable
     text = picture.read_text()
-    assert text.startswith("<?xml") and "unstable" in text and "time (normalized" in text
+    assert text.startswith("<?xml") and "unstable, not drawn: 1 ideal plant (9), 1 drive as built" in text
+    assert "phase margin against Ms" in text

@@ -880,6 +880,7 @@ class VaryRun:
         self._progress = progress
         self._builder = SummaryBuilder()
         self.points: dict[str, list] = {"ideal": [], "as_built": [], "change": []}
+        self.first_failures: list[str] = []  # the first five rows that fail, described
 
     def meta(self) -> dict[str, Any]:
         return self.setup.meta()
@@ -897,6 +898,9 @@ class VaryRun:
                     figures = getattr(row, loop)
                     self.points[loop].append((metric_value(figures, "ms"), metric_value(figures, "phase_margin_deg")))
                 self.points["change"].append(row.changes[0])
+                if not row.met and len(self.first_failures) < 5:
+                    shown = ", ".join(f"{n} {100 * c:+.4g} %" for n, c in zip(names, row.changes))
+                    self.first_failures.append(f"{shown}: {'; '.join(row.failed)}")
             yield _json_data([vary_row_to_dict(row, names, normalized) for row in block])
 
     @property

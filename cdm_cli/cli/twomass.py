@@ -430,8 +430,10 @@ def _vary_drive(source, params: dict, points: int, samples: Optional[int], seed:
         sys.stderr.write(f"cdm: {summary.met} of {summary.rows} drives meet the spec "
                          f"({100 * summary.share_met:.4g} %); the summary is in --format json or table\n")
     if not run.all_met:
-        sys.stderr.write(f"cdm: {summary.rows - summary.met} of {summary.rows} varied drives fail (unstable: "
-                         f"{summary.unstable_ideal} ideal, {summary.unstable_as_built} as built); see met and failed\n")
+        failing = summary.rows - summary.met
+        sys.stderr.write(f"cdm: {failing} of {summary.rows} varied drives fail (unstable: {summary.unstable_ideal} "
+                         f"ideal, {summary.unstable_as_built} as built): " + " | ".join(run.first_failures)
+                         + (" | ..." if failing > len(run.first_failures) else "") + "\n")
         raise typer.Exit(1)
 
 
