@@ -184,6 +184,7 @@ class VaryPlan:
     points: int = 5  # grid: values per parameter
     samples: Optional[int] = None  # Monte-Carlo: number of samples
     seed: int = 0
+    block_rows: int = MONTE_CARLO_BLOCK  # rows per block (the seeding of a block depends on it)
 
     @property
     def rows(self) -> int:
@@ -191,7 +192,7 @@ class VaryPlan:
 
     @property
     def block_size(self) -> int:
-        return MONTE_CARLO_BLOCK
+        return self.block_rows
 
     @property
     def blocks(self) -> int:
