@@ -56,7 +56,8 @@ from .simulate import _discretize, _model, default_step, delay_steps
 from .zoom import _POINTS
 
 _MAX_ROW_STEPS = 400_000  # longer traces are left to the one-plant simulation
-_TRACE_BUDGET = 3_000_000  # rows x samples held at once by linear_traces (4 doubles each)
+_TRACE_BUDGET = 1_500_000  # rows x samples held at once by linear_traces (4 doubles each)
+_MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid x roots)
 
 
 # -- margins --------------------------------------------------------------------------------
@@ -275,12 +276,14 @@ def delayed_margins_rows(loops: Sequence[tuple[np.ndarray, np.ndarray]], delays:
     for (n_size, d_size, delayed), members in groups.items():
         if not delayed or n_size >= d_size:
             continue  # rational loops, and the biproper refusal, as delayed_margins
-        num = stack_high_first([loops[k][0] for k in members], d_size)[:, ::-1]
-        den = stack_high_first([loops[k][1] for k in members], d_size)[:, ::-1]
-        with np.errstate(all="ignore"):
-            found = _group_margins(num, den, np.array([delays[k] for k in members], dtype=float))
-        for k, m in zip(members, found):
-            out[k] = m
+        for start in range(0, len(members), _MARGIN_ROWS):
+            part = members[start:start + _MARGIN_ROWS]
+            num = stack_high_first([loops[k][0] for k in part], d_size)[:, ::-1]
+            den = stack_high_first([loops[k][1] for k in part], d_size)[:, ::-1]
+            with np.errstate(all="ignore"):
+                found = _group_margins(num, den, np.array([delays[k] for k in part], dtype=float))
+            for k, m in zip(part, found):
+                out[k] = m
     rational = [k for k, m in enumerate(out) if m is None and delays[k] == 0 and loops[k][0].size < loops[k][1].size]
     if rational:
         width = max(loops[k][1].size for k in rational)
@@ -337,16 +340,17 @@ def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float):
 
 
 def linear_traces(plants: Sequence[DrivePlant], controllers: Sequence[SpeedController], load_torques: Sequence[float],
-                  horizons: Sequence[float]) -> list[Optional[_Traces]]:
+                  horizons: Sequence[float], consume) -> None:
     """core.simulate.simulate of each row without a torque limit, over its horizon, for a unit
-    reference step and, separately, a step of its load torque at t = 0 (module docstring);
-    None for a row whose trace would be longer than _MAX_ROW_STEPS."""
-    out: list[Optional[_Traces]] = [None] * len(plants)
+    reference step and, separately, a step of its load torque at t = 0 (module docstring):
+    consume(k, traces) for each row k as its traces are done (then they are dropped), with
+    traces None for a row whose trace would be longer than _MAX_ROW_STEPS."""
     groups: dict[tuple[int, int], list] = {}
     for k, (p, c, horizon) in enumerate(zip(plants, controllers, horizons)):
         h = default_step(p)
         steps = int(math.ceil(horizon / h - 1e-9))
         if steps > _MAX_ROW_STEPS:
+            consume(k, None)
             continue
         delay = delay_steps(p.delay_s, h) if p.delay_s > 0 else 0
         matrices = _step_matrices(p, c, h)
@@ -358,12 +362,11 @@ def linear_traces(plants: Sequence[DrivePlant], controllers: Sequence[SpeedContr
             stop = start + 1
             while stop < len(items) and (stop - start + 1) * (items[stop][2] + 1) <= _TRACE_BUDGET:
                 stop += 1
-            _run(items[start:stop], delay, load_torques, out)
+            _run(items[start:stop], delay, load_torques, consume)
             start = stop
-    return out
 
 
-def _run(items: list, delay: int, load_torques: Sequence[float], out: list) -> None:
+def _run(items: list, delay: int, load_torques: Sequence[float], consume) -> None:
     """The recursion x_(k+1) = Phi x_k + Gz u + G0 y_k + G1 y_(k+1) of core.simulate for rows of one
     state dimension and one delay (in steps), both input columns at once: one product per step of
     [Phi, G0, G1, Gz u] and the stacked (x_k, y_k, y_(k+1), 1)."""
@@ -392,8 +395,8 @@ def _run(items: list, delay: int, load_torques: Sequence[float], out: list) -> N
         motor[delay + k + 1], load[k + 1] = x[:, 0], x[:, 1]
     for j, (k, h, count, _) in enumerate(items):
         t = np.arange(count + 1) * h
-        out[k] = _Traces(t, (load[:count + 1, j, 0].copy(), motor[delay:delay + count + 1, j, 0].copy()),
-                         (load[:count + 1, j, 1].copy(), motor[delay:delay + count + 1, j, 1].copy()))
+        consume(k, _Traces(t, (load[:count + 1, j, 0], motor[delay:delay + count + 1, j, 0]),
+                           (load[:count + 1, j, 1], motor[delay:delay + count + 1, j, 1])))
 
 
 def _settled_traces(traces: _Traces) -> bool:
@@ -434,28 +437,28 @@ def as_built_rows(plants: Sequence[DrivePlant], controller: SpeedController, loa
         progress(len(plants) - len(stable), len(plants))
     subset = [scaled[k] for k in stable]
     horizons = _horizons([p for p, _, _ in subset], [c for _, c, _ in subset])
-    traces = linear_traces([p for p, _, _ in subset], [c for _, c, _ in subset],
-                           [load_torque / s.torque for _, _, s in subset], horizons)
-    exact = _exact_references([subset[j] for j, k in enumerate(stable) if plants[k].delay_s == 0])
-    exact_rows = iter(exact)
+    exact = dict(zip([j for j, k in enumerate(stable) if plants[k].delay_s == 0],
+                     _exact_references([subset[j] for j, k in enumerate(stable) if plants[k].delay_s == 0])))
     responses: dict[int, tuple] = {}
-    for j, k in enumerate(stable):
+
+    def consume(j: int, trace: Optional[_Traces]) -> None:
+        k = stable[j]
         p, c, s = subset[j]
-        trace = traces[j]
         if trace is None or not _settled_traces(trace):
             reference, method, h = reference_responses(p, c)
             disturbance = disturbance_responses(p, c, load_torque / s.torque)
-            if plants[k].delay_s == 0:
-                next(exact_rows)
         else:
             method = "exact" if plants[k].delay_s == 0 else "fixed step"
             h = None if plants[k].delay_s == 0 else float(trace.t[1])
-            reference = next(exact_rows) if plants[k].delay_s == 0 else {
+            reference = exact[j] if plants[k].delay_s == 0 else {
                 "load": sampled_step_metrics(trace.t, trace.reference[0], 1.0),
                 "drive": sampled_step_metrics(trace.t, trace.reference[1], 1.0)}
             disturbance = {"load": sampled_disturbance_metrics(trace.t, trace.load_step[0]),
                            "drive": sampled_disturbance_metrics(trace.t, trace.load_step[1])}
         responses[k] = (reference, method, h, disturbance)
+
+    linear_traces([p for p, _, _ in subset], [c for _, c, _ in subset],
+                  [load_torque / s.torque for _, _, s in subset], horizons, consume)
     out = []
     for k, (plant, (_, _, s)) in enumerate(zip(plants, scaled)):
         wa = s.omega_a

@@ -83,14 +83,22 @@ class SpeedController:
 
 
 def _trim(p) -> np.ndarray:
-    p = np.trim_zeros(np.atleast_1d(np.asarray(p, dtype=float)), "f")
-    return p if p.size else np.array([0.0])
+    """p without its leading zeros ([0.] for the zero polynomial)."""
+    p = np.atleast_1d(np.asarray(p, dtype=float))
+    nonzero = np.flatnonzero(p)
+    return p[nonzero[0]:] if nonzero.size else np.array([0.0])
+
+
+def _mul(a, b) -> np.ndarray:
+    """The product of two polynomials, highest power first: np.polymul's values without its poly1d
+    objects, which cost more than the product when a vary builds thousands of loops."""
+    return np.convolve(np.atleast_1d(np.asarray(a, dtype=float)), np.atleast_1d(np.asarray(b, dtype=float)))
 
 
 def loop_polynomials(plant: DrivePlant, controller: SpeedController) -> tuple[np.ndarray, np.ndarray]:
     """(N_r, D_r) of the rational part of the loop, highest power first: L = N_r/D_r e^{-s T_m}."""
-    numerator = np.polymul(controller.feedback_numerator(), plant.torque_numerators()["drive"])
-    denominator = np.polymul(np.polymul(controller.denominator(), plant.denominator()), plant.torque_lag())
+    numerator = _mul(controller.feedback_numerator(), plant.torque_numerators()["drive"])
+    denominator = _mul(_mul(controller.denominator(), plant.denominator()), plant.torque_lag())
     return _trim(numerator), _trim(denominator)
 
 
@@ -116,12 +124,12 @@ def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
     phi = _trim(np.polyadd(denominator, numerator))
     torque = plant.torque_numerators()
     load = plant.load_torque_numerators()
-    a_lag = np.polymul(controller.denominator(), plant.torque_lag())
-    reference = {k: _trim(np.polymul(controller.reference_numerator(), torque[k])) for k in ("load", "drive")}
+    a_lag = _mul(controller.denominator(), plant.torque_lag())
+    reference = {k: _trim(_mul(controller.reference_numerator(), torque[k])) for k in ("load", "drive")}
     disturbance = {
-        "drive": _trim(np.polymul(load["drive"], a_lag)),
-        "load": _trim(np.polysub(np.polymul(load["load"], a_lag),
-                                 np.polymul([1.0, 0.0], controller.feedback_numerator()))),
+        "drive": _trim(_mul(load["drive"], a_lag)),
+        "load": _trim(np.polysub(_mul(load["load"], a_lag),
+                                 _mul([1.0, 0.0], controller.feedback_numerator()))),
     }
     return ClosedLoop(phi, reference, disturbance)
 
