@@ -622,7 +622,7 @@ def _nominal_drive(loaded: "DesignSpec") -> Any:
     return NominalDrive("physical", {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks, **losses})
 
 
-def _check_changes(nominal: Any, changes: list) -> None:
+def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None:
     """SpecError, naming the parameter, for a field this spec does not have or cannot move."""
     from ..core.vary import DERIVED_FIELDS, LOSS_FIELDS
 
@@ -638,11 +638,11 @@ def _check_changes(nominal: Any, changes: list) -> None:
     for change in changes:
         if change.name in LOSS_FIELDS:
             if nominal.values[change.name] == 0:
-                with _argument("param", change.name):
+                with _argument(argument, change.name):
                     raise SpecError("its nominal value is 0, so relative changes cannot move it; "
                                     "give it a non-zero value in the spec")
         elif change.name not in fields:
-            with _argument("param", change.name):
+            with _argument(argument, change.name):
                 raise SpecError(f"this spec's plant is given by {', '.join(fields)} "
                                 f"(and the drive as built by {', '.join(LOSS_FIELDS)})")
 

@@ -57,6 +57,7 @@ class SimulationReport:
     stable: bool
     baseline: Optional[tuple[Any, Any]] = None  # (core.baseline.PiBaseline, Run)
     baseline_stable: Optional[bool] = None
+    changes: tuple = ()  # (field, relative change) of a varied drive: the nominal controller on it
 
     @property
     def problems(self) -> tuple[str, ...]:
@@ -91,6 +92,8 @@ class SimulationReport:
 
         data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
         data["stable"] = self.stable
+        if self.changes:
+            data["varied"] = {f"{name}_change_pct": 100 * change for name, change in self.changes}
         if self.baseline is not None:
             data["baseline"]["stable"] = self.baseline_stable
         return _json_data(data)
@@ -127,7 +130,8 @@ def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float
 def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
              load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
              anti_windup: bool = True, duration: Optional[float] = None, step: Optional[float] = None,
-             baseline: Optional[str] = None, alpha: Optional[float] = None) -> SimulationReport:
+             baseline: Optional[str] = None, alpha: Optional[float] = None,
+             vary: Optional[Any] = None) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
     A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
@@ -162,6 +166,10 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         kp = 2 alpha J, ki = alpha^2 J, kt = alpha J.
     alpha : float, optional
         The PI's bandwidth, rad/s; default the fastest 2 % load settling.
+    vary : mapping of str to float, optional
+        Relative changes of fields of the drive, e.g. ``{"Jl": 0.2}`` for +20 % load inertia (any
+        field `vary` takes): the controllers designed for the nominal drive (and the PI baseline
+        tuned for it) run on the changed drive; nothing is designed again.
 
     Returns
     -------
@@ -215,7 +223,10 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
     loaded, _ = _design_spec(spec)
     design, _ = loaded.design()
-    drive = loaded.to_drive()
+    nominal_drive = drive = loaded.to_drive()
+    changes = _changes(vary)
+    if changes:
+        drive = _varied_drive(loaded, changes)
     h = default_step(drive) if step is None else step
     if drive.delay_s > 0:
         try:
@@ -258,8 +269,39 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     run = run_scenario(drive, controller, scenario, duration, h)
     stable = actual_margins(drive, controller).stable
     if baseline is None:
-        return SimulationReport(loaded, design, drive, run, stable)
-    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+        return SimulationReport(loaded, design, drive, run, stable, changes=changes)
+    # The PI is tuned for the nominal drive, as the m-IPD is designed for it.
+    chosen = given_alpha(nominal_drive, alpha) if alpha is not None else fastest_alpha(nominal_drive)
     pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
     return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
-                            actual_margins(drive, chosen.controller).stable)
+                            actual_margins(drive, chosen.controller).stable, changes=changes)
+
+
+def _changes(vary: Any) -> tuple:
+    """((field, relative change), ...) from a mapping of field names to changes above -100 %."""
+    if vary is None:
+        return ()
+    if not hasattr(vary, "items"):
+        raise ArgumentError(f"{{vary}} {vary!r}: expected a mapping of fields to relative changes, e.g. {{'Jl': 0.2}}",
+                            "vary")
+    out = []
+    for name, change in vary.items():
+        if isinstance(change, bool) or not isinstance(change, Real) or not -1.0 < change < math.inf:
+            raise ArgumentError(f"{{vary}} {name}: a relative change must be a number above -1 (-100 %), got {change!r}",
+                                "vary")
+        out.append((str(name), float(change)))
+    return tuple(out)
+
+
+def _varied_drive(loaded: "DesignSpec", changes: tuple) -> "DrivePlant":
+    """The spec's drive as built with the changes (any field of `cdm vary`), checked as vary checks them."""
+    from ..core.vary import ParameterChange
+    from .drive import _check_changes, _nominal_drive
+
+    nominal = _nominal_drive(loaded)
+    _check_changes(nominal, [ParameterChange(name, change, change) for name, change in changes], "vary")
+    try:
+        return nominal.drive({name: 1.0 + change for name, change in changes})
+    except ValueError as why:
+        shown = ", ".join(f"{name} {100 * change:+.4g} %" for name, change in changes)
+        raise ArgumentError(f"{{vary}} {shown}: {why}", "vary") from None

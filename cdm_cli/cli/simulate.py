@@ -70,6 +70,9 @@ def simulate(
         "(default: 1/400 of the resonance period, a whole fraction of the delay).")] = None,
     baseline: Annotated[Optional[Baseline], typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
     alpha: Annotated[Optional[float], typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")] = None,
+    vary: Annotated[Optional[list[str]], typer.Option(
+        "--vary", help="Run the nominal controller on a changed drive, e.g. --vary Jl=+20% (any field cdm vary "
+        "takes; repeat for several): never a redesign.")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
@@ -82,10 +85,14 @@ def simulate(
 
     if no_limit and torque_max is not None:
         raise typer.BadParameter("give --torque-max or --no-limit, not both")
+    changes = dict(_parse_vary(text) for text in vary or [])
+    if len(changes) != len(vary or []):
+        raise typer.BadParameter("give each field once in --vary")
     try:
         report = simulate_api(spec, reference=reference, load_torque=load_torque, load_at=load_at,
                               torque_max=torque_max, limit=not no_limit, anti_windup=not no_anti_windup,
-                              duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha)
+                              duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha,
+                              **({"vary": changes} if changes else {}))
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
         raise typer.BadParameter(exc.naming(option)) from None
     data = report.to_dict()
@@ -105,6 +112,16 @@ def simulate(
     if report.problems:
         sys.stderr.write("".join(f"cdm: {p}\n" for p in report.problems))
         raise typer.Exit(1)
+
+
+def _parse_vary(text: str) -> tuple[str, float]:
+    """`Jl=+20%` -> ("Jl", 0.2)."""
+    from .twomass import parse_change
+
+    name, _, change = text.partition("=")
+    if not name.strip() or not change.strip():
+        raise typer.BadParameter(f"--vary {text!r}: give FIELD=CHANGE, e.g. --vary Jl=+20%")
+    return name.strip(), parse_change("--vary", change)
 
 
 COMMANDS = (simulate,)  # listed in this order by `cdm --help`

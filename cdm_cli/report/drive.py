@@ -228,8 +228,12 @@ def simulation_tables(data: dict[str, Any]) -> list:
         for output in ("load", "drive"):
             row(f"{output}: load-step peak deviation, {speed}", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
             row(f"{output}: load-step recovery 2 %, {time}", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
-    return [table, Text(f"{len(data['trace']['t'])} samples, step {text_cell(s['step_s'], time)}; "
-                        "the whole trace is in --format json or csv")]
+    out = [table, Text(f"{len(data['trace']['t'])} samples, step {text_cell(s['step_s'], time)}; "
+                       "the whole trace is in --format json or csv")]
+    if data.get("varied"):
+        changes = ", ".join(f"{k[:-len('_change_pct')]} {v:+.4g} %" for k, v in data["varied"].items())
+        out.insert(0, Text(f"the nominal controller on a changed drive ({changes}); nothing designed again"))
+    return out
 
 
 # -- sweep-q and vary: the load-step peak column --------------------------------------------
