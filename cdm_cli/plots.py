@@ -158,7 +158,13 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     ax_ms.plot(x, columns["ms"], color="tab:red", label="Ms = max|S|")
     ax_ms.set_ylabel("Ms", color="tab:red")
     ax_ms.set_yscale("log")
-    ax_pm.set_title("robustness of the loop (35)", fontsize=10)
+    as_built = "as_built_phase_margin_deg" in columns
+    if as_built:  # a spec's drive as built: each design on it, beside the ideal plant
+        ax_pm.plot(x, columns["as_built_phase_margin_deg"], color="tab:blue", linestyle="--",
+                   label="phase margin, drive as built")
+        ax_ms.plot(x, columns["as_built_ms"], color="tab:red", linestyle="--", label="Ms, drive as built")
+    ax_pm.set_title("robustness of the loop (35)" + (": ideal plant (solid), drive as built (dashed)" if as_built else ""),
+                    fontsize=10)
     ax_pm.set_xlabel(x_label)
 
     for axis in (ax_tau, ax_gain, ax_pm):

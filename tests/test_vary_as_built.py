@@ -239,3 +239,27 @@ def test_bad_vary_requests_are_refused_with_exit_2(path):
 def test_bad_param_texts(args, message):
     result = runner.invoke(app, ["vary", SPEC, *args])
     assert result.exit_code == 2 and message in result.output
+
+
+def test_sweep_with_a_spec_reports_each_design_on_the_drive_as_built(tmp_path):
+    """Each point of `sweep-q SPEC --param Jl` is the nominal design of its plant: on the drive as
+    built its figures are those of `cdm design` of the spec with that Jl."""
+    losses = "  cs: 0.05\nactuator:\n  torque_lag_s: 5.0e-4\nsensor:\n  delay_s: 2.0e-4\ndisturbance:\n  load_torque: 0.5\n"
+    spec = tmp_path / "drive.yaml"
+    spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\n" + losses)
+    result = runner.invoke(app, ["sweep-q", str(spec), "--param", "Jl", "--from", "2e-3", "--to", "4e-3", "-n", "3",
+                                 "-f", "json", "--plot", str(tmp_path / "s.svg")])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.stdout)["rows"]
+    middle = tmp_path / "middle.yaml"
+    middle.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 3.0e-3\n  Ks: 39.2\n" + losses)
+    alone = json.loads(runner.invoke(app, ["design", str(middle), "-f", "json"]).stdout)
+    assert rows[1]["Jl"] == pytest.approx(3e-3, rel=1e-15) and rows[1]["as_built_stable"] is True
+    for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+        assert rows[1][f"as_built_{key}"] == pytest.approx(alone["actual"]["robustness"][key], rel=1e-9)
+        assert rows[1][key] == pytest.approx(alone["robustness"][key], rel=1e-9)
+    assert rows[1]["as_built_load_overshoot_pct"] == pytest.approx(alone["actual"]["response"]["load"]["overshoot_pct"],
+                                                                   rel=1e-9)
+    assert rows[1]["as_built_load_step_peak_rad_s"] == pytest.approx(alone["disturbance"]["load"]["peak_deviation"],
+                                                                     rel=1e-9)
+    assert "drive as built (dashed)" in (tmp_path / "s.svg").read_text()

@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from ..core.sweep import SweepResult
     from ..core.tune import TuneResult
     from ..core.twomass import TwoMassDesign, TwoMassPlant
+    from ..core.drive import DrivePlant
     from ..core.vary import Variation
     from ..spec import DesignSpec
 
@@ -173,16 +174,43 @@ _SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [k
                  "Jl": "load inertia Jl [kg m^2]", "Ks": "shaft stiffness Ks [N m/rad]"}
 
 
-def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float) -> dict:
-    """The columns of a sweep (or of one streamed block of it), the load-torque step peak included."""
+def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float,
+                                   drive: Optional["DrivePlant"] = None) -> dict:
+    """The columns of a sweep (or of one streamed block of it), the load-torque step peak included;
+    with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too."""
     from ..core.sweep import load_step_peaks
     from ..report.serialize import sweep_columns
-    from ..report.drive import disturbance_columns
+    from ..report.drive import as_built_sweep_columns, disturbance_columns
 
     columns = sweep_columns(result, parameter)
     peaks = load_step_peaks(result)
     columns.update(disturbance_columns(result, peaks, parameter, load_torque))
+    if drive is not None and not drive.ideal:
+        columns.update(as_built_sweep_columns(_sweep_as_built(result, drive, load_torque), result.q_values.size,
+                                              parameter is None))
     return columns
+
+
+def _sweep_as_built(result: "SweepResult", drive: "DrivePlant", load_torque: float) -> dict:
+    """{row: AsBuiltRow} of each feasible design of the sweep on its plant with the drive's losses, lag and delay."""
+    import dataclasses
+
+    import numpy as np
+
+    from ..core.asbuilt_rows import as_built_rows
+    from ..core.realloop import SpeedController
+    from ..core.twomass import MipdGains
+
+    size = result.q_values.size
+    fields = {name: np.broadcast_to(np.asarray(getattr(result.plants, name), dtype=float), (size,))
+              for name in ("Jm", "Jl", "Ks")}
+    rows = [int(k) for k in np.nonzero(result.feasible)[0]]
+    plants = [dataclasses.replace(drive, Jm=float(fields["Jm"][k]), Jl=float(fields["Jl"][k]), Ks=float(fields["Ks"][k]))
+              for k in rows]
+    gains = result.physical_gains
+    controllers = [SpeedController.from_gains(MipdGains(*(float(np.broadcast_to(getattr(gains, n), (size,))[k])
+                                                          for n in ("Kp", "Ki", "Kd", "Td")))) for k in rows]
+    return dict(zip(rows, as_built_rows(plants, controllers, load_torque))) if rows else {}
 
 
 @dataclass(frozen=True)
@@ -203,6 +231,7 @@ class SweepReport:
     parameter: Optional[str]
     points: int
     load_torque: float = 1.0  # N m, for the load-step peak column of a physical sweep
+    drive: Optional["DrivePlant"] = None  # the spec's drive as built (its losses, lag and delay), if any
 
     @property
     def label(self) -> str:
@@ -217,7 +246,7 @@ class SweepReport:
 
     def columns(self) -> dict[str, Any]:
         """The ordered columns of the sweep (arrays), as in its CSV."""
-        return sweep_columns_with_disturbance(self.result, self.parameter, self.load_torque)
+        return sweep_columns_with_disturbance(self.result, self.parameter, self.load_torque, self.drive)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""
@@ -268,9 +297,10 @@ class _SweepPlan:
     parameter: Optional[str]
     points: int
     load_torque: float
+    drive: Optional["DrivePlant"] = None
 
     def report(self, result: "SweepResult") -> SweepReport:
-        return SweepReport(result, self.parameter, self.points, self.load_torque)
+        return SweepReport(result, self.parameter, self.points, self.load_torque, self.drive)
 
 
 def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Optional[Sequence[float]], points: int,
@@ -307,7 +337,7 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
         # row; every field as an array keeps one row per plant.
         family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
     return _SweepPlan(family, ratios or loaded.ratios, None if param == "q" else param, points,
-                      loaded.disturbance.load_torque)
+                      loaded.disturbance.load_torque, loaded.to_drive())
 
 
 def _require_feasible(plan: _SweepPlan) -> None:

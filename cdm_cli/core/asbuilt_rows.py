@@ -423,16 +423,17 @@ def _physical_disturbance(metrics: dict, wa: float) -> dict:
             for key, m in metrics.items()}
 
 
-def as_built_rows(plants: Sequence[DrivePlant], controller: SpeedController, load_torque: float,
+def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float,
                   progress=None) -> list[AsBuiltRow]:
-    """assess_actual and load_step_figures of the controller on every plant (module docstring);
-    progress(done, total) after each group of rows."""
+    """assess_actual and load_step_figures of the controller (one SpeedController for every plant,
+    or one per plant) on every plant (module docstring); progress(done, total) after each stage."""
     from .realresponse import controller_simulable
 
-    scaled = [normalize(p, controller) for p in plants]
+    controllers = [controller] * len(plants) if isinstance(controller, SpeedController) else list(controller)
+    scaled = [normalize(p, c) for p, c in zip(plants, controllers)]
     loops = [loop_polynomials(p, c) for p, c, _ in scaled]
     margins = delayed_margins_rows(loops, [p.delay_s for p, _, _ in scaled])
-    stable = [k for k, m in enumerate(margins) if m.stable and controller_simulable(controller, plants[k])]
+    stable = [k for k, m in enumerate(margins) if m.stable and controller_simulable(controllers[k], plants[k])]
     if progress:
         progress(len(plants) - len(stable), len(plants))
     subset = [scaled[k] for k in stable]

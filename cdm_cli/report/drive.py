@@ -251,6 +251,24 @@ def disturbance_columns(result, peaks, parameter, load_torque: float) -> dict:
     return columns
 
 
+def as_built_sweep_columns(rows: dict, size: int, normalized: bool) -> dict:
+    """`as_built_*` columns of a sweep with a spec's drive as built: each point's own design on its
+    plant with the spec's damping, friction, torque lag and delay (rows: {index: AsBuiltRow})."""
+    import numpy as np
+
+    speed = "" if normalized else "_rad_s"
+    names = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt", "load_overshoot_pct",
+             "load_settling_time_s", f"load_step_peak{speed}"]
+    columns = {f"as_built_{n}": np.full(size, np.nan) for n in names}
+    columns["as_built_stable"] = np.zeros(size, dtype=bool)
+    for k, row in rows.items():
+        flat = _figures_to_dict("as_built", row, normalized)
+        for n in names:
+            value = flat[f"as_built_{n}"]
+            columns[f"as_built_{n}"][k] = value if n == "stable" else (np.nan if value is None else value)
+    return columns
+
+
 def add_disturbance_to_variations(rows: list, values: list, normalized: bool) -> None:
     """The load-step peak of each varied plant beside its other figures."""
     key = "load_disturbance_peak" if normalized else "load_disturbance_peak_rad_s"
