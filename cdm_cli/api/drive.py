@@ -903,13 +903,15 @@ class VaryRun:
 
     ``row_blocks()`` may be consumed once; ``summary`` and ``all_met`` are final after that."""
 
-    def __init__(self, setup: VarySetup, progress: Optional[Callable[[int, int], None]] = None):
+    def __init__(self, setup: VarySetup, progress: Optional[Callable[[int, int], None]] = None,
+                 keep_points: bool = True):
         from ..core.vary import SummaryBuilder
 
         self.setup = setup
         self._progress = progress
         self._builder = SummaryBuilder()
         self.points: dict[str, list] = {"ideal": [], "as_built": [], "change": []}
+        self._keep_points = keep_points  # False: no picture, so no (Ms, PM) per row held
         self.first_failures: list[str] = []  # the first five rows that fail, described
 
     def meta(self) -> dict[str, Any]:
@@ -924,10 +926,11 @@ class VaryRun:
         for block in _blocks(self.setup, self._progress):
             self._builder.add(block)
             for row in block:
-                for loop in ("ideal", "as_built"):
+                for loop in ("ideal", "as_built") if self._keep_points else ():
                     figures = getattr(row, loop)
                     self.points[loop].append((metric_value(figures, "ms"), metric_value(figures, "phase_margin_deg")))
-                self.points["change"].append(row.changes[0])
+                if self._keep_points:
+                    self.points["change"].append(row.changes[0])
                 if not row.met and len(self.first_failures) < 5:
                     shown = ", ".join(f"{n} {100 * c:+.4g} %" for n, c in zip(names, row.changes))
                     self.first_failures.append(f"{shown}: {'; '.join(row.failed)}")

@@ -407,7 +407,7 @@ def _vary_drive(source, params: dict, points: int, samples: Optional[int], seed:
     setup = vary_plan(source, params=params, points=points, samples=samples, seed=seed)
     total = setup.plan.rows
     progress = Progress(total, "varying", minimum=VARY_PROGRESS_FROM)
-    run = VaryRun(setup, progress)
+    run = VaryRun(setup, progress, keep_points=plot is not None)
     try:
         if format is Format.json:
             write_output_blocks(vary_json_blocks(run.meta(), run.row_blocks(),

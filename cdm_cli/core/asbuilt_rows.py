@@ -57,16 +57,18 @@ from .zoom import _POINTS
 
 _MAX_ROW_STEPS = 400_000  # longer traces are left to the one-plant simulation
 _TRACE_BUDGET = 1_500_000  # rows x samples held at once by linear_traces (4 doubles each)
+_BLOCK_STEPS = 8  # steps per product in linear_traces (at most the delay in steps)
 _MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid x roots)
 
 
 # -- margins --------------------------------------------------------------------------------
 def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.ndarray, delay: np.ndarray) -> np.ndarray:
     """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (realloop._Loop.phase);
-    NaN-padded roots count for nothing."""
+    the roots of one group of loops, without padding (_group_margins)."""
     def angles(roots):
-        a = np.arctan2(w[..., None] - roots.imag[:, None, :], -roots.real[:, None, :])
-        return np.nansum(a, axis=-1)
+        if roots.shape[1] == 0:
+            return 0.0
+        return np.sum(np.arctan2(w[..., None] - roots.imag[:, None, :], -roots.real[:, None, :]), axis=-1)
 
     return base[:, None] + angles(zeros) - angles(poles) - w * delay[:, None]
 
@@ -117,7 +119,7 @@ def _unstable_counts(num, den, delay, poles, degree, w) -> np.ndarray:
     on_axis = np.min(np.abs(q) / (np.abs(d_val) + np.abs(n_val)), axis=1) < 1e-12
     change = np.sum(np.diff(np.unwrap(np.angle(q), axis=1), axis=1), axis=1)
     high = w[-1]
-    change += np.nansum(math.pi / 2 - np.arctan2(high - poles.imag, -poles.real), axis=1)
+    change += np.sum(math.pi / 2 - np.arctan2(high - poles.imag, -poles.real), axis=1)
     change -= np.angle(1.0 + _values(np.full((num.shape[0], 1), high), num, den, delay)[:, 0])
     count = (degree * math.pi / 2 - change) / math.pi
     count = np.where(np.abs(count - np.round(count)) > 0.05, np.nan, np.round(count))
@@ -207,6 +209,10 @@ def _group_margins(num, den, delay) -> list[Optional[Margins]]:
     rows = num.shape[0]
     rational = loop_margins_rows(num[:, ::-1], den[:, ::-1], with_poles=False)
     zeros, poles = pb.roots(num), pb.roots(den)
+    # One degree per group: the padding of the numerator's roots is a whole NaN column.
+    zeros, poles = zeros[:, np.isfinite(zeros).any(axis=0)], poles[:, np.isfinite(poles).any(axis=0)]
+    if not (np.isfinite(zeros).all() and np.isfinite(poles).all()):
+        return [None] * rows  # roots not found: left to delayed_margins
     lead = num[np.arange(rows), num.shape[1] - 1 - np.argmax(num[:, ::-1] != 0, axis=1)]
     base = np.where(lead / den[:, -1] > 0, 0.0, math.pi)  # the sign of the gain, as realloop._Loop
     both = np.concatenate((zeros, poles), axis=1)
@@ -366,33 +372,61 @@ def linear_traces(plants: Sequence[DrivePlant], controllers: Sequence[SpeedContr
             start = stop
 
 
+def _block_matrix(phi: np.ndarray, constant: np.ndarray, g0: np.ndarray, g1: np.ndarray, length: int) -> np.ndarray:
+    """The recursion x_(j+1) = Phi x_j + C + g0 y_j + g1 y_(j+1) of core.simulate over `length` steps
+    at once, for a stack of rows (Phi (rows, n, n), C (rows, n, 2), g0 and g1 (rows, n)): per row
+    the rows (w_m, w_l) of x_(k+1) .. x_(k+length), then all of x_(k+length), acting on
+    (x_k, y_k .. y_(k+length), the two constant inputs). With length at most the delay in steps,
+    every y it takes is known at step k."""
+    rows, n = phi.shape[0], phi.shape[1]
+    width = n + length + 1 + constant.shape[2]
+    powers = [np.broadcast_to(np.eye(n), phi.shape)]
+    for _ in range(length):
+        powers.append(phi @ powers[-1])
+    on_g0 = [p @ g0[:, :, None] for p in powers]
+    on_g1 = [p @ g1[:, :, None] for p in powers]
+    on_constant = [p @ constant for p in powers]
+    blocks = []
+    for i in range(1, length + 1):
+        row = np.zeros((rows, n, width))
+        row[:, :, :n] = powers[i]
+        for m in range(i):
+            row[:, :, n + m] += on_g0[i - 1 - m][:, :, 0]
+            row[:, :, n + m + 1] += on_g1[i - 1 - m][:, :, 0]
+            row[:, :, n + length + 1:] += on_constant[i - 1 - m]
+        blocks.append(row[:, :2])
+    return np.concatenate([*blocks, row], axis=1)
+
+
 def _run(items: list, delay: int, load_torques: Sequence[float], consume) -> None:
-    """The recursion x_(k+1) = Phi x_k + Gz u + G0 y_k + G1 y_(k+1) of core.simulate for rows of one
-    state dimension and one delay (in steps), both input columns at once: one product per step of
-    [Phi, G0, G1, Gz u] and the stacked (x_k, y_k, y_(k+1), 1)."""
+    """The fixed-step recursion of core.simulate for rows of one state dimension and one delay (in
+    steps), both input columns at once, `length` steps per product (_block_matrix): the same
+    samples as step by step, to rounding."""
     rows = len(items)
     n = items[0][3][0].shape[0]
+    length = min(delay, _BLOCK_STEPS) if delay else _BLOCK_STEPS
     inputs = np.zeros((rows, 2, 2))  # (r, T_L) of the reference step and of the load step
     inputs[:, 0, 0] = 1.0
     inputs[:, 1, 1] = [load_torques[item[0]] for item in items]
-    step = np.zeros((rows, n, n + 4))
-    step[:, :, :n] = [m[0] for *_, m in items]
-    step[:, :, n] = [m[2] for *_, m in items]
-    step[:, :, n + 1] = [m[3] for *_, m in items]
-    step[:, :, n + 2:] = np.array([m[1] for *_, m in items]) @ inputs
+    constants = np.array([m[1] for *_, m in items]) @ inputs
+    step = _block_matrix(np.array([m[0] for *_, m in items]), constants, np.array([m[2] for *_, m in items]),
+                         np.array([m[3] for *_, m in items]), length)
     steps = max(item[2] for item in items)
-    # motor[delay + k] holds w_m at step k; the first `delay` entries are the zeros before t = 0
-    motor = np.zeros((steps + 1 + delay, rows, 2))
-    load = np.zeros((steps + 1, rows, 2))
-    state = np.zeros((rows, n + 4, 2))
-    state[:, n + 2, 0] = state[:, n + 3, 1] = 1.0  # the columns' constant inputs
-    for k in range(steps):
+    blocks = -(-steps // length)
+    # motor[delay + j] holds w_m at step j; the first `delay` entries are the zeros before t = 0
+    motor = np.zeros((delay + blocks * length + 1, rows, 2))
+    load = np.zeros((blocks * length + 1, rows, 2))
+    state = np.zeros((rows, n + length + 3, 2))
+    state[:, n + length + 1, 0] = state[:, n + length + 2, 1] = 1.0  # the columns' constant inputs
+    outputs = 2 * length
+    for b in range(blocks):
+        k = b * length
         if delay:
-            state[:, n] = motor[k]  # y_k = w_m at step k - delay
-            state[:, n + 1] = motor[k + 1]
+            state[:, n:n + length + 1] = motor[k:k + length + 1].transpose(1, 0, 2)  # y_k .. y_(k+length)
         x = step @ state
-        state[:, :n] = x
-        motor[delay + k + 1], load[k + 1] = x[:, 0], x[:, 1]
+        state[:, :n] = x[:, outputs:]
+        motor[delay + k + 1:delay + k + length + 1] = x[:, 0:outputs:2].transpose(1, 0, 2)
+        load[k + 1:k + length + 1] = x[:, 1:outputs:2].transpose(1, 0, 2)
     for j, (k, h, count, _) in enumerate(items):
         t = np.arange(count + 1) * h
         consume(k, _Traces(t, (load[:count + 1, j, 0], motor[delay:delay + count + 1, j, 0]),

@@ -1,0 +1,58 @@
+"""`cdm vary` Monte-Carlo on a drive with torque lag and delay, beside `cdm design` of the same spec,
+in one run: the time ratio (target: 10,000 samples within 40 times one design) and the peak memory
+of a long streamed run (target: 100,000 samples within 400 MiB).
+
+    python benchmarks/bench_vary_as_built.py [--samples 10000] [--memory-samples 100000] [--runs 3]
+
+Every drive of the run is computed twice: the ideal plant (9) of its mechanics and the drive as
+built (damping, torque lag, the delay exact in the margins). The time per drive as built is
+(vary - design) / samples: both loops of a row and the command's start-up (one design) taken off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BASE = [sys.executable, "-m", "cdm_cli"]  # this checkout, never another `cdm` on the PATH
+SPEC = "specs/measured-drive.yaml"  # cs 0.05 N m s/rad, torque lag 0.5 ms, delay 0.2 ms
+VARY = ["vary", SPEC, "--param", "Jl=normal:10%", "--param", "delay_s=-50%:+50%",
+        "--param", "torque_lag_s=-30%:+30%", "--seed", "1", "-f", "csv", "-o", os.devnull]
+
+
+def _once(arguments: list[str]) -> tuple[float, float]:
+    """Wall time in s and peak resident memory in MiB of one whole command."""
+    start = time.perf_counter()
+    process = subprocess.Popen(BASE + arguments, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
+    _, _, usage = os.wait4(process.pid, 0)
+    return time.perf_counter() - start, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=10_000)
+    parser.add_argument("--memory-samples", type=int, default=100_000, help="0 skips the memory run")
+    parser.add_argument("--runs", type=int, default=3)
+    args = parser.parse_args()
+    design = ["design", SPEC, "-f", "json"]
+    base, varied = [], []
+    for _ in range(args.runs):  # interleaved, so that a busy spell slows both alike
+        base.append(_once(design)[0])
+        varied.append(_once(VARY + ["--samples", str(args.samples)])[0])
+    start, total = statistics.median(base), statistics.median(varied)
+    each = (total - start) / args.samples
+    print(f"cdm design {start:.3f} s; cdm vary --samples {args.samples} {total:.2f} s: {total / start:.1f} x design "
+          f"(target <= 40 x for 10,000); {each * 1e3:.2f} ms per drive (ideal and as built)")
+    if args.memory_samples:
+        elapsed, peak = _once(VARY + ["--samples", str(args.memory_samples)])
+        print(f"cdm vary --samples {args.memory_samples}: {elapsed:.0f} s, peak memory {peak:.0f} MiB (target <= 400 MiB)")
+
+
+if __name__ == "__main__":
+    main()
