@@ -17,9 +17,11 @@ from typing import TYPE_CHECKING
 __version__ = "0.1.0"
 
 _API = (
-    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks", "vary_loop",
+    "solve", "loop", "analyze",
     "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
-    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "VarySetup", "VaryRun", "LoopVaryReport", "SolveReport",
+    "LoopReport",
     "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
     "SimulationReport", "IdentifyReport", "ReproductionReport",
 )
@@ -30,8 +32,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .api import (
         AnalysisReport, DesignReport, DiagramReport, Gamma1Report, IdentifyReport, LoopReport, LoopVaryReport,
         ReproductionReport, ResponsesReport, SensitivityReport, SimulationReport, SolveReport, SweepReport,
-        TargetReport, TuneReport, VaryReport, analyze, design, diagram, gamma1_search, identify, load_spec, loop,
-        reproduce, responses, sensitivity, simulate, solve, sweep_q, sweep_q_blocks, target, tune, vary, vary_loop,
+        TargetReport, TuneReport, VaryReport, VaryRun, VarySetup, analyze, design, diagram, gamma1_search, identify,
+        load_spec, loop, reproduce, responses, sensitivity, simulate, solve, sweep_q, sweep_q_blocks, target, tune, vary,
+        vary_blocks, vary_loop, vary_plan,
     )
     from .errors import ArgumentError, CdmError, InfeasibleDesign, SpecError, VerificationError
 

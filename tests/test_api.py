@@ -1011,7 +1011,8 @@ def test_every_public_name_resolves_and_is_documented():
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):
         cdm_cli.desing  # noqa: B018
-    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop",
+    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks",
+                 "vary_loop", "solve", "loop",
                  "analyze", "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify",
                  "reproduce"):
         doc = getattr(api, name).__doc__

@@ -76,19 +76,23 @@ def grid_margins(plant, c):
     gains = [1.0 / abs(loop(x)) for x in phase_crossings]
     gm = min(g for g in gains if g > 1.0)
 
-    def peak(values):
-        k = int(np.argmax(values))
+    def peak(values, of):
+        k = int(np.argmax(values(L)))
         lo, hi = w[k - 1], w[k + 1]
         for _ in range(80):  # golden section on the unimodal neighbourhood
             a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
-            fa, fb = (abs(g(np.array([x]))[0]) for x in (a, b))
+            fa, fb = (abs(of(state_space_loop(plant, c, np.array([x])))[0]) for x in (a, b))
             lo, hi = (a, hi) if fa < fb else (lo, b)
-        return abs(g(np.array([0.5 * (lo + hi)]))[0])
+        return abs(of(state_space_loop(plant, c, np.array([0.5 * (lo + hi)])))[0])
 
-    g = lambda x: 1.0 / (1.0 + state_space_loop(plant, c, x))  # noqa: E731
-    ms = peak(np.abs(1.0 / (1.0 + L)))
-    g = lambda x: (lambda v: v / (1.0 + v))(state_space_loop(plant, c, x))  # noqa: E731
-    mt = peak(np.abs(L / (1.0 + L)))
+    def sensitivity(v):
+        return 1.0 / (1.0 + v)
+
+    def complementary(v):
+        return v / (1.0 + v)
+
+    ms = peak(lambda v: np.abs(sensitivity(v)), sensitivity)
+    mt = peak(lambda v: np.abs(complementary(v)), complementary)
     return pm, gm, ms, mt
 
 

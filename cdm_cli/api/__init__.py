@@ -37,7 +37,8 @@ References
 """
 
 from ._shared import load_spec
-from .drive import DesignReport, SweepReport, TuneReport, VaryReport, design, sweep_q, sweep_q_blocks, tune, vary
+from .drive import (DesignReport, SweepReport, TuneReport, VaryReport, VaryRun, VarySetup, design, sweep_q,
+                    sweep_q_blocks, tune, vary, vary_blocks, vary_plan)
 from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
 from .identification import IdentifyReport, identify
 from .reproduction import ReproductionReport, reproduce
@@ -54,9 +55,11 @@ from .drive import sweep_columns_with_disturbance  # noqa: F401
 from .simulation import MAX_SIMULATION_SAMPLES, MIN_SIMULATION_SAMPLES, UNSETTLED_SHARE  # noqa: F401
 
 __all__ = [
-    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks", "vary_loop",
+    "solve", "loop", "analyze",
     "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
-    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "VarySetup", "VaryRun", "LoopVaryReport", "SolveReport",
+    "LoopReport",
     "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
     "SimulationReport", "IdentifyReport", "ReproductionReport",
 ]

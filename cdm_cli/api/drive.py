@@ -703,12 +703,28 @@ def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence
         The Monte-Carlo seed (core.vary.monte_carlo_changes: block b draws from
         SeedSequence(seed, spawn_key=(b,))).
 
+    Returns
+    -------
+    VarySetup
+        ``.plan`` (picklable) and ``.block(b)``: the rows of block b, b < ``plan.blocks``.
+
     Raises
     ------
     SpecError
         A bad spec or argument, or a field the spec's drive does not have.
     InfeasibleDesign
         The nominal plant has no design.
+
+    References
+    ----------
+    Paper 000 [000]_, Fig. 13: the m-IPD controller (15)-(18) held while the plant varies.
+
+    Examples
+    --------
+    >>> from cdm_cli import vary_plan
+    >>> setup = vary_plan({"plant": {"q": 0.6}}, params={"q": (-0.1, 0.1)}, samples=2500, seed=3)
+    >>> setup.plan.blocks, [len(setup.block(b)) for b in (0, 2)]
+    (3, [1000, 500])
     """
     from ..core.realloop import SpeedController
     from ..core.vary import VaryPlan
@@ -768,8 +784,35 @@ def vary_blocks(spec: SpecSource, param: Optional[str] = None, *, change: Sequen
 
     Each block is ``core.vary.vary_block(setup.plan, b)`` with setup = ``vary_plan(...)``: a pure
     function of the spec, the seed and b, so that blocks computed elsewhere (docs/robustness.md: on
-    Dask) give the same rows, bit for bit. Arguments as for `vary_plan`; progress(done, total) counts
-    rows over the whole run.
+    Dask) give the same rows, bit for bit.
+
+    Parameters
+    ----------
+    spec, param, change, points, params, samples, seed
+        As for `vary_plan`.
+    progress : callable, optional
+        Called as ``progress(done, total)``, counting rows over the whole run.
+
+    Returns
+    -------
+    iterator of list of core.vary.VaryRow
+        The blocks in order; only the block being consumed is held.
+
+    Raises
+    ------
+    SpecError, InfeasibleDesign
+        As for `vary_plan`, when called, before any block is computed.
+
+    References
+    ----------
+    Paper 000 [000]_, Fig. 13.
+
+    Examples
+    --------
+    >>> from cdm_cli import vary_blocks
+    >>> blocks = vary_blocks({"plant": {"q": 0.6}}, params={"q": (-0.1, 0.1)}, samples=3, seed=3)
+    >>> [[row.met for row in block] for block in blocks]
+    [[True, True, True]]
     """
     setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
     return _blocks(setup, progress)

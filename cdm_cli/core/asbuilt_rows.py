@@ -41,7 +41,6 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..errors import CdmError
 from . import polybatch as pb
 from .assessment import physical_margins
 from .drive import DrivePlant
@@ -51,7 +50,7 @@ from .realloop import _GAIN_FLOOR, _MAX_GRID, _PER_DECADE, _PHASE_STEP, SpeedCon
     delayed_margins, loop_polynomials
 from .realresponse import (ActualAssessment, DisturbanceMetrics, _settled, disturbance_responses, normalize,
                            reference_responses, response_horizon, sampled_disturbance_metrics, sampled_step_metrics)
-from .response import StepMetrics, _ModalRows, step_metrics_rows
+from .response import _ModalRows, step_metrics_rows
 from .simulate import _discretize, _model, default_step, delay_steps
 from .zoom import _POINTS
 
