@@ -71,7 +71,7 @@ def simulate(
     baseline: Annotated[Optional[Baseline], typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
     alpha: Annotated[Optional[float], typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")] = None,
     vary: Annotated[Optional[list[str]], typer.Option(
-        "--vary", help="Run the nominal controller on a changed drive, e.g. --vary Jl=+20% (any field cdm vary "
+        "--vary", metavar="FIELD=CHANGE", help="Run the nominal controller on a changed drive, e.g. --vary Jl=+20% (any field cdm vary "
         "takes; repeat for several): never a redesign.")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,

@@ -98,7 +98,8 @@ def design(
         "tau1, tau2, gains, margins, Ms, Mt and step metrics per point; points below the bound of "
         "(34) are kept as infeasible rows, and a sweep with no feasible point exits 3. With a SPEC, "
         "--param sweeps one plant field (Jm, Jl or Ks; q for a normalized spec) with the others held, "
-        "and adds physical gains and times in s. "
+        "and adds physical gains and times in s; where the spec's drive has damping, friction, a torque lag "
+        "or a delay, each point's design on it too (as_built_ columns, dashed in --plot). "
         "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples("cdm sweep-q --from 0.25 --to 0.95 --points 200 -f csv -o sweep.csv --plot sweep.png",
@@ -352,7 +353,7 @@ def parse_param(text: str) -> tuple[str, object]:
 def vary(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
     param: Annotated[list[str], typer.Option(
-        "--param", help="A field and its changes, e.g. --param Jl=-20%:+20% --param delay_s=0:+100%, or "
+        "--param", metavar="NAME=LOW:HIGH", help="A field and its changes, e.g. --param Jl=-20%:+20% --param delay_s=0:+100%, or "
         "--param Ks=normal:5% with --samples; repeat for several. Alone (--param Jl), --from/--to give the range.")],
     start: Annotated[Optional[str], typer.Option(
         "--from", help="With a bare --param NAME: the first relative change, e.g. --from -20% (default -20%).")] = None,
