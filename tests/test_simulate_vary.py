@@ -10,8 +10,8 @@ from typer.testing import CliRunner
 
 from cdm_cli.api import design, simulate
 from cdm_cli.cli import app
-from cdm_cli.core.realloop import SpeedController
-from cdm_cli.core.realresponse import run_scenario
+from cdm_cli.core.drive.as_built_loop import SpeedController
+from cdm_cli.core.drive.as_built_response import run_scenario
 
 runner = CliRunner()
 SPECS = Path(__file__).resolve().parent.parent / "specs"

@@ -13,10 +13,10 @@ from typer.testing import CliRunner
 
 from cdm_cli.api.drive import vary, vary_blocks, vary_plan
 from cdm_cli.cli import app
-from cdm_cli.core.asbuilt_rows import as_built_rows
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.realloop import SpeedController
-from cdm_cli.core.realresponse import assess_actual, load_step_figures
+from cdm_cli.core.drive.as_built_rows import as_built_rows
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.as_built_loop import SpeedController
+from cdm_cli.core.drive.as_built_response import assess_actual, load_step_figures
 
 
 runner = CliRunner()
@@ -171,7 +171,7 @@ def test_blocks_are_pure_functions_of_the_plan_and_the_index():
     setup = vary_plan(SPEC, params=params, samples=2_300, seed=11)
     assert setup.plan.blocks == 3 and setup.plan.block_size == 1000
     small = dataclasses.replace(setup.plan, samples=23, block_rows=10)
-    from cdm_cli.core.vary import vary_block
+    from cdm_cli.core.drive.vary import vary_block
 
     alone = vary_block(small, 2)
     again = [vary_block(small, b) for b in range(3)]

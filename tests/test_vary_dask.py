@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cdm_cli.api.drive import vary_blocks, vary_plan
-from cdm_cli.core.vary import vary_block
+from cdm_cli.core.drive.vary import vary_block
 
 distributed = pytest.importorskip("distributed")  # the optional extra cdm-cli[dask]
 

@@ -9,7 +9,7 @@ nothing.
 
 The functions live in modules by command group, and all are imported here:
 `cdm_cli.api.drive` (design, sweep_q, sweep_q_blocks, tune, vary),
-`cdm_cli.api.general` (solve, loop, vary_loop), `cdm_cli.api.toolkit`
+`cdm_cli.api.general` (solve, loop, vary_loop), `cdm_cli.api.poly`
 (analyze, target, diagram, responses, gamma1_search, sensitivity),
 `cdm_cli.api.simulation` (simulate), `cdm_cli.api.identification` (identify)
 and `cdm_cli.api.reproduction` (reproduce);
@@ -43,16 +43,8 @@ from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_
 from .identification import IdentifyReport, identify
 from .reproduction import ReproductionReport, reproduce
 from .simulation import SimulationReport, simulate
-from .toolkit import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
+from .poly import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
                       analyze, diagram, gamma1_search, responses, sensitivity, target)
-
-# Also cdm_cli.api.NAME, as before the split: the errors, the spec argument's type, the bounds, the
-# sweep's columns and the reading of specs.
-from ..errors import ArgumentError, SpecError  # noqa: F401
-from ._shared import (MAX_ORDER, MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _design_spec,  # noqa: F401
-                      _is_yaml_text, _load, _loop_spec)
-from .drive import sweep_columns_with_disturbance  # noqa: F401
-from .simulation import MAX_SIMULATION_SAMPLES, MIN_SIMULATION_SAMPLES, UNSETTLED_SHARE  # noqa: F401
 
 __all__ = [
     "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks", "vary_loop",

@@ -20,14 +20,14 @@ from ._systems import _sampled_systems, _two_mass_systems
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.assessment import Assessment
-    from ..core.discrete import SampledDesign
-    from ..core.realresponse import DriveAssessment
-    from ..core.sweep import SweepResult
-    from ..core.tune import TuneResult
-    from ..core.twomass import TwoMassDesign, TwoMassPlant
-    from ..core.drive import DrivePlant
-    from ..core.vary import Variation
+    from ..core.drive.assessment import Assessment
+    from ..core.drive.discrete import SampledDesign
+    from ..core.drive.as_built_response import DriveAssessment
+    from ..core.drive.sweep import SweepResult
+    from ..core.drive.tune import TuneResult
+    from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
+    from ..core.drive.as_built import DrivePlant
+    from ..core.drive.vary import Variation
     from ..spec import DesignSpec
 
 
@@ -146,9 +146,9 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     >>> round(float(systems["load"].dcgain()), 12)
     1.0
     """
-    from ..core.assessment import assess_design
-    from ..core.realloop import SpeedController
-    from ..core.realresponse import assess_drive
+    from ..core.drive.assessment import assess_design
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.as_built_response import assess_drive
 
     loaded, _ = _design_spec(spec)
     if sample_time is not None:
@@ -160,7 +160,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     assessment = assess_design(result, target, requirements, reachable)
     sampled = None
     if sample_time is not None:
-        from ..core.discrete import sample_design
+        from ..core.drive.discrete import sample_design
 
         sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
     drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
@@ -178,7 +178,7 @@ def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[st
                                    drive: Optional["DrivePlant"] = None) -> dict:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included;
     with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too."""
-    from ..core.sweep import load_step_peaks
+    from ..core.drive.sweep import load_step_peaks
     from ..report.serialize import sweep_columns
     from ..report.drive import as_built_sweep_columns, disturbance_columns
 
@@ -197,9 +197,9 @@ def _sweep_as_built(result: "SweepResult", drive: "DrivePlant", load_torque: flo
 
     import numpy as np
 
-    from ..core.asbuilt_rows import as_built_rows
-    from ..core.realloop import SpeedController
-    from ..core.twomass import MipdGains
+    from ..core.drive.as_built_rows import as_built_rows
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.twomass import MipdGains
 
     size = result.q_values.size
     fields = {name: np.broadcast_to(np.asarray(getattr(result.plants, name), dtype=float), (size,))
@@ -260,7 +260,7 @@ class SweepReport:
         """One mapping per plant with the keys of `DesignReport.to_control`, None where infeasible."""
         import numpy as np
 
-        from ..core.twomass import MipdGains, TwoMassPlant
+        from ..core.drive.twomass import MipdGains, TwoMassPlant
 
         r = self.result
         shape = r.q_values.shape
@@ -307,7 +307,7 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
                 gamma: Optional[Sequence[float]], log: bool) -> _SweepPlan:
     import numpy as np
 
-    from ..core.twomass import NOMINAL_GAMMA, TwoMassPlant
+    from ..core.drive.twomass import NOMINAL_GAMMA, TwoMassPlant
 
     ratios = _ratios(gamma)
     points = _count(points, "points", MAX_SWEEP_POINTS)
@@ -342,8 +342,8 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
 
 def _require_feasible(plan: _SweepPlan) -> None:
     """InfeasibleDesign, saying why, when no plant of the sweep has an m-IPD design."""
-    from ..core.sweep import any_feasible, sweep_mipd
-    from ..core.twomass import distinct_digits
+    from ..core.drive.sweep import any_feasible, sweep_mipd
+    from ..core.drive.twomass import distinct_digits
     from ..errors import InfeasibleDesign
 
     if any_feasible(plan.plants, plan.ratios):
@@ -410,7 +410,7 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
     >>> [(round(r["q"], 6), r["feasible"], r["tau"] and round(r["tau"], 6)) for r in rows]
     [(0.2, False, None), (0.25, True, 5.0), (0.3, True, 4.213378)]
     """
-    from ..core.sweep import sweep_mipd
+    from ..core.drive.sweep import sweep_mipd
 
     plan = _sweep_plan(spec, param, bounds, points, gamma, log)
     _require_feasible(plan)
@@ -434,7 +434,7 @@ def sweep_q_blocks(spec: Optional[SpecSource] = None, *, param: Optional[str] = 
     Returns
     -------
     iterator of SweepReport
-        One report per block of consecutive plants (``core.sweep.BLOCK`` of them): their rows,
+        One report per block of consecutive plants (``core.drive.sweep.BLOCK`` of them): their rows,
         in order, are those of ``sweep_q(...)``, and ``meta()`` is the whole sweep's. Only
         the block being consumed is held in memory.
 
@@ -456,7 +456,7 @@ def sweep_q_blocks(spec: Optional[SpecSource] = None, *, param: Optional[str] = 
     >>> len(blocks), [r["feasible"] for r in blocks[0].to_dict()["rows"]]
     (1, [False, True, True])
     """
-    from ..core.sweep import BLOCK, sweep_blocks
+    from ..core.drive.sweep import BLOCK, sweep_blocks
 
     plan = _sweep_plan(spec, param, bounds, points, gamma, log)
     _require_feasible(plan)
@@ -549,10 +549,10 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     >>> round(tuned["robustness"]["phase_margin_deg"], 1), round(nominal["robustness"]["phase_margin_deg"], 1)
     (66.0, 33.9)
     """
-    from ..core.assessment import assess_design
-    from ..core.families import DEFAULT_GAMMA, check_numeric_range
-    from ..core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
-    from ..core.twomass import design_mipd
+    from ..core.drive.assessment import assess_design
+    from ..core.drive.families import DEFAULT_GAMMA, check_numeric_range
+    from ..core.drive.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
+    from ..core.drive.twomass import design_mipd
     from ..errors import InfeasibleDesign
 
     if objective not in ("phase-margin", "ms"):
@@ -600,9 +600,9 @@ class VarySetup:
         The validated spec.
     design : TwoMassDesign
         The controller, designed for the nominal plant and held fixed.
-    plan : core.vary.VaryPlan
+    plan : core.drive.vary.VaryPlan
         What every block depends on (picklable: ship it to other processes or machines);
-        ``core.vary.vary_block(plan, b)`` computes block b, b = 0 .. plan.blocks - 1.
+        ``core.drive.vary.vary_block(plan, b)`` computes block b, b = 0 .. plan.blocks - 1.
     """
 
     spec: "DesignSpec"
@@ -610,8 +610,8 @@ class VarySetup:
     plan: Any
 
     def block(self, index: int, progress: Optional[Callable[[int, int], None]] = None) -> list:
-        """The rows (core.vary.VaryRow) of block `index`: a pure function of the plan and the index."""
-        from ..core.vary import vary_block
+        """The rows (core.drive.vary.VaryRow) of block `index`: a pure function of the plan and the index."""
+        from ..core.drive.vary import vary_block
 
         return vary_block(self.plan, index, progress)
 
@@ -624,7 +624,7 @@ class VarySetup:
 
 def _change_of(name: str, value: Any) -> Any:
     """One parameter's change: (low, high) relative changes, or ("normal", sigma)."""
-    from ..core.vary import ParameterChange
+    from ..core.drive.vary import ParameterChange
 
     if isinstance(value, (tuple, list)) and len(value) == 2 and value[0] == "normal":
         sigma = as_float(value[1]) if not isinstance(value[1], bool) else float("nan")
@@ -638,7 +638,7 @@ def _change_of(name: str, value: Any) -> Any:
 
 
 def _nominal_drive(loaded: "DesignSpec") -> Any:
-    from ..core.vary import NominalDrive
+    from ..core.drive.vary import NominalDrive
 
     plant = loaded.plant
     losses = {"cs": plant.cs, "bl": plant.bl, "torque_lag_s": loaded.actuator.torque_lag_s,
@@ -654,7 +654,7 @@ def _nominal_drive(loaded: "DesignSpec") -> Any:
 
 def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None:
     """SpecError, naming the parameter, for a field this spec does not have or cannot move."""
-    from ..core.vary import DERIVED_FIELDS, LOSS_FIELDS
+    from ..core.drive.vary import DERIVED_FIELDS, LOSS_FIELDS
 
     names = [c.name for c in changes]
     if len(set(names)) != len(names):
@@ -700,7 +700,7 @@ def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence
     samples : int, optional
         Monte-Carlo: this many random drives (1 to 1,000,000) instead of a grid.
     seed : int
-        The Monte-Carlo seed (core.vary.monte_carlo_changes: block b draws from
+        The Monte-Carlo seed (core.drive.vary.monte_carlo_changes: block b draws from
         SeedSequence(seed, spawn_key=(b,))).
 
     Returns
@@ -726,8 +726,8 @@ def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence
     >>> setup.plan.blocks, [len(setup.block(b)) for b in (0, 2)]
     (3, [1000, 500])
     """
-    from ..core.realloop import SpeedController
-    from ..core.vary import VaryPlan
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.vary import VaryPlan
 
     loaded, _ = _design_spec(spec)
     if params is None:
@@ -780,9 +780,9 @@ def vary_blocks(spec: SpecSource, param: Optional[str] = None, *, change: Sequen
                 points: int = 5, params: Optional[Any] = None, samples: Optional[int] = None, seed: int = 0,
                 progress: Optional[Callable[[int, int], None]] = None) -> Iterator[list]:
     """`vary` block by block, for runs too long to hold: checked when called, then one list of
-    core.vary.VaryRow per block of core.vary.MONTE_CARLO_BLOCK rows, in order.
+    core.drive.vary.VaryRow per block of core.drive.vary.MONTE_CARLO_BLOCK rows, in order.
 
-    Each block is ``core.vary.vary_block(setup.plan, b)`` with setup = ``vary_plan(...)``: a pure
+    Each block is ``core.drive.vary.vary_block(setup.plan, b)`` with setup = ``vary_plan(...)``: a pure
     function of the spec, the seed and b, so that blocks computed elsewhere (docs/robustness.md: on
     Dask) give the same rows, bit for bit.
 
@@ -795,7 +795,7 @@ def vary_blocks(spec: SpecSource, param: Optional[str] = None, *, change: Sequen
 
     Returns
     -------
-    iterator of list of core.vary.VaryRow
+    iterator of list of core.drive.vary.VaryRow
         The blocks in order; only the block being consumed is held.
 
     Raises
@@ -839,9 +839,9 @@ class VaryReport:
         The controller, designed for the nominal plant and held fixed.
     setup : VarySetup
         The plan of the run.
-    rows : tuple of core.vary.VaryRow
+    rows : tuple of core.drive.vary.VaryRow
         One per drive: its plant, the ideal and the as-built figures, the checks, met and failed.
-    summary : core.vary.VarySummary
+    summary : core.drive.vary.VarySummary
         Worst case per figure and loop, with the row that gives it; the share that meets the spec.
     """
 
@@ -863,9 +863,9 @@ class VaryReport:
 
     @property
     def variations(self) -> tuple["Variation", ...]:
-        """The ideal loops of the rows (core.vary.Variation, built in the nominal plant's time)."""
-        from ..core.twomass import TwoMassPlant
-        from ..core.vary import vary_plants
+        """The ideal loops of the rows (core.drive.vary.Variation, built in the nominal plant's time)."""
+        from ..core.drive.twomass import TwoMassPlant
+        from ..core.drive.vary import vary_plants
 
         plants = [TwoMassPlant(r.plant.Jm, r.plant.Jl, r.plant.Ks) if self.design.plant.normalized is False
                   else TwoMassPlant.from_q(r.plant.Jm / (r.plant.Jm + r.plant.Jl)) for r in self.rows if r.plant]
@@ -929,7 +929,7 @@ def vary(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[floa
     >>> [(round(r["q"], 2), r["ideal_stable"]) for r in rows]
     [(0.48, True), (0.6, True), (0.72, True)]
     """
-    from ..core.vary import SummaryBuilder
+    from ..core.drive.vary import SummaryBuilder
 
     setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
     summary = SummaryBuilder()
@@ -948,7 +948,7 @@ class VaryRun:
 
     def __init__(self, setup: VarySetup, progress: Optional[Callable[[int, int], None]] = None,
                  keep_points: bool = True):
-        from ..core.vary import SummaryBuilder
+        from ..core.drive.vary import SummaryBuilder
 
         self.setup = setup
         self._progress = progress
@@ -961,7 +961,7 @@ class VaryRun:
         return self.setup.meta()
 
     def row_blocks(self) -> Iterator[list[dict[str, Any]]]:
-        from ..core.vary import metric_value
+        from ..core.drive.vary import metric_value
         from ..report.drive import vary_row_to_dict
 
         names = [p.name for p in self.setup.plan.parameters]
@@ -981,7 +981,7 @@ class VaryRun:
 
     @property
     def summary(self) -> Any:
-        """core.vary.VarySummary of the rows consumed so far."""
+        """core.drive.vary.VarySummary of the rows consumed so far."""
         return self._builder.result()
 
     @property

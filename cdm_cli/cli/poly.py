@@ -27,7 +27,6 @@ from .common import (
     order_range,
     parse_ratios,
     picture_option,
-    range_end,
 )
 from ..errors import ArgumentError
 
@@ -123,7 +122,7 @@ def target(
                             rise_time_s=rise_time, settling_time_s=settling_time, a0=a0)
     emit(report.to_dict(), format, output, target_tables)
     if plot is not None:
-        from ..plots import responses_figure
+        from ..plots.figures import responses_figure
 
         result = report.target
         responses_figure([(f"tau = {result.tau:.4g} s", *report.step())],
@@ -162,7 +161,7 @@ def diagram(
         report = diagram_api(coefficients or None, spec=spec)
     emit(report.to_dict(), format, output, diagram_tables)
     if plot is not None:
-        from ..plots import diagram_figure
+        from ..plots.figures import diagram_figure
 
         markers = {"Ac Ap": "s", "Bc Bp": "^"}
         overlays = [(name, values, markers[name]) for name, values in report.parts()] or None
@@ -199,7 +198,7 @@ def gamma1_search(
     rows = report.to_dict()
     emit(rows, format, output, lambda data: rows_table("smallest non-overshooting gamma_1 (tau = 1)", data), rows)
     if plot is not None:
-        from ..plots import gamma1_figure
+        from ..plots.figures import gamma1_figure
 
         curves = [(f"n = {r.order}, gamma1 = {r.gamma1:.4f}", t, y) for r, t, y in report.steps()]
         gamma1_figure(rows, curves, plot)
@@ -234,7 +233,7 @@ def responses(
     rows = report.to_dict()
     emit(rows, format, output, lambda data: rows_table(f"step responses, preset {preset.value}, tau = 1", data), rows)
     if plot is not None:
-        from ..plots import responses_figure
+        from ..plots.figures import responses_figure
 
         curves = [(f"n = {n}", t, y) for n, t, y in report.steps()]
         responses_figure(curves, f"all-pole step responses, {preset.value} assignment (Fig. 3)", plot)
@@ -255,28 +254,24 @@ def sensitivity(
     gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = "2,2,2,2",
     tau: Annotated[float, typer.Option("--tau", help="The time constant tau (frequencies scale as 1/tau).")] = 1.0,
     points: Annotated[int, typer.Option("--points", min=2, max=100_000, help="Frequencies in the table.")] = 61,
-    start: Annotated[Optional[float], typer.Option("--from", help="Lowest frequency, rad/s (default 0.01; also --omega-min).")] = None,
-    stop: Annotated[Optional[float], typer.Option("--to", help="Highest frequency, rad/s (default 100; also --omega-max).")] = None,
+    start: Annotated[Optional[float], typer.Option("--from", help="Lowest frequency, rad/s (default 0.01).")] = None,
+    stop: Annotated[Optional[float], typer.Option("--to", help="Highest frequency, rad/s (default 100).")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
-    omega_min: Annotated[Optional[float], typer.Option("--omega-min", hidden=True, help="Older spelling of --from.")] = None,
-    omega_max: Annotated[Optional[float], typer.Option("--omega-max", hidden=True, help="Older spelling of --to.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import sensitivity as sensitivity_api
     from ..report.tables import sensitivity_tables
 
     ratios = parse_ratios(gamma)
-    omega_min = range_end("--from", start, "--omega-min", omega_min)
-    omega_max = range_end("--to", stop, "--omega-max", omega_max)
-    omega_min, omega_max = 0.01 if omega_min is None else omega_min, 100.0 if omega_max is None else omega_max
+    omega_min, omega_max = 0.01 if start is None else start, 100.0 if stop is None else stop
     with usage(omega_min="--from", omega_max="--to"):
         report = sensitivity_api(ratios, tau=tau, points=points, omega_min=omega_min, omega_max=omega_max)
     data = report.to_dict()
     emit(data, format, output, sensitivity_tables, rows=data["table"])
     if plot is not None:
-        from ..plots import sensitivity_figure
+        from ..plots.figures import sensitivity_figure
 
         sensitivity_figure(*report.magnitudes(800), ratios, plot)
 

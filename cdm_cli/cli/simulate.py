@@ -104,7 +104,7 @@ def simulate(
         text = render_tables(simulation_tables(data), format, output)
     write_output(text, output)
     if plot is not None:
-        from ..plots_drive import simulation_figure
+        from ..plots.drive import simulation_figure
 
         simulation_figure(data, plot)
     for warning in report.warnings:
@@ -116,7 +116,7 @@ def simulate(
 
 def _parse_vary(text: str) -> tuple[str, float]:
     """`Jl=+20%` -> ("Jl", 0.2)."""
-    from .twomass import parse_change
+    from .drive import parse_change
 
     name, _, change = text.partition("=")
     if not name.strip() or not change.strip():

@@ -328,7 +328,7 @@ def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
 
 
 def vary_row_to_dict(row, names, normalized: bool, nominal=None) -> dict[str, Any]:
-    """One row of `cdm vary` (core.vary.VaryRow) as flat columns: the changes, the drive, the ideal
+    """One row of `cdm vary` (core.drive.vary.VaryRow) as flat columns: the changes, the drive, the ideal
     plant's figures (`ideal_`), the drive as built's (`as_built_`), met and failed."""
     out: dict[str, Any] = {"index": row.index}
     for name, change in zip(names, row.changes):
@@ -346,7 +346,7 @@ def vary_row_to_dict(row, names, normalized: bool, nominal=None) -> dict[str, An
 
 
 def vary_summary_to_dict(summary, names) -> dict[str, Any]:
-    """core.vary.VarySummary as plain data: counts, the share met, and the worst case of each figure."""
+    """core.drive.vary.VarySummary as plain data: counts, the share met, and the worst case of each figure."""
     return {
         "rows": summary.rows, "met": summary.met, "share_met": summary.share_met,
         "unstable_ideal": summary.unstable_ideal, "unstable_as_built": summary.unstable_as_built,
