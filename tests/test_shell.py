@@ -127,8 +127,8 @@ def test_old_range_spellings_give_the_same_result(new, old):
 
 def test_default_ranges():
     assert [r["order"] for r in json.loads(_run("responses", "-f", "json").stdout)] == list(range(2, 11))
-    changes = [r["change_pct"] for r in json.loads(
-        _run("vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "-n", "3", "-f", "json").stdout)]
+    changes = [r["q_change_pct"] for r in json.loads(
+        _run("vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "-n", "3", "-f", "json").stdout)["rows"]]
     assert changes == pytest.approx([-20.0, 0.0, 20.0])
     sweep = json.loads(_run("sweep-q", "-n", "2", "-f", "json").stdout)
     assert [r["q"] for r in sweep["rows"]] == [0.25, 0.95]

@@ -62,6 +62,7 @@ class SimulationReport:
     baseline: Optional[tuple[Any, Any]] = None  # (core.drive.baseline.PiBaseline, Run)
     baseline_stable: Optional[bool] = None
     sampled: Optional[Any] = None  # api.sampled.SampledRun, with a sample time
+    changes: tuple = ()  # (field, relative change) of a varied drive: the nominal controller on it
 
     @property
     def problems(self) -> tuple[str, ...]:
@@ -99,6 +100,8 @@ class SimulationReport:
 
         data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
         data["stable"] = self.stable
+        if self.changes:
+            data["varied"] = {f"{name}_change_pct": 100 * change for name, change in self.changes}
         if self.baseline is not None:
             data["baseline"]["stable"] = self.baseline_stable
         if self.sampled is not None:
@@ -141,7 +144,7 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
              anti_windup: Union[bool, str] = True, duration: Optional[float] = None, step: Optional[float] = None,
              baseline: Optional[str] = None, alpha: Optional[float] = None,
              sample_time: Optional[float] = None, computation_delay: Optional[int] = None,
-             tracking_time: Optional[float] = None) -> SimulationReport:
+             tracking_time: Optional[float] = None, vary: Optional[Any] = None) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
     A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
@@ -188,6 +191,10 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         the spec's ``sampling.computation_delay``, else 1; 0 allowed.
     tracking_time : float, optional
         With `sample_time` and back-calculation: its tracking time Tt, s; default sqrt(Kd/Ki).
+    vary : mapping of str to float, optional
+        Relative changes of fields of the drive, e.g. ``{"Jl": 0.2}`` for +20 % load inertia (any
+        field `vary` takes): the controllers designed for the nominal drive (and the PI baseline
+        tuned for it) run on the changed drive; nothing is designed again.
 
     Returns
     -------
@@ -253,7 +260,10 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
                             "anti_windup", "sample_time")
     loaded, _ = _design_spec(spec)
     design, _ = loaded.design()
-    drive = loaded.to_drive()
+    nominal_drive = drive = loaded.to_drive()
+    changes = _changes(vary)
+    if changes:
+        drive = _varied_drive(loaded, changes)
     h = default_step(drive) if step is None else step
     if sample_time is not None:
         h = sample_time
@@ -304,13 +314,44 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         assert duration is not None  # derived above when not given
         run, sampled = sampled_run(loaded, design, drive, scenario, duration, sample_time, computation_delay,
                                    sampled_mode, tracking_time)
-        return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled)
+        return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled, changes=changes)
     controller = SpeedController.from_gains(design.physical_gains)
     run = run_scenario(drive, controller, scenario, duration, h)
     stable = actual_margins(drive, controller).stable
     if baseline is None:
-        return SimulationReport(loaded, design, drive, run, stable)
-    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+        return SimulationReport(loaded, design, drive, run, stable, changes=changes)
+    # The PI is tuned for the nominal drive, as the m-IPD is designed for it.
+    chosen = given_alpha(nominal_drive, alpha) if alpha is not None else fastest_alpha(nominal_drive)
     pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
     return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
-                            actual_margins(drive, chosen.controller).stable)
+                            actual_margins(drive, chosen.controller).stable, changes=changes)
+
+
+def _changes(vary: Any) -> tuple:
+    """((field, relative change), ...) from a mapping of field names to changes above -100 %."""
+    if vary is None:
+        return ()
+    if not hasattr(vary, "items"):
+        raise ArgumentError(f"{{vary}} {vary!r}: expected a mapping of fields to relative changes, e.g. {{'Jl': 0.2}}",
+                            "vary")
+    out = []
+    for name, change in vary.items():
+        if isinstance(change, bool) or not isinstance(change, Real) or not -1.0 < change < math.inf:
+            raise ArgumentError(f"{{vary}} {name}: a relative change must be a number above -1 (-100 %), got {change!r}",
+                                "vary")
+        out.append((str(name), float(change)))
+    return tuple(out)
+
+
+def _varied_drive(loaded: "DesignSpec", changes: tuple) -> "DrivePlant":
+    """The spec's drive as built with the changes (any field of `cdm vary`), checked as vary checks them."""
+    from ..core.drive.vary import ParameterChange
+    from .drive import _check_changes, _nominal_drive
+
+    nominal = _nominal_drive(loaded)
+    _check_changes(nominal, [ParameterChange(name, change, change) for name, change in changes], "vary")
+    try:
+        return nominal.drive({name: 1.0 + change for name, change in changes})
+    except ValueError as why:
+        shown = ", ".join(f"{name} {100 * change:+.4g} %" for name, change in changes)
+        raise ArgumentError(f"{{vary}} {shown}: {why}", "vary") from None
