@@ -26,6 +26,7 @@ def check_picture_path(path: Path) -> None:
 
 DPI = 130
 
+PLAIN_RANGE = (1e-3, 1e5)  # log-axis labels in this range are plain numbers; 10ⁿ outside it
 _SUPERSCRIPTS = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
 
 
@@ -87,8 +88,8 @@ def _plain_log_formatter_class():
                 return ""
             if self._sublabels is not None and round(coefficient) not in self._sublabels:
                 return ""
-            if abs(fx) < mpl.rcParams["axes.formatter.min_exponent"]:
-                return f"{x:g}"
+            if abs(fx) < mpl.rcParams["axes.formatter.min_exponent"] or PLAIN_RANGE[0] <= x < PLAIN_RANGE[1]:
+                return f"{x:.6g}"  # plain numbers where they are short: 0.01, 2, 300, 1.05
             power = "10" + str(exponent).translate(_SUPERSCRIPTS)
             if decade:
                 return power
@@ -113,6 +114,29 @@ def plain_log_labels(figure) -> None:
                                 (axis.get_minor_formatter(), axis.set_minor_formatter)):
                 if isinstance(old, LogFormatterSciNotation):
                     setter(plain(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds))
+
+
+def peak_axis(axis, values, label: str, color: str) -> None:
+    """An axis for Ms or Mt (>= 1): logarithmic where the values span more than a decade, else
+    linear, and labelled in plain numbers either way (no 1.05 x 10⁰, no offset)."""
+    import numpy as np
+
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite) & (finite > 0)]
+    if finite.size and finite.max() / finite.min() > 10.0:
+        axis.set_yscale("log")
+    else:
+        axis.ticklabel_format(axis="y", style="plain", useOffset=False)
+    axis.set_ylabel(label, color=color)
+
+
+def combined_legend(axis, *others, **settings) -> None:
+    """One legend on `axis` for its lines and those of its twin axes, so that none is left out."""
+    handles, labels = axis.get_legend_handles_labels()
+    for other in others:
+        more = other.get_legend_handles_labels()
+        handles, labels = handles + more[0], labels + more[1]
+    axis.legend(handles, labels, **settings)
 
 
 def save_figure(figure, path: Path, dpi: int = DPI) -> None:
@@ -156,8 +180,7 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     ax_pm.set_ylabel("phase margin [deg]", color="tab:blue")
     ax_ms = ax_pm.twinx()
     ax_ms.plot(x, columns["ms"], color="tab:red", label="Ms = max|S|")
-    ax_ms.set_ylabel("Ms", color="tab:red")
-    ax_ms.set_yscale("log")
+    peak_axis(ax_ms, columns["ms"], "Ms", "tab:red")
     ax_pm.set_title("robustness of the loop (35)", fontsize=10)
     ax_pm.set_xlabel(x_label)
 
@@ -261,42 +284,18 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
     closed.grid(True, which="both", alpha=0.3)
 
 
-def draw_design(curves, data: dict) -> Figure:
-    """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
-    coefficient diagram of the designed loop."""
+def draw_design(curves, data: dict, drive=None) -> Figure:
+    """Step responses and the load step (Fig. 9), Bode and Nyquist plots of L with the margins,
+    |S| and |T| (Figs. 11, 12) and the coefficient diagram, ideal plant and drive as built
+    (plots_review.draw_design: the figures of the HTML page on one canvas)."""
+    from .plots_review import draw_design as draw
 
-    figure, axes = new_figure(2, 2, figsize=(12, 9))
-    step, bode, comp, diagram = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
-    figure.suptitle(f"{data['controller']} design{': ' + data['name'] if data['name'] else ''} (q = {data['plant']['q']:.4g})")
-    unit = "time [s]" if data["plant"]["form"] == "physical" else "time (normalized, w_a = 1)"
-    step.plot(curves.time, curves.load, label="load speed")
-    step.plot(curves.time, curves.drive, label="drive speed")
-    step.axhline(1.0, color="gray", linewidth=0.6)
-    step.set_xlabel(unit)
-    step.set_ylabel("speed / reference")
-    step.set_title("step responses (Fig. 9)", fontsize=10)
-    step.legend(fontsize=8)
-    step.grid(True, alpha=0.3)
-
-    pm = data["robustness"]["phase_margin_deg"]
-    _frequency_axes(bode, comp, curves.omega, curves.loop,
-                    f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11",
-                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}",
-                    "frequency [rad/s]" if data["plant"]["form"] == "physical" else "frequency (normalized, w_a = 1)")
-
-    diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
-                  [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
-                   ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^")],
-                  "coefficient diagram of (19), normalized")
-    # Room for the tick labels and axis labels, the twin axes on the right, and the diagram's
-    # legend beneath it (up to four rows), as tight_layout found it on the example specs.
-    fixed_margins(figure, left=0.8, right=1.05, bottom=1.3, top=0.7, wspace=1.05, hspace=0.85)
-    return figure
+    return draw(curves, data, drive)
 
 
-def design_figure(curves, data: dict, path: Path) -> None:
+def design_figure(curves, drive, data: dict, path: Path) -> None:
     """draw_design, saved to path (.png or .svg): written whole or not at all."""
-    save_figure(draw_design(curves, data), path)
+    save_figure(draw_design(curves, data, drive), path)
 
 
 def draw_responses(curves: list, title: str, time_label: str = "time (tau = 1)") -> Figure:
@@ -376,8 +375,8 @@ def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = Fa
              label="meets the constraints")
     top.set_ylabel("phase margin [deg]")
     ms = top.twinx()
-    ms.semilogy(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, label="Ms")
-    ms.set_ylabel("Ms", color="tab:red")
+    ms.plot(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, label="Ms")
+    peak_axis(ms, trade.ms, "Ms", "tab:red")
     bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray")
     bottom.plot(trade.tau[feasible], trade.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
     bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
@@ -428,8 +427,8 @@ def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
         margins.set_ylabel("phase margin [deg]", color="tab:blue")
         margins.set_xlabel(f"change of {parameter} [%]")
         peak = margins.twinx()
-        peak.semilogy(change, ms, "s--", color="tab:red", label="Ms")
-        peak.set_ylabel("Ms", color="tab:red")
+        peak.plot(change, ms, "s--", color="tab:red", label="Ms")
+        peak_axis(peak, ms, "Ms", "tab:red")
         if bad.any():
             # Shade each unstable variation up to halfway to its neighbours.
             edges = np.concatenate(([change[0]], 0.5 * (change[:-1] + change[1:]), [change[-1]]))
@@ -441,7 +440,7 @@ def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
                                 label="unstable" if k == np.nonzero(bad)[0][0] else None)
         margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
         margins.grid(True, alpha=0.3)
-        margins.legend(fontsize=8, loc="best")
+        combined_legend(margins, peak, fontsize=8, loc="best")
     fit_layout(figure)
     return figure
 

@@ -20,8 +20,9 @@ from ._systems import _sampled_systems, _two_mass_systems
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.assessment import Assessment
+    from ..core.assessment import Assessment, DesignCurves
     from ..core.discrete import SampledDesign
+    from ..core.drivecurves import DriveCurves
     from ..core.realresponse import DriveAssessment
     from ..core.sweep import SweepResult
     from ..core.tune import TuneResult
@@ -59,7 +60,8 @@ class DesignReport:
     @property
     def all_met(self) -> bool:
         """Stable (ideal, sampled and actual loop), not degenerate, and the target and every requirement met."""
-        return self.to_dict()["all_met"]
+        return (self.assessment.all_met and (self.sampled is None or self.sampled.all_met)
+                and self.drive.all_met)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm design -f json``, as a new dict."""
@@ -69,9 +71,33 @@ class DesignReport:
         data = design_to_dict(self.spec.name, self.design, self.assessment)
         if self.sampled is not None:
             data["discrete"] = sampled_to_dict(self.sampled)
-            data["all_met"] = data["all_met"] and self.sampled.all_met
         add_drive_to_dict(data, self.spec, self.drive)
+        data["all_met"] = self.all_met
         return _json_data(data)
+
+    def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
+        """Samples for the figures (``--plot``, ``-f html``): the ideal loop's (core.assessment) and
+        those of the drive as built beside it (core.drivecurves), in the plant's units."""
+        import numpy as np
+
+        from ..core.assessment import design_curves
+        from ..core.drivecurves import drive_curves
+        from ..core.realloop import SpeedController
+
+        ideal = design_curves(self.design, self.assessment)
+        actual = self.drive.actual
+        ends = [m.settling_time_s for m in (self.assessment.load, self.assessment.drive) if m]
+        if actual is not None:
+            ends += [m.settling_time_s for m in (actual.load, actual.drive) if m]
+        if self.drive.disturbance:
+            ends += [m.recovery_time_s for m in self.drive.disturbance.values()]
+        finite = [e for e in ends if e is not None and np.isfinite(e) and e > 0]
+        horizon = 1.5 * max(finite) if finite else float(ideal.time[-1])
+        stable = {"ideal": self.assessment.margins.stable,
+                  "actual": actual.margins.stable if actual is not None else self.assessment.margins.stable}
+        drive = drive_curves(self.drive.plant, SpeedController.from_gains(self.design.physical_gains),
+                             self.drive.load_torque, ideal.omega, horizon, stable, self.drive.simulable)
+        return ideal, drive
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """python-control transfer functions of the continuous design, in the plant's units.

@@ -243,10 +243,26 @@ class Format(str, Enum):
     json = "json"
     csv = "csv"
     markdown = "markdown"
+    html = "html"
+
+
+REVIEW_COMMANDS = "design, tune, vary, simulate and identify"
+
+
+def refuse_html(value: Format) -> Format:
+    if value is Format.html:
+        raise typer.BadParameter(f"html: the review page is written by {REVIEW_COMMANDS}; "
+                                 "give table, json, csv or markdown")
+    return value
 
 
 FormatOption = Annotated[Format, typer.Option(
-    "--format", "-f", help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
+    "--format", "-f", callback=refuse_html,
+    help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
+ReviewFormatOption = Annotated[Format, typer.Option(
+    "--format", "-f",
+    help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries; html for "
+         "one self-contained page to read, print or attach, e.g. -f html -o review.html.")]
 OutputOption = Annotated[
     Optional[Path], typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
 ]
@@ -441,6 +457,7 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
     """Render one result as JSON, CSV (one row per entry of `rows`, default the object itself) or tables."""
     from ..report.encode import to_csv_rows, to_json
 
+    refuse_html(format)
     if format is Format.json:
         text = to_json(data)
     elif format is Format.csv:
@@ -452,6 +469,7 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
 
 def render_tables(renderables: list, format: Format, output: Optional[Path]) -> str:
     """Tables for people, or Markdown: the text to write (empty when printed to the terminal already)."""
+    refuse_html(format)
     if format is Format.markdown:
         from ..report.encode import to_markdown
 

@@ -18,6 +18,7 @@ from .common import (
     FormatOption,
     OutputOption,
     Progress,
+    ReviewFormatOption,
     VARY_PROGRESS_FROM,
     command,
     check_picture,
@@ -63,11 +64,12 @@ def positive_time(value: Optional[float]) -> Optional[float]:
 @guarded
 def design(
     spec: Annotated[Path, typer.Argument(help="YAML spec; `cdm init FILE` writes a starter.")],
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option(
-        "Also draw the step responses of drive and load (Fig. 9), the Bode plots of L and T "
-        "(Figs. 11, 12) and the coefficient diagram of the loop (.png or .svg).")] = None,
+        "Also draw the step responses of drive and load (Fig. 9), the load step, the Bode and Nyquist "
+        "plots of L with the margins, |S| and |T| (Figs. 11, 12) and the coefficient diagram, ideal "
+        "plant and drive as built (.png or .svg), e.g. --plot design.png.")] = None,
     sample_time: Annotated[Optional[float], typer.Option(
         "--sample-time", callback=positive_time,
         help="Also discretize the controller with this sample time, s, and check the sampled loop.")] = None,
@@ -76,17 +78,22 @@ def design(
 ) -> None:
     from ..api import design as design_api
     from ..report.tables import design_report_tables
+    from .review import design_page, spec_source
 
     check_picture(plot)
-    report = design_api(spec, sample_time=sample_time, method=method.value)
+    source = spec_source(spec) if format is Format.html else spec
+    report = design_api(source, sample_time=sample_time, method=method.value)
     data = report.to_dict()
-    emit(data, format, output, design_report_tables)
+    curves = report.curves() if plot is not None or format is Format.html else None
+    if format is Format.html:
+        write_output(design_page(report, source, curves), output)
+    else:
+        emit(data, format, output, design_report_tables)
     if plot is not None:
-        from ..core.assessment import design_curves
         from ..plots import design_figure
 
-        design_figure(design_curves(report.design, report.assessment), data, plot)
-    if not data["all_met"]:
+        design_figure(*curves, data, plot)
+    if not report.all_met:
         raise typer.Exit(1)
 
 

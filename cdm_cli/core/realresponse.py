@@ -287,6 +287,12 @@ class DriveAssessment:
     simulable: bool
     checks: tuple = ()  # the spec's requirements on the actual loop (assessment.Check)
 
+    @property
+    def all_met(self) -> bool:
+        """The loop as built is stable and meets every requirement (true for the ideal plant (9),
+        which the design's own assessment judges)."""
+        return self.actual is None or (self.actual.margins.stable and all(c.met for c in self.checks))
+
 
 def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool:
     """I-PD (Td = 0, Kd != 0) differentiates the measured speed: without a delay its loop is

@@ -1,0 +1,102 @@
+"""Samples for the figures of a design on the drive as built: step and load-step responses in time,
+and the loop's frequency response, each for the ideal plant (9) and the plant as built.
+
+The figures only draw these samples; the reported figures (margins, step metrics, the load-step
+peak) come from core.realresponse and core.realloop. The time responses are simulated in the
+normalized units of (13) (realresponse.normalize), as the reported metrics are, and given back in
+the plant's units.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .drive import DrivePlant
+from .realloop import SpeedController, _Loop, loop_polynomials
+from .realresponse import normalize
+from .simulate import Scenario, simulate
+
+CURVE_SAMPLES = 600  # per time curve: a smooth line at print resolution, and a small SVG
+
+
+@dataclass(frozen=True)
+class TimeCurve:
+    """One simulated response: times and both speeds, in the plant's units."""
+
+    t: np.ndarray
+    load: np.ndarray
+    drive: np.ndarray
+
+
+@dataclass(frozen=True)
+class DriveCurves:
+    """The curves of the drive as built beside the ideal plant's.
+
+    step_actual: the unit reference step on the plant as built (None when the plant is ideal, its
+    loop unstable, or an I-PD loop with a delay, which is not simulated);
+    load_step: {"ideal", "actual"}: the speeds after a step of load_torque on the load at t = 0,
+    r = 0 (an entry is None where that loop is unstable or not simulated);
+    loop_actual: L(jw) of the plant as built at the frequencies of the ideal curves (None when ideal);
+    phase_deg: {"ideal", "actual"}: arg L(jw) in degrees as a sum of factor angles (realloop._Loop.phase),
+    continuous but for the jumps of +-180 deg at the jw-axis zeros and poles, where the numerical
+    angle of L is ambiguous ("actual" None when ideal).
+    """
+
+    step_actual: Optional[TimeCurve]
+    load_step: dict
+    loop_actual: Optional[np.ndarray]
+    load_torque: float
+    phase_deg: dict
+
+
+def ideal_plant(plant: DrivePlant) -> DrivePlant:
+    """The mechanics alone, paper 000's model (9): no damping, friction, lag or delay."""
+    return DrivePlant(plant.Jm, plant.Jl, plant.Ks)
+
+
+def _thinned(trace_t: np.ndarray, *signals: np.ndarray) -> tuple:
+    """At most CURVE_SAMPLES evenly picked samples of a trace (the last one kept)."""
+    stride = max(1, math.ceil(trace_t.size / CURVE_SAMPLES))
+    pick = np.unique(np.append(np.arange(0, trace_t.size, stride), trace_t.size - 1))
+    return tuple(s[pick] for s in (trace_t, *signals))
+
+
+def _run(plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration_s: float) -> TimeCurve:
+    """One run of core.simulate in normalized units, returned in the plant's (times in s, torques in N m)."""
+    p, c, k = normalize(plant, controller)
+    scaled = dataclasses.replace(scenario, load_torque=scenario.load_torque / k.torque)
+    trace = simulate(p, c, scaled, duration_s * k.omega_a)
+    t, load, drive = _thinned(trace.t / k.omega_a, trace.load_speed, trace.motor_speed)
+    return TimeCurve(t, load, drive)
+
+
+def drive_curves(plant: DrivePlant, controller: SpeedController, load_torque: float, omega_rad_s: np.ndarray,
+                 horizon_s: float, stable: dict, simulable: bool) -> DriveCurves:
+    """The curves of `DriveCurves` over [0, horizon_s].
+
+    stable: {"ideal", "actual"}: the closed-loop stability the report decided (an unstable loop
+    is not simulated); simulable: core.realresponse.controller_simulable on the plant as built.
+    """
+    ideal = plant.ideal
+    step_actual = None
+    if not ideal and stable["actual"] and simulable:
+        step_actual = _run(plant, controller, Scenario(reference=1.0), horizon_s)
+    disturbance = Scenario(reference=0.0, load_torque=load_torque)
+    load_step = {"ideal": _run(ideal_plant(plant), controller, disturbance, horizon_s) if stable["ideal"] else None,
+                 "actual": None}
+    if not ideal and stable["actual"] and simulable:
+        load_step["actual"] = _run(plant, controller, disturbance, horizon_s)
+    w = np.asarray(omega_rad_s, dtype=float)
+    phase = {"ideal": np.degrees(_Loop(*loop_polynomials(ideal_plant(plant), controller), 0.0).phase(w)),
+             "actual": None}
+    loop_actual = None
+    if not ideal:
+        loop = _Loop(*loop_polynomials(plant, controller), plant.delay_s)
+        loop_actual = loop.value(w)
+        phase["actual"] = np.degrees(loop.phase(w))
+    return DriveCurves(step_actual, load_step, loop_actual, load_torque, phase)
