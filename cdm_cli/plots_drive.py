@@ -13,9 +13,55 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 
+def _zoom_window(data: dict) -> tuple[float, float] | None:
+    """From just before the load step to 1.5 times the slower recovery after it (None without one)."""
+    at = data["scenario"]["load_at_s"]
+    if at is None:
+        return None
+    recoveries = [m["disturbance"][o]["recovery_time_s"] for m in
+                  [data["metrics"]] + ([data["baseline"]["metrics"]] if "baseline" in data else [])
+                  if "disturbance" in m for o in ("load", "drive")]
+    finite = [r for r in recoveries if r is not None and r > 0]
+    end = data["trace"]["t"][-1]
+    span = 1.5 * max(finite) if finite else 0.25 * (end - at)
+    return at - 0.08 * span, min(at + span, end)
+
+
+def _zoom_panel(axis, data: dict, runs: list, window: tuple[float, float]) -> None:
+    """The speeds around the load step, on a scale of their own: at a reference of 100 rad/s the
+    reaction to the load is a dip of a few rad/s, invisible on the full panel."""
+    import numpy as np
+
+    t = np.asarray(data["trace"]["t"])
+    inside = (t >= window[0]) & (t <= window[1])
+    axis.plot(t[inside], np.asarray(data["trace"]["reference"])[inside], color="gray", linewidth=0.8, label="reference")
+    for (label, trace, style), colors in zip(runs, (("tab:blue", "tab:orange"), ("tab:green", "tab:red"))):
+        axis.plot(t[inside], np.asarray(trace["load_speed"])[inside], style, color=colors[0], label=f"{label}: load speed")
+        axis.plot(t[inside], np.asarray(trace["motor_speed"])[inside], style, color=colors[1], linewidth=0.9,
+                  label=f"{label}: motor speed")
+    axis.axvline(data["scenario"]["load_at_s"], color="gray", linestyle=":", linewidth=0.8)
+    axis.set_xlim(*window)
+    normalized = data["plant"].get("time_unit") == "normalized"
+    torque, time = ("", "") if normalized else (" N m", " s")
+    axis.set_title(f"zoom on the load step of {data['scenario']['load_torque']:g}{torque} "
+                   f"at {data['scenario']['load_at_s']:.4g}{time}", fontsize=10)
+    axis.ticklabel_format(axis="y", style="plain", useOffset=False)
+    axis.set_ylabel("speed (normalized)" if normalized else "speed [rad/s]")
+    axis.set_xlabel("time (normalized)" if normalized else "time [s]")
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize=7, loc="best")
+
+
 def draw_simulation(data: dict) -> Figure:
-    """Speeds (top) and torques (bottom) of the m-IPD run, and the PI baseline's dashed beside them."""
-    figure, (speeds, torques) = new_figure(2, 1, figsize=(8, 7), sharex=True)
+    """Speeds and torques of the m-IPD run, the PI baseline's dashed beside them, and a zoom on the
+    speeds after the load step."""
+    window = _zoom_window(data)
+    if window is None:
+        figure, (speeds, torques) = new_figure(2, 1, figsize=(8, 7), sharex=True)
+    else:
+        figure, (speeds, torques, zoom) = new_figure(3, 1, figsize=(8, 10),
+                                                     gridspec_kw={"height_ratios": [1, 1, 0.9]})
+        torques.sharex(speeds)
     scenario = data["scenario"]
     title = f"{data['controller']} on the drive as built"
     if scenario["torque_max"]:
@@ -40,9 +86,13 @@ def draw_simulation(data: dict) -> Figure:
     speeds.set_ylabel("speed [rad/s]")
     torques.set_ylabel("torque [N m]")
     torques.set_xlabel("time [s]")
+    speeds.set_title("speeds", fontsize=10)
+    torques.set_title("torques", fontsize=10)
     for axis in (speeds, torques):
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=7, loc="best")
+    if window is not None:
+        _zoom_panel(zoom, data, runs, window)
     fit_layout(figure)
     return figure
 

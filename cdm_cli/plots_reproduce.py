@@ -8,6 +8,7 @@ eleven figures of paper 000 stay within the time budget of the command.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -39,16 +40,28 @@ def _draw_panel(axis, panel) -> None:
         axis.legend(fontsize=7, ncol=2 if len(panel.series) > 5 else 1)
 
 
+TITLE_LINE_IN = 0.2  # the height of one line of a 10 pt title, inches
+
+
+def wrapped_title(title: str, width_in: float) -> list[str]:
+    """The lines of a 10 pt title that fit a canvas `width_in` inches wide (DejaVu Sans averages
+    under 1/12 inch a character at 10 pt), so that no title runs off the canvas at either side."""
+    return textwrap.wrap(title, max(20, int(width_in * 12) - 4)) or [""]
+
+
 def draw_panels(panels: Sequence, title: str, columns: int = 1) -> Figure:
     """A grid of panels (cdm_cli.papers.Panel), `columns` wide."""
     rows = math.ceil(len(panels) / columns)
-    width, height = 5.6 * columns, 3.9 * rows + 0.5
+    width = 5.6 * columns
+    lines = wrapped_title(title, width)
+    extra = TITLE_LINE_IN * (len(lines) - 1)
+    height = 3.9 * rows + 0.5 + extra
     figure, axes = new_figure(rows, columns, figsize=(width, height), squeeze=False)
     for axis, panel in zip(axes.flat, panels):
         _draw_panel(axis, panel)
-    figure.suptitle(title, fontsize=10)
+    figure.suptitle("\n".join(lines), fontsize=10)
     # Fixed margins, in inches turned into fractions: room for labels, titles and the suptitle.
-    figure.subplots_adjust(left=0.65 / width, right=1 - 0.2 / width, bottom=0.5 / height, top=1 - 0.75 / height,
+    figure.subplots_adjust(left=0.65 / width, right=1 - 0.2 / width, bottom=0.5 / height, top=1 - (0.75 + extra) / height,
                            wspace=0.8 / 5.6 * columns / max(columns, 1), hspace=0.9 / 3.9)
     return figure
 
@@ -60,11 +73,14 @@ def panels_figure(panels: Sequence, title: str, path: Path, columns: int = 1) ->
 
 def draw_diagram(diagram, title: str) -> Figure:
     """The coefficient diagram (Fig. 2 of paper 001) with its Ac Ap and Bc Bp contributions."""
-    figure, axis = new_figure(figsize=(7.5, 6.0))
+    lines = wrapped_title(title, 7.5)
+    extra = TITLE_LINE_IN * (len(lines) - 1)
+    height = 6.0 + extra
+    figure, axis = new_figure(figsize=(7.5, height))
     diagram_axes(axis, diagram.coefficients, diagram.gamma, diagram.gamma_star, diagram.tau,
                   [(label, values, marker) for label, values, marker in diagram.overlays], diagram.title)
-    figure.suptitle(title, fontsize=10)
-    figure.subplots_adjust(left=0.15, right=0.85, bottom=0.3, top=0.88)
+    figure.suptitle("\n".join(lines), fontsize=10)
+    figure.subplots_adjust(left=0.15, right=0.85, bottom=1.8 / height, top=1 - (0.72 + extra) / height)
     return figure
 
 
