@@ -397,12 +397,17 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normali
 
 
 def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
-                   rows: Sequence[dict] = (), normalized: bool = False) -> Figure:
+                   rows: Sequence[dict] = (), normalized: bool = False, stacked: bool = False) -> Figure:
     """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
-    margin and Ms against the change, with the unstable variations shaded."""
+    margin and Ms against the change, with the unstable variations shaded; side by side, or one
+    above the other (stacked, for a page)."""
     import numpy as np
 
-    figure, axes = new_figure(1, 3 if rows else 2, figsize=(18 if rows else 12, 4.8))
+    panels = 3 if rows else 2
+    if stacked:
+        figure, axes = new_figure(panels, 1, figsize=(7.5, 3.4 * panels))
+    else:
+        figure, axes = new_figure(1, panels, figsize=(6 * panels, 4.8))
     load_axis, drive_axis = axes[0], axes[1]
     drive_axis.sharey(load_axis)
     if unstable:

@@ -184,7 +184,8 @@ def test_simulate_plot_draws_the_trace(tmp_path, monkeypatch):
     drawn = {}
 
     def capture(figure, path):
-        drawn["lines"] = {line.get_label(): line.get_ydata() for axis in figure.axes for line in axis.get_lines()}
+        # the speeds and torques panels; the zoom on the load step below them repeats their labels
+        drawn["lines"] = {line.get_label(): line.get_ydata() for axis in figure.axes[:2] for line in axis.get_lines()}
         Path(path).write_bytes(b"\x89PNG")
 
     monkeypatch.setattr(plots_drive, "_save", capture)

@@ -78,26 +78,8 @@ class DesignReport:
     def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
         """Samples for the figures (``--plot``, ``-f html``): the ideal loop's (core.assessment) and
         those of the drive as built beside it (core.drivecurves), in the plant's units."""
-        import numpy as np
-
-        from ..core.assessment import design_curves
-        from ..core.drivecurves import drive_curves
-        from ..core.realloop import SpeedController
-
-        ideal = design_curves(self.design, self.assessment)
-        actual = self.drive.actual
-        ends = [m.settling_time_s for m in (self.assessment.load, self.assessment.drive) if m]
-        if actual is not None:
-            ends += [m.settling_time_s for m in (actual.load, actual.drive) if m]
-        if self.drive.disturbance:
-            ends += [m.recovery_time_s for m in self.drive.disturbance.values()]
-        finite = [e for e in ends if e is not None and np.isfinite(e) and e > 0]
-        horizon = 1.5 * max(finite) if finite else float(ideal.time[-1])
-        stable = {"ideal": self.assessment.margins.stable,
-                  "actual": actual.margins.stable if actual is not None else self.assessment.margins.stable}
-        drive = drive_curves(self.drive.plant, SpeedController.from_gains(self.design.physical_gains),
-                             self.drive.load_torque, ideal.omega, horizon, stable, self.drive.simulable)
-        return ideal, drive
+        return _figure_curves(self.design, self.assessment, self.drive.plant, self.drive.load_torque,
+                              self.drive.actual, self.drive.disturbance, self.drive.simulable)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """python-control transfer functions of the continuous design, in the plant's units.
@@ -117,6 +99,30 @@ class DesignReport:
         if self.sampled is not None:
             systems["sampled"] = _sampled_systems(self.design.plant, self.sampled)
         return systems
+
+
+def _figure_curves(design: "TwoMassDesign", assessment: "Assessment", plant: Any, load_torque: float,
+                   actual: Any = None, disturbance: Optional[dict] = None,
+                   simulable: bool = True) -> tuple["DesignCurves", "DriveCurves"]:
+    """The curves of the figures over 1.5 times the slowest settling or recovery the report found."""
+    import math
+
+    from ..core.assessment import design_curves
+    from ..core.drivecurves import drive_curves
+    from ..core.realloop import SpeedController
+
+    ideal = design_curves(design, assessment)
+    ends = [m.settling_time_s for m in (assessment.load, assessment.drive) if m]
+    if actual is not None:
+        ends += [m.settling_time_s for m in (actual.load, actual.drive) if m]
+    ends += [m.recovery_time_s for m in (disturbance or {}).values()]
+    finite = [e for e in ends if e is not None and math.isfinite(e) and e > 0]
+    horizon = 1.5 * max(finite) if finite else float(ideal.time[-1])
+    stable = {"ideal": assessment.margins.stable,
+              "actual": actual.margins.stable if actual is not None else assessment.margins.stable}
+    curves = drive_curves(plant, SpeedController.from_gains(design.physical_gains), load_torque, ideal.omega,
+                          horizon, stable, simulable)
+    return ideal, curves
 
 
 def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin") -> DesignReport:
@@ -492,6 +498,15 @@ class TuneReport:
 
         search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
         return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
+
+    def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
+        """Samples for the figures of the tuned design (``-f html``), on the spec's ideal plant (9):
+        the search judges the ideal loop only."""
+        from ..core.drivecurves import ideal_plant
+
+        design = self.tuned.design
+        return _figure_curves(design, self.tuned.assessment, ideal_plant(self.spec.to_drive()),
+                              self.spec.disturbance.load_torque)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """The tuned design's transfer functions, keyed as in `DesignReport.to_control`."""

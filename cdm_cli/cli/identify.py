@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from .common import (DebugOption, Format, FormatOption, check_picture, command, emit, examples, guarded,
+from .common import (DebugOption, Format, ReviewFormatOption, check_picture, command, emit, examples, guarded,
                          picture_option, write_output)
 from ..numerals import parse_number
 
@@ -65,7 +65,7 @@ def identify(
     columns: Annotated[Optional[str], typer.Option(
         "--columns", metavar="NAME=ACCEPTED,...", help="Map other column names, e.g. Freq=frequency_hz,Gain=magnitude_db,Phase=phase_deg; "
         "NAME=skip ignores a column.")] = None,
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: Annotated[Optional[Path], typer.Option(
         "--output", "-o", help="Write the identified design spec (YAML) here, whole or not at all; "
         "the report still goes to stdout.")] = None,
@@ -80,20 +80,33 @@ def identify(
     fixed = parse_fix(fix or [])
     mapping = parse_columns(columns)
     check_picture(plot)
+    if format is Format.html and output is not None and output.suffix.lower() in (".html", ".htm"):
+        raise typer.BadParameter(f"{output}: -o writes the identified spec (YAML); the page goes to standard "
+                                 "output: cdm identify FRF -f html > fit.html")
     report = identify_api(frf, with_lag=with_lag, with_delay=with_delay, fix=fixed, columns=mapping)
     data = report.to_dict()
-    emit(data, format, None, identify_tables)
+    options = [str(frf)] + ["--with-lag"] * with_lag + ["--with-delay"] * with_delay
+    options += [f"--fix {k}={v:g}" for k, v in fixed.items()]
+    command = "cdm identify " + " ".join(shlex.quote(o) if not o.startswith("--fix") else o for o in options)
+    figure = None
+    if plot is not None or format is Format.html:
+        from ..core.identify import fit_curves
+        from ..plots_identify import draw_identify
+
+        figure = draw_identify(fit_curves(report.fit, report.measured.omega, report.measured.response), data)
+    if format is Format.html:
+        from .review import identify_page
+
+        write_output(identify_page(report, data, figure, report.to_spec(command=command), data["source"]), None)
+    else:
+        emit(data, format, None, identify_tables)
     if output is not None:
-        options = [str(frf)] + ["--with-lag"] * with_lag + ["--with-delay"] * with_delay
-        options += [f"--fix {k}={v:g}" for k, v in fixed.items()]
-        command = "cdm identify " + " ".join(shlex.quote(o) if not o.startswith("--fix") else o for o in options)
         write_output(report.to_spec(command=command), output)
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:
-        from ..core.identify import fit_curves
-        from ..plots_identify import identify_figure
+        from ..plots import save_figure
 
-        identify_figure(fit_curves(report.fit, report.measured.omega, report.measured.response), data, plot)
+        save_figure(figure, plot)
     for warning in report.warnings:
         sys.stderr.write(f"cdm: warning: {warning}\n")
     if not data["fit"]["describes_data"]:

@@ -45,3 +45,80 @@ def other_page(title: str, subtitle: str, met: bool, headline: str, renderables:
     name = source.name if isinstance(source, SpecText) else (source or "<data>")
     return report_page(title, subtitle, met, headline, renderables, svg_markup(figures), text, name, _version(),
                        warnings, hook)
+
+
+def tune_page(report, spec: "SpecText", objective: str) -> str:
+    """The review of the tuned design (`cdm tune -f html`): the design review of the tuned design, on
+    the ideal plant the search judges, with the trade-off of the search and the nominal design beside it."""
+    from ..plots import draw_trade_off
+    from ..plots_review import review_figures, svg_markup
+    from ..report.html import design_page as page, figure, rich_tables, section
+    from ..report.tables import design_tables, tune_tables
+
+    data = report.to_dict()
+    ideal, drive = report.curves()
+    result = report.tuned
+    trade = svg_markup([("trade-off", f"Phase margin, Ms and load rise time against the free tau; objective {objective}.",
+                         draw_trade_off(result.trade_off, result.design.tau.value, objective,
+                                        result.design.plant.normalized))])
+    search = section("search", "The search: trade-off, nominal and tuned design",
+                     "".join(figure(*f) for f in trade) + rich_tables(tune_tables(data)[len(design_tables(data)):]))
+    figures = svg_markup(review_figures(data, ideal, drive))
+    return page(data, figures, spec.text, spec.name, _version(), extra=[search], command="cdm tune")
+
+
+def vary_page(report, rows: list, spec: "SpecText", figure, tables: list) -> str:
+    """`cdm vary -f html`: the verdict of every variation, its figure and table.
+
+    The robustness cloud (phase margin against Ms of every variation) joins the figures when the
+    plots modules draw one: `robustness_figures` is where it is looked up."""
+    failed = [r for r in rows if not r["met"]]
+    met = not failed
+    headline = ("MET: every variation is stable and meets the spec's requirements" if met else
+                f"NOT MET: {len(failed)} of {len(rows)} variations are unstable, degenerate or miss a requirement")
+    figures = ([("variation", f"Step responses of the varied plants and their margins ({report.parameter} varied).",
+                 figure)] if figure is not None else []) + robustness_figures(report, rows)
+    return other_page(f"Robustness review: {report.spec.name or spec.name}",
+                      f"the {report.design.controller} controller of the nominal plant held, {report.parameter} varied "
+                      "(cdm vary)", met, headline, tables, figures, spec)
+
+
+def robustness_figures(report, rows: list) -> list:
+    """The robustness cloud of vary, where the plots modules provide it (draw_robustness_cloud)."""
+    from .. import plots
+
+    draw = getattr(plots, "draw_robustness_cloud", None)
+    if draw is None:
+        return []
+    return [("robustness-cloud", "Phase margin against Ms of every variation, with the worst cases.",
+             draw(report, rows))]
+
+
+def simulate_page(report, data: dict, spec: "SpecText") -> str:
+    """`cdm simulate -f html`: the run's verdict, traces with the zoom on the load step, and its table."""
+    from ..plots_drive import draw_simulation
+    from ..report.drive import simulation_tables
+
+    problems = report.problems
+    headline = ("MET: the loop on the drive as built is stable and the drive holds the load" if not problems
+                else "NOT MET: " + "; ".join(problems))
+    figures = [("simulation", "Speeds and torques of the run on the drive as built, with a zoom on the load step.",
+                draw_simulation(data))]
+    return other_page(f"Simulation: {data['name'] or spec.name}", f"{data['controller']} on the drive as built (cdm simulate)",
+                      not problems, headline, simulation_tables(data), figures, spec, report.warnings)
+
+
+def identify_page(report, data: dict, figure, spec_text: str, source: str) -> str:
+    """`cdm identify -f html`: whether the fit describes the measurement, the measured and fitted
+    response, the tables, and the identified spec."""
+    from ..report.identify import identify_tables
+    from ..spec import SpecText
+
+    fit = data["fit"]
+    met = bool(fit["describes_data"])
+    headline = (f"{'MET' if met else 'NOT MET'}: the fitted model {'describes' if met else 'misses'} the measurement "
+                f"(rms error {fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg)")
+    figures = [("fit", "Measured and fitted frequency response of the drive, with the residuals.", figure)]
+    return other_page(f"Identification: {source}", "two-mass model fitted to a measured frequency response "
+                      "(cdm identify); the spec shown is the one identified", met, headline, identify_tables(data),
+                      figures, SpecText(spec_text, source), report.warnings)

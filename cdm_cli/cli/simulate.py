@@ -13,7 +13,7 @@ from .common import (
     EXIT_CODES_HELP,
     DebugOption,
     Format,
-    FormatOption,
+    ReviewFormatOption,
     OutputOption,
     command,
     examples,
@@ -70,7 +70,7 @@ def simulate(
         "(default: 1/400 of the resonance period, a whole fraction of the delay).")] = None,
     baseline: Annotated[Optional[Baseline], typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
     alpha: Annotated[Optional[float], typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")] = None,
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
     debug: DebugOption = False,
@@ -82,8 +82,13 @@ def simulate(
 
     if no_limit and torque_max is not None:
         raise typer.BadParameter("give --torque-max or --no-limit, not both")
+    source = spec
+    if format is Format.html:
+        from .review import spec_source
+
+        source = spec_source(spec)
     try:
-        report = simulate_api(spec, reference=reference, load_torque=load_torque, load_at=load_at,
+        report = simulate_api(source, reference=reference, load_torque=load_torque, load_at=load_at,
                               torque_max=torque_max, limit=not no_limit, anti_windup=not no_anti_windup,
                               duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha)
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
@@ -93,6 +98,10 @@ def simulate(
         text = to_json(data)
     elif format is Format.csv:
         text = simulation_csv(data)
+    elif format is Format.html:
+        from .review import simulate_page
+
+        text = simulate_page(report, data, source)
     else:
         text = render_tables(simulation_tables(data), format, output)
     write_output(text, output)

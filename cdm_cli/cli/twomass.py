@@ -243,24 +243,29 @@ def tune(
     rise_time_max: Annotated[Optional[float], typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
     free_ratios: Annotated[Optional[str], typer.Option(
         "--free", help="gamma4 (default, or the spec's free) or gamma3,gamma4: gamma_3 is searched too (slower).")] = None,
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import tune as tune_api
     from ..report.tables import tune_tables
+    from .review import spec_source, tune_page
 
     check_picture(plot)
     if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
         raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
     if not 0 <= overshoot_max < float("inf") or (rise_time_max is not None and not 0 < rise_time_max < float("inf")):
         raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
-    report = tune_api(spec, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
+    source = spec_source(spec) if format is Format.html else spec
+    report = tune_api(source, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
                       free=free_ratios)
     result = report.tuned
     data = report.to_dict()
-    emit(data, format, output, tune_tables)
+    if format is Format.html:
+        write_output(tune_page(report, source, objective.value), output)
+    else:
+        emit(data, format, output, tune_tables)
     if plot is not None:
         from ..plots import trade_off_figure
 
@@ -336,7 +341,7 @@ def vary(
     change: Annotated[Optional[str], typer.Option(
         "--range", hidden=True, help="Older spelling of --from/--to: --range=-20%,+20%.")] = None,
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option(
         "Also draw the step responses overlaid and the margins against the change, unstable ones shaded (.png or .svg).")] = None,
@@ -348,8 +353,12 @@ def vary(
     from ..spec import SpecText, is_loop_spec
 
     low, high = change_range(start, stop, change)
-    source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
+    # standard input can be read only once; the page shows the spec's text
+    source = SpecText.read(spec) if str(spec) == "-" or format is Format.html else spec
     if is_loop_spec(source):
+        if format is Format.html:
+            raise typer.BadParameter("--format html: the review page of vary is written for design specs; "
+                                     "give table, json, csv or markdown for a loop spec")
         from .vary_loop import vary_loop_spec
 
         return vary_loop_spec(source, param, (low, high), points, stability, format, output, plot)
@@ -368,17 +377,33 @@ def vary(
     design, variations = report.design, report.variations
     rows = report.to_dict()
     times = ", times normalized" if design.plant.normalized else ""
-    emit(rows, format, output, lambda data: variation_table(
-        f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
-    if plot is not None:
-        from ..plots import variation_figure
+
+    def tables(data):
+        return variation_table(f"fixed {design.controller} controller, {param} varied{times}", data, param,
+                               design.plant.normalized)
+
+    figure = None
+    if plot is not None or format is Format.html:
+        from ..plots import draw_variation
 
         settle = [v.load.settling_time_s for v in variations if v.load] or [design.tau_physical_s * 10]
         end = 1.5 * max(settle)
         label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in variations}
         curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in variations if v.stable]
-        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable],
-                         rows, normalized=design.plant.normalized)
+        unstable = [label[v.change] for v in variations if not v.stable]
+        if plot is not None:
+            figure = draw_variation(curves, param, unstable, rows, normalized=design.plant.normalized)
+    if format is Format.html:
+        from .review import vary_page
+
+        page_figure = draw_variation(curves, param, unstable, rows, normalized=design.plant.normalized, stacked=True)
+        write_output(vary_page(report, rows, source, page_figure, tables(rows)), output)
+    else:
+        emit(rows, format, output, tables, rows)
+    if plot is not None:
+        from ..plots import save_figure
+
+        save_figure(figure, plot)
     failed = [r for r in rows if not r["met"]]
     if failed:
         sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "

@@ -339,17 +339,18 @@ def _figures(figures: dict, *keys: str) -> str:
     return "".join(figure(k, figures[k][0], figures[k][1]) for k in keys if k in figures)
 
 
-def design_page(data: dict, figures: Sequence[Figure], spec_text: Optional[str], source: str, version: str) -> str:
+def design_page(data: dict, figures: Sequence[Figure], spec_text: Optional[str], source: str, version: str,
+                extra: Sequence[str] = (), command: str = "cdm design") -> str:
     """The design review: verdict, plant, gains, step responses, load step, the loop, the coefficient
-    diagram, the sampled implementation, warnings, the spec and the version, in this order."""
+    diagram, the sampled implementation, `extra` sections, warnings, the spec and the version, in this order."""
     shown = {key: (caption, svg) for key, caption, svg in figures}
     name = data.get("name")
     title = f"Design review: {name}" if name else "Design review"
     warnings = list(data["warnings"]) + list((data.get("discrete") or {}).get("warnings", []))
     sections = [verdict_section(data), plant_section(data), gains_section(data), step_section(data, shown),
                 load_step_section(data, shown), loop_section(data, shown), diagram_section(data, shown),
-                sampled_section(data), warnings_section(warnings), spec_section(spec_text, source, version)]
-    subtitle = f"{data['controller']} speed controller of a two-mass drive, designed by cdm design from {source}"
+                sampled_section(data), *extra, warnings_section(warnings), spec_section(spec_text, source, version)]
+    subtitle = f"{data['controller']} speed controller of a two-mass drive, designed by {command} from {source}"
     return page(title, subtitle, [s for s in sections if s], version)
 
 
