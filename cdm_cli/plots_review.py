@@ -40,6 +40,15 @@ def _loops(data: dict, curves, drive) -> list[tuple[str, object, dict, str, obje
     return loops
 
 
+def _no_minor_ticks(*axes) -> None:
+    """No minor ticks on a log frequency axis: the grid is drawn at the decades only, and each
+    tick costs a few artists at draw time (a third of the review's drawing was minor ticks)."""
+    from matplotlib.ticker import NullLocator
+
+    for axis in axes:
+        axis.xaxis.set_minor_locator(NullLocator())
+
+
 def _number(value, digits: int = 3) -> str:
     return "—" if value is None else f"{value:.{digits}g}"
 
@@ -142,6 +151,7 @@ def bode_panels(magnitude, phase, data: dict, curves, drive) -> None:
     phase.set_ylabel("arg L [deg]")
     phase.set_xlabel(_units(data)[1])
     magnitude.set_title("Bode plot of the loop L (35), Fig. 11", fontsize=10)
+    _no_minor_ticks(magnitude, phase)
     for axis in (magnitude, phase):
         axis.grid(True, which="major", alpha=0.3)
         axis.legend(fontsize=6.5, loc="lower left")
@@ -198,6 +208,7 @@ def sensitivity_panel(axis, data: dict, curves, drive) -> None:
     axis.set_xlabel(_units(data)[1])
     axis.set_ylabel("magnitude [dB]")
     axis.set_title("sensitivity S and T (36), Fig. 12", fontsize=10)
+    _no_minor_ticks(axis)
     axis.legend(fontsize=7, loc="lower left")
     axis.grid(True, which="major", alpha=0.3)
     low, high = axis.get_ylim()
@@ -278,14 +289,19 @@ _DROPPED = re.compile(r"<\?xml[^>]*\?>|<!DOCTYPE[^>]*>|<metadata>.*?</metadata>"
 
 
 def figure_svg(figure: "Figure", key: str, title: str) -> str:
-    """The figure as inline SVG markup for an HTML page: glyphs drawn as paths (no font needed), no
-    XML prologue or metadata, every id prefixed with `key` (the page holds several figures, and
-    matplotlib's ids repeat), and an accessible name: role="img", aria-label and a <title>."""
+    """The figure as inline SVG markup for an HTML page: its words as <text> in the page's sans-serif
+    (selectable and searchable, half the size of glyph paths and a quarter faster to write; no font
+    is embedded or fetched), no XML prologue or metadata, every id prefixed with `key` (the page
+    holds several figures, and matplotlib's ids repeat), and an accessible name: role="img",
+    aria-label and a <title>."""
     from html import escape
+
+    import matplotlib
 
     plain_log_labels(figure)
     buffer = io.StringIO()
-    figure.savefig(buffer, format="svg", metadata={"Date": None})
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": key}):
+        figure.savefig(buffer, format="svg", metadata={"Date": None})
     text = _DROPPED.sub("", buffer.getvalue()).strip()
     ids = set(_ID.findall(text))
     if ids:

@@ -30,7 +30,8 @@ p.meta { color: #444; margin: 0 0 1em; }
 table { border-collapse: collapse; margin: .4em 0 1em; font-size: .95em; }
 caption { text-align: left; font-weight: bold; padding: .2em 0; }
 th, td { border-bottom: 1px solid #ddd; padding: .2em .7em .2em 0; vertical-align: top; text-align: left; }
-th { border-bottom: 1px solid #888; }
+thead th { border-bottom: 1px solid #888; }
+tbody th { font-weight: normal; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
 td.yes { color: #1a7f37; font-weight: bold; }
 td.no { color: #c62828; font-weight: bold; }
