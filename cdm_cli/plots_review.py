@@ -37,7 +37,9 @@ def _loops(data: dict, curves, drive) -> list[tuple[str, object, dict, str, obje
     loops = [("ideal", curves.loop, data["robustness"], IDEAL, ideal_phase)]
     if drive is not None and drive.loop_actual is not None and data.get("actual"):
         loops.append(("as built", drive.loop_actual, data["actual"]["robustness"], ACTUAL, drive.phase_deg["actual"]))
-    return loops
+    # An unstable loop has no margins to mark: its curve is drawn, named unstable, without them.
+    return [(label if r["stable"] else f"{label} (unstable)", loop, r if r["stable"] else {}, style, arg)
+            for label, loop, r, style, arg in loops]
 
 
 def _no_minor_ticks(*axes) -> None:

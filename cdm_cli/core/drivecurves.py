@@ -2,9 +2,9 @@
 and the loop's frequency response, each for the ideal plant (9) and the plant as built.
 
 The figures only draw these samples; the reported figures (margins, step metrics, the load-step
-peak) come from core.realresponse and core.realloop. The time responses are simulated in the
-normalized units of (13) (realresponse.normalize), as the reported metrics are, and given back in
-the plant's units.
+peak) come from core.realresponse and core.realloop. The time responses are computed in the
+normalized units of (13) (realresponse.normalize), as the reported metrics are, exactly for a loop
+without delay and by core.simulate with one, and given back in the plant's units.
 """
 
 from __future__ import annotations
@@ -17,8 +17,9 @@ from typing import Optional
 import numpy as np
 
 from .drive import DrivePlant
-from .realloop import SpeedController, _Loop, loop_polynomials
+from .realloop import SpeedController, _Loop, closed_loop, loop_polynomials
 from .realresponse import normalize
+from .response import step_samples
 from .simulate import Scenario, simulate
 
 CURVE_SAMPLES = 600  # per time curve: a smooth line at print resolution, and a small SVG
@@ -67,10 +68,20 @@ def _thinned(trace_t: np.ndarray, *signals: np.ndarray) -> tuple:
 
 
 def _run(plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration_s: float) -> TimeCurve:
-    """One run of core.simulate in normalized units, returned in the plant's (times in s, torques in N m)."""
+    """One response in normalized units, returned in the plant's (times in s, torques in N m): the
+    exact one of the delay-free loop (core.response, as the reported metrics of that loop), else a
+    run of core.simulate. `scenario` has either the reference step or the load step."""
     p, c, k = normalize(plant, controller)
+    end = duration_s * k.omega_a
+    if p.delay_s == 0:
+        loop = closed_loop(p, c)
+        numerators, size = ((loop.reference, scenario.reference) if scenario.reference
+                            else (loop.load_torque, scenario.load_torque / k.torque))
+        t, load = step_samples(numerators["load"], loop.characteristic, end, CURVE_SAMPLES)
+        _, drive = step_samples(numerators["drive"], loop.characteristic, end, CURVE_SAMPLES)
+        return TimeCurve(t / k.omega_a, size * load, size * drive)
     scaled = dataclasses.replace(scenario, load_torque=scenario.load_torque / k.torque)
-    trace = simulate(p, c, scaled, duration_s * k.omega_a)
+    trace = simulate(p, c, scaled, end)
     t, load, drive = _thinned(trace.t / k.omega_a, trace.load_speed, trace.motor_speed)
     return TimeCurve(t, load, drive)
 
