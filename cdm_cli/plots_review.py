@@ -9,7 +9,7 @@ from __future__ import annotations
 import io
 import math
 import re
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .plots import diagram_axes, fixed_margins, new_figure, plain_log_labels
 
@@ -28,7 +28,7 @@ def _units(data: dict) -> tuple[str, str]:
     return "time [s]", "frequency [rad/s]"
 
 
-def _loops(data: dict, curves, drive) -> list[tuple[str, object, dict, str, object]]:
+def _loops(data: dict, curves, drive) -> list[tuple[str, Any, dict, str, Any]]:
     """(label, L(jw), robustness, style, arg L in deg) of the ideal loop and, when there is one, the
     loop as built."""
     import numpy as np

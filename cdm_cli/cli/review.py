@@ -10,11 +10,11 @@ if TYPE_CHECKING:
     from ..spec import SpecText
 
 
-def spec_source(spec: Path) -> "SpecText":
+def spec_source(spec: Union[Path, "SpecText"]) -> "SpecText":
     """The spec read once, its text for the page and the API (standard input cannot be read twice)."""
     from ..spec import SpecText
 
-    return SpecText.read(spec)
+    return spec if isinstance(spec, SpecText) else SpecText.read(spec)
 
 
 def _version() -> str:
@@ -47,7 +47,7 @@ def other_page(title: str, subtitle: str, met: bool, headline: str, renderables:
                        warnings, hook)
 
 
-def tune_page(report, spec: "SpecText", objective: str) -> str:
+def tune_page(report, source: Union[Path, "SpecText"], objective: str) -> str:
     """The review of the tuned design (`cdm tune -f html`): the design review of the tuned design, on
     the ideal plant the search judges, with the trade-off of the search and the nominal design beside it."""
     from ..plots import draw_trade_off
@@ -55,6 +55,7 @@ def tune_page(report, spec: "SpecText", objective: str) -> str:
     from ..report.html import design_page as page, figure, rich_tables, section
     from ..report.tables import design_tables, tune_tables
 
+    spec = spec_source(source)
     data = report.to_dict()
     ideal, drive = report.curves()
     result = report.tuned
@@ -67,11 +68,12 @@ def tune_page(report, spec: "SpecText", objective: str) -> str:
     return page(data, figures, spec.text, spec.name, _version(), extra=[search], command="cdm tune")
 
 
-def vary_page(report, rows: list, spec: "SpecText", figure, tables: list) -> str:
+def vary_page(report, rows: list, source: Union[Path, "SpecText"], figure, tables: list) -> str:
     """`cdm vary -f html`: the verdict of every variation, its figure and table.
 
     The robustness cloud (phase margin against Ms of every variation) joins the figures when the
     plots modules draw one: `robustness_figures` is where it is looked up."""
+    spec = spec_source(source)
     failed = [r for r in rows if not r["met"]]
     met = not failed
     headline = ("MET: every variation is stable and meets the spec's requirements" if met else
