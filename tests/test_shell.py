@@ -65,7 +65,8 @@ def test_completion_is_offered():
 @pytest.mark.parametrize("words, expected", [
     ("cdm sw", ["sweep-q"]),
     ("cdm sweep-q --fr", ["--from"]),
-    ("cdm design -f ", ["table", "json", "csv", "markdown"]),
+    ("cdm design -f ", ["table", "json", "csv", "markdown", "html"]),
+    ("cdm sweep-q -f ", ["table", "json", "csv", "markdown"]),
 ])
 def test_completion_completes_commands_options_and_choices(words, expected):
     env = {"_CDM_COMPLETE": "complete_bash", "COMP_WORDS": words, "COMP_CWORD": str(len(words.split(" ")) - 1)}
@@ -219,11 +220,15 @@ def test_markdown_for_ci_summaries():
     assert len(lines) == 6
 
 
+REVIEW_COMMANDS = {"design", "tune", "vary", "simulate", "identify"}  # with a review page, -f html
+
+
 @pytest.mark.parametrize("command", COMMANDS)
 def test_markdown_is_offered_wherever_a_format_is(command):
     text = _run(command, "--help").stdout
     if "--format" in text:
-        assert "-f, --format <table|json|csv|markdown>" in text
+        choices = "table|json|csv|markdown|html" if command in REVIEW_COMMANDS else "table|json|csv|markdown"
+        assert f"-f, --format <{choices}>" in text
 
 
 def test_markdown_of_a_design_has_every_table_and_the_nan_rule():

@@ -239,6 +239,8 @@ def add_commands(app: typer.Typer, commands: Iterable[Callable]) -> None:
 
 
 class Format(str, Enum):
+    """Every output format; html only for the commands with a review page (ReviewFormatOption)."""
+
     table = "table"
     json = "json"
     csv = "csv"
@@ -246,18 +248,33 @@ class Format(str, Enum):
     html = "html"
 
 
+class TextFormat(str, Enum):
+    """The choices of the commands without a review page."""
+
+    table = "table"
+    json = "json"
+    csv = "csv"
+    markdown = "markdown"
+
+
 REVIEW_COMMANDS = "design, tune, vary, simulate and identify"
 
 
+def as_format(value) -> Format:
+    """A TextFormat choice as the Format member the commands compare against."""
+    return value if value is None else Format(value.value)
+
+
 def refuse_html(value: Format) -> Format:
+    """A guard where no page is written: html reaches no other output."""
     if value is Format.html:
         raise typer.BadParameter(f"html: the review page is written by {REVIEW_COMMANDS}; "
                                  "give table, json, csv or markdown")
     return value
 
 
-FormatOption = Annotated[Format, typer.Option(
-    "--format", "-f", callback=refuse_html,
+FormatOption = Annotated[TextFormat, typer.Option(
+    "--format", "-f", callback=as_format,
     help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
 ReviewFormatOption = Annotated[Format, typer.Option(
     "--format", "-f",

@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from .common import DebugOption, Format, command, examples, guarded, refuse_html, render_tables, write_output
+from .common import DebugOption, Format, TextFormat, as_format, command, examples, guarded, render_tables, write_output
 
 
 class Paper(str, Enum):
@@ -74,8 +74,8 @@ def reproduce(
     paper: Annotated[Paper, typer.Argument(help="paper000 (Control of Transient Response via Polynomial Method) or paper001 (Controller Design for Time Domain Specifications).")],
     folder: Annotated[Path, typer.Option(
         "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist).")],
-    format: Annotated[Format, typer.Option(
-        "--format", "-f", callback=refuse_html, help="The summary on stdout: table, json (numbers.json), csv (one row per entry) "
+    format: Annotated[TextFormat, typer.Option(
+        "--format", "-f", callback=as_format, help="The summary on stdout: table, json (numbers.json), csv (one row per entry) "
         "or markdown.")] = Format.table,
     debug: DebugOption = False,
 ) -> None:
