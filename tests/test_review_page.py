@@ -437,3 +437,24 @@ def test_every_figure_title_in_the_svg_is_escaped(tmp_path):
     assert ids and len(ids) == len(set(ids))
     references = re.findall(r'(?:href="#|url\(#)([^")]+)', first + second)
     assert references and set(references) <= set(ids)
+
+
+def test_vary_page_names_the_worst_cases_of_the_json_rows(tmp_path):
+    """The worst cases on the page are the rows of `cdm vary -f json` with the smallest phase margin,
+    the largest Ms and the largest overshoot, and the unstable ones, each with the row's verdict."""
+    args = ["vary", str(SPECS / "paper-q08.yaml"), "--param", "q", "--from", "-10%", "--to", "+10%"]
+    _, text = _page(tmp_path, *args)
+    rows = json.loads(runner.invoke(app, [*args, "-f", "json"]).stdout)
+    table = _parse(text).find(f".//{XHTML}table[@id='worst-cases']")
+    shown = {_text(r.find(f"{XHTML}th")): [_text(c) for c in r.findall(f"{XHTML}td")]
+             for r in table.find(f"{XHTML}tbody").findall(f"{XHTML}tr")}
+    stable = [r for r in rows if r["stable"]]
+    for label, row in (("smallest phase margin", min(stable, key=lambda r: r["phase_margin_deg"])),
+                       ("largest Ms", max(stable, key=lambda r: r["ms"])),
+                       ("largest load overshoot", max(stable, key=lambda r: r["overshoot_pct"]))):
+        value, change, verdict = shown[label]
+        key = {"smallest phase margin": "phase_margin_deg", "largest Ms": "ms"}.get(label, "overshoot_pct")
+        assert float(value) == pytest.approx(row[key], rel=1e-5) and change == f"{row['change_pct']:.6g} %"
+        assert verdict == ("met" if row["met"] else f"not met: {row['failed']}")
+    unstable = [r for r in rows if not r["stable"]]
+    assert shown["unstable"][0] == f"{len(unstable)} of {len(rows)}"

@@ -35,7 +35,7 @@ def design_page(report, spec: Optional["SpecText"], curves=None) -> str:
 
 
 def other_page(title: str, subtitle: str, met: bool, headline: str, renderables: list, figures: list,
-               source: Union["SpecText", str, None], warnings=(), hook: str = "") -> str:
+               source: Union["SpecText", str, None], warnings=(), hook: str = "", origin: str = "Read from") -> str:
     """The page of tune, vary, simulate or identify: figures are (key, caption, matplotlib Figure)."""
     from ..plots_review import svg_markup
     from ..report.html import report_page
@@ -44,7 +44,7 @@ def other_page(title: str, subtitle: str, met: bool, headline: str, renderables:
     text = source.text if isinstance(source, SpecText) else None
     name = source.name if isinstance(source, SpecText) else (source or "<data>")
     return report_page(title, subtitle, met, headline, renderables, svg_markup(figures), text, name, _version(),
-                       warnings, hook)
+                       warnings, hook, origin)
 
 
 def tune_page(report, source: Union[Path, "SpecText"], objective: str) -> str:
@@ -80,9 +80,11 @@ def vary_page(report, rows: list, source: Union[Path, "SpecText"], figure, table
                 f"NOT MET: {len(failed)} of {len(rows)} variations are unstable, degenerate or miss a requirement")
     figures = ([("variation", f"Step responses of the varied plants and their margins ({report.parameter} varied).",
                  figure)] if figure is not None else []) + robustness_figures(report, rows)
+    from ..report.html import worst_cases
+
     return other_page(f"Robustness review: {report.spec.name or spec.name}",
                       f"the {report.design.controller} controller of the nominal plant held, {report.parameter} varied "
-                      "(cdm vary)", met, headline, tables, figures, spec)
+                      "(cdm vary)", met, headline, tables, figures, spec, hook=worst_cases(rows, report.parameter))
 
 
 def robustness_figures(report, rows: list) -> list:
@@ -123,4 +125,4 @@ def identify_page(report, data: dict, figure, spec_text: str, source: str) -> st
     figures = [("fit", "Measured and fitted frequency response of the drive, with the residuals.", figure)]
     return other_page(f"Identification: {source}", "two-mass model fitted to a measured frequency response "
                       "(cdm identify); the spec shown is the one identified", met, headline, identify_tables(data),
-                      figures, SpecText(spec_text, source), report.warnings)
+                      figures, SpecText(spec_text, source), report.warnings, origin="Identified from")

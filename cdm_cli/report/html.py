@@ -329,11 +329,33 @@ def warnings_section(warnings: Sequence[str]) -> str:
     return section("warnings", "Warnings", body)
 
 
-def spec_section(spec_text: Optional[str], source: str, version: str) -> str:
+def spec_section(spec_text: Optional[str], source: str, version: str, origin: str = "Read from") -> str:
     text = (f"<pre id=\"spec-text\">{escape(spec_text)}</pre>" if spec_text is not None
             else "<p>The spec was given as data, not as a file.</p>")
-    return section("spec", "The spec", f"<p>Read from <code>{escape(source)}</code>; reported by cdm "
+    return section("spec", "The spec", f"<p>{escape(origin)} <code>{escape(source)}</code>; reported by cdm "
                    f"{escape(version)}.</p>" + text)
+
+
+WORST_CASES = (("smallest phase margin", "phase_margin_deg", min), ("largest Ms", "ms", max),
+               ("largest load overshoot", "overshoot_pct", max))
+
+
+def worst_cases(rows: Sequence[dict], parameter: str) -> str:
+    """The variations at the extremes of the margins and the overshoot, and the unstable ones, as the rows report them."""
+    lines = []
+    for label, key, pick in WORST_CASES:
+        values = [r for r in rows if r.get(key) is not None]
+        if values:
+            row = pick(values, key=lambda r: r[key])
+            lines.append(f'<th scope="row">{escape(label)}</th>{_td(row[key])}<td class="num">{cell(row["change_pct"], "%")}'
+                         f"</td><td>{'met' if row['met'] else 'not met: ' + escape(row['failed'])}</td>")
+    unstable = [r for r in rows if not r["stable"]]
+    if unstable:
+        changes = ", ".join(text_cell(r["change_pct"], "%") for r in unstable)
+        lines.append(f'<th scope="row">unstable</th><td>{len(unstable)} of {len(rows)}</td><td>{escape(changes)}</td>'
+                     "<td>not met: unstable</td>")
+    return table(f"worst cases over the variations of {parameter}", ["case", "value", f"change of {parameter}", "verdict"],
+                 lines, "worst-cases")
 
 
 def _figures(figures: dict, *keys: str) -> str:
@@ -377,16 +399,16 @@ def rich_tables(renderables: Sequence) -> str:
 
 def report_page(title: str, subtitle: str, met: bool, headline: str, renderables: Sequence, figures: Sequence[Figure],
                 spec_text: Optional[str], source: str, version: str, warnings: Sequence[str] = (),
-                hook: str = "") -> str:
-    """The page of tune, vary, simulate or identify: the verdict the report decided, the command's
-    tables, its figures, the warnings, the spec (or the measurement's source) and the version."""
+                hook: str = "", origin: str = "Read from") -> str:
+    """The page of tune, vary, simulate or identify: the verdict the report decided, its figures, the
+    command's tables (after `hook`, markup of the command's own), the warnings, the spec and the version."""
     verdict = section("verdict", "Verdict",
                       f'<div class="verdict {"met" if met else "not-met"}" data-all-met="{str(bool(met)).lower()}">'
                       f'<p class="headline" id="verdict-headline">{escape(headline)}</p></div>')
     shown = "".join(figure(key, caption, svg) for key, caption, svg in figures)
-    sections = [verdict, section("figures", "Figures", shown + hook) if shown or hook else "",
-                section("results", "Results", rich_tables(renderables)), warnings_section(list(warnings)),
-                spec_section(spec_text, source, version)]
+    sections = [verdict, section("figures", "Figures", shown) if shown else "",
+                section("results", "Results", hook + rich_tables(renderables)), warnings_section(list(warnings)),
+                spec_section(spec_text, source, version, origin)]
     return page(title, subtitle, [s for s in sections if s], version)
 
 
