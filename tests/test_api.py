@@ -2,7 +2,7 @@
 
 The python-control objects are checked against what the core computes by other
 means: the closed-loop poles of the report, its margins and Ms, Mt, the ideal
-drive of core/drive.py, and the normalized loop (35) of paper 000.
+drive of core/drive/as_built.py, and the normalized loop (35) of paper 000.
 """
 
 import dataclasses
@@ -23,9 +23,10 @@ from typer.testing import CliRunner
 
 import cdm_cli
 from cdm_cli import api
+from cdm_cli.api import _shared
 from cdm_cli.cli import app
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.twomass import loop_polynomials
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.twomass import loop_polynomials
 from cdm_cli.errors import CdmError, InfeasibleDesign, SpecError
 from cdm_cli.report.encode import to_json
 
@@ -88,7 +89,7 @@ def test_sampled_design_json_is_the_command_json(method):
 
 @pytest.mark.parametrize("args, kwargs", [
     ((), {}),
-    (("--q-min", "0.1", "--q-max", "0.9", "--points", "17", "--gamma", "2.5,2,2.2,3"),
+    (("--from", "0.1", "--to", "0.9", "--points", "17", "--gamma", "2.5,2,2.2,3"),
      {"bounds": (0.1, 0.9), "points": 17, "gamma": [2.5, 2, 2.2, 3]}),
     ((_spec("benchmark-drive"), "--param", "Jl", "--from", "0.001", "--to", "0.02", "--points", "9", "--log"),
      {"spec": _spec("benchmark-drive"), "param": "Jl", "bounds": (0.001, 0.02), "points": 9, "log": True}),
@@ -107,7 +108,7 @@ def test_sweep_json_is_the_command_json(args, kwargs):
 def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
     """free=gamma3,gamma4 (or the spec's free) reaches the gamma_3 search with gamma_1, gamma_2
     only, as the command does; the search itself is tested in test_tune.py."""
-    import cdm_cli.core.tune as core_tune
+    import cdm_cli.core.drive.tune as core_tune
 
     calls = []
 
@@ -124,9 +125,9 @@ def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
 
 def test_sweep_blocks_are_the_sweep(monkeypatch):
     """sweep_q_blocks, with chunks of 7 points and blocks of 14 (a whole number of chunks, as
-    core.sweep requires): the rows of the blocks, in order, are those of sweep_q, and every
+    core.drive.sweep requires): the rows of the blocks, in order, are those of sweep_q, and every
     block carries the whole sweep's meta fields."""
-    import cdm_cli.core.sweep as sweep_module
+    import cdm_cli.core.drive.sweep as sweep_module
 
     monkeypatch.setattr(sweep_module, "CHUNK", 7)
     monkeypatch.setattr(sweep_module, "BLOCK", 14)
@@ -180,12 +181,12 @@ def test_tune_json_is_the_command_json(tuned):
     assert data["search"]["objective"] == "ms" and data["comparison"]["nominal"] is not None
 
 
-@pytest.mark.parametrize("name, param, change, option", [
-    ("benchmark-drive", "Ks", (-0.3, 0.1), "--range=-30%,+10%"),
-    ("paper-q06", "q", (-0.2, 0.2), "--range=-20%,+20%"),
+@pytest.mark.parametrize("name, param, change, options", [
+    ("benchmark-drive", "Ks", (-0.3, 0.1), ("--from=-30%", "--to=+10%")),
+    ("paper-q06", "q", (-0.2, 0.2), ("--from=-20%", "--to=+20%")),
 ])
-def test_vary_json_is_the_command_json(name, param, change, option):
-    code, data, _ = _command("vary", _spec(name), "--param", param, option, "--points", "4")
+def test_vary_json_is_the_command_json(name, param, change, options):
+    code, data, _ = _command("vary", _spec(name), "--param", param, *options, "--points", "4")
     report = cdm_cli.vary(_spec(name), param, change=change, points=4)
     assert code == (0 if all(row["met"] for row in data) else 1)
     assert _json(report) == data
@@ -238,7 +239,7 @@ def test_responses_and_gamma1_search_json_are_the_command_json():
 
 def test_sensitivity_json_is_the_command_json():
     code, data, _ = _command("sensitivity", "--gamma", "2.5,2,2", "--tau", "2", "--points", "7",
-                             "--omega-min", "0.1", "--omega-max", "10")
+                             "--from", "0.1", "--to", "10")
     assert code == 0
     assert _json(cdm_cli.sensitivity([2.5, 2, 2], tau=2.0, points=7, omega_min=0.1, omega_max=10.0)) == data
 
@@ -257,7 +258,7 @@ def test_diagram_json_is_the_command_json(args, kwargs):
 
 
 @pytest.mark.parametrize("name, param, change, options", [
-    ("acc-benchmark", "k", (-0.5, 1.0), ("--range=-50%,+100%", "--points", "7", "--stability-range")),
+    ("acc-benchmark", "k", (-0.5, 1.0), ("--from=-50%", "--to=+100%", "--points", "7", "--stability-range")),
     ("acc-benchmark", "k", (-0.9, 9.0), ("--from", "-90%", "--to", "+900%", "--points", "5", "--stability-range")),
     ("acc-benchmark-loop", "m2", (-0.2, 0.2), ("--points", "3")),
 ], ids=["acc-stable", "acc-beyond-the-range", "numbers-held"])
@@ -337,7 +338,7 @@ def test_a_toolkit_refusal_reads_the_same_in_both_layers(call, args, said, spell
 
 def test_a_loop_variation_refusal_reads_the_same_in_both_layers(tmp_path):
     """Not a parameter, a nominal value of 0, and unknowns with nothing to solve them by: the API
-    names `param` and `change`, the command line --param and --range (exit 2 both)."""
+    names `param` and `change`, the command line --param and --from/--to (exit 2 both)."""
     acc = (SPECS / "acc-benchmark.yaml").read_text()
     zero = tmp_path / "zero.yaml"
     zero.write_text(acc.replace("k: 1}", "k: 1, c: 0}").replace('den: ["m1*m2", 0,', 'den: ["m1*m2", "c",'))
@@ -357,7 +358,7 @@ def test_a_loop_variation_refusal_reads_the_same_in_both_layers(tmp_path):
             cdm_cli.vary_loop(path, param, points=3)
         assert str(refused.value) == message.format("param", "change")
         code, data, stderr = _command("vary", path, "--param", param, "--points", "3")
-        assert code == 2 and data is None and stderr == f"cdm: error: {message.format('--param', '--range')}\n"
+        assert code == 2 and data is None and stderr == f"cdm: error: {message.format('--param', '--from/--to')}\n"
 
 
 def test_diagram_and_loop_variation_systems():
@@ -421,7 +422,7 @@ def test_yaml_text_is_validated_like_the_file(path):
     with pytest.raises(SpecError) as from_file:
         cdm_cli.load_spec(path, kind="design")
     text = path.read_text()
-    if not api._is_yaml_text(text):  # a one-line scalar document would be read as a path
+    if not _shared._is_yaml_text(text):  # a one-line scalar document would be read as a path
         text += "\n"
     with pytest.raises(SpecError) as from_text:
         cdm_cli.load_spec(text, kind="design")
@@ -585,7 +586,7 @@ def test_bad_arguments_are_spec_errors(call, message):
 def test_the_command_refuses_what_the_api_refuses():
     """The same requests on the command line exit 2 too (spot checks)."""
     assert _command("design", _spec("paper-q04"), "--sample-time", "-1")[0] == 2
-    assert _command("sweep-q", "--q-min", "0.5", "--q-max", "0.4")[0] == 2
+    assert _command("sweep-q", "--from", "0.5", "--to", "0.4")[0] == 2
     assert _command("vary", _spec("paper-q06"), "--param", "Jm")[0] == 2
     assert _command("tune", _spec("ipd-q05"))[0] == 2
     assert _command("target", "--order", "5", "--preset", "theorem5", "--tau", "1")[0] == 2
@@ -649,7 +650,7 @@ def test_design_plant_and_loop_match_the_drive_model_and_eq_35(name, designs):
     p, gains = report.design.plant, report.design.gains
     w = _frequencies(report)
     systems = report.to_control()
-    # core/drive.py with no damping, lag or delay is (9), derived from the mechanics.
+    # core/drive/as_built.py with no damping, lag or delay is (9), derived from the mechanics.
     ideal = DrivePlant(Jm=float(p.Jm), Jl=float(p.Jl), Ks=float(p.Ks))
     assert _close(systems["plant"](1j * w), ideal.frequency_response(w, "drive"), 1e-9)
     # The physical loop at s is the normalized loop (35) at s* = s / w_a, with the gains of (26).
@@ -701,7 +702,7 @@ def test_design_step_response_of_python_control_has_the_reported_rise_time(desig
 ])
 def test_sampled_systems_have_the_reported_poles_peaks_and_step(name, sample_time, method, stable):
     """python-control's zero-order hold of the plant, closed with the report's difference equation,
-    against core/discrete.py's own state-space loop."""
+    against core/drive/discrete.py's own state-space loop."""
     import control
 
     report = cdm_cli.design(_spec(name), sample_time=sample_time, method=method)
@@ -773,7 +774,7 @@ def test_varied_systems_have_the_varied_closed_loop():
     nominal = cdm_cli.design(_spec("benchmark-drive")).to_control()
     wa0 = report.design.plant.omega_a
     for variation, systems in zip(report.variations, report.to_control()):
-        # core/vary.py builds the loop in sigma = s / w_a0; its roots times w_a0 are the poles.
+        # core/drive/vary.py builds the loop in sigma = s / w_a0; its roots times w_a0 are the poles.
         expected = _sorted_poles(np.roots(variation.closed_loop) * wa0)
         got = _sorted_poles(control.poles(systems["load"]))
         assert _close(got, expected, 1e-6)
@@ -856,7 +857,7 @@ def test_target_and_responses_as_systems():
 
 
 def test_gamma1_systems_carry_the_gamma1_found():
-    from cdm_cli.core.ratios import characteristic_ratios
+    from cdm_cli.core.poly.ratios import characteristic_ratios
 
     report = cdm_cli.gamma1_search([4, 7], others=2.0)
     for row, systems in zip(report.to_dict(), report.to_control()):
@@ -869,7 +870,7 @@ def test_gamma1_systems_carry_the_gamma1_found():
 
 def test_ratio_sensitivities_are_the_relative_derivative_of_g():
     """S_gamma_i of eq. (6) against a central difference of G in gamma_i, tau and a0 held (A.8)."""
-    from cdm_cli.core.ratios import coefficients_from_ratios
+    from cdm_cli.core.poly.ratios import coefficients_from_ratios
 
     gamma, tau, h = [2.5, 2.0, 2.2, 1.8], 1.5, 1e-6
     report = cdm_cli.sensitivity(gamma, tau=tau, points=5)
@@ -938,7 +939,7 @@ def test_simulated_systems_are_the_loop_on_the_drive_as_built():
         np.testing.assert_allclose(systems["sensitivity"](s) + systems["complementary"](s), 1.0, rtol=1e-9)
         np.testing.assert_allclose(systems["sensitivity"](s), 1 / (1 + loop), rtol=1e-9)
         assert float(systems["load"].dcgain()) == pytest.approx(1.0, rel=1e-9)
-    # The plant is the drive of the spec (core/drive.py), its delay left out.
+    # The plant is the drive of the spec (core/drive/as_built.py), its delay left out.
     w = np.array([10.0, 100.0, 1000.0])
     expected = report.drive.frequency_response(w) * np.exp(1j * w * report.drive.delay_s)
     np.testing.assert_allclose(report.to_control()["plant"](1j * w), expected, rtol=1e-9)
@@ -975,7 +976,7 @@ def test_identify_refuses_what_the_command_refuses():
 
 
 def test_a_column_mapping_is_named_as_each_layer_spells_it():
-    """frf.py names the `columns` argument in its template: columns in Python, --columns on the command line."""
+    """io/frf.py names the `columns` argument in its template: columns in Python, --columns on the command line."""
     frf = str(SPECS / "drive-frf.csv")
     with pytest.raises(cdm_cli.ArgumentError) as refused:
         cdm_cli.identify(frf, columns={"Gian": "magnitude_db"})
@@ -1006,7 +1007,7 @@ def test_reproduce_json_is_numbers_json(tmp_path):
 # -- the package ---------------------------------------------------------------------------------
 def test_every_public_name_resolves_and_is_documented():
     assert set(cdm_cli.__all__) >= set(api.__all__) and set(dir(cdm_cli)) >= set(cdm_cli.__all__)
-    assert cdm_cli.reproduce is api.reproduce  # the papers' module is cdm_cli.papers
+    assert cdm_cli.reproduce is api.reproduce  # the papers' module is cdm_cli.reproduction.papers
     for name in cdm_cli.__all__:
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):

@@ -1,6 +1,6 @@
-"""The curves the review's figures draw (core.drivecurves), against the figures the report gives
+"""The curves the review's figures draw (core.drive.as_built_curves), against the figures the report gives
 for the same loops, computed by other code: the exact load-step peak (realresponse), the step
-metrics of the drive as built (the simulated metrics), the loop of (35) (core.twomass)."""
+metrics of the drive as built (the simulated metrics), the loop of (35) (core.drive.twomass)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def test_ideal_load_step_curve_reaches_the_exact_peak_deviation():
 
 
 def test_as_built_step_curve_has_the_reported_overshoot_and_rise():
-    """measured-drive has a delay: the reference step as built is simulated (core.simulate), as the
+    """measured-drive has a delay: the reference step as built is simulated (core.drive.simulate), as the
     reported metrics are; the drawn curve's peak and 90 % crossing agree with them to the sampling."""
     report = api.design(SPECS / "measured-drive.yaml")
     data = report.to_dict()
@@ -47,7 +47,7 @@ def test_as_built_step_curve_has_the_reported_overshoot_and_rise():
 
 def test_ideal_loop_phase_of_the_drive_model_is_the_loop_of_35():
     """arg L of the ideal plant from the drive model (realloop, physical units, factor angles) and L
-    of (35) from the normalized design (core.twomass): the same unit phasor at every frequency."""
+    of (35) from the normalized design (core.drive.twomass): the same unit phasor at every frequency."""
     report = api.design(SPECS / "measured-drive.yaml")
     ideal, drive = report.curves()
     phasor = ideal.loop / np.abs(ideal.loop)
@@ -60,7 +60,7 @@ def test_ideal_loop_phase_of_the_drive_model_is_the_loop_of_35():
 def test_an_unstable_drive_as_built_is_drawn_without_its_margins(tmp_path):
     """A 4 ms delay makes the loop as built unstable: no time responses are drawn for it, and its
     loop is named unstable in the figures, without phase- or gain-margin marks."""
-    from cdm_cli.plots import draw_design
+    from cdm_cli.plots.figures import draw_design
 
     text = (SPECS / "measured-drive.yaml").read_text().replace("delay_s: 0.0002 ", "delay_s: 0.004 ")
     spec = tmp_path / "slow-sensor.yaml"
@@ -77,7 +77,7 @@ def test_an_unstable_drive_as_built_is_drawn_without_its_margins(tmp_path):
 
 
 def test_i_pd_curves_are_exact_without_a_delay():
-    """I-PD differentiates the measured speed: core.simulate refuses it, so the delay-free loop's
+    """I-PD differentiates the measured speed: core.drive.simulate refuses it, so the delay-free loop's
     curves are its exact responses (the page and the picture of ipd-q05 were refused before)."""
     report = api.design(SPECS / "ipd-q05.yaml")
     data = report.to_dict()

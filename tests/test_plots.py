@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cdm_cli import api
-from cdm_cli.plots import draw_design, draw_loop, draw_sweep, new_figure, plain_log_labels, save_figure
+from cdm_cli.plots.figures import draw_design, draw_loop, draw_sweep, new_figure, plain_log_labels, save_figure
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
@@ -207,7 +207,7 @@ def test_design_fixed_margins_keep_every_panel_on_the_canvas_and_apart(spec):
 def _label_value(text: str) -> float:
     """'0.01', '300', '10⁻⁴' or '4 × 10⁵' -> the number it stands for; plain numbers only within
     plots.PLAIN_RANGE, powers of ten only outside it."""
-    from cdm_cli.plots import PLAIN_RANGE
+    from cdm_cli.plots.figures import PLAIN_RANGE
 
     if re.fullmatch(r"[\d.]+", text):
         assert PLAIN_RANGE[0] <= float(text) < PLAIN_RANGE[1], text
@@ -249,7 +249,7 @@ def test_design_figure_is_written_at_the_stated_size(tmp_path, benchmark_design)
     from PIL import Image
 
     from cdm_cli.api import design
-    from cdm_cli.plots import DPI, design_figure
+    from cdm_cli.plots.figures import DPI, design_figure
 
     data, _, _ = benchmark_design
     curves, drive = design(SPECS / "benchmark-drive.yaml").curves()
@@ -267,7 +267,7 @@ def test_design_figure_is_written_at_the_stated_size(tmp_path, benchmark_design)
 def test_save_figure_leaves_no_layout_engine_to_rerun():
     """fit_layout's figures are laid out once: savefig would lay out and measure a figure again
     if a layout engine, even tight_layout's placeholder, were left on it."""
-    from cdm_cli.plots import fit_layout
+    from cdm_cli.plots.figures import fit_layout
 
     figure, axes = new_figure(figsize=(4, 3))
     axes.plot([0, 1], [0, 1])
@@ -312,8 +312,10 @@ def test_sweep_figure_draws_the_columns_against_q():
 
 
 def test_no_plots_module_imports_a_private_name_of_another():
-    """The shared drawing helpers have public names (plots.py); a private name stays in its module."""
-    for path in sorted((ROOT / "cdm_cli").glob("plots*.py")):
+    """The shared drawing helpers have public names (plots/figures.py); a private name stays in its module."""
+    paths = sorted((ROOT / "cdm_cli" / "plots").glob("*.py"))
+    assert len(paths) >= 4
+    for path in paths:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.level:
                 private = [alias.name for alias in node.names if alias.name.startswith("_")]
@@ -338,9 +340,9 @@ def test_save_figure_writes_the_figure_it_is_given(tmp_path):
 def test_identify_figure_draws_the_measurement_and_the_fit_within_the_canvas():
     """Measured and fitted magnitude in dB against Hz, the residuals beneath, and a title that
     fits the figure's width even with the lag and the delay in it."""
-    from cdm_cli.core.identify import fit_curves, fit_drive
-    from cdm_cli.frf import parse_columns, read_frf
-    from cdm_cli.plots_identify import draw_identify
+    from cdm_cli.core.drive.identify import fit_curves, fit_drive
+    from cdm_cli.io.frf import parse_columns, read_frf
+    from cdm_cli.plots.identify import draw_identify
     from cdm_cli.report.identify import identify_to_dict
 
     measured = read_frf(SPECS / "drive-frf.csv", parse_columns(None))
@@ -368,7 +370,7 @@ def test_a_variation_with_every_loop_unstable_draws_titles_and_no_legend():
     unstable values, and no empty legend (with its warning) is drawn."""
     import warnings
 
-    from cdm_cli.plots import draw_loop_variation
+    from cdm_cli.plots.figures import draw_loop_variation
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -382,7 +384,7 @@ def test_a_variation_with_every_loop_unstable_draws_titles_and_no_legend():
 def test_ms_axes_of_vary_and_tune_read_in_plain_numbers_and_the_vary_legend_names_ms():
     """A narrow Ms range (1.0 to 1.2) was labelled 1.05 x 10⁰ on a log axis: it is linear now, its
     labels plain numbers with no offset, and the margins' legend has an Ms entry."""
-    from cdm_cli.plots import draw_variation
+    from cdm_cli.plots.figures import draw_variation
 
     rows = [{"change_pct": c, "phase_margin_deg": 40.0 + c, "ms": 1.1 + c / 100, "stable": True}
             for c in (-10.0, 0.0, 10.0)]
@@ -398,7 +400,7 @@ def test_ms_axes_of_vary_and_tune_read_in_plain_numbers_and_the_vary_legend_name
 
 
 def test_tune_ms_axis_spanning_decades_stays_logarithmic_in_plain_numbers():
-    from cdm_cli.plots import draw_trade_off
+    from cdm_cli.plots.figures import draw_trade_off
 
     result = api.tune(SPECS / "q08-free-gamma4.yaml").tuned
     figure = draw_trade_off(result.trade_off, result.design.tau.value, "phase-margin", True)
@@ -414,8 +416,8 @@ def test_tune_ms_axis_spanning_decades_stays_logarithmic_in_plain_numbers():
 
 def test_a_long_reproduce_title_is_wrapped_inside_the_canvas():
     """Fig. 12 of paper 000 in one column: its title ran off both sides of the canvas."""
-    from cdm_cli.papers import Panel, Series
-    from cdm_cli.plots_reproduce import draw_panels
+    from cdm_cli.reproduction.papers import Panel, Series
+    from cdm_cli.plots.reproduction import draw_panels
 
     title = "Fig. 12 of paper000: Bode magnitude of the complementary sensitivity with various q"
     panel = Panel(title="|T(jw)| of (36)", x_label="w", y_label="|T| [dB]",
@@ -432,7 +434,7 @@ def test_a_long_reproduce_title_is_wrapped_inside_the_canvas():
 def test_simulate_figure_zooms_on_the_load_step():
     """At a reference of 100 rad/s the load step's dip of about 1.6 rad/s was squashed: a third panel
     shows the speeds from the load step on, on a scale of their own."""
-    from cdm_cli.plots_drive import draw_simulation
+    from cdm_cli.plots.drive import draw_simulation
 
     data = api.simulate(SPECS / "measured-drive.yaml", reference=100.0).to_dict()
     figure = draw_simulation(data)

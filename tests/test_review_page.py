@@ -420,8 +420,8 @@ def test_hostile_page_runs_nothing_in_chromium(browser, tmp_path, spec):
 def test_every_figure_title_in_the_svg_is_escaped(tmp_path):
     """figure_svg: the caption becomes the SVG's aria-label and <title>, escaped; the SVGs' ids are
     prefixed, so that two figures of one page never share an id (matplotlib repeats them)."""
-    from cdm_cli.plots import new_figure
-    from cdm_cli.plots_review import figure_svg
+    from cdm_cli.plots.figures import new_figure
+    from cdm_cli.plots.review import figure_svg
 
     def one(key):
         figure, axes = new_figure(figsize=(2, 2))

@@ -74,7 +74,7 @@ def identify(
     debug: DebugOption = False,
 ) -> None:
     from ..api import identify as identify_api
-    from ..frf import parse_columns
+    from ..io.frf import parse_columns
     from ..report.identify import identify_tables
 
     fixed = parse_fix(fix or [])
@@ -90,8 +90,8 @@ def identify(
     command = "cdm identify " + " ".join(shlex.quote(o) if not o.startswith("--fix") else o for o in options)
     figure = None
     if plot is not None or format is Format.html:
-        from ..core.identify import fit_curves
-        from ..plots_identify import draw_identify
+        from ..core.drive.identify import fit_curves
+        from ..plots.identify import draw_identify
 
         figure = draw_identify(fit_curves(report.fit, report.measured.omega, report.measured.response), data)
     if format is Format.html:
@@ -104,7 +104,7 @@ def identify(
         write_output(report.to_spec(command=command), output)
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:
-        from ..plots import save_figure
+        from ..plots.figures import save_figure
 
         save_figure(figure, plot)
     for warning in report.warnings:

@@ -1,5 +1,5 @@
 """`-f html`: the review page of design, tune, vary, simulate and identify, put together from the
-report's data (report.html formats it) and its figures (plots_review draws them as inline SVG)."""
+report's data (report.html formats it) and its figures (plots.review draws them as inline SVG)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ def _version() -> str:
 
 def design_page(report, spec: Optional["SpecText"], curves=None) -> str:
     """The design review of `cdm design -f html`."""
-    from ..plots_review import review_figures, svg_markup
+    from ..plots.review import review_figures, svg_markup
     from ..report.html import design_page as page
 
     data = report.to_dict()
@@ -37,7 +37,7 @@ def design_page(report, spec: Optional["SpecText"], curves=None) -> str:
 def other_page(title: str, subtitle: str, met: bool, headline: str, renderables: list, figures: list,
                source: Union["SpecText", str, None], warnings=(), hook: str = "", origin: str = "Read from") -> str:
     """The page of tune, vary, simulate or identify: figures are (key, caption, matplotlib Figure)."""
-    from ..plots_review import svg_markup
+    from ..plots.review import svg_markup
     from ..report.html import report_page
     from ..spec import SpecText
 
@@ -50,8 +50,8 @@ def other_page(title: str, subtitle: str, met: bool, headline: str, renderables:
 def tune_page(report, source: Union[Path, "SpecText"], objective: str) -> str:
     """The review of the tuned design (`cdm tune -f html`): the design review of the tuned design, on
     the ideal plant the search judges, with the trade-off of the search and the nominal design beside it."""
-    from ..plots import draw_trade_off
-    from ..plots_review import review_figures, svg_markup
+    from ..plots.figures import draw_trade_off
+    from ..plots.review import review_figures, svg_markup
     from ..report.html import design_page as page, figure, rich_tables, section
     from ..report.tables import design_tables, tune_tables
 
@@ -89,9 +89,9 @@ def vary_page(report, rows: list, source: Union[Path, "SpecText"], figure, table
 
 def robustness_figures(report, rows: list) -> list:
     """The robustness cloud of vary, where the plots modules provide it (draw_robustness_cloud)."""
-    from .. import plots
+    from ..plots import figures
 
-    draw = getattr(plots, "draw_robustness_cloud", None)
+    draw = getattr(figures, "draw_robustness_cloud", None)
     if draw is None:
         return []
     return [("robustness-cloud", "Phase margin against Ms of every variation, with the worst cases.",
@@ -100,7 +100,7 @@ def robustness_figures(report, rows: list) -> list:
 
 def simulate_page(report, data: dict, spec: "SpecText") -> str:
     """`cdm simulate -f html`: the run's verdict, traces with the zoom on the load step, and its table."""
-    from ..plots_drive import draw_simulation
+    from ..plots.drive import draw_simulation
     from ..report.drive import simulation_tables
 
     problems = report.problems

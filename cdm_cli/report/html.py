@@ -1,7 +1,7 @@
 """Reports -> one self-contained HTML page: inline CSS and SVG figures, no script, nothing fetched.
 
 The page formats the report's data (the dict behind the command's JSON) and figures drawn
-elsewhere (cdm_cli.plots_review gives them as inline SVG); every verdict it shows is a field of
+elsewhere (cdm_cli.plots.review gives them as inline SVG); every verdict it shows is a field of
 that data. Every text that comes from the user (names, descriptions, file names, the spec
 itself, warnings that quote them) is escaped here, once, by `escape`.
 """
@@ -78,7 +78,7 @@ def table(caption: Optional[str], header: Sequence[str], rows: Iterable[str], ke
 
 
 def figure(key: str, caption: str, svg: str) -> str:
-    """A figure with its caption; the SVG carries its own accessible name (plots_review.figure_svg)."""
+    """A figure with its caption; the SVG carries its own accessible name (plots.review.figure_svg)."""
     return (f'<figure id="figure-{escape(key)}" aria-labelledby="caption-{escape(key)}">{svg}'
             f'<figcaption id="caption-{escape(key)}">{escape(caption)}</figcaption></figure>')
 

@@ -1,0 +1,424 @@
+"""Responses of the loop as built: reference steps, load-torque steps, and their metrics.
+
+Without a measurement delay the loop is rational (core.drive.as_built_loop.closed_loop) and
+every response is the exact one of core.response; crossings and peaks are
+refined on it. With a delay the responses come from core.drive.simulate (fixed step,
+first-order hold of the delayed measurement, error O(h^2)); crossings are then
+interpolated linearly between samples and a peak by the parabola through the
+three samples around it.
+
+Load-torque metrics, for the speed deviation d(t) after a step of the load torque:
+  peak_deviation    max |d|, rad/s (a positive load torque slows the drive: d < 0 there);
+  peak_time_s       when |d| is largest, from the load step;
+  recovery_time_s   from the load step to the last instant with |d| = 2 % of the peak;
+  iae               integral of |d| dt, rad (trapezoids on the samples).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from ...errors import InfeasibleDesign
+from .assessment import loop_requirement_checks, physical_margins
+from .as_built import DrivePlant
+from ..numerics.margins import Margins, loop_margins_rows
+from ..poly.polybatch import stack_high_first
+from .as_built_loop import SpeedController, actual_margins, closed_loop, loop_polynomials
+from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
+from .simulate import Scenario, Trace, simulate
+from ..numerics.zoom import zoom_last_exit, zoom_maximum
+
+RECOVERY_BAND = 0.02
+_EXACT_SAMPLES = 20_001
+
+
+@dataclass(frozen=True)
+class DisturbanceMetrics:
+    peak_deviation: float
+    peak_time_s: float
+    recovery_time_s: float
+    iae: float
+
+
+@dataclass(frozen=True)
+class ActualAssessment:
+    """The designed controller on the plant as built."""
+
+    plant: DrivePlant
+    margins: Margins
+    load: Optional[StepMetrics]
+    drive: Optional[StepMetrics]
+    method: str  # "exact" or "fixed step"
+    step_s: Optional[float]  # the simulation step, with a delay
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """First instant at which y reaches level (linear interpolation); NaN if never."""
+    above = np.nonzero(y >= level)[0]
+    if above.size == 0:
+        return math.nan
+    k = int(above[0])
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1]))
+
+
+def _last_exit(t: np.ndarray, outside: np.ndarray, excess: np.ndarray) -> float:
+    """The last instant at which the signal leaves its band; excess = |signal| - band."""
+    if not outside.any():
+        return 0.0
+    k = int(np.nonzero(outside)[0][-1])
+    if k == t.size - 1:
+        return math.inf  # still outside at the end of the trace
+    return float(t[k] + excess[k] / (excess[k] - excess[k + 1]) * (t[k + 1] - t[k]))
+
+
+def _parabola_peak(t: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
+    if k == 0 or k == y.size - 1:
+        return float(y[k]), float(t[k])
+    y0, y1, y2 = y[k - 1], y[k], y[k + 1]
+    curvature = y0 - 2 * y1 + y2
+    if curvature == 0:
+        return float(y1), float(t[k])
+    offset = 0.5 * (y0 - y2) / curvature
+    return float(y1 - 0.25 * (y0 - y2) * offset), float(t[k] + offset * (t[k + 1] - t[k]))
+
+
+def sampled_step_metrics(t: np.ndarray, y: np.ndarray, final: float) -> StepMetrics:
+    """Rise time 10-90 %, 2 % settling time and overshoot of samples y(t) of a step response."""
+    rise = _crossing(t, y / final, 0.9) - _crossing(t, y / final, 0.1)
+    error = np.abs(y / final - 1.0)
+    settling = _last_exit(t, error > SETTLING_BAND, error - SETTLING_BAND)
+    k = int(np.argmax(y / final))
+    peak, when = _parabola_peak(t, y / final, k)
+    excess = peak - 1.0 if peak - 1.0 > 1e-7 else 0.0
+    return StepMetrics(rise_time_s=rise, settling_time_s=settling, overshoot_pct=100 * excess,
+                       peak=peak * final, peak_time_s=when if excess > 0 else None, final_value=final)
+
+
+def sampled_disturbance_metrics(t: np.ndarray, d: np.ndarray,
+                                refine: Optional[Callable[[float, float], tuple[float, float]]] = None) -> DisturbanceMetrics:
+    """Metrics of the deviation samples d(t), t from the load step (module docstring)."""
+    magnitude = np.abs(d)
+    k = int(np.argmax(magnitude))
+    peak, when = _parabola_peak(t, magnitude, k) if refine is None else refine(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)])
+    band = RECOVERY_BAND * peak
+    recovery = _last_exit(t, magnitude > band, magnitude - band)
+    return DisturbanceMetrics(peak_deviation=peak, peak_time_s=when, recovery_time_s=recovery,
+                              iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)))
+
+
+def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> tuple[Callable, np.ndarray]:
+    """The exact step response of a strictly proper num/den with num(0) = 0, as a callable, and its
+    values on the uniform grid t (from 0).
+
+    core.response.StepResponse scales its conditioning test by the final value, which is 0
+    here, and so always takes its slower matrix-exponential path. Partial fractions,
+    y(t) = sum_i w_i e^{p_i t} with w_i = num(p_i)/(den'(p_i) p_i), are used instead while
+    their terms cancel by less than 1e6 on the grid t; otherwise StepResponse is used.
+    """
+    poles = np.roots(den)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weights = np.polyval(num, poles) / (np.polyval(np.polyder(den), poles) * poles)
+
+    def modal(s):
+        s = np.asarray(s, dtype=float)
+        return (np.exp(np.multiply.outer(s, poles)) @ weights).real
+
+    if np.all(np.isfinite(weights)) and np.all(poles != 0):
+        values = (uniform_modes(poles, t[1], t.size) @ weights).real if t.size > 1 else modal(t)
+        if np.sum(np.abs(weights)) < 1e6 * max(float(np.max(np.abs(values))), 1e-300):
+            return modal, values
+    response = StepResponse(num, den)
+    return response, response(t)
+
+
+def _exact_disturbance(num: np.ndarray, den: np.ndarray, amplitude: float, horizon: float) -> DisturbanceMetrics:
+    t = np.linspace(0.0, horizon, _EXACT_SAMPLES)
+    response, values = _zero_final_step(num, den, t)
+    d = amplitude * values
+
+    def refine(lo: float, hi: float) -> tuple[float, float]:
+        return zoom_maximum(lambda s: np.abs(amplitude * response(s)), lo, hi)
+
+    metrics = sampled_disturbance_metrics(t, d, refine)
+    if math.isfinite(metrics.recovery_time_s) and metrics.recovery_time_s > 0:
+        # Polish the last exit from the band on the exact response.
+        band = RECOVERY_BAND * metrics.peak_deviation
+        k = int(np.searchsorted(t, metrics.recovery_time_s))
+        exit_time = zoom_last_exit(lambda s: np.abs(amplitude * response(s)) > band,
+                                   t[max(k - 1, 0)], t[min(k, t.size - 1)])
+        metrics = DisturbanceMetrics(metrics.peak_deviation, metrics.peak_time_s, exit_time, metrics.iae)
+    return metrics
+
+
+def _settled(t: np.ndarray, signal: np.ndarray, reference: float, scale: float) -> bool:
+    """True when the last quarter of the samples stays within 0.5 % of scale around reference."""
+    tail = signal[t >= 0.75 * t[-1]]
+    return bool(np.all(np.abs(tail - reference) <= 0.005 * scale))
+
+
+def response_horizon(plant: DrivePlant, controller: SpeedController) -> float:
+    """From the delay-free loop's own poles: the exact step response's horizon (core.response)."""
+    loop = closed_loop(DrivePlant(plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl, plant.torque_lag_s), controller)
+    response = StepResponse(loop.reference["load"], loop.characteristic)
+    return response.horizon() if response.stable else 10.0 * response.time_scale()
+
+
+def simulate_until_settled(plant: DrivePlant, controller: SpeedController, scenario: Scenario,
+                           signal: Callable[[Trace], tuple[np.ndarray, float, float]],
+                           step: Optional[float] = None, start: Optional[float] = None) -> Trace:
+    """Simulate, doubling the horizon (up to 64 times) until the signal has settled."""
+    horizon = start if start is not None else response_horizon(plant, controller)
+    for _ in range(7):
+        trace = simulate(plant, controller, scenario, horizon, step)
+        values, reference, scale = signal(trace)
+        if _settled(trace.t, values, reference, scale):
+            break
+        horizon *= 2.0
+    return trace
+
+
+def reference_responses(plant: DrivePlant, controller: SpeedController,
+                        step: Optional[float] = None) -> tuple[dict, str, Optional[float]]:
+    """{load, drive}: StepMetrics of a unit reference step (None when unstable), the method, the step."""
+    if plant.delay_s == 0:
+        loop = closed_loop(plant, controller)
+        return ({k: step_metrics(loop.reference[k], loop.characteristic) for k in ("load", "drive")},
+                "exact", None)
+    trace = simulate_until_settled(plant, controller, Scenario(reference=1.0),
+                                   lambda tr: (np.column_stack((tr.load_speed, tr.motor_speed)), 1.0, 1.0), step)
+    return ({"load": sampled_step_metrics(trace.t, trace.load_speed, 1.0),
+             "drive": sampled_step_metrics(trace.t, trace.motor_speed, 1.0)}, "fixed step", trace.step_s)
+
+
+def disturbance_responses(plant: DrivePlant, controller: SpeedController, load_torque: float,
+                          step: Optional[float] = None) -> dict:
+    """{load, drive}: DisturbanceMetrics after a step load_torque on the load at t = 0, r = 0."""
+    loop = closed_loop(DrivePlant(plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl, plant.torque_lag_s), controller)
+    if plant.delay_s == 0:
+        reference = StepResponse(loop.reference["load"], loop.characteristic)
+        horizon = reference.horizon()
+        return {k: _exact_disturbance(loop.load_torque[k], loop.characteristic, load_torque, horizon)
+                for k in ("load", "drive")}
+
+    def signal(tr: Trace):
+        both = np.column_stack((tr.load_speed, tr.motor_speed))
+        return both, 0.0, max(float(np.max(np.abs(both))), 1e-300)
+
+    trace = simulate_until_settled(plant, controller, Scenario(reference=0.0, load_torque=load_torque), signal, step)
+    return {"load": sampled_disturbance_metrics(trace.t, trace.load_speed),
+            "drive": sampled_disturbance_metrics(trace.t, trace.motor_speed)}
+
+
+@dataclass(frozen=True)
+class _Scales:
+    omega_a: float  # time t* = omega_a t
+    torque: float  # T = torque T*, Jm omega_a / q as in (15)
+
+
+def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlant, SpeedController, _Scales]:
+    """The same loop in the normalized units of (13): t* = w_a t, torque / (Jm w_a / q), speeds as they are.
+
+    Then Jm* = q, Jl* = Ks* = 1 - q, and the gains are those of (15)-(18) read backwards,
+    so that badly scaled physical units (inertias of 1e120) cost no accuracy.
+    """
+    wa = math.sqrt(plant.Ks / plant.Jl)
+    q = plant.Jm / (plant.Jm + plant.Jl)
+    torque = plant.Jm * wa / q
+    scaled = DrivePlant(Jm=q, Jl=1.0 - q, Ks=1.0 - q, cs=plant.cs / torque, bl=plant.bl / torque,
+                        torque_lag_s=plant.torque_lag_s * wa, delay_s=plant.delay_s * wa)
+    # ki / torque / wa, not ki / (torque wa): the product overflows for inertias of 1e9 and a Ks of 1e298.
+    ctrl = SpeedController(ki=controller.ki / torque / wa, kp=controller.kp / torque,
+                           kd=controller.kd / torque * wa, Td=controller.Td * wa, kr=controller.kr / torque)
+    given = (controller.ki, controller.kp, controller.kd, controller.Td, controller.kr)
+    scaled_gains = (ctrl.ki, ctrl.kp, ctrl.kd, ctrl.Td, ctrl.kr)
+    if any(not math.isfinite(b) or (a != 0 and b == 0) for a, b in zip(given, scaled_gains)):
+        raise InfeasibleDesign(f"the controller's gains leave floating point in the normalized units of the drive "
+                               f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks")
+    return scaled, ctrl, _Scales(wa, torque)
+
+
+def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:
+    return None if m is None else m.scaled(1.0 / wa)
+
+
+def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional[float] = None,
+                  responses: bool = True) -> ActualAssessment:
+    """Margins (delay exact) and reference-step metrics of the controller on the plant as built,
+    computed in normalized units and reported in physical ones; responses=False: margins only."""
+    p, c, k = normalize(plant, controller)
+    margins = physical_margins(actual_margins(p, c), k.omega_a)
+    if not margins.stable or not responses:
+        return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
+    metrics, method, h = reference_responses(p, c, None if step is None else step * k.omega_a)
+    return ActualAssessment(plant, margins, _physical_step(metrics["load"], k.omega_a),
+                            _physical_step(metrics["drive"], k.omega_a), method,
+                            None if h is None else h / k.omega_a)
+
+
+def load_step_figures(plant: DrivePlant, controller: SpeedController, load_torque: float,
+                      step: Optional[float] = None) -> dict:
+    """disturbance_responses in normalized units (see normalize), reported in physical ones."""
+    p, c, k = normalize(plant, controller)
+    metrics = disturbance_responses(p, c, load_torque / k.torque, None if step is None else step * k.omega_a)
+    return {key: DisturbanceMetrics(m.peak_deviation, m.peak_time_s / k.omega_a, m.recovery_time_s / k.omega_a,
+                                    m.iae / k.omega_a) for key, m in metrics.items()}
+
+
+@dataclass(frozen=True)
+class DriveAssessment:
+    """A design on the drive as built.
+
+    actual: margins and reference steps on the real plant (None when the plant is the ideal (9));
+    disturbance: the load-step figures of load_step_figures, on the actual plant when there is one
+    (None when that loop is unstable or cannot be simulated); simulable: see controller_simulable.
+    """
+
+    plant: DrivePlant
+    actual: Optional[ActualAssessment]
+    disturbance: Optional[dict]
+    load_torque: float
+    simulable: bool
+    checks: tuple = ()  # the spec's requirements on the actual loop (assessment.Check)
+
+    @property
+    def all_met(self) -> bool:
+        """The loop as built is stable and meets every requirement (true for the ideal plant (9),
+        which the design's own assessment judges)."""
+        return self.actual is None or (self.actual.margins.stable and all(c.met for c in self.checks))
+
+
+def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool:
+    """I-PD (Td = 0, Kd != 0) differentiates the measured speed: without a delay its loop is
+    rational and exact; with one it is not simulated."""
+    return plant.delay_s == 0 or controller.Td > 0 or controller.kd == 0
+
+
+def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: float,
+                 ideal_stable: bool, requirements=None, output: str = "load") -> DriveAssessment:
+    """The controller designed for the ideal plant, on the plant as built, and its load-torque step;
+    the requirements (assessment.Requirements) are checked on the actual loop too."""
+    simulable = controller_simulable(controller, plant)
+    actual = None if plant.ideal else assess_actual(plant, controller, responses=simulable)
+    stable = actual.margins.stable if actual is not None else ideal_stable
+    disturbance = load_step_figures(plant, controller, load_torque) if stable and simulable else None
+    checks = ()
+    if actual is not None and requirements is not None:
+        checks = tuple(loop_requirement_checks(requirements, getattr(actual, output), actual.margins))
+    return DriveAssessment(plant, actual, disturbance, load_torque, simulable, checks)
+
+
+# -- one simulated run: `cdm simulate` --------------------------------------------------------
+@dataclass(frozen=True)
+class RunMetrics:
+    """Figures of one simulated run.
+
+    load, drive: step metrics of the reference step, on the samples before the load step;
+    oscillation: how often each speed crosses the reference before its 2 % settling time;
+    disturbance: DisturbanceMetrics of the deviation w - r after the load step (None without one);
+    unsettled_at_load: the larger |w - r| of the two speeds at the load step, what is left of the
+    reference step there (0 without a reference step, None without a load step).
+    """
+
+    load: Optional[StepMetrics]
+    drive: Optional[StepMetrics]
+    motor_torque_peak: float
+    saturated: bool
+    oscillation: dict
+    disturbance: Optional[dict]
+    unsettled_at_load: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class Run:
+    plant: DrivePlant
+    scenario: Scenario
+    trace: Trace
+    metrics: RunMetrics
+
+
+def reference_crossings(t: np.ndarray, y: np.ndarray, reference: float, until: float) -> int:
+    """Sign changes of y - reference on the samples with t <= until (the settling time)."""
+    error = np.sign(y[t <= until] - reference)
+    error = error[error != 0]
+    return int(np.count_nonzero(np.diff(error)))
+
+
+def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
+    with_load = scenario.load_torque != 0
+    before = trace.t < trace.load_at_s if with_load and trace.load_at_s > 0 else np.ones(trace.t.size, bool)
+    steps, crossings = {}, {}
+    for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed)):
+        if scenario.reference != 0 and before.sum() > 2:
+            m = sampled_step_metrics(trace.t[before], speed[before], scenario.reference)
+            steps[key] = m
+            until = m.settling_time_s if math.isfinite(m.settling_time_s) else trace.t[before][-1]
+            crossings[f"{key}_crossings"] = reference_crossings(trace.t[before], speed[before], scenario.reference, until)
+        else:
+            steps[key], crossings[f"{key}_crossings"] = None, None
+    disturbance = unsettled = None
+    if with_load:
+        after = trace.t >= trace.load_at_s
+        t = trace.t[after] - trace.load_at_s
+        disturbance = {key: sampled_disturbance_metrics(t, speed[after] - scenario.reference)
+                       for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed))}
+        first = int(np.argmax(after))
+        unsettled = max(abs(float(speed[first]) - scenario.reference) for speed in (trace.load_speed, trace.motor_speed))
+    return RunMetrics(load=steps["load"], drive=steps["drive"],
+                      motor_torque_peak=float(np.max(np.abs(trace.motor_torque))),
+                      saturated=bool(trace.saturated.any()), oscillation=crossings, disturbance=disturbance,
+                      unsettled_at_load=unsettled)
+
+
+def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration: float,
+                 step: Optional[float] = None) -> Run:
+    """Simulate in the normalized units of `normalize`, then report the trace in physical units."""
+    p, c, k = normalize(plant, controller)
+    wa, torque = k.omega_a, k.torque
+    scaled = Scenario(reference=scenario.reference, load_torque=scenario.load_torque / torque,
+                      load_at_s=scenario.load_at_s * wa,
+                      torque_max=None if scenario.torque_max is None else scenario.torque_max / torque,
+                      anti_windup=scenario.anti_windup)
+    raw = simulate(p, c, scaled, duration * wa, None if step is None else step * wa)
+    trace = Trace(t=raw.t / wa, reference=raw.reference, motor_speed=raw.motor_speed, load_speed=raw.load_speed,
+                  motor_torque=raw.motor_torque * torque, shaft_torque=raw.shaft_torque * torque,
+                  load_torque=raw.load_torque * torque, saturated=raw.saturated, step_s=raw.step_s / wa,
+                  load_at_s=raw.load_at_s / wa)
+    return Run(plant, scenario, trace, run_metrics(trace, scenario))
+
+
+# -- a column for sweeps: the load-step peak of many ideal designs at once -------------------
+def varied_load_step_peaks(drive: DrivePlant, design, variations, load_torque: float,
+                           progress: Optional[Callable[[int, int], None]] = None) -> list:
+    """max |w_l| after the load step for each varied plant (cdm vary), with the fixed physical
+    controller and the losses, lag and delay of the drive as built; None where unstable.
+    progress(done, total) is called after each variation."""
+    controller = SpeedController.from_gains(design.physical_gains)
+    plants = [dataclasses.replace(drive, Jm=float(v.plant.Jm), Jl=float(v.plant.Jl), Ks=float(v.plant.Ks))
+              for v in variations]
+    stable = actual_stability(plants, controller)
+    peaks = []
+    for plant, v, ok in zip(plants, variations, stable):
+        peaks.append(load_step_figures(plant, controller, load_torque)["load"].peak_deviation if v.stable and ok
+                     else None)
+        if progress is not None:
+            progress(len(peaks), len(plants))
+    return peaks
+
+
+def actual_stability(plants: Sequence[DrivePlant], controller: SpeedController) -> list[bool]:
+    """actual_margins(plant, controller).stable for each plant (normalized as load_step_figures
+    does); without a delay, the Hurwitz test of all the loops in one call of loop_margins_rows."""
+    normalized = [normalize(plant, controller)[:2] for plant in plants]
+    if any(p.delay_s > 0 for p, _ in normalized) or not normalized:
+        return [actual_margins(p, c).stable for p, c in normalized]
+    loops = [loop_polynomials(p, c) for p, c in normalized]
+    width = max(max(n.size, d.size) for n, d in loops)
+    return [bool(s) for s in loop_margins_rows(stack_high_first([n for n, _ in loops], width),
+                                               stack_high_first([d for _, d in loops], width), with_poles=False).stable]
