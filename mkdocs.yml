@@ -11,6 +11,7 @@ nav:
   - Home: index.md
   - Command groups:
       - The drive: drive.md
+      - The review page (-f html): review-page.md
       - From a measurement: identify.md
       - Polynomial toolkit: poly.md
       - Any SISO plant: general.md
