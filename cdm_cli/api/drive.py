@@ -20,9 +20,10 @@ from ._systems import _sampled_systems, _two_mass_systems
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.drive.assessment import Assessment
-    from ..core.drive.discrete import SampledDesign
+    from ..core.drive.as_built_curves import DriveCurves
     from ..core.drive.as_built_response import DriveAssessment
+    from ..core.drive.assessment import Assessment, DesignCurves
+    from ..core.drive.discrete import SampledDesign
     from ..core.drive.sweep import SweepResult
     from ..core.drive.tune import TuneResult
     from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
@@ -65,7 +66,15 @@ class DesignReport:
     @property
     def all_met(self) -> bool:
         """Stable (ideal, sampled and actual loop), not degenerate, and the target and every requirement met."""
-        return self.to_dict()["all_met"]
+        return (self.assessment.all_met and (self.sampled is None or self.sampled.all_met)
+                and self.drive.all_met and (self.sampled_actual is None or self.sampled_actual_met))
+
+    @property
+    def sampled_actual_met(self) -> bool:
+        """The sampled controller on the drive as built: stable and every requirement met."""
+        assert self.sampled_actual is not None
+        actual, checks = self.sampled_actual
+        return bool(actual.stable and all(c.met for c in checks))
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm design -f json``, as a new dict."""
@@ -75,14 +84,19 @@ class DesignReport:
         data = design_to_dict(self.spec.name, self.design, self.assessment)
         if self.sampled is not None:
             data["discrete"] = sampled_to_dict(self.sampled)
-            data["all_met"] = data["all_met"] and self.sampled.all_met
         if self.sampled_actual is not None:
             from ..report.drive import sampled_actual_to_dict
 
             data["discrete"]["actual"] = sampled_actual_to_dict(*self.sampled_actual)
-            data["all_met"] = data["all_met"] and data["discrete"]["actual"]["all_met"]
         add_drive_to_dict(data, self.spec, self.drive)
+        data["all_met"] = self.all_met
         return _json_data(data)
+
+    def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
+        """Samples for the figures (``--plot``, ``-f html``): the ideal loop's (core.drive.assessment) and
+        those of the drive as built beside it (core.drive.as_built_curves), in the plant's units."""
+        return _figure_curves(self.design, self.assessment, self.drive.plant, self.drive.load_torque,
+                              self.drive.actual, self.drive.disturbance, self.drive.simulable)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """python-control transfer functions of the continuous design, in the plant's units.
@@ -102,6 +116,30 @@ class DesignReport:
         if self.sampled is not None:
             systems["sampled"] = _sampled_systems(self.design.plant, self.sampled)
         return systems
+
+
+def _figure_curves(design: "TwoMassDesign", assessment: "Assessment", plant: Any, load_torque: float,
+                   actual: Any = None, disturbance: Optional[dict] = None,
+                   simulable: bool = True) -> tuple["DesignCurves", "DriveCurves"]:
+    """The curves of the figures over 1.5 times the slowest settling or recovery the report found."""
+    import math
+
+    from ..core.drive.as_built_curves import drive_curves
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.assessment import design_curves
+
+    ideal = design_curves(design, assessment)
+    ends = [m.settling_time_s for m in (assessment.load, assessment.drive) if m]
+    if actual is not None:
+        ends += [m.settling_time_s for m in (actual.load, actual.drive) if m]
+    ends += [m.recovery_time_s for m in (disturbance or {}).values()]
+    finite = [e for e in ends if e is not None and math.isfinite(e) and e > 0]
+    horizon = 1.5 * max(finite) if finite else float(ideal.time[-1])
+    stable = {"ideal": assessment.margins.stable,
+              "actual": actual.margins.stable if actual is not None else assessment.margins.stable}
+    curves = drive_curves(plant, SpeedController.from_gains(design.physical_gains), load_torque, ideal.omega,
+                          horizon, stable, simulable)
+    return ideal, curves
 
 
 def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin",
@@ -523,6 +561,15 @@ class TuneReport:
 
         search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
         return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
+
+    def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
+        """Samples for the figures of the tuned design (``-f html``), on the spec's ideal plant (9):
+        the search judges the ideal loop only."""
+        from ..core.drive.as_built_curves import ideal_plant
+
+        design = self.tuned.design
+        return _figure_curves(design, self.tuned.assessment, ideal_plant(self.spec.to_drive()),
+                              self.spec.disturbance.load_torque)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """The tuned design's transfer functions, keyed as in `DesignReport.to_control`."""

@@ -18,6 +18,7 @@ from .common import (
     FormatOption,
     OutputOption,
     Progress,
+    ReviewFormatOption,
     VARY_PROGRESS_FROM,
     command,
     check_picture,
@@ -62,11 +63,12 @@ def positive_time(value: Optional[float]) -> Optional[float]:
 @guarded
 def design(
     spec: Annotated[Path, typer.Argument(help="YAML spec; `cdm init FILE` writes a starter.")],
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option(
-        "Also draw the step responses of drive and load (Fig. 9), the Bode plots of L and T "
-        "(Figs. 11, 12) and the coefficient diagram of the loop (.png or .svg).")] = None,
+        "Also draw the step responses of drive and load (Fig. 9), the load step, the Bode and Nyquist "
+        "plots of L with the margins, |S| and |T| (Figs. 11, 12) and the coefficient diagram, ideal "
+        "plant and drive as built (.png or .svg), e.g. --plot design.png.")] = None,
     sample_time: Annotated[Optional[float], typer.Option(
         "--sample-time", callback=positive_time,
         help="Also discretize the controller with this sample time, s, and check the sampled loop: on the "
@@ -82,17 +84,22 @@ def design(
 ) -> None:
     from ..api import design as design_api
     from ..report.tables import design_report_tables
+    from .review import design_page, spec_source
 
     check_picture(plot)
-    report = design_api(spec, sample_time=sample_time, method=method.value, computation_delay=computation_delay)
+    source = spec_source(spec) if format is Format.html else spec
+    report = design_api(source, sample_time=sample_time, method=method.value, computation_delay=computation_delay)
     data = report.to_dict()
-    emit(data, format, output, design_report_tables)
+    curves = report.curves() if plot is not None or format is Format.html else None
+    if format is Format.html:
+        write_output(design_page(report, source, curves), output)
+    else:
+        emit(data, format, output, design_report_tables)
     if plot is not None:
-        from ..core.drive.assessment import design_curves
         from ..plots.figures import design_figure
 
-        design_figure(design_curves(report.design, report.assessment), data, plot)
-    if not data["all_met"]:
+        design_figure(*curves, data, plot)
+    if not report.all_met:
         raise typer.Exit(1)
 
 
@@ -238,24 +245,29 @@ def tune(
     rise_time_max: Annotated[Optional[float], typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
     free_ratios: Annotated[Optional[str], typer.Option(
         "--free", help="gamma4 (default, or the spec's free) or gamma3,gamma4: gamma_3 is searched too (slower).")] = None,
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import tune as tune_api
     from ..report.tables import tune_tables
+    from .review import spec_source, tune_page
 
     check_picture(plot)
     if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
         raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
     if not 0 <= overshoot_max < float("inf") or (rise_time_max is not None and not 0 < rise_time_max < float("inf")):
         raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
-    report = tune_api(spec, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
+    source = spec_source(spec) if format is Format.html else spec
+    report = tune_api(source, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
                       free=free_ratios)
     result = report.tuned
     data = report.to_dict()
-    emit(data, format, output, tune_tables)
+    if format is Format.html:
+        write_output(tune_page(report, source, objective.value), output)
+    else:
+        emit(data, format, output, tune_tables)
     if plot is not None:
         from ..plots.figures import trade_off_figure
 
