@@ -152,6 +152,8 @@ def physical_margins(margins: Margins, omega_a: float) -> Margins:
         ms_frequency_rad_s=margins.ms_frequency_rad_s * omega_a,
         mt_frequency_rad_s=margins.mt_frequency_rad_s * omega_a,
         closed_loop_poles=tuple(None if p is None else p * omega_a for p in margins.closed_loop_poles),
+        delay_margin=None if margins.delay_margin is None else margins.delay_margin / omega_a,
+        delay_margin_frequency_rad_s=scale(margins.delay_margin_frequency_rad_s),
     )
 
 

@@ -21,6 +21,18 @@ that is negative (the SI two-inertia drive of the literature: gain margin
 1.494) the margin lies at w -> inf, which a search of finite crossings misses.
 Ms and Mt take |S| and |T| at w = 0 and w -> inf as candidates as well.
 
+The delay margin is the extra delay theta >= 0 in the loop L e^{-s theta} at
+which a closed-loop root first reaches the jw axis. That happens at w > 0 exactly
+when |L(jw)| = 1 and arg L(jw) - w theta = -pi (mod 2 pi), so at the gain
+crossing w_i with phase margin PM_i (rad) the delays theta = (PM_i mod 2 pi + 2 pi k)/w_i
+do it (w = 0 cannot: L(0) = -1 is not a crossing of a loop with an integrator, and a
+strictly proper L has none at w -> inf), and the delay margin is
+    theta_d = min_i (PM_i mod 2 pi) / w_i,   PM_i mod 2 pi in [0, 2 pi),
+the crossing w_i attaining it reported with it. A stable loop without gain crossings
+has an unbounded delay margin (inf). An unstable loop has delay margin 0 and no
+frequency: it tolerates no extra delay, because it is not stable with none.
+(`delay_margin_rows`.)
+
 The work is vectorized over a stack of loops (`loop_margins_rows`), so a sweep
 costs a few array operations; `loop_margins` is the one-loop case.
 """
@@ -68,6 +80,10 @@ class Margins:
     stable: bool
     closed_loop_poles: tuple[complex | None, ...]  # None: not certain to roots.ROOT_TOLERANCE
     closed_loop_poles_note: str | None = None  # why some poles are not listed
+    # Extra delay (time unit of the model) that destabilizes the loop, and the gain crossing where it
+    # does (module docstring): inf with no crossing, 0 (and no frequency) for an unstable loop.
+    delay_margin: float | None = None
+    delay_margin_frequency_rad_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -87,6 +103,28 @@ class MarginRows:
     mt_frequency: np.ndarray
     stable: np.ndarray
     closed_loop_poles: np.ndarray  # (rows, degree), NaN-padded; uncertified (loop_margins certifies)
+    delay_margin: np.ndarray  # see delay_margin_rows
+    delay_margin_frequency: np.ndarray  # NaN: none (no crossing, or an unstable loop)
+
+
+def delay_margin_rows(crossings: np.ndarray, phase_margins_deg: np.ndarray,
+                      stable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Delay margins theta_d = min_i (PM_i mod 2 pi)/w_i of a stack of loops (module docstring).
+
+    crossings, phase_margins_deg: (rows, slots), NaN-padded, the gain crossings w_i > 0 and the
+    phase margins there; stable: (rows,). Returns (theta_d, w at the minimum): inf and NaN for a
+    stable loop without crossings, 0 and NaN for an unstable one.
+    """
+    w = np.atleast_2d(np.asarray(crossings, dtype=float))
+    pm = np.radians(np.mod(np.atleast_2d(np.asarray(phase_margins_deg, dtype=float)), 360.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        delays = np.where(np.isfinite(w) & (w > 0) & np.isfinite(pm), pm / w, np.inf)
+    rows = np.arange(w.shape[0])
+    k = np.argmin(delays, axis=1) if delays.shape[1] else np.zeros(w.shape[0], dtype=int)
+    margin = delays[rows, k] if delays.shape[1] else np.full(w.shape[0], np.inf)
+    frequency = np.where(np.isfinite(margin), w[rows, k] if w.shape[1] else np.nan, np.nan)
+    stable = np.asarray(stable, dtype=bool)
+    return np.where(stable, margin, 0.0), np.where(stable, frequency, np.nan)
 
 
 def _ascending_rows(p: np.ndarray) -> np.ndarray:
@@ -208,10 +246,12 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         # Ms and Mt are robustness margins of a stable loop only: of an unstable one, max |S(jw)|
         # measures nothing (1.01 says "robust" of a loop that diverges), so none is given, as for GM.
         ms, w_ms, mt, w_mt = (np.where(stable, value, np.nan) for value in (ms, w_ms, mt, w_mt))
+    dm, w_dm = delay_margin_rows(w_gain, pms, stable)
     return MarginRows(
         phase_margin_deg=pm, phase_margin_frequency=w_pm, gain_crossings=w_gain, phase_margins=pms,
         gain_margin=gm, gain_margin_lower=gm_lower, gain_margin_frequency=w_gm,
         ms=ms, ms_frequency=w_ms, mt=mt, mt_frequency=w_mt, stable=stable, closed_loop_poles=poles,
+        delay_margin=dm, delay_margin_frequency=w_dm,
     )
 
 
@@ -247,6 +287,8 @@ def margins_of_row(rows: MarginRows, k: int, poles: tuple = (), poles_note: str 
         stable=bool(rows.stable[k]),
         closed_loop_poles=poles,
         closed_loop_poles_note=poles_note,
+        delay_margin=float(rows.delay_margin[k]),
+        delay_margin_frequency_rad_s=_optional(rows.delay_margin_frequency[k]),
     )
 
 

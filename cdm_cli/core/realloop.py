@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import InfeasibleDesign, VerificationError
 from .drive import DrivePlant
-from .margins import Margins, loop_margins
+from .margins import Margins, delay_margin_rows, loop_margins, loop_margins_rows
 from .zoom import zoom_maximum
 
 _GAIN_FLOOR = 1e-6  # gain margins above 1/_GAIN_FLOOR are reported as unbounded
@@ -289,6 +289,7 @@ def delayed_margins(numerator, denominator, delay: float, force_grid: bool = Fal
     mt, w_mt = _peak(t_mag, w[1:])
     if ms < 1.0:
         ms, w_ms = 1.0, math.inf  # |S| -> 1 at w -> infinity
+    dm, w_dm = delay_margin_rows(np.array([crossings]), np.array([pms]), np.array([stable]))
     return Margins(
         phase_margin_deg=pms[best] if best is not None else None,
         phase_margin_frequency_rad_s=crossings[best] if best is not None else None,
@@ -300,9 +301,68 @@ def delayed_margins(numerator, denominator, delay: float, force_grid: bool = Fal
         ms=ms, ms_frequency_rad_s=w_ms, mt=mt, mt_frequency_rad_s=w_mt,
         stable=bool(stable),
         closed_loop_poles=(),
+        delay_margin=float(dm[0]),
+        delay_margin_frequency_rad_s=None if np.isnan(w_dm[0]) else float(w_dm[0]),
     )
 
 
 def actual_margins(plant: DrivePlant, controller: SpeedController) -> Margins:
     """Margins of the controller on the plant as built, the measurement delay exact."""
     return delayed_margins(*loop_polynomials(plant, controller), plant.delay_s)
+
+
+# -- the delay margin -------------------------------------------------------------------
+@dataclass(frozen=True)
+class DelayMargin:
+    """How much more measurement delay the loop takes (core.margins, module docstring).
+
+    extra_delay_s: the extra delay at which a closed-loop root reaches the jw axis, in s for a
+    physical plant (normalized time for the model (13)); inf when |L| never crosses 1; 0 when the
+    loop is already unstable. frequency_rad_s: the gain crossing where that root appears (None
+    with inf or 0).
+    """
+
+    extra_delay_s: float
+    frequency_rad_s: float | None
+    stable: bool
+
+
+@dataclass(frozen=True)
+class DelayedRows:
+    """Exact phase margins, delay margins and stability of a stack of loops L_r,k e^{-s T_k}.
+
+    known: False where the rational loop L_r,k is unstable, or T_k is at or beyond its delay margin;
+    there the delayed loop may still be stable (a delay can stabilize) and is not decided here:
+    `stable` is then False and the caller falls back to `delayed_margins` if it needs to know.
+    """
+
+    stable: np.ndarray
+    known: np.ndarray
+    phase_margin_deg: np.ndarray  # at the crossing whose phase is closest to -180 deg; NaN: none
+    phase_margin_frequency: np.ndarray
+    gain_crossings: np.ndarray  # (rows, slots), NaN-padded: those of L_r (|e^{-jwT}| = 1)
+    phase_margins: np.ndarray  # (rows, slots)
+    delay_margin: np.ndarray
+    delay_margin_frequency: np.ndarray
+
+
+def delayed_margin_rows(numerator: np.ndarray, denominator: np.ndarray, delays: np.ndarray) -> DelayedRows:
+    """The rows of `DelayedRows` from loop_margins_rows of the rational parts (2-D, highest power first).
+
+    The delay does not change |L|, so the crossings are those of L_r and the phase margins there
+    drop by w T. Stability: the rational loop's delay margin theta_r is the first delay at which a
+    root reaches the jw axis, so for a stable L_r the delayed loop is stable exactly when
+    T < theta_r, and its delay margin is then theta_r - T (the same formula on the lowered phases).
+    """
+    rows = loop_margins_rows(numerator, denominator, with_poles=False)
+    delays = np.asarray(delays, dtype=float)
+    known = rows.stable & (delays < rows.delay_margin)
+    with np.errstate(invalid="ignore"):
+        pms = np.mod(rows.phase_margins - np.degrees(rows.gain_crossings * delays[:, None]) + 180.0, 360.0) - 180.0
+    order = np.argmin(np.where(np.isnan(pms), np.inf, np.abs(pms)), axis=1)
+    index = np.arange(pms.shape[0])
+    dm, w_dm = delay_margin_rows(rows.gain_crossings, pms, known)
+    return DelayedRows(stable=known, known=known | (delays == 0),
+                       phase_margin_deg=pms[index, order], phase_margin_frequency=rows.gain_crossings[index, order],
+                       gain_crossings=rows.gain_crossings, phase_margins=pms, delay_margin=dm,
+                       delay_margin_frequency=w_dm)

@@ -28,7 +28,7 @@ from .assessment import loop_requirement_checks, physical_margins
 from .drive import DrivePlant
 from .margins import Margins, loop_margins_rows
 from .polybatch import stack_high_first
-from .realloop import SpeedController, actual_margins, closed_loop, loop_polynomials
+from .realloop import DelayMargin, SpeedController, actual_margins, closed_loop, loop_polynomials
 from .response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
 from .simulate import Scenario, Trace, simulate
 from .zoom import zoom_last_exit, zoom_maximum
@@ -242,6 +242,20 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
         raise InfeasibleDesign(f"the controller's gains leave floating point in the normalized units of the drive "
                                f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks")
     return scaled, ctrl, _Scales(wa, torque)
+
+
+def delay_margin(plant: DrivePlant, controller: SpeedController) -> DelayMargin:
+    """How much more measurement delay the controller takes on the drive as built (realloop.DelayMargin).
+
+    On the normalized loop (`normalize`), its delay exact (realloop.delayed_margins: the gain
+    crossings of the rational part, the phase there lowered by w T_m, stability by the argument
+    principle), then in the plant's units: theta_d = min_i (PM_i mod 2 pi)/w_i (core.margins).
+    """
+    p, c, k = normalize(plant, controller)
+    margins = actual_margins(p, c)
+    w = margins.delay_margin_frequency_rad_s
+    return DelayMargin(extra_delay_s=margins.delay_margin / k.omega_a,
+                       frequency_rad_s=None if w is None else w * k.omega_a, stable=margins.stable)
 
 
 def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:

@@ -33,8 +33,17 @@ def margins_to_dict(margins) -> dict[str, Any]:
         "gain_margin_frequency_rad_s": json_number(margins.gain_margin_frequency_rad_s),
         "ms": json_number(margins.ms),
         "mt": json_number(margins.mt),
+        "delay_margin_s": json_number(margins.delay_margin),
+        "delay_margin_frequency_rad_s": json_number(margins.delay_margin_frequency_rad_s),
         "stable": margins.stable,
     }
+
+
+def delay_margin_cell(robustness: dict[str, Any], unit: str = "") -> str:
+    """The delay margin as a table cell: null is unbounded for a stable loop (no gain crossing)."""
+    if robustness["delay_margin_s"] is None:
+        return "inf (no gain crossing)" if robustness["stable"] else text_cell(None)
+    return text_cell(robustness["delay_margin_s"], unit)
 
 
 def actual_to_dict(actual) -> dict[str, Any]:
@@ -104,6 +113,7 @@ def drive_tables(data: dict[str, Any]) -> list:
         table.add_row("phase margin, deg", text_cell(ideal["phase_margin_deg"]), text_cell(real["phase_margin_deg"]))
         table.add_row("gain margin", text_cell(ideal["gain_margin"]), text_cell(real["gain_margin"]))
         table.add_row("Ms, Mt", f"{text_cell(ideal['ms'])}, {text_cell(ideal['mt'])}", f"{text_cell(real['ms'])}, {text_cell(real['mt'])}")
+        table.add_row("delay margin, s", delay_margin_cell(ideal), delay_margin_cell(real))
         for output in ("load", "drive"):
             a, b = data["response"][output], actual["response"][output]
             table.add_row(f"{output}: rise 10-90 %, s", text_cell(a["rise_time_s"]), text_cell(b["rise_time_s"]))

@@ -77,6 +77,8 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
             "ms_frequency_rad_s": json_number(margins.ms_frequency_rad_s),
             "mt": json_number(margins.mt),
             "mt_frequency_rad_s": json_number(margins.mt_frequency_rad_s),
+            "delay_margin_s": json_number(margins.delay_margin),
+            "delay_margin_frequency_rad_s": json_number(margins.delay_margin_frequency_rad_s),
             "stable": margins.stable,
             "closed_loop_poles": [None if p is None else [p.real, p.imag] for p in margins.closed_loop_poles],
             "closed_loop_poles_note": margins.closed_loop_poles_note,

@@ -6,6 +6,7 @@ import io
 import math
 from typing import Any
 
+from .drive import delay_margin_cell
 from .encode import plain_text, text_cell
 
 
@@ -71,6 +72,10 @@ def design_tables(data: dict[str, Any]) -> list:
     robustness.add_row("gain margin", gm + (f" ({text_cell(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else ""))
     robustness.add_row("Ms = max|S|", f"{text_cell(rob['ms'])} at {text_cell(rob['ms_frequency_rad_s'], rad_s)}")
     robustness.add_row("Mt = max|T|", f"{text_cell(rob['mt'])} at {text_cell(rob['mt_frequency_rad_s'], rad_s)}")
+    if "delay_margin_s" in rob:
+        at = rob["delay_margin_frequency_rad_s"]
+        robustness.add_row("delay margin (extra delay)", delay_margin_cell(rob, seconds)
+                           + (f" at {text_cell(at, rad_s)}" if at is not None else ""))
 
     renderables: list = [summary, gains, response, robustness]
     checks = Table(title="target and requirements", title_justify="left")
