@@ -366,20 +366,35 @@ def sensitivity_figure(omega, magnitudes, gamma, path: Path) -> None:
 
 
 def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = False) -> Figure:
-    """Phase margin (or Ms) and load rise time against the free tau (`cdm tune --plot`)."""
+    """Phase margin, Ms and load rise time against the free tau (`cdm tune --plot`); on a drive as
+    built its curves (solid) beside the ideal loop's (grey), the feasible points marked on the
+    loop that was searched."""
     import numpy as np
 
     figure, (top, bottom) = new_figure(2, 1, figsize=(8, 7), sharex=True)
     feasible = np.asarray(trade.feasible, dtype=bool)
-    top.plot(trade.tau, trade.phase_margin_deg, ".", markersize=3, color="gray", label="all scanned")
-    top.plot(trade.tau[feasible], trade.phase_margin_deg[feasible], ".", markersize=4, color="tab:blue",
-             label="meets the constraints")
+    searched = trade.searched
+    actual = trade.actual is not None
+    ideal_label = "ideal loop (35)" if actual else "all scanned"
+    top.plot(trade.tau, trade.phase_margin_deg, ".", markersize=3, color="gray", label=ideal_label)
+    if actual:
+        top.plot(trade.tau, searched.phase_margin_deg, ".", markersize=3, color="tab:orange",
+                 label="drive as built")
+    top.plot(trade.tau[feasible], searched.phase_margin_deg[feasible], ".", markersize=4, color="tab:blue",
+             label="meets the constraints" + (" (as built)" if actual else ""))
     top.set_ylabel("phase margin [deg]")
     ms = top.twinx()
-    ms.semilogy(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, label="Ms")
+    ms.semilogy(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, alpha=0.5 if actual else 1.0,
+                label="Ms, ideal" if actual else "Ms")
+    if actual:
+        ms.semilogy(trade.tau, searched.ms, "-", color="tab:red", linewidth=1.2, label="Ms, as built")
     ms.set_ylabel("Ms", color="tab:red")
-    bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray")
-    bottom.plot(trade.tau[feasible], trade.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
+    bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray", label=ideal_label)
+    if actual:
+        bottom.plot(trade.tau, searched.load_rise_time_s, ".", markersize=3, color="tab:orange",
+                    label="drive as built")
+        bottom.legend(fontsize=8, loc="best")
+    bottom.plot(trade.tau[feasible], searched.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
     bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
     bottom.set_xlabel("time constant tau (normalized), gamma_4 from (28)")
     for axis in (top, bottom):

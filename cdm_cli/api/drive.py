@@ -455,39 +455,66 @@ class TuneReport:
     nominal: Optional[tuple["TwoMassDesign", "Assessment"]]
     overshoot_max_pct: float
     rise_time_max_s: Optional[float]
+    limits: Any = None  # core.tune.Limits of the fastest objective
+    nominal_actual: Any = None  # the nominal design's margins on the drive as built (core.margins.Margins)
 
     @property
     def design(self) -> "TwoMassDesign":
         return self.tuned.design
 
+    @property
+    def all_met(self) -> bool:
+        """Stable (ideal and as built), not degenerate, the spec's target and requirements met."""
+        return self.to_dict()["all_met"]
+
     def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``cdm tune -f json``: the design report with ``comparison`` and ``search``."""
+        """The JSON of ``cdm tune -f json``: the design report (with ``actual`` on a drive as built and
+        ``disturbance``), ``comparison`` and ``search``."""
+        from ..report.drive import add_drive_to_dict
         from ..report.serialize import tune_to_dict
 
-        search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
-        return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
+        limits = self.limits
+        search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s,
+                  "phase_margin_min_deg": None if limits is None else limits.phase_margin_min_deg,
+                  "ms_max": None if limits is None else limits.ms_max}
+        data = tune_to_dict(self.spec.name, self.tuned, self.nominal, search, self.nominal_actual)
+        add_drive_to_dict(data, self.spec, self.tuned.drive)
+        return _json_data(data)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """The tuned design's transfer functions, keyed as in `DesignReport.to_control`."""
         return _two_mass_systems(self.tuned.design.plant, self.tuned.design.physical_gains)
 
 
-def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct: float = 2.0,
-         rise_time_max_s: Optional[float] = None, free: Optional[Union[str, Sequence[str]]] = None) -> TuneReport:
-    """The most robust m-IPD design with gamma_4 (and gamma_3) free (``cdm tune``).
+def _tune_limit(value: Optional[float], name: str) -> Optional[float]:
+    return None if value is None else _positive(value, name)
+
+
+def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct: Optional[float] = None,
+         rise_time_max_s: Optional[float] = None, free: Optional[Union[str, Sequence[str]]] = None,
+         phase_margin_min_deg: Optional[float] = None, ms_max: Optional[float] = None) -> TuneReport:
+    """The most robust (or fastest) m-IPD design with gamma_4 (and gamma_3) free (``cdm tune``).
+
+    Where the spec has shaft damping, load friction, a torque lag or a delay, the objective
+    and every constraint are evaluated on the drive as built, and the report carries its
+    ``actual`` figures and the load-step ``disturbance``, as ``cdm design`` does.
 
     Parameters
     ----------
     spec : str, os.PathLike, Mapping or DesignSpec
         An m-IPD design spec; its assigned ratios are kept.
-    objective : {'phase-margin', 'ms'}
-        Maximize the phase margin, or minimize Ms.
-    overshoot_max_pct : float
-        Largest overshoot of the load and the drive speed, %.
+    objective : {'phase-margin', 'ms', 'fastest'}
+        Maximize the phase margin, minimize Ms, or minimize the load speed's 2 % settling
+        time subject to `phase_margin_min_deg` and `ms_max`.
+    overshoot_max_pct : float, optional
+        Largest overshoot of the load and the drive speed, %; default 2, or for
+        ``fastest`` the spec's ``requirements.overshoot_max_pct`` where given.
     rise_time_max_s : float, optional
         Largest rise time of the load speed, s.
     free : {'gamma4', ('gamma3', 'gamma4')}, optional
         The ratios set by the search; default the spec's ``free``, else gamma4.
+    phase_margin_min_deg, ms_max : float, optional
+        Limits of the ``fastest`` objective (default the spec's requirements where given).
 
     Returns
     -------
@@ -521,16 +548,21 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     """
     from ..core.assessment import assess_design
     from ..core.families import DEFAULT_GAMMA, check_numeric_range
-    from ..core.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
+    from ..core.tune import Limits, Search, SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
     from ..core.twomass import design_mipd
     from ..errors import InfeasibleDesign
 
-    if objective not in ("phase-margin", "ms"):
-        raise SpecError(f"objective {objective!r}: expected 'phase-margin' or 'ms'")
+    if objective not in ("phase-margin", "ms", "fastest"):
+        raise SpecError(f"objective {objective!r}: expected 'phase-margin', 'ms' or 'fastest'")
     overshoot = overshoot_max_pct
-    if isinstance(overshoot, bool) or not isinstance(overshoot, Real) or not 0 <= overshoot < float("inf"):
+    if overshoot is not None and (isinstance(overshoot, bool) or not isinstance(overshoot, Real)
+                                  or not 0 <= overshoot < float("inf")):
         raise SpecError(f"overshoot_max_pct must be a finite number >= 0, got {overshoot!r}")
     rise = None if rise_time_max_s is None else _positive(rise_time_max_s, "rise_time_max_s")
+    pm_min, ms_limit = _tune_limit(phase_margin_min_deg, "phase_margin_min_deg"), _tune_limit(ms_max, "ms_max")
+    if objective != "fastest" and (pm_min is not None or ms_limit is not None):
+        raise SpecError("phase_margin_min_deg and ms_max are the limits of the 'fastest' objective; "
+                        "for the others put them in the spec's requirements")
     loaded, label = _design_spec(spec)
     if loaded.controller != "m-ipd":
         raise SpecError(f"{label}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
@@ -538,22 +570,37 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     names = names or loaded.free or ["gamma4"]
     if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
         raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
+    requirements = loaded.to_requirements()
+    limits = None
+    if objective == "fastest":
+        limits = Limits(pm_min if pm_min is not None else requirements.phase_margin_min_deg,
+                        ms_limit if ms_limit is not None else requirements.ms_max)
+        if overshoot is None:
+            overshoot = requirements.overshoot_max_pct
+    overshoot = 2.0 if overshoot is None else float(overshoot)
     nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
     nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
     check_numeric_range(plant, nominal_ratios)
-    constraints = SpecConstraints(loaded.to_target(), loaded.to_requirements())
+    search = Search(plant, overshoot, rise, SpecConstraints(loaded.to_target(), requirements), loaded.to_drive(),
+                    limits or Limits(), loaded.disturbance.load_torque)
     if "gamma3" in names:
-        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, float(overshoot), rise,
-                                         spec=constraints)
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, overshoot, rise, search=search)
     else:
-        result = tune_free_gamma4(plant, nominal_ratios[:3], objective, float(overshoot), rise, spec=constraints)
+        result = tune_free_gamma4(plant, nominal_ratios[:3], objective, overshoot, rise, search=search)
     try:
         nominal_design = design_mipd(plant, nominal_ratios)
         nominal = (nominal_design, assess_design(nominal_design))
     except InfeasibleDesign:
         nominal = None
-    return TuneReport(loaded, result, nominal, float(overshoot), rise)
+    nominal_actual = None
+    if nominal is not None and search.as_built:
+        from ..core.realloop import SpeedController
+        from ..core.realresponse import assess_actual
+
+        nominal_actual = assess_actual(search.drive, SpeedController.from_gains(nominal[0].physical_gains),
+                                       responses=False).margins
+    return TuneReport(loaded, result, nominal, overshoot, rise, limits, nominal_actual)
 
 
 # -- cdm vary --------------------------------------------------------------------------------

@@ -211,6 +211,7 @@ def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
 class Objective(str, Enum):
     phase_margin = "phase-margin"
     ms = "ms"
+    fastest = "fastest"
 
 
 @command(
@@ -218,22 +219,39 @@ class Objective(str, Enum):
     help=(
         "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec), or "
         "tau and gamma_3 with --free gamma3,gamma4, for "
-        "the largest phase margin or the smallest Ms, with load and drive overshoot at most "
+        "the largest phase margin, the smallest Ms, or (--objective fastest) the shortest 2 % settling "
+        "time of the load speed with a phase margin of at least --phase-margin-min and Ms at most "
+        "--ms-max, with load and drive overshoot at most "
         "--overshoot-max, the load rise time at most --rise-time-max, a stable, non-degenerate loop, "
         "and the spec's target and requirements; when no tau meets the spec, the best design without "
-        "it is reported and the command exits 1. Prints the design report and the nominal design "
-        "beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "it is reported and the command exits 1. Where the spec has shaft damping (cs), load friction "
+        "(bl), a torque lag or a measurement delay, the objective and every constraint are those of the "
+        "drive as built, and the report carries its `actual` figures and the load-step `disturbance`. "
+        "A tuned design at the edge of the searched range, or with a degenerate gain (Td under 1e-6 of "
+        "1/omega_a, gamma_4 over 1e4), is named in a warning. Prints the design report and the nominal "
+        "design beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples("cdm tune specs/q08-free-gamma4.yaml",
                     "cdm tune specs/q08-free-gamma4.yaml --objective ms --overshoot-max 5 -f json",
-                    "cdm tune specs/q08-free-gamma4.yaml --free gamma3,gamma4 --plot trade-off.png"),
+                    "cdm tune specs/q08-free-gamma4.yaml --free gamma3,gamma4 --plot trade-off.png",
+                    "cdm tune specs/measured-drive.yaml --objective fastest --phase-margin-min 30 --ms-max 2"),
 )
 @guarded
 def tune(
     spec: Annotated[Path, typer.Argument(help="YAML spec of the plant (m-ipd; its assigned ratios are kept).")],
-    objective: Annotated[Objective, typer.Option("--objective", help="phase-margin (largest) or ms (smallest).")] = Objective.phase_margin,
-    overshoot_max: Annotated[float, typer.Option("--overshoot-max", help="Largest overshoot of load and drive speed, %.")] = 2.0,
+    objective: Annotated[Objective, typer.Option("--objective", help=(
+        "phase-margin (largest), ms (smallest) or fastest (shortest load settling 2 %), "
+        "e.g. --objective fastest."))] = Objective.phase_margin,
+    overshoot_max: Annotated[Optional[float], typer.Option("--overshoot-max", help=(
+        "Largest overshoot of load and drive speed, %; default 2, or with --objective fastest the spec's "
+        "requirements.overshoot_max_pct where given, e.g. --overshoot-max 5."))] = None,
     rise_time_max: Annotated[Optional[float], typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
+    phase_margin_min: Annotated[Optional[float], typer.Option("--phase-margin-min", help=(
+        "With --objective fastest: smallest phase margin of the searched loop, deg; default the spec's "
+        "requirements.phase_margin_min_deg, e.g. --phase-margin-min 30."))] = None,
+    ms_max: Annotated[Optional[float], typer.Option("--ms-max", help=(
+        "With --objective fastest: largest Ms of the searched loop; default the spec's requirements.ms_max, "
+        "e.g. --ms-max 2."))] = None,
     free_ratios: Annotated[Optional[str], typer.Option(
         "--free", help="gamma4 (default, or the spec's free) or gamma3,gamma4: gamma_3 is searched too (slower).")] = None,
     format: FormatOption = Format.table,
@@ -247,10 +265,17 @@ def tune(
     check_picture(plot)
     if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
         raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
-    if not 0 <= overshoot_max < float("inf") or (rise_time_max is not None and not 0 < rise_time_max < float("inf")):
+    if (overshoot_max is not None and not 0 <= overshoot_max < float("inf")) or (
+            rise_time_max is not None and not 0 < rise_time_max < float("inf")):
         raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
+    for name, value in (("--phase-margin-min", phase_margin_min), ("--ms-max", ms_max)):
+        if value is not None and not 0 < value < float("inf"):
+            raise typer.BadParameter(f"{name} must be positive and finite")
+        if value is not None and objective is not Objective.fastest:
+            raise typer.BadParameter(f"{name} limits --objective fastest; for the other objectives put the limit "
+                                     "in the spec's requirements")
     report = tune_api(spec, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
-                      free=free_ratios)
+                      free=free_ratios, phase_margin_min_deg=phase_margin_min, ms_max=ms_max)
     result = report.tuned
     data = report.to_dict()
     emit(data, format, output, tune_tables)

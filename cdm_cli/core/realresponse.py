@@ -226,7 +226,8 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
     """The same loop in the normalized units of (13): t* = w_a t, torque / (Jm w_a / q), speeds as they are.
 
     Then Jm* = q, Jl* = Ks* = 1 - q, and the gains are those of (15)-(18) read backwards,
-    so that badly scaled physical units (inertias of 1e120) cost no accuracy.
+    so that badly scaled physical units (inertias of 1e120) cost no accuracy. The controller's
+    gains may be arrays (one controller per entry, as core.as_built_rows takes them).
     """
     wa = math.sqrt(plant.Ks / plant.Jl)
     q = plant.Jm / (plant.Jm + plant.Jl)
@@ -238,24 +239,10 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
                            kd=controller.kd / torque * wa, Td=controller.Td * wa, kr=controller.kr / torque)
     given = (controller.ki, controller.kp, controller.kd, controller.Td, controller.kr)
     scaled_gains = (ctrl.ki, ctrl.kp, ctrl.kd, ctrl.Td, ctrl.kr)
-    if any(not math.isfinite(b) or (a != 0 and b == 0) for a, b in zip(given, scaled_gains)):
+    if any(np.any(~np.isfinite(b) | ((np.asarray(a) != 0) & (np.asarray(b) == 0))) for a, b in zip(given, scaled_gains)):
         raise InfeasibleDesign(f"the controller's gains leave floating point in the normalized units of the drive "
                                f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks")
     return scaled, ctrl, _Scales(wa, torque)
-
-
-def delay_margin(plant: DrivePlant, controller: SpeedController) -> DelayMargin:
-    """How much more measurement delay the controller takes on the drive as built (realloop.DelayMargin).
-
-    On the normalized loop (`normalize`), its delay exact (realloop.delayed_margins: the gain
-    crossings of the rational part, the phase there lowered by w T_m, stability by the argument
-    principle), then in the plant's units: theta_d = min_i (PM_i mod 2 pi)/w_i (core.margins).
-    """
-    p, c, k = normalize(plant, controller)
-    margins = actual_margins(p, c)
-    w = margins.delay_margin_frequency_rad_s
-    return DelayMargin(extra_delay_s=margins.delay_margin / k.omega_a,
-                       frequency_rad_s=None if w is None else w * k.omega_a, stable=margins.stable)
 
 
 def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:

@@ -2,12 +2,21 @@
 
 gamma_1..gamma_3 stay assigned; tau is searched over the open interval where
 gamma_4 > 0 and Ki* > 0 (families.free_tau_interval), gamma_4 following from
-(28). Objective: the largest phase margin, or the smallest Ms. Constraints: a
-stable, non-degenerate loop (phase margin >= 1 deg, Ms and Mt <= 100), load
-and drive overshoot at most the limit, the load rise time at most its maximum
-when one is given, and the spec's target and requirements. When no tau meets
-the spec's target and requirements, the search drops them (`relaxed`) and the
-design returned misses them: the command then exits 1.
+(28). Objective: the largest phase margin, the smallest Ms, or the fastest load
+speed (the smallest 2 % settling time of its reference step) whose loop meets
+the limits of `Limits` (phase margin, Ms). Constraints: a stable, non-degenerate
+loop (phase margin >= 1 deg, Ms and Mt <= 100), load and drive overshoot at most
+the limit, the load rise time at most its maximum when one is given, and the
+spec's target and requirements. When no tau meets the spec's target and
+requirements, the search drops them (`relaxed`) and the design returned misses
+them: the command then exits 1.
+
+On a drive as built (damping, friction, torque lag or delay: core.drive) the
+objective and every constraint are those of the loop on that drive: the
+candidates are ranked by core.as_built_rows, and the best is checked exactly
+(core.realresponse.assess_drive, the delay exact); should the exact figures miss
+a constraint that the rows met, the next best candidate is checked, up to
+_EXACT_TRIES of them.
 
 The feasible set in tau is not an interval and the margins jump where gain
 crossings appear or vanish, so no local optimizer is trusted: tau is scanned
@@ -17,18 +26,34 @@ on a grid, and the grid is refined twice around the best feasible point.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Literal, Sequence
+from typing import Literal, Optional, Sequence
 
 import numpy as np
 
 from ..errors import InfeasibleDesign, VerificationError
+from .as_built_rows import LoopRows, as_built_rows
 from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
+from .drive import DrivePlant
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .margins import loop_margins_rows
+from .realloop import SpeedController
+from .realresponse import DriveAssessment, assess_drive
 from .response import step_metrics_rows
 from .twomass import MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
 
-Objective = Literal["phase-margin", "ms"]
+Objective = Literal["phase-margin", "ms", "fastest"]
+
+DEGENERATE_TD = 1e-6  # Td below this share of the plant's time scale 1/w_a is no filter at all
+DEGENERATE_GAMMA4 = 1e4  # gamma_4 above this: the fourth ratio no longer shapes the loop
+_EXACT_TRIES = 6
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits of the `fastest` objective on the searched loop (None: not limited)."""
+
+    phase_margin_min_deg: Optional[float] = None
+    ms_max: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -48,15 +73,34 @@ class TradeOff:
     drive_rise_time_s: np.ndarray
     load_settling_time_s: np.ndarray
     drive_settling_time_s: np.ndarray
+    actual: Optional[LoopRows] = None  # the same figures on the drive as built, when the search ran on it
+
+    @property
+    def searched(self):
+        """The figures the search ranks and constrains: the drive as built's, else the ideal loop's."""
+        return self.actual if self.actual is not None else self
 
 
 @dataclass(frozen=True)
 class TuneResult:
+    """The tuned design; `drive` is it on the drive as built (realresponse.assess_drive).
+
+    at_edge: "tau_min" or "tau_max" when the best tau is the first or last one scanned (the optimum
+    may lie beyond the searched interval), "gamma3_min"/"gamma3_max" likewise for a free gamma_3;
+    degenerate_gains: the names of gains that no longer do anything ("Td" below DEGENERATE_TD of
+    1/w_a, "gamma4" above DEGENERATE_GAMMA4); warnings: both said in words.
+    """
+
     design: TwoMassDesign
     assessment: Assessment
     trade_off: TradeOff
     objective: Objective
     relaxed: bool = False  # no tau met the spec's target and requirements; the search dropped them
+    drive: Optional[DriveAssessment] = None
+    at_edge: tuple[str, ...] = ()
+    degenerate_gains: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    on_drive_as_built: bool = False  # the objective and constraints were those of the drive as built
 
 
 @dataclass(frozen=True)
@@ -71,28 +115,74 @@ class SpecConstraints:
         return self.target is None and self.requirements == Requirements()
 
 
-def _spec_feasible(trade: TradeOff, spec: SpecConstraints) -> np.ndarray:
+@dataclass(frozen=True)
+class Search:
+    """What a search runs on and is constrained by (module docstring); times in s.
+
+    drive: the drive as built; None, or an ideal DrivePlant, searches the ideal loop (35).
+    load_torque: of the load step whose figures the tuned design reports (N m).
+    """
+
+    plant: TwoMassPlant
+    overshoot_max_pct: float
+    rise_time_max_s: Optional[float] = None
+    spec: SpecConstraints = SpecConstraints()
+    drive: Optional[DrivePlant] = None
+    limits: Limits = Limits()
+    load_torque: float = 1.0
+
+    @property
+    def as_built(self) -> bool:
+        return self.drive is not None and not self.drive.ideal
+
+    def without_spec(self) -> "Search":
+        return replace(self, spec=SpecConstraints())
+
+
+def _spec_feasible(figures, spec: SpecConstraints) -> np.ndarray:
     """Elementwise: the target output's rise time, overshoot and settling time, and the margins,
     within the spec's limits (NaN, an unstable loop, fails every limit)."""
-    ok = np.ones(trade.tau.size, dtype=bool)
+    ok = np.ones(figures.phase_margin_deg.size, dtype=bool)
     output = spec.target.output if spec.target else "load"
-    rise = trade.load_rise_time_s if output == "load" else trade.drive_rise_time_s
-    overshoot = trade.load_overshoot_pct if output == "load" else trade.drive_overshoot_pct
-    settling = trade.load_settling_time_s if output == "load" else trade.drive_settling_time_s
+    rise = getattr(figures, f"{output}_rise_time_s")
+    overshoot = getattr(figures, f"{output}_overshoot_pct")
+    settling = getattr(figures, f"{output}_settling_time_s")
     if spec.target is not None:
         ok &= rise <= spec.target.rise_time_s
     req = spec.requirements
     for limit, values, upper in ((req.overshoot_max_pct, overshoot, True), (req.settling_time_max_s, settling, True),
-                                 (req.phase_margin_min_deg, trade.phase_margin_deg, False),
-                                 (req.gain_margin_min, trade.gain_margin, False),
-                                 (req.ms_max, trade.ms, True), (req.mt_max, trade.mt, True)):
+                                 (req.phase_margin_min_deg, figures.phase_margin_deg, False),
+                                 (req.gain_margin_min, figures.gain_margin, False),
+                                 (req.ms_max, figures.ms, True), (req.mt_max, figures.mt, True)):
         if limit is not None:
             ok &= (values <= limit) if upper else (values >= limit)
     return ok
 
 
-def _evaluate(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, overshoot_max_pct: float,
-              rise_time_max_s: float | None, spec: SpecConstraints = SpecConstraints()) -> TradeOff:
+def _feasible(figures, stable: np.ndarray, search: Search) -> np.ndarray:
+    """Elementwise: every constraint of the module docstring on the figures of one loop per tau."""
+    pm, ms, mt = figures.phase_margin_deg, figures.ms, figures.mt
+    # A stable loop with PM < 1 deg or a peak above 100 is degenerate: never a result.
+    sound = ~(np.abs(pm) < DEGENERATE_PHASE_MARGIN_DEG) & (ms <= DEGENERATE_PEAK) & (mt <= DEGENERATE_PEAK)
+    ok = stable & sound & (figures.load_overshoot_pct <= search.overshoot_max_pct) \
+        & (figures.drive_overshoot_pct <= search.overshoot_max_pct)
+    if search.rise_time_max_s is not None:
+        ok &= figures.load_rise_time_s <= search.rise_time_max_s
+    if search.limits.phase_margin_min_deg is not None:
+        ok &= pm >= search.limits.phase_margin_min_deg
+    if search.limits.ms_max is not None:
+        ok &= ms <= search.limits.ms_max
+    return ok & _spec_feasible(figures, search.spec) if not search.spec.empty else ok
+
+
+def _controllers(designs: Sequence[TwoMassDesign]) -> SpeedController:
+    """The designs' physical gains as one SpeedController of arrays (core.as_built_rows)."""
+    gains = {name: np.array([float(getattr(d.physical_gains, name)) for d in designs]) for name in ("Ki", "Kp", "Kd", "Td")}
+    return SpeedController(ki=gains["Ki"], kp=gains["Kp"], kd=gains["Kd"], Td=gains["Td"])
+
+
+def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> TradeOff:
+    plant = search.plant
     designs = [design_mipd_free_gamma4(plant, gamma3, t) for t in taus]
     # The loops (35) and closed loops (19) of all candidates as rows.
     gains = MipdGains(*(np.array([getattr(d.gains, name) for d in designs]) for name in ("Kp", "Ki", "Kd", "Td")))
@@ -114,46 +204,60 @@ def _evaluate(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, ov
         rise[k], drive_rise[k] = load.rise_time_s / plant.omega_a, drive.rise_time_s / plant.omega_a
         load_settle[k], drive_settle[k] = load.settling_time_s / plant.omega_a, drive.settling_time_s / plant.omega_a
         load_os[k], drive_os[k] = load.overshoot_pct, drive.overshoot_pct
-    pm, ms, mt = margins.phase_margin_deg, margins.ms, margins.mt
-    # A stable loop with PM < 1 deg or a peak above 100 is degenerate: never a result.
-    sound = ~(np.abs(pm) < DEGENERATE_PHASE_MARGIN_DEG) & (ms <= DEGENERATE_PEAK) & (mt <= DEGENERATE_PEAK)
-    feasible = margins.stable & sound & (load_os <= overshoot_max_pct) & (drive_os <= overshoot_max_pct)
-    if rise_time_max_s is not None:
-        feasible &= rise <= rise_time_max_s
-    trade = TradeOff(taus, np.array([d.gamma[3] for d in designs]), pm, ms, rise, load_os, drive_os, feasible,
-                     margins.gain_margin, mt, drive_rise, load_settle, drive_settle)
-    return replace(trade, feasible=feasible & _spec_feasible(trade, spec)) if not spec.empty else trade
+    trade = TradeOff(taus, np.array([d.gamma[3] for d in designs]), margins.phase_margin_deg, margins.ms, rise,
+                     load_os, drive_os, np.zeros(taus.size, bool), margins.gain_margin, margins.mt, drive_rise,
+                     load_settle, drive_settle)
+    if search.as_built:
+        actual = as_built_rows(search.drive, _controllers(designs))
+        return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search))
+    return replace(trade, feasible=_feasible(trade, margins.stable, search))
 
 
 def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
-    value = trade.phase_margin_deg if objective == "phase-margin" else -trade.ms
+    figures = trade.searched
+    value = {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms,
+             "fastest": -figures.load_settling_time_s}[objective]
     return np.where(trade.feasible & np.isfinite(value), value, -np.inf)
 
 
 def _merge(a: TradeOff, b: TradeOff) -> TradeOff:
     order = np.argsort(np.concatenate((a.tau, b.tau)))
-    return TradeOff(*(np.concatenate((getattr(a, f), getattr(b, f)))[order] for f in TradeOff.__dataclass_fields__))
+    fields = [f for f in TradeOff.__dataclass_fields__ if f != "actual"]
+    merged = TradeOff(*(np.concatenate((getattr(a, f), getattr(b, f)))[order] for f in fields))
+    return merged if a.actual is None else replace(merged, actual=a.actual.merged(b.actual, order))
 
 
 def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Objective, overshoot_max_pct: float,
                      rise_time_max_s: float | None = None, points: int = 200, refine: int = 30,
-                     spec: SpecConstraints = SpecConstraints()) -> TuneResult:
+                     spec: SpecConstraints = SpecConstraints(), search: Optional[Search] = None) -> TuneResult:
     """The search of the module docstring; the spec's target and requirements first as constraints,
-    then, when no tau meets them, without them (the result is then `relaxed`)."""
+    then, when no tau meets them, without them (the result is then `relaxed`). `search`, when
+    given, replaces plant, overshoot_max_pct, rise_time_max_s and spec."""
+    search = search or Search(plant, overshoot_max_pct, rise_time_max_s, spec)
     try:
-        return _tune_free_gamma4(plant, gamma3, objective, overshoot_max_pct, rise_time_max_s, points, refine, spec)
+        return _with_drive(_tune_free_gamma4(search, gamma3, objective, points, refine), search)
     except InfeasibleDesign:
-        if spec.empty:
+        if search.spec.empty:
             raise
-    result = _tune_free_gamma4(plant, gamma3, objective, overshoot_max_pct, rise_time_max_s, points, refine)
-    return replace(result, assessment=assess_design(result.design, spec.target, spec.requirements), relaxed=True)
+    result = _tune_free_gamma4(search.without_spec(), gamma3, objective, points, refine)
+    return _relaxed(result, search)
 
 
-def _tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Objective, overshoot_max_pct: float,
-                      rise_time_max_s: float | None = None, points: int = 200, refine: int = 30,
-                      spec: SpecConstraints = SpecConstraints()) -> TuneResult:
+def _with_drive(result: TuneResult, search: Search) -> TuneResult:
+    """The result with its design assessed on the drive (as built, or ideal with its load step)."""
+    return result if result.drive is not None else replace(result, drive=_assess_on_drive(result.design, search))
+
+
+def _relaxed(result: TuneResult, search: Search) -> TuneResult:
+    """A result found without the spec's target and requirements, assessed against them."""
+    spec = search.spec
+    return replace(result, assessment=assess_design(result.design, spec.target, spec.requirements), relaxed=True,
+                   drive=_assess_on_drive(result.design, search))
+
+
+def _scan(search: Search, gamma3: Sequence[float], objective: Objective, points: int, refine: int) -> TradeOff:
     low, high = free_tau_interval(gamma3)
-    trade = _evaluate(plant, gamma3, tau_grid(low, high, points), overshoot_max_pct, rise_time_max_s, spec)
+    trade = _evaluate(search, gamma3, tau_grid(low, high, points))
     for _ in range(2):
         score = _score(trade, objective)
         best = int(np.argmax(score))
@@ -162,65 +266,144 @@ def _tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: O
         lo = trade.tau[best - 1] if best > 0 else low
         hi = trade.tau[best + 1] if best + 1 < trade.tau.size else high
         finer = np.linspace(lo, hi, refine + 2)[1:-1]
-        trade = _merge(trade, _evaluate(plant, gamma3, finer, overshoot_max_pct, rise_time_max_s, spec))
+        trade = _merge(trade, _evaluate(search, gamma3, finer))
+    return trade
+
+
+def _tune_free_gamma4(search: Search, gamma3: Sequence[float], objective: Objective, points: int = 200,
+                      refine: int = 30) -> TuneResult:
+    trade = _scan(search, gamma3, objective, points, refine)
     score = _score(trade, objective)
-    best = int(np.argmax(score))
-    if not np.isfinite(score[best]):
-        stable = np.isfinite(trade.load_overshoot_pct)
-        least = float(np.nanmin(np.maximum(trade.load_overshoot_pct, trade.drive_overshoot_pct))) if stable.any() else None
-        fastest = float(np.nanmin(trade.load_rise_time_s)) if stable.any() else None
-        raise InfeasibleDesign(
-            f"no tau in ({low:.6g}, {high:.6g}) meets the constraints{'' if spec.empty else ' and the spec'}: "
-            f"the least overshoot of a stable design "
-            f"is {least if least is None else f'{least:.4g} %'} and the fastest load rise time "
-            f"{fastest if fastest is None else f'{fastest:.4g} ' + ('(normalized time)' if plant.normalized else 's')}"
-        )
-    design = design_mipd_free_gamma4(plant, gamma3, float(trade.tau[best]))
-    return _verified(design, trade, best, objective, spec)
+    if not np.isfinite(np.max(score)):
+        raise _no_feasible_tau(search, gamma3, trade)
+    order = np.argsort(-score, kind="stable")
+    for best in order[: (_EXACT_TRIES if search.as_built else 1)]:
+        if not np.isfinite(score[best]):
+            break
+        design = design_mipd_free_gamma4(search.plant, gamma3, float(trade.tau[best]))
+        result = _verified(design, trade, int(best), objective, search)
+        if result is not None:
+            return _flagged(result, int(best))
+    raise InfeasibleDesign(
+        f"the {min(_EXACT_TRIES, int(np.isfinite(score).sum()))} best designs of the scan of the drive as built miss "
+        "a constraint when checked with the delay exact: loosen the limits")
+
+
+def _no_feasible_tau(search: Search, gamma3: Sequence[float], trade: TradeOff) -> InfeasibleDesign:
+    low, high = free_tau_interval(gamma3)
+    figures = trade.searched
+    stable = np.isfinite(figures.load_overshoot_pct)
+    least = float(np.nanmin(np.maximum(figures.load_overshoot_pct, figures.drive_overshoot_pct))) if stable.any() else None
+    fastest = float(np.nanmin(figures.load_rise_time_s)) if stable.any() else None
+    unit = "(normalized time)" if search.plant.normalized else "s"
+    where = " on the drive as built" if search.as_built else ""
+    return InfeasibleDesign(
+        f"no tau in ({low:.6g}, {high:.6g}) meets the constraints{'' if search.spec.empty else ' and the spec'}{where}: "
+        f"the least overshoot of a stable design "
+        f"is {least if least is None else f'{least:.4g} %'} and the fastest load rise time "
+        f"{fastest if fastest is None else f'{fastest:.4g} ' + unit}"
+    )
+
+
+def _assess_on_drive(design: TwoMassDesign, search: Search) -> DriveAssessment:
+    drive = search.drive or DrivePlant(float(design.plant.Jm), float(design.plant.Jl), float(design.plant.Ks))
+    target = search.spec.target
+    return assess_drive(drive, SpeedController.from_gains(design.physical_gains), search.load_torque, True,
+                        search.spec.requirements, target.output if target else "load")
+
+
+def _exact_feasible(drive: DriveAssessment, search: Search) -> bool:
+    """The constraints of _feasible on the exact figures of the drive as built."""
+    actual = drive.actual
+    m, load, out = actual.margins, actual.load, actual.drive
+    if not m.stable or load is None or out is None:
+        return False
+    figures = LoopRows(*(np.array([v], dtype=float) for v in (
+        m.stable, m.phase_margin_deg, np.inf if m.gain_margin is None else m.gain_margin, m.ms, m.mt, m.delay_margin,
+        load.rise_time_s, load.overshoot_pct, load.settling_time_s, out.rise_time_s, out.overshoot_pct,
+        out.settling_time_s)))
+    return bool(_feasible(figures, np.array([True]), search)[0])
 
 
 def _verified(design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective,
-              spec: SpecConstraints = SpecConstraints()) -> TuneResult:
+              search: Search) -> Optional[TuneResult]:
+    """The design checked: on the ideal loop its phase margin (Ms for that objective) must be the scan's;
+    on the drive as built the exact figures must meet the constraints (None when they do not) and the
+    phase margin be the scan's. On the ideal loop `drive` is left for _with_drive (a gamma_3 search
+    verifies many designs and reports one)."""
+    spec = search.spec
     assessment = assess_design(design, spec.target, spec.requirements)
+    drive = None
+    if search.as_built:
+        drive = _assess_on_drive(design, search)
+        if not _exact_feasible(drive, search):
+            return None
+        found, again = trade.actual.phase_margin_deg[best], drive.actual.margins.phase_margin_deg
+    else:
+        found = trade.phase_margin_deg[best] if objective == "phase-margin" else trade.ms[best]
+        again = assessment.margins.phase_margin_deg if objective == "phase-margin" else assessment.margins.ms
     # Recompute from the returned gains: the scan and the full check must agree.
-    found = trade.phase_margin_deg[best] if objective == "phase-margin" else trade.ms[best]
-    again = assessment.margins.phase_margin_deg if objective == "phase-margin" else assessment.margins.ms
     if again is None or not abs(again - found) <= 1e-9 * max(1.0, abs(found)):
         raise VerificationError(f"internal check failed: the tuned design gives {again}, the search found {found}")
-    return TuneResult(design, assessment, trade, objective)
+    return TuneResult(design, assessment, trade, objective, drive=drive, on_drive_as_built=search.as_built)
+
+
+def _flagged(result: TuneResult, best: int) -> TuneResult:
+    """at_edge, degenerate_gains and their warnings (TuneResult)."""
+    trade, design = result.trade_off, result.design
+    edge = ("tau_min",) if best == 0 else ("tau_max",) if best == trade.tau.size - 1 else ()
+    degenerate = tuple(name for name, bad in (("Td", design.gains.Td < DEGENERATE_TD),
+                                              ("gamma4", design.gamma[3] > DEGENERATE_GAMMA4)) if bad)
+    notes = []
+    if edge:
+        notes.append(f"the tuned tau = {design.tau.value:.6g} is the {'smallest' if best == 0 else 'largest'} tau "
+                     f"searched (the interval is ({design.tau.tau_min:.6g}, {design.tau.tau_max:.6g})): the optimum "
+                     "lies at the edge, so the objective may still improve beyond the family's range")
+    if degenerate:
+        parts = []
+        if "Td" in degenerate:
+            parts.append(f"Td = {design.physical_gains.Td:.3g} ({design.gains.Td:.3g} of the plant's time scale "
+                         f"1/w_a, below {DEGENERATE_TD:g}): the derivative filter does nothing")
+        if "gamma4" in degenerate:
+            parts.append(f"gamma_4 = {design.gamma[3]:.6g} above {DEGENERATE_GAMMA4:g}: the fourth ratio no longer "
+                         "shapes the loop (the design is an I-PD in all but name)")
+        notes.append("degenerate gains of the tuned design: " + "; ".join(parts))
+    return replace(result, at_edge=edge, degenerate_gains=degenerate, warnings=tuple(notes))
 
 
 def _objective_value(result: TuneResult) -> float:
-    margins = result.assessment.margins
+    actual = result.drive.actual if result.on_drive_as_built else None
+    margins = actual.margins if actual is not None else result.assessment.margins
+    if result.objective == "fastest":
+        load = actual.load if actual is not None else result.assessment.load
+        return -load.settling_time_s
     return margins.phase_margin_deg if result.objective == "phase-margin" else -margins.ms
 
 
 def tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objective: Objective,
                             overshoot_max_pct: float, rise_time_max_s: float | None = None,
                             gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13)),
-                            spec: SpecConstraints = SpecConstraints()) -> TuneResult:
+                            spec: SpecConstraints = SpecConstraints(), search: Optional[Search] = None) -> TuneResult:
     """The same search with gamma_3 free too: gamma_3 on a grid (then refined between the
     neighbours of the best), and for each gamma_3 the tau search above; the spec's target and
     requirements as in tune_free_gamma4."""
+    search = search or Search(plant, overshoot_max_pct, rise_time_max_s, spec)
     try:
-        return _tune_free_gamma3_gamma4(plant, gamma12, objective, overshoot_max_pct, rise_time_max_s,
-                                        gamma3_values, spec)
+        return _with_drive(_tune_free_gamma3_gamma4(search, gamma12, objective, gamma3_values), search)
     except InfeasibleDesign:
-        if spec.empty:
+        if search.spec.empty:
             raise
-    result = _tune_free_gamma3_gamma4(plant, gamma12, objective, overshoot_max_pct, rise_time_max_s, gamma3_values)
-    return replace(result, assessment=assess_design(result.design, spec.target, spec.requirements), relaxed=True)
+    result = _tune_free_gamma3_gamma4(search.without_spec(), gamma12, objective, gamma3_values)
+    return _relaxed(result, search)
 
 
-def _tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objective: Objective,
-                             overshoot_max_pct: float, rise_time_max_s: float | None,
-                             gamma3_values: Sequence[float], spec: SpecConstraints = SpecConstraints()) -> TuneResult:
+def _tune_free_gamma3_gamma4(search: Search, gamma12: Sequence[float], objective: Objective,
+                             gamma3_values: Sequence[float]) -> TuneResult:
     g1, g2 = gamma12
 
     def attempt(g3: float, points: int) -> TuneResult | None:
         try:
-            return _tune_free_gamma4(plant, (g1, g2, float(g3)), objective, overshoot_max_pct, rise_time_max_s,
-                                     points=points, refine=15, spec=spec)
+            return _tune_free_gamma4(search, (g1, g2, float(g3)), objective, points=points, refine=15)
         except InfeasibleDesign:
             return None
 
@@ -233,5 +416,10 @@ def _tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], obje
     finer = np.linspace(values[max(k - 1, 0)], values[min(k + 1, values.size - 1)], 7)[1:-1]
     refined = [r for r in (attempt(g3, 80) for g3 in finer) if r is not None]
     best = max(refined + [coarse[k]], key=_objective_value)
-    final = _tune_free_gamma4(plant, best.design.gamma[:3], objective, overshoot_max_pct, rise_time_max_s, spec=spec)
-    return replace(final, design=replace(final.design, free=("gamma3", "gamma4")))
+    final = _tune_free_gamma4(search, best.design.gamma[:3], objective)
+    g3 = final.design.gamma[2]
+    edge = ("gamma3_min",) if g3 <= values[0] else ("gamma3_max",) if g3 >= values[-1] else ()
+    notes = (f"the tuned gamma_3 = {g3:.6g} is at the edge of the searched [{values[0]:.3g}, {values[-1]:.3g}]",) \
+        if edge else ()
+    return replace(final, design=replace(final.design, free=("gamma3", "gamma4")), at_edge=final.at_edge + edge,
+                   warnings=final.warnings + notes)

@@ -227,17 +227,29 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
     }
 
 
-def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> dict[str, Any]:
+def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], nominal_actual=None) -> dict[str, Any]:
     """The tuned design's report, the nominal design beside it (None when it does not exist),
-    and how the search went."""
+    and how the search went; on a drive as built each side of the comparison also carries its
+    `actual_robustness` (the tuned design's whole `actual` is added by report.drive)."""
+    from .drive import margins_to_dict
+
     data = design_to_dict(name, result.design, result.assessment)
     keys = ("gamma", "tau", "gains", "robustness", "response")
     nominal_data = None if nominal is None else design_to_dict(name, *nominal)
     data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in keys},
                           "tuned": {k: data[k] for k in keys}}
+    actual = result.drive.actual if result.drive is not None else None
+    if actual is not None:
+        data["comparison"]["tuned"]["actual_robustness"] = margins_to_dict(actual.margins)
+        if data["comparison"]["nominal"] is not None:
+            data["comparison"]["nominal"]["actual_robustness"] = (
+                None if nominal_actual is None else margins_to_dict(nominal_actual))
     trade = result.trade_off
     data["search"] = {**search, "objective": result.objective, "points": int(trade.tau.size),
-                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed}
+                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed,
+                      "loop": "as built" if result.on_drive_as_built else "ideal",
+                      "at_edge": list(result.at_edge), "degenerate_gains": list(result.degenerate_gains)}
+    data["warnings"] += list(result.warnings)
     return data
 
 
