@@ -236,11 +236,57 @@ def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Ob
     search = search or Search(plant, overshoot_max_pct, rise_time_max_s, spec)
     try:
         return _with_drive(_tune_free_gamma4(search, gamma3, objective, points, refine), search)
-    except InfeasibleDesign:
+    except InfeasibleDesign as error:
         if search.spec.empty:
-            raise
+            if search.rise_time_max_s is None:
+                raise
+            raise InfeasibleDesign(f"{error}; {_rise_time_hint(search, gamma3, search.rise_time_max_s, 'load')}") from None
     result = _tune_free_gamma4(search.without_spec(), gamma3, objective, points, refine)
-    return _relaxed(result, search)
+    result = _relaxed(result, search)
+    target = search.spec.target
+    if target is not None and result.assessment.target is not None and not _target_met(result, target):
+        hint = _rise_time_hint(search, gamma3, target.rise_time_s, target.output)
+        result = replace(result, warnings=result.warnings + (f"the target is not reached: {hint}",))
+    return result
+
+
+def _target_met(result: TuneResult, target: Target) -> bool:
+    actual = result.drive.actual if result.drive is not None else None
+    metrics = getattr(actual, target.output) if actual is not None else getattr(result.assessment, target.output)
+    return metrics is not None and metrics.rise_time_s <= target.rise_time_s
+
+
+def _fastest_rise(search: Search, gamma3: Sequence[float], output: str, points: int) -> float:
+    """The shortest rise time of the output among the designs of gamma3 that meet every constraint
+    but the rise-time limits (the scan's figures, on the loop searched); NaN when none does."""
+    loose = replace(search, rise_time_max_s=None, spec=replace(search.spec, target=None))
+    try:
+        low, high = free_tau_interval(gamma3)
+    except InfeasibleDesign:
+        return float("nan")
+    trade = _evaluate(loose, gamma3, tau_grid(low, high, points))
+    rise = getattr(trade.searched, f"{output}_rise_time_s")
+    return float(np.min(rise[trade.feasible])) if trade.feasible.any() else float("nan")
+
+
+def _rise_time_hint(search: Search, gamma3: Sequence[float], wanted: float, output: str,
+                    gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13))) -> str:
+    """The nearest reachable rise time with gamma_4 free, and with gamma_3 free too (a coarse scan)."""
+    unit = "(normalized time)" if search.plant.normalized else "s"
+    with_gamma4 = _fastest_rise(search, gamma3, output, 200)
+    with_gamma3 = np.array([_fastest_rise(search, (gamma3[0], gamma3[1], float(g3)), output, 50)
+                            for g3 in gamma3_values])
+    text = (f"a {output} rise time of {wanted:.4g} {unit} is not reachable with gamma_4 free; the nearest is "
+            + (f"{with_gamma4:.4g} {unit}" if np.isfinite(with_gamma4) else "none (no design meets the other constraints)"))
+    if np.isfinite(with_gamma3).any():
+        k = int(np.nanargmin(with_gamma3))
+        reaches = "reaches it" if with_gamma3[k] <= wanted else "does not reach it either"
+        text += (f"; with gamma_3 free too (--free gamma3,gamma4) {with_gamma3[k]:.4g} {unit} at gamma_3 = "
+                 f"{gamma3_values[k]:.3g}, which {reaches}")
+        if with_gamma3[k] > wanted:
+            text += ("; no m-IPD design with these constraints reaches it: loosen the overshoot or margin limits, "
+                     "or make the drive faster (a shorter torque lag or delay)")
+    return text
 
 
 def _with_drive(result: TuneResult, search: Search) -> TuneResult:
