@@ -247,7 +247,7 @@ def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], nomi
     trade = result.trade_off
     data["search"] = {**search, "objective": result.objective, "points": int(trade.tau.size),
                       "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed,
-                      "loop": "as built" if result.on_drive_as_built else "ideal",
+                      "loop": "as_built" if result.on_drive_as_built else "ideal",
                       "at_edge": list(result.at_edge), "degenerate_gains": list(result.degenerate_gains)}
     data["warnings"] += list(result.warnings)
     return data

@@ -263,22 +263,32 @@ def comparison_row(label: str, data: dict[str, Any], normalized: bool = False) -
         "OS load %": data["response"]["load"]["overshoot_pct"],
         "OS drive %": data["response"]["drive"]["overshoot_pct"],
         "rise load" if normalized else "rise load s": data["response"]["load"]["rise_time_s"],
+        **({"PM as built deg": data["actual_robustness"] and data["actual_robustness"]["phase_margin_deg"],
+            "Ms as built": data["actual_robustness"] and data["actual_robustness"]["ms"]}
+           if "actual_robustness" in data else {}),
     }
 
 
 def tune_tables(data: dict[str, Any]) -> list:
     from rich.text import Text
 
+    from .drive import drive_tables
+
     normalized = data["plant"]["form"] == "normalized"
     rows = [comparison_row(label, d, normalized) for label, d in data["comparison"].items() if d is not None]
     search = data["search"]
-    note = Text(f"objective {search['objective']}; {search['feasible_points']} of {search['points']} scanned tau "
-                f"values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
+    limits = "".join(f", {label} {text_cell(search[key])}" for key, label in
+                     (("phase_margin_min_deg", "phase margin >="), ("ms_max", "Ms <=")) if search.get(key) is not None)
+    where = "the drive as built" if search["loop"] == "as_built" else "the ideal loop (35)"
+    note = Text(f"objective {search['objective']} on {where}; {search['feasible_points']} of "
+                f"{search['points']} scanned tau values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
+                + limits
                 + (f", load rise time <= {search['rise_time_max_s']} {'s' if data['plant']['form'] == 'physical' else '(normalized)'}"
                    if search["rise_time_max_s"] else "")
                 + (", the spec's target and requirements" if not search["spec_relaxed"] else
                    "; no tau meets the spec's target and requirements as well, so they were dropped") + ")")
-    return design_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
+    return (design_tables(data) + drive_tables(data) + rows_table("nominal and tuned design", rows, digits=4)
+            + [note])
 
 
 def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, normalized: bool) -> list:
