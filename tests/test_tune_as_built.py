@@ -1,0 +1,188 @@
+"""cdm tune on the drive as built: the search ranks and constrains the loop with damping, lag and delay.
+
+References:
+  * the as-built rows (core.as_built_rows) against each design's exact as-built figures
+    (core.realresponse.assess_actual: the argument principle on the exact delay, a fixed-step
+    simulation of the delayed loop), tolerances from the row method's documented approximations;
+  * the tuned design's as-built phase margin against one computed here from scratch: a state-space
+    model of the damped drive with its torque lag, the controller as a rational function, the
+    delay as e^{-jw T}, the gain crossings bracketed on a dense grid and bisected;
+  * the issue's drive Jm 2.1e-4, Jl 6.3e-4, Ks 150 (kg m^2, N m/rad), whose best design sits at the
+    lower end of the tau range with gamma_4 = 914,475 and Td = 1.08e-9 s (as the issue reports it).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cdm_cli import tune
+from cdm_cli.cli import app
+from cdm_cli.core.as_built_rows import as_built_rows
+from cdm_cli.core.drive import DrivePlant
+from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
+from cdm_cli.core.realloop import SpeedController
+from cdm_cli.core.realresponse import assess_actual
+from cdm_cli.core.tune import tune_free_gamma4
+from cdm_cli.core.twomass import TwoMassPlant
+
+runner = CliRunner()
+JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
+LAG_DELAY = {"plant": {"Jm": JM, "Jl": JL, "Ks": KS, "cs": 0.02},
+             "actuator": {"torque_lag_s": 5e-4}, "sensor": {"delay_s": 2e-4}}
+ISSUE_LAG = {"plant": {"Jm": JM, "Jl": JL, "Ks": KS}, "actuator": {"torque_lag_s": 2e-3}, "sensor": {"delay_s": 1e-3}}
+
+
+def _plant_response(drive: DrivePlant, w: np.ndarray) -> np.ndarray:
+    """Torque command -> motor speed from the state space (twist, motor speed, load speed, lagged torque)."""
+    Jm, Jl, Ks, cs, bl, T = drive.Jm, drive.Jl, drive.Ks, drive.cs, drive.bl, drive.torque_lag_s
+    a = np.array([[0.0, 1.0, -1.0, 0.0], [-Ks / Jm, -cs / Jm, cs / Jm, 1.0 / Jm],
+                  [Ks / Jl, cs / Jl, -(cs + bl) / Jl, 0.0], [0.0, 0.0, 0.0, -1.0 / T]])
+    x = np.linalg.solve(1j * w[:, None, None] * np.eye(4) - a, np.broadcast_to([0.0, 0.0, 0.0, 1.0 / T], (w.size, 4))[..., None])
+    return x[:, 1, 0]
+
+
+def _loop(drive: DrivePlant, gains: dict, w: np.ndarray) -> np.ndarray:
+    s = 1j * w
+    controller = (gains["Kd"] * s**2 + gains["Kp"] * s + gains["Ki"]) / (s * (gains["Td"] * s + 1.0))
+    return controller * _plant_response(drive, w) * np.exp(-s * drive.delay_s)
+
+
+def _phase_margin_from_scratch(drive: DrivePlant, gains: dict) -> float:
+    """The phase margin (deg) at the |L| = 1 crossing closest to -180 deg."""
+    wa = math.sqrt(drive.Ks / drive.Jl)
+    w = np.geomspace(1e-3 * wa, 1e3 * wa, 200_000)
+    excess = np.abs(_loop(drive, gains, w)) - 1.0
+    margins = []
+    for k in np.nonzero(np.sign(excess[:-1]) != np.sign(excess[1:]))[0]:
+        lo, hi = w[k], w[k + 1]
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            same = np.sign(abs(_loop(drive, gains, np.array([mid]))[0]) - 1.0) == np.sign(excess[k])
+            lo, hi = (mid, hi) if same else (lo, mid)
+        phase = np.degrees(np.angle(_loop(drive, gains, np.array([lo]))[0]))
+        margins.append((phase + 360.0) % 360.0 - 180.0)
+    return min(margins, key=abs)
+
+
+@pytest.fixture(scope="module")
+def lag_delay():
+    return tune(LAG_DELAY)
+
+
+def test_rows_agree_with_the_exact_as_built_figures():
+    plant = TwoMassPlant(JM, JL, KS)
+    drive = DrivePlant(JM, JL, KS, cs=0.02, torque_lag_s=5e-4, delay_s=2e-4)
+    gamma3 = (2.5, 2.0, 2.0)
+    taus = tau_grid(*free_tau_interval(gamma3), 9)
+    controllers = [SpeedController.from_gains(design_mipd_free_gamma4(plant, gamma3, t).physical_gains) for t in taus]
+    rows = as_built_rows(drive, SpeedController(*(np.array([getattr(c, n) for c in controllers])
+                                                  for n in ("ki", "kp", "kd", "Td", "kr"))))
+    for k, controller in enumerate(controllers):
+        exact = assess_actual(drive, controller)
+        assert rows.stable[k] == exact.margins.stable
+        # exact in both: the crossings of the rational loop, the phase lowered by w T
+        assert rows.phase_margin_deg[k] == pytest.approx(exact.margins.phase_margin_deg, rel=1e-9)
+        assert rows.delay_margin_s[k] == pytest.approx(exact.margins.delay_margin, rel=1e-9)
+        # the grid's peaks: within 1e-4 of the zoomed exact maxima
+        assert rows.ms[k] == pytest.approx(exact.margins.ms, rel=1e-4)
+        assert rows.mt[k] == pytest.approx(exact.margins.mt, rel=1e-4)
+        # [3/3] Pade against the fixed-step simulation (step 5e-5 s): 1e-5 s, 0.01 % overshoot
+        assert rows.load_rise_time_s[k] == pytest.approx(exact.load.rise_time_s, abs=1e-5)
+        assert rows.load_overshoot_pct[k] == pytest.approx(exact.load.overshoot_pct, abs=1e-2)
+        assert rows.drive_overshoot_pct[k] == pytest.approx(exact.drive.overshoot_pct, abs=1e-2)
+
+
+def test_tune_reports_the_drive_as_built_and_meets_the_constraints_there(lag_delay):
+    data = lag_delay.to_dict()
+    assert data["search"]["loop"] == "as_built"
+    actual = data["actual"]
+    assert actual["robustness"]["stable"]
+    assert actual["response"]["load"]["overshoot_pct"] <= 2.0 and actual["response"]["drive"]["overshoot_pct"] <= 2.0
+    assert data["disturbance"]["plant"] == "actual"
+    assert data["comparison"]["tuned"]["actual_robustness"] == actual["robustness"]
+    drive = DrivePlant(JM, JL, KS, cs=0.02, torque_lag_s=5e-4, delay_s=2e-4)
+    assert actual["robustness"]["phase_margin_deg"] == pytest.approx(
+        _phase_margin_from_scratch(drive, data["gains"]["physical"]), abs=1e-6)
+
+
+def test_tuning_on_the_drive_as_built_beats_tuning_the_ideal_loop_there(lag_delay):
+    """The design tuned for the ideal loop, put on the drive as built, has a smaller as-built phase margin."""
+    drive = DrivePlant(JM, JL, KS, cs=0.02, torque_lag_s=5e-4, delay_s=2e-4)
+    ideal = tune_free_gamma4(TwoMassPlant(JM, JL, KS), (2.5, 2.0, 2.0), "phase-margin", 2.0)
+    ideal_there = assess_actual(drive, SpeedController.from_gains(ideal.design.physical_gains), responses=False)
+    tuned_there = lag_delay.tuned.drive.actual.margins
+    assert tuned_there.phase_margin_deg > ideal_there.margins.phase_margin_deg
+
+
+def test_issue_drive_with_lag_and_delay_is_tuned_stable_where_the_paper_design_is_not():
+    from cdm_cli import design
+
+    assert not design(ISSUE_LAG).to_dict()["actual"]["robustness"]["stable"]
+    data = tune(ISSUE_LAG).to_dict()
+    assert data["actual"]["robustness"]["stable"] and data["all_met"]
+    assert data["comparison"]["nominal"]["actual_robustness"]["stable"] is False
+
+
+def test_fastest_meets_its_limits_on_the_drive_as_built_and_is_not_slower(lag_delay):
+    fastest = tune(LAG_DELAY, objective="fastest", phase_margin_min_deg=30.0, ms_max=2.0).to_dict()
+    actual = fastest["actual"]
+    assert actual["robustness"]["phase_margin_deg"] >= 30.0 and actual["robustness"]["ms"] <= 2.0
+    assert actual["response"]["load"]["overshoot_pct"] <= 2.0
+    robust = lag_delay.to_dict()["actual"]
+    assert actual["response"]["load"]["settling_time_s"] < robust["response"]["load"]["settling_time_s"]
+    assert fastest["search"]["phase_margin_min_deg"] == 30.0 and fastest["search"]["ms_max"] == 2.0
+
+
+def test_fastest_takes_its_limits_from_the_spec():
+    spec = {**LAG_DELAY, "requirements": {"phase_margin_min_deg": 45, "overshoot_max_pct": 1.0}}
+    data = tune(spec, objective="fastest").to_dict()
+    assert data["search"]["phase_margin_min_deg"] == 45 and data["search"]["overshoot_max_pct"] == 1.0
+    assert data["actual"]["robustness"]["phase_margin_deg"] >= 45
+    assert data["actual"]["response"]["load"]["overshoot_pct"] <= 1.0
+
+
+def test_edge_and_degenerate_gains_are_named():
+    data = tune({"plant": {"Jm": 2.1e-4, "Jl": 6.3e-4, "Ks": 150}}).to_dict()
+    assert data["search"]["at_edge"] == ["tau_min"]
+    assert data["search"]["degenerate_gains"] == ["Td", "gamma4"]
+    assert data["gamma"][3] == pytest.approx(914_475, rel=1e-3)
+    assert data["gains"]["physical"]["Td"] == pytest.approx(1.08e-9, rel=1e-2)
+    assert any("smallest tau" in w for w in data["warnings"])
+    assert any("Td = 1.08e-09" in w and "gamma_4 = 914475" in w for w in data["warnings"])
+    plain = tune({"plant": {"q": 0.5}}).to_dict()
+    assert plain["search"]["at_edge"] == [] and plain["search"]["degenerate_gains"] == []
+
+
+def test_unreachable_rise_time_names_the_nearest_and_the_freedom(tmp_path):
+    spec = tmp_path / "drive.yaml"
+    spec.write_text(json.dumps(LAG_DELAY))
+    result = runner.invoke(app, ["tune", str(spec), "--rise-time-max", "0.02", "-f", "json"])
+    assert result.exit_code == 3
+    assert "not reachable with gamma_4 free; the nearest is 0.029" in result.output
+    assert "with gamma_3 free too (--free gamma3,gamma4)" in result.output
+
+
+@pytest.mark.parametrize("args", [["--phase-margin-min", "30"], ["--ms-max", "2"], ["--phase-margin-min", "-1", "--objective", "fastest"]])
+def test_fastest_limits_are_refused_elsewhere(tmp_path, args):
+    spec = tmp_path / "drive.yaml"
+    spec.write_text(json.dumps(LAG_DELAY))
+    result = runner.invoke(app, ["tune", str(spec), *args])
+    assert result.exit_code == 2
+    assert args[0] in result.output
+
+
+def test_plot_shows_the_drive_as_built(tmp_path):
+    from cdm_cli.plots import draw_trade_off
+
+    result = tune(LAG_DELAY)
+    figure = draw_trade_off(result.tuned.trade_off, result.design.tau.value, "phase-margin")
+    labels = [line.get_label() for line in figure.axes[0].get_lines()]
+    assert "drive as built" in labels and "ideal loop (35)" in labels
+    spec = tmp_path / "drive.yaml"
+    spec.write_text(json.dumps(LAG_DELAY))
+    path = tmp_path / "trade.png"
+    assert runner.invoke(app, ["tune", str(spec), "--plot", str(path), "-f", "json"]).exit_code == 0
+    assert path.stat().st_size > 1000
