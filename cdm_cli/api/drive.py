@@ -164,7 +164,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
     drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
                          loaded.disturbance.load_torque, assessment.margins.stable, requirements,
-                         target.output if target else "load")
+                         target.output if target else "load", loaded.actuator.torque_max)
     return DesignReport(loaded, result, assessment, sampled, drive)
 
 
@@ -291,6 +291,10 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
         return _SweepPlan(TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None,
                           points, 1.0)
     loaded, label = _design_spec(spec)
+    from ..spec.design import AS_BUILT_FIELDS, REQUIREMENT_FIELDS, TARGET_FIELDS
+
+    loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max",) + REQUIREMENT_FIELDS + TARGET_FIELDS, "cdm sweep-q",
+                  "it maps the nominal design over ideal plants (9) and checks neither a target nor requirements")
     if param is None or bounds is None:
         raise SpecError("with a spec, give param (the plant field to sweep) and bounds")
     low, high = _pair(bounds, "bounds")
@@ -583,7 +587,7 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     plant = loaded.plant.to_plant()
     check_numeric_range(plant, nominal_ratios)
     search = Search(plant, overshoot, rise, SpecConstraints(loaded.to_target(), requirements), loaded.to_drive(),
-                    limits or Limits(), loaded.disturbance.load_torque)
+                    limits or Limits(), loaded.disturbance.load_torque, loaded.actuator.torque_max)
     if "gamma3" in names:
         result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, overshoot, rise, search=search)
     else:
@@ -634,7 +638,7 @@ class VaryReport:
 
         target = self.spec.to_target()
         rows = variation_rows(self.variations, self.parameter, self.spec.to_requirements(),
-                              target.output if target else "load")
+                              target.output if target else "load", target)
         add_disturbance_to_variations(rows, self.load_steps, self.parameter == "q")
         return _json_data(rows)
 
@@ -697,6 +701,11 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
         raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
     points = _count(points, "points", MAX_VARY_POINTS)
     loaded, _ = _design_spec(spec)
+    from ..spec.design import AS_BUILT_FIELDS
+
+    loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max",), "cdm vary",
+                  "it varies the ideal plant (9) and reports the ideal loop's margins and steps, and simulates "
+                  "no torque limit")
     with _argument("param", param):
         loaded.plant.check_parameter(param)
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):

@@ -57,6 +57,8 @@ class SimulationReport:
     stable: bool
     baseline: Optional[tuple[Any, Any]] = None  # (core.baseline.PiBaseline, Run)
     baseline_stable: Optional[bool] = None
+    checks: tuple = ()  # the spec's target and requirements on this run and the loop as built (assessment.Check)
+    unchecked: tuple[str, ...] = ()  # the spec's time-domain limits a run without a reference step cannot check
 
     @property
     def problems(self) -> tuple[str, ...]:
@@ -64,6 +66,9 @@ class SimulationReport:
         problems = [] if self.stable else ["the m-IPD loop on the drive as built is unstable"]
         if self.baseline is not None and not self.baseline_stable:
             problems.append(f"the PI baseline (alpha = {self.baseline[0].alpha:g} rad/s) is unstable on this drive")
+        failed = [c.name for c in self.checks if not c.met]
+        if failed:
+            problems.append(f"the simulated run on the drive as built misses {', '.join(failed)} of the spec")
         scenario = self.run.scenario
         if scenario.torque_max is not None and scenario.load_torque and abs(scenario.load_torque) >= scenario.torque_max:
             problems.append(f"the load torque {abs(scenario.load_torque):g} N m is not below the torque limit "
@@ -75,12 +80,16 @@ class SimulationReport:
         """What makes the figures read differently than meant: a load step that comes before the
         reference step has settled, so that the load-step figures (|w - r| after it) include its tail."""
         metrics, scenario = self.run.metrics, self.run.scenario
+        notes: tuple[str, ...] = ()
+        if self.unchecked:
+            notes = (f"without a reference step the spec's {', '.join(self.unchecked)} cannot be checked: "
+                     "give a non-zero --reference",)
         if metrics.disturbance is None or not metrics.unsettled_at_load:
-            return ()
+            return notes
         peak = max(m.peak_deviation for m in metrics.disturbance.values())
         if not metrics.unsettled_at_load > UNSETTLED_SHARE * peak:
-            return ()
-        return (f"the reference step has not settled when the load torque comes: |w - r| = "
+            return notes
+        return notes + (f"the reference step has not settled when the load torque comes: |w - r| = "
                 f"{metrics.unsettled_at_load:.3g} rad/s at {scenario.load_at_s:g} s is "
                 f"{100 * metrics.unsettled_at_load / peak:.0f} % of the load-step peak deviation, so the load-step "
                 "figures include the reference step's tail; give a later --load-at or a larger --load-torque",)
@@ -91,6 +100,7 @@ class SimulationReport:
 
         data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
         data["stable"] = self.stable
+        data["requirements"] = [{"name": c.name, "limit": c.limit, "value": c.value, "met": c.met} for c in self.checks]
         if self.baseline is not None:
             data["baseline"]["stable"] = self.baseline_stable
         return _json_data(data)
@@ -257,9 +267,33 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     controller = SpeedController.from_gains(design.physical_gains)
     run = run_scenario(drive, controller, scenario, duration, h)
     stable = actual_margins(drive, controller).stable
+    checks, unchecked = _run_checks(loaded, drive, controller, run)
     if baseline is None:
-        return SimulationReport(loaded, design, drive, run, stable)
+        return SimulationReport(loaded, design, drive, run, stable, checks=checks, unchecked=unchecked)
     chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
     pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
     return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
-                            actual_margins(drive, chosen.controller).stable)
+                            actual_margins(drive, chosen.controller).stable, checks, unchecked)
+
+
+def _run_checks(loaded: "DesignSpec", drive: "DrivePlant", controller: Any, run: Any) -> tuple[tuple, tuple[str, ...]]:
+    """The spec's target and requirements on the run: overshoot, settling and rise time of the
+    target output from the simulated reference step (torque limit included), the margins from the
+    loop as built (delay exact). Without a reference step the time-domain ones are not checked
+    (their names are returned beside the checks)."""
+    from ..core.assessment import Check, loop_requirement_checks
+    from ..core.realresponse import assess_actual
+
+    target = loaded.to_target()
+    output = target.output if target else "load"
+    metrics = getattr(run.metrics, output)
+    margins = assess_actual(drive, controller, responses=False).margins
+    checks = loop_requirement_checks(loaded.to_requirements(), metrics, margins)
+    timed = ("overshoot_max_pct", "settling_time_max_s")
+    if metrics is None:
+        unchecked = tuple(c.name for c in checks if c.name in timed) + (("target.rise_time",) if target else ())
+        return tuple(c for c in checks if c.name not in timed), unchecked
+    if target is not None:
+        checks.append(Check("target_rise_time_s", target.rise_time_s, metrics.rise_time_s,
+                            metrics.rise_time_s <= target.rise_time_s))
+    return tuple(checks), ()

@@ -321,6 +321,12 @@ class DiagramReport:
     design: Optional["TwoMassDesign"] = None
     ac_ap: Optional[tuple[float, ...]] = None
     bc_bp: Optional[tuple[float, ...]] = None
+    assessment: Any = None  # core.assessment.Assessment: the spec's target and requirements on the design
+
+    @property
+    def all_met(self) -> bool:
+        """For a spec: its design stable, not degenerate, its target and requirements met; True for a polynomial."""
+        return self.assessment is None or self.assessment.all_met
 
     @property
     def title(self) -> str:
@@ -338,7 +344,16 @@ class DiagramReport:
         from ..report.serialize import diagram_to_dict
 
         parts = [(name, values, None) for name, values in self.parts()]
-        return _json_data(diagram_to_dict(self.coefficients, self.gamma, self.gamma_star, self.tau, parts))
+        data = diagram_to_dict(self.coefficients, self.gamma, self.gamma_star, self.tau, parts)
+        if self.assessment is not None:
+            target = self.assessment.target
+            data["target"] = None if target is None else {
+                "output": target.output, "rise_time_s": target.rise_time_s,
+                "achieved_rise_time_s": target.achieved_rise_time_s, "met": target.met}
+            data["requirements"] = [{"name": c.name, "limit": c.limit, "value": c.value, "met": c.met}
+                                    for c in self.assessment.checks]
+            data["all_met"] = self.all_met
+        return _json_data(data)
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """For a design, the keys of `DesignReport.to_control` (the loop in the plant's units); for a
@@ -357,7 +372,9 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
         a_n .. a_0, highest power first: 3 to 31 of them, each finite and non-zero.
     spec : str, os.PathLike, Mapping or DesignSpec, optional
         Instead, a design spec: the diagram of its closed loop (normalized, as (19)-(25)), with
-        the parts Ac Ap and Bc Bp.
+        the parts Ac Ap and Bc Bp, and its target and requirements checked on the design. A
+        diagram of the ideal loop's polynomial cannot show the drive as built: a spec with cs,
+        bl, a torque lag, a delay, a torque limit or a load torque is refused (SpecError).
 
     Returns
     -------
@@ -398,11 +415,18 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
             pass  # not a sequence: _coefficients says so
     if (spec is None) == (coefficients is None or coefficients == []):
         raise ArgumentError("give either {coefficients} or {spec}", "coefficients", "spec")
-    design = ac_ap = bc_bp = None
+    design = ac_ap = bc_bp = assessment = None
     if spec is not None:
+        from ..core.assessment import assess_design
         from ..core.twomass import closed_loop_polynomial, loop_polynomials
+        from ..spec.design import AS_BUILT_FIELDS
 
-        design, _ = _design_spec(spec)[0].design()
+        loaded = _design_spec(spec)[0]
+        loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max", "disturbance.load_torque"), "cdm diagram",
+                      "a coefficient diagram draws the ideal loop's polynomial (19), which has no damping, "
+                      "lag, delay, torque limit or load")
+        design, reachable = loaded.design()
+        assessment = assess_design(design, loaded.to_target(), loaded.to_requirements(), reachable)
         numerator, denominator = loop_polynomials(design.plant.q, design.gains)
         values = closed_loop_polynomial(design.plant.q, design.gains)
         ac_ap, bc_bp = (tuple(map(float, part)) for part in (denominator, numerator))
@@ -411,7 +435,7 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
     gammas = characteristic_ratios(values)
     return DiagramReport(tuple(map(float, values)), tuple(map(float, gammas)),
                          tuple(map(float, stability_limits(gammas))), float(time_constant(values)), design, ac_ap,
-                         bc_bp)
+                         bc_bp, assessment)
 
 
 # -- cdm responses, gamma1-search, sensitivity -----------------------------------------------------

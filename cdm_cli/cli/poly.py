@@ -3,6 +3,7 @@ responses, sensitivity. Coefficients are given highest power first; ratio lists 
 
 from __future__ import annotations
 
+import sys
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
@@ -141,7 +142,7 @@ def target(
         "spec, with its Ac*Ap and Bc*Bp contributions."
     ),
     epilog=examples("cdm diagram 0.25 1 2 2 1 0.2 --plot cd.png",
-                    "cdm diagram --spec specs/paper-q08.yaml --plot loop-cd.svg -f json"),
+                    "cdm diagram --spec specs/paper-q04.yaml --plot loop-cd.svg -f json"),
 )
 @guarded
 def diagram(
@@ -167,6 +168,9 @@ def diagram(
         markers = {"Ac Ap": "s", "Bc Bp": "^"}
         overlays = [(name, values, markers[name]) for name, values in report.parts()] or None
         diagram_figure(report.coefficients, report.gamma, report.gamma_star, report.tau, plot, overlays, report.title)
+    if not report.all_met:
+        sys.stderr.write("cdm: the spec's design misses its target or a requirement (see target, requirements)\n")
+        raise typer.Exit(1)
 
 
 @command(

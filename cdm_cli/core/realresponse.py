@@ -287,6 +287,14 @@ class DriveAssessment:
     load_torque: float
     simulable: bool
     checks: tuple = ()  # the spec's requirements on the actual loop (assessment.Check)
+    torque_max: Optional[float] = None  # the motor torque limit, N m (None: none given)
+
+    @property
+    def load_within_torque_limit(self) -> Optional[bool]:
+        """Whether the drive can hold the load step of the load-step figures (reference 0): the
+        integrator returns the speed to 0, where the motor torque settles at the load torque, so
+        |T_L| must lie below the limit. None without a limit."""
+        return None if self.torque_max is None else abs(self.load_torque) < self.torque_max
 
 
 def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool:
@@ -296,9 +304,11 @@ def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool
 
 
 def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: float,
-                 ideal_stable: bool, requirements=None, output: str = "load") -> DriveAssessment:
+                 ideal_stable: bool, requirements=None, output: str = "load",
+                 torque_max: Optional[float] = None) -> DriveAssessment:
     """The controller designed for the ideal plant, on the plant as built, and its load-torque step;
-    the requirements (assessment.Requirements) are checked on the actual loop too."""
+    the requirements (assessment.Requirements) are checked on the actual loop too, and the load step
+    against the motor torque limit torque_max (N m) when one is given."""
     simulable = controller_simulable(controller, plant)
     actual = None if plant.ideal else assess_actual(plant, controller, responses=simulable)
     stable = actual.margins.stable if actual is not None else ideal_stable
@@ -306,7 +316,7 @@ def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: fl
     checks = ()
     if actual is not None and requirements is not None:
         checks = tuple(loop_requirement_checks(requirements, getattr(actual, output), actual.margins))
-    return DriveAssessment(plant, actual, disturbance, load_torque, simulable, checks)
+    return DriveAssessment(plant, actual, disturbance, load_torque, simulable, checks, torque_max)
 
 
 # -- one simulated run: `cdm simulate` --------------------------------------------------------

@@ -130,6 +130,7 @@ class Search:
     drive: Optional[DrivePlant] = None
     limits: Limits = Limits()
     load_torque: float = 1.0
+    torque_max: Optional[float] = None  # N m: the load step is checked against it (realresponse.assess_drive)
 
     @property
     def as_built(self) -> bool:
@@ -355,7 +356,7 @@ def _assess_on_drive(design: TwoMassDesign, search: Search) -> DriveAssessment:
     drive = search.drive or DrivePlant(float(design.plant.Jm), float(design.plant.Jl), float(design.plant.Ks))
     target = search.spec.target
     return assess_drive(drive, SpeedController.from_gains(design.physical_gains), search.load_torque, True,
-                        search.spec.requirements, target.output if target else "load")
+                        search.spec.requirements, target.output if target else "load", search.torque_max)
 
 
 def _exact_feasible(drive: DriveAssessment, search: Search) -> bool:

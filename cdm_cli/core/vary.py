@@ -86,15 +86,21 @@ def vary_plant(design: TwoMassDesign, parameter: str, changes: Sequence[float]) 
     return result
 
 
-def variation_checks(variation: Variation, requirements, output: str = "load"):
-    """The spec's requirements on one variation (overshoot and settling of `output`), and whether
+def variation_checks(variation: Variation, requirements, output: str = "load", target=None):
+    """The spec's requirements on one variation (overshoot and settling of `output`), its target
+    (assessment.Target: the rise time of its output, check `target_rise_time_s`), and whether
     the varied loop is degenerate (phase margin < 1 deg, Ms or Mt > 100)."""
-    from .assessment import is_degenerate, requirement_checks
+    from .assessment import Check, is_degenerate, requirement_checks
 
     metrics = variation.load if output == "load" else variation.drive
     checks = requirement_checks(requirements, None if metrics is None else metrics.overshoot_pct,
                                 None if metrics is None else metrics.settling_time_s, variation.phase_margin_deg,
                                 variation.gain_margin, variation.ms, variation.mt)
+    if target is not None:
+        timed = variation.load if target.output == "load" else variation.drive
+        rise = None if timed is None else timed.rise_time_s
+        checks = list(checks) + [Check("target_rise_time_s", target.rise_time_s, rise,
+                                       rise is not None and rise <= target.rise_time_s)]
     degenerate = variation.stable and is_degenerate(variation.phase_margin_deg, variation.ms, variation.mt)
     return checks, degenerate
 

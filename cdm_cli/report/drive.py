@@ -87,6 +87,14 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
                                     "responses are not simulated (margins are exact)")
     data["disturbance"] = None if drive.disturbance is None else disturbance_to_dict(
         drive.disturbance, drive.load_torque, "ideal" if actual is None else "actual")
+    held = drive.load_within_torque_limit
+    if data["disturbance"] is not None:
+        data["disturbance"]["torque_max"] = drive.torque_max
+        data["disturbance"]["load_within_torque_limit"] = held
+    if held is False:
+        data["all_met"] = False
+        data["warnings"].append(f"the load step of {abs(drive.load_torque):g} N m is not below the torque limit "
+                                f"actuator.torque_max = {drive.torque_max:g} N m: the drive cannot hold the load")
 
 
 def drive_tables(data: dict[str, Any]) -> list:

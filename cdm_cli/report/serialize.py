@@ -253,7 +253,8 @@ def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], nomi
     return data
 
 
-def variation_rows(variations, parameter: str, requirements=None, output: str = "load") -> list[dict[str, Any]]:
+def variation_rows(variations, parameter: str, requirements=None, output: str = "load",
+                   target=None) -> list[dict[str, Any]]:
     """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's.
     An unstable variation has null margins; `met` is stability, the spec's requirements and no
     degenerate margins, with the failed ones named in `failed`."""
@@ -263,7 +264,7 @@ def variation_rows(variations, parameter: str, requirements=None, output: str = 
     rows = []
     for v in variations:
         load, drive = v.load, v.drive
-        checks, degenerate = variation_checks(v, requirements or Requirements(), output)
+        checks, degenerate = variation_checks(v, requirements or Requirements(), output, target)
         # An unstable loop fails everything; saying so once is enough.
         failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
         rows.append({

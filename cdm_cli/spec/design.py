@@ -161,6 +161,11 @@ class DisturbanceSpec(StrictModel):
         return value
 
 
+AS_BUILT_FIELDS = ("plant.cs", "plant.bl", "actuator.torque_lag_s", "sensor.delay_s")
+REQUIREMENT_FIELDS = tuple(f"requirements.{name}" for name in RequirementsSpec.model_fields)
+TARGET_FIELDS = ("target.rise_time", "target.output")
+
+
 class DesignSpec(StrictModel):
     """A two-mass drive, its controller family and its design goal (`cdm design`, `tune`, `vary`, `sweep-q`)."""
 
@@ -230,6 +235,34 @@ class DesignSpec(StrictModel):
 
     def to_target(self) -> Target | None:
         return None if self.target is None else Target(self.target.rise_time, self.target.output)
+
+    def given_fields(self) -> list[str]:
+        """The dotted names of the fields whose value is not their default (a default value means
+        the same as a field left out), e.g. plant.cs, actuator.torque_lag_s, requirements.ms_max."""
+        given = []
+        for section in ("plant", "target", "requirements", "actuator", "sensor", "disturbance"):
+            model = getattr(self, section)
+            if model is None:
+                continue
+            for name, field in type(model).model_fields.items():
+                default = None if field.is_required() else field.get_default(call_default_factory=True)
+                if getattr(model, name) != default:
+                    given.append(f"{section}.{name}")
+        return given + [name for name in ("controller", "free", "gamma")
+                        if getattr(self, name) != type(self).model_fields[name].get_default(call_default_factory=True)]
+
+    def refuse(self, fields, command: str, why: str) -> None:
+        """SpecError (exit 2) naming the fields of `fields` (dotted names) that this spec gives:
+        `command` cannot use them, for the reason `why`. The rule: a command uses every field
+        of a spec or refuses it by name, never ignores it silently."""
+        given = [f for f in self.given_fields() if f in fields]
+        if given:
+            raise SpecError(f"{command} cannot use {', '.join(given)} of this spec: {why}; remove "
+                            f"{'it' if len(given) == 1 else 'them'} from the spec, or use `cdm design`")
+
+    def target_used_by_design(self) -> bool:
+        """Whether the target sets the design (tau from the rise time, free ratios), not only checks it."""
+        return bool(self.free)
 
     def to_requirements(self) -> Requirements:
         return Requirements(**self.requirements.model_dump())
