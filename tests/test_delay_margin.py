@@ -19,12 +19,12 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.margins import loop_margins
-from cdm_cli.core.realloop import SpeedController, delayed_margin_rows, delayed_margins, loop_polynomials
-from cdm_cli.core.realresponse import assess_actual, delay_margin, normalize
-from cdm_cli.core.polybatch import stack_high_first
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.numerics.margins import loop_margins
+from cdm_cli.core.drive.as_built_loop import SpeedController, delayed_margin_rows, delayed_margins, loop_polynomials
+from cdm_cli.core.drive.as_built_response import assess_actual, delay_margin, normalize
+from cdm_cli.core.poly.polybatch import stack_high_first
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 from cdm_cli.spec import load_design_spec
 
 from pathlib import Path

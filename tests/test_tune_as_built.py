@@ -1,8 +1,8 @@
 """cdm tune on the drive as built: the search ranks and constrains the loop with damping, lag and delay.
 
 References:
-  * the as-built rows (core.as_built_rows) against each design's exact as-built figures
-    (core.realresponse.assess_actual: the argument principle on the exact delay, a fixed-step
+  * the as-built rows (core.drive.as_built_rows) against each design's exact as-built figures
+    (core.drive.as_built_response.assess_actual: the argument principle on the exact delay, a fixed-step
     simulation of the delayed loop), tolerances from the row method's documented approximations;
   * the tuned design's as-built phase margin against one computed here from scratch: a state-space
     model of the damped drive with its torque lag, the controller as a rational function, the
@@ -20,13 +20,13 @@ from typer.testing import CliRunner
 
 from cdm_cli import tune
 from cdm_cli.cli import app
-from cdm_cli.core.as_built_rows import as_built_rows
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
-from cdm_cli.core.realloop import SpeedController
-from cdm_cli.core.realresponse import assess_actual
-from cdm_cli.core.tune import tune_free_gamma4
-from cdm_cli.core.twomass import TwoMassPlant
+from cdm_cli.core.drive.as_built_rows import as_built_rows
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
+from cdm_cli.core.drive.as_built_loop import SpeedController
+from cdm_cli.core.drive.as_built_response import assess_actual
+from cdm_cli.core.drive.tune import tune_free_gamma4
+from cdm_cli.core.drive.twomass import TwoMassPlant
 
 runner = CliRunner()
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
@@ -175,7 +175,7 @@ def test_fastest_limits_are_refused_elsewhere(tmp_path, args):
 
 
 def test_plot_shows_the_drive_as_built(tmp_path):
-    from cdm_cli.plots import draw_trade_off
+    from cdm_cli.plots.figures import draw_trade_off
 
     result = tune(LAG_DELAY)
     figure = draw_trade_off(result.tuned.trade_off, result.design.tau.value, "phase-margin")

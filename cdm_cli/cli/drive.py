@@ -1,0 +1,457 @@
+"""The two-mass drive commands: `cdm design`, `sweep-q`, `tune`, `vary`, and `schema` and
+`init` for their specs. Each parses, calls the API and renders."""
+
+from __future__ import annotations
+
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .common import (
+    EXIT_CODES_HELP,
+    METRICS_HELP,
+    DebugOption,
+    Format,
+    FormatOption,
+    OutputOption,
+    Progress,
+    VARY_PROGRESS_FROM,
+    command,
+    check_picture,
+    emit,
+    examples,
+    guarded,
+    parse_ratios,
+    picture_option,
+    render_tables,
+    write_output,
+    write_output_blocks,
+)
+from ..errors import CdmError
+from ..numerals import parse_number
+
+
+class Method(str, Enum):
+    tustin = "tustin"
+    zoh = "zoh"
+
+
+def positive_time(value: Optional[float]) -> Optional[float]:
+    if value is not None and not 0 < value < float("inf"):
+        raise typer.BadParameter(f"{value}: the sample time must be positive and finite")
+    return value
+
+
+@command(
+    short_help="Design a two-mass speed controller from a spec and check it.",
+    help=(
+        "Design the speed controller of a two-mass drive from a YAML spec (paper 000): q, w_a, w_r "
+        "(10), (12); for m-IPD tau from (32), gains (26) and (15)-(18) (or I-PD, IP, or m-IPD with "
+        "gamma_4 free, as the spec's controller and free say); then check the step responses, margins, "
+        "Ms, Mt, the target and the requirements. " + METRICS_HELP + " " + EXIT_CODES_HELP
+    ),
+    epilog=examples("cdm design specs/benchmark-drive.yaml",
+                    "cdm design specs/benchmark-drive.yaml -f json -o design.json --plot design.png",
+                    "cdm design specs/benchmark-drive.yaml --sample-time 1e-3 --method zoh",
+                    "cdm design specs/paper-q08.yaml -f markdown >> \"$GITHUB_STEP_SUMMARY\"",
+                    "cdm design - < drive.yaml"),
+)
+@guarded
+def design(
+    spec: Annotated[Path, typer.Argument(help="YAML spec; `cdm init FILE` writes a starter.")],
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option(
+        "Also draw the step responses of drive and load (Fig. 9), the Bode plots of L and T "
+        "(Figs. 11, 12) and the coefficient diagram of the loop (.png or .svg).")] = None,
+    sample_time: Annotated[Optional[float], typer.Option(
+        "--sample-time", callback=positive_time,
+        help="Also discretize the controller with this sample time, s, and check the sampled loop.")] = None,
+    method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
+    debug: DebugOption = False,
+) -> None:
+    from ..api import design as design_api
+    from ..report.tables import design_report_tables
+
+    check_picture(plot)
+    report = design_api(spec, sample_time=sample_time, method=method.value)
+    data = report.to_dict()
+    emit(data, format, output, design_report_tables)
+    if plot is not None:
+        from ..core.drive.assessment import design_curves
+        from ..plots.figures import design_figure
+
+        design_figure(design_curves(report.design, report.assessment), data, plot)
+    if not data["all_met"]:
+        raise typer.Exit(1)
+
+
+@command(
+    "sweep-q",
+    short_help="The nominal m-IPD design over a range of q or of a plant field.",
+    help=(
+        "The nominal m-IPD design over a range of inertia ratios q (paper 000, Figs. 8, 11, 12, 14): "
+        "tau1, tau2, gains, margins, Ms, Mt and step metrics per point; points below the bound of "
+        "(34) are kept as infeasible rows, and a sweep with no feasible point exits 3. With a SPEC, "
+        "--param sweeps one plant field (Jm, Jl or Ks; q for a normalized spec) with the others held, "
+        "and adds physical gains and times in s. "
+        "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
+    ),
+    epilog=examples("cdm sweep-q --from 0.25 --to 0.95 --points 200 -f csv -o sweep.csv --plot sweep.png",
+                    "cdm sweep-q --from 0.1 --to 0.95 --gamma 2.5,2,2.2,3",
+                    "cdm sweep-q specs/benchmark-drive.yaml --param Jl --from 0.001 --to 0.02 --points 50 --log"),
+)
+@guarded
+def sweep_q(
+    spec: Annotated[Optional[Path], typer.Argument(help="Optional YAML spec whose plant is swept by --param.")] = None,
+    start: Annotated[Optional[float], typer.Option(
+        "--from", help="First value: of q without a SPEC (default 0.25), of --param with one (SI units).")] = None,
+    stop: Annotated[Optional[float], typer.Option(
+        "--to", help="Last value: of q without a SPEC (default 0.95), of --param with one (SI units).")] = None,
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=1_000_000, help="Number of points.")] = 200,
+    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_4, comma-separated; default: the spec's, else 2.5,2,2,2.")] = None,
+    param: Annotated[Optional[str], typer.Option("--param", help="With a spec: the plant field to sweep (Jm, Jl, Ks or q).")] = None,
+    log: Annotated[bool, typer.Option("--log", help="Space the points geometrically instead of linearly.")] = False,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw tau, gains and robustness against the swept value (.png or .svg).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from ..api import sweep_q as sweep_api
+    from ..api import sweep_q_blocks
+
+    ratios = parse_ratios(gamma, count=4)
+    check_picture(plot)
+    if spec is None:  # --from/--to is the range of q
+        if param:
+            raise typer.BadParameter("--param needs a SPEC; without one, --from and --to give the range of q")
+        low, high = 0.25 if start is None else start, 0.95 if stop is None else stop
+        if not 0.0 < low <= high < 1.0:
+            raise typer.BadParameter(f"need 0 < --from <= --to < 1 for q, got {low} and {high}")
+    else:
+        if param is None or start is None or stop is None:
+            raise typer.BadParameter("with a SPEC, give --param, --from and --to")
+        if not (0.0 < start < float("inf") and 0.0 < stop < float("inf")):
+            raise typer.BadParameter(f"--from and --to must be positive and finite, got {start} and {stop}")
+        low, high = start, stop
+    arguments = dict(param=param, bounds=(low, high), points=points, gamma=ratios, log=log)
+    progress = Progress(points, "sweeping")
+    try:
+        if format in (Format.json, Format.csv) and plot is None:
+            # CSV and JSON are written block by block as the sweep computes them.
+            degenerate = _stream_sweep(sweep_q_blocks(spec, progress=progress, **arguments), format, output)
+        else:
+            degenerate = _write_sweep(sweep_api(spec, progress=progress, **arguments), format, output, plot)
+    finally:
+        progress.close()
+    if degenerate:
+        sys.stderr.write(f"cdm: {degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
+                         "or Ms or Mt over 100): see the degenerate column\n")
+        raise typer.Exit(1)
+
+
+def _degenerate(columns: dict) -> int:
+    """The rows with a degenerate design (PM < 1 deg, Ms or Mt > 100): such a sweep is not usable as it stands."""
+    import numpy as np
+
+    return int(np.count_nonzero(columns["degenerate"]))
+
+
+def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[Path]) -> int:
+    """The whole sweep as one text (and the picture); returns the number of degenerate rows."""
+    from ..report.encode import sweep_to_csv, sweep_to_json
+    from ..report.tables import sweep_table
+
+    meta, columns = report.meta(), report.columns()
+    if format is Format.json:
+        text = sweep_to_json(meta, columns)
+    elif format is Format.csv:
+        text = sweep_to_csv(columns)
+    else:
+        text = render_tables(sweep_table(meta, columns), format, output)
+    write_output(text, output)
+    if plot is not None:
+        from ..plots.figures import sweep_figure
+
+        sweep_figure(columns, meta, report.parameter or "q", report.label, plot)
+    return _degenerate(columns)
+
+
+def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
+    """The sweep to CSV or JSON block by block (api.sweep_q_blocks): each block is formatted,
+    written and dropped, so memory stays that of one block. Returns the number of degenerate rows."""
+    import itertools
+
+    from ..report.encode import sweep_csv_blocks, sweep_json_blocks
+
+    first = next(blocks)
+    degenerate = 0
+
+    def columns():
+        nonlocal degenerate
+        for report in itertools.chain([first], blocks):
+            block = report.columns()
+            degenerate += _degenerate(block)
+            yield block
+
+    text = sweep_json_blocks(first.meta(), columns()) if format is Format.json else sweep_csv_blocks(columns())
+    write_output_blocks(text, output)
+    return degenerate
+
+
+class Objective(str, Enum):
+    phase_margin = "phase-margin"
+    ms = "ms"
+    fastest = "fastest"
+
+
+@command(
+    short_help="The most robust m-IPD design with free gamma_4 (and gamma_3).",
+    help=(
+        "Search the free tau of an m-IPD design with gamma_4 free (gamma_1..gamma_3 from the spec), or "
+        "tau and gamma_3 with --free gamma3,gamma4, for "
+        "the largest phase margin, the smallest Ms, or (--objective fastest) the shortest 2 % settling "
+        "time of the load speed with a phase margin of at least --phase-margin-min and Ms at most "
+        "--ms-max, with load and drive overshoot at most "
+        "--overshoot-max, the load rise time at most --rise-time-max, a stable, non-degenerate loop, "
+        "and the spec's target and requirements; when no tau meets the spec, the best design without "
+        "it is reported and the command exits 1. Where the spec has shaft damping (cs), load friction "
+        "(bl), a torque lag or a measurement delay, the objective and every constraint are those of the "
+        "drive as built, and the report carries its `actual` figures and the load-step `disturbance`. "
+        "A tuned design at the edge of the searched range, or with a degenerate gain (Td under 1e-6 of "
+        "1/omega_a, gamma_4 over 1e4), is named in a warning. Prints the design report and the nominal "
+        "design beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
+    ),
+    epilog=examples("cdm tune specs/q08-free-gamma4.yaml",
+                    "cdm tune specs/q08-free-gamma4.yaml --objective ms --overshoot-max 5 -f json",
+                    "cdm tune specs/q08-free-gamma4.yaml --free gamma3,gamma4 --plot trade-off.png",
+                    "cdm tune specs/measured-drive.yaml --objective fastest --phase-margin-min 30 --ms-max 2"),
+)
+@guarded
+def tune(
+    spec: Annotated[Path, typer.Argument(help="YAML spec of the plant (m-ipd; its assigned ratios are kept).")],
+    objective: Annotated[Objective, typer.Option("--objective", help=(
+        "phase-margin (largest), ms (smallest) or fastest (shortest load settling 2 %), "
+        "e.g. --objective fastest."))] = Objective.phase_margin,
+    overshoot_max: Annotated[Optional[float], typer.Option("--overshoot-max", help=(
+        "Largest overshoot of load and drive speed, %; default 2, or with --objective fastest the spec's "
+        "requirements.overshoot_max_pct where given, e.g. --overshoot-max 5."))] = None,
+    rise_time_max: Annotated[Optional[float], typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
+    phase_margin_min: Annotated[Optional[float], typer.Option("--phase-margin-min", help=(
+        "With --objective fastest: smallest phase margin of the searched loop, deg; default the spec's "
+        "requirements.phase_margin_min_deg, e.g. --phase-margin-min 30."))] = None,
+    ms_max: Annotated[Optional[float], typer.Option("--ms-max", help=(
+        "With --objective fastest: largest Ms of the searched loop; default the spec's requirements.ms_max, "
+        "e.g. --ms-max 2."))] = None,
+    free_ratios: Annotated[Optional[str], typer.Option(
+        "--free", help="gamma4 (default, or the spec's free) or gamma3,gamma4: gamma_3 is searched too (slower).")] = None,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
+    debug: DebugOption = False,
+) -> None:
+    from ..api import tune as tune_api
+    from ..report.tables import tune_tables
+
+    check_picture(plot)
+    if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
+        raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
+    if (overshoot_max is not None and not 0 <= overshoot_max < float("inf")) or (
+            rise_time_max is not None and not 0 < rise_time_max < float("inf")):
+        raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
+    for name, value in (("--phase-margin-min", phase_margin_min), ("--ms-max", ms_max)):
+        if value is not None and not 0 < value < float("inf"):
+            raise typer.BadParameter(f"{name} must be positive and finite")
+        if value is not None and objective is not Objective.fastest:
+            raise typer.BadParameter(f"{name} limits --objective fastest; for the other objectives put the limit "
+                                     "in the spec's requirements")
+    report = tune_api(spec, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
+                      free=free_ratios, phase_margin_min_deg=phase_margin_min, ms_max=ms_max)
+    result = report.tuned
+    data = report.to_dict()
+    emit(data, format, output, tune_tables)
+    if plot is not None:
+        from ..plots.figures import trade_off_figure
+
+        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized)
+    if not data["all_met"]:
+        if result.relaxed:
+            sys.stderr.write("cdm: no tau meets the spec's target and requirements together with the search's "
+                             "constraints; the design shown is the best without them and misses the spec\n")
+        raise typer.Exit(1)
+
+
+def parse_change(name: str, text: str) -> float:
+    """`-20%` -> -0.2: one relative change, in percent.
+
+    Bare numbers are refused: `0.8` could mean a factor or a fraction, and reading it either
+    way silently gives another range than meant."""
+    form = "give relative changes in percent, e.g. --from -20% --to +20%"
+    part = text.strip()
+    if not part.endswith("%"):
+        raise typer.BadParameter(f"{name} {text!r}: bare numbers are ambiguous (factors? fractions?); {form}")
+    try:
+        value = parse_number(part[:-1]) / 100
+    except ValueError:
+        raise typer.BadParameter(f"{name} {text!r}: expected a relative change; {form}") from None
+    if not -1.0 < value < float("inf"):
+        raise typer.BadParameter(f"{name} {text!r}: a change must lie above -100%")
+    return value
+
+
+def change_range(start: Optional[str], stop: Optional[str]) -> tuple[float, float]:
+    """--from -20% --to +20% (the default): relative changes as fractions."""
+    low = parse_change("--from", "-20%" if start is None else start)
+    high = parse_change("--to", "+20%" if stop is None else stop)
+    if low > high:
+        raise typer.BadParameter(f"the changes must satisfy -100% < --from <= --to, got {100 * low:+.4g}% and {100 * high:+.4g}%")
+    return low, high
+
+
+@command(
+    short_help="Fixed controller, varied plant (Fig. 13).",
+    help=(
+        "Hold the physical controller designed for the nominal plant and vary one plant parameter "
+        "(Jm, Jl or Ks of a physical spec, q of a normalized one), as in Fig. 13: per variation the "
+        "stability, phase and gain margin, Ms, Mt and the load and drive overshoot and rise time, and "
+        "whether the spec's requirements hold (null margins for an unstable variation). A physical "
+        "parameter moves q, w_a and w_r together. Exits 1 when any variation is unstable, degenerate "
+        "or fails a requirement. With a loop spec (cdm solve/loop), --param names one "
+        "of its parameters: the controller (the spec's numbers, or its solution at the nominal "
+        "parameters) is held, and each row gives stability, margins, the step metrics of every output "
+        "and the peak control effort; --stability-range adds the exact stable interval of the "
+        "parameter. " + METRICS_HELP + " " + EXIT_CODES_HELP
+    ),
+    epilog=examples("cdm vary specs/paper-q08.yaml --param q --from -10% --to +10% --points 5 --plot vary.png",
+                    "cdm vary specs/benchmark-drive.yaml --param Ks --from -20% --to +20% -f json",
+                    "cdm vary specs/acc-benchmark.yaml --param k --from -50% --to +100% --stability-range"),
+)
+@guarded
+def vary(
+    spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
+    param: Annotated[str, typer.Option("--param", help="Jm, Jl, Ks (physical spec), q (normalized spec), or a "
+                                       "parameter of a loop spec.")],
+    start: Annotated[Optional[str], typer.Option(
+        "--from", help="The first relative change, in percent (default -20%).")] = None,
+    stop: Annotated[Optional[str], typer.Option(
+        "--to", help="The last relative change, in percent (default +20%).")] = None,
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
+    format: FormatOption = Format.table,
+    output: OutputOption = None,
+    plot: Annotated[Optional[Path], picture_option(
+        "Also draw the step responses overlaid and the margins against the change, unstable ones shaded (.png or .svg).")] = None,
+    stability: Annotated[bool, typer.Option(
+        "--stability-range", help="Loop specs: also the exact interval of the parameter with a stable loop, "
+        "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
+    debug: DebugOption = False,
+) -> None:
+    from ..spec import SpecText, is_loop_spec
+
+    low, high = change_range(start, stop)
+    source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
+    if is_loop_spec(source):
+        from .vary_general import vary_loop_spec
+
+        return vary_loop_spec(source, param, (low, high), points, stability, format, output, plot)
+    if stability:
+        raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
+    from ..api import vary as vary_api
+    from ..core.drive.vary import variation_curves
+    from ..report.tables import variation_table
+
+    check_picture(plot)
+    progress = Progress(points, "varying", minimum=VARY_PROGRESS_FROM)
+    try:
+        report = vary_api(source, param, change=(low, high), points=points, progress=progress)
+    finally:
+        progress.close()
+    design, variations = report.design, report.variations
+    rows = report.to_dict()
+    times = ", times normalized" if design.plant.normalized else ""
+    emit(rows, format, output, lambda data: variation_table(
+        f"fixed {design.controller} controller, {param} varied{times}", data, param, design.plant.normalized), rows)
+    if plot is not None:
+        from ..plots.figures import variation_figure
+
+        settle = [v.load.settling_time_s for v in variations if v.load] or [design.tau_physical_s * 10]
+        end = 1.5 * max(settle)
+        label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in variations}
+        curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in variations if v.stable]
+        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable],
+                         rows, normalized=design.plant.normalized)
+    failed = [r for r in rows if not r["met"]]
+    if failed:
+        sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "
+                         + "; ".join(f"{param} {r['change_pct']:+.4g} %: {r['failed']}" for r in failed[:5])
+                         + ("; ..." if len(failed) > 5 else "") + "\n")
+        raise typer.Exit(1)
+
+
+class SchemaKind(str, Enum):
+    design = "design"
+    loop = "loop"
+
+
+@command(
+    short_help="Print the JSON Schema of the design or loop spec.",help=(
+    "Print the JSON Schema (draft-07) of a spec, for editors that complete and check YAML: --kind design "
+    "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."),
+    epilog=examples("cdm schema -o cdm-spec.schema.json", "cdm schema --kind loop -o cdm-loop.schema.json"))
+@guarded
+def schema(
+    kind: Annotated[SchemaKind, typer.Option("--kind", help="design or loop.")] = SchemaKind.design,
+    output: OutputOption = None,
+    debug: DebugOption = False,
+) -> None:
+    from ..report.encode import to_json
+    from ..spec import LoopSpec, design_schema
+
+    write_output(to_json(design_schema(LoopSpec if kind is SchemaKind.loop else None)), output)
+
+
+STARTER_SPEC = """\
+# yaml-language-server: $schema=cdm-spec.schema.json
+# A starter spec for `cdm design`. `cdm schema -o cdm-spec.schema.json` writes the
+# schema beside it, so that an editor can complete and check this file.
+name: my-drive
+description: two-mass drive, m-IPD speed control by characteristic ratio assignment
+
+plant:                 # physical form; or give `q: 0.6` alone for the normalized model (13)
+  Jm: 4.016e-3         # motor inertia, kg m^2
+  Jl: 2.4e-3           # load inertia, kg m^2
+  Ks: 39.2             # shaft stiffness, N m/rad
+
+controller: m-ipd      # or i-pd (gamma_1..gamma_3) or ip (gamma_1, gamma_2)
+gamma: [2.5, 2, 2, 2]  # characteristic ratios gamma_1..gamma_4 (the nominal set, eq. 7)
+
+target:
+  rise_time: 0.05      # wanted 10-90 % rise time, s
+  output: load         # load (default) or drive speed
+
+requirements:          # each failed limit makes `cdm design` exit 1
+  overshoot_max_pct: 5
+  phase_margin_min_deg: 15
+"""
+
+
+@command(help="Write a commented starter spec that `cdm design` accepts.",
+             epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm init drive.yaml --force"))
+@guarded
+def init(
+    file: Annotated[Path, typer.Argument(help="Where to write the spec; - for standard output.")],
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+    debug: DebugOption = False,
+) -> None:
+    if str(file) == "-":  # as everywhere else: standard output, not a file named "-"
+        sys.stdout.write(STARTER_SPEC)
+        return
+    if file.exists() and not force:
+        raise CdmError(f"{file}: exists already; use --force to overwrite it")
+    write_output(STARTER_SPEC, file)
+    sys.stderr.write(f"wrote {file}; run `cdm design {file}`\n")
+
+
+COMMANDS = (design, sweep_q, tune, vary, schema, init)  # listed in this order by `cdm --help`

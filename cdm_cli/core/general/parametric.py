@@ -1,0 +1,218 @@
+"""A fixed controller on a plant whose coefficients depend on one parameter k (`cdm vary` on loop specs).
+
+The plant is given as a function k -> (A_p, [B_pk]) (the spec evaluates its
+expressions), and the controller (A_c, [B_ck]) is held. Each value of k gives
+P(k) = A_c A_p(k) + sum_j B_cj B_pj(k), analysed as in core/general/multi_output.py.
+
+The exact stability interval needs P affine in k, P(k) = P0 + k P1, as when k
+enters the plant's coefficients linearly (cdmtb's ACC benchmark with
+A_p = m1 m2 s^4 + k (m1 + m2) s^2, B_p = k: the same plant as the sample's
+A_p = m1 m2/k s^4 + (m1 + m2) s^2, B_p = 1, multiplied through by k). P0 and
+P1 come from two values of k and the affinity is checked at two more, relative
+to the size of the terms; anything else is refused rather than approximated
+by a grid. The interval itself is core/general/stability_range.py: boundaries from the
+roots of the jw-axis conditions, one exact Routh test per interval.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from ...errors import CdmError, InfeasibleDesign
+from ..poly.analysis import scaled_coefficients
+from ..numerics.margins import Margins, loop_margins_rows, margins_of_row
+from .multi_output import Excursion, excursion, loop_parts
+from ..poly.polybatch import stack_high_first
+from ..poly.ratios import is_hurwitz
+from ..response import step_metrics_rows
+from .stability_range import StabilityRange, interval_probe, stability_range
+
+Problem = tuple  # (ap, [bp_k], ac, [bc_k])
+_AFFINE = 1e-10  # relative to the size of the terms of P
+
+
+@dataclass(frozen=True)
+class LoopVariation:
+    parameter: str
+    value: float
+    change: float  # relative to the nominal value
+    outputs: tuple[str, ...]
+    stable: bool
+    margins: Margins | None
+    reference: dict[str, Excursion] | None  # every output, for a unit reference step on the first
+    control_effort: Excursion | None  # u for that step
+    closed_loop: tuple[float, ...]
+
+
+def closed_loop(problem: Problem) -> np.ndarray:
+    """P = A_c A_p + sum_k B_ck B_pk, highest power first, not trimmed: summed as loop_parts sums
+    it, so that a reported P is the P analysed."""
+    ac_ap, feedback, _ = loop_parts(*problem)
+    return np.pad(ac_ap, (feedback.size - ac_ap.size, 0)) + feedback
+
+
+def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
+              outputs: Sequence[str], progress: Optional[Callable[[int, int], None]] = None) -> list[LoopVariation]:
+    """One LoopVariation per relative change of the parameter, the controller held; progress(done,
+    total) after each.
+
+    Each row has what analyze_outputs gives one loop (exact stability, the margins at the plant
+    input, the reference excursion of every output and of u), without what no row reports (the
+    roots, the ratios, the response of a0/P); the margins and the step metrics of all the values
+    are computed in one call each.
+    """
+    values = [nominal * (1.0 + change) for change in changes]
+    parts = []  # (ap, bps, ac_ap, feedback, P, stable) per value, None where a coefficient of P is zero
+    reported = []  # P, leading zeros trimmed, as each row gives it
+    for value in values:
+        ap, bps, ac, bcs = problem_at(value)
+        ac_ap, feedback, closed = loop_parts(ap, bps, ac, bcs)
+        reported.append(tuple(map(float, closed)))
+        if closed.size < 2 or np.any(closed == 0):  # a zero coefficient: not Hurwitz, no ratios
+            parts.append(None)
+            continue
+        if closed.size < 3:
+            raise InfeasibleDesign(f"the closed loop {closed.tolist()} has degree 1: the margins and responses "
+                                   "here are those of loops of degree 2 or more")
+        parts.append((np.asarray(ap, float), bps, ac_ap, feedback, closed, is_hurwitz(scaled_coefficients(closed))))
+    present = [k for k, part in enumerate(parts) if part is not None]
+    margins = {}
+    if present:
+        width = max(parts[k][3].size for k in present)
+        found = loop_margins_rows(stack_high_first([parts[k][3] for k in present], width),
+                                  stack_high_first([parts[k][2] for k in present], width), with_poles=False)
+        margins = {k: margins_of_row(found, i) for i, k in enumerate(present)}
+    # The reference responses of every output and of u, for the stable values: B_a B_pk / P and B_a A_p / P.
+    jobs = {}
+    for k in present:
+        ap, bps, _, _, closed, stable = parts[k]
+        bp0 = float(np.asarray(bps[0], float)[-1])
+        if stable and bp0 != 0:
+            prefilter = float(closed[-1] / bp0)
+            for name, bp in zip(outputs, bps):
+                jobs[(k, name)] = (prefilter * np.asarray(bp, float), closed)
+            jobs[(k, None)] = (prefilter * ap, closed)
+    with_final = [job for job, (num, _) in jobs.items() if num[-1] != 0]  # step metrics need y(inf) != 0
+    metrics = dict(zip(with_final, step_metrics_rows([jobs[j][0] for j in with_final], [jobs[j][1] for j in with_final])))
+    rows_out = []
+    for k, (value, change) in enumerate(zip(values, changes)):
+        if parts[k] is None:
+            rows_out.append(LoopVariation(parameter, value, float(change), tuple(outputs), False, None, None, None,
+                                          reported[k]))
+        else:
+            stable = parts[k][5]
+            answered = (k, None) in jobs
+            reference = ({name: excursion(*jobs[(k, name)], metrics=metrics.get((k, name))) for name in outputs}
+                         if answered else None)
+            effort = excursion(*jobs[(k, None)], metrics=metrics.get((k, None))) if answered else None
+            rows_out.append(LoopVariation(parameter, value, float(change), tuple(outputs), stable, margins[k],
+                                          reference, effort, reported[k]))
+        if progress is not None:
+            progress(len(rows_out), len(values))
+    return rows_out
+
+
+@dataclass(frozen=True)
+class ParameterRange:
+    parameter: str
+    nominal: float
+    p0: tuple[float, ...]  # P(k) = P0 + k P1, highest power first
+    p1: tuple[float, ...]
+    result: StabilityRange
+    nominal_interval: tuple[float, float] | None  # the stable interval containing the nominal value
+
+
+def affine_parts(problem_at: Callable[[float], Problem], nominal: float) -> tuple[np.ndarray, np.ndarray]:
+    """P0, P1 with P(k) = P0 + k P1, from k = nominal and 2 nominal, checked at 0.5 and 1.37 nominal.
+
+    InfeasibleDesign when P is not affine in k (the parameter enters a product or a quotient of
+    itself, or the controller depends on it)."""
+    scale = abs(nominal) if nominal != 0 else 1.0
+    points = [nominal, nominal + scale, nominal - 0.5 * scale, nominal + 0.37 * scale]
+    try:
+        values = [closed_loop(problem_at(k)) for k in points]
+    except CdmError as error:  # e.g. 1/(k - 2) at k = 2: not affine either
+        raise InfeasibleDesign(f"the closed-loop polynomial is not affine in the parameter ({error}); "
+                               "--stability-range supports a parameter that enters the plant's coefficients "
+                               "linearly") from None
+    width = max(v.size for v in values)
+    values = [np.concatenate((np.zeros(width - v.size), v)) for v in values]
+    p1 = (values[1] - values[0]) / (points[1] - points[0])
+    p0 = values[0] - points[0] * p1
+    for k, v in zip(points[2:], values[2:]):
+        size = np.abs(p0) + abs(k) * np.abs(p1) + np.abs(v)
+        off = np.abs(p0 + k * p1 - v)
+        if np.any(off > _AFFINE * np.where(size > 0, size, 1.0)):
+            raise InfeasibleDesign(
+                "the closed-loop polynomial is not affine in the parameter (checked at four values), so its exact "
+                "stability interval is not computed: --stability-range supports a parameter that enters the plant's "
+                "coefficients linearly (for example B_p = k, A_p = m1 m2 s^4 + k (m1 + m2) s^2); the rows of "
+                "cdm vary still show stability value by value")
+    if not np.any(p1):
+        raise InfeasibleDesign("the parameter does not enter the closed-loop polynomial")
+    return p0, p1
+
+
+def exact_hurwitz(p0: Sequence[float], p1: Sequence[float], k: float) -> bool | None:
+    """Routh's test of P0 + k P1 in rational arithmetic on the given doubles: no rounding at all.
+    None when a first-column entry vanishes (a root on the axis, or a degenerate array)."""
+    from fractions import Fraction
+
+    c = [Fraction(a) + Fraction(k) * Fraction(b) for a, b in zip(p0, p1)]
+    while c and c[0] == 0:
+        c = c[1:]
+    if len(c) < 2:
+        return None
+    if c[0] < 0:
+        c = [-x for x in c]
+    if any(x <= 0 for x in c):  # Stodola: every coefficient of a Hurwitz polynomial is positive
+        return False
+    width = (len(c) + 1) // 2
+    rows = [c[0::2] + [Fraction(0)] * (width - len(c[0::2])), c[1::2] + [Fraction(0)] * (width - len(c[1::2]))]
+    for _ in range(len(c) - 2):
+        upper, lower = rows[-2], rows[-1]
+        if lower[0] == 0:
+            return None
+        rows.append([(lower[0] * upper[j + 1] - upper[0] * lower[j + 1]) / lower[0] for j in range(width - 1)]
+                    + [Fraction(0)])
+    return all(row[0] > 0 for row in rows)
+
+
+def _confirmed(p0: np.ndarray, p1: np.ndarray, k: float) -> bool:
+    signs = np.where(np.arange(len(p0)) % 2 == 0, 1.0, -1.0)
+    variants = [(p0, p1)] + [(p0 * (1 + d * signs), p1 * (1 - d * signs)) for d in (1e-12, -1e-12)]
+    return all(exact_hurwitz(a, b, k) for a, b in variants)
+
+
+def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nominal: float) -> ParameterRange:
+    """The exact intervals of the parameter with a Hurwitz P, and the one containing the nominal value.
+
+    Each interval is confirmed by Routh's test in rational arithmetic at a point inside it, also with
+    P0 and P1 perturbed by 1e-12 relative (the rounding of the coefficients). Far from the nominal value
+    (|k| ~ 1e15 for the ACC benchmark) stability can hang on the last digits of the coefficients; such an
+    interval is an artefact of rounding, not a property of the plant, and is dropped rather than reported.
+    """
+    p0, p1 = affine_parts(problem_at, nominal)
+    result = stability_range(p0, p1)
+    kept = tuple((lo, hi) for lo, hi in result.intervals if _confirmed(p0, p1, interval_probe(lo, hi)))
+    edges = {edge for interval in kept for edge in interval}
+    result = StabilityRange(kept, tuple(b for b in result.boundaries if b.value in edges))
+    return ParameterRange(parameter, nominal, tuple(map(float, p0)), tuple(map(float, p1)), result,
+                          result.containing(nominal))
+
+
+def variation_curves(problem_at: Callable[[float], Problem], row: LoopVariation, end: float, points: int = 600):
+    """(t, {output: y}, u) of one stable variation's reference step, for pictures."""
+    from ..response import step_samples
+
+    ap, bps, ac, bcs = problem_at(row.value)
+    closed = np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f")
+    prefilter = closed[-1] / float(np.asarray(bps[0], float)[-1])
+    curves = {name: step_samples(prefilter * np.asarray(bp, float), closed, end, points)
+              for name, bp in zip(row.outputs, bps)}
+    t = next(iter(curves.values()))[0]
+    return t, {name: y for name, (_, y) in curves.items()}, step_samples(prefilter * np.asarray(ap, float), closed,
+                                                                         end, points)[1]
