@@ -245,6 +245,20 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
     return scaled, ctrl, _Scales(wa, torque)
 
 
+def delay_margin(plant: DrivePlant, controller: SpeedController) -> DelayMargin:
+    """How much more measurement delay the controller takes on the drive as built (as_built_loop.DelayMargin).
+
+    On the normalized loop (`normalize`), its delay exact (as_built_loop.delayed_margins: the gain
+    crossings of the rational part, the phase there lowered by w T_m, stability by the argument
+    principle), then in the plant's units: theta_d = min_i (PM_i mod 2 pi)/w_i (core.numerics.margins).
+    """
+    p, c, k = normalize(plant, controller)
+    margins = actual_margins(p, c)
+    w = margins.delay_margin_frequency_rad_s
+    return DelayMargin(extra_delay_s=margins.delay_margin / k.omega_a,
+                       frequency_rad_s=None if w is None else w * k.omega_a, stable=margins.stable)
+
+
 def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:
     return None if m is None else m.scaled(1.0 / wa)
 
