@@ -112,7 +112,7 @@ def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
 
     calls = []
 
-    def search(plant, gamma12, objective, overshoot, rise, spec=None):
+    def search(plant, gamma12, objective, overshoot, rise, spec=None, search=None):
         calls.append((float(plant.q), list(gamma12), objective, overshoot, rise))
         raise InfeasibleDesign("stopped here")
 
@@ -247,7 +247,7 @@ def test_sensitivity_json_is_the_command_json():
 @pytest.mark.parametrize("args, kwargs", [
     (("0.25", "1", "2", "2", "1", "0.2"), {"coefficients": [0.25, 1, 2, 2, 1, 0.2]}),
     (("1", "-2", "3"), {"coefficients": [1, -2, 3]}),
-    (("--spec", _spec("paper-q08")), {"spec": _spec("paper-q08")}),
+    (("--spec", _spec("paper-q04")), {"spec": _spec("paper-q04")}),
 ], ids=["paper001-example", "negative", "design-loop"])
 def test_diagram_json_is_the_command_json(args, kwargs):
     code, data, _ = _command("diagram", *args)
@@ -750,7 +750,8 @@ def test_tuned_systems_are_the_tuned_design(tuned):
 
 def test_sweep_rows_are_the_designs_of_their_plants():
     """A sweep of Ks, which leaves q alone: still one row per plant, each the design of that plant."""
-    report = cdm_cli.sweep_q(_spec("benchmark-drive"), param="Ks", bounds=(10.0, 80.0), points=5)
+    report = cdm_cli.sweep_q({"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}}, param="Ks", bounds=(10.0, 80.0),
+                             points=5)
     rows = report.to_control()
     data = report.to_dict()["rows"]
     assert len(rows) == len(data) == 5 and all(r is not None for r in rows)

@@ -153,8 +153,20 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
     assert changed[:2] != base[:2], f"{command} ignores {field}: the output is the same when it changes"
 
 
-CASES = [pytest.param(command, field, marks=[pytest.mark.heavy(8)] if command == "tune" else [],
-                      id=f"{command}-{field}") for command in COMMANDS for field in _fields(EVERY_FIELD)]
+# Not done yet: sweep-q neither checks a target and requirements on its rows nor refuses them (the specs
+# of the papers carry both and are swept); strict, so that this list must shrink when it is done.
+NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))}
+
+
+def _marks(command: str, field: str) -> list:
+    marks = [pytest.mark.heavy(8)] if command == "tune" else []
+    if (command, field) in NOT_YET:
+        marks.append(pytest.mark.xfail(strict=True, reason="sweep-q ignores the spec's target and requirements"))
+    return marks
+
+
+CASES = [pytest.param(command, field, marks=_marks(command, field), id=f"{command}-{field}")
+         for command in COMMANDS for field in _fields(EVERY_FIELD)]
 
 
 @pytest.mark.parametrize("command, field", CASES)

@@ -259,7 +259,7 @@ def test_fig_1_lower_indices_dominate():
 # -- pictures --------------------------------------------------------------------
 @pytest.mark.parametrize("args", [
     ["diagram", "0.25", "1", "2", "2", "1", "0.2", "--plot"],
-    ["diagram", "--spec", "specs/paper-q08.yaml", "--plot"],
+    ["diagram", "--spec", "specs/paper-q04.yaml", "--plot"],
     ["gamma1-search", "--orders", "4-6", "--plot"],
     ["responses", "--orders", "2-4", "--plot"],
     ["sensitivity", "--plot"],

@@ -291,10 +291,10 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
         return _SweepPlan(TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None,
                           points, 1.0)
     loaded, label = _design_spec(spec)
-    from ..spec.design import AS_BUILT_FIELDS, REQUIREMENT_FIELDS, TARGET_FIELDS
+    from ..spec.design import AS_BUILT_FIELDS
 
-    loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max",) + REQUIREMENT_FIELDS + TARGET_FIELDS, "cdm sweep-q",
-                  "it maps the nominal design over ideal plants (9) and checks neither a target nor requirements")
+    loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max",), "cdm sweep-q",
+                  "it maps the nominal design over ideal plants (9) and simulates no torque limit")
     if param is None or bounds is None:
         raise SpecError("with a spec, give param (the plant field to sweep) and bounds")
     low, high = _pair(bounds, "bounds")

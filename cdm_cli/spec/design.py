@@ -162,8 +162,6 @@ class DisturbanceSpec(StrictModel):
 
 
 AS_BUILT_FIELDS = ("plant.cs", "plant.bl", "actuator.torque_lag_s", "sensor.delay_s")
-REQUIREMENT_FIELDS = tuple(f"requirements.{name}" for name in RequirementsSpec.model_fields)
-TARGET_FIELDS = ("target.rise_time", "target.output")
 
 
 class DesignSpec(StrictModel):
