@@ -750,8 +750,7 @@ def test_tuned_systems_are_the_tuned_design(tuned):
 
 def test_sweep_rows_are_the_designs_of_their_plants():
     """A sweep of Ks, which leaves q alone: still one row per plant, each the design of that plant."""
-    report = cdm_cli.sweep_q({"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}}, param="Ks", bounds=(10.0, 80.0),
-                             points=5)
+    report = cdm_cli.sweep_q(_spec("benchmark-drive"), param="Ks", bounds=(10.0, 80.0), points=5)
     rows = report.to_control()
     data = report.to_dict()["rows"]
     assert len(rows) == len(data) == 5 and all(r is not None for r in rows)

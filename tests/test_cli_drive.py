@@ -205,7 +205,7 @@ def test_i_pd_with_a_delay_is_refused_with_exit_3(tmp_path):
     assert result.exit_code == 3 and "pure derivative" in result.output
 
 
-def test_sweep_q_disturbance_column_against_the_exact_figure(tmp_path):
+def test_sweep_q_disturbance_column_against_the_exact_figure():
     """Each row's peak against load_step_figures (partial fractions, golden-section peak) on
     that row's normalized plant, and in rad/s for a physical sweep."""
     from cdm_cli.core.drive.as_built import DrivePlant
@@ -219,9 +219,8 @@ def test_sweep_q_disturbance_column_against_the_exact_figure(tmp_path):
         design = design_mipd(TwoMassPlant.from_q(q))
         exact = load_step_figures(DrivePlant(q, 1 - q, 1 - q), SpeedController.from_gains(design.physical_gains), 1.0)
         assert row["load_disturbance_peak"] == pytest.approx(exact["load"].peak_deviation, rel=1e-7)
-    # the benchmark drive without its target and requirements, which sweep-q refuses (it checks neither)
-    spec = _write(tmp_path, "plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\n")
-    _, data = _json("sweep-q", str(spec), "--param", "Jl", "--from", "1e-3", "--to", "4e-3", "-n", "3", "-f", "json")
+    _, data = _json("sweep-q", str(SPECS / "benchmark-drive.yaml"), "--param", "Jl", "--from", "1e-3", "--to", "4e-3",
+                    "-n", "3", "-f", "json")
     for row in data["rows"]:
         plant = TwoMassPlant(4.016e-3, row["Jl"], 39.2)
         design = design_mipd(plant)
@@ -230,12 +229,9 @@ def test_sweep_q_disturbance_column_against_the_exact_figure(tmp_path):
         assert row["load_disturbance_peak_rad_s"] == pytest.approx(exact["load"].peak_deviation, rel=1e-7)
 
 
-def test_vary_disturbance_column_at_the_nominal_plant_is_the_design_figure(tmp_path):
-    # the measured drive without what vary refuses (damping, lag, delay, torque limit): the ideal plant
-    text = "plant:\n  Jm: 4.016e-3\n  omega_a: 115.86\n  omega_r: 152.27\ndisturbance:\n  load_torque: 0.5\n"
-    spec = str(_write(tmp_path, text, "measured-ideal.yaml"))
-    _, design = _json("design", spec, "-f", "json")
-    result, rows = _json_list("vary", spec, "--param", "Ks", "-n", "3", "-f", "json")
+def test_vary_disturbance_column_at_the_nominal_plant_is_the_design_figure():
+    _, design = _json("design", str(SPECS / "measured-drive.yaml"), "-f", "json")
+    result, rows = _json_list("vary", str(SPECS / "measured-drive.yaml"), "--param", "Ks", "-n", "3", "-f", "json")
     assert result.exit_code in (0, 1), result.output
     nominal = [r for r in rows if r["change_pct"] == 0][0]
     assert nominal["load_disturbance_peak_rad_s"] == pytest.approx(design["disturbance"]["load"]["peak_deviation"],

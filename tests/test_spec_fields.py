@@ -154,14 +154,16 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
 
 
 # Not done yet: sweep-q neither checks a target and requirements on its rows nor refuses them (the specs
-# of the papers carry both and are swept); strict, so that this list must shrink when it is done.
-NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))}
+# of the papers carry both and are swept), and vary simulates no torque limit yet does not refuse it (the
+# README's drive, with its limit, is varied); strict, so that this list must shrink when it is done.
+NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))} | {
+    ("vary", "actuator.torque_max")}
 
 
 def _marks(command: str, field: str) -> list:
     marks = [pytest.mark.heavy(8)] if command == "tune" else []
     if (command, field) in NOT_YET:
-        marks.append(pytest.mark.xfail(strict=True, reason="sweep-q ignores the spec's target and requirements"))
+        marks.append(pytest.mark.xfail(strict=True, reason="not used yet, nor refused"))
     return marks
 
 
@@ -196,7 +198,8 @@ def test_identify_writes_only_fields_that_design_uses(tmp_path, root):
 
 
 def test_refusal_names_the_fields_and_exits_2(tmp_path, root):
-    result = runner.invoke(app, ["vary", str(root / "specs" / "measured-drive.yaml"), "--param", "Jl"])
+    result = runner.invoke(app, ["sweep-q", str(root / "specs" / "measured-drive.yaml"), "--param", "Jm",
+                                 "--from", "3e-3", "--to", "5e-3"])
     assert result.exit_code == 2
     for field in ("plant.cs", "actuator.torque_lag_s", "actuator.torque_max", "sensor.delay_s"):
         assert field in result.output

@@ -701,11 +701,6 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
         raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
     points = _count(points, "points", MAX_VARY_POINTS)
     loaded, _ = _design_spec(spec)
-    from ..spec.design import AS_BUILT_FIELDS
-
-    loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max",), "cdm vary",
-                  "it varies the ideal plant (9) and reports the ideal loop's margins and steps, and simulates "
-                  "no torque limit")
     with _argument("param", param):
         loaded.plant.check_parameter(param)
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
