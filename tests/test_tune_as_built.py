@@ -1,7 +1,7 @@
 """cdm tune on the drive as built: the search ranks and constrains the loop with damping, lag and delay.
 
 References:
-  * the as-built rows (core.drive.as_built_rows) against each design's exact as-built figures
+  * the as-built rows (core.drive.tune_rows) against each design's exact as-built figures
     (core.drive.as_built_response.assess_actual: the argument principle on the exact delay, a fixed-step
     simulation of the delayed loop), tolerances from the row method's documented approximations;
   * the tuned design's as-built phase margin against one computed here from scratch: a state-space
@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 
 from cdm_cli import tune
 from cdm_cli.cli import app
-from cdm_cli.core.drive.as_built_rows import as_built_rows
+from cdm_cli.core.drive.tune_rows import tune_rows
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from cdm_cli.core.drive.as_built_loop import SpeedController
@@ -78,7 +78,7 @@ def test_rows_agree_with_the_exact_as_built_figures():
     gamma3 = (2.5, 2.0, 2.0)
     taus = tau_grid(*free_tau_interval(gamma3), 9)
     controllers = [SpeedController.from_gains(design_mipd_free_gamma4(plant, gamma3, t).physical_gains) for t in taus]
-    rows = as_built_rows(drive, SpeedController(*(np.array([getattr(c, n) for c in controllers])
+    rows = tune_rows(drive, SpeedController(*(np.array([getattr(c, n) for c in controllers])
                                                   for n in ("ki", "kp", "kd", "Td", "kr"))))
     for k, controller in enumerate(controllers):
         exact = assess_actual(drive, controller)

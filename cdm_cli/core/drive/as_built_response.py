@@ -227,7 +227,7 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
 
     Then Jm* = q, Jl* = Ks* = 1 - q, and the gains are those of (15)-(18) read backwards,
     so that badly scaled physical units (inertias of 1e120) cost no accuracy. The controller's
-    gains may be arrays (one controller per entry, as core.as_built_rows takes them).
+    gains may be arrays (one controller per entry, as core.tune_rows takes them).
     """
     wa = math.sqrt(plant.Ks / plant.Jl)
     q = plant.Jm / (plant.Jm + plant.Jl)

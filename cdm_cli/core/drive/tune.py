@@ -13,7 +13,7 @@ them: the command then exits 1.
 
 On a drive as built (damping, friction, torque lag or delay: core.drive.as_built) the
 objective and every constraint are those of the loop on that drive: the
-candidates are ranked by core.drive.as_built_rows, and the best is checked exactly
+candidates are ranked by core.drive.tune_rows, and the best is checked exactly
 (core.drive.as_built_response.assess_drive, the delay exact); should the exact figures miss
 a constraint that the rows met, the next best candidate is checked, up to
 _EXACT_TRIES of them.
@@ -31,7 +31,7 @@ from typing import Literal, Optional, Sequence
 import numpy as np
 
 from ...errors import InfeasibleDesign, VerificationError
-from .as_built_rows import LoopRows, as_built_rows
+from .tune_rows import LoopRows, tune_rows
 from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
 from .as_built import DrivePlant
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
@@ -177,7 +177,7 @@ def _feasible(figures, stable: np.ndarray, search: Search) -> np.ndarray:
 
 
 def _controllers(designs: Sequence[TwoMassDesign]) -> SpeedController:
-    """The designs' physical gains as one SpeedController of arrays (core.drive.as_built_rows)."""
+    """The designs' physical gains as one SpeedController of arrays (core.drive.tune_rows)."""
     gains = {name: np.array([float(getattr(d.physical_gains, name)) for d in designs]) for name in ("Ki", "Kp", "Kd", "Td")}
     return SpeedController(ki=gains["Ki"], kp=gains["Kp"], kd=gains["Kd"], Td=gains["Td"])
 
@@ -209,7 +209,7 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
                      load_os, drive_os, np.zeros(taus.size, bool), margins.gain_margin, margins.mt, drive_rise,
                      load_settle, drive_settle)
     if search.as_built:
-        actual = as_built_rows(search.drive, _controllers(designs))
+        actual = tune_rows(search.drive, _controllers(designs))
         return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search))
     return replace(trade, feasible=_feasible(trade, margins.stable, search))
 

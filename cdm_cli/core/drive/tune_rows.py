@@ -134,7 +134,7 @@ def _step_rows(plant: DrivePlant, ctrl: SpeedController, numerator: np.ndarray, 
     return {"load": metrics[:count], "drive": metrics[count:]}
 
 
-def as_built_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarray | None = None) -> LoopRows:
+def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarray | None = None) -> LoopRows:
     """The figures of the controllers on the drive as built (module docstring), times in the drive's unit
     (s, or normalized time for the model (13)).
 
