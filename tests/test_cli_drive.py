@@ -338,9 +338,10 @@ def test_an_unstable_baseline_or_a_torque_limit_below_the_load_exits_1():
 def test_simulate_labels_a_normalized_spec_normalized():
     """specs/paper-q08.yaml gives only q: the model (13) has no units, so the simulated rise time
     (which equals cdm design's normalized load rise time, a separate exact computation) is labelled
-    normalized time, never seconds."""
+    normalized time, never seconds. The design misses the spec's phase margin of 30 deg, which
+    simulate checks on the loop as built: exit 1."""
     table = runner.invoke(app, ["simulate", str(SPECS / "paper-q08.yaml")])
-    assert table.exit_code == 0
+    assert table.exit_code == 1 and "phase_margin_min_deg" in table.output
     assert "load: rise 10-90 %, normalized time" in table.stdout and "rise 10-90 %, s " not in table.stdout
     data = json.loads(runner.invoke(app, ["simulate", str(SPECS / "paper-q08.yaml"), "-f", "json"]).stdout)
     design = json.loads(runner.invoke(app, ["design", str(SPECS / "paper-q08.yaml"), "-f", "json"]).stdout)

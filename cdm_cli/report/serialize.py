@@ -77,6 +77,8 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
             "ms_frequency_rad_s": json_number(margins.ms_frequency_rad_s),
             "mt": json_number(margins.mt),
             "mt_frequency_rad_s": json_number(margins.mt_frequency_rad_s),
+            "delay_margin_s": json_number(margins.delay_margin),
+            "delay_margin_frequency_rad_s": json_number(margins.delay_margin_frequency_rad_s),
             "stable": margins.stable,
             "closed_loop_poles": [None if p is None else [p.real, p.imag] for p in margins.closed_loop_poles],
             "closed_loop_poles_note": margins.closed_loop_poles_note,
@@ -225,21 +227,34 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
     }
 
 
-def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> dict[str, Any]:
+def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], nominal_actual=None) -> dict[str, Any]:
     """The tuned design's report, the nominal design beside it (None when it does not exist),
-    and how the search went."""
+    and how the search went; on a drive as built each side of the comparison also carries its
+    `actual_robustness` (the tuned design's whole `actual` is added by report.drive)."""
+    from .drive import margins_to_dict
+
     data = design_to_dict(name, result.design, result.assessment)
     keys = ("gamma", "tau", "gains", "robustness", "response")
     nominal_data = None if nominal is None else design_to_dict(name, *nominal)
     data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in keys},
                           "tuned": {k: data[k] for k in keys}}
+    actual = result.drive.actual if result.drive is not None else None
+    if actual is not None:
+        data["comparison"]["tuned"]["actual_robustness"] = margins_to_dict(actual.margins)
+        if data["comparison"]["nominal"] is not None:
+            data["comparison"]["nominal"]["actual_robustness"] = (
+                None if nominal_actual is None else margins_to_dict(nominal_actual))
     trade = result.trade_off
     data["search"] = {**search, "objective": result.objective, "points": int(trade.tau.size),
-                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed}
+                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed,
+                      "loop": "as_built" if result.on_drive_as_built else "ideal",
+                      "at_edge": list(result.at_edge), "degenerate_gains": list(result.degenerate_gains)}
+    data["warnings"] += list(result.warnings)
     return data
 
 
-def variation_rows(variations, parameter: str, requirements=None, output: str = "load") -> list[dict[str, Any]]:
+def variation_rows(variations, parameter: str, requirements=None, output: str = "load",
+                   target=None) -> list[dict[str, Any]]:
     """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's.
     An unstable variation has null margins; `met` is stability, the spec's requirements and no
     degenerate margins, with the failed ones named in `failed`."""
@@ -249,7 +264,7 @@ def variation_rows(variations, parameter: str, requirements=None, output: str = 
     rows = []
     for v in variations:
         load, drive = v.load, v.drive
-        checks, degenerate = variation_checks(v, requirements or Requirements(), output)
+        checks, degenerate = variation_checks(v, requirements or Requirements(), output, target)
         # An unstable loop fails everything; saying so once is enough.
         failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
         rows.append({
