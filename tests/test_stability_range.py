@@ -87,3 +87,88 @@ def test_every_interval_edge_is_a_change_of_stability(roots, direction):
                 step = 1e-6 * max(1.0, abs(edge))
                 assert roots_stable(p0 + (edge - outward * step) * p1)
                 assert not roots_stable(p0 + (edge + outward * step) * p1)
+
+
+def routh_exact(coefficients) -> bool:
+    """Reference Hurwitz test written here: Routh's array in fractions.Fraction, no float anywhere.
+    Hurwitz iff all n + 1 first-column entries are non-zero and of one sign."""
+    from fractions import Fraction
+
+    c = [Fraction(x) for x in coefficients]
+    while c and c[0] == 0:
+        c.pop(0)
+    degree = len(c) - 1
+    if degree < 1:
+        return False
+    width = (len(c) + 1) // 2
+    rows = [c[0::2] + [Fraction(0)] * (width - len(c[0::2])), c[1::2] + [Fraction(0)] * (width - len(c[1::2]))]
+    for _ in range(degree - 1):
+        upper, lower = rows[-2], rows[-1]
+        if lower[0] == 0:
+            return False
+        rows.append([(lower[0] * upper[j + 1] - upper[0] * lower[j + 1]) / lower[0] for j in range(width - 1)]
+                    + [Fraction(0)])
+    column = [row[0] for row in rows]
+    return all(x > 0 for x in column) or all(x < 0 for x in column)
+
+
+def acc_closed_loop_exact(m1: float, m2: float, k: float):
+    """The ACC loop of specs/acc-benchmark-loop.yaml in rationals: the plant's coefficients as the spec's
+    expressions give them in doubles (m1*m2, k*(m1 + m2)), times the held controller, exactly."""
+    from fractions import Fraction
+
+    ac = [0.018751164134380768, 0.31381080472827333, 0.8377964039278685, 1.0]
+    bc = [0.3421199311399777, -0.33246881074734014, 0.5512499799182331, 0.09111569916003864]
+    ap = [m1 * m2, 0.0, k * (m1 + m2), 0.0, 0.0]
+    product = [Fraction(0)] * 8
+    for i, x in enumerate(ac):
+        for j, y in enumerate(ap):
+            product[i + j] += Fraction(x) * Fraction(y)
+    for i, x in enumerate(bc):
+        product[4 + i] += Fraction(x) * Fraction(k)
+    return product
+
+
+def test_reference_routh_on_closed_forms():
+    """The test's own Routh test: s^3 + 2 s^2 + s + k is Hurwitz iff 0 < k < 2 (2 * 1 > k)."""
+    assert routh_exact([1, 2, 1, 1.9]) and not routh_exact([1, 2, 1, 2]) and not routh_exact([1, 2, 1, 2.1])
+    assert routh_exact([1, 3, 3, 1]) and not routh_exact([1, -3, 3, -1]) and not routh_exact([1, 0, 1])
+
+
+@pytest.mark.parametrize("nominal", [{"m1": 1, "m2": 1, "k": 1}, {"m1": 1, "m2": 1, "k": 2.7},
+                                     {"m1": 1, "m2": 0.9, "k": 1}, {"m1": 1.3, "m2": 0.9, "k": 2.7}])
+@pytest.mark.parametrize("param", ["m1", "m2"])
+def test_acc_range_agrees_with_exact_routh_far_out(nominal, param):
+    """The ACC benchmark with the held controller: the loop stays Hurwitz as a mass grows without
+    bound (the two slow roots tend to 0 from the left, as -0.24/m), which the float roots of the
+    jw-axis conditions had turned into boundaries near 1e15 (0.2550526364 < m1 < 1.69816278e+15 and
+    the like). Every value from 1e-3 to 1e20 times nominal is in the reported interval iff the
+    exact Routh test written here, on the spec's doubles, says Hurwitz."""
+    from cdm_cli.api.general import vary_loop
+
+    spec = {"parameters": nominal, "plant": {"num": ["k"], "den": ["m1*m2", 0, "k*(m1 + m2)", 0, 0]},
+            "controller": {"Ac": [0.018751164134380768, 0.31381080472827333, 0.8377964039278685, 1.0],
+                           "Bc": [0.3421199311399777, -0.33246881074734014, 0.5512499799182331,
+                                  0.09111569916003864]}}
+    found = vary_loop(spec, param, points=1, stability_range=True).stability_range
+    checked = 0
+    for value in [nominal[param] * 10.0 ** (j / 2) for j in range(-6, 41)]:
+        at = dict(nominal, **{param: value})
+        reported = any(lo < value < hi for lo, hi in found.result.intervals)
+        assert reported is routh_exact(acc_closed_loop_exact(at["m1"], at["m2"], at["k"])), value
+        checked += reported
+    assert checked > 10 and found.result.intervals[-1][1] == np.inf
+
+
+def test_float_edges_the_exact_test_contradicts_are_refused():
+    """s^3 + 2 s^2 + s + k in floats has its edge at k = 2; given exact coefficients s^3 + 2 s^2 + 1.5 s + k
+    (edge at 2 * 1.5 = 3), the exact checkpoints inside (2, inf) find k = 2.5 stable, so the float
+    edges are not the exact range: refused (exit 3), naming the parameter."""
+    from fractions import Fraction
+
+    from cdm_cli.errors import InfeasibleDesign
+
+    exact = ([Fraction(1), Fraction(2), Fraction(3, 2), Fraction(0)], [Fraction(0)] * 3 + [Fraction(1)])
+    with pytest.raises(InfeasibleDesign, match="stability range of m1 is out of reach of floating point"):
+        stability_range([1, 2, 1, 0], [0, 0, 0, 1], exact=exact, name="m1")
+    assert stability_range([1, 2, 1.5, 0], [0, 0, 0, 1], exact=exact).intervals == ((0.0, pytest.approx(3.0)),)

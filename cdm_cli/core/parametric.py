@@ -17,6 +17,7 @@ roots of the jw-axis conditions, one exact Routh test per interval.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -28,7 +29,7 @@ from .multi_output import Excursion, excursion, loop_parts
 from .polybatch import stack_high_first
 from .ratios import is_hurwitz
 from .response import step_metrics_rows
-from .stability_range import StabilityRange, interval_probe, stability_range
+from .stability_range import StabilityRange, stability_range
 
 Problem = tuple  # (ap, [bp_k], ac, [bc_k])
 _AFFINE = 1e-10  # relative to the size of the terms of P
@@ -125,81 +126,74 @@ class ParameterRange:
     nominal_interval: tuple[float, float] | None  # the stable interval containing the nominal value
 
 
-def affine_parts(problem_at: Callable[[float], Problem], nominal: float) -> tuple[np.ndarray, np.ndarray]:
-    """P0, P1 with P(k) = P0 + k P1, from k = nominal and 2 nominal, checked at 0.5 and 1.37 nominal.
+def _exact_polymul(a: Sequence[float], b: Sequence[float]) -> list[Fraction]:
+    product = [Fraction(0)] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            product[i + j] += Fraction(float(x)) * Fraction(float(y))
+    return product
+
+
+def exact_closed_loop(problem: Problem) -> list[Fraction]:
+    """P = A_c A_p + sum_k B_ck B_pk in rational arithmetic on the given doubles, highest power first."""
+    ap, bps, ac, bcs = problem
+    products = [_exact_polymul(ac, ap)] + [_exact_polymul(bc, bp) for bc, bp in zip(bcs, bps)]
+    width = max(len(p) for p in products)
+    total = [Fraction(0)] * width
+    for product in products:
+        for i, c in enumerate(product):
+            total[width - len(product) + i] += c
+    return total
+
+
+def affine_parts(problem_at: Callable[[float], Problem], nominal: float
+                 ) -> tuple[np.ndarray, np.ndarray, list[Fraction], list[Fraction]]:
+    """P0, P1 with P(k) = P0 + k P1, from k = nominal and 2 nominal, checked at 0.5 and 1.37 nominal;
+    as floats and as the rationals they are computed in (the plant's and controller's doubles
+    multiplied and differenced exactly, so that P1's zero coefficients stay zero).
 
     InfeasibleDesign when P is not affine in k (the parameter enters a product or a quotient of
     itself, or the controller depends on it)."""
     scale = abs(nominal) if nominal != 0 else 1.0
     points = [nominal, nominal + scale, nominal - 0.5 * scale, nominal + 0.37 * scale]
     try:
-        values = [closed_loop(problem_at(k)) for k in points]
+        exact_values = [exact_closed_loop(problem_at(k)) for k in points]
     except CdmError as error:  # e.g. 1/(k - 2) at k = 2: not affine either
         raise InfeasibleDesign(f"the closed-loop polynomial is not affine in the parameter ({error}); "
                                "--stability-range supports a parameter that enters the plant's coefficients "
                                "linearly") from None
-    width = max(v.size for v in values)
-    values = [np.concatenate((np.zeros(width - v.size), v)) for v in values]
-    p1 = (values[1] - values[0]) / (points[1] - points[0])
-    p0 = values[0] - points[0] * p1
-    for k, v in zip(points[2:], values[2:]):
+    width = max(len(v) for v in exact_values)
+    exact_values = [[Fraction(0)] * (width - len(v)) + v for v in exact_values]
+    step = Fraction(points[1]) - Fraction(points[0])
+    exact1 = [(x1 - x0) / step for x0, x1 in zip(exact_values[0], exact_values[1])]
+    exact0 = [x0 - Fraction(points[0]) * d for x0, d in zip(exact_values[0], exact1)]
+    p0, p1 = np.array([float(x) for x in exact0]), np.array([float(x) for x in exact1])
+    for k, exact_v in zip(points[2:], exact_values[2:]):
+        v = np.array([float(x) for x in exact_v])
         size = np.abs(p0) + abs(k) * np.abs(p1) + np.abs(v)
-        off = np.abs(p0 + k * p1 - v)
+        off = np.abs(np.array([float(a + Fraction(k) * b - x) for a, b, x in zip(exact0, exact1, exact_v)]))
         if np.any(off > _AFFINE * np.where(size > 0, size, 1.0)):
             raise InfeasibleDesign(
                 "the closed-loop polynomial is not affine in the parameter (checked at four values), so its exact "
                 "stability interval is not computed: --stability-range supports a parameter that enters the plant's "
                 "coefficients linearly (for example B_p = k, A_p = m1 m2 s^4 + k (m1 + m2) s^2); the rows of "
                 "cdm vary still show stability value by value")
-    if not np.any(p1):
+    if not any(exact1):
         raise InfeasibleDesign("the parameter does not enter the closed-loop polynomial")
-    return p0, p1
-
-
-def exact_hurwitz(p0: Sequence[float], p1: Sequence[float], k: float) -> bool | None:
-    """Routh's test of P0 + k P1 in rational arithmetic on the given doubles: no rounding at all.
-    None when a first-column entry vanishes (a root on the axis, or a degenerate array)."""
-    from fractions import Fraction
-
-    c = [Fraction(a) + Fraction(k) * Fraction(b) for a, b in zip(p0, p1)]
-    while c and c[0] == 0:
-        c = c[1:]
-    if len(c) < 2:
-        return None
-    if c[0] < 0:
-        c = [-x for x in c]
-    if any(x <= 0 for x in c):  # Stodola: every coefficient of a Hurwitz polynomial is positive
-        return False
-    width = (len(c) + 1) // 2
-    rows = [c[0::2] + [Fraction(0)] * (width - len(c[0::2])), c[1::2] + [Fraction(0)] * (width - len(c[1::2]))]
-    for _ in range(len(c) - 2):
-        upper, lower = rows[-2], rows[-1]
-        if lower[0] == 0:
-            return None
-        rows.append([(lower[0] * upper[j + 1] - upper[0] * lower[j + 1]) / lower[0] for j in range(width - 1)]
-                    + [Fraction(0)])
-    return all(row[0] > 0 for row in rows)
-
-
-def _confirmed(p0: np.ndarray, p1: np.ndarray, k: float) -> bool:
-    signs = np.where(np.arange(len(p0)) % 2 == 0, 1.0, -1.0)
-    variants = [(p0, p1)] + [(p0 * (1 + d * signs), p1 * (1 - d * signs)) for d in (1e-12, -1e-12)]
-    return all(exact_hurwitz(a, b, k) for a, b in variants)
+    return p0, p1, exact0, exact1
 
 
 def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nominal: float) -> ParameterRange:
     """The exact intervals of the parameter with a Hurwitz P, and the one containing the nominal value.
 
-    Each interval is confirmed by Routh's test in rational arithmetic at a point inside it, also with
-    P0 and P1 perturbed by 1e-12 relative (the rounding of the coefficients). Far from the nominal value
-    (|k| ~ 1e15 for the ACC benchmark) stability can hang on the last digits of the coefficients; such an
-    interval is an artefact of rounding, not a property of the plant, and is dropped rather than reported.
+    P0 and P1 are computed in rationals from the spec's doubles, and every verdict is Routh's test in
+    rational arithmetic on them: far from the nominal value (|k| ~ 1e15 for the ACC benchmark) the
+    float roots of the jw-axis conditions produce edges that no exact test confirms, and these are
+    dropped; where the exact checks find a change of stability the float edges miss, the range is
+    refused (InfeasibleDesign) rather than reported.
     """
-    p0, p1 = affine_parts(problem_at, nominal)
-    result = stability_range(p0, p1)
-    kept = tuple((lo, hi) for lo, hi in result.intervals if _confirmed(p0, p1, interval_probe(lo, hi)))
-    edges = {edge for interval in kept for edge in interval}
-    result = StabilityRange(kept, tuple(b for b in result.boundaries if b.value in edges))
+    p0, p1, exact0, exact1 = affine_parts(problem_at, nominal)
+    result = stability_range(p0, p1, exact=(exact0, exact1), name=parameter)
     return ParameterRange(parameter, nominal, tuple(map(float, p0)), tuple(map(float, p1)), result,
                           result.containing(nominal))
 

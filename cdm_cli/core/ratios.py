@@ -71,7 +71,12 @@ def is_hurwitz(coefficients_high_first: Sequence[float]) -> bool:
     first-column entry is non-zero and of the sign of a_n. A zero entry
     (roots on or symmetric about the jw axis) therefore means "not Hurwitz".
     """
-    coefficients = [Fraction(float(c)) for c in coefficients_high_first]
+    return is_hurwitz_exact([Fraction(float(c)) for c in coefficients_high_first])
+
+
+def is_hurwitz_exact(coefficients_high_first: Sequence[Fraction]) -> bool:
+    """The Routh array of is_hurwitz on rationals as given (no float in between)."""
+    coefficients = list(coefficients_high_first)
     while coefficients and coefficients[0] == 0:
         coefficients.pop(0)
     if len(coefficients) < 2:

@@ -9,8 +9,10 @@ where
       Re P0(jw) Im P1(jw) - Re P1(jw) Im P0(jw) = 0 in w, and k = -P0(jw)/P1(jw);
     - an(k) = 0: the leading coefficient vanishes.
 These finitely many k split the real line into intervals of constant root
-count; one exact Routh test per interval (ratios.is_hurwitz) decides each. No
-grid is involved, so a narrow stable window cannot be missed.
+count; one Routh test in rational arithmetic per interval decides each. The
+roots are found in floats, so the edges are checked again exactly (points
+spread over every interval, each edge just inside and outside), and a
+disagreement is refused rather than reported.
 
 Supported: a closed-loop polynomial affine in one parameter, as when the
 parameter enters the plant's numerator and denominator coefficients linearly.
@@ -20,11 +22,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Sequence
 
 import numpy as np
 
-from .ratios import is_hurwitz
+from ..errors import InfeasibleDesign
+from .ratios import is_hurwitz_exact
 
 
 @dataclass(frozen=True)
@@ -114,16 +118,78 @@ def interval_probe(lo: float, hi: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def stability_range(p0: Sequence[float], p1: Sequence[float]) -> StabilityRange:
+def _exact_at(p0: Sequence[Fraction], p1: Sequence[Fraction], k: float) -> bool:
+    """Routh's test of P0 + k P1 in rationals: the float k as stored, no rounding anywhere."""
+    exact_k = Fraction(k)
+    return is_hurwitz_exact([a + exact_k * b for a, b in zip(p0, p1)])
+
+
+def _checkpoints(lo: float, hi: float, scale: float) -> list[float]:
+    """Points spread over the open interval (lo, hi): evenly, and by decades towards an end far away
+    (up to 1e30 scale beyond the last edge where an end is infinite)."""
+    if math.isinf(lo) and math.isinf(hi):
+        decades = [scale * 10.0 ** j for j in range(-6, 31, 3)]
+        return [0.0] + decades + [-d for d in decades]
+    if math.isinf(lo) or math.isinf(hi):
+        edge, outward = (hi, -1.0) if math.isinf(lo) else (lo, 1.0)
+        return [edge + outward * max(scale, abs(edge)) * 10.0 ** j for j in range(-6, 31, 2)]
+    points = [lo + (hi - lo) * t for t in (1 / 16, 1 / 4, 1 / 2, 3 / 4, 15 / 16)]
+    if lo > 0 and hi > 100 * lo or hi < 0 and lo < 100 * hi:  # decades apart: also geometric points
+        points += [math.copysign(math.exp(math.log(abs(lo)) + (math.log(abs(hi)) - math.log(abs(lo))) * t), lo)
+                   for t in (1 / 8, 1 / 4, 1 / 2, 3 / 4, 7 / 8)]
+    return [k for k in points if lo < k < hi]
+
+
+def _confirm(p0: Sequence[Fraction], p1: Sequence[Fraction], intervals: list[tuple[float, float]],
+             edges: list[float], name: str) -> None:
+    """InfeasibleDesign unless the exact test agrees with the float edges: every checkpoint of every
+    interval between edges has the verdict of its interval, and each finite end of a stable interval
+    changes the verdict within 1e-9 relative of its value."""
+    scale = max([abs(e) for e in edges if math.isfinite(e) and e != 0] or [1.0])
+    stable_spans = set(intervals)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if not hi > lo:
+            continue
+        inside = any(a <= lo and hi <= b for a, b in stable_spans)
+        for k in _checkpoints(lo, hi, scale):
+            if _exact_at(p0, p1, k) is not inside:
+                raise InfeasibleDesign(
+                    f"the exact stability range of {name} is out of reach of floating point: the boundaries found "
+                    f"in floats leave {name} = {k:.10g} {'stable' if inside else 'unstable'}, but Routh's test in "
+                    f"rational arithmetic on the same numbers finds it {'unstable' if inside else 'stable'}; the "
+                    f"boundaries found are {', '.join(f'{e:.10g}' for e in edges[1:-1]) or 'none'}")
+    for lo, hi in intervals:
+        for edge, outward in ((lo, -1.0), (hi, 1.0)):
+            if math.isinf(edge):
+                continue
+            step = 1e-9 * (abs(edge) if edge != 0 else scale)
+            if not _exact_at(p0, p1, edge - outward * step) or _exact_at(p0, p1, edge + outward * step):
+                raise InfeasibleDesign(
+                    f"the exact stability range of {name} is out of reach of floating point: the boundary found in "
+                    f"floats at {name} = {edge:.10g} is not confirmed to 1e-9 by Routh's test in rational arithmetic")
+
+
+def stability_range(p0: Sequence[float], p1: Sequence[float],
+                    exact: tuple[Sequence[Fraction], Sequence[Fraction]] | None = None,
+                    name: str = "k") -> StabilityRange:
     """Every interval of k in which P0 + k P1 (coefficients highest power first) is Hurwitz.
 
-    Raises ValueError when P1 is zero (the parameter does not enter the loop).
+    The candidate boundaries are found in floats from p0 and p1; every verdict is Routh's test in
+    rational arithmetic on `exact` (P0 and P1 as rationals, of the same length as p0 and p1;
+    default: p0 and p1 as stored). Edges between two stable intervals are dropped (a rounding
+    artefact, or a tangency). Each interval is then checked again, exactly, at points spread
+    over it, and each edge just inside and just outside.
+
+    Raises ValueError when P1 is zero (the parameter does not enter the loop), InfeasibleDesign
+    when the exact checks disagree with the edges found in floats (precision has run out).
     """
     size = max(len(p0), len(p1))
     a = np.concatenate([np.zeros(size - len(p0)), np.asarray(p0, float)])
     b = np.concatenate([np.zeros(size - len(p1)), np.asarray(p1, float)])
     if not np.any(b):
         raise ValueError("the parameter does not enter the closed-loop polynomial")
+    exact0, exact1 = ([Fraction(float(x)) for x in a], [Fraction(float(x)) for x in b]) if exact is None else (
+        [Fraction(0)] * (size - len(exact[0])) + list(exact[0]), [Fraction(0)] * (size - len(exact[1])) + list(exact[1]))
     boundaries = [Boundary(k, "s = 0", 0.0) for k in _linear_root(a[-1], b[-1])]
     boundaries += [Boundary(k, "infinity", None) for k in _linear_root(a[0], b[0])]
     boundaries += _axis_crossings(a, b)
@@ -132,11 +198,14 @@ def stability_range(p0: Sequence[float], p1: Sequence[float]) -> StabilityRange:
 
     intervals: list[tuple[float, float]] = []
     for lo, hi in zip(edges[:-1], edges[1:]):
-        if not hi > lo or not is_hurwitz(a + interval_probe(lo, hi) * b):
+        if not hi > lo or not _exact_at(exact0, exact1, interval_probe(lo, hi)):
             continue
-        if intervals and intervals[-1][1] == lo and is_hurwitz(a + lo * b):
-            intervals[-1] = (intervals[-1][0], hi)  # a tangency, not a change of stability
+        if intervals and intervals[-1][1] == lo:
+            intervals[-1] = (intervals[-1][0], hi)  # no change of stability at lo
         else:
             intervals.append((lo, hi))
+    kept_edges = sorted({edge for interval in intervals for edge in interval}
+                        | {e for e in edges if not any(lo < e < hi for lo, hi in intervals)})
+    _confirm(exact0, exact1, intervals, kept_edges, name)
     used = {edge for interval in intervals for edge in interval}
     return StabilityRange(tuple(intervals), tuple(b for b in boundaries if b.value in used))
