@@ -306,3 +306,17 @@ def test_a_degenerate_design_with_inertias_far_apart_names_the_unit_slip(tmp_pat
     assert result.exit_code == 1 and data["plant"]["q"] == pytest.approx(4.016 / (4.016 + 2.921e-3), rel=1e-12)
     assert data["robustness"]["phase_margin_deg"] < 1.0
     assert any("Jm/Jl = 1.37e+03: is one of the inertias in another unit?" in w for w in data["warnings"])
+
+
+def test_ratios_whose_loop_cancels_to_zero_exit_3_not_4(tmp_path):
+    """gamma = [1e8, 1e8, 1e8, 1e8], q = 0.9: (20)-(25) give a_4 = 1e-17 and (26) Kd* = a_4 - q = -0.9, so the
+    rebuilt a_4 = q + Kd* is 0 in doubles. That is the numbers leaving floating point (exit 3), for design,
+    tune and sweep-q alike; the internal check (exit 4) had reported a miss 'by inf'."""
+    spec = DATA / "infeasible" / "gamma-1e8-cancels.yaml"
+    out = tmp_path / "out.json"
+    for command in (["design", str(spec)], ["tune", str(spec)],
+                    ["sweep-q", "--gamma", "1e8,1e8,1e8,1e8", "--from", "0.5", "--to", "0.95", "-n", "5"]):
+        result = runner.invoke(app, [*command, "-o", str(out)])
+        assert result.exit_code == 3, (command, result.output)
+        assert "the numbers leave floating point" in result.stderr and "a_4 = q + Kd*" in result.stderr
+        assert "internal check failed" not in result.stderr and not out.exists()

@@ -22,6 +22,7 @@ from .ratios import characteristic_ratios, coefficients_from_ratios
 
 NOMINAL_GAMMA = (2.5, 2.0, 2.0, 2.0)  # eq. (7)
 ASSIGNMENT_TOLERANCE = 1e-9
+ROUNDING_LIMIT = 1e-3  # relative: rebuilt ratios that rounding may move further are refused
 
 
 def _plain(value):
@@ -322,8 +323,20 @@ def rounding_condition(closed_high_first: np.ndarray, magnitude_high_first: np.n
 
 def check_assignment(error, condition, context: str) -> None:
     """Raise VerificationError when the error exceeds 1e-9 and the rounding bound of the
-    rebuilt loop: that can only mean a bug in the design equations."""
-    tolerance = np.maximum(ASSIGNMENT_TOLERANCE, 64 * np.finfo(float).eps * np.asarray(condition))
+    rebuilt loop: that can only mean a bug in the design equations. InfeasibleDesign first when
+    that bound itself passes ROUNDING_LIMIT (a coefficient of (19) cancels to nothing, as
+    a_4 = q + K_d* does for gamma = [1e8, 1e8, 1e8, 1e8]): the numbers have left floating point."""
+    bound = 64 * np.finfo(float).eps * np.asarray(condition)
+    if not np.all(bound <= ROUNDING_LIMIT):  # NaN and inf included
+        lost = np.ravel(np.where(np.isfinite(bound), bound, np.inf))
+        worst = int(np.argmax(lost))
+        raise InfeasibleDesign(
+            f"the numbers leave floating point for {context}: a coefficient of the rebuilt loop (19) is smaller "
+            f"than the rounding of the terms that sum to it (as a_4 = q + Kd* when a_4 << q), so the gains "
+            f"cannot carry the assigned ratios to {ROUNDING_LIMIT:g} (rounding bound "
+            f"{'unbounded' if not np.isfinite(lost[worst]) else format(float(lost[worst]), '.3g')}); "
+            "choose ratios closer to the nominal [2.5, 2, 2, 2]")
+    tolerance = np.maximum(ASSIGNMENT_TOLERANCE, bound)
     excess = np.asarray(error) / tolerance
     if not np.max(excess) <= 1.0:
         worst = int(np.argmax(excess)) if excess.ndim else 0
