@@ -259,7 +259,19 @@ BAD_GENERAL = {
                                       "entry in controller.Bc",
     "controller-without-output.yaml": "controller-without-output.yaml:12:12: controller.Bc.theta: no output 'theta'",
     "several-outputs-one-bc.yaml": "several-outputs-one-bc.yaml:9:7: controller.Bc: the plant has several outputs",
-    "unsafe-expression.yaml": "unsafe-expression.yaml:4:10: plant.num[0]: Call is not allowed",
+    "unsafe-expression.yaml": "unsafe-expression.yaml:4:21: plant.num[0]: \"'\" (U+0027) is not allowed",
+    "expression-comment.yaml": "expression-comment.yaml:4:12: plant.num[0]: '#' (U+0023) is not allowed: a comment",
+    "expression-fullwidth-names.yaml": "expression-fullwidth-names.yaml:4:10: plant.num[0]: '\uff4b' (U+FF4B) is not "
+                                       "allowed: names are ASCII letters, digits and _",
+    "expression-math-italic.yaml": "expression-math-italic.yaml:5:16: plant.den[2]: '\U0001d458' (U+1D458) is not "
+                                   "allowed: names are ASCII letters",
+    "expression-number-overflow.yaml": "expression-number-overflow.yaml:4:12: plant.num[0]: the number 1e400 is out "
+                                       "of the range of a double",
+    "expression-multi-line.yaml": "expression-multi-line.yaml:6:14: plant.den[2]: '%' (U+0025) is not allowed",
+    "expression-multi-line-block.yaml": "expression-multi-line-block.yaml:11:12: plant.den[2]: '$' (U+0024) is not "
+                                        "allowed",
+    "zeros-underscore-number.yaml": "zeros-underscore-number.yaml:3:11: plant.zeros[0]: expected a number or a "
+                                    "complex number such as -1+2j, got '-1_0'",
     "underscore-number.yaml": "underscore-number.yaml:5:19: plant.den[2]: '1_0' is not a number",
 }
 

@@ -31,12 +31,17 @@ def _coefficient(value: Any) -> Any:
     return finite_number(value)
 
 
+_UNSIGNED = r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?"
+# a real part, an imaginary part, or both, in decimal digits: complex() would also take 1_0, (1+2j) and 'infj'
+_COMPLEX = re.compile(rf"[-+]?{_UNSIGNED}|[-+]?(?:{_UNSIGNED})?[jJ]|[-+]?{_UNSIGNED}[-+](?:{_UNSIGNED})?[jJ]")
+
+
 def _root(value: Any) -> complex:
     if isinstance(value, str):
-        try:
-            root = complex(value.replace(" ", ""))
-        except ValueError:
-            raise ValueError(f"expected a number or a complex number such as -1+2j, got {value!r}") from None
+        written = value.replace(" ", "")
+        if not _COMPLEX.fullmatch(written):
+            raise ValueError(f"expected a number or a complex number such as -1+2j, got {value!r}")
+        root = complex(written)
         if not (math.isfinite(root.real) and math.isfinite(root.imag)):
             raise ValueError(f"expected a finite root, got {value!r}")
         return root
@@ -332,27 +337,55 @@ def _expression_problems(data: dict, text: str, marks: Marks) -> list[tuple[tupl
         if not isinstance(value, str) or path not in marks:
             continue
         line, column = marks[path]
-        row = lines[line - 1] if line - 1 < len(lines) else ""
-        start = column + (1 if row[column - 1: column] in ("'", '"') else 0) + len(value) - len(value.lstrip())
         try:
             expression = parse(value)
-            unknown = [n for n in ast_names(expression) if n[0] not in parameters]
+            unknown = [n for n in expression.name_columns() if n[0] not in parameters]
             if unknown:
                 known = ", ".join(map(str, parameters)) or "none; add a parameters: mapping"
                 raise ExpressionError(f"unknown parameter {unknown[0][0]!r} (parameters: {known})", unknown[0][1])
             if set(expression.names) <= set(values):
                 expression.evaluate(values)
         except ExpressionError as error:
-            problems.append(((line, start + error.column - 1), dotted(path), str(error)))
+            problems.append((source_position(lines, line, column, value, error.column - 1), dotted(path), str(error)))
     return problems
 
 
-def ast_names(expression) -> list[tuple[str, int]]:
-    """(name, 1-based column) of every name in a parsed expression, in order."""
-    import ast
+def source_position(lines: list[str], line: int, column: int, value: str, index: int) -> tuple[int, int]:
+    """(line, column) in the YAML text of character `index` of a scalar `value` that starts at (line, column),
+    following the scalar across lines: YAML folds a line break and the next line's indentation into one
+    blank (or keeps it, in a | block), so the value's blanks match runs of blanks and breaks in the text,
+    and its other characters match one by one. A quote or a block indicator before the value is skipped."""
+    row, col = line - 1, column - 1
 
-    found = [(node.id, node.col_offset + 1) for node in ast.walk(expression.tree) if isinstance(node, ast.Name)]
-    return sorted(found, key=lambda item: item[1])
+    def char() -> str:
+        if row >= len(lines):
+            return ""
+        return lines[row][col] if col < len(lines[row]) else "\n"
+
+    def advance() -> None:
+        nonlocal row, col
+        if col < len(lines[row]):
+            col += 1
+        else:
+            row, col = row + 1, 0
+
+    if char() in ("'", '"'):
+        advance()
+    elif char() in ("|", ">"):
+        row, col = row + 1, 0
+    for position in range(min(index, len(value))):
+        if value[position] in " \t\n":
+            while char() and char() in " \t\n":
+                advance()
+            continue
+        while char() and char() in " \t\n":
+            advance()
+        if char():
+            advance()
+    if index < len(value) and value[index] not in " \t\n":
+        while char() and char() in " \t\n":
+            advance()
+    return row + 1, col + 1
 
 
 def load_loop_spec(path: Path) -> LoopSpec:
