@@ -321,7 +321,7 @@ def test_loop_analysis_of_a_zero_coefficient_is_an_unstable_loop():
 
 BAD_LOOP_SPECS = {
     "solve-no-gamma.yaml": ("solve", "gamma: cdm solve needs the ratios"),
-    "improper-plant.yaml": ("solve", "must be proper"),
+    "improper-disturbance-response.yaml": ("loop", "y/d = Ac B/P to a disturbance at the plant input is improper"),
     "poles-not-conjugate.yaml": ("solve", "conjugate pairs"),
     "both-plant-forms.yaml": ("loop", "not both"),
     "bad-coefficient-name.yaml": ("solve", "expected a number or a name"),

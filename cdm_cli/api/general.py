@@ -382,23 +382,32 @@ def loop(spec: SpecSource) -> LoopReport:
     >>> [round(g, 12) for g in data["gamma"]], round(data["tau"], 12), data["stable"]
     ([2.5, 2.0, 2.0, 2.0], 5.0, True)
     """
-    from ..core.loop import analyze_loop
+    from ..core.loop import analyze_loop, require_proper_responses
 
     loaded, label = _loop_spec(spec)
     names = loaded.unknowns()
     if names:
         raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; "
                         "cdm loop needs numbers (cdm solve finds them)")
+    import numpy as np
+
     if loaded.plant.outputs is not None:
         from ..core.multi_output import analyze_outputs
 
         den, nums, ac, bcs = loaded.problem()
+        closed = np.polymul(ac, den)
+        for b, n in zip(bcs, nums):
+            closed = np.polyadd(closed, np.polymul(b, n))
+        closed = np.trim_zeros(closed, "f")
+        require_proper_responses(ac, bcs, den, {f"a disturbance at the plant input (output {name})": n
+                                                for name, n in zip(loaded.plant.output_names(), nums)}, closed)
         return LoopReport(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
-    import numpy as np
-
     from ..core.multi_output import disturbance_input, single_output_responses
 
     den, num, ac, bc = loaded.problem()
+    closed = np.trim_zeros(np.polyadd(np.polymul(ac, den), np.polymul(bc, num)), "f")
+    require_proper_responses(ac, bc, den, {"a disturbance at the plant input": num}
+                             | {f"the disturbance {name}": bd for name, bd in loaded.disturbances().items()}, closed)
     result = analyze_loop(den, num, ac, bc)
     if not result.polynomial.stable:
         return LoopReport(loaded, result)

@@ -96,12 +96,12 @@ def magnitude_shape(coefficients_high_first: Sequence[float]) -> MagnitudeShape:
     )
 
 
-def scaled_coefficients(given: np.ndarray) -> np.ndarray:
+def scaled_coefficients(given: np.ndarray, minimum_degree: int = 2) -> np.ndarray:
     """P divided by its largest coefficient (degree 2 or more, non-zero ends), or InfeasibleDesign
     where the smallest then underflows. Ratios, tau, roots, stability and the response of a0/P
     do not depend on the scale of P; the division keeps their products inside double precision."""
-    if given.size < 3:
-        raise ValueError("a polynomial of degree 2 or more is needed")
+    if given.size < minimum_degree + 1:
+        raise ValueError(f"a polynomial of degree {minimum_degree} or more is needed")
     if given[0] == 0 or given[-1] == 0:
         raise ValueError("the leading and the constant coefficient must be non-zero")
     a = given / np.max(np.abs(given))
@@ -113,27 +113,33 @@ def scaled_coefficients(given: np.ndarray) -> np.ndarray:
     return a
 
 
-def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
+FIRST_ORDER = "does not apply: P has degree 1, so it has no characteristic ratios"
+
+
+def analyze(coefficients_high_first: Sequence[float], first_order: bool = False) -> PolynomialAnalysis:
     """gamma, tau, gamma*, beta, Lipatov-Sokolov verdicts, exact stability, roots, step and |G| shape.
 
-    Needs a polynomial of degree >= 2. A zero coefficient (a loop that is not Hurwitz, e.g. an
-    undamped one) is allowed: the ratios that divide by it are infinite or undefined (null in
-    JSON), the verdicts do not apply, and stability is still the exact Routh test.
+    Needs a polynomial of degree >= 2, or 1 with first_order=True (a closed loop a1 s + a0: tau =
+    a1/a0, no ratios, and every verdict FIRST_ORDER). A zero coefficient (a loop that is not
+    Hurwitz, e.g. an undamped one) is allowed: the ratios that divide by it are infinite or
+    undefined (null in JSON), the verdicts do not apply, and stability is still the exact Routh test.
     """
     given = np.asarray(coefficients_high_first, dtype=float)
-    a = scaled_coefficients(given)
+    a = scaled_coefficients(given, 1 if first_order else 2)
     with np.errstate(divide="ignore", invalid="ignore"):
         gammas = characteristic_ratios(a)
         limits, pulsatance, tau = stability_limits(gammas), pulsatances(a), time_constant(a)
     roots = certified_roots(a)
     stable = is_hurwitz(a)
+    verdicts = (lipatov_sokolov(gammas, positive=bool(np.all(a > 0) or np.all(a < 0))) if a.size > 2 else
+                {name: Verdict(False, None, FIRST_ORDER) for name in ("theorem1", "theorem2", "theorem3", "theorem8")})
     return PolynomialAnalysis(
         coefficients=tuple(float(c) for c in given),
         gamma=tuple(float(g) for g in gammas),
         tau=tau,
         gamma_star=tuple(float(g) for g in limits),
         beta=tuple(float(b) for b in pulsatance),
-        verdicts=lipatov_sokolov(gammas, positive=bool(np.all(a > 0) or np.all(a < 0))),
+        verdicts=verdicts,
         stable=stable,
         roots=tuple(Root(r.value, None if r.value is None or r.value == 0 else float(-r.value.real / abs(r.value)) + 0.0,
                          r.error_bound)

@@ -148,6 +148,7 @@ def physical_margins(margins: Margins, omega_a: float) -> Margins:
         margins,
         phase_margin_frequency_rad_s=scale(margins.phase_margin_frequency_rad_s),
         gain_margin_frequency_rad_s=scale(margins.gain_margin_frequency_rad_s),
+        gain_margin_lower_frequency_rad_s=scale(margins.gain_margin_lower_frequency_rad_s),
         gain_crossings_rad_s=tuple(w * omega_a for w in margins.gain_crossings_rad_s),
         ms_frequency_rad_s=margins.ms_frequency_rad_s * omega_a,
         mt_frequency_rad_s=margins.mt_frequency_rad_s * omega_a,

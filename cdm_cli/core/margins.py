@@ -68,6 +68,7 @@ class Margins:
     stable: bool
     closed_loop_poles: tuple[complex | None, ...]  # None: not certain to roots.ROOT_TOLERANCE
     closed_loop_poles_note: str | None = None  # why some poles are not listed
+    gain_margin_lower_frequency_rad_s: float | None = None  # where gain_margin_lower is reached
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,7 @@ class MarginRows:
     mt_frequency: np.ndarray
     stable: np.ndarray
     closed_loop_poles: np.ndarray  # (rows, degree), NaN-padded; uncertified (loop_margins certifies)
+    gain_margin_lower_frequency: np.ndarray | None = None  # NaN: no lower margin
 
 
 def _ascending_rows(p: np.ndarray) -> np.ndarray:
@@ -200,8 +202,10 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         gm = np.where(stable, above[rows, k_up], np.nan)
         w_gm = np.where(np.isfinite(gm), w_phase[rows, k_up], np.nan)
         below = np.where(gains < 1.0, gains, -np.inf)
-        gm_lower = np.max(below, axis=1) if below.shape[1] else np.full(n.shape[0], -np.inf)
+        k_down = np.argmax(below, axis=1) if below.shape[1] else np.zeros(n.shape[0], dtype=int)
+        gm_lower = below[rows, k_down] if below.shape[1] else np.full(n.shape[0], -np.inf)
         gm_lower = np.where(stable & np.isfinite(gm_lower), gm_lower, np.nan)
+        w_gm_lower = np.where(np.isfinite(gm_lower), w_phase[rows, k_down] if below.shape[1] else np.nan, np.nan)
 
         ms, w_ms = magnitude_peaks(d, closed)
         mt, w_mt = magnitude_peaks(n, closed)
@@ -212,6 +216,7 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         phase_margin_deg=pm, phase_margin_frequency=w_pm, gain_crossings=w_gain, phase_margins=pms,
         gain_margin=gm, gain_margin_lower=gm_lower, gain_margin_frequency=w_gm,
         ms=ms, ms_frequency=w_ms, mt=mt, mt_frequency=w_mt, stable=stable, closed_loop_poles=poles,
+        gain_margin_lower_frequency=w_gm_lower,
     )
 
 
@@ -247,6 +252,8 @@ def margins_of_row(rows: MarginRows, k: int, poles: tuple = (), poles_note: str 
         stable=bool(rows.stable[k]),
         closed_loop_poles=poles,
         closed_loop_poles_note=poles_note,
+        gain_margin_lower_frequency_rad_s=(None if rows.gain_margin_lower_frequency is None
+                                           else _optional(rows.gain_margin_lower_frequency[k])),
     )
 
 
@@ -297,6 +304,7 @@ def sampled_margins(num_w: Sequence[float], den_w: Sequence[float], sample_time:
         gain_margin=m.gain_margin,
         gain_margin_lower=m.gain_margin_lower,
         gain_margin_frequency_rad_s=omega(m.gain_margin_frequency_rad_s),
+        gain_margin_lower_frequency_rad_s=omega(m.gain_margin_lower_frequency_rad_s),
         ms=m.ms, ms_frequency_rad_s=omega(m.ms_frequency_rad_s),
         mt=m.mt, mt_frequency_rad_s=omega(m.mt_frequency_rad_s),
         stable=m.stable, closed_loop_poles=(),

@@ -350,8 +350,10 @@ def verify_assignment(q: float, gains: MipdGains, gamma: Sequence[float], tau: f
     """Rebuild (19) from the gains and compare its ratios and tau with the assignment."""
     closed = closed_loop_polynomial(q, gains)
     magnitude = closed_loop_polynomial(abs(q), MipdGains(abs(gains.Kp), abs(gains.Ki), abs(gains.Kd), abs(gains.Td)))
-    error = float(assignment_error(closed, gamma, tau))
-    check_assignment(error, rounding_condition(closed, magnitude), f"q = {q!r}, gamma = {list(gamma)}")
+    with np.errstate(divide="ignore", invalid="ignore"):  # a coefficient cancelled to 0: refused below
+        error = float(assignment_error(closed, gamma, tau))
+        condition = rounding_condition(closed, magnitude)
+    check_assignment(error, condition, f"q = {q!r}, gamma = {list(gamma)}")
     return error
 
 

@@ -39,9 +39,9 @@ def responses_to_dict(found, outputs) -> dict[str, Any]:
 
 
 def _robustness(m) -> dict[str, Any]:
-    return {"phase_margin_deg": json_number(m.phase_margin_deg), "gain_margin": json_number(m.gain_margin),
-            "gain_margin_lower": json_number(m.gain_margin_lower), "ms": json_number(m.ms), "mt": json_number(m.mt),
-            "stable": m.stable}
+    from .serialize import loop_robustness_to_dict
+
+    return loop_robustness_to_dict(m)
 
 
 def multi_loop_to_dict(name: str | None, result) -> dict[str, Any]:

@@ -315,6 +315,44 @@ def solve_to_dict(name: str | None, result) -> dict[str, Any]:
     }
 
 
+def first_order_note(polynomial) -> str | None:
+    """Why gamma, gamma* and the Lipatov-Sokolov verdicts are empty: a closed loop of degree 1."""
+    return "not applicable: P has degree 1" if len(polynomial.coefficients) == 2 else None
+
+
+def gain_margin_status(value: float | None, stable: bool, missing: str) -> str:
+    """What a gain margin's value, or its null, means: "finite"; `missing` ("unbounded" for the upper
+    margin, "none" for the lower) on a stable loop; "not_defined" on an unstable one, where margins
+    of stability do not exist."""
+    return "finite" if value is not None and math.isfinite(value) else (missing if stable else "not_defined")
+
+
+def loop_robustness_to_dict(m) -> dict[str, Any]:
+    """The margins of a loop L = Bc Bp/(Ac Ap), with the frequency of each (rad per time unit of the
+    plant; 0 is the limit w -> 0, and a frequency reached as w -> inf is null and named in
+    `reached_at_infinity`) and what a null gain margin means."""
+    frequencies = {"phase_margin": m.phase_margin_frequency_rad_s, "gain_margin": m.gain_margin_frequency_rad_s,
+                   "gain_margin_lower": m.gain_margin_lower_frequency_rad_s, "ms": m.ms_frequency_rad_s,
+                   "mt": m.mt_frequency_rad_s}
+    return {
+        "phase_margin_deg": json_number(m.phase_margin_deg),
+        "phase_margin_frequency_rad_s": json_number(m.phase_margin_frequency_rad_s),
+        "gain_crossings_rad_s": [json_number(w) for w in m.gain_crossings_rad_s],
+        "phase_margins_deg": [json_number(p) for p in m.phase_margins_deg],
+        "gain_margin": json_number(m.gain_margin),
+        "gain_margin_db": json_number(20 * math.log10(m.gain_margin)) if m.gain_margin else None,
+        "gain_margin_frequency_rad_s": json_number(m.gain_margin_frequency_rad_s),
+        "gain_margin_status": gain_margin_status(m.gain_margin, m.stable, "unbounded"),
+        "gain_margin_lower": json_number(m.gain_margin_lower),
+        "gain_margin_lower_frequency_rad_s": json_number(m.gain_margin_lower_frequency_rad_s),
+        "gain_margin_lower_status": gain_margin_status(m.gain_margin_lower, m.stable, "none"),
+        "ms": json_number(m.ms), "ms_frequency_rad_s": json_number(m.ms_frequency_rad_s),
+        "mt": json_number(m.mt), "mt_frequency_rad_s": json_number(m.mt_frequency_rad_s),
+        "reached_at_infinity": [name for name, w in frequencies.items() if w is not None and w == math.inf],
+        "stable": m.stable,
+    }
+
+
 def loop_to_dict(name: str | None, result) -> dict[str, Any]:
     from ..core.assessment import is_degenerate
 
@@ -323,14 +361,11 @@ def loop_to_dict(name: str | None, result) -> dict[str, Any]:
     return {
         "name": name,
         **analysis_to_dict(result.polynomial),
+        "ratios_note": first_order_note(result.polynomial),
         "ac_ap": result.ac_ap.tolist(),
         "bc_bp": result.bc_bp.tolist(),
         "prefilter_Ba": result.prefilter,
-        "robustness": {
-            "phase_margin_deg": json_number(m.phase_margin_deg), "gain_margin": json_number(m.gain_margin),
-            "gain_margin_lower": json_number(m.gain_margin_lower), "ms": json_number(m.ms), "mt": json_number(m.mt),
-            "stable": m.stable,
-        },
+        "robustness": loop_robustness_to_dict(m),
         "reference_step": step_to_dict(result.reference),
         "degenerate": degenerate,
         "all_met": bool(m.stable and not degenerate),

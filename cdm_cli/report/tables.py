@@ -163,9 +163,9 @@ def analysis_tables(d: dict[str, Any]) -> list:
 
     rows = [
         ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
-        ("gamma_1 .. gamma_n-1 (eq. 4)", _list(d["gamma"])),
+        ("gamma_1 .. gamma_n-1 (eq. 4)", d.get("ratios_note") or _list(d["gamma"])),
         ("tau = a1/a0 (eq. 5)", text_cell(d["tau"])),
-        ("gamma* (stability limits)", _list(d["gamma_star"])),
+        ("gamma* (stability limits)", d.get("ratios_note") or _list(d["gamma_star"])),
         ("beta_0 .. beta_n-1 (pulsatances)", _list(d["beta"])),
         ("Hurwitz stable (exact Routh)", text_cell(d["stable"])),
     ]

@@ -151,11 +151,11 @@ class TransferSpec(StrictModel):
 
     @staticmethod
     def check(numerators: list[list[float]], denominator: list[float]) -> None:
-        """ValueError unless every numerator and the denominator are non-zero and the plant is proper."""
+        """ValueError unless every numerator and the denominator are non-zero. An improper plant is
+        allowed, as an improper controller is: what cdm loop needs proper are the closed-loop responses
+        it reports (core.loop.require_proper_responses)."""
         if not any(denominator) or not all(any(n) for n in numerators):
             raise ValueError("num and den must not be zero")
-        if max(len(np.trim_zeros(n, "f")) for n in numerators) > len(np.trim_zeros(denominator, "f")):
-            raise ValueError("the plant must be proper: deg num <= deg den")
 
     def disturbances_at(self, values: dict[str, float]) -> dict[str, list[float]]:
         """B_d of each disturbance input with the parameters at `values`."""
