@@ -64,3 +64,60 @@ def test_every_row_is_the_one_loop_analysis_of_its_value(problem_at, nominal, ou
         for name in outputs:
             assert row.reference[name] == alone.reference[name]  # Excursion: peak, times, metrics, all equal
         assert row.control_effort == alone.control_effort
+
+
+def test_batches_give_the_rows_of_one_batch(monkeypatch):
+    """The values are analysed VARY_CHUNK at a time, with progress after each batch: the rows are those
+    of one batch of all values, and progress reaches every batch end."""
+    import cdm_cli.core.parametric as parametric
+
+    changes = np.linspace(-0.6, 1.5, 37)
+    calls = []
+    batched = vary_loop(acc, "k", 1.0, changes, ["y"], progress=lambda done, total: calls.append((done, total)))
+    monkeypatch.setattr(parametric, "VARY_CHUNK", 1000)
+    whole = vary_loop(acc, "k", 1.0, changes, ["y"])
+    assert repr(batched) == repr(whole)  # repr: every float to the last bit, NaN equal to NaN
+    assert calls == [(16, 37), (32, 37), (37, 37)]
+
+
+def test_work_bound_refuses_before_computing(monkeypatch):
+    """points x order of P above 100,000 is refused (exit 2) with an estimate, before any value is analysed:
+    an order-50 loop at 2,001 points (100,050) is refused, at 2,000 it would run."""
+    from typer.testing import CliRunner
+
+    import cdm_cli.core.parametric as parametric
+    from cdm_cli.api.general import MAX_VARY_WORK, _check_vary_work
+    from cdm_cli.cli import app
+
+    def never(*args, **kwargs):
+        raise AssertionError("computed before the bound was checked")
+
+    monkeypatch.setattr(parametric, "vary_loop", never)
+    spec = {"parameters": {"k": 1.0}, "plant": {"num": ["k"], "den": np.poly(-np.linspace(1, 2, 50)).tolist()},
+            "controller": {"Ac": [1.0], "Bc": [1.0]}}
+    import json
+    import tempfile
+
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as handle:
+        json.dump(spec, handle)
+    result = CliRunner().invoke(app, ["vary", handle.name, "--param", "k", "-n", "2001"])
+    assert result.exit_code == 2, result.output
+    assert "--points 2001 on a loop of order 50: 2001 x 50 = 100,050 is above the bound of 100,000" in result.stderr
+    assert "an estimated 7 min or more" in result.stderr and "use at most 2,000 points" in result.stderr
+    _check_vary_work(2000, 50)  # at the bound: allowed
+    assert MAX_VARY_WORK == 100_000
+
+
+def test_progress_lines_on_a_stderr_that_is_not_a_terminal(monkeypatch, capsys):
+    """With lines=True and a stderr that is no terminal: nothing for the first 3 s, then a line, then one every
+    10 s, each with the count done and an estimate of the time left (elapsed times the share left)."""
+    from cdm_cli.cli.common import Progress
+
+    clock = iter([0.0, 1.0, 3.5, 4.0, 13.0, 14.0])
+    monkeypatch.setattr("time.monotonic", lambda: next(clock))
+    progress = Progress(100, "varying", minimum=10, lines=True)
+    for done in (10, 35, 40, 65, 70):
+        progress(done, 100)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["cdm: varying 35 of 100 (35 %), 4 s so far, about 6 s left",
+                     "cdm: varying 70 of 100 (70 %), 14 s so far, about 6 s left"]

@@ -124,6 +124,22 @@ class LoopVaryReport:
         return curves, [label(r) for r in self.rows if not r.stable]
 
 
+MAX_VARY_WORK = 100_000  # points x order of P: what one cdm vary on a loop spec may take on
+SECONDS_PER_WORK = 0.004  # s per point and unit of order, measured: 200 points of order 50 in 38 s
+
+
+def _check_vary_work(points: int, order: int) -> None:
+    """ArgumentError before any computing when points x order passes MAX_VARY_WORK, with an estimate
+    of the time it would take and the most points allowed at this order."""
+    work = points * max(order, 1)
+    if work > MAX_VARY_WORK:
+        minutes = work * SECONDS_PER_WORK / 60
+        raise ArgumentError(
+            f"{{points}} {points} on a loop of order {order}: {points} x {order} = {work:,} is above the bound of "
+            f"{MAX_VARY_WORK:,} (points x order), an estimated {minutes:.0f} min or more of computing; use at most "
+            f"{MAX_VARY_WORK // max(order, 1):,} points at this order", "points")
+
+
 def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
               stability_range: bool = False, progress: Optional[Callable[[int, int], None]] = None) -> LoopVaryReport:
     """Hold a loop spec's controller and vary one of its parameters (``cdm vary`` on a loop spec).
@@ -140,7 +156,8 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
         The smallest and largest relative change, e.g. (-0.5, 1.0) for -50 % to +100 %;
         -1 < low <= high.
     points : int
-        Number of values, evenly spaced, 1 to 10,000.
+        Number of values, evenly spaced, 1 to 10,000, and points x (order of P) at most
+        MAX_VARY_WORK (100,000).
     stability_range : bool
         Also the exact intervals of the parameter with a stable loop; the parameter must enter
         the closed-loop polynomial affinely.
@@ -189,7 +206,7 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
     """
     import numpy as np
 
-    from ..core.parametric import parameter_range
+    from ..core.parametric import closed_loop, parameter_range
     from ..core.parametric import vary_loop as vary_parameter
 
     low, high = _pair(change, "change")
@@ -207,6 +224,7 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
         raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
                             "move it; give it a non-zero nominal value", "param", "change")
     held = LoopVaryReport(loaded, param, nominal, controller, ())
+    _check_vary_work(points, len(closed_loop(held.problem_at(nominal))) - 1)
     rows = tuple(vary_parameter(held.problem_at, param, nominal, np.linspace(low, high, points),
                                 loaded.plant.output_names(), progress))
     found = parameter_range(held.problem_at, param, nominal) if stability_range else None

@@ -545,10 +545,20 @@ VARY_PROGRESS_FROM = 200  # a variation takes milliseconds (margins, responses),
 
 
 class Progress:
-    """A progress bar on stderr for long runs, and nothing when stderr is not a terminal."""
+    """A progress bar on stderr for long runs. When stderr is not a terminal: nothing, or with
+    lines=True a plain line once a run has taken LINES_AFTER seconds, and then every LINES_EVERY
+    (a log or CI job sees that a long run is alive and how far it is)."""
 
-    def __init__(self, total: int, label: str, minimum: int = 2000):
+    LINES_AFTER = 3.0  # s
+    LINES_EVERY = 10.0  # s
+
+    def __init__(self, total: int, label: str, minimum: int = 2000, lines: bool = False):
+        import time
+
         self._bar = None
+        self._label, self._clock = label, time.monotonic
+        self._start = self._clock()
+        self._next_line = self._start + self.LINES_AFTER if lines and not sys.stderr.isatty() else None
         if total >= minimum and sys.stderr.isatty():
             from rich.console import Console
             from rich.progress import Progress as RichProgress
@@ -560,6 +570,18 @@ class Progress:
     def __call__(self, done: int, total: int) -> None:
         if self._bar is not None:
             self._bar.update(self._task, completed=done, total=total)
+        now = self._clock()
+        if self._next_line is not None and now >= self._next_line and 0 < done < total:
+            elapsed = now - self._start
+            left = elapsed * (total - done) / done
+            try:
+                sys.stderr.write(f"cdm: {self._label} {done:,} of {total:,} ({100 * done // total} %), "
+                                 f"{elapsed:.0f} s so far, about {left:.0f} s left\n")
+                sys.stderr.flush()
+            except (OSError, ValueError):
+                self._next_line = None  # stderr cannot be written: the work goes on
+                return
+            self._next_line = now + self.LINES_EVERY
 
     def close(self) -> None:
         if self._bar is not None:

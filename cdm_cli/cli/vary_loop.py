@@ -24,7 +24,7 @@ def vary_loop_spec(spec: Path | SpecText, param: str, change: tuple[float, float
     from ..api import vary_loop
     from ..report.general import variation_tables
 
-    progress = Progress(points, "varying", minimum=VARY_PROGRESS_FROM)
+    progress = Progress(points, "varying", minimum=VARY_PROGRESS_FROM, lines=True)
     try:
         report = vary_loop(spec, param, change=change, points=points, stability_range=with_range, progress=progress)
     except ArgumentError as exc:

@@ -55,16 +55,29 @@ def closed_loop(problem: Problem) -> np.ndarray:
     return np.pad(ac_ap, (feedback.size - ac_ap.size, 0)) + feedback
 
 
+VARY_CHUNK = 16  # values analysed per batch: progress after each, batched work within
+
+
 def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
               outputs: Sequence[str], progress: Optional[Callable[[int, int], None]] = None) -> list[LoopVariation]:
     """One LoopVariation per relative change of the parameter, the controller held; progress(done,
-    total) after each.
+    total) after each batch of VARY_CHUNK values.
 
     Each row has what analyze_outputs gives one loop (exact stability, the margins at the plant
     input, the reference excursion of every output and of u), without what no row reports (the
-    roots, the ratios, the response of a0/P); the margins and the step metrics of all the values
+    roots, the ratios, the response of a0/P); the margins and the step metrics of a batch of values
     are computed in one call each.
     """
+    rows: list[LoopVariation] = []
+    for start in range(0, len(changes), VARY_CHUNK):
+        rows += _vary_batch(problem_at, parameter, nominal, changes[start:start + VARY_CHUNK], outputs)
+        if progress is not None:
+            progress(len(rows), len(changes))
+    return rows
+
+
+def _vary_batch(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
+                outputs: Sequence[str]) -> list[LoopVariation]:
     values = [nominal * (1.0 + change) for change in changes]
     parts = []  # (ap, bps, ac_ap, feedback, P, stable) per value, None where a coefficient of P is zero
     reported = []  # P, leading zeros trimmed, as each row gives it
@@ -111,8 +124,6 @@ def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: f
             effort = excursion(*jobs[(k, None)], metrics=metrics.get((k, None))) if answered else None
             rows_out.append(LoopVariation(parameter, value, float(change), tuple(outputs), stable, margins[k],
                                           reference, effort, reported[k]))
-        if progress is not None:
-            progress(len(rows_out), len(values))
     return rows_out
 
 
