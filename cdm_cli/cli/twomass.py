@@ -375,7 +375,7 @@ def vary(
     failed = [r for r in rows if not r["met"]]
     if failed:
         sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "
-                         + "; ".join(f"{param} {r['change_pct']:+.4g} %: {r['failed']}" for r in failed[:5])
+                         + "; ".join(f"{param} {r['change_pct']:+.12g} %: {r['failed']}" for r in failed[:5])
                          + ("; ..." if len(failed) > 5 else "") + "\n")
         raise typer.Exit(1)
 

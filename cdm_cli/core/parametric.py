@@ -88,10 +88,7 @@ def _vary_batch(problem_at: Callable[[float], Problem], parameter: str, nominal:
         if closed.size < 2 or np.any(closed == 0):  # a zero coefficient: not Hurwitz, no ratios
             parts.append(None)
             continue
-        if closed.size < 3:
-            raise InfeasibleDesign(f"the closed loop {closed.tolist()} has degree 1: the margins and responses "
-                                   "here are those of loops of degree 2 or more")
-        parts.append((np.asarray(ap, float), bps, ac_ap, feedback, closed, is_hurwitz(scaled_coefficients(closed))))
+        parts.append((np.asarray(ap, float), bps, ac_ap, feedback, closed, is_hurwitz(scaled_coefficients(closed, 1))))
     present = [k for k, part in enumerate(parts) if part is not None]
     margins = {}
     if present:

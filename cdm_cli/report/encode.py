@@ -170,6 +170,13 @@ def sweep_csv_blocks(blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
 NOT_A_NUMBER = "—"  # NaN, +-inf and None in tables and Markdown
 
 
+def change_percent(change: float) -> float:
+    """A relative change in percent, to 12 decimals: a typed 10 % is read as 0.1, and 100 * 0.1 is
+    10.000000000000002 (evenly spaced changes also leave 2.8e-15 for 0); 12 decimals keep every
+    digit a user types (-99.9999999999)."""
+    return round(100 * change, 12) + 0.0  # + 0.0: -0.0 is 0
+
+
 def text_cell(value: Any, unit: str = "") -> str:
     if value is None:
         return NOT_A_NUMBER

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .encode import json_number, text_cell
+from .encode import change_percent, json_number, text_cell
 from .serialize import analysis_to_dict
 from .tables import analysis_tables, key_value_table, rows_table
 
@@ -99,8 +99,7 @@ def multi_loop_tables(d: dict[str, Any]) -> list:
         ("outputs (the reference acts on the first)", ", ".join(d["outputs"])),
         (f"prefilter B_a = P(0)/B_p,{d['outputs'][0]}(0)", text_cell(d["prefilter_Ba"])),
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin (upper, lower)", (text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None
-                                        or not rob["stable"] else "inf") + f", {text_cell(rob['gain_margin_lower'])}"),
+        ("gain margin (upper, lower)", f"{text_cell(rob['gain_margin'])}, {text_cell(rob['gain_margin_lower'])}"),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
     ])
     rows = response_rows(d, d["outputs"][0])
@@ -118,7 +117,7 @@ def loop_variation_rows(rows) -> list[dict[str, Any]]:
     """cdm vary on a loop spec: one flat row per parameter value (outputs prefixed by their name)."""
     out = []
     for r in rows:
-        row = {r.parameter: r.value, "change_pct": 100 * r.change, "stable": r.stable,
+        row = {r.parameter: r.value, "change_pct": change_percent(r.change), "stable": r.stable,
                "phase_margin_deg": json_number(r.margins.phase_margin_deg) if r.margins else None,
                "gain_margin": json_number(r.margins.gain_margin) if r.margins else None,
                "ms": json_number(r.margins.ms) if r.margins else None,
@@ -155,11 +154,9 @@ _SHORT = {"change_pct": "change %", "phase_margin_deg": "PM deg", "gain_margin":
 
 
 def _short(row: dict[str, Any]) -> dict[str, Any]:
-    """A row with the table's short headings; an unbounded gain margin of a stable loop shows as inf."""
+    """A row with the table's short headings (an unbounded gain margin is null, shown as every null)."""
     out = {}
     for key, value in row.items():
-        if key == "gain_margin" and value is None and row["stable"]:
-            value = "inf"
         head, _, tail = key.partition("_")
         label = _SHORT.get(key) or (f"{head} {_SHORT[tail]}" if tail in _SHORT and key not in _SHORT else key)
         out[label] = value

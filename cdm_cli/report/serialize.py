@@ -13,7 +13,7 @@ from ..core.assessment import Assessment
 from ..core.ratios import lipatov_sokolov
 from ..core.response import StepMetrics
 from ..core.twomass import MipdGains, TwoMassDesign
-from .encode import json_number
+from .encode import change_percent, json_number
 
 
 def _gains(g: MipdGains) -> dict[str, float]:
@@ -254,7 +254,7 @@ def variation_rows(variations, parameter: str, requirements=None, output: str = 
         failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
         rows.append({
             parameter: float(getattr(v.plant, parameter)),
-            "change_pct": 100 * v.change,
+            "change_pct": change_percent(v.change),
             "q": float(v.plant.q),
             "stable": v.stable,
             "phase_margin_deg": json_number(v.phase_margin_deg),

@@ -67,7 +67,7 @@ def design_tables(data: dict[str, Any]) -> list:
     robustness.add_column("value")
     robustness.add_row("closed loop stable", text_cell(rob["stable"]))
     robustness.add_row("phase margin", f"{text_cell(rob['phase_margin_deg'], 'deg')} at {text_cell(rob['phase_margin_frequency_rad_s'], rad_s)}")
-    gm = "inf (no phase crossing)" if rob["gain_margin"] is None and rob["stable"] else text_cell(rob["gain_margin"])
+    gm = text_cell(rob["gain_margin"])  # "—": unbounded (stable) or not defined (unstable), as every null
     robustness.add_row("gain margin", gm + (f" ({text_cell(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else ""))
     robustness.add_row("Ms = max|S|", f"{text_cell(rob['ms'])} at {text_cell(rob['ms_frequency_rad_s'], rad_s)}")
     robustness.add_row("Mt = max|T|", f"{text_cell(rob['mt'])} at {text_cell(rob['mt_frequency_rad_s'], rad_s)}")
@@ -284,7 +284,6 @@ def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, norm
              "overshoot_pct": "OS load %", "rise_time_s": "rise load" + unit,
              "drive_overshoot_pct": "OS drive %"}
     short = [{**{names[k]: v for k, v in row.items() if k in names},
-              **({"GM": "inf"} if row["stable"] and row["gain_margin"] is None else {}),
               "met": "yes" if row["met"] else "no: " + row["failed"]} for row in rows]
     return rows_table(title, short, digits=4)
 
@@ -299,7 +298,7 @@ def sampled_tables(d: dict[str, Any], normalized: bool = False) -> list:
         ("sample time, method", f"{text_cell(d['sample_time_s'], sec)}, {d['method']}"),
         ("stable (largest |z|)", f"{text_cell(d['stable'])} ({text_cell(d['largest_pole_magnitude'])})"),
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin", text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None or not d["stable"] else "inf"),
+        ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
         ("load: rise, settling, overshoot", f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}"),
         ("drive: rise, settling, overshoot", f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}"),
@@ -331,7 +330,7 @@ def loop_tables(d: dict[str, Any]) -> list:
     extra = key_value_table("loop", [
         ("prefilter B_a = P(0)/B_p(0)", text_cell(d["prefilter_Ba"])),
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin", text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None or not rob["stable"] else "inf"),
+        ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
         ("reference step: rise, settling, overshoot",
          f"{text_cell(step['rise_time_s'], 's')}, {text_cell(step['settling_time_s'], 's')}, {text_cell(step['overshoot_pct'], '%')}"),
