@@ -50,3 +50,16 @@ def test_a_change_short_of_minus_100_pct_is_not_labelled_minus_100():
     assert result.exit_code == 1
     assert "Jm -99.9999999999 %: unstable" in result.stderr and "-100 %" not in result.stderr
     assert json.loads(result.stdout)[0]["change_pct"] == -99.9999999999
+
+
+def test_completion_for_the_shell_named():
+    """--show-completion fish and zsh give fish's and zsh's scripts (typer's flags had ignored the name and printed
+    bash's); a name that is no shell is refused (exit 2)."""
+    fish = runner.invoke(app, ["--show-completion", "fish"])
+    zsh = runner.invoke(app, ["--show-completion", "zsh"])
+    bash = runner.invoke(app, ["--show-completion", "bash"])
+    assert fish.exit_code == zsh.exit_code == bash.exit_code == 0
+    assert fish.stdout.startswith("complete --command") and zsh.stdout.startswith("#compdef")
+    assert bash.stdout.lstrip().startswith("_") and "COMPREPLY" in bash.stdout and "COMPREPLY" not in fish.stdout
+    refused = runner.invoke(app, ["--install-completion", "tcsh"])
+    assert refused.exit_code == 2 and "takes the name of a shell" in refused.stderr

@@ -116,6 +116,9 @@ def _restyle(exc):
     return exc
 
 
+COMPLETION_SHELLS = ("bash", "zsh", "fish", "powershell", "pwsh")
+
+
 class CdmGroup(TyperGroup):
     """The top-level group: usage errors raised anywhere below it get the one error style."""
 
@@ -124,6 +127,21 @@ class CdmGroup(TyperGroup):
             return super().make_context(*args, **kwargs)
         except ClickException as exc:
             raise _restyle(exc)
+
+    def parse_args(self, ctx, args):
+        # typer's --install-completion and --show-completion are flags for the current shell: a shell
+        # named after them had been taken for a command and ignored (bash came out for zsh and fish).
+        for position, word in enumerate(args[:-1]):
+            if word in ("--install-completion", "--show-completion") and not ctx.resilient_parsing:
+                shell = args[position + 1]
+                if shell not in COMPLETION_SHELLS:
+                    raise _restyle(UsageError(f"{word} takes the name of a shell ({', '.join(COMPLETION_SHELLS)}) "
+                                              f"or nothing (the current shell), not {shell!r}", ctx))
+                from typer import completion
+
+                handler = completion.install_callback if word == "--install-completion" else completion.show_callback
+                handler(ctx, None, shell)
+        return super().parse_args(ctx, args)
 
     def invoke(self, ctx):
         # The command's name, for the help hint of errors raised before its context exists.
@@ -211,7 +229,7 @@ def build_app() -> typer.Typer:
 
     @app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
                   epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm design -h",
-                                  "cdm --install-completion   # complete commands and options in bash, zsh, fish"))
+                                  "cdm --install-completion zsh   # completion for zsh, bash, fish; none: this shell"))
     def _main(version: Annotated[bool, typer.Option(
             "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
         pass
