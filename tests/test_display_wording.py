@@ -63,3 +63,16 @@ def test_completion_for_the_shell_named():
     assert bash.stdout.lstrip().startswith("_") and "COMPREPLY" in bash.stdout and "COMPREPLY" not in fish.stdout
     refused = runner.invoke(app, ["--install-completion", "tcsh"])
     assert refused.exit_code == 2 and "takes the name of a shell" in refused.stderr
+
+
+def test_simulate_names_a_small_share_as_it_is():
+    """The warning of a load step before the reference step has settled: a tail of 0.28 % of the load-step peak,
+    above the 0.1 % threshold, had been printed as '0 %'."""
+    from types import SimpleNamespace
+
+    from cdm_cli.api.simulation import UNSETTLED_SHARE, SimulationReport
+
+    run = SimpleNamespace(metrics=SimpleNamespace(unsettled_at_load=0.0028, disturbance={"load": SimpleNamespace(
+        peak_deviation=1.0)}), scenario=SimpleNamespace(load_at_s=0.5))
+    (warning,) = SimulationReport.warnings.fget(SimpleNamespace(run=run))
+    assert 0.0028 > UNSETTLED_SHARE and "is 0.28 % of the load-step peak" in warning

@@ -82,7 +82,7 @@ class SimulationReport:
             return ()
         return (f"the reference step has not settled when the load torque comes: |w - r| = "
                 f"{metrics.unsettled_at_load:.3g} rad/s at {scenario.load_at_s:g} s is "
-                f"{100 * metrics.unsettled_at_load / peak:.0f} % of the load-step peak deviation, so the load-step "
+                f"{100 * metrics.unsettled_at_load / peak:.2g} % of the load-step peak deviation, so the load-step "
                 "figures include the reference step's tail; give a later --load-at or a larger --load-torque",)
 
     def to_dict(self) -> dict[str, Any]:
