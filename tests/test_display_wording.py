@@ -76,3 +76,12 @@ def test_simulate_names_a_small_share_as_it_is():
         peak_deviation=1.0)}), scenario=SimpleNamespace(load_at_s=0.5))
     (warning,) = SimulationReport.warnings.fget(SimpleNamespace(run=run))
     assert 0.0028 > UNSETTLED_SHARE and "is 0.28 % of the load-step peak" in warning
+
+
+def test_gamma1_search_names_the_order_asked_for():
+    """--others 1e300 at order 4: a_(i+1) = a_i^2/(gamma_i a_(i-1)) gives a_4 = 1e-600 / gamma_1^3, which is 0 in
+    doubles; the refusal (exit 3) says so for order 4, where it had spoken of 'this order-3 system'."""
+    result = runner.invoke(app, ["gamma1-search", "--others", "1e300", "--from", "4", "--to", "4"])
+    assert result.exit_code == 3
+    assert "at order 4 with the other ratios 1e+300" in result.stderr and "order-3" not in result.stderr
+    assert "leave floating point" in result.stderr

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import InfeasibleDesign
 from .ratios import coefficients_from_ratios
 from .response import StepMetrics, step_metrics, step_metrics_rows
@@ -52,6 +54,14 @@ def smallest_nonovershooting_gamma1(order: int, others: float = 2.0, low: float 
     step-metric engine, see _LOOKAHEAD)."""
     if order < 3:
         raise ValueError("the order must be 3 or more (gamma_1 and at least one other ratio)")
+    for gamma1 in (low, high):
+        den = np.asarray(coefficients_from_ratios([gamma1] + [others] * (order - 2), 1.0))
+        if not np.all(np.isfinite(den) & (den != 0)) or np.min(np.abs(den)) < np.finfo(float).tiny:
+            raise InfeasibleDesign(
+                f"at order {order} with the other ratios {others:g} (gamma_1 = {gamma1:g}) the coefficients of P leave "
+                f"floating point: they run from {np.max(np.abs(den)):.3g} down to {np.min(np.abs(den)):.3g} (each "
+                "a_(i+1) = a_i^2/(gamma_i a_(i-1))), so the order-"
+                f"{order} polynomial cannot be formed")
     if overshoot_fraction(order, high, others) > OVERSHOOT_TOLERANCE:
         raise InfeasibleDesign(
             f"no gamma_1 up to {high} gives a non-overshooting response at order {order} "
