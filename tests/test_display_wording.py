@@ -85,3 +85,35 @@ def test_gamma1_search_names_the_order_asked_for():
     assert result.exit_code == 3
     assert "at order 4 with the other ratios 1e+300" in result.stderr and "order-3" not in result.stderr
     assert "leave floating point" in result.stderr
+
+
+def _target_spec(tmp_path, target):
+    """specs/target-polynomial-solve.yaml with another target: plant 1/(s^2 (s^2 + 1)), Ac = [l3, l2, l1, 1]."""
+    text = (SPECS / "target-polynomial-solve.yaml").read_text()
+    spec = tmp_path / "target.yaml"
+    spec.write_text(re.sub(r"^target_polynomial:.*$", f"target_polynomial: {target}", text, flags=re.M))
+    return spec
+
+
+def test_target_polynomial_refusal_names_the_forced_relation(tmp_path):
+    """P = (l3 s^3 + l2 s^2 + l1 s + 1)(s^4 + s^2) + Bc, Bc of degree 3: a6 = l2 and a4 = l2 + 1, so a4 - a6 = 1
+    whatever the unknowns. All ones have a4 - a6 = 0 for every lambda: no exact solution, for that reason, not
+    'rank deficient'."""
+    result = runner.invoke(app, ["solve", str(_target_spec(tmp_path, "[1, 1, 1, 1, 1, 1, 1, 1]"))])
+    assert result.exit_code == 3
+    assert "no exact solution: -a6 + a4 = 1 whatever the unknowns" in result.stderr
+    assert "rank deficient" not in result.stderr
+
+
+def test_a_badly_scaled_target_with_a_unique_solution_is_solved(tmp_path):
+    """[1e-100, 1e-70, 1e-40, 1e-10, 1e10, 1e40, 1e70, 1e100]: 8 equations, 8 unknowns, and Gaussian elimination in
+    rationals finds one solution, which floats had called rank deficient. Its closed loop is lambda times the target
+    (checked here on the JSON to 1e-12), and is not Hurwitz (gamma_3 = a3^2/(a2 a4) = 1e-10 < 1): exit 1."""
+    target = [1e-100, 1e-70, 1e-40, 1e-10, 1e10, 1e40, 1e70, 1e100]
+    result = runner.invoke(app, ["solve", str(_target_spec(tmp_path, target)), "-f", "json"])
+    assert result.exit_code == 1, result.stderr
+    (solution,) = json.loads(result.stdout)["solutions"]
+    scale = solution["coefficients"][-1] / target[-1]
+    for got, wanted in zip(solution["coefficients"], target):
+        assert abs(got / (scale * wanted) - 1) < 1e-12
+    assert solution["stable"] is False and "rank deficient" not in result.stderr

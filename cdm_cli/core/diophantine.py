@@ -310,6 +310,46 @@ def _refine(m, c, coefficient, exponent, homogeneous: bool, p: float | None) -> 
     return _Refined(y if homogeneous else y[:n], a0, p, best, spread)
 
 
+def _relative_residual(m: np.ndarray, c: np.ndarray, x: np.ndarray, target: np.ndarray) -> float:
+    f = m @ x + c - target
+    size = np.abs(m) @ np.abs(x) + np.abs(c) + np.abs(target)
+    active = size > 0
+    return float(np.max(np.abs(f[active]) / size[active])) if active.any() else 0.0
+
+
+def _exact_target_solution(m: np.ndarray, c: np.ndarray, t: np.ndarray, scale: float | None):
+    """M x + c = lambda t (ascending rows; lambda = scale when given, else an unknown) solved by Gaussian
+    elimination in rationals on the doubles given: (x, lambda) as floats when the solution is unique,
+    False when the equations are inconsistent, None when they leave unknowns free."""
+    from fractions import Fraction
+
+    rows, columns = m.shape[0], m.shape[1] + (0 if scale is not None else 1)
+    a = [[Fraction(float(v)) for v in m[i]] + ([] if scale is not None else [-Fraction(float(t[i]))])
+         + [(Fraction(float(scale)) * Fraction(float(t[i])) if scale is not None else 0) - Fraction(float(c[i]))]
+         for i in range(rows)]
+    pivots, row = [], 0
+    for column in range(columns):
+        found = next((i for i in range(row, rows) if a[i][column] != 0), None)
+        if found is None:
+            continue
+        a[row], a[found] = a[found], a[row]
+        pivot = a[row][column]
+        a[row] = [v / pivot for v in a[row]]
+        for i in range(rows):
+            if i != row and a[i][column] != 0:
+                factor = a[i][column]
+                a[i] = [v - factor * w for v, w in zip(a[i], a[row])]
+        pivots.append(column)
+        row += 1
+    if any(all(v == 0 for v in a[i][:-1]) and a[i][-1] != 0 for i in range(rows)):
+        return False
+    if len(pivots) < columns:
+        return None
+    values = [float(a[i][-1]) for i in range(columns)]
+    x = np.array(values[: m.shape[1]])
+    return x, (float(scale) if scale is not None else values[-1])
+
+
 def _fixed_relations(m: np.ndarray, c: np.ndarray) -> list[str]:
     """What the plant and the fixed controller coefficients force, whatever the unknowns: coefficients
     a_k with a zero row of M, and the linear relations n^T a = n^T c (n^T M = 0) among the others."""
@@ -586,7 +626,18 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
     if not (np.all(np.isfinite(r.x)) and np.isfinite(lam) and np.isfinite(r.residual)):
         raise InfeasibleDesign("the solution leaves floating point")
     if not r.spread >= _RANK:
-        raise InfeasibleDesign("the coefficient equations do not fix every unknown (rank deficient)")
+        # Rounding cannot tell a rank-deficient system from a badly scaled one ([1e-100, ..., 1e100]):
+        # Gaussian elimination in rationals on the same doubles decides, and solves a full-rank one.
+        exact = _exact_target_solution(m, c, t, scale if fixed_scale else None)
+        if exact is None:
+            raise InfeasibleDesign("the coefficient equations do not fix every unknown (rank deficient)")
+        if exact is False:
+            facts = "; ".join(_fixed_relations(m, c))
+            raise InfeasibleDesign("no exact solution: " + (facts + ", and no lambda times the target satisfies that"
+                                                           if facts else "the coefficient equations are "
+                                                           "inconsistent (exactly, in rational arithmetic)"))
+        x, lam = exact
+        r = _Refined(x, lam, None, _relative_residual(m, c, x, lam * t), r.spread)
     if r.residual > _RESIDUAL or lam == 0:
         facts = "; ".join(_fixed_relations(m, c))
         raise InfeasibleDesign("no exact solution: " + (facts + ", and the target does not satisfy them" if facts
