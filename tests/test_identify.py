@@ -526,3 +526,46 @@ def test_the_readme_sweep_gives_back_its_drive():
     fit = fit_drive(read.omega, read.response, with_lag=True, with_delay=True)
     for name, z in normalized_errors(fit, true_values(LAG, DELAY)).items():
         assert abs(z) < 2, (name, z)
+
+
+# -- a model that misses part of the drive --------------------------------------------------------------
+def second_resonance(omega, response, f_zero=120.0, f_pole=128.0, zeta=0.02):
+    """The drive with a second resonance on the motor side: an antiresonance-resonance pair at f_zero, f_pole Hz
+    (unit gain at low frequency), which the two-mass model cannot follow."""
+    s = 1j * omega
+    wz, wp = 2 * np.pi * f_zero, 2 * np.pi * f_pole
+    return response * (s**2 + 2 * zeta * wz * s + wz**2) / (s**2 + 2 * zeta * wp * s + wp**2) * wp**2 / wz**2
+
+
+def test_a_local_misfit_under_a_small_rms_does_not_describe_the_data(tmp_path):
+    """A second resonance near 130 Hz: the rms misfit stays under its 2 dB limit, but around the resonance the
+    model is off by far more than the 6 dB local limit (|residual| averaged over 9 points). describes_data had
+    judged the rms alone and said true; now false (exit 1), the warning naming the missing mode and where."""
+    omega, response = measurement()
+    path = write_csv(tmp_path / "second.csv", omega, second_resonance(omega, response))
+    result = runner.invoke(app, ["identify", str(path), "--fix", "cs=0.05", "-f", "json"])
+    fit = json.loads(result.stdout)["fit"]
+    assert result.exit_code == 1 and fit["rms_error_db"] < 2.0 and fit["local_error_db"] > 6.0
+    assert fit["describes_data"] is False and 120 < fit["local_error_frequency_hz"] < 140
+    assert "a mode the two-mass model lacks, such as a second resonance" in result.stderr
+
+
+def test_the_first_error_names_the_missing_mode_not_cs(tmp_path):
+    """Fitted freely, a stronger second resonance (120 and 135 Hz, damping 0.03) leaves cs undetermined (exit 3);
+    the first line names the local misfit (the cause), and cs comes after it."""
+    omega, response = measurement()
+    path = write_csv(tmp_path / "second.csv", omega, second_resonance(omega, response, 120.0, 135.0, 0.03))
+    result = runner.invoke(app, ["identify", str(path)])
+    lines = result.stderr.splitlines()
+    assert result.exit_code == 3 and "misses the measurement locally" in lines[0] and "second resonance" in lines[0]
+    assert any(line.startswith("cs is not determined") for line in lines[1:])
+
+
+def test_a_missing_lag_is_named_first_and_no_wider_sweep_is_suggested(tmp_path):
+    """Data with a torque lag of 0.5 ms fitted without --with-lag: the phase misfit grows to the top of the band;
+    the first line says so and suggests --with-lag, and no line suggests widening the sweep."""
+    omega, response = measurement(lag=LAG)
+    result = runner.invoke(app, ["identify", str(write_csv(tmp_path / "lag.csv", omega, response))])
+    first = result.stderr.splitlines()[0]
+    assert result.exit_code == 3 and "torque lag or a delay the model lacks" in first and "--with-lag" in first
+    assert "widen the sweep" not in result.stderr

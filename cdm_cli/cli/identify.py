@@ -97,7 +97,7 @@ def identify(
     for warning in report.warnings:
         sys.stderr.write(f"cdm: warning: {warning}\n")
     if not data["fit"]["describes_data"]:
-        sys.stderr.write(
+        sys.stderr.write(f"cdm: warning: {data['fit']['local_misfit_note']}\n" if data["fit"]["local_misfit_note"] else
             f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
             f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n")
         raise typer.Exit(1)

@@ -42,6 +42,12 @@ MIN_POINTS = 20
 MAX_RELATIVE_SIGMA = 0.5
 # Residuals this correlated along frequency are a pattern the model misses, not noise.
 SYSTEMATIC_CORRELATION = 0.5
+# Beyond these the model does not describe the measurement; `cdm identify` exits 1.
+FIT_LIMIT_DB, FIT_LIMIT_DEG = 2.0, 13.0  # the same noise level: 0.23 neper, 0.23 rad
+# A local misfit: the residual averaged over LOCAL_WINDOW neighbouring points (noise at the rms limit
+# averages to a third of it there), beyond three times the rms limits.
+LOCAL_WINDOW = 9
+LOCAL_LIMIT_DB, LOCAL_LIMIT_DEG = 3 * FIT_LIMIT_DB, 3 * FIT_LIMIT_DEG
 # A start for a lag or delay the data show no sign of: small against the band.
 _SMALL_TIME = 0.05
 # Log-parameters are held within e^±25 of the start: a vanishing one stops there, unresolved.
@@ -93,6 +99,17 @@ class DriveFit:
     sigma_inflation: float  # factor on the 1-sigma errors for that correlation, >= 1
     start: Features
     evaluations: int  # of the model, the Jacobians' included
+    local_error_db: float = 0.0  # the worst local misfit: |residual| averaged over LOCAL_WINDOW points
+    local_error_deg: float = 0.0
+    local_error_frequency_rad_s: float = 0.0  # where the worst local misfit (in dB or deg) lies
+    band_rad_s: tuple[float, float] = (0.0, 0.0)  # the measured frequencies' range
+
+    @property
+    def describes_data(self) -> bool:
+        """The rms misfit within FIT_LIMIT_DB and FIT_LIMIT_DEG, and no local misfit beyond
+        LOCAL_LIMIT_DB or LOCAL_LIMIT_DEG (a resonance the model lacks hides under a small rms)."""
+        return (self.rms_error_db <= FIT_LIMIT_DB and self.rms_error_deg <= FIT_LIMIT_DEG
+                and self.local_error_db <= LOCAL_LIMIT_DB and self.local_error_deg <= LOCAL_LIMIT_DEG)
 
     @property
     def omega_a(self) -> float:
@@ -378,9 +395,36 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
         rms_error_db=float(20 / math.log(10) * math.sqrt(np.mean(residual[:n] ** 2))),
         rms_error_deg=float(math.degrees(math.sqrt(np.mean(residual[n:] ** 2)))),
         residual_correlation=correlation, sigma_inflation=math.sqrt(inflation),
-        start=start, evaluations=calls[0])
+        start=start, evaluations=calls[0], **_local_misfit(omega, residual[:n], residual[n:]))
     _refuse_undetermined(result, omega)
     return result
+
+
+def _local_misfit(omega: np.ndarray, log_magnitude: np.ndarray, phase: np.ndarray) -> dict[str, float]:
+    """The largest running mean of |residual| over LOCAL_WINDOW points, in dB and deg, and where the
+    larger of the two (relative to its limit) lies."""
+    window = min(LOCAL_WINDOW, len(omega))
+    kernel = np.ones(window) / window
+    db = np.convolve(np.abs(log_magnitude), kernel, mode="valid") * 20 / math.log(10)
+    deg = np.degrees(np.convolve(np.abs(phase), kernel, mode="valid"))
+    worst = int(np.argmax(np.maximum(db / LOCAL_LIMIT_DB, deg / LOCAL_LIMIT_DEG)))
+    return {"local_error_db": float(np.max(db)), "local_error_deg": float(np.max(deg)),
+            "local_error_frequency_rad_s": float(omega[worst + window // 2]),
+            "band_rad_s": (float(omega[0]), float(omega[-1]))}
+
+
+def local_misfit_note(fit: DriveFit) -> str | None:
+    """The worst local misfit, when it is beyond its limits: a mode the model lacks."""
+    if fit.local_error_db <= LOCAL_LIMIT_DB and fit.local_error_deg <= LOCAL_LIMIT_DEG:
+        return None
+    missing = " or ".join(o for o, on in (("--with-lag", not fit.with_lag), ("--with-delay", not fit.with_delay)) if on)
+    low, high = math.log(fit.band_rad_s[0]), math.log(fit.band_rad_s[1])
+    at_top = high > low and (math.log(fit.local_error_frequency_rad_s) - low) / (high - low) > 0.9
+    cause = (f"a phase lag growing to the top of the band, as a torque lag or a delay the model lacks gives: try {missing}"
+             if at_top and missing else "a mode the two-mass model lacks, such as a second resonance")
+    return (f"the model misses the measurement locally by {fit.local_error_db:.3g} dB and {fit.local_error_deg:.3g} "
+            f"deg near {fit.local_error_frequency_rad_s / (2 * math.pi):.4g} Hz (limits {LOCAL_LIMIT_DB:g} dB, "
+            f"{LOCAL_LIMIT_DEG:g} deg over {LOCAL_WINDOW} points): {cause}")
 
 
 def systematic_note(fit: DriveFit) -> str:
@@ -402,15 +446,17 @@ def _refuse_undetermined(fit: DriveFit, omega: np.ndarray) -> None:
     loose = [n for n in fit.fitted if not fit.relative_sigma[n] <= MAX_RELATIVE_SIGMA]
     if not loose:
         return
-    lines = []
+    # The model's own misfit first, when there is one: a missing mode, lag or delay is the cause,
+    # and the loose parameters follow from it (a wider sweep would not help).
+    causes = [note for note in (local_misfit_note(fit), systematic_note(fit)
+                                if fit.residual_correlation > SYSTEMATIC_CORRELATION else None) if note]
+    lines = list(causes)
     for name in loose:
         error = fit.relative_sigma[name]
         size = "unbounded" if not math.isfinite(error) else f"{100 * error:.3g} %"
         hint = _HINTS.get(name, f"the band {omega[0]:.4g}-{omega[-1]:.4g} rad/s does not pin it down; "
-                                f"widen the sweep or hold it with --fix {name}=VALUE")
+                                + ("hold it" if causes else "widen the sweep or hold it") + f" with --fix {name}=VALUE")
         lines.append(f"{name} is not determined by the data (1-sigma relative error {size}): {hint}")
-    if fit.residual_correlation > SYSTEMATIC_CORRELATION:
-        lines.append(systematic_note(fit))
     raise UndeterminedParameter("\n".join(lines))
 
 

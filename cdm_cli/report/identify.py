@@ -6,11 +6,9 @@ import json
 import math
 from typing import Any
 
-from ..core.identify import UNITS, DriveFit
+from ..core.identify import FIT_LIMIT_DB, FIT_LIMIT_DEG, LOCAL_LIMIT_DB, LOCAL_LIMIT_DEG, UNITS, DriveFit, local_misfit_note
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
-# Beyond these the model does not describe the measurement; `cdm identify` exits 1.
-FIT_LIMIT_DB, FIT_LIMIT_DEG = 2.0, 13.0  # the same noise level: 0.23 neper, 0.23 rad
 
 
 def identify_to_dict(fit: DriveFit, source: str, omega_min: float, omega_max: float) -> dict[str, Any]:
@@ -33,7 +31,11 @@ def identify_to_dict(fit: DriveFit, source: str, omega_min: float, omega_max: fl
         "rms_error_deg": fit.rms_error_deg,
         "residual_correlation": fit.residual_correlation,
         "sigma_inflation": fit.sigma_inflation,
-        "describes_data": fit.rms_error_db <= FIT_LIMIT_DB and fit.rms_error_deg <= FIT_LIMIT_DEG,
+        "local_error_db": fit.local_error_db,
+        "local_error_deg": fit.local_error_deg,
+        "local_error_frequency_hz": fit.local_error_frequency_rad_s / (2 * math.pi),
+        "describes_data": fit.describes_data,
+        "local_misfit_note": local_misfit_note(fit),
     }
     data["uncertainty"] = dict(fit.relative_sigma)
     return data
@@ -63,8 +65,11 @@ def identify_tables(data: dict[str, Any]) -> list:
     quality.add_row("band", f"{fit['frequency_min_hz']:.4g} - {fit['frequency_max_hz']:.4g} Hz")
     quality.add_row("rms error", f"{fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg")
     quality.add_row("residual correlation (lag 1)", f"{fit['residual_correlation']:.2f}; 1-sigma errors x{fit['sigma_inflation']:.3g} for it")
+    quality.add_row("worst local error", f"{fit['local_error_db']:.3g} dB, {fit['local_error_deg']:.3g} deg near "
+                    f"{fit['local_error_frequency_hz']:.4g} Hz")
     quality.add_row("model describes the data", "yes" if fit["describes_data"] else
-                    f"no (limits {FIT_LIMIT_DB:g} dB, {FIT_LIMIT_DEG:g} deg)")
+                    f"no (limits {FIT_LIMIT_DB:g} dB, {FIT_LIMIT_DEG:g} deg rms; {LOCAL_LIMIT_DB:g} dB, "
+                    f"{LOCAL_LIMIT_DEG:g} deg locally)")
     return [table, quality]
 
 
