@@ -32,9 +32,9 @@ def test_an_unbounded_gain_margin_is_one_symbol_in_every_table(tmp_path):
 
 
 def test_change_pct_is_the_typed_percentage():
-    """--range=-35%,+65% over 3 points is -35, 15, 65 %; --from=-20% --to 10% over 4 points is -20, -10, 0, 10 %.
+    """--from=-35% --to 65% over 3 points is -35, 15, 65 %; --from=-20% --to 10% over 4 points is -20, -10, 0, 10 %.
     Computed as 100 times the fraction they had been 15.000000000000002 and 2.7755575615628914e-15."""
-    for options, expected in ((["--range=-35%,+65%", "-n", "3"], [-35.0, 15.0, 65.0]),
+    for options, expected in ((["--from=-35%", "--to", "65%", "-n", "3"], [-35.0, 15.0, 65.0]),
                               (["--from=-20%", "--to", "10%", "-n", "4"], [-20.0, -10.0, 0.0, 10.0])):
         result = runner.invoke(app, ["vary", str(SPECS / "benchmark-drive.yaml"), "--param", "Jm", *options, "-f", "json"])
         assert [row["change_pct"] for row in json.loads(result.stdout)] == expected

@@ -151,10 +151,10 @@ def test_loop_degenerate_closed_loop_exits_1(tmp_path):
 def test_sweep_with_no_feasible_point_exits_3_and_writes_nothing(tmp_path):
     """Every q in [0.1, 0.2] lies below the bound 1/4 of (34) for the nominal ratios."""
     out = tmp_path / "sweep.csv"
-    result = runner.invoke(app, ["sweep-q", "--q-min", "0.1", "--q-max", "0.2", "-n", "7", "-f", "csv", "-o", str(out)])
+    result = runner.invoke(app, ["sweep-q", "--from", "0.1", "--to", "0.2", "-n", "7", "-f", "csv", "-o", str(out)])
     assert result.exit_code == 3 and "no point of the sweep" in result.stderr and "0.25" in result.stderr
     assert not out.exists()
-    partly = runner.invoke(app, ["sweep-q", "--q-min", "0.2", "--q-max", "0.3", "-n", "3", "-f", "json"])
+    partly = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.3", "-n", "3", "-f", "json"])
     assert partly.exit_code == 0 and [r["feasible"] for r in _json(partly)["rows"]] == [False, True, True]
 
 
@@ -182,10 +182,10 @@ def _scan(q, gamma3, count=1200):
     """Every stable design of a uniform tau grid: (tau, load rise time, phase margin, overshoots).
     Computed once for the tests that share it, all designs in one call of the row engines (the
     margins of loop_margins_rows, the responses of step_metrics_rows); read-only."""
-    from cdm_cli.core.families import design_mipd_free_gamma4, free_tau_interval
-    from cdm_cli.core.margins import loop_margins_rows
+    from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval
+    from cdm_cli.core.numerics.margins import loop_margins_rows
     from cdm_cli.core.response import step_metrics_rows
-    from cdm_cli.core.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
+    from cdm_cli.core.drive.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
 
     plant = TwoMassPlant.from_q(q)
     low, high = free_tau_interval(gamma3)
@@ -257,7 +257,7 @@ def test_sampled_loop_on_the_edge_of_stability_is_degenerate(tmp_path):
 
     import control
 
-    from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+    from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
     design = design_mipd(TwoMassPlant(4.016e-3, 2.4e-3, 39.2))
     g, p = design.physical_gains, design.plant

@@ -1,6 +1,6 @@
-"""`cdm vary` on a loop spec computes its rows in batches (core.parametric.vary_loop): the margins
+"""`cdm vary` on a loop spec computes its rows in batches (core.general.parametric.vary_loop): the margins
 of all values in one call, the step metrics in one call, no roots. Each row must be what the
-one-loop analysis (core.multi_output.analyze_outputs, behind `cdm loop`) gives that value.
+one-loop analysis (core.general.multi_output.analyze_outputs, behind `cdm loop`) gives that value.
 
 Plants: the cart-pole of specs/cart-pole-loop.yaml (two outputs, x and phi, the gain of the phi
 numerator varied: unstable at small and large gains) and the ACC benchmark of
@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.multi_output import analyze_outputs
-from cdm_cli.core.parametric import vary_loop
+from cdm_cli.core.general.multi_output import analyze_outputs
+from cdm_cli.core.general.parametric import vary_loop
 
 CART_POLE_BC = ([-4.031242126480226, -2.6874947509868172], [-0.7858664651045609, -6.501510976736376])
 
@@ -69,7 +69,7 @@ def test_every_row_is_the_one_loop_analysis_of_its_value(problem_at, nominal, ou
 def test_batches_give_the_rows_of_one_batch(monkeypatch):
     """The values are analysed VARY_CHUNK at a time, with progress after each batch: the rows are those
     of one batch of all values, and progress reaches every batch end."""
-    import cdm_cli.core.parametric as parametric
+    import cdm_cli.core.general.parametric as parametric
 
     changes = np.linspace(-0.6, 1.5, 37)
     calls = []
@@ -85,7 +85,7 @@ def test_work_bound_refuses_before_computing(monkeypatch):
     an order-50 loop at 2,001 points (100,050) is refused, at 2,000 it would run."""
     from typer.testing import CliRunner
 
-    import cdm_cli.core.parametric as parametric
+    import cdm_cli.core.general.parametric as parametric
     from cdm_cli.api.general import MAX_VARY_WORK, _check_vary_work
     from cdm_cli.cli import app
 

@@ -6,7 +6,8 @@ import json
 import math
 from typing import Any
 
-from ..core.identify import FIT_LIMIT_DB, FIT_LIMIT_DEG, LOCAL_LIMIT_DB, LOCAL_LIMIT_DEG, UNITS, DriveFit, local_misfit_note
+from ..core.drive.identify import (FIT_LIMIT_DB, FIT_LIMIT_DEG, LOCAL_LIMIT_DB, LOCAL_LIMIT_DEG, UNITS, DriveFit,
+                                  local_misfit_note)
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
 
