@@ -113,8 +113,8 @@ def test_progress_lines_on_a_stderr_that_is_not_a_terminal(monkeypatch, capsys):
     10 s, each with the count done and an estimate of the time left (elapsed times the share left)."""
     from cdm_cli.cli.common import Progress
 
-    clock = iter([0.0, 1.0, 3.5, 4.0, 13.0, 14.0])
-    monkeypatch.setattr("time.monotonic", lambda: next(clock))
+    ticks = [0.0, 1.0, 3.5, 4.0, 13.0, 14.0]
+    monkeypatch.setattr("time.monotonic", lambda: ticks.pop(0) if len(ticks) > 1 else ticks[0])
     progress = Progress(100, "varying", minimum=10, lines=True)
     for done in (10, 35, 40, 65, 70):
         progress(done, 100)

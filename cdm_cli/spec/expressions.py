@@ -106,7 +106,8 @@ def _tokens(text: str) -> list[Token]:
             continue
         number = _NUMBER.match(text, index)
         if number:
-            written = number.group() + _WORD.match(text, number.end()).group()
+            run_on = _WORD.match(text, number.end())  # always matches, possibly nothing
+            written = number.group() + (run_on.group() if run_on else "")
             if written != number.group():
                 raise ExpressionError(f"{written!r} is not a number", index + 1)
             found.append(Token("number", written, index + 1))
