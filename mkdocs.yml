@@ -17,6 +17,7 @@ nav:
       - Reproducing the papers: reproduce.md
   - Conventions: conventions.md
   - Departures from the papers: departures.md
+  - Numbers you can trust: trust-numbers.md
   - Python API: api.md
   - Command-line reference: cli.md
   - Benchmarks: benchmarks.md
