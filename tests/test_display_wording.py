@@ -36,7 +36,8 @@ def test_change_pct_is_the_typed_percentage():
     Computed as 100 times the fraction they had been 15.000000000000002 and 2.7755575615628914e-15."""
     for options, expected in ((["--from=-35%", "--to", "65%", "-n", "3"], [-35.0, 15.0, 65.0]),
                               (["--from=-20%", "--to", "10%", "-n", "4"], [-20.0, -10.0, 0.0, 10.0])):
-        result = runner.invoke(app, ["vary", str(SPECS / "benchmark-drive.yaml"), "--param", "Jm", *options, "-f", "json"])
+        result = runner.invoke(app, ["vary", str(SPECS / "benchmark-drive.yaml"), "--param", "Jm", *options,
+                                     "-f", "json"])
         assert [row["change_pct"] for row in json.loads(result.stdout)] == expected
         result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", *options, "-f",
                                      "json"])

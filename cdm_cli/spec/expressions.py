@@ -24,8 +24,8 @@ import math
 import operator
 import re
 import unicodedata
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping, Union
 
 MAX_LENGTH = 1000  # characters: a coefficient is a short formula
 MAX_DEPTH = 100  # nested parentheses, signs and powers
@@ -63,19 +63,19 @@ class Name:
 @dataclass(frozen=True)
 class Unary:
     op: str  # "+" or "-"
-    operand: "Node"
+    operand: Node
     column: int
 
 
 @dataclass(frozen=True)
 class Binary:
     op: str  # "+", "-", "*", "/" or "**"
-    left: "Node"
-    right: "Node"
+    left: Node
+    right: Node
     column: int  # of the operator
 
 
-Node = Union[Number, Name, Unary, Binary]
+Node = Number | Name | Unary | Binary
 
 
 @dataclass(frozen=True)

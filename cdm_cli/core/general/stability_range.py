@@ -188,8 +188,11 @@ def stability_range(p0: Sequence[float], p1: Sequence[float],
     b = np.concatenate([np.zeros(size - len(p1)), np.asarray(p1, float)])
     if not np.any(b):
         raise ValueError("the parameter does not enter the closed-loop polynomial")
-    exact0, exact1 = ([Fraction(float(x)) for x in a], [Fraction(float(x)) for x in b]) if exact is None else (
-        [Fraction(0)] * (size - len(exact[0])) + list(exact[0]), [Fraction(0)] * (size - len(exact[1])) + list(exact[1]))
+    if exact is None:
+        exact0, exact1 = [Fraction(float(x)) for x in a], [Fraction(float(x)) for x in b]
+    else:
+        exact0 = [Fraction(0)] * (size - len(exact[0])) + list(exact[0])
+        exact1 = [Fraction(0)] * (size - len(exact[1])) + list(exact[1])
     boundaries = [Boundary(k, "s = 0", 0.0) for k in _linear_root(a[-1], b[-1])]
     boundaries += [Boundary(k, "infinity", None) for k in _linear_root(a[0], b[0])]
     boundaries += _axis_crossings(a, b)
