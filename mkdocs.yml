@@ -11,11 +11,14 @@ nav:
   - Home: index.md
   - Command groups:
       - The drive: drive.md
+      - The drive as built, varied: robustness.md
       - From a measurement: identify.md
       - Polynomial toolkit: poly.md
       - Any SISO plant: general.md
       - Reproducing the papers: reproduce.md
+      - From design to firmware: firmware.md
   - Conventions: conventions.md
+  - Input cdm cannot trust: hostile-input.md
   - Departures from the papers: departures.md
   - Numbers you can trust: trust-numbers.md
   - Python API: api.md
