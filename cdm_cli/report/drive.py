@@ -7,7 +7,7 @@ import io
 import math
 from typing import Any, Optional
 
-from .encode import csv_cell, json_number, text_cell
+from .encode import change_percent, csv_cell, json_number, text_cell
 from .serialize import metrics_to_dict
 
 
@@ -396,7 +396,7 @@ def vary_row_to_dict(row, names, normalized: bool, nominal=None) -> dict[str, An
     plant's figures (`ideal_`), the drive as built's (`as_built_`), met and failed."""
     out: dict[str, Any] = {"index": row.index}
     for name, change in zip(names, row.changes):
-        out[f"{name}_change_pct"] = 100 * change
+        out[f"{name}_change_pct"] = change_percent(change)
     plant = row.plant
     fields = ("Jm", "Jl", "Ks") + ("cs", "bl", "torque_lag_s", "delay_s")
     for field in fields:
