@@ -21,6 +21,7 @@ nav:
   - Conventions: conventions.md
   - Input cdm cannot trust: hostile-input.md
   - Departures from the papers: departures.md
+  - Numbers you can trust: trust-numbers.md
   - Python API: api.md
   - Command-line reference: cli.md
   - Benchmarks: benchmarks.md

@@ -68,7 +68,7 @@ def design_tables(data: dict[str, Any]) -> list:
     robustness.add_column("value")
     robustness.add_row("closed loop stable", text_cell(rob["stable"]))
     robustness.add_row("phase margin", f"{text_cell(rob['phase_margin_deg'], 'deg')} at {text_cell(rob['phase_margin_frequency_rad_s'], rad_s)}")
-    gm = "inf (no phase crossing)" if rob["gain_margin"] is None and rob["stable"] else text_cell(rob["gain_margin"])
+    gm = text_cell(rob["gain_margin"])  # "—": unbounded (stable) or not defined (unstable), as every null
     robustness.add_row("gain margin", gm + (f" ({text_cell(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else ""))
     robustness.add_row("Ms = max|S|", f"{text_cell(rob['ms'])} at {text_cell(rob['ms_frequency_rad_s'], rad_s)}")
     robustness.add_row("Mt = max|T|", f"{text_cell(rob['mt'])} at {text_cell(rob['mt_frequency_rad_s'], rad_s)}")
@@ -168,9 +168,9 @@ def analysis_tables(d: dict[str, Any]) -> list:
 
     rows = [
         ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
-        ("gamma_1 .. gamma_n-1 (eq. 4)", _list(d["gamma"])),
+        ("gamma_1 .. gamma_n-1 (eq. 4)", d.get("ratios_note") or _list(d["gamma"])),
         ("tau = a1/a0 (eq. 5)", text_cell(d["tau"])),
-        ("gamma* (stability limits)", _list(d["gamma_star"])),
+        ("gamma* (stability limits)", d.get("ratios_note") or _list(d["gamma_star"])),
         ("beta_0 .. beta_n-1 (pulsatances)", _list(d["beta"])),
         ("Hurwitz stable (exact Routh)", text_cell(d["stable"])),
     ]
@@ -299,7 +299,6 @@ def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, norm
              "overshoot_pct": "OS load %", "rise_time_s": "rise load" + unit,
              "drive_overshoot_pct": "OS drive %"}
     short = [{**{names[k]: v for k, v in row.items() if k in names},
-              **({"GM": "inf"} if row["stable"] and row["gain_margin"] is None else {}),
               "met": "yes" if row["met"] else "no: " + row["failed"]} for row in rows]
     return rows_table(title, short, digits=4)
 
@@ -314,7 +313,7 @@ def sampled_tables(d: dict[str, Any], normalized: bool = False) -> list:
         ("sample time, method", f"{text_cell(d['sample_time_s'], sec)}, {d['method']}"),
         ("stable (largest |z|)", f"{text_cell(d['stable'])} ({text_cell(d['largest_pole_magnitude'])})"),
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin", text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None or not d["stable"] else "inf"),
+        ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
         ("load: rise, settling, overshoot", f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}"),
         ("drive: rise, settling, overshoot", f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}"),
@@ -374,7 +373,7 @@ def loop_tables(d: dict[str, Any]) -> list:
     extra = key_value_table("loop", [
         ("prefilter B_a = P(0)/B_p(0)", text_cell(d["prefilter_Ba"])),
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin", text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None or not rob["stable"] else "inf"),
+        ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
         ("reference step: rise, settling, overshoot",
          f"{text_cell(step['rise_time_s'], 's')}, {text_cell(step['settling_time_s'], 's')}, {text_cell(step['overshoot_pct'], '%')}"),

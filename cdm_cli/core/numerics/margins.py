@@ -84,6 +84,7 @@ class Margins:
     # does (module docstring): inf with no crossing, 0 (and no frequency) for an unstable loop.
     delay_margin: float | None = None
     delay_margin_frequency_rad_s: float | None = None
+    gain_margin_lower_frequency_rad_s: float | None = None  # where gain_margin_lower is reached
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,8 @@ class MarginRows:
     closed_loop_poles: np.ndarray  # (rows, degree), NaN-padded; uncertified (loop_margins certifies)
     delay_margin: np.ndarray  # see delay_margin_rows
     delay_margin_frequency: np.ndarray  # NaN: none (no crossing, or an unstable loop)
+
+    gain_margin_lower_frequency: np.ndarray | None = None  # NaN: no lower margin
 
 
 def delay_margin_rows(crossings: np.ndarray, phase_margins_deg: np.ndarray,
@@ -238,8 +241,10 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         gm = np.where(stable, above[rows, k_up], np.nan)
         w_gm = np.where(np.isfinite(gm), w_phase[rows, k_up], np.nan)
         below = np.where(gains < 1.0, gains, -np.inf)
-        gm_lower = np.max(below, axis=1) if below.shape[1] else np.full(n.shape[0], -np.inf)
+        k_down = np.argmax(below, axis=1) if below.shape[1] else np.zeros(n.shape[0], dtype=int)
+        gm_lower = below[rows, k_down] if below.shape[1] else np.full(n.shape[0], -np.inf)
         gm_lower = np.where(stable & np.isfinite(gm_lower), gm_lower, np.nan)
+        w_gm_lower = np.where(np.isfinite(gm_lower), w_phase[rows, k_down] if below.shape[1] else np.nan, np.nan)
 
         ms, w_ms = magnitude_peaks(d, closed)
         mt, w_mt = magnitude_peaks(n, closed)
@@ -252,6 +257,7 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         gain_margin=gm, gain_margin_lower=gm_lower, gain_margin_frequency=w_gm,
         ms=ms, ms_frequency=w_ms, mt=mt, mt_frequency=w_mt, stable=stable, closed_loop_poles=poles,
         delay_margin=dm, delay_margin_frequency=w_dm,
+        gain_margin_lower_frequency=w_gm_lower,
     )
 
 
@@ -289,6 +295,8 @@ def margins_of_row(rows: MarginRows, k: int, poles: tuple = (), poles_note: str 
         closed_loop_poles_note=poles_note,
         delay_margin=float(rows.delay_margin[k]),
         delay_margin_frequency_rad_s=_optional(rows.delay_margin_frequency[k]),
+        gain_margin_lower_frequency_rad_s=(None if rows.gain_margin_lower_frequency is None
+                                           else _optional(rows.gain_margin_lower_frequency[k])),
     )
 
 
@@ -339,6 +347,7 @@ def sampled_margins(num_w: Sequence[float], den_w: Sequence[float], sample_time:
         gain_margin=m.gain_margin,
         gain_margin_lower=m.gain_margin_lower,
         gain_margin_frequency_rad_s=omega(m.gain_margin_frequency_rad_s),
+        gain_margin_lower_frequency_rad_s=omega(m.gain_margin_lower_frequency_rad_s),
         ms=m.ms, ms_frequency_rad_s=omega(m.ms_frequency_rad_s),
         mt=m.mt, mt_frequency_rad_s=omega(m.mt_frequency_rad_s),
         stable=m.stable, closed_loop_poles=(),
