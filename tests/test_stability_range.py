@@ -73,12 +73,22 @@ def test_acc_benchmark_spring_constant_range(gamma, tau):
 @given(st.lists(st.floats(0.1, 10), min_size=4, max_size=6), st.lists(st.one_of(st.just(0.0), st.floats(0.01, 3), st.floats(-3, -0.01)), min_size=4, max_size=6))
 def test_every_interval_edge_is_a_change_of_stability(roots, direction):
     """Random P0 with roots at -r (stable at k = 0) and a random P1: inside each interval the
-    roots test agrees, and just outside each finite edge it does not."""
+    roots test agrees, and just outside each finite edge it does not. Where floating point cannot
+    decide an edge (a six-fold root and a tangent P1), the range is refused with InfeasibleDesign
+    (exit 3) and reports no edge to check: hypothesis discards such an example, and fails its health
+    check should that become common."""
+    from hypothesis import reject
+
+    from cdm_cli.errors import InfeasibleDesign
+
     p0 = np.poly(-np.asarray(roots))
     p1 = np.zeros(len(p0))
     p1[-len(direction):] = direction[: len(p0)]
     assume(np.any(p1 != 0))
-    result = stability_range(p0, p1)
+    try:
+        result = stability_range(p0, p1)
+    except InfeasibleDesign:
+        reject()
     interval = result.containing(0.0)
     assert interval is not None
     for low, high in result.intervals:
