@@ -48,7 +48,7 @@ from ..poly.polybatch import stack_high_first
 from ..response import step_metrics_rows
 from ..response.batched import _ModalRows
 from .as_built import DrivePlant
-from .as_built_loop import _GAIN_FLOOR, _MAX_GRID, _PER_DECADE, _PHASE_STEP, SpeedController, closed_loop, \
+from .as_built_loop import _GAIN_FLOOR, _bisect, _MAX_GRID, _PER_DECADE, _PHASE_STEP, SpeedController, closed_loop, \
     delayed_margins, loop_polynomials
 from .as_built_response import (ActualAssessment, DisturbanceMetrics, _settled, disturbance_responses, normalize,
                                 reference_responses, response_horizon, sampled_disturbance_metrics,
@@ -127,19 +127,6 @@ def _unstable_counts(num, den, delay, poles, degree, w) -> np.ndarray:
     return np.where(on_axis, 1.0, count)
 
 
-def _bisect_rows(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """as_built_loop._bisect, each bracket with its own row (f takes the brackets' abscissae)."""
-    f_lo = f(lo)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        f_mid = f(mid)
-        same = np.sign(f_mid) == np.sign(f_lo)
-        lo, f_lo, hi = np.where(same, mid, lo), np.where(same, f_mid, f_lo), np.where(same, hi, mid)
-        if np.all(hi - lo <= 1e-13 * hi):
-            break
-    return 0.5 * (lo + hi)
-
-
 def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """core.zoom.zoom_maximum on every row at once: (max, argmax) on [lo, hi] per row."""
     rows = np.arange(lo.size)
@@ -186,7 +173,7 @@ def _phase_crossing_gains(num, den, delay, zeros, poles, base, w):
     def phase_at(x, which):  # x (brackets,), each at the row `which`
         return _phase_rows(x[:, None], zeros[which], poles[which], base[which], delay[which])[:, 0]
 
-    found = _bisect_rows(lambda x: phase_at(x, r) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
+    found = _bisect(lambda x: phase_at(x, r) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
     genuine = np.abs(phase_at(found, r) - level) < 1e-6 if r.size else np.zeros(0, bool)
     r, found = r[genuine], found[genuine]
     # Beyond the grid: the next odd multiple of pi below the last grid phase (delayed_margins).
@@ -199,7 +186,7 @@ def _phase_crossing_gains(num, den, delay, zeros, poles, base, w):
         if not above.any():
             break
         span = np.where(above, 2.0 * span, span)
-    last = _bisect_rows(lambda x: phase_at(x, every) - level_next, top.copy(), top + span)
+    last = _bisect(lambda x: phase_at(x, every) - level_next, top.copy(), top + span)
     r, found = np.concatenate((r, every)), np.concatenate((found, last))
     values = _values(found[:, None], num[r], den[r], delay[r])[:, 0]
     return r, found, 1.0 / np.abs(values)
