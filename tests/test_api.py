@@ -465,7 +465,8 @@ def test_the_kind_is_guessed_and_can_be_forced():
     assert isinstance(cdm_cli.load_spec(_spec("pid-paper001")), LoopSpec)
     assert isinstance(cdm_cli.load_spec(_spec("two-mass-general")), LoopSpec)  # zeros/poles plant
     assert isinstance(cdm_cli.load_spec(_spec("ip-q02")), DesignSpec)
-    with pytest.raises(SpecError, match="unknown key 'controller'|controller"):
+    # kind checks the kind the file holds: it is validated as what it is, then refused as such
+    with pytest.raises(SpecError, match="pid-paper001.yaml: expected a design spec, got a loop spec"):
         cdm_cli.load_spec(_spec("pid-paper001"), kind="design")
     with pytest.raises(SpecError, match="expected a design spec, got a loop spec"):
         cdm_cli.design(cdm_cli.load_spec(_spec("pid-paper001")))

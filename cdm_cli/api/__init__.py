@@ -36,7 +36,7 @@ References
    the reference response (8) and the Diophantine equation (9).
 """
 
-from ._shared import load_spec
+from ._shared import load_spec, read_once, spec_kind_of, spec_schema  # the last three for the command line
 from .drive import DesignReport, SweepReport, TuneReport, VaryReport, design, sweep_q, sweep_q_blocks, tune, vary
 from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
 from .identification import IdentifyReport, identify

@@ -14,6 +14,7 @@ from numbers import Integral, Real
 from typing import TYPE_CHECKING, Any, Optional, Union
 
 from ..errors import ArgumentError, SpecError
+from ..limits import MAX_ORDER, MAX_SWEEP_POINTS, MAX_VARY_POINTS  # noqa: F401 - the bounds, shared with the command line
 from ..numerals import as_float
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -22,10 +23,6 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 
 
 SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec", "SpecText"]
-_LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")
-MAX_SWEEP_POINTS = 1_000_000  # as the command line: bounded before allocating
-MAX_VARY_POINTS = 10_000
-MAX_ORDER = 30  # the highest polynomial degree, as the command line
 
 
 # -- loading ----------------------------------------------------------------------
@@ -34,17 +31,58 @@ def _is_yaml_text(text: str) -> bool:
     return "\n" in text or text.lstrip().startswith("{") or ": " in text
 
 
-def _guess_kind(data: Mapping) -> str:
-    controller, plant = data.get("controller"), data.get("plant")
-    if isinstance(controller, Mapping) or (isinstance(plant, Mapping) and any(k in plant for k in _LOOP_PLANT_KEYS)):
-        return "loop"
-    return "design"
+def _read(source: SpecSource) -> tuple[str, Any, Any, Optional[str]]:
+    """(name errors use, the parsed data, their marks or None, the text or None) of a path, YAML text or mapping."""
+    from ..spec import SpecText, parse_yaml, read_text, source_name
+
+    if isinstance(source, Mapping):
+        return "<dict>", dict(source), None, None
+    if isinstance(source, (str, os.PathLike, SpecText)):
+        if isinstance(source, SpecText):
+            label, text = source.name, source.text
+        elif isinstance(source, str) and _is_yaml_text(source):
+            label, text = "<string>", source
+        else:
+            label, text = source_name(source), read_text(source)  # <stdin> for -
+        data, marks = parse_yaml(text, label)
+        return label, data, marks, text
+    raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
+
+
+def spec_kind_of(source: SpecSource) -> str:
+    """'design' or 'loop': the kind of spec a path, text or mapping holds, by the one rule of
+    `cdm_cli.spec.spec_kind`; a file that cannot be read or parsed is left to the loader, which says why."""
+    from ..spec import DesignSpec, LoopSpec, spec_kind
+
+    if isinstance(source, (DesignSpec, LoopSpec)):
+        return "design" if isinstance(source, DesignSpec) else "loop"
+    try:
+        return spec_kind(_read(source)[1])
+    except SpecError:
+        return "design"
+
+
+def read_once(path: "os.PathLike[str] | str") -> "os.PathLike[str] | str | SpecText":
+    """Standard input (`-`) read into its text, since it can be read only once; any other path as it is."""
+    from ..spec import SpecText
+
+    return SpecText.read(path) if str(path) == "-" else path
+
+
+def spec_schema(kind: str = "design") -> dict:
+    """The JSON Schema (draft-07) of the design or the loop spec, as ``cdm schema`` prints it."""
+    from ..spec import LoopSpec, design_schema
+
+    return design_schema(LoopSpec if kind == "loop" else None)
 
 
 def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
-    """(validated spec, the name errors use for it): the same reading and validation as the commands."""
-    from ..spec import (DesignSpec, LoopSpec, SpecText, check_loop_positions, parse_yaml, read_text, source_name,
-                       validate)
+    """(validated spec, the name errors use for it): the same reading and validation as the commands.
+
+    The spec is validated as the kind its data are (`spec_kind`), whatever kind is asked for, so
+    that a wrong file gets the same message from every command; a valid spec of the other kind
+    is then refused as such."""
+    from ..spec import DesignSpec, LoopSpec, check_loop_positions, spec_kind, validate
 
     models = {"design": DesignSpec, "loop": LoopSpec}
     if kind is not None and kind not in models:
@@ -54,28 +92,22 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
         if kind is not None and kind != found:
             raise SpecError(f"expected a {kind} spec, got a {found} spec")
         return source, source.name or f"<{found} spec>"
-    if isinstance(source, Mapping):
-        label, data, marks = "<dict>", dict(source), None
-    elif isinstance(source, (str, os.PathLike, SpecText)):
-        if isinstance(source, SpecText):
-            label, text = source.name, source.text
-        elif isinstance(source, str) and _is_yaml_text(source):
-            label, text = "<string>", source
-        else:
-            label, text = source_name(source), read_text(source)  # <stdin> for -
-        data, marks = parse_yaml(text, label)
-    else:
-        raise SpecError(f"expected a path, YAML text or a mapping, got {type(source).__name__}")
-    model = models[kind or _guess_kind(data)]
+    label, data, marks, text = _read(source)
+    found = spec_kind(data)
+    model = models[found]
     if marks is not None:
         if model is LoopSpec:
             check_loop_positions(data, marks, text, label)
-        return validate(data, marks, model, label), label
-    try:
-        return validate(data, {}, model, label), label
-    except SpecError as exc:
-        # A mapping has no lines: drop the 1:1 that validate puts where no mark is known.
-        raise SpecError(str(exc).replace(f"{label}:1:1: ", f"{label}: ")) from None
+        loaded = validate(data, marks, model, label)
+    else:
+        try:
+            loaded = validate(data, {}, model, label)
+        except SpecError as exc:
+            # A mapping has no lines: drop the 1:1 that validate puts where no mark is known.
+            raise SpecError(str(exc).replace(f"{label}:1:1: ", f"{label}: ")) from None
+    if kind is not None and kind != found:
+        raise SpecError(f"{label}: expected a {kind} spec, got a {found} spec")
+    return loaded, label
 
 
 def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | LoopSpec":
@@ -92,7 +124,10 @@ def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | L
         ``'design'`` for a two-mass drive (``cdm design``, ``sweep-q``, ``tune``,
         ``vary``), ``'loop'`` for a plant and controller polynomials (``cdm
         solve``, ``loop``). None guesses it: a loop spec has ``controller: {Ac,
-        Bc}`` or a plant given by ``num``/``den`` or ``zeros``/``poles``/``gain``.
+        Bc}`` or a plant given by ``num``/``den`` or ``zeros``/``poles``/``gain``
+        (`cdm_cli.spec.spec_kind`, the rule every command follows). The spec is
+        validated as the kind it is; a valid spec of the other kind than the one
+        asked for is refused ("expected a design spec, got a loop spec").
 
     Returns
     -------

@@ -73,6 +73,12 @@ class DesignReport:
         add_drive_to_dict(data, self.spec, self.drive)
         return _json_data(data)
 
+    def curves(self) -> Any:
+        """The step responses and L(jw) of the design, sampled for pictures (`DesignCurves`)."""
+        from ..core.drive.assessment import design_curves
+
+        return design_curves(self.design, self.assessment)
+
     def to_control(self) -> dict[str, "TransferFunction"]:
         """python-control transfer functions of the continuous design, in the plant's units.
 
@@ -590,6 +596,18 @@ class VaryReport:
                               target.output if target else "load")
         add_disturbance_to_variations(rows, self.load_steps, self.parameter == "q")
         return _json_data(rows)
+
+    def curves(self) -> tuple[list[tuple[Any, ...]], list[str]]:
+        """(one (label, t, load, drive) per stable variation, the labels of the unstable ones): the
+        step responses sampled for pictures, over 1.5 times the longest settling time."""
+        from ..core.drive.vary import variation_curves
+
+        design, param = self.design, self.parameter
+        settle = [v.load.settling_time_s for v in self.variations if v.load] or [design.tau_physical_s * 10]
+        end = 1.5 * max(settle)
+        label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in self.variations}
+        curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in self.variations if v.stable]
+        return curves, [label[v.change] for v in self.variations if not v.stable]
 
     def to_control(self) -> list[dict[str, "TransferFunction"]]:
         """One mapping per variation, keyed as in `DesignReport.to_control`: the varied plant

@@ -321,6 +321,9 @@ class LoopReport:
     result: Any  # LoopAnalysis; MultiLoopAnalysis for a plant with several outputs
     responses: Any = None  # one output: LoopResponses (control effort, input disturbance); None if unstable
     disturbance_inputs: Optional[dict[str, Any]] = None  # one output: DisturbanceInput per named input
+    degenerate: bool = False  # stable, but with margins on the edge of stability
+    all_met: bool = False  # stable and not degenerate
+    problem: Optional[str] = None  # why the loop is not usable (unstable, or degenerate and why), or None
 
     @property
     def several_outputs(self) -> bool:
@@ -333,7 +336,7 @@ class LoopReport:
 
         if self.several_outputs:
             return _json_data(multi_loop_to_dict(self.spec.name, self.result))
-        data = loop_to_dict(self.spec.name, self.result)
+        data = loop_to_dict(self.spec.name, self.result, self.degenerate, self.all_met)
         data |= loop_responses_to_dict(self.responses, self.disturbance_inputs, bool(self.spec.disturbances()))
         return _json_data(data)
 
@@ -345,6 +348,49 @@ class LoopReport:
             raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
         den, num, ac, bc = self.spec.problem()
         return _loop_systems(num, den, bc, ac)
+
+    def reference_step(self) -> Optional[tuple[Any, Any]]:
+        """(t, y) samples of the reference step Ba Bp/P of the output the reference acts on, for
+        pictures; None when the loop is unstable or has no prefilter."""
+        import numpy as np
+
+        from ..core.response import step_samples
+
+        first = self.spec.problem()[1]  # the numerator of the output the reference acts on
+        first = first[0] if self.several_outputs else first
+        polynomial, prefilter = self.result.polynomial, self.result.prefilter
+        if not (polynomial.stable and prefilter):
+            return None
+        return step_samples(prefilter * np.asarray(first, float), list(polynomial.coefficients))
+
+
+def _loop_verdict(result: Any, several: bool) -> tuple[bool, Optional[str]]:
+    """(degenerate, the problem or None) of an analysed loop: unstable, or stable with |phase
+    margin| under 1 deg or Ms or Mt over 100."""
+    from ..core.drive.assessment import degenerate_note, is_degenerate
+
+    if several:
+        from ..core.general.multi_output import verdict
+
+        problem = verdict(result.polynomial.stable, result.margins)
+        return bool(problem and problem != "unstable"), problem
+    m = result.margins
+    degenerate = bool(m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt))
+    if not result.polynomial.stable:
+        return degenerate, "unstable"
+    if degenerate:
+        import math
+
+        shown = [v if v is not None and math.isfinite(v) else None for v in (m.phase_margin_deg, m.ms, m.mt)]
+        return True, degenerate_note(*shown, "the loop is on the edge of stability")  # unbounded ones unnamed
+    return False, None
+
+
+def _loop_report(loaded: Any, result: Any, *parts: Any) -> "LoopReport":
+    several = loaded.plant.outputs is not None
+    degenerate, problem = _loop_verdict(result, several)
+    all_met = problem is None if several else bool(result.margins.stable and not degenerate)
+    return LoopReport(loaded, result, *parts, degenerate=degenerate, all_met=all_met, problem=problem)
 
 
 def loop(spec: SpecSource) -> LoopReport:
@@ -393,7 +439,7 @@ def loop(spec: SpecSource) -> LoopReport:
         from ..core.general.multi_output import analyze_outputs
 
         den, nums, ac, bcs = loaded.problem()
-        return LoopReport(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
+        return _loop_report(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
     import numpy as np
 
     from ..core.general.multi_output import disturbance_input, single_output_responses
@@ -401,8 +447,8 @@ def loop(spec: SpecSource) -> LoopReport:
     den, num, ac, bc = loaded.problem()
     result = analyze_loop(den, num, ac, bc)
     if not result.polynomial.stable:
-        return LoopReport(loaded, result)
+        return _loop_report(loaded, result)
     closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
     responses = single_output_responses(den, num, ac, bc, closed, result.prefilter)
     inputs = {name: disturbance_input(bd, ac, bc, closed) for name, bd in loaded.disturbances().items()}
-    return LoopReport(loaded, result, responses, inputs)
+    return _loop_report(loaded, result, responses, inputs)

@@ -54,6 +54,12 @@ class IdentifyReport:
 
         return (systematic_note(self.fit),) if self.fit.residual_correlation > SYSTEMATIC_CORRELATION else ()
 
+    def curves(self) -> Any:
+        """The measured and fitted responses and their residuals, sampled for a Bode comparison (`FitCurves`)."""
+        from ..core.drive.identify import fit_curves
+
+        return fit_curves(self.fit, self.measured.omega, self.measured.response)
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm identify -f json``."""
         from ..report.identify import identify_to_dict

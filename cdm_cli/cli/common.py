@@ -20,6 +20,7 @@ import typer
 from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ArgumentError, CdmError
+from ..limits import MAX_ORDER
 from ..io.files import EMPTY_PATH
 from ..numerals import is_number, parse_number, parse_whole
 
@@ -470,7 +471,6 @@ def check_picture(plot: Optional[Path]) -> None:
         check_picture_path(plot)
 
 
-MAX_ORDER = 30  # the highest polynomial degree any command accepts
 MAX_RATIOS = MAX_ORDER - 1  # gamma_1..gamma_29
 
 

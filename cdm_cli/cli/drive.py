@@ -31,6 +31,7 @@ from .common import (
     write_output_blocks,
 )
 from ..errors import CdmError
+from ..limits import MAX_SWEEP_POINTS, MAX_VARY_POINTS
 from ..numerals import parse_number
 
 
@@ -81,10 +82,9 @@ def design(
     data = report.to_dict()
     emit(data, format, output, design_report_tables)
     if plot is not None:
-        from ..core.drive.assessment import design_curves
         from ..plots.figures import design_figure
 
-        design_figure(design_curves(report.design, report.assessment), data, plot)
+        design_figure(report.curves(), data, plot)
     if not data["all_met"]:
         raise typer.Exit(1)
 
@@ -111,7 +111,7 @@ def sweep_q(
         "--from", help="First value: of q without a SPEC (default 0.25), of --param with one (SI units).")] = None,
     stop: Annotated[Optional[float], typer.Option(
         "--to", help="Last value: of q without a SPEC (default 0.95), of --param with one (SI units).")] = None,
-    points: Annotated[int, typer.Option("--points", "-n", min=1, max=1_000_000, help="Number of points.")] = 200,
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=MAX_SWEEP_POINTS, help="Number of points.")] = 200,
     gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_4, comma-separated; default: the spec's, else 2.5,2,2,2.")] = None,
     param: Annotated[Optional[str], typer.Option("--param", help="With a spec: the plant field to sweep (Jm, Jl, Ks or q).")] = None,
     log: Annotated[bool, typer.Option("--log", help="Space the points geometrically instead of linearly.")] = False,
@@ -313,7 +313,7 @@ def vary(
         "--from", help="The first relative change, in percent (default -20%).")] = None,
     stop: Annotated[Optional[str], typer.Option(
         "--to", help="The last relative change, in percent (default +20%).")] = None,
-    points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000, help="Number of variations.")] = 5,
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=MAX_VARY_POINTS, help="Number of variations.")] = 5,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option(
@@ -323,18 +323,17 @@ def vary(
         "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
     debug: DebugOption = False,
 ) -> None:
-    from ..spec import SpecText, is_loop_spec
+    from ..api import read_once, spec_kind_of
 
     low, high = change_range(start, stop)
-    source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
-    if is_loop_spec(source):
+    source = read_once(spec)
+    if spec_kind_of(source) == "loop":
         from .vary_general import vary_loop_spec
 
         return vary_loop_spec(source, param, (low, high), points, stability, format, output, plot)
     if stability:
         raise typer.BadParameter("--stability-range applies to loop specs (plant num/den, controller Ac/Bc)")
     from ..api import vary as vary_api
-    from ..core.drive.vary import variation_curves
     from ..report.tables import variation_table
 
     check_picture(plot)
@@ -343,7 +342,7 @@ def vary(
         report = vary_api(source, param, change=(low, high), points=points, progress=progress)
     finally:
         progress.close()
-    design, variations = report.design, report.variations
+    design = report.design
     rows = report.to_dict()
     times = ", times normalized" if design.plant.normalized else ""
     emit(rows, format, output, lambda data: variation_table(
@@ -351,12 +350,8 @@ def vary(
     if plot is not None:
         from ..plots.figures import variation_figure
 
-        settle = [v.load.settling_time_s for v in variations if v.load] or [design.tau_physical_s * 10]
-        end = 1.5 * max(settle)
-        label = {v.change: f"{param} {100 * v.change:+.3g} %" for v in variations}
-        curves = [(label[v.change], *variation_curves(v, design.plant.omega_a, end)) for v in variations if v.stable]
-        variation_figure(curves, param, plot, [label[v.change] for v in variations if not v.stable],
-                         rows, normalized=design.plant.normalized)
+        curves, unstable = report.curves()
+        variation_figure(curves, param, plot, unstable, rows, normalized=design.plant.normalized)
     failed = [r for r in rows if not r["met"]]
     if failed:
         sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "
@@ -381,10 +376,10 @@ def schema(
     output: OutputOption = None,
     debug: DebugOption = False,
 ) -> None:
+    from ..api import spec_schema
     from ..report.encode import to_json
-    from ..spec import LoopSpec, design_schema
 
-    write_output(to_json(design_schema(LoopSpec if kind is SchemaKind.loop else None)), output)
+    write_output(to_json(spec_schema(kind.value)), output)
 
 
 STARTER_SPEC = """\

@@ -87,8 +87,6 @@ def loop(
         "and T, and the step response (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
-    import numpy as np
-
     from ..api import loop as loop_api
     from ..report.tables import loop_tables
     from ..report.general import effort_tables, multi_loop_tables
@@ -99,20 +97,12 @@ def loop(
     several = report.several_outputs
     emit(data, format, output, multi_loop_tables if several else (lambda d: loop_tables(d) + effort_tables(d)))
     if plot is not None:
-        from ..core.response import step_samples
         from ..plots.figures import loop_figure
 
-        first = report.spec.problem()[1]  # the numerator of the output the reference acts on
-        first = first[0] if several else first
-        prefilter = report.result.prefilter
-        step = step_samples(prefilter * np.asarray(first, float), data["coefficients"]) if data["stable"] and prefilter else None
-        loop_figure(data, step, plot)
+        loop_figure(data, report.reference_step(), plot)
     if several:
-        from ..core.general.multi_output import verdict
-
-        problem = verdict(report.result.polynomial.stable, report.result.margins)
-        if problem:
-            sys.stderr.write(f"cdm: the loop is {problem}\n")
+        if report.problem:
+            sys.stderr.write(f"cdm: the loop is {report.problem}\n")
             raise typer.Exit(1)
         return
     if not data["stable"]:
@@ -123,12 +113,8 @@ def loop(
                   f"{max(r['re'] for r in unstable):.6g})" if unstable else "")
         sys.stderr.write(f"cdm: the closed loop is unstable (exact Routh test of P){detail}\n")
         raise typer.Exit(1)
-    if data["degenerate"]:
-        from ..core.drive.assessment import degenerate_note
-
-        rob = data["robustness"]
-        sys.stderr.write("cdm: " + degenerate_note(rob["phase_margin_deg"], rob["ms"], rob["mt"],
-                                                   "the loop is on the edge of stability") + "\n")
+    if report.degenerate:
+        sys.stderr.write(f"cdm: {report.problem}\n")
         raise typer.Exit(1)
 
 

@@ -90,10 +90,9 @@ def identify(
         write_output(report.to_spec(command=command), output)
         sys.stderr.write(f"wrote {output}; run `cdm design {output}`\n")
     if plot is not None:
-        from ..core.drive.identify import fit_curves
         from ..plots.identify import identify_figure
 
-        identify_figure(fit_curves(report.fit, report.measured.omega, report.measured.response), data, plot)
+        identify_figure(report.curves(), data, plot)
     for warning in report.warnings:
         sys.stderr.write(f"cdm: warning: {warning}\n")
     if not data["fit"]["describes_data"]:

@@ -32,7 +32,7 @@ from ..errors import ArgumentError
 
 COEFFICIENT_SETTINGS = {"ignore_unknown_options": True}  # so that -2 reads as a coefficient
 CoefficientsArgument = Annotated[
-    list[str], typer.Argument(help="Polynomial coefficients, highest power first, e.g. 0.25 1 2 2 1 0.2; 3 to 31 (degree 2 to 30).")
+    list[str], typer.Argument(help=f"Polynomial coefficients, highest power first, e.g. 0.25 1 2 2 1 0.2; 3 to {MAX_ORDER + 1} (degree 2 to {MAX_ORDER}).")
 ]
 
 
@@ -98,7 +98,7 @@ def analyze(
 )
 @guarded
 def target(
-    order: Annotated[Optional[int], typer.Option("--order", min=2, max=MAX_ORDER, help="Degree n of the polynomial, 2 to 30.")] = None,
+    order: Annotated[Optional[int], typer.Option("--order", min=2, max=MAX_ORDER, help=f"Degree n of the polynomial, 2 to {MAX_ORDER}.")] = None,
     preset: Annotated[Optional[Preset], typer.Option(
         "--preset", help="With --order: nominal [2.5, 2, 2, ...] (eq. 7; the default); kessler: all 2; "
         "theorem5: Theorem 5 (ii) with --gamma1.")] = None,
@@ -214,7 +214,7 @@ def gamma1_search(
 )
 @guarded
 def responses(
-    start: Annotated[Optional[int], typer.Option("--from", help="Lowest order (default 2); orders 2 to 30.")] = None,
+    start: Annotated[Optional[int], typer.Option("--from", help=f"Lowest order (default 2); orders 2 to {MAX_ORDER}.")] = None,
     stop: Annotated[Optional[int], typer.Option("--to", help="Highest order (default 10).")] = None,
     orders: Annotated[Optional[str], typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 2-10).")] = None,
     preset: PresetOption = Preset.nominal,

@@ -4,21 +4,18 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional
+from typing import Any, Optional
 
 import typer
 
 from .common import VARY_PROGRESS_FROM, Format, Progress, emit, option
 from ..errors import ArgumentError, SpecError
 
-if TYPE_CHECKING:  # pragma: no cover - the spec models import pydantic
-    from ..spec import SpecText
-
 # The relative changes of `cdm vary` (the API's `change`) are given by --from and --to.
 SPELLED = {"change": "--from/--to"}
 
 
-def vary_loop_spec(spec: Path | SpecText, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
+def vary_loop_spec(spec: Path | Any, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
                    output: Optional[Path], plot: Optional[Path]) -> None:
     """Parse, call api.vary_loop, render; `spec` is a path, or the text read from standard input."""
     from ..api import vary_loop

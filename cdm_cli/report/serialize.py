@@ -315,11 +315,9 @@ def solve_to_dict(name: str | None, result) -> dict[str, Any]:
     }
 
 
-def loop_to_dict(name: str | None, result) -> dict[str, Any]:
-    from ..core.drive.assessment import is_degenerate
-
+def loop_to_dict(name: str | None, result, degenerate: bool, all_met: bool) -> dict[str, Any]:
+    """`degenerate` and `all_met` are the API's verdicts (api.general.LoopReport)."""
     m = result.margins
-    degenerate = m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt)
     return {
         "name": name,
         **analysis_to_dict(result.polynomial),
@@ -333,5 +331,5 @@ def loop_to_dict(name: str | None, result) -> dict[str, Any]:
         },
         "reference_step": step_to_dict(result.reference),
         "degenerate": degenerate,
-        "all_met": bool(m.stable and not degenerate),
+        "all_met": all_met,
     }

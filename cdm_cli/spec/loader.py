@@ -297,6 +297,21 @@ class SpecText:
         return cls(read_text(path), source_name(path))
 
 
+LOOP_PLANT_KEYS = ("num", "den", "zeros", "poles", "gain")  # a plant given by polynomials or zeros and poles
+
+
+def spec_kind(data: Any) -> str:
+    """'loop' for a loop spec (controller polynomials `controller: {Ac, Bc}`, or a plant given by
+    num/den or zeros/poles/gain), 'design' for anything else: the one rule every command and the
+    API's load_spec follow, so that one wrong file gets one message wherever it is given."""
+    if not isinstance(data, dict):
+        return "design"
+    controller, plant = data.get("controller"), data.get("plant")
+    if isinstance(controller, dict) or (isinstance(plant, dict) and any(k in plant for k in LOOP_PLANT_KEYS)):
+        return "loop"
+    return "design"
+
+
 def parse_yaml(text: str, source: str) -> tuple[dict, Marks]:
     """Parse YAML text into plain data and the line/column of every value."""
     loader = None

@@ -12,7 +12,7 @@ from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
 from ..errors import SpecError
 from .fields import Number, Positive, StrictModel, finite_number
-from .loader import Marks, SpecText, dotted, parse_yaml, read_text, source_name, validate
+from .loader import Marks, dotted, parse_yaml, read_text, source_name, validate
 
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -378,15 +378,3 @@ def check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> No
         lines.append(f"{source}:{line}:{column}: {dotted(path)}: {message}")
     if lines:
         raise SpecError("\n".join(lines))
-
-
-def is_loop_spec(path: Path | SpecText) -> bool:
-    """Whether a spec file (or a spec's text read already) is a loop spec (controller
-    polynomials) rather than a two-mass design spec; an unreadable file counts as a design spec,
-    whose loader reports why."""
-    try:
-        data, _ = (parse_yaml(path.text, path.name) if isinstance(path, SpecText)
-                   else parse_yaml(read_text(path), source_name(path)))
-    except SpecError:
-        return False
-    return isinstance(data.get("controller"), dict)
