@@ -28,13 +28,14 @@ def _once(command: list[str]) -> float:
 
 def _core(runs: int) -> float:
     sys.path.insert(0, str(ROOT))
+    from cdm_cli.api._shared import design_of
     from cdm_cli.core.drive.as_built_loop import SpeedController
     from cdm_cli.core.drive.as_built_response import run_scenario
     from cdm_cli.core.drive.simulate import Scenario
     from cdm_cli.spec import load_design_spec
 
     spec = load_design_spec(SPEC)
-    design, _ = spec.design()
+    design, _ = design_of(spec)
     controller = SpeedController.from_gains(design.physical_gains)
     scenario = Scenario(reference=100.0, load_torque=0.5, load_at_s=0.5, torque_max=5.0)
     times = []

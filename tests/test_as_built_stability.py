@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from cdm_cli.api._shared import design_of
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.as_built_loop import SpeedController, actual_margins
 from cdm_cli.core.drive.as_built_response import actual_stability, normalize
@@ -23,7 +24,7 @@ SPECS = __import__("pathlib").Path(__file__).resolve().parent.parent / "specs"
                          ids=["ideal", "damped-lag", "delay"])
 def test_batched_stability_is_the_one_of_each_loop(losses):
     spec = load_design_spec(SPECS / "benchmark-drive.yaml")
-    design, _ = spec.design()
+    design, _ = design_of(spec)
     controller = SpeedController.from_gains(design.physical_gains)
     base = dataclasses.replace(spec.to_drive(), **losses)
     factors = np.geomspace(0.05, 20.0, 9)

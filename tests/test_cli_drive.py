@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from cdm_cli.api._shared import design_of
 from cdm_cli.cli import app
 
 SPECS = Path(__file__).parent.parent / "specs"
@@ -125,7 +126,7 @@ def test_simulate_json_linear_run_is_the_exact_response(tmp_path):
     trace = data["trace"]
     assert len(trace["t"]) == 2001 and trace["t"][1] == pytest.approx(1e-4)
     loaded = load_design_spec(spec)
-    design, _ = loaded.design()
+    design, _ = design_of(loaded)
     loop = closed_loop(loaded.to_drive(), SpeedController.from_gains(design.physical_gains))
     exact = 3.0 * StepResponse(loop.reference["load"], loop.characteristic)(np.array(trace["t"]))
     np.testing.assert_allclose(trace["load_speed"], exact, atol=1e-9 * 3.0)

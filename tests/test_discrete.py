@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from cdm_cli.api._shared import design_of
 from cdm_cli.cli import app
 from cdm_cli.core.drive.assessment import assess_design
 from cdm_cli.core.drive.discrete import sample_design
@@ -149,7 +150,7 @@ def test_ip_loop_has_its_sampled_gain_margin_at_the_nyquist_frequency(root, meth
 
     from cdm_cli.spec import load_design_spec
 
-    design, _ = load_design_spec(root / "specs" / "ip-q02.yaml").design()
+    design, _ = design_of(load_design_spec(root / "specs" / "ip-q02.yaml"))
     g, p = design.physical_gains, design.plant
     plant = control.tf([1, 0, p.omega_a**2], p.Jm * np.array([1, 0, p.omega_r**2, 0]))
     with warnings.catch_warnings():

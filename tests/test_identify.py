@@ -22,6 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from cdm_cli.api._shared import design_of
 from cdm_cli.cli import app
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.identify import MAX_RELATIVE_SIGMA, UndeterminedParameter, features, fit_drive
@@ -430,7 +431,7 @@ def test_written_spec_designs_the_true_plants_controller(tmp_path, seed):
         assert key in text
 
     loaded = _load_written_spec(spec)
-    design, _ = loaded.design()
+    design, _ = design_of(loaded)
     spec_gains = np.array([getattr(design.physical_gains, k) for k in ("Kp", "Ki", "Kd", "Td")])
     true_gains = _gains(TRUE["Jm"], TRUE["Jl"], TRUE["Ks"])
 
@@ -457,7 +458,7 @@ def test_written_spec_of_a_small_q_drive_names_the_ip_controller(tmp_path):
     assert result.exit_code == 0, result.output
     loaded = _load_written_spec(spec)
     assert loaded.controller == "ip" and loaded.plant.to_plant().q == pytest.approx(1 / 9, rel=0.02)
-    loaded.design()  # feasible as written
+    design_of(loaded)  # feasible as written
 
 
 def test_identify_has_help_text():

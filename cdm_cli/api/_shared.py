@@ -200,6 +200,15 @@ def _argument(name: str, value: Any) -> Iterator[None]:
         raise ArgumentError(f"{{{name}}} {value}: {exc}", name) from None
 
 
+def design_of(loaded: "DesignSpec") -> tuple[Any, Any]:
+    """The design a design spec asks for: (TwoMassDesign, the reachable rise-time range or None)."""
+    from ..core.drive.families import design_two_mass
+
+    target = loaded.target
+    return design_two_mass(loaded.plant.to_plant(), loaded.controller, loaded.ratios, loaded.free,
+                           target.rise_time if target else None, target.output if target else "load")
+
+
 def _design_spec(source: SpecSource) -> tuple["DesignSpec", str]:
     return _load(source, "design")
 

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 from ..errors import SpecError
 from ..numerals import as_float
-from ._shared import (MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _argument, _count, _design_spec, _json_data,
+from ._shared import (design_of, MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _argument, _count, _design_spec, _json_data,
                       _pair, _positive)
 from ._systems import _sampled_systems, _two_mass_systems
 
@@ -55,22 +55,19 @@ class DesignReport:
     assessment: "Assessment"
     sampled: Optional["SampledDesign"]
     drive: "DriveAssessment"
-
-    @property
-    def all_met(self) -> bool:
-        """Stable (ideal, sampled and actual loop), not degenerate, and the target and every requirement met."""
-        return self.to_dict()["all_met"]
+    all_met: bool  # stable (ideal, sampled and actual loop), not degenerate, the target and every requirement met
+    warnings: tuple[str, ...]  # the assessment's, then those of the drive as built
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm design -f json``, as a new dict."""
         from ..report.serialize import design_to_dict, sampled_to_dict
         from ..report.drive import add_drive_to_dict
 
-        data = design_to_dict(self.spec.name, self.design, self.assessment)
+        data = design_to_dict(self.spec.name, self.design, self.assessment, _conditions(self.design))
         if self.sampled is not None:
             data["discrete"] = sampled_to_dict(self.sampled)
-            data["all_met"] = data["all_met"] and self.sampled.all_met
         add_drive_to_dict(data, self.spec, self.drive)
+        data["all_met"], data["warnings"] = self.all_met, list(self.warnings)
         return _json_data(data)
 
     def curves(self) -> Any:
@@ -97,6 +94,34 @@ class DesignReport:
         if self.sampled is not None:
             systems["sampled"] = _sampled_systems(self.design.plant, self.sampled)
         return systems
+
+
+def _conditions(design: "TwoMassDesign") -> dict[str, Any]:
+    """The Lipatov-Sokolov verdicts of a design's ratios (Paper 001 [001]_, (2)-(7))."""
+    from ..core.poly.ratios import lipatov_sokolov
+
+    return lipatov_sokolov(design.gamma)
+
+
+def _design_verdict(assessment: "Assessment", sampled: Optional["SampledDesign"],
+                    drive: "DriveAssessment") -> tuple[bool, tuple[str, ...]]:
+    """(all_met, warnings) of a design: the ideal loop's, the sampled loop's and, on a drive as
+    built (damping, friction, torque lag or delay), its stability and requirements."""
+    all_met, warnings = assessment.all_met, list(assessment.warnings)
+    if sampled is not None:
+        all_met = all_met and sampled.all_met
+    actual = drive.actual
+    if actual is not None:
+        failed = [c.name for c in drive.checks if not c.met]
+        all_met = all_met and actual.margins.stable and not failed
+        if failed:
+            warnings.append(f"on the drive as built the design misses {', '.join(failed)} (see actual)")
+        if not actual.margins.stable:
+            warnings.append("the controller does not stabilize the drive as built (see actual)")
+        elif not drive.simulable:
+            warnings.append("I-PD differentiates the delayed speed measurement: its actual time "
+                            "responses are not simulated (margins are exact)")
+    return all_met, tuple(warnings)
 
 
 def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin") -> DesignReport:
@@ -160,7 +185,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         sample_time = _positive(sample_time, "the sample time")
     if method not in ("tustin", "zoh"):
         raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
-    result, reachable = loaded.design()
+    result, reachable = design_of(loaded)
     target, requirements = loaded.to_target(), loaded.to_requirements()
     assessment = assess_design(result, target, requirements, reachable)
     sampled = None
@@ -171,7 +196,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
                          loaded.disturbance.load_torque, assessment.margins.stable, requirements,
                          target.output if target else "load")
-    return DesignReport(loaded, result, assessment, sampled, drive)
+    return DesignReport(loaded, result, assessment, sampled, drive, *_design_verdict(assessment, sampled, drive))
 
 
 # -- cdm sweep-q ------------------------------------------------------------------------
@@ -209,6 +234,13 @@ class SweepReport:
     parameter: Optional[str]
     points: int
     load_torque: float = 1.0  # N m, for the load-step peak column of a physical sweep
+
+    @property
+    def degenerate_count(self) -> int:
+        """The rows with a degenerate design (PM < 1 deg, Ms or Mt > 100): such a sweep is not usable as it stands."""
+        import numpy as np
+
+        return int(np.count_nonzero(self.result.degenerate))
 
     @property
     def label(self) -> str:
@@ -466,12 +498,18 @@ class TuneReport:
     def design(self) -> "TwoMassDesign":
         return self.tuned.design
 
+    @property
+    def all_met(self) -> bool:
+        """The tuned design is stable, not degenerate, and meets the spec's target and requirements."""
+        return bool(self.tuned.assessment.all_met)
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm tune -f json``: the design report with ``comparison`` and ``search``."""
         from ..report.serialize import tune_to_dict
 
         search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
-        return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
+        conditions = _conditions(self.tuned.design), self.nominal and _conditions(self.nominal[0])
+        return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search, *conditions))
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """The tuned design's transfer functions, keyed as in `DesignReport.to_control`."""
@@ -577,6 +615,13 @@ class VaryReport:
         The varied plant field.
     variations : tuple of Variation
         One per relative change, with its plant, stability, margins and step metrics.
+    load_steps : list
+        The load-torque step peak of each variation.
+    failures : tuple of tuple of str
+        Per variation, what it fails: ``("unstable",)``, or the names of the failed
+        requirements and ``"degenerate"``; empty when it meets the spec.
+    all_met : bool
+        Every variation meets the spec.
     """
 
     spec: "DesignSpec"
@@ -585,15 +630,15 @@ class VaryReport:
     variations: tuple["Variation", ...]
 
     load_steps: Any  # the load-torque step peaks per variation (core.drive.as_built_response.varied_load_step_peaks)
+    failures: tuple[tuple[str, ...], ...] = ()
+    all_met: bool = False
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm vary -f json``: a list with one row per variation."""
         from ..report.serialize import variation_rows
         from ..report.drive import add_disturbance_to_variations
 
-        target = self.spec.to_target()
-        rows = variation_rows(self.variations, self.parameter, self.spec.to_requirements(),
-                              target.output if target else "load")
+        rows = variation_rows(self.variations, self.parameter, self.failures)
         add_disturbance_to_variations(rows, self.load_steps, self.parameter == "q")
         return _json_data(rows)
 
@@ -672,8 +717,24 @@ def vary(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2),
         loaded.plant.check_parameter(param)
     if param == "q" and not (0 < loaded.plant.q * (1 + low) and loaded.plant.q * (1 + high) < 1):
         raise SpecError("the change would take q outside (0, 1)")
-    result, _ = loaded.design()
+    result, _ = design_of(loaded)
     variations = tuple(vary_plant(result, param, np.linspace(low, high, points)))
     load_steps = varied_load_step_peaks(loaded.to_drive(), result, variations, loaded.disturbance.load_torque,
                                         progress)
-    return VaryReport(loaded, result, param, variations, load_steps)
+    failures = _variation_failures(variations, loaded)
+    return VaryReport(loaded, result, param, variations, load_steps, failures, not any(failures))
+
+
+def _variation_failures(variations: Sequence["Variation"], loaded: "DesignSpec") -> tuple[tuple[str, ...], ...]:
+    """Per variation what it fails: stability first (an unstable loop fails everything, said once),
+    then the spec's requirements on the target's output and degenerate margins."""
+    from ..core.drive.vary import variation_checks
+
+    target = loaded.to_target()
+    requirements, output = loaded.to_requirements(), target.output if target else "load"
+    failures = []
+    for v in variations:
+        checks, degenerate = variation_checks(v, requirements, output)
+        failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
+        failures.append(tuple(failed))
+    return tuple(failures)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Optional
 
 from ..errors import ArgumentError
 from ..numerals import as_float
-from ._shared import MAX_ORDER, SpecSource, _design_spec, _json_data
+from ._shared import design_of, MAX_ORDER, SpecSource, _design_spec, _json_data
 from ._systems import _tf, _two_mass_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -402,7 +402,7 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
     if spec is not None:
         from ..core.drive.twomass import closed_loop_polynomial, loop_polynomials
 
-        design, _ = _design_spec(spec)[0].design()
+        design, _ = design_of(_design_spec(spec)[0])
         numerator, denominator = loop_polynomials(design.plant.q, design.gains)
         values = closed_loop_polynomial(design.plant.q, design.gains)
         ac_ap, bc_bp = (tuple(map(float, part)) for part in (denominator, numerator))

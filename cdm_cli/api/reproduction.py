@@ -49,26 +49,6 @@ class ReproductionReport:
         return _json_data(summary(self.paper, self.figures, self.skipped, self.entries))
 
 
-def _prepare_folder(folder: Path, files: list[str]) -> None:
-    """Refuse an unusable output folder before any work: create it if only it is missing."""
-    from ..errors import CdmError
-
-    if folder.exists() and not folder.is_dir():
-        raise CdmError(f"{folder}: exists and is not a folder")
-    if not folder.exists():
-        if not folder.resolve().parent.is_dir():
-            raise CdmError(f"{folder}: its parent folder {folder.resolve().parent} does not exist")
-        try:
-            folder.mkdir()
-        except OSError as exc:
-            raise CdmError(f"cannot create {folder}: {exc.strerror}") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise CdmError(f"cannot write into {folder}: permission denied")
-    for name in files:
-        if (folder / name).is_dir():
-            raise CdmError(f"{folder / name}: is a folder")
-
-
 def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = None, *,
               progress: Optional[Callable[[str], None]] = None) -> ReproductionReport:
     """Recompute every number a paper prints and compare (``cdm reproduce``); with a folder, also
@@ -118,17 +98,14 @@ def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = Non
         raise ArgumentError(f"{{paper}} {paper!r}: expected one of {', '.join(PAPERS)}", "paper")
     plan = reproduction(paper)
     if folder is not None:
-        from ..io.files import EMPTY_PATH, is_empty_path, write_file
-        from ..plots.reproduction import draw
+        from ..io.files import EMPTY_PATH, is_empty_path, prepare_folder, write_file
+        from ..plots.reproduction import draw_figures
 
         if is_empty_path(folder):  # Path('') is the current folder
             raise ArgumentError(f"{{folder}}: {EMPTY_PATH}; give a folder", "folder")
         folder = Path(folder)
-        _prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
-        for figure in plan.figures:
-            if progress:
-                progress(f"{figure.file} ({figure.figure})")
-            draw(figure, figure.build(), f"{figure.figure} of {paper}: {figure.caption}", folder / figure.file)
+        prepare_folder(folder, [f.file for f in plan.figures] + ["numbers.json"])
+        draw_figures(plan.figures, paper, folder, progress)
     if progress:
         progress("numbers.json")
     report = ReproductionReport(paper, plan.figures, plan.skipped, tuple(plan.entries()))

@@ -11,7 +11,7 @@ from numbers import Real
 from typing import TYPE_CHECKING, Any, Optional
 
 from ..errors import ArgumentError
-from ._shared import SpecSource, _design_spec, _json_data
+from ._shared import design_of, SpecSource, _design_spec, _json_data
 from ._systems import _drive_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -214,7 +214,7 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     if not limit and torque_max is not None:
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
     loaded, _ = _design_spec(spec)
-    design, _ = loaded.design()
+    design, _ = design_of(loaded)
     drive = loaded.to_drive()
     h = default_step(drive) if step is None else step
     if drive.delay_s > 0:

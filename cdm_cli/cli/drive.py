@@ -85,7 +85,7 @@ def design(
         from ..plots.figures import design_figure
 
         design_figure(report.curves(), data, plot)
-    if not data["all_met"]:
+    if not report.all_met:
         raise typer.Exit(1)
 
 
@@ -153,13 +153,6 @@ def sweep_q(
         raise typer.Exit(1)
 
 
-def _degenerate(columns: dict) -> int:
-    """The rows with a degenerate design (PM < 1 deg, Ms or Mt > 100): such a sweep is not usable as it stands."""
-    import numpy as np
-
-    return int(np.count_nonzero(columns["degenerate"]))
-
-
 def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[Path]) -> int:
     """The whole sweep as one text (and the picture); returns the number of degenerate rows."""
     from ..report.encode import sweep_to_csv, sweep_to_json
@@ -177,7 +170,7 @@ def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[
         from ..plots.figures import sweep_figure
 
         sweep_figure(columns, meta, report.parameter or "q", report.label, plot)
-    return _degenerate(columns)
+    return report.degenerate_count
 
 
 def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
@@ -194,7 +187,7 @@ def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
         nonlocal degenerate
         for report in itertools.chain([first], blocks):
             block = report.columns()
-            degenerate += _degenerate(block)
+            degenerate += report.degenerate_count
             yield block
 
     text = sweep_json_blocks(first.meta(), columns()) if format is Format.json else sweep_csv_blocks(columns())
@@ -252,7 +245,7 @@ def tune(
         from ..plots.figures import trade_off_figure
 
         trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized)
-    if not data["all_met"]:
+    if not report.all_met:
         if result.relaxed:
             sys.stderr.write("cdm: no tau meets the spec's target and requirements together with the search's "
                              "constraints; the design shown is the best without them and misses the spec\n")
@@ -352,8 +345,8 @@ def vary(
 
         curves, unstable = report.curves()
         variation_figure(curves, param, plot, unstable, rows, normalized=design.plant.normalized)
-    failed = [r for r in rows if not r["met"]]
-    if failed:
+    if not report.all_met:
+        failed = [r for r in rows if not r["met"]]
         sys.stderr.write(f"cdm: {len(failed)} of {len(rows)} variations fail: "
                          + "; ".join(f"{param} {r['change_pct']:+.4g} %: {r['failed']}" for r in failed[:5])
                          + ("; ..." if len(failed) > 5 else "") + "\n")

@@ -311,3 +311,21 @@ def read_input(path, what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
             return capped(stream)
     except OSError as exc:
         raise SpecError(f"{source}: cannot be read ({_reason(exc)})") from None
+
+
+def prepare_folder(folder: Path, files: list[str]) -> None:
+    """Refuse an unusable output folder before any work: create it if only it is missing."""
+    if folder.exists() and not folder.is_dir():
+        raise CdmError(f"{folder}: exists and is not a folder")
+    if not folder.exists():
+        if not folder.resolve().parent.is_dir():
+            raise CdmError(f"{folder}: its parent folder {folder.resolve().parent} does not exist")
+        try:
+            folder.mkdir()
+        except OSError as exc:
+            raise CdmError(f"cannot create {folder}: {exc.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CdmError(f"cannot write into {folder}: permission denied")
+    for name in files:
+        if (folder / name).is_dir():
+            raise CdmError(f"{folder / name}: is a folder")

@@ -81,3 +81,12 @@ def draw(plan, data, title: str, path: Path) -> None:
         diagram_figure(data, title, path)
     else:
         panels_figure(data, title, path, plan.columns)
+
+
+def draw_figures(figures: Sequence, paper: str, folder: Path, progress=None) -> None:
+    """Each computed figure of a paper (reproduction.papers.FigurePlan) drawn into folder/figNN.png;
+    `progress` is called with each file's name before it is computed."""
+    for figure in figures:
+        if progress:
+            progress(f"{figure.file} ({figure.figure})")
+        draw(figure, figure.build(), f"{figure.figure} of {paper}: {figure.caption}", folder / figure.file)

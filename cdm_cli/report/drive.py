@@ -57,7 +57,8 @@ def disturbance_to_dict(metrics: dict, load_torque: float, on: str) -> dict[str,
 
 def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
     """Add plant.measured, `actual` (on a plant with cs, bl, a torque lag or a delay) and
-    `disturbance` (a DriveAssessment) to a design report, with their warnings and all_met."""
+    `disturbance` (a DriveAssessment) to a design report; its verdicts (all_met, warnings) are
+    the API's (api.drive.DesignReport)."""
     measured = measured_plant(spec.plant)
     if measured is not None:
         data["plant"]["form"] = "measured"
@@ -67,15 +68,6 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
         data["actual"] = actual_to_dict(actual)
         data["actual"]["requirements"] = [{"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met}
                                           for c in drive.checks]
-        failed = [c.name for c in drive.checks if not c.met]
-        data["all_met"] = data["all_met"] and actual.margins.stable and not failed
-        if failed:
-            data["warnings"].append(f"on the drive as built the design misses {', '.join(failed)} (see actual)")
-        if not actual.margins.stable:
-            data["warnings"].append("the controller does not stabilize the drive as built (see actual)")
-        elif not drive.simulable:
-            data["warnings"].append("I-PD differentiates the delayed speed measurement: its actual time "
-                                    "responses are not simulated (margins are exact)")
     data["disturbance"] = None if drive.disturbance is None else disturbance_to_dict(
         drive.disturbance, drive.load_torque, "ideal" if actual is None else "actual")
 

@@ -7,20 +7,21 @@ unbounded; the encoders (report.encode) apply the one rule for them on the way o
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..core.drive.assessment import Assessment
-from ..core.poly.ratios import lipatov_sokolov
-from ..core.response import StepMetrics
-from ..core.drive.twomass import MipdGains, TwoMassDesign
 from .encode import json_number
 
+if TYPE_CHECKING:  # pragma: no cover - types only: the verdicts come made, with the results
+    from ..core.drive.assessment import Assessment
+    from ..core.drive.twomass import MipdGains, TwoMassDesign
+    from ..core.response import StepMetrics
 
-def _gains(g: MipdGains) -> dict[str, float]:
+
+def _gains(g: "MipdGains") -> dict[str, float]:
     return {"Kp": float(g.Kp), "Ki": float(g.Ki), "Kd": float(g.Kd), "Td": float(g.Td)}
 
 
-def metrics_to_dict(m: StepMetrics | None) -> dict[str, Any]:
+def metrics_to_dict(m: "StepMetrics | None") -> dict[str, Any]:
     if m is None:
         return {"rise_time_s": None, "settling_time_s": None, "overshoot_pct": None, "peak_time_s": None}
     return {
@@ -31,7 +32,8 @@ def metrics_to_dict(m: StepMetrics | None) -> dict[str, Any]:
     }
 
 
-def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessment) -> dict[str, Any]:
+def design_to_dict(name: str | None, design: "TwoMassDesign", assessment: "Assessment", conditions: dict) -> dict[str, Any]:
+    """`conditions` are the Lipatov-Sokolov verdicts of the design's ratios (core.poly.ratios.lipatov_sokolov)."""
     plant, tau, margins = design.plant, design.tau, assessment.margins
     physical = None if plant.normalized else {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks}
     target = assessment.target
@@ -94,7 +96,7 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
         },
         "lipatov_sokolov": {
             name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion}
-            for name, v in lipatov_sokolov(design.gamma).items()
+            for name, v in conditions.items()
         },
         "requirements": [
             {"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met} for c in assessment.checks
@@ -115,8 +117,6 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
     """
     import numpy as np
 
-    from ..core.drive.assessment import degenerate_rows
-
     plants, omega_a = result.plants, np.broadcast_to(result.plants.omega_a, result.q_values.shape)
     columns: dict[str, Any] = {}
     if parameter:
@@ -127,7 +127,7 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
         "Kp": result.gains.Kp, "Ki": result.gains.Ki, "Kd": result.gains.Kd, "Td": result.gains.Td,
         "phase_margin_deg": result.phase_margin_deg, "gain_margin": result.gain_margin,
         "ms": result.ms, "mt": result.mt, "stable": result.stable,
-        "degenerate": degenerate_rows(result.phase_margin_deg, result.ms, result.mt, result.stable),
+        "degenerate": result.degenerate,
         "load_overshoot_pct": result.load_overshoot_pct, "load_rise_time": result.load_rise_time,
         "load_settling_time": result.load_settling_time,
         "drive_overshoot_pct": result.drive_overshoot_pct, "drive_rise_time": result.drive_rise_time,
@@ -149,13 +149,13 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
 
 
 # -- polynomial toolkit ---------------------------------------------------------
-def step_summary(m: StepMetrics | None) -> dict[str, Any]:
+def step_summary(m: "StepMetrics | None") -> dict[str, Any]:
     """Rise time, settling time and overshoot only: the columns of per-order tables."""
     metrics = metrics_to_dict(m)
     return {k: metrics[k] for k in ("rise_time_s", "settling_time_s", "overshoot_pct")}
 
 
-def step_to_dict(m: StepMetrics | None) -> dict[str, Any]:
+def step_to_dict(m: "StepMetrics | None") -> dict[str, Any]:
     return metrics_to_dict(m) | ({"peak": json_number(m.peak), "final_value": json_number(m.final_value)} if m else {})
 
 
@@ -225,12 +225,13 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
     }
 
 
-def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> dict[str, Any]:
+def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], conditions: dict,
+                 nominal_conditions: dict | None) -> dict[str, Any]:
     """The tuned design's report, the nominal design beside it (None when it does not exist),
-    and how the search went."""
-    data = design_to_dict(name, result.design, result.assessment)
+    and how the search went; `conditions` are the Lipatov-Sokolov verdicts of each."""
+    data = design_to_dict(name, result.design, result.assessment, conditions)
     keys = ("gamma", "tau", "gains", "robustness", "response")
-    nominal_data = None if nominal is None else design_to_dict(name, *nominal)
+    nominal_data = None if nominal is None else design_to_dict(name, *nominal, nominal_conditions)
     data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in keys},
                           "tuned": {k: data[k] for k in keys}}
     trade = result.trade_off
@@ -239,19 +240,13 @@ def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> d
     return data
 
 
-def variation_rows(variations, parameter: str, requirements=None, output: str = "load") -> list[dict[str, Any]]:
+def variation_rows(variations, parameter: str, failures) -> list[dict[str, Any]]:
     """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's.
-    An unstable variation has null margins; `met` is stability, the spec's requirements and no
-    degenerate margins, with the failed ones named in `failed`."""
-    from ..core.drive.assessment import Requirements
-    from ..core.drive.vary import variation_checks
-
+    An unstable variation has null margins; `failures` are the API's verdicts, per variation the
+    names of what it fails (api.drive.VaryReport): `met` when none, and `failed` names them."""
     rows = []
-    for v in variations:
+    for v, failed in zip(variations, failures):
         load, drive = v.load, v.drive
-        checks, degenerate = variation_checks(v, requirements or Requirements(), output)
-        # An unstable loop fails everything; saying so once is enough.
-        failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
         rows.append({
             parameter: float(getattr(v.plant, parameter)),
             "change_pct": 100 * v.change,

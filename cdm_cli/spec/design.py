@@ -220,14 +220,6 @@ class DesignSpec(StrictModel):
             return list(self.gamma)
         return list(DEFAULT_GAMMA[self.controller][: RATIO_COUNT[self.controller] - len(self.free)])
 
-    def design(self):
-        """The design this spec asks for: (TwoMassDesign, reachable rise-time range or None)."""
-        from ..core.drive.families import design_two_mass
-
-        target = self.target
-        return design_two_mass(self.plant.to_plant(), self.controller, self.ratios, self.free,
-                               target.rise_time if target else None, target.output if target else "load")
-
     def to_target(self) -> Target | None:
         return None if self.target is None else Target(self.target.rise_time, self.target.output)
 

@@ -83,6 +83,13 @@ class SweepResult:
     def q_values(self) -> np.ndarray:
         return _family_q(self.plants)
 
+    @property
+    def degenerate(self) -> np.ndarray:
+        """Per row: stable, but |phase margin| under 1 deg or Ms or Mt over 100 (assessment.is_degenerate)."""
+        from .assessment import degenerate_rows
+
+        return degenerate_rows(self.phase_margin_deg, self.ms, self.mt, self.stable)
+
 
 def _family_q(plants: TwoMassPlant) -> np.ndarray:
     """q per member of the family; a Ks sweep leaves q constant, so broadcast it to the family."""
