@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
-_API = (
+_API = (  # the one list of the API's names; cdm_cli.api exports the same
+
     "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
     "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
     "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
