@@ -193,12 +193,61 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     >>> round(data["trace"]["load_speed"][-1], 3)
     10.0
     """
-    from ..core.drive.assessment import assess_design
-    from ..core.drive.baseline import fastest_alpha, given_alpha
+    load_at, torque_max, duration, step, alpha = _check_arguments(reference, load_torque, load_at, torque_max, limit,
+                                                                  duration, step, baseline, alpha)
+    loaded, _ = _design_spec(spec)
+    design, _ = design_of(loaded)
+    drive = loaded.to_drive()
+    h = _step(drive, step)
+    load_torque, torque_max = _spec_defaults(loaded, load_torque, torque_max, limit)
+    scenario, duration = _scenario(design, drive, reference, load_torque, torque_max, anti_windup, load_at, duration, h)
+    return _runs(loaded, design, drive, scenario, duration, h, baseline, alpha)
+
+
+def _runs(loaded: Any, design: Any, drive: Any, scenario: Any, duration: float, h: float, baseline: Optional[str],
+          alpha: Optional[float]) -> SimulationReport:
+    """The design's run and, with the PI baseline, the PI's, each with the stability of its loop."""
     from ..core.drive.as_built_loop import SpeedController, actual_margins
     from ..core.drive.as_built_response import run_scenario
-    from ..core.drive.simulate import Scenario, default_step, delay_steps
+    from ..core.drive.baseline import fastest_alpha, given_alpha
 
+    controller = SpeedController.from_gains(design.physical_gains)
+    run = run_scenario(drive, controller, scenario, duration, h)
+    stable = actual_margins(drive, controller).stable
+    if baseline is None:
+        return SimulationReport(loaded, design, drive, run, stable)
+    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
+    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
+                            actual_margins(drive, chosen.controller).stable)
+
+
+def _spec_defaults(loaded: Any, load_torque: Optional[float], torque_max: Optional[float],
+                   limit: bool) -> tuple[float, Optional[float]]:
+    """The load torque and the torque limit, the spec's where the arguments give none."""
+    if load_torque is None:
+        load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
+    if torque_max is None and limit:
+        torque_max = loaded.actuator.torque_max
+    return load_torque, torque_max
+
+
+def _scenario(design: Any, drive: Any, reference: float, load_torque: float, torque_max: Optional[float],
+              anti_windup: bool, load_at: Optional[float], duration: Optional[float], h: float) -> tuple[Any, float]:
+    """(the Scenario, its duration): the load step at the time given or derived, within the run."""
+    from ..core.drive.simulate import Scenario
+
+    load_at, duration = _timing(design, drive, reference, load_torque, torque_max, load_at, duration, h)
+    if load_torque and load_at >= duration:
+        raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
+    return Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
+                    torque_max=torque_max, anti_windup=anti_windup), duration
+
+
+def _check_arguments(reference: Any, load_torque: Any, load_at: Any, torque_max: Any, limit: bool, duration: Any,
+                     step: Any, baseline: Optional[str], alpha: Any) -> tuple[Optional[float], ...]:
+    """The arguments of `simulate` that need no spec, checked: numbers, the baseline and its
+    bandwidth, one limit. Returns (load_at, torque_max, duration, step, alpha) as floats or None."""
     load_at = _at_least("load_at", load_at, allow_zero=True)
     torque_max, duration = _at_least("torque_max", torque_max), _at_least("duration", duration)
     step, alpha = _at_least("step", step), _at_least("alpha", alpha)
@@ -213,19 +262,28 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError("{alpha} sets the PI baseline's bandwidth: give {baseline} pi too", "alpha", "baseline")
     if not limit and torque_max is not None:
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
-    loaded, _ = _design_spec(spec)
-    design, _ = design_of(loaded)
-    drive = loaded.to_drive()
+    return load_at, torque_max, duration, step, alpha
+
+
+def _step(drive: Any, step: Optional[float]) -> float:
+    """The sample step: the given one, or the default; the delay must be a whole number of steps."""
+    from ..core.drive.simulate import default_step, delay_steps
+
     h = default_step(drive) if step is None else step
     if drive.delay_s > 0:
         try:
             delay_steps(drive.delay_s, h)
         except ValueError as exc:
             raise ArgumentError(f"{{step}} {h:g}: {exc}", "step") from None
-    if load_torque is None:
-        load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
-    if torque_max is None and limit:
-        torque_max = loaded.actuator.torque_max
+    return h
+
+
+def _timing(design: Any, drive: Any, reference: float, load_torque: float, torque_max: Optional[float],
+            load_at: Optional[float], duration: Optional[float], h: float) -> tuple[float, float]:
+    """(load_at, duration): the given ones, or derived from the ideal design's settling time plus
+    the time to reach the reference at the torque limit; the number of samples bounded."""
+    from ..core.drive.assessment import assess_design
+
     ideal = assess_design(design)
     settle = max((m.settling_time_s for m in (ideal.load, ideal.drive) if m), default=design.tau_physical_s * 10)
     if torque_max is not None:  # at the limit the drive accelerates at torque_max / J at most
@@ -237,6 +295,13 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     derived = duration is None
     if derived:
         duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+    _check_samples(reference, torque_max, duration, h, derived)
+    return load_at, duration
+
+
+def _check_samples(reference: float, torque_max: Optional[float], duration: float, h: float, derived: bool) -> None:
+    """Between MIN_SIMULATION_SAMPLES and MAX_SIMULATION_SAMPLES samples; a derived duration over the
+    limit names the torque limit that makes it long."""
     if derived and torque_max is not None and duration / h > MAX_SIMULATION_SAMPLES:
         raise ArgumentError(f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
                             f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
@@ -249,17 +314,3 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     if not duration / h >= MIN_SIMULATION_SAMPLES:
         raise ArgumentError(f"{{duration}} {duration:g} s at a {{step}} of {h:g} s is {duration / h:.3g} samples; "
                             f"give at least {MIN_SIMULATION_SAMPLES}", "duration", "step")
-    if load_torque and load_at >= duration:
-        raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
-
-    scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
-                        torque_max=torque_max, anti_windup=anti_windup)
-    controller = SpeedController.from_gains(design.physical_gains)
-    run = run_scenario(drive, controller, scenario, duration, h)
-    stable = actual_margins(drive, controller).stable
-    if baseline is None:
-        return SimulationReport(loaded, design, drive, run, stable)
-    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
-    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
-    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
-                            actual_margins(drive, chosen.controller).stable)
