@@ -563,11 +563,8 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     >>> round(tuned["robustness"]["phase_margin_deg"], 1), round(nominal["robustness"]["phase_margin_deg"], 1)
     (66.0, 33.9)
     """
-    from ..core.drive.assessment import assess_design
     from ..core.drive.families import DEFAULT_GAMMA, check_numeric_range
     from ..core.drive.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
-    from ..core.drive.twomass import design_mipd
-    from ..errors import InfeasibleDesign
 
     if objective not in ("phase-margin", "ms"):
         raise SpecError(f"objective {objective!r}: expected 'phase-margin' or 'ms'")
@@ -578,10 +575,7 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     loaded, label = _design_spec(spec)
     if loaded.controller != "m-ipd":
         raise SpecError(f"{label}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
-    names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
-    names = names or loaded.free or ["gamma4"]
-    if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
-        raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
+    names = _free_ratios(free, loaded)
     nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
     nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
@@ -592,12 +586,29 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
                                          spec=constraints)
     else:
         result = tune_free_gamma4(plant, nominal_ratios[:3], objective, float(overshoot), rise, spec=constraints)
+    return TuneReport(loaded, result, _nominal(plant, nominal_ratios), float(overshoot), rise)
+
+
+def _free_ratios(free: Optional[Union[str, Sequence[str]]], loaded: "DesignSpec") -> list[str]:
+    """The ratios tune searches: the argument's, else the spec's, else gamma_4 alone."""
+    names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
+    names = names or loaded.free or ["gamma4"]
+    if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
+        raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
+    return names
+
+
+def _nominal(plant: "TwoMassPlant", ratios: list[float]) -> Optional[tuple["TwoMassDesign", "Assessment"]]:
+    """The nominal m-IPD design beside the tuned one, and its assessment; None where it does not exist."""
+    from ..core.drive.assessment import assess_design
+    from ..core.drive.twomass import design_mipd
+    from ..errors import InfeasibleDesign
+
     try:
-        nominal_design = design_mipd(plant, nominal_ratios)
-        nominal = (nominal_design, assess_design(nominal_design))
+        design = design_mipd(plant, ratios)
+        return design, assess_design(design)
     except InfeasibleDesign:
-        nominal = None
-    return TuneReport(loaded, result, nominal, float(overshoot), rise)
+        return None
 
 
 # -- cdm vary --------------------------------------------------------------------------------

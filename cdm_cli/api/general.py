@@ -124,6 +124,23 @@ class LoopVaryReport:
         return curves, [label(r) for r in self.rows if not r.stable]
 
 
+def _changes(change: Any) -> tuple[float, float]:
+    """The smallest and largest relative change, -1 < low <= high."""
+    low, high = _pair(change, "change")
+    if not (-1.0 < low <= high < float("inf")):
+        raise ArgumentError(f"{{change}} ({low}, {high}): the changes must satisfy -1 < low <= high", "change")
+    return low, high
+
+
+def _nominal_value(loaded: "LoopSpec", label: str, param: str) -> float:
+    """The nominal value of one of the spec's parameters; refused when the spec has no such parameter."""
+    parameters = dict(loaded.parameters or {})
+    if param not in parameters:
+        known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
+        raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
+    return parameters[param]
+
+
 def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
               stability_range: bool = False, progress: Optional[Callable[[int, int], None]] = None) -> LoopVaryReport:
     """Hold a loop spec's controller and vary one of its parameters (``cdm vary`` on a loop spec).
@@ -192,17 +209,11 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
     from ..core.general.parametric import parameter_range
     from ..core.general.parametric import vary_loop as vary_parameter
 
-    low, high = _pair(change, "change")
-    if not (-1.0 < low <= high < float("inf")):
-        raise ArgumentError(f"{{change}} ({low}, {high}): the changes must satisfy -1 < low <= high", "change")
+    low, high = _changes(change)
     points = _count(points, "points", MAX_VARY_POINTS)
     loaded, label = _loop_spec(spec)
-    parameters = dict(loaded.parameters or {})
-    if param not in parameters:
-        known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
-        raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
+    nominal = _nominal_value(loaded, label, param)
     controller = _fixed_controller(loaded, label)
-    nominal = parameters[param]
     if nominal == 0:
         raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
                             "move it; give it a non-zero nominal value", "param", "change")
