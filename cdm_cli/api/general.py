@@ -133,11 +133,15 @@ def _changes(change: Any) -> tuple[float, float]:
 
 
 def _nominal_value(loaded: "LoopSpec", label: str, param: str) -> float:
-    """The nominal value of one of the spec's parameters; refused when the spec has no such parameter."""
+    """The nominal value of one of the spec's parameters; refused when the spec has no such
+    parameter, or when it is 0, which no relative change moves."""
     parameters = dict(loaded.parameters or {})
     if param not in parameters:
         known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
         raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
+    if parameters[param] == 0:
+        raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
+                            "move it; give it a non-zero nominal value", "param", "change")
     return parameters[param]
 
 
@@ -214,9 +218,6 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
     loaded, label = _loop_spec(spec)
     nominal = _nominal_value(loaded, label, param)
     controller = _fixed_controller(loaded, label)
-    if nominal == 0:
-        raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
-                            "move it; give it a non-zero nominal value", "param", "change")
     held = LoopVaryReport(loaded, param, nominal, controller, ())
     rows = tuple(vary_parameter(held.problem_at, param, nominal, np.linspace(low, high, points),
                                 loaded.plant.output_names(), progress))

@@ -72,7 +72,16 @@ def design_tables(data: dict[str, Any]) -> list:
     robustness.add_row("Ms = max|S|", f"{text_cell(rob['ms'])} at {text_cell(rob['ms_frequency_rad_s'], rad_s)}")
     robustness.add_row("Mt = max|T|", f"{text_cell(rob['mt'])} at {text_cell(rob['mt_frequency_rad_s'], rad_s)}")
 
-    renderables: list = [summary, gains, response, robustness]
+    return [summary, gains, response, robustness, *_check_renderables(data, normalized, seconds)]
+
+
+def _check_renderables(data: dict[str, Any], normalized: bool, seconds: str) -> list:
+    """The target and requirement checks of a design report, its target note and its warnings."""
+    from rich.table import Table
+    from rich.text import Text
+
+    rob = data["robustness"]
+    renderables: list = []
     checks = Table(title="target and requirements", title_justify="left")
     checks.add_column("check")
     checks.add_column("limit", justify="right")
