@@ -444,13 +444,14 @@ class Paper000:
         return out
 
     def _two_mass(self) -> list[Entry]:
-        from ..core.poly.ratios import characteristic_ratios, time_constant
-        from ..core.drive.twomass import TwoMassPlant, design_mipd, q_lower_bound, tau_limits, tau_roots
+        return [*self._physical_drive(), *self._fig9_equations(), *self._tau_and_figures()]
 
-        g1, g2, g3, g4 = self.gamma
-        names = {"g1": g1, "g2": g2, "g3": g3, "g4": g4}
+    def _physical_drive(self) -> list[Entry]:
+        """(10)-(14) and (15)-(18) on a physical drive, checked on its physical closed loop."""
+        from ..core.poly.ratios import characteristic_ratios, time_constant
+        from ..core.drive.twomass import TwoMassPlant, design_mipd
+
         out = []
-        # (10)-(14) and (15)-(18) on a physical drive, checked on its physical closed loop.
         jm, jl, ks = self.DRIVE
         plant = TwoMassPlant(jm, jl, ks)
         q, wa = plant.q, plant.omega_a
@@ -487,8 +488,11 @@ class Paper000:
                     abs(time_constant(loop) / design.tau_physical_s - 1))
         out.append(identity("eqs. (9), (15)-(18)", "ratios and tau of the drive's physical loop with the gains "
                             "(15)-(18) (relative error)", error, 1.0, "(17) read as K_d = K_d* J_m / q"))
+        return out
 
-        # (26)-(28) at the Fig. 9 designs.
+    def _fig9_equations(self) -> list[Entry]:
+        """(26)-(28) at the Fig. 9 designs."""
+        out = []
         ranks, residual27, residual28 = set(), 0.0, 0.0
         for q9 in self.Q_FIG9:
             d, _ = self.designs[q9]
@@ -504,7 +508,16 @@ class Paper000:
                              found[0] if len(found) == 1 else found, found == [4], "exact: the same integer"))
         out.append(identity("eq. (27), section 3.2", "a2 - 1 - a0 - (a4 - q) at the designs of Fig. 9", residual27, 1.0))
         out.append(identity("eq. (28), section 3.2", "a3 - a1 - a5/q at the designs of Fig. 9", residual28, 1.0))
+        return out
 
+    def _tau_and_figures(self) -> list[Entry]:
+        """tau_min, tau_max, tau1, tau2 and the bound on q, (30)-(34), and the claims of Figs. 8 and 9."""
+        from ..core.poly.ratios import characteristic_ratios, time_constant
+        from ..core.drive.twomass import q_lower_bound, tau_limits, tau_roots
+
+        g1, g2, g3, g4 = self.gamma
+        names = {"g1": g1, "g2": g2, "g3": g3, "g4": g4}
+        out = []
         tau_min, tau_max = tau_limits(self.gamma)
         out.append(formula("eq. (30), section 3.2", "tau_max, nominal ratios",
                            "g1 * g2 * sqrt((1 + sqrt(1 - 4 / (g3 * g2**2 * g1))) / 2 * g3)", names, tau_max,

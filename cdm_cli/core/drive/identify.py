@@ -291,6 +291,29 @@ def _derived_gradients(values: Mapping[str, float]) -> dict[str, dict[str, float
     }
 
 
+def _checked_fixed(fixed: Mapping[str, float] | None) -> dict[str, float]:
+    """The held parameters, each a model parameter with a finite value (positive Jm, Jl, Ks)."""
+    fixed = dict(fixed or {})
+    for name, value in fixed.items():
+        if name not in PARAMETERS:
+            raise SpecError(f"--fix {name}: not a model parameter; choose from {', '.join(PARAMETERS)}")
+        floor_ok = value > 0 if name in ("Jm", "Jl", "Ks") else value >= 0
+        if not (floor_ok and math.isfinite(value)):
+            raise SpecError(f"--fix {name}={value}: must be {'positive' if name in ('Jm', 'Jl', 'Ks') else 'non-negative'} and finite")
+    return fixed
+
+
+def _relative_sigma(values: dict[str, float], fitted: tuple[str, ...], covariance: np.ndarray) -> dict[str, float]:
+    """The relative 1-sigma error of each fitted parameter (the fit is in log space), and of the
+    derived ones by the first-order propagation of the covariance."""
+    sigma = {name: float(math.sqrt(covariance[i, i])) for i, name in enumerate(fitted)}
+    for derived, gradient in _derived_gradients(values).items():
+        g = np.array([gradient.get(name, 0.0) for name in fitted])
+        used = g != 0
+        sigma[derived] = float(math.sqrt(g[used] @ covariance[np.ix_(used, used)] @ g[used])) if np.any(used) else 0.0
+    return sigma
+
+
 def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
               fixed: Mapping[str, float] | None = None) -> DriveFit:
     """Identify the damped two-mass drive from its frequency response.
@@ -311,13 +334,7 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
     omega = np.asarray(omega, dtype=float)
     response = np.asarray(response, dtype=complex)
     check_measurement(omega, response)
-    fixed = dict(fixed or {})
-    for name, value in fixed.items():
-        if name not in PARAMETERS:
-            raise SpecError(f"--fix {name}: not a model parameter; choose from {', '.join(PARAMETERS)}")
-        floor_ok = value > 0 if name in ("Jm", "Jl", "Ks") else value >= 0
-        if not (floor_ok and math.isfinite(value)):
-            raise SpecError(f"--fix {name}={value}: must be {'positive' if name in ('Jm', 'Jl', 'Ks') else 'non-negative'} and finite")
+    fixed = _checked_fixed(fixed)
     with_lag = with_lag or "torque_lag_s" in fixed
     with_delay = with_delay or "delay_s" in fixed
     optional = tuple(n for n, on in (("torque_lag_s", with_lag), ("delay_s", with_delay)) if on)
@@ -366,11 +383,7 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
     rho = min(max(correlation, 0.0), 0.99)
     inflation = (1 + rho) / (1 - rho)
     covariance = _covariance(central_jacobian(residuals, x), residual, inflation)
-    sigma = {name: float(math.sqrt(covariance[i, i])) for i, name in enumerate(fitted)}
-    for derived, gradient in _derived_gradients(values).items():
-        g = np.array([gradient.get(name, 0.0) for name in fitted])
-        used = g != 0
-        sigma[derived] = float(math.sqrt(g[used] @ covariance[np.ix_(used, used)] @ g[used])) if np.any(used) else 0.0
+    sigma = _relative_sigma(values, fitted, covariance)
     plant = _plant(values)
     result = DriveFit(
         plant=plant, fitted=fitted, fixed=dict((k, v) for k, v in fixed.items()), with_lag=with_lag,

@@ -193,50 +193,67 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     chord bound (y departs from its chord by at most h^2/8 max|y''|) cannot clear, each
     resolved into pieces on which y is monotone or has a single extremum.
     """
+    chords = _Chords(t, y, curvature_bound) if curvature_bound is not None and y.shape[1] > 1 else None
+    rise = (_first_crossing(0.9, t, y, last, member, chords, curvature_bound)
+            - _first_crossing(0.1, t, y, last, member, chords, curvature_bound))
+    settling = _settling_times(t, y, last, member, chords, curvature_bound)
+    highest, when = _peaks(t, y, last, member, resolution, chords, curvature_bound)
+    # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
+    # than that, or than the response's own accuracy, is below the resolution and counts as none.
+    excess = np.where(highest - 1.0 > resolution, highest - 1.0, 0.0)
+    return rise, settling, excess * 100.0, highest, np.where(excess > 0, when, np.nan)
+
+
+def _refine_listed(f, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The roots of f(s, rows) in [lo, hi] of the listed rows (lo, hi indexed by row)."""
+    return _refine_rows(lambda s, which: f(s, rows[which]), lo[rows], hi[rows])
+
+
+def _first_crossing(level: float, t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: "_Chords | None",
+                    curvature_bound) -> np.ndarray:
+    """Per row, the first instant the response reaches `level` (NaN if it never does; see _grid_metrics)."""
     count = y.shape[0]
     at = np.arange(count)
-    chords = _Chords(t, y, curvature_bound) if curvature_bound is not None and y.shape[1] > 1 else None
+    index = np.argmax(y >= level, axis=1)
+    reached = y[at, index] >= level
+    out = np.where(reached, t[at, 0], np.nan)
+    inside = np.nonzero(reached & (index > 0))[0]
 
-    def refine(f, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        return _refine_rows(lambda s, which: f(s, rows[which]), lo[rows], hi[rows])
+    def f(s, rows):
+        value, slope = member(s, rows, 0)
+        return value - level, slope
 
-    def crossing(level: float) -> np.ndarray:
-        index = np.argmax(y >= level, axis=1)
-        reached = y[at, index] >= level
-        out = np.where(reached, t[at, 0], np.nan)
-        inside = np.nonzero(reached & (index > 0))[0]
-
-        def f(s, rows):
-            value, slope = member(s, rows, 0)
-            return value - level, slope
-
-        if chords is None:
-            out[inside] = refine(f, inside, t[at, np.maximum(index - 1, 0)], t[at, index])
-            return out
-        # The first crossing lies in the interval that brackets the first sample at or above the
-        # level, or in an earlier one that the chord bound cannot clear: resolve them all into pieces.
-        before = np.where(reached, index - 1, last)
-        rows, k = chords.suspects(np.zeros(count, dtype=int), before, lambda low, high, rows: high >= level)
-        rows, k = np.concatenate((rows, inside)), np.concatenate((k, index[inside] - 1))
-        rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
-                                                 lambda low, high, rows: high >= level)
-        first = np.full(count, np.inf)
-        starts = y_a >= level
-        np.minimum.at(first, rows[starts], a[starts])
-        # A piece below the level at its start reaches it before its end, or (not monotone) up to its extremum.
-        hidden = ~starts & (y_b < level) & ~monotone
-        e_rows, e_lo, _, extremum, value = _interval_extrema(rows[hidden], a[hidden], b[hidden], member)
-        over = value >= level
-        ends = ~starts & (y_b >= level)
-        lo = np.concatenate((a[ends], e_lo[over]))
-        hi = np.concatenate((b[ends], extremum[over]))
-        which = np.concatenate((rows[ends], e_rows[over]))
-        np.minimum.at(first, which, _refine_rows(lambda s, w: f(s, which[w]), lo, hi))
-        out = np.where(np.isfinite(first), first, out)
+    if chords is None:
+        out[inside] = _refine_listed(f, inside, t[at, np.maximum(index - 1, 0)], t[at, index])
         return out
+    # The first crossing lies in the interval that brackets the first sample at or above the
+    # level, or in an earlier one that the chord bound cannot clear: resolve them all into pieces.
+    before = np.where(reached, index - 1, last)
+    rows, k = chords.suspects(np.zeros(count, dtype=int), before, lambda low, high, rows: high >= level)
+    rows, k = np.concatenate((rows, inside)), np.concatenate((k, index[inside] - 1))
+    rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
+                                             lambda low, high, rows: high >= level)
+    first = np.full(count, np.inf)
+    starts = y_a >= level
+    np.minimum.at(first, rows[starts], a[starts])
+    # A piece below the level at its start reaches it before its end, or (not monotone) up to its extremum.
+    hidden = ~starts & (y_b < level) & ~monotone
+    e_rows, e_lo, _, extremum, value = _interval_extrema(rows[hidden], a[hidden], b[hidden], member)
+    over = value >= level
+    ends = ~starts & (y_b >= level)
+    lo = np.concatenate((a[ends], e_lo[over]))
+    hi = np.concatenate((b[ends], extremum[over]))
+    which = np.concatenate((rows[ends], e_rows[over]))
+    np.minimum.at(first, which, _refine_rows(lambda s, w: f(s, which[w]), lo, hi))
+    out = np.where(np.isfinite(first), first, out)
+    return out
 
-    rise = crossing(0.9) - crossing(0.1)
 
+def _settling_times(t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: "_Chords | None",
+                    curvature_bound) -> np.ndarray:
+    """Per row, the last exit from the settling band (0 for a row that never leaves it; see _grid_metrics)."""
+    count = y.shape[0]
+    at = np.arange(count)
     outside = np.abs(y - 1.0) > SETTLING_BAND
     edge_index = y.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
     leaves = outside.any(axis=1)
@@ -252,10 +269,18 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     lo_edge, hi_edge = t[at, edge_index], t[at, np.minimum(edge_index + 1, last)]
     ends = np.nonzero(leaves)[0]
     if chords is None:
-        settling[ends] = refine(band_edge, ends, lo_edge, hi_edge)
+        settling[ends] = _refine_listed(band_edge, ends, lo_edge, hi_edge)
     else:
         settling = _last_exits(chords, t, last, edge_index, ends, member, curvature_bound, band_edge)
+    return settling
 
+
+def _peaks(t: np.ndarray, y: np.ndarray, last: np.ndarray, member, resolution: np.ndarray, chords: "_Chords | None",
+           curvature_bound) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, (the highest value, its instant): the highest sample refined to its extremum and,
+    with the chord bound, any higher peak stepped over between samples (see _grid_metrics)."""
+    count = y.shape[0]
+    at = np.arange(count)
     top = np.argmax(y, axis=1)
     top = np.minimum(top, last)
     lo, hi = t[at, np.maximum(top - 1, 0)], t[at, np.minimum(top + 1, last)]
@@ -266,34 +291,32 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
         bracketed[inner] = np.sign(slope_lo) != np.sign(slope_hi)
     when = t[at, top].copy()
     peaked = np.nonzero(bracketed)[0]
-    when[peaked] = refine(lambda s, rows: member(s, rows, 1), peaked, lo, hi)
+    when[peaked] = _refine_listed(lambda s, rows: member(s, rows, 1), peaked, lo, hi)
     highest = y[at, top].copy()
     if peaked.size:
         highest[peaked] = np.maximum(member(when[peaked], peaked, 0)[0], highest[peaked])
-    if chords is not None:
-        # A higher peak stepped over, between samples below the one found, or a second extremum
-        # beside it. Below the resolution above the final value it would change no overshoot,
-        # and the peak by less.
-        threshold = np.maximum(highest, 1.0 + resolution)
-        rows, k = chords.suspects(np.zeros(count, dtype=int), last,
-                                  lambda low, high, rows: high >= threshold[rows])
-        around = np.nonzero(top < last)[0]
-        rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around]))
-        around = np.nonzero(top > 0)[0]
-        rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around] - 1))
-        rows, a, b, _, _, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
-                                             lambda low, high, rows: high >= threshold[rows])
-        # A peak is an extremum, inside a piece that is not monotone (a split point where y' = 0
-        # makes the pieces beside it not monotone); the ends of the pieces are no candidates, or
-        # rounding at a flat top would move the peak time.
-        e_rows, _, _, extremum, value = _interval_extrema(rows[~monotone], a[~monotone], b[~monotone], member)
-        for r, instant, v in zip(e_rows, extremum, value):
-            if v > threshold[r] and v > highest[r]:
-                highest[r], when[r] = v, instant
-    # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
-    # than that, or than the response's own accuracy, is below the resolution and counts as none.
-    excess = np.where(highest - 1.0 > resolution, highest - 1.0, 0.0)
-    return rise, settling, excess * 100.0, highest, np.where(excess > 0, when, np.nan)
+    if chords is None:
+        return highest, when
+    # A higher peak stepped over, between samples below the one found, or a second extremum
+    # beside it. Below the resolution above the final value it would change no overshoot,
+    # and the peak by less.
+    threshold = np.maximum(highest, 1.0 + resolution)
+    rows, k = chords.suspects(np.zeros(count, dtype=int), last,
+                              lambda low, high, rows: high >= threshold[rows])
+    around = np.nonzero(top < last)[0]
+    rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around]))
+    around = np.nonzero(top > 0)[0]
+    rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around] - 1))
+    rows, a, b, _, _, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
+                                         lambda low, high, rows: high >= threshold[rows])
+    # A peak is an extremum, inside a piece that is not monotone (a split point where y' = 0
+    # makes the pieces beside it not monotone); the ends of the pieces are no candidates, or
+    # rounding at a flat top would move the peak time.
+    e_rows, _, _, extremum, value = _interval_extrema(rows[~monotone], a[~monotone], b[~monotone], member)
+    for r, instant, v in zip(e_rows, extremum, value):
+        if v > threshold[r] and v > highest[r]:
+            highest[r], when[r] = v, instant
+    return highest, when
 
 
 def _last_exits(chords: _Chords, t, last, edge_index, ends, member, curvature_bound, band_edge) -> np.ndarray:
