@@ -21,6 +21,7 @@ nav:
   - Command-line reference: cli.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md
+  - Layers: layers.md
   - Development: development.md
 markdown_extensions:
   - admonition
