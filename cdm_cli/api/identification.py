@@ -54,6 +54,11 @@ class IdentifyReport:
 
         return (systematic_note(self.fit),) if self.fit.residual_correlation > SYSTEMATIC_CORRELATION else ()
 
+    @property
+    def describes_data(self) -> bool:
+        """The fitted model describes the measurement to within the rms limits (else ``cdm identify`` exits 1)."""
+        return self.fit.describes_data
+
     def curves(self) -> Any:
         """The measured and fitted responses and their residuals, sampled for a Bode comparison (`FitCurves`)."""
         from ..core.drive.identify import fit_curves

@@ -95,7 +95,7 @@ def identify(
         identify_figure(report.curves(), data, plot)
     for warning in report.warnings:
         sys.stderr.write(f"cdm: warning: {warning}\n")
-    if not data["fit"]["describes_data"]:
+    if not report.describes_data:
         sys.stderr.write(
             f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
             f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n")

@@ -6,11 +6,9 @@ import json
 import math
 from typing import Any
 
-from ..core.drive.identify import UNITS, DriveFit
+from ..core.drive.identify import FIT_LIMIT_DB, FIT_LIMIT_DEG, UNITS, DriveFit
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
-# Beyond these the model does not describe the measurement; `cdm identify` exits 1.
-FIT_LIMIT_DB, FIT_LIMIT_DEG = 2.0, 13.0  # the same noise level: 0.23 neper, 0.23 rad
 
 
 def identify_to_dict(fit: DriveFit, source: str, omega_min: float, omega_max: float) -> dict[str, Any]:
@@ -33,7 +31,7 @@ def identify_to_dict(fit: DriveFit, source: str, omega_min: float, omega_max: fl
         "rms_error_deg": fit.rms_error_deg,
         "residual_correlation": fit.residual_correlation,
         "sigma_inflation": fit.sigma_inflation,
-        "describes_data": fit.rms_error_db <= FIT_LIMIT_DB and fit.rms_error_deg <= FIT_LIMIT_DEG,
+        "describes_data": fit.describes_data,
     }
     data["uncertainty"] = dict(fit.relative_sigma)
     return data

@@ -70,6 +70,10 @@ class Features:
     delay_s: float
 
 
+# Beyond these the model does not describe the measurement; `cdm identify` exits 1.
+FIT_LIMIT_DB, FIT_LIMIT_DEG = 2.0, 13.0  # the same noise level: 0.23 neper, 0.23 rad
+
+
 @dataclass(frozen=True)
 class DriveFit:
     """The identified drive and how well the data determine it.
@@ -93,6 +97,11 @@ class DriveFit:
     sigma_inflation: float  # factor on the 1-sigma errors for that correlation, >= 1
     start: Features
     evaluations: int  # of the model, the Jacobians' included
+
+    @property
+    def describes_data(self) -> bool:
+        """The rms misfit is within FIT_LIMIT_DB and FIT_LIMIT_DEG: the model describes the measurement."""
+        return self.rms_error_db <= FIT_LIMIT_DB and self.rms_error_deg <= FIT_LIMIT_DEG
 
     @property
     def omega_a(self) -> float:
