@@ -241,6 +241,11 @@ class SolveReport:
     spec: "LoopSpec"
     result: "SolveResult"
 
+    @property
+    def all_unstable(self) -> bool:
+        """Solutions were found and every one is unstable: none is a usable loop (``cdm solve`` exits 1)."""
+        return bool(self.result.solutions) and not any(x.stable for x in self.result.solutions)
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm solve -f json``."""
         from ..report.serialize import solve_to_dict

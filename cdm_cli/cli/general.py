@@ -49,11 +49,12 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
     from ..api import solve as solve_api
     from ..report.tables import solve_tables
 
-    data = solve_api(spec).to_dict()
+    report = solve_api(spec)
+    data = report.to_dict()
     emit(data, format, output, solve_tables,
          rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"],
                 "sign": s["sign"]} for s in data["solutions"]])
-    if data["solutions"] and not any(s["stable"] for s in data["solutions"]):
+    if report.all_unstable:
         # Computed, but no solution is a usable loop: exit 1 after the report, as loop does.
         sys.stderr.write(f"cdm: every solution is unstable ({len(data['solutions'])} found): none is a "
                          "usable loop (cdm analyze on a solution's coefficients gives the Lipatov-Sokolov verdicts)\n")
