@@ -16,38 +16,36 @@ from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
-_API = (  # the one list of the API's names; cdm_cli.api exports the same
-
-    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
-    "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
-    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
-    "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-    "SimulationReport", "IdentifyReport", "ReproductionReport",
-)
 _ERRORS = ("CdmError", "SpecError", "ArgumentError", "InfeasibleDesign", "VerificationError")
-__all__ = [*_API, *_ERRORS, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .api import (
-        AnalysisReport, DesignReport, DiagramReport, Gamma1Report, IdentifyReport, LoopReport, LoopVaryReport,
-        ReproductionReport, ResponsesReport, SensitivityReport, SimulationReport, SolveReport, SweepReport,
-        TargetReport, TuneReport, VaryReport, analyze, design, diagram, gamma1_search, identify, load_spec, loop,
-        reproduce, responses, sensitivity, simulate, solve, sweep_q, sweep_q_blocks, target, tune, vary, vary_loop,
-    )
+    from .api import *  # noqa: F403 - the names of cdm_cli.api.__all__, the one list of them
     from .errors import ArgumentError, CdmError, InfeasibleDesign, SpecError, VerificationError
 
 
+def _api_names() -> tuple[str, ...]:
+    from .api import __all__ as names  # the one list of the API's names
+
+    return tuple(names)
+
+
 def __getattr__(name: str):
-    if name in _API:
-        from . import api as module
+    # `__all__` too is made here, from cdm_cli.api.__all__, on first use.
+    if name == "__all__":
+        value = [*_api_names(), *_ERRORS, "__version__"]
     elif name in _ERRORS:
-        from . import errors as module
+        from . import errors
+
+        value = getattr(errors, name)
+    elif not name.startswith("__") and name in _api_names():
+        from . import api
+
+        value = getattr(api, name)
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(module, name)
     globals()[name] = value  # later lookups skip this hook
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__getattr__("__all__")))

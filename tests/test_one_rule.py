@@ -83,11 +83,25 @@ def test_the_bounds_hold_at_the_command_line():
 
 
 def test_the_api_names_are_listed_once():
+    """cdm_cli.api.__all__ is the list; cdm_cli exports it (and the errors) without a copy of it."""
     import cdm_cli.api
 
-    assert cdm_cli.api.__all__ == list(cdm_cli._API)
-    for name in cdm_cli._API:
+    assert cdm_cli.__all__ == [*cdm_cli.api.__all__, *cdm_cli._ERRORS, "__version__"]
+    for name in cdm_cli.api.__all__:
         assert getattr(cdm_cli, name) is getattr(cdm_cli.api, name)
+    root = (ROOT / "cdm_cli" / "__init__.py").read_text(encoding="utf-8")
+    strings = {n.value for n in ast.walk(ast.parse(root)) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    assert not strings & set(cdm_cli.api.__all__), "cdm_cli/__init__.py spells API names again"
+
+
+def test_the_package_loads_the_api_only_when_asked(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import sys, cdm_cli; before = 'cdm_cli.api' in sys.modules; cdm_cli.design; "
+            "print(before, 'cdm_cli.api' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False", "True"]
 
 
 MAX_FUNCTION_LINES = 80

@@ -45,6 +45,11 @@ from .simulation import SimulationReport, simulate
 from .poly import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
                       analyze, diagram, gamma1_search, responses, sensitivity, target)
 
-from .. import _API
-
-__all__ = list(_API)  # the one list of the API's names, in cdm_cli/__init__.py, which loads them on first use
+# The one list of the API's names: `cdm_cli` exports these, loading them on first use.
+__all__ = [
+    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop", "analyze",
+    "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
+    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "LoopVaryReport", "SolveReport", "LoopReport",
+    "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
+    "SimulationReport", "IdentifyReport", "ReproductionReport",
+]
