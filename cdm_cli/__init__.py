@@ -20,7 +20,8 @@ _ERRORS = ("CdmError", "SpecError", "ArgumentError", "InfeasibleDesign", "Verifi
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import *  # noqa: F403 - the names of cdm_cli.api.__all__, the one list of them
-    from .errors import ArgumentError, CdmError, InfeasibleDesign, SpecError, VerificationError
+    from .errors import ArgumentError as ArgumentError, CdmError as CdmError, InfeasibleDesign as InfeasibleDesign
+    from .errors import SpecError as SpecError, VerificationError as VerificationError
 
 
 def _api_names() -> tuple[str, ...]:

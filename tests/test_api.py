@@ -576,7 +576,7 @@ def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
     (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", change=(-1.0, 0.5)), "-1 < low <= high"),
     (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", points=0), "points"),
     (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "c"), "param c: not a parameter of"),
-    (lambda: cdm_cli.vary_loop(_spec("paper-q06"), "q"), "plant"),
+    (lambda: cdm_cli.vary_loop(_spec("paper-q06"), "q"), "expected a loop spec, got a design spec"),
 ])
 def test_bad_arguments_are_spec_errors(call, message):
     with pytest.raises(SpecError, match=message) as caught:

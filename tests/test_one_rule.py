@@ -50,8 +50,8 @@ def test_the_wrong_files_are_loop_specs_with_a_problem():
         "design-plant-with-polynomials": "tests/data/wrong-kind/design-plant-with-polynomials.yaml:3:6: plant.q: "
         "unknown key 'q'; known keys: num, den, outputs, disturbances, zeros, poles, gain".replace(
             "tests/", str(ROOT / "tests") + "/", 1),
-        "loop-plant-without-controller": str(ROOT / "tests" / "data" / "wrong-kind" / "loop-plant-without-controller.yaml")
-        + ":2:1: controller: required field is missing",
+        "loop-plant-without-controller": str(ROOT / "tests" / "data" / "wrong-kind")
+        + "/loop-plant-without-controller.yaml:2:1: controller: required field is missing",
     }
 
 

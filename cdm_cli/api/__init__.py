@@ -36,7 +36,9 @@ References
    the reference response (8) and the Diophantine equation (9).
 """
 
-from ._shared import load_spec, read_once, spec_kind_of, spec_schema  # the last three for the command line
+from ._shared import load_spec
+# For the command line, not in __all__: standard input read once, the kind of a spec, its schema.
+from ._shared import read_once as read_once, spec_kind_of as spec_kind_of, spec_schema as spec_schema
 from .drive import DesignReport, SweepReport, TuneReport, VaryReport, design, sweep_q, sweep_q_blocks, tune, vary
 from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
 from .identification import IdentifyReport, identify
