@@ -52,11 +52,14 @@ LOADER_REFUSES = {
     "long-key.yaml": ":3:1: top level: a key of 300 characters",
 }
 # file -> (design's message, loop's message): YAML 1.2 reads these as strings or inf, which the models refuse.
+# Every command reads these as what they are, design specs (spec.spec_kind), so the loop
+# commands give the design spec's message too.
 MODELS_REFUSE = {
-    "sexagesimal.yaml": (":3:6: plant.q: expected a number, got '1:30'", ":3:6: plant.q: unknown key 'q'"),
+    "sexagesimal.yaml": (":3:6: plant.q: expected a number, got '1:30'", ":3:6: plant.q: expected a number, got '1:30'"),
     "yaml11-on.yaml": (":2:8: plant: expected a mapping (key: value), got 'on'",
                        ":2:8: plant: expected a mapping (key: value), got 'on'"),
-    "float-overflow.yaml": (":2:6: plant.q: expected a finite number, got inf", ":2:6: plant.q: unknown key 'q'"),
+    "float-overflow.yaml": (":2:6: plant.q: expected a finite number, got inf",
+                            ":2:6: plant.q: expected a finite number, got inf"),
 }
 
 
