@@ -16,6 +16,7 @@ nav:
       - Any SISO plant: general.md
       - Reproducing the papers: reproduce.md
   - Conventions: conventions.md
+  - Input cdm cannot trust: hostile-input.md
   - Departures from the papers: departures.md
   - Python API: api.md
   - Command-line reference: cli.md

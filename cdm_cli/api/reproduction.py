@@ -110,5 +110,5 @@ def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = Non
         progress("numbers.json")
     report = ReproductionReport(paper, plan.figures, plan.skipped, tuple(plan.entries()))
     if folder is not None:
-        write_file(folder / "numbers.json", to_json(report.to_dict()).encode("utf-8"))
+        write_file(folder / "numbers.json", to_json(report.to_dict()).encode("utf-8"), replace_link=True)
     return report
