@@ -466,7 +466,8 @@ def test_the_kind_is_guessed_and_can_be_forced():
     assert isinstance(cdm_cli.load_spec(_spec("pid-paper001")), LoopSpec)
     assert isinstance(cdm_cli.load_spec(_spec("two-mass-general")), LoopSpec)  # zeros/poles plant
     assert isinstance(cdm_cli.load_spec(_spec("ip-q02")), DesignSpec)
-    with pytest.raises(SpecError, match="unknown key 'controller'|controller"):
+    # kind checks the kind the file holds: it is validated as what it is, then refused as such
+    with pytest.raises(SpecError, match="pid-paper001.yaml: expected a design spec, got a loop spec"):
         cdm_cli.load_spec(_spec("pid-paper001"), kind="design")
     with pytest.raises(SpecError, match="expected a design spec, got a loop spec"):
         cdm_cli.design(cdm_cli.load_spec(_spec("pid-paper001")))
@@ -576,7 +577,7 @@ def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
     (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", change=(-1.0, 0.5)), "-1 < low <= high"),
     (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", points=0), "points"),
     (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "c"), "param c: not a parameter of"),
-    (lambda: cdm_cli.vary_loop(_spec("paper-q06"), "q"), "plant"),
+    (lambda: cdm_cli.vary_loop(_spec("paper-q06"), "q"), "expected a loop spec, got a design spec"),
 ])
 def test_bad_arguments_are_spec_errors(call, message):
     with pytest.raises(SpecError, match=message) as caught:

@@ -27,13 +27,14 @@ from cdm_cli.api import load_spec, simulate
 from cdm_cli.core.drive.discrete import sample_design
 from cdm_cli.core.drive.sampled_controller import SampledController
 from cdm_cli.core.drive.sampled_simulation import sampled_loop_stable, simulate_sampled, split_delay
+from cdm_cli.api._shared import design_of
 
 SPEC = "specs/measured-drive.yaml"
 
 
 def _drive_and_design(delay_s=None):
     spec = load_spec(SPEC)
-    design, _ = spec.design()
+    design, _ = design_of(spec)
     drive = spec.to_drive()
     if delay_s is not None:
         drive = dataclasses.replace(drive, delay_s=delay_s)
@@ -196,7 +197,7 @@ def test_the_json_names_the_anti_windup_and_the_controller_columns():
         assert data["metrics"]["saturated"] is True
         assert len(data["trace"]["torque_command"]) == len(data["trace"]["t"])
     back = simulate(SPEC, reference=100.0, sample_time=1e-4, anti_windup="back-calculation").to_dict()
-    gains = load_spec(SPEC).design()[0].physical_gains
+    gains = design_of(load_spec(SPEC))[0].physical_gains
     assert gains.Kd < 0  # this design's Kd: sqrt(Kd/Ki) has no value, and Tt = Kp/Ki
     assert back["sampled"]["tracking_time_s"] == pytest.approx(gains.Kp / gains.Ki, rel=1e-15)
 

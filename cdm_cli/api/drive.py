@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 from ..errors import ArgumentError, SpecError
 from ..numerals import as_float
-from ._shared import (MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _argument, _count, _design_spec, _json_data,
+from ._shared import (design_of, MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _argument, _count, _design_spec, _json_data,
                       _pair, _positive)
 from ._systems import _sampled_systems, _two_mass_systems
 
@@ -61,27 +61,16 @@ class DesignReport:
     assessment: "Assessment"
     sampled: Optional["SampledDesign"]
     drive: "DriveAssessment"
-    sampled_actual: Optional[tuple[Any, tuple]] = None  # (core.drive.sampled_loop.SampledActual, checks)
-
-    @property
-    def all_met(self) -> bool:
-        """Stable (ideal, sampled and actual loop), not degenerate, and the target and every requirement met."""
-        return (self.assessment.all_met and (self.sampled is None or self.sampled.all_met)
-                and self.drive.all_met and (self.sampled_actual is None or self.sampled_actual_met))
-
-    @property
-    def sampled_actual_met(self) -> bool:
-        """The sampled controller on the drive as built: stable and every requirement met."""
-        assert self.sampled_actual is not None
-        actual, checks = self.sampled_actual
-        return bool(actual.stable and all(c.met for c in checks))
+    sampled_actual: Optional[tuple[Any, tuple]]  # (core.drive.sampled_loop.SampledActual, checks) or None
+    all_met: bool  # stable (ideal, sampled, actual and sampled actual loop), not degenerate, every requirement met
+    warnings: tuple[str, ...]  # the assessment's, then those of the drive as built
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm design -f json``, as a new dict."""
         from ..report.serialize import design_to_dict, sampled_to_dict
         from ..report.drive import add_drive_to_dict
 
-        data = design_to_dict(self.spec.name, self.design, self.assessment)
+        data = design_to_dict(self.spec.name, self.design, self.assessment, _conditions(self.design))
         if self.sampled is not None:
             data["discrete"] = sampled_to_dict(self.sampled)
         if self.sampled_actual is not None:
@@ -89,7 +78,7 @@ class DesignReport:
 
             data["discrete"]["actual"] = sampled_actual_to_dict(*self.sampled_actual)
         add_drive_to_dict(data, self.spec, self.drive)
-        data["all_met"] = self.all_met
+        data["all_met"], data["warnings"] = self.all_met, list(self.warnings)
         return _json_data(data)
 
     def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
@@ -142,6 +131,53 @@ def _figure_curves(design: "TwoMassDesign", assessment: "Assessment", plant: Any
     return ideal, curves
 
 
+def _conditions(design: "TwoMassDesign") -> dict[str, Any]:
+    """The Lipatov-Sokolov verdicts of a design's ratios (Paper 001 [001]_, (2)-(7))."""
+    from ..core.poly.ratios import lipatov_sokolov
+
+    return lipatov_sokolov(design.gamma)
+
+
+def _design_verdict(assessment: "Assessment", sampled: Optional["SampledDesign"], drive: "DriveAssessment",
+                    sampled_actual: Optional[tuple[Any, tuple]]) -> tuple[bool, tuple[str, ...]]:
+    """(all_met, warnings) of a design: the ideal loop's, the sampled loop's, the sampled controller's
+    on the drive as built (stable, every requirement met) and, on a drive as built (damping,
+    friction, torque lag or delay), its stability and requirements."""
+    all_met, warnings = assessment.all_met, list(assessment.warnings)
+    if sampled is not None:
+        all_met = all_met and sampled.all_met
+    if sampled_actual is not None:
+        actual_sampled, checks = sampled_actual
+        all_met = all_met and bool(actual_sampled.stable) and all(c.met for c in checks)
+    actual = drive.actual
+    if actual is not None:
+        failed = [c.name for c in drive.checks if not c.met]
+        all_met = all_met and actual.margins.stable and not failed
+        if failed:
+            warnings.append(f"on the drive as built the design misses {', '.join(failed)} (see actual)")
+        if not actual.margins.stable:
+            warnings.append("the controller does not stabilize the drive as built (see actual)")
+        elif not drive.simulable:
+            warnings.append("I-PD differentiates the delayed speed measurement: its actual time "
+                            "responses are not simulated (margins are exact)")
+    return all_met, tuple(warnings)
+
+
+def _sampled_actual(loaded: "DesignSpec", result: "TwoMassDesign", sample_time: Optional[float], method: str,
+                    computation_delay: Optional[int], requirements: Any, output: str) -> Optional[tuple[Any, tuple]]:
+    """The Tustin controller, as `cdm export` writes it, sampled on the drive as built, with its checks;
+    None without a sample time or with another method."""
+    if computation_delay is not None and (sample_time is None or method != "tustin"):
+        raise ArgumentError("{computation_delay} applies to the sampled loop on the drive as built: give "
+                            "{sample_time} with the tustin {method}", "computation_delay", "sample_time", "method")
+    if sample_time is None or method != "tustin":
+        return None
+    from .sampled import check_computation_delay, sampled_as_built
+
+    check_computation_delay(computation_delay)
+    return sampled_as_built(loaded, result, sample_time, computation_delay, requirements, output)
+
+
 def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin",
            computation_delay: Optional[int] = None) -> DesignReport:
     """Design the speed controller of a two-mass drive and check it (``cdm design``).
@@ -151,13 +187,11 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     spec : str, os.PathLike, Mapping or DesignSpec
         The design spec, as `load_spec` reads it.
     sample_time : float, optional
-        Also discretize the controller with this sample time (s) and check the
-        sampled loop with the exact zero-order-hold plant.
+        Also discretize the controller with this sample time (s); its loop is checked with the exact ZOH plant.
     method : {'tustin', 'zoh'}
-        Discretization of the controller. With 'tustin' (the form `cdm export` writes) the
-        sampled loop is also checked on the drive as built (``sampled_actual``, JSON
-        ``discrete.actual``): zero-order hold, damping, torque lag, the measurement delay with
-        its fraction of a sample, and the computation delay.
+        Discretization of the controller. With 'tustin' (the form `cdm export` writes) the sampled loop is
+        also checked on the drive as built (``sampled_actual``, JSON ``discrete.actual``): zero-order hold,
+        damping, torque lag, the measurement delay with its fraction of a sample, the computation delay.
     computation_delay : int, optional
         Samples from the measurement to the command's application, for ``discrete.actual``;
         default the spec's ``sampling.computation_delay``, else 1.
@@ -165,8 +199,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     Returns
     -------
     DesignReport
-        ``to_dict()`` is the JSON of ``cdm design``; ``all_met`` is False where
-        the command exits 1.
+        ``to_dict()`` is the JSON of ``cdm design``; ``all_met`` is False where the command exits 1.
 
     Raises
     ------
@@ -210,7 +243,7 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         sample_time = _positive(sample_time, "the sample time")
     if method not in ("tustin", "zoh"):
         raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
-    result, reachable = loaded.design()
+    result, reachable = design_of(loaded)
     target, requirements = loaded.to_target(), loaded.to_requirements()
     assessment = assess_design(result, target, requirements, reachable)
     sampled = None
@@ -218,20 +251,13 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         from ..core.drive.discrete import sample_design
 
         sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
-    sampled_actual = None
-    if computation_delay is not None and (sample_time is None or method != "tustin"):
-        raise ArgumentError("{computation_delay} applies to the sampled loop on the drive as built: give "
-                            "{sample_time} with the tustin {method}", "computation_delay", "sample_time", "method")
-    if sample_time is not None and method == "tustin":
-        from .sampled import check_computation_delay, sampled_as_built
-
-        check_computation_delay(computation_delay)
-        sampled_actual = sampled_as_built(loaded, result, sample_time, computation_delay, requirements,
-                                          target.output if target else "load")
+    sampled_actual = _sampled_actual(loaded, result, sample_time, method, computation_delay, requirements,
+                                     target.output if target else "load")
     drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
                          loaded.disturbance.load_torque, assessment.margins.stable, requirements,
                          target.output if target else "load")
-    return DesignReport(loaded, result, assessment, sampled, drive, sampled_actual)
+    return DesignReport(loaded, result, assessment, sampled, drive, sampled_actual,
+                        *_design_verdict(assessment, sampled, drive, sampled_actual))
 
 
 # -- cdm sweep-q ------------------------------------------------------------------------
@@ -297,6 +323,13 @@ class SweepReport:
     points: int
     load_torque: float = 1.0  # N m, for the load-step peak column of a physical sweep
     drive: Optional["DrivePlant"] = None  # the spec's drive as built (its losses, lag and delay), if any
+
+    @property
+    def degenerate_count(self) -> int:
+        """The rows with a degenerate design (PM < 1 deg, Ms or Mt > 100): such a sweep is not usable as it stands."""
+        import numpy as np
+
+        return int(np.count_nonzero(self.result.degenerate))
 
     @property
     def label(self) -> str:
@@ -555,12 +588,18 @@ class TuneReport:
     def design(self) -> "TwoMassDesign":
         return self.tuned.design
 
+    @property
+    def all_met(self) -> bool:
+        """The tuned design is stable, not degenerate, and meets the spec's target and requirements."""
+        return bool(self.tuned.assessment.all_met)
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm tune -f json``: the design report with ``comparison`` and ``search``."""
         from ..report.serialize import tune_to_dict
 
         search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s}
-        return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search))
+        conditions = _conditions(self.tuned.design), self.nominal and _conditions(self.nominal[0])
+        return _json_data(tune_to_dict(self.spec.name, self.tuned, self.nominal, search, *conditions))
 
     def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
         """Samples for the figures of the tuned design (``-f html``), on the spec's ideal plant (9):
@@ -623,11 +662,8 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     >>> round(tuned["robustness"]["phase_margin_deg"], 1), round(nominal["robustness"]["phase_margin_deg"], 1)
     (66.0, 33.9)
     """
-    from ..core.drive.assessment import assess_design
     from ..core.drive.families import DEFAULT_GAMMA, check_numeric_range
     from ..core.drive.tune import SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
-    from ..core.drive.twomass import design_mipd
-    from ..errors import InfeasibleDesign
 
     if objective not in ("phase-margin", "ms"):
         raise SpecError(f"objective {objective!r}: expected 'phase-margin' or 'ms'")
@@ -638,10 +674,7 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     loaded, label = _design_spec(spec)
     if loaded.controller != "m-ipd":
         raise SpecError(f"{label}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
-    names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
-    names = names or loaded.free or ["gamma4"]
-    if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
-        raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
+    names = _free_ratios(free, loaded)
     nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
     nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
@@ -652,12 +685,29 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
                                          spec=constraints)
     else:
         result = tune_free_gamma4(plant, nominal_ratios[:3], objective, float(overshoot), rise, spec=constraints)
+    return TuneReport(loaded, result, _nominal(plant, nominal_ratios), float(overshoot), rise)
+
+
+def _free_ratios(free: Optional[Union[str, Sequence[str]]], loaded: "DesignSpec") -> list[str]:
+    """The ratios tune searches: the argument's, else the spec's, else gamma_4 alone."""
+    names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
+    names = names or loaded.free or ["gamma4"]
+    if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
+        raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
+    return names
+
+
+def _nominal(plant: "TwoMassPlant", ratios: list[float]) -> Optional[tuple["TwoMassDesign", "Assessment"]]:
+    """The nominal m-IPD design beside the tuned one, and its assessment; None where it does not exist."""
+    from ..core.drive.assessment import assess_design
+    from ..core.drive.twomass import design_mipd
+    from ..errors import InfeasibleDesign
+
     try:
-        nominal_design = design_mipd(plant, nominal_ratios)
-        nominal = (nominal_design, assess_design(nominal_design))
+        design = design_mipd(plant, ratios)
+        return design, assess_design(design)
     except InfeasibleDesign:
-        nominal = None
-    return TuneReport(loaded, result, nominal, float(overshoot), rise)
+        return None
 
 
 # -- cdm vary --------------------------------------------------------------------------------
@@ -751,6 +801,22 @@ def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None
                                 f"(and the drive as built by {', '.join(LOSS_FIELDS)})")
 
 
+def _vary_changes(param: Optional[str], change: Sequence[float], params: Optional[Any]) -> list:
+    """The ParameterChange of each varied field, from `params` or from the older `param` and `change`."""
+    if params is None:
+        if param is None:
+            raise SpecError("give param (with change) or params")
+        low, high = _pair(change, "change")
+        if not (-1.0 < low <= high < float("inf")):
+            raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
+        params = {param: (low, high)}
+    elif param is not None:
+        raise SpecError("give param (with change) or params, not both")
+    if not hasattr(params, "items") or not params:
+        raise SpecError(f"params {params!r}: expected a mapping of field names to (low, high) or ('normal', sigma)")
+    return [_change_of(str(name), value) for name, value in params.items()]
+
+
 def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[float] = (-0.2, 0.2),
               points: int = 5, params: Optional[Any] = None, samples: Optional[int] = None,
               seed: int = 0) -> VarySetup:
@@ -804,18 +870,7 @@ def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence
     from ..core.drive.vary import VaryPlan
 
     loaded, _ = _design_spec(spec)
-    if params is None:
-        if param is None:
-            raise SpecError("give param (with change) or params")
-        low, high = _pair(change, "change")
-        if not (-1.0 < low <= high < float("inf")):
-            raise SpecError(f"change ({low}, {high}): the changes must satisfy -1 < low <= high")
-        params = {param: (low, high)}
-    elif param is not None:
-        raise SpecError("give param (with change) or params, not both")
-    if not hasattr(params, "items") or not params:
-        raise SpecError(f"params {params!r}: expected a mapping of field names to (low, high) or ('normal', sigma)")
-    changes = [_change_of(str(name), value) for name, value in params.items()]
+    changes = _vary_changes(param, change, params)
     nominal = _nominal_drive(loaded)
     _check_changes(nominal, changes)
     points = _count(points, "points", MAX_VARY_POINTS)
@@ -830,7 +885,7 @@ def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence
         samples = _count(samples, "samples", MAX_VARY_ROWS)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SpecError(f"seed must be a whole number >= 0, got {seed!r}")
-    result, _ = loaded.design()
+    result, _ = design_of(loaded)
     target = loaded.to_target()
     plan = VaryPlan(nominal, SpeedController.from_gains(result.physical_gains), tuple(changes),
                     loaded.disturbance.load_torque, loaded.to_requirements(), target.output if target else "load",

@@ -16,7 +16,7 @@ from numbers import Real
 from typing import TYPE_CHECKING, Any, Optional
 
 from ..errors import ArgumentError, SpecError
-from ._shared import SpecSource, _design_spec, _is_yaml_text, _json_data
+from ._shared import design_of, SpecSource, _design_spec, _is_yaml_text, _json_data
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from ..core.drive.sampled_controller import SampledController
@@ -172,6 +172,56 @@ def _vector_scenario(loaded: "DesignSpec", design, sample_time: float, computati
     return float(f"{SATURATING_FACTOR * limit / peak:.3g}"), load
 
 
+def _check_export_arguments(language: str, name: str, single: bool, sample_time: Any,
+                            reference: Optional[float]) -> float:
+    """The language, C prefix, precision and reference checked; the sample time as a positive float."""
+    from ..core.drive.codegen import check_prefix
+    from ..errors import CdmError
+    from .simulation import _at_least
+
+    if language not in LANGUAGES:
+        raise ArgumentError(f"{{language}} {language!r}: expected c or python", "language")
+    try:
+        check_prefix(name)
+    except CdmError as exc:
+        raise ArgumentError(f"{{name}}: {exc}", "name") from None
+    if single and language != "c":
+        raise ArgumentError("{single} (float) is for C; Python floats are doubles", "single", "language")
+    if sample_time is None:
+        raise ArgumentError("{sample_time} is required", "sample_time")
+    checked_time = _at_least("sample_time", sample_time)
+    assert checked_time is not None
+    if reference is not None and (isinstance(reference, bool) or not isinstance(reference, Real)
+                                  or not abs(reference) < float("inf")):
+        raise ArgumentError(f"{{reference}} must be a finite number, got {reference!r}", "reference")
+    return checked_time
+
+
+def _physical_design(source: Any) -> tuple[Any, Any]:
+    """(the spec, its design), refused for a normalized plant, whose time, speed and torque have no units."""
+    loaded, _ = _design_spec(source)
+    design, _ = design_of(loaded)
+    if design.plant.normalized:
+        raise SpecError("the spec gives the normalized plant (q alone), whose time, speed and torque have no "
+                        "units; firmware needs the physical drive: give Jm, Jl, Ks (or Jm or J with omega_a, "
+                        "omega_r)")
+    return loaded, design
+
+
+def _vectors(loaded: Any, design: Any, sample_time: float, delay: int, reference: Optional[float], mode: str,
+             tracking_time: Optional[float]) -> Any:
+    """The test vectors' run: `simulate --sample-time` of the exported program."""
+    from .simulation import simulate
+
+    speed, load = _vector_scenario(loaded, design, sample_time, delay, reference)
+    try:
+        return simulate(loaded, reference=speed, load_torque=load, sample_time=sample_time,
+                        computation_delay=delay, anti_windup=mode, tracking_time=tracking_time)
+    except ArgumentError as exc:  # its arguments are not export's: say what was run
+        raise ArgumentError(f"{{test_vectors}}: their run, simulate(reference={speed!r}, load_torque={load!r}, "
+                            f"sample_time={sample_time!r}), is refused: {exc}", "test_vectors") from None
+
+
 def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: str = "cdm_speed",
            single: bool = False, computation_delay: Optional[int] = None, anti_windup: str = "clamp",
            tracking_time: Optional[float] = None, reference: Optional[float] = None,
@@ -231,35 +281,13 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     True
     """
     from .. import __version__
-    from ..core.drive.codegen import Provenance, c_header, check_prefix, python_module
-    from ..errors import CdmError
+    from ..core.drive.codegen import Provenance, c_header, python_module
     from .sampled import check_sampled_arguments, sampled_controller, spec_computation_delay
-    from .simulation import _at_least, simulate
 
-    if language not in LANGUAGES:
-        raise ArgumentError(f"{{language}} {language!r}: expected c or python", "language")
-    try:
-        check_prefix(name)
-    except CdmError as exc:
-        raise ArgumentError(f"{{name}}: {exc}", "name") from None
-    if single and language != "c":
-        raise ArgumentError("{single} (float) is for C; Python floats are doubles", "single", "language")
-    if sample_time is None:
-        raise ArgumentError("{sample_time} is required", "sample_time")
-    checked_time = _at_least("sample_time", sample_time)
-    assert checked_time is not None
-    sample_time = checked_time
+    sample_time = _check_export_arguments(language, name, single, sample_time, reference)
     mode = check_sampled_arguments(None, None, computation_delay, anti_windup, tracking_time)
-    if reference is not None and (isinstance(reference, bool) or not isinstance(reference, Real)
-                                  or not abs(reference) < float("inf")):
-        raise ArgumentError(f"{{reference}} must be a finite number, got {reference!r}", "reference")
     source, digest, hashed = _text_and_hash(spec)
-    loaded, _ = _design_spec(source)
-    design, _ = loaded.design()
-    if design.plant.normalized:
-        raise SpecError("the spec gives the normalized plant (q alone), whose time, speed and torque have no "
-                        "units; firmware needs the physical drive: give Jm, Jl, Ks (or Jm or J with omega_a, "
-                        "omega_r)")
+    loaded, design = _physical_design(source)
     delay = spec_computation_delay(loaded, computation_delay)
     controller = sampled_controller(design, sample_time, loaded.actuator.torque_max, mode, tracking_time)
     provenance = Provenance(loaded.name, digest, hashed, __version__, delay, design.controller)
@@ -268,15 +296,7 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     from ..core.drive.sampled_simulation import sampled_loop_stable
 
     stable, largest = sampled_loop_stable(loaded.to_drive(), controller, delay)
-    vectors = None
-    if test_vectors:
-        # an unstable loop has no torque "to reach the limit": its vectors take a unit step
-        speed, load = _vector_scenario(loaded, design, sample_time, delay, reference if stable or reference
-                                       else 1.0)
-        try:
-            vectors = simulate(loaded, reference=speed, load_torque=load, sample_time=sample_time,
-                               computation_delay=delay, anti_windup=mode, tracking_time=tracking_time)
-        except ArgumentError as exc:  # its arguments are not export's: say what was run
-            raise ArgumentError(f"{{test_vectors}}: their run, simulate(reference={speed!r}, load_torque={load!r}, "
-                                f"sample_time={sample_time!r}), is refused: {exc}", "test_vectors") from None
+    # an unstable loop has no torque "to reach the limit": its vectors take a unit step
+    vectors = (_vectors(loaded, design, sample_time, delay, reference if stable or reference else 1.0, mode,
+                        tracking_time) if test_vectors else None)
     return ExportReport(loaded, controller, language, name, single, code, digest, delay, stable, largest, vectors)

@@ -124,6 +124,27 @@ class LoopVaryReport:
         return curves, [label(r) for r in self.rows if not r.stable]
 
 
+def _changes(change: Any) -> tuple[float, float]:
+    """The smallest and largest relative change, -1 < low <= high."""
+    low, high = _pair(change, "change")
+    if not (-1.0 < low <= high < float("inf")):
+        raise ArgumentError(f"{{change}} ({low}, {high}): the changes must satisfy -1 < low <= high", "change")
+    return low, high
+
+
+def _nominal_value(loaded: "LoopSpec", label: str, param: str) -> float:
+    """The nominal value of one of the spec's parameters; refused when the spec has no such
+    parameter, or when it is 0, which no relative change moves."""
+    parameters = dict(loaded.parameters or {})
+    if param not in parameters:
+        known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
+        raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
+    if parameters[param] == 0:
+        raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
+                            "move it; give it a non-zero nominal value", "param", "change")
+    return parameters[param]
+
+
 def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
               stability_range: bool = False, progress: Optional[Callable[[int, int], None]] = None) -> LoopVaryReport:
     """Hold a loop spec's controller and vary one of its parameters (``cdm vary`` on a loop spec).
@@ -192,20 +213,11 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
     from ..core.general.parametric import parameter_range
     from ..core.general.parametric import vary_loop as vary_parameter
 
-    low, high = _pair(change, "change")
-    if not (-1.0 < low <= high < float("inf")):
-        raise ArgumentError(f"{{change}} ({low}, {high}): the changes must satisfy -1 < low <= high", "change")
+    low, high = _changes(change)
     points = _count(points, "points", MAX_VARY_POINTS)
     loaded, label = _loop_spec(spec)
-    parameters = dict(loaded.parameters or {})
-    if param not in parameters:
-        known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
-        raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
+    nominal = _nominal_value(loaded, label, param)
     controller = _fixed_controller(loaded, label)
-    nominal = parameters[param]
-    if nominal == 0:
-        raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
-                            "move it; give it a non-zero nominal value", "param", "change")
     held = LoopVaryReport(loaded, param, nominal, controller, ())
     rows = tuple(vary_parameter(held.problem_at, param, nominal, np.linspace(low, high, points),
                                 loaded.plant.output_names(), progress))
@@ -228,6 +240,11 @@ class SolveReport:
 
     spec: "LoopSpec"
     result: "SolveResult"
+
+    @property
+    def all_unstable(self) -> bool:
+        """Solutions were found and every one is unstable: none is a usable loop (``cdm solve`` exits 1)."""
+        return bool(self.result.solutions) and not any(x.stable for x in self.result.solutions)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm solve -f json``."""
@@ -321,6 +338,9 @@ class LoopReport:
     result: Any  # LoopAnalysis; MultiLoopAnalysis for a plant with several outputs
     responses: Any = None  # one output: LoopResponses (control effort, input disturbance); None if unstable
     disturbance_inputs: Optional[dict[str, Any]] = None  # one output: DisturbanceInput per named input
+    degenerate: bool = False  # stable, but with margins on the edge of stability
+    all_met: bool = False  # stable and not degenerate
+    problem: Optional[str] = None  # why the loop is not usable (unstable, or degenerate and why), or None
 
     @property
     def several_outputs(self) -> bool:
@@ -333,7 +353,7 @@ class LoopReport:
 
         if self.several_outputs:
             return _json_data(multi_loop_to_dict(self.spec.name, self.result))
-        data = loop_to_dict(self.spec.name, self.result)
+        data = loop_to_dict(self.spec.name, self.result, self.degenerate, self.all_met)
         data |= loop_responses_to_dict(self.responses, self.disturbance_inputs, bool(self.spec.disturbances()))
         return _json_data(data)
 
@@ -345,6 +365,49 @@ class LoopReport:
             raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
         den, num, ac, bc = self.spec.problem()
         return _loop_systems(num, den, bc, ac)
+
+    def reference_step(self) -> Optional[tuple[Any, Any]]:
+        """(t, y) samples of the reference step Ba Bp/P of the output the reference acts on, for
+        pictures; None when the loop is unstable or has no prefilter."""
+        import numpy as np
+
+        from ..core.response import step_samples
+
+        first = self.spec.problem()[1]  # the numerator of the output the reference acts on
+        first = first[0] if self.several_outputs else first
+        polynomial, prefilter = self.result.polynomial, self.result.prefilter
+        if not (polynomial.stable and prefilter):
+            return None
+        return step_samples(prefilter * np.asarray(first, float), list(polynomial.coefficients))
+
+
+def _loop_verdict(result: Any, several: bool) -> tuple[bool, Optional[str]]:
+    """(degenerate, the problem or None) of an analysed loop: unstable, or stable with |phase
+    margin| under 1 deg or Ms or Mt over 100."""
+    from ..core.drive.assessment import degenerate_note, is_degenerate
+
+    if several:
+        from ..core.general.multi_output import verdict
+
+        problem = verdict(result.polynomial.stable, result.margins)
+        return bool(problem and problem != "unstable"), problem
+    m = result.margins
+    degenerate = bool(m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt))
+    if not result.polynomial.stable:
+        return degenerate, "unstable"
+    if degenerate:
+        import math
+
+        shown = [v if v is not None and math.isfinite(v) else None for v in (m.phase_margin_deg, m.ms, m.mt)]
+        return True, degenerate_note(*shown, "the loop is on the edge of stability")  # unbounded ones unnamed
+    return False, None
+
+
+def _loop_report(loaded: Any, result: Any, *parts: Any) -> "LoopReport":
+    several = loaded.plant.outputs is not None
+    degenerate, problem = _loop_verdict(result, several)
+    all_met = problem is None if several else bool(result.margins.stable and not degenerate)
+    return LoopReport(loaded, result, *parts, degenerate=degenerate, all_met=all_met, problem=problem)
 
 
 def loop(spec: SpecSource) -> LoopReport:
@@ -393,7 +456,7 @@ def loop(spec: SpecSource) -> LoopReport:
         from ..core.general.multi_output import analyze_outputs
 
         den, nums, ac, bcs = loaded.problem()
-        return LoopReport(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
+        return _loop_report(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
     import numpy as np
 
     from ..core.general.multi_output import disturbance_input, single_output_responses
@@ -401,8 +464,8 @@ def loop(spec: SpecSource) -> LoopReport:
     den, num, ac, bc = loaded.problem()
     result = analyze_loop(den, num, ac, bc)
     if not result.polynomial.stable:
-        return LoopReport(loaded, result)
+        return _loop_report(loaded, result)
     closed = np.trim_zeros(np.polyadd(result.ac_ap, result.bc_bp), "f")
     responses = single_output_responses(den, num, ac, bc, closed, result.prefilter)
     inputs = {name: disturbance_input(bd, ac, bc, closed) for name, bd in loaded.disturbances().items()}
-    return LoopReport(loaded, result, responses, inputs)
+    return _loop_report(loaded, result, responses, inputs)
