@@ -25,6 +25,7 @@ from cdm_cli.core.drive.as_built_loop import SpeedController, delayed_margin_row
 from cdm_cli.core.drive.as_built_response import assess_actual, delay_margin, normalize
 from cdm_cli.core.poly.polybatch import stack_high_first
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
+from cdm_cli.api._shared import design_of
 from cdm_cli.spec import load_design_spec
 
 from pathlib import Path
@@ -34,7 +35,7 @@ SPECS = Path(__file__).resolve().parent.parent / "specs"
 
 def _drive_and_controller(spec_name: str, **changes):
     spec = load_design_spec(SPECS / spec_name)
-    design, _ = spec.design()
+    design, _ = design_of(spec)
     drive = spec.to_drive()
     if changes:
         drive = DrivePlant(**{**drive.__dict__, **changes})

@@ -24,6 +24,7 @@ from typer.testing import CliRunner
 
 from cdm_cli.api import export, load_spec, simulate
 from cdm_cli.cli import app
+from cdm_cli.api._shared import design_of
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "specs" / "measured-drive.yaml"
@@ -164,7 +165,7 @@ def test_the_linear_controller_is_the_tustin_difference_equation_of_sample_desig
 
     spec = {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}}
     report = export(spec, sample_time=1e-4, language="python", test_vectors=False)
-    design, _ = load_spec(spec).design()
+    design, _ = design_of(load_spec(spec))
     sampled = sample_design(design, 1e-4, "tustin")
     a, br, by = (np.array(v) for v in (sampled.denominator, sampled.reference_numerator,
                                        sampled.feedback_numerator))

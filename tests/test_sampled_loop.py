@@ -31,6 +31,7 @@ from cdm_cli.cli import app
 from cdm_cli.core.drive.discrete import sample_design
 from cdm_cli.core.drive.sampled_controller import SampledController
 from cdm_cli.core.drive.sampled_loop import loop_in_z, sampled_actual
+from cdm_cli.api._shared import design_of
 
 SPEC = "specs/measured-drive.yaml"
 runner = CliRunner()
@@ -38,7 +39,7 @@ runner = CliRunner()
 
 def _setup(delay_s=2.5e-4):
     spec = load_spec(SPEC)
-    result, _ = spec.design()
+    result, _ = design_of(spec)
     drive = dataclasses.replace(spec.to_drive(), delay_s=delay_s)
     return drive, result
 
@@ -172,3 +173,21 @@ def test_on_the_ideal_plant_without_computation_delay_it_is_the_ideal_sampled_lo
     for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
         assert actual["robustness"][key] == pytest.approx(ideal["robustness"][key], rel=1e-9), key
     assert actual["largest_pole_magnitude"] == pytest.approx(ideal["largest_pole_magnitude"], abs=1e-12)
+
+
+def test_the_design_verdict_includes_the_sampled_loop_on_the_drive_as_built():
+    """DesignReport.all_met is made by api.drive._design_verdict: the sampled controller on the drive as
+    built must be stable and meet every check, besides the ideal, sampled and actual loops."""
+    from types import SimpleNamespace
+
+    from cdm_cli.api.drive import _design_verdict
+
+    report = design(SPEC, sample_time=1e-4)
+    assert report.all_met and report.sampled_actual is not None
+    args = report.assessment, report.sampled, report.drive
+    assert _design_verdict(*args, report.sampled_actual)[0] is True
+    unstable = (SimpleNamespace(stable=False), ())
+    missed = (SimpleNamespace(stable=True), (SimpleNamespace(name="overshoot_max_pct", met=False),))
+    assert _design_verdict(*args, unstable)[0] is False
+    assert _design_verdict(*args, missed)[0] is False
+    assert _design_verdict(*args, unstable)[1] == report.warnings  # its warnings are in discrete.actual

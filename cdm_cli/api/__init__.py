@@ -37,6 +37,9 @@ References
 """
 
 from ._shared import load_spec
+# For the command line, not in __all__: standard input read once, the kind of a spec, its schema, its text.
+from ._shared import read_once as read_once, spec_kind_of as spec_kind_of, spec_schema as spec_schema
+from ._shared import spec_text as spec_text
 from .drive import (DesignReport, SweepReport, TuneReport, VaryReport, VaryRun, VarySetup, design, sweep_q,
                     sweep_q_blocks, tune, vary, vary_blocks, vary_plan)
 from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
@@ -47,6 +50,7 @@ from .simulation import SimulationReport, simulate
 from .poly import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
                       analyze, diagram, gamma1_search, responses, sensitivity, target)
 
+# The one list of the API's names: `cdm_cli` exports these, loading them on first use.
 __all__ = [
     "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks", "vary_loop",
     "solve", "loop", "analyze",

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Optional
 
 from ..errors import ArgumentError
 from ..numerals import as_float
-from ._shared import MAX_ORDER, SpecSource, _design_spec, _json_data
+from ._shared import design_of, MAX_ORDER, SpecSource, _design_spec, _json_data
 from ._systems import _tf, _two_mass_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -425,7 +425,7 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
         loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max", "disturbance.load_torque"), "cdm diagram",
                       "a coefficient diagram draws the ideal loop's polynomial (19), which has no damping, "
                       "lag, delay, torque limit or load")
-        design, reachable = loaded.design()
+        design, reachable = design_of(loaded)
         assessment = assess_design(design, loaded.to_target(), loaded.to_requirements(), reachable)
         numerator, denominator = loop_polynomials(design.plant.q, design.gains)
         values = closed_loop_polynomial(design.plant.q, design.gains)

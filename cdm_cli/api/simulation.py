@@ -11,7 +11,7 @@ from numbers import Real
 from typing import TYPE_CHECKING, Any, Optional, Union
 
 from ..errors import ArgumentError
-from ._shared import SpecSource, _design_spec, _json_data
+from ._shared import design_of, SpecSource, _design_spec, _json_data
 from ._systems import _drive_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -157,54 +157,38 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
              tracking_time: Optional[float] = None, vary: Optional[Any] = None) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
-    A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
-    motor torque limited to +-`torque_max` with clamping anti-windup of the integrator. Fixed
-    step: the rational part is discretized exactly, the delay is a whole number of steps with
-    a first-order hold of the delayed speed.
+    A speed and a load-torque step at the torque limit; fixed step, exact but for the delay's first-order hold.
 
     Parameters
     ----------
-    spec : str, os.PathLike, Mapping or DesignSpec
-        The design spec; its ``actual`` drive (cs, bl, torque lag, delay) is simulated.
-    reference : float
-        Speed step at t = 0, rad/s.
-    load_torque : float, optional
-        Load-torque step, N m; default the spec's ``disturbance.load_torque`` if it gives one, else 0 (none).
-    load_at : float, optional
-        When the load step comes, s; default twice the ideal design's settling time plus the
-        time to reach the reference at the torque limit.
-    torque_max : float, optional
-        Motor torque limit, N m; default the spec's ``actuator.torque_max`` (none without).
-    limit : bool
-        False ignores the spec's torque limit: the linear loop.
+    spec : str, os.PathLike, Mapping or DesignSpec; reference : float
+        The design spec, whose ``actual`` drive (cs, bl, torque lag, delay) is simulated; the speed step at
+        t = 0, rad/s.
+    load_torque, load_at : float, optional
+        Load-torque step, N m, default the spec's ``disturbance.load_torque`` if it gives one, else 0 (none);
+        and when it comes, s, default twice the ideal design's settling time plus the time to reach the
+        reference at the torque limit.
+    torque_max : float, optional; limit : bool
+        Motor torque limit, N m, default the spec's ``actuator.torque_max`` (none without); limit False
+        ignores the spec's torque limit: the linear loop.
     anti_windup : bool or {'clamp', 'back-calculation', 'none'}
-        False: plain saturation, to see the windup. With `sample_time` also by name (True is
-        'clamp', False 'none'); see core.drive.sampled_controller.
-    duration : float, optional
-        Simulated time, s; default from the design's settling time.
-    step : float, optional
-        Sample and integration step, s; the delay must be a whole number of steps. Default
-        1/400 of the resonance period, a whole fraction of the delay.
-    baseline : {None, 'pi'}
-        Also simulate the bandwidth-tuned 2DOF PI T = kt r - kp w_m + ki int(r - w_m),
-        kp = 2 alpha J, ki = alpha^2 J, kt = alpha J.
-    alpha : float, optional
-        The PI's bandwidth, rad/s; default the fastest 2 % load settling.
+        False: plain saturation. With `sample_time` also by name (True 'clamp'); core.drive.sampled_controller.
+    duration, step : float, optional
+        Simulated time, s, default from the design's settling time; sample and integration step, s, a whole
+        fraction of the delay, default 1/400 of the resonance period.
+    baseline : {None, 'pi'}, alpha : float, optional
+        Also simulate the bandwidth-tuned 2DOF PI T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J,
+        ki = alpha^2 J, kt = alpha J; its bandwidth alpha, rad/s, default the fastest 2 % load settling.
     sample_time : float, optional
-        Run the controller sampled every `sample_time` s, exactly as ``cdm export`` writes it
-        (Tustin, with its torque limit and anti-windup), on the continuous drive as built, exact
-        between samples (the command is held; the measurement delay, fractions of a sample
-        included, is exact). The trace is then at the samples, with the controller's samples
-        ``measured_speed`` and ``torque_command``. Not with `step` or `baseline`.
-    computation_delay : int, optional
-        With `sample_time`: samples from the measurement to the command's application; default
-        the spec's ``sampling.computation_delay``, else 1; 0 allowed.
-    tracking_time : float, optional
-        With `sample_time` and back-calculation: its tracking time Tt, s; default sqrt(Kd/Ki).
+        The controller as ``cdm export`` writes it, sampled every `sample_time` s, on the drive as built, exact
+        between samples (held command; the delay exact, fractions of a sample included). The trace is then at
+        the samples, with ``measured_speed`` and ``torque_command``. Not with `step` or `baseline`.
+    computation_delay : int, optional; tracking_time : float, optional
+        With `sample_time`: samples from the measurement to the command's application, default the spec's
+        ``sampling.computation_delay``, else 1, 0 allowed; back-calculation's Tt, s, default sqrt(Kd/Ki).
     vary : mapping of str to float, optional
-        Relative changes of fields of the drive, e.g. ``{"Jl": 0.2}`` for +20 % load inertia (any
-        field `vary` takes): the controllers designed for the nominal drive (and the PI baseline
-        tuned for it) run on the changed drive; nothing is designed again.
+        Relative changes of any fields `vary` takes, e.g. ``{"Jl": 0.2}`` for +20 % load inertia: the
+        controllers designed (and the PI tuned) for the nominal drive run on the changed one.
 
     Returns
     -------
@@ -213,35 +197,86 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
 
     Raises
     ------
-    ArgumentError
-        An argument out of range, a step that does not divide the delay, more than 5,000,000
-        samples, or a load step after the end.
-    SpecError
-        A bad spec.
-    InfeasibleDesign
-        The spec has no design.
+    ArgumentError, SpecError, InfeasibleDesign
+        A bad argument (a step that does not divide the delay, over 5,000,000 samples, a load step after the
+        end); a bad spec; a spec with no design.
 
     References
     ----------
-    Paper 000 [000]_: the m-IPD controller (15)-(18) on the two-mass drive (9), here with the
-    damping, friction, torque lag and delay the paper's design leaves out.
+    Paper 000 [000]_: m-IPD (15)-(18) on the drive (9), with the losses, lag and delay the paper leaves out.
 
     Examples
     --------
     >>> from cdm_cli import simulate
     >>> spec = {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}}
-    >>> data = simulate(spec, reference=10.0, load_torque=0.5).to_dict()
-    >>> data["stable"], data["scenario"]["torque_max"], data["metrics"]["saturated"]
-    (True, 5.0, False)
-    >>> round(data["trace"]["load_speed"][-1], 3)
-    10.0
+    >>> d = simulate(spec, reference=10.0, load_torque=0.5).to_dict()
+    >>> d["stable"], d["scenario"]["torque_max"], d["metrics"]["saturated"], round(d["trace"]["load_speed"][-1], 3)
+    (True, 5.0, False, 10.0)
     """
-    from ..core.drive.assessment import assess_design
+    load_at, torque_max, duration, step, alpha = _check_arguments(reference, load_torque, load_at, torque_max, limit,
+                                                                  duration, step, baseline, alpha)
+    sample_time, sampled_mode = _check_sampled(sample_time, step, baseline, computation_delay, anti_windup,
+                                               tracking_time)
+    loaded, _ = _design_spec(spec)
+    design, _ = design_of(loaded)
+    nominal_drive, drive, changes = _drives(loaded, vary)
+    h = _step(drive, step) if sample_time is None else sample_time
+    load_torque, torque_max = _spec_defaults(loaded, load_torque, torque_max, limit)
+    windup = bool(anti_windup) if sample_time is None else sampled_mode != "none"
+    scenario, duration = _scenario(design, drive, reference, load_torque, torque_max, windup, load_at, duration, h,
+                                   sample_time)
+    if sample_time is not None:
+        return _sampled_report(loaded, design, drive, scenario, duration, sample_time, computation_delay,
+                               sampled_mode, tracking_time, changes)
+    return _continuous_runs(loaded, design, nominal_drive, drive, scenario, duration, h, baseline, alpha, changes)
+
+
+def _drives(loaded: "DesignSpec", vary: Any) -> tuple[Any, Any, tuple]:
+    """(the spec's drive as built, the drive simulated: that one with the changes of `vary`, the changes)."""
+    nominal_drive = drive = loaded.to_drive()
+    changes = _changes(vary)
+    if changes:
+        drive = _varied_drive(loaded, changes)
+    return nominal_drive, drive, changes
+
+
+def _sampled_report(loaded: Any, design: Any, drive: Any, scenario: Any, duration: float, sample_time: float,
+                    computation_delay: Optional[int], mode: str, tracking_time: Optional[float],
+                    changes: tuple) -> SimulationReport:
+    """The sampled controller's run, as `cdm export` writes it, on the drive as built."""
+    from .sampled import sampled_run
+
+    run, sampled = sampled_run(loaded, design, drive, scenario, duration, sample_time, computation_delay, mode,
+                               tracking_time)
+    return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled, changes=changes)
+
+
+def _continuous_runs(loaded: Any, design: Any, nominal_drive: Any, drive: Any, scenario: Any, duration: float,
+                     h: float, baseline: Optional[str], alpha: Optional[float], changes: tuple) -> SimulationReport:
+    """The m-IPD run on the drive and, with the PI baseline, the PI's run beside it."""
     from ..core.drive.baseline import fastest_alpha, given_alpha
     from ..core.drive.as_built_loop import SpeedController, actual_margins
     from ..core.drive.as_built_response import run_scenario
-    from ..core.drive.simulate import Scenario, default_step, delay_steps
 
+    controller = SpeedController.from_gains(design.physical_gains)
+    run = run_scenario(drive, controller, scenario, duration, h)
+    stable = actual_margins(drive, controller).stable
+    checks, unchecked = _run_checks(loaded, drive, controller, run)
+    if baseline is None:
+        return SimulationReport(loaded, design, drive, run, stable, changes=changes, checks=checks,
+                                unchecked=unchecked)
+    # The PI is tuned for the nominal drive, as the m-IPD is designed for it.
+    chosen = given_alpha(nominal_drive, alpha) if alpha is not None else fastest_alpha(nominal_drive)
+    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
+    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
+                            actual_margins(drive, chosen.controller).stable, changes=changes, checks=checks,
+                            unchecked=unchecked)
+
+
+def _check_arguments(reference: Any, load_torque: Any, load_at: Any, torque_max: Any, limit: bool, duration: Any,
+                     step: Any, baseline: Optional[str], alpha: Any) -> tuple[Optional[float], ...]:
+    """The arguments of `simulate` that need no spec, checked: numbers, the baseline and its
+    bandwidth, one limit. Returns (load_at, torque_max, duration, step, alpha) as floats or None."""
     load_at = _at_least("load_at", load_at, allow_zero=True)
     torque_max, duration = _at_least("torque_max", torque_max), _at_least("duration", duration)
     step, alpha = _at_least("step", step), _at_least("alpha", alpha)
@@ -256,36 +291,71 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError("{alpha} sets the PI baseline's bandwidth: give {baseline} pi too", "alpha", "baseline")
     if not limit and torque_max is not None:
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
+    return load_at, torque_max, duration, step, alpha
+
+
+def _check_sampled(sample_time: Any, step: Optional[float], baseline: Optional[str], computation_delay: Any,
+                   anti_windup: Any, tracking_time: Any) -> tuple[Optional[float], str]:
+    """(the sample time or None, the sampled anti-windup mode): the sampled controller's arguments
+    checked, or refused without a sample time."""
     sample_time = _at_least("sample_time", sample_time)
-    sampled_mode = "clamp"
     if sample_time is not None:
         from .sampled import check_sampled_arguments
 
-        sampled_mode = check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time)
-    elif computation_delay is not None or tracking_time is not None:
+        return sample_time, check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time)
+    if computation_delay is not None or tracking_time is not None:
         raise ArgumentError("{computation_delay} and {tracking_time} apply to the sampled controller: give "
                             "{sample_time} too", "computation_delay", "tracking_time", "sample_time")
-    elif not isinstance(anti_windup, bool):
+    if not isinstance(anti_windup, bool):
         raise ArgumentError(f"{{anti_windup}} {anti_windup!r}: True or False here; by name with {{sample_time}}",
                             "anti_windup", "sample_time")
-    loaded, _ = _design_spec(spec)
-    design, _ = loaded.design()
-    nominal_drive = drive = loaded.to_drive()
-    changes = _changes(vary)
-    if changes:
-        drive = _varied_drive(loaded, changes)
+    return None, "clamp"
+
+
+def _step(drive: Any, step: Optional[float]) -> float:
+    """The sample step: the given one, or the default; the delay must be a whole number of steps."""
+    from ..core.drive.simulate import default_step, delay_steps
+
     h = default_step(drive) if step is None else step
-    if sample_time is not None:
-        h = sample_time
-    elif drive.delay_s > 0:
+    if drive.delay_s > 0:
         try:
             delay_steps(drive.delay_s, h)
         except ValueError as exc:
             raise ArgumentError(f"{{step}} {h:g}: {exc}", "step") from None
+    return h
+
+
+def _spec_defaults(loaded: Any, load_torque: Optional[float], torque_max: Optional[float],
+                   limit: bool) -> tuple[float, Optional[float]]:
+    """The load torque and the torque limit, the spec's where the arguments give none."""
     if load_torque is None:
         load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
     if torque_max is None and limit:
         torque_max = loaded.actuator.torque_max
+    return load_torque, torque_max
+
+
+def _scenario(design: Any, drive: Any, reference: float, load_torque: float, torque_max: Optional[float],
+              anti_windup: bool, load_at: Optional[float], duration: Optional[float], h: float,
+              sample_time: Optional[float]) -> tuple[Any, float]:
+    """(the Scenario, its duration): the load step at the time given or derived, within the run."""
+    from ..core.drive.simulate import Scenario
+
+    load_at, duration = _timing(design, drive, reference, load_torque, torque_max, load_at, duration, h, sample_time)
+    if load_torque and load_at >= duration:
+        raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
+    return Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
+                    torque_max=torque_max, anti_windup=anti_windup), duration
+
+
+def _timing(design: Any, drive: Any, reference: float, load_torque: float, torque_max: Optional[float],
+            load_at: Optional[float], duration: Optional[float], h: float,
+            sample_time: Optional[float]) -> tuple[float, float]:
+    """(load_at, duration): the given ones, or derived from the ideal design's settling time plus
+    the time to reach the reference at the torque limit (and, sampled, MIN_SAMPLED_SAMPLES samples);
+    the number of samples bounded."""
+    from ..core.drive.assessment import assess_design
+
     ideal = assess_design(design)
     settle = max((m.settling_time_s for m in (ideal.load, ideal.drive) if m), default=design.tau_physical_s * 10)
     if torque_max is not None:  # at the limit the drive accelerates at torque_max / J at most
@@ -299,6 +369,15 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
         if sample_time is not None:  # a slow sample time is a time scale of the loop too
             duration = max(duration, MIN_SAMPLED_SAMPLES * sample_time)
+    assert duration is not None
+    _check_samples(reference, torque_max, duration, h, derived, "step" if sample_time is None else "sample_time")
+    return load_at, duration
+
+
+def _check_samples(reference: float, torque_max: Optional[float], duration: float, h: float, derived: bool,
+                   step_name: str) -> None:
+    """Between MIN_SIMULATION_SAMPLES and MAX_SIMULATION_SAMPLES samples; a derived duration over the
+    limit names the torque limit that makes it long."""
     if derived and torque_max is not None and duration / h > MAX_SIMULATION_SAMPLES:
         raise ArgumentError(f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
                             f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
@@ -309,35 +388,8 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
                             f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
     if not duration / h >= MIN_SIMULATION_SAMPLES:
-        step_name = "step" if sample_time is None else "sample_time"
         raise ArgumentError(f"{{duration}} {duration:g} s at a {{{step_name}}} of {h:g} s is {duration / h:.3g} "
                             f"samples; give at least {MIN_SIMULATION_SAMPLES}", "duration", step_name)
-    if load_torque and load_at >= duration:
-        raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
-
-    scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
-                        torque_max=torque_max, anti_windup=bool(anti_windup) if sample_time is None else
-                        sampled_mode != "none")
-    if sample_time is not None:
-        from .sampled import sampled_run
-
-        assert duration is not None  # derived above when not given
-        run, sampled = sampled_run(loaded, design, drive, scenario, duration, sample_time, computation_delay,
-                                   sampled_mode, tracking_time)
-        return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled, changes=changes)
-    controller = SpeedController.from_gains(design.physical_gains)
-    run = run_scenario(drive, controller, scenario, duration, h)
-    stable = actual_margins(drive, controller).stable
-    checks, unchecked = _run_checks(loaded, drive, controller, run)
-    if baseline is None:
-        return SimulationReport(loaded, design, drive, run, stable, changes=changes, checks=checks,
-                                unchecked=unchecked)
-    # The PI is tuned for the nominal drive, as the m-IPD is designed for it.
-    chosen = given_alpha(nominal_drive, alpha) if alpha is not None else fastest_alpha(nominal_drive)
-    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
-    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
-                            actual_margins(drive, chosen.controller).stable, changes=changes, checks=checks,
-                            unchecked=unchecked)
 
 
 def _changes(vary: Any) -> tuple:

@@ -32,6 +32,7 @@ from .common import (
     write_output_blocks,
 )
 from ..errors import CdmError
+from ..limits import MAX_SWEEP_POINTS, MAX_VARY_POINTS
 from ..numerals import parse_number
 
 
@@ -126,7 +127,7 @@ def sweep_q(
         "--from", help="First value: of q without a SPEC (default 0.25), of --param with one (SI units).")] = None,
     stop: Annotated[Optional[float], typer.Option(
         "--to", help="Last value: of q without a SPEC (default 0.95), of --param with one (SI units).")] = None,
-    points: Annotated[int, typer.Option("--points", "-n", min=1, max=1_000_000, help="Number of points.")] = 200,
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=MAX_SWEEP_POINTS, help="Number of points.")] = 200,
     gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_4, comma-separated; default: the spec's, else 2.5,2,2,2.")] = None,
     param: Annotated[Optional[str], typer.Option("--param", help="With a spec: the plant field to sweep (Jm, Jl, Ks or q).")] = None,
     log: Annotated[bool, typer.Option("--log", help="Space the points geometrically instead of linearly.")] = False,
@@ -168,13 +169,6 @@ def sweep_q(
         raise typer.Exit(1)
 
 
-def _degenerate(columns: dict) -> int:
-    """The rows with a degenerate design (PM < 1 deg, Ms or Mt > 100): such a sweep is not usable as it stands."""
-    import numpy as np
-
-    return int(np.count_nonzero(columns["degenerate"]))
-
-
 def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[Path]) -> int:
     """The whole sweep as one text (and the picture); returns the number of degenerate rows."""
     from ..report.encode import sweep_to_csv, sweep_to_json
@@ -192,7 +186,7 @@ def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[
         from ..plots.figures import sweep_figure
 
         sweep_figure(columns, meta, report.parameter or "q", report.label, plot)
-    return _degenerate(columns)
+    return report.degenerate_count
 
 
 def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
@@ -209,7 +203,7 @@ def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
         nonlocal degenerate
         for report in itertools.chain([first], blocks):
             block = report.columns()
-            degenerate += _degenerate(block)
+            degenerate += report.degenerate_count
             yield block
 
     text = sweep_json_blocks(first.meta(), columns()) if format is Format.json else sweep_csv_blocks(columns())
@@ -297,7 +291,7 @@ def tune(
         from ..plots.figures import trade_off_figure
 
         trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized)
-    if not data["all_met"]:
+    if not report.all_met:
         if result.relaxed:
             sys.stderr.write("cdm: no tau meets the spec's target and requirements together with the search's "
                              "constraints; the design shown is the best without them and misses the spec\n")
@@ -390,7 +384,7 @@ def vary(
         "--from", help="With a bare --param NAME: the first relative change, e.g. --from -20% (default -20%).")] = None,
     stop: Annotated[Optional[str], typer.Option(
         "--to", help="With a bare --param NAME: the last relative change, e.g. --to +20% (default +20%).")] = None,
-    points: Annotated[int, typer.Option("--points", "-n", min=1, max=10_000,
+    points: Annotated[int, typer.Option("--points", "-n", min=1, max=MAX_VARY_POINTS,
                                         help="Grid values per parameter, e.g. --points 5.")] = 5,
     samples: Annotated[Optional[int], typer.Option(
         "--samples", min=1, max=1_000_000, help="Monte-Carlo: this many random drives, e.g. --samples 10000.")] = None,
@@ -405,15 +399,15 @@ def vary(
         "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
     debug: DebugOption = False,
 ) -> None:
-    from ..spec import SpecText, is_loop_spec
+    from ..api import read_once, spec_kind_of
 
     legacy = len(param) == 1 and "=" not in param[0]
     if legacy:
         low, high = change_range(start, stop)
     elif start is not None or stop is not None:
         raise typer.BadParameter("--from/--to go with one bare --param NAME; with --param NAME=LOW:HIGH give the range there")
-    source = SpecText.read(spec) if str(spec) == "-" else spec  # standard input can be read only once
-    if is_loop_spec(source):
+    source = read_once(spec)
+    if spec_kind_of(source) == "loop":
         if not legacy or samples is not None:
             raise typer.BadParameter("a loop spec varies one parameter: --param NAME --from LOW --to HIGH")
         from .vary_general import vary_loop_spec
@@ -483,10 +477,10 @@ def schema(
     output: OutputOption = None,
     debug: DebugOption = False,
 ) -> None:
+    from ..api import spec_schema
     from ..report.encode import to_json
-    from ..spec import LoopSpec, design_schema
 
-    write_output(to_json(design_schema(LoopSpec if kind is SchemaKind.loop else None)), output)
+    write_output(to_json(spec_schema(kind.value)), output)
 
 
 STARTER_SPEC = """\

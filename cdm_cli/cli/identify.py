@@ -90,10 +90,9 @@ def identify(
     command = "cdm identify " + " ".join(shell_word(o) if not o.startswith("--fix") else o for o in options)
     figure = None
     if plot is not None or format is Format.html:
-        from ..core.drive.identify import fit_curves
         from ..plots.identify import draw_identify
 
-        figure = draw_identify(fit_curves(report.fit, report.measured.omega, report.measured.response), data)
+        figure = draw_identify(report.curves(), data)
     if format is Format.html:
         from .review import identify_page
 
@@ -109,7 +108,7 @@ def identify(
         save_figure(figure, plot)
     for warning in report.warnings:
         sys.stderr.write(f"cdm: warning: {warning}\n")
-    if not data["fit"]["describes_data"]:
+    if not report.describes_data:
         sys.stderr.write(f"cdm: warning: {data['fit']['local_misfit_note']}\n" if data["fit"]["local_misfit_note"] else
             f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
             f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n")

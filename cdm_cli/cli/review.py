@@ -12,9 +12,9 @@ if TYPE_CHECKING:
 
 def spec_source(spec: Union[Path, "SpecText"]) -> "SpecText":
     """The spec read once, its text for the page and the API (standard input cannot be read twice)."""
-    from ..spec import SpecText
+    from ..api import spec_text
 
-    return spec if isinstance(spec, SpecText) else SpecText.read(spec)
+    return spec_text(spec)
 
 
 def _version() -> str:
@@ -39,10 +39,10 @@ def other_page(title: str, subtitle: str, met: bool, headline: str, renderables:
     """The page of tune, vary, simulate or identify: figures are (key, caption, matplotlib Figure)."""
     from ..plots.review import svg_markup
     from ..report.html import report_page
-    from ..spec import SpecText
 
-    text = source.text if isinstance(source, SpecText) else None
-    name = source.name if isinstance(source, SpecText) else (source or "<data>")
+    read = source is not None and not isinstance(source, str)  # a SpecText, not a name
+    text = source.text if read else None
+    name = source.name if read else (source or "<data>")
     return report_page(title, subtitle, met, headline, renderables, svg_markup(figures), text, name, _version(),
                        warnings, hook, origin)
 
@@ -82,11 +82,11 @@ def simulate_page(report, data: dict, spec: "SpecText") -> str:
                       not problems, headline, simulation_tables(data), figures, spec, report.warnings)
 
 
-def identify_page(report, data: dict, figure, spec_text: str, source: str) -> str:
+def identify_page(report, data: dict, figure, identified: str, source: str) -> str:
     """`cdm identify -f html`: whether the fit describes the measurement, the measured and fitted
     response, the tables, and the identified spec."""
+    from ..api import spec_text
     from ..report.identify import identify_tables
-    from ..spec import SpecText
 
     fit = data["fit"]
     met = bool(fit["describes_data"])
@@ -95,4 +95,4 @@ def identify_page(report, data: dict, figure, spec_text: str, source: str) -> st
     figures = [("fit", "Measured and fitted frequency response of the drive, with the residuals.", figure)]
     return other_page(f"Identification: {source}", "two-mass model fitted to a measured frequency response "
                       "(cdm identify); the spec shown is the one identified", met, headline, identify_tables(data),
-                      figures, SpecText(spec_text, source), report.warnings, origin="Identified from")
+                      figures, spec_text(identified, source), report.warnings, origin="Identified from")

@@ -88,3 +88,12 @@ def draw(plan, data, title: str, path: Path) -> None:
 
     figure = draw_diagram(data, title) if isinstance(data, Diagram) else draw_panels(data, title, columns=plan.columns)
     save_figure(figure, path, _DPI, replace_link=True)
+
+
+def draw_figures(figures: Sequence, paper: str, folder: Path, progress=None) -> None:
+    """Each computed figure of a paper (reproduction.papers.FigurePlan) drawn into folder/figNN.png;
+    `progress` is called with each file's name before it is computed."""
+    for figure in figures:
+        if progress:
+            progress(f"{figure.file} ({figure.figure})")
+        draw(figure, figure.build(), f"{figure.figure} of {paper}: {figure.caption}", folder / figure.file)

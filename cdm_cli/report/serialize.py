@@ -7,20 +7,21 @@ unbounded; the encoders (report.encode) apply the one rule for them on the way o
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..core.drive.assessment import Assessment
-from ..core.poly.ratios import lipatov_sokolov
-from ..core.response import StepMetrics
-from ..core.drive.twomass import MipdGains, TwoMassDesign
-from .encode import change_percent, json_number
+from .encode import json_number
+
+if TYPE_CHECKING:  # pragma: no cover - types only: the verdicts come made, with the results
+    from ..core.drive.assessment import Assessment
+    from ..core.drive.twomass import MipdGains, TwoMassDesign
+    from ..core.response import StepMetrics
 
 
-def _gains(g: MipdGains) -> dict[str, float]:
+def _gains(g: "MipdGains") -> dict[str, float]:
     return {"Kp": float(g.Kp), "Ki": float(g.Ki), "Kd": float(g.Kd), "Td": float(g.Td)}
 
 
-def metrics_to_dict(m: StepMetrics | None) -> dict[str, Any]:
+def metrics_to_dict(m: "StepMetrics | None") -> dict[str, Any]:
     if m is None:
         return {"rise_time_s": None, "settling_time_s": None, "overshoot_pct": None, "peak_time_s": None}
     return {
@@ -31,7 +32,8 @@ def metrics_to_dict(m: StepMetrics | None) -> dict[str, Any]:
     }
 
 
-def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessment) -> dict[str, Any]:
+def design_to_dict(name: str | None, design: "TwoMassDesign", assessment: "Assessment", conditions: dict) -> dict[str, Any]:
+    """`conditions` are the Lipatov-Sokolov verdicts of the design's ratios (core.poly.ratios.lipatov_sokolov)."""
     plant, tau, margins = design.plant, design.tau, assessment.margins
     physical = None if plant.normalized else {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks}
     target = assessment.target
@@ -96,7 +98,7 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
         },
         "lipatov_sokolov": {
             name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion}
-            for name, v in lipatov_sokolov(design.gamma).items()
+            for name, v in conditions.items()
         },
         "requirements": [
             {"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met} for c in assessment.checks
@@ -117,8 +119,6 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
     """
     import numpy as np
 
-    from ..core.drive.assessment import degenerate_rows
-
     plants, omega_a = result.plants, np.broadcast_to(result.plants.omega_a, result.q_values.shape)
     columns: dict[str, Any] = {}
     if parameter:
@@ -129,7 +129,7 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
         "Kp": result.gains.Kp, "Ki": result.gains.Ki, "Kd": result.gains.Kd, "Td": result.gains.Td,
         "phase_margin_deg": result.phase_margin_deg, "gain_margin": result.gain_margin,
         "ms": result.ms, "mt": result.mt, "stable": result.stable,
-        "degenerate": degenerate_rows(result.phase_margin_deg, result.ms, result.mt, result.stable),
+        "degenerate": result.degenerate,
         "load_overshoot_pct": result.load_overshoot_pct, "load_rise_time": result.load_rise_time,
         "load_settling_time": result.load_settling_time,
         "drive_overshoot_pct": result.drive_overshoot_pct, "drive_rise_time": result.drive_rise_time,
@@ -151,13 +151,13 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
 
 
 # -- polynomial toolkit ---------------------------------------------------------
-def step_summary(m: StepMetrics | None) -> dict[str, Any]:
+def step_summary(m: "StepMetrics | None") -> dict[str, Any]:
     """Rise time, settling time and overshoot only: the columns of per-order tables."""
     metrics = metrics_to_dict(m)
     return {k: metrics[k] for k in ("rise_time_s", "settling_time_s", "overshoot_pct")}
 
 
-def step_to_dict(m: StepMetrics | None) -> dict[str, Any]:
+def step_to_dict(m: "StepMetrics | None") -> dict[str, Any]:
     return metrics_to_dict(m) | ({"peak": json_number(m.peak), "final_value": json_number(m.final_value)} if m else {})
 
 
@@ -227,15 +227,17 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
     }
 
 
-def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], nominal_actual=None) -> dict[str, Any]:
+def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], conditions: dict,
+                 nominal_conditions: dict | None, nominal_actual=None) -> dict[str, Any]:
     """The tuned design's report, the nominal design beside it (None when it does not exist),
-    and how the search went; on a drive as built each side of the comparison also carries its
-    `actual_robustness` (the tuned design's whole `actual` is added by report.drive)."""
+    and how the search went; `conditions` are the Lipatov-Sokolov verdicts of each. On a drive as
+    built each side of the comparison also carries its `actual_robustness` (the tuned design's
+    whole `actual` is added by report.drive)."""
     from .drive import margins_to_dict
 
-    data = design_to_dict(name, result.design, result.assessment)
+    data = design_to_dict(name, result.design, result.assessment, conditions)
     keys = ("gamma", "tau", "gains", "robustness", "response")
-    nominal_data = None if nominal is None else design_to_dict(name, *nominal)
+    nominal_data = None if nominal is None else design_to_dict(name, *nominal, nominal_conditions)
     data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in keys},
                           "tuned": {k: data[k] for k in keys}}
     actual = result.drive.actual if result.drive is not None else None
@@ -249,41 +251,7 @@ def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], nomi
                       "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed,
                       "loop": "as_built" if result.on_drive_as_built else "ideal",
                       "at_edge": list(result.at_edge), "degenerate_gains": list(result.degenerate_gains)}
-    data["warnings"] += list(result.warnings)
     return data
-
-
-def variation_rows(variations, parameter: str, requirements=None, output: str = "load",
-                   target=None) -> list[dict[str, Any]]:
-    """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's.
-    An unstable variation has null margins; `met` is stability, the spec's requirements and no
-    degenerate margins, with the failed ones named in `failed`."""
-    from ..core.drive.assessment import Requirements
-    from ..core.drive.vary import variation_checks
-
-    rows = []
-    for v in variations:
-        load, drive = v.load, v.drive
-        checks, degenerate = variation_checks(v, requirements or Requirements(), output, target)
-        # An unstable loop fails everything; saying so once is enough.
-        failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
-        rows.append({
-            parameter: float(getattr(v.plant, parameter)),
-            "change_pct": change_percent(v.change),
-            "q": float(v.plant.q),
-            "stable": v.stable,
-            "phase_margin_deg": json_number(v.phase_margin_deg),
-            "gain_margin": json_number(v.gain_margin),
-            "ms": json_number(v.ms),
-            "mt": json_number(v.mt),
-            "overshoot_pct": json_number(load.overshoot_pct) if load else None,
-            "rise_time_s": json_number(load.rise_time_s) if load else None,
-            "drive_overshoot_pct": json_number(drive.overshoot_pct) if drive else None,
-            "drive_rise_time_s": json_number(drive.rise_time_s) if drive else None,
-            "met": not failed,
-            "failed": " ".join(failed),
-        })
-    return rows
 
 
 def sampled_to_dict(sampled) -> dict[str, Any]:
@@ -368,11 +336,9 @@ def loop_robustness_to_dict(m) -> dict[str, Any]:
     }
 
 
-def loop_to_dict(name: str | None, result) -> dict[str, Any]:
-    from ..core.drive.assessment import is_degenerate
-
+def loop_to_dict(name: str | None, result, degenerate: bool, all_met: bool) -> dict[str, Any]:
+    """`degenerate` and `all_met` are the API's verdicts (api.general.LoopReport)."""
     m = result.margins
-    degenerate = m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt)
     return {
         "name": name,
         **analysis_to_dict(result.polynomial),
@@ -383,5 +349,5 @@ def loop_to_dict(name: str | None, result) -> dict[str, Any]:
         "robustness": loop_robustness_to_dict(m),
         "reference_step": step_to_dict(result.reference),
         "degenerate": degenerate,
-        "all_met": bool(m.stable and not degenerate),
+        "all_met": all_met,
     }
