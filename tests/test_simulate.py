@@ -141,18 +141,6 @@ def test_with_delay_the_trace_converges_to_the_delay_equation_at_second_order():
     assert 2.5 < errors[0] / errors[1] < 6.0  # O(h^2): halving the step quarters the error
 
 
-def test_torque_limit_with_clamping_against_a_saturated_ode():
-    """With the limit, the reference ODE saturates the torque continuously; the simulation
-    decides saturation per step, so it agrees to first order in h."""
-    plant = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4)
-    trace = simulate(plant, MIPD, Scenario(reference=50.0, torque_max=5.0, anti_windup=False), 0.3, step=2e-5)
-    assert np.max(np.abs(trace.motor_torque)) <= 5.0 + 1e-12
-    f, n = reference_model(plant)
-    sol = solve_ivp(lambda s, x: f(x, 50.0, 0.0, x[0], 5.0), (0, trace.t[-1]), np.zeros(n), method="LSODA",
-                    rtol=1e-9, atol=1e-11, t_eval=trace.t, max_step=2e-5)
-    assert np.max(np.abs(trace.load_speed - sol.y[1])) < 5e-3 * 50.0
-
-
 def test_anti_windup_keeps_the_overshoot_bounded_where_plain_saturation_winds_up():
     plant = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4, delay_s=2e-4)
     common = dict(reference=100.0, torque_max=2.0)
@@ -271,28 +259,3 @@ def test_oscillation_counts_the_crossings_of_the_exact_response():
         y = StepResponse(loop.reference["load"], loop.characteristic)(t) - 1.0
         signs = np.sign(y[np.abs(y) > 1e-12])
         assert run.metrics.oscillation["load_crossings"] == int(np.count_nonzero(np.diff(signs)))
-
-
-def test_clamping_against_an_ode_with_a_conditional_integrator():
-    """No delay, 2 N m limit, clamping: against an ODE written here with the controller output u
-    as a state, Td u' = -u + Ki xi - Kp w_m - Kd dw_m/dt (dw_m/dt from the mechanics), the
-    motor torque sat(tau) and xi' = 0 while saturated with r - w_m pushing into the limit."""
-    plant = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4)
-    R, limit = 100.0, 2.0
-    Kp, Ki, Kd, Td = GAINS.Kp, GAINS.Ki, GAINS.Kd, GAINS.Td
-
-    def f(t, x):
-        wm, wl, th, tau, xi, u = x
-        Tm = min(limit, max(-limit, tau))
-        Ts = plant.Ks * th + plant.cs * (wm - wl)
-        dwm = (Tm - Ts) / plant.Jm
-        saturated = abs(tau) > limit
-        dxi = 0.0 if saturated and (R - wm) * np.sign(tau) > 0 else R - wm
-        return [dwm, (Ts - plant.bl * wl) / plant.Jl, wm - wl, (u - tau) / plant.torque_lag_s, dxi,
-                (-u + Ki * xi - Kp * wm - Kd * dwm) / Td]
-
-    trace = simulate(plant, MIPD, Scenario(reference=R, torque_max=limit), 1.0, step=2e-5)
-    sol = solve_ivp(f, (0, trace.t[-1]), np.zeros(6), method="LSODA", rtol=1e-9, atol=1e-11,
-                    t_eval=trace.t, max_step=1e-5)
-    assert trace.saturated.any()
-    assert np.max(np.abs(trace.load_speed - sol.y[1])) < 2e-3 * R

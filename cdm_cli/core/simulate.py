@@ -1,26 +1,40 @@
 """Time simulation of a speed controller on the drive as built: delay, torque lag, torque limit.
 
-Method. The rational part (mechanics of core.drive, torque lag, controller of
-core.realloop.SpeedController) is discretized exactly on a fixed step h by the
-matrix exponential; the measurement delay T_m is a whole number N of steps.
-Within a step:
-  * the reference and the load torque are constant (steps land on the grid: a
-    load step at t_L starts at the sample nearest t_L);
-  * the delayed measurement y(t) = w_m(t - T_m) is the straight line between
-    the two samples of w_m taken N steps earlier (first-order hold). This is
-    the only approximation of the linear loop; its error is O(h^2), and the
-    tests show that halving h changes the trace by a quarter as much;
-  * with T_m = 0 the feedback is inside the exponential and the trace is the
-    exact response at the samples;
-  * the torque limit: the motor torque (the torque-loop output, or the
-    command itself without a lag) saturates at +-T_max. Whether it saturates
-    is decided at the start of each step and held over it, so a switching
-    instant is resolved to one step (first order in h).
-Anti-windup by clamping (conditional integration): while the torque is
-saturated and the control error would drive it further into the limit
-(sign(r - y) = sign of the saturated torque), the integrator stops. Clamping
-needs no tuning constant, unlike back-calculation, and it keeps the
-integrator at the value it had when the limit was reached.
+Method. Between switching instants of the torque limit and of the anti-windup the loop
+(mechanics of core.drive, torque lag, controller of core.realloop.SpeedController) is
+linear, and its state z = (x, r, T_L, 1, dy/dt, y) obeys z' = Z z with Z constant, so
+z(t + s) = e^{Z s} z(t) exactly (the last entries make the inputs part of the state: r
+and T_L are constant over a step, y is the delayed speed).
+  * Samples at t = k h; the reference and the load torque are constant within a step
+    (a load step at t_L starts at the sample nearest t_L).
+  * The measurement delay T_m is a whole number N of steps; the delayed speed
+    y(t) = w_m(t - T_m) is the straight line between the two samples of w_m taken N
+    steps earlier (first-order hold): the only approximation, error O(h^2), and the
+    tests show that halving h changes the trace by a quarter as much. With T_m = 0 the
+    feedback y = w_m is inside Z and the samples are exact.
+  * The torque limit acts on the torque command u, before the torque lag, as in a
+    current-limited drive: the lag (the torque loop) receives sat(u), and its output,
+    the motor torque, stays within the limit by itself. Without a lag the motor torque
+    is sat(u).
+  * Each mode (linear; saturated at +-T_max with the integrator running, frozen,
+    sliding or tracking) has guards, linear functions of z that are >= 0 while the mode
+    holds. When a guard turns negative within a step, its zero is located on the exact
+    trajectory (the Taylor series of e^{Z s} z, a polynomial in s, to 1e-20 over
+    pieces of norm ||Z|| s <= 1; Newton's method inside a bracket), the state is taken
+    there, the mode is chosen again and the rest of the step is run in it. The
+    saturated trajectory is therefore exact, like the linear one.
+Anti-windup of the integrator xi' = r - y (``ANTI_WINDUPS``):
+  * "clamp" (conditional integration): while saturated with sign(r - y) = sign of the
+    limit, the integrator stops. Where its output u moves with the integral itself
+    (no filter, Td = 0: the PI and IP controllers), stopping it would make u leave the
+    limit at once and running it would bring u back: then u slides on the limit with
+    the integral running at the rate that keeps u = +-T_max, xi' = (kp/ki) y'
+    (Filippov's solution), until that rate leaves [0, r - y].
+  * "back-calculation": while saturated, xi' = r - y + (sat(u) - u)/(ki T_t), so that
+    the integral term tracks the realized torque with the time constant T_t
+    (``tracking_time``: kt/ki for a controller with a reference gain kt, the PI
+    baseline, as in motulator's PI; else the integral time kp/ki).
+  * "none": the integrator always runs, to see the windup.
 
 The states are (w_m, w_l, theta, [torque-loop output], integral of r - y,
 [controller filter state w with Td w' = -w + ki xi + kr r - (kp - kd/Td) y]),
@@ -32,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Union
 
 import numpy as np
 
@@ -42,20 +56,35 @@ from .linalg import expm
 from .realloop import SpeedController
 
 _MAX_STEPS = 5_000_000
-
+ANTI_WINDUPS = ("clamp", "back-calculation", "none")
 
 _FULL_PRECISION = np.finfo(float).tiny / np.finfo(float).eps  # 1e-292: above it, an ulp is relative
+_INPUTS = 5  # z = (x, r, T_L, 1, dy/dt, y)
+_R, _TL, _ONE, _YDOT, _Y = range(_INPUTS)
+_TAYLOR_TERMS = 21  # with ||Z s|| <= 1 the remainder is below 1/21! = 2e-20
+_TIE = 1e-9  # a guard within this share of the size of its terms is on its boundary
+_EVENTS_PER_STEP = 64
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """What happens: a reference step at t = 0, a load-torque step at load_at_s, a torque limit."""
+    """What happens: a reference step at t = 0, a load-torque step at load_at_s, a torque limit.
+
+    anti_windup is one of ANTI_WINDUPS (True and False, as before, mean "clamp" and "none");
+    tracking_time_s is back-calculation's T_t, None for the default (module docstring)."""
 
     reference: float = 1.0
     load_torque: float = 0.0
     load_at_s: float = 0.0
     torque_max: Optional[float] = None
-    anti_windup: bool = True
+    anti_windup: Union[str, bool] = "clamp"
+    tracking_time_s: Optional[float] = None
+
+    def __post_init__(self):
+        if isinstance(self.anti_windup, bool):
+            object.__setattr__(self, "anti_windup", "clamp" if self.anti_windup else "none")
+        if self.anti_windup not in ANTI_WINDUPS:
+            raise ValueError(f"anti_windup {self.anti_windup!r}: expected one of {', '.join(ANTI_WINDUPS)}")
 
 
 @dataclass(frozen=True)
@@ -69,89 +98,166 @@ class Trace:
     motor_torque: np.ndarray
     shaft_torque: np.ndarray
     load_torque: np.ndarray
-    saturated: np.ndarray  # bool per sample
+    saturated: np.ndarray  # bool per sample: the torque command beyond the limit
     step_s: float
     load_at_s: float  # the grid instant the load step starts
+    events: int = 0  # switching instants located inside steps
 
 
-def _model(plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: bool):
-    """Continuous (A, B_zoh, B_y, v-row) of one mode; inputs r, T_L, T_sat (ZOH) and y (FOH).
+def default_tracking_time(ctrl: SpeedController) -> float:
+    """Back-calculation's T_t: kt/ki with a reference gain kt (the PI baseline), else kp/ki."""
+    return (ctrl.kr if ctrl.kr > 0 else ctrl.kp) / ctrl.ki
 
-    v = c_v x + d_r r + d_y y is the unsaturated motor torque (torque-loop output, or u).
-    """
-    lag = plant.torque_lag_s > 0
-    filtered = ctrl.Td > 0
-    if not filtered and ctrl.kd != 0:
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where things are in z, and the command u, the error e and the measurement y as rows on z."""
+
+    n: int
+    lag: Optional[int]
+    integral: int
+    filtered: Optional[int]
+    u: np.ndarray
+    e: np.ndarray
+    y: np.ndarray
+    feedback: bool
+
+
+def _layout(plant: DrivePlant, ctrl: SpeedController, feedback: bool) -> _Layout:
+    if ctrl.Td <= 0 and ctrl.kd != 0:
         raise InfeasibleDesign("the controller has a pure derivative of the measured speed (Td = 0, Kd != 0: "
                                "I-PD); its time response is not simulated; use the m-ipd or ip controller")
-    n = 4 + lag + filtered
-    i_lag, i_int = 3, 3 + lag
-    i_w = i_int + 1
-    A, Bz, By = np.zeros((n, n)), np.zeros((n, 3)), np.zeros(n)
-    # controller output u = cu x + du_r r + du_y y
-    cu, du_r, du_y = np.zeros(n), 0.0, 0.0
-    if filtered:
-        cu[i_w], du_y = 1.0, -ctrl.kd / ctrl.Td
-        A[i_w, i_int] = ctrl.ki / ctrl.Td
-        A[i_w, i_w] = -1.0 / ctrl.Td
-        Bz[i_w, 0] = ctrl.kr / ctrl.Td
-        By[i_w] = -(ctrl.kp - ctrl.kd / ctrl.Td) / ctrl.Td
+    lag = 3 if plant.torque_lag_s > 0 else None
+    integral = 3 + (lag is not None)
+    filtered = integral + 1 if ctrl.Td > 0 else None
+    n = integral + 1 + (filtered is not None)
+    y = np.zeros(n + _INPUTS)
+    y[0 if feedback else n + _Y] = 1.0
+    u = np.zeros(n + _INPUTS)
+    if filtered is not None:
+        u[filtered] = 1.0
+        u -= ctrl.kd / ctrl.Td * y
     else:
-        cu[i_int], du_r, du_y = ctrl.ki, ctrl.kr, -ctrl.kp
-    if lag:
-        T = plant.torque_lag_s
-        A[i_lag] += cu / T
-        A[i_lag, i_lag] -= 1.0 / T
-        Bz[i_lag, 0] += du_r / T
-        By[i_lag] += du_y / T
-        cv, dv_r, dv_y = np.eye(n)[i_lag], 0.0, 0.0
+        u[integral], u[n + _R] = ctrl.ki, ctrl.kr
+        u -= ctrl.kp * y
+    e = -y
+    e[n + _R] += 1.0
+    return _Layout(n, lag, integral, filtered, u, e, y, feedback)
+
+
+def _dynamics(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, side: int, integ: str,
+              limit: float, tracking: float) -> np.ndarray:
+    """Z of one mode: side 0 (linear) or +-1 (command at +-limit); integ on, frozen, slide or track."""
+    n = lay.n
+    Z = np.zeros((n + _INPUTS, n + _INPUTS))
+    Z[n + _Y, n + _YDOT] = 1.0  # the first-order hold: y' = dy/dt
+    command = lay.u.copy() if side == 0 else side * limit * np.eye(n + _INPUTS)[n + _ONE]
+    if lay.lag is not None:
+        Z[lay.lag] = command / plant.torque_lag_s
+        Z[lay.lag, lay.lag] -= 1.0 / plant.torque_lag_s
+        torque = np.eye(n + _INPUTS)[lay.lag]
     else:
-        cv, dv_r, dv_y = cu, du_r, du_y
+        torque = command
     Jm, Jl, Ks, cs, bl = plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl
-    A[0, :3] += [-cs / Jm, cs / Jm, -Ks / Jm]
-    A[1, :3] += [cs / Jl, -(cs + bl) / Jl, Ks / Jl]
-    A[2, :2] += [1.0, -1.0]
-    Bz[1, 1] = -1.0 / Jl
-    if saturated:
-        Bz[0, 2] = 1.0 / Jm
+    Z[0] = torque / Jm
+    Z[0, :3] += [-cs / Jm, cs / Jm, -Ks / Jm]
+    Z[1, :3] = [cs / Jl, -(cs + bl) / Jl, Ks / Jl]
+    Z[1, n + _TL] = -1.0 / Jl
+    Z[2, :2] = [1.0, -1.0]
+    if integ in ("on", "track"):
+        Z[lay.integral] = lay.e
+    if integ == "track":  # xi' = e + (sat(u) - u)/(ki T_t)
+        Z[lay.integral] += (command - lay.u) / (ctrl.ki * tracking)
+    if lay.filtered is not None:
+        i = lay.filtered
+        Z[i, lay.integral] = ctrl.ki / ctrl.Td
+        Z[i, i] = -1.0 / ctrl.Td
+        Z[i, n + _R] += ctrl.kr / ctrl.Td
+        Z[i] -= (ctrl.kp - ctrl.kd / ctrl.Td) / ctrl.Td * lay.y
+    if lay.feedback:
+        Z[:, 0] += Z[:, lay.n + _Y]  # y = w_m inside the loop
+        Z[:, lay.n + _Y] = 0.0
+    return Z
+
+
+def _sliding(Z0: np.ndarray, u: np.ndarray, lay: _Layout) -> tuple[np.ndarray, np.ndarray, float]:
+    """The sliding mode on u = +-limit from the frozen mode's Z0: (Z, u', b).
+
+    The integral enters u's d-th derivative, d = 1 without the filter (u = ki xi + ...) and
+    d = 2 with it (xi -> w -> u): u^(d) = a z + b xi'. The rate xi' = -a z / b keeps
+    u^(d) = 0, so u stays on the limit once u (and u' for d = 2) are there."""
+    rate = u @ Z0 if lay.filtered is not None else u
+    b = float(rate[lay.integral])
+    Z = Z0.copy()
+    Z[lay.integral] = -(rate @ Z0) / b
+    return Z, u @ Z0, b
+
+
+@dataclass
+class _Mode:
+    key: tuple
+    Z: np.ndarray
+    guards: np.ndarray  # rows on z, >= 0 while the mode holds
+    step: np.ndarray  # rows on z: x after h, shaft torque, motor torque, guards after h
+    outputs: np.ndarray  # rows on z: the shaft torque and the motor torque
+    surface: Optional[np.ndarray] = None  # the sliding mode's u - side limit, 0 on it
+    norm: float = 0.0  # ||Z||_1: the series is summed over pieces of norm * s <= 1
+    gain: float = 0.0  # sliding: b of _sliding, how xi' enters u^(d)
+    error: Optional[np.ndarray] = None  # r - y as a row on z
+    integral: int = 0  # where the integral is in z
+
+
+def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Scenario, h: float) -> dict:
+    """The modes of the scenario's anti-windup, each with Z, its guards and its step matrix."""
+    limit = scenario.torque_max
+    if limit is None:
+        keys = [(0, "on")]
     else:
-        A[0] += cv / Jm
-        Bz[0, 0] += dv_r / Jm
-        By[0] += dv_y / Jm
-    if not frozen:
-        Bz[i_int, 0] = 1.0
-        By[i_int] = -1.0
-    return A, Bz, By, (cv, dv_r, dv_y)
+        integ = {"clamp": ["on", "frozen"], "back-calculation": ["track"], "none": ["on"]}[scenario.anti_windup]
+        if scenario.anti_windup == "clamp":
+            integ.insert(0, "slide")  # first: on the limit it is chosen before the modes it joins
+        keys = [(side, i) for side in (1, -1) for i in integ if i == "slide"] + [(0, "on")]
+        keys += [(side, i) for side in (1, -1) for i in integ if i != "slide"]
+    tracking = scenario.tracking_time_s or default_tracking_time(ctrl)
+    n, one = lay.n, np.eye(lay.n + _INPUTS)[lay.n + _ONE]
+    modes = {}
+    e, u = _feedback(lay.e, lay), _feedback(lay.u, lay)
+    for side, integ in keys:
+        Z = _dynamics(plant, ctrl, lay, side, "frozen" if integ == "slide" else integ, limit or 0.0, tracking)
+        surface, b = None, 0.0
+        if limit is None:
+            guards = np.zeros((0, n + _INPUTS))
+        elif side == 0:
+            guards = np.array([limit * one - u, limit * one + u])
+        elif integ == "slide":
+            Z, rate_u, b = _sliding(Z, u, lay)
+            rate = Z[lay.integral]
+            guards = np.array([side * rate, side * (e - rate)])
+            surface = np.array([side * u - limit * one] + ([rate_u] if lay.filtered is not None else []))
+        else:
+            rows = [side * u - limit * one]
+            if scenario.anti_windup == "clamp":
+                rows.append(side * e if integ == "frozen" else -side * e)
+            guards = np.array(rows)
+        E = expm(Z * h)
+        torque = Z[0] * plant.Jm
+        torque[:3] -= [-plant.cs, plant.cs, -plant.Ks]  # Jm w_m' + the shaft torque = the motor torque
+        shaft = np.zeros(n + _INPUTS)
+        shaft[:3] = [plant.cs, -plant.cs, plant.Ks]
+        # one product per step gives x and the guards at its end, the guards' rates at both ends
+        outputs = np.array([shaft, torque])
+        step = np.vstack((E[:n], outputs @ E, guards @ E, guards @ Z, guards @ Z @ E))
+        norm = float(np.max(np.sum(np.abs(Z), axis=0)))
+        modes[(side, integ)] = _Mode((side, integ), Z, guards, step, outputs, surface, norm, b, e, lay.integral)
+    return modes
 
 
-def _discretize(A, Bz, By, h: float, feedback: bool):
-    """One matrix [Phi, Gamma_zoh, G0 - G1, G1] with x+ = Phi x + Gz v + G0 y_k + G1 (y_k+1 - y_k).
-
-    Van Loan: expm([[A, B, 0], [0, 0, I], [0, 0, 0]] h) holds Phi, int_0^h e^{As} ds B and
-    int_0^h e^{As} (h - s) ds B; the first-order-hold terms are G0 = the second, G1 = the third / h.
-    With feedback (no delay) y = w_m is inside A and the y columns vanish.
-    """
-    n = A.shape[0]
-    if feedback:
-        A = A.copy()
-        A[:, 0] += By
-        By = np.zeros(n)
-    B = np.column_stack((Bz, By))
-    m = B.shape[1]
-    big = np.zeros((n + 2 * m, n + 2 * m))
-    big[:n, :n], big[:n, n:n + m] = A * h, B * h
-    big[n:n + m, n + m:] = np.eye(m) * h
-    E = expm(big)
-    phi, g0, g1 = E[:n, :n], E[:n, n:n + m], E[:n, n + m:] / h
-    gz, g0y, g1y = g0[:, :3], g0[:, 3], g1[:, 3]
-    return np.column_stack((phi, gz, g0y - g1y, g1y))
-
-
-def _torque_row(cv: np.ndarray, matrix: np.ndarray, n: int, dv_r: float, dv_y: float) -> np.ndarray:
-    """v_(k+1) = c_v x_(k+1) + d_r r + d_y y_(k+1) as a row acting on (x_k, r, T_L, T_sat, y_k, y_(k+1))."""
-    row = cv @ matrix
-    row[n] += dv_r
-    row[n + 4] += dv_y
+def _feedback(row: np.ndarray, lay: _Layout) -> np.ndarray:
+    """A row on z with y = w_m folded in when the loop has no delay."""
+    row = row.copy()
+    if lay.feedback:
+        row[0] += row[lay.n + _Y]
+        row[lay.n + _Y] = 0.0
     return row
 
 
@@ -172,6 +278,154 @@ def delay_steps(delay: float, h: float) -> int:
     return int(n)
 
 
+def _classify(modes: dict, z: np.ndarray, h: float, exclude: Optional[tuple] = None) -> tuple[_Mode, np.ndarray]:
+    """The mode whose guards hold at z: each >= 0, and one on its boundary moving inward.
+
+    Sizes are those of the terms of each guard, so that the test does not depend on units.
+    The sliding mode with the filter (d = 2) is taken on the limit where u' is small enough
+    that the switching between the linear and the frozen mode would converge within h/8
+    (the integral tracking on the limit, every switch of xi' = e <-> 0 taking u' halfway
+    to 0); z is then moved onto u' = 0 by the step of the integral that the switchings
+    would have made, -u'/b (exact to first order in u')."""
+    best, best_score = None, -math.inf
+    for mode in modes.values():
+        if mode.key == exclude:
+            continue
+        candidate = z
+        if mode.surface is not None:
+            on = _on_surface(mode, z, h)
+            if on is None:
+                continue
+            candidate = on
+        absz = np.abs(candidate)
+        if not mode.guards.shape[0]:
+            return mode, candidate
+        g = mode.guards @ candidate
+        size = np.abs(mode.guards) @ absz + _FULL_PRECISION
+        rates = mode.guards @ (mode.Z @ candidate)
+        rate_size = np.abs(mode.guards @ mode.Z) @ absz + _FULL_PRECISION
+        tie = np.abs(g) <= _TIE * size
+        if np.all(g >= -_TIE * size) and np.all(~tie | (rates >= -_TIE * rate_size)):
+            return mode, candidate
+        score = float(np.min(g / size))
+        if score > best_score:
+            best, best_score = mode, score
+    return (best if best is not None else modes[(0, "on")]), z  # NaN guards: the run has overflowed
+
+
+def _on_surface(mode: _Mode, z: np.ndarray, h: float) -> Optional[np.ndarray]:
+    """z on the sliding mode's surface (projected onto u' = 0 for d = 2), or None when off it."""
+    absz = np.abs(z)
+    offset = mode.surface @ z
+    if abs(offset[0]) > _TIE * (np.abs(mode.surface[0]) @ absz):
+        return None
+    if offset.size == 1:
+        return z
+    error = float(mode.error @ z)
+    if not abs(offset[1]) <= h / 8 * abs(mode.gain * error):
+        return None
+    moved = z.copy()
+    moved[mode.integral] -= offset[1] / mode.gain
+    return moved
+
+
+_INVERSE_FACTORIALS = np.array([1.0 / math.factorial(k) for k in range(_TAYLOR_TERMS + 1)])
+_SAMPLES = np.linspace(0.0, 1.0, 9)  # where guards are looked at within a piece, besides its end
+
+
+def _series(mode: _Mode, z: np.ndarray) -> np.ndarray:
+    """z(s) = sum_k s^k Z^k z / k!: its coefficients, one row per power of s."""
+    terms = np.empty((_TAYLOR_TERMS + 1, z.size))
+    terms[0] = z
+    for k in range(_TAYLOR_TERMS):
+        terms[k + 1] = mode.Z @ terms[k]
+    return terms * _INVERSE_FACTORIALS[:, None]
+
+
+def _powers(s: np.ndarray) -> np.ndarray:
+    return np.power.outer(np.atleast_1d(s), np.arange(_TAYLOR_TERMS + 1))
+
+
+def _root(coefficients: np.ndarray, lo: float, hi: float, span: float) -> float:
+    """The zero of the polynomial sum c_k s^k in [lo, hi], where it falls from >= 0 to < 0:
+    Newton's method kept inside the bracket, bisection where it would leave it."""
+    derivative = coefficients[1:] * np.arange(1, coefficients.size)
+    g_lo, g_hi = max(float(np.polyval(coefficients[::-1], lo)), 0.0), float(np.polyval(coefficients[::-1], hi))
+    s = lo + (hi - lo) * g_lo / (g_lo - g_hi)
+    for _ in range(200):
+        value = float(np.polyval(coefficients[::-1], s))
+        if value >= 0:
+            lo = s
+        else:
+            hi = s
+        slope = float(np.polyval(derivative[::-1], s))
+        newton = s - value / slope if slope != 0 else math.nan
+        if hi - lo <= 4e-16 * span or abs(newton - s) <= 1e-16 * span:
+            return newton if lo <= newton <= hi else s
+        s = newton if lo < newton < hi else 0.5 * (lo + hi)
+    return s
+
+
+def _locate(mode: _Mode, z: np.ndarray, span: float) -> tuple[Optional[float], np.ndarray]:
+    """Run mode from z over span on the exact trajectory: (None, z at the end) when its guards
+    hold throughout, else (s, z(s)) at the first zero of a guard."""
+    pieces = max(1, math.ceil(mode.norm * span))
+    piece = span / pieces
+    start = 0.0
+    for _ in range(pieces):
+        terms = _series(mode, z)
+        grid = _powers(_SAMPLES * piece)
+        values = mode.guards @ terms.T @ grid.T  # guards x samples
+        if values.size:
+            values[:, 0] = np.maximum(values[:, 0], 0.0)
+            below = np.nonzero((values < 0).any(axis=0))[0]
+            if below.size:
+                j = int(below[0])
+                coefficients = mode.guards @ terms.T
+                roots = [_root(c, _SAMPLES[j - 1] * piece, _SAMPLES[j] * piece, piece)
+                         for c, v in zip(coefficients, values[:, j]) if v < 0]
+                s = min(roots)
+                return start + s, _powers(s)[0] @ terms
+        z = _powers(piece)[0] @ terms
+        start += piece
+    return None, z
+
+
+def _switch(modes: dict, mode: _Mode, z: np.ndarray, h: float) -> tuple[_Mode, np.ndarray, int]:
+    """One step of h from z in mode, switching at each zero of a guard: (mode, z, events) at its end."""
+    s, events = 0.0, 0
+    while True:
+        where, z = _locate(mode, z, h - s)
+        if where is None:
+            return mode, z, events
+        events += 1
+        if events > _EVENTS_PER_STEP:
+            raise InfeasibleDesign(f"the torque limit and the anti-windup switch more than {_EVENTS_PER_STEP} times "
+                                   f"within one step of {h:g}: the loop chatters on the limit; give a shorter step "
+                                   "or another anti-windup")
+        s += where
+        mode, z = _classify(modes, z, h, exclude=mode.key)
+
+
+def _dips(vals: list, n: int, k: int, before: list, h: float) -> bool:
+    """Whether a guard may cross zero within the step: negative at its end, or falling at the
+    start and rising at the end with a dip (h/4 times the rates) that could reach zero."""
+    for i in range(k):
+        end, rise0, rise1 = vals[n + 2 + i], vals[n + 2 + k + i], vals[n + 2 + 2 * k + i]
+        if end < 0 or (rise0 < 0 < rise1 and min(before[i], end) < 0.25 * h * (rise1 - rise0)):
+            return True
+    return False
+
+
+def _allocate(samples: int) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        return np.zeros((samples, 4)), np.zeros(samples, bool)
+    except MemoryError:
+        raise InfeasibleDesign(f"not enough memory for a trace of {samples} samples (about "
+                               f"{samples * 33 / 2**20:.0f} MiB; the limit is {_MAX_STEPS} steps): give a shorter "
+                               "duration or a longer step") from None
+
+
 def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, duration: float,
              step: Optional[float] = None) -> Trace:
     """The closed loop from rest over [0, duration] on the grid t = k h (module docstring)."""
@@ -180,68 +434,74 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
     if steps > _MAX_STEPS:
         raise InfeasibleDesign(f"{steps} steps of {h:g} s exceed the limit of {_MAX_STEPS}; use a longer step")
     N = delay_steps(plant.delay_s, h) if plant.delay_s > 0 else 0
-    feedback = N == 0
-    limit = scenario.torque_max
-    modes = {}
-    mode_keys = [(0, False)] if limit is None else [(0, False), (1, False), (-1, False)]
-    if limit is not None and scenario.anti_windup:
-        mode_keys += [(1, True), (-1, True)]
-    for key in mode_keys:
-        A, Bz, By, row = _model(plant, ctrl, key[0], key[1])
-        modes[key] = _discretize(A, Bz, By, h, feedback)
-    cv, dv_r, dv_y = row
-    n = A.shape[0]
-    # One product per step: rows 0..n-1 give x_(k+1); row n the unsaturated torque v_(k+1)
-    # = c_v x_(k+1) + d_r r + d_y y_(k+1), from buf = (x_k, r, T_L, T_sat, y_k, y_(k+1)).
-    if feedback:
-        cv = cv.copy()
-        cv[0] += dv_y  # y = w_m inside the loop
-    for key, matrix in modes.items():
-        modes[key] = np.vstack((matrix, _torque_row(cv, matrix, n, dv_r, 0.0 if feedback else dv_y)))
-
+    lay = _layout(plant, ctrl, N == 0)
+    modes = _modes(plant, ctrl, lay, scenario, h)
+    n = lay.n
+    out, sat = _allocate(steps + 1)  # columns w_m, w_l, shaft torque, motor torque
     load_index = int(round(scenario.load_at_s / h))
-    r = scenario.reference
-    state = np.zeros((steps + 1, n))
-    torque = np.zeros(steps + 1)
-    sat = np.zeros(steps + 1, bool)
-    buf = np.zeros(n + 5)
-    buf[n] = r
-    wm = state[:, 0]
-    linear = modes[(0, False)]
-    v = dv_r * r
-    for k in range(steps + 1):
-        y = 0.0 if feedback or k < N else wm[k - N]  # the FOH input (unused with feedback)
-        if limit is not None and abs(v) > limit:
-            side = 1 if v > 0 else -1
-            measured = wm[k] if feedback else y
-            matrix = modes[(side, scenario.anti_windup and (r - measured) * side > 0)]
-            torque[k], sat[k] = side * limit, True
-        else:
-            matrix = linear
-            torque[k] = v
-        if k == steps:
-            break
-        buf[n + 1] = scenario.load_torque if k >= load_index else 0.0
-        buf[n + 2] = torque[k]
-        buf[n + 3] = y
-        buf[n + 4] = 0.0 if feedback or k + 1 < N else wm[k + 1 - N]
-        result = matrix @ buf
-        buf[:n] = state[k + 1] = result[:n]
-        v = result[n]
-    t = np.arange(steps + 1) * h
+    z = np.zeros(n + _INPUTS)
+    z[n + _R], z[n + _ONE] = scenario.reference, 1.0
     with np.errstate(over="ignore", invalid="ignore"):
-        shaft = plant.Ks * state[:, 2] + plant.cs * (state[:, 0] - state[:, 1])
-    if not (np.isfinite(state).all() and np.isfinite(torque).all() and np.isfinite(shaft).all()):
+        events = _run(modes, z, out, sat, N, h, load_index, scenario.load_torque)
+    return _trace(plant, scenario, out, sat, h, load_index, events)
+
+
+def _run(modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h: float,
+         load_index: int, load_torque: float) -> int:
+    """The steps, from z at rest: out and sat filled in; returns the number of located switchings."""
+    steps = out.shape[0] - 1
+    n = z.size - _INPUTS
+    limited = modes[(0, "on")].guards.shape[0] > 0
+    wm, events, mode, before = out[:, 0], 0, None, []
+    for i in range(steps + 1):
+        if N:
+            y0 = wm[i - N] if i >= N else 0.0
+            y1 = wm[i + 1 - N] if i + 1 >= N and i < steps else y0
+            z[n + _Y], z[n + _YDOT] = y0, (y1 - y0) / h
+        if i == load_index:
+            z[n + _TL] = load_torque
+        if mode is None or i == load_index or (N and mode.surface is not None):
+            # the inputs jump here (the steps, the slope of the held delayed speed)
+            mode, z[:] = _classify(modes, z, h)
+            before = (mode.guards @ z).tolist()
+            if i == 0:
+                out[0, 2:] = mode.outputs @ z
+                sat[0] = mode.key[0] != 0
+        if i == steps:
+            break
+        vals = (mode.step @ z).tolist()
+        k = len(before)
+        if limited and _dips(vals, n, k, before, h):
+            mode, z_end, found = _switch(modes, mode, z.copy(), h)
+            events += found
+            z[:n] = z_end[:n]
+            before = (mode.guards @ z_end).tolist()
+            out[i + 1, :2] = z_end[:2]
+            out[i + 1, 2:] = mode.outputs @ z_end
+        else:
+            z[:n] = vals[:n]
+            before = vals[n + 2:n + 2 + k]
+            out[i + 1] = vals[0], vals[1], vals[n], vals[n + 1]
+        sat[i + 1] = mode.key[0] != 0
+    return events
+
+
+def _trace(plant: DrivePlant, scenario: Scenario, out: np.ndarray, sat: np.ndarray, h: float,
+           load_index: int, events: int) -> Trace:
+    """The samples as a Trace, once they are checked to lie in floating point."""
+    if not np.isfinite(out).all():
         # A reference or load torque near 1e308 takes the states past double precision.
         raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques overflow; "
                                "give a smaller reference or load torque")
-    peaks = np.max(np.abs(np.column_stack((state, torque))), axis=0)
+    peaks = np.max(np.abs(out), axis=0)
     if np.any((peaks > 0) & (peaks < _FULL_PRECISION)):
         # Subnormal samples have fewer than 53 bits: a reference of 1e-320 had given a 6 % overshoot.
         cause = "torque limit" if sat.any() else "reference or load torque"
         raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques are below "
                                f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger {cause}")
-    load = np.where(np.arange(steps + 1) >= load_index, scenario.load_torque, 0.0)
-    return Trace(t=t, reference=np.full(steps + 1, r), motor_speed=state[:, 0], load_speed=state[:, 1],
-                 motor_torque=torque, shaft_torque=shaft, load_torque=load, saturated=sat,
-                 step_s=h, load_at_s=load_index * h)
+    samples = out.shape[0]
+    load = np.zeros(samples)
+    load[load_index:] = scenario.load_torque
+    return Trace(t=np.arange(samples) * h, reference=np.broadcast_to(float(scenario.reference), (samples,)),
+                 motor_speed=out[:, 0], load_speed=out[:, 1], motor_torque=out[:, 3], shaft_torque=out[:, 2],
+                 load_torque=load, saturated=sat, step_s=h, load_at_s=load_index * h, events=events)
