@@ -137,7 +137,7 @@ def test_simulate_load_step_and_torque_limit(tmp_path):
     result, data = _json("simulate", str(SPECS / "measured-drive.yaml"), "--reference", "100", "-f", "json")
     assert result.exit_code == 0, result.output
     m, s = data["metrics"], data["scenario"]
-    assert s["torque_max"] == 5.0 and s["load_torque"] == 0.5 and s["anti_windup"] == "clamping"
+    assert s["torque_max"] == 5.0 and s["load_torque"] == 0.5 and s["anti_windup"] == "clamp"
     assert m["saturated"] is True and m["motor_torque_peak"] == pytest.approx(5.0)
     assert max(abs(v) for v in data["trace"]["motor_torque"]) <= 5.0
     # The load step comes after the reference has settled: its deviation is that of the

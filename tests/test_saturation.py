@@ -217,17 +217,18 @@ def test_saturated_run_against_the_switching_reference(kind, anti_windup, ctrl):
 def test_mipd_clamp_converges_in_the_step():
     """The m-IPD with clamping reaches its slide on the limit through switchings of shrinking
     length (module docstring); the reference above does not resolve them, so here the runs at
-    the default step and at an eighth of it agree: samples to 1e-7 of R, metrics to 1e-6."""
+    the default step and at an eighth of it agree: samples to 3e-6 of R (the slide is taken
+    where the switchings would end within h/8), metrics to 1e-5."""
     R, limit = 100.0, 2.0
     h = default_step(PLANT)
     ctrl = SpeedController.from_gains(GAINS)
     runs = [simulate(PLANT, ctrl, Scenario(reference=R, torque_max=limit), 8000 * h, step=step) for step in (h, h / 8)]
     coarse, fine = runs
     assert coarse.events > 2 and coarse.saturated.any()
-    np.testing.assert_allclose(coarse.load_speed, fine.load_speed[::8], rtol=0, atol=1e-7 * R)
+    np.testing.assert_allclose(coarse.load_speed, fine.load_speed[::8], rtol=0, atol=3e-6 * R)
     a, b = (sampled_step_metrics(r.t, r.load_speed, R) for r in runs)
-    assert a.rise_time_s == pytest.approx(b.rise_time_s, rel=1e-6)
-    assert a.settling_time_s == pytest.approx(b.settling_time_s, rel=1e-6)
+    assert a.rise_time_s == pytest.approx(b.rise_time_s, rel=1e-5)
+    assert a.settling_time_s == pytest.approx(b.settling_time_s, rel=1e-5)
     assert np.max(np.abs(coarse.motor_torque)) <= limit * (1 + 1e-12)
 
 

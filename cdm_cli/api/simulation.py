@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from numbers import Real
-from typing import TYPE_CHECKING, Any, Optional
+from typing import TYPE_CHECKING, Any, Optional, Union
 
 from ..errors import ArgumentError
 from ._shared import SpecSource, _design_spec, _json_data
@@ -85,15 +85,45 @@ class SimulationReport:
                 f"{100 * metrics.unsettled_at_load / peak:.0f} % of the load-step peak deviation, so the load-step "
                 "figures include the reference step's tail; give a later --load-at or a larger --load-torque",)
 
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``cdm simulate -f json``."""
+    def to_dict(self, traces: bool = True) -> dict[str, Any]:
+        """The JSON of ``cdm simulate -f json``; traces=False leaves the "trace" entries out."""
+        return _json_data(self._data("lists" if traces else None))
+
+    def _data(self, traces: Optional[str]) -> dict[str, Any]:
         from ..report.drive import simulation_to_dict
 
-        data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
+        data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline, traces)
         data["stable"] = self.stable
         if self.baseline is not None:
             data["baseline"]["stable"] = self.baseline_stable
-        return _json_data(data)
+        return data
+
+    @property
+    def traces(self) -> list:
+        """The m-IPD's Trace and, with a baseline, the PI's."""
+        return [self.run.trace] + ([self.baseline[1].trace] if self.baseline is not None else [])
+
+    def json_blocks(self):
+        """The text of ``cdm simulate -f json`` a block at a time: the traces are streamed, never
+        held as text or as lists (memory that does not grow beyond the trace arrays)."""
+        from ..report.drive import simulation_json_blocks
+
+        return simulation_json_blocks(self.to_dict(traces=False), self.traces)
+
+    def csv_blocks(self):
+        """The text of ``cdm simulate -f csv`` a block at a time."""
+        from ..report.drive import simulation_csv_blocks
+
+        return simulation_csv_blocks(self.traces)
+
+    def plot_data(self) -> dict[str, Any]:
+        """to_dict with the traces as the arrays themselves (for plots.simulation_figure)."""
+        data = self.to_dict(traces=False)
+        arrays = self._data("arrays")
+        data["trace"] = arrays["trace"]
+        if self.baseline is not None:
+            data["baseline"]["trace"] = arrays["baseline"]["trace"]
+        return data
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """The loop on the drive as built, without the measurement delay (python-control's
@@ -112,6 +142,18 @@ class SimulationReport:
         return systems
 
 
+def _run(drive, controller, scenario, duration: float, step: float):
+    """core.realresponse.run_scenario; where memory runs out, InfeasibleDesign naming the limit."""
+    from ..core.realresponse import run_scenario
+    from ..errors import InfeasibleDesign
+
+    try:
+        return run_scenario(drive, controller, scenario, duration, step)
+    except MemoryError:
+        raise InfeasibleDesign(f"not enough memory for {duration / step:.0f} samples (the limit is "
+                               f"{MAX_SIMULATION_SAMPLES}); give a shorter duration or a longer step") from None
+
+
 def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float]:
     """None, or a finite number above 0 (at least 0 with allow_zero)."""
     if value is None:
@@ -126,14 +168,17 @@ def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float
 
 def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
              load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
-             anti_windup: bool = True, duration: Optional[float] = None, step: Optional[float] = None,
-             baseline: Optional[str] = None, alpha: Optional[float] = None) -> SimulationReport:
+             anti_windup: Union[bool, str] = True, duration: Optional[float] = None, step: Optional[float] = None,
+             baseline: Optional[str] = None, alpha: Optional[float] = None,
+             tracking_time: Optional[float] = None) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
     A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
-    motor torque limited to +-`torque_max` with clamping anti-windup of the integrator. Fixed
-    step: the rational part is discretized exactly, the delay is a whole number of steps with
-    a first-order hold of the delayed speed.
+    torque command limited to +-`torque_max` before the torque lag (a current-limited drive),
+    with the `anti_windup` of the integrator. Between switchings the loop is linear and is
+    solved exactly (matrix exponential); each switching instant of the limit and of the
+    anti-windup is located inside its step on that exact trajectory. The delay is a whole
+    number of steps with a first-order hold of the delayed speed (error O(h^2)).
 
     Parameters
     ----------
@@ -150,8 +195,14 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         Motor torque limit, N m; default the spec's ``actuator.torque_max`` (none without).
     limit : bool
         False ignores the spec's torque limit: the linear loop.
-    anti_windup : bool
-        False: plain saturation, to see the windup.
+    anti_windup : {'clamp', 'back-calculation', 'none'} or bool
+        "clamp" (True, the default): the integrator stops while the command is saturated and the
+        error pushes it further (with the PI, u then slides on the limit); "back-calculation":
+        xi' = r - y + (sat(u) - u)/(ki T_t) while saturated; "none" (False): plain saturation,
+        to see the windup.
+    tracking_time : float, optional
+        Back-calculation's T_t, s; default kt/ki for the PI baseline (as motulator's PI) and the
+        integral time Kp/Ki for the m-IPD.
     duration : float, optional
         Simulated time, s; default from the design's settling time.
     step : float, optional
@@ -196,8 +247,7 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     from ..core.assessment import assess_design
     from ..core.baseline import fastest_alpha, given_alpha
     from ..core.realloop import SpeedController, actual_margins
-    from ..core.realresponse import run_scenario
-    from ..core.simulate import Scenario, default_step, delay_steps
+    from ..core.simulate import ANTI_WINDUPS, Scenario, default_step, default_tracking_time, delay_steps
 
     load_at = _at_least("load_at", load_at, allow_zero=True)
     torque_max, duration = _at_least("torque_max", torque_max), _at_least("duration", duration)
@@ -211,6 +261,15 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError(f"{{baseline}} {baseline!r}: expected 'pi' or None", "baseline")
     if alpha is not None and baseline is None:
         raise ArgumentError("{alpha} sets the PI baseline's bandwidth: give {baseline} pi too", "alpha", "baseline")
+    if isinstance(anti_windup, bool):
+        anti_windup = "clamp" if anti_windup else "none"
+    if anti_windup not in ANTI_WINDUPS:
+        raise ArgumentError(f"{{anti_windup}} {anti_windup!r}: expected one of {', '.join(ANTI_WINDUPS)}",
+                            "anti_windup")
+    tracking_time = _at_least("tracking_time", tracking_time)
+    if tracking_time is not None and anti_windup != "back-calculation":
+        raise ArgumentError("{tracking_time} is back-calculation's: give {anti_windup} back-calculation too",
+                            "tracking_time", "anti_windup")
     if not limit and torque_max is not None:
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
     loaded, _ = _design_spec(spec)
@@ -252,14 +311,20 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     if load_torque and load_at >= duration:
         raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
 
-    scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
-                        torque_max=torque_max, anti_windup=anti_windup)
     controller = SpeedController.from_gains(design.physical_gains)
-    run = run_scenario(drive, controller, scenario, duration, h)
+
+    def scenario(ctrl: SpeedController) -> Scenario:
+        tracking = None
+        if torque_max is not None and anti_windup == "back-calculation":
+            tracking = tracking_time if tracking_time is not None else default_tracking_time(ctrl)
+        return Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at, torque_max=torque_max,
+                        anti_windup=anti_windup, tracking_time_s=tracking)
+
+    run = _run(drive, controller, scenario(controller), duration, h)
     stable = actual_margins(drive, controller).stable
     if baseline is None:
         return SimulationReport(loaded, design, drive, run, stable)
     chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
-    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
+    pi_run = _run(drive, chosen.controller, scenario(chosen.controller), duration, h)
     return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
                             actual_margins(drive, chosen.controller).stable)

@@ -22,6 +22,7 @@ from .common import (
     picture_option,
     render_tables,
     write_output,
+    write_output_blocks,
 )
 
 SAMPLED_METRICS_HELP = (
@@ -35,20 +36,29 @@ class Baseline(str, Enum):
     pi = "pi"
 
 
+class AntiWindup(str, Enum):
+    clamp = "clamp"
+    back_calculation = "back-calculation"
+    none = "none"
+
+
 @command(
     short_help="Time response on the drive as built: reference and load steps, torque limit, PI baseline.",
     help=(
         "Simulate the spec's design on the drive as built (cs, bl, torque lag, measurement delay): a "
-        "speed step --reference at t = 0, a load-torque step at --load-at, the motor torque limited to "
-        "+-Tmax with clamping anti-windup of the integrator. Fixed step: the rational part is "
-        "discretized exactly, the delay is a whole number of steps with a first-order hold of the "
-        "delayed speed (error O(h^2)). --baseline pi adds the bandwidth-tuned 2DOF PI "
+        "speed step --reference at t = 0, a load-torque step at --load-at, the torque COMMAND limited to "
+        "+-Tmax before the torque lag (a current-limited drive), with the --anti-windup of the integrator. "
+        "Between switchings the loop is linear and solved exactly (matrix exponential); each switching "
+        "instant of the limit and of the anti-windup is located inside its step on that exact trajectory. "
+        "The delay is a whole number of steps with a first-order hold of the delayed speed (error O(h^2)). "
+        "JSON and CSV traces are streamed. --baseline pi adds the bandwidth-tuned 2DOF PI "
         "T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J, ki = alpha^2 J, kt = alpha J, with alpha "
         "for the fastest 2 % load settling unless --alpha. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples("cdm simulate specs/measured-drive.yaml",
                     "cdm simulate specs/measured-drive.yaml --reference 100 --load-torque 0.5 --load-at 0.1 --plot sim.png",
-                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json"),
+                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json",
+                    "cdm simulate specs/measured-drive.yaml --reference 100 --baseline pi --anti-windup back-calculation"),
 )
 @guarded
 def simulate(
@@ -62,7 +72,15 @@ def simulate(
     torque_max: Annotated[Optional[float], typer.Option(
         "--torque-max", help="Motor torque limit, N m (default: the spec's actuator.torque_max; none without).")] = None,
     no_limit: Annotated[bool, typer.Option("--no-limit", help="Ignore the spec's torque limit: the linear loop.")] = False,
-    no_anti_windup: Annotated[bool, typer.Option("--no-anti-windup", help="Plain saturation, to see the windup.")] = False,
+    anti_windup: Annotated[AntiWindup, typer.Option(
+        "--anti-windup", help="The integrator at the limit: clamp (stop it while the error pushes further; "
+        "the PI then slides on the limit), back-calculation (xi' = r - y + (sat(u) - u)/(ki Tt)), or none. "
+        "Example: --anti-windup back-calculation.")] = AntiWindup.clamp,
+    tracking_time: Annotated[Optional[float], typer.Option(
+        "--tracking-time", help="Back-calculation's Tt, s (default: kt/ki for the PI baseline, as motulator's PI; "
+        "the integral time Kp/Ki for the m-IPD). Example: --anti-windup back-calculation --tracking-time 0.01.")] = None,
+    no_anti_windup: Annotated[bool, typer.Option("--no-anti-windup", help="Plain saturation, to see the windup: "
+                                                 "the same as --anti-windup none.")] = False,
     duration: Annotated[Optional[float], typer.Option(
         "--duration", help="Simulated time, s (default: from the design's settling time).")] = None,
     step: Annotated[Optional[float], typer.Option(
@@ -77,29 +95,30 @@ def simulate(
 ) -> None:
     from ..api import simulate as simulate_api
     from ..errors import ArgumentError
-    from ..report.drive import simulation_csv, simulation_tables
-    from ..report.encode import to_json
+    from ..report.drive import simulation_tables
 
     if no_limit and torque_max is not None:
         raise typer.BadParameter("give --torque-max or --no-limit, not both")
+    if no_anti_windup and anti_windup is not AntiWindup.clamp:
+        raise typer.BadParameter("give --anti-windup or --no-anti-windup, not both")
     try:
         report = simulate_api(spec, reference=reference, load_torque=load_torque, load_at=load_at,
-                              torque_max=torque_max, limit=not no_limit, anti_windup=not no_anti_windup,
-                              duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha)
+                              torque_max=torque_max, limit=not no_limit,
+                              anti_windup="none" if no_anti_windup else anti_windup.value, duration=duration,
+                              step=step, baseline=baseline and baseline.value, alpha=alpha,
+                              tracking_time=tracking_time)
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
         raise typer.BadParameter(exc.naming(option)) from None
-    data = report.to_dict()
     if format is Format.json:
-        text = to_json(data)
+        write_output_blocks(report.json_blocks(), output)
     elif format is Format.csv:
-        text = simulation_csv(data)
+        write_output_blocks(report.csv_blocks(), output)
     else:
-        text = render_tables(simulation_tables(data), format, output)
-    write_output(text, output)
+        write_output(render_tables(simulation_tables(report.to_dict(traces=False)), format, output), output)
     if plot is not None:
         from ..plots_drive import simulation_figure
 
-        simulation_figure(data, plot)
+        simulation_figure(report.plot_data(), plot)
     for warning in report.warnings:
         sys.stderr.write(f"cdm: warning: {warning}\n")
     if report.problems:

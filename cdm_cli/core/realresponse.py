@@ -346,23 +346,24 @@ def reference_crossings(t: np.ndarray, y: np.ndarray, reference: float, until: f
 
 def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
     with_load = scenario.load_torque != 0
-    before = trace.t < trace.load_at_s if with_load and trace.load_at_s > 0 else np.ones(trace.t.size, bool)
+    # the samples before the load step, and from it: slices (views), not copies
+    split = int(np.searchsorted(trace.t, trace.load_at_s)) if with_load and trace.load_at_s > 0 else trace.t.size
+    before = slice(0, split)
     steps, crossings = {}, {}
     for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed)):
-        if scenario.reference != 0 and before.sum() > 2:
+        if scenario.reference != 0 and split > 2:
             m = sampled_step_metrics(trace.t[before], speed[before], scenario.reference)
             steps[key] = m
-            until = m.settling_time_s if math.isfinite(m.settling_time_s) else trace.t[before][-1]
+            until = m.settling_time_s if math.isfinite(m.settling_time_s) else trace.t[split - 1]
             crossings[f"{key}_crossings"] = reference_crossings(trace.t[before], speed[before], scenario.reference, until)
         else:
             steps[key], crossings[f"{key}_crossings"] = None, None
     disturbance = unsettled = None
     if with_load:
-        after = trace.t >= trace.load_at_s
-        t = trace.t[after] - trace.load_at_s
-        disturbance = {key: sampled_disturbance_metrics(t, speed[after] - scenario.reference)
+        first = int(np.searchsorted(trace.t, trace.load_at_s))
+        t = trace.t[first:] - trace.load_at_s
+        disturbance = {key: sampled_disturbance_metrics(t, speed[first:] - scenario.reference)
                        for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed))}
-        first = int(np.argmax(after))
         unsettled = max(abs(float(speed[first]) - scenario.reference) for speed in (trace.load_speed, trace.motor_speed))
     return RunMetrics(load=steps["load"], drive=steps["drive"],
                       motor_torque_peak=float(np.max(np.abs(trace.motor_torque))),
@@ -378,12 +379,14 @@ def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scena
     scaled = Scenario(reference=scenario.reference, load_torque=scenario.load_torque / torque,
                       load_at_s=scenario.load_at_s * wa,
                       torque_max=None if scenario.torque_max is None else scenario.torque_max / torque,
-                      anti_windup=scenario.anti_windup)
+                      anti_windup=scenario.anti_windup,
+                      tracking_time_s=None if scenario.tracking_time_s is None else scenario.tracking_time_s * wa)
     raw = simulate(p, c, scaled, duration * wa, None if step is None else step * wa)
-    trace = Trace(t=raw.t / wa, reference=raw.reference, motor_speed=raw.motor_speed, load_speed=raw.load_speed,
-                  motor_torque=raw.motor_torque * torque, shaft_torque=raw.shaft_torque * torque,
-                  load_torque=raw.load_torque * torque, saturated=raw.saturated, step_s=raw.step_s / wa,
-                  load_at_s=raw.load_at_s / wa)
+    # in place: a trace of 5,000,000 samples is not copied
+    raw.t[:] /= wa
+    for column in (raw.motor_torque, raw.shaft_torque, raw.load_torque):
+        column *= torque
+    trace = dataclasses.replace(raw, step_s=raw.step_s / wa, load_at_s=raw.load_at_s / wa)
     return Run(plant, scenario, trace, run_metrics(trace, scenario))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import io
 import math
 from typing import Any, Optional
@@ -132,8 +133,64 @@ def drive_tables(data: dict[str, Any]) -> list:
 TRACE_COLUMNS = ("t", "reference", "motor_speed", "load_speed", "motor_torque", "shaft_torque")
 
 
-def trace_to_dict(trace) -> dict[str, list]:
-    return {name: getattr(trace, name).tolist() for name in TRACE_COLUMNS}
+def trace_to_dict(trace, arrays: bool = False) -> dict[str, Any]:
+    """The trace columns as lists (JSON), or as the arrays themselves (for plots)."""
+    return {name: getattr(trace, name) if arrays else getattr(trace, name).tolist() for name in TRACE_COLUMNS}
+
+
+_TRACE_ROWS = 4_096  # samples formatted at a time: the text of a 5,000,000-sample trace is never held whole
+
+
+def _trace_json(trace, level: int):
+    """The trace object at nesting level `level`, laid out as json.dumps(indent=2) lays it out."""
+    inner, item = " " * (2 * level + 2), " " * (2 * level + 4)
+    yield "{"
+    for i, name in enumerate(TRACE_COLUMNS):
+        column = getattr(trace, name)
+        yield ("\n" if i == 0 else ",\n") + f'{inner}"{name}": ['
+        for start in range(0, column.size, _TRACE_ROWS):
+            cells = map(repr, column[start:start + _TRACE_ROWS].tolist())
+            yield ("\n" if start == 0 else ",\n") + item + (",\n" + item).join(cells)
+        yield "\n" + inner + "]" if column.size else "]"
+    yield "\n" + " " * (2 * level) + "}"
+
+
+def simulation_json_blocks(data: dict[str, Any], traces: list) -> Any:
+    """The JSON of `cdm simulate` (data without its "trace" entries, traces: the m-IPD's and the
+    PI's Trace) as text a block at a time; the same text as to_json of the whole."""
+    from .encode import to_json
+
+    def with_trace(entries: dict[str, Any], mark: str) -> dict[str, Any]:  # the trace after the metrics
+        out: dict[str, Any] = {}
+        for key, value in entries.items():
+            out[key] = value
+            if key == "metrics":
+                out["trace"] = mark
+        return out
+
+    marks = [f"\u0000trace{i}\u0000" for i in range(len(traces))]
+    data = with_trace(data, marks[0])
+    if len(traces) > 1:
+        data["baseline"] = with_trace(data["baseline"], marks[1])
+    text = to_json(data)
+    for i, (mark, trace) in enumerate(zip(marks, traces)):
+        head, text = text.split(json.dumps(mark), 1)
+        yield head
+        yield from _trace_json(trace, 1 if i == 0 else 2)
+    yield text
+
+
+def simulation_csv_blocks(traces: list) -> Any:
+    """One row per sample; with a baseline its columns follow, prefixed `pi_`: a block at a time."""
+    names = list(TRACE_COLUMNS)
+    columns = [getattr(traces[0], n) for n in names]
+    if len(traces) > 1:
+        names += [f"pi_{n}" for n in TRACE_COLUMNS[2:]]
+        columns += [getattr(traces[1], n) for n in TRACE_COLUMNS[2:]]
+    yield ",".join(names) + "\n"
+    for start in range(0, columns[0].size, _TRACE_ROWS):
+        cells = [map(repr, c[start:start + _TRACE_ROWS].tolist()) for c in columns]
+        yield "".join(",".join(row) + "\n" for row in zip(*cells))
 
 
 def run_metrics_to_dict(metrics) -> dict[str, Any]:
@@ -150,8 +207,9 @@ def run_metrics_to_dict(metrics) -> dict[str, Any]:
     return data
 
 
-def simulation_to_dict(name, design, run, baseline=None) -> dict[str, Any]:
-    """The JSON of `cdm simulate`: the scenario, the m-IPD run and, with --baseline pi, the PI's."""
+def simulation_to_dict(name, design, run, baseline=None, traces: Optional[str] = "lists") -> dict[str, Any]:
+    """The JSON of `cdm simulate`: the scenario, the m-IPD run and, with --baseline pi, the PI's;
+    traces "lists" (JSON), "arrays" (plots) or None (left out, to be streamed)."""
     data = {
         "name": name,
         "controller": design.controller,
@@ -162,21 +220,26 @@ def simulation_to_dict(name, design, run, baseline=None) -> dict[str, Any]:
         "scenario": {
             "reference": run.scenario.reference, "load_torque": run.scenario.load_torque,
             "load_at_s": run.trace.load_at_s if run.scenario.load_torque else None,
-            "torque_max": run.scenario.torque_max, "anti_windup": "clamping" if run.scenario.torque_max else None,
-            "duration_s": float(run.trace.t[-1]), "step_s": run.trace.step_s,
+            "torque_max": run.scenario.torque_max,
+            "anti_windup": run.scenario.anti_windup if run.scenario.torque_max else None,
+            "tracking_time_s": run.scenario.tracking_time_s,
+            "duration_s": float(run.trace.t[-1]), "step_s": run.trace.step_s, "samples": int(run.trace.t.size),
         },
         "metrics": run_metrics_to_dict(run.metrics),
-        "trace": trace_to_dict(run.trace),
     }
+    if traces is not None:
+        data["trace"] = trace_to_dict(run.trace, traces == "arrays")
     if baseline is not None:
         pi, pi_run = baseline
         data["baseline"] = {
             "controller": "pi",
             "gains": {"kp": pi.kp, "ki": pi.ki, "kt": pi.kt, "alpha": pi.alpha},
             "alpha_chosen": pi.chosen,
+            "tracking_time_s": pi_run.scenario.tracking_time_s,
             "metrics": run_metrics_to_dict(pi_run.metrics),
-            "trace": trace_to_dict(pi_run.trace),
         }
+        if traces is not None:
+            data["baseline"]["trace"] = trace_to_dict(pi_run.trace, traces == "arrays")
     return data
 
 
@@ -207,7 +270,7 @@ def simulation_tables(data: dict[str, Any]) -> list:
         runs.append((f"PI (alpha {g['alpha']:.4g} rad/s)", data["baseline"]["metrics"]))
     table = Table(title=(f"simulation: reference {text_cell(s['reference'])} {speed}"
                          + (f", load {text_cell(s['load_torque'])} {torque} at {text_cell(s['load_at_s'], time)}" if s["load_at_s"] is not None else "")
-                         + (f", torque limit {text_cell(s['torque_max'])} {torque} (clamping anti-windup)" if s["torque_max"] else "")),
+                         + (f", torque command limit {text_cell(s['torque_max'])} {torque} ({s['anti_windup']} anti-windup)" if s["torque_max"] else "")),
                   title_justify="left")
     table.add_column("quantity")
     for label, _ in runs:
@@ -228,7 +291,7 @@ def simulation_tables(data: dict[str, Any]) -> list:
         for output in ("load", "drive"):
             row(f"{output}: load-step peak deviation, {speed}", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
             row(f"{output}: load-step recovery 2 %, {time}", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
-    return [table, Text(f"{len(data['trace']['t'])} samples, step {text_cell(s['step_s'], time)}; "
+    return [table, Text(f"{s['samples']} samples, step {text_cell(s['step_s'], time)}; "
                         "the whole trace is in --format json or csv")]
 
 
