@@ -448,15 +448,17 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
 
 def _run(modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h: float,
          load_index: int, load_torque: float) -> int:
-    """The steps, from z at rest: out and sat filled in; returns the number of located switchings."""
+    """The steps, from z at rest: out and sat filled in; returns the number of located switchings.
+
+    Samples are gathered in Python lists and written to the arrays a block at a time."""
     steps = out.shape[0] - 1
     n = z.size - _INPUTS
     limited = modes[(0, "on")].guards.shape[0] > 0
-    wm, events, mode, before = out[:, 0], 0, None, []
+    events, mode, before, rows, flags, wm, done = 0, None, [], [], [], [0.0], 1
     for i in range(steps + 1):
         if N:
-            y0 = wm[i - N] if i >= N else 0.0
-            y1 = wm[i + 1 - N] if i + 1 >= N and i < steps else y0
+            y0 = wm[-1 - N] if i >= N else 0.0  # wm ends with sample i
+            y1 = wm[-N] if i + 1 >= N and i < steps else y0
             z[n + _Y], z[n + _YDOT] = y0, (y1 - y0) / h
         if i == load_index:
             z[n + _TL] = load_torque
@@ -469,20 +471,29 @@ def _run(modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h
                 sat[0] = mode.key[0] != 0
         if i == steps:
             break
-        vals = (mode.step @ z).tolist()
-        k = len(before)
-        if limited and _dips(vals, n, k, before, h):
+        result = mode.step @ z
+        vals = result.tolist()
+        if limited and _dips(vals, n, len(before), before, h):
             mode, z_end, found = _switch(modes, mode, z.copy(), h)
             events += found
             z[:n] = z_end[:n]
             before = (mode.guards @ z_end).tolist()
-            out[i + 1, :2] = z_end[:2]
-            out[i + 1, 2:] = mode.outputs @ z_end
+            shaft, torque = (mode.outputs @ z_end).tolist()
+            rows.append((z_end[0], z_end[1], shaft, torque))
         else:
-            z[:n] = vals[:n]
-            before = vals[n + 2:n + 2 + k]
-            out[i + 1] = vals[0], vals[1], vals[n], vals[n + 1]
-        sat[i + 1] = mode.key[0] != 0
+            z[:n] = result[:n]
+            before = vals[n + 2:n + 2 + len(before)]
+            rows.append((vals[0], vals[1], vals[n], vals[n + 1]))
+        flags.append(mode.key[0] != 0)
+        if N:
+            wm.append(rows[-1][0])
+        if len(rows) == 4096 or i + 1 == steps:
+            out[done:done + len(rows)] = rows
+            sat[done:done + len(rows)] = flags
+            done += len(rows)
+            rows, flags = [], []
+            if N > 0 and len(wm) > 2 * N + 8:
+                del wm[:len(wm) - N - 2]  # keep the last N + 2 samples for the delay
     return events
 
 
