@@ -241,3 +241,52 @@ def test_the_limit_is_on_the_command_before_the_lag():
     t = t[t < 0.001]
     np.testing.assert_allclose(trace.motor_torque[:t.size], 2.0 * (1 - np.exp(-t / PLANT.torque_lag_s)),
                                rtol=0, atol=1e-12)
+
+
+def test_streamed_json_and_csv_are_the_whole_text():
+    """The JSON streamed a block at a time is byte for byte to_json of the whole report, and the
+    CSV has one row per sample with the trace's values (repr of the doubles)."""
+    from cdm_cli.api import simulate as simulate_api
+    from cdm_cli.report.encode import to_json
+
+    import cdm_cli.report.drive as drive_report
+
+    spec = "specs/measured-drive.yaml"
+    report = simulate_api(spec, reference=100.0, baseline="pi", alpha=50.0, duration=0.5)
+    old = drive_report._TRACE_ROWS
+    drive_report._TRACE_ROWS = 1000  # several blocks, one of them short
+    try:
+        streamed = "".join(report.json_blocks())
+        csv_text = "".join(report.csv_blocks())
+    finally:
+        drive_report._TRACE_ROWS = old
+    assert streamed == to_json(report.to_dict())
+    lines = csv_text.splitlines()
+    assert len(lines) == 1 + report.run.trace.t.size
+    assert [float(v) for v in lines[-1].split(",")[:3]] == [report.run.trace.t[-1], 100.0,
+                                                            report.run.trace.motor_speed[-1]]
+
+
+def test_out_of_memory_is_exit_3_naming_the_limit(tmp_path):
+    """Under an address-space cap of 100 MB above what the process holds, a 5,000,000-sample
+    run cannot allocate its trace: exit 3, and the message names the sample limit."""
+    import subprocess
+    import sys
+
+    script = (
+        "import resource, sys\n"
+        "from cdm_cli.cli import app\n"
+        "import cdm_cli.api, cdm_cli.core.simulate, cdm_cli.core.realresponse, numpy, scipy.linalg\n"
+        "size = [int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmSize')][0] * 1024\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (size + 100 * 2**20, resource.RLIM_INFINITY))\n"
+        "sys.argv = ['cdm', 'simulate', 'specs/measured-drive.yaml', '--step', '5e-5', '--duration', '249.99',\n"
+        "            '--no-limit', '-f', 'json', '-o', sys.argv[1]]\n"
+        "app()\n"
+    )
+    out = tmp_path / "sim.json"
+    done = subprocess.run([sys.executable, "-c", script, str(out)], capture_output=True, text=True, timeout=300,
+                          env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin",
+                               "PYTHONPATH": "."})
+    assert done.returncode == 3, done.stderr
+    assert "5000000" in done.stderr and "memory" in done.stderr
+    assert not out.exists()
