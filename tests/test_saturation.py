@@ -284,7 +284,7 @@ def test_out_of_memory_is_exit_3_naming_the_limit(tmp_path):
         "app()\n"
     )
     out = tmp_path / "sim.json"
-    done = subprocess.run([sys.executable, "-c", script, str(out)], capture_output=True, text=True, timeout=300,
+    done = subprocess.run([sys.executable, "-c", script, str(out)], check=False, capture_output=True, text=True, timeout=300,
                           env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin",
                                "PYTHONPATH": "."})
     assert done.returncode == 3, done.stderr
