@@ -897,7 +897,9 @@ def test_ratio_sensitivities_are_the_relative_derivative_of_g():
     (("--no-limit", "--load-torque", "0.5", "--no-anti-windup"), {"limit": False, "load_torque": 0.5, "anti_windup": False}),
     (("--torque-max", "0.1", "--load-torque", "0.5", "--duration", "0.05"),
      {"torque_max": 0.1, "load_torque": 0.5, "duration": 0.05}),
-], ids=["default", "pi-baseline", "linear", "load-beyond-the-limit"])
+    (("--anti-windup", "back-calculation", "--tracking-time", "0.01", "--reference", "100"),
+     {"anti_windup": "back-calculation", "tracking_time": 0.01, "reference": 100.0}),
+], ids=["default", "pi-baseline", "linear", "load-beyond-the-limit", "back-calculation"])
 def test_simulate_json_is_the_command_json(args, kwargs):
     code, data, stderr = _command("simulate", _spec("measured-drive"), *args)
     report = cdm_cli.simulate(_spec("measured-drive"), **kwargs)

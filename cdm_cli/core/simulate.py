@@ -64,6 +64,7 @@ _R, _TL, _ONE, _YDOT, _Y = range(_INPUTS)
 _TAYLOR_TERMS = 21  # with ||Z s|| <= 1 the remainder is below 1/21! = 2e-20
 _TIE = 1e-9  # a guard within this share of the size of its terms is on its boundary
 _EVENTS_PER_STEP = 64
+_SLIDE_WITHIN = 1 / 8  # of a step: where the switchings onto the slide would end within it, it is taken
 
 
 @dataclass(frozen=True)
@@ -322,7 +323,7 @@ def _on_surface(mode: _Mode, z: np.ndarray, h: float) -> Optional[np.ndarray]:
     if offset.size == 1:
         return z
     error = float(mode.error @ z)
-    if not abs(offset[1]) <= h / 8 * abs(mode.gain * error):
+    if not abs(offset[1]) <= _SLIDE_WITHIN * h * abs(mode.gain * error):
         return None
     moved = z.copy()
     moved[mode.integral] -= offset[1] / mode.gain
@@ -462,8 +463,16 @@ def _run(modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h
             z[n + _Y], z[n + _YDOT] = y0, (y1 - y0) / h
         if i == load_index:
             z[n + _TL] = load_torque
-        if mode is None or i == load_index or (N and mode.surface is not None):
-            # the inputs jump here (the steps, the slope of the held delayed speed)
+        if N and mode is not None and mode.surface is not None and i != load_index:
+            # the slope of the held delayed speed jumps at each sample: stay on the slide if it holds
+            on = _on_surface(mode, z, h)
+            if on is not None and min((mode.guards @ on).tolist()) >= 0:
+                z[:] = on
+            else:
+                mode, z[:] = _classify(modes, z, h)
+            before = (mode.guards @ z).tolist()
+        elif mode is None or i == load_index:
+            # the inputs jump here (the reference and the load steps)
             mode, z[:] = _classify(modes, z, h)
             before = (mode.guards @ z).tolist()
             if i == 0:
