@@ -1,6 +1,6 @@
 """The exact saturated simulation beside the previous one, and the memory of `cdm simulate`.
 
-1. Speed: core.simulate.simulate (switching instants located on the exact trajectory)
+1. Speed: core.drive.simulate.simulate (switching instants located on the exact trajectory)
    against the previous algorithm (saturation decided once per step), taken from git
    (commit 8b1fe33, cdm_cli/core/simulate.py) and run in this process, at the default step
    on specs/measured-drive.yaml (normalized units, as run_scenario runs it), interleaved
@@ -32,9 +32,12 @@ PREVIOUS = "8b1fe33"  # the last commit with the per-step saturation
 def _previous_module():
     source = subprocess.run(["git", "show", f"{PREVIOUS}:cdm_cli/core/simulate.py"], cwd=ROOT, check=True,
                             capture_output=True, text=True).stdout
-    spec = importlib.util.spec_from_loader("cdm_cli.core._previous_simulate", loader=None)
+    for old, new in ((".drive import", ".as_built import"), (".linalg import", "..numerics.linalg import"),
+                     (".realloop import", ".as_built_loop import"), ("from ..errors", "from ...errors")):
+        source = source.replace(f"from {old}", f"from {new}") if old.startswith(".") else source.replace(old, new)
+    spec = importlib.util.spec_from_loader("cdm_cli.core.drive._previous_simulate", loader=None)
     module = importlib.util.module_from_spec(spec)
-    module.__package__ = "cdm_cli.core"
+    module.__package__ = "cdm_cli.core.drive"
     sys.modules[spec.name] = module  # dataclasses look their module up
     exec(compile(source, "previous simulate.py", "exec"), module.__dict__)
     return module
@@ -42,16 +45,16 @@ def _previous_module():
 
 def speed(runs: int) -> None:
     sys.path.insert(0, str(ROOT))
-    from cdm_cli.core import simulate as current
-    from cdm_cli.core.realloop import SpeedController
-    from cdm_cli.core.realresponse import normalize
+    from cdm_cli.core.drive import simulate as current
+    from cdm_cli.core.drive.as_built_loop import SpeedController
+    from cdm_cli.core.drive.as_built_response import normalize
     from cdm_cli.spec import load_design_spec
 
     previous = _previous_module()
     spec = load_design_spec(SPEC)
     design, _ = spec.design()
     cases = {"m-IPD": SpeedController.from_gains(design.physical_gains)}
-    from cdm_cli.core.baseline import pi_controller
+    from cdm_cli.core.drive.baseline import pi_controller
 
     cases["PI (alpha 50)"] = pi_controller(spec.to_drive(), 50.0)
     print(f"{'run (1 s, reference 100 rad/s, limit 5 N m, load 0.5 N m)':<58} {'previous ms':>11} {'exact ms':>9} {'ratio':>6}")

@@ -1,4 +1,4 @@
-"""The saturated simulation against a reference written here, independently of core.simulate.
+"""The saturated simulation against a reference written here, independently of core.drive.simulate.
 
 The reference model, from the equations (states w_m, w_l, theta, tau, xi and, for the
 m-IPD, the controller output u itself, Td u' = -u + Ki xi - Kp w_m - Kd w_m'):
@@ -24,12 +24,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from cdm_cli.core.baseline import pi_controller
-from cdm_cli.core.drive import DrivePlant
-from cdm_cli.core.realloop import SpeedController
-from cdm_cli.core.realresponse import sampled_step_metrics
-from cdm_cli.core.simulate import Scenario, default_step, simulate
-from cdm_cli.core.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.drive.baseline import pi_controller
+from cdm_cli.core.drive.as_built import DrivePlant
+from cdm_cli.core.drive.as_built_loop import SpeedController
+from cdm_cli.core.drive.as_built_response import sampled_step_metrics
+from cdm_cli.core.drive.simulate import Scenario, default_step, simulate
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
 GAINS = design_mipd(TwoMassPlant(JM, JL, KS)).physical_gains
@@ -276,7 +276,7 @@ def test_out_of_memory_is_exit_3_naming_the_limit(tmp_path):
     script = (
         "import resource, sys\n"
         "from cdm_cli.cli import app\n"
-        "import cdm_cli.api, cdm_cli.core.simulate, cdm_cli.core.realresponse, numpy, scipy.linalg\n"
+        "import cdm_cli.api, cdm_cli.core.drive.simulate, cdm_cli.core.drive.as_built_response, numpy, scipy.linalg\n"
         "size = [int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmSize')][0] * 1024\n"
         "resource.setrlimit(resource.RLIMIT_AS, (size + 100 * 2**20, resource.RLIM_INFINITY))\n"
         "sys.argv = ['cdm', 'simulate', 'specs/measured-drive.yaml', '--step', '5e-5', '--duration', '249.99',\n"

@@ -116,7 +116,7 @@ def simulate(
     else:
         write_output(render_tables(simulation_tables(report.to_dict(traces=False)), format, output), output)
     if plot is not None:
-        from ..plots_drive import simulation_figure
+        from ..plots.drive import simulation_figure
 
         simulation_figure(report.plot_data(), plot)
     for warning in report.warnings:
