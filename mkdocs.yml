@@ -15,6 +15,7 @@ nav:
       - Polynomial toolkit: poly.md
       - Any SISO plant: general.md
       - Reproducing the papers: reproduce.md
+      - Simulation in time: simulate.md
   - Conventions: conventions.md
   - Departures from the papers: departures.md
   - Python API: api.md
