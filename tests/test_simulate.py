@@ -149,7 +149,7 @@ def test_anti_windup_keeps_the_overshoot_bounded_where_plain_saturation_winds_up
     over_plain = (np.max(plain.load_speed) - 100.0) / 100.0 * 100
     over_clamped = (np.max(clamped.load_speed) - 100.0) / 100.0 * 100
     assert over_plain > 50.0  # the integrator winds up during the 0.3 s at the limit (84 %)
-    assert over_clamped < 0.01  # (1.2e-4 %)
+    assert over_clamped < 0.01  # (2.3e-4 %)
     for trace in (plain, clamped):
         assert np.max(np.abs(trace.motor_torque)) <= 2.0 + 1e-12
         assert trace.saturated.any()
