@@ -311,11 +311,12 @@ def test_requirements_are_checked_on_the_drive_as_built(tmp_path):
 
 def test_an_unstable_baseline_or_a_torque_limit_below_the_load_exits_1():
     """--alpha 1e6: kp = 2 alpha J puts the PI's crossover near 2e6 rad/s, where the 0.2 ms delay
-    alone lags the phase by some 400 rad: the baseline is unstable (its simulated load speed runs
-    far beyond the reference), so the run is not usable. A 0.1 N m torque limit cannot hold a
+    alone lags the phase by some 400 rad: the baseline is unstable (without the torque limit its
+    simulated load speed runs far beyond the reference; with it, the limited command holds it in a
+    bounded oscillation), so the run is not usable. A 0.1 N m torque limit cannot hold a
     0.5 N m load: the speed runs away. Both exit 1, naming the reason; the default PI is stable."""
-    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--alpha", "1e6",
-                                 "--baseline", "pi", "--duration", "0.05", "-f", "json"])
+    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--alpha", "1e6", "--no-limit",
+                                 "--baseline", "pi", "--duration", "0.002", "-f", "json"])
     data = json.loads(result.stdout)
     assert result.exit_code == 1 and "the PI baseline (alpha = 1e+06 rad/s) is unstable" in result.stderr
     assert data["baseline"]["stable"] is False and data["stable"] is True

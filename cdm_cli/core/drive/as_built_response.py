@@ -386,6 +386,8 @@ def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scena
     raw.t[:] /= wa
     for column in (raw.motor_torque, raw.shaft_torque, raw.load_torque):
         column *= torque
+    if scenario.torque_max is not None:  # the lag's output is within the limit; the unit change rounds
+        np.clip(raw.motor_torque, -scenario.torque_max, scenario.torque_max, out=raw.motor_torque)
     trace = dataclasses.replace(raw, step_s=raw.step_s / wa, load_at_s=raw.load_at_s / wa)
     return Run(plant, scenario, trace, run_metrics(trace, scenario))
 
