@@ -11,12 +11,16 @@ nav:
   - Home: index.md
   - Command groups:
       - The drive: drive.md
+      - The drive as built, varied: robustness.md
+      - The review page (-f html): review-page.md
       - From a measurement: identify.md
       - Polynomial toolkit: poly.md
       - Any SISO plant: general.md
       - Reproducing the papers: reproduce.md
       - Simulation in time: simulate.md
+      - From design to firmware: firmware.md
   - Conventions: conventions.md
+  - Input cdm cannot trust: hostile-input.md
   - Departures from the papers: departures.md
   - Python API: api.md
   - Command-line reference: cli.md

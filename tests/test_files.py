@@ -14,6 +14,7 @@ import errno
 import json
 import os
 import resource
+import select
 import signal
 import stat
 import subprocess
@@ -247,13 +248,63 @@ def test_a_fifo_is_written_into_and_stays_a_fifo(tmp_path, forked):
     fifo = tmp_path / "out.fifo"
     os.mkfifo(fifo)
     received = []
-    reader = threading.Thread(target=lambda: received.append(fifo.read_bytes()))
+    reader_end = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # the reader is there before cdm opens the FIFO
+
+    def read() -> None:
+        select.select([reader_end], [], [], 30)  # a writer came: its data or its close
+        os.set_blocking(reader_end, True)
+        with os.fdopen(reader_end, "rb") as stream:
+            received.append(stream.read())
+
+    reader = threading.Thread(target=read)
     reader.start()
     result = forked("design", str(SPEC), "-f", "json", "-o", str(fifo))
     reader.join(30)
     assert result.returncode == 0, result.stderr
     assert json.loads(received[0])["name"] == "paper-q0.6"
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
+
+
+def test_a_fifo_nobody_reads_is_refused_not_waited_on(tmp_path, forked):
+    """Before, open(2) of a FIFO without a reader blocked for ever; now cdm opens it without
+    blocking, and the kernel's ENXIO (no reader) is exit 2."""
+    fifo = tmp_path / "out.fifo"
+    os.mkfifo(fifo)
+    result = forked("design", str(SPEC), "-f", "json", "-o", str(fifo))
+    assert result.returncode == 2
+    assert result.stderr == f"cdm: error: cannot write {fifo}: no process is reading this FIFO; start its reader first\n"
+    assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
+
+
+def test_a_fifo_in_the_reproduction_folder_is_refused_without_a_reader(tmp_path, forked):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    os.mkfifo(folder / "numbers.json")
+    result = forked("reproduce", "paper001", "-o", str(folder))
+    assert result.returncode == 2
+    assert result.stderr.endswith(f"cdm: error: cannot write {folder / 'numbers.json'}: no process is reading "
+                                  "this FIFO; start its reader first\n")
+    assert stat.S_ISFIFO((folder / "numbers.json").lstat().st_mode) and temporaries(folder) == []
+
+
+def test_links_in_the_reproduction_folder_are_replaced_not_followed(tmp_path):
+    """A link planted in DIR (to ../precious.txt) would have carried numbers.json, or a figure, out of
+    the folder onto its target; the folder's files are cdm's own names, so the link itself is replaced."""
+    folder = tmp_path / "out"
+    folder.mkdir()
+    precious, picture = tmp_path / "precious.txt", tmp_path / "precious.png"
+    precious.write_text("keep me")
+    picture.write_text("keep me too")
+    (folder / "numbers.json").symlink_to("../precious.txt")
+    (folder / "fig02.png").symlink_to(picture)
+    (folder / "fig04.png").symlink_to(tmp_path)  # a link to a folder is a link as well
+    result = runner.invoke(app, ["reproduce", "paper001", "-o", str(folder)])
+    assert result.exit_code == 0, result.output
+    assert precious.read_text() == "keep me" and picture.read_text() == "keep me too"
+    for name in ("numbers.json", "fig02.png", "fig04.png"):
+        assert not (folder / name).is_symlink() and (folder / name).is_file()
+    assert json.loads((folder / "numbers.json").read_text())["paper"] == "paper001"
+    assert (folder / "fig02.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and temporaries(folder) == []
 
 
 def test_dev_stdout_on_a_pipe_is_written_in_place(forked):
@@ -390,6 +441,77 @@ def test_a_signal_mid_write_removes_the_temporary_file(tmp_path, spec, signum, c
     assert temporaries(tmp_path) == [] and report.read_text() == "old report"
 
 
+SLOW_BLOCKS = """
+import os, sys, time
+from cdm_cli.io import files
+
+def slow(fd, data):
+    for index, block in enumerate([data] if isinstance(data, bytes) else data):
+        os.write(fd, block)
+        if index == 0:
+            sys.stderr.write("first block written\\n")
+            sys.stderr.flush()
+            time.sleep(60)
+
+files._write_all = slow
+sys.argv = ["cdm", *sys.argv[1:]]
+from cdm_cli.cli import app
+app()
+"""
+
+
+@pytest.mark.parametrize("name", ["SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM", "SIGXCPU",
+                                  "SIGRTMIN"])
+def test_every_ending_signal_mid_sweep_removes_the_temporary_file(tmp_path, name):
+    """Before, only TERM and INT were caught: HUP (a closed terminal), QUIT, USR1, ALRM and the rest
+    ended the process by their default action and left .out.csv.XXXXXXXX.tmp behind. The child is
+    cdm with its writes slowed (the sweep's first block, then a pause), so that the signal lands
+    while the temporary file is open."""
+    signum = getattr(signal, name)
+    out = tmp_path / "out.csv"
+    child = subprocess.Popen([sys.executable, "-c", SLOW_BLOCKS, "sweep-q", "--points", "5000", "-f", "csv", "-o",
+                              str(out)], cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert child.stderr.readline() == "first block written\n"
+    [name_of_temporary] = temporaries(tmp_path)
+    assert (tmp_path / name_of_temporary).read_text().startswith("q,")
+    child.send_signal(signum)
+    assert child.wait(30) == 128 + signum
+    assert child.stderr.read() == f"cdm: {signal.strsignal(signum)[0].lower()}{signal.strsignal(signum)[1:]}\n"
+    assert temporaries(tmp_path) == [] and not out.exists()
+
+
+def test_the_ending_signals_are_those_of_signal_7():
+    """signal(7), Linux: the signals whose default action is Term or Core, less those no handler can
+    catch (KILL) and those the process raises on itself by a fault (SEGV, BUS, FPE, ILL, ABRT, SYS,
+    TRAP), and PIPE and XFSZ, which Python ignores so that writes fail with EPIPE and EFBIG."""
+    term_or_core = {"SIGHUP", "SIGINT", "SIGQUIT", "SIGILL", "SIGTRAP", "SIGABRT", "SIGBUS", "SIGFPE", "SIGKILL",
+                    "SIGUSR1", "SIGSEGV", "SIGUSR2", "SIGPIPE", "SIGALRM", "SIGTERM", "SIGSTKFLT", "SIGXCPU",
+                    "SIGXFSZ", "SIGVTALRM", "SIGPROF", "SIGIO", "SIGPWR", "SIGSYS"}
+    left_out = {"SIGKILL", "SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL", "SIGABRT", "SIGSYS", "SIGTRAP", "SIGPIPE",
+                "SIGXFSZ"}
+    expected = {getattr(signal, n) for n in term_or_core - left_out}
+    expected |= set(range(signal.SIGRTMIN, signal.SIGRTMAX + 1))  # real-time signals: Term
+    assert files.ENDING_SIGNALS == expected
+
+
+def test_a_hangup_the_caller_ignores_stays_ignored(tmp_path):
+    """Under nohup (SIGHUP ignored) cdm does not start catching it: a HUP changes nothing, and the
+    TERM after it ends the run as TERM does."""
+    def nohup() -> None:
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+    child = subprocess.Popen([sys.executable, "-c", SLOW_BLOCKS, "sweep-q", "--points", "5000", "-f", "csv", "-o",
+                              str(tmp_path / "out.csv")], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=nohup)
+    assert child.stderr.readline() == "first block written\n"
+    child.send_signal(signal.SIGHUP)
+    time.sleep(0.5)
+    assert child.poll() is None
+    child.send_signal(signal.SIGTERM)
+    assert child.wait(30) == 143 and child.stderr.read() == "cdm: terminated\n"
+    assert temporaries(tmp_path) == []
+
+
 def test_sigterm_while_blocked_writing_into_a_fifo(tmp_path):
     """The test reads a FIFO slowly: cdm blocks in write(2), and SIGTERM still ends it at once."""
     fifo = tmp_path / "out.fifo"
@@ -405,12 +527,26 @@ def test_sigterm_while_blocked_writing_into_a_fifo(tmp_path):
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
 
 
+def wait_until_caught(pid: int, signum: int, timeout: float = 60.0) -> None:
+    """Until the process has a handler for the signal: its bit in SigCgt of /proc/PID/status
+    (proc(5)), set once cdm's command has started; before, the default action would end it."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        status = Path(f"/proc/{pid}/status").read_text()
+        caught = int(next(line for line in status.splitlines() if line.startswith("SigCgt:")).split()[1], 16)
+        if caught >> (signum - 1) & 1:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no handler for signal {signum} after {timeout} s")
+
+
 def test_sigterm_while_computing_writes_nothing(tmp_path):
     report = tmp_path / "report.json"
     # a table of a million-point sweep is written only at the end, and takes minutes to compute
     child = subprocess.Popen([sys.executable, "-m", "cdm_cli", "sweep-q", "-n", "1000000", "-o",
                               str(report)], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.0)
+    wait_until_caught(child.pid, signal.SIGTERM)  # a fixed pause lost the race on a busy machine
+    time.sleep(0.5)
     child.send_signal(signal.SIGTERM)
     assert child.wait(30) == 143
     assert child.stderr.read() == "cdm: terminated\n"

@@ -65,7 +65,8 @@ def test_completion_is_offered():
 @pytest.mark.parametrize("words, expected", [
     ("cdm sw", ["sweep-q"]),
     ("cdm sweep-q --fr", ["--from"]),
-    ("cdm design -f ", ["table", "json", "csv", "markdown"]),
+    ("cdm design -f ", ["table", "json", "csv", "markdown", "html"]),
+    ("cdm sweep-q -f ", ["table", "json", "csv", "markdown"]),
 ])
 def test_completion_completes_commands_options_and_choices(words, expected):
     env = {"_CDM_COMPLETE": "complete_bash", "COMP_WORDS": words, "COMP_CWORD": str(len(words.split(" ")) - 1)}
@@ -127,8 +128,8 @@ def test_old_range_spellings_give_the_same_result(new, old):
 
 def test_default_ranges():
     assert [r["order"] for r in json.loads(_run("responses", "-f", "json").stdout)] == list(range(2, 11))
-    changes = [r["change_pct"] for r in json.loads(
-        _run("vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "-n", "3", "-f", "json").stdout)]
+    changes = [r["q_change_pct"] for r in json.loads(
+        _run("vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "-n", "3", "-f", "json").stdout)["rows"]]
     assert changes == pytest.approx([-20.0, 0.0, 20.0])
     sweep = json.loads(_run("sweep-q", "-n", "2", "-f", "json").stdout)
     assert [r["q"] for r in sweep["rows"]] == [0.25, 0.95]
@@ -213,11 +214,15 @@ def test_markdown_for_ci_summaries():
     assert len(lines) == 6
 
 
+REVIEW_COMMANDS = {"design", "tune", "vary", "simulate", "identify"}  # with a review page, -f html
+
+
 @pytest.mark.parametrize("command", COMMANDS)
 def test_markdown_is_offered_wherever_a_format_is(command):
     text = _run(command, "--help").stdout
     if "--format" in text:
-        assert "-f, --format <table|json|csv|markdown>" in text
+        choices = "table|json|csv|markdown|html" if command in REVIEW_COMMANDS else "table|json|csv|markdown"
+        assert f"-f, --format <{choices}>" in text
 
 
 def test_markdown_of_a_design_has_every_table_and_the_nan_rule():

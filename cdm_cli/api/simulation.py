@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 # -- cdm simulate ---------------------------------------------------------------------------------
 MAX_SIMULATION_SAMPLES = 5_000_000  # as the command line: bounded before allocating
 MIN_SIMULATION_SAMPLES = 10  # fewer steps than this over the run give no response to speak of
+MIN_SAMPLED_SAMPLES = 200  # the default duration of a sampled run spans at least this many samples
 UNSETTLED_SHARE = 1e-3  # of the load-step peak: a larger leftover of the reference step is warned of
 
 
@@ -48,6 +49,9 @@ class SimulationReport:
         The PI baseline and its run, when asked for.
     baseline_stable : bool or None
         Whether the PI baseline's loop is stable.
+    sampled : SampledRun or None
+        With a sample time: the sampled controller (as `cdm export` writes it), its computation
+        delay and anti-windup, and the stability of the sampled loop on the drive as built.
     """
 
     spec: "DesignSpec"
@@ -57,11 +61,16 @@ class SimulationReport:
     stable: bool
     baseline: Optional[tuple[Any, Any]] = None  # (core.drive.baseline.PiBaseline, Run)
     baseline_stable: Optional[bool] = None
+    sampled: Optional[Any] = None  # api.sampled.SampledRun, with a sample time
+    changes: tuple = ()  # (field, relative change) of a varied drive: the nominal controller on it
 
     @property
     def problems(self) -> tuple[str, ...]:
         """Why the command exits 1: an unstable loop or PI baseline, or a load the torque limit cannot hold."""
-        problems = [] if self.stable else ["the m-IPD loop on the drive as built is unstable"]
+        problems = [] if self.stable else [
+            "the m-IPD loop on the drive as built is unstable" if self.sampled is None else
+            f"the sampled m-IPD loop on the drive as built is unstable: a closed-loop pole has "
+            f"|z| = {self.sampled.largest_pole_magnitude:.6g}"]
         if self.baseline is not None and not self.baseline_stable:
             problems.append(f"the PI baseline (alpha = {self.baseline[0].alpha:g} rad/s) is unstable on this drive")
         scenario = self.run.scenario
@@ -94,8 +103,14 @@ class SimulationReport:
 
         data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline, traces)
         data["stable"] = self.stable
+        if self.changes:
+            data["varied"] = {f"{name}_change_pct": 100 * change for name, change in self.changes}
         if self.baseline is not None:
             data["baseline"]["stable"] = self.baseline_stable
+        if self.sampled is not None:
+            from ..report.drive import sampled_run_to_dict
+
+            sampled_run_to_dict(data, self.sampled, self.run.trace)
         return data
 
     @property
@@ -170,7 +185,8 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
              load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
              anti_windup: Union[bool, str] = True, duration: Optional[float] = None, step: Optional[float] = None,
              baseline: Optional[str] = None, alpha: Optional[float] = None,
-             tracking_time: Optional[float] = None) -> SimulationReport:
+             sample_time: Optional[float] = None, computation_delay: Optional[int] = None,
+             tracking_time: Optional[float] = None, vary: Optional[Any] = None) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
     A speed step `reference` at t = 0 and a load-torque step `load_torque` at `load_at`, the
@@ -200,9 +216,7 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         error pushes it further (with the PI, u then slides on the limit); "back-calculation":
         xi' = r - y + (sat(u) - u)/(ki T_t) while saturated; "none" (False): plain saturation,
         to see the windup.
-    tracking_time : float, optional
-        Back-calculation's T_t, s; default kt/ki for the PI baseline (as motulator's PI) and the
-        integral time Kp/Ki for the m-IPD.
+        With `sample_time` see core.drive.sampled_controller.
     duration : float, optional
         Simulated time, s; default from the design's settling time.
     step : float, optional
@@ -213,6 +227,22 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         kp = 2 alpha J, ki = alpha^2 J, kt = alpha J.
     alpha : float, optional
         The PI's bandwidth, rad/s; default the fastest 2 % load settling.
+    sample_time : float, optional
+        Run the controller sampled every `sample_time` s, exactly as ``cdm export`` writes it
+        (Tustin, with its torque limit and anti-windup), on the continuous drive as built, exact
+        between samples (the command is held; the measurement delay, fractions of a sample
+        included, is exact). The trace is then at the samples, with the controller's samples
+        ``measured_speed`` and ``torque_command``. Not with `step` or `baseline`.
+    computation_delay : int, optional
+        With `sample_time`: samples from the measurement to the command's application; default
+        the spec's ``sampling.computation_delay``, else 1; 0 allowed.
+    tracking_time : float, optional
+        Back-calculation's T_t, s. Continuous: default kt/ki for the PI baseline (as motulator's
+        PI) and the integral time Kp/Ki for the m-IPD. With `sample_time`: default sqrt(Kd/Ki).
+    vary : mapping of str to float, optional
+        Relative changes of fields of the drive, e.g. ``{"Jl": 0.2}`` for +20 % load inertia (any
+        field `vary` takes): the controllers designed for the nominal drive (and the PI baseline
+        tuned for it) run on the changed drive; nothing is designed again.
 
     Returns
     -------
@@ -272,11 +302,25 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
                             "tracking_time", "anti_windup")
     if not limit and torque_max is not None:
         raise ArgumentError("give {torque_max} or {limit} False, not both", "torque_max", "limit")
+    sample_time = _at_least("sample_time", sample_time)
+    sampled_mode = "clamp"
+    if sample_time is not None:
+        from .sampled import check_sampled_arguments
+
+        sampled_mode = check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time)
+    elif computation_delay is not None:
+        raise ArgumentError("{computation_delay} applies to the sampled controller: give {sample_time} too",
+                            "computation_delay", "sample_time")
     loaded, _ = _design_spec(spec)
     design, _ = loaded.design()
-    drive = loaded.to_drive()
+    nominal_drive = drive = loaded.to_drive()
+    changes = _changes(vary)
+    if changes:
+        drive = _varied_drive(loaded, changes)
     h = default_step(drive) if step is None else step
-    if drive.delay_s > 0:
+    if sample_time is not None:
+        h = sample_time
+    elif drive.delay_s > 0:
         try:
             delay_steps(drive.delay_s, h)
         except ValueError as exc:
@@ -296,6 +340,8 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     derived = duration is None
     if derived:
         duration = (load_at + 2.0 * settle) if load_torque else 3.0 * settle
+        if sample_time is not None:  # a slow sample time is a time scale of the loop too
+            duration = max(duration, MIN_SAMPLED_SAMPLES * sample_time)
     if derived and torque_max is not None and duration / h > MAX_SIMULATION_SAMPLES:
         raise ArgumentError(f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
                             f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
@@ -306,11 +352,21 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
         raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
                             f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
     if not duration / h >= MIN_SIMULATION_SAMPLES:
-        raise ArgumentError(f"{{duration}} {duration:g} s at a {{step}} of {h:g} s is {duration / h:.3g} samples; "
-                            f"give at least {MIN_SIMULATION_SAMPLES}", "duration", "step")
+        step_name = "step" if sample_time is None else "sample_time"
+        raise ArgumentError(f"{{duration}} {duration:g} s at a {{{step_name}}} of {h:g} s is {duration / h:.3g} "
+                            f"samples; give at least {MIN_SIMULATION_SAMPLES}", "duration", step_name)
     if load_torque and load_at >= duration:
         raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
 
+    sampled_scenario = Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
+                                torque_max=torque_max, anti_windup=sampled_mode != "none")
+    if sample_time is not None:
+        from .sampled import sampled_run
+
+        assert duration is not None  # derived above when not given
+        run, sampled = sampled_run(loaded, design, drive, sampled_scenario, duration, sample_time, computation_delay,
+                                   sampled_mode, tracking_time)
+        return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled, changes=changes)
     controller = SpeedController.from_gains(design.physical_gains)
 
     def scenario(ctrl: SpeedController) -> Scenario:
@@ -323,8 +379,39 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     run = _run(drive, controller, scenario(controller), duration, h)
     stable = actual_margins(drive, controller).stable
     if baseline is None:
-        return SimulationReport(loaded, design, drive, run, stable)
-    chosen = given_alpha(drive, alpha) if alpha is not None else fastest_alpha(drive)
+        return SimulationReport(loaded, design, drive, run, stable, changes=changes)
+    # The PI is tuned for the nominal drive, as the m-IPD is designed for it.
+    chosen = given_alpha(nominal_drive, alpha) if alpha is not None else fastest_alpha(nominal_drive)
     pi_run = _run(drive, chosen.controller, scenario(chosen.controller), duration, h)
     return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
-                            actual_margins(drive, chosen.controller).stable)
+                            actual_margins(drive, chosen.controller).stable, changes=changes)
+
+
+def _changes(vary: Any) -> tuple:
+    """((field, relative change), ...) from a mapping of field names to changes above -100 %."""
+    if vary is None:
+        return ()
+    if not hasattr(vary, "items"):
+        raise ArgumentError(f"{{vary}} {vary!r}: expected a mapping of fields to relative changes, e.g. {{'Jl': 0.2}}",
+                            "vary")
+    out = []
+    for name, change in vary.items():
+        if isinstance(change, bool) or not isinstance(change, Real) or not -1.0 < change < math.inf:
+            raise ArgumentError(f"{{vary}} {name}: a relative change must be a number above -1 (-100 %), got {change!r}",
+                                "vary")
+        out.append((str(name), float(change)))
+    return tuple(out)
+
+
+def _varied_drive(loaded: "DesignSpec", changes: tuple) -> "DrivePlant":
+    """The spec's drive as built with the changes (any field of `cdm vary`), checked as vary checks them."""
+    from ..core.drive.vary import ParameterChange
+    from .drive import _check_changes, _nominal_drive
+
+    nominal = _nominal_drive(loaded)
+    _check_changes(nominal, [ParameterChange(name, change, change) for name, change in changes], "vary")
+    try:
+        return nominal.drive({name: 1.0 + change for name, change in changes})
+    except ValueError as why:
+        shown = ", ".join(f"{name} {100 * change:+.4g} %" for name, change in changes)
+        raise ArgumentError(f"{{vary}} {shown}: {why}", "vary") from None

@@ -26,6 +26,7 @@ def check_picture_path(path: Path) -> None:
 
 DPI = 130
 
+PLAIN_RANGE = (1e-3, 1e5)  # log-axis labels in this range are plain numbers; 10ⁿ outside it
 _SUPERSCRIPTS = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
 
 
@@ -42,6 +43,24 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
     return figure, figure.subplots(nrows, ncols, **kwargs)
 
 
+def literal_texts(figure) -> None:
+    """Show every text of the figure as written, line by line printable (report.encode.one_line).
+
+    No text of ours is mathtext, while a spec's name or a file name in a title may hold `$`: parsed,
+    `a $\\frac{$` raised a ValueError, and `$x^2$` would be drawn as a formula instead of the name.
+    A byte of a file name that is not UTF-8 (a lone surrogate) made the font raise a TypeError, and
+    a control character has no glyph."""
+    from matplotlib.text import Text
+
+    from ..report.encode import one_line
+
+    for text in figure.findobj(Text):
+        text.set_parse_math(False)
+        shown = text.get_text()
+        if not shown.replace("\n", "").isprintable():
+            text.set_text("\n".join(one_line(line) for line in shown.split("\n")))
+
+
 def fixed_margins(figure, *, left: float, right: float, bottom: float, top: float,
                   wspace: float = 0.0, hspace: float = 0.0) -> None:
     """Place the subplot grid with margins and gaps in inches, whatever the figure size.
@@ -50,6 +69,7 @@ def fixed_margins(figure, *, left: float, right: float, bottom: float, top: floa
     once more, and leaves a placeholder engine behind that makes savefig lay the
     figure out and measure it a third time."""
     plain_log_labels(figure)  # the labels the margins were chosen for
+    literal_texts(figure)
     width, height = figure.get_size_inches()
     rows, columns = figure.axes[0].get_subplotspec().get_gridspec().get_geometry()
     axes_width = (width - left - right - (columns - 1) * wspace) / columns
@@ -62,6 +82,7 @@ def fit_layout(figure) -> None:
     """tight_layout for the figures whose margins depend on their data, without the engine it
     leaves behind (with one, savefig would lay out and measure every text again)."""
     plain_log_labels(figure)  # measure the labels that will be drawn
+    literal_texts(figure)
     figure.tight_layout()
     figure.set_layout_engine(None)
 
@@ -87,8 +108,8 @@ def _plain_log_formatter_class():
                 return ""
             if self._sublabels is not None and round(coefficient) not in self._sublabels:
                 return ""
-            if abs(fx) < mpl.rcParams["axes.formatter.min_exponent"]:
-                return f"{x:g}"
+            if abs(fx) < mpl.rcParams["axes.formatter.min_exponent"] or PLAIN_RANGE[0] <= x < PLAIN_RANGE[1]:
+                return f"{x:.6g}"  # plain numbers where they are short: 0.01, 2, 300, 1.05
             power = "10" + str(exponent).translate(_SUPERSCRIPTS)
             if decade:
                 return power
@@ -115,18 +136,42 @@ def plain_log_labels(figure) -> None:
                     setter(plain(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds))
 
 
-def save_figure(figure, path: Path, dpi: int = DPI) -> None:
+def peak_axis(axis, values, label: str, color: str) -> None:
+    """An axis for Ms or Mt (>= 1): logarithmic where the values span more than a decade, else
+    linear, and labelled in plain numbers either way (no 1.05 x 10⁰, no offset)."""
+    import numpy as np
+
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite) & (finite > 0)]
+    if finite.size and finite.max() / finite.min() > 10.0:
+        axis.set_yscale("log")
+    else:
+        axis.ticklabel_format(axis="y", style="plain", useOffset=False)
+    axis.set_ylabel(label, color=color)
+
+
+def combined_legend(axis, *others, **settings) -> None:
+    """One legend on `axis` for its lines and those of its twin axes, so that none is left out."""
+    handles, labels = axis.get_legend_handles_labels()
+    for other in others:
+        more = other.get_legend_handles_labels()
+        handles, labels = handles + more[0], labels + more[1]
+    axis.legend(handles, labels, **settings)
+
+
+def save_figure(figure, path: Path, dpi: int = DPI, *, replace_link: bool = False) -> None:
     """Draw the laid-out figure once, in memory, and write it whole or not at all (files.write_file).
 
     The margins are set before (fixed_margins or fit_layout): no bbox_inches="tight", which
     would draw the figure twice."""
     plain_log_labels(figure)
+    literal_texts(figure)
     buffer = io.BytesIO()
     kind = path.suffix.lower()[1:]
     # zlib level 1 instead of 6: the same pixels, in 40 % of the encoding time, for a file about 12 % larger.
     extra = {"pil_kwargs": {"compress_level": 1}} if kind == "png" else {}
     figure.savefig(buffer, format=kind, dpi=dpi, **extra)
-    write_file(path, buffer.getvalue())
+    write_file(path, buffer.getvalue(), replace_link=replace_link)
 
 
 def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
@@ -156,9 +201,14 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     ax_pm.set_ylabel("phase margin [deg]", color="tab:blue")
     ax_ms = ax_pm.twinx()
     ax_ms.plot(x, columns["ms"], color="tab:red", label="Ms = max|S|")
-    ax_ms.set_ylabel("Ms", color="tab:red")
-    ax_ms.set_yscale("log")
-    ax_pm.set_title("robustness of the loop (35)", fontsize=10)
+    as_built = "as_built_phase_margin_deg" in columns
+    if as_built:  # a spec's drive as built: each design on it, beside the ideal plant
+        ax_pm.plot(x, columns["as_built_phase_margin_deg"], color="tab:blue", linestyle="--",
+                   label="phase margin, drive as built")
+        ax_ms.plot(x, columns["as_built_ms"], color="tab:red", linestyle="--", label="Ms, drive as built")
+    peak_axis(ax_ms, list(columns["ms"]) + (list(columns["as_built_ms"]) if as_built else []), "Ms", "tab:red")
+    ax_pm.set_title("robustness of the loop (35)" + (": ideal plant (solid), drive as built (dashed)" if as_built else ""),
+                    fontsize=10)
     ax_pm.set_xlabel(x_label)
 
     for axis in (ax_tau, ax_gain, ax_pm):
@@ -261,42 +311,18 @@ def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
     closed.grid(True, which="both", alpha=0.3)
 
 
-def draw_design(curves, data: dict) -> Figure:
-    """Step responses of drive and load (Fig. 9), Bode plots of L and T (Figs. 11, 12), and the
-    coefficient diagram of the designed loop."""
+def draw_design(curves, data: dict, drive=None) -> Figure:
+    """Step responses and the load step (Fig. 9), Bode and Nyquist plots of L with the margins,
+    |S| and |T| (Figs. 11, 12) and the coefficient diagram, ideal plant and drive as built
+    (plots.review.draw_design: the figures of the HTML page on one canvas)."""
+    from .review import draw_design as draw
 
-    figure, axes = new_figure(2, 2, figsize=(12, 9))
-    step, bode, comp, diagram = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
-    figure.suptitle(f"{data['controller']} design{': ' + data['name'] if data['name'] else ''} (q = {data['plant']['q']:.4g})")
-    unit = "time [s]" if data["plant"]["form"] == "physical" else "time (normalized, w_a = 1)"
-    step.plot(curves.time, curves.load, label="load speed")
-    step.plot(curves.time, curves.drive, label="drive speed")
-    step.axhline(1.0, color="gray", linewidth=0.6)
-    step.set_xlabel(unit)
-    step.set_ylabel("speed / reference")
-    step.set_title("step responses (Fig. 9)", fontsize=10)
-    step.legend(fontsize=8)
-    step.grid(True, alpha=0.3)
-
-    pm = data["robustness"]["phase_margin_deg"]
-    _frequency_axes(bode, comp, curves.omega, curves.loop,
-                    f"loop L (35), Fig. 11: PM = {pm:.3g} deg" if pm is not None else "loop L (35), Fig. 11",
-                    f"T (36), Fig. 12, and S: Mt = {data['robustness']['mt']:.3g}, Ms = {data['robustness']['ms']:.3g}",
-                    "frequency [rad/s]" if data["plant"]["form"] == "physical" else "frequency (normalized, w_a = 1)")
-
-    diagram_axes(diagram, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
-                  [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
-                   ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^")],
-                  "coefficient diagram of (19), normalized")
-    # Room for the tick labels and axis labels, the twin axes on the right, and the diagram's
-    # legend beneath it (up to four rows), as tight_layout found it on the example specs.
-    fixed_margins(figure, left=0.8, right=1.05, bottom=1.3, top=0.7, wspace=1.05, hspace=0.85)
-    return figure
+    return draw(curves, data, drive)
 
 
-def design_figure(curves, data: dict, path: Path) -> None:
+def design_figure(curves, drive, data: dict, path: Path) -> None:
     """draw_design, saved to path (.png or .svg): written whole or not at all."""
-    save_figure(draw_design(curves, data), path)
+    save_figure(draw_design(curves, data, drive), path)
 
 
 def draw_responses(curves: list, title: str, time_label: str = "time (tau = 1)") -> Figure:
@@ -376,8 +402,8 @@ def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = Fa
              label="meets the constraints")
     top.set_ylabel("phase margin [deg]")
     ms = top.twinx()
-    ms.semilogy(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, label="Ms")
-    ms.set_ylabel("Ms", color="tab:red")
+    ms.plot(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, label="Ms")
+    peak_axis(ms, trade.ms, "Ms", "tab:red")
     bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray")
     bottom.plot(trade.tau[feasible], trade.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
     bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
@@ -398,12 +424,17 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normali
 
 
 def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
-                   rows: Sequence[dict] = (), normalized: bool = False) -> Figure:
+                   rows: Sequence[dict] = (), normalized: bool = False, stacked: bool = False) -> Figure:
     """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
-    margin and Ms against the change, with the unstable variations shaded."""
+    margin and Ms against the change, with the unstable variations shaded; side by side, or one
+    above the other (stacked, for a page)."""
     import numpy as np
 
-    figure, axes = new_figure(1, 3 if rows else 2, figsize=(18 if rows else 12, 4.8))
+    panels = 3 if rows else 2
+    if stacked:
+        figure, axes = new_figure(panels, 1, figsize=(7.5, 3.4 * panels))
+    else:
+        figure, axes = new_figure(1, panels, figsize=(6 * panels, 4.8))
     load_axis, drive_axis = axes[0], axes[1]
     drive_axis.sharey(load_axis)
     if unstable:
@@ -428,8 +459,8 @@ def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
         margins.set_ylabel("phase margin [deg]", color="tab:blue")
         margins.set_xlabel(f"change of {parameter} [%]")
         peak = margins.twinx()
-        peak.semilogy(change, ms, "s--", color="tab:red", label="Ms")
-        peak.set_ylabel("Ms", color="tab:red")
+        peak.plot(change, ms, "s--", color="tab:red", label="Ms")
+        peak_axis(peak, ms, "Ms", "tab:red")
         if bad.any():
             # Shade each unstable variation up to halfway to its neighbours.
             edges = np.concatenate(([change[0]], 0.5 * (change[:-1] + change[1:]), [change[-1]]))
@@ -441,7 +472,7 @@ def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
                                 label="unstable" if k == np.nonzero(bad)[0][0] else None)
         margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
         margins.grid(True, alpha=0.3)
-        margins.legend(fontsize=8, loc="best")
+        combined_legend(margins, peak, fontsize=8, loc="best")
     fit_layout(figure)
     return figure
 

@@ -6,7 +6,7 @@ import io
 import math
 from typing import Any
 
-from .encode import plain_text, text_cell
+from .encode import one_line, plain_text, text_cell
 
 
 def design_tables(data: dict[str, Any]) -> list:
@@ -307,7 +307,35 @@ def sampled_tables(d: dict[str, Any], normalized: bool = False) -> list:
     rows += [(f"requirement {c['name']}", f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): "
               f"{'met' if c['met'] else 'not met'}") for c in d.get("requirements", [])]
     out = [key_value_table("sampled implementation" + (", normalized time" if normalized else ""), rows), Text("controller: " + d["controller"]["difference_equation"])]
-    return out + [Text("warning: " + w, style="yellow") for w in d["warnings"]]
+    out += [Text("warning: " + w, style="yellow") for w in d["warnings"]]
+    if d.get("actual") is not None:
+        out += _sampled_actual_tables(d["actual"], sec)
+    return out
+
+
+def _sampled_actual_tables(a: dict[str, Any], sec: str) -> list:
+    """discrete.actual: the exported controller sampled on the drive as built."""
+    from rich.text import Text
+
+    rob, load, drive = a["robustness"], a["response"]["load"], a["response"]["drive"]
+    rows = [
+        ("stable (largest |z|)", f"{text_cell(a['stable'])} ({a['largest_pole_magnitude']:.6g})"),
+        ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
+        ("gain margin", text_cell(rob["gain_margin"])),
+        ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
+        ("delay margin", f"{text_cell(rob['delay_margin_s'], sec)} ({text_cell(rob['delay_margin_samples'])} samples)"),
+        ("load: rise, settling, overshoot", f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}"),
+        ("drive: rise, settling, overshoot", f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}"),
+    ]
+    if a["disturbance"] is not None:
+        for output in ("load", "drive"):
+            dist = a["disturbance"][output]
+            rows.append((f"{output}: load-step peak, recovery 2 %",
+                         f"{text_cell(dist['peak_deviation'])} rad/s, {text_cell(dist['recovery_time_s'], sec)}"))
+    rows += [(f"requirement {c['name']}", f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): "
+              f"{'met' if c['met'] else 'not met'}") for c in a["requirements"]]
+    title = f"sampled on the drive as built (computation delay {a['computation_delay_samples']} samples)"
+    return [key_value_table(title, rows)] + [Text("warning: " + w, style="yellow") for w in a["warnings"]]
 
 
 def solve_tables(d: dict[str, Any]) -> list:
@@ -395,6 +423,35 @@ def _wrap_words(table):
     for column in table.columns:
         column.overflow = "fold"
     return table
+
+
+def _printable_cell(cell: Any) -> Any:
+    """A cell with its characters that are not printable (an ESC of a file name, a CR, U+2028) written
+    as escapes, line by line: rich passes an escape sequence through to the terminal or the file."""
+    text = plain_text(cell)
+    if all(line.isprintable() for line in text.split("\n")):
+        return cell
+    return "\n".join(one_line(line) for line in text.split("\n"))
+
+
+def printable_texts(renderables: list) -> list:
+    """The renderables with every title, header, cell and text printable (see _printable_cell);
+    texts that are already printable keep their style."""
+    from rich.table import Table
+    from rich.text import Text
+
+    shown: list = []
+    for item in renderables:
+        if isinstance(item, Table):
+            if item.title is not None:
+                item.title = _printable_cell(item.title)
+            for column in item.columns:
+                column.header = _printable_cell(column.header)
+                column._cells = [_printable_cell(cell) for cell in column._cells]
+        elif isinstance(item, (str, Text)):
+            item = _printable_cell(item)
+        shown.append(item)
+    return shown
 
 
 def fit_to_width(renderables: list, width: int) -> list:

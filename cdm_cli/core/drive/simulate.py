@@ -103,7 +103,7 @@ class Trace:
     saturated: np.ndarray  # bool per sample: the torque command beyond the limit
     step_s: float
     load_at_s: float  # the grid instant the load step starts
-    events: int = 0  # switching instants located inside steps
+    events: int  # switching instants located inside steps (0 for a sampled run)
 
 
 def default_tracking_time(ctrl: SpeedController) -> float:
