@@ -263,6 +263,80 @@ def _feedback(row: np.ndarray, lay: _Layout) -> np.ndarray:
     return row
 
 
+# -- the linear mode on a fixed step, as matrices (core.drive.as_built_rows runs many rows at once) --
+def _model(plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: bool):
+    """Continuous (A, B_zoh, B_y, v-row) of one mode; inputs r, T_L, T_sat (ZOH) and y (FOH).
+
+    v = c_v x + d_r r + d_y y is the unsaturated motor torque (torque-loop output, or u).
+    """
+    lag = plant.torque_lag_s > 0
+    filtered = ctrl.Td > 0
+    if not filtered and ctrl.kd != 0:
+        raise InfeasibleDesign("the controller has a pure derivative of the measured speed (Td = 0, Kd != 0: "
+                               "I-PD); its time response is not simulated; use the m-ipd or ip controller")
+    n = 4 + lag + filtered
+    i_lag, i_int = 3, 3 + lag
+    i_w = i_int + 1
+    A, Bz, By = np.zeros((n, n)), np.zeros((n, 3)), np.zeros(n)
+    # controller output u = cu x + du_r r + du_y y
+    cu, du_r, du_y = np.zeros(n), 0.0, 0.0
+    if filtered:
+        cu[i_w], du_y = 1.0, -ctrl.kd / ctrl.Td
+        A[i_w, i_int] = ctrl.ki / ctrl.Td
+        A[i_w, i_w] = -1.0 / ctrl.Td
+        Bz[i_w, 0] = ctrl.kr / ctrl.Td
+        By[i_w] = -(ctrl.kp - ctrl.kd / ctrl.Td) / ctrl.Td
+    else:
+        cu[i_int], du_r, du_y = ctrl.ki, ctrl.kr, -ctrl.kp
+    if lag:
+        T = plant.torque_lag_s
+        A[i_lag] += cu / T
+        A[i_lag, i_lag] -= 1.0 / T
+        Bz[i_lag, 0] += du_r / T
+        By[i_lag] += du_y / T
+        cv, dv_r, dv_y = np.eye(n)[i_lag], 0.0, 0.0
+    else:
+        cv, dv_r, dv_y = cu, du_r, du_y
+    Jm, Jl, Ks, cs, bl = plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl
+    A[0, :3] += [-cs / Jm, cs / Jm, -Ks / Jm]
+    A[1, :3] += [cs / Jl, -(cs + bl) / Jl, Ks / Jl]
+    A[2, :2] += [1.0, -1.0]
+    Bz[1, 1] = -1.0 / Jl
+    if saturated:
+        Bz[0, 2] = 1.0 / Jm
+    else:
+        A[0] += cv / Jm
+        Bz[0, 0] += dv_r / Jm
+        By[0] += dv_y / Jm
+    if not frozen:
+        Bz[i_int, 0] = 1.0
+        By[i_int] = -1.0
+    return A, Bz, By, (cv, dv_r, dv_y)
+
+
+def _discretize(A, Bz, By, h: float, feedback: bool):
+    """One matrix [Phi, Gamma_zoh, G0 - G1, G1] with x+ = Phi x + Gz v + G0 y_k + G1 (y_k+1 - y_k).
+
+    Van Loan: expm([[A, B, 0], [0, 0, I], [0, 0, 0]] h) holds Phi, int_0^h e^{As} ds B and
+    int_0^h e^{As} (h - s) ds B; the first-order-hold terms are G0 = the second, G1 = the third / h.
+    With feedback (no delay) y = w_m is inside A and the y columns vanish.
+    """
+    n = A.shape[0]
+    if feedback:
+        A = A.copy()
+        A[:, 0] += By
+        By = np.zeros(n)
+    B = np.column_stack((Bz, By))
+    m = B.shape[1]
+    big = np.zeros((n + 2 * m, n + 2 * m))
+    big[:n, :n], big[:n, n:n + m] = A * h, B * h
+    big[n:n + m, n + m:] = np.eye(m) * h
+    E = expm(big)
+    phi, g0, g1 = E[:n, :n], E[:n, n:n + m], E[:n, n + m:] / h
+    gz, g0y, g1y = g0[:, :3], g0[:, 3], g1[:, 3]
+    return np.column_stack((phi, gz, g0y - g1y, g1y))
+
+
 def default_step(plant: DrivePlant) -> float:
     """1/400 of the resonance period, shortened to a whole fraction of the delay (at least 4 steps)."""
     omega_r = math.sqrt(plant.Ks * (1.0 / plant.Jm + 1.0 / plant.Jl))
