@@ -324,7 +324,7 @@ def simulation_tables(data: dict[str, Any]) -> list:
         runs.append((f"PI (alpha {g['alpha']:.4g} rad/s)", data["baseline"]["metrics"]))
     table = Table(title=(f"simulation: reference {text_cell(s['reference'])} {speed}"
                          + (f", load {text_cell(s['load_torque'])} {torque} at {text_cell(s['load_at_s'], time)}" if s["load_at_s"] is not None else "")
-                         + (f", torque command limit {text_cell(s['torque_max'])} {torque} ({s['anti_windup']} anti-windup)" if s["torque_max"] else "")),
+                         + (f", torque limit {text_cell(s['torque_max'])} {torque} ({s['anti_windup']} anti-windup)" if s["torque_max"] else "")),
                   title_justify="left")
     table.add_column("quantity")
     for label, _ in runs:
