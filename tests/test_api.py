@@ -112,7 +112,7 @@ def test_tune_with_gamma3_free_searches_gamma3(free, monkeypatch):
 
     calls = []
 
-    def search(plant, gamma12, objective, overshoot, rise, spec=None):
+    def search(plant, gamma12, objective, overshoot, rise, spec=None, search=None):
         calls.append((float(plant.q), list(gamma12), objective, overshoot, rise))
         raise InfeasibleDesign("stopped here")
 
@@ -248,7 +248,7 @@ def test_sensitivity_json_is_the_command_json():
 @pytest.mark.parametrize("args, kwargs", [
     (("0.25", "1", "2", "2", "1", "0.2"), {"coefficients": [0.25, 1, 2, 2, 1, 0.2]}),
     (("1", "-2", "3"), {"coefficients": [1, -2, 3]}),
-    (("--spec", _spec("paper-q08")), {"spec": _spec("paper-q08")}),
+    (("--spec", _spec("paper-q04")), {"spec": _spec("paper-q04")}),
 ], ids=["paper001-example", "negative", "design-loop"])
 def test_diagram_json_is_the_command_json(args, kwargs):
     code, data, _ = _command("diagram", *args)

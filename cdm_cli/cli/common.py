@@ -118,6 +118,9 @@ def _restyle(exc):
     return exc
 
 
+COMPLETION_SHELLS = ("bash", "zsh", "fish", "powershell", "pwsh")
+
+
 class CdmGroup(TyperGroup):
     """The top-level group: usage errors raised anywhere below it get the one error style."""
 
@@ -126,6 +129,21 @@ class CdmGroup(TyperGroup):
             return super().make_context(*args, **kwargs)
         except ClickException as exc:
             raise _restyle(exc)
+
+    def parse_args(self, ctx, args):
+        # typer's --install-completion and --show-completion are flags for the current shell: a shell
+        # named after them had been taken for a command and ignored (bash came out for zsh and fish).
+        for position, word in enumerate(args[:-1]):
+            if word in ("--install-completion", "--show-completion") and not ctx.resilient_parsing:
+                shell = args[position + 1]
+                if shell not in COMPLETION_SHELLS:
+                    raise _restyle(UsageError(f"{word} takes the name of a shell ({', '.join(COMPLETION_SHELLS)}) "
+                                              f"or nothing (the current shell), not {shell!r}", ctx))
+                from typer import completion
+
+                handler = completion.install_callback if word == "--install-completion" else completion.show_callback
+                handler(ctx, None, shell)
+        return super().parse_args(ctx, args)
 
     def invoke(self, ctx):
         # The command's name, for the help hint of errors raised before its context exists.
@@ -240,7 +258,7 @@ def build_app() -> typer.Typer:
 
     @app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
                   epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm design -h",
-                                  "cdm --install-completion   # complete commands and options in bash, zsh, fish"))
+                                  "cdm --install-completion zsh   # completion for zsh, bash, fish; none: this shell"))
     def _main(version: Annotated[bool, typer.Option(
             "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
         pass
@@ -635,10 +653,20 @@ VARY_PROGRESS_FROM = 200  # a variation takes milliseconds (margins, responses),
 
 
 class Progress:
-    """A progress bar on stderr for long runs, and nothing when stderr is not a terminal."""
+    """A progress bar on stderr for long runs. When stderr is not a terminal: nothing, or with
+    lines=True a plain line once a run has taken LINES_AFTER seconds, and then every LINES_EVERY
+    (a log or CI job sees that a long run is alive and how far it is)."""
 
-    def __init__(self, total: int, label: str, minimum: int = 2000):
+    LINES_AFTER = 3.0  # s
+    LINES_EVERY = 10.0  # s
+
+    def __init__(self, total: int, label: str, minimum: int = 2000, lines: bool = False):
+        import time
+
         self._bar = None
+        self._label, self._clock = label, time.monotonic
+        self._start = self._clock()
+        self._next_line = self._start + self.LINES_AFTER if lines and not sys.stderr.isatty() else None
         if total >= minimum and sys.stderr.isatty():
             from rich.console import Console
             from rich.progress import Progress as RichProgress
@@ -650,6 +678,18 @@ class Progress:
     def __call__(self, done: int, total: int) -> None:
         if self._bar is not None:
             self._bar.update(self._task, completed=done, total=total)
+        now = self._clock()
+        if self._next_line is not None and now >= self._next_line and 0 < done < total:
+            elapsed = now - self._start
+            left = elapsed * (total - done) / done
+            try:
+                sys.stderr.write(f"cdm: {self._label} {done:,} of {total:,} ({100 * done // total} %), "
+                                 f"{elapsed:.0f} s so far, about {left:.0f} s left\n")
+                sys.stderr.flush()
+            except (OSError, ValueError):
+                self._next_line = None  # stderr cannot be written: the work goes on
+                return
+            self._next_line = now + self.LINES_EVERY
 
     def close(self) -> None:
         if self._bar is not None:

@@ -13,7 +13,7 @@ from ..core.drive.assessment import Assessment
 from ..core.poly.ratios import lipatov_sokolov
 from ..core.response import StepMetrics
 from ..core.drive.twomass import MipdGains, TwoMassDesign
-from .encode import json_number
+from .encode import change_percent, json_number
 
 
 def _gains(g: MipdGains) -> dict[str, float]:
@@ -77,6 +77,8 @@ def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessme
             "ms_frequency_rad_s": json_number(margins.ms_frequency_rad_s),
             "mt": json_number(margins.mt),
             "mt_frequency_rad_s": json_number(margins.mt_frequency_rad_s),
+            "delay_margin_s": json_number(margins.delay_margin),
+            "delay_margin_frequency_rad_s": json_number(margins.delay_margin_frequency_rad_s),
             "stable": margins.stable,
             "closed_loop_poles": [None if p is None else [p.real, p.imag] for p in margins.closed_loop_poles],
             "closed_loop_poles_note": margins.closed_loop_poles_note,
@@ -225,21 +227,34 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
     }
 
 
-def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any]) -> dict[str, Any]:
+def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], nominal_actual=None) -> dict[str, Any]:
     """The tuned design's report, the nominal design beside it (None when it does not exist),
-    and how the search went."""
+    and how the search went; on a drive as built each side of the comparison also carries its
+    `actual_robustness` (the tuned design's whole `actual` is added by report.drive)."""
+    from .drive import margins_to_dict
+
     data = design_to_dict(name, result.design, result.assessment)
     keys = ("gamma", "tau", "gains", "robustness", "response")
     nominal_data = None if nominal is None else design_to_dict(name, *nominal)
     data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in keys},
                           "tuned": {k: data[k] for k in keys}}
+    actual = result.drive.actual if result.drive is not None else None
+    if actual is not None:
+        data["comparison"]["tuned"]["actual_robustness"] = margins_to_dict(actual.margins)
+        if data["comparison"]["nominal"] is not None:
+            data["comparison"]["nominal"]["actual_robustness"] = (
+                None if nominal_actual is None else margins_to_dict(nominal_actual))
     trade = result.trade_off
     data["search"] = {**search, "objective": result.objective, "points": int(trade.tau.size),
-                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed}
+                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed,
+                      "loop": "as_built" if result.on_drive_as_built else "ideal",
+                      "at_edge": list(result.at_edge), "degenerate_gains": list(result.degenerate_gains)}
+    data["warnings"] += list(result.warnings)
     return data
 
 
-def variation_rows(variations, parameter: str, requirements=None, output: str = "load") -> list[dict[str, Any]]:
+def variation_rows(variations, parameter: str, requirements=None, output: str = "load",
+                   target=None) -> list[dict[str, Any]]:
     """One row per plant variation; `overshoot_pct` and `rise_time_s` are the load speed's.
     An unstable variation has null margins; `met` is stability, the spec's requirements and no
     degenerate margins, with the failed ones named in `failed`."""
@@ -249,12 +264,12 @@ def variation_rows(variations, parameter: str, requirements=None, output: str = 
     rows = []
     for v in variations:
         load, drive = v.load, v.drive
-        checks, degenerate = variation_checks(v, requirements or Requirements(), output)
+        checks, degenerate = variation_checks(v, requirements or Requirements(), output, target)
         # An unstable loop fails everything; saying so once is enough.
         failed = ["unstable"] if not v.stable else [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
         rows.append({
             parameter: float(getattr(v.plant, parameter)),
-            "change_pct": 100 * v.change,
+            "change_pct": change_percent(v.change),
             "q": float(v.plant.q),
             "stable": v.stable,
             "phase_margin_deg": json_number(v.phase_margin_deg),
@@ -315,6 +330,44 @@ def solve_to_dict(name: str | None, result) -> dict[str, Any]:
     }
 
 
+def first_order_note(polynomial) -> str | None:
+    """Why gamma, gamma* and the Lipatov-Sokolov verdicts are empty: a closed loop of degree 1."""
+    return "not applicable: P has degree 1" if len(polynomial.coefficients) == 2 else None
+
+
+def gain_margin_status(value: float | None, stable: bool, missing: str) -> str:
+    """What a gain margin's value, or its null, means: "finite"; `missing` ("unbounded" for the upper
+    margin, "none" for the lower) on a stable loop; "not_defined" on an unstable one, where margins
+    of stability do not exist."""
+    return "finite" if value is not None and math.isfinite(value) else (missing if stable else "not_defined")
+
+
+def loop_robustness_to_dict(m) -> dict[str, Any]:
+    """The margins of a loop L = Bc Bp/(Ac Ap), with the frequency of each (rad per time unit of the
+    plant; 0 is the limit w -> 0, and a frequency reached as w -> inf is null and named in
+    `reached_at_infinity`) and what a null gain margin means."""
+    frequencies = {"phase_margin": m.phase_margin_frequency_rad_s, "gain_margin": m.gain_margin_frequency_rad_s,
+                   "gain_margin_lower": m.gain_margin_lower_frequency_rad_s, "ms": m.ms_frequency_rad_s,
+                   "mt": m.mt_frequency_rad_s}
+    return {
+        "phase_margin_deg": json_number(m.phase_margin_deg),
+        "phase_margin_frequency_rad_s": json_number(m.phase_margin_frequency_rad_s),
+        "gain_crossings_rad_s": [json_number(w) for w in m.gain_crossings_rad_s],
+        "phase_margins_deg": [json_number(p) for p in m.phase_margins_deg],
+        "gain_margin": json_number(m.gain_margin),
+        "gain_margin_db": json_number(20 * math.log10(m.gain_margin)) if m.gain_margin else None,
+        "gain_margin_frequency_rad_s": json_number(m.gain_margin_frequency_rad_s),
+        "gain_margin_status": gain_margin_status(m.gain_margin, m.stable, "unbounded"),
+        "gain_margin_lower": json_number(m.gain_margin_lower),
+        "gain_margin_lower_frequency_rad_s": json_number(m.gain_margin_lower_frequency_rad_s),
+        "gain_margin_lower_status": gain_margin_status(m.gain_margin_lower, m.stable, "none"),
+        "ms": json_number(m.ms), "ms_frequency_rad_s": json_number(m.ms_frequency_rad_s),
+        "mt": json_number(m.mt), "mt_frequency_rad_s": json_number(m.mt_frequency_rad_s),
+        "reached_at_infinity": [name for name, w in frequencies.items() if w is not None and w == math.inf],
+        "stable": m.stable,
+    }
+
+
 def loop_to_dict(name: str | None, result) -> dict[str, Any]:
     from ..core.drive.assessment import is_degenerate
 
@@ -323,14 +376,11 @@ def loop_to_dict(name: str | None, result) -> dict[str, Any]:
     return {
         "name": name,
         **analysis_to_dict(result.polynomial),
+        "ratios_note": first_order_note(result.polynomial),
         "ac_ap": result.ac_ap.tolist(),
         "bc_bp": result.bc_bp.tolist(),
         "prefilter_Ba": result.prefilter,
-        "robustness": {
-            "phase_margin_deg": json_number(m.phase_margin_deg), "gain_margin": json_number(m.gain_margin),
-            "gain_margin_lower": json_number(m.gain_margin_lower), "ms": json_number(m.ms), "mt": json_number(m.mt),
-            "stable": m.stable,
-        },
+        "robustness": loop_robustness_to_dict(m),
         "reference_step": step_to_dict(result.reference),
         "degenerate": degenerate,
         "all_met": bool(m.stable and not degenerate),

@@ -6,6 +6,7 @@ import io
 import math
 from typing import Any
 
+from .drive import delay_margin_cell
 from .encode import one_line, plain_text, text_cell
 
 
@@ -67,10 +68,14 @@ def design_tables(data: dict[str, Any]) -> list:
     robustness.add_column("value")
     robustness.add_row("closed loop stable", text_cell(rob["stable"]))
     robustness.add_row("phase margin", f"{text_cell(rob['phase_margin_deg'], 'deg')} at {text_cell(rob['phase_margin_frequency_rad_s'], rad_s)}")
-    gm = "inf (no phase crossing)" if rob["gain_margin"] is None and rob["stable"] else text_cell(rob["gain_margin"])
+    gm = text_cell(rob["gain_margin"])  # "—": unbounded (stable) or not defined (unstable), as every null
     robustness.add_row("gain margin", gm + (f" ({text_cell(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else ""))
     robustness.add_row("Ms = max|S|", f"{text_cell(rob['ms'])} at {text_cell(rob['ms_frequency_rad_s'], rad_s)}")
     robustness.add_row("Mt = max|T|", f"{text_cell(rob['mt'])} at {text_cell(rob['mt_frequency_rad_s'], rad_s)}")
+    if "delay_margin_s" in rob:
+        at = rob["delay_margin_frequency_rad_s"]
+        robustness.add_row("delay margin (extra delay)", delay_margin_cell(rob, seconds)
+                           + (f" at {text_cell(at, rad_s)}" if at is not None else ""))
 
     renderables: list = [summary, gains, response, robustness]
     checks = Table(title="target and requirements", title_justify="left")
@@ -163,9 +168,9 @@ def analysis_tables(d: dict[str, Any]) -> list:
 
     rows = [
         ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
-        ("gamma_1 .. gamma_n-1 (eq. 4)", _list(d["gamma"])),
+        ("gamma_1 .. gamma_n-1 (eq. 4)", d.get("ratios_note") or _list(d["gamma"])),
         ("tau = a1/a0 (eq. 5)", text_cell(d["tau"])),
-        ("gamma* (stability limits)", _list(d["gamma_star"])),
+        ("gamma* (stability limits)", d.get("ratios_note") or _list(d["gamma_star"])),
         ("beta_0 .. beta_n-1 (pulsatances)", _list(d["beta"])),
         ("Hurwitz stable (exact Routh)", text_cell(d["stable"])),
     ]
@@ -258,22 +263,32 @@ def comparison_row(label: str, data: dict[str, Any], normalized: bool = False) -
         "OS load %": data["response"]["load"]["overshoot_pct"],
         "OS drive %": data["response"]["drive"]["overshoot_pct"],
         "rise load" if normalized else "rise load s": data["response"]["load"]["rise_time_s"],
+        **({"PM as built deg": data["actual_robustness"] and data["actual_robustness"]["phase_margin_deg"],
+            "Ms as built": data["actual_robustness"] and data["actual_robustness"]["ms"]}
+           if "actual_robustness" in data else {}),
     }
 
 
 def tune_tables(data: dict[str, Any]) -> list:
     from rich.text import Text
 
+    from .drive import drive_tables
+
     normalized = data["plant"]["form"] == "normalized"
     rows = [comparison_row(label, d, normalized) for label, d in data["comparison"].items() if d is not None]
     search = data["search"]
-    note = Text(f"objective {search['objective']}; {search['feasible_points']} of {search['points']} scanned tau "
-                f"values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
+    limits = "".join(f", {label} {text_cell(search[key])}" for key, label in
+                     (("phase_margin_min_deg", "phase margin >="), ("ms_max", "Ms <=")) if search.get(key) is not None)
+    where = "the drive as built" if search["loop"] == "as_built" else "the ideal loop (35)"
+    note = Text(f"objective {search['objective']} on {where}; {search['feasible_points']} of "
+                f"{search['points']} scanned tau values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
+                + limits
                 + (f", load rise time <= {search['rise_time_max_s']} {'s' if data['plant']['form'] == 'physical' else '(normalized)'}"
                    if search["rise_time_max_s"] else "")
                 + (", the spec's target and requirements" if not search["spec_relaxed"] else
                    "; no tau meets the spec's target and requirements as well, so they were dropped") + ")")
-    return design_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
+    return (design_tables(data) + drive_tables(data) + rows_table("nominal and tuned design", rows, digits=4)
+            + [note])
 
 
 def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, normalized: bool) -> list:
@@ -284,7 +299,6 @@ def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, norm
              "overshoot_pct": "OS load %", "rise_time_s": "rise load" + unit,
              "drive_overshoot_pct": "OS drive %"}
     short = [{**{names[k]: v for k, v in row.items() if k in names},
-              **({"GM": "inf"} if row["stable"] and row["gain_margin"] is None else {}),
               "met": "yes" if row["met"] else "no: " + row["failed"]} for row in rows]
     return rows_table(title, short, digits=4)
 
@@ -299,7 +313,7 @@ def sampled_tables(d: dict[str, Any], normalized: bool = False) -> list:
         ("sample time, method", f"{text_cell(d['sample_time_s'], sec)}, {d['method']}"),
         ("stable (largest |z|)", f"{text_cell(d['stable'])} ({text_cell(d['largest_pole_magnitude'])})"),
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin", text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None or not d["stable"] else "inf"),
+        ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
         ("load: rise, settling, overshoot", f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}"),
         ("drive: rise, settling, overshoot", f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}"),
@@ -359,7 +373,7 @@ def loop_tables(d: dict[str, Any]) -> list:
     extra = key_value_table("loop", [
         ("prefilter B_a = P(0)/B_p(0)", text_cell(d["prefilter_Ba"])),
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin", text_cell(rob["gain_margin"]) if rob["gain_margin"] is not None or not rob["stable"] else "inf"),
+        ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
         ("reference step: rise, settling, overshoot",
          f"{text_cell(step['rise_time_s'], 's')}, {text_cell(step['settling_time_s'], 's')}, {text_cell(step['overshoot_pct'], '%')}"),

@@ -28,7 +28,7 @@ from .assessment import loop_requirement_checks, physical_margins
 from .as_built import DrivePlant
 from ..numerics.margins import Margins, loop_margins_rows
 from ..poly.polybatch import stack_high_first
-from .as_built_loop import SpeedController, actual_margins, closed_loop, loop_polynomials
+from .as_built_loop import DelayMargin, SpeedController, actual_margins, closed_loop, loop_polynomials
 from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
 from .simulate import Scenario, Trace, simulate
 from ..numerics.zoom import zoom_last_exit, zoom_maximum
@@ -226,7 +226,8 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
     """The same loop in the normalized units of (13): t* = w_a t, torque / (Jm w_a / q), speeds as they are.
 
     Then Jm* = q, Jl* = Ks* = 1 - q, and the gains are those of (15)-(18) read backwards,
-    so that badly scaled physical units (inertias of 1e120) cost no accuracy.
+    so that badly scaled physical units (inertias of 1e120) cost no accuracy. The controller's
+    gains may be arrays (one controller per entry, as core.tune_rows takes them).
     """
     wa = math.sqrt(plant.Ks / plant.Jl)
     q = plant.Jm / (plant.Jm + plant.Jl)
@@ -238,10 +239,24 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
                            kd=controller.kd / torque * wa, Td=controller.Td * wa, kr=controller.kr / torque)
     given = (controller.ki, controller.kp, controller.kd, controller.Td, controller.kr)
     scaled_gains = (ctrl.ki, ctrl.kp, ctrl.kd, ctrl.Td, ctrl.kr)
-    if any(not math.isfinite(b) or (a != 0 and b == 0) for a, b in zip(given, scaled_gains)):
+    if any(np.any(~np.isfinite(b) | ((np.asarray(a) != 0) & (np.asarray(b) == 0))) for a, b in zip(given, scaled_gains)):
         raise InfeasibleDesign(f"the controller's gains leave floating point in the normalized units of the drive "
                                f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks")
     return scaled, ctrl, _Scales(wa, torque)
+
+
+def delay_margin(plant: DrivePlant, controller: SpeedController) -> DelayMargin:
+    """How much more measurement delay the controller takes on the drive as built (as_built_loop.DelayMargin).
+
+    On the normalized loop (`normalize`), its delay exact (as_built_loop.delayed_margins: the gain
+    crossings of the rational part, the phase there lowered by w T_m, stability by the argument
+    principle), then in the plant's units: theta_d = min_i (PM_i mod 2 pi)/w_i (core.numerics.margins).
+    """
+    p, c, k = normalize(plant, controller)
+    margins = actual_margins(p, c)
+    w = margins.delay_margin_frequency_rad_s
+    return DelayMargin(extra_delay_s=margins.delay_margin / k.omega_a,
+                       frequency_rad_s=None if w is None else w * k.omega_a, stable=margins.stable)
 
 
 def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:
@@ -286,6 +301,14 @@ class DriveAssessment:
     load_torque: float
     simulable: bool
     checks: tuple = ()  # the spec's requirements on the actual loop (assessment.Check)
+    torque_max: Optional[float] = None  # the motor torque limit, N m (None: none given)
+
+    @property
+    def load_within_torque_limit(self) -> Optional[bool]:
+        """Whether the drive can hold the load step of the load-step figures (reference 0): the
+        integrator returns the speed to 0, where the motor torque settles at the load torque, so
+        |T_L| must lie below the limit. None without a limit."""
+        return None if self.torque_max is None else abs(self.load_torque) < self.torque_max
 
     @property
     def all_met(self) -> bool:
@@ -301,9 +324,11 @@ def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool
 
 
 def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: float,
-                 ideal_stable: bool, requirements=None, output: str = "load") -> DriveAssessment:
+                 ideal_stable: bool, requirements=None, output: str = "load",
+                 torque_max: Optional[float] = None) -> DriveAssessment:
     """The controller designed for the ideal plant, on the plant as built, and its load-torque step;
-    the requirements (assessment.Requirements) are checked on the actual loop too."""
+    the requirements (assessment.Requirements) are checked on the actual loop too, and the load step
+    against the motor torque limit torque_max (N m) when one is given."""
     simulable = controller_simulable(controller, plant)
     actual = None if plant.ideal else assess_actual(plant, controller, responses=simulable)
     stable = actual.margins.stable if actual is not None else ideal_stable
@@ -311,7 +336,7 @@ def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: fl
     checks = ()
     if actual is not None and requirements is not None:
         checks = tuple(loop_requirement_checks(requirements, getattr(actual, output), actual.margins))
-    return DriveAssessment(plant, actual, disturbance, load_torque, simulable, checks)
+    return DriveAssessment(plant, actual, disturbance, load_torque, simulable, checks, torque_max)
 
 
 # -- one simulated run: `cdm simulate` --------------------------------------------------------
