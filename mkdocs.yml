@@ -17,6 +17,7 @@ nav:
       - Polynomial toolkit: poly.md
       - Any SISO plant: general.md
       - Reproducing the papers: reproduce.md
+      - Simulation in time: simulate.md
       - From design to firmware: firmware.md
   - Conventions: conventions.md
   - Input cdm cannot trust: hostile-input.md

@@ -5,6 +5,7 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from numbers import Real
@@ -103,11 +104,14 @@ class SimulationReport:
                 f"{100 * metrics.unsettled_at_load / peak:.2g} % of the load-step peak deviation, so the load-step "
                 "figures include the reference step's tail; give a later --load-at or a larger --load-torque",)
 
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``cdm simulate -f json``."""
+    def to_dict(self, traces: bool = True) -> dict[str, Any]:
+        """The JSON of ``cdm simulate -f json``; traces=False leaves the "trace" entries out."""
+        return _json_data(self._data("lists" if traces else None))
+
+    def _data(self, traces: Optional[str]) -> dict[str, Any]:
         from ..report.drive import simulation_to_dict
 
-        data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline)
+        data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline, traces)
         data["stable"] = self.stable
         if self.changes:
             data["varied"] = {f"{name}_change_pct": 100 * change for name, change in self.changes}
@@ -118,7 +122,34 @@ class SimulationReport:
             from ..report.drive import sampled_run_to_dict
 
             sampled_run_to_dict(data, self.sampled, self.run.trace)
-        return _json_data(data)
+        return data
+
+    @property
+    def traces(self) -> list:
+        """The m-IPD's Trace and, with a baseline, the PI's."""
+        return [self.run.trace] + ([self.baseline[1].trace] if self.baseline is not None else [])
+
+    def json_blocks(self):
+        """The text of ``cdm simulate -f json`` a block at a time: the traces are streamed, never
+        held as text or as lists (memory that does not grow beyond the trace arrays)."""
+        from ..report.drive import simulation_json_blocks
+
+        return simulation_json_blocks(self.to_dict(traces=False), self.traces)
+
+    def csv_blocks(self):
+        """The text of ``cdm simulate -f csv`` a block at a time."""
+        from ..report.drive import simulation_csv_blocks
+
+        return simulation_csv_blocks(self.traces)
+
+    def plot_data(self) -> dict[str, Any]:
+        """to_dict with the traces as the arrays themselves (for plots.simulation_figure)."""
+        data = self.to_dict(traces=False)
+        arrays = self._data("arrays")
+        data["trace"] = arrays["trace"]
+        if self.baseline is not None:
+            data["baseline"]["trace"] = arrays["baseline"]["trace"]
+        return data
 
     def to_control(self) -> dict[str, "TransferFunction"]:
         """The loop on the drive as built, without the measurement delay (python-control's
@@ -135,6 +166,18 @@ class SimulationReport:
         if self.baseline is not None:
             systems["baseline"] = _drive_systems(self.drive, self.baseline[0].controller)
         return systems
+
+
+def _run(drive, controller, scenario, duration: float, step: float):
+    """core.drive.as_built_response.run_scenario; where memory runs out, InfeasibleDesign naming the limit."""
+    from ..core.drive.as_built_response import run_scenario
+    from ..errors import InfeasibleDesign
+
+    try:
+        return run_scenario(drive, controller, scenario, duration, step)
+    except MemoryError:
+        raise InfeasibleDesign(f"not enough memory for {duration / step:.0f} samples (the limit is "
+                               f"{MAX_SIMULATION_SAMPLES}); give a shorter duration or a longer step") from None
 
 
 def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float]:
@@ -157,13 +200,12 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
              tracking_time: Optional[float] = None, vary: Optional[Any] = None) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
-    A speed and a load-torque step at the torque limit; fixed step, exact but for the delay's first-order hold.
+    The torque command limited before the lag; exact between switchings, each located inside its step.
 
     Parameters
     ----------
     spec : str, os.PathLike, Mapping or DesignSpec; reference : float
-        The design spec, whose ``actual`` drive (cs, bl, torque lag, delay) is simulated; the speed step at
-        t = 0, rad/s.
+        The design spec, whose ``actual`` drive (cs, bl, torque lag, delay) is simulated; the speed step, rad/s.
     load_torque, load_at : float, optional
         Load-torque step, N m, default the spec's ``disturbance.load_torque`` if it gives one, else 0 (none);
         and when it comes, s, default twice the ideal design's settling time plus the time to reach the
@@ -171,24 +213,25 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     torque_max : float, optional; limit : bool
         Motor torque limit, N m, default the spec's ``actuator.torque_max`` (none without); limit False
         ignores the spec's torque limit: the linear loop.
-    anti_windup : bool or {'clamp', 'back-calculation', 'none'}
-        False: plain saturation. With `sample_time` also by name (True 'clamp'); core.drive.sampled_controller.
+    anti_windup : {'clamp', 'back-calculation', 'none'} or bool; tracking_time : float, optional
+        "clamp" (True, the default): the integrator stops while the command is saturated and the error pushes
+        it further; "back-calculation": xi' = r - y + (sat(u) - u)/(ki T_t) while saturated; "none" (False):
+        plain saturation. T_t, s, default kt/ki for the PI baseline and Kp/Ki for the m-IPD; with
+        `sample_time` see core.drive.sampled_controller (default sqrt(Kd/Ki)).
     duration, step : float, optional
         Simulated time, s, default from the design's settling time; sample and integration step, s, a whole
         fraction of the delay, default 1/400 of the resonance period.
     baseline : {None, 'pi'}, alpha : float, optional
         Also simulate the bandwidth-tuned 2DOF PI T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J,
         ki = alpha^2 J, kt = alpha J; its bandwidth alpha, rad/s, default the fastest 2 % load settling.
-    sample_time : float, optional
-        The controller as ``cdm export`` writes it, sampled every `sample_time` s, on the drive as built, exact
-        between samples (held command; the delay exact, fractions of a sample included). The trace is then at
-        the samples, with ``measured_speed`` and ``torque_command``. Not with `step` or `baseline`.
-    computation_delay : int, optional; tracking_time : float, optional
-        With `sample_time`: samples from the measurement to the command's application, default the spec's
-        ``sampling.computation_delay``, else 1, 0 allowed; back-calculation's Tt, s, default sqrt(Kd/Ki).
+    sample_time : float, optional; computation_delay : int, optional
+        The controller as ``cdm export`` writes it (Tustin, its limit and anti-windup), sampled every
+        `sample_time` s on the drive as built, exact between samples (held command; the delay exact,
+        fractions of a sample included); the trace is then at the samples, with ``measured_speed`` and
+        ``torque_command``; not with `step` or `baseline`. Samples from the measurement to the command's
+        application, default the spec's ``sampling.computation_delay``, else 1, 0 allowed.
     vary : mapping of str to float, optional
-        Relative changes of any fields `vary` takes, e.g. ``{"Jl": 0.2}`` for +20 % load inertia: the
-        controllers designed (and the PI tuned) for the nominal drive run on the changed one.
+        Relative changes of any fields `vary` takes, e.g. ``{"Jl": 0.2}``: the nominal controllers, changed drive.
 
     Returns
     -------
@@ -199,11 +242,11 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     ------
     ArgumentError, SpecError, InfeasibleDesign
         A bad argument (a step that does not divide the delay, over 5,000,000 samples, a load step after the
-        end); a bad spec; a spec with no design.
+        end); a bad spec; no design, or no memory for the run.
 
     References
     ----------
-    Paper 000 [000]_: m-IPD (15)-(18) on the drive (9), with the losses, lag and delay the paper leaves out.
+    Paper 000 [000]_: m-IPD (15)-(18) on the drive (9), with the losses, lag and delay it leaves out.
 
     Examples
     --------
@@ -215,20 +258,20 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     """
     load_at, torque_max, duration, step, alpha = _check_arguments(reference, load_torque, load_at, torque_max, limit,
                                                                   duration, step, baseline, alpha)
-    sample_time, sampled_mode = _check_sampled(sample_time, step, baseline, computation_delay, anti_windup,
-                                               tracking_time)
+    sample_time, mode, tracking_time = _check_controller(sample_time, step, baseline, computation_delay, anti_windup,
+                                                         tracking_time)
     loaded, _ = _design_spec(spec)
     design, _ = design_of(loaded)
     nominal_drive, drive, changes = _drives(loaded, vary)
     h = _step(drive, step) if sample_time is None else sample_time
     load_torque, torque_max = _spec_defaults(loaded, load_torque, torque_max, limit)
-    windup = bool(anti_windup) if sample_time is None else sampled_mode != "none"
-    scenario, duration = _scenario(design, drive, reference, load_torque, torque_max, windup, load_at, duration, h,
+    scenario, duration = _scenario(design, drive, reference, load_torque, torque_max, mode, load_at, duration, h,
                                    sample_time)
     if sample_time is not None:
         return _sampled_report(loaded, design, drive, scenario, duration, sample_time, computation_delay,
-                               sampled_mode, tracking_time, changes)
-    return _continuous_runs(loaded, design, nominal_drive, drive, scenario, duration, h, baseline, alpha, changes)
+                               mode, tracking_time, changes)
+    return _continuous_runs(loaded, design, nominal_drive, drive, scenario, duration, h, baseline, alpha, changes,
+                            tracking_time)
 
 
 def _drives(loaded: "DesignSpec", vary: Any) -> tuple[Any, Any, tuple]:
@@ -246,20 +289,30 @@ def _sampled_report(loaded: Any, design: Any, drive: Any, scenario: Any, duratio
     """The sampled controller's run, as `cdm export` writes it, on the drive as built."""
     from .sampled import sampled_run
 
-    run, sampled = sampled_run(loaded, design, drive, scenario, duration, sample_time, computation_delay, mode,
+    # the sampled controller's own anti-windup modes (core.drive.sampled_controller) replace the scenario's
+    held = dataclasses.replace(scenario, anti_windup=mode != "none")
+    run, sampled = sampled_run(loaded, design, drive, held, duration, sample_time, computation_delay, mode,
                                tracking_time)
     return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled, changes=changes)
 
 
 def _continuous_runs(loaded: Any, design: Any, nominal_drive: Any, drive: Any, scenario: Any, duration: float,
-                     h: float, baseline: Optional[str], alpha: Optional[float], changes: tuple) -> SimulationReport:
-    """The m-IPD run on the drive and, with the PI baseline, the PI's run beside it."""
-    from ..core.drive.baseline import fastest_alpha, given_alpha
+                     h: float, baseline: Optional[str], alpha: Optional[float], changes: tuple,
+                     tracking_time: Optional[float]) -> SimulationReport:
+    """The m-IPD run on the drive and, with the PI baseline, the PI's run beside it; back-calculation
+    tracks with `tracking_time`, else each controller's default (core.drive.simulate)."""
     from ..core.drive.as_built_loop import SpeedController, actual_margins
-    from ..core.drive.as_built_response import run_scenario
+    from ..core.drive.baseline import fastest_alpha, given_alpha
+    from ..core.drive.simulate import default_tracking_time
+
+    def tracked(ctrl: SpeedController) -> Any:
+        if scenario.torque_max is None or scenario.anti_windup != "back-calculation":
+            return scenario
+        return dataclasses.replace(scenario, tracking_time_s=tracking_time if tracking_time is not None
+                                   else default_tracking_time(ctrl))
 
     controller = SpeedController.from_gains(design.physical_gains)
-    run = run_scenario(drive, controller, scenario, duration, h)
+    run = _run(drive, controller, tracked(controller), duration, h)
     stable = actual_margins(drive, controller).stable
     checks, unchecked = _run_checks(loaded, drive, controller, run)
     if baseline is None:
@@ -267,7 +320,7 @@ def _continuous_runs(loaded: Any, design: Any, nominal_drive: Any, drive: Any, s
                                 unchecked=unchecked)
     # The PI is tuned for the nominal drive, as the m-IPD is designed for it.
     chosen = given_alpha(nominal_drive, alpha) if alpha is not None else fastest_alpha(nominal_drive)
-    pi_run = run_scenario(drive, chosen.controller, scenario, duration, h)
+    pi_run = _run(drive, chosen.controller, tracked(chosen.controller), duration, h)
     return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
                             actual_margins(drive, chosen.controller).stable, changes=changes, checks=checks,
                             unchecked=unchecked)
@@ -294,22 +347,31 @@ def _check_arguments(reference: Any, load_torque: Any, load_at: Any, torque_max:
     return load_at, torque_max, duration, step, alpha
 
 
-def _check_sampled(sample_time: Any, step: Optional[float], baseline: Optional[str], computation_delay: Any,
-                   anti_windup: Any, tracking_time: Any) -> tuple[Optional[float], str]:
-    """(the sample time or None, the sampled anti-windup mode): the sampled controller's arguments
-    checked, or refused without a sample time."""
+def _check_controller(sample_time: Any, step: Optional[float], baseline: Optional[str], computation_delay: Any,
+                      anti_windup: Any, tracking_time: Any) -> tuple[Optional[float], str, Optional[float]]:
+    """(the sample time or None, the anti-windup mode, the tracking time or None): the anti-windup
+    and the sampled controller's arguments checked; a computation delay refused without a sample time."""
+    from ..core.drive.simulate import ANTI_WINDUPS
+
+    if isinstance(anti_windup, bool):
+        anti_windup = "clamp" if anti_windup else "none"
+    if anti_windup not in ANTI_WINDUPS:
+        raise ArgumentError(f"{{anti_windup}} {anti_windup!r}: expected one of {', '.join(ANTI_WINDUPS)}",
+                            "anti_windup")
+    tracking_time = _at_least("tracking_time", tracking_time)
+    if tracking_time is not None and anti_windup != "back-calculation":
+        raise ArgumentError("{tracking_time} is back-calculation's: give {anti_windup} back-calculation too",
+                            "tracking_time", "anti_windup")
     sample_time = _at_least("sample_time", sample_time)
     if sample_time is not None:
         from .sampled import check_sampled_arguments
 
-        return sample_time, check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time)
-    if computation_delay is not None or tracking_time is not None:
-        raise ArgumentError("{computation_delay} and {tracking_time} apply to the sampled controller: give "
-                            "{sample_time} too", "computation_delay", "tracking_time", "sample_time")
-    if not isinstance(anti_windup, bool):
-        raise ArgumentError(f"{{anti_windup}} {anti_windup!r}: True or False here; by name with {{sample_time}}",
-                            "anti_windup", "sample_time")
-    return None, "clamp"
+        return (sample_time, check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time),
+                tracking_time)
+    if computation_delay is not None:
+        raise ArgumentError("{computation_delay} applies to the sampled controller: give {sample_time} too",
+                            "computation_delay", "sample_time")
+    return None, anti_windup, tracking_time
 
 
 def _step(drive: Any, step: Optional[float]) -> float:
@@ -336,7 +398,7 @@ def _spec_defaults(loaded: Any, load_torque: Optional[float], torque_max: Option
 
 
 def _scenario(design: Any, drive: Any, reference: float, load_torque: float, torque_max: Optional[float],
-              anti_windup: bool, load_at: Optional[float], duration: Optional[float], h: float,
+              anti_windup: str, load_at: Optional[float], duration: Optional[float], h: float,
               sample_time: Optional[float]) -> tuple[Any, float]:
     """(the Scenario, its duration): the load step at the time given or derived, within the run."""
     from ..core.drive.simulate import Scenario

@@ -176,7 +176,7 @@ def _trace(plant, controller, states, measured, command, applied, r, load_torque
     load = np.where(np.arange(count) >= load_index, load_torque, 0.0)
     return SampledTrace(t=np.arange(count) * T, reference=np.full(count, r), motor_speed=states[:, 0].copy(),
                         load_speed=states[:, 1].copy(), motor_torque=np.array(motor), shaft_torque=shaft,
-                        load_torque=load, saturated=saturated, step_s=T, load_at_s=load_index * T,
+                        load_torque=load, saturated=saturated, step_s=T, load_at_s=load_index * T, events=0,
                         measured_speed=measured, torque_command=command, computation_delay=nc)
 
 
