@@ -8,6 +8,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..numerics.arrays import Coefficients, FloatArray
+
 from ...errors import InfeasibleDesign
 
 from . import polybatch as pb
@@ -73,8 +75,8 @@ def theorem5_ratios(order: int, gamma1: float) -> list[float]:
     ]
 
 
-def magnitude_shape(coefficients_high_first: Sequence[float]) -> MagnitudeShape:
-    a = np.asarray(coefficients_high_first, dtype=float)[::-1][None, :]
+def magnitude_shape(coefficients_high_first: Coefficients) -> MagnitudeShape:
+    a = np.asarray(coefficients_high_first, dtype=np.float64)[::-1][None, :]
     q = pb.even_at_jw(pb.polymul(a, pb.mirror(a)))  # A_0, A_2, ... of (A.5), ascending in x
     derivative = pb.polyder(q)
     roots = np.sort(pb.positive_real_roots(derivative, tolerance=1e-6)[0])
@@ -96,7 +98,7 @@ def magnitude_shape(coefficients_high_first: Sequence[float]) -> MagnitudeShape:
     )
 
 
-def scaled_coefficients(given: np.ndarray) -> np.ndarray:
+def scaled_coefficients(given: FloatArray) -> FloatArray:
     """P divided by its largest coefficient (degree 2 or more, non-zero ends), or InfeasibleDesign
     where the smallest then underflows. Ratios, tau, roots, stability and the response of a0/P
     do not depend on the scale of P; the division keeps their products inside double precision."""
@@ -104,7 +106,7 @@ def scaled_coefficients(given: np.ndarray) -> np.ndarray:
         raise ValueError("a polynomial of degree 2 or more is needed")
     if given[0] == 0 or given[-1] == 0:
         raise ValueError("the leading and the constant coefficient must be non-zero")
-    a = given / np.max(np.abs(given))
+    a: FloatArray = given / np.max(np.abs(given))
     if np.any((np.abs(a) < np.finfo(float).tiny) & (given != 0)):
         raise InfeasibleDesign(
             f"the coefficients run from {np.max(np.abs(given)):.3g} to {np.min(np.abs(given[given != 0])):.3g} in magnitude, "
@@ -113,14 +115,14 @@ def scaled_coefficients(given: np.ndarray) -> np.ndarray:
     return a
 
 
-def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
+def analyze(coefficients_high_first: Coefficients) -> PolynomialAnalysis:
     """gamma, tau, gamma*, beta, Lipatov-Sokolov verdicts, exact stability, roots, step and |G| shape.
 
     Needs a polynomial of degree >= 2. A zero coefficient (a loop that is not Hurwitz, e.g. an
     undamped one) is allowed: the ratios that divide by it are infinite or undefined (null in
     JSON), the verdicts do not apply, and stability is still the exact Routh test.
     """
-    given = np.asarray(coefficients_high_first, dtype=float)
+    given = np.asarray(coefficients_high_first, dtype=np.float64)
     a = scaled_coefficients(given)
     with np.errstate(divide="ignore", invalid="ignore"):
         gammas = characteristic_ratios(a)
@@ -130,7 +132,7 @@ def analyze(coefficients_high_first: Sequence[float]) -> PolynomialAnalysis:
     return PolynomialAnalysis(
         coefficients=tuple(float(c) for c in given),
         gamma=tuple(float(g) for g in gammas),
-        tau=tau,
+        tau=float(tau),
         gamma_star=tuple(float(g) for g in limits),
         beta=tuple(float(b) for b in pulsatance),
         verdicts=lipatov_sokolov(gammas, positive=bool(np.all(a > 0) or np.all(a < 0))),

@@ -8,25 +8,29 @@ a handful of array operations.
 
 from __future__ import annotations
 
+from typing import Iterable
+
 import numpy as np
 
+from ..numerics.arrays import Coefficients, FloatArray, IntArray
 
-def stack_high_first(polynomials, width: int | None = None) -> np.ndarray:
+
+def stack_high_first(polynomials: Iterable[Coefficients | float], width: int | None = None) -> FloatArray:
     """Polynomials of any degrees, highest power first, as the rows of one array, zero-padded in
     front to `width` (default: the widest); the form loop_margins_rows takes."""
-    polynomials = [np.atleast_1d(np.asarray(p, dtype=float)) for p in polynomials]
-    width = max(p.size for p in polynomials) if width is None else width
-    return np.array([np.pad(p, (width - p.size, 0)) for p in polynomials]).reshape(len(polynomials), width)
+    rows = [np.atleast_1d(np.asarray(p, dtype=np.float64)) for p in polynomials]
+    width = max(p.size for p in rows) if width is None else width
+    return np.array([np.pad(p, (width - p.size, 0)) for p in rows]).reshape(len(rows), width)
 
 
-def polymul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def polymul(a: FloatArray, b: FloatArray) -> FloatArray:
     out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1), dtype=np.result_type(a, b))
     for j in range(b.shape[1]):
         out[:, j : j + a.shape[1]] += a * b[:, j : j + 1]
     return out
 
 
-def polyadd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def polyadd(a: FloatArray, b: FloatArray) -> FloatArray:
     width = max(a.shape[1], b.shape[1])
     out = np.zeros((a.shape[0], width), dtype=np.result_type(a, b))
     out[:, : a.shape[1]] += a
@@ -34,7 +38,7 @@ def polyadd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def polyder(c: np.ndarray) -> np.ndarray:
+def polyder(c: FloatArray) -> FloatArray:
     if c.shape[1] < 2:
         return np.zeros((c.shape[0], 1))
     return c[:, 1:] * np.arange(1, c.shape[1])
@@ -48,24 +52,26 @@ def polyval(x: np.ndarray, c: np.ndarray) -> np.ndarray:
     return result
 
 
-def mirror(c: np.ndarray) -> np.ndarray:
+def mirror(c: FloatArray) -> FloatArray:
     """p(-s)."""
-    return c * (-1.0) ** np.arange(c.shape[1])
+    return c * np.power(-1.0, np.arange(c.shape[1]))
 
 
-def even_at_jw(even: np.ndarray) -> np.ndarray:
+def even_at_jw(even: FloatArray) -> FloatArray:
     """The polynomial in x = w^2 equal to an even polynomial in s at s = jw (s^2 = -x)."""
     part = even[:, 0::2]
-    return part * (-1.0) ** np.arange(part.shape[1])
+    return part * np.power(-1.0, np.arange(part.shape[1]))
 
 
-def odd_at_jw(c: np.ndarray) -> np.ndarray:
+def odd_at_jw(c: FloatArray) -> FloatArray:
     """h(x) with odd part of c at s = jw equal to j w h(w^2)."""
     part = c[:, 1::2]
-    return part * (-1.0) ** np.arange(part.shape[1])
+    return part * np.power(-1.0, np.arange(part.shape[1]))
 
 
-def power_of_two_balance(numerator: np.ndarray, denominator: np.ndarray):
+def power_of_two_balance(
+    numerator: FloatArray, denominator: FloatArray
+) -> tuple[FloatArray, FloatArray, IntArray, IntArray]:
     """Rows rescaled exactly by powers of two: s = 2^e sigma with e from the denominator's extreme
     non-zero coefficients, then each polynomial divided by 2^m so its largest coefficient is near 1.
 
@@ -82,7 +88,7 @@ def power_of_two_balance(numerator: np.ndarray, denominator: np.ndarray):
         spread = (np.log2(np.abs(denominator[rows, low])) - np.log2(np.abs(denominator[rows, high]))) / (high - low)
     e = np.where((high > low) & np.isfinite(spread), np.round(spread), 0.0).astype(int)
 
-    def scaled(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def scaled(c: FloatArray) -> tuple[FloatArray, IntArray]:
         shifts = e[:, None] * np.arange(c.shape[1])[None, :]
         exponents = np.where(c != 0, np.frexp(c)[1] + shifts, np.iinfo(np.int64).min)
         m = np.max(exponents, axis=1)

@@ -12,29 +12,31 @@ from typing import Sequence
 
 import numpy as np
 
+from ..numerics.arrays import BoolArray, Coefficients, FloatArray
 
-def _ascending(coefficients_high_first: Sequence[float]) -> np.ndarray:
+
+def _ascending(coefficients_high_first: Coefficients) -> FloatArray:
     """Ascending coefficients along the last axis (rows of a 2-D array are polynomials)."""
-    a = np.asarray(coefficients_high_first, dtype=float)[..., ::-1]
+    a = np.asarray(coefficients_high_first, dtype=np.float64)[..., ::-1]
     if a.ndim == 0 or a.shape[-1] < 2:
         raise ValueError("a polynomial of degree >= 1 is needed")
     return a
 
 
-def characteristic_ratios(coefficients_high_first: Sequence[float]) -> np.ndarray:
+def characteristic_ratios(coefficients_high_first: Coefficients) -> FloatArray:
     """gamma_i = a_i^2 / (a_{i-1} a_{i+1}), i = 1..n-1 (eq. 4 of paper 000, eq. 2 of paper 001)."""
     a = _ascending(coefficients_high_first)
     return a[..., 1:-1] ** 2 / (a[..., :-2] * a[..., 2:])
 
 
-def time_constant(coefficients_high_first: Sequence[float]):
+def time_constant(coefficients_high_first: Coefficients) -> float | FloatArray:
     """tau = a_1 / a_0 (eq. 5 of paper 000, eq. 3 of paper 001); one per row of a 2-D array."""
     a = _ascending(coefficients_high_first)
     tau = a[..., 1] / a[..., 0]
     return float(tau) if np.ndim(tau) == 0 else tau
 
 
-def coefficients_from_ratios(gammas: Sequence[float], tau: float, a0: float = 1.0) -> np.ndarray:
+def coefficients_from_ratios(gammas: Coefficients, tau: float, a0: float = 1.0) -> FloatArray:
     """Coefficients (highest first) with the given ratios, tau and a_0.
 
     Eq. (A.8) of paper 000 / eq. (7) of paper 001:
@@ -45,7 +47,7 @@ def coefficients_from_ratios(gammas: Sequence[float], tau: float, a0: float = 1.
     the range of the coefficients themselves (a_0 = 1e200 is representable,
     its square is not).
     """
-    g = np.asarray(gammas, dtype=float)
+    g = np.asarray(gammas, dtype=np.float64)
     a = np.empty(g.size + 2)
     a[0] = a0
     step = float(tau)  # a_1 / a_0
@@ -56,14 +58,14 @@ def coefficients_from_ratios(gammas: Sequence[float], tau: float, a0: float = 1.
     return a[::-1].copy()
 
 
-def stability_limits(gammas: Sequence[float]) -> np.ndarray:
+def stability_limits(gammas: Coefficients) -> FloatArray:
     """gamma_i* = 1/gamma_{i+1} + 1/gamma_{i-1}, gamma_0 = gamma_n = inf (eq. 4 of paper 001)."""
-    g = np.asarray(gammas, dtype=float)
+    g = np.asarray(gammas, dtype=np.float64)
     inv = np.concatenate(([0.0], 1.0 / g, [0.0]))
     return inv[2:] + inv[:-2]
 
 
-def is_hurwitz(coefficients_high_first: Sequence[float]) -> bool:
+def is_hurwitz(coefficients_high_first: Coefficients) -> bool:
     """Exact Hurwitz test: the Routh array in rational arithmetic.
 
     Each float is converted to the exact rational it stores, so the verdict is
@@ -95,16 +97,16 @@ def is_hurwitz(coefficients_high_first: Sequence[float]) -> bool:
     return lower[0] > 0
 
 
-def is_hurwitz_rows(coefficients_high_first: np.ndarray, ambiguity: float = 1e-9) -> np.ndarray:
+def is_hurwitz_rows(coefficients_high_first: FloatArray, ambiguity: float = 1e-9) -> BoolArray:
     """Hurwitz test of every row: the Routh array in floats, vectorized over rows.
 
     A row whose first-column entry comes within `ambiguity` (relative to its
     row) of zero is decided again exactly by is_hurwitz, so the verdict agrees
     with the exact test. Rows must have a non-zero leading coefficient.
     """
-    c = np.asarray(coefficients_high_first, dtype=float)
+    c = np.asarray(coefficients_high_first, dtype=np.float64)
     c = c * np.sign(c[:, :1])
-    stable = np.all(c > 0, axis=1)
+    stable: BoolArray = np.all(c > 0, axis=1)
     ambiguous = np.zeros(c.shape[0], dtype=bool)
     width = (c.shape[1] + 1) // 2
     upper = np.zeros((c.shape[0], width))
@@ -127,7 +129,7 @@ def is_hurwitz_rows(coefficients_high_first: np.ndarray, ambiguity: float = 1e-9
     return stable
 
 
-def pulsatances(coefficients_high_first: Sequence[float]) -> np.ndarray:
+def pulsatances(coefficients_high_first: Coefficients) -> FloatArray:
     """beta_i = a_i / a_{i+1}, i = 0..n-1 (eq. 5 of paper 001); gamma_i = beta_i / beta_{i-1} (6)."""
     a = _ascending(coefficients_high_first)
     return a[..., :-1] / a[..., 1:]
@@ -152,7 +154,7 @@ class Verdict:
     conclusion: str
 
 
-def lipatov_sokolov(gammas: Sequence[float], positive: bool = True) -> dict[str, Verdict]:
+def lipatov_sokolov(gammas: Coefficients, positive: bool = True) -> dict[str, Verdict]:
     """Theorems 1, 2, 3 and 8 of paper 001 for the ratios gamma_1..gamma_{n-1}.
 
     Every theorem presumes a polynomial with positive coefficients: the ratios of P(-s), whose
@@ -168,7 +170,7 @@ def lipatov_sokolov(gammas: Sequence[float], positive: bool = True) -> dict[str,
     if not positive:
         why = "does not apply: the coefficients are not all positive (P is not Hurwitz)"
         return {name: Verdict(False, None, why) for name in ("theorem1", "theorem2", "theorem3", "theorem8")}
-    g = np.asarray(gammas, dtype=float)
+    g = np.asarray(gammas, dtype=np.float64)
     star = stability_limits(g) if g.size else g
 
     def first(mask: np.ndarray, offset: int) -> int | None:

@@ -31,6 +31,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..numerics.arrays import Coefficients, FloatArray
+
 from . import polybatch as pb
 
 ROOT_TOLERANCE = 5e-7  # half a unit in the sixth significant digit
@@ -123,10 +125,10 @@ def _listed(z: complex, bound: float) -> complex | None:
     return complex(*parts)
 
 
-def certified_roots(coefficients_high_first: Sequence[float]) -> tuple[CertifiedRoot, ...]:
+def certified_roots(coefficients_high_first: Coefficients) -> tuple[CertifiedRoot, ...]:
     """Every root of the real polynomial (highest power first), sorted by real then imaginary part
     of the computed value, with its bound; value None where the bound exceeds ROOT_TOLERANCE."""
-    c = np.trim_zeros(np.asarray(coefficients_high_first, dtype=float), "f")
+    c = np.trim_zeros(np.asarray(coefficients_high_first, dtype=np.float64), "f")
     if c.size == 0 or not np.all(np.isfinite(c)):
         raise ValueError("the polynomial must have finite coefficients, not all zero")
     zeros = c.size - np.trim_zeros(c, "b").size  # exact roots at s = 0
@@ -134,8 +136,8 @@ def certified_roots(coefficients_high_first: Sequence[float]) -> tuple[Certified
     out = [CertifiedRoot(0j, 0.0, 0j)] * zeros
     if c.size > 1:
         ascending = c[::-1][None, :]
-        _, scaled, e, _ = pb.power_of_two_balance(ascending, ascending)
-        e = int(e[0])
+        _, scaled, exponents, _ = pb.power_of_two_balance(ascending, ascending)
+        e = int(exponents[0])
         a = scaled[0, ::-1]
         z = _aberth(a, np.roots(a))
         r_min, r_max = _rouche(a, z)

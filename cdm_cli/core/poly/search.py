@@ -71,4 +71,7 @@ def smallest_nonovershooting_gamma1(order: int, others: float = 2.0, low: float 
             else:
                 high = middle
     den = coefficients_from_ratios([high] + [others] * (order - 2), 1.0)
-    return Gamma1Result(order, high, others, step_metrics([den[-1]], den))
+    response = step_metrics([den[-1]], den)
+    if response is None:  # the bisection keeps `high` on the side it measured as settling
+        raise InfeasibleDesign(f"gamma_1 = {high}, others {others}: the polynomial is unstable")
+    return Gamma1Result(order, high, others, response)

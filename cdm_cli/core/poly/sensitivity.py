@@ -14,6 +14,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..numerics.arrays import Coefficients, FloatArray
+
 from ...errors import InfeasibleDesign
 from ..numerics.margins import magnitude_peaks
 from .ratios import coefficients_from_ratios
@@ -26,20 +28,20 @@ class Sensitivities:
 
     gamma: tuple[float, ...]
     tau: float
-    numerators: np.ndarray  # row i-1: numerator of S_gi at tau = 1, highest power first
-    denominator: np.ndarray  # P at tau = 1, highest power first
-    peak: np.ndarray  # max_w |S_gi(jw)|
-    peak_frequency: np.ndarray  # rad/s for this tau; inf where the peak is the limit w -> inf
+    numerators: FloatArray  # row i-1: numerator of S_gi at tau = 1, highest power first
+    denominator: FloatArray  # P at tau = 1, highest power first
+    peak: FloatArray  # max_w |S_gi(jw)|
+    peak_frequency: FloatArray  # rad/s for this tau; inf where the peak is the limit w -> inf
 
-    def magnitude(self, omega: np.ndarray) -> np.ndarray:
+    def magnitude(self, omega: Coefficients) -> FloatArray:
         """|S_gi(jw)|, one row per ratio."""
-        x = np.asarray(omega, dtype=float) * self.tau
+        x = np.asarray(omega, dtype=np.float64) * self.tau
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             # Above |s| = 1 both polynomials are divided by s^n (evaluated in 1/s), so that a large
             # w * tau gives the limit n - i instead of inf/inf.
-            low = np.abs(np.array([np.polyval(c, 1j * x) for c in self.numerators]) / np.polyval(self.denominator, 1j * x))
+            low: FloatArray = np.abs(np.array([np.polyval(c, 1j * x) for c in self.numerators]) / np.polyval(self.denominator, 1j * x))
             t = -1j / x  # not 1 / (1j x): at x = inf (w tau beyond double precision) 1j * inf is nan + inf j
-            high = np.abs(np.array([np.polyval(c[::-1], t) for c in self.numerators])
+            high: FloatArray = np.abs(np.array([np.polyval(c[::-1], t) for c in self.numerators])
                           / np.polyval(self.denominator[::-1], t))
         return np.where(x <= 1.0, low, high)
 
@@ -48,7 +50,8 @@ class Sensitivities:
 _PEAK_TOLERANCE = 1e-6  # relative: a peak less certain than this is refused, not printed
 
 
-def _refuse_uncertain_peaks(gammas, a: np.ndarray, peak: np.ndarray, where: np.ndarray, tau: float) -> None:
+def _refuse_uncertain_peaks(gammas: Coefficients, a: FloatArray, peak: FloatArray, where: FloatArray,
+                            tau: float) -> None:
     """Refuse the peaks that double precision does not give to _PEAK_TOLERANCE.
 
     Near a root of P at or beside the imaginary axis, |P(jw)| is a small part d of its terms
@@ -70,7 +73,7 @@ def _refuse_uncertain_peaks(gammas, a: np.ndarray, peak: np.ndarray, where: np.n
             f"certain to {_PEAK_TOLERANCE:g} in double precision")
 
 
-def ratio_sensitivities(gammas: Sequence[float], tau: float = 1.0) -> Sensitivities:
+def ratio_sensitivities(gammas: Coefficients, tau: float = 1.0) -> Sensitivities:
     with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
         a = coefficients_from_ratios(gammas, 1.0)[::-1]  # ascending, a0 = 1, tau = 1
     smallest = np.finfo(float).tiny

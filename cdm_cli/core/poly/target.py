@@ -7,6 +7,8 @@ from typing import Literal, Sequence
 
 import numpy as np
 
+from ..numerics.arrays import Coefficients, FloatArray
+
 
 from ...errors import InfeasibleDesign
 from .analysis import theorem5_ratios
@@ -44,14 +46,14 @@ class TargetPolynomial:
     response: StepMetrics  # of G = a0/P at the chosen tau
 
 
-def _representable(coefficients, what: str):
+def _representable(coefficients: FloatArray, what: str) -> FloatArray:
     if not np.all(np.isfinite(coefficients) & (coefficients > 0)):
         raise InfeasibleDesign(f"{what} has coefficients outside the range of double precision "
                                f"({coefficients[0]:.3g} .. {coefficients[-1]:.3g}); choose a tau or ratios nearer 1")
     return coefficients
 
 
-def unit_step_metrics(gammas: Sequence[float]) -> StepMetrics:
+def unit_step_metrics(gammas: Coefficients) -> StepMetrics:
     """Step 2: the step metrics of the all-pole G = a0/P at tau = 1, simulated exactly.
 
     They do not depend on a0, so a0 = 1 here: an a0 of 1e200 scales the target, not its response.
@@ -63,7 +65,7 @@ def unit_step_metrics(gammas: Sequence[float]) -> StepMetrics:
     return metrics
 
 
-def compose_target(gammas: Sequence[float], *, tau: float | None = None, rise_time: float | None = None,
+def compose_target(gammas: Coefficients, *, tau: float | None = None, rise_time: float | None = None,
                    settling_time: float | None = None, a0: float = 1.0) -> TargetPolynomial:
     """Steps 1-3: the polynomial with the given ratios whose tau meets one time spec.
 
@@ -80,6 +82,7 @@ def compose_target(gammas: Sequence[float], *, tau: float | None = None, rise_ti
         tau = rise_time / unit.rise_time_s
     elif settling_time is not None:
         tau = settling_time / unit.settling_time_s
+    assert tau is not None  # exactly one of the three was given
     coefficients = _representable(coefficients_from_ratios(gammas, tau, a0), f"the polynomial with tau = {tau:.3g}")
     return TargetPolynomial(
         gamma=tuple(float(g) for g in gammas),
