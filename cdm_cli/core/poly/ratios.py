@@ -48,14 +48,15 @@ def coefficients_from_ratios(gammas: Coefficients, tau: float, a0: float = 1.0) 
     its square is not).
     """
     g = np.asarray(gammas, dtype=np.float64)
-    a = np.empty(g.size + 2)
+    a: FloatArray = np.empty(g.size + 2)
     a[0] = a0
     step = float(tau)  # a_1 / a_0
     a[1] = a0 * step
     for k in range(1, g.size + 1):
         step = step / g[k - 1]
         a[k + 1] = a[k] * step
-    return a[::-1].copy()
+    descending: FloatArray = a[::-1].copy()
+    return descending
 
 
 def stability_limits(gammas: Coefficients) -> FloatArray:
