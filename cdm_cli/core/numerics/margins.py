@@ -28,13 +28,13 @@ costs a few array operations; `loop_margins` is the one-loop case.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from ..poly import polybatch as pb
 from ..poly.ratios import is_hurwitz_rows
 from ..poly.roots import certified_roots, uncertain_note
+from .arrays import BoolArray, Coefficients, ComplexArray, FloatArray
 
 _VANISHING = 1e-9
 _STATIONARY_TOLERANCE = 1e-3  # loose: a spurious candidate only evaluates |S| at a real w
@@ -90,7 +90,7 @@ class MarginRows:
 
 
 def _ascending_rows(p: np.ndarray) -> np.ndarray:
-    return np.atleast_2d(np.asarray(p, dtype=float))[:, ::-1]
+    return np.atleast_2d(np.asarray(p, dtype=np.float64))[:, ::-1]
 
 
 def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -167,11 +167,13 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
     stable = _hurwitz_rows_any_degree(closed_high_first)
     poles = pb.roots(closed) if with_poles else np.full((closed.shape[0], closed.shape[1] - 1), np.nan)
 
-    def loop_at(w: np.ndarray) -> np.ndarray:
-        return pb.polyval(1j * w, n) / pb.polyval(1j * w, d)
+    def loop_at(w: FloatArray) -> ComplexArray:
+        value: ComplexArray = pb.polyval(1j * w, n) / pb.polyval(1j * w, d)
+        return value
 
-    def vanishes(c: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return np.abs(pb.polyval(1j * w, c)) <= _VANISHING * pb.polyval(w, np.abs(c))
+    def vanishes(c: FloatArray, w: FloatArray) -> BoolArray:
+        small: BoolArray = np.abs(pb.polyval(1j * w, c)) <= _VANISHING * pb.polyval(w, np.abs(c))
+        return small
 
     with np.errstate(invalid="ignore", divide="ignore"):
         # Gain crossings |L(jw)| = 1, checked on L itself after polishing.
@@ -219,14 +221,17 @@ def _optional(value: float) -> float | None:
     return None if np.isnan(value) else float(value)
 
 
-def loop_margins(num: Sequence[float], den: Sequence[float]) -> Margins:
+def loop_margins(num: Coefficients, den: Coefficients) -> Margins:
     """Margins of one loop L = num/den (highest power first)."""
     rows = loop_margins_rows(np.atleast_2d(num), np.atleast_2d(den), with_poles=False)
-    poles = certified_roots(np.polyadd(np.asarray(den, dtype=float), np.asarray(num, dtype=float)))
+    closed = np.polyadd(np.asarray(den, dtype=np.float64), np.asarray(num, dtype=np.float64))
+    # numpy's stub types polyadd of two float arrays as a bool array
+    poles = certified_roots(closed)  # type: ignore[arg-type]
     return margins_of_row(rows, 0, tuple(p.value for p in poles), uncertain_note(poles))
 
 
-def margins_of_row(rows: MarginRows, k: int, poles: tuple = (), poles_note: str | None = None) -> Margins:
+def margins_of_row(rows: MarginRows, k: int, poles: tuple[complex | None, ...] = (),
+                   poles_note: str | None = None) -> Margins:
     """Row k of loop_margins_rows as Margins, crossings sorted; the closed-loop poles as given
     (none: a study of many loops that reports no poles)."""
     crossings = rows.gain_crossings[k]
@@ -251,7 +256,7 @@ def margins_of_row(rows: MarginRows, k: int, poles: tuple = (), poles_note: str 
 
 
 # -- sampled loops ------------------------------------------------------------------
-def bilinear(num_z: Sequence[float], den_z: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def bilinear(num_z: Coefficients, den_z: Coefficients) -> tuple[np.ndarray, np.ndarray]:
     """L(z) = num/den (highest power first) as a rational function of w, z = (1 + w)/(1 - w).
 
     The unit circle z = e^(j w T) maps onto the imaginary axis w = j tan(w T / 2), its inside onto
@@ -276,7 +281,7 @@ def bilinear(num_z: Sequence[float], den_z: Sequence[float]) -> tuple[np.ndarray
     return mapped(num_z), mapped(den_z)
 
 
-def sampled_margins(num_w: Sequence[float], den_w: Sequence[float], sample_time: float) -> Margins:
+def sampled_margins(num_w: Coefficients, den_w: Coefficients, sample_time: float) -> Margins:
     """Margins of a sampled loop given in w (see `bilinear`), with frequencies in rad/s.
 
     Every crossing is the exact one of `loop_margins` on the imaginary w axis, mapped back by
@@ -286,23 +291,26 @@ def sampled_margins(num_w: Sequence[float], den_w: Sequence[float], sample_time:
     """
     m = loop_margins(num_w, den_w)
 
-    def omega(nu: float | None) -> float | None:
-        return None if nu is None else float(2.0 / sample_time * np.arctan(nu))
+    def omega(nu: float) -> float:
+        return float(2.0 / sample_time * np.arctan(nu))
+
+    def omega_or_none(nu: float | None) -> float | None:
+        return None if nu is None else omega(nu)
 
     return Margins(
         phase_margin_deg=m.phase_margin_deg,
-        phase_margin_frequency_rad_s=omega(m.phase_margin_frequency_rad_s),
+        phase_margin_frequency_rad_s=omega_or_none(m.phase_margin_frequency_rad_s),
         gain_crossings_rad_s=tuple(omega(w) for w in m.gain_crossings_rad_s),
         phase_margins_deg=m.phase_margins_deg,
         gain_margin=m.gain_margin,
         gain_margin_lower=m.gain_margin_lower,
-        gain_margin_frequency_rad_s=omega(m.gain_margin_frequency_rad_s),
+        gain_margin_frequency_rad_s=omega_or_none(m.gain_margin_frequency_rad_s),
         ms=m.ms, ms_frequency_rad_s=omega(m.ms_frequency_rad_s),
         mt=m.mt, mt_frequency_rad_s=omega(m.mt_frequency_rad_s),
         stable=m.stable, closed_loop_poles=(),
     )
 
 
-def sampled_loop_margins(num_z: Sequence[float], den_z: Sequence[float], sample_time: float) -> Margins:
+def sampled_loop_margins(num_z: Coefficients, den_z: Coefficients, sample_time: float) -> Margins:
     """Margins of the sampled loop L(z) = num/den (highest power first), unit circle and z = +-1 included."""
     return sampled_margins(*bilinear(num_z, den_z), sample_time)

@@ -41,7 +41,7 @@ def zoom(signal: Callable[[np.ndarray], np.ndarray], lo: float, hi: float,
 
 def zoom_maximum(values_of: Callable[[np.ndarray], np.ndarray], lo: float, hi: float) -> tuple[float, float]:
     """(max, argmax) of a function with one maximum on [lo, hi], to rounding."""
-    where, best = zoom(values_of, lo, hi, lambda s, v: np.argmax(v))
+    where, best = zoom(values_of, lo, hi, lambda s, v: int(np.argmax(v)))
     return best, where
 
 

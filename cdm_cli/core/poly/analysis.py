@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
-from ..numerics.arrays import Coefficients, FloatArray
-
 from ...errors import InfeasibleDesign
-
+from ..numerics.arrays import Coefficients, FloatArray
+from ..response import StepMetrics, step_metrics
 from . import polybatch as pb
 from .ratios import (
     Verdict,
@@ -22,7 +20,6 @@ from .ratios import (
     stability_limits,
     time_constant,
 )
-from ..response import StepMetrics, step_metrics
 from .roots import certified_roots, uncertain_note
 
 _THEOREM_5_TOLERANCE = 1e-9

@@ -8,7 +8,7 @@ a handful of array operations.
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 

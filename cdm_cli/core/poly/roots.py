@@ -26,13 +26,12 @@ of two (s = 2^e sigma), so that the roots of a polynomial in any time unit come 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
-from ..numerics.arrays import Coefficients, FloatArray
-
+from ..numerics.arrays import Coefficients
 from . import polybatch as pb
 
 ROOT_TOLERANCE = 5e-7  # half a unit in the sixth significant digit

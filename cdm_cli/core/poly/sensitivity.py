@@ -10,13 +10,11 @@ S_gi(0) = 0 and S_gi(jw) -> n - i as w -> infinity.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
-from ..numerics.arrays import Coefficients, FloatArray
-
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import Coefficients, FloatArray
 from ..numerics.margins import magnitude_peaks
 from .ratios import coefficients_from_ratios
 
@@ -39,7 +37,8 @@ class Sensitivities:
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             # Above |s| = 1 both polynomials are divided by s^n (evaluated in 1/s), so that a large
             # w * tau gives the limit n - i instead of inf/inf.
-            low: FloatArray = np.abs(np.array([np.polyval(c, 1j * x) for c in self.numerators]) / np.polyval(self.denominator, 1j * x))
+            low: FloatArray = np.abs(np.array([np.polyval(c, 1j * x) for c in self.numerators])
+                                     / np.polyval(self.denominator, 1j * x))
             t = -1j / x  # not 1 / (1j x): at x = inf (w tau beyond double precision) 1j * inf is nan + inf j
             high: FloatArray = np.abs(np.array([np.polyval(c[::-1], t) for c in self.numerators])
                           / np.polyval(self.denominator[::-1], t))

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
-from ..numerics.arrays import Coefficients, FloatArray
-
-
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import Coefficients, FloatArray
+from ..response import StepMetrics, step_metrics
 from .analysis import theorem5_ratios
 from .ratios import coefficients_from_ratios
-from ..response import StepMetrics, step_metrics
 
 Preset = Literal["nominal", "kessler", "theorem5"]
 

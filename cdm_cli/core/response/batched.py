@@ -10,12 +10,13 @@ from typing import Sequence
 
 import numpy as np
 
+from ..numerics.arrays import Coefficients
 from .grids import SETTLING_BAND, _TAIL_TOLERANCE, _grid_metrics
 from .scalar import (_CELLS_PER_CHUNK, _MAX_SAMPLES, _SAMPLES_PER_TIME_CONSTANT, MODAL_TOLERANCE, StepMetrics,
                      StepResponse, uniform_step_metrics)
 
 
-def step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | None:
+def step_metrics(num: Coefficients, den: Coefficients) -> StepMetrics | None:
     """Rise time, 2 % settling time and overshoot of the step response of num/den.
 
     Returns None when the system is not asymptotically stable (no final value).
@@ -129,7 +130,7 @@ def _horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
     return result
 
 
-def step_metrics_rows(nums: Sequence[Sequence[float]], dens: Sequence[Sequence[float]]) -> list[StepMetrics | None]:
+def step_metrics_rows(nums: Sequence[Coefficients], dens: Sequence[Coefficients]) -> list[StepMetrics | None]:
     """step_metrics(nums[k], dens[k]) for every k, with the work on all rows at once.
 
     Rows of one degree whose modal expansion passes the check of StepResponse
