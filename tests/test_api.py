@@ -156,9 +156,10 @@ def test_a_bad_parameter_is_named_as_each_layer_spells_it():
     `param`, the command line its option --param."""
     with pytest.raises(cdm_cli.ArgumentError) as refused:
         cdm_cli.vary(_spec("paper-q06"), "Jm")
-    assert str(refused.value) == "param Jm: this spec's plant is given by q" and refused.value.arguments == ("param",)
+    why = "this spec's plant is given by q (and the drive as built by cs, bl, torque_lag_s, delay_s)"
+    assert str(refused.value) == f"param Jm: {why}" and refused.value.arguments == ("param",)
     code, _, stderr = _command("vary", _spec("paper-q06"), "--param", "Jm")
-    assert code == 2 and stderr == "cdm: error: --param Jm: this spec's plant is given by q\n"
+    assert code == 2 and stderr == f"cdm: error: --param Jm: {why}\n"
 
 
 def test_sweep_reports_its_progress():
@@ -188,9 +189,9 @@ def test_tune_json_is_the_command_json(tuned):
 def test_vary_json_is_the_command_json(name, param, change, options):
     code, data, _ = _command("vary", _spec(name), "--param", param, *options, "--points", "4")
     report = cdm_cli.vary(_spec(name), param, change=change, points=4)
-    assert code == (0 if all(row["met"] for row in data) else 1)
+    assert code == (0 if all(row["met"] for row in data["rows"]) else 1) == (0 if report.all_met else 1)
     assert _json(report) == data
-    assert [round(row["change_pct"], 9) for row in data] == pytest.approx(list(np.linspace(*change, 4) * 100))
+    assert [round(row[f"{param}_change_pct"], 9) for row in data["rows"]] == pytest.approx(list(np.linspace(*change, 4) * 100))
 
 
 @pytest.mark.parametrize("name", SOLVE_SPECS)
@@ -1012,7 +1013,8 @@ def test_every_public_name_resolves_and_is_documented():
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):
         cdm_cli.desing  # noqa: B018
-    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_loop", "solve", "loop",
+    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks",
+                 "vary_loop", "solve", "loop",
                  "analyze", "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify",
                  "reproduce"):
         doc = getattr(api, name).__doc__

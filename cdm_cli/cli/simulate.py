@@ -44,11 +44,15 @@ class Baseline(str, Enum):
         "discretized exactly, the delay is a whole number of steps with a first-order hold of the "
         "delayed speed (error O(h^2)). --baseline pi adds the bandwidth-tuned 2DOF PI "
         "T = kt r - kp w_m + ki int(r - w_m), kp = 2 alpha J, ki = alpha^2 J, kt = alpha J, with alpha "
-        "for the fastest 2 % load settling unless --alpha. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
+        "for the fastest 2 % load settling unless --alpha. With --sample-time T the controller runs sampled, "
+        "in exactly the arithmetic `cdm export` writes, with a --computation-delay, on the drive as built, "
+        "exact between samples (the command held, the measurement delay exact to fractions of a sample); "
+        "the exit code then judges the sampled loop. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples("cdm simulate specs/measured-drive.yaml",
                     "cdm simulate specs/measured-drive.yaml --reference 100 --load-torque 0.5 --load-at 0.1 --plot sim.png",
-                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json"),
+                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json",
+                    "cdm simulate specs/measured-drive.yaml --sample-time 1e-4 --reference 100 -f csv -o run.csv"),
 )
 @guarded
 def simulate(
@@ -68,8 +72,20 @@ def simulate(
     step: Annotated[Optional[float], typer.Option(
         "--step", help="Sample and integration step, s; the delay must be a whole number of steps "
         "(default: 1/400 of the resonance period, a whole fraction of the delay).")] = None,
+    sample_time: Annotated[Optional[float], typer.Option(
+        "--sample-time", help="Run the controller sampled every T s, as `cdm export` writes it (Tustin, with "
+        "its torque limit and anti-windup), on the continuous drive, exact between samples; the trace is at "
+        "the samples, with the controller's measured_speed and torque_command. "
+        "Example: --sample-time 1e-4.")] = None,
+    computation_delay: Annotated[Optional[int], typer.Option(
+        "--computation-delay", help="With --sample-time: samples from the measurement to the command's "
+        "application (default: the spec's sampling.computation_delay, else 1; 0 allowed). "
+        "Example: --computation-delay 0.")] = None,
     baseline: Annotated[Optional[Baseline], typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
     alpha: Annotated[Optional[float], typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")] = None,
+    vary: Annotated[Optional[list[str]], typer.Option(
+        "--vary", metavar="FIELD=CHANGE", help="Run the nominal controller on a changed drive, e.g. --vary Jl=+20% (any field cdm vary "
+        "takes; repeat for several): never a redesign.")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
@@ -82,10 +98,15 @@ def simulate(
 
     if no_limit and torque_max is not None:
         raise typer.BadParameter("give --torque-max or --no-limit, not both")
+    changes = dict(_parse_vary(text) for text in vary or [])
+    if len(changes) != len(vary or []):
+        raise typer.BadParameter("give each field once in --vary")
     try:
         report = simulate_api(spec, reference=reference, load_torque=load_torque, load_at=load_at,
                               torque_max=torque_max, limit=not no_limit, anti_windup=not no_anti_windup,
-                              duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha)
+                              duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha,
+                              sample_time=sample_time, computation_delay=computation_delay,
+                              **({"vary": changes} if changes else {}))
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
         raise typer.BadParameter(exc.naming(option)) from None
     data = report.to_dict()
@@ -105,6 +126,16 @@ def simulate(
     if report.problems:
         sys.stderr.write("".join(f"cdm: {p}\n" for p in report.problems))
         raise typer.Exit(1)
+
+
+def _parse_vary(text: str) -> tuple[str, float]:
+    """`Jl=+20%` -> ("Jl", 0.2)."""
+    from .drive import parse_change
+
+    name, _, change = text.partition("=")
+    if not name.strip() or not change.strip():
+        raise typer.BadParameter(f"--vary {text!r}: give FIELD=CHANGE, e.g. --vary Jl=+20%")
+    return name.strip(), parse_change("--vary", change)
 
 
 COMMANDS = (simulate,)  # listed in this order by `cdm --help`
