@@ -12,6 +12,7 @@ nav:
   - Command groups:
       - The drive: drive.md
       - The drive as built, varied: robustness.md
+      - The review page (-f html): review-page.md
       - From a measurement: identify.md
       - Polynomial toolkit: poly.md
       - Any SISO plant: general.md

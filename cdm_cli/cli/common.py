@@ -268,14 +268,47 @@ def add_commands(app: typer.Typer, commands: Iterable[Callable]) -> None:
 
 
 class Format(str, Enum):
+    """Every output format; html only for the commands with a review page (ReviewFormatOption)."""
+
+    table = "table"
+    json = "json"
+    csv = "csv"
+    markdown = "markdown"
+    html = "html"
+
+
+class TextFormat(str, Enum):
+    """The choices of the commands without a review page."""
+
     table = "table"
     json = "json"
     csv = "csv"
     markdown = "markdown"
 
 
-FormatOption = Annotated[Format, typer.Option(
-    "--format", "-f", help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
+REVIEW_COMMANDS = "design, tune, vary, simulate and identify"
+
+
+def as_format(value) -> Format:
+    """A TextFormat choice as the Format member the commands compare against."""
+    return value if value is None else Format(value.value)
+
+
+def refuse_html(value: Format) -> Format:
+    """A guard where no page is written: html reaches no other output."""
+    if value is Format.html:
+        raise typer.BadParameter(f"html: the review page is written by {REVIEW_COMMANDS}; "
+                                 "give table, json, csv or markdown")
+    return value
+
+
+FormatOption = Annotated[TextFormat, typer.Option(
+    "--format", "-f", callback=as_format,
+    help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
+ReviewFormatOption = Annotated[Format, typer.Option(
+    "--format", "-f",
+    help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries; html for "
+         "one self-contained page to read, print or attach, e.g. -f html -o review.html.")]
 OutputOption = Annotated[
     Optional[Path], typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
 ]
@@ -509,6 +542,7 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
     """Render one result as JSON, CSV (one row per entry of `rows`, default the object itself) or tables."""
     from ..report.encode import to_csv_rows, to_json
 
+    refuse_html(format)
     if format is Format.json:
         text = to_json(data)
     elif format is Format.csv:
@@ -520,6 +554,7 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
 
 def render_tables(renderables: list, format: Format, output: Optional[Path]) -> str:
     """Tables for people, or Markdown: the text to write (empty when printed to the terminal already)."""
+    refuse_html(format)
     if format is Format.markdown:
         from ..report.encode import to_markdown
 

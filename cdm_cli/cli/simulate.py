@@ -13,7 +13,7 @@ from .common import (
     EXIT_CODES_HELP,
     DebugOption,
     Format,
-    FormatOption,
+    ReviewFormatOption,
     OutputOption,
     command,
     examples,
@@ -86,7 +86,7 @@ def simulate(
     vary: Annotated[Optional[list[str]], typer.Option(
         "--vary", metavar="FIELD=CHANGE", help="Run the nominal controller on a changed drive, e.g. --vary Jl=+20% (any field cdm vary "
         "takes; repeat for several): never a redesign.")] = None,
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[Optional[Path], picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
     debug: DebugOption = False,
@@ -101,8 +101,13 @@ def simulate(
     changes = dict(_parse_vary(text) for text in vary or [])
     if len(changes) != len(vary or []):
         raise typer.BadParameter("give each field once in --vary")
+    source = spec
+    if format is Format.html:
+        from .review import spec_source
+
+        source = spec_source(spec)
     try:
-        report = simulate_api(spec, reference=reference, load_torque=load_torque, load_at=load_at,
+        report = simulate_api(source, reference=reference, load_torque=load_torque, load_at=load_at,
                               torque_max=torque_max, limit=not no_limit, anti_windup=not no_anti_windup,
                               duration=duration, step=step, baseline=baseline and baseline.value, alpha=alpha,
                               sample_time=sample_time, computation_delay=computation_delay,
@@ -114,6 +119,10 @@ def simulate(
         text = to_json(data)
     elif format is Format.csv:
         text = simulation_csv(data)
+    elif format is Format.html:
+        from .review import simulate_page
+
+        text = simulate_page(report, data, source)
     else:
         text = render_tables(simulation_tables(data), format, output)
     write_output(text, output)
