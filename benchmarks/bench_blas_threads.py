@@ -25,11 +25,14 @@ BASE = [sys.executable, "-m", "cdm_cli"]  # this checkout, never another `cdm` o
 
 
 def _once(arguments: list[str], threads: int) -> float:
-    env = {**os.environ, **{name: str(threads) for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
-                                                             "MKL_NUM_THREADS")}}
+    env = {
+        **os.environ,
+        **{name: str(threads) for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")},
+    }
     start = time.perf_counter()
-    subprocess.run(BASE + arguments, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   cwd=ROOT, env=env)
+    subprocess.run(
+        BASE + arguments, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT, env=env
+    )
     return time.perf_counter() - start
 
 
@@ -52,10 +55,29 @@ def _compare(runs: int, cores: int, busy: int) -> None:
         commands = {
             "design": ["design", "specs/benchmark-drive.yaml", "-f", "json"],
             "tune": ["tune", "specs/benchmark-drive.yaml", "-f", "json"],
-            "vary (loop spec, 300 values)": ["vary", "specs/acc-benchmark-loop.yaml", "--param", "k", "--from",
-                                             "-50%", "--to", "+100%", "-n", "300", "-f", "csv"],
-            "sweep-q, 100,000 points": ["sweep-q", "--points", "100000", "-f", "csv", "-o",
-                                        str(Path(folder) / "sweep.csv")],
+            "vary (loop spec, 300 values)": [
+                "vary",
+                "specs/acc-benchmark-loop.yaml",
+                "--param",
+                "k",
+                "--from",
+                "-50%",
+                "--to",
+                "+100%",
+                "-n",
+                "300",
+                "-f",
+                "csv",
+            ],
+            "sweep-q, 100,000 points": [
+                "sweep-q",
+                "--points",
+                "100000",
+                "-f",
+                "csv",
+                "-o",
+                str(Path(folder) / "sweep.csv"),
+            ],
         }
         print(f"{cores} cores, {busy} busy processes beside; median of {runs} interleaved runs")
         for name, arguments in commands.items():

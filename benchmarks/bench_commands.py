@@ -55,7 +55,9 @@ def main() -> None:
         median = statistics.median(times[name])
         target = table[name][1]
         verdict = "" if target is None else ("met" if median / design <= target else "NOT met")
-        print(f"{name:<13} {median:>9.3f} {median / design:>9.2f} {'' if target is None else f'<= {target:g}':>7}   {verdict}")
+        print(
+            f"{name:<13} {median:>9.3f} {median / design:>9.2f} {'' if target is None else f'<= {target:g}':>7}   {verdict}"
+        )
 
 
 if __name__ == "__main__":

@@ -29,8 +29,10 @@ def cases(folder: str) -> dict[str, tuple[list[str], float | None]]:
         "design": (["design", SPEC, "-f", "json"], None),
         "simulate --sample-time": (["simulate", SPEC, "--sample-time", "1e-4", "-f", "json"], 2.0),
         "export": (["export", SPEC, "--sample-time", "1e-4", "-o", header], 1.5),
-        "export --test-vectors": (["export", SPEC, "--sample-time", "1e-4", "-o", header,
-                                   "--test-vectors", vectors], 1.5),
+        "export --test-vectors": (
+            ["export", SPEC, "--sample-time", "1e-4", "-o", header, "--test-vectors", vectors],
+            1.5,
+        ),
     }
 
 
@@ -45,16 +47,19 @@ def main() -> None:
         for _ in range(args.runs):
             for name, (arguments, _) in table.items():
                 start = time.perf_counter()
-                subprocess.run(base + arguments, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               check=True)
+                subprocess.run(
+                    base + arguments, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True
+                )
                 times[name].append(time.perf_counter() - start)
     design = statistics.median(times["design"])
     print(f"{'command':<24} {'median s':>9} {'x design':>9} {'target':>7}   ({args.runs} interleaved runs)")
     for name, (_, target) in table.items():
         median = statistics.median(times[name])
         verdict = "" if target is None else ("met" if median / design <= target else "NOT met")
-        print(f"{name:<24} {median:>9.3f} {median / design:>9.2f} {'' if target is None else f'<= {target:g}':>7}"
-              f"   {verdict}")
+        print(
+            f"{name:<24} {median:>9.3f} {median / design:>9.2f} {'' if target is None else f'<= {target:g}':>7}"
+            f"   {verdict}"
+        )
 
 
 if __name__ == "__main__":

@@ -27,8 +27,12 @@ COMMANDS = {
 
 def _once(arguments: list[str]) -> float:
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "cdm_cli", *arguments, "--format", "json"], capture_output=True,
-                          text=True, cwd=SPECS.parent)
+    done = subprocess.run(
+        [sys.executable, "-m", "cdm_cli", *arguments, "--format", "json"],
+        capture_output=True,
+        text=True,
+        cwd=SPECS.parent,
+    )
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(arguments)} failed: {done.stderr}")
@@ -46,8 +50,10 @@ def main() -> None:
     base = statistics.median(times[next(iter(COMMANDS))])
     print(f"{'command':<52} {'median s':>9} {'fastest s':>10} {'ratio':>7}   ({runs} runs each, alternating)")
     for name, values in times.items():
-        print(f"{name:<52} {statistics.median(values):>9.3f} {min(values):>10.3f} "
-              f"{statistics.median(values) / base:>6.2f}x")
+        print(
+            f"{name:<52} {statistics.median(values):>9.3f} {min(values):>10.3f} "
+            f"{statistics.median(values) / base:>6.2f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -56,10 +56,10 @@ def main() -> None:
         write_measurement(frf)
         cases = {
             "cdm design (json)": base + ["design", str(SPEC), "-f", "json"],
-            "cdm identify, 1000 points, --with-lag --with-delay (json)":
-                base + ["identify", str(frf), "--with-lag", "--with-delay", "-f", "json"],
-            "cdm identify, same, -o spec.yaml": base + ["identify", str(frf), "--with-lag", "--with-delay",
-                                                         "-o", str(Path(folder) / "spec.yaml")],
+            "cdm identify, 1000 points, --with-lag --with-delay (json)": base
+            + ["identify", str(frf), "--with-lag", "--with-delay", "-f", "json"],
+            "cdm identify, same, -o spec.yaml": base
+            + ["identify", str(frf), "--with-lag", "--with-delay", "-o", str(Path(folder) / "spec.yaml")],
         }
         times: dict[str, list[float]] = {name: [] for name in cases}
         for _ in range(runs):
@@ -86,8 +86,10 @@ def main() -> None:
         for _ in range(20):
             fit = fit_drive(measured.omega, measured.response, True, True)
         fitting = (time.perf_counter() - start) / 20
-        print(f"core: read_frf {1e3 * read:.1f} ms, fit_drive {1e3 * fitting:.1f} ms "
-              f"({fit.evaluations} model evaluations, rms {fit.rms_error_db:.3f} dB, {fit.rms_error_deg:.2f} deg)")
+        print(
+            f"core: read_frf {1e3 * read:.1f} ms, fit_drive {1e3 * fitting:.1f} ms "
+            f"({fit.evaluations} model evaluations, rms {fit.rms_error_db:.3f} dB, {fit.rms_error_deg:.2f} deg)"
+        )
 
 
 if __name__ == "__main__":

@@ -40,11 +40,15 @@ def main() -> None:
             design.append(_time(cdm + ["design", str(SPEC), "--format", "json"]))
             reproduce.append(_time(cdm + ["reproduce", "paper000", "-o", folder]))
     print(f"{'command':<40} {'median':>8} {'fastest':>8}")
-    for name, times in (("cdm design specs/paper-q08.yaml -f json", design), ("cdm reproduce paper000 -o DIR", reproduce)):
+    for name, times in (
+        ("cdm design specs/paper-q08.yaml -f json", design),
+        ("cdm reproduce paper000 -o DIR", reproduce),
+    ):
         print(f"{name:<40} {statistics.median(times):7.2f}s {min(times):7.2f}s")
     ratio = statistics.median(reproduce) / statistics.median(design)
-    print(f"ratio of the medians: {ratio:.1f}x (target: at most 15x); of the fastest: "
-          f"{min(reproduce) / min(design):.1f}x")
+    print(
+        f"ratio of the medians: {ratio:.1f}x (target: at most 15x); of the fastest: {min(reproduce) / min(design):.1f}x"
+    )
 
 
 if __name__ == "__main__":

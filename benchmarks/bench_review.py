@@ -23,7 +23,9 @@ ROOT = Path(__file__).resolve().parent.parent
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=7)
-    parser.add_argument("--spec", action="append", help="spec(s) to time (default: the benchmark and the measured drive)")
+    parser.add_argument(
+        "--spec", action="append", help="spec(s) to time (default: the benchmark and the measured drive)"
+    )
     args = parser.parse_args()
     specs = args.spec or [str(ROOT / "specs" / "benchmark-drive.yaml"), str(ROOT / "specs" / "measured-drive.yaml")]
     base = [sys.executable, "-m", "cdm_cli"]  # this checkout (run from its root), not a `cdm` on the PATH

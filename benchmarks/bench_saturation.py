@@ -30,10 +30,15 @@ PREVIOUS = "8b1fe33"  # the last commit with the per-step saturation
 
 
 def _previous_module():
-    source = subprocess.run(["git", "show", f"{PREVIOUS}:cdm_cli/core/simulate.py"], cwd=ROOT, check=True,
-                            capture_output=True, text=True).stdout
-    for old, new in ((".drive import", ".as_built import"), (".linalg import", "..numerics.linalg import"),
-                     (".realloop import", ".as_built_loop import"), ("from ..errors", "from ...errors")):
+    source = subprocess.run(
+        ["git", "show", f"{PREVIOUS}:cdm_cli/core/simulate.py"], cwd=ROOT, check=True, capture_output=True, text=True
+    ).stdout
+    for old, new in (
+        (".drive import", ".as_built import"),
+        (".linalg import", "..numerics.linalg import"),
+        (".realloop import", ".as_built_loop import"),
+        ("from ..errors", "from ...errors"),
+    ):
         source = source.replace(f"from {old}", f"from {new}") if old.startswith(".") else source.replace(old, new)
     spec = importlib.util.spec_from_loader("cdm_cli.core.drive._previous_simulate", loader=None)
     module = importlib.util.module_from_spec(spec)
@@ -45,11 +50,11 @@ def _previous_module():
 
 def speed(runs: int) -> None:
     sys.path.insert(0, str(ROOT))
+    from cdm_cli.api._shared import design_of
     from cdm_cli.core.drive import simulate as current
     from cdm_cli.core.drive.as_built_loop import SpeedController
     from cdm_cli.core.drive.as_built_response import normalize
     from cdm_cli.spec import load_design_spec
-    from cdm_cli.api._shared import design_of
 
     previous = _previous_module()
     spec = load_design_spec(SPEC)
@@ -58,15 +63,23 @@ def speed(runs: int) -> None:
     from cdm_cli.core.drive.baseline import pi_controller
 
     cases["PI (alpha 50)"] = pi_controller(spec.to_drive(), 50.0)
-    print(f"{'run (1 s, reference 100 rad/s, limit 5 N m, load 0.5 N m)':<58} {'previous ms':>11} {'exact ms':>9} {'ratio':>6}")
+    print(
+        f"{'run (1 s, reference 100 rad/s, limit 5 N m, load 0.5 N m)':<58} {'previous ms':>11} {'exact ms':>9} {'ratio':>6}"
+    )
     worst = 0.0
     for label, ctrl in cases.items():
         plant, c, k = normalize(spec.to_drive(), ctrl)
         torque = 5.0 / k.torque
-        old = previous.Scenario(reference=100.0, load_torque=0.5 / k.torque, load_at_s=0.5 * k.omega_a,
-                                torque_max=torque, anti_windup=True)
-        new = current.Scenario(reference=100.0, load_torque=0.5 / k.torque, load_at_s=0.5 * k.omega_a,
-                               torque_max=torque, anti_windup="clamp")
+        old = previous.Scenario(
+            reference=100.0, load_torque=0.5 / k.torque, load_at_s=0.5 * k.omega_a, torque_max=torque, anti_windup=True
+        )
+        new = current.Scenario(
+            reference=100.0,
+            load_torque=0.5 / k.torque,
+            load_at_s=0.5 * k.omega_a,
+            torque_max=torque,
+            anti_windup="clamp",
+        )
         times: dict[str, list[float]] = {"previous": [], "exact": []}
         for _ in range(runs):
             for name, module, scenario in (("previous", previous, old), ("exact", current, new)):
@@ -84,8 +97,23 @@ def memory(samples: int, baseline: bool) -> None:
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "sim.json"
         step = 1e-5
-        command = [sys.executable, "-m", "cdm_cli", "simulate", str(SPEC), "--reference", "100", "--step", str(step),
-                   "--duration", repr(step * (samples - 1)), "-f", "json", "-o", str(out)]
+        command = [
+            sys.executable,
+            "-m",
+            "cdm_cli",
+            "simulate",
+            str(SPEC),
+            "--reference",
+            "100",
+            "--step",
+            str(step),
+            "--duration",
+            repr(step * (samples - 1)),
+            "-f",
+            "json",
+            "-o",
+            str(out),
+        ]
         if baseline:
             command += ["--baseline", "pi"]
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
@@ -96,15 +124,18 @@ def memory(samples: int, baseline: bool) -> None:
         size = out.stat().st_size if out.exists() else 0
     label = f"cdm simulate -f json, {samples:,} samples" + (" --baseline pi" if baseline else "")
     note = "" if peak > before else " (an earlier child was larger)"
-    print(f"{label:<52} exit {done.returncode}, {elapsed:6.1f} s, peak RSS {peak / 1024:7.1f} MiB{note}, "
-          f"{peak * 1024 / samples:6.0f} B/sample, file {size / 2**20:6.1f} MiB")
+    print(
+        f"{label:<52} exit {done.returncode}, {elapsed:6.1f} s, peak RSS {peak / 1024:7.1f} MiB{note}, "
+        f"{peak * 1024 / samples:6.0f} B/sample, file {size / 2**20:6.1f} MiB"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=7)
-    parser.add_argument("--samples", type=int, action="append", help="trace lengths for the memory runs "
-                        "(default 100,000 and 1,000,000)")
+    parser.add_argument(
+        "--samples", type=int, action="append", help="trace lengths for the memory runs (default 100,000 and 1,000,000)"
+    )
     parser.add_argument("--skip-memory", action="store_true")
     args = parser.parse_args()
     speed(args.runs)

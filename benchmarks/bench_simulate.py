@@ -53,10 +53,23 @@ def main() -> None:
     base = [sys.executable, "-m", "cdm_cli"]
     cases = {
         "cdm design (json)": base + ["design", str(SPEC), "-f", "json"],
-        "cdm simulate 1 s @ 10 kHz": base + ["simulate", str(SPEC), "--reference", "100", "--duration", "1",
-                                             "--step", "1e-4", "-f", "json"],
-        "cdm simulate ... --baseline pi": base + ["simulate", str(SPEC), "--reference", "100", "--duration", "1",
-                                                  "--step", "1e-4", "--baseline", "pi", "-f", "json"],
+        "cdm simulate 1 s @ 10 kHz": base
+        + ["simulate", str(SPEC), "--reference", "100", "--duration", "1", "--step", "1e-4", "-f", "json"],
+        "cdm simulate ... --baseline pi": base
+        + [
+            "simulate",
+            str(SPEC),
+            "--reference",
+            "100",
+            "--duration",
+            "1",
+            "--step",
+            "1e-4",
+            "--baseline",
+            "pi",
+            "-f",
+            "json",
+        ],
     }
     results: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(runs):

@@ -67,17 +67,20 @@ def main() -> None:
     parser.add_argument("--baseline-points", type=int, default=2_000)
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--million", action="store_true", help="also the 10^6-point sweep against cdm design")
-    parser.add_argument("--breakdown", action="store_true",
-                        help="only the CPU time per point of each part of a sweep, and the points per second on one core")
+    parser.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="only the CPU time per point of each part of a sweep, and the points per second on one core",
+    )
     args = parser.parse_args()
     if args.breakdown:
         breakdown()
         return
 
+    import control  # noqa: F401  (import cost kept out of the per-point timing)
+
     from cdm_cli.core.drive.sweep import sweep_mipd
     from cdm_cli.core.drive.twomass import TwoMassPlant
-
-    import control  # noqa: F401  (import cost kept out of the per-point timing)
 
     qs = np.linspace(0.25, 0.95, args.baseline_points)
     warnings.simplefilter("ignore")
@@ -96,30 +99,48 @@ def main() -> None:
     print(f"  ratio                 {per_point_base / per_point_ours:8.1f}x")
     # CPU time of this process (both threads of the sweep core): the cost per point, which other
     # load on the machine disturbs less than the wall time.
-    print(f"  CPU time: python-control {baseline_cpu / qs.size * 1e3:.4f} ms/point, cdm {sweep_cpu / qs.size * 1e3:.4f}"
-          f" ms/point, ratio {baseline_cpu / sweep_cpu:.1f}x")
+    print(
+        f"  CPU time: python-control {baseline_cpu / qs.size * 1e3:.4f} ms/point, cdm {sweep_cpu / qs.size * 1e3:.4f}"
+        f" ms/point, ratio {baseline_cpu / sweep_cpu:.1f}x"
+    )
 
     gains = max(float(np.nanmax(np.abs(getattr(ours.gains, k) / reference[k] - 1))) for k in ("Kp", "Ki", "Kd", "Td"))
     pm_difference = float(np.nanmax(np.abs(ours.phase_margin_deg - reference["pm"])))
     nonsense = int(np.sum(reference["gm"] < 1e-6))
     print(f"  largest gain difference      {gains:.2e} (relative)")
     print(f"  largest phase margin difference {pm_difference:.2e} deg")
-    print(f"  points where control.margin reports a gain margin below 1e-6: {nonsense} (cdm: {int(np.sum(ours.gain_margin < 1e-6))})")
+    print(
+        f"  points where control.margin reports a gain margin below 1e-6: {nonsense} (cdm: {int(np.sum(ours.gain_margin < 1e-6))})"
+    )
 
     # This checkout (run from its root), never another `cdm` on the PATH.
     base = [sys.executable, "-m", "cdm_cli"]
     command = base + [
-        "sweep-q", "--q-min", "0.25", "--q-max", "0.95", "--points", str(args.points), "--format", "csv", "-o"]
+        "sweep-q",
+        "--q-min",
+        "0.25",
+        "--q-max",
+        "0.95",
+        "--points",
+        str(args.points),
+        "--format",
+        "csv",
+        "-o",
+    ]
     with tempfile.TemporaryDirectory() as folder:
         times = []
         for _ in range(args.runs):
             begin = time.perf_counter()
             subprocess.run(command + [str(Path(folder) / "sweep.csv")], check=True, cwd=ROOT)
             times.append(time.perf_counter() - begin)
-    print(f"whole command, {args.points} points to CSV: median {statistics.median(times):.3f} s, "
-          f"fastest {min(times):.3f} s ({args.runs} runs)")
-    print(f"  python-control loop for {args.points} points at the rate above: {per_point_base * args.points:.1f} s "
-          f"({per_point_base * args.points / statistics.median(times):.0f}x the whole command)")
+    print(
+        f"whole command, {args.points} points to CSV: median {statistics.median(times):.3f} s, "
+        f"fastest {min(times):.3f} s ({args.runs} runs)"
+    )
+    print(
+        f"  python-control loop for {args.points} points at the rate above: {per_point_base * args.points:.1f} s "
+        f"({per_point_base * args.points / statistics.median(times):.0f}x the whole command)"
+    )
     if args.million:
         million(base, max(1, args.runs // 2))
 
@@ -127,12 +148,16 @@ def main() -> None:
 def breakdown(points: int = 100_000) -> None:
     """CPU time per point of the parts of `cdm sweep-q` (one thread, one core), and the points per
     second of `sweep_mipd` on one core: the figures behind the README's account of where the time goes."""
+    from cdm_cli.core.drive import sweep
+    from cdm_cli.core.drive.twomass import (
+        TwoMassPlant,
+        characteristic_coefficients_rows,
+        gains_from_coefficients,
+        loop_polynomial_rows,
+    )
     from cdm_cli.core.numerics.margins import loop_margins_rows
     from cdm_cli.core.poly.ratios import coefficients_from_ratios
     from cdm_cli.core.response import StepResponse, family_step_metrics
-    from cdm_cli.core.drive import sweep
-    from cdm_cli.core.drive.twomass import (TwoMassPlant, characteristic_coefficients_rows, gains_from_coefficients,
-                                      loop_polynomial_rows)
     from cdm_cli.report.encode import sweep_csv_blocks
     from cdm_cli.report.serialize import sweep_columns
 
@@ -150,7 +175,9 @@ def breakdown(points: int = 100_000) -> None:
     result = sweep.sweep_mipd(TwoMassPlant.from_q(q), gamma)
     rate = points / (time.perf_counter() - begin)
     coefficients = characteristic_coefficients_rows(result.q_values, result.tau, gamma)
-    numerator, denominator = loop_polynomial_rows(result.q_values, gains_from_coefficients(coefficients, result.q_values))
+    numerator, denominator = loop_polynomial_rows(
+        result.q_values, gains_from_coefficients(coefficients, result.q_values)
+    )
     unit = StepResponse([1.0], coefficients_from_ratios(gamma, 1.0, 1.0))
     columns = sweep_columns(result)
     parts = {
@@ -176,14 +203,31 @@ def million(base: list[str], runs: int) -> None:
             subprocess.run(base + ["design", spec, "-f", "json"], check=False, stdout=subprocess.DEVNULL, cwd=ROOT)
             design.append(time.perf_counter() - begin)
             begin = time.perf_counter()
-            child = subprocess.Popen(base + ["sweep-q", "--q-min", "0.25", "--q-max", "0.95", "--points", "1000000",
-                                             "--format", "csv", "-o", str(Path(folder) / "million.csv")], cwd=ROOT)
+            child = subprocess.Popen(
+                base
+                + [
+                    "sweep-q",
+                    "--q-min",
+                    "0.25",
+                    "--q-max",
+                    "0.95",
+                    "--points",
+                    "1000000",
+                    "--format",
+                    "csv",
+                    "-o",
+                    str(Path(folder) / "million.csv"),
+                ],
+                cwd=ROOT,
+            )
             _, _, usage = os.wait4(child.pid, 0)
             sweep.append(time.perf_counter() - begin)
             peak = max(peak, usage.ru_maxrss)
     ratio = statistics.median(sweep) / statistics.median(design)
-    print(f"10^6 points to CSV: median {statistics.median(sweep):.1f} s, cdm design {statistics.median(design):.3f} s "
-          f"({runs} interleaved runs): {ratio:.0f}x cdm design; peak RSS {peak / 1024:.0f} MiB")
+    print(
+        f"10^6 points to CSV: median {statistics.median(sweep):.1f} s, cdm design {statistics.median(design):.3f} s "
+        f"({runs} interleaved runs): {ratio:.0f}x cdm design; peak RSS {peak / 1024:.0f} MiB"
+    )
 
 
 if __name__ == "__main__":

@@ -42,12 +42,16 @@ def main() -> None:
             if done.returncode not in (0, 1):
                 sys.exit(f"{name} exited {done.returncode}")
     design = statistics.median(times["design"])
-    print(f"{'command':<13} {'median s':>9} {'x design':>9} {'target':>7}   ({args.runs} interleaved runs, {Path(SPEC).name})")
+    print(
+        f"{'command':<13} {'median s':>9} {'x design':>9} {'target':>7}   ({args.runs} interleaved runs, {Path(SPEC).name})"
+    )
     for name in CASES:
         median = statistics.median(times[name])
         target = None if name == "design" else TARGET
         verdict = "" if target is None else ("met" if median / design <= target else "NOT met")
-        print(f"{name:<13} {median:>9.3f} {median / design:>9.2f} {'' if target is None else f'<= {target:g}':>7}   {verdict}")
+        print(
+            f"{name:<13} {median:>9.3f} {median / design:>9.2f} {'' if target is None else f'<= {target:g}':>7}   {verdict}"
+        )
 
 
 if __name__ == "__main__":

@@ -20,10 +20,26 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 BASE = [sys.executable, "-m", "cdm_cli"]  # this checkout, never another `cdm` on the PATH
 CASES = {
-    "drive (benchmark-drive, Ks -20..+20 %)": ["vary", "specs/benchmark-drive.yaml", "--param", "Ks",
-                                                "--from", "-20%", "--to", "+20%"],
-    "loop (ACC benchmark, k -50..+100 %)": ["vary", "specs/acc-benchmark-loop.yaml", "--param", "k",
-                                            "--from", "-50%", "--to", "+100%"],
+    "drive (benchmark-drive, Ks -20..+20 %)": [
+        "vary",
+        "specs/benchmark-drive.yaml",
+        "--param",
+        "Ks",
+        "--from",
+        "-20%",
+        "--to",
+        "+20%",
+    ],
+    "loop (ACC benchmark, k -50..+100 %)": [
+        "vary",
+        "specs/acc-benchmark-loop.yaml",
+        "--param",
+        "k",
+        "--from",
+        "-50%",
+        "--to",
+        "+100%",
+    ],
 }
 
 
@@ -47,8 +63,10 @@ def main() -> None:
             varied.append(_once(command))
         start, total = statistics.median(base), statistics.median(varied)
         each = (total - start) / args.points
-        print(f"{name}: {args.points} variations {total:.2f} s, cdm design {start:.3f} s; "
-              f"{each * 1e3:.2f} ms per variation, 10,000 in about {start + each * 10_000:.0f} s")
+        print(
+            f"{name}: {args.points} variations {total:.2f} s, cdm design {start:.3f} s; "
+            f"{each * 1e3:.2f} ms per variation, 10,000 in about {start + each * 10_000:.0f} s"
+        )
 
 
 if __name__ == "__main__":

@@ -22,8 +22,22 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 BASE = [sys.executable, "-m", "cdm_cli"]  # this checkout, never another `cdm` on the PATH
 SPEC = "specs/measured-drive.yaml"  # cs 0.05 N m s/rad, torque lag 0.5 ms, delay 0.2 ms
-VARY = ["vary", SPEC, "--param", "Jl=normal:10%", "--param", "delay_s=-50%:+50%",
-        "--param", "torque_lag_s=-30%:+30%", "--seed", "1", "-f", "csv", "-o", os.devnull]
+VARY = [
+    "vary",
+    SPEC,
+    "--param",
+    "Jl=normal:10%",
+    "--param",
+    "delay_s=-50%:+50%",
+    "--param",
+    "torque_lag_s=-30%:+30%",
+    "--seed",
+    "1",
+    "-f",
+    "csv",
+    "-o",
+    os.devnull,
+]
 
 
 def _once(arguments: list[str]) -> tuple[float, float]:
@@ -47,11 +61,15 @@ def main() -> None:
         varied.append(_once(VARY + ["--samples", str(args.samples)])[0])
     start, total = statistics.median(base), statistics.median(varied)
     each = (total - start) / args.samples
-    print(f"cdm design {start:.3f} s; cdm vary --samples {args.samples} {total:.2f} s: {total / start:.1f} x design "
-          f"(target <= 40 x for 10,000); {each * 1e3:.2f} ms per drive (ideal and as built)")
+    print(
+        f"cdm design {start:.3f} s; cdm vary --samples {args.samples} {total:.2f} s: {total / start:.1f} x design "
+        f"(target <= 40 x for 10,000); {each * 1e3:.2f} ms per drive (ideal and as built)"
+    )
     if args.memory_samples:
         elapsed, peak = _once(VARY + ["--samples", str(args.memory_samples)])
-        print(f"cdm vary --samples {args.memory_samples}: {elapsed:.0f} s, peak memory {peak:.0f} MiB (target <= 400 MiB)")
+        print(
+            f"cdm vary --samples {args.memory_samples}: {elapsed:.0f} s, peak memory {peak:.0f} MiB (target <= 400 MiB)"
+        )
 
 
 if __name__ == "__main__":

@@ -28,16 +28,24 @@ def main() -> None:
             spec = Path(folder) / f"q{q}.yaml"
             spec.write_text(f"plant:\n  q: {q}\n")
             for objective, free in (("phase-margin", "gamma4"), ("ms", "gamma4"), ("phase-margin", "gamma3,gamma4")):
-                result = runner.invoke(app, ["tune", str(spec), "--objective", objective, "--overshoot-max", "2",
-                                             "--free", free, "-f", "json"])
+                result = runner.invoke(
+                    app,
+                    ["tune", str(spec), "--objective", objective, "--overshoot-max", "2", "--free", free, "-f", "json"],
+                )
                 data = json.loads(result.stdout)
-                rows = [("nominal", data["comparison"]["nominal"])] if objective == "phase-margin" and free == "gamma4" else []
+                rows = (
+                    [("nominal", data["comparison"]["nominal"])]
+                    if objective == "phase-margin" and free == "gamma4"
+                    else []
+                )
                 label = f"tuned, {objective}" + (", g3 free" if "gamma3" in free else "")
                 rows.append((label, data["comparison"]["tuned"]))
                 for label, d in rows:
                     r, load, drive = d["robustness"], d["response"]["load"], d["response"]["drive"]
-                    print(f"{q:>4} {label:<31} {d['tau']['value']:>6.3f} {d['gamma'][2]:>7.4f} {d['gamma'][3]:>7.4f} {r['phase_margin_deg']:>7.2f} "
-                          f"{r['ms']:>6.3f} {load['overshoot_pct']:>9.3f} {drive['overshoot_pct']:>10.3f} {load['rise_time_s']:>9.3f}")
+                    print(
+                        f"{q:>4} {label:<31} {d['tau']['value']:>6.3f} {d['gamma'][2]:>7.4f} {d['gamma'][3]:>7.4f} {r['phase_margin_deg']:>7.2f} "
+                        f"{r['ms']:>6.3f} {load['overshoot_pct']:>9.3f} {drive['overshoot_pct']:>10.3f} {load['rise_time_s']:>9.3f}"
+                    )
 
 
 if __name__ == "__main__":

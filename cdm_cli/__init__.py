@@ -11,7 +11,6 @@ The names are loaded on first use, so that `cdm --help` and shell completion
 do not pay for numpy, pydantic or python-control.
 """
 
-
 from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
@@ -20,8 +19,11 @@ _ERRORS = ("CdmError", "SpecError", "ArgumentError", "InfeasibleDesign", "Verifi
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import *  # noqa: F403 - the names of cdm_cli.api.__all__, the one list of them
-    from .errors import ArgumentError as ArgumentError, CdmError as CdmError, InfeasibleDesign as InfeasibleDesign
-    from .errors import SpecError as SpecError, VerificationError as VerificationError
+    from .errors import ArgumentError as ArgumentError
+    from .errors import CdmError as CdmError
+    from .errors import InfeasibleDesign as InfeasibleDesign
+    from .errors import SpecError as SpecError
+    from .errors import VerificationError as VerificationError
 
 
 def _api_names() -> tuple[str, ...]:

@@ -3,10 +3,11 @@ import sys
 import warnings
 from pathlib import Path
 
+import pytest  # noqa: E402
+
 # Imported before numpy, the command line sets one BLAS thread per process (cdm_cli/cli/__init__.py):
 # here per test worker, so that two workers on two cores do not run four BLAS threads.
 import cdm_cli.cli  # noqa: E402, F401
-import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data"
@@ -28,8 +29,20 @@ def _libraries_imported():
     so that the guard below sees only what a test itself changes."""
     import importlib
 
-    for name in ("numpy", "scipy.signal", "scipy.optimize", "scipy.linalg", "matplotlib", "control",
-                 "mpmath", "jsonschema", "hypothesis", "pydantic", "yaml", "rich.console"):
+    for name in (
+        "numpy",
+        "scipy.signal",
+        "scipy.optimize",
+        "scipy.linalg",
+        "matplotlib",
+        "control",
+        "mpmath",
+        "jsonschema",
+        "hypothesis",
+        "pydantic",
+        "yaml",
+        "rich.console",
+    ):
         try:
             importlib.import_module(name)
         except ImportError:
@@ -62,17 +75,31 @@ class CdmChild:
 
         self.env = dict(env)
         self._socket, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        self._server = subprocess.Popen([sys.executable, str(ROOT / "tests" / "cdm_zygote.py"), str(theirs.fileno())],
-                                        cwd=ROOT, env=self.env, pass_fds=[theirs.fileno()],
-                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+        self._server = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests" / "cdm_zygote.py"), str(theirs.fileno())],
+            cwd=ROOT,
+            env=self.env,
+            pass_fds=[theirs.fileno()],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+        )
         theirs.close()
 
     def close(self) -> None:
         self._socket.close()  # the server reads end of file and exits
         self._server.wait(timeout=30)
 
-    def run(self, args, *, stdin=None, stdout=None, stderr=None, timeout: float = 60.0,
-            umask: int | None = None, rlimits: dict[str, tuple[int, int]] | None = None):
+    def run(
+        self,
+        args,
+        *,
+        stdin=None,
+        stdout=None,
+        stderr=None,
+        timeout: float = 60.0,
+        umask: int | None = None,
+        rlimits: dict[str, tuple[int, int]] | None = None,
+    ):
         """stdin, stdout, stderr: an open file, whose descriptor the child gets; by default stdin is
         /dev/null and stdout and stderr are pipes, read into the result (capture_output=True)."""
         import json
@@ -138,8 +165,9 @@ class CdmChild:
                 return None
             return b"".join(chunks[name]).decode(encoding).replace("\r\n", "\n").replace("\r", "\n")
 
-        return subprocess.CompletedProcess(["python", "-m", "cdm_cli", *args], os.waitstatus_to_exitcode(status),
-                                           text("stdout"), text("stderr"))
+        return subprocess.CompletedProcess(
+            ["python", "-m", "cdm_cli", *args], os.waitstatus_to_exitcode(status), text("stdout"), text("stderr")
+        )
 
 
 # The environment every child of the tests gets: one BLAS thread, no bytecode written into the tree.

@@ -33,8 +33,16 @@ from cdm_cli.report.encode import to_json
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
 DATA = ROOT / "tests" / "data"
-DESIGN_SPECS = ["benchmark-drive", "ip-q02", "ipd-q05", "paper-q025", "paper-q04", "paper-q06", "paper-q08",
-                "q08-free-gamma4"]
+DESIGN_SPECS = [
+    "benchmark-drive",
+    "ip-q02",
+    "ipd-q05",
+    "paper-q025",
+    "paper-q04",
+    "paper-q06",
+    "paper-q08",
+    "q08-free-gamma4",
+]
 SOLVE_SPECS = ["pid-paper001", "sixth-order-solve", "two-mass-general"]
 runner = CliRunner()
 PID_LOOP = {"plant": {"num": [1], "den": [0.25, 1, 2, 1.5, 0]}, "controller": {"Ac": [1, 0], "Bc": [0.5, 1, 0.2]}}
@@ -87,15 +95,25 @@ def test_sampled_design_json_is_the_command_json(method):
     assert code == (0 if report.all_met else 1)
 
 
-@pytest.mark.parametrize("args, kwargs", [
-    ((), {}),
-    (("--from", "0.1", "--to", "0.9", "--points", "17", "--gamma", "2.5,2,2.2,3"),
-     {"bounds": (0.1, 0.9), "points": 17, "gamma": [2.5, 2, 2.2, 3]}),
-    ((_spec("benchmark-drive"), "--param", "Jl", "--from", "0.001", "--to", "0.02", "--points", "9", "--log"),
-     {"spec": _spec("benchmark-drive"), "param": "Jl", "bounds": (0.001, 0.02), "points": 9, "log": True}),
-    ((_spec("paper-q06"), "--param", "q", "--from", "0.2", "--to", "0.9", "--points", "8"),
-     {"spec": _spec("paper-q06"), "param": "q", "bounds": (0.2, 0.9), "points": 8}),
-], ids=["default", "q-range-gamma", "physical-Jl-log", "normalized-q"])
+@pytest.mark.parametrize(
+    "args, kwargs",
+    [
+        ((), {}),
+        (
+            ("--from", "0.1", "--to", "0.9", "--points", "17", "--gamma", "2.5,2,2.2,3"),
+            {"bounds": (0.1, 0.9), "points": 17, "gamma": [2.5, 2, 2.2, 3]},
+        ),
+        (
+            (_spec("benchmark-drive"), "--param", "Jl", "--from", "0.001", "--to", "0.02", "--points", "9", "--log"),
+            {"spec": _spec("benchmark-drive"), "param": "Jl", "bounds": (0.001, 0.02), "points": 9, "log": True},
+        ),
+        (
+            (_spec("paper-q06"), "--param", "q", "--from", "0.2", "--to", "0.9", "--points", "8"),
+            {"spec": _spec("paper-q06"), "param": "q", "bounds": (0.2, 0.9), "points": 8},
+        ),
+    ],
+    ids=["default", "q-range-gamma", "physical-Jl-log", "normalized-q"],
+)
 def test_sweep_json_is_the_command_json(args, kwargs):
     code, data, _ = _command("sweep-q", *args)
     report = cdm_cli.sweep_q(**kwargs)
@@ -182,16 +200,21 @@ def test_tune_json_is_the_command_json(tuned):
     assert data["search"]["objective"] == "ms" and data["comparison"]["nominal"] is not None
 
 
-@pytest.mark.parametrize("name, param, change, options", [
-    ("benchmark-drive", "Ks", (-0.3, 0.1), ("--from=-30%", "--to=+10%")),
-    ("paper-q06", "q", (-0.2, 0.2), ("--from=-20%", "--to=+20%")),
-])
+@pytest.mark.parametrize(
+    "name, param, change, options",
+    [
+        ("benchmark-drive", "Ks", (-0.3, 0.1), ("--from=-30%", "--to=+10%")),
+        ("paper-q06", "q", (-0.2, 0.2), ("--from=-20%", "--to=+20%")),
+    ],
+)
 def test_vary_json_is_the_command_json(name, param, change, options):
     code, data, _ = _command("vary", _spec(name), "--param", param, *options, "--points", "4")
     report = cdm_cli.vary(_spec(name), param, change=change, points=4)
     assert code == (0 if all(row["met"] for row in data["rows"]) else 1) == (0 if report.all_met else 1)
     assert _json(report) == data
-    assert [round(row[f"{param}_change_pct"], 9) for row in data["rows"]] == pytest.approx(list(np.linspace(*change, 4) * 100))
+    assert [round(row[f"{param}_change_pct"], 9) for row in data["rows"]] == pytest.approx(
+        list(np.linspace(*change, 4) * 100)
+    )
 
 
 @pytest.mark.parametrize("name", SOLVE_SPECS)
@@ -207,24 +230,35 @@ def test_loop_json_is_the_command_json():
     assert _json(cdm_cli.loop(_spec("pid-paper001-loop"))) == data
 
 
-@pytest.mark.parametrize("coefficients", [
-    [0.25, 1, 2, 2, 1, 0.2],  # paper 001, section 2.4
-    [1, 1, 1, 1, 1],  # unstable: no step metrics
-    [1, -3, 2],
-])
+@pytest.mark.parametrize(
+    "coefficients",
+    [
+        [0.25, 1, 2, 2, 1, 0.2],  # paper 001, section 2.4
+        [1, 1, 1, 1, 1],  # unstable: no step metrics
+        [1, -3, 2],
+    ],
+)
 def test_analyze_json_is_the_command_json(coefficients):
     code, data, _ = _command("analyze", *map(str, coefficients))
     assert code == 0
     assert _json(cdm_cli.analyze(coefficients)) == data
 
 
-@pytest.mark.parametrize("args, kwargs", [
-    (("--order", "8", "--preset", "theorem5", "--gamma1", "2.2", "--tau", "2.83"),
-     {"order": 8, "preset": "theorem5", "gamma1": 2.2, "tau": 2.83}),
-    (("--gamma", "2.5,2,2", "--rise-time", "3"), {"gamma": [2.5, 2, 2], "rise_time_s": 3.0}),
-    (("--order", "5", "--preset", "kessler", "--settling-time", "10", "--a0", "2"),
-     {"order": 5, "preset": "kessler", "settling_time_s": 10.0, "a0": 2.0}),
-], ids=["paper001-example", "gamma-rise-time", "kessler-settling"])
+@pytest.mark.parametrize(
+    "args, kwargs",
+    [
+        (
+            ("--order", "8", "--preset", "theorem5", "--gamma1", "2.2", "--tau", "2.83"),
+            {"order": 8, "preset": "theorem5", "gamma1": 2.2, "tau": 2.83},
+        ),
+        (("--gamma", "2.5,2,2", "--rise-time", "3"), {"gamma": [2.5, 2, 2], "rise_time_s": 3.0}),
+        (
+            ("--order", "5", "--preset", "kessler", "--settling-time", "10", "--a0", "2"),
+            {"order": 5, "preset": "kessler", "settling_time_s": 10.0, "a0": 2.0},
+        ),
+    ],
+    ids=["paper001-example", "gamma-rise-time", "kessler-settling"],
+)
 def test_target_json_is_the_command_json(args, kwargs):
     code, data, _ = _command("target", *args)
     assert code == 0
@@ -239,17 +273,22 @@ def test_responses_and_gamma1_search_json_are_the_command_json():
 
 
 def test_sensitivity_json_is_the_command_json():
-    code, data, _ = _command("sensitivity", "--gamma", "2.5,2,2", "--tau", "2", "--points", "7",
-                             "--from", "0.1", "--to", "10")
+    code, data, _ = _command(
+        "sensitivity", "--gamma", "2.5,2,2", "--tau", "2", "--points", "7", "--from", "0.1", "--to", "10"
+    )
     assert code == 0
     assert _json(cdm_cli.sensitivity([2.5, 2, 2], tau=2.0, points=7, omega_min=0.1, omega_max=10.0)) == data
 
 
-@pytest.mark.parametrize("args, kwargs", [
-    (("0.25", "1", "2", "2", "1", "0.2"), {"coefficients": [0.25, 1, 2, 2, 1, 0.2]}),
-    (("1", "-2", "3"), {"coefficients": [1, -2, 3]}),
-    (("--spec", _spec("paper-q04")), {"spec": _spec("paper-q04")}),
-], ids=["paper001-example", "negative", "design-loop"])
+@pytest.mark.parametrize(
+    "args, kwargs",
+    [
+        (("0.25", "1", "2", "2", "1", "0.2"), {"coefficients": [0.25, 1, 2, 2, 1, 0.2]}),
+        (("1", "-2", "3"), {"coefficients": [1, -2, 3]}),
+        (("--spec", _spec("paper-q04")), {"spec": _spec("paper-q04")}),
+    ],
+    ids=["paper001-example", "negative", "design-loop"],
+)
 def test_diagram_json_is_the_command_json(args, kwargs):
     code, data, _ = _command("diagram", *args)
     report = cdm_cli.diagram(**kwargs)
@@ -258,20 +297,31 @@ def test_diagram_json_is_the_command_json(args, kwargs):
     assert (data["ac_ap"] is None) == ("spec" not in kwargs)
 
 
-@pytest.mark.parametrize("name, param, change, options", [
-    ("acc-benchmark", "k", (-0.5, 1.0), ("--from=-50%", "--to=+100%", "--points", "7", "--stability-range")),
-    ("acc-benchmark", "k", (-0.9, 9.0), ("--from", "-90%", "--to", "+900%", "--points", "5", "--stability-range")),
-    ("acc-benchmark-loop", "m2", (-0.2, 0.2), ("--points", "3")),
-], ids=["acc-stable", "acc-beyond-the-range", "numbers-held"])
+@pytest.mark.parametrize(
+    "name, param, change, options",
+    [
+        ("acc-benchmark", "k", (-0.5, 1.0), ("--from=-50%", "--to=+100%", "--points", "7", "--stability-range")),
+        ("acc-benchmark", "k", (-0.9, 9.0), ("--from", "-90%", "--to", "+900%", "--points", "5", "--stability-range")),
+        ("acc-benchmark-loop", "m2", (-0.2, 0.2), ("--points", "3")),
+    ],
+    ids=["acc-stable", "acc-beyond-the-range", "numbers-held"],
+)
 def test_vary_on_a_loop_spec_json_is_the_command_json(name, param, change, options):
     code, data, stderr = _command("vary", _spec(name), "--param", param, *options)
-    report = cdm_cli.vary_loop(_spec(name), param, change=change, points=int(options[options.index("--points") + 1]),
-                               stability_range="--stability-range" in options)
+    report = cdm_cli.vary_loop(
+        _spec(name),
+        param,
+        change=change,
+        points=int(options[options.index("--points") + 1]),
+        stability_range="--stability-range" in options,
+    )
     assert _json(report) == data == report.to_dict()
     # The command exits 1 exactly where the report is not met, and says why for each loop.
     assert code == (0 if report.all_met else 1)
     assert stderr == "".join(f"cdm: {p}\n" for p in report.problems)
-    assert len(data["rows"]) == len(report.rows) and (data["stability_range"] is None) == ("--stability-range" not in options)
+    assert len(data["rows"]) == len(report.rows) and (data["stability_range"] is None) == (
+        "--stability-range" not in options
+    )
 
 
 def test_toolkit_reports_draw_what_they_report():
@@ -293,40 +343,97 @@ def test_toolkit_reports_draw_what_they_report():
 # What the API says of a bad argument, and how the command line says it: the same words, each
 # argument named as its layer spells it (usage errors, with the hint to the command's help).
 TOOLKIT_REFUSALS = [
-    (lambda: cdm_cli.analyze([1, 2]), ["analyze", "1", "2"],
-     "give at least three coefficients (degree 2 or more), highest power first", None),
-    (lambda: cdm_cli.analyze([1, 0, 2]), ["analyze", "1", "0", "2"],
-     "every coefficient must be finite and non-zero (the ratios divide by each)", None),
-    (lambda: cdm_cli.analyze(["1", "x", "2"]), ["analyze", "1", "x", "2"],
-     "'x' is not a number: coefficients must be numbers, highest power first", None),
-    (lambda: cdm_cli.target(order=5), ["target", "--order", "5"],
-     "give exactly one of tau, rise_time_s and settling_time_s",
-     "give exactly one of --tau, --rise-time and --settling-time"),
-    (lambda: cdm_cli.target(order=5, tau=-1.0), ["target", "--order", "5", "--tau", "-1"],
-     "the time and a0 must be positive and finite", "the time and --a0 must be positive and finite"),
-    (lambda: cdm_cli.target(tau=1.0), ["target", "--tau", "1"],
-     "give order (with preset) or gamma", "give --order (with --preset) or --gamma"),
-    (lambda: cdm_cli.target(order=5, gamma=[2.5, 2], tau=1.0), ["target", "--order", "5", "--gamma", "2.5,2", "--tau", "1"],
-     "gamma has 2 ratios; order 5 needs 4", "--gamma has 2 ratios; order 5 needs 4"),
-    (lambda: cdm_cli.target(order=5, preset="theorem5", tau=1.0), ["target", "--order", "5", "--preset", "theorem5", "--tau", "1"],
-     "the theorem5 preset needs gamma1 > 2 (Theorem 5 (i))", None),
+    (
+        lambda: cdm_cli.analyze([1, 2]),
+        ["analyze", "1", "2"],
+        "give at least three coefficients (degree 2 or more), highest power first",
+        None,
+    ),
+    (
+        lambda: cdm_cli.analyze([1, 0, 2]),
+        ["analyze", "1", "0", "2"],
+        "every coefficient must be finite and non-zero (the ratios divide by each)",
+        None,
+    ),
+    (
+        lambda: cdm_cli.analyze(["1", "x", "2"]),
+        ["analyze", "1", "x", "2"],
+        "'x' is not a number: coefficients must be numbers, highest power first",
+        None,
+    ),
+    (
+        lambda: cdm_cli.target(order=5),
+        ["target", "--order", "5"],
+        "give exactly one of tau, rise_time_s and settling_time_s",
+        "give exactly one of --tau, --rise-time and --settling-time",
+    ),
+    (
+        lambda: cdm_cli.target(order=5, tau=-1.0),
+        ["target", "--order", "5", "--tau", "-1"],
+        "the time and a0 must be positive and finite",
+        "the time and --a0 must be positive and finite",
+    ),
+    (
+        lambda: cdm_cli.target(tau=1.0),
+        ["target", "--tau", "1"],
+        "give order (with preset) or gamma",
+        "give --order (with --preset) or --gamma",
+    ),
+    (
+        lambda: cdm_cli.target(order=5, gamma=[2.5, 2], tau=1.0),
+        ["target", "--order", "5", "--gamma", "2.5,2", "--tau", "1"],
+        "gamma has 2 ratios; order 5 needs 4",
+        "--gamma has 2 ratios; order 5 needs 4",
+    ),
+    (
+        lambda: cdm_cli.target(order=5, preset="theorem5", tau=1.0),
+        ["target", "--order", "5", "--preset", "theorem5", "--tau", "1"],
+        "the theorem5 preset needs gamma1 > 2 (Theorem 5 (i))",
+        None,
+    ),
     (lambda: cdm_cli.diagram(), ["diagram"], "give either coefficients or spec", "give either coefficients or --spec"),
-    (lambda: cdm_cli.diagram([1, 0, 3]), ["diagram", "1", "0", "3"],
-     "every coefficient must be finite and non-zero (the ratios divide by each)", None),
-    (lambda: cdm_cli.gamma1_search([2, 3]), ["gamma1-search", "--orders", "2,3"],
-     "gamma_1 search needs orders of 3 or more", None),
-    (lambda: cdm_cli.gamma1_search([4], others=0.0), ["gamma1-search", "--orders", "4", "--others", "0"],
-     "others must be positive and finite", "--others must be positive and finite"),
-    (lambda: cdm_cli.responses([4], preset="theorem5"), ["responses", "--orders", "4", "--preset", "theorem5"],
-     "the theorem5 preset needs gamma1 > 2 (Theorem 5 (i))", None),
-    (lambda: cdm_cli.sensitivity(omega_min=10.0, omega_max=1.0), ["sensitivity", "--from", "10", "--to", "1"],
-     "need 0 < omega_min < omega_max (rad/s) and a positive tau", "need 0 < --from < --to (rad/s) and a positive --tau"),
-    (lambda: cdm_cli.sensitivity(tau=0.0), ["sensitivity", "--tau", "0"],
-     "need 0 < omega_min < omega_max (rad/s) and a positive tau", "need 0 < --from < --to (rad/s) and a positive --tau"),
+    (
+        lambda: cdm_cli.diagram([1, 0, 3]),
+        ["diagram", "1", "0", "3"],
+        "every coefficient must be finite and non-zero (the ratios divide by each)",
+        None,
+    ),
+    (
+        lambda: cdm_cli.gamma1_search([2, 3]),
+        ["gamma1-search", "--orders", "2,3"],
+        "gamma_1 search needs orders of 3 or more",
+        None,
+    ),
+    (
+        lambda: cdm_cli.gamma1_search([4], others=0.0),
+        ["gamma1-search", "--orders", "4", "--others", "0"],
+        "others must be positive and finite",
+        "--others must be positive and finite",
+    ),
+    (
+        lambda: cdm_cli.responses([4], preset="theorem5"),
+        ["responses", "--orders", "4", "--preset", "theorem5"],
+        "the theorem5 preset needs gamma1 > 2 (Theorem 5 (i))",
+        None,
+    ),
+    (
+        lambda: cdm_cli.sensitivity(omega_min=10.0, omega_max=1.0),
+        ["sensitivity", "--from", "10", "--to", "1"],
+        "need 0 < omega_min < omega_max (rad/s) and a positive tau",
+        "need 0 < --from < --to (rad/s) and a positive --tau",
+    ),
+    (
+        lambda: cdm_cli.sensitivity(tau=0.0),
+        ["sensitivity", "--tau", "0"],
+        "need 0 < omega_min < omega_max (rad/s) and a positive tau",
+        "need 0 < --from < --to (rad/s) and a positive --tau",
+    ),
 ]
 
 
-@pytest.mark.parametrize("call, args, said, spelled", TOOLKIT_REFUSALS, ids=lambda v: v[0] if isinstance(v, list) else None)
+@pytest.mark.parametrize(
+    "call, args, said, spelled", TOOLKIT_REFUSALS, ids=lambda v: v[0] if isinstance(v, list) else None
+)
 def test_a_toolkit_refusal_reads_the_same_in_both_layers(call, args, said, spelled):
     with pytest.raises(cdm_cli.ArgumentError) as refused:
         call()
@@ -346,13 +453,25 @@ def test_a_loop_variation_refusal_reads_the_same_in_both_layers(tmp_path):
     unsolved = tmp_path / "unsolved.yaml"
     unsolved.write_text("".join(line for line in acc.splitlines(True) if not line.startswith(("gamma", "tau"))))
     cases = [
-        (_spec("acc-benchmark"), "nope", cdm_cli.ArgumentError,
-         f"{{}} nope: not a parameter of {_spec('acc-benchmark')} (parameters: m1, m2, k)"),
-        (str(zero), "c", cdm_cli.ArgumentError,
-         "{} c: its nominal value is 0, so relative changes ({}) cannot move it; give it a non-zero nominal value"),
-        (str(unsolved), "k", SpecError,
-         f"{unsolved}: controller: l3, l2, l1, l0, k3, k2, k1, k0 are unknowns and the spec gives neither gamma nor "
-         "target_polynomial to solve for them; give numbers or the ratios"),
+        (
+            _spec("acc-benchmark"),
+            "nope",
+            cdm_cli.ArgumentError,
+            f"{{}} nope: not a parameter of {_spec('acc-benchmark')} (parameters: m1, m2, k)",
+        ),
+        (
+            str(zero),
+            "c",
+            cdm_cli.ArgumentError,
+            "{} c: its nominal value is 0, so relative changes ({}) cannot move it; give it a non-zero nominal value",
+        ),
+        (
+            str(unsolved),
+            "k",
+            SpecError,
+            f"{unsolved}: controller: l3, l2, l1, l0, k3, k2, k1, k0 are unknowns and the spec gives neither gamma nor "
+            "target_polynomial to solve for them; give numbers or the ratios",
+        ),
     ]
     for path, param, kind, message in cases:
         with pytest.raises(kind) as refused:
@@ -416,8 +535,11 @@ def test_bad_spec_gives_the_command_message(path):
     assert str(again.value) == str(caught.value)
 
 
-@pytest.mark.parametrize("path", [p for p in _bad_specs() if p.is_file() and b"\0" not in p.read_bytes()
-                                  and p.name != "not-utf8.yaml"], ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path",
+    [p for p in _bad_specs() if p.is_file() and b"\0" not in p.read_bytes() and p.name != "not-utf8.yaml"],
+    ids=lambda p: p.name,
+)
 def test_yaml_text_is_validated_like_the_file(path):
     """The same text as a string: the same messages, at the same lines, with <string> for the file name."""
     with pytest.raises(SpecError) as from_file:
@@ -450,11 +572,20 @@ def test_infeasible_spec_gives_the_command_message(path):
 
 def test_a_path_text_and_mapping_give_the_same_spec():
     path = SPECS / "benchmark-drive.yaml"
-    data = {"name": "benchmark-drive", "description": "laboratory two-mass drive with a flexible coupling",
-            "plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "gamma": [2.5, 2, 2, 2],
-            "target": {"rise_time": 0.05}, "requirements": {"overshoot_max_pct": 2, "phase_margin_min_deg": 15}}
-    specs = [cdm_cli.load_spec(path), cdm_cli.load_spec(str(path)), cdm_cli.load_spec(path.read_text()),
-             cdm_cli.load_spec(data)]
+    data = {
+        "name": "benchmark-drive",
+        "description": "laboratory two-mass drive with a flexible coupling",
+        "plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2},
+        "gamma": [2.5, 2, 2, 2],
+        "target": {"rise_time": 0.05},
+        "requirements": {"overshoot_max_pct": 2, "phase_margin_min_deg": 15},
+    }
+    specs = [
+        cdm_cli.load_spec(path),
+        cdm_cli.load_spec(str(path)),
+        cdm_cli.load_spec(path.read_text()),
+        cdm_cli.load_spec(data),
+    ]
     assert all(s == specs[0] for s in specs)
     assert cdm_cli.load_spec(specs[0]) is specs[0]
     assert cdm_cli.design(data).to_dict() == cdm_cli.design(path).to_dict()
@@ -485,27 +616,59 @@ def test_a_mapping_is_validated_without_line_numbers():
     ]
 
 
-@pytest.mark.parametrize("source, message", [
-    (42, "expected a path, YAML text or a mapping, got int"),
-    ([{"plant": {"q": 0.5}}], "expected a path, YAML text or a mapping, got list"),
-    ("no-such-spec.yaml", "no-such-spec.yaml: no such file"),
-    ("- 1\n- 2\n", "<string>:1: the spec must be a mapping"),
-])
+@pytest.mark.parametrize(
+    "source, message",
+    [
+        (42, "expected a path, YAML text or a mapping, got int"),
+        ([{"plant": {"q": 0.5}}], "expected a path, YAML text or a mapping, got list"),
+        ("no-such-spec.yaml", "no-such-spec.yaml: no such file"),
+        ("- 1\n- 2\n", "<string>:1: the spec must be a mapping"),
+    ],
+)
 def test_other_sources_are_refused(source, message):
     with pytest.raises(SpecError, match=message):
         cdm_cli.load_spec(source)
 
 
-_SCALARS = (st.none() | st.booleans() | st.floats() | st.integers(-3, 3)
-            | st.sampled_from(["free", "k1", "m-ipd", "ip", "-1+2j", ""]))
+_SCALARS = (
+    st.none()
+    | st.booleans()
+    | st.floats()
+    | st.integers(-3, 3)
+    | st.sampled_from(["free", "k1", "m-ipd", "ip", "-1+2j", ""])
+)
 _VALUES = _SCALARS | st.lists(_SCALARS, max_size=6)
-_KEYS = st.sampled_from(["name", "plant", "controller", "gamma", "free", "target", "requirements", "tau",
-                         "q", "Jm", "Jl", "Ks", "num", "den", "zeros", "poles", "gain", "Ac", "Bc", "rise_time"])
+_KEYS = st.sampled_from(
+    [
+        "name",
+        "plant",
+        "controller",
+        "gamma",
+        "free",
+        "target",
+        "requirements",
+        "tau",
+        "q",
+        "Jm",
+        "Jl",
+        "Ks",
+        "num",
+        "den",
+        "zeros",
+        "poles",
+        "gain",
+        "Ac",
+        "Bc",
+        "rise_time",
+    ]
+)
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.dictionaries(_KEYS, st.dictionaries(_KEYS, _VALUES, max_size=4) | _VALUES, max_size=5),
-       st.sampled_from([None, "design", "loop"]))
+@given(
+    st.dictionaries(_KEYS, st.dictionaries(_KEYS, _VALUES, max_size=4) | _VALUES, max_size=5),
+    st.sampled_from([None, "design", "loop"]),
+)
 def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
     try:
         spec = cdm_cli.load_spec(data, kind=kind)
@@ -516,69 +679,74 @@ def test_a_mapping_never_raises_anything_but_spec_error(data, kind):
 
 
 # -- arguments ----------------------------------------------------------------------
-@pytest.mark.parametrize("call, message", [
-    (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=-1.0), "sample time must be a positive finite"),
-    (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=float("nan")), "sample time"),
-    (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=0.1, method="foh"), "method 'foh'"),
-    (lambda: cdm_cli.sweep_q(bounds=(0.5, 0.4)), "need 0 < low <= high < 1"),
-    (lambda: cdm_cli.sweep_q(bounds=(0.5,)), "two numbers"),
-    (lambda: cdm_cli.sweep_q(param="Jl"), "needs a spec"),
-    (lambda: cdm_cli.sweep_q(points=0), "points must be a whole number from 1 to 1000000"),
-    (lambda: cdm_cli.sweep_q(points=2.5), "points"),
-    (lambda: cdm_cli.sweep_q(gamma=[2.5, 2, 2]), "four positive finite ratios"),
-    (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl"), "give param"),
-    (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl", bounds=(0, 1)), "positive and finite"),
-    (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="q", bounds=(0.1, 1)), "plant is given by Jm, Jl, Ks"),
-    (lambda: cdm_cli.sweep_q(_spec("ip-q02"), param="q", bounds=(0.1, 0.2)),
-     "nominal m-IPD design; this spec asks for ip"),
-    (lambda: cdm_cli.tune(_spec("paper-q08"), objective="gm"), "objective 'gm'"),
-    (lambda: cdm_cli.tune(_spec("paper-q08"), overshoot_max_pct=-1), "overshoot_max_pct"),
-    (lambda: cdm_cli.tune(_spec("paper-q08"), rise_time_max_s=0), "rise_time_max_s"),
-    (lambda: cdm_cli.tune(_spec("paper-q08"), free="gamma2"), "free 'gamma2'"),
-    (lambda: cdm_cli.tune(_spec("ipd-q05")), "m-ipd controller with free ratios, not i-pd"),
-    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(-1.0, 0.2)), "-1 < low <= high"),
-    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(0.2, -0.2)), "-1 < low <= high"),
-    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(-0.2, 0.7)), "outside \\(0, 1\\)"),
-    (lambda: cdm_cli.vary(_spec("paper-q06"), "Jm"), "plant is given by q"),
-    (lambda: cdm_cli.vary(_spec("paper-q06"), "q", points=10_001), "points"),
-    (lambda: cdm_cli.solve({**PID_LOOP, "gamma": [2.5, 2, 2, 2]}), "no coefficient is a name"),
-    (lambda: cdm_cli.solve(PID_LOOP), "cdm solve needs the ratios"),
-    (lambda: cdm_cli.loop(_spec("pid-paper001")), "k2, k1, k0 are unknowns"),
-    (lambda: cdm_cli.analyze([1, 2]), "at least three coefficients"),
-    (lambda: cdm_cli.analyze([1, 0, 2]), "finite and non-zero"),
-    (lambda: cdm_cli.analyze([1, float("inf"), 2]), "finite and non-zero"),
-    (lambda: cdm_cli.analyze(["a", 1, 2]), "must be numbers"),
-    (lambda: cdm_cli.target(order=1, tau=1.0), "order must be a whole number from 2 to 30"),
-    (lambda: cdm_cli.target(order=31, tau=1.0), "order"),
-    (lambda: cdm_cli.target(tau=1.0), "give order"),
-    (lambda: cdm_cli.target(order=5, gamma=[2.5, 2, 2], tau=1.0), "gamma has 3 ratios; order 5 needs 4"),
-    (lambda: cdm_cli.target(order=5), "exactly one of tau"),
-    (lambda: cdm_cli.target(order=5, tau=1.0, rise_time_s=2.0), "exactly one of tau"),
-    (lambda: cdm_cli.target(order=5, tau=-1.0), "the time and a0 must be positive and finite"),
-    (lambda: cdm_cli.target(order=5, tau=1.0, a0=0), "the time and a0 must be positive and finite"),
-    (lambda: cdm_cli.target(gamma=[2.0] * 30, tau=1.0), "30 ratios, at most 29"),
-    (lambda: cdm_cli.target(order=5, preset="butterworth", tau=1.0), "preset 'butterworth'"),
-    (lambda: cdm_cli.target(order=5, preset="theorem5", tau=1.0), "theorem5 preset needs gamma1 > 2"),
-    (lambda: cdm_cli.target(gamma=[2.5, 0], tau=1.0), "positive and finite"),
-    (lambda: cdm_cli.responses([]), "orders"),
-    (lambda: cdm_cli.responses([1, 2]), "between 2 and 30"),
-    (lambda: cdm_cli.responses([2.5]), "whole numbers"),
-    (lambda: cdm_cli.gamma1_search([2, 3]), "gamma_1 search needs orders of 3 or more"),
-    (lambda: cdm_cli.gamma1_search([4, 31]), "between 3 and 30"),
-    (lambda: cdm_cli.gamma1_search([4], others=0), "others must be positive and finite"),
-    (lambda: cdm_cli.sensitivity(points=1), "points must be a whole number from 2"),
-    (lambda: cdm_cli.sensitivity(omega_min=10, omega_max=1), "need 0 < omega_min < omega_max"),
-    (lambda: cdm_cli.sensitivity(tau=0), "positive tau"),
-    (lambda: cdm_cli.analyze("1 2 3"), "expected a sequence of numbers"),
-    (lambda: cdm_cli.analyze([1.0] * 32), "32 coefficients: at most 31"),
-    (lambda: cdm_cli.diagram(), "give either coefficients or spec"),
-    (lambda: cdm_cli.diagram([1, 2, 3], spec={"plant": {"q": 0.5}}), "give either coefficients or spec"),
-    (lambda: cdm_cli.diagram([1, 0, 3]), "finite and non-zero"),
-    (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", change=(-1.0, 0.5)), "-1 < low <= high"),
-    (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", points=0), "points"),
-    (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "c"), "param c: not a parameter of"),
-    (lambda: cdm_cli.vary_loop(_spec("paper-q06"), "q"), "expected a loop spec, got a design spec"),
-])
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=-1.0), "sample time must be a positive finite"),
+        (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=float("nan")), "sample time"),
+        (lambda: cdm_cli.design(_spec("paper-q04"), sample_time=0.1, method="foh"), "method 'foh'"),
+        (lambda: cdm_cli.sweep_q(bounds=(0.5, 0.4)), "need 0 < low <= high < 1"),
+        (lambda: cdm_cli.sweep_q(bounds=(0.5,)), "two numbers"),
+        (lambda: cdm_cli.sweep_q(param="Jl"), "needs a spec"),
+        (lambda: cdm_cli.sweep_q(points=0), "points must be a whole number from 1 to 1000000"),
+        (lambda: cdm_cli.sweep_q(points=2.5), "points"),
+        (lambda: cdm_cli.sweep_q(gamma=[2.5, 2, 2]), "four positive finite ratios"),
+        (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl"), "give param"),
+        (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="Jl", bounds=(0, 1)), "positive and finite"),
+        (lambda: cdm_cli.sweep_q(_spec("benchmark-drive"), param="q", bounds=(0.1, 1)), "plant is given by Jm, Jl, Ks"),
+        (
+            lambda: cdm_cli.sweep_q(_spec("ip-q02"), param="q", bounds=(0.1, 0.2)),
+            "nominal m-IPD design; this spec asks for ip",
+        ),
+        (lambda: cdm_cli.tune(_spec("paper-q08"), objective="gm"), "objective 'gm'"),
+        (lambda: cdm_cli.tune(_spec("paper-q08"), overshoot_max_pct=-1), "overshoot_max_pct"),
+        (lambda: cdm_cli.tune(_spec("paper-q08"), rise_time_max_s=0), "rise_time_max_s"),
+        (lambda: cdm_cli.tune(_spec("paper-q08"), free="gamma2"), "free 'gamma2'"),
+        (lambda: cdm_cli.tune(_spec("ipd-q05")), "m-ipd controller with free ratios, not i-pd"),
+        (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(-1.0, 0.2)), "-1 < low <= high"),
+        (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(0.2, -0.2)), "-1 < low <= high"),
+        (lambda: cdm_cli.vary(_spec("paper-q06"), "q", change=(-0.2, 0.7)), "outside \\(0, 1\\)"),
+        (lambda: cdm_cli.vary(_spec("paper-q06"), "Jm"), "plant is given by q"),
+        (lambda: cdm_cli.vary(_spec("paper-q06"), "q", points=10_001), "points"),
+        (lambda: cdm_cli.solve({**PID_LOOP, "gamma": [2.5, 2, 2, 2]}), "no coefficient is a name"),
+        (lambda: cdm_cli.solve(PID_LOOP), "cdm solve needs the ratios"),
+        (lambda: cdm_cli.loop(_spec("pid-paper001")), "k2, k1, k0 are unknowns"),
+        (lambda: cdm_cli.analyze([1, 2]), "at least three coefficients"),
+        (lambda: cdm_cli.analyze([1, 0, 2]), "finite and non-zero"),
+        (lambda: cdm_cli.analyze([1, float("inf"), 2]), "finite and non-zero"),
+        (lambda: cdm_cli.analyze(["a", 1, 2]), "must be numbers"),
+        (lambda: cdm_cli.target(order=1, tau=1.0), "order must be a whole number from 2 to 30"),
+        (lambda: cdm_cli.target(order=31, tau=1.0), "order"),
+        (lambda: cdm_cli.target(tau=1.0), "give order"),
+        (lambda: cdm_cli.target(order=5, gamma=[2.5, 2, 2], tau=1.0), "gamma has 3 ratios; order 5 needs 4"),
+        (lambda: cdm_cli.target(order=5), "exactly one of tau"),
+        (lambda: cdm_cli.target(order=5, tau=1.0, rise_time_s=2.0), "exactly one of tau"),
+        (lambda: cdm_cli.target(order=5, tau=-1.0), "the time and a0 must be positive and finite"),
+        (lambda: cdm_cli.target(order=5, tau=1.0, a0=0), "the time and a0 must be positive and finite"),
+        (lambda: cdm_cli.target(gamma=[2.0] * 30, tau=1.0), "30 ratios, at most 29"),
+        (lambda: cdm_cli.target(order=5, preset="butterworth", tau=1.0), "preset 'butterworth'"),
+        (lambda: cdm_cli.target(order=5, preset="theorem5", tau=1.0), "theorem5 preset needs gamma1 > 2"),
+        (lambda: cdm_cli.target(gamma=[2.5, 0], tau=1.0), "positive and finite"),
+        (lambda: cdm_cli.responses([]), "orders"),
+        (lambda: cdm_cli.responses([1, 2]), "between 2 and 30"),
+        (lambda: cdm_cli.responses([2.5]), "whole numbers"),
+        (lambda: cdm_cli.gamma1_search([2, 3]), "gamma_1 search needs orders of 3 or more"),
+        (lambda: cdm_cli.gamma1_search([4, 31]), "between 3 and 30"),
+        (lambda: cdm_cli.gamma1_search([4], others=0), "others must be positive and finite"),
+        (lambda: cdm_cli.sensitivity(points=1), "points must be a whole number from 2"),
+        (lambda: cdm_cli.sensitivity(omega_min=10, omega_max=1), "need 0 < omega_min < omega_max"),
+        (lambda: cdm_cli.sensitivity(tau=0), "positive tau"),
+        (lambda: cdm_cli.analyze("1 2 3"), "expected a sequence of numbers"),
+        (lambda: cdm_cli.analyze([1.0] * 32), "32 coefficients: at most 31"),
+        (lambda: cdm_cli.diagram(), "give either coefficients or spec"),
+        (lambda: cdm_cli.diagram([1, 2, 3], spec={"plant": {"q": 0.5}}), "give either coefficients or spec"),
+        (lambda: cdm_cli.diagram([1, 0, 3]), "finite and non-zero"),
+        (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", change=(-1.0, 0.5)), "-1 < low <= high"),
+        (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "k", points=0), "points"),
+        (lambda: cdm_cli.vary_loop(_spec("acc-benchmark"), "c"), "param c: not a parameter of"),
+        (lambda: cdm_cli.vary_loop(_spec("paper-q06"), "q"), "expected a loop spec, got a design spec"),
+    ],
+)
 def test_bad_arguments_are_spec_errors(call, message):
     with pytest.raises(SpecError, match=message) as caught:
         call()
@@ -642,7 +810,7 @@ def test_design_systems_obey_the_loop_identities(name, designs):
     assert np.max(np.abs(sensitivity + complementary - 1)) < 1e-9
     assert _close(sensitivity, 1 / (1 + loop), 1e-9)
     # The load follows the drive through the shaft: w_l/w_m = w_a^2/(s^2 + w_a^2).
-    wa2 = report.design.plant.omega_a ** 2
+    wa2 = report.design.plant.omega_a**2
     assert _close(systems["load"](s), systems["drive"](s) * wa2 / (s**2 + wa2), 1e-9)
 
 
@@ -673,8 +841,10 @@ def test_design_systems_have_the_reported_margins(name, designs):
         assert (np.degrees(np.angle(value)) + 360) % 360 - 180 == pytest.approx(pm, abs=1e-6)
     # Ms and Mt: reached at the reported frequency (or at infinity), never exceeded on a dense grid.
     dense = np.geomspace(1e-4, 1e4, 20001) * report.design.plant.omega_a
-    for key, peak, where in (("sensitivity", rob["ms"], rob["ms_frequency_rad_s"]),
-                             ("complementary", rob["mt"], rob["mt_frequency_rad_s"])):
+    for key, peak, where in (
+        ("sensitivity", rob["ms"], rob["ms_frequency_rad_s"]),
+        ("complementary", rob["mt"], rob["mt_frequency_rad_s"]),
+    ):
         at = abs(systems[key](1j * where)) if where is not None else abs(systems[key](1j * 1e12))
         assert at == pytest.approx(peak, rel=1e-7)
         assert np.max(np.abs(systems[key](1j * dense))) <= peak * (1 + 1e-9)
@@ -697,11 +867,14 @@ def test_design_step_response_of_python_control_has_the_reported_rise_time(desig
     assert y[-1] == pytest.approx(1.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("name, sample_time, method, stable", [
-    ("benchmark-drive", 0.001, "tustin", True),
-    ("benchmark-drive", 0.002, "zoh", False),  # two holds, about wT/2 = 15 deg each: over the margin
-    ("paper-q04", 0.1, "tustin", True),
-])
+@pytest.mark.parametrize(
+    "name, sample_time, method, stable",
+    [
+        ("benchmark-drive", 0.001, "tustin", True),
+        ("benchmark-drive", 0.002, "zoh", False),  # two holds, about wT/2 = 15 deg each: over the margin
+        ("paper-q04", 0.1, "tustin", True),
+    ],
+)
 def test_sampled_systems_have_the_reported_poles_peaks_and_step(name, sample_time, method, stable):
     """python-control's zero-order hold of the plant, closed with the report's difference equation,
     against core/drive/discrete.py's own state-space loop."""
@@ -797,8 +970,9 @@ def test_solved_systems_have_the_solved_polynomial(name):
     assert len(systems) == len(solutions) >= 1
     for solution, one in zip(solutions, systems):
         assert set(one) == {"plant", "controller", "loop", "sensitivity", "complementary", "reference"}
-        assert _close(_sorted_poles(control.poles(one["complementary"])),
-                      _sorted_poles(np.roots(solution["coefficients"])), 1e-7)
+        assert _close(
+            _sorted_poles(control.poles(one["complementary"])), _sorted_poles(np.roots(solution["coefficients"])), 1e-7
+        )
         assert float(one["reference"].dcgain()) == pytest.approx(1.0, rel=1e-9)
         s = 1j * np.geomspace(1e-2, 1e2, 25)
         assert np.max(np.abs(one["sensitivity"](s) + one["complementary"](s) - 1)) < 1e-9
@@ -826,8 +1000,11 @@ def test_loop_systems_have_the_analysed_polynomial_and_peaks():
     report = cdm_cli.loop(_spec("pid-paper001-loop"))
     data = report.to_dict()
     systems = report.to_control()
-    assert _close(_sorted_poles(control.poles(systems["reference"])),
-                  _sorted_poles(complex(r["re"], r["im"]) for r in data["roots"]), 1e-7)
+    assert _close(
+        _sorted_poles(control.poles(systems["reference"])),
+        _sorted_poles(complex(r["re"], r["im"]) for r in data["roots"]),
+        1e-7,
+    )
     assert float(systems["reference"].dcgain()) == pytest.approx(1.0, rel=1e-12)
     w = np.geomspace(1e-3, 1e3, 40001)
     ms = np.max(np.abs(systems["sensitivity"](1j * w)))
@@ -840,8 +1017,9 @@ def test_analysed_polynomial_as_a_system():
     report = cdm_cli.analyze([0.25, 1, 2, 2, 1, 0.2])
     data = report.to_dict()
     system = report.to_control()["reference"]
-    assert _close(_sorted_poles(control.poles(system)),
-                  _sorted_poles(complex(r["re"], r["im"]) for r in data["roots"]), 1e-9)
+    assert _close(
+        _sorted_poles(control.poles(system)), _sorted_poles(complex(r["re"], r["im"]) for r in data["roots"]), 1e-9
+    )
     assert float(system.dcgain()) == 1.0
 
 
@@ -885,7 +1063,8 @@ def test_ratio_sensitivities_are_the_relative_derivative_of_g():
         up[i] *= 1 + h
         down[i] *= 1 - h
         dg = 1 / np.polyval(coefficients_from_ratios(up, tau), s) - 1 / np.polyval(
-            coefficients_from_ratios(down, tau), s)
+            coefficients_from_ratios(down, tau), s
+        )
         # Rounding in the difference is about eps/h = 2e-10 of |G|: an absolute floor, where S is small.
         assert np.allclose(systems[f"S_gamma{i + 1}"](s), dg / (2 * h) / g, rtol=1e-6, atol=1e-8), i
     for peak in report.to_dict()["peaks"]:
@@ -894,34 +1073,52 @@ def test_ratio_sensitivities_are_the_relative_derivative_of_g():
         assert at == pytest.approx(peak["peak"], rel=1e-6)
 
 
-@pytest.mark.parametrize("args, kwargs", [
-    ((), {}),
-    (("--baseline", "pi", "--reference", "100"), {"baseline": "pi", "reference": 100.0}),
-    (("--no-limit", "--load-torque", "0.5", "--no-anti-windup"), {"limit": False, "load_torque": 0.5, "anti_windup": False}),
-    (("--torque-max", "0.1", "--load-torque", "0.5", "--duration", "0.05"),
-     {"torque_max": 0.1, "load_torque": 0.5, "duration": 0.05}),
-    (("--anti-windup", "back-calculation", "--tracking-time", "0.01", "--reference", "100"),
-     {"anti_windup": "back-calculation", "tracking_time": 0.01, "reference": 100.0}),
-], ids=["default", "pi-baseline", "linear", "load-beyond-the-limit", "back-calculation"])
+@pytest.mark.parametrize(
+    "args, kwargs",
+    [
+        ((), {}),
+        (("--baseline", "pi", "--reference", "100"), {"baseline": "pi", "reference": 100.0}),
+        (
+            ("--no-limit", "--load-torque", "0.5", "--no-anti-windup"),
+            {"limit": False, "load_torque": 0.5, "anti_windup": False},
+        ),
+        (
+            ("--torque-max", "0.1", "--load-torque", "0.5", "--duration", "0.05"),
+            {"torque_max": 0.1, "load_torque": 0.5, "duration": 0.05},
+        ),
+        (
+            ("--anti-windup", "back-calculation", "--tracking-time", "0.01", "--reference", "100"),
+            {"anti_windup": "back-calculation", "tracking_time": 0.01, "reference": 100.0},
+        ),
+    ],
+    ids=["default", "pi-baseline", "linear", "load-beyond-the-limit", "back-calculation"],
+)
 def test_simulate_json_is_the_command_json(args, kwargs):
     code, data, stderr = _command("simulate", _spec("measured-drive"), *args)
     report = cdm_cli.simulate(_spec("measured-drive"), **kwargs)
     assert _json(report) == data == report.to_dict()
     # The command exits 1 exactly for the report's problems, and says each, after its warnings.
     assert code == (1 if report.problems else 0)
-    assert stderr == "".join([f"cdm: warning: {w}\n" for w in report.warnings] + [f"cdm: {p}\n" for p in report.problems])
+    assert stderr == "".join(
+        [f"cdm: warning: {w}\n" for w in report.warnings] + [f"cdm: {p}\n" for p in report.problems]
+    )
     assert data["scenario"]["torque_max"] == (None if kwargs.get("limit") is False else kwargs.get("torque_max", 5.0))
 
 
 def test_simulate_refuses_what_the_command_refuses_naming_its_own_arguments():
     """The API names its arguments (step, duration, load_at, alpha and baseline); the command
     the options, as usage errors."""
-    cases = [({"step": 0.0001234}, ["--step", "0.0001234"], "{step} 0.0001234: the delay"),
-             ({"duration": 1000.0, "step": 1e-4}, ["--duration", "1000", "--step", "0.0001"], "{duration} 1000 s at"),
-             ({"load_at": 0.2, "duration": 0.1, "load_torque": 1.0},
-              ["--load-at", "0.2", "--duration", "0.1", "--load-torque", "1"], "{load_at} 0.2 s lies beyond"),
-             ({"alpha": 3.0}, ["--alpha", "3"], "{alpha} sets the PI baseline's bandwidth: give {baseline} pi too"),
-             ({"load_at": -1.0}, ["--load-at", "-1"], "{load_at} must be non-negative and finite, got -1.0")]
+    cases = [
+        ({"step": 0.0001234}, ["--step", "0.0001234"], "{step} 0.0001234: the delay"),
+        ({"duration": 1000.0, "step": 1e-4}, ["--duration", "1000", "--step", "0.0001"], "{duration} 1000 s at"),
+        (
+            {"load_at": 0.2, "duration": 0.1, "load_torque": 1.0},
+            ["--load-at", "0.2", "--duration", "0.1", "--load-torque", "1"],
+            "{load_at} 0.2 s lies beyond",
+        ),
+        ({"alpha": 3.0}, ["--alpha", "3"], "{alpha} sets the PI baseline's bandwidth: give {baseline} pi too"),
+        ({"load_at": -1.0}, ["--load-at", "-1"], "{load_at} must be non-negative and finite, got -1.0"),
+    ]
     for kwargs, options, start in cases:
         with pytest.raises(cdm_cli.ArgumentError) as refused:
             cdm_cli.simulate(_spec("measured-drive"), **kwargs)
@@ -1016,10 +1213,28 @@ def test_every_public_name_resolves_and_is_documented():
         assert getattr(cdm_cli, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'desing'"):
         cdm_cli.desing  # noqa: B018
-    for name in ("load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks",
-                 "vary_loop", "solve", "loop",
-                 "analyze", "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify",
-                 "reproduce"):
+    for name in (
+        "load_spec",
+        "design",
+        "sweep_q",
+        "sweep_q_blocks",
+        "tune",
+        "vary",
+        "vary_plan",
+        "vary_blocks",
+        "vary_loop",
+        "solve",
+        "loop",
+        "analyze",
+        "target",
+        "diagram",
+        "responses",
+        "gamma1_search",
+        "sensitivity",
+        "simulate",
+        "identify",
+        "reproduce",
+    ):
         doc = getattr(api, name).__doc__
         for section in ("Parameters", "Returns", "Raises", "References", "Examples"):
             assert f"\n    {section}\n    {'-' * len(section)}\n" in doc, (name, section)
@@ -1032,8 +1247,9 @@ def test_docstring_examples_run():
     attempted = 0
     with warnings.catch_warnings():
         for name in names:
-            result = doctest.testmod(importlib.import_module(name),
-                                     optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+            result = doctest.testmod(
+                importlib.import_module(name), optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+            )
             assert result.failed == 0, name
             attempted += result.attempted
     assert attempted >= 74  # the examples of the 18 functions
@@ -1048,8 +1264,10 @@ def test_importing_the_package_stays_light():
     heavy = "[m for m in ('numpy', 'pydantic', 'yaml', 'control', 'scipy', 'matplotlib') if m in sys.modules]"
     assert _fresh(f"import sys, cdm_cli; print({heavy}); import cdm_cli.cli; print({heavy})") == "[]\n[]\n"
     # Designing and reporting need no python-control; only to_control() imports it.
-    out = _fresh("import sys, cdm_cli; r = cdm_cli.design({'plant': {'q': 0.5}}); r.to_dict(); "
-                 "print('control' in sys.modules); r.to_control(); print('control' in sys.modules)")
+    out = _fresh(
+        "import sys, cdm_cli; r = cdm_cli.design({'plant': {'q': 0.5}}); r.to_dict(); "
+        "print('control' in sys.modules); r.to_control(); print('control' in sys.modules)"
+    )
     assert out == "False\nTrue\n"
 
 
@@ -1061,8 +1279,13 @@ def test_vary_reports_progress_and_batched_metrics_equal_one_at_a_time():
     from cdm_cli.core.response import step_metrics
 
     calls = []
-    report = cdm_cli.vary(str(SPECS / "benchmark-drive.yaml"), "Ks", change=(-0.5, 0.5), points=7,
-                          progress=lambda done, total: calls.append((done, total)))
+    report = cdm_cli.vary(
+        str(SPECS / "benchmark-drive.yaml"),
+        "Ks",
+        change=(-0.5, 0.5),
+        points=7,
+        progress=lambda done, total: calls.append((done, total)),
+    )
     assert calls[-1] == (7, 7) and [d for d, _ in calls] == sorted(d for d, _ in calls)
     for v in report.variations:
         alone = step_metrics(v.numerators["load"], v.closed_loop).scaled(1.0 / report.design.plant.omega_a)
@@ -1070,6 +1293,11 @@ def test_vary_reports_progress_and_batched_metrics_equal_one_at_a_time():
         assert v.load.settling_time_s == pytest.approx(alone.settling_time_s, rel=1e-12)
         assert v.load.overshoot_pct == pytest.approx(alone.overshoot_pct, rel=1e-9, abs=1e-12)
     calls.clear()
-    cdm_cli.vary_loop(str(SPECS / "acc-benchmark-loop.yaml"), "k", change=(-0.5, 1.0), points=5,
-                      progress=lambda done, total: calls.append((done, total)))
+    cdm_cli.vary_loop(
+        str(SPECS / "acc-benchmark-loop.yaml"),
+        "k",
+        change=(-0.5, 1.0),
+        points=5,
+        progress=lambda done, total: calls.append((done, total)),
+    )
     assert calls[-1] == (5, 5)

@@ -20,8 +20,11 @@ from cdm_cli.spec import load_design_spec
 SPECS = __import__("pathlib").Path(__file__).resolve().parent.parent / "specs"
 
 
-@pytest.mark.parametrize("losses", [{}, {"cs": 0.05, "torque_lag_s": 5e-4}, {"cs": 0.05, "delay_s": 2e-4}],
-                         ids=["ideal", "damped-lag", "delay"])
+@pytest.mark.parametrize(
+    "losses",
+    [{}, {"cs": 0.05, "torque_lag_s": 5e-4}, {"cs": 0.05, "delay_s": 2e-4}],
+    ids=["ideal", "damped-lag", "delay"],
+)
 def test_batched_stability_is_the_one_of_each_loop(losses):
     spec = load_design_spec(SPECS / "benchmark-drive.yaml")
     design, _ = design_of(spec)
@@ -40,7 +43,9 @@ def test_gains_that_leave_floating_point_when_normalized_are_refused():
     over the torque unit Jm w_a / q = 2e301 underflows to 0. Both are refused (exit 3), never
     simulated with Td = inf or without the integrator."""
     plant = DrivePlant(Jm=1e300, Jl=1e298, Ks=1e300)
-    for controller in (SpeedController(ki=1.0, kp=1.0, kd=1.0, Td=1e308),
-                       SpeedController(ki=1e-300, kp=1.0, kd=1.0, Td=1.0)):
+    for controller in (
+        SpeedController(ki=1.0, kp=1.0, kd=1.0, Td=1e308),
+        SpeedController(ki=1e-300, kp=1.0, kd=1.0, Td=1.0),
+    ):
         with pytest.raises(InfeasibleDesign, match="leave floating point in the normalized units"):
             normalize(plant, controller)

@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.drive.baseline import fastest_alpha, given_alpha, load_settling, pi_controller
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.as_built_loop import closed_loop
+from cdm_cli.core.drive.baseline import fastest_alpha, given_alpha, load_settling, pi_controller
 from cdm_cli.core.response import step_metrics
 
 

@@ -3,9 +3,9 @@
 import copy
 import csv
 import functools
-import math
 import io
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -18,12 +18,21 @@ SPECS = Path(__file__).parent.parent / "specs"
 runner = CliRunner()
 
 CONTRACT = [
-    ("plant", "q"), ("plant", "omega_a"), ("plant", "omega_r"),
-    ("tau", "tau1"), ("tau", "tau2"), ("tau", "chosen"), ("tau", "min"), ("tau", "max"), ("tau", "physical_s"),
+    ("plant", "q"),
+    ("plant", "omega_a"),
+    ("plant", "omega_r"),
+    ("tau", "tau1"),
+    ("tau", "tau2"),
+    ("tau", "chosen"),
+    ("tau", "min"),
+    ("tau", "max"),
+    ("tau", "physical_s"),
     *[("gains", kind, g) for kind in ("normalized", "physical") for g in ("Kp", "Ki", "Kd", "Td")],
     *[("response", out, k) for out in ("load", "drive") for k in ("rise_time_s", "settling_time_s", "overshoot_pct")],
     *[("robustness", k) for k in ("phase_margin_deg", "gain_margin", "ms", "mt", "stable")],
-    ("target", "rise_time_s"), ("target", "achieved_rise_time_s"), ("target", "met"),
+    ("target", "rise_time_s"),
+    ("target", "achieved_rise_time_s"),
+    ("target", "met"),
 ]
 
 
@@ -192,7 +201,7 @@ magnitude = st.floats(1e-300, 1e300)
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(magnitude, magnitude, magnitude)
-@example(jm=5103100113.0, jl=1.0, ks=3.5227471433109254e+298)
+@example(jm=5103100113.0, jl=1.0, ks=3.5227471433109254e298)
 def test_any_physical_drive_gets_a_report_or_a_message(tmp_path, jm, jl, ks):
     """Over 600 decades of inertia and stiffness: a design (0, 1) or an infeasible one (3), never a bug (4).
     The example exited 4: normalizing Ki by (torque unit x w_a) = 1.8e308 overflowed, Ki became 0,
@@ -226,8 +235,9 @@ def test_normalized_spec_labels_times_normalized_in_tables_and_plots(tmp_path):
     assert "physical (15)-(18)" in physical.read_text() and "rad/s" in physical.read_text()
 
 
-@pytest.mark.parametrize("spec, chosen", [("ip-q02.yaml", "forced"), ("ipd-q05.yaml", "forced"),
-                                          ("q08-free-gamma4.yaml", "free")])
+@pytest.mark.parametrize(
+    "spec, chosen", [("ip-q02.yaml", "forced"), ("ipd-q05.yaml", "forced"), ("q08-free-gamma4.yaml", "free")]
+)
 def test_tau_roots_of_32_only_for_mipd(spec, chosen):
     """tau1, tau2 are the roots of (32), which only the m-IPD design with assigned gamma_4 solves."""
     result, data = _design_json(SPECS / spec)

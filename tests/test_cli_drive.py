@@ -56,13 +56,16 @@ def test_measured_form_derives_the_physical_plant(tmp_path):
         assert "actual" not in data  # no damping, lag or delay: the ideal plant
 
 
-@pytest.mark.parametrize("plant, words", [
-    (f"Jm: {JM}\n  Jl: 2.4e-3\n  omega_a: {WA}\n  omega_r: {WR}", "derives Jl and Ks"),
-    (f"Jm: {JM}\n  J: 0.007\n  omega_a: {WA}\n  omega_r: {WR}", "exactly one of Jm and J"),
-    (f"Jm: {JM}\n  omega_a: {WA}\n  f_r_hz: 24.2", "omega_a and omega_r"),
-    (f"Jm: {JM}\n  omega_a: {WR}\n  omega_r: {WA}", "must lie below the resonance"),
-    (f"q: 0.5\n  omega_a: {WA}\n  omega_r: {WR}", "give either q alone"),
-])
+@pytest.mark.parametrize(
+    "plant, words",
+    [
+        (f"Jm: {JM}\n  Jl: 2.4e-3\n  omega_a: {WA}\n  omega_r: {WR}", "derives Jl and Ks"),
+        (f"Jm: {JM}\n  J: 0.007\n  omega_a: {WA}\n  omega_r: {WR}", "exactly one of Jm and J"),
+        (f"Jm: {JM}\n  omega_a: {WA}\n  f_r_hz: 24.2", "omega_a and omega_r"),
+        (f"Jm: {JM}\n  omega_a: {WR}\n  omega_r: {WA}", "must lie below the resonance"),
+        (f"q: 0.5\n  omega_a: {WA}\n  omega_r: {WR}", "give either q alone"),
+    ],
+)
 def test_inconsistent_forms_exit_2_with_the_line(tmp_path, plant, words):
     spec = _write(tmp_path, f"name: x\nplant:\n  {plant}\n")
     result = runner.invoke(app, ["design", str(spec)])
@@ -100,7 +103,9 @@ def test_design_reports_actual_beside_ideal_and_keeps_the_ideal_gains(tmp_path):
 def test_disturbance_scales_with_the_load_step_and_names_its_plant(tmp_path):
     base = f"plant:\n  Jm: {JM}\n  omega_a: {WA}\n  omega_r: {WR}\n  cs: 0.05\n"
     _, one = _json("design", str(_write(tmp_path, base + "disturbance:\n  load_torque: 1.0\n", "a.yaml")), "-f", "json")
-    _, half = _json("design", str(_write(tmp_path, base + "disturbance:\n  load_torque: -0.5\n", "b.yaml")), "-f", "json")
+    _, half = _json(
+        "design", str(_write(tmp_path, base + "disturbance:\n  load_torque: -0.5\n", "b.yaml")), "-f", "json"
+    )
     assert one["disturbance"]["plant"] == "actual"
     for output in ("load", "drive"):
         a, b = one["disturbance"][output], half["disturbance"][output]
@@ -119,8 +124,10 @@ def test_simulate_json_linear_run_is_the_exact_response(tmp_path):
     from cdm_cli.core.response import StepResponse
     from cdm_cli.spec import load_design_spec
 
-    spec = _write(tmp_path, f"plant:\n  Jm: {JM}\n  omega_a: {WA}\n  omega_r: {WR}\n  cs: 0.05\n"
-                            "actuator:\n  torque_lag_s: 5.0e-4\n")
+    spec = _write(
+        tmp_path,
+        f"plant:\n  Jm: {JM}\n  omega_a: {WA}\n  omega_r: {WR}\n  cs: 0.05\nactuator:\n  torque_lag_s: 5.0e-4\n",
+    )
     result, data = _json("simulate", str(spec), "--reference", "3", "--duration", "0.2", "--step", "1e-4", "-f", "json")
     assert result.exit_code == 0, result.output
     trace = data["trace"]
@@ -146,7 +153,8 @@ def test_simulate_load_step_and_torque_limit(tmp_path):
     _, design = _json("design", str(SPECS / "measured-drive.yaml"), "-f", "json")
     for output in ("load", "drive"):
         assert m["disturbance"][output]["peak_deviation"] == pytest.approx(
-            design["disturbance"][output]["peak_deviation"], rel=1e-3)
+            design["disturbance"][output]["peak_deviation"], rel=1e-3
+        )
 
 
 def test_simulate_csv_is_the_trace(tmp_path):
@@ -160,20 +168,33 @@ def test_simulate_csv_is_the_trace(tmp_path):
 
 
 def test_simulate_pi_baseline_gains(tmp_path):
-    result, data = _json("simulate", str(SPECS / "measured-drive.yaml"), "--baseline", "pi", "--alpha", "40",
-                         "--duration", "0.3", "-f", "json")
+    result, data = _json(
+        "simulate",
+        str(SPECS / "measured-drive.yaml"),
+        "--baseline",
+        "pi",
+        "--alpha",
+        "40",
+        "--duration",
+        "0.3",
+        "-f",
+        "json",
+    )
     assert result.exit_code == 0, result.output
     J = data["plant"]["Jm"] + data["plant"]["Jl"]
     assert data["baseline"]["gains"] == pytest.approx({"kp": 80 * J, "ki": 1600 * J, "kt": 40 * J, "alpha": 40.0})
     assert len(data["baseline"]["trace"]["t"]) == len(data["trace"]["t"])
 
 
-@pytest.mark.parametrize("args, words", [
-    (["--step", "3e-5"], "whole number of steps"),
-    (["--alpha", "40"], "--baseline pi"),
-    (["--duration", "-1"], "positive"),
-    (["--duration", "1000", "--step", "1e-5"], "above the limit"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--step", "3e-5"], "whole number of steps"),
+        (["--alpha", "40"], "--baseline pi"),
+        (["--duration", "-1"], "positive"),
+        (["--duration", "1000", "--step", "1e-5"], "above the limit"),
+    ],
+)
 def test_simulate_bad_options_exit_2(args, words):
     result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), *args])
     assert result.exit_code == 2 and words in result.output
@@ -192,8 +213,21 @@ def test_simulate_plot_draws_the_trace(tmp_path, monkeypatch):
     monkeypatch.setattr(plots_drive, "_save", capture)
     picture = tmp_path / "run.png"
     out = tmp_path / "run.json"
-    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--duration", "0.05", "--plot",
-                                 str(picture), "-f", "json", "-o", str(out)])
+    result = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(SPECS / "measured-drive.yaml"),
+            "--duration",
+            "0.05",
+            "--plot",
+            str(picture),
+            "-f",
+            "json",
+            "-o",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(out.read_text())
     np.testing.assert_array_equal(drawn["lines"]["m-ipd: load speed"], data["trace"]["load_speed"])
@@ -202,7 +236,9 @@ def test_simulate_plot_draws_the_trace(tmp_path, monkeypatch):
 
 
 def test_i_pd_with_a_delay_is_refused_with_exit_3(tmp_path):
-    spec = _write(tmp_path, "plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\ncontroller: i-pd\nsensor:\n  delay_s: 1.0e-4\n")
+    spec = _write(
+        tmp_path, "plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\ncontroller: i-pd\nsensor:\n  delay_s: 1.0e-4\n"
+    )
     result = runner.invoke(app, ["simulate", str(spec)])
     assert result.exit_code == 3 and "pure derivative" in result.output
 
@@ -221,13 +257,26 @@ def test_sweep_q_disturbance_column_against_the_exact_figure():
         design = design_mipd(TwoMassPlant.from_q(q))
         exact = load_step_figures(DrivePlant(q, 1 - q, 1 - q), SpeedController.from_gains(design.physical_gains), 1.0)
         assert row["load_disturbance_peak"] == pytest.approx(exact["load"].peak_deviation, rel=1e-7)
-    _, data = _json("sweep-q", str(SPECS / "benchmark-drive.yaml"), "--param", "Jl", "--from", "1e-3", "--to", "4e-3",
-                    "-n", "3", "-f", "json")
+    _, data = _json(
+        "sweep-q",
+        str(SPECS / "benchmark-drive.yaml"),
+        "--param",
+        "Jl",
+        "--from",
+        "1e-3",
+        "--to",
+        "4e-3",
+        "-n",
+        "3",
+        "-f",
+        "json",
+    )
     for row in data["rows"]:
         plant = TwoMassPlant(4.016e-3, row["Jl"], 39.2)
         design = design_mipd(plant)
-        exact = load_step_figures(DrivePlant(plant.Jm, plant.Jl, plant.Ks),
-                                  SpeedController.from_gains(design.physical_gains), 1.0)
+        exact = load_step_figures(
+            DrivePlant(plant.Jm, plant.Jl, plant.Ks), SpeedController.from_gains(design.physical_gains), 1.0
+        )
         assert row["load_disturbance_peak_rad_s"] == pytest.approx(exact["load"].peak_deviation, rel=1e-7)
 
 
@@ -237,8 +286,9 @@ def test_vary_disturbance_column_at_the_nominal_plant_is_the_design_figure():
     assert result.exit_code in (0, 1), result.output
     nominal = [r for r in data["rows"] if r["Ks_change_pct"] == 0][0]
     # the same simulation, fixed step and metrics as cdm design's, on the same drive
-    assert nominal["as_built_load_step_peak_rad_s"] == pytest.approx(design["disturbance"]["load"]["peak_deviation"],
-                                                                     rel=1e-9)
+    assert nominal["as_built_load_step_peak_rad_s"] == pytest.approx(
+        design["disturbance"]["load"]["peak_deviation"], rel=1e-9
+    )
     for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
         assert nominal[f"as_built_{key}"] == pytest.approx(design["actual"]["robustness"][key], rel=1e-9)
         assert nominal[f"ideal_{key}"] == pytest.approx(design["robustness"][key], rel=1e-9)
@@ -265,8 +315,10 @@ def test_i_pd_with_a_delay_gets_exact_margins_and_no_time_responses(tmp_path):
     assert any("not simulated" in w for w in data["warnings"])
 
 
-@pytest.mark.parametrize("plant", ["Jm: 1.0\n  omega_a: 1.0e-200\n  omega_r: 1.0e+200",
-                                   "J: 1.0e+300\n  omega_a: 1.0e+200\n  omega_r: 2.0e+200"])
+@pytest.mark.parametrize(
+    "plant",
+    ["Jm: 1.0\n  omega_a: 1.0e-200\n  omega_r: 1.0e+200", "J: 1.0e+300\n  omega_a: 1.0e+200\n  omega_r: 2.0e+200"],
+)
 def test_measured_form_out_of_floating_point_is_a_spec_error(tmp_path, plant):
     result = runner.invoke(app, ["design", str(_write(tmp_path, f"plant:\n  {plant}\n"))])
     assert result.exit_code == 2 and "outside floating point" in result.output
@@ -324,16 +376,31 @@ def test_an_unstable_baseline_or_a_torque_limit_below_the_load_exits_1():
     simulated load speed runs far beyond the reference; with it, the limited command holds it in a
     bounded oscillation), so the run is not usable. A 0.1 N m torque limit cannot hold a
     0.5 N m load: the speed runs away. Both exit 1, naming the reason; the default PI is stable."""
-    result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--alpha", "1e6", "--no-limit",
-                                 "--baseline", "pi", "--duration", "0.002", "-f", "json"])
+    result = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(SPECS / "measured-drive.yaml"),
+            "--alpha",
+            "1e6",
+            "--no-limit",
+            "--baseline",
+            "pi",
+            "--duration",
+            "0.002",
+            "-f",
+            "json",
+        ],
+    )
     data = json.loads(result.stdout)
     assert result.exit_code == 1 and "the PI baseline (alpha = 1e+06 rad/s) is unstable" in result.stderr
     assert data["baseline"]["stable"] is False and data["stable"] is True
     assert max(abs(v) for v in data["baseline"]["trace"]["load_speed"]) > 10 * abs(data["trace"]["reference"][-1])
     held = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--torque-max", "0.1"])
     assert held.exit_code == 1 and "cannot hold the load" in held.stderr
-    default = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), "--baseline", "pi",
-                                  "--no-limit", "-f", "json"])
+    default = runner.invoke(
+        app, ["simulate", str(SPECS / "measured-drive.yaml"), "--baseline", "pi", "--no-limit", "-f", "json"]
+    )
     assert default.exit_code == 0 and json.loads(default.stdout)["baseline"]["stable"] is True
 
 

@@ -49,14 +49,17 @@ def test_the_largest_counts_are_accepted():
     assert result.exit_code in (0, 1), result.output
 
 
-@pytest.mark.parametrize("command, words", [
-    ("gamma1-search", "orders 3 to 30"),
-    ("responses", "orders 2 to 30"),
-    ("sensitivity", "at most 29 (order 30)"),
-    ("target", "at most 29 (order 30)"),
-    ("analyze", "3 to 31 (degree 2 to 30)"),
-    ("diagram", "at most 31 (degree 30)"),
-])
+@pytest.mark.parametrize(
+    "command, words",
+    [
+        ("gamma1-search", "orders 3 to 30"),
+        ("responses", "orders 2 to 30"),
+        ("sensitivity", "at most 29 (order 30)"),
+        ("target", "at most 29 (order 30)"),
+        ("analyze", "3 to 31 (degree 2 to 30)"),
+        ("diagram", "at most 31 (degree 30)"),
+    ],
+)
 def test_each_cap_is_stated_in_the_help(command, words):
     result = runner.invoke(app, [command, "--help"], terminal_width=200)
     assert result.exit_code == 0

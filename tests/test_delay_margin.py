@@ -15,20 +15,19 @@ References, each independent of the code under test:
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cdm_cli.api._shared import design_of
 from cdm_cli.core.drive.as_built import DrivePlant
-from cdm_cli.core.numerics.margins import loop_margins
 from cdm_cli.core.drive.as_built_loop import SpeedController, delayed_margin_rows, delayed_margins, loop_polynomials
 from cdm_cli.core.drive.as_built_response import assess_actual, delay_margin, normalize
-from cdm_cli.core.poly.polybatch import stack_high_first
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
-from cdm_cli.api._shared import design_of
+from cdm_cli.core.numerics.margins import loop_margins
+from cdm_cli.core.poly.polybatch import stack_high_first
 from cdm_cli.spec import load_design_spec
-
-from pathlib import Path
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 
@@ -46,10 +45,14 @@ def _drive_and_controller(spec_name: str, **changes):
 def _plant_frequency_response(drive: DrivePlant, w: np.ndarray) -> np.ndarray:
     """Torque command -> motor speed of the damped two-mass drive with lag, from its state space."""
     Jm, Jl, Ks, cs, bl, T = drive.Jm, drive.Jl, drive.Ks, drive.cs, drive.bl, drive.torque_lag_s
-    a = np.array([[0.0, 1.0, -1.0, 0.0],
-                  [-Ks / Jm, -cs / Jm, cs / Jm, 1.0 / Jm],
-                  [Ks / Jl, cs / Jl, -(cs + bl) / Jl, 0.0],
-                  [0.0, 0.0, 0.0, -1.0 / T]])
+    a = np.array(
+        [
+            [0.0, 1.0, -1.0, 0.0],
+            [-Ks / Jm, -cs / Jm, cs / Jm, 1.0 / Jm],
+            [Ks / Jl, cs / Jl, -(cs + bl) / Jl, 0.0],
+            [0.0, 0.0, 0.0, -1.0 / T],
+        ]
+    )
     b = np.array([0.0, 0.0, 0.0, 1.0 / T])
     c = np.array([0.0, 1.0, 0.0, 0.0])
     s = 1j * w
@@ -136,7 +139,8 @@ def test_equals_phase_margin_over_its_crossing(spec_name):
     result = delay_margin(drive, ctrl)
     assert result.frequency_rad_s == pytest.approx(margins.phase_margin_frequency_rad_s, rel=1e-12)
     assert result.extra_delay_s == pytest.approx(
-        math.radians(margins.phase_margin_deg) / margins.phase_margin_frequency_rad_s, rel=1e-9)
+        math.radians(margins.phase_margin_deg) / margins.phase_margin_frequency_rad_s, rel=1e-9
+    )
 
 
 @pytest.mark.parametrize("changes", [{}, {"delay_s": 1e-3}, {"bl": 0.02, "torque_lag_s": 1e-3}])
@@ -169,8 +173,9 @@ def test_rows_agree_with_the_one_loop_computation(delay):
         delays.append(p.delay_s)
         singles.append(delayed_margins(*loops[-1], p.delay_s))
     width = max(max(n.size, d.size) for n, d in loops)
-    rows = delayed_margin_rows(stack_high_first([n for n, _ in loops], width),
-                               stack_high_first([d for _, d in loops], width), np.array(delays))
+    rows = delayed_margin_rows(
+        stack_high_first([n for n, _ in loops], width), stack_high_first([d for _, d in loops], width), np.array(delays)
+    )
     for k, single in enumerate(singles):
         assert bool(rows.known[k]) or not single.stable
         if rows.known[k]:

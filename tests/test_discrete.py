@@ -209,7 +209,7 @@ def test_discretization_against_closed_forms(method, sample_time):
     num, den = num / den[0], den / den[0]
     ref_num, ref_den = _closed_form_reference(g.Ki, g.Td, sample_time, method)
     np.testing.assert_allclose(den, ref_den, rtol=1e-13, atol=0)
-    np.testing.assert_allclose(num[-len(ref_num):], ref_num, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(num[-len(ref_num) :], ref_num, rtol=1e-13, atol=0)
 
 
 def test_matrix_exponential_against_scipy():
@@ -243,7 +243,8 @@ def test_zoh_difference_equation_reproduces_the_sampled_reference_path(sample_ti
     u = np.zeros(steps)
     for k in range(steps):
         u[k] = sum(b_r[i] for i in range(len(b_r)) if k - i >= 0) - sum(
-            a[i] * u[k - i] for i in range(1, len(a)) if k - i >= 0)
+            a[i] * u[k - i] for i in range(1, len(a)) if k - i >= 0
+        )
     t = np.arange(steps) * sample_time
     exact = g.Ki * (t - g.Td * (1 - np.exp(-t / g.Td)))
     np.testing.assert_allclose(u, exact, rtol=1e-9, atol=1e-12 * np.max(np.abs(exact)))

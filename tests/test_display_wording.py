@@ -17,13 +17,20 @@ def test_an_unbounded_gain_margin_is_one_symbol_in_every_table(tmp_path):
     """The README's rule for NaN and inf in tables: '—'. The IP design at q = 0.2 has no phase crossing (gain
     margin null in JSON); its table had said 'inf (no phase crossing)', cdm loop and vary 'inf'."""
     design = runner.invoke(app, ["design", str(SPECS / "ip-q02.yaml")])
-    assert json.loads(runner.invoke(app, ["design", str(SPECS / "ip-q02.yaml"), "-f", "json"]).stdout)[
-        "robustness"]["gain_margin"] is None
+    assert (
+        json.loads(runner.invoke(app, ["design", str(SPECS / "ip-q02.yaml"), "-f", "json"]).stdout)["robustness"][
+            "gain_margin"
+        ]
+        is None
+    )
     row = next(line for line in design.stdout.splitlines() if "gain margin" in line)
     assert "—" in row and "inf" not in design.stdout
     spec = tmp_path / "first-order.yaml"
-    spec.write_text(json.dumps({"parameters": {"k": 1.0}, "plant": {"num": ["k"], "den": [1, 1]},
-                                "controller": {"Ac": [1], "Bc": [1]}}))
+    spec.write_text(
+        json.dumps(
+            {"parameters": {"k": 1.0}, "plant": {"num": ["k"], "den": [1, 1]}, "controller": {"Ac": [1], "Bc": [1]}}
+        )
+    )
     loop = runner.invoke(app, ["loop", str(spec)])
     assert loop.exit_code == 0 and "inf" not in loop.stdout
     assert re.search(r"gain margin\s*│\s*—", loop.stdout)
@@ -34,20 +41,38 @@ def test_an_unbounded_gain_margin_is_one_symbol_in_every_table(tmp_path):
 def test_change_pct_is_the_typed_percentage():
     """--from=-35% --to 65% over 3 points is -35, 15, 65 %; --from=-20% --to 10% over 4 points is -20, -10, 0, 10 %.
     Computed as 100 times the fraction they had been 15.000000000000002 and 2.7755575615628914e-15."""
-    for options, expected in ((["--from=-35%", "--to", "65%", "-n", "3"], [-35.0, 15.0, 65.0]),
-                              (["--from=-20%", "--to", "10%", "-n", "4"], [-20.0, -10.0, 0.0, 10.0])):
-        result = runner.invoke(app, ["vary", str(SPECS / "benchmark-drive.yaml"), "--param", "Jm", *options,
-                                     "-f", "json"])
+    for options, expected in (
+        (["--from=-35%", "--to", "65%", "-n", "3"], [-35.0, 15.0, 65.0]),
+        (["--from=-20%", "--to", "10%", "-n", "4"], [-20.0, -10.0, 0.0, 10.0]),
+    ):
+        result = runner.invoke(
+            app, ["vary", str(SPECS / "benchmark-drive.yaml"), "--param", "Jm", *options, "-f", "json"]
+        )
         assert [row["Jm_change_pct"] for row in json.loads(result.stdout)["rows"]] == expected
-        result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", *options, "-f",
-                                     "json"])
+        result = runner.invoke(
+            app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", *options, "-f", "json"]
+        )
         assert [row["change_pct"] for row in json.loads(result.stdout)["rows"]] == expected
 
 
 def test_a_change_short_of_minus_100_pct_keeps_its_digits():
     """-99.9999999999 % leaves Jm = 4.016e-15: the row's change is the change as typed, not rounded to -100 %."""
-    result = runner.invoke(app, ["vary", str(SPECS / "benchmark-drive.yaml"), "--param", "Jm", "-n", "2",
-                                 "--from=-99.9999999999%", "--to", "10%", "-f", "json"])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(SPECS / "benchmark-drive.yaml"),
+            "--param",
+            "Jm",
+            "-n",
+            "2",
+            "--from=-99.9999999999%",
+            "--to",
+            "10%",
+            "-f",
+            "json",
+        ],
+    )
     assert result.exit_code == 1
     assert json.loads(result.stdout)["rows"][0]["Jm_change_pct"] == -99.9999999999
 
@@ -72,8 +97,10 @@ def test_simulate_names_a_small_share_as_it_is():
 
     from cdm_cli.api.simulation import UNSETTLED_SHARE, SimulationReport
 
-    run = SimpleNamespace(metrics=SimpleNamespace(unsettled_at_load=0.0028, disturbance={"load": SimpleNamespace(
-        peak_deviation=1.0)}), scenario=SimpleNamespace(load_at_s=0.5))
+    run = SimpleNamespace(
+        metrics=SimpleNamespace(unsettled_at_load=0.0028, disturbance={"load": SimpleNamespace(peak_deviation=1.0)}),
+        scenario=SimpleNamespace(load_at_s=0.5),
+    )
     (warning,) = SimulationReport.warnings.fget(SimpleNamespace(run=run, unchecked=()))
     assert 0.0028 > UNSETTLED_SHARE and "is 0.28 % of the load-step peak" in warning
 

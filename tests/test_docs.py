@@ -57,7 +57,7 @@ def _blocks(path: Path):
         indent, language, start, body = opening.group(1), opening.group(2), k + 1, []
         k += 1
         while k < len(lines) and not re.match(rf"^{indent}```\s*$", lines[k]):
-            body.append(lines[k][len(indent):])
+            body.append(lines[k][len(indent) :])
             k += 1
         yield language, start + 1, body
         k += 1
@@ -65,7 +65,7 @@ def _blocks(path: Path):
 
 def _command(text: str) -> tuple[str, int]:
     match = EXIT.search(text)
-    return (text[:match.start()], int(match.group(1))) if match else (text, 0)
+    return (text[: match.start()], int(match.group(1))) if match else (text, 0)
 
 
 def _examples() -> list[Example]:
@@ -97,9 +97,14 @@ def _examples() -> list[Example]:
 
 
 def _untagged_commands() -> list[str]:
-    return [f"{path.relative_to(ROOT)}:{first + k}: {text}"
-            for path in PAGES for language, first, body in _blocks(path) if language == ""
-            for k, text in enumerate(body) if re.match(r"^\s*(\$ )?cdm\s", text)]
+    return [
+        f"{path.relative_to(ROOT)}:{first + k}: {text}"
+        for path in PAGES
+        for language, first, body in _blocks(path)
+        if language == ""
+        for k, text in enumerate(body)
+        if re.match(r"^\s*(\$ )?cdm\s", text)
+    ]
 
 
 def _matches(expected: tuple[str, ...], actual: list[str]) -> bool:
@@ -123,8 +128,14 @@ def _folder(tmp_path: Path) -> dict[str, str]:
     shim.parent.mkdir()
     shim.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m cdm_cli "$@"\n')
     shim.chmod(0o755)
-    return dict(os.environ, PATH=f"{shim.parent}{os.pathsep}{os.environ.get('PATH', '')}",
-                PYTHONPATH=str(ROOT), COLUMNS="80", NO_COLOR="1", TERM="dumb")
+    return dict(
+        os.environ,
+        PATH=f"{shim.parent}{os.pathsep}{os.environ.get('PATH', '')}",
+        PYTHONPATH=str(ROOT),
+        COLUMNS="80",
+        NO_COLOR="1",
+        TERM="dumb",
+    )
 
 
 EXAMPLES = _examples()
@@ -155,11 +166,20 @@ def test_page_examples(page: str, tmp_path):
     one may use a file that an earlier one wrote."""
     env = _folder(tmp_path)
     for example in (e for e in EXAMPLES if e.page == page):
-        done = subprocess.run(["bash", "-o", "pipefail", "-c", example.command], cwd=tmp_path, env=env,
-                              stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=300)
+        done = subprocess.run(
+            ["bash", "-o", "pipefail", "-c", example.command],
+            cwd=tmp_path,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         said = done.stdout + done.stderr
-        assert done.returncode == example.exit_code, \
+        assert done.returncode == example.exit_code, (
             f"{example.id}: `{example.command}` exited {done.returncode}\n{said}"
+        )
         if example.output is not None:
-            assert _matches(example.output, said.rstrip("\n").split("\n") if said else []), \
+            assert _matches(example.output, said.rstrip("\n").split("\n") if said else []), (
                 f"{example.id}: `{example.command}` printed\n{said}"
+            )

@@ -16,9 +16,7 @@ JM, JL, KS = 4.016e-3, 2.921e-3, 39.21
 
 
 def state_space_response(Jm, Jl, Ks, cs, bl, omega):
-    A = np.array([[-cs / Jm, cs / Jm, -Ks / Jm],
-                  [cs / Jl, -(cs + bl) / Jl, Ks / Jl],
-                  [1.0, -1.0, 0.0]])
+    A = np.array([[-cs / Jm, cs / Jm, -Ks / Jm], [cs / Jl, -(cs + bl) / Jl, Ks / Jl], [1.0, -1.0, 0.0]])
     B = np.array([[1.0 / Jm, 0.0], [0.0, -1.0 / Jl], [0.0, 0.0]])  # inputs Tm, TL
     return np.array([np.linalg.solve(1j * w * np.eye(3) - A, B)[:2] for w in omega])  # rows wm, wl
 
@@ -48,8 +46,10 @@ def test_lag_and_delay_multiply_the_mechanics():
 def test_from_resonances_inverts_eq_10_and_12():
     """w_a = sqrt(Ks/Jl), w_r = sqrt(Ks (1/Jm + 1/Jl)) (10) computed forward, then inverted."""
     omega_a, omega_r = np.sqrt(KS / JL), np.sqrt(KS * (1 / JM + 1 / JL))
-    for plant in (DrivePlant.from_resonances(omega_a, omega_r, Jm=JM),
-                  DrivePlant.from_resonances(omega_a, omega_r, J=JM + JL)):
+    for plant in (
+        DrivePlant.from_resonances(omega_a, omega_r, Jm=JM),
+        DrivePlant.from_resonances(omega_a, omega_r, J=JM + JL),
+    ):
         np.testing.assert_allclose([plant.Jm, plant.Jl, plant.Ks], [JM, JL, KS], rtol=1e-12)
 
 

@@ -83,4 +83,5 @@ def test_i_pd_curves_are_exact_without_a_delay():
     data = report.to_dict()
     _, drive = report.curves()
     assert np.max(np.abs(drive.load_step["ideal"].load)) == pytest.approx(
-        data["disturbance"]["load"]["peak_deviation"], rel=5e-3)
+        data["disturbance"]["load"]["peak_deviation"], rel=5e-3
+    )

@@ -27,10 +27,9 @@ from scipy import signal
 from scipy.linalg import expm
 from scipy.optimize import brentq, minimize_scalar
 
-from cdm_cli.core.poly.ratios import coefficients_from_ratios
-from cdm_cli.core.response import StepResponse, family_peaks, family_step_metrics, step_metrics, step_metrics_rows
 from cdm_cli.core.drive.sweep import load_step_peaks, sweep_mipd
 from cdm_cli.core.drive.twomass import TwoMassPlant
+from cdm_cli.core.response import StepResponse, family_peaks, family_step_metrics, step_metrics, step_metrics_rows
 
 REL = 1e-7
 BAND = 0.02
@@ -85,8 +84,12 @@ class Reference:
         out = []
         for i in turns:
             sign = 1.0 if d[i - 1] > 0 else -1.0
-            best = minimize_scalar(lambda s: -sign * self.at(s), bounds=(t[i - 1], t[i + 1]), method="bounded",
-                                   options={"xatol": 1e-13 * max(t[i], 1e-300)})
+            best = minimize_scalar(
+                lambda s: -sign * self.at(s),
+                bounds=(t[i - 1], t[i + 1]),
+                method="bounded",
+                options={"xatol": 1e-13 * max(t[i], 1e-300)},
+            )
             out.append((float(best.x), max(sign * y[i], -best.fun) * sign))
         return out
 
@@ -105,8 +108,13 @@ class Reference:
         for s, v in ext:
             if v > peak:
                 peak, when = v, s
-        return dict(rise=first(0.9) - first(0.1), settling=settling,
-                    overshoot=100.0 * (peak - 1.0) if peak - 1.0 > 1e-7 else 0.0, peak=peak, peak_time=when)
+        return dict(
+            rise=first(0.9) - first(0.1),
+            settling=settling,
+            overshoot=100.0 * (peak - 1.0) if peak - 1.0 > 1e-7 else 0.0,
+            peak=peak,
+            peak_time=when,
+        )
 
 
 def relative(ours, ref):
@@ -116,8 +124,13 @@ def relative(ours, ref):
 def compare(metrics, ref, overshoot_floor=1e-5):
     """Rise, settling, overshoot and (with an overshoot above the floor, where the peak is not
     a matter of the resolution) peak and peak time, to REL."""
-    ours = dict(rise=metrics.rise_time_s, settling=metrics.settling_time_s, overshoot=metrics.overshoot_pct,
-                peak=metrics.peak / metrics.final_value, peak_time=metrics.peak_time_s)
+    ours = dict(
+        rise=metrics.rise_time_s,
+        settling=metrics.settling_time_s,
+        overshoot=metrics.overshoot_pct,
+        peak=metrics.peak / metrics.final_value,
+        peak_time=metrics.peak_time_s,
+    )
     errors = {k: relative(ours[k], ref[k]) for k in ("rise", "settling")}
     if ref["overshoot"] > overshoot_floor:
         errors.update({k: relative(ours[k], ref[k]) for k in ("overshoot", "peak", "peak_time")})
@@ -183,8 +196,12 @@ def test_the_rows_engine_gives_the_metrics_of_one_system_at_a_time():
     rows = step_metrics_rows([n for n, _ in systems], [d for _, d in systems])
     for (num, den), got in zip(systems, rows):
         one = step_metrics(num, den)
-        for a, b in ((got.rise_time_s, one.rise_time_s), (got.settling_time_s, one.settling_time_s),
-                     (got.overshoot_pct, one.overshoot_pct), (got.peak, one.peak)):
+        for a, b in (
+            (got.rise_time_s, one.rise_time_s),
+            (got.settling_time_s, one.settling_time_s),
+            (got.overshoot_pct, one.overshoot_pct),
+            (got.peak, one.peak),
+        ):
             assert a == pytest.approx(b, rel=1e-12, abs=1e-300)  # not always bit for bit: ~1e-15 apart
 
 
@@ -250,8 +267,10 @@ def test_family_peaks_agree_with_scipy(seed):
     weights = rng.normal(size=(3, 3)) * np.min(np.abs(poles)) ** -np.array(orders, dtype=float)
     peak, when = family_peaks(response, weights, orders)
     for r in range(weights.shape[0]):
-        combo = np.polyadd(np.polyadd(weights[r, 0] * np.array([1.0, 0.0]), weights[r, 1] * np.array([1.0, 0.0, 0.0])),
-                           weights[r, 2] * np.array([1.0, 0.0, 0.0, 0.0]))
+        combo = np.polyadd(
+            np.polyadd(weights[r, 0] * np.array([1.0, 0.0]), weights[r, 1] * np.array([1.0, 0.0, 0.0])),
+            weights[r, 2] * np.array([1.0, 0.0, 0.0, 0.0]),
+        )
         ref = Reference(np.polymul(combo, num), den, scale=1.0)
         t, z = ref.fine(end_of(poles))
         best = float(np.max(np.abs(z)))
@@ -292,7 +311,8 @@ def staircase(eps, level, k):
 
     def y_rel(a, t):
         return ((1 - np.exp(-a * t)) / a + beta * (np.exp(-a * t) * (np.sin(t) - a * np.cos(t)) + a) / (a * a + 1)) / (
-            1 / a + beta * a / (a * a + 1))
+            1 / a + beta * a / (a * a + 1)
+        )
 
     a = brentq(lambda a: y_rel(a, (2 * k + 1) * np.pi) - level, 1e-3, 5.0, xtol=1e-15)
     num = np.array([1 + beta, 2 * a * (1 + beta), (1 + beta) * a * a + 1.0])
@@ -315,7 +335,9 @@ def closed_form_metrics(y, a):
 
 STAIRS_HIT = [
     # (eps, level, k): the engine already gets these right (one crossing per grid interval)
-    (1e-3, 0.9, 0), (2e-2, 0.1, 0), (1e-2, 0.98, 1),
+    (1e-3, 0.9, 0),
+    (2e-2, 0.1, 0),
+    (1e-2, 0.98, 1),
 ]
 STAIRS_MISSED = [
     # 90 %: samples 14, 15 of the grid bracket all three crossings; the refinement keeps the last one

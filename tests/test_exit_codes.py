@@ -48,11 +48,14 @@ def test_unit_slip_is_degenerate_exits_1_and_names_the_unit(tmp_path):
     assert not any("implausible" in w for w in _json(again)["warnings"])
 
 
-@pytest.mark.parametrize("plant, words", [
-    ("Jm: 4.016e-3\n  Jl: 24000\n  Ks: 39.2", ["Jm/Jl = 1.67e-07", "g cm^2"]),  # Jl in g cm^2
-    ("Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 1e-8", ["w_a = sqrt(Ks/Jl) = 0.00204", "below 0.01"]),
-    ("Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 1e10", ["w_a = sqrt(Ks/Jl) = 2.04e+06", "above 1e+06"]),
-])
+@pytest.mark.parametrize(
+    "plant, words",
+    [
+        ("Jm: 4.016e-3\n  Jl: 24000\n  Ks: 39.2", ["Jm/Jl = 1.67e-07", "g cm^2"]),  # Jl in g cm^2
+        ("Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 1e-8", ["w_a = sqrt(Ks/Jl) = 0.00204", "below 0.01"]),
+        ("Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 1e10", ["w_a = sqrt(Ks/Jl) = 2.04e+06", "above 1e+06"]),
+    ],
+)
 def test_implausible_plants_warn(plant, words, tmp_path):
     """Jm/Jl = 4.016e-3/24000 = 1.67e-7; w_a = sqrt(Ks/Jl): sqrt(1e-8/2.4e-3) = 2.04e-3, sqrt(1e10/2.4e-3) = 2.04e6.
     IP designs every q, so the warnings show beside a report."""
@@ -82,18 +85,24 @@ def test_q_near_one_warns_on_a_normalized_spec(tmp_path):
     assert "within 0.0001 of 1" in " ".join(_json(result)["warnings"])
 
 
-@pytest.mark.parametrize("name, words", [
-    ("overflow-jm-subnormal.yaml", ["w_r = sqrt(Ks (1/Jm + 1/Jl)) = inf", "q = Jm/(Jm+Jl) = 2.06e-321"]),
-    ("overflow-gamma-1e300.yaml", ["gamma = [1e+300, 2.0", "coefficients of (A.8)"]),
-    ("underflow-huge-inertias-tiny-stiffness.yaml", ["w_a = sqrt(Ks/Jl) = 0.0", "Ks/Jl = 0.0"]),
-])
+@pytest.mark.parametrize(
+    "name, words",
+    [
+        ("overflow-jm-subnormal.yaml", ["w_r = sqrt(Ks (1/Jm + 1/Jl)) = inf", "q = Jm/(Jm+Jl) = 2.06e-321"]),
+        ("overflow-gamma-1e300.yaml", ["gamma = [1e+300, 2.0", "coefficients of (A.8)"]),
+        ("underflow-huge-inertias-tiny-stiffness.yaml", ["w_a = sqrt(Ks/Jl) = 0.0", "Ks/Jl = 0.0"]),
+    ],
+)
 @pytest.mark.parametrize("controller", ["m-ipd", "ip", "i-pd"])
 def test_numbers_leaving_floating_point_exit_3_with_a_message(name, words, controller, tmp_path):
     """Never exit 0 with null gains and never exit 4 (a bug): exit 3, naming what overflowed,
     for every command that designs (design, vary, tune) and every controller family."""
     count = {"m-ipd": 4, "ip": 2, "i-pd": 3}[controller]
-    lines = [line for line in (DATA / "infeasible" / name).read_text().splitlines()
-             if not line.startswith(("controller", "gamma"))]
+    lines = [
+        line
+        for line in (DATA / "infeasible" / name).read_text().splitlines()
+        if not line.startswith(("controller", "gamma"))
+    ]
     if "gamma" in name:
         lines.append("gamma: [" + ", ".join(["1e300"] + ["2"] * (count - 1)) + "]")
     spec = tmp_path / name
@@ -183,9 +192,9 @@ def _scan(q, gamma3, count=1200):
     Computed once for the tests that share it, all designs in one call of the row engines (the
     margins of loop_margins_rows, the responses of step_metrics_rows); read-only."""
     from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval
+    from cdm_cli.core.drive.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
     from cdm_cli.core.numerics.margins import loop_margins_rows
     from cdm_cli.core.response import step_metrics_rows
-    from cdm_cli.core.drive.twomass import TwoMassPlant, closed_loop_polynomial, loop_polynomials, output_numerators
 
     plant = TwoMassPlant.from_q(q)
     low, high = free_tau_interval(gamma3)
@@ -200,8 +209,17 @@ def _scan(q, gamma3, count=1200):
         nums += [outputs["load"], outputs["drive"]]
         dens += [closed, closed]
     metrics = step_metrics_rows(nums, dens)
-    rows = np.array([(taus[k], metrics[2 * i].rise_time_s, margins.phase_margin_deg[k],
-                      max(metrics[2 * i].overshoot_pct, metrics[2 * i + 1].overshoot_pct)) for i, k in enumerate(stable)])
+    rows = np.array(
+        [
+            (
+                taus[k],
+                metrics[2 * i].rise_time_s,
+                margins.phase_margin_deg[k],
+                max(metrics[2 * i].overshoot_pct, metrics[2 * i + 1].overshoot_pct),
+            )
+            for i, k in enumerate(stable)
+        ]
+    )
     rows.setflags(write=False)
     return rows
 
@@ -314,8 +332,11 @@ def test_ratios_whose_loop_cancels_to_zero_exit_3_not_4(tmp_path):
     tune and sweep-q alike; the internal check (exit 4) had reported a miss 'by inf'."""
     spec = DATA / "infeasible" / "gamma-1e8-cancels.yaml"
     out = tmp_path / "out.json"
-    for command in (["design", str(spec)], ["tune", str(spec)],
-                    ["sweep-q", "--gamma", "1e8,1e8,1e8,1e8", "--from", "0.5", "--to", "0.95", "-n", "5"]):
+    for command in (
+        ["design", str(spec)],
+        ["tune", str(spec)],
+        ["sweep-q", "--gamma", "1e8,1e8,1e8,1e8", "--from", "0.5", "--to", "0.95", "-n", "5"],
+    ):
         result = runner.invoke(app, [*command, "-o", str(out)])
         assert result.exit_code == 3, (command, result.output)
         assert "the numbers leave floating point" in result.stderr and "a_4 = q + Kd*" in result.stderr

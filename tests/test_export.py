@@ -23,8 +23,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.api import export, load_spec, simulate
-from cdm_cli.cli import app
 from cdm_cli.api._shared import design_of
+from cdm_cli.cli import app
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "specs" / "measured-drive.yaml"
@@ -67,18 +67,23 @@ def _vectors(text: str) -> np.ndarray:
     return np.array([[float(v) for v in row] for row in rows[1:]])
 
 
-def _compile_and_run(code: str, vectors_csv: str, folder: Path, prefix: str = "cdm_speed",
-                     single: bool = False) -> np.ndarray:
+def _compile_and_run(
+    code: str, vectors_csv: str, folder: Path, prefix: str = "cdm_speed", single: bool = False
+) -> np.ndarray:
     (folder / "controller.h").write_text(code)
     (folder / "driver.c").write_text(DRIVER.replace("PREFIX", prefix))
     (folder / "vectors.csv").write_text(vectors_csv)
     real = "float" if single else "double"
     # no -lm: the generated code needs nothing of libm
-    build = subprocess.run([CC, *FLAGS, f"-DREAL={real}", "-o", str(folder / "driver"), str(folder / "driver.c")],
-                           capture_output=True, text=True)
+    build = subprocess.run(
+        [CC, *FLAGS, f"-DREAL={real}", "-o", str(folder / "driver"), str(folder / "driver.c")],
+        capture_output=True,
+        text=True,
+    )
     assert build.returncode == 0 and build.stderr == "", build.stderr
-    ran = subprocess.run([str(folder / "driver"), str(folder / "vectors.csv")], capture_output=True, text=True,
-                         check=True)
+    ran = subprocess.run(
+        [str(folder / "driver"), str(folder / "vectors.csv")], capture_output=True, text=True, check=True
+    )
     return np.array([float(v) for v in ran.stdout.split()])
 
 
@@ -167,8 +172,7 @@ def test_the_linear_controller_is_the_tustin_difference_equation_of_sample_desig
     report = export(spec, sample_time=1e-4, language="python", test_vectors=False)
     design, _ = design_of(load_spec(spec))
     sampled = sample_design(design, 1e-4, "tustin")
-    a, br, by = (np.array(v) for v in (sampled.denominator, sampled.reference_numerator,
-                                       sampled.feedback_numerator))
+    a, br, by = (np.array(v) for v in (sampled.denominator, sampled.reference_numerator, sampled.feedback_numerator))
     rng = np.random.default_rng(7)
     r, y = rng.normal(size=400), rng.normal(size=400)
     controller = _import(report.code, tmp_path).Controller()
@@ -176,8 +180,9 @@ def test_the_linear_controller_is_the_tustin_difference_equation_of_sample_desig
     direct = np.zeros(r.size)
     for k in range(r.size):
         past = lambda x, i, k=k: x[k - i] if k >= i else 0.0  # noqa: E731
-        direct[k] = (sum(br[i] * past(r, i) - by[i] * past(y, i) for i in range(a.size))
-                     - sum(a[i] * past(direct, i) for i in range(1, a.size)))
+        direct[k] = sum(br[i] * past(r, i) - by[i] * past(y, i) for i in range(a.size)) - sum(
+            a[i] * past(direct, i) for i in range(1, a.size)
+        )
     assert np.max(np.abs(ours - direct)) <= 1e-10 * np.max(np.abs(direct))
 
 
@@ -188,8 +193,20 @@ def test_the_opening_comment_says_where_the_code_came_from(measured):
 
     head = measured.code.split("*/", 1)[0]
     digest = hashlib.sha256(SPEC.read_bytes()).hexdigest()
-    for text in ('name "measured-drive"', digest, f"cdm {__version__}", "T = 0.0001 s", "Kp' =", "Kd' =",
-                 "ki_half =", "a_f =", "+-5.0 N m", "Anti-windup: clamp", "N m s/rad", "computation delay of 1"):
+    for text in (
+        'name "measured-drive"',
+        digest,
+        f"cdm {__version__}",
+        "T = 0.0001 s",
+        "Kp' =",
+        "Kd' =",
+        "ki_half =",
+        "a_f =",
+        "+-5.0 N m",
+        "Anti-windup: clamp",
+        "N m s/rad",
+        "computation delay of 1",
+    ):
         assert text in head, text
     assert "#include" not in measured.code and "malloc" not in measured.code
 
@@ -202,12 +219,19 @@ def test_a_hostile_spec_name_stays_inside_the_comment(path, tmp_path):
     and the Python module defines nothing but its own names."""
     c = export(path, sample_time=1e-4, test_vectors=False)
     python = export(path, sample_time=1e-4, language="python", test_vectors=False)
-    plain = export({"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}},
-                   sample_time=1e-4, test_vectors=False)
+    plain = export(
+        {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}},
+        sample_time=1e-4,
+        test_vectors=False,
+    )
     # the code after the comment is that of a spec without the name
     assert c.code.split(" */\n", 1)[1] == plain.code.split(" */\n", 1)[1]
-    plain_python = export({"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}},
-                          sample_time=1e-4, language="python", test_vectors=False)
+    plain_python = export(
+        {"plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2}, "actuator": {"torque_max": 5.0}},
+        sample_time=1e-4,
+        language="python",
+        test_vectors=False,
+    )
     assert python.code.split('\n"""', 1)[1] == plain_python.code.split('\n"""', 1)[1]
     head = c.code.split(" */\n", 1)[0]
     assert head.count("*/") == 0 and "??" not in head and "\\\n" not in head
@@ -223,8 +247,21 @@ def test_a_hostile_spec_name_stays_inside_the_comment(path, tmp_path):
 
 def test_cli_done_when_the_measured_drive_exports_and_compiles(tmp_path):
     header, vectors = tmp_path / "speed_ctrl.h", tmp_path / "vectors.csv"
-    result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1e-4", "--language", "c", "-o", str(header),
-                                 "--test-vectors", str(vectors)])
+    result = runner.invoke(
+        app,
+        [
+            "export",
+            str(SPEC),
+            "--sample-time",
+            "1e-4",
+            "--language",
+            "c",
+            "-o",
+            str(header),
+            "--test-vectors",
+            str(vectors),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "cdm simulate" in result.stderr and "--reference" in result.stderr
     if CC is not None:
@@ -233,16 +270,19 @@ def test_cli_done_when_the_measured_drive_exports_and_compiles(tmp_path):
         assert np.max(np.abs(torque - table[:, 2])) <= 1e-12 * np.max(np.abs(table[:, 2]))
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (["--name", "2bad"], "--name"),
-    (["--name", "int"], "C keyword"),
-    (["--name", "a*/b"], "--name"),
-    (["--language", "rust"], "--language"),
-    (["--language", "python", "--float"], "--float"),
-    (["--computation-delay", "-1"], "--computation-delay"),
-    (["--sample-time", "0"], "--sample-time"),
-    (["--tracking-time", "0.01"], "--anti-windup back-calculation"),
-])
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--name", "2bad"], "--name"),
+        (["--name", "int"], "C keyword"),
+        (["--name", "a*/b"], "--name"),
+        (["--language", "rust"], "--language"),
+        (["--language", "python", "--float"], "--float"),
+        (["--computation-delay", "-1"], "--computation-delay"),
+        (["--sample-time", "0"], "--sample-time"),
+        (["--tracking-time", "0.01"], "--anti-windup back-calculation"),
+    ],
+)
 def test_cli_refuses_bad_options_with_exit_2(arguments, message, tmp_path):
     line = ["export", str(SPEC), "--sample-time", "1e-4", "-o", str(tmp_path / "x.h"), *arguments]
     if arguments[0] == "--sample-time":
@@ -265,8 +305,9 @@ def test_cli_refuses_an_output_onto_the_spec_and_a_sampled_i_pd(tmp_path):
 def test_cli_exit_1_when_the_sampled_loop_is_unstable(tmp_path):
     """At T = 0.01 s, 1.5 samples per resonance period, with a computation delay of 5 samples, the
     sampled loop diverges; the simulated speed grows without bound, which confirms the verdict."""
-    result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1e-2", "--computation-delay", "5",
-                                 "-o", str(tmp_path / "x.h")])
+    result = runner.invoke(
+        app, ["export", str(SPEC), "--sample-time", "1e-2", "--computation-delay", "5", "-o", str(tmp_path / "x.h")]
+    )
     assert result.exit_code == 1, result.output
     assert "unstable" in result.stderr
     run = simulate(SPEC, sample_time=1e-2, computation_delay=5, limit=False, duration=20.0)
@@ -281,8 +322,9 @@ def test_a_normalized_spec_is_refused_and_an_unstable_loop_gets_a_unit_step(tmp_
     result = runner.invoke(app, ["export", str(ROOT / "specs" / "ip-q02.yaml"), "--sample-time", "0.01"])
     assert result.exit_code == 2 and "normalized plant" in result.stderr
     vectors = tmp_path / "v.csv"
-    result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1", "-o", str(tmp_path / "x.h"),
-                                 "--test-vectors", str(vectors)])
+    result = runner.invoke(
+        app, ["export", str(SPEC), "--sample-time", "1", "-o", str(tmp_path / "x.h"), "--test-vectors", str(vectors)]
+    )
     assert result.exit_code == 1 and "unstable" in result.stderr
     assert set(_vectors(vectors.read_text())[:, 0]) == {1.0}
 
@@ -290,8 +332,19 @@ def test_a_normalized_spec_is_refused_and_an_unstable_loop_gets_a_unit_step(tmp_
 def test_a_run_too_long_for_the_vectors_names_the_vectors(tmp_path):
     spec = tmp_path / "fast.yaml"
     spec.write_text("plant: {Jm: 4.016e-3, Jl: 2.4e-3, Ks: 39.2}\nactuator: {torque_max: 5.0}\n")
-    result = runner.invoke(app, ["export", str(spec), "--sample-time", "1e-7", "-o", str(tmp_path / "x.h"),
-                                 "--test-vectors", str(tmp_path / "v.csv")])
+    result = runner.invoke(
+        app,
+        [
+            "export",
+            str(spec),
+            "--sample-time",
+            "1e-7",
+            "-o",
+            str(tmp_path / "x.h"),
+            "--test-vectors",
+            str(tmp_path / "v.csv"),
+        ],
+    )
     assert result.exit_code == 2 and "--test-vectors: their run" in result.stderr
     assert not (tmp_path / "x.h").exists() and not (tmp_path / "v.csv").exists()
 
@@ -300,8 +353,18 @@ def test_a_run_too_long_for_the_vectors_names_the_vectors(tmp_path):
 @pytest.mark.parametrize("single", [False, True])
 def test_the_generated_test_driver_passes_the_vectors_and_fails_a_changed_one(single, tmp_path):
     header, vectors, driver = tmp_path / "speed_ctrl.h", tmp_path / "vectors.csv", tmp_path / "check.c"
-    line = ["export", str(SPEC), "--sample-time", "1e-4", "-o", str(header), "--test-vectors", str(vectors),
-            "--test-driver", str(driver)] + (["--float"] if single else [])
+    line = [
+        "export",
+        str(SPEC),
+        "--sample-time",
+        "1e-4",
+        "-o",
+        str(header),
+        "--test-vectors",
+        str(vectors),
+        "--test-driver",
+        str(driver),
+    ] + (["--float"] if single else [])
     assert runner.invoke(app, line).exit_code == 0
     build = subprocess.run([CC, *FLAGS, "-o", str(tmp_path / "check"), str(driver)], capture_output=True, text=True)
     assert build.returncode == 0 and build.stderr == "", build.stderr
@@ -314,11 +377,14 @@ def test_the_generated_test_driver_passes_the_vectors_and_fails_a_changed_one(si
     assert subprocess.run([str(tmp_path / "check"), str(vectors)], capture_output=True).returncode == 1
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (["--test-driver", "check.c"], "-o FILE.h"),
-    (["--language", "python", "-o", "ctrl.py", "--test-driver", "check.c"], "--language c"),
-    (["-o", 'bad"name.h', "--test-driver", "check.c"], "plain file"),
-])
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--test-driver", "check.c"], "-o FILE.h"),
+        (["--language", "python", "-o", "ctrl.py", "--test-driver", "check.c"], "--language c"),
+        (["-o", 'bad"name.h', "--test-driver", "check.c"], "plain file"),
+    ],
+)
 def test_the_test_driver_needs_a_plain_c_header(arguments, message, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     result = runner.invoke(app, ["export", str(SPEC), "--sample-time", "1e-4", *arguments])

@@ -18,8 +18,8 @@ from cdm_cli.core.drive.families import (
     free_tau_interval,
     gamma4_for_tau,
 )
-from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
 from cdm_cli.errors import InfeasibleDesign
 
 runner = CliRunner()
@@ -128,8 +128,11 @@ def _brute_force_runs(q, gamma3, count=3000):
     rises[stable_k] = [metrics.rise_time_s for metrics in step_metrics_rows(nums, dens)]
     stable = np.isfinite(rises)
     runs = np.split(np.arange(taus.size), np.nonzero(np.diff(stable.astype(int)))[0] + 1)
-    return ([(rises[r].min(), rises[r].max()) for r in runs if stable[r[0]]],
-            [(taus[r[0]], taus[r[-1]]) for r in runs if not stable[r[0]]], taus[1] - taus[0])
+    return (
+        [(rises[r].min(), rises[r].max()) for r in runs if stable[r[0]]],
+        [(taus[r[0]], taus[r[-1]]) for r in runs if not stable[r[0]]],
+        taus[1] - taus[0],
+    )
 
 
 @pytest.mark.heavy(3)
@@ -172,14 +175,17 @@ def test_ip_spec_covers_q_below_the_mipd_bound(root):
     assert "controller: ip" in below.stderr
 
 
-@pytest.mark.parametrize("text, message", [
-    ("plant:\n  q: 0.5\ncontroller: ip\ngamma: [2.5, 2, 2]\n", "takes 2 ratios"),
-    ("plant:\n  q: 0.5\ncontroller: ip\nfree: [gamma4]\n", "m-ipd controller only"),
-    ("plant:\n  q: 0.5\nfree: [gamma4]\ngamma: [2.5, 2, 2, 2]\n", "(gamma_4 is free)"),
-    ("plant:\n  q: 0.5\nfree: [gamma2]\n", "free[0]"),
-    ("plant:\n  q: 0.5\nfree: [gamma3]\n", "[gamma4] or [gamma3, gamma4]"),
-    ("plant:\n  q: 0.5\nfree: [gamma3, gamma4]\ngamma: [2.5, 2, 2]\n", "(gamma_3 and gamma_4 are free)"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("plant:\n  q: 0.5\ncontroller: ip\ngamma: [2.5, 2, 2]\n", "takes 2 ratios"),
+        ("plant:\n  q: 0.5\ncontroller: ip\nfree: [gamma4]\n", "m-ipd controller only"),
+        ("plant:\n  q: 0.5\nfree: [gamma4]\ngamma: [2.5, 2, 2, 2]\n", "(gamma_4 is free)"),
+        ("plant:\n  q: 0.5\nfree: [gamma2]\n", "free[0]"),
+        ("plant:\n  q: 0.5\nfree: [gamma3]\n", "[gamma4] or [gamma3, gamma4]"),
+        ("plant:\n  q: 0.5\nfree: [gamma3, gamma4]\ngamma: [2.5, 2, 2]\n", "(gamma_3 and gamma_4 are free)"),
+    ],
+)
 def test_family_spec_errors(text, message, tmp_path):
     spec = tmp_path / "s.yaml"
     spec.write_text(text)

@@ -26,9 +26,9 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from cdm_cli.io import files
 from cdm_cli.cli import app
 from cdm_cli.errors import CdmError
+from cdm_cli.io import files
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "specs" / "paper-q06.yaml"
@@ -41,8 +41,14 @@ ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"
 def cdm(*args: str, **options) -> subprocess.CompletedProcess:
     if "stdout" not in options and "stderr" not in options:
         options["capture_output"] = True
-    return subprocess.run([sys.executable, "-m", "cdm_cli", *args], cwd=ROOT, text=True, env=ENV,
-                          timeout=options.pop("timeout", 60), **options)
+    return subprocess.run(
+        [sys.executable, "-m", "cdm_cli", *args],
+        cwd=ROOT,
+        text=True,
+        env=ENV,
+        timeout=options.pop("timeout", 60),
+        **options,
+    )
 
 
 @pytest.fixture
@@ -272,7 +278,9 @@ def test_a_fifo_nobody_reads_is_refused_not_waited_on(tmp_path, forked):
     os.mkfifo(fifo)
     result = forked("design", str(SPEC), "-f", "json", "-o", str(fifo))
     assert result.returncode == 2
-    assert result.stderr == f"cdm: error: cannot write {fifo}: no process is reading this FIFO; start its reader first\n"
+    assert (
+        result.stderr == f"cdm: error: cannot write {fifo}: no process is reading this FIFO; start its reader first\n"
+    )
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
 
 
@@ -282,8 +290,9 @@ def test_a_fifo_in_the_reproduction_folder_is_refused_without_a_reader(tmp_path,
     os.mkfifo(folder / "numbers.json")
     result = forked("reproduce", "paper001", "-o", str(folder))
     assert result.returncode == 2
-    assert result.stderr.endswith(f"cdm: error: cannot write {folder / 'numbers.json'}: no process is reading "
-                                  "this FIFO; start its reader first\n")
+    assert result.stderr.endswith(
+        f"cdm: error: cannot write {folder / 'numbers.json'}: no process is reading this FIFO; start its reader first\n"
+    )
     assert stat.S_ISFIFO((folder / "numbers.json").lstat().st_mode) and temporaries(folder) == []
 
 
@@ -347,8 +356,13 @@ def test_standard_output_on_dev_full(format, forked):
 @pytest.mark.parametrize("format", ["json", "table"])
 def test_a_reader_that_has_left_ends_the_run_quietly(format):
     """`cdm ... | head -1` when head is gone: exit 141, as when killed by SIGPIPE, and no message."""
-    child = subprocess.Popen([sys.executable, "-m", "cdm_cli", "design", str(SPEC), "-f", format], cwd=ROOT,
-                             env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "cdm_cli", "design", str(SPEC), "-f", format],
+        cwd=ROOT,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     child.stdout.close()  # before cdm writes: its first write(2) fails with EPIPE
     assert child.wait(60) == 141
     assert child.stderr.read() == b""
@@ -430,8 +444,14 @@ def test_a_signal_mid_write_removes_the_temporary_file(tmp_path, spec, signum, c
     """
     report = tmp_path / "report.json"
     report.write_text("old report")
-    child = subprocess.Popen([sys.executable, "-c", SLOW_WRITER, "design", str(spec), "-f", "json", "-o", str(report)],
-                             cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", SLOW_WRITER, "design", str(spec), "-f", "json", "-o", str(report)],
+        cwd=ROOT,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert child.stderr.readline() == "half written\n"
     [name] = temporaries(tmp_path)
     assert (tmp_path / name).stat().st_size > 0
@@ -460,8 +480,9 @@ app()
 """
 
 
-@pytest.mark.parametrize("name", ["SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM", "SIGXCPU",
-                                  "SIGRTMIN"])
+@pytest.mark.parametrize(
+    "name", ["SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM", "SIGXCPU", "SIGRTMIN"]
+)
 def test_every_ending_signal_mid_sweep_removes_the_temporary_file(tmp_path, name):
     """Before, only TERM and INT were caught: HUP (a closed terminal), QUIT, USR1, ALRM and the rest
     ended the process by their default action and left .out.csv.XXXXXXXX.tmp behind. The child is
@@ -469,8 +490,14 @@ def test_every_ending_signal_mid_sweep_removes_the_temporary_file(tmp_path, name
     while the temporary file is open."""
     signum = getattr(signal, name)
     out = tmp_path / "out.csv"
-    child = subprocess.Popen([sys.executable, "-c", SLOW_BLOCKS, "sweep-q", "--points", "5000", "-f", "csv", "-o",
-                              str(out)], cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", SLOW_BLOCKS, "sweep-q", "--points", "5000", "-f", "csv", "-o", str(out)],
+        cwd=ROOT,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert child.stderr.readline() == "first block written\n"
     [name_of_temporary] = temporaries(tmp_path)
     assert (tmp_path / name_of_temporary).read_text().startswith("q,")
@@ -484,11 +511,43 @@ def test_the_ending_signals_are_those_of_signal_7():
     """signal(7), Linux: the signals whose default action is Term or Core, less those no handler can
     catch (KILL) and those the process raises on itself by a fault (SEGV, BUS, FPE, ILL, ABRT, SYS,
     TRAP), and PIPE and XFSZ, which Python ignores so that writes fail with EPIPE and EFBIG."""
-    term_or_core = {"SIGHUP", "SIGINT", "SIGQUIT", "SIGILL", "SIGTRAP", "SIGABRT", "SIGBUS", "SIGFPE", "SIGKILL",
-                    "SIGUSR1", "SIGSEGV", "SIGUSR2", "SIGPIPE", "SIGALRM", "SIGTERM", "SIGSTKFLT", "SIGXCPU",
-                    "SIGXFSZ", "SIGVTALRM", "SIGPROF", "SIGIO", "SIGPWR", "SIGSYS"}
-    left_out = {"SIGKILL", "SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL", "SIGABRT", "SIGSYS", "SIGTRAP", "SIGPIPE",
-                "SIGXFSZ"}
+    term_or_core = {
+        "SIGHUP",
+        "SIGINT",
+        "SIGQUIT",
+        "SIGILL",
+        "SIGTRAP",
+        "SIGABRT",
+        "SIGBUS",
+        "SIGFPE",
+        "SIGKILL",
+        "SIGUSR1",
+        "SIGSEGV",
+        "SIGUSR2",
+        "SIGPIPE",
+        "SIGALRM",
+        "SIGTERM",
+        "SIGSTKFLT",
+        "SIGXCPU",
+        "SIGXFSZ",
+        "SIGVTALRM",
+        "SIGPROF",
+        "SIGIO",
+        "SIGPWR",
+        "SIGSYS",
+    }
+    left_out = {
+        "SIGKILL",
+        "SIGSEGV",
+        "SIGBUS",
+        "SIGFPE",
+        "SIGILL",
+        "SIGABRT",
+        "SIGSYS",
+        "SIGTRAP",
+        "SIGPIPE",
+        "SIGXFSZ",
+    }
     expected = {getattr(signal, n) for n in term_or_core - left_out}
     expected |= set(range(signal.SIGRTMIN, signal.SIGRTMAX + 1))  # real-time signals: Term
     assert files.ENDING_SIGNALS == expected
@@ -497,12 +556,29 @@ def test_the_ending_signals_are_those_of_signal_7():
 def test_a_hangup_the_caller_ignores_stays_ignored(tmp_path):
     """Under nohup (SIGHUP ignored) cdm does not start catching it: a HUP changes nothing, and the
     TERM after it ends the run as TERM does."""
+
     def nohup() -> None:
         signal.signal(signal.SIGHUP, signal.SIG_IGN)
 
-    child = subprocess.Popen([sys.executable, "-c", SLOW_BLOCKS, "sweep-q", "--points", "5000", "-f", "csv", "-o",
-                              str(tmp_path / "out.csv")], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True,
-                             preexec_fn=nohup)
+    child = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            SLOW_BLOCKS,
+            "sweep-q",
+            "--points",
+            "5000",
+            "-f",
+            "csv",
+            "-o",
+            str(tmp_path / "out.csv"),
+        ],
+        cwd=ROOT,
+        env=ENV,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=nohup,
+    )
     assert child.stderr.readline() == "first block written\n"
     child.send_signal(signal.SIGHUP)
     time.sleep(0.5)
@@ -516,8 +592,13 @@ def test_sigterm_while_blocked_writing_into_a_fifo(tmp_path):
     """The test reads a FIFO slowly: cdm blocks in write(2), and SIGTERM still ends it at once."""
     fifo = tmp_path / "out.fifo"
     os.mkfifo(fifo)
-    child = subprocess.Popen([sys.executable, "-m", "cdm_cli", "sweep-q", "--points", "2000", "-f", "csv", "-o",
-                              str(fifo)], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "cdm_cli", "sweep-q", "--points", "2000", "-f", "csv", "-o", str(fifo)],
+        cwd=ROOT,
+        env=ENV,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     with open(fifo, "rb") as reader:
         assert reader.read(1000).startswith(b"q,")  # 1 kB of 600 kB: the rest waits in cdm
         time.sleep(0.2)
@@ -543,8 +624,13 @@ def wait_until_caught(pid: int, signum: int, timeout: float = 60.0) -> None:
 def test_sigterm_while_computing_writes_nothing(tmp_path):
     report = tmp_path / "report.json"
     # a table of a million-point sweep is written only at the end, and takes minutes to compute
-    child = subprocess.Popen([sys.executable, "-m", "cdm_cli", "sweep-q", "-n", "1000000", "-o",
-                              str(report)], cwd=ROOT, env=ENV, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "cdm_cli", "sweep-q", "-n", "1000000", "-o", str(report)],
+        cwd=ROOT,
+        env=ENV,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wait_until_caught(child.pid, signal.SIGTERM)  # a fixed pause lost the race on a busy machine
     time.sleep(0.5)
     child.send_signal(signal.SIGTERM)

@@ -68,12 +68,18 @@ def test_cart_pole_spec_of_the_issue_rebuilds_its_ratios(tmp_path):
     """gamma [2.5, 2, 2], tau = 1: P = Ap + (kx1 s + kx0) B_x + (kp1 s + kp0) B_phi, rebuilt here by
     polynomial products, carries the ratios and tau."""
     spec = tmp_path / "cp.yaml"
-    spec.write_text((SPECS / "cart-pole-solve.yaml").read_text().replace("gamma: [2.5, 4, 4]", "gamma: [2.5, 2, 2]")
-                    .replace("tau: 1.5", "tau: 1"))
+    spec.write_text(
+        (SPECS / "cart-pole-solve.yaml")
+        .read_text()
+        .replace("gamma: [2.5, 4, 4]", "gamma: [2.5, 2, 2]")
+        .replace("tau: 1.5", "tau: 1")
+    )
     (solution,) = run_json("solve", spec)["solutions"]
     k = solution["controller"]
-    p = np.polyadd(np.polyadd([1, 0, -73.5, 0, 0], np.polymul([k["kx1"], k["kx0"]], [1, 0, -73.5])),
-                   np.polymul([k["kp1"], k["kp0"]], [-39.0625, 0, 0]))
+    p = np.polyadd(
+        np.polyadd([1, 0, -73.5, 0, 0], np.polymul([k["kx1"], k["kx0"]], [1, 0, -73.5])),
+        np.polymul([k["kp1"], k["kp0"]], [-39.0625, 0, 0]),
+    )
     np.testing.assert_allclose(characteristic_ratios(p), [2.5, 2, 2], rtol=1e-12)
     assert time_constant(p) == pytest.approx(1.0, rel=1e-12)
 
@@ -108,8 +114,12 @@ def test_cart_pole_loop_against_a_state_space_simulation():
     on a dense grid (the loop broken at the plant input)."""
     data = run_json("loop", SPECS / "cart-pole-loop.yaml")
     text = (SPECS / "cart-pole-loop.yaml").read_text()
-    k = dict(zip(["kx1", "kx0", "kp1", "kp0"], [-4.031242126480226, -2.6874947509868172, -0.7858664651045609,
-                                                 -6.501510976736376]))
+    k = dict(
+        zip(
+            ["kx1", "kx0", "kp1", "kp0"],
+            [-4.031242126480226, -2.6874947509868172, -0.7858664651045609, -6.501510976736376],
+        )
+    )
     assert "-4.031242126480226" in text
     a, b, gain = cart_pole_state_space(k)
     ba = data["prefilter_Ba"]
@@ -182,8 +192,22 @@ def test_acc_robustness_study_from_k_05_to_2():
     """The sample's study: the controller held while the spring constant k goes from 0.5 to 2; every loop
     stays stable (the benchmark's requirement), and the exact interval agrees with the sample's scan of k
     in steps of 0.01 from k = 1 (its kmin, kmax) and with bisection on the roots."""
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k", "--from=-50%", "--to=+100%",
-                                 "--points", "7", "--stability-range", "-f", "json"])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(SPECS / "acc-benchmark.yaml"),
+            "--param",
+            "k",
+            "--from=-50%",
+            "--to=+100%",
+            "--points",
+            "7",
+            "--stability-range",
+            "-f",
+            "json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert [r["k"] for r in data["rows"]] == pytest.approx([0.5, 0.75, 1, 1.25, 1.5, 1.75, 2])
@@ -211,8 +235,21 @@ def test_acc_robustness_study_from_k_05_to_2():
 
 
 def test_vary_beyond_the_stable_interval_exits_1():
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from=-60%", "--to=+200%",
-                                 "--points", "3", "-f", "json"])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(SPECS / "acc-benchmark-loop.yaml"),
+            "--param",
+            "k",
+            "--from=-60%",
+            "--to=+200%",
+            "--points",
+            "3",
+            "-f",
+            "json",
+        ],
+    )
     assert result.exit_code == 1, result.output
     rows = json.loads(result.stdout)["rows"]
     assert [r["stable"] for r in rows] == [False, True, False]  # k = 0.4, 1.7, 3 against 0.4711 < k < 2.680
@@ -223,7 +260,9 @@ def test_stability_range_refuses_a_parameter_that_does_not_enter_affinely(tmp_pa
     spec.write_text((SPECS / "acc-benchmark-loop.yaml").read_text().replace('"m1*m2"', '"m1**2*m2"'))
     result = runner.invoke(app, ["vary", str(spec), "--param", "m1", "--from=-10%", "--to=+10%", "--stability-range"])
     assert result.exit_code == 3, result.output
-    assert "not affine in the parameter" in result.stderr and "enters the plant's coefficients linearly" in result.stderr
+    assert (
+        "not affine in the parameter" in result.stderr and "enters the plant's coefficients linearly" in result.stderr
+    )
 
 
 def test_vary_on_a_loop_spec_needs_one_of_its_parameters():
@@ -256,22 +295,22 @@ BAD_GENERAL = {
     "malformed-expression.yaml": "malformed-expression.yaml:5:27: plant.den[2]: not an arithmetic expression",
     "unknown-parameter.yaml": "unknown-parameter.yaml:5:30: plant.den[2]: unknown parameter 'm3'",
     "output-without-controller.yaml": "output-without-controller.yaml:6:10: plant.outputs.phi: output 'phi' has no "
-                                      "entry in controller.Bc",
+    "entry in controller.Bc",
     "controller-without-output.yaml": "controller-without-output.yaml:12:12: controller.Bc.theta: no output 'theta'",
     "several-outputs-one-bc.yaml": "several-outputs-one-bc.yaml:9:7: controller.Bc: the plant has several outputs",
-    "unsafe-expression.yaml": "unsafe-expression.yaml:4:21: plant.num[0]: \"'\" (U+0027) is not allowed",
+    "unsafe-expression.yaml": 'unsafe-expression.yaml:4:21: plant.num[0]: "\'" (U+0027) is not allowed',
     "expression-comment.yaml": "expression-comment.yaml:4:12: plant.num[0]: '#' (U+0023) is not allowed: a comment",
     "expression-fullwidth-names.yaml": "expression-fullwidth-names.yaml:4:10: plant.num[0]: '\uff4b' (U+FF4B) is not "
-                                       "allowed: names are ASCII letters, digits and _",
+    "allowed: names are ASCII letters, digits and _",
     "expression-math-italic.yaml": "expression-math-italic.yaml:5:16: plant.den[2]: '\U0001d458' (U+1D458) is not "
-                                   "allowed: names are ASCII letters",
+    "allowed: names are ASCII letters",
     "expression-number-overflow.yaml": "expression-number-overflow.yaml:4:12: plant.num[0]: the number 1e400 is out "
-                                       "of the range of a double",
+    "of the range of a double",
     "expression-multi-line.yaml": "expression-multi-line.yaml:6:14: plant.den[2]: '%' (U+0025) is not allowed",
     "expression-multi-line-block.yaml": "expression-multi-line-block.yaml:11:12: plant.den[2]: '$' (U+0024) is not "
-                                        "allowed",
+    "allowed",
     "zeros-underscore-number.yaml": "zeros-underscore-number.yaml:3:11: plant.zeros[0]: expected a number or a "
-                                    "complex number such as -1+2j, got '-1_0'",
+    "complex number such as -1+2j, got '-1_0'",
     "underscore-number.yaml": "underscore-number.yaml:5:19: plant.den[2]: '1_0' is not a number",
 }
 
@@ -291,8 +330,12 @@ def test_bad_general_spec_exits_2_with_line_and_column(name, command):
 def test_parametric_plant_equals_its_numbers(tmp_path):
     """The expressions at m1 = m2 = k = 1 give the plant [1, 0, 2, 0, 0] over [1]: the same solution."""
     numeric = tmp_path / "numeric.yaml"
-    numeric.write_text((SPECS / "acc-benchmark.yaml").read_text().replace('["k"]', "[1]")
-                       .replace('["m1*m2", 0, "k*(m1 + m2)", 0, 0]', "[1, 0, 2, 0, 0]"))
+    numeric.write_text(
+        (SPECS / "acc-benchmark.yaml")
+        .read_text()
+        .replace('["k"]', "[1]")
+        .replace('["m1*m2", 0, "k*(m1 + m2)", 0, 0]', "[1, 0, 2, 0, 0]")
+    )
     assert run_json("solve", numeric)["solutions"] == run_json("solve", SPECS / "acc-benchmark.yaml")["solutions"]
 
 
@@ -306,21 +349,39 @@ def test_loop_loader_raises_only_spec_errors_on_outputs_and_parameters(tmp_path)
     from cdm_cli.errors import SpecError
     from cdm_cli.spec import load_loop_spec
 
-    coefficient = st.one_of(st.integers(-3, 3), st.floats(-5, 5), st.sampled_from(
-        ["k", "k*(", "m1*m2", "1/(k-1)", "k**99", "2**k", "k/0", "-k", "a b", "__import__('os')"]))
+    coefficient = st.one_of(
+        st.integers(-3, 3),
+        st.floats(-5, 5),
+        st.sampled_from(["k", "k*(", "m1*m2", "1/(k-1)", "k**99", "2**k", "k/0", "-k", "a b", "__import__('os')"]),
+    )
     polynomial = st.lists(coefficient, max_size=4)
     names = st.sampled_from(["x", "phi", "1a"])
-    spec = st.fixed_dictionaries({
-        "parameters": st.dictionaries(st.sampled_from(["k", "m1", "kx1"]), st.one_of(st.integers(-2, 2), st.text(max_size=2)),
-                                      max_size=3),
-        "plant": st.one_of(st.fixed_dictionaries({"den": polynomial, "outputs": st.dictionaries(
-            names, st.fixed_dictionaries({"num": polynomial}), max_size=3)}),
-            st.fixed_dictionaries({"den": polynomial, "num": polynomial})),
-        "controller": st.fixed_dictionaries({"Ac": st.lists(st.sampled_from([1, "l1", "k"]), max_size=3), "Bc": st.one_of(
-            st.lists(st.sampled_from(["kx1", 1]), max_size=3),
-            st.dictionaries(names, st.lists(st.sampled_from(["kx1", 1, "kp1"]), max_size=3), max_size=3))}),
-        "gamma": st.just([2.5, 2]),
-    })
+    spec = st.fixed_dictionaries(
+        {
+            "parameters": st.dictionaries(
+                st.sampled_from(["k", "m1", "kx1"]), st.one_of(st.integers(-2, 2), st.text(max_size=2)), max_size=3
+            ),
+            "plant": st.one_of(
+                st.fixed_dictionaries(
+                    {
+                        "den": polynomial,
+                        "outputs": st.dictionaries(names, st.fixed_dictionaries({"num": polynomial}), max_size=3),
+                    }
+                ),
+                st.fixed_dictionaries({"den": polynomial, "num": polynomial}),
+            ),
+            "controller": st.fixed_dictionaries(
+                {
+                    "Ac": st.lists(st.sampled_from([1, "l1", "k"]), max_size=3),
+                    "Bc": st.one_of(
+                        st.lists(st.sampled_from(["kx1", 1]), max_size=3),
+                        st.dictionaries(names, st.lists(st.sampled_from(["kx1", 1, "kp1"]), max_size=3), max_size=3),
+                    ),
+                }
+            ),
+            "gamma": st.just([2.5, 2]),
+        }
+    )
     path = tmp_path / "fuzz.yaml"
 
     @settings(max_examples=200, deadline=None)
@@ -359,8 +420,11 @@ def test_several_outputs_solve_in_any_time_and_gain_unit():
         n = len(p) - 1
         return [c * t ** (degree - (n - i)) for i, c in enumerate(p)]
 
-    base = solve([1, 0, -73.5, 0, 0], [[1, 0, -73.5], [-39.0625, 0, 0]], [1], [["kx1", "kx0"], ["kp1", "kp0"]],
-                 GAMMA, TAU).solutions[0].controller
+    base = (
+        solve([1, 0, -73.5, 0, 0], [[1, 0, -73.5], [-39.0625, 0, 0]], [1], [["kx1", "kx0"], ["kp1", "kp0"]], GAMMA, TAU)
+        .solutions[0]
+        .controller
+    )
 
     @settings(max_examples=40, deadline=None)
     @given(st.floats(-3, 3), st.floats(-3, 3))
@@ -373,8 +437,18 @@ def test_several_outputs_solve_in_any_time_and_gain_unit():
         p = np.polyadd(np.polyadd(ap, np.polymul([k["kx1"], k["kx0"]], bx)), np.polymul([k["kp1"], k["kp0"]], bphi))
         np.testing.assert_allclose(characteristic_ratios(p), GAMMA, rtol=1e-9)
         assert time_constant(p) == pytest.approx(TAU / t, rel=1e-9)
-        unscaled = solve([1, 0, -73.5, 0, 0], [[1, 0, -73.5], [c * -39.0625, 0, 0]], [1],
-                         [["kx1", "kx0"], ["kp1", "kp0"]], GAMMA, TAU).solutions[0].controller
+        unscaled = (
+            solve(
+                [1, 0, -73.5, 0, 0],
+                [[1, 0, -73.5], [c * -39.0625, 0, 0]],
+                [1],
+                [["kx1", "kx0"], ["kp1", "kp0"]],
+                GAMMA,
+                TAU,
+            )
+            .solutions[0]
+            .controller
+        )
         assert unscaled["kp1"] * c == pytest.approx(base["kp1"], rel=1e-9)
         assert unscaled["kp0"] * c == pytest.approx(base["kp0"], rel=1e-9)
         assert unscaled["kx0"] == pytest.approx(base["kx0"], rel=1e-9)
@@ -402,16 +476,34 @@ def test_acc_disturbance_on_the_second_mass_reproduces_the_sample_umax():
 
 def test_disturbances_need_one_output(tmp_path):
     spec = tmp_path / "d.yaml"
-    spec.write_text((SPECS / "cart-pole-loop.yaml").read_text().replace(
-        "controller:", "  disturbances:\n    w: {num: [1]}\ncontroller:"))
+    spec.write_text(
+        (SPECS / "cart-pole-loop.yaml")
+        .read_text()
+        .replace("controller:", "  disturbances:\n    w: {num: [1]}\ncontroller:")
+    )
     result = runner.invoke(app, ["loop", str(spec)])
     assert result.exit_code == 2 and "disturbances need the num/den form with one output" in result.stderr
 
 
 def test_vary_loop_plot(tmp_path):
     picture = tmp_path / "vary.png"
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from=-25%", "--to=+25%",
-                                 "--points", "2", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(SPECS / "acc-benchmark-loop.yaml"),
+            "--param",
+            "k",
+            "--from=-25%",
+            "--to=+25%",
+            "--points",
+            "2",
+            "--plot",
+            str(picture),
+            "-o",
+            str(tmp_path / "v.txt"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG")
 
@@ -419,8 +511,22 @@ def test_vary_loop_plot(tmp_path):
 def test_rows_agree_with_the_exact_interval():
     """Each row's stability (its own Routh test of P(k)) agrees with membership of k in the exact
     interval, on a grid that crosses both edges; the exit is 1 because rows are unstable."""
-    result = runner.invoke(app, ["vary", str(SPECS / "acc-benchmark-loop.yaml"), "--param", "k", "--from=-70%", "--to=+250%",
-                                 "--points", "17", "--stability-range", "-f", "json"])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(SPECS / "acc-benchmark-loop.yaml"),
+            "--param",
+            "k",
+            "--from=-70%",
+            "--to=+250%",
+            "--points",
+            "17",
+            "--stability-range",
+            "-f",
+            "json",
+        ],
+    )
     assert result.exit_code == 1, result.output
     data = json.loads(result.stdout)
     low, high = data["stability_range"]["nominal_interval"]

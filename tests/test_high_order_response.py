@@ -63,6 +63,7 @@ def _chain(n, end, dt):
 def _grid_metrics(t, y, final=1.0):
     """Rise 10-90 %, 2 % settling (both interpolated linearly) and overshoot (the grid
     maximum refined by a parabola through its neighbours), relative to the final value 1."""
+
     def first(level):
         i = int(np.argmax(y >= level))
         return t[i - 1] + (level - y[i - 1]) * (t[i] - t[i - 1]) / (y[i] - y[i - 1])

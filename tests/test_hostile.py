@@ -67,11 +67,18 @@ READ_AS_TEXT = {
 # Every command reads these as what they are, design specs (spec.spec_kind), so the loop
 # commands give the design spec's message too.
 MODELS_REFUSE = {
-    "sexagesimal.yaml": (":3:6: plant.q: expected a number, got '1:30'", ":3:6: plant.q: expected a number, got '1:30'"),
-    "yaml11-on.yaml": (":2:8: plant: expected a mapping (key: value), got 'on'",
-                       ":2:8: plant: expected a mapping (key: value), got 'on'"),
-    "float-overflow.yaml": (":2:6: plant.q: expected a finite number, got inf",
-                            ":2:6: plant.q: expected a finite number, got inf"),
+    "sexagesimal.yaml": (
+        ":3:6: plant.q: expected a number, got '1:30'",
+        ":3:6: plant.q: expected a number, got '1:30'",
+    ),
+    "yaml11-on.yaml": (
+        ":2:8: plant: expected a mapping (key: value), got 'on'",
+        ":2:8: plant: expected a mapping (key: value), got 'on'",
+    ),
+    "float-overflow.yaml": (
+        ":2:6: plant.q: expected a finite number, got inf",
+        ":2:6: plant.q: expected a finite number, got inf",
+    ),
 }
 
 
@@ -97,8 +104,16 @@ def run_python_m(*args: str) -> tuple[subprocess.CompletedProcess, float]:
     """`python -m cdm_cli ARGS`, start-up included, in a child limited to MEMORY."""
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
     start = time.monotonic()
-    result = subprocess.run([sys.executable, "-m", "cdm_cli", *args], cwd=ROOT, stdin=subprocess.DEVNULL,
-                            capture_output=True, text=True, timeout=TIMEOUT, preexec_fn=_limited, env=env)
+    result = subprocess.run(
+        [sys.executable, "-m", "cdm_cli", *args],
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+        preexec_fn=_limited,
+        env=env,
+    )
     return result, time.monotonic() - start
 
 

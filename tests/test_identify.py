@@ -40,8 +40,11 @@ LAG, DELAY = 5e-4, 2e-4
 def true_values(lag=0.0, delay=0.0) -> dict:
     values = dict(TRUE, torque_lag_s=lag, delay_s=delay)
     J = values["Jm"] + values["Jl"]
-    values.update(omega_a=math.sqrt(values["Ks"] / values["Jl"]),
-                  omega_r=math.sqrt(values["Ks"] * J / (values["Jm"] * values["Jl"])), q=values["Jm"] / J)
+    values.update(
+        omega_a=math.sqrt(values["Ks"] / values["Jl"]),
+        omega_r=math.sqrt(values["Ks"] * J / (values["Jm"] * values["Jl"])),
+        q=values["Jm"] / J,
+    )
     return values
 
 
@@ -106,9 +109,16 @@ def test_recovers_lag_and_delay_together(seed):
 def test_stated_sigma_matches_the_scatter_over_many_seeds():
     """Over 40 seeds the normalized errors have unit spread (a chi-square bound at 40 samples:
     0.75 to 1.3 holds with probability above 99 %): sigma is neither optimistic nor padded."""
-    z = np.array([list(normalized_errors(fit_drive(*measurement(points=300, noise=0.03, seed=s, lag=LAG),
-                                                    with_lag=True), true_values(LAG)).values())
-                  for s in range(40)])
+    z = np.array(
+        [
+            list(
+                normalized_errors(
+                    fit_drive(*measurement(points=300, noise=0.03, seed=s, lag=LAG), with_lag=True), true_values(LAG)
+                ).values()
+            )
+            for s in range(40)
+        ]
+    )
     spread = z.std(axis=0)
     assert np.all((0.75 < spread) & (spread < 1.3)), spread
     assert np.all(np.abs(z.mean(axis=0)) < 0.5)
@@ -205,8 +215,10 @@ def test_every_relative_error_is_bounded_or_refused():
         assert all(fit.relative_sigma[n] <= MAX_RELATIVE_SIGMA for n in fit.fitted)
 
 
-@pytest.mark.parametrize("fixed, message", [({"J": 1.0}, "not a model parameter"), ({"Jm": -1.0}, "positive"),
-                                            ({"cs": float("inf")}, "finite")])
+@pytest.mark.parametrize(
+    "fixed, message",
+    [({"J": 1.0}, "not a model parameter"), ({"Jm": -1.0}, "positive"), ({"cs": float("inf")}, "finite")],
+)
 def test_bad_fixed_values_are_spec_errors(fixed, message):
     with pytest.raises(SpecError, match=message):
         fit_drive(*measurement(points=100), fixed=fixed)
@@ -237,15 +249,22 @@ def test_quoted_fields_and_every_line_ending_read_as_plain_ones(tmp_path):
     """Quoted fields closed on their line are read as csv does, and CR, LF and CR LF all end a line;
     the values are those of an unquoted LF file, row for row (no slot left unfilled)."""
     omega, response = measurement(points=30, seed=5)
-    rows = [(f"{w / (2 * np.pi):.15g}", f"{20 * np.log10(abs(g)):.15g}", f"{math.degrees(np.angle(g)):.15g}")
-            for w, g in zip(omega, response)]
+    rows = [
+        (f"{w / (2 * np.pi):.15g}", f"{20 * np.log10(abs(g)):.15g}", f"{math.degrees(np.angle(g)):.15g}")
+        for w, g in zip(omega, response)
+    ]
     plain = tmp_path / "plain.csv"
     plain.write_text("frequency_hz,magnitude_db,phase_deg\n" + "".join(",".join(r) + "\n" for r in rows))
     expected = read_frf(plain)
     for ending in ("\r\n", "\r", "\n"):
         quoted = tmp_path / "quoted.csv"
-        quoted.write_bytes(("frequency_hz,\"magnitude_db\",phase_deg" + ending
-                            + "".join(f'"{a}","{b}",{c}{ending}' for a, b, c in rows)).encode())
+        quoted.write_bytes(
+            (
+                'frequency_hz,"magnitude_db",phase_deg'
+                + ending
+                + "".join(f'"{a}","{b}",{c}{ending}' for a, b, c in rows)
+            ).encode()
+        )
         read = read_frf(quoted)
         np.testing.assert_array_equal(read.omega, expected.omega)
         np.testing.assert_array_equal(read.response, expected.response)
@@ -299,8 +318,7 @@ BAD_FILES = {
     "repeated-frequency.csv": [":17: row 16, column 1 'frequency_hz'", "not above the one before it", "line 16"],
     "short-row.csv": [":14: row 13", "2 fields, but the header has 3"],
     "too-few-points.csv": ["19 data rows", "at least 20"],
-    "unknown-column.csv": [":1:", "column 4 'coherence': unknown column", "frequency_hz or omega_rad_s",
-                           "NAME=skip"],
+    "unknown-column.csv": [":1:", "column 4 'coherence': unknown column", "frequency_hz or omega_rad_s", "NAME=skip"],
     "underscore-number.csv": [":5: row 4, column 2 'magnitude_db'", "expected a number, got '15_6159'"],
     "unordered-frequency.csv": [":12: row 11, column 1 'frequency_hz'", "increasing frequency"],
     "zero-frequency.csv": [":2: row 1, column 1 'frequency_hz'", "not positive"],
@@ -325,8 +343,9 @@ def _assert_refused(result, path, fragments, tmp_path):
 @pytest.mark.parametrize("name", sorted(BAD_FILES))
 def test_bad_file_exits_2_with_line_and_column_and_writes_nothing(name, tmp_path):
     path = DATA / "bad-frf" / name
-    result = runner.invoke(app, ["identify", str(path), "-o", str(tmp_path / "spec.yaml"),
-                                 "--plot", str(tmp_path / "fit.png")])
+    result = runner.invoke(
+        app, ["identify", str(path), "-o", str(tmp_path / "spec.yaml"), "--plot", str(tmp_path / "fit.png")]
+    )
     _assert_refused(result, path, BAD_FILES[name], tmp_path)
 
 
@@ -452,8 +471,9 @@ def test_written_spec_designs_the_true_plants_controller(tmp_path, seed):
     result = runner.invoke(app, ["identify", str(path), "--with-lag", "--with-delay", "-o", str(spec)])
     assert result.exit_code == 0, result.output
     text = spec.read_text()
-    assert re.search(r"^# Identified by `cdm identify .*drive-frf.csv --with-lag --with-delay` on \d{4}-\d\d-\d\d",
-                     text, re.M)
+    assert re.search(
+        r"^# Identified by `cdm identify .*drive-frf.csv --with-lag --with-delay` on \d{4}-\d\d-\d\d", text, re.M
+    )
     assert "# Fit: rms error" in text
     for key in ("  Jm:", "  Jl:", "  Ks:", "  cs:", "actuator:\n  torque_lag_s:", "sensor:\n  delay_s:"):
         assert key in text
@@ -466,12 +486,14 @@ def test_written_spec_designs_the_true_plants_controller(tmp_path, seed):
     read = read_frf(path)
     fit = fit_drive(read.omega, read.response, with_lag=True, with_delay=True)
     assert (loaded.plant.Jm, loaded.plant.Jl, loaded.plant.Ks) == pytest.approx(
-        (fit.plant.Jm, fit.plant.Jl, fit.plant.Ks), rel=1e-6)
+        (fit.plant.Jm, fit.plant.Jl, fit.plant.Ks), rel=1e-6
+    )
     index = [fit.fitted.index(n) for n in ("Jm", "Jl", "Ks")]
     covariance = fit.covariance[np.ix_(index, index)]
     base, step = np.log([fit.plant.Jm, fit.plant.Jl, fit.plant.Ks]), 1e-5
-    jacobian = np.column_stack([
-        (_gains(*np.exp(base + step * e)) - _gains(*np.exp(base - step * e))) / (2 * step) for e in np.eye(3)])
+    jacobian = np.column_stack(
+        [(_gains(*np.exp(base + step * e)) - _gains(*np.exp(base - step * e))) / (2 * step) for e in np.eye(3)]
+    )
     sigma = np.sqrt(np.einsum("ij,jk,ik->i", jacobian, covariance, jacobian))
     assert np.all(np.abs(spec_gains - true_gains) < 4 * sigma), (spec_gains, true_gains, sigma)
     assert np.all(sigma < 0.01 * np.abs(true_gains))  # and the fit's accuracy is worth having
@@ -500,15 +522,25 @@ def test_spec_folder_is_checked_before_the_fit(tmp_path):
     assert result.exit_code == 2 and "does not exist" in result.stderr and result.stdout == ""
 
 
-_CELLS = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=6),
-                   st.sampled_from(["", "1e400", "-0", "0x10", "1,5"]))
+_CELLS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=6),
+    st.sampled_from(["", "1e400", "-0", "0x10", "1,5"]),
+)
 
 
 @settings(max_examples=150, deadline=None)
-@given(header=st.lists(st.sampled_from(["frequency_hz", "omega_rad_s", "magnitude_db", "magnitude", "phase_deg",
-                                        "real", "imag", "x", ""]), min_size=0, max_size=5),
-       cells=st.lists(st.lists(_CELLS, min_size=0, max_size=5), min_size=0, max_size=30),
-       delimiter=st.sampled_from([",", ";", "\t"]))
+@given(
+    header=st.lists(
+        st.sampled_from(
+            ["frequency_hz", "omega_rad_s", "magnitude_db", "magnitude", "phase_deg", "real", "imag", "x", ""]
+        ),
+        min_size=0,
+        max_size=5,
+    ),
+    cells=st.lists(st.lists(_CELLS, min_size=0, max_size=5), min_size=0, max_size=30),
+    delimiter=st.sampled_from([",", ";", "\t"]),
+)
 def test_reader_raises_only_spec_errors(tmp_path_factory, header, cells, delimiter):
     """Whatever the table holds, read_frf returns checked arrays or raises SpecError."""
     path = tmp_path_factory.mktemp("frf") / "any.csv"
@@ -524,8 +556,10 @@ def test_reader_raises_only_spec_errors(tmp_path_factory, header, cells, delimit
 def test_fixed_values_from_the_command_line_reach_report_and_spec(tmp_path):
     path = write_csv(tmp_path / "frf.csv", *measurement(seed=12, lag=LAG))
     spec = tmp_path / "spec.yaml"
-    result = runner.invoke(app, ["identify", str(path), "--fix", "Jm=4.016e-3", "--fix", "torque_lag_s=5e-4",
-                                 "-f", "json", "-o", str(spec)])
+    result = runner.invoke(
+        app,
+        ["identify", str(path), "--fix", "Jm=4.016e-3", "--fix", "torque_lag_s=5e-4", "-f", "json", "-o", str(spec)],
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["model"]["fixed"] == {"Jm": 4.016e-3, "torque_lag_s": 5e-4}

@@ -25,7 +25,8 @@ sys.stderr.write(repr(sorted(m for m in ('scipy.signal', 'control', 'matplotlib'
 
 @pytest.mark.parametrize("extra", [[], ["--sample-time", "0.001"], ["--sample-time", "0.001", "--method", "zoh"]])
 def test_design_loads_neither_scipy_signal_nor_control(extra):
-    result = subprocess.run([sys.executable, "-c", PROBE, "design", SPEC, "-f", "json", *extra], cwd=ROOT,
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-c", PROBE, "design", SPEC, "-f", "json", *extra], cwd=ROOT, capture_output=True, text=True
+    )
     assert '"gains"' in result.stdout
     assert result.stderr.strip().endswith("[]"), result.stderr

@@ -28,8 +28,19 @@ def refused(args: list[str], *fragments: str, input: str | None = None):
 
 
 # -- numbers as typed: float() and int() read 1_0 as 10 ------------------------------------------
-@pytest.mark.parametrize("text, number", [("1", 1.0), ("-2.5", -2.5), ("+.5", 0.5), ("1.", 1.0), ("1e-3", 1e-3),
-                                          (" 4E+2 ", 400.0), ("inf", float("inf")), ("-Infinity", float("-inf"))])
+@pytest.mark.parametrize(
+    "text, number",
+    [
+        ("1", 1.0),
+        ("-2.5", -2.5),
+        ("+.5", 0.5),
+        ("1.", 1.0),
+        ("1e-3", 1e-3),
+        (" 4E+2 ", 400.0),
+        ("inf", float("inf")),
+        ("-Infinity", float("-inf")),
+    ],
+)
 def test_decimal_numbers_read_as_float_reads_them(text, number):
     assert parse_number(text) == number
 
@@ -41,20 +52,35 @@ def test_other_text_float_would_take_or_refuse_is_not_a_number(text):
         parse_number(text)
 
 
-@pytest.mark.parametrize("args, fragments", [
-    (["analyze", "1", "3_0", "3", "1"], ["'3_0' is not a number", "coefficients"]),
-    (["analyze", "1", "-3_0", "3", "1"], ["'-3_0' is not a number"]),
-    (["analyze", "1", "\u0663", "3", "1"], ["'\u0663' is not a number"]),  # an Arabic-Indic 3
-    (["diagram", "1", "3", "3_0", "1"], ["'3_0' is not a number"]),
-    (["target", "--order", "4", "--tau", "1_0"], ["--tau: expected a number, got '1_0'"]),
-    (["sweep-q", "--points", "1_0"], ["--points: expected a whole number, got '1_0'"]),
-    (["sensitivity", "--gamma", "2,2_0"], ["'2_0' is not a number"]),
-    (["sensitivity", "--from", "1_0"], ["--from: expected a number, got '1_0'"]),
-    (["responses", "--orders", "2,1_0"], ["'2,1_0'", "expected a range"]),
-    (["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k", "--from", "-1_0%"], ["--from '-1_0%'"]),
-    (["identify", str(SPECS / "drive-frf.csv"), "--fix", "Jm=1_0"], ["--fix 'Jm=1_0'"]),
-], ids=["analyze", "analyze-negative", "analyze-arabic-digit", "diagram", "target-tau", "sweep-points",
-        "sensitivity-gamma", "sensitivity-from", "responses-orders", "vary-percent", "identify-fix"])
+@pytest.mark.parametrize(
+    "args, fragments",
+    [
+        (["analyze", "1", "3_0", "3", "1"], ["'3_0' is not a number", "coefficients"]),
+        (["analyze", "1", "-3_0", "3", "1"], ["'-3_0' is not a number"]),
+        (["analyze", "1", "\u0663", "3", "1"], ["'\u0663' is not a number"]),  # an Arabic-Indic 3
+        (["diagram", "1", "3", "3_0", "1"], ["'3_0' is not a number"]),
+        (["target", "--order", "4", "--tau", "1_0"], ["--tau: expected a number, got '1_0'"]),
+        (["sweep-q", "--points", "1_0"], ["--points: expected a whole number, got '1_0'"]),
+        (["sensitivity", "--gamma", "2,2_0"], ["'2_0' is not a number"]),
+        (["sensitivity", "--from", "1_0"], ["--from: expected a number, got '1_0'"]),
+        (["responses", "--orders", "2,1_0"], ["'2,1_0'", "expected a range"]),
+        (["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k", "--from", "-1_0%"], ["--from '-1_0%'"]),
+        (["identify", str(SPECS / "drive-frf.csv"), "--fix", "Jm=1_0"], ["--fix 'Jm=1_0'"]),
+    ],
+    ids=[
+        "analyze",
+        "analyze-negative",
+        "analyze-arabic-digit",
+        "diagram",
+        "target-tau",
+        "sweep-points",
+        "sensitivity-gamma",
+        "sensitivity-from",
+        "responses-orders",
+        "vary-percent",
+        "identify-fix",
+    ],
+)
 def test_a_number_with_an_underscore_is_refused(args, fragments):
     refused(args, *fragments)
 
@@ -65,15 +91,19 @@ def test_a_csv_cell_with_an_underscore_is_refused():
 
 
 # -- an empty path is no file: Path('') had been '.', the current folder ---------------------------
-@pytest.mark.parametrize("args, named", [
-    (["design", ""], "SPEC"),
-    (["loop", ""], "SPEC"),
-    (["identify", ""], "FRF"),
-    (["design", str(SPECS / "paper-q04.yaml"), "-o", ""], "--output"),
-    (["analyze", "1", "3", "3", "1", "-o", ""], "--output"),
-    (["design", str(SPECS / "paper-q04.yaml"), "--plot", ""], "--plot"),
-    (["reproduce", "paper000", "-o", ""], "--output"),
-], ids=["design", "loop", "identify", "design-output", "analyze-output", "plot", "reproduce-folder"])
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["design", ""], "SPEC"),
+        (["loop", ""], "SPEC"),
+        (["identify", ""], "FRF"),
+        (["design", str(SPECS / "paper-q04.yaml"), "-o", ""], "--output"),
+        (["analyze", "1", "3", "3", "1", "-o", ""], "--output"),
+        (["design", str(SPECS / "paper-q04.yaml"), "--plot", ""], "--plot"),
+        (["reproduce", "paper000", "-o", ""], "--output"),
+    ],
+    ids=["design", "loop", "identify", "design-output", "analyze-output", "plot", "reproduce-folder"],
+)
 def test_an_empty_path_is_named_as_such(args, named, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     result = refused(args, f"{named}: empty path ''")
@@ -87,8 +117,11 @@ def test_the_api_refuses_an_empty_path_too(tmp_path, monkeypatch):
     from cdm_cli.io.files import check_output, write_file
 
     monkeypatch.chdir(tmp_path)
-    for call in (lambda: cdm_cli.load_spec(""), lambda: cdm_cli.identify(""),
-                 lambda: cdm_cli.reproduce("paper000", folder="")):
+    for call in (
+        lambda: cdm_cli.load_spec(""),
+        lambda: cdm_cli.identify(""),
+        lambda: cdm_cli.reproduce("paper000", folder=""),
+    ):
         with pytest.raises(SpecError, match="empty path ''"):
             call()
     for call in (lambda: check_output(""), lambda: write_file("", b"text")):
@@ -122,13 +155,17 @@ def test_a_device_is_still_written_in_place():
 
 
 # -- --gamma1 belongs to --preset theorem5 ------------------------------------------------------------
-@pytest.mark.parametrize("args", [
-    ["responses", "--preset", "nominal", "--gamma1", "3"],
-    ["responses", "--preset", "kessler", "--gamma1", "3"],
-    ["responses", "--gamma1", "3"],  # the nominal preset by default
-    ["target", "--order", "4", "--preset", "kessler", "--gamma1", "3", "--tau", "1"],
-    ["target", "--order", "4", "--gamma1", "3", "--tau", "1"],
-], ids=["responses-nominal", "responses-kessler", "responses-default", "target-kessler", "target-default"])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["responses", "--preset", "nominal", "--gamma1", "3"],
+        ["responses", "--preset", "kessler", "--gamma1", "3"],
+        ["responses", "--gamma1", "3"],  # the nominal preset by default
+        ["target", "--order", "4", "--preset", "kessler", "--gamma1", "3", "--tau", "1"],
+        ["target", "--order", "4", "--gamma1", "3", "--tau", "1"],
+    ],
+    ids=["responses-nominal", "responses-kessler", "responses-default", "target-kessler", "target-default"],
+)
 def test_gamma1_with_another_preset_is_refused_not_ignored(args):
     """The nominal and kessler presets set gamma_1 themselves: --gamma1 had been ignored without a word."""
     preset = args[args.index("--preset") + 1] if "--preset" in args else "nominal"
@@ -136,35 +173,46 @@ def test_gamma1_with_another_preset_is_refused_not_ignored(args):
 
 
 def test_gamma1_with_explicit_ratios_is_refused():
-    refused(["target", "--gamma", "2.5,2,2", "--gamma1", "3", "--tau", "1"],
-            "give --gamma or --gamma1 (with --preset theorem5), not both")
+    refused(
+        ["target", "--gamma", "2.5,2,2", "--gamma1", "3", "--tau", "1"],
+        "give --gamma or --gamma1 (with --preset theorem5), not both",
+    )
 
 
 @pytest.mark.parametrize("preset", ["nominal", "kessler", "theorem5"])
 def test_a_preset_with_explicit_ratios_is_refused(preset):
     """--gamma gives the ratios and --preset names others: the preset had been ignored without a word."""
-    refused(["target", "--preset", preset, "--gamma", "2.5,2,2", "--tau", "1"],
-            "give --gamma or --preset (with --order), not both")
+    refused(
+        ["target", "--preset", preset, "--gamma", "2.5,2,2", "--tau", "1"],
+        "give --gamma or --preset (with --order), not both",
+    )
 
 
 def test_gamma1_applies_to_the_theorem5_preset_in_both_commands():
     import json
 
-    rows = json.loads(runner.invoke(app, ["responses", "--preset", "theorem5", "--gamma1", "3", "--orders", "4",
-                                          "-f", "json"]).stdout)
-    target = json.loads(runner.invoke(app, ["target", "--order", "4", "--preset", "theorem5", "--gamma1", "3",
-                                            "--tau", "1", "-f", "json"]).stdout)
+    rows = json.loads(
+        runner.invoke(app, ["responses", "--preset", "theorem5", "--gamma1", "3", "--orders", "4", "-f", "json"]).stdout
+    )
+    target = json.loads(
+        runner.invoke(
+            app, ["target", "--order", "4", "--preset", "theorem5", "--gamma1", "3", "--tau", "1", "-f", "json"]
+        ).stdout
+    )
     assert rows[0]["gamma"][0] == 3.0 and rows[0]["gamma"] == target["gamma"]
 
 
 # -- a range is --from/--to in every command; no other spelling was ever released ------------------------
-@pytest.mark.parametrize("args, spelling", [
-    (["sensitivity", "--omega-min", "0.1"], "--omega-min"),
-    (["sensitivity", "--omega-max", "10"], "--omega-max"),
-    (["sweep-q", "--q-min", "0.3"], "--q-min"),
-    (["sweep-q", "--q-max", "0.5"], "--q-max"),
-    (["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--range=-10%,+10%"], "--range"),
-])
+@pytest.mark.parametrize(
+    "args, spelling",
+    [
+        (["sensitivity", "--omega-min", "0.1"], "--omega-min"),
+        (["sensitivity", "--omega-max", "10"], "--omega-max"),
+        (["sweep-q", "--q-min", "0.3"], "--q-min"),
+        (["sweep-q", "--q-max", "0.5"], "--q-max"),
+        (["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--range=-10%,+10%"], "--range"),
+    ],
+)
 def test_ranges_have_one_spelling(args, spelling):
     result = runner.invoke(app, args)
     assert result.exit_code == 2
@@ -183,17 +231,23 @@ def test_an_empty_controller_polynomial_is_a_bad_spec(name, field, command):
 
 def test_an_empty_feedback_polynomial_of_one_output_is_a_bad_spec(tmp_path):
     spec = tmp_path / "outputs.yaml"
-    spec.write_text("plant:\n  den: [1, 1, 0]\n  outputs: {x: {num: [1]}, y: {num: [1, 0]}}\n"
-                    "controller:\n  Ac: [1, l0]\n  Bc: {x: [], y: [k0]}\ngamma: [2.5, 2]\n")
+    spec.write_text(
+        "plant:\n  den: [1, 1, 0]\n  outputs: {x: {num: [1]}, y: {num: [1, 0]}}\n"
+        "controller:\n  Ac: [1, l0]\n  Bc: {x: [], y: [k0]}\ngamma: [2.5, 2]\n"
+    )
     refused(["solve", str(spec)], "controller.Bc.x: at least 1 entry, got 0")
 
 
 # -- a spec on standard input is <stdin> in every message -------------------------------------------------
-@pytest.mark.parametrize("spec, args, message", [
-    (SPECS / "acc-benchmark.yaml", ["--param", "kk"], "--param kk: not a parameter of <stdin>"),
-    (ROOT / "tests" / "data" / "bad-loop" / "unknown-key.yaml", ["--param", "k"], "<stdin>:7:7: controller.Ba"),
-    (ROOT / "tests" / "data" / "bad" / "unknown-key-gama.yaml", ["--param", "q"], "<stdin>:3:7: gama: unknown key"),
-], ids=["loop-parameter", "loop-spec", "design-spec"])
+@pytest.mark.parametrize(
+    "spec, args, message",
+    [
+        (SPECS / "acc-benchmark.yaml", ["--param", "kk"], "--param kk: not a parameter of <stdin>"),
+        (ROOT / "tests" / "data" / "bad-loop" / "unknown-key.yaml", ["--param", "k"], "<stdin>:7:7: controller.Ba"),
+        (ROOT / "tests" / "data" / "bad" / "unknown-key-gama.yaml", ["--param", "q"], "<stdin>:3:7: gama: unknown key"),
+    ],
+    ids=["loop-parameter", "loop-spec", "design-spec"],
+)
 def test_vary_names_a_spec_on_standard_input_stdin(spec, args, message):
     """vary reads standard input itself, to tell a loop spec from a design spec, and had passed the
     text on as YAML text given in Python, named <string>."""

@@ -14,9 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cdm_cli.io import files
-from cdm_cli import spec as loader
 from cdm_cli.errors import SpecError
+from cdm_cli.io import files
 from cdm_cli.spec import MAX_DEPTH, MAX_SPEC_BYTES, MAX_VALUES, load_design_spec, parse_yaml, read_text
 
 CORE_SCHEMA = [
@@ -77,19 +76,22 @@ def test_a_leading_zero_is_decimal_in_a_physical_spec(tmp_path):
     assert (plant.Jm, plant.Jl, plant.Ks) == (10.0, 16.0, 15.0)
 
 
-@pytest.mark.parametrize("text, words", [
-    ("q: !!float nope", "t.yaml:1:4: 'nope' is not a valid !!float"),
-    ("q: !!int 0.6", "t.yaml:1:4: '0.6' is not a valid !!int"),
-    ("q: !!int 010.5", "not a valid !!int"),
-    ("q: !!bool on", "t.yaml:1:4: 'on' is not a valid !!bool"),
-    ("q: !!null 0", "'0' is not a valid !!null"),
-    ("q: !!timestamp 2001-12-14", "the tag '!!timestamp' is not allowed"),
-    ("q: !!python/tuple [1, 2]", "the tag '!!python/tuple' is not allowed"),
-    ("q: !!omap [a: 1]", "the tag '!!omap' is not allowed"),
-    ("q: !custom {a: 1}", "the tag '!custom' is not allowed"),
-    ('q: "\\ud83d"', "lone surrogate U+D83D"),
-    ('q: "\\0"', "control character U+0000"),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("q: !!float nope", "t.yaml:1:4: 'nope' is not a valid !!float"),
+        ("q: !!int 0.6", "t.yaml:1:4: '0.6' is not a valid !!int"),
+        ("q: !!int 010.5", "not a valid !!int"),
+        ("q: !!bool on", "t.yaml:1:4: 'on' is not a valid !!bool"),
+        ("q: !!null 0", "'0' is not a valid !!null"),
+        ("q: !!timestamp 2001-12-14", "the tag '!!timestamp' is not allowed"),
+        ("q: !!python/tuple [1, 2]", "the tag '!!python/tuple' is not allowed"),
+        ("q: !!omap [a: 1]", "the tag '!!omap' is not allowed"),
+        ("q: !custom {a: 1}", "the tag '!custom' is not allowed"),
+        ('q: "\\ud83d"', "lone surrogate U+D83D"),
+        ('q: "\\0"', "control character U+0000"),
+    ],
+)
 def test_mismatched_and_foreign_tags_are_located_spec_errors(text, words):
     with pytest.raises(SpecError) as info:
         parse_yaml(text + "\n", "t.yaml")
@@ -98,11 +100,26 @@ def test_mismatched_and_foreign_tags_are_located_spec_errors(text, words):
 
 def test_a_surrogate_pair_written_as_one_escape_is_fine():
     data, _ = parse_yaml('name: "drive \\U0001F600"\n', "t.yaml")
-    assert data["name"] == "drive \U0001F600"
+    assert data["name"] == "drive \U0001f600"
 
 
-TAGS = ["", "!!str ", "!!int ", "!!float ", "!!bool ", "!!null ", "!!binary ", "!!timestamp ", "!!python/object:os.system ",
-        "!!python/name:os.system ", "!!python/object/apply:os.system ", "!local ", "!!set ", "!!map ", "!!seq "]
+TAGS = [
+    "",
+    "!!str ",
+    "!!int ",
+    "!!float ",
+    "!!bool ",
+    "!!null ",
+    "!!binary ",
+    "!!timestamp ",
+    "!!python/object:os.system ",
+    "!!python/name:os.system ",
+    "!!python/object/apply:os.system ",
+    "!local ",
+    "!!set ",
+    "!!map ",
+    "!!seq ",
+]
 
 
 @settings(max_examples=400, deadline=None)

@@ -9,9 +9,16 @@ import numpy as np
 import pytest
 
 from cdm_cli.core.drive.as_built import DrivePlant
-from cdm_cli.core.drive.as_built_loop import SpeedController, loop_polynomials as drive_loop
-from cdm_cli.core.drive.twomass import (TwoMassPlant, closed_loop_polynomial, closed_loop_rows, design_mipd,
-                                  loop_polynomial_rows, loop_polynomials)
+from cdm_cli.core.drive.as_built_loop import SpeedController
+from cdm_cli.core.drive.as_built_loop import loop_polynomials as drive_loop
+from cdm_cli.core.drive.twomass import (
+    TwoMassPlant,
+    closed_loop_polynomial,
+    closed_loop_rows,
+    design_mipd,
+    loop_polynomial_rows,
+    loop_polynomials,
+)
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2  # the benchmark drive (specs/benchmark-drive.yaml)
 
@@ -32,7 +39,9 @@ def test_rows_are_the_loops_of_each_plant(q):
     """Row k of loop_polynomial_rows is (35) for plant k, expanded by hand here."""
     qs = np.array([0.3, 0.6, 0.9])
     designs = [design_mipd(TwoMassPlant.from_q(float(v))) for v in qs]
-    gains = type(designs[0].gains)(*(np.array([getattr(d.gains, k) for d in designs]) for k in ("Kp", "Ki", "Kd", "Td")))
+    gains = type(designs[0].gains)(
+        *(np.array([getattr(d.gains, k) for d in designs]) for k in ("Kp", "Ki", "Kd", "Td"))
+    )
     numerators, denominators = loop_polynomial_rows(qs, gains)
     k = int(np.nonzero(qs == q)[0][0])
     g = designs[k].gains

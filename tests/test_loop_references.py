@@ -25,8 +25,14 @@ runner = CliRunner()
 
 def cdm_loop(tmp_path, num, den, ac=(1.0,), bc=(1.0,)):
     spec = tmp_path / "loop.yaml"
-    spec.write_text(json.dumps({"plant": {"num": [float(c) for c in num], "den": [float(c) for c in den]},
-                                "controller": {"Ac": list(ac), "Bc": list(bc)}}))
+    spec.write_text(
+        json.dumps(
+            {
+                "plant": {"num": [float(c) for c in num], "den": [float(c) for c in den]},
+                "controller": {"Ac": list(ac), "Bc": list(bc)},
+            }
+        )
+    )
     result = runner.invoke(app, ["loop", str(spec), "-f", "json"])
     return result.exit_code, (json.loads(result.stdout) if result.stdout.strip() else None), result.stderr
 
@@ -47,10 +53,15 @@ MARGIN_CASES = {
     "second-order, no crossing": ([1, 2], [1, 2, 3], (math.inf, math.inf, math.inf, None, None, None)),
     "third-order": ([1], [1, 2, 3, 4], (2.0, math.inf, 0.4170, 1.7321, None, 1.6620)),
     "no gain crossing, 0.01 (10 - s)/((2 + s)(1 + s))": (
-        0.01 * np.array([-1, 10]), s_poly([1, 2], [1, 1]), (300.0, math.inf, 0.9917, 5.6569, None, 2.3171)),
+        0.01 * np.array([-1, 10]),
+        s_poly([1, 2], [1, 1]),
+        (300.0, math.inf, 0.9917, 5.6569, None, 2.3171),
+    ),
     "three gain crossings": (
-        8.75 * np.array([4, 0.4, 1]), s_poly([100, 1], [1, 0.22, 1], [1 / 100, 0.08 / 10, 1]),
-        (2.2716, 97.5941, 0.5591, 10.0053, 0.0850, 9.9918)),
+        8.75 * np.array([4, 0.4, 1]),
+        s_poly([100, 1], [1, 0.22, 1], [1 / 100, 0.08 / 10, 1]),
+        (2.2716, 97.5941, 0.5591, 10.0053, 0.0850, 9.9918),
+    ),
 }
 
 
@@ -107,14 +118,22 @@ def test_every_gain_crossing_as_python_control_lists_them(tmp_path):
 S = [1.0, 0.0]
 ZMORE = {
     "type0 K=0.8": (0.8 * np.array([1.0]), s_poly([1, 1], [1, 1], [1, 1]), (10.0, None, math.sqrt(3), None)),
-    "type0 K=2": (2 * np.array([1.0]), s_poly([1, 1], [1, 1], [1, 1]),
-                  (4.0, 180 - 3 * math.degrees(math.atan(math.sqrt(2 ** (2 / 3) - 1))), math.sqrt(3),
-                   math.sqrt(2 ** (2 / 3) - 1))),
+    "type0 K=2": (
+        2 * np.array([1.0]),
+        s_poly([1, 1], [1, 1], [1, 1]),
+        (
+            4.0,
+            180 - 3 * math.degrees(math.atan(math.sqrt(2 ** (2 / 3) - 1))),
+            math.sqrt(3),
+            math.sqrt(2 ** (2 / 3) - 1),
+        ),
+    ),
     "type1": ([1, 0.1], s_poly(S, [1, 1]), (None, 144.9032, None, 0.3162)),
     "example21 K=5000": (
         5000 * 0.002 * s_poly([1, 0.02], [1, 0.05], [1, 5], [1, 10]),
         s_poly([1, -0.0005], [1, 0.0001], [1, 0.01], [1, 0.2], [1, 1], [1, 100], [1, 100]),
-        (4.5596, 21.2101, 0.4385, 0.1868)),
+        (4.5596, 21.2101, 0.4385, 0.1868),
+    ),
 }
 
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from cdm_cli.core.numerics.margins import loop_margins, sampled_loop_margins
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd, loop_polynomials
+from cdm_cli.core.numerics.margins import loop_margins, sampled_loop_margins
 
 
 def _grid_response(num, den, w):
@@ -115,6 +115,7 @@ def test_rows_agree_with_one_loop_at_a_time():
 
 
 # -- the limits w -> 0 and w -> inf ------------------------------------------------------------
+
 
 def _stable_at(num, den, k):
     """Hurwitz test by numpy roots, independent of cdm: den + k num, leading zeros dropped."""
@@ -253,8 +254,13 @@ def test_rows_with_limit_crossings_agree_with_one_loop_at_a_time():
     front to one width as a sweep does, gives the same margins as each loop alone."""
     from cdm_cli.core.numerics.margins import loop_margins_rows
 
-    loops = [([-0.5], [1.0, 1.0]), ([-2.0, -3.0], [1.0, 1.0]), ([1.0], [1.0, 3.0, 2.0, 0.0]),
-             ([2.0], [1.0, 3.0, 2.0, 0.0]), ([-0.4, 0.3, 1.0], [1.0, 2.0, 3.0])]
+    loops = [
+        ([-0.5], [1.0, 1.0]),
+        ([-2.0, -3.0], [1.0, 1.0]),
+        ([1.0], [1.0, 3.0, 2.0, 0.0]),
+        ([2.0], [1.0, 3.0, 2.0, 0.0]),
+        ([-0.4, 0.3, 1.0], [1.0, 2.0, 3.0]),
+    ]
     width = max(len(d) for _, d in loops)
     pad = lambda p: np.concatenate((np.zeros(width - len(p)), p))  # noqa: E731
     rows = loop_margins_rows(np.array([pad(n) for n, _ in loops]), np.array([pad(d) for _, d in loops]))
@@ -274,6 +280,7 @@ def test_rows_with_limit_crossings_agree_with_one_loop_at_a_time():
 def _brute_force_sampled_gain_margin(num, den, k_max=50.0):
     """Smallest k > 1 at which den + k num gets a root on or outside the unit circle (numpy roots),
     from a scan of k then bisection: the definition of the gain margin, with no frequency in it."""
+
     def unstable(k):
         return np.max(np.abs(np.roots(np.polyadd(den, k * np.asarray(num, float))))) >= 1.0
 

@@ -18,8 +18,13 @@ runner = CliRunner()
 
 # Every command that reads a spec, with the least it needs besides the spec.
 ENTRY_POINTS = [
-    ["design"], ["sweep-q", "--param", "Jm", "--from", "1", "--to", "2"], ["tune"], ["vary", "--param", "Jm"],
-    ["simulate"], ["solve"], ["loop"],
+    ["design"],
+    ["sweep-q", "--param", "Jm", "--from", "1", "--to", "2"],
+    ["tune"],
+    ["vary", "--param", "Jm"],
+    ["simulate"],
+    ["solve"],
+    ["loop"],
 ]
 
 
@@ -49,7 +54,8 @@ def test_the_wrong_files_are_loop_specs_with_a_problem():
     assert messages == {
         "design-plant-with-polynomials": "tests/data/wrong-kind/design-plant-with-polynomials.yaml:3:6: plant.q: "
         "unknown key 'q'; known keys: num, den, outputs, disturbances, zeros, poles, gain".replace(
-            "tests/", str(ROOT / "tests") + "/", 1),
+            "tests/", str(ROOT / "tests") + "/", 1
+        ),
         "loop-plant-without-controller": str(ROOT / "tests" / "data" / "wrong-kind")
         + "/loop-plant-without-controller.yaml:2:1: controller: required field is missing",
     }
@@ -68,12 +74,20 @@ def test_the_bounds_are_written_once():
     from cdm_cli.cli import common
 
     assert (_shared.MAX_ORDER, _shared.MAX_SWEEP_POINTS, _shared.MAX_VARY_POINTS) == (
-        limits.MAX_ORDER, limits.MAX_SWEEP_POINTS, limits.MAX_VARY_POINTS)
+        limits.MAX_ORDER,
+        limits.MAX_SWEEP_POINTS,
+        limits.MAX_VARY_POINTS,
+    )
     assert common.MAX_ORDER is limits.MAX_ORDER
     for name in ("MAX_ORDER", "MAX_SWEEP_POINTS", "MAX_VARY_POINTS"):
-        assigned = [p for p in (ROOT / "cdm_cli").rglob("*.py")
-                    if any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == name for t in n.targets)
-                           for n in ast.walk(ast.parse(p.read_text(encoding="utf-8"))))]
+        assigned = [
+            p
+            for p in (ROOT / "cdm_cli").rglob("*.py")
+            if any(
+                isinstance(n, ast.Assign) and any(getattr(t, "id", None) == name for t in n.targets)
+                for n in ast.walk(ast.parse(p.read_text(encoding="utf-8")))
+            )
+        ]
         assert [p.relative_to(ROOT).as_posix() for p in assigned] == ["cdm_cli/limits.py"], name
 
 
@@ -98,8 +112,10 @@ def test_the_package_loads_the_api_only_when_asked(tmp_path):
     import subprocess
     import sys
 
-    code = ("import sys, cdm_cli; before = 'cdm_cli.api' in sys.modules; cdm_cli.design; "
-            "print(before, 'cdm_cli.api' in sys.modules)")
+    code = (
+        "import sys, cdm_cli; before = 'cdm_cli.api' in sys.modules; cdm_cli.design; "
+        "print(before, 'cdm_cli.api' in sys.modules)"
+    )
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert done.stdout.split() == ["False", "True"]
 
@@ -122,6 +138,7 @@ def test_no_function_is_over_80_lines():
 def test_the_length_check_sees_a_long_function(tmp_path):
     """The check above counts what it should: a function of 81 lines is over, one of 80 is not."""
     source = "def f():\n" + "    x = 1\n" * 79 + "\n\ndef g():\n" + "    x = 1\n" * 80
-    lengths = {n.name: n.end_lineno - n.lineno + 1 for n in ast.walk(ast.parse(source))
-               if isinstance(n, ast.FunctionDef)}
+    lengths = {
+        n.name: n.end_lineno - n.lineno + 1 for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef)
+    }
     assert lengths == {"f": 80, "g": 81}

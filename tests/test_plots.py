@@ -45,8 +45,11 @@ def _line(axes, label: str):
 def _twin(figure, axes):
     """The twinx of `axes`: the other axes in the same grid cell."""
     cell = axes.get_subplotspec()
-    others = [a for a in figure.axes if a is not axes and a.get_subplotspec().rowspan == cell.rowspan
-              and a.get_subplotspec().colspan == cell.colspan]
+    others = [
+        a
+        for a in figure.axes
+        if a is not axes and a.get_subplotspec().rowspan == cell.rowspan and a.get_subplotspec().colspan == cell.colspan
+    ]
     assert len(others) == 1
     return others[0]
 
@@ -69,9 +72,14 @@ def measured_design():
     return data, curves, drive, draw_design(curves, data, drive)
 
 
-DESIGN_PANELS = {"reference step (Fig. 9)", "load-torque step of 1 N m at t = 0",
-                 "Bode plot of the loop L (35), Fig. 11", "Nyquist plot of L near -1 (w > 0)",
-                 "sensitivity S and T (36), Fig. 12", "coefficient diagram of (19), normalized"}
+DESIGN_PANELS = {
+    "reference step (Fig. 9)",
+    "load-torque step of 1 N m at t = 0",
+    "Bode plot of the loop L (35), Fig. 11",
+    "Nyquist plot of L near -1 (w > 0)",
+    "sensitivity S and T (36), Fig. 12",
+    "coefficient diagram of (19), normalized",
+}
 
 
 def test_design_figure_has_its_panels_and_a_title_inside_the_canvas(benchmark_design):
@@ -96,8 +104,9 @@ def test_design_figure_shows_the_drive_as_built_beside_the_ideal_plant(measured_
     np.testing.assert_array_equal(_line(load, "load speed, as built").get_ydata(), drive.load_step["actual"].load)
     np.testing.assert_array_equal(_line(load, "drive speed, ideal").get_ydata(), drive.load_step["ideal"].drive)
     bode = panels["Bode plot of the loop L (35), Fig. 11"]
-    np.testing.assert_allclose(_line(bode, "|L|, as built").get_ydata(), 20 * np.log10(np.abs(drive.loop_actual)),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        _line(bode, "|L|, as built").get_ydata(), 20 * np.log10(np.abs(drive.loop_actual)), rtol=1e-12
+    )
     nyquist = panels["Nyquist plot of L near -1 (w > 0)"]
     for name, key in (("ideal", "robustness"), ("as built", None)):
         r = data[key] if key else data["actual"]["robustness"]
@@ -133,8 +142,11 @@ def test_design_margins_are_marked_where_the_report_puts_them(measured_design):
     for name, r in (("ideal", data["robustness"]), ("as built", data["actual"]["robustness"])):
         pm, gm = r["phase_margin_deg"], r["gain_margin"]
         point = _line(nyquist, f"PM {name} = {pm:.3g} deg")
-        np.testing.assert_allclose([point.get_xdata()[0], point.get_ydata()[0]],
-                                   [math.cos(math.radians(pm - 180)), math.sin(math.radians(pm - 180))], atol=1e-12)
+        np.testing.assert_allclose(
+            [point.get_xdata()[0], point.get_ydata()[0]],
+            [math.cos(math.radians(pm - 180)), math.sin(math.radians(pm - 180))],
+            atol=1e-12,
+        )
         assert _line(nyquist, f"GM {name} = {gm:.3g}: L = -1/GM").get_xdata()[0] == pytest.approx(-1 / gm, rel=1e-12)
         dot = _line(bode, f"GM {name}: {20 * math.log10(gm):.3g} dB at {r['gain_margin_frequency_rad_s']:.3g}")
         assert dot.get_ydata()[0] == pytest.approx(-20 * math.log10(gm), rel=1e-12)
@@ -142,7 +154,8 @@ def test_design_margins_are_marked_where_the_report_puts_them(measured_design):
         w = curves.omega
         # |L| at the reported phase crossing, interpolated on the drawn grid, is 1/GM (to the grid's 2 %)
         assert 20 * np.log10(np.interp(r["gain_margin_frequency_rad_s"], w, np.abs(loop))) == pytest.approx(
-            -20 * math.log10(gm), abs=0.2)
+            -20 * math.log10(gm), abs=0.2
+        )
 
 
 def test_a_normalized_design_is_labelled_normalized():
@@ -181,8 +194,9 @@ def _cells(figure, renderer) -> list:
     return [Bbox.union(boxes) for boxes in cells.values()]
 
 
-@pytest.mark.parametrize("spec", ["benchmark-drive.yaml", "measured-drive.yaml", "paper-q08.yaml", "ip-q02.yaml",
-                                  "paper-q025.yaml"])
+@pytest.mark.parametrize(
+    "spec", ["benchmark-drive.yaml", "measured-drive.yaml", "paper-q08.yaml", "ip-q02.yaml", "paper-q025.yaml"]
+)
 def test_design_fixed_margins_keep_every_panel_on_the_canvas_and_apart(spec):
     """The design figure has fixed margins (no tight_layout): on the example specs, physical,
     measured and normalized, m-IPD and IP, every label, title and legend stays inside the figure,
@@ -198,9 +212,12 @@ def test_design_fixed_margins_keep_every_panel_on_the_canvas_and_apart(spec):
     title = figure._suptitle.get_window_extent(renderer)
     assert canvas.x0 <= title.x0 and title.x1 <= canvas.x1 and title.y1 <= canvas.y1
     for k, cell in enumerate(cells):
-        assert canvas.x0 <= cell.x0 and cell.x1 <= canvas.x1 and canvas.y0 <= cell.y0 and cell.y1 <= canvas.y1, (k, cell)
+        assert canvas.x0 <= cell.x0 and cell.x1 <= canvas.x1 and canvas.y0 <= cell.y0 and cell.y1 <= canvas.y1, (
+            k,
+            cell,
+        )
         assert not cell.overlaps(title)
-        for other in cells[k + 1:]:
+        for other in cells[k + 1 :]:
             assert not cell.overlaps(other), (cell, other)
 
 
@@ -225,6 +242,7 @@ def test_plain_log_labels_label_the_same_ticks_as_matplotlib_with_the_same_value
     """Against matplotlib's own LogFormatterSciNotation on the same axis: the same ticks carry a
     label (decades, and 2, 3, ... x 10^n when few decades are shown), each label reads back as its
     tick's value, and none is mathtext."""
+
     def labels(plain: bool) -> list[tuple[float, str]]:
         figure, axes = new_figure(figsize=(4, 6))
         axes.set_yscale("log")
@@ -234,8 +252,9 @@ def test_plain_log_labels_label_the_same_ticks_as_matplotlib_with_the_same_value
         figure.canvas.draw()
         ticks = axes.yaxis.get_major_ticks() + axes.yaxis.get_minor_ticks()
         low, high = limits
-        return sorted((t.get_loc(), t.label1.get_text()) for t in ticks
-                      if low <= t.get_loc() <= high and t.label1.get_text())
+        return sorted(
+            (t.get_loc(), t.label1.get_text()) for t in ticks if low <= t.get_loc() <= high and t.label1.get_text()
+        )
 
     reference, plain = labels(False), labels(True)
     assert [loc for loc, _ in plain] == [loc for loc, _ in reference]
@@ -286,8 +305,9 @@ def test_loop_figure_draws_the_loop_of_the_spec():
     loop = np.polyval(data["bc_bp"], 1j * w) / np.polyval(data["ac_ap"], 1j * w)
     np.testing.assert_allclose(magnitude.get_ydata(), 20 * np.log10(np.abs(loop)), rtol=1e-12)
     diagram = panels["coefficient diagram of P"]
-    np.testing.assert_array_equal(_line(diagram, "a_i of P").get_ydata(),
-                                  np.abs(np.asarray(data["coefficients"], float)[::-1]))
+    np.testing.assert_array_equal(
+        _line(diagram, "a_i of P").get_ydata(), np.abs(np.asarray(data["coefficients"], float)[::-1])
+    )
     response = panels["reference step response Ba Bp / P"]
     assert response.texts[0].get_text() == "unstable: no step response"  # step None: nothing drawn
     assert (response.get_xlabel(), response.get_ylabel()) == ("time [s]", "y / r")
@@ -353,8 +373,12 @@ def test_identify_figure_draws_the_measurement_and_the_fit_within_the_canvas():
     magnitude = figure.axes[0]
     hz = curves.omega / (2 * math.pi)
     np.testing.assert_allclose(_line(magnitude, "measured").get_xdata(), hz, rtol=1e-15)
-    np.testing.assert_allclose(_line(magnitude, "measured").get_ydata(), 20 * np.log10(np.abs(curves.measured)), rtol=1e-12)
-    np.testing.assert_allclose(_line(magnitude, "fitted model").get_ydata(), 20 * np.log10(np.abs(curves.model)), rtol=1e-12)
+    np.testing.assert_allclose(
+        _line(magnitude, "measured").get_ydata(), 20 * np.log10(np.abs(curves.measured)), rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        _line(magnitude, "fitted model").get_ydata(), 20 * np.log10(np.abs(curves.model)), rtol=1e-12
+    )
     np.testing.assert_array_equal(figure.axes[1].get_lines()[0].get_ydata(), curves.residual_db)
     assert figure.axes[-1].get_xlabel() == "frequency (Hz)"
     title_text = figure.get_suptitle()
@@ -376,7 +400,10 @@ def test_a_variation_with_every_loop_unstable_draws_titles_and_no_legend():
         warnings.simplefilter("error")
         figure = draw_loop_variation([], ["y1"], "k", unstable=["k = 0.001", "k = 0.01"])
     axes = figure.axes
-    assert [a.get_title() for a in axes] == ["y1 for a unit reference step, k varied", "u for a unit reference step, k varied"]
+    assert [a.get_title() for a in axes] == [
+        "y1 for a unit reference step, k varied",
+        "u for a unit reference step, k varied",
+    ]
     assert all(a.get_legend() is None for a in axes)
     assert "k = 0.001, k = 0.01" in figure._suptitle.get_text()
 
@@ -386,8 +413,9 @@ def test_ms_axes_of_vary_and_tune_read_in_plain_numbers_and_the_vary_legend_name
     labels plain numbers with no offset, and the margins' legend has an Ms entry."""
     from cdm_cli.plots.figures import draw_variation
 
-    rows = [{"change_pct": c, "phase_margin_deg": 40.0 + c, "ms": 1.1 + c / 100, "stable": True}
-            for c in (-10.0, 0.0, 10.0)]
+    rows = [
+        {"change_pct": c, "phase_margin_deg": 40.0 + c, "ms": 1.1 + c / 100, "stable": True} for c in (-10.0, 0.0, 10.0)
+    ]
     figure = draw_variation([("q +0 %", [0, 1, 2], [0, 0.9, 1.0], [0, 0.8, 1.0])], "q", rows=rows)
     margins = next(a for a in figure.axes if a.get_title().startswith("margins"))
     peak = _twin(figure, margins)
@@ -416,12 +444,13 @@ def test_tune_ms_axis_spanning_decades_stays_logarithmic_in_plain_numbers():
 
 def test_a_long_reproduce_title_is_wrapped_inside_the_canvas():
     """Fig. 12 of paper 000 in one column: its title ran off both sides of the canvas."""
-    from cdm_cli.reproduction.papers import Panel, Series
     from cdm_cli.plots.reproduction import draw_panels
+    from cdm_cli.reproduction.papers import Panel, Series
 
     title = "Fig. 12 of paper000: Bode magnitude of the complementary sensitivity with various q"
-    panel = Panel(title="|T(jw)| of (36)", x_label="w", y_label="|T| [dB]",
-                  series=(Series("q = 0.25", (0.1, 1.0), (0.0, 1.0)),))
+    panel = Panel(
+        title="|T(jw)| of (36)", x_label="w", y_label="|T| [dB]", series=(Series("q = 0.25", (0.1, 1.0), (0.0, 1.0)),)
+    )
     figure = draw_panels([panel], title, columns=1)
     figure.canvas.draw()
     renderer = figure.canvas.get_renderer()

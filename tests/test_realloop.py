@@ -17,16 +17,16 @@ import numpy as np
 import pytest
 
 from cdm_cli.core.drive.as_built import DrivePlant
-from cdm_cli.core.numerics.margins import loop_margins
 from cdm_cli.core.drive.as_built_loop import (
     SpeedController,
-    _Loop,
     _closed_loop_unstable_roots,
     _grid,
+    _Loop,
     delayed_margins,
     loop_polynomials,
 )
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.numerics.margins import loop_margins
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
 DESIGN = design_mipd(TwoMassPlant(JM, JL, KS))
@@ -36,15 +36,20 @@ PI = SpeedController(ki=40.0**2 * (JM + JL), kp=2 * 40.0 * (JM + JL), kr=40.0 * 
 
 def pade(delay: float, order: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """[n/n] Pade of e^{-s T}: c_k = (2n-k)! n! / ((2n)! k! (n-k)!), numerator sum c_k (-sT)^k."""
-    c = [math.factorial(2 * order - k) * math.factorial(order)
-         / (math.factorial(2 * order) * math.factorial(k) * math.factorial(order - k)) for k in range(order + 1)]
+    c = [
+        math.factorial(2 * order - k)
+        * math.factorial(order)
+        / (math.factorial(2 * order) * math.factorial(k) * math.factorial(order - k))
+        for k in range(order + 1)
+    ]
     num = np.array([c[k] * (-delay) ** k for k in range(order, -1, -1)])
     den = np.array([c[k] * delay**k for k in range(order, -1, -1)])
     return num, den
 
 
-@pytest.mark.parametrize("losses", [{}, {"cs": 0.05}, {"cs": 0.05, "torque_lag_s": 5e-4},
-                                    {"cs": 0.3, "bl": 0.01, "torque_lag_s": 2e-3}])
+@pytest.mark.parametrize(
+    "losses", [{}, {"cs": 0.05}, {"cs": 0.05, "torque_lag_s": 5e-4}, {"cs": 0.3, "bl": 0.01, "torque_lag_s": 2e-3}]
+)
 @pytest.mark.parametrize("controller", [MIPD, PI], ids=["m-ipd", "pi"])
 def test_grid_method_equals_polynomial_margins_without_delay(losses, controller):
     num, den = loop_polynomials(DrivePlant(JM, JL, KS, **losses), controller)

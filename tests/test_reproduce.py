@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cdm_cli.reproduction import papers as rp
 from cdm_cli.cli import app
+from cdm_cli.reproduction import papers as rp
 
 runner = CliRunner()
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -32,11 +32,20 @@ FIGURES = {
 }
 # The paper's own errors, as (source prefix, words of the quantity): these must disagree.
 KNOWN = {
-    "paper000": [("eq. (8)", "rise time"), ("eq. (13)", "leading coefficient"), ("eq. (17)", "Kd"),
-                 ("eq. (31)", "tau_min"), ("section 3.3", "phase margin")],
-    "paper001": [("section 2.4", "highest index"), ("section 3.2, Theorem 5", "alpha_3,"),
-                 ("section 3.2, Theorem 5", "alpha_5,"), ("section 3.2, example", "a_8 "),
-                 ("section 3.2, example", "a_5 ")],
+    "paper000": [
+        ("eq. (8)", "rise time"),
+        ("eq. (13)", "leading coefficient"),
+        ("eq. (17)", "Kd"),
+        ("eq. (31)", "tau_min"),
+        ("section 3.3", "phase margin"),
+    ],
+    "paper001": [
+        ("section 2.4", "highest index"),
+        ("section 3.2, Theorem 5", "alpha_3,"),
+        ("section 3.2, Theorem 5", "alpha_5,"),
+        ("section 3.2, example", "a_8 "),
+        ("section 3.2, example", "a_5 "),
+    ],
 }
 
 
@@ -67,7 +76,8 @@ def test_every_figure_is_a_png_and_nothing_else_is_left(reproduced, paper):
     assert sorted(p.name for p in folder.iterdir()) == sorted(FIGURES[paper] + ["numbers.json"])  # no temporaries
     assert [f["file"] for f in data["figures"]] == FIGURES[paper]
     assert "fig05.png" not in FIGURES["paper000"] and {s["figure"] for s in data["skipped"]} >= (
-        {"Fig. 5", "Fig. 7", "Fig. 10"} if paper == "paper000" else {"Fig. 1"})
+        {"Fig. 5", "Fig. 7", "Fig. 10"} if paper == "paper000" else {"Fig. 1"}
+    )
 
 
 @pytest.mark.parametrize("paper", ["paper000", "paper001"])
@@ -88,7 +98,9 @@ def test_paper000_values_against_closed_forms(reproduced):
     _, _, data = reproduced["paper000"]
     rise = _entry(data, "eq. (8)", "rise time")
     assert rise["printed"] == 1.0962 and rise["computed"] == pytest.approx(1.1160, abs=5e-5)
-    assert _entry(data, "eq. (30)", "tau_max")["computed"] == pytest.approx(math.sqrt(25 + 10 * math.sqrt(5)), rel=1e-12)
+    assert _entry(data, "eq. (30)", "tau_max")["computed"] == pytest.approx(
+        math.sqrt(25 + 10 * math.sqrt(5)), rel=1e-12
+    )
     tau_min = _entry(data, "eq. (31)", "tau_min")
     assert tau_min["computed"] == pytest.approx(math.sqrt(25 - 10 * math.sqrt(5)), rel=1e-12)
     assert "2.2975" in tau_min["note"]  # the printed form, gamma_3 outside the root: 5 sqrt((1 - sqrt 0.8)/2) 2
@@ -141,7 +153,9 @@ def test_paper001_values_against_the_paper(reproduced):
     assert _entry(data, "section 2.4, eq. (9)", "tau solved")["computed"] == pytest.approx(5.0, rel=1e-12)
     stars = [_entry(data, "section 2.4, eq. (4)", f"alpha_{i}*")["computed"] for i in (4, 3, 2, 1)]
     assert stars == pytest.approx([0.5, 1.0, 0.9, 0.5], rel=1e-12)
-    assert _entry(data, "section 3.2, Theorem 5", "alpha_3,")["computed"] == pytest.approx(1.1 * math.sqrt(2), rel=1e-12)
+    assert _entry(data, "section 3.2, Theorem 5", "alpha_3,")["computed"] == pytest.approx(
+        1.1 * math.sqrt(2), rel=1e-12
+    )
     alpha = [2.2, 1.695, 1.555, 1.521, 1.555, 1.695, 2.2]
     a8 = 2.83**8 / math.prod(alpha[7 - j] ** j for j in range(1, 8))  # alpha_7^1 alpha_6^2 ... alpha_1^7
     entry = _entry(data, "section 3.2, example", "a_8 ")
@@ -193,8 +207,14 @@ def test_sigterm_leaves_no_temporary_file(tmp_path, root):
     import sys
 
     env = {**os.environ, "PYTHONPATH": str(root)}
-    process = subprocess.Popen([sys.executable, "-m", "cdm_cli", "reproduce", "paper000", "-o", str(tmp_path)],
-                               cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "cdm_cli", "reproduce", "paper000", "-o", str(tmp_path)],
+        cwd=root,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     for line in process.stderr:
         if "fig03.png" in line:
             process.send_signal(signal.SIGTERM)

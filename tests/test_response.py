@@ -133,7 +133,7 @@ def _settling_by_dense_samples(num, den, near: float) -> tuple[float, float]:
     y = response(t) / response.final_value
     outside = np.abs(y - 1.0) > 0.02
     last = int(np.nonzero(outside)[0][-1])
-    return float(t[last]), float(np.max(np.abs(y[last + 1:] - 1.0)))
+    return float(t[last]), float(np.max(np.abs(y[last + 1 :] - 1.0)))
 
 
 def test_rows_engine_agrees_with_step_metrics():

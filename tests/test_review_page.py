@@ -101,8 +101,10 @@ def pages(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pages")
     measured = [str(SPECS / "measured-drive.yaml")]
     sampled = [str(SPECS / "benchmark-drive.yaml"), "--sample-time", "1e-3"]
-    return {"measured": (_page(folder, "design", *measured), _json("design", *measured)),
-            "sampled": (_page(folder, "design", *sampled), _json("design", *sampled))}
+    return {
+        "measured": (_page(folder, "design", *measured), _json("design", *measured)),
+        "sampled": (_page(folder, "design", *sampled), _json("design", *sampled)),
+    }
 
 
 @pytest.mark.heavy(6)
@@ -178,8 +180,12 @@ def test_the_sampled_page_shows_the_missed_requirement_and_the_difference_equati
 def test_measured_page_states_the_plant_as_given_derived_and_as_built(pages):
     (_, text), data = pages["measured"]
     plant = _text(_parse(text).find(f".//{XHTML}section[@id='plant']"))
-    for value in (data["plant"]["measured"]["omega_a"], data["plant"]["physical"]["Jl"],
-                  data["plant"]["physical"]["Ks"], data["actual"]["plant"]["delay_s"]):
+    for value in (
+        data["plant"]["measured"]["omega_a"],
+        data["plant"]["physical"]["Jl"],
+        data["plant"]["physical"]["Ks"],
+        data["actual"]["plant"]["delay_s"],
+    ):
         assert f"{value:.6g}" in plant
     gains = _text(_parse(text).find(f".//{XHTML}section[@id='gains']"))
     assert f"{data['gains']['physical']['Ki']:.6g}" in gains and "N m/rad" in gains
@@ -229,9 +235,12 @@ def test_the_other_commands_write_valid_pages_with_their_verdict(tmp_path):
 
 
 def test_html_is_refused_where_no_page_is_written(tmp_path):
-    for args in (["sweep-q", "--points", "3"], ["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k"],
-                 ["vary", str(SPECS / "paper-q08.yaml"), "--param", "q"],
-                 ["identify", str(SPECS / "drive-frf.csv"), "-o", str(tmp_path / "fit.html")]):
+    for args in (
+        ["sweep-q", "--points", "3"],
+        ["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k"],
+        ["vary", str(SPECS / "paper-q08.yaml"), "--param", "q"],
+        ["identify", str(SPECS / "drive-frf.csv"), "-o", str(tmp_path / "fit.html")],
+    ):
         result = runner.invoke(app, [*args, "-f", "html"])
         assert result.exit_code == 2, args
         assert "html" in result.output
@@ -240,9 +249,18 @@ def test_html_is_refused_where_no_page_is_written(tmp_path):
 
 # -- in a real browser ---------------------------------------------------------------------------
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                  "--disable-extensions", "--remote-debugging-pipe"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-extensions",
+    "--remote-debugging-pipe",
+]
 
 
 def _above_nine(fd: int) -> int:
@@ -267,9 +285,14 @@ class DevTools:
             os.dup2(to_browser, 3)
             os.dup2(from_browser, 4)
 
-        self.process = subprocess.Popen([CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
-                                        preexec_fn=pipes, close_fds=False, stdin=subprocess.DEVNULL,
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.process = subprocess.Popen(
+            [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
+            preexec_fn=pipes,
+            close_fds=False,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         os.close(to_browser)
         os.close(from_browser)
         self._buffer = b""
@@ -344,8 +367,9 @@ def _render(browser: DevTools, page: Path) -> dict:
     session = browser.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
     for domain in ("Page", "Runtime", "Log", "Network"):
         browser.call(f"{domain}.enable", session)
-    browser.call("Emulation.setDeviceMetricsOverride", session, width=1000, height=1400, deviceScaleFactor=1,
-                 mobile=False)
+    browser.call(
+        "Emulation.setDeviceMetricsOverride", session, width=1000, height=1400, deviceScaleFactor=1, mobile=False
+    )
     browser.events.clear()
     url = page.resolve().as_uri()
     browser.call("Page.navigate", session, url=url)
@@ -357,15 +381,24 @@ def _render(browser: DevTools, page: Path) -> dict:
         [c.dataset.check, c.dataset.plant, c.dataset.met, c.textContent]),
       headline: document.querySelector('#verdict-headline').textContent,
       title: document.title, scripts: document.scripts.length, images: document.images.length})"""
-    found = json.loads(browser.call("Runtime.evaluate", session, expression=script, returnByValue=True)["result"]["value"])
+    found = json.loads(
+        browser.call("Runtime.evaluate", session, expression=script, returnByValue=True)["result"]["value"]
+    )
     shot = base64.b64decode(browser.call("Page.captureScreenshot", session, format="png")["data"])
-    pdf = base64.b64decode(browser.call("Page.printToPDF", session, paperWidth=8.27, paperHeight=11.69,
-                                        printBackground=True, preferCSSPageSize=True)["data"])
+    pdf = base64.b64decode(
+        browser.call(
+            "Page.printToPDF", session, paperWidth=8.27, paperHeight=11.69, printBackground=True, preferCSSPageSize=True
+        )["data"]
+    )
     events = [e for e in browser.events if e.get("sessionId") == session]
     browser.call("Target.closeTarget", targetId=target)
-    errors = [e for e in events if e["method"] == "Runtime.exceptionThrown"
-              or (e["method"] == "Runtime.consoleAPICalled" and e["params"]["type"] == "error")
-              or (e["method"] == "Log.entryAdded" and e["params"]["entry"]["level"] == "error")]
+    errors = [
+        e
+        for e in events
+        if e["method"] == "Runtime.exceptionThrown"
+        or (e["method"] == "Runtime.consoleAPICalled" and e["params"]["type"] == "error")
+        or (e["method"] == "Log.entryAdded" and e["params"]["entry"]["level"] == "error")
+    ]
     requests = [e["params"]["request"]["url"] for e in events if e["method"] == "Network.requestWillBeSent"]
     return {**found, "errors": errors, "requests": requests, "url": url, "screenshot": shot, "pdf": pdf}
 
@@ -437,5 +470,3 @@ def test_every_figure_title_in_the_svg_is_escaped(tmp_path):
     assert ids and len(ids) == len(set(ids))
     references = re.findall(r'(?:href="#|url\(#)([^")]+)', first + second)
     assert references and set(references) <= set(ids)
-
-

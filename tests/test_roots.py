@@ -15,8 +15,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
-from cdm_cli.core.poly.analysis import analyze
 from cdm_cli.core.numerics.margins import loop_margins
+from cdm_cli.core.poly.analysis import analyze
 from cdm_cli.core.poly.roots import ROOT_TOLERANCE, certified_roots
 
 runner = CliRunner()
@@ -63,8 +63,10 @@ def test_well_conditioned_roots_are_all_listed_against_mpmath():
     a real root is printed with imaginary part exactly 0."""
     for p in ([0.25, 1, 2, 2, 1, 0.2], list(np.poly([-1e3, -2e3, -3e3]))):
         with mp.workdps(50):
-            reference = sorted((complex(r) for r in mp.polyroots([mp.mpf(c) for c in p], maxsteps=200, extraprec=200)),
-                               key=lambda r: (r.real, r.imag))
+            reference = sorted(
+                (complex(r) for r in mp.polyroots([mp.mpf(c) for c in p], maxsteps=200, extraprec=200)),
+                key=lambda r: (r.real, r.imag),
+            )
         roots = certified_roots(p)
         assert all(r.value is not None for r in roots)
         for r, ref in zip(roots, reference):
@@ -123,12 +125,14 @@ def test_batched_roots_set_exact_zero_roots_and_solve_the_rest():
 
     from cdm_cli.core.poly import polybatch as pb
 
-    ascending = np.array([
-        np.polynomial.polynomial.polyfromroots([0, 0, -1, -2]),  # s^2 (s + 1)(s + 2)
-        np.polynomial.polynomial.polyfromroots([-1, -2, -3, 4]),  # no zero root
-        np.polynomial.polynomial.polyfromroots([0, 0, 0, 0]),  # s^4
-        np.concatenate((np.polynomial.polynomial.polyfromroots([0, -1]), [0, 0])),  # degree 2, padded
-    ])
+    ascending = np.array(
+        [
+            np.polynomial.polynomial.polyfromroots([0, 0, -1, -2]),  # s^2 (s + 1)(s + 2)
+            np.polynomial.polynomial.polyfromroots([-1, -2, -3, 4]),  # no zero root
+            np.polynomial.polynomial.polyfromroots([0, 0, 0, 0]),  # s^4
+            np.concatenate((np.polynomial.polynomial.polyfromroots([0, -1]), [0, 0])),  # degree 2, padded
+        ]
+    )
     found = pb.roots(ascending)
     expected = [[0, 0, -1, -2], [-1, -2, -3, 4], [0, 0, 0, 0], [0, -1]]
     for row, roots in zip(found, expected):

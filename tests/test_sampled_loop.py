@@ -19,19 +19,19 @@ References, computed independently here:
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from cdm_cli.api import design, load_spec
+from cdm_cli.api._shared import design_of
 from cdm_cli.cli import app
 from cdm_cli.core.drive.discrete import sample_design
 from cdm_cli.core.drive.sampled_controller import SampledController
 from cdm_cli.core.drive.sampled_loop import loop_in_z, sampled_actual
-from cdm_cli.api._shared import design_of
 
 SPEC = "specs/measured-drive.yaml"
 runner = CliRunner()
@@ -53,8 +53,9 @@ def _modified_z_plant(drive, sample_time, omega):
     poles = np.roots(q)
     residues = np.polyval(n, poles) / (poles**2 * np.polyval(dq, poles))
     r2 = np.polyval(n, 0.0) / np.polyval(q, 0.0)
-    r1 = (np.polyval(np.polyder(n), 0.0) * np.polyval(q, 0.0) - np.polyval(n, 0.0) * np.polyval(dq, 0.0)) \
-        / np.polyval(q, 0.0) ** 2
+    r1 = (np.polyval(np.polyder(n), 0.0) * np.polyval(q, 0.0) - np.polyval(n, 0.0) * np.polyval(dq, 0.0)) / np.polyval(
+        q, 0.0
+    ) ** 2
     ratio = drive.delay_s / sample_time
     d = int(np.floor(ratio + 1e-9))
     m = 1.0 - (ratio - d) if ratio - d > 1e-9 else 1.0
@@ -94,10 +95,19 @@ def test_the_phase_margin_agrees_with_the_modified_z_transform(delay_s, computat
     omega = np.geomspace(1.0, 0.999 * np.pi / T, 20000)
     magnitude = np.abs(_reference_loop(drive, result, T, computation_delay, omega)) - 1.0
     brackets = np.flatnonzero(np.sign(magnitude[:-1]) != np.sign(magnitude[1:]))
-    crossings = [brentq(lambda w: abs(_reference_loop(drive, result, T, computation_delay, np.array([w]))[0]) - 1,
-                        omega[i], omega[i + 1], xtol=1e-12) for i in brackets]
-    margins = [180.0 + np.degrees(np.angle(_reference_loop(drive, result, T, computation_delay, np.array([w]))[0]))
-               for w in crossings]
+    crossings = [
+        brentq(
+            lambda w: abs(_reference_loop(drive, result, T, computation_delay, np.array([w]))[0]) - 1,
+            omega[i],
+            omega[i + 1],
+            xtol=1e-12,
+        )
+        for i in brackets
+    ]
+    margins = [
+        180.0 + np.degrees(np.angle(_reference_loop(drive, result, T, computation_delay, np.array([w]))[0]))
+        for w in crossings
+    ]
     index = int(np.argmin(np.abs(margins)))
     assert actual.stable
     assert actual.margins.phase_margin_deg == pytest.approx(margins[index], abs=1e-6)
@@ -149,9 +159,14 @@ def test_an_unstable_sampled_loop_on_the_drive_as_built_exits_1_with_no_margins(
     assert actual["largest_pole_magnitude"] > 1
 
 
-@pytest.mark.parametrize("arguments", [["--computation-delay", "1"],
-                                       ["--sample-time", "1e-4", "--method", "zoh", "--computation-delay", "1"],
-                                       ["--sample-time", "1e-4", "--computation-delay", "-2"]])
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["--computation-delay", "1"],
+        ["--sample-time", "1e-4", "--method", "zoh", "--computation-delay", "1"],
+        ["--sample-time", "1e-4", "--computation-delay", "-2"],
+    ],
+)
 def test_a_computation_delay_needs_the_tustin_sample_time(arguments):
     result = runner.invoke(app, ["design", SPEC, *arguments])
     assert result.exit_code == 2

@@ -17,17 +17,17 @@ RK4's error at these steps is below 1e-10 of the peak; the tolerances are 1e-8 o
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cdm_cli.api import load_spec, simulate
+from cdm_cli.api._shared import design_of
 from cdm_cli.core.drive.discrete import sample_design
 from cdm_cli.core.drive.sampled_controller import SampledController
 from cdm_cli.core.drive.sampled_simulation import sampled_loop_stable, simulate_sampled, split_delay
-from cdm_cli.api._shared import design_of
 
 SPEC = "specs/measured-drive.yaml"
 
@@ -46,8 +46,9 @@ def _derivative(drive, x, u, load):
     T Tm' = u - Tm (core/drive/as_built.py)."""
     wm, wl, th, tm = x
     ts = drive.Ks * th + drive.cs * (wm - wl)
-    return np.array([(tm - ts) / drive.Jm, (ts - load - drive.bl * wl) / drive.Jl, wm - wl,
-                     (u - tm) / drive.torque_lag_s])
+    return np.array(
+        [(tm - ts) / drive.Jm, (ts - load - drive.bl * wl) / drive.Jl, wm - wl, (u - tm) / drive.torque_lag_s]
+    )
 
 
 def _fine_run(drive, sample_time, samples, substeps, controller_step, computation_delay, load, load_index):
@@ -78,8 +79,7 @@ def _fine_run(drive, sample_time, samples, substeps, controller_step, computatio
 def _difference_equation(design, sample_time, reference):
     """u[k] from the Tustin coefficients of core.drive.discrete.sample_design."""
     sampled = sample_design(design, sample_time, "tustin")
-    a, br, by = (np.array(v) for v in (sampled.denominator, sampled.reference_numerator,
-                                       sampled.feedback_numerator))
+    a, br, by = (np.array(v) for v in (sampled.denominator, sampled.reference_numerator, sampled.feedback_numerator))
     ys, us = [], []
 
     def step(y):
@@ -97,8 +97,11 @@ def _clamping_controller(gains, sample_time, reference, limit):
     """The clamp of core/drive/sampled_controller.py in the integral I itself: I += Ki T/2 (e + e_prev)
     unless u lies beyond the limit with the error driving it further."""
     ki, kp, kd, td = gains.Ki, gains.Kp, gains.Kd, gains.Td
-    a_f, b_f, c_d = (2 * td - sample_time) / (2 * td + sample_time), sample_time / (2 * td + sample_time), \
-        2 * kd / (2 * td + sample_time)
+    a_f, b_f, c_d = (
+        (2 * td - sample_time) / (2 * td + sample_time),
+        sample_time / (2 * td + sample_time),
+        2 * kd / (2 * td + sample_time),
+    )
     state = {"I": 0.0, "e": 0.0, "y": 0.0, "w": 0.0, "u": 0.0}
 
     def command(integral, y):
@@ -118,22 +121,38 @@ def _clamping_controller(gains, sample_time, reference, limit):
     return step
 
 
-@pytest.mark.parametrize("delay_s, sample_time, substeps, computation_delay", [
-    (2e-4, 1e-4, 32, 1),  # two whole samples
-    (2.5e-4, 1e-4, 32, 1),  # 2.5 samples: the modified z-transform's fraction
-    (2e-4, 1.5e-4, 30, 0),  # 1.333 samples, no computation delay
-    (0.0, 1e-4, 32, 2),
-])
+@pytest.mark.parametrize(
+    "delay_s, sample_time, substeps, computation_delay",
+    [
+        (2e-4, 1e-4, 32, 1),  # two whole samples
+        (2.5e-4, 1e-4, 32, 1),  # 2.5 samples: the modified z-transform's fraction
+        (2e-4, 1.5e-4, 30, 0),  # 1.333 samples, no computation delay
+        (0.0, 1e-4, 32, 2),
+    ],
+)
 def test_the_linear_sampled_loop_matches_a_fine_simulation(delay_s, sample_time, substeps, computation_delay):
     drive, design = _drive_and_design(delay_s)
     samples, reference, load, load_index = 900, 10.0, 0.5, 500
-    speeds, commands = _fine_run(drive, sample_time, samples, substeps,
-                                 _difference_equation(design, sample_time, reference), computation_delay,
-                                 load, load_index)
+    speeds, commands = _fine_run(
+        drive,
+        sample_time,
+        samples,
+        substeps,
+        _difference_equation(design, sample_time, reference),
+        computation_delay,
+        load,
+        load_index,
+    )
     controller = SampledController.from_gains(design.physical_gains, sample_time)
-    trace = simulate_sampled(drive, controller, reference=reference, load_torque=load,
-                             load_at_s=load_index * sample_time, duration_s=(samples - 1) * sample_time,
-                             computation_delay=computation_delay)
+    trace = simulate_sampled(
+        drive,
+        controller,
+        reference=reference,
+        load_torque=load,
+        load_at_s=load_index * sample_time,
+        duration_s=(samples - 1) * sample_time,
+        computation_delay=computation_delay,
+    )
     assert trace.t.size == samples
     assert np.max(np.abs(trace.motor_speed - speeds)) <= 1e-8 * np.max(np.abs(speeds))
     assert np.max(np.abs(trace.torque_command - commands)) <= 1e-8 * np.max(np.abs(commands))
@@ -145,12 +164,26 @@ def test_the_linear_sampled_loop_matches_a_fine_simulation(delay_s, sample_time,
 def test_the_saturated_sampled_loop_matches_a_fine_simulation_with_the_clamp_written_in_i():
     drive, design = _drive_and_design(2.5e-4)
     sample_time, samples, reference, limit = 1e-4, 1500, 60.0, 5.0
-    speeds, commands = _fine_run(drive, sample_time, samples, 32,
-                                 _clamping_controller(design.physical_gains, sample_time, reference, limit), 1,
-                                 0.5, 1200)
+    speeds, commands = _fine_run(
+        drive,
+        sample_time,
+        samples,
+        32,
+        _clamping_controller(design.physical_gains, sample_time, reference, limit),
+        1,
+        0.5,
+        1200,
+    )
     controller = SampledController.from_gains(design.physical_gains, sample_time, limit, "clamp")
-    trace = simulate_sampled(drive, controller, reference=reference, load_torque=0.5, load_at_s=1200 * sample_time,
-                             duration_s=(samples - 1) * sample_time, computation_delay=1)
+    trace = simulate_sampled(
+        drive,
+        controller,
+        reference=reference,
+        load_torque=0.5,
+        load_at_s=1200 * sample_time,
+        duration_s=(samples - 1) * sample_time,
+        computation_delay=1,
+    )
     assert np.count_nonzero(trace.saturated) > 100
     assert np.max(np.abs(trace.torque_command - commands)) <= 1e-8 * limit
     assert np.max(np.abs(trace.motor_speed - speeds)) <= 1e-8 * reference
@@ -204,8 +237,10 @@ def test_the_json_names_the_anti_windup_and_the_controller_columns():
 
 def test_windup_without_anti_windup_overshoots_more():
     """The integral that runs on while the limit holds the torque must be paid back: more overshoot."""
-    metrics = {mode: simulate(SPEC, reference=100.0, sample_time=1e-4, anti_windup=mode).to_dict()["metrics"]
-               for mode in ("clamp", "none")}
+    metrics = {
+        mode: simulate(SPEC, reference=100.0, sample_time=1e-4, anti_windup=mode).to_dict()["metrics"]
+        for mode in ("clamp", "none")
+    }
     assert metrics["none"]["load"]["overshoot_pct"] > metrics["clamp"]["load"]["overshoot_pct"] + 1.0
 
 
@@ -215,11 +250,17 @@ def test_split_delay_snaps_near_whole_samples():
     assert split_delay(2.5e-4, 1e-4).fraction == pytest.approx(0.5) and split_delay(2.5e-4, 1e-4).lag == 3
 
 
-@pytest.mark.parametrize("arguments, name", [
-    ({"step": 1e-4}, "step"), ({"baseline": "pi"}, "baseline"), ({"computation_delay": -1}, "computation_delay"),
-    ({"computation_delay": 1.5}, "computation_delay"), ({"anti_windup": "freeze"}, "anti_windup"),
-    ({"tracking_time": 0.01}, "tracking_time"),
-])
+@pytest.mark.parametrize(
+    "arguments, name",
+    [
+        ({"step": 1e-4}, "step"),
+        ({"baseline": "pi"}, "baseline"),
+        ({"computation_delay": -1}, "computation_delay"),
+        ({"computation_delay": 1.5}, "computation_delay"),
+        ({"anti_windup": "freeze"}, "anti_windup"),
+        ({"tracking_time": 0.01}, "tracking_time"),
+    ],
+)
 def test_bad_sampled_arguments_are_refused(arguments, name):
     from cdm_cli.errors import ArgumentError
 

@@ -24,10 +24,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from cdm_cli.core.drive.baseline import pi_controller
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.as_built_loop import SpeedController
 from cdm_cli.core.drive.as_built_response import sampled_step_metrics
+from cdm_cli.core.drive.baseline import pi_controller
 from cdm_cli.core.drive.simulate import Scenario, default_step, simulate
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 
@@ -84,7 +84,10 @@ class Reference:
         if side == 0:
             return [lambda t, x: L - self.u(x), lambda t, x: L + self.u(x)]
         if integ == "slide":
-            return [lambda t, x: side * self.slide_rate(x, side), lambda t, x: side * (R - x[0] - self.slide_rate(x, side))]
+            return [
+                lambda t, x: side * self.slide_rate(x, side),
+                lambda t, x: side * (R - x[0] - self.slide_rate(x, side)),
+            ]
         out = [lambda t, x: side * self.u(x) - L]
         if self.aw == "clamp":
             out.append((lambda t, x: side * (R - x[0])) if integ == "frozen" else (lambda t, x: -side * (R - x[0])))
@@ -112,9 +115,11 @@ class Reference:
     def after(guard, start):
         """The guard as a terminal event that ignores its own zero at the segment's start (the
         switch just made; within 1e-12 s, far below the step)."""
+
         def event(t, x):
             value = guard(t, x)
             return abs(value) + 1e-300 if t - start < 1e-12 else value
+
         event.terminal, event.direction = True, -1
         return event
 
@@ -146,8 +151,16 @@ class Reference:
             mode = self.next_mode(mode, 0 if self.u(x) > 0 else 1, x)
         while t < t_end:
             events = [self.after(g, t) for g in self.guards(mode)]
-            sol = solve_ivp(lambda s, y: self.rhs(mode, y), (t, t_end), x, method="DOP853", rtol=1e-12,
-                            atol=1e-12, dense_output=True, events=events)
+            sol = solve_ivp(
+                lambda s, y: self.rhs(mode, y),
+                (t, t_end),
+                x,
+                method="DOP853",
+                rtol=1e-12,
+                atol=1e-12,
+                dense_output=True,
+                events=events,
+            )
             pieces.append((t, sol.t[-1], sol.sol))
             x, t = sol.y[:, -1].copy(), sol.t[-1]
             if sol.status == 1:
@@ -239,17 +252,17 @@ def test_the_limit_is_on_the_command_before_the_lag():
     trace = simulate(PLANT, ctrl, Scenario(reference=100.0, torque_max=2.0, anti_windup="none"), 0.002, step=1e-5)
     t = trace.t[trace.saturated]
     t = t[t < 0.001]
-    np.testing.assert_allclose(trace.motor_torque[:t.size], 2.0 * (1 - np.exp(-t / PLANT.torque_lag_s)),
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        trace.motor_torque[: t.size], 2.0 * (1 - np.exp(-t / PLANT.torque_lag_s)), rtol=0, atol=1e-12
+    )
 
 
 def test_streamed_json_and_csv_are_the_whole_text():
     """The JSON streamed a block at a time is byte for byte to_json of the whole report, and the
     CSV has one row per sample with the trace's values (repr of the doubles)."""
+    import cdm_cli.report.drive as drive_report
     from cdm_cli.api import simulate as simulate_api
     from cdm_cli.report.encode import to_json
-
-    import cdm_cli.report.drive as drive_report
 
     spec = "specs/measured-drive.yaml"
     report = simulate_api(spec, reference=100.0, baseline="pi", alpha=50.0, duration=0.5)
@@ -263,8 +276,11 @@ def test_streamed_json_and_csv_are_the_whole_text():
     assert streamed == to_json(report.to_dict())
     lines = csv_text.splitlines()
     assert len(lines) == 1 + report.run.trace.t.size
-    assert [float(v) for v in lines[-1].split(",")[:3]] == [report.run.trace.t[-1], 100.0,
-                                                            report.run.trace.motor_speed[-1]]
+    assert [float(v) for v in lines[-1].split(",")[:3]] == [
+        report.run.trace.t[-1],
+        100.0,
+        report.run.trace.motor_speed[-1],
+    ]
 
 
 def test_out_of_memory_is_exit_3_naming_the_limit(tmp_path):
@@ -284,9 +300,14 @@ def test_out_of_memory_is_exit_3_naming_the_limit(tmp_path):
         "app()\n"
     )
     out = tmp_path / "sim.json"
-    done = subprocess.run([sys.executable, "-c", script, str(out)], check=False, capture_output=True, text=True, timeout=300,
-                          env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin",
-                               "PYTHONPATH": "."})
+    done = subprocess.run(
+        [sys.executable, "-c", script, str(out)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin", "PYTHONPATH": "."},
+    )
     assert done.returncode == 3, done.stderr
     assert "5000000" in done.stderr and "memory" in done.stderr
     assert not out.exists()

@@ -5,8 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-from cdm_cli.core.poly.search import (GAMMA1_RESOLUTION, OVERSHOOT_TOLERANCE, overshoot_fraction,
-                                 smallest_nonovershooting_gamma1)
+from cdm_cli.core.poly.search import (
+    GAMMA1_RESOLUTION,
+    OVERSHOOT_TOLERANCE,
+    overshoot_fraction,
+    smallest_nonovershooting_gamma1,
+)
 
 
 def plain_bisection(order: int, low: float = 1.0, high: float = 6.0) -> float:

@@ -62,33 +62,41 @@ def test_completion_is_offered():
     assert "--install-completion" in result.stdout and "--show-completion" in result.stdout
 
 
-@pytest.mark.parametrize("words, expected", [
-    ("cdm sw", ["sweep-q"]),
-    ("cdm sweep-q --fr", ["--from"]),
-    ("cdm design -f ", ["table", "json", "csv", "markdown", "html"]),
-    ("cdm sweep-q -f ", ["table", "json", "csv", "markdown"]),
-])
+@pytest.mark.parametrize(
+    "words, expected",
+    [
+        ("cdm sw", ["sweep-q"]),
+        ("cdm sweep-q --fr", ["--from"]),
+        ("cdm design -f ", ["table", "json", "csv", "markdown", "html"]),
+        ("cdm sweep-q -f ", ["table", "json", "csv", "markdown"]),
+    ],
+)
 def test_completion_completes_commands_options_and_choices(words, expected):
     env = {"_CDM_COMPLETE": "complete_bash", "COMP_WORDS": words, "COMP_CWORD": str(len(words.split(" ")) - 1)}
     result = runner.invoke(app, [], env=env, prog_name="cdm")
     assert result.exit_code == 0 and result.stdout.split() == expected
 
 
-@pytest.mark.parametrize("args, message", [
-    (["sweep-q", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
-    (["analyze", "1", "2", "2", "1", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
-    (["diagram", "1", "2", "2", "1", "--plt", "x.png"], "no such option: --plt (did you mean --plot?)"),
-    (["analyze", "--", "1", "3", "3", "1", "-f", "json"],
-     "-f comes after --, where every word is a coefficient: give the options before --"),
-    (["sweep-q", "--points", "x"], "--points: expected a whole number, got 'x'"),
-    (["sweep-q", "--points", "0"], "--points: 0 is out of range: it must be at least 1"),
-    (["target", "--order", "2.5", "--tau", "1"], "--order: expected a whole number, got '2.5'"),
-    (["sensitivity", "--tau", "fast"], "--tau: expected a number, got 'fast'"),
-    (["vary", str(SPECS / "paper-q08.yaml")], "missing option --param"),
-    (["design"], "missing argument SPEC"),
-    (["nosuch"], "no such command 'nosuch'"),
-    (["target", "--tau"], "option '--tau' requires an argument"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["sweep-q", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
+        (["analyze", "1", "2", "2", "1", "--fromat", "json"], "no such option: --fromat (did you mean --format?)"),
+        (["diagram", "1", "2", "2", "1", "--plt", "x.png"], "no such option: --plt (did you mean --plot?)"),
+        (
+            ["analyze", "--", "1", "3", "3", "1", "-f", "json"],
+            "-f comes after --, where every word is a coefficient: give the options before --",
+        ),
+        (["sweep-q", "--points", "x"], "--points: expected a whole number, got 'x'"),
+        (["sweep-q", "--points", "0"], "--points: 0 is out of range: it must be at least 1"),
+        (["target", "--order", "2.5", "--tau", "1"], "--order: expected a whole number, got '2.5'"),
+        (["sensitivity", "--tau", "fast"], "--tau: expected a number, got 'fast'"),
+        (["vary", str(SPECS / "paper-q08.yaml")], "missing option --param"),
+        (["design"], "missing argument SPEC"),
+        (["nosuch"], "no such command 'nosuch'"),
+        (["target", "--tau"], "option '--tau' requires an argument"),
+    ],
+)
 def test_usage_errors_have_one_style_and_exit_2(args, message):
     result = _run(*args)
     assert result.exit_code == 2
@@ -99,10 +107,14 @@ def test_usage_errors_have_one_style_and_exit_2(args, message):
 
 
 def test_no_pydantic_wording_in_any_message(tmp_path):
-    cases = [["sweep-q", "--points", "x"], ["sweep-q", "-f", "xml"], ["target", "--order", "x"],
-             ["design", str(ROOT / "tests" / "data" / "bad" / "controller-unknown.yaml")],
-             ["design", str(ROOT / "tests" / "data" / "bad" / "wrong-type-gamma-scalar.yaml")],
-             ["vary", str(SPECS / "paper-q08.yaml"), "--param", "q", "--points", "-1"]]
+    cases = [
+        ["sweep-q", "--points", "x"],
+        ["sweep-q", "-f", "xml"],
+        ["target", "--order", "x"],
+        ["design", str(ROOT / "tests" / "data" / "bad" / "controller-unknown.yaml")],
+        ["design", str(ROOT / "tests" / "data" / "bad" / "wrong-type-gamma-scalar.yaml")],
+        ["vary", str(SPECS / "paper-q08.yaml"), "--param", "q", "--points", "-1"],
+    ]
     for args in cases:
         result = _run(*args)
         assert result.exit_code == 2, args
@@ -112,14 +124,18 @@ def test_no_pydantic_wording_in_any_message(tmp_path):
 
 def test_the_format_choice_is_named():
     result = _run("sweep-q", "-f", "xml")
-    assert result.stderr.splitlines()[0] == \
-        "cdm: error: --format: 'xml' is not one of 'table', 'json', 'csv', 'markdown'"
+    assert (
+        result.stderr.splitlines()[0] == "cdm: error: --format: 'xml' is not one of 'table', 'json', 'csv', 'markdown'"
+    )
 
 
 # -- ranges: --from/--to everywhere, the documented spellings as aliases ----------------
-@pytest.mark.parametrize("new, old", [
-    (["responses", "--from", "3", "--to", "5"], ["responses", "--orders", "3-5"]),
-])
+@pytest.mark.parametrize(
+    "new, old",
+    [
+        (["responses", "--from", "3", "--to", "5"], ["responses", "--orders", "3-5"]),
+    ],
+)
 def test_old_range_spellings_give_the_same_result(new, old):
     a, b = _run(*new, "-f", "json"), _run(*old, "-f", "json")
     assert a.exit_code == b.exit_code == 0, a.output + b.output
@@ -128,20 +144,29 @@ def test_old_range_spellings_give_the_same_result(new, old):
 
 def test_default_ranges():
     assert [r["order"] for r in json.loads(_run("responses", "-f", "json").stdout)] == list(range(2, 11))
-    changes = [r["q_change_pct"] for r in json.loads(
-        _run("vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "-n", "3", "-f", "json").stdout)["rows"]]
+    changes = [
+        r["q_change_pct"]
+        for r in json.loads(
+            _run("vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "-n", "3", "-f", "json").stdout
+        )["rows"]
+    ]
     assert changes == pytest.approx([-20.0, 0.0, 20.0])
     sweep = json.loads(_run("sweep-q", "-n", "2", "-f", "json").stdout)
     assert [r["q"] for r in sweep["rows"]] == [0.25, 0.95]
 
 
-@pytest.mark.parametrize("args, message", [
-    (["responses", "--from", "5", "--to", "3"], "--from 5 --to 3: orders must satisfy 2 <= --from <= --to <= 30"),
-    (["responses", "--from", "3", "--orders", "4,5"], "give --from/--to or a list in --orders, not both"),
-    (["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--from", "-10"],
-     "--from '-10': bare numbers are ambiguous (factors? fractions?); give relative changes in percent, "
-     "e.g. --from -20% --to +20%"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["responses", "--from", "5", "--to", "3"], "--from 5 --to 3: orders must satisfy 2 <= --from <= --to <= 30"),
+        (["responses", "--from", "3", "--orders", "4,5"], "give --from/--to or a list in --orders, not both"),
+        (
+            ["vary", str(SPECS / "paper-q04.yaml"), "--param", "q", "--from", "-10"],
+            "--from '-10': bare numbers are ambiguous (factors? fractions?); give relative changes in percent, "
+            "e.g. --from -20% --to +20%",
+        ),
+    ],
+)
 def test_range_mistakes(args, message):
     result = _run(*args)
     assert result.exit_code == 2 and result.stderr.splitlines()[0] == f"cdm: error: {message}"
@@ -158,8 +183,12 @@ def test_diagram_writes_data_to_o_and_the_picture_to_plot(tmp_path, monkeypatch)
     assert data["ac_ap"] is None and data["bc_bp"] is None
     assert not (tmp_path / "cd.png").exists()  # no picture unless asked for
     picture = tmp_path / "d.svg"
-    assert _run("diagram", "0.25", "1", "2", "2", "1", "0.2", "--plot", str(picture), "-o", "d.json",
-                "-f", "json").exit_code == 0
+    assert (
+        _run(
+            "diagram", "0.25", "1", "2", "2", "1", "0.2", "--plot", str(picture), "-o", "d.json", "-f", "json"
+        ).exit_code
+        == 0
+    )
     assert picture.read_text().startswith("<?xml") and json.loads((tmp_path / "d.json").read_text()) == data
 
 
@@ -167,19 +196,24 @@ def test_a_picture_given_to_o_is_refused_with_the_right_spelling(tmp_path):
     result = _run("diagram", "0.25", "1", "2", "2", "1", "0.2", "-o", str(tmp_path / "cd.png"))
     assert result.exit_code == 2
     assert result.stderr.splitlines()[0] == (
-        f"cdm: error: -o is the data output (table, JSON, CSV or Markdown); draw the picture with --plot {tmp_path / 'cd.png'}")
+        f"cdm: error: -o is the data output (table, JSON, CSV or Markdown); draw the picture with --plot {tmp_path / 'cd.png'}"
+    )
     assert not (tmp_path / "cd.png").exists()
 
 
 # -- tables, Markdown, CSV ----------------------------------------------------------------
 @pytest.mark.parametrize("width", [40, 60, 80, 120])
-@pytest.mark.parametrize("args", [
-    ["sweep-q", "-n", "30"],
-    ["design", str(SPECS / "benchmark-drive.yaml")],
-    ["solve", str(SPECS / "pid-paper001.yaml")],
-    ["sensitivity"],
-    ["gamma1-search", "--orders", "4,5"],
-], ids=lambda a: a[0] if isinstance(a, list) else a)
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["sweep-q", "-n", "30"],
+        ["design", str(SPECS / "benchmark-drive.yaml")],
+        ["solve", str(SPECS / "pid-paper001.yaml")],
+        ["sensitivity"],
+        ["gamma1-search", "--orders", "4,5"],
+    ],
+    ids=lambda a: a[0] if isinstance(a, list) else a,
+)
 def test_tables_fit_columns_and_never_cut_a_number(args, width):
     result = _run(*args, env={"COLUMNS": str(width)})
     assert result.exit_code in (0, 1), result.output
@@ -207,10 +241,16 @@ def test_markdown_for_ci_summaries():
     assert result.exit_code == 0
     data = json.loads(_run("gamma1-search", "--orders", "4,5", "-f", "json").stdout)
     lines = result.stdout.splitlines()
-    assert lines[:4] == ["**smallest non-overshooting gamma_1 (tau = 1)**", "",
-                         "| order | gamma1 | rise s | settling s | overshoot % |", "|---:|---:|---:|---:|---:|"]
-    assert lines[4] == f"| 4 | {data[0]['gamma1']:.6g} | {data[0]['rise_time_s']:.6g} | " \
-                       f"{data[0]['settling_time_s']:.6g} | {data[0]['overshoot_pct']:.6g} |"
+    assert lines[:4] == [
+        "**smallest non-overshooting gamma_1 (tau = 1)**",
+        "",
+        "| order | gamma1 | rise s | settling s | overshoot % |",
+        "|---:|---:|---:|---:|---:|",
+    ]
+    assert (
+        lines[4] == f"| 4 | {data[0]['gamma1']:.6g} | {data[0]['rise_time_s']:.6g} | "
+        f"{data[0]['settling_time_s']:.6g} | {data[0]['overshoot_pct']:.6g} |"
+    )
     assert len(lines) == 6
 
 
@@ -229,9 +269,12 @@ def test_markdown_of_a_design_has_every_table_and_the_nan_rule():
     result = _run("design", str(SPECS / "paper-q025.yaml"), "-f", "markdown")
     assert result.exit_code == 0
     titles = [line for line in result.stdout.splitlines() if line.startswith("**")]
-    assert titles[:4] == ["**m-ipd design: paper-q0.25**", "**gains**",
-                          "**step response (reference -> speed; rise 10-90 %, settling 2 %), normalized time**",
-                          "**robustness of the loop (35), normalized**"]
+    assert titles[:4] == [
+        "**m-ipd design: paper-q0.25**",
+        "**gains**",
+        "**step response (reference -> speed; rise 10-90 %, settling 2 %), normalized time**",
+        "**robustness of the loop (35), normalized**",
+    ]
     assert all(line.count("|") >= 3 for line in result.stdout.splitlines() if line.startswith("|"))
 
 
@@ -279,10 +322,15 @@ def test_property_tests_assume_instead_of_returning():
                 continue
             if not any("given" in ast.unparse(d) for d in node.decorator_list):
                 continue
-            inner = {id(n) for f in ast.walk(node) if isinstance(f, (ast.FunctionDef, ast.Lambda)) and f is not node
-                     for n in ast.walk(f)}
-            offenders += [f"{path.name}:{n.lineno}" for n in ast.walk(node)
-                          if isinstance(n, ast.Return) and id(n) not in inner]
+            inner = {
+                id(n)
+                for f in ast.walk(node)
+                if isinstance(f, (ast.FunctionDef, ast.Lambda)) and f is not node
+                for n in ast.walk(f)
+            }
+            offenders += [
+                f"{path.name}:{n.lineno}" for n in ast.walk(node) if isinstance(n, ast.Return) and id(n) not in inner
+            ]
     assert offenders == []
 
 
@@ -297,13 +345,16 @@ def test_reproduce_summary_in_every_format(tmp_path):
     assert json.loads(as_json.stdout) == numbers
 
 
-@pytest.mark.parametrize("args, spec", [
-    (["design", "{}"], "paper-q04.yaml"),
-    (["solve", "{}"], "pid-paper001.yaml"),
-    (["loop", "{}"], "pid-paper001-loop.yaml"),
-    (["vary", "{}", "--param", "q", "-n", "2"], "paper-q04.yaml"),
-    (["diagram", "--spec", "{}"], "paper-q04.yaml"),
-])
+@pytest.mark.parametrize(
+    "args, spec",
+    [
+        (["design", "{}"], "paper-q04.yaml"),
+        (["solve", "{}"], "pid-paper001.yaml"),
+        (["loop", "{}"], "pid-paper001-loop.yaml"),
+        (["vary", "{}", "--param", "q", "-n", "2"], "paper-q04.yaml"),
+        (["diagram", "--spec", "{}"], "paper-q04.yaml"),
+    ],
+)
 def test_dash_reads_the_spec_from_stdin(args, spec):
     path = SPECS / spec
     from_file = _run(*[a.format(path) for a in args], "-f", "json")

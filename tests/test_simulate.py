@@ -9,7 +9,6 @@ the input samples); with a delay by the method of steps, solve_ivp on intervals 
 one delay, the delayed speed taken from the dense output of the previous interval.
 """
 
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -22,10 +21,10 @@ from cdm_cli.core.drive.as_built_response import (
     reference_responses,
     sampled_step_metrics,
 )
-from cdm_cli.core.response import step_metrics
-from cdm_cli.core.numerics.linalg import expm
 from cdm_cli.core.drive.simulate import Scenario, simulate
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.numerics.linalg import expm
+from cdm_cli.core.response import step_metrics
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
 GAINS = design_mipd(TwoMassPlant(JM, JL, KS)).physical_gains
@@ -42,16 +41,24 @@ def reference_model(plant: DrivePlant):
     def f(x, r, TL, y, torque_max=None):
         wm, wl, th = x[:3]
         tau = x[3]
-        xr, xy = x[4:4 + nr], x[4 + nr:]
+        xr, xy = x[4 : 4 + nr], x[4 + nr :]
         u = (Cr @ xr + Dr[:, 0] * r - Cy @ xy - Dy[:, 0] * y)[0]
         Tm = tau if lag > 0 else u
         if torque_max is not None:
             Tm = max(-torque_max, min(torque_max, Tm))
         Ts = plant.Ks * th + plant.cs * (wm - wl)
-        return np.concatenate((
-            [(Tm - Ts) / plant.Jm, (Ts - plant.bl * wl - TL) / plant.Jl, wm - wl,
-             (u - tau) / lag if lag > 0 else 0.0],
-            Ar @ xr + Br[:, 0] * r, Ay @ xy + By[:, 0] * y))
+        return np.concatenate(
+            (
+                [
+                    (Tm - Ts) / plant.Jm,
+                    (Ts - plant.bl * wl - TL) / plant.Jl,
+                    wm - wl,
+                    (u - tau) / lag if lag > 0 else 0.0,
+                ],
+                Ar @ xr + Br[:, 0] * r,
+                Ay @ xy + By[:, 0] * y,
+            )
+        )
 
     return f, 4 + nr + ny
 
@@ -89,8 +96,15 @@ def reference_dde(plant: DrivePlant, t_end, R, TL, t_load, torque_max=None):
         breaks = [start] + ([t_load] if start < t_load < stop else []) + [stop]
         for a, b in zip(breaks[:-1], breaks[1:]):
             load = TL if a >= t_load else 0.0
-            sol = solve_ivp(lambda s, x: f(x, R, load, history(s - T), torque_max), (a, b), x0,
-                            method="DOP853", rtol=1e-11, atol=1e-13, dense_output=True)
+            sol = solve_ivp(
+                lambda s, x: f(x, R, load, history(s - T), torque_max),
+                (a, b),
+                x0,
+                method="DOP853",
+                rtol=1e-11,
+                atol=1e-13,
+                dense_output=True,
+            )
             pieces.append((a, b, sol.sol))
             x0 = sol.y[:, -1]
         start = stop
@@ -100,6 +114,7 @@ def reference_dde(plant: DrivePlant, t_end, R, TL, t_load, torque_max=None):
             for a, b, sol in pieces:
                 if a <= s <= b:
                     return float(sol(s)[index])
+
         return value
 
     return at(0), at(1)
@@ -244,9 +259,9 @@ def test_delayed_load_step_metrics_against_the_delay_equation():
 def test_oscillation_counts_the_crossings_of_the_exact_response():
     """The PI on the damped drive rings through r; count sign changes of the exact response
     (core.response, 1e5 points) before its settling time and compare with the run's figure."""
-    from cdm_cli.core.drive.baseline import pi_controller
     from cdm_cli.core.drive.as_built_loop import closed_loop
     from cdm_cli.core.drive.as_built_response import run_scenario
+    from cdm_cli.core.drive.baseline import pi_controller
     from cdm_cli.core.response import StepResponse
 
     plant = DrivePlant.from_resonances(115.86, 152.27, Jm=4.016e-3, cs=0.05, torque_lag_s=5e-4)

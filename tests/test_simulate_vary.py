@@ -24,8 +24,13 @@ def test_the_nominal_controller_runs_on_the_changed_drive():
     drive = nominal.drive.plant
     assert report.drive == dataclasses.replace(drive, Jl=1.2 * drive.Jl, delay_s=2.0 * drive.delay_s)
     assert report.design.physical_gains == nominal.design.physical_gains  # never a redesign
-    again = run_scenario(report.drive, SpeedController.from_gains(nominal.design.physical_gains), report.run.scenario,
-                         float(report.run.trace.t[-1]), report.run.trace.step_s)
+    again = run_scenario(
+        report.drive,
+        SpeedController.from_gains(nominal.design.physical_gains),
+        report.run.scenario,
+        float(report.run.trace.t[-1]),
+        report.run.trace.step_s,
+    )
     np.testing.assert_array_equal(report.run.trace.load_speed, again.trace.load_speed)
     unchanged = simulate(spec)
     assert not np.array_equal(unchanged.run.trace.load_speed[:100], report.run.trace.load_speed[:100])
@@ -47,17 +52,19 @@ def test_below_the_q_bound_the_nominal_controller_still_runs():
 
 def test_the_pi_baseline_is_tuned_for_the_nominal_drive():
     spec = str(SPECS / "measured-drive.yaml")
-    assert (simulate(spec, vary={"Jl": 0.3}, baseline="pi").baseline[0]
-            == simulate(spec, baseline="pi").baseline[0])
+    assert simulate(spec, vary={"Jl": 0.3}, baseline="pi").baseline[0] == simulate(spec, baseline="pi").baseline[0]
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--vary", "Jl"], "give FIELD=CHANGE"),
-    (["--vary", "Jl=0.2"], "bare numbers are ambiguous"),
-    (["--vary", "Jx=+20%"], "--vary Jx: this spec's plant is given by"),
-    (["--vary", "bl=+20%"], "--vary bl: its nominal value is 0"),
-    (["--vary", "Jl=+10%", "--vary", "Jl=+20%"], "each field once"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--vary", "Jl"], "give FIELD=CHANGE"),
+        (["--vary", "Jl=0.2"], "bare numbers are ambiguous"),
+        (["--vary", "Jx=+20%"], "--vary Jx: this spec's plant is given by"),
+        (["--vary", "bl=+20%"], "--vary bl: its nominal value is 0"),
+        (["--vary", "Jl=+10%", "--vary", "Jl=+20%"], "each field once"),
+    ],
+)
 def test_bad_vary_is_refused(args, message):
     result = runner.invoke(app, ["simulate", str(SPECS / "measured-drive.yaml"), *args])
     assert result.exit_code == 2 and message in result.output

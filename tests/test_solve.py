@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from cdm_cli.cli import app
+from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 from cdm_cli.core.general.diophantine import solve
 from cdm_cli.core.general.loop import analyze_loop
 from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
-from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 from cdm_cli.errors import InfeasibleDesign
 
 runner = CliRunner()
@@ -112,8 +112,10 @@ def test_under_determined_and_inconsistent_requests_exit_3(tmp_path):
     a4 = 3 l2 + 3 l1, a3 = l2 + 3 l1 whatever the unknowns, so 8 a6 - 3 a5 + a3 = 0 and
     6 a6 - 3 a5 + a4 = 0: two relations no tau satisfies with the nominal ratios."""
     spec = tmp_path / "under.yaml"
-    spec.write_text("plant:\n  num: [1]\n  den: [1, 3, 3, 1]\ncontroller:\n  Ac: [1, l1, l0]\n  Bc: [k2, k1, k0]\n"
-                    "gamma: [2.5, 2, 2, 2]\n")
+    spec.write_text(
+        "plant:\n  num: [1]\n  den: [1, 3, 3, 1]\ncontroller:\n  Ac: [1, l1, l0]\n  Bc: [k2, k1, k0]\n"
+        "gamma: [2.5, 2, 2, 2]\n"
+    )
     result = runner.invoke(app, ["solve", str(spec)])
     assert result.exit_code == 3 and "under-determined" in result.stderr
     with pytest.raises(InfeasibleDesign) as error:
@@ -232,8 +234,9 @@ def test_every_coefficient_negative_is_a_sign_choice():
 
 def test_sign_choice_in_the_cli_is_reported(tmp_path):
     spec = tmp_path / "flip.yaml"
-    spec.write_text("plant:\n  num: [1]\n  den: [1, 1, 0]\ncontroller:\n  Ac: [l1, -1]\n  Bc: [k1, k0]\n"
-                    "gamma: [2.5, 2]\ntau: 2.5\n")
+    spec.write_text(
+        "plant:\n  num: [1]\n  den: [1, 1, 0]\ncontroller:\n  Ac: [l1, -1]\n  Bc: [k1, k0]\ngamma: [2.5, 2]\ntau: 2.5\n"
+    )
     result = runner.invoke(app, ["solve", str(spec), "-f", "json"])
     assert result.exit_code == 0, result.output
     (solution,) = json.loads(result.stdout)["solutions"]
@@ -249,8 +252,9 @@ def test_no_solution_says_which_coefficients_are_fixed_and_the_tau_they_force(tm
     gives gamma_2 = tau/gamma_1 = 0.4, and gamma_1 gamma_2 = 1 is the third-order Hurwitz limit
     (a2 a1 > a3 a0 iff gamma_1 gamma_2 > 1)."""
     spec = tmp_path / "fixed.yaml"
-    spec.write_text("plant:\n  num: [1]\n  den: [1, 1, 0, 0]\ncontroller:\n  Ac: [1]\n  Bc: [k1, k0]\n"
-                    "gamma: [2.5, 2]\ntau: 1\n")
+    spec.write_text(
+        "plant:\n  num: [1]\n  den: [1, 1, 0, 0]\ncontroller:\n  Ac: [1]\n  Bc: [k1, k0]\ngamma: [2.5, 2]\ntau: 1\n"
+    )
     result = runner.invoke(app, ["solve", str(spec)])
     assert result.exit_code == 3
     message = " ".join(result.stderr.split())
@@ -357,8 +361,10 @@ def test_loop_with_unknowns_and_solve_without_unknowns_exit_2(tmp_path):
 
 def test_loop_plot(tmp_path):
     picture = tmp_path / "loop.png"
-    result = runner.invoke(app, ["loop", str(ROOT / "specs" / "pid-paper001-loop.yaml"), "--plot", str(picture),
-                                 "-o", str(tmp_path / "l.txt")])
+    result = runner.invoke(
+        app,
+        ["loop", str(ROOT / "specs" / "pid-paper001-loop.yaml"), "--plot", str(picture), "-o", str(tmp_path / "l.txt")],
+    )
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG")
 
@@ -382,10 +388,12 @@ def test_target_polynomial_reproduces_cdmtool_manual_vector():
     (solution,) = data["solutions"]
     assert solution["controller"] == pytest.approx(expected, rel=1e-12)
     assert solution["target_scale"] == pytest.approx(lam, rel=1e-12)
-    np.testing.assert_allclose([solution["controller"][k] for k in ("l3", "l2", "l1")], [0.0020161, 0.032258, 0.25605],
-                               rtol=5e-5)  # CDMTOOL's printed digits
-    np.testing.assert_allclose([solution["controller"][k] for k in ("k3", "k2", "k1", "k0")],
-                               [1.8085, 1.0645, 1.0323, 0.20645], rtol=5e-5)
+    np.testing.assert_allclose(
+        [solution["controller"][k] for k in ("l3", "l2", "l1")], [0.0020161, 0.032258, 0.25605], rtol=5e-5
+    )  # CDMTOOL's printed digits
+    np.testing.assert_allclose(
+        [solution["controller"][k] for k in ("k3", "k2", "k1", "k0")], [1.8085, 1.0645, 1.0323, 0.20645], rtol=5e-5
+    )
     target = np.array([2**-9, 2**-5, 2**-2, 1, 2, 2, 1, 0.2])
     np.testing.assert_allclose(solution["coefficients"], lam * target, rtol=1e-12)
     assert data["structure"]["kind"] == "determined" and "lambda" in data["structure"]["unknowns"]
@@ -406,10 +414,13 @@ def test_target_polynomial_with_a0_fixes_lambda(tmp_path):
     assert "-a6 + a4 = 1 whatever the unknowns, and the target does not satisfy them" in " ".join(result.stderr.split())
 
 
-@pytest.mark.parametrize("extra, message", [
-    ("gamma: [2.5, 2, 2, 2, 2, 2]\n", "give target_polynomial or gamma and tau, not both"),
-    ("tau: 5\n", "give target_polynomial or gamma and tau, not both"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ("gamma: [2.5, 2, 2, 2, 2, 2]\n", "give target_polynomial or gamma and tau, not both"),
+        ("tau: 5\n", "give target_polynomial or gamma and tau, not both"),
+    ],
+)
 def test_target_polynomial_with_ratios_is_a_bad_spec(tmp_path, extra, message):
     spec = tmp_path / "t.yaml"
     spec.write_text((ROOT / "specs" / "target-polynomial-solve.yaml").read_text() + extra)
@@ -457,17 +468,22 @@ def test_sixth_order_solutions_carry_the_ratios_exactly_in_any_time_unit(unit):
     np.testing.assert_allclose(taus, [3.932262687501572, 8.23720945210486, 41.16386119373399], rtol=1e-9)
 
 
-@pytest.mark.parametrize("bp, gamma, tau", [
-    ([5e-324], [2.5, 2], None),  # k0 = a0/b0 = 0.1/5e-324 = 2e322 > 1.8e308, the largest double
-    ([1.0], [1e300, 2], None),  # u_3 = tau^3/(gamma1^2 gamma2) underflows while u_1 = tau does not
-    ([1.0], [2.5, 2], 1e300),  # tau^3 overflows
-])
+@pytest.mark.parametrize(
+    "bp, gamma, tau",
+    [
+        ([5e-324], [2.5, 2], None),  # k0 = a0/b0 = 0.1/5e-324 = 2e322 > 1.8e308, the largest double
+        ([1.0], [1e300, 2], None),  # u_3 = tau^3/(gamma1^2 gamma2) underflows while u_1 = tau does not
+        ([1.0], [2.5, 2], 1e300),  # tau^3 overflows
+    ],
+)
 def test_numbers_that_leave_floating_point_exit_3(tmp_path, bp, gamma, tau):
     """1/(s^3 + s^2) with Ac = 1 (see the fixed-coefficient test: tau = 5, a0 = 0.1): each request needs a
     number beyond the doubles. The CLI exits 3 with a message, never 0 with a number or 4."""
     spec = tmp_path / "fp.yaml"
-    spec.write_text(f"plant:\n  num: {bp}\n  den: [1, 1, 0, 0]\ncontroller:\n  Ac: [1]\n  Bc: [k1, k0]\n"
-                    f"gamma: {gamma}\n" + ("" if tau is None else f"tau: {tau}\n"))
+    spec.write_text(
+        f"plant:\n  num: {bp}\n  den: [1, 1, 0, 0]\ncontroller:\n  Ac: [1]\n  Bc: [k1, k0]\n"
+        f"gamma: {gamma}\n" + ("" if tau is None else f"tau: {tau}\n")
+    )
     result = runner.invoke(app, ["solve", str(spec)])
     assert result.exit_code == 3, result.output
     assert "floating point" in result.stderr and "Traceback" not in result.output

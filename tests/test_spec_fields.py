@@ -23,22 +23,46 @@ from cdm_cli.cli import app
 runner = CliRunner()
 
 EVERY_FIELD = {
-    "name": "every-field", "description": "every field of a design spec set",
+    "name": "every-field",
+    "description": "every field of a design spec set",
     "plant": {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2, "cs": 0.02, "bl": 0.001},
-    "controller": "m-ipd", "gamma": [2.5, 2, 2, 2],
+    "controller": "m-ipd",
+    "gamma": [2.5, 2, 2, 2],
     "target": {"rise_time": 0.04, "output": "load"},  # s: met by the load speed, missed by the drive's
-    "requirements": {"overshoot_max_pct": 50, "settling_time_max_s": 1.0, "phase_margin_min_deg": 5,
-                     "gain_margin_min": 1.01, "ms_max": 50, "mt_max": 50},
+    "requirements": {
+        "overshoot_max_pct": 50,
+        "settling_time_max_s": 1.0,
+        "phase_margin_min_deg": 5,
+        "gain_margin_min": 1.01,
+        "ms_max": 50,
+        "mt_max": 50,
+    },
     "actuator": {"torque_lag_s": 5e-4, "torque_max": 5.0},
     "sensor": {"delay_s": 2e-4},
     "disturbance": {"load_torque": 0.5},
 }
 MEASURED = {**EVERY_FIELD, "plant": {"Jm": 4.016e-3, "omega_a": 127.8, "omega_r": 161.5, "cs": 0.02, "bl": 0.001}}
-FAILING = {"overshoot_max_pct": 1e-9, "settling_time_max_s": 1e-6, "phase_margin_min_deg": 89, "gain_margin_min": 1e3,
-           "ms_max": 1.0000001, "mt_max": 1.0000001}
-DEFAULTS = {"plant.cs": 0.0, "plant.bl": 0.0, "actuator.torque_lag_s": 0.0, "sensor.delay_s": 0.0,
-            "disturbance.load_torque": None, "actuator.torque_max": None, "target.rise_time": None,
-            "target.output": None, "controller": None, "gamma": None, "free": None}
+FAILING = {
+    "overshoot_max_pct": 1e-9,
+    "settling_time_max_s": 1e-6,
+    "phase_margin_min_deg": 89,
+    "gain_margin_min": 1e3,
+    "ms_max": 1.0000001,
+    "mt_max": 1.0000001,
+}
+DEFAULTS = {
+    "plant.cs": 0.0,
+    "plant.bl": 0.0,
+    "actuator.torque_lag_s": 0.0,
+    "sensor.delay_s": 0.0,
+    "disturbance.load_torque": None,
+    "actuator.torque_max": None,
+    "target.rise_time": None,
+    "target.output": None,
+    "controller": None,
+    "gamma": None,
+    "free": None,
+}
 
 
 def _fields(spec: dict) -> list[str]:
@@ -148,7 +172,11 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
     if changed[0] == 2:
         # refused by name: the message says which field (or its value) it cannot take
         key = field.split(".")[-1]
-        assert key in changed[2] or str(_changed(kept, field, command).get(key)) in changed[2], (command, field, changed[2])
+        assert key in changed[2] or str(_changed(kept, field, command).get(key)) in changed[2], (
+            command,
+            field,
+            changed[2],
+        )
         return
     assert changed[:2] != base[:2], f"{command} ignores {field}: the output is the same when it changes"
 
@@ -158,7 +186,10 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
 # README's drive, with its limit, is varied), nor does vary check the target on its rows yet (they check
 # the requirements, ideal and as built); strict, so that this list must shrink when it is done.
 NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))} | {
-    ("vary", "actuator.torque_max"), ("vary", "target.rise_time"), ("vary", "target.output")}
+    ("vary", "actuator.torque_max"),
+    ("vary", "target.rise_time"),
+    ("vary", "target.output"),
+}
 
 
 def _marks(command: str, field: str) -> list:
@@ -168,8 +199,11 @@ def _marks(command: str, field: str) -> list:
     return marks
 
 
-CASES = [pytest.param(command, field, marks=_marks(command, field), id=f"{command}-{field}")
-         for command in COMMANDS for field in _fields(EVERY_FIELD)]
+CASES = [
+    pytest.param(command, field, marks=_marks(command, field), id=f"{command}-{field}")
+    for command in COMMANDS
+    for field in _fields(EVERY_FIELD)
+]
 
 
 @pytest.mark.parametrize("command, field", CASES)
@@ -188,8 +222,9 @@ def test_identify_writes_only_fields_that_design_uses(tmp_path, root):
     import yaml
 
     out = tmp_path / "identified.yaml"
-    result = runner.invoke(app, ["identify", str(root / "specs" / "drive-frf.csv"), "--with-lag", "--with-delay",
-                                 "-o", str(out)])
+    result = runner.invoke(
+        app, ["identify", str(root / "specs" / "drive-frf.csv"), "--with-lag", "--with-delay", "-o", str(out)]
+    )
     assert result.exit_code == 0, result.output
     spec = yaml.safe_load(out.read_text())
     assert {"plant", "actuator", "sensor", "gamma"} <= set(spec)
@@ -199,8 +234,9 @@ def test_identify_writes_only_fields_that_design_uses(tmp_path, root):
 
 
 def test_refusal_names_the_fields_and_exits_2(tmp_path, root):
-    result = runner.invoke(app, ["sweep-q", str(root / "specs" / "measured-drive.yaml"), "--param", "Jm",
-                                 "--from", "3e-3", "--to", "5e-3"])
+    result = runner.invoke(
+        app, ["sweep-q", str(root / "specs" / "measured-drive.yaml"), "--param", "Jm", "--from", "3e-3", "--to", "5e-3"]
+    )
     assert result.exit_code == 2
     assert "actuator.torque_max" in result.output  # the losses, lag and delay it uses (its as-built columns)
     for field in ("plant.cs", "actuator.torque_lag_s", "sensor.delay_s"):

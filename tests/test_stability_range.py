@@ -47,8 +47,12 @@ def test_never_stable():
 # cdmtb samples/example_acc.py (ACC benchmark, CDM book section 4.3): m1 = m2 = 1,
 # Ap = m1 m2/k s^4 + (m1 + m2) s^2, Bp = 1, Ac and Bc of degree 3, and four CDM designs.
 # The sample finds kmin and kmax by scanning k in steps of 0.01 from k = 1.
-ACC_DESIGNS = [([2.5, 2, 2, 2, 2, 2], 6.0), ([2.5, 2, 1.5, 1.5, 1.5, 2], 6.0),
-               ([2, 2.5, 1.5, 1.5, 1.5, 4], 6.0), ([2.0, 2.5, 1.5, 1.5, 1.5, 6], 6.05)]
+ACC_DESIGNS = [
+    ([2.5, 2, 2, 2, 2, 2], 6.0),
+    ([2.5, 2, 1.5, 1.5, 1.5, 2], 6.0),
+    ([2, 2.5, 1.5, 1.5, 1.5, 4], 6.0),
+    ([2.0, 2.5, 1.5, 1.5, 1.5, 6], 6.05),
+]
 
 
 @pytest.mark.parametrize("gamma, tau", ACC_DESIGNS)
@@ -70,7 +74,10 @@ def test_acc_benchmark_spring_constant_range(gamma, tau):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0.1, 10), min_size=4, max_size=6), st.lists(st.one_of(st.just(0.0), st.floats(0.01, 3), st.floats(-3, -0.01)), min_size=4, max_size=6))
+@given(
+    st.lists(st.floats(0.1, 10), min_size=4, max_size=6),
+    st.lists(st.one_of(st.just(0.0), st.floats(0.01, 3), st.floats(-3, -0.01)), min_size=4, max_size=6),
+)
 def test_every_interval_edge_is_a_change_of_stability(roots, direction):
     """Random P0 with roots at -r (stable at k = 0) and a random P1: inside each interval the
     roots test agrees, and just outside each finite edge it does not. Where floating point cannot
@@ -83,7 +90,7 @@ def test_every_interval_edge_is_a_change_of_stability(roots, direction):
 
     p0 = np.poly(-np.asarray(roots))
     p1 = np.zeros(len(p0))
-    p1[-len(direction):] = direction[: len(p0)]
+    p1[-len(direction) :] = direction[: len(p0)]
     assume(np.any(p1 != 0))
     try:
         result = stability_range(p0, p1)
@@ -116,8 +123,9 @@ def routh_exact(coefficients) -> bool:
         upper, lower = rows[-2], rows[-1]
         if lower[0] == 0:
             return False
-        rows.append([(lower[0] * upper[j + 1] - upper[0] * lower[j + 1]) / lower[0] for j in range(width - 1)]
-                    + [Fraction(0)])
+        rows.append(
+            [(lower[0] * upper[j + 1] - upper[0] * lower[j + 1]) / lower[0] for j in range(width - 1)] + [Fraction(0)]
+        )
     column = [row[0] for row in rows]
     return all(x > 0 for x in column) or all(x < 0 for x in column)
 
@@ -145,8 +153,15 @@ def test_reference_routh_on_closed_forms():
     assert routh_exact([1, 3, 3, 1]) and not routh_exact([1, -3, 3, -1]) and not routh_exact([1, 0, 1])
 
 
-@pytest.mark.parametrize("nominal", [{"m1": 1, "m2": 1, "k": 1}, {"m1": 1, "m2": 1, "k": 2.7},
-                                     {"m1": 1, "m2": 0.9, "k": 1}, {"m1": 1.3, "m2": 0.9, "k": 2.7}])
+@pytest.mark.parametrize(
+    "nominal",
+    [
+        {"m1": 1, "m2": 1, "k": 1},
+        {"m1": 1, "m2": 1, "k": 2.7},
+        {"m1": 1, "m2": 0.9, "k": 1},
+        {"m1": 1.3, "m2": 0.9, "k": 2.7},
+    ],
+)
 @pytest.mark.parametrize("param", ["m1", "m2"])
 def test_acc_range_agrees_with_exact_routh_far_out(nominal, param):
     """The ACC benchmark with the held controller: the loop stays Hurwitz as a mass grows without
@@ -156,10 +171,14 @@ def test_acc_range_agrees_with_exact_routh_far_out(nominal, param):
     exact Routh test written here, on the spec's doubles, says Hurwitz."""
     from cdm_cli.api.general import vary_loop
 
-    spec = {"parameters": nominal, "plant": {"num": ["k"], "den": ["m1*m2", 0, "k*(m1 + m2)", 0, 0]},
-            "controller": {"Ac": [0.018751164134380768, 0.31381080472827333, 0.8377964039278685, 1.0],
-                           "Bc": [0.3421199311399777, -0.33246881074734014, 0.5512499799182331,
-                                  0.09111569916003864]}}
+    spec = {
+        "parameters": nominal,
+        "plant": {"num": ["k"], "den": ["m1*m2", 0, "k*(m1 + m2)", 0, 0]},
+        "controller": {
+            "Ac": [0.018751164134380768, 0.31381080472827333, 0.8377964039278685, 1.0],
+            "Bc": [0.3421199311399777, -0.33246881074734014, 0.5512499799182331, 0.09111569916003864],
+        },
+    }
     found = vary_loop(spec, param, points=1, stability_range=True).stability_range
     checked = 0
     for value in [nominal[param] * 10.0 ** (j / 2) for j in range(-6, 41)]:

@@ -37,6 +37,7 @@ def engine_functions(response: StepResponse):
     """What _grid_metrics asks of a response: member(s, rows, order), the derivatives of the orders
     order and order + 1 at s, and curvature_bound(rows, at, order), sum_i |w_i p_i^k| e^{Re p_i t},
     a bound of the k-th derivative of y from t = at on (k = order)."""
+
     def member(s: np.ndarray, rows: np.ndarray, order: int):
         d = response.derivatives(s, (order, order + 1))
         return d[0], d[1]

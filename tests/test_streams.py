@@ -39,8 +39,9 @@ def cdm(args, *, closing=(), **options) -> subprocess.CompletedProcess:
     """`python -m cdm_cli ARGS` with the descriptors in `closing` closed; the others are pipes."""
     pipes = {name: subprocess.PIPE for name, fd in (("stdin", 0), ("stdout", 1), ("stderr", 2)) if fd not in closing}
     pipes.update(options)
-    child = subprocess.Popen([sys.executable, "-m", "cdm_cli", *map(str, args)], cwd=ROOT, env=ENV,
-                             preexec_fn=closed(*closing), **pipes)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "cdm_cli", *map(str, args)], cwd=ROOT, env=ENV, preexec_fn=closed(*closing), **pipes
+    )
     stdout, stderr = child.communicate(timeout=60)
     return subprocess.CompletedProcess(args, child.returncode, (stdout or b"").decode(), (stderr or b"").decode())
 
@@ -65,16 +66,28 @@ def test_a_closed_standard_input_is_exit_2(command):
     assert (result.returncode, result.stderr, result.stdout) == (2, NO_STDIN, "")
 
 
-@pytest.mark.parametrize("args", [["design", SPEC], ["design", SPEC, "-f", "json"], ["--version"], ["-h"],
-                                  ["design", "-h"], ["init", "-"]], ids=lambda a: " ".join(map(str, a)))
+@pytest.mark.parametrize(
+    "args",
+    [["design", SPEC], ["design", SPEC, "-f", "json"], ["--version"], ["-h"], ["design", "-h"], ["init", "-"]],
+    ids=lambda a: " ".join(map(str, a)),
+)
 def test_a_closed_standard_output_is_exit_2(args):
     result = cdm(args, closing=[1])
     assert (result.returncode, result.stderr) == (2, NO_STDOUT)
 
 
-@pytest.mark.parametrize("args", [["--version"], ["-h"], ["design", "-h"], ["init", "-"], ["schema"],
-                                  ["loop", ROOT / "specs" / "pid-paper001-loop.yaml", "-f", "markdown"]],
-                         ids=lambda a: " ".join(map(str, a)))
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--version"],
+        ["-h"],
+        ["design", "-h"],
+        ["init", "-"],
+        ["schema"],
+        ["loop", ROOT / "specs" / "pid-paper001-loop.yaml", "-f", "markdown"],
+    ],
+    ids=lambda a: " ".join(map(str, a)),
+)
 def test_a_full_standard_output_is_exit_2(args, cdm_child):
     with open("/dev/full", "w") as full:
         result = cdm_child.run(args, stdout=full)
@@ -99,8 +112,10 @@ def test_a_closed_standard_error_leaves_the_exit_code_and_the_outputs(tmp_path):
     report = tmp_path / "report.json"
     missing = cdm(["design", tmp_path / "nonexist.yaml"], closing=[2])
     written = cdm(["design", SPEC, "-f", "json", "-o", report, "--plot", tmp_path / "d.png"], closing=[2])
-    identified = cdm(["identify", ROOT / "specs" / "drive-frf.csv", "--with-lag", "--with-delay", "-o",
-                      tmp_path / "drive.yaml"], closing=[2])
+    identified = cdm(
+        ["identify", ROOT / "specs" / "drive-frf.csv", "--with-lag", "--with-delay", "-o", tmp_path / "drive.yaml"],
+        closing=[2],
+    )
     assert missing.returncode == 2 and written.returncode == 0
     assert json.loads(report.read_text())["name"] == "paper-q0.6"
     assert identified.returncode == 0 and (tmp_path / "drive.yaml").read_text().startswith("# Identified by")

@@ -15,8 +15,23 @@ runner = CliRunner()
 SPECS = Path(__file__).parent.parent / "specs"
 
 REQUIRED_COLUMNS = [
-    "q", "tau1", "tau2", "Kp", "Ki", "Kd", "Td", "phase_margin_deg", "gain_margin", "ms", "mt", "stable",
-    "load_overshoot_pct", "load_rise_time", "drive_overshoot_pct", "drive_rise_time", "feasible",
+    "q",
+    "tau1",
+    "tau2",
+    "Kp",
+    "Ki",
+    "Kd",
+    "Td",
+    "phase_margin_deg",
+    "gain_margin",
+    "ms",
+    "mt",
+    "stable",
+    "load_overshoot_pct",
+    "load_rise_time",
+    "drive_overshoot_pct",
+    "drive_rise_time",
+    "feasible",
 ]
 
 
@@ -80,8 +95,7 @@ def test_general_bound_of_34_follows_gamma():
 @pytest.mark.parametrize("param, start, stop", [("Jl", "0.001", "0.003"), ("Ks", "10", "100")])
 def test_physical_parameter_sweep_matches_design(param, start, stop, tmp_path):
     """Ks leaves q unchanged: the sweep still has one row per value (q broadcast)."""
-    data = _sweep(str(SPECS / "benchmark-drive.yaml"), "--param", param, "--from", start, "--to", stop,
-                  "--points", "3")
+    data = _sweep(str(SPECS / "benchmark-drive.yaml"), "--param", param, "--from", start, "--to", stop, "--points", "3")
     assert data["parameter"] == param and len(data["rows"]) == 3
     for row in data["rows"]:
         plant = {"Jm": 4.016e-3, "Jl": 2.4e-3, "Ks": 39.2, param: row[param]}
@@ -98,8 +112,9 @@ def test_physical_parameter_sweep_matches_design(param, start, stop, tmp_path):
 def test_plants_leaving_floating_point_are_infeasible_rows():
     """Ks = 1e308 with Jl = 2.4e-3: Ks/Jl overflows, so w_a = inf; such a row has no design,
     never physical times of 0 s; Ks = 1e300 still has one (w_a = sqrt(1e300/2.4e-3) = 2.04e151)."""
-    data = _sweep(str(SPECS / "benchmark-drive.yaml"), "--param", "Ks", "--from", "1e300", "--to", "1e308",
-                  "--points", "3")
+    data = _sweep(
+        str(SPECS / "benchmark-drive.yaml"), "--param", "Ks", "--from", "1e300", "--to", "1e308", "--points", "3"
+    )
     first, *rest = data["rows"]
     assert first["feasible"] and first["omega_a"] == pytest.approx(np.sqrt(1e300 / 2.4e-3), rel=1e-15)
     for row in rest:
@@ -118,8 +133,22 @@ def test_csv_columns_and_unbounded_gain_margin():
 @pytest.mark.parametrize("suffix, signature", [(".png", b"\x89PNG"), (".svg", b"<?xml")])
 def test_plot_is_written(tmp_path, suffix, signature):
     picture = tmp_path / f"sweep{suffix}"
-    result = runner.invoke(app, ["sweep-q", "--points", "40", "--from", "0.2", "-f", "csv", "-o",
-                                 str(tmp_path / "s.csv"), "--plot", str(picture)])
+    result = runner.invoke(
+        app,
+        [
+            "sweep-q",
+            "--points",
+            "40",
+            "--from",
+            "0.2",
+            "-f",
+            "csv",
+            "-o",
+            str(tmp_path / "s.csv"),
+            "--plot",
+            str(picture),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(signature) and picture.stat().st_size > 10_000
 
@@ -159,7 +188,11 @@ def test_progress_is_reported_in_chunks_and_shown_only_on_a_terminal(monkeypatch
     from cdm_cli.core.drive.twomass import TwoMassPlant
 
     calls = []
-    sweep_mipd(TwoMassPlant.from_q(np.linspace(0.3, 0.9, 4500)), (2.5, 2, 2, 2), lambda done, total: calls.append((done, total)))
+    sweep_mipd(
+        TwoMassPlant.from_q(np.linspace(0.3, 0.9, 4500)),
+        (2.5, 2, 2, 2),
+        lambda done, total: calls.append((done, total)),
+    )
     assert [done for done, _ in calls] == sorted(done for done, _ in calls) and calls[-1] == (4500, 4500)
 
     class Terminal(io.StringIO):
@@ -206,7 +239,9 @@ def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
     assert streamed.exit_code == 0
     from cdm_cli.api.drive import sweep_columns_with_disturbance
 
-    assert streamed.stdout == sweep_to_csv(sweep_columns_with_disturbance(sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2, 2, 2)), None, 1.0))
+    assert streamed.stdout == sweep_to_csv(
+        sweep_columns_with_disturbance(sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2, 2, 2)), None, 1.0)
+    )
     as_json = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.95", "-n", "40", "-f", "json"])
     rows = json_module.loads(as_json.stdout)["rows"]
     assert len(rows) == 40 and rows[-1]["q"] == whole["q"][-1]

@@ -20,8 +20,13 @@ def columns(seed: int, size: int) -> dict:
     values[rng.integers(0, size, size=size // 10)] = np.inf
     values[rng.integers(0, size, size=size // 10)] = -np.inf
     values[rng.integers(0, size, size=3)] = -0.0
-    return {"x": values, "ok": rng.random(size) > 0.5, "count": rng.integers(-5, 5, size=size),
-            "tiny": np.full(size, 5e-324), "plain": np.linspace(0.0, 1.0, size)}
+    return {
+        "x": values,
+        "ok": rng.random(size) > 0.5,
+        "count": rng.integers(-5, 5, size=size),
+        "tiny": np.full(size, 5e-324),
+        "plain": np.linspace(0.0, 1.0, size),
+    }
 
 
 def reference_csv(blocks: list[dict]) -> str:
@@ -31,8 +36,18 @@ def reference_csv(blocks: list[dict]) -> str:
     writer.writerow(list(blocks[0]))
     for block in blocks:
         for row in zip(*(block[n].tolist() for n in block)):
-            writer.writerow(["true" if v is True else "false" if v is False else
-                             "" if isinstance(v, float) and not math.isfinite(v) else v for v in row])
+            writer.writerow(
+                [
+                    "true"
+                    if v is True
+                    else "false"
+                    if v is False
+                    else ""
+                    if isinstance(v, float) and not math.isfinite(v)
+                    else v
+                    for v in row
+                ]
+            )
     return buffer.getvalue()
 
 
@@ -45,8 +60,11 @@ def test_json_blocks_are_json_dumps_of_the_rows():
     blocks = [columns(4, 200), columns(5, 3)]
     meta = {"gamma": [2.5, 2.0, 2.0, 2.0], "q_bound": 0.25, "tau_max": float("inf")}
     text = "".join(sweep_json_blocks(meta, blocks))
-    rows = [{n: (None if isinstance(v, float) and not math.isfinite(v) else v) for n, v in zip(block, values)}
-            for block in blocks for values in zip(*(block[n].tolist() for n in block))]
+    rows = [
+        {n: (None if isinstance(v, float) and not math.isfinite(v) else v) for n, v in zip(block, values)}
+        for block in blocks
+        for values in zip(*(block[n].tolist() for n in block))
+    ]
     expected = json.dumps({**meta, "tau_max": None, "rows": rows}, indent=2, allow_nan=False) + "\n"
     assert text == expected
     assert json.loads(text)["rows"][0]["ok"] in (True, False)

@@ -12,10 +12,10 @@ from typer.testing import CliRunner
 from cdm_cli.cli import app
 from cdm_cli.core.poly.analysis import analyze, magnitude_shape, theorem5_ratios
 from cdm_cli.core.poly.ratios import coefficients_from_ratios
-from cdm_cli.core.response import StepResponse, step_metrics
 from cdm_cli.core.poly.search import OVERSHOOT_TOLERANCE, overshoot_fraction, smallest_nonovershooting_gamma1
 from cdm_cli.core.poly.sensitivity import ratio_sensitivities
 from cdm_cli.core.poly.target import compose_target, preset_ratios
+from cdm_cli.core.response import StepResponse, step_metrics
 
 runner = CliRunner()
 
@@ -108,7 +108,9 @@ def test_eighth_order_example_of_paper_001():
     assert theorem5_ratios(8, 2.2) == pytest.approx([2.2, 1.695, 1.555, 1.521, 1.555, 1.695, 2.2], abs=1e-3)
     data = _json("target", "--order", "8", "--preset", "theorem5", "--gamma1", "2.2", "--tau", "2.83")
     assert data["coefficients"][0] == pytest.approx(0.000599, abs=1e-6)
-    assert data["coefficients"][1:] == pytest.approx([0.011, 0.089, 0.432, 1.348, 2.763, 3.64, 2.83, 1], rel=1e-3, abs=3e-4)
+    assert data["coefficients"][1:] == pytest.approx(
+        [0.011, 0.089, 0.432, 1.348, 2.763, 3.64, 2.83, 1], rel=1e-3, abs=3e-4
+    )
     assert 0.2 < data["response"]["overshoot_pct"] < 1.0
     assert data["response"]["settling_time_s"] == pytest.approx(4.7, abs=0.05)
     printed = [0.006, 0.011, 0.089, 0.432, 1.348, 2.763, 3.64, 2.83, 1]
@@ -143,8 +145,9 @@ def test_a_huge_or_tiny_a0_scales_the_target_and_not_its_response():
     for a0 in (1e200, 1e-300, 1.0):
         data = _json("target", "--order", "4", "--tau", "1", "--a0", repr(a0))
         assert data["coefficients"] == pytest.approx([c * a0 / 1000 for c in unit], rel=4e-16 * 4)
-        assert data["response"]["rise_time_s"] == pytest.approx(_json("target", "--order", "4", "--tau", "1")
-                                                                 ["response"]["rise_time_s"], rel=1e-15)
+        assert data["response"]["rise_time_s"] == pytest.approx(
+            _json("target", "--order", "4", "--tau", "1")["response"]["rise_time_s"], rel=1e-15
+        )
     result = runner.invoke(app, ["target", "--order", "8", "--tau", "1e5", "--a0", "1e300"])
     assert result.exit_code == 3 and "(inf .. 1e+300)" in result.stderr  # a_8 = 1e300 1e40 / ... overflows
 
@@ -257,15 +260,18 @@ def test_fig_1_lower_indices_dominate():
 
 
 # -- pictures --------------------------------------------------------------------
-@pytest.mark.parametrize("args", [
-    ["diagram", "0.25", "1", "2", "2", "1", "0.2", "--plot"],
-    ["diagram", "--spec", "specs/paper-q04.yaml", "--plot"],
-    ["gamma1-search", "--orders", "4-6", "--plot"],
-    ["responses", "--orders", "2-4", "--plot"],
-    ["sensitivity", "--plot"],
-    ["target", "--order", "5", "--tau", "1", "--plot"],
-    ["design", "specs/paper-q04.yaml", "--plot"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["diagram", "0.25", "1", "2", "2", "1", "0.2", "--plot"],
+        ["diagram", "--spec", "specs/paper-q04.yaml", "--plot"],
+        ["gamma1-search", "--orders", "4-6", "--plot"],
+        ["responses", "--orders", "2-4", "--plot"],
+        ["sensitivity", "--plot"],
+        ["target", "--order", "5", "--tau", "1", "--plot"],
+        ["design", "specs/paper-q04.yaml", "--plot"],
+    ],
+)
 def test_pictures_are_written(args, tmp_path, root, monkeypatch):
     monkeypatch.chdir(root)
     picture = tmp_path / "picture.png"
@@ -274,14 +280,17 @@ def test_pictures_are_written(args, tmp_path, root, monkeypatch):
     assert picture.read_bytes().startswith(b"\x89PNG") and picture.stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("args, code", [
-    (["gamma1-search", "--others", "0.5"], 3),
-    (["target", "--order", "30", "--tau", "1e-300"], 3),
-    (["target", "--order", "30", "--rise-time", "1e300"], 3),
-    (["gamma1-search", "--orders", "2-4"], 2),
-    (["gamma1-search", "--orders", "x"], 2),
-    (["sensitivity", "--from", "10", "--to", "1"], 2),
-])
+@pytest.mark.parametrize(
+    "args, code",
+    [
+        (["gamma1-search", "--others", "0.5"], 3),
+        (["target", "--order", "30", "--tau", "1e-300"], 3),
+        (["target", "--order", "30", "--rise-time", "1e300"], 3),
+        (["gamma1-search", "--orders", "2-4"], 2),
+        (["gamma1-search", "--orders", "x"], 2),
+        (["sensitivity", "--from", "10", "--to", "1"], 2),
+    ],
+)
 def test_extreme_requests_get_a_message_not_a_traceback(args, code):
     result = runner.invoke(app, args)
     assert result.exit_code == code, result.output
@@ -309,7 +318,9 @@ def _mpmath_sensitivity_peak(gammas, i):
 
         def magnitude(log_w):
             s = 1j * mp.power(10, log_w)
-            return abs(mp.fsum((k - i) * a[k] * s**k for k in range(i + 1, n + 1)) / mp.fsum(a[k] * s**k for k in range(n + 1)))
+            return abs(
+                mp.fsum((k - i) * a[k] * s**k for k in range(i + 1, n + 1)) / mp.fsum(a[k] * s**k for k in range(n + 1))
+            )
 
         grid = [mp.mpf(-3) + mp.mpf(15) * k / 1200 for k in range(1201)]
         values = [magnitude(g) for g in grid]

@@ -8,10 +8,10 @@ from typer.testing import CliRunner
 
 from cdm_cli.cli import app
 from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval
-from cdm_cli.core.numerics.margins import loop_margins
-from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
 from cdm_cli.core.drive.tune import tune_free_gamma4
 from cdm_cli.core.drive.twomass import TwoMassPlant, loop_polynomials
+from cdm_cli.core.numerics.margins import loop_margins
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
 
 runner = CliRunner()
 
@@ -49,7 +49,10 @@ def test_tuned_design_meets_constraints_and_beats_nominal(q, tuned):
     assert tuned["gamma"][:3] == [2.5, 2.0, 2.0]
     # Rebuilt independently from the reported gains, the loop carries gamma_1..3 and tau.
     g = data["gains"]["normalized"]
-    poly = (np.poly1d([q, 0, 1, 0]) * np.poly1d([g["Td"], 1, 0]) + np.poly1d([1, 0, 1]) * np.poly1d([g["Kd"], g["Kp"], g["Ki"]])).coeffs
+    poly = (
+        np.poly1d([q, 0, 1, 0]) * np.poly1d([g["Td"], 1, 0])
+        + np.poly1d([1, 0, 1]) * np.poly1d([g["Kd"], g["Kp"], g["Ki"]])
+    ).coeffs
     np.testing.assert_allclose(characteristic_ratios(poly), tuned["gamma"], rtol=1e-9)
     assert time_constant(poly) == pytest.approx(tuned["tau"]["value"], rel=1e-12)
 
@@ -89,7 +92,9 @@ def test_tune_plot(tmp_path):
     picture = tmp_path / "trade.png"
     spec = tmp_path / "p.yaml"
     spec.write_text("plant:\n  q: 0.6\n")
-    result = runner.invoke(app, ["tune", str(spec), "--objective", "ms", "--plot", str(picture), "-o", str(tmp_path / "t.txt")])
+    result = runner.invoke(
+        app, ["tune", str(spec), "--objective", "ms", "--plot", str(picture), "-o", str(tmp_path / "t.txt")]
+    )
     assert result.exit_code == 0, result.output
     assert picture.read_bytes().startswith(b"\x89PNG")
 
@@ -106,7 +111,10 @@ def test_gamma3_free_searches_a_larger_set_and_keeps_the_constraints(tuned):
     assert data["robustness"]["phase_margin_deg"] >= four["robustness"]["phase_margin_deg"] - 0.5
     assert data["response"]["load"]["overshoot_pct"] <= 2 and data["response"]["drive"]["overshoot_pct"] <= 2
     g = data["gains"]["normalized"]
-    poly = (np.poly1d([0.8, 0, 1, 0]) * np.poly1d([g["Td"], 1, 0]) + np.poly1d([1, 0, 1]) * np.poly1d([g["Kd"], g["Kp"], g["Ki"]])).coeffs
+    poly = (
+        np.poly1d([0.8, 0, 1, 0]) * np.poly1d([g["Td"], 1, 0])
+        + np.poly1d([1, 0, 1]) * np.poly1d([g["Kd"], g["Kp"], g["Ki"]])
+    ).coeffs
     np.testing.assert_allclose(characteristic_ratios(poly)[:2], [2.5, 2.0], rtol=1e-9)
     np.testing.assert_allclose(characteristic_ratios(poly)[2:], data["gamma"][2:], rtol=1e-9)
 

@@ -20,27 +20,38 @@ from typer.testing import CliRunner
 
 from cdm_cli import tune
 from cdm_cli.cli import app
-from cdm_cli.core.drive.tune_rows import tune_rows
 from cdm_cli.core.drive.as_built import DrivePlant
-from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from cdm_cli.core.drive.as_built_loop import SpeedController
 from cdm_cli.core.drive.as_built_response import assess_actual
+from cdm_cli.core.drive.families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from cdm_cli.core.drive.tune import tune_free_gamma4
+from cdm_cli.core.drive.tune_rows import tune_rows
 from cdm_cli.core.drive.twomass import TwoMassPlant
 
 runner = CliRunner()
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2
-LAG_DELAY = {"plant": {"Jm": JM, "Jl": JL, "Ks": KS, "cs": 0.02},
-             "actuator": {"torque_lag_s": 5e-4}, "sensor": {"delay_s": 2e-4}}
+LAG_DELAY = {
+    "plant": {"Jm": JM, "Jl": JL, "Ks": KS, "cs": 0.02},
+    "actuator": {"torque_lag_s": 5e-4},
+    "sensor": {"delay_s": 2e-4},
+}
 ISSUE_LAG = {"plant": {"Jm": JM, "Jl": JL, "Ks": KS}, "actuator": {"torque_lag_s": 2e-3}, "sensor": {"delay_s": 1e-3}}
 
 
 def _plant_response(drive: DrivePlant, w: np.ndarray) -> np.ndarray:
     """Torque command -> motor speed from the state space (twist, motor speed, load speed, lagged torque)."""
     Jm, Jl, Ks, cs, bl, T = drive.Jm, drive.Jl, drive.Ks, drive.cs, drive.bl, drive.torque_lag_s
-    a = np.array([[0.0, 1.0, -1.0, 0.0], [-Ks / Jm, -cs / Jm, cs / Jm, 1.0 / Jm],
-                  [Ks / Jl, cs / Jl, -(cs + bl) / Jl, 0.0], [0.0, 0.0, 0.0, -1.0 / T]])
-    x = np.linalg.solve(1j * w[:, None, None] * np.eye(4) - a, np.broadcast_to([0.0, 0.0, 0.0, 1.0 / T], (w.size, 4))[..., None])
+    a = np.array(
+        [
+            [0.0, 1.0, -1.0, 0.0],
+            [-Ks / Jm, -cs / Jm, cs / Jm, 1.0 / Jm],
+            [Ks / Jl, cs / Jl, -(cs + bl) / Jl, 0.0],
+            [0.0, 0.0, 0.0, -1.0 / T],
+        ]
+    )
+    x = np.linalg.solve(
+        1j * w[:, None, None] * np.eye(4) - a, np.broadcast_to([0.0, 0.0, 0.0, 1.0 / T], (w.size, 4))[..., None]
+    )
     return x[:, 1, 0]
 
 
@@ -78,8 +89,10 @@ def test_rows_agree_with_the_exact_as_built_figures():
     gamma3 = (2.5, 2.0, 2.0)
     taus = tau_grid(*free_tau_interval(gamma3), 9)
     controllers = [SpeedController.from_gains(design_mipd_free_gamma4(plant, gamma3, t).physical_gains) for t in taus]
-    rows = tune_rows(drive, SpeedController(*(np.array([getattr(c, n) for c in controllers])
-                                                  for n in ("ki", "kp", "kd", "Td", "kr"))))
+    rows = tune_rows(
+        drive,
+        SpeedController(*(np.array([getattr(c, n) for c in controllers]) for n in ("ki", "kp", "kd", "Td", "kr"))),
+    )
     for k, controller in enumerate(controllers):
         exact = assess_actual(drive, controller)
         assert rows.stable[k] == exact.margins.stable
@@ -105,7 +118,8 @@ def test_tune_reports_the_drive_as_built_and_meets_the_constraints_there(lag_del
     assert data["comparison"]["tuned"]["actual_robustness"] == actual["robustness"]
     drive = DrivePlant(JM, JL, KS, cs=0.02, torque_lag_s=5e-4, delay_s=2e-4)
     assert actual["robustness"]["phase_margin_deg"] == pytest.approx(
-        _phase_margin_from_scratch(drive, data["gains"]["physical"]), abs=1e-6)
+        _phase_margin_from_scratch(drive, data["gains"]["physical"]), abs=1e-6
+    )
 
 
 def test_tuning_on_the_drive_as_built_beats_tuning_the_ideal_loop_there(lag_delay):
@@ -165,7 +179,9 @@ def test_unreachable_rise_time_names_the_nearest_and_the_freedom(tmp_path):
     assert "with gamma_3 free too (--free gamma3,gamma4)" in result.output
 
 
-@pytest.mark.parametrize("args", [["--phase-margin-min", "30"], ["--ms-max", "2"], ["--phase-margin-min", "-1", "--objective", "fastest"]])
+@pytest.mark.parametrize(
+    "args", [["--phase-margin-min", "30"], ["--ms-max", "2"], ["--phase-margin-min", "-1", "--objective", "fastest"]]
+)
 def test_fastest_limits_are_refused_elsewhere(tmp_path, args):
     spec = tmp_path / "drive.yaml"
     spec.write_text(json.dumps(LAG_DELAY))

@@ -7,19 +7,19 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
-from cdm_cli.core.response import StepResponse
 from cdm_cli.core.drive.twomass import (
     NOMINAL_GAMMA,
     TwoMassPlant,
     characteristic_coefficients,
+    closed_loop_polynomial,
     design_mipd,
     output_numerators,
-    closed_loop_polynomial,
     q_lower_bound,
     tau_limits,
     tau_roots,
 )
+from cdm_cli.core.poly.ratios import characteristic_ratios, time_constant
+from cdm_cli.core.response import StepResponse
 from cdm_cli.errors import InfeasibleDesign
 
 

@@ -8,10 +8,10 @@ from typer.testing import CliRunner
 
 from cdm_cli.cli import app
 from cdm_cli.core.drive.assessment import assess_design
-from cdm_cli.core.poly.ratios import is_hurwitz
-from cdm_cli.core.response import step_metrics
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
 from cdm_cli.core.drive.vary import varied_plant, vary_plant
+from cdm_cli.core.poly.ratios import is_hurwitz
+from cdm_cli.core.response import step_metrics
 
 runner = CliRunner()
 
@@ -34,8 +34,9 @@ def test_physical_variation_against_the_unscaled_physical_loop(parameter, change
     (row,) = vary_plant(design, parameter, [change])
     plant, g = varied_plant(design.plant, parameter, 1 + change), design.physical_gains
     wa, wr = plant.omega_a, plant.omega_r
-    closed = np.polyadd(np.polymul(plant.Jm * np.array([1, 0, wr**2, 0, 0]), [g.Td, 1]),
-                        np.polymul([1, 0, wa**2], [g.Kd, g.Kp, g.Ki]))
+    closed = np.polyadd(
+        np.polymul(plant.Jm * np.array([1, 0, wr**2, 0, 0]), [g.Td, 1]), np.polymul([1, 0, wa**2], [g.Kd, g.Kp, g.Ki])
+    )
     assert row.stable is is_hurwitz(closed)
     assert row.plant.q == pytest.approx(plant.Jm / (plant.Jm + plant.Jl), rel=1e-15)
     load = step_metrics([g.Ki * wa**2], closed)
@@ -55,8 +56,21 @@ def test_fig_13_q_variation_at_q_08():
 
 
 def test_vary_json_rows(root):
-    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q",
-                                 "--from=-10%", "--to=+10%", "--points", "3", "-f", "json"])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(root / "specs" / "paper-q025.yaml"),
+            "--param",
+            "q",
+            "--from=-10%",
+            "--to=+10%",
+            "--points",
+            "3",
+            "-f",
+            "json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     rows = json.loads(result.stdout)["rows"]
     assert [r["q_change_pct"] for r in rows] == pytest.approx([-10, 0, 10])
@@ -66,19 +80,37 @@ def test_vary_json_rows(root):
 def test_unstable_variation_has_null_margins_and_exits_1(root):
     """Fig. 13 (c): q -10 % of the q = 0.8 design is unstable (the exact Hurwitz test above);
     its row carries no margins and the command exits 1, naming it."""
-    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q",
-                                 "--from=-10%", "--to=+10%", "--points", "3", "-f", "json"])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(root / "specs" / "paper-q08.yaml"),
+            "--param",
+            "q",
+            "--from=-10%",
+            "--to=+10%",
+            "--points",
+            "3",
+            "-f",
+            "json",
+        ],
+    )
     assert result.exit_code == 1
     rows = json.loads(result.stdout)["rows"]
     minus = rows[0]
     # the normalized spec has no losses, lag or delay: the drive as built is the ideal plant
     assert minus["ideal_stable"] is minus["as_built_stable"] is False and minus["met"] is False
     assert minus["failed"] == "ideal unstable; as built unstable"
-    assert all(minus[f"{loop}_{k}"] is None for loop in ("ideal", "as_built")
-               for k in ("phase_margin_deg", "gain_margin", "ms", "mt", "load_overshoot_pct"))
+    assert all(
+        minus[f"{loop}_{k}"] is None
+        for loop in ("ideal", "as_built")
+        for k in ("phase_margin_deg", "gain_margin", "ms", "mt", "load_overshoot_pct")
+    )
     assert rows[1]["ideal_phase_margin_deg"] == pytest.approx(7.5379, abs=1e-3)
-    assert "3 of 3 varied drives fail (unstable: 1 ideal, 1 as built): q -10 %: ideal unstable; as built unstable" \
-        in result.stderr  # the others miss the spec's phase margin of 30 deg
+    assert (
+        "3 of 3 varied drives fail (unstable: 1 ideal, 1 as built): q -10 %: ideal unstable; as built unstable"
+        in result.stderr
+    )  # the others miss the spec's phase margin of 30 deg
 
 
 def test_failed_requirement_of_a_variation_exits_1(root, tmp_path):
@@ -100,21 +132,27 @@ def test_failed_requirement_of_a_variation_exits_1(root, tmp_path):
 @pytest.mark.parametrize("text", ["0.8,1.2", "-0.2,0.2", "-20,+20%", "-20%,20"])
 def test_bare_numbers_in_range_are_refused_with_the_right_form(text, root):
     low, high = text.split(",")
-    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q", f"--from={low}",
-                                 f"--to={high}"])
+    result = runner.invoke(
+        app, ["vary", str(root / "specs" / "paper-q025.yaml"), "--param", "q", f"--from={low}", f"--to={high}"]
+    )
     assert result.exit_code == 2
     side = "--from" if not text.split(",")[0].endswith("%") else "--to"
-    assert result.stderr == (f"cdm: error: {side} {text.split(',')[side == '--to']!r}: bare numbers are ambiguous "
-                             "(factors? fractions?); give relative changes in percent, e.g. --from -20% --to +20%\n"
-                             "Try 'cdm vary -h' for help.\n")
+    assert result.stderr == (
+        f"cdm: error: {side} {text.split(',')[side == '--to']!r}: bare numbers are ambiguous "
+        "(factors? fractions?); give relative changes in percent, e.g. --from -20% --to +20%\n"
+        "Try 'cdm vary -h' for help.\n"
+    )
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--param", "Jm"], "given by q"),
-    (["--param", "q", "--from=+20%", "--to=-20%"], "-100% < --from <= --to, got +20% and -20%"),
-    (["--param", "q", "--from", "+20%", "--to", "-20%"], "-100% < --from <= --to, got +20% and -20%"),
-    (["--param", "q", "--from=-10%", "--to=+400%"], "outside (0, 1)"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--param", "Jm"], "given by q"),
+        (["--param", "q", "--from=+20%", "--to=-20%"], "-100% < --from <= --to, got +20% and -20%"),
+        (["--param", "q", "--from", "+20%", "--to", "-20%"], "-100% < --from <= --to, got +20% and -20%"),
+        (["--param", "q", "--from=-10%", "--to=+400%"], "outside (0, 1)"),
+    ],
+)
 def test_vary_bad_options(args, message, root):
     result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q025.yaml"), *args])
     assert result.exit_code == 2 and message in result.output
@@ -122,8 +160,23 @@ def test_vary_bad_options(args, message, root):
 
 def test_vary_plot(root, tmp_path):
     picture = tmp_path / "vary.svg"
-    result = runner.invoke(app, ["vary", str(root / "specs" / "paper-q08.yaml"), "--param", "q", "--from=-10%", "--to=+10%",
-                                 "--points", "3", "--plot", str(picture), "-o", str(tmp_path / "v.txt")])
+    result = runner.invoke(
+        app,
+        [
+            "vary",
+            str(root / "specs" / "paper-q08.yaml"),
+            "--param",
+            "q",
+            "--from=-10%",
+            "--to=+10%",
+            "--points",
+            "3",
+            "--plot",
+            str(picture),
+            "-o",
+            str(tmp_path / "v.txt"),
+        ],
+    )
     assert result.exit_code == 1, result.output  # q -10 % is unstable
     text = picture.read_text()
     assert text.startswith("<?xml") and "unstable, not drawn: 1 ideal plant (9), 1 drive as built" in text

@@ -13,11 +13,10 @@ from typer.testing import CliRunner
 
 from cdm_cli.api.drive import vary, vary_blocks, vary_plan
 from cdm_cli.cli import app
-from cdm_cli.core.drive.as_built_rows import as_built_rows
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.as_built_loop import SpeedController
 from cdm_cli.core.drive.as_built_response import assess_actual, load_step_figures
-
+from cdm_cli.core.drive.as_built_rows import as_built_rows
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parent.parent
@@ -38,10 +37,14 @@ def state_space_loop(plant: DrivePlant, c: SpeedController, w: np.ndarray) -> np
         theta' = w_m - w_l,  T tau' = u - tau,
     and C_y = (kd s^2 + kp s + ki) / (s (Td s + 1)), the feedback part of the controller."""
     Jm, Jl, Ks, cs, bl, T = plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl, plant.torque_lag_s
-    A = np.array([[0.0, 1.0, -1.0, 0.0],
-                  [-Ks / Jm, -cs / Jm, cs / Jm, 1.0 / Jm],
-                  [Ks / Jl, cs / Jl, -(cs + bl) / Jl, 0.0],
-                  [0.0, 0.0, 0.0, -1.0 / T]])
+    A = np.array(
+        [
+            [0.0, 1.0, -1.0, 0.0],
+            [-Ks / Jm, -cs / Jm, cs / Jm, 1.0 / Jm],
+            [Ks / Jl, cs / Jl, -(cs + bl) / Jl, 0.0],
+            [0.0, 0.0, 0.0, -1.0 / T],
+        ]
+    )
     B = np.array([0.0, 0.0, 0.0, 1.0 / T])
     s = 1j * w
     P = np.linalg.solve(s[:, None, None] * np.eye(4) - A, np.broadcast_to(B, (s.size, 4))[..., None])[:, 1, 0]
@@ -71,8 +74,9 @@ def grid_margins(plant, c):
     pms = [(np.degrees(np.angle(loop(x))) + 360.0) % 360.0 - 180.0 for x in crossings]
     pm = min(pms, key=abs)
     imag = np.imag(L)
-    phase_crossings = [bisect(lambda x: loop(x).imag, w[k], w[k + 1]) for k in np.nonzero(np.diff(np.sign(imag)))[0]
-                       if L[k].real < 0]
+    phase_crossings = [
+        bisect(lambda x: loop(x).imag, w[k], w[k + 1]) for k in np.nonzero(np.diff(np.sign(imag)))[0] if L[k].real < 0
+    ]
     gains = [1.0 / abs(loop(x)) for x in phase_crossings]
     gm = min(g for g in gains if g > 1.0)
 
@@ -116,10 +120,16 @@ def test_rows_are_the_one_plant_figures(nominal):
     against assess_actual and load_step_figures plant by plant."""
     plant, c = nominal
     rng = np.random.default_rng(3)
-    plants = [dataclasses.replace(plant, Jl=plant.Jl * a, delay_s=plant.delay_s * b, torque_lag_s=plant.torque_lag_s * d)
-              for a, b, d in rng.uniform(0.7, 1.4, (6, 3))]
-    plants += [dataclasses.replace(plant, delay_s=0.0), dataclasses.replace(plant, cs=0.0),
-               dataclasses.replace(plant, torque_lag_s=0.0, delay_s=0.0, cs=0.0), dataclasses.replace(plant, delay_s=6e-3)]
+    plants = [
+        dataclasses.replace(plant, Jl=plant.Jl * a, delay_s=plant.delay_s * b, torque_lag_s=plant.torque_lag_s * d)
+        for a, b, d in rng.uniform(0.7, 1.4, (6, 3))
+    ]
+    plants += [
+        dataclasses.replace(plant, delay_s=0.0),
+        dataclasses.replace(plant, cs=0.0),
+        dataclasses.replace(plant, torque_lag_s=0.0, delay_s=0.0, cs=0.0),
+        dataclasses.replace(plant, delay_s=6e-3),
+    ]
     rows = as_built_rows(plants, c, 0.5)
     for plant, row in zip(plants, rows):
         alone = assess_actual(plant, c)
@@ -131,8 +141,9 @@ def test_rows_are_the_one_plant_figures(nominal):
             assert getattr(row.actual.margins, key) == pytest.approx(getattr(alone.margins, key), rel=1e-9)
         for out in ("load", "drive"):
             for key in ("rise_time_s", "settling_time_s", "overshoot_pct"):
-                assert getattr(getattr(row.actual, out), key) == pytest.approx(getattr(getattr(alone, out), key),
-                                                                             rel=1e-9, abs=1e-9)
+                assert getattr(getattr(row.actual, out), key) == pytest.approx(
+                    getattr(getattr(alone, out), key), rel=1e-9, abs=1e-9
+                )
         figures = load_step_figures(plant, c, 0.5)
         # without a delay the one-plant figures are refined on the exact response, the rows' read
         # off its exact samples (1/400 of the resonance period): within 1e-5
@@ -147,7 +158,8 @@ def test_grid_order_and_corners():
     report = vary(SPEC, params={"Jl": (-0.2, 0.2), "delay_s": (0.0, 1.0)}, points=3)
     rows = report.to_dict()["rows"]
     assert [(r["Jl_change_pct"], r["delay_s_change_pct"]) for r in rows] == [
-        (a, b) for a in (-20.0, 0.0, 20.0) for b in (0.0, 50.0, 100.0)]
+        (a, b) for a in (-20.0, 0.0, 20.0) for b in (0.0, 50.0, 100.0)
+    ]
     nominal = report.setup.plan.nominal.drive({})
     assert rows[8]["delay_s"] == pytest.approx(2 * nominal.delay_s, rel=1e-15)
     assert rows[8]["Jl"] == pytest.approx(1.2 * nominal.Jl, rel=1e-15)
@@ -217,8 +229,13 @@ def test_csv_and_json_carry_the_same_labelled_rows(tmp_path):
     lines = result.stdout.splitlines()
     header = lines[0].split(",")
     assert header == list(data["rows"][0]) and len(lines) == 5
-    assert {"ideal_phase_margin_deg", "as_built_phase_margin_deg", "ideal_load_step_peak_rad_s",
-            "as_built_load_step_recovery_time_s", "as_built_load_overshoot_pct"} <= set(header)
+    assert {
+        "ideal_phase_margin_deg",
+        "as_built_phase_margin_deg",
+        "ideal_load_step_peak_rad_s",
+        "as_built_load_step_recovery_time_s",
+        "as_built_load_overshoot_pct",
+    } <= set(header)
     assert "4 of 4 drives meet the spec" in result.stderr
 
 
@@ -232,14 +249,17 @@ def test_bad_vary_requests_are_refused_with_exit_2(path):
     assert result.stderr == f"cdm: error: {message}\n"
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--param", "Jl=-20%"], "give NAME=LOW:HIGH"),
-    (["--param", "Jl=-20:+20%"], "bare numbers are ambiguous"),
-    (["--param", "Jl=+20%:-20%"], "LOW <= HIGH"),
-    (["--param", "Jl=normal:-5%"], "standard deviation must be positive"),
-    (["--param", "Jl=-10%:+10%", "--from", "-5%"], "--from/--to go with one bare --param"),
-    (["--param", "Jl=-10%:+10%", "--param", "Jl=-5%:+5%"], "each --param once"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--param", "Jl=-20%"], "give NAME=LOW:HIGH"),
+        (["--param", "Jl=-20:+20%"], "bare numbers are ambiguous"),
+        (["--param", "Jl=+20%:-20%"], "LOW <= HIGH"),
+        (["--param", "Jl=normal:-5%"], "standard deviation must be positive"),
+        (["--param", "Jl=-10%:+10%", "--from", "-5%"], "--from/--to go with one bare --param"),
+        (["--param", "Jl=-10%:+10%", "--param", "Jl=-5%:+5%"], "each --param once"),
+    ],
+)
 def test_bad_param_texts(args, message):
     result = runner.invoke(app, ["vary", SPEC, *args])
     assert result.exit_code == 2 and message in result.output
@@ -248,11 +268,30 @@ def test_bad_param_texts(args, message):
 def test_sweep_with_a_spec_reports_each_design_on_the_drive_as_built(tmp_path):
     """Each point of `sweep-q SPEC --param Jl` is the nominal design of its plant: on the drive as
     built its figures are those of `cdm design` of the spec with that Jl."""
-    losses = "  cs: 0.05\nactuator:\n  torque_lag_s: 5.0e-4\nsensor:\n  delay_s: 2.0e-4\ndisturbance:\n  load_torque: 0.5\n"
+    losses = (
+        "  cs: 0.05\nactuator:\n  torque_lag_s: 5.0e-4\nsensor:\n  delay_s: 2.0e-4\ndisturbance:\n  load_torque: 0.5\n"
+    )
     spec = tmp_path / "drive.yaml"
     spec.write_text("plant:\n  Jm: 4.016e-3\n  Jl: 2.4e-3\n  Ks: 39.2\n" + losses)
-    result = runner.invoke(app, ["sweep-q", str(spec), "--param", "Jl", "--from", "2e-3", "--to", "4e-3", "-n", "3",
-                                 "-f", "json", "--plot", str(tmp_path / "s.svg")])
+    result = runner.invoke(
+        app,
+        [
+            "sweep-q",
+            str(spec),
+            "--param",
+            "Jl",
+            "--from",
+            "2e-3",
+            "--to",
+            "4e-3",
+            "-n",
+            "3",
+            "-f",
+            "json",
+            "--plot",
+            str(tmp_path / "s.svg"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     rows = json.loads(result.stdout)["rows"]
     middle = tmp_path / "middle.yaml"
@@ -262,8 +301,10 @@ def test_sweep_with_a_spec_reports_each_design_on_the_drive_as_built(tmp_path):
     for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
         assert rows[1][f"as_built_{key}"] == pytest.approx(alone["actual"]["robustness"][key], rel=1e-9)
         assert rows[1][key] == pytest.approx(alone["robustness"][key], rel=1e-9)
-    assert rows[1]["as_built_load_overshoot_pct"] == pytest.approx(alone["actual"]["response"]["load"]["overshoot_pct"],
-                                                                   rel=1e-9)
-    assert rows[1]["as_built_load_step_peak_rad_s"] == pytest.approx(alone["disturbance"]["load"]["peak_deviation"],
-                                                                     rel=1e-9)
+    assert rows[1]["as_built_load_overshoot_pct"] == pytest.approx(
+        alone["actual"]["response"]["load"]["overshoot_pct"], rel=1e-9
+    )
+    assert rows[1]["as_built_load_step_peak_rad_s"] == pytest.approx(
+        alone["disturbance"]["load"]["peak_deviation"], rel=1e-9
+    )
     assert "drive as built (dashed)" in (tmp_path / "s.svg").read_text()

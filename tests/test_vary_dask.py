@@ -21,8 +21,10 @@ def test_blocks_on_a_two_worker_cluster_are_the_rows_of_one_process():
     plan = dataclasses.replace(vary_plan(SPEC, params=PARAMS, samples=30, seed=5).plan, block_rows=8)
     assert plan.blocks == 4
     here = [vary_block(plan, b) for b in range(plan.blocks)]
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         assert len(client.scheduler_info()["workers"]) == 2
         futures = client.map(vary_block, [plan] * plan.blocks, range(plan.blocks), pure=False)
         there = client.gather(futures)

@@ -24,8 +24,12 @@ def cart_pole(gain):
 
 
 def acc(k):
-    return [1.0, 0, 2 * k, 0, 0], [[k]], [0.018751164134380768, 0.31381080472827333, 0.8377964039278685, 1.0], \
-        [[0.3421199311399777, -0.33246881074734014, 0.5512499799182331, 0.09111569916003864]]
+    return (
+        [1.0, 0, 2 * k, 0, 0],
+        [[k]],
+        [0.018751164134380768, 0.31381080472827333, 0.8377964039278685, 1.0],
+        [[0.3421199311399777, -0.33246881074734014, 0.5512499799182331, 0.09111569916003864]],
+    )
 
 
 def _same(a, b):
@@ -41,11 +45,15 @@ def pole_first(gain):
     return ap, [bphi, bx], ac, [cphi, cx]
 
 
-@pytest.mark.parametrize("problem_at, nominal, outputs, changes", [
-    (cart_pole, 39.0625, ("x", "phi"), np.linspace(-0.9, 3.0, 14)),
-    (pole_first, 39.0625, ("phi", "x"), np.linspace(-0.5, 0.5, 3)),
-    (acc, 1.0, ("y",), np.concatenate(([-1.0], np.linspace(-0.6, 2.0, 14)))),  # k = 0: P = Ac s^4, zeros
-], ids=["cart-pole", "no-prefilter", "acc"])
+@pytest.mark.parametrize(
+    "problem_at, nominal, outputs, changes",
+    [
+        (cart_pole, 39.0625, ("x", "phi"), np.linspace(-0.9, 3.0, 14)),
+        (pole_first, 39.0625, ("phi", "x"), np.linspace(-0.5, 0.5, 3)),
+        (acc, 1.0, ("y",), np.concatenate(([-1.0], np.linspace(-0.6, 2.0, 14)))),  # k = 0: P = Ac s^4, zeros
+    ],
+    ids=["cart-pole", "no-prefilter", "acc"],
+)
 def test_every_row_is_the_one_loop_analysis_of_its_value(problem_at, nominal, outputs, changes):
     rows = vary_loop(problem_at, "p", nominal, changes, outputs)
     assert len(rows) == len(changes) and any(r.stable for r in rows)
@@ -93,8 +101,11 @@ def test_work_bound_refuses_before_computing(monkeypatch):
         raise AssertionError("computed before the bound was checked")
 
     monkeypatch.setattr(parametric, "vary_loop", never)
-    spec = {"parameters": {"k": 1.0}, "plant": {"num": ["k"], "den": np.poly(-np.linspace(1, 2, 50)).tolist()},
-            "controller": {"Ac": [1.0], "Bc": [1.0]}}
+    spec = {
+        "parameters": {"k": 1.0},
+        "plant": {"num": ["k"], "den": np.poly(-np.linspace(1, 2, 50)).tolist()},
+        "controller": {"Ac": [1.0], "Bc": [1.0]},
+    }
     import json
     import tempfile
 
@@ -119,5 +130,7 @@ def test_progress_lines_on_a_stderr_that_is_not_a_terminal(monkeypatch, capsys):
     for done in (10, 35, 40, 65, 70):
         progress(done, 100)
     lines = capsys.readouterr().err.splitlines()
-    assert lines == ["cdm: varying 35 of 100 (35 %), 4 s so far, about 6 s left",
-                     "cdm: varying 70 of 100 (70 %), 14 s so far, about 6 s left"]
+    assert lines == [
+        "cdm: varying 35 of 100 (35 %), 4 s so far, about 6 s left",
+        "cdm: varying 70 of 100 (70 %), 14 s so far, about 6 s left",
+    ]

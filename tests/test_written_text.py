@@ -113,8 +113,17 @@ def test_shell_word_is_read_back_by_bash_for_every_character_class():
     backslashes, controls, separators, astral characters and bytes that are not UTF-8."""
     from cdm_cli.report.encode import shell_word
 
-    texts = ["plain.csv", "it's", "a\\b", "a\nb\rc\td\x1b", "x\u2028y\u2029z\x85", "\U0001F600 \u200b",
-             os.fsdecode(b"\xff\xfe-"), "$(touch /tmp/cdm-owned)`id`", "-"]
+    texts = [
+        "plain.csv",
+        "it's",
+        "a\\b",
+        "a\nb\rc\td\x1b",
+        "x\u2028y\u2029z\x85",
+        "\U0001f600 \u200b",
+        os.fsdecode(b"\xff\xfe-"),
+        "$(touch /tmp/cdm-owned)`id`",
+        "-",
+    ]
     for text in texts:
         echoed = subprocess.run(["bash", "-c", f"printf %s {shell_word(text)}"], capture_output=True, check=True)
         assert echoed.stdout == os.fsencode(text), text

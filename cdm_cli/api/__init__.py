@@ -37,26 +37,87 @@ References
 """
 
 from ._shared import load_spec
+
 # For the command line, not in __all__: standard input read once, the kind of a spec, its schema, its text.
-from ._shared import read_once as read_once, spec_kind_of as spec_kind_of, spec_schema as spec_schema
+from ._shared import read_once as read_once
+from ._shared import spec_kind_of as spec_kind_of
+from ._shared import spec_schema as spec_schema
 from ._shared import spec_text as spec_text
-from .drive import (DesignReport, SweepReport, TuneReport, VaryReport, VaryRun, VarySetup, design, sweep_q,
-                    sweep_q_blocks, tune, vary, vary_blocks, vary_plan)
+from .drive import (
+    DesignReport,
+    SweepReport,
+    TuneReport,
+    VaryReport,
+    VaryRun,
+    VarySetup,
+    design,
+    sweep_q,
+    sweep_q_blocks,
+    tune,
+    vary,
+    vary_blocks,
+    vary_plan,
+)
+from .firmware import ExportReport, export
 from .general import LoopReport, LoopVaryReport, SolveReport, loop, solve, vary_loop
 from .identification import IdentifyReport, identify
+from .poly import (
+    AnalysisReport,
+    DiagramReport,
+    Gamma1Report,
+    ResponsesReport,
+    SensitivityReport,
+    TargetReport,
+    analyze,
+    diagram,
+    gamma1_search,
+    responses,
+    sensitivity,
+    target,
+)
 from .reproduction import ReproductionReport, reproduce
-from .firmware import ExportReport, export
 from .simulation import SimulationReport, simulate
-from .poly import (AnalysisReport, DiagramReport, Gamma1Report, ResponsesReport, SensitivityReport, TargetReport,
-                      analyze, diagram, gamma1_search, responses, sensitivity, target)
 
 # The one list of the API's names: `cdm_cli` exports these, loading them on first use.
 __all__ = [
-    "load_spec", "design", "sweep_q", "sweep_q_blocks", "tune", "vary", "vary_plan", "vary_blocks", "vary_loop",
-    "solve", "loop", "analyze",
-    "target", "diagram", "responses", "gamma1_search", "sensitivity", "simulate", "identify", "reproduce",
-    "DesignReport", "SweepReport", "TuneReport", "VaryReport", "VarySetup", "VaryRun", "LoopVaryReport", "SolveReport",
+    "load_spec",
+    "design",
+    "sweep_q",
+    "sweep_q_blocks",
+    "tune",
+    "vary",
+    "vary_plan",
+    "vary_blocks",
+    "vary_loop",
+    "solve",
+    "loop",
+    "analyze",
+    "target",
+    "diagram",
+    "responses",
+    "gamma1_search",
+    "sensitivity",
+    "simulate",
+    "identify",
+    "reproduce",
+    "DesignReport",
+    "SweepReport",
+    "TuneReport",
+    "VaryReport",
+    "VarySetup",
+    "VaryRun",
+    "LoopVaryReport",
+    "SolveReport",
     "LoopReport",
-    "AnalysisReport", "TargetReport", "DiagramReport", "ResponsesReport", "Gamma1Report", "SensitivityReport",
-    "SimulationReport", "IdentifyReport", "ReproductionReport", "export", "ExportReport",
+    "AnalysisReport",
+    "TargetReport",
+    "DiagramReport",
+    "ResponsesReport",
+    "Gamma1Report",
+    "SensitivityReport",
+    "SimulationReport",
+    "IdentifyReport",
+    "ReproductionReport",
+    "export",
+    "ExportReport",
 ]

@@ -11,7 +11,7 @@ import os
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from numbers import Integral, Real
-from typing import TYPE_CHECKING, Any, Optional, Union
+from typing import TYPE_CHECKING, Any, Union
 
 from ..errors import ArgumentError, SpecError
 from ..limits import MAX_ORDER, MAX_SWEEP_POINTS, MAX_VARY_POINTS  # noqa: F401 - the bounds, shared with the command line
@@ -19,7 +19,6 @@ from ..numerals import as_float
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from ..spec import DesignSpec, LoopSpec, SpecText
-
 
 
 SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec", "SpecText"]
@@ -31,7 +30,7 @@ def _is_yaml_text(text: str) -> bool:
     return "\n" in text or text.lstrip().startswith("{") or ": " in text
 
 
-def _read(source: SpecSource) -> tuple[str, Any, Any, Optional[str]]:
+def _read(source: SpecSource) -> tuple[str, Any, Any, str | None]:
     """(name errors use, the parsed data, their marks or None, the text or None) of a path, YAML text or mapping."""
     from ..spec import SpecText, parse_yaml, read_text, source_name
 
@@ -62,14 +61,14 @@ def spec_kind_of(source: SpecSource) -> str:
         return "design"
 
 
-def read_once(path: "os.PathLike[str] | str") -> "os.PathLike[str] | str | SpecText":
+def read_once(path: os.PathLike[str] | str) -> os.PathLike[str] | str | SpecText:
     """Standard input (`-`) read into its text, since it can be read only once; any other path as it is."""
     from ..spec import SpecText
 
     return SpecText.read(path) if str(path) == "-" else path
 
 
-def spec_text(source: Any, name: Optional[str] = None) -> "SpecText":
+def spec_text(source: Any, name: str | None = None) -> SpecText:
     """A spec's text and name (`SpecText`): a SpecText as it is, a path read once, or with `name`
     the given text itself."""
     from ..spec import SpecText
@@ -86,7 +85,7 @@ def spec_schema(kind: str = "design") -> dict:
     return design_schema(LoopSpec if kind == "loop" else None)
 
 
-def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
+def _load(source: SpecSource, kind: str | None) -> tuple[Any, str]:
     """(validated spec, the name errors use for it): the same reading and validation as the commands.
 
     The spec is validated as the kind its data are (`spec_kind`), whatever kind is asked for, so
@@ -120,7 +119,7 @@ def _load(source: SpecSource, kind: Optional[str]) -> tuple[Any, str]:
     return loaded, label
 
 
-def load_spec(source: SpecSource, kind: Optional[str] = None) -> "DesignSpec | LoopSpec":
+def load_spec(source: SpecSource, kind: str | None = None) -> DesignSpec | LoopSpec:
     r"""Read and validate a spec, as every command does with its SPEC argument.
 
     Parameters
@@ -210,18 +209,24 @@ def _argument(name: str, value: Any) -> Iterator[None]:
         raise ArgumentError(f"{{{name}}} {value}: {exc}", name) from None
 
 
-def design_of(loaded: "DesignSpec") -> tuple[Any, Any]:
+def design_of(loaded: DesignSpec) -> tuple[Any, Any]:
     """The design a design spec asks for: (TwoMassDesign, the reachable rise-time range or None)."""
     from ..core.drive.families import design_two_mass
 
     target = loaded.target
-    return design_two_mass(loaded.plant.to_plant(), loaded.controller, loaded.ratios, loaded.free,
-                           target.rise_time if target else None, target.output if target else "load")
+    return design_two_mass(
+        loaded.plant.to_plant(),
+        loaded.controller,
+        loaded.ratios,
+        loaded.free,
+        target.rise_time if target else None,
+        target.output if target else "load",
+    )
 
 
-def _design_spec(source: SpecSource) -> tuple["DesignSpec", str]:
+def _design_spec(source: SpecSource) -> tuple[DesignSpec, str]:
     return _load(source, "design")
 
 
-def _loop_spec(source: SpecSource) -> tuple["LoopSpec", str]:
+def _loop_spec(source: SpecSource) -> tuple[LoopSpec, str]:
     return _load(source, "loop")

@@ -12,14 +12,14 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
-    from ..core.drive.discrete import SampledDesign
     from ..core.drive.as_built import DrivePlant
     from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.discrete import SampledDesign
     from ..core.drive.twomass import MipdGains, TwoMassPlant
 
 
 # -- python-control objects ---------------------------------------------------------
-def _polynomial(values) -> "Any":
+def _polynomial(values) -> Any:
     """A float array without leading zeros (a zero polynomial stays [0])."""
     import numpy as np
 
@@ -27,13 +27,13 @@ def _polynomial(values) -> "Any":
     return trimmed if trimmed.size else np.zeros(1)
 
 
-def _tf(numerator, denominator, name: str) -> "TransferFunction":
+def _tf(numerator, denominator, name: str) -> TransferFunction:
     import control
 
     return control.tf(_polynomial(numerator), _polynomial(denominator), name=name)
 
 
-def _two_mass_plant(plant: "TwoMassPlant"):
+def _two_mass_plant(plant: TwoMassPlant):
     """Numerators to the motor and the load speed over the common denominator, from the torque:
     (s^2 + w_a^2) and w_a^2 over Jm s (s^2 + w_r^2), as (9), with w_a and w_r of (10)."""
     import numpy as np
@@ -42,7 +42,7 @@ def _two_mass_plant(plant: "TwoMassPlant"):
     return np.array([1.0, 0.0, wa2]), np.array([wa2]), plant.Jm * np.array([1.0, 0.0, wr2, 0.0])
 
 
-def _two_mass_systems(plant: "TwoMassPlant", gains: "MipdGains") -> dict[str, "TransferFunction"]:
+def _two_mass_systems(plant: TwoMassPlant, gains: MipdGains) -> dict[str, TransferFunction]:
     """The two-mass loop in the plant's own units, from the physical gains.
 
     Plant (9): P = (s^2 + w_a^2) / (Jm s (s^2 + w_r^2)), torque to motor speed.
@@ -69,7 +69,7 @@ def _two_mass_systems(plant: "TwoMassPlant", gains: "MipdGains") -> dict[str, "T
     }
 
 
-def _sampled_systems(plant: "TwoMassPlant", sampled: "SampledDesign") -> dict[str, "TransferFunction"]:
+def _sampled_systems(plant: TwoMassPlant, sampled: SampledDesign) -> dict[str, TransferFunction]:
     """The sampled two-mass loop: u[k] from C_r(z) r - C_y(z) w_m (one denominator a(z), as the
     report's difference equation), the plant (9) and its load speed under a zero-order hold.
 
@@ -81,8 +81,10 @@ def _sampled_systems(plant: "TwoMassPlant", sampled: "SampledDesign") -> dict[st
 
     T = sampled.sample_time_s
     drive_num, load_num, den = _two_mass_plant(plant)
-    held = {name: control.sample_system(control.tf(num, den), T, "zoh")
-            for name, num in (("drive", drive_num), ("load", load_num))}
+    held = {
+        name: control.sample_system(control.tf(num, den), T, "zoh")
+        for name, num in (("drive", drive_num), ("load", load_num))
+    }
     n_p, d_p = (np.asarray(p[0][0], float) for p in (held["drive"].num, held["drive"].den))
     n_l = np.asarray(held["load"].num[0][0], float) / held["load"].den[0][0][0] * d_p[0]  # over the same dP
     a = np.asarray(sampled.denominator, float)
@@ -104,7 +106,7 @@ def _sampled_systems(plant: "TwoMassPlant", sampled: "SampledDesign") -> dict[st
     }
 
 
-def _loop_systems(bp, ap, bc, ac) -> dict[str, "TransferFunction"]:
+def _loop_systems(bp, ap, bc, ac) -> dict[str, TransferFunction]:
     """The two-parameter loop of [001] Fig. 1: L = Bc Bp/(Ac Ap), P = Ac Ap + Bc Bp (1), y/r = Ba Bp/P (8)."""
     import numpy as np
 
@@ -123,7 +125,7 @@ def _loop_systems(bp, ap, bc, ac) -> dict[str, "TransferFunction"]:
     return systems
 
 
-def _drive_plant(drive: "DrivePlant") -> "TransferFunction":
+def _drive_plant(drive: DrivePlant) -> TransferFunction:
     """Torque command to motor speed of the drive as built (core.drive.as_built), its torque lag
     included and its measurement delay left out: N_d / (D (T s + 1))."""
     import numpy as np
@@ -131,7 +133,7 @@ def _drive_plant(drive: "DrivePlant") -> "TransferFunction":
     return _tf(drive.torque_numerators()["drive"], np.polymul(drive.denominator(), drive.torque_lag()), "plant")
 
 
-def _drive_systems(drive: "DrivePlant", controller: "SpeedController") -> dict[str, "TransferFunction"]:
+def _drive_systems(drive: DrivePlant, controller: SpeedController) -> dict[str, TransferFunction]:
     """The delay-free loop of a speed controller on the drive as built (core.drive.as_built_loop): ``plant``
     N_d/(D lag), ``controller`` b_y/a, ``loop`` L, ``sensitivity``, ``complementary``, and
     ``load``, ``drive`` (reference to speed) over the characteristic polynomial Phi."""

@@ -6,20 +6,31 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from numbers import Real
-from typing import TYPE_CHECKING, Any, Callable, Optional, Union
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError, SpecError
 from ..numerals import as_float
-from ._shared import (design_of, MAX_SWEEP_POINTS, MAX_VARY_POINTS, SpecSource, _argument, _count, _design_spec, _json_data,
-                      _pair, _positive)
+from ._shared import (
+    MAX_SWEEP_POINTS,
+    MAX_VARY_POINTS,
+    SpecSource,
+    _argument,
+    _count,
+    _design_spec,
+    _json_data,
+    _pair,
+    _positive,
+    design_of,
+)
 from ._systems import _sampled_systems, _two_mass_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
+    from ..core.drive.as_built import DrivePlant
     from ..core.drive.as_built_curves import DriveCurves
     from ..core.drive.as_built_response import DriveAssessment
     from ..core.drive.assessment import Assessment, DesignCurves
@@ -27,7 +38,6 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from ..core.drive.sweep import SweepResult
     from ..core.drive.tune import TuneResult
     from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
-    from ..core.drive.as_built import DrivePlant
     from ..core.drive.vary import Variation
     from ..spec import DesignSpec
 
@@ -56,19 +66,19 @@ class DesignReport:
         figures, and the requirements checked on it.
     """
 
-    spec: "DesignSpec"
-    design: "TwoMassDesign"
-    assessment: "Assessment"
-    sampled: Optional["SampledDesign"]
-    drive: "DriveAssessment"
-    sampled_actual: Optional[tuple[Any, tuple]]  # (core.drive.sampled_loop.SampledActual, checks) or None
+    spec: DesignSpec
+    design: TwoMassDesign
+    assessment: Assessment
+    sampled: SampledDesign | None
+    drive: DriveAssessment
+    sampled_actual: tuple[Any, tuple] | None  # (core.drive.sampled_loop.SampledActual, checks) or None
     all_met: bool  # stable (ideal, sampled, actual and sampled actual loop), not degenerate, every requirement met
     warnings: tuple[str, ...]  # the assessment's, then those of the drive as built
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm design -f json``, as a new dict."""
-        from ..report.serialize import design_to_dict, sampled_to_dict
         from ..report.drive import add_drive_to_dict
+        from ..report.serialize import design_to_dict, sampled_to_dict
 
         data = design_to_dict(self.spec.name, self.design, self.assessment, _conditions(self.design))
         if self.sampled is not None:
@@ -81,13 +91,20 @@ class DesignReport:
         data["all_met"], data["warnings"] = self.all_met, list(self.warnings)
         return _json_data(data)
 
-    def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
+    def curves(self) -> tuple[DesignCurves, DriveCurves]:
         """Samples for the figures (``--plot``, ``-f html``): the ideal loop's (core.drive.assessment) and
         those of the drive as built beside it (core.drive.as_built_curves), in the plant's units."""
-        return _figure_curves(self.design, self.assessment, self.drive.plant, self.drive.load_torque,
-                              self.drive.actual, self.drive.disturbance, self.drive.simulable)
+        return _figure_curves(
+            self.design,
+            self.assessment,
+            self.drive.plant,
+            self.drive.load_torque,
+            self.drive.actual,
+            self.drive.disturbance,
+            self.drive.simulable,
+        )
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """python-control transfer functions of the continuous design, in the plant's units.
 
         Keys: ``plant`` (torque to motor speed, (9)), ``controller`` (the
@@ -107,9 +124,15 @@ class DesignReport:
         return systems
 
 
-def _figure_curves(design: "TwoMassDesign", assessment: "Assessment", plant: Any, load_torque: float,
-                   actual: Any = None, disturbance: Optional[dict] = None,
-                   simulable: bool = True) -> tuple["DesignCurves", "DriveCurves"]:
+def _figure_curves(
+    design: TwoMassDesign,
+    assessment: Assessment,
+    plant: Any,
+    load_torque: float,
+    actual: Any = None,
+    disturbance: dict | None = None,
+    simulable: bool = True,
+) -> tuple[DesignCurves, DriveCurves]:
     """The curves of the figures over 1.5 times the slowest settling or recovery the report found."""
     import math
 
@@ -124,22 +147,29 @@ def _figure_curves(design: "TwoMassDesign", assessment: "Assessment", plant: Any
     ends += [m.recovery_time_s for m in (disturbance or {}).values()]
     finite = [e for e in ends if e is not None and math.isfinite(e) and e > 0]
     horizon = 1.5 * max(finite) if finite else float(ideal.time[-1])
-    stable = {"ideal": assessment.margins.stable,
-              "actual": actual.margins.stable if actual is not None else assessment.margins.stable}
-    curves = drive_curves(plant, SpeedController.from_gains(design.physical_gains), load_torque, ideal.omega,
-                          horizon, stable, simulable)
+    stable = {
+        "ideal": assessment.margins.stable,
+        "actual": actual.margins.stable if actual is not None else assessment.margins.stable,
+    }
+    curves = drive_curves(
+        plant, SpeedController.from_gains(design.physical_gains), load_torque, ideal.omega, horizon, stable, simulable
+    )
     return ideal, curves
 
 
-def _conditions(design: "TwoMassDesign") -> dict[str, Any]:
+def _conditions(design: TwoMassDesign) -> dict[str, Any]:
     """The Lipatov-Sokolov verdicts of a design's ratios (Paper 001 [001]_, (2)-(7))."""
     from ..core.poly.ratios import lipatov_sokolov
 
     return lipatov_sokolov(design.gamma)
 
 
-def _design_verdict(assessment: "Assessment", sampled: Optional["SampledDesign"], drive: Optional["DriveAssessment"],
-                    sampled_actual: Optional[tuple[Any, tuple]]) -> tuple[bool, tuple[str, ...]]:
+def _design_verdict(
+    assessment: Assessment,
+    sampled: SampledDesign | None,
+    drive: DriveAssessment | None,
+    sampled_actual: tuple[Any, tuple] | None,
+) -> tuple[bool, tuple[str, ...]]:
     """(all_met, warnings) of a design: the ideal loop's, the sampled loop's, the sampled controller's
     on the drive as built (stable, every requirement met) and, on a drive as built (damping,
     friction, torque lag or delay), its stability and requirements."""
@@ -153,8 +183,10 @@ def _design_verdict(assessment: "Assessment", sampled: Optional["SampledDesign"]
         return all_met, tuple(warnings)
     if drive.load_within_torque_limit is False:
         all_met = False
-        warnings.append(f"the load step of {abs(drive.load_torque):g} N m is not below the torque limit "
-                        f"actuator.torque_max = {drive.torque_max:g} N m: the drive cannot hold the load")
+        warnings.append(
+            f"the load step of {abs(drive.load_torque):g} N m is not below the torque limit "
+            f"actuator.torque_max = {drive.torque_max:g} N m: the drive cannot hold the load"
+        )
     actual = drive.actual
     if actual is not None:
         failed = [c.name for c in drive.checks if not c.met]
@@ -164,18 +196,32 @@ def _design_verdict(assessment: "Assessment", sampled: Optional["SampledDesign"]
         if not actual.margins.stable:
             warnings.append("the controller does not stabilize the drive as built (see actual)")
         elif not drive.simulable:
-            warnings.append("I-PD differentiates the delayed speed measurement: its actual time "
-                            "responses are not simulated (margins are exact)")
+            warnings.append(
+                "I-PD differentiates the delayed speed measurement: its actual time "
+                "responses are not simulated (margins are exact)"
+            )
     return all_met, tuple(warnings)
 
 
-def _sampled_actual(loaded: "DesignSpec", result: "TwoMassDesign", sample_time: Optional[float], method: str,
-                    computation_delay: Optional[int], requirements: Any, output: str) -> Optional[tuple[Any, tuple]]:
+def _sampled_actual(
+    loaded: DesignSpec,
+    result: TwoMassDesign,
+    sample_time: float | None,
+    method: str,
+    computation_delay: int | None,
+    requirements: Any,
+    output: str,
+) -> tuple[Any, tuple] | None:
     """The Tustin controller, as `cdm export` writes it, sampled on the drive as built, with its checks;
     None without a sample time or with another method."""
     if computation_delay is not None and (sample_time is None or method != "tustin"):
-        raise ArgumentError("{computation_delay} applies to the sampled loop on the drive as built: give "
-                            "{sample_time} with the tustin {method}", "computation_delay", "sample_time", "method")
+        raise ArgumentError(
+            "{computation_delay} applies to the sampled loop on the drive as built: give "
+            "{sample_time} with the tustin {method}",
+            "computation_delay",
+            "sample_time",
+            "method",
+        )
     if sample_time is None or method != "tustin":
         return None
     from .sampled import check_computation_delay, sampled_as_built
@@ -184,8 +230,13 @@ def _sampled_actual(loaded: "DesignSpec", result: "TwoMassDesign", sample_time: 
     return sampled_as_built(loaded, result, sample_time, computation_delay, requirements, output)
 
 
-def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str = "tustin",
-           computation_delay: Optional[int] = None) -> DesignReport:
+def design(
+    spec: SpecSource,
+    *,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
+) -> DesignReport:
     """Design the speed controller of a two-mass drive and check it (``cdm design``).
 
     Parameters
@@ -240,9 +291,9 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
     >>> round(float(systems["load"].dcgain()), 12)
     1.0
     """
-    from ..core.drive.assessment import assess_design
     from ..core.drive.as_built_loop import SpeedController
     from ..core.drive.as_built_response import assess_drive
+    from ..core.drive.assessment import assess_design
 
     loaded, _ = _design_spec(spec)
     if sample_time is not None:
@@ -257,56 +308,84 @@ def design(spec: SpecSource, *, sample_time: Optional[float] = None, method: str
         from ..core.drive.discrete import sample_design
 
         sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
-    sampled_actual = _sampled_actual(loaded, result, sample_time, method, computation_delay, requirements,
-                                     target.output if target else "load")
-    drive = assess_drive(loaded.to_drive(), SpeedController.from_gains(result.physical_gains),
-                         loaded.disturbance.load_torque, assessment.margins.stable, requirements,
-                         target.output if target else "load", loaded.actuator.torque_max)
-    return DesignReport(loaded, result, assessment, sampled, drive, sampled_actual,
-                        *_design_verdict(assessment, sampled, drive, sampled_actual))
+    sampled_actual = _sampled_actual(
+        loaded, result, sample_time, method, computation_delay, requirements, target.output if target else "load"
+    )
+    drive = assess_drive(
+        loaded.to_drive(),
+        SpeedController.from_gains(result.physical_gains),
+        loaded.disturbance.load_torque,
+        assessment.margins.stable,
+        requirements,
+        target.output if target else "load",
+        loaded.actuator.torque_max,
+    )
+    return DesignReport(
+        loaded,
+        result,
+        assessment,
+        sampled,
+        drive,
+        sampled_actual,
+        *_design_verdict(assessment, sampled, drive, sampled_actual),
+    )
 
 
 # -- cdm sweep-q ------------------------------------------------------------------------
-_SWEEP_LABELS = {"q": "inertia ratio q = Jm/(Jm+Jl)", "Jm": "motor inertia Jm [kg m^2]",
-                 "Jl": "load inertia Jl [kg m^2]", "Ks": "shaft stiffness Ks [N m/rad]"}
+_SWEEP_LABELS = {
+    "q": "inertia ratio q = Jm/(Jm+Jl)",
+    "Jm": "motor inertia Jm [kg m^2]",
+    "Jl": "load inertia Jl [kg m^2]",
+    "Ks": "shaft stiffness Ks [N m/rad]",
+}
 
 
-def sweep_columns_with_disturbance(result: "SweepResult", parameter: Optional[str], load_torque: float,
-                                   drive: Optional["DrivePlant"] = None) -> dict:
+def sweep_columns_with_disturbance(
+    result: SweepResult, parameter: str | None, load_torque: float, drive: DrivePlant | None = None
+) -> dict:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included;
     with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too."""
     from ..core.drive.sweep import load_step_peaks
-    from ..report.serialize import sweep_columns
     from ..report.drive import as_built_sweep_columns, disturbance_columns
+    from ..report.serialize import sweep_columns
 
     columns = sweep_columns(result, parameter)
     peaks = load_step_peaks(result)
     columns.update(disturbance_columns(result, peaks, parameter, load_torque))
     if drive is not None and not drive.ideal:
-        columns.update(as_built_sweep_columns(_sweep_as_built(result, drive, load_torque), result.q_values.size,
-                                              parameter is None))
+        columns.update(
+            as_built_sweep_columns(_sweep_as_built(result, drive, load_torque), result.q_values.size, parameter is None)
+        )
     return columns
 
 
-def _sweep_as_built(result: "SweepResult", drive: "DrivePlant", load_torque: float) -> dict:
+def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) -> dict:
     """{row: AsBuiltRow} of each feasible design of the sweep on its plant with the drive's losses, lag and delay."""
     import dataclasses
 
     import numpy as np
 
-    from ..core.drive.as_built_rows import as_built_rows
     from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.as_built_rows import as_built_rows
     from ..core.drive.twomass import MipdGains
 
     size = result.q_values.size
-    fields = {name: np.broadcast_to(np.asarray(getattr(result.plants, name), dtype=float), (size,))
-              for name in ("Jm", "Jl", "Ks")}
+    fields = {
+        name: np.broadcast_to(np.asarray(getattr(result.plants, name), dtype=float), (size,))
+        for name in ("Jm", "Jl", "Ks")
+    }
     rows = [int(k) for k in np.nonzero(result.feasible)[0]]
-    plants = [dataclasses.replace(drive, Jm=float(fields["Jm"][k]), Jl=float(fields["Jl"][k]), Ks=float(fields["Ks"][k]))
-              for k in rows]
+    plants = [
+        dataclasses.replace(drive, Jm=float(fields["Jm"][k]), Jl=float(fields["Jl"][k]), Ks=float(fields["Ks"][k]))
+        for k in rows
+    ]
     gains = result.physical_gains
-    controllers = [SpeedController.from_gains(MipdGains(*(float(np.broadcast_to(getattr(gains, n), (size,))[k])
-                                                          for n in ("Kp", "Ki", "Kd", "Td")))) for k in rows]
+    controllers = [
+        SpeedController.from_gains(
+            MipdGains(*(float(np.broadcast_to(getattr(gains, n), (size,))[k]) for n in ("Kp", "Ki", "Kd", "Td")))
+        )
+        for k in rows
+    ]
     return dict(zip(rows, as_built_rows(plants, controllers, load_torque))) if rows else {}
 
 
@@ -324,11 +403,11 @@ class SweepReport:
         The number of plants.
     """
 
-    result: "SweepResult"
-    parameter: Optional[str]
+    result: SweepResult
+    parameter: str | None
     points: int
     load_torque: float = 1.0  # N m, for the load-step peak column of a physical sweep
-    drive: Optional["DrivePlant"] = None  # the spec's drive as built (its losses, lag and delay), if any
+    drive: DrivePlant | None = None  # the spec's drive as built (its losses, lag and delay), if any
 
     @property
     def degenerate_count(self) -> int:
@@ -345,8 +424,14 @@ class SweepReport:
     def meta(self) -> dict[str, Any]:
         """The fields of the JSON beside its rows."""
         r = self.result
-        return {"gamma": list(r.gamma), "q_bound": r.q_bound, "tau_min": r.tau_min, "tau_max": r.tau_max,
-                "parameter": self.parameter or "q", "points": self.points}
+        return {
+            "gamma": list(r.gamma),
+            "q_bound": r.q_bound,
+            "tau_min": r.tau_min,
+            "tau_max": r.tau_max,
+            "parameter": self.parameter or "q",
+            "points": self.points,
+        }
 
     def columns(self) -> dict[str, Any]:
         """The ordered columns of the sweep (arrays), as in its CSV."""
@@ -360,7 +445,7 @@ class SweepReport:
 
         return json.loads(sweep_to_json(self.meta(), self.columns()))
 
-    def to_control(self) -> list[Optional[dict[str, "TransferFunction"]]]:
+    def to_control(self) -> list[dict[str, TransferFunction] | None]:
         """One mapping per plant with the keys of `DesignReport.to_control`, None where infeasible."""
         import numpy as np
 
@@ -370,7 +455,7 @@ class SweepReport:
         shape = r.q_values.shape
         fields = {name: np.broadcast_to(getattr(r.plants, name), shape) for name in ("Jm", "Jl", "Ks")}
         gains = {name: getattr(r.physical_gains, name) for name in ("Kp", "Ki", "Kd", "Td")}
-        systems: list[Optional[dict[str, Any]]] = []
+        systems: list[dict[str, Any] | None] = []
         for k in range(shape[0]):
             if not r.feasible[k]:
                 systems.append(None)
@@ -380,7 +465,7 @@ class SweepReport:
         return systems
 
 
-def _ratios(gamma: Any) -> Optional[list[float]]:
+def _ratios(gamma: Any) -> list[float] | None:
     if gamma is None:
         return None
     try:
@@ -396,19 +481,25 @@ def _ratios(gamma: Any) -> Optional[list[float]]:
 class _SweepPlan:
     """What a sweep computes: the family of plants and the ratios, checked, before any design."""
 
-    plants: "TwoMassPlant"
+    plants: TwoMassPlant
     ratios: list[float]
-    parameter: Optional[str]
+    parameter: str | None
     points: int
     load_torque: float
-    drive: Optional["DrivePlant"] = None
+    drive: DrivePlant | None = None
 
-    def report(self, result: "SweepResult") -> SweepReport:
+    def report(self, result: SweepResult) -> SweepReport:
         return SweepReport(result, self.parameter, self.points, self.load_torque, self.drive)
 
 
-def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Optional[Sequence[float]], points: int,
-                gamma: Optional[Sequence[float]], log: bool) -> _SweepPlan:
+def _sweep_plan(
+    spec: SpecSource | None,
+    param: str | None,
+    bounds: Sequence[float] | None,
+    points: int,
+    gamma: Sequence[float] | None,
+    log: bool,
+) -> _SweepPlan:
     import numpy as np
 
     from ..core.drive.twomass import NOMINAL_GAMMA, TwoMassPlant
@@ -422,8 +513,9 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
         low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
         if not 0.0 < low <= high < 1.0:
             raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
-        return _SweepPlan(TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None,
-                          points, 1.0)
+        return _SweepPlan(
+            TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None, points, 1.0
+        )
     loaded, label = _design_spec(spec)
 
     loaded.refuse(("actuator.torque_max",), "cdm sweep-q", "it simulates no torque limit")
@@ -434,16 +526,21 @@ def _sweep_plan(spec: Optional[SpecSource], param: Optional[str], bounds: Option
         raise SpecError(f"bounds must be positive and finite, got {low} and {high}")
     if loaded.controller != "m-ipd" or loaded.free:
         free = " with free " + ", ".join(loaded.free) if loaded.free else ""
-        raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; "
-                        f"this spec asks for {loaded.controller}{free}")
+        raise SpecError(f"{label}: sweep-q maps the nominal m-IPD design; this spec asks for {loaded.controller}{free}")
     with _argument("param", param):
         family = loaded.plant.family(param, spacing(low, high, points))
     if param == "Ks":
         # q does not depend on Ks, so the family's q would be one scalar and the sweep one
         # row; every field as an array keeps one row per plant.
         family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
-    return _SweepPlan(family, ratios or loaded.ratios, None if param == "q" else param, points,
-                      loaded.disturbance.load_torque, loaded.to_drive())
+    return _SweepPlan(
+        family,
+        ratios or loaded.ratios,
+        None if param == "q" else param,
+        points,
+        loaded.disturbance.load_torque,
+        loaded.to_drive(),
+    )
 
 
 def _require_feasible(plan: _SweepPlan) -> None:
@@ -460,13 +557,20 @@ def _require_feasible(plan: _SweepPlan) -> None:
     raise InfeasibleDesign(
         f"no point of the sweep has an m-IPD design: q runs from {float(q.min()):.6g} to {shown[0]}, "
         f"and a design needs q >= 4/(g4 g3^2 g2) = {shown[1]} (34) with an admissible tau "
-        f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12")
+        f"(tau_min, tau_max = {result.tau_min:.6g}, {result.tau_max:.6g}) and 1 - q above 1e-12"
+    )
 
 
-def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
-            bounds: Optional[Sequence[float]] = None, points: int = 200,
-            gamma: Optional[Sequence[float]] = None, log: bool = False,
-            progress: Optional[Callable[[int, int], None]] = None) -> SweepReport:
+def sweep_q(
+    spec: SpecSource | None = None,
+    *,
+    param: str | None = None,
+    bounds: Sequence[float] | None = None,
+    points: int = 200,
+    gamma: Sequence[float] | None = None,
+    log: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> SweepReport:
     """The nominal m-IPD design over a range of q, or of one plant field (``cdm sweep-q``).
 
     Parameters
@@ -523,10 +627,16 @@ def sweep_q(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
     return plan.report(sweep_mipd(plan.plants, plan.ratios, progress))
 
 
-def sweep_q_blocks(spec: Optional[SpecSource] = None, *, param: Optional[str] = None,
-                   bounds: Optional[Sequence[float]] = None, points: int = 200,
-                   gamma: Optional[Sequence[float]] = None, log: bool = False,
-                   progress: Optional[Callable[[int, int], None]] = None) -> Iterator[SweepReport]:
+def sweep_q_blocks(
+    spec: SpecSource | None = None,
+    *,
+    param: str | None = None,
+    bounds: Sequence[float] | None = None,
+    points: int = 200,
+    gamma: Sequence[float] | None = None,
+    log: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Iterator[SweepReport]:
     """`sweep_q` computed block by block, for sweeps too long to hold (``cdm sweep-q -f csv``).
 
     The arguments are checked, and a sweep without a feasible point refused, when this is
@@ -586,16 +696,16 @@ class TuneReport:
         The constraints of the search.
     """
 
-    spec: "DesignSpec"
-    tuned: "TuneResult"
-    nominal: Optional[tuple["TwoMassDesign", "Assessment"]]
+    spec: DesignSpec
+    tuned: TuneResult
+    nominal: tuple[TwoMassDesign, Assessment] | None
     overshoot_max_pct: float
-    rise_time_max_s: Optional[float]
+    rise_time_max_s: float | None
     limits: Any = None  # core.drive.tune.Limits of the fastest objective
     nominal_actual: Any = None  # the nominal design's margins on the drive as built (core.numerics.margins.Margins)
 
     @property
-    def design(self) -> "TwoMassDesign":
+    def design(self) -> TwoMassDesign:
         return self.tuned.design
 
     @property
@@ -615,9 +725,12 @@ class TuneReport:
         from ..report.serialize import tune_to_dict
 
         limits = self.limits
-        search = {"overshoot_max_pct": self.overshoot_max_pct, "rise_time_max_s": self.rise_time_max_s,
-                  "phase_margin_min_deg": None if limits is None else limits.phase_margin_min_deg,
-                  "ms_max": None if limits is None else limits.ms_max}
+        search = {
+            "overshoot_max_pct": self.overshoot_max_pct,
+            "rise_time_max_s": self.rise_time_max_s,
+            "phase_margin_min_deg": None if limits is None else limits.phase_margin_min_deg,
+            "ms_max": None if limits is None else limits.ms_max,
+        }
         conditions = _conditions(self.tuned.design), self.nominal and _conditions(self.nominal[0])
         data = tune_to_dict(self.spec.name, self.tuned, self.nominal, search, *conditions, self.nominal_actual)
         add_drive_to_dict(data, self.spec, self.tuned.drive)
@@ -625,27 +738,35 @@ class TuneReport:
         data["all_met"], data["warnings"] = all_met, list(warnings) + list(self.tuned.warnings)
         return _json_data(data)
 
-    def curves(self) -> tuple["DesignCurves", "DriveCurves"]:
+    def curves(self) -> tuple[DesignCurves, DriveCurves]:
         """Samples for the figures of the tuned design (``-f html``), on the spec's ideal plant (9):
         the search judges the ideal loop only."""
         from ..core.drive.as_built_curves import ideal_plant
 
         design = self.tuned.design
-        return _figure_curves(design, self.tuned.assessment, ideal_plant(self.spec.to_drive()),
-                              self.spec.disturbance.load_torque)
+        return _figure_curves(
+            design, self.tuned.assessment, ideal_plant(self.spec.to_drive()), self.spec.disturbance.load_torque
+        )
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """The tuned design's transfer functions, keyed as in `DesignReport.to_control`."""
         return _two_mass_systems(self.tuned.design.plant, self.tuned.design.physical_gains)
 
 
-def _tune_limit(value: Optional[float], name: str) -> Optional[float]:
+def _tune_limit(value: float | None, name: str) -> float | None:
     return None if value is None else _positive(value, name)
 
 
-def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct: Optional[float] = None,
-         rise_time_max_s: Optional[float] = None, free: Optional[Union[str, Sequence[str]]] = None,
-         phase_margin_min_deg: Optional[float] = None, ms_max: Optional[float] = None) -> TuneReport:
+def tune(
+    spec: SpecSource,
+    *,
+    objective: str = "phase-margin",
+    overshoot_max_pct: float | None = None,
+    rise_time_max_s: float | None = None,
+    free: str | Sequence[str] | None = None,
+    phase_margin_min_deg: float | None = None,
+    ms_max: float | None = None,
+) -> TuneReport:
     """The most robust (or fastest) m-IPD design with gamma_4 (and gamma_3) free (``cdm tune``).
 
     Where the spec has shaft damping, load friction, a torque lag or a delay, the objective
@@ -702,8 +823,9 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     from ..core.drive.families import DEFAULT_GAMMA, check_numeric_range
     from ..core.drive.tune import Limits, Search, SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
 
-    overshoot, rise, pm_min, ms_limit = _tune_arguments(objective, overshoot_max_pct, rise_time_max_s,
-                                                        phase_margin_min_deg, ms_max)
+    overshoot, rise, pm_min, ms_limit = _tune_arguments(
+        objective, overshoot_max_pct, rise_time_max_s, phase_margin_min_deg, ms_max
+    )
     loaded, label = _design_spec(spec)
     if loaded.controller != "m-ipd":
         raise SpecError(f"{label}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
@@ -714,8 +836,16 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
     plant = loaded.plant.to_plant()
     check_numeric_range(plant, nominal_ratios)
-    search = Search(plant, overshoot, rise, SpecConstraints(loaded.to_target(), requirements), loaded.to_drive(),
-                    limits or Limits(), loaded.disturbance.load_torque, loaded.actuator.torque_max)
+    search = Search(
+        plant,
+        overshoot,
+        rise,
+        SpecConstraints(loaded.to_target(), requirements),
+        loaded.to_drive(),
+        limits or Limits(),
+        loaded.disturbance.load_torque,
+        loaded.actuator.torque_max,
+    )
     if "gamma3" in names:
         result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, overshoot, rise, search=search)
     else:
@@ -724,39 +854,46 @@ def tune(spec: SpecSource, *, objective: str = "phase-margin", overshoot_max_pct
     return TuneReport(loaded, result, nominal, overshoot, rise, limits, _nominal_actual(nominal, search))
 
 
-def _tune_arguments(objective: str, overshoot: Any, rise_time_max_s: Any, phase_margin_min_deg: Any,
-                    ms_max: Any) -> tuple[Optional[float], Optional[float], Optional[float], Optional[float]]:
+def _tune_arguments(
+    objective: str, overshoot: Any, rise_time_max_s: Any, phase_margin_min_deg: Any, ms_max: Any
+) -> tuple[float | None, float | None, float | None, float | None]:
     """The arguments of `tune` that need no spec, checked: (overshoot bound, rise-time bound,
     phase-margin floor, Ms ceiling), each None where not given."""
     if objective not in ("phase-margin", "ms", "fastest"):
         raise SpecError(f"objective {objective!r}: expected 'phase-margin', 'ms' or 'fastest'")
-    if overshoot is not None and (isinstance(overshoot, bool) or not isinstance(overshoot, Real)
-                                  or not 0 <= overshoot < float("inf")):
+    if overshoot is not None and (
+        isinstance(overshoot, bool) or not isinstance(overshoot, Real) or not 0 <= overshoot < float("inf")
+    ):
         raise SpecError(f"overshoot_max_pct must be a finite number >= 0, got {overshoot!r}")
     rise = None if rise_time_max_s is None else _positive(rise_time_max_s, "rise_time_max_s")
     pm_min, ms_limit = _tune_limit(phase_margin_min_deg, "phase_margin_min_deg"), _tune_limit(ms_max, "ms_max")
     if objective != "fastest" and (pm_min is not None or ms_limit is not None):
-        raise SpecError("phase_margin_min_deg and ms_max are the limits of the 'fastest' objective; "
-                        "for the others put them in the spec's requirements")
+        raise SpecError(
+            "phase_margin_min_deg and ms_max are the limits of the 'fastest' objective; "
+            "for the others put them in the spec's requirements"
+        )
     return overshoot, rise, pm_min, ms_limit
 
 
-def _fastest_limits(objective: str, pm_min: Optional[float], ms_limit: Optional[float], overshoot: Optional[float],
-                    requirements: Any) -> tuple[Any, float]:
+def _fastest_limits(
+    objective: str, pm_min: float | None, ms_limit: float | None, overshoot: float | None, requirements: Any
+) -> tuple[Any, float]:
     """(the limits of the fastest objective or None, the overshoot bound): the arguments', else the
     spec's requirements; the overshoot bound 2 % where neither gives one."""
     from ..core.drive.tune import Limits
 
     limits = None
     if objective == "fastest":
-        limits = Limits(pm_min if pm_min is not None else requirements.phase_margin_min_deg,
-                        ms_limit if ms_limit is not None else requirements.ms_max)
+        limits = Limits(
+            pm_min if pm_min is not None else requirements.phase_margin_min_deg,
+            ms_limit if ms_limit is not None else requirements.ms_max,
+        )
         if overshoot is None:
             overshoot = requirements.overshoot_max_pct
     return limits, 2.0 if overshoot is None else float(overshoot)
 
 
-def _nominal_actual(nominal: Optional[tuple["TwoMassDesign", "Assessment"]], search: Any) -> Any:
+def _nominal_actual(nominal: tuple[TwoMassDesign, Assessment] | None, search: Any) -> Any:
     """The nominal design's margins on the drive as built; None on the ideal plant or without a nominal design."""
     if nominal is None or not search.as_built:
         return None
@@ -766,7 +903,7 @@ def _nominal_actual(nominal: Optional[tuple["TwoMassDesign", "Assessment"]], sea
     return assess_actual(search.drive, SpeedController.from_gains(nominal[0].physical_gains), responses=False).margins
 
 
-def _free_ratios(free: Optional[Union[str, Sequence[str]]], loaded: "DesignSpec") -> list[str]:
+def _free_ratios(free: str | Sequence[str] | None, loaded: DesignSpec) -> list[str]:
     """The ratios tune searches: the argument's, else the spec's, else gamma_4 alone."""
     names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
     names = names or loaded.free or ["gamma4"]
@@ -775,7 +912,7 @@ def _free_ratios(free: Optional[Union[str, Sequence[str]]], loaded: "DesignSpec"
     return names
 
 
-def _nominal(plant: "TwoMassPlant", ratios: list[float]) -> Optional[tuple["TwoMassDesign", "Assessment"]]:
+def _nominal(plant: TwoMassPlant, ratios: list[float]) -> tuple[TwoMassDesign, Assessment] | None:
     """The nominal m-IPD design beside the tuned one, and its assessment; None where it does not exist."""
     from ..core.drive.assessment import assess_design
     from ..core.drive.twomass import design_mipd
@@ -807,11 +944,11 @@ class VarySetup:
         ``core.drive.vary.vary_block(plan, b)`` computes block b, b = 0 .. plan.blocks - 1.
     """
 
-    spec: "DesignSpec"
-    design: "TwoMassDesign"
+    spec: DesignSpec
+    design: TwoMassDesign
     plan: Any
 
-    def block(self, index: int, progress: Optional[Callable[[int, int], None]] = None) -> list:
+    def block(self, index: int, progress: Callable[[int, int], None] | None = None) -> list:
         """The rows (core.drive.vary.VaryRow) of block `index`: a pure function of the plan and the index."""
         from ..core.drive.vary import vary_block
 
@@ -839,17 +976,24 @@ def _change_of(name: str, value: Any) -> Any:
     return ParameterChange(name, low, high)
 
 
-def _nominal_drive(loaded: "DesignSpec") -> Any:
+def _nominal_drive(loaded: DesignSpec) -> Any:
     from ..core.drive.vary import NominalDrive
 
     plant = loaded.plant
-    losses = {"cs": plant.cs, "bl": plant.bl, "torque_lag_s": loaded.actuator.torque_lag_s,
-              "delay_s": loaded.sensor.delay_s}
+    losses = {
+        "cs": plant.cs,
+        "bl": plant.bl,
+        "torque_lag_s": loaded.actuator.torque_lag_s,
+        "delay_s": loaded.sensor.delay_s,
+    }
     if plant.form == "normalized":
         return NominalDrive("normalized", {"q": plant.q, **losses})
     if plant.form == "measured":
-        given = {k: getattr(plant, k) for k in ("Jm", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")
-                 if getattr(plant, k) is not None}
+        given = {
+            k: getattr(plant, k)
+            for k in ("Jm", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")
+            if getattr(plant, k) is not None
+        }
         return NominalDrive("measured", {**given, **losses})
     return NominalDrive("physical", {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks, **losses})
 
@@ -864,22 +1008,28 @@ def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None
     mechanics = [k for k in nominal.values if k not in LOSS_FIELDS]
     measured = nominal.form == "measured"
     if measured and any(n in DERIVED_FIELDS for n in names) and any(n in mechanics and n != "Jm" for n in names):
-        raise SpecError("params: Jl and Ks of a measured spec are derived from its resonances; vary them or "
-                        "J, omega_a, omega_r (f_a_hz, f_r_hz), not both")
+        raise SpecError(
+            "params: Jl and Ks of a measured spec are derived from its resonances; vary them or "
+            "J, omega_a, omega_r (f_a_hz, f_r_hz), not both"
+        )
     fields = mechanics + (list(DERIVED_FIELDS) if measured else [])
     for change in changes:
         if change.name in LOSS_FIELDS:
             if nominal.values[change.name] == 0:
                 with _argument(argument, change.name):
-                    raise SpecError("its nominal value is 0, so relative changes cannot move it; "
-                                    "give it a non-zero value in the spec")
+                    raise SpecError(
+                        "its nominal value is 0, so relative changes cannot move it; "
+                        "give it a non-zero value in the spec"
+                    )
         elif change.name not in fields:
             with _argument(argument, change.name):
-                raise SpecError(f"this spec's plant is given by {', '.join(fields)} "
-                                f"(and the drive as built by {', '.join(LOSS_FIELDS)})")
+                raise SpecError(
+                    f"this spec's plant is given by {', '.join(fields)} "
+                    f"(and the drive as built by {', '.join(LOSS_FIELDS)})"
+                )
 
 
-def _vary_changes(param: Optional[str], change: Sequence[float], params: Optional[Any]) -> list:
+def _vary_changes(param: str | None, change: Sequence[float], params: Any | None) -> list:
     """The ParameterChange of each varied field, from `params` or from the older `param` and `change`."""
     if params is None:
         if param is None:
@@ -895,9 +1045,16 @@ def _vary_changes(param: Optional[str], change: Sequence[float], params: Optiona
     return [_change_of(str(name), value) for name, value in params.items()]
 
 
-def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[float] = (-0.2, 0.2),
-              points: int = 5, params: Optional[Any] = None, samples: Optional[int] = None,
-              seed: int = 0) -> VarySetup:
+def vary_plan(
+    spec: SpecSource,
+    param: str | None = None,
+    *,
+    change: Sequence[float] = (-0.2, 0.2),
+    points: int = 5,
+    params: Any | None = None,
+    samples: int | None = None,
+    seed: int = 0,
+) -> VarySetup:
     """Check a ``cdm vary`` of a design spec and design its fixed controller; no row is computed.
 
     Parameters
@@ -956,8 +1113,10 @@ def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence
         if any(c.distribution == "normal" for c in changes):
             raise SpecError("a normal distribution needs samples (Monte-Carlo); a grid takes (low, high)")
         if points ** len(changes) > MAX_VARY_ROWS:
-            raise SpecError(f"the grid has {points}^{len(changes)} = {points ** len(changes):,} rows, more than "
-                            f"{MAX_VARY_ROWS:,}; give fewer points or use samples")
+            raise SpecError(
+                f"the grid has {points}^{len(changes)} = {points ** len(changes):,} rows, more than "
+                f"{MAX_VARY_ROWS:,}; give fewer points or use samples"
+            )
         _check_grid_corners(nominal, changes)
     else:
         samples = _count(samples, "samples", MAX_VARY_ROWS)
@@ -965,9 +1124,17 @@ def vary_plan(spec: SpecSource, param: Optional[str] = None, *, change: Sequence
         raise SpecError(f"seed must be a whole number >= 0, got {seed!r}")
     result, _ = design_of(loaded)
     target = loaded.to_target()
-    plan = VaryPlan(nominal, SpeedController.from_gains(result.physical_gains), tuple(changes),
-                    loaded.disturbance.load_torque, loaded.to_requirements(), target.output if target else "load",
-                    points, samples, seed)
+    plan = VaryPlan(
+        nominal,
+        SpeedController.from_gains(result.physical_gains),
+        tuple(changes),
+        loaded.disturbance.load_torque,
+        loaded.to_requirements(),
+        target.output if target else "load",
+        points,
+        samples,
+        seed,
+    )
     return VarySetup(loaded, result, plan)
 
 
@@ -983,9 +1150,17 @@ def _check_grid_corners(nominal: Any, changes: list) -> None:
             raise SpecError(f"the change would take the drive outside its range at {shown}: {why}") from None
 
 
-def vary_blocks(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[float] = (-0.2, 0.2),
-                points: int = 5, params: Optional[Any] = None, samples: Optional[int] = None, seed: int = 0,
-                progress: Optional[Callable[[int, int], None]] = None) -> Iterator[list]:
+def vary_blocks(
+    spec: SpecSource,
+    param: str | None = None,
+    *,
+    change: Sequence[float] = (-0.2, 0.2),
+    points: int = 5,
+    params: Any | None = None,
+    samples: int | None = None,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> Iterator[list]:
     """`vary` block by block, for runs too long to hold: checked when called, then one list of
     core.drive.vary.VaryRow per block of core.drive.vary.MONTE_CARLO_BLOCK rows, in order.
 
@@ -1025,7 +1200,7 @@ def vary_blocks(spec: SpecSource, param: Optional[str] = None, *, change: Sequen
     return _blocks(setup, progress)
 
 
-def _blocks(setup: VarySetup, progress: Optional[Callable[[int, int], None]]) -> Iterator[list]:
+def _blocks(setup: VarySetup, progress: Callable[[int, int], None] | None) -> Iterator[list]:
     plan = setup.plan
     for b in range(plan.blocks):
         rows = setup.block(b)
@@ -1052,8 +1227,8 @@ class VaryReport:
         Worst case per figure and loop, with the row that gives it; the share that meets the spec.
     """
 
-    spec: "DesignSpec"
-    design: "TwoMassDesign"
+    spec: DesignSpec
+    design: TwoMassDesign
     setup: VarySetup
     rows: tuple
     summary: Any
@@ -1069,13 +1244,18 @@ class VaryReport:
         return self.summary.met == self.summary.rows
 
     @property
-    def variations(self) -> tuple["Variation", ...]:
+    def variations(self) -> tuple[Variation, ...]:
         """The ideal loops of the rows (core.drive.vary.Variation, built in the nominal plant's time)."""
         from ..core.drive.twomass import TwoMassPlant
         from ..core.drive.vary import vary_plants
 
-        plants = [TwoMassPlant(r.plant.Jm, r.plant.Jl, r.plant.Ks) if self.design.plant.normalized is False
-                  else TwoMassPlant.from_q(r.plant.Jm / (r.plant.Jm + r.plant.Jl)) for r in self.rows if r.plant]
+        plants = [
+            TwoMassPlant(r.plant.Jm, r.plant.Jl, r.plant.Ks)
+            if self.design.plant.normalized is False
+            else TwoMassPlant.from_q(r.plant.Jm / (r.plant.Jm + r.plant.Jl))
+            for r in self.rows
+            if r.plant
+        ]
         changes = [r.changes[0] for r in self.rows if r.plant]
         return tuple(vary_plants(self.design, plants, changes))
 
@@ -1085,18 +1265,32 @@ class VaryReport:
 
         names = [p.name for p in self.setup.plan.parameters]
         normalized = self.design.plant.normalized
-        return _json_data({**self.setup.meta(), "rows": [vary_row_to_dict(r, names, normalized) for r in self.rows],
-                           "summary": vary_summary_to_dict(self.summary, names), "all_met": self.all_met})
+        return _json_data(
+            {
+                **self.setup.meta(),
+                "rows": [vary_row_to_dict(r, names, normalized) for r in self.rows],
+                "summary": vary_summary_to_dict(self.summary, names),
+                "all_met": self.all_met,
+            }
+        )
 
-    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+    def to_control(self) -> list[dict[str, TransferFunction]]:
         """One mapping per row with a drive, keyed as in `DesignReport.to_control`: the varied ideal
         plant with the nominal physical gains, in the plant's units."""
         return [_two_mass_systems(v.plant, self.design.physical_gains) for v in self.variations]
 
 
-def vary(spec: SpecSource, param: Optional[str] = None, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
-         params: Optional[Any] = None, samples: Optional[int] = None, seed: int = 0,
-         progress: Optional[Callable[[int, int], None]] = None) -> VaryReport:
+def vary(
+    spec: SpecSource,
+    param: str | None = None,
+    *,
+    change: Sequence[float] = (-0.2, 0.2),
+    points: int = 5,
+    params: Any | None = None,
+    samples: int | None = None,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> VaryReport:
     """Hold the nominal controller and vary the drive (``cdm vary``): a grid or Monte-Carlo.
 
     Parameters
@@ -1153,8 +1347,7 @@ class VaryRun:
 
     ``row_blocks()`` may be consumed once; ``summary`` and ``all_met`` are final after that."""
 
-    def __init__(self, setup: VarySetup, progress: Optional[Callable[[int, int], None]] = None,
-                 keep_points: bool = True):
+    def __init__(self, setup: VarySetup, progress: Callable[[int, int], None] | None = None, keep_points: bool = True):
         from ..core.drive.vary import SummaryBuilder
 
         self.setup = setup

@@ -7,16 +7,16 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import math
 import io
 import json
+import math
 import os
 from dataclasses import dataclass
 from numbers import Real
-from typing import TYPE_CHECKING, Any, Optional
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError, SpecError
-from ._shared import design_of, SpecSource, _design_spec, _is_yaml_text, _json_data
+from ._shared import SpecSource, _design_spec, _is_yaml_text, _json_data, design_of
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from ..core.drive.sampled_controller import SampledController
@@ -59,8 +59,8 @@ class ExportReport:
         limit, then a load step): ``simulate(spec, reference=..., load_torque=..., sample_time=...)``.
     """
 
-    spec: "DesignSpec"
-    controller: "SampledController"
+    spec: DesignSpec
+    controller: SampledController
     language: str
     prefix: str
     single: bool
@@ -69,14 +69,16 @@ class ExportReport:
     computation_delay: int
     stable: bool = True
     largest_pole_magnitude: float = 0.0
-    vectors: Optional["SimulationReport"] = None
+    vectors: SimulationReport | None = None
 
     @property
     def problems(self) -> tuple[str, ...]:
         """Why the command exits 1: the sampled loop is unstable on the drive as built."""
         if not self.stable:
-            return (f"the sampled loop on the drive as built is unstable with this controller: a closed-loop "
-                    f"pole has |z| = {self.largest_pole_magnitude:.6g}",)
+            return (
+                f"the sampled loop on the drive as built is unstable with this controller: a closed-loop "
+                f"pole has |z| = {self.largest_pole_magnitude:.6g}",
+            )
         return () if self.vectors is None else self.vectors.problems
 
     def vectors_csv(self) -> str:
@@ -87,8 +89,10 @@ class ExportReport:
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(VECTOR_COLUMNS)
-        writer.writerows((repr(float(r)), repr(float(y)), repr(float(u)))
-                         for r, y, u in zip(trace.reference, trace.measured_speed, trace.torque_command))
+        writer.writerows(
+            (repr(float(r)), repr(float(y)), repr(float(u)))
+            for r, y, u in zip(trace.reference, trace.measured_speed, trace.torque_command)
+        )
         return buffer.getvalue()
 
     def test_driver(self, header: str) -> str:
@@ -108,24 +112,35 @@ class ExportReport:
         """What was exported: origin, the gains in their three forms, limits and the vectors' scenario."""
         c = self.controller
         data: dict[str, Any] = {
-            "name": self.spec.name, "spec_sha256": self.spec_sha256, "language": self.language,
+            "name": self.spec.name,
+            "spec_sha256": self.spec_sha256,
+            "language": self.language,
             "prefix": self.prefix if self.language == "c" else None,
             "real": "float" if self.single else "double",
-            "sample_time_s": c.sample_time_s, "computation_delay_samples": self.computation_delay,
+            "sample_time_s": c.sample_time_s,
+            "computation_delay_samples": self.computation_delay,
             "discretization": "tustin",
-            "gains": {"continuous": {"Ki": c.Ki, "Kp": c.Kp, "Kd": c.Kd, "Td": c.Td},
-                      "parallel": c.parallel_form(),
-                      "discrete": {k.name: k.value for k in c.constants()}},
-            "torque_max": c.torque_max, "anti_windup": c.anti_windup if c.limited else None,
+            "gains": {
+                "continuous": {"Ki": c.Ki, "Kp": c.Kp, "Kd": c.Kd, "Td": c.Td},
+                "parallel": c.parallel_form(),
+                "discrete": {k.name: k.value for k in c.constants()},
+            },
+            "torque_max": c.torque_max,
+            "anti_windup": c.anti_windup if c.limited else None,
             "tracking_time_s": c.tracking_time if c.limited and c.anti_windup == "back-calculation" else None,
-            "stable": self.stable, "largest_pole_magnitude": self.largest_pole_magnitude,
+            "stable": self.stable,
+            "largest_pole_magnitude": self.largest_pole_magnitude,
         }
         if self.vectors is not None:
             scenario = self.vectors.run.scenario
-            data["vectors"] = {"samples": int(self.vectors.run.trace.t.size), "reference": scenario.reference,
-                               "load_torque": scenario.load_torque, "load_at_s": self.vectors.run.trace.load_at_s,
-                               "saturated": bool(self.vectors.run.trace.saturated.any()),
-                               "stable": self.vectors.stable}
+            data["vectors"] = {
+                "samples": int(self.vectors.run.trace.t.size),
+                "reference": scenario.reference,
+                "load_torque": scenario.load_torque,
+                "load_at_s": self.vectors.run.trace.load_at_s,
+                "saturated": bool(self.vectors.run.trace.saturated.any()),
+                "stable": self.vectors.stable,
+            }
         return _json_data(data)
 
 
@@ -147,8 +162,9 @@ def _text_and_hash(spec: SpecSource) -> tuple[SpecSource, str, str]:
     return loaded, hashlib.sha256(canonical.encode("utf-8")).hexdigest(), "the spec's canonical JSON"
 
 
-def _vector_scenario(loaded: "DesignSpec", design, sample_time: float, computation_delay: int,
-                     reference: Optional[float]) -> tuple[float, float]:
+def _vector_scenario(
+    loaded: DesignSpec, design, sample_time: float, computation_delay: int, reference: float | None
+) -> tuple[float, float]:
     """(reference, load torque) of the vectors: a reference that asks SATURATING_FACTOR times the torque
     limit of the linear loop (3 significant digits), and the spec's load torque, below the limit."""
     from .simulation import simulate
@@ -164,16 +180,22 @@ def _vector_scenario(loaded: "DesignSpec", design, sample_time: float, computati
     # The command peaks early in the step: ten tau (the design's time scale) hold it, at most
     # PEAK_SAMPLES samples and at least 200.
     horizon = max(min(10.0 * design.tau_physical_s, PEAK_SAMPLES * sample_time), 200 * sample_time)
-    linear = simulate(loaded, reference=1.0, load_torque=0.0, limit=False, sample_time=sample_time,
-                      computation_delay=computation_delay, duration=horizon)
+    linear = simulate(
+        loaded,
+        reference=1.0,
+        load_torque=0.0,
+        limit=False,
+        sample_time=sample_time,
+        computation_delay=computation_delay,
+        duration=horizon,
+    )
     peak = float(abs(linear.run.trace.torque_command).max())
     if not (peak > 0 and math.isfinite(SATURATING_FACTOR * limit / peak)):
         return 1.0, load
     return float(f"{SATURATING_FACTOR * limit / peak:.3g}"), load
 
 
-def _check_export_arguments(language: str, name: str, single: bool, sample_time: Any,
-                            reference: Optional[float]) -> float:
+def _check_export_arguments(language: str, name: str, single: bool, sample_time: Any, reference: float | None) -> float:
     """The language, C prefix, precision and reference checked; the sample time as a positive float."""
     from ..core.drive.codegen import check_prefix
     from ..errors import CdmError
@@ -191,8 +213,9 @@ def _check_export_arguments(language: str, name: str, single: bool, sample_time:
         raise ArgumentError("{sample_time} is required", "sample_time")
     checked_time = _at_least("sample_time", sample_time)
     assert checked_time is not None
-    if reference is not None and (isinstance(reference, bool) or not isinstance(reference, Real)
-                                  or not abs(reference) < float("inf")):
+    if reference is not None and (
+        isinstance(reference, bool) or not isinstance(reference, Real) or not abs(reference) < float("inf")
+    ):
         raise ArgumentError(f"{{reference}} must be a finite number, got {reference!r}", "reference")
     return checked_time
 
@@ -202,30 +225,58 @@ def _physical_design(source: Any) -> tuple[Any, Any]:
     loaded, _ = _design_spec(source)
     design, _ = design_of(loaded)
     if design.plant.normalized:
-        raise SpecError("the spec gives the normalized plant (q alone), whose time, speed and torque have no "
-                        "units; firmware needs the physical drive: give Jm, Jl, Ks (or Jm or J with omega_a, "
-                        "omega_r)")
+        raise SpecError(
+            "the spec gives the normalized plant (q alone), whose time, speed and torque have no "
+            "units; firmware needs the physical drive: give Jm, Jl, Ks (or Jm or J with omega_a, "
+            "omega_r)"
+        )
     return loaded, design
 
 
-def _vectors(loaded: Any, design: Any, sample_time: float, delay: int, reference: Optional[float], mode: str,
-             tracking_time: Optional[float]) -> Any:
+def _vectors(
+    loaded: Any,
+    design: Any,
+    sample_time: float,
+    delay: int,
+    reference: float | None,
+    mode: str,
+    tracking_time: float | None,
+) -> Any:
     """The test vectors' run: `simulate --sample-time` of the exported program."""
     from .simulation import simulate
 
     speed, load = _vector_scenario(loaded, design, sample_time, delay, reference)
     try:
-        return simulate(loaded, reference=speed, load_torque=load, sample_time=sample_time,
-                        computation_delay=delay, anti_windup=mode, tracking_time=tracking_time)
+        return simulate(
+            loaded,
+            reference=speed,
+            load_torque=load,
+            sample_time=sample_time,
+            computation_delay=delay,
+            anti_windup=mode,
+            tracking_time=tracking_time,
+        )
     except ArgumentError as exc:  # its arguments are not export's: say what was run
-        raise ArgumentError(f"{{test_vectors}}: their run, simulate(reference={speed!r}, load_torque={load!r}, "
-                            f"sample_time={sample_time!r}), is refused: {exc}", "test_vectors") from None
+        raise ArgumentError(
+            f"{{test_vectors}}: their run, simulate(reference={speed!r}, load_torque={load!r}, "
+            f"sample_time={sample_time!r}), is refused: {exc}",
+            "test_vectors",
+        ) from None
 
 
-def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: str = "cdm_speed",
-           single: bool = False, computation_delay: Optional[int] = None, anti_windup: str = "clamp",
-           tracking_time: Optional[float] = None, reference: Optional[float] = None,
-           test_vectors: bool = True) -> ExportReport:
+def export(
+    spec: SpecSource,
+    *,
+    sample_time: float,
+    language: str = "c",
+    name: str = "cdm_speed",
+    single: bool = False,
+    computation_delay: int | None = None,
+    anti_windup: str = "clamp",
+    tracking_time: float | None = None,
+    reference: float | None = None,
+    test_vectors: bool = True,
+) -> ExportReport:
     """The spec's controller, sampled, as source code (``cdm export``).
 
     The code runs the program of `cdm simulate --sample-time` (Tustin discretization of the
@@ -291,12 +342,14 @@ def export(spec: SpecSource, *, sample_time: float, language: str = "c", name: s
     delay = spec_computation_delay(loaded, computation_delay)
     controller = sampled_controller(design, sample_time, loaded.actuator.torque_max, mode, tracking_time)
     provenance = Provenance(loaded.name, digest, hashed, __version__, delay, design.controller)
-    code = (c_header(controller, provenance, name, single) if language == "c"
-            else python_module(controller, provenance))
+    code = c_header(controller, provenance, name, single) if language == "c" else python_module(controller, provenance)
     from ..core.drive.sampled_simulation import sampled_loop_stable
 
     stable, largest = sampled_loop_stable(loaded.to_drive(), controller, delay)
     # an unstable loop has no torque "to reach the limit": its vectors take a unit step
-    vectors = (_vectors(loaded, design, sample_time, delay, reference if stable or reference else 1.0, mode,
-                        tracking_time) if test_vectors else None)
+    vectors = (
+        _vectors(loaded, design, sample_time, delay, reference if stable or reference else 1.0, mode, tracking_time)
+        if test_vectors
+        else None
+    )
     return ExportReport(loaded, controller, language, name, single, code, digest, delay, stable, largest, vectors)

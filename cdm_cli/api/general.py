@@ -6,9 +6,9 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Optional
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError, SpecError
 from ..limits import MAX_VARY_WORK, SECONDS_PER_WORK
@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 
 
 # -- cdm vary on a loop spec ----------------------------------------------------------------
-def _fixed_controller(loaded: "LoopSpec", label: str) -> tuple[list[float], list[list[float]]]:
+def _fixed_controller(loaded: LoopSpec, label: str) -> tuple[list[float], list[list[float]]]:
     """(Ac, [Bck]) as numbers: the spec's, or the one solution of its gamma/tau or target at the
     nominal parameters when the coefficients are names."""
     ac, feedback = list(loaded.controller.Ac), loaded.feedback()
@@ -31,13 +31,17 @@ def _fixed_controller(loaded: "LoopSpec", label: str) -> tuple[list[float], list
     if not names:
         return ac, feedback
     if loaded.gamma is None and loaded.target_polynomial is None:
-        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns and the spec gives neither gamma nor "
-                        "target_polynomial to solve for them; give numbers or the ratios")
+        raise SpecError(
+            f"{label}: controller: {', '.join(names)} are unknowns and the spec gives neither gamma nor "
+            "target_polynomial to solve for them; give numbers or the ratios"
+        )
     result = solve(loaded).result
     if len(result.solutions) != 1:
         taus = ", ".join(f"{s.tau:.6g}" for s in result.solutions)
-        raise SpecError(f"{label}: the design has {len(result.solutions)} solutions (tau = {taus}); give tau, or "
-                        "the controller as numbers, to say which one is held")
+        raise SpecError(
+            f"{label}: the design has {len(result.solutions)} solutions (tau = {taus}); give tau, or "
+            "the controller as numbers, to say which one is held"
+        )
     values = result.solutions[0].controller
     fill = lambda p: [values[c] if isinstance(c, str) else c for c in p]  # noqa: E731
     return fill(ac), [fill(b) for b in feedback]
@@ -65,7 +69,7 @@ class LoopVaryReport:
         The exact intervals of the parameter with a stable loop, when asked for.
     """
 
-    spec: "LoopSpec"
+    spec: LoopSpec
     parameter: str
     nominal: float
     controller: tuple[list[float], list[list[float]]]
@@ -96,12 +100,19 @@ class LoopVaryReport:
 
         ac, feedback = self.controller
         r = self.stability_range
-        return _json_data({"name": self.spec.name, "parameter": self.parameter, "nominal": self.nominal,
-                           "outputs": self.spec.plant.output_names(), "controller": {"Ac": ac, "Bc": feedback},
-                           "rows": loop_variation_rows(self.rows),
-                           "stability_range": None if r is None else parameter_range_to_dict(r)})
+        return _json_data(
+            {
+                "name": self.spec.name,
+                "parameter": self.parameter,
+                "nominal": self.nominal,
+                "outputs": self.spec.plant.output_names(),
+                "controller": {"Ac": ac, "Bc": feedback},
+                "rows": loop_variation_rows(self.rows),
+                "stability_range": None if r is None else parameter_range_to_dict(r),
+            }
+        )
 
-    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+    def to_control(self) -> list[dict[str, TransferFunction]]:
         """One mapping per value, keyed as `LoopReport.to_control`: the varied plant, the held controller.
         One output only."""
         if self.spec.plant.outputs is not None:
@@ -133,7 +144,9 @@ def _check_vary_work(points: int, order: int) -> None:
         raise ArgumentError(
             f"{{points}} {points} on a loop of order {order}: {points} x {order} = {work:,} is above the bound of "
             f"{MAX_VARY_WORK:,} (points x order), an estimated {minutes:.0f} min or more of computing; use at most "
-            f"{MAX_VARY_WORK // max(order, 1):,} points at this order", "points")
+            f"{MAX_VARY_WORK // max(order, 1):,} points at this order",
+            "points",
+        )
 
 
 def _changes(change: Any) -> tuple[float, float]:
@@ -144,7 +157,7 @@ def _changes(change: Any) -> tuple[float, float]:
     return low, high
 
 
-def _nominal_value(loaded: "LoopSpec", label: str, param: str) -> float:
+def _nominal_value(loaded: LoopSpec, label: str, param: str) -> float:
     """The nominal value of one of the spec's parameters; refused when the spec has no such
     parameter, or when it is 0, which no relative change moves."""
     parameters = dict(loaded.parameters or {})
@@ -152,13 +165,24 @@ def _nominal_value(loaded: "LoopSpec", label: str, param: str) -> float:
         known = ", ".join(parameters) or "none (add a parameters: mapping and use its names in the plant)"
         raise ArgumentError(f"{{param}} {param}: not a parameter of {label} (parameters: {known})", "param")
     if parameters[param] == 0:
-        raise ArgumentError(f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
-                            "move it; give it a non-zero nominal value", "param", "change")
+        raise ArgumentError(
+            f"{{param}} {param}: its nominal value is 0, so relative changes ({{change}}) cannot "
+            "move it; give it a non-zero nominal value",
+            "param",
+            "change",
+        )
     return parameters[param]
 
 
-def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 0.2), points: int = 5,
-              stability_range: bool = False, progress: Optional[Callable[[int, int], None]] = None) -> LoopVaryReport:
+def vary_loop(
+    spec: SpecSource,
+    param: str,
+    *,
+    change: Sequence[float] = (-0.2, 0.2),
+    points: int = 5,
+    stability_range: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> LoopVaryReport:
     """Hold a loop spec's controller and vary one of its parameters (``cdm vary`` on a loop spec).
 
     Parameters
@@ -233,8 +257,11 @@ def vary_loop(spec: SpecSource, param: str, *, change: Sequence[float] = (-0.2, 
     controller = _fixed_controller(loaded, label)
     held = LoopVaryReport(loaded, param, nominal, controller, ())
     _check_vary_work(points, len(closed_loop(held.problem_at(nominal))) - 1)
-    rows = tuple(vary_parameter(held.problem_at, param, nominal, np.linspace(low, high, points),
-                                loaded.plant.output_names(), progress))
+    rows = tuple(
+        vary_parameter(
+            held.problem_at, param, nominal, np.linspace(low, high, points), loaded.plant.output_names(), progress
+        )
+    )
     found = parameter_range(held.problem_at, param, nominal) if stability_range else None
     return LoopVaryReport(loaded, param, nominal, controller, rows, found)
 
@@ -252,8 +279,8 @@ class SolveReport:
         The structure of the equations, the solutions and the rejected candidates.
     """
 
-    spec: "LoopSpec"
-    result: "SolveResult"
+    spec: LoopSpec
+    result: SolveResult
 
     @property
     def all_unstable(self) -> bool:
@@ -266,7 +293,7 @@ class SolveReport:
 
         return _json_data(solve_to_dict(self.spec.name, self.result))
 
-    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+    def to_control(self) -> list[dict[str, TransferFunction]]:
         """One mapping per solution (in the order of ``solutions``), with the keys of
         `LoopReport.to_control`: the controller's names replaced by the solved values."""
         num, den = self.spec.plant.polynomials()
@@ -323,8 +350,9 @@ def solve(spec: SpecSource) -> SolveReport:
 
     loaded, label = _loop_spec(spec)
     if loaded.gamma is None and loaded.target_polynomial is None:
-        raise SpecError(f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`), "
-                        "or a target_polynomial")
+        raise SpecError(
+            f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`), or a target_polynomial"
+        )
     if not loaded.unknowns():
         raise SpecError(f"{label}: controller: no coefficient is a name, so there is nothing to solve; use cdm loop")
     den, num, ac, bc = loaded.problem()  # num and bc are lists with several outputs
@@ -348,13 +376,13 @@ class LoopReport:
         P = Ac Ap + Bc Bp analysed, the margins of L and the reference step.
     """
 
-    spec: "LoopSpec"
+    spec: LoopSpec
     result: Any  # LoopAnalysis; MultiLoopAnalysis for a plant with several outputs
     responses: Any = None  # one output: LoopResponses (control effort, input disturbance); None if unstable
-    disturbance_inputs: Optional[dict[str, Any]] = None  # one output: DisturbanceInput per named input
+    disturbance_inputs: dict[str, Any] | None = None  # one output: DisturbanceInput per named input
     degenerate: bool = False  # stable, but with margins on the edge of stability
     all_met: bool = False  # stable and not degenerate
-    problem: Optional[str] = None  # why the loop is not usable (unstable, or degenerate and why), or None
+    problem: str | None = None  # why the loop is not usable (unstable, or degenerate and why), or None
 
     @property
     def several_outputs(self) -> bool:
@@ -362,8 +390,8 @@ class LoopReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm loop -f json``."""
-        from ..report.serialize import loop_to_dict
         from ..report.general import loop_responses_to_dict, multi_loop_to_dict
+        from ..report.serialize import loop_to_dict
 
         if self.several_outputs:
             return _json_data(multi_loop_to_dict(self.spec.name, self.result))
@@ -371,7 +399,7 @@ class LoopReport:
         data |= loop_responses_to_dict(self.responses, self.disturbance_inputs, bool(self.spec.disturbances()))
         return _json_data(data)
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """``plant`` Bp/Ap, ``controller`` Bc/Ac (the feedback part), ``loop`` L = Bc Bp/(Ac Ap),
         ``sensitivity`` Ac Ap/P, ``complementary`` Bc Bp/P and, when Bp(0) != 0, ``reference``
         Ba Bp/P with Ba = P(0)/Bp(0) (Paper 001 [001]_, (1), (8)). One output only."""
@@ -380,7 +408,7 @@ class LoopReport:
         den, num, ac, bc = self.spec.problem()
         return _loop_systems(num, den, bc, ac)
 
-    def reference_step(self) -> Optional[tuple[Any, Any]]:
+    def reference_step(self) -> tuple[Any, Any] | None:
         """(t, y) samples of the reference step Ba Bp/P of the output the reference acts on, for
         pictures; None when the loop is unstable or has no prefilter."""
         import numpy as np
@@ -395,7 +423,7 @@ class LoopReport:
         return step_samples(prefilter * np.asarray(first, float), list(polynomial.coefficients))
 
 
-def _loop_verdict(result: Any, several: bool) -> tuple[bool, Optional[str]]:
+def _loop_verdict(result: Any, several: bool) -> tuple[bool, str | None]:
     """(degenerate, the problem or None) of an analysed loop: unstable, or stable with |phase
     margin| under 1 deg or Ms or Mt over 100."""
     from ..core.drive.assessment import degenerate_note, is_degenerate
@@ -417,7 +445,7 @@ def _loop_verdict(result: Any, several: bool) -> tuple[bool, Optional[str]]:
     return False, None
 
 
-def _loop_report(loaded: Any, result: Any, *parts: Any) -> "LoopReport":
+def _loop_report(loaded: Any, result: Any, *parts: Any) -> LoopReport:
     several = loaded.plant.outputs is not None
     degenerate, problem = _loop_verdict(result, several)
     all_met = problem is None if several else bool(result.margins.stable and not degenerate)
@@ -464,8 +492,9 @@ def loop(spec: SpecSource) -> LoopReport:
     loaded, label = _loop_spec(spec)
     names = loaded.unknowns()
     if names:
-        raise SpecError(f"{label}: controller: {', '.join(names)} are unknowns; "
-                        "cdm loop needs numbers (cdm solve finds them)")
+        raise SpecError(
+            f"{label}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)"
+        )
     import numpy as np
 
     if loaded.plant.outputs is not None:
@@ -476,15 +505,29 @@ def loop(spec: SpecSource) -> LoopReport:
         for b, n in zip(bcs, nums):
             closed = np.polyadd(closed, np.polymul(b, n))
         closed = np.trim_zeros(closed, "f")
-        require_proper_responses(ac, bcs, den, {f"a disturbance at the plant input (output {name})": n
-                                                for name, n in zip(loaded.plant.output_names(), nums)}, closed)
+        require_proper_responses(
+            ac,
+            bcs,
+            den,
+            {
+                f"a disturbance at the plant input (output {name})": n
+                for name, n in zip(loaded.plant.output_names(), nums)
+            },
+            closed,
+        )
         return _loop_report(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
     from ..core.general.multi_output import disturbance_input, single_output_responses
 
     den, num, ac, bc = loaded.problem()
     closed = np.trim_zeros(np.polyadd(np.polymul(ac, den), np.polymul(bc, num)), "f")
-    require_proper_responses(ac, bc, den, {"a disturbance at the plant input": num}
-                             | {f"the disturbance {name}": bd for name, bd in loaded.disturbances().items()}, closed)
+    require_proper_responses(
+        ac,
+        bc,
+        den,
+        {"a disturbance at the plant input": num}
+        | {f"the disturbance {name}": bd for name, bd in loaded.disturbances().items()},
+        closed,
+    )
     result = analyze_loop(den, num, ac, bc)
     if not result.polynomial.stable:
         return _loop_report(loaded, result)

@@ -10,7 +10,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Optional, Union
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError
 from ._shared import _json_data
@@ -36,8 +36,8 @@ class IdentifyReport:
         The measurement: frequencies in rad/s, complex response in rad/s per N m, its source.
     """
 
-    fit: "DriveFit"
-    measured: "FrequencyResponse"
+    fit: DriveFit
+    measured: FrequencyResponse
 
     @property
     def controller(self) -> str:
@@ -72,7 +72,7 @@ class IdentifyReport:
         m = self.measured
         return _json_data(identify_to_dict(self.fit, m.source, float(m.omega[0]), float(m.omega[-1])))
 
-    def to_spec(self, name: Optional[str] = None, date: Optional[str] = None, command: Optional[str] = None) -> str:
+    def to_spec(self, name: str | None = None, date: str | None = None, command: str | None = None) -> str:
         """The identified design spec, YAML text as ``cdm identify -o FILE`` writes it.
 
         `name` defaults to the measurement's file name, `date` to today (ISO), and `command`
@@ -88,15 +88,20 @@ class IdentifyReport:
         date = date or datetime.date.today().isoformat()
         return identified_spec(self.to_dict(), name, date, command or f"cdm_cli.identify({source!r})", self.controller)
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """``plant``: torque command to motor speed of the identified drive, torque lag included;
         the delay e^(-s delay_s) is left out (``control.pade`` approximates it)."""
         return {"plant": _drive_plant(self.fit.plant)}
 
 
-def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, with_lag: bool = False,
-             with_delay: bool = False, fix: Optional[Mapping[str, float]] = None,
-             columns: Optional[Mapping[str, str]] = None) -> IdentifyReport:
+def identify(
+    measurement: str | os.PathLike[str] | tuple[Any, Any],
+    *,
+    with_lag: bool = False,
+    with_delay: bool = False,
+    fix: Mapping[str, float] | None = None,
+    columns: Mapping[str, str] | None = None,
+) -> IdentifyReport:
     """Fit the damped two-mass drive to a measured frequency response (``cdm identify``).
 
     The model is wm/Tm = (Jl s^2 + cs s + Ks) / (s (Jm Jl s^2 + cs J s + Ks J)), J = Jm + Jl,
@@ -167,8 +172,9 @@ def identify(measurement: Union[str, "os.PathLike[str]", tuple[Any, Any]], *, wi
     elif isinstance(measurement, (str, os.PathLike)):
         measured = read_frf(measurement, dict(columns or {}))
     else:
-        raise ArgumentError(f"{{measurement}}: expected a path or (omega, response), got "
-                            f"{type(measurement).__name__}", "measurement")
+        raise ArgumentError(
+            f"{{measurement}}: expected a path or (omega, response), got {type(measurement).__name__}", "measurement"
+        )
     try:
         fit = fit_drive(measured.omega, measured.response, with_lag, with_delay, dict(fix or {}))
     except (BadMeasurement, UndeterminedParameter) as exc:

@@ -10,21 +10,21 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Integral, Real
-from typing import TYPE_CHECKING, Any, Optional
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError
 from ..numerals import as_float
-from ._shared import design_of, MAX_ORDER, SpecSource, _design_spec, _json_data
+from ._shared import MAX_ORDER, SpecSource, _design_spec, _json_data, design_of
 from ._systems import _tf, _two_mass_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from control import TransferFunction
 
+    from ..core.drive.twomass import TwoMassDesign
     from ..core.poly.analysis import PolynomialAnalysis
     from ..core.poly.search import Gamma1Result
     from ..core.poly.sensitivity import Sensitivities
     from ..core.poly.target import TargetPolynomial
-    from ..core.drive.twomass import TwoMassDesign
 
 
 # -- cdm analyze ---------------------------------------------------------------------------------
@@ -39,7 +39,7 @@ class AnalysisReport:
         metrics and magnitude shape of G = a0/P.
     """
 
-    analysis: "PolynomialAnalysis"
+    analysis: PolynomialAnalysis
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm analyze -f json``."""
@@ -47,7 +47,7 @@ class AnalysisReport:
 
         return _json_data(analysis_to_dict(self.analysis))
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """``reference``: the all-pole G = a0/P, the reference response of a loop with this
         characteristic polynomial and zero steady-state error."""
         coefficients = self.analysis.coefficients
@@ -100,8 +100,9 @@ def _coefficients(coefficients: Any) -> list[float]:
             raise TypeError  # a string is not a list of its characters
         values = list(coefficients)
     except TypeError:
-        raise ArgumentError(f"{{coefficients}} {coefficients!r}: expected a sequence of numbers, highest power first",
-                            "coefficients") from None
+        raise ArgumentError(
+            f"{{coefficients}} {coefficients!r}: expected a sequence of numbers, highest power first", "coefficients"
+        ) from None
     if len(values) > MAX_ORDER + 1:  # counted before anything else is built
         raise ArgumentError(f"{len(values)} coefficients: at most {MAX_ORDER + 1} (degree {MAX_ORDER})", "coefficients")
     numbers = []
@@ -109,8 +110,9 @@ def _coefficients(coefficients: Any) -> list[float]:
         try:
             numbers.append(as_float(value))
         except (TypeError, ValueError):
-            raise ArgumentError(f"{value!r} is not a number: coefficients must be numbers, highest power first",
-                                "coefficients") from None
+            raise ArgumentError(
+                f"{value!r} is not a number: coefficients must be numbers, highest power first", "coefficients"
+            ) from None
     if len(numbers) < 3:
         raise ArgumentError("give at least three coefficients (degree 2 or more), highest power first", "coefficients")
     if not all(abs(v) < float("inf") for v in numbers) or any(v == 0 for v in numbers):
@@ -120,13 +122,15 @@ def _coefficients(coefficients: Any) -> list[float]:
 
 # -- the polynomial toolkit: cdm target, diagram, responses, gamma1-search, sensitivity ---------
 
+
 def _ratio_list(gamma: Any) -> list[float]:
     """gamma_1 .. gamma_{n-1}, each positive and finite; at most MAX_ORDER - 1 of them."""
     try:
         values = [as_float(g) for g in gamma]
     except (TypeError, ValueError):
-        raise ArgumentError(f"{{gamma}} {gamma!r}: expected numbers such as [2.5, 2, 2, 2], gamma_1 first",
-                            "gamma") from None
+        raise ArgumentError(
+            f"{{gamma}} {gamma!r}: expected numbers such as [2.5, 2, 2, 2], gamma_1 first", "gamma"
+        ) from None
     if len(values) > MAX_ORDER - 1:
         raise ArgumentError(f"{{gamma}}: {len(values)} ratios, at most {MAX_ORDER - 1} (order {MAX_ORDER})", "gamma")
     if not values or not all(0.0 < v < float("inf") for v in values):
@@ -134,7 +138,7 @@ def _ratio_list(gamma: Any) -> list[float]:
     return values
 
 
-def _preset_or_gamma(order: Optional[int], preset: Optional[str], gamma1: Optional[float], gamma: Any) -> list[float]:
+def _preset_or_gamma(order: int | None, preset: str | None, gamma1: float | None, gamma: Any) -> list[float]:
     """The ratios of `gamma`, or of a named preset (None: nominal) for `order`: as the commands
     choose them.
 
@@ -148,8 +152,12 @@ def _preset_or_gamma(order: Optional[int], preset: Optional[str], gamma1: Option
     if gamma is not None and gamma1 is not None:
         raise ArgumentError("give {gamma} or {gamma1} (with {preset} theorem5), not both", "gamma", "gamma1", "preset")
     if gamma is not None and preset is not None:
-        raise ArgumentError("give {gamma} or {preset} (with {order}), not both: the ratios are one or the other",
-                            "gamma", "preset", "order")
+        raise ArgumentError(
+            "give {gamma} or {preset} (with {order}), not both: the ratios are one or the other",
+            "gamma",
+            "preset",
+            "order",
+        )
     preset = "nominal" if preset is None else preset
     if gamma is not None:
         values = _ratio_list(gamma)
@@ -161,8 +169,9 @@ def _preset_or_gamma(order: Optional[int], preset: Optional[str], gamma1: Option
     if preset not in ("nominal", "kessler", "theorem5"):
         raise ArgumentError(f"{{preset}} {preset!r}: expected 'nominal', 'kessler' or 'theorem5'", "preset")
     if gamma1 is not None and preset != "theorem5":
-        raise ArgumentError(f"{{gamma1}} is for {{preset}} theorem5; {{preset}} {preset} sets gamma_1 itself",
-                            "gamma1", "preset")
+        raise ArgumentError(
+            f"{{gamma1}} is for {{preset}} theorem5; {{preset}} {preset} sets gamma_1 itself", "gamma1", "preset"
+        )
     try:
         return preset_ratios(preset, int(order), gamma1)
     except ValueError as exc:  # the theorem5 preset without a gamma1 above 2
@@ -180,8 +189,9 @@ def _orders(orders: Any, lowest: int, too_low: str) -> list[int]:
     if min(values) < lowest:
         raise ArgumentError(too_low, "orders")
     if max(values) > MAX_ORDER:
-        raise ArgumentError(f"{{orders}} must lie between {lowest} and {MAX_ORDER}, got {min(values)} to "
-                            f"{max(values)}", "orders")
+        raise ArgumentError(
+            f"{{orders}} must lie between {lowest} and {MAX_ORDER}, got {min(values)} to {max(values)}", "orders"
+        )
     return [int(n) for n in values]
 
 
@@ -190,11 +200,11 @@ def _finite_positive(*named: tuple[str, Any]) -> bool:
     return all(not isinstance(v, bool) and isinstance(v, Real) and 0 < v < float("inf") for _, v in named)
 
 
-def _all_pole(coefficients) -> dict[str, "TransferFunction"]:
+def _all_pole(coefficients) -> dict[str, TransferFunction]:
     return {"reference": _tf([coefficients[-1]], coefficients, "reference")}
 
 
-def _unit_steps(denominators, end: Optional[float] = None) -> list[tuple[Any, Any]]:
+def _unit_steps(denominators, end: float | None = None) -> list[tuple[Any, Any]]:
     """(t, y) of the step response of the all-pole a0/P for each P, for pictures."""
     from ..core.response import step_samples
 
@@ -211,7 +221,7 @@ class TargetReport:
         Ratios, tau, coefficients (highest power first) and the step metrics of a0/P.
     """
 
-    target: "TargetPolynomial"
+    target: TargetPolynomial
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm target -f json``."""
@@ -219,7 +229,7 @@ class TargetReport:
 
         return _json_data(target_to_dict(self.target))
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """``reference``: the all-pole G = a0/P whose step metrics are reported."""
         return _all_pole(self.target.coefficients)
 
@@ -228,10 +238,17 @@ class TargetReport:
         return _unit_steps([self.target.coefficients])[0]
 
 
-def target(*, order: Optional[int] = None, preset: Optional[str] = None, gamma1: Optional[float] = None,
-           gamma: Optional[Sequence[float]] = None, tau: Optional[float] = None,
-           rise_time_s: Optional[float] = None, settling_time_s: Optional[float] = None,
-           a0: float = 1.0) -> TargetReport:
+def target(
+    *,
+    order: int | None = None,
+    preset: str | None = None,
+    gamma1: float | None = None,
+    gamma: Sequence[float] | None = None,
+    tau: float | None = None,
+    rise_time_s: float | None = None,
+    settling_time_s: float | None = None,
+    a0: float = 1.0,
+) -> TargetReport:
     """Compose a target polynomial from a time spec (``cdm target``).
 
     Parameters
@@ -291,8 +308,9 @@ def target(*, order: Optional[int] = None, preset: Optional[str] = None, gamma1:
     if not _finite_positive(*given.items(), ("a0", a0)):
         raise ArgumentError("the time and {a0} must be positive and finite", "a0", *given)
     ratios = _preset_or_gamma(order, preset, gamma1, gamma)
-    return TargetReport(compose_target(ratios, tau=tau, rise_time=rise_time_s, settling_time=settling_time_s,
-                                       a0=float(a0)))
+    return TargetReport(
+        compose_target(ratios, tau=tau, rise_time=rise_time_s, settling_time=settling_time_s, a0=float(a0))
+    )
 
 
 # -- cdm diagram ----------------------------------------------------------------------------------
@@ -318,9 +336,9 @@ class DiagramReport:
     gamma: tuple[float, ...]
     gamma_star: tuple[float, ...]
     tau: float
-    design: Optional["TwoMassDesign"] = None
-    ac_ap: Optional[tuple[float, ...]] = None
-    bc_bp: Optional[tuple[float, ...]] = None
+    design: TwoMassDesign | None = None
+    ac_ap: tuple[float, ...] | None = None
+    bc_bp: tuple[float, ...] | None = None
     assessment: Any = None  # core.drive.assessment.Assessment: the spec's target and requirements on the design
 
     @property
@@ -347,15 +365,23 @@ class DiagramReport:
         data = diagram_to_dict(self.coefficients, self.gamma, self.gamma_star, self.tau, parts)
         if self.assessment is not None:
             target = self.assessment.target
-            data["target"] = None if target is None else {
-                "output": target.output, "rise_time_s": target.rise_time_s,
-                "achieved_rise_time_s": target.achieved_rise_time_s, "met": target.met}
-            data["requirements"] = [{"name": c.name, "limit": c.limit, "value": c.value, "met": c.met}
-                                    for c in self.assessment.checks]
+            data["target"] = (
+                None
+                if target is None
+                else {
+                    "output": target.output,
+                    "rise_time_s": target.rise_time_s,
+                    "achieved_rise_time_s": target.achieved_rise_time_s,
+                    "met": target.met,
+                }
+            )
+            data["requirements"] = [
+                {"name": c.name, "limit": c.limit, "value": c.value, "met": c.met} for c in self.assessment.checks
+            ]
             data["all_met"] = self.all_met
         return _json_data(data)
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """For a design, the keys of `DesignReport.to_control` (the loop in the plant's units); for a
         polynomial, ``reference``: the all-pole G = a0/P."""
         if self.design is not None:
@@ -363,7 +389,7 @@ class DiagramReport:
         return _all_pole(self.coefficients)
 
 
-def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[SpecSource] = None) -> DiagramReport:
+def diagram(coefficients: Sequence[float] | None = None, *, spec: SpecSource | None = None) -> DiagramReport:
     """The coefficient diagram of a polynomial, or of a design's loop (``cdm diagram``).
 
     Parameters
@@ -422,9 +448,12 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
         from ..spec.design import AS_BUILT_FIELDS
 
         loaded = _design_spec(spec)[0]
-        loaded.refuse(AS_BUILT_FIELDS + ("actuator.torque_max", "disturbance.load_torque"), "cdm diagram",
-                      "a coefficient diagram draws the ideal loop's polynomial (19), which has no damping, "
-                      "lag, delay, torque limit or load")
+        loaded.refuse(
+            AS_BUILT_FIELDS + ("actuator.torque_max", "disturbance.load_torque"),
+            "cdm diagram",
+            "a coefficient diagram draws the ideal loop's polynomial (19), which has no damping, "
+            "lag, delay, torque limit or load",
+        )
         design, reachable = design_of(loaded)
         assessment = assess_design(design, loaded.to_target(), loaded.to_requirements(), reachable)
         numerator, denominator = loop_polynomials(design.plant.q, design.gains)
@@ -433,9 +462,16 @@ def diagram(coefficients: Optional[Sequence[float]] = None, *, spec: Optional[Sp
     else:
         values = _coefficients(coefficients)
     gammas = characteristic_ratios(values)
-    return DiagramReport(tuple(map(float, values)), tuple(map(float, gammas)),
-                         tuple(map(float, stability_limits(gammas))), float(time_constant(values)), design, ac_ap,
-                         bc_bp, assessment)
+    return DiagramReport(
+        tuple(map(float, values)),
+        tuple(map(float, gammas)),
+        tuple(map(float, stability_limits(gammas))),
+        float(time_constant(values)),
+        design,
+        ac_ap,
+        bc_bp,
+        assessment,
+    )
 
 
 # -- cdm responses, gamma1-search, sensitivity -----------------------------------------------------
@@ -449,27 +485,34 @@ class ResponsesReport:
         One per order, at tau = 1.
     """
 
-    targets: tuple["TargetPolynomial", ...]
+    targets: tuple[TargetPolynomial, ...]
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm responses -f json``: a list with one row per order."""
         from ..report.serialize import step_summary
 
-        return _json_data([{"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)}
-                           for t in self.targets])
+        return _json_data(
+            [
+                {"order": len(t.coefficients) - 1, "gamma": list(t.gamma), **step_summary(t.response)}
+                for t in self.targets
+            ]
+        )
 
-    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+    def to_control(self) -> list[dict[str, TransferFunction]]:
         """One mapping per order: ``reference``, the all-pole G = a0/P."""
         return [_all_pole(t.coefficients) for t in self.targets]
 
     def steps(self, end: float = 4.0) -> list[tuple[int, Any, Any]]:
         """(order, t, y) of each order's step response up to `end` (tau = 1), for pictures."""
-        return [(len(t.coefficients) - 1, *ty)
-                for t, ty in zip(self.targets, _unit_steps([t.coefficients for t in self.targets], end))]
+        return [
+            (len(t.coefficients) - 1, *ty)
+            for t, ty in zip(self.targets, _unit_steps([t.coefficients for t in self.targets], end))
+        ]
 
 
-def responses(orders: Sequence[int] = range(2, 11), *, preset: str = "nominal",
-              gamma1: Optional[float] = None) -> ResponsesReport:
+def responses(
+    orders: Sequence[int] = range(2, 11), *, preset: str = "nominal", gamma1: float | None = None
+) -> ResponsesReport:
     """Step metrics of the all-pole G = a0/P for several orders, tau = 1 (``cdm responses``).
 
     Parameters
@@ -518,7 +561,7 @@ class Gamma1Report:
         One per order: gamma_1 and the step metrics at it (tau = 1).
     """
 
-    results: tuple["Gamma1Result", ...]
+    results: tuple[Gamma1Result, ...]
 
     def to_dict(self) -> list[dict[str, Any]]:
         """The JSON of ``cdm gamma1-search -f json``: a list with one row per order."""
@@ -531,11 +574,11 @@ class Gamma1Report:
 
         return [coefficients_from_ratios([r.gamma1] + [r.others] * (r.order - 2), 1.0) for r in self.results]
 
-    def to_control(self) -> list[dict[str, "TransferFunction"]]:
+    def to_control(self) -> list[dict[str, TransferFunction]]:
         """One mapping per order: ``reference``, the all-pole G = a0/P at the gamma_1 found, tau = 1."""
         return [_all_pole(den) for den in self._polynomials()]
 
-    def steps(self, end: float = 4.0) -> list[tuple["Gamma1Result", Any, Any]]:
+    def steps(self, end: float = 4.0) -> list[tuple[Gamma1Result, Any, Any]]:
         """(result, t, y) of each order's step response at the gamma_1 found, up to `end`, for pictures."""
         return [(r, *ty) for r, ty in zip(self.results, _unit_steps(self._polynomials(), end))]
 
@@ -597,7 +640,7 @@ class SensitivityReport:
         The frequencies of the table, rad/s.
     """
 
-    result: "Sensitivities"
+    result: Sensitivities
     omega: tuple[float, ...]
 
     def to_dict(self) -> dict[str, Any]:
@@ -616,7 +659,7 @@ class SensitivityReport:
         dense = np.geomspace(self.omega[0], self.omega[-1], points)
         return dense, self.result.magnitude(dense)
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """``S_gamma1`` .. ``S_gamma{n-1}`` of eq. (6), and ``reference``, G = a0/P itself.
 
         The core keeps them at tau = 1; Theorem 4 gives S(s; tau) = S(tau s; 1), so each
@@ -627,13 +670,20 @@ class SensitivityReport:
             return np.asarray(c, float) * self.result.tau ** np.arange(len(c) - 1, -1, -1)
 
         den = at_tau(self.result.denominator)
-        systems = {f"S_gamma{i + 1}": _tf(at_tau(num), den, f"S_gamma{i + 1}")
-                   for i, num in enumerate(self.result.numerators)}
+        systems = {
+            f"S_gamma{i + 1}": _tf(at_tau(num), den, f"S_gamma{i + 1}") for i, num in enumerate(self.result.numerators)
+        }
         return {**systems, **_all_pole(den)}
 
 
-def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1.0, points: int = 61,
-                omega_min: float = 0.01, omega_max: float = 100.0) -> SensitivityReport:
+def sensitivity(
+    gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0),
+    *,
+    tau: float = 1.0,
+    points: int = 61,
+    omega_min: float = 0.01,
+    omega_max: float = 100.0,
+) -> SensitivityReport:
     """The sensitivity of G = a0/P to each characteristic ratio, eq. (6) (``cdm sensitivity``).
 
     Parameters
@@ -677,10 +727,12 @@ def sensitivity(gamma: Sequence[float] = (2.0, 2.0, 2.0, 2.0), *, tau: float = 1
     from ..core.poly.sensitivity import ratio_sensitivities
 
     ratios = _ratio_list(gamma)
-    if not (_finite_positive(("omega_min", omega_min), ("omega_max", omega_max), ("tau", tau))
-            and omega_min < omega_max):
-        raise ArgumentError("need 0 < {omega_min} < {omega_max} (rad/s) and a positive {tau}",
-                            "omega_min", "omega_max", "tau")
+    if not (
+        _finite_positive(("omega_min", omega_min), ("omega_max", omega_max), ("tau", tau)) and omega_min < omega_max
+    ):
+        raise ArgumentError(
+            "need 0 < {omega_min} < {omega_max} (rad/s) and a positive {tau}", "omega_min", "omega_max", "tau"
+        )
     if isinstance(points, bool) or not isinstance(points, Integral) or not 2 <= points <= 100_000:
         raise ArgumentError(f"{{points}} must be a whole number from 2 to 100000, got {points!r}", "points")
     grid = np.geomspace(float(omega_min), float(omega_max), int(points))

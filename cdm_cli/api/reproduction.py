@@ -7,9 +7,10 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Optional, Union
+from typing import Any
 
 from ..errors import ArgumentError
 from ._shared import _json_data
@@ -49,8 +50,12 @@ class ReproductionReport:
         return _json_data(summary(self.paper, self.figures, self.skipped, self.entries))
 
 
-def reproduce(paper: str, folder: Optional[Union[str, "os.PathLike[str]"]] = None, *,
-              progress: Optional[Callable[[str], None]] = None) -> ReproductionReport:
+def reproduce(
+    paper: str,
+    folder: str | os.PathLike[str] | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> ReproductionReport:
     """Recompute every number a paper prints and compare (``cdm reproduce``); with a folder, also
     draw its computed figures as figNN.png and write numbers.json there.
 

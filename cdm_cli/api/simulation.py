@@ -9,10 +9,10 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from numbers import Real
-from typing import TYPE_CHECKING, Any, Optional, Union
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError
-from ._shared import design_of, SpecSource, _design_spec, _json_data
+from ._shared import SpecSource, _design_spec, _json_data, design_of
 from ._systems import _drive_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -55,14 +55,14 @@ class SimulationReport:
         delay and anti-windup, and the stability of the sampled loop on the drive as built.
     """
 
-    spec: "DesignSpec"
-    design: "TwoMassDesign"
-    drive: "DrivePlant"
+    spec: DesignSpec
+    design: TwoMassDesign
+    drive: DrivePlant
     run: Any  # core.drive.as_built_response.Run
     stable: bool
-    baseline: Optional[tuple[Any, Any]] = None  # (core.drive.baseline.PiBaseline, Run)
-    baseline_stable: Optional[bool] = None
-    sampled: Optional[Any] = None  # api.sampled.SampledRun, with a sample time
+    baseline: tuple[Any, Any] | None = None  # (core.drive.baseline.PiBaseline, Run)
+    baseline_stable: bool | None = None
+    sampled: Any | None = None  # api.sampled.SampledRun, with a sample time
     changes: tuple = ()  # (field, relative change) of a varied drive: the nominal controller on it
     checks: tuple = ()  # the spec's target and requirements on this run and the loop as built (assessment.Check)
     unchecked: tuple[str, ...] = ()  # the spec's time-domain limits a run without a reference step cannot check
@@ -70,19 +70,31 @@ class SimulationReport:
     @property
     def problems(self) -> tuple[str, ...]:
         """Why the command exits 1: an unstable loop or PI baseline, or a load the torque limit cannot hold."""
-        problems = [] if self.stable else [
-            "the m-IPD loop on the drive as built is unstable" if self.sampled is None else
-            f"the sampled m-IPD loop on the drive as built is unstable: a closed-loop pole has "
-            f"|z| = {self.sampled.largest_pole_magnitude:.6g}"]
+        problems = (
+            []
+            if self.stable
+            else [
+                "the m-IPD loop on the drive as built is unstable"
+                if self.sampled is None
+                else f"the sampled m-IPD loop on the drive as built is unstable: a closed-loop pole has "
+                f"|z| = {self.sampled.largest_pole_magnitude:.6g}"
+            ]
+        )
         if self.baseline is not None and not self.baseline_stable:
             problems.append(f"the PI baseline (alpha = {self.baseline[0].alpha:g} rad/s) is unstable on this drive")
         failed = [c.name for c in self.checks if not c.met]
         if failed:
             problems.append(f"the simulated run on the drive as built misses {', '.join(failed)} of the spec")
         scenario = self.run.scenario
-        if scenario.torque_max is not None and scenario.load_torque and abs(scenario.load_torque) >= scenario.torque_max:
-            problems.append(f"the load torque {abs(scenario.load_torque):g} N m is not below the torque limit "
-                            f"{scenario.torque_max:g} N m: the drive cannot hold the load, and its speed runs away")
+        if (
+            scenario.torque_max is not None
+            and scenario.load_torque
+            and abs(scenario.load_torque) >= scenario.torque_max
+        ):
+            problems.append(
+                f"the load torque {abs(scenario.load_torque):g} N m is not below the torque limit "
+                f"{scenario.torque_max:g} N m: the drive cannot hold the load, and its speed runs away"
+            )
         return tuple(problems)
 
     @property
@@ -92,23 +104,27 @@ class SimulationReport:
         metrics, scenario = self.run.metrics, self.run.scenario
         notes: tuple[str, ...] = ()
         if self.unchecked:
-            notes = (f"without a reference step the spec's {', '.join(self.unchecked)} cannot be checked: "
-                     "give a non-zero --reference",)
+            notes = (
+                f"without a reference step the spec's {', '.join(self.unchecked)} cannot be checked: "
+                "give a non-zero --reference",
+            )
         if metrics.disturbance is None or not metrics.unsettled_at_load:
             return notes
         peak = max(m.peak_deviation for m in metrics.disturbance.values())
         if not metrics.unsettled_at_load > UNSETTLED_SHARE * peak:
             return notes
-        return notes + (f"the reference step has not settled when the load torque comes: |w - r| = "
-                f"{metrics.unsettled_at_load:.3g} rad/s at {scenario.load_at_s:g} s is "
-                f"{100 * metrics.unsettled_at_load / peak:.2g} % of the load-step peak deviation, so the load-step "
-                "figures include the reference step's tail; give a later --load-at or a larger --load-torque",)
+        return notes + (
+            f"the reference step has not settled when the load torque comes: |w - r| = "
+            f"{metrics.unsettled_at_load:.3g} rad/s at {scenario.load_at_s:g} s is "
+            f"{100 * metrics.unsettled_at_load / peak:.2g} % of the load-step peak deviation, so the load-step "
+            "figures include the reference step's tail; give a later --load-at or a larger --load-torque",
+        )
 
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """The JSON of ``cdm simulate -f json``; traces=False leaves the "trace" entries out."""
         return _json_data(self._data("lists" if traces else None))
 
-    def _data(self, traces: Optional[str]) -> dict[str, Any]:
+    def _data(self, traces: str | None) -> dict[str, Any]:
         from ..report.drive import simulation_to_dict
 
         data = simulation_to_dict(self.spec.name, self.design, self.run, self.baseline, traces)
@@ -151,7 +167,7 @@ class SimulationReport:
             data["baseline"]["trace"] = arrays["baseline"]["trace"]
         return data
 
-    def to_control(self) -> dict[str, "TransferFunction"]:
+    def to_control(self) -> dict[str, TransferFunction]:
         """The loop on the drive as built, without the measurement delay (python-control's
         transfer functions have none; ``control.pade`` approximates e^(-s delay_s)).
 
@@ -176,28 +192,43 @@ def _run(drive, controller, scenario, duration: float, step: float):
     try:
         return run_scenario(drive, controller, scenario, duration, step)
     except MemoryError:
-        raise InfeasibleDesign(f"not enough memory for {duration / step:.0f} samples (the limit is "
-                               f"{MAX_SIMULATION_SAMPLES}); give a shorter duration or a longer step") from None
+        raise InfeasibleDesign(
+            f"not enough memory for {duration / step:.0f} samples (the limit is "
+            f"{MAX_SIMULATION_SAMPLES}); give a shorter duration or a longer step"
+        ) from None
 
 
-def _at_least(name: str, value: Any, allow_zero: bool = False) -> Optional[float]:
+def _at_least(name: str, value: Any, allow_zero: bool = False) -> float | None:
     """None, or a finite number above 0 (at least 0 with allow_zero)."""
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, Real):
         raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
     if not ((0 <= value if allow_zero else 0 < value) and math.isfinite(value)):
-        raise ArgumentError(f"{{{name}}} must be {'non-negative' if allow_zero else 'positive'} and finite, "
-                            f"got {value}", name)
+        raise ArgumentError(
+            f"{{{name}}} must be {'non-negative' if allow_zero else 'positive'} and finite, got {value}", name
+        )
     return float(value)
 
 
-def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[float] = None,
-             load_at: Optional[float] = None, torque_max: Optional[float] = None, limit: bool = True,
-             anti_windup: Union[bool, str] = True, duration: Optional[float] = None, step: Optional[float] = None,
-             baseline: Optional[str] = None, alpha: Optional[float] = None,
-             sample_time: Optional[float] = None, computation_delay: Optional[int] = None,
-             tracking_time: Optional[float] = None, vary: Optional[Any] = None) -> SimulationReport:
+def simulate(
+    spec: SpecSource,
+    *,
+    reference: float = 1.0,
+    load_torque: float | None = None,
+    load_at: float | None = None,
+    torque_max: float | None = None,
+    limit: bool = True,
+    anti_windup: bool | str = True,
+    duration: float | None = None,
+    step: float | None = None,
+    baseline: str | None = None,
+    alpha: float | None = None,
+    sample_time: float | None = None,
+    computation_delay: int | None = None,
+    tracking_time: float | None = None,
+    vary: Any | None = None,
+) -> SimulationReport:
     """Simulate the spec's design in time on the drive as built (``cdm simulate``).
 
     The torque command limited before the lag; exact between switchings, each located inside its step.
@@ -256,25 +287,30 @@ def simulate(spec: SpecSource, *, reference: float = 1.0, load_torque: Optional[
     >>> d["stable"], d["scenario"]["torque_max"], d["metrics"]["saturated"], round(d["trace"]["load_speed"][-1], 3)
     (True, 5.0, False, 10.0)
     """
-    load_at, torque_max, duration, step, alpha = _check_arguments(reference, load_torque, load_at, torque_max, limit,
-                                                                  duration, step, baseline, alpha)
-    sample_time, mode, tracking_time = _check_controller(sample_time, step, baseline, computation_delay, anti_windup,
-                                                         tracking_time)
+    load_at, torque_max, duration, step, alpha = _check_arguments(
+        reference, load_torque, load_at, torque_max, limit, duration, step, baseline, alpha
+    )
+    sample_time, mode, tracking_time = _check_controller(
+        sample_time, step, baseline, computation_delay, anti_windup, tracking_time
+    )
     loaded, _ = _design_spec(spec)
     design, _ = design_of(loaded)
     nominal_drive, drive, changes = _drives(loaded, vary)
     h = _step(drive, step) if sample_time is None else sample_time
     load_torque, torque_max = _spec_defaults(loaded, load_torque, torque_max, limit)
-    scenario, duration = _scenario(design, drive, reference, load_torque, torque_max, mode, load_at, duration, h,
-                                   sample_time)
+    scenario, duration = _scenario(
+        design, drive, reference, load_torque, torque_max, mode, load_at, duration, h, sample_time
+    )
     if sample_time is not None:
-        return _sampled_report(loaded, design, drive, scenario, duration, sample_time, computation_delay,
-                               mode, tracking_time, changes)
-    return _continuous_runs(loaded, design, nominal_drive, drive, scenario, duration, h, baseline, alpha, changes,
-                            tracking_time)
+        return _sampled_report(
+            loaded, design, drive, scenario, duration, sample_time, computation_delay, mode, tracking_time, changes
+        )
+    return _continuous_runs(
+        loaded, design, nominal_drive, drive, scenario, duration, h, baseline, alpha, changes, tracking_time
+    )
 
 
-def _drives(loaded: "DesignSpec", vary: Any) -> tuple[Any, Any, tuple]:
+def _drives(loaded: DesignSpec, vary: Any) -> tuple[Any, Any, tuple]:
     """(the spec's drive as built, the drive simulated: that one with the changes of `vary`, the changes)."""
     nominal_drive = drive = loaded.to_drive()
     changes = _changes(vary)
@@ -283,22 +319,42 @@ def _drives(loaded: "DesignSpec", vary: Any) -> tuple[Any, Any, tuple]:
     return nominal_drive, drive, changes
 
 
-def _sampled_report(loaded: Any, design: Any, drive: Any, scenario: Any, duration: float, sample_time: float,
-                    computation_delay: Optional[int], mode: str, tracking_time: Optional[float],
-                    changes: tuple) -> SimulationReport:
+def _sampled_report(
+    loaded: Any,
+    design: Any,
+    drive: Any,
+    scenario: Any,
+    duration: float,
+    sample_time: float,
+    computation_delay: int | None,
+    mode: str,
+    tracking_time: float | None,
+    changes: tuple,
+) -> SimulationReport:
     """The sampled controller's run, as `cdm export` writes it, on the drive as built."""
     from .sampled import sampled_run
 
     # the sampled controller's own anti-windup modes (core.drive.sampled_controller) replace the scenario's
     held = dataclasses.replace(scenario, anti_windup=mode != "none")
-    run, sampled = sampled_run(loaded, design, drive, held, duration, sample_time, computation_delay, mode,
-                               tracking_time)
+    run, sampled = sampled_run(
+        loaded, design, drive, held, duration, sample_time, computation_delay, mode, tracking_time
+    )
     return SimulationReport(loaded, design, drive, run, sampled.stable, sampled=sampled, changes=changes)
 
 
-def _continuous_runs(loaded: Any, design: Any, nominal_drive: Any, drive: Any, scenario: Any, duration: float,
-                     h: float, baseline: Optional[str], alpha: Optional[float], changes: tuple,
-                     tracking_time: Optional[float]) -> SimulationReport:
+def _continuous_runs(
+    loaded: Any,
+    design: Any,
+    nominal_drive: Any,
+    drive: Any,
+    scenario: Any,
+    duration: float,
+    h: float,
+    baseline: str | None,
+    alpha: float | None,
+    changes: tuple,
+    tracking_time: float | None,
+) -> SimulationReport:
     """The m-IPD run on the drive and, with the PI baseline, the PI's run beside it; back-calculation
     tracks with `tracking_time`, else each controller's default (core.drive.simulate)."""
     from ..core.drive.as_built_loop import SpeedController, actual_margins
@@ -308,26 +364,44 @@ def _continuous_runs(loaded: Any, design: Any, nominal_drive: Any, drive: Any, s
     def tracked(ctrl: SpeedController) -> Any:
         if scenario.torque_max is None or scenario.anti_windup != "back-calculation":
             return scenario
-        return dataclasses.replace(scenario, tracking_time_s=tracking_time if tracking_time is not None
-                                   else default_tracking_time(ctrl))
+        return dataclasses.replace(
+            scenario, tracking_time_s=tracking_time if tracking_time is not None else default_tracking_time(ctrl)
+        )
 
     controller = SpeedController.from_gains(design.physical_gains)
     run = _run(drive, controller, tracked(controller), duration, h)
     stable = actual_margins(drive, controller).stable
     checks, unchecked = _run_checks(loaded, drive, controller, run)
     if baseline is None:
-        return SimulationReport(loaded, design, drive, run, stable, changes=changes, checks=checks,
-                                unchecked=unchecked)
+        return SimulationReport(loaded, design, drive, run, stable, changes=changes, checks=checks, unchecked=unchecked)
     # The PI is tuned for the nominal drive, as the m-IPD is designed for it.
     chosen = given_alpha(nominal_drive, alpha) if alpha is not None else fastest_alpha(nominal_drive)
     pi_run = _run(drive, chosen.controller, tracked(chosen.controller), duration, h)
-    return SimulationReport(loaded, design, drive, run, stable, (chosen, pi_run),
-                            actual_margins(drive, chosen.controller).stable, changes=changes, checks=checks,
-                            unchecked=unchecked)
+    return SimulationReport(
+        loaded,
+        design,
+        drive,
+        run,
+        stable,
+        (chosen, pi_run),
+        actual_margins(drive, chosen.controller).stable,
+        changes=changes,
+        checks=checks,
+        unchecked=unchecked,
+    )
 
 
-def _check_arguments(reference: Any, load_torque: Any, load_at: Any, torque_max: Any, limit: bool, duration: Any,
-                     step: Any, baseline: Optional[str], alpha: Any) -> tuple[Optional[float], ...]:
+def _check_arguments(
+    reference: Any,
+    load_torque: Any,
+    load_at: Any,
+    torque_max: Any,
+    limit: bool,
+    duration: Any,
+    step: Any,
+    baseline: str | None,
+    alpha: Any,
+) -> tuple[float | None, ...]:
     """The arguments of `simulate` that need no spec, checked: numbers, the baseline and its
     bandwidth, one limit. Returns (load_at, torque_max, duration, step, alpha) as floats or None."""
     load_at = _at_least("load_at", load_at, allow_zero=True)
@@ -347,8 +421,14 @@ def _check_arguments(reference: Any, load_torque: Any, load_at: Any, torque_max:
     return load_at, torque_max, duration, step, alpha
 
 
-def _check_controller(sample_time: Any, step: Optional[float], baseline: Optional[str], computation_delay: Any,
-                      anti_windup: Any, tracking_time: Any) -> tuple[Optional[float], str, Optional[float]]:
+def _check_controller(
+    sample_time: Any,
+    step: float | None,
+    baseline: str | None,
+    computation_delay: Any,
+    anti_windup: Any,
+    tracking_time: Any,
+) -> tuple[float | None, str, float | None]:
     """(the sample time or None, the anti-windup mode, the tracking time or None): the anti-windup
     and the sampled controller's arguments checked; a computation delay refused without a sample time."""
     from ..core.drive.simulate import ANTI_WINDUPS
@@ -356,25 +436,35 @@ def _check_controller(sample_time: Any, step: Optional[float], baseline: Optiona
     if isinstance(anti_windup, bool):
         anti_windup = "clamp" if anti_windup else "none"
     if anti_windup not in ANTI_WINDUPS:
-        raise ArgumentError(f"{{anti_windup}} {anti_windup!r}: expected one of {', '.join(ANTI_WINDUPS)}",
-                            "anti_windup")
+        raise ArgumentError(
+            f"{{anti_windup}} {anti_windup!r}: expected one of {', '.join(ANTI_WINDUPS)}", "anti_windup"
+        )
     tracking_time = _at_least("tracking_time", tracking_time)
     if tracking_time is not None and anti_windup != "back-calculation":
-        raise ArgumentError("{tracking_time} is back-calculation's: give {anti_windup} back-calculation too",
-                            "tracking_time", "anti_windup")
+        raise ArgumentError(
+            "{tracking_time} is back-calculation's: give {anti_windup} back-calculation too",
+            "tracking_time",
+            "anti_windup",
+        )
     sample_time = _at_least("sample_time", sample_time)
     if sample_time is not None:
         from .sampled import check_sampled_arguments
 
-        return (sample_time, check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time),
-                tracking_time)
+        return (
+            sample_time,
+            check_sampled_arguments(step, baseline, computation_delay, anti_windup, tracking_time),
+            tracking_time,
+        )
     if computation_delay is not None:
-        raise ArgumentError("{computation_delay} applies to the sampled controller: give {sample_time} too",
-                            "computation_delay", "sample_time")
+        raise ArgumentError(
+            "{computation_delay} applies to the sampled controller: give {sample_time} too",
+            "computation_delay",
+            "sample_time",
+        )
     return None, anti_windup, tracking_time
 
 
-def _step(drive: Any, step: Optional[float]) -> float:
+def _step(drive: Any, step: float | None) -> float:
     """The sample step: the given one, or the default; the delay must be a whole number of steps."""
     from ..core.drive.simulate import default_step, delay_steps
 
@@ -387,8 +477,9 @@ def _step(drive: Any, step: Optional[float]) -> float:
     return h
 
 
-def _spec_defaults(loaded: Any, load_torque: Optional[float], torque_max: Optional[float],
-                   limit: bool) -> tuple[float, Optional[float]]:
+def _spec_defaults(
+    loaded: Any, load_torque: float | None, torque_max: float | None, limit: bool
+) -> tuple[float, float | None]:
     """The load torque and the torque limit, the spec's where the arguments give none."""
     if load_torque is None:
         load_torque = loaded.disturbance.load_torque if "disturbance" in loaded.model_fields_set else 0.0
@@ -397,22 +488,40 @@ def _spec_defaults(loaded: Any, load_torque: Optional[float], torque_max: Option
     return load_torque, torque_max
 
 
-def _scenario(design: Any, drive: Any, reference: float, load_torque: float, torque_max: Optional[float],
-              anti_windup: str, load_at: Optional[float], duration: Optional[float], h: float,
-              sample_time: Optional[float]) -> tuple[Any, float]:
+def _scenario(
+    design: Any,
+    drive: Any,
+    reference: float,
+    load_torque: float,
+    torque_max: float | None,
+    anti_windup: str,
+    load_at: float | None,
+    duration: float | None,
+    h: float,
+    sample_time: float | None,
+) -> tuple[Any, float]:
     """(the Scenario, its duration): the load step at the time given or derived, within the run."""
     from ..core.drive.simulate import Scenario
 
     load_at, duration = _timing(design, drive, reference, load_torque, torque_max, load_at, duration, h, sample_time)
     if load_torque and load_at >= duration:
         raise ArgumentError(f"{{load_at}} {load_at:g} s lies beyond the simulated {duration:g} s", "load_at")
-    return Scenario(reference=reference, load_torque=load_torque, load_at_s=load_at,
-                    torque_max=torque_max, anti_windup=anti_windup), duration
+    return Scenario(
+        reference=reference, load_torque=load_torque, load_at_s=load_at, torque_max=torque_max, anti_windup=anti_windup
+    ), duration
 
 
-def _timing(design: Any, drive: Any, reference: float, load_torque: float, torque_max: Optional[float],
-            load_at: Optional[float], duration: Optional[float], h: float,
-            sample_time: Optional[float]) -> tuple[float, float]:
+def _timing(
+    design: Any,
+    drive: Any,
+    reference: float,
+    load_torque: float,
+    torque_max: float | None,
+    load_at: float | None,
+    duration: float | None,
+    h: float,
+    sample_time: float | None,
+) -> tuple[float, float]:
     """(load_at, duration): the given ones, or derived from the ideal design's settling time plus
     the time to reach the reference at the torque limit (and, sampled, MIN_SAMPLED_SAMPLES samples);
     the number of samples bounded."""
@@ -436,22 +545,34 @@ def _timing(design: Any, drive: Any, reference: float, load_torque: float, torqu
     return load_at, duration
 
 
-def _check_samples(reference: float, torque_max: Optional[float], duration: float, h: float, derived: bool,
-                   step_name: str) -> None:
+def _check_samples(
+    reference: float, torque_max: float | None, duration: float, h: float, derived: bool, step_name: str
+) -> None:
     """Between MIN_SIMULATION_SAMPLES and MAX_SIMULATION_SAMPLES samples; a derived duration over the
     limit names the torque limit that makes it long."""
     if derived and torque_max is not None and duration / h > MAX_SIMULATION_SAMPLES:
-        raise ArgumentError(f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
-                            f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
-                            f"{duration / h:.3g} samples at a step of {h:g} s, above the limit of "
-                            f"{MAX_SIMULATION_SAMPLES}; give a larger torque limit or a {{duration}}",
-                            "reference", "torque_max", "duration")
+        raise ArgumentError(
+            f"the default duration, {duration:g} s with the time to reach the {{reference}} of "
+            f"{reference:g} rad/s at the {{torque_max}} of {torque_max:g} N m, is "
+            f"{duration / h:.3g} samples at a step of {h:g} s, above the limit of "
+            f"{MAX_SIMULATION_SAMPLES}; give a larger torque limit or a {{duration}}",
+            "reference",
+            "torque_max",
+            "duration",
+        )
     if duration / h > MAX_SIMULATION_SAMPLES:
-        raise ArgumentError(f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
-                            f"above the limit of {MAX_SIMULATION_SAMPLES}", "duration")
+        raise ArgumentError(
+            f"{{duration}} {duration:g} s at a step of {h:g} s is {duration / h:.3g} samples, "
+            f"above the limit of {MAX_SIMULATION_SAMPLES}",
+            "duration",
+        )
     if not duration / h >= MIN_SIMULATION_SAMPLES:
-        raise ArgumentError(f"{{duration}} {duration:g} s at a {{{step_name}}} of {h:g} s is {duration / h:.3g} "
-                            f"samples; give at least {MIN_SIMULATION_SAMPLES}", "duration", step_name)
+        raise ArgumentError(
+            f"{{duration}} {duration:g} s at a {{{step_name}}} of {h:g} s is {duration / h:.3g} "
+            f"samples; give at least {MIN_SIMULATION_SAMPLES}",
+            "duration",
+            step_name,
+        )
 
 
 def _changes(vary: Any) -> tuple:
@@ -459,18 +580,20 @@ def _changes(vary: Any) -> tuple:
     if vary is None:
         return ()
     if not hasattr(vary, "items"):
-        raise ArgumentError(f"{{vary}} {vary!r}: expected a mapping of fields to relative changes, e.g. {{'Jl': 0.2}}",
-                            "vary")
+        raise ArgumentError(
+            f"{{vary}} {vary!r}: expected a mapping of fields to relative changes, e.g. {{'Jl': 0.2}}", "vary"
+        )
     out = []
     for name, change in vary.items():
         if isinstance(change, bool) or not isinstance(change, Real) or not -1.0 < change < math.inf:
-            raise ArgumentError(f"{{vary}} {name}: a relative change must be a number above -1 (-100 %), got {change!r}",
-                                "vary")
+            raise ArgumentError(
+                f"{{vary}} {name}: a relative change must be a number above -1 (-100 %), got {change!r}", "vary"
+            )
         out.append((str(name), float(change)))
     return tuple(out)
 
 
-def _varied_drive(loaded: "DesignSpec", changes: tuple) -> "DrivePlant":
+def _varied_drive(loaded: DesignSpec, changes: tuple) -> DrivePlant:
     """The spec's drive as built with the changes (any field of `cdm vary`), checked as vary checks them."""
     from ..core.drive.vary import ParameterChange
     from .drive import _check_changes, _nominal_drive
@@ -484,13 +607,13 @@ def _varied_drive(loaded: "DesignSpec", changes: tuple) -> "DrivePlant":
         raise ArgumentError(f"{{vary}} {shown}: {why}", "vary") from None
 
 
-def _run_checks(loaded: "DesignSpec", drive: "DrivePlant", controller: Any, run: Any) -> tuple[tuple, tuple[str, ...]]:
+def _run_checks(loaded: DesignSpec, drive: DrivePlant, controller: Any, run: Any) -> tuple[tuple, tuple[str, ...]]:
     """The spec's target and requirements on the run: overshoot, settling and rise time of the
     target output from the simulated reference step (torque limit included), the margins from the
     loop as built (delay exact). Without a reference step the time-domain ones are not checked
     (their names are returned beside the checks)."""
-    from ..core.drive.assessment import Check, loop_requirement_checks
     from ..core.drive.as_built_response import assess_actual
+    from ..core.drive.assessment import Check, loop_requirement_checks
 
     target = loaded.to_target()
     output = target.output if target else "load"
@@ -502,6 +625,9 @@ def _run_checks(loaded: "DesignSpec", drive: "DrivePlant", controller: Any, run:
         unchecked = tuple(c.name for c in checks if c.name in timed) + (("target.rise_time",) if target else ())
         return tuple(c for c in checks if c.name not in timed), unchecked
     if target is not None:
-        checks.append(Check("target_rise_time_s", target.rise_time_s, metrics.rise_time_s,
-                            metrics.rise_time_s <= target.rise_time_s))
+        checks.append(
+            Check(
+                "target_rise_time_s", target.rise_time_s, metrics.rise_time_s, metrics.rise_time_s <= target.rise_time_s
+            )
+        )
     return tuple(checks), ()

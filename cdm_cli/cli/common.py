@@ -13,16 +13,17 @@ import os
 import signal
 import sys
 import warnings
+from collections.abc import Callable, Iterable
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Callable, Iterable, Optional
+from typing import Annotated
 
 import typer
 from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ArgumentError, CdmError
-from ..limits import MAX_ORDER
 from ..io.files import EMPTY_PATH
+from ..limits import MAX_ORDER
 from ..numerals import is_number, parse_number, parse_whole
 from .streams import StandardOutputError
 
@@ -74,8 +75,12 @@ def _coercion_message(exc, value_hint: str) -> str:
         return f"expected a number, got {shown}"
     if kind.startswith("bool_"):
         return f"expected true or false, got {shown}"
-    bounds = {"greater_than_equal": ("at least", "ge"), "greater_than": ("above", "gt"),
-              "less_than_equal": ("at most", "le"), "less_than": ("below", "lt")}
+    bounds = {
+        "greater_than_equal": ("at least", "ge"),
+        "greater_than": ("above", "gt"),
+        "less_than_equal": ("at most", "le"),
+        "less_than": ("below", "lt"),
+    }
     if kind in bounds:
         word, key = bounds[kind]
         return f"{got} is out of range: it must be {word} {ctx.get(key)}"
@@ -138,8 +143,13 @@ class CdmGroup(TyperGroup):
             if word in ("--install-completion", "--show-completion") and not ctx.resilient_parsing:
                 shell = args[position + 1]
                 if shell not in COMPLETION_SHELLS:
-                    raise _restyle(UsageError(f"{word} takes the name of a shell ({', '.join(COMPLETION_SHELLS)}) "
-                                              f"or nothing (the current shell), not {shell!r}", ctx))
+                    raise _restyle(
+                        UsageError(
+                            f"{word} takes the name of a shell ({', '.join(COMPLETION_SHELLS)}) "
+                            f"or nothing (the current shell), not {shell!r}",
+                            ctx,
+                        )
+                    )
                 from typer import completion
 
                 handler = completion.install_callback if word == "--install-completion" else completion.show_callback
@@ -193,14 +203,15 @@ class CoefficientCommand(CdmCommand):
     """
 
     def parse_args(self, ctx, args):
-        after_end = args[args.index("--") + 1:] if "--" in args else []  # words after -- are never options
+        after_end = args[args.index("--") + 1 :] if "--" in args else []  # words after -- are never options
         rest = super().parse_args(ctx, args)
         for value in ctx.params.get("coefficients") or []:
             # -2 and -inf are numbers, and -1_0 a mistyped one (the API names it as such)
             if value.startswith("-") and not (is_number(value) or value[1:2].isdigit() or value[1:2] == "."):
                 if value in after_end:
-                    raise UsageError(f"{value} comes after --, where every word is a coefficient: "
-                                     f"give the options before --", ctx)
+                    raise UsageError(
+                        f"{value} comes after --, where every word is a coefficient: give the options before --", ctx
+                    )
                 raise UsageError(f"no such option: {value}{_did_you_mean(value, ctx)}", ctx)
         return rest
 
@@ -257,17 +268,25 @@ def build_app() -> typer.Typer:
         context_settings={"help_option_names": ["-h", "--help"]},
     )
 
-    @app.callback(help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
-                  epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm design -h",
-                                  "cdm --install-completion zsh   # completion for zsh, bash, fish; none: this shell"))
-    def _main(version: Annotated[bool, typer.Option(
-            "--version", callback=_print_version, is_eager=True, help="Print the version and exit.")] = False) -> None:
+    @app.callback(
+        help="Controller design by the Coefficient Diagram Method. " + EXIT_CODES_HELP,
+        epilog=examples(
+            "cdm init drive.yaml && cdm design drive.yaml",
+            "cdm design -h",
+            "cdm --install-completion zsh   # completion for zsh, bash, fish; none: this shell",
+        ),
+    )
+    def _main(
+        version: Annotated[
+            bool, typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version and exit.")
+        ] = False,
+    ) -> None:
         pass
 
     return app
 
 
-def command(name: Optional[str] = None, **settings) -> Callable:
+def command(name: str | None = None, **settings) -> Callable:
     """A command's Typer settings (help, epilog, ...), kept on the function beside its code;
     `add_commands` registers it on the app."""
 
@@ -316,20 +335,32 @@ def as_format(value) -> Format:
 def refuse_html(value: Format) -> Format:
     """A guard where no page is written: html reaches no other output."""
     if value is Format.html:
-        raise typer.BadParameter(f"html: the review page is written by {REVIEW_COMMANDS}; "
-                                 "give table, json, csv or markdown")
+        raise typer.BadParameter(
+            f"html: the review page is written by {REVIEW_COMMANDS}; give table, json, csv or markdown"
+        )
     return value
 
 
-FormatOption = Annotated[TextFormat, typer.Option(
-    "--format", "-f", callback=as_format,
-    help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.")]
-ReviewFormatOption = Annotated[Format, typer.Option(
-    "--format", "-f",
-    help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries; html for "
-         "one self-contained page to read, print or attach, e.g. -f html -o review.html.")]
+FormatOption = Annotated[
+    TextFormat,
+    typer.Option(
+        "--format",
+        "-f",
+        callback=as_format,
+        help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.",
+    ),
+]
+ReviewFormatOption = Annotated[
+    Format,
+    typer.Option(
+        "--format",
+        "-f",
+        help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries; html for "
+        "one self-contained page to read, print or attach, e.g. -f html -o review.html.",
+    ),
+]
 OutputOption = Annotated[
-    Optional[Path], typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
+    Path | None, typer.Option("--output", "-o", help="Write to this file (whole or not at all) instead of stdout.")
 ]
 DebugOption = Annotated[bool, typer.Option("--debug", help="Show the traceback of an unexpected error.")]
 
@@ -450,8 +481,11 @@ def guarded(command: Callable) -> Callable:
                 raise
             if _left_floating_point(exc):
                 detail = exc.args[-1] if isinstance(exc, OverflowError) and exc.args else exc
-                _fail(f"the numbers leave floating point ({detail}); give the inputs in units that keep them "
-                      "within double precision", 3)
+                _fail(
+                    f"the numbers leave floating point ({detail}); give the inputs in units that keep them "
+                    "within double precision",
+                    3,
+                )
             _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", 4)
         finally:
             for signum, handler in previous.items():
@@ -486,7 +520,7 @@ def _stdout_failed(exc: OSError) -> None:
     raise CdmError(f"cannot write standard output: {exc.strerror or exc}")
 
 
-def write_output(text: str, output: Optional[Path]) -> None:
+def write_output(text: str, output: Path | None) -> None:
     """Print to stdout, or write the file whole or not at all (files.write_file)."""
     if output is None:
         try:
@@ -500,7 +534,7 @@ def write_output(text: str, output: Optional[Path]) -> None:
     write_file(output, text.encode("utf-8"))
 
 
-def write_output_blocks(blocks: Iterable[str], output: Optional[Path]) -> None:
+def write_output_blocks(blocks: Iterable[str], output: Path | None) -> None:
     """write_output of text produced block by block (a streamed sweep): to stdout as it
     comes, or into the file whole or not at all, with nothing held in memory but one block."""
     if output is None:
@@ -557,7 +591,7 @@ def render_table(renderables: list, to_file: bool) -> str:
     return console.export_text()
 
 
-def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: Optional[list] = None) -> None:
+def emit(data, format: Format, output: Path | None, tables: Callable, rows: list | None = None) -> None:
     """Render one result as JSON, CSV (one row per entry of `rows`, default the object itself) or tables."""
     from ..report.encode import to_csv_rows, to_json
 
@@ -571,7 +605,7 @@ def emit(data, format: Format, output: Optional[Path], tables: Callable, rows: O
     write_output(text, output)
 
 
-def render_tables(renderables: list, format: Format, output: Optional[Path]) -> str:
+def render_tables(renderables: list, format: Format, output: Path | None) -> str:
     """Tables for people, or Markdown: the text to write (empty when printed to the terminal already)."""
     refuse_html(format)
     if format is Format.markdown:
@@ -585,7 +619,7 @@ def picture_option(help_text: str):
     return typer.Option("--plot", help=help_text)
 
 
-def check_picture(plot: Optional[Path]) -> None:
+def check_picture(plot: Path | None) -> None:
     if plot is not None:
         from ..plots.figures import check_picture_path
 
@@ -595,7 +629,7 @@ def check_picture(plot: Optional[Path]) -> None:
 MAX_RATIOS = MAX_ORDER - 1  # gamma_1..gamma_29
 
 
-def parse_ratios(text: Optional[str], count: Optional[int] = None) -> Optional[list[float]]:
+def parse_ratios(text: str | None, count: int | None = None) -> list[float] | None:
     """`2.5,2,2,2` -> [2.5, 2.0, 2.0, 2.0]: positive finite ratios, gamma_1 first, at most MAX_RATIOS."""
     if text is None:
         return None
@@ -637,7 +671,7 @@ def parse_orders(text: str) -> list[int]:
     return orders
 
 
-def order_range(orders: Optional[str], start: Optional[int], stop: Optional[int], low: int, high: int) -> list[int]:
+def order_range(orders: str | None, start: int | None, stop: int | None, low: int, high: int) -> list[int]:
     """The orders from --from/--to (default low..high), or the list or range of --orders."""
     if orders is not None:
         if start is not None or stop is not None:
@@ -683,8 +717,10 @@ class Progress:
             elapsed = now - self._start
             left = elapsed * (total - done) / done
             try:
-                sys.stderr.write(f"cdm: {self._label} {done:,} of {total:,} ({100 * done // total} %), "
-                                 f"{elapsed:.0f} s so far, about {left:.0f} s left\n")
+                sys.stderr.write(
+                    f"cdm: {self._label} {done:,} of {total:,} ({100 * done // total} %), "
+                    f"{elapsed:.0f} s so far, about {left:.0f} s left\n"
+                )
                 sys.stderr.flush()
             except (OSError, ValueError):
                 self._next_line = None  # stderr cannot be written: the work goes on
@@ -694,5 +730,3 @@ class Progress:
     def close(self) -> None:
         if self._bar is not None:
             self._bar.stop()
-
-

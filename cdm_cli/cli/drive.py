@@ -6,22 +6,25 @@ from __future__ import annotations
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
+from ..errors import CdmError
+from ..limits import MAX_SWEEP_POINTS, MAX_VARY_POINTS
+from ..numerals import parse_number
 from .common import (
     EXIT_CODES_HELP,
     METRICS_HELP,
+    VARY_PROGRESS_FROM,
     DebugOption,
     Format,
     FormatOption,
     OutputOption,
     Progress,
     ReviewFormatOption,
-    VARY_PROGRESS_FROM,
-    command,
     check_picture,
+    command,
     emit,
     examples,
     guarded,
@@ -31,9 +34,6 @@ from .common import (
     write_output,
     write_output_blocks,
 )
-from ..errors import CdmError
-from ..limits import MAX_SWEEP_POINTS, MAX_VARY_POINTS
-from ..numerals import parse_number
 
 
 class Method(str, Enum):
@@ -41,7 +41,7 @@ class Method(str, Enum):
     zoh = "zoh"
 
 
-def positive_time(value: Optional[float]) -> Optional[float]:
+def positive_time(value: float | None) -> float | None:
     if value is not None and not 0 < value < float("inf"):
         raise typer.BadParameter(f"{value}: the sample time must be positive and finite")
     return value
@@ -55,32 +55,48 @@ def positive_time(value: Optional[float]) -> Optional[float]:
         "gamma_4 free, as the spec's controller and free say); then check the step responses, margins, "
         "Ms, Mt, the target and the requirements. " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm design specs/benchmark-drive.yaml",
-                    "cdm design specs/benchmark-drive.yaml -f json -o design.json --plot design.png",
-                    "cdm design specs/benchmark-drive.yaml --sample-time 1e-3 --method zoh",
-                    "cdm design specs/paper-q08.yaml -f markdown >> \"$GITHUB_STEP_SUMMARY\"",
-                    "cdm design - < drive.yaml"),
+    epilog=examples(
+        "cdm design specs/benchmark-drive.yaml",
+        "cdm design specs/benchmark-drive.yaml -f json -o design.json --plot design.png",
+        "cdm design specs/benchmark-drive.yaml --sample-time 1e-3 --method zoh",
+        'cdm design specs/paper-q08.yaml -f markdown >> "$GITHUB_STEP_SUMMARY"',
+        "cdm design - < drive.yaml",
+    ),
 )
 @guarded
 def design(
     spec: Annotated[Path, typer.Argument(help="YAML spec; `cdm init FILE` writes a starter.")],
     format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option(
-        "Also draw the step responses of drive and load (Fig. 9), the load step, the Bode and Nyquist "
-        "plots of L with the margins, |S| and |T| (Figs. 11, 12) and the coefficient diagram, ideal "
-        "plant and drive as built (.png or .svg), e.g. --plot design.png.")] = None,
-    sample_time: Annotated[Optional[float], typer.Option(
-        "--sample-time", callback=positive_time,
-        help="Also discretize the controller with this sample time, s, and check the sampled loop: on the "
-        "ideal plant (discrete) and, with tustin, on the drive as built with ZOH, damping, torque lag, the "
-        "measurement delay (fractions of a sample exact) and --computation-delay (discrete.actual: margins, "
-        "delay margin, step and load-step figures).")] = None,
+    plot: Annotated[
+        Path | None,
+        picture_option(
+            "Also draw the step responses of drive and load (Fig. 9), the load step, the Bode and Nyquist "
+            "plots of L with the margins, |S| and |T| (Figs. 11, 12) and the coefficient diagram, ideal "
+            "plant and drive as built (.png or .svg), e.g. --plot design.png."
+        ),
+    ] = None,
+    sample_time: Annotated[
+        float | None,
+        typer.Option(
+            "--sample-time",
+            callback=positive_time,
+            help="Also discretize the controller with this sample time, s, and check the sampled loop: on the "
+            "ideal plant (discrete) and, with tustin, on the drive as built with ZOH, damping, torque lag, the "
+            "measurement delay (fractions of a sample exact) and --computation-delay (discrete.actual: margins, "
+            "delay margin, step and load-step figures).",
+        ),
+    ] = None,
     method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
-    computation_delay: Annotated[Optional[int], typer.Option(
-        "--computation-delay", help="With --sample-time (tustin): samples from the measurement to the command's "
-        "application, for the sampled loop on the drive as built, discrete.actual (default: the spec's "
-        "sampling.computation_delay, else 1; 0 allowed). Example: --computation-delay 0.")] = None,
+    computation_delay: Annotated[
+        int | None,
+        typer.Option(
+            "--computation-delay",
+            help="With --sample-time (tustin): samples from the measurement to the command's "
+            "application, for the sampled loop on the drive as built, discrete.actual (default: the spec's "
+            "sampling.computation_delay, else 1; 0 allowed). Example: --computation-delay 0.",
+        ),
+    ] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import design as design_api
@@ -116,24 +132,37 @@ def design(
         "or a delay, each point's design on it too (as_built_ columns, dashed in --plot). "
         "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm sweep-q --from 0.25 --to 0.95 --points 200 -f csv -o sweep.csv --plot sweep.png",
-                    "cdm sweep-q --from 0.1 --to 0.95 --gamma 2.5,2,2.2,3",
-                    "cdm sweep-q specs/benchmark-drive.yaml --param Jl --from 0.001 --to 0.02 --points 50 --log"),
+    epilog=examples(
+        "cdm sweep-q --from 0.25 --to 0.95 --points 200 -f csv -o sweep.csv --plot sweep.png",
+        "cdm sweep-q --from 0.1 --to 0.95 --gamma 2.5,2,2.2,3",
+        "cdm sweep-q specs/benchmark-drive.yaml --param Jl --from 0.001 --to 0.02 --points 50 --log",
+    ),
 )
 @guarded
 def sweep_q(
-    spec: Annotated[Optional[Path], typer.Argument(help="Optional YAML spec whose plant is swept by --param.")] = None,
-    start: Annotated[Optional[float], typer.Option(
-        "--from", help="First value: of q without a SPEC (default 0.25), of --param with one (SI units).")] = None,
-    stop: Annotated[Optional[float], typer.Option(
-        "--to", help="Last value: of q without a SPEC (default 0.95), of --param with one (SI units).")] = None,
+    spec: Annotated[Path | None, typer.Argument(help="Optional YAML spec whose plant is swept by --param.")] = None,
+    start: Annotated[
+        float | None,
+        typer.Option("--from", help="First value: of q without a SPEC (default 0.25), of --param with one (SI units)."),
+    ] = None,
+    stop: Annotated[
+        float | None,
+        typer.Option("--to", help="Last value: of q without a SPEC (default 0.95), of --param with one (SI units)."),
+    ] = None,
     points: Annotated[int, typer.Option("--points", "-n", min=1, max=MAX_SWEEP_POINTS, help="Number of points.")] = 200,
-    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_4, comma-separated; default: the spec's, else 2.5,2,2,2.")] = None,
-    param: Annotated[Optional[str], typer.Option("--param", help="With a spec: the plant field to sweep (Jm, Jl, Ks or q).")] = None,
+    gamma: Annotated[
+        str | None,
+        typer.Option("--gamma", help="Ratios gamma_1..gamma_4, comma-separated; default: the spec's, else 2.5,2,2,2."),
+    ] = None,
+    param: Annotated[
+        str | None, typer.Option("--param", help="With a spec: the plant field to sweep (Jm, Jl, Ks or q).")
+    ] = None,
     log: Annotated[bool, typer.Option("--log", help="Space the points geometrically instead of linearly.")] = False,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw tau, gains and robustness against the swept value (.png or .svg).")] = None,
+    plot: Annotated[
+        Path | None, picture_option("Also draw tau, gains and robustness against the swept value (.png or .svg).")
+    ] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import sweep_q as sweep_api
@@ -164,12 +193,14 @@ def sweep_q(
     finally:
         progress.close()
     if degenerate:
-        sys.stderr.write(f"cdm: {degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
-                         "or Ms or Mt over 100): see the degenerate column\n")
+        sys.stderr.write(
+            f"cdm: {degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
+            "or Ms or Mt over 100): see the degenerate column\n"
+        )
         raise typer.Exit(1)
 
 
-def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[Path]) -> int:
+def _write_sweep(report, format: Format, output: Path | None, plot: Path | None) -> int:
     """The whole sweep as one text (and the picture); returns the number of degenerate rows."""
     from ..report.encode import sweep_to_csv, sweep_to_json
     from ..report.tables import sweep_table
@@ -189,7 +220,7 @@ def _write_sweep(report, format: Format, output: Optional[Path], plot: Optional[
     return report.degenerate_count
 
 
-def _stream_sweep(blocks, format: Format, output: Optional[Path]) -> int:
+def _stream_sweep(blocks, format: Format, output: Path | None) -> int:
     """The sweep to CSV or JSON block by block (api.sweep_q_blocks): each block is formatted,
     written and dropped, so memory stays that of one block. Returns the number of degenerate rows."""
     import itertools
@@ -234,32 +265,68 @@ class Objective(str, Enum):
         "1/omega_a, gamma_4 over 1e4), is named in a warning. Prints the design report and the nominal "
         "design beside the tuned one. " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm tune specs/q08-free-gamma4.yaml",
-                    "cdm tune specs/q08-free-gamma4.yaml --objective ms --overshoot-max 5 -f json",
-                    "cdm tune specs/q08-free-gamma4.yaml --free gamma3,gamma4 --plot trade-off.png",
-                    "cdm tune specs/measured-drive.yaml --objective fastest --phase-margin-min 30 --ms-max 2"),
+    epilog=examples(
+        "cdm tune specs/q08-free-gamma4.yaml",
+        "cdm tune specs/q08-free-gamma4.yaml --objective ms --overshoot-max 5 -f json",
+        "cdm tune specs/q08-free-gamma4.yaml --free gamma3,gamma4 --plot trade-off.png",
+        "cdm tune specs/measured-drive.yaml --objective fastest --phase-margin-min 30 --ms-max 2",
+    ),
 )
 @guarded
 def tune(
     spec: Annotated[Path, typer.Argument(help="YAML spec of the plant (m-ipd; its assigned ratios are kept).")],
-    objective: Annotated[Objective, typer.Option("--objective", help=(
-        "phase-margin (largest), ms (smallest) or fastest (shortest load settling 2 %), "
-        "e.g. --objective fastest."))] = Objective.phase_margin,
-    overshoot_max: Annotated[Optional[float], typer.Option("--overshoot-max", help=(
-        "Largest overshoot of load and drive speed, %; default 2, or with --objective fastest the spec's "
-        "requirements.overshoot_max_pct where given, e.g. --overshoot-max 5."))] = None,
-    rise_time_max: Annotated[Optional[float], typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
-    phase_margin_min: Annotated[Optional[float], typer.Option("--phase-margin-min", help=(
-        "With --objective fastest: smallest phase margin of the searched loop, deg; default the spec's "
-        "requirements.phase_margin_min_deg, e.g. --phase-margin-min 30."))] = None,
-    ms_max: Annotated[Optional[float], typer.Option("--ms-max", help=(
-        "With --objective fastest: largest Ms of the searched loop; default the spec's requirements.ms_max, "
-        "e.g. --ms-max 2."))] = None,
-    free_ratios: Annotated[Optional[str], typer.Option(
-        "--free", help="gamma4 (default, or the spec's free) or gamma3,gamma4: gamma_3 is searched too (slower).")] = None,
+    objective: Annotated[
+        Objective,
+        typer.Option(
+            "--objective",
+            help=(
+                "phase-margin (largest), ms (smallest) or fastest (shortest load settling 2 %), "
+                "e.g. --objective fastest."
+            ),
+        ),
+    ] = Objective.phase_margin,
+    overshoot_max: Annotated[
+        float | None,
+        typer.Option(
+            "--overshoot-max",
+            help=(
+                "Largest overshoot of load and drive speed, %; default 2, or with --objective fastest the spec's "
+                "requirements.overshoot_max_pct where given, e.g. --overshoot-max 5."
+            ),
+        ),
+    ] = None,
+    rise_time_max: Annotated[float | None, typer.Option("--rise-time-max", help="Largest load rise time, s.")] = None,
+    phase_margin_min: Annotated[
+        float | None,
+        typer.Option(
+            "--phase-margin-min",
+            help=(
+                "With --objective fastest: smallest phase margin of the searched loop, deg; default the spec's "
+                "requirements.phase_margin_min_deg, e.g. --phase-margin-min 30."
+            ),
+        ),
+    ] = None,
+    ms_max: Annotated[
+        float | None,
+        typer.Option(
+            "--ms-max",
+            help=(
+                "With --objective fastest: largest Ms of the searched loop; default the spec's requirements.ms_max, "
+                "e.g. --ms-max 2."
+            ),
+        ),
+    ] = None,
+    free_ratios: Annotated[
+        str | None,
+        typer.Option(
+            "--free", help="gamma4 (default, or the spec's free) or gamma3,gamma4: gamma_3 is searched too (slower)."
+        ),
+    ] = None,
     format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")] = None,
+    plot: Annotated[
+        Path | None, picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")
+    ] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import tune as tune_api
@@ -267,20 +334,32 @@ def tune(
     from .review import spec_source, tune_page
 
     check_picture(plot)
-    if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (["gamma4"], ["gamma3", "gamma4"]):
+    if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (
+        ["gamma4"],
+        ["gamma3", "gamma4"],
+    ):
         raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
     if (overshoot_max is not None and not 0 <= overshoot_max < float("inf")) or (
-            rise_time_max is not None and not 0 < rise_time_max < float("inf")):
+        rise_time_max is not None and not 0 < rise_time_max < float("inf")
+    ):
         raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
     for name, value in (("--phase-margin-min", phase_margin_min), ("--ms-max", ms_max)):
         if value is not None and not 0 < value < float("inf"):
             raise typer.BadParameter(f"{name} must be positive and finite")
         if value is not None and objective is not Objective.fastest:
-            raise typer.BadParameter(f"{name} limits --objective fastest; for the other objectives put the limit "
-                                     "in the spec's requirements")
+            raise typer.BadParameter(
+                f"{name} limits --objective fastest; for the other objectives put the limit in the spec's requirements"
+            )
     source = spec_source(spec) if format is Format.html else spec
-    report = tune_api(source, objective=objective.value, overshoot_max_pct=overshoot_max, rise_time_max_s=rise_time_max,
-                      free=free_ratios, phase_margin_min_deg=phase_margin_min, ms_max=ms_max)
+    report = tune_api(
+        source,
+        objective=objective.value,
+        overshoot_max_pct=overshoot_max,
+        rise_time_max_s=rise_time_max,
+        free=free_ratios,
+        phase_margin_min_deg=phase_margin_min,
+        ms_max=ms_max,
+    )
     result = report.tuned
     data = report.to_dict()
     if format is Format.html:
@@ -290,11 +369,15 @@ def tune(
     if plot is not None:
         from ..plots.figures import trade_off_figure
 
-        trade_off_figure(result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized)
+        trade_off_figure(
+            result.trade_off, result.design.tau.value, objective.value, plot, result.design.plant.normalized
+        )
     if not report.all_met:
         if result.relaxed:
-            sys.stderr.write("cdm: no tau meets the spec's target and requirements together with the search's "
-                             "constraints; the design shown is the best without them and misses the spec\n")
+            sys.stderr.write(
+                "cdm: no tau meets the spec's target and requirements together with the search's "
+                "constraints; the design shown is the best without them and misses the spec\n"
+            )
         raise typer.Exit(1)
 
 
@@ -316,12 +399,14 @@ def parse_change(name: str, text: str) -> float:
     return value
 
 
-def change_range(start: Optional[str], stop: Optional[str]) -> tuple[float, float]:
+def change_range(start: str | None, stop: str | None) -> tuple[float, float]:
     """--from -20% --to +20% (the default): relative changes as fractions."""
     low = parse_change("--from", "-20%" if start is None else start)
     high = parse_change("--to", "+20%" if stop is None else stop)
     if low > high:
-        raise typer.BadParameter(f"the changes must satisfy -100% < --from <= --to, got {100 * low:+.4g}% and {100 * high:+.4g}%")
+        raise typer.BadParameter(
+            f"the changes must satisfy -100% < --from <= --to, got {100 * low:+.4g}% and {100 * high:+.4g}%"
+        )
     return low, high
 
 
@@ -366,37 +451,68 @@ def parse_param(text: str) -> tuple[str, object]:
         "With a loop spec (cdm solve/loop), --param names one of its parameters: the controller is held, "
         "and each row gives stability, margins, the step metrics of every output and the peak control "
         "effort; --stability-range adds the exact stable interval of the parameter. "
-        + METRICS_HELP + " " + EXIT_CODES_HELP
+        + METRICS_HELP
+        + " "
+        + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm vary specs/paper-q08.yaml --param q=-10%:+10% --points 5 --plot vary.png",
-                    "cdm vary specs/measured-drive.yaml --param Jl=-20%:+20% --param delay_s=0:+100% -f json",
-                    "cdm vary specs/measured-drive.yaml --param Jl=normal:10% --param torque_lag_s=-50%:+50% "
-                    "--samples 10000 --seed 7 -f csv -o mc.csv --plot mc.png",
-                    "cdm vary specs/acc-benchmark.yaml --param k --from -50% --to +100% --stability-range"),
+    epilog=examples(
+        "cdm vary specs/paper-q08.yaml --param q=-10%:+10% --points 5 --plot vary.png",
+        "cdm vary specs/measured-drive.yaml --param Jl=-20%:+20% --param delay_s=0:+100% -f json",
+        "cdm vary specs/measured-drive.yaml --param Jl=normal:10% --param torque_lag_s=-50%:+50% "
+        "--samples 10000 --seed 7 -f csv -o mc.csv --plot mc.png",
+        "cdm vary specs/acc-benchmark.yaml --param k --from -50% --to +100% --stability-range",
+    ),
 )
 @guarded
 def vary(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is the fixed controller.")],
-    param: Annotated[list[str], typer.Option(
-        "--param", metavar="NAME=LOW:HIGH", help="A field and its changes, e.g. --param Jl=-20%:+20% --param delay_s=0:+100%, or "
-        "--param Ks=normal:5% with --samples; repeat for several. Alone (--param Jl), --from/--to give the range.")],
-    start: Annotated[Optional[str], typer.Option(
-        "--from", help="With a bare --param NAME: the first relative change, e.g. --from -20% (default -20%).")] = None,
-    stop: Annotated[Optional[str], typer.Option(
-        "--to", help="With a bare --param NAME: the last relative change, e.g. --to +20% (default +20%).")] = None,
-    points: Annotated[int, typer.Option("--points", "-n", min=1, max=MAX_VARY_POINTS,
-                                        help="Grid values per parameter, e.g. --points 5.")] = 5,
-    samples: Annotated[Optional[int], typer.Option(
-        "--samples", min=1, max=1_000_000, help="Monte-Carlo: this many random drives, e.g. --samples 10000.")] = None,
+    param: Annotated[
+        list[str],
+        typer.Option(
+            "--param",
+            metavar="NAME=LOW:HIGH",
+            help="A field and its changes, e.g. --param Jl=-20%:+20% --param delay_s=0:+100%, or "
+            "--param Ks=normal:5% with --samples; repeat for several. Alone (--param Jl), --from/--to give the range.",
+        ),
+    ],
+    start: Annotated[
+        str | None,
+        typer.Option(
+            "--from", help="With a bare --param NAME: the first relative change, e.g. --from -20% (default -20%)."
+        ),
+    ] = None,
+    stop: Annotated[
+        str | None,
+        typer.Option("--to", help="With a bare --param NAME: the last relative change, e.g. --to +20% (default +20%)."),
+    ] = None,
+    points: Annotated[
+        int,
+        typer.Option("--points", "-n", min=1, max=MAX_VARY_POINTS, help="Grid values per parameter, e.g. --points 5."),
+    ] = 5,
+    samples: Annotated[
+        int | None,
+        typer.Option(
+            "--samples", min=1, max=1_000_000, help="Monte-Carlo: this many random drives, e.g. --samples 10000."
+        ),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Monte-Carlo seed, e.g. --seed 7 (default 0).")] = 0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option(
-        "Also draw the phase margin against Ms, one dot per drive, ideal and as built, with the spec's "
-        "limits, and the phase margins against the first parameter's change, e.g. --plot vary.png.")] = None,
-    stability: Annotated[bool, typer.Option(
-        "--stability-range", help="Loop specs: also the exact interval of the parameter with a stable loop, "
-        "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).")] = False,
+    plot: Annotated[
+        Path | None,
+        picture_option(
+            "Also draw the phase margin against Ms, one dot per drive, ideal and as built, with the spec's "
+            "limits, and the phase margins against the first parameter's change, e.g. --plot vary.png."
+        ),
+    ] = None,
+    stability: Annotated[
+        bool,
+        typer.Option(
+            "--stability-range",
+            help="Loop specs: also the exact interval of the parameter with a stable loop, "
+            "for a parameter that enters the closed-loop polynomial affinely (refused otherwise).",
+        ),
+    ] = False,
     debug: DebugOption = False,
 ) -> None:
     from ..api import read_once, spec_kind_of
@@ -405,7 +521,9 @@ def vary(
     if legacy:
         low, high = change_range(start, stop)
     elif start is not None or stop is not None:
-        raise typer.BadParameter("--from/--to go with one bare --param NAME; with --param NAME=LOW:HIGH give the range there")
+        raise typer.BadParameter(
+            "--from/--to go with one bare --param NAME; with --param NAME=LOW:HIGH give the range there"
+        )
     source = read_once(spec)
     if spec_kind_of(source) == "loop":
         if not legacy or samples is not None:
@@ -421,8 +539,16 @@ def vary(
     _vary_drive(source, params, points, samples, seed, format, output, plot)
 
 
-def _vary_drive(source, params: dict, points: int, samples: Optional[int], seed: int, format: Format,
-                output: Optional[Path], plot: Optional[Path]) -> None:
+def _vary_drive(
+    source,
+    params: dict,
+    points: int,
+    samples: int | None,
+    seed: int,
+    format: Format,
+    output: Path | None,
+    plot: Path | None,
+) -> None:
     """`cdm vary` on a design spec: rows streamed to CSV and JSON, the summary after them."""
     from ..api.drive import VaryRun, vary_plan
     from ..report.drive import vary_csv_blocks, vary_json_blocks, vary_tables
@@ -434,15 +560,21 @@ def _vary_drive(source, params: dict, points: int, samples: Optional[int], seed:
     run = VaryRun(setup, progress, keep_points=plot is not None)
     try:
         if format is Format.json:
-            write_output_blocks(vary_json_blocks(run.meta(), run.row_blocks(),
-                                                 lambda: {"summary": run.summary_dict(), "all_met": run.all_met}), output)
+            write_output_blocks(
+                vary_json_blocks(
+                    run.meta(), run.row_blocks(), lambda: {"summary": run.summary_dict(), "all_met": run.all_met}
+                ),
+                output,
+            )
         elif format is Format.csv:
             write_output_blocks(vary_csv_blocks(run.row_blocks()), output)
         else:
             shown: list = []
             for block in run.row_blocks():
                 shown.extend(block[: max(0, 30 - len(shown))])
-            write_output(render_tables(vary_tables(run.meta(), shown, run.summary_dict(), total), format, output), output)
+            write_output(
+                render_tables(vary_tables(run.meta(), shown, run.summary_dict(), total), format, output), output
+            )
     finally:
         progress.close()
     if plot is not None:
@@ -451,13 +583,19 @@ def _vary_drive(source, params: dict, points: int, samples: Optional[int], seed:
         vary_drive_figure(run.points, run.meta(), plot)
     summary = run.summary
     if format is Format.csv:
-        sys.stderr.write(f"cdm: {summary.met} of {summary.rows} drives meet the spec "
-                         f"({100 * summary.share_met:.4g} %); the summary is in --format json or table\n")
+        sys.stderr.write(
+            f"cdm: {summary.met} of {summary.rows} drives meet the spec "
+            f"({100 * summary.share_met:.4g} %); the summary is in --format json or table\n"
+        )
     if not run.all_met:
         failing = summary.rows - summary.met
-        sys.stderr.write(f"cdm: {failing} of {summary.rows} varied drives fail (unstable: {summary.unstable_ideal} "
-                         f"ideal, {summary.unstable_as_built} as built): " + " | ".join(run.first_failures)
-                         + (" | ..." if failing > len(run.first_failures) else "") + "\n")
+        sys.stderr.write(
+            f"cdm: {failing} of {summary.rows} varied drives fail (unstable: {summary.unstable_ideal} "
+            f"ideal, {summary.unstable_as_built} as built): "
+            + " | ".join(run.first_failures)
+            + (" | ..." if failing > len(run.first_failures) else "")
+            + "\n"
+        )
         raise typer.Exit(1)
 
 
@@ -467,10 +605,13 @@ class SchemaKind(str, Enum):
 
 
 @command(
-    short_help="Print the JSON Schema of the design or loop spec.",help=(
-    "Print the JSON Schema (draft-07) of a spec, for editors that complete and check YAML: --kind design "
-    "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."),
-    epilog=examples("cdm schema -o cdm-spec.schema.json", "cdm schema --kind loop -o cdm-loop.schema.json"))
+    short_help="Print the JSON Schema of the design or loop spec.",
+    help=(
+        "Print the JSON Schema (draft-07) of a spec, for editors that complete and check YAML: --kind design "
+        "(cdm design, sweep-q, tune, vary) or loop (cdm solve, cdm loop)."
+    ),
+    epilog=examples("cdm schema -o cdm-spec.schema.json", "cdm schema --kind loop -o cdm-loop.schema.json"),
+)
 @guarded
 def schema(
     kind: Annotated[SchemaKind, typer.Option("--kind", help="design or loop.")] = SchemaKind.design,
@@ -508,8 +649,10 @@ requirements:          # each failed limit makes `cdm design` exit 1
 """
 
 
-@command(help="Write a commented starter spec that `cdm design` accepts.",
-             epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm init drive.yaml --force"))
+@command(
+    help="Write a commented starter spec that `cdm design` accepts.",
+    epilog=examples("cdm init drive.yaml && cdm design drive.yaml", "cdm init drive.yaml --force"),
+)
 @guarded
 def init(
     file: Annotated[Path, typer.Argument(help="Where to write the spec; - for standard output.")],

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -15,15 +15,17 @@ from .common import (
     Format,
     FormatOption,
     OutputOption,
-    command,
     check_picture,
+    command,
     emit,
     examples,
     guarded,
     picture_option,
 )
 
-SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/den or zeros/poles/gain) and controller (Ac, Bc).")]
+SpecArgument = Annotated[
+    Path, typer.Argument(help="YAML spec with plant (num/den or zeros/poles/gain) and controller (Ac, Bc).")
+]
 
 
 @command(
@@ -40,24 +42,43 @@ SpecArgument = Annotated[Path, typer.Argument(help="YAML spec with plant (num/de
         "its stability and the prefilter Ba = P(0)/Bp(0); exits 1 when every solution is unstable. Never least-squares: no exact solution exits 3 "
         "saying which coefficients the structure fixes and the tau or ratio they force. " + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm solve specs/pid-paper001.yaml", "cdm solve specs/sixth-order-solve.yaml -f json",
-                    "cdm solve specs/target-polynomial-solve.yaml -f csv"),
+    epilog=examples(
+        "cdm solve specs/pid-paper001.yaml",
+        "cdm solve specs/sixth-order-solve.yaml -f json",
+        "cdm solve specs/target-polynomial-solve.yaml -f csv",
+    ),
 )
 @guarded
-def solve(spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None,
-          debug: DebugOption = False) -> None:
+def solve(
+    spec: SpecArgument, format: FormatOption = Format.table, output: OutputOption = None, debug: DebugOption = False
+) -> None:
     from ..api import solve as solve_api
     from ..report.tables import solve_tables
 
     report = solve_api(spec)
     data = report.to_dict()
-    emit(data, format, output, solve_tables,
-         rows=[{"tau": s["tau"], **s["controller"], "stable": s["stable"], "prefilter_Ba": s["prefilter_Ba"],
-                "sign": s["sign"]} for s in data["solutions"]])
+    emit(
+        data,
+        format,
+        output,
+        solve_tables,
+        rows=[
+            {
+                "tau": s["tau"],
+                **s["controller"],
+                "stable": s["stable"],
+                "prefilter_Ba": s["prefilter_Ba"],
+                "sign": s["sign"],
+            }
+            for s in data["solutions"]
+        ],
+    )
     if report.all_unstable:
         # Computed, but no solution is a usable loop: exit 1 after the report, as loop does.
-        sys.stderr.write(f"cdm: every solution is unstable ({len(data['solutions'])} found): none is a "
-                         "usable loop (cdm analyze on a solution's coefficients gives the Lipatov-Sokolov verdicts)\n")
+        sys.stderr.write(
+            f"cdm: every solution is unstable ({len(data['solutions'])} found): none is a "
+            "usable loop (cdm analyze on a solution's coefficients gives the Lipatov-Sokolov verdicts)\n"
+        )
         raise typer.Exit(1)
 
 
@@ -74,23 +95,29 @@ def solve(spec: SpecArgument, format: FormatOption = Format.table, output: Outpu
         "parameters. Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, "
         "Ms or Mt over 100). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm loop specs/pid-paper001-loop.yaml",
-                    "cdm loop specs/pid-paper001-loop.yaml -f json --plot loop.png",
-                    "cdm loop specs/cart-pole-loop.yaml"),
+    epilog=examples(
+        "cdm loop specs/pid-paper001-loop.yaml",
+        "cdm loop specs/pid-paper001-loop.yaml -f json --plot loop.png",
+        "cdm loop specs/cart-pole-loop.yaml",
+    ),
 )
 @guarded
 def loop(
     spec: SpecArgument,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option(
-        "Also draw the coefficient diagram with the Ac Ap and Bc Bp contributions, the Bode plots of L, S "
-        "and T, and the step response (.png or .svg).")] = None,
+    plot: Annotated[
+        Path | None,
+        picture_option(
+            "Also draw the coefficient diagram with the Ac Ap and Bc Bp contributions, the Bode plots of L, S "
+            "and T, and the step response (.png or .svg)."
+        ),
+    ] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import loop as loop_api
-    from ..report.tables import loop_tables
     from ..report.general import effort_tables, multi_loop_tables
+    from ..report.tables import loop_tables
 
     check_picture(plot)
     report = loop_api(spec)
@@ -110,8 +137,12 @@ def loop(
         # Stability is the exact Routh test; the roots are quoted only where they are certain.
         listed = [r for r in data["roots"] if r["re"] is not None]
         unstable = [r for r in listed if r["re"] >= 0]
-        detail = (f": {len(unstable)} of the {len(listed)} roots of P listed have Re >= 0 (largest real part "
-                  f"{max(r['re'] for r in unstable):.6g})" if unstable else "")
+        detail = (
+            f": {len(unstable)} of the {len(listed)} roots of P listed have Re >= 0 (largest real part "
+            f"{max(r['re'] for r in unstable):.6g})"
+            if unstable
+            else ""
+        )
         sys.stderr.write(f"cdm: the closed loop is unstable (exact Routh test of P){detail}\n")
         raise typer.Exit(1)
     if report.degenerate:

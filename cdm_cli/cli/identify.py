@@ -4,13 +4,23 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
-from .common import (DebugOption, Format, ReviewFormatOption, check_picture, command, emit, examples, guarded,
-                         picture_option, write_output)
 from ..numerals import parse_number
+from .common import (
+    DebugOption,
+    Format,
+    ReviewFormatOption,
+    check_picture,
+    command,
+    emit,
+    examples,
+    guarded,
+    picture_option,
+    write_output,
+)
 
 IDENTIFY_EXIT_CODES = (
     "Exit codes: 0 identified; 1 identified, but the model misses the data by more than 2 dB or 13 deg rms "
@@ -49,27 +59,48 @@ def parse_fix(values: list[str]) -> dict[str, float]:
         "phase). Reports plant.{Jm, Jl, Ks, cs, omega_a, omega_r, q}, the lag and delay, the rms error "
         "and each parameter's 1-sigma relative error from the Jacobian. " + IDENTIFY_EXIT_CODES
     ),
-    epilog=examples("cdm identify specs/drive-frf.csv --with-lag --with-delay -o drive.yaml --plot drive-fit.png",
-                    "cdm identify specs/drive-frf.csv --with-lag --with-delay --fix Jm=4.016e-3 -f json",
-                    "cdm identify - --with-lag --with-delay < sweep.csv"),
+    epilog=examples(
+        "cdm identify specs/drive-frf.csv --with-lag --with-delay -o drive.yaml --plot drive-fit.png",
+        "cdm identify specs/drive-frf.csv --with-lag --with-delay --fix Jm=4.016e-3 -f json",
+        "cdm identify - --with-lag --with-delay < sweep.csv",
+    ),
 )
 @guarded
 def identify(
     frf: Annotated[Path, typer.Argument(help="Measured response, CSV with a header (or - for stdin).")],
     with_lag: Annotated[bool, typer.Option("--with-lag", help="Also fit the torque loop as 1/(T s + 1).")] = False,
     with_delay: Annotated[bool, typer.Option("--with-delay", help="Also fit a measurement delay e^(-s Td).")] = False,
-    fix: Annotated[Optional[list[str]], typer.Option(
-        "--fix", metavar="NAME=VALUE", help="Hold a parameter at a known value, e.g. Jm=4.016e-3 (repeatable): Jm, Jl, Ks, cs, "
-        "torque_lag_s, delay_s, in SI units.")] = None,
-    columns: Annotated[Optional[str], typer.Option(
-        "--columns", metavar="NAME=ACCEPTED,...", help="Map other column names, e.g. Freq=frequency_hz,Gain=magnitude_db,Phase=phase_deg; "
-        "NAME=skip ignores a column.")] = None,
+    fix: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--fix",
+            metavar="NAME=VALUE",
+            help="Hold a parameter at a known value, e.g. Jm=4.016e-3 (repeatable): Jm, Jl, Ks, cs, "
+            "torque_lag_s, delay_s, in SI units.",
+        ),
+    ] = None,
+    columns: Annotated[
+        str | None,
+        typer.Option(
+            "--columns",
+            metavar="NAME=ACCEPTED,...",
+            help="Map other column names, e.g. Freq=frequency_hz,Gain=magnitude_db,Phase=phase_deg; "
+            "NAME=skip ignores a column.",
+        ),
+    ] = None,
     format: ReviewFormatOption = Format.table,
-    output: Annotated[Optional[Path], typer.Option(
-        "--output", "-o", help="Write the identified design spec (YAML) here, whole or not at all; "
-        "the report still goes to stdout.")] = None,
-    plot: Annotated[Optional[Path], picture_option(
-        "Also draw the measured and fitted Bode plots with the residuals (.png or .svg).")] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "--output",
+            "-o",
+            help="Write the identified design spec (YAML) here, whole or not at all; the report still goes to stdout.",
+        ),
+    ] = None,
+    plot: Annotated[
+        Path | None,
+        picture_option("Also draw the measured and fitted Bode plots with the residuals (.png or .svg)."),
+    ] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import identify as identify_api
@@ -81,8 +112,10 @@ def identify(
     mapping = parse_columns(columns)
     check_picture(plot)
     if format is Format.html and output is not None and output.suffix.lower() in (".html", ".htm"):
-        raise typer.BadParameter(f"{output}: -o writes the identified spec (YAML); the page goes to standard "
-                                 "output: cdm identify FRF -f html > fit.html")
+        raise typer.BadParameter(
+            f"{output}: -o writes the identified spec (YAML); the page goes to standard "
+            "output: cdm identify FRF -f html > fit.html"
+        )
     report = identify_api(frf, with_lag=with_lag, with_delay=with_delay, fix=fixed, columns=mapping)
     data = report.to_dict()
     options = [str(frf)] + ["--with-lag"] * with_lag + ["--with-delay"] * with_delay
@@ -109,9 +142,13 @@ def identify(
     for warning in report.warnings:
         sys.stderr.write(f"cdm: warning: {warning}\n")
     if not report.describes_data:
-        sys.stderr.write(f"cdm: warning: {data['fit']['local_misfit_note']}\n" if data["fit"]["local_misfit_note"] else
-            f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
-            f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n")
+        sys.stderr.write(
+            f"cdm: warning: {data['fit']['local_misfit_note']}\n"
+            if data["fit"]["local_misfit_note"]
+            else f"cdm: warning: the model misses the measurement by {data['fit']['rms_error_db']:.3g} dB, "
+            f"{data['fit']['rms_error_deg']:.3g} deg rms: check the data, or add --with-lag or --with-delay\n"
+        )
         raise typer.Exit(1)
+
 
 COMMANDS = (identify,)  # listed in this order by `cdm --help`

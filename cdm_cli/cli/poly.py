@@ -7,19 +7,20 @@ import sys
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
+from ..errors import ArgumentError
 from .common import (
     EXIT_CODES_HELP,
+    MAX_ORDER,
     METRICS_HELP,
+    CoefficientCommand,
     DebugOption,
     Format,
-    MAX_ORDER,
     FormatOption,
     OutputOption,
-    CoefficientCommand,
     command,
     emit,
     examples,
@@ -29,11 +30,13 @@ from .common import (
     parse_ratios,
     picture_option,
 )
-from ..errors import ArgumentError
 
 COEFFICIENT_SETTINGS = {"ignore_unknown_options": True}  # so that -2 reads as a coefficient
 CoefficientsArgument = Annotated[
-    list[str], typer.Argument(help=f"Polynomial coefficients, highest power first, e.g. 0.25 1 2 2 1 0.2; 3 to {MAX_ORDER + 1} (degree 2 to {MAX_ORDER}).")
+    list[str],
+    typer.Argument(
+        help=f"Polynomial coefficients, highest power first, e.g. 0.25 1 2 2 1 0.2; 3 to {MAX_ORDER + 1} (degree 2 to {MAX_ORDER})."
+    ),
 ]
 
 
@@ -43,9 +46,13 @@ class Preset(str, Enum):
     theorem5 = "theorem5"
 
 
-PresetOption = Annotated[Preset, typer.Option(
-    "--preset", help="nominal [2.5, 2, 2, ...] (eq. 7); kessler: all 2; theorem5: Theorem 5 (ii) with --gamma1.")]
-Gamma1Option = Annotated[Optional[float], typer.Option("--gamma1", help="gamma_1 for --preset theorem5 (> 2).")]
+PresetOption = Annotated[
+    Preset,
+    typer.Option(
+        "--preset", help="nominal [2.5, 2, 2, ...] (eq. 7); kessler: all 2; theorem5: Theorem 5 (ii) with --gamma1."
+    ),
+]
+Gamma1Option = Annotated[float | None, typer.Option("--gamma1", help="gamma_1 for --preset theorem5 (> 2).")]
 
 
 @contextmanager
@@ -92,42 +99,71 @@ def analyze(
         "Compose a target polynomial (Steps 1-4 of paper 001): ratios from --order and --preset, or "
         "--gamma; tau from --tau, --rise-time or --settling-time by the exact time scaling of "
         "Theorem 4 (the tau = 1 polynomial of the actual order is simulated, never eq. 8's 1.0962). "
-        + METRICS_HELP + " " + EXIT_CODES_HELP
+        + METRICS_HELP
+        + " "
+        + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm target --order 8 --preset theorem5 --gamma1 2.2 --tau 2.83",
-                    "cdm target --gamma 2.5,2,2,2 --rise-time 0.05 -f json --plot target.png"),
+    epilog=examples(
+        "cdm target --order 8 --preset theorem5 --gamma1 2.2 --tau 2.83",
+        "cdm target --gamma 2.5,2,2,2 --rise-time 0.05 -f json --plot target.png",
+    ),
 )
 @guarded
 def target(
-    order: Annotated[Optional[int], typer.Option("--order", min=2, max=MAX_ORDER, help=f"Degree n of the polynomial, 2 to {MAX_ORDER}.")] = None,
-    preset: Annotated[Optional[Preset], typer.Option(
-        "--preset", help="With --order: nominal [2.5, 2, 2, ...] (eq. 7; the default); kessler: all 2; "
-        "theorem5: Theorem 5 (ii) with --gamma1.")] = None,
+    order: Annotated[
+        int | None,
+        typer.Option("--order", min=2, max=MAX_ORDER, help=f"Degree n of the polynomial, 2 to {MAX_ORDER}."),
+    ] = None,
+    preset: Annotated[
+        Preset | None,
+        typer.Option(
+            "--preset",
+            help="With --order: nominal [2.5, 2, 2, ...] (eq. 7; the default); kessler: all 2; "
+            "theorem5: Theorem 5 (ii) with --gamma1.",
+        ),
+    ] = None,
     gamma1: Gamma1Option = None,
-    gamma: Annotated[Optional[str], typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30); instead of --order and --preset.")] = None,
-    tau: Annotated[Optional[float], typer.Option("--tau", help="The time constant tau = a1/a0, s.")] = None,
-    rise_time: Annotated[Optional[float], typer.Option("--rise-time", help="Wanted 10-90 % rise time, s.")] = None,
-    settling_time: Annotated[Optional[float], typer.Option("--settling-time", help="Wanted 2 % settling time, s.")] = None,
+    gamma: Annotated[
+        str | None,
+        typer.Option(
+            "--gamma",
+            help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30); instead of --order and --preset.",
+        ),
+    ] = None,
+    tau: Annotated[float | None, typer.Option("--tau", help="The time constant tau = a1/a0, s.")] = None,
+    rise_time: Annotated[float | None, typer.Option("--rise-time", help="Wanted 10-90 % rise time, s.")] = None,
+    settling_time: Annotated[float | None, typer.Option("--settling-time", help="Wanted 2 % settling time, s.")] = None,
     a0: Annotated[float, typer.Option("--a0", help="The constant coefficient a0 (> 0).")] = 1.0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw the step response (.png or .svg).")] = None,
+    plot: Annotated[Path | None, picture_option("Also draw the step response (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import target as target_api
     from ..report.tables import target_tables
 
     with usage(rise_time_s="--rise-time", settling_time_s="--settling-time"):
-        report = target_api(order=order, preset=None if preset is None else preset.value, gamma1=gamma1,
-                            gamma=parse_ratios(gamma), tau=tau,
-                            rise_time_s=rise_time, settling_time_s=settling_time, a0=a0)
+        report = target_api(
+            order=order,
+            preset=None if preset is None else preset.value,
+            gamma1=gamma1,
+            gamma=parse_ratios(gamma),
+            tau=tau,
+            rise_time_s=rise_time,
+            settling_time_s=settling_time,
+            a0=a0,
+        )
     emit(report.to_dict(), format, output, target_tables)
     if plot is not None:
         from ..plots.figures import responses_figure
 
         result = report.target
-        responses_figure([(f"tau = {result.tau:.4g} s", *report.step())],
-                         f"target polynomial, gamma = {list(result.gamma)}", plot, time_label="time [s]")
+        responses_figure(
+            [(f"tau = {result.tau:.4g} s", *report.step())],
+            f"target polynomial, gamma = {list(result.gamma)}",
+            plot,
+            time_label="time [s]",
+        )
 
 
 @command(
@@ -140,24 +176,29 @@ def target(
         "gamma_i* and the tau line on the right-hand scale. With --spec, the m-IPD loop of a design "
         "spec, with its Ac*Ap and Bc*Bp contributions."
     ),
-    epilog=examples("cdm diagram 0.25 1 2 2 1 0.2 --plot cd.png",
-                    "cdm diagram --spec specs/paper-q04.yaml --plot loop-cd.svg -f json"),
+    epilog=examples(
+        "cdm diagram 0.25 1 2 2 1 0.2 --plot cd.png",
+        "cdm diagram --spec specs/paper-q04.yaml --plot loop-cd.svg -f json",
+    ),
 )
 @guarded
 def diagram(
-    coefficients: Annotated[Optional[list[str]], typer.Argument(help="Coefficients, highest power first; at most 31 (degree 30).")] = None,
-    spec: Annotated[Optional[Path], typer.Option("--spec", help="A design spec: draw its designed loop.")] = None,
+    coefficients: Annotated[
+        list[str] | None, typer.Argument(help="Coefficients, highest power first; at most 31 (degree 30).")
+    ] = None,
+    spec: Annotated[Path | None, typer.Option("--spec", help="A design spec: draw its designed loop.")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Draw the coefficient diagram here (.png or .svg).")] = None,
+    plot: Annotated[Path | None, picture_option("Draw the coefficient diagram here (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import diagram as diagram_api
     from ..report.tables import diagram_tables
 
     if output is not None and output.suffix.lower() in (".png", ".svg"):
-        raise typer.BadParameter(f"-o is the data output (table, JSON, CSV or Markdown); draw the picture "
-                                 f"with --plot {output}")
+        raise typer.BadParameter(
+            f"-o is the data output (table, JSON, CSV or Markdown); draw the picture with --plot {output}"
+        )
     with usage(coefficients="coefficients"):  # the argument, not an option
         report = diagram_api(coefficients or None, spec=spec)
     emit(report.to_dict(), format, output, diagram_tables)
@@ -184,13 +225,20 @@ def diagram(
 )
 @guarded
 def gamma1_search(
-    start: Annotated[Optional[int], typer.Option("--from", help="Lowest order (default 4); orders 3 to 30, each about a second (order 30: several).")] = None,
-    stop: Annotated[Optional[int], typer.Option("--to", help="Highest order (default 10).")] = None,
-    orders: Annotated[Optional[str], typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 4-10).")] = None,
+    start: Annotated[
+        int | None,
+        typer.Option(
+            "--from", help="Lowest order (default 4); orders 3 to 30, each about a second (order 30: several)."
+        ),
+    ] = None,
+    stop: Annotated[int | None, typer.Option("--to", help="Highest order (default 10).")] = None,
+    orders: Annotated[
+        str | None, typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 4-10).")
+    ] = None,
     others: Annotated[float, typer.Option("--others", help="The value of gamma_2..gamma_n-1.")] = 2.0,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw Fig. 2: gamma_1 per order and the step responses.")] = None,
+    plot: Annotated[Path | None, picture_option("Also draw Fig. 2: gamma_1 per order and the step responses.")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import gamma1_search as gamma1_search_api
@@ -214,18 +262,24 @@ def gamma1_search(
         "Step metrics of the all-pole G = a0/P for several orders under one assignment, tau = 1 "
         "(Fig. 3 of paper 000 for the nominal [2.5, 2, 2, ...]). " + METRICS_HELP
     ),
-    epilog=examples("cdm responses --from 2 --to 10 --plot fig3.png", "cdm responses --orders 4,8 --preset kessler -f json"),
+    epilog=examples(
+        "cdm responses --from 2 --to 10 --plot fig3.png", "cdm responses --orders 4,8 --preset kessler -f json"
+    ),
 )
 @guarded
 def responses(
-    start: Annotated[Optional[int], typer.Option("--from", help=f"Lowest order (default 2); orders 2 to {MAX_ORDER}.")] = None,
-    stop: Annotated[Optional[int], typer.Option("--to", help="Highest order (default 10).")] = None,
-    orders: Annotated[Optional[str], typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 2-10).")] = None,
+    start: Annotated[
+        int | None, typer.Option("--from", help=f"Lowest order (default 2); orders 2 to {MAX_ORDER}.")
+    ] = None,
+    stop: Annotated[int | None, typer.Option("--to", help="Highest order (default 10).")] = None,
+    orders: Annotated[
+        str | None, typer.Option("--orders", help="Instead of --from/--to, a list such as 4,6,8 (or a range 2-10).")
+    ] = None,
     preset: PresetOption = Preset.nominal,
     gamma1: Gamma1Option = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
+    plot: Annotated[Path | None, picture_option("Also draw the step responses overlaid (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import responses as responses_api
@@ -250,19 +304,23 @@ def responses(
         "paper 000, in closed form: S_gamma_i = sum_(k>i) (k-i) a_k s^k / P(s). Reports the peak of "
         "each |S_gamma_i(jw)| and a frequency table; the default is Fig. 1 (5th order, all gamma 2)."
     ),
-    epilog=examples("cdm sensitivity --gamma 2,2,2,2 --plot fig1.png",
-                    "cdm sensitivity --gamma 2.5,2,2 --from 0.1 --to 10 --points 21 -f csv"),
+    epilog=examples(
+        "cdm sensitivity --gamma 2,2,2,2 --plot fig1.png",
+        "cdm sensitivity --gamma 2.5,2,2 --from 0.1 --to 10 --points 21 -f csv",
+    ),
 )
 @guarded
 def sensitivity(
-    gamma: Annotated[str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")] = "2,2,2,2",
+    gamma: Annotated[
+        str, typer.Option("--gamma", help="Ratios gamma_1..gamma_n-1, comma-separated; at most 29 (order 30).")
+    ] = "2,2,2,2",
     tau: Annotated[float, typer.Option("--tau", help="The time constant tau (frequencies scale as 1/tau).")] = 1.0,
     points: Annotated[int, typer.Option("--points", min=2, max=100_000, help="Frequencies in the table.")] = 61,
-    start: Annotated[Optional[float], typer.Option("--from", help="Lowest frequency, rad/s (default 0.01).")] = None,
-    stop: Annotated[Optional[float], typer.Option("--to", help="Highest frequency, rad/s (default 100).")] = None,
+    start: Annotated[float | None, typer.Option("--from", help="Lowest frequency, rad/s (default 0.01).")] = None,
+    stop: Annotated[float | None, typer.Option("--to", help="Highest frequency, rad/s (default 100).")] = None,
     format: FormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
+    plot: Annotated[Path | None, picture_option("Also draw |S_gamma_i(jw)| against w (Fig. 1).")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import sensitivity as sensitivity_api

@@ -66,17 +66,34 @@ def _print_summary(format: Format, paper: str, entries, data: dict) -> None:
         "(a regression), or a known misprint no longer shows; 2 the folder cannot be written; "
         "4 an internal consistency check failed."
     ),
-    epilog=examples("cdm reproduce paper000 -o paper000-figures",
-                    "cdm reproduce paper001 -o paper001-figures -f markdown >> \"$GITHUB_STEP_SUMMARY\""),
+    epilog=examples(
+        "cdm reproduce paper000 -o paper000-figures",
+        'cdm reproduce paper001 -o paper001-figures -f markdown >> "$GITHUB_STEP_SUMMARY"',
+    ),
 )
 @guarded
 def reproduce(
-    paper: Annotated[Paper, typer.Argument(help="paper000 (Control of Transient Response via Polynomial Method) or paper001 (Controller Design for Time Domain Specifications).")],
-    folder: Annotated[Path, typer.Option(
-        "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist).")],
-    format: Annotated[TextFormat, typer.Option(
-        "--format", "-f", callback=as_format, help="The summary on stdout: table, json (numbers.json), csv (one row per entry) "
-        "or markdown.")] = Format.table,
+    paper: Annotated[
+        Paper,
+        typer.Argument(
+            help="paper000 (Control of Transient Response via Polynomial Method) or paper001 (Controller Design for Time Domain Specifications)."
+        ),
+    ],
+    folder: Annotated[
+        Path,
+        typer.Option(
+            "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist)."
+        ),
+    ],
+    format: Annotated[
+        TextFormat,
+        typer.Option(
+            "--format",
+            "-f",
+            callback=as_format,
+            help="The summary on stdout: table, json (numbers.json), csv (one row per entry) or markdown.",
+        ),
+    ] = Format.table,
     debug: DebugOption = False,
 ) -> None:
     from ..api import reproduce as reproduce_api
@@ -96,8 +113,8 @@ def reproduce(
     )
     if report.unexpected:
         for e in report.unexpected:
-            sys.stderr.write(f"cdm: unexpected: {e.source}: {e.quantity}: printed {e.printed}, "
-                             f"computed {e.computed}\n")
+            sys.stderr.write(f"cdm: unexpected: {e.source}: {e.quantity}: printed {e.printed}, computed {e.computed}\n")
         raise typer.Exit(1)
+
 
 COMMANDS = (reproduce,)  # listed in this order by `cdm --help`

@@ -4,13 +4,13 @@ report's data (report.html formats it) and its figures (plots.review draws them 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional, Union
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from ..spec import SpecText
 
 
-def spec_source(spec: Union[Path, "SpecText"]) -> "SpecText":
+def spec_source(spec: Path | SpecText) -> SpecText:
     """The spec read once, its text for the page and the API (standard input cannot be read twice)."""
     from ..api import spec_text
 
@@ -23,7 +23,7 @@ def _version() -> str:
     return __version__
 
 
-def design_page(report, spec: Optional["SpecText"], curves=None) -> str:
+def design_page(report, spec: SpecText | None, curves=None) -> str:
     """The design review of `cdm design -f html`."""
     from ..plots.review import review_figures, svg_markup
     from ..report.html import design_page as page
@@ -34,8 +34,18 @@ def design_page(report, spec: Optional["SpecText"], curves=None) -> str:
     return page(data, figures, spec.text if spec else None, spec.name if spec else "<data>", _version())
 
 
-def other_page(title: str, subtitle: str, met: bool, headline: str, renderables: list, figures: list,
-               source: Union["SpecText", str, None], warnings=(), hook: str = "", origin: str = "Read from") -> str:
+def other_page(
+    title: str,
+    subtitle: str,
+    met: bool,
+    headline: str,
+    renderables: list,
+    figures: list,
+    source: SpecText | str | None,
+    warnings=(),
+    hook: str = "",
+    origin: str = "Read from",
+) -> str:
     """The page of tune, vary, simulate or identify: figures are (key, caption, matplotlib Figure)."""
     from ..plots.review import svg_markup
     from ..report.html import report_page
@@ -43,43 +53,70 @@ def other_page(title: str, subtitle: str, met: bool, headline: str, renderables:
     read = source is not None and not isinstance(source, str)  # a SpecText, not a name
     text = source.text if read else None
     name = source.name if read else (source or "<data>")
-    return report_page(title, subtitle, met, headline, renderables, svg_markup(figures), text, name, _version(),
-                       warnings, hook, origin)
+    return report_page(
+        title, subtitle, met, headline, renderables, svg_markup(figures), text, name, _version(), warnings, hook, origin
+    )
 
 
-def tune_page(report, source: Union[Path, "SpecText"], objective: str) -> str:
+def tune_page(report, source: Path | SpecText, objective: str) -> str:
     """The review of the tuned design (`cdm tune -f html`): the design review of the tuned design, on
     the ideal plant the search judges, with the trade-off of the search and the nominal design beside it."""
     from ..plots.figures import draw_trade_off
     from ..plots.review import review_figures, svg_markup
-    from ..report.html import design_page as page, figure, rich_tables, section
+    from ..report.html import design_page as page
+    from ..report.html import figure, rich_tables, section
     from ..report.tables import design_tables, tune_tables
 
     spec = spec_source(source)
     data = report.to_dict()
     ideal, drive = report.curves()
     result = report.tuned
-    trade = svg_markup([("trade-off", f"Phase margin, Ms and load rise time against the free tau; objective {objective}.",
-                         draw_trade_off(result.trade_off, result.design.tau.value, objective,
-                                        result.design.plant.normalized))])
-    search = section("search", "The search: trade-off, nominal and tuned design",
-                     "".join(figure(*f) for f in trade) + rich_tables(tune_tables(data)[len(design_tables(data)):]))
+    trade = svg_markup(
+        [
+            (
+                "trade-off",
+                f"Phase margin, Ms and load rise time against the free tau; objective {objective}.",
+                draw_trade_off(result.trade_off, result.design.tau.value, objective, result.design.plant.normalized),
+            )
+        ]
+    )
+    search = section(
+        "search",
+        "The search: trade-off, nominal and tuned design",
+        "".join(figure(*f) for f in trade) + rich_tables(tune_tables(data)[len(design_tables(data)) :]),
+    )
     figures = svg_markup(review_figures(data, ideal, drive))
     return page(data, figures, spec.text, spec.name, _version(), extra=[search], command="cdm tune")
 
 
-def simulate_page(report, data: dict, spec: "SpecText") -> str:
+def simulate_page(report, data: dict, spec: SpecText) -> str:
     """`cdm simulate -f html`: the run's verdict, traces with the zoom on the load step, and its table."""
     from ..plots.drive import draw_simulation
     from ..report.drive import simulation_tables
 
     problems = report.problems
-    headline = ("MET: the loop on the drive as built is stable and the drive holds the load" if not problems
-                else "NOT MET: " + "; ".join(problems))
-    figures = [("simulation", "Speeds and torques of the run on the drive as built, with a zoom on the load step.",
-                draw_simulation(data))]
-    return other_page(f"Simulation: {data['name'] or spec.name}", f"{data['controller']} on the drive as built (cdm simulate)",
-                      not problems, headline, simulation_tables(data), figures, spec, report.warnings)
+    headline = (
+        "MET: the loop on the drive as built is stable and the drive holds the load"
+        if not problems
+        else "NOT MET: " + "; ".join(problems)
+    )
+    figures = [
+        (
+            "simulation",
+            "Speeds and torques of the run on the drive as built, with a zoom on the load step.",
+            draw_simulation(data),
+        )
+    ]
+    return other_page(
+        f"Simulation: {data['name'] or spec.name}",
+        f"{data['controller']} on the drive as built (cdm simulate)",
+        not problems,
+        headline,
+        simulation_tables(data),
+        figures,
+        spec,
+        report.warnings,
+    )
 
 
 def identify_page(report, data: dict, figure, identified: str, source: str) -> str:
@@ -90,9 +127,19 @@ def identify_page(report, data: dict, figure, identified: str, source: str) -> s
 
     fit = data["fit"]
     met = bool(fit["describes_data"])
-    headline = (f"{'MET' if met else 'NOT MET'}: the fitted model {'describes' if met else 'misses'} the measurement "
-                f"(rms error {fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg)")
+    headline = (
+        f"{'MET' if met else 'NOT MET'}: the fitted model {'describes' if met else 'misses'} the measurement "
+        f"(rms error {fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg)"
+    )
     figures = [("fit", "Measured and fitted frequency response of the drive, with the residuals.", figure)]
-    return other_page(f"Identification: {source}", "two-mass model fitted to a measured frequency response "
-                      "(cdm identify); the spec shown is the one identified", met, headline, identify_tables(data),
-                      figures, spec_text(identified, source), report.warnings, origin="Identified from")
+    return other_page(
+        f"Identification: {source}",
+        "two-mass model fitted to a measured frequency response (cdm identify); the spec shown is the one identified",
+        met,
+        headline,
+        identify_tables(data),
+        figures,
+        spec_text(identified, source),
+        report.warnings,
+        origin="Identified from",
+    )

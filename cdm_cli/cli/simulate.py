@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -13,8 +13,8 @@ from .common import (
     EXIT_CODES_HELP,
     DebugOption,
     Format,
-    ReviewFormatOption,
     OutputOption,
+    ReviewFormatOption,
     command,
     examples,
     guarded,
@@ -58,55 +58,110 @@ class AntiWindup(str, Enum):
         "exact between samples (the command held, the measurement delay exact to fractions of a sample); "
         "the exit code then judges the sampled loop. " + SAMPLED_METRICS_HELP + " " + EXIT_CODES_HELP
     ),
-    epilog=examples("cdm simulate specs/measured-drive.yaml",
-                    "cdm simulate specs/measured-drive.yaml --reference 100 --load-torque 0.5 --load-at 0.1 --plot sim.png",
-                    "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json",
-                    "cdm simulate specs/measured-drive.yaml --reference 100 --baseline pi --anti-windup back-calculation",
-                    "cdm simulate specs/measured-drive.yaml --sample-time 1e-4 --reference 100 -f csv -o run.csv"),
+    epilog=examples(
+        "cdm simulate specs/measured-drive.yaml",
+        "cdm simulate specs/measured-drive.yaml --reference 100 --load-torque 0.5 --load-at 0.1 --plot sim.png",
+        "cdm simulate specs/measured-drive.yaml --no-limit --baseline pi -f json",
+        "cdm simulate specs/measured-drive.yaml --reference 100 --baseline pi --anti-windup back-calculation",
+        "cdm simulate specs/measured-drive.yaml --sample-time 1e-4 --reference 100 -f csv -o run.csv",
+    ),
 )
 @guarded
 def simulate(
     spec: Annotated[Path, typer.Argument(help="YAML spec; its design is simulated on its actual plant.")],
     reference: Annotated[float, typer.Option("--reference", help="Speed step at t = 0, rad/s.")] = 1.0,
-    load_torque: Annotated[Optional[float], typer.Option(
-        "--load-torque", help="Load-torque step, N m (default: the spec's disturbance.load_torque if it has one; 0: none).")] = None,
-    load_at: Annotated[Optional[float], typer.Option(
-        "--load-at", help="When the load step comes, s (default: twice the ideal design's settling time, "
-        "plus the time to reach the reference at the torque limit).")] = None,
-    torque_max: Annotated[Optional[float], typer.Option(
-        "--torque-max", help="Motor torque limit, N m (default: the spec's actuator.torque_max; none without).")] = None,
-    no_limit: Annotated[bool, typer.Option("--no-limit", help="Ignore the spec's torque limit: the linear loop.")] = False,
-    anti_windup: Annotated[AntiWindup, typer.Option(
-        "--anti-windup", help="The integrator at the limit: clamp (stop it while the error pushes further; "
-        "the PI then slides on the limit), back-calculation (xi' = r - y + (sat(u) - u)/(ki Tt)), or none. "
-        "Example: --anti-windup back-calculation.")] = AntiWindup.clamp,
-    tracking_time: Annotated[Optional[float], typer.Option(
-        "--tracking-time", help="Back-calculation's Tt, s (default: kt/ki for the PI baseline; "
-        "the integral time Kp/Ki for the m-IPD). Example: --anti-windup back-calculation --tracking-time 0.01.")] = None,
-    no_anti_windup: Annotated[bool, typer.Option("--no-anti-windup", help="Plain saturation, to see the windup: "
-                                                 "the same as --anti-windup none.")] = False,
-    duration: Annotated[Optional[float], typer.Option(
-        "--duration", help="Simulated time, s (default: from the design's settling time).")] = None,
-    step: Annotated[Optional[float], typer.Option(
-        "--step", help="Sample and integration step, s; the delay must be a whole number of steps "
-        "(default: 1/400 of the resonance period, a whole fraction of the delay).")] = None,
-    sample_time: Annotated[Optional[float], typer.Option(
-        "--sample-time", help="Run the controller sampled every T s, as `cdm export` writes it (Tustin, with "
-        "its torque limit and anti-windup), on the continuous drive, exact between samples; the trace is at "
-        "the samples, with the controller's measured_speed and torque_command. "
-        "Example: --sample-time 1e-4.")] = None,
-    computation_delay: Annotated[Optional[int], typer.Option(
-        "--computation-delay", help="With --sample-time: samples from the measurement to the command's "
-        "application (default: the spec's sampling.computation_delay, else 1; 0 allowed). "
-        "Example: --computation-delay 0.")] = None,
-    baseline: Annotated[Optional[Baseline], typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
-    alpha: Annotated[Optional[float], typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")] = None,
-    vary: Annotated[Optional[list[str]], typer.Option(
-        "--vary", metavar="FIELD=CHANGE", help="Run the nominal controller on a changed drive, e.g. --vary Jl=+20% (any field cdm vary "
-        "takes; repeat for several): never a redesign.")] = None,
+    load_torque: Annotated[
+        float | None,
+        typer.Option(
+            "--load-torque",
+            help="Load-torque step, N m (default: the spec's disturbance.load_torque if it has one; 0: none).",
+        ),
+    ] = None,
+    load_at: Annotated[
+        float | None,
+        typer.Option(
+            "--load-at",
+            help="When the load step comes, s (default: twice the ideal design's settling time, "
+            "plus the time to reach the reference at the torque limit).",
+        ),
+    ] = None,
+    torque_max: Annotated[
+        float | None,
+        typer.Option(
+            "--torque-max", help="Motor torque limit, N m (default: the spec's actuator.torque_max; none without)."
+        ),
+    ] = None,
+    no_limit: Annotated[
+        bool, typer.Option("--no-limit", help="Ignore the spec's torque limit: the linear loop.")
+    ] = False,
+    anti_windup: Annotated[
+        AntiWindup,
+        typer.Option(
+            "--anti-windup",
+            help="The integrator at the limit: clamp (stop it while the error pushes further; "
+            "the PI then slides on the limit), back-calculation (xi' = r - y + (sat(u) - u)/(ki Tt)), or none. "
+            "Example: --anti-windup back-calculation.",
+        ),
+    ] = AntiWindup.clamp,
+    tracking_time: Annotated[
+        float | None,
+        typer.Option(
+            "--tracking-time",
+            help="Back-calculation's Tt, s (default: kt/ki for the PI baseline; "
+            "the integral time Kp/Ki for the m-IPD). Example: --anti-windup back-calculation --tracking-time 0.01.",
+        ),
+    ] = None,
+    no_anti_windup: Annotated[
+        bool,
+        typer.Option("--no-anti-windup", help="Plain saturation, to see the windup: the same as --anti-windup none."),
+    ] = False,
+    duration: Annotated[
+        float | None,
+        typer.Option("--duration", help="Simulated time, s (default: from the design's settling time)."),
+    ] = None,
+    step: Annotated[
+        float | None,
+        typer.Option(
+            "--step",
+            help="Sample and integration step, s; the delay must be a whole number of steps "
+            "(default: 1/400 of the resonance period, a whole fraction of the delay).",
+        ),
+    ] = None,
+    sample_time: Annotated[
+        float | None,
+        typer.Option(
+            "--sample-time",
+            help="Run the controller sampled every T s, as `cdm export` writes it (Tustin, with "
+            "its torque limit and anti-windup), on the continuous drive, exact between samples; the trace is at "
+            "the samples, with the controller's measured_speed and torque_command. "
+            "Example: --sample-time 1e-4.",
+        ),
+    ] = None,
+    computation_delay: Annotated[
+        int | None,
+        typer.Option(
+            "--computation-delay",
+            help="With --sample-time: samples from the measurement to the command's "
+            "application (default: the spec's sampling.computation_delay, else 1; 0 allowed). "
+            "Example: --computation-delay 0.",
+        ),
+    ] = None,
+    baseline: Annotated[Baseline | None, typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
+    alpha: Annotated[
+        float | None, typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")
+    ] = None,
+    vary: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--vary",
+            metavar="FIELD=CHANGE",
+            help="Run the nominal controller on a changed drive, e.g. --vary Jl=+20% (any field cdm vary "
+            "takes; repeat for several): never a redesign.",
+        ),
+    ] = None,
     format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
-    plot: Annotated[Optional[Path], picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
+    plot: Annotated[Path | None, picture_option("Also draw speeds and torques against time (.png or .svg).")] = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import simulate as simulate_api
@@ -125,12 +180,23 @@ def simulate(
 
         source = spec_source(spec)
     try:
-        report = simulate_api(source, reference=reference, load_torque=load_torque, load_at=load_at,
-                              torque_max=torque_max, limit=not no_limit,
-                              anti_windup="none" if no_anti_windup else anti_windup.value, duration=duration,
-                              step=step, baseline=baseline and baseline.value, alpha=alpha,
-                              tracking_time=tracking_time, sample_time=sample_time,
-                              computation_delay=computation_delay, **({"vary": changes} if changes else {}))
+        report = simulate_api(
+            source,
+            reference=reference,
+            load_torque=load_torque,
+            load_at=load_at,
+            torque_max=torque_max,
+            limit=not no_limit,
+            anti_windup="none" if no_anti_windup else anti_windup.value,
+            duration=duration,
+            step=step,
+            baseline=baseline and baseline.value,
+            alpha=alpha,
+            tracking_time=tracking_time,
+            sample_time=sample_time,
+            computation_delay=computation_delay,
+            **({"vary": changes} if changes else {}),
+        )
     except ArgumentError as exc:  # a bad option value: a usage error, named by its option
         raise typer.BadParameter(exc.naming(option)) from None
     _write_run(report, format, output, plot, source)
@@ -141,7 +207,7 @@ def simulate(
         raise typer.Exit(1)
 
 
-def _write_run(report, format: Format, output: Optional[Path], plot: Optional[Path], source) -> None:
+def _write_run(report, format: Format, output: Path | None, plot: Path | None, source) -> None:
     """The run in its format (the continuous run's JSON and CSV streamed from its arrays), and its figure."""
     from ..report.drive import simulation_csv, simulation_tables
     from ..report.encode import to_json

@@ -4,19 +4,27 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import typer
 
-from .common import VARY_PROGRESS_FROM, Format, Progress, emit, option
 from ..errors import ArgumentError, SpecError
+from .common import VARY_PROGRESS_FROM, Format, Progress, emit, option
 
 # The relative changes of `cdm vary` (the API's `change`) are given by --from and --to.
 SPELLED = {"change": "--from/--to"}
 
 
-def vary_loop_spec(spec: Path | Any, param: str, change: tuple[float, float], points: int, with_range: bool, format: Format,
-                   output: Optional[Path], plot: Optional[Path]) -> None:
+def vary_loop_spec(
+    spec: Path | Any,
+    param: str,
+    change: tuple[float, float],
+    points: int,
+    with_range: bool,
+    format: Format,
+    output: Path | None,
+    plot: Path | None,
+) -> None:
     """Parse, call api.vary_loop, render; `spec` is a path, or the text read from standard input."""
     from ..api import vary_loop
     from ..report.general import variation_tables

@@ -28,8 +28,8 @@ import secrets
 import signal
 import stat
 import sys
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable, Optional
 
 from ..errors import CdmError
 
@@ -44,8 +44,21 @@ def _ending_signals() -> frozenset[int]:
     Left out: KILL and STOP, which nothing catches; SEGV, BUS, FPE, ILL, ABRT, SYS and TRAP, the
     process's own faults, after which no Python code can run safely; PIPE and XFSZ, which Python
     ignores so that a write fails with EPIPE or EFBIG (handled as errors) instead."""
-    names = ("SIGHUP", "SIGINT", "SIGQUIT", "SIGTERM", "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM",
-             "SIGPROF", "SIGXCPU", "SIGIO", "SIGPWR", "SIGSTKFLT")
+    names = (
+        "SIGHUP",
+        "SIGINT",
+        "SIGQUIT",
+        "SIGTERM",
+        "SIGUSR1",
+        "SIGUSR2",
+        "SIGALRM",
+        "SIGVTALRM",
+        "SIGPROF",
+        "SIGXCPU",
+        "SIGIO",
+        "SIGPWR",
+        "SIGSTKFLT",
+    )
     found = {getattr(signal, name) for name in names if hasattr(signal, name)}
     if hasattr(signal, "SIGRTMIN"):
         found |= set(range(signal.SIGRTMIN, signal.SIGRTMAX + 1))
@@ -76,7 +89,7 @@ def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
-def _stat(path, shown) -> Optional[os.stat_result]:
+def _stat(path, shown) -> os.stat_result | None:
     """os.stat following symlinks; None if nothing is there (or a symlink dangles)."""
     try:
         return os.stat(path)
@@ -104,27 +117,30 @@ def same_file(a: os.stat_result, b: os.stat_result) -> bool:
     return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
 
 
-def input_identities(inputs: Iterable[Optional[Path]]) -> list[tuple[str, os.stat_result]]:
+def input_identities(inputs: Iterable[Path | None]) -> list[tuple[str, os.stat_result]]:
     """(name, stat) of each input that exists; `-` is standard input."""
     found = []
     for path in inputs:
         if path is None:
             continue
         try:
-            found.append(("the input on standard input", os.fstat(0)) if str(path) == "-"
-                         else (f"the input {path}", os.stat(path)))
+            found.append(
+                ("the input on standard input", os.fstat(0))
+                if str(path) == "-"
+                else (f"the input {path}", os.stat(path))
+            )
         except OSError:
             continue  # a missing input is reported by the reader
     return found
 
 
-def _refuse_inputs(path, status: Optional[os.stat_result], inputs) -> None:
+def _refuse_inputs(path, status: os.stat_result | None, inputs) -> None:
     for shown, identity in input_identities(inputs):
         if status is not None and same_file(status, identity):
             raise cannot_write(path, f"it is {shown}; refusing to overwrite it")
 
 
-def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
+def check_output(path: Path, inputs: Iterable[Path | None] = ()) -> None:
     """Refuse an output path before any work is done, with the reason.
 
     Checks that it is not a folder, not the same file as an input (also through
@@ -161,7 +177,7 @@ def check_output(path: Path, inputs: Iterable[Optional[Path]] = ()) -> None:
         _remove(pending)
 
 
-def check_outputs(outputs: Iterable[Optional[Path]], inputs: Iterable[Optional[Path]] = ()) -> None:
+def check_outputs(outputs: Iterable[Path | None], inputs: Iterable[Path | None] = ()) -> None:
     """check_output for each given output, and refuse two outputs that are one file."""
     given = [p for p in outputs if p is not None]
     inputs = list(inputs)
@@ -175,17 +191,17 @@ def check_outputs(outputs: Iterable[Optional[Path]], inputs: Iterable[Optional[P
         seen[key] = path
 
 
-def _write_all(fd: int, data: "bytes | Iterable[bytes]") -> None:
+def _write_all(fd: int, data: bytes | Iterable[bytes]) -> None:
     """os.write until everything is written (writes may be partial), a chunk at a time;
     data may also be an iterable of blocks, written as they come (a streamed report)."""
-    for block in ((data,) if isinstance(data, (bytes, bytearray, memoryview)) else data):
+    for block in (data,) if isinstance(data, (bytes, bytearray, memoryview)) else data:
         view = memoryview(block)
         while view:
             written = os.write(fd, view[:CHUNK])
             view = view[written:]
 
 
-def _write_in_place(path, target: str, data: "bytes | Iterable[bytes]") -> None:
+def _write_in_place(path, target: str, data: bytes | Iterable[bytes]) -> None:
     """Write into an existing device or FIFO, as `> target` would, except that a FIFO no process
     reads is refused (ENXIO) where open(2) would wait for a reader for ever."""
     try:
@@ -247,8 +263,11 @@ def _create_temporary(path, folder: str, name: str, pending: list[str]) -> int:
         except OSError as exc:
             pending.pop()  # nothing was created
             if exc.errno == errno.ENOENT and os.path.isdir(folder):
-                raise cannot_write(path, f"the folder {folder} takes no new files ({_reason(exc)}); the output "
-                                         "is written to a new file beside it, then renamed into place") from None
+                raise cannot_write(
+                    path,
+                    f"the folder {folder} takes no new files ({_reason(exc)}); the output "
+                    "is written to a new file beside it, then renamed into place",
+                ) from None
             raise cannot_write(path, _reason(exc)) from None
 
 
@@ -268,7 +287,7 @@ def _remove(pending: list[str]) -> None:
         signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
-def write_file(path, data: "bytes | Iterable[bytes]", *, replace_link: bool = False) -> None:
+def write_file(path, data: bytes | Iterable[bytes], *, replace_link: bool = False) -> None:
     """Write `data` (bytes, or an iterable of byte blocks) to `path` whole or not at all
     (see the module docstring).
 
@@ -357,8 +376,10 @@ def read_input(path, what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
         if stat.S_ISDIR(status.st_mode):
             raise SpecError(f"{source}: is a directory, not a {what} file")
         if not stat.S_ISREG(status.st_mode):
-            raise SpecError(f"{source}: is not a regular file (a FIFO, device or socket); "
-                            f"give a {what} file, or - for standard input")
+            raise SpecError(
+                f"{source}: is not a regular file (a FIFO, device or socket); "
+                f"give a {what} file, or - for standard input"
+            )
         if status.st_size > limit:
             raise SpecError(f"{source}: is {status.st_size} bytes; a {what} may be at most {cap}")
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)

@@ -14,16 +14,16 @@ from __future__ import annotations
 import csv
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Optional
 
 import numpy as np
 
 from ..core.drive.identify import MIN_POINTS
 from ..errors import ArgumentError, SpecError
-from .files import MAX_INPUT_BYTES, input_name, read_input
 from ..numerals import parse_number
+from .files import MAX_INPUT_BYTES, input_name, read_input
 
 MAX_BYTES = MAX_INPUT_BYTES  # 1 MiB: some 25,000 rows, far beyond any drive's sweep
 FREQUENCY = ("frequency_hz", "omega_rad_s")
@@ -51,11 +51,12 @@ class FrequencyResponse:
 
 
 def _bad_pair(text: str) -> ArgumentError:
-    return ArgumentError(f"{{columns}} {text!r}: expected NAME=ACCEPTED with ACCEPTED one of "
-                         f"{', '.join(ACCEPTED)} or {SKIP}", "columns")
+    return ArgumentError(
+        f"{{columns}} {text!r}: expected NAME=ACCEPTED with ACCEPTED one of {', '.join(ACCEPTED)} or {SKIP}", "columns"
+    )
 
 
-def parse_columns(text: Optional[str]) -> dict[str, str]:
+def parse_columns(text: str | None) -> dict[str, str]:
     """`Freq=frequency_hz,Gain=magnitude_db,Coh=skip` -> {"Freq": "frequency_hz", ...}."""
     if not text:
         return {}
@@ -99,8 +100,10 @@ def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]
         if target not in ACCEPTED + (SKIP,):  # a mapping given in Python, not parsed by parse_columns
             raise _bad_pair(f"{name}={target}")
         if name not in names:
-            raise ArgumentError(f"{source}:{line}: {{columns}} {name}: no such column in the header "
-                                f"(found: {', '.join(names)})", "columns")
+            raise ArgumentError(
+                f"{source}:{line}: {{columns}} {name}: no such column in the header (found: {', '.join(names)})",
+                "columns",
+            )
     roles: list[str | None] = []
     for index, name in enumerate(names, start=1):
         role = mapping.get(name, name.lower())
@@ -130,7 +133,9 @@ def _header(names: list[str], line: int, source: str, mapping: Mapping[str, str]
         if not given & set(MAGNITUDE):
             raise _header_error(f"{source}:{line}: missing column magnitude_db or magnitude; {_ACCEPTED_TEXT}")
         if "phase_deg" not in given:
-            raise _header_error(f"{source}:{line}: missing column phase_deg (the magnitude needs a phase); {_ACCEPTED_TEXT}")
+            raise _header_error(
+                f"{source}:{line}: missing column phase_deg (the magnitude needs a phase); {_ACCEPTED_TEXT}"
+            )
     return roles
 
 
@@ -164,7 +169,7 @@ def _open_quote(text: str, delimiter: str) -> int:
                 opened = i
             field_start = char == delimiter
         elif char == '"':
-            if text[i + 1:i + 2] == '"':
+            if text[i + 1 : i + 2] == '"':
                 i += 1
             else:
                 opened = -1
@@ -172,12 +177,14 @@ def _open_quote(text: str, delimiter: str) -> int:
     return opened
 
 
-def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> FrequencyResponse:
+def read_frf(path: Path, mapping: Mapping[str, str] | None = None) -> FrequencyResponse:
     """Read and check a measured response; every bad value is a SpecError with its line and column."""
     source = input_name(path)
     raw = read_input(path, "CSV table", MAX_BYTES)
     lines = _LINE_BREAK.split(_text(raw, source))
-    numbered = [(i, text) for i, text in enumerate(lines, start=1) if text.strip() and not text.lstrip().startswith("#")]
+    numbered = [
+        (i, text) for i, text in enumerate(lines, start=1) if text.strip() and not text.lstrip().startswith("#")
+    ]
     if not numbered:
         raise _header_error(f"{source}: the file has no header and no data; {_ACCEPTED_TEXT}")
     header_line, header_text = numbered[0]
@@ -199,7 +206,9 @@ def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> Frequen
             number = _number(field_text)
             if number is None or not math.isfinite(number):
                 what = "a finite number" if number is not None else "a number"
-                raise SpecError(f"{where}, column {index + 1} {names[index]!r}: expected {what}, got {_shown(field_text)}")
+                raise SpecError(
+                    f"{where}, column {index + 1} {names[index]!r}: expected {what}, got {_shown(field_text)}"
+                )
             columns[role].append(number)
     values = {role: np.array(numbers, dtype=float) for role, numbers in columns.items()}  # every row filled
     _check_rows(values, data_rows, names, roles, source)
@@ -210,8 +219,9 @@ def read_frf(path: Path, mapping: Optional[Mapping[str, str]] = None) -> Frequen
     else:
         magnitude = 10 ** (values["magnitude_db"] / 20) if "magnitude_db" in values else values["magnitude"]
         response = magnitude * np.exp(1j * np.radians(values["phase_deg"]))
-    return FrequencyResponse(omega=omega, response=response, source=source,
-                             columns=tuple(role for role in roles if role is not None))
+    return FrequencyResponse(
+        omega=omega, response=response, source=source, columns=tuple(role for role in roles if role is not None)
+    )
 
 
 def _shown(text: str, limit: int = 40) -> str:
@@ -234,8 +244,12 @@ def _check_rows(values: dict, data_rows: list, names: list[str], roles: list, so
     bad = np.flatnonzero(np.diff(frequency) <= 0)
     if bad.size:
         row = int(bad[0]) + 1
-        fail(row, role, f"frequency {frequency[row]:g} is not above the one before it ({frequency[row - 1]:g}, "
-                        f"line {data_rows[row - 1][0]}): rows must be in increasing frequency, without repeats")
+        fail(
+            row,
+            role,
+            f"frequency {frequency[row]:g} is not above the one before it ({frequency[row - 1]:g}, "
+            f"line {data_rows[row - 1][0]}): rows must be in increasing frequency, without repeats",
+        )
     if "magnitude" in values:
         bad = np.flatnonzero(values["magnitude"] <= 0)
         if bad.size:

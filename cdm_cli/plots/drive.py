@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .figures import fit_layout, new_figure
+
 # Bound under this module's own name, so that a test can capture the figure here (tests/test_cli_drive.py).
 from .figures import save_figure as _save
 
@@ -18,9 +19,12 @@ def _zoom_window(data: dict) -> tuple[float, float] | None:
     at = data["scenario"]["load_at_s"]
     if at is None:
         return None
-    recoveries = [m["disturbance"][o]["recovery_time_s"] for m in
-                  [data["metrics"]] + ([data["baseline"]["metrics"]] if "baseline" in data else [])
-                  if "disturbance" in m for o in ("load", "drive")]
+    recoveries = [
+        m["disturbance"][o]["recovery_time_s"]
+        for m in [data["metrics"]] + ([data["baseline"]["metrics"]] if "baseline" in data else [])
+        if "disturbance" in m
+        for o in ("load", "drive")
+    ]
     finite = [r for r in recoveries if r is not None and r > 0]
     end = data["trace"]["t"][-1]
     span = 1.5 * max(finite) if finite else 0.25 * (end - at)
@@ -36,15 +40,26 @@ def _zoom_panel(axis, data: dict, runs: list, window: tuple[float, float]) -> No
     inside = (t >= window[0]) & (t <= window[1])
     axis.plot(t[inside], np.asarray(data["trace"]["reference"])[inside], color="gray", linewidth=0.8, label="reference")
     for (label, trace, style), colors in zip(runs, (("tab:blue", "tab:orange"), ("tab:green", "tab:red"))):
-        axis.plot(t[inside], np.asarray(trace["load_speed"])[inside], style, color=colors[0], label=f"{label}: load speed")
-        axis.plot(t[inside], np.asarray(trace["motor_speed"])[inside], style, color=colors[1], linewidth=0.9,
-                  label=f"{label}: motor speed")
+        axis.plot(
+            t[inside], np.asarray(trace["load_speed"])[inside], style, color=colors[0], label=f"{label}: load speed"
+        )
+        axis.plot(
+            t[inside],
+            np.asarray(trace["motor_speed"])[inside],
+            style,
+            color=colors[1],
+            linewidth=0.9,
+            label=f"{label}: motor speed",
+        )
     axis.axvline(data["scenario"]["load_at_s"], color="gray", linestyle=":", linewidth=0.8)
     axis.set_xlim(*window)
     normalized = data["plant"].get("time_unit") == "normalized"
     torque, time = ("", "") if normalized else (" N m", " s")
-    axis.set_title(f"zoom on the load step of {data['scenario']['load_torque']:g}{torque} "
-                   f"at {data['scenario']['load_at_s']:.4g}{time}", fontsize=10)
+    axis.set_title(
+        f"zoom on the load step of {data['scenario']['load_torque']:g}{torque} "
+        f"at {data['scenario']['load_at_s']:.4g}{time}",
+        fontsize=10,
+    )
     axis.ticklabel_format(axis="y", style="plain", useOffset=False)
     axis.set_ylabel("speed (normalized)" if normalized else "speed [rad/s]")
     axis.set_xlabel("time (normalized)" if normalized else "time [s]")
@@ -59,8 +74,7 @@ def draw_simulation(data: dict) -> Figure:
     if window is None:
         figure, (speeds, torques) = new_figure(2, 1, figsize=(8, 7), sharex=True)
     else:
-        figure, (speeds, torques, zoom) = new_figure(3, 1, figsize=(8, 10),
-                                                     gridspec_kw={"height_ratios": [1, 1, 0.9]})
+        figure, (speeds, torques, zoom) = new_figure(3, 1, figsize=(8, 10), gridspec_kw={"height_ratios": [1, 1, 0.9]})
         torques.sharex(speeds)
     scenario = data["scenario"]
     title = f"{data['controller']} on the drive as built"
@@ -116,21 +130,39 @@ def draw_vary_drive(points: dict, meta: dict) -> Figure:
     change = 100 * np.asarray(points["change"], dtype=float)
     unstable = []
     for loop, (color, label) in styles.items():
-        pairs = np.array([(np.nan if ms is None else ms, np.nan if pm is None else pm) for ms, pm in points[loop]],
-                         dtype=float).reshape(-1, 2)
+        pairs = np.array(
+            [(np.nan if ms is None else ms, np.nan if pm is None else pm) for ms, pm in points[loop]], dtype=float
+        ).reshape(-1, 2)
         drawn = np.isfinite(pairs).all(axis=1)
         unstable.append(f"{int((~drawn).sum())} {label}")
-        scatter.scatter(pairs[drawn, 0], pairs[drawn, 1], s=size, color=color, alpha=0.6,
-                        label=f"{label}: {int(drawn.sum())} stable drives", edgecolors="none")
+        scatter.scatter(
+            pairs[drawn, 0],
+            pairs[drawn, 1],
+            s=size,
+            color=color,
+            alpha=0.6,
+            label=f"{label}: {int(drawn.sum())} stable drives",
+            edgecolors="none",
+        )
         against.scatter(change[drawn], pairs[drawn, 1], s=size, color=color, alpha=0.6, label=label, edgecolors="none")
     limits = meta.get("requirements", {})
     if "phase_margin_min_deg" in limits:
         for axis in (scatter, against):
-            axis.axhline(limits["phase_margin_min_deg"], color="tab:red", linestyle="--", linewidth=1,
-                         label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg")
+            axis.axhline(
+                limits["phase_margin_min_deg"],
+                color="tab:red",
+                linestyle="--",
+                linewidth=1,
+                label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
+            )
     if "ms_max" in limits:
-        scatter.axvline(limits["ms_max"], color="tab:purple", linestyle=":", linewidth=1.2,
-                        label=f"required Ms <= {limits['ms_max']:g}")
+        scatter.axvline(
+            limits["ms_max"],
+            color="tab:purple",
+            linestyle=":",
+            linewidth=1.2,
+            label=f"required Ms <= {limits['ms_max']:g}",
+        )
     scatter.set_xlabel("Ms = max |S(jw)|")
     against.set_xlabel(f"change of {first} [%]")
     for axis in (scatter, against):
@@ -144,8 +176,11 @@ def draw_vary_drive(points: dict, meta: dict) -> Figure:
     scatter.set_title("phase margin against Ms, one dot per drive", fontsize=10)
     against.set_title(f"phase margin against the change of {first}", fontsize=10)
     names = ", ".join(p["name"] for p in meta["parameters"])
-    figure.suptitle(f"fixed {meta['controller']} controller, {names} varied ({meta['mode']}); "
-                    f"unstable, not drawn: {', '.join(unstable)}", fontsize=10)
+    figure.suptitle(
+        f"fixed {meta['controller']} controller, {names} varied ({meta['mode']}); "
+        f"unstable, not drawn: {', '.join(unstable)}",
+        fontsize=10,
+    )
     fit_layout(figure)
     return figure
 

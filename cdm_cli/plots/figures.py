@@ -5,8 +5,9 @@ from __future__ import annotations
 import functools
 import io
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from ..io.files import check_output, write_file
@@ -61,8 +62,9 @@ def literal_texts(figure) -> None:
             text.set_text("\n".join(one_line(line) for line in shown.split("\n")))
 
 
-def fixed_margins(figure, *, left: float, right: float, bottom: float, top: float,
-                  wspace: float = 0.0, hspace: float = 0.0) -> None:
+def fixed_margins(
+    figure, *, left: float, right: float, bottom: float, top: float, wspace: float = 0.0, hspace: float = 0.0
+) -> None:
     """Place the subplot grid with margins and gaps in inches, whatever the figure size.
 
     A fixed layout costs nothing at draw time; tight_layout measures every text
@@ -74,8 +76,14 @@ def fixed_margins(figure, *, left: float, right: float, bottom: float, top: floa
     rows, columns = figure.axes[0].get_subplotspec().get_gridspec().get_geometry()
     axes_width = (width - left - right - (columns - 1) * wspace) / columns
     axes_height = (height - bottom - top - (rows - 1) * hspace) / rows
-    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
-                           top=1 - top / height, wspace=wspace / axes_width, hspace=hspace / axes_height)
+    figure.subplots_adjust(
+        left=left / width,
+        right=1 - right / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        wspace=wspace / axes_width,
+        hspace=hspace / axes_height,
+    )
 
 
 def fit_layout(figure) -> None:
@@ -87,7 +95,7 @@ def fit_layout(figure) -> None:
     figure.set_layout_engine(None)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _plain_log_formatter_class():
     """LogFormatterSciNotation's labels (10^n, and k x 10^n where few decades are shown) as plain
     Unicode text. Mathtext labels cost a parser and a parse per label: about 0.1 s of the design
@@ -130,8 +138,10 @@ def plain_log_labels(figure) -> None:
         for axis in (axes.xaxis, axes.yaxis):
             if axis.get_scale() != "log" or getattr(axis.get_transform(), "base", None) != 10:
                 continue
-            for old, setter in ((axis.get_major_formatter(), axis.set_major_formatter),
-                                (axis.get_minor_formatter(), axis.set_minor_formatter)):
+            for old, setter in (
+                (axis.get_major_formatter(), axis.set_major_formatter),
+                (axis.get_minor_formatter(), axis.set_minor_formatter),
+            ):
                 if isinstance(old, LogFormatterSciNotation):
                     setter(plain(10.0, labelOnlyBase=old.labelOnlyBase, minor_thresholds=old.minor_thresholds))
 
@@ -203,25 +213,46 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     ax_ms.plot(x, columns["ms"], color="tab:red", label="Ms = max|S|")
     as_built = "as_built_phase_margin_deg" in columns
     if as_built:  # a spec's drive as built: each design on it, beside the ideal plant
-        ax_pm.plot(x, columns["as_built_phase_margin_deg"], color="tab:blue", linestyle="--",
-                   label="phase margin, drive as built")
+        ax_pm.plot(
+            x,
+            columns["as_built_phase_margin_deg"],
+            color="tab:blue",
+            linestyle="--",
+            label="phase margin, drive as built",
+        )
         ax_ms.plot(x, columns["as_built_ms"], color="tab:red", linestyle="--", label="Ms, drive as built")
     peak_axis(ax_ms, list(columns["ms"]) + (list(columns["as_built_ms"]) if as_built else []), "Ms", "tab:red")
-    ax_pm.set_title("robustness of the loop (35)" + (": ideal plant (solid), drive as built (dashed)" if as_built else ""),
-                    fontsize=10)
+    ax_pm.set_title(
+        "robustness of the loop (35)" + (": ideal plant (solid), drive as built (dashed)" if as_built else ""),
+        fontsize=10,
+    )
     ax_pm.set_xlabel(x_label)
 
     for axis in (ax_tau, ax_gain, ax_pm):
         axis.grid(True, alpha=0.3)
         if not feasible.all():
-            axis.fill_between(x, 0, 1, where=~feasible, transform=axis.get_xaxis_transform(),
-                              color="gray", alpha=0.15, label="infeasible" if axis is ax_tau else None)
+            axis.fill_between(
+                x,
+                0,
+                1,
+                where=~feasible,
+                transform=axis.get_xaxis_transform(),
+                color="gray",
+                alpha=0.15,
+                label="infeasible" if axis is ax_tau else None,
+            )
     if x_name == "q" and x.min() <= meta["q_bound"] <= x.max():
         for axis in (ax_tau, ax_gain, ax_pm):
             axis.axvline(meta["q_bound"], color="black", linestyle="--", linewidth=0.8)
-        ax_tau.annotate(f"bound (34): q = {meta['q_bound']:.3g}", (meta["q_bound"], 0.04),
-                        xycoords=("data", "axes fraction"), xytext=(4, 0), textcoords="offset points",
-                        fontsize=8, va="bottom")
+        ax_tau.annotate(
+            f"bound (34): q = {meta['q_bound']:.3g}",
+            (meta["q_bound"], 0.04),
+            xycoords=("data", "axes fraction"),
+            xytext=(4, 0),
+            textcoords="offset points",
+            fontsize=8,
+            va="bottom",
+        )
     ax_tau.legend(fontsize=8, loc="center right")
     ax_gain.legend(fontsize=8, loc="best")
     lines = ax_pm.get_legend_handles_labels()[0] + ax_ms.get_legend_handles_labels()[0]
@@ -245,15 +276,21 @@ def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, titl
     a = np.asarray(coefficients, dtype=float)[::-1]  # a_0 .. a_n
     order = np.arange(a.size)
     axis.semilogy(order, np.abs(a), "o-", color="black", label="a_i of P")
-    for label, values, marker in (overlays or []):
+    for label, values, marker in overlays or []:
         values = np.asarray(values, dtype=float)[::-1]
         index = np.arange(values.size)
         shown = values != 0
         axis.semilogy(index[shown], np.abs(values[shown]), marker, linestyle="--", fillstyle="none", label=label)
         negative = shown & (values < 0)
         if negative.any():
-            axis.semilogy(index[negative], np.abs(values[negative]), "x", color="red", markersize=9,
-                          label="negative (|value| shown)")
+            axis.semilogy(
+                index[negative],
+                np.abs(values[negative]),
+                "x",
+                color="red",
+                markersize=9,
+                label="negative (|value| shown)",
+            )
     axis.set_xlim(a.size - 0.5, -0.5)
     axis.set_xticks(order)
     axis.set_xlabel("i (power of s)")
@@ -267,8 +304,9 @@ def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, titl
     right.set_ylabel("gamma_i, gamma_i*, tau")
     lines = axis.get_legend_handles_labels()
     more = right.get_legend_handles_labels()
-    axis.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper center",
-                bbox_to_anchor=(0.5, -0.13), ncol=2)
+    axis.legend(
+        lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2
+    )
     axis.set_title(title, fontsize=10)
 
 
@@ -280,13 +318,16 @@ def draw_diagram(coefficients, gamma, gamma_star, tau, overlays=None, title="coe
     return figure
 
 
-def diagram_figure(coefficients, gamma, gamma_star, tau, path: Path, overlays=None, title="coefficient diagram") -> None:
+def diagram_figure(
+    coefficients, gamma, gamma_star, tau, path: Path, overlays=None, title="coefficient diagram"
+) -> None:
     """draw_diagram, saved to path (.png or .svg): written whole or not at all."""
     save_figure(draw_diagram(coefficients, gamma, gamma_star, tau, overlays=overlays, title=title), path)
 
 
-def _frequency_axes(bode, closed, w, loop, bode_title: str, closed_title: str,
-                    frequency_label: str = "frequency [rad/s]") -> None:
+def _frequency_axes(
+    bode, closed, w, loop, bode_title: str, closed_title: str, frequency_label: str = "frequency [rad/s]"
+) -> None:
     """|L| with its phase (wrapped into [-360, 0): the jw-axis poles and zeros make it jump by
     180 deg) on one axis, and |S|, |T| on the other."""
     import numpy as np
@@ -404,21 +445,32 @@ def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = Fa
     ideal_label = "ideal loop (35)" if actual else "all scanned"
     top.plot(trade.tau, trade.phase_margin_deg, ".", markersize=3, color="gray", label=ideal_label)
     if actual:
-        top.plot(trade.tau, searched.phase_margin_deg, ".", markersize=3, color="tab:orange",
-                 label="drive as built")
-    top.plot(trade.tau[feasible], searched.phase_margin_deg[feasible], ".", markersize=4, color="tab:blue",
-             label="meets the constraints" + (" (as built)" if actual else ""))
+        top.plot(trade.tau, searched.phase_margin_deg, ".", markersize=3, color="tab:orange", label="drive as built")
+    top.plot(
+        trade.tau[feasible],
+        searched.phase_margin_deg[feasible],
+        ".",
+        markersize=4,
+        color="tab:blue",
+        label="meets the constraints" + (" (as built)" if actual else ""),
+    )
     top.set_ylabel("phase margin [deg]")
     ms = top.twinx()
-    ms.plot(trade.tau, trade.ms, "-", color="tab:red", linewidth=0.8, alpha=0.5 if actual else 1.0,
-            label="Ms, ideal" if actual else "Ms")
+    ms.plot(
+        trade.tau,
+        trade.ms,
+        "-",
+        color="tab:red",
+        linewidth=0.8,
+        alpha=0.5 if actual else 1.0,
+        label="Ms, ideal" if actual else "Ms",
+    )
     if actual:
         ms.plot(trade.tau, searched.ms, "-", color="tab:red", linewidth=1.2, label="Ms, as built")
     peak_axis(ms, list(trade.ms) + (list(searched.ms) if actual else []), "Ms", "tab:red")
     bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray", label=ideal_label)
     if actual:
-        bottom.plot(trade.tau, searched.load_rise_time_s, ".", markersize=3, color="tab:orange",
-                    label="drive as built")
+        bottom.plot(trade.tau, searched.load_rise_time_s, ".", markersize=3, color="tab:orange", label="drive as built")
         bottom.legend(fontsize=8, loc="best")
     bottom.plot(trade.tau[feasible], searched.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
     bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
@@ -438,8 +490,14 @@ def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normali
     save_figure(draw_trade_off(trade, best_tau, objective, normalized=normalized), path)
 
 
-def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
-                   rows: Sequence[dict] = (), normalized: bool = False, stacked: bool = False) -> Figure:
+def draw_variation(
+    curves: list,
+    parameter: str,
+    unstable: Sequence[str] = (),
+    rows: Sequence[dict] = (),
+    normalized: bool = False,
+    stacked: bool = False,
+) -> Figure:
     """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
     margin and Ms against the change, with the unstable variations shaded; side by side, or one
     above the other (stacked, for a page)."""
@@ -483,8 +541,9 @@ def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
                 low, high = edges[k], edges[k + 1]
                 if high == low:
                     low, high = low - 0.5, high + 0.5
-                margins.axvspan(low, high, color="tab:red", alpha=0.15,
-                                label="unstable" if k == np.nonzero(bad)[0][0] else None)
+                margins.axvspan(
+                    low, high, color="tab:red", alpha=0.15, label="unstable" if k == np.nonzero(bad)[0][0] else None
+                )
         margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
         margins.grid(True, alpha=0.3)
         combined_legend(margins, peak, fontsize=8, loc="best")
@@ -492,8 +551,14 @@ def draw_variation(curves: list, parameter: str, unstable: Sequence[str] = (),
     return figure
 
 
-def variation_figure(curves: list, parameter: str, path: Path, unstable: Sequence[str] = (),
-                     rows: Sequence[dict] = (), normalized: bool = False) -> None:
+def variation_figure(
+    curves: list,
+    parameter: str,
+    path: Path,
+    unstable: Sequence[str] = (),
+    rows: Sequence[dict] = (),
+    normalized: bool = False,
+) -> None:
     """draw_variation, saved to path (.png or .svg): written whole or not at all."""
     save_figure(draw_variation(curves, parameter, unstable=unstable, rows=rows, normalized=normalized), path)
 
@@ -506,15 +571,28 @@ def draw_loop(data: dict, step) -> Figure:
     figure, axes = new_figure(2, 2, figsize=(12, 9))
     diagram, bode, sens, response = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     figure.suptitle(f"loop{': ' + data['name'] if data.get('name') else ''}")
-    diagram_axes(diagram, data["coefficients"], data["gamma"], data["gamma_star"], data["tau"],
-                  [("Ac Ap", data["ac_ap"], "s"), ("Bc Bp", data["bc_bp"], "^")], "coefficient diagram of P")
+    diagram_axes(
+        diagram,
+        data["coefficients"],
+        data["gamma"],
+        data["gamma_star"],
+        data["tau"],
+        [("Ac Ap", data["ac_ap"], "s"), ("Bc Bp", data["bc_bp"], "^")],
+        "coefficient diagram of P",
+    )
     # The geometric mean of the root magnitudes, exact from the end coefficients (roots may be unlisted).
     ends = np.trim_zeros(np.asarray(data["coefficients"], dtype=float))
     centre = float(abs(ends[-1] / ends[0]) ** (1.0 / (ends.size - 1))) if ends.size > 1 else 1.0
     w = np.geomspace(centre * 1e-3, centre * 1e3, 2000)
     loop = np.polyval(data["bc_bp"], 1j * w) / np.polyval(data["ac_ap"], 1j * w)
-    _frequency_axes(bode, sens, w, loop, "loop L = Bc Bp / (Ac Ap)",
-                    f"S and T: Ms = {data['robustness']['ms']:.3g}, Mt = {data['robustness']['mt']:.3g}")
+    _frequency_axes(
+        bode,
+        sens,
+        w,
+        loop,
+        "loop L = Bc Bp / (Ac Ap)",
+        f"S and T: Ms = {data['robustness']['ms']:.3g}, Mt = {data['robustness']['mt']:.3g}",
+    )
     if step is not None:
         response.plot(*step)
         response.axhline(1.0, color="gray", linewidth=0.6)
@@ -533,8 +611,7 @@ def loop_figure(data: dict, step, path: Path) -> None:
     save_figure(draw_loop(data, step), path)
 
 
-def draw_loop_variation(curves: list, outputs: Sequence[str], parameter: str,
-                        unstable: Sequence[str] = ()) -> Figure:
+def draw_loop_variation(curves: list, outputs: Sequence[str], parameter: str, unstable: Sequence[str] = ()) -> Figure:
     """`cdm vary LOOPSPEC --plot`: the reference step of every output and the control effort, one curve
     per value of the parameter. curves: (label, t, {output: y}, u)."""
     figure, axes = new_figure(1, len(outputs) + 1, figsize=(5.5 * (len(outputs) + 1), 4.5), squeeze=False)
@@ -555,7 +632,8 @@ def draw_loop_variation(curves: list, outputs: Sequence[str], parameter: str,
     return figure
 
 
-def loop_variation_figure(curves: list, outputs: Sequence[str], parameter: str, path: Path,
-                          unstable: Sequence[str] = ()) -> None:
+def loop_variation_figure(
+    curves: list, outputs: Sequence[str], parameter: str, path: Path, unstable: Sequence[str] = ()
+) -> None:
     """draw_loop_variation, saved to path (.png or .svg): written whole or not at all."""
     save_figure(draw_loop_variation(curves, outputs, parameter, unstable=unstable), path)

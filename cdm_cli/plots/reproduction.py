@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 import textwrap
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 from .figures import diagram_axes, new_figure, save_figure
 
@@ -61,8 +62,14 @@ def draw_panels(panels: Sequence, title: str, columns: int = 1) -> Figure:
         _draw_panel(axis, panel)
     figure.suptitle("\n".join(lines), fontsize=10)
     # Fixed margins, in inches turned into fractions: room for labels, titles and the suptitle.
-    figure.subplots_adjust(left=0.65 / width, right=1 - 0.2 / width, bottom=0.5 / height, top=1 - (0.75 + extra) / height,
-                           wspace=0.8 / 5.6 * columns / max(columns, 1), hspace=0.9 / 3.9)
+    figure.subplots_adjust(
+        left=0.65 / width,
+        right=1 - 0.2 / width,
+        bottom=0.5 / height,
+        top=1 - (0.75 + extra) / height,
+        wspace=0.8 / 5.6 * columns / max(columns, 1),
+        hspace=0.9 / 3.9,
+    )
     return figure
 
 
@@ -72,8 +79,15 @@ def draw_diagram(diagram, title: str) -> Figure:
     extra = TITLE_LINE_IN * (len(lines) - 1)
     height = 6.0 + extra
     figure, axis = new_figure(figsize=(7.5, height))
-    diagram_axes(axis, diagram.coefficients, diagram.gamma, diagram.gamma_star, diagram.tau,
-                  [(label, values, marker) for label, values, marker in diagram.overlays], diagram.title)
+    diagram_axes(
+        axis,
+        diagram.coefficients,
+        diagram.gamma,
+        diagram.gamma_star,
+        diagram.tau,
+        [(label, values, marker) for label, values, marker in diagram.overlays],
+        diagram.title,
+    )
     figure.suptitle("\n".join(lines), fontsize=10)
     figure.subplots_adjust(left=0.15, right=0.85, bottom=1.8 / height, top=1 - (0.72 + extra) / height)
     return figure

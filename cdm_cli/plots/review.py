@@ -38,8 +38,10 @@ def _loops(data: dict, curves, drive) -> list[tuple[str, Any, dict, str, Any]]:
     if drive is not None and drive.loop_actual is not None and data.get("actual"):
         loops.append(("as built", drive.loop_actual, data["actual"]["robustness"], ACTUAL, drive.phase_deg["actual"]))
     # An unstable loop has no margins to mark: its curve is drawn, named unstable, without them.
-    return [(label if r["stable"] else f"{label} (unstable)", loop, r if r["stable"] else {}, style, arg)
-            for label, loop, r, style, arg in loops]
+    return [
+        (label if r["stable"] else f"{label} (unstable)", loop, r if r["stable"] else {}, style, arg)
+        for label, loop, r, style, arg in loops
+    ]
 
 
 def _no_minor_ticks(*axes) -> None:
@@ -106,7 +108,7 @@ def _phase_deg(phase):
     return phase, np.nonzero(np.abs(np.diff(phase)) > 170.0)[0]
 
 
-def canvas(figsize) -> "Figure":
+def canvas(figsize) -> Figure:
     """An Agg figure without axes (plots.new_figure adds a grid of subplots)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -129,19 +131,28 @@ def bode_panels(magnitude, phase, data: dict, curves, drive) -> None:
         phase.semilogx(frequencies, broken, style, color=color, label=f"arg L, {label}")
         gm, w_gm = r.get("gain_margin"), r.get("gain_margin_frequency_rad_s")
         if gm and w_gm and math.isfinite(gm):
-            magnitude.annotate("", xy=(w_gm, 0.0), xytext=(w_gm, -20 * math.log10(gm)),
-                               arrowprops={"arrowstyle": "->", "color": color})
-            magnitude.plot([w_gm], [-20 * math.log10(gm)], "o", color=color, markersize=4,
-                           label=f"GM {label}: {20 * math.log10(gm):.3g} dB at {w_gm:.3g}")
+            magnitude.annotate(
+                "", xy=(w_gm, 0.0), xytext=(w_gm, -20 * math.log10(gm)), arrowprops={"arrowstyle": "->", "color": color}
+            )
+            magnitude.plot(
+                [w_gm],
+                [-20 * math.log10(gm)],
+                "o",
+                color=color,
+                markersize=4,
+                label=f"GM {label}: {20 * math.log10(gm):.3g} dB at {w_gm:.3g}",
+            )
         pm, w_pm = r.get("phase_margin_deg"), r.get("phase_margin_frequency_rad_s")
         if pm is not None and w_pm:
             # PM = arg L(j w_c) + 180 deg (mod 360): the arrow rises from the -180 deg line of the crossing
             at = float(np.interp(w_pm, w, angle))
             level = at - pm
-            phase.annotate("", xy=(w_pm, level + pm), xytext=(w_pm, level),
-                           arrowprops={"arrowstyle": "->", "color": color})
-            phase.plot([w_pm], [level + pm], "o", color=color, markersize=4,
-                       label=f"PM {label}: {pm:.3g} deg at {w_pm:.3g}")
+            phase.annotate(
+                "", xy=(w_pm, level + pm), xytext=(w_pm, level), arrowprops={"arrowstyle": "->", "color": color}
+            )
+            phase.plot(
+                [w_pm], [level + pm], "o", color=color, markersize=4, label=f"PM {label}: {pm:.3g} deg at {w_pm:.3g}"
+            )
     magnitude.axhline(0.0, color="gray", linewidth=0.6)
     low, high = phase.get_ylim()
     low, high = max(low, -720.0), min(high, 180.0)  # a delay's phase falls without end
@@ -174,13 +185,21 @@ def nyquist_panel(axis, data: dict, curves, drive) -> None:
         axis.plot(shown.real, shown.imag, style, color=color, label=f"L(jw), {label}")
         ms = r.get("ms")
         if ms is not None and math.isfinite(ms) and ms > 0:
-            axis.plot(-1.0 + np.cos(turn) / ms, np.sin(turn) / ms, style, color=color, linewidth=0.7, alpha=0.7,
-                      label=f"Ms {label} = {ms:.3g}: |1 + L| = 1/Ms")
+            axis.plot(
+                -1.0 + np.cos(turn) / ms,
+                np.sin(turn) / ms,
+                style,
+                color=color,
+                linewidth=0.7,
+                alpha=0.7,
+                label=f"Ms {label} = {ms:.3g}: |1 + L| = 1/Ms",
+            )
         pm = r.get("phase_margin_deg")
         if pm is not None:
             angle = math.radians(pm - 180.0)
-            axis.plot([math.cos(angle)], [math.sin(angle)], "o", color=color, markersize=4,
-                      label=f"PM {label} = {pm:.3g} deg")
+            axis.plot(
+                [math.cos(angle)], [math.sin(angle)], "o", color=color, markersize=4, label=f"PM {label} = {pm:.3g} deg"
+            )
         gm = r.get("gain_margin")
         if gm and math.isfinite(gm):
             axis.plot([-1.0 / gm], [0.0], "s", color=color, markersize=4, label=f"GM {label} = {gm:.3g}: L = -1/GM")
@@ -202,10 +221,20 @@ def sensitivity_panel(axis, data: dict, curves, drive) -> None:
     import numpy as np
 
     for label, loop, r, style, _ in _loops(data, curves, drive):
-        axis.semilogx(curves.omega, 20 * np.log10(np.abs(1 / (1 + loop))), style, color="tab:green",
-                      label=f"|S|, {label}: Ms = {_number(r.get('ms'))}")
-        axis.semilogx(curves.omega, 20 * np.log10(np.abs(loop / (1 + loop))), style, color="tab:purple",
-                      label=f"|T|, {label}: Mt = {_number(r.get('mt'))}")
+        axis.semilogx(
+            curves.omega,
+            20 * np.log10(np.abs(1 / (1 + loop))),
+            style,
+            color="tab:green",
+            label=f"|S|, {label}: Ms = {_number(r.get('ms'))}",
+        )
+        axis.semilogx(
+            curves.omega,
+            20 * np.log10(np.abs(loop / (1 + loop))),
+            style,
+            color="tab:purple",
+            label=f"|T|, {label}: Mt = {_number(r.get('mt'))}",
+        )
     axis.axhline(0.0, color="gray", linewidth=0.6)
     axis.set_xlabel(_units(data)[1])
     axis.set_ylabel("magnitude [dB]")
@@ -218,10 +247,18 @@ def sensitivity_panel(axis, data: dict, curves, drive) -> None:
 
 
 def diagram_panel(axis, data: dict, curves) -> None:
-    diagram_axes(axis, curves.closed_loop, data["gamma"], curves.gamma_star, data["tau"]["value"],
-                 [("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
-                  ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^")],
-                 "coefficient diagram of (19), normalized")
+    diagram_axes(
+        axis,
+        curves.closed_loop,
+        data["gamma"],
+        curves.gamma_star,
+        data["tau"]["value"],
+        [
+            ("Ac Ap (plant x controller denominators)", curves.ac_ap, "s"),
+            ("Bc Bp (controller x plant numerators)", curves.bc_bp, "^"),
+        ],
+        "coefficient diagram of (19), normalized",
+    )
 
 
 def design_title(data: dict) -> str:
@@ -229,7 +266,7 @@ def design_title(data: dict) -> str:
     return f"{data['controller']} design{': ' + name if name else ''} (q = {data['plant']['q']:.4g})"
 
 
-def draw_design(curves, data: dict, drive=None) -> "Figure":
+def draw_design(curves, data: dict, drive=None) -> Figure:
     """`cdm design --plot`: the review's figures on one canvas, ideal solid and as built dashed."""
     figure = canvas((12, 14))
     grid = figure.add_gridspec(4, 2, height_ratios=[1, 0.62, 0.62, 1.15])
@@ -240,8 +277,10 @@ def draw_design(curves, data: dict, drive=None) -> "Figure":
     nyquist = figure.add_subplot(grid[1:3, 1])
     sensitivity = figure.add_subplot(grid[3, 0])
     diagram = figure.add_subplot(grid[3, 1])
-    figure.suptitle(design_title(data) + ("" if drive is None or drive.loop_actual is None
-                                          else ": ideal plant solid, drive as built dashed"))
+    figure.suptitle(
+        design_title(data)
+        + ("" if drive is None or drive.loop_actual is None else ": ideal plant solid, drive as built dashed")
+    )
     step_panel(step, data, curves, drive)
     load_step_panel(load, data, drive)
     bode_panels(magnitude, phase, data, curves, drive)
@@ -255,14 +294,15 @@ def draw_design(curves, data: dict, drive=None) -> "Figure":
 
 
 # -- the figures of the HTML page -------------------------------------------------------------
-def review_figures(data: dict, curves, drive) -> list[tuple[str, str, "Figure"]]:
+def review_figures(data: dict, curves, drive) -> list[tuple[str, str, Figure]]:
     """(key, caption, figure) of each figure of the design review, in the page's order."""
     figures = []
     figure, axis = new_figure(figsize=(7.0, 3.6))
     step_panel(axis, data, curves, drive)
     fixed_margins(figure, left=0.7, right=0.2, bottom=0.55, top=0.35)
-    figures.append(("step", "Reference step of load and drive speed, ideal plant solid, drive as built dashed.",
-                    figure))
+    figures.append(
+        ("step", "Reference step of load and drive speed, ideal plant solid, drive as built dashed.", figure)
+    )
     figure, axis = new_figure(figsize=(7.0, 3.6))
     load_step_panel(axis, data, drive)
     fixed_margins(figure, left=0.7, right=0.2, bottom=0.55, top=0.35)
@@ -290,7 +330,7 @@ _ID = re.compile(r'\bid="([^"]+)"')
 _DROPPED = re.compile(r"<\?xml[^>]*\?>|<!DOCTYPE[^>]*>|<metadata>.*?</metadata>", re.S)
 
 
-def figure_svg(figure: "Figure", key: str, title: str) -> str:
+def figure_svg(figure: Figure, key: str, title: str) -> str:
     """The figure as inline SVG markup for an HTML page: its words as <text> in the page's sans-serif
     (selectable and searchable, half the size of glyph paths and a quarter faster to write; no font
     is embedded or fetched), no XML prologue or metadata, every id prefixed with `key` (the page
@@ -310,11 +350,13 @@ def figure_svg(figure: "Figure", key: str, title: str) -> str:
         names = "|".join(re.escape(i) for i in sorted(ids, key=len, reverse=True))
         text = re.sub(rf'(\bid="|#)({names})(?=["),])', lambda m: f"{m.group(1)}{key}-{m.group(2)}", text)
     label = escape(title, quote=True)
-    return text.replace("<svg ", f'<svg role="img" aria-label="{label}" ', 1).replace(
-        ">", f"><title>{label}</title>", 1) if text.startswith("<svg") else text
+    return (
+        text.replace("<svg ", f'<svg role="img" aria-label="{label}" ', 1).replace(">", f"><title>{label}</title>", 1)
+        if text.startswith("<svg")
+        else text
+    )
 
 
-def svg_markup(figures: list[tuple[str, str, "Figure"]]) -> list[tuple[str, str, str]]:
+def svg_markup(figures: list[tuple[str, str, Figure]]) -> list[tuple[str, str, str]]:
     """(key, caption, inline SVG) of each (key, caption, figure)."""
     return [(key, caption, figure_svg(figure, key, caption)) for key, caption, figure in figures]
-

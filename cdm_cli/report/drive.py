@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import csv
-import json
 import io
+import json
 import math
-from typing import Any, Optional
+from typing import Any
 
 from .encode import change_percent, csv_cell, json_number, text_cell
 from .serialize import metrics_to_dict
 
 
-def measured_plant(spec_plant) -> Optional[dict[str, Any]]:
+def measured_plant(spec_plant) -> dict[str, Any] | None:
     """The measured form's inputs, for plant.measured; None for the other forms."""
     if spec_plant.form != "measured":
         return None
@@ -59,8 +59,12 @@ def actual_to_dict(actual) -> dict[str, Any]:
 
 def disturbance_to_dict(metrics: dict, load_torque: float, on: str) -> dict[str, Any]:
     def one(m):
-        return {"peak_deviation": json_number(m.peak_deviation), "peak_time_s": json_number(m.peak_time_s),
-                "recovery_time_s": json_number(m.recovery_time_s), "iae": json_number(m.iae)}
+        return {
+            "peak_deviation": json_number(m.peak_deviation),
+            "peak_time_s": json_number(m.peak_time_s),
+            "recovery_time_s": json_number(m.recovery_time_s),
+            "iae": json_number(m.iae),
+        }
 
     return {"load_torque": load_torque, "plant": on, "load": one(metrics["load"]), "drive": one(metrics["drive"])}
 
@@ -76,10 +80,14 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
     actual = drive.actual
     if actual is not None:
         data["actual"] = actual_to_dict(actual)
-        data["actual"]["requirements"] = [{"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met}
-                                          for c in drive.checks]
-    data["disturbance"] = None if drive.disturbance is None else disturbance_to_dict(
-        drive.disturbance, drive.load_torque, "ideal" if actual is None else "actual")
+        data["actual"]["requirements"] = [
+            {"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met} for c in drive.checks
+        ]
+    data["disturbance"] = (
+        None
+        if drive.disturbance is None
+        else disturbance_to_dict(drive.disturbance, drive.load_torque, "ideal" if actual is None else "actual")
+    )
     held = drive.load_within_torque_limit
     if data["disturbance"] is not None:
         data["disturbance"]["torque_max"] = drive.torque_max
@@ -89,32 +97,45 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
 def drive_tables(data: dict[str, Any]) -> list:
     """Ideal beside actual (when there is an actual plant), then the load-torque step."""
     from rich.table import Table
-
     from rich.text import Text
 
     out = []
     if data["plant"].get("form") == "measured":
         p = data["plant"]["physical"]
-        out.append(Text(f"measured plant: Jm {text_cell(p['Jm'], 'kg m^2')}, derived Jl {text_cell(p['Jl'], 'kg m^2')}, "
-                        f"Ks {text_cell(p['Ks'], 'N m/rad')} (q = (omega_a/omega_r)^2, Jl = Jm (1/q - 1), Ks = Jl omega_a^2)"))
+        out.append(
+            Text(
+                f"measured plant: Jm {text_cell(p['Jm'], 'kg m^2')}, derived Jl {text_cell(p['Jl'], 'kg m^2')}, "
+                f"Ks {text_cell(p['Ks'], 'N m/rad')} (q = (omega_a/omega_r)^2, Jl = Jm (1/q - 1), Ks = Jl omega_a^2)"
+            )
+        )
     actual = data.get("actual")
     if actual is not None:
         p = actual["plant"]
-        table = Table(title=(f"ideal plant and the drive as built (cs {text_cell(p['cs'])}, bl {text_cell(p['bl'])}, "
-                             f"torque lag {text_cell(p['torque_lag_s'], 's')}, delay {text_cell(p['delay_s'], 's')})"),
-                      title_justify="left")
+        table = Table(
+            title=(
+                f"ideal plant and the drive as built (cs {text_cell(p['cs'])}, bl {text_cell(p['bl'])}, "
+                f"torque lag {text_cell(p['torque_lag_s'], 's')}, delay {text_cell(p['delay_s'], 's')})"
+            ),
+            title_justify="left",
+        )
         for column in ("quantity", "ideal", "actual"):
             table.add_column(column, justify="left" if column == "quantity" else "right")
         ideal, real = data["robustness"], actual["robustness"]
         table.add_row("closed loop stable", text_cell(ideal["stable"]), text_cell(real["stable"]))
         table.add_row("phase margin, deg", text_cell(ideal["phase_margin_deg"]), text_cell(real["phase_margin_deg"]))
         table.add_row("gain margin", text_cell(ideal["gain_margin"]), text_cell(real["gain_margin"]))
-        table.add_row("Ms, Mt", f"{text_cell(ideal['ms'])}, {text_cell(ideal['mt'])}", f"{text_cell(real['ms'])}, {text_cell(real['mt'])}")
+        table.add_row(
+            "Ms, Mt",
+            f"{text_cell(ideal['ms'])}, {text_cell(ideal['mt'])}",
+            f"{text_cell(real['ms'])}, {text_cell(real['mt'])}",
+        )
         table.add_row("delay margin, s", delay_margin_cell(ideal), delay_margin_cell(real))
         for output in ("load", "drive"):
             a, b = data["response"][output], actual["response"][output]
             table.add_row(f"{output}: rise 10-90 %, s", text_cell(a["rise_time_s"]), text_cell(b["rise_time_s"]))
-            table.add_row(f"{output}: settling 2 %, s", text_cell(a["settling_time_s"]), text_cell(b["settling_time_s"]))
+            table.add_row(
+                f"{output}: settling 2 %, s", text_cell(a["settling_time_s"]), text_cell(b["settling_time_s"])
+            )
             table.add_row(f"{output}: overshoot, %", text_cell(a["overshoot_pct"]), text_cell(b["overshoot_pct"]))
         out.append(table)
     disturbance = data.get("disturbance")
@@ -123,14 +144,20 @@ def drive_tables(data: dict[str, Any]) -> list:
         normalized = data["plant"]["form"] == "normalized"
         torque, speed, time, angle = ("", "", "", "") if normalized else ("N m", "rad/s", "s", "rad")
         where = "normalized plant, all figures normalized" if normalized else f"{disturbance['plant']} plant"
-        table = Table(title=f"load-torque step of {text_cell(disturbance['load_torque'], torque)} ({where})",
-                      title_justify="left")
+        table = Table(
+            title=f"load-torque step of {text_cell(disturbance['load_torque'], torque)} ({where})", title_justify="left"
+        )
         for column in ("speed", "peak deviation", "at", "recovery 2 %", "IAE"):
             table.add_column(column, justify="right")
         for output in ("load", "drive"):
             m = disturbance[output]
-            table.add_row(output, text_cell(m["peak_deviation"], speed), text_cell(m["peak_time_s"], time),
-                          text_cell(m["recovery_time_s"], time), text_cell(m["iae"], angle))
+            table.add_row(
+                output,
+                text_cell(m["peak_deviation"], speed),
+                text_cell(m["peak_time_s"], time),
+                text_cell(m["recovery_time_s"], time),
+                text_cell(m["iae"], angle),
+            )
         out.append(table)
     return out
 
@@ -155,7 +182,7 @@ def _trace_json(trace, level: int):
         column = getattr(trace, name)
         yield ("\n" if i == 0 else ",\n") + f'{inner}"{name}": ['
         for start in range(0, column.size, _TRACE_ROWS):
-            cells = map(repr, column[start:start + _TRACE_ROWS].tolist())
+            cells = map(repr, column[start : start + _TRACE_ROWS].tolist())
             yield ("\n" if start == 0 else ",\n") + item + (",\n" + item).join(cells)
         yield "\n" + inner + "]" if column.size else "]"
     yield "\n" + " " * (2 * level) + "}"
@@ -195,41 +222,56 @@ def simulation_csv_blocks(traces: list) -> Any:
         columns += [getattr(traces[1], n) for n in TRACE_COLUMNS[2:]]
     yield ",".join(names) + "\n"
     for start in range(0, columns[0].size, _TRACE_ROWS):
-        cells = [map(repr, c[start:start + _TRACE_ROWS].tolist()) for c in columns]
+        cells = [map(repr, c[start : start + _TRACE_ROWS].tolist()) for c in columns]
         yield "".join(",".join(row) + "\n" for row in zip(*cells))
 
 
 def run_metrics_to_dict(metrics) -> dict[str, Any]:
     data = {
-        "load": metrics_to_dict(metrics.load), "drive": metrics_to_dict(metrics.drive),
+        "load": metrics_to_dict(metrics.load),
+        "drive": metrics_to_dict(metrics.drive),
         "motor_torque_peak": json_number(metrics.motor_torque_peak),
         "saturated": metrics.saturated,
         "oscillation": dict(metrics.oscillation),
     }
     if metrics.disturbance is not None:
-        data["disturbance"] = {k: {"peak_deviation": json_number(m.peak_deviation), "peak_time_s": json_number(m.peak_time_s),
-                                   "recovery_time_s": json_number(m.recovery_time_s), "iae": json_number(m.iae)}
-                               for k, m in metrics.disturbance.items()}
+        data["disturbance"] = {
+            k: {
+                "peak_deviation": json_number(m.peak_deviation),
+                "peak_time_s": json_number(m.peak_time_s),
+                "recovery_time_s": json_number(m.recovery_time_s),
+                "iae": json_number(m.iae),
+            }
+            for k, m in metrics.disturbance.items()
+        }
     return data
 
 
-def simulation_to_dict(name, design, run, baseline=None, traces: Optional[str] = "lists") -> dict[str, Any]:
+def simulation_to_dict(name, design, run, baseline=None, traces: str | None = "lists") -> dict[str, Any]:
     """The JSON of `cdm simulate`: the scenario, the m-IPD run and, with --baseline pi, the PI's;
     traces "lists" (JSON), "arrays" (plots) or None (left out, to be streamed)."""
     data = {
         "name": name,
         "controller": design.controller,
         "gains": {k: float(getattr(design.physical_gains, k)) for k in ("Kp", "Ki", "Kd", "Td")},
-        "plant": {"Jm": run.plant.Jm, "Jl": run.plant.Jl, "Ks": run.plant.Ks, **drive_to_dict(run.plant),
-                  # the normalized model (13) has no units: its times, speeds and torques are normalized
-                  "time_unit": "normalized" if design.plant.normalized else "s"},
+        "plant": {
+            "Jm": run.plant.Jm,
+            "Jl": run.plant.Jl,
+            "Ks": run.plant.Ks,
+            **drive_to_dict(run.plant),
+            # the normalized model (13) has no units: its times, speeds and torques are normalized
+            "time_unit": "normalized" if design.plant.normalized else "s",
+        },
         "scenario": {
-            "reference": run.scenario.reference, "load_torque": run.scenario.load_torque,
+            "reference": run.scenario.reference,
+            "load_torque": run.scenario.load_torque,
             "load_at_s": run.trace.load_at_s if run.scenario.load_torque else None,
             "torque_max": run.scenario.torque_max,
             "anti_windup": run.scenario.anti_windup if run.scenario.torque_max else None,
             "tracking_time_s": run.scenario.tracking_time_s,
-            "duration_s": float(run.trace.t[-1]), "step_s": run.trace.step_s, "samples": int(run.trace.t.size),
+            "duration_s": float(run.trace.t[-1]),
+            "step_s": run.trace.step_s,
+            "samples": int(run.trace.t.size),
         },
         "metrics": run_metrics_to_dict(run.metrics),
     }
@@ -259,24 +301,37 @@ def sampled_actual_to_dict(actual, checks) -> dict[str, Any]:
     data: dict[str, Any] = {
         "controller": "tustin (as cdm export writes it)",
         "computation_delay_samples": actual.computation_delay,
-        "stable": actual.stable, "largest_pole_magnitude": actual.largest_pole_magnitude,
+        "stable": actual.stable,
+        "largest_pole_magnitude": actual.largest_pole_magnitude,
         # An unstable loop has no margins: null, not the numbers of a loop that does not settle.
         "robustness": {
             "phase_margin_deg": number("phase_margin_deg"),
             "phase_margin_frequency_rad_s": number("phase_margin_frequency_rad_s"),
-            "gain_margin": number("gain_margin"), "gain_margin_frequency_rad_s": number("gain_margin_frequency_rad_s"),
-            "ms": number("ms"), "mt": number("mt"),
+            "gain_margin": number("gain_margin"),
+            "gain_margin_frequency_rad_s": number("gain_margin_frequency_rad_s"),
+            "ms": number("ms"),
+            "mt": number("mt"),
             "delay_margin_s": json_number(actual.delay_margin_s),
             "delay_margin_samples": json_number(actual.delay_margin_samples),
         },
         "response": {"load": metrics_to_dict(actual.load), "drive": metrics_to_dict(actual.drive)},
-        "disturbance": None if actual.disturbance is None else {
+        "disturbance": None
+        if actual.disturbance is None
+        else {
             "load_torque": actual.load_torque,
-            **{k: {"peak_deviation": json_number(d.peak_deviation), "peak_time_s": json_number(d.peak_time_s),
-                   "recovery_time_s": json_number(d.recovery_time_s), "iae": json_number(d.iae)}
-               for k, d in actual.disturbance.items()}},
-        "requirements": [{"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met}
-                         for c in checks],
+            **{
+                k: {
+                    "peak_deviation": json_number(d.peak_deviation),
+                    "peak_time_s": json_number(d.peak_time_s),
+                    "recovery_time_s": json_number(d.recovery_time_s),
+                    "iae": json_number(d.iae),
+                }
+                for k, d in actual.disturbance.items()
+            },
+        },
+        "requirements": [
+            {"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met} for c in checks
+        ],
         "warnings": list(actual.warnings),
     }
     data["all_met"] = actual.stable and all(c.met for c in checks)
@@ -290,15 +345,25 @@ def sampled_run_to_dict(data: dict[str, Any], sampled, trace) -> None:
     """With a sample time: the controller's samples in the trace, the anti-windup by name, and
     `sampled` (the controller as exported, its computation delay, the sampled loop's stability)."""
     controller = sampled.controller
-    data["trace"].update({"measured_speed": trace.measured_speed.tolist(),
-                          "torque_command": trace.torque_command.tolist(), "saturated": trace.saturated.tolist()})
+    data["trace"].update(
+        {
+            "measured_speed": trace.measured_speed.tolist(),
+            "torque_command": trace.torque_command.tolist(),
+            "saturated": trace.saturated.tolist(),
+        }
+    )
     data["scenario"]["anti_windup"] = controller.anti_windup if controller.limited else None
     data["sampled"] = {
-        "sample_time_s": controller.sample_time_s, "computation_delay_samples": sampled.computation_delay,
-        "discretization": "tustin", "anti_windup": controller.anti_windup if controller.limited else None,
-        "tracking_time_s": controller.tracking_time if controller.limited and controller.anti_windup == "back-calculation" else None,
+        "sample_time_s": controller.sample_time_s,
+        "computation_delay_samples": sampled.computation_delay,
+        "discretization": "tustin",
+        "anti_windup": controller.anti_windup if controller.limited else None,
+        "tracking_time_s": controller.tracking_time
+        if controller.limited and controller.anti_windup == "back-calculation"
+        else None,
         "constants": {k.name: k.value for k in controller.constants()},
-        "stable": sampled.stable, "largest_pole_magnitude": sampled.largest_pole_magnitude,
+        "stable": sampled.stable,
+        "largest_pole_magnitude": sampled.largest_pole_magnitude,
     }
 
 
@@ -328,10 +393,22 @@ def simulation_tables(data: dict[str, Any]) -> list:
     if "baseline" in data:
         g = data["baseline"]["gains"]
         runs.append((f"PI (alpha {g['alpha']:.4g} rad/s)", data["baseline"]["metrics"]))
-    table = Table(title=(f"simulation: reference {text_cell(s['reference'])} {speed}"
-                         + (f", load {text_cell(s['load_torque'])} {torque} at {text_cell(s['load_at_s'], time)}" if s["load_at_s"] is not None else "")
-                         + (f", torque limit {text_cell(s['torque_max'])} {torque} ({s['anti_windup']} anti-windup)" if s["torque_max"] else "")),
-                  title_justify="left")
+    table = Table(
+        title=(
+            f"simulation: reference {text_cell(s['reference'])} {speed}"
+            + (
+                f", load {text_cell(s['load_torque'])} {torque} at {text_cell(s['load_at_s'], time)}"
+                if s["load_at_s"] is not None
+                else ""
+            )
+            + (
+                f", torque limit {text_cell(s['torque_max'])} {torque} ({s['anti_windup']} anti-windup)"
+                if s["torque_max"]
+                else ""
+            )
+        ),
+        title_justify="left",
+    )
     table.add_column("quantity")
     for label, _ in runs:
         table.add_column(label, justify="right")
@@ -349,22 +426,35 @@ def simulation_tables(data: dict[str, Any]) -> list:
     row("torque saturated", lambda m: m["saturated"])
     if "disturbance" in data["metrics"]:
         for output in ("load", "drive"):
-            row(f"{output}: load-step peak deviation, {speed}", lambda m, o=output: m["disturbance"][o]["peak_deviation"])
+            row(
+                f"{output}: load-step peak deviation, {speed}",
+                lambda m, o=output: m["disturbance"][o]["peak_deviation"],
+            )
             row(f"{output}: load-step recovery 2 %, {time}", lambda m, o=output: m["disturbance"][o]["recovery_time_s"])
     if "sampled" in data:
         sampled = data["sampled"]
         row_label = "sampled loop stable (largest |z|)"
         table.add_row(row_label, f"{text_cell(sampled['stable'])} ({sampled['largest_pole_magnitude']:.6g})")
         anti_windup = s["anti_windup"] or "no limit"
-        out = [table, Text(f"{s['samples']} samples of the controller sampled every "
-                           f"{text_cell(s['step_s'], time)} (Tustin, computation delay "
-                           f"{sampled['computation_delay_samples']} samples, anti-windup {anti_windup}); "
-                           "the whole trace is in --format json or csv")]
+        out = [
+            table,
+            Text(
+                f"{s['samples']} samples of the controller sampled every "
+                f"{text_cell(s['step_s'], time)} (Tustin, computation delay "
+                f"{sampled['computation_delay_samples']} samples, anti-windup {anti_windup}); "
+                "the whole trace is in --format json or csv"
+            ),
+        ]
     else:
-        out = [table, Text(f"{s['samples']} samples, step {text_cell(s['step_s'], time)}; "
-                           "the whole trace is in --format json or csv")]
+        out = [
+            table,
+            Text(
+                f"{s['samples']} samples, step {text_cell(s['step_s'], time)}; "
+                "the whole trace is in --format json or csv"
+            ),
+        ]
     if data.get("varied"):
-        changes = ", ".join(f"{k[:-len('_change_pct')]} {v:+.4g} %" for k, v in data["varied"].items())
+        changes = ", ".join(f"{k[: -len('_change_pct')]} {v:+.4g} %" for k, v in data["varied"].items())
         out.insert(0, Text(f"the nominal controller on a changed drive ({changes}); nothing designed again"))
     return out
 
@@ -390,8 +480,16 @@ def as_built_sweep_columns(rows: dict, size: int, normalized: bool) -> dict:
     import numpy as np
 
     speed = "" if normalized else "_rad_s"
-    names = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt", "load_overshoot_pct",
-             "load_settling_time_s", f"load_step_peak{speed}"]
+    names = [
+        "stable",
+        "phase_margin_deg",
+        "gain_margin",
+        "ms",
+        "mt",
+        "load_overshoot_pct",
+        "load_settling_time_s",
+        f"load_step_peak{speed}",
+    ]
     columns = {f"as_built_{n}": np.full(size, np.nan) for n in names}
     columns["as_built_stable"] = np.zeros(size, dtype=bool)
     for k, row in rows.items():
@@ -424,13 +522,18 @@ def vary_meta(setup) -> dict[str, Any]:
         else:
             entry.update({"low_pct": 100 * p.low, "high_pct": 100 * p.high})
         parameters.append(entry)
-    return {"name": setup.spec.name, "controller": setup.design.controller,
-            "mode": "grid" if plan.samples is None else "monte-carlo",
-            "parameters": parameters, "points": plan.points if plan.samples is None else None,
-            "samples": plan.samples, "seed": plan.seed if plan.samples is not None else None,
-            "block_size": plan.block_size,
-            "time_unit": "normalized" if setup.design.plant.normalized else "s",
-            "requirements": {k: v for k, v in vars(plan.requirements).items() if v is not None}}
+    return {
+        "name": setup.spec.name,
+        "controller": setup.design.controller,
+        "mode": "grid" if plan.samples is None else "monte-carlo",
+        "parameters": parameters,
+        "points": plan.points if plan.samples is None else None,
+        "samples": plan.samples,
+        "seed": plan.seed if plan.samples is not None else None,
+        "block_size": plan.block_size,
+        "time_unit": "normalized" if setup.design.plant.normalized else "s",
+        "requirements": {k: v for k, v in vars(plan.requirements).items() if v is not None},
+    }
 
 
 def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
@@ -481,17 +584,31 @@ def vary_row_to_dict(row, names, normalized: bool, nominal=None) -> dict[str, An
 def vary_summary_to_dict(summary, names) -> dict[str, Any]:
     """core.drive.vary.VarySummary as plain data: counts, the share met, and the worst case of each figure."""
     return {
-        "rows": summary.rows, "met": summary.met, "share_met": summary.share_met,
-        "unstable_ideal": summary.unstable_ideal, "unstable_as_built": summary.unstable_as_built,
+        "rows": summary.rows,
+        "met": summary.met,
+        "share_met": summary.share_met,
+        "unstable_ideal": summary.unstable_ideal,
+        "unstable_as_built": summary.unstable_as_built,
         "invalid": summary.invalid,
-        "worst": [{"loop": w.loop, "metric": w.metric, "value": json_number(w.value), "index": w.index,
-                   "changes_pct": None if w.changes is None else {n: 100 * c for n, c in zip(names, w.changes)}}
-                  for w in summary.worst],
+        "worst": [
+            {
+                "loop": w.loop,
+                "metric": w.metric,
+                "value": json_number(w.value),
+                "index": w.index,
+                "changes_pct": None if w.changes is None else {n: 100 * c for n, c in zip(names, w.changes)},
+            }
+            for w in summary.worst
+        ],
     }
 
 
-_VARY_SHORT = {"phase_margin_deg": "PM deg", "ms": "Ms", "load_overshoot_pct": "OS load %",
-               "load_step_peak": "load step peak"}
+_VARY_SHORT = {
+    "phase_margin_deg": "PM deg",
+    "ms": "Ms",
+    "load_overshoot_pct": "OS load %",
+    "load_step_peak": "load step peak",
+}
 
 
 def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[str, Any], total: int) -> list:
@@ -502,19 +619,29 @@ def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[
     names = [p["name"] for p in meta["parameters"]]
     normalized = meta["time_unit"] == "normalized"
     speed = "" if normalized else "_rad_s"
-    table = Table(title=f"fixed {meta['controller']} controller, {', '.join(names)} varied ({meta['mode']})"
-                  + (", times normalized" if normalized else ""), title_justify="left")
+    table = Table(
+        title=f"fixed {meta['controller']} controller, {', '.join(names)} varied ({meta['mode']})"
+        + (", times normalized" if normalized else ""),
+        title_justify="left",
+    )
     for name in names:
         table.add_column(f"{name} %", justify="right")
-    for key, label in (("phase_margin_deg", "PM deg"), ("ms", "Ms"), ("load_overshoot_pct", "OS %"),
-                       (f"load_step_peak{speed}", "load step")):
+    for key, label in (
+        ("phase_margin_deg", "PM deg"),
+        ("ms", "Ms"),
+        ("load_overshoot_pct", "OS %"),
+        (f"load_step_peak{speed}", "load step"),
+    ):
         table.add_column(f"{label} ideal", justify="right")
         table.add_column(f"{label} as built", justify="right")
     table.add_column("met")
     for row in rows[:30]:
         cells = [f"{row[f'{n}_change_pct']:+.4g}" for n in names]
         for key in ("phase_margin_deg", "ms", "load_overshoot_pct", f"load_step_peak{speed}"):
-            cells += [_short(row[f"ideal_{key}"], row["ideal_stable"]), _short(row[f"as_built_{key}"], row["as_built_stable"])]
+            cells += [
+                _short(row[f"ideal_{key}"], row["ideal_stable"]),
+                _short(row[f"as_built_{key}"], row["as_built_stable"]),
+            ]
         cells.append("yes" if row["met"] else "no: " + row["failed"])
         table.add_row(*cells)
     out: list = [table]
@@ -540,20 +667,28 @@ def vary_summary_tables(summary: dict[str, Any], normalized: bool) -> list:
         table.add_column(column, justify="left" if column == "figure" else "right")
     worst = {(w["loop"], w["metric"]): w for w in summary["worst"]}
     unit = "" if normalized else " s"
-    labels = {"phase_margin_deg": "phase margin, deg (least)", "gain_margin": "gain margin (least)",
-              "ms": "Ms (largest)", "mt": "Mt (largest)", "load_overshoot_pct": "load overshoot, %",
-              "load_rise_time_s": "load rise 10-90 %" + unit, "load_settling_time_s": "load settling 2 %" + unit,
-              "drive_overshoot_pct": "drive overshoot, %",
-              "load_step_peak": "load-step peak" + ("" if normalized else ", rad/s"),
-              "load_step_recovery_time_s": "load-step recovery 2 %" + unit}
+    labels = {
+        "phase_margin_deg": "phase margin, deg (least)",
+        "gain_margin": "gain margin (least)",
+        "ms": "Ms (largest)",
+        "mt": "Mt (largest)",
+        "load_overshoot_pct": "load overshoot, %",
+        "load_rise_time_s": "load rise 10-90 %" + unit,
+        "load_settling_time_s": "load settling 2 %" + unit,
+        "drive_overshoot_pct": "drive overshoot, %",
+        "load_step_peak": "load-step peak" + ("" if normalized else ", rad/s"),
+        "load_step_recovery_time_s": "load-step recovery 2 %" + unit,
+    }
     for metric, label in labels.items():
         cells = []
         for loop in ("ideal", "as_built"):
             w = worst[(loop, metric)]
             cells.append("-" if w["value"] is None else f"{w['value']:.4g} ({w['index']})")
         table.add_row(label, *cells)
-    share = (f"{summary['met']} of {summary['rows']} drives ({100 * summary['share_met']:.4g} %) meet the spec; "
-             f"unstable: {summary['unstable_ideal']} ideal, {summary['unstable_as_built']} as built")
+    share = (
+        f"{summary['met']} of {summary['rows']} drives ({100 * summary['share_met']:.4g} %) meet the spec; "
+        f"unstable: {summary['unstable_ideal']} ideal, {summary['unstable_as_built']} as built"
+    )
     if summary["invalid"]:
         share += f"; {summary['invalid']} changes make no drive"
     return [table, Text(share)]

@@ -10,7 +10,8 @@ import csv
 import io
 import json
 import math
-from typing import Any, Iterable, Iterator
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 
 def json_number(value: float | None) -> float | None:
@@ -116,7 +117,7 @@ def _row_slices(blocks: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
     for columns in blocks:
         size = len(next(iter(columns.values()))) if columns else 0
         for start in range(0, max(size, 1), _TEXT_ROWS):
-            yield {n: np.asarray(v)[start:start + _TEXT_ROWS] for n, v in columns.items()}
+            yield {n: np.asarray(v)[start : start + _TEXT_ROWS] for n, v in columns.items()}
 
 
 def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
@@ -133,11 +134,15 @@ def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) ->
         cells = [_column_text(columns[n], "null") for n in names]
         if any(c is None for c in cells):  # a column of other values: json.dumps row by row
             lists = [np.asarray(columns[n]).tolist() for n in names]
-            rows = [json.dumps(json_safe(dict(zip(names, values))), indent=2, allow_nan=False).replace("\n", "\n    ")
-                    for values in zip(*lists)]
+            rows = [
+                json.dumps(json_safe(dict(zip(names, values))), indent=2, allow_nan=False).replace("\n", "\n    ")
+                for values in zip(*lists)
+            ]
         else:  # the layout of json.dumps(row, indent=2), indented by four
             keys = [json.dumps(n) + ": " for n in names]
-            rows = ["{\n      " + ",\n      ".join(map(str.__add__, keys, values)) + "\n    }" for values in zip(*cells)]
+            rows = [
+                "{\n      " + ",\n      ".join(map(str.__add__, keys, values)) + "\n    }" for values in zip(*cells)
+            ]
         if rows:
             yield ("\n    " if first else ",\n    ") + ",\n    ".join(rows)
             first = False
@@ -196,8 +201,7 @@ def shell_word(text: str) -> str:
 
     if text.isprintable():
         return shlex.quote(text)
-    body = "".join(c if c.isprintable() and c not in "\\'" else ("\\" + c if c in "\\'" else _escape(c))
-                   for c in text)
+    body = "".join(c if c.isprintable() and c not in "\\'" else ("\\" + c if c in "\\'" else _escape(c)) for c in text)
     return f"$'{body}'"
 
 

@@ -31,7 +31,9 @@ def responses_to_dict(found, outputs) -> dict[str, Any]:
     effort = excursion_to_dict(found.control_effort)
     return {
         "control_effort": None if effort is None else {"peak_u": effort["peak"], **effort},
-        "disturbance_step": None if found.disturbance is None else {
+        "disturbance_step": None
+        if found.disturbance is None
+        else {
             "outputs": {name: excursion_to_dict(found.disturbance[name]) for name in outputs},
             "u": excursion_to_dict(found.disturbance_control),
         },
@@ -56,16 +58,24 @@ def multi_loop_to_dict(name: str | None, result) -> dict[str, Any]:
         "prefilter_Ba": result.prefilter,
         "loop": "broken at the plant input: L = sum_k Bck Bpk / (Ac Ap)",
         "robustness": _robustness(result.margins),
-        "reference_step": None if result.reference is None else {
-            n: excursion_to_dict(result.reference[n]) for n in result.outputs},
+        "reference_step": None
+        if result.reference is None
+        else {n: excursion_to_dict(result.reference[n]) for n in result.outputs},
         **responses_to_dict(result, result.outputs),
     }
 
 
 def _response_row(label: str, e: dict[str, Any] | None) -> dict[str, Any]:
     e = e or {}
-    return {"response": label, "final": e.get("final_value"), "peak": e.get("peak"), "peak at": e.get("peak_time_s"),
-            "settling": e.get("settling_time_s"), "rise": e.get("rise_time_s"), "overshoot %": e.get("overshoot_pct")}
+    return {
+        "response": label,
+        "final": e.get("final_value"),
+        "peak": e.get("peak"),
+        "peak at": e.get("peak_time_s"),
+        "settling": e.get("settling_time_s"),
+        "rise": e.get("rise_time_s"),
+        "overshoot %": e.get("overshoot_pct"),
+    }
 
 
 def response_rows(d: dict[str, Any], first: str | None) -> list[dict[str, Any]]:
@@ -88,23 +98,32 @@ def response_rows(d: dict[str, Any], first: str | None) -> list[dict[str, Any]]:
 
 def disturbance_inputs_to_dict(found: dict) -> dict[str, Any]:
     """Per disturbance input w: the output y and the control u for a unit step and a unit impulse of w."""
-    return {name: {"step": {"y": excursion_to_dict(d.step_output), "u": excursion_to_dict(d.step_control)},
-                   "impulse": {"y": excursion_to_dict(d.impulse_output), "u": excursion_to_dict(d.impulse_control)}}
-            for name, d in found.items()}
+    return {
+        name: {
+            "step": {"y": excursion_to_dict(d.step_output), "u": excursion_to_dict(d.step_control)},
+            "impulse": {"y": excursion_to_dict(d.impulse_output), "u": excursion_to_dict(d.impulse_control)},
+        }
+        for name, d in found.items()
+    }
 
 
 def multi_loop_tables(d: dict[str, Any]) -> list:
     rob = d["robustness"]
-    extra = key_value_table("loop broken at the plant input, L = sum Bck Bpk / (Ac Ap)", [
-        ("outputs (the reference acts on the first)", ", ".join(d["outputs"])),
-        (f"prefilter B_a = P(0)/B_p,{d['outputs'][0]}(0)", text_cell(d["prefilter_Ba"])),
-        ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin (upper, lower)", f"{text_cell(rob['gain_margin'])}, {text_cell(rob['gain_margin_lower'])}"),
-        ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
-    ])
+    extra = key_value_table(
+        "loop broken at the plant input, L = sum Bck Bpk / (Ac Ap)",
+        [
+            ("outputs (the reference acts on the first)", ", ".join(d["outputs"])),
+            (f"prefilter B_a = P(0)/B_p,{d['outputs'][0]}(0)", text_cell(d["prefilter_Ba"])),
+            ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
+            ("gain margin (upper, lower)", f"{text_cell(rob['gain_margin'])}, {text_cell(rob['gain_margin_lower'])}"),
+            ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
+        ],
+    )
     rows = response_rows(d, d["outputs"][0])
     out = analysis_tables(d)[:3] + [extra]
-    return out + (rows_table("unit step and impulse responses (times in the plant's unit)", rows, digits=5) if rows else [])
+    return out + (
+        rows_table("unit step and impulse responses (times in the plant's unit)", rows, digits=5) if rows else []
+    )
 
 
 def effort_tables(d: dict[str, Any]) -> list:
@@ -117,15 +136,23 @@ def loop_variation_rows(rows) -> list[dict[str, Any]]:
     """cdm vary on a loop spec: one flat row per parameter value (outputs prefixed by their name)."""
     out = []
     for r in rows:
-        row = {r.parameter: r.value, "change_pct": change_percent(r.change), "stable": r.stable,
-               "phase_margin_deg": json_number(r.margins.phase_margin_deg) if r.margins else None,
-               "gain_margin": json_number(r.margins.gain_margin) if r.margins else None,
-               "ms": json_number(r.margins.ms) if r.margins else None,
-               "mt": json_number(r.margins.mt) if r.margins else None}
+        row = {
+            r.parameter: r.value,
+            "change_pct": change_percent(r.change),
+            "stable": r.stable,
+            "phase_margin_deg": json_number(r.margins.phase_margin_deg) if r.margins else None,
+            "gain_margin": json_number(r.margins.gain_margin) if r.margins else None,
+            "ms": json_number(r.margins.ms) if r.margins else None,
+            "mt": json_number(r.margins.mt) if r.margins else None,
+        }
         for name in r.outputs:
             e = excursion_to_dict(r.reference[name]) if r.reference else None
-            for key, label in (("overshoot_pct", "overshoot_pct"), ("rise_time_s", "rise_time_s"),
-                               ("settling_time_s", "settling_time_s"), ("peak", "peak")):
+            for key, label in (
+                ("overshoot_pct", "overshoot_pct"),
+                ("rise_time_s", "rise_time_s"),
+                ("settling_time_s", "settling_time_s"),
+                ("peak", "peak"),
+            ):
                 row[f"{name}_{label}"] = e[key] if e else None
         effort = excursion_to_dict(r.control_effort)
         row["peak_u"] = effort["peak"] if effort else None
@@ -144,13 +171,22 @@ def parameter_range_to_dict(r) -> dict[str, Any]:
         "p0": list(r.p0),
         "p1": list(r.p1),
         "method": "P(k) = P0 + k P1 (affinity checked at four values); boundaries from the jw-axis conditions, "
-                  "one exact Routh test per interval",
+        "one exact Routh test per interval",
     }
 
 
-_SHORT = {"change_pct": "change %", "phase_margin_deg": "PM deg", "gain_margin": "GM", "ms": "Ms", "mt": "Mt",
-          "overshoot_pct": "OS %", "rise_time_s": "rise", "settling_time_s": "settling", "peak": "peak",
-          "peak_u": "peak u"}
+_SHORT = {
+    "change_pct": "change %",
+    "phase_margin_deg": "PM deg",
+    "gain_margin": "GM",
+    "ms": "Ms",
+    "mt": "Mt",
+    "overshoot_pct": "OS %",
+    "rise_time_s": "rise",
+    "settling_time_s": "settling",
+    "peak": "peak",
+    "peak_u": "peak u",
+}
 
 
 def _short(row: dict[str, Any]) -> dict[str, Any]:
@@ -169,23 +205,38 @@ def variation_tables(d: dict[str, Any]) -> list:
     rows = [_short(row) for row in d["rows"]]
     name = d["parameter"]
     loop_keys = [name, "change %", "stable", "PM deg", "GM", "Ms", "Mt", "peak u"]
-    out = rows_table(f"fixed controller, {name} varied (nominal {text_cell(d['nominal'])})",
-                     [{k: r[k] for k in loop_keys} for r in rows], digits=4)
+    out = rows_table(
+        f"fixed controller, {name} varied (nominal {text_cell(d['nominal'])})",
+        [{k: r[k] for k in loop_keys} for r in rows],
+        digits=4,
+    )
     for output in d["outputs"]:
         columns = [k for k in (rows[0] if rows else {}) if k.startswith(f"{output} ")]
-        out += rows_table(f"{output} for a unit reference step",
-                          [{name: r[name], **{k: r[k] for k in columns}} for r in rows], digits=4)
+        out += rows_table(
+            f"{output} for a unit reference step",
+            [{name: r[name], **{k: r[k] for k in columns}} for r in rows],
+            digits=4,
+        )
     r = d["stability_range"]
     if r is not None:
+
         def edge(x):
             return "inf" if x is None else f"{x:.10g}"
 
         spans = ", ".join(f"({edge(lo) if lo is not None else '-inf'}, {edge(hi)})" for lo, hi in r["intervals"])
         here = r["nominal_interval"]
-        out.append(Text(f"exact stability range of {r['parameter']}: " + (
-            f"{edge(here[0]) if here[0] is not None else '-inf'} < {r['parameter']} < {edge(here[1])} around the nominal "
-            f"{text_cell(r['nominal'])}" if here else f"the nominal {text_cell(r['nominal'])} is not in a stable interval")
-            + (f"; every stable interval: {spans}" if len(r["intervals"]) > 1 or not here else "")))
+        out.append(
+            Text(
+                f"exact stability range of {r['parameter']}: "
+                + (
+                    f"{edge(here[0]) if here[0] is not None else '-inf'} < {r['parameter']} < {edge(here[1])} around the nominal "
+                    f"{text_cell(r['nominal'])}"
+                    if here
+                    else f"the nominal {text_cell(r['nominal'])} is not in a stable interval"
+                )
+                + (f"; every stable interval: {spans}" if len(r["intervals"]) > 1 or not here else "")
+            )
+        )
         for b in r["boundaries"]:
             where = f" at w = {b['omega_rad_s']:.6g} rad/s" if b["omega_rad_s"] else ""
             out.append(Text(f"  {r['parameter']} = {b['value']:.10g}: a root reaches {b['kind']}{where}"))

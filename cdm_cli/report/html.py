@@ -9,7 +9,8 @@ itself, warnings that quote them) is escaped here, once, by `escape`.
 from __future__ import annotations
 
 import html
-from typing import Any, Iterable, Optional, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 from .encode import NOT_A_NUMBER, plain_text, text_cell
 
@@ -67,7 +68,7 @@ def _td(value: Any, unit: str = "") -> str:
     return f'<td class="num">{cell(value, unit)}</td>' if numeric else f"<td>{cell(value, unit)}</td>"
 
 
-def table(caption: Optional[str], header: Sequence[str], rows: Iterable[str], key: str = "") -> str:
+def table(caption: str | None, header: Sequence[str], rows: Iterable[str], key: str = "") -> str:
     """A table from its caption, header words and rows of ready <td> markup."""
     ident = f' id="{escape(key)}"' if key else ""
     head = "".join(f'<th scope="col">{escape(h)}</th>' for h in header)
@@ -79,8 +80,10 @@ def table(caption: Optional[str], header: Sequence[str], rows: Iterable[str], ke
 
 def figure(key: str, caption: str, svg: str) -> str:
     """A figure with its caption; the SVG carries its own accessible name (plots.review.figure_svg)."""
-    return (f'<figure id="figure-{escape(key)}" aria-labelledby="caption-{escape(key)}">{svg}'
-            f'<figcaption id="caption-{escape(key)}">{escape(caption)}</figcaption></figure>')
+    return (
+        f'<figure id="figure-{escape(key)}" aria-labelledby="caption-{escape(key)}">{svg}'
+        f'<figcaption id="caption-{escape(key)}">{escape(caption)}</figcaption></figure>'
+    )
 
 
 def section(key: str, heading: str, body: str) -> str:
@@ -89,24 +92,28 @@ def section(key: str, heading: str, body: str) -> str:
 
 def page(title: str, subtitle: str, sections: Sequence[str], version: str) -> str:
     """The whole document: one file, nothing loaded from anywhere."""
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<meta name=\"generator\" content=\"cdm {escape(version)}\">"
-            f"<title>{escape(title)}</title><style>{CSS}</style></head>\n<body>"
-            f"<header><h1>{escape(title)}</h1><p class=\"meta\">{escape(subtitle)}</p></header>\n<main>"
-            + "\n".join(sections)
-            + f"</main>\n<footer>Written by cdm {escape(version)}. Step metrics: rise time 10-90 % of the final "
-              "value, settling time in the 2 % band, overshoot in % of the final value.</footer>\n"
-              "</body></html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f'<meta name="generator" content="cdm {escape(version)}">'
+        f"<title>{escape(title)}</title><style>{CSS}</style></head>\n<body>"
+        f'<header><h1>{escape(title)}</h1><p class="meta">{escape(subtitle)}</p></header>\n<main>'
+        + "\n".join(sections)
+        + f"</main>\n<footer>Written by cdm {escape(version)}. Step metrics: rise time 10-90 % of the final "
+        "value, settling time in the 2 % band, overshoot in % of the final value.</footer>\n"
+        "</body></html>\n"
+    )
 
 
-def _met_cell(met: Optional[bool], text: str, check: str, plant: str) -> str:
+def _met_cell(met: bool | None, text: str, check: str, plant: str) -> str:
     """One verdict: the value and met or not met, as the report decided (None: not judged)."""
     if met is None:
         return f'<td data-check="{escape(check)}" data-plant="{plant}">{escape(text)}</td>'
     word = "met" if met else "not met"
-    return (f'<td class="{"yes" if met else "no"}" data-check="{escape(check)}" data-plant="{plant}" '
-            f'data-met="{str(bool(met)).lower()}">{escape(text)}{": " if text else ""}{word}</td>')
+    return (
+        f'<td class="{"yes" if met else "no"}" data-check="{escape(check)}" data-plant="{plant}" '
+        f'data-met="{str(bool(met)).lower()}">{escape(text)}{": " if text else ""}{word}</td>'
+    )
 
 
 REQUIREMENT_WORDS = {
@@ -124,7 +131,7 @@ def requirement_label(check: dict) -> str:
     return f"{words} {relation} {text_cell(check['limit'], unit)}"
 
 
-def _by_name(checks: Optional[list]) -> dict:
+def _by_name(checks: list | None) -> dict:
     return {c["name"]: c for c in checks or []}
 
 
@@ -135,7 +142,7 @@ def verdict_section(data: dict) -> str:
     rows = []
 
     def row(label: str, cells: list[str]) -> None:
-        rows.append(f"<th scope=\"row\">{escape(label)}</th>" + "".join(cells))
+        rows.append(f'<th scope="row">{escape(label)}</th>' + "".join(cells))
 
     stable = [_met_cell(data["robustness"]["stable"], "", "stable", "ideal")]
     if actual:
@@ -155,7 +162,7 @@ def verdict_section(data: dict) -> str:
         cells = [_met_cell(target["met"], text_cell(target["achieved_rise_time_s"], unit), "target", "ideal")]
         if actual:
             value = actual["response"][target["output"]]["rise_time_s"]
-            cells.append(f'<td>{cell(value, unit)} (the target is judged on the ideal design)</td>')
+            cells.append(f"<td>{cell(value, unit)} (the target is judged on the ideal design)</td>")
         if discrete:
             cells.append(f"<td>{cell(discrete['response'][target['output']]['rise_time_s'], unit)}</td>")
         row(f"target: {target['output']} rise time <= {text_cell(target['rise_time_s'], unit)}", cells)
@@ -165,17 +172,26 @@ def verdict_section(data: dict) -> str:
         for present, found, plant in ((actual, as_built, "actual"), (discrete, sampled, "sampled")):
             if present:
                 other = found.get(check["name"])
-                cells.append(_met_cell(other["met"], text_cell(other["value"]), check["name"], plant) if other
-                             else "<td>—</td>")
+                cells.append(
+                    _met_cell(other["met"], text_cell(other["value"]), check["name"], plant) if other else "<td>—</td>"
+                )
         row(requirement_label(check), cells)
     met = bool(data["all_met"])
-    headline = ("MET: the design is stable and meets every stated requirement" if met else
-                "NOT MET: a requirement or the target is missed, a loop is unstable, or the design is degenerate")
+    headline = (
+        "MET: the design is stable and meets every stated requirement"
+        if met
+        else "NOT MET: a requirement or the target is missed, a loop is unstable, or the design is degenerate"
+    )
     note = "" if data["requirements"] or target else "<p>The spec states no target and no requirements.</p>"
-    return section("verdict", "Verdict",
-                   f'<div class="verdict {"met" if met else "not-met"}" data-all-met="{str(met).lower()}">'
-                   f'<p class="headline" id="verdict-headline">{escape(headline)}</p>'
-                   + table(None, columns, rows, "verdict-table") + note + "</div>")
+    return section(
+        "verdict",
+        "Verdict",
+        f'<div class="verdict {"met" if met else "not-met"}" data-all-met="{str(met).lower()}">'
+        f'<p class="headline" id="verdict-headline">{escape(headline)}</p>'
+        + table(None, columns, rows, "verdict-table")
+        + note
+        + "</div>",
+    )
 
 
 def _rows(pairs: Iterable[tuple[str, Any, str]]) -> list[str]:
@@ -187,31 +203,56 @@ def plant_section(data: dict) -> str:
     plant = data["plant"]
     form, physical, measured = plant["form"], plant.get("physical"), plant.get("measured")
     if form == "measured":
-        given = [("motor inertia Jm" if measured["Jm"] is not None else "total inertia J = Jm + Jl",
-                  measured["Jm"] if measured["Jm"] is not None else measured["J"], "kg m^2"),
-                 ("anti-resonance w_a (measured)", measured["omega_a"], "rad/s"),
-                 ("resonance w_r (measured)", measured["omega_r"], "rad/s")]
-        derived = [("inertia ratio q = (w_a/w_r)^2 (10), (12)", plant["q"], ""),
-                   ("motor inertia Jm", physical["Jm"], "kg m^2"), ("load inertia Jl = Jm (1/q - 1)", physical["Jl"], "kg m^2"),
-                   ("shaft stiffness Ks = Jl w_a^2", physical["Ks"], "N m/rad")]
+        given = [
+            (
+                "motor inertia Jm" if measured["Jm"] is not None else "total inertia J = Jm + Jl",
+                measured["Jm"] if measured["Jm"] is not None else measured["J"],
+                "kg m^2",
+            ),
+            ("anti-resonance w_a (measured)", measured["omega_a"], "rad/s"),
+            ("resonance w_r (measured)", measured["omega_r"], "rad/s"),
+        ]
+        derived = [
+            ("inertia ratio q = (w_a/w_r)^2 (10), (12)", plant["q"], ""),
+            ("motor inertia Jm", physical["Jm"], "kg m^2"),
+            ("load inertia Jl = Jm (1/q - 1)", physical["Jl"], "kg m^2"),
+            ("shaft stiffness Ks = Jl w_a^2", physical["Ks"], "N m/rad"),
+        ]
     elif form == "physical":
-        given = [("motor inertia Jm", physical["Jm"], "kg m^2"), ("load inertia Jl", physical["Jl"], "kg m^2"),
-                 ("shaft stiffness Ks", physical["Ks"], "N m/rad")]
-        derived = [("inertia ratio q = Jm/(Jm + Jl) (12)", plant["q"], ""),
-                   ("anti-resonance w_a = sqrt(Ks/Jl) (10)", plant["omega_a"], "rad/s"),
-                   ("resonance w_r = w_a/sqrt(q) (10)", plant["omega_r"], "rad/s")]
+        given = [
+            ("motor inertia Jm", physical["Jm"], "kg m^2"),
+            ("load inertia Jl", physical["Jl"], "kg m^2"),
+            ("shaft stiffness Ks", physical["Ks"], "N m/rad"),
+        ]
+        derived = [
+            ("inertia ratio q = Jm/(Jm + Jl) (12)", plant["q"], ""),
+            ("anti-resonance w_a = sqrt(Ks/Jl) (10)", plant["omega_a"], "rad/s"),
+            ("resonance w_r = w_a/sqrt(q) (10)", plant["omega_r"], "rad/s"),
+        ]
     else:
         given = [("inertia ratio q (normalized model (13))", plant["q"], "")]
-        derived = [("anti-resonance w_a* (the unit of frequency)", plant["omega_a"], ""),
-                   ("resonance w_r* = 1/sqrt(q)", plant["omega_r"], "")]
-    body = table("as given", ["quantity", "value"], _rows(given)) + table("derived", ["quantity", "value"], _rows(derived))
+        derived = [
+            ("anti-resonance w_a* (the unit of frequency)", plant["omega_a"], ""),
+            ("resonance w_r* = 1/sqrt(q)", plant["omega_r"], ""),
+        ]
+    body = table("as given", ["quantity", "value"], _rows(given)) + table(
+        "derived", ["quantity", "value"], _rows(derived)
+    )
     actual = data.get("actual")
     if actual:
         p = actual["plant"]
-        body += table("the drive as built (beside the ideal model (9) the design is made for)", ["quantity", "value"],
-                      _rows([("shaft damping cs", p["cs"], "N m s/rad"), ("load friction bl", p["bl"], "N m s/rad"),
-                             ("torque lag T (1/(T s + 1))", p["torque_lag_s"], "s"),
-                             ("speed measurement delay", p["delay_s"], "s")]))
+        body += table(
+            "the drive as built (beside the ideal model (9) the design is made for)",
+            ["quantity", "value"],
+            _rows(
+                [
+                    ("shaft damping cs", p["cs"], "N m s/rad"),
+                    ("load friction bl", p["bl"], "N m s/rad"),
+                    ("torque lag T (1/(T s + 1))", p["torque_lag_s"], "s"),
+                    ("speed measurement delay", p["delay_s"], "s"),
+                ]
+            ),
+        )
     else:
         body += "<p>The drive as built is the ideal model (9): no damping, friction, lag or delay in the spec.</p>"
     return section("plant", "Plant", body)
@@ -230,12 +271,19 @@ def gains_section(data: dict) -> str:
         if physical:
             cells += f"{_td(physical[name])}<td>{escape(GAIN_UNITS[name])}</td>"
         rows.append(cells)
-    design = _rows([("characteristic ratios gamma_1..", ", ".join(text_cell(g) for g in data["gamma"]), ""),
-                    (f"time constant tau ({tau['chosen']})", tau["value"], ""),
-                    ("tau in the plant's time", tau.get("physical_s"), "s" if tau.get("physical_s") is not None else "")])
+    design = _rows(
+        [
+            ("characteristic ratios gamma_1..", ", ".join(text_cell(g) for g in data["gamma"]), ""),
+            (f"time constant tau ({tau['chosen']})", tau["value"], ""),
+            ("tau in the plant's time", tau.get("physical_s"), "s" if tau.get("physical_s") is not None else ""),
+        ]
+    )
     reason = f"<p>{escape(tau['reason'])}</p>" if tau.get("reason") else ""
-    return section("gains", f"Gains of the {data['controller']} controller",
-                   table(None, header, rows, "gains-table") + table("the design", ["quantity", "value"], design) + reason)
+    return section(
+        "gains",
+        f"Gains of the {data['controller']} controller",
+        table(None, header, rows, "gains-table") + table("the design", ["quantity", "value"], design) + reason,
+    )
 
 
 def _time_unit(data: dict) -> str:
@@ -247,8 +295,11 @@ def step_section(data: dict, figures: dict) -> str:
     header = ["speed", "quantity", "ideal plant"] + (["drive as built"] if actual else [])
     rows = []
     for output in ("load", "drive"):
-        for key, label, u in (("rise_time_s", "rise time 10-90 %", unit), ("settling_time_s", "settling time 2 %", unit),
-                              ("overshoot_pct", "overshoot", "%")):
+        for key, label, u in (
+            ("rise_time_s", "rise time 10-90 %", unit),
+            ("settling_time_s", "settling time 2 %", unit),
+            ("overshoot_pct", "overshoot", "%"),
+        ):
             cells = f"<td>{output}</td><td>{label}</td>{_td(data['response'][output][key], u)}"
             if actual:
                 cells += _td(actual["response"][output][key], u)
@@ -260,17 +311,26 @@ def step_section(data: dict, figures: dict) -> str:
 def load_step_section(data: dict, figures: dict) -> str:
     disturbance = data.get("disturbance")
     if disturbance is None:
-        return section("load-step", "Load step", _figures(figures, "load-step")
-                       + "<p>No load-step figures: the loop is unstable, or an I-PD loop with a delay is not simulated.</p>")
+        return section(
+            "load-step",
+            "Load step",
+            _figures(figures, "load-step")
+            + "<p>No load-step figures: the loop is unstable, or an I-PD loop with a delay is not simulated.</p>",
+        )
     normalized = data["plant"]["form"] == "normalized"
     speed, time, angle = ("", "", "") if normalized else ("rad/s", "s", "rad")
-    rows = [f"<td>{output}</td>{_td(m['peak_deviation'], speed)}{_td(m['peak_time_s'], time)}"
-            f"{_td(m['recovery_time_s'], time)}{_td(m['iae'], angle)}"
-            for output, m in ((o, disturbance[o]) for o in ("load", "drive"))]
+    rows = [
+        f"<td>{output}</td>{_td(m['peak_deviation'], speed)}{_td(m['peak_time_s'], time)}"
+        f"{_td(m['recovery_time_s'], time)}{_td(m['iae'], angle)}"
+        for output, m in ((o, disturbance[o]) for o in ("load", "drive"))
+    ]
     where = "the drive as built" if disturbance["plant"] == "actual" else "the ideal plant"
     caption = f"load-torque step of {text_cell(disturbance['load_torque'], '' if normalized else 'N m')} on {where}"
-    return section("load-step", "Load step", _figures(figures, "load-step")
-                   + table(caption, ["speed", "peak deviation", "at", "recovery 2 %", "IAE"], rows))
+    return section(
+        "load-step",
+        "Load step",
+        _figures(figures, "load-step") + table(caption, ["speed", "peak deviation", "at", "recovery 2 %", "IAE"], rows),
+    )
 
 
 def loop_section(data: dict, figures: dict) -> str:
@@ -278,9 +338,15 @@ def loop_section(data: dict, figures: dict) -> str:
     ideal = data["robustness"]
     header = ["quantity", "ideal plant"] + (["drive as built"] if actual else [])
     real = actual["robustness"] if actual else {}
-    quantities = [("phase margin", "phase_margin_deg", "deg"), ("at", "phase_margin_frequency_rad_s", "rad/s"),
-                  ("gain margin", "gain_margin", ""), ("gain margin, dB", "gain_margin_db", "dB"),
-                  ("at", "gain_margin_frequency_rad_s", "rad/s"), ("Ms = max|S|", "ms", ""), ("Mt = max|T|", "mt", "")]
+    quantities = [
+        ("phase margin", "phase_margin_deg", "deg"),
+        ("at", "phase_margin_frequency_rad_s", "rad/s"),
+        ("gain margin", "gain_margin", ""),
+        ("gain margin, dB", "gain_margin_db", "dB"),
+        ("at", "gain_margin_frequency_rad_s", "rad/s"),
+        ("Ms = max|S|", "ms", ""),
+        ("Mt = max|T|", "mt", ""),
+    ]
     if data["plant"]["form"] == "normalized":
         quantities = [(label, key, "" if unit == "rad/s" else unit) for label, key, unit in quantities]
     rows = []
@@ -291,17 +357,30 @@ def loop_section(data: dict, figures: dict) -> str:
         rows.append(cells)
     lower = ideal.get("gain_margin_lower")
     extra = f"<p>Lower gain margin (conditionally stable loop): {cell(lower)}.</p>" if lower is not None else ""
-    return section("loop", "The loop: Bode and Nyquist",
-                   _figures(figures, "bode", "nyquist", "sensitivity")
-                   + table("margins of the loop (35), delay exact as built", header, rows, "margins-table") + extra)
+    return section(
+        "loop",
+        "The loop: Bode and Nyquist",
+        _figures(figures, "bode", "nyquist", "sensitivity")
+        + table("margins of the loop (35), delay exact as built", header, rows, "margins-table")
+        + extra,
+    )
 
 
 def diagram_section(data: dict, figures: dict) -> str:
-    rows = [f"<td>{escape(name)}</td><td>{'holds' if v['holds'] else 'does not hold'}</td><td>{escape(v['conclusion'])}</td>"
-            for name, v in data["lipatov_sokolov"].items()]
-    return section("diagram", "Coefficient diagram", _figures(figures, "diagram")
-                   + table("Lipatov-Sokolov conditions on the ratios (paper 001, Theorems 1-3, 8)",
-                           ["condition", "on these ratios", "says"], rows))
+    rows = [
+        f"<td>{escape(name)}</td><td>{'holds' if v['holds'] else 'does not hold'}</td><td>{escape(v['conclusion'])}</td>"
+        for name, v in data["lipatov_sokolov"].items()
+    ]
+    return section(
+        "diagram",
+        "Coefficient diagram",
+        _figures(figures, "diagram")
+        + table(
+            "Lipatov-Sokolov conditions on the ratios (paper 001, Theorems 1-3, 8)",
+            ["condition", "on these ratios", "says"],
+            rows,
+        ),
+    )
 
 
 def sampled_section(data: dict) -> str:
@@ -309,35 +388,61 @@ def sampled_section(data: dict) -> str:
     if discrete is None:
         return ""
     r, unit = discrete["robustness"], _time_unit(data)
-    rows = _rows([("sample time", discrete["sample_time_s"], "s"), ("method", discrete["method"], ""),
-                  ("largest pole magnitude |z|", discrete["largest_pole_magnitude"], ""),
-                  ("phase margin", r["phase_margin_deg"], "deg"), ("gain margin", r["gain_margin"], ""),
-                  ("Ms, Mt", f"{text_cell(r['ms'])}, {text_cell(r['mt'])}", "")]
-                 + [(f"{o}: {label}", discrete["response"][o][key], u) for o in ("load", "drive")
-                    for key, label, u in (("rise_time_s", "rise time", unit), ("settling_time_s", "settling time", unit),
-                                          ("overshoot_pct", "overshoot", "%"))])
+    rows = _rows(
+        [
+            ("sample time", discrete["sample_time_s"], "s"),
+            ("method", discrete["method"], ""),
+            ("largest pole magnitude |z|", discrete["largest_pole_magnitude"], ""),
+            ("phase margin", r["phase_margin_deg"], "deg"),
+            ("gain margin", r["gain_margin"], ""),
+            ("Ms, Mt", f"{text_cell(r['ms'])}, {text_cell(r['mt'])}", ""),
+        ]
+        + [
+            (f"{o}: {label}", discrete["response"][o][key], u)
+            for o in ("load", "drive")
+            for key, label, u in (
+                ("rise_time_s", "rise time", unit),
+                ("settling_time_s", "settling time", unit),
+                ("overshoot_pct", "overshoot", "%"),
+            )
+        ]
+    )
     c = discrete["controller"]
-    equation = (f"<p>Difference equation of the controller:</p><pre>{escape(c['difference_equation'])}</pre>"
-                f"<p>a = {escape(', '.join(map(repr, c['a'])))}; b_r = {escape(', '.join(map(repr, c['b_r'])))}; "
-                f"b_y = {escape(', '.join(map(repr, c['b_y'])))}</p>")
+    equation = (
+        f"<p>Difference equation of the controller:</p><pre>{escape(c['difference_equation'])}</pre>"
+        f"<p>a = {escape(', '.join(map(repr, c['a'])))}; b_r = {escape(', '.join(map(repr, c['b_r'])))}; "
+        f"b_y = {escape(', '.join(map(repr, c['b_y'])))}</p>"
+    )
     return section("sampled", "Sampled implementation", table(None, ["quantity", "value"], rows) + equation)
 
 
 def warnings_section(warnings: Sequence[str]) -> str:
-    body = ("<ul class=\"warnings\">" + "".join(f"<li>{escape(w)}</li>" for w in warnings) + "</ul>"
-            if warnings else "<p>None.</p>")
+    body = (
+        '<ul class="warnings">' + "".join(f"<li>{escape(w)}</li>" for w in warnings) + "</ul>"
+        if warnings
+        else "<p>None.</p>"
+    )
     return section("warnings", "Warnings", body)
 
 
-def spec_section(spec_text: Optional[str], source: str, version: str, origin: str = "Read from") -> str:
-    text = (f"<pre id=\"spec-text\">{escape(spec_text)}</pre>" if spec_text is not None
-            else "<p>The spec was given as data, not as a file.</p>")
-    return section("spec", "The spec", f"<p>{escape(origin)} <code>{escape(source)}</code>; reported by cdm "
-                   f"{escape(version)}.</p>" + text)
+def spec_section(spec_text: str | None, source: str, version: str, origin: str = "Read from") -> str:
+    text = (
+        f'<pre id="spec-text">{escape(spec_text)}</pre>'
+        if spec_text is not None
+        else "<p>The spec was given as data, not as a file.</p>"
+    )
+    return section(
+        "spec",
+        "The spec",
+        f"<p>{escape(origin)} <code>{escape(source)}</code>; reported by cdm {escape(version)}.</p>" + text,
+    )
 
 
-WORST_CASES = (("smallest phase margin", "phase_margin_deg", min), ("largest Ms", "ms", max),
-               ("largest load overshoot", "overshoot_pct", max))
+WORST_CASES = (
+    ("smallest phase margin", "phase_margin_deg", min),
+    ("largest Ms", "ms", max),
+    ("largest load overshoot", "overshoot_pct", max),
+)
 
 
 def worst_cases(rows: Sequence[dict], parameter: str) -> str:
@@ -347,32 +452,57 @@ def worst_cases(rows: Sequence[dict], parameter: str) -> str:
         values = [r for r in rows if r.get(key) is not None]
         if values:
             row = pick(values, key=lambda r: r[key])
-            lines.append(f'<th scope="row">{escape(label)}</th>{_td(row[key])}<td class="num">{cell(row["change_pct"], "%")}'
-                         f"</td><td>{'met' if row['met'] else 'not met: ' + escape(row['failed'])}</td>")
+            lines.append(
+                f'<th scope="row">{escape(label)}</th>{_td(row[key])}<td class="num">{cell(row["change_pct"], "%")}'
+                f"</td><td>{'met' if row['met'] else 'not met: ' + escape(row['failed'])}</td>"
+            )
     unstable = [r for r in rows if not r["stable"]]
     if unstable:
         changes = ", ".join(text_cell(r["change_pct"], "%") for r in unstable)
-        lines.append(f'<th scope="row">unstable</th><td>{len(unstable)} of {len(rows)}</td><td>{escape(changes)}</td>'
-                     "<td>not met: unstable</td>")
-    return table(f"worst cases over the variations of {parameter}", ["case", "value", f"change of {parameter}", "verdict"],
-                 lines, "worst-cases")
+        lines.append(
+            f'<th scope="row">unstable</th><td>{len(unstable)} of {len(rows)}</td><td>{escape(changes)}</td>'
+            "<td>not met: unstable</td>"
+        )
+    return table(
+        f"worst cases over the variations of {parameter}",
+        ["case", "value", f"change of {parameter}", "verdict"],
+        lines,
+        "worst-cases",
+    )
 
 
 def _figures(figures: dict, *keys: str) -> str:
     return "".join(figure(k, figures[k][0], figures[k][1]) for k in keys if k in figures)
 
 
-def design_page(data: dict, figures: Sequence[Figure], spec_text: Optional[str], source: str, version: str,
-                extra: Sequence[str] = (), command: str = "cdm design") -> str:
+def design_page(
+    data: dict,
+    figures: Sequence[Figure],
+    spec_text: str | None,
+    source: str,
+    version: str,
+    extra: Sequence[str] = (),
+    command: str = "cdm design",
+) -> str:
     """The design review: verdict, plant, gains, step responses, load step, the loop, the coefficient
     diagram, the sampled implementation, `extra` sections, warnings, the spec and the version, in this order."""
     shown = {key: (caption, svg) for key, caption, svg in figures}
     name = data.get("name")
     title = f"Design review: {name}" if name else "Design review"
     warnings = list(data["warnings"]) + list((data.get("discrete") or {}).get("warnings", []))
-    sections = [verdict_section(data), plant_section(data), gains_section(data), step_section(data, shown),
-                load_step_section(data, shown), loop_section(data, shown), diagram_section(data, shown),
-                sampled_section(data), *extra, warnings_section(warnings), spec_section(spec_text, source, version)]
+    sections = [
+        verdict_section(data),
+        plant_section(data),
+        gains_section(data),
+        step_section(data, shown),
+        load_step_section(data, shown),
+        loop_section(data, shown),
+        diagram_section(data, shown),
+        sampled_section(data),
+        *extra,
+        warnings_section(warnings),
+        spec_section(spec_text, source, version),
+    ]
     subtitle = f"{data['controller']} speed controller of a two-mass drive, designed by {command} from {source}"
     return page(title, subtitle, [s for s in sections if s], version)
 
@@ -390,25 +520,49 @@ def rich_tables(renderables: Sequence) -> str:
                 blocks.append(f"<p>{escape(text)}</p>")
             continue
         header = [plain_text(c.header) for c in item.columns]
-        rows = ["".join(f'<td class="num">{escape(plain_text(v))}</td>' if c.justify == "right"
-                        else f"<td>{escape(plain_text(v))}</td>" for c, v in zip(item.columns, values))
-                for values in zip(*(c.cells for c in item.columns))]
+        rows = [
+            "".join(
+                f'<td class="num">{escape(plain_text(v))}</td>'
+                if c.justify == "right"
+                else f"<td>{escape(plain_text(v))}</td>"
+                for c, v in zip(item.columns, values)
+            )
+            for values in zip(*(c.cells for c in item.columns))
+        ]
         blocks.append(table(plain_text(item.title) if item.title else None, header, rows))
     return "".join(blocks)
 
 
-def report_page(title: str, subtitle: str, met: bool, headline: str, renderables: Sequence, figures: Sequence[Figure],
-                spec_text: Optional[str], source: str, version: str, warnings: Sequence[str] = (),
-                hook: str = "", origin: str = "Read from") -> str:
+def report_page(
+    title: str,
+    subtitle: str,
+    met: bool,
+    headline: str,
+    renderables: Sequence,
+    figures: Sequence[Figure],
+    spec_text: str | None,
+    source: str,
+    version: str,
+    warnings: Sequence[str] = (),
+    hook: str = "",
+    origin: str = "Read from",
+) -> str:
     """The page of tune, vary, simulate or identify: the verdict the report decided, its figures, the
     command's tables (after `hook`, markup of the command's own), the warnings, the spec and the version."""
-    verdict = section("verdict", "Verdict",
-                      f'<div class="verdict {"met" if met else "not-met"}" data-all-met="{str(bool(met)).lower()}">'
-                      f'<p class="headline" id="verdict-headline">{escape(headline)}</p></div>')
+    verdict = section(
+        "verdict",
+        "Verdict",
+        f'<div class="verdict {"met" if met else "not-met"}" data-all-met="{str(bool(met)).lower()}">'
+        f'<p class="headline" id="verdict-headline">{escape(headline)}</p></div>',
+    )
     shown = "".join(figure(key, caption, svg) for key, caption, svg in figures)
-    sections = [verdict, section("figures", "Figures", shown) if shown else "",
-                section("results", "Results", hook + rich_tables(renderables)), warnings_section(list(warnings)),
-                spec_section(spec_text, source, version, origin)]
+    sections = [
+        verdict,
+        section("figures", "Figures", shown) if shown else "",
+        section("results", "Results", hook + rich_tables(renderables)),
+        warnings_section(list(warnings)),
+        spec_section(spec_text, source, version, origin),
+    ]
     return page(title, subtitle, [s for s in sections if s], version)
 
 

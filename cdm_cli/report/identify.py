@@ -6,8 +6,15 @@ import json
 import math
 from typing import Any
 
-from ..core.drive.identify import (FIT_LIMIT_DB, FIT_LIMIT_DEG, LOCAL_LIMIT_DB, LOCAL_LIMIT_DEG, UNITS, DriveFit,
-                                  local_misfit_note)
+from ..core.drive.identify import (
+    FIT_LIMIT_DB,
+    FIT_LIMIT_DEG,
+    LOCAL_LIMIT_DB,
+    LOCAL_LIMIT_DEG,
+    UNITS,
+    DriveFit,
+    local_misfit_note,
+)
 from .encode import one_line
 
 PLANT_KEYS = ("Jm", "Jl", "Ks", "cs", "omega_a", "omega_r", "q")
@@ -17,8 +24,12 @@ def identify_to_dict(fit: DriveFit, source: str, omega_min: float, omega_max: fl
     """The JSON report: plant, optional actuator and sensor, fit quality and 1-sigma relative errors."""
     data: dict[str, Any] = {
         "source": source,
-        "model": {"with_lag": fit.with_lag, "with_delay": fit.with_delay,
-                  "fitted": list(fit.fitted), "fixed": dict(fit.fixed)},
+        "model": {
+            "with_lag": fit.with_lag,
+            "with_delay": fit.with_delay,
+            "fitted": list(fit.fitted),
+            "fixed": dict(fit.fixed),
+        },
         "plant": {key: fit.value(key) for key in PLANT_KEYS},
     }
     if fit.with_lag:
@@ -47,8 +58,13 @@ def identify_tables(data: dict[str, Any]) -> list:
     from rich.table import Table
 
     table = Table(title=f"identified drive: {data['source']}", title_justify="left")
-    for column, justify in (("parameter", "left"), ("value", "right"), ("unit", "left"), ("1-sigma", "right"),
-                            ("", "left")):
+    for column, justify in (
+        ("parameter", "left"),
+        ("value", "right"),
+        ("unit", "left"),
+        ("1-sigma", "right"),
+        ("", "left"),
+    ):
         table.add_column(column, justify=justify)
     rows = [(k, data["plant"][k]) for k in PLANT_KEYS]
     rows += [(k, v) for part in ("actuator", "sensor") for k, v in data.get(part, {}).items()]
@@ -66,12 +82,22 @@ def identify_tables(data: dict[str, Any]) -> list:
     quality.add_row("points", str(fit["points"]))
     quality.add_row("band", f"{fit['frequency_min_hz']:.4g} - {fit['frequency_max_hz']:.4g} Hz")
     quality.add_row("rms error", f"{fit['rms_error_db']:.3g} dB, {fit['rms_error_deg']:.3g} deg")
-    quality.add_row("residual correlation (lag 1)", f"{fit['residual_correlation']:.2f}; 1-sigma errors x{fit['sigma_inflation']:.3g} for it")
-    quality.add_row("worst local error", f"{fit['local_error_db']:.3g} dB, {fit['local_error_deg']:.3g} deg near "
-                    f"{fit['local_error_frequency_hz']:.4g} Hz")
-    quality.add_row("model describes the data", "yes" if fit["describes_data"] else
-                    f"no (limits {FIT_LIMIT_DB:g} dB, {FIT_LIMIT_DEG:g} deg rms; {LOCAL_LIMIT_DB:g} dB, "
-                    f"{LOCAL_LIMIT_DEG:g} deg locally)")
+    quality.add_row(
+        "residual correlation (lag 1)",
+        f"{fit['residual_correlation']:.2f}; 1-sigma errors x{fit['sigma_inflation']:.3g} for it",
+    )
+    quality.add_row(
+        "worst local error",
+        f"{fit['local_error_db']:.3g} dB, {fit['local_error_deg']:.3g} deg near "
+        f"{fit['local_error_frequency_hz']:.4g} Hz",
+    )
+    quality.add_row(
+        "model describes the data",
+        "yes"
+        if fit["describes_data"]
+        else f"no (limits {FIT_LIMIT_DB:g} dB, {FIT_LIMIT_DEG:g} deg rms; {LOCAL_LIMIT_DB:g} dB, "
+        f"{LOCAL_LIMIT_DEG:g} deg locally)",
+    )
     return [table, quality]
 
 
@@ -103,8 +129,11 @@ def identified_spec(data: dict[str, Any], name: str, date: str, command: str, co
         lines.append("# WARNING: the model does not describe the measurement well; check the data.")
     # JSON strings are YAML scalars: a file name with ':' or '#' stays one value; one_line writes a
     # lone surrogate (a byte of a name that is not UTF-8), which a spec may not hold, as \\xNN.
-    lines += [f"name: {json.dumps(one_line(name))}",
-              f"description: {json.dumps('two-mass drive identified from ' + one_line(data['source']))}", "plant:"]
+    lines += [
+        f"name: {json.dumps(one_line(name))}",
+        f"description: {json.dumps('two-mass drive identified from ' + one_line(data['source']))}",
+        "plant:",
+    ]
     for key in ("Jm", "Jl", "Ks", "cs"):
         lines.append(f"  {key}: {_yaml_number(data['plant'][key])}   {note(key)}")
     for part, key in (("actuator", "torque_lag_s"), ("sensor", "delay_s")):

@@ -17,11 +17,11 @@ if TYPE_CHECKING:  # pragma: no cover - types only: the verdicts come made, with
     from ..core.response import StepMetrics
 
 
-def _gains(g: "MipdGains") -> dict[str, float]:
+def _gains(g: MipdGains) -> dict[str, float]:
     return {"Kp": float(g.Kp), "Ki": float(g.Ki), "Kd": float(g.Kd), "Td": float(g.Td)}
 
 
-def metrics_to_dict(m: "StepMetrics | None") -> dict[str, Any]:
+def metrics_to_dict(m: StepMetrics | None) -> dict[str, Any]:
     if m is None:
         return {"rise_time_s": None, "settling_time_s": None, "overshoot_pct": None, "peak_time_s": None}
     return {
@@ -32,7 +32,7 @@ def metrics_to_dict(m: "StepMetrics | None") -> dict[str, Any]:
     }
 
 
-def design_to_dict(name: str | None, design: "TwoMassDesign", assessment: "Assessment", conditions: dict) -> dict[str, Any]:
+def design_to_dict(name: str | None, design: TwoMassDesign, assessment: Assessment, conditions: dict) -> dict[str, Any]:
     """`conditions` are the Lipatov-Sokolov verdicts of the design's ratios (core.poly.ratios.lipatov_sokolov)."""
     plant, tau, margins = design.plant, design.tau, assessment.margins
     physical = None if plant.normalized else {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks}
@@ -63,8 +63,10 @@ def design_to_dict(name: str | None, design: "TwoMassDesign", assessment: "Asses
             "reason": tau.reason,
         },
         "coefficients": list(design.coefficients),
-        "gains": {"normalized": _gains(design.gains),
-                  "physical": None if plant.normalized else _gains(design.physical_gains)},
+        "gains": {
+            "normalized": _gains(design.gains),
+            "physical": None if plant.normalized else _gains(design.physical_gains),
+        },
         "response": {"load": metrics_to_dict(assessment.load), "drive": metrics_to_dict(assessment.drive)},
         "robustness": {
             "phase_margin_deg": json_number(margins.phase_margin_deg),
@@ -97,8 +99,7 @@ def design_to_dict(name: str | None, design: "TwoMassDesign", assessment: "Asses
             "unstable_tau": [list(i) for i in reachable.unstable_tau] if reachable else None,
         },
         "lipatov_sokolov": {
-            name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion}
-            for name, v in conditions.items()
+            name: {"holds": v.holds, "index": v.index, "conclusion": v.conclusion} for name, v in conditions.items()
         },
         "requirements": [
             {"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met} for c in assessment.checks
@@ -123,41 +124,59 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
     columns: dict[str, Any] = {}
     if parameter:
         columns[parameter] = np.broadcast_to(getattr(plants, parameter), result.q_values.shape)
-    columns.update({
-        "q": result.q_values, "feasible": result.feasible,
-        "tau1": result.tau1, "tau2": result.tau2, "tau": result.tau,
-        "Kp": result.gains.Kp, "Ki": result.gains.Ki, "Kd": result.gains.Kd, "Td": result.gains.Td,
-        "phase_margin_deg": result.phase_margin_deg, "gain_margin": result.gain_margin,
-        "ms": result.ms, "mt": result.mt, "stable": result.stable,
-        "degenerate": result.degenerate,
-        "load_overshoot_pct": result.load_overshoot_pct, "load_rise_time": result.load_rise_time,
-        "load_settling_time": result.load_settling_time,
-        "drive_overshoot_pct": result.drive_overshoot_pct, "drive_rise_time": result.drive_rise_time,
-        "drive_settling_time": result.drive_settling_time,
-    })
+    columns.update(
+        {
+            "q": result.q_values,
+            "feasible": result.feasible,
+            "tau1": result.tau1,
+            "tau2": result.tau2,
+            "tau": result.tau,
+            "Kp": result.gains.Kp,
+            "Ki": result.gains.Ki,
+            "Kd": result.gains.Kd,
+            "Td": result.gains.Td,
+            "phase_margin_deg": result.phase_margin_deg,
+            "gain_margin": result.gain_margin,
+            "ms": result.ms,
+            "mt": result.mt,
+            "stable": result.stable,
+            "degenerate": result.degenerate,
+            "load_overshoot_pct": result.load_overshoot_pct,
+            "load_rise_time": result.load_rise_time,
+            "load_settling_time": result.load_settling_time,
+            "drive_overshoot_pct": result.drive_overshoot_pct,
+            "drive_rise_time": result.drive_rise_time,
+            "drive_settling_time": result.drive_settling_time,
+        }
+    )
     if parameter:
         physical = result.physical_gains
-        columns.update({
-            "omega_a": omega_a, "omega_r": np.broadcast_to(plants.omega_r, omega_a.shape),
-            "Kp_physical": physical.Kp, "Ki_physical": physical.Ki,
-            "Kd_physical": physical.Kd, "Td_physical_s": physical.Td,
-            "tau_s": np.where(result.feasible, result.tau / omega_a, np.nan),
-            "load_rise_time_s": result.load_rise_time / omega_a,
-            "load_settling_time_s": result.load_settling_time / omega_a,
-            "drive_rise_time_s": result.drive_rise_time / omega_a,
-            "drive_settling_time_s": result.drive_settling_time / omega_a,
-        })
+        columns.update(
+            {
+                "omega_a": omega_a,
+                "omega_r": np.broadcast_to(plants.omega_r, omega_a.shape),
+                "Kp_physical": physical.Kp,
+                "Ki_physical": physical.Ki,
+                "Kd_physical": physical.Kd,
+                "Td_physical_s": physical.Td,
+                "tau_s": np.where(result.feasible, result.tau / omega_a, np.nan),
+                "load_rise_time_s": result.load_rise_time / omega_a,
+                "load_settling_time_s": result.load_settling_time / omega_a,
+                "drive_rise_time_s": result.drive_rise_time / omega_a,
+                "drive_settling_time_s": result.drive_settling_time / omega_a,
+            }
+        )
     return columns
 
 
 # -- polynomial toolkit ---------------------------------------------------------
-def step_summary(m: "StepMetrics | None") -> dict[str, Any]:
+def step_summary(m: StepMetrics | None) -> dict[str, Any]:
     """Rise time, settling time and overshoot only: the columns of per-order tables."""
     metrics = metrics_to_dict(m)
     return {k: metrics[k] for k in ("rise_time_s", "settling_time_s", "overshoot_pct")}
 
 
-def step_to_dict(m: "StepMetrics | None") -> dict[str, Any]:
+def step_to_dict(m: StepMetrics | None) -> dict[str, Any]:
     return metrics_to_dict(m) | ({"peak": json_number(m.peak), "final_value": json_number(m.final_value)} if m else {})
 
 
@@ -186,8 +205,15 @@ def analysis_to_dict(a) -> dict[str, Any]:
         },
         "stable": a.stable,
         # A root that is not certain to the digits printed is null, with the bound and a note.
-        "roots": [{"re": None if r.value is None else r.value.real, "im": None if r.value is None else r.value.imag,
-                   "damping": r.damping, "error_bound": json_number(r.error_bound)} for r in a.roots],
+        "roots": [
+            {
+                "re": None if r.value is None else r.value.real,
+                "im": None if r.value is None else r.value.imag,
+                "damping": r.damping,
+                "error_bound": json_number(r.error_bound),
+            }
+            for r in a.roots
+        ],
         "roots_note": a.roots_note,
         "step": step_to_dict(a.step),
         "magnitude": {
@@ -217,7 +243,12 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
         "gamma": list(result.gamma),
         "tau": result.tau,
         "peaks": [
-            {"index": i + 1, "peak": json_number(float(p)), "frequency_rad_s": json_number(float(w)), "limit_at_infinity": n - (i + 1)}
+            {
+                "index": i + 1,
+                "peak": json_number(float(p)),
+                "frequency_rad_s": json_number(float(w)),
+                "limit_at_infinity": n - (i + 1),
+            }
             for i, (p, w) in enumerate(zip(result.peak, result.peak_frequency))
         ],
         "table": [
@@ -227,8 +258,15 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
     }
 
 
-def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], conditions: dict,
-                 nominal_conditions: dict | None, nominal_actual=None) -> dict[str, Any]:
+def tune_to_dict(
+    name: str | None,
+    result,
+    nominal,
+    search: dict[str, Any],
+    conditions: dict,
+    nominal_conditions: dict | None,
+    nominal_actual=None,
+) -> dict[str, Any]:
     """The tuned design's report, the nominal design beside it (None when it does not exist),
     and how the search went; `conditions` are the Lipatov-Sokolov verdicts of each. On a drive as
     built each side of the comparison also carries its `actual_robustness` (the tuned design's
@@ -238,19 +276,28 @@ def tune_to_dict(name: str | None, result, nominal, search: dict[str, Any], cond
     data = design_to_dict(name, result.design, result.assessment, conditions)
     keys = ("gamma", "tau", "gains", "robustness", "response")
     nominal_data = None if nominal is None else design_to_dict(name, *nominal, nominal_conditions)
-    data["comparison"] = {"nominal": nominal_data and {k: nominal_data[k] for k in keys},
-                          "tuned": {k: data[k] for k in keys}}
+    data["comparison"] = {
+        "nominal": nominal_data and {k: nominal_data[k] for k in keys},
+        "tuned": {k: data[k] for k in keys},
+    }
     actual = result.drive.actual if result.drive is not None else None
     if actual is not None:
         data["comparison"]["tuned"]["actual_robustness"] = margins_to_dict(actual.margins)
         if data["comparison"]["nominal"] is not None:
             data["comparison"]["nominal"]["actual_robustness"] = (
-                None if nominal_actual is None else margins_to_dict(nominal_actual))
+                None if nominal_actual is None else margins_to_dict(nominal_actual)
+            )
     trade = result.trade_off
-    data["search"] = {**search, "objective": result.objective, "points": int(trade.tau.size),
-                      "feasible_points": int(trade.feasible.sum()), "spec_relaxed": result.relaxed,
-                      "loop": "as_built" if result.on_drive_as_built else "ideal",
-                      "at_edge": list(result.at_edge), "degenerate_gains": list(result.degenerate_gains)}
+    data["search"] = {
+        **search,
+        "objective": result.objective,
+        "points": int(trade.tau.size),
+        "feasible_points": int(trade.feasible.sum()),
+        "spec_relaxed": result.relaxed,
+        "loop": "as_built" if result.on_drive_as_built else "ideal",
+        "at_edge": list(result.at_edge),
+        "degenerate_gains": list(result.degenerate_gains),
+    }
     return data
 
 
@@ -271,12 +318,16 @@ def sampled_to_dict(sampled) -> dict[str, Any]:
         "stable": sampled.stable,
         "largest_pole_magnitude": sampled.largest_pole_magnitude,
         # An unstable loop has no margins: null, not the numbers of a loop that does not settle.
-        "robustness": {"phase_margin_deg": json_number(sampled.phase_margin_deg) if stable else None,
-                       "gain_margin": json_number(sampled.gain_margin) if stable else None,
-                       "ms": json_number(sampled.ms) if stable else None, "mt": json_number(sampled.mt) if stable else None},
+        "robustness": {
+            "phase_margin_deg": json_number(sampled.phase_margin_deg) if stable else None,
+            "gain_margin": json_number(sampled.gain_margin) if stable else None,
+            "ms": json_number(sampled.ms) if stable else None,
+            "mt": json_number(sampled.mt) if stable else None,
+        },
         "response": {"load": metrics(sampled.load), "drive": metrics(sampled.drive)},
-        "requirements": [{"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met}
-                         for c in sampled.checks],
+        "requirements": [
+            {"name": c.name, "limit": c.limit, "value": json_number(c.value), "met": c.met} for c in sampled.checks
+        ],
         "degenerate": sampled.degenerate,
         "all_met": sampled.all_met,
         "warnings": list(sampled.warnings),
@@ -287,11 +338,24 @@ def solve_to_dict(name: str | None, result) -> dict[str, Any]:
     s = result.structure
     return {
         "name": name,
-        "structure": {"kind": s.kind, "detail": s.detail, "equations": s.equations, "unknowns": s.unknowns,
-                      "full_order": s.full_order},
+        "structure": {
+            "kind": s.kind,
+            "detail": s.detail,
+            "equations": s.equations,
+            "unknowns": s.unknowns,
+            "full_order": s.full_order,
+        },
         "solutions": [
-            {"tau": x.tau, "controller": x.controller, "coefficients": list(x.coefficients), "gamma": list(x.gamma),
-             "stable": x.stable, "prefilter_Ba": x.prefilter, "sign": x.sign, "target_scale": x.scale}
+            {
+                "tau": x.tau,
+                "controller": x.controller,
+                "coefficients": list(x.coefficients),
+                "gamma": list(x.gamma),
+                "stable": x.stable,
+                "prefilter_Ba": x.prefilter,
+                "sign": x.sign,
+                "target_scale": x.scale,
+            }
             for x in result.solutions
         ],
         "rejected": list(result.rejected),
@@ -314,9 +378,13 @@ def loop_robustness_to_dict(m) -> dict[str, Any]:
     """The margins of a loop L = Bc Bp/(Ac Ap), with the frequency of each (rad per time unit of the
     plant; 0 is the limit w -> 0, and a frequency reached as w -> inf is null and named in
     `reached_at_infinity`) and what a null gain margin means."""
-    frequencies = {"phase_margin": m.phase_margin_frequency_rad_s, "gain_margin": m.gain_margin_frequency_rad_s,
-                   "gain_margin_lower": m.gain_margin_lower_frequency_rad_s, "ms": m.ms_frequency_rad_s,
-                   "mt": m.mt_frequency_rad_s}
+    frequencies = {
+        "phase_margin": m.phase_margin_frequency_rad_s,
+        "gain_margin": m.gain_margin_frequency_rad_s,
+        "gain_margin_lower": m.gain_margin_lower_frequency_rad_s,
+        "ms": m.ms_frequency_rad_s,
+        "mt": m.mt_frequency_rad_s,
+    }
     return {
         "phase_margin_deg": json_number(m.phase_margin_deg),
         "phase_margin_frequency_rad_s": json_number(m.phase_margin_frequency_rad_s),
@@ -329,8 +397,10 @@ def loop_robustness_to_dict(m) -> dict[str, Any]:
         "gain_margin_lower": json_number(m.gain_margin_lower),
         "gain_margin_lower_frequency_rad_s": json_number(m.gain_margin_lower_frequency_rad_s),
         "gain_margin_lower_status": gain_margin_status(m.gain_margin_lower, m.stable, "none"),
-        "ms": json_number(m.ms), "ms_frequency_rad_s": json_number(m.ms_frequency_rad_s),
-        "mt": json_number(m.mt), "mt_frequency_rad_s": json_number(m.mt_frequency_rad_s),
+        "ms": json_number(m.ms),
+        "ms_frequency_rad_s": json_number(m.ms_frequency_rad_s),
+        "mt": json_number(m.mt),
+        "mt_frequency_rad_s": json_number(m.mt_frequency_rad_s),
         "reached_at_infinity": [name for name, w in frequencies.items() if w is not None and w == math.inf],
         "stable": m.stable,
     }

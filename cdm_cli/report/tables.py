@@ -24,8 +24,10 @@ def design_tables(data: dict[str, Any]) -> list:
     summary.add_column("quantity")
     summary.add_column("value")
     summary.add_row("inertia ratio q (12)", text_cell(plant["q"]))
-    summary.add_row("omega_a, omega_r (10)" + (", normalized (w_a = 1)" if normalized else ""),
-                    f"{text_cell(plant['omega_a'])}, {text_cell(plant['omega_r'], rad_s)}")
+    summary.add_row(
+        "omega_a, omega_r (10)" + (", normalized (w_a = 1)" if normalized else ""),
+        f"{text_cell(plant['omega_a'])}, {text_cell(plant['omega_r'], rad_s)}",
+    )
     summary.add_row("gamma", ", ".join(text_cell(g) for g in data["gamma"]))
     tau = data["tau"]
     if tau["chosen"] in ("tau1", "tau2"):  # the roots of (32); forced and free tau have none
@@ -34,8 +36,10 @@ def design_tables(data: dict[str, Any]) -> list:
     elif tau["chosen"] == "free":
         summary.add_row("admissible tau", f"({text_cell(tau['min'])}, {text_cell(tau['max'])})")
     used = f"{tau['chosen']} = {text_cell(tau['value'])}"
-    summary.add_row("tau used" + (" (normalized time)" if normalized else ""),
-                    used if normalized else f"{used} ({text_cell(tau['physical_s'], 's')})")
+    summary.add_row(
+        "tau used" + (" (normalized time)" if normalized else ""),
+        used if normalized else f"{used} ({text_cell(tau['physical_s'], 's')})",
+    )
     summary.add_row("why", Text(tau["reason"]))
 
     gains = Table(title="gains", title_justify="left")
@@ -51,31 +55,46 @@ def design_tables(data: dict[str, Any]) -> list:
             cells += [text_cell(data["gains"]["physical"][key]), unit]
         gains.add_row(key, *cells)
 
-    response = Table(title="step response (reference -> speed; rise 10-90 %, settling 2 %)"
-                     + (", normalized time" if normalized else ""), title_justify="left")
+    response = Table(
+        title="step response (reference -> speed; rise 10-90 %, settling 2 %)"
+        + (", normalized time" if normalized else ""),
+        title_justify="left",
+    )
     response.add_column("output")
     unit = f" {seconds}" if seconds else ""  # units in the short headers, bare numbers in the cells
     for column in (f"rise{unit}", f"settling{unit}", "overshoot %"):
         response.add_column(column, justify="right")
     for output in ("load", "drive"):
         m = data["response"][output]
-        response.add_row(output, text_cell(m["rise_time_s"]), text_cell(m["settling_time_s"]), text_cell(m["overshoot_pct"]))
+        response.add_row(
+            output, text_cell(m["rise_time_s"]), text_cell(m["settling_time_s"]), text_cell(m["overshoot_pct"])
+        )
 
     rob = data["robustness"]
-    robustness = Table(title="robustness of the loop (35)" + (", normalized" if normalized else ""),
-                       show_header=False, title_justify="left")
+    robustness = Table(
+        title="robustness of the loop (35)" + (", normalized" if normalized else ""),
+        show_header=False,
+        title_justify="left",
+    )
     robustness.add_column("quantity")
     robustness.add_column("value")
     robustness.add_row("closed loop stable", text_cell(rob["stable"]))
-    robustness.add_row("phase margin", f"{text_cell(rob['phase_margin_deg'], 'deg')} at {text_cell(rob['phase_margin_frequency_rad_s'], rad_s)}")
+    robustness.add_row(
+        "phase margin",
+        f"{text_cell(rob['phase_margin_deg'], 'deg')} at {text_cell(rob['phase_margin_frequency_rad_s'], rad_s)}",
+    )
     gm = text_cell(rob["gain_margin"])  # "—": unbounded (stable) or not defined (unstable), as every null
-    robustness.add_row("gain margin", gm + (f" ({text_cell(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else ""))
+    robustness.add_row(
+        "gain margin", gm + (f" ({text_cell(rob['gain_margin_db'], 'dB')})" if rob["gain_margin"] else "")
+    )
     robustness.add_row("Ms = max|S|", f"{text_cell(rob['ms'])} at {text_cell(rob['ms_frequency_rad_s'], rad_s)}")
     robustness.add_row("Mt = max|T|", f"{text_cell(rob['mt'])} at {text_cell(rob['mt_frequency_rad_s'], rad_s)}")
     if "delay_margin_s" in rob:
         at = rob["delay_margin_frequency_rad_s"]
-        robustness.add_row("delay margin (extra delay)", delay_margin_cell(rob, seconds)
-                           + (f" at {text_cell(at, rad_s)}" if at is not None else ""))
+        robustness.add_row(
+            "delay margin (extra delay)",
+            delay_margin_cell(rob, seconds) + (f" at {text_cell(at, rad_s)}" if at is not None else ""),
+        )
 
     return [summary, gains, response, robustness, *_check_renderables(data, normalized, seconds)]
 
@@ -94,14 +113,26 @@ def _check_renderables(data: dict[str, Any], normalized: bool, seconds: str) -> 
     checks.add_column("met")
     target = data["target"]
     if target:
-        checks.add_row(f"rise time ({target['output']})" + (", normalized" if normalized else ""),
-                       text_cell(target["rise_time_s"], seconds), text_cell(target["achieved_rise_time_s"], seconds), text_cell(target["met"]))
+        checks.add_row(
+            f"rise time ({target['output']})" + (", normalized" if normalized else ""),
+            text_cell(target["rise_time_s"], seconds),
+            text_cell(target["achieved_rise_time_s"], seconds),
+            text_cell(target["met"]),
+        )
     for check in data["requirements"]:
-        checks.add_row(check["name"] + (", normalized" if normalized and check["name"].endswith("_s") else ""),
-                       text_cell(check["limit"]), text_cell(check["value"]), text_cell(check["met"]))
+        checks.add_row(
+            check["name"] + (", normalized" if normalized and check["name"].endswith("_s") else ""),
+            text_cell(check["limit"]),
+            text_cell(check["value"]),
+            text_cell(check["met"]),
+        )
     if data.get("degenerate"):
-        checks.add_row("not degenerate", "PM >= 1 deg, Ms, Mt <= 100",
-                       f"PM {text_cell(rob['phase_margin_deg'])}, Ms {text_cell(rob['ms'])}, Mt {text_cell(rob['mt'])}", text_cell(False))
+        checks.add_row(
+            "not degenerate",
+            "PM >= 1 deg, Ms, Mt <= 100",
+            f"PM {text_cell(rob['phase_margin_deg'])}, Ms {text_cell(rob['ms'])}, Mt {text_cell(rob['mt'])}",
+            text_cell(False),
+        )
     if checks.row_count:
         renderables.append(checks)
     if target and not target["met"]:
@@ -115,23 +146,34 @@ def _check_renderables(data: dict[str, Any], normalized: bool, seconds: str) -> 
 
 def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) -> list:
     """A rich table of at most `limit` evenly spaced rows of the sweep."""
+    import numpy as np
     from rich.table import Table
     from rich.text import Text
 
-    import numpy as np
-
     size = len(columns["q"])
     shown = np.unique(np.linspace(0, size - 1, min(size, limit)).round().astype(int))
-    headers = {"q": "q", "feasible": "ok", "tau": "tau", "Kp": "Kp*", "Ki": "Ki*", "Kd": "Kd*", "Td": "Td*",
-               "phase_margin_deg": "PM deg", "gain_margin": "GM", "ms": "Ms",
-               "drive_overshoot_pct": "OS drive %", "drive_rise_time": "rise drive"}
+    headers = {
+        "q": "q",
+        "feasible": "ok",
+        "tau": "tau",
+        "Kp": "Kp*",
+        "Ki": "Ki*",
+        "Kd": "Kd*",
+        "Td": "Td*",
+        "phase_margin_deg": "PM deg",
+        "gain_margin": "GM",
+        "ms": "Ms",
+        "drive_overshoot_pct": "OS drive %",
+        "drive_rise_time": "rise drive",
+    }
     first = next(iter(columns))
     if first != "q":
         headers = {first: first, **headers}
     from rich import box
 
-    table = Table(title=f"m-IPD sweep, gamma = {meta['gamma']}", title_justify="left",
-                  box=box.SIMPLE_HEAD, pad_edge=False)
+    table = Table(
+        title=f"m-IPD sweep, gamma = {meta['gamma']}", title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False
+    )
     for header in headers.values():
         table.add_column(header, justify="right")
 
@@ -143,7 +185,11 @@ def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) 
     notes = [table]
     if len(shown) < size:
         notes.append(Text(f"{len(shown)} of {size} rows shown; --format csv or json gives them all"))
-    notes.append(Text(f"q bound of (34): {meta['q_bound']:.6g}; tau_min, tau_max = {text_cell(meta['tau_min'])}, {text_cell(meta['tau_max'])}"))
+    notes.append(
+        Text(
+            f"q bound of (34): {meta['q_bound']:.6g}; tau_min, tau_max = {text_cell(meta['tau_min'])}, {text_cell(meta['tau_max'])}"
+        )
+    )
     return notes
 
 
@@ -163,10 +209,12 @@ def _list(values) -> str:
 
 
 def diagram_tables(d: dict[str, Any]) -> list:
-    rows = [("coefficients (a_n .. a_0)", _list(d["coefficients"])),
-            ("gamma_1 .. gamma_n-1 (eq. 4)", _list(d["gamma"])),
-            ("gamma* (stability limits)", _list(d["gamma_star"])),
-            ("tau = a1/a0 (eq. 5)", text_cell(d["tau"]))]
+    rows = [
+        ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
+        ("gamma_1 .. gamma_n-1 (eq. 4)", _list(d["gamma"])),
+        ("gamma* (stability limits)", _list(d["gamma_star"])),
+        ("tau = a1/a0 (eq. 5)", text_cell(d["tau"])),
+    ]
     if d["ac_ap"] is not None:
         rows += [("Ac Ap", _list(d["ac_ap"])), ("Bc Bp", _list(d["bc_bp"]))]
     return [key_value_table("coefficient diagram", rows)]
@@ -192,8 +240,10 @@ def analysis_tables(d: dict[str, Any]) -> list:
     for column in ("re", "im", "damping", "error bound"):
         roots.add_column(column, justify="right")
     for r in d["roots"]:
-        roots.add_row(*(text_cell(r[k]) for k in ("re", "im", "damping")),
-                      "none holds" if r["error_bound"] is None else f"{r['error_bound']:.2g}")
+        roots.add_row(
+            *(text_cell(r[k]) for k in ("re", "im", "damping")),
+            "none holds" if r["error_bound"] is None else f"{r['error_bound']:.2g}",
+        )
     if d.get("roots_note"):
         from rich.console import Group
         from rich.text import Text
@@ -204,7 +254,11 @@ def analysis_tables(d: dict[str, Any]) -> list:
         ("rise time 10-90 %", text_cell(step["rise_time_s"], "s")),
         ("settling time 2 %", text_cell(step["settling_time_s"], "s")),
         ("overshoot", text_cell(step["overshoot_pct"], "%")),
-        ("|G(jw)| monotone", text_cell(mag["monotone"]) + (f" (peak at {text_cell(mag['peak_frequency_rad_s'])} rad/s)" if mag["peak_frequency_rad_s"] else "")),
+        (
+            "|G(jw)| monotone",
+            text_cell(mag["monotone"])
+            + (f" (peak at {text_cell(mag['peak_frequency_rad_s'])} rad/s)" if mag["peak_frequency_rad_s"] else ""),
+        ),
         ("all A_2k > 0 (Appendix A)", text_cell(mag["appendix_a"])),
         ("all gamma_i > 2 (Corollary 6)", text_cell(mag["corollary_6"])),
         ("Theorem 5 assignment", text_cell(mag["theorem_5"])),
@@ -214,22 +268,32 @@ def analysis_tables(d: dict[str, Any]) -> list:
 
 def target_tables(d: dict[str, Any]) -> list:
     r = d["response"]
-    return [key_value_table(f"target polynomial, order {d['order']}", [
-        ("gamma_1 .. gamma_n-1", _list(d["gamma"])),
-        ("tau", text_cell(d["tau"], "s")),
-        ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
-        ("rise time 10-90 %", text_cell(r["rise_time_s"], "s")),
-        ("settling time 2 %", text_cell(r["settling_time_s"], "s")),
-        ("overshoot", text_cell(r["overshoot_pct"], "%")),
-        ("rise time at tau = 1", text_cell(d["unit_tau_response"]["rise_time_s"], "s")),
-    ])]
+    return [
+        key_value_table(
+            f"target polynomial, order {d['order']}",
+            [
+                ("gamma_1 .. gamma_n-1", _list(d["gamma"])),
+                ("tau", text_cell(d["tau"], "s")),
+                ("coefficients (a_n .. a_0)", _list(d["coefficients"])),
+                ("rise time 10-90 %", text_cell(r["rise_time_s"], "s")),
+                ("settling time 2 %", text_cell(r["settling_time_s"], "s")),
+                ("overshoot", text_cell(r["overshoot_pct"], "%")),
+                ("rise time at tau = 1", text_cell(d["unit_tau_response"]["rise_time_s"], "s")),
+            ],
+        )
+    ]
 
 
 # Short headers that carry the unit, for the JSON keys of row tables.
 SHORT_HEADERS = {
-    "rise_time_s": "rise s", "settling_time_s": "settling s", "overshoot_pct": "overshoot %",
-    "omega_rad_s": "w rad/s", "frequency_rad_s": "w rad/s", "limit_at_infinity": "at w -> inf",
-    "phase_margin_deg": "PM deg", "prefilter_Ba": "Ba",
+    "rise_time_s": "rise s",
+    "settling_time_s": "settling s",
+    "overshoot_pct": "overshoot %",
+    "omega_rad_s": "w rad/s",
+    "frequency_rad_s": "w rad/s",
+    "limit_at_infinity": "at w -> inf",
+    "phase_margin_deg": "PM deg",
+    "prefilter_Ba": "Ba",
 }
 
 
@@ -272,9 +336,14 @@ def comparison_row(label: str, data: dict[str, Any], normalized: bool = False) -
         "OS load %": data["response"]["load"]["overshoot_pct"],
         "OS drive %": data["response"]["drive"]["overshoot_pct"],
         "rise load" if normalized else "rise load s": data["response"]["load"]["rise_time_s"],
-        **({"PM as built deg": data["actual_robustness"] and data["actual_robustness"]["phase_margin_deg"],
-            "Ms as built": data["actual_robustness"] and data["actual_robustness"]["ms"]}
-           if "actual_robustness" in data else {}),
+        **(
+            {
+                "PM as built deg": data["actual_robustness"] and data["actual_robustness"]["phase_margin_deg"],
+                "Ms as built": data["actual_robustness"] and data["actual_robustness"]["ms"],
+            }
+            if "actual_robustness" in data
+            else {}
+        ),
     }
 
 
@@ -286,29 +355,50 @@ def tune_tables(data: dict[str, Any]) -> list:
     normalized = data["plant"]["form"] == "normalized"
     rows = [comparison_row(label, d, normalized) for label, d in data["comparison"].items() if d is not None]
     search = data["search"]
-    limits = "".join(f", {label} {text_cell(search[key])}" for key, label in
-                     (("phase_margin_min_deg", "phase margin >="), ("ms_max", "Ms <=")) if search.get(key) is not None)
+    limits = "".join(
+        f", {label} {text_cell(search[key])}"
+        for key, label in (("phase_margin_min_deg", "phase margin >="), ("ms_max", "Ms <="))
+        if search.get(key) is not None
+    )
     where = "the drive as built" if search["loop"] == "as_built" else "the ideal loop (35)"
-    note = Text(f"objective {search['objective']} on {where}; {search['feasible_points']} of "
-                f"{search['points']} scanned tau values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
-                + limits
-                + (f", load rise time <= {search['rise_time_max_s']} {'s' if data['plant']['form'] == 'physical' else '(normalized)'}"
-                   if search["rise_time_max_s"] else "")
-                + (", the spec's target and requirements" if not search["spec_relaxed"] else
-                   "; no tau meets the spec's target and requirements as well, so they were dropped") + ")")
-    return (design_tables(data) + drive_tables(data) + rows_table("nominal and tuned design", rows, digits=4)
-            + [note])
+    note = Text(
+        f"objective {search['objective']} on {where}; {search['feasible_points']} of "
+        f"{search['points']} scanned tau values meet the constraints (overshoot <= {search['overshoot_max_pct']} %"
+        + limits
+        + (
+            f", load rise time <= {search['rise_time_max_s']} {'s' if data['plant']['form'] == 'physical' else '(normalized)'}"
+            if search["rise_time_max_s"]
+            else ""
+        )
+        + (
+            ", the spec's target and requirements"
+            if not search["spec_relaxed"]
+            else "; no tau meets the spec's target and requirements as well, so they were dropped"
+        )
+        + ")"
+    )
+    return design_tables(data) + drive_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
 
 
 def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, normalized: bool) -> list:
     """The variation rows with short headers; times in s, or normalized for the model (13)."""
     unit = "" if normalized else " s"
-    names = {parameter: parameter, "change_pct": "change %", "q": "q",
-             "phase_margin_deg": "PM deg", "gain_margin": "GM", "ms": "Ms", "mt": "Mt",
-             "overshoot_pct": "OS load %", "rise_time_s": "rise load" + unit,
-             "drive_overshoot_pct": "OS drive %"}
-    short = [{**{names[k]: v for k, v in row.items() if k in names},
-              "met": "yes" if row["met"] else "no: " + row["failed"]} for row in rows]
+    names = {
+        parameter: parameter,
+        "change_pct": "change %",
+        "q": "q",
+        "phase_margin_deg": "PM deg",
+        "gain_margin": "GM",
+        "ms": "Ms",
+        "mt": "Mt",
+        "overshoot_pct": "OS load %",
+        "rise_time_s": "rise load" + unit,
+        "drive_overshoot_pct": "OS drive %",
+    }
+    short = [
+        {**{names[k]: v for k, v in row.items() if k in names}, "met": "yes" if row["met"] else "no: " + row["failed"]}
+        for row in rows
+    ]
     return rows_table(title, short, digits=4)
 
 
@@ -324,12 +414,26 @@ def sampled_tables(d: dict[str, Any], normalized: bool = False) -> list:
         ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
         ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
-        ("load: rise, settling, overshoot", f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}"),
-        ("drive: rise, settling, overshoot", f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}"),
+        (
+            "load: rise, settling, overshoot",
+            f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}",
+        ),
+        (
+            "drive: rise, settling, overshoot",
+            f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}",
+        ),
     ]
-    rows += [(f"requirement {c['name']}", f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): "
-              f"{'met' if c['met'] else 'not met'}") for c in d.get("requirements", [])]
-    out = [key_value_table("sampled implementation" + (", normalized time" if normalized else ""), rows), Text("controller: " + d["controller"]["difference_equation"])]
+    rows += [
+        (
+            f"requirement {c['name']}",
+            f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): {'met' if c['met'] else 'not met'}",
+        )
+        for c in d.get("requirements", [])
+    ]
+    out = [
+        key_value_table("sampled implementation" + (", normalized time" if normalized else ""), rows),
+        Text("controller: " + d["controller"]["difference_equation"]),
+    ]
     out += [Text("warning: " + w, style="yellow") for w in d["warnings"]]
     if d.get("actual") is not None:
         out += _sampled_actual_tables(d["actual"], sec)
@@ -347,16 +451,31 @@ def _sampled_actual_tables(a: dict[str, Any], sec: str) -> list:
         ("gain margin", text_cell(rob["gain_margin"])),
         ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
         ("delay margin", f"{text_cell(rob['delay_margin_s'], sec)} ({text_cell(rob['delay_margin_samples'])} samples)"),
-        ("load: rise, settling, overshoot", f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}"),
-        ("drive: rise, settling, overshoot", f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}"),
+        (
+            "load: rise, settling, overshoot",
+            f"{text_cell(load['rise_time_s'], sec)}, {text_cell(load['settling_time_s'], sec)}, {text_cell(load['overshoot_pct'], '%')}",
+        ),
+        (
+            "drive: rise, settling, overshoot",
+            f"{text_cell(drive['rise_time_s'], sec)}, {text_cell(drive['settling_time_s'], sec)}, {text_cell(drive['overshoot_pct'], '%')}",
+        ),
     ]
     if a["disturbance"] is not None:
         for output in ("load", "drive"):
             dist = a["disturbance"][output]
-            rows.append((f"{output}: load-step peak, recovery 2 %",
-                         f"{text_cell(dist['peak_deviation'])} rad/s, {text_cell(dist['recovery_time_s'], sec)}"))
-    rows += [(f"requirement {c['name']}", f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): "
-              f"{'met' if c['met'] else 'not met'}") for c in a["requirements"]]
+            rows.append(
+                (
+                    f"{output}: load-step peak, recovery 2 %",
+                    f"{text_cell(dist['peak_deviation'])} rad/s, {text_cell(dist['recovery_time_s'], sec)}",
+                )
+            )
+    rows += [
+        (
+            f"requirement {c['name']}",
+            f"{text_cell(c['value'])} (limit {text_cell(c['limit'])}): {'met' if c['met'] else 'not met'}",
+        )
+        for c in a["requirements"]
+    ]
     title = f"sampled on the drive as built (computation delay {a['computation_delay_samples']} samples)"
     return [key_value_table(title, rows)] + [Text("warning: " + w, style="yellow") for w in a["warnings"]]
 
@@ -365,28 +484,46 @@ def solve_tables(d: dict[str, Any]) -> list:
     from rich.text import Text
 
     s = d["structure"]
-    head = [Text(f"structure: {s['kind']} ({s['detail']}); {s['equations']} equations, unknowns "
-                 f"{', '.join(s['unknowns'])}" + ("; full-order controller: pole placement through the Sylvester matrix"
-                                                  if s["full_order"] else ""))]
-    rows = [{"tau": x["tau"], **x["controller"], "stable": x["stable"], "Ba": x["prefilter_Ba"], "gamma": x["gamma"]}
-            for x in d["solutions"]]
-    flipped = [f"tau = {x['tau']:.6g}: every coefficient of Ac Ap + Bc Bp is negative, a sign choice (the same "
-               "controller as -Ac, -Bc); coefficients and gamma are of -(Ac Ap + Bc Bp), Ba of Ac Ap + Bc Bp"
-               for x in d["solutions"] if x["sign"] < 0]
-    return (head + rows_table("solutions", rows) + [Text("note: " + f) for f in flipped]
-            + [Text("rejected: " + r) for r in d["rejected"]])
+    head = [
+        Text(
+            f"structure: {s['kind']} ({s['detail']}); {s['equations']} equations, unknowns "
+            f"{', '.join(s['unknowns'])}"
+            + ("; full-order controller: pole placement through the Sylvester matrix" if s["full_order"] else "")
+        )
+    ]
+    rows = [
+        {"tau": x["tau"], **x["controller"], "stable": x["stable"], "Ba": x["prefilter_Ba"], "gamma": x["gamma"]}
+        for x in d["solutions"]
+    ]
+    flipped = [
+        f"tau = {x['tau']:.6g}: every coefficient of Ac Ap + Bc Bp is negative, a sign choice (the same "
+        "controller as -Ac, -Bc); coefficients and gamma are of -(Ac Ap + Bc Bp), Ba of Ac Ap + Bc Bp"
+        for x in d["solutions"]
+        if x["sign"] < 0
+    ]
+    return (
+        head
+        + rows_table("solutions", rows)
+        + [Text("note: " + f) for f in flipped]
+        + [Text("rejected: " + r) for r in d["rejected"]]
+    )
 
 
 def loop_tables(d: dict[str, Any]) -> list:
     rob, step = d["robustness"], d["reference_step"]
-    extra = key_value_table("loop", [
-        ("prefilter B_a = P(0)/B_p(0)", text_cell(d["prefilter_Ba"])),
-        ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
-        ("gain margin", text_cell(rob["gain_margin"])),
-        ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
-        ("reference step: rise, settling, overshoot",
-         f"{text_cell(step['rise_time_s'], 's')}, {text_cell(step['settling_time_s'], 's')}, {text_cell(step['overshoot_pct'], '%')}"),
-    ])
+    extra = key_value_table(
+        "loop",
+        [
+            ("prefilter B_a = P(0)/B_p(0)", text_cell(d["prefilter_Ba"])),
+            ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
+            ("gain margin", text_cell(rob["gain_margin"])),
+            ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
+            (
+                "reference step: rise, settling, overshoot",
+                f"{text_cell(step['rise_time_s'], 's')}, {text_cell(step['settling_time_s'], 's')}, {text_cell(step['overshoot_pct'], '%')}",
+            ),
+        ],
+    )
     return analysis_tables(d)[:3] + [extra]
 
 
@@ -424,8 +561,13 @@ def _copy(table, columns: list[int] | None = None, transpose: bool = False):
     from rich.table import Table
 
     kept = table.columns if columns is None else [table.columns[i] for i in columns]
-    new = Table(title=table.title, title_justify=table.title_justify, box=table.box,
-                show_header=table.show_header, pad_edge=table.pad_edge)
+    new = Table(
+        title=table.title,
+        title_justify=table.title_justify,
+        box=table.box,
+        show_header=table.show_header,
+        pad_edge=table.pad_edge,
+    )
     if transpose:
         first, rest = kept[0], kept[1:]
         new.add_column(plain_text(first.header))
@@ -503,6 +645,10 @@ def fit_to_width(renderables: list, width: int) -> list:
             count -= 1
         fitted.append(_wrap_words(_copy(item, list(range(count)))))
         dropped = [plain_text(c.header) for c in item.columns[count:]]
-        fitted.append(Text(f"not shown at {width} columns: {', '.join(dropped)} (a wider COLUMNS, or "
-                           "--format csv, json or markdown, shows them)"))
+        fitted.append(
+            Text(
+                f"not shown at {width} columns: {', '.join(dropped)} (a wider COLUMNS, or "
+                "--format csv, json or markdown, shows them)"
+            )
+        )
     return fitted

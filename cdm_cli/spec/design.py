@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
@@ -21,40 +21,49 @@ class PlantSpec(StrictModel):
     """The physical drive (Jm, Jl, Ks), the measured one (Jm or J with omega_a, omega_r or
     f_a_hz, f_r_hz), or the normalized model (13) (q alone); cs and bl with any of them."""
 
-    Jm: Optional[Positive] = Field(None, description="motor (drive-side) inertia, kg m^2")
-    Jl: Optional[Positive] = Field(None, description="load inertia, kg m^2")
-    Ks: Optional[Positive] = Field(None, description="shaft stiffness, N m/rad")
-    q: Optional[Annotated[float, Field(gt=0, lt=1), BeforeValidator(finite_number)]] = Field(
+    Jm: Positive | None = Field(None, description="motor (drive-side) inertia, kg m^2")
+    Jl: Positive | None = Field(None, description="load inertia, kg m^2")
+    Ks: Positive | None = Field(None, description="shaft stiffness, N m/rad")
+    q: Annotated[float, Field(gt=0, lt=1), BeforeValidator(finite_number)] | None = Field(
         None, description="inertia ratio Jm/(Jm+Jl) of the normalized model (13), with w_a = 1"
     )
-    J: Optional[Positive] = Field(None, description="measured form: total inertia Jm + Jl, kg m^2 (instead of Jm)")
-    omega_a: Optional[Positive] = Field(None, description="measured form: anti-resonance, rad/s")
-    omega_r: Optional[Positive] = Field(None, description="measured form: resonance, rad/s")
-    f_a_hz: Optional[Positive] = Field(None, description="measured form: anti-resonance, Hz (instead of omega_a)")
-    f_r_hz: Optional[Positive] = Field(None, description="measured form: resonance, Hz (instead of omega_r)")
+    J: Positive | None = Field(None, description="measured form: total inertia Jm + Jl, kg m^2 (instead of Jm)")
+    omega_a: Positive | None = Field(None, description="measured form: anti-resonance, rad/s")
+    omega_r: Positive | None = Field(None, description="measured form: resonance, rad/s")
+    f_a_hz: Positive | None = Field(None, description="measured form: anti-resonance, Hz (instead of omega_a)")
+    f_r_hz: Positive | None = Field(None, description="measured form: resonance, Hz (instead of omega_r)")
     cs: NonNegative = Field(0.0, description="shaft damping, N m s/rad (the design ignores it; `actual` does not)")
     bl: NonNegative = Field(0.0, description="load viscous friction, N m s/rad")
 
     @model_validator(mode="after")
-    def _one_form(self) -> "PlantSpec":
-        given = [k for k in ("q", "Jm", "Jl", "Ks", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")
-                 if getattr(self, k) is not None]
+    def _one_form(self) -> PlantSpec:
+        given = [
+            k
+            for k in ("q", "Jm", "Jl", "Ks", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")
+            if getattr(self, k) is not None
+        ]
         measured = [k for k in ("J", "omega_a", "omega_r", "f_a_hz", "f_r_hz") if k in given]
         if self.q is not None and len(given) > 1:
-            raise ValueError("give either q alone (normalized) or Jm, Jl and Ks (physical), not both: "
-                             f"found q and {', '.join(k for k in given if k != 'q')}")
+            raise ValueError(
+                "give either q alone (normalized) or Jm, Jl and Ks (physical), not both: "
+                f"found q and {', '.join(k for k in given if k != 'q')}"
+            )
         if measured:
             physical = [k for k in ("Jl", "Ks") if k in given]
             if physical:
-                raise ValueError(f"the measured form (Jm or J with omega_a, omega_r) derives Jl and Ks; "
-                                 f"found {', '.join(physical)} beside {', '.join(measured)}: give one form")
+                raise ValueError(
+                    f"the measured form (Jm or J with omega_a, omega_r) derives Jl and Ks; "
+                    f"found {', '.join(physical)} beside {', '.join(measured)}: give one form"
+                )
             if (self.Jm is None) == (self.J is None):
                 raise ValueError("the measured form needs exactly one of Jm and J = Jm + Jl")
             rad = (self.omega_a is not None, self.omega_r is not None)
             hz = (self.f_a_hz is not None, self.f_r_hz is not None)
             if not ((all(rad) and not any(hz)) or (all(hz) and not any(rad))):
-                raise ValueError("the measured form needs omega_a and omega_r (rad/s) or f_a_hz and f_r_hz (Hz), "
-                                 "both of one pair and nothing of the other")
+                raise ValueError(
+                    "the measured form needs omega_a and omega_r (rad/s) or f_a_hz and f_r_hz (Hz), "
+                    "both of one pair and nothing of the other"
+                )
             wa, wr = self.resonances
             if not wa < wr:
                 raise ValueError(f"the anti-resonance {wa:.6g} rad/s must lie below the resonance {wr:.6g} rad/s")
@@ -65,8 +74,10 @@ class PlantSpec(StrictModel):
                 jl = jm * (1.0 / q - 1.0) if q > 0 else np.inf
                 ks = jl * wa64**2
             if not (q > 0 and all(0 < v < math.inf for v in (jm, jl, ks))):
-                raise ValueError(f"omega_a/omega_r = {wa / wr:.3g} with this inertia gives Jm, Jl, Ks outside "
-                                 "floating point: check the units")
+                raise ValueError(
+                    f"omega_a/omega_r = {wa / wr:.3g} with this inertia gives Jm, Jl, Ks outside "
+                    "floating point: check the units"
+                )
             return self
         if self.q is None and len(given) < 3:
             missing = [k for k in ("Jm", "Jl", "Ks") if getattr(self, k) is None]
@@ -133,17 +144,17 @@ class TargetSpec(StrictModel):
 class RequirementsSpec(StrictModel):
     """Limits checked on the design, the sampled loop, each variation (vary) and the search (tune); a failed one exits 1."""
 
-    overshoot_max_pct: Optional[NonNegative] = Field(None, description="largest overshoot of the target output, %")
-    settling_time_max_s: Optional[Positive] = Field(None, description="largest 2 % settling time of the target output, s")
-    phase_margin_min_deg: Optional[Positive] = Field(None, description="smallest phase margin of the loop (35), deg")
-    gain_margin_min: Optional[Positive] = Field(None, description="smallest upper gain margin (a factor, not dB)")
-    ms_max: Optional[Positive] = Field(None, description="largest max|S(jw)|")
-    mt_max: Optional[Positive] = Field(None, description="largest max|T(jw)|")
+    overshoot_max_pct: NonNegative | None = Field(None, description="largest overshoot of the target output, %")
+    settling_time_max_s: Positive | None = Field(None, description="largest 2 % settling time of the target output, s")
+    phase_margin_min_deg: Positive | None = Field(None, description="smallest phase margin of the loop (35), deg")
+    gain_margin_min: Positive | None = Field(None, description="smallest upper gain margin (a factor, not dB)")
+    ms_max: Positive | None = Field(None, description="largest max|S(jw)|")
+    mt_max: Positive | None = Field(None, description="largest max|T(jw)|")
 
 
 class ActuatorSpec(StrictModel):
     torque_lag_s: NonNegative = Field(0.0, description="torque loop as 1/(T s + 1), s")
-    torque_max: Optional[Positive] = Field(None, description="motor torque limit for `cdm simulate`, N m")
+    torque_max: Positive | None = Field(None, description="motor torque limit for `cdm simulate`, N m")
 
 
 class SensorSpec(StrictModel):
@@ -155,17 +166,24 @@ MAX_COMPUTATION_DELAY = 1000  # samples
 
 def _whole_samples(value):
     """A whole number of samples (an int, or a float with no fraction); bools and text refused."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value != int(value):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not math.isfinite(value)
+        or value != int(value)
+    ):
         raise ValueError(f"expected a whole number of samples, got {value!r}")
     return int(value)
 
 
 class SamplingSpec(StrictModel):
-    computation_delay: Optional[Annotated[int, Field(ge=0, le=MAX_COMPUTATION_DELAY),
-                                          BeforeValidator(_whole_samples)]] = Field(
-        None, description="samples from the speed measurement to the torque command's application, for "
-        "`--sample-time` (cdm simulate, cdm export); default 1, 0 allowed")
+    computation_delay: Annotated[int, Field(ge=0, le=MAX_COMPUTATION_DELAY), BeforeValidator(_whole_samples)] | None = (
+        Field(
+            None,
+            description="samples from the speed measurement to the torque command's application, for "
+            "`--sample-time` (cdm simulate, cdm export); default 1, 0 allowed",
+        )
+    )
 
 
 class DisturbanceSpec(StrictModel):
@@ -185,22 +203,23 @@ AS_BUILT_FIELDS = ("plant.cs", "plant.bl", "actuator.torque_lag_s", "sensor.dela
 class DesignSpec(StrictModel):
     """A two-mass drive, its controller family and its design goal (`cdm design`, `tune`, `vary`, `sweep-q`)."""
 
-    name: Optional[str] = Field(None, description="a short name shown in the report")
-    description: Optional[str] = Field(None, description="free text")
+    name: str | None = Field(None, description="a short name shown in the report")
+    description: str | None = Field(None, description="free text")
     plant: PlantSpec
     controller: Literal["m-ipd", "i-pd", "ip"] = Field(
         "m-ipd", description="controller family: m-IPD of paper 000, I-PD (Td = 0) or IP (Kd = Td = 0)"
     )
     free: list[Literal["gamma3", "gamma4"]] = Field(
-        [], description="m-IPD ratios set by tau instead of assigned: [gamma4] (tau then comes from "
-        "target.rise_time) or [gamma3, gamma4] (for cdm tune, which also searches gamma3)"
+        [],
+        description="m-IPD ratios set by tau instead of assigned: [gamma4] (tau then comes from "
+        "target.rise_time) or [gamma3, gamma4] (for cdm tune, which also searches gamma3)",
     )
-    gamma: Optional[list[Positive]] = Field(
+    gamma: list[Positive] | None = Field(
         None,
         description="assigned ratios, gamma_1 first: 4 for m-ipd (3 with gamma4 free), 3 for i-pd, 2 for ip; "
         "default the nominal [2.5, 2, 2, ...]",
     )
-    target: Optional[TargetSpec] = None
+    target: TargetSpec | None = None
     requirements: RequirementsSpec = Field(default_factory=RequirementsSpec)
     actuator: ActuatorSpec = Field(default_factory=ActuatorSpec)
     sensor: SensorSpec = Field(default_factory=SensorSpec)
@@ -212,8 +231,15 @@ class DesignSpec(StrictModel):
         from ..core.drive.as_built import DrivePlant
 
         plant = self.plant.to_plant()
-        return DrivePlant(Jm=float(plant.Jm), Jl=float(plant.Jl), Ks=float(plant.Ks), cs=self.plant.cs,
-                          bl=self.plant.bl, torque_lag_s=self.actuator.torque_lag_s, delay_s=self.sensor.delay_s)
+        return DrivePlant(
+            Jm=float(plant.Jm),
+            Jl=float(plant.Jl),
+            Ks=float(plant.Ks),
+            cs=self.plant.cs,
+            bl=self.plant.bl,
+            torque_lag_s=self.actuator.torque_lag_s,
+            delay_s=self.sensor.delay_s,
+        )
 
     @field_validator("free")
     @classmethod
@@ -231,7 +257,9 @@ class DesignSpec(StrictModel):
         wanted = RATIO_COUNT[controller] - len(info.data.get("free") or [])
         if value is not None and len(value) != wanted:
             names = ", ".join(f"gamma_{i}" for i in range(1, wanted + 1))
-            free = {1: " (gamma_4 is free)", 2: " (gamma_3 and gamma_4 are free)"}.get(len(info.data.get("free") or []), "")
+            free = {1: " (gamma_4 is free)", 2: " (gamma_3 and gamma_4 are free)"}.get(
+                len(info.data.get("free") or []), ""
+            )
             raise ValueError(f"the {controller} controller takes {wanted} ratios {names}{free}, got {len(value)}")
         return value
 
@@ -257,8 +285,11 @@ class DesignSpec(StrictModel):
                 default = None if field.is_required() else field.get_default(call_default_factory=True)
                 if getattr(model, name) != default:
                     given.append(f"{section}.{name}")
-        return given + [name for name in ("controller", "free", "gamma")
-                        if getattr(self, name) != type(self).model_fields[name].get_default(call_default_factory=True)]
+        return given + [
+            name
+            for name in ("controller", "free", "gamma")
+            if getattr(self, name) != type(self).model_fields[name].get_default(call_default_factory=True)
+        ]
 
     def refuse(self, fields, command: str, why: str) -> None:
         """SpecError (exit 2) naming the fields of `fields` (dotted names) that this spec gives:
@@ -266,8 +297,10 @@ class DesignSpec(StrictModel):
         of a spec or refuses it by name, never ignores it silently."""
         given = [f for f in self.given_fields() if f in fields]
         if given:
-            raise SpecError(f"{command} cannot use {', '.join(given)} of this spec: {why}; remove "
-                            f"{'it' if len(given) == 1 else 'them'} from the spec, or use `cdm design`")
+            raise SpecError(
+                f"{command} cannot use {', '.join(given)} of this spec: {why}; remove "
+                f"{'it' if len(given) == 1 else 'them'} from the spec, or use `cdm design`"
+            )
 
     def target_used_by_design(self) -> bool:
         """Whether the target sets the design (tau from the rise time, free ratios), not only checks it."""

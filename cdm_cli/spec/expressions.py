@@ -32,7 +32,12 @@ MAX_DEPTH = 100  # nested parentheses, signs and powers
 MAX_EXPONENT = 64.0  # |b| in a**b; larger powers of a plant parameter are a typo
 
 _BINARY: dict[str, Callable[[float, float], float]] = {
-    "+": operator.add, "-": operator.sub, "*": operator.mul, "/": operator.truediv, "**": operator.pow}
+    "+": operator.add,
+    "-": operator.sub,
+    "*": operator.mul,
+    "/": operator.truediv,
+    "**": operator.pow,
+}
 _NUMBER = re.compile(r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _WORD = re.compile(r"[A-Za-z0-9_.]*")  # what runs on after a number: 1_0, 0x10, 2e, 1.2.3
@@ -199,14 +204,17 @@ class _Parser:
             node = self.expression()
             closing = self.take()
             if closing.kind != ")":
-                raise ExpressionError("not an arithmetic expression (a '(' is not closed"
-                                      f"{'' if closing.kind == 'end' else f'; found {closing.text!r}'})",
-                                      closing.column)
+                raise ExpressionError(
+                    "not an arithmetic expression (a '(' is not closed"
+                    f"{'' if closing.kind == 'end' else f'; found {closing.text!r}'})",
+                    closing.column,
+                )
             self.depth -= 1
             return node
         what = "the end of the expression" if token.kind == "end" else repr(token.text)
-        raise ExpressionError(f"not an arithmetic expression (expected a number, a name or '(', found {what}; "
-                              f"{_ALLOWED})", token.column)
+        raise ExpressionError(
+            f"not an arithmetic expression (expected a number, a name or '(', found {what}; {_ALLOWED})", token.column
+        )
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,6 @@ from yaml.scanner import Scanner
 from ..errors import SpecError
 from ..io.files import MAX_INPUT_BYTES, input_name, read_input
 
-
 # -- YAML reading -------------------------------------------------------------
 # Limits on what a spec may make the loader do. A real spec has a few dozen values,
 # four levels of nesting and a few kilobytes; these leave a wide margin and still stop
@@ -78,8 +77,10 @@ _CORE = {
     _NULL: re.compile(r"null|Null|NULL|~|"),
     _BOOL: re.compile(r"true|True|TRUE|false|False|FALSE"),
     _INT: re.compile(r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+"),
-    _FLOAT: re.compile(r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
-                       r"|[-+]?(?:\.inf|\.Inf|\.INF)|\.nan|\.NaN|\.NAN"),
+    _FLOAT: re.compile(
+        r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+        r"|[-+]?(?:\.inf|\.Inf|\.INF)|\.nan|\.NaN|\.NAN"
+    ),
 }
 
 
@@ -164,7 +165,7 @@ def _shown(value: str, limit: int = 40) -> str:
 
 
 def _short_tag(tag: str) -> str:
-    return "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+    return "!!" + tag[len("tag:yaml.org,2002:") :] if tag.startswith("tag:yaml.org,2002:") else tag
 
 
 def _integer(text: str, where: str) -> int:
@@ -201,15 +202,16 @@ def _restored(node: yaml.ScalarNode, text: str, read: str) -> str:
     return text
 
 
-def _scalar(node: yaml.ScalarNode, state: "_Building") -> Any:
+def _scalar(node: yaml.ScalarNode, state: _Building) -> Any:
     """A scalar node's value by its (resolved or explicit) tag, refusing mismatches and other tags."""
     source = state.source
     where = _where(source, node.start_mark)
     tag, text = node.tag, _restored(node, node.value, state.read)
     surrogate = _SURROGATE.search(text)
     if surrogate:
-        raise SpecError(f"{where}: the text holds a lone surrogate U+{ord(surrogate.group()):04X}, "
-                        "which cannot be written as UTF-8")
+        raise SpecError(
+            f"{where}: the text holds a lone surrogate U+{ord(surrogate.group()):04X}, which cannot be written as UTF-8"
+        )
     control = _CONTROL.search(text)
     if control:
         raise SpecError(f"{where}: the text holds the control character U+{ord(control.group()):04X}")
@@ -218,8 +220,10 @@ def _scalar(node: yaml.ScalarNode, state: "_Building") -> Any:
     short = _short_tag(tag)
     pattern = _CORE.get(tag)
     if pattern is None:
-        raise SpecError(f"{where}: the tag {_shown(short)} is not allowed in a spec "
-                        "(only str, int, float, bool, null, lists and mappings)")
+        raise SpecError(
+            f"{where}: the tag {_shown(short)} is not allowed in a spec "
+            "(only str, int, float, bool, null, lists and mappings)"
+        )
     if tag == _FLOAT and not pattern.fullmatch(text) and re.fullmatch(r"[-+]?[0-9]+", text):
         pattern = _CORE[_INT]  # `!!float 1` is the float 1.0
     if not pattern.fullmatch(text):
@@ -263,8 +267,10 @@ def _construct(node: yaml.Node, path: tuple, marks: Marks, state: _Building) -> 
         return _scalar(node, state)
     expected = _MAP if isinstance(node, yaml.MappingNode) else _SEQ
     if node.tag != expected:
-        raise SpecError(f"{where}: the tag {_shown(_short_tag(node.tag))} is not allowed in a spec "
-                        "(only str, int, float, bool, null, lists and mappings)")
+        raise SpecError(
+            f"{where}: the tag {_shown(_short_tag(node.tag))} is not allowed in a spec "
+            "(only str, int, float, bool, null, lists and mappings)"
+        )
     state.open.add(id(node))
     try:
         if isinstance(node, yaml.SequenceNode):
@@ -278,8 +284,10 @@ def _construct(node: yaml.Node, path: tuple, marks: Marks, state: _Building) -> 
             if not isinstance(key, str):
                 raise SpecError(f"{key_where}: {dotted(path) or 'top level'}: keys must be names, got {key!r}")
             if len(key) > MAX_KEY_LENGTH:
-                raise SpecError(f"{key_where}: {dotted(path) or 'top level'}: a key of {len(key)} characters "
-                                f"(at most {MAX_KEY_LENGTH})")
+                raise SpecError(
+                    f"{key_where}: {dotted(path) or 'top level'}: a key of {len(key)} characters "
+                    f"(at most {MAX_KEY_LENGTH})"
+                )
             if key in first_seen:
                 raise SpecError(
                     f"{key_where}: {dotted(path + (key,))}: duplicate key '{key}' (first given on line {first_seen[key]})"
@@ -329,7 +337,7 @@ class SpecText:
     name: str
 
     @classmethod
-    def read(cls, path: Path) -> "SpecText":
+    def read(cls, path: Path) -> SpecText:
         return cls(read_text(path), source_name(path))
 
 
@@ -363,8 +371,9 @@ def parse_yaml(text: str, source: str) -> tuple[dict, Marks]:
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, exc.position) + 1
         column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
-        raise SpecError(f"{source}:{line}:{column}: the character U+{exc.character:04X} "
-                        "is not allowed in YAML") from None
+        raise SpecError(
+            f"{source}:{line}:{column}: the character U+{exc.character:04X} is not allowed in YAML"
+        ) from None
     except yaml.YAMLError as exc:
         raise SpecError(f"{source}: YAML syntax error: {exc}") from None
     except RecursionError:
@@ -413,8 +422,12 @@ def _message(error: dict, model: type[BaseModel]) -> str:
     kind, ctx, value = error["type"], error.get("ctx") or {}, error.get("input")
     # The reason in our words, never pydantic's ("Input should be ..."), with what was given.
     got = _given(value)
-    bounds = {"greater_than": ("above", "gt"), "greater_than_equal": ("at least", "ge"),
-              "less_than": ("below", "lt"), "less_than_equal": ("at most", "le")}
+    bounds = {
+        "greater_than": ("above", "gt"),
+        "greater_than_equal": ("at least", "ge"),
+        "less_than": ("below", "lt"),
+        "less_than_equal": ("at most", "le"),
+    }
     if kind in bounds:
         word, key = bounds[kind]
         return f"must be {word} {_given(ctx.get(key))}, got {got}"
@@ -425,15 +438,25 @@ def _message(error: dict, model: type[BaseModel]) -> str:
         return f"at least {least} {'entry' if least == 1 else 'entries'}, got {ctx.get('actual_length')}"
     if kind in ("literal_error", "enum"):
         return f"expected one of {ctx.get('expected', '')}, got {got}"
-    named = {"list_type": "a list", "tuple_type": "a list", "dict_type": "a mapping (key: value)",
-             "model_type": "a mapping (key: value)", "model_attributes_type": "a mapping (key: value)",
-             "string_type": "text", "bool_type": "true or false", "bool_parsing": "true or false",
-             "int_type": "a whole number", "int_parsing": "a whole number", "int_from_float": "a whole number",
-             "float_type": "a number", "float_parsing": "a number"}
+    named = {
+        "list_type": "a list",
+        "tuple_type": "a list",
+        "dict_type": "a mapping (key: value)",
+        "model_type": "a mapping (key: value)",
+        "model_attributes_type": "a mapping (key: value)",
+        "string_type": "text",
+        "bool_type": "true or false",
+        "bool_parsing": "true or false",
+        "int_type": "a whole number",
+        "int_parsing": "a whole number",
+        "int_from_float": "a whole number",
+        "float_type": "a number",
+        "float_parsing": "a number",
+    }
     if kind in named:
         return f"expected {named[kind]}, got {got}"
     text = error["msg"]
-    text = text[len("Value error, "):] if text.startswith("Value error, ") else text
+    text = text[len("Value error, ") :] if text.startswith("Value error, ") else text
     return text.replace("Input should be", "expected")
 
 

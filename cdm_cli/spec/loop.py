@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Optional, Union
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
@@ -13,7 +13,6 @@ from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 from ..errors import SpecError
 from .fields import Number, Positive, StrictModel, finite_number
 from .loader import Marks, dotted, parse_yaml, read_text, source_name, validate
-
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 MAX_DEGREE = 100  # of any polynomial of a loop spec: bounded before anything is built (order 70 is
@@ -54,8 +53,11 @@ Coefficient = Annotated[Any, BeforeValidator(_coefficient), Field(json_schema_ex
 Root = Annotated[Any, BeforeValidator(_root), Field(json_schema_extra={"type": ["number", "string"]})]
 
 
-Ratio = Annotated[Any, BeforeValidator(lambda v: v if v == "free" else _positive_ratio(v)),
-                  Field(json_schema_extra={"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"const": "free"}]})]
+Ratio = Annotated[
+    Any,
+    BeforeValidator(lambda v: v if v == "free" else _positive_ratio(v)),
+    Field(json_schema_extra={"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"const": "free"}]}),
+]
 
 
 def _positive_ratio(value: Any) -> float:
@@ -85,8 +87,9 @@ def _plant_coefficient(value: Any) -> Any:
     return finite_number(value)
 
 
-PlantCoefficient = Annotated[Any, BeforeValidator(_plant_coefficient),
-                             Field(json_schema_extra={"type": ["number", "string"]})]
+PlantCoefficient = Annotated[
+    Any, BeforeValidator(_plant_coefficient), Field(json_schema_extra={"type": ["number", "string"]})
+]
 
 
 def _evaluate(coefficients: list, values: dict[str, float]) -> list[float]:
@@ -97,8 +100,9 @@ def _evaluate(coefficients: list, values: dict[str, float]) -> list[float]:
 
 
 class OutputSpec(StrictModel):
-    num: list[PlantCoefficient] = Field(min_length=1, max_length=_COEFFICIENTS,
-                                        description="B_pk of this output, highest power first")
+    num: list[PlantCoefficient] = Field(
+        min_length=1, max_length=_COEFFICIENTS, description="B_pk of this output, highest power first"
+    )
 
 
 class TransferSpec(StrictModel):
@@ -106,23 +110,36 @@ class TransferSpec(StrictModel):
     one numerator per measured output under `outputs`. Coefficients of num and den may be expressions
     in the spec's parameters, such as "k*(m1 + m2)"."""
 
-    num: Optional[list[PlantCoefficient]] = Field(None, max_length=_COEFFICIENTS, description="B_p, highest power first")
-    den: Optional[list[PlantCoefficient]] = Field(None, max_length=_COEFFICIENTS, description="A_p, highest power first")
-    outputs: Optional[dict[str, OutputSpec]] = Field(
-        None, min_length=1, max_length=MAX_NAMED, description="several measured outputs, one numerator each (replaces num); the "
-        "reference acts on the first")
-    disturbances: Optional[dict[str, OutputSpec]] = Field(
-        None, min_length=1, max_length=MAX_NAMED, description="other inputs w with their own numerators, y = (B_p u + B_d w)/A_p (one "
-        "output, num/den form); cdm loop reports their step and impulse responses")
-    zeros: Optional[list[Root]] = Field(None, max_length=MAX_DEGREE, description="zeros; complex ones as strings such as -1+2j")
-    poles: Optional[list[Root]] = Field(None, max_length=MAX_DEGREE, description="poles; complex ones as strings such as -1+2j")
-    gain: Optional[Number] = Field(None, description="gain k of B_p = k prod(s - z_i), A_p = prod(s - p_i)")
+    num: list[PlantCoefficient] | None = Field(None, max_length=_COEFFICIENTS, description="B_p, highest power first")
+    den: list[PlantCoefficient] | None = Field(None, max_length=_COEFFICIENTS, description="A_p, highest power first")
+    outputs: dict[str, OutputSpec] | None = Field(
+        None,
+        min_length=1,
+        max_length=MAX_NAMED,
+        description="several measured outputs, one numerator each (replaces num); the reference acts on the first",
+    )
+    disturbances: dict[str, OutputSpec] | None = Field(
+        None,
+        min_length=1,
+        max_length=MAX_NAMED,
+        description="other inputs w with their own numerators, y = (B_p u + B_d w)/A_p (one "
+        "output, num/den form); cdm loop reports their step and impulse responses",
+    )
+    zeros: list[Root] | None = Field(
+        None, max_length=MAX_DEGREE, description="zeros; complex ones as strings such as -1+2j"
+    )
+    poles: list[Root] | None = Field(
+        None, max_length=MAX_DEGREE, description="poles; complex ones as strings such as -1+2j"
+    )
+    gain: Number | None = Field(None, description="gain k of B_p = k prod(s - z_i), A_p = prod(s - p_i)")
 
     @model_validator(mode="after")
-    def _one_form(self) -> "TransferSpec":
+    def _one_form(self) -> TransferSpec:
         if self.disturbances is not None and (self.num is None or self.den is None):
-            raise ValueError("disturbances need the num/den form with one output (several outputs would need "
-                             "one disturbance numerator per output, which is not supported)")
+            raise ValueError(
+                "disturbances need the num/den form with one output (several outputs would need "
+                "one disturbance numerator per output, which is not supported)"
+            )
         polynomial = self.num is not None or self.den is not None or self.outputs is not None
         factored = self.zeros is not None or self.poles is not None or self.gain is not None
         if polynomial and factored:
@@ -145,8 +162,11 @@ class TransferSpec(StrictModel):
     @property
     def parametric(self) -> bool:
         """Whether a coefficient is an expression, which needs the parameters to evaluate."""
-        numerators = ([o.num for o in (self.outputs or {}).values()] + [d.num for d in (self.disturbances or {}).values()]
-                      + [self.num or []])
+        numerators = (
+            [o.num for o in (self.outputs or {}).values()]
+            + [d.num for d in (self.disturbances or {}).values()]
+            + [self.num or []]
+        )
         return any(isinstance(c, str) for p in numerators + [self.den or []] for c in p)
 
     @staticmethod
@@ -189,18 +209,20 @@ _BC_TAGS = ("B_c polynomial", "B_c by output")
 
 
 FeedbackForms = Annotated[
-    Union[Annotated[Feedback, Tag(_BC_TAGS[0])],
-          Annotated[dict[str, Feedback], Field(max_length=MAX_NAMED), Tag(_BC_TAGS[1])]],
+    Annotated[Feedback, Tag(_BC_TAGS[0])]
+    | Annotated[dict[str, Feedback], Field(max_length=MAX_NAMED), Tag(_BC_TAGS[1])],
     Discriminator(lambda value: _BC_TAGS[1] if isinstance(value, dict) else _BC_TAGS[0]),
 ]
 
 
 class ControllerPolynomials(StrictModel):
-    Ac: list[Coefficient] = Field(min_length=1, max_length=_COEFFICIENTS,
-                                  description="A_c, highest power first; numbers are fixed, names unknown")
+    Ac: list[Coefficient] = Field(
+        min_length=1, max_length=_COEFFICIENTS, description="A_c, highest power first; numbers are fixed, names unknown"
+    )
     Bc: FeedbackForms = Field(
         description="B_c, highest power first; numbers are fixed, names unknown. With several outputs, "
-        "a mapping: one polynomial B_ck per output of the plant")
+        "a mapping: one polynomial B_ck per output of the plant"
+    )
 
 
 class LoopSpec(StrictModel):
@@ -209,20 +231,29 @@ class LoopSpec(StrictModel):
 
     UNION_TAGS: ClassVar[tuple[str, ...]] = _BC_TAGS  # dropped from the field paths of messages (validate)
 
-    name: Optional[str] = None
-    description: Optional[str] = None
-    parameters: Optional[dict[str, Number]] = Field(
-        None, max_length=MAX_NAMED, description="named plant parameters and their nominal values, used in coefficient expressions")
+    name: str | None = None
+    description: str | None = None
+    parameters: dict[str, Number] | None = Field(
+        None,
+        max_length=MAX_NAMED,
+        description="named plant parameters and their nominal values, used in coefficient expressions",
+    )
     plant: TransferSpec
     controller: ControllerPolynomials
-    gamma: Optional[list[Ratio]] = Field(None, max_length=MAX_DEGREE - 1, description="assigned ratios gamma_1 first; `free` leaves one open")
-    tau: Optional[Positive] = Field(None, description="assigned tau = a1/a0; omitted: it follows from the plant")
-    target_polynomial: Optional[list[Positive]] = Field(
-        None, min_length=2, max_length=_COEFFICIENTS, description="P up to a factor lambda, highest power first; replaces gamma and tau")
-    a0: Optional[Positive] = Field(None, description="with target_polynomial: P(0), which fixes lambda")
+    gamma: list[Ratio] | None = Field(
+        None, max_length=MAX_DEGREE - 1, description="assigned ratios gamma_1 first; `free` leaves one open"
+    )
+    tau: Positive | None = Field(None, description="assigned tau = a1/a0; omitted: it follows from the plant")
+    target_polynomial: list[Positive] | None = Field(
+        None,
+        min_length=2,
+        max_length=_COEFFICIENTS,
+        description="P up to a factor lambda, highest power first; replaces gamma and tau",
+    )
+    a0: Positive | None = Field(None, description="with target_polynomial: P(0), which fixes lambda")
 
     @model_validator(mode="after")
-    def _ratios_or_target(self) -> "LoopSpec":
+    def _ratios_or_target(self) -> LoopSpec:
         if self.target_polynomial is not None and (self.gamma is not None or self.tau is not None):
             raise ValueError("give target_polynomial or gamma and tau, not both")
         if self.a0 is not None and self.target_polynomial is None:
@@ -291,20 +322,37 @@ def _loop_problems(parameters: dict, outputs: Any, bc: Any) -> list[tuple[tuple,
         problems.append((("parameters", bad[0]), f"parameter names must be names such as k or m1, got {bad[0]!r}"))
     several = isinstance(outputs, dict)
     if several and isinstance(bc, list):
-        problems.append((("controller", "Bc"), f"the plant has several outputs ({', '.join(map(str, outputs))}): "
-                         "give Bc as a mapping with one polynomial per output"))
+        problems.append(
+            (
+                ("controller", "Bc"),
+                f"the plant has several outputs ({', '.join(map(str, outputs))}): "
+                "give Bc as a mapping with one polynomial per output",
+            )
+        )
     elif isinstance(bc, dict) and not several:
-        problems.append((("controller", "Bc"), "Bc is a mapping of outputs, but the plant has one output: give "
-                         "plant.outputs, or Bc as one polynomial"))
+        problems.append(
+            (
+                ("controller", "Bc"),
+                "Bc is a mapping of outputs, but the plant has one output: give plant.outputs, or Bc as one polynomial",
+            )
+        )
     elif several and isinstance(bc, dict):
         for name in outputs:
             if name not in bc:
-                problems.append((("plant", "outputs", name), f"output '{name}' has no entry in controller.Bc "
-                                 f"(entries: {', '.join(map(str, bc)) or 'none'})"))
+                problems.append(
+                    (
+                        ("plant", "outputs", name),
+                        f"output '{name}' has no entry in controller.Bc (entries: {', '.join(map(str, bc)) or 'none'})",
+                    )
+                )
         for name in bc:
             if name not in outputs:
-                problems.append((("controller", "Bc", name), f"no output '{name}' in plant.outputs (outputs: "
-                                 f"{', '.join(map(str, outputs))})"))
+                problems.append(
+                    (
+                        ("controller", "Bc", name),
+                        f"no output '{name}' in plant.outputs (outputs: {', '.join(map(str, outputs))})",
+                    )
+                )
     return problems
 
 
@@ -399,8 +447,10 @@ def load_loop_spec(path: Path) -> LoopSpec:
 def check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> None:
     """Expression and output errors with the line and column of the offending part, before validation
     (which knows only where each value starts)."""
-    lines = [f"{source}:{line}:{column}: {field}: {message}"
-             for (line, column), field, message in _expression_problems(data, text, marks)]
+    lines = [
+        f"{source}:{line}:{column}: {field}: {message}"
+        for (line, column), field, message in _expression_problems(data, text, marks)
+    ]
     controller = data.get("controller")
     plant = data.get("plant")
     parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}

@@ -17,7 +17,6 @@ that margins can treat the delay exactly.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -35,8 +34,9 @@ class DrivePlant:
     delay_s: float = 0.0
 
     @classmethod
-    def from_resonances(cls, omega_a: float, omega_r: float, Jm: Optional[float] = None,
-                        J: Optional[float] = None, **losses: float) -> "DrivePlant":
+    def from_resonances(
+        cls, omega_a: float, omega_r: float, Jm: float | None = None, J: float | None = None, **losses: float
+    ) -> DrivePlant:
         """From a measured anti-resonance and resonance (rad/s) and Jm or J = Jm + Jl.
 
         By (10) and (12), q = Jm/J = (w_a/w_r)^2, so Jl = Jm (1/q - 1) and Ks = Jl w_a^2.
@@ -58,18 +58,17 @@ class DrivePlant:
     def denominator(self) -> np.ndarray:
         """D(s), highest power first (module docstring)."""
         J = self.Jm + self.Jl
-        return np.array([self.Jm * self.Jl, self.cs * J + self.bl * self.Jm,
-                         self.Ks * J + self.cs * self.bl, self.Ks * self.bl])
+        return np.array(
+            [self.Jm * self.Jl, self.cs * J + self.bl * self.Jm, self.Ks * J + self.cs * self.bl, self.Ks * self.bl]
+        )
 
     def torque_numerators(self) -> dict[str, np.ndarray]:
         """Numerators over D(s) from the motor torque Tm to the motor and load speeds."""
-        return {"drive": np.array([self.Jl, self.cs + self.bl, self.Ks]),
-                "load": np.array([0.0, self.cs, self.Ks])}
+        return {"drive": np.array([self.Jl, self.cs + self.bl, self.Ks]), "load": np.array([0.0, self.cs, self.Ks])}
 
     def load_torque_numerators(self) -> dict[str, np.ndarray]:
         """Numerators over D(s) from the load torque TL to the motor and load speeds."""
-        return {"drive": -np.array([0.0, self.cs, self.Ks]),
-                "load": -np.array([self.Jm, self.cs, self.Ks])}
+        return {"drive": -np.array([0.0, self.cs, self.Ks]), "load": -np.array([self.Jm, self.cs, self.Ks])}
 
     def torque_lag(self) -> np.ndarray:
         """Denominator T s + 1 of the torque loop, highest power first."""

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -48,9 +47,9 @@ class DriveCurves:
     angle of L is ambiguous ("actual" None when ideal).
     """
 
-    step_actual: Optional[TimeCurve]
+    step_actual: TimeCurve | None
     load_step: dict
-    loop_actual: Optional[np.ndarray]
+    loop_actual: np.ndarray | None
     load_torque: float
     phase_deg: dict
 
@@ -75,8 +74,11 @@ def _run(plant: DrivePlant, controller: SpeedController, scenario: Scenario, dur
     end = duration_s * k.omega_a
     if p.delay_s == 0:
         loop = closed_loop(p, c)
-        numerators, size = ((loop.reference, scenario.reference) if scenario.reference
-                            else (loop.load_torque, scenario.load_torque / k.torque))
+        numerators, size = (
+            (loop.reference, scenario.reference)
+            if scenario.reference
+            else (loop.load_torque, scenario.load_torque / k.torque)
+        )
         t, load = step_samples(numerators["load"], loop.characteristic, end, CURVE_SAMPLES)
         _, drive = step_samples(numerators["drive"], loop.characteristic, end, CURVE_SAMPLES)
         return TimeCurve(t / k.omega_a, size * load, size * drive)
@@ -86,8 +88,15 @@ def _run(plant: DrivePlant, controller: SpeedController, scenario: Scenario, dur
     return TimeCurve(t, load, drive)
 
 
-def drive_curves(plant: DrivePlant, controller: SpeedController, load_torque: float, omega_rad_s: np.ndarray,
-                 horizon_s: float, stable: dict, simulable: bool) -> DriveCurves:
+def drive_curves(
+    plant: DrivePlant,
+    controller: SpeedController,
+    load_torque: float,
+    omega_rad_s: np.ndarray,
+    horizon_s: float,
+    stable: dict,
+    simulable: bool,
+) -> DriveCurves:
     """The curves of `DriveCurves` over [0, horizon_s].
 
     stable: {"ideal", "actual"}: the closed-loop stability the report decided (an unstable loop
@@ -98,13 +107,17 @@ def drive_curves(plant: DrivePlant, controller: SpeedController, load_torque: fl
     if not ideal and stable["actual"] and simulable:
         step_actual = _run(plant, controller, Scenario(reference=1.0), horizon_s)
     disturbance = Scenario(reference=0.0, load_torque=load_torque)
-    load_step = {"ideal": _run(ideal_plant(plant), controller, disturbance, horizon_s) if stable["ideal"] else None,
-                 "actual": None}
+    load_step = {
+        "ideal": _run(ideal_plant(plant), controller, disturbance, horizon_s) if stable["ideal"] else None,
+        "actual": None,
+    }
     if not ideal and stable["actual"] and simulable:
         load_step["actual"] = _run(plant, controller, disturbance, horizon_s)
     w = np.asarray(omega_rad_s, dtype=float)
-    phase = {"ideal": np.degrees(_Loop(*loop_polynomials(ideal_plant(plant), controller), 0.0).phase(w)),
-             "actual": None}
+    phase = {
+        "ideal": np.degrees(_Loop(*loop_polynomials(ideal_plant(plant), controller), 0.0).phase(w)),
+        "actual": None,
+    }
     loop_actual = None
     if not ideal:
         loop = _Loop(*loop_polynomials(plant, controller), plant.delay_s)

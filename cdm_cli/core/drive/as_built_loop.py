@@ -47,9 +47,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import InfeasibleDesign, VerificationError
-from .as_built import DrivePlant
 from ..numerics.margins import Margins, delay_margin_rows, loop_margins, loop_margins_rows
 from ..numerics.zoom import zoom_maximum
+from .as_built import DrivePlant
 
 _GAIN_FLOOR = 1e-6  # gain margins above 1/_GAIN_FLOOR are reported as unbounded
 _PHASE_STEP = 0.1  # rad between neighbouring grid points
@@ -68,7 +68,7 @@ class SpeedController:
     kr: float = 0.0
 
     @classmethod
-    def from_gains(cls, gains) -> "SpeedController":
+    def from_gains(cls, gains) -> SpeedController:
         """Paper 000's m-IPD (and I-PD, IP) from its physical gains (15)-(18)."""
         return cls(ki=float(gains.Ki), kp=float(gains.Kp), kd=float(gains.Kd), Td=float(gains.Td))
 
@@ -86,7 +86,7 @@ def _trim(p) -> np.ndarray:
     """p without its leading zeros ([0.] for the zero polynomial)."""
     p = np.atleast_1d(np.asarray(p, dtype=float))
     nonzero = np.flatnonzero(p)
-    return p[nonzero[0]:] if nonzero.size else np.array([0.0])
+    return p[nonzero[0] :] if nonzero.size else np.array([0.0])
 
 
 def _mul(a, b) -> np.ndarray:
@@ -128,8 +128,7 @@ def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
     reference = {k: _trim(_mul(controller.reference_numerator(), torque[k])) for k in ("load", "drive")}
     disturbance = {
         "drive": _trim(_mul(load["drive"], a_lag)),
-        "load": _trim(np.polysub(_mul(load["load"], a_lag),
-                                 _mul([1.0, 0.0], controller.feedback_numerator()))),
+        "load": _trim(np.polysub(_mul(load["load"], a_lag), _mul([1.0, 0.0], controller.feedback_numerator()))),
     }
     return ClosedLoop(phi, reference, disturbance)
 
@@ -194,8 +193,10 @@ def _grid(loop: _Loop, crossings: tuple[float, ...]) -> np.ndarray:
             break
         extra = np.minimum(np.ceil(jump[coarse] / _PHASE_STEP), 1000).astype(int)
         if w.size + extra.sum() > _MAX_GRID:
-            raise InfeasibleDesign(f"the delay spans too many periods of the loop's dynamics: resolving its phase "
-                                   f"would take more than {_MAX_GRID} frequencies")
+            raise InfeasibleDesign(
+                f"the delay spans too many periods of the loop's dynamics: resolving its phase "
+                f"would take more than {_MAX_GRID} frequencies"
+            )
         starts, stops = w[:-1][coarse], w[1:][coarse]
         inserted = [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(starts, stops, extra)]
         w = np.unique(np.concatenate([w, *inserted]))
@@ -236,7 +237,9 @@ def _closed_loop_unstable_roots(loop: _Loop, w: np.ndarray) -> int:
     change -= float(np.angle(1.0 + loop.value(high)))  # |L| < 1 beyond: 1 + L winds no more
     count = (n * math.pi / 2 - change) / math.pi
     if abs(count - round(count)) > 0.05:
-        raise VerificationError(f"internal check failed: the Nyquist count of the delayed loop is {count:.3f}, not an integer")
+        raise VerificationError(
+            f"internal check failed: the Nyquist count of the delayed loop is {count:.3f}, not an integer"
+        )
     return int(round(count))
 
 
@@ -249,7 +252,8 @@ def delayed_margins(numerator, denominator, delay: float, force_grid: bool = Fal
     if numerator.size >= denominator.size:
         raise InfeasibleDesign(
             "the loop is biproper (an I-PD derivative of the measured speed with no torque lag), so with the "
-            "measurement delay it is of neutral type and its margins are not computed; give actuator.torque_lag_s")
+            "measurement delay it is of neutral type and its margins are not computed; give actuator.torque_lag_s"
+        )
     loop = _Loop(numerator, denominator, delay)
     rational = loop_margins(numerator, denominator)
     crossings = rational.gain_crossings_rad_s
@@ -306,7 +310,10 @@ def delayed_margins(numerator, denominator, delay: float, force_grid: bool = Fal
         gain_margin=(gm if stable else None),
         gain_margin_lower=(gm_lower if stable else None),
         gain_margin_frequency_rad_s=(w_gm if stable else None),
-        ms=ms, ms_frequency_rad_s=w_ms, mt=mt, mt_frequency_rad_s=w_mt,
+        ms=ms,
+        ms_frequency_rad_s=w_ms,
+        mt=mt,
+        mt_frequency_rad_s=w_mt,
         stable=bool(stable),
         closed_loop_poles=(),
         delay_margin=float(dm[0]),
@@ -370,7 +377,13 @@ def delayed_margin_rows(numerator: np.ndarray, denominator: np.ndarray, delays: 
     order = np.argmin(np.where(np.isnan(pms), np.inf, np.abs(pms)), axis=1)
     index = np.arange(pms.shape[0])
     dm, w_dm = delay_margin_rows(rows.gain_crossings, pms, known)
-    return DelayedRows(stable=known, known=known | (delays == 0),
-                       phase_margin_deg=pms[index, order], phase_margin_frequency=rows.gain_crossings[index, order],
-                       gain_crossings=rows.gain_crossings, phase_margins=pms, delay_margin=dm,
-                       delay_margin_frequency=w_dm)
+    return DelayedRows(
+        stable=known,
+        known=known | (delays == 0),
+        phase_margin_deg=pms[index, order],
+        phase_margin_frequency=rows.gain_crossings[index, order],
+        gain_crossings=rows.gain_crossings,
+        phase_margins=pms,
+        delay_margin=dm,
+        delay_margin_frequency=w_dm,
+    )

@@ -18,20 +18,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from ...errors import InfeasibleDesign
-from .assessment import loop_requirement_checks, physical_margins
-from .as_built import DrivePlant
 from ..numerics.margins import Margins, loop_margins_rows
-from ..poly.polybatch import stack_high_first
-from .as_built_loop import DelayMargin, SpeedController, actual_margins, closed_loop, loop_polynomials
-from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
-from .simulate import Scenario, Trace, simulate
 from ..numerics.zoom import zoom_last_exit, zoom_maximum
+from ..poly.polybatch import stack_high_first
+from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics, uniform_modes
+from .as_built import DrivePlant
+from .as_built_loop import DelayMargin, SpeedController, actual_margins, closed_loop, loop_polynomials
+from .assessment import loop_requirement_checks, physical_margins
+from .simulate import Scenario, Trace, simulate
 
 RECOVERY_BAND = 0.02
 _EXACT_SAMPLES = 20_001
@@ -51,10 +51,10 @@ class ActualAssessment:
 
     plant: DrivePlant
     margins: Margins
-    load: Optional[StepMetrics]
-    drive: Optional[StepMetrics]
+    load: StepMetrics | None
+    drive: StepMetrics | None
     method: str  # "exact" or "fixed step"
-    step_s: Optional[float]  # the simulation step, with a delay
+    step_s: float | None  # the simulation step, with a delay
 
 
 def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
@@ -97,20 +97,33 @@ def sampled_step_metrics(t: np.ndarray, y: np.ndarray, final: float) -> StepMetr
     k = int(np.argmax(y / final))
     peak, when = _parabola_peak(t, y / final, k)
     excess = peak - 1.0 if peak - 1.0 > 1e-7 else 0.0
-    return StepMetrics(rise_time_s=rise, settling_time_s=settling, overshoot_pct=100 * excess,
-                       peak=peak * final, peak_time_s=when if excess > 0 else None, final_value=final)
+    return StepMetrics(
+        rise_time_s=rise,
+        settling_time_s=settling,
+        overshoot_pct=100 * excess,
+        peak=peak * final,
+        peak_time_s=when if excess > 0 else None,
+        final_value=final,
+    )
 
 
-def sampled_disturbance_metrics(t: np.ndarray, d: np.ndarray,
-                                refine: Optional[Callable[[float, float], tuple[float, float]]] = None) -> DisturbanceMetrics:
+def sampled_disturbance_metrics(
+    t: np.ndarray, d: np.ndarray, refine: Callable[[float, float], tuple[float, float]] | None = None
+) -> DisturbanceMetrics:
     """Metrics of the deviation samples d(t), t from the load step (module docstring)."""
     magnitude = np.abs(d)
     k = int(np.argmax(magnitude))
-    peak, when = _parabola_peak(t, magnitude, k) if refine is None else refine(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)])
+    peak, when = (
+        _parabola_peak(t, magnitude, k) if refine is None else refine(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)])
+    )
     band = RECOVERY_BAND * peak
     recovery = _last_exit(t, magnitude > band, magnitude - band)
-    return DisturbanceMetrics(peak_deviation=peak, peak_time_s=when, recovery_time_s=recovery,
-                              iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)))
+    return DisturbanceMetrics(
+        peak_deviation=peak,
+        peak_time_s=when,
+        recovery_time_s=recovery,
+        iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)),
+    )
 
 
 def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> tuple[Callable, np.ndarray]:
@@ -151,8 +164,9 @@ def _exact_disturbance(num: np.ndarray, den: np.ndarray, amplitude: float, horiz
         # Polish the last exit from the band on the exact response.
         band = RECOVERY_BAND * metrics.peak_deviation
         k = int(np.searchsorted(t, metrics.recovery_time_s))
-        exit_time = zoom_last_exit(lambda s: np.abs(amplitude * response(s)) > band,
-                                   t[max(k - 1, 0)], t[min(k, t.size - 1)])
+        exit_time = zoom_last_exit(
+            lambda s: np.abs(amplitude * response(s)) > band, t[max(k - 1, 0)], t[min(k, t.size - 1)]
+        )
         metrics = DisturbanceMetrics(metrics.peak_deviation, metrics.peak_time_s, exit_time, metrics.iae)
     return metrics
 
@@ -170,9 +184,14 @@ def response_horizon(plant: DrivePlant, controller: SpeedController) -> float:
     return response.horizon() if response.stable else 10.0 * response.time_scale()
 
 
-def simulate_until_settled(plant: DrivePlant, controller: SpeedController, scenario: Scenario,
-                           signal: Callable[[Trace], tuple[np.ndarray, float, float]],
-                           step: Optional[float] = None, start: Optional[float] = None) -> Trace:
+def simulate_until_settled(
+    plant: DrivePlant,
+    controller: SpeedController,
+    scenario: Scenario,
+    signal: Callable[[Trace], tuple[np.ndarray, float, float]],
+    step: float | None = None,
+    start: float | None = None,
+) -> Trace:
     """Simulate, doubling the horizon (up to 64 times) until the signal has settled."""
     horizon = start if start is not None else response_horizon(plant, controller)
     for _ in range(7):
@@ -184,36 +203,52 @@ def simulate_until_settled(plant: DrivePlant, controller: SpeedController, scena
     return trace
 
 
-def reference_responses(plant: DrivePlant, controller: SpeedController,
-                        step: Optional[float] = None) -> tuple[dict, str, Optional[float]]:
+def reference_responses(
+    plant: DrivePlant, controller: SpeedController, step: float | None = None
+) -> tuple[dict, str, float | None]:
     """{load, drive}: StepMetrics of a unit reference step (None when unstable), the method, the step."""
     if plant.delay_s == 0:
         loop = closed_loop(plant, controller)
-        return ({k: step_metrics(loop.reference[k], loop.characteristic) for k in ("load", "drive")},
-                "exact", None)
-    trace = simulate_until_settled(plant, controller, Scenario(reference=1.0),
-                                   lambda tr: (np.column_stack((tr.load_speed, tr.motor_speed)), 1.0, 1.0), step)
-    return ({"load": sampled_step_metrics(trace.t, trace.load_speed, 1.0),
-             "drive": sampled_step_metrics(trace.t, trace.motor_speed, 1.0)}, "fixed step", trace.step_s)
+        return ({k: step_metrics(loop.reference[k], loop.characteristic) for k in ("load", "drive")}, "exact", None)
+    trace = simulate_until_settled(
+        plant,
+        controller,
+        Scenario(reference=1.0),
+        lambda tr: (np.column_stack((tr.load_speed, tr.motor_speed)), 1.0, 1.0),
+        step,
+    )
+    return (
+        {
+            "load": sampled_step_metrics(trace.t, trace.load_speed, 1.0),
+            "drive": sampled_step_metrics(trace.t, trace.motor_speed, 1.0),
+        },
+        "fixed step",
+        trace.step_s,
+    )
 
 
-def disturbance_responses(plant: DrivePlant, controller: SpeedController, load_torque: float,
-                          step: Optional[float] = None) -> dict:
+def disturbance_responses(
+    plant: DrivePlant, controller: SpeedController, load_torque: float, step: float | None = None
+) -> dict:
     """{load, drive}: DisturbanceMetrics after a step load_torque on the load at t = 0, r = 0."""
     loop = closed_loop(DrivePlant(plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl, plant.torque_lag_s), controller)
     if plant.delay_s == 0:
         reference = StepResponse(loop.reference["load"], loop.characteristic)
         horizon = reference.horizon()
-        return {k: _exact_disturbance(loop.load_torque[k], loop.characteristic, load_torque, horizon)
-                for k in ("load", "drive")}
+        return {
+            k: _exact_disturbance(loop.load_torque[k], loop.characteristic, load_torque, horizon)
+            for k in ("load", "drive")
+        }
 
     def signal(tr: Trace):
         both = np.column_stack((tr.load_speed, tr.motor_speed))
         return both, 0.0, max(float(np.max(np.abs(both))), 1e-300)
 
     trace = simulate_until_settled(plant, controller, Scenario(reference=0.0, load_torque=load_torque), signal, step)
-    return {"load": sampled_disturbance_metrics(trace.t, trace.load_speed),
-            "drive": sampled_disturbance_metrics(trace.t, trace.motor_speed)}
+    return {
+        "load": sampled_disturbance_metrics(trace.t, trace.load_speed),
+        "drive": sampled_disturbance_metrics(trace.t, trace.motor_speed),
+    }
 
 
 @dataclass(frozen=True)
@@ -232,16 +267,32 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
     wa = math.sqrt(plant.Ks / plant.Jl)
     q = plant.Jm / (plant.Jm + plant.Jl)
     torque = plant.Jm * wa / q
-    scaled = DrivePlant(Jm=q, Jl=1.0 - q, Ks=1.0 - q, cs=plant.cs / torque, bl=plant.bl / torque,
-                        torque_lag_s=plant.torque_lag_s * wa, delay_s=plant.delay_s * wa)
+    scaled = DrivePlant(
+        Jm=q,
+        Jl=1.0 - q,
+        Ks=1.0 - q,
+        cs=plant.cs / torque,
+        bl=plant.bl / torque,
+        torque_lag_s=plant.torque_lag_s * wa,
+        delay_s=plant.delay_s * wa,
+    )
     # ki / torque / wa, not ki / (torque wa): the product overflows for inertias of 1e9 and a Ks of 1e298.
-    ctrl = SpeedController(ki=controller.ki / torque / wa, kp=controller.kp / torque,
-                           kd=controller.kd / torque * wa, Td=controller.Td * wa, kr=controller.kr / torque)
+    ctrl = SpeedController(
+        ki=controller.ki / torque / wa,
+        kp=controller.kp / torque,
+        kd=controller.kd / torque * wa,
+        Td=controller.Td * wa,
+        kr=controller.kr / torque,
+    )
     given = (controller.ki, controller.kp, controller.kd, controller.Td, controller.kr)
     scaled_gains = (ctrl.ki, ctrl.kp, ctrl.kd, ctrl.Td, ctrl.kr)
-    if any(np.any(~np.isfinite(b) | ((np.asarray(a) != 0) & (np.asarray(b) == 0))) for a, b in zip(given, scaled_gains)):
-        raise InfeasibleDesign(f"the controller's gains leave floating point in the normalized units of the drive "
-                               f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks")
+    if any(
+        np.any(~np.isfinite(b) | ((np.asarray(a) != 0) & (np.asarray(b) == 0))) for a, b in zip(given, scaled_gains)
+    ):
+        raise InfeasibleDesign(
+            f"the controller's gains leave floating point in the normalized units of the drive "
+            f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks"
+        )
     return scaled, ctrl, _Scales(wa, torque)
 
 
@@ -255,16 +306,20 @@ def delay_margin(plant: DrivePlant, controller: SpeedController) -> DelayMargin:
     p, c, k = normalize(plant, controller)
     margins = actual_margins(p, c)
     w = margins.delay_margin_frequency_rad_s
-    return DelayMargin(extra_delay_s=margins.delay_margin / k.omega_a,
-                       frequency_rad_s=None if w is None else w * k.omega_a, stable=margins.stable)
+    return DelayMargin(
+        extra_delay_s=margins.delay_margin / k.omega_a,
+        frequency_rad_s=None if w is None else w * k.omega_a,
+        stable=margins.stable,
+    )
 
 
-def _physical_step(m: Optional[StepMetrics], wa: float) -> Optional[StepMetrics]:
+def _physical_step(m: StepMetrics | None, wa: float) -> StepMetrics | None:
     return None if m is None else m.scaled(1.0 / wa)
 
 
-def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional[float] = None,
-                  responses: bool = True) -> ActualAssessment:
+def assess_actual(
+    plant: DrivePlant, controller: SpeedController, step: float | None = None, responses: bool = True
+) -> ActualAssessment:
     """Margins (delay exact) and reference-step metrics of the controller on the plant as built,
     computed in normalized units and reported in physical ones; responses=False: margins only."""
     p, c, k = normalize(plant, controller)
@@ -272,18 +327,28 @@ def assess_actual(plant: DrivePlant, controller: SpeedController, step: Optional
     if not margins.stable or not responses:
         return ActualAssessment(plant, margins, None, None, "exact" if plant.delay_s == 0 else "fixed step", None)
     metrics, method, h = reference_responses(p, c, None if step is None else step * k.omega_a)
-    return ActualAssessment(plant, margins, _physical_step(metrics["load"], k.omega_a),
-                            _physical_step(metrics["drive"], k.omega_a), method,
-                            None if h is None else h / k.omega_a)
+    return ActualAssessment(
+        plant,
+        margins,
+        _physical_step(metrics["load"], k.omega_a),
+        _physical_step(metrics["drive"], k.omega_a),
+        method,
+        None if h is None else h / k.omega_a,
+    )
 
 
-def load_step_figures(plant: DrivePlant, controller: SpeedController, load_torque: float,
-                      step: Optional[float] = None) -> dict:
+def load_step_figures(
+    plant: DrivePlant, controller: SpeedController, load_torque: float, step: float | None = None
+) -> dict:
     """disturbance_responses in normalized units (see normalize), reported in physical ones."""
     p, c, k = normalize(plant, controller)
     metrics = disturbance_responses(p, c, load_torque / k.torque, None if step is None else step * k.omega_a)
-    return {key: DisturbanceMetrics(m.peak_deviation, m.peak_time_s / k.omega_a, m.recovery_time_s / k.omega_a,
-                                    m.iae / k.omega_a) for key, m in metrics.items()}
+    return {
+        key: DisturbanceMetrics(
+            m.peak_deviation, m.peak_time_s / k.omega_a, m.recovery_time_s / k.omega_a, m.iae / k.omega_a
+        )
+        for key, m in metrics.items()
+    }
 
 
 @dataclass(frozen=True)
@@ -296,15 +361,15 @@ class DriveAssessment:
     """
 
     plant: DrivePlant
-    actual: Optional[ActualAssessment]
-    disturbance: Optional[dict]
+    actual: ActualAssessment | None
+    disturbance: dict | None
     load_torque: float
     simulable: bool
     checks: tuple = ()  # the spec's requirements on the actual loop (assessment.Check)
-    torque_max: Optional[float] = None  # the motor torque limit, N m (None: none given)
+    torque_max: float | None = None  # the motor torque limit, N m (None: none given)
 
     @property
-    def load_within_torque_limit(self) -> Optional[bool]:
+    def load_within_torque_limit(self) -> bool | None:
         """Whether the drive can hold the load step of the load-step figures (reference 0): the
         integrator returns the speed to 0, where the motor torque settles at the load torque, so
         |T_L| must lie below the limit. None without a limit."""
@@ -323,9 +388,15 @@ def controller_simulable(controller: SpeedController, plant: DrivePlant) -> bool
     return plant.delay_s == 0 or controller.Td > 0 or controller.kd == 0
 
 
-def assess_drive(plant: DrivePlant, controller: SpeedController, load_torque: float,
-                 ideal_stable: bool, requirements=None, output: str = "load",
-                 torque_max: Optional[float] = None) -> DriveAssessment:
+def assess_drive(
+    plant: DrivePlant,
+    controller: SpeedController,
+    load_torque: float,
+    ideal_stable: bool,
+    requirements=None,
+    output: str = "load",
+    torque_max: float | None = None,
+) -> DriveAssessment:
     """The controller designed for the ideal plant, on the plant as built, and its load-torque step;
     the requirements (assessment.Requirements) are checked on the actual loop too, and the load step
     against the motor torque limit torque_max (N m) when one is given."""
@@ -351,13 +422,13 @@ class RunMetrics:
     reference step there (0 without a reference step, None without a load step).
     """
 
-    load: Optional[StepMetrics]
-    drive: Optional[StepMetrics]
+    load: StepMetrics | None
+    drive: StepMetrics | None
     motor_torque_peak: float
     saturated: bool
     oscillation: dict
-    disturbance: Optional[dict]
-    unsettled_at_load: Optional[float] = None
+    disturbance: dict | None
+    unsettled_at_load: float | None = None
 
 
 @dataclass(frozen=True)
@@ -386,32 +457,47 @@ def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
             m = sampled_step_metrics(trace.t[before], speed[before], scenario.reference)
             steps[key] = m
             until = m.settling_time_s if math.isfinite(m.settling_time_s) else trace.t[split - 1]
-            crossings[f"{key}_crossings"] = reference_crossings(trace.t[before], speed[before], scenario.reference, until)
+            crossings[f"{key}_crossings"] = reference_crossings(
+                trace.t[before], speed[before], scenario.reference, until
+            )
         else:
             steps[key], crossings[f"{key}_crossings"] = None, None
     disturbance = unsettled = None
     if with_load:
         first = int(np.searchsorted(trace.t, trace.load_at_s))
         t = trace.t[first:] - trace.load_at_s
-        disturbance = {key: sampled_disturbance_metrics(t, speed[first:] - scenario.reference)
-                       for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed))}
-        unsettled = max(abs(float(speed[first]) - scenario.reference) for speed in (trace.load_speed, trace.motor_speed))
-    return RunMetrics(load=steps["load"], drive=steps["drive"],
-                      motor_torque_peak=float(np.max(np.abs(trace.motor_torque))),
-                      saturated=bool(trace.saturated.any()), oscillation=crossings, disturbance=disturbance,
-                      unsettled_at_load=unsettled)
+        disturbance = {
+            key: sampled_disturbance_metrics(t, speed[first:] - scenario.reference)
+            for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed))
+        }
+        unsettled = max(
+            abs(float(speed[first]) - scenario.reference) for speed in (trace.load_speed, trace.motor_speed)
+        )
+    return RunMetrics(
+        load=steps["load"],
+        drive=steps["drive"],
+        motor_torque_peak=float(np.max(np.abs(trace.motor_torque))),
+        saturated=bool(trace.saturated.any()),
+        oscillation=crossings,
+        disturbance=disturbance,
+        unsettled_at_load=unsettled,
+    )
 
 
-def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration: float,
-                 step: Optional[float] = None) -> Run:
+def run_scenario(
+    plant: DrivePlant, controller: SpeedController, scenario: Scenario, duration: float, step: float | None = None
+) -> Run:
     """Simulate in the normalized units of `normalize`, then report the trace in physical units."""
     p, c, k = normalize(plant, controller)
     wa, torque = k.omega_a, k.torque
-    scaled = Scenario(reference=scenario.reference, load_torque=scenario.load_torque / torque,
-                      load_at_s=scenario.load_at_s * wa,
-                      torque_max=None if scenario.torque_max is None else scenario.torque_max / torque,
-                      anti_windup=scenario.anti_windup,
-                      tracking_time_s=None if scenario.tracking_time_s is None else scenario.tracking_time_s * wa)
+    scaled = Scenario(
+        reference=scenario.reference,
+        load_torque=scenario.load_torque / torque,
+        load_at_s=scenario.load_at_s * wa,
+        torque_max=None if scenario.torque_max is None else scenario.torque_max / torque,
+        anti_windup=scenario.anti_windup,
+        tracking_time_s=None if scenario.tracking_time_s is None else scenario.tracking_time_s * wa,
+    )
     raw = simulate(p, c, scaled, duration * wa, None if step is None else step * wa)
     # in place: a trace of 5,000,000 samples is not copied
     raw.t[:] /= wa
@@ -424,19 +510,22 @@ def run_scenario(plant: DrivePlant, controller: SpeedController, scenario: Scena
 
 
 # -- a column for sweeps: the load-step peak of many ideal designs at once -------------------
-def varied_load_step_peaks(drive: DrivePlant, design, variations, load_torque: float,
-                           progress: Optional[Callable[[int, int], None]] = None) -> list:
+def varied_load_step_peaks(
+    drive: DrivePlant, design, variations, load_torque: float, progress: Callable[[int, int], None] | None = None
+) -> list:
     """max |w_l| after the load step for each varied plant (cdm vary), with the fixed physical
     controller and the losses, lag and delay of the drive as built; None where unstable.
     progress(done, total) is called after each variation."""
     controller = SpeedController.from_gains(design.physical_gains)
-    plants = [dataclasses.replace(drive, Jm=float(v.plant.Jm), Jl=float(v.plant.Jl), Ks=float(v.plant.Ks))
-              for v in variations]
+    plants = [
+        dataclasses.replace(drive, Jm=float(v.plant.Jm), Jl=float(v.plant.Jl), Ks=float(v.plant.Ks)) for v in variations
+    ]
     stable = actual_stability(plants, controller)
     peaks = []
     for plant, v, ok in zip(plants, variations, stable):
-        peaks.append(load_step_figures(plant, controller, load_torque)["load"].peak_deviation if v.stable and ok
-                     else None)
+        peaks.append(
+            load_step_figures(plant, controller, load_torque)["load"].peak_deviation if v.stable and ok else None
+        )
         if progress is not None:
             progress(len(peaks), len(plants))
     return peaks
@@ -450,5 +539,11 @@ def actual_stability(plants: Sequence[DrivePlant], controller: SpeedController) 
         return [actual_margins(p, c).stable for p, c in normalized]
     loops = [loop_polynomials(p, c) for p, c in normalized]
     width = max(max(n.size, d.size) for n, d in loops)
-    return [bool(s) for s in loop_margins_rows(stack_high_first([n for n, _ in loops], width),
-                                               stack_high_first([d for _, d in loops], width), with_poles=False).stable]
+    return [
+        bool(s)
+        for s in loop_margins_rows(
+            stack_high_first([n for n, _ in loops], width),
+            stack_high_first([d for _, d in loops], width),
+            with_poles=False,
+        ).stable
+    ]

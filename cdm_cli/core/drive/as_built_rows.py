@@ -36,8 +36,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -48,11 +48,28 @@ from ..poly.polybatch import stack_high_first
 from ..response import step_metrics_rows
 from ..response.batched import _ModalRows
 from .as_built import DrivePlant
-from .as_built_loop import _GAIN_FLOOR, _bisect, _MAX_GRID, _PER_DECADE, _PHASE_STEP, SpeedController, closed_loop, \
-    delayed_margins, loop_polynomials
-from .as_built_response import (ActualAssessment, DisturbanceMetrics, _settled, disturbance_responses, normalize,
-                                reference_responses, response_horizon, sampled_disturbance_metrics,
-                                sampled_step_metrics)
+from .as_built_loop import (
+    _GAIN_FLOOR,
+    _MAX_GRID,
+    _PER_DECADE,
+    _PHASE_STEP,
+    SpeedController,
+    _bisect,
+    closed_loop,
+    delayed_margins,
+    loop_polynomials,
+)
+from .as_built_response import (
+    ActualAssessment,
+    DisturbanceMetrics,
+    _settled,
+    disturbance_responses,
+    normalize,
+    reference_responses,
+    response_horizon,
+    sampled_disturbance_metrics,
+    sampled_step_metrics,
+)
 from .assessment import physical_margins
 from .simulate import _discretize, _model, default_step, delay_steps
 
@@ -66,6 +83,7 @@ _MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid
 def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.ndarray, delay: np.ndarray) -> np.ndarray:
     """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (as_built_loop._Loop.phase);
     the roots of one group of loops, without padding (_group_margins)."""
+
     def angles(roots):
         if roots.shape[1] == 0:
             return 0.0
@@ -80,7 +98,7 @@ def _values(w: np.ndarray, num: np.ndarray, den: np.ndarray, delay: np.ndarray) 
     return pb.polyval(s, num) / pb.polyval(s, den) * np.exp(-s * delay[:, None])
 
 
-def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> Optional[np.ndarray]:
+def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> np.ndarray | None:
     """One grid for all rows (module docstring); None when it would exceed as_built_loop's bound."""
     roots = np.concatenate((zeros, poles), axis=1)
     magnitudes = np.abs(roots[np.isfinite(roots)])
@@ -192,7 +210,7 @@ def _phase_crossing_gains(num, den, delay, zeros, poles, base, w):
     return r, found, 1.0 / np.abs(values)
 
 
-def _group_margins(num, den, delay) -> list[Optional[Margins]]:
+def _group_margins(num, den, delay) -> list[Margins | None]:
     """Margins of the rows of one degree (ascending rows), None for a row left to delayed_margins."""
     rows = num.shape[0]
     rational = loop_margins_rows(num[:, ::-1], den[:, ::-1], with_poles=False)
@@ -205,7 +223,7 @@ def _group_margins(num, den, delay) -> list[Optional[Margins]]:
     base = np.where(lead / den[:, -1] > 0, 0.0, math.pi)  # the sign of the gain, as as_built_loop._Loop
     both = np.concatenate((zeros, poles), axis=1)
     undamped = np.any(np.isfinite(both) & (np.abs(both.real) <= 1e-9 * np.abs(both)) & (np.abs(both) > 0), axis=1)
-    out: list[Optional[Margins]] = [None] * rows
+    out: list[Margins | None] = [None] * rows
     keep = np.nonzero(~undamped)[0]
     if keep.size == 0:
         return out
@@ -232,8 +250,9 @@ def _group_margins(num, den, delay) -> list[Optional[Margins]]:
     for j, k in enumerate(keep):
         if np.isnan(counts[j]):
             continue  # left to delayed_margins, which names the failed check
-        out[k] = _margins(crossings[j], pms[j], gains[r == j], found[r == j], counts[j] == 0,
-                          (ms[j], w_ms[j]), (mt[j], w_mt[j]))
+        out[k] = _margins(
+            crossings[j], pms[j], gains[r == j], found[r == j], counts[j] == 0, (ms[j], w_ms[j]), (mt[j], w_mt[j])
+        )
     return out
 
 
@@ -254,16 +273,23 @@ def _margins(crossings, pms, gains, found, stable: bool, peak_s, peak_t) -> Marg
     return Margins(
         phase_margin_deg=pms[best] if best is not None else None,
         phase_margin_frequency_rad_s=crossings[best] if best is not None else None,
-        gain_crossings_rad_s=crossings, phase_margins_deg=pms,
-        gain_margin=gm if stable else None, gain_margin_lower=gm_lower if stable else None,
+        gain_crossings_rad_s=crossings,
+        phase_margins_deg=pms,
+        gain_margin=gm if stable else None,
+        gain_margin_lower=gm_lower if stable else None,
         gain_margin_frequency_rad_s=w_gm if stable else None,
-        ms=ms, ms_frequency_rad_s=w_ms, mt=float(peak_t[0]), mt_frequency_rad_s=float(peak_t[1]),
-        stable=bool(stable), closed_loop_poles=())
+        ms=ms,
+        ms_frequency_rad_s=w_ms,
+        mt=float(peak_t[0]),
+        mt_frequency_rad_s=float(peak_t[1]),
+        stable=bool(stable),
+        closed_loop_poles=(),
+    )
 
 
 def delayed_margins_rows(loops: Sequence[tuple[np.ndarray, np.ndarray]], delays: Sequence[float]) -> list[Margins]:
     """as_built_loop.delayed_margins(num, den, delay) for every loop (module docstring)."""
-    out: list[Optional[Margins]] = [None] * len(loops)
+    out: list[Margins | None] = [None] * len(loops)
     groups: dict[tuple[int, int, bool], list[int]] = {}
     for k, ((num, den), delay) in enumerate(zip(loops, delays)):
         groups.setdefault((num.size, den.size, delay > 0), []).append(k)
@@ -271,7 +297,7 @@ def delayed_margins_rows(loops: Sequence[tuple[np.ndarray, np.ndarray]], delays:
         if not delayed or n_size >= d_size:
             continue  # rational loops, and the biproper refusal, as delayed_margins
         for start in range(0, len(members), _MARGIN_ROWS):
-            part = members[start:start + _MARGIN_ROWS]
+            part = members[start : start + _MARGIN_ROWS]
             num = stack_high_first([loops[k][0] for k in part], d_size)[:, ::-1]
             den = stack_high_first([loops[k][1] for k in part], d_size)[:, ::-1]
             with np.errstate(all="ignore"):
@@ -281,8 +307,11 @@ def delayed_margins_rows(loops: Sequence[tuple[np.ndarray, np.ndarray]], delays:
     rational = [k for k, m in enumerate(out) if m is None and delays[k] == 0 and loops[k][0].size < loops[k][1].size]
     if rational:
         width = max(loops[k][1].size for k in rational)
-        rows = loop_margins_rows(stack_high_first([loops[k][0] for k in rational], width),
-                                 stack_high_first([loops[k][1] for k in rational], width), with_poles=False)
+        rows = loop_margins_rows(
+            stack_high_first([loops[k][0] for k in rational], width),
+            stack_high_first([loops[k][1] for k in rational], width),
+            with_poles=False,
+        )
         for j, k in enumerate(rational):
             out[k] = margins_of_row(rows, j)
     return [m if m is not None else delayed_margins(*loops[k], delays[k]) for k, m in enumerate(out)]
@@ -301,7 +330,7 @@ class _Traces:
 def _horizons(plants: Sequence[DrivePlant], controllers: Sequence[SpeedController]) -> list[float]:
     """core.drive.as_built_response.response_horizon of every row: from the modal expansion of the delay-free
     loop where it is trusted (core.response), else by the one-row function."""
-    out: list[Optional[float]] = [None] * len(plants)
+    out: list[float | None] = [None] * len(plants)
     groups: dict[int, list[int]] = {}
     loops = []
     for k, (p, c) in enumerate(zip(plants, controllers)):
@@ -330,11 +359,16 @@ def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float):
     A, Bz, By, _ = _model(plant, controller, 0, False)
     matrix = _discretize(A, Bz, By, h, feedback)
     n = A.shape[0]
-    return matrix[:, :n], matrix[:, n:n + 2], matrix[:, n + 3], matrix[:, n + 4]
+    return matrix[:, :n], matrix[:, n : n + 2], matrix[:, n + 3], matrix[:, n + 4]
 
 
-def linear_traces(plants: Sequence[DrivePlant], controllers: Sequence[SpeedController], load_torques: Sequence[float],
-                  horizons: Sequence[float], consume) -> None:
+def linear_traces(
+    plants: Sequence[DrivePlant],
+    controllers: Sequence[SpeedController],
+    load_torques: Sequence[float],
+    horizons: Sequence[float],
+    consume,
+) -> None:
     """core.drive.simulate.simulate of each row without a torque limit, over its horizon, for a unit
     reference step and, separately, a step of its load torque at t = 0 (module docstring):
     consume(k, traces) for each row k as its traces are done (then they are dropped), with
@@ -381,7 +415,7 @@ def _block_matrix(phi: np.ndarray, constant: np.ndarray, g0: np.ndarray, g1: np.
         for m in range(i):
             row[:, :, n + m] += on_g0[i - 1 - m][:, :, 0]
             row[:, :, n + m + 1] += on_g1[i - 1 - m][:, :, 0]
-            row[:, :, n + length + 1:] += on_constant[i - 1 - m]
+            row[:, :, n + length + 1 :] += on_constant[i - 1 - m]
         blocks.append(row[:, :2])
     return np.concatenate([*blocks, row], axis=1)
 
@@ -397,8 +431,13 @@ def _run(items: list, delay: int, load_torques: Sequence[float], consume) -> Non
     inputs[:, 0, 0] = 1.0
     inputs[:, 1, 1] = [load_torques[item[0]] for item in items]
     constants = np.array([m[1] for *_, m in items]) @ inputs
-    step = _block_matrix(np.array([m[0] for *_, m in items]), constants, np.array([m[2] for *_, m in items]),
-                         np.array([m[3] for *_, m in items]), length)
+    step = _block_matrix(
+        np.array([m[0] for *_, m in items]),
+        constants,
+        np.array([m[2] for *_, m in items]),
+        np.array([m[3] for *_, m in items]),
+        length,
+    )
     steps = max(item[2] for item in items)
     blocks = -(-steps // length)
     # motor[delay + j] holds w_m at step j; the first `delay` entries are the zeros before t = 0
@@ -410,22 +449,30 @@ def _run(items: list, delay: int, load_torques: Sequence[float], consume) -> Non
     for b in range(blocks):
         k = b * length
         if delay:
-            state[:, n:n + length + 1] = motor[k:k + length + 1].transpose(1, 0, 2)  # y_k .. y_(k+length)
+            state[:, n : n + length + 1] = motor[k : k + length + 1].transpose(1, 0, 2)  # y_k .. y_(k+length)
         x = step @ state
         state[:, :n] = x[:, outputs:]
-        motor[delay + k + 1:delay + k + length + 1] = x[:, 0:outputs:2].transpose(1, 0, 2)
-        load[k + 1:k + length + 1] = x[:, 1:outputs:2].transpose(1, 0, 2)
+        motor[delay + k + 1 : delay + k + length + 1] = x[:, 0:outputs:2].transpose(1, 0, 2)
+        load[k + 1 : k + length + 1] = x[:, 1:outputs:2].transpose(1, 0, 2)
     for j, (k, h, count, _) in enumerate(items):
         t = np.arange(count + 1) * h
-        consume(k, _Traces(t, (load[:count + 1, j, 0], motor[delay:delay + count + 1, j, 0]),
-                           (load[:count + 1, j, 1], motor[delay:delay + count + 1, j, 1])))
+        consume(
+            k,
+            _Traces(
+                t,
+                (load[: count + 1, j, 0], motor[delay : delay + count + 1, j, 0]),
+                (load[: count + 1, j, 1], motor[delay : delay + count + 1, j, 1]),
+            ),
+        )
 
 
 def _settled_traces(traces: _Traces) -> bool:
     """core.drive.as_built_response.simulate_until_settled's test on both runs."""
     reference = np.column_stack(traces.reference)
     load = np.column_stack(traces.load_step)
-    return _settled(traces.t, reference, 1.0, 1.0) and _settled(traces.t, load, 0.0, max(float(np.max(np.abs(load))), 1e-300))
+    return _settled(traces.t, reference, 1.0, 1.0) and _settled(
+        traces.t, load, 0.0, max(float(np.max(np.abs(load))), 1e-300)
+    )
 
 
 @dataclass(frozen=True)
@@ -437,16 +484,17 @@ class AsBuiltRow:
     or not simulated: an I-PD with a delay)."""
 
     actual: ActualAssessment
-    disturbance: Optional[dict]
+    disturbance: dict | None
 
 
 def _physical_disturbance(metrics: dict, wa: float) -> dict:
-    return {key: DisturbanceMetrics(m.peak_deviation, m.peak_time_s / wa, m.recovery_time_s / wa, m.iae / wa)
-            for key, m in metrics.items()}
+    return {
+        key: DisturbanceMetrics(m.peak_deviation, m.peak_time_s / wa, m.recovery_time_s / wa, m.iae / wa)
+        for key, m in metrics.items()
+    }
 
 
-def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float,
-                  progress=None) -> list[AsBuiltRow]:
+def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, progress=None) -> list[AsBuiltRow]:
     """assess_actual and load_step_figures of the controller (one SpeedController for every plant,
     or one per plant) on every plant (module docstring); progress(done, total) after each stage."""
     from .as_built_response import controller_simulable
@@ -460,11 +508,15 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float,
         progress(len(plants) - len(stable), len(plants))
     subset = [scaled[k] for k in stable]
     horizons = _horizons([p for p, _, _ in subset], [c for _, c, _ in subset])
-    exact = dict(zip([j for j, k in enumerate(stable) if plants[k].delay_s == 0],
-                     _exact_references([subset[j] for j, k in enumerate(stable) if plants[k].delay_s == 0])))
+    exact = dict(
+        zip(
+            [j for j, k in enumerate(stable) if plants[k].delay_s == 0],
+            _exact_references([subset[j] for j, k in enumerate(stable) if plants[k].delay_s == 0]),
+        )
+    )
     responses: dict[int, tuple] = {}
 
-    def consume(j: int, trace: Optional[_Traces]) -> None:
+    def consume(j: int, trace: _Traces | None) -> None:
         k = stable[j]
         p, c, s = subset[j]
         if trace is None or not _settled_traces(trace):
@@ -473,15 +525,27 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float,
         else:
             method = "exact" if plants[k].delay_s == 0 else "fixed step"
             h = None if plants[k].delay_s == 0 else float(trace.t[1])
-            reference = exact[j] if plants[k].delay_s == 0 else {
-                "load": sampled_step_metrics(trace.t, trace.reference[0], 1.0),
-                "drive": sampled_step_metrics(trace.t, trace.reference[1], 1.0)}
-            disturbance = {"load": sampled_disturbance_metrics(trace.t, trace.load_step[0]),
-                           "drive": sampled_disturbance_metrics(trace.t, trace.load_step[1])}
+            reference = (
+                exact[j]
+                if plants[k].delay_s == 0
+                else {
+                    "load": sampled_step_metrics(trace.t, trace.reference[0], 1.0),
+                    "drive": sampled_step_metrics(trace.t, trace.reference[1], 1.0),
+                }
+            )
+            disturbance = {
+                "load": sampled_disturbance_metrics(trace.t, trace.load_step[0]),
+                "drive": sampled_disturbance_metrics(trace.t, trace.load_step[1]),
+            }
         responses[k] = (reference, method, h, disturbance)
 
-    linear_traces([p for p, _, _ in subset], [c for _, c, _ in subset],
-                  [load_torque / s.torque for _, _, s in subset], horizons, consume)
+    linear_traces(
+        [p for p, _, _ in subset],
+        [c for _, c, _ in subset],
+        [load_torque / s.torque for _, _, s in subset],
+        horizons,
+        consume,
+    )
     out = []
     for k, (plant, (_, _, s)) in enumerate(zip(plants, scaled)):
         wa = s.omega_a
@@ -503,7 +567,9 @@ def _exact_references(rows: list) -> list[dict]:
     """{load, drive} reference-step metrics of delay-free loops, exact (core.response), all at once."""
     loops = [closed_loop(p, c) for p, c, _ in rows]
     jobs = [(j, key) for j in range(len(rows)) for key in ("load", "drive")]
-    metrics = step_metrics_rows([loops[j].reference[key] for j, key in jobs], [loops[j].characteristic for j, _ in jobs])
+    metrics = step_metrics_rows(
+        [loops[j].reference[key] for j, key in jobs], [loops[j].characteristic for j, _ in jobs]
+    )
     out: list[dict] = [{} for _ in rows]
     for (j, key), m in zip(jobs, metrics):
         out[j][key] = m

@@ -67,7 +67,7 @@ class TargetCheck:
     achieved_rise_time_s: float | None
     met: bool
     note: str
-    reachable: "Reachable | None" = None  # with free ratios: the rise times tau can give
+    reachable: Reachable | None = None  # with free ratios: the rise times tau can give
 
 
 @dataclass(frozen=True)
@@ -106,10 +106,15 @@ def degenerate_rows(phase_margin_deg, ms, mt, stable):
 
 
 def degenerate_note(phase_margin_deg: float | None, ms: float | None, mt: float | None, cause: str) -> str:
-    values = ", ".join(f"{name} = {value:.3g}{unit}" for name, value, unit in (
-        ("phase margin", phase_margin_deg, " deg"), ("Ms", ms, ""), ("Mt", mt, "")) if value is not None)
-    return (f"degenerate design, not usable ({values}; limits: phase margin >= "
-            f"{DEGENERATE_PHASE_MARGIN_DEG:g} deg, Ms and Mt <= {DEGENERATE_PEAK:g}): {cause}")
+    values = ", ".join(
+        f"{name} = {value:.3g}{unit}"
+        for name, value, unit in (("phase margin", phase_margin_deg, " deg"), ("Ms", ms, ""), ("Mt", mt, ""))
+        if value is not None
+    )
+    return (
+        f"degenerate design, not usable ({values}; limits: phase margin >= "
+        f"{DEGENERATE_PHASE_MARGIN_DEG:g} deg, Ms and Mt <= {DEGENERATE_PEAK:g}): {cause}"
+    )
 
 
 def _unit_slip(ratio: float) -> str:
@@ -125,22 +130,29 @@ def plant_warnings(plant: TwoMassPlant) -> list[str]:
     if not plant.normalized:
         ratio = plant.Jm / plant.Jl
         if not 1 / PLAUSIBLE_INERTIA_RATIO <= ratio <= PLAUSIBLE_INERTIA_RATIO:
-            notes.append(f"implausible plant: Jm/Jl = {ratio:.3g}, beyond {PLAUSIBLE_INERTIA_RATIO:g} either way; "
-                         f"Jm and Jl must both be in kg m^2: " + _unit_slip(ratio))
+            notes.append(
+                f"implausible plant: Jm/Jl = {ratio:.3g}, beyond {PLAUSIBLE_INERTIA_RATIO:g} either way; "
+                f"Jm and Jl must both be in kg m^2: " + _unit_slip(ratio)
+            )
         low, high = PLAUSIBLE_OMEGA_A_RAD_S
         if not low <= plant.omega_a <= high:
-            notes.append(f"implausible plant: w_a = sqrt(Ks/Jl) = {plant.omega_a:.3g} rad/s is "
-                         f"{'below' if plant.omega_a < low else 'above'} {low if plant.omega_a < low else high:g} rad/s; "
-                         "check that Ks is in N m/rad (not N m/deg or N mm/rad) and Jl in kg m^2 (not g cm^2)")
+            notes.append(
+                f"implausible plant: w_a = sqrt(Ks/Jl) = {plant.omega_a:.3g} rad/s is "
+                f"{'below' if plant.omega_a < low else 'above'} {low if plant.omega_a < low else high:g} rad/s; "
+                "check that Ks is in N m/rad (not N m/deg or N mm/rad) and Jl in kg m^2 (not g cm^2)"
+            )
     if 1.0 - q < PLAUSIBLE_LOAD_SHARE:
-        notes.append(f"implausible plant: q = 1 - {1.0 - q:.2g}, within {PLAUSIBLE_LOAD_SHARE:g} of 1: the load "
-                     "inertia is negligible beside the motor's, so there is hardly a two-mass resonance; "
-                     + ("is Jm in another unit than Jl?" if not plant.normalized else "is q meant?"))
+        notes.append(
+            f"implausible plant: q = 1 - {1.0 - q:.2g}, within {PLAUSIBLE_LOAD_SHARE:g} of 1: the load "
+            "inertia is negligible beside the motor's, so there is hardly a two-mass resonance; "
+            + ("is Jm in another unit than Jl?" if not plant.normalized else "is q meant?")
+        )
     return notes
 
 
 def physical_margins(margins: Margins, omega_a: float) -> Margins:
     """Margins of the normalized loop with their frequencies in rad/s: normalized ones times w_a."""
+
     def scale(w):
         return None if w is None else w * omega_a
 
@@ -163,21 +175,23 @@ def time_unit(plant: TwoMassPlant) -> str:
     return "(normalized time)" if plant.normalized else "s"
 
 
-def _target_check(target: Target, metrics: StepMetrics | None, design: TwoMassDesign,
-                  reachable: "Reachable | None") -> TargetCheck:
+def _target_check(
+    target: Target, metrics: StepMetrics | None, design: TwoMassDesign, reachable: Reachable | None
+) -> TargetCheck:
     achieved = None if metrics is None else metrics.rise_time_s
     met = achieved is not None and achieved <= target.rise_time_s
     u = time_unit(design.plant)
     if achieved is None:
         note = "the closed loop is unstable: no rise time"
     elif reachable is not None:
-        note = (f"tau chosen for this rise time with {', '.join(design.free)} free; "
-                f"reachable {reachable.describe(u)}")
+        note = f"tau chosen for this rise time with {', '.join(design.free)} free; reachable {reachable.describe(u)}"
     elif met:
         note = f"met: {achieved:.6g} {u} <= {target.rise_time_s:.6g} {u}"
     elif design.controller != "m-ipd":
-        note = (f"not met: the {design.controller} time constant is forced to {design.tau_physical_s:.6g} {u}, "
-                f"so the {target.output} speed rises in {achieved:.6g} {u}")
+        note = (
+            f"not met: the {design.controller} time constant is forced to {design.tau_physical_s:.6g} {u}, "
+            f"so the {target.output} speed rises in {achieved:.6g} {u}"
+        )
     else:
         note = (
             f"not met: with gamma = {list(design.gamma)} the m-IPD time constant is forced by (32) "
@@ -187,9 +201,15 @@ def _target_check(target: Target, metrics: StepMetrics | None, design: TwoMassDe
     return TargetCheck(target.output, target.rise_time_s, achieved, met, note, reachable)
 
 
-def requirement_checks(req: Requirements, overshoot_pct: float | None, settling_time_s: float | None,
-                       phase_margin_deg: float | None, gain_margin: float | None,
-                       ms: float | None, mt: float | None) -> list[Check]:
+def requirement_checks(
+    req: Requirements,
+    overshoot_pct: float | None,
+    settling_time_s: float | None,
+    phase_margin_deg: float | None,
+    gain_margin: float | None,
+    ms: float | None,
+    mt: float | None,
+) -> list[Check]:
     """The stated limits against measured values; a missing value (unstable loop) fails.
     A gain margin of inf (unbounded) meets any minimum."""
     rows = [
@@ -204,7 +224,9 @@ def requirement_checks(req: Requirements, overshoot_pct: float | None, settling_
     for name, limit, measured, is_upper in rows:
         if limit is None:
             continue
-        met = measured is not None and not math.isnan(measured) and (measured <= limit if is_upper else measured >= limit)
+        met = (
+            measured is not None and not math.isnan(measured) and (measured <= limit if is_upper else measured >= limit)
+        )
         checks.append(Check(name, limit, measured, bool(met)))
     return checks
 
@@ -213,23 +235,31 @@ def loop_requirement_checks(req: Requirements, metrics: StepMetrics | None, marg
     """The requirements against a loop's step metrics and margins; an unstable loop has no margins."""
     stable = margins.stable
     return requirement_checks(
-        req, None if metrics is None else metrics.overshoot_pct, None if metrics is None else metrics.settling_time_s,
+        req,
+        None if metrics is None else metrics.overshoot_pct,
+        None if metrics is None else metrics.settling_time_s,
         margins.phase_margin_deg if stable else None,
         (float("inf") if margins.gain_margin is None else margins.gain_margin) if stable else None,
-        margins.ms if stable else None, margins.mt if stable else None)
+        margins.ms if stable else None,
+        margins.mt if stable else None,
+    )
 
 
 def _degenerate_cause(design: TwoMassDesign) -> str:
     if 1.0 - design.plant.q < PLAUSIBLE_LOAD_SHARE:
-        return (f"q = 1 - {1.0 - design.plant.q:.2g} leaves almost no two-mass resonance to control; "
-                "most likely Jm or Jl is in the wrong unit (see the plant warning)")
+        return (
+            f"q = 1 - {1.0 - design.plant.q:.2g} leaves almost no two-mass resonance to control; "
+            "most likely Jm or Jl is in the wrong unit (see the plant warning)"
+        )
     plant = design.plant
     ratio = max(plant.Jm / plant.Jl, plant.Jl / plant.Jm)
     if not plant.normalized and ratio > 100:
         # a degenerate loop on a plant whose inertias differ by orders of magnitude: most often
         # one inertia given in another unit (kg m^2 against g cm^2 is 1e7, against kg cm^2 1e4)
-        return (f"Jm/Jl = {plant.Jm / plant.Jl:.3g}: is one of the inertias "
-                "in another unit? Otherwise raise gamma_4 or free it (cdm tune)")
+        return (
+            f"Jm/Jl = {plant.Jm / plant.Jl:.3g}: is one of the inertias "
+            "in another unit? Otherwise raise gamma_4 or free it (cdm tune)"
+        )
     return "the assigned gamma leave the loop on the edge of stability; raise gamma_4 or free it (cdm tune)"
 
 
@@ -253,13 +283,17 @@ def _warnings(design: TwoMassDesign, margins: Margins) -> list[str]:
         notes.append(f"gain margin {margins.gain_margin:.3g} is below {WARN_GAIN_MARGIN:g} (6 dB)")
     if margins.ms > WARN_MS:
         unit = "rad/s" if not design.plant.normalized else "(normalized frequency)"
-        notes.append(f"Ms = {margins.ms:.3g} exceeds {WARN_MS:g}: disturbances are amplified near {margins.ms_frequency_rad_s:.3g} {unit}")
+        notes.append(
+            f"Ms = {margins.ms:.3g} exceeds {WARN_MS:g}: disturbances are amplified near {margins.ms_frequency_rad_s:.3g} {unit}"
+        )
     return notes
 
 
 def assess_design(
-    design: TwoMassDesign, target: Target | None = None, requirements: Requirements = Requirements(),
-    reachable: "Reachable | None" = None,
+    design: TwoMassDesign,
+    target: Target | None = None,
+    requirements: Requirements = Requirements(),
+    reachable: Reachable | None = None,
 ) -> Assessment:
     """Step metrics of load and drive speed (Fig. 9), margins of (35), target and requirements."""
     q, gains, omega_a = design.plant.q, design.gains, design.plant.omega_a
@@ -311,7 +345,15 @@ def design_curves(design: TwoMassDesign, assessment: Assessment, points: int = 8
     w = np.geomspace(1e-2, 1e2, 2000) / math.sqrt(q)  # around w_r* = 1/sqrt(q)
     loop = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
     return DesignCurves(
-        time=t / omega_a, load=load, drive=drive, omega=w * omega_a, loop=loop,
-        sensitivity=1 / (1 + loop), complementary=loop / (1 + loop), closed_loop=closed,
-        ac_ap=den, bc_bp=num, gamma_star=stability_limits(design.gamma),
+        time=t / omega_a,
+        load=load,
+        drive=drive,
+        omega=w * omega_a,
+        loop=loop,
+        sensitivity=1 / (1 + loop),
+        complementary=loop / (1 + loop),
+        closed_loop=closed,
+        ac_ap=den,
+        bc_bp=num,
+        gamma_star=stability_limits(design.gamma),
     )

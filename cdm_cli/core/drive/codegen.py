@@ -15,18 +15,17 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Optional
 
 from ...errors import CdmError
-from .sampled_controller import (Assign, Choose, Let, Negate, Num, Op, Program, Ref, SampledController,
-                                 When)
+from .sampled_controller import Assign, Choose, Let, Negate, Num, Op, Program, Ref, SampledController, When
 
 _SAFE = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 -_.,:;()+=[]{}#@!$%&'^~|<>/")
 PREFIX_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,39}")
 _C_WORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int "
     "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
-    "volatile while _Bool _Complex _Imaginary".split())
+    "volatile while _Bool _Complex _Imaginary".split()
+)
 _FAMILY = {"m-ipd": "m-IPD", "ip": "IP"}
 _PY_OPS = {"and": "and", "or": "or"}
 _C_OPS = {"and": "&&", "or": "||"}
@@ -51,8 +50,10 @@ def comment_text(text: str) -> str:
 def check_prefix(prefix: str) -> str:
     """A C identifier of up to 40 characters that is not a keyword, nor reserved (no leading _)."""
     if not PREFIX_PATTERN.fullmatch(prefix) or prefix in _C_WORDS:
-        raise CdmError(f"name {comment_text(prefix)!r}: expected a C identifier (a letter, then letters, digits "
-                       "or _, up to 40 characters) that is not a C keyword")
+        raise CdmError(
+            f"name {comment_text(prefix)!r}: expected a C identifier (a letter, then letters, digits "
+            "or _, up to 40 characters) that is not a C keyword"
+        )
     return prefix
 
 
@@ -60,7 +61,7 @@ def check_prefix(prefix: str) -> str:
 class Provenance:
     """Where the code comes from, for its opening comment."""
 
-    spec_name: Optional[str]
+    spec_name: str | None
     spec_sha256: str
     hashed: str  # what was hashed: "the spec file" or "the spec's canonical JSON"
     version: str
@@ -127,13 +128,17 @@ def _g(value: float) -> str:
     return repr(float(value))
 
 
-def header_lines(controller: SampledController, provenance: Provenance, prefix: str, language: str,
-                 single: bool) -> list[str]:
+def header_lines(
+    controller: SampledController, provenance: Provenance, prefix: str, language: str, single: bool
+) -> list[str]:
     """The opening comment: origin, gains in continuous, parallel and discrete forms, limit, anti-windup."""
     c, T = controller, controller.sample_time_s
     name = "(none)" if provenance.spec_name is None else '"' + comment_text(provenance.spec_name) + '"'
-    call = (f"{prefix}_step(&state, reference, motor_speed)" if language == "c"
-            else "Controller().step(reference, motor_speed)")
+    call = (
+        f"{prefix}_step(&state, reference, motor_speed)"
+        if language == "c"
+        else "Controller().step(reference, motor_speed)"
+    )
     parallel = c.parallel_form()
     family = _FAMILY.get(provenance.controller_family, provenance.controller_family)
     lines = [
@@ -161,12 +166,15 @@ def header_lines(controller: SampledController, provenance: Provenance, prefix: 
     lines += [f"  {k.name} = {_g(k.value)}  ({k.meaning})" for k in c.constants()]
     if c.torque_max is not None:
         lines.append(f"Torque limit: the command is held within +-{_g(c.torque_max)} N m (before the torque loop).")
-        lines.append("Anti-windup: " + {
-            "clamp": "clamp: while the command lies beyond the limit and the error drives it further, "
-                     "the integral I keeps its previous value (J = I - Kp r moves with r only).",
-            "back-calculation": f"back-calculation: I tracks the limited command with Tt = {_g(c.tracking_time)} s.",
-            "none": "none: the integral runs on; only the output is limited.",
-        }[c.anti_windup])
+        lines.append(
+            "Anti-windup: "
+            + {
+                "clamp": "clamp: while the command lies beyond the limit and the error drives it further, "
+                "the integral I keeps its previous value (J = I - Kp r moves with r only).",
+                "back-calculation": f"back-calculation: I tracks the limited command with Tt = {_g(c.tracking_time)} s.",
+                "none": "none: the integral runs on; only the output is limited.",
+            }[c.anti_windup]
+        )
     else:
         lines.append("Torque limit: none (the spec gives no actuator.torque_max); no anti-windup.")
     lines.append("State: " + "; ".join(f"{f.name}: {f.meaning}" for f in c.state_fields()) + ".")
@@ -184,31 +192,44 @@ def _wrapped(lines: list[str]) -> list[str]:
     out = []
     for line in lines:
         indent = " " * (len(line) - len(line.lstrip()) + 2)
-        out += textwrap.wrap(line, _WIDTH, subsequent_indent=indent, break_long_words=False,
-                             break_on_hyphens=False) or [""]
+        out += textwrap.wrap(
+            line, _WIDTH, subsequent_indent=indent, break_long_words=False, break_on_hyphens=False
+        ) or [""]
     return out
 
 
-def c_header(controller: SampledController, provenance: Provenance, prefix: str = "cdm_speed",
-             single: bool = False) -> str:
+def c_header(
+    controller: SampledController, provenance: Provenance, prefix: str = "cdm_speed", single: bool = False
+) -> str:
     """One C99 header: the state struct, <prefix>_init and <prefix>_step (module docstring)."""
     prefix = check_prefix(prefix)
     program: Program = controller.program()
     real = "float" if single else "double"
     constants = {k.name for k in program.constants}
-    comment = ["/*"] + [(" * " + line).rstrip() for line in
-                        _wrapped(header_lines(controller, provenance, prefix, "c", single))] + [" */"]
+    comment = (
+        ["/*"]
+        + [(" * " + line).rstrip() for line in _wrapped(header_lines(controller, provenance, prefix, "c", single))]
+        + [" */"]
+    )
     guard = prefix.upper() + "_H"
     zero = _literal(0.0, single)
     lines = [*comment, f"#ifndef {guard}", f"#define {guard}", "", "typedef struct {"]
     lines += [f"    {real} {f.name}; /* {f.meaning} */" for f in program.state]
-    lines += [f"}} {prefix}_state;", "",
-              "/* The controller at rest: call once before the first sample. */",
-              f"static inline void {prefix}_init({prefix}_state *s)", "{"]
+    lines += [
+        f"}} {prefix}_state;",
+        "",
+        "/* The controller at rest: call once before the first sample. */",
+        f"static inline void {prefix}_init({prefix}_state *s)",
+        "{",
+    ]
     lines += [f"    s->{f.name} = {zero};" for f in program.state]
-    lines += ["}", "",
-              "/* One sample: reference and measured motor speed, rad/s; returns the torque command, N m. */",
-              f"static inline {real} {prefix}_step({prefix}_state *s, {real} reference, {real} motor_speed)", "{"]
+    lines += [
+        "}",
+        "",
+        "/* One sample: reference and measured motor speed, rad/s; returns the torque command, N m. */",
+        f"static inline {real} {prefix}_step({prefix}_state *s, {real} reference, {real} motor_speed)",
+        "{",
+    ]
     lines += [f"    const {real} {k.name} = {_literal(k.value, single)}; /* {k.meaning} */" for k in program.constants]
     lines += _statements(program.body, "c", constants, single, "    ")
     lines += ["    return torque;", "}", "", f"#endif /* {guard} */", ""]
@@ -223,15 +244,28 @@ def python_module(controller: SampledController, provenance: Provenance) -> str:
     lines += ['"""The sampled speed controller: Controller().step(reference, motor_speed) -> torque command."""', ""]
     lines += [f"{k.name.upper()} = {_g(k.value)}  # {k.meaning}" for k in program.constants]
     fields = ", ".join(f'"{f.name}"' for f in program.state)
-    lines += ["", "", "class Controller:",
-              '    """One instance per drive; step() once per sample."""', "",
-              f"    __slots__ = ({fields},)", "",
-              "    def __init__(self):", "        self.reset()", "",
-              "    def reset(self):", '        """The controller at rest: call before the first sample."""']
+    lines += [
+        "",
+        "",
+        "class Controller:",
+        '    """One instance per drive; step() once per sample."""',
+        "",
+        f"    __slots__ = ({fields},)",
+        "",
+        "    def __init__(self):",
+        "        self.reset()",
+        "",
+        "    def reset(self):",
+        '        """The controller at rest: call before the first sample."""',
+    ]
     lines += [f"        self.{f.name} = 0.0  # {f.meaning}" for f in program.state]
-    lines += ["", "    def step(self, reference, motor_speed):",
-              '        """Reference and measured motor speed, rad/s; returns the torque command, N m."""',
-              "        reference = float(reference)", "        motor_speed = float(motor_speed)"]
+    lines += [
+        "",
+        "    def step(self, reference, motor_speed):",
+        '        """Reference and measured motor speed, rad/s; returns the torque command, N m."""',
+        "        reference = float(reference)",
+        "        motor_speed = float(motor_speed)",
+    ]
     lines += _statements(program.body, "python", constants, False, "        ")
     lines += ["        return torque", ""]
     return "\n".join(lines)
@@ -255,8 +289,10 @@ def c_test_driver(prefix: str, header: str, single: bool = False) -> str:
     `./check VECTORS.csv` exits 0 when every torque lies within DRIVER_TOLERANCE of the vectors' peak."""
     prefix = check_prefix(prefix)
     if not HEADER_NAME.fullmatch(header):
-        raise CdmError(f"header {comment_text(header)!r}: the test driver includes the header by a plain file "
-                       "name (letters, digits, _ . -, ending in .h)")
+        raise CdmError(
+            f"header {comment_text(header)!r}: the test driver includes the header by a plain file "
+            "name (letters, digits, _ . -, ending in .h)"
+        )
     real = "float" if single else "double"
     tolerance = DRIVER_TOLERANCE[single]
     return f"""/*

@@ -26,8 +26,8 @@ from typing import Literal
 import numpy as np
 
 from ...errors import CdmError, InfeasibleDesign
-from ..response import SETTLING_BAND
 from ..numerics.linalg import expm
+from ..response import SETTLING_BAND
 from .twomass import TwoMassDesign
 
 Method = Literal["tustin", "zoh"]
@@ -85,7 +85,7 @@ def _controllable(num: np.ndarray, den: np.ndarray):
     """Controller canonical (A, B, C, D) of a proper num/den, as scipy.signal.tf2ss builds it."""
     num = np.atleast_1d(np.asarray(num, dtype=float))
     den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
-    num = np.concatenate((np.zeros(max(den.size - num.size, 0)), num))[-den.size:]
+    num = np.concatenate((np.zeros(max(den.size - num.size, 0)), num))[-den.size :]
     num, den = num / den[0], den / den[0]
     n = den.size - 1
     d = np.array([[num[0]]])
@@ -192,6 +192,7 @@ def _controller_in_w(g, sample_time: float, method: Method):
     """C_y = (Kd s^2 + Kp s + Ki) / (s (Td s + 1)) in w: Tustin is s = (2/T) w exactly; ZOH by _zoh_in_w."""
     num, den = np.array([g.Kd, g.Kp, g.Ki]), np.polymul([1.0, 0.0], [g.Td, 1.0]) if g.Td else np.array([1.0, 0.0])
     if method == "tustin":
+
         def scaled(p):
             return p * (2.0 / sample_time) ** np.arange(p.size - 1, -1, -1)
 
@@ -200,8 +201,7 @@ def _controller_in_w(g, sample_time: float, method: Method):
     return _zoh_in_w(a, b, c, float(np.squeeze(d)), sample_time)
 
 
-def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float, method: Method, loop_at,
-                     controller_z):
+def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float, method: Method, loop_at, controller_z):
     """Margins of L = C_y P on the unit circle, z = +-1 included, exactly in w (margins.sampled_margins);
     each crossing and peak is checked against L evaluated directly in z, and refused when they differ by
     more than 1e-6 plus the rounding error of the z-domain controller polynomials there."""
@@ -211,9 +211,17 @@ def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float,
     controller_num, controller_den = _controller_in_w(design.physical_gains, sample_time, method)
     num, den = np.polymul(controller_num, plant_num), np.polymul(controller_den, plant_den)
     margins = sampled_margins(num, den, sample_time)
-    checked = [w for w in (margins.phase_margin_frequency_rad_s, margins.gain_margin_frequency_rad_s,
-                           margins.ms_frequency_rad_s, margins.mt_frequency_rad_s, *margins.gain_crossings_rad_s)
-               if w is not None and 0 < w < math.pi / sample_time]
+    checked = [
+        w
+        for w in (
+            margins.phase_margin_frequency_rad_s,
+            margins.gain_margin_frequency_rad_s,
+            margins.ms_frequency_rad_s,
+            margins.mt_frequency_rad_s,
+            *margins.gain_crossings_rad_s,
+        )
+        if w is not None and 0 < w < math.pi / sample_time
+    ]
     if checked:
         nu = np.tan(np.asarray(checked) * sample_time / 2)
         in_w = np.polyval(num, 1j * nu) / np.polyval(den, 1j * nu)
@@ -225,7 +233,8 @@ def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float,
             raise InfeasibleDesign(
                 f"the margins of the loop sampled every {sample_time:g} leave floating point: the loop in w and "
                 f"in z differ by {float(np.max(np.abs(in_w - direct) / np.maximum(np.abs(direct), 1.0))):.2g} "
-                "(relative); a sample time nearer the loop's time scale keeps them")
+                "(relative); a sample time nearer the loop's time scale keeps them"
+            )
     return margins
 
 
@@ -245,13 +254,16 @@ def _observable(numerator: np.ndarray, denominator: np.ndarray):
     return a.T, c.T, b.T, d
 
 
-def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "tustin",
-                  requirements=None, output: str = "load") -> SampledDesign:
+def sample_design(
+    design: TwoMassDesign, sample_time: float, method: Method = "tustin", requirements=None, output: str = "load"
+) -> SampledDesign:
     """Discretize the physical controller, close the loop with the exact ZOH plant, and check it."""
     plant, g = design.plant, design.physical_gains
     if g.Td == 0 and g.Kd != 0:
-        raise CdmError("the i-pd controller has a pure derivative (Td = 0), which has no sampled form; "
-                       "use m-ipd, whose filter 1/(Td s + 1) makes it proper")
+        raise CdmError(
+            "the i-pd controller has a pure derivative (Td = 0), which has no sampled form; "
+            "use m-ipd, whose filter 1/(Td s + 1) makes it proper"
+        )
     controller_den = np.polymul([1.0, 0.0], [g.Td, 1.0]) if g.Td else np.array([1.0, 0.0])
     by, ad = _discretize([g.Kd, g.Kp, g.Ki], controller_den, sample_time, method)
     br, ad_r = _discretize([g.Ki], controller_den, sample_time, method)
@@ -297,27 +309,53 @@ def sample_design(design: TwoMassDesign, sample_time: float, method: Method = "t
             f"per resonance period, fewer than {SAMPLES_PER_RESONANCE}; the sampled loop departs from the design"
         )
     if undecided:
-        warnings.append(f"the sampled loop is on the stability boundary: its largest pole has |z| = {largest!r}, "
-                        "and the Routh test of the loop in w disagrees with that; it is treated as unstable")
+        warnings.append(
+            f"the sampled loop is on the stability boundary: its largest pole has |z| = {largest!r}, "
+            "and the Routh test of the loop in w disagrees with that; it is treated as unstable"
+        )
     elif not stable:
         warnings.append(f"the sampled loop is unstable: a closed-loop pole has |z| = {largest:.6g}")
     from .assessment import Requirements, degenerate_note, is_degenerate, requirement_checks
 
     # The spec's requirements hold for the loop as implemented, too; an unstable loop has no margins.
     metrics = responses[output]
-    checks = requirement_checks(requirements or Requirements(), metrics.overshoot_pct, metrics.settling_time_s,
-                                pm if stable else None, gm if stable else None,
-                                ms if stable else None, mt if stable else None)
+    checks = requirement_checks(
+        requirements or Requirements(),
+        metrics.overshoot_pct,
+        metrics.settling_time_s,
+        pm if stable else None,
+        gm if stable else None,
+        ms if stable else None,
+        mt if stable else None,
+    )
     degenerate = stable and is_degenerate(pm, ms, mt)
     if degenerate:
-        warnings.append(degenerate_note(pm, ms, mt, f"the loop sampled every {sample_time:g} is on the edge of "
-                                        "stability; a shorter sample time, or a more robust continuous design"))
+        warnings.append(
+            degenerate_note(
+                pm,
+                ms,
+                mt,
+                f"the loop sampled every {sample_time:g} is on the edge of "
+                "stability; a shorter sample time, or a more robust continuous design",
+            )
+        )
     return SampledDesign(
-        sample_time_s=sample_time, method=method, denominator=tuple(float(a) for a in ad),
+        sample_time_s=sample_time,
+        method=method,
+        denominator=tuple(float(a) for a in ad),
         # padded to the denominator's length, so that b_r[i] multiplies r[k-i]: a strictly proper
         # sampled part (ZOH of K_i/(s (Td s + 1))) starts at r[k-1]
-        reference_numerator=tuple(float(b) for b in pad(br)), feedback_numerator=tuple(float(b) for b in pad(by)),
-        stable=stable, largest_pole_magnitude=largest, phase_margin_deg=pm, gain_margin=gm, ms=ms, mt=mt,
-        load=responses["load"], drive=responses["drive"], warnings=tuple(warnings),
-        checks=tuple(checks), degenerate=degenerate,
+        reference_numerator=tuple(float(b) for b in pad(br)),
+        feedback_numerator=tuple(float(b) for b in pad(by)),
+        stable=stable,
+        largest_pole_magnitude=largest,
+        phase_margin_deg=pm,
+        gain_margin=gm,
+        ms=ms,
+        mt=mt,
+        load=responses["load"],
+        drive=responses["drive"],
+        warnings=tuple(warnings),
+        checks=tuple(checks),
+        degenerate=degenerate,
     )

@@ -35,12 +35,13 @@ assigned value again.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from ...errors import InfeasibleDesign
+from ..poly.ratios import coefficients_from_ratios
 from .twomass import (
     NOMINAL_GAMMA,
     MipdGains,
@@ -55,7 +56,6 @@ from .twomass import (
     tau_limits,
     verify_assignment,
 )
-from ..poly.ratios import coefficients_from_ratios
 
 NEGLIGIBLE_MOTOR = 1e-12  # smallest q, as NEGLIGIBLE_LOAD bounds 1 - q
 _TINY = np.finfo(float).tiny  # the smallest normal double: below it precision is lost
@@ -71,9 +71,13 @@ def check_numeric_range(plant: TwoMassPlant, gamma: Sequence[float]) -> None:
     jm, jl, ks = plant.Jm, plant.Jl, plant.Ks
     with np.errstate(all="ignore"):
         values = {
-            "Jm + Jl": jm + jl, "q = Jm/(Jm+Jl)": plant.q, "1 - q = Jl/(Jm+Jl)": jl / (jm + jl),
-            "w_a = sqrt(Ks/Jl)": plant.omega_a, "w_r = sqrt(Ks (1/Jm + 1/Jl))": plant.omega_r,
-            "Ks/Jm": ks / jm, "Ks/Jl": ks / jl,
+            "Jm + Jl": jm + jl,
+            "q = Jm/(Jm+Jl)": plant.q,
+            "1 - q = Jl/(Jm+Jl)": jl / (jm + jl),
+            "w_a = sqrt(Ks/Jl)": plant.omega_a,
+            "w_r = sqrt(Ks (1/Jm + 1/Jl))": plant.omega_r,
+            "Ks/Jm": ks / jm,
+            "Ks/Jl": ks / jl,
         }
         unit = coefficients_from_ratios(list(gamma), 1.0, 1.0)
     bad = [f"{name} = {value!r}" for name, value in values.items() if _out_of_range(float(value))]
@@ -98,13 +102,18 @@ def check_numeric_range(plant: TwoMassPlant, gamma: Sequence[float]) -> None:
 
 def check_design_range(design: TwoMassDesign) -> TwoMassDesign:
     """InfeasibleDesign (exit 3) when a gain, tau or a coefficient of the design is not a finite double."""
-    values = {"tau": design.tau.value, **{f"{k}* (normalized)": getattr(design.gains, k) for k in ("Kp", "Ki", "Kd", "Td")},
-              **{f"{k} (physical, (15)-(18))": getattr(design.physical_gains, k) for k in ("Kp", "Ki", "Kd", "Td")}}
+    values = {
+        "tau": design.tau.value,
+        **{f"{k}* (normalized)": getattr(design.gains, k) for k in ("Kp", "Ki", "Kd", "Td")},
+        **{f"{k} (physical, (15)-(18))": getattr(design.physical_gains, k) for k in ("Kp", "Ki", "Kd", "Td")},
+    }
     values.update({f"a_{len(design.coefficients) - 1 - i}": c for i, c in enumerate(design.coefficients)})
     bad = [f"{name} = {value!r}" for name, value in values.items() if not math.isfinite(value)]
     if bad:
-        raise InfeasibleDesign(f"the design leaves floating point: {'; '.join(bad)}; give the plant in units "
-                               "that keep the gains within double precision")
+        raise InfeasibleDesign(
+            f"the design leaves floating point: {'; '.join(bad)}; give the plant in units "
+            "that keep the gains within double precision"
+        )
     return design
 
 
@@ -112,15 +121,21 @@ DEFAULT_GAMMA = {"m-ipd": NOMINAL_GAMMA, "i-pd": NOMINAL_GAMMA[:3], "ip": NOMINA
 RATIO_COUNT = {"m-ipd": 4, "i-pd": 3, "ip": 2}
 
 
-def _finish(plant: TwoMassPlant, gamma, tau: TauChoice, gains: MipdGains, controller: str,
-            free: tuple[str, ...] = ()) -> TwoMassDesign:
+def _finish(
+    plant: TwoMassPlant, gamma, tau: TauChoice, gains: MipdGains, controller: str, free: tuple[str, ...] = ()
+) -> TwoMassDesign:
     closed = closed_loop_polynomial(plant.q, gains)
     error = verify_assignment(plant.q, gains, gamma, tau.value)
     return TwoMassDesign(
-        plant=plant, gamma=tuple(float(g) for g in gamma), tau=tau,
-        coefficients=tuple(float(c) for c in closed), gains=gains,
-        physical_gains=physical_gains(gains, plant), assignment_error=error,
-        controller=controller, free=free,
+        plant=plant,
+        gamma=tuple(float(g) for g in gamma),
+        tau=tau,
+        coefficients=tuple(float(c) for c in closed),
+        gains=gains,
+        physical_gains=physical_gains(gains, plant),
+        assignment_error=error,
+        controller=controller,
+        free=free,
     )
 
 
@@ -225,7 +240,8 @@ class Reachable:
         gaps = "; ".join(
             f"tau in ({t0:.6g}, {t1:.6g}) gives an unstable loop (gamma_4 from (28) is {g0:.4g} to {g1:.4g} "
             "there, too small for a Hurwitz P)"
-            for (t0, t1), (g0, g1) in zip(self.unstable_tau, self.unstable_gamma4))
+            for (t0, t1), (g0, g1) in zip(self.unstable_tau, self.unstable_gamma4)
+        )
         return parts + (f"; between them {gaps}" if gaps else "")
 
 
@@ -240,8 +256,9 @@ def _stability_edge(stable_at, inside: float, outside: float) -> float:
     return inside
 
 
-def _rise_time_near_edge(plant: TwoMassPlant, gamma3: Sequence[float], edge: float, inside: float,
-                         output: str) -> float:
+def _rise_time_near_edge(
+    plant: TwoMassPlant, gamma3: Sequence[float], edge: float, inside: float, output: str
+) -> float:
     """The rise time at the stable side of a stability edge (NaN if none can be had).
 
     On the edge itself the loop barely decays, so its step response does not settle within
@@ -256,8 +273,9 @@ def _rise_time_near_edge(plant: TwoMassPlant, gamma3: Sequence[float], edge: flo
     return float("nan")
 
 
-def reachable_rise_times(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, rises: np.ndarray,
-                         output: str) -> Reachable:
+def reachable_rise_times(
+    plant: TwoMassPlant, gamma3: Sequence[float], taus: np.ndarray, rises: np.ndarray, output: str
+) -> Reachable:
     """Group the scanned tau into stable runs, refine each run's ends, and take the rise-time range per run."""
     from ..poly.ratios import is_hurwitz
 
@@ -287,8 +305,9 @@ def reachable_rise_times(plant: TwoMassPlant, gamma3: Sequence[float], taus: np.
     return Reachable(tuple(intervals), tuple(gaps), tuple(gamma4))
 
 
-def design_for_rise_time(plant: TwoMassPlant, gamma3: Sequence[float], rise_time_s: float, output: str = "load",
-                         points: int = 160) -> tuple[TwoMassDesign, Reachable]:
+def design_for_rise_time(
+    plant: TwoMassPlant, gamma3: Sequence[float], rise_time_s: float, output: str = "load", points: int = 160
+) -> tuple[TwoMassDesign, Reachable]:
     """m-IPD with gamma_4 free whose `output` speed rises in exactly rise_time_s (to 1e-9 relative, never slower).
 
     The rise time is not monotone in tau and the stable set is not an interval, so tau is
@@ -330,8 +349,14 @@ def design_for_rise_time(plant: TwoMassPlant, gamma3: Sequence[float], rise_time
     return max(candidates, key=lambda c: c[0] if c[0] is not None else -np.inf)[1], reachable
 
 
-def design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float], free: Sequence[str] = (),
-                    rise_time_s: float | None = None, output: str = "load"):
+def design_two_mass(
+    plant: TwoMassPlant,
+    controller: str,
+    gamma: Sequence[float],
+    free: Sequence[str] = (),
+    rise_time_s: float | None = None,
+    output: str = "load",
+):
     """Dispatch on the family; returns (design, Reachable or None). Plants and ratios that leave
     floating point, and designs whose numbers do, are InfeasibleDesign (exit 3)."""
     from .assessment import plant_warnings
@@ -340,7 +365,9 @@ def design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float]
     try:
         design, reachable = _design_two_mass(plant, controller, gamma, free, rise_time_s, output)
     except (OverflowError, ZeroDivisionError, FloatingPointError) as exc:
-        raise InfeasibleDesign(f"the design leaves floating point ({exc}) for this plant and gamma = {list(gamma)}") from None
+        raise InfeasibleDesign(
+            f"the design leaves floating point ({exc}) for this plant and gamma = {list(gamma)}"
+        ) from None
     except InfeasibleDesign as exc:
         # A unit slip is the likelier cause of an infeasible plant than the design: say so.
         notes = plant_warnings(plant)
@@ -350,8 +377,14 @@ def design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float]
     return check_design_range(design), reachable
 
 
-def _design_two_mass(plant: TwoMassPlant, controller: str, gamma: Sequence[float], free: Sequence[str],
-                     rise_time_s: float | None, output: str):
+def _design_two_mass(
+    plant: TwoMassPlant,
+    controller: str,
+    gamma: Sequence[float],
+    free: Sequence[str],
+    rise_time_s: float | None,
+    output: str,
+):
     from .twomass import design_mipd
 
     if controller == "ip":

@@ -26,8 +26,8 @@ by the data, and the fit refuses it rather than print it.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
@@ -35,8 +35,17 @@ from ...errors import InfeasibleDesign, SpecError
 from .as_built import DrivePlant
 
 PARAMETERS = ("Jm", "Jl", "Ks", "cs", "torque_lag_s", "delay_s")
-UNITS = {"Jm": "kg m^2", "Jl": "kg m^2", "Ks": "N m/rad", "cs": "N m s/rad", "torque_lag_s": "s",
-         "delay_s": "s", "omega_a": "rad/s", "omega_r": "rad/s", "q": ""}
+UNITS = {
+    "Jm": "kg m^2",
+    "Jl": "kg m^2",
+    "Ks": "N m/rad",
+    "cs": "N m s/rad",
+    "torque_lag_s": "s",
+    "delay_s": "s",
+    "omega_a": "rad/s",
+    "omega_r": "rad/s",
+    "q": "",
+}
 MIN_POINTS = 20
 # Above 50 % at 1 sigma the data cannot tell the value from half or twice it.
 MAX_RELATIVE_SIGMA = 0.5
@@ -108,8 +117,12 @@ class DriveFit:
     def describes_data(self) -> bool:
         """The rms misfit within FIT_LIMIT_DB and FIT_LIMIT_DEG, and no local misfit beyond
         LOCAL_LIMIT_DB or LOCAL_LIMIT_DEG (a resonance the model lacks hides under a small rms)."""
-        return (self.rms_error_db <= FIT_LIMIT_DB and self.rms_error_deg <= FIT_LIMIT_DEG
-                and self.local_error_db <= LOCAL_LIMIT_DB and self.local_error_deg <= LOCAL_LIMIT_DEG)
+        return (
+            self.rms_error_db <= FIT_LIMIT_DB
+            and self.rms_error_deg <= FIT_LIMIT_DEG
+            and self.local_error_db <= LOCAL_LIMIT_DB
+            and self.local_error_deg <= LOCAL_LIMIT_DEG
+        )
 
     @property
     def omega_a(self) -> float:
@@ -130,8 +143,14 @@ class DriveFit:
 
 
 def _plant(values: Mapping[str, float]) -> DrivePlant:
-    return DrivePlant(Jm=values["Jm"], Jl=values["Jl"], Ks=values["Ks"], cs=values["cs"],
-                      torque_lag_s=values["torque_lag_s"], delay_s=values["delay_s"])
+    return DrivePlant(
+        Jm=values["Jm"],
+        Jl=values["Jl"],
+        Ks=values["Ks"],
+        cs=values["cs"],
+        torque_lag_s=values["torque_lag_s"],
+        delay_s=values["delay_s"],
+    )
 
 
 def check_measurement(omega: np.ndarray, response: np.ndarray) -> None:
@@ -152,8 +171,8 @@ def _vertex(x: np.ndarray, y: np.ndarray, i: int) -> float:
     """Abscissa of the parabola through three points around index i (the extremum between samples)."""
     if i == 0 or i == len(x) - 1:
         return float(x[i])
-    x0, x1, x2 = x[i - 1: i + 2]
-    y0, y1, y2 = y[i - 1: i + 2]
+    x0, x1, x2 = x[i - 1 : i + 2]
+    y0, y1, y2 = y[i - 1 : i + 2]
     denominator = (x0 - x1) * (x0 - x2) * (x1 - x2)
     a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / denominator
     b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / denominator
@@ -171,8 +190,13 @@ def _crossing(log_w: np.ndarray, level: np.ndarray, start: int, step: int, thres
     return None
 
 
-def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float] | None = None,
-             with_lag: bool = False, with_delay: bool = False) -> Features:
+def features(
+    omega: np.ndarray,
+    response: np.ndarray,
+    fixed: Mapping[str, float] | None = None,
+    with_lag: bool = False,
+    with_delay: bool = False,
+) -> Features:
     """Starting values from the shape of |G| w (module docstring); refuses a band without notch or peak."""
     fixed = fixed or {}
     log_w = np.log(omega)
@@ -183,12 +207,14 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
         raise UndeterminedParameter(
             f"no resonance peak of |G| w inside the measured band {band}: the sweep must extend "
             "above the resonance w_r to determine Jm, Jl and Ks (or the shaft damps the resonance "
-            "out, and the drive acts as one inertia)")
+            "out, and the drive acts as one inertia)"
+        )
     notch = int(np.argmin(inertia[:peak]))
     if notch == 0:
         raise UndeterminedParameter(
             f"no anti-resonance (notch of |G| w) below the resonance inside the measured band {band}: "
-            "Jl and Ks cannot be determined; the sweep must start below the notch w_a")
+            "Jl and Ks cannot be determined; the sweep must start below the notch w_a"
+        )
     omega_a = math.exp(_vertex(log_w, inertia, notch))
     omega_r = math.exp(_vertex(log_w, inertia, peak))
     if not omega_a < omega_r:
@@ -197,8 +223,10 @@ def features(omega: np.ndarray, response: np.ndarray, fixed: Mapping[str, float]
     below = omega < omega_a / 2
     # Far below the notch G = 1/(j w J): j G is positive real. A negative one is a sign slip.
     if np.count_nonzero(below) >= 3 and np.mean((1j * response[below] / np.abs(response[below])).real) < 0:
-        raise BadMeasurement("the phase below the notch is near +90 deg, not -90 deg: the response looks inverted; "
-                        "it must be motor speed over torque command, with speed and torque of one sign convention")
+        raise BadMeasurement(
+            "the phase below the notch is near +90 deg, not -90 deg: the response looks inverted; "
+            "it must be motor speed over torque command, with speed and torque of one sign convention"
+        )
 
     # |G| w = h(w)/Jm for the undamped model without lag, h = |w_a^2 - w^2| / |w_r^2 - w^2|.
     # Below the notch h -> q and |G| w -> 1/J, above the peak h -> 1 and |G| w -> 1/Jm:
@@ -316,7 +344,9 @@ def _checked_fixed(fixed: Mapping[str, float] | None) -> dict[str, float]:
             raise SpecError(f"--fix {name}: not a model parameter; choose from {', '.join(PARAMETERS)}")
         floor_ok = value > 0 if name in ("Jm", "Jl", "Ks") else value >= 0
         if not (floor_ok and math.isfinite(value)):
-            raise SpecError(f"--fix {name}={value}: must be {'positive' if name in ('Jm', 'Jl', 'Ks') else 'non-negative'} and finite")
+            raise SpecError(
+                f"--fix {name}={value}: must be {'positive' if name in ('Jm', 'Jl', 'Ks') else 'non-negative'} and finite"
+            )
     return fixed
 
 
@@ -331,8 +361,9 @@ def _relative_sigma(values: dict[str, float], fitted: tuple[str, ...], covarianc
     return sigma
 
 
-def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
-              fixed: Mapping[str, float] | None = None) -> DriveFit:
+def fit_drive(
+    omega, response, with_lag: bool = False, with_delay: bool = False, fixed: Mapping[str, float] | None = None
+) -> DriveFit:
     """Identify the damped two-mass drive from its frequency response.
 
     Parameters
@@ -370,9 +401,11 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
         held = ", ".join(f"{k}={v:g}" for k, v in fixed.items())
         bad = ", ".join(f"{n} = {base[n]:g}" for n, v in zip(fitted, x0) if not np.isfinite(v))
         check = "the fixed values and their units (kg m^2, N m/rad, s)" if fixed else "the units of the measurement"
-        raise InfeasibleDesign(f"the starting values read from the measurement (from {omega[0]:.3g} to "
-                               f"{omega[-1]:.3g} rad/s){' with ' + held + ' fixed' if fixed else ''} leave "
-                               f"floating point ({bad}): check {check}")
+        raise InfeasibleDesign(
+            f"the starting values read from the measurement (from {omega[0]:.3g} to "
+            f"{omega[-1]:.3g} rad/s){' with ' + held + ' fixed' if fixed else ''} leave "
+            f"floating point ({bad}): check {check}"
+        )
 
     def model(x: np.ndarray) -> np.ndarray:
         values = dict(base)
@@ -403,12 +436,22 @@ def fit_drive(omega, response, with_lag: bool = False, with_delay: bool = False,
     sigma = _relative_sigma(values, fitted, covariance)
     plant = _plant(values)
     result = DriveFit(
-        plant=plant, fitted=fitted, fixed=dict((k, v) for k, v in fixed.items()), with_lag=with_lag,
-        with_delay=with_delay, relative_sigma=sigma, covariance=covariance, points=n,
+        plant=plant,
+        fitted=fitted,
+        fixed=dict((k, v) for k, v in fixed.items()),
+        with_lag=with_lag,
+        with_delay=with_delay,
+        relative_sigma=sigma,
+        covariance=covariance,
+        points=n,
         rms_error_db=float(20 / math.log(10) * math.sqrt(np.mean(residual[:n] ** 2))),
         rms_error_deg=float(math.degrees(math.sqrt(np.mean(residual[n:] ** 2)))),
-        residual_correlation=correlation, sigma_inflation=math.sqrt(inflation),
-        start=start, evaluations=calls[0], **_local_misfit(omega, residual[:n], residual[n:]))
+        residual_correlation=correlation,
+        sigma_inflation=math.sqrt(inflation),
+        start=start,
+        evaluations=calls[0],
+        **_local_misfit(omega, residual[:n], residual[n:]),
+    )
     _refuse_undetermined(result, omega)
     return result
 
@@ -421,9 +464,12 @@ def _local_misfit(omega: np.ndarray, log_magnitude: np.ndarray, phase: np.ndarra
     db = np.convolve(np.abs(log_magnitude), kernel, mode="valid") * 20 / math.log(10)
     deg = np.degrees(np.convolve(np.abs(phase), kernel, mode="valid"))
     worst = int(np.argmax(np.maximum(db / LOCAL_LIMIT_DB, deg / LOCAL_LIMIT_DEG)))
-    return {"local_error_db": float(np.max(db)), "local_error_deg": float(np.max(deg)),
-            "local_error_frequency_rad_s": float(omega[worst + window // 2]),
-            "band_rad_s": (float(omega[0]), float(omega[-1]))}
+    return {
+        "local_error_db": float(np.max(db)),
+        "local_error_deg": float(np.max(deg)),
+        "local_error_frequency_rad_s": float(omega[worst + window // 2]),
+        "band_rad_s": (float(omega[0]), float(omega[-1])),
+    }
 
 
 def local_misfit_note(fit: DriveFit) -> str | None:
@@ -433,19 +479,26 @@ def local_misfit_note(fit: DriveFit) -> str | None:
     missing = " or ".join(o for o, on in (("--with-lag", not fit.with_lag), ("--with-delay", not fit.with_delay)) if on)
     low, high = math.log(fit.band_rad_s[0]), math.log(fit.band_rad_s[1])
     at_top = high > low and (math.log(fit.local_error_frequency_rad_s) - low) / (high - low) > 0.9
-    cause = (f"a phase lag growing to the top of the band, as a torque lag or a delay the model lacks gives: try {missing}"
-             if at_top and missing else "a mode the two-mass model lacks, such as a second resonance")
-    return (f"the model misses the measurement locally by {fit.local_error_db:.3g} dB and {fit.local_error_deg:.3g} "
-            f"deg near {fit.local_error_frequency_rad_s / (2 * math.pi):.4g} Hz (limits {LOCAL_LIMIT_DB:g} dB, "
-            f"{LOCAL_LIMIT_DEG:g} deg over {LOCAL_WINDOW} points): {cause}")
+    cause = (
+        f"a phase lag growing to the top of the band, as a torque lag or a delay the model lacks gives: try {missing}"
+        if at_top and missing
+        else "a mode the two-mass model lacks, such as a second resonance"
+    )
+    return (
+        f"the model misses the measurement locally by {fit.local_error_db:.3g} dB and {fit.local_error_deg:.3g} "
+        f"deg near {fit.local_error_frequency_rad_s / (2 * math.pi):.4g} Hz (limits {LOCAL_LIMIT_DB:g} dB, "
+        f"{LOCAL_LIMIT_DEG:g} deg over {LOCAL_WINDOW} points): {cause}"
+    )
 
 
 def systematic_note(fit: DriveFit) -> str:
     """Why errors were widened: residuals that follow a pattern rather than noise."""
     missing = " or ".join(o for o, on in (("--with-lag", not fit.with_lag), ("--with-delay", not fit.with_delay)) if on)
-    return (f"the residuals are systematic (lag-1 correlation {fit.residual_correlation:.2f}, 1-sigma errors "
-            f"widened x{fit.sigma_inflation:.3g}): the model misses part of the measurement"
-            + (f"; try {missing}" if missing else ""))
+    return (
+        f"the residuals are systematic (lag-1 correlation {fit.residual_correlation:.2f}, 1-sigma errors "
+        f"widened x{fit.sigma_inflation:.3g}): the model misses part of the measurement"
+        + (f"; try {missing}" if missing else "")
+    )
 
 
 _HINTS = {
@@ -461,14 +514,24 @@ def _refuse_undetermined(fit: DriveFit, omega: np.ndarray) -> None:
         return
     # The model's own misfit first, when there is one: a missing mode, lag or delay is the cause,
     # and the loose parameters follow from it (a wider sweep would not help).
-    causes = [note for note in (local_misfit_note(fit), systematic_note(fit)
-                                if fit.residual_correlation > SYSTEMATIC_CORRELATION else None) if note]
+    causes = [
+        note
+        for note in (
+            local_misfit_note(fit),
+            systematic_note(fit) if fit.residual_correlation > SYSTEMATIC_CORRELATION else None,
+        )
+        if note
+    ]
     lines = list(causes)
     for name in loose:
         error = fit.relative_sigma[name]
         size = "unbounded" if not math.isfinite(error) else f"{100 * error:.3g} %"
-        hint = _HINTS.get(name, f"the band {omega[0]:.4g}-{omega[-1]:.4g} rad/s does not pin it down; "
-                                + ("hold it" if causes else "widen the sweep or hold it") + f" with --fix {name}=VALUE")
+        hint = _HINTS.get(
+            name,
+            f"the band {omega[0]:.4g}-{omega[-1]:.4g} rad/s does not pin it down; "
+            + ("hold it" if causes else "widen the sweep or hold it")
+            + f" with --fix {name}=VALUE",
+        )
         lines.append(f"{name} is not determined by the data (1-sigma relative error {size}): {hint}")
     raise UndeterminedParameter("\n".join(lines))
 

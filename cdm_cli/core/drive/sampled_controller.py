@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, Optional, Union
+from typing import Literal, Union
 
 from ...errors import CdmError
 
@@ -62,8 +62,8 @@ class Op:
     """A binary operation (+, -, *, >, <, and, or), always written with parentheses."""
 
     op: str
-    left: "Expr"
-    right: "Expr"
+    left: Expr
+    right: Expr
 
 
 @dataclass(frozen=True)
@@ -75,16 +75,16 @@ class Num:
 
 @dataclass(frozen=True)
 class Negate:
-    operand: "Expr"
+    operand: Expr
 
 
 @dataclass(frozen=True)
 class Choose:
     """condition ? then : otherwise."""
 
-    condition: "Expr"
-    then: "Expr"
-    otherwise: "Expr"
+    condition: Expr
+    then: Expr
+    otherwise: Expr
 
 
 Expr = Union[Ref, Num, Op, Negate, Choose]
@@ -156,23 +156,38 @@ class SampledController:
     Kp: float
     Kd: float
     Td: float
-    torque_max: Optional[float] = None
+    torque_max: float | None = None
     anti_windup: str = "clamp"
-    tracking_time_s: Optional[float] = None  # back-calculation only; None: the default
+    tracking_time_s: float | None = None  # back-calculation only; None: the default
 
     def __post_init__(self):
         if self.anti_windup not in ANTI_WINDUP_MODES:
             raise CdmError(f"anti-windup {self.anti_windup!r}: expected one of {', '.join(ANTI_WINDUP_MODES)}")
         if self.Td == 0 and self.Kd != 0:
-            raise CdmError("the i-pd controller has a pure derivative (Td = 0), which has no sampled form; "
-                           "use m-ipd, whose filter 1/(Td s + 1) makes it proper")
+            raise CdmError(
+                "the i-pd controller has a pure derivative (Td = 0), which has no sampled form; "
+                "use m-ipd, whose filter 1/(Td s + 1) makes it proper"
+            )
 
     @classmethod
-    def from_gains(cls, gains, sample_time_s: float, torque_max: Optional[float] = None,
-                   anti_windup: str = "clamp", tracking_time_s: Optional[float] = None) -> "SampledController":
-        return cls(sample_time_s=float(sample_time_s), Ki=float(gains.Ki), Kp=float(gains.Kp),
-                   Kd=float(gains.Kd), Td=float(gains.Td), torque_max=torque_max, anti_windup=anti_windup,
-                   tracking_time_s=tracking_time_s)
+    def from_gains(
+        cls,
+        gains,
+        sample_time_s: float,
+        torque_max: float | None = None,
+        anti_windup: str = "clamp",
+        tracking_time_s: float | None = None,
+    ) -> SampledController:
+        return cls(
+            sample_time_s=float(sample_time_s),
+            Ki=float(gains.Ki),
+            Kp=float(gains.Kp),
+            Kd=float(gains.Kd),
+            Td=float(gains.Td),
+            torque_max=torque_max,
+            anti_windup=anti_windup,
+            tracking_time_s=tracking_time_s,
+        )
 
     @property
     def tracking_time(self) -> float:
@@ -198,12 +213,16 @@ class SampledController:
 
     def constants(self) -> tuple[Constant, ...]:
         T, td = self.sample_time_s, self.Td
-        items = [Constant("ki_half", self.Ki * T / 2.0, "Ki T/2, N m/rad per rad/s of error"),
-                 Constant("kp", self.Kp, "Kp, N m s/rad")]
+        items = [
+            Constant("ki_half", self.Ki * T / 2.0, "Ki T/2, N m/rad per rad/s of error"),
+            Constant("kp", self.Kp, "Kp, N m s/rad"),
+        ]
         if self.filtered:
-            items += [Constant("a_f", (2.0 * td - T) / (2.0 * td + T), "filter pole (2 Td - T)/(2 Td + T), 1"),
-                      Constant("b_f", T / (2.0 * td + T), "filter gain T/(2 Td + T), 1"),
-                      Constant("c_d", 2.0 * self.Kd / (2.0 * td + T), "derivative 2 Kd/(2 Td + T), N m s/rad")]
+            items += [
+                Constant("a_f", (2.0 * td - T) / (2.0 * td + T), "filter pole (2 Td - T)/(2 Td + T), 1"),
+                Constant("b_f", T / (2.0 * td + T), "filter gain T/(2 Td + T), 1"),
+                Constant("c_d", 2.0 * self.Kd / (2.0 * td + T), "derivative 2 Kd/(2 Td + T), N m s/rad"),
+            ]
         if self.torque_max is not None:
             items.append(Constant("torque_max", float(self.torque_max), "torque limit, N m"))
             if self.anti_windup == "back-calculation":
@@ -211,13 +230,17 @@ class SampledController:
         return tuple(items)
 
     def state_fields(self) -> tuple[StateField, ...]:
-        fields = [StateField("integral", "J = I - Kp r, I the integral Ki int(r - y) dt, N m"),
-                  StateField("reference", "r[k-1], rad/s"),
-                  StateField("error", "e[k-1] = r - y, rad/s")]
+        fields = [
+            StateField("integral", "J = I - Kp r, I the integral Ki int(r - y) dt, N m"),
+            StateField("reference", "r[k-1], rad/s"),
+            StateField("error", "e[k-1] = r - y, rad/s"),
+        ]
         if self.filtered:
-            fields += [StateField("speed", "y[k-1], rad/s"),
-                       StateField("filter_input", "w[k-1] = I - Kp y, N m"),
-                       StateField("command", "u[k-1], the filter's output (before the limit), N m")]
+            fields += [
+                StateField("speed", "y[k-1], rad/s"),
+                StateField("filter_input", "w[k-1] = I - Kp y, N m"),
+                StateField("command", "u[k-1], the filter's output (before the limit), N m"),
+            ]
         elif self.limited and self.anti_windup == "back-calculation":
             fields.append(StateField("command", "u[k-1] before the limit, N m"))
         if self.limited and self.anti_windup == "back-calculation":
@@ -244,8 +267,10 @@ class SampledController:
             w = _add(Ref("integral"), _mul(k("kp"), Ref("e")))
             if not self.filtered:
                 return [("u", w)]
-            u = _sub(_add(_mul(k("a_f"), s("command")), _mul(k("b_f"), _add(Ref("w"), s("filter_input")))),
-                     _mul(k("c_d"), _sub(y, s("speed"))))
+            u = _sub(
+                _add(_mul(k("a_f"), s("command")), _mul(k("b_f"), _add(Ref("w"), s("filter_input")))),
+                _mul(k("c_d"), _sub(y, s("speed"))),
+            )
             return [("w", w), ("u", u)]
 
         body += [Let(name, value, reassigned=clamp) for name, value in command_of()]
@@ -256,11 +281,26 @@ class SampledController:
             body.append(When(Op("or", high, low), tuple(again)))
         if self.limited:
             limit = k("torque_max")
-            body.append(Let("torque", Choose(Op(">", Ref("u"), limit), limit,
-                                             Choose(Op("<", Ref("u"), Negate(limit)), Negate(limit), Ref("u")))))
+            body.append(
+                Let(
+                    "torque",
+                    Choose(
+                        Op(">", Ref("u"), limit),
+                        limit,
+                        Choose(Op("<", Ref("u"), Negate(limit)), Negate(limit), Ref("u")),
+                    ),
+                )
+            )
         else:
             body.append(Let("torque", Ref("u")))
-        updates = {"integral": Ref("integral"), "reference": r, "error": Ref("e"), "speed": y, "filter_input": Ref("w"),
-                   "command": Ref("u"), "torque": Ref("torque")}
+        updates = {
+            "integral": Ref("integral"),
+            "reference": r,
+            "error": Ref("e"),
+            "speed": y,
+            "filter_input": Ref("w"),
+            "command": Ref("u"),
+            "torque": Ref("torque"),
+        }
         body += [Let(f.name, updates[f.name], state=True) for f in self.state_fields()]
         return Program(self.constants(), self.state_fields(), tuple(body))

@@ -27,15 +27,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
 from ...errors import InfeasibleDesign
-from .as_built import DrivePlant
 from ..numerics.linalg import expm
 from ..numerics.margins import Margins
 from ..response import StepMetrics
+from .as_built import DrivePlant
 from .sampled_controller import SampledController
 from .sampled_simulation import drive_state_space, linear_loop_matrix, sampled_plant
 
@@ -52,16 +51,16 @@ class SampledActual:
     computation_delay: int
     stable: bool
     largest_pole_magnitude: float
-    margins: Optional[Margins]  # None when unstable
-    delay_margin_s: Optional[float]
-    load: Optional[StepMetrics]
-    drive: Optional[StepMetrics]
-    disturbance: Optional[dict]  # {"load", "drive"}: DisturbanceMetrics of the load-torque step
+    margins: Margins | None  # None when unstable
+    delay_margin_s: float | None
+    load: StepMetrics | None
+    drive: StepMetrics | None
+    disturbance: dict | None  # {"load", "drive"}: DisturbanceMetrics of the load-torque step
     load_torque: float
     warnings: tuple[str, ...] = ()
 
     @property
-    def delay_margin_samples(self) -> Optional[float]:
+    def delay_margin_samples(self) -> float | None:
         return None if self.delay_margin_s is None else self.delay_margin_s / self.sample_time_s
 
 
@@ -94,11 +93,11 @@ def loop_in_w(plant: DrivePlant, controller: SampledController, computation_dela
         raise InfeasibleDesign(
             f"the measurement and computation delays are {shift} samples of {controller.sample_time_s:g} s: the "
             f"margins of the sampled loop are computed exactly up to {MAX_DELAY_SAMPLES} samples of delay, where "
-            "its polynomials in w stay within floating point; give a longer sample time")
+            "its polynomials in w stay within floating point; give a longer sample time"
+        )
     delay_num, delay_den = np.poly(np.ones(shift)), np.poly(-np.ones(shift))  # ((1 - w)/(1 + w))^shift
     delay_num = delay_num * (-1.0) ** shift
-    return (np.polymul(np.polymul(c_num, plant_num), delay_num),
-            np.polymul(np.polymul(c_den, plant_den), delay_den))
+    return (np.polymul(np.polymul(c_num, plant_num), delay_num), np.polymul(np.polymul(c_den, plant_den), delay_den))
 
 
 def loop_in_z(plant: DrivePlant, controller: SampledController, computation_delay: int, omega) -> np.ndarray:
@@ -107,8 +106,9 @@ def loop_in_z(plant: DrivePlant, controller: SampledController, computation_dela
     model = sampled_plant(plant, T)
     z = np.exp(1j * np.atleast_1d(np.asarray(omega, dtype=float)) * T)
     n = model.phi.shape[0]
-    states = np.linalg.solve(z[:, None, None] * np.eye(n) - model.phi,
-                             np.broadcast_to(model.gamma[:, :1], (z.size, n, 1)))
+    states = np.linalg.solve(
+        z[:, None, None] * np.eye(n) - model.phi, np.broadcast_to(model.gamma[:, :1], (z.size, n, 1))
+    )
     measured = states[:, :, 0] @ model.c_p + model.d_p[0]
     s = 2.0 / T * (z - 1.0) / (z + 1.0)
     c = controller
@@ -122,9 +122,17 @@ def _checked_margins(plant, controller, computation_delay) -> Margins:
     T = controller.sample_time_s
     num, den = loop_in_w(plant, controller, computation_delay)
     margins = sampled_margins(num, den, T)
-    frequencies = [w for w in (margins.phase_margin_frequency_rad_s, margins.gain_margin_frequency_rad_s,
-                               margins.ms_frequency_rad_s, margins.mt_frequency_rad_s, *margins.gain_crossings_rad_s)
-                   if w is not None and 0 < w < math.pi / T]
+    frequencies = [
+        w
+        for w in (
+            margins.phase_margin_frequency_rad_s,
+            margins.gain_margin_frequency_rad_s,
+            margins.ms_frequency_rad_s,
+            margins.mt_frequency_rad_s,
+            *margins.gain_crossings_rad_s,
+        )
+        if w is not None and 0 < w < math.pi / T
+    ]
     if frequencies:
         nu = np.tan(np.asarray(frequencies) * T / 2)
         in_w = np.polyval(num, 1j * nu) / np.polyval(den, 1j * nu)
@@ -134,21 +142,26 @@ def _checked_margins(plant, controller, computation_delay) -> Margins:
             raise InfeasibleDesign(
                 f"the margins of the loop sampled every {T:g} s on the drive as built leave floating point: "
                 f"the loop in w and in z differ by {error:.2g} (relative); a sample time nearer the loop's "
-                "time scale keeps them")
+                "time scale keeps them"
+            )
     return margins
 
 
-def _delay_margin(margins: Margins) -> Optional[float]:
+def _delay_margin(margins: Margins) -> float | None:
     """min over the |L| = 1 crossings of PM_i / w_i (PM_i taken in [0, 360) deg), s; None without crossings."""
-    pairs = [(pm, w) for pm, w in zip(margins.phase_margins_deg, margins.gain_crossings_rad_s)
-             if pm is not None and w is not None and w > 0]
+    pairs = [
+        (pm, w)
+        for pm, w in zip(margins.phase_margins_deg, margins.gain_crossings_rad_s)
+        if pm is not None and w is not None and w > 0
+    ]
     if not pairs:
         return None
     return min(math.radians(pm % 360.0) / w for pm, w in pairs)
 
 
-def sampled_actual(plant: DrivePlant, controller: SampledController, computation_delay: int,
-                   load_torque: float) -> SampledActual:
+def sampled_actual(
+    plant: DrivePlant, controller: SampledController, computation_delay: int, load_torque: float
+) -> SampledActual:
     """The sampled loop on the drive as built, linear (module docstring)."""
     from .as_built_response import sampled_disturbance_metrics, sampled_step_metrics
     from .sampled_simulation import simulate_sampled
@@ -160,23 +173,54 @@ def sampled_actual(plant: DrivePlant, controller: SampledController, computation
     margins = _checked_margins(plant, linear, computation_delay)
     warnings = []
     if margins.stable != stable:
-        warnings.append(f"the sampled loop on the drive as built is on the stability boundary: its largest pole "
-                        f"has |z| = {largest!r}, and the Routh test of the loop in w disagrees; it is treated as "
-                        "unstable")
+        warnings.append(
+            f"the sampled loop on the drive as built is on the stability boundary: its largest pole "
+            f"has |z| = {largest!r}, and the Routh test of the loop in w disagrees; it is treated as "
+            "unstable"
+        )
         stable = False
     if not stable:
-        return SampledActual(T, computation_delay, False, largest, None, None, None, None, None, load_torque,
-                             tuple(warnings))
+        return SampledActual(
+            T, computation_delay, False, largest, None, None, None, None, None, load_torque, tuple(warnings)
+        )
     count = int(min(max(12.0 / -math.log(largest), 200), _MAX_SAMPLES)) if largest > 0 else 200
     duration = (count - 1) * T
-    step = simulate_sampled(plant, linear, reference=1.0, load_torque=0.0, load_at_s=0.0, duration_s=duration,
-                            computation_delay=computation_delay)
-    load = simulate_sampled(plant, linear, reference=0.0, load_torque=load_torque, load_at_s=0.0,
-                            duration_s=duration, computation_delay=computation_delay)
-    metrics = {name: sampled_step_metrics(step.t, speed, 1.0)
-               for name, speed in (("load", step.load_speed), ("drive", step.motor_speed))}
-    disturbance = {name: sampled_disturbance_metrics(load.t, speed)
-                   for name, speed in (("load", load.load_speed), ("drive", load.motor_speed))}
-    return SampledActual(T, computation_delay, True, largest, margins, _delay_margin(margins), metrics["load"],
-                         metrics["drive"], disturbance, load_torque, tuple(warnings))
-
+    step = simulate_sampled(
+        plant,
+        linear,
+        reference=1.0,
+        load_torque=0.0,
+        load_at_s=0.0,
+        duration_s=duration,
+        computation_delay=computation_delay,
+    )
+    load = simulate_sampled(
+        plant,
+        linear,
+        reference=0.0,
+        load_torque=load_torque,
+        load_at_s=0.0,
+        duration_s=duration,
+        computation_delay=computation_delay,
+    )
+    metrics = {
+        name: sampled_step_metrics(step.t, speed, 1.0)
+        for name, speed in (("load", step.load_speed), ("drive", step.motor_speed))
+    }
+    disturbance = {
+        name: sampled_disturbance_metrics(load.t, speed)
+        for name, speed in (("load", load.load_speed), ("drive", load.motor_speed))
+    }
+    return SampledActual(
+        T,
+        computation_delay,
+        True,
+        largest,
+        margins,
+        _delay_margin(margins),
+        metrics["load"],
+        metrics["drive"],
+        disturbance,
+        load_torque,
+        tuple(warnings),
+    )

@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
 import numpy as np
 
 from ...errors import InfeasibleDesign
-from .as_built import DrivePlant
 from ..numerics.linalg import expm
+from .as_built import DrivePlant
 from .sampled_controller import SampledController
 from .simulate import Trace
 
@@ -119,9 +120,16 @@ def sampled_plant(plant: DrivePlant, sample_time_s: float) -> SampledPlant:
     return SampledPlant(phi, gamma, c, np.zeros(2), delay.lag)
 
 
-def simulate_sampled(plant: DrivePlant, controller: SampledController, *, reference: float,
-                     load_torque: float, load_at_s: float, duration_s: float,
-                     computation_delay: int) -> SampledTrace:
+def simulate_sampled(
+    plant: DrivePlant,
+    controller: SampledController,
+    *,
+    reference: float,
+    load_torque: float,
+    load_at_s: float,
+    duration_s: float,
+    computation_delay: int,
+) -> SampledTrace:
     """The closed loop from rest over [0, duration] at the samples (module docstring)."""
     from .codegen import python_controller
 
@@ -165,19 +173,35 @@ def _trace(plant, controller, states, measured, command, applied, r, load_torque
         shaft = plant.Ks * states[:, 2] + plant.cs * (states[:, 0] - states[:, 1])
     motor = states[:, 3] if plant.torque_lag_s > 0 else applied
     if not (np.isfinite(states).all() and np.isfinite(command).all() and np.isfinite(shaft).all()):
-        raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques overflow; "
-                               "give a smaller reference or load torque")
+        raise InfeasibleDesign(
+            "the simulation leaves floating point: its speeds or torques overflow; "
+            "give a smaller reference or load torque"
+        )
     peaks = np.max(np.abs(np.column_stack((states, command))), axis=0)
     if np.any((peaks > 0) & (peaks < _FULL_PRECISION)):
-        raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques are below "
-                               f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger "
-                               "reference, load torque or torque limit")
+        raise InfeasibleDesign(
+            "the simulation leaves floating point: its speeds or torques are below "
+            f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger "
+            "reference, load torque or torque limit"
+        )
     saturated = (np.abs(command) >= controller.torque_max) if controller.limited else np.zeros(count, bool)
     load = np.where(np.arange(count) >= load_index, load_torque, 0.0)
-    return SampledTrace(t=np.arange(count) * T, reference=np.full(count, r), motor_speed=states[:, 0].copy(),
-                        load_speed=states[:, 1].copy(), motor_torque=np.array(motor), shaft_torque=shaft,
-                        load_torque=load, saturated=saturated, step_s=T, load_at_s=load_index * T, events=0,
-                        measured_speed=measured, torque_command=command, computation_delay=nc)
+    return SampledTrace(
+        t=np.arange(count) * T,
+        reference=np.full(count, r),
+        motor_speed=states[:, 0].copy(),
+        load_speed=states[:, 1].copy(),
+        motor_torque=np.array(motor),
+        shaft_torque=shaft,
+        load_torque=load,
+        saturated=saturated,
+        step_s=T,
+        load_at_s=load_index * T,
+        events=0,
+        measured_speed=measured,
+        torque_command=command,
+        computation_delay=nc,
+    )
 
 
 def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computation_delay: int) -> np.ndarray:
@@ -196,12 +220,13 @@ def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computa
         raise InfeasibleDesign(
             f"the measurement and computation delays span {lag + nc} samples of {controller.sample_time_s:g} s; the "
             f"stability of the sampled loop is decided for up to {MAX_LOOP_DELAY} (its eigenvalues, one per "
-            "sample of delay); give a longer sample time")
+            "sample of delay); give a longer sample time"
+        )
     matrix = np.zeros((size, size))
     for column in range(size):
         z = np.zeros(size)
         z[column] = 1.0
-        x, c, p, u = z[:n], z[n:n + m], z[n + m:n + m + lag], z[n + m + lag:]
+        x, c, p, u = z[:n], z[n : n + m], z[n + m : n + m + lag], z[n + m + lag :]
         for name, value in zip(fields, c):
             setattr(ctrl, name, float(value))
         y = float(x[0]) if lag == 0 else float(p[-1])  # p[k - lag]
@@ -210,16 +235,15 @@ def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computa
         v = np.array([u_applied, 0.0])
         p_new = model.c_p @ x + model.d_p @ v
         matrix[:n, column] = model.phi @ x + model.gamma @ v
-        matrix[n:n + m, column] = [getattr(ctrl, name) for name in fields]
+        matrix[n : n + m, column] = [getattr(ctrl, name) for name in fields]
         if lag:
-            matrix[n + m:n + m + lag, column] = np.concatenate(([p_new], p[:-1]))
+            matrix[n + m : n + m + lag, column] = np.concatenate(([p_new], p[:-1]))
         if nc:
-            matrix[n + m + lag:, column] = np.concatenate(([u_new], u[:-1]))
+            matrix[n + m + lag :, column] = np.concatenate(([u_new], u[:-1]))
     return matrix
 
 
-def sampled_loop_stable(plant: DrivePlant, controller: SampledController,
-                        computation_delay: int) -> tuple[bool, float]:
+def sampled_loop_stable(plant: DrivePlant, controller: SampledController, computation_delay: int) -> tuple[bool, float]:
     """(stable, largest |eigenvalue|) of linear_loop_matrix."""
     largest = float(np.max(np.abs(np.linalg.eigvals(linear_loop_matrix(plant, controller, computation_delay)))))
     return largest < 1.0, largest

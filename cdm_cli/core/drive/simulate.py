@@ -47,13 +47,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Union
 
 import numpy as np
 
 from ...errors import InfeasibleDesign
-from .as_built import DrivePlant
 from ..numerics.linalg import expm
+from .as_built import DrivePlant
 from .as_built_loop import SpeedController
 
 _MAX_STEPS = 5_000_000
@@ -78,9 +77,9 @@ class Scenario:
     reference: float = 1.0
     load_torque: float = 0.0
     load_at_s: float = 0.0
-    torque_max: Optional[float] = None
-    anti_windup: Union[str, bool] = "clamp"
-    tracking_time_s: Optional[float] = None
+    torque_max: float | None = None
+    anti_windup: str | bool = "clamp"
+    tracking_time_s: float | None = None
 
     def __post_init__(self):
         if isinstance(self.anti_windup, bool):
@@ -116,9 +115,9 @@ class _Layout:
     """Where things are in z, and the command u, the error e and the measurement y as rows on z."""
 
     n: int
-    lag: Optional[int]
+    lag: int | None
     integral: int
-    filtered: Optional[int]
+    filtered: int | None
     u: np.ndarray
     e: np.ndarray
     y: np.ndarray
@@ -127,8 +126,10 @@ class _Layout:
 
 def _layout(plant: DrivePlant, ctrl: SpeedController, feedback: bool) -> _Layout:
     if ctrl.Td <= 0 and ctrl.kd != 0:
-        raise InfeasibleDesign("the controller has a pure derivative of the measured speed (Td = 0, Kd != 0: "
-                               "I-PD); its time response is not simulated; use the m-ipd or ip controller")
+        raise InfeasibleDesign(
+            "the controller has a pure derivative of the measured speed (Td = 0, Kd != 0: "
+            "I-PD); its time response is not simulated; use the m-ipd or ip controller"
+        )
     lag = 3 if plant.torque_lag_s > 0 else None
     integral = 3 + (lag is not None)
     filtered = integral + 1 if ctrl.Td > 0 else None
@@ -147,8 +148,9 @@ def _layout(plant: DrivePlant, ctrl: SpeedController, feedback: bool) -> _Layout
     return _Layout(n, lag, integral, filtered, u, e, y, feedback)
 
 
-def _dynamics(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, side: int, integ: str,
-              limit: float, tracking: float) -> np.ndarray:
+def _dynamics(
+    plant: DrivePlant, ctrl: SpeedController, lay: _Layout, side: int, integ: str, limit: float, tracking: float
+) -> np.ndarray:
     """Z of one mode: side 0 (linear) or +-1 (command at +-limit); integ on, frozen, slide or track."""
     n = lay.n
     Z = np.zeros((n + _INPUTS, n + _INPUTS))
@@ -202,10 +204,10 @@ class _Mode:
     guards: np.ndarray  # rows on z, >= 0 while the mode holds
     step: np.ndarray  # rows on z: x after h, shaft torque, motor torque, guards after h
     outputs: np.ndarray  # rows on z: the shaft torque and the motor torque
-    surface: Optional[np.ndarray] = None  # the sliding mode's u - side limit, 0 on it
+    surface: np.ndarray | None = None  # the sliding mode's u - side limit, 0 on it
     norm: float = 0.0  # ||Z||_1: the series is summed over pieces of norm * s <= 1
     gain: float = 0.0  # sliding: b of _sliding, how xi' enters u^(d)
-    error: Optional[np.ndarray] = None  # r - y as a row on z
+    error: np.ndarray | None = None  # r - y as a row on z
     integral: int = 0  # where the integral is in z
 
 
@@ -272,8 +274,10 @@ def _model(plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: boo
     lag = plant.torque_lag_s > 0
     filtered = ctrl.Td > 0
     if not filtered and ctrl.kd != 0:
-        raise InfeasibleDesign("the controller has a pure derivative of the measured speed (Td = 0, Kd != 0: "
-                               "I-PD); its time response is not simulated; use the m-ipd or ip controller")
+        raise InfeasibleDesign(
+            "the controller has a pure derivative of the measured speed (Td = 0, Kd != 0: "
+            "I-PD); its time response is not simulated; use the m-ipd or ip controller"
+        )
     n = 4 + lag + filtered
     i_lag, i_int = 3, 3 + lag
     i_w = i_int + 1
@@ -329,10 +333,10 @@ def _discretize(A, Bz, By, h: float, feedback: bool):
     B = np.column_stack((Bz, By))
     m = B.shape[1]
     big = np.zeros((n + 2 * m, n + 2 * m))
-    big[:n, :n], big[:n, n:n + m] = A * h, B * h
-    big[n:n + m, n + m:] = np.eye(m) * h
+    big[:n, :n], big[:n, n : n + m] = A * h, B * h
+    big[n : n + m, n + m :] = np.eye(m) * h
     E = expm(big)
-    phi, g0, g1 = E[:n, :n], E[:n, n:n + m], E[:n, n + m:] / h
+    phi, g0, g1 = E[:n, :n], E[:n, n : n + m], E[:n, n + m :] / h
     gz, g0y, g1y = g0[:, :3], g0[:, 3], g1[:, 3]
     return np.column_stack((phi, gz, g0y - g1y, g1y))
 
@@ -354,7 +358,7 @@ def delay_steps(delay: float, h: float) -> int:
     return int(n)
 
 
-def _classify(modes: dict, z: np.ndarray, h: float, exclude: Optional[tuple] = None) -> tuple[_Mode, np.ndarray]:
+def _classify(modes: dict, z: np.ndarray, h: float, exclude: tuple | None = None) -> tuple[_Mode, np.ndarray]:
     """The mode whose guards hold at z: each >= 0, and one on its boundary moving inward.
 
     Sizes are those of the terms of each guard, so that the test does not depend on units.
@@ -389,7 +393,7 @@ def _classify(modes: dict, z: np.ndarray, h: float, exclude: Optional[tuple] = N
     return (best if best is not None else modes[(0, "on")]), z  # NaN guards: the run has overflowed
 
 
-def _on_surface(mode: _Mode, z: np.ndarray, h: float) -> Optional[np.ndarray]:
+def _on_surface(mode: _Mode, z: np.ndarray, h: float) -> np.ndarray | None:
     """z on the sliding mode's surface (projected onto u' = 0 for d = 2), or None when off it."""
     absz = np.abs(z)
     offset = mode.surface @ z
@@ -442,7 +446,7 @@ def _root(coefficients: np.ndarray, lo: float, hi: float, span: float) -> float:
     return s
 
 
-def _locate(mode: _Mode, z: np.ndarray, span: float) -> tuple[Optional[float], np.ndarray]:
+def _locate(mode: _Mode, z: np.ndarray, span: float) -> tuple[float | None, np.ndarray]:
     """Run mode from z over span on the exact trajectory: (None, z at the end) when its guards
     hold throughout, else (s, z(s)) at the first zero of a guard."""
     pieces = max(1, math.ceil(mode.norm * span))
@@ -458,8 +462,11 @@ def _locate(mode: _Mode, z: np.ndarray, span: float) -> tuple[Optional[float], n
             if below.size:
                 j = int(below[0])
                 coefficients = mode.guards @ terms.T
-                roots = [_root(c, _SAMPLES[j - 1] * piece, _SAMPLES[j] * piece, piece)
-                         for c, v in zip(coefficients, values[:, j]) if v < 0]
+                roots = [
+                    _root(c, _SAMPLES[j - 1] * piece, _SAMPLES[j] * piece, piece)
+                    for c, v in zip(coefficients, values[:, j])
+                    if v < 0
+                ]
                 s = min(roots)
                 return start + s, _powers(s)[0] @ terms
         z = _powers(piece)[0] @ terms
@@ -476,9 +483,11 @@ def _switch(modes: dict, mode: _Mode, z: np.ndarray, h: float) -> tuple[_Mode, n
             return mode, z, events
         events += 1
         if events > _EVENTS_PER_STEP:
-            raise InfeasibleDesign(f"the torque limit and the anti-windup switch more than {_EVENTS_PER_STEP} times "
-                                   f"within one step of {h:g}: the loop chatters on the limit; give a shorter step "
-                                   "or another anti-windup")
+            raise InfeasibleDesign(
+                f"the torque limit and the anti-windup switch more than {_EVENTS_PER_STEP} times "
+                f"within one step of {h:g}: the loop chatters on the limit; give a shorter step "
+                "or another anti-windup"
+            )
         s += where
         mode, z = _classify(modes, z, h, exclude=mode.key)
 
@@ -497,13 +506,16 @@ def _allocate(samples: int) -> tuple[np.ndarray, np.ndarray]:
     try:
         return np.zeros((samples, 4)), np.zeros(samples, bool)
     except MemoryError:
-        raise InfeasibleDesign(f"not enough memory for a trace of {samples} samples (about "
-                               f"{samples * 33 / 2**20:.0f} MiB; the limit is {_MAX_STEPS} steps): give a shorter "
-                               "duration or a longer step") from None
+        raise InfeasibleDesign(
+            f"not enough memory for a trace of {samples} samples (about "
+            f"{samples * 33 / 2**20:.0f} MiB; the limit is {_MAX_STEPS} steps): give a shorter "
+            "duration or a longer step"
+        ) from None
 
 
-def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, duration: float,
-             step: Optional[float] = None) -> Trace:
+def simulate(
+    plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, duration: float, step: float | None = None
+) -> Trace:
     """The closed loop from rest over [0, duration] on the grid t = k h (module docstring)."""
     h = default_step(plant) if step is None else float(step)
     steps = int(math.ceil(duration / h - 1e-9))
@@ -522,8 +534,9 @@ def simulate(plant: DrivePlant, ctrl: SpeedController, scenario: Scenario, durat
     return _trace(plant, scenario, out, sat, h, load_index, events)
 
 
-def _run(modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h: float,
-         load_index: int, load_torque: float) -> int:
+def _run(
+    modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h: float, load_index: int, load_torque: float
+) -> int:
     """The steps, from z at rest: out and sat filled in; returns the number of located switchings.
 
     Samples are gathered in Python lists and written to the arrays a block at a time."""
@@ -566,37 +579,52 @@ def _run(modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h
             rows.append((z_end[0], z_end[1], shaft, torque))
         else:
             z[:n] = result[:n]
-            before = vals[n + 2:n + 2 + len(before)]
+            before = vals[n + 2 : n + 2 + len(before)]
             rows.append((vals[0], vals[1], vals[n], vals[n + 1]))
         flags.append(mode.key[0] != 0)
         if N:
             wm.append(rows[-1][0])
         if len(rows) == 4096 or i + 1 == steps:
-            out[done:done + len(rows)] = rows
-            sat[done:done + len(rows)] = flags
+            out[done : done + len(rows)] = rows
+            sat[done : done + len(rows)] = flags
             done += len(rows)
             rows, flags = [], []
             if N > 0 and len(wm) > 2 * N + 8:
-                del wm[:len(wm) - N - 2]  # keep the last N + 2 samples for the delay
+                del wm[: len(wm) - N - 2]  # keep the last N + 2 samples for the delay
     return events
 
 
-def _trace(plant: DrivePlant, scenario: Scenario, out: np.ndarray, sat: np.ndarray, h: float,
-           load_index: int, events: int) -> Trace:
+def _trace(
+    plant: DrivePlant, scenario: Scenario, out: np.ndarray, sat: np.ndarray, h: float, load_index: int, events: int
+) -> Trace:
     """The samples as a Trace, once they are checked to lie in floating point."""
     if not np.isfinite(out).all():
         # A reference or load torque near 1e308 takes the states past double precision.
-        raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques overflow; "
-                               "give a smaller reference or load torque")
+        raise InfeasibleDesign(
+            "the simulation leaves floating point: its speeds or torques overflow; "
+            "give a smaller reference or load torque"
+        )
     peaks = np.max(np.abs(out), axis=0)
     if np.any((peaks > 0) & (peaks < _FULL_PRECISION)):
         # Subnormal samples have fewer than 53 bits: a reference of 1e-320 had given a 6 % overshoot.
         cause = "torque limit" if sat.any() else "reference or load torque"
-        raise InfeasibleDesign("the simulation leaves floating point: its speeds or torques are below "
-                               f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger {cause}")
+        raise InfeasibleDesign(
+            "the simulation leaves floating point: its speeds or torques are below "
+            f"{_FULL_PRECISION:.0e}, where doubles lose their precision; give a larger {cause}"
+        )
     samples = out.shape[0]
     load = np.zeros(samples)
     load[load_index:] = scenario.load_torque
-    return Trace(t=np.arange(samples) * h, reference=np.broadcast_to(float(scenario.reference), (samples,)),
-                 motor_speed=out[:, 0], load_speed=out[:, 1], motor_torque=out[:, 3], shaft_torque=out[:, 2],
-                 load_torque=load, saturated=sat, step_s=h, load_at_s=load_index * h, events=events)
+    return Trace(
+        t=np.arange(samples) * h,
+        reference=np.broadcast_to(float(scenario.reference), (samples,)),
+        motor_speed=out[:, 0],
+        load_speed=out[:, 1],
+        motor_torque=out[:, 3],
+        shaft_torque=out[:, 2],
+        load_torque=load,
+        saturated=sat,
+        step_s=h,
+        load_at_s=load_index * h,
+        events=events,
+    )

@@ -13,9 +13,9 @@ a one-parameter family on one shared grid (`family_step_metrics`).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
-from typing import Callable, Iterator, Optional, Sequence
 
 import numpy as np
 
@@ -123,14 +123,17 @@ def any_feasible(plants: TwoMassPlant, gamma: Sequence[float]) -> bool:
 
 def _part(plants: TwoMassPlant, size: int, part: slice) -> TwoMassPlant:
     """The members `part` of a family of `size` plants."""
+
     def cut(value):
         value = np.asarray(value)
         return np.broadcast_to(value, (size,))[part].copy() if value.ndim else value
+
     return replace(plants, Jm=cut(plants.Jm), Jl=cut(plants.Jl), Ks=cut(plants.Ks))
 
 
-def sweep_blocks(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None,
-                 block: int = BLOCK) -> Iterator[SweepResult]:
+def sweep_blocks(
+    plants: TwoMassPlant, gamma: Sequence[float], progress: Progress | None = None, block: int = BLOCK
+) -> Iterator[SweepResult]:
     """sweep_mipd of the family, one block of `block` consecutive members at a time: the
     rows are the same, and a consumer that writes each block out and drops it keeps the
     memory of one block, whatever the length of the sweep."""
@@ -145,16 +148,32 @@ def sweep_blocks(plants: TwoMassPlant, gamma: Sequence[float], progress: Optiona
         yield sweep_mipd(_part(plants, size, part), gamma, step)
 
 
-def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[Progress] = None) -> SweepResult:
+def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress | None = None) -> SweepResult:
     """The nominal m-IPD design and its checks for every plant of the family."""
     gamma = tuple(float(g) for g in gamma)
     q, tau_min, tau_max, tau1, tau2, chosen, feasible = _feasibility(plants, gamma)
     size = q.size
     tau = np.where(chosen == 2, tau2, np.where(chosen == 1, tau1, np.nan))
 
-    columns = {name: np.full(size, np.nan) for name in (
-        "pm", "gm", "ms", "mt", "load_rise", "load_settle", "load_over",
-        "drive_rise", "drive_settle", "drive_over", "Kp", "Ki", "Kd", "Td")}
+    columns = {
+        name: np.full(size, np.nan)
+        for name in (
+            "pm",
+            "gm",
+            "ms",
+            "mt",
+            "load_rise",
+            "load_settle",
+            "load_over",
+            "drive_rise",
+            "drive_settle",
+            "drive_over",
+            "Kp",
+            "Ki",
+            "Kd",
+            "Td",
+        )
+    }
     stable = np.zeros(size, dtype=bool)
     index = np.nonzero(feasible)[0]
     if index.size:
@@ -164,7 +183,9 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
         closed = closed_loop_rows(q[index], gains)
         absolute = MipdGains(*(np.abs(getattr(gains, name)) for name in ("Kp", "Ki", "Kd", "Td")))
         magnitude = closed_loop_rows(q[index], absolute)
-        check_assignment(assignment_error(closed, gamma, tau[index]), rounding_condition(closed, magnitude), "a q sweep")
+        check_assignment(
+            assignment_error(closed, gamma, tau[index]), rounding_condition(closed, magnitude), "a q sweep"
+        )
         for name in ("Kp", "Ki", "Kd", "Td"):
             columns[name][index] = getattr(gains, name)
 
@@ -172,8 +193,11 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
         load = family_step_metrics(unit, [0.0])
 
         def checks(part: slice):
-            return part, loop_margins_rows(numerator[part], denominator[part], with_poles=False), \
-                family_step_metrics(unit, 1.0 / tau[index[part]] ** 2)
+            return (
+                part,
+                loop_margins_rows(numerator[part], denominator[part], with_poles=False),
+                family_step_metrics(unit, 1.0 / tau[index[part]] ** 2),
+            )
 
         # LAPACK and large array operations release the GIL: two threads use both cores.
         # Chunks by the position in the family (rows k CHUNK .. (k + 1) CHUNK - 1, the feasible ones),
@@ -206,14 +230,28 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Optional[
     for name in ("load_rise", "load_settle", "load_over", "drive_rise", "drive_settle", "drive_over"):
         columns[name][unstable] = np.nan
     return SweepResult(
-        plants=plants, gamma=gamma, q_bound=q_lower_bound(gamma), tau_min=tau_min, tau_max=tau_max,
-        feasible=feasible, tau1=tau1, tau2=tau2, tau=tau, chosen=chosen,
-        gains=normalized, physical_gains=physical_gains(normalized, plants),
-        phase_margin_deg=columns["pm"], gain_margin=columns["gm"], ms=columns["ms"], mt=columns["mt"],
+        plants=plants,
+        gamma=gamma,
+        q_bound=q_lower_bound(gamma),
+        tau_min=tau_min,
+        tau_max=tau_max,
+        feasible=feasible,
+        tau1=tau1,
+        tau2=tau2,
+        tau=tau,
+        chosen=chosen,
+        gains=normalized,
+        physical_gains=physical_gains(normalized, plants),
+        phase_margin_deg=columns["pm"],
+        gain_margin=columns["gm"],
+        ms=columns["ms"],
+        mt=columns["mt"],
         stable=stable,
-        load_rise_time=columns["load_rise"], load_settling_time=columns["load_settle"],
+        load_rise_time=columns["load_rise"],
+        load_settling_time=columns["load_settle"],
         load_overshoot_pct=columns["load_over"],
-        drive_rise_time=columns["drive_rise"], drive_settling_time=columns["drive_settle"],
+        drive_rise_time=columns["drive_rise"],
+        drive_settling_time=columns["drive_settle"],
         drive_overshoot_pct=columns["drive_over"],
     )
 

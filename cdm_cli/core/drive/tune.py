@@ -25,20 +25,21 @@ on a grid, and the grid is refined twice around the best feasible point.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Literal, Optional, Sequence
+from typing import Literal
 
 import numpy as np
 
 from ...errors import InfeasibleDesign, VerificationError
-from .tune_rows import LoopRows, tune_rows
-from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
-from .as_built import DrivePlant
-from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from ..numerics.margins import loop_margins_rows
+from ..response import step_metrics_rows
+from .as_built import DrivePlant
 from .as_built_loop import SpeedController
 from .as_built_response import DriveAssessment, assess_drive
-from ..response import step_metrics_rows
+from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
+from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
+from .tune_rows import LoopRows, tune_rows
 from .twomass import MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
 
 Objective = Literal["phase-margin", "ms", "fastest"]
@@ -52,8 +53,8 @@ _EXACT_TRIES = 6
 class Limits:
     """Limits of the `fastest` objective on the searched loop (None: not limited)."""
 
-    phase_margin_min_deg: Optional[float] = None
-    ms_max: Optional[float] = None
+    phase_margin_min_deg: float | None = None
+    ms_max: float | None = None
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,7 @@ class TradeOff:
     drive_rise_time_s: np.ndarray
     load_settling_time_s: np.ndarray
     drive_settling_time_s: np.ndarray
-    actual: Optional[LoopRows] = None  # the same figures on the drive as built, when the search ran on it
+    actual: LoopRows | None = None  # the same figures on the drive as built, when the search ran on it
 
     @property
     def searched(self):
@@ -96,7 +97,7 @@ class TuneResult:
     trade_off: TradeOff
     objective: Objective
     relaxed: bool = False  # no tau met the spec's target and requirements; the search dropped them
-    drive: Optional[DriveAssessment] = None
+    drive: DriveAssessment | None = None
     at_edge: tuple[str, ...] = ()
     degenerate_gains: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
@@ -125,18 +126,18 @@ class Search:
 
     plant: TwoMassPlant
     overshoot_max_pct: float
-    rise_time_max_s: Optional[float] = None
+    rise_time_max_s: float | None = None
     spec: SpecConstraints = SpecConstraints()
-    drive: Optional[DrivePlant] = None
+    drive: DrivePlant | None = None
     limits: Limits = Limits()
     load_torque: float = 1.0
-    torque_max: Optional[float] = None  # N m: the load step is checked against it (as_built_response.assess_drive)
+    torque_max: float | None = None  # N m: the load step is checked against it (as_built_response.assess_drive)
 
     @property
     def as_built(self) -> bool:
         return self.drive is not None and not self.drive.ideal
 
-    def without_spec(self) -> "Search":
+    def without_spec(self) -> Search:
         return replace(self, spec=SpecConstraints())
 
 
@@ -151,10 +152,14 @@ def _spec_feasible(figures, spec: SpecConstraints) -> np.ndarray:
     if spec.target is not None:
         ok &= rise <= spec.target.rise_time_s
     req = spec.requirements
-    for limit, values, upper in ((req.overshoot_max_pct, overshoot, True), (req.settling_time_max_s, settling, True),
-                                 (req.phase_margin_min_deg, figures.phase_margin_deg, False),
-                                 (req.gain_margin_min, figures.gain_margin, False),
-                                 (req.ms_max, figures.ms, True), (req.mt_max, figures.mt, True)):
+    for limit, values, upper in (
+        (req.overshoot_max_pct, overshoot, True),
+        (req.settling_time_max_s, settling, True),
+        (req.phase_margin_min_deg, figures.phase_margin_deg, False),
+        (req.gain_margin_min, figures.gain_margin, False),
+        (req.ms_max, figures.ms, True),
+        (req.mt_max, figures.mt, True),
+    ):
         if limit is not None:
             ok &= (values <= limit) if upper else (values >= limit)
     return ok
@@ -165,8 +170,12 @@ def _feasible(figures, stable: np.ndarray, search: Search) -> np.ndarray:
     pm, ms, mt = figures.phase_margin_deg, figures.ms, figures.mt
     # A stable loop with PM < 1 deg or a peak above 100 is degenerate: never a result.
     sound = ~(np.abs(pm) < DEGENERATE_PHASE_MARGIN_DEG) & (ms <= DEGENERATE_PEAK) & (mt <= DEGENERATE_PEAK)
-    ok = stable & sound & (figures.load_overshoot_pct <= search.overshoot_max_pct) \
+    ok = (
+        stable
+        & sound
+        & (figures.load_overshoot_pct <= search.overshoot_max_pct)
         & (figures.drive_overshoot_pct <= search.overshoot_max_pct)
+    )
     if search.rise_time_max_s is not None:
         ok &= figures.load_rise_time_s <= search.rise_time_max_s
     if search.limits.phase_margin_min_deg is not None:
@@ -178,7 +187,9 @@ def _feasible(figures, stable: np.ndarray, search: Search) -> np.ndarray:
 
 def _controllers(designs: Sequence[TwoMassDesign]) -> SpeedController:
     """The designs' physical gains as one SpeedController of arrays (core.drive.tune_rows)."""
-    gains = {name: np.array([float(getattr(d.physical_gains, name)) for d in designs]) for name in ("Ki", "Kp", "Kd", "Td")}
+    gains = {
+        name: np.array([float(getattr(d.physical_gains, name)) for d in designs]) for name in ("Ki", "Kp", "Kd", "Td")
+    }
     return SpeedController(ki=gains["Ki"], kp=gains["Kp"], kd=gains["Kd"], Td=gains["Td"])
 
 
@@ -196,7 +207,7 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
     nums, dens = [], []
     for k in stable:
         # Output numerators over (19): load K_i*, drive K_i* (s^2 + 1) (twomass.output_numerators).
-        nums += [gains.Ki[k:k + 1], gains.Ki[k] * np.array([1.0, 0.0, 1.0])]
+        nums += [gains.Ki[k : k + 1], gains.Ki[k] * np.array([1.0, 0.0, 1.0])]
         dens += [closed[k], closed[k]]
     # Every candidate's load and drive responses in one row-vectorized call.
     metrics = step_metrics_rows(nums, dens)
@@ -205,9 +216,21 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
         rise[k], drive_rise[k] = load.rise_time_s / plant.omega_a, drive.rise_time_s / plant.omega_a
         load_settle[k], drive_settle[k] = load.settling_time_s / plant.omega_a, drive.settling_time_s / plant.omega_a
         load_os[k], drive_os[k] = load.overshoot_pct, drive.overshoot_pct
-    trade = TradeOff(taus, np.array([d.gamma[3] for d in designs]), margins.phase_margin_deg, margins.ms, rise,
-                     load_os, drive_os, np.zeros(taus.size, bool), margins.gain_margin, margins.mt, drive_rise,
-                     load_settle, drive_settle)
+    trade = TradeOff(
+        taus,
+        np.array([d.gamma[3] for d in designs]),
+        margins.phase_margin_deg,
+        margins.ms,
+        rise,
+        load_os,
+        drive_os,
+        np.zeros(taus.size, bool),
+        margins.gain_margin,
+        margins.mt,
+        drive_rise,
+        load_settle,
+        drive_settle,
+    )
     if search.as_built:
         actual = tune_rows(search.drive, _controllers(designs))
         return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search))
@@ -216,8 +239,9 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
 
 def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
     figures = trade.searched
-    value = {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms,
-             "fastest": -figures.load_settling_time_s}[objective]
+    value = {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms, "fastest": -figures.load_settling_time_s}[
+        objective
+    ]
     return np.where(trade.feasible & np.isfinite(value), value, -np.inf)
 
 
@@ -228,9 +252,17 @@ def _merge(a: TradeOff, b: TradeOff) -> TradeOff:
     return merged if a.actual is None else replace(merged, actual=a.actual.merged(b.actual, order))
 
 
-def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Objective, overshoot_max_pct: float,
-                     rise_time_max_s: float | None = None, points: int = 200, refine: int = 30,
-                     spec: SpecConstraints = SpecConstraints(), search: Optional[Search] = None) -> TuneResult:
+def tune_free_gamma4(
+    plant: TwoMassPlant,
+    gamma3: Sequence[float],
+    objective: Objective,
+    overshoot_max_pct: float,
+    rise_time_max_s: float | None = None,
+    points: int = 200,
+    refine: int = 30,
+    spec: SpecConstraints = SpecConstraints(),
+    search: Search | None = None,
+) -> TuneResult:
     """The search of the module docstring; the spec's target and requirements first as constraints,
     then, when no tau meets them, without them (the result is then `relaxed`). `search`, when
     given, replaces plant, overshoot_max_pct, rise_time_max_s and spec."""
@@ -241,7 +273,9 @@ def tune_free_gamma4(plant: TwoMassPlant, gamma3: Sequence[float], objective: Ob
         if search.spec.empty:
             if search.rise_time_max_s is None:
                 raise
-            raise InfeasibleDesign(f"{error}; {_rise_time_hint(search, gamma3, search.rise_time_max_s, 'load')}") from None
+            raise InfeasibleDesign(
+                f"{error}; {_rise_time_hint(search, gamma3, search.rise_time_max_s, 'load')}"
+            ) from None
     result = _tune_free_gamma4(search.without_spec(), gamma3, objective, points, refine)
     result = _relaxed(result, search)
     target = search.spec.target
@@ -270,23 +304,34 @@ def _fastest_rise(search: Search, gamma3: Sequence[float], output: str, points: 
     return float(np.min(rise[trade.feasible])) if trade.feasible.any() else float("nan")
 
 
-def _rise_time_hint(search: Search, gamma3: Sequence[float], wanted: float, output: str,
-                    gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13))) -> str:
+def _rise_time_hint(
+    search: Search,
+    gamma3: Sequence[float],
+    wanted: float,
+    output: str,
+    gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13)),
+) -> str:
     """The nearest reachable rise time with gamma_4 free, and with gamma_3 free too (a coarse scan)."""
     unit = "(normalized time)" if search.plant.normalized else "s"
     with_gamma4 = _fastest_rise(search, gamma3, output, 200)
-    with_gamma3 = np.array([_fastest_rise(search, (gamma3[0], gamma3[1], float(g3)), output, 50)
-                            for g3 in gamma3_values])
-    text = (f"a {output} rise time of {wanted:.4g} {unit} is not reachable with gamma_4 free; the nearest is "
-            + (f"{with_gamma4:.4g} {unit}" if np.isfinite(with_gamma4) else "none (no design meets the other constraints)"))
+    with_gamma3 = np.array(
+        [_fastest_rise(search, (gamma3[0], gamma3[1], float(g3)), output, 50) for g3 in gamma3_values]
+    )
+    text = f"a {output} rise time of {wanted:.4g} {unit} is not reachable with gamma_4 free; the nearest is " + (
+        f"{with_gamma4:.4g} {unit}" if np.isfinite(with_gamma4) else "none (no design meets the other constraints)"
+    )
     if np.isfinite(with_gamma3).any():
         k = int(np.nanargmin(with_gamma3))
         reaches = "reaches it" if with_gamma3[k] <= wanted else "does not reach it either"
-        text += (f"; with gamma_3 free too (--free gamma3,gamma4) {with_gamma3[k]:.4g} {unit} at gamma_3 = "
-                 f"{gamma3_values[k]:.3g}, which {reaches}")
+        text += (
+            f"; with gamma_3 free too (--free gamma3,gamma4) {with_gamma3[k]:.4g} {unit} at gamma_3 = "
+            f"{gamma3_values[k]:.3g}, which {reaches}"
+        )
         if with_gamma3[k] > wanted:
-            text += ("; no m-IPD design with these constraints reaches it: loosen the overshoot or margin limits, "
-                     "or make the drive faster (a shorter torque lag or delay)")
+            text += (
+                "; no m-IPD design with these constraints reaches it: loosen the overshoot or margin limits, "
+                "or make the drive faster (a shorter torque lag or delay)"
+            )
     return text
 
 
@@ -298,8 +343,12 @@ def _with_drive(result: TuneResult, search: Search) -> TuneResult:
 def _relaxed(result: TuneResult, search: Search) -> TuneResult:
     """A result found without the spec's target and requirements, assessed against them."""
     spec = search.spec
-    return replace(result, assessment=assess_design(result.design, spec.target, spec.requirements), relaxed=True,
-                   drive=_assess_on_drive(result.design, search))
+    return replace(
+        result,
+        assessment=assess_design(result.design, spec.target, spec.requirements),
+        relaxed=True,
+        drive=_assess_on_drive(result.design, search),
+    )
 
 
 def _scan(search: Search, gamma3: Sequence[float], objective: Objective, points: int, refine: int) -> TradeOff:
@@ -317,8 +366,9 @@ def _scan(search: Search, gamma3: Sequence[float], objective: Objective, points:
     return trade
 
 
-def _tune_free_gamma4(search: Search, gamma3: Sequence[float], objective: Objective, points: int = 200,
-                      refine: int = 30) -> TuneResult:
+def _tune_free_gamma4(
+    search: Search, gamma3: Sequence[float], objective: Objective, points: int = 200, refine: int = 30
+) -> TuneResult:
     trade = _scan(search, gamma3, objective, points, refine)
     score = _score(trade, objective)
     if not np.isfinite(np.max(score)):
@@ -333,14 +383,17 @@ def _tune_free_gamma4(search: Search, gamma3: Sequence[float], objective: Object
             return _flagged(result, int(best))
     raise InfeasibleDesign(
         f"the {min(_EXACT_TRIES, int(np.isfinite(score).sum()))} best designs of the scan of the drive as built miss "
-        "a constraint when checked with the delay exact: loosen the limits")
+        "a constraint when checked with the delay exact: loosen the limits"
+    )
 
 
 def _no_feasible_tau(search: Search, gamma3: Sequence[float], trade: TradeOff) -> InfeasibleDesign:
     low, high = free_tau_interval(gamma3)
     figures = trade.searched
     stable = np.isfinite(figures.load_overshoot_pct)
-    least = float(np.nanmin(np.maximum(figures.load_overshoot_pct, figures.drive_overshoot_pct))) if stable.any() else None
+    least = (
+        float(np.nanmin(np.maximum(figures.load_overshoot_pct, figures.drive_overshoot_pct))) if stable.any() else None
+    )
     fastest = float(np.nanmin(figures.load_rise_time_s)) if stable.any() else None
     unit = "(normalized time)" if search.plant.normalized else "s"
     where = " on the drive as built" if search.as_built else ""
@@ -355,8 +408,15 @@ def _no_feasible_tau(search: Search, gamma3: Sequence[float], trade: TradeOff) -
 def _assess_on_drive(design: TwoMassDesign, search: Search) -> DriveAssessment:
     drive = search.drive or DrivePlant(float(design.plant.Jm), float(design.plant.Jl), float(design.plant.Ks))
     target = search.spec.target
-    return assess_drive(drive, SpeedController.from_gains(design.physical_gains), search.load_torque, True,
-                        search.spec.requirements, target.output if target else "load", search.torque_max)
+    return assess_drive(
+        drive,
+        SpeedController.from_gains(design.physical_gains),
+        search.load_torque,
+        True,
+        search.spec.requirements,
+        target.output if target else "load",
+        search.torque_max,
+    )
 
 
 def _exact_feasible(drive: DriveAssessment, search: Search) -> bool:
@@ -365,15 +425,31 @@ def _exact_feasible(drive: DriveAssessment, search: Search) -> bool:
     m, load, out = actual.margins, actual.load, actual.drive
     if not m.stable or load is None or out is None:
         return False
-    figures = LoopRows(*(np.array([v], dtype=float) for v in (
-        m.stable, m.phase_margin_deg, np.inf if m.gain_margin is None else m.gain_margin, m.ms, m.mt, m.delay_margin,
-        load.rise_time_s, load.overshoot_pct, load.settling_time_s, out.rise_time_s, out.overshoot_pct,
-        out.settling_time_s)))
+    figures = LoopRows(
+        *(
+            np.array([v], dtype=float)
+            for v in (
+                m.stable,
+                m.phase_margin_deg,
+                np.inf if m.gain_margin is None else m.gain_margin,
+                m.ms,
+                m.mt,
+                m.delay_margin,
+                load.rise_time_s,
+                load.overshoot_pct,
+                load.settling_time_s,
+                out.rise_time_s,
+                out.overshoot_pct,
+                out.settling_time_s,
+            )
+        )
+    )
     return bool(_feasible(figures, np.array([True]), search)[0])
 
 
-def _verified(design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective,
-              search: Search) -> Optional[TuneResult]:
+def _verified(
+    design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective, search: Search
+) -> TuneResult | None:
     """The design checked: on the ideal loop its phase margin (Ms for that objective) must be the scan's;
     on the drive as built the exact figures must meet the constraints (None when they do not) and the
     phase margin be the scan's. On the ideal loop `drive` is left for _with_drive (a gamma_3 search
@@ -399,21 +475,30 @@ def _flagged(result: TuneResult, best: int) -> TuneResult:
     """at_edge, degenerate_gains and their warnings (TuneResult)."""
     trade, design = result.trade_off, result.design
     edge = ("tau_min",) if best == 0 else ("tau_max",) if best == trade.tau.size - 1 else ()
-    degenerate = tuple(name for name, bad in (("Td", design.gains.Td < DEGENERATE_TD),
-                                              ("gamma4", design.gamma[3] > DEGENERATE_GAMMA4)) if bad)
+    degenerate = tuple(
+        name
+        for name, bad in (("Td", design.gains.Td < DEGENERATE_TD), ("gamma4", design.gamma[3] > DEGENERATE_GAMMA4))
+        if bad
+    )
     notes = []
     if edge:
-        notes.append(f"the tuned tau = {design.tau.value:.6g} is the {'smallest' if best == 0 else 'largest'} tau "
-                     f"searched (the interval is ({design.tau.tau_min:.6g}, {design.tau.tau_max:.6g})): the optimum "
-                     "lies at the edge, so the objective may still improve beyond the family's range")
+        notes.append(
+            f"the tuned tau = {design.tau.value:.6g} is the {'smallest' if best == 0 else 'largest'} tau "
+            f"searched (the interval is ({design.tau.tau_min:.6g}, {design.tau.tau_max:.6g})): the optimum "
+            "lies at the edge, so the objective may still improve beyond the family's range"
+        )
     if degenerate:
         parts = []
         if "Td" in degenerate:
-            parts.append(f"Td = {design.physical_gains.Td:.3g} ({design.gains.Td:.3g} of the plant's time scale "
-                         f"1/w_a, below {DEGENERATE_TD:g}): the derivative filter does nothing")
+            parts.append(
+                f"Td = {design.physical_gains.Td:.3g} ({design.gains.Td:.3g} of the plant's time scale "
+                f"1/w_a, below {DEGENERATE_TD:g}): the derivative filter does nothing"
+            )
         if "gamma4" in degenerate:
-            parts.append(f"gamma_4 = {design.gamma[3]:.6g} above {DEGENERATE_GAMMA4:g}: the fourth ratio no longer "
-                         "shapes the loop (the design is an I-PD in all but name)")
+            parts.append(
+                f"gamma_4 = {design.gamma[3]:.6g} above {DEGENERATE_GAMMA4:g}: the fourth ratio no longer "
+                "shapes the loop (the design is an I-PD in all but name)"
+            )
         notes.append("degenerate gains of the tuned design: " + "; ".join(parts))
     return replace(result, at_edge=edge, degenerate_gains=degenerate, warnings=tuple(notes))
 
@@ -427,10 +512,16 @@ def _objective_value(result: TuneResult) -> float:
     return margins.phase_margin_deg if result.objective == "phase-margin" else -margins.ms
 
 
-def tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objective: Objective,
-                            overshoot_max_pct: float, rise_time_max_s: float | None = None,
-                            gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13)),
-                            spec: SpecConstraints = SpecConstraints(), search: Optional[Search] = None) -> TuneResult:
+def tune_free_gamma3_gamma4(
+    plant: TwoMassPlant,
+    gamma12: Sequence[float],
+    objective: Objective,
+    overshoot_max_pct: float,
+    rise_time_max_s: float | None = None,
+    gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13)),
+    spec: SpecConstraints = SpecConstraints(),
+    search: Search | None = None,
+) -> TuneResult:
     """The same search with gamma_3 free too: gamma_3 on a grid (then refined between the
     neighbours of the best), and for each gamma_3 the tau search above; the spec's target and
     requirements as in tune_free_gamma4."""
@@ -444,8 +535,9 @@ def tune_free_gamma3_gamma4(plant: TwoMassPlant, gamma12: Sequence[float], objec
     return _relaxed(result, search)
 
 
-def _tune_free_gamma3_gamma4(search: Search, gamma12: Sequence[float], objective: Objective,
-                             gamma3_values: Sequence[float]) -> TuneResult:
+def _tune_free_gamma3_gamma4(
+    search: Search, gamma12: Sequence[float], objective: Objective, gamma3_values: Sequence[float]
+) -> TuneResult:
     g1, g2 = gamma12
 
     def attempt(g3: float, points: int) -> TuneResult | None:
@@ -466,7 +558,14 @@ def _tune_free_gamma3_gamma4(search: Search, gamma12: Sequence[float], objective
     final = _tune_free_gamma4(search, best.design.gamma[:3], objective)
     g3 = final.design.gamma[2]
     edge = ("gamma3_min",) if g3 <= values[0] else ("gamma3_max",) if g3 >= values[-1] else ()
-    notes = (f"the tuned gamma_3 = {g3:.6g} is at the edge of the searched [{values[0]:.3g}, {values[-1]:.3g}]",) \
-        if edge else ()
-    return replace(final, design=replace(final.design, free=("gamma3", "gamma4")), at_edge=final.at_edge + edge,
-                   warnings=final.warnings + notes)
+    notes = (
+        (f"the tuned gamma_3 = {g3:.6g} is at the edge of the searched [{values[0]:.3g}, {values[-1]:.3g}]",)
+        if edge
+        else ()
+    )
+    return replace(
+        final,
+        design=replace(final.design, free=("gamma3", "gamma4")),
+        at_edge=final.at_edge + edge,
+        warnings=final.warnings + notes,
+    )

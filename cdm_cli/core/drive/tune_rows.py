@@ -61,23 +61,31 @@ class LoopRows:
     drive_overshoot_pct: np.ndarray
     drive_settling_time_s: np.ndarray
 
-    def merged(self, other: "LoopRows", order: np.ndarray) -> "LoopRows":
+    def merged(self, other: LoopRows, order: np.ndarray) -> LoopRows:
         """The rows of self then other, reordered by order."""
-        return LoopRows(*(np.concatenate((getattr(self, f), getattr(other, f)))[order]
-                          for f in LoopRows.__dataclass_fields__))
+        return LoopRows(
+            *(np.concatenate((getattr(self, f), getattr(other, f)))[order] for f in LoopRows.__dataclass_fields__)
+        )
 
 
 def pade(delay: float, order: int = _PADE_ORDER) -> tuple[np.ndarray, np.ndarray]:
     """[n/n] Pade approximant of e^{-s T} (highest power first):
     c_k = (2n - k)! n! / ((2n)! k! (n - k)!), numerator sum c_k (-s T)^k, denominator sum c_k (s T)^k."""
-    c = [math.factorial(2 * order - k) * math.factorial(order)
-         / (math.factorial(2 * order) * math.factorial(k) * math.factorial(order - k)) for k in range(order + 1)]
-    return (np.array([c[k] * (-delay) ** k for k in range(order, -1, -1)]),
-            np.array([c[k] * delay**k for k in range(order, -1, -1)]))
+    c = [
+        math.factorial(2 * order - k)
+        * math.factorial(order)
+        / (math.factorial(2 * order) * math.factorial(k) * math.factorial(order - k))
+        for k in range(order + 1)
+    ]
+    return (
+        np.array([c[k] * (-delay) ** k for k in range(order, -1, -1)]),
+        np.array([c[k] * delay**k for k in range(order, -1, -1)]),
+    )
 
 
-def _grid_peaks(numerator: np.ndarray, denominator: np.ndarray, delay: float,
-                stable: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _grid_peaks(
+    numerator: np.ndarray, denominator: np.ndarray, delay: float, stable: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Gain margin, Ms and Mt of L_r e^{-s T} on the grid of the module docstring, per row
     (numerator, denominator: rows of ascending coefficients)."""
     w = np.geomspace(*_GRID, _GRID_POINTS)
@@ -93,8 +101,11 @@ def _grid_peaks(numerator: np.ndarray, denominator: np.ndarray, delay: float,
         magnitude = np.abs(loop[:, :-1]) + share * (np.abs(loop[:, 1:]) - np.abs(loop[:, :-1]))
         gains = np.where(change & (magnitude < 1.0), 1.0 / magnitude, np.inf)
     gm = np.min(gains, axis=1)
-    return (np.where(stable, gm, np.nan), np.where(stable, _polished_max(sensitivity, w), np.nan),
-            np.where(stable, _polished_max(complementary, w), np.nan))
+    return (
+        np.where(stable, gm, np.nan),
+        np.where(stable, _polished_max(sensitivity, w), np.nan),
+        np.where(stable, _polished_max(complementary, w), np.nan),
+    )
 
 
 def _polished_max(values: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -114,16 +125,26 @@ def _ascending(p: np.ndarray, rows: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(p, dtype=float)[::-1], (rows, np.size(p)))
 
 
-def _step_rows(plant: DrivePlant, ctrl: SpeedController, numerator: np.ndarray, denominator: np.ndarray,
-               rows: np.ndarray, delay: float) -> dict:
+def _step_rows(
+    plant: DrivePlant,
+    ctrl: SpeedController,
+    numerator: np.ndarray,
+    denominator: np.ndarray,
+    rows: np.ndarray,
+    delay: float,
+) -> dict:
     """Reference-step metrics of the load and the drive speed of the given rows (module docstring),
     {"load": [...], "drive": [...]} in the order of rows; numerator, denominator: of the loop, ascending."""
     p_num, p_den = pade(delay) if delay > 0 else (np.array([1.0]), np.array([1.0]))
     count = rows.size
     pade_den = _ascending(p_den, count)
     phi = pb.polyadd(pb.polymul(denominator[rows], pade_den), pb.polymul(numerator[rows], _ascending(p_num, count)))
-    reference = np.column_stack((np.broadcast_to(ctrl.ki, rows.size) if np.ndim(ctrl.ki) == 0 else ctrl.ki[rows],
-                                 np.broadcast_to(ctrl.kr, rows.size) if np.ndim(ctrl.kr) == 0 else ctrl.kr[rows]))
+    reference = np.column_stack(
+        (
+            np.broadcast_to(ctrl.ki, rows.size) if np.ndim(ctrl.ki) == 0 else ctrl.ki[rows],
+            np.broadcast_to(ctrl.kr, rows.size) if np.ndim(ctrl.kr) == 0 else ctrl.kr[rows],
+        )
+    )
     high_first = phi[:, ::-1]
     nums, dens = [], []
     for key in ("load", "drive"):
@@ -143,15 +164,18 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
     """
     plant, ctrl, scales = normalize(drive, controllers)
     count = np.size(controllers.ki)
-    gains = {name: np.broadcast_to(np.asarray(getattr(ctrl, name), dtype=float), (count,))
-             for name in ("ki", "kp", "kd", "Td", "kr")}
+    gains = {
+        name: np.broadcast_to(np.asarray(getattr(ctrl, name), dtype=float), (count,))
+        for name in ("ki", "kp", "kd", "Td", "kr")
+    }
     ctrl = SpeedController(**gains)
     # L_r = b_y N_d / (s (Td s + 1) D (T s + 1)), as rows of ascending coefficients.
     feedback = np.column_stack((gains["ki"], gains["kp"], gains["kd"]))
     numerator = pb.polymul(feedback, _ascending(plant.torque_numerators()["drive"], count))
     filtered = np.column_stack((np.zeros(count), np.ones(count), gains["Td"]))
-    denominator = pb.polymul(pb.polymul(filtered, _ascending(plant.denominator(), count)),
-                             _ascending(plant.torque_lag(), count))
+    denominator = pb.polymul(
+        pb.polymul(filtered, _ascending(plant.denominator(), count)), _ascending(plant.torque_lag(), count)
+    )
     delay = plant.delay_s
     if delay == 0:
         exact = loop_margins_rows(numerator[:, ::-1], denominator[:, ::-1], with_poles=False)
@@ -163,13 +187,23 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
         gm, ms, mt = _grid_peaks(numerator, denominator, delay, stable)
     wanted = np.nonzero(stable if needed is None else (stable & needed))[0]
     metrics = _step_rows(plant, ctrl, numerator, denominator, wanted, delay)
-    figures = {f"{output}_{name}": np.full(count, np.nan) for output in ("load", "drive")
-               for name in ("rise_time_s", "overshoot_pct", "settling_time_s")}
+    figures = {
+        f"{output}_{name}": np.full(count, np.nan)
+        for output in ("load", "drive")
+        for name in ("rise_time_s", "overshoot_pct", "settling_time_s")
+    }
     for output in ("load", "drive"):
         for k, m in zip(wanted, metrics[output]):
             if m is not None:
                 figures[f"{output}_rise_time_s"][k] = m.rise_time_s / scales.omega_a
                 figures[f"{output}_overshoot_pct"][k] = m.overshoot_pct
                 figures[f"{output}_settling_time_s"][k] = m.settling_time_s / scales.omega_a
-    return LoopRows(stable=np.asarray(stable, bool), phase_margin_deg=np.where(stable, pm, np.nan),
-                    gain_margin=gm, ms=ms, mt=mt, delay_margin_s=dm / scales.omega_a, **figures)
+    return LoopRows(
+        stable=np.asarray(stable, bool),
+        phase_margin_deg=np.where(stable, pm, np.nan),
+        gain_margin=gm,
+        ms=ms,
+        mt=mt,
+        delay_margin_s=dm / scales.omega_a,
+        **figures,
+    )

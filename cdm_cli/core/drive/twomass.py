@@ -12,8 +12,8 @@ whose six coefficients (20)-(25) are linear in the four gains (26).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -61,7 +61,7 @@ class TwoMassPlant:
         return _plain(np.sqrt(self.Ks * (1.0 / self.Jm + 1.0 / self.Jl)))
 
     @classmethod
-    def from_q(cls, q: float) -> "TwoMassPlant":
+    def from_q(cls, q: float) -> TwoMassPlant:
         """The normalized model (13)-(14): w_a = 1, w_r = 1/sqrt(q)."""
         if not np.all((0.0 < np.asarray(q)) & (np.asarray(q) < 1.0)):
             raise ValueError("q must lie in (0, 1)")
@@ -244,8 +244,9 @@ def loop_polynomial_rows(q, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
         L = (s^2 + 1)(K_d s^2 + K_p s + K_i) / ((q s^3 + s)(T_d s^2 + s)).
     """
     q = np.atleast_1d(np.asarray(q, dtype=float))
-    Kp, Ki, Kd, Td = (np.broadcast_to(np.asarray(getattr(gains, name), dtype=float), q.shape)
-                      for name in ("Kp", "Ki", "Kd", "Td"))
+    Kp, Ki, Kd, Td = (
+        np.broadcast_to(np.asarray(getattr(gains, name), dtype=float), q.shape) for name in ("Kp", "Ki", "Kd", "Td")
+    )
     numerator = np.stack([Kd, Kp, Ki + Kd, Kp, Ki], axis=1)
     ones, zeros = np.ones_like(q), np.zeros_like(q)
     denominator = np.stack([q * Td, q, Td, ones, zeros, zeros], axis=1)
@@ -306,8 +307,12 @@ def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau)
     or a single one) against the assignment."""
     rows = np.atleast_2d(closed_high_first)
     achieved = np.column_stack((characteristic_ratios(rows), rows[:, -2] / rows[:, -1]))
-    wanted = np.column_stack((np.broadcast_to(np.asarray(gamma, float), (rows.shape[0], len(gamma))),
-                              np.broadcast_to(np.asarray(tau, float), rows.shape[0])))
+    wanted = np.column_stack(
+        (
+            np.broadcast_to(np.asarray(gamma, float), (rows.shape[0], len(gamma))),
+            np.broadcast_to(np.asarray(tau, float), rows.shape[0]),
+        )
+    )
     error = np.max(np.abs(achieved / wanted - 1.0), axis=1)
     return error if np.ndim(closed_high_first) == 2 else float(error[0])
 
@@ -335,7 +340,8 @@ def check_assignment(error, condition, context: str) -> None:
             f"than the rounding of the terms that sum to it (as a_4 = q + Kd* when a_4 << q), so the gains "
             f"cannot carry the assigned ratios to {ROUNDING_LIMIT:g} (rounding bound "
             f"{'unbounded' if not np.isfinite(lost[worst]) else format(float(lost[worst]), '.3g')}); "
-            "choose ratios closer to the nominal [2.5, 2, 2, 2]")
+            "choose ratios closer to the nominal [2.5, 2, 2, 2]"
+        )
     tolerance = np.maximum(ASSIGNMENT_TOLERANCE, bound)
     excess = np.asarray(error) / tolerance
     if not np.max(excess) <= 1.0:

@@ -14,8 +14,9 @@ the nominal plant (r_a = 1, r_r = 1/sqrt(q_0)) this is the loop (35) again.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Callable, Optional, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -64,11 +65,13 @@ def vary_plants(design: TwoMassDesign, plants: Sequence[TwoMassPlant], changes: 
         denominator = nominal.q * plant.Jm / nominal.Jm * np.polymul([1.0, 0.0, rr**2, 0.0, 0.0], [gains.Td, 1.0])
         loops.append((numerator, denominator, ra))
     width = max(d.size for _, d, _ in loops)
-    margins = loop_margins_rows(stack_high_first([n for n, _, _ in loops], width),
-                                stack_high_first([d for _, d, _ in loops], width))
+    margins = loop_margins_rows(
+        stack_high_first([n for n, _, _ in loops], width), stack_high_first([d for _, d, _ in loops], width)
+    )
     closed_loops = [np.trim_zeros(np.polyadd(d, n), "f") for n, d, _ in loops]
-    outputs = [{"load": np.array([gains.Ki * ra**2]), "drive": gains.Ki * np.array([1.0, 0.0, ra**2])}
-               for _, _, ra in loops]
+    outputs = [
+        {"load": np.array([gains.Ki * ra**2]), "drive": gains.Ki * np.array([1.0, 0.0, ra**2])} for _, _, ra in loops
+    ]
     stable_rows = [k for k in range(len(loops)) if margins.stable[k]]
     # Every step response of every stable variation in one call of the rows engine.
     jobs = [(k, output) for k in stable_rows for output in ("load", "drive")]
@@ -84,12 +87,21 @@ def vary_plants(design: TwoMassDesign, plants: Sequence[TwoMassPlant], changes: 
             value = float(values[k])
             return value if stable and not np.isnan(value) else None
 
-        result.append(Variation(
-            plant=plant, change=float(change), stable=stable,
-            phase_margin_deg=kept(margins.phase_margin_deg), gain_margin=kept(margins.gain_margin),
-            ms=kept(margins.ms), mt=kept(margins.mt),
-            load=metrics["load"], drive=metrics["drive"], numerators=numerators, closed_loop=closed,
-        ))
+        result.append(
+            Variation(
+                plant=plant,
+                change=float(change),
+                stable=stable,
+                phase_margin_deg=kept(margins.phase_margin_deg),
+                gain_margin=kept(margins.gain_margin),
+                ms=kept(margins.ms),
+                mt=kept(margins.mt),
+                load=metrics["load"],
+                drive=metrics["drive"],
+                numerators=numerators,
+                closed_loop=closed,
+            )
+        )
     return result
 
 
@@ -100,30 +112,42 @@ def variation_checks(variation: Variation, requirements, output: str = "load", t
     from .assessment import Check, is_degenerate, requirement_checks
 
     metrics = variation.load if output == "load" else variation.drive
-    checks = requirement_checks(requirements, None if metrics is None else metrics.overshoot_pct,
-                                None if metrics is None else metrics.settling_time_s, variation.phase_margin_deg,
-                                variation.gain_margin, variation.ms, variation.mt)
+    checks = requirement_checks(
+        requirements,
+        None if metrics is None else metrics.overshoot_pct,
+        None if metrics is None else metrics.settling_time_s,
+        variation.phase_margin_deg,
+        variation.gain_margin,
+        variation.ms,
+        variation.mt,
+    )
     if target is not None:
         timed = variation.load if target.output == "load" else variation.drive
         rise = None if timed is None else timed.rise_time_s
-        checks = list(checks) + [Check("target_rise_time_s", target.rise_time_s, rise,
-                                       rise is not None and rise <= target.rise_time_s)]
+        checks = list(checks) + [
+            Check("target_rise_time_s", target.rise_time_s, rise, rise is not None and rise <= target.rise_time_s)
+        ]
     degenerate = variation.stable and is_degenerate(variation.phase_margin_deg, variation.ms, variation.mt)
     return checks, degenerate
 
 
 def variation_curves(variation: Variation, omega_a0: float, end_s: float, points: int = 600):
     """(t in s, load, drive) samples of one variation's step responses, for pictures."""
-    curves = [step_samples(variation.numerators[o], variation.closed_loop, end_s * omega_a0, points)
-              for o in ("load", "drive")]
+    curves = [
+        step_samples(variation.numerators[o], variation.closed_loop, end_s * omega_a0, points)
+        for o in ("load", "drive")
+    ]
     return curves[0][0] / omega_a0, curves[0][1], curves[1][1]
 
 
 # -- the drive as built under many parameter changes: grids and Monte-Carlo ---------------------
 # Fields a change may act on, by the form of the plant; every form takes the losses, lag and delay.
 LOSS_FIELDS = ("cs", "bl", "torque_lag_s", "delay_s")
-FORM_FIELDS = {"physical": ("Jm", "Jl", "Ks"), "normalized": ("q",),
-               "measured": ("Jm", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz")}
+FORM_FIELDS = {
+    "physical": ("Jm", "Jl", "Ks"),
+    "normalized": ("q",),
+    "measured": ("Jm", "J", "omega_a", "omega_r", "f_a_hz", "f_r_hz"),
+}
 DERIVED_FIELDS = ("Jl", "Ks")  # of a measured drive: varied with Jm held, not beside its resonances
 MONTE_CARLO_BLOCK = 1_000  # samples per block: block b holds samples b * 1000 .. b * 1000 + 999
 
@@ -145,7 +169,9 @@ class NominalDrive:
     """The nominal values of the fields of a drive spec and how the mechanics follow from them."""
 
     form: str  # "physical", "measured" or "normalized"
-    values: dict  # the given fields (Jm, Jl, Ks; or Jm or J with omega_a, omega_r or f_a_hz, f_r_hz; or q), and the losses
+    values: (
+        dict  # the given fields (Jm, Jl, Ks; or Jm or J with omega_a, omega_r or f_a_hz, f_r_hz; or q), and the losses
+    )
 
     def value(self, name: str) -> float:
         """The nominal value of a field, a derived one (Jl, Ks of a measured drive) included."""
@@ -166,7 +192,9 @@ class NominalDrive:
             scale = 2 * np.pi if "f_a_hz" in v else 1.0
             wa, wr = (v["f_a_hz"], v["f_r_hz"]) if "f_a_hz" in v else (v["omega_a"], v["omega_r"])
             if not wa < wr:
-                raise ValueError(f"the anti-resonance {wa * scale:.6g} rad/s reaches the resonance {wr * scale:.6g} rad/s")
+                raise ValueError(
+                    f"the anti-resonance {wa * scale:.6g} rad/s reaches the resonance {wr * scale:.6g} rad/s"
+                )
             plant = DrivePlant.from_resonances(wa * scale, wr * scale, Jm=v.get("Jm"), J=v.get("J"), **losses)
             if not any(k in factors for k in DERIVED_FIELDS):
                 return plant
@@ -187,7 +215,7 @@ class VaryPlan:
     requirements: Any  # assessment.Requirements
     output: str  # the output the requirements refer to, "load" or "drive"
     points: int = 5  # grid: values per parameter
-    samples: Optional[int] = None  # Monte-Carlo: number of samples
+    samples: int | None = None  # Monte-Carlo: number of samples
     seed: int = 0
     block_rows: int = MONTE_CARLO_BLOCK  # rows per block (the seeding of a block depends on it)
 
@@ -246,14 +274,14 @@ class VaryRow:
 
     index: int
     changes: tuple  # relative change per parameter, in the plan's order
-    plant: Optional[DrivePlant]  # None: the changes make no drive (invalid)
-    ideal: Optional[Any]  # asbuilt_rows.AsBuiltRow of the plant without losses, lag and delay
-    as_built: Optional[Any]  # asbuilt_rows.AsBuiltRow of the plant as built
+    plant: DrivePlant | None  # None: the changes make no drive (invalid)
+    ideal: Any | None  # asbuilt_rows.AsBuiltRow of the plant without losses, lag and delay
+    as_built: Any | None  # asbuilt_rows.AsBuiltRow of the plant as built
     ideal_checks: tuple
     as_built_checks: tuple
     met: bool
     failed: tuple
-    invalid: Optional[str] = None
+    invalid: str | None = None
 
 
 def _checks(row, requirements, output: str) -> tuple[tuple, list[str]]:
@@ -268,7 +296,7 @@ def _checks(row, requirements, output: str) -> tuple[tuple, list[str]]:
     return checks, [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
 
 
-def vary_block(plan: VaryPlan, block: int, progress: Optional[Callable[[int, int], None]] = None) -> list[VaryRow]:
+def vary_block(plan: VaryPlan, block: int, progress: Callable[[int, int], None] | None = None) -> list[VaryRow]:
     """The rows of block `block` of the plan (a pure function of the plan and the index)."""
     import dataclasses
 
@@ -276,8 +304,8 @@ def vary_block(plan: VaryPlan, block: int, progress: Optional[Callable[[int, int
 
     changes = monte_carlo_changes(plan, block) if plan.samples is not None else grid_changes(plan, block)
     first = block * plan.block_size
-    plants: list[Optional[DrivePlant]] = []
-    reasons: list[Optional[str]] = []
+    plants: list[DrivePlant | None] = []
+    reasons: list[str | None] = []
     for row in changes:
         try:
             plants.append(plan.nominal.drive({p.name: 1.0 + c for p, c in zip(plan.parameters, row)}))
@@ -298,28 +326,50 @@ def vary_block(plan: VaryPlan, block: int, progress: Optional[Callable[[int, int
     results = dict(zip(valid, zip(ideal, as_built)))
     for k, row in enumerate(changes):
         if k not in results:
-            out.append(VaryRow(first + k, tuple(float(c) for c in row), None, None, None, (), (), False,
-                               ("no drive: " + reasons[k],), reasons[k]))
+            out.append(
+                VaryRow(
+                    first + k,
+                    tuple(float(c) for c in row),
+                    None,
+                    None,
+                    None,
+                    (),
+                    (),
+                    False,
+                    ("no drive: " + reasons[k],),
+                    reasons[k],
+                )
+            )
             continue
         i, a = results[k]
         ideal_checks, ideal_failed = _checks(i, plan.requirements, plan.output)
         real_checks, real_failed = _checks(a, plan.requirements, plan.output)
         failed = tuple(f"ideal {f}" for f in ideal_failed) + tuple(f"as built {f}" for f in real_failed)
-        out.append(VaryRow(first + k, tuple(float(c) for c in row), plants[k], i, a, ideal_checks, real_checks,
-                           not failed, failed))
+        out.append(
+            VaryRow(
+                first + k, tuple(float(c) for c in row), plants[k], i, a, ideal_checks, real_checks, not failed, failed
+            )
+        )
     return out
 
 
 # -- the summary: worst cases and the share that meets the requirements ------------------------
 # (metric, which loop, larger is worse): read from a VaryRow by `metric_value`
 SUMMARY_METRICS = (
-    ("phase_margin_deg", False), ("gain_margin", False), ("ms", True), ("mt", True),
-    ("load_overshoot_pct", True), ("load_rise_time_s", True), ("load_settling_time_s", True),
-    ("drive_overshoot_pct", True), ("load_step_peak", True), ("load_step_recovery_time_s", True),
+    ("phase_margin_deg", False),
+    ("gain_margin", False),
+    ("ms", True),
+    ("mt", True),
+    ("load_overshoot_pct", True),
+    ("load_rise_time_s", True),
+    ("load_settling_time_s", True),
+    ("drive_overshoot_pct", True),
+    ("load_step_peak", True),
+    ("load_step_recovery_time_s", True),
 )
 
 
-def metric_value(figures, metric: str) -> Optional[float]:
+def metric_value(figures, metric: str) -> float | None:
     """One figure of an AsBuiltRow by its summary name; None where it does not exist."""
     if figures is None:
         return None
@@ -346,9 +396,9 @@ class WorstCase:
 
     loop: str  # "ideal" or "as_built"
     metric: str
-    value: Optional[float]
-    index: Optional[int]
-    changes: Optional[tuple]
+    value: float | None
+    index: int | None
+    changes: tuple | None
 
 
 @dataclass(frozen=True)
@@ -398,5 +448,12 @@ class SummaryBuilder:
             for metric, _ in SUMMARY_METRICS:
                 value, index, changes = self._worst.get((loop, metric), (None, None, None))
                 worst.append(WorstCase(loop, metric, value, index, changes))
-        return VarySummary(self.rows, self.met, self.met / self.rows if self.rows else 0.0, self.unstable_ideal,
-                           self.unstable_as_built, self.invalid, tuple(worst))
+        return VarySummary(
+            self.rows,
+            self.met,
+            self.met / self.rows if self.rows else 0.0,
+            self.unstable_ideal,
+            self.unstable_as_built,
+            self.invalid,
+            tuple(worst),
+        )

@@ -31,8 +31,9 @@ Bc/Ac and the same roots: the closed loop is reported as -P, with sign = -1.
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence, Union
+from typing import Union
 
 import numpy as np
 
@@ -142,8 +143,9 @@ def _target_column(degree: int, gamma: Sequence[float | None], tau: float | None
             f"tau and gamma_{free[0]} are both unknown: two nonlinear conditions; give tau, or assign gamma_{free[0]}"
         )
     if len(free) > 1:
-        raise InfeasibleDesign(f"more than one free ratio ({', '.join(f'gamma_{i}' for i in free)}): give tau and "
-                               "assign all but one")
+        raise InfeasibleDesign(
+            f"more than one free ratio ({', '.join(f'gamma_{i}' for i in free)}): give tau and assign all but one"
+        )
     coefficient = np.ones(degree + 1)
     exponent = np.zeros(degree + 1, dtype=int)
     for k in range(1, degree + 1):
@@ -212,7 +214,7 @@ def _balance(a: np.ndarray):
     design[np.arange(rows.size), rows] = 1.0
     design[np.arange(rows.size), a.shape[0] + cols] = 1.0
     fit = np.linalg.lstsq(design, -np.log(np.abs(a[rows, cols])), rcond=None)[0]
-    return np.exp(fit[: a.shape[0]]), np.exp(fit[a.shape[0]:])
+    return np.exp(fit[: a.shape[0]]), np.exp(fit[a.shape[0] :])
 
 
 def _left_null(a: np.ndarray) -> np.ndarray:
@@ -324,9 +326,12 @@ def _exact_target_solution(m: np.ndarray, c: np.ndarray, t: np.ndarray, scale: f
     from fractions import Fraction
 
     rows, columns = m.shape[0], m.shape[1] + (0 if scale is not None else 1)
-    a = [[Fraction(float(v)) for v in m[i]] + ([] if scale is not None else [-Fraction(float(t[i]))])
-         + [(Fraction(float(scale)) * Fraction(float(t[i])) if scale is not None else 0) - Fraction(float(c[i]))]
-         for i in range(rows)]
+    a = [
+        [Fraction(float(v)) for v in m[i]]
+        + ([] if scale is not None else [-Fraction(float(t[i]))])
+        + [(Fraction(float(scale)) * Fraction(float(t[i])) if scale is not None else 0) - Fraction(float(c[i]))]
+        for i in range(rows)
+    ]
     pivots, row = [], 0
     for column in range(columns):
         found = next((i for i in range(row, rows) if a[i][column] != 0), None)
@@ -356,8 +361,10 @@ def _fixed_relations(m: np.ndarray, c: np.ndarray) -> list[str]:
     fixed = [k for k in range(m.shape[0]) if not m[k].any()]
     out = []
     if fixed:
-        out.append("the plant and the fixed controller coefficients fix "
-                   + ", ".join(f"a{k} = {c[k]:.6g}" for k in reversed(fixed)))
+        out.append(
+            "the plant and the fixed controller coefficients fix "
+            + ", ".join(f"a{k} = {c[k]:.6g}" for k in reversed(fixed))
+        )
     free_rows = [k for k in range(m.shape[0]) if m[k].any()]
     if not free_rows:
         return out
@@ -418,13 +425,22 @@ def _structure(ac, bc, ap, unknowns: list[str], equations: int, parameter: str |
     # Full order: deg A_c = deg B_c = deg A_p - 1 with every coefficient unknown (A_c may be monic),
     # so that M is the Sylvester matrix of A_p and B_p: the pole-placement case.
     # (several outputs: bc is a list of lists, never full order in this sense)
-    full_order = (len(ac) == len(bc) == len(ap) - 1 and all(isinstance(x, str) for x in bc)
-                  and all(isinstance(x, str) for x in ac[1:]))
+    full_order = (
+        len(ac) == len(bc) == len(ap) - 1
+        and all(isinstance(x, str) for x in bc)
+        and all(isinstance(x, str) for x in ac[1:])
+    )
     return Structure(equations, unknowns, kind, detail, bool(full_order))
 
 
-def solve(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], bc: Sequence[Coefficient],
-          gamma: Sequence[float | None], tau: float | None = None) -> SolveResult:
+def solve(
+    ap: Sequence[float],
+    bp: Sequence[float],
+    ac: Sequence[Coefficient],
+    bc: Sequence[Coefficient],
+    gamma: Sequence[float | None],
+    tau: float | None = None,
+) -> SolveResult:
     """Every real solution of A_c A_p + B_c B_p = a_0 u(p) with the assigned ratios (module docstring).
 
     No exact solution raises InfeasibleDesign saying what the structure forces (which coefficients the
@@ -445,8 +461,9 @@ def _floating_point():
             yield
     except (FloatingPointError, OverflowError, ZeroDivisionError) as error:
         kind = "overflow" if isinstance(error, OverflowError) else str(error)
-        raise InfeasibleDesign(f"the numbers leave floating point ({kind}): check the plant's units, the ratios "
-                               "and tau") from None
+        raise InfeasibleDesign(
+            f"the numbers leave floating point ({kind}): check the plant's units, the ratios and tau"
+        ) from None
 
 
 def _solve(ap, bp, ac, bc, gamma, tau):
@@ -455,8 +472,10 @@ def _solve(ap, bp, ac, bc, gamma, tau):
         raise InfeasibleDesign("the plant coefficients leave floating point (non-finite products)")
     degree = m.shape[0] - 1
     if len(gamma) != degree - 1:
-        raise SpecError(f"gamma: the closed loop has degree {degree}, so it has {degree - 1} ratio{'s' if degree != 2 else ''}; "
-                               f"gamma lists {len(gamma)}")
+        raise SpecError(
+            f"gamma: the closed loop has degree {degree}, so it has {degree - 1} ratio{'s' if degree != 2 else ''}; "
+            f"gamma lists {len(gamma)}"
+        )
     omega0 = _time_scale(m, c, tau)
     powers = omega0 ** np.arange(degree + 1)
     if not (np.all(np.isfinite(powers)) and np.all(powers > 0)):
@@ -467,8 +486,9 @@ def _solve(ap, bp, ac, bc, gamma, tau):
     unknowns = names + ([] if homogeneous else ["a0"]) + ([parameter] if parameter else [])
     structure = _structure(ac, bc, ap, unknowns, degree + 1, parameter)
     if structure.kind == "under-determined":
-        raise InfeasibleDesign(f"under-determined: {structure.detail} (unknowns {', '.join(unknowns)}; "
-                               f"{structure.equations} equations)")
+        raise InfeasibleDesign(
+            f"under-determined: {structure.detail} (unknowns {', '.join(unknowns)}; {structure.equations} equations)"
+        )
 
     candidates = [None] if parameter is None else _candidates(ms, cs, coefficient, exponent, homogeneous)
     unit = omega0 if parameter == "tau" else 1.0  # p in the scaled rows = p * unit
@@ -484,8 +504,12 @@ def _solve(ap, bp, ac, bc, gamma, tau):
         if all(r.p is None or abs(r.p - other.p) > 1e-9 * abs(r.p) for other in refined):
             refined.append(r)
     if not refined:
-        return SolveResult(structure, (), ()), m, c, overflowed or [
-            f"no positive real {parameter} makes the coefficient equations consistent"]
+        return (
+            SolveResult(structure, (), ()),
+            m,
+            c,
+            overflowed or [f"no positive real {parameter} makes the coefficient equations consistent"],
+        )
     solutions, rejected = [], list(overflowed)
     bp0 = float(np.asarray(channels(bp, bc)[0][0], float)[-1])  # the reference acts on the first output
     assigned = [(i, g) for i, g in enumerate(gamma) if g is not None]
@@ -516,12 +540,19 @@ def _solve(ap, bp, ac, bc, gamma, tau):
         if off and max(off) > _CHECK:
             rejected.append(label + f"the rebuilt closed loop misses the assignment by {max(off):.2g} (accuracy lost)")
             continue
-        solutions.append(Solution(
-            parameter=p, tau=tau_found, controller=dict(zip(names, map(float, r.x))),
-            coefficients=tuple(float(v) for v in closed), gamma=tuple(float(g) for g in ratios),
-            stable=is_hurwitz(closed), prefilter=float(actual[-1] / bp0) if bp0 != 0 else None, positive=True,
-            sign=sign,
-        ))
+        solutions.append(
+            Solution(
+                parameter=p,
+                tau=tau_found,
+                controller=dict(zip(names, map(float, r.x))),
+                coefficients=tuple(float(v) for v in closed),
+                gamma=tuple(float(g) for g in ratios),
+                stable=is_hurwitz(closed),
+                prefilter=float(actual[-1] / bp0) if bp0 != 0 else None,
+                positive=True,
+                sign=sign,
+            )
+        )
     return SolveResult(structure, tuple(solutions), tuple(rejected)), m, c, rejected
 
 
@@ -538,7 +569,8 @@ def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
         if implied:
             taus = ", ".join(f"{s.tau:.12g}" for s in implied)
             facts += (", so " if facts else "with these ratios ") + (
-                f"tau = {taus}" if len(implied) == 1 else f"tau is one of {taus}")
+                f"tau = {taus}" if len(implied) == 1 else f"tau is one of {taus}"
+            )
             hints.append(f"give `tau: {implied[0].tau:.12g}`")
         for i in range(len(gamma)):
             opened = list(gamma)
@@ -557,8 +589,10 @@ def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
         facts = "; ".join(([facts] if facts else []) + forced)
         hints.append("free a ratio (with tau given) or make another controller coefficient a name")
     else:
-        hints.append(f"no positive gamma_{free[0] + 1} agrees with them at tau = {tau:.6g}: change tau, or make "
-                     "another controller coefficient a name")
+        hints.append(
+            f"no positive gamma_{free[0] + 1} agrees with them at tau = {tau:.6g}: change tau, or make "
+            "another controller coefficient a name"
+        )
     text = "no exact solution" + (": " + facts if facts else "")
     text += ("; " if facts else ": ") + " or ".join(hints)
     if facts:  # the structure says why; the residuals of each candidate add nothing
@@ -589,8 +623,14 @@ def _pairs(m: np.ndarray, c: np.ndarray, gamma) -> list[str]:
     return out
 
 
-def solve_target(ap: Sequence[float], bp: Sequence[float], ac: Sequence[Coefficient], bc: Sequence[Coefficient],
-                 target: Sequence[float], a0: float | None = None) -> SolveResult:
+def solve_target(
+    ap: Sequence[float],
+    bp: Sequence[float],
+    ac: Sequence[Coefficient],
+    bc: Sequence[Coefficient],
+    target: Sequence[float],
+    a0: float | None = None,
+) -> SolveResult:
     """A_c A_p + B_c B_p = lambda * target, lambda unknown unless a0 fixes P(0).
 
     Linear in (x, lambda); with no fixed coefficient and no a0 the scale is free and lambda := 1. Solved
@@ -607,7 +647,9 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
     t = np.trim_zeros(np.asarray(target, float), "f")[::-1]  # ascending
     degree = m.shape[0] - 1
     if t.size - 1 != degree:
-        raise SpecError(f"target_polynomial: the closed loop has degree {degree}; target_polynomial has degree {t.size - 1}")
+        raise SpecError(
+            f"target_polynomial: the closed loop has degree {degree}; target_polynomial has degree {t.size - 1}"
+        )
     omega0 = _time_scale(m, c, None)
     powers = omega0 ** np.arange(degree + 1)
     if not (np.all(np.isfinite(powers)) and np.all(powers > 0)):
@@ -618,10 +660,12 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
     unknowns = names + ([] if fixed_scale else ["lambda"])
     structure = _structure(ac, bc, ap, unknowns, degree + 1, None)
     if structure.kind == "under-determined":
-        raise InfeasibleDesign(f"under-determined: {structure.detail} (unknowns {', '.join(unknowns)}; "
-                               f"{structure.equations} equations)")
-    r = _refine(ms, cs, scale * t * powers if fixed_scale else t * powers, np.zeros(t.size, dtype=int),
-                fixed_scale, None)
+        raise InfeasibleDesign(
+            f"under-determined: {structure.detail} (unknowns {', '.join(unknowns)}; {structure.equations} equations)"
+        )
+    r = _refine(
+        ms, cs, scale * t * powers if fixed_scale else t * powers, np.zeros(t.size, dtype=int), fixed_scale, None
+    )
     lam = scale if fixed_scale else r.a0
     if not (np.all(np.isfinite(r.x)) and np.isfinite(lam) and np.isfinite(r.residual)):
         raise InfeasibleDesign("the solution leaves floating point")
@@ -633,15 +677,26 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
             raise InfeasibleDesign("the coefficient equations do not fix every unknown (rank deficient)")
         if exact is False:
             facts = "; ".join(_fixed_relations(m, c))
-            raise InfeasibleDesign("no exact solution: " + (facts + ", and no lambda times the target satisfies that"
-                                                           if facts else "the coefficient equations are "
-                                                           "inconsistent (exactly, in rational arithmetic)"))
+            raise InfeasibleDesign(
+                "no exact solution: "
+                + (
+                    facts + ", and no lambda times the target satisfies that"
+                    if facts
+                    else "the coefficient equations are inconsistent (exactly, in rational arithmetic)"
+                )
+            )
         x, lam = exact
         r = _Refined(x, lam, None, _relative_residual(m, c, x, lam * t), r.spread)
     if r.residual > _RESIDUAL or lam == 0:
         facts = "; ".join(_fixed_relations(m, c))
-        raise InfeasibleDesign("no exact solution: " + (facts + ", and the target does not satisfy them" if facts
-                               else f"the coefficient equations are inconsistent (relative residual {r.residual:.2g})"))
+        raise InfeasibleDesign(
+            "no exact solution: "
+            + (
+                facts + ", and the target does not satisfy them"
+                if facts
+                else f"the coefficient equations are inconsistent (relative residual {r.residual:.2g})"
+            )
+        )
     actual = (m @ r.x + c)[::-1]
     sign = 1 if lam > 0 else -1
     closed = sign * actual
@@ -650,9 +705,15 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
         raise InfeasibleDesign(f"the rebuilt closed loop misses the target by {off:.2g} (accuracy lost)")
     bp0 = float(np.asarray(channels(bp, bc)[0][0], float)[-1])  # the reference acts on the first output
     solution = Solution(
-        parameter=None, tau=time_constant(closed), controller=dict(zip(names, map(float, r.x))),
-        coefficients=tuple(float(v) for v in closed), gamma=tuple(float(g) for g in characteristic_ratios(closed)),
-        stable=is_hurwitz(closed), prefilter=float(actual[-1] / bp0) if bp0 != 0 else None, positive=True,
-        sign=sign, scale=float(lam),
+        parameter=None,
+        tau=time_constant(closed),
+        controller=dict(zip(names, map(float, r.x))),
+        coefficients=tuple(float(v) for v in closed),
+        gamma=tuple(float(g) for g in characteristic_ratios(closed)),
+        stable=is_hurwitz(closed),
+        prefilter=float(actual[-1] / bp0) if bp0 != 0 else None,
+        positive=True,
+        sign=sign,
+        scale=float(lam),
     )
     return SolveResult(structure, (solution,), ())

@@ -7,14 +7,14 @@ that gives zero steady-state error.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from ...errors import InfeasibleDesign, SpecError
-from ..poly.analysis import PolynomialAnalysis, analyze
 from ..numerics.margins import Margins, loop_margins
+from ..poly.analysis import PolynomialAnalysis, analyze
 from ..response import StepMetrics, step_metrics
 
 
@@ -32,8 +32,13 @@ def _degree(p: Sequence[float]) -> int:
     return np.trim_zeros(np.asarray(p, float), "f").size - 1
 
 
-def require_proper_responses(ac: Sequence[float], bc: Sequence[float], ap: Sequence[float],
-                             numerators: dict[str, Sequence[float]], closed: Sequence[float]) -> None:
+def require_proper_responses(
+    ac: Sequence[float],
+    bc: Sequence[float],
+    ap: Sequence[float],
+    numerators: dict[str, Sequence[float]],
+    closed: Sequence[float],
+) -> None:
     """The one rule for improper plants and improper controllers alike: every closed-loop response
     cdm loop reports must be proper, deg P >= the degree of its numerator. y/r = Ba Bp/P, u/r =
     Ba Ap/P and u/d = -Bc Bp/P always are; y/d = Ac B/P, the response to a disturbance entering
@@ -46,15 +51,18 @@ def require_proper_responses(ac: Sequence[float], bc: Sequence[float], ap: Seque
                 f"the response y/d = Ac B/P to {name} is improper (numerator of degree "
                 f"{_degree(ac) + _degree(numerator)}, P of degree {degree}): cdm loop reports every closed-loop "
                 "response, so each must be proper. An improper plant (deg num > deg den) is accepted, as an improper "
-                "controller is, where deg Bc >= deg Ac keeps the responses proper")
+                "controller is, where deg Bc >= deg Ac keeps the responses proper"
+            )
 
 
 def analyze_loop(ap: Sequence[float], bp: Sequence[float], ac: Sequence[float], bc: Sequence[float]) -> LoopAnalysis:
     ac_ap, bc_bp = np.polymul(ac, ap), np.polymul(bc, bp)
     closed = np.trim_zeros(np.polyadd(ac_ap, bc_bp), "f")
     if closed.size < 2 or closed[-1] == 0:
-        raise InfeasibleDesign(f"the closed loop {closed.tolist()} has degree 0 or a root at s = 0: "
-                               "it has no time constant and no reference response")
+        raise InfeasibleDesign(
+            f"the closed loop {closed.tolist()} has degree 0 or a root at s = 0: "
+            "it has no time constant and no reference response"
+        )
     width = max(ac_ap.size, bc_bp.size)
     pad = lambda p: np.concatenate((np.zeros(width - p.size), p))  # noqa: E731
     bp0 = float(np.asarray(bp, float)[-1])

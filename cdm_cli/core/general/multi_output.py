@@ -21,16 +21,16 @@ value, overshoot in %).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from ...errors import InfeasibleDesign
-from ..poly.analysis import PolynomialAnalysis, analyze
 from ..numerics.margins import Margins, loop_margins
-from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
 from ..numerics.zoom import zoom
+from ..poly.analysis import PolynomialAnalysis, analyze
+from ..response import SETTLING_BAND, StepMetrics, StepResponse, step_metrics
 
 _GRID_PER_TIME_CONSTANT = 8
 _MIN_SAMPLES = 2000
@@ -79,8 +79,9 @@ def _pad(p: np.ndarray, width: int) -> np.ndarray:
     return np.concatenate((np.zeros(width - p.size), p))
 
 
-def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False,
-              metrics: StepMetrics | None = None) -> Excursion:
+def excursion(
+    num: Sequence[float], den: Sequence[float], impulse: bool = False, metrics: StepMetrics | None = None
+) -> Excursion:
     """Peak, its time and the settling time of the exact step response of a stable num/den (with
     impulse=True: of its impulse response, the derivative of the step response; num/den strictly proper).
     `metrics`, when given, are step_metrics(num, den) computed already (with many loops at once).
@@ -92,8 +93,11 @@ def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False,
     response = StepResponse(num, den)
     if not response.stable:
         raise ValueError("the response of an unstable system has no peak")
-    if impulse and np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f").size >= \
-            np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f").size:
+    if (
+        impulse
+        and np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f").size
+        >= np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f").size
+    ):
         raise ValueError("the impulse response of a biproper system has an impulse at t = 0")
     signal = (lambda s: response.derivative(s, 1)) if impulse else response  # noqa: E731
     decay = float(np.min(-response.poles.real))
@@ -128,8 +132,7 @@ def excursion(num: Sequence[float], den: Sequence[float], impulse: bool = False,
                 return beyond[-1] if beyond.size else 0
 
             settling, _ = zoom(signal, t[last], t[min(last + 1, samples)], exit_index, rounds=3)
-    return Excursion(final_value=float(final), peak=peak, peak_time=peak_time, settling_time=settling,
-                     metrics=metrics)
+    return Excursion(final_value=float(final), peak=peak, peak_time=peak_time, settling_time=settling, metrics=metrics)
 
 
 @dataclass(frozen=True)
@@ -143,8 +146,9 @@ class DisturbanceInput:
     impulse_control: Excursion | None
 
 
-def disturbance_input(bd: Sequence[float], ac: Sequence[float], bc: Sequence[float],
-                      closed: Sequence[float]) -> DisturbanceInput:
+def disturbance_input(
+    bd: Sequence[float], ac: Sequence[float], bc: Sequence[float], closed: Sequence[float]
+) -> DisturbanceInput:
     """The responses of a stable one-output loop to a disturbance with numerator B_d."""
     y, u = np.polymul(ac, bd), -np.polymul(bc, bd)
     order = np.trim_zeros(np.asarray(closed, float), "f").size
@@ -152,13 +156,17 @@ def disturbance_input(bd: Sequence[float], ac: Sequence[float], bc: Sequence[flo
     def proper(p):
         return np.trim_zeros(p, "f").size < order
 
-    return DisturbanceInput(excursion(y, closed), excursion(u, closed),
-                            excursion(y, closed, impulse=True) if proper(y) else None,
-                            excursion(u, closed, impulse=True) if proper(u) else None)
+    return DisturbanceInput(
+        excursion(y, closed),
+        excursion(u, closed),
+        excursion(y, closed, impulse=True) if proper(y) else None,
+        excursion(u, closed, impulse=True) if proper(u) else None,
+    )
 
 
-def loop_parts(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float],
-               bcs: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def loop_parts(
+    ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float], bcs: Sequence[Sequence[float]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A_c A_p, sum_k B_ck B_pk (zero-padded to the width of the wider) and P (leading zeros trimmed)."""
     ac_ap = np.polymul(ac, np.asarray(ap, float))
     products = [np.polymul(bc, bp) for bc, bp in zip(bcs, bps)]
@@ -167,9 +175,14 @@ def loop_parts(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence
     return ac_ap, feedback, np.trim_zeros(_pad(ac_ap, width) + feedback, "f")
 
 
-def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float],
-                    bcs: Sequence[Sequence[float]], outputs: Sequence[str], disturbances: bool = True
-                    ) -> MultiLoopAnalysis:
+def analyze_outputs(
+    ap: Sequence[float],
+    bps: Sequence[Sequence[float]],
+    ac: Sequence[float],
+    bcs: Sequence[Sequence[float]],
+    outputs: Sequence[str],
+    disturbances: bool = True,
+) -> MultiLoopAnalysis:
     """P, the margins at the plant input, and the reference and (unless disturbances=False) the input
     disturbance responses of every output."""
     if not (len(bps) == len(bcs) == len(outputs)) or not outputs:
@@ -181,11 +194,23 @@ def analyze_outputs(ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Seq
     margins = loop_margins(feedback, _pad(ac_ap, feedback.size))
     bp0 = float(np.asarray(bps[0], float)[-1])
     prefilter = float(closed[-1] / bp0) if bp0 != 0 else None
-    found = (responses(ap, bps, ac, feedback, closed, prefilter, outputs, disturbances=disturbances)
-             if polynomial.stable
-             else LoopResponses(None, None, None, None))
-    return MultiLoopAnalysis(tuple(outputs), ac_ap, feedback, polynomial, margins, prefilter, found.reference,
-                             found.control_effort, found.disturbance, found.disturbance_control)
+    found = (
+        responses(ap, bps, ac, feedback, closed, prefilter, outputs, disturbances=disturbances)
+        if polynomial.stable
+        else LoopResponses(None, None, None, None)
+    )
+    return MultiLoopAnalysis(
+        tuple(outputs),
+        ac_ap,
+        feedback,
+        polynomial,
+        margins,
+        prefilter,
+        found.reference,
+        found.control_effort,
+        found.disturbance,
+        found.disturbance_control,
+    )
 
 
 @dataclass(frozen=True)
@@ -196,8 +221,17 @@ class LoopResponses:
     disturbance_control: Excursion | None
 
 
-def responses(ap, bps, ac, feedback, closed, prefilter: float | None, outputs: Sequence[str],
-              with_reference: bool = True, disturbances: bool = True) -> LoopResponses:
+def responses(
+    ap,
+    bps,
+    ac,
+    feedback,
+    closed,
+    prefilter: float | None,
+    outputs: Sequence[str],
+    with_reference: bool = True,
+    disturbances: bool = True,
+) -> LoopResponses:
     """The step responses of a stable loop (module docstring); `feedback` is sum_k B_ck B_pk."""
     ap = np.asarray(ap, float)
     reference = effort = None

@@ -16,19 +16,19 @@ roots of the jw-axis conditions, one exact Routh test per interval.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from ...errors import CdmError, InfeasibleDesign
-from ..poly.analysis import scaled_coefficients
 from ..numerics.margins import Margins, loop_margins_rows, margins_of_row
-from .multi_output import Excursion, excursion, loop_parts
+from ..poly.analysis import scaled_coefficients
 from ..poly.polybatch import stack_high_first
 from ..poly.ratios import is_hurwitz
 from ..response import step_metrics_rows
+from .multi_output import Excursion, excursion, loop_parts
 from .stability_range import StabilityRange, stability_range
 
 Problem = tuple  # (ap, [bp_k], ac, [bc_k])
@@ -58,8 +58,14 @@ def closed_loop(problem: Problem) -> np.ndarray:
 VARY_CHUNK = 16  # values analysed per batch: progress after each, batched work within
 
 
-def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
-              outputs: Sequence[str], progress: Optional[Callable[[int, int], None]] = None) -> list[LoopVariation]:
+def vary_loop(
+    problem_at: Callable[[float], Problem],
+    parameter: str,
+    nominal: float,
+    changes: Sequence[float],
+    outputs: Sequence[str],
+    progress: Callable[[int, int], None] | None = None,
+) -> list[LoopVariation]:
     """One LoopVariation per relative change of the parameter, the controller held; progress(done,
     total) after each batch of VARY_CHUNK values.
 
@@ -70,14 +76,19 @@ def vary_loop(problem_at: Callable[[float], Problem], parameter: str, nominal: f
     """
     rows: list[LoopVariation] = []
     for start in range(0, len(changes), VARY_CHUNK):
-        rows += _vary_batch(problem_at, parameter, nominal, changes[start:start + VARY_CHUNK], outputs)
+        rows += _vary_batch(problem_at, parameter, nominal, changes[start : start + VARY_CHUNK], outputs)
         if progress is not None:
             progress(len(rows), len(changes))
     return rows
 
 
-def _vary_batch(problem_at: Callable[[float], Problem], parameter: str, nominal: float, changes: Sequence[float],
-                outputs: Sequence[str]) -> list[LoopVariation]:
+def _vary_batch(
+    problem_at: Callable[[float], Problem],
+    parameter: str,
+    nominal: float,
+    changes: Sequence[float],
+    outputs: Sequence[str],
+) -> list[LoopVariation]:
     values = [nominal * (1.0 + change) for change in changes]
     parts = []  # (ap, bps, ac_ap, feedback, P, stable) per value, None where a coefficient of P is zero
     reported = []  # P, leading zeros trimmed, as each row gives it
@@ -93,8 +104,11 @@ def _vary_batch(problem_at: Callable[[float], Problem], parameter: str, nominal:
     margins = {}
     if present:
         width = max(parts[k][3].size for k in present)
-        found = loop_margins_rows(stack_high_first([parts[k][3] for k in present], width),
-                                  stack_high_first([parts[k][2] for k in present], width), with_poles=False)
+        found = loop_margins_rows(
+            stack_high_first([parts[k][3] for k in present], width),
+            stack_high_first([parts[k][2] for k in present], width),
+            with_poles=False,
+        )
         margins = {k: margins_of_row(found, i) for i, k in enumerate(present)}
     # The reference responses of every output and of u, for the stable values: B_a B_pk / P and B_a A_p / P.
     jobs = {}
@@ -107,20 +121,29 @@ def _vary_batch(problem_at: Callable[[float], Problem], parameter: str, nominal:
                 jobs[(k, name)] = (prefilter * np.asarray(bp, float), closed)
             jobs[(k, None)] = (prefilter * ap, closed)
     with_final = [job for job, (num, _) in jobs.items() if num[-1] != 0]  # step metrics need y(inf) != 0
-    metrics = dict(zip(with_final, step_metrics_rows([jobs[j][0] for j in with_final], [jobs[j][1] for j in with_final])))
+    metrics = dict(
+        zip(with_final, step_metrics_rows([jobs[j][0] for j in with_final], [jobs[j][1] for j in with_final]))
+    )
     rows_out = []
     for k, (value, change) in enumerate(zip(values, changes)):
         if parts[k] is None:
-            rows_out.append(LoopVariation(parameter, value, float(change), tuple(outputs), False, None, None, None,
-                                          reported[k]))
+            rows_out.append(
+                LoopVariation(parameter, value, float(change), tuple(outputs), False, None, None, None, reported[k])
+            )
         else:
             stable = parts[k][5]
             answered = (k, None) in jobs
-            reference = ({name: excursion(*jobs[(k, name)], metrics=metrics.get((k, name))) for name in outputs}
-                         if answered else None)
+            reference = (
+                {name: excursion(*jobs[(k, name)], metrics=metrics.get((k, name))) for name in outputs}
+                if answered
+                else None
+            )
             effort = excursion(*jobs[(k, None)], metrics=metrics.get((k, None))) if answered else None
-            rows_out.append(LoopVariation(parameter, value, float(change), tuple(outputs), stable, margins[k],
-                                          reference, effort, reported[k]))
+            rows_out.append(
+                LoopVariation(
+                    parameter, value, float(change), tuple(outputs), stable, margins[k], reference, effort, reported[k]
+                )
+            )
     return rows_out
 
 
@@ -154,8 +177,9 @@ def exact_closed_loop(problem: Problem) -> list[Fraction]:
     return total
 
 
-def affine_parts(problem_at: Callable[[float], Problem], nominal: float
-                 ) -> tuple[np.ndarray, np.ndarray, list[Fraction], list[Fraction]]:
+def affine_parts(
+    problem_at: Callable[[float], Problem], nominal: float
+) -> tuple[np.ndarray, np.ndarray, list[Fraction], list[Fraction]]:
     """P0, P1 with P(k) = P0 + k P1, from k = nominal and 2 nominal, checked at 0.5 and 1.37 nominal;
     as floats and as the rationals they are computed in (the plant's and controller's doubles
     multiplied and differenced exactly, so that P1's zero coefficients stay zero).
@@ -167,9 +191,11 @@ def affine_parts(problem_at: Callable[[float], Problem], nominal: float
     try:
         exact_values = [exact_closed_loop(problem_at(k)) for k in points]
     except CdmError as error:  # e.g. 1/(k - 2) at k = 2: not affine either
-        raise InfeasibleDesign(f"the closed-loop polynomial is not affine in the parameter ({error}); "
-                               "--stability-range supports a parameter that enters the plant's coefficients "
-                               "linearly") from None
+        raise InfeasibleDesign(
+            f"the closed-loop polynomial is not affine in the parameter ({error}); "
+            "--stability-range supports a parameter that enters the plant's coefficients "
+            "linearly"
+        ) from None
     width = max(len(v) for v in exact_values)
     exact_values = [[Fraction(0)] * (width - len(v)) + v for v in exact_values]
     step = Fraction(points[1]) - Fraction(points[0])
@@ -185,7 +211,8 @@ def affine_parts(problem_at: Callable[[float], Problem], nominal: float
                 "the closed-loop polynomial is not affine in the parameter (checked at four values), so its exact "
                 "stability interval is not computed: --stability-range supports a parameter that enters the plant's "
                 "coefficients linearly (for example B_p = k, A_p = m1 m2 s^4 + k (m1 + m2) s^2); the rows of "
-                "cdm vary still show stability value by value")
+                "cdm vary still show stability value by value"
+            )
     if not any(exact1):
         raise InfeasibleDesign("the parameter does not enter the closed-loop polynomial")
     return p0, p1, exact0, exact1
@@ -202,8 +229,9 @@ def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nomi
     """
     p0, p1, exact0, exact1 = affine_parts(problem_at, nominal)
     result = stability_range(p0, p1, exact=(exact0, exact1), name=parameter)
-    return ParameterRange(parameter, nominal, tuple(map(float, p0)), tuple(map(float, p1)), result,
-                          result.containing(nominal))
+    return ParameterRange(
+        parameter, nominal, tuple(map(float, p0)), tuple(map(float, p1)), result, result.containing(nominal)
+    )
 
 
 def variation_curves(problem_at: Callable[[float], Problem], row: LoopVariation, end: float, points: int = 600):
@@ -213,8 +241,12 @@ def variation_curves(problem_at: Callable[[float], Problem], row: LoopVariation,
     ap, bps, ac, bcs = problem_at(row.value)
     closed = np.trim_zeros(closed_loop((ap, bps, ac, bcs)), "f")
     prefilter = closed[-1] / float(np.asarray(bps[0], float)[-1])
-    curves = {name: step_samples(prefilter * np.asarray(bp, float), closed, end, points)
-              for name, bp in zip(row.outputs, bps)}
+    curves = {
+        name: step_samples(prefilter * np.asarray(bp, float), closed, end, points) for name, bp in zip(row.outputs, bps)
+    }
     t = next(iter(curves.values()))[0]
-    return t, {name: y for name, (_, y) in curves.items()}, step_samples(prefilter * np.asarray(ap, float), closed,
-                                                                         end, points)[1]
+    return (
+        t,
+        {name: y for name, (_, y) in curves.items()},
+        step_samples(prefilter * np.asarray(ap, float), closed, end, points)[1],
+    )

@@ -21,9 +21,9 @@ parameter enters the plant's numerator and denominator coefficients linearly.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Sequence
 
 import numpy as np
 
@@ -80,8 +80,9 @@ def _polish(p0: np.ndarray, p1: np.ndarray, omega: float, k: float) -> tuple[flo
 def _axis_crossings(p0: np.ndarray, p1: np.ndarray) -> list[Boundary]:
     r0, i0 = _on_axis(p0[::-1])
     r1, i1 = _on_axis(p1[::-1])
-    eliminated = np.polynomial.polynomial.polysub(np.polynomial.polynomial.polymul(r0, i1),
-                                                   np.polynomial.polynomial.polymul(r1, i0))
+    eliminated = np.polynomial.polynomial.polysub(
+        np.polynomial.polynomial.polymul(r0, i1), np.polynomial.polynomial.polymul(r1, i0)
+    )
     eliminated = np.trim_zeros(eliminated, "b")
     if len(eliminated) < 2:
         return []
@@ -128,20 +129,23 @@ def _checkpoints(lo: float, hi: float, scale: float) -> list[float]:
     """Points spread over the open interval (lo, hi): evenly, and by decades towards an end far away
     (up to 1e30 scale beyond the last edge where an end is infinite)."""
     if math.isinf(lo) and math.isinf(hi):
-        decades = [scale * 10.0 ** j for j in range(-6, 31, 3)]
+        decades = [scale * 10.0**j for j in range(-6, 31, 3)]
         return [0.0] + decades + [-d for d in decades]
     if math.isinf(lo) or math.isinf(hi):
         edge, outward = (hi, -1.0) if math.isinf(lo) else (lo, 1.0)
-        return [edge + outward * max(scale, abs(edge)) * 10.0 ** j for j in range(-6, 31, 2)]
+        return [edge + outward * max(scale, abs(edge)) * 10.0**j for j in range(-6, 31, 2)]
     points = [lo + (hi - lo) * t for t in (1 / 16, 1 / 4, 1 / 2, 3 / 4, 15 / 16)]
     if lo > 0 and hi > 100 * lo or hi < 0 and lo < 100 * hi:  # decades apart: also geometric points
-        points += [math.copysign(math.exp(math.log(abs(lo)) + (math.log(abs(hi)) - math.log(abs(lo))) * t), lo)
-                   for t in (1 / 8, 1 / 4, 1 / 2, 3 / 4, 7 / 8)]
+        points += [
+            math.copysign(math.exp(math.log(abs(lo)) + (math.log(abs(hi)) - math.log(abs(lo))) * t), lo)
+            for t in (1 / 8, 1 / 4, 1 / 2, 3 / 4, 7 / 8)
+        ]
     return [k for k in points if lo < k < hi]
 
 
-def _confirm(p0: Sequence[Fraction], p1: Sequence[Fraction], intervals: list[tuple[float, float]],
-             edges: list[float], name: str) -> None:
+def _confirm(
+    p0: Sequence[Fraction], p1: Sequence[Fraction], intervals: list[tuple[float, float]], edges: list[float], name: str
+) -> None:
     """InfeasibleDesign unless the exact test agrees with the float edges: every checkpoint of every
     interval between edges has the verdict of its interval, and each finite end of a stable interval
     changes the verdict within 1e-9 relative of its value."""
@@ -157,7 +161,8 @@ def _confirm(p0: Sequence[Fraction], p1: Sequence[Fraction], intervals: list[tup
                     f"the exact stability range of {name} is out of reach of floating point: the boundaries found "
                     f"in floats leave {name} = {k:.10g} {'stable' if inside else 'unstable'}, but Routh's test in "
                     f"rational arithmetic on the same numbers finds it {'unstable' if inside else 'stable'}; the "
-                    f"boundaries found are {', '.join(f'{e:.10g}' for e in edges[1:-1]) or 'none'}")
+                    f"boundaries found are {', '.join(f'{e:.10g}' for e in edges[1:-1]) or 'none'}"
+                )
     for lo, hi in intervals:
         for edge, outward in ((lo, -1.0), (hi, 1.0)):
             if math.isinf(edge):
@@ -166,12 +171,16 @@ def _confirm(p0: Sequence[Fraction], p1: Sequence[Fraction], intervals: list[tup
             if not _exact_at(p0, p1, edge - outward * step) or _exact_at(p0, p1, edge + outward * step):
                 raise InfeasibleDesign(
                     f"the exact stability range of {name} is out of reach of floating point: the boundary found in "
-                    f"floats at {name} = {edge:.10g} is not confirmed to 1e-9 by Routh's test in rational arithmetic")
+                    f"floats at {name} = {edge:.10g} is not confirmed to 1e-9 by Routh's test in rational arithmetic"
+                )
 
 
-def stability_range(p0: Sequence[float], p1: Sequence[float],
-                    exact: tuple[Sequence[Fraction], Sequence[Fraction]] | None = None,
-                    name: str = "k") -> StabilityRange:
+def stability_range(
+    p0: Sequence[float],
+    p1: Sequence[float],
+    exact: tuple[Sequence[Fraction], Sequence[Fraction]] | None = None,
+    name: str = "k",
+) -> StabilityRange:
     """Every interval of k in which P0 + k P1 (coefficients highest power first) is Hurwitz.
 
     The candidate boundaries are found in floats from p0 and p1; every verdict is Routh's test in
@@ -207,8 +216,10 @@ def stability_range(p0: Sequence[float], p1: Sequence[float],
             intervals[-1] = (intervals[-1][0], hi)  # no change of stability at lo
         else:
             intervals.append((lo, hi))
-    kept_edges = sorted({edge for interval in intervals for edge in interval}
-                        | {e for e in edges if not any(lo < e < hi for lo, hi in intervals)})
+    kept_edges = sorted(
+        {edge for interval in intervals for edge in interval}
+        | {e for e in edges if not any(lo < e < hi for lo, hi in intervals)}
+    )
     _confirm(exact0, exact1, intervals, kept_edges, name)
     used = {edge for interval in intervals for edge in interval}
     return StabilityRange(tuple(intervals), tuple(b for b in boundaries if b.value in used))

@@ -3,7 +3,8 @@ functions accept (a list of floats or a float array)."""
 
 from __future__ import annotations
 
-from typing import Sequence, Union
+from collections.abc import Sequence
+from typing import Union
 
 import numpy as np
 from numpy.typing import NDArray

@@ -110,8 +110,9 @@ class MarginRows:
     gain_margin_lower_frequency: np.ndarray | None = None  # NaN: no lower margin
 
 
-def delay_margin_rows(crossings: np.ndarray, phase_margins_deg: np.ndarray,
-                      stable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def delay_margin_rows(
+    crossings: np.ndarray, phase_margins_deg: np.ndarray, stable: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Delay margins theta_d = min_i (PM_i mod 2 pi)/w_i of a stack of loops (module docstring).
 
     crossings, phase_margins_deg: (rows, slots), NaN-padded, the gain crossings w_i > 0 and the
@@ -156,7 +157,8 @@ def magnitude_peaks(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.
     q_degree = q.shape[1] - 1 - np.argmax(q[:, ::-1] != 0, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         at_infinity = np.where(
-            r_degree > q_degree, np.inf,
+            r_degree > q_degree,
+            np.inf,
             np.where(r_degree == q_degree, np.sqrt(np.abs(r[rows, r_degree] / q[rows, q_degree])), 0.0),
         )
     larger = at_infinity > peak
@@ -255,10 +257,21 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         ms, w_ms, mt, w_mt = (np.where(stable, value, np.nan) for value in (ms, w_ms, mt, w_mt))
     dm, w_dm = delay_margin_rows(w_gain, pms, stable)
     return MarginRows(
-        phase_margin_deg=pm, phase_margin_frequency=w_pm, gain_crossings=w_gain, phase_margins=pms,
-        gain_margin=gm, gain_margin_lower=gm_lower, gain_margin_frequency=w_gm,
-        ms=ms, ms_frequency=w_ms, mt=mt, mt_frequency=w_mt, stable=stable, closed_loop_poles=poles,
-        delay_margin=dm, delay_margin_frequency=w_dm,
+        phase_margin_deg=pm,
+        phase_margin_frequency=w_pm,
+        gain_crossings=w_gain,
+        phase_margins=pms,
+        gain_margin=gm,
+        gain_margin_lower=gm_lower,
+        gain_margin_frequency=w_gm,
+        ms=ms,
+        ms_frequency=w_ms,
+        mt=mt,
+        mt_frequency=w_mt,
+        stable=stable,
+        closed_loop_poles=poles,
+        delay_margin=dm,
+        delay_margin_frequency=w_dm,
         gain_margin_lower_frequency=w_gm_lower,
     )
 
@@ -276,8 +289,9 @@ def loop_margins(num: Coefficients, den: Coefficients) -> Margins:
     return margins_of_row(rows, 0, tuple(p.value for p in poles), uncertain_note(poles))
 
 
-def margins_of_row(rows: MarginRows, k: int, poles: tuple[complex | None, ...] = (),
-                   poles_note: str | None = None) -> Margins:
+def margins_of_row(
+    rows: MarginRows, k: int, poles: tuple[complex | None, ...] = (), poles_note: str | None = None
+) -> Margins:
     """Row k of loop_margins_rows as Margins, crossings sorted; the closed-loop poles as given
     (none: a study of many loops that reports no poles)."""
     crossings = rows.gain_crossings[k]
@@ -300,8 +314,9 @@ def margins_of_row(rows: MarginRows, k: int, poles: tuple[complex | None, ...] =
         closed_loop_poles_note=poles_note,
         delay_margin=float(rows.delay_margin[k]),
         delay_margin_frequency_rad_s=_optional(rows.delay_margin_frequency[k]),
-        gain_margin_lower_frequency_rad_s=(None if rows.gain_margin_lower_frequency is None
-                                           else _optional(rows.gain_margin_lower_frequency[k])),
+        gain_margin_lower_frequency_rad_s=(
+            None if rows.gain_margin_lower_frequency is None else _optional(rows.gain_margin_lower_frequency[k])
+        ),
     )
 
 
@@ -356,9 +371,12 @@ def sampled_margins(num_w: Coefficients, den_w: Coefficients, sample_time: float
         gain_margin_lower=m.gain_margin_lower,
         gain_margin_frequency_rad_s=omega_or_none(m.gain_margin_frequency_rad_s),
         gain_margin_lower_frequency_rad_s=omega_or_none(m.gain_margin_lower_frequency_rad_s),
-        ms=m.ms, ms_frequency_rad_s=omega(m.ms_frequency_rad_s),
-        mt=m.mt, mt_frequency_rad_s=omega(m.mt_frequency_rad_s),
-        stable=m.stable, closed_loop_poles=(),
+        ms=m.ms,
+        ms_frequency_rad_s=omega(m.ms_frequency_rad_s),
+        mt=m.mt,
+        mt_frequency_rad_s=omega(m.mt_frequency_rad_s),
+        stable=m.stable,
+        closed_loop_poles=(),
     )
 
 

@@ -10,7 +10,7 @@ next grid (its midpoint), so a maximum never decreases from round to round.
 
 from __future__ import annotations
 
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,8 +19,13 @@ _RELATIVE_WIDTH = 1e-15  # of the bracket, where rounds stop without a fixed cou
 _MAX_ROUNDS = 24  # 32^24 = 1e36: any finite bracket of doubles is down to rounding well before
 
 
-def zoom(signal: Callable[[np.ndarray], np.ndarray], lo: float, hi: float,
-         pick: Callable[[np.ndarray, np.ndarray], int], rounds: Optional[int] = None) -> tuple[float, float]:
+def zoom(
+    signal: Callable[[np.ndarray], np.ndarray],
+    lo: float,
+    hi: float,
+    pick: Callable[[np.ndarray, np.ndarray], int],
+    rounds: int | None = None,
+) -> tuple[float, float]:
     """(t, signal(t)) of the sample pick(s, values) chooses, bracket by bracket, for `rounds` rounds
     or, without a count, until the bracket is 1e-15 of |t| wide (rounding: it stops shrinking)."""
     if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
@@ -48,6 +53,7 @@ def zoom_maximum(values_of: Callable[[np.ndarray], np.ndarray], lo: float, hi: f
 def zoom_last_exit(above: Callable[[np.ndarray], np.ndarray], lo: float, hi: float) -> float:
     """Where the boolean `above` (True at lo, False at hi) turns False for the last time in [lo, hi],
     to rounding: the last sample above, bracket by bracket."""
+
     def last_above(s: np.ndarray, v: np.ndarray) -> int:
         inside = np.flatnonzero(v)
         return int(inside[-1]) if inside.size else 0

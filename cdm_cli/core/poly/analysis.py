@@ -78,8 +78,14 @@ def magnitude_shape(coefficients_high_first: Coefficients) -> MagnitudeShape:
     derivative = pb.polyder(q)
     roots = np.sort(pb.positive_real_roots(derivative, tolerance=1e-6)[0])
     roots = roots[~np.isnan(roots)]
-    probes = np.concatenate(([roots[0] / 2 if roots.size else 1.0], (roots[:-1] + roots[1:]) / 2,
-                             [roots[-1] * 2 if roots.size else 10.0], [1e-9]))
+    probes = np.concatenate(
+        (
+            [roots[0] / 2 if roots.size else 1.0],
+            (roots[:-1] + roots[1:]) / 2,
+            [roots[-1] * 2 if roots.size else 10.0],
+            [1e-9],
+        )
+    )
     slope = pb.polyval(probes[None, :], derivative)[0]
     monotone = bool(np.all(slope >= 0))
     peak = None
@@ -87,11 +93,17 @@ def magnitude_shape(coefficients_high_first: Coefficients) -> MagnitudeShape:
         values = pb.polyval(roots[None, :], q)[0]
         peak = float(np.sqrt(roots[int(np.argmin(values))]))
     gammas = characteristic_ratios(coefficients_high_first)
-    theorem5 = bool(gammas.size and gammas[0] > 2 and np.allclose(
-        gammas, theorem5_ratios(gammas.size + 1, float(gammas[0])), rtol=_THEOREM_5_TOLERANCE, atol=0))
+    theorem5 = bool(
+        gammas.size
+        and gammas[0] > 2
+        and np.allclose(gammas, theorem5_ratios(gammas.size + 1, float(gammas[0])), rtol=_THEOREM_5_TOLERANCE, atol=0)
+    )
     return MagnitudeShape(
-        monotone=monotone, peak_frequency=peak, appendix_a=bool(np.all(q[0, 1:] > 0)),
-        corollary_6=bool(np.all(gammas > 2)), theorem_5=theorem5,
+        monotone=monotone,
+        peak_frequency=peak,
+        appendix_a=bool(np.all(q[0, 1:] > 0)),
+        corollary_6=bool(np.all(gammas > 2)),
+        theorem_5=theorem5,
     )
 
 
@@ -108,7 +120,8 @@ def scaled_coefficients(given: FloatArray, minimum_degree: int = 2) -> FloatArra
         raise InfeasibleDesign(
             f"the coefficients run from {np.max(np.abs(given)):.3g} to {np.min(np.abs(given[given != 0])):.3g} in magnitude, "
             "beyond double precision: "
-            "scaled by the largest, the smallest underflows; rescale the time unit (Theorem 4)")
+            "scaled by the largest, the smallest underflows; rescale the time unit (Theorem 4)"
+        )
     return a
 
 
@@ -130,8 +143,11 @@ def analyze(coefficients_high_first: Coefficients, first_order: bool = False) ->
         limits, pulsatance, tau = stability_limits(gammas), pulsatances(a), time_constant(a)
     roots = certified_roots(a)
     stable = is_hurwitz(a)
-    verdicts = (lipatov_sokolov(gammas, positive=bool(np.all(a > 0) or np.all(a < 0))) if a.size > 2 else
-                {name: Verdict(False, None, FIRST_ORDER) for name in ("theorem1", "theorem2", "theorem3", "theorem8")})
+    verdicts = (
+        lipatov_sokolov(gammas, positive=bool(np.all(a > 0) or np.all(a < 0)))
+        if a.size > 2
+        else {name: Verdict(False, None, FIRST_ORDER) for name in ("theorem1", "theorem2", "theorem3", "theorem8")}
+    )
     return PolynomialAnalysis(
         coefficients=tuple(float(c) for c in given),
         gamma=tuple(float(g) for g in gammas),
@@ -140,9 +156,14 @@ def analyze(coefficients_high_first: Coefficients, first_order: bool = False) ->
         beta=tuple(float(b) for b in pulsatance),
         verdicts=verdicts,
         stable=stable,
-        roots=tuple(Root(r.value, None if r.value is None or r.value == 0 else float(-r.value.real / abs(r.value)) + 0.0,
-                         r.error_bound)
-                    for r in roots),
+        roots=tuple(
+            Root(
+                r.value,
+                None if r.value is None or r.value == 0 else float(-r.value.real / abs(r.value)) + 0.0,
+                r.error_bound,
+            )
+            for r in roots
+        ),
         roots_note=uncertain_note(roots),
         step=step_metrics([a[-1]], a) if stable else None,
         magnitude=magnitude_shape(a),

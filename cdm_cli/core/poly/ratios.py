@@ -95,10 +95,7 @@ def is_hurwitz_exact(coefficients_high_first: Sequence[Fraction]) -> bool:
         if lower[0] <= 0:
             return False
         lower_padded = lower + [Fraction(0)] * (len(upper) - len(lower) + 1)
-        nxt = [
-            (lower[0] * upper[j + 1] - upper[0] * lower_padded[j + 1]) / lower[0]
-            for j in range(len(upper) - 1)
-        ]
+        nxt = [(lower[0] * upper[j + 1] - upper[0] * lower_padded[j + 1]) / lower[0] for j in range(len(upper) - 1)]
         upper, lower = lower, nxt if nxt else [Fraction(0)]
     return bool(lower[0] > 0)
 

@@ -162,8 +162,12 @@ def uncertain_note(roots: Sequence[CertifiedRoot]) -> str | None:
         return None
     unbounded = sum(not np.isfinite(r.error_bound) for r in missing)
     bounds = [r.error_bound for r in missing if np.isfinite(r.error_bound)]
-    detail = "; ".join(([f"error bounds up to {max(bounds):.3g}"] if bounds else [])
-                       + ([f"{unbounded} not isolated by any bound"] if unbounded else []))
-    return (f"{len(missing)} of {len(roots)} roots are not listed: computed from the coefficients in floating "
-            f"point they are not certain to {ROOT_TOLERANCE:g} relative ({detail}); clustered and high-order "
-            "roots are ill-conditioned. Stability is decided by the exact Routh test, not by them")
+    detail = "; ".join(
+        ([f"error bounds up to {max(bounds):.3g}"] if bounds else [])
+        + ([f"{unbounded} not isolated by any bound"] if unbounded else [])
+    )
+    return (
+        f"{len(missing)} of {len(roots)} roots are not listed: computed from the coefficients in floating "
+        f"point they are not certain to {ROOT_TOLERANCE:g} relative ({detail}); clustered and high-order "
+        "roots are ill-conditioned. Stability is decided by the exact Routh test, not by them"
+    )

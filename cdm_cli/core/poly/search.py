@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import InfeasibleDesign
-from .ratios import coefficients_from_ratios
 from ..response import StepMetrics, step_metrics, step_metrics_rows
+from .ratios import coefficients_from_ratios
 
 OVERSHOOT_TOLERANCE = 1e-6
 GAMMA1_RESOLUTION = 1e-6
@@ -49,7 +49,9 @@ def _midpoints(low: float, high: float, depth: int) -> list[float]:
     return [middle] + _midpoints(low, middle, depth - 1) + _midpoints(middle, high, depth - 1)
 
 
-def smallest_nonovershooting_gamma1(order: int, others: float = 2.0, low: float = 1.0, high: float = 6.0) -> Gamma1Result:
+def smallest_nonovershooting_gamma1(
+    order: int, others: float = 2.0, low: float = 1.0, high: float = 6.0
+) -> Gamma1Result:
     """Bisection on gamma_1 in [low, high] for the criterion above (a few steps per call of the
     step-metric engine, see _LOOKAHEAD)."""
     if order < 3:
@@ -61,7 +63,8 @@ def smallest_nonovershooting_gamma1(order: int, others: float = 2.0, low: float 
                 f"at order {order} with the other ratios {others:g} (gamma_1 = {gamma1:g}) the coefficients of P leave "
                 f"floating point: they run from {np.max(np.abs(den)):.3g} down to {np.min(np.abs(den)):.3g} (each "
                 "a_(i+1) = a_i^2/(gamma_i a_(i-1))), so the order-"
-                f"{order} polynomial cannot be formed")
+                f"{order} polynomial cannot be formed"
+            )
     if overshoot_fraction(order, high, others) > OVERSHOOT_TOLERANCE:
         raise InfeasibleDesign(
             f"no gamma_1 up to {high} gives a non-overshooting response at order {order} "

@@ -37,20 +37,22 @@ class Sensitivities:
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             # Above |s| = 1 both polynomials are divided by s^n (evaluated in 1/s), so that a large
             # w * tau gives the limit n - i instead of inf/inf.
-            low: FloatArray = np.abs(np.array([np.polyval(c, 1j * x) for c in self.numerators])
-                                     / np.polyval(self.denominator, 1j * x))
+            low: FloatArray = np.abs(
+                np.array([np.polyval(c, 1j * x) for c in self.numerators]) / np.polyval(self.denominator, 1j * x)
+            )
             t = -1j / x  # not 1 / (1j x): at x = inf (w tau beyond double precision) 1j * inf is nan + inf j
-            high: FloatArray = np.abs(np.array([np.polyval(c[::-1], t) for c in self.numerators])
-                          / np.polyval(self.denominator[::-1], t))
+            high: FloatArray = np.abs(
+                np.array([np.polyval(c[::-1], t) for c in self.numerators]) / np.polyval(self.denominator[::-1], t)
+            )
         return np.where(x <= 1.0, low, high)
-
 
 
 _PEAK_TOLERANCE = 1e-6  # relative: a peak less certain than this is refused, not printed
 
 
-def _refuse_uncertain_peaks(gammas: Coefficients, a: FloatArray, peak: FloatArray, where: FloatArray,
-                            tau: float) -> None:
+def _refuse_uncertain_peaks(
+    gammas: Coefficients, a: FloatArray, peak: FloatArray, where: FloatArray, tau: float
+) -> None:
     """Refuse the peaks that double precision does not give to _PEAK_TOLERANCE.
 
     Near a root of P at or beside the imaginary axis, |P(jw)| is a small part d of its terms
@@ -69,7 +71,8 @@ def _refuse_uncertain_peaks(gammas: Coefficients, a: FloatArray, peak: FloatArra
         raise InfeasibleDesign(
             f"gamma = {list(gammas)}: near w = {where[i] / tau:.6g} rad/s P(jw) is only {value[i] / size[i]:.1e} of "
             f"its terms (a root on or next to the imaginary axis), so max |S_gamma_{i + 1}| ({about}) is not "
-            f"certain to {_PEAK_TOLERANCE:g} in double precision")
+            f"certain to {_PEAK_TOLERANCE:g} in double precision"
+        )
 
 
 def ratio_sensitivities(gammas: Coefficients, tau: float = 1.0) -> Sensitivities:
@@ -77,8 +80,10 @@ def ratio_sensitivities(gammas: Coefficients, tau: float = 1.0) -> Sensitivities
         a = coefficients_from_ratios(gammas, 1.0)[::-1]  # ascending, a0 = 1, tau = 1
     smallest = np.finfo(float).tiny
     if not np.all(np.isfinite(a)) or np.any(np.abs(a) < smallest):
-        raise InfeasibleDesign(f"gamma = {list(gammas)} leaves floating point: the coefficients of (A.8), "
-                               f"a_k = 1/prod g_j^(k-j), reach {np.min(np.abs(a)):.3g} to {np.max(np.abs(a)):.3g}")
+        raise InfeasibleDesign(
+            f"gamma = {list(gammas)} leaves floating point: the coefficients of (A.8), "
+            f"a_k = 1/prod g_j^(k-j), reach {np.min(np.abs(a)):.3g} to {np.max(np.abs(a)):.3g}"
+        )
     n = a.size - 1
     numerators = np.zeros((n - 1, n + 1))  # ascending
     for i in range(1, n):
@@ -90,9 +95,15 @@ def ratio_sensitivities(gammas: Coefficients, tau: float = 1.0) -> Sensitivities
     with np.errstate(over="ignore", under="ignore"):
         frequency = where / tau
     if np.any((frequency == 0) & (where > 0)) or np.any(np.isinf(frequency) & np.isfinite(where)):
-        raise InfeasibleDesign(f"tau = {tau!r} takes the peak frequencies of S_gamma_i (up to {np.max(where[np.isfinite(where)], initial=0):.3g} / tau rad/s) "
-                               "out of floating point")
+        raise InfeasibleDesign(
+            f"tau = {tau!r} takes the peak frequencies of S_gamma_i (up to {np.max(where[np.isfinite(where)], initial=0):.3g} / tau rad/s) "
+            "out of floating point"
+        )
     return Sensitivities(
-        gamma=tuple(float(g) for g in gammas), tau=float(tau), numerators=numerators[:, ::-1].copy(),
-        denominator=a[::-1].copy(), peak=peak, peak_frequency=frequency,
+        gamma=tuple(float(g) for g in gammas),
+        tau=float(tau),
+        numerators=numerators[:, ::-1].copy(),
+        denominator=a[::-1].copy(),
+        peak=peak,
+        peak_frequency=frequency,
     )

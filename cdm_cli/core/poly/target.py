@@ -46,8 +46,10 @@ class TargetPolynomial:
 
 def _representable(coefficients: FloatArray, what: str) -> FloatArray:
     if not np.all(np.isfinite(coefficients) & (coefficients > 0)):
-        raise InfeasibleDesign(f"{what} has coefficients outside the range of double precision "
-                               f"({coefficients[0]:.3g} .. {coefficients[-1]:.3g}); choose a tau or ratios nearer 1")
+        raise InfeasibleDesign(
+            f"{what} has coefficients outside the range of double precision "
+            f"({coefficients[0]:.3g} .. {coefficients[-1]:.3g}); choose a tau or ratios nearer 1"
+        )
     return coefficients
 
 
@@ -63,8 +65,14 @@ def unit_step_metrics(gammas: Coefficients) -> StepMetrics:
     return metrics
 
 
-def compose_target(gammas: Coefficients, *, tau: float | None = None, rise_time: float | None = None,
-                   settling_time: float | None = None, a0: float = 1.0) -> TargetPolynomial:
+def compose_target(
+    gammas: Coefficients,
+    *,
+    tau: float | None = None,
+    rise_time: float | None = None,
+    settling_time: float | None = None,
+    a0: float = 1.0,
+) -> TargetPolynomial:
     """Steps 1-3: the polynomial with the given ratios whose tau meets one time spec.
 
     Theorem 4: polynomials with equal ratios respond alike with time scaled by

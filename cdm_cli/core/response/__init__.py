@@ -7,11 +7,30 @@ sampled rows and certifies them between the samples. The definitions are in `sca
 
 from .batched import step_metrics, step_metrics_rows, step_samples
 from .grids import SETTLING_BAND
-from .scalar import (ACCURACY_LIMIT, MODAL_TOLERANCE, StepMetricRows, StepMetrics, StepResponse, family_peaks,
-                     family_step_metrics, uniform_modes, uniform_step_metrics)
+from .scalar import (
+    ACCURACY_LIMIT,
+    MODAL_TOLERANCE,
+    StepMetricRows,
+    StepMetrics,
+    StepResponse,
+    family_peaks,
+    family_step_metrics,
+    uniform_modes,
+    uniform_step_metrics,
+)
 
 __all__ = [
-    "ACCURACY_LIMIT", "MODAL_TOLERANCE", "SETTLING_BAND", "StepMetricRows", "StepMetrics", "StepResponse",
-    "family_peaks", "family_step_metrics", "step_metrics", "step_metrics_rows", "step_samples", "uniform_modes",
+    "ACCURACY_LIMIT",
+    "MODAL_TOLERANCE",
+    "SETTLING_BAND",
+    "StepMetricRows",
+    "StepMetrics",
+    "StepResponse",
+    "family_peaks",
+    "family_step_metrics",
+    "step_metrics",
+    "step_metrics_rows",
+    "step_samples",
+    "uniform_modes",
     "uniform_step_metrics",
 ]

@@ -6,14 +6,21 @@ rows the modal expansion cannot serve go to the scalar engine (`scalar.uniform_s
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..numerics.arrays import Coefficients
-from .grids import SETTLING_BAND, _TAIL_TOLERANCE, _grid_metrics
-from .scalar import (_CELLS_PER_CHUNK, _MAX_SAMPLES, _SAMPLES_PER_TIME_CONSTANT, MODAL_TOLERANCE, StepMetrics,
-                     StepResponse, uniform_step_metrics)
+from .grids import _TAIL_TOLERANCE, SETTLING_BAND, _grid_metrics
+from .scalar import (
+    _CELLS_PER_CHUNK,
+    _MAX_SAMPLES,
+    _SAMPLES_PER_TIME_CONSTANT,
+    MODAL_TOLERANCE,
+    StepMetrics,
+    StepResponse,
+    uniform_step_metrics,
+)
 
 
 def step_metrics(num: Coefficients, den: Coefficients) -> StepMetrics | None:
@@ -26,8 +33,9 @@ def step_metrics(num: Coefficients, den: Coefficients) -> StepMetrics | None:
     return step_metrics_rows([num], [den])[0]
 
 
-def step_samples(num: Sequence[float], den: Sequence[float], end: float | None = None,
-                 points: int = 800) -> tuple[np.ndarray, np.ndarray]:
+def step_samples(
+    num: Sequence[float], den: Sequence[float], end: float | None = None, points: int = 800
+) -> tuple[np.ndarray, np.ndarray]:
     """(t, y) of the exact step response on a uniform grid, for pictures.
 
     The default end is 1.5 times the 2 % settling time (the horizon if it never settles).
@@ -74,8 +82,9 @@ class _ModalRows:
             s = 1j * np.abs(self.poles)
             exact = _horner(num, s) / _horner(den, s)
             modal = (self.residues[:, None, :] / (s[:, :, None] - self.poles[:, None, :])).sum(axis=2)
-            distance = np.maximum(at_zero / size, np.max(np.abs(modal - exact), axis=1)
-                                  / np.maximum(size, np.max(np.abs(exact), axis=1)))
+            distance = np.maximum(
+                at_zero / size, np.max(np.abs(modal - exact), axis=1) / np.maximum(size, np.max(np.abs(exact), axis=1))
+            )
             rounding = 4.0 * np.finfo(float).eps * np.sum(np.abs(self.weights), axis=1) / size
             error = 10.0 * distance + rounding
         return np.where(cancel | ~np.isfinite(error), np.inf, error)
@@ -126,7 +135,7 @@ def _horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Row k of c (highest power first) at every entry of row k of x, as np.polyval."""
     result = np.zeros(x.shape, dtype=np.result_type(x, c))
     for j in range(c.shape[1]):
-        result = result * x + c[:, j: j + 1]
+        result = result * x + c[:, j : j + 1]
     return result
 
 
@@ -244,15 +253,19 @@ def _rows_metrics(modal: _ModalRows, rows: np.ndarray) -> list[StepMetrics]:
     flat = again[second[2] == 0.0]
     if flat.size:
         ends = modal.horizon()[rows[flat]]
-        second[3][np.isin(again, flat)] = np.maximum(second[3][np.isin(again, flat)],
-                                                      modal.derivatives(rows[flat], ends, 0))
+        second[3][np.isin(again, flat)] = np.maximum(
+            second[3][np.isin(again, flat)], modal.derivatives(rows[flat], ends, 0)
+        )
     for values, part in ((first, np.arange(rows.size)), (second, again)):
         for j, p in enumerate(part):
             final = float(modal.final_value[rows[p]])
             overshoot = float(values[2][j])
             results[p] = StepMetrics(
-                rise_time_s=float(values[0][j]), settling_time_s=float(values[1][j]), overshoot_pct=overshoot,
-                peak=float(values[3][j]) * final, peak_time_s=None if overshoot == 0.0 else float(values[4][j]),
+                rise_time_s=float(values[0][j]),
+                settling_time_s=float(values[1][j]),
+                overshoot_pct=overshoot,
+                peak=float(values[3][j]) * final,
+                peak_time_s=None if overshoot == 0.0 else float(values[4][j]),
                 final_value=final,
             )
     return results

@@ -8,7 +8,7 @@ one (`batched.step_metrics_rows`). Definitions of the metrics: see `scalar`.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -18,8 +18,12 @@ SETTLING_BAND = 0.02
 _TAIL_TOLERANCE = 1e-7
 
 
-def _refine_rows(f_and_slope: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
-                 lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarray:
+def _refine_rows(
+    f_and_slope: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    iterations: int = 60,
+) -> np.ndarray:
     """Per row, the root of f in [lo, hi], where f changes sign.
 
     f_and_slope(x, which) gives f and f' at x[k] for row which[k] (indices into lo).
@@ -60,8 +64,12 @@ def _refine_rows(f_and_slope: Callable[[np.ndarray, np.ndarray], tuple[np.ndarra
     return x
 
 
-def _interval_extrema(rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                      member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]]):
+def _interval_extrema(
+    rows: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+):
     """The extrema of y inside the intervals [lo, hi] of the listed rows where y' changes sign:
     (rows, lo, hi, instant, value) of each."""
     turning = np.sign(member(lo, rows, 1)[0]) != np.sign(member(hi, rows, 1)[0])
@@ -73,10 +81,14 @@ def _interval_extrema(rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
 _SPLIT_LEVELS = 16  # halvings of a suspect interval at most: its chord slack falls by 4^16, 4e9
 
 
-def _pieces(rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-            member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
-            curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
-            keep: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]):
+def _pieces(
+    rows: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+    curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    keep: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+):
     """The pieces of the intervals [lo, hi] of the listed rows on which y may take a value that
     keep(low, high, rows) accepts (y within [low, high] there), each halved until y is certified
     monotone on it, so that its range is that of its end values, or _SPLIT_LEVELS times:
@@ -135,8 +147,13 @@ class _Chords:
     segments are looked at one by one, with the bound from their own start.
     """
 
-    def __init__(self, t: np.ndarray, y: np.ndarray,
-                 curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray], segments: int = 32):
+    def __init__(
+        self,
+        t: np.ndarray,
+        y: np.ndarray,
+        curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        segments: int = 32,
+    ):
         self.t, self.y, self.curvature_bound = t, y, curvature_bound
         gaps = y.shape[1] - 1
         self.step = max(1, -(-gaps // segments))
@@ -150,14 +167,16 @@ class _Chords:
         self.high = np.maximum(np.maximum.reduceat(samples, self.starts, axis=1), y[:, ends])
         self.low = np.minimum(np.minimum.reduceat(samples, self.starts, axis=1), y[:, ends])
 
-    def suspects(self, first: np.ndarray, stop: np.ndarray,
-                 reaches: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def suspects(
+        self, first: np.ndarray, stop: np.ndarray, reaches: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(rows, k) of the intervals first[r] <= k < stop[r] on which y may take a value that
         reaches(low, high, rows) accepts, y staying within [low, high] there."""
         starts = self.starts[None, :]
         overlap = (starts + self.step > first[:, None]) & (starts < stop[:, None])
-        rows, segment = np.nonzero(overlap & reaches(self.low - self.slack, self.high + self.slack,
-                                                     np.arange(self.y.shape[0])[:, None]))
+        rows, segment = np.nonzero(
+            overlap & reaches(self.low - self.slack, self.high + self.slack, np.arange(self.y.shape[0])[:, None])
+        )
         k = self.starts[segment][:, None] + np.arange(self.step)[None, :]
         slack = np.broadcast_to(self.slack[rows, segment][:, None], k.shape)
         rows = np.broadcast_to(rows[:, None], k.shape)
@@ -174,10 +193,14 @@ class _Chords:
         return rows, k
 
 
-def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
-                  member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
-                  resolution: np.ndarray,
-                  curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
+def _grid_metrics(
+    t: np.ndarray,
+    y: np.ndarray,
+    last: np.ndarray,
+    member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+    resolution: np.ndarray,
+    curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+) -> tuple[np.ndarray, ...]:
     """Rise time, settling time, overshoot, peak and peak time of rows of responses
     relative to their final value, sampled as y[r, k] at t[r, k] (samples 0..last[r]
     of row r; later samples, if any, repeat sample last[r]).
@@ -194,8 +217,9 @@ def _grid_metrics(t: np.ndarray, y: np.ndarray, last: np.ndarray,
     resolved into pieces on which y is monotone or has a single extremum.
     """
     chords = _Chords(t, y, curvature_bound) if curvature_bound is not None and y.shape[1] > 1 else None
-    rise = (_first_crossing(0.9, t, y, last, member, chords, curvature_bound)
-            - _first_crossing(0.1, t, y, last, member, chords, curvature_bound))
+    rise = _first_crossing(0.9, t, y, last, member, chords, curvature_bound) - _first_crossing(
+        0.1, t, y, last, member, chords, curvature_bound
+    )
     settling = _settling_times(t, y, last, member, chords, curvature_bound)
     highest, when = _peaks(t, y, last, member, resolution, chords, curvature_bound)
     # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
@@ -209,8 +233,9 @@ def _refine_listed(f, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.nd
     return _refine_rows(lambda s, which: f(s, rows[which]), lo[rows], hi[rows])
 
 
-def _first_crossing(level: float, t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: "_Chords | None",
-                    curvature_bound) -> np.ndarray:
+def _first_crossing(
+    level: float, t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: _Chords | None, curvature_bound
+) -> np.ndarray:
     """Per row, the first instant the response reaches `level` (NaN if it never does; see _grid_metrics)."""
     count = y.shape[0]
     at = np.arange(count)
@@ -231,8 +256,9 @@ def _first_crossing(level: float, t: np.ndarray, y: np.ndarray, last: np.ndarray
     before = np.where(reached, index - 1, last)
     rows, k = chords.suspects(np.zeros(count, dtype=int), before, lambda low, high, rows: high >= level)
     rows, k = np.concatenate((rows, inside)), np.concatenate((k, index[inside] - 1))
-    rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
-                                             lambda low, high, rows: high >= level)
+    rows, a, b, y_a, y_b, monotone = _pieces(
+        rows, t[rows, k], t[rows, k + 1], member, curvature_bound, lambda low, high, rows: high >= level
+    )
     first = np.full(count, np.inf)
     starts = y_a >= level
     np.minimum.at(first, rows[starts], a[starts])
@@ -249,8 +275,9 @@ def _first_crossing(level: float, t: np.ndarray, y: np.ndarray, last: np.ndarray
     return out
 
 
-def _settling_times(t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: "_Chords | None",
-                    curvature_bound) -> np.ndarray:
+def _settling_times(
+    t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: _Chords | None, curvature_bound
+) -> np.ndarray:
     """Per row, the last exit from the settling band (0 for a row that never leaves it; see _grid_metrics)."""
     count = y.shape[0]
     at = np.arange(count)
@@ -275,8 +302,15 @@ def _settling_times(t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chor
     return settling
 
 
-def _peaks(t: np.ndarray, y: np.ndarray, last: np.ndarray, member, resolution: np.ndarray, chords: "_Chords | None",
-           curvature_bound) -> tuple[np.ndarray, np.ndarray]:
+def _peaks(
+    t: np.ndarray,
+    y: np.ndarray,
+    last: np.ndarray,
+    member,
+    resolution: np.ndarray,
+    chords: _Chords | None,
+    curvature_bound,
+) -> tuple[np.ndarray, np.ndarray]:
     """Per row, (the highest value, its instant): the highest sample refined to its extremum and,
     with the chord bound, any higher peak stepped over between samples (see _grid_metrics)."""
     count = y.shape[0]
@@ -301,14 +335,14 @@ def _peaks(t: np.ndarray, y: np.ndarray, last: np.ndarray, member, resolution: n
     # beside it. Below the resolution above the final value it would change no overshoot,
     # and the peak by less.
     threshold = np.maximum(highest, 1.0 + resolution)
-    rows, k = chords.suspects(np.zeros(count, dtype=int), last,
-                              lambda low, high, rows: high >= threshold[rows])
+    rows, k = chords.suspects(np.zeros(count, dtype=int), last, lambda low, high, rows: high >= threshold[rows])
     around = np.nonzero(top < last)[0]
     rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around]))
     around = np.nonzero(top > 0)[0]
     rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around] - 1))
-    rows, a, b, _, _, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound,
-                                         lambda low, high, rows: high >= threshold[rows])
+    rows, a, b, _, _, monotone = _pieces(
+        rows, t[rows, k], t[rows, k + 1], member, curvature_bound, lambda low, high, rows: high >= threshold[rows]
+    )
     # A peak is an extremum, inside a piece that is not monotone (a split point where y' = 0
     # makes the pieces beside it not monotone); the ends of the pieces are no candidates, or
     # rounding at a flat top would move the peak time.

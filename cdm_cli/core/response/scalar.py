@@ -22,8 +22,8 @@ Definitions (stated in the README and ``--help``):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -51,7 +51,7 @@ class StepMetrics:
     peak_time_s: float | None  # None when the response never exceeds its final value
     final_value: float
 
-    def scaled(self, time_factor: float) -> "StepMetrics":
+    def scaled(self, time_factor: float) -> StepMetrics:
         """The same metrics with every time multiplied by time_factor (Theorem 4 of paper 001)."""
         return StepMetrics(
             rise_time_s=self.rise_time_s * time_factor,
@@ -238,7 +238,9 @@ class StepResponse:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             exact = np.polyval(num, s) / np.polyval(den, s)
             modal = self._feedthrough + (self._residues / (s[:, None] - self.poles)).sum(axis=1)
-            distance = max(at_zero / size, float(np.max(np.abs(modal - exact))) / max(size, float(np.max(np.abs(exact)))))
+            distance = max(
+                at_zero / size, float(np.max(np.abs(modal - exact))) / max(size, float(np.max(np.abs(exact))))
+            )
         rounding = 4.0 * np.finfo(float).eps * float(np.sum(np.abs(self._weights))) / size
         error = 10.0 * distance + rounding
         return error if np.isfinite(error) else np.inf
@@ -263,7 +265,7 @@ class StepResponse:
         b = np.zeros(n)
         b[0] = 1.0
         c = np.zeros(n)
-        c[n - remainder.size:] = self._in_scaled_time(remainder) / scaled[0]
+        c[n - remainder.size :] = self._in_scaled_time(remainder) / scaled[0]
         balanced, (scaling, _) = matrix_balance(companion, permute=False, separate=True)
         self._a, self._b = self._rho * np.ascontiguousarray(balanced), b / scaling
         self._c = self._rho * c * scaling
@@ -422,9 +424,9 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
 
         grid = np.broadcast_to(t, y.shape)
         last = np.full(rows.size, samples)
-        (rise[rows], settling[rows], overshoot[rows], peak[rows],
-         peak_time[rows]) = _grid_metrics(grid, y, last, member, np.full(rows.size, resolution),
-                                          curvature_bound if response.modal else None)
+        (rise[rows], settling[rows], overshoot[rows], peak[rows], peak_time[rows]) = _grid_metrics(
+            grid, y, last, member, np.full(rows.size, resolution), curvature_bound if response.modal else None
+        )
     return StepMetricRows(rise, settling, overshoot, peak, peak_time)
 
 
@@ -435,7 +437,7 @@ def _ordered_matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     whole sweep."""
     total = a[..., :1] * b[0]
     for i in range(1, b.shape[0]):
-        total = total + a[..., i:i + 1] * b[i]
+        total = total + a[..., i : i + 1] * b[i]
     return total
 
 
@@ -462,7 +464,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
     def member(s: np.ndarray, rows: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
         d = response.derivatives(s, [k + e for e in (order, order + 1) for k in orders])
         w = weights[rows]
-        return np.sum(w * d[: len(orders)].T, axis=1), np.sum(w * d[len(orders):].T, axis=1)
+        return np.sum(w * d[: len(orders)].T, axis=1), np.sum(w * d[len(orders) :].T, axis=1)
 
     def envelope(rows: np.ndarray, extra: int, at: np.ndarray) -> np.ndarray:
         """sum_i |weight_i| e^{Re p_i t}: a bound of |d^extra z / dt^extra| from t = at on."""
@@ -481,7 +483,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
         basis = response.derivatives(t, orders)  # (orders, samples)
         chunk = max(1, _CELLS_PER_CHUNK // t.size)
         for start in range(0, pending.size, chunk):
-            rows = pending[start:start + chunk]
+            rows = pending[start : start + chunk]
             z = _ordered_matmul(weights[rows], basis)
             grid = np.broadcast_to(t, z.shape)
             top = np.argmax(np.abs(z), axis=1)
