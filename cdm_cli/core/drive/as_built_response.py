@@ -57,72 +57,115 @@ class ActualAssessment:
     step_s: float | None  # the simulation step, with a delay
 
 
-def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
-    """First instant at which y reaches level (linear interpolation); NaN if never."""
-    above = np.nonzero(y >= level)[0]
-    if above.size == 0:
-        return math.nan
-    k = int(above[0])
-    if k == 0:
-        return float(t[0])
-    return float(t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1]))
+def _crossing(t: np.ndarray, y: np.ndarray, level: float, ends: np.ndarray) -> np.ndarray:
+    """Per row the first instant at which y reaches level (linear interpolation); NaN if never.
+    t and y (rows, samples); row r holds ends[r] samples, the rest is ignored."""
+    rows = np.arange(y.shape[0])
+    above = (y >= level) & (np.arange(y.shape[1]) < ends[:, None])
+    k = np.argmax(above, axis=1)
+    before = np.maximum(k - 1, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        value = t[rows, before] + (level - y[rows, before]) / (y[rows, k] - y[rows, before]) * (
+            t[rows, k] - t[rows, before]
+        )
+    return np.where(~above[rows, k], math.nan, np.where(k == 0, t[rows, 0], value))
 
 
-def _last_exit(t: np.ndarray, outside: np.ndarray, excess: np.ndarray) -> float:
-    """The last instant at which the signal leaves its band; excess = |signal| - band."""
-    if not outside.any():
-        return 0.0
-    k = int(np.nonzero(outside)[0][-1])
-    if k == t.size - 1:
-        return math.inf  # still outside at the end of the trace
-    return float(t[k] + excess[k] / (excess[k] - excess[k + 1]) * (t[k + 1] - t[k]))
+def _last_exit(t: np.ndarray, outside: np.ndarray, excess: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Per row the last instant at which the signal leaves its band (0 if never outside, inf if still
+    outside at its last sample); excess = |signal| - band; rows as for `_crossing`."""
+    rows = np.arange(outside.shape[0])
+    outside = outside & (np.arange(outside.shape[1]) < ends[:, None])
+    k = outside.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
+    after = np.minimum(k + 1, outside.shape[1] - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        value = t[rows, k] + excess[rows, k] / (excess[rows, k] - excess[rows, after]) * (t[rows, after] - t[rows, k])
+    return np.where(~outside[rows, k], 0.0, np.where(k == ends - 1, math.inf, value))
 
 
-def _parabola_peak(t: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
-    if k == 0 or k == y.size - 1:
-        return float(y[k]), float(t[k])
-    y0, y1, y2 = y[k - 1], y[k], y[k + 1]
+def _parabola_peak(t: np.ndarray, y: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row (peak, time) of the largest sample, by the parabola through it and its neighbours
+    (the sample itself at either end of the row or on a straight line)."""
+    rows = np.arange(y.shape[0])
+    k = np.argmax(np.where(np.arange(y.shape[1]) < ends[:, None], y, -np.inf), axis=1)
+    before, after = np.maximum(k - 1, 0), np.minimum(k + 1, y.shape[1] - 1)
+    y0, y1, y2 = y[rows, before], y[rows, k], y[rows, after]
     curvature = y0 - 2 * y1 + y2
-    if curvature == 0:
-        return float(y1), float(t[k])
-    offset = 0.5 * (y0 - y2) / curvature
-    return float(y1 - 0.25 * (y0 - y2) * offset), float(t[k] + offset * (t[k + 1] - t[k]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = 0.5 * (y0 - y2) / curvature
+        peak, when = y1 - 0.25 * (y0 - y2) * offset, t[rows, k] + offset * (t[rows, after] - t[rows, k])
+    plain = (k == 0) | (k == ends - 1) | (curvature == 0)
+    return np.where(plain, y1, peak), np.where(plain, t[rows, k], when)
+
+
+def _rows_of(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One trace (1-D t, y) as the single row of the row functions."""
+    return t[None, :], y[None, :], np.array([t.size])
+
+
+def sampled_step_metrics_rows(t: np.ndarray, y: np.ndarray, final: float, ends: np.ndarray) -> list[StepMetrics]:
+    """Rise time 10-90 %, 2 % settling time and overshoot of samples y(t) of step responses, per row
+    (t and y (rows, samples), row r of ends[r] samples)."""
+    y = y / final
+    rise = _crossing(t, y, 0.9, ends) - _crossing(t, y, 0.1, ends)
+    error = np.abs(y - 1.0)
+    settling = _last_exit(t, error > SETTLING_BAND, error - SETTLING_BAND, ends)
+    peaks, whens = _parabola_peak(t, y, ends)
+    out = []
+    for r, peak, when, settle in zip(rise.tolist(), peaks.tolist(), whens.tolist(), settling.tolist()):
+        excess = peak - 1.0 if peak - 1.0 > 1e-7 else 0.0
+        out.append(
+            StepMetrics(
+                rise_time_s=r,
+                settling_time_s=settle,
+                overshoot_pct=100 * excess,
+                peak=peak * final,
+                peak_time_s=when if excess > 0 else None,
+                final_value=final,
+            )
+        )
+    return out
 
 
 def sampled_step_metrics(t: np.ndarray, y: np.ndarray, final: float) -> StepMetrics:
     """Rise time 10-90 %, 2 % settling time and overshoot of samples y(t) of a step response."""
-    rise = _crossing(t, y / final, 0.9) - _crossing(t, y / final, 0.1)
-    error = np.abs(y / final - 1.0)
-    settling = _last_exit(t, error > SETTLING_BAND, error - SETTLING_BAND)
-    k = int(np.argmax(y / final))
-    peak, when = _parabola_peak(t, y / final, k)
-    excess = peak - 1.0 if peak - 1.0 > 1e-7 else 0.0
-    return StepMetrics(
-        rise_time_s=rise,
-        settling_time_s=settling,
-        overshoot_pct=100 * excess,
-        peak=peak * final,
-        peak_time_s=when if excess > 0 else None,
-        final_value=final,
-    )
+    return sampled_step_metrics_rows(*_rows_of(t, y)[:2], final, np.array([t.size]))[0]
+
+
+def _recovery_and_iae(t: np.ndarray, magnitude: np.ndarray, peak: np.ndarray, ends: np.ndarray):
+    """recovery_time_s (the last exit from 2 % of the peak) and iae (trapezoids, as np.trapezoid) per row."""
+    band = RECOVERY_BAND * peak[:, None]
+    recovery = _last_exit(t, magnitude > band, magnitude - band, ends)
+    terms = np.diff(t, axis=1) * (magnitude[:, 1:] + magnitude[:, :-1]) / 2.0
+    within = np.arange(terms.shape[1]) < (ends - 1)[:, None]
+    iae = np.add.reduce(terms if within.all() else np.where(within, terms, 0.0), axis=1)
+    return recovery, iae
+
+
+def sampled_disturbance_metrics_rows(t: np.ndarray, d: np.ndarray, ends: np.ndarray) -> list[DisturbanceMetrics]:
+    """Metrics of deviation samples d(t) per row (module docstring; rows as sampled_step_metrics_rows)."""
+    magnitude = np.abs(d)
+    peak, when = _parabola_peak(t, magnitude, ends)
+    recovery, iae = _recovery_and_iae(t, magnitude, peak, ends)
+    return [
+        DisturbanceMetrics(peak_deviation=p, peak_time_s=w, recovery_time_s=r, iae=a)
+        for p, w, r, a in zip(peak.tolist(), when.tolist(), recovery.tolist(), iae.tolist())
+    ]
 
 
 def sampled_disturbance_metrics(
     t: np.ndarray, d: np.ndarray, refine: Callable[[float, float], tuple[float, float]] | None = None
 ) -> DisturbanceMetrics:
-    """Metrics of the deviation samples d(t), t from the load step (module docstring)."""
-    magnitude = np.abs(d)
-    k = int(np.argmax(magnitude))
-    peak, when = (
-        _parabola_peak(t, magnitude, k) if refine is None else refine(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)])
-    )
-    band = RECOVERY_BAND * peak
-    recovery = _last_exit(t, magnitude > band, magnitude - band)
+    """Metrics of the deviation samples d(t), t from the load step (module docstring); refine(lo, hi)
+    gives (peak, time) of |d| between the samples around the largest one, in place of the parabola."""
+    if refine is None:
+        return sampled_disturbance_metrics_rows(*_rows_of(t, d))[0]
+    times, magnitude, ends = _rows_of(t, np.abs(d))
+    k = int(np.argmax(magnitude[0]))
+    peak, when = refine(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)])
+    recovery, iae = _recovery_and_iae(times, magnitude, np.array([peak]), ends)
     return DisturbanceMetrics(
-        peak_deviation=peak,
-        peak_time_s=when,
-        recovery_time_s=recovery,
-        iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)),
+        peak_deviation=peak, peak_time_s=when, recovery_time_s=float(recovery[0]), iae=float(iae[0])
     )
 
 
@@ -173,8 +216,22 @@ def _exact_disturbance(num: np.ndarray, den: np.ndarray, amplitude: float, horiz
 
 def _settled(t: np.ndarray, signal: np.ndarray, reference: float, scale: float) -> bool:
     """True when the last quarter of the samples stays within 0.5 % of scale around reference."""
-    tail = signal[t >= 0.75 * t[-1]]
-    return bool(np.all(np.abs(tail - reference) <= 0.005 * scale))
+    columns = [signal[:, j][None, :] for j in range(signal.shape[1])] if signal.ndim == 2 else [signal[None, :]]
+    return bool(settled_rows(t[None, :], columns, reference, np.array([scale]), np.array([t.size]))[0])
+
+
+def settled_rows(
+    t: np.ndarray, signals: Sequence[np.ndarray], reference: float, scale: np.ndarray, ends: np.ndarray
+) -> np.ndarray:
+    """`_settled` per row of (rows, samples) arrays, every signal of a row within its band (rows as
+    for `_crossing`)."""
+    columns = np.arange(t.shape[1])
+    last = t[np.arange(t.shape[0]), ends - 1]
+    tail = (columns < ends[:, None]) & (t >= 0.75 * last[:, None])
+    within = np.ones(t.shape, bool)
+    for signal in signals:
+        within &= np.abs(signal - reference) <= 0.005 * scale[:, None]
+    return np.all(~tail | within, axis=1)
 
 
 def response_horizon(plant: DrivePlant, controller: SpeedController) -> float:

@@ -62,20 +62,20 @@ from .as_built_loop import (
 from .as_built_response import (
     ActualAssessment,
     DisturbanceMetrics,
-    _settled,
     disturbance_responses,
     normalize,
     reference_responses,
     response_horizon,
-    sampled_disturbance_metrics,
-    sampled_step_metrics,
+    sampled_disturbance_metrics_rows,
+    sampled_step_metrics_rows,
+    settled_rows,
 )
 from .assessment import physical_margins
 from .simulate import _discretize, _model, default_step, delay_steps
 
 _MAX_ROW_STEPS = 400_000  # longer traces are left to the one-plant simulation
-_TRACE_BUDGET = 1_500_000  # rows x samples held at once by linear_traces (4 doubles each)
-_BLOCK_STEPS = 8  # steps per product in linear_traces (at most the delay in steps)
+_TRACE_BUDGET = 1_500_000  # rows x samples held at once by linear_figures (4 doubles each)
+_POWER_STEPS = 128  # steps per product in _run (a power of 2)
 _MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid x roots)
 
 
@@ -98,7 +98,38 @@ def _values(w: np.ndarray, num: np.ndarray, den: np.ndarray, delay: np.ndarray) 
     return pb.polyval(s, num) / pb.polyval(s, den) * np.exp(-s * delay[:, None])
 
 
-def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> np.ndarray | None:
+@dataclass(frozen=True)
+class _Grid:
+    """The shared grid of a group (w[0] = 0) and, per row and frequency, arg L (factor angles, on w > 0),
+    N_r(jw), D_r(jw) and e^{-jwT}: each point evaluated once, however often the grid is refined."""
+
+    w: np.ndarray
+    phase: np.ndarray
+    n: np.ndarray
+    d: np.ndarray
+    e: np.ndarray
+
+    @property
+    def loop(self) -> np.ndarray:
+        return self.n / self.d * self.e
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.d + self.n * self.e
+
+
+def _grid_values(w: np.ndarray, num, den, delay, zeros, poles, base) -> tuple[np.ndarray, ...]:
+    grid = np.broadcast_to(w, (num.shape[0], w.size))
+    s = 1j * grid
+    return (
+        _phase_rows(grid, zeros, poles, base, delay),
+        pb.polyval(s, num),
+        pb.polyval(s, den),
+        np.exp(-s * delay[:, None]),
+    )
+
+
+def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
     """One grid for all rows (module docstring); None when it would exceed as_built_loop's bound."""
     roots = np.concatenate((zeros, poles), axis=1)
     magnitudes = np.abs(roots[np.isfinite(roots)])
@@ -112,11 +143,10 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> np.ndarray | N
     else:
         return None
     w = np.geomspace(low, high, int(_PER_DECADE * math.log10(high / low)) + 2)
+    values = _grid_values(w, num, den, delay, zeros, poles, base)
     for _ in range(6):
-        grid = np.broadcast_to(w, (num.shape[0], w.size))
-        phase = _phase_rows(grid, zeros, poles, base, delay)
-        q = pb.polyval(1j * grid, den) + pb.polyval(1j * grid, num) * np.exp(-1j * grid * delay[:, None])
-        q_phase = np.unwrap(np.angle(q), axis=1)
+        phase, n_val, d_val, e_val = values
+        q_phase = np.unwrap(np.angle(d_val + n_val * e_val), axis=1)
         jump = np.max(np.maximum(np.abs(np.diff(phase, axis=1)), np.abs(np.diff(q_phase, axis=1))), axis=0)
         coarse = jump > _PHASE_STEP
         if not coarse.any():
@@ -124,20 +154,23 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> np.ndarray | N
         extra = np.minimum(np.ceil(jump[coarse] / _PHASE_STEP), 1000).astype(int)
         if w.size + extra.sum() > _MAX_GRID // max(1, num.shape[0]) + w.size:
             return None
-        inserted = [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(w[:-1][coarse], w[1:][coarse], extra)]
-        w = np.unique(np.concatenate([w, *inserted]))
-    return np.concatenate(([0.0], w))
+        inserted = np.concatenate(
+            [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(w[:-1][coarse], w[1:][coarse], extra)]
+        )
+        added = _grid_values(inserted, num, den, delay, zeros, poles, base)
+        w, order = np.unique(np.concatenate((w, inserted)), return_index=True)
+        values = tuple(np.concatenate((old, new), axis=1)[:, order] for old, new in zip(values, added))
+    at_zero = _grid_values(np.zeros(1), num, den, delay, zeros, poles, base)
+    phase, n_val, d_val, e_val = (np.concatenate((z, v), axis=1) for z, v in zip(at_zero, values))
+    return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val)
 
 
-def _unstable_counts(num, den, delay, poles, degree, w) -> np.ndarray:
+def _unstable_counts(num, den, delay, poles, degree, grid: _Grid) -> np.ndarray:
     """as_built_loop._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
-    grid = np.broadcast_to(w, (num.shape[0], w.size))
-    s = 1j * grid
-    d_val, n_val = pb.polyval(s, den), pb.polyval(s, num)
-    q = d_val + n_val * np.exp(-s * delay[:, None])
-    on_axis = np.min(np.abs(q) / (np.abs(d_val) + np.abs(n_val)), axis=1) < 1e-12
+    q = grid.q
+    on_axis = np.min(np.abs(q) / (np.abs(grid.d) + np.abs(grid.n)), axis=1) < 1e-12
     change = np.sum(np.diff(np.unwrap(np.angle(q), axis=1), axis=1), axis=1)
-    high = w[-1]
+    high = grid.w[-1]
     change += np.sum(math.pi / 2 - np.arctan2(high - poles.imag, -poles.real), axis=1)
     change -= np.angle(1.0 + _values(np.full((num.shape[0], 1), high), num, den, delay)[:, 0])
     count = (degree * math.pi / 2 - change) / math.pi
@@ -161,10 +194,10 @@ def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, n
     return best, where
 
 
-def _peak_rows(values_of, w: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndarray]:
-    """as_built_loop._peak row by row: the grid maximum, polished between its neighbours."""
-    grid = np.broadcast_to(w, (rows, w.size))
-    values = values_of(grid)
+def _peak_rows(values_of, w: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """as_built_loop._peak row by row: the grid maximum of `values` (rows, w), polished between its
+    neighbours on values_of."""
+    rows = values.shape[0]
     k = np.argmax(values, axis=1)
     index = np.arange(rows)
     best, where = values[index, k], w[k]
@@ -179,11 +212,10 @@ def _peak_rows(values_of, w: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndar
     return best, where
 
 
-def _phase_crossing_gains(num, den, delay, zeros, poles, base, w):
+def _phase_crossing_gains(num, den, delay, zeros, poles, base, grid: _Grid):
     """1/|L| at every phase crossing, per row a list (as_built_loop.delayed_margins' search)."""
     rows = num.shape[0]
-    grid = np.broadcast_to(w[1:], (rows, w.size - 1))
-    phase = _phase_rows(grid, zeros, poles, base, delay)
+    w, phase = grid.w, grid.phase[:, 1:]
     index = np.floor((phase + math.pi) / (2 * math.pi))
     r, c = np.nonzero(np.diff(index, axis=1) != 0)
     level = (2 * np.maximum(index[r, c], index[r, c + 1]) - 1) * math.pi
@@ -229,14 +261,14 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
         return out
     num, den, delay, zeros, poles, base = num[keep], den[keep], delay[keep], zeros[keep], poles[keep], base[keep]
     crossings = rational.gain_crossings[keep]
-    w = _grid_rows(num, den, delay, zeros, poles, base, crossings)
-    if w is None:
+    grid = _grid_rows(num, den, delay, zeros, poles, base, crossings)
+    if grid is None:
         return out
-    counts = _unstable_counts(num, den, delay, poles, den.shape[1] - 1, w)
+    counts = _unstable_counts(num, den, delay, poles, den.shape[1] - 1, grid)
     at = np.where(np.isfinite(crossings), crossings, 0.0)
     pms = (np.degrees(np.angle(_values(at, num, den, delay))) + 360.0) % 360.0 - 180.0
     pms = np.where(np.isfinite(crossings), pms, np.nan)
-    r, found, gains = _phase_crossing_gains(num, den, delay, zeros, poles, base, w)
+    r, found, gains = _phase_crossing_gains(num, den, delay, zeros, poles, base, grid)
 
     def s_mag(x, sub=slice(None)):
         return 1.0 / np.abs(1.0 + _values(x, num[sub], den[sub], delay[sub]))
@@ -245,8 +277,9 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
         value = _values(x, num[sub], den[sub], delay[sub])
         return np.abs(value / (1.0 + value))
 
-    ms, w_ms = _peak_rows(s_mag, w[1:], keep.size)
-    mt, w_mt = _peak_rows(t_mag, w[1:], keep.size)
+    loop = grid.loop[:, 1:]
+    ms, w_ms = _peak_rows(s_mag, grid.w[1:], 1.0 / np.abs(1.0 + loop))
+    mt, w_mt = _peak_rows(t_mag, grid.w[1:], np.abs(loop / (1.0 + loop)))
     for j, k in enumerate(keep):
         if np.isnan(counts[j]):
             continue  # left to delayed_margins, which names the failed check
@@ -318,15 +351,6 @@ def delayed_margins_rows(loops: Sequence[tuple[np.ndarray, np.ndarray]], delays:
 
 
 # -- responses --------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _Traces:
-    """Samples k h of one row: the unit reference step and the load-torque step, both speeds."""
-
-    t: np.ndarray
-    reference: tuple[np.ndarray, np.ndarray]  # (load speed, motor speed)
-    load_step: tuple[np.ndarray, np.ndarray]
-
-
 def _horizons(plants: Sequence[DrivePlant], controllers: Sequence[SpeedController]) -> list[float]:
     """core.drive.as_built_response.response_horizon of every row: from the modal expansion of the delay-free
     loop where it is trusted (core.response), else by the one-row function."""
@@ -362,27 +386,35 @@ def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float):
     return matrix[:, :n], matrix[:, n : n + 2], matrix[:, n + 3], matrix[:, n + 4]
 
 
-def linear_traces(
+@dataclass(frozen=True)
+class _Figures:
+    """The sampled figures of one row: the step h, the reference step's metrics ({load, drive}) and
+    the load step's (DisturbanceMetrics)."""
+
+    h: float
+    reference: dict
+    disturbance: dict
+
+
+def linear_figures(
     plants: Sequence[DrivePlant],
     controllers: Sequence[SpeedController],
     load_torques: Sequence[float],
     horizons: Sequence[float],
-    consume,
-) -> None:
+) -> list[_Figures | None]:
     """core.drive.simulate.simulate of each row without a torque limit, over its horizon, for a unit
-    reference step and, separately, a step of its load torque at t = 0 (module docstring):
-    consume(k, traces) for each row k as its traces are done (then they are dropped), with
-    traces None for a row whose trace would be longer than _MAX_ROW_STEPS."""
+    reference step and, separately, a step of its load torque at t = 0 (module docstring), and the
+    figures of those samples; None for a row whose trace would be longer than _MAX_ROW_STEPS or has
+    not settled by its horizon (the one-plant functions lengthen it)."""
+    out: list[_Figures | None] = [None] * len(plants)
     groups: dict[tuple[int, int], list] = {}
     for k, (p, c, horizon) in enumerate(zip(plants, controllers, horizons)):
         h = default_step(p)
         steps = int(math.ceil(horizon / h - 1e-9))
         if steps > _MAX_ROW_STEPS:
-            consume(k, None)
             continue
         delay = delay_steps(p.delay_s, h) if p.delay_s > 0 else 0
-        matrices = _step_matrices(p, c, h)
-        groups.setdefault((matrices[0].shape[0], delay), []).append((k, h, steps, matrices))
+        groups.setdefault((4 + (p.torque_lag_s > 0) + (c.Td > 0), delay), []).append((k, h, steps))
     for (_, delay), items in groups.items():
         items.sort(key=lambda item: item[2])
         start = 0
@@ -390,89 +422,85 @@ def linear_traces(
             stop = start + 1
             while stop < len(items) and (stop - start + 1) * (items[stop][2] + 1) <= _TRACE_BUDGET:
                 stop += 1
-            _run(items[start:stop], delay, load_torques, consume)
+            part = items[start:stop]
+            matrices = [_step_matrices(plants[k], controllers[k], h) for k, h, _ in part]
+            samples = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
+            for (k, _, _), figures in zip(part, _sampled_figures(samples, part)):
+                out[k] = figures
             start = stop
+    return out
 
 
-def _block_matrix(phi: np.ndarray, constant: np.ndarray, g0: np.ndarray, g1: np.ndarray, length: int) -> np.ndarray:
-    """The recursion x_(j+1) = Phi x_j + C + g0 y_j + g1 y_(j+1) of core.drive.simulate over `length` steps
-    at once, for a stack of rows (Phi (rows, n, n), C (rows, n, 2), g0 and g1 (rows, n)): per row
-    the rows (w_m, w_l) of x_(k+1) .. x_(k+length), then all of x_(k+length), acting on
-    (x_k, y_k .. y_(k+length), the two constant inputs). With length at most the delay in steps,
-    every y it takes is known at step k."""
+def _augmented(matrices: list, delay: int) -> np.ndarray:
+    """The recursion x_(j+1) = Phi x_j + C u + g0 y_j + g1 y_(j+1) of core.drive.simulate, y_j = w_m(j - delay)
+    (0 before t = 0), as z_(j+1) = A z_j on z = (x, w_m(j - delay) .. w_m(j - 1), u) per row, u the
+    two constant inputs (r, T_L); without a delay y = w_m is inside Phi and g0 = g1 = 0."""
+    phi = np.array([m[0] for m in matrices])
     rows, n = phi.shape[0], phi.shape[1]
-    width = n + length + 1 + constant.shape[2]
-    powers = [np.broadcast_to(np.eye(n), phi.shape)]
-    for _ in range(length):
-        powers.append(phi @ powers[-1])
-    on_g0 = [p @ g0[:, :, None] for p in powers]
-    on_g1 = [p @ g1[:, :, None] for p in powers]
-    on_constant = [p @ constant for p in powers]
-    blocks = []
-    for i in range(1, length + 1):
-        row = np.zeros((rows, n, width))
-        row[:, :, :n] = powers[i]
-        for m in range(i):
-            row[:, :, n + m] += on_g0[i - 1 - m][:, :, 0]
-            row[:, :, n + m + 1] += on_g1[i - 1 - m][:, :, 0]
-            row[:, :, n + length + 1 :] += on_constant[i - 1 - m]
-        blocks.append(row[:, :2])
-    return np.concatenate([*blocks, row], axis=1)
+    size = n + delay + 2
+    a = np.zeros((rows, size, size))
+    a[:, :n, :n] = phi
+    a[:, :n, n + delay :] = [m[1] for m in matrices]
+    if delay:
+        a[:, :n, n] += [m[2] for m in matrices]
+        a[:, :n, n + 1 if delay >= 2 else 0] += [m[3] for m in matrices]
+        for i in range(delay - 1):
+            a[:, n + i, n + i + 1] = 1.0
+        a[:, n + delay - 1, 0] = 1.0
+    a[:, n + delay, n + delay] = a[:, n + delay + 1, n + delay + 1] = 1.0
+    return a
 
 
-def _run(items: list, delay: int, load_torques: Sequence[float], consume) -> None:
-    """The fixed-step recursion of core.drive.simulate for rows of one state dimension and one delay (in
-    steps), both input columns at once, `length` steps per product (_block_matrix): the same
-    samples as step by step, to rounding."""
-    rows = len(items)
-    n = items[0][3][0].shape[0]
-    length = min(delay, _BLOCK_STEPS) if delay else _BLOCK_STEPS
-    inputs = np.zeros((rows, 2, 2))  # (r, T_L) of the reference step and of the load step
-    inputs[:, 0, 0] = 1.0
-    inputs[:, 1, 1] = [load_torques[item[0]] for item in items]
-    constants = np.array([m[1] for *_, m in items]) @ inputs
-    step = _block_matrix(
-        np.array([m[0] for *_, m in items]),
-        constants,
-        np.array([m[2] for *_, m in items]),
-        np.array([m[3] for *_, m in items]),
-        length,
-    )
-    steps = max(item[2] for item in items)
-    blocks = -(-steps // length)
-    # motor[delay + j] holds w_m at step j; the first `delay` entries are the zeros before t = 0
-    motor = np.zeros((delay + blocks * length + 1, rows, 2))
-    load = np.zeros((blocks * length + 1, rows, 2))
-    state = np.zeros((rows, n + length + 3, 2))
-    state[:, n + length + 1, 0] = state[:, n + length + 2, 1] = 1.0  # the columns' constant inputs
-    outputs = 2 * length
+def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) -> np.ndarray:
+    """Samples (rows, steps + 1, (w_m, w_l), (reference step, load step)) of the recursion of
+    `_augmented` from rest, _POWER_STEPS steps per product: the outputs of steps j + 1 .. j + B are
+    (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l) and z_(j+B) = A^B z_j, so that the same samples as
+    step by step (to rounding) come from few products."""
+    a = _augmented(matrices, delay)
+    rows, size = a.shape[0], a.shape[1]
+    powers = [a[:, :2, :]]
+    for _ in range(_POWER_STEPS - 1):
+        powers.append(powers[-1] @ a)
+    outputs = np.concatenate(powers, axis=1)
+    jump = a
+    for _ in range(int(math.log2(_POWER_STEPS))):
+        jump = jump @ jump
+    z = np.zeros((rows, size, 2))
+    z[:, size - 2, 0] = 1.0
+    z[:, size - 1, 1] = load_torques
+    blocks = -(-steps // _POWER_STEPS)
+    samples = np.zeros((rows, blocks * _POWER_STEPS + 1, 2, 2))
     for b in range(blocks):
-        k = b * length
-        if delay:
-            state[:, n : n + length + 1] = motor[k : k + length + 1].transpose(1, 0, 2)  # y_k .. y_(k+length)
-        x = step @ state
-        state[:, :n] = x[:, outputs:]
-        motor[delay + k + 1 : delay + k + length + 1] = x[:, 0:outputs:2].transpose(1, 0, 2)
-        load[k + 1 : k + length + 1] = x[:, 1:outputs:2].transpose(1, 0, 2)
-    for j, (k, h, count, _) in enumerate(items):
-        t = np.arange(count + 1) * h
-        consume(
-            k,
-            _Traces(
-                t,
-                (load[: count + 1, j, 0], motor[delay : delay + count + 1, j, 0]),
-                (load[: count + 1, j, 1], motor[delay : delay + count + 1, j, 1]),
-            ),
+        samples[:, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = (outputs @ z).reshape(rows, _POWER_STEPS, 2, 2)
+        z = jump @ z
+    return samples
+
+
+def _sampled_figures(samples: np.ndarray, items: list) -> list[_Figures | None]:
+    """The figures of each row of `_run`'s samples (row r: items[r] = (k, h, steps)), None where the
+    traces have not settled (core.drive.as_built_response.simulate_until_settled's test on both runs)."""
+    h = np.array([item[1] for item in items])
+    ends = np.array([item[2] + 1 for item in items])
+    width = int(ends.max())
+    t = np.arange(width)[None, :] * h[:, None]  # as np.arange(steps + 1) * h, row by row
+    valid = np.arange(width)[None, :] < ends[:, None]
+    motor, load = samples[:, :width, 0, 0].copy(), samples[:, :width, 1, 0].copy()
+    settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
+    reference = (sampled_step_metrics_rows(t, load, 1.0, ends), sampled_step_metrics_rows(t, motor, 1.0, ends))
+    motor, load = samples[:, :width, 0, 1].copy(), samples[:, :width, 1, 1].copy()
+    scale = np.maximum(np.max(np.where(valid, np.maximum(np.abs(load), np.abs(motor)), 0.0), axis=1), 1e-300)
+    settled &= settled_rows(t, (load, motor), 0.0, scale, ends)
+    disturbance = (sampled_disturbance_metrics_rows(t, load, ends), sampled_disturbance_metrics_rows(t, motor, ends))
+    return [
+        _Figures(
+            float(h[r]),
+            {"load": reference[0][r], "drive": reference[1][r]},
+            {"load": disturbance[0][r], "drive": disturbance[1][r]},
         )
-
-
-def _settled_traces(traces: _Traces) -> bool:
-    """core.drive.as_built_response.simulate_until_settled's test on both runs."""
-    reference = np.column_stack(traces.reference)
-    load = np.column_stack(traces.load_step)
-    return _settled(traces.t, reference, 1.0, 1.0) and _settled(
-        traces.t, load, 0.0, max(float(np.max(np.abs(load))), 1e-300)
-    )
+        if settled[r]
+        else None
+        for r in range(len(items))
+    ]
 
 
 @dataclass(frozen=True)
@@ -515,37 +543,22 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, 
         )
     )
     responses: dict[int, tuple] = {}
-
-    def consume(j: int, trace: _Traces | None) -> None:
-        k = stable[j]
-        p, c, s = subset[j]
-        if trace is None or not _settled_traces(trace):
-            reference, method, h = reference_responses(p, c)
-            disturbance = disturbance_responses(p, c, load_torque / s.torque)
-        else:
-            method = "exact" if plants[k].delay_s == 0 else "fixed step"
-            h = None if plants[k].delay_s == 0 else float(trace.t[1])
-            reference = (
-                exact[j]
-                if plants[k].delay_s == 0
-                else {
-                    "load": sampled_step_metrics(trace.t, trace.reference[0], 1.0),
-                    "drive": sampled_step_metrics(trace.t, trace.reference[1], 1.0),
-                }
-            )
-            disturbance = {
-                "load": sampled_disturbance_metrics(trace.t, trace.load_step[0]),
-                "drive": sampled_disturbance_metrics(trace.t, trace.load_step[1]),
-            }
-        responses[k] = (reference, method, h, disturbance)
-
-    linear_traces(
+    sampled = linear_figures(
         [p for p, _, _ in subset],
         [c for _, c, _ in subset],
         [load_torque / s.torque for _, _, s in subset],
         horizons,
-        consume,
     )
+    for j, (k, figures) in enumerate(zip(stable, sampled)):
+        p, c, s = subset[j]
+        if figures is None:
+            reference, method, h = reference_responses(p, c)
+            disturbance = disturbance_responses(p, c, load_torque / s.torque)
+        elif plants[k].delay_s == 0:
+            reference, method, h, disturbance = exact[j], "exact", None, figures.disturbance
+        else:
+            reference, method, h, disturbance = figures.reference, "fixed step", figures.h, figures.disturbance
+        responses[k] = (reference, method, h, disturbance)
     out = []
     for k, (plant, (_, _, s)) in enumerate(zip(plants, scaled)):
         wa = s.omega_a
