@@ -111,8 +111,11 @@ class ClosedLoop:
     load_torque: dict  # {"load", "drive"}: numerators of T_L -> speed
 
 
-def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
-    """Transfer functions of the loop without delay.
+def closed_loop(
+    plant: DrivePlant, controller: SpeedController, loop: tuple[np.ndarray, np.ndarray] | None = None
+) -> ClosedLoop:
+    """Transfer functions of the loop without delay (the plant's delay is not read); loop: its
+    loop_polynomials, where the caller has them already.
 
     With u = (b_r r - b_y w_m)/a and the plant of core.drive.as_built,
         w_x / r   = b_r N_x / Phi,                   Phi = a D lag + b_y N_d,
@@ -120,7 +123,7 @@ def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
         w_l / T_L = (M_l a lag - s b_y) / Phi,
     the last by the identity M_l N_d - N_l M_d = -s D(s) of the damped two-mass mechanics.
     """
-    numerator, denominator = loop_polynomials(plant, controller)
+    numerator, denominator = loop if loop is not None else loop_polynomials(plant, controller)
     phi = _trim(np.polyadd(denominator, numerator))
     torque = plant.torque_numerators()
     load = plant.load_torque_numerators()

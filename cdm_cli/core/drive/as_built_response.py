@@ -106,7 +106,7 @@ def _rows_of(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
 def sampled_step_metrics_rows(t: np.ndarray, y: np.ndarray, final: float, ends: np.ndarray) -> list[StepMetrics]:
     """Rise time 10-90 %, 2 % settling time and overshoot of samples y(t) of step responses, per row
     (t and y (rows, samples), row r of ends[r] samples)."""
-    y = y / final
+    y = y / final if final != 1.0 else y  # y / 1.0 is y
     rise = _crossing(t, y, 0.9, ends) - _crossing(t, y, 0.1, ends)
     error = np.abs(y - 1.0)
     settling = _last_exit(t, error > SETTLING_BAND, error - SETTLING_BAND, ends)
@@ -225,12 +225,14 @@ def settled_rows(
 ) -> np.ndarray:
     """`_settled` per row of (rows, samples) arrays, every signal of a row within its band (rows as
     for `_crossing`)."""
-    columns = np.arange(t.shape[1])
     last = t[np.arange(t.shape[0]), ends - 1]
-    tail = (columns < ends[:, None]) & (t >= 0.75 * last[:, None])
+    # t rises along each row: only the columns from the earliest start of a last quarter are read
+    first = min(int(np.searchsorted(row, 0.75 * end)) for row, end in zip(t, last))
+    t = t[:, first:]
+    tail = (np.arange(first, first + t.shape[1]) < ends[:, None]) & (t >= 0.75 * last[:, None])
     within = np.ones(t.shape, bool)
     for signal in signals:
-        within &= np.abs(signal - reference) <= 0.005 * scale[:, None]
+        within &= np.abs(signal[:, first:] - reference) <= 0.005 * scale[:, None]
     return np.all(~tail | within, axis=1)
 
 

@@ -34,7 +34,6 @@ which lengthen the horizon.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -53,6 +52,7 @@ from .as_built_loop import (
     _MAX_GRID,
     _PER_DECADE,
     _PHASE_STEP,
+    ClosedLoop,
     SpeedController,
     _bisect,
     closed_loop,
@@ -77,19 +77,57 @@ _MAX_ROW_STEPS = 400_000  # longer traces are left to the one-plant simulation
 _TRACE_BUDGET = 1_500_000  # rows x samples held at once by linear_figures (4 doubles each)
 _POWER_STEPS = 128  # steps per product in _run (a power of 2)
 _MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid x roots)
+_CHECK_EVERY = 16  # _checked_phase sums the factor angles at every 16th frequency of the grid
 
 
 # -- margins --------------------------------------------------------------------------------
+def _angles(w: np.ndarray, roots: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray | float:
+    """The sum of the factor angles arg(jw - r) per row (rows, freq) over roots (rows, k), or over
+    those where mask (rows, k) is True."""
+    if mask is not None:
+        columns = mask.any(axis=0)
+        roots, mask = roots[:, columns], mask[:, columns]
+    if roots.shape[1] == 0:
+        return 0.0
+    angles = np.arctan2(w[..., None] - roots.imag[:, None, :], -roots.real[:, None, :])
+    return np.sum(angles if mask is None else np.where(mask[:, None, :], angles, 0.0), axis=-1)
+
+
 def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.ndarray, delay: np.ndarray) -> np.ndarray:
     """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (as_built_loop._Loop.phase);
     the roots of one group of loops, without padding (_group_margins)."""
+    return base[:, None] + _angles(w, zeros) - _angles(w, poles) - w * delay[:, None]
 
-    def angles(roots):
-        if roots.shape[1] == 0:
-            return 0.0
-        return np.sum(np.arctan2(w[..., None] - roots.imag[:, None, :], -roots.real[:, None, :]), axis=-1)
 
-    return base[:, None] + angles(zeros) - angles(poles) - w * delay[:, None]
+def _checked_phase(w: np.ndarray, n_val, d_val, zeros, poles, base, delay) -> tuple[np.ndarray, np.ndarray]:
+    """`_phase_rows` on the grid w > 0 from arg N_r(jw) and arg D_r(jw), the factor angles of the roots
+    with Re r <= 0 summed only at every _CHECK_EVERY-th frequency; False in the second array for a
+    row where that fails.
+
+    The factor angle of a root with Re r < 0 (or r = 0) rises with w, so the true step of their
+    sum between neighbours is >= 0, and the step of np.angle (less the angles of the roots with
+    Re r > 0, summed everywhere) taken mod 2 pi is the true one minus 2 pi m, m >= 0. Where the
+    steps between two checked frequencies add up to the difference of the factor angles there (to
+    1e-6 rad), every m is 0: the phase is the factor angles' own."""
+    rows = n_val.shape[0]
+    marks = np.unique(np.append(np.arange(0, w.size, _CHECK_EVERY), w.size - 1))
+    grid = np.broadcast_to(w, (rows, w.size))
+    at = grid[:, marks]
+    segment = np.searchsorted(marks, np.arange(w.size), side="right") - 1
+    phase = base[:, None] - w[None, :] * delay[:, None]
+    ok = np.ones(rows, bool)
+    for values, roots, sign in ((n_val, zeros, 1.0), (d_val, poles, -1.0)):
+        right = roots.real > 0
+        unstable = np.broadcast_to(_angles(grid, roots, right), grid.shape)
+        exact = np.broadcast_to(_angles(at, roots, ~right), at.shape)
+        steps = np.mod(np.diff(np.angle(values) - unstable, axis=1), 2 * math.pi)
+        steps = np.where(steps > 2 * math.pi - 1e-9, steps - 2 * math.pi, steps)  # a rounded step of 0
+        if marks.size > 1:
+            total = np.add.reduceat(steps, marks[:-1], axis=1)
+            ok &= np.all(np.abs(total - np.diff(exact, axis=1)) < 1e-6, axis=1)
+        cumulative = np.concatenate((np.zeros((rows, 1)), np.cumsum(steps, axis=1)), axis=1)
+        phase += sign * (exact[:, segment] + cumulative - cumulative[:, marks[segment]] + unstable)
+    return phase, ok
 
 
 def _values(w: np.ndarray, num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> np.ndarray:
@@ -100,14 +138,16 @@ def _values(w: np.ndarray, num: np.ndarray, den: np.ndarray, delay: np.ndarray) 
 
 @dataclass(frozen=True)
 class _Grid:
-    """The shared grid of a group (w[0] = 0) and, per row and frequency, arg L (factor angles, on w > 0),
-    N_r(jw), D_r(jw) and e^{-jwT}: each point evaluated once, however often the grid is refined."""
+    """The shared grid of a group (w[0] = 0) and, per row and frequency, N_r(jw), D_r(jw) and e^{-jwT}
+    (each point evaluated once, however often the grid is refined), arg L on w > 0 (`_checked_phase`),
+    and ok: False for a row whose phase failed its check or whose grid steps it by pi or more."""
 
     w: np.ndarray
     phase: np.ndarray
     n: np.ndarray
     d: np.ndarray
     e: np.ndarray
+    ok: np.ndarray
 
     @property
     def loop(self) -> np.ndarray:
@@ -118,15 +158,9 @@ class _Grid:
         return self.d + self.n * self.e
 
 
-def _grid_values(w: np.ndarray, num, den, delay, zeros, poles, base) -> tuple[np.ndarray, ...]:
-    grid = np.broadcast_to(w, (num.shape[0], w.size))
-    s = 1j * grid
-    return (
-        _phase_rows(grid, zeros, poles, base, delay),
-        pb.polyval(s, num),
-        pb.polyval(s, den),
-        np.exp(-s * delay[:, None]),
-    )
+def _grid_values(w: np.ndarray, num, den, delay) -> tuple[np.ndarray, ...]:
+    s = 1j * np.broadcast_to(w, (num.shape[0], w.size))
+    return pb.polyval(s, num), pb.polyval(s, den), np.exp(-s * delay[:, None])
 
 
 def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
@@ -143,11 +177,13 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
     else:
         return None
     w = np.geomspace(low, high, int(_PER_DECADE * math.log10(high / low)) + 2)
-    values = _grid_values(w, num, den, delay, zeros, poles, base)
+    values = _grid_values(w, num, den, delay)
     for _ in range(6):
-        phase, n_val, d_val, e_val = values
+        n_val, d_val, e_val = values
+        phase, ok = _checked_phase(w, n_val, d_val, zeros, poles, base, delay)
         q_phase = np.unwrap(np.angle(d_val + n_val * e_val), axis=1)
-        jump = np.max(np.maximum(np.abs(np.diff(phase, axis=1)), np.abs(np.diff(q_phase, axis=1))), axis=0)
+        jumps = np.maximum(np.abs(np.diff(phase, axis=1)), np.abs(np.diff(q_phase, axis=1)))
+        jump = np.max(jumps[ok], axis=0, initial=0.0)  # a row that failed the check goes elsewhere
         coarse = jump > _PHASE_STEP
         if not coarse.any():
             break
@@ -157,12 +193,15 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
         inserted = np.concatenate(
             [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(w[:-1][coarse], w[1:][coarse], extra)]
         )
-        added = _grid_values(inserted, num, den, delay, zeros, poles, base)
+        added = _grid_values(inserted, num, den, delay)
         w, order = np.unique(np.concatenate((w, inserted)), return_index=True)
         values = tuple(np.concatenate((old, new), axis=1)[:, order] for old, new in zip(values, added))
-    at_zero = _grid_values(np.zeros(1), num, den, delay, zeros, poles, base)
-    phase, n_val, d_val, e_val = (np.concatenate((z, v), axis=1) for z, v in zip(at_zero, values))
-    return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val)
+    else:
+        phase, ok = _checked_phase(w, *values[:2], zeros, poles, base, delay)
+    ok &= np.all(np.abs(np.diff(phase, axis=1)) < math.pi, axis=1)
+    at_zero = _grid_values(np.zeros(1), num, den, delay)
+    n_val, d_val, e_val = (np.concatenate((z, v), axis=1) for z, v in zip(at_zero, values))
+    return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val, ok)
 
 
 def _unstable_counts(num, den, delay, poles, degree, grid: _Grid) -> np.ndarray:
@@ -215,7 +254,7 @@ def _peak_rows(values_of, w: np.ndarray, values: np.ndarray) -> tuple[np.ndarray
 def _phase_crossing_gains(num, den, delay, zeros, poles, base, grid: _Grid):
     """1/|L| at every phase crossing, per row a list (as_built_loop.delayed_margins' search)."""
     rows = num.shape[0]
-    w, phase = grid.w, grid.phase[:, 1:]
+    w, phase = grid.w, grid.phase
     index = np.floor((phase + math.pi) / (2 * math.pi))
     r, c = np.nonzero(np.diff(index, axis=1) != 0)
     level = (2 * np.maximum(index[r, c], index[r, c + 1]) - 1) * math.pi
@@ -281,8 +320,8 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     ms, w_ms = _peak_rows(s_mag, grid.w[1:], 1.0 / np.abs(1.0 + loop))
     mt, w_mt = _peak_rows(t_mag, grid.w[1:], np.abs(loop / (1.0 + loop)))
     for j, k in enumerate(keep):
-        if np.isnan(counts[j]):
-            continue  # left to delayed_margins, which names the failed check
+        if np.isnan(counts[j]) or not grid.ok[j]:
+            continue  # left to delayed_margins, which names a failed check
         out[k] = _margins(
             crossings[j], pms[j], gains[r == j], found[r == j], counts[j] == 0, (ms[j], w_ms[j]), (mt[j], w_mt[j])
         )
@@ -351,15 +390,14 @@ def delayed_margins_rows(loops: Sequence[tuple[np.ndarray, np.ndarray]], delays:
 
 
 # -- responses --------------------------------------------------------------------------------
-def _horizons(plants: Sequence[DrivePlant], controllers: Sequence[SpeedController]) -> list[float]:
-    """core.drive.as_built_response.response_horizon of every row: from the modal expansion of the delay-free
-    loop where it is trusted (core.response), else by the one-row function."""
+def _horizons(
+    plants: Sequence[DrivePlant], controllers: Sequence[SpeedController], loops: Sequence[ClosedLoop]
+) -> list[float]:
+    """core.drive.as_built_response.response_horizon of every row (loops: closed_loop of each): from the
+    modal expansion of the delay-free loop where it is trusted (core.response), else by the one-row function."""
     out: list[float | None] = [None] * len(plants)
     groups: dict[int, list[int]] = {}
-    loops = []
-    for k, (p, c) in enumerate(zip(plants, controllers)):
-        loop = closed_loop(dataclasses.replace(p, delay_s=0.0), c)
-        loops.append(loop)
+    for k, loop in enumerate(loops):
         groups.setdefault(loop.characteristic.size, []).append(k)
     from ..response.batched import MODAL_TOLERANCE
 
@@ -452,7 +490,7 @@ def _augmented(matrices: list, delay: int) -> np.ndarray:
 
 
 def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) -> np.ndarray:
-    """Samples (rows, steps + 1, (w_m, w_l), (reference step, load step)) of the recursion of
+    """Samples ((reference step, load step), (w_m, w_l), rows, steps + 1) of the recursion of
     `_augmented` from rest, _POWER_STEPS steps per product: the outputs of steps j + 1 .. j + B are
     (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l) and z_(j+B) = A^B z_j, so that the same samples as
     step by step (to rounding) come from few products."""
@@ -461,18 +499,20 @@ def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) 
     powers = [a[:, :2, :]]
     for _ in range(_POWER_STEPS - 1):
         powers.append(powers[-1] @ a)
-    outputs = np.concatenate(powers, axis=1)
-    jump = a
+    # per row: z^T (2 columns, size) times outputs^T (size, (step, output)) is the cheaper product
+    outputs = np.ascontiguousarray(np.concatenate(powers, axis=1).transpose(0, 2, 1))
+    jump = np.ascontiguousarray(a.transpose(0, 2, 1))  # (A^T)^B z^T = (A^B z)^T
     for _ in range(int(math.log2(_POWER_STEPS))):
         jump = jump @ jump
-    z = np.zeros((rows, size, 2))
-    z[:, size - 2, 0] = 1.0
-    z[:, size - 1, 1] = load_torques
+    z = np.zeros((rows, 2, size))
+    z[:, 0, size - 2] = 1.0
+    z[:, 1, size - 1] = load_torques
     blocks = -(-steps // _POWER_STEPS)
-    samples = np.zeros((rows, blocks * _POWER_STEPS + 1, 2, 2))
+    samples = np.zeros((2, 2, rows, blocks * _POWER_STEPS + 1))
     for b in range(blocks):
-        samples[:, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = (outputs @ z).reshape(rows, _POWER_STEPS, 2, 2)
-        z = jump @ z
+        block = (z @ outputs).reshape(rows, 2, _POWER_STEPS, 2)
+        samples[:, :, :, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = block.transpose(1, 3, 0, 2)
+        z = z @ jump
     return samples
 
 
@@ -484,10 +524,10 @@ def _sampled_figures(samples: np.ndarray, items: list) -> list[_Figures | None]:
     width = int(ends.max())
     t = np.arange(width)[None, :] * h[:, None]  # as np.arange(steps + 1) * h, row by row
     valid = np.arange(width)[None, :] < ends[:, None]
-    motor, load = samples[:, :width, 0, 0].copy(), samples[:, :width, 1, 0].copy()
+    motor, load = samples[0, 0, :, :width], samples[0, 1, :, :width]
     settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
     reference = (sampled_step_metrics_rows(t, load, 1.0, ends), sampled_step_metrics_rows(t, motor, 1.0, ends))
-    motor, load = samples[:, :width, 0, 1].copy(), samples[:, :width, 1, 1].copy()
+    motor, load = samples[1, 0, :, :width], samples[1, 1, :, :width]
     scale = np.maximum(np.max(np.where(valid, np.maximum(np.abs(load), np.abs(motor)), 0.0), axis=1), 1e-300)
     settled &= settled_rows(t, (load, motor), 0.0, scale, ends)
     disturbance = (sampled_disturbance_metrics_rows(t, load, ends), sampled_disturbance_metrics_rows(t, motor, ends))
@@ -535,11 +575,12 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, 
     if progress:
         progress(len(plants) - len(stable), len(plants))
     subset = [scaled[k] for k in stable]
-    horizons = _horizons([p for p, _, _ in subset], [c for _, c, _ in subset])
+    closed = [closed_loop(scaled[k][0], scaled[k][1], loops[k]) for k in stable]  # the delay is not read
+    horizons = _horizons([p for p, _, _ in subset], [c for _, c, _ in subset], closed)
     exact = dict(
         zip(
             [j for j, k in enumerate(stable) if plants[k].delay_s == 0],
-            _exact_references([subset[j] for j, k in enumerate(stable) if plants[k].delay_s == 0]),
+            _exact_references([closed[j] for j, k in enumerate(stable) if plants[k].delay_s == 0]),
         )
     )
     responses: dict[int, tuple] = {}
@@ -576,14 +617,13 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, 
     return out
 
 
-def _exact_references(rows: list) -> list[dict]:
-    """{load, drive} reference-step metrics of delay-free loops, exact (core.response), all at once."""
-    loops = [closed_loop(p, c) for p, c, _ in rows]
-    jobs = [(j, key) for j in range(len(rows)) for key in ("load", "drive")]
+def _exact_references(loops: list[ClosedLoop]) -> list[dict]:
+    """{load, drive} reference-step metrics of delay-free loops (closed_loop), exact (core.response), all at once."""
+    jobs = [(j, key) for j in range(len(loops)) for key in ("load", "drive")]
     metrics = step_metrics_rows(
         [loops[j].reference[key] for j, key in jobs], [loops[j].characteristic for j, _ in jobs]
     )
-    out: list[dict] = [{} for _ in rows]
+    out: list[dict] = [{} for _ in loops]
     for (j, key), m in zip(jobs, metrics):
         out[j][key] = m
     return out
