@@ -137,8 +137,7 @@ def _recovery_and_iae(t: np.ndarray, magnitude: np.ndarray, peak: np.ndarray, en
     band = RECOVERY_BAND * peak[:, None]
     recovery = _last_exit(t, magnitude > band, magnitude - band, ends)
     terms = np.diff(t, axis=1) * (magnitude[:, 1:] + magnitude[:, :-1]) / 2.0
-    within = np.arange(terms.shape[1]) < (ends - 1)[:, None]
-    iae = np.add.reduce(terms if within.all() else np.where(within, terms, 0.0), axis=1)
+    iae = np.array([np.add.reduce(row[: end - 1]) for row, end in zip(terms, ends)])  # each row summed alone
     return recovery, iae
 
 

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numerics.margins import Margins, loop_margins_rows, margins_of_row
+from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows, margins_of_row
 from ..numerics.zoom import _POINTS
 from ..poly import polybatch as pb
 from ..poly.polybatch import stack_high_first
@@ -342,6 +342,7 @@ def _margins(crossings, pms, gains, found, stable: bool, peak_s, peak_t) -> Marg
     below = gains[gains < 1.0]
     gm_lower = float(np.max(below)) if below.size else None
     ms, w_ms = (float(peak_s[0]), float(peak_s[1])) if peak_s[0] >= 1.0 else (1.0, math.inf)
+    dm, w_dm = delay_margin_rows(np.array([crossings], dtype=float), np.array([pms], dtype=float), np.array([stable]))
     return Margins(
         phase_margin_deg=pms[best] if best is not None else None,
         phase_margin_frequency_rad_s=crossings[best] if best is not None else None,
@@ -356,6 +357,8 @@ def _margins(crossings, pms, gains, found, stable: bool, peak_s, peak_t) -> Marg
         mt_frequency_rad_s=float(peak_t[1]),
         stable=bool(stable),
         closed_loop_poles=(),
+        delay_margin=float(dm[0]),
+        delay_margin_frequency_rad_s=None if np.isnan(w_dm[0]) else float(w_dm[0]),
     )
 
 
