@@ -85,7 +85,7 @@ class Reference:
         for i in turns:
             sign = 1.0 if d[i - 1] > 0 else -1.0
             best = minimize_scalar(
-                lambda s: -sign * self.at(s),
+                lambda s, sign=sign: -sign * self.at(s),
                 bounds=(t[i - 1], t[i + 1]),
                 method="bounded",
                 options={"xatol": 1e-13 * max(t[i], 1e-300)},

@@ -152,7 +152,7 @@ class Reference:
         while t < t_end:
             events = [self.after(g, t) for g in self.guards(mode)]
             sol = solve_ivp(
-                lambda s, y: self.rhs(mode, y),
+                lambda s, y, mode=mode: self.rhs(mode, y),
                 (t, t_end),
                 x,
                 method="DOP853",
@@ -185,7 +185,7 @@ def sample(pieces, t, index):
 def crossing(pieces, level, index=1):
     for a, b, sol in pieces:
         if sol(b)[index] >= level:
-            return brentq(lambda s: sol(s)[index] - level, a, b, xtol=1e-15)
+            return brentq(lambda s, sol=sol: sol(s)[index] - level, a, b, xtol=1e-15)
     return math.nan
 
 

@@ -97,7 +97,7 @@ def reference_dde(plant: DrivePlant, t_end, R, TL, t_load, torque_max=None):
         for a, b in zip(breaks[:-1], breaks[1:]):
             load = TL if a >= t_load else 0.0
             sol = solve_ivp(
-                lambda s, x: f(x, R, load, history(s - T), torque_max),
+                lambda s, x, load=load: f(x, R, load, history(s - T), torque_max),
                 (a, b),
                 x0,
                 method="DOP853",

@@ -626,12 +626,7 @@ def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[
     )
     for name in names:
         table.add_column(f"{name} %", justify="right")
-    for key, label in (
-        ("phase_margin_deg", "PM deg"),
-        ("ms", "Ms"),
-        ("load_overshoot_pct", "OS %"),
-        (f"load_step_peak{speed}", "load step"),
-    ):
+    for label in ("PM deg", "Ms", "OS %", "load step"):  # the keys below, in this order
         table.add_column(f"{label} ideal", justify="right")
         table.add_column(f"{label} as built", justify="right")
     table.add_column("met")

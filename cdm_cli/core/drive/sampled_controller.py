@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, Union
+from typing import Literal
 
 from ...errors import CdmError
 
@@ -87,7 +87,7 @@ class Choose:
     otherwise: Expr
 
 
-Expr = Union[Ref, Num, Op, Negate, Choose]
+Expr = Ref | Num | Op | Negate | Choose
 
 
 @dataclass(frozen=True)

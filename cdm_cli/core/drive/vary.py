@@ -84,8 +84,8 @@ def vary_plants(design: TwoMassDesign, plants: Sequence[TwoMassPlant], changes: 
         stable = bool(margins.stable[k])
 
         def kept(values) -> float | None:  # no margins for a loop that does not settle
-            value = float(values[k])
-            return value if stable and not np.isnan(value) else None
+            value = float(values[k])  # noqa: B023 - called in this iteration
+            return value if stable and not np.isnan(value) else None  # noqa: B023 - called in this iteration
 
         result.append(
             Variation(

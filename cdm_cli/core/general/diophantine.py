@@ -33,14 +33,13 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Union
 
 import numpy as np
 
 from ...errors import InfeasibleDesign, SpecError
 from ..poly.ratios import characteristic_ratios, is_hurwitz, time_constant
 
-Coefficient = Union[float, str]
+Coefficient = float | str
 _RESIDUAL = 1e-9  # largest residual of an equation, relative to the size of its terms
 _RANK = 1e-11  # singular values below this fraction of the largest count as zero (equilibrated)
 _CHECK = 1e-7  # the rebuilt closed loop must carry the assigned ratios to this relative accuracy

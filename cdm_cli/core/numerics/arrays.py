@@ -4,7 +4,6 @@ functions accept (a list of floats or a float array)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,4 +12,4 @@ FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int_]
-Coefficients = Union[Sequence[float], FloatArray]
+Coefficients = Sequence[float] | FloatArray

@@ -162,7 +162,7 @@ def step_metrics_rows(nums: Sequence[Coefficients], dens: Sequence[Coefficients]
         else:
             groups.setdefault((-1, -1), []).append(k)
     single = groups.pop((-1, -1), [])
-    for (width, _), members in groups.items():
+    for (_width, _), members in groups.items():
         index = np.array(members)
         num = np.array([trimmed[k][0] for k in members])
         den = np.array([trimmed[k][1] for k in members])
@@ -293,12 +293,12 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
         y = modal.derivatives(chunk, t, 0)
 
         def member(s: np.ndarray, subset: np.ndarray, order_: int) -> tuple[np.ndarray, np.ndarray]:
-            which = chunk[subset]
+            which = chunk[subset]  # noqa: B023 - called in this iteration
             value, slope = modal.derivatives(which, s, order_, 2)
             return value, slope
 
         def curvature_bound(subset: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
-            which = chunk[subset]
+            which = chunk[subset]  # noqa: B023 - called in this iteration
             size = np.abs(self_weights[which] * modal.poles[which] ** order) / np.abs(modal.final_value[which])[:, None]
             return np.sum(size[:, None, :] * np.exp(modal.poles[which].real[:, None, :] * at[..., None]), axis=-1)
 

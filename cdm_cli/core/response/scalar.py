@@ -410,14 +410,14 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
         def member(s: np.ndarray, subset: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
             """d^order y_c and d^(order+1) y_c at s, relative to the final value."""
             d = response.derivatives(s, (order, order + 1, order + 2, order + 3)) / final
-            weight = c[rows[subset]]
+            weight = c[rows[subset]]  # noqa: B023 - called in this iteration
             return d[0] + weight * d[2], d[1] + weight * d[3]
 
         def curvature_bound(subset: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
             """sum_i |w_i p_i^k (1 + c p_i^2)| e^{Re p_i t}: |d^k y_c / dt^k| from t = at on (k = order,
             2 or 3), relative to the final value."""
             low, high = (second, fourth) if order == 2 else (third, fifth)
-            size = np.abs(np.multiply.outer(c[rows[subset]], high) + low) / abs(final)
+            size = np.abs(np.multiply.outer(c[rows[subset]], high) + low) / abs(final)  # noqa: B023 - called in this iteration
             if at.shape[0] > 1 and at.strides[0] == 0:  # instants shared by the rows: one product
                 return size @ np.exp(np.multiply.outer(response.poles.real, at[0]))
             return np.sum(size[:, None, :] * np.exp(response.poles.real * at[..., None]), axis=-1)
