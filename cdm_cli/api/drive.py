@@ -291,43 +291,42 @@ def design(
     >>> round(float(systems["load"].dcgain()), 12)
     1.0
     """
-    from ..core.drive.as_built_loop import SpeedController
-    from ..core.drive.as_built_response import assess_drive
     from ..core.drive.assessment import assess_design
 
     loaded, _ = _design_spec(spec)
-    if sample_time is not None:
-        sample_time = _positive(sample_time, "the sample time")
-    if method not in ("tustin", "zoh"):
-        raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
+    sample_time = _sampling(sample_time, method)
     result, reachable = design_of(loaded)
     target, requirements = loaded.to_target(), loaded.to_requirements()
+    output = target.output if target else "load"
     assessment = assess_design(result, target, requirements, reachable)
     sampled = None
     if sample_time is not None:
         from ..core.drive.discrete import sample_design
 
-        sampled = sample_design(result, sample_time, method, requirements, target.output if target else "load")
-    sampled_actual = _sampled_actual(
-        loaded, result, sample_time, method, computation_delay, requirements, target.output if target else "load"
-    )
-    drive = assess_drive(
-        loaded.to_drive(),
-        SpeedController.from_gains(result.physical_gains),
-        loaded.disturbance.load_torque,
-        assessment.margins.stable,
-        requirements,
-        target.output if target else "load",
-        loaded.actuator.torque_max,
-    )
-    return DesignReport(
-        loaded,
-        result,
-        assessment,
-        sampled,
-        drive,
-        sampled_actual,
-        *_design_verdict(assessment, sampled, drive, sampled_actual),
+        sampled = sample_design(result, sample_time, method, requirements, output)
+    sampled_actual = _sampled_actual(loaded, result, sample_time, method, computation_delay, requirements, output)
+    drive = _on_drive_as_built(loaded, result, assessment, output)
+    verdict = _design_verdict(assessment, sampled, drive, sampled_actual)
+    return DesignReport(loaded, result, assessment, sampled, drive, sampled_actual, *verdict)
+
+
+def _sampling(sample_time: Any, method: str) -> float | None:
+    """The sample time (None or a positive number) and the method, checked."""
+    if method not in ("tustin", "zoh"):
+        raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
+    return None if sample_time is None else _positive(sample_time, "the sample time")
+
+
+def _on_drive_as_built(loaded: DesignSpec, result: TwoMassDesign, assessment: Assessment, output: str) -> Any:
+    """The design on the spec's drive as built and its load step (core.drive.as_built_response.DriveAssessment)."""
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.as_built_response import assess_drive
+
+    controller = SpeedController.from_gains(result.physical_gains)
+    requirements, load_torque = loaded.to_requirements(), loaded.disturbance.load_torque
+    stable = assessment.margins.stable
+    return assess_drive(
+        loaded.to_drive(), controller, load_torque, stable, requirements, output, loaded.actuator.torque_max
     )
 
 
@@ -820,38 +819,44 @@ def tune(
     >>> round(tuned["robustness"]["phase_margin_deg"], 1), round(nominal["robustness"]["phase_margin_deg"], 1)
     (66.0, 33.9)
     """
-    from ..core.drive.families import DEFAULT_GAMMA, check_numeric_range
-    from ..core.drive.tune import Limits, Search, SpecConstraints, tune_free_gamma3_gamma4, tune_free_gamma4
+    from ..core.drive.tune import tune_free_gamma3_gamma4, tune_free_gamma4
 
     overshoot, rise, pm_min, ms_limit = _tune_arguments(
         objective, overshoot_max_pct, rise_time_max_s, phase_margin_min_deg, ms_max
     )
-    loaded, label = _design_spec(spec)
-    if loaded.controller != "m-ipd":
-        raise SpecError(f"{label}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
-    names = _free_ratios(free, loaded)
-    requirements = loaded.to_requirements()
-    limits, overshoot = _fastest_limits(objective, pm_min, ms_limit, overshoot, requirements)
-    nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
-    nominal_ratios[: len(loaded.ratios)] = loaded.ratios  # the spec's assigned ratios, nominal beyond them
+    loaded, names, nominal_ratios = _tune_spec(spec, free)
+    limits, overshoot = _fastest_limits(objective, pm_min, ms_limit, overshoot, loaded.to_requirements())
     plant = loaded.plant.to_plant()
-    check_numeric_range(plant, nominal_ratios)
-    search = Search(
-        plant,
-        overshoot,
-        rise,
-        SpecConstraints(loaded.to_target(), requirements),
-        loaded.to_drive(),
-        limits or Limits(),
-        loaded.disturbance.load_torque,
-        loaded.actuator.torque_max,
-    )
+    search = _search(loaded, plant, overshoot, rise, limits)
     if "gamma3" in names:
         result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, overshoot, rise, search=search)
     else:
         result = tune_free_gamma4(plant, nominal_ratios[:3], objective, overshoot, rise, search=search)
     nominal = _nominal(plant, nominal_ratios)
     return TuneReport(loaded, result, nominal, overshoot, rise, limits, _nominal_actual(nominal, search))
+
+
+def _tune_spec(spec: SpecSource, free: Any) -> tuple[DesignSpec, list[str], list[float]]:
+    """(the m-IPD spec, the ratios tune sets, the nominal ratios: the spec's assigned ones, nominal beyond)."""
+    from ..core.drive.families import DEFAULT_GAMMA, check_numeric_range
+
+    loaded, label = _design_spec(spec)
+    if loaded.controller != "m-ipd":
+        raise SpecError(f"{label}: cdm tune works on the m-ipd controller with free ratios, not {loaded.controller}")
+    names = _free_ratios(free, loaded)
+    nominal_ratios = list(DEFAULT_GAMMA["m-ipd"])
+    nominal_ratios[: len(loaded.ratios)] = loaded.ratios
+    check_numeric_range(loaded.plant.to_plant(), nominal_ratios)
+    return loaded, names, nominal_ratios
+
+
+def _search(loaded: DesignSpec, plant: TwoMassPlant, overshoot: float, rise: float | None, limits: Any) -> Any:
+    """What tune searches on and under (core.drive.tune.Search): the plant, the drive as built, the bounds."""
+    from ..core.drive.tune import Limits, Search, SpecConstraints
+
+    constraints = SpecConstraints(loaded.to_target(), loaded.to_requirements())
+    drive, load_torque, torque_max = loaded.to_drive(), loaded.disturbance.load_torque, loaded.actuator.torque_max
+    return Search(plant, overshoot, rise, constraints, drive, limits or Limits(), load_torque, torque_max)
 
 
 def _tune_arguments(
@@ -1108,6 +1113,20 @@ def vary_plan(
     changes = _vary_changes(param, change, params)
     nominal = _nominal_drive(loaded)
     _check_changes(nominal, changes)
+    points, samples, seed = _vary_counts(nominal, changes, points, samples, seed)
+    result, _ = design_of(loaded)
+    target = loaded.to_target()
+    controller = SpeedController.from_gains(result.physical_gains)
+    load_torque, output = loaded.disturbance.load_torque, target.output if target else "load"
+    plan = VaryPlan(
+        nominal, controller, tuple(changes), load_torque, loaded.to_requirements(), output, points, samples, seed
+    )
+    return VarySetup(loaded, result, plan)
+
+
+def _vary_counts(nominal: Any, changes: list, points: Any, samples: Any, seed: Any) -> tuple[int, int | None, int]:
+    """(points, samples, seed) checked: a grid within MAX_VARY_ROWS rows and uniform changes only, or
+    a Monte-Carlo of at most MAX_VARY_ROWS samples; the seed a whole number >= 0."""
     points = _count(points, "points", MAX_VARY_POINTS)
     if samples is None:
         if any(c.distribution == "normal" for c in changes):
@@ -1122,20 +1141,7 @@ def vary_plan(
         samples = _count(samples, "samples", MAX_VARY_ROWS)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SpecError(f"seed must be a whole number >= 0, got {seed!r}")
-    result, _ = design_of(loaded)
-    target = loaded.to_target()
-    plan = VaryPlan(
-        nominal,
-        SpeedController.from_gains(result.physical_gains),
-        tuple(changes),
-        loaded.disturbance.load_torque,
-        loaded.to_requirements(),
-        target.output if target else "load",
-        points,
-        samples,
-        seed,
-    )
-    return VarySetup(loaded, result, plan)
+    return points, samples, seed
 
 
 def _check_grid_corners(nominal: Any, changes: list) -> None:
