@@ -191,14 +191,10 @@ def vary_loop(
         A loop spec with ``parameters``, used by name in its plant. The controller is held: its
         numbers, or, when its coefficients are names, the one solution of its gamma (and tau) or
         target polynomial at the nominal parameters.
-    param : str
-        The name of the parameter to vary.
-    change : (float, float)
-        The smallest and largest relative change, e.g. (-0.5, 1.0) for -50 % to +100 %;
-        -1 < low <= high.
+    param : str; change : (float, float)
+        The parameter to vary, and its smallest and largest relative change, -1 < low <= high.
     points : int
-        Number of values, evenly spaced, 1 to 10,000, and points x (order of P) at most
-        MAX_VARY_WORK (100,000).
+        Values, evenly spaced, 1 to 10,000; points x (order of P) at most MAX_VARY_WORK (100,000).
     stability_range : bool
         Also the exact intervals of the parameter with a stable loop; the parameter must enter
         the closed-loop polynomial affinely.
@@ -240,10 +236,6 @@ def vary_loop(
     >>> data = vary_loop(acc, "k", change=(-0.5, 1.0), points=3, stability_range=True).to_dict()
     >>> [(r["k"], r["stable"]) for r in data["rows"]], [round(x, 4) for x in data["stability_range"]["nominal_interval"]]
     ([(0.5, True), (1.25, True), (2.0, True)], [0.4711, 2.68])
-    >>> vary_loop(acc, "c")
-    Traceback (most recent call last):
-        ...
-    cdm_cli.errors.ArgumentError: param c: not a parameter of <dict> (parameters: m1, m2, k)
     """
     import numpy as np
 
@@ -257,11 +249,8 @@ def vary_loop(
     controller = _fixed_controller(loaded, label)
     held = LoopVaryReport(loaded, param, nominal, controller, ())
     _check_vary_work(points, len(closed_loop(held.problem_at(nominal))) - 1)
-    rows = tuple(
-        vary_parameter(
-            held.problem_at, param, nominal, np.linspace(low, high, points), loaded.plant.output_names(), progress
-        )
-    )
+    values, outputs = np.linspace(low, high, points), loaded.plant.output_names()
+    rows = tuple(vary_parameter(held.problem_at, param, nominal, values, outputs, progress))
     found = parameter_range(held.problem_at, param, nominal) if stability_range else None
     return LoopVaryReport(loaded, param, nominal, controller, rows, found)
 
@@ -487,47 +476,46 @@ def loop(spec: SpecSource) -> LoopReport:
     >>> [round(g, 12) for g in data["gamma"]], round(data["tau"], 12), data["stable"]
     ([2.5, 2.0, 2.0, 2.0], 5.0, True)
     """
-    from ..core.general.loop import analyze_loop, require_proper_responses
-
     loaded, label = _loop_spec(spec)
     names = loaded.unknowns()
     if names:
         raise SpecError(
             f"{label}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)"
         )
+    if loaded.plant.outputs is not None:
+        return _multi_output_loop(loaded)
+    return _single_output_loop(loaded)
+
+
+def _multi_output_loop(loaded: Any) -> LoopReport:
+    """`loop` on a plant with several outputs (a SIMO loop) and one controller per output."""
     import numpy as np
 
-    if loaded.plant.outputs is not None:
-        from ..core.general.multi_output import analyze_outputs
+    from ..core.general.loop import require_proper_responses
+    from ..core.general.multi_output import analyze_outputs
 
-        den, nums, ac, bcs = loaded.problem()
-        closed = np.polymul(ac, den)
-        for b, n in zip(bcs, nums):
-            closed = np.polyadd(closed, np.polymul(b, n))
-        closed = np.trim_zeros(closed, "f")
-        require_proper_responses(
-            ac,
-            bcs,
-            den,
-            {
-                f"a disturbance at the plant input (output {name})": n
-                for name, n in zip(loaded.plant.output_names(), nums)
-            },
-            closed,
-        )
-        return _loop_report(loaded, analyze_outputs(den, nums, ac, bcs, loaded.plant.output_names()))
+    den, nums, ac, bcs = loaded.problem()
+    closed = np.polymul(ac, den)
+    for b, n in zip(bcs, nums):
+        closed = np.polyadd(closed, np.polymul(b, n))
+    closed = np.trim_zeros(closed, "f")
+    outputs = loaded.plant.output_names()
+    inputs = {f"a disturbance at the plant input (output {name})": n for name, n in zip(outputs, nums)}
+    require_proper_responses(ac, bcs, den, inputs, closed)
+    return _loop_report(loaded, analyze_outputs(den, nums, ac, bcs, outputs))
+
+
+def _single_output_loop(loaded: Any) -> LoopReport:
+    """`loop` on a SISO plant: the analysis of P, the margins and the reference and disturbance responses."""
+    import numpy as np
+
+    from ..core.general.loop import analyze_loop, require_proper_responses
     from ..core.general.multi_output import disturbance_input, single_output_responses
 
     den, num, ac, bc = loaded.problem()
     closed = np.trim_zeros(np.polyadd(np.polymul(ac, den), np.polymul(bc, num)), "f")
-    require_proper_responses(
-        ac,
-        bc,
-        den,
-        {"a disturbance at the plant input": num}
-        | {f"the disturbance {name}": bd for name, bd in loaded.disturbances().items()},
-        closed,
-    )
+    disturbances = {f"the disturbance {name}": bd for name, bd in loaded.disturbances().items()}
+    require_proper_responses(ac, bc, den, {"a disturbance at the plant input": num} | disturbances, closed)
     result = analyze_loop(den, num, ac, bc)
     if not result.polynomial.stable:
         return _loop_report(loaded, result)
