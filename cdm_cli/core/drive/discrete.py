@@ -301,44 +301,8 @@ def sample_design(
     count = int(min(max(12.0 / (slowest * sample_time), 200), 400_000)) if slowest else 200
     states = _step_states(a_cl, b_cl, count).real if stable else np.zeros((count, a_cl.shape[0]))
     responses = {name: _metrics(states[:, index], sample_time, stable) for name, index in (("drive", 0), ("load", 1))}
-    wr = plant.omega_r
-    warnings = []
-    if wr * sample_time > 2 * math.pi / SAMPLES_PER_RESONANCE:
-        warnings.append(
-            f"T = {sample_time:g} s is slow for w_r = {wr:.4g} rad/s: {2 * math.pi / (wr * sample_time):.3g} samples "
-            f"per resonance period, fewer than {SAMPLES_PER_RESONANCE}; the sampled loop departs from the design"
-        )
-    if undecided:
-        warnings.append(
-            f"the sampled loop is on the stability boundary: its largest pole has |z| = {largest!r}, "
-            "and the Routh test of the loop in w disagrees with that; it is treated as unstable"
-        )
-    elif not stable:
-        warnings.append(f"the sampled loop is unstable: a closed-loop pole has |z| = {largest:.6g}")
-    from .assessment import Requirements, degenerate_note, is_degenerate, requirement_checks
-
-    # The spec's requirements hold for the loop as implemented, too; an unstable loop has no margins.
-    metrics = responses[output]
-    checks = requirement_checks(
-        requirements or Requirements(),
-        metrics.overshoot_pct,
-        metrics.settling_time_s,
-        pm if stable else None,
-        gm if stable else None,
-        ms if stable else None,
-        mt if stable else None,
-    )
-    degenerate = stable and is_degenerate(pm, ms, mt)
-    if degenerate:
-        warnings.append(
-            degenerate_note(
-                pm,
-                ms,
-                mt,
-                f"the loop sampled every {sample_time:g} is on the edge of "
-                "stability; a shorter sample time, or a more robust continuous design",
-            )
-        )
+    warnings = _sampling_warnings(plant.omega_r, sample_time, largest, stable, undecided)
+    checks, degenerate = _sampled_checks(responses[output], margins, stable, sample_time, requirements, warnings)
     return SampledDesign(
         sample_time_s=sample_time,
         method=method,
@@ -359,3 +323,39 @@ def sample_design(
         checks=tuple(checks),
         degenerate=degenerate,
     )
+
+
+def _sampling_warnings(wr: float, sample_time: float, largest: float, stable: bool, undecided: bool) -> list[str]:
+    """A sample time slow for the resonance, and a sampled loop on the stability boundary or unstable."""
+    warnings = []
+    if wr * sample_time > 2 * math.pi / SAMPLES_PER_RESONANCE:
+        warnings.append(
+            f"T = {sample_time:g} s is slow for w_r = {wr:.4g} rad/s: {2 * math.pi / (wr * sample_time):.3g} samples "
+            f"per resonance period, fewer than {SAMPLES_PER_RESONANCE}; the sampled loop departs from the design"
+        )
+    if undecided:
+        warnings.append(
+            f"the sampled loop is on the stability boundary: its largest pole has |z| = {largest!r}, "
+            "and the Routh test of the loop in w disagrees with that; it is treated as unstable"
+        )
+    elif not stable:
+        warnings.append(f"the sampled loop is unstable: a closed-loop pole has |z| = {largest:.6g}")
+    return warnings
+
+
+def _sampled_checks(metrics, margins, stable: bool, sample_time: float, requirements, warnings: list[str]):
+    """(the spec's requirements checked on the loop as implemented, degenerate); an unstable loop has no
+    margins. A degenerate loop's note is appended to `warnings`."""
+    from .assessment import Requirements, degenerate_note, is_degenerate, requirement_checks
+
+    pm, gm, ms, mt = margins.phase_margin_deg, margins.gain_margin, margins.ms, margins.mt
+    kept = [value if stable else None for value in (pm, gm, ms, mt)]
+    checks = requirement_checks(requirements or Requirements(), metrics.overshoot_pct, metrics.settling_time_s, *kept)
+    degenerate = stable and is_degenerate(pm, ms, mt)
+    if degenerate:
+        edge = (
+            f"the loop sampled every {sample_time:g} is on the edge of stability; a shorter sample time, "
+            "or a more robust continuous design"
+        )
+        warnings.append(degenerate_note(pm, ms, mt, edge))
+    return checks, degenerate
