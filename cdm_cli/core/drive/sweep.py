@@ -148,6 +148,84 @@ def sweep_blocks(
         yield sweep_mipd(_part(plants, size, part), gamma, step)
 
 
+_COLUMNS = (
+    "pm",
+    "gm",
+    "ms",
+    "mt",
+    "load_rise",
+    "load_settle",
+    "load_over",
+    "drive_rise",
+    "drive_settle",
+    "drive_over",
+    "Kp",
+    "Ki",
+    "Kd",
+    "Td",
+)
+
+
+def _check_rows(
+    q: np.ndarray,
+    tau: np.ndarray,
+    gamma: tuple,
+    index: np.ndarray,
+    columns: dict,
+    stable: np.ndarray,
+    progress: Progress | None,
+) -> None:
+    """Fill `columns` and `stable` at the feasible rows `index`: the gains (26), the assignment checked,
+    the margins of (35) and the step metrics, scaled by tau from the unit-tau response."""
+    size = q.size
+    coefficients = characteristic_coefficients_rows(q[index], tau[index], gamma)
+    gains = gains_from_coefficients(coefficients, q[index])
+    numerator, denominator = loop_polynomial_rows(q[index], gains)
+    closed = closed_loop_rows(q[index], gains)
+    absolute = MipdGains(*(np.abs(getattr(gains, name)) for name in ("Kp", "Ki", "Kd", "Td")))
+    magnitude = closed_loop_rows(q[index], absolute)
+    check_assignment(assignment_error(closed, gamma, tau[index]), rounding_condition(closed, magnitude), "a q sweep")
+    for name in ("Kp", "Ki", "Kd", "Td"):
+        columns[name][index] = getattr(gains, name)
+
+    unit = StepResponse([1.0], coefficients_from_ratios(gamma, 1.0, 1.0))
+    load = family_step_metrics(unit, [0.0])
+
+    def checks(part: slice):
+        return (
+            part,
+            loop_margins_rows(numerator[part], denominator[part], with_poles=False),
+            family_step_metrics(unit, 1.0 / tau[index[part]] ** 2),
+        )
+
+    # LAPACK and large array operations release the GIL: two threads use both cores.
+    # Chunks by the position in the family (rows k CHUNK .. (k + 1) CHUNK - 1, the feasible ones),
+    # so that a block of sweep_blocks, a whole number of chunks, gets the same chunks.
+    bounds = np.searchsorted(index, np.arange(0, size + CHUNK, CHUNK))
+    parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    done = 0
+    with ThreadPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+        futures = [pool.submit(checks, part) for part in parts]
+        for future in as_completed(futures):
+            part, margins, drive = future.result()
+            rows = index[part]
+            columns["pm"][rows] = margins.phase_margin_deg
+            columns["gm"][rows] = margins.gain_margin
+            columns["ms"][rows] = margins.ms
+            columns["mt"][rows] = margins.mt
+            stable[rows] = margins.stable
+            scale = tau[rows]
+            columns["load_rise"][rows] = load.rise_time[0] * scale
+            columns["load_settle"][rows] = load.settling_time[0] * scale
+            columns["load_over"][rows] = load.overshoot_pct[0]
+            columns["drive_rise"][rows] = drive.rise_time * scale
+            columns["drive_settle"][rows] = drive.settling_time * scale
+            columns["drive_over"][rows] = drive.overshoot_pct
+            done += rows.size
+            if progress:
+                progress(done, index.size)
+
+
 def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress | None = None) -> SweepResult:
     """The nominal m-IPD design and its checks for every plant of the family."""
     gamma = tuple(float(g) for g in gamma)
@@ -155,76 +233,11 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress 
     size = q.size
     tau = np.where(chosen == 2, tau2, np.where(chosen == 1, tau1, np.nan))
 
-    columns = {
-        name: np.full(size, np.nan)
-        for name in (
-            "pm",
-            "gm",
-            "ms",
-            "mt",
-            "load_rise",
-            "load_settle",
-            "load_over",
-            "drive_rise",
-            "drive_settle",
-            "drive_over",
-            "Kp",
-            "Ki",
-            "Kd",
-            "Td",
-        )
-    }
+    columns = {name: np.full(size, np.nan) for name in _COLUMNS}
     stable = np.zeros(size, dtype=bool)
     index = np.nonzero(feasible)[0]
     if index.size:
-        coefficients = characteristic_coefficients_rows(q[index], tau[index], gamma)
-        gains = gains_from_coefficients(coefficients, q[index])
-        numerator, denominator = loop_polynomial_rows(q[index], gains)
-        closed = closed_loop_rows(q[index], gains)
-        absolute = MipdGains(*(np.abs(getattr(gains, name)) for name in ("Kp", "Ki", "Kd", "Td")))
-        magnitude = closed_loop_rows(q[index], absolute)
-        check_assignment(
-            assignment_error(closed, gamma, tau[index]), rounding_condition(closed, magnitude), "a q sweep"
-        )
-        for name in ("Kp", "Ki", "Kd", "Td"):
-            columns[name][index] = getattr(gains, name)
-
-        unit = StepResponse([1.0], coefficients_from_ratios(gamma, 1.0, 1.0))
-        load = family_step_metrics(unit, [0.0])
-
-        def checks(part: slice):
-            return (
-                part,
-                loop_margins_rows(numerator[part], denominator[part], with_poles=False),
-                family_step_metrics(unit, 1.0 / tau[index[part]] ** 2),
-            )
-
-        # LAPACK and large array operations release the GIL: two threads use both cores.
-        # Chunks by the position in the family (rows k CHUNK .. (k + 1) CHUNK - 1, the feasible ones),
-        # so that a block of sweep_blocks, a whole number of chunks, gets the same chunks.
-        bounds = np.searchsorted(index, np.arange(0, size + CHUNK, CHUNK))
-        parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-        done = 0
-        with ThreadPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
-            futures = [pool.submit(checks, part) for part in parts]
-            for future in as_completed(futures):
-                part, margins, drive = future.result()
-                rows = index[part]
-                columns["pm"][rows] = margins.phase_margin_deg
-                columns["gm"][rows] = margins.gain_margin
-                columns["ms"][rows] = margins.ms
-                columns["mt"][rows] = margins.mt
-                stable[rows] = margins.stable
-                scale = tau[rows]
-                columns["load_rise"][rows] = load.rise_time[0] * scale
-                columns["load_settle"][rows] = load.settling_time[0] * scale
-                columns["load_over"][rows] = load.overshoot_pct[0]
-                columns["drive_rise"][rows] = drive.rise_time * scale
-                columns["drive_settle"][rows] = drive.settling_time * scale
-                columns["drive_over"][rows] = drive.overshoot_pct
-                done += rows.size
-                if progress:
-                    progress(done, index.size)
+        _check_rows(q, tau, gamma, index, columns, stable, progress)
     normalized = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])
     unstable = ~stable
     for name in ("load_rise", "load_settle", "load_over", "drive_rise", "drive_settle", "drive_over"):
