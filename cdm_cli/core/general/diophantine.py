@@ -509,7 +509,15 @@ def _solve(ap, bp, ac, bc, gamma, tau):
             c,
             overflowed or [f"no positive real {parameter} makes the coefficient equations consistent"],
         )
-    solutions, rejected = [], list(overflowed)
+    solutions, rejected = _checked_solutions(refined, m, c, bp, bc, gamma, tau, names, parameter, unit)
+    return SolveResult(structure, tuple(solutions), tuple(overflowed + rejected)), m, c, overflowed + rejected
+
+
+def _checked_solutions(refined, m, c, bp, bc, gamma, tau, names, parameter, unit) -> tuple[list, list[str]]:
+    """(the refined candidates that are solutions, why each other one is rejected): finite, of full rank,
+    consistent, a0 != 0, closed-loop coefficients of one sign, and the rebuilt loop meets the assignment."""
+    solutions: list[Solution] = []
+    rejected: list[str] = []
     bp0 = float(np.asarray(channels(bp, bc)[0][0], float)[-1])  # the reference acts on the first output
     assigned = [(i, g) for i, g in enumerate(gamma) if g is not None]
     for r in sorted(refined, key=lambda r: -1.0 if r.p is None else r.p):
@@ -552,7 +560,7 @@ def _solve(ap, bp, ac, bc, gamma, tau):
                 sign=sign,
             )
         )
-    return SolveResult(structure, tuple(solutions), tuple(rejected)), m, c, rejected
+    return solutions, rejected
 
 
 def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
