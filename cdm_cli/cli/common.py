@@ -134,7 +134,7 @@ class CdmGroup(TyperGroup):
         try:
             return super().make_context(*args, **kwargs)
         except ClickException as exc:
-            raise _restyle(exc) from None
+            raise _restyle(exc)  # noqa: B904 - the same exception, whose __cause__ the message reads
 
     def parse_args(self, ctx, args):
         # typer's --install-completion and --show-completion are flags for the current shell: a shell
@@ -164,7 +164,7 @@ class CdmGroup(TyperGroup):
         except ClickException as exc:
             if words and words[0] in self.commands:
                 exc.cdm_help = f"{ctx.command_path} {words[0]} -h"
-            raise _restyle(exc) from None
+            raise _restyle(exc)  # noqa: B904 - the same exception, whose __cause__ the message reads
 
 
 class CdmCommand(TyperCommand):

@@ -70,7 +70,14 @@ def design_tables(data: dict[str, Any]) -> list:
             output, text_cell(m["rise_time_s"]), text_cell(m["settling_time_s"]), text_cell(m["overshoot_pct"])
         )
 
-    rob = data["robustness"]
+    robustness = _robustness_table(data["robustness"], normalized, seconds, rad_s)
+    return [summary, gains, response, robustness, *_check_renderables(data, normalized, seconds)]
+
+
+def _robustness_table(rob: dict[str, Any], normalized: bool, seconds: str, rad_s: str):
+    """The margins of the loop (35), each with its frequency, and the delay margin where given."""
+    from rich.table import Table
+
     robustness = Table(
         title="robustness of the loop (35)" + (", normalized" if normalized else ""),
         show_header=False,
@@ -95,8 +102,7 @@ def design_tables(data: dict[str, Any]) -> list:
             "delay margin (extra delay)",
             delay_margin_cell(rob, seconds) + (f" at {text_cell(at, rad_s)}" if at is not None else ""),
         )
-
-    return [summary, gains, response, robustness, *_check_renderables(data, normalized, seconds)]
+    return robustness
 
 
 def _check_renderables(data: dict[str, Any], normalized: bool, seconds: str) -> list:
