@@ -635,11 +635,16 @@ class Paper000:
     def _physical_drive(self) -> list[Entry]:
         """(10)-(14) and (15)-(18) on a physical drive, checked on its physical closed loop."""
         from ..core.drive.twomass import TwoMassPlant, design_mipd
-        from ..core.poly.ratios import characteristic_ratios, time_constant
 
-        out = []
         jm, jl, ks = self.DRIVE
         plant = TwoMassPlant(jm, jl, ks)
+        design = design_mipd(plant, self.gamma)
+        return [*self._plant_formulas(plant), *self._gain_formulas(plant, design), self._physical_loop(plant, design)]
+
+    def _plant_formulas(self, plant) -> list[Entry]:
+        """(14), (11) and (13) on the physical drive."""
+        out = []
+        jm = plant.Jm
         q, wa = plant.q, plant.omega_a
         out.append(
             formula(
@@ -672,7 +677,12 @@ class Paper000:
                 known=True,
             )
         )
-        design = design_mipd(plant, self.gamma)
+        return out
+
+    def _gain_formulas(self, plant, design) -> list[Entry]:
+        """(15)-(18): the physical gains of the drive from the normalized ones."""
+        out = []
+        jm, q, wa = plant.Jm, plant.q, plant.omega_a
         physical = _physical_gains(plant, self.gamma, design.tau.value)
         star = design.gains
         given = {
@@ -706,8 +716,13 @@ class Paper000:
                     known=known,
                 )
             )
+        return out
 
-        # The physical loop of the tool's gains (15)-(18) has the assigned ratios and tau/w_a.
+    def _physical_loop(self, plant, design) -> Entry:
+        """The physical loop of the tool's gains (15)-(18) has the assigned ratios and tau/w_a."""
+        from ..core.poly.ratios import characteristic_ratios, time_constant
+
+        jm, wa = plant.Jm, plant.omega_a
         g = design.physical_gains
         wr = plant.omega_r
         loop = [
@@ -722,16 +737,13 @@ class Paper000:
             np.max(np.abs(characteristic_ratios(loop) / np.asarray(self.gamma) - 1)),
             abs(time_constant(loop) / design.tau_physical_s - 1),
         )
-        out.append(
-            identity(
-                "eqs. (9), (15)-(18)",
-                "ratios and tau of the drive's physical loop with the gains (15)-(18) (relative error)",
-                error,
-                1.0,
-                "(17) read as K_d = K_d* J_m / q",
-            )
+        return identity(
+            "eqs. (9), (15)-(18)",
+            "ratios and tau of the drive's physical loop with the gains (15)-(18) (relative error)",
+            error,
+            1.0,
+            "(17) read as K_d = K_d* J_m / q",
         )
-        return out
 
     def _fig9_equations(self) -> list[Entry]:
         """(26)-(28) at the Fig. 9 designs."""
@@ -768,7 +780,6 @@ class Paper000:
     def _tau_and_figures(self) -> list[Entry]:
         """tau_min, tau_max, tau1, tau2 and the bound on q, (30)-(34), and the claims of Figs. 8 and 9."""
         from ..core.drive.twomass import q_lower_bound, tau_limits, tau_roots
-        from ..core.poly.ratios import characteristic_ratios, time_constant
 
         g1, g2, g3, g4 = self.gamma
         names = {"g1": g1, "g2": g2, "g3": g3, "g4": g4}
@@ -820,6 +831,13 @@ class Paper000:
                 "holds for the nominal ratios, as the paper states; for any ratios the bound is 4/(g4 g3^2 g2)",
             )
         )
+        return [*out, *self._figure_claims(tau_min, tau_max)]
+
+    def _figure_claims(self, tau_min: float, tau_max: float) -> list[Entry]:
+        """The claims of Figs. 8 and 9 on tau2 and the responses, and the rebuilt loops' ratios and tau."""
+        from ..core.poly.ratios import characteristic_ratios, time_constant
+
+        out = []
         grid = self.q_grid
         inside = bool(np.all((tau_min < grid["tau2"]) & (grid["tau2"] < tau_max)))
         out.append(
@@ -1049,15 +1067,11 @@ class Paper001:
         )
 
     def entries(self) -> list[Entry]:
-        from ..core.general.diophantine import solve
-        from ..core.poly.analysis import theorem5_ratios
-        from ..core.poly.ratios import (
-            characteristic_ratios,
-            coefficients_from_ratios,
-            is_hurwitz,
-            stability_limits,
-            time_constant,
-        )
+        return [*self._example(), *self._example_solved(), *self._eighth_order()]
+
+    def _example(self) -> list[Entry]:
+        """Section 2.4: P of the example, its ratios (2), tau (3), (15) and the limits (4)."""
+        from ..core.poly.ratios import characteristic_ratios, stability_limits, time_constant
 
         out = []
         _, _, p = self.pid
@@ -1096,7 +1110,13 @@ class Paper001:
         star = stability_limits(characteristic_ratios(p))[::-1]
         for k, (printed, value) in enumerate(zip(self.PRINTED_ALPHA_STAR, star)):
             out.append(rounded("section 2.4, eq. (4)", f"alpha_{4 - k}*", printed, value))
-        # The example rerun: Ac = s fixed, Bc unknown, nominal ratios, tau unknown (eq. 9).
+        return out
+
+    def _example_solved(self) -> list[Entry]:
+        """Section 2.4: the example rerun, Ac = s fixed, Bc unknown, nominal ratios, tau unknown (9)."""
+        from ..core.general.diophantine import solve
+
+        out = []
         solved = solve(list(self.AP), list(self.BP), [1.0, 0.0], ["k2", "k1", "k0"], [2.5, 2.0, 2.0, 2.0])
         if len(solved.solutions) == 1:
             solution = solved.solutions[0]
@@ -1118,7 +1138,15 @@ class Paper001:
                 )
             )
 
-        # Section 3.2: Theorem 5 (ii) with alpha_1 = 2.2, n = 8.
+        return out
+
+    def _eighth_order(self) -> list[Entry]:
+        """Section 3.2: Theorem 5 (ii) with alpha_1 = 2.2, n = 8, and the example's target."""
+        from ..core.poly.analysis import magnitude_shape, theorem5_ratios
+        from ..core.poly.ratios import coefficients_from_ratios, is_hurwitz
+        from ..core.poly.target import unit_step_metrics
+
+        out = []
         exact_alpha = theorem5_ratios(8, 2.2)
         for k in range(2, 8):
             printed, value = self.EIGHTH_ALPHA[k - 1], exact_alpha[k - 1]
@@ -1157,9 +1185,6 @@ class Paper001:
                     known=index in self.MISPRINTED_COEFFICIENTS | self.IMPRECISE_COEFFICIENTS,
                 )
             )
-        from ..core.poly.analysis import magnitude_shape
-        from ..core.poly.target import unit_step_metrics
-
         monotone = magnitude_shape(exact_coefficients).monotone
         out.append(
             claim(
