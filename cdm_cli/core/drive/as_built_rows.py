@@ -99,28 +99,26 @@ def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.nd
     return base[:, None] + _angles(w, zeros) - _angles(w, poles) - w * delay[:, None]
 
 
-def _checked_phase(w: np.ndarray, n_val, d_val, zeros, poles, base, delay) -> tuple[np.ndarray, np.ndarray]:
+def _checked_phase(w: np.ndarray, parts, zeros, poles, base, delay) -> tuple[np.ndarray, np.ndarray]:
     """`_phase_rows` on the grid w > 0 from arg N_r(jw) and arg D_r(jw), the factor angles of the roots
     with Re r <= 0 summed only at every _CHECK_EVERY-th frequency; False in the second array for a
-    row where that fails.
+    row where that fails. parts: for N_r and D_r, (np.angle less the angles of the roots with
+    Re r > 0, those angles), on w (`_grid_values`).
 
     The factor angle of a root with Re r < 0 (or r = 0) rises with w, so the true step of their
     sum between neighbours is >= 0, and the step of np.angle (less the angles of the roots with
     Re r > 0, summed everywhere) taken mod 2 pi is the true one minus 2 pi m, m >= 0. Where the
     steps between two checked frequencies add up to the difference of the factor angles there (to
     1e-6 rad), every m is 0: the phase is the factor angles' own."""
-    rows = n_val.shape[0]
+    rows = base.size
     marks = np.unique(np.append(np.arange(0, w.size, _CHECK_EVERY), w.size - 1))
-    grid = np.broadcast_to(w, (rows, w.size))
-    at = grid[:, marks]
+    at = np.broadcast_to(w[marks], (rows, marks.size))
     segment = np.searchsorted(marks, np.arange(w.size), side="right") - 1
     phase = base[:, None] - w[None, :] * delay[:, None]
     ok = np.ones(rows, bool)
-    for values, roots, sign in ((n_val, zeros, 1.0), (d_val, poles, -1.0)):
-        right = roots.real > 0
-        unstable = np.broadcast_to(_angles(grid, roots, right), grid.shape)
-        exact = np.broadcast_to(_angles(at, roots, ~right), at.shape)
-        steps = np.mod(np.diff(np.angle(values) - unstable, axis=1), 2 * math.pi)
+    for (rest, unstable), roots, sign in zip(parts, (zeros, poles), (1.0, -1.0)):
+        exact = np.broadcast_to(_angles(at, roots, roots.real <= 0), at.shape)
+        steps = np.mod(np.diff(rest, axis=1), 2 * math.pi)
         steps = np.where(steps > 2 * math.pi - 1e-9, steps - 2 * math.pi, steps)  # a rounded step of 0
         if marks.size > 1:
             total = np.add.reduceat(steps, marks[:-1], axis=1)
@@ -147,6 +145,7 @@ class _Grid:
     n: np.ndarray
     d: np.ndarray
     e: np.ndarray
+    q_angle: np.ndarray
     ok: np.ndarray
 
     @property
@@ -158,9 +157,17 @@ class _Grid:
         return self.d + self.n * self.e
 
 
-def _grid_values(w: np.ndarray, num, den, delay) -> tuple[np.ndarray, ...]:
-    s = 1j * np.broadcast_to(w, (num.shape[0], w.size))
-    return pb.polyval(s, num), pb.polyval(s, den), np.exp(-s * delay[:, None])
+def _grid_values(w: np.ndarray, num, den, delay, zeros, poles) -> tuple[np.ndarray, ...]:
+    """On w, per row: N_r(jw), D_r(jw), e^{-jwT}, arg Q(jw), and for N_r and D_r the parts of
+    `_checked_phase` (np.angle less the factor angles of the roots with Re r > 0, and those)."""
+    grid = np.broadcast_to(w, (num.shape[0], w.size))
+    s = 1j * grid
+    n_val, d_val, e_val = pb.polyval(s, num), pb.polyval(s, den), np.exp(-s * delay[:, None])
+    parts = []
+    for values, roots in ((n_val, zeros), (d_val, poles)):
+        unstable = np.broadcast_to(_angles(grid, roots, roots.real > 0), grid.shape)
+        parts += [np.angle(values) - unstable, unstable]
+    return (n_val, d_val, e_val, np.angle(d_val + n_val * e_val), *parts)
 
 
 def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
@@ -177,11 +184,10 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
     else:
         return None
     w = np.geomspace(low, high, int(_PER_DECADE * math.log10(high / low)) + 2)
-    values = _grid_values(w, num, den, delay)
+    values = _grid_values(w, num, den, delay, zeros, poles)
     for _ in range(6):
-        n_val, d_val, e_val = values
-        phase, ok = _checked_phase(w, n_val, d_val, zeros, poles, base, delay)
-        q_phase = np.unwrap(np.angle(d_val + n_val * e_val), axis=1)
+        phase, ok = _checked_phase(w, (values[4:6], values[6:8]), zeros, poles, base, delay)
+        q_phase = np.unwrap(values[3], axis=1)
         jumps = np.maximum(np.abs(np.diff(phase, axis=1)), np.abs(np.diff(q_phase, axis=1)))
         jump = np.max(jumps[ok], axis=0, initial=0.0)  # a row that failed the check goes elsewhere
         coarse = jump > _PHASE_STEP
@@ -193,22 +199,22 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
         inserted = np.concatenate(
             [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(w[:-1][coarse], w[1:][coarse], extra)]
         )
-        added = _grid_values(inserted, num, den, delay)
+        added = _grid_values(inserted, num, den, delay, zeros, poles)
         w, order = np.unique(np.concatenate((w, inserted)), return_index=True)
         values = tuple(np.concatenate((old, new), axis=1)[:, order] for old, new in zip(values, added))
     else:
-        phase, ok = _checked_phase(w, *values[:2], zeros, poles, base, delay)
+        phase, ok = _checked_phase(w, (values[4:6], values[6:8]), zeros, poles, base, delay)
     ok &= np.all(np.abs(np.diff(phase, axis=1)) < math.pi, axis=1)
-    at_zero = _grid_values(np.zeros(1), num, den, delay)
-    n_val, d_val, e_val = (np.concatenate((z, v), axis=1) for z, v in zip(at_zero, values))
-    return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val, ok)
+    at_zero = _grid_values(np.zeros(1), num, den, delay, zeros, poles)
+    n_val, d_val, e_val, q_angle = (np.concatenate((z, v), axis=1) for z, v in zip(at_zero[:4], values[:4]))
+    return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val, q_angle, ok)
 
 
 def _unstable_counts(num, den, delay, poles, degree, grid: _Grid) -> np.ndarray:
     """as_built_loop._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
     q = grid.q
     on_axis = np.min(np.abs(q) / (np.abs(grid.d) + np.abs(grid.n)), axis=1) < 1e-12
-    change = np.sum(np.diff(np.unwrap(np.angle(q), axis=1), axis=1), axis=1)
+    change = np.sum(np.diff(np.unwrap(grid.q_angle, axis=1), axis=1), axis=1)
     high = grid.w[-1]
     change += np.sum(math.pi / 2 - np.arctan2(high - poles.imag, -poles.real), axis=1)
     change -= np.angle(1.0 + _values(np.full((num.shape[0], 1), high), num, den, delay)[:, 0])
@@ -466,7 +472,7 @@ def linear_figures(
             part = items[start:stop]
             matrices = [_step_matrices(plants[k], controllers[k], h) for k, h, _ in part]
             samples = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
-            for (k, _, _), figures in zip(part, _sampled_figures(samples, part)):
+            for (k, _, _), figures in zip(part, _sampled_figures(samples, part, delay)):
                 out[k] = figures
             start = stop
     return out
@@ -494,7 +500,7 @@ def _augmented(matrices: list, delay: int) -> np.ndarray:
 
 def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) -> np.ndarray:
     """Samples ((reference step, load step), (w_m, w_l), rows, steps + 1) of the recursion of
-    `_augmented` from rest, _POWER_STEPS steps per product: the outputs of steps j + 1 .. j + B are
+    `_augmented` from rest (without a delay the load step only, the reference step left 0), _POWER_STEPS steps per product: the outputs of steps j + 1 .. j + B are
     (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l) and z_(j+B) = A^B z_j, so that the same samples as
     step by step (to rounding) come from few products."""
     a = _augmented(matrices, delay)
@@ -510,26 +516,31 @@ def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) 
     z = np.zeros((rows, 2, size))
     z[:, 0, size - 2] = 1.0
     z[:, 1, size - 1] = load_torques
+    z = z if delay else z[:, 1:]  # without a delay the reference step is exact (_exact_references)
     blocks = -(-steps // _POWER_STEPS)
     samples = np.zeros((2, 2, rows, blocks * _POWER_STEPS + 1))
     for b in range(blocks):
-        block = (z @ outputs).reshape(rows, 2, _POWER_STEPS, 2)
-        samples[:, :, :, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = block.transpose(1, 3, 0, 2)
+        block = (z @ outputs).reshape(rows, z.shape[1], _POWER_STEPS, 2)
+        samples[2 - z.shape[1] :, :, :, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = block.transpose(1, 3, 0, 2)
         z = z @ jump
     return samples
 
 
-def _sampled_figures(samples: np.ndarray, items: list) -> list[_Figures | None]:
+def _sampled_figures(samples: np.ndarray, items: list, delay: int) -> list[_Figures | None]:
     """The figures of each row of `_run`'s samples (row r: items[r] = (k, h, steps)), None where the
-    traces have not settled (core.drive.as_built_response.simulate_until_settled's test on both runs)."""
+    traces have not settled (core.drive.as_built_response.simulate_until_settled's test on each run;
+    without a delay the load step's only: the reference step is exact there, and not simulated)."""
     h = np.array([item[1] for item in items])
     ends = np.array([item[2] + 1 for item in items])
     width = int(ends.max())
     t = np.arange(width)[None, :] * h[:, None]  # as np.arange(steps + 1) * h, row by row
     valid = np.arange(width)[None, :] < ends[:, None]
-    motor, load = samples[0, 0, :, :width], samples[0, 1, :, :width]
-    settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
-    reference = (sampled_step_metrics_rows(t, load, 1.0, ends), sampled_step_metrics_rows(t, motor, 1.0, ends))
+    settled = np.ones(len(items), bool)
+    reference: tuple = ([None] * len(items),) * 2
+    if delay:
+        motor, load = samples[0, 0, :, :width], samples[0, 1, :, :width]
+        settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
+        reference = (sampled_step_metrics_rows(t, load, 1.0, ends), sampled_step_metrics_rows(t, motor, 1.0, ends))
     motor, load = samples[1, 0, :, :width], samples[1, 1, :, :width]
     scale = np.maximum(np.max(np.where(valid, np.maximum(np.abs(load), np.abs(motor)), 0.0), axis=1), 1e-300)
     settled &= settled_rows(t, (load, motor), 0.0, scale, ends)
