@@ -189,3 +189,16 @@ def test_row_metrics_are_the_trace_metrics_bit_for_bit():
     for k, n in enumerate(ends):
         assert repr(steps[k]) == repr(sampled_step_metrics(t[k, :n], y[k, :n], 1.0))
         assert repr(loads[k]) == repr(sampled_disturbance_metrics(t[k, :n], y[k, :n] - 1.0))
+
+
+def test_the_nominal_row_carries_the_delay_margins_of_cdm_design():
+    """The unchanged drive's row gives the delay margins that `cdm design` reports for the same spec
+    (core.drive.as_built_loop.delayed_margins on the one plant, and the rational loop's), to 1e-12;
+    measured-drive's is 1.58 ms as built (the figure of the independent exact-delay computation)."""
+    from cdm_cli.api.drive import design, vary
+
+    row = vary(SPEC, params={"Jl": (0.0, 0.0)}, points=1).to_dict()["rows"][0]
+    alone = design(SPEC).to_dict()
+    assert row["as_built_delay_margin_s"] == pytest.approx(alone["actual"]["robustness"]["delay_margin_s"], rel=1e-12)
+    assert row["ideal_delay_margin_s"] == pytest.approx(alone["robustness"]["delay_margin_s"], rel=1e-12)
+    assert row["as_built_delay_margin_s"] == pytest.approx(1.58e-3, abs=0.005e-3)

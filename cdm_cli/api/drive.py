@@ -6,6 +6,7 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from numbers import Real
@@ -1347,6 +1348,20 @@ def vary(
     return VaryReport(setup.spec, setup.design, setup, tuple(rows), summary.result())
 
 
+def _plain_row(row: dict[str, Any]) -> dict[str, Any]:
+    """_json_data of one flat row, faster: floats (numpy's too) as Python floats, NaN and inf as None;
+    any other value but text, whole numbers, truth values and None goes through _json_data."""
+    out: dict[str, Any] = {}
+    for key, value in row.items():
+        if value is None or isinstance(value, (bool, str)) or type(value) is int:
+            out[key] = value
+        elif isinstance(value, float):
+            out[key] = float(value) if math.isfinite(value) else None
+        else:
+            out[key] = _json_data(value)
+    return out
+
+
 class VaryRun:
     """`cdm vary` streamed: the rows as plain data block by block, the summary accumulated as they
     pass (none of them kept), and per row the phase margin and Ms of both loops for the picture.
@@ -1383,7 +1398,7 @@ class VaryRun:
                 if not row.met and len(self.first_failures) < 5:
                     shown = ", ".join(f"{n} {100 * c:+.4g} %" for n, c in zip(names, row.changes))
                     self.first_failures.append(f"{shown}: {'; '.join(row.failed)}")
-            yield _json_data([vary_row_to_dict(row, names, normalized) for row in block])
+            yield [_plain_row(vary_row_to_dict(row, names, normalized)) for row in block]
 
     @property
     def summary(self) -> Any:

@@ -539,7 +539,7 @@ def vary_meta(setup) -> dict[str, Any]:
 def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
     """The flat columns of one loop of a row (asbuilt_rows.AsBuiltRow): `prefix_...`."""
     speed = "" if normalized else "_rad_s"
-    keys = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt"]
+    keys = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt", "delay_margin_s"]
     keys += [f"{o}_{m}" for o in ("load", "drive") for m in ("rise_time_s", "settling_time_s", "overshoot_pct")]
     keys += [f"load_step_peak{speed}", "load_step_recovery_time_s", "load_step_drive_peak" + speed]
     out = {f"{prefix}_{k}": None for k in keys}
@@ -551,6 +551,7 @@ def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
     if m.stable:
         for k in ("phase_margin_deg", "gain_margin", "ms", "mt"):
             out[f"{prefix}_{k}"] = json_number(getattr(m, k))
+        out[f"{prefix}_delay_margin_s"] = json_number(m.delay_margin)  # null: unbounded (no gain crossing)
     for o in ("load", "drive"):
         steps = getattr(actual, o)
         if steps is not None:
