@@ -28,7 +28,7 @@ from cdm_cli.core.drive.as_built_response import (
     sampled_step_metrics,
     sampled_step_metrics_rows,
 )
-from cdm_cli.core.drive.as_built_rows import _checked_phase, as_built_rows, delayed_margins_rows
+from cdm_cli.core.drive.as_built_rows import _checked_phase, _grid_values, as_built_rows, delayed_margins_rows
 
 SPEC = str(Path(__file__).resolve().parent.parent / "specs" / "measured-drive.yaml")
 MARGINS = (
@@ -115,15 +115,9 @@ def test_checked_phase_is_the_sum_of_the_factor_angles():
         poles = np.array([0, complex(-rng.uniform(0.05, 1), rng.uniform(0.5, 3)), 0, -rng.uniform(1, 20)])
         poles[2] = poles[1].conjugate()
         num, den = np.poly(zeros).real * 0.7, np.poly(poles).real
-        s = 1j * w
+        values = _grid_values(w, num[None, ::-1], den[None, ::-1], np.array([0.3]), zeros[None, :], poles[None, :])
         phase, ok = _checked_phase(
-            w,
-            np.polyval(num, s)[None, :],
-            np.polyval(den, s)[None, :],
-            zeros[None, :],
-            poles[None, :],
-            np.zeros(1),
-            np.array([0.3]),
+            w, (values[4:6], values[6:8]), zeros[None, :], poles[None, :], np.zeros(1), np.array([0.3])
         )
         want = _factor_angles(w, zeros) - _factor_angles(w, poles) - 0.3 * w
         assert ok[0]
@@ -138,16 +132,10 @@ def test_checked_phase_refuses_a_grid_that_steps_past_a_full_turn():
     poles = np.array(upper + [r.conjugate() for r in upper])
     w = np.geomspace(1e-2, 1e2, 41)
     w = w[np.abs(w - 1.0) > 1e-3]  # 0.794 .. 1.259 in one step
-    s = 1j * w
-    _, ok = _checked_phase(
-        w,
-        np.ones((1, w.size), complex),
-        np.polyval(np.poly(poles).real, s)[None, :],
-        np.zeros((1, 0), complex),
-        poles[None, :],
-        np.zeros(1),
-        np.zeros(1),
+    values = _grid_values(
+        w, np.ones((1, 1)), np.poly(poles).real[None, ::-1], np.zeros(1), np.zeros((1, 0)), poles[None, :]
     )
+    _, ok = _checked_phase(w, (values[4:6], values[6:8]), np.zeros((1, 0)), poles[None, :], np.zeros(1), np.zeros(1))
     assert not ok[0]
 
 

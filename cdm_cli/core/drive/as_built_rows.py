@@ -325,17 +325,26 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     loop = grid.loop[:, 1:]
     ms, w_ms = _peak_rows(s_mag, grid.w[1:], 1.0 / np.abs(1.0 + loop))
     mt, w_mt = _peak_rows(t_mag, grid.w[1:], np.abs(loop / (1.0 + loop)))
+    delay_margins = delay_margin_rows(crossings, pms, counts == 0)
     for j, k in enumerate(keep):
         if np.isnan(counts[j]) or not grid.ok[j]:
             continue  # left to delayed_margins, which names a failed check
         out[k] = _margins(
-            crossings[j], pms[j], gains[r == j], found[r == j], counts[j] == 0, (ms[j], w_ms[j]), (mt[j], w_mt[j])
+            crossings[j],
+            pms[j],
+            gains[r == j],
+            found[r == j],
+            counts[j] == 0,
+            ((ms[j], w_ms[j]), (mt[j], w_mt[j])),
+            (delay_margins[0][j], delay_margins[1][j]),
         )
     return out
 
 
-def _margins(crossings, pms, gains, found, stable: bool, peak_s, peak_t) -> Margins:
-    """One row's Margins from its crossings and peaks, as as_built_loop.delayed_margins builds them."""
+def _margins(crossings, pms, gains, found, stable: bool, peaks, delay_margin) -> Margins:
+    """One row's Margins from its crossings, its peaks ((Ms, w), (Mt, w)) and its delay margin (theta, w),
+    as as_built_loop.delayed_margins builds them."""
+    peak_s, peak_t = peaks
     ok = np.isfinite(crossings)
     order = np.argsort(crossings[ok])
     crossings, pms = tuple(float(x) for x in crossings[ok][order]), tuple(float(x) for x in pms[ok][order])
@@ -348,7 +357,7 @@ def _margins(crossings, pms, gains, found, stable: bool, peak_s, peak_t) -> Marg
     below = gains[gains < 1.0]
     gm_lower = float(np.max(below)) if below.size else None
     ms, w_ms = (float(peak_s[0]), float(peak_s[1])) if peak_s[0] >= 1.0 else (1.0, math.inf)
-    dm, w_dm = delay_margin_rows(np.array([crossings], dtype=float), np.array([pms], dtype=float), np.array([stable]))
+    dm, w_dm = delay_margin
     return Margins(
         phase_margin_deg=pms[best] if best is not None else None,
         phase_margin_frequency_rad_s=crossings[best] if best is not None else None,
@@ -363,8 +372,8 @@ def _margins(crossings, pms, gains, found, stable: bool, peak_s, peak_t) -> Marg
         mt_frequency_rad_s=float(peak_t[1]),
         stable=bool(stable),
         closed_loop_poles=(),
-        delay_margin=float(dm[0]),
-        delay_margin_frequency_rad_s=None if np.isnan(w_dm[0]) else float(w_dm[0]),
+        delay_margin=float(dm),
+        delay_margin_frequency_rad_s=None if np.isnan(w_dm) else float(w_dm),
     )
 
 
