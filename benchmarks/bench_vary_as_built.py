@@ -7,6 +7,8 @@ of a long streamed run (target: 100,000 samples within 400 MiB).
 Every drive of the run is computed twice: the ideal plant (9) of its mechanics and the drive as
 built (damping, torque lag, the delay exact in the margins). The time per drive as built is
 (vary - design) / samples: both loops of a row and the command's start-up (one design) taken off.
+With fewer samples than 10,000 the ratio is also given scaled to 10,000 (start-up once, the rows in
+proportion). The rows are streamed block by block, so the peak memory is that of one block.
 """
 
 from __future__ import annotations
@@ -61,14 +63,19 @@ def main() -> None:
         varied.append(_once(VARY + ["--samples", str(args.samples)])[0])
     start, total = statistics.median(base), statistics.median(varied)
     each = (total - start) / args.samples
+    ratio = total / start
+    verdict = ("met" if ratio <= 40 else "not met") if args.samples == 10_000 else "scaled to 10,000: "
+    if args.samples != 10_000:  # the start-up once, the rest in proportion
+        verdict += f"{(start + each * 10_000) / start:.1f} x"
     print(
-        f"cdm design {start:.3f} s; cdm vary --samples {args.samples} {total:.2f} s: {total / start:.1f} x design "
-        f"(target <= 40 x for 10,000); {each * 1e3:.2f} ms per drive (ideal and as built)"
+        f"cdm design {start:.3f} s; cdm vary --samples {args.samples} {total:.2f} s: {ratio:.1f} x design "
+        f"(target <= 40 x for 10,000: {verdict}); {each * 1e3:.2f} ms per drive (ideal and as built)"
     )
     if args.memory_samples:
         elapsed, peak = _once(VARY + ["--samples", str(args.memory_samples)])
         print(
-            f"cdm vary --samples {args.memory_samples}: {elapsed:.0f} s, peak memory {peak:.0f} MiB (target <= 400 MiB)"
+            f"cdm vary --samples {args.memory_samples}: {elapsed:.0f} s, peak memory {peak:.0f} MiB "
+            f"(target <= 400 MiB: {'met' if peak <= 400 else 'not met'})"
         )
 
 
