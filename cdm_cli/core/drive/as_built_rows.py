@@ -13,25 +13,31 @@ in the normalized units of core.drive.as_built_response.normalize):
   * the grid runs from 1e-3 of the smallest mark (pole, zero, 1/T_m, crossing)
     of any row to beyond ten times the largest, until |L| < 0.01 on every row,
     200 points per decade, refined until the phase of L and of Q moves less than
-    0.1 rad between neighbours on every row;
+    0.1 rad between neighbours on every row; each frequency is evaluated once;
+  * the phase of L on the grid is that of the factor angles, taken from arg N_r(jw) and
+    arg D_r(jw) and checked against the factor angles summed at every 16th frequency
+    (`_checked_phase`);
   * stability by the argument principle, phase crossings bracketed on the grid
-    and bisected, Ms and Mt from the grid peak polished by zooms, as there.
-A row with a jw-axis pole or zero of L_r other than s = 0 (an undamped shaft)
-or a grid that would grow past core.drive.as_built_loop's bound goes through
+    and bisected on the factor angles, Ms and Mt from the grid peak polished by zooms,
+    the delay margin from the crossings (core.numerics.margins.delay_margin_rows), as there.
+A row with a jw-axis pole or zero of L_r other than s = 0 (an undamped shaft), a phase that
+fails its check, or a grid that would grow past core.drive.as_built_loop's bound goes through
 delayed_margins itself.
 
-Responses (`linear_traces`): the fixed-step simulation of core.drive.simulate
+Responses (`linear_figures`): the fixed-step simulation of core.drive.simulate
 (matrix exponential of each row's rational part, the delay a whole number of
 steps, first-order hold of the delayed measurement; exact samples without a
-delay) for the loop without a torque limit, run for all rows together. The
-unit reference step and the load-torque step are two input columns of one run
-(the loop is linear). Each row keeps its own step (core.drive.simulate.default_step)
-and its own horizon (core.drive.as_built_response.response_horizon, from the modal
-expansion of the delay-free loop); a row whose responses have not settled by
-then (core.drive.as_built_response's test) is simulated again by the one-plant functions,
-which lengthen the horizon.
+delay) for the loop without a torque limit, run for all rows together, 128 steps
+per matrix product (`_run`). The unit reference step and the load-torque step are
+two input columns of one run (the loop is linear); without a delay only the load
+step is run, the reference step being exact (core.response). Each row keeps its own
+step (core.drive.simulate.default_step) and its own horizon
+(core.drive.as_built_response.response_horizon, from the modal expansion of the
+delay-free loop); the figures of all rows are read off the samples at once by the row
+forms of core.drive.as_built_response's sampled metrics. A row whose responses have not
+settled by then (core.drive.as_built_response's test) is simulated again by the one-plant
+functions, which lengthen the horizon.
 """
-
 from __future__ import annotations
 
 import math
