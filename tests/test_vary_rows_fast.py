@@ -190,3 +190,21 @@ def test_the_nominal_row_carries_the_delay_margins_of_cdm_design():
     assert row["as_built_delay_margin_s"] == pytest.approx(alone["actual"]["robustness"]["delay_margin_s"], rel=1e-12)
     assert row["ideal_delay_margin_s"] == pytest.approx(alone["robustness"]["delay_margin_s"], rel=1e-12)
     assert row["as_built_delay_margin_s"] == pytest.approx(1.58e-3, abs=0.005e-3)
+
+
+def test_streamed_rows_are_the_json_round_trip_of_the_rows():
+    """VaryRun's rows (made plain without a JSON round trip) equal _json_data of the same row dicts,
+    rows whose drive as built is unstable (null margins; 26 to 31 times the delay) beside their
+    stable ideal loops."""
+    import json
+
+    from cdm_cli.api._shared import _json_data
+    from cdm_cli.api.drive import VaryRun
+    from cdm_cli.report.drive import vary_row_to_dict
+
+    setup = vary_plan(SPEC, params={"Jl": ("normal", 0.1), "delay_s": (25.0, 30.0)}, samples=30, seed=2)
+    streamed = [row for block in VaryRun(setup, keep_points=False).row_blocks() for row in block]
+    names = [p.name for p in setup.plan.parameters]
+    wanted = _json_data([vary_row_to_dict(r, names, False) for r in setup.block(0)])
+    assert json.dumps(streamed) == json.dumps(wanted)
+    assert any(r["as_built_stable"] is False for r in streamed)
