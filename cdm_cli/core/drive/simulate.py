@@ -59,8 +59,10 @@ _MAX_STEPS = 5_000_000
 ANTI_WINDUPS = ("clamp", "back-calculation", "none")
 
 _FULL_PRECISION = np.finfo(float).tiny / np.finfo(float).eps  # 1e-292: above it, an ulp is relative
-_INPUTS = 5  # z = (x, r, T_L, 1, dy/dt, y)
-_R, _TL, _ONE, _YDOT, _Y = range(_INPUTS)
+_INPUTS = 7  # z = (x, r, T_L, 1, y, y', y'', y''')
+_R, _TL, _ONE, _Y, _Y1, _Y2, _Y3 = range(_INPUTS)
+_CONSTANTS = 3  # r, T_L and 1: the inputs constant over a step
+_BLOCK = 48  # steps run by one product where no guard turns negative
 _TAYLOR_TERMS = 21  # with ||Z s|| <= 1 the remainder is below 1/21! = 2e-20
 _TIE = 1e-9  # a guard within this share of the size of its terms is on its boundary
 _EVENTS_PER_STEP = 64
@@ -154,7 +156,7 @@ def _dynamics(
     """Z of one mode: side 0 (linear) or +-1 (command at +-limit); integ on, frozen, slide or track."""
     n = lay.n
     Z = np.zeros((n + _INPUTS, n + _INPUTS))
-    Z[n + _Y, n + _YDOT] = 1.0  # the first-order hold: y' = dy/dt
+    Z[n + _Y : n + _Y3, n + _Y1 : n + _Y3 + 1] = np.eye(3)  # y a cubic over the step: y''' constant
     command = lay.u.copy() if side == 0 else side * limit * np.eye(n + _INPUTS)[n + _ONE]
     if lay.lag is not None:
         Z[lay.lag] = command / plant.torque_lag_s
@@ -202,17 +204,20 @@ class _Mode:
     key: tuple
     Z: np.ndarray
     guards: np.ndarray  # rows on z, >= 0 while the mode holds
-    step: np.ndarray  # rows on z: x after h, shaft torque, motor torque, guards after h
     outputs: np.ndarray  # rows on z: the shaft torque and the motor torque
     surface: np.ndarray | None = None  # the sliding mode's u - side limit, 0 on it
     norm: float = 0.0  # ||Z||_1: the series is summed over pieces of norm * s <= 1
     gain: float = 0.0  # sliding: b of _sliding, how xi' enters u^(d)
     error: np.ndarray | None = None  # r - y as a row on z
     integral: int = 0  # where the integral is in z
+    ends: np.ndarray | None = None  # rows on z: the outputs, the guards and their rates
+    powers: np.ndarray | None = None  # _Carried's step S^j for j = 1.._BLOCK, stacked (built when first used)
+    jumps: bool = False  # a guard reads y'' or y''', which jump at the samples with a delay
+    onto: tuple = ()  # sliding: the states that put z back on the surface, and the inverse of their columns
 
 
-def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Scenario, h: float) -> dict:
-    """The modes of the scenario's anti-windup, each with Z, its guards and its step matrix."""
+def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Scenario) -> dict:
+    """The modes of the scenario's anti-windup, each with Z, its guards and its output rows."""
     limit = scenario.torque_max
     if limit is None:
         keys = [(0, "on")]
@@ -226,6 +231,8 @@ def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Sce
     n, one = lay.n, np.eye(lay.n + _INPUTS)[lay.n + _ONE]
     modes = {}
     e, u = _feedback(lay.e, lay), _feedback(lay.u, lay)
+    shaft = np.zeros(n + _INPUTS)
+    shaft[:3] = [plant.cs, -plant.cs, plant.Ks]
     for side, integ in keys:
         Z = _dynamics(plant, ctrl, lay, side, "frozen" if integ == "slide" else integ, limit or 0.0, tracking)
         surface, b = None, 0.0
@@ -243,17 +250,89 @@ def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Sce
             if scenario.anti_windup == "clamp":
                 rows.append(side * e if integ == "frozen" else -side * e)
             guards = np.array(rows)
-        E = expm(Z * h)
         torque = Z[0] * plant.Jm
         torque[:3] -= [-plant.cs, plant.cs, -plant.Ks]  # Jm w_m' + the shaft torque = the motor torque
-        shaft = np.zeros(n + _INPUTS)
-        shaft[:3] = [plant.cs, -plant.cs, plant.Ks]
-        # one product per step gives x and the guards at its end, the guards' rates at both ends
         outputs = np.array([shaft, torque])
-        step = np.vstack((E[:n], outputs @ E, guards @ E, guards @ Z, guards @ Z @ E))
         norm = float(np.max(np.sum(np.abs(Z), axis=0)))
-        modes[(side, integ)] = _Mode((side, integ), Z, guards, step, outputs, surface, norm, b, e, lay.integral)
+        mode = _Mode((side, integ), Z, guards, outputs, surface, norm, b, e, lay.integral)
+        mode.ends = np.vstack((outputs, guards, guards @ Z))
+        mode.jumps = bool(np.any(guards[:, n + _Y2 :]))
+        if surface is not None:
+            moved = [lay.integral] if lay.filtered is None else [lay.filtered, lay.integral]
+            mode.onto = (moved, np.linalg.inv(surface[:, moved]))
+        modes[(side, integ)] = mode
     return modes
+
+
+@dataclass(frozen=True)
+class _Carried:
+    """What one step hands to the next: c = (x, r, T_L, 1, w_m at the window of samples
+    t_(k-N-1) .. t_k, w_m' at them); z at the start of step k is start @ c, and z at its end
+    is end @ c after it (the delayed speed's cubic of _hold, at s = 0 and at s = h)."""
+
+    n: int
+    window: int  # N + 2 samples of w_m and w_m', none without a delay
+    start: np.ndarray
+    end: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return self.n + _CONSTANTS + 2 * self.window
+
+    @property
+    def slopes(self) -> int:
+        return self.n + _CONSTANTS + self.window  # where w_m' of the window starts
+
+
+def _hold(h: float, hermite: bool, at_end: bool) -> np.ndarray:
+    """(y, y', y'', y''') of the delayed speed over a step as rows on (f0, d0, f1, d1), w_m and
+    w_m' at the ends of the step N steps earlier; at the step's start, or at its end.
+
+    hermite: the cubic through both samples with both slopes (error <= h^4/384 max|w_m''''|,
+    with its slope continuous from step to step); else the straight line (first-order hold)."""
+    if not hermite:
+        rows = np.zeros((4, 4))
+        rows[0, 2 if at_end else 0] = 1.0
+        rows[1] = [-1.0 / h, 0.0, 1.0 / h, 0.0]
+        return rows
+    a2 = np.array([-3.0, -2.0 * h, 3.0, -h]) / h**2  # y = f0 + d0 s + a2 s^2 + a3 s^3
+    a3 = np.array([2.0, h, -2.0, h]) / h**3
+    if at_end:
+        return np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0], 2 * a2 + 6 * a3 * h, 6 * a3])
+    return np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], 2 * a2, 6 * a3])
+
+
+def _carried(n: int, N: int, h: float, hermite: bool) -> _Carried:
+    window = N + 2 if N else 0
+    size = n + _CONSTANTS + 2 * window
+    maps = []
+    for at_end in (False, True):
+        rows = np.zeros((n + _INPUTS, size))
+        rows[: n + _CONSTANTS, : n + _CONSTANTS] = np.eye(n + _CONSTANTS)
+        if window:
+            first = 0 if at_end else 1  # samples N + 1 and N back after the step, N and N - 1 before it
+            f, d = n + _CONSTANTS + first, n + _CONSTANTS + window + first
+            rows[n + _Y : n + _Y3 + 1, [f, d, f + 1, d + 1]] = _hold(h, hermite, at_end)
+        maps.append(rows)
+    return _Carried(n, window, maps[0], maps[1])
+
+
+def _powers_of(mode: _Mode, carried: _Carried, h: float) -> np.ndarray:
+    """The step of c in mode, c -> S c, as its powers S^1 .. S^_BLOCK stacked in rows."""
+    n, w, size = carried.n, carried.window, carried.size
+    E = expm(mode.Z * h) @ carried.start
+    S = np.zeros((size, size))
+    S[:n] = E[:n]
+    S[n : n + _CONSTANTS, n : n + _CONSTANTS] = np.eye(_CONSTANTS)
+    if w:
+        for base, newest in ((n + _CONSTANTS, E[0]), (carried.slopes, mode.Z[0] @ E)):
+            S[base : base + w - 1, base + 1 : base + w] = np.eye(w - 1)  # the window moves on
+            S[base + w - 1] = newest  # w_m and w_m' at the step's end
+    powers = np.empty((_BLOCK, size, size))
+    powers[0] = S
+    for j in range(1, _BLOCK):
+        powers[j] = S @ powers[j - 1]
+    return powers.reshape(_BLOCK * size, size)
 
 
 def _feedback(row: np.ndarray, lay: _Layout) -> np.ndarray:
@@ -489,17 +568,19 @@ def _switch(modes: dict, mode: _Mode, z: np.ndarray, h: float) -> tuple[_Mode, n
                 "or another anti-windup"
             )
         s += where
-        mode, z = _classify(modes, z, h, exclude=mode.key)
+        mode, z = _classify(modes, _onto(mode, z), h, exclude=mode.key)
 
 
-def _dips(vals: list, n: int, k: int, before: list, h: float) -> bool:
-    """Whether a guard may cross zero within the step: negative at its end, or falling at the
-    start and rising at the end with a dip (h/4 times the rates) that could reach zero."""
-    for i in range(k):
-        end, rise0, rise1 = vals[n + 2 + i], vals[n + 2 + k + i], vals[n + 2 + 2 * k + i]
-        if end < 0 or (rise0 < 0 < rise1 and min(before[i], end) < 0.25 * h * (rise1 - rise0)):
-            return True
-    return False
+def _onto(mode: _Mode, z: np.ndarray) -> np.ndarray:
+    """z moved back onto the sliding mode's surface (u = +-limit, and u' = 0 with the filter): the
+    slide keeps it there in exact arithmetic, and rounding would otherwise drift it off over a
+    long slide, where leaving the slide reads the side of the limit."""
+    if mode.surface is None:
+        return z
+    moved, inverse = mode.onto
+    z = z.copy()
+    z[moved] -= inverse @ (mode.surface @ z)
+    return z
 
 
 def _allocate(samples: int) -> tuple[np.ndarray, np.ndarray]:
@@ -523,75 +604,114 @@ def simulate(
         raise InfeasibleDesign(f"{steps} steps of {h:g} s exceed the limit of {_MAX_STEPS}; use a longer step")
     N = delay_steps(plant.delay_s, h) if plant.delay_s > 0 else 0
     lay = _layout(plant, ctrl, N == 0)
-    modes = _modes(plant, ctrl, lay, scenario, h)
-    n = lay.n
+    modes = _modes(plant, ctrl, lay, scenario)
+    carried = _carried(lay.n, N, h, hermite=scenario.torque_max is not None)
     out, sat = _allocate(steps + 1)  # columns w_m, w_l, shaft torque, motor torque
     load_index = int(round(scenario.load_at_s / h))
-    z = np.zeros(n + _INPUTS)
-    z[n + _R], z[n + _ONE] = scenario.reference, 1.0
+    c = np.zeros(carried.size)
+    c[lay.n + _R], c[lay.n + _ONE] = scenario.reference, 1.0
     with np.errstate(over="ignore", invalid="ignore"):
-        events = _run(modes, z, out, sat, N, h, load_index, scenario.load_torque)
+        events = _run(modes, carried, c, out, sat, (h, N, load_index, scenario.load_torque))
     return _trace(plant, scenario, out, sat, h, load_index, events)
 
 
-def _run(
-    modes: dict, z: np.ndarray, out: np.ndarray, sat: np.ndarray, N: int, h: float, load_index: int, load_torque: float
-) -> int:
-    """The steps, from z at rest: out and sat filled in; returns the number of located switchings.
-
-    Samples are gathered in Python lists and written to the arrays a block at a time."""
-    steps = out.shape[0] - 1
-    n = z.size - _INPUTS
-    limited = modes[(0, "on")].guards.shape[0] > 0
-    events, mode, before, rows, flags, wm, done = 0, None, [], [], [], [0.0], 1
-    for i in range(steps + 1):
-        if N:
-            y0 = wm[-1 - N] if i >= N else 0.0  # wm ends with sample i
-            y1 = wm[-N] if i + 1 >= N and i < steps else y0
-            z[n + _Y], z[n + _YDOT] = y0, (y1 - y0) / h
-        if i == load_index:
-            z[n + _TL] = load_torque
-        if N and mode is not None and mode.surface is not None and i != load_index:
-            # the slope of the held delayed speed jumps at each sample: stay on the slide if it holds
-            on = _on_surface(mode, z, h)
-            if on is not None and min((mode.guards @ on).tolist()) >= 0:
-                z[:] = on
-            else:
-                mode, z[:] = _classify(modes, z, h)
-            before = (mode.guards @ z).tolist()
-        elif mode is None or i == load_index:
-            # the inputs jump here (the reference and the load steps)
-            mode, z[:] = _classify(modes, z, h)
-            before = (mode.guards @ z).tolist()
-            if i == 0:
-                out[0, 2:] = mode.outputs @ z
-                sat[0] = mode.key[0] != 0
-        if i == steps:
-            break
-        result = mode.step @ z
-        vals = result.tolist()
-        if limited and _dips(vals, n, len(before), before, h):
-            mode, z_end, found = _switch(modes, mode, z.copy(), h)
-            events += found
-            z[:n] = z_end[:n]
-            before = (mode.guards @ z_end).tolist()
-            shaft, torque = (mode.outputs @ z_end).tolist()
-            rows.append((z_end[0], z_end[1], shaft, torque))
-        else:
-            z[:n] = result[:n]
-            before = vals[n + 2 : n + 2 + len(before)]
-            rows.append((vals[0], vals[1], vals[n], vals[n + 1]))
-        flags.append(mode.key[0] != 0)
-        if N:
-            wm.append(rows[-1][0])
-        if len(rows) == 4096 or i + 1 == steps:
-            out[done : done + len(rows)] = rows
-            sat[done : done + len(rows)] = flags
-            done += len(rows)
-            rows, flags = [], []
-            if N > 0 and len(wm) > 2 * N + 8:
-                del wm[: len(wm) - N - 2]  # keep the last N + 2 samples for the delay
+def _run(modes: dict, carried: _Carried, c: np.ndarray, out: np.ndarray, sat: np.ndarray, grid: tuple) -> int:
+    """The steps from c at rest, a block of them at a time: out and sat filled in; returns the
+    number of switchings located inside steps."""
+    h, N, load_index, load_torque = grid
+    steps, n = out.shape[0] - 1, carried.n
+    if load_index == 0:
+        c[n + _TL] = load_torque
+    mode, z = _classify(modes, carried.start @ c, h)
+    c[:n] = z[:n]
+    out[0, 2:] = mode.outputs @ z
+    sat[0] = mode.key[0] != 0
+    start_slope = float(mode.Z[0] @ z)  # w_m'(0+); before t = 0 the drive is at rest
+    stops = sorted({k for k in (N, load_index) if 0 < k < steps} | {steps})
+    i, events = 0, 0
+    while i < steps:
+        if i == load_index and i > 0:  # the load steps in here: the mode is chosen again
+            c[n + _TL] = load_torque
+            mode, z = _classify(modes, carried.start @ c, h)
+            c[:n] = z[:n]
+        if N and i == N:  # the delayed speed's first step after t = 0 starts with w_m'(0+)
+            c[carried.slopes + 1] = start_slope
+        stop = next(k for k in stops if k > i)
+        i, mode, found = _block(modes, mode, carried, c, i, min(_BLOCK, stop - i), out, sat, h)
+        events += found
     return events
+
+
+def _block(
+    modes: dict,
+    mode: _Mode,
+    carried: _Carried,
+    c: np.ndarray,
+    i: int,
+    m: int,
+    out: np.ndarray,
+    sat: np.ndarray,
+    h: float,
+) -> tuple[int, _Mode, int]:
+    """Up to m steps from sample i in mode by one product, c moved on in place; the first step
+    where a guard may turn negative is run by _switch. Returns (the next sample, the mode, the
+    switchings located)."""
+    if mode.powers is None:
+        mode.powers = _powers_of(mode, carried, h)
+    if mode.surface is not None:
+        c[: carried.n] = _onto(mode, carried.start @ c)[: carried.n]
+    size = carried.size
+    states = (mode.powers[: m * size] @ c).reshape(m, size)
+    ends = states @ carried.end.T
+    values = ends @ mode.ends.T  # the outputs, the guards and their rates at each step's end
+    take, jump = (m, False) if not mode.guards.shape[0] else _first_switch(mode, carried, c, states, ends, values, h)
+    out[i + 1 : i + 1 + take, :2] = states[:take, :2]
+    out[i + 1 : i + 1 + take, 2:] = values[:take, :2]
+    sat[i + 1 : i + 1 + take] = mode.key[0] != 0
+    if take:
+        c[:] = states[take - 1]
+    i += take
+    if take == m:
+        return i, mode, 0
+    n = carried.n
+    if jump:  # a guard reading y'' jumped below zero at the sample: choose the mode there
+        mode, z = _classify(modes, carried.start @ c, h)
+        c[:n] = z[:n]
+        return i, mode, 0
+    mode, z, found = _switch(modes, mode, carried.start @ c, h)
+    c[:n] = z[:n]
+    if carried.window:
+        for base, newest in ((n + _CONSTANTS, z[0]), (carried.slopes, mode.Z[0] @ z)):
+            c[base : base + carried.window - 1] = c[base + 1 : base + carried.window].copy()
+            c[base + carried.window - 1] = newest
+    out[i + 1, :2] = z[:2]
+    out[i + 1, 2:] = mode.outputs @ z
+    sat[i + 1] = mode.key[0] != 0
+    return i + 1, mode, found
+
+
+def _first_switch(
+    mode: _Mode, carried: _Carried, c: np.ndarray, states: np.ndarray, ends: np.ndarray, values: np.ndarray, h: float
+) -> tuple[int, bool]:
+    """The first step of the block where a guard may cross zero: negative at its end, or falling
+    at the start and rising at the end with a dip (h/4 times the rates) that could reach zero;
+    (index, True) where instead a guard is below zero at a step's start (a jump at the sample)."""
+    k = mode.guards.shape[0]
+    starts = np.vstack((carried.start @ c, states[:-1] @ carried.start.T))
+    before = starts @ mode.ends[2:].T
+    g0, rise0 = before[:, :k], before[:, k:]
+    g1, rise1 = values[:, 2 : 2 + k], values[:, 2 + k :]
+    dips = (g1 < 0) | ((rise0 < 0) & (rise1 > 0) & (np.minimum(g0, g1) < 0.25 * h * (rise1 - rise0)))
+    bad = dips.any(axis=1)
+    jumped = np.zeros_like(bad)
+    if mode.jumps and carried.window:
+        size = np.abs(starts) @ np.abs(mode.guards).T + _FULL_PRECISION
+        jumped[1:] = (g0[1:] < -_TIE * size[1:]).any(axis=1)
+    where = np.flatnonzero(bad | jumped)
+    if not where.size:
+        return states.shape[0], False
+    j = int(where[0])
+    return j, bool(jumped[j])
 
 
 def _trace(
