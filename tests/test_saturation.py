@@ -17,12 +17,14 @@ solve_ivp (DOP853, rtol 1e-12) stops at each switching event (terminal events) a
 restarts in the next mode; the mode logic is written here as a plain state machine.
 """
 
+import bisect
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from cdm_cli.core.drive.as_built import DrivePlant
 from cdm_cli.core.drive.as_built_loop import SpeedController
@@ -39,75 +41,101 @@ PLANT = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4)
 class Reference:
     """The drive with lag, limit and controller as a hybrid ODE (module docstring)."""
 
-    def __init__(self, plant, kind, anti_windup, R, limit, alpha=30.0):
+    CYCLE = float(__import__("os").environ.get("CYCLE", "1e-6"))  # s: the m-IPD slides once a cycle on the limit is shorter
+
+    def __init__(self, plant, kind, anti_windup, R, limit, alpha=30.0, load=(0.0, math.inf)):
         self.p, self.kind, self.aw, self.R, self.L = plant, kind, anti_windup, R, limit
+        self.load_torque, self.load_at = load
         J = plant.Jm + plant.Jl
         self.kp, self.ki, self.kt = 2 * alpha * J, alpha**2 * J, alpha * J  # the PI baseline
+        self.pieces, self.load = [], 0.0
 
-    def mech(self, x, command):
+    def mech(self, t, x, command):
+        """The mechanics and the lag; the load torque is the segment's (t None) or the one at t."""
         p = self.p
         wm, wl, th, tau = x[:4]
         Ts = p.Ks * th + p.cs * (wm - wl)
-        return np.array([(tau - Ts) / p.Jm, (Ts - p.bl * wl) / p.Jl, wm - wl, (command - tau) / p.torque_lag_s])
+        TL = self.load if t is None else (self.load_torque if t > self.load_at else 0.0)
+        return np.array(
+            [(tau - Ts) / p.Jm, (Ts - p.bl * wl - TL) / p.Jl, wm - wl, (command - tau) / p.torque_lag_s]
+        )
 
-    def u(self, x):
-        return x[5] if self.kind == "mipd" else self.kt * self.R - self.kp * x[0] + self.ki * x[4]
-
-    def slide_rate(self, x, side):
-        """xi' that holds u on side * L."""
-        dm = self.mech(x, side * self.L)
-        if self.kind == "pi":
-            return self.kp * dm[0] / self.ki
-        p = self.p
+    def motor_accelerations(self, t, x, command):
+        """w_m' and w_m'' from the mechanics (T_s' = Ks theta' + cs (w_m' - w_l'))."""
+        p, dm = self.p, self.mech(t, x, command)
         dTs = p.Ks * dm[2] + p.cs * (dm[0] - dm[1])
-        wm2 = (dm[3] - dTs) / p.Jm
-        return (GAINS.Kp * dm[0] + GAINS.Kd * wm2) / GAINS.Ki
+        return dm[0], (dm[3] - dTs) / p.Jm
 
-    def rhs(self, mode, x):
+    def measured(self, t, x, command):
+        """y, y', y'' of the measured speed: w_m itself without a delay."""
+        return (x[0], *self.motor_accelerations(None, x, command))
+
+    def u(self, t, x):
+        if self.kind == "mipd":
+            return x[5]
+        return self.kt * self.R - self.kp * self.measured(t, x, 0.0)[0] + self.ki * x[4]
+
+    def slide_rate(self, t, x, side):
+        """xi' that holds u on side * L."""
+        _, dy, ddy = self.measured(t, x, side * self.L)
+        if self.kind == "pi":
+            return self.kp * dy / self.ki
+        return (GAINS.Kp * dy + GAINS.Kd * ddy) / GAINS.Ki
+
+    def rhs(self, mode, t, x):
         side, integ = mode
-        u = self.u(x)
+        u = self.u(t, x)
         command = u if side == 0 else side * self.L
-        dm = self.mech(x, command)
-        e = self.R - x[0]
-        dxi = {"on": e, "frozen": 0.0, "track": e + (command - u) / self.kt}.get(integ)
+        dm = self.mech(None, x, command)
+        y, dy, _ = self.measured(t, x, command)
+        e = self.R - y
+        # back-calculation: ki T_t = kt for the PI, Kp for the m-IPD (T_t = Kp/Ki, its integral time)
+        tracking = self.kt if self.kind == "pi" else GAINS.Kp
+        dxi = {"on": e, "frozen": 0.0, "track": e + (command - u) / tracking}.get(integ)
         if integ == "slide":
-            dxi = self.slide_rate(x, side)
+            dxi = self.slide_rate(t, x, side)
         out = np.concatenate((dm, [dxi]))
         if self.kind == "mipd":
-            du = 0.0 if integ == "slide" else (-u + GAINS.Ki * x[4] - GAINS.Kp * x[0] - GAINS.Kd * dm[0]) / GAINS.Td
+            du = 0.0 if integ == "slide" else (-u + GAINS.Ki * x[4] - GAINS.Kp * y - GAINS.Kd * dy) / GAINS.Td
             out = np.append(out, du)
         return out
 
+    def error(self, t, x):
+        return self.R - self.measured(t, x, 0.0)[0]
+
     def guards(self, mode):
         side, integ = mode
-        L, R = self.L, self.R
+        L = self.L
         if side == 0:
-            return [lambda t, x: L - self.u(x), lambda t, x: L + self.u(x)]
+            return [lambda t, x: L - self.u(t, x), lambda t, x: L + self.u(t, x)]
         if integ == "slide":
             return [
-                lambda t, x: side * self.slide_rate(x, side),
-                lambda t, x: side * (R - x[0] - self.slide_rate(x, side)),
+                lambda t, x: side * self.slide_rate(t, x, side),
+                lambda t, x: side * (self.error(t, x) - self.slide_rate(t, x, side)),
             ]
-        out = [lambda t, x: side * self.u(x) - L]
+        out = [lambda t, x: side * self.u(t, x) - L]
         if self.aw == "clamp":
-            out.append((lambda t, x: side * (R - x[0])) if integ == "frozen" else (lambda t, x: -side * (R - x[0])))
+            if integ == "frozen":
+                out.append(lambda t, x: side * self.error(t, x))
+            else:
+                out.append(lambda t, x: -side * self.error(t, x))
         return out
 
-    def next_mode(self, mode, which, x):
+    def next_mode(self, mode, which, t, x):
         side, integ = mode
-        e = self.R - x[0]
+        e = self.error(t, x)
         if side == 0:
             side = 1 if which == 0 else -1
             if self.aw != "clamp":
                 return side, ("track" if self.aw == "back-calculation" else "on")
             if side * e <= 0:
                 return side, "on"
-            return self.frozen_or_slide(side, x)
+            return self.frozen_or_slide(side, t, x)
         if integ == "slide":
             return (side, "frozen") if which == 0 else (0, "on")
         if which == 1:  # the sign of e changed
-            return (side, "on") if integ == "frozen" else self.frozen_or_slide(side, x)
-        if integ == "frozen" and self.slides(side, x):
+            return (side, "on") if integ == "frozen" else self.frozen_or_slide(side, t, x)
+        if integ == "frozen" and self.slides(side, t, x):
             return side, "slide"
         return 0, "on"
 
@@ -123,37 +151,45 @@ class Reference:
         event.terminal, event.direction = True, -1
         return event
 
-    def put_on_limit(self, x, side):
+    def put_on_limit(self, t, x, side):
         """Set u = side * L exactly where an event found it there to rounding: u is a state of
         the m-IPD; for the PI xi is moved by the rounding of the event's u."""
         if self.kind == "mipd":
             x[5] = side * self.L
         else:
-            x[4] = (side * self.L - self.kt * self.R + self.kp * x[0]) / self.ki
+            x[4] = (side * self.L - self.kt * self.R + self.kp * self.measured(t, x, 0.0)[0]) / self.ki
 
-    def frozen_or_slide(self, side, x):
-        if self.kind == "pi" and side * (-self.kp * self.mech(x, side * self.L)[0]) < 0:
+    def frozen_or_slide(self, side, t, x):
+        if self.kind == "pi" and side * (-self.kp * self.measured(t, x, side * self.L)[1]) < 0:
             return side, "slide"
         return side, "frozen"
 
-    def slides(self, side, x):
+    def slides(self, side, t, x):
         """Back on the limit from the frozen mode: does the linear mode push u out again?"""
+        _, dy, _ = self.measured(t, x, side * self.L)
         if self.kind == "pi":
-            return side * (-self.kp * self.mech(x, side * self.L)[0] + self.ki * (self.R - x[0])) > 0
-        rate = self.rhs((side, "frozen"), x)[5]
-        return abs(rate) <= 1e-8 * abs(GAINS.Kp * self.mech(x, side * self.L)[0])
+            return side * (-self.kp * dy + self.ki * self.error(t, x)) > 0
+        if len(self.pieces) < 2 or t - self.pieces[-2][0] > self.CYCLE:
+            return False
+        x[4] = (x[5] + GAINS.Kp * self.measured(t, x, 0.0)[0] + GAINS.Kd * dy) / GAINS.Ki  # u' = 0
+        return True
+
+    def breaks(self, t, t_end):
+        """Where the next segment must end at the latest (the load step)."""
+        return self.load_at if t < self.load_at < t_end else t_end
 
     def run(self, t_end):
         n = 6 if self.kind == "mipd" else 5
-        x, t, mode, pieces = np.zeros(n), 0.0, None, []
-        mode = (0, "on")
-        if abs(self.u(x)) > self.L:
-            mode = self.next_mode(mode, 0 if self.u(x) > 0 else 1, x)
+        x, t, mode = np.zeros(n), 0.0, (0, "on")
+        if abs(self.u(t, x)) > self.L:
+            mode = self.next_mode(mode, 0 if self.u(t, x) > 0 else 1, t, x)
         while t < t_end:
+            stop = self.breaks(t, t_end)
+            self.load = self.load_torque if t >= self.load_at else 0.0
             events = [self.after(g, t) for g in self.guards(mode)]
             sol = solve_ivp(
-                lambda s, y: self.rhs(mode, y),
-                (t, t_end),
+                lambda s, y: self.rhs(mode, s, y),
+                (t, stop),
                 x,
                 method="DOP853",
                 rtol=1e-12,
@@ -161,24 +197,101 @@ class Reference:
                 dense_output=True,
                 events=events,
             )
-            pieces.append((t, sol.t[-1], sol.sol))
+            self.pieces.append((t, sol.t[-1], sol.sol))
+            self.record(sol.sol)
             x, t = sol.y[:, -1].copy(), sol.t[-1]
             if sol.status == 1:
                 which = next(i for i, te in enumerate(sol.t_events) if te.size)
                 if mode[1] != "slide" and (mode[0] == 0 or which == 0):  # put u on the limit it reached
-                    self.put_on_limit(x, 1 if (mode[0] == 0 and which == 0) or mode[0] == 1 else -1)
-                mode = self.next_mode(mode, which, x)
-            assert len(pieces) < 5000, "the reference does not leave the switching"
-        return pieces, len(pieces) - 1
+                    self.put_on_limit(t, x, 1 if (mode[0] == 0 and which == 0) or mode[0] == 1 else -1)
+                mode = self.next_mode(mode, which, t, x)
+                self.switched(t)
+            assert len(self.pieces) < 50_000, "the reference does not leave the switching"
+        return self.pieces, len(self.pieces) - 1
+
+    def switched(self, t):
+        pass
+
+    def record(self, sol):
+        pass
+
+
+class DelayedReference(Reference):
+    """The same loop with the measurement y(t) = w_m(t - T_m), by the method of steps: segments
+    of at most T_m, so that y is read off segments already solved (0 before t = T_m). Each
+    DOP853 step's dense output is a polynomial of degree 7, so y, y' and y'' (from the
+    mechanics, with the realized command sat(u) for the lag) are polynomials of degree 7 over
+    it too: they are fitted through 8 points of it once, exact to rounding, and read by Horner.
+    Segments also end T_m after each switching, where y's derivatives jump, and at the load step."""
+
+    NODES = 0.5 - 0.5 * np.cos(np.pi * (np.arange(8) + 0.5) / 8)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.T = self.p.delay_s
+        self.kinks, self.steps, self.step_starts, self.last = [], [], [], (None, None)
+        self.fit = np.linalg.inv(np.vander(self.NODES, 8, increasing=True))
+
+    def history(self, s):
+        if s <= 0:
+            return 0.0, 0.0, 0.0
+        if self.kind == "pi":
+            return (*self._horner(s, 2), math.nan)
+        return self._horner(s, 3)
+
+    def _horner(self, s, count):
+        k = bisect.bisect_right(self.step_starts, s) - 1
+        start, width, rows = self.steps[k]
+        assert s <= start + width * (1 + 1e-12), "the delayed speed is read from a segment not yet solved"
+        tau = (s - start) / width
+        out = []
+        for row in rows[:count]:
+            value = 0.0
+            for c in row:
+                value = value * tau + c
+            out.append(value)
+        return tuple(out)
+
+    def record(self, sol):
+        p = self.p
+        for step in sol.interpolants:
+            width = step.t - step.t_old
+            if width <= 0:
+                continue
+            x = step(step.t_old + self.NODES * width)
+            Ts = p.Ks * x[2] + p.cs * (x[0] - x[1])
+            dwm, dwl = (x[3] - Ts) / p.Jm, (Ts - p.bl * x[1] - self.load) / p.Jl
+            if self.kind == "mipd":
+                dtau = (np.clip(x[5], -self.L, self.L) - x[3]) / p.torque_lag_s
+                ddwm = (dtau - p.Ks * (x[0] - x[1]) - p.cs * (dwm - dwl)) / p.Jm
+                rows = self.fit @ np.array([x[0], dwm, ddwm]).T
+            else:  # the PI's slide reads y' only
+                rows = self.fit @ np.array([x[0], dwm]).T
+            self.steps.append((step.t_old, width, rows.T[:, ::-1].tolist()))
+            self.step_starts.append(step.t_old)
+
+    def measured(self, t, x, command):
+        if t != self.last[0]:  # rhs, u and the guards read y at the same t several times
+            self.last = (t, self.history(t - self.T))
+        return self.last[1]
+
+    def breaks(self, t, t_end):
+        ends = [t_end, t + self.T, super().breaks(t, t_end)]
+        ends += [k for k in (self.T, 2 * self.T, 3 * self.T, *self.kinks) if k > t + 1e-15]
+        return min(ends)
+
+    def switched(self, t):
+        self.kinks.append(t + self.T)
 
 
 def sample(pieces, t, index):
+    """The reference at the instants t (ascending), each from the segment that holds it."""
+    starts = np.array([a for a, _, _ in pieces])
+    which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(pieces) - 1)
     out = np.empty(t.size)
-    for i, s in enumerate(t):
-        for a, b, sol in pieces:
-            if a <= s <= b:
-                out[i] = sol(s)[index]
-                break
+    for k in np.unique(which):
+        mask = which == k
+        out[mask] = pieces[k][2](t[mask])[index]
     return out
 
 
@@ -311,3 +424,76 @@ def test_out_of_memory_is_exit_3_naming_the_limit(tmp_path):
     assert done.returncode == 3, done.stderr
     assert "5000000" in done.stderr and "memory" in done.stderr
     assert not out.exists()
+
+
+def exact_figures(pieces, index, R, t_load, t_end):
+    """Rise 10-90 %, 2 % settling and overshoot before the load step, and the load step's peak
+    deviation and 2 % recovery, of the reference's dense output: the crossings by brentq, the
+    peaks by a bounded minimization about the largest of 20,001 points (the definitions of
+    core.drive.as_built_response: the recovery band is 2 % of the peak deviation)."""
+
+    def value(s):
+        return float(sample(pieces, np.array([s]), index)[0])
+
+    def peak(lo, hi, f):
+        grid = np.linspace(lo, hi, 20_001)
+        k = int(np.argmax(f(sample(pieces, grid, index))))
+        a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        best = minimize_scalar(lambda s: -f(value(s)), bounds=(a, b), method="bounded", options={"xatol": 1e-13})
+        return max(f(value(float(best.x))), float(f(sample(pieces, grid, index))[k]))
+
+    def last_exit(lo, hi, excess):
+        grid = np.linspace(lo, hi, 20_001)
+        outside = np.nonzero(excess(sample(pieces, grid, index)) > 0)[0]
+        k = int(outside[-1])
+        if k + 1 == grid.size:
+            return math.inf  # still outside at the end, as the sampled figure says then
+        return brentq(lambda s: excess(value(s)), grid[k], grid[k + 1], xtol=1e-15)
+
+    rise = crossing(pieces, 0.9 * R, index) - crossing(pieces, 0.1 * R, index)
+    settling = last_exit(0.0, t_load, lambda y: np.abs(y / R - 1.0) - 0.02)
+    overshoot = 100 * max(peak(0.0, t_load, lambda y: y / R) - 1.0, 0.0)
+    deviation = peak(t_load, t_end, lambda y: np.abs(y - R))
+    recovery = last_exit(t_load, t_end, lambda y: np.abs(y - R) - 0.02 * deviation) - t_load
+    return rise, settling, overshoot, deviation, recovery
+
+
+DELAYED = dataclasses.replace(PLANT, delay_s=5e-4)
+DELAYED_CASES = [
+    ("mipd", "back-calculation"),
+    ("mipd", "none"),
+    ("mipd", "clamp"),
+    ("pi", "back-calculation"),
+    ("pi", "clamp"),
+]
+
+
+@pytest.mark.parametrize("kind, anti_windup", DELAYED_CASES, ids=[f"{k}-{a}" for k, a in DELAYED_CASES])
+def test_delayed_saturated_figures_against_the_method_of_steps(kind, anti_windup):
+    """With a 0.5 ms measurement delay and the lag, at the default step: the figures `cdm
+    simulate` reports (run_metrics) agree with those of the DelayedReference to 1e-5 relative,
+    for the load and the motor speed; the samples to 1e-8 of R; the IAE to 1e-7 against the
+    trapezoid of the reference on the same grid (the same quadrature: the simulation alone)."""
+    from cdm_cli.core.drive.as_built_response import run_metrics
+
+    R, limit, load, t_end = 50.0, 2.0, 0.5, 0.6
+    ctrl = SpeedController.from_gains(GAINS) if kind == "mipd" else pi_controller(PLANT, 30.0)
+    scenario = Scenario(R, load, 0.35, limit, anti_windup)
+    trace = simulate(DELAYED, ctrl, scenario, t_end)
+    assert trace.step_s == default_step(DELAYED) and trace.saturated.any()
+    pieces, switchings = DelayedReference(DELAYED, kind, anti_windup, R, limit, load=(load, trace.load_at_s)).run(
+        trace.t[-1]
+    )
+    metrics = run_metrics(trace, scenario)
+    for key, index, speed in (("load", 1, trace.load_speed), ("drive", 0, trace.motor_speed)):
+        np.testing.assert_allclose(speed, sample(pieces, trace.t, index), rtol=0, atol=1e-8 * R)
+        rise, settling, overshoot, deviation, recovery = exact_figures(pieces, index, R, trace.load_at_s, trace.t[-1])
+        step, disturbance = getattr(metrics, key), metrics.disturbance[key]
+        assert step.rise_time_s == pytest.approx(rise, rel=1e-5)
+        assert step.settling_time_s == pytest.approx(settling, rel=1e-5)
+        assert step.overshoot_pct == pytest.approx(overshoot, rel=1e-5, abs=1e-5)
+        assert disturbance.peak_deviation == pytest.approx(deviation, rel=1e-5)
+        assert disturbance.recovery_time_s == pytest.approx(recovery, rel=1e-5)
+        after = trace.t >= trace.load_at_s
+        exact = np.abs(sample(pieces, trace.t[after], index) - R)
+        assert disturbance.iae == pytest.approx(np.trapezoid(exact, trace.t[after]), rel=1e-7)
