@@ -1,20 +1,25 @@
 """The saturated simulation against a reference written here, independently of core.drive.simulate.
 
 The reference model, from the equations (states w_m, w_l, theta, tau, xi and, for the
-m-IPD, the controller output u itself, Td u' = -u + Ki xi - Kp w_m - Kd w_m'):
+m-IPD, the controller output u itself, Td u' = -u + Ki xi - Kp y - Kd y'), with the
+measured speed y = w_m, or y(t) = w_m(t - T_m) with a measurement delay:
     Jm w_m' = tau - T_s,   Jl w_l' = T_s - bl w_l - T_L,   theta' = w_m - w_l,
     T_s = Ks theta + cs (w_m - w_l),   T_lag tau' = sat(u) - tau   (the limit on the command),
-and for the PI baseline u = kt r - kp w_m + ki xi. The integrator xi' = r - w_m, except:
-  * back-calculation: xi' = r - w_m + (sat(u) - u)/(ki T_t) while saturated, T_t = kt/ki;
-  * clamp: xi' = 0 while saturated with sign(r - w_m) = sign(u); where neither 0 nor
-    r - w_m keeps u on the limit, u slides on it with the rate that holds it there:
-    PI: u' = -kp w_m' + ki xi' = 0, so xi' = kp w_m'/ki;
-    m-IPD: Td u' = 0 held, so Ki xi' = Kp w_m' + Kd w_m'' (w_m'' from the mechanics).
-    The m-IPD reaches the slide through switchings of shrinking length (u' halves its
-    distance to 0 at each); the reference resolves them one by one until |u'| is below
-    1e-8 of Kp w_m', then slides.
+and for the PI baseline u = kt r - kp y + ki xi. The integrator xi' = r - y, except:
+  * back-calculation: xi' = r - y + (sat(u) - u)/(ki T_t) while saturated, ki T_t = kt for
+    the PI (T_t = kt/ki) and Kp for the m-IPD (T_t = Kp/Ki);
+  * clamp: xi' = 0 while saturated with sign(r - y) = sign(u); where neither 0 nor
+    r - y keeps u on the limit, u slides on it with the rate that holds it there:
+    PI: u' = -kp y' + ki xi' = 0, so xi' = kp y'/ki;
+    m-IPD: Td u' = 0 held, so Ki xi' = Kp y' + Kd y'' (y'' from the mechanics).
+    The m-IPD reaches the slide through ever shorter cycles off and on the limit (the
+    integrator running, then frozen); the reference resolves them one by one until a cycle
+    lasts less than CYCLE = 3 us, then sets u' = 0 by xi and slides. With the delay, 1 us
+    and 0.3 us instead changed the largest difference of the simulation from it by 5e-9 of
+    R = 50 rad/s (and took 54 s and 105 s).
 solve_ivp (DOP853, rtol 1e-12) stops at each switching event (terminal events) and
 restarts in the next mode; the mode logic is written here as a plain state machine.
+With the delay (DelayedReference) it runs by the method of steps.
 """
 
 import bisect
@@ -41,7 +46,7 @@ PLANT = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4)
 class Reference:
     """The drive with lag, limit and controller as a hybrid ODE (module docstring)."""
 
-    CYCLE = float(__import__("os").environ.get("CYCLE", "1e-6"))  # s: the m-IPD slides once a cycle on the limit is shorter
+    CYCLE = 3e-6  # s: the m-IPD slides once a cycle off and on the limit is shorter (module docstring)
 
     def __init__(self, plant, kind, anti_windup, R, limit, alpha=30.0, load=(0.0, math.inf)):
         self.p, self.kind, self.aw, self.R, self.L = plant, kind, anti_windup, R, limit
@@ -56,9 +61,7 @@ class Reference:
         wm, wl, th, tau = x[:4]
         Ts = p.Ks * th + p.cs * (wm - wl)
         TL = self.load if t is None else (self.load_torque if t > self.load_at else 0.0)
-        return np.array(
-            [(tau - Ts) / p.Jm, (Ts - p.bl * wl - TL) / p.Jl, wm - wl, (command - tau) / p.torque_lag_s]
-        )
+        return np.array([(tau - Ts) / p.Jm, (Ts - p.bl * wl - TL) / p.Jl, wm - wl, (command - tau) / p.torque_lag_s])
 
     def motor_accelerations(self, t, x, command):
         """w_m' and w_m'' from the mechanics (T_s' = Ks theta' + cs (w_m' - w_l'))."""
@@ -188,7 +191,7 @@ class Reference:
             self.load = self.load_torque if t >= self.load_at else 0.0
             events = [self.after(g, t) for g in self.guards(mode)]
             sol = solve_ivp(
-                lambda s, y: self.rhs(mode, s, y),
+                lambda s, y, mode=mode: self.rhs(mode, s, y),
                 (t, stop),
                 x,
                 method="DOP853",
@@ -298,7 +301,7 @@ def sample(pieces, t, index):
 def crossing(pieces, level, index=1):
     for a, b, sol in pieces:
         if sol(b)[index] >= level:
-            return brentq(lambda s: sol(s)[index] - level, a, b, xtol=1e-15)
+            return brentq(lambda s, sol=sol: sol(s)[index] - level, a, b, xtol=1e-15)
     return math.nan
 
 
@@ -468,12 +471,14 @@ DELAYED_CASES = [
 ]
 
 
+@pytest.mark.heavy(12)
 @pytest.mark.parametrize("kind, anti_windup", DELAYED_CASES, ids=[f"{k}-{a}" for k, a in DELAYED_CASES])
 def test_delayed_saturated_figures_against_the_method_of_steps(kind, anti_windup):
     """With a 0.5 ms measurement delay and the lag, at the default step: the figures `cdm
     simulate` reports (run_metrics) agree with those of the DelayedReference to 1e-5 relative,
-    for the load and the motor speed; the samples to 1e-8 of R; the IAE to 1e-7 against the
-    trapezoid of the reference on the same grid (the same quadrature: the simulation alone)."""
+    for the load and the motor speed; the samples to 1e-8 of R (1e-7 for the m-IPD with
+    clamping); the IAE to 1e-7 against the trapezoid of the reference on the same grid (the
+    same quadrature: the simulation alone)."""
     from cdm_cli.core.drive.as_built_response import run_metrics
 
     R, limit, load, t_end = 50.0, 2.0, 0.5, 0.6
@@ -485,8 +490,11 @@ def test_delayed_saturated_figures_against_the_method_of_steps(kind, anti_windup
         trace.t[-1]
     )
     metrics = run_metrics(trace, scenario)
+    # the m-IPD's entry onto the slide (simulate takes it once the cycles would end within h/8)
+    # is second order in h: 3.4e-6, 8e-7 and 1.7e-7 rad/s at h, h/2 and h/4
+    samples = 1e-7 if (kind, anti_windup) == ("mipd", "clamp") else 1e-8
     for key, index, speed in (("load", 1, trace.load_speed), ("drive", 0, trace.motor_speed)):
-        np.testing.assert_allclose(speed, sample(pieces, trace.t, index), rtol=0, atol=1e-8 * R)
+        np.testing.assert_allclose(speed, sample(pieces, trace.t, index), rtol=0, atol=samples * R)
         rise, settling, overshoot, deviation, recovery = exact_figures(pieces, index, R, trace.load_at_s, trace.t[-1])
         step, disturbance = getattr(metrics, key), metrics.disturbance[key]
         assert step.rise_time_s == pytest.approx(rise, rel=1e-5)

@@ -2,17 +2,26 @@
 
 Method. Between switching instants of the torque limit and of the anti-windup the loop
 (mechanics of core.drive.as_built, torque lag, controller of
-core.drive.as_built_loop.SpeedController) is
-linear, and its state z = (x, r, T_L, 1, dy/dt, y) obeys z' = Z z with Z constant, so
+core.drive.as_built_loop.SpeedController) is linear, and its state
+z = (x, r, T_L, 1, y, y', y'', y''') obeys z' = Z z with Z constant, so
 z(t + s) = e^{Z s} z(t) exactly (the last entries make the inputs part of the state: r
-and T_L are constant over a step, y is the delayed speed).
+and T_L are constant over a step, y is the delayed speed, a cubic in s over the step).
   * Samples at t = k h; the reference and the load torque are constant within a step
     (a load step at t_L starts at the sample nearest t_L).
   * The measurement delay T_m is a whole number N of steps; the delayed speed
-    y(t) = w_m(t - T_m) is the straight line between the two samples of w_m taken N
-    steps earlier (first-order hold): the only approximation, error O(h^2), and the
-    tests show that halving h changes the trace by a quarter as much. With T_m = 0 the
-    feedback y = w_m is inside Z and the samples are exact.
+    y(t) = w_m(t - T_m) over a step is a polynomial through the samples of w_m taken N
+    steps earlier. With a torque limit it is the cubic Hermite through w_m and w_m' at both
+    ends of that step, both exact on the run's trajectory (error h^4/384 max|w_m''''|; y
+    and y' are continuous from step to step, so that the guards see no jump at a sample):
+    the saturated runs converge to the delay equation as h^4 (tests/test_saturation.py).
+    Without a limit it is the straight line between the two samples (first-order hold,
+    error O(h^2)), as core.drive.as_built_rows computes it for many drives at once with
+    _model and _discretize: their figures agree to rounding. With T_m = 0 the feedback
+    y = w_m is inside Z and the samples are exact.
+  * The steps run _BLOCK at a time: what a step hands to the next (x, r, T_L, 1 and the
+    window of samples of w_m and w_m' that the delay still needs) moves by one matrix S
+    per mode, so one product with S^1 .. S^_BLOCK gives a block of samples and the guards
+    at all their ends; the first step where a guard may turn negative is run alone.
   * The torque limit acts on the torque command u, before the torque lag, as in a
     current-limited drive: the lag (the torque loop) receives sat(u), and its output,
     the motor torque, stays within the limit by itself. Without a lag the motor torque
@@ -23,7 +32,7 @@ and T_L are constant over a step, y is the delayed speed).
     trajectory (the Taylor series of e^{Z s} z, a polynomial in s, to 1e-20 over
     pieces of norm ||Z|| s <= 1; Newton's method inside a bracket), the state is taken
     there, the mode is chosen again and the rest of the step is run in it. The
-    saturated trajectory is therefore exact, like the linear one.
+    saturated trajectory is therefore exact for the held delayed speed, like the linear one.
 Anti-windup of the integrator xi' = r - y (``ANTI_WINDUPS``):
   * "clamp" (conditional integration): while saturated with sign(r - y) = sign of the
     limit, the integrator stops. Where its output u moves with the integral itself
@@ -62,7 +71,7 @@ _FULL_PRECISION = np.finfo(float).tiny / np.finfo(float).eps  # 1e-292: above it
 _INPUTS = 7  # z = (x, r, T_L, 1, y, y', y'', y''')
 _R, _TL, _ONE, _Y, _Y1, _Y2, _Y3 = range(_INPUTS)
 _CONSTANTS = 3  # r, T_L and 1: the inputs constant over a step
-_BLOCK = 48  # steps run by one product where no guard turns negative
+_BLOCK = 64  # steps run by one product where no guard turns negative
 _TAYLOR_TERMS = 21  # with ||Z s|| <= 1 the remainder is below 1/21! = 2e-20
 _TIE = 1e-9  # a guard within this share of the size of its terms is on its boundary
 _EVENTS_PER_STEP = 64
@@ -505,19 +514,27 @@ def _powers(s: np.ndarray) -> np.ndarray:
     return np.power.outer(np.atleast_1d(s), np.arange(_TAYLOR_TERMS + 1))
 
 
+def _horner(high_first: list, s: float) -> float:
+    value = 0.0
+    for c in high_first:
+        value = value * s + c
+    return value
+
+
 def _root(coefficients: np.ndarray, lo: float, hi: float, span: float) -> float:
     """The zero of the polynomial sum c_k s^k in [lo, hi], where it falls from >= 0 to < 0:
     Newton's method kept inside the bracket, bisection where it would leave it."""
-    derivative = coefficients[1:] * np.arange(1, coefficients.size)
-    g_lo, g_hi = max(float(np.polyval(coefficients[::-1], lo)), 0.0), float(np.polyval(coefficients[::-1], hi))
+    poly = coefficients[::-1].tolist()
+    derivative = (coefficients[1:] * np.arange(1, coefficients.size))[::-1].tolist()
+    g_lo, g_hi = max(_horner(poly, lo), 0.0), _horner(poly, hi)
     s = lo + (hi - lo) * g_lo / (g_lo - g_hi)
     for _ in range(200):
-        value = float(np.polyval(coefficients[::-1], s))
+        value = _horner(poly, s)
         if value >= 0:
             lo = s
         else:
             hi = s
-        slope = float(np.polyval(derivative[::-1], s))
+        slope = _horner(derivative, s)
         newton = s - value / slope if slope != 0 else math.nan
         if hi - lo <= 4e-16 * span or abs(newton - s) <= 1e-16 * span:
             return newton if lo <= newton <= hi else s
