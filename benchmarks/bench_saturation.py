@@ -4,7 +4,9 @@
    against the previous algorithm (saturation decided once per step), taken from git
    (commit 8b1fe33, cdm_cli/core/simulate.py) and run in this process, at the default step
    on specs/measured-drive.yaml (normalized units, as run_scenario runs it), interleaved
-   run by run; prints the medians and their ratio (target <= 1.5x).
+   run by run, for the m-IPD and the PI with clamping, no anti-windup and back-calculation
+   (which the previous one did not have: against its clamping run); prints the medians
+   and their ratios (target <= 1.5x).
 2. Memory: `cdm simulate ... -f json -o FILE` in a child process at a given number of
    samples, its peak resident set (resource.getrusage of the child), and MiB per sample.
 
@@ -63,32 +65,31 @@ def speed(runs: int) -> None:
     from cdm_cli.core.drive.baseline import pi_controller
 
     cases["PI (alpha 50)"] = pi_controller(spec.to_drive(), 50.0)
-    print(
-        f"{'run (1 s, reference 100 rad/s, limit 5 N m, load 0.5 N m)':<58} {'previous ms':>11} {'exact ms':>9} {'ratio':>6}"
-    )
+    title = "run (1 s, reference 100 rad/s, limit 5 N m, load 0.5 N m)"
+    print(f"{title:<58} {'previous ms':>11} {'exact ms':>9} {'ratio':>6}")
     worst = 0.0
+    # (label, the previous module's anti_windup, the exact one's): the previous had no back-calculation,
+    # so that row is measured against its clamping run
+    modes = (
+        ("clamp", True, "clamp"),
+        ("none", False, "none"),
+        ("back-calculation (vs clamp)", True, "back-calculation"),
+    )
     for label, ctrl in cases.items():
         plant, c, k = normalize(spec.to_drive(), ctrl)
-        torque = 5.0 / k.torque
-        old = previous.Scenario(
-            reference=100.0, load_torque=0.5 / k.torque, load_at_s=0.5 * k.omega_a, torque_max=torque, anti_windup=True
-        )
-        new = current.Scenario(
-            reference=100.0,
-            load_torque=0.5 / k.torque,
-            load_at_s=0.5 * k.omega_a,
-            torque_max=torque,
-            anti_windup="clamp",
-        )
-        times: dict[str, list[float]] = {"previous": [], "exact": []}
-        for _ in range(runs):
-            for name, module, scenario in (("previous", previous, old), ("exact", current, new)):
-                start = time.perf_counter()
-                module.simulate(plant, c, scenario, 1.0 * k.omega_a)
-                times[name].append(time.perf_counter() - start)
-        a, b = statistics.median(times["previous"]), statistics.median(times["exact"])
-        worst = max(worst, b / a)
-        print(f"{label + ', clamp, default step':<58} {1e3 * a:>11.1f} {1e3 * b:>9.1f} {b / a:>5.2f}x")
+        common = dict(reference=100.0, load_torque=0.5 / k.torque, load_at_s=0.5 * k.omega_a, torque_max=5.0 / k.torque)
+        for name, old_mode, new_mode in modes:
+            old = previous.Scenario(**common, anti_windup=old_mode)
+            new = current.Scenario(**common, anti_windup=new_mode)
+            times: dict[str, list[float]] = {"previous": [], "exact": []}
+            for _ in range(runs):
+                for which, module, scenario in (("previous", previous, old), ("exact", current, new)):
+                    start = time.perf_counter()
+                    module.simulate(plant, c, scenario, 1.0 * k.omega_a)
+                    times[which].append(time.perf_counter() - start)
+            a, b = statistics.median(times["previous"]), statistics.median(times["exact"])
+            worst = max(worst, b / a)
+            print(f"{label + ', ' + name:<58} {1e3 * a:>11.1f} {1e3 * b:>9.1f} {b / a:>5.2f}x")
     print(f"exact / previous, worst case: {worst:.2f}x (target <= 1.5x)")
 
 
