@@ -156,6 +156,26 @@ def test_with_delay_the_trace_converges_to_the_delay_equation_at_second_order():
     assert 2.5 < errors[0] / errors[1] < 6.0  # O(h^2): halving the step quarters the error
 
 
+def test_with_a_limit_the_delayed_speed_is_held_to_fourth_order():
+    """With a torque limit (here never reached) the delayed speed over a step is the cubic
+    Hermite of the samples and slopes of w_m (core.drive.simulate's docstring): against the
+    method-of-steps solution of the delay equation, halving the step divides the error by
+    about 16 (16.06 measured), and at 1e-4 s it is below 1e-9 of a response of about 1 rad/s
+    (1.6e-10; without the limit, the first-order hold: 1.8e-5)."""
+    plant = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4, delay_s=5e-4)
+    scenario = Scenario(reference=1.0, load_torque=0.5, load_at_s=0.04, torque_max=1e3)
+    wm_ref, wl_ref = reference_dde(plant, 0.08, 1.0, 0.5, 0.04)
+    errors = []
+    for step in (1e-4, 5e-5):
+        trace = simulate(plant, MIPD, scenario, 0.08, step=step)
+        assert not trace.saturated.any()
+        every = max(1, trace.t.size // 200)
+        exact = np.array([wl_ref(s) for s in trace.t[::every]])
+        errors.append(np.max(np.abs(trace.load_speed[::every] - exact)))
+    assert errors[0] < 1e-9
+    assert 12.0 < errors[0] / errors[1] < 20.0  # O(h^4)
+
+
 def test_anti_windup_keeps_the_overshoot_bounded_where_plain_saturation_winds_up():
     plant = DrivePlant(JM, JL, KS, cs=0.05, torque_lag_s=5e-4, delay_s=2e-4)
     common = dict(reference=100.0, torque_max=2.0)
