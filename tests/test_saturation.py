@@ -307,16 +307,19 @@ def crossing(pieces, level, index=1):
 
 CASES = [
     ("mipd", "none", SpeedController.from_gains(GAINS)),
+    ("mipd", "clamp", SpeedController.from_gains(GAINS)),
     ("pi", "back-calculation", pi_controller(PLANT, 30.0)),
     ("pi", "clamp", pi_controller(PLANT, 30.0)),
     ("pi", "none", pi_controller(PLANT, 30.0)),
 ]
 
 
+@pytest.mark.heavy(6)
 @pytest.mark.parametrize("kind, anti_windup, ctrl", CASES, ids=[f"{k}-{a}" for k, a, _ in CASES])
 def test_saturated_run_against_the_switching_reference(kind, anti_windup, ctrl):
-    """At the default step the samples agree to 1e-8 of R and the 10-90 % rise and 2 % settling
-    times to 1e-5 relative (the reference's crossings by brentq on its dense output)."""
+    """At the default step the samples agree to 1e-8 of R (1e-7 for the m-IPD with clamping) and
+    the 10-90 % rise and 2 % settling times to 1e-5 relative (the reference's crossings by
+    brentq on its dense output)."""
     R, limit, t_end = 100.0, 2.0, 1.2
     h = default_step(PLANT)
     trace = simulate(PLANT, ctrl, Scenario(reference=R, torque_max=limit, anti_windup=anti_windup), t_end, step=h)
@@ -324,10 +327,14 @@ def test_saturated_run_against_the_switching_reference(kind, anti_windup, ctrl):
     assert switchings >= 1 and trace.saturated.any()
     every = 7
     exact = sample(pieces, trace.t[::every], 1)
-    np.testing.assert_allclose(trace.load_speed[::every], exact, rtol=0, atol=1e-8 * R)
+    # the m-IPD's entry onto its slide is second order in h (test_delayed_saturated_figures...):
+    # simulate slides once its cycles off and on the limit would end within h/8, the reference
+    # at 3 us, and the lag's output differs by up to 7e-6 N m while they chatter there
+    sliding = (kind, anti_windup) == ("mipd", "clamp")
+    np.testing.assert_allclose(trace.load_speed[::every], exact, rtol=0, atol=(1e-7 if sliding else 1e-8) * R)
     torque = sample(pieces, trace.t[::every], 3)
     # the PI's u = kt r - kp w_m + ki xi cancels terms of some 40 N m after the windup: 1e-6 of the limit
-    np.testing.assert_allclose(trace.motor_torque[::every], torque, rtol=0, atol=1e-6 * limit)
+    np.testing.assert_allclose(trace.motor_torque[::every], torque, rtol=0, atol=(1e-5 if sliding else 1e-6) * limit)
     assert np.max(np.abs(trace.motor_torque)) <= limit * (1 + 1e-12)
     m = sampled_step_metrics(trace.t, trace.load_speed, R)
     rise = crossing(pieces, 0.9 * R) - crossing(pieces, 0.1 * R)
@@ -344,10 +351,10 @@ def test_saturated_run_against_the_switching_reference(kind, anti_windup, ctrl):
 
 
 def test_mipd_clamp_converges_in_the_step():
-    """The m-IPD with clamping reaches its slide on the limit through switchings of shrinking
-    length (module docstring); the reference above does not resolve them, so here the runs at
-    the default step and at an eighth of it agree: samples to 3e-6 of R (the slide is taken
-    where the switchings would end within h/8), metrics to 1e-5."""
+    """The m-IPD with clamping reaches its slide on the limit through ever shorter cycles off and
+    on it (module docstring), which simulate and the reference cut short by different rules;
+    besides the reference, the runs at the default step and at an eighth of it agree: samples
+    to 3e-6 of R (the slide is taken where the cycles would end within h/8), metrics to 1e-5."""
     R, limit = 100.0, 2.0
     h = default_step(PLANT)
     ctrl = SpeedController.from_gains(GAINS)
