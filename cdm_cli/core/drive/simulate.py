@@ -72,6 +72,7 @@ _INPUTS = 7  # z = (x, r, T_L, 1, y, y', y'', y''')
 _R, _TL, _ONE, _Y, _Y1, _Y2, _Y3 = range(_INPUTS)
 _CONSTANTS = 3  # r, T_L and 1: the inputs constant over a step
 _BLOCK = 64  # steps run by one product where no guard turns negative
+_WINDOW_MAX = 16  # steps of delay carried in the state; longer ones are held outside it, step by step
 _TAYLOR_TERMS = 21  # with ||Z s|| <= 1 the remainder is below 1/21! = 2e-20
 _TIE = 1e-9  # a guard within this share of the size of its terms is on its boundary
 _EVENTS_PER_STEP = 64
@@ -222,6 +223,7 @@ class _Mode:
     ends: np.ndarray | None = None  # rows on z: the outputs, the guards and their rates
     powers: np.ndarray | None = None  # _Carried's step S^j for j = 1.._BLOCK, stacked (built when first used)
     jumps: bool = False  # a guard reads y'' or y''', which jump at the samples with a delay
+    step: np.ndarray | None = None  # e^{Z h}, for a long delay (built when first used)
     onto: tuple = ()  # sliding: the states that put z back on the surface, and the inverse of their columns
 
 
@@ -622,13 +624,17 @@ def simulate(
     N = delay_steps(plant.delay_s, h) if plant.delay_s > 0 else 0
     lay = _layout(plant, ctrl, N == 0)
     modes = _modes(plant, ctrl, lay, scenario)
-    carried = _carried(lay.n, N, h, hermite=scenario.torque_max is not None)
+    hermite = scenario.torque_max is not None
     out, sat = _allocate(steps + 1)  # columns w_m, w_l, shaft torque, motor torque
     load_index = int(round(scenario.load_at_s / h))
-    c = np.zeros(carried.size)
+    carried = _carried(lay.n, N if N <= _WINDOW_MAX else 0, h, hermite)
+    c = np.zeros(carried.size if N <= _WINDOW_MAX else lay.n + _INPUTS)
     c[lay.n + _R], c[lay.n + _ONE] = scenario.reference, 1.0
     with np.errstate(over="ignore", invalid="ignore"):
-        events = _run(modes, carried, c, out, sat, (h, N, load_index, scenario.load_torque))
+        if N <= _WINDOW_MAX:
+            events = _run(modes, carried, c, out, sat, (h, N, load_index, scenario.load_torque))
+        else:
+            events = _run_long_delay(modes, lay.n, c, out, sat, (h, N, load_index, scenario.load_torque, hermite))
     return _trace(plant, scenario, out, sat, h, load_index, events)
 
 
@@ -729,6 +735,55 @@ def _first_switch(
         return states.shape[0], False
     j = int(where[0])
     return j, bool(jumped[j])
+
+
+def _run_long_delay(modes: dict, n: int, z: np.ndarray, out: np.ndarray, sat: np.ndarray, grid: tuple) -> int:
+    """_run for a delay of more than _WINDOW_MAX steps, one step at a time: the samples of w_m and
+    w_m' that the delay needs are kept in arrays, and z = (x, r, T_L, 1, the hold of y) is set
+    from them at each step (carrying them in the state would make S as large as the delay)."""
+    h, N, load_index, load_torque, hermite = grid
+    steps = out.shape[0] - 1
+    hold = _hold(h, hermite, at_end=False)
+    speed, slope = np.zeros(steps + 1), np.zeros(steps + 1)  # at the samples; slope[0] from the left
+    if load_index == 0:
+        z[n + _TL] = load_torque
+    mode, z = _classify(modes, z, h)
+    out[0, 2:], sat[0] = mode.outputs @ z, mode.key[0] != 0
+    start_slope, events = float(mode.Z[0] @ z), 0
+    for i in range(steps):
+        k = i - N  # the step of w_m that is measured now
+        if k >= 0:
+            z[n + _Y :] = hold @ (speed[k], start_slope if k == 0 else slope[k], speed[k + 1], slope[k + 1])
+        if i == load_index and i > 0:
+            z[n + _TL] = load_torque
+        if (i == load_index and i > 0) or (mode.jumps and _jumped(mode, z)):
+            mode, z = _classify(modes, z, h)
+        elif mode.surface is not None:
+            z = _onto(mode, z)
+        if mode.step is None:
+            mode.step = expm(mode.Z * h)
+        end = mode.step @ z
+        if mode.guards.shape[0] and _dips(mode, z, end, h):
+            mode, end, found = _switch(modes, mode, z, h)
+            events += found
+        speed[i + 1], slope[i + 1] = end[0], mode.Z[0] @ end
+        out[i + 1, :2], out[i + 1, 2:], sat[i + 1] = end[:2], mode.outputs @ end, mode.key[0] != 0
+        z[:n] = end[:n]
+    return events
+
+
+def _jumped(mode: _Mode, z: np.ndarray) -> bool:
+    """A guard below zero (beyond its tie) at a step's start, where y'' and y''' jump."""
+    size = np.abs(mode.guards) @ np.abs(z) + _FULL_PRECISION
+    return bool(np.any(mode.guards @ z < -_TIE * size))
+
+
+def _dips(mode: _Mode, z: np.ndarray, end: np.ndarray, h: float) -> bool:
+    """_first_switch's test for one step from z to end."""
+    k = mode.guards.shape[0]
+    g0, rise0 = np.split(mode.ends[2:] @ z, [k])
+    g1, rise1 = np.split(mode.ends[2:] @ end, [k])
+    return bool(np.any((g1 < 0) | ((rise0 < 0) & (rise1 > 0) & (np.minimum(g0, g1) < 0.25 * h * (rise1 - rise0)))))
 
 
 def _trace(
