@@ -512,3 +512,25 @@ def test_delayed_saturated_figures_against_the_method_of_steps(kind, anti_windup
         after = trace.t >= trace.load_at_s
         exact = np.abs(sample(pieces, trace.t[after], index) - R)
         assert disturbance.iae == pytest.approx(np.trapezoid(exact, trace.t[after]), rel=1e-7)
+
+
+@pytest.mark.parametrize("kind, anti_windup", [("mipd", "clamp"), ("pi", "back-calculation"), ("mipd", None)])
+def test_a_long_delay_is_held_outside_the_state(monkeypatch, kind, anti_windup):
+    """Beyond _WINDOW_MAX steps of delay the samples of w_m and w_m' are kept outside the state
+    and the steps run one at a time (core.drive.simulate's docstring). Forced through that path
+    (_WINDOW_MAX = 0), a run with a 4-step delay is the block path's to 1e-10 of R: samples,
+    torques and the switchings located (a limit of 2 N m, and none)."""
+    import importlib
+
+    module = importlib.import_module("cdm_cli.core.drive.simulate")
+    plant = dataclasses.replace(PLANT, delay_s=2e-4)
+    ctrl = SpeedController.from_gains(GAINS) if kind == "mipd" else pi_controller(PLANT, 30.0)
+    limit = None if anti_windup is None else 2.0
+    scenario = Scenario(50.0, 0.5, 0.15, limit, anti_windup or "clamp")
+    blocks = simulate(plant, ctrl, scenario, 0.25)
+    monkeypatch.setattr(module, "_WINDOW_MAX", 0)
+    steps = simulate(plant, ctrl, scenario, 0.25)
+    assert steps.events == blocks.events and (limit is None or blocks.events > 0)
+    for column in ("motor_speed", "load_speed", "motor_torque", "shaft_torque"):
+        np.testing.assert_allclose(getattr(steps, column), getattr(blocks, column), rtol=0, atol=1e-10 * 50.0)
+    assert np.array_equal(steps.saturated, blocks.saturated)

@@ -21,7 +21,9 @@ and T_L are constant over a step, y is the delayed speed, a cubic in s over the 
   * The steps run _BLOCK at a time: what a step hands to the next (x, r, T_L, 1 and the
     window of samples of w_m and w_m' that the delay still needs) moves by one matrix S
     per mode, so one product with S^1 .. S^_BLOCK gives a block of samples and the guards
-    at all their ends; the first step where a guard may turn negative is run alone.
+    at all their ends; the first step where a guard may turn negative is run alone. A delay
+    of more than _WINDOW_MAX steps, whose window would make S large, is held outside the
+    state instead, and its steps run one at a time (_run_long_delay).
   * The torque limit acts on the torque command u, before the torque lag, as in a
     current-limited drive: the lag (the torque loop) receives sat(u), and its output,
     the motor torque, stays within the limit by itself. Without a lag the motor torque
