@@ -456,9 +456,10 @@ def _classify(modes: dict, z: np.ndarray, h: float, exclude: tuple | None = None
     Sizes are those of the terms of each guard, so that the test does not depend on units.
     The sliding mode with the filter (d = 2) is taken on the limit where u' is small enough
     that the switching between the linear and the frozen mode would converge within h/8
-    (the integral tracking on the limit, every switch of xi' = e <-> 0 taking u' halfway
-    to 0); z is then moved onto u' = 0 by the step of the integral that the switchings
-    would have made, -u'/b (exact to first order in u')."""
+    (the integral tracking on the limit; the cycles off and on it shorten as u' falls, but
+    ever more slowly: taking the slide at h/64 instead takes some 8 times as many); z is then
+    moved onto u' = 0 by the step of the integral that the switchings would have made,
+    -u'/b (exact to first order in u')."""
     best, best_score = None, -math.inf
     for mode in modes.values():
         if mode.key == exclude:
