@@ -53,7 +53,7 @@ class _ModalRows:
     same arithmetic as StepResponse row by row: poles from np.roots' companion matrix of
     den(rho s), residues, weights, the modal error estimate and the horizon."""
 
-    def __init__(self, num: np.ndarray, den: np.ndarray):
+    def __init__(self, num: np.ndarray, den: np.ndarray) -> None:
         order = den.shape[1] - 1
         self.order = order
         a0 = den[:, -1]
@@ -65,12 +65,12 @@ class _ModalRows:
         if order > 1:
             companion[:, 1:, :-1] = np.eye(order - 1)
         companion[:, 0, :] = -scaled[:, 1:] / scaled[:, :1]
-        self.poles = rho[:, None] * np.linalg.eigvals(companion)
-        self.final_value = num[:, -1] / a0
+        self.poles: np.ndarray = rho[:, None] * np.linalg.eigvals(companion)
+        self.final_value: np.ndarray = num[:, -1] / a0
         derivative = den[:, :-1] * np.arange(order, 0, -1)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            self.residues = _horner(num, self.poles) / _horner(derivative, self.poles)
-            self.weights = self.residues / self.poles
+            self.residues: np.ndarray = _horner(num, self.poles) / _horner(derivative, self.poles)
+            self.weights: np.ndarray = self.residues / self.poles
         self.accuracy = self._modal_error(num, den)
 
     def _modal_error(self, num: np.ndarray, den: np.ndarray) -> np.ndarray:
@@ -94,14 +94,17 @@ class _ModalRows:
         _TAIL_TOLERANCE / order of the final value (the terms of StepResponse.horizon)."""
         target = _TAIL_TOLERANCE * np.maximum(np.abs(self.final_value), 1e-300)
         per_mode = (target / self.order)[:, None]
-        return np.log(np.maximum(np.abs(self.weights), per_mode) / per_mode) / -self.poles.real
+        fade_times: np.ndarray = np.log(np.maximum(np.abs(self.weights), per_mode) / per_mode) / -self.poles.real
+        return fade_times
 
     def horizon(self) -> np.ndarray:
         """StepResponse.horizon() row by row (modal case, no curvature)."""
-        return np.maximum(np.max(self.fade_times(), axis=1), 10.0 * self.time_scale())
+        horizon: np.ndarray = np.maximum(np.max(self.fade_times(), axis=1), 10.0 * self.time_scale())
+        return horizon
 
     def time_scale(self) -> np.ndarray:
-        return 1.0 / np.max(np.abs(self.poles), axis=1)
+        time_scale: np.ndarray = 1.0 / np.max(np.abs(self.poles), axis=1)
+        return time_scale
 
     def envelope_time(self, rows: np.ndarray, level: np.ndarray) -> np.ndarray:
         """Per row, an instant T after which |y(t)/y_final - 1| <= sum_i |w_i| e^{Re p_i t} / |y_final|
@@ -114,11 +117,15 @@ class _ModalRows:
             mid = 0.5 * (lo + hi)
             above = np.sum(magnitude * np.exp(-decay * mid[:, None]), axis=1) > level
             lo, hi = np.where(above, mid, lo), np.where(above, hi, mid)
-        return np.maximum(hi, 10.0 * self.time_scale()[rows])
+        envelope_time: np.ndarray = np.maximum(hi, 10.0 * self.time_scale()[rows])
+        return envelope_time
 
-    def derivatives(self, rows: np.ndarray, t: np.ndarray, order: int, count: int = 1):
-        """d^order y / dt^order of the listed rows at t (rows, ...), relative to the final value;
-        with count > 1 a list of the derivatives order .. order + count - 1, from one set of modes."""
+    def derivative(self, rows: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
+        """d^order y / dt^order of the listed rows at t (rows, ...), relative to the final value."""
+        return self.derivatives(rows, t, order, 1)[0]
+
+    def derivatives(self, rows: np.ndarray, t: np.ndarray, order: int, count: int) -> list[np.ndarray]:
+        """The derivatives order .. order + count - 1 of `derivative`, from one set of modes."""
         poles = self.poles[rows]
         shape = (rows.size,) + (1,) * (t.ndim - 1) + (self.order,)
         modes = np.exp(t[..., None] * poles.reshape(shape))
@@ -128,7 +135,7 @@ class _ModalRows:
             weights = (self.weights[rows] * poles**k).reshape(shape[:1] + (1,) * (t.ndim - 1) + shape[-1:] + (1,))
             values = np.matmul(modes[..., None, :], weights)[..., 0, 0].real  # sum over the modes
             out.append(values / final + (1.0 if k == 0 else 0.0))
-        return out[0] if count == 1 else out
+        return out
 
 
 def _horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -177,7 +184,9 @@ def step_metrics_rows(nums: Sequence[Coefficients], dens: Sequence[Coefficients]
     return out
 
 
-def _graded_pieces(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray):
+def _graded_pieces(
+    modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per row, the pieces of its graded grid from 0 to horizon[row]: (begins, ends, samples per
     piece), and the total count of samples.
 
@@ -211,7 +220,9 @@ def _graded_pieces(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray):
     return begins, ends, pieces, pieces.sum(axis=1)
 
 
-def _graded_grids(begins: np.ndarray, ends: np.ndarray, pieces: np.ndarray, horizon: np.ndarray):
+def _graded_grids(
+    begins: np.ndarray, ends: np.ndarray, pieces: np.ndarray, horizon: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The sample instants of the pieces (_graded_pieces) per row, padded with horizon[row] to the
     longest row, and the index of each row's last sample."""
     total = pieces.sum(axis=1)
@@ -230,7 +241,7 @@ def _graded_grids(begins: np.ndarray, ends: np.ndarray, pieces: np.ndarray, hori
     return t, total
 
 
-def _rows_metrics(modal: _ModalRows, rows: np.ndarray) -> list[StepMetrics]:
+def _rows_metrics(modal: _ModalRows, rows: np.ndarray) -> list[StepMetrics | None]:
     """The metrics of the listed (stable, modal) rows.
 
     The grid need not span the whole horizon. After T(0.02), where the bound of the
@@ -254,7 +265,7 @@ def _rows_metrics(modal: _ModalRows, rows: np.ndarray) -> list[StepMetrics]:
     if flat.size:
         ends = modal.horizon()[rows[flat]]
         second[3][np.isin(again, flat)] = np.maximum(
-            second[3][np.isin(again, flat)], modal.derivatives(rows[flat], ends, 0)
+            second[3][np.isin(again, flat)], modal.derivative(rows[flat], ends, 0)
         )
     for values, part in ((first, np.arange(rows.size)), (second, again)):
         for j, p in enumerate(part):
@@ -290,7 +301,7 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
         part = order[start:stop]
         chunk = rows[part]
         t, last = _graded_grids(begins[part], ends[part], pieces[part], horizon[part])
-        y = modal.derivatives(chunk, t, 0)
+        y = modal.derivative(chunk, t, 0)
 
         def member(s: np.ndarray, subset: np.ndarray, order_: int) -> tuple[np.ndarray, np.ndarray]:
             which = chunk[subset]
@@ -300,7 +311,10 @@ def _rows_pass(modal: _ModalRows, rows: np.ndarray, horizon: np.ndarray) -> tupl
         def curvature_bound(subset: np.ndarray, at: np.ndarray, order: int = 2) -> np.ndarray:
             which = chunk[subset]
             size = np.abs(self_weights[which] * modal.poles[which] ** order) / np.abs(modal.final_value[which])[:, None]
-            return np.sum(size[:, None, :] * np.exp(modal.poles[which].real[:, None, :] * at[..., None]), axis=-1)
+            bound: np.ndarray = np.sum(
+                size[:, None, :] * np.exp(modal.poles[which].real[:, None, :] * at[..., None]), axis=-1
+            )
+            return bound
 
         resolution = np.maximum(_TAIL_TOLERANCE, modal.accuracy[chunk])
         for target, values in zip(out, _grid_metrics(t, y, last, member, resolution, curvature_bound)):

@@ -9,8 +9,27 @@ one (`batched.step_metrics_rows`). Definitions of the metrics: see `scalar`.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
+
+# member(s, rows, order): d^order y and d^(order+1) y of the listed rows at the instants s.
+Member = Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]]
+# keep(low, high, rows): whether y staying within [low, high] on an interval of each row matters.
+Keep = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+# f_and_slope(x, which): f and f' at x[k] for row which[k].
+Bracketed = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+class CurvatureBound(Protocol):
+    """A bound of |d^order y / dt^order| (order 2 or 3) on [t, later), per listed row."""
+
+    def __call__(self, rows: np.ndarray, t: np.ndarray, order: int = 2, /) -> np.ndarray: ...
+
+
+# The pieces of `_pieces` and the extrema of `_interval_extrema`: parallel arrays, one entry each.
+Pieces = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+Extrema = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 SETTLING_BAND = 0.02
 # The response is simulated until a rigorous bound on the transient,
@@ -19,7 +38,7 @@ _TAIL_TOLERANCE = 1e-7
 
 
 def _refine_rows(
-    f_and_slope: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    f_and_slope: Bracketed,
     lo: np.ndarray,
     hi: np.ndarray,
     iterations: int = 60,
@@ -41,7 +60,7 @@ def _refine_rows(
     tiny = 4 * np.finfo(float).eps
     active = np.arange(lo.size)
     f_lo, _ = f_and_slope(lo, active)
-    x = 0.5 * (lo + hi)
+    x: np.ndarray = 0.5 * (lo + hi)
     previous = np.full(lo.size, np.inf)
     for _ in range(iterations):
         xa, a_lo, a_hi = x[active], lo[active], hi[active]
@@ -68,8 +87,8 @@ def _interval_extrema(
     rows: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
-    member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
-):
+    member: Member,
+) -> Extrema:
     """The extrema of y inside the intervals [lo, hi] of the listed rows where y' changes sign:
     (rows, lo, hi, instant, value) of each."""
     turning = np.sign(member(lo, rows, 1)[0]) != np.sign(member(hi, rows, 1)[0])
@@ -85,10 +104,10 @@ def _pieces(
     rows: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
-    member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
-    curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
-    keep: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
-):
+    member: Member,
+    curvature_bound: CurvatureBound,
+    keep: Keep,
+) -> Pieces:
     """The pieces of the intervals [lo, hi] of the listed rows on which y may take a value that
     keep(low, high, rows) accepts (y within [low, high] there), each halved until y is certified
     monotone on it, so that its range is that of its end values, or _SPLIT_LEVELS times:
@@ -134,7 +153,8 @@ def _pieces(
     if not found:
         empty = np.zeros(0)
         return rows[:0], empty, empty, empty, empty, np.zeros(0, dtype=bool)
-    return tuple(np.concatenate(parts) for parts in zip(*found))
+    rows, lo, hi, y_lo, y_hi, monotone = (np.concatenate(parts) for parts in zip(*found))
+    return rows, lo, hi, y_lo, y_hi, monotone
 
 
 class _Chords:
@@ -151,9 +171,9 @@ class _Chords:
         self,
         t: np.ndarray,
         y: np.ndarray,
-        curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        curvature_bound: CurvatureBound,
         segments: int = 32,
-    ):
+    ) -> None:
         self.t, self.y, self.curvature_bound = t, y, curvature_bound
         gaps = y.shape[1] - 1
         self.step = max(1, -(-gaps // segments))
@@ -167,9 +187,7 @@ class _Chords:
         self.high = np.maximum(np.maximum.reduceat(samples, self.starts, axis=1), y[:, ends])
         self.low = np.minimum(np.minimum.reduceat(samples, self.starts, axis=1), y[:, ends])
 
-    def suspects(
-        self, first: np.ndarray, stop: np.ndarray, reaches: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def suspects(self, first: np.ndarray, stop: np.ndarray, reaches: Keep) -> tuple[np.ndarray, np.ndarray]:
         """(rows, k) of the intervals first[r] <= k < stop[r] on which y may take a value that
         reaches(low, high, rows) accepts, y staying within [low, high] there."""
         starts = self.starts[None, :]
@@ -197,9 +215,9 @@ def _grid_metrics(
     t: np.ndarray,
     y: np.ndarray,
     last: np.ndarray,
-    member: Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+    member: Member,
     resolution: np.ndarray,
-    curvature_bound: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    curvature_bound: CurvatureBound | None = None,
 ) -> tuple[np.ndarray, ...]:
     """Rise time, settling time, overshoot, peak and peak time of rows of responses
     relative to their final value, sampled as y[r, k] at t[r, k] (samples 0..last[r]
@@ -217,24 +235,27 @@ def _grid_metrics(
     resolved into pieces on which y is monotone or has a single extremum.
     """
     chords = _Chords(t, y, curvature_bound) if curvature_bound is not None and y.shape[1] > 1 else None
-    rise = _first_crossing(0.9, t, y, last, member, chords, curvature_bound) - _first_crossing(
-        0.1, t, y, last, member, chords, curvature_bound
-    )
-    settling = _settling_times(t, y, last, member, chords, curvature_bound)
-    highest, when = _peaks(t, y, last, member, resolution, chords, curvature_bound)
+    rise = _first_crossing(0.9, t, y, last, member, chords) - _first_crossing(0.1, t, y, last, member, chords)
+    settling = _settling_times(t, y, last, member, chords)
+    highest, when = _peaks(t, y, last, member, resolution, chords)
     # Beyond the horizon the transient is below _TAIL_TOLERANCE, so an excess smaller
     # than that, or than the response's own accuracy, is below the resolution and counts as none.
     excess = np.where(highest - 1.0 > resolution, highest - 1.0, 0.0)
     return rise, settling, excess * 100.0, highest, np.where(excess > 0, when, np.nan)
 
 
-def _refine_listed(f, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def _refine_listed(f: Bracketed, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """The roots of f(s, rows) in [lo, hi] of the listed rows (lo, hi indexed by row)."""
     return _refine_rows(lambda s, which: f(s, rows[which]), lo[rows], hi[rows])
 
 
 def _first_crossing(
-    level: float, t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: _Chords | None, curvature_bound
+    level: float,
+    t: np.ndarray,
+    y: np.ndarray,
+    last: np.ndarray,
+    member: Member,
+    chords: _Chords | None,
 ) -> np.ndarray:
     """Per row, the first instant the response reaches `level` (NaN if it never does; see _grid_metrics)."""
     count = y.shape[0]
@@ -244,7 +265,7 @@ def _first_crossing(
     out = np.where(reached, t[at, 0], np.nan)
     inside = np.nonzero(reached & (index > 0))[0]
 
-    def f(s, rows):
+    def f(s: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         value, slope = member(s, rows, 0)
         return value - level, slope
 
@@ -257,7 +278,7 @@ def _first_crossing(
     rows, k = chords.suspects(np.zeros(count, dtype=int), before, lambda low, high, rows: high >= level)
     rows, k = np.concatenate((rows, inside)), np.concatenate((k, index[inside] - 1))
     rows, a, b, y_a, y_b, monotone = _pieces(
-        rows, t[rows, k], t[rows, k + 1], member, curvature_bound, lambda low, high, rows: high >= level
+        rows, t[rows, k], t[rows, k + 1], member, chords.curvature_bound, lambda low, high, rows: high >= level
     )
     first = np.full(count, np.inf)
     starts = y_a >= level
@@ -276,7 +297,11 @@ def _first_crossing(
 
 
 def _settling_times(
-    t: np.ndarray, y: np.ndarray, last: np.ndarray, member, chords: _Chords | None, curvature_bound
+    t: np.ndarray,
+    y: np.ndarray,
+    last: np.ndarray,
+    member: Member,
+    chords: _Chords | None,
 ) -> np.ndarray:
     """Per row, the last exit from the settling band (0 for a row that never leaves it; see _grid_metrics)."""
     count = y.shape[0]
@@ -288,7 +313,7 @@ def _settling_times(
     # A row still outside the band at its last sample has nothing to bracket (lo = hi).
     edge_index = np.minimum(edge_index, last)
 
-    def band_edge(s, rows):
+    def band_edge(s: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         value, slope = member(s, rows, 0)
         side = np.sign(value - 1.0)
         return side * (value - 1.0) - SETTLING_BAND, side * slope
@@ -298,7 +323,7 @@ def _settling_times(
     if chords is None:
         settling[ends] = _refine_listed(band_edge, ends, lo_edge, hi_edge)
     else:
-        settling = _last_exits(chords, t, last, edge_index, ends, member, curvature_bound, band_edge)
+        settling = _last_exits(chords, t, last, edge_index, ends, member, band_edge)
     return settling
 
 
@@ -306,10 +331,9 @@ def _peaks(
     t: np.ndarray,
     y: np.ndarray,
     last: np.ndarray,
-    member,
+    member: Member,
     resolution: np.ndarray,
     chords: _Chords | None,
-    curvature_bound,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per row, (the highest value, its instant): the highest sample refined to its extremum and,
     with the chord bound, any higher peak stepped over between samples (see _grid_metrics)."""
@@ -341,7 +365,12 @@ def _peaks(
     around = np.nonzero(top > 0)[0]
     rows, k = np.concatenate((rows, around)), np.concatenate((k, top[around] - 1))
     rows, a, b, _, _, monotone = _pieces(
-        rows, t[rows, k], t[rows, k + 1], member, curvature_bound, lambda low, high, rows: high >= threshold[rows]
+        rows,
+        t[rows, k],
+        t[rows, k + 1],
+        member,
+        chords.curvature_bound,
+        lambda low, high, rows: high >= threshold[rows],
     )
     # A peak is an extremum, inside a piece that is not monotone (a split point where y' = 0
     # makes the pieces beside it not monotone); the ends of the pieces are no candidates, or
@@ -353,7 +382,15 @@ def _peaks(
     return highest, when
 
 
-def _last_exits(chords: _Chords, t, last, edge_index, ends, member, curvature_bound, band_edge) -> np.ndarray:
+def _last_exits(
+    chords: _Chords,
+    t: np.ndarray,
+    last: np.ndarray,
+    edge_index: np.ndarray,
+    ends: np.ndarray,
+    member: Member,
+    band_edge: Bracketed,
+) -> np.ndarray:
     """Per row, the last exit from the settling band (see _grid_metrics): in the interval after the
     last sample outside the band, or in a later one that the chord bound cannot clear, resolved into
     pieces; 0 for a row that never leaves, and its last instant for one still outside there."""
@@ -363,7 +400,7 @@ def _last_exits(chords: _Chords, t, last, edge_index, ends, member, curvature_bo
     settling[outside_at_end] = t[outside_at_end, last[outside_at_end]]
     brackets = ends[edge_index[ends] < last[ends]]
 
-    def leaves(low, high, rows):
+    def leaves(low: np.ndarray, high: np.ndarray, rows: np.ndarray) -> np.ndarray:
         return (high >= 1.0 + SETTLING_BAND) | (low <= 1.0 - SETTLING_BAND)
 
     # After the last sample outside the band; from the start where no sample is outside (a
@@ -372,7 +409,7 @@ def _last_exits(chords: _Chords, t, last, edge_index, ends, member, curvature_bo
     after[ends] = edge_index[ends] + 1
     rows, k = chords.suspects(after, last, leaves)
     rows, k = np.concatenate((rows, brackets)), np.concatenate((k, edge_index[brackets]))
-    rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, curvature_bound, leaves)
+    rows, a, b, y_a, y_b, monotone = _pieces(rows, t[rows, k], t[rows, k + 1], member, chords.curvature_bound, leaves)
     outside_a, outside_b = np.abs(y_a - 1.0) > SETTLING_BAND, np.abs(y_b - 1.0) > SETTLING_BAND
     np.maximum.at(settling, rows[outside_b], b[outside_b])  # outside at its end: the exit is later
     # Outside at its start and inside at its end: the exit is between; a piece that is not monotone

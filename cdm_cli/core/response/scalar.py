@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.arrays import Coefficients
 from .grids import _TAIL_TOLERANCE, _Chords, _grid_metrics, _interval_extrema, _pieces
 
 # The modal expansion is used when its estimated error is below this fraction of the response.
@@ -82,7 +83,8 @@ def uniform_modes(poles: np.ndarray, step: float, count: int) -> np.ndarray:
     m = max(1, int(np.ceil(np.sqrt(count))))
     fine = np.exp(np.multiply.outer(np.arange(m) * step, poles))  # e^{p i step}, i < m
     coarse = np.exp(np.multiply.outer(np.arange((count + m - 1) // m) * (m * step), poles))  # e^{p j m step}
-    return (coarse[:, None, :] * fine[None, :, :]).reshape(-1, poles.size)[:count]
+    modes: np.ndarray = (coarse[:, None, :] * fine[None, :, :]).reshape(-1, poles.size)[:count]
+    return modes
 
 
 class StepResponse:
@@ -103,9 +105,9 @@ class StepResponse:
     then decided by the exact Routh test, not by the computed poles.
     """
 
-    def __init__(self, num: Sequence[float], den: Sequence[float]):
-        num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-        den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    def __init__(self, num: Coefficients, den: Coefficients) -> None:
+        num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=np.float64)), "f")
+        den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=np.float64)), "f")
         if den.size < 2:
             raise ValueError("the denominator must have degree >= 1")
         if num.size > den.size:
@@ -159,11 +161,12 @@ class StepResponse:
 
     def derivative(self, t: np.ndarray | float, order: int = 1) -> np.ndarray:
         """d^order y / dt^order at t > 0 (order 0: y itself)."""
-        return self.derivatives(t, (order,))[0]
+        values: np.ndarray = self.derivatives(t, (order,))[0]
+        return values
 
     def derivatives(self, t: np.ndarray | float, orders: Sequence[int]) -> np.ndarray:
         """The derivatives of the given orders, stacked, from one evaluation of the modes."""
-        t = np.asarray(t, dtype=float)
+        t = np.asarray(t, dtype=np.float64)
         if not self._use_modal:
             return self._expm_derivatives(t, orders)
         modes = np.exp(np.multiply.outer(t, self.poles))
@@ -251,7 +254,8 @@ class StepResponse:
         powers = np.arange(p.size - 1, -1, -1) * np.log(self._rho)
         with np.errstate(divide="ignore"):
             magnitude = np.exp(np.log(np.abs(p)) + powers - np.log(abs(self._a0)))
-        return np.sign(p) * magnitude
+        scaled: np.ndarray = np.sign(p) * magnitude
+        return scaled
 
     def _build_state_space(self, den: np.ndarray, remainder: np.ndarray) -> None:
         from scipy.linalg import expm, matrix_balance, solve
@@ -270,7 +274,7 @@ class StepResponse:
         self._a, self._b = self._rho * np.ascontiguousarray(balanced), b / scaling
         self._c = self._rho * c * scaling
         self._row0 = solve(self._a.T, self._c)  # c A^-1
-        self._rows = {1: self._c}
+        self._rows: dict[int, np.ndarray] = {1: self._c}
         # States on a mesh of one time constant: e^{A t} b is stepped from mesh point to mesh
         # point, never computed at a large t at once (scaling and squaring e^{At} there
         # multiplies the rounding by |e^{At}|, up to 1e20 at order 60).
@@ -360,7 +364,8 @@ class StepResponse:
         rest = (fraction * self._mesh_step * 0.5**_HOP_BITS)[:, None]
         first = states @ self._a.T
         second = first @ self._a.T
-        return states + rest * (first + rest / 2.0 * (second + rest / 3.0 * (second @ self._a.T)))
+        hopped: np.ndarray = states + rest * (first + rest / 2.0 * (second + rest / 3.0 * (second @ self._a.T)))
+        return hopped
 
     def _expm_derivatives(self, t: np.ndarray, orders: Sequence[int]) -> np.ndarray:
         flat = np.atleast_1d(t).ravel()
@@ -419,8 +424,10 @@ def family_step_metrics(response: StepResponse, curvature: Sequence[float]) -> S
             low, high = (second, fourth) if order == 2 else (third, fifth)
             size = np.abs(np.multiply.outer(c[rows[subset]], high) + low) / abs(final)
             if at.shape[0] > 1 and at.strides[0] == 0:  # instants shared by the rows: one product
-                return size @ np.exp(np.multiply.outer(response.poles.real, at[0]))
-            return np.sum(size[:, None, :] * np.exp(response.poles.real * at[..., None]), axis=-1)
+                shared: np.ndarray = size @ np.exp(np.multiply.outer(response.poles.real, at[0]))
+                return shared
+            bound: np.ndarray = np.sum(size[:, None, :] * np.exp(response.poles.real * at[..., None]), axis=-1)
+            return bound
 
         grid = np.broadcast_to(t, y.shape)
         last = np.full(rows.size, samples)
@@ -435,7 +442,7 @@ def _ordered_matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     each row of the result depends on its own row of a only. BLAS picks its kernels by the number
     of rows, and that changed the last bits of a row between a streamed block of a sweep and the
     whole sweep."""
-    total = a[..., :1] * b[0]
+    total: np.ndarray = a[..., :1] * b[0]
     for i in range(1, b.shape[0]):
         total = total + a[..., i : i + 1] * b[i]
     return total
@@ -471,7 +478,8 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
         size = np.abs(mode_weights(rows, extra))
         if at.shape[0] > 1 and at.strides[0] == 0:  # instants shared by the rows: one product
             return _ordered_matmul(size, np.exp(np.multiply.outer(poles.real, at[0])))
-        return np.sum(size[:, None, :] * np.exp(poles.real * at[..., None]), axis=-1)
+        bound: np.ndarray = np.sum(size[:, None, :] * np.exp(poles.real * at[..., None]), axis=-1)
+        return bound
 
     count = weights.shape[0]
     peak, when = np.full(count, np.nan), np.full(count, np.nan)
@@ -492,11 +500,14 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
             def bound(subset: np.ndarray, at_: np.ndarray, order: int = 2, rows: np.ndarray = rows) -> np.ndarray:
                 return envelope(rows[subset], order, at_)
 
-            def local(s: np.ndarray, subset: np.ndarray, order: int, rows: np.ndarray = rows):
+            def local(
+                s: np.ndarray, subset: np.ndarray, order: int, rows: np.ndarray = rows
+            ) -> tuple[np.ndarray, np.ndarray]:
                 return member(s, rows[subset], order)
 
-            def larger(low, high, which, value=value):
-                return (high >= value[which]) | (low <= -value[which])
+            def larger(low: np.ndarray, high: np.ndarray, which: np.ndarray, value: np.ndarray = value) -> np.ndarray:
+                outside: np.ndarray = (high >= value[which]) | (low <= -value[which])
+                return outside
 
             # The extremum beside the largest sample, a larger |z| stepped over, or a second extremum
             # beside it, in the pieces (_pieces) of the intervals around the top and of the suspects.
@@ -520,7 +531,7 @@ def family_peaks(response: StepResponse, weights: np.ndarray, orders: Sequence[i
     return peak, when
 
 
-def uniform_step_metrics(num: Sequence[float], den: Sequence[float]) -> StepMetrics | None:
+def uniform_step_metrics(num: Coefficients, den: Coefficients) -> StepMetrics | None:
     """step_metrics on StepResponse and family_step_metrics: one uniform grid over the whole
     horizon (any response, modal or state space)."""
     response = StepResponse(num, den)
