@@ -46,8 +46,13 @@ class DrivePlant:
         if not 0.0 < omega_a < omega_r:
             raise ValueError("need 0 < omega_a < omega_r")
         q = (omega_a / omega_r) ** 2
-        motor = Jm if Jm is not None else q * J
-        load = motor * (1.0 / q - 1.0) if J is None else J - motor
+        if Jm is not None:
+            motor, load = Jm, Jm * (1.0 / q - 1.0)
+        elif J is not None:
+            motor = q * J
+            load = J - motor
+        else:  # refused above; the branches tell the type checker which one was given
+            raise ValueError("give exactly one of Jm and J")
         return cls(Jm=motor, Jl=load, Ks=load * omega_a**2, **losses)
 
     @property
@@ -78,4 +83,5 @@ class DrivePlant:
         """Speed over torque command at s = j omega, with the torque lag and measurement delay."""
         s = 1j * np.asarray(omega, dtype=float)
         mechanics = np.polyval(self.torque_numerators()[output], s) / np.polyval(self.denominator(), s)
-        return mechanics / np.polyval(self.torque_lag(), s) * np.exp(-s * self.delay_s)
+        frequency_response: np.ndarray = mechanics / np.polyval(self.torque_lag(), s) * np.exp(-s * self.delay_s)
+        return frequency_response

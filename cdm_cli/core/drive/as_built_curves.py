@@ -48,10 +48,10 @@ class DriveCurves:
     """
 
     step_actual: TimeCurve | None
-    load_step: dict
+    load_step: dict[str, TimeCurve | None]
     loop_actual: np.ndarray | None
     load_torque: float
-    phase_deg: dict
+    phase_deg: dict[str, np.ndarray | None]
 
 
 def ideal_plant(plant: DrivePlant) -> DrivePlant:
@@ -59,7 +59,7 @@ def ideal_plant(plant: DrivePlant) -> DrivePlant:
     return DrivePlant(plant.Jm, plant.Jl, plant.Ks)
 
 
-def _thinned(trace_t: np.ndarray, *signals: np.ndarray) -> tuple:
+def _thinned(trace_t: np.ndarray, *signals: np.ndarray) -> tuple[np.ndarray, ...]:
     """At most CURVE_SAMPLES evenly picked samples of a trace (the last one kept)."""
     stride = max(1, math.ceil(trace_t.size / CURVE_SAMPLES))
     pick = np.unique(np.append(np.arange(0, trace_t.size, stride), trace_t.size - 1))
@@ -94,7 +94,7 @@ def drive_curves(
     load_torque: float,
     omega_rad_s: np.ndarray,
     horizon_s: float,
-    stable: dict,
+    stable: dict[str, bool],
     simulable: bool,
 ) -> DriveCurves:
     """The curves of `DriveCurves` over [0, horizon_s].
@@ -107,14 +107,14 @@ def drive_curves(
     if not ideal and stable["actual"] and simulable:
         step_actual = _run(plant, controller, Scenario(reference=1.0), horizon_s)
     disturbance = Scenario(reference=0.0, load_torque=load_torque)
-    load_step = {
+    load_step: dict[str, TimeCurve | None] = {
         "ideal": _run(ideal_plant(plant), controller, disturbance, horizon_s) if stable["ideal"] else None,
         "actual": None,
     }
     if not ideal and stable["actual"] and simulable:
         load_step["actual"] = _run(plant, controller, disturbance, horizon_s)
     w = np.asarray(omega_rad_s, dtype=float)
-    phase = {
+    phase: dict[str, np.ndarray | None] = {
         "ideal": np.degrees(_Loop(*loop_polynomials(ideal_plant(plant), controller), 0.0).phase(w)),
         "actual": None,
     }

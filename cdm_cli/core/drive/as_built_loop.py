@@ -42,7 +42,9 @@ With T_m = 0 the loop is rational and `delayed_margins` is core.numerics.margins
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -50,6 +52,9 @@ from ...errors import InfeasibleDesign, VerificationError
 from ..numerics.margins import Margins, delay_margin_rows, loop_margins, loop_margins_rows
 from ..numerics.zoom import zoom_maximum
 from .as_built import DrivePlant
+
+if TYPE_CHECKING:
+    from .twomass import MipdGains
 
 _GAIN_FLOOR = 1e-6  # gain margins above 1/_GAIN_FLOOR are reported as unbounded
 _PHASE_STEP = 0.1  # rad between neighbouring grid points
@@ -68,7 +73,7 @@ class SpeedController:
     kr: float = 0.0
 
     @classmethod
-    def from_gains(cls, gains) -> SpeedController:
+    def from_gains(cls, gains: MipdGains) -> SpeedController:
         """Paper 000's m-IPD (and I-PD, IP) from its physical gains (15)-(18)."""
         return cls(ki=float(gains.Ki), kp=float(gains.Kp), kd=float(gains.Kd), Td=float(gains.Td))
 
@@ -82,14 +87,14 @@ class SpeedController:
         return np.array([self.kd, self.kp, self.ki])
 
 
-def _trim(p) -> np.ndarray:
+def _trim(p: Sequence[float] | np.ndarray) -> np.ndarray:
     """p without its leading zeros ([0.] for the zero polynomial)."""
     p = np.atleast_1d(np.asarray(p, dtype=float))
     nonzero = np.flatnonzero(p)
     return p[nonzero[0] :] if nonzero.size else np.array([0.0])
 
 
-def _mul(a, b) -> np.ndarray:
+def _mul(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> np.ndarray:
     """The product of two polynomials, highest power first: np.polymul's values without its poly1d
     objects, which cost more than the product when a vary builds thousands of loops."""
     return np.convolve(np.atleast_1d(np.asarray(a, dtype=float)), np.atleast_1d(np.asarray(b, dtype=float)))
@@ -107,8 +112,8 @@ class ClosedLoop:
     """The delay-free closed loop as transfer functions over one characteristic polynomial."""
 
     characteristic: np.ndarray  # a D (T s + 1) + b_y N_d
-    reference: dict  # {"load", "drive"}: numerators of r -> speed
-    load_torque: dict  # {"load", "drive"}: numerators of T_L -> speed
+    reference: dict[str, np.ndarray]  # {"load", "drive"}: numerators of r -> speed
+    load_torque: dict[str, np.ndarray]  # {"load", "drive"}: numerators of T_L -> speed
 
 
 def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
@@ -142,24 +147,28 @@ class _Loop:
         self.zeros, self.poles = np.roots(numerator), np.roots(denominator)
         self.gain = numerator[0] / denominator[0]
 
-    def value(self, w: np.ndarray) -> np.ndarray:
+    def value(self, w: np.ndarray | float) -> np.ndarray:
         s = 1j * np.asarray(w, dtype=float)
-        return np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-s * self.delay)
+        loop: np.ndarray = np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-s * self.delay)
+        return loop
 
     def phase(self, w: np.ndarray) -> np.ndarray:
         """arg L(jw) as a sum of factor angles minus w T: continuous except at jw-axis roots."""
         w = np.asarray(w, dtype=float)[..., None]
 
-        def angles(roots):
-            return np.sum(np.arctan2(w - roots.imag, -roots.real), axis=-1) if roots.size else 0.0
+        def angles(roots: np.ndarray) -> np.ndarray | float:
+            total: np.ndarray | float = np.sum(np.arctan2(w - roots.imag, -roots.real), axis=-1) if roots.size else 0.0
+            return total
 
         base = 0.0 if self.gain > 0 else math.pi
-        return base + angles(self.zeros) - angles(self.poles) - w[..., 0] * self.delay
+        phase: np.ndarray = base + angles(self.zeros) - angles(self.poles) - w[..., 0] * self.delay
+        return phase
 
     def characteristic(self, w: np.ndarray) -> np.ndarray:
         """Q(jw) = D_r(jw) + N_r(jw) e^{-jwT}."""
         s = 1j * np.asarray(w, dtype=float)
-        return np.polyval(self.den, s) + np.polyval(self.num, s) * np.exp(-s * self.delay)
+        characteristic: np.ndarray = np.polyval(self.den, s) + np.polyval(self.num, s) * np.exp(-s * self.delay)
+        return characteristic
 
 
 def _grid(loop: _Loop, crossings: tuple[float, ...]) -> np.ndarray:
@@ -203,7 +212,7 @@ def _grid(loop: _Loop, crossings: tuple[float, ...]) -> np.ndarray:
     return np.concatenate(([0.0], w))
 
 
-def _bisect(f, lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarray:
+def _bisect(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarray:
     f_lo = f(lo)
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
@@ -212,10 +221,11 @@ def _bisect(f, lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarr
         lo, f_lo, hi = np.where(same, mid, lo), np.where(same, f_mid, f_lo), np.where(same, hi, mid)
         if np.all(hi - lo <= 1e-13 * hi):
             break
-    return 0.5 * (lo + hi)
+    middle: np.ndarray = 0.5 * (lo + hi)
+    return middle
 
 
-def _peak(values_of, w: np.ndarray) -> tuple[float, float]:
+def _peak(values_of: Callable[[np.ndarray], np.ndarray], w: np.ndarray) -> tuple[float, float]:
     values = values_of(w)
     k = int(np.argmax(values))
     if k == 0 or k == w.size - 1:
@@ -243,7 +253,12 @@ def _closed_loop_unstable_roots(loop: _Loop, w: np.ndarray) -> int:
     return int(round(count))
 
 
-def delayed_margins(numerator, denominator, delay: float, force_grid: bool = False) -> Margins:
+def delayed_margins(
+    numerator: Sequence[float] | np.ndarray,
+    denominator: Sequence[float] | np.ndarray,
+    delay: float,
+    force_grid: bool = False,
+) -> Margins:
     """Margins of L = N/D e^{-s delay} (module docstring); closed_loop_poles are given
     only for the rational loop. force_grid uses the grid method with delay = 0 too (tests)."""
     numerator, denominator = _trim(numerator), _trim(denominator)
@@ -290,12 +305,14 @@ def delayed_margins(numerator, denominator, delay: float, force_grid: bool = Fal
     below = gains[gains < 1.0]
     gm_lower = float(np.max(below)) if below.size else None
 
-    def s_mag(x):
-        return 1.0 / np.abs(1.0 + loop.value(x))
+    def s_mag(x: np.ndarray) -> np.ndarray:
+        sensitivity: np.ndarray = 1.0 / np.abs(1.0 + loop.value(x))
+        return sensitivity
 
-    def t_mag(x):
+    def t_mag(x: np.ndarray) -> np.ndarray:
         value = loop.value(x)
-        return np.abs(value / (1.0 + value))
+        complementary: np.ndarray = np.abs(value / (1.0 + value))
+        return complementary
 
     ms, w_ms = _peak(s_mag, w[1:])
     mt, w_mt = _peak(t_mag, w[1:])

@@ -20,10 +20,11 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...errors import InfeasibleDesign
+from ...errors import InfeasibleDesign, VerificationError
 from ..numerics.margins import Margins, loop_margins_rows
 from ..numerics.zoom import zoom_last_exit, zoom_maximum
 from ..poly.polybatch import stack_high_first
@@ -32,6 +33,11 @@ from .as_built import DrivePlant
 from .as_built_loop import DelayMargin, SpeedController, actual_margins, closed_loop, loop_polynomials
 from .assessment import loop_requirement_checks, physical_margins
 from .simulate import Scenario, Trace, simulate
+
+if TYPE_CHECKING:
+    from .assessment import Check, Requirements
+    from .twomass import TwoMassDesign
+    from .vary import Variation
 
 RECOVERY_BAND = 0.02
 _EXACT_SAMPLES = 20_001
@@ -122,11 +128,13 @@ def sampled_disturbance_metrics(
         peak_deviation=peak,
         peak_time_s=when,
         recovery_time_s=recovery,
-        iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)),
+        iae=float(np.trapezoid(magnitude, t)) if hasattr(np, "trapezoid") else float(np.trapz(magnitude, t)),  # type: ignore[attr-defined]  # numpy < 2 has only trapz
     )
 
 
-def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> tuple[Callable, np.ndarray]:
+def _zero_final_step(
+    num: np.ndarray, den: np.ndarray, t: np.ndarray
+) -> tuple[Callable[[np.ndarray], np.ndarray], np.ndarray]:
     """The exact step response of a strictly proper num/den with num(0) = 0, as a callable, and its
     values on the uniform grid t (from 0).
 
@@ -139,9 +147,10 @@ def _zero_final_step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> tuple[C
     with np.errstate(divide="ignore", invalid="ignore"):
         weights = np.polyval(num, poles) / (np.polyval(np.polyder(den), poles) * poles)
 
-    def modal(s):
+    def modal(s: np.ndarray) -> np.ndarray:
         s = np.asarray(s, dtype=float)
-        return (np.exp(np.multiply.outer(s, poles)) @ weights).real
+        values: np.ndarray = (np.exp(np.multiply.outer(s, poles)) @ weights).real
+        return values
 
     if np.all(np.isfinite(weights)) and np.all(poles != 0):
         values = (uniform_modes(poles, t[1], t.size) @ weights).real if t.size > 1 else modal(t)
@@ -205,7 +214,7 @@ def simulate_until_settled(
 
 def reference_responses(
     plant: DrivePlant, controller: SpeedController, step: float | None = None
-) -> tuple[dict, str, float | None]:
+) -> tuple[dict[str, StepMetrics | None], str, float | None]:
     """{load, drive}: StepMetrics of a unit reference step (None when unstable), the method, the step."""
     if plant.delay_s == 0:
         loop = closed_loop(plant, controller)
@@ -229,7 +238,7 @@ def reference_responses(
 
 def disturbance_responses(
     plant: DrivePlant, controller: SpeedController, load_torque: float, step: float | None = None
-) -> dict:
+) -> dict[str, DisturbanceMetrics]:
     """{load, drive}: DisturbanceMetrics after a step load_torque on the load at t = 0, r = 0."""
     loop = closed_loop(DrivePlant(plant.Jm, plant.Jl, plant.Ks, plant.cs, plant.bl, plant.torque_lag_s), controller)
     if plant.delay_s == 0:
@@ -240,7 +249,7 @@ def disturbance_responses(
             for k in ("load", "drive")
         }
 
-    def signal(tr: Trace):
+    def signal(tr: Trace) -> tuple[np.ndarray, float, float]:
         both = np.column_stack((tr.load_speed, tr.motor_speed))
         return both, 0.0, max(float(np.max(np.abs(both))), 1e-300)
 
@@ -306,6 +315,8 @@ def delay_margin(plant: DrivePlant, controller: SpeedController) -> DelayMargin:
     p, c, k = normalize(plant, controller)
     margins = actual_margins(p, c)
     w = margins.delay_margin_frequency_rad_s
+    if margins.delay_margin is None:  # actual_margins always gives one
+        raise VerificationError("internal check failed: the margins of the loop as built carry no delay margin")
     return DelayMargin(
         extra_delay_s=margins.delay_margin / k.omega_a,
         frequency_rad_s=None if w is None else w * k.omega_a,
@@ -339,7 +350,7 @@ def assess_actual(
 
 def load_step_figures(
     plant: DrivePlant, controller: SpeedController, load_torque: float, step: float | None = None
-) -> dict:
+) -> dict[str, DisturbanceMetrics]:
     """disturbance_responses in normalized units (see normalize), reported in physical ones."""
     p, c, k = normalize(plant, controller)
     metrics = disturbance_responses(p, c, load_torque / k.torque, None if step is None else step * k.omega_a)
@@ -362,10 +373,10 @@ class DriveAssessment:
 
     plant: DrivePlant
     actual: ActualAssessment | None
-    disturbance: dict | None
+    disturbance: dict[str, DisturbanceMetrics] | None
     load_torque: float
     simulable: bool
-    checks: tuple = ()  # the spec's requirements on the actual loop (assessment.Check)
+    checks: tuple[Check, ...] = ()  # the spec's requirements on the actual loop
     torque_max: float | None = None  # the motor torque limit, N m (None: none given)
 
     @property
@@ -393,7 +404,7 @@ def assess_drive(
     controller: SpeedController,
     load_torque: float,
     ideal_stable: bool,
-    requirements=None,
+    requirements: Requirements | None = None,
     output: str = "load",
     torque_max: float | None = None,
 ) -> DriveAssessment:
@@ -404,7 +415,7 @@ def assess_drive(
     actual = None if plant.ideal else assess_actual(plant, controller, responses=simulable)
     stable = actual.margins.stable if actual is not None else ideal_stable
     disturbance = load_step_figures(plant, controller, load_torque) if stable and simulable else None
-    checks = ()
+    checks: tuple[Check, ...] = ()
     if actual is not None and requirements is not None:
         checks = tuple(loop_requirement_checks(requirements, getattr(actual, output), actual.margins))
     return DriveAssessment(plant, actual, disturbance, load_torque, simulable, checks, torque_max)
@@ -426,8 +437,8 @@ class RunMetrics:
     drive: StepMetrics | None
     motor_torque_peak: float
     saturated: bool
-    oscillation: dict
-    disturbance: dict | None
+    oscillation: dict[str, int | None]  # {load_crossings, drive_crossings}
+    disturbance: dict[str, DisturbanceMetrics] | None
     unsettled_at_load: float | None = None
 
 
@@ -451,7 +462,8 @@ def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
     # the samples before the load step, and from it: slices (views), not copies
     split = int(np.searchsorted(trace.t, trace.load_at_s)) if with_load and trace.load_at_s > 0 else trace.t.size
     before = slice(0, split)
-    steps, crossings = {}, {}
+    steps: dict[str, StepMetrics | None] = {}
+    crossings: dict[str, int | None] = {}
     for key, speed in (("load", trace.load_speed), ("drive", trace.motor_speed)):
         if scenario.reference != 0 and split > 2:
             m = sampled_step_metrics(trace.t[before], speed[before], scenario.reference)
@@ -462,7 +474,8 @@ def run_metrics(trace: Trace, scenario: Scenario) -> RunMetrics:
             )
         else:
             steps[key], crossings[f"{key}_crossings"] = None, None
-    disturbance = unsettled = None
+    disturbance: dict[str, DisturbanceMetrics] | None = None
+    unsettled: float | None = None
     if with_load:
         first = int(np.searchsorted(trace.t, trace.load_at_s))
         t = trace.t[first:] - trace.load_at_s
@@ -511,8 +524,12 @@ def run_scenario(
 
 # -- a column for sweeps: the load-step peak of many ideal designs at once -------------------
 def varied_load_step_peaks(
-    drive: DrivePlant, design, variations, load_torque: float, progress: Callable[[int, int], None] | None = None
-) -> list:
+    drive: DrivePlant,
+    design: TwoMassDesign,
+    variations: Sequence[Variation],
+    load_torque: float,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[float | None]:
     """max |w_l| after the load step for each varied plant (cdm vary), with the fixed physical
     controller and the losses, lag and delay of the drive as built; None where unstable.
     progress(done, total) is called after each variation."""
@@ -521,7 +538,7 @@ def varied_load_step_peaks(
         dataclasses.replace(drive, Jm=float(v.plant.Jm), Jl=float(v.plant.Jl), Ks=float(v.plant.Ks)) for v in variations
     ]
     stable = actual_stability(plants, controller)
-    peaks = []
+    peaks: list[float | None] = []
     for plant, v, ok in zip(plants, variations, stable):
         peaks.append(
             load_step_figures(plant, controller, load_torque)["load"].peak_deviation if v.stable and ok else None

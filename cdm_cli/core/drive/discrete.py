@@ -20,15 +20,23 @@ Crossings at the plant's poles and zeros on the unit circle (the images of
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from ...errors import CdmError, InfeasibleDesign
 from ..numerics.linalg import expm
 from ..response import SETTLING_BAND
-from .twomass import TwoMassDesign
+from .twomass import MipdGains, TwoMassDesign
+
+if TYPE_CHECKING:
+    from ..numerics.margins import Margins
+    from .assessment import Check, Requirements
+
+# (A, B, C, D) of a realization.
+StateSpace = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 Method = Literal["tustin", "zoh"]
 SAMPLES_PER_RESONANCE = 10  # advisable at least: w_r T <= 2 pi / 10
@@ -57,7 +65,7 @@ class SampledDesign:
     load: SampledMetrics
     drive: SampledMetrics
     warnings: tuple[str, ...]
-    checks: tuple = ()  # the spec's requirements on the sampled loop (assessment.Check)
+    checks: tuple[Check, ...] = ()  # the spec's requirements on the sampled loop
     degenerate: bool = False  # phase margin < 1 deg, or Ms or Mt > 100
 
     @property
@@ -81,7 +89,7 @@ def _zoh(a: np.ndarray, b: np.ndarray, sample_time: float) -> tuple[np.ndarray, 
     return exponential[:n, :n], exponential[:n, n:]
 
 
-def _controllable(num: np.ndarray, den: np.ndarray):
+def _controllable(num: Sequence[float] | np.ndarray, den: Sequence[float] | np.ndarray) -> StateSpace:
     """Controller canonical (A, B, C, D) of a proper num/den, as scipy.signal.tf2ss builds it."""
     num = np.atleast_1d(np.asarray(num, dtype=float))
     den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
@@ -98,7 +106,9 @@ def _controllable(num: np.ndarray, den: np.ndarray):
     return a, b, c, d
 
 
-def _discretize(num, den, sample_time: float, method: Method):
+def _discretize(
+    num: Sequence[float] | np.ndarray, den: Sequence[float] | np.ndarray, sample_time: float, method: Method
+) -> tuple[np.ndarray, np.ndarray]:
     """The sampled num/den: Tustin, s = (2/T)(z - 1)/(z + 1) substituted into the
     polynomials, or the zero-order hold of its canonical realization. Highest power first;
     the numerator without leading zeros."""
@@ -158,14 +168,17 @@ def _step_states(a: np.ndarray, b: np.ndarray, count: int) -> np.ndarray:
     if np.linalg.cond(vectors) < 1e8 and np.all(np.abs(values - 1.0) > 1e-12):
         weights = np.linalg.solve(vectors, b)
         k = np.arange(count)[:, None]
-        return (((values[None, :] ** k - 1.0) / (values - 1.0)[None, :]) * weights[None, :]) @ vectors.T
+        modal: np.ndarray = (((values[None, :] ** k - 1.0) / (values - 1.0)[None, :]) * weights[None, :]) @ vectors.T
+        return modal
     states = np.zeros((count, b.size))
     for i in range(1, count):
         states[i] = a @ states[i - 1] + b
     return states
 
 
-def _zoh_in_w(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time: float):
+def _zoh_in_w(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The zero-order-hold discretization of (a, b, c, d) as polynomials in w, z = (1 + w)/(1 - w).
 
     zI - Phi = ((I - Phi) + w (I + Phi)) / (1 - w), so G(z) = (1 - w) c (wI - A_w)^-1 B_w + d with
@@ -188,20 +201,30 @@ def _zoh_in_w(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time
     return np.polyadd(np.polymul([-1.0, 1.0], num), d * den), den
 
 
-def _controller_in_w(g, sample_time: float, method: Method):
+def _controller_in_w(g: MipdGains, sample_time: float, method: Method) -> tuple[np.ndarray, np.ndarray]:
     """C_y = (Kd s^2 + Kp s + Ki) / (s (Td s + 1)) in w: Tustin is s = (2/T) w exactly; ZOH by _zoh_in_w."""
     num, den = np.array([g.Kd, g.Kp, g.Ki]), np.polymul([1.0, 0.0], [g.Td, 1.0]) if g.Td else np.array([1.0, 0.0])
     if method == "tustin":
 
-        def scaled(p):
-            return p * (2.0 / sample_time) ** np.arange(p.size - 1, -1, -1)
+        def scaled(p: np.ndarray) -> np.ndarray:
+            in_w: np.ndarray = p * (2.0 / sample_time) ** np.arange(p.size - 1, -1, -1)
+            return in_w
 
         return scaled(num), scaled(den)
     a, b, c, d = _observable(np.concatenate((np.zeros(den.size - num.size), num)) if den.size > num.size else num, den)
     return _zoh_in_w(a, b, c, float(np.squeeze(d)), sample_time)
 
 
-def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float, method: Method, loop_at, controller_z):
+def _sampled_margins(
+    design: TwoMassDesign,
+    a_p: np.ndarray,
+    b_p: np.ndarray,
+    drive: np.ndarray,
+    sample_time: float,
+    method: Method,
+    loop_at: Callable[[np.ndarray], np.ndarray],
+    controller_z: Sequence[np.ndarray],
+) -> Margins:
     """Margins of L = C_y P on the unit circle, z = +-1 included, exactly in w (margins.sampled_margins);
     each crossing and peak is checked against L evaluated directly in z, and refused when they differ by
     more than 1e-6 plus the rounding error of the z-domain controller polynomials there."""
@@ -238,7 +261,7 @@ def _sampled_margins(design: TwoMassDesign, a_p, b_p, drive, sample_time: float,
     return margins
 
 
-def _plant_state_space(design: TwoMassDesign):
+def _plant_state_space(design: TwoMassDesign) -> tuple[np.ndarray, np.ndarray]:
     """The two-mass plant in its physical states [w_m, w_l, twist]: Jm w_m' = T - Ks twist,
     Jl w_l' = Ks twist, twist' = w_m - w_l; a well-conditioned realization of (9)."""
     p = design.plant
@@ -247,7 +270,7 @@ def _plant_state_space(design: TwoMassDesign):
     return a, b
 
 
-def _observable(numerator: np.ndarray, denominator: np.ndarray):
+def _observable(numerator: np.ndarray, denominator: np.ndarray) -> StateSpace:
     """Observable canonical (A, B, C, D) of numerator/denominator: A and C depend on the
     denominator only, so two inputs over one denominator share them."""
     a, b, c, d = _controllable(numerator, denominator)
@@ -255,7 +278,11 @@ def _observable(numerator: np.ndarray, denominator: np.ndarray):
 
 
 def sample_design(
-    design: TwoMassDesign, sample_time: float, method: Method = "tustin", requirements=None, output: str = "load"
+    design: TwoMassDesign,
+    sample_time: float,
+    method: Method = "tustin",
+    requirements: Requirements | None = None,
+    output: str = "load",
 ) -> SampledDesign:
     """Discretize the physical controller, close the loop with the exact ZOH plant, and check it."""
     plant, g = design.plant, design.physical_gains
@@ -269,7 +296,10 @@ def sample_design(
     br, ad_r = _discretize([g.Ki], controller_den, sample_time, method)
     br = br * (ad[0] / ad_r[0])  # the same denominator, scaled alike
     by, br, ad = by / ad[0], br / ad[0], ad / ad[0]
-    pad = lambda p: np.concatenate((np.zeros(ad.size - p.size), p))  # noqa: E731
+
+    def pad(p: np.ndarray) -> np.ndarray:
+        return np.concatenate((np.zeros(ad.size - p.size), p))
+
     a_c, b_y, c_c, d_y = _observable(pad(by), ad)
     _, b_r, _, d_r = _observable(pad(br), ad)
 
@@ -283,14 +313,15 @@ def sample_design(
     largest = float(np.max(np.abs(poles)))
     stable = largest < 1.0
 
-    def loop_at(w):
+    def loop_at(w: np.ndarray) -> np.ndarray:
         """L = C_y(z) P(z) on the unit circle: the plant by solving (zI - phi) x = gamma."""
         z = np.exp(1j * np.asarray(w, dtype=float) * sample_time)
         shape = np.shape(z)
         zf = np.atleast_1d(z).ravel()
         states = np.linalg.solve(zf[:, None, None] * np.eye(3) - phi, np.broadcast_to(gamma, (zf.size, 3, 1)))
         plant_z = states[:, 0, 0]
-        return (np.polyval(by, zf) / np.polyval(ad, zf) * plant_z).reshape(shape)
+        loop: np.ndarray = (np.polyval(by, zf) / np.polyval(ad, zf) * plant_z).reshape(shape)
+        return loop
 
     margins = _sampled_margins(design, a_p, b_p, drive, sample_time, method, loop_at, (by, ad))
     # At the edge the eigenvalues and the Routh test of the w-domain loop can disagree: not usable.

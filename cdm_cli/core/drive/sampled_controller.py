@@ -40,9 +40,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal, Union
 
 from ...errors import CdmError
+
+if TYPE_CHECKING:
+    from .twomass import MipdGains
 
 AntiWindup = Literal["clamp", "back-calculation", "none"]
 ANTI_WINDUP_MODES: tuple[str, ...] = ("clamp", "back-calculation", "none")
@@ -111,7 +114,7 @@ class Assign:
 @dataclass(frozen=True)
 class When:
     condition: Expr
-    body: tuple
+    body: tuple[Statement, ...]
 
 
 @dataclass(frozen=True)
@@ -131,18 +134,21 @@ class StateField:
 class Program:
     constants: tuple[Constant, ...]
     state: tuple[StateField, ...]
-    body: tuple  # Let, Assign, When; the last value named `torque` is returned
+    body: tuple[Statement, ...]  # the last value named `torque` is returned
 
 
-def _add(a, b):
+Statement = Union[Let, Assign, When]
+
+
+def _add(a: Expr, b: Expr) -> Op:
     return Op("+", a, b)
 
 
-def _sub(a, b):
+def _sub(a: Expr, b: Expr) -> Op:
     return Op("-", a, b)
 
 
-def _mul(a, b):
+def _mul(a: Expr, b: Expr) -> Op:
     return Op("*", a, b)
 
 
@@ -160,7 +166,7 @@ class SampledController:
     anti_windup: str = "clamp"
     tracking_time_s: float | None = None  # back-calculation only; None: the default
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.anti_windup not in ANTI_WINDUP_MODES:
             raise CdmError(f"anti-windup {self.anti_windup!r}: expected one of {', '.join(ANTI_WINDUP_MODES)}")
         if self.Td == 0 and self.Kd != 0:
@@ -172,7 +178,7 @@ class SampledController:
     @classmethod
     def from_gains(
         cls,
-        gains,
+        gains: MipdGains,
         sample_time_s: float,
         torque_max: float | None = None,
         anti_windup: str = "clamp",
@@ -250,10 +256,13 @@ class SampledController:
     def program(self) -> Program:
         """The step: inputs `reference`, `motor_speed`; returns `torque` (module docstring)."""
         r, y = Ref("reference"), Ref("motor_speed")
-        s = lambda name: Ref(name, state=True)  # noqa: E731
+
+        def s(name: str) -> Ref:
+            return Ref(name, state=True)
+
         k = Ref
         clamp = self.limited and self.anti_windup == "clamp"
-        body: list = [Let("e", _sub(r, y))]
+        body: list[Statement] = [Let("e", _sub(r, y))]
         # J = I - Kp r is kept instead of I: near the reference I ~ Kp r, and the increments of a
         # large I are lost in float; J stays near the load torque. The reference change moves it.
         moved = _sub(s("integral"), _mul(k("kp"), _sub(r, s("reference"))))
@@ -263,7 +272,7 @@ class SampledController:
             integral = _add(integral, _mul(k("k_track"), _sub(s("torque"), s("command"))))
         body.append(Let("integral", integral, reassigned=clamp))
 
-        def command_of() -> list:
+        def command_of() -> list[tuple[str, Expr]]:
             w = _add(Ref("integral"), _mul(k("kp"), Ref("e")))
             if not self.filtered:
                 return [("u", w)]

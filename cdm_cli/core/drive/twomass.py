@@ -14,10 +14,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Union, overload
 
 import numpy as np
 
 from ...errors import InfeasibleDesign, VerificationError
+from ..numerics.arrays import Coefficients
 from ..poly.ratios import characteristic_ratios, coefficients_from_ratios
 
 NOMINAL_GAMMA = (2.5, 2.0, 2.0, 2.0)  # eq. (7)
@@ -25,7 +27,15 @@ ASSIGNMENT_TOLERANCE = 1e-9
 ROUNDING_LIMIT = 1e-3  # relative: rebuilt ratios that rounding may move further are refused
 
 
-def _plain(value):
+# A number, or an array of numbers for a family of plants (the functions below work elementwise).
+Elementwise = Union[float, np.ndarray]
+
+
+@overload
+def _plain(value: float) -> float: ...
+@overload
+def _plain(value: np.ndarray) -> float | np.ndarray: ...
+def _plain(value: Elementwise) -> Elementwise:
     """A Python float for a scalar, the array itself for a family."""
     return float(value) if np.ndim(value) == 0 else value
 
@@ -146,7 +156,7 @@ def tau_limits(gamma: Sequence[float]) -> tuple[float, float]:
     return math.sqrt(scale * rho / (1.0 + root)), math.sqrt(scale * (1.0 + root))
 
 
-def tau_roots_unchecked(q, gamma: Sequence[float]):
+def tau_roots_unchecked(q: Elementwise, gamma: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     """The roots tau1 >= tau2 of (32), elementwise over q; NaN where q < the bound.
 
     tau^2 = q g4 g3^2 g2^2 g1^2 (1 +- sqrt(1 - b/q)) / 2 with b = q_lower_bound;
@@ -185,12 +195,16 @@ def tau_roots(q: float, gamma: Sequence[float]) -> tuple[float, float]:
     return float(tau1), float(tau2)
 
 
-def admissible(tau, tau_min: float, tau_max: float):
+def admissible(tau: Elementwise, tau_min: float, tau_max: float) -> bool | np.ndarray:
     """a_0 > 0 in (29): tau strictly inside (tau_min, tau_max); elementwise."""
     return (tau_min < tau) & (tau < tau_max)
 
 
-def a0_from_tau(q, tau, gamma: Sequence[float]):
+@overload
+def a0_from_tau(q: float, tau: float, gamma: Sequence[float]) -> float: ...
+@overload
+def a0_from_tau(q: Elementwise, tau: Elementwise, gamma: Sequence[float]) -> Elementwise: ...
+def a0_from_tau(q: Elementwise, tau: Elementwise, gamma: Sequence[float]) -> Elementwise:
     """a_0 of (29), a_0 = (1 - q) / (tau^2/g1 - tau^4/(g3 g2^2 g1^3) - 1); elementwise.
 
     Only gamma_1..gamma_3 enter, so it also serves m-IPD with gamma_4 free."""
@@ -210,11 +224,12 @@ def characteristic_coefficients_rows(q: np.ndarray, tau: np.ndarray, gamma: Sequ
     """
     unit = coefficients_from_ratios(gamma, 1.0, 1.0)  # u5..u0
     powers = np.arange(unit.size - 1, -1, -1)
-    a0 = a0_from_tau(q, tau, gamma)
-    return a0[:, None] * unit[None, :] * tau[:, None] ** powers[None, :]
+    a0 = np.asarray(a0_from_tau(q, tau, gamma))
+    rows: np.ndarray = a0[:, None] * unit[None, :] * tau[:, None] ** powers[None, :]
+    return rows
 
 
-def gains_from_coefficients(coefficients: Sequence[float], q: float) -> MipdGains:
+def gains_from_coefficients(coefficients: Coefficients, q: float) -> MipdGains:
     """Solve (26) for the normalized gains.
 
     Rows 1, 2, 5 and 6 of (26) give K_i* = a0, K_p* = a1, K_d* = a4 - q and
@@ -223,7 +238,8 @@ def gains_from_coefficients(coefficients: Sequence[float], q: float) -> MipdGain
     """
     a = np.asarray(coefficients, dtype=float)
     a5, a4, a1, a0 = a[..., 0], a[..., 1], a[..., 4], a[..., 5]
-    return MipdGains(Kp=_plain(a1), Ki=_plain(a0), Kd=_plain(a4 - q), Td=_plain(a5 / q))
+    # Rows of coefficients (a family) give arrays of gains; MipdGains holds those too.
+    return MipdGains(Kp=_plain(a1), Ki=_plain(a0), Kd=_plain(a4 - q), Td=_plain(a5 / q))  # type: ignore[arg-type]
 
 
 def physical_gains(gains: MipdGains, plant: TwoMassPlant) -> MipdGains:
@@ -237,7 +253,7 @@ def physical_gains(gains: MipdGains, plant: TwoMassPlant) -> MipdGains:
     )
 
 
-def loop_polynomial_rows(q, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
+def loop_polynomial_rows(q: Elementwise, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
     """Numerators and denominators of the normalized loop (35), one row per q (q and the gains
     numbers or arrays), highest power first:
 
@@ -253,10 +269,10 @@ def loop_polynomial_rows(q, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
     return numerator, denominator
 
 
-def closed_loop_rows(q, gains: MipdGains) -> np.ndarray:
+def closed_loop_rows(q: Elementwise, gains: MipdGains) -> np.ndarray:
     """Characteristic polynomials (19) per row: numerator + denominator of (35), all of width 6."""
     numerator, denominator = loop_polynomial_rows(q, gains)
-    closed = denominator.copy()
+    closed: np.ndarray = denominator.copy()
     closed[:, 1:] += numerator
     return closed
 
@@ -269,7 +285,8 @@ def loop_polynomials(q: float, gains: MipdGains) -> tuple[np.ndarray, np.ndarray
 
 def closed_loop_polynomial(q: float, gains: MipdGains) -> np.ndarray:
     """Characteristic polynomial of (19) of one plant, leading zeros dropped (IP, I-PD: Td = 0 lowers the degree)."""
-    return np.trim_zeros(closed_loop_rows(q, gains)[0], "f")
+    closed: np.ndarray = np.trim_zeros(closed_loop_rows(q, gains)[0], "f")
+    return closed
 
 
 def output_numerators(gains: MipdGains) -> dict[str, np.ndarray]:
@@ -302,7 +319,7 @@ def _choose_tau(q: float, gamma: Sequence[float]) -> TauChoice:
     )
 
 
-def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau):
+def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau: Elementwise) -> Elementwise:
     """Largest relative error of the ratios and tau of closed-loop polynomials (one per row,
     or a single one) against the assignment."""
     rows = np.atleast_2d(closed_high_first)
@@ -317,16 +334,17 @@ def assignment_error(closed_high_first: np.ndarray, gamma: Sequence[float], tau)
     return error if np.ndim(closed_high_first) == 2 else float(error[0])
 
 
-def rounding_condition(closed_high_first: np.ndarray, magnitude_high_first: np.ndarray):
+def rounding_condition(closed_high_first: np.ndarray, magnitude_high_first: np.ndarray) -> Elementwise:
     """max_k (sum of |terms| of a_k) / |a_k|: how much rounding the rebuilt coefficients can carry.
 
     Near q = 1 every a_k shrinks like 1 - q while a_4 = q + K_d* still adds terms of size q,
     so the rebuilt loop can only be as exact as eps times this ratio.
     """
-    return np.max(np.abs(magnitude_high_first) / np.abs(closed_high_first), axis=-1)
+    condition: Elementwise = np.max(np.abs(magnitude_high_first) / np.abs(closed_high_first), axis=-1)
+    return condition
 
 
-def check_assignment(error, condition, context: str) -> None:
+def check_assignment(error: Elementwise, condition: Elementwise, context: str) -> None:
     """Raise VerificationError when the error exceeds 1e-9 and the rounding bound of the
     rebuilt loop: that can only mean a bug in the design equations. InfeasibleDesign first when
     that bound itself passes ROUNDING_LIMIT (a coefficient of (19) cancels to nothing, as

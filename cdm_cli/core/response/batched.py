@@ -34,7 +34,7 @@ def step_metrics(num: Coefficients, den: Coefficients) -> StepMetrics | None:
 
 
 def step_samples(
-    num: Sequence[float], den: Sequence[float], end: float | None = None, points: int = 800
+    num: Coefficients, den: Coefficients, end: float | None = None, points: int = 800
 ) -> tuple[np.ndarray, np.ndarray]:
     """(t, y) of the exact step response on a uniform grid, for pictures.
 
