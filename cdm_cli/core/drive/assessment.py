@@ -95,14 +95,15 @@ def is_degenerate(phase_margin_deg: float | None, ms: float | None, mt: float | 
     return bool(pm_small or any(not m <= DEGENERATE_PEAK for m in peaks))
 
 
-def degenerate_rows(phase_margin_deg, ms, mt, stable):
+def degenerate_rows(phase_margin_deg: np.ndarray, ms: np.ndarray, mt: np.ndarray, stable: np.ndarray) -> np.ndarray:
     """is_degenerate row by row (arrays; NaN where a row has no design): only stable rows count."""
     import numpy as np
 
     with np.errstate(invalid="ignore"):
         small = np.abs(phase_margin_deg) < DEGENERATE_PHASE_MARGIN_DEG
         peaks = (ms > DEGENERATE_PEAK) | (mt > DEGENERATE_PEAK)
-    return np.asarray(stable, bool) & (small | peaks)
+    degenerate: np.ndarray = np.asarray(stable, bool) & (small | peaks)
+    return degenerate
 
 
 def degenerate_note(phase_margin_deg: float | None, ms: float | None, mt: float | None, cause: str) -> str:
@@ -153,7 +154,7 @@ def plant_warnings(plant: TwoMassPlant) -> list[str]:
 def physical_margins(margins: Margins, omega_a: float) -> Margins:
     """Margins of the normalized loop with their frequencies in rad/s: normalized ones times w_a."""
 
-    def scale(w):
+    def scale(w: float | None) -> float | None:
         return None if w is None else w * omega_a
 
     return dataclasses.replace(

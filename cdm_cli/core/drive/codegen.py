@@ -14,10 +14,25 @@ letters, digits, spaces and harmless punctuation and writes every other characte
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 from ...errors import CdmError
-from .sampled_controller import Assign, Choose, Let, Negate, Num, Op, Program, Ref, SampledController, When
+from .sampled_controller import (
+    Assign,
+    Choose,
+    Expr,
+    Let,
+    Negate,
+    Num,
+    Op,
+    Program,
+    Ref,
+    SampledController,
+    Statement,
+    When,
+)
 
 _SAFE = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 -_.,:;()+=[]{}#@!$%&'^~|<>/")
 PREFIX_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,39}")
@@ -74,8 +89,8 @@ def _literal(value: float, single: bool) -> str:
     return text + "f" if single else text
 
 
-def _render(expr, language: str, constants: set, single: bool) -> str:
-    def go(e) -> str:
+def _render(expr: Expr, language: str, constants: set[str], single: bool) -> str:
+    def go(e: Expr) -> str:
         if isinstance(e, Ref):
             if e.state:
                 return f"s->{e.name}" if language == "c" else f"self.{e.name}"
@@ -96,7 +111,7 @@ def _render(expr, language: str, constants: set, single: bool) -> str:
     return go(expr)
 
 
-def _statements(body, language: str, constants: set, single: bool, indent: str) -> list[str]:
+def _statements(body: Sequence[Statement], language: str, constants: set[str], single: bool, indent: str) -> list[str]:
     real = "float" if single else "double"
     lines = []
     for item in body:
@@ -271,13 +286,21 @@ def python_module(controller: SampledController, provenance: Provenance) -> str:
     return "\n".join(lines)
 
 
-def python_controller(controller: SampledController):
+class ExportedController(Protocol):
+    """The Controller class of `python_module`."""
+
+    def reset(self) -> None: ...
+    def step(self, reference: float, motor_speed: float) -> float: ...
+
+
+def python_controller(controller: SampledController) -> ExportedController:
     """An instance of the Controller class of `python_module`, compiled in memory: the controller
     `cdm simulate --sample-time` runs is the one `cdm export --language python` writes."""
     provenance = Provenance(None, "", "", "", 0, "")
-    namespace: dict = {"__name__": "cdm_exported_controller"}
+    namespace: dict[str, Any] = {"__name__": "cdm_exported_controller"}  # the globals of exec'd code
     exec(compile(python_module(controller, provenance), "<cdm export>", "exec"), namespace)  # noqa: S102
-    return namespace["Controller"]()
+    exported: ExportedController = namespace["Controller"]()
+    return exported
 
 
 HEADER_NAME = re.compile(r"[A-Za-z0-9_.-]{1,100}\.h")

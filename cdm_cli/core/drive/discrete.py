@@ -22,18 +22,32 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
 from ...errors import CdmError, InfeasibleDesign
 from ..numerics.linalg import expm
 from ..response import SETTLING_BAND
-from .twomass import MipdGains, TwoMassDesign
+from .twomass import TwoMassDesign
 
 if TYPE_CHECKING:
     from ..numerics.margins import Margins
     from .assessment import Check, Requirements
+
+
+class Gains(Protocol):
+    """The physical gains of an m-IPD controller (MipdGains, SampledController)."""
+
+    @property
+    def Kp(self) -> float: ...
+    @property
+    def Ki(self) -> float: ...
+    @property
+    def Kd(self) -> float: ...
+    @property
+    def Td(self) -> float: ...
+
 
 # (A, B, C, D) of a realization.
 StateSpace = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -201,7 +215,7 @@ def _zoh_in_w(
     return np.polyadd(np.polymul([-1.0, 1.0], num), d * den), den
 
 
-def _controller_in_w(g: MipdGains, sample_time: float, method: Method) -> tuple[np.ndarray, np.ndarray]:
+def _controller_in_w(g: Gains, sample_time: float, method: Method) -> tuple[np.ndarray, np.ndarray]:
     """C_y = (Kd s^2 + Kp s + Ki) / (s (Td s + 1)) in w: Tustin is s = (2/T) w exactly; ZOH by _zoh_in_w."""
     num, den = np.array([g.Kd, g.Kp, g.Ki]), np.polymul([1.0, 0.0], [g.Td, 1.0]) if g.Td else np.array([1.0, 0.0])
     if method == "tustin":

@@ -35,7 +35,7 @@ assigned value again.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +44,7 @@ from ...errors import InfeasibleDesign
 from ..poly.ratios import coefficients_from_ratios
 from .twomass import (
     NOMINAL_GAMMA,
+    Elementwise,
     MipdGains,
     TauChoice,
     TwoMassDesign,
@@ -122,7 +123,12 @@ RATIO_COUNT = {"m-ipd": 4, "i-pd": 3, "ip": 2}
 
 
 def _finish(
-    plant: TwoMassPlant, gamma, tau: TauChoice, gains: MipdGains, controller: str, free: tuple[str, ...] = ()
+    plant: TwoMassPlant,
+    gamma: Sequence[float],
+    tau: TauChoice,
+    gains: MipdGains,
+    controller: str,
+    free: tuple[str, ...] = (),
 ) -> TwoMassDesign:
     closed = closed_loop_polynomial(plant.q, gains)
     error = verify_assignment(plant.q, gains, gamma, tau.value)
@@ -173,7 +179,7 @@ def design_ipd(plant: TwoMassPlant, gamma: Sequence[float]) -> TwoMassDesign:
     return _finish(plant, gamma, _forced(tau, "I-PD: a3 = a1 forces tau = gamma_1 sqrt(gamma_2)"), gains, "i-pd")
 
 
-def gamma4_for_tau(q, tau, gamma3: Sequence[float]):
+def gamma4_for_tau(q: Elementwise, tau: Elementwise, gamma3: Sequence[float]) -> Elementwise:
     """gamma_4 that (28) requires for tau, elementwise (module docstring)."""
     g1, g2, g3 = gamma3
     return tau**4 / (q * g3**2 * g2**2 * g1**2 * (tau**2 - g2 * g1**2))
@@ -245,7 +251,7 @@ class Reachable:
         return parts + (f"; between them {gaps}" if gaps else "")
 
 
-def _stability_edge(stable_at, inside: float, outside: float) -> float:
+def _stability_edge(stable_at: Callable[[float], bool], inside: float, outside: float) -> float:
     """The stable side of the stability boundary between two tau, by bisection to 1e-9 relative."""
     while abs(outside - inside) > 1e-9 * abs(inside):
         middle = 0.5 * (inside + outside)
@@ -283,17 +289,19 @@ def reachable_rise_times(
         return is_hurwitz(closed_loop_polynomial(plant.q, design_mipd_free_gamma4(plant, gamma3, tau).gains))
 
     stable = np.isfinite(rises)
-    intervals, gaps, gamma4 = [], [], []
+    intervals: list[tuple[float, float]] = []
+    gaps: list[tuple[float, float]] = []
+    gamma4: list[tuple[float, float]] = []
     edges = np.nonzero(np.diff(stable.astype(int)))[0]
     bounds = np.concatenate(([0], edges + 1, [taus.size]))
     for first, end in zip(bounds[:-1], bounds[1:]):
         if stable[first]:
-            values = list(rises[first:end])
+            run = list(rises[first:end])
             for inside, outside in ((first, first - 1), (end - 1, end)):
                 if 0 <= outside < taus.size:  # refine toward the unstable neighbour
                     edge = _stability_edge(stable_at, taus[inside], taus[outside])
-                    values.append(_rise_time_near_edge(plant, gamma3, edge, taus[inside], output))
-            values = np.array(values)
+                    run.append(_rise_time_near_edge(plant, gamma3, edge, taus[inside], output))
+            values = np.array(run)
             values = values[np.isfinite(values)]
             intervals.append((float(values.min()) / plant.omega_a, float(values.max()) / plant.omega_a))
         elif first > 0 and end < taus.size:
@@ -356,7 +364,7 @@ def design_two_mass(
     free: Sequence[str] = (),
     rise_time_s: float | None = None,
     output: str = "load",
-):
+) -> tuple[TwoMassDesign, Reachable | None]:
     """Dispatch on the family; returns (design, Reachable or None). Plants and ratios that leave
     floating point, and designs whose numbers do, are InfeasibleDesign (exit 3)."""
     from .assessment import plant_warnings
@@ -384,7 +392,7 @@ def _design_two_mass(
     free: Sequence[str],
     rise_time_s: float | None,
     output: str,
-):
+) -> tuple[TwoMassDesign, Reachable | None]:
     from .twomass import design_mipd
 
     if controller == "ip":

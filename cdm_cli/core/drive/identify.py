@@ -26,8 +26,9 @@ by the data, and the fit refuses it rather than print it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 
@@ -139,7 +140,8 @@ class DriveFit:
 
     def value(self, name: str) -> float:
         """A parameter (PARAMETERS) or a derived quantity (omega_a, omega_r, q)."""
-        return getattr(self, name) if name in ("omega_a", "omega_r", "q") else getattr(self.plant, name)
+        value: float = getattr(self, name) if name in ("omega_a", "omega_r", "q") else getattr(self.plant, name)
+        return value
 
 
 def _plant(values: Mapping[str, float]) -> DrivePlant:
@@ -285,7 +287,7 @@ def residual_correlation(residual: np.ndarray) -> float:
     return sum(float(p[:-1] @ p[1:]) for p in parts) / energy if energy > 0 else 0.0
 
 
-def central_jacobian(function, x: np.ndarray, step: float = 1e-6) -> np.ndarray:
+def central_jacobian(function: Callable[[np.ndarray], np.ndarray], x: np.ndarray, step: float = 1e-6) -> np.ndarray:
     """d function/dx by central differences: O(step^2) error, about 1e-12 here in log parameters."""
     columns = []
     for i in range(len(x)):
@@ -310,7 +312,8 @@ def _covariance(jacobian: np.ndarray, residual: np.ndarray, inflation: float) ->
         seen = scale > 0
         if np.any(seen):
             cov[np.ix_(seen, seen)] = _covariance(jacobian[:, seen], residual, inflation) / variance
-        return variance * cov
+        partial: np.ndarray = variance * cov
+        return partial
     unit = jacobian / scale
     eigenvalues, vectors = np.linalg.eigh(np.einsum("ki,kj->ij", unit, unit))
     keep = eigenvalues > 1e-14 * eigenvalues[-1]
@@ -322,7 +325,8 @@ def _covariance(jacobian: np.ndarray, residual: np.ndarray, inflation: float) ->
     if not np.all(keep):
         touched = np.any(np.abs(vectors[:, ~keep]) > 1e-9, axis=1)
         cov[np.ix_(touched, touched)] = np.inf
-    return variance * cov / np.outer(scale, scale)
+    covariance: np.ndarray = variance * cov / np.outer(scale, scale)
+    return covariance
 
 
 def _derived_gradients(values: Mapping[str, float]) -> dict[str, dict[str, float]]:
@@ -362,7 +366,11 @@ def _relative_sigma(values: dict[str, float], fitted: tuple[str, ...], covarianc
 
 
 def fit_drive(
-    omega, response, with_lag: bool = False, with_delay: bool = False, fixed: Mapping[str, float] | None = None
+    omega: Sequence[float] | np.ndarray,
+    response: Sequence[complex] | np.ndarray,
+    with_lag: bool = False,
+    with_delay: bool = False,
+    fixed: Mapping[str, float] | None = None,
 ) -> DriveFit:
     """Identify the damped two-mass drive from its frequency response.
 
@@ -456,7 +464,16 @@ def fit_drive(
     return result
 
 
-def _local_misfit(omega: np.ndarray, log_magnitude: np.ndarray, phase: np.ndarray) -> dict[str, float]:
+class _LocalMisfit(TypedDict):
+    """The local-misfit fields of DriveFit."""
+
+    local_error_db: float
+    local_error_deg: float
+    local_error_frequency_rad_s: float
+    band_rad_s: tuple[float, float]
+
+
+def _local_misfit(omega: np.ndarray, log_magnitude: np.ndarray, phase: np.ndarray) -> _LocalMisfit:
     """The largest running mean of |residual| over LOCAL_WINDOW points, in dB and deg, and where the
     larger of the two (relative to its limit) lies."""
     window = min(LOCAL_WINDOW, len(omega))
@@ -547,7 +564,9 @@ class FitCurves:
     residual_deg: np.ndarray
 
 
-def fit_curves(fit: DriveFit, omega, response) -> FitCurves:
+def fit_curves(
+    fit: DriveFit, omega: Sequence[float] | np.ndarray, response: Sequence[complex] | np.ndarray
+) -> FitCurves:
     """The curves behind a Bode comparison of `fit` with the measurement it came from."""
     omega = np.asarray(omega, dtype=float)
     response = np.asarray(response, dtype=complex)

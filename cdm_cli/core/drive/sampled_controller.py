@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, Union
+from typing import TYPE_CHECKING, Literal
 
 from ...errors import CdmError
 
@@ -137,7 +137,7 @@ class Program:
     body: tuple[Statement, ...]  # the last value named `torque` is returned
 
 
-Statement = Union[Let, Assign, When]
+Statement = Let | Assign | When
 
 
 def _add(a: Expr, b: Expr) -> Op:

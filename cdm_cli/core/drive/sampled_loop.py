@@ -26,7 +26,9 @@ core.drive.sampled_simulation, with the metrics of core.drive.as_built_response.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +39,9 @@ from ..response import StepMetrics
 from .as_built import DrivePlant
 from .sampled_controller import SampledController
 from .sampled_simulation import drive_state_space, linear_loop_matrix, sampled_plant
+
+if TYPE_CHECKING:
+    from .as_built_response import DisturbanceMetrics
 
 _CHECK = 1e-6  # relative agreement of L in w and in z at each crossing and peak
 _MAX_SAMPLES = 400_000
@@ -55,7 +60,7 @@ class SampledActual:
     delay_margin_s: float | None
     load: StepMetrics | None
     drive: StepMetrics | None
-    disturbance: dict | None  # {"load", "drive"}: DisturbanceMetrics of the load-torque step
+    disturbance: dict[str, DisturbanceMetrics] | None  # {"load", "drive"}: after the load-torque step
     load_torque: float
     warnings: tuple[str, ...] = ()
 
@@ -82,7 +87,9 @@ def _plant_in_w(plant: DrivePlant, sample_time: float) -> tuple[np.ndarray, np.n
     return np.polyadd(np.polymul([-1.0, 1.0], num), d_p * den), den
 
 
-def loop_in_w(plant: DrivePlant, controller: SampledController, computation_delay: int):
+def loop_in_w(
+    plant: DrivePlant, controller: SampledController, computation_delay: int
+) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of L in w, highest power first."""
     from .discrete import _controller_in_w
 
@@ -100,7 +107,12 @@ def loop_in_w(plant: DrivePlant, controller: SampledController, computation_dela
     return (np.polymul(np.polymul(c_num, plant_num), delay_num), np.polymul(np.polymul(c_den, plant_den), delay_den))
 
 
-def loop_in_z(plant: DrivePlant, controller: SampledController, computation_delay: int, omega) -> np.ndarray:
+def loop_in_z(
+    plant: DrivePlant,
+    controller: SampledController,
+    computation_delay: int,
+    omega: Sequence[float] | np.ndarray | float,
+) -> np.ndarray:
     """L(e^(j w T)) evaluated directly: the plant by solving (zI - Phi) x = Gamma, C_y by Tustin."""
     T = controller.sample_time_s
     model = sampled_plant(plant, T)
@@ -113,10 +125,11 @@ def loop_in_z(plant: DrivePlant, controller: SampledController, computation_dela
     s = 2.0 / T * (z - 1.0) / (z + 1.0)
     c = controller
     feedback = (c.Kd * s**2 + c.Kp * s + c.Ki) / (s * (c.Td * s + 1.0))
-    return feedback * measured * z ** (-(model.lag + computation_delay))
+    loop: np.ndarray = feedback * measured * z ** (-(model.lag + computation_delay))
+    return loop
 
 
-def _checked_margins(plant, controller, computation_delay) -> Margins:
+def _checked_margins(plant: DrivePlant, controller: SampledController, computation_delay: int) -> Margins:
     from ..numerics.margins import sampled_margins
 
     T = controller.sample_time_s

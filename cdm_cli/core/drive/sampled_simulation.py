@@ -166,7 +166,18 @@ def simulate_sampled(
     return _trace(plant, controller, states, measured, command, applied, r, load_torque, load_index, nc)
 
 
-def _trace(plant, controller, states, measured, command, applied, r, load_torque, load_index, nc) -> SampledTrace:
+def _trace(
+    plant: DrivePlant,
+    controller: SampledController,
+    states: np.ndarray,
+    measured: np.ndarray,
+    command: np.ndarray,
+    applied: np.ndarray,
+    r: float,
+    load_torque: float,
+    load_index: int,
+    nc: int,
+) -> SampledTrace:
     T = controller.sample_time_s
     count = states.shape[0]
     with np.errstate(over="ignore", invalid="ignore"):

@@ -20,9 +20,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ...errors import InfeasibleDesign
-from ..numerics.margins import loop_margins_rows
+from ..numerics.margins import MarginRows, loop_margins_rows
 from ..poly.ratios import coefficients_from_ratios
 from ..response import StepResponse, family_peaks, family_step_metrics
+from ..response.scalar import StepMetricRows
 from .twomass import (
     NEGLIGIBLE_LOAD,
     MipdGains,
@@ -88,7 +89,8 @@ class SweepResult:
         """Per row: stable, but |phase margin| under 1 deg or Ms or Mt over 100 (assessment.is_degenerate)."""
         from .assessment import degenerate_rows
 
-        return degenerate_rows(self.phase_margin_deg, self.ms, self.mt, self.stable)
+        degenerate: np.ndarray = degenerate_rows(self.phase_margin_deg, self.ms, self.mt, self.stable)
+        return degenerate
 
 
 def _family_q(plants: TwoMassPlant) -> np.ndarray:
@@ -97,7 +99,9 @@ def _family_q(plants: TwoMassPlant) -> np.ndarray:
     return np.array(np.broadcast_to(np.asarray(plants.q, dtype=float), shape or (1,)), dtype=float)
 
 
-def _feasibility(plants: TwoMassPlant, gamma: tuple[float, ...]):
+def _feasibility(
+    plants: TwoMassPlant, gamma: tuple[float, ...]
+) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """q, tau_min, tau_max, tau1, tau2, the root chosen and feasibility per member (closed forms)."""
     q = _family_q(plants)
     try:
@@ -110,8 +114,8 @@ def _feasibility(plants: TwoMassPlant, gamma: tuple[float, ...]):
     feasible = (chosen > 0) & (1.0 - q > NEGLIGIBLE_LOAD)  # as require_two_masses
     # As families.check_numeric_range: plants whose w_a or w_r leave floating point have no design.
     with np.errstate(all="ignore"):
-        for value in (plants.omega_a, plants.omega_r):
-            value = np.broadcast_to(np.asarray(value, dtype=float), q.shape)
+        for frequency in (plants.omega_a, plants.omega_r):
+            value = np.broadcast_to(np.asarray(frequency, dtype=float), q.shape)
             feasible &= np.isfinite(value) & (value >= np.finfo(float).tiny)
     return q, tau_min, tau_max, tau1, tau2, chosen, feasible
 
@@ -124,11 +128,13 @@ def any_feasible(plants: TwoMassPlant, gamma: Sequence[float]) -> bool:
 def _part(plants: TwoMassPlant, size: int, part: slice) -> TwoMassPlant:
     """The members `part` of a family of `size` plants."""
 
-    def cut(value):
-        value = np.asarray(value)
-        return np.broadcast_to(value, (size,))[part].copy() if value.ndim else value
+    def cut(field: float) -> np.ndarray:
+        value = np.asarray(field)
+        members: np.ndarray = np.broadcast_to(value, (size,))[part].copy() if value.ndim else value
+        return members
 
-    return replace(plants, Jm=cut(plants.Jm), Jl=cut(plants.Jl), Ks=cut(plants.Ks))
+    # A family's fields are arrays, which TwoMassPlant holds too (its docstring).
+    return replace(plants, Jm=cut(plants.Jm), Jl=cut(plants.Jl), Ks=cut(plants.Ks))  # type: ignore[arg-type]
 
 
 def sweep_blocks(
@@ -192,7 +198,7 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress 
         unit = StepResponse([1.0], coefficients_from_ratios(gamma, 1.0, 1.0))
         load = family_step_metrics(unit, [0.0])
 
-        def checks(part: slice):
+        def checks(part: slice) -> tuple[slice, MarginRows, StepMetricRows]:
             return (
                 part,
                 loop_margins_rows(numerator[part], denominator[part], with_poles=False),
@@ -225,7 +231,7 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress 
                 done += rows.size
                 if progress:
                     progress(done, index.size)
-    normalized = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])
+    normalized = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])  # type: ignore[arg-type]  # a family's gains: arrays
     unstable = ~stable
     for name in ("load_rise", "load_settle", "load_over", "drive_rise", "drive_settle", "drive_over"):
         columns[name][unstable] = np.nan

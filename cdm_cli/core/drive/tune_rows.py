@@ -34,7 +34,7 @@ import numpy as np
 
 from ..numerics.margins import loop_margins_rows
 from ..poly import polybatch as pb
-from ..response import step_metrics_rows
+from ..response import StepMetrics, step_metrics_rows
 from .as_built import DrivePlant
 from .as_built_loop import SpeedController, delayed_margin_rows
 from .as_built_response import normalize
@@ -117,7 +117,8 @@ def _polished_max(values: np.ndarray, w: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         offset = np.where(curvature < 0, 0.5 * (y0 - y2) / curvature, 0.0)
         polished = y1 - 0.25 * (y0 - y2) * offset
-    return np.maximum(np.max(values, axis=1), np.where(np.isfinite(polished), polished, -np.inf))
+    maxima: np.ndarray = np.maximum(np.max(values, axis=1), np.where(np.isfinite(polished), polished, -np.inf))
+    return maxima
 
 
 def _ascending(p: np.ndarray, rows: int) -> np.ndarray:
@@ -132,7 +133,7 @@ def _step_rows(
     denominator: np.ndarray,
     rows: np.ndarray,
     delay: float,
-) -> dict:
+) -> dict[str, list[StepMetrics | None]]:
     """Reference-step metrics of the load and the drive speed of the given rows (module docstring),
     {"load": [...], "drive": [...]} in the order of rows; numerator, denominator: of the loop, ascending."""
     p_num, p_den = pade(delay) if delay > 0 else (np.array([1.0]), np.array([1.0]))
@@ -141,8 +142,8 @@ def _step_rows(
     phi = pb.polyadd(pb.polymul(denominator[rows], pade_den), pb.polymul(numerator[rows], _ascending(p_num, count)))
     reference = np.column_stack(
         (
-            np.broadcast_to(ctrl.ki, rows.size) if np.ndim(ctrl.ki) == 0 else ctrl.ki[rows],
-            np.broadcast_to(ctrl.kr, rows.size) if np.ndim(ctrl.kr) == 0 else ctrl.kr[rows],
+            np.broadcast_to(ctrl.ki, rows.size) if np.ndim(ctrl.ki) == 0 else np.asarray(ctrl.ki)[rows],
+            np.broadcast_to(ctrl.kr, rows.size) if np.ndim(ctrl.kr) == 0 else np.asarray(ctrl.kr)[rows],
         )
     )
     high_first = phi[:, ::-1]
@@ -168,7 +169,7 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
         name: np.broadcast_to(np.asarray(getattr(ctrl, name), dtype=float), (count,))
         for name in ("ki", "kp", "kd", "Td", "kr")
     }
-    ctrl = SpeedController(**gains)
+    ctrl = SpeedController(**gains)  # type: ignore[arg-type]  # one controller per row: array gains
     # L_r = b_y N_d / (s (Td s + 1) D (T s + 1)), as rows of ascending coefficients.
     feedback = np.column_stack((gains["ki"], gains["kp"], gains["kd"]))
     numerator = pb.polymul(feedback, _ascending(plant.torque_numerators()["drive"], count))

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Union, overload
+from typing import overload
 
 import numpy as np
 
@@ -28,7 +28,7 @@ ROUNDING_LIMIT = 1e-3  # relative: rebuilt ratios that rounding may move further
 
 
 # A number, or an array of numbers for a family of plants (the functions below work elementwise).
-Elementwise = Union[float, np.ndarray]
+Elementwise = float | np.ndarray
 
 
 @overload
@@ -229,7 +229,7 @@ def characteristic_coefficients_rows(q: np.ndarray, tau: np.ndarray, gamma: Sequ
     return rows
 
 
-def gains_from_coefficients(coefficients: Coefficients, q: float) -> MipdGains:
+def gains_from_coefficients(coefficients: Coefficients, q: Elementwise) -> MipdGains:
     """Solve (26) for the normalized gains.
 
     Rows 1, 2, 5 and 6 of (26) give K_i* = a0, K_p* = a1, K_d* = a4 - q and
