@@ -388,7 +388,14 @@ def _sampling_warnings(wr: float, sample_time: float, largest: float, stable: bo
     return warnings
 
 
-def _sampled_checks(metrics, margins, stable: bool, sample_time: float, requirements, warnings: list[str]):
+def _sampled_checks(
+    metrics: SampledMetrics,
+    margins: Margins,
+    stable: bool,
+    sample_time: float,
+    requirements: Requirements | None,
+    warnings: list[str],
+) -> tuple[list[Check], bool]:
     """(the spec's requirements checked on the loop as implemented, degenerate); an unstable loop has no
     margins. A degenerate loop's note is appended to `warnings`."""
     from .assessment import Requirements, degenerate_note, is_degenerate, requirement_checks
