@@ -291,7 +291,7 @@ def command(name: str | None = None, **settings) -> Callable:
     `add_commands` registers it on the app."""
 
     def keep(function: Callable) -> Callable:
-        function.command_settings = (name, settings)
+        function.command_settings = (name, settings)  # type: ignore[attr-defined]  # kept on the function
         return function
 
     return keep
@@ -301,7 +301,7 @@ def add_commands(app: typer.Typer, commands: Iterable[Callable]) -> None:
     """Register functions marked by `command` on the app, in the order given, each a CdmCommand
     unless it names a class of its own."""
     for function in commands:
-        name, settings = function.command_settings
+        name, settings = function.command_settings  # type: ignore[attr-defined]  # set by `command`
         app.command(name, **{"cls": CdmCommand, **settings})(function)
 
 
@@ -327,7 +327,7 @@ class TextFormat(str, Enum):
 REVIEW_COMMANDS = "design, tune, vary, simulate and identify"
 
 
-def as_format(value) -> Format:
+def as_format(value: TextFormat | None) -> Format | None:
     """A TextFormat choice as the Format member the commands compare against."""
     return value if value is None else Format(value.value)
 

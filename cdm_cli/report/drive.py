@@ -6,10 +6,14 @@ import csv
 import io
 import json
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .encode import change_percent, csv_cell, json_number, text_cell
 from .serialize import metrics_to_dict
+
+if TYPE_CHECKING:
+    from rich.table import Table
+    from rich.text import Text
 
 
 def measured_plant(spec_plant) -> dict[str, Any] | None:
@@ -94,12 +98,12 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
         data["disturbance"]["load_within_torque_limit"] = held
 
 
-def drive_tables(data: dict[str, Any]) -> list:
+def drive_tables(data: dict[str, Any]) -> list[Text | Table]:
     """Ideal beside actual (when there is an actual plant), then the load-torque step."""
     from rich.table import Table
     from rich.text import Text
 
-    out = []
+    out: list[Text | Table] = []
     if data["plant"].get("form") == "measured":
         p = data["plant"]["physical"]
         out.append(
@@ -542,7 +546,7 @@ def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
     keys = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt"]
     keys += [f"{o}_{m}" for o in ("load", "drive") for m in ("rise_time_s", "settling_time_s", "overshoot_pct")]
     keys += [f"load_step_peak{speed}", "load_step_recovery_time_s", "load_step_drive_peak" + speed]
-    out = {f"{prefix}_{k}": None for k in keys}
+    out: dict[str, bool | float | None] = {f"{prefix}_{k}": None for k in keys}
     if figures is None:
         return out
     actual = figures.actual

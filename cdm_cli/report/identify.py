@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Any, Literal
 
 from ..core.drive.identify import (
     FIT_LIMIT_DB,
@@ -58,13 +58,14 @@ def identify_tables(data: dict[str, Any]) -> list:
     from rich.table import Table
 
     table = Table(title=f"identified drive: {data['source']}", title_justify="left")
-    for column, justify in (
+    columns: tuple[tuple[str, Literal["left", "right"]], ...] = (
         ("parameter", "left"),
         ("value", "right"),
         ("unit", "left"),
         ("1-sigma", "right"),
         ("", "left"),
-    ):
+    )
+    for column, justify in columns:
         table.add_column(column, justify=justify)
     rows = [(k, data["plant"][k]) for k in PLANT_KEYS]
     rows += [(k, v) for part in ("actuator", "sensor") for k, v in data.get(part, {}).items()]

@@ -261,7 +261,7 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
 def tune_to_dict(
     name: str | None,
     result,
-    nominal,
+    nominal: tuple[TwoMassDesign, Assessment] | None,
     search: dict[str, Any],
     conditions: dict,
     nominal_conditions: dict | None,
@@ -275,7 +275,11 @@ def tune_to_dict(
 
     data = design_to_dict(name, result.design, result.assessment, conditions)
     keys = ("gamma", "tau", "gains", "robustness", "response")
-    nominal_data = None if nominal is None else design_to_dict(name, *nominal, nominal_conditions)
+    if nominal is not None and nominal_conditions is None:
+        raise TypeError("a nominal design comes with its conditions")
+    nominal_data = (
+        None if nominal is None or nominal_conditions is None else design_to_dict(name, *nominal, nominal_conditions)
+    )
     data["comparison"] = {
         "nominal": nominal_data and {k: nominal_data[k] for k in keys},
         "tuned": {k: data[k] for k in keys},

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import VerificationError
+
 PAPERS = ("paper000", "paper001")
 TITLES = {
     "paper000": "Control of Transient Response via Polynomial Method",
@@ -89,7 +91,10 @@ def _plain(value: Any) -> Any:
 
 def _unit(printed: str) -> float:
     """One unit of the last printed digit: '1.0962' -> 1e-4, '5' -> 1."""
-    return float(Decimal(1).scaleb(Decimal(printed).as_tuple().exponent))
+    exponent = Decimal(printed).as_tuple().exponent
+    if not isinstance(exponent, int):  # 'n', 'N', 'F': NaN and infinity have no digits
+        raise ValueError(f"not a printed number: {printed!r}")
+    return float(Decimal(1).scaleb(exponent))
 
 
 def rounded(source: str, quantity: str, printed: str, computed: float, note: str = "", known: bool = False) -> Entry:
@@ -612,11 +617,15 @@ class Paper000:
                 known=True,
             )
         )
+
         # Fig. 4: by (3) the rise time is tau times that at tau = 1; each tau simulated on its own.
-        ratios = [
-            step_metrics([1.0], coefficients_from_ratios(self.gamma, tau)).rise_time_s / (tau * unit.rise_time_s)
-            for tau in self.TAU_FIG4
-        ]
+        def rise_time(tau: float) -> float:
+            metrics = step_metrics([1.0], coefficients_from_ratios(self.gamma, tau))
+            if metrics is None:  # the nominal polynomial is Hurwitz at every tau
+                raise VerificationError(f"internal check failed: the nominal system at tau = {tau} is not stable")
+            return metrics.rise_time_s
+
+        ratios = [rise_time(tau) / (tau * unit.rise_time_s) for tau in self.TAU_FIG4]
         worst = max(abs(r - 1) for r in ratios)
         out.append(
             claim(
@@ -720,7 +729,7 @@ class Paper000:
         ]
         error = max(
             np.max(np.abs(characteristic_ratios(loop) / np.asarray(self.gamma) - 1)),
-            abs(time_constant(loop) / design.tau_physical_s - 1),
+            abs(float(time_constant(loop)) / design.tau_physical_s - 1),  # one polynomial: a float
         )
         out.append(
             identity(
@@ -1083,7 +1092,7 @@ class Paper001:
         alpha = characteristic_ratios(p)[::-1]  # alpha_4 .. alpha_1
         for k, (printed, value) in enumerate(zip(self.PRINTED_ALPHA, alpha)):
             out.append(rounded("section 2.4, eq. (2)", f"alpha_{4 - k}", printed, value))
-        tau = time_constant(p)
+        tau = float(time_constant(p))  # one polynomial: a float
         out.append(rounded("section 2.4, eq. (3)", "tau = a1/a0", "5", tau))
         out.append(
             rounded(
@@ -1196,6 +1205,8 @@ class Paper001:
 
 
 def reproduction(paper: str) -> Reproduction:
+    source: Paper000 | Paper001
+    skipped: tuple[tuple[str, str], ...]
     if paper == "paper000":
         source = Paper000()
         skipped = (

@@ -96,9 +96,11 @@ class PlantSpec(StrictModel):
     @property
     def resonances(self) -> tuple[float, float]:
         """(omega_a, omega_r) in rad/s of the measured form."""
-        if self.omega_a is not None:
+        if self.omega_a is not None and self.omega_r is not None:
             return self.omega_a, self.omega_r
-        return 2 * math.pi * self.f_a_hz, 2 * math.pi * self.f_r_hz
+        if self.f_a_hz is not None and self.f_r_hz is not None:
+            return 2 * math.pi * self.f_a_hz, 2 * math.pi * self.f_r_hz
+        raise ValueError("not the measured form: no resonances")  # _one_form admits no such plant
 
     def physical(self) -> dict[str, float]:
         """Jm, Jl, Ks of the drive (derived from the resonances in the measured form)."""
@@ -107,12 +109,15 @@ class PlantSpec(StrictModel):
 
             drive = DrivePlant.from_resonances(*self.resonances, Jm=self.Jm, J=self.J)
             return {"Jm": drive.Jm, "Jl": drive.Jl, "Ks": drive.Ks}
+        if self.Jm is None or self.Jl is None or self.Ks is None:  # _one_form admits no such plant
+            raise ValueError("not the physical form: Jm, Jl and Ks are not all given")
         return {"Jm": self.Jm, "Jl": self.Jl, "Ks": self.Ks}
 
     def to_plant(self) -> TwoMassPlant:
         if self.q is not None:
             return TwoMassPlant.from_q(self.q)
-        return TwoMassPlant(**self.physical())
+        held = self.physical()
+        return TwoMassPlant(Jm=held["Jm"], Jl=held["Jl"], Ks=held["Ks"])
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -131,9 +136,10 @@ class PlantSpec(StrictModel):
             if not all(0.0 < v < 1.0 for v in (values.min(), values.max())):
                 raise SpecError("the values must lie in (0, 1)")
             return TwoMassPlant.from_q(values)
-        held = self.physical()
+        held: dict[str, float | np.ndarray] = dict(self.physical())
         held[parameter] = values
-        return TwoMassPlant(**held)
+        # A family: one field an array, which TwoMassPlant holds too (its docstring).
+        return TwoMassPlant(Jm=held["Jm"], Jl=held["Jl"], Ks=held["Ks"])  # type: ignore[arg-type]
 
 
 class TargetSpec(StrictModel):

@@ -14,7 +14,7 @@ import difflib
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, get_args
+from typing import TYPE_CHECKING, Any, TypeVar, get_args
 
 import yaml
 from pydantic import BaseModel, ValidationError
@@ -26,6 +26,9 @@ from yaml.scanner import Scanner
 
 from ..errors import SpecError
 from ..io.files import MAX_INPUT_BYTES, input_name, read_input
+
+if TYPE_CHECKING:
+    from pydantic_core import ErrorDetails
 
 # -- YAML reading -------------------------------------------------------------
 # Limits on what a spec may make the loader do. A real spec has a few dozen values,
@@ -409,7 +412,7 @@ def _model_at(model: type[BaseModel], path: tuple) -> type[BaseModel] | None:
     return model
 
 
-def _message(error: dict, model: type[BaseModel]) -> str:
+def _message(error: ErrorDetails, model: type[BaseModel]) -> str:
     loc = tuple(error["loc"])
     if error["type"] == "extra_forbidden":
         parent = _model_at(model, loc[:-1])
@@ -474,7 +477,10 @@ def _given(value: Any) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def validate(data: dict, marks: Marks, model: type[BaseModel], source: str) -> BaseModel:
+Model = TypeVar("Model", bound=BaseModel)
+
+
+def validate(data: dict, marks: Marks, model: type[Model], source: str) -> Model:
     """Validate parsed YAML against a model; every error becomes one `file:line:col: field: message` line."""
     hidden = getattr(model, "UNION_TAGS", ())  # the tags of a model's unions never reach a message
     try:
