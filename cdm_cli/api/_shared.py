@@ -11,17 +11,23 @@ import os
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from numbers import Integral, Real
-from typing import TYPE_CHECKING, Any, Union
+from typing import TYPE_CHECKING, Any, Literal, Union, overload
 
 from ..errors import ArgumentError, SpecError
-from ..limits import MAX_ORDER, MAX_SWEEP_POINTS, MAX_VARY_POINTS  # noqa: F401 - the bounds, shared with the command line
+
+# The bounds, shared with the command line (re-exported).
+from ..limits import MAX_ORDER as MAX_ORDER
+from ..limits import MAX_SWEEP_POINTS as MAX_SWEEP_POINTS
+from ..limits import MAX_VARY_POINTS as MAX_VARY_POINTS
 from ..numerals import as_float
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    from ..core.drive.families import Reachable
+    from ..core.drive.twomass import TwoMassDesign
     from ..spec import DesignSpec, LoopSpec, SpecText
 
 
-SpecSource = Union[str, "os.PathLike[str]", Mapping, "DesignSpec", "LoopSpec", "SpecText"]
+SpecSource = Union[str, "os.PathLike[str]", Mapping[str, Any], "DesignSpec", "LoopSpec", "SpecText"]
 
 
 # -- loading ----------------------------------------------------------------------
@@ -78,14 +84,20 @@ def spec_text(source: Any, name: str | None = None) -> SpecText:
     return SpecText(source, name) if name is not None else SpecText.read(source)
 
 
-def spec_schema(kind: str = "design") -> dict:
+def spec_schema(kind: str = "design") -> dict[str, Any]:
     """The JSON Schema (draft-07) of the design or the loop spec, as ``cdm schema`` prints it."""
     from ..spec import LoopSpec, design_schema
 
     return design_schema(LoopSpec if kind == "loop" else None)
 
 
-def _load(source: SpecSource, kind: str | None) -> tuple[Any, str]:
+@overload
+def _load(source: SpecSource, kind: Literal["design"]) -> tuple[DesignSpec, str]: ...
+@overload
+def _load(source: SpecSource, kind: Literal["loop"]) -> tuple[LoopSpec, str]: ...
+@overload
+def _load(source: SpecSource, kind: str | None) -> tuple[DesignSpec | LoopSpec, str]: ...
+def _load(source: SpecSource, kind: str | None) -> tuple[DesignSpec | LoopSpec, str]:
     """(validated spec, the name errors use for it): the same reading and validation as the commands.
 
     The spec is validated as the kind its data are (`spec_kind`), whatever kind is asked for, so
@@ -93,7 +105,7 @@ def _load(source: SpecSource, kind: str | None) -> tuple[Any, str]:
     is then refused as such."""
     from ..spec import DesignSpec, LoopSpec, check_loop_positions, spec_kind, validate
 
-    models = {"design": DesignSpec, "loop": LoopSpec}
+    models: dict[str, type[DesignSpec] | type[LoopSpec]] = {"design": DesignSpec, "loop": LoopSpec}
     if kind is not None and kind not in models:
         raise SpecError(f"kind {kind!r}: expected 'design' or 'loop'")
     if isinstance(source, (DesignSpec, LoopSpec)):
@@ -104,8 +116,9 @@ def _load(source: SpecSource, kind: str | None) -> tuple[Any, str]:
     label, data, marks, text = _read(source)
     found = spec_kind(data)
     model = models[found]
+    loaded: DesignSpec | LoopSpec
     if marks is not None:
-        if model is LoopSpec:
+        if model is LoopSpec and text is not None:  # parsed text: its marks and the text come together
             check_loop_positions(data, marks, text, label)
         loaded = validate(data, marks, model, label)
     else:
@@ -170,24 +183,31 @@ def load_spec(source: SpecSource, kind: str | None = None) -> DesignSpec | LoopS
     return _load(source, kind)[0]
 
 
-def _json_data(data: Any) -> Any:
+@overload
+def _json_data(data: dict[str, Any]) -> dict[str, Any]: ...
+@overload
+def _json_data(data: list[dict[str, Any]]) -> list[dict[str, Any]]: ...
+def _json_data(data: dict[str, Any] | list[dict[str, Any]]) -> dict[str, Any] | list[dict[str, Any]]:
     """The data as the command prints it: NaN and inf as None, tuples as lists."""
     import json
 
     from ..report.encode import to_json
 
-    return json.loads(to_json(data))
+    printed: dict[str, Any] | list[dict[str, Any]] = json.loads(to_json(data))
+    return printed
 
 
 # -- checks of arguments ------------------------------------------------------------
 def _positive(value: Any, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not 0 < value < float("inf"):
+    # typeshed's numbers.Real declares no comparisons
+    if isinstance(value, bool) or not isinstance(value, Real) or not 0 < value < float("inf"):  # type: ignore[operator]
         raise SpecError(f"{what} must be a positive finite number, got {value!r}")
     return float(value)
 
 
 def _count(value: Any, what: str, largest: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= largest:
+    # typeshed's numbers.Integral declares no comparisons
+    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= largest:  # type: ignore[operator]
         raise SpecError(f"{what} must be a whole number from 1 to {largest}, got {value!r}")
     return int(value)
 
@@ -209,7 +229,7 @@ def _argument(name: str, value: Any) -> Iterator[None]:
         raise ArgumentError(f"{{{name}}} {value}: {exc}", name) from None
 
 
-def design_of(loaded: DesignSpec) -> tuple[Any, Any]:
+def design_of(loaded: DesignSpec) -> tuple[TwoMassDesign, Reachable | None]:
     """The design a design spec asks for: (TwoMassDesign, the reachable rise-time range or None)."""
     from ..core.drive.families import design_two_mass
 

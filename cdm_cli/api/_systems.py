@@ -7,9 +7,11 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    import numpy as np
     from control import TransferFunction
 
     from ..core.drive.as_built import DrivePlant
@@ -19,21 +21,24 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 
 
 # -- python-control objects ---------------------------------------------------------
-def _polynomial(values) -> Any:
+def _polynomial(values: Sequence[float] | np.ndarray) -> np.ndarray:
     """A float array without leading zeros (a zero polynomial stays [0])."""
     import numpy as np
 
     trimmed = np.trim_zeros(np.asarray(values, dtype=float), "f")
-    return trimmed if trimmed.size else np.zeros(1)
+    polynomial: np.ndarray = trimmed if trimmed.size else np.zeros(1)
+    return polynomial
 
 
-def _tf(numerator, denominator, name: str) -> TransferFunction:
+def _tf(
+    numerator: Sequence[float] | np.ndarray, denominator: Sequence[float] | np.ndarray, name: str
+) -> TransferFunction:
     import control
 
     return control.tf(_polynomial(numerator), _polynomial(denominator), name=name)
 
 
-def _two_mass_plant(plant: TwoMassPlant):
+def _two_mass_plant(plant: TwoMassPlant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Numerators to the motor and the load speed over the common denominator, from the torque:
     (s^2 + w_a^2) and w_a^2 over Jm s (s^2 + w_r^2), as (9), with w_a and w_r of (10)."""
     import numpy as np
@@ -92,7 +97,7 @@ def _sampled_systems(plant: TwoMassPlant, sampled: SampledDesign) -> dict[str, T
     numerator, denominator = np.polymul(b_y, n_p), np.polymul(a, d_p)
     closed = _polynomial(np.polyadd(denominator, numerator))
 
-    def tf(num, den, name):
+    def tf(num: np.ndarray, den: np.ndarray, name: str) -> TransferFunction:
         return control.tf(_polynomial(num), _polynomial(den), T, name=name)
 
     return {
@@ -106,7 +111,12 @@ def _sampled_systems(plant: TwoMassPlant, sampled: SampledDesign) -> dict[str, T
     }
 
 
-def _loop_systems(bp, ap, bc, ac) -> dict[str, TransferFunction]:
+def _loop_systems(
+    bp: Sequence[float] | np.ndarray,
+    ap: Sequence[float] | np.ndarray,
+    bc: Sequence[float] | np.ndarray,
+    ac: Sequence[float] | np.ndarray,
+) -> dict[str, TransferFunction]:
     """The two-parameter loop of [001] Fig. 1: L = Bc Bp/(Ac Ap), P = Ac Ap + Bc Bp (1), y/r = Ba Bp/P (8)."""
     import numpy as np
 

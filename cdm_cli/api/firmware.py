@@ -20,6 +20,7 @@ from ._shared import SpecSource, _design_spec, _is_yaml_text, _json_data, design
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from ..core.drive.sampled_controller import SampledController
+    from ..core.drive.twomass import TwoMassDesign
     from ..spec import DesignSpec
     from .simulation import SimulationReport
 
@@ -163,7 +164,7 @@ def _text_and_hash(spec: SpecSource) -> tuple[SpecSource, str, str]:
 
 
 def _vector_scenario(
-    loaded: DesignSpec, design, sample_time: float, computation_delay: int, reference: float | None
+    loaded: DesignSpec, design: TwoMassDesign, sample_time: float, computation_delay: int, reference: float | None
 ) -> tuple[float, float]:
     """(reference, load torque) of the vectors: a reference that asks SATURATING_FACTOR times the torque
     limit of the linear loop (3 significant digits), and the spec's load torque, below the limit."""

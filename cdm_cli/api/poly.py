@@ -18,6 +18,7 @@ from ._shared import MAX_ORDER, SpecSource, _design_spec, _json_data, design_of
 from ._systems import _tf, _two_mass_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    import numpy as np
     from control import TransferFunction
 
     from ..core.drive.twomass import TwoMassDesign
@@ -197,14 +198,17 @@ def _orders(orders: Any, lowest: int, too_low: str) -> list[int]:
 
 def _finite_positive(*named: tuple[str, Any]) -> bool:
     """Whether every value is a number above 0 and finite (bool is not a number here)."""
-    return all(not isinstance(v, bool) and isinstance(v, Real) and 0 < v < float("inf") for _, v in named)
+    # typeshed's numbers.Real declares no comparisons
+    return all(not isinstance(v, bool) and isinstance(v, Real) and 0 < v < float("inf") for _, v in named)  # type: ignore[operator]
 
 
-def _all_pole(coefficients) -> dict[str, TransferFunction]:
+def _all_pole(coefficients: Sequence[float] | np.ndarray) -> dict[str, TransferFunction]:
     return {"reference": _tf([coefficients[-1]], coefficients, "reference")}
 
 
-def _unit_steps(denominators, end: float | None = None) -> list[tuple[Any, Any]]:
+def _unit_steps(
+    denominators: Sequence[Sequence[float]], end: float | None = None
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """(t, y) of the step response of the all-pole a0/P for each P, for pictures."""
     from ..core.response import step_samples
 
@@ -355,7 +359,9 @@ class DiagramReport:
 
     def parts(self) -> list[tuple[str, tuple[float, ...]]]:
         """The loop's parts by name, ``Ac Ap`` and ``Bc Bp``; none for a bare polynomial."""
-        return [] if self.ac_ap is None else [("Ac Ap", self.ac_ap), ("Bc Bp", self.bc_bp)]
+        if self.ac_ap is None or self.bc_bp is None:  # both given, or neither
+            return []
+        return [("Ac Ap", self.ac_ap), ("Bc Bp", self.bc_bp)]
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm diagram -f json``."""
@@ -442,6 +448,7 @@ def diagram(coefficients: Sequence[float] | None = None, *, spec: SpecSource | N
     if (spec is None) == (coefficients is None or coefficients == []):
         raise ArgumentError("give either {coefficients} or {spec}", "coefficients", "spec")
     design = ac_ap = bc_bp = assessment = None
+    values: Sequence[float] | np.ndarray
     if spec is not None:
         from ..core.drive.assessment import assess_design
         from ..core.drive.twomass import closed_loop_polynomial, loop_polynomials
@@ -666,8 +673,9 @@ class SensitivityReport:
         coefficient of s^k is scaled by tau^k here."""
         import numpy as np
 
-        def at_tau(c):
-            return np.asarray(c, float) * self.result.tau ** np.arange(len(c) - 1, -1, -1)
+        def at_tau(c: Sequence[float] | np.ndarray) -> np.ndarray:
+            scaled: np.ndarray = np.asarray(c, float) * self.result.tau ** np.arange(len(c) - 1, -1, -1)
+            return scaled
 
         den = at_tau(self.result.denominator)
         systems = {

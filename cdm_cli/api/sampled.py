@@ -12,7 +12,13 @@ from typing import TYPE_CHECKING, Any
 from ..errors import ArgumentError
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
+    from ..core.drive.as_built import DrivePlant
+    from ..core.drive.as_built_response import Run
+    from ..core.drive.assessment import Check, Requirements
     from ..core.drive.sampled_controller import SampledController
+    from ..core.drive.sampled_loop import SampledActual
+    from ..core.drive.simulate import Scenario
+    from ..core.drive.twomass import TwoMassDesign
     from ..spec import DesignSpec
 
 DEFAULT_COMPUTATION_DELAY = 1  # samples: the command computed from y[k] is applied at k + 1
@@ -106,7 +112,7 @@ def spec_computation_delay(loaded: DesignSpec, given: int | None) -> int:
 
 
 def sampled_controller(
-    design, sample_time: float, torque_max: float | None, anti_windup: str, tracking_time: float | None
+    design: TwoMassDesign, sample_time: float, torque_max: float | None, anti_windup: str, tracking_time: float | None
 ) -> SampledController:
     from ..core.drive.sampled_controller import SampledController
     from ..errors import CdmError
@@ -119,15 +125,15 @@ def sampled_controller(
 
 def sampled_run(
     loaded: DesignSpec,
-    design,
-    drive,
-    scenario,
+    design: TwoMassDesign,
+    drive: DrivePlant,
+    scenario: Scenario,
     duration: float,
     sample_time: float,
     computation_delay: int | None,
     anti_windup: str,
     tracking_time: float | None,
-):
+) -> tuple[Run, SampledRun]:
     """(Run, SampledRun): the sampled controller on the drive as built (core.drive.sampled_simulation)."""
     from ..core.drive.as_built_response import Run, run_metrics
     from ..core.drive.sampled_simulation import sampled_loop_stable, simulate_sampled
@@ -148,8 +154,13 @@ def sampled_run(
 
 
 def sampled_as_built(
-    loaded: DesignSpec, design, sample_time: float, computation_delay: int | None, requirements, output: str
-):
+    loaded: DesignSpec,
+    design: TwoMassDesign,
+    sample_time: float,
+    computation_delay: int | None,
+    requirements: Requirements,
+    output: str,
+) -> tuple[SampledActual, tuple[Check, ...]]:
     """(SampledActual, requirement checks): the exported controller's sampled loop on the drive as built."""
     from ..core.drive.assessment import requirement_checks
     from ..core.drive.sampled_loop import sampled_actual

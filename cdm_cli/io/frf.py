@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -177,7 +177,7 @@ def _open_quote(text: str, delimiter: str) -> int:
     return opened
 
 
-def read_frf(path: Path, mapping: Mapping[str, str] | None = None) -> FrequencyResponse:
+def read_frf(path: str | os.PathLike[str], mapping: Mapping[str, str] | None = None) -> FrequencyResponse:
     """Read and check a measured response; every bad value is a SpecError with its line and column."""
     source = input_name(path)
     raw = read_input(path, "CSV table", MAX_BYTES)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
@@ -15,6 +15,9 @@ from ..core.drive.twomass import TwoMassPlant
 from ..errors import SpecError
 from .fields import NonNegative, Number, Positive, StrictModel, finite_number
 from .loader import parse_yaml, read_text, source_name, validate
+
+if TYPE_CHECKING:
+    from ..core.drive.as_built import DrivePlant
 
 
 class PlantSpec(StrictModel):
@@ -232,7 +235,7 @@ class DesignSpec(StrictModel):
     sampling: SamplingSpec = Field(default_factory=SamplingSpec)
     disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
 
-    def to_drive(self):
+    def to_drive(self) -> DrivePlant:
         """The drive as built (core.drive.as_built.DrivePlant): the design's plant with cs, bl, lag and delay."""
         from ..core.drive.as_built import DrivePlant
 

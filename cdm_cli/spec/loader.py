@@ -11,9 +11,9 @@ one `file:line:col: field: message` line per problem.
 from __future__ import annotations
 
 import difflib
+import os
 import re
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar, get_args
 
 import yaml
@@ -312,7 +312,7 @@ def dotted(path: tuple) -> str:
 source_name = input_name  # how messages name a spec: its path, or <stdin> for `-`
 
 
-def read_text(path: Path) -> str:
+def read_text(path: str | os.PathLike[str]) -> str:
     """The spec's text: a regular file of at most 1 MiB, or standard input for `-` (files.read_input).
 
     Binary or non-UTF-8 content is refused.
@@ -340,7 +340,7 @@ class SpecText:
     name: str
 
     @classmethod
-    def read(cls, path: Path) -> SpecText:
+    def read(cls, path: str | os.PathLike[str]) -> SpecText:
         return cls(read_text(path), source_name(path))
 
 
