@@ -476,3 +476,41 @@ def test_simulate_figure_zooms_on_the_load_step():
     assert 100.0 - load.min() == pytest.approx(dip, rel=0.02)  # the reported peak is inside the window
     bottom, top = zoom.get_ylim()
     assert top - bottom < 5 * dip  # a scale of its own: the full panel spans 100 rad/s
+
+
+def _vary_run(spec: str, params: dict, points: int = 3):
+    """The (Ms, PM) points, meta and summary of a `cdm vary` grid, as the command hands them to the picture."""
+    setup = api.vary_plan(SPECS / spec, params=params, points=points)
+    run = api.VaryRun(setup, None, keep_points=True)
+    rows = [row for block in run.row_blocks() for row in block]
+    return run.points, run.meta(), run.summary_dict(), rows
+
+
+@pytest.mark.parametrize("spec", ["measured-drive.yaml", "drive-as-built.yaml"])
+def test_vary_cloud_names_ms_in_its_legend_plain_numbers_and_limits_inside(spec):
+    """`cdm vary --plot`: the cloud's legend names the largest Ms of each loop and the row that gives it
+    (a spec without ms_max had no Ms entry at all), the Ms axis reads in plain numbers with no offset, the
+    spec's limits lie inside the frame (ms_max = 5 had sat on its right edge) and the title on the canvas."""
+    from cdm_cli.plots.drive import draw_vary_drive
+
+    points, meta, summary, rows = _vary_run(spec, {"Jl": (-0.2, 0.2), "delay_s": (0.0, 1.0)})
+    figure = draw_vary_drive(points, meta, summary)
+    cloud = next(a for a in figure.axes if a.get_title().startswith("phase margin against Ms"))
+    labels = _legend_texts(cloud)
+    for loop, name in (("ideal", "ideal plant (9)"), ("as_built", "drive as built")):
+        # the largest Ms, read from the rows independently of the summary
+        index = max(range(len(rows)), key=lambda k: rows[k][f"{loop}_ms"])
+        value = rows[index][f"{loop}_ms"]
+        assert f"largest Ms, {name}: {value:.4g} (row {index})" in labels, labels
+    figure.canvas.draw()
+    ticks = [t.get_text() for t in cloud.get_xticklabels() if t.get_text()]
+    assert ticks and all(re.fullmatch(r"[\d.]+", t) for t in ticks), ticks
+    assert cloud.xaxis.get_offset_text().get_text() == ""
+    low, high = cloud.get_xlim()
+    if "ms_max" in meta["requirements"]:
+        assert low < meta["requirements"]["ms_max"] < high - 0.01 * (high - low)
+        bottom, top = cloud.get_ylim()
+        assert bottom + 0.01 * (top - bottom) < meta["requirements"]["phase_margin_min_deg"] < top
+    renderer = figure.canvas.get_renderer()
+    box = figure._suptitle.get_window_extent(renderer)
+    assert figure.bbox.x0 <= box.x0 and box.x1 <= figure.bbox.x1 and box.y1 <= figure.bbox.y1

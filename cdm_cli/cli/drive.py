@@ -496,13 +496,14 @@ def vary(
         ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Monte-Carlo seed, e.g. --seed 7 (default 0).")] = 0,
-    format: FormatOption = Format.table,
+    format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[
         Path | None,
         picture_option(
             "Also draw the phase margin against Ms, one dot per drive, ideal and as built, with the spec's "
-            "limits, and the phase margins against the first parameter's change, e.g. --plot vary.png."
+            "limits and the worst drives ringed, and the phase margins against the first parameter's change, "
+            "e.g. --plot vary.png."
         ),
     ] = None,
     stability: Annotated[
@@ -528,6 +529,11 @@ def vary(
     if spec_kind_of(source) == "loop":
         if not legacy or samples is not None:
             raise typer.BadParameter("a loop spec varies one parameter: --param NAME --from LOW --to HIGH")
+        if format is Format.html:
+            raise typer.BadParameter(
+                "html: the review page of vary is written for a design spec; for a loop spec give table, json, "
+                "csv or markdown"
+            )
         from .vary_general import vary_loop_spec
 
         return vary_loop_spec(source, param[0], (low, high), points, stability, format, output, plot)
@@ -552,14 +558,22 @@ def _vary_drive(
     """`cdm vary` on a design spec: rows streamed to CSV and JSON, the summary after them."""
     from ..api.drive import VaryRun, vary_plan
     from ..report.drive import vary_csv_blocks, vary_json_blocks, vary_tables
+    from .review import spec_source
 
     check_picture(plot)
-    setup = vary_plan(source, params=params, points=points, samples=samples, seed=seed)
+    html = format is Format.html
+    text = spec_source(source) if html else None
+    setup = vary_plan(text or source, params=params, points=points, samples=samples, seed=seed)
     total = setup.plan.rows
     progress = Progress(total, "varying", minimum=VARY_PROGRESS_FROM)
-    run = VaryRun(setup, progress, keep_points=plot is not None)
+    run = VaryRun(setup, progress, keep_points=plot is not None or html)
     try:
-        if format is Format.json:
+        if html:
+            from ..api.vary_review import vary_review
+            from .review import vary_page
+
+            write_output(vary_page(vary_review(run), text), output)
+        elif format is Format.json:
             write_output_blocks(
                 vary_json_blocks(
                     run.meta(), run.row_blocks(), lambda: {"summary": run.summary_dict(), "all_met": run.all_met}
@@ -580,12 +594,14 @@ def _vary_drive(
     if plot is not None:
         from ..plots.drive import vary_drive_figure
 
-        vary_drive_figure(run.points, run.meta(), plot)
+        vary_drive_figure(run.points, run.meta(), plot, run.summary_dict())
     summary = run.summary
     if format is Format.csv:
+        from ..report.encode import share_percent
+
         sys.stderr.write(
             f"cdm: {summary.met} of {summary.rows} drives meet the spec "
-            f"({100 * summary.share_met:.4g} %); the summary is in --format json or table\n"
+            f"({share_percent(summary.met, summary.rows)}); the summary is in --format json or table\n"
         )
     if not run.all_met:
         failing = summary.rows - summary.met

@@ -143,3 +143,46 @@ def identify_page(report, data: dict, figure, identified: str, source: str) -> s
         report.warnings,
         origin="Identified from",
     )
+
+
+def vary_page(review, spec: SpecText) -> str:
+    """`cdm vary -f html`: the share of drives that meet the spec, ideal and as built, the plant and
+    what is varied, the robustness cloud, the worst cases, the first rows, the warnings and the spec."""
+    from ..plots.drive import change_panel, robustness_cloud_panel
+    from ..plots.figures import fixed_margins, new_figure
+    from ..plots.review import svg_markup
+    from ..report.drive import vary_row_tables
+    from ..report.html import vary_page as page
+
+    meta, summary = review.meta, review.summary
+    cloud, axis = new_figure(figsize=(7.0, 4.6))
+    unstable = robustness_cloud_panel(axis, review.points, meta, summary)
+    fixed_margins(cloud, left=0.7, right=0.2, bottom=0.55, top=0.35)
+    against, axis = new_figure(figsize=(7.0, 3.8))
+    change_panel(axis, review.points, meta)
+    fixed_margins(against, left=0.7, right=0.2, bottom=0.55, top=0.35)
+    figures = [
+        (
+            "cloud",
+            "Robustness cloud: phase margin against Ms, one dot per drive, ideal plant and drive as built, the "
+            f"spec's limits dashed and the worst drives ringed; unstable, not drawn: {', '.join(unstable)}.",
+            cloud,
+        ),
+        ("change", f"Phase margin against the change of {meta['parameters'][0]['name']}.", against),
+    ]
+    data = {
+        "meta": meta,
+        "summary": summary,
+        "all_met": review.all_met,
+        "ideal_met": review.ideal_met,
+        "as_built_met": review.as_built_met,
+        "form": review.form,
+        "nominal": review.nominal,
+        "gains": review.gains,
+    }
+    rows = vary_row_tables(meta, list(review.rows), summary["rows"])
+    warnings = [f"fails: {line}" for line in review.failures]
+    failing = summary["rows"] - summary["met"]
+    if failing > len(review.failures):
+        warnings.append(f"... {failing} of {summary['rows']} drives fail in all; --format csv or json lists every row")
+    return page(data, svg_markup(figures), rows, warnings, spec.text, spec.name, _version())

@@ -116,26 +116,72 @@ def simulation_figure(data: dict, path: Path) -> None:
     _save(draw_simulation(data), path)
 
 
-def draw_vary_drive(points: dict, meta: dict) -> Figure:
-    """`cdm vary SPEC --plot`: the phase margin against Ms, one dot per drive (the ideal plant and the
-    drive as built), the spec's limits drawn; beside it the phase margins against the first
-    parameter's change. points: {"ideal": [(ms, pm)], "as_built": [(ms, pm)], "change": [...]}."""
+LOOP_STYLES = {"ideal": ("tab:blue", "ideal plant (9)"), "as_built": ("tab:orange", "drive as built")}
+
+
+def _pairs(points: dict, loop: str):
+    """(Ms, phase margin) per row of one loop, NaN where the loop is unstable or there is no drive."""
+    import numpy as np
+
+    return np.array(
+        [(np.nan if ms is None else ms, np.nan if pm is None else pm) for ms, pm in points[loop]], dtype=float
+    ).reshape(-1, 2)
+
+
+def _plain_axis(axis, which: str, values) -> None:
+    """Ms on a linear axis in plain numbers (no 1.05 x 10^0, no offset), logarithmic where the
+    values span more than a decade; a phase margin axis in plain numbers."""
     import numpy as np
     from matplotlib.ticker import ScalarFormatter
 
-    figure, (scatter, against) = new_figure(1, 2, figsize=(13, 5.2))
+    ticks = axis.xaxis if which == "x" else axis.yaxis
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite) & (finite > 0)]
+    if finite.size and finite.max() / finite.min() > 10.0:
+        (axis.set_xscale if which == "x" else axis.set_yscale)("log")
+        return  # plain_log_labels labels it in plain numbers
+    formatter = ScalarFormatter(useOffset=False)
+    formatter.set_scientific(False)
+    ticks.set_major_formatter(formatter)
+
+
+def _worst_marks(axis, points: dict, summary: dict | None) -> None:
+    """Ring the rows that give the largest Ms and the smallest phase margin of each loop."""
+    if not summary:
+        return
+    worst = {(w["loop"], w["metric"]): w for w in summary["worst"]}
+    for loop, (color, label) in LOOP_STYLES.items():
+        pairs = _pairs(points, loop)
+        for metric, marker, words in (("ms", "D", "largest Ms"), ("phase_margin_deg", "s", "least phase margin")):
+            case = worst.get((loop, metric))
+            if case is None or case["value"] is None or case["index"] is None or case["index"] >= len(pairs):
+                continue
+            ms, pm = pairs[case["index"]]
+            axis.scatter(
+                [ms],
+                [pm],
+                s=60,
+                marker=marker,
+                facecolors="none",
+                edgecolors=color,
+                linewidths=1.4,
+                label=f"{words}, {label}: {case['value']:.4g} (row {case['index']})",
+            )
+
+
+def robustness_cloud_panel(axis, points: dict, meta: dict, summary: dict | None = None) -> list[str]:
+    """The phase margin against Ms, one dot per drive (ideal plant and drive as built), the spec's
+    limits drawn and the worst rows ringed; returns how many loops of each are unstable (not drawn)."""
+    import numpy as np
+
     size = 14 if len(points["change"]) <= 2000 else 3
-    styles = {"ideal": ("tab:blue", "ideal plant (9)"), "as_built": ("tab:orange", "drive as built")}
-    first = meta["parameters"][0]["name"]
-    change = 100 * np.asarray(points["change"], dtype=float)
-    unstable = []
-    for loop, (color, label) in styles.items():
-        pairs = np.array(
-            [(np.nan if ms is None else ms, np.nan if pm is None else pm) for ms, pm in points[loop]], dtype=float
-        ).reshape(-1, 2)
+    unstable, every_ms = [], []
+    for loop, (color, label) in LOOP_STYLES.items():
+        pairs = _pairs(points, loop)
         drawn = np.isfinite(pairs).all(axis=1)
         unstable.append(f"{int((~drawn).sum())} {label}")
-        scatter.scatter(
+        every_ms.extend(pairs[drawn, 0])
+        axis.scatter(
             pairs[drawn, 0],
             pairs[drawn, 1],
             s=size,
@@ -144,47 +190,88 @@ def draw_vary_drive(points: dict, meta: dict) -> Figure:
             label=f"{label}: {int(drawn.sum())} stable drives",
             edgecolors="none",
         )
-        against.scatter(change[drawn], pairs[drawn, 1], s=size, color=color, alpha=0.6, label=label, edgecolors="none")
+    _worst_marks(axis, points, summary)
     limits = meta.get("requirements", {})
     if "phase_margin_min_deg" in limits:
-        for axis in (scatter, against):
-            axis.axhline(
-                limits["phase_margin_min_deg"],
-                color="tab:red",
-                linestyle="--",
-                linewidth=1,
-                label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
-            )
+        axis.axhline(
+            limits["phase_margin_min_deg"],
+            color="tab:red",
+            linestyle="--",
+            linewidth=1,
+            label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
+        )
     if "ms_max" in limits:
-        scatter.axvline(
+        axis.axvline(
             limits["ms_max"],
             color="tab:purple",
             linestyle=":",
             linewidth=1.2,
             label=f"required Ms <= {limits['ms_max']:g}",
         )
-    scatter.set_xlabel("Ms = max |S(jw)|")
-    against.set_xlabel(f"change of {first} [%]")
-    for axis in (scatter, against):
-        axis.set_ylabel("phase margin [deg]")
-        axis.grid(True, alpha=0.3)
-        for ticks in (axis.xaxis, axis.yaxis):
-            formatter = ScalarFormatter(useOffset=False)
-            formatter.set_scientific(False)
-            ticks.set_major_formatter(formatter)
-        axis.legend(fontsize=8, loc="best")
-    scatter.set_title("phase margin against Ms, one dot per drive", fontsize=10)
-    against.set_title(f"phase margin against the change of {first}", fontsize=10)
+        every_ms.append(limits["ms_max"])
+    _plain_axis(axis, "x", every_ms)
+    _plain_axis(axis, "y", [])
+    axis.margins(x=0.06, y=0.08)  # a limit on the edge of the data stays inside the frame
+    axis.set_xlabel("Ms = max |S(jw)|")
+    axis.set_ylabel("phase margin [deg]")
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize=7, loc="best")
+    axis.set_title("phase margin against Ms, one dot per drive", fontsize=10)
+    return unstable
+
+
+def change_panel(axis, points: dict, meta: dict) -> None:
+    """The phase margins of both loops against the first parameter's change, the limit drawn."""
+    import numpy as np
+
+    first = meta["parameters"][0]["name"]
+    size = 14 if len(points["change"]) <= 2000 else 3
+    change = 100 * np.asarray(points["change"], dtype=float)
+    for loop, (color, label) in LOOP_STYLES.items():
+        pairs = _pairs(points, loop)
+        drawn = np.isfinite(pairs).all(axis=1)
+        axis.scatter(change[drawn], pairs[drawn, 1], s=size, color=color, alpha=0.6, label=label, edgecolors="none")
+    limits = meta.get("requirements", {})
+    if "phase_margin_min_deg" in limits:
+        axis.axhline(
+            limits["phase_margin_min_deg"],
+            color="tab:red",
+            linestyle="--",
+            linewidth=1,
+            label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
+        )
+    _plain_axis(axis, "x", [])
+    _plain_axis(axis, "y", [])
+    axis.margins(y=0.08)
+    axis.set_xlabel(f"change of {first} [%]")
+    axis.set_ylabel("phase margin [deg]")
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize=7, loc="best")
+    axis.set_title(f"phase margin against the change of {first}", fontsize=10)
+
+
+def vary_title(meta: dict, unstable: list[str]) -> str:
     names = ", ".join(p["name"] for p in meta["parameters"])
-    figure.suptitle(
+    return (
         f"fixed {meta['controller']} controller, {names} varied ({meta['mode']}); "
-        f"unstable, not drawn: {', '.join(unstable)}",
-        fontsize=10,
+        f"unstable, not drawn: {', '.join(unstable)}"
     )
+
+
+def draw_vary_drive(points: dict, meta: dict, summary: dict | None = None) -> Figure:
+    """`cdm vary SPEC --plot`: the robustness cloud (robustness_cloud_panel) beside the phase margins
+    against the first parameter's change. points: {"ideal": [(ms, pm)], "as_built": [(ms, pm)],
+    "change": [...]}, one entry per row in row order; summary: the JSON's, whose worst rows are ringed."""
+    import textwrap
+
+    figure, (scatter, against) = new_figure(1, 2, figsize=(13, 5.2))
+    unstable = robustness_cloud_panel(scatter, points, meta, summary)
+    change_panel(against, points, meta)
+    figure.suptitle("\n".join(textwrap.wrap(vary_title(meta, unstable), 150)), fontsize=10)
     fit_layout(figure)
     return figure
 
 
-def vary_drive_figure(points: dict, meta: dict, path: Path) -> None:
+def vary_drive_figure(points: dict, meta: dict, path: Path, summary: dict | None = None) -> None:
     """draw_vary_drive, saved to path (.png or .svg): written whole or not at all."""
-    _save(draw_vary_drive(points, meta), path)
+    _save(draw_vary_drive(points, meta, summary), path)

@@ -8,7 +8,7 @@ import json
 import math
 from typing import Any
 
-from .encode import change_percent, csv_cell, json_number, text_cell
+from .encode import change_percent, csv_cell, json_number, share_percent, text_cell
 from .serialize import metrics_to_dict
 
 
@@ -596,7 +596,7 @@ def vary_summary_to_dict(summary, names) -> dict[str, Any]:
                 "metric": w.metric,
                 "value": json_number(w.value),
                 "index": w.index,
-                "changes_pct": None if w.changes is None else {n: 100 * c for n, c in zip(names, w.changes)},
+                "changes_pct": None if w.changes is None else {n: change_percent(c) for n, c in zip(names, w.changes)},
             }
             for w in summary.worst
         ],
@@ -613,6 +613,11 @@ _VARY_SHORT = {
 
 def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[str, Any], total: int) -> list:
     """The rows (at most the first 30) with the ideal and the as-built figures side by side, then the summary."""
+    return vary_row_tables(meta, rows, total) + vary_summary_tables(summary, meta["time_unit"] == "normalized")
+
+
+def vary_row_tables(meta: dict[str, Any], rows: list[dict[str, Any]], total: int) -> list:
+    """The rows (at most the first 30) with the ideal and the as-built figures side by side."""
     from rich.table import Table
     from rich.text import Text
 
@@ -626,7 +631,7 @@ def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[
     )
     for name in names:
         table.add_column(f"{name} %", justify="right")
-    for key, label in (
+    for _key, label in (
         ("phase_margin_deg", "PM deg"),
         ("ms", "Ms"),
         ("load_overshoot_pct", "OS %"),
@@ -647,7 +652,6 @@ def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[
     out: list = [table]
     if total > 30:
         out.append(Text(f"the first 30 of {total} rows; --format csv or json gives every row"))
-    out += vary_summary_tables(summary, normalized)
     return out
 
 
@@ -686,7 +690,8 @@ def vary_summary_tables(summary: dict[str, Any], normalized: bool) -> list:
             cells.append("-" if w["value"] is None else f"{w['value']:.4g} ({w['index']})")
         table.add_row(label, *cells)
     share = (
-        f"{summary['met']} of {summary['rows']} drives ({100 * summary['share_met']:.4g} %) meet the spec; "
+        f"{summary['met']} of {summary['rows']} drives ({share_percent(summary['met'], summary['rows'])}) "
+        "meet the spec; "
         f"unstable: {summary['unstable_ideal']} ideal, {summary['unstable_as_built']} as built"
     )
     if summary["invalid"]:

@@ -215,6 +215,19 @@ def change_percent(change: float) -> float:
     return round(100 * change, 12) + 0.0  # + 0.0: -0.0 is 0
 
 
+def share_percent(count: int, total: int) -> str:
+    """count of total in percent, to 4 significant digits or as many more as keep a share that is not
+    all from reading 100 % (99,999 of 100,000 is 99.999 %) and one that is not none from reading 0 %."""
+    if total <= 0:
+        return NOT_A_NUMBER
+    share = 100 * count / total
+    for digits in range(4, 17):
+        text = f"{share:.{digits}g}"
+        if (float(text) < 100 or count == total) and (float(text) > 0 or count == 0):
+            return f"{text} %"
+    return f"{share!r} %"
+
+
 def text_cell(value: Any, unit: str = "") -> str:
     if value is None:
         return NOT_A_NUMBER

@@ -12,7 +12,7 @@ import html
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-from .encode import NOT_A_NUMBER, plain_text, text_cell
+from .encode import NOT_A_NUMBER, plain_text, share_percent, text_cell
 
 Figure = tuple[str, str, str]  # (key, caption, inline SVG markup)
 
@@ -368,7 +368,8 @@ def loop_section(data: dict, figures: dict) -> str:
 
 def diagram_section(data: dict, figures: dict) -> str:
     rows = [
-        f"<td>{escape(name)}</td><td>{'holds' if v['holds'] else 'does not hold'}</td><td>{escape(v['conclusion'])}</td>"
+        f"<td>{escape(name)}</td><td>{'holds' if v['holds'] else 'does not hold'}</td>"
+        f"<td>{escape(v['conclusion'])}</td>"
         for name, v in data["lipatov_sokolov"].items()
     ]
     return section(
@@ -438,37 +439,202 @@ def spec_section(spec_text: str | None, source: str, version: str, origin: str =
     )
 
 
-WORST_CASES = (
-    ("smallest phase margin", "phase_margin_deg", min),
-    ("largest Ms", "ms", max),
-    ("largest load overshoot", "overshoot_pct", max),
-)
+# -- cdm vary: the fixed controller on varied drives, ideal and as built ----------------------
+def _count_cell(count: int, total: int, check: str, plant: str) -> str:
+    """How many of the drives pass one check, as the report counted them: met when all do."""
+    text = f"{count} of {total} ({share_percent(count, total)})"
+    return _met_cell(count == total, text, check, plant)
 
 
-def worst_cases(rows: Sequence[dict], parameter: str) -> str:
-    """The variations at the extremes of the margins and the overshoot, and the unstable ones, as the rows report them."""
-    lines = []
-    for label, key, pick in WORST_CASES:
-        values = [r for r in rows if r.get(key) is not None]
-        if values:
-            row = pick(values, key=lambda r: r[key])
-            lines.append(
-                f'<th scope="row">{escape(label)}</th>{_td(row[key])}<td class="num">{cell(row["change_pct"], "%")}'
-                f"</td><td>{'met' if row['met'] else 'not met: ' + escape(row['failed'])}</td>"
-            )
-    unstable = [r for r in rows if not r["stable"]]
-    if unstable:
-        changes = ", ".join(text_cell(r["change_pct"], "%") for r in unstable)
-        lines.append(
-            f'<th scope="row">unstable</th><td>{len(unstable)} of {len(rows)}</td><td>{escape(changes)}</td>'
-            "<td>not met: unstable</td>"
-        )
-    return table(
-        f"worst cases over the variations of {parameter}",
-        ["case", "value", f"change of {parameter}", "verdict"],
-        lines,
-        "worst-cases",
+def vary_verdict_section(review: dict) -> str:
+    """The share of drives that meet the spec, ideal plant, drive as built and both (the summary's
+    `met` and `share_met`, the exit code's verdict), and the stable loops of each."""
+    summary = review["summary"]
+    total, invalid = summary["rows"], summary["invalid"]
+    columns = ["check", "ideal plant", "drive as built", "both: the verdict"]
+    stable = (
+        '<th scope="row">closed loop stable</th>'
+        + _count_cell(total - invalid - summary["unstable_ideal"], total, "stable", "ideal")
+        + _count_cell(total - invalid - summary["unstable_as_built"], total, "stable", "actual")
+        + "<td>—</td>"
     )
+    meets = (
+        '<th scope="row">meets the spec: stable, not degenerate, every requirement met</th>'
+        + _count_cell(review["ideal_met"], total, "meets_spec", "ideal")
+        + _count_cell(review["as_built_met"], total, "meets_spec", "actual")
+        + _count_cell(summary["met"], total, "meets_spec", "both")
+    )
+    limits = review["meta"]["requirements"]
+    stated = ", ".join(requirement_label({"name": k, "limit": v}) for k, v in limits.items())
+    note = (
+        f"<p>The spec's requirements: {escape(stated)}; a drive meets the spec when both its loops are stable, "
+        "not degenerate (PM >= 1 deg, Ms and Mt <= 100) and meet them.</p>"
+        if limits
+        else "<p>The spec states no requirements: a drive meets it when both its loops are stable and not "
+        "degenerate (PM >= 1 deg, Ms and Mt <= 100).</p>"
+    )
+    if invalid:
+        note += f"<p>{invalid} of the changes make no two-mass drive: they count as failing.</p>"
+    met = bool(review["all_met"])
+    share = f"{summary['met']} of {total} drives ({share_percent(summary['met'], total)})"
+    headline = (
+        f"MET: {share} meet the spec, on the ideal plant and as built"
+        if met
+        else f"NOT MET: only {share} meet the spec, on the ideal plant and as built"
+    )
+    return section(
+        "verdict",
+        "Verdict",
+        f'<div class="verdict {"met" if met else "not-met"}" data-all-met="{str(met).lower()}">'
+        f'<p class="headline" id="verdict-headline">{escape(headline)}</p>'
+        + table(None, columns, [stable, meets], "verdict-table")
+        + note
+        + "</div>",
+    )
+
+
+NOMINAL_FIELDS = {
+    "q": ("inertia ratio q (normalized model (13))", ""),
+    "J": ("total inertia J = Jm + Jl", "kg m^2"),
+    "Jm": ("motor inertia Jm", "kg m^2"),
+    "Jl": ("load inertia Jl", "kg m^2"),
+    "Ks": ("shaft stiffness Ks", "N m/rad"),
+    "omega_a": ("anti-resonance w_a", "rad/s"),
+    "omega_r": ("resonance w_r", "rad/s"),
+    "f_a_hz": ("anti-resonance f_a", "Hz"),
+    "f_r_hz": ("resonance f_r", "Hz"),
+    "cs": ("shaft damping cs", "N m s/rad"),
+    "bl": ("load friction bl", "N m s/rad"),
+    "torque_lag_s": ("torque lag T (1/(T s + 1))", "s"),
+    "delay_s": ("speed measurement delay", "s"),
+}
+
+
+def _variation_text(parameter: dict) -> str:
+    if parameter["distribution"] == "normal":
+        return f"normal, sigma {text_cell(parameter['sigma_pct'], '%')}"
+    return f"{text_cell(parameter['low_pct'])} % to {text_cell(parameter['high_pct'])} %"
+
+
+def vary_plant_section(review: dict) -> str:
+    """The nominal drive, what is varied and how, and the fixed controller's gains."""
+    meta, normalized = review["meta"], review["meta"]["time_unit"] == "normalized"
+    nominal = [
+        (label + (" (derived)" if review["form"] == "measured" and name in ("Jl", "Ks") else ""), value, unit)
+        for name, (label, unit) in NOMINAL_FIELDS.items()
+        if (value := review["nominal"].get(name)) is not None
+    ]
+    if normalized:
+        nominal = [(label, value, "" if unit == "s" else unit) for label, value, unit in nominal]
+    varied = [
+        f"<td>{escape(p['name'])}</td>{_td(p['nominal'])}<td>{escape(_variation_text(p))}</td>"
+        for p in meta["parameters"]
+    ]
+    how = (
+        f"a grid of {meta['points']} values per parameter"
+        if meta["mode"] == "grid"
+        else f"Monte-Carlo: {meta['samples']} random drives from seed {meta['seed']}"
+    )
+    gains = [(name, review["gains"][name], "" if normalized else GAIN_UNITS[name]) for name in GAIN_UNITS]
+    return section(
+        "plant",
+        "Plant",
+        table("the nominal drive", ["quantity", "value"], _rows(nominal))
+        + table(f"varied: {how}", ["field", "nominal", "relative change"], varied, "varied-table")
+        + table(
+            f"the fixed {meta['controller']} controller, designed for the nominal drive",
+            ["gain", "value"],
+            _rows(gains),
+        ),
+    )
+
+
+WORST_LABELS = {
+    "phase_margin_deg": ("phase margin (least)", "deg"),
+    "gain_margin": ("gain margin (least)", ""),
+    "ms": ("Ms = max|S| (largest)", ""),
+    "mt": ("Mt = max|T| (largest)", ""),
+    "load_overshoot_pct": ("load overshoot (largest)", "%"),
+    "load_rise_time_s": ("load rise time 10-90 % (longest)", "s"),
+    "load_settling_time_s": ("load settling time 2 % (longest)", "s"),
+    "drive_overshoot_pct": ("drive overshoot (largest)", "%"),
+    "load_step_peak": ("load-step peak deviation (largest)", "rad/s"),
+    "load_step_recovery_time_s": ("load-step recovery 2 % (longest)", "s"),
+}
+
+
+def change_text(percent: float) -> str:
+    """A change in percent to 4 digits (the row's index names the drive exactly), or to 12 where 4
+    would read -100 %, a change no drive can have: -99.9999999999 % stays itself."""
+    text = f"{percent:+.4g}"
+    return f"{percent:+.12g} %" if float(text) <= -100 < percent else f"{text} %"
+
+
+def _plant_of(case: dict) -> str:
+    """The drive that gives a worst case: its row and the change of each parameter."""
+    if case["index"] is None:
+        return "—"
+    changes = ", ".join(f"{name} {change_text(change)}" for name, change in (case["changes_pct"] or {}).items())
+    return f"row {case['index']}: {changes}"
+
+
+def vary_worst_section(review: dict) -> str:
+    """The worst value of each figure over the stable rows, ideal and as built, with the drive that gives it."""
+    normalized = review["meta"]["time_unit"] == "normalized"
+    worst = {(w["loop"], w["metric"]): w for w in review["summary"]["worst"]}
+    rows = []
+    for metric, (label, unit) in WORST_LABELS.items():
+        unit = "" if normalized and unit in ("s", "rad/s") else unit
+        cells = f'<th scope="row">{escape(label)}</th>'
+        for loop in ("ideal", "as_built"):
+            case = worst.get((loop, metric))
+            if case is None:
+                cells += "<td>—</td><td>—</td>"
+                continue
+            cells += f'{_td(case["value"], unit)}<td data-row="{case["index"]}">{escape(_plant_of(case))}</td>'
+        rows.append(cells)
+    return section(
+        "worst-cases",
+        "Worst cases",
+        table(
+            "worst case of each figure over the stable drives, and the drive that gives it",
+            ["figure", "ideal plant", "drive giving it", "drive as built", "drive giving it"],
+            rows,
+            "worst-table",
+        ),
+    )
+
+
+def vary_page(
+    review: dict,
+    figures: Sequence[Figure],
+    renderables: Sequence,
+    warnings: Sequence[str],
+    spec_text: str | None,
+    source: str,
+    version: str,
+) -> str:
+    """The review of `cdm vary`: the verdict (share of drives that meet the spec, ideal and as built),
+    the plant and what is varied, the robustness cloud, the worst cases with the drive that gives
+    each, the first rows, the warnings, the spec and the version, in this order."""
+    meta = review["meta"]
+    shown = "".join(figure(key, caption, svg) for key, caption, svg in figures)
+    sections = [
+        vary_verdict_section(review),
+        vary_plant_section(review),
+        section("robustness", "Robustness", shown),
+        vary_worst_section(review),
+        section("rows", "Rows", rich_tables(renderables)),
+        warnings_section(list(warnings)),
+        spec_section(spec_text, source, version),
+    ]
+    names = ", ".join(p["name"] for p in meta["parameters"])
+    title = f"Robustness review: {meta['name']}" if meta.get("name") else "Robustness review"
+    subtitle = (
+        f"the {meta['controller']} controller designed for the nominal drive, held fixed while {names} vary "
+        f"({meta['mode']}), on the ideal plant and the drive as built (cdm vary) from {source}"
+    )
+    return page(title, subtitle, sections, version)
 
 
 def _figures(figures: dict, *keys: str) -> str:
@@ -566,4 +732,4 @@ def report_page(
     return page(title, subtitle, [s for s in sections if s], version)
 
 
-__all__ = ["NOT_A_NUMBER", "design_page", "report_page", "escape", "figure", "table"]
+__all__ = ["NOT_A_NUMBER", "design_page", "report_page", "vary_page", "escape", "figure", "table"]
