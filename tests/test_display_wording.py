@@ -144,3 +144,33 @@ def test_a_badly_scaled_target_with_a_unique_solution_is_solved(tmp_path):
     for got, wanted in zip(solution["coefficients"], target):
         assert abs(got / (scale * wanted) - 1) < 1e-12
     assert solution["stable"] is False and "rank deficient" not in result.stderr
+
+
+def test_vary_summary_changes_are_the_typed_percentages():
+    """The summary's worst cases name their drive by changes_pct: Jl over -20 %..+20 % in 5 points is
+    -20, -10, 0, 10, 20; computed as 100 times the fraction, +10 % had been 10.000000000000004."""
+    args = ["vary", str(SPECS / "measured-drive.yaml"), "--param", "Jl=-20%:+20%", "--param", "delay_s=0:+100%"]
+    data = json.loads(runner.invoke(app, [*args, "-f", "json"]).stdout)
+    changes = {c for w in data["summary"]["worst"] for c in w["changes_pct"].values()}
+    assert changes <= {-20.0, -10.0, 0.0, 10.0, 20.0, 25.0, 50.0, 75.0, 100.0}, changes
+    assert 10.0 in changes  # the row of Jl +10 % gives the largest Mt as built
+
+
+def test_vary_labels_a_change_short_of_minus_100_pct_as_typed_in_table_and_stderr():
+    """-99.9999999999 % is a drive (Jm = 4.016e-15); its column and its failure line had read -100 %."""
+    args = ["vary", str(SPECS / "benchmark-drive.yaml"), "--param", "Jm", "-n", "2", "--from=-99.9999999999%"]
+    result = runner.invoke(app, [*args, "--to", "10%"], env={"COLUMNS": "200"})
+    assert result.exit_code == 1
+    assert "Jm -99.9999999999 %: ideal unstable" in result.stderr and "-100" not in result.stderr
+    assert "-99.9999999999" in result.stdout and "-100 " not in result.stdout
+
+
+def test_a_share_of_drives_reads_100_or_0_pct_only_when_it_is():
+    """99,999 of 100,000 is 99.999 % (4 digits had given 100 %), 1 of 1,000,000 is 0.0001 %, 1 of 3 is 33.33 %."""
+    from cdm_cli.report.encode import share_percent
+
+    assert share_percent(99_999, 100_000) == "99.999 %"
+    assert share_percent(999_999, 1_000_000) == "99.9999 %"
+    assert share_percent(1, 1_000_000) == "0.0001 %"
+    assert share_percent(1, 3) == "33.33 %"
+    assert (share_percent(5, 5), share_percent(0, 5)) == ("100 %", "0 %")

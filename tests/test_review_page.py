@@ -234,11 +234,146 @@ def test_the_other_commands_write_valid_pages_with_their_verdict(tmp_path):
     assert "plant:" in _text(tree.find(f".//{XHTML}pre[@id='spec-text']"))  # the identified spec
 
 
+VARY_SECTIONS = ["verdict", "plant", "robustness", "worst-cases", "rows", "warnings", "spec"]
+VARY_CASES = {
+    # every drive meets the spec (it states no requirements): exit 0
+    "met": ["measured-drive.yaml", "--param", "Jl=-20%:+20%", "--param", "delay_s=0:+100%", "--points", "3"],
+    # the ideal plant meets the requirements everywhere, the drive as built with a longer delay does not
+    "as-built": ["drive-as-built.yaml", "--param", "Jl=-20%:+20%", "--param", "delay_s=0:+300%", "--points", "3"],
+    # normalized, an unstable drive among them, none meets phase_margin_min_deg
+    "none": ["paper-q08.yaml", "--param", "q=-10%:+10%", "--points", "5"],
+}
+
+
+@pytest.fixture(scope="module")
+def vary_pages(tmp_path_factory):
+    """The vary pages of VARY_CASES, with their exit code and the JSON of the same run."""
+    folder = tmp_path_factory.mktemp("vary-pages")
+    out = {}
+    for name, (spec, *args) in VARY_CASES.items():
+        out[name] = (_page(folder, "vary", str(SPECS / spec), *args), _json("vary", str(SPECS / spec), *args))
+    return out
+
+
+def _loop_meets(row: dict, loop: str, limits: dict) -> bool:
+    """Whether one loop of a JSON row meets the spec, decided here from the row's own figures: stable,
+    not degenerate (PM >= 1 deg, Ms and Mt <= 100, paper-independent rule of docs/conventions), and
+    each stated limit held."""
+    if not row[f"{loop}_stable"]:
+        return False
+    pm, ms, mt = row[f"{loop}_phase_margin_deg"], row[f"{loop}_ms"], row[f"{loop}_mt"]
+    if pm < 1 or ms > 100 or mt > 100:
+        return False
+    checks = {
+        "phase_margin_min_deg": lambda limit: pm >= limit,
+        "ms_max": lambda limit: ms <= limit,
+        "mt_max": lambda limit: mt <= limit,
+    }
+    assert set(limits) <= set(checks), limits  # the cases above state only these
+    return all(checks[name](limit) for name, limit in limits.items())
+
+
+def _expected_vary_cells(data: dict) -> dict:
+    """(check, plant) -> the text of its cell, counted here from the JSON's rows and summary."""
+    summary, rows, limits = data["summary"], data["rows"], data["requirements"]
+    total = summary["rows"]
+
+    def text(count: int) -> str:
+        share = 100 * count / total
+        return f"{count} of {total} ({share:.4g} %)"
+
+    ideal = sum(_loop_meets(r, "ideal", limits) for r in rows)
+    built = sum(_loop_meets(r, "as_built", limits) for r in rows)
+    both = sum(_loop_meets(r, "ideal", limits) and _loop_meets(r, "as_built", limits) for r in rows)
+    assert both == summary["met"] and len(rows) == total
+    return {
+        ("stable", "ideal"): text(total - summary["unstable_ideal"] - summary["invalid"]),
+        ("stable", "actual"): text(total - summary["unstable_as_built"] - summary["invalid"]),
+        ("meets_spec", "ideal"): text(ideal),
+        ("meets_spec", "actual"): text(built),
+        ("meets_spec", "both"): text(both),
+    }
+
+
+@pytest.mark.heavy(8)
+@pytest.mark.parametrize("name", sorted(VARY_CASES))
+def test_vary_page_is_valid_and_its_verdict_is_the_json_summary(vary_pages, name):
+    """The page of a vary run: valid, self-contained, its two figures accessible, its sections in order;
+    its verdict the summary's share met and the exit code's, each loop's share as its rows count it."""
+    (code, text), data = vary_pages[name]
+    assert code == (0 if data["all_met"] else 1)
+    tree = _parse(text)
+    _assert_self_contained(text, tree)
+    _assert_accessible_figures(tree, 2)
+    assert [s.get("id") for s in tree.findall(f".//{XHTML}main/{XHTML}section")] == VARY_SECTIONS
+    ids = _ids(tree)
+    assert len(ids) == len(set(ids))
+    box = tree.find(f".//{XHTML}div[@data-all-met]")
+    assert box.get("data-all-met") == str(data["all_met"]).lower()
+    summary = data["summary"]
+    share = f"{summary['met']} of {summary['rows']} drives ({100 * summary['share_met']:.4g} %)"
+    headline = _text(tree.find(f".//{XHTML}p[@id='verdict-headline']"))
+    assert headline.startswith("MET: " if data["all_met"] else "NOT MET: ") and share in headline
+    cells = _verdict_cells(tree)
+    expected = _expected_vary_cells(data)
+    assert set(cells) == set(expected)
+    for key, words in expected.items():
+        flag, shown = cells[key]
+        met = words.startswith(f"{summary['rows']} of ")
+        assert (flag, shown) == (str(met).lower(), f"{words}: {'met' if met else 'not met'}"), key
+
+
+@pytest.mark.parametrize("name", sorted(VARY_CASES))
+def test_vary_page_worst_cases_are_the_summary_s_with_their_drive(vary_pages, name):
+    """Each worst case of the summary, ideal and as built, is on the page with the row that gives it."""
+    (_, text), data = vary_pages[name]
+    table = _parse(text).find(f".//{XHTML}table[@id='worst-table']")
+    shown = {cell.get("data-row") for cell in table.iter(f"{XHTML}td") if cell.get("data-row")}
+    body = _text(table)
+    for case in data["summary"]["worst"]:
+        if case["value"] is None:
+            continue
+        assert f"{case['value']:.6g}" in body, case
+        assert str(case["index"]) in shown
+        changes = ", ".join(f"{n} {c:+.4g} %" for n, c in case["changes_pct"].items())
+        assert f"row {case['index']}: {changes}" in body
+
+
+def test_vary_page_names_the_failing_drives_in_its_warnings(vary_pages):
+    (_, text), data = vary_pages["as-built"]
+    warnings = _text(_parse(text).find(f".//{XHTML}section[@id='warnings']"))
+    failing = [r for r in data["rows"] if not r["met"]]
+    assert failing and all(r["failed"] in warnings for r in failing[:5])
+    (_, text), _ = vary_pages["met"]
+    assert _text(_parse(text).find(f".//{XHTML}section[@id='warnings']")).endswith("None.")
+
+
+@pytest.mark.heavy(20)
+@pytest.mark.parametrize("name", sorted(VARY_CASES))
+def test_vary_page_in_chromium(browser, vary_pages, name, tmp_path):
+    (_, text), data = vary_pages[name]
+    page = tmp_path / "vary.html"
+    page.write_text(text, encoding="utf-8")
+    shown = _render(browser, page)
+    assert shown["errors"] == []
+    assert shown["requests"] == [shown["url"]], "only the page itself is loaded"
+    assert len(shown["figures"]) == 2 and all(w > 100 and h > 100 for w, h in shown["figures"]), shown["figures"]
+    assert _not_blank(shown["screenshot"])
+    assert shown["pdf"].startswith(b"%PDF")
+    expected = _expected_vary_cells(data)
+    rendered = {(check, plant): words for check, plant, _, words in shown["cells"]}
+    assert set(rendered) == set(expected)
+    for key, words in expected.items():
+        assert rendered[key].startswith(words + ": "), (key, rendered[key])
+    summary = data["summary"]
+    assert f"{summary['met']} of {summary['rows']} drives" in shown["headline"]
+    assert shown["headline"].startswith("MET:" if data["all_met"] else "NOT MET:")
+
+
 def test_html_is_refused_where_no_page_is_written(tmp_path):
     for args in (
         ["sweep-q", "--points", "3"],
-        ["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k"],
-        ["vary", str(SPECS / "paper-q08.yaml"), "--param", "q"],
+        ["vary", str(SPECS / "acc-benchmark.yaml"), "--param", "k"],  # a loop spec: no page
         ["identify", str(SPECS / "drive-frf.csv"), "-o", str(tmp_path / "fit.html")],
     ):
         result = runner.invoke(app, [*args, "-f", "html"])

@@ -254,7 +254,7 @@ def test_markdown_for_ci_summaries():
     assert len(lines) == 6
 
 
-REVIEW_COMMANDS = {"design", "tune", "simulate", "identify"}  # with a review page, -f html (vary: not yet)
+REVIEW_COMMANDS = {"design", "tune", "vary", "simulate", "identify"}  # with a review page, -f html
 
 
 @pytest.mark.parametrize("command", COMMANDS)

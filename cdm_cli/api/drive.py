@@ -1363,6 +1363,7 @@ class VaryRun:
     def row_blocks(self) -> Iterator[list[dict[str, Any]]]:
         from ..core.drive.vary import metric_value
         from ..report.drive import vary_row_to_dict
+        from ..report.encode import change_percent, signed_change
 
         names = [p.name for p in self.setup.plan.parameters]
         normalized = self.setup.design.plant.normalized
@@ -1375,7 +1376,7 @@ class VaryRun:
                 if self._keep_points:
                     self.points["change"].append(row.changes[0])
                 if not row.met and len(self.first_failures) < 5:
-                    shown = ", ".join(f"{n} {100 * c:+.4g} %" for n, c in zip(names, row.changes))
+                    shown = ", ".join(f"{n} {signed_change(change_percent(c))} %" for n, c in zip(names, row.changes))
                     self.first_failures.append(f"{shown}: {'; '.join(row.failed)}")
             yield _json_data([vary_row_to_dict(row, names, normalized) for row in block])
 

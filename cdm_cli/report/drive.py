@@ -8,7 +8,7 @@ import json
 import math
 from typing import Any
 
-from .encode import change_percent, csv_cell, json_number, share_percent, text_cell
+from .encode import change_percent, csv_cell, json_number, share_percent, signed_change, text_cell
 from .serialize import metrics_to_dict
 
 
@@ -641,7 +641,7 @@ def vary_row_tables(meta: dict[str, Any], rows: list[dict[str, Any]], total: int
         table.add_column(f"{label} as built", justify="right")
     table.add_column("met")
     for row in rows[:30]:
-        cells = [f"{row[f'{n}_change_pct']:+.4g}" for n in names]
+        cells = [signed_change(row[f"{n}_change_pct"]) for n in names]
         for key in ("phase_margin_deg", "ms", "load_overshoot_pct", f"load_step_peak{speed}"):
             cells += [
                 _short(row[f"ideal_{key}"], row["ideal_stable"]),

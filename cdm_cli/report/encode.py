@@ -215,6 +215,13 @@ def change_percent(change: float) -> float:
     return round(100 * change, 12) + 0.0  # + 0.0: -0.0 is 0
 
 
+def signed_change(percent: float) -> str:
+    """A relative change in percent, signed, to 4 digits, or to 12 where 4 would read -100, a change
+    no drive can have: -99.9999999999 stays itself."""
+    text = f"{percent:+.4g}"
+    return f"{percent:+.12g}" if float(text) <= -100 < percent else text
+
+
 def share_percent(count: int, total: int) -> str:
     """count of total in percent, to 4 significant digits or as many more as keep a share that is not
     all from reading 100 % (99,999 of 100,000 is 99.999 %) and one that is not none from reading 0 %."""

@@ -12,7 +12,7 @@ import html
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-from .encode import NOT_A_NUMBER, plain_text, share_percent, text_cell
+from .encode import NOT_A_NUMBER, plain_text, share_percent, signed_change, text_cell
 
 Figure = tuple[str, str, str]  # (key, caption, inline SVG markup)
 
@@ -467,11 +467,15 @@ def vary_verdict_section(review: dict) -> str:
     limits = review["meta"]["requirements"]
     stated = ", ".join(requirement_label({"name": k, "limit": v}) for k, v in limits.items())
     note = (
-        f"<p>The spec's requirements: {escape(stated)}; a drive meets the spec when both its loops are stable, "
-        "not degenerate (PM >= 1 deg, Ms and Mt <= 100) and meet them.</p>"
-        if limits
-        else "<p>The spec states no requirements: a drive meets it when both its loops are stable and not "
-        "degenerate (PM >= 1 deg, Ms and Mt <= 100).</p>"
+        "<p>"
+        + escape(
+            f"The spec's requirements: {stated}; a drive meets the spec when both its loops are stable, "
+            "not degenerate (PM >= 1 deg, Ms and Mt <= 100) and meet them."
+            if limits
+            else "The spec states no requirements: a drive meets it when both its loops are stable and not "
+            "degenerate (PM >= 1 deg, Ms and Mt <= 100)."
+        )
+        + "</p>"
     )
     if invalid:
         note += f"<p>{invalid} of the changes make no two-mass drive: they count as failing.</p>"
@@ -563,18 +567,11 @@ WORST_LABELS = {
 }
 
 
-def change_text(percent: float) -> str:
-    """A change in percent to 4 digits (the row's index names the drive exactly), or to 12 where 4
-    would read -100 %, a change no drive can have: -99.9999999999 % stays itself."""
-    text = f"{percent:+.4g}"
-    return f"{percent:+.12g} %" if float(text) <= -100 < percent else f"{text} %"
-
-
 def _plant_of(case: dict) -> str:
     """The drive that gives a worst case: its row and the change of each parameter."""
     if case["index"] is None:
         return "—"
-    changes = ", ".join(f"{name} {change_text(change)}" for name, change in (case["changes_pct"] or {}).items())
+    changes = ", ".join(f"{name} {signed_change(change)} %" for name, change in (case["changes_pct"] or {}).items())
     return f"row {case['index']}: {changes}"
 
 
