@@ -174,3 +174,69 @@ def test_a_share_of_drives_reads_100_or_0_pct_only_when_it_is():
     assert share_percent(1, 1_000_000) == "0.0001 %"
     assert share_percent(1, 3) == "33.33 %"
     assert (share_percent(5, 5), share_percent(0, 5)) == ("100 %", "0 %")
+
+
+def _words_split(renderables, width: int) -> list[str]:
+    """The pieces of words in the rendered tables that are not whole words of their cells."""
+    import io
+
+    from rich.console import Console
+
+    from cdm_cli.report.encode import plain_text
+    from cdm_cli.report.tables import fit_to_width
+
+    words = set()
+    for table in renderables:
+        for column in table.columns:
+            for text in [plain_text(column.header)] + [plain_text(c) for c in column.cells]:
+                words.update(text.split())
+    console = Console(width=width, file=io.StringIO(), color_system=None, record=True)
+    for item in fit_to_width(renderables, width):
+        console.print(item)
+    text = console.export_text()
+    assert max(len(line) for line in text.splitlines()) <= width
+    body = [line for line in text.splitlines() if line.startswith("│")]
+    assert body
+    return [w for line in body for cell in line.split("│") for w in cell.split() if w not in words]
+
+
+def test_reproduce_table_at_80_columns_splits_no_word():
+    """`cdm reproduce paper000` at 80 columns printed 'non-overshoot' / 'ing' and 'max|S_gamma_i' / '|':
+    rich narrows the widest columns alike and then folds the words that no longer fit. The quantities
+    below are the first ones of paper000's table."""
+    from types import SimpleNamespace
+
+    from cdm_cli.cli.reproduce import _summary_table
+
+    quantities = [
+        (
+            "Fig. 1, section 2.1",
+            "lower-index ratios dominate: max|S_gamma_i| falls as i grows (5th order, gamma_i = 2)",
+            True,
+            [4.10165, 3.26862, 2.30274, 1.0],
+        ),
+        ("Fig. 2, section 2.1", 'smallest non-overshooting gamma_1, order 4 ("close to 2.5")', 2.5, 2.5892),
+        ("eq. (8)", "rise time of the 5th-order nominal system at tau = 1 (10-90 %)", 1.0962, 1.11596),
+        ("section 4", "inertia ratio q = (w_r*/w_a*)^2 of the normalized model and its sqrt(q)", 0.8, 0.8),
+    ]
+    entries = [
+        SimpleNamespace(source=s, quantity=q, printed=p, computed=c, agrees=k != 2, known_discrepancy=k == 2)
+        for k, (s, q, p, c) in enumerate(quantities)
+    ]
+    assert _words_split(_summary_table("paper000", entries), 80) == []
+
+
+def test_vary_tables_at_80_columns_cut_no_number():
+    """`cdm vary` at 80 columns had split numbers across lines (0.00050 / 4): a Monte-Carlo over two fields,
+    the ideal and the as-built columns, the failures in words, and the summary."""
+    from cdm_cli import api
+    from cdm_cli.report.drive import vary_tables
+
+    setup = api.vary_plan(
+        SPECS / "drive-as-built.yaml", params={"Jl": ("normal", 0.1), "delay_s": (0.0, 3.0)}, samples=12
+    )
+    run = api.VaryRun(setup, None, keep_points=False)
+    rows = [row for block in run.row_blocks() for row in block]
+    assert not all(r["met"] for r in rows)  # some failure lines to wrap
+    tables = [t for t in vary_tables(run.meta(), rows, run.summary_dict(), len(rows)) if hasattr(t, "columns")]
+    assert _words_split(tables, 80) == []

@@ -583,10 +583,31 @@ def _copy(table, columns: list[int] | None = None, transpose: bool = False):
     return new
 
 
-def _wrap_words(table):
-    """Cells may wrap at spaces (and fold a word longer than the column), never end in an ellipsis."""
-    for column in table.columns:
-        column.overflow = "fold"
+def _content_widths(column) -> tuple[int, int]:
+    """The longest word and the longest line of a column's header and cells, in terminal cells."""
+    from rich.cells import cell_len
+
+    texts = [plain_text(column.header)] + [plain_text(c) for c in column.cells]
+    lines = [line for text in texts for line in text.split("\n")]
+    words = [cell_len(w) for line in lines for w in line.split()]
+    return max(words, default=1), max((cell_len(line) for line in lines), default=1)
+
+
+def _wrap_words(table, width: int):
+    """Cells wrap at spaces, never inside a word nor with an ellipsis: each column gets at least its
+    longest word, and the room left goes to the columns in proportion to what their longest lines
+    still lack. (rich narrows the widest columns alike, and then folds a word that no longer fits.)"""
+    spans = [_content_widths(c) for c in table.columns]
+    least = [w for w, _ in spans]
+    frame = _least_width(table) - sum(least)  # borders and padding
+    room = width - frame - sum(least)
+    lacking = [line - word for word, line in spans]
+    if room > 0 and sum(lacking) > 0:
+        share = min(1.0, room / sum(lacking))
+        least = [w + int(share * extra) for w, extra in zip(least, lacking)]
+    for column, content in zip(table.columns, least):
+        column.overflow = "fold"  # a word longer than the whole width, alone
+        column.width = content
     return table
 
 
@@ -635,15 +656,15 @@ def fit_to_width(renderables: list, width: int) -> list:
             fitted.append(item)
             continue
         if _least_width(item) <= width or not item.show_header or len(item.columns) < 2:
-            fitted.append(_wrap_words(item))
+            fitted.append(_wrap_words(item, width))
             continue
         if item.row_count <= 4:
-            fitted.append(_wrap_words(_copy(item, transpose=True)))
+            fitted.append(_wrap_words(_copy(item, transpose=True), width))
             continue
         count = len(item.columns) - 1
         while count > 1 and _least_width(_copy(item, list(range(count)))) > width:
             count -= 1
-        fitted.append(_wrap_words(_copy(item, list(range(count)))))
+        fitted.append(_wrap_words(_copy(item, list(range(count))), width))
         dropped = [plain_text(c.header) for c in item.columns[count:]]
         fitted.append(
             Text(
