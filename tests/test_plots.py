@@ -514,3 +514,23 @@ def test_vary_cloud_names_ms_in_its_legend_plain_numbers_and_limits_inside(spec)
     renderer = figure.canvas.get_renderer()
     box = figure._suptitle.get_window_extent(renderer)
     assert figure.bbox.x0 <= box.x0 and box.x1 <= figure.bbox.x1 and box.y1 <= figure.bbox.y1
+
+
+@pytest.mark.parametrize("spec", ["q08-free-gamma4.yaml", "measured-drive.yaml"])
+def test_tune_trade_off_legends_name_every_curve_drawn(spec):
+    """`cdm tune --plot`: the lower panel's points that meet the constraints (blue) and the dashed line of
+    the chosen tau had no legend entry; every line with data on a panel (or its Ms twin) is in its legend."""
+    from cdm_cli.plots.figures import draw_trade_off
+
+    result = api.tune(SPECS / spec).tuned
+    figure = draw_trade_off(result.trade_off, result.design.tau.value, "phase-margin", result.design.plant.normalized)
+    legends = {}
+    for axes in figure.axes:
+        if axes.get_legend() is not None:
+            legends[axes.bbox.bounds] = set(_legend_texts(axes))
+    assert len(legends) == 2, "both panels have a legend"
+    for axes in figure.axes:
+        drawn = [line for line in axes.get_lines() if len(line.get_xdata())]
+        assert drawn
+        for line in drawn:
+            assert line.get_label() in legends[axes.bbox.bounds], (axes.get_ylabel(), line.get_label())

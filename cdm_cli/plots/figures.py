@@ -471,13 +471,20 @@ def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = Fa
     bottom.plot(trade.tau, trade.load_rise_time_s, ".", markersize=3, color="gray", label=ideal_label)
     if actual:
         bottom.plot(trade.tau, searched.load_rise_time_s, ".", markersize=3, color="tab:orange", label="drive as built")
-        bottom.legend(fontsize=8, loc="best")
-    bottom.plot(trade.tau[feasible], searched.load_rise_time_s[feasible], ".", markersize=4, color="tab:blue")
+    bottom.plot(
+        trade.tau[feasible],
+        searched.load_rise_time_s[feasible],
+        ".",
+        markersize=4,
+        color="tab:blue",
+        label="meets the constraints" + (" (as built)" if actual else ""),
+    )
     bottom.set_ylabel("load rise time (normalized)" if normalized else "load rise time [s]")
     bottom.set_xlabel("time constant tau (normalized), gamma_4 from (28)")
     for axis in (top, bottom):
-        axis.axvline(best_tau, color="black", linestyle="--", linewidth=0.8)
+        axis.axvline(best_tau, color="black", linestyle="--", linewidth=0.8, label=f"chosen tau = {best_tau:.4g}")
         axis.grid(True, alpha=0.3)
+    bottom.legend(fontsize=8, loc="best")
     top.set_title(f"trade-off over tau; chosen tau = {best_tau:.4g} (objective {objective})", fontsize=10)
     lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
     top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
