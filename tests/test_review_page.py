@@ -370,6 +370,22 @@ def test_vary_page_in_chromium(browser, vary_pages, name, tmp_path):
     assert shown["headline"].startswith("MET:" if data["all_met"] else "NOT MET:")
 
 
+@pytest.mark.heavy(6)
+@pytest.mark.parametrize("spec", sorted(p.name for p in HOSTILE.glob("*.yaml")))
+def test_hostile_names_stay_text_on_the_vary_page(tmp_path, spec):
+    """The markup of a spec's name, description and comments is text on the vary page too."""
+    path = HOSTILE / spec
+    field = "q" if "q:" in path.read_text(encoding="utf-8") else "Jm"
+    _, text = _page(tmp_path, "vary", str(path), "--param", f"{field}=-5%:+5%", "--points", "2")
+    tree = _parse(text)
+    _assert_self_contained(text, tree)
+    _assert_accessible_figures(tree, 2)
+    assert _text(tree.find(f".//{XHTML}pre[@id='spec-text']")) == path.read_text(encoding="utf-8")
+    name = _json("design", str(path))["name"]
+    assert _text(tree.find(f".//{XHTML}h1")) == f"Robustness review: {name}"
+    assert "<script" not in text and "<img" not in text
+
+
 def test_html_is_refused_where_no_page_is_written(tmp_path):
     for args in (
         ["sweep-q", "--points", "3"],
