@@ -68,14 +68,6 @@ class VaryReview:
     nominal: dict[str, Any]
     gains: dict[str, float]
 
-    @property
-    def share_ideal(self) -> float:
-        return self.ideal_met / self.summary["rows"] if self.summary["rows"] else 0.0
-
-    @property
-    def share_as_built(self) -> float:
-        return self.as_built_met / self.summary["rows"] if self.summary["rows"] else 0.0
-
 
 def vary_review(run: VaryRun) -> VaryReview:
     """Consume the rows of `run` (made with keep_points=True) once and gather its review."""

@@ -484,7 +484,7 @@ def vary_verdict_section(review: dict) -> str:
     headline = (
         f"MET: {share} meet the spec, on the ideal plant and as built"
         if met
-        else f"NOT MET: only {share} meet the spec, on the ideal plant and as built"
+        else f"NOT MET: {share} meet the spec, on the ideal plant and as built"
     )
     return section(
         "verdict",
@@ -528,8 +528,8 @@ def vary_plant_section(review: dict) -> str:
         for name, (label, unit) in NOMINAL_FIELDS.items()
         if (value := review["nominal"].get(name)) is not None
     ]
-    if normalized:
-        nominal = [(label, value, "" if unit == "s" else unit) for label, value, unit in nominal]
+    if normalized:  # every field of the normalized model (13) is a number without unit
+        nominal = [(label, value, "") for label, value, _ in nominal]
     varied = [
         f"<td>{escape(p['name'])}</td>{_td(p['nominal'])}<td>{escape(_variation_text(p))}</td>"
         for p in meta["parameters"]
@@ -540,10 +540,21 @@ def vary_plant_section(review: dict) -> str:
         else f"Monte-Carlo: {meta['samples']} random drives from seed {meta['seed']}"
     )
     gains = [(name, review["gains"][name], "" if normalized else GAIN_UNITS[name]) for name in GAIN_UNITS]
+    losses = ("cs", "bl", "torque_lag_s", "delay_s")
+    ideal = all(not review["nominal"].get(k) for k in losses) and not any(
+        p["name"] in losses for p in meta["parameters"]
+    )
+    note = (
+        "<p>The nominal drive as built is the ideal model (9): no damping, friction, lag or delay in the spec, "
+        "so its loop is the ideal plant's.</p>"
+        if ideal
+        else ""
+    )
     return section(
         "plant",
         "Plant",
         table("the nominal drive", ["quantity", "value"], _rows(nominal))
+        + note
         + table(f"varied: {how}", ["field", "nominal", "relative change"], varied, "varied-table")
         + table(
             f"the fixed {meta['controller']} controller, designed for the nominal drive",
