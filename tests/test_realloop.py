@@ -17,15 +17,10 @@ import numpy as np
 import pytest
 
 from cdm_cli.core.drive.as_built import DrivePlant
-from cdm_cli.core.drive.as_built_loop import (
-    SpeedController,
-    _closed_loop_unstable_roots,
-    _grid,
-    _Loop,
-    delayed_margins,
-    loop_polynomials,
-)
+from cdm_cli.core.drive.as_built_loop import SpeedController, delayed_margins, loop_polynomials
 from cdm_cli.core.drive.twomass import TwoMassPlant, design_mipd
+from cdm_cli.core.numerics.delayed import DelayedLoop as _Loop
+from cdm_cli.core.numerics.delayed import _closed_loop_unstable_roots, _grid
 from cdm_cli.core.numerics.margins import loop_margins
 
 JM, JL, KS = 4.016e-3, 2.4e-3, 39.2

@@ -15,9 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.delayed import DelayedLoop as _Loop
 from ..response import step_samples
 from .as_built import DrivePlant
-from .as_built_loop import SpeedController, _Loop, closed_loop, loop_polynomials
+from .as_built_loop import SpeedController, closed_loop, loop_polynomials
 from .as_built_response import normalize
 from .simulate import Scenario, simulate
 
@@ -42,7 +43,7 @@ class DriveCurves:
     load_step: {"ideal", "actual"}: the speeds after a step of load_torque on the load at t = 0,
     r = 0 (an entry is None where that loop is unstable or not simulated);
     loop_actual: L(jw) of the plant as built at the frequencies of the ideal curves (None when ideal);
-    phase_deg: {"ideal", "actual"}: arg L(jw) in degrees as a sum of factor angles (realloop._Loop.phase),
+    phase_deg: {"ideal", "actual"}: arg L(jw) in degrees as a sum of factor angles (numerics.delayed.DelayedLoop.phase),
     continuous but for the jumps of +-180 deg at the jw-axis zeros and poles, where the numerical
     angle of L is ambiguous ("actual" None when ideal).
     """

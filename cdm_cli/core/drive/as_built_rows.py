@@ -5,7 +5,7 @@ Every figure has the definition of the one-plant functions of core.drive.as_buil
 core.drive.as_built_response, evaluated on stacks of loops; a row whose loop falls outside
 what the stacked method resolves is computed by those functions themselves.
 
-Margins (`delayed_margins_rows`): the method of core.drive.as_built_loop.delayed_margins
+Margins (`delayed_margins_rows`): the method of core.numerics.delayed.delayed_margins
 on one frequency grid shared by the rows of a group (the loops of one degree,
 in the normalized units of core.drive.as_built_response.normalize):
   * gain crossings: the rational part's, from core.numerics.margins.loop_margins_rows;
@@ -41,6 +41,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.delayed import GAIN_FLOOR as _GAIN_FLOOR
+from ..numerics.delayed import MAX_GRID as _MAX_GRID
+from ..numerics.delayed import PER_DECADE as _PER_DECADE
+from ..numerics.delayed import PHASE_STEP as _PHASE_STEP
+from ..numerics.delayed import bisect as _bisect
 from ..numerics.margins import Margins, loop_margins_rows, margins_of_row
 from ..numerics.zoom import _POINTS
 from ..poly import polybatch as pb
@@ -48,17 +53,7 @@ from ..poly.polybatch import stack_high_first
 from ..response import step_metrics_rows
 from ..response.batched import _ModalRows
 from .as_built import DrivePlant
-from .as_built_loop import (
-    _GAIN_FLOOR,
-    _MAX_GRID,
-    _PER_DECADE,
-    _PHASE_STEP,
-    SpeedController,
-    _bisect,
-    closed_loop,
-    delayed_margins,
-    loop_polynomials,
-)
+from .as_built_loop import SpeedController, closed_loop, delayed_margins, loop_polynomials
 from .as_built_response import (
     ActualAssessment,
     DisturbanceMetrics,
@@ -81,7 +76,7 @@ _MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid
 
 # -- margins --------------------------------------------------------------------------------
 def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.ndarray, delay: np.ndarray) -> np.ndarray:
-    """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (as_built_loop._Loop.phase);
+    """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (numerics.delayed.DelayedLoop.phase);
     the roots of one group of loops, without padding (_group_margins)."""
 
     def angles(roots):
@@ -130,7 +125,7 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> np.ndarray | N
 
 
 def _unstable_counts(num, den, delay, poles, degree, w) -> np.ndarray:
-    """as_built_loop._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
+    """numerics.delayed._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
     grid = np.broadcast_to(w, (num.shape[0], w.size))
     s = 1j * grid
     d_val, n_val = pb.polyval(s, den), pb.polyval(s, num)
@@ -162,7 +157,7 @@ def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, n
 
 
 def _peak_rows(values_of, w: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndarray]:
-    """as_built_loop._peak row by row: the grid maximum, polished between its neighbours."""
+    """numerics.delayed._peak row by row: the grid maximum, polished between its neighbours."""
     grid = np.broadcast_to(w, (rows, w.size))
     values = values_of(grid)
     k = np.argmax(values, axis=1)
@@ -220,7 +215,7 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     if not (np.isfinite(zeros).all() and np.isfinite(poles).all()):
         return [None] * rows  # roots not found: left to delayed_margins
     lead = num[np.arange(rows), num.shape[1] - 1 - np.argmax(num[:, ::-1] != 0, axis=1)]
-    base = np.where(lead / den[:, -1] > 0, 0.0, math.pi)  # the sign of the gain, as as_built_loop._Loop
+    base = np.where(lead / den[:, -1] > 0, 0.0, math.pi)  # the sign of the gain, as numerics.delayed.DelayedLoop
     both = np.concatenate((zeros, poles), axis=1)
     undamped = np.any(np.isfinite(both) & (np.abs(both.real) <= 1e-9 * np.abs(both)) & (np.abs(both) > 0), axis=1)
     out: list[Margins | None] = [None] * rows
