@@ -26,7 +26,10 @@ from typing import Literal
 import numpy as np
 
 from ...errors import CdmError, InfeasibleDesign
-from ..numerics.linalg import expm
+from ..numerics.sampling import controllable_realization as _controllable
+from ..numerics.sampling import tustin_in_w
+from ..numerics.sampling import zoh as _zoh
+from ..numerics.sampling import zoh_in_w as _zoh_in_w
 from ..response import SETTLING_BAND
 from .twomass import TwoMassDesign
 
@@ -70,32 +73,6 @@ class SampledDesign:
         terms += [f"{b!r}*r[k{'-' + str(i) if i else ''}]" for i, b in enumerate(self.reference_numerator) if b != 0]
         terms += [f"{-b!r}*w_m[k{'-' + str(i) if i else ''}]" for i, b in enumerate(self.feedback_numerator) if b != 0]
         return "u[k] = " + " + ".join(terms).replace("+ -", "- ")
-
-
-def _zoh(a: np.ndarray, b: np.ndarray, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
-    """Phi = e^{A T} and Gamma = int_0^T e^{A s} ds B from one exponential of [[A, B], [0, 0]] T."""
-    n, m = a.shape[0], b.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a, b
-    exponential = expm(block * sample_time)
-    return exponential[:n, :n], exponential[:n, n:]
-
-
-def _controllable(num: np.ndarray, den: np.ndarray):
-    """Controller canonical (A, B, C, D) of a proper num/den, as scipy.signal.tf2ss builds it."""
-    num = np.atleast_1d(np.asarray(num, dtype=float))
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
-    num = np.concatenate((np.zeros(max(den.size - num.size, 0)), num))[-den.size :]
-    num, den = num / den[0], den / den[0]
-    n = den.size - 1
-    d = np.array([[num[0]]])
-    a = np.zeros((n, n))
-    a[0, :] = -den[1:]
-    a[1:, :-1] = np.eye(n - 1)
-    b = np.zeros((n, 1))
-    b[0, 0] = 1.0
-    c = (num[1:] - num[0] * den[1:])[None, :]
-    return a, b, c, d
 
 
 def _discretize(num, den, sample_time: float, method: Method):
@@ -165,38 +142,11 @@ def _step_states(a: np.ndarray, b: np.ndarray, count: int) -> np.ndarray:
     return states
 
 
-def _zoh_in_w(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, sample_time: float):
-    """The zero-order-hold discretization of (a, b, c, d) as polynomials in w, z = (1 + w)/(1 - w).
-
-    zI - Phi = ((I - Phi) + w (I + Phi)) / (1 - w), so G(z) = (1 - w) c (wI - A_w)^-1 B_w + d with
-    A_w = (I + Phi)^-1 (Phi - I) and B_w = (I + Phi)^-1 Gamma. Phi - I = a Psi, Psi = int_0^T e^(a t) dt,
-    is taken from one matrix exponential: forming e^(aT) - I would cancel all digits of a fast
-    sample time, and so would the z-domain polynomials (their roots crowd at z = 1).
-    """
-    from ..numerics.linalg import expm  # numpy only: scipy.signal alone costs a second to import
-
-    n = a.shape[0]
-    block = np.zeros((2 * n, 2 * n))
-    block[:n, :n], block[:n, n:] = a * sample_time, np.eye(n) * sample_time
-    psi = expm(block)[:n, n:]
-    change = a @ psi
-    middle = 2.0 * np.eye(n) + change
-    a_w, b_w = np.linalg.solve(middle, change), np.linalg.solve(middle, psi @ b)
-    # c (wI - A)^-1 b = (det(wI - A + b c) - det(wI - A)) / det(wI - A), as scipy.signal.ss2tf forms it
-    den = np.poly(a_w)
-    num = np.poly(a_w - np.outer(b_w, c)) - den
-    return np.polyadd(np.polymul([-1.0, 1.0], num), d * den), den
-
-
 def _controller_in_w(g, sample_time: float, method: Method):
     """C_y = (Kd s^2 + Kp s + Ki) / (s (Td s + 1)) in w: Tustin is s = (2/T) w exactly; ZOH by _zoh_in_w."""
     num, den = np.array([g.Kd, g.Kp, g.Ki]), np.polymul([1.0, 0.0], [g.Td, 1.0]) if g.Td else np.array([1.0, 0.0])
     if method == "tustin":
-
-        def scaled(p):
-            return p * (2.0 / sample_time) ** np.arange(p.size - 1, -1, -1)
-
-        return scaled(num), scaled(den)
+        return tustin_in_w(num, den, sample_time)
     a, b, c, d = _observable(np.concatenate((np.zeros(den.size - num.size), num)) if den.size > num.size else num, den)
     return _zoh_in_w(a, b, c, float(np.squeeze(d)), sample_time)
 
