@@ -388,11 +388,18 @@ class LoopReport:
     def several_outputs(self) -> bool:
         return self.spec.plant.outputs is not None
 
+    @property
+    def margins_only(self) -> bool:
+        """A loop with a delay (delay_s > 0) or sampled (sample_time_s): margins, no CDM ratios or steps."""
+        return bool(self.spec.delay_s) or self.spec.sample_time_s is not None
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm loop -f json``."""
-        from ..report.general import loop_responses_to_dict, multi_loop_to_dict
+        from ..report.general import loop_responses_to_dict, margins_only_loop_to_dict, multi_loop_to_dict
         from ..report.serialize import loop_to_dict
 
+        if self.margins_only:
+            return _json_data(margins_only_loop_to_dict(self.spec.name, self.result, self.degenerate, self.all_met))
         if self.several_outputs:
             return _json_data(multi_loop_to_dict(self.spec.name, self.result))
         data = loop_to_dict(self.spec.name, self.result, self.degenerate, self.all_met)
@@ -405,6 +412,8 @@ class LoopReport:
         Ba Bp/P with Ba = P(0)/Bp(0) (Paper 001 [001]_, (1), (8)). One output only."""
         if self.several_outputs:
             raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
+        if self.margins_only:
+            raise SpecError("to_control: a loop with delay_s or sample_time_s has no rational transfer functions in s")
         den, num, ac, bc = self.spec.problem()
         return _loop_systems(num, den, bc, ac)
 
@@ -415,6 +424,8 @@ class LoopReport:
 
         from ..core.response import step_samples
 
+        if self.margins_only:
+            return None  # not computed (MarginsOnlyLoop)
         first = self.spec.problem()[1]  # the numerator of the output the reference acts on
         first = first[0] if self.several_outputs else first
         polynomial, prefilter = self.result.polynomial, self.result.prefilter
@@ -435,7 +446,8 @@ def _loop_verdict(result: Any, several: bool) -> tuple[bool, str | None]:
         return bool(problem and problem != "unstable"), problem
     m = result.margins
     degenerate = bool(m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt))
-    if not result.polynomial.stable:
+    polynomial = getattr(result, "polynomial", None)  # none for a MarginsOnlyLoop: its margins decide
+    if not (polynomial.stable if polynomial is not None else m.stable):
         return degenerate, "unstable"
     if degenerate:
         import math
@@ -450,6 +462,35 @@ def _loop_report(loaded: Any, result: Any, *parts: Any) -> LoopReport:
     degenerate, problem = _loop_verdict(result, several)
     all_met = problem is None if several else bool(result.margins.stable and not degenerate)
     return LoopReport(loaded, result, *parts, degenerate=degenerate, all_met=all_met, problem=problem)
+
+
+def _margins_only_loop(loaded: Any, label: str) -> LoopReport:
+    """cdm loop with delay_s or sample_time_s (core.general.loop.MarginsOnlyLoop); SpecError naming
+    the field for what that analysis does not support."""
+    import numpy as np
+
+    from ..core.general.loop import analyze_delayed_loop, analyze_sampled_loop
+
+    den, num, ac, bc = loaded.problem()
+    field = "delay_s" if loaded.delay_s else "sample_time_s"
+    if loaded.disturbances():
+        raise SpecError(
+            f"{label}: plant.disturbances: step responses are not computed for a loop with {field}; remove them"
+        )
+    degree = lambda p: len(np.trim_zeros(np.asarray(p, float), "f")) - 1  # noqa: E731
+    if field == "delay_s":
+        if degree(bc) + degree(num) >= degree(ac) + degree(den):
+            raise SpecError(
+                f"{label}: delay_s: L = Bc Bp/(Ac Ap) is not strictly proper (numerator degree "
+                f"{degree(bc) + degree(num)}, denominator {degree(ac) + degree(den)}), so with a delay the loop is "
+                "of neutral type; its margins are not supported"
+            )
+        return _loop_report(loaded, analyze_delayed_loop(den, num, ac, bc, loaded.delay_s))
+    for part, (n, d) in {"plant": (num, den), "controller": (bc, ac)}.items():
+        if degree(n) > degree(d):
+            rule = "a zero-order hold" if part == "plant" else "Tustin's rule"
+            raise SpecError(f"{label}: sample_time_s: the {part} is improper, and {rule} needs a proper one")
+    return _loop_report(loaded, analyze_sampled_loop(den, num, ac, bc, loaded.sample_time_s))
 
 
 def loop(spec: SpecSource) -> LoopReport:
@@ -497,6 +538,8 @@ def loop(spec: SpecSource) -> LoopReport:
         )
     import numpy as np
 
+    if loaded.delay_s or loaded.sample_time_s is not None:
+        return _margins_only_loop(loaded, label)
     if loaded.plant.outputs is not None:
         from ..core.general.multi_output import analyze_outputs
 

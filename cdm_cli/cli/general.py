@@ -116,13 +116,25 @@ def loop(
     debug: DebugOption = False,
 ) -> None:
     from ..api import loop as loop_api
-    from ..report.general import effort_tables, multi_loop_tables
+    from ..errors import ArgumentError
+    from ..report.general import effort_tables, margins_only_loop_tables, multi_loop_tables
     from ..report.tables import loop_tables
 
     check_picture(plot)
     report = loop_api(spec)
+    if plot is not None and report.margins_only:
+        raise ArgumentError(
+            "{plot}: a loop with delay_s or sample_time_s has no coefficient diagram or step response to draw",
+            "plot",
+        )
     data = report.to_dict()
     several = report.several_outputs
+    if report.margins_only:
+        emit(data, format, output, margins_only_loop_tables)
+        if report.problem:
+            sys.stderr.write(f"cdm: the loop is {report.problem} ({data['stability_test']})\n")
+            raise typer.Exit(1)
+        return
     emit(data, format, output, multi_loop_tables if several else (lambda d: loop_tables(d) + effort_tables(d)))
     if plot is not None:
         from ..plots.figures import loop_figure

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from .encode import change_percent, json_number, text_cell
@@ -38,6 +39,67 @@ def responses_to_dict(found, outputs) -> dict[str, Any]:
             "u": excursion_to_dict(found.disturbance_control),
         },
     }
+
+
+def margins_only_loop_to_dict(name: str | None, result, degenerate: bool, all_met: bool) -> dict[str, Any]:
+    """cdm loop with delay_s or sample_time_s (core.general.loop.MarginsOnlyLoop): the margins, and
+    the keys of the CDM analysis and the step responses listed in `not_computed` with the reason."""
+    from .serialize import loop_robustness_to_dict
+
+    sampled = result.sample_time is not None
+    reason = (
+        "the loop is sampled: its closed loop is a polynomial in z, not P = Ac Ap + Bc Bp, and its step "
+        "responses are not computed"
+        if sampled
+        else "with a delay the characteristic function Ac Ap + Bc Bp e^{-sT} is not a polynomial: it has no "
+        "coefficients, ratios or finite set of roots, and its step responses are not computed"
+    )
+    return {
+        "name": name,
+        "delay_s": result.delay,
+        "sample_time_s": result.sample_time,
+        "nyquist_frequency_rad_s": json_number(math.pi / result.sample_time) if sampled else None,
+        "ac_ap": result.ac_ap.tolist(),
+        "bc_bp": result.bc_bp.tolist(),
+        "robustness": loop_robustness_to_dict(result.margins),
+        "stable": result.margins.stable,
+        "stability_test": "Routh test of the loop in w, z = (1 + w)/(1 - w)"
+        if sampled
+        else "argument principle on Ac Ap + Bc Bp e^{-sT} along the jw axis",
+        "not_computed": [
+            "coefficients",
+            "gamma",
+            "tau",
+            "roots",
+            "reference_step",
+            "control_effort",
+            "disturbance_step",
+        ],
+        "not_computed_note": reason,
+        "degenerate": degenerate,
+        "all_met": all_met,
+    }
+
+
+def margins_only_loop_tables(d: dict[str, Any]) -> list:
+    """The table of cdm loop with delay_s or sample_time_s."""
+    from rich.text import Text
+
+    rob = d["robustness"]
+    form = (
+        f"sampled every {text_cell(d['sample_time_s'])} (Nyquist {text_cell(d['nyquist_frequency_rad_s'])} rad/s)"
+        if d["sample_time_s"] is not None
+        else f"delay {text_cell(d['delay_s'])}"
+    )
+    rows = [
+        ("loop", form),
+        ("stable", f"{text_cell(d['stable'])} ({d['stability_test']})"),
+        ("phase margin", text_cell(rob["phase_margin_deg"], "deg")),
+        ("gain margin", text_cell(rob["gain_margin"])),
+        ("Ms, Mt", f"{text_cell(rob['ms'])}, {text_cell(rob['mt'])}"),
+        ("delay margin", text_cell(rob["delay_margin_s"])),
+    ]
+    return [key_value_table("loop", rows), Text("not computed: " + d["not_computed_note"])]
 
 
 def _robustness(m) -> dict[str, Any]:

@@ -402,6 +402,9 @@ def loop_robustness_to_dict(m) -> dict[str, Any]:
         "mt": json_number(m.mt),
         "mt_frequency_rad_s": json_number(m.mt_frequency_rad_s),
         "reached_at_infinity": [name for name, w in frequencies.items() if w is not None and w == math.inf],
+        # The extra loop delay a stable loop takes (inf: no gain crossing); null for an unstable loop.
+        "delay_margin_s": json_number(m.delay_margin) if m.stable and m.delay_margin is not None else None,
+        "delay_margin_frequency_rad_s": json_number(m.delay_margin_frequency_rad_s) if m.stable else None,
         "stable": m.stable,
     }
 

@@ -11,7 +11,7 @@ import numpy as np
 from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
 from ..errors import SpecError
-from .fields import Number, Positive, StrictModel, finite_number
+from .fields import NonNegative, Number, Positive, StrictModel, finite_number
 from .loader import Marks, dotted, parse_yaml, read_text, source_name, validate
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -251,6 +251,16 @@ class LoopSpec(StrictModel):
         description="P up to a factor lambda, highest power first; replaces gamma and tau",
     )
     a0: Positive | None = Field(None, description="with target_polynomial: P(0), which fixes lambda")
+    delay_s: NonNegative | None = Field(
+        None,
+        description="an exact delay T in the loop, L = Bc Bp e^{-s T}/(Ac Ap), in the plant's time unit: "
+        "cdm loop gives margins exact on it and the delay margin; no CDM ratios or step responses",
+    )
+    sample_time_s: Positive | None = Field(
+        None,
+        description="a sampled loop: the plant Bp/Ap held by a zero-order hold, the controller Bc/Ac by "
+        "Tustin's rule; cdm loop gives its margins in rad per time unit up to the Nyquist frequency pi/T",
+    )
 
     @model_validator(mode="after")
     def _ratios_or_target(self) -> LoopSpec:
@@ -258,6 +268,11 @@ class LoopSpec(StrictModel):
             raise ValueError("give target_polynomial or gamma and tau, not both")
         if self.a0 is not None and self.target_polynomial is None:
             raise ValueError("a0 fixes the scale of target_polynomial; give target_polynomial too")
+        if self.delay_s is not None and self.sample_time_s is not None:
+            raise ValueError("delay_s and sample_time_s: give one; a delay in a sampled loop is not supported")
+        if self.plant.outputs is not None and (self.delay_s is not None or self.sample_time_s is not None):
+            field = "delay_s" if self.delay_s is not None else "sample_time_s"
+            raise ValueError(f"{field}: not supported with several outputs (plant.outputs); give one output")
         for problem in _loop_problems(self.parameters or {}, self.plant.outputs, self.controller.Bc):
             raise ValueError(problem[1])
         if self.plant.parametric:
