@@ -250,9 +250,35 @@ def vary_loop(
     held = LoopVaryReport(loaded, param, nominal, controller, ())
     _check_vary_work(points, len(closed_loop(held.problem_at(nominal))) - 1)
     values, outputs = np.linspace(low, high, points), loaded.plant.output_names()
+    if loaded.delay_s or loaded.sample_time_s is not None:
+        return _vary_margins_only(held, label, values, stability_range, progress)
     rows = tuple(vary_parameter(held.problem_at, param, nominal, values, outputs, progress))
     found = parameter_range(held.problem_at, param, nominal) if stability_range else None
     return LoopVaryReport(loaded, param, nominal, controller, rows, found)
+
+
+def _vary_margins_only(
+    held: LoopVaryReport, label: str, values: Any, stability_range: bool, progress: Callable[[int, int], None] | None
+) -> LoopVaryReport:
+    """vary_loop on a loop spec with delay_s or sample_time_s: margins per value, no step responses."""
+    from ..core.general.parametric import vary_margins_only
+
+    field = "delay_s" if held.spec.delay_s else "sample_time_s"
+    if stability_range:
+        raise ArgumentError(
+            f"{{stability_range}}: the exact stability range is that of the polynomial P, which a loop with "
+            f"{field} does not have",
+            "stability_range",
+        )
+    analyze = _margins_only_analysis(held.spec, label)
+    outputs = held.spec.plant.output_names()
+
+    def one_output(value: float) -> tuple:  # several outputs are refused with delay_s or sample_time_s
+        den, nums, ac, feedback = held.problem_at(value)
+        return den, nums[0], ac, feedback[0]
+
+    rows = vary_margins_only(one_output, held.parameter, held.nominal, values, outputs, analyze, progress)
+    return LoopVaryReport(held.spec, held.parameter, held.nominal, held.controller, tuple(rows))
 
 
 # -- cdm solve -----------------------------------------------------------------------------
@@ -453,33 +479,44 @@ def _loop_report(loaded: Any, result: Any, *parts: Any) -> LoopReport:
     return LoopReport(loaded, result, *parts, degenerate=degenerate, all_met=all_met, problem=problem)
 
 
-def _margins_only_loop(loaded: Any, label: str) -> LoopReport:
-    """cdm loop with delay_s or sample_time_s (core.general.loop.MarginsOnlyLoop); SpecError naming
-    the field for what that analysis does not support."""
+def _margins_only_analysis(loaded: Any, label: str) -> Callable[[tuple], Any]:
+    """The analysis (Ap, Bp, Ac, Bc) -> core.general.loop.MarginsOnlyLoop of a loop spec with delay_s or
+    sample_time_s; it raises SpecError naming the field for a loop that analysis does not support."""
     import numpy as np
 
     from ..core.general.loop import analyze_delayed_loop, analyze_sampled_loop
 
-    den, num, ac, bc = loaded.problem()
-    field = "delay_s" if loaded.delay_s else "sample_time_s"
-    if loaded.disturbances():
-        raise SpecError(
-            f"{label}: plant.disturbances: step responses are not computed for a loop with {field}; remove them"
-        )
     degree = lambda p: len(np.trim_zeros(np.asarray(p, float), "f")) - 1  # noqa: E731
-    if field == "delay_s":
+
+    def delayed(problem: tuple) -> Any:
+        den, num, ac, bc = problem
         if degree(bc) + degree(num) >= degree(ac) + degree(den):
             raise SpecError(
                 f"{label}: delay_s: L = Bc Bp/(Ac Ap) is not strictly proper (numerator degree "
                 f"{degree(bc) + degree(num)}, denominator {degree(ac) + degree(den)}), so with a delay the loop is "
                 "of neutral type; its margins are not supported"
             )
-        return _loop_report(loaded, analyze_delayed_loop(den, num, ac, bc, loaded.delay_s))
-    for part, (n, d) in {"plant": (num, den), "controller": (bc, ac)}.items():
-        if degree(n) > degree(d):
-            rule = "a zero-order hold" if part == "plant" else "Tustin's rule"
-            raise SpecError(f"{label}: sample_time_s: the {part} is improper, and {rule} needs a proper one")
-    return _loop_report(loaded, analyze_sampled_loop(den, num, ac, bc, loaded.sample_time_s))
+        return analyze_delayed_loop(den, num, ac, bc, loaded.delay_s)
+
+    def sampled(problem: tuple) -> Any:
+        den, num, ac, bc = problem
+        for part, (n, d) in {"plant": (num, den), "controller": (bc, ac)}.items():
+            if degree(n) > degree(d):
+                rule = "a zero-order hold" if part == "plant" else "Tustin's rule"
+                raise SpecError(f"{label}: sample_time_s: the {part} is improper, and {rule} needs a proper one")
+        return analyze_sampled_loop(den, num, ac, bc, loaded.sample_time_s)
+
+    return delayed if loaded.delay_s else sampled
+
+
+def _margins_only_loop(loaded: Any, label: str) -> LoopReport:
+    """cdm loop with delay_s or sample_time_s: the margins, no CDM analysis or step responses."""
+    if loaded.disturbances():
+        field = "delay_s" if loaded.delay_s else "sample_time_s"
+        raise SpecError(
+            f"{label}: plant.disturbances: step responses are not computed for a loop with {field}; remove them"
+        )
+    return _loop_report(loaded, _margins_only_analysis(loaded, label)(tuple(loaded.problem())))
 
 
 def loop(spec: SpecSource) -> LoopReport:

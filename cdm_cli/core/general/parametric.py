@@ -28,6 +28,7 @@ from ..poly.analysis import scaled_coefficients
 from ..poly.polybatch import stack_high_first
 from ..poly.ratios import is_hurwitz
 from ..response import step_metrics_rows
+from .loop import MarginsOnlyLoop
 from .multi_output import Excursion, excursion, loop_parts
 from .stability_range import StabilityRange, stability_range
 
@@ -79,6 +80,28 @@ def vary_loop(
         rows += _vary_batch(problem_at, parameter, nominal, changes[start : start + VARY_CHUNK], outputs)
         if progress is not None:
             progress(len(rows), len(changes))
+    return rows
+
+
+def vary_margins_only(
+    problem_at: Callable[[float], Problem],
+    parameter: str,
+    nominal: float,
+    changes: Sequence[float],
+    outputs: Sequence[str],
+    analyze: Callable[[Problem], MarginsOnlyLoop],
+    progress: Callable[[int, int], None] | None = None,
+) -> list[LoopVariation]:
+    """`vary_loop` for a loop with a delay or a sample time (core.general.loop.MarginsOnlyLoop):
+    each row has the stability and the margins `analyze` gives one loop, and no step responses or
+    closed-loop polynomial, which such a loop does not have (empty closed_loop)."""
+    rows: list[LoopVariation] = []
+    for k, change in enumerate(changes):
+        value = nominal * (1.0 + change)
+        margins = analyze(problem_at(value)).margins
+        rows.append(LoopVariation(parameter, value, change, tuple(outputs), margins.stable, margins, None, None, ()))
+        if progress is not None and ((k + 1) % VARY_CHUNK == 0 or k + 1 == len(changes)):
+            progress(k + 1, len(changes))
     return rows
 
 

@@ -237,6 +237,12 @@ def delayed_margins(
 
     ms, w_ms = _peak(s_mag, w[1:])
     mt, w_mt = _peak(t_mag, w[1:])
+    # w = 0 is a candidate too: e^0 = 1, so S(0) = D(0)/(D(0) + N(0)), T(0) = N(0)/(D(0) + N(0)).
+    closed_at_zero = abs(den[-1] + num[-1])
+    if closed_at_zero > 0:
+        s_zero, t_zero = abs(den[-1]) / closed_at_zero, abs(num[-1]) / closed_at_zero
+        ms, w_ms = (s_zero, 0.0) if s_zero > ms else (ms, w_ms)
+        mt, w_mt = (t_zero, 0.0) if t_zero > mt else (mt, w_mt)
     if ms < 1.0:
         ms, w_ms = 1.0, math.inf  # |S| -> 1 at w -> infinity
     dm, w_dm = delay_margin_rows(np.array([crossings]), np.array([pms]), np.array([stable]))
