@@ -337,6 +337,16 @@ BAD_LOOP_SPECS = {
     "zero-denominator.yaml": ("loop", "must not be zero"),
     "too-long-den.yaml": ("loop", "plant.den: at most 101 entries, got 3001"),
     "too-many-poles.yaml": ("solve", "plant.poles: at most 100 entries, got 150"),
+    "delay-and-sample-time.yaml": ("loop", "delay_s and sample_time_s: give one"),
+    "negative-delay.yaml": ("loop", "negative-delay.yaml:3:10: delay_s: must be at least 0, got -0.3"),
+    "infinite-delay.yaml": ("loop", "delay_s: expected a finite number, got inf"),
+    "text-delay.yaml": ("loop", "delay_s: expected a number, got '0.3'"),
+    "zero-sample-time.yaml": ("loop", "sample_time_s: must be above 0, got 0"),
+    "delay-biproper-loop.yaml": ("loop", "delay_s: L = Bc Bp/(Ac Ap) is not strictly proper"),
+    "sampled-improper-plant.yaml": ("loop", "sample_time_s: the plant is improper"),
+    "sampled-improper-controller.yaml": ("loop", "sample_time_s: the controller is improper"),
+    "delay-several-outputs.yaml": ("loop", "delay_s: not supported with several outputs"),
+    "sampled-with-disturbances.yaml": ("loop", "plant.disturbances: step responses are not computed"),
 }
 
 

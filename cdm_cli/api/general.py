@@ -364,6 +364,12 @@ def solve(spec: SpecSource) -> SolveReport:
     from ..core.general.diophantine import solve_target
 
     loaded, label = _loop_spec(spec)
+    for field in ("delay_s", "sample_time_s"):
+        if getattr(loaded, field):
+            raise SpecError(
+                f"{label}: {field}: cdm solve assigns the ratios of the polynomial P = Ac Ap + Bc Bp, which a loop "
+                f"with {field} does not have; solve without it, then give the controller's numbers to cdm loop"
+            )
     if loaded.gamma is None and loaded.target_polynomial is None:
         raise SpecError(
             f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`), or a target_polynomial"

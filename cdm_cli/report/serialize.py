@@ -405,6 +405,7 @@ def loop_robustness_to_dict(m) -> dict[str, Any]:
         # The extra loop delay a stable loop takes (inf: no gain crossing); null for an unstable loop.
         "delay_margin_s": json_number(m.delay_margin) if m.stable and m.delay_margin is not None else None,
         "delay_margin_frequency_rad_s": json_number(m.delay_margin_frequency_rad_s) if m.stable else None,
+        "delay_margin_status": gain_margin_status(m.delay_margin, m.stable, "unbounded"),
         "stable": m.stable,
     }
 

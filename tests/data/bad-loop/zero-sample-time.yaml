@@ -1,0 +1,3 @@
+plant: {num: [2], den: [1, 3, 2, 0]}
+controller: {Ac: [1], Bc: [1]}
+sample_time_s: 0
