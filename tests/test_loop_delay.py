@@ -279,3 +279,43 @@ def test_zero_delay_is_the_rational_loop():
     (k/s: PM = 90 deg at w = k, so pi/(2k))."""
     data = _loop([2.0], [1.0, 0.0], delay_s=0.0)
     assert data["gamma"] == [] and data["robustness"]["delay_margin_s"] == pytest.approx(math.pi / 4, rel=1e-12)
+
+
+@pytest.mark.parametrize("scale", [1e-3, 0.37, 1e3])
+@pytest.mark.parametrize("form", ["delay_s", "sample_time_s"])
+def test_margins_do_not_depend_on_the_time_unit(scale, form):
+    """The same loop in a time unit `scale` times smaller: s = scale s', so the coefficient of s^k is
+    multiplied by scale^k, and T becomes scale T. Margins are unchanged, frequencies divided by
+    scale, the delay margin multiplied by it (1e-9 relative)."""
+    num, den, ac, bc = [2.0], [1.0, 3.0, 2.0], [1.0, 0.0], [1.0, 0.5]
+    powers = lambda p: [c * scale ** (len(p) - 1 - i) for i, c in enumerate(p)]  # noqa: E731
+    value = 0.05 if form == "sample_time_s" else 0.2
+    a = _loop(num, den, ac, bc, **{form: value})["robustness"]
+    b = _loop(powers(num), powers(den), powers(ac), powers(bc), **{form: value * scale})["robustness"]
+    for key in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+        assert b[key] == pytest.approx(a[key], rel=1e-9), key
+    for key in ("phase_margin_frequency_rad_s", "gain_margin_frequency_rad_s", "ms_frequency_rad_s"):
+        assert b[key] * scale == pytest.approx(a[key], rel=1e-7), key
+    assert b["delay_margin_s"] == pytest.approx(a["delay_margin_s"] * scale, rel=1e-9)
+
+
+def test_cdm_vary_plot_is_refused_with_a_delay(tmp_path):
+    path = tmp_path / "delayed.yaml"
+    path.write_text(
+        "parameters: {k: 2}\nplant: {num: [k], den: [1, 0]}\ncontroller: {Ac: [1], Bc: [1]}\ndelay_s: 0.3\n"
+    )
+    picture = tmp_path / "vary.png"
+    result = runner.invoke(app, ["vary", str(path), "--param", "k", "--plot", str(picture)])
+    assert result.exit_code == 2 and "--plot" in result.stderr and not picture.exists()
+    result = runner.invoke(app, ["vary", str(path), "--param", "k", "--stability-range"])
+    assert result.exit_code == 2 and "--stability-range" in result.stderr
+
+
+def test_sampled_vary_rows_are_the_sampled_loops():
+    """cdm vary with sample_time_s: each row's margins are those of cdm loop at that value."""
+    spec = {**_spec(["2*k"], [1.0, 3.0, 2.0, 0.0], sample_time_s=0.01), "parameters": {"k": 1.0}}
+    rows = cdm_cli.vary_loop(spec, "k", change=(-0.5, 0.5), points=3).to_dict()["rows"]
+    for row in rows:
+        alone = _loop([2 * row["k"]], [1.0, 3.0, 2.0, 0.0], sample_time_s=0.01)["robustness"]
+        assert row["gain_margin"] == pytest.approx(alone["gain_margin"], rel=1e-12)
+    assert rows[1]["gain_margin"] == pytest.approx(2.955761, rel=1e-6)  # gh-465 at k = 1 (margin_test.py)

@@ -82,6 +82,11 @@ class LoopVaryReport:
         return den, (nums if self.spec.plant.outputs is not None else [nums]), *self.controller
 
     @property
+    def margins_only(self) -> bool:
+        """The spec has delay_s > 0 or sample_time_s: rows with margins only, no step responses to draw."""
+        return bool(self.spec.delay_s) or self.spec.sample_time_s is not None
+
+    @property
     def problems(self) -> tuple[str, ...]:
         """One line per value whose loop is unstable or degenerate."""
         from ..core.general.multi_output import verdict

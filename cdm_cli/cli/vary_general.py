@@ -36,6 +36,8 @@ def vary_loop_spec(
         raise SpecError(exc.naming(lambda name: SPELLED.get(name) or option(name))) from None
     finally:
         progress.close()
+    if plot is not None and report.margins_only:
+        raise SpecError("--plot: a loop spec with delay_s or sample_time_s has no step responses to draw")
     data = report.to_dict()
     emit(data, format, output, variation_tables, rows=data["rows"])
     if plot is not None:
