@@ -319,3 +319,14 @@ def test_sampled_vary_rows_are_the_sampled_loops():
         alone = _loop([2 * row["k"]], [1.0, 3.0, 2.0, 0.0], sample_time_s=0.01)["robustness"]
         assert row["gain_margin"] == pytest.approx(alone["gain_margin"], rel=1e-12)
     assert rows[1]["gain_margin"] == pytest.approx(2.955761, rel=1e-6)  # gh-465 at k = 1 (margin_test.py)
+
+
+@pytest.mark.parametrize("delay, stable", [(0.5, True), (0.7, False)])
+def test_open_loop_unstable_plant_with_delay(delay, stable):
+    """L = 2 e^{-sT}/(s - 1): |L| = 1 at w = sqrt(3), where arg L = -(pi - atan w) - w T, so the loop is
+    stable exactly while PM = atan(sqrt 3) - sqrt(3) T = pi/3 - sqrt(3) T > 0, T < pi/(3 sqrt 3) = 0.6046
+    (the unstable open-loop pole is encircled once); python-control's Pade approximant agrees."""
+    data = _loop([2.0], [1.0, -1.0], delay_s=delay)
+    assert data["stable"] is stable is _pade_stable([2.0], [1.0, -1.0], delay)
+    pm = math.degrees(math.pi / 3 - math.sqrt(3) * delay)
+    assert data["robustness"]["phase_margins_deg"] == pytest.approx([pm], abs=1e-9)

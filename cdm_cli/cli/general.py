@@ -92,7 +92,10 @@ def solve(
         "-Bc Bp/P to a unit step disturbance at the plant input. With several outputs (plant.outputs, Bc by "
         "output) the loop is broken at the plant input, L = sum Bck Bpk/(Ac Ap), and every output gets its "
         "reference and disturbance responses. Plant coefficients may be expressions in the spec's "
-        "parameters. Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, "
+        "parameters. With delay_s in the spec, L = Bc Bp e^{-sT}/(Ac Ap): margins exact on the delay and the "
+        "delay margin; with sample_time_s, the plant held by a zero-order hold and the controller by Tustin's "
+        "rule: margins up to the Nyquist frequency; either way no ratios or step responses (not_computed). "
+        "Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, "
         "Ms or Mt over 100). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples(
