@@ -534,3 +534,26 @@ def test_tune_trade_off_legends_name_every_curve_drawn(spec):
         assert drawn
         for line in drawn:
             assert line.get_label() in legends[axes.bbox.bounds], (axes.get_ylabel(), line.get_label())
+
+
+def test_a_large_robustness_cloud_keeps_every_dot_in_a_page_of_bounded_size():
+    """100,000 drives: each keeps its dot, drawn into one inline raster image, so that the page's SVG stays
+    small (as SVG elements, some 150 bytes per dot: about 30 MB for the two figures)."""
+    from cdm_cli.plots.drive import change_panel, robustness_cloud_panel
+    from cdm_cli.plots.review import figure_svg
+
+    rng = np.random.default_rng(1)
+    count = 100_000
+    ms = 3.0 + rng.random(count)
+    pm = 30.0 - 5 * (ms - 3.0) + rng.normal(0, 0.3, count)
+    points = {"ideal": list(zip(ms, pm)), "as_built": list(zip(ms + 1.0, pm - 2.0)), "change": list(rng.random(count))}
+    meta = {"parameters": [{"name": "Jl"}], "requirements": {"ms_max": 5.0, "phase_margin_min_deg": 17.0}}
+    sizes = []
+    for panel in (robustness_cloud_panel, change_panel):
+        figure, axis = new_figure(figsize=(7.0, 4.6))
+        panel(axis, points, meta)
+        assert sum(len(c.get_offsets()) for c in axis.collections) == 2 * count  # every drive drawn, both loops
+        svg = figure_svg(figure, panel.__name__, "cloud")
+        assert svg.count("data:image/png;base64,") >= 1
+        sizes.append(len(svg))
+    assert max(sizes) < 1_000_000, sizes

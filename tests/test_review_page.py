@@ -70,7 +70,8 @@ def _assert_self_contained(text: str, tree) -> None:
         for name, value in element.attrib.items():
             local = name.split("}")[-1]
             if local in ("src", "href", "action", "srcset", "data"):
-                assert value.startswith("#"), (element.tag, name, value)
+                # an id in the page, or the raster of a large robustness cloud, inline
+                assert value.startswith(("#", "data:image/png;base64,")), (element.tag, name, value[:80])
             assert not local.startswith("on"), (element.tag, name)  # no event handlers
     style = "".join(_text(s) for s in tree.findall(f".//{XHTML}style"))
     assert "@import" not in style and "@font-face" not in style and "url(" not in style

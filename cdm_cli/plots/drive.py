@@ -117,6 +117,14 @@ def simulation_figure(data: dict, path: Path) -> None:
 
 
 LOOP_STYLES = {"ideal": ("tab:blue", "ideal plant (9)"), "as_built": ("tab:orange", "drive as built")}
+VECTOR_DOTS = 2000  # drives drawn as vector dots; more are drawn as one raster image inside the SVG
+
+
+def _dots(points: dict) -> tuple[float, bool]:
+    """The dots' size and whether they are rasterized: every drive keeps its dot, but as SVG elements
+    100,000 drives would make a page of about 30 MB (some 150 bytes per dot, four dots per drive)."""
+    many = len(points["change"]) > VECTOR_DOTS
+    return (3 if many else 14), many
 
 
 def _pairs(points: dict, loop: str):
@@ -174,7 +182,7 @@ def robustness_cloud_panel(axis, points: dict, meta: dict, summary: dict | None 
     limits drawn and the worst rows ringed; returns how many loops of each are unstable (not drawn)."""
     import numpy as np
 
-    size = 14 if len(points["change"]) <= 2000 else 3
+    size, raster = _dots(points)
     unstable, every_ms = [], []
     for loop, (color, label) in LOOP_STYLES.items():
         pairs = _pairs(points, loop)
@@ -189,6 +197,7 @@ def robustness_cloud_panel(axis, points: dict, meta: dict, summary: dict | None 
             alpha=0.6,
             label=f"{label}: {int(drawn.sum())} stable drives",
             edgecolors="none",
+            rasterized=raster,
         )
     _worst_marks(axis, points, summary)
     limits = meta.get("requirements", {})
@@ -225,12 +234,21 @@ def change_panel(axis, points: dict, meta: dict) -> None:
     import numpy as np
 
     first = meta["parameters"][0]["name"]
-    size = 14 if len(points["change"]) <= 2000 else 3
+    size, raster = _dots(points)
     change = 100 * np.asarray(points["change"], dtype=float)
     for loop, (color, label) in LOOP_STYLES.items():
         pairs = _pairs(points, loop)
         drawn = np.isfinite(pairs).all(axis=1)
-        axis.scatter(change[drawn], pairs[drawn, 1], s=size, color=color, alpha=0.6, label=label, edgecolors="none")
+        axis.scatter(
+            change[drawn],
+            pairs[drawn, 1],
+            s=size,
+            color=color,
+            alpha=0.6,
+            label=label,
+            edgecolors="none",
+            rasterized=raster,
+        )
     limits = meta.get("requirements", {})
     if "phase_margin_min_deg" in limits:
         axis.axhline(
