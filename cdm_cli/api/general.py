@@ -82,6 +82,11 @@ class LoopVaryReport:
         return den, (nums if self.spec.plant.outputs is not None else [nums]), *self.controller
 
     @property
+    def margins_only(self) -> bool:
+        """The spec has delay_s > 0 or sample_time_s: rows with margins only, no step responses to draw."""
+        return bool(self.spec.delay_s) or self.spec.sample_time_s is not None
+
+    @property
     def problems(self) -> tuple[str, ...]:
         """One line per value whose loop is unstable or degenerate."""
         from ..core.general.multi_output import verdict
@@ -250,9 +255,35 @@ def vary_loop(
     held = LoopVaryReport(loaded, param, nominal, controller, ())
     _check_vary_work(points, len(closed_loop(held.problem_at(nominal))) - 1)
     values, outputs = np.linspace(low, high, points), loaded.plant.output_names()
+    if loaded.delay_s or loaded.sample_time_s is not None:
+        return _vary_margins_only(held, label, values, stability_range, progress)
     rows = tuple(vary_parameter(held.problem_at, param, nominal, values, outputs, progress))
     found = parameter_range(held.problem_at, param, nominal) if stability_range else None
     return LoopVaryReport(loaded, param, nominal, controller, rows, found)
+
+
+def _vary_margins_only(
+    held: LoopVaryReport, label: str, values: Any, stability_range: bool, progress: Callable[[int, int], None] | None
+) -> LoopVaryReport:
+    """vary_loop on a loop spec with delay_s or sample_time_s: margins per value, no step responses."""
+    from ..core.general.parametric import vary_margins_only
+
+    field = "delay_s" if held.spec.delay_s else "sample_time_s"
+    if stability_range:
+        raise ArgumentError(
+            f"{{stability_range}}: the exact stability range is that of the polynomial P, which a loop with "
+            f"{field} does not have",
+            "stability_range",
+        )
+    analyze = _margins_only_analysis(held.spec, label)
+    outputs = held.spec.plant.output_names()
+
+    def one_output(value: float) -> tuple:  # several outputs are refused with delay_s or sample_time_s
+        den, nums, ac, feedback = held.problem_at(value)
+        return den, nums[0], ac, feedback[0]
+
+    rows = vary_margins_only(one_output, held.parameter, held.nominal, values, outputs, analyze, progress)
+    return LoopVaryReport(held.spec, held.parameter, held.nominal, held.controller, tuple(rows))
 
 
 # -- cdm solve -----------------------------------------------------------------------------
@@ -338,6 +369,12 @@ def solve(spec: SpecSource) -> SolveReport:
     from ..core.general.diophantine import solve_target
 
     loaded, label = _loop_spec(spec)
+    for field in ("delay_s", "sample_time_s"):
+        if getattr(loaded, field):
+            raise SpecError(
+                f"{label}: {field}: cdm solve assigns the ratios of the polynomial P = Ac Ap + Bc Bp, which a loop "
+                f"with {field} does not have; solve without it, then give the controller's numbers to cdm loop"
+            )
     if loaded.gamma is None and loaded.target_polynomial is None:
         raise SpecError(
             f"{label}: gamma: cdm solve needs the ratios to assign (entries may be `free`), or a target_polynomial"
@@ -377,11 +414,18 @@ class LoopReport:
     def several_outputs(self) -> bool:
         return self.spec.plant.outputs is not None
 
+    @property
+    def margins_only(self) -> bool:
+        """A loop with a delay (delay_s > 0) or sampled (sample_time_s): margins, no CDM ratios or steps."""
+        return bool(self.spec.delay_s) or self.spec.sample_time_s is not None
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm loop -f json``."""
-        from ..report.general import loop_responses_to_dict, multi_loop_to_dict
+        from ..report.general import loop_responses_to_dict, margins_only_loop_to_dict, multi_loop_to_dict
         from ..report.serialize import loop_to_dict
 
+        if self.margins_only:
+            return _json_data(margins_only_loop_to_dict(self.spec.name, self.result, self.degenerate, self.all_met))
         if self.several_outputs:
             return _json_data(multi_loop_to_dict(self.spec.name, self.result))
         data = loop_to_dict(self.spec.name, self.result, self.degenerate, self.all_met)
@@ -394,6 +438,8 @@ class LoopReport:
         Ba Bp/P with Ba = P(0)/Bp(0) (Paper 001 [001]_, (1), (8)). One output only."""
         if self.several_outputs:
             raise SpecError("to_control: a plant with several outputs has no single transfer function per key")
+        if self.margins_only:
+            raise SpecError("to_control: a loop with delay_s or sample_time_s has no rational transfer functions in s")
         den, num, ac, bc = self.spec.problem()
         return _loop_systems(num, den, bc, ac)
 
@@ -404,6 +450,8 @@ class LoopReport:
 
         from ..core.response import step_samples
 
+        if self.margins_only:
+            return None  # not computed (MarginsOnlyLoop)
         first = self.spec.problem()[1]  # the numerator of the output the reference acts on
         first = first[0] if self.several_outputs else first
         polynomial, prefilter = self.result.polynomial, self.result.prefilter
@@ -424,7 +472,8 @@ def _loop_verdict(result: Any, several: bool) -> tuple[bool, str | None]:
         return bool(problem and problem != "unstable"), problem
     m = result.margins
     degenerate = bool(m.stable and is_degenerate(m.phase_margin_deg, m.ms, m.mt))
-    if not result.polynomial.stable:
+    polynomial = getattr(result, "polynomial", None)  # none for a MarginsOnlyLoop: its margins decide
+    if not (polynomial.stable if polynomial is not None else m.stable):
         return degenerate, "unstable"
     if degenerate:
         import math
@@ -439,6 +488,46 @@ def _loop_report(loaded: Any, result: Any, *parts: Any) -> LoopReport:
     degenerate, problem = _loop_verdict(result, several)
     all_met = problem is None if several else bool(result.margins.stable and not degenerate)
     return LoopReport(loaded, result, *parts, degenerate=degenerate, all_met=all_met, problem=problem)
+
+
+def _margins_only_analysis(loaded: Any, label: str) -> Callable[[tuple], Any]:
+    """The analysis (Ap, Bp, Ac, Bc) -> core.general.loop.MarginsOnlyLoop of a loop spec with delay_s or
+    sample_time_s; it raises SpecError naming the field for a loop that analysis does not support."""
+    import numpy as np
+
+    from ..core.general.loop import analyze_delayed_loop, analyze_sampled_loop
+
+    degree = lambda p: len(np.trim_zeros(np.asarray(p, float), "f")) - 1  # noqa: E731
+
+    def delayed(problem: tuple) -> Any:
+        den, num, ac, bc = problem
+        if degree(bc) + degree(num) >= degree(ac) + degree(den):
+            raise SpecError(
+                f"{label}: delay_s: L = Bc Bp/(Ac Ap) is not strictly proper (numerator degree "
+                f"{degree(bc) + degree(num)}, denominator {degree(ac) + degree(den)}), so with a delay the loop is "
+                "of neutral type; its margins are not supported"
+            )
+        return analyze_delayed_loop(den, num, ac, bc, loaded.delay_s)
+
+    def sampled(problem: tuple) -> Any:
+        den, num, ac, bc = problem
+        for part, (n, d) in {"plant": (num, den), "controller": (bc, ac)}.items():
+            if degree(n) > degree(d):
+                rule = "a zero-order hold" if part == "plant" else "Tustin's rule"
+                raise SpecError(f"{label}: sample_time_s: the {part} is improper, and {rule} needs a proper one")
+        return analyze_sampled_loop(den, num, ac, bc, loaded.sample_time_s)
+
+    return delayed if loaded.delay_s else sampled
+
+
+def _margins_only_loop(loaded: Any, label: str) -> LoopReport:
+    """cdm loop with delay_s or sample_time_s: the margins, no CDM analysis or step responses."""
+    if loaded.disturbances():
+        field = "delay_s" if loaded.delay_s else "sample_time_s"
+        raise SpecError(
+            f"{label}: plant.disturbances: step responses are not computed for a loop with {field}; remove them"
+        )
+    return _loop_report(loaded, _margins_only_analysis(loaded, label)(tuple(loaded.problem())))
 
 
 def loop(spec: SpecSource) -> LoopReport:
@@ -482,6 +571,8 @@ def loop(spec: SpecSource) -> LoopReport:
         raise SpecError(
             f"{label}: controller: {', '.join(names)} are unknowns; cdm loop needs numbers (cdm solve finds them)"
         )
+    if loaded.delay_s or loaded.sample_time_s is not None:
+        return _margins_only_loop(loaded, label)
     if loaded.plant.outputs is not None:
         return _multi_output_loop(loaded)
     return _single_output_loop(loaded)
