@@ -202,3 +202,63 @@ def test_plot_shows_the_drive_as_built(tmp_path):
     path = tmp_path / "trade.png"
     assert runner.invoke(app, ["tune", str(spec), "--plot", str(path), "-f", "json"]).exit_code == 0
     assert path.stat().st_size > 1000
+
+
+MEASURED = "specs/measured-drive.yaml"
+
+
+@pytest.mark.parametrize("tau, resolvable", [(1e-2, True), (1e-3, True), (2e-5, False), (1e-6, False)])
+def test_resolvable_rows_say_which_delayed_loops_the_exact_check_can_compute(tau, resolvable):
+    """L = 0.5 e^{-s} / (s (tau s + 1)): the exact grid runs to 10/tau at least, where the delay has turned
+    the phase by 10/tau rad, so it needs 10/tau / 0.1 frequencies at least (as_built_loop.resolvable_rows);
+    above 2e6 of them `delayed_margins` refuses. Where it computes, the phase margin is the closed form
+    90 - atan(tau w_c) - w_c (deg), w_c from 0.5 = w_c sqrt(1 + tau^2 w_c^2)."""
+    from cdm_cli.core.drive.as_built_loop import delayed_margins, resolvable_rows
+    from cdm_cli.errors import InfeasibleDesign
+
+    assert bool(resolvable_rows(np.array([1.0 / tau]), 1.0, 3)[0]) is resolvable
+    if not resolvable:
+        with pytest.raises(InfeasibleDesign, match="too many periods"):
+            delayed_margins(np.array([0.5]), np.array([tau, 1.0, 0.0]), 1.0)
+        return
+    wc = math.sqrt(0.5 / (1.0 + math.sqrt(1.0 + tau**2)))  # the root of tau^2 x^2 + x - 1/4, x = w_c^2
+    margins = delayed_margins(np.array([0.5]), np.array([tau, 1.0, 0.0]), 1.0)
+    assert margins.phase_margin_deg == pytest.approx(90.0 - math.degrees(math.atan(tau * wc) + wc), abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def measured_fastest():
+    return tune(MEASURED, objective="fastest")
+
+
+def test_fastest_passes_over_designs_whose_exact_check_cannot_resolve_the_delay(measured_fastest):
+    """specs/measured-drive.yaml with --objective fastest and no limits: the scan ranks first designs at the
+    lower end of the tau range whose derivative filter 1/Td is so fast (Td ~ 3e-9 s) that the 0.2 ms delay
+    turns the phase by ~1e6 rad below it; their exact margins cannot be computed (the exact check raised
+    and the command exited 3). They are passed over, named, and the tuned design is one that was checked."""
+    from cdm_cli.core.drive.as_built_loop import delayed_margins, loop_polynomials
+    from cdm_cli.errors import InfeasibleDesign
+
+    result = measured_fastest.tuned
+    data = measured_fastest.to_dict()
+    assert data["search"]["loop"] == "as_built" and data["actual"]["robustness"]["stable"]
+    passed = data["search"]["unresolvable_better_points"]
+    assert passed >= 1 and any(f"{passed} scanned design(s)" in w for w in data["warnings"])
+    trade, drive = result.trade_off, result.drive.plant
+    faster = (~trade.actual.resolvable) & (trade.actual.load_settling_time_s < result.drive.actual.load.settling_time_s)
+    assert faster.sum() >= passed
+    # The best-ranked of them really cannot be computed exactly.
+    first = int(np.nanargmin(np.where(faster, trade.actual.load_settling_time_s, np.nan)))
+    design = design_mipd_free_gamma4(result.design.plant, result.design.gamma[:3], float(trade.tau[first]))
+    with pytest.raises(InfeasibleDesign, match="too many periods"):
+        delayed_margins(*loop_polynomials(drive, SpeedController.from_gains(design.physical_gains)), drive.delay_s)
+    # The tuned design's as-built phase margin, from scratch (state space of the damped drive, exact delay).
+    assert data["actual"]["robustness"]["phase_margin_deg"] == pytest.approx(
+        _phase_margin_from_scratch(drive, data["gains"]["physical"]), abs=1e-6
+    )
+
+
+def test_fastest_on_the_measured_drive_exits_0(tmp_path):
+    result = runner.invoke(app, ["tune", "--objective", "fastest", MEASURED, "-f", "json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["search"]["objective"] == "fastest"

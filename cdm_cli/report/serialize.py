@@ -297,6 +297,7 @@ def tune_to_dict(
         "loop": "as_built" if result.on_drive_as_built else "ideal",
         "at_edge": list(result.at_edge),
         "degenerate_gains": list(result.degenerate_gains),
+        "unresolvable_better_points": result.unresolvable_better,
     }
     return data
 

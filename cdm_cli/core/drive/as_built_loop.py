@@ -197,10 +197,30 @@ def _grid(loop: _Loop, crossings: tuple[float, ...]) -> np.ndarray:
                 f"the delay spans too many periods of the loop's dynamics: resolving its phase "
                 f"would take more than {_MAX_GRID} frequencies"
             )
-        starts, stops = w[:-1][coarse], w[1:][coarse]
-        inserted = [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(starts, stops, extra)]
-        w = np.unique(np.concatenate([w, *inserted]))
+        w = np.unique(np.concatenate((w, _inserted(w[:-1][coarse], w[1:][coarse], extra))))
     return np.concatenate(([0.0], w))
+
+
+def _inserted(starts: np.ndarray, stops: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """counts[i] points evenly spaced strictly inside each (starts[i], stops[i]), in one array
+    (a linspace per interval costs seconds when a delay needs a million frequencies)."""
+    interval = np.repeat(np.arange(counts.size), counts)
+    first = np.repeat(np.cumsum(counts) - counts, counts)
+    share = (np.arange(interval.size) - first + 1) / (counts[interval] + 1)
+    return starts[interval] + share * (stops[interval] - starts[interval])
+
+
+def resolvable_rows(largest_pole: np.ndarray, delay: float, roots: int) -> np.ndarray:
+    """Whether `delayed_margins` can resolve the phase of L_r e^{-s delay}, one entry per loop.
+
+    largest_pole: the largest |pole| of each L_r; roots: deg N_r + deg D_r (an upper bound will do).
+    The grid of _grid runs to at least ten times the largest pole with phase steps of at most
+    _PHASE_STEP. Over [0, w] the delay turns the phase by w delay and the poles and zeros of L_r
+    by at most pi each, so the grid needs at least (10 |p|max delay - pi roots) / _PHASE_STEP
+    frequencies; where that is over _MAX_GRID the margins cannot be computed (False).
+    """
+    turn = 10.0 * np.asarray(largest_pole, dtype=float) * delay - math.pi * roots
+    return ~(turn / _PHASE_STEP > _MAX_GRID)
 
 
 def _bisect(f, lo: np.ndarray, hi: np.ndarray, iterations: int = 60) -> np.ndarray:

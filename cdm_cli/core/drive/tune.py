@@ -102,6 +102,7 @@ class TuneResult:
     degenerate_gains: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     on_drive_as_built: bool = False  # the objective and constraints were those of the drive as built
+    unresolvable_better: int = 0  # scanned points ranked better whose exact check cannot resolve the delay
 
 
 @dataclass(frozen=True)
@@ -233,16 +234,33 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
     )
     if search.as_built:
         actual = tune_rows(search.drive, _controllers(designs))
-        return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search))
+        # A row whose exact check cannot resolve the delay's phase cannot be shown to meet anything.
+        return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search) & actual.resolvable)
     return replace(trade, feasible=_feasible(trade, margins.stable, search))
 
 
-def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
+def _values(trade: TradeOff, objective: Objective) -> np.ndarray:
+    """The objective of each scanned point on the loop searched, larger is better."""
     figures = trade.searched
-    value = {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms, "fastest": -figures.load_settling_time_s}[
+    return {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms, "fastest": -figures.load_settling_time_s}[
         objective
     ]
+
+
+def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
+    value = _values(trade, objective)
     return np.where(trade.feasible & np.isfinite(value), value, -np.inf)
+
+
+def _unresolvable_better(trade: TradeOff, search: Search, objective: Objective, best: int) -> np.ndarray:
+    """The scanned points that the rows rank above the tuned one and find within every limit, but whose
+    exact check cannot resolve the delay's phase (as_built_loop.resolvable_rows): passed over."""
+    figures = trade.actual
+    if figures is None:
+        return np.zeros(trade.tau.size, bool)
+    value = _values(trade, objective)
+    within = _feasible(figures, figures.stable, search) & ~figures.resolvable
+    return within & np.isfinite(value) & (value > value[best])
 
 
 def _merge(a: TradeOff, b: TradeOff) -> TradeOff:
@@ -380,10 +398,11 @@ def _tune_free_gamma4(
         design = design_mipd_free_gamma4(search.plant, gamma3, float(trade.tau[best]))
         result = _verified(design, trade, int(best), objective, search)
         if result is not None:
-            return _flagged(result, int(best))
+            passed_over = _unresolvable_better(trade, search, objective, int(best))
+            return _flagged(replace(result, unresolvable_better=int(passed_over.sum())), int(best))
     raise InfeasibleDesign(
         f"the {min(_EXACT_TRIES, int(np.isfinite(score).sum()))} best designs of the scan of the drive as built miss "
-        "a constraint when checked with the delay exact: loosen the limits"
+        "a constraint, or cannot be checked, with the delay exact: loosen the limits"
     )
 
 
@@ -441,6 +460,7 @@ def _exact_feasible(drive: DriveAssessment, search: Search) -> bool:
                 out.rise_time_s,
                 out.overshoot_pct,
                 out.settling_time_s,
+                True,
             )
         )
     )
@@ -451,14 +471,17 @@ def _verified(
     design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective, search: Search
 ) -> TuneResult | None:
     """The design checked: on the ideal loop its phase margin (Ms for that objective) must be the scan's;
-    on the drive as built the exact figures must meet the constraints (None when they do not) and the
-    phase margin be the scan's. On the ideal loop `drive` is left for _with_drive (a gamma_3 search
-    verifies many designs and reports one)."""
+    on the drive as built the exact figures must meet the constraints (None when they do not, or cannot
+    be computed) and the phase margin be the scan's. On the ideal loop `drive` is left for _with_drive
+    (a gamma_3 search verifies many designs and reports one)."""
     spec = search.spec
     assessment = assess_design(design, spec.target, spec.requirements)
     drive = None
     if search.as_built:
-        drive = _assess_on_drive(design, search)
+        try:
+            drive = _assess_on_drive(design, search)
+        except InfeasibleDesign:  # its exact figures cannot be computed, so it cannot be shown to meet the limits
+            return None
         if not _exact_feasible(drive, search):
             return None
         found, again = trade.actual.phase_margin_deg[best], drive.actual.margins.phase_margin_deg
@@ -500,6 +523,13 @@ def _flagged(result: TuneResult, best: int) -> TuneResult:
                 "shapes the loop (the design is an I-PD in all but name)"
             )
         notes.append("degenerate gains of the tuned design: " + "; ".join(parts))
+    if result.unresolvable_better:
+        notes.append(
+            f"{result.unresolvable_better} scanned design(s) that the search ranks better were passed over: "
+            "the measurement delay spans too many periods of their fastest pole (the derivative filter's "
+            "1/Td) for their margins to be computed with the delay exact, so they cannot be shown to meet "
+            "the limits; the tuned design is the best one that can"
+        )
     return replace(result, at_edge=edge, degenerate_gains=degenerate, warnings=tuple(notes))
 
 

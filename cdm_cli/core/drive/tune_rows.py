@@ -36,7 +36,7 @@ from ..numerics.margins import loop_margins_rows
 from ..poly import polybatch as pb
 from ..response import step_metrics_rows
 from .as_built import DrivePlant
-from .as_built_loop import SpeedController, delayed_margin_rows
+from .as_built_loop import SpeedController, delayed_margin_rows, resolvable_rows
 from .as_built_response import normalize
 
 _PADE_ORDER = 3
@@ -60,6 +60,7 @@ class LoopRows:
     drive_rise_time_s: np.ndarray
     drive_overshoot_pct: np.ndarray
     drive_settling_time_s: np.ndarray
+    resolvable: np.ndarray  # the exact check can resolve the delay's phase (as_built_loop.resolvable_rows)
 
     def merged(self, other: LoopRows, order: np.ndarray) -> LoopRows:
         """The rows of self then other, reordered by order."""
@@ -206,4 +207,16 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
         mt=mt,
         delay_margin_s=dm / scales.omega_a,
         **figures,
+        resolvable=resolvable_rows(
+            _largest_pole(plant, gains["Td"]), delay, numerator.shape[1] + denominator.shape[1] - 2
+        ),
     )
+
+
+def _largest_pole(plant: DrivePlant, Td: np.ndarray) -> np.ndarray:
+    """The largest |pole| of each row's L_r: those of D(s), of the lag 1/(T s + 1) and of the filter 1/(Td s + 1)."""
+    mechanics = float(np.max(np.abs(np.roots(plant.denominator()))))
+    lag = 1.0 / plant.torque_lag_s if plant.torque_lag_s > 0 else 0.0
+    with np.errstate(divide="ignore"):
+        derivative = np.where(Td > 0, 1.0 / Td, 0.0)
+    return np.maximum(derivative, max(mechanics, lag))
