@@ -262,3 +262,32 @@ def test_fastest_on_the_measured_drive_exits_0(tmp_path):
     result = runner.invoke(app, ["tune", "--objective", "fastest", MEASURED, "-f", "json"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout)["search"]["objective"] == "fastest"
+
+
+def test_unreachable_rise_time_names_the_family_that_reaches_it(tmp_path):
+    """0.026 s is out of reach of m-IPD (gamma_4, and gamma_3, free) on the drive with lag and delay, but the
+    IP design of the same ratios reaches it; the rise time the hint quotes for IP is checked against
+    `cdm design` of that IP controller (its exact as-built step: a fixed-step simulation of the delay),
+    to 1e-4 s (the hint's figure is the [3/3] Pade approximant's, within 1e-5 s of it)."""
+    from cdm_cli import design
+
+    spec = tmp_path / "drive.yaml"
+    spec.write_text(json.dumps(LAG_DELAY))
+    result = runner.invoke(app, ["tune", str(spec), "--rise-time-max", "0.026"])
+    assert result.exit_code == 3
+    quoted = result.output.split("IP (controller: ip) ")[1]
+    assert quoted.split(" s, which ")[1].startswith("reaches it")
+    ip = design({**LAG_DELAY, "controller": "ip"}).to_dict()["actual"]["response"]["load"]["rise_time_s"]
+    assert float(quoted.split(" s")[0]) == pytest.approx(ip, abs=1e-4)
+    assert ip <= 0.026
+    assert "no design of these families" not in result.output
+
+
+def test_unreachable_rise_time_with_gamma3_free_says_so(tmp_path):
+    spec = tmp_path / "drive.yaml"
+    spec.write_text(json.dumps(LAG_DELAY))
+    result = runner.invoke(app, ["tune", str(spec), "--rise-time-max", "0.02", "--free", "gamma3,gamma4"])
+    assert result.exit_code == 3
+    assert "not reachable with gamma_3 and gamma_4 free; the nearest is 0.026" in result.output
+    assert "another family: I-PD (controller: i-pd)" in result.output
+    assert "no design of these families with these constraints reaches it" in result.output

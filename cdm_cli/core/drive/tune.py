@@ -40,7 +40,7 @@ from .as_built_response import DriveAssessment, assess_drive
 from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .tune_rows import LoopRows, tune_rows
-from .twomass import MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
+from .twomass import NOMINAL_GAMMA, MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
 
 Objective = Literal["phase-margin", "ms", "fastest"]
 
@@ -322,34 +322,73 @@ def _fastest_rise(search: Search, gamma3: Sequence[float], output: str, points: 
     return float(np.min(rise[trade.feasible])) if trade.feasible.any() else float("nan")
 
 
+def _family_rises(search: Search, gamma3: Sequence[float], output: str) -> list[tuple[str, float]]:
+    """The rise time of the output with the I-PD (gamma_1..3) and IP (gamma_1, gamma_2) designs on the
+    loop searched, NaN where the design does not exist or misses a constraint other than rise time."""
+    from .families import design_ip, design_ipd
+
+    plant = search.plant
+    drive = search.drive if search.as_built else DrivePlant(float(plant.Jm), float(plant.Jl), float(plant.Ks))
+    loose = replace(search, rise_time_max_s=None, spec=replace(search.spec, target=None))
+    rises = []
+    for name, make, ratios in (("I-PD", design_ipd, gamma3), ("IP", design_ip, gamma3[:2])):
+        try:
+            rows = tune_rows(drive, _controllers([make(plant, ratios)]))
+        except InfeasibleDesign:
+            rises.append((name, float("nan")))
+            continue
+        ok = bool((_feasible(rows, rows.stable, loose) & rows.resolvable)[0])
+        rises.append((name, float(getattr(rows, f"{output}_rise_time_s")[0]) if ok else float("nan")))
+    return rises
+
+
 def _rise_time_hint(
     search: Search,
     gamma3: Sequence[float],
     wanted: float,
     output: str,
     gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13)),
+    gamma3_free: bool = False,
 ) -> str:
-    """The nearest reachable rise time with gamma_4 free, and with gamma_3 free too (a coarse scan)."""
+    """The nearest reachable rise time with gamma_4 free (unless gamma_3 is free already), with gamma_3
+    free too (a coarse scan) and with the other families (I-PD, IP), each saying whether it reaches it."""
     unit = "(normalized time)" if search.plant.normalized else "s"
-    with_gamma4 = _fastest_rise(search, gamma3, output, 200)
+
+    def reach(value: float) -> str:
+        return "reaches it" if value <= wanted else "does not reach it"
+
     with_gamma3 = np.array(
         [_fastest_rise(search, (gamma3[0], gamma3[1], float(g3)), output, 50) for g3 in gamma3_values]
     )
-    text = f"a {output} rise time of {wanted:.4g} {unit} is not reachable with gamma_4 free; the nearest is " + (
-        f"{with_gamma4:.4g} {unit}" if np.isfinite(with_gamma4) else "none (no design meets the other constraints)"
-    )
+    freedom = "gamma_3 and gamma_4 free" if gamma3_free else "gamma_4 free"
+    text = f"a {output} rise time of {wanted:.4g} {unit} is not reachable with {freedom}; the nearest is "
+    if gamma3_free:
+        nearest = float(np.nanmin(with_gamma3)) if np.isfinite(with_gamma3).any() else float("nan")
+    else:
+        nearest = _fastest_rise(search, gamma3, output, 200)
+    text += f"{nearest:.4g} {unit}" if np.isfinite(nearest) else "none (no design meets the other constraints)"
     if np.isfinite(with_gamma3).any():
         k = int(np.nanargmin(with_gamma3))
-        reaches = "reaches it" if with_gamma3[k] <= wanted else "does not reach it either"
-        text += (
-            f"; with gamma_3 free too (--free gamma3,gamma4) {with_gamma3[k]:.4g} {unit} at gamma_3 = "
-            f"{gamma3_values[k]:.3g}, which {reaches}"
-        )
-        if with_gamma3[k] > wanted:
+        if not gamma3_free:
             text += (
-                "; no m-IPD design with these constraints reaches it: loosen the overshoot or margin limits, "
-                "or make the drive faster (a shorter torque lag or delay)"
+                f"; with gamma_3 free too (--free gamma3,gamma4) {with_gamma3[k]:.4g} {unit} at gamma_3 = "
+                f"{gamma3_values[k]:.3g}, which {reach(with_gamma3[k])}"
             )
+        elif np.isfinite(nearest):
+            text += f" at gamma_3 = {gamma3_values[k]:.3g} (a coarse scan)"
+    families = _family_rises(search, gamma3, output)
+    text += "; another family: " + ", ".join(
+        f"{name} (controller: {name.lower()}) {rise:.4g} {unit}, which {reach(rise)}"
+        if np.isfinite(rise)
+        else f"{name} none that meets the other constraints"
+        for name, rise in families
+    )
+    reached = [v for v in [*with_gamma3, *(r for _, r in families)] if np.isfinite(v) and v <= wanted]
+    if not reached:
+        text += (
+            "; no design of these families with these constraints reaches it: loosen the overshoot or margin "
+            "limits, or make the drive faster (a shorter torque lag or delay)"
+        )
     return text
 
 
@@ -556,13 +595,26 @@ def tune_free_gamma3_gamma4(
     neighbours of the best), and for each gamma_3 the tau search above; the spec's target and
     requirements as in tune_free_gamma4."""
     search = search or Search(plant, overshoot_max_pct, rise_time_max_s, spec)
+    gamma3 = (*gamma12, NOMINAL_GAMMA[2])  # for the other families' designs in a hint
+
+    def hint(wanted: float, output: str) -> str:
+        return _rise_time_hint(search, gamma3, wanted, output, gamma3_values, gamma3_free=True)
+
     try:
         return _with_drive(_tune_free_gamma3_gamma4(search, gamma12, objective, gamma3_values), search)
-    except InfeasibleDesign:
+    except InfeasibleDesign as error:
         if search.spec.empty:
-            raise
-    result = _tune_free_gamma3_gamma4(search.without_spec(), gamma12, objective, gamma3_values)
-    return _relaxed(result, search)
+            if search.rise_time_max_s is None:
+                raise
+            raise InfeasibleDesign(f"{error}; {hint(search.rise_time_max_s, 'load')}") from None
+    result = _relaxed(_tune_free_gamma3_gamma4(search.without_spec(), gamma12, objective, gamma3_values), search)
+    target = search.spec.target
+    if target is not None and result.assessment.target is not None and not _target_met(result, target):
+        result = replace(
+            result,
+            warnings=result.warnings + (f"the target is not reached: {hint(target.rise_time_s, target.output)}",),
+        )
+    return result
 
 
 def _tune_free_gamma3_gamma4(
