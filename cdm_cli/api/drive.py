@@ -739,13 +739,18 @@ class TuneReport:
         return _json_data(data)
 
     def curves(self) -> tuple[DesignCurves, DriveCurves]:
-        """Samples for the figures of the tuned design (``-f html``), on the spec's ideal plant (9):
-        the search judges the ideal loop only."""
-        from ..core.drive.as_built_curves import ideal_plant
-
-        design = self.tuned.design
+        """Samples for the figures of the tuned design (``-f html``): the ideal loop's and those of the
+        drive as built beside it, which the search judges where the spec has damping, friction, a
+        torque lag or a delay (as `DesignReport.curves`)."""
+        drive = self.tuned.drive
         return _figure_curves(
-            design, self.tuned.assessment, ideal_plant(self.spec.to_drive()), self.spec.disturbance.load_torque
+            self.tuned.design,
+            self.tuned.assessment,
+            drive.plant,
+            drive.load_torque,
+            drive.actual,
+            drive.disturbance,
+            drive.simulable,
         )
 
     def to_control(self) -> dict[str, TransferFunction]:

@@ -59,8 +59,8 @@ def other_page(
 
 
 def tune_page(report, source: Path | SpecText, objective: str) -> str:
-    """The review of the tuned design (`cdm tune -f html`): the design review of the tuned design, on
-    the ideal plant the search judges, with the trade-off of the search and the nominal design beside it."""
+    """The review of the tuned design (`cdm tune -f html`): the design review of the tuned design, ideal
+    plant and drive as built, with the trade-off of the search and the nominal design beside it."""
     from ..plots.figures import draw_trade_off
     from ..plots.review import review_figures, svg_markup
     from ..report.html import design_page as page
