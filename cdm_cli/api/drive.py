@@ -214,6 +214,16 @@ def _sampled_actual(
 ) -> tuple[Any, tuple] | None:
     """The Tustin controller, as `cdm export` writes it, sampled on the drive as built, with its checks;
     None without a sample time or with another method."""
+    _check_computation_delay(sample_time, method, computation_delay)
+    if sample_time is None or method != "tustin":
+        return None
+    from .sampled import sampled_as_built
+
+    return sampled_as_built(loaded, result, sample_time, computation_delay, requirements, output)
+
+
+def _check_computation_delay(sample_time: float | None, method: str, computation_delay: int | None) -> None:
+    """A computation delay is a whole number of samples, and goes with a Tustin sample time."""
     if computation_delay is not None and (sample_time is None or method != "tustin"):
         raise ArgumentError(
             "{computation_delay} applies to the sampled loop on the drive as built: give "
@@ -222,12 +232,9 @@ def _sampled_actual(
             "sample_time",
             "method",
         )
-    if sample_time is None or method != "tustin":
-        return None
-    from .sampled import check_computation_delay, sampled_as_built
+    from .sampled import check_computation_delay
 
     check_computation_delay(computation_delay)
-    return sampled_as_built(loaded, result, sample_time, computation_delay, requirements, output)
 
 
 def design(
@@ -702,6 +709,8 @@ class TuneReport:
     rise_time_max_s: float | None
     limits: Any = None  # core.drive.tune.Limits of the fastest objective
     nominal_actual: Any = None  # the nominal design's margins on the drive as built (core.numerics.margins.Margins)
+    sampled: SampledDesign | None = None  # the tuned controller sampled, checked as `cdm design --sample-time` does
+    sampled_actual: tuple[Any, tuple] | None = None  # and sampled on the drive as built (Tustin), as in DesignReport
 
     @property
     def design(self) -> TwoMassDesign:
@@ -714,8 +723,8 @@ class TuneReport:
 
     @property
     def verdict(self) -> tuple[bool, tuple[str, ...]]:
-        """(all_met, warnings) of the tuned design, as `cdm design` judges a design."""
-        return _design_verdict(self.tuned.assessment, None, self.tuned.drive, None)
+        """(all_met, warnings) of the tuned design, as `cdm design` judges a design (its sampled loops too)."""
+        return _design_verdict(self.tuned.assessment, self.sampled, self.tuned.drive, self.sampled_actual)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``cdm tune -f json``: the design report (with ``actual`` on a drive as built and
@@ -732,6 +741,14 @@ class TuneReport:
         }
         conditions = _conditions(self.tuned.design), self.nominal and _conditions(self.nominal[0])
         data = tune_to_dict(self.spec.name, self.tuned, self.nominal, search, *conditions, self.nominal_actual)
+        if self.sampled is not None:
+            from ..report.serialize import sampled_to_dict
+
+            data["discrete"] = sampled_to_dict(self.sampled)
+        if self.sampled_actual is not None:
+            from ..report.drive import sampled_actual_to_dict
+
+            data["discrete"]["actual"] = sampled_actual_to_dict(*self.sampled_actual)
         add_drive_to_dict(data, self.spec, self.tuned.drive)
         all_met, warnings = self.verdict
         data["all_met"], data["warnings"] = all_met, list(warnings) + list(self.tuned.warnings)
@@ -770,6 +787,9 @@ def tune(
     free: str | Sequence[str] | None = None,
     phase_margin_min_deg: float | None = None,
     ms_max: float | None = None,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
 ) -> TuneReport:
     """The most robust (or fastest) m-IPD design with gamma_4 (and gamma_3) free (``cdm tune``).
 
@@ -793,6 +813,9 @@ def tune(
         The ratios set by the search; default the spec's ``free``, else gamma4.
     phase_margin_min_deg, ms_max : float, optional
         Limits of the ``fastest`` objective (default the spec's requirements where given).
+    sample_time, method, computation_delay : optional
+        Also sample the tuned controller and check it exactly as `design` does (``discrete``, and
+        ``discrete.actual`` on the drive as built for Tustin); the verdict includes those loops.
 
     Returns
     -------
@@ -829,6 +852,8 @@ def tune(
     overshoot, rise, pm_min, ms_limit = _tune_arguments(
         objective, overshoot_max_pct, rise_time_max_s, phase_margin_min_deg, ms_max
     )
+    sample_time = _sampling(sample_time, method)
+    _check_computation_delay(sample_time, method, computation_delay)
     loaded, names, nominal_ratios = _tune_spec(spec, free)
     limits, overshoot = _fastest_limits(objective, pm_min, ms_limit, overshoot, loaded.to_requirements())
     plant = loaded.plant.to_plant()
@@ -838,7 +863,22 @@ def tune(
     else:
         result = tune_free_gamma4(plant, nominal_ratios[:3], objective, overshoot, rise, search=search)
     nominal = _nominal(plant, nominal_ratios)
-    return TuneReport(loaded, result, nominal, overshoot, rise, limits, _nominal_actual(nominal, search))
+    sampled = _tune_sampled(loaded, result.design, sample_time, method, computation_delay)
+    return TuneReport(loaded, result, nominal, overshoot, rise, limits, _nominal_actual(nominal, search), *sampled)
+
+
+def _tune_sampled(
+    loaded: DesignSpec, tuned: TwoMassDesign, sample_time: float | None, method: str, computation_delay: int | None
+) -> tuple[SampledDesign | None, tuple[Any, tuple] | None]:
+    """The tuned controller sampled and checked as `design` checks a design: (sampled, sampled_actual)."""
+    if sample_time is None:
+        return None, None
+    from ..core.drive.discrete import sample_design
+
+    target, requirements = loaded.to_target(), loaded.to_requirements()
+    output = target.output if target else "load"
+    sampled = sample_design(tuned, sample_time, method, requirements, output)
+    return sampled, _sampled_actual(loaded, tuned, sample_time, method, computation_delay, requirements, output)
 
 
 def _tune_spec(spec: SpecSource, free: Any) -> tuple[DesignSpec, list[str], list[float]]:

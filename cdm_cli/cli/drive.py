@@ -270,6 +270,7 @@ class Objective(str, Enum):
         "cdm tune specs/q08-free-gamma4.yaml --objective ms --overshoot-max 5 -f json",
         "cdm tune specs/q08-free-gamma4.yaml --free gamma3,gamma4 --plot trade-off.png",
         "cdm tune specs/measured-drive.yaml --objective fastest --phase-margin-min 30 --ms-max 2",
+        "cdm tune specs/measured-drive.yaml --sample-time 1e-4 --computation-delay 1 -f json",
     ),
 )
 @guarded
@@ -325,7 +326,32 @@ def tune(
     format: ReviewFormatOption = Format.table,
     output: OutputOption = None,
     plot: Annotated[
-        Path | None, picture_option("Also draw the trade-off: phase margin, Ms and rise time against tau.")
+        Path | None,
+        picture_option(
+            "Also draw the trade-off: phase margin, Ms and rise time against tau, ideal loop and drive as built, "
+            "e.g. --plot trade-off.png."
+        ),
+    ] = None,
+    sample_time: Annotated[
+        float | None,
+        typer.Option(
+            "--sample-time",
+            callback=positive_time,
+            help="Also discretize the tuned controller with this sample time, s, and check it as cdm design "
+            "--sample-time does: on the ideal plant (discrete) and, with tustin, on the drive as built "
+            "(discrete.actual); its verdict counts in the exit code, e.g. --sample-time 1e-4.",
+        ),
+    ] = None,
+    method: Annotated[
+        Method, typer.Option("--method", help="Discretization of the controller, e.g. --method zoh.")
+    ] = Method.tustin,
+    computation_delay: Annotated[
+        int | None,
+        typer.Option(
+            "--computation-delay",
+            help="With --sample-time (tustin): samples from the measurement to the command's application "
+            "(default: the spec's sampling.computation_delay, else 1; 0 allowed), e.g. --computation-delay 0.",
+        ),
     ] = None,
     debug: DebugOption = False,
 ) -> None:
@@ -334,22 +360,7 @@ def tune(
     from .review import spec_source, tune_page
 
     check_picture(plot)
-    if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (
-        ["gamma4"],
-        ["gamma3", "gamma4"],
-    ):
-        raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
-    if (overshoot_max is not None and not 0 <= overshoot_max < float("inf")) or (
-        rise_time_max is not None and not 0 < rise_time_max < float("inf")
-    ):
-        raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
-    for name, value in (("--phase-margin-min", phase_margin_min), ("--ms-max", ms_max)):
-        if value is not None and not 0 < value < float("inf"):
-            raise typer.BadParameter(f"{name} must be positive and finite")
-        if value is not None and objective is not Objective.fastest:
-            raise typer.BadParameter(
-                f"{name} limits --objective fastest; for the other objectives put the limit in the spec's requirements"
-            )
+    _check_tune_options(objective, overshoot_max, rise_time_max, phase_margin_min, ms_max, free_ratios)
     source = spec_source(spec) if format is Format.html else spec
     report = tune_api(
         source,
@@ -359,6 +370,9 @@ def tune(
         free=free_ratios,
         phase_margin_min_deg=phase_margin_min,
         ms_max=ms_max,
+        sample_time=sample_time,
+        method=method.value,
+        computation_delay=computation_delay,
     )
     result = report.tuned
     data = report.to_dict()
@@ -379,6 +393,33 @@ def tune(
                 "constraints; the design shown is the best without them and misses the spec\n"
             )
         raise typer.Exit(1)
+
+
+def _check_tune_options(
+    objective: Objective,
+    overshoot_max: float | None,
+    rise_time_max: float | None,
+    phase_margin_min: float | None,
+    ms_max: float | None,
+    free_ratios: str | None,
+) -> None:
+    """The options of `cdm tune` that need no spec, checked (exit 2)."""
+    if free_ratios is not None and sorted(r.strip() for r in free_ratios.split(",")) not in (
+        ["gamma4"],
+        ["gamma3", "gamma4"],
+    ):
+        raise typer.BadParameter(f"--free {free_ratios}: give gamma4 or gamma3,gamma4")
+    if (overshoot_max is not None and not 0 <= overshoot_max < float("inf")) or (
+        rise_time_max is not None and not 0 < rise_time_max < float("inf")
+    ):
+        raise typer.BadParameter("--overshoot-max must be >= 0 and --rise-time-max positive")
+    for name, value in (("--phase-margin-min", phase_margin_min), ("--ms-max", ms_max)):
+        if value is not None and not 0 < value < float("inf"):
+            raise typer.BadParameter(f"{name} must be positive and finite")
+        if value is not None and objective is not Objective.fastest:
+            raise typer.BadParameter(
+                f"{name} limits --objective fastest; for the other objectives put the limit in the spec's requirements"
+            )
 
 
 def parse_change(name: str, text: str) -> float:

@@ -63,9 +63,10 @@ def tune_page(report, source: Path | SpecText, objective: str) -> str:
     plant and drive as built, with the trade-off of the search and the nominal design beside it."""
     from ..plots.figures import draw_trade_off
     from ..plots.review import review_figures, svg_markup
+    from ..report.drive import drive_tables
     from ..report.html import design_page as page
     from ..report.html import figure, rich_tables, section
-    from ..report.tables import design_tables, tune_tables
+    from ..report.tables import design_report_tables, tune_tables
 
     spec = spec_source(source)
     data = report.to_dict()
@@ -83,7 +84,8 @@ def tune_page(report, source: Path | SpecText, objective: str) -> str:
     search = section(
         "search",
         "The search: trade-off, nominal and tuned design",
-        "".join(figure(*f) for f in trade) + rich_tables(tune_tables(data)[len(design_tables(data)) :]),
+        "".join(figure(*f) for f in trade)
+        + rich_tables(drive_tables(data) + tune_tables(data)[len(design_report_tables(data)) :]),
     )
     figures = svg_markup(review_figures(data, ideal, drive))
     return page(data, figures, spec.text, spec.name, _version(), extra=[search], command="cdm tune")

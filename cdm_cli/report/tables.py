@@ -383,7 +383,14 @@ def tune_tables(data: dict[str, Any]) -> list:
         )
         + ")"
     )
-    return design_tables(data) + drive_tables(data) + rows_table("nominal and tuned design", rows, digits=4) + [note]
+    sampled = sampled_tables(data["discrete"], normalized) if "discrete" in data else []
+    return (
+        design_tables(data)
+        + sampled
+        + drive_tables(data)
+        + rows_table("nominal and tuned design", rows, digits=4)
+        + [note]
+    )
 
 
 def variation_table(title: str, rows: list[dict[str, Any]], parameter: str, normalized: bool) -> list:
