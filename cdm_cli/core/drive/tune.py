@@ -15,8 +15,11 @@ On a drive as built (damping, friction, torque lag or delay: core.drive.as_built
 objective and every constraint are those of the loop on that drive: the
 candidates are ranked by core.drive.tune_rows, and the best is checked exactly
 (core.drive.as_built_response.assess_drive, the delay exact); should the exact figures miss
-a constraint that the rows met, the next best candidate is checked, up to
-_EXACT_TRIES of them.
+a constraint that the rows met, or cannot be computed (as_built_loop.resolvable_rows: the delay
+turns the phase too often below a very fast derivative filter), the next best candidate is checked,
+up to _EXACT_TRIES of them; rows that the exact check cannot resolve are infeasible in the scan.
+For `fastest` on the drive as built, settling times within _SETTLING_TIE of the shortest are ties,
+of which the least degenerate design is checked first (_ranked).
 
 The feasible set in tau is not an interval and the margins jump where gain
 crossings appear or vanish, so no local optimizer is trusted: tau is scanned
@@ -47,6 +50,7 @@ Objective = Literal["phase-margin", "ms", "fastest"]
 DEGENERATE_TD = 1e-6  # Td below this share of the plant's time scale 1/w_a is no filter at all
 DEGENERATE_GAMMA4 = 1e4  # gamma_4 above this: the fourth ratio no longer shapes the loop
 _EXACT_TRIES = 6
+_SETTLING_TIE = 1e-4  # relative: settling times of the scan this close are not told apart (_ranked)
 
 
 @dataclass(frozen=True)
@@ -252,15 +256,30 @@ def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
     return np.where(trade.feasible & np.isfinite(value), value, -np.inf)
 
 
-def _unresolvable_better(trade: TradeOff, search: Search, objective: Objective, best: int) -> np.ndarray:
-    """The scanned points that the rows rank above the tuned one and find within every limit, but whose
-    exact check cannot resolve the delay's phase (as_built_loop.resolvable_rows): passed over."""
+def _unresolvable_better(trade: TradeOff, search: Search, objective: Objective, best: float) -> np.ndarray:
+    """The scanned points that the rows rank above every feasible one (best: the largest score) and find
+    within every limit, but whose exact check cannot resolve the delay's phase (as_built_loop.resolvable_rows):
+    passed over."""
     figures = trade.actual
     if figures is None:
         return np.zeros(trade.tau.size, bool)
     value = _values(trade, objective)
     within = _feasible(figures, figures.stable, search) & ~figures.resolvable
-    return within & np.isfinite(value) & (value > value[best])
+    return within & np.isfinite(value) & (value > best)
+
+
+def _ranked(trade: TradeOff, score: np.ndarray, objective: Objective) -> np.ndarray:
+    """The scanned points, best first. For `fastest` on the drive as built, the settling times within
+    _SETTLING_TIE of the shortest are ties (the rows' step metrics carry the Pade approximant's error,
+    some 1e-5 s; near tau_min they differ by 1e-7 s while gamma_4 grows without bound and Td falls to
+    nothing): of them the least degenerate, the smallest gamma_4, comes first, then the others by score."""
+    order = np.argsort(-score, kind="stable")
+    if objective != "fastest" or trade.actual is None or not np.isfinite(score[order[0]]):
+        return order
+    settling = np.where(np.isfinite(score), -score, np.inf)
+    tied = settling <= settling[order[0]] * (1.0 + _SETTLING_TIE)
+    first = int(np.argmin(np.where(tied, trade.gamma4, np.inf)))
+    return np.concatenate(([first], order[order != first]))
 
 
 def _merge(a: TradeOff, b: TradeOff) -> TradeOff:
@@ -430,14 +449,14 @@ def _tune_free_gamma4(
     score = _score(trade, objective)
     if not np.isfinite(np.max(score)):
         raise _no_feasible_tau(search, gamma3, trade)
-    order = np.argsort(-score, kind="stable")
+    order = _ranked(trade, score, objective)
     for best in order[: (_EXACT_TRIES if search.as_built else 1)]:
         if not np.isfinite(score[best]):
             break
         design = design_mipd_free_gamma4(search.plant, gamma3, float(trade.tau[best]))
         result = _verified(design, trade, int(best), objective, search)
         if result is not None:
-            passed_over = _unresolvable_better(trade, search, objective, int(best))
+            passed_over = _unresolvable_better(trade, search, objective, float(np.max(score)))
             return _flagged(replace(result, unresolvable_better=int(passed_over.sum())), int(best))
     raise InfeasibleDesign(
         f"the {min(_EXACT_TRIES, int(np.isfinite(score).sum()))} best designs of the scan of the drive as built miss "
@@ -567,7 +586,7 @@ def _flagged(result: TuneResult, best: int) -> TuneResult:
             f"{result.unresolvable_better} scanned design(s) that the search ranks better were passed over: "
             "the measurement delay spans too many periods of their fastest pole (the derivative filter's "
             "1/Td) for their margins to be computed with the delay exact, so they cannot be shown to meet "
-            "the limits; the tuned design is the best one that can"
+            "the limits; the tuned design is chosen among those that can"
         )
     return replace(result, at_edge=edge, degenerate_gains=degenerate, warnings=tuple(notes))
 
