@@ -4,7 +4,9 @@ Both commands run in fresh processes, start-up included, interleaved run by run 
 machine noise hits them alike; the ratio of the medians is printed beside the target
 (tune <= 3 x design). The spec is specs/measured-drive.yaml (shaft damping, a 0.5 ms
 torque lag, a 0.2 ms measurement delay), on which tune ranks every candidate on the drive
-as built and checks the best exactly.
+as built and checks the best exactly. `fastest-free` has no phase-margin or Ms limit, so the fastest
+designs lie at the lower end of tau, where the derivative filter is fastest and some of them cannot be
+checked exactly (they are passed over).
 
     python benchmarks/bench_tune_as_built.py [--runs 7]
 """
@@ -24,6 +26,7 @@ CASES = {
     "design": ["design", SPEC, "-f", "json"],
     "tune": ["tune", SPEC, "-f", "json"],
     "tune-fastest": ["tune", SPEC, "--objective", "fastest", "--phase-margin-min", "30", "-f", "json"],
+    "fastest-free": ["tune", SPEC, "--objective", "fastest", "-f", "json"],  # no limits: tau_min's edge
 }
 TARGET = 3.0
 
