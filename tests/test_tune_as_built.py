@@ -210,10 +210,11 @@ MEASURED = "specs/measured-drive.yaml"
 @pytest.mark.parametrize("tau, resolvable", [(1e-2, True), (1e-3, True), (2e-5, False), (1e-6, False)])
 def test_resolvable_rows_say_which_delayed_loops_the_exact_check_can_compute(tau, resolvable):
     """L = 0.5 e^{-s} / (s (tau s + 1)): the exact grid runs to 10/tau at least, where the delay has turned
-    the phase by 10/tau rad, so it needs 10/tau / 0.1 frequencies at least (as_built_loop.resolvable_rows);
+    the phase by 10/tau rad, so it needs 10/tau / 0.1 frequencies at least (numerics.delayed.resolvable_rows);
     above 2e6 of them `delayed_margins` refuses. Where it computes, the phase margin is the closed form
     90 - atan(tau w_c) - w_c (deg), w_c from 0.5 = w_c sqrt(1 + tau^2 w_c^2)."""
-    from cdm_cli.core.drive.as_built_loop import delayed_margins, resolvable_rows
+    from cdm_cli.core.drive.as_built_loop import delayed_margins
+    from cdm_cli.core.numerics.delayed import resolvable_rows
     from cdm_cli.errors import InfeasibleDesign
 
     assert bool(resolvable_rows(np.array([1.0 / tau]), 1.0, 3)[0]) is resolvable

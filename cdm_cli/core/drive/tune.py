@@ -15,7 +15,7 @@ On a drive as built (damping, friction, torque lag or delay: core.drive.as_built
 objective and every constraint are those of the loop on that drive: the
 candidates are ranked by core.drive.tune_rows, and the best is checked exactly
 (core.drive.as_built_response.assess_drive, the delay exact); should the exact figures miss
-a constraint that the rows met, or cannot be computed (as_built_loop.resolvable_rows: the delay
+a constraint that the rows met, or cannot be computed (numerics.delayed.resolvable_rows: the delay
 turns the phase too often below a very fast derivative filter), the next best candidate is checked,
 up to _EXACT_TRIES of them; rows that the exact check cannot resolve are infeasible in the scan.
 For `fastest` on the drive as built, settling times within _SETTLING_TIE of the shortest are ties,
@@ -258,7 +258,7 @@ def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
 
 def _unresolvable_better(trade: TradeOff, search: Search, objective: Objective, best: float) -> np.ndarray:
     """The scanned points that the rows rank above every feasible one (best: the largest score) and find
-    within every limit, but whose exact check cannot resolve the delay's phase (as_built_loop.resolvable_rows):
+    within every limit, but whose exact check cannot resolve the delay's phase (numerics.delayed.resolvable_rows):
     passed over."""
     figures = trade.actual
     if figures is None:

@@ -32,11 +32,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.delayed import resolvable_rows
 from ..numerics.margins import loop_margins_rows
 from ..poly import polybatch as pb
 from ..response import step_metrics_rows
 from .as_built import DrivePlant
-from .as_built_loop import SpeedController, delayed_margin_rows, resolvable_rows
+from .as_built_loop import SpeedController, delayed_margin_rows
 from .as_built_response import normalize
 
 _PADE_ORDER = 3
@@ -60,7 +61,7 @@ class LoopRows:
     drive_rise_time_s: np.ndarray
     drive_overshoot_pct: np.ndarray
     drive_settling_time_s: np.ndarray
-    resolvable: np.ndarray  # the exact check can resolve the delay's phase (as_built_loop.resolvable_rows)
+    resolvable: np.ndarray  # the exact check can resolve the delay's phase (numerics.delayed.resolvable_rows)
 
     def merged(self, other: LoopRows, order: np.ndarray) -> LoopRows:
         """The rows of self then other, reordered by order."""
