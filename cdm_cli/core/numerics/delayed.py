@@ -135,7 +135,8 @@ def _inserted(starts: FloatArray, stops: FloatArray, counts: np.ndarray) -> Floa
     interval = np.repeat(np.arange(counts.size), counts)
     first = np.repeat(np.cumsum(counts) - counts, counts)
     share = (np.arange(interval.size) - first + 1) / (counts[interval] + 1)
-    return starts[interval] + share * (stops[interval] - starts[interval])
+    inserted: FloatArray = starts[interval] + share * (stops[interval] - starts[interval])
+    return inserted
 
 
 def resolvable_rows(largest_pole: FloatArray, delay: float, roots: int) -> np.ndarray:
@@ -148,7 +149,8 @@ def resolvable_rows(largest_pole: FloatArray, delay: float, roots: int) -> np.nd
     frequencies; where that is over MAX_GRID the margins cannot be computed (False).
     """
     turn = 10.0 * np.asarray(largest_pole, dtype=float) * delay - math.pi * roots
-    return ~(turn / PHASE_STEP > MAX_GRID)
+    resolvable: np.ndarray = turn / PHASE_STEP <= MAX_GRID
+    return resolvable
 
 
 def bisect(f: Callable[[FloatArray], FloatArray], lo: FloatArray, hi: FloatArray, iterations: int = 60) -> FloatArray:
