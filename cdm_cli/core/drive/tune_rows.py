@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.delayed import resolvable_rows
 from ..numerics.margins import loop_margins_rows
 from ..poly import polybatch as pb
 from ..response import StepMetrics, step_metrics_rows
@@ -60,6 +61,7 @@ class LoopRows:
     drive_rise_time_s: np.ndarray
     drive_overshoot_pct: np.ndarray
     drive_settling_time_s: np.ndarray
+    resolvable: np.ndarray  # the exact check can resolve the delay's phase (numerics.delayed.resolvable_rows)
 
     def merged(self, other: LoopRows, order: np.ndarray) -> LoopRows:
         """The rows of self then other, reordered by order."""
@@ -207,4 +209,16 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
         mt=mt,
         delay_margin_s=dm / scales.omega_a,
         **figures,
+        resolvable=resolvable_rows(
+            _largest_pole(plant, gains["Td"]), delay, numerator.shape[1] + denominator.shape[1] - 2
+        ),
     )
+
+
+def _largest_pole(plant: DrivePlant, Td: np.ndarray) -> np.ndarray:
+    """The largest |pole| of each row's L_r: those of D(s), of the lag 1/(T s + 1) and of the filter 1/(Td s + 1)."""
+    mechanics = float(np.max(np.abs(np.roots(plant.denominator()))))
+    lag = 1.0 / plant.torque_lag_s if plant.torque_lag_s > 0 else 0.0
+    with np.errstate(divide="ignore"):
+        derivative = np.where(Td > 0, 1.0 / Td, 0.0)
+    return np.maximum(derivative, max(mechanics, lag))
