@@ -92,7 +92,10 @@ def solve(
         "-Bc Bp/P to a unit step disturbance at the plant input. With several outputs (plant.outputs, Bc by "
         "output) the loop is broken at the plant input, L = sum Bck Bpk/(Ac Ap), and every output gets its "
         "reference and disturbance responses. Plant coefficients may be expressions in the spec's "
-        "parameters. Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, "
+        "parameters. With delay_s in the spec, L = Bc Bp e^{-sT}/(Ac Ap): margins exact on the delay and the "
+        "delay margin; with sample_time_s, the plant held by a zero-order hold and the controller by Tustin's "
+        "rule: margins up to the Nyquist frequency; either way no ratios or step responses (not_computed). "
+        "Exits 1 when the closed loop is unstable or degenerate (phase margin under 1 deg, "
         "Ms or Mt over 100). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples(
@@ -116,13 +119,25 @@ def loop(
     debug: DebugOption = False,
 ) -> None:
     from ..api import loop as loop_api
-    from ..report.general import effort_tables, multi_loop_tables
+    from ..errors import ArgumentError
+    from ..report.general import effort_tables, margins_only_loop_tables, multi_loop_tables
     from ..report.tables import loop_tables
 
     check_picture(plot)
     report = loop_api(spec)
+    if plot is not None and report.margins_only:
+        raise ArgumentError(
+            "{plot}: a loop with delay_s or sample_time_s has no coefficient diagram or step response to draw",
+            "plot",
+        )
     data = report.to_dict()
     several = report.several_outputs
+    if report.margins_only:
+        emit(data, format, output, margins_only_loop_tables)
+        if report.problem:
+            sys.stderr.write(f"cdm: the loop is {report.problem} ({data['stability_test']})\n")
+            raise typer.Exit(1)
+        return
     emit(data, format, output, multi_loop_tables if several else (lambda d: loop_tables(d) + effort_tables(d)))
     if plot is not None:
         from ..plots.figures import loop_figure

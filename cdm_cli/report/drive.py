@@ -6,10 +6,14 @@ import csv
 import io
 import json
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .encode import change_percent, csv_cell, json_number, text_cell
+from .encode import change_percent, csv_cell, json_number, share_percent, signed_change, text_cell
 from .serialize import metrics_to_dict
+
+if TYPE_CHECKING:
+    from rich.table import Table
+    from rich.text import Text
 
 
 def measured_plant(spec_plant) -> dict[str, Any] | None:
@@ -94,12 +98,12 @@ def add_drive_to_dict(data: dict[str, Any], spec, drive) -> None:
         data["disturbance"]["load_within_torque_limit"] = held
 
 
-def drive_tables(data: dict[str, Any]) -> list:
+def drive_tables(data: dict[str, Any]) -> list[Text | Table]:
     """Ideal beside actual (when there is an actual plant), then the load-torque step."""
     from rich.table import Table
     from rich.text import Text
 
-    out = []
+    out: list[Text | Table] = []
     if data["plant"].get("form") == "measured":
         p = data["plant"]["physical"]
         out.append(
@@ -542,7 +546,7 @@ def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
     keys = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt"]
     keys += [f"{o}_{m}" for o in ("load", "drive") for m in ("rise_time_s", "settling_time_s", "overshoot_pct")]
     keys += [f"load_step_peak{speed}", "load_step_recovery_time_s", "load_step_drive_peak" + speed]
-    out = {f"{prefix}_{k}": None for k in keys}
+    out: dict[str, bool | float | None] = {f"{prefix}_{k}": None for k in keys}
     if figures is None:
         return out
     actual = figures.actual
@@ -596,7 +600,7 @@ def vary_summary_to_dict(summary, names) -> dict[str, Any]:
                 "metric": w.metric,
                 "value": json_number(w.value),
                 "index": w.index,
-                "changes_pct": None if w.changes is None else {n: 100 * c for n, c in zip(names, w.changes)},
+                "changes_pct": None if w.changes is None else {n: change_percent(c) for n, c in zip(names, w.changes)},
             }
             for w in summary.worst
         ],
@@ -613,6 +617,11 @@ _VARY_SHORT = {
 
 def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[str, Any], total: int) -> list:
     """The rows (at most the first 30) with the ideal and the as-built figures side by side, then the summary."""
+    return vary_row_tables(meta, rows, total) + vary_summary_tables(summary, meta["time_unit"] == "normalized")
+
+
+def vary_row_tables(meta: dict[str, Any], rows: list[dict[str, Any]], total: int) -> list:
+    """The rows (at most the first 30) with the ideal and the as-built figures side by side."""
     from rich.table import Table
     from rich.text import Text
 
@@ -631,7 +640,7 @@ def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[
         table.add_column(f"{label} as built", justify="right")
     table.add_column("met")
     for row in rows[:30]:
-        cells = [f"{row[f'{n}_change_pct']:+.4g}" for n in names]
+        cells = [signed_change(row[f"{n}_change_pct"]) for n in names]
         for key in ("phase_margin_deg", "ms", "load_overshoot_pct", f"load_step_peak{speed}"):
             cells += [
                 _short(row[f"ideal_{key}"], row["ideal_stable"]),
@@ -642,7 +651,6 @@ def vary_tables(meta: dict[str, Any], rows: list[dict[str, Any]], summary: dict[
     out: list = [table]
     if total > 30:
         out.append(Text(f"the first 30 of {total} rows; --format csv or json gives every row"))
-    out += vary_summary_tables(summary, normalized)
     return out
 
 
@@ -681,7 +689,8 @@ def vary_summary_tables(summary: dict[str, Any], normalized: bool) -> list:
             cells.append("-" if w["value"] is None else f"{w['value']:.4g} ({w['index']})")
         table.add_row(label, *cells)
     share = (
-        f"{summary['met']} of {summary['rows']} drives ({100 * summary['share_met']:.4g} %) meet the spec; "
+        f"{summary['met']} of {summary['rows']} drives ({share_percent(summary['met'], summary['rows'])}) "
+        "meet the spec; "
         f"unstable: {summary['unstable_ideal']} ideal, {summary['unstable_as_built']} as built"
     )
     if summary["invalid"]:

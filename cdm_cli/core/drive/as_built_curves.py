@@ -15,9 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.delayed import DelayedLoop as _Loop
 from ..response import step_samples
 from .as_built import DrivePlant
-from .as_built_loop import SpeedController, _Loop, closed_loop, loop_polynomials
+from .as_built_loop import SpeedController, closed_loop, loop_polynomials
 from .as_built_response import normalize
 from .simulate import Scenario, simulate
 
@@ -42,16 +43,16 @@ class DriveCurves:
     load_step: {"ideal", "actual"}: the speeds after a step of load_torque on the load at t = 0,
     r = 0 (an entry is None where that loop is unstable or not simulated);
     loop_actual: L(jw) of the plant as built at the frequencies of the ideal curves (None when ideal);
-    phase_deg: {"ideal", "actual"}: arg L(jw) in degrees as a sum of factor angles (realloop._Loop.phase),
+    phase_deg: {"ideal", "actual"}: arg L(jw) in degrees as a sum of factor angles (numerics.delayed.DelayedLoop.phase),
     continuous but for the jumps of +-180 deg at the jw-axis zeros and poles, where the numerical
     angle of L is ambiguous ("actual" None when ideal).
     """
 
     step_actual: TimeCurve | None
-    load_step: dict
+    load_step: dict[str, TimeCurve | None]
     loop_actual: np.ndarray | None
     load_torque: float
-    phase_deg: dict
+    phase_deg: dict[str, np.ndarray | None]
 
 
 def ideal_plant(plant: DrivePlant) -> DrivePlant:
@@ -59,7 +60,7 @@ def ideal_plant(plant: DrivePlant) -> DrivePlant:
     return DrivePlant(plant.Jm, plant.Jl, plant.Ks)
 
 
-def _thinned(trace_t: np.ndarray, *signals: np.ndarray) -> tuple:
+def _thinned(trace_t: np.ndarray, *signals: np.ndarray) -> tuple[np.ndarray, ...]:
     """At most CURVE_SAMPLES evenly picked samples of a trace (the last one kept)."""
     stride = max(1, math.ceil(trace_t.size / CURVE_SAMPLES))
     pick = np.unique(np.append(np.arange(0, trace_t.size, stride), trace_t.size - 1))
@@ -94,7 +95,7 @@ def drive_curves(
     load_torque: float,
     omega_rad_s: np.ndarray,
     horizon_s: float,
-    stable: dict,
+    stable: dict[str, bool],
     simulable: bool,
 ) -> DriveCurves:
     """The curves of `DriveCurves` over [0, horizon_s].
@@ -107,14 +108,14 @@ def drive_curves(
     if not ideal and stable["actual"] and simulable:
         step_actual = _run(plant, controller, Scenario(reference=1.0), horizon_s)
     disturbance = Scenario(reference=0.0, load_torque=load_torque)
-    load_step = {
+    load_step: dict[str, TimeCurve | None] = {
         "ideal": _run(ideal_plant(plant), controller, disturbance, horizon_s) if stable["ideal"] else None,
         "actual": None,
     }
     if not ideal and stable["actual"] and simulable:
         load_step["actual"] = _run(plant, controller, disturbance, horizon_s)
     w = np.asarray(omega_rad_s, dtype=float)
-    phase = {
+    phase: dict[str, np.ndarray | None] = {
         "ideal": np.degrees(_Loop(*loop_polynomials(ideal_plant(plant), controller), 0.0).phase(w)),
         "actual": None,
     }
