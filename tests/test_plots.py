@@ -476,3 +476,84 @@ def test_simulate_figure_zooms_on_the_load_step():
     assert 100.0 - load.min() == pytest.approx(dip, rel=0.02)  # the reported peak is inside the window
     bottom, top = zoom.get_ylim()
     assert top - bottom < 5 * dip  # a scale of its own: the full panel spans 100 rad/s
+
+
+def _vary_run(spec: str, params: dict, points: int = 3):
+    """The (Ms, PM) points, meta and summary of a `cdm vary` grid, as the command hands them to the picture."""
+    setup = api.vary_plan(SPECS / spec, params=params, points=points)
+    run = api.VaryRun(setup, None, keep_points=True)
+    rows = [row for block in run.row_blocks() for row in block]
+    return run.points, run.meta(), run.summary_dict(), rows
+
+
+@pytest.mark.parametrize("spec", ["measured-drive.yaml", "drive-as-built.yaml"])
+def test_vary_cloud_names_ms_in_its_legend_plain_numbers_and_limits_inside(spec):
+    """`cdm vary --plot`: the cloud's legend names the largest Ms of each loop and the row that gives it
+    (a spec without ms_max had no Ms entry at all), the Ms axis reads in plain numbers with no offset, the
+    spec's limits lie inside the frame (ms_max = 5 had sat on its right edge) and the title on the canvas."""
+    from cdm_cli.plots.drive import draw_vary_drive
+
+    points, meta, summary, rows = _vary_run(spec, {"Jl": (-0.2, 0.2), "delay_s": (0.0, 1.0)})
+    figure = draw_vary_drive(points, meta, summary)
+    cloud = next(a for a in figure.axes if a.get_title().startswith("phase margin against Ms"))
+    labels = _legend_texts(cloud)
+    for loop, name in (("ideal", "ideal plant (9)"), ("as_built", "drive as built")):
+        # the largest Ms, read from the rows independently of the summary
+        index = max(range(len(rows)), key=lambda k: rows[k][f"{loop}_ms"])
+        value = rows[index][f"{loop}_ms"]
+        assert f"largest Ms, {name}: {value:.4g} (row {index})" in labels, labels
+    figure.canvas.draw()
+    ticks = [t.get_text() for t in cloud.get_xticklabels() if t.get_text()]
+    assert ticks and all(re.fullmatch(r"[\d.]+", t) for t in ticks), ticks
+    assert cloud.xaxis.get_offset_text().get_text() == ""
+    low, high = cloud.get_xlim()
+    if "ms_max" in meta["requirements"]:
+        assert low < meta["requirements"]["ms_max"] < high - 0.01 * (high - low)
+        bottom, top = cloud.get_ylim()
+        assert bottom + 0.01 * (top - bottom) < meta["requirements"]["phase_margin_min_deg"] < top
+    renderer = figure.canvas.get_renderer()
+    box = figure._suptitle.get_window_extent(renderer)
+    assert figure.bbox.x0 <= box.x0 and box.x1 <= figure.bbox.x1 and box.y1 <= figure.bbox.y1
+
+
+@pytest.mark.parametrize("spec", ["q08-free-gamma4.yaml", "measured-drive.yaml"])
+def test_tune_trade_off_legends_name_every_curve_drawn(spec):
+    """`cdm tune --plot`: the lower panel's points that meet the constraints (blue) and the dashed line of
+    the chosen tau had no legend entry; every line with data on a panel (or its Ms twin) is in its legend."""
+    from cdm_cli.plots.figures import draw_trade_off
+
+    result = api.tune(SPECS / spec).tuned
+    figure = draw_trade_off(result.trade_off, result.design.tau.value, "phase-margin", result.design.plant.normalized)
+    legends = {}
+    for axes in figure.axes:
+        if axes.get_legend() is not None:
+            legends[axes.bbox.bounds] = set(_legend_texts(axes))
+    assert len(legends) == 2, "both panels have a legend"
+    for axes in figure.axes:
+        drawn = [line for line in axes.get_lines() if len(line.get_xdata())]
+        assert drawn
+        for line in drawn:
+            assert line.get_label() in legends[axes.bbox.bounds], (axes.get_ylabel(), line.get_label())
+
+
+def test_a_large_robustness_cloud_keeps_every_dot_in_a_page_of_bounded_size():
+    """100,000 drives: each keeps its dot, drawn into one inline raster image, so that the page's SVG stays
+    small (as SVG elements, some 150 bytes per dot: about 30 MB for the two figures)."""
+    from cdm_cli.plots.drive import change_panel, robustness_cloud_panel
+    from cdm_cli.plots.review import figure_svg
+
+    rng = np.random.default_rng(1)
+    count = 100_000
+    ms = 3.0 + rng.random(count)
+    pm = 30.0 - 5 * (ms - 3.0) + rng.normal(0, 0.3, count)
+    points = {"ideal": list(zip(ms, pm)), "as_built": list(zip(ms + 1.0, pm - 2.0)), "change": list(rng.random(count))}
+    meta = {"parameters": [{"name": "Jl"}], "requirements": {"ms_max": 5.0, "phase_margin_min_deg": 17.0}}
+    sizes = []
+    for panel in (robustness_cloud_panel, change_panel):
+        figure, axis = new_figure(figsize=(7.0, 4.6))
+        panel(axis, points, meta)
+        assert sum(len(c.get_offsets()) for c in axis.collections) == 2 * count  # every drive drawn, both loops
+        svg = figure_svg(figure, panel.__name__, "cloud")
+        assert svg.count("data:image/png;base64,") >= 1
+        sizes.append(len(svg))
+    assert max(sizes) < 1_000_000, sizes

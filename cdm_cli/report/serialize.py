@@ -261,7 +261,7 @@ def sensitivity_to_dict(result, omega, magnitudes) -> dict[str, Any]:
 def tune_to_dict(
     name: str | None,
     result,
-    nominal,
+    nominal: tuple[TwoMassDesign, Assessment] | None,
     search: dict[str, Any],
     conditions: dict,
     nominal_conditions: dict | None,
@@ -275,7 +275,11 @@ def tune_to_dict(
 
     data = design_to_dict(name, result.design, result.assessment, conditions)
     keys = ("gamma", "tau", "gains", "robustness", "response")
-    nominal_data = None if nominal is None else design_to_dict(name, *nominal, nominal_conditions)
+    if nominal is not None and nominal_conditions is None:
+        raise TypeError("a nominal design comes with its conditions")
+    nominal_data = (
+        None if nominal is None or nominal_conditions is None else design_to_dict(name, *nominal, nominal_conditions)
+    )
     data["comparison"] = {
         "nominal": nominal_data and {k: nominal_data[k] for k in keys},
         "tuned": {k: data[k] for k in keys},
@@ -297,6 +301,7 @@ def tune_to_dict(
         "loop": "as_built" if result.on_drive_as_built else "ideal",
         "at_edge": list(result.at_edge),
         "degenerate_gains": list(result.degenerate_gains),
+        "unresolvable_better_points": result.unresolvable_better,
     }
     return data
 
@@ -402,6 +407,10 @@ def loop_robustness_to_dict(m) -> dict[str, Any]:
         "mt": json_number(m.mt),
         "mt_frequency_rad_s": json_number(m.mt_frequency_rad_s),
         "reached_at_infinity": [name for name, w in frequencies.items() if w is not None and w == math.inf],
+        # The extra loop delay a stable loop takes (inf: no gain crossing); null for an unstable loop.
+        "delay_margin_s": json_number(m.delay_margin) if m.stable and m.delay_margin is not None else None,
+        "delay_margin_frequency_rad_s": json_number(m.delay_margin_frequency_rad_s) if m.stable else None,
+        "delay_margin_status": gain_margin_status(m.delay_margin, m.stable, "unbounded"),
         "stable": m.stable,
     }
 

@@ -5,7 +5,7 @@ Every figure has the definition of the one-plant functions of core.drive.as_buil
 core.drive.as_built_response, evaluated on stacks of loops; a row whose loop falls outside
 what the stacked method resolves is computed by those functions themselves.
 
-Margins (`delayed_margins_rows`): the method of core.drive.as_built_loop.delayed_margins
+Margins (`delayed_margins_rows`): the method of core.numerics.delayed.delayed_margins
 on one frequency grid shared by the rows of a group (the loops of one degree,
 in the normalized units of core.drive.as_built_response.normalize):
   * gain crossings: the rational part's, from core.numerics.margins.loop_margins_rows;
@@ -21,7 +21,7 @@ in the normalized units of core.drive.as_built_response.normalize):
     and bisected on the factor angles, Ms and Mt from the grid peak polished by zooms,
     the delay margin from the crossings (core.numerics.margins.delay_margin_rows), as there.
 A row with a jw-axis pole or zero of L_r other than s = 0 (an undamped shaft), a phase that
-fails its check, or a grid that would grow past core.drive.as_built_loop's bound goes through
+fails its check, or a grid that would grow past core.numerics.delayed's bound goes through
 delayed_margins itself.
 
 Responses (`linear_figures`): the fixed-step simulation of core.drive.simulate
@@ -38,6 +38,7 @@ forms of core.drive.as_built_response's sampled metrics. A row whose responses h
 settled by then (core.drive.as_built_response's test) is simulated again by the one-plant
 functions, which lengthen the horizon.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,6 +47,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.delayed import GAIN_FLOOR as _GAIN_FLOOR
+from ..numerics.delayed import MAX_GRID as _MAX_GRID
+from ..numerics.delayed import PER_DECADE as _PER_DECADE
+from ..numerics.delayed import PHASE_STEP as _PHASE_STEP
+from ..numerics.delayed import bisect as _bisect
 from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows, margins_of_row
 from ..numerics.zoom import _POINTS
 from ..poly import polybatch as pb
@@ -53,18 +59,7 @@ from ..poly.polybatch import stack_high_first
 from ..response import step_metrics_rows
 from ..response.batched import _ModalRows
 from .as_built import DrivePlant
-from .as_built_loop import (
-    _GAIN_FLOOR,
-    _MAX_GRID,
-    _PER_DECADE,
-    _PHASE_STEP,
-    ClosedLoop,
-    SpeedController,
-    _bisect,
-    closed_loop,
-    delayed_margins,
-    loop_polynomials,
-)
+from .as_built_loop import ClosedLoop, SpeedController, closed_loop, delayed_margins, loop_polynomials
 from .as_built_response import (
     ActualAssessment,
     DisturbanceMetrics,
@@ -100,7 +95,7 @@ def _angles(w: np.ndarray, roots: np.ndarray, mask: np.ndarray | None = None) ->
 
 
 def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.ndarray, delay: np.ndarray) -> np.ndarray:
-    """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (as_built_loop._Loop.phase);
+    """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (numerics.delayed.DelayedLoop.phase);
     the roots of one group of loops, without padding (_group_margins)."""
     return base[:, None] + _angles(w, zeros) - _angles(w, poles) - w * delay[:, None]
 
@@ -177,7 +172,7 @@ def _grid_values(w: np.ndarray, num, den, delay, zeros, poles) -> tuple[np.ndarr
 
 
 def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
-    """One grid for all rows (module docstring); None when it would exceed as_built_loop's bound."""
+    """One grid for all rows (module docstring); None when it would exceed numerics.delayed's bound."""
     roots = np.concatenate((zeros, poles), axis=1)
     magnitudes = np.abs(roots[np.isfinite(roots)])
     marks = np.concatenate((magnitudes[magnitudes > 0], 1.0 / delay, crossings[np.isfinite(crossings)]))
@@ -217,7 +212,7 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
 
 
 def _unstable_counts(num, den, delay, poles, degree, grid: _Grid) -> np.ndarray:
-    """as_built_loop._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
+    """numerics.delayed._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
     q = grid.q
     on_axis = np.min(np.abs(q) / (np.abs(grid.d) + np.abs(grid.n)), axis=1) < 1e-12
     change = np.sum(np.diff(np.unwrap(grid.q_angle, axis=1), axis=1), axis=1)
@@ -246,7 +241,7 @@ def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, n
 
 
 def _peak_rows(values_of, w: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """as_built_loop._peak row by row: the grid maximum of `values` (rows, w), polished between its
+    """numerics.delayed._peak row by row: the grid maximum of `values` (rows, w), polished between its
     neighbours on values_of."""
     rows = values.shape[0]
     k = np.argmax(values, axis=1)
@@ -264,7 +259,7 @@ def _peak_rows(values_of, w: np.ndarray, values: np.ndarray) -> tuple[np.ndarray
 
 
 def _phase_crossing_gains(num, den, delay, zeros, poles, base, grid: _Grid):
-    """1/|L| at every phase crossing, per row a list (as_built_loop.delayed_margins' search)."""
+    """1/|L| at every phase crossing, per row a list (numerics.delayed.delayed_margins' search)."""
     rows = num.shape[0]
     w, phase = grid.w, grid.phase
     index = np.floor((phase + math.pi) / (2 * math.pi))
@@ -303,7 +298,7 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     if not (np.isfinite(zeros).all() and np.isfinite(poles).all()):
         return [None] * rows  # roots not found: left to delayed_margins
     lead = num[np.arange(rows), num.shape[1] - 1 - np.argmax(num[:, ::-1] != 0, axis=1)]
-    base = np.where(lead / den[:, -1] > 0, 0.0, math.pi)  # the sign of the gain, as as_built_loop._Loop
+    base = np.where(lead / den[:, -1] > 0, 0.0, math.pi)  # the sign of the gain, as numerics.delayed.DelayedLoop
     both = np.concatenate((zeros, poles), axis=1)
     undamped = np.any(np.isfinite(both) & (np.abs(both.real) <= 1e-9 * np.abs(both)) & (np.abs(both) > 0), axis=1)
     out: list[Margins | None] = [None] * rows
@@ -349,7 +344,7 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
 
 def _margins(crossings, pms, gains, found, stable: bool, peaks, delay_margin) -> Margins:
     """One row's Margins from its crossings, its peaks ((Ms, w), (Mt, w)) and its delay margin (theta, w),
-    as as_built_loop.delayed_margins builds them."""
+    as numerics.delayed.delayed_margins builds them."""
     peak_s, peak_t = peaks
     ok = np.isfinite(crossings)
     order = np.argsort(crossings[ok])
