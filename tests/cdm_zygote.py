@@ -1,11 +1,13 @@
 """A pre-imported `python -m cdm_cli`, forked once per run: the tests' child processes without the start-up.
 
 Started once per test process (see `cdm_child` in conftest.py) with the environment the tests give
-their children. It imports every module of the package, then waits
-on a Unix socket. For each request (JSON: argv, cwd, env, umask, rlimits; and the three descriptors
-that become stdin, stdout and stderr, passed with SCM_RIGHTS) it forks; the child applies the request
-and runs `cdm_cli` as `-m` does (runpy, run_name="__main__"), at top level, so that its exit status,
-its flushing of stdout at exit and its handling of an uncaught exception are the interpreter's own.
+their children. It imports every module of the package, then waits on two Unix sockets: the test
+process's own (argv[1], connected; its end of file stops the server) and a listening one (argv[2]),
+to which tests/cdm_forked.py connects once per run, so that a shell command's `cdm` is forked too.
+For each request (JSON: argv, cwd, env, umask, rlimits; and the three descriptors that become stdin,
+stdout and stderr, passed with SCM_RIGHTS) it forks; the child applies the request and runs
+`cdm_cli` as `-m` does (runpy, run_name="__main__"), at top level, so that its exit status, its
+flushing of stdout at exit and its handling of an uncaught exception are the interpreter's own.
 The server sends the child's pid, then its wait status.
 """
 
@@ -14,6 +16,7 @@ import json
 import os
 import resource
 import runpy
+import selectors
 import socket
 import sys
 
@@ -33,26 +36,49 @@ for module in pkgutil.walk_packages(cdm_cli.__path__, "cdm_cli."):
 # (0.06 s instead of 0.2 s each); every child still exits through the interpreter's own shutdown.
 gc.freeze()
 
-server = socket.socket(fileno=int(sys.argv[1]))
-while True:
-    message, fds, _, _ = socket.recv_fds(server, 1 << 20, 3)
-    if not message:
-        sys.exit(0)
-    request = json.loads(message)
-    pid = os.fork()
-    if pid == 0:
-        break
-    for fd in fds:
-        os.close(fd)
-    server.sendall(json.dumps({"pid": pid}).encode() + b"\n")
-    _, status = os.waitpid(pid, 0)
-    server.sendall(json.dumps({"status": status}).encode() + b"\n")
 
-# The child: only here, with its own descriptors, environment, umask and limits.
-server.close()
+def serve(control: socket.socket, listener: socket.socket | None):
+    """Fork a child per request; return (request, descriptors) in the child, exit at the control's end."""
+    waiting = selectors.DefaultSelector()
+    waiting.register(control, selectors.EVENT_READ)
+    if listener is not None:
+        waiting.register(listener, selectors.EVENT_READ)
+    while True:
+        for key, _ in waiting.select():
+            connection = control if key.fileobj is control else listener.accept()[0]
+            message, fds, _, _ = socket.recv_fds(connection, 1 << 20, 3)
+            if not message:
+                if connection is control:
+                    sys.exit(0)
+                connection.close()
+                continue
+            pid = os.fork()
+            if pid == 0:
+                waiting.close()
+                for own in (control, listener, connection):
+                    if own is not None:
+                        own.close()
+                return json.loads(message), fds
+            for fd in fds:
+                os.close(fd)
+            connection.sendall(json.dumps({"pid": pid}).encode() + b"\n")
+            _, status = os.waitpid(pid, 0)
+            connection.sendall(json.dumps({"status": status}).encode() + b"\n")
+            if connection is not control:
+                connection.close()
+
+
+request, fds = serve(
+    socket.socket(fileno=int(sys.argv[1])), socket.socket(fileno=int(sys.argv[2])) if len(sys.argv) > 2 else None
+)
+
+# The child: only here, with its own descriptors, working directory, environment, umask and limits.
 for target, fd in enumerate(fds):
     os.dup2(fd, target)
     os.close(fd)
+if request.get("cwd"):
+    os.chdir(request["cwd"])
+    sys.path[0] = os.getcwd()
 os.environ.clear()
 os.environ.update(request["env"])
 if request["umask"] is not None:
@@ -60,5 +86,5 @@ if request["umask"] is not None:
 for name, limits in request["rlimits"].items():
     resource.setrlimit(getattr(resource, name), tuple(limits))
 sys.argv = ["-m", *request["args"]]  # runpy puts the path of cdm_cli/__main__.py first, as -m does
-del json, message, request, fds, server
+del json, request, fds, serve
 runpy.run_module("cdm_cli", run_name="__main__", alter_sys=True)

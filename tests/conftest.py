@@ -72,22 +72,31 @@ class CdmChild:
     def __init__(self, env: dict[str, str]):
         import socket
         import subprocess
+        import tempfile
 
         self.env = dict(env)
         self._socket, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        # Where tests/cdm_forked.py (the `cdm` of a shell command) reaches the same server.
+        self._folder = tempfile.TemporaryDirectory(prefix="cdm-fork-server-")
+        self.address = os.path.join(self._folder.name, "socket")
+        listener = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        listener.bind(self.address)
+        listener.listen()
         self._server = subprocess.Popen(
-            [sys.executable, str(ROOT / "tests" / "cdm_zygote.py"), str(theirs.fileno())],
+            [sys.executable, str(ROOT / "tests" / "cdm_zygote.py"), str(theirs.fileno()), str(listener.fileno())],
             cwd=ROOT,
             env=self.env,
-            pass_fds=[theirs.fileno()],
+            pass_fds=[theirs.fileno(), listener.fileno()],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
         )
         theirs.close()
+        listener.close()
 
     def close(self) -> None:
         self._socket.close()  # the server reads end of file and exits
         self._server.wait(timeout=30)
+        self._folder.cleanup()
 
     def run(
         self,
@@ -174,8 +183,43 @@ class CdmChild:
 CHILD_ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
 
 
+class CdmExec:
+    """The same runs as CdmChild, each by `python -m cdm_cli` from scratch (start-up included): what the
+    fork server saves is measured against this (tests/README.md), with CDM_TESTS_EXEC=1 in the environment."""
+
+    address = None  # no server: the shell commands of tests/test_docs.py exec `python -m cdm_cli` too
+
+    def __init__(self, env: dict[str, str]):
+        self.env = dict(env)
+
+    def run(self, args, *, stdin=None, stdout=None, stderr=None, timeout=60.0, umask=None, rlimits=None):
+        import resource
+        import subprocess
+
+        def apply() -> None:  # in the child, before exec
+            if umask is not None:
+                os.umask(umask)
+            for name, limits in (rlimits or {}).items():
+                resource.setrlimit(getattr(resource, name), tuple(limits))
+
+        return subprocess.run(
+            [sys.executable, "-m", "cdm_cli", *map(str, args)],
+            cwd=ROOT,
+            env=self.env,
+            stdin=stdin if stdin is not None else subprocess.DEVNULL,
+            stdout=stdout if stdout is not None else subprocess.PIPE,
+            stderr=stderr if stderr is not None else subprocess.PIPE,
+            text=True,
+            timeout=timeout,
+            preexec_fn=apply,
+        )
+
+
 @pytest.fixture(scope="session")
 def cdm_child():
+    if os.environ.get("CDM_TESTS_EXEC"):
+        yield CdmExec(CHILD_ENV)
+        return
     child = CdmChild(CHILD_ENV)
     yield child
     child.close()

@@ -10,7 +10,8 @@ The pages mark their shell examples by the fence's language:
 A command exits 0 unless it ends in `# exit N`. The install and test steps (`pip`, `pytest`,
 `mkdocs`) are not run here: they are what .ci/run itself does. A fence without a language that
 holds a `cdm` command fails the test, so that no example escapes it. The commands run in a
-temporary folder holding a copy of specs/, with `cdm` the working tree's `python -m cdm_cli`.
+temporary folder holding a copy of specs/, with `cdm` the working tree's `python -m cdm_cli`,
+forked from a pre-imported copy (tests/cdm_forked.py) rather than started afresh each time.
 """
 
 from __future__ import annotations
@@ -121,15 +122,19 @@ def _matches(expected: tuple[str, ...], actual: list[str]) -> bool:
     return ok and _matches(rest, actual[1:])
 
 
-def _folder(tmp_path: Path) -> dict[str, str]:
-    """A folder with a copy of specs/ and a `cdm` that runs the working tree, and its environment."""
+def _folder(tmp_path: Path, server: str | None) -> dict[str, str]:
+    """A folder with a copy of specs/ and a `cdm` that runs the working tree, and its environment.
+    With a fork server's address, `cdm` is tests/cdm_forked.py: the run is forked from a
+    pre-imported cdm (conftest.CdmChild), as `python -m cdm_cli` once started."""
     shutil.copytree(ROOT / "specs", tmp_path / "specs")
     shim = tmp_path / "bin" / "cdm"
     shim.parent.mkdir()
-    shim.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m cdm_cli "$@"\n')
+    run = f'-I -S "{ROOT / "tests" / "cdm_forked.py"}"' if server else "-m cdm_cli"
+    shim.write_text(f'#!/bin/sh\nexec "{sys.executable}" {run} "$@"\n')
     shim.chmod(0o755)
     return dict(
         os.environ,
+        **({"CDM_FORK_SERVER": server} if server else {}),
         PATH=f"{shim.parent}{os.pathsep}{os.environ.get('PATH', '')}",
         PYTHONPATH=str(ROOT),
         COLUMNS="80",
@@ -161,10 +166,10 @@ def test_wildcards():
 
 
 @pytest.mark.parametrize("page", PAGES_WITH_EXAMPLES)
-def test_page_examples(page: str, tmp_path):
+def test_page_examples(page: str, tmp_path, cdm_child):
     """A page's examples run in their order, in one folder, as a reader would type them: a later
     one may use a file that an earlier one wrote."""
-    env = _folder(tmp_path)
+    env = _folder(tmp_path, getattr(cdm_child, "address", None))
     for example in (e for e in EXAMPLES if e.page == page):
         done = subprocess.run(
             ["bash", "-o", "pipefail", "-c", example.command],
