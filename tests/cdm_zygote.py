@@ -86,5 +86,5 @@ if request["umask"] is not None:
 for name, limits in request["rlimits"].items():
     resource.setrlimit(getattr(resource, name), tuple(limits))
 sys.argv = ["-m", *request["args"]]  # runpy puts the path of cdm_cli/__main__.py first, as -m does
-del json, request, fds, serve
+del request, fds, serve
 runpy.run_module("cdm_cli", run_name="__main__", alter_sys=True)
