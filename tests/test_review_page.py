@@ -191,19 +191,33 @@ def test_measured_page_states_the_plant_as_given_derived_and_as_built(pages):
     assert f"{data['gains']['physical']['Ki']:.6g}" in gains and "N m/rad" in gains
 
 
+@pytest.fixture(scope="module")
+def hostile_pages(tmp_path_factory):
+    """spec -> (its design page, its JSON), each made once for the two tests that read them."""
+    made = {}
+
+    def made_for(spec: str) -> tuple[str, dict]:
+        if spec not in made:
+            path = str(HOSTILE / spec)
+            made[spec] = (_page(tmp_path_factory.mktemp("hostile"), "design", path)[1], _json("design", path))
+        return made[spec]
+
+    return made_for
+
+
 @pytest.mark.heavy(8)
 @pytest.mark.parametrize("spec", sorted(p.name for p in HOSTILE.glob("*.yaml")))
-def test_hostile_names_descriptions_and_comments_stay_text(tmp_path, spec):
+def test_hostile_names_descriptions_and_comments_stay_text(hostile_pages, spec):
     """Markup in the spec (name, description, comments) is shown as the text it is, in the title,
     the figures' titles and the spec section; nothing of it becomes an element or an attribute."""
     path = HOSTILE / spec
-    _, text = _page(tmp_path, "design", str(path))
+    text, data = hostile_pages(spec)
     tree = _parse(text)
     _assert_self_contained(text, tree)
     _assert_accessible_figures(tree, 6)
     source = path.read_text(encoding="utf-8")
     assert _text(tree.find(f".//{XHTML}pre[@id='spec-text']")) == source
-    name = _json("design", str(path))["name"]
+    name = data["name"]
     assert _text(tree.find(f".//{XHTML}h1")) == f"Design review: {name}"
     assert _text(tree.find(f".//{XHTML}head/{XHTML}title")) == f"Design review: {name}"
     # the name in the figure titles is drawn as glyphs; in the SVG markup it is only in escaped comments
@@ -436,14 +450,14 @@ def test_design_page_in_chromium(browser, pages, name, tmp_path):
 
 @pytest.mark.heavy(20)
 @pytest.mark.parametrize("spec", sorted(p.name for p in HOSTILE.glob("*.yaml")))
-def test_hostile_page_runs_nothing_in_chromium(browser, tmp_path, spec):
+def test_hostile_page_runs_nothing_in_chromium(browser, hostile_pages, tmp_path, spec):
     """The markup in the spec's name and description neither runs nor loads: the title stays the
     name as text, there is no script and no image, no console error and no request."""
-    _, text = _page(tmp_path, "design", str(HOSTILE / spec))
+    text, data = hostile_pages(spec)
     page = tmp_path / "hostile.html"
     page.write_text(text, encoding="utf-8")
     shown = _render(browser, page)
-    name = _json("design", str(HOSTILE / spec))["name"]
+    name = data["name"]
     assert shown["title"] == f"Design review: {name}"
     assert (shown["scripts"], shown["images"]) == (0, 0)
     assert shown["errors"] == [] and shown["requests"] == [shown["url"]]
