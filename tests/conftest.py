@@ -223,39 +223,3 @@ def cdm_child():
     child = CdmChild(CHILD_ENV)
     yield child
     child.close()
-
-
-# -- order: the heavy tests first, shared among the workers ----------------------------------
-def _weight(item) -> float:
-    marker = item.get_closest_marker("heavy")
-    return marker.args[0] if marker.args else 1.0
-
-
-def pytest_collection_modifyitems(config, items):
-    """Tests marked `heavy(seconds)` start first. Under pytest-xdist `--dist worksteal` each of the N
-    workers is first given one contiguous N-th of the list, and takes from the others' queues only
-    when it is done: so the list is cut into N parts, each beginning with its share of the heavy
-    tests, then light tests in their order. The heavy tests of one module stay together, in their
-    order, on one worker (they share results; the module with the most seconds goes first, each to
-    the part with the least so far). A worker idle at the end steals light tests, and the workers
-    end together. Results that heavy tests share are session-scoped, since this order splits modules."""
-    modules: dict[str, list] = {}
-    for item in items:
-        if item.get_closest_marker("heavy"):
-            modules.setdefault(item.nodeid.split("::")[0], []).append(item)
-    if not modules:
-        return
-    light = [item for item in items if not item.get_closest_marker("heavy")]
-    workers = getattr(config, "workerinput", {}).get("workercount", 1)
-    parts, loads = [[] for _ in range(workers)], [0.0] * workers
-    for group in sorted(modules.values(), key=lambda group: sum(map(_weight, group)), reverse=True):
-        j = loads.index(min(loads))
-        parts[j] += group
-        loads[j] += sum(map(_weight, group))
-    ordered, left = [], len(items)
-    for j, part in enumerate(parts):  # as worksteal splits: part j gets left // (workers - j) tests
-        fill = max(left // (workers - j) - len(part), 0)
-        ordered += part + light[:fill]
-        light = light[fill:]
-        left -= len(part) + fill
-    items[:] = ordered + light

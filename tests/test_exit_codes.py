@@ -224,7 +224,6 @@ def _scan(q, gamma3, count=1200):
     return rows
 
 
-@pytest.mark.heavy(8)
 def test_tune_exits_1_when_no_tau_meets_the_spec_and_still_writes_the_report(tmp_path):
     """paper-q08.yaml asks for a load rise time <= 4.5 and PM >= 30 deg. A scan of tau shows no stable
     design with both (and overshoot <= 2 %): the fast designs have PM < 30. tune reports its best
@@ -241,7 +240,6 @@ def test_tune_exits_1_when_no_tau_meets_the_spec_and_still_writes_the_report(tmp
     assert "misses the spec" in result.stderr
 
 
-@pytest.mark.heavy(1)
 def test_tune_keeps_the_spec_as_constraints_and_exits_0_when_met():
     """q08-free-gamma4.yaml: rise time <= 7.5, PM >= 30, overshoot <= 2 %. The scan's best feasible
     phase margin under those limits is matched by tune (to its grid), and the target holds."""

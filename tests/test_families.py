@@ -135,7 +135,6 @@ def _brute_force_runs(q, gamma3, count=3000):
     )
 
 
-@pytest.mark.heavy(3)
 def test_reachable_rise_times_are_a_union_with_the_unstable_gap_against_a_brute_force_scan(tmp_path):
     """q = 0.8, gamma_1..3 nominal, gamma_4 free: a 3,000-point scan of tau finds two stable runs;
     between them (tau about 4.62 to 5.49) the loop is unstable, so a rise time of 6 is not reachable

@@ -107,7 +107,6 @@ def pages(tmp_path_factory):
     }
 
 
-@pytest.mark.heavy(6)
 @pytest.mark.parametrize("name", ["measured", "sampled"])
 def test_design_page_is_valid_self_contained_and_in_the_review_order(pages, name):
     (code, text), data = pages[name]
@@ -205,7 +204,6 @@ def hostile_pages(tmp_path_factory):
     return made_for
 
 
-@pytest.mark.heavy(8)
 @pytest.mark.parametrize("spec", sorted(p.name for p in HOSTILE.glob("*.yaml")))
 def test_hostile_names_descriptions_and_comments_stay_text(hostile_pages, spec):
     """Markup in the spec (name, description, comments) is shown as the text it is, in the title,
@@ -224,7 +222,6 @@ def test_hostile_names_descriptions_and_comments_stay_text(hostile_pages, spec):
     assert "<script" not in text and "<img" not in text and "onerror=" not in text.replace("onerror=alert", "")
 
 
-@pytest.mark.heavy(10)
 def test_the_other_commands_write_valid_pages_with_their_verdict(tmp_path):
     """tune, simulate and identify: valid, self-contained, accessible, their verdict the command's."""
     cases = {
@@ -428,7 +425,6 @@ def _not_blank(png: bytes) -> bool:
     return inked > 0.02 and len(np.unique(pixels[::7], axis=0)) > 16
 
 
-@pytest.mark.heavy(20)
 @pytest.mark.parametrize("name", ["measured", "sampled"])
 def test_design_page_in_chromium(browser, pages, name, tmp_path):
     (_, text), data = pages[name]
@@ -448,7 +444,6 @@ def test_design_page_in_chromium(browser, pages, name, tmp_path):
     assert shown["headline"].startswith("MET:" if data["all_met"] else "NOT MET:")
 
 
-@pytest.mark.heavy(20)
 @pytest.mark.parametrize("spec", sorted(p.name for p in HOSTILE.glob("*.yaml")))
 def test_hostile_page_runs_nothing_in_chromium(browser, hostile_pages, tmp_path, spec):
     """The markup in the spec's name and description neither runs nor loads: the title stays the

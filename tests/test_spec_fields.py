@@ -193,7 +193,7 @@ NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requir
 
 
 def _marks(command: str, field: str) -> list:
-    marks = [pytest.mark.heavy(8)] if command == "tune" else []
+    marks = []
     if (command, field) in NOT_YET:
         marks.append(pytest.mark.xfail(strict=True, reason="not used yet, nor refused"))
     return marks

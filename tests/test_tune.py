@@ -24,8 +24,7 @@ def _tune(tmp_path, q, *args):
 
 @pytest.fixture(scope="session")
 def tuned(tmp_path_factory):
-    """`cdm tune` runs, each computed once (per session: the heavy tests that share them run first,
-    apart from the others of this module): tuning is the slowest thing the suite does."""
+    """`cdm tune` runs, each computed once per test process: tuning is the slowest thing the suite does."""
     runs = {}
 
     def run(q, *args):
@@ -36,7 +35,6 @@ def tuned(tmp_path_factory):
     return run
 
 
-@pytest.mark.heavy(1)
 @pytest.mark.parametrize("q", [0.5, 0.8])
 def test_tuned_design_meets_constraints_and_beats_nominal(q, tuned):
     result = tuned(q, "--overshoot-max", "2")
@@ -57,7 +55,6 @@ def test_tuned_design_meets_constraints_and_beats_nominal(q, tuned):
     assert time_constant(poly) == pytest.approx(tuned["tau"]["value"], rel=1e-12)
 
 
-@pytest.mark.heavy(3)
 def test_tuned_optimum_is_not_beaten_on_a_finer_independent_scan():
     """A 2,000-point scan of the same interval finds no feasible tau with a larger phase margin
     (beyond 0.05 deg: the tuner's grid is coarser but refined around its best point)."""
@@ -99,7 +96,6 @@ def test_tune_plot(tmp_path):
     assert picture.read_bytes().startswith(b"\x89PNG")
 
 
-@pytest.mark.heavy(16)
 def test_gamma3_free_searches_a_larger_set_and_keeps_the_constraints(tuned):
     """With gamma_3 free as well, the best design is at least as robust as with gamma_4 alone
     (up to the grids), meets the constraints, and its loop still carries gamma_1, gamma_2 and tau."""

@@ -73,7 +73,6 @@ def _command_word(spec_text: str) -> str:
     return match.group(1)
 
 
-@pytest.mark.heavy(1.5)
 @pytest.mark.parametrize("case", NAMES, ids=lambda p: p.name)
 def test_a_hostile_file_name_stays_one_name_in_every_output(case, tmp_path, plain):
     measured = tmp_path / os.fsdecode(case.read_bytes())
