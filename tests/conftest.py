@@ -187,7 +187,7 @@ class CdmExec:
     """The same runs as CdmChild, each by `python -m cdm_cli` from scratch (start-up included): what the
     fork server saves is measured against this (tests/README.md), with CDM_TESTS_EXEC=1 in the environment."""
 
-    address = None  # no server: the shell commands of tests/test_docs.py exec `python -m cdm_cli` too
+    address = None  # no server: the shell commands of tests/docs/test_docs.py exec `python -m cdm_cli` too
 
     def __init__(self, env: dict[str, str]):
         self.env = dict(env)
