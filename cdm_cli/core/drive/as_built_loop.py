@@ -20,7 +20,9 @@ With T_m = 0 the loop is rational and `delayed_margins` is core.numerics.margins
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +30,9 @@ from ...errors import InfeasibleDesign
 from ..numerics.delayed import delayed_margins as generic_delayed_margins
 from ..numerics.delayed import trim as _trim
 from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows
+
+if TYPE_CHECKING:
+    from .twomass import MipdGains
 from .as_built import DrivePlant
 
 
@@ -42,7 +47,7 @@ class SpeedController:
     kr: float = 0.0
 
     @classmethod
-    def from_gains(cls, gains) -> SpeedController:
+    def from_gains(cls, gains: MipdGains) -> SpeedController:
         """Paper 000's m-IPD (and I-PD, IP) from its physical gains (15)-(18)."""
         return cls(ki=float(gains.Ki), kp=float(gains.Kp), kd=float(gains.Kd), Td=float(gains.Td))
 
@@ -56,7 +61,7 @@ class SpeedController:
         return np.array([self.kd, self.kp, self.ki])
 
 
-def _mul(a, b) -> np.ndarray:
+def _mul(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> np.ndarray:
     """The product of two polynomials, highest power first: np.polymul's values without its poly1d
     objects, which cost more than the product when a vary builds thousands of loops."""
     return np.convolve(np.atleast_1d(np.asarray(a, dtype=float)), np.atleast_1d(np.asarray(b, dtype=float)))
@@ -74,8 +79,8 @@ class ClosedLoop:
     """The delay-free closed loop as transfer functions over one characteristic polynomial."""
 
     characteristic: np.ndarray  # a D (T s + 1) + b_y N_d
-    reference: dict  # {"load", "drive"}: numerators of r -> speed
-    load_torque: dict  # {"load", "drive"}: numerators of T_L -> speed
+    reference: dict[str, np.ndarray]  # {"load", "drive"}: numerators of r -> speed
+    load_torque: dict[str, np.ndarray]  # {"load", "drive"}: numerators of T_L -> speed
 
 
 def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
@@ -101,7 +106,12 @@ def closed_loop(plant: DrivePlant, controller: SpeedController) -> ClosedLoop:
 
 
 # -- margins with the exact delay ------------------------------------------------------
-def delayed_margins(numerator, denominator, delay: float, force_grid: bool = False) -> Margins:
+def delayed_margins(
+    numerator: Sequence[float] | np.ndarray,
+    denominator: Sequence[float] | np.ndarray,
+    delay: float,
+    force_grid: bool = False,
+) -> Margins:
     """numerics.delayed.delayed_margins of the drive's loop, with the cause of a biproper loop named."""
     if (delay != 0.0 or force_grid) and _trim(numerator).size >= _trim(denominator).size:
         raise InfeasibleDesign(

@@ -15,8 +15,11 @@ On a drive as built (damping, friction, torque lag or delay: core.drive.as_built
 objective and every constraint are those of the loop on that drive: the
 candidates are ranked by core.drive.tune_rows, and the best is checked exactly
 (core.drive.as_built_response.assess_drive, the delay exact); should the exact figures miss
-a constraint that the rows met, the next best candidate is checked, up to
-_EXACT_TRIES of them.
+a constraint that the rows met, or cannot be computed (numerics.delayed.resolvable_rows: the delay
+turns the phase too often below a very fast derivative filter), the next best candidate is checked,
+up to _EXACT_TRIES of them; rows that the exact check cannot resolve are infeasible in the scan.
+For `fastest` on the drive as built, settling times within _SETTLING_TIE of the shortest are ties,
+of which the least degenerate design is checked first (_ranked).
 
 The feasible set in tau is not an interval and the margins jump where gain
 crossings appear or vanish, so no local optimizer is trusted: tau is scanned
@@ -40,13 +43,14 @@ from .as_built_response import DriveAssessment, assess_drive
 from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .tune_rows import LoopRows, tune_rows
-from .twomass import MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
+from .twomass import NOMINAL_GAMMA, MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
 
 Objective = Literal["phase-margin", "ms", "fastest"]
 
 DEGENERATE_TD = 1e-6  # Td below this share of the plant's time scale 1/w_a is no filter at all
 DEGENERATE_GAMMA4 = 1e4  # gamma_4 above this: the fourth ratio no longer shapes the loop
 _EXACT_TRIES = 6
+_SETTLING_TIE = 1e-4  # relative: settling times of the scan this close are not told apart (_ranked)
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,7 @@ class TuneResult:
     degenerate_gains: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     on_drive_as_built: bool = False  # the objective and constraints were those of the drive as built
+    unresolvable_better: int = 0  # scanned points ranked better whose exact check cannot resolve the delay
 
 
 @dataclass(frozen=True)
@@ -233,16 +238,48 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
     )
     if search.as_built:
         actual = tune_rows(search.drive, _controllers(designs))
-        return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search))
+        # A row whose exact check cannot resolve the delay's phase cannot be shown to meet anything.
+        return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search) & actual.resolvable)
     return replace(trade, feasible=_feasible(trade, margins.stable, search))
 
 
-def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
+def _values(trade: TradeOff, objective: Objective) -> np.ndarray:
+    """The objective of each scanned point on the loop searched, larger is better."""
     figures = trade.searched
-    value = {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms, "fastest": -figures.load_settling_time_s}[
+    return {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms, "fastest": -figures.load_settling_time_s}[
         objective
     ]
+
+
+def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
+    value = _values(trade, objective)
     return np.where(trade.feasible & np.isfinite(value), value, -np.inf)
+
+
+def _unresolvable_better(trade: TradeOff, search: Search, objective: Objective, best: float) -> np.ndarray:
+    """The scanned points that the rows rank above every feasible one (best: the largest score) and find
+    within every limit, but whose exact check cannot resolve the delay's phase (numerics.delayed.resolvable_rows):
+    passed over."""
+    figures = trade.actual
+    if figures is None:
+        return np.zeros(trade.tau.size, bool)
+    value = _values(trade, objective)
+    within = _feasible(figures, figures.stable, search) & ~figures.resolvable
+    return within & np.isfinite(value) & (value > best)
+
+
+def _ranked(trade: TradeOff, score: np.ndarray, objective: Objective) -> np.ndarray:
+    """The scanned points, best first. For `fastest` on the drive as built, the settling times within
+    _SETTLING_TIE of the shortest are ties (the rows' step metrics carry the Pade approximant's error,
+    some 1e-5 s; near tau_min they differ by 1e-7 s while gamma_4 grows without bound and Td falls to
+    nothing): of them the least degenerate, the smallest gamma_4, comes first, then the others by score."""
+    order = np.argsort(-score, kind="stable")
+    if objective != "fastest" or trade.actual is None or not np.isfinite(score[order[0]]):
+        return order
+    settling = np.where(np.isfinite(score), -score, np.inf)
+    tied = settling <= settling[order[0]] * (1.0 + _SETTLING_TIE)
+    first = int(np.argmin(np.where(tied, trade.gamma4, np.inf)))
+    return np.concatenate(([first], order[order != first]))
 
 
 def _merge(a: TradeOff, b: TradeOff) -> TradeOff:
@@ -304,34 +341,73 @@ def _fastest_rise(search: Search, gamma3: Sequence[float], output: str, points: 
     return float(np.min(rise[trade.feasible])) if trade.feasible.any() else float("nan")
 
 
+def _family_rises(search: Search, gamma3: Sequence[float], output: str) -> list[tuple[str, float]]:
+    """The rise time of the output with the I-PD (gamma_1..3) and IP (gamma_1, gamma_2) designs on the
+    loop searched, NaN where the design does not exist or misses a constraint other than rise time."""
+    from .families import design_ip, design_ipd
+
+    plant = search.plant
+    drive = search.drive if search.as_built else DrivePlant(float(plant.Jm), float(plant.Jl), float(plant.Ks))
+    loose = replace(search, rise_time_max_s=None, spec=replace(search.spec, target=None))
+    rises = []
+    for name, make, ratios in (("I-PD", design_ipd, gamma3), ("IP", design_ip, gamma3[:2])):
+        try:
+            rows = tune_rows(drive, _controllers([make(plant, ratios)]))
+        except InfeasibleDesign:
+            rises.append((name, float("nan")))
+            continue
+        ok = bool((_feasible(rows, rows.stable, loose) & rows.resolvable)[0])
+        rises.append((name, float(getattr(rows, f"{output}_rise_time_s")[0]) if ok else float("nan")))
+    return rises
+
+
 def _rise_time_hint(
     search: Search,
     gamma3: Sequence[float],
     wanted: float,
     output: str,
     gamma3_values: Sequence[float] = tuple(np.geomspace(0.5, 6.0, 13)),
+    gamma3_free: bool = False,
 ) -> str:
-    """The nearest reachable rise time with gamma_4 free, and with gamma_3 free too (a coarse scan)."""
+    """The nearest reachable rise time with gamma_4 free (unless gamma_3 is free already), with gamma_3
+    free too (a coarse scan) and with the other families (I-PD, IP), each saying whether it reaches it."""
     unit = "(normalized time)" if search.plant.normalized else "s"
-    with_gamma4 = _fastest_rise(search, gamma3, output, 200)
+
+    def reach(value: float) -> str:
+        return "reaches it" if value <= wanted else "does not reach it"
+
     with_gamma3 = np.array(
         [_fastest_rise(search, (gamma3[0], gamma3[1], float(g3)), output, 50) for g3 in gamma3_values]
     )
-    text = f"a {output} rise time of {wanted:.4g} {unit} is not reachable with gamma_4 free; the nearest is " + (
-        f"{with_gamma4:.4g} {unit}" if np.isfinite(with_gamma4) else "none (no design meets the other constraints)"
-    )
+    freedom = "gamma_3 and gamma_4 free" if gamma3_free else "gamma_4 free"
+    text = f"a {output} rise time of {wanted:.4g} {unit} is not reachable with {freedom}; the nearest is "
+    if gamma3_free:
+        nearest = float(np.nanmin(with_gamma3)) if np.isfinite(with_gamma3).any() else float("nan")
+    else:
+        nearest = _fastest_rise(search, gamma3, output, 200)
+    text += f"{nearest:.4g} {unit}" if np.isfinite(nearest) else "none (no design meets the other constraints)"
     if np.isfinite(with_gamma3).any():
         k = int(np.nanargmin(with_gamma3))
-        reaches = "reaches it" if with_gamma3[k] <= wanted else "does not reach it either"
-        text += (
-            f"; with gamma_3 free too (--free gamma3,gamma4) {with_gamma3[k]:.4g} {unit} at gamma_3 = "
-            f"{gamma3_values[k]:.3g}, which {reaches}"
-        )
-        if with_gamma3[k] > wanted:
+        if not gamma3_free:
             text += (
-                "; no m-IPD design with these constraints reaches it: loosen the overshoot or margin limits, "
-                "or make the drive faster (a shorter torque lag or delay)"
+                f"; with gamma_3 free too (--free gamma3,gamma4) {with_gamma3[k]:.4g} {unit} at gamma_3 = "
+                f"{gamma3_values[k]:.3g}, which {reach(with_gamma3[k])}"
             )
+        elif np.isfinite(nearest):
+            text += f" at gamma_3 = {gamma3_values[k]:.3g} (a coarse scan)"
+    families = _family_rises(search, gamma3, output)
+    text += "; another family: " + ", ".join(
+        f"{name} (controller: {name.lower()}) {rise:.4g} {unit}, which {reach(rise)}"
+        if np.isfinite(rise)
+        else f"{name} none that meets the other constraints"
+        for name, rise in families
+    )
+    reached = [v for v in [*with_gamma3, *(r for _, r in families)] if np.isfinite(v) and v <= wanted]
+    if not reached:
+        text += (
+            "; no design of these families with these constraints reaches it: loosen the overshoot or margin "
+            "limits, or make the drive faster (a shorter torque lag or delay)"
+        )
     return text
 
 
@@ -373,17 +449,18 @@ def _tune_free_gamma4(
     score = _score(trade, objective)
     if not np.isfinite(np.max(score)):
         raise _no_feasible_tau(search, gamma3, trade)
-    order = np.argsort(-score, kind="stable")
+    order = _ranked(trade, score, objective)
     for best in order[: (_EXACT_TRIES if search.as_built else 1)]:
         if not np.isfinite(score[best]):
             break
         design = design_mipd_free_gamma4(search.plant, gamma3, float(trade.tau[best]))
         result = _verified(design, trade, int(best), objective, search)
         if result is not None:
-            return _flagged(result, int(best))
+            passed_over = _unresolvable_better(trade, search, objective, float(np.max(score)))
+            return _flagged(replace(result, unresolvable_better=int(passed_over.sum())), int(best))
     raise InfeasibleDesign(
         f"the {min(_EXACT_TRIES, int(np.isfinite(score).sum()))} best designs of the scan of the drive as built miss "
-        "a constraint when checked with the delay exact: loosen the limits"
+        "a constraint, or cannot be checked, with the delay exact: loosen the limits"
     )
 
 
@@ -441,6 +518,7 @@ def _exact_feasible(drive: DriveAssessment, search: Search) -> bool:
                 out.rise_time_s,
                 out.overshoot_pct,
                 out.settling_time_s,
+                True,
             )
         )
     )
@@ -451,14 +529,17 @@ def _verified(
     design: TwoMassDesign, trade: TradeOff, best: int, objective: Objective, search: Search
 ) -> TuneResult | None:
     """The design checked: on the ideal loop its phase margin (Ms for that objective) must be the scan's;
-    on the drive as built the exact figures must meet the constraints (None when they do not) and the
-    phase margin be the scan's. On the ideal loop `drive` is left for _with_drive (a gamma_3 search
-    verifies many designs and reports one)."""
+    on the drive as built the exact figures must meet the constraints (None when they do not, or cannot
+    be computed) and the phase margin be the scan's. On the ideal loop `drive` is left for _with_drive
+    (a gamma_3 search verifies many designs and reports one)."""
     spec = search.spec
     assessment = assess_design(design, spec.target, spec.requirements)
     drive = None
     if search.as_built:
-        drive = _assess_on_drive(design, search)
+        try:
+            drive = _assess_on_drive(design, search)
+        except InfeasibleDesign:  # its exact figures cannot be computed, so it cannot be shown to meet the limits
+            return None
         if not _exact_feasible(drive, search):
             return None
         found, again = trade.actual.phase_margin_deg[best], drive.actual.margins.phase_margin_deg
@@ -500,6 +581,13 @@ def _flagged(result: TuneResult, best: int) -> TuneResult:
                 "shapes the loop (the design is an I-PD in all but name)"
             )
         notes.append("degenerate gains of the tuned design: " + "; ".join(parts))
+    if result.unresolvable_better:
+        notes.append(
+            f"{result.unresolvable_better} scanned design(s) that the search ranks better were passed over: "
+            "the measurement delay spans too many periods of their fastest pole (the derivative filter's "
+            "1/Td) for their margins to be computed with the delay exact, so they cannot be shown to meet "
+            "the limits; the tuned design is chosen among those that can"
+        )
     return replace(result, at_edge=edge, degenerate_gains=degenerate, warnings=tuple(notes))
 
 
@@ -526,13 +614,26 @@ def tune_free_gamma3_gamma4(
     neighbours of the best), and for each gamma_3 the tau search above; the spec's target and
     requirements as in tune_free_gamma4."""
     search = search or Search(plant, overshoot_max_pct, rise_time_max_s, spec)
+    gamma3 = (*gamma12, NOMINAL_GAMMA[2])  # for the other families' designs in a hint
+
+    def hint(wanted: float, output: str) -> str:
+        return _rise_time_hint(search, gamma3, wanted, output, gamma3_values, gamma3_free=True)
+
     try:
         return _with_drive(_tune_free_gamma3_gamma4(search, gamma12, objective, gamma3_values), search)
-    except InfeasibleDesign:
+    except InfeasibleDesign as error:
         if search.spec.empty:
-            raise
-    result = _tune_free_gamma3_gamma4(search.without_spec(), gamma12, objective, gamma3_values)
-    return _relaxed(result, search)
+            if search.rise_time_max_s is None:
+                raise
+            raise InfeasibleDesign(f"{error}; {hint(search.rise_time_max_s, 'load')}") from None
+    result = _relaxed(_tune_free_gamma3_gamma4(search.without_spec(), gamma12, objective, gamma3_values), search)
+    target = search.spec.target
+    if target is not None and result.assessment.target is not None and not _target_met(result, target):
+        result = replace(
+            result,
+            warnings=result.warnings + (f"the target is not reached: {hint(target.rise_time_s, target.output)}",),
+        )
+    return result
 
 
 def _tune_free_gamma3_gamma4(

@@ -32,9 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.delayed import resolvable_rows
 from ..numerics.margins import loop_margins_rows
 from ..poly import polybatch as pb
-from ..response import step_metrics_rows
+from ..response import StepMetrics, step_metrics_rows
 from .as_built import DrivePlant
 from .as_built_loop import SpeedController, delayed_margin_rows
 from .as_built_response import normalize
@@ -60,6 +61,7 @@ class LoopRows:
     drive_rise_time_s: np.ndarray
     drive_overshoot_pct: np.ndarray
     drive_settling_time_s: np.ndarray
+    resolvable: np.ndarray  # the exact check can resolve the delay's phase (numerics.delayed.resolvable_rows)
 
     def merged(self, other: LoopRows, order: np.ndarray) -> LoopRows:
         """The rows of self then other, reordered by order."""
@@ -117,7 +119,8 @@ def _polished_max(values: np.ndarray, w: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         offset = np.where(curvature < 0, 0.5 * (y0 - y2) / curvature, 0.0)
         polished = y1 - 0.25 * (y0 - y2) * offset
-    return np.maximum(np.max(values, axis=1), np.where(np.isfinite(polished), polished, -np.inf))
+    maxima: np.ndarray = np.maximum(np.max(values, axis=1), np.where(np.isfinite(polished), polished, -np.inf))
+    return maxima
 
 
 def _ascending(p: np.ndarray, rows: int) -> np.ndarray:
@@ -132,7 +135,7 @@ def _step_rows(
     denominator: np.ndarray,
     rows: np.ndarray,
     delay: float,
-) -> dict:
+) -> dict[str, list[StepMetrics | None]]:
     """Reference-step metrics of the load and the drive speed of the given rows (module docstring),
     {"load": [...], "drive": [...]} in the order of rows; numerator, denominator: of the loop, ascending."""
     p_num, p_den = pade(delay) if delay > 0 else (np.array([1.0]), np.array([1.0]))
@@ -141,8 +144,8 @@ def _step_rows(
     phi = pb.polyadd(pb.polymul(denominator[rows], pade_den), pb.polymul(numerator[rows], _ascending(p_num, count)))
     reference = np.column_stack(
         (
-            np.broadcast_to(ctrl.ki, rows.size) if np.ndim(ctrl.ki) == 0 else ctrl.ki[rows],
-            np.broadcast_to(ctrl.kr, rows.size) if np.ndim(ctrl.kr) == 0 else ctrl.kr[rows],
+            np.broadcast_to(ctrl.ki, rows.size) if np.ndim(ctrl.ki) == 0 else np.asarray(ctrl.ki)[rows],
+            np.broadcast_to(ctrl.kr, rows.size) if np.ndim(ctrl.kr) == 0 else np.asarray(ctrl.kr)[rows],
         )
     )
     high_first = phi[:, ::-1]
@@ -168,7 +171,7 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
         name: np.broadcast_to(np.asarray(getattr(ctrl, name), dtype=float), (count,))
         for name in ("ki", "kp", "kd", "Td", "kr")
     }
-    ctrl = SpeedController(**gains)
+    ctrl = SpeedController(**gains)  # type: ignore[arg-type]  # one controller per row: array gains
     # L_r = b_y N_d / (s (Td s + 1) D (T s + 1)), as rows of ascending coefficients.
     feedback = np.column_stack((gains["ki"], gains["kp"], gains["kd"]))
     numerator = pb.polymul(feedback, _ascending(plant.torque_numerators()["drive"], count))
@@ -206,4 +209,16 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
         mt=mt,
         delay_margin_s=dm / scales.omega_a,
         **figures,
+        resolvable=resolvable_rows(
+            _largest_pole(plant, gains["Td"]), delay, numerator.shape[1] + denominator.shape[1] - 2
+        ),
     )
+
+
+def _largest_pole(plant: DrivePlant, Td: np.ndarray) -> np.ndarray:
+    """The largest |pole| of each row's L_r: those of D(s), of the lag 1/(T s + 1) and of the filter 1/(Td s + 1)."""
+    mechanics = float(np.max(np.abs(np.roots(plant.denominator()))))
+    lag = 1.0 / plant.torque_lag_s if plant.torque_lag_s > 0 else 0.0
+    with np.errstate(divide="ignore"):
+        derivative = np.where(Td > 0, 1.0 / Td, 0.0)
+    return np.maximum(derivative, max(mechanics, lag))
