@@ -307,7 +307,6 @@ def _expected_vary_cells(data: dict) -> dict:
     }
 
 
-@pytest.mark.heavy(8)
 @pytest.mark.parametrize("name", sorted(VARY_CASES))
 def test_vary_page_is_valid_and_its_verdict_is_the_json_summary(vary_pages, name):
     """The page of a vary run: valid, self-contained, its two figures accessible, its sections in order;
@@ -360,7 +359,6 @@ def test_vary_page_names_the_failing_drives_in_its_warnings(vary_pages):
     assert _text(_parse(text).find(f".//{XHTML}section[@id='warnings']")).endswith("None.")
 
 
-@pytest.mark.heavy(20)
 @pytest.mark.parametrize("name", sorted(VARY_CASES))
 def test_vary_page_in_chromium(browser, vary_pages, name, tmp_path):
     (_, text), data = vary_pages[name]
@@ -382,7 +380,6 @@ def test_vary_page_in_chromium(browser, vary_pages, name, tmp_path):
     assert shown["headline"].startswith("MET:" if data["all_met"] else "NOT MET:")
 
 
-@pytest.mark.heavy(6)
 @pytest.mark.parametrize("spec", sorted(p.name for p in HOSTILE.glob("*.yaml")))
 def test_hostile_names_stay_text_on_the_vary_page(tmp_path, spec):
     """The markup of a spec's name, description and comments is text on the vary page too."""

@@ -314,7 +314,6 @@ CASES = [
 ]
 
 
-@pytest.mark.heavy(6)
 @pytest.mark.parametrize("kind, anti_windup, ctrl", CASES, ids=[f"{k}-{a}" for k, a, _ in CASES])
 def test_saturated_run_against_the_switching_reference(kind, anti_windup, ctrl):
     """At the default step the samples agree to 1e-8 of R (1e-7 for the m-IPD with clamping) and
@@ -478,7 +477,6 @@ DELAYED_CASES = [
 ]
 
 
-@pytest.mark.heavy(12)
 @pytest.mark.parametrize("kind, anti_windup", DELAYED_CASES, ids=[f"{k}-{a}" for k, a in DELAYED_CASES])
 def test_delayed_saturated_figures_against_the_method_of_steps(kind, anti_windup):
     """With a 0.5 ms measurement delay and the lag, at the default step: the figures `cdm
