@@ -30,7 +30,7 @@ from cdm_cli.core.drive.as_built_response import (
 )
 from cdm_cli.core.drive.as_built_rows import _checked_phase, _grid_values, as_built_rows, delayed_margins_rows
 
-SPEC = str(Path(__file__).resolve().parent.parent / "specs" / "measured-drive.yaml")
+SPEC = str(Path(__file__).resolve().parents[3] / "specs" / "measured-drive.yaml")
 MARGINS = (
     "phase_margin_deg",
     "gain_margin",
