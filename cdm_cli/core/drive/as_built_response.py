@@ -138,7 +138,9 @@ def sampled_step_metrics(t: np.ndarray, y: np.ndarray, final: float) -> StepMetr
     return sampled_step_metrics_rows(*_rows_of(t, y)[:2], final, np.array([t.size]))[0]
 
 
-def _recovery_and_iae(t: np.ndarray, magnitude: np.ndarray, peak: np.ndarray, ends: np.ndarray):
+def _recovery_and_iae(
+    t: np.ndarray, magnitude: np.ndarray, peak: np.ndarray, ends: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """recovery_time_s (the last exit from 2 % of the peak) and iae (trapezoids, as np.trapezoid) per row."""
     band = RECOVERY_BAND * peak[:, None]
     recovery = _last_exit(t, magnitude > band, magnitude - band, ends)
@@ -241,7 +243,8 @@ def settled_rows(
     within = np.ones(t.shape, bool)
     for signal in signals:
         within &= np.abs(signal[:, first:] - reference) <= 0.005 * scale[:, None]
-    return np.all(~tail | within, axis=1)
+    settled: np.ndarray = np.all(~tail | within, axis=1)
+    return settled
 
 
 def response_horizon(plant: DrivePlant, controller: SpeedController) -> float:
