@@ -326,6 +326,14 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     loop = grid.loop[:, 1:]
     ms, w_ms = _peak_rows(s_mag, grid.w[1:], 1.0 / np.abs(1.0 + loop))
     mt, w_mt = _peak_rows(t_mag, grid.w[1:], np.abs(loop / (1.0 + loop)))
+    # w = 0 is a candidate too, as in numerics.delayed: S(0) = D(0)/(D(0) + N(0)), T(0) = N(0)/(D(0) + N(0))
+    # (the rows here are low-first: index 0 is the constant coefficient).
+    closed_at_zero = np.abs(den[:, 0] + num[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_zero = np.where(closed_at_zero > 0, np.abs(den[:, 0]) / closed_at_zero, -np.inf)
+        t_zero = np.where(closed_at_zero > 0, np.abs(num[:, 0]) / closed_at_zero, -np.inf)
+    w_ms, ms = np.where(s_zero > ms, 0.0, w_ms), np.where(s_zero > ms, s_zero, ms)
+    w_mt, mt = np.where(t_zero > mt, 0.0, w_mt), np.where(t_zero > mt, t_zero, mt)
     delay_margins = delay_margin_rows(crossings, pms, counts == 0)
     for j, k in enumerate(keep):
         if np.isnan(counts[j]) or not grid.ok[j]:
