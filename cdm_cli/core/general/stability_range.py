@@ -28,6 +28,7 @@ from fractions import Fraction
 import numpy as np
 
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import Coefficients, FloatArray
 from ..poly.ratios import is_hurwitz_exact
 
 
@@ -80,7 +81,7 @@ def _polish(p0: np.ndarray, p1: np.ndarray, omega: float, k: float) -> tuple[flo
 def _axis_crossings(p0: np.ndarray, p1: np.ndarray) -> list[Boundary]:
     r0, i0 = _on_axis(p0[::-1])
     r1, i1 = _on_axis(p1[::-1])
-    eliminated = np.polynomial.polynomial.polysub(
+    eliminated: FloatArray = np.polynomial.polynomial.polysub(
         np.polynomial.polynomial.polymul(r0, i1), np.polynomial.polynomial.polymul(r1, i0)
     )
     eliminated = np.trim_zeros(eliminated, "b")
@@ -176,8 +177,8 @@ def _confirm(
 
 
 def stability_range(
-    p0: Sequence[float],
-    p1: Sequence[float],
+    p0: Coefficients,
+    p1: Coefficients,
     exact: tuple[Sequence[Fraction], Sequence[Fraction]] | None = None,
     name: str = "k",
 ) -> StabilityRange:
