@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import Coefficients
 from ..numerics.margins import Margins, loop_margins
 from ..numerics.zoom import zoom
 from ..poly.analysis import PolynomialAnalysis, analyze
@@ -80,7 +81,7 @@ def _pad(p: np.ndarray, width: int) -> np.ndarray:
 
 
 def excursion(
-    num: Sequence[float], den: Sequence[float], impulse: bool = False, metrics: StepMetrics | None = None
+    num: Coefficients, den: Coefficients, impulse: bool = False, metrics: StepMetrics | None = None
 ) -> Excursion:
     """Peak, its time and the settling time of the exact step response of a stable num/den (with
     impulse=True: of its impulse response, the derivative of the step response; num/den strictly proper).
@@ -111,7 +112,7 @@ def excursion(
     k = int(np.argmax(np.abs(y)))
     peak_time, peak = float(t[k]), float(y[k])
     if 0 < k < samples:  # the extremum lies between the neighbouring samples
-        peak_time, peak = zoom(signal, t[k - 1], t[k + 1], lambda s, v: np.argmax(np.abs(v)), rounds=3)
+        peak_time, peak = zoom(signal, t[k - 1], t[k + 1], lambda s, v: int(np.argmax(np.abs(v))), rounds=3)
         if abs(peak) < abs(y[k]):
             peak_time, peak = float(t[k]), float(y[k])
     if final == 0.0:
@@ -127,9 +128,9 @@ def excursion(
         if outside.size:  # the last exit from the band, on the exact response
             last = outside[-1]
 
-            def exit_index(s, v):
+            def exit_index(s: np.ndarray, v: np.ndarray) -> int:
                 beyond = np.flatnonzero(np.abs(v - final) > band)
-                return beyond[-1] if beyond.size else 0
+                return int(beyond[-1]) if beyond.size else 0
 
             settling, _ = zoom(signal, t[last], t[min(last + 1, samples)], exit_index, rounds=3)
     return Excursion(final_value=float(final), peak=peak, peak_time=peak_time, settling_time=settling, metrics=metrics)
@@ -146,14 +147,13 @@ class DisturbanceInput:
     impulse_control: Excursion | None
 
 
-def disturbance_input(
-    bd: Sequence[float], ac: Sequence[float], bc: Sequence[float], closed: Sequence[float]
-) -> DisturbanceInput:
+def disturbance_input(bd: Coefficients, ac: Coefficients, bc: Coefficients, closed: Coefficients) -> DisturbanceInput:
     """The responses of a stable one-output loop to a disturbance with numerator B_d."""
-    y, u = np.polymul(ac, bd), -np.polymul(bc, bd)
+    y = np.asarray(np.polymul(ac, bd), dtype=np.float64)
+    u = np.asarray(-np.polymul(bc, bd), dtype=np.float64)
     order = np.trim_zeros(np.asarray(closed, float), "f").size
 
-    def proper(p):
+    def proper(p: np.ndarray) -> bool:
         return np.trim_zeros(p, "f").size < order
 
     return DisturbanceInput(
@@ -165,7 +165,7 @@ def disturbance_input(
 
 
 def loop_parts(
-    ap: Sequence[float], bps: Sequence[Sequence[float]], ac: Sequence[float], bcs: Sequence[Sequence[float]]
+    ap: Coefficients, bps: Sequence[Coefficients], ac: Coefficients, bcs: Sequence[Coefficients]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A_c A_p, sum_k B_ck B_pk (zero-padded to the width of the wider) and P (leading zeros trimmed)."""
     ac_ap = np.polymul(ac, np.asarray(ap, float))
@@ -176,10 +176,10 @@ def loop_parts(
 
 
 def analyze_outputs(
-    ap: Sequence[float],
-    bps: Sequence[Sequence[float]],
-    ac: Sequence[float],
-    bcs: Sequence[Sequence[float]],
+    ap: Coefficients,
+    bps: Sequence[Coefficients],
+    ac: Coefficients,
+    bcs: Sequence[Coefficients],
     outputs: Sequence[str],
     disturbances: bool = True,
 ) -> MultiLoopAnalysis:
@@ -222,11 +222,11 @@ class LoopResponses:
 
 
 def responses(
-    ap,
-    bps,
-    ac,
-    feedback,
-    closed,
+    ap: Coefficients,
+    bps: Sequence[Coefficients],
+    ac: Coefficients,
+    feedback: Coefficients,
+    closed: Coefficients,
     prefilter: float | None,
     outputs: Sequence[str],
     with_reference: bool = True,
@@ -241,13 +241,23 @@ def responses(
         effort = excursion(prefilter * ap, closed)
     if not disturbances:
         return LoopResponses(reference, effort, None, None)
-    disturbance = {name: excursion(np.polymul(ac, bp), closed) for name, bp in zip(outputs, bps)}
+    disturbance = {
+        name: excursion(np.asarray(np.polymul(ac, bp), dtype=np.float64), closed) for name, bp in zip(outputs, bps)
+    }
     feedback = np.trim_zeros(np.asarray(feedback, float), "f")
     disturbance_u = excursion(-feedback, closed) if feedback.size else None
     return LoopResponses(reference, effort, disturbance, disturbance_u)
 
 
-def single_output_responses(ap, bp, ac, bc, closed, prefilter: float | None) -> LoopResponses:
+def single_output_responses(
+    ap: Coefficients,
+    bp: Coefficients,
+    ac: Coefficients,
+    bc: Coefficients,
+    closed: Coefficients,
+    prefilter: float | None,
+) -> LoopResponses:
     """Control effort and input-disturbance responses of a one-output loop (its reference step is
     core/general/loop.py's)."""
-    return responses(ap, [bp], ac, np.polymul(bc, bp), closed, prefilter, ["y"], with_reference=False)
+    feedback = np.asarray(np.polymul(bc, bp), dtype=np.float64)
+    return responses(ap, [bp], ac, feedback, closed, prefilter, ["y"], with_reference=False)
