@@ -19,10 +19,12 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import NamedTuple
 
 import numpy as np
 
 from ...errors import CdmError, InfeasibleDesign
+from ..numerics.arrays import Coefficients
 from ..numerics.margins import Margins, loop_margins_rows, margins_of_row
 from ..poly.analysis import scaled_coefficients
 from ..poly.polybatch import stack_high_first
@@ -32,7 +34,7 @@ from .loop import MarginsOnlyLoop
 from .multi_output import Excursion, excursion, loop_parts
 from .stability_range import StabilityRange, stability_range
 
-Problem = tuple  # (ap, [bp_k], ac, [bc_k])
+Problem = tuple[Coefficients, Sequence[Coefficients], Coefficients, Sequence[Coefficients]]  # (ap, [bp_k], ac, [bc_k])
 _AFFINE = 1e-10  # relative to the size of the terms of P
 
 
@@ -53,7 +55,8 @@ def closed_loop(problem: Problem) -> np.ndarray:
     """P = A_c A_p + sum_k B_ck B_pk, highest power first, not trimmed: summed as loop_parts sums
     it, so that a reported P is the P analysed."""
     ac_ap, feedback, _ = loop_parts(*problem)
-    return np.pad(ac_ap, (feedback.size - ac_ap.size, 0)) + feedback
+    padded: np.ndarray = np.pad(ac_ap, (feedback.size - ac_ap.size, 0)) + feedback
+    return padded
 
 
 VARY_CHUNK = 16  # values analysed per batch: progress after each, batched work within
@@ -105,6 +108,17 @@ def vary_margins_only(
     return rows
 
 
+class _Loop(NamedTuple):
+    """One value's loop, when no coefficient of P is zero."""
+
+    ap: np.ndarray
+    bps: Sequence[Coefficients]
+    ac_ap: np.ndarray
+    feedback: np.ndarray
+    closed: np.ndarray  # P, leading zeros trimmed
+    stable: bool
+
+
 def _vary_batch(
     problem_at: Callable[[float], Problem],
     parameter: str,
@@ -113,48 +127,46 @@ def _vary_batch(
     outputs: Sequence[str],
 ) -> list[LoopVariation]:
     values = [nominal * (1.0 + change) for change in changes]
-    parts = []  # (ap, bps, ac_ap, feedback, P, stable) per value, None where a coefficient of P is zero
+    present: dict[int, _Loop] = {}  # by index of the value; absent where a coefficient of P is zero
     reported = []  # P, leading zeros trimmed, as each row gives it
-    for value in values:
+    for k, value in enumerate(values):
         ap, bps, ac, bcs = problem_at(value)
         ac_ap, feedback, closed = loop_parts(ap, bps, ac, bcs)
         reported.append(tuple(map(float, closed)))
         if closed.size < 2 or np.any(closed == 0):  # a zero coefficient: not Hurwitz, no ratios
-            parts.append(None)
             continue
-        parts.append((np.asarray(ap, float), bps, ac_ap, feedback, closed, is_hurwitz(scaled_coefficients(closed, 1))))
-    present = [k for k, part in enumerate(parts) if part is not None]
+        present[k] = _Loop(
+            np.asarray(ap, float), bps, ac_ap, feedback, closed, is_hurwitz(scaled_coefficients(closed, 1))
+        )
     margins = {}
     if present:
-        width = max(parts[k][3].size for k in present)
+        width = max(part.feedback.size for part in present.values())
         found = loop_margins_rows(
-            stack_high_first([parts[k][3] for k in present], width),
-            stack_high_first([parts[k][2] for k in present], width),
+            stack_high_first([part.feedback for part in present.values()], width),
+            stack_high_first([part.ac_ap for part in present.values()], width),
             with_poles=False,
         )
         margins = {k: margins_of_row(found, i) for i, k in enumerate(present)}
     # The reference responses of every output and of u, for the stable values: B_a B_pk / P and B_a A_p / P.
-    jobs = {}
-    for k in present:
-        ap, bps, _, _, closed, stable = parts[k]
-        bp0 = float(np.asarray(bps[0], float)[-1])
-        if stable and bp0 != 0:
-            prefilter = float(closed[-1] / bp0)
-            for name, bp in zip(outputs, bps):
-                jobs[(k, name)] = (prefilter * np.asarray(bp, float), closed)
-            jobs[(k, None)] = (prefilter * ap, closed)
+    jobs: dict[tuple[int, str | None], tuple[np.ndarray, np.ndarray]] = {}  # (value, output or None for u)
+    for k, part in present.items():
+        bp0 = float(np.asarray(part.bps[0], float)[-1])
+        if part.stable and bp0 != 0:
+            prefilter = float(part.closed[-1] / bp0)
+            for name, bp in zip(outputs, part.bps):
+                jobs[(k, name)] = (prefilter * np.asarray(bp, float), part.closed)
+            jobs[(k, None)] = (prefilter * part.ap, part.closed)
     with_final = [job for job, (num, _) in jobs.items() if num[-1] != 0]  # step metrics need y(inf) != 0
     metrics = dict(
         zip(with_final, step_metrics_rows([jobs[j][0] for j in with_final], [jobs[j][1] for j in with_final]))
     )
     rows_out = []
     for k, (value, change) in enumerate(zip(values, changes)):
-        if parts[k] is None:
+        if k not in present:
             rows_out.append(
                 LoopVariation(parameter, value, float(change), tuple(outputs), False, None, None, None, reported[k])
             )
         else:
-            stable = parts[k][5]
             answered = (k, None) in jobs
             reference = (
                 {name: excursion(*jobs[(k, name)], metrics=metrics.get((k, name))) for name in outputs}
@@ -164,7 +176,15 @@ def _vary_batch(
             effort = excursion(*jobs[(k, None)], metrics=metrics.get((k, None))) if answered else None
             rows_out.append(
                 LoopVariation(
-                    parameter, value, float(change), tuple(outputs), stable, margins[k], reference, effort, reported[k]
+                    parameter,
+                    value,
+                    float(change),
+                    tuple(outputs),
+                    present[k].stable,
+                    margins[k],
+                    reference,
+                    effort,
+                    reported[k],
                 )
             )
     return rows_out
@@ -180,7 +200,7 @@ class ParameterRange:
     nominal_interval: tuple[float, float] | None  # the stable interval containing the nominal value
 
 
-def _exact_polymul(a: Sequence[float], b: Sequence[float]) -> list[Fraction]:
+def _exact_polymul(a: Coefficients, b: Coefficients) -> list[Fraction]:
     product = [Fraction(0)] * (len(a) + len(b) - 1)
     for i, x in enumerate(a):
         for j, y in enumerate(b):
@@ -257,7 +277,9 @@ def parameter_range(problem_at: Callable[[float], Problem], parameter: str, nomi
     )
 
 
-def variation_curves(problem_at: Callable[[float], Problem], row: LoopVariation, end: float, points: int = 600):
+def variation_curves(
+    problem_at: Callable[[float], Problem], row: LoopVariation, end: float, points: int = 600
+) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """(t, {output: y}, u) of one stable variation's reference step, for pictures."""
     from ..response import step_samples
 
