@@ -67,7 +67,10 @@ def analyze_loop(ap: Sequence[float], bp: Sequence[float], ac: Sequence[float], 
             "it has no time constant and no reference response"
         )
     width = max(ac_ap.size, bc_bp.size)
-    pad = lambda p: np.concatenate((np.zeros(width - p.size), p))  # noqa: E731
+
+    def pad(p: np.ndarray) -> np.ndarray:
+        return np.concatenate((np.zeros(width - p.size), p))
+
     bp0 = float(np.asarray(bp, float)[-1])
     prefilter = float(closed[-1] / bp0) if bp0 != 0 else None
     polynomial = analyze(closed, first_order=True)  # degree 1: margins and steps, no ratios
@@ -108,7 +111,8 @@ def analyze_delayed_loop(
 ) -> MarginsOnlyLoop:
     """Margins of L = Bc Bp e^{-s delay}/(Ac Ap), exact on the delay (core.numerics.delayed);
     L must be strictly proper (the caller refuses the neutral-type biproper loop)."""
-    ac_ap, bc_bp = np.polymul(ac, ap), np.polymul(bc, bp)
+    ac_ap = np.asarray(np.polymul(ac, ap), dtype=np.float64)
+    bc_bp = np.asarray(np.polymul(bc, bp), dtype=np.float64)
     margins = delayed_margins(bc_bp, ac_ap, delay)
     return MarginsOnlyLoop(ac_ap, bc_bp, _without_peaks_when_unstable(margins), delay, None)
 
@@ -128,7 +132,8 @@ def _sampled_loop_in_z(
         )
         plant = (c @ states)[:, 0, 0] + d[0, 0]
         s = 2.0 / sample_time * (z - 1.0) / (z + 1.0)
-        return np.polyval(bc, s) / np.polyval(ac, s) * plant
+        loop: np.ndarray = np.polyval(bc, s) / np.polyval(ac, s) * plant
+        return loop
 
     return at
 
@@ -142,7 +147,8 @@ def analyze_sampled_loop(
     a, b, c, d = controllable_realization(bp, ap)
     plant_num, plant_den = zoh_in_w(a, b, c, float(d[0, 0]), sample_time)
     controller_num, controller_den = tustin_in_w(bc, ac, sample_time)
-    num, den = np.polymul(controller_num, plant_num), np.polymul(controller_den, plant_den)
+    num = np.asarray(np.polymul(controller_num, plant_num), dtype=np.float64)
+    den = np.asarray(np.polymul(controller_den, plant_den), dtype=np.float64)
     margins = sampled_margins(num, den, sample_time)
     nyquist = math.pi / sample_time
     checked = np.array(
