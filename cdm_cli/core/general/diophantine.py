@@ -31,8 +31,9 @@ Bc/Ac and the same roots: the closed loop is reported as -P, with sign = -1.
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Literal, cast
 
 import numpy as np
 
@@ -40,6 +41,8 @@ from ...errors import InfeasibleDesign, SpecError
 from ..poly.ratios import characteristic_ratios, is_hurwitz, time_constant
 
 Coefficient = float | str
+Numerators = Sequence[float] | Sequence[Sequence[float]]  # B_p, or one B_pk per measured output
+Feedbacks = Sequence[Coefficient] | Sequence[Sequence[Coefficient]]  # B_c, or one B_ck per output
 _RESIDUAL = 1e-9  # largest residual of an equation, relative to the size of its terms
 _RANK = 1e-11  # singular values below this fraction of the largest count as zero (equilibrated)
 _CHECK = 1e-7  # the rebuilt closed loop must carry the assigned ratios to this relative accuracy
@@ -97,7 +100,9 @@ def _affine(polynomial: Sequence[Coefficient], names: list[str]) -> tuple[np.nda
     return matrix, constant
 
 
-def _convolve_columns(matrix: np.ndarray, constant: np.ndarray, factor_ascending: np.ndarray, size: int):
+def _convolve_columns(
+    matrix: np.ndarray, constant: np.ndarray, factor_ascending: np.ndarray, size: int
+) -> tuple[np.ndarray, np.ndarray]:
     out_m = np.zeros((size, matrix.shape[1]))
     out_c = np.zeros(size)
     for j, f in enumerate(factor_ascending):
@@ -106,7 +111,7 @@ def _convolve_columns(matrix: np.ndarray, constant: np.ndarray, factor_ascending
     return out_m, out_c
 
 
-def channels(bp, bc) -> list[tuple[Sequence[float], Sequence[Coefficient]]]:
+def channels(bp: Numerators, bc: Feedbacks) -> list[tuple[Sequence[float], Sequence[Coefficient]]]:
     """The (B_pk, B_ck) pairs: one numerator and its feedback polynomial per measured output.
 
     bp and bc are either one polynomial each (one output) or equally long lists of them
@@ -115,11 +120,14 @@ def channels(bp, bc) -> list[tuple[Sequence[float], Sequence[Coefficient]]]:
     if len(bp) and isinstance(bp[0], (list, tuple, np.ndarray)):
         if len(bp) != len(bc):
             raise InfeasibleDesign(f"{len(bp)} plant numerators but {len(bc)} feedback polynomials")
-        return list(zip(bp, bc))
-    return [(bp, bc)]
+        # the shape is told by bp's first entry: lists of polynomials, by output
+        return list(zip(cast(Sequence[Sequence[float]], bp), cast(Sequence[Sequence[Coefficient]], bc)))
+    return [(cast(Sequence[float], bp), cast(Sequence[Coefficient], bc))]
 
 
-def closed_loop_affine(ap: Sequence[float], bp, ac: Sequence[Coefficient], bc):
+def closed_loop_affine(
+    ap: Sequence[float], bp: Numerators, ac: Sequence[Coefficient], bc: Feedbacks
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """M, c and the unknown names with P = A_c A_p + sum_k B_ck B_pk = M x + c (ascending)."""
     pairs = channels(bp, bc)
     names = _names(ac, *(b for _, b in pairs))
@@ -134,7 +142,9 @@ def closed_loop_affine(ap: Sequence[float], bp, ac: Sequence[Coefficient], bc):
     return m, c, names
 
 
-def _target_column(degree: int, gamma: Sequence[float | None], tau: float | None):
+def _target_column(
+    degree: int, gamma: Sequence[float | None], tau: float | None
+) -> tuple[np.ndarray, np.ndarray, str | None]:
     """u_k = coefficient * p^exponent for k = 0..degree, and which unknown p stands for."""
     free = [i for i, g in enumerate(gamma, start=1) if g is None]
     if tau is None and free:
@@ -153,10 +163,11 @@ def _target_column(degree: int, gamma: Sequence[float | None], tau: float | None
         else:
             coefficient[k] = tau**k
         for j in range(1, k):
-            if gamma[j - 1] is None:
+            g = gamma[j - 1]
+            if g is None:
                 exponent[k] += k - j
             else:
-                coefficient[k] /= gamma[j - 1] ** (k - j)
+                coefficient[k] /= g ** (k - j)
     parameter = "tau" if tau is None else (f"1/gamma_{free[0]}" if free else None)
     return coefficient, exponent, parameter
 
@@ -178,7 +189,7 @@ def _time_scale(m: np.ndarray, c: np.ndarray, tau: float | None) -> float:
     return float(np.exp(fit[-1]))
 
 
-def _scaled_lstsq(a: np.ndarray, b: np.ndarray, row_size: np.ndarray | None = None):
+def _scaled_lstsq(a: np.ndarray, b: np.ndarray, row_size: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """a y = b by least squares on the equilibrated system; returns y and min/max singular value.
 
     Rows are divided by row_size (the size of their terms) when given, else [a | b] is balanced (scaling
@@ -201,7 +212,7 @@ def _scaled_lstsq(a: np.ndarray, b: np.ndarray, row_size: np.ndarray | None = No
     return z * d / db, spread
 
 
-def _balance(a: np.ndarray):
+def _balance(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Row and column scales r, d with log|r_k a_kj d_j| = 0 in the least-squares sense over the nonzero
     entries. The fitted values are unique, so inputs that differ by diagonal scalings (time and gain units)
     give the same balanced matrix, unlike iterative max-equilibration on a sparse pattern."""
@@ -225,12 +236,14 @@ def _left_null(a: np.ndarray) -> np.ndarray:
     return u[:, rank:]
 
 
-def _equilibrated(m: np.ndarray, c: np.ndarray):
+def _equilibrated(m: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Row weights and column scales that balance [M c] (see _balance)."""
     return _balance(np.column_stack((m, c)))
 
 
-def _candidates(m, c, coefficient, exponent, homogeneous: bool) -> list[float]:
+def _candidates(
+    m: np.ndarray, c: np.ndarray, coefficient: np.ndarray, exponent: np.ndarray, homogeneous: bool
+) -> list[float]:
     """Positive real p with u(p) in the column space of [M c] (of M when homogeneous): roots of n^T u(p)."""
     r, col = _balance(np.column_stack((m, c, coefficient)))  # u(1) too: its rows are weighed alike
     basis = (m * r[:, None]) * col[:-2] if homogeneous else np.column_stack((m, c)) * r[:, None] * col[:-1]
@@ -249,7 +262,7 @@ def _candidates(m, c, coefficient, exponent, homogeneous: bool) -> list[float]:
     return sorted(roots)
 
 
-def _target(coefficient, exponent, p):
+def _target(coefficient: np.ndarray, exponent: np.ndarray, p: float | None) -> tuple[np.ndarray, np.ndarray]:
     if p is None:
         return coefficient, np.zeros_like(coefficient)
     return coefficient * p**exponent, coefficient * exponent * p ** np.maximum(exponent - 1, 0)
@@ -264,23 +277,25 @@ class _Refined:
     spread: float  # min/max singular value of the equilibrated linear part
 
 
-def _refine(m, c, coefficient, exponent, homogeneous: bool, p: float | None) -> _Refined:
+def _refine(
+    m: np.ndarray, c: np.ndarray, coefficient: np.ndarray, exponent: np.ndarray, homogeneous: bool, p: float | None
+) -> _Refined:
     """The linear solution at p, then Gauss-Newton on M x + c = a0 u(p) in (x, a0, p), rows weighted by
     the size of their terms, columns equilibrated. homogeneous: a0 is not an unknown but 1."""
     n = m.shape[1]
 
-    def linear(p):
+    def linear(p: float | None) -> tuple[np.ndarray, np.ndarray]:
         u, du = _target(coefficient, exponent, p)
         return (m, u - c) if homogeneous else (np.column_stack((m, -u)), -c)
 
-    def evaluate(y, p):
+    def evaluate(y: np.ndarray, p: float | None) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         x, a0 = (y, 1.0) if homogeneous else (y[:n], y[n])
         u, du = _target(coefficient, exponent, p)
         f = m @ x + c - a0 * u
         size = np.abs(m) @ np.abs(x) + np.abs(c) + abs(a0) * np.abs(u)
         return f, size, a0, du
 
-    def measure(f, size):
+    def measure(f: np.ndarray, size: np.ndarray) -> float:
         active = size > 0
         return float(np.max(np.abs(f[active]) / size[active])) if active.any() else 0.0
 
@@ -318,7 +333,9 @@ def _relative_residual(m: np.ndarray, c: np.ndarray, x: np.ndarray, target: np.n
     return float(np.max(np.abs(f[active]) / size[active])) if active.any() else 0.0
 
 
-def _exact_target_solution(m: np.ndarray, c: np.ndarray, t: np.ndarray, scale: float | None):
+def _exact_target_solution(
+    m: np.ndarray, c: np.ndarray, t: np.ndarray, scale: float | None
+) -> tuple[np.ndarray, float] | Literal[False] | None:
     """M x + c = lambda t (ascending rows; lambda = scale when given, else an unknown) solved by Gaussian
     elimination in rationals on the doubles given: (x, lambda) as floats when the solution is unique,
     False when the equations are inconsistent, None when they leave unknowns free."""
@@ -331,7 +348,8 @@ def _exact_target_solution(m: np.ndarray, c: np.ndarray, t: np.ndarray, scale: f
         + [(Fraction(float(scale)) * Fraction(float(t[i])) if scale is not None else 0) - Fraction(float(c[i]))]
         for i in range(rows)
     ]
-    pivots, row = [], 0
+    pivots: list[int] = []
+    row = 0
     for column in range(columns):
         found = next((i for i in range(row, rows) if a[i][column] != 0), None)
         if found is None:
@@ -413,7 +431,14 @@ def _reduced(null: np.ndarray) -> np.ndarray:
     return a[:row]
 
 
-def _structure(ac, bc, ap, unknowns: list[str], equations: int, parameter: str | None) -> Structure:
+def _structure(
+    ac: Sequence[Coefficient],
+    bc: Feedbacks,
+    ap: Sequence[float],
+    unknowns: list[str],
+    equations: int,
+    parameter: str | None,
+) -> Structure:
     excess = equations - len(unknowns)
     kind = "determined" if excess == 0 else ("over-determined" if excess > 0 else "under-determined")
     detail = {
@@ -434,9 +459,9 @@ def _structure(ac, bc, ap, unknowns: list[str], equations: int, parameter: str |
 
 def solve(
     ap: Sequence[float],
-    bp: Sequence[float],
+    bp: Numerators,
     ac: Sequence[Coefficient],
-    bc: Sequence[Coefficient],
+    bc: Feedbacks,
     gamma: Sequence[float | None],
     tau: float | None = None,
 ) -> SolveResult:
@@ -453,7 +478,7 @@ def solve(
 
 
 @contextlib.contextmanager
-def _floating_point():
+def _floating_point() -> Iterator[None]:
     """Overflow and invalid operations raise; they become InfeasibleDesign (exit 3), never a number."""
     try:
         with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
@@ -465,7 +490,14 @@ def _floating_point():
         ) from None
 
 
-def _solve(ap, bp, ac, bc, gamma, tau):
+def _solve(
+    ap: Sequence[float],
+    bp: Numerators,
+    ac: Sequence[Coefficient],
+    bc: Feedbacks,
+    gamma: Sequence[float | None],
+    tau: float | None,
+) -> tuple[SolveResult, np.ndarray, np.ndarray, list[str]]:
     m, c, names = closed_loop_affine(ap, bp, ac, bc)
     if not (np.all(np.isfinite(m)) and np.all(np.isfinite(c))):
         raise InfeasibleDesign("the plant coefficients leave floating point (non-finite products)")
@@ -489,7 +521,9 @@ def _solve(ap, bp, ac, bc, gamma, tau):
             f"under-determined: {structure.detail} (unknowns {', '.join(unknowns)}; {structure.equations} equations)"
         )
 
-    candidates = [None] if parameter is None else _candidates(ms, cs, coefficient, exponent, homogeneous)
+    candidates: Sequence[float | None] = (
+        [None] if parameter is None else _candidates(ms, cs, coefficient, exponent, homogeneous)
+    )
     unit = omega0 if parameter == "tau" else 1.0  # p in the scaled rows = p * unit
     refined: list[_Refined] = []
     overflowed: list[str] = []
@@ -500,7 +534,7 @@ def _solve(ap, bp, ac, bc, gamma, tau):
             where = "" if p is None else f"{parameter} = {p / (omega0 if parameter == 'tau' else 1.0):.10g}: "
             overflowed.append(where + "the solution leaves floating point")
             continue
-        if all(r.p is None or abs(r.p - other.p) > 1e-9 * abs(r.p) for other in refined):
+        if all(r.p is None or other.p is None or abs(r.p - other.p) > 1e-9 * abs(r.p) for other in refined):
             refined.append(r)
     if not refined:
         return (
@@ -513,7 +547,18 @@ def _solve(ap, bp, ac, bc, gamma, tau):
     return SolveResult(structure, tuple(solutions), tuple(overflowed + rejected)), m, c, overflowed + rejected
 
 
-def _checked_solutions(refined, m, c, bp, bc, gamma, tau, names, parameter, unit) -> tuple[list, list[str]]:
+def _checked_solutions(
+    refined: list[_Refined],
+    m: np.ndarray,
+    c: np.ndarray,
+    bp: Numerators,
+    bc: Feedbacks,
+    gamma: Sequence[float | None],
+    tau: float | None,
+    names: list[str],
+    parameter: str | None,
+    unit: float,
+) -> tuple[list[Solution], list[str]]:
     """(the refined candidates that are solutions, why each other one is rejected): finite, of full rank,
     consistent, a0 != 0, closed-loop coefficients of one sign, and the rebuilt loop meets the assignment."""
     solutions: list[Solution] = []
@@ -542,7 +587,7 @@ def _checked_solutions(refined, m, c, bp, bc, gamma, tau, names, parameter, unit
             rejected.append(label + "gives closed-loop coefficients of both signs, so no ratios exist")
             continue
         ratios = characteristic_ratios(closed)
-        tau_found = time_constant(closed)
+        tau_found = float(time_constant(closed))  # one polynomial: a float
         off = [abs(ratios[i] / g - 1) for i, g in assigned] + ([abs(tau_found / tau - 1)] if tau else [])
         if off and max(off) > _CHECK:
             rejected.append(label + f"the rebuilt closed loop misses the assignment by {max(off):.2g} (accuracy lost)")
@@ -563,14 +608,24 @@ def _checked_solutions(refined, m, c, bp, bc, gamma, tau, names, parameter, unit
     return solutions, rejected
 
 
-def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
+def _explain(
+    ap: Sequence[float],
+    bp: Numerators,
+    ac: Sequence[Coefficient],
+    bc: Feedbacks,
+    gamma: Sequence[float | None],
+    tau: float | None,
+    m: np.ndarray,
+    c: np.ndarray,
+    reasons: list[str],
+) -> str:
     """Why no exact solution exists: what the structure fixes, and the tau or ratio that agrees with it.
 
     Every tau or ratio suggested is one that was solved for and checked, never an estimate.
     """
     facts = "; ".join(_fixed_relations(m, c))
     free = [i for i, g in enumerate(gamma) if g is None]
-    hints = []
+    hints: list[str] = []
     if tau is not None and not free:
         implied = _quiet(ap, bp, ac, bc, gamma, None)
         if implied:
@@ -580,7 +635,7 @@ def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
             )
             hints.append(f"give `tau: {implied[0].tau:.12g}`")
         for i in range(len(gamma)):
-            opened = list(gamma)
+            opened: list[float | None] = list(gamma)
             opened[i] = None
             found = _quiet(ap, bp, ac, bc, opened, tau)
             if found:
@@ -607,14 +662,21 @@ def _explain(ap, bp, ac, bc, gamma, tau, m, c, reasons: list[str]) -> str:
     return text + (" (" + "; ".join(reasons) + ")" if reasons else "")
 
 
-def _quiet(ap, bp, ac, bc, gamma, tau) -> tuple[Solution, ...]:
+def _quiet(
+    ap: Sequence[float],
+    bp: Numerators,
+    ac: Sequence[Coefficient],
+    bc: Feedbacks,
+    gamma: Sequence[float | None],
+    tau: float | None,
+) -> tuple[Solution, ...]:
     try:
         return _solve(ap, bp, ac, bc, gamma, tau)[0].solutions
     except InfeasibleDesign:
         return ()
 
 
-def _pairs(m: np.ndarray, c: np.ndarray, gamma) -> list[str]:
+def _pairs(m: np.ndarray, c: np.ndarray, gamma: Sequence[float | None]) -> list[str]:
     """The tau that each pair of consecutive fixed coefficients forces: a_j/a_i = tau^(j-i) u_j(1)/u_i(1),
     with u from (A.8)."""
     fixed = [k for k in range(m.shape[0]) if not m[k].any()]
@@ -632,9 +694,9 @@ def _pairs(m: np.ndarray, c: np.ndarray, gamma) -> list[str]:
 
 def solve_target(
     ap: Sequence[float],
-    bp: Sequence[float],
+    bp: Numerators,
     ac: Sequence[Coefficient],
-    bc: Sequence[Coefficient],
+    bc: Feedbacks,
     target: Sequence[float],
     a0: float | None = None,
 ) -> SolveResult:
@@ -647,7 +709,14 @@ def solve_target(
         return _solve_target(ap, bp, ac, bc, target, a0)
 
 
-def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
+def _solve_target(
+    ap: Sequence[float],
+    bp: Numerators,
+    ac: Sequence[Coefficient],
+    bc: Feedbacks,
+    target: Sequence[float],
+    a0: float | None,
+) -> SolveResult:
     m, c, names = closed_loop_affine(ap, bp, ac, bc)
     if not (np.all(np.isfinite(m)) and np.all(np.isfinite(c))):
         raise InfeasibleDesign("the plant coefficients leave floating point (non-finite products)")
@@ -713,7 +782,7 @@ def _solve_target(ap, bp, ac, bc, target, a0) -> SolveResult:
     bp0 = float(np.asarray(channels(bp, bc)[0][0], float)[-1])  # the reference acts on the first output
     solution = Solution(
         parameter=None,
-        tau=time_constant(closed),
+        tau=float(time_constant(closed)),  # one polynomial: a float
         controller=dict(zip(names, map(float, r.x))),
         coefficients=tuple(float(v) for v in closed),
         gamma=tuple(float(g) for g in characteristic_ratios(closed)),
