@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -61,6 +61,31 @@ class Limits:
     ms_max: float | None = None
 
 
+class Figures(Protocol):
+    """One loop's figures per scanned tau: TradeOff on the ideal loop, LoopRows on the drive as built."""
+
+    @property
+    def phase_margin_deg(self) -> np.ndarray: ...
+    @property
+    def gain_margin(self) -> np.ndarray: ...
+    @property
+    def ms(self) -> np.ndarray: ...
+    @property
+    def mt(self) -> np.ndarray: ...
+    @property
+    def load_rise_time_s(self) -> np.ndarray: ...
+    @property
+    def load_overshoot_pct(self) -> np.ndarray: ...
+    @property
+    def load_settling_time_s(self) -> np.ndarray: ...
+    @property
+    def drive_rise_time_s(self) -> np.ndarray: ...
+    @property
+    def drive_overshoot_pct(self) -> np.ndarray: ...
+    @property
+    def drive_settling_time_s(self) -> np.ndarray: ...
+
+
 @dataclass(frozen=True)
 class TradeOff:
     """The scanned designs: one entry per tau (normalized), times in seconds."""
@@ -81,7 +106,7 @@ class TradeOff:
     actual: LoopRows | None = None  # the same figures on the drive as built, when the search ran on it
 
     @property
-    def searched(self):
+    def searched(self) -> Figures:
         """The figures the search ranks and constrains: the drive as built's, else the ideal loop's."""
         return self.actual if self.actual is not None else self
 
@@ -139,17 +164,22 @@ class Search:
     torque_max: float | None = None  # N m: the load step is checked against it (as_built_response.assess_drive)
 
     @property
+    def drive_as_built(self) -> DrivePlant | None:
+        """The drive searched on when it is not the ideal plant (9), else None."""
+        return self.drive if self.drive is not None and not self.drive.ideal else None
+
+    @property
     def as_built(self) -> bool:
-        return self.drive is not None and not self.drive.ideal
+        return self.drive_as_built is not None
 
     def without_spec(self) -> Search:
         return replace(self, spec=SpecConstraints())
 
 
-def _spec_feasible(figures, spec: SpecConstraints) -> np.ndarray:
+def _spec_feasible(figures: Figures, spec: SpecConstraints) -> np.ndarray:
     """Elementwise: the target output's rise time, overshoot and settling time, and the margins,
     within the spec's limits (NaN, an unstable loop, fails every limit)."""
-    ok = np.ones(figures.phase_margin_deg.size, dtype=bool)
+    ok: np.ndarray = np.ones(figures.phase_margin_deg.size, dtype=bool)
     output = spec.target.output if spec.target else "load"
     rise = getattr(figures, f"{output}_rise_time_s")
     overshoot = getattr(figures, f"{output}_overshoot_pct")
@@ -170,12 +200,12 @@ def _spec_feasible(figures, spec: SpecConstraints) -> np.ndarray:
     return ok
 
 
-def _feasible(figures, stable: np.ndarray, search: Search) -> np.ndarray:
+def _feasible(figures: Figures, stable: np.ndarray, search: Search) -> np.ndarray:
     """Elementwise: every constraint of the module docstring on the figures of one loop per tau."""
     pm, ms, mt = figures.phase_margin_deg, figures.ms, figures.mt
     # A stable loop with PM < 1 deg or a peak above 100 is degenerate: never a result.
     sound = ~(np.abs(pm) < DEGENERATE_PHASE_MARGIN_DEG) & (ms <= DEGENERATE_PEAK) & (mt <= DEGENERATE_PEAK)
-    ok = (
+    ok: np.ndarray = (
         stable
         & sound
         & (figures.load_overshoot_pct <= search.overshoot_max_pct)
@@ -195,14 +225,17 @@ def _controllers(designs: Sequence[TwoMassDesign]) -> SpeedController:
     gains = {
         name: np.array([float(getattr(d.physical_gains, name)) for d in designs]) for name in ("Ki", "Kp", "Kd", "Td")
     }
-    return SpeedController(ki=gains["Ki"], kp=gains["Kp"], kd=gains["Kd"], Td=gains["Td"])
+    # one controller per row: array gains, as tune_rows takes them
+    return SpeedController(ki=gains["Ki"], kp=gains["Kp"], kd=gains["Kd"], Td=gains["Td"])  # type: ignore[arg-type]
 
 
 def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> TradeOff:
     plant = search.plant
     designs = [design_mipd_free_gamma4(plant, gamma3, t) for t in taus]
     # The loops (35) and closed loops (19) of all candidates as rows.
-    gains = MipdGains(*(np.array([getattr(d.gains, name) for d in designs]) for name in ("Kp", "Ki", "Kd", "Td")))
+    columns = {name: np.array([getattr(d.gains, name) for d in designs]) for name in ("Kp", "Ki", "Kd", "Td")}
+    # the candidates' gains as arrays, one entry per tau, as twomass's row functions take them
+    gains = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])  # type: ignore[arg-type]
     q = np.full(taus.size, float(plant.q))
     numerator, denominator = loop_polynomial_rows(q, gains)
     margins = loop_margins_rows(numerator, denominator, with_poles=False)
@@ -212,12 +245,13 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
     nums, dens = [], []
     for k in stable:
         # Output numerators over (19): load K_i*, drive K_i* (s^2 + 1) (twomass.output_numerators).
-        nums += [gains.Ki[k : k + 1], gains.Ki[k] * np.array([1.0, 0.0, 1.0])]
+        nums += [columns["Ki"][k : k + 1], columns["Ki"][k] * np.array([1.0, 0.0, 1.0])]
         dens += [closed[k], closed[k]]
     # Every candidate's load and drive responses in one row-vectorized call.
     metrics = step_metrics_rows(nums, dens)
     for j, k in enumerate(stable):
         load, drive = metrics[2 * j], metrics[2 * j + 1]
+        assert load is not None and drive is not None  # the loop is stable: its steps have metrics
         rise[k], drive_rise[k] = load.rise_time_s / plant.omega_a, drive.rise_time_s / plant.omega_a
         load_settle[k], drive_settle[k] = load.settling_time_s / plant.omega_a, drive.settling_time_s / plant.omega_a
         load_os[k], drive_os[k] = load.overshoot_pct, drive.overshoot_pct
@@ -236,8 +270,9 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
         load_settle,
         drive_settle,
     )
-    if search.as_built:
-        actual = tune_rows(search.drive, _controllers(designs))
+    built = search.drive_as_built
+    if built is not None:
+        actual = tune_rows(built, _controllers(designs))
         # A row whose exact check cannot resolve the delay's phase cannot be shown to meet anything.
         return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search) & actual.resolvable)
     return replace(trade, feasible=_feasible(trade, margins.stable, search))
@@ -246,14 +281,18 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
 def _values(trade: TradeOff, objective: Objective) -> np.ndarray:
     """The objective of each scanned point on the loop searched, larger is better."""
     figures = trade.searched
-    return {"phase-margin": figures.phase_margin_deg, "ms": -figures.ms, "fastest": -figures.load_settling_time_s}[
-        objective
-    ]
+    values: dict[str, np.ndarray] = {
+        "phase-margin": figures.phase_margin_deg,
+        "ms": -figures.ms,
+        "fastest": -figures.load_settling_time_s,
+    }
+    return values[objective]
 
 
 def _score(trade: TradeOff, objective: Objective) -> np.ndarray:
     value = _values(trade, objective)
-    return np.where(trade.feasible & np.isfinite(value), value, -np.inf)
+    score: np.ndarray = np.where(trade.feasible & np.isfinite(value), value, -np.inf)
+    return score
 
 
 def _unresolvable_better(trade: TradeOff, search: Search, objective: Objective, best: float) -> np.ndarray:
@@ -265,7 +304,8 @@ def _unresolvable_better(trade: TradeOff, search: Search, objective: Objective, 
         return np.zeros(trade.tau.size, bool)
     value = _values(trade, objective)
     within = _feasible(figures, figures.stable, search) & ~figures.resolvable
-    return within & np.isfinite(value) & (value > best)
+    passed: np.ndarray = within & np.isfinite(value) & (value > best)
+    return passed
 
 
 def _ranked(trade: TradeOff, score: np.ndarray, objective: Objective) -> np.ndarray:
@@ -285,8 +325,10 @@ def _ranked(trade: TradeOff, score: np.ndarray, objective: Objective) -> np.ndar
 def _merge(a: TradeOff, b: TradeOff) -> TradeOff:
     order = np.argsort(np.concatenate((a.tau, b.tau)))
     fields = [f for f in TradeOff.__dataclass_fields__ if f != "actual"]
-    merged = TradeOff(*(np.concatenate((getattr(a, f), getattr(b, f)))[order] for f in fields))
-    return merged if a.actual is None else replace(merged, actual=a.actual.merged(b.actual, order))
+    merged = replace(a, actual=None, **{f: np.concatenate((getattr(a, f), getattr(b, f)))[order] for f in fields})
+    if a.actual is None or b.actual is None:  # both or neither: one search's scans
+        return merged
+    return replace(merged, actual=a.actual.merged(b.actual, order))
 
 
 def tune_free_gamma4(
@@ -347,7 +389,8 @@ def _family_rises(search: Search, gamma3: Sequence[float], output: str) -> list[
     from .families import design_ip, design_ipd
 
     plant = search.plant
-    drive = search.drive if search.as_built else DrivePlant(float(plant.Jm), float(plant.Jl), float(plant.Ks))
+    built = search.drive_as_built
+    drive = built if built is not None else DrivePlant(float(plant.Jm), float(plant.Jl), float(plant.Ks))
     loose = replace(search, rise_time_max_s=None, spec=replace(search.spec, target=None))
     rises = []
     for name, make, ratios in (("I-PD", design_ipd, gamma3), ("IP", design_ip, gamma3[:2])):
@@ -499,6 +542,7 @@ def _assess_on_drive(design: TwoMassDesign, search: Search) -> DriveAssessment:
 def _exact_feasible(drive: DriveAssessment, search: Search) -> bool:
     """The constraints of _feasible on the exact figures of the drive as built."""
     actual = drive.actual
+    assert actual is not None  # the plant is not the ideal (9): it has figures as built
     m, load, out = actual.margins, actual.load, actual.drive
     if not m.stable or load is None or out is None:
         return False
@@ -542,6 +586,7 @@ def _verified(
             return None
         if not _exact_feasible(drive, search):
             return None
+        assert trade.actual is not None and drive.actual is not None  # the scan and the check ran on the drive as built
         found, again = trade.actual.phase_margin_deg[best], drive.actual.margins.phase_margin_deg
     else:
         found = trade.phase_margin_deg[best] if objective == "phase-margin" else trade.ms[best]
@@ -592,12 +637,17 @@ def _flagged(result: TuneResult, best: int) -> TuneResult:
 
 
 def _objective_value(result: TuneResult) -> float:
-    actual = result.drive.actual if result.on_drive_as_built else None
+    drive = result.drive if result.on_drive_as_built else None
+    actual = drive.actual if drive is not None else None
     margins = actual.margins if actual is not None else result.assessment.margins
     if result.objective == "fastest":
         load = actual.load if actual is not None else result.assessment.load
+        assert load is not None  # a tuned loop is stable: its load step has metrics
         return -load.settling_time_s
-    return margins.phase_margin_deg if result.objective == "phase-margin" else -margins.ms
+    if result.objective == "ms":
+        return -margins.ms
+    assert margins.phase_margin_deg is not None  # the scan ranked it by a finite phase margin
+    return margins.phase_margin_deg
 
 
 def tune_free_gamma3_gamma4(
@@ -655,7 +705,9 @@ def _tune_free_gamma3_gamma4(
     k = int(np.argmax(scores))
     finer = np.linspace(values[max(k - 1, 0)], values[min(k + 1, values.size - 1)], 7)[1:-1]
     refined = [r for r in (attempt(g3, 80) for g3 in finer) if r is not None]
-    best = max(refined + [coarse[k]], key=_objective_value)
+    chosen = coarse[k]
+    assert chosen is not None  # its score is finite
+    best = max(refined + [chosen], key=_objective_value)
     final = _tune_free_gamma4(search, best.design.gamma[:3], objective)
     g3 = final.design.gamma[2]
     edge = ("gamma3_min",) if g3 <= values[0] else ("gamma3_max",) if g3 >= values[-1] else ()
