@@ -95,7 +95,7 @@ class Scenario:
     anti_windup: str | bool = "clamp"
     tracking_time_s: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if isinstance(self.anti_windup, bool):
             object.__setattr__(self, "anti_windup", "clamp" if self.anti_windup else "none")
         if self.anti_windup not in ANTI_WINDUPS:
@@ -211,38 +211,48 @@ def _sliding(Z0: np.ndarray, u: np.ndarray, lay: _Layout) -> tuple[np.ndarray, n
     return Z, u @ Z0, b
 
 
+ModeKey = tuple[int, str]  # (side of the limit: 1, -1 or 0 off it; the integrator: on, frozen, slide, track)
+
+
 @dataclass
 class _Mode:
-    key: tuple
+    key: ModeKey
     Z: np.ndarray
     guards: np.ndarray  # rows on z, >= 0 while the mode holds
     outputs: np.ndarray  # rows on z: the shaft torque and the motor torque
+    error: np.ndarray  # r - y as a row on z
+    integral: int  # where the integral is in z
+    ends: np.ndarray  # rows on z: the outputs, the guards and their rates
     surface: np.ndarray | None = None  # the sliding mode's u - side limit, 0 on it
     norm: float = 0.0  # ||Z||_1: the series is summed over pieces of norm * s <= 1
     gain: float = 0.0  # sliding: b of _sliding, how xi' enters u^(d)
-    error: np.ndarray | None = None  # r - y as a row on z
-    integral: int = 0  # where the integral is in z
-    ends: np.ndarray | None = None  # rows on z: the outputs, the guards and their rates
     powers: np.ndarray | None = None  # _Carried's step S^j for j = 1.._BLOCK, stacked (built when first used)
     jumps: bool = False  # a guard reads y'' or y''', which jump at the samples with a delay
     step: np.ndarray | None = None  # e^{Z h}, for a long delay (built when first used)
-    onto: tuple = ()  # sliding: the states that put z back on the surface, and the inverse of their columns
+    onto: tuple[list[int], np.ndarray] | None = None  # sliding: the states that put z back on the surface,
+    # and the inverse of their columns
 
 
-def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Scenario) -> dict:
+Modes = dict[ModeKey, _Mode]
+
+
+def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Scenario) -> Modes:
     """The modes of the scenario's anti-windup, each with Z, its guards and its output rows."""
     limit = scenario.torque_max
+    anti_windup = scenario.anti_windup
+    assert isinstance(anti_windup, str)  # Scenario.__post_init__ names True and False
+    keys: list[ModeKey]
     if limit is None:
         keys = [(0, "on")]
     else:
-        integ = {"clamp": ["on", "frozen"], "back-calculation": ["track"], "none": ["on"]}[scenario.anti_windup]
-        if scenario.anti_windup == "clamp":
-            integ.insert(0, "slide")  # first: on the limit it is chosen before the modes it joins
-        keys = [(side, i) for side in (1, -1) for i in integ if i == "slide"] + [(0, "on")]
-        keys += [(side, i) for side in (1, -1) for i in integ if i != "slide"]
+        integrators = {"clamp": ["on", "frozen"], "back-calculation": ["track"], "none": ["on"]}[anti_windup]
+        if anti_windup == "clamp":
+            integrators.insert(0, "slide")  # first: on the limit it is chosen before the modes it joins
+        keys = [(side, i) for side in (1, -1) for i in integrators if i == "slide"] + [(0, "on")]
+        keys += [(side, i) for side in (1, -1) for i in integrators if i != "slide"]
     tracking = scenario.tracking_time_s or default_tracking_time(ctrl)
     n, one = lay.n, np.eye(lay.n + _INPUTS)[lay.n + _ONE]
-    modes = {}
+    modes: Modes = {}
     e, u = _feedback(lay.e, lay), _feedback(lay.u, lay)
     shaft = np.zeros(n + _INPUTS)
     shaft[:3] = [plant.cs, -plant.cs, plant.Ks]
@@ -260,15 +270,15 @@ def _modes(plant: DrivePlant, ctrl: SpeedController, lay: _Layout, scenario: Sce
             surface = np.array([side * u - limit * one] + ([rate_u] if lay.filtered is not None else []))
         else:
             rows = [side * u - limit * one]
-            if scenario.anti_windup == "clamp":
+            if anti_windup == "clamp":
                 rows.append(side * e if integ == "frozen" else -side * e)
             guards = np.array(rows)
         torque = Z[0] * plant.Jm
         torque[:3] -= [-plant.cs, plant.cs, -plant.Ks]  # Jm w_m' + the shaft torque = the motor torque
         outputs = np.array([shaft, torque])
         norm = float(np.max(np.sum(np.abs(Z), axis=0)))
-        mode = _Mode((side, integ), Z, guards, outputs, surface, norm, b, e, lay.integral)
-        mode.ends = np.vstack((outputs, guards, guards @ Z))
+        ends = np.vstack((outputs, guards, guards @ Z))
+        mode = _Mode((side, integ), Z, guards, outputs, e, lay.integral, ends, surface, norm, b)
         mode.jumps = bool(np.any(guards[:, n + _Y2 :]))
         if surface is not None:
             moved = [lay.integral] if lay.filtered is None else [lay.filtered, lay.integral]
@@ -358,7 +368,9 @@ def _feedback(row: np.ndarray, lay: _Layout) -> np.ndarray:
 
 
 # -- the linear mode on a fixed step, as matrices (core.drive.as_built_rows runs many rows at once) --
-def _model(plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: bool):
+def _model(
+    plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, float, float]]:
     """Continuous (A, B_zoh, B_y, v-row) of one mode; inputs r, T_L, T_sat (ZOH) and y (FOH).
 
     v = c_v x + d_r r + d_y y is the unsaturated motor torque (torque-loop output, or u).
@@ -410,7 +422,7 @@ def _model(plant: DrivePlant, ctrl: SpeedController, saturated: int, frozen: boo
     return A, Bz, By, (cv, dv_r, dv_y)
 
 
-def _discretize(A, Bz, By, h: float, feedback: bool):
+def _discretize(A: np.ndarray, Bz: np.ndarray, By: np.ndarray, h: float, feedback: bool) -> np.ndarray:
     """One matrix [Phi, Gamma_zoh, G0 - G1, G1] with x+ = Phi x + Gz v + G0 y_k + G1 (y_k+1 - y_k).
 
     Van Loan: expm([[A, B, 0], [0, 0, I], [0, 0, 0]] h) holds Phi, int_0^h e^{As} ds B and
@@ -450,7 +462,7 @@ def delay_steps(delay: float, h: float) -> int:
     return int(n)
 
 
-def _classify(modes: dict, z: np.ndarray, h: float, exclude: tuple | None = None) -> tuple[_Mode, np.ndarray]:
+def _classify(modes: Modes, z: np.ndarray, h: float, exclude: ModeKey | None = None) -> tuple[_Mode, np.ndarray]:
     """The mode whose guards hold at z: each >= 0, and one on its boundary moving inward.
 
     Sizes are those of the terms of each guard, so that the test does not depend on units.
@@ -488,16 +500,18 @@ def _classify(modes: dict, z: np.ndarray, h: float, exclude: tuple | None = None
 
 def _on_surface(mode: _Mode, z: np.ndarray, h: float) -> np.ndarray | None:
     """z on the sliding mode's surface (projected onto u' = 0 for d = 2), or None when off it."""
+    surface = mode.surface
+    assert surface is not None  # asked of sliding modes only
     absz = np.abs(z)
-    offset = mode.surface @ z
-    if abs(offset[0]) > _TIE * (np.abs(mode.surface[0]) @ absz):
+    offset = surface @ z
+    if abs(offset[0]) > _TIE * (np.abs(surface[0]) @ absz):
         return None
     if offset.size == 1:
         return z
     error = float(mode.error @ z)
     if not abs(offset[1]) <= _SLIDE_WITHIN * h * abs(mode.gain * error):
         return None
-    moved = z.copy()
+    moved: np.ndarray = z.copy()
     moved[mode.integral] -= offset[1] / mode.gain
     return moved
 
@@ -512,14 +526,16 @@ def _series(mode: _Mode, z: np.ndarray) -> np.ndarray:
     terms[0] = z
     for k in range(_TAYLOR_TERMS):
         terms[k + 1] = mode.Z @ terms[k]
-    return terms * _INVERSE_FACTORIALS[:, None]
+    scaled: np.ndarray = terms * _INVERSE_FACTORIALS[:, None]
+    return scaled
 
 
-def _powers(s: np.ndarray) -> np.ndarray:
-    return np.power.outer(np.atleast_1d(s), np.arange(_TAYLOR_TERMS + 1))
+def _powers(s: np.ndarray | float) -> np.ndarray:
+    powers: np.ndarray = np.power.outer(np.atleast_1d(s), np.arange(_TAYLOR_TERMS + 1))
+    return powers
 
 
-def _horner(high_first: list, s: float) -> float:
+def _horner(high_first: list[float], s: float) -> float:
     value = 0.0
     for c in high_first:
         value = value * s + c
@@ -575,7 +591,7 @@ def _locate(mode: _Mode, z: np.ndarray, span: float) -> tuple[float | None, np.n
     return None, z
 
 
-def _switch(modes: dict, mode: _Mode, z: np.ndarray, h: float) -> tuple[_Mode, np.ndarray, int]:
+def _switch(modes: Modes, mode: _Mode, z: np.ndarray, h: float) -> tuple[_Mode, np.ndarray, int]:
     """One step of h from z in mode, switching at each zero of a guard: (mode, z, events) at its end."""
     s, events = 0.0, 0
     while True:
@@ -597,7 +613,7 @@ def _onto(mode: _Mode, z: np.ndarray) -> np.ndarray:
     """z moved back onto the sliding mode's surface (u = +-limit, and u' = 0 with the filter): the
     slide keeps it there in exact arithmetic, and rounding would otherwise drift it off over a
     long slide, where leaving the slide reads the side of the limit."""
-    if mode.surface is None:
+    if mode.surface is None or mode.onto is None:  # onto is set with the surface
         return z
     moved, inverse = mode.onto
     z = z.copy()
@@ -641,7 +657,14 @@ def simulate(
     return _trace(plant, scenario, out, sat, h, load_index, events)
 
 
-def _run(modes: dict, carried: _Carried, c: np.ndarray, out: np.ndarray, sat: np.ndarray, grid: tuple) -> int:
+def _run(
+    modes: Modes,
+    carried: _Carried,
+    c: np.ndarray,
+    out: np.ndarray,
+    sat: np.ndarray,
+    grid: tuple[float, int, int, float],
+) -> int:
     """The steps from c at rest, a block of them at a time: out and sat filled in; returns the
     number of switchings located inside steps."""
     h, N, load_index, load_torque = grid
@@ -669,7 +692,7 @@ def _run(modes: dict, carried: _Carried, c: np.ndarray, out: np.ndarray, sat: np
 
 
 def _block(
-    modes: dict,
+    modes: Modes,
     mode: _Mode,
     carried: _Carried,
     c: np.ndarray,
@@ -740,7 +763,9 @@ def _first_switch(
     return j, bool(jumped[j])
 
 
-def _run_long_delay(modes: dict, n: int, z: np.ndarray, out: np.ndarray, sat: np.ndarray, grid: tuple) -> int:
+def _run_long_delay(
+    modes: Modes, n: int, z: np.ndarray, out: np.ndarray, sat: np.ndarray, grid: tuple[float, int, int, float, bool]
+) -> int:
     """_run for a delay of more than _WINDOW_MAX steps, one step at a time: the samples of w_m and
     w_m' that the delay needs are kept in arrays, and z = (x, r, T_L, 1, the hold of y) is set
     from them at each step (carrying them in the state would make S as large as the delay)."""
