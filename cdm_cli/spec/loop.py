@@ -186,12 +186,17 @@ class TransferSpec(StrictModel):
 
     def polynomials_at(self, values: dict[str, float]) -> tuple[list[list[float]], list[float]]:
         """(one numerator per output, den) with the parameters at `values`; ExpressionError if one fails."""
+        num, den = self.num, self.den
         if self.outputs is not None:
-            return [_evaluate(o.num, values) for o in self.outputs.values()], _evaluate(self.den, values)
-        if self.num is not None:
-            return [_evaluate(self.num, values)], _evaluate(self.den, values)
+            assert den is not None  # _one_form: the polynomial form has den
+            return [_evaluate(o.num, values) for o in self.outputs.values()], _evaluate(den, values)
+        if num is not None:
+            assert den is not None  # _one_form: the polynomial form has den
+            return [_evaluate(num, values)], _evaluate(den, values)
+        poles = self.poles
+        assert poles is not None  # _one_form: the factored form has poles
         gain = 1.0 if self.gain is None else self.gain
-        return [_polynomial_from_roots(self.zeros or [], gain)], _polynomial_from_roots(self.poles, 1.0)
+        return [_polynomial_from_roots(self.zeros or [], gain)], _polynomial_from_roots(poles, 1.0)
 
     def polynomials(self) -> tuple[list[float], list[float]]:
         """(num, den) of a one-output plant without parameters."""
@@ -293,7 +298,7 @@ class LoopSpec(StrictModel):
     def feedback(self) -> list[list[Any]]:
         """B_ck per output, in the order of plant.outputs."""
         bc = self.controller.Bc
-        return [list(bc[name]) for name in self.plant.outputs] if isinstance(bc, dict) else [list(bc)]
+        return [list(bc[name]) for name in self.plant.output_names()] if isinstance(bc, dict) else [list(bc)]
 
     def unknowns(self) -> list[str]:
         """The controller coefficients given as names."""
@@ -378,7 +383,8 @@ def _expression_problems(data: dict, text: str, marks: Marks) -> list[tuple[tupl
     from .expressions import ExpressionError, parse
 
     plant = data.get("plant") if isinstance(data, dict) else None
-    parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+    given = data.get("parameters")
+    parameters: dict[Any, Any] = given if isinstance(given, dict) else {}
     if not isinstance(plant, dict):
         return []
     places: list[tuple] = []
@@ -392,7 +398,7 @@ def _expression_problems(data: dict, text: str, marks: Marks) -> list[tuple[tupl
                     places += [("plant", group, name, "num", i) for i in range(len(output["num"]))]
     lines = text.splitlines()
     values = {k: v for k, v in parameters.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
-    problems = []
+    problems: list[tuple[tuple[int, int], str, str]] = []
     for path in places:
         value = plant
         for part in path[1:]:
@@ -468,7 +474,8 @@ def check_loop_positions(data: dict, marks: Marks, text: str, source: str) -> No
     ]
     controller = data.get("controller")
     plant = data.get("plant")
-    parameters = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+    given = data.get("parameters")
+    parameters: dict[Any, Any] = given if isinstance(given, dict) else {}
     outputs = plant.get("outputs") if isinstance(plant, dict) else None
     bc = controller.get("Bc") if isinstance(controller, dict) else None
     for path, message in _loop_problems(parameters, outputs, bc):
