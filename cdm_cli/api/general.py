@@ -19,7 +19,11 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from control import TransferFunction
 
     from ..core.general.diophantine import SolveResult
+    from ..core.general.loop import MarginsOnlyLoop
+    from ..core.general.parametric import LoopVariation, ParameterRange
     from ..spec import LoopSpec
+
+OneOutput = tuple[list[float], list[float], list[float], list[float]]  # (Ap, Bp, Ac, Bc) of a one-output loop
 
 
 # -- cdm vary on a loop spec ----------------------------------------------------------------
@@ -43,7 +47,10 @@ def _fixed_controller(loaded: LoopSpec, label: str) -> tuple[list[float], list[l
             "the controller as numbers, to say which one is held"
         )
     values = result.solutions[0].controller
-    fill = lambda p: [values[c] if isinstance(c, str) else c for c in p]  # noqa: E731
+
+    def fill(p: list[Any]) -> list[float]:
+        return [values[c] if isinstance(c, str) else c for c in p]
+
     return fill(ac), [fill(b) for b in feedback]
 
 
@@ -73,8 +80,8 @@ class LoopVaryReport:
     parameter: str
     nominal: float
     controller: tuple[list[float], list[list[float]]]
-    rows: tuple[Any, ...]
-    stability_range: Any = None  # core.general.parametric.ParameterRange
+    rows: tuple[LoopVariation, ...]
+    stability_range: ParameterRange | None = None
 
     def problem_at(self, value: float) -> tuple[Any, list[Any], list[float], list[list[float]]]:
         """(Ap, [Bpk], Ac, [Bck]) of the loop with the parameter at `value`, the controller held."""
@@ -135,7 +142,10 @@ class LoopVaryReport:
 
         settled = [e.settling_time for r in self.rows if r.reference for e in r.reference.values()]
         end = 1.5 * max(settled) if settled and max(settled) > 0 else None
-        label = lambda r: f"{self.parameter} = {r.value:.4g}"  # noqa: E731
+
+        def label(r: LoopVariation) -> str:
+            return f"{self.parameter} = {r.value:.4g}"
+
         curves = [(label(r), *variation_curves(self.problem_at, r, end)) for r in self.rows if r.stable and end]
         return curves, [label(r) for r in self.rows if not r.stable]
 
@@ -278,7 +288,7 @@ def _vary_margins_only(
     analyze = _margins_only_analysis(held.spec, label)
     outputs = held.spec.plant.output_names()
 
-    def one_output(value: float) -> tuple:  # several outputs are refused with delay_s or sample_time_s
+    def one_output(value: float) -> OneOutput:  # several outputs are refused with delay_s or sample_time_s
         den, nums, ac, feedback = held.problem_at(value)
         return den, nums[0], ac, feedback[0]
 
@@ -478,28 +488,33 @@ def _loop_verdict(result: Any, several: bool) -> tuple[bool, str | None]:
     if degenerate:
         import math
 
-        shown = [v if v is not None and math.isfinite(v) else None for v in (m.phase_margin_deg, m.ms, m.mt)]
-        return True, degenerate_note(*shown, "the loop is on the edge of stability")  # unbounded ones unnamed
+        pm, ms, mt = (v if v is not None and math.isfinite(v) else None for v in (m.phase_margin_deg, m.ms, m.mt))
+        return True, degenerate_note(pm, ms, mt, "the loop is on the edge of stability")  # unbounded ones unnamed
     return False, None
 
 
-def _loop_report(loaded: Any, result: Any, *parts: Any) -> LoopReport:
+def _loop_report(
+    loaded: Any, result: Any, responses: Any = None, disturbance_inputs: dict[str, Any] | None = None
+) -> LoopReport:
     several = loaded.plant.outputs is not None
     degenerate, problem = _loop_verdict(result, several)
     all_met = problem is None if several else bool(result.margins.stable and not degenerate)
-    return LoopReport(loaded, result, *parts, degenerate=degenerate, all_met=all_met, problem=problem)
+    return LoopReport(
+        loaded, result, responses, disturbance_inputs, degenerate=degenerate, all_met=all_met, problem=problem
+    )
 
 
-def _margins_only_analysis(loaded: Any, label: str) -> Callable[[tuple], Any]:
+def _margins_only_analysis(loaded: Any, label: str) -> Callable[[OneOutput], MarginsOnlyLoop]:
     """The analysis (Ap, Bp, Ac, Bc) -> core.general.loop.MarginsOnlyLoop of a loop spec with delay_s or
     sample_time_s; it raises SpecError naming the field for a loop that analysis does not support."""
     import numpy as np
 
     from ..core.general.loop import analyze_delayed_loop, analyze_sampled_loop
 
-    degree = lambda p: len(np.trim_zeros(np.asarray(p, float), "f")) - 1  # noqa: E731
+    def degree(p: list[float]) -> int:
+        return len(np.trim_zeros(np.asarray(p, float), "f")) - 1
 
-    def delayed(problem: tuple) -> Any:
+    def delayed(problem: OneOutput) -> MarginsOnlyLoop:
         den, num, ac, bc = problem
         if degree(bc) + degree(num) >= degree(ac) + degree(den):
             raise SpecError(
@@ -509,7 +524,7 @@ def _margins_only_analysis(loaded: Any, label: str) -> Callable[[tuple], Any]:
             )
         return analyze_delayed_loop(den, num, ac, bc, loaded.delay_s)
 
-    def sampled(problem: tuple) -> Any:
+    def sampled(problem: OneOutput) -> MarginsOnlyLoop:
         den, num, ac, bc = problem
         for part, (n, d) in {"plant": (num, den), "controller": (bc, ac)}.items():
             if degree(n) > degree(d):

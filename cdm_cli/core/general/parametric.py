@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -60,13 +60,15 @@ def closed_loop(problem: Problem) -> np.ndarray:
 
 
 VARY_CHUNK = 16  # values analysed per batch: progress after each, batched work within
+Changes = Sequence[float] | np.ndarray  # relative changes of the parameter
+OneLoop = TypeVar("OneLoop")  # what problem_at gives and analyze takes (vary_margins_only)
 
 
 def vary_loop(
     problem_at: Callable[[float], Problem],
     parameter: str,
     nominal: float,
-    changes: Sequence[float],
+    changes: Changes,
     outputs: Sequence[str],
     progress: Callable[[int, int], None] | None = None,
 ) -> list[LoopVariation]:
@@ -87,12 +89,12 @@ def vary_loop(
 
 
 def vary_margins_only(
-    problem_at: Callable[[float], Problem],
+    problem_at: Callable[[float], OneLoop],
     parameter: str,
     nominal: float,
-    changes: Sequence[float],
+    changes: Changes,
     outputs: Sequence[str],
-    analyze: Callable[[Problem], MarginsOnlyLoop],
+    analyze: Callable[[OneLoop], MarginsOnlyLoop],
     progress: Callable[[int, int], None] | None = None,
 ) -> list[LoopVariation]:
     """`vary_loop` for a loop with a delay or a sample time (core.general.loop.MarginsOnlyLoop):
@@ -123,7 +125,7 @@ def _vary_batch(
     problem_at: Callable[[float], Problem],
     parameter: str,
     nominal: float,
-    changes: Sequence[float],
+    changes: Changes,
     outputs: Sequence[str],
 ) -> list[LoopVariation]:
     values = [nominal * (1.0 + change) for change in changes]
