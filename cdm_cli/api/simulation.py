@@ -19,8 +19,16 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from control import TransferFunction
 
     from ..core.drive.as_built import DrivePlant
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.as_built_response import Run
+    from ..core.drive.assessment import Check
+    from ..core.drive.baseline import PiBaseline
+    from ..core.drive.simulate import Scenario, Trace
     from ..core.drive.twomass import TwoMassDesign
     from ..spec import DesignSpec
+    from .sampled import SampledRun
+
+Changes = tuple[tuple[str, float], ...]  # (field, relative change) of a varied drive
 
 
 # -- cdm simulate ---------------------------------------------------------------------------------
@@ -58,13 +66,13 @@ class SimulationReport:
     spec: DesignSpec
     design: TwoMassDesign
     drive: DrivePlant
-    run: Any  # core.drive.as_built_response.Run
+    run: Run
     stable: bool
-    baseline: tuple[Any, Any] | None = None  # (core.drive.baseline.PiBaseline, Run)
+    baseline: tuple[PiBaseline, Run] | None = None
     baseline_stable: bool | None = None
-    sampled: Any | None = None  # api.sampled.SampledRun, with a sample time
-    changes: tuple = ()  # (field, relative change) of a varied drive: the nominal controller on it
-    checks: tuple = ()  # the spec's target and requirements on this run and the loop as built (assessment.Check)
+    sampled: SampledRun | None = None  # with a sample time
+    changes: Changes = ()  # of a varied drive: the nominal controller on it
+    checks: tuple[Check, ...] = ()  # the spec's target and requirements on this run and the loop as built
     unchecked: tuple[str, ...] = ()  # the spec's time-domain limits a run without a reference step cannot check
 
     @property
@@ -141,18 +149,18 @@ class SimulationReport:
         return data
 
     @property
-    def traces(self) -> list:
+    def traces(self) -> list[Trace]:
         """The m-IPD's Trace and, with a baseline, the PI's."""
         return [self.run.trace] + ([self.baseline[1].trace] if self.baseline is not None else [])
 
-    def json_blocks(self):
+    def json_blocks(self) -> Any:
         """The text of ``cdm simulate -f json`` a block at a time: the traces are streamed, never
         held as text or as lists (memory that does not grow beyond the trace arrays)."""
         from ..report.drive import simulation_json_blocks
 
         return simulation_json_blocks(self.to_dict(traces=False), self.traces)
 
-    def csv_blocks(self):
+    def csv_blocks(self) -> Any:
         """The text of ``cdm simulate -f csv`` a block at a time."""
         from ..report.drive import simulation_csv_blocks
 
@@ -184,7 +192,7 @@ class SimulationReport:
         return systems
 
 
-def _run(drive, controller, scenario, duration: float, step: float):
+def _run(drive: DrivePlant, controller: SpeedController, scenario: Scenario, duration: float, step: float) -> Run:
     """core.drive.as_built_response.run_scenario; where memory runs out, InfeasibleDesign naming the limit."""
     from ..core.drive.as_built_response import run_scenario
     from ..errors import InfeasibleDesign
@@ -204,7 +212,8 @@ def _at_least(name: str, value: Any, allow_zero: bool = False) -> float | None:
         return None
     if isinstance(value, bool) or not isinstance(value, Real):
         raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
-    if not ((0 <= value if allow_zero else 0 < value) and math.isfinite(value)):
+    # typeshed's numbers.Real declares no comparisons with int and float
+    if not ((0 <= value if allow_zero else 0 < value) and math.isfinite(value)):  # type: ignore[operator]
         raise ArgumentError(
             f"{{{name}}} must be {'non-negative' if allow_zero else 'positive'} and finite, got {value}", name
         )
@@ -310,7 +319,7 @@ def simulate(
     )
 
 
-def _drives(loaded: DesignSpec, vary: Any) -> tuple[Any, Any, tuple]:
+def _drives(loaded: DesignSpec, vary: Any) -> tuple[Any, Any, Changes]:
     """(the spec's drive as built, the drive simulated: that one with the changes of `vary`, the changes)."""
     nominal_drive = drive = loaded.to_drive()
     changes = _changes(vary)
@@ -329,7 +338,7 @@ def _sampled_report(
     computation_delay: int | None,
     mode: str,
     tracking_time: float | None,
-    changes: tuple,
+    changes: Changes,
 ) -> SimulationReport:
     """The sampled controller's run, as `cdm export` writes it, on the drive as built."""
     from .sampled import sampled_run
@@ -352,7 +361,7 @@ def _continuous_runs(
     h: float,
     baseline: str | None,
     alpha: float | None,
-    changes: tuple,
+    changes: Changes,
     tracking_time: float | None,
 ) -> SimulationReport:
     """The m-IPD run on the drive and, with the PI baseline, the PI's run beside it; back-calculation
@@ -575,7 +584,7 @@ def _check_samples(
         )
 
 
-def _changes(vary: Any) -> tuple:
+def _changes(vary: Any) -> Changes:
     """((field, relative change), ...) from a mapping of field names to changes above -100 %."""
     if vary is None:
         return ()
@@ -585,7 +594,8 @@ def _changes(vary: Any) -> tuple:
         )
     out = []
     for name, change in vary.items():
-        if isinstance(change, bool) or not isinstance(change, Real) or not -1.0 < change < math.inf:
+        # typeshed's numbers.Real declares no comparisons with int and float
+        if isinstance(change, bool) or not isinstance(change, Real) or not -1.0 < change < math.inf:  # type: ignore[operator]
             raise ArgumentError(
                 f"{{vary}} {name}: a relative change must be a number above -1 (-100 %), got {change!r}", "vary"
             )
@@ -593,7 +603,7 @@ def _changes(vary: Any) -> tuple:
     return tuple(out)
 
 
-def _varied_drive(loaded: DesignSpec, changes: tuple) -> DrivePlant:
+def _varied_drive(loaded: DesignSpec, changes: Changes) -> DrivePlant:
     """The spec's drive as built with the changes (any field of `cdm vary`), checked as vary checks them."""
     from ..core.drive.vary import ParameterChange
     from .drive import _check_changes, _nominal_drive
@@ -601,13 +611,16 @@ def _varied_drive(loaded: DesignSpec, changes: tuple) -> DrivePlant:
     nominal = _nominal_drive(loaded)
     _check_changes(nominal, [ParameterChange(name, change, change) for name, change in changes], "vary")
     try:
-        return nominal.drive({name: 1.0 + change for name, change in changes})
+        varied: DrivePlant = nominal.drive({name: 1.0 + change for name, change in changes})
+        return varied
     except ValueError as why:
         shown = ", ".join(f"{name} {100 * change:+.4g} %" for name, change in changes)
         raise ArgumentError(f"{{vary}} {shown}: {why}", "vary") from None
 
 
-def _run_checks(loaded: DesignSpec, drive: DrivePlant, controller: Any, run: Any) -> tuple[tuple, tuple[str, ...]]:
+def _run_checks(
+    loaded: DesignSpec, drive: DrivePlant, controller: Any, run: Any
+) -> tuple[tuple[Check, ...], tuple[str, ...]]:
     """The spec's target and requirements on the run: overshoot, settling and rise time of the
     target output from the simulated reference step (torque limit included), the margins from the
     loop as built (delay exact). Without a reference step the time-domain ones are not checked
