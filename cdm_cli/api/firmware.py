@@ -20,6 +20,7 @@ from ._shared import SpecSource, _design_spec, _is_yaml_text, _json_data, design
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
     from ..core.drive.sampled_controller import SampledController
+    from ..core.drive.sampled_simulation import SampledTrace
     from ..core.drive.twomass import TwoMassDesign
     from ..spec import DesignSpec
     from .simulation import SimulationReport
@@ -86,7 +87,7 @@ class ExportReport:
         """reference,motor_speed,torque: one row per sample, each number to 17 digits (read back exactly)."""
         if self.vectors is None:
             raise ArgumentError("no test vectors: call export with {test_vectors} True", "test_vectors")
-        trace = self.vectors.run.trace
+        trace = _sampled_trace(self.vectors)
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(VECTOR_COLUMNS)
@@ -190,10 +191,19 @@ def _vector_scenario(
         computation_delay=computation_delay,
         duration=horizon,
     )
-    peak = float(abs(linear.run.trace.torque_command).max())
+    peak = float(abs(_sampled_trace(linear).torque_command).max())
     if not (peak > 0 and math.isfinite(SATURATING_FACTOR * limit / peak)):
         return 1.0, load
     return float(f"{SATURATING_FACTOR * limit / peak:.3g}"), load
+
+
+def _sampled_trace(report: SimulationReport) -> SampledTrace:
+    """The trace of a run simulated with a sample time: the sampled controller's, with its samples."""
+    from ..core.drive.sampled_simulation import SampledTrace
+
+    trace = report.run.trace
+    assert isinstance(trace, SampledTrace)  # simulate with a sample time runs the sampled controller
+    return trace
 
 
 def _check_export_arguments(language: str, name: str, single: bool, sample_time: Any, reference: float | None) -> float:
