@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import io
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .drive import delay_margin_cell
 from .encode import one_line, plain_text, text_cell
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only; rich is imported where it draws
+    from rich.console import RenderableType
 
 
 def design_tables(data: dict[str, Any]) -> list:
@@ -188,7 +191,7 @@ def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) 
 
     for i in shown:
         table.add_row(*(short(columns[n][i].item()) for n in headers))
-    notes = [table]
+    notes: list[RenderableType] = [table]
     if len(shown) < size:
         notes.append(Text(f"{len(shown)} of {size} rows shown; --format csv or json gives them all"))
     notes.append(
@@ -254,7 +257,9 @@ def analysis_tables(d: dict[str, Any]) -> list:
         from rich.console import Group
         from rich.text import Text
 
-        roots = Group(roots, Text("note: " + d["roots_note"]))
+        shown: RenderableType = Group(roots, Text("note: " + d["roots_note"]))
+    else:
+        shown = roots
     step, mag = d["step"], d["magnitude"]
     shape = [
         ("rise time 10-90 %", text_cell(step["rise_time_s"], "s")),
@@ -269,7 +274,7 @@ def analysis_tables(d: dict[str, Any]) -> list:
         ("all gamma_i > 2 (Corollary 6)", text_cell(mag["corollary_6"])),
         ("Theorem 5 assignment", text_cell(mag["theorem_5"])),
     ]
-    return [key_value_table("polynomial", rows), verdicts, roots, key_value_table("all-pole G = a0/P", shape)]
+    return [key_value_table("polynomial", rows), verdicts, shown, key_value_table("all-pole G = a0/P", shape)]
 
 
 def target_tables(d: dict[str, Any]) -> list:
