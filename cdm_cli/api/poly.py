@@ -55,14 +55,14 @@ class AnalysisReport:
         return {"reference": _tf([coefficients[-1]], coefficients, "reference")}
 
 
-def analyze(coefficients: Sequence[float]) -> AnalysisReport:
+def analyze(coefficients: Sequence[float | str]) -> AnalysisReport:
     """Ratios, tau, stability tests and the response of a polynomial (``cdm analyze``).
 
     Parameters
     ----------
-    coefficients : sequence of float
+    coefficients : sequence of float or str
         a_n .. a_0, highest power first: degree 2 or more, every one finite and
-        non-zero (the ratios divide by each).
+        non-zero (the ratios divide by each); numbers, or their text as typed on a command line.
 
     Returns
     -------
@@ -395,13 +395,14 @@ class DiagramReport:
         return _all_pole(self.coefficients)
 
 
-def diagram(coefficients: Sequence[float] | None = None, *, spec: SpecSource | None = None) -> DiagramReport:
+def diagram(coefficients: Sequence[float | str] | None = None, *, spec: SpecSource | None = None) -> DiagramReport:
     """The coefficient diagram of a polynomial, or of a design's loop (``cdm diagram``).
 
     Parameters
     ----------
-    coefficients : sequence of float, optional
-        a_n .. a_0, highest power first: 3 to 31 of them, each finite and non-zero.
+    coefficients : sequence of float or str, optional
+        a_n .. a_0, highest power first: 3 to 31 of them, each finite and non-zero; numbers, or
+        their text as typed on a command line.
     spec : str, os.PathLike, Mapping or DesignSpec, optional
         Instead, a design spec: the diagram of its closed loop (normalized, as (19)-(25)), with
         the parts Ac Ap and Bc Bp, and its target and requirements checked on the design. A

@@ -327,6 +327,7 @@ def sensitivity(
     from ..report.tables import sensitivity_tables
 
     ratios = parse_ratios(gamma)
+    assert ratios is not None  # gamma is given: its default, or the option
     omega_min, omega_max = 0.01 if start is None else start, 100.0 if stop is None else stop
     with usage(omega_min="--from", omega_max="--to"):
         report = sensitivity_api(ratios, tau=tau, points=points, omega_min=omega_min, omega_max=omega_max)
