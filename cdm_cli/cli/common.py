@@ -16,7 +16,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from typer.core import TyperCommand, TyperGroup
@@ -341,15 +341,18 @@ def refuse_html(value: Format) -> Format:
     return value
 
 
-FormatOption = Annotated[
-    TextFormat,
-    typer.Option(
-        "--format",
-        "-f",
-        callback=as_format,
-        help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.",
-    ),
-]
+if TYPE_CHECKING:  # what a command receives: the callback turns the TextFormat choice into its Format
+    FormatOption = Format
+else:
+    FormatOption = Annotated[
+        TextFormat,
+        typer.Option(
+            "--format",
+            "-f",
+            callback=as_format,
+            help="table for people (fits COLUMNS); json or csv for scripts; markdown for CI job summaries.",
+        ),
+    ]
 ReviewFormatOption = Annotated[
     Format,
     typer.Option(
