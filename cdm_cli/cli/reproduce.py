@@ -5,11 +5,24 @@ from __future__ import annotations
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from .common import DebugOption, Format, TextFormat, as_format, command, examples, guarded, render_tables, write_output
+
+if TYPE_CHECKING:  # what the command receives: the callback turns the TextFormat choice into its Format
+    SummaryFormatOption = Format
+else:
+    SummaryFormatOption = Annotated[
+        TextFormat,
+        typer.Option(
+            "--format",
+            "-f",
+            callback=as_format,
+            help="The summary on stdout: table, json (numbers.json), csv (one row per entry) or markdown.",
+        ),
+    ]
 
 
 class Paper(str, Enum):
@@ -85,15 +98,7 @@ def reproduce(
             "--output", "-o", help="Folder for figNN.png and numbers.json; created if missing (its parent must exist)."
         ),
     ],
-    format: Annotated[
-        TextFormat,
-        typer.Option(
-            "--format",
-            "-f",
-            callback=as_format,
-            help="The summary on stdout: table, json (numbers.json), csv (one row per entry) or markdown.",
-        ),
-    ] = Format.table,
+    format: SummaryFormatOption = Format.table,
     debug: DebugOption = False,
 ) -> None:
     from ..api import reproduce as reproduce_api
