@@ -50,9 +50,10 @@ def other_page(
     from ..plots.review import svg_markup
     from ..report.html import report_page
 
-    read = source is not None and not isinstance(source, str)  # a SpecText, not a name
-    text = source.text if read else None
-    name = source.name if read else (source or "<data>")
+    if source is None or isinstance(source, str):  # a name, not a SpecText
+        text, name = None, source or "<data>"
+    else:
+        text, name = source.text, source.name
     return report_page(
         title, subtitle, met, headline, renderables, svg_markup(figures), text, name, _version(), warnings, hook, origin
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -24,6 +24,9 @@ from .common import (
     write_output,
     write_output_blocks,
 )
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only
+    from ..spec import SpecText
 
 SAMPLED_METRICS_HELP = (
     "Step metrics on the simulated samples: rise time 10-90 % of the reference, settling time in the "
@@ -175,7 +178,7 @@ def simulate(
     changes = dict(_parse_vary(text) for text in vary or [])
     if len(changes) != len(vary or []):
         raise typer.BadParameter("give each field once in --vary")
-    source = spec
+    source: Path | SpecText = spec
     if format is Format.html:
         from .review import spec_source
 
