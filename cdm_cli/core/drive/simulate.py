@@ -229,8 +229,8 @@ class _Mode:
     powers: np.ndarray | None = None  # _Carried's step S^j for j = 1.._BLOCK, stacked (built when first used)
     jumps: bool = False  # a guard reads y'' or y''', which jump at the samples with a delay
     step: np.ndarray | None = None  # e^{Z h}, for a long delay (built when first used)
-    onto: tuple[list[int], np.ndarray] | None = None  # sliding: the states that put z back on the surface,
-    # and the inverse of their columns
+    # sliding: the states that put z back on the surface, and the inverse of their columns
+    onto: tuple[list[int], np.ndarray] | None = None
 
 
 Modes = dict[ModeKey, _Mode]
