@@ -34,7 +34,7 @@ from .loop import MarginsOnlyLoop
 from .multi_output import Excursion, excursion, loop_parts
 from .stability_range import StabilityRange, stability_range
 
-Problem = tuple[Coefficients, Sequence[Coefficients], Coefficients, Sequence[Coefficients]]  # (ap, [bp_k], ac, [bc_k])
+Problem = tuple[Coefficients, Sequence[Coefficients], Coefficients, Sequence[Coefficients]]  # (ap, [bp], ac, [bc])
 _AFFINE = 1e-10  # relative to the size of the terms of P
 
 
