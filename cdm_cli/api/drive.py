@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from ..core.drive.sweep import SweepResult
     from ..core.drive.tune import TuneResult
     from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
-    from ..core.drive.vary import Variation
+    from ..core.drive.vary import Variation, VaryRow, VarySummary
     from ..spec import DesignSpec
 
 
@@ -1105,6 +1105,9 @@ def vary_plan(
     params: Any | None = None,
     samples: int | None = None,
     seed: int = 0,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
 ) -> VarySetup:
     """Check a ``cdm vary`` of a design spec and design its fixed controller; no row is computed.
 
@@ -1128,6 +1131,16 @@ def vary_plan(
     seed : int
         The Monte-Carlo seed (core.drive.vary.monte_carlo_changes: block b draws from
         SeedSequence(seed, spawn_key=(b,))).
+    sample_time : float, optional
+        Also run the sampled controller on each drive as built, as ``cdm design --sample-time``
+        checks it (JSON ``discrete.actual``): the Tustin controller `cdm export` writes, zero-order
+        hold, damping, torque lag, the measurement delay with its fraction of a sample and the
+        computation delay; its figures (``sampled_`` columns) count in the verdict.
+    method : {'tustin'}
+        The discretization of the sampled rows: Tustin, the form `cdm export` writes ('zoh' is refused).
+    computation_delay : int, optional
+        With `sample_time`: samples from the measurement to the command's application; default
+        the spec's ``sampling.computation_delay``, else 1.
 
     Returns
     -------
@@ -1160,14 +1173,48 @@ def vary_plan(
     nominal = _nominal_drive(loaded)
     _check_changes(nominal, changes)
     points, samples, seed = _vary_counts(nominal, changes, points, samples, seed)
+    sample_time = _vary_sampling(sample_time, method, computation_delay)
     result, _ = design_of(loaded)
     target = loaded.to_target()
     controller = SpeedController.from_gains(result.physical_gains)
     load_torque, output = loaded.disturbance.load_torque, target.output if target else "load"
     plan = VaryPlan(
-        nominal, controller, tuple(changes), load_torque, loaded.to_requirements(), output, points, samples, seed
+        nominal,
+        controller,
+        tuple(changes),
+        load_torque,
+        loaded.to_requirements(),
+        output,
+        points,
+        samples,
+        seed,
+        target=target,
+        torque_max=loaded.actuator.torque_max,
+        sampled=None if sample_time is None else _sampled_vary(loaded, result, sample_time, computation_delay),
     )
     return VarySetup(loaded, result, plan)
+
+
+def _vary_sampling(sample_time: Any, method: str, computation_delay: int | None) -> float | None:
+    """The sample time of vary's sampled rows, checked as design checks its own; Tustin only."""
+    sample_time = _sampling(sample_time, method)
+    if sample_time is not None and method != "tustin":
+        raise ArgumentError(
+            "{method} zoh: the sampled rows of vary run the Tustin controller `cdm export` writes on each "
+            "drive as built; give {method} tustin",
+            "method",
+        )
+    _check_computation_delay(sample_time, method, computation_delay)
+    return sample_time
+
+
+def _sampled_vary(loaded: DesignSpec, result: TwoMassDesign, sample_time: float, computation_delay: int | None) -> Any:
+    """core.drive.vary.SampledVary: the controller and computation delay of `sampled_as_built`."""
+    from ..core.drive.vary import SampledVary
+    from .sampled import sampled_controller, spec_computation_delay
+
+    controller = sampled_controller(result, sample_time, None, "clamp", None)
+    return SampledVary(controller, spec_computation_delay(loaded, computation_delay))
 
 
 def _vary_counts(nominal: Any, changes: list, points: Any, samples: Any, seed: Any) -> tuple[int, int | None, int]:
@@ -1211,6 +1258,9 @@ def vary_blocks(
     params: Any | None = None,
     samples: int | None = None,
     seed: int = 0,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Iterator[list]:
     """`vary` block by block, for runs too long to hold: checked when called, then one list of
@@ -1222,7 +1272,7 @@ def vary_blocks(
 
     Parameters
     ----------
-    spec, param, change, points, params, samples, seed
+    spec, param, change, points, params, samples, seed, sample_time, method, computation_delay
         As for `vary_plan`.
     progress : callable, optional
         Called as ``progress(done, total)``, counting rows over the whole run.
@@ -1248,7 +1298,18 @@ def vary_blocks(
     >>> [[row.met for row in block] for block in blocks]
     [[True, True, True]]
     """
-    setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
+    setup = vary_plan(
+        spec,
+        param,
+        change=change,
+        points=points,
+        params=params,
+        samples=samples,
+        seed=seed,
+        sample_time=sample_time,
+        method=method,
+        computation_delay=computation_delay,
+    )
     return _blocks(setup, progress)
 
 
@@ -1267,23 +1328,25 @@ class VaryReport:
 
     Attributes
     ----------
-    spec : DesignSpec
-        The validated spec.
-    design : TwoMassDesign
-        The controller, designed for the nominal plant and held fixed.
     setup : VarySetup
-        The plan of the run.
+        The plan of the run, with the spec and the fixed controller (``spec``, ``design``).
     rows : tuple of core.drive.vary.VaryRow
-        One per drive: its plant, the ideal and the as-built figures, the checks, met and failed.
+        One per drive: its plant, the ideal, the as-built (and sampled) figures, the checks, met and failed.
     summary : core.drive.vary.VarySummary
         Worst case per figure and loop, with the row that gives it; the share that meets the spec.
     """
 
-    spec: DesignSpec
-    design: TwoMassDesign
     setup: VarySetup
-    rows: tuple
-    summary: Any
+    rows: tuple[VaryRow, ...]
+    summary: VarySummary
+
+    @property
+    def spec(self) -> DesignSpec:
+        return self.setup.spec
+
+    @property
+    def design(self) -> TwoMassDesign:
+        return self.setup.design
 
     @property
     def parameter(self) -> str:
@@ -1320,7 +1383,7 @@ class VaryReport:
         return _json_data(
             {
                 **self.setup.meta(),
-                "rows": [vary_row_to_dict(r, names, normalized) for r in self.rows],
+                "rows": [vary_row_to_dict(r, names, normalized, self.setup.plan) for r in self.rows],
                 "summary": vary_summary_to_dict(self.summary, names),
                 "all_met": self.all_met,
             }
@@ -1341,6 +1404,9 @@ def vary(
     params: Any | None = None,
     samples: int | None = None,
     seed: int = 0,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> VaryReport:
     """Hold the nominal controller and vary the drive (``cdm vary``): a grid or Monte-Carlo.
@@ -1352,6 +1418,8 @@ def vary(
     param, change, points, params, samples, seed
         As for `vary_plan`: one field over `change`, or several by `params`, on a grid of `points`
         values each, or `samples` random drives from `seed`.
+    sample_time, method, computation_delay
+        As for `vary_plan`: also the sampled controller on each drive as built.
     progress : callable, optional
         Called as ``progress(done, total)`` as the rows are computed.
 
@@ -1384,13 +1452,24 @@ def vary(
     """
     from ..core.drive.vary import SummaryBuilder
 
-    setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
-    summary = SummaryBuilder()
-    rows: list = []
+    setup = vary_plan(
+        spec,
+        param,
+        change=change,
+        points=points,
+        params=params,
+        samples=samples,
+        seed=seed,
+        sample_time=sample_time,
+        method=method,
+        computation_delay=computation_delay,
+    )
+    summary = SummaryBuilder(setup.plan.sampled is not None)
+    rows: list[VaryRow] = []
     for block in _blocks(setup, progress):
         summary.add(block)
         rows.extend(block)
-    return VaryReport(setup.spec, setup.design, setup, tuple(rows), summary.result())
+    return VaryReport(setup, tuple(rows), summary.result())
 
 
 def _plain_row(row: dict[str, Any]) -> dict[str, Any]:
@@ -1418,9 +1497,10 @@ class VaryRun:
 
         self.setup = setup
         self._progress = progress
-        self._builder = SummaryBuilder()
-        self.points: dict[str, list] = {"ideal": [], "as_built": [], "change": []}
+        self._builder = SummaryBuilder(setup.plan.sampled is not None)
+        self.points: dict[str, list] = {"ideal": [], "as_built": [], "sampled": [], "change": []}
         self._keep_points = keep_points  # False: no picture, so no (Ms, PM) per row held
+        self._loops = ("ideal", "as_built", "sampled") if setup.plan.sampled is not None else ("ideal", "as_built")
         self.first_failures: list[str] = []  # the first five rows that fail, described
 
     def meta(self) -> dict[str, Any]:
@@ -1436,7 +1516,7 @@ class VaryRun:
         for block in _blocks(self.setup, self._progress):
             self._builder.add(block)
             for row in block:
-                for loop in ("ideal", "as_built") if self._keep_points else ():
+                for loop in self._loops if self._keep_points else ():
                     figures = getattr(row, loop)
                     self.points[loop].append((metric_value(figures, "ms"), metric_value(figures, "phase_margin_deg")))
                 if self._keep_points:
@@ -1444,7 +1524,7 @@ class VaryRun:
                 if not row.met and len(self.first_failures) < 5:
                     shown = ", ".join(f"{n} {signed_change(change_percent(c))} %" for n, c in zip(names, row.changes))
                     self.first_failures.append(f"{shown}: {'; '.join(row.failed)}")
-            yield [_plain_row(vary_row_to_dict(row, names, normalized)) for row in block]
+            yield [_plain_row(vary_row_to_dict(row, names, normalized, self.setup.plan)) for row in block]
 
     @property
     def summary(self) -> Any:

@@ -162,20 +162,9 @@ def sampled_as_built(
     output: str,
 ) -> tuple[SampledActual, tuple[Check, ...]]:
     """(SampledActual, requirement checks): the exported controller's sampled loop on the drive as built."""
-    from ..core.drive.assessment import requirement_checks
-    from ..core.drive.sampled_loop import sampled_actual
+    from ..core.drive.sampled_loop import sampled_actual, sampled_actual_checks
 
     delay = spec_computation_delay(loaded, computation_delay)
     controller = sampled_controller(design, sample_time, None, "clamp", None)
     actual = sampled_actual(loaded.to_drive(), controller, delay, float(loaded.disturbance.load_torque))
-    m, metrics = actual.margins, getattr(actual, output)
-    checks = requirement_checks(
-        requirements,
-        metrics.overshoot_pct if metrics else None,
-        metrics.settling_time_s if metrics else None,
-        m.phase_margin_deg if m else None,
-        m.gain_margin if m else None,
-        m.ms if m else None,
-        m.mt if m else None,
-    )
-    return actual, tuple(checks)
+    return actual, tuple(sampled_actual_checks(actual, requirements, output))

@@ -486,9 +486,13 @@ def parse_param(text: str) -> tuple[str, object]:
         "NAME=normal:SIGMA), reproducible from --seed. Every row gives the ideal plant's figures (ideal_) "
         "and the drive as built's (as_built_: damping, friction, torque lag, the delay exact in the "
         "margins): stability, phase and gain margin, Ms, Mt, load and drive step metrics and the "
-        "load-torque step; then a summary: the worst case of each figure and the row that gives it, and "
-        "the share of drives that meet the spec. Exits 1 when any ideal or as-built loop is unstable, "
-        "degenerate or fails a requirement. The older --param NAME --from -20% --to +20% still works. "
+        "load-torque step with its peak motor torque; with --sample-time the sampled controller's on each "
+        "drive as built too (sampled_). Each loop is checked against the spec's requirements, its target "
+        "(the rise time of target.output's speed, as cdm design checks it) and its torque limit (the linear "
+        "load step's peak motor torque below actuator.torque_max, so that its figures hold under the "
+        "limit); then a summary: the worst case of each figure and the row that gives it, and "
+        "the share of drives that meet the spec. Exits 1 when any ideal, as-built or sampled loop is unstable, "
+        "degenerate or fails a requirement, the target or the torque limit. The older --param NAME --from -20% --to +20% still works. "
         "With a loop spec (cdm solve/loop), --param names one of its parameters: the controller is held, "
         "and each row gives stability, margins, the step metrics of every output and the peak control "
         "effort; --stability-range adds the exact stable interval of the parameter. "
@@ -501,6 +505,7 @@ def parse_param(text: str) -> tuple[str, object]:
         "cdm vary specs/measured-drive.yaml --param Jl=-20%:+20% --param delay_s=0:+100% -f json",
         "cdm vary specs/measured-drive.yaml --param Jl=normal:10% --param torque_lag_s=-50%:+50% "
         "--samples 10000 --seed 7 -f csv -o mc.csv --plot mc.png",
+        "cdm vary specs/measured-drive.yaml --param Jl=-20%:+20% --sample-time 1e-4 --computation-delay 1",
         "cdm vary specs/acc-benchmark.yaml --param k --from -50% --to +100% --stability-range",
     ),
 )
@@ -547,6 +552,29 @@ def vary(
             "e.g. --plot vary.png."
         ),
     ] = None,
+    sample_time: Annotated[
+        float | None,
+        typer.Option(
+            "--sample-time",
+            callback=positive_time,
+            help="Also run the sampled controller (tustin, as cdm export writes it) on each drive as built, as "
+            "cdm design --sample-time checks discrete.actual: ZOH, damping, torque lag, the measurement delay "
+            "(fractions of a sample exact) and --computation-delay; its figures are the sampled_ columns and "
+            "count in the verdict, e.g. --sample-time 1e-4.",
+        ),
+    ] = None,
+    method: Annotated[
+        Method,
+        typer.Option("--method", help="Discretization of the sampled rows: tustin only, e.g. --method tustin."),
+    ] = Method.tustin,
+    computation_delay: Annotated[
+        int | None,
+        typer.Option(
+            "--computation-delay",
+            help="With --sample-time: samples from the measurement to the command's application (default: the "
+            "spec's sampling.computation_delay, else 1; 0 allowed), e.g. --computation-delay 0.",
+        ),
+    ] = None,
     stability: Annotated[
         bool,
         typer.Option(
@@ -567,7 +595,10 @@ def vary(
             "--from/--to go with one bare --param NAME; with --param NAME=LOW:HIGH give the range there"
         )
     source = read_once(spec)
+    sampling = {"sample_time": sample_time, "method": method.value, "computation_delay": computation_delay}
     if spec_kind_of(source) == "loop":
+        if sample_time is not None or computation_delay is not None:
+            raise typer.BadParameter("--sample-time and --computation-delay apply to a design spec's drive")
         if not legacy or samples is not None:
             raise typer.BadParameter("a loop spec varies one parameter: --param NAME --from LOW --to HIGH")
         if format is Format.html:
@@ -583,7 +614,7 @@ def vary(
     params = dict([(param[0], (low, high))] if legacy else [parse_param(p) for p in param])
     if len(params) != len(param):
         raise typer.BadParameter("give each --param once")
-    _vary_drive(source, params, points, samples, seed, format, output, plot)
+    _vary_drive(source, params, points, samples, seed, format, output, plot, sampling)
 
 
 def _vary_drive(
@@ -595,6 +626,7 @@ def _vary_drive(
     format: Format,
     output: Path | None,
     plot: Path | None,
+    sampling: dict,
 ) -> None:
     """`cdm vary` on a design spec: rows streamed to CSV and JSON, the summary after them."""
     from ..api.drive import VaryRun, vary_plan
@@ -604,7 +636,7 @@ def _vary_drive(
     check_picture(plot)
     html = format is Format.html
     text = spec_source(source) if html else None
-    setup = vary_plan(text or source, params=params, points=points, samples=samples, seed=seed)
+    setup = vary_plan(text or source, params=params, points=points, samples=samples, seed=seed, **sampling)
     total = setup.plan.rows
     progress = Progress(total, "varying", minimum=VARY_PROGRESS_FROM)
     run = VaryRun(setup, progress, keep_points=plot is not None or html)
@@ -648,7 +680,9 @@ def _vary_drive(
         failing = summary.rows - summary.met
         sys.stderr.write(
             f"cdm: {failing} of {summary.rows} varied drives fail (unstable: {summary.unstable_ideal} "
-            f"ideal, {summary.unstable_as_built} as built): "
+            f"ideal, {summary.unstable_as_built} as built"
+            + ("" if summary.unstable_sampled is None else f", {summary.unstable_sampled} sampled")
+            + "): "
             + " | ".join(run.first_failures)
             + (" | ..." if failing > len(run.first_failures) else "")
             + "\n"

@@ -512,7 +512,7 @@ def add_disturbance_to_variations(rows: list, values: list, normalized: bool) ->
 
 
 # -- cdm vary on a design spec: the ideal plant and the drive as built, row by row ----------------
-VARY_LOOPS = (("ideal", "ideal"), ("as_built", "as built"))
+VARY_LOOPS = (("ideal", "ideal"), ("as_built", "as built"), ("sampled", "sampled"))
 
 
 def vary_meta(setup) -> dict[str, Any]:
@@ -537,6 +537,17 @@ def vary_meta(setup) -> dict[str, Any]:
         "block_size": plan.block_size,
         "time_unit": "normalized" if setup.design.plant.normalized else "s",
         "requirements": {k: v for k, v in vars(plan.requirements).items() if v is not None},
+        "target": None
+        if plan.target is None
+        else {"rise_time_s": plan.target.rise_time_s, "output": plan.target.output},
+        "torque_max": plan.torque_max,
+        "sampled": None
+        if plan.sampled is None
+        else {
+            "controller": "tustin (as cdm export writes it)",
+            "sample_time_s": plan.sampled.controller.sample_time_s,
+            "computation_delay_samples": plan.sampled.computation_delay,
+        },
     }
 
 
@@ -568,9 +579,50 @@ def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
     return out
 
 
-def vary_row_to_dict(row, names, normalized: bool, nominal=None) -> dict[str, Any]:
+def _sampled_figures_to_dict(actual, normalized: bool) -> dict[str, Any]:
+    """The `sampled_` columns of a row: the columns of `_figures_to_dict` for the sampled loop
+    (core.drive.sampled_loop.SampledActual; all null when not computed), and the delay margin in samples."""
+    out = {key: None for key in _figures_to_dict("sampled", None, normalized)}
+    out["sampled_delay_margin_samples"] = None
+    if actual is None:
+        return out
+    speed = "" if normalized else "_rad_s"
+    m = actual.margins
+    out["sampled_stable"] = actual.stable
+    if actual.stable and m is not None:
+        for k in ("phase_margin_deg", "gain_margin", "ms", "mt"):
+            out[f"sampled_{k}"] = json_number(getattr(m, k))
+        out["sampled_delay_margin_s"] = json_number(actual.delay_margin_s)
+        out["sampled_delay_margin_samples"] = json_number(actual.delay_margin_samples)
+    for o in ("load", "drive"):
+        steps = getattr(actual, o)
+        if steps is not None:
+            for k in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+                out[f"sampled_{o}_{k}"] = json_number(getattr(steps, k))
+    if actual.disturbance is not None:
+        out[f"sampled_load_step_peak{speed}"] = json_number(actual.disturbance["load"].peak_deviation)
+        out["sampled_load_step_recovery_time_s"] = json_number(actual.disturbance["load"].recovery_time_s)
+        out[f"sampled_load_step_drive_peak{speed}"] = json_number(actual.disturbance["drive"].peak_deviation)
+    return out
+
+
+def _check_columns(prefix: str, checks, plan) -> dict[str, Any]:
+    """`prefix_target_met` and `prefix_torque_within_limit` where the plan has a target and a torque
+    limit (null where the loop was not computed)."""
+    found = {c.name: c.met for c in checks}
+    out: dict[str, Any] = {}
+    if plan.target is not None:
+        out[f"{prefix}_target_met"] = found.get("target_rise_time_s")
+    if plan.torque_max is not None:
+        out[f"{prefix}_torque_within_limit"] = found.get("torque_max")
+    return out
+
+
+def vary_row_to_dict(row, names, normalized: bool, plan=None) -> dict[str, Any]:
     """One row of `cdm vary` (core.drive.vary.VaryRow) as flat columns: the changes, the drive, the ideal
-    plant's figures (`ideal_`), the drive as built's (`as_built_`), met and failed."""
+    plant's figures (`ideal_`), the drive as built's (`as_built_`), with a sample time the sampled
+    controller's on the drive as built (`sampled_`), each loop's peak motor torque of the load step
+    and, given the plan (core.drive.vary.VaryPlan), the target and torque-limit verdicts; met and failed."""
     out: dict[str, Any] = {"index": row.index}
     for name, change in zip(names, row.changes):
         out[f"{name}_change_pct"] = change_percent(change)
@@ -579,8 +631,19 @@ def vary_row_to_dict(row, names, normalized: bool, nominal=None) -> dict[str, An
     for field in fields:
         out[field] = None if plant is None else getattr(plant, field)
     out["q"] = None if plant is None else plant.Jm / (plant.Jm + plant.Jl)
-    out.update(_figures_to_dict("ideal", row.ideal, normalized))
-    out.update(_figures_to_dict("as_built", row.as_built, normalized))
+    torque = "load_step_torque_peak" + ("" if normalized else "_nm")
+    for prefix, figures, checks in (
+        ("ideal", row.ideal, row.ideal_checks),
+        ("as_built", row.as_built, row.as_built_checks),
+    ):
+        out.update(_figures_to_dict(prefix, figures, normalized))
+        out[f"{prefix}_{torque}"] = None if figures is None else json_number(figures.load_step_torque_peak)
+        if plan is not None:
+            out.update(_check_columns(prefix, checks, plan))
+    if plan is not None and plan.sampled is not None:
+        out.update(_sampled_figures_to_dict(row.sampled, normalized))
+        out[f"sampled_{torque}"] = None if row.sampled is None else json_number(row.sampled.load_step_torque_peak)
+        out.update(_check_columns("sampled", row.sampled_checks, plan))
     out["met"] = row.met
     out["failed"] = "; ".join(row.failed)
     return out
@@ -594,6 +657,8 @@ def vary_summary_to_dict(summary, names) -> dict[str, Any]:
         "share_met": summary.share_met,
         "unstable_ideal": summary.unstable_ideal,
         "unstable_as_built": summary.unstable_as_built,
+        "unstable_sampled": summary.unstable_sampled,
+        "sampled_not_computed": summary.sampled_refused,
         "invalid": summary.invalid,
         "worst": [
             {
@@ -634,19 +699,23 @@ def vary_row_tables(meta: dict[str, Any], rows: list[dict[str, Any]], total: int
         + (", times normalized" if normalized else ""),
         title_justify="left",
     )
+    loops = [(key, label) for key, label in VARY_LOOPS if key != "sampled" or meta.get("sampled")]
+    columns = [("PM deg", "phase_margin_deg"), ("Ms", "ms"), ("OS %", "load_overshoot_pct")]
+    columns.append(("load step", f"load_step_peak{speed}"))
+    if meta.get("torque_max") is not None:  # where the limit would bite on the linear load step
+        columns.append(
+            ("T peak" + ("" if normalized else " N m"), "load_step_torque_peak" + ("" if normalized else "_nm"))
+        )
     for name in names:
         table.add_column(f"{name} %", justify="right")
-    for label in ("PM deg", "Ms", "OS %", "load step"):  # the keys below, in this order
-        table.add_column(f"{label} ideal", justify="right")
-        table.add_column(f"{label} as built", justify="right")
+    for label, _ in columns:
+        for _, loop_label in loops:
+            table.add_column(f"{label} {loop_label}", justify="right")
     table.add_column("met")
     for row in rows[:30]:
         cells = [signed_change(row[f"{n}_change_pct"]) for n in names]
-        for key in ("phase_margin_deg", "ms", "load_overshoot_pct", f"load_step_peak{speed}"):
-            cells += [
-                _short(row[f"ideal_{key}"], row["ideal_stable"]),
-                _short(row[f"as_built_{key}"], row["as_built_stable"]),
-            ]
+        for _, key in columns:
+            cells += [_short(row[f"{loop}_{key}"], row[f"{loop}_stable"]) for loop, _ in loops]
         cells.append("yes" if row["met"] else "no: " + row["failed"])
         table.add_row(*cells)
     out: list = [table]
@@ -667,7 +736,9 @@ def vary_summary_tables(summary: dict[str, Any], normalized: bool) -> list:
     from rich.text import Text
 
     table = Table(title="worst case over the stable rows (row index)", title_justify="left")
-    for column in ("figure", "ideal", "as built"):
+    sampled = summary.get("unstable_sampled") is not None
+    loops = [(key, label) for key, label in VARY_LOOPS if key != "sampled" or sampled]
+    for column in ["figure"] + [label for _, label in loops]:
         table.add_column(column, justify="left" if column == "figure" else "right")
     worst = {(w["loop"], w["metric"]): w for w in summary["worst"]}
     unit = "" if normalized else " s"
@@ -676,16 +747,19 @@ def vary_summary_tables(summary: dict[str, Any], normalized: bool) -> list:
         "gain_margin": "gain margin (least)",
         "ms": "Ms (largest)",
         "mt": "Mt (largest)",
+        "delay_margin_s": "delay margin" + unit + " (least)",
         "load_overshoot_pct": "load overshoot, %",
         "load_rise_time_s": "load rise 10-90 %" + unit,
         "load_settling_time_s": "load settling 2 %" + unit,
         "drive_overshoot_pct": "drive overshoot, %",
+        "drive_rise_time_s": "drive rise 10-90 %" + unit,
         "load_step_peak": "load-step peak" + ("" if normalized else ", rad/s"),
         "load_step_recovery_time_s": "load-step recovery 2 %" + unit,
+        "load_step_torque_peak": "load-step motor torque peak" + ("" if normalized else ", N m"),
     }
     for metric, label in labels.items():
         cells = []
-        for loop in ("ideal", "as_built"):
+        for loop, _ in loops:
             w = worst[(loop, metric)]
             cells.append("-" if w["value"] is None else f"{w['value']:.4g} ({w['index']})")
         table.add_row(label, *cells)
@@ -693,7 +767,10 @@ def vary_summary_tables(summary: dict[str, Any], normalized: bool) -> list:
         f"{summary['met']} of {summary['rows']} drives ({share_percent(summary['met'], summary['rows'])}) "
         "meet the spec; "
         f"unstable: {summary['unstable_ideal']} ideal, {summary['unstable_as_built']} as built"
+        + (f", {summary['unstable_sampled']} sampled" if sampled else "")
     )
+    if summary.get("sampled_not_computed"):
+        share += f"; {summary['sampled_not_computed']} sampled loops not computed"
     if summary["invalid"]:
         share += f"; {summary['invalid']} changes make no drive"
     return [table, Text(share)]

@@ -297,6 +297,16 @@ def reference_responses(
     )
 
 
+def _load_step_trace(plant: DrivePlant, controller: SpeedController, load_torque: float, step: float | None) -> Trace:
+    """The simulated load step (r = 0, load_torque at t = 0) until both speeds have settled."""
+
+    def signal(tr: Trace) -> tuple[np.ndarray, float, float]:
+        both = np.column_stack((tr.load_speed, tr.motor_speed))
+        return both, 0.0, max(float(np.max(np.abs(both))), 1e-300)
+
+    return simulate_until_settled(plant, controller, Scenario(reference=0.0, load_torque=load_torque), signal, step)
+
+
 def disturbance_responses(
     plant: DrivePlant, controller: SpeedController, load_torque: float, step: float | None = None
 ) -> dict[str, DisturbanceMetrics]:
@@ -310,15 +320,23 @@ def disturbance_responses(
             for k in ("load", "drive")
         }
 
-    def signal(tr: Trace) -> tuple[np.ndarray, float, float]:
-        both = np.column_stack((tr.load_speed, tr.motor_speed))
-        return both, 0.0, max(float(np.max(np.abs(both))), 1e-300)
-
-    trace = simulate_until_settled(plant, controller, Scenario(reference=0.0, load_torque=load_torque), signal, step)
+    trace = _load_step_trace(plant, controller, load_torque, step)
     return {
         "load": sampled_disturbance_metrics(trace.t, trace.load_speed),
         "drive": sampled_disturbance_metrics(trace.t, trace.motor_speed),
     }
+
+
+def load_step_torque_peak(
+    plant: DrivePlant, controller: SpeedController, load_torque: float, step: float | None = None
+) -> float:
+    """max |motor torque| of the linear loop after a step load_torque on the load at t = 0, r = 0:
+    the simulated samples (core.drive.simulate; exact samples without a delay) until the speeds
+    have settled, the peak by the parabola through the largest sample and its neighbours."""
+
+    trace = _load_step_trace(plant, controller, load_torque, step)
+    peak, _ = _parabola_peak(*_rows_of(trace.t, np.abs(trace.motor_torque)))
+    return float(peak[0])
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,9 @@ from .as_built_loop import ClosedLoop, SpeedController, closed_loop, delayed_mar
 from .as_built_response import (
     ActualAssessment,
     DisturbanceMetrics,
+    _parabola_peak,
     disturbance_responses,
+    load_step_torque_peak,
     normalize,
     reference_responses,
     response_horizon,
@@ -442,13 +444,14 @@ def _horizons(
     return [h if h is not None else response_horizon(p, c) for h, p, c in zip(out, plants, controllers)]
 
 
-def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float):
-    """(Phi, constant input per column, g0, g1) of core.drive.simulate's linear mode on the step h."""
+def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float) -> tuple[np.ndarray, ...]:
+    """(Phi, constant input per column, g0, g1, c_v, d_v) of core.drive.simulate's linear mode on the step h;
+    the motor torque is v = c_v x + d_v y (y the measured speed; no reference path on the load step)."""
     feedback = plant.delay_s == 0
-    A, Bz, By, _ = _model(plant, controller, 0, False)
+    A, Bz, By, (cv, _, dv_y) = _model(plant, controller, 0, False)
     matrix = _discretize(A, Bz, By, h, feedback)
     n = A.shape[0]
-    return matrix[:, :n], matrix[:, n : n + 2], matrix[:, n + 3], matrix[:, n + 4]
+    return matrix[:, :n], matrix[:, n : n + 2], matrix[:, n + 3], matrix[:, n + 4], cv, np.array(dv_y)
 
 
 @dataclass(frozen=True)
@@ -459,6 +462,7 @@ class _Figures:
     h: float
     reference: dict
     disturbance: dict
+    torque_peak: float  # max |motor torque| after the load step, normalized units
 
 
 def linear_figures(
@@ -489,8 +493,8 @@ def linear_figures(
                 stop += 1
             part = items[start:stop]
             matrices = [_step_matrices(plants[k], controllers[k], h) for k, h, _ in part]
-            samples = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
-            for (k, _, _), figures in zip(part, _sampled_figures(samples, part, delay)):
+            samples, torque = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
+            for (k, _, _), figures in zip(part, _sampled_figures(samples, torque, part, delay)):
                 out[k] = figures
             start = stop
     return out
@@ -516,16 +520,32 @@ def _augmented(matrices: list, delay: int) -> np.ndarray:
     return a
 
 
-def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) -> np.ndarray:
+def _torque_rows(matrices: list, delay: int, size: int) -> np.ndarray:
+    """The motor torque v = c_v x + d_v y as a row on z of `_augmented` per row (rows, size):
+    y is w_m(j - delay), the first delayed sample, or w_m itself without a delay."""
+    n = matrices[0][0].shape[0]
+    rows = np.zeros((len(matrices), size))
+    rows[:, :n] = [m[4] for m in matrices]
+    rows[:, n if delay else 0] += [m[5] for m in matrices]
+    return rows
+
+
+def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) -> tuple[np.ndarray, np.ndarray]:
     """Samples ((reference step, load step), (w_m, w_l), rows, steps + 1) of the recursion of
-    `_augmented` from rest (without a delay the load step only, the reference step left 0), _POWER_STEPS steps per product: the outputs of steps j + 1 .. j + B are
-    (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l) and z_(j+B) = A^B z_j, so that the same samples as
-    step by step (to rounding) come from few products."""
+    `_augmented` from rest (without a delay the load step only, the reference step left 0), and the
+    motor torque (rows, steps + 1) of the load step; _POWER_STEPS steps per product: the outputs of
+    steps j + 1 .. j + B are (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l; the torque row of
+    `_torque_rows` for the load step only) and z_(j+B) = A^B z_j, so that the same samples as step by
+    step (to rounding) come from few products."""
     a = _augmented(matrices, delay)
     rows, size = a.shape[0], a.shape[1]
     powers = [a[:, :2, :]]
     for _ in range(_POWER_STEPS - 1):
         powers.append(powers[-1] @ a)
+    torque_powers = [(_torque_rows(matrices, delay, size)[:, None, :] @ a)]
+    for _ in range(_POWER_STEPS - 1):
+        torque_powers.append(torque_powers[-1] @ a)
+    torque_outputs = np.ascontiguousarray(np.concatenate(torque_powers, axis=1).transpose(0, 2, 1))
     # per row: z^T (2 columns, size) times outputs^T (size, (step, output)) is the cheaper product
     outputs = np.ascontiguousarray(np.concatenate(powers, axis=1).transpose(0, 2, 1))
     jump = np.ascontiguousarray(a.transpose(0, 2, 1))  # (A^T)^B z^T = (A^B z)^T
@@ -537,15 +557,18 @@ def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) 
     z = z if delay else z[:, 1:]  # without a delay the reference step is exact (_exact_references)
     blocks = -(-steps // _POWER_STEPS)
     samples = np.zeros((2, 2, rows, blocks * _POWER_STEPS + 1))
+    torque = np.zeros((rows, blocks * _POWER_STEPS + 1))  # v(0) = 0: at rest, and no reference
     for b in range(blocks):
         block = (z @ outputs).reshape(rows, z.shape[1], _POWER_STEPS, 2)
         samples[2 - z.shape[1] :, :, :, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = block.transpose(1, 3, 0, 2)
+        torque[:, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = (z[:, -1:] @ torque_outputs)[:, 0]
         z = z @ jump
-    return samples
+    return samples, torque
 
 
-def _sampled_figures(samples: np.ndarray, items: list, delay: int) -> list[_Figures | None]:
-    """The figures of each row of `_run`'s samples (row r: items[r] = (k, h, steps)), None where the
+def _sampled_figures(samples: np.ndarray, torque: np.ndarray, items: list, delay: int) -> list[_Figures | None]:
+    """The figures of each row of `_run`'s samples and load-step torque (row r: items[r] = (k, h, steps));
+    the torque peak as the deviation peaks (the parabola through the largest |v| sample); None where the
     traces have not settled (core.drive.as_built_response.simulate_until_settled's test on each run;
     without a delay the load step's only: the reference step is exact there, and not simulated)."""
     h = np.array([item[1] for item in items])
@@ -563,11 +586,13 @@ def _sampled_figures(samples: np.ndarray, items: list, delay: int) -> list[_Figu
     scale = np.maximum(np.max(np.where(valid, np.maximum(np.abs(load), np.abs(motor)), 0.0), axis=1), 1e-300)
     settled &= settled_rows(t, (load, motor), 0.0, scale, ends)
     disturbance = (sampled_disturbance_metrics_rows(t, load, ends), sampled_disturbance_metrics_rows(t, motor, ends))
+    torque_peaks = _parabola_peak(t, np.abs(torque[:, :width]), ends)[0]
     return [
         _Figures(
             float(h[r]),
             {"load": reference[0][r], "drive": reference[1][r]},
             {"load": disturbance[0][r], "drive": disturbance[1][r]},
+            float(torque_peaks[r]),
         )
         if settled[r]
         else None
@@ -581,10 +606,13 @@ class AsBuiltRow:
 
     actual: margins (delay exact) and the reference-step metrics, as assess_actual;
     disturbance: {load, drive} DisturbanceMetrics of the load-torque step (None when unstable
-    or not simulated: an I-PD with a delay)."""
+    or not simulated: an I-PD with a delay);
+    load_step_torque_peak: max |motor torque| of that linear load step, N m (model units for a
+    normalized plant), where the torque limit would first bite (None where disturbance is)."""
 
     actual: ActualAssessment
     disturbance: dict | None
+    load_step_torque_peak: float | None = None
 
 
 def _physical_disturbance(metrics: dict, wa: float) -> dict:
@@ -627,11 +655,14 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, 
         if figures is None:
             reference, method, h = reference_responses(p, c)
             disturbance = disturbance_responses(p, c, load_torque / s.torque)
+            torque = load_step_torque_peak(p, c, load_torque / s.torque)
         elif plants[k].delay_s == 0:
             reference, method, h, disturbance = exact[j], "exact", None, figures.disturbance
+            torque = figures.torque_peak
         else:
             reference, method, h, disturbance = figures.reference, "fixed step", figures.h, figures.disturbance
-        responses[k] = (reference, method, h, disturbance)
+            torque = figures.torque_peak
+        responses[k] = (reference, method, h, disturbance, torque * s.torque)
     out = []
     for k, (plant, (_, _, s)) in enumerate(zip(plants, scaled)):
         wa = s.omega_a
@@ -640,10 +671,10 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, 
             method = "exact" if plant.delay_s == 0 else "fixed step"
             out.append(AsBuiltRow(ActualAssessment(plant, physical, None, None, method, None), None))
             continue
-        reference, method, h, disturbance = responses[k]
+        reference, method, h, disturbance, torque = responses[k]
         steps = {key: None if m is None else m.scaled(1.0 / wa) for key, m in reference.items()}
         actual = ActualAssessment(plant, physical, steps["load"], steps["drive"], method, None if h is None else h / wa)
-        out.append(AsBuiltRow(actual, _physical_disturbance(disturbance, wa)))
+        out.append(AsBuiltRow(actual, _physical_disturbance(disturbance, wa), torque))
     if progress:
         progress(len(plants), len(plants))
     return out

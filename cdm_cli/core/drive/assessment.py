@@ -176,11 +176,27 @@ def time_unit(plant: TwoMassPlant) -> str:
     return "(normalized time)" if plant.normalized else "s"
 
 
+def target_rise_check(target: Target, metrics: StepMetrics | None) -> Check:
+    """The target on one loop: the 10-90 % rise time of target.output's speed (metrics) at most
+    target.rise_time_s; a loop without step metrics (unstable, not simulated) misses it."""
+    achieved = None if metrics is None else metrics.rise_time_s
+    met = achieved is not None and achieved <= target.rise_time_s
+    return Check("target_rise_time_s", target.rise_time_s, achieved, bool(met))
+
+
+def torque_limit_check(torque_max: float, load_step_torque_peak: float | None) -> Check:
+    """The motor torque limit on one loop's linear load step: its peak |motor torque| below
+    torque_max, so that the load-step figures hold under the limit (they settle at |T_L|, so this
+    includes design's |T_L| < torque_max); a loop without a load step (unstable) misses it."""
+    peak = load_step_torque_peak
+    return Check("torque_max", torque_max, peak, bool(peak is not None and peak < torque_max))
+
+
 def _target_check(
     target: Target, metrics: StepMetrics | None, design: TwoMassDesign, reachable: Reachable | None
 ) -> TargetCheck:
-    achieved = None if metrics is None else metrics.rise_time_s
-    met = achieved is not None and achieved <= target.rise_time_s
+    check = target_rise_check(target, metrics)
+    achieved, met = check.value, check.met
     u = time_unit(design.plant)
     if achieved is None:
         note = "the closed loop is unstable: no rise time"

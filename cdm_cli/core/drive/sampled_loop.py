@@ -42,6 +42,7 @@ from .sampled_simulation import drive_state_space, linear_loop_matrix, sampled_p
 
 if TYPE_CHECKING:
     from .as_built_response import DisturbanceMetrics
+    from .assessment import Check, Requirements
 
 _CHECK = 1e-6  # relative agreement of L in w and in z at each crossing and peak
 _MAX_SAMPLES = 400_000
@@ -63,6 +64,7 @@ class SampledActual:
     disturbance: dict[str, DisturbanceMetrics] | None  # {"load", "drive"}: after the load-torque step
     load_torque: float
     warnings: tuple[str, ...] = ()
+    load_step_torque_peak: float | None = None  # max |motor torque| of the load step, N m (exact at the samples)
 
     @property
     def delay_margin_samples(self) -> float | None:
@@ -236,4 +238,23 @@ def sampled_actual(
         disturbance,
         load_torque,
         tuple(warnings),
+        # the held command moves the lag's output monotonically within a sample: its peak is at one
+        float(np.max(np.abs(load.motor_torque))),
+    )
+
+
+def sampled_actual_checks(actual: SampledActual, requirements: Requirements, output: str) -> list[Check]:
+    """The requirements on the sampled loop: overshoot and settling of `output`, the margins; an unstable
+    loop (no margins or metrics) misses each."""
+    from .assessment import requirement_checks
+
+    m, metrics = actual.margins, getattr(actual, output)
+    return requirement_checks(
+        requirements,
+        metrics.overshoot_pct if metrics else None,
+        metrics.settling_time_s if metrics else None,
+        m.phase_margin_deg if m else None,
+        m.gain_margin if m else None,
+        m.ms if m else None,
+        m.mt if m else None,
     )

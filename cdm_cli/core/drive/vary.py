@@ -20,11 +20,17 @@ from typing import Any
 
 import numpy as np
 
+from ...errors import InfeasibleDesign
 from ..numerics.margins import loop_margins_rows
 from ..poly.polybatch import stack_high_first
 from ..response import StepMetrics, step_metrics_rows, step_samples
 from .as_built import DrivePlant
 from .as_built_loop import SpeedController
+from .as_built_response import ActualAssessment
+from .as_built_rows import AsBuiltRow
+from .assessment import Check, Target
+from .sampled_controller import SampledController
+from .sampled_loop import SampledActual
 from .twomass import TwoMassDesign, TwoMassPlant
 
 
@@ -109,7 +115,7 @@ def variation_checks(variation: Variation, requirements, output: str = "load", t
     """The spec's requirements on one variation (overshoot and settling of `output`), its target
     (assessment.Target: the rise time of its output, check `target_rise_time_s`), and whether
     the varied loop is degenerate (phase margin < 1 deg, Ms or Mt > 100)."""
-    from .assessment import Check, is_degenerate, requirement_checks
+    from .assessment import is_degenerate, requirement_checks, target_rise_check
 
     metrics = variation.load if output == "load" else variation.drive
     checks = requirement_checks(
@@ -123,10 +129,7 @@ def variation_checks(variation: Variation, requirements, output: str = "load", t
     )
     if target is not None:
         timed = variation.load if target.output == "load" else variation.drive
-        rise = None if timed is None else timed.rise_time_s
-        checks = list(checks) + [
-            Check("target_rise_time_s", target.rise_time_s, rise, rise is not None and rise <= target.rise_time_s)
-        ]
+        checks = list(checks) + [target_rise_check(target, timed)]
     degenerate = variation.stable and is_degenerate(variation.phase_margin_deg, variation.ms, variation.mt)
     return checks, degenerate
 
@@ -204,9 +207,19 @@ class NominalDrive:
 
 
 @dataclass(frozen=True)
+class SampledVary:
+    """The sampled controller each row also runs on its drive as built (core.drive.sampled_loop):
+    the Tustin controller `cdm export` writes (linear, no limit) and the computation delay in samples."""
+
+    controller: SampledController
+    computation_delay: int
+
+
+@dataclass(frozen=True)
 class VaryPlan:
     """Everything a block of rows depends on: the nominal drive, the fixed controller, the changes,
-    grid (points per parameter) or Monte-Carlo (samples, seed), the load torque and the requirements."""
+    grid (points per parameter) or Monte-Carlo (samples, seed), the load torque, the requirements,
+    the spec's target (assessment.Target) and torque limit (N m), and the sampled controller."""
 
     nominal: NominalDrive
     controller: SpeedController
@@ -218,6 +231,9 @@ class VaryPlan:
     samples: int | None = None  # Monte-Carlo: number of samples
     seed: int = 0
     block_rows: int = MONTE_CARLO_BLOCK  # rows per block (the seeding of a block depends on it)
+    target: Target | None = None
+    torque_max: float | None = None
+    sampled: SampledVary | None = None
 
     @property
     def rows(self) -> int:
@@ -269,31 +285,71 @@ def grid_changes(plan: VaryPlan, block: int) -> np.ndarray:
 @dataclass(frozen=True)
 class VaryRow:
     """One varied drive: the ideal plant (9) of its mechanics and the drive as built, both under the
-    nominal controller; requirement checks (assessment.Check) on each; met: both loops stable, not
-    degenerate and every requirement met; failed: why not, each entry prefixed `ideal` or `as built`."""
+    nominal controller, and with a sample time the sampled controller on the drive as built; checks
+    (assessment.Check: the requirements, the target, the torque limit) on each; met: every loop
+    stable, not degenerate and every check met; failed: why not, each entry prefixed `ideal`,
+    `as built` or `sampled`."""
 
     index: int
-    changes: tuple  # relative change per parameter, in the plan's order
+    changes: tuple[float, ...]  # relative change per parameter, in the plan's order
     plant: DrivePlant | None  # None: the changes make no drive (invalid)
-    ideal: Any | None  # asbuilt_rows.AsBuiltRow of the plant without losses, lag and delay
-    as_built: Any | None  # asbuilt_rows.AsBuiltRow of the plant as built
-    ideal_checks: tuple
-    as_built_checks: tuple
+    ideal: AsBuiltRow | None  # of the plant without losses, lag and delay
+    as_built: AsBuiltRow | None  # of the plant as built
+    ideal_checks: tuple[Check, ...]
+    as_built_checks: tuple[Check, ...]
     met: bool
-    failed: tuple
+    failed: tuple[str, ...]
     invalid: str | None = None
+    sampled: SampledActual | None = None  # with a sample time: the sampled loop on the drive as built
+    sampled_checks: tuple[Check, ...] = ()
+    sampled_refused: str | None = None  # why the sampled loop's figures were not computed
 
 
-def _checks(row, requirements, output: str) -> tuple[tuple, list[str]]:
-    from .assessment import is_degenerate, loop_requirement_checks
+def _checks(row: AsBuiltRow, plan: VaryPlan) -> tuple[tuple[Check, ...], list[str]]:
+    """The checks of one continuous loop of a row (requirements, target, torque limit), and its failures."""
+    from .assessment import is_degenerate, loop_requirement_checks, target_rise_check, torque_limit_check
 
     actual = row.actual
-    checks = tuple(loop_requirement_checks(requirements, getattr(actual, output), actual.margins))
+    checks = loop_requirement_checks(plan.requirements, getattr(actual, plan.output), actual.margins)
+    if plan.target is not None:
+        checks.append(target_rise_check(plan.target, getattr(actual, plan.target.output)))
+    if plan.torque_max is not None:
+        checks.append(torque_limit_check(plan.torque_max, row.load_step_torque_peak))
     if not actual.margins.stable:
-        return checks, ["unstable"]
+        return tuple(checks), ["unstable"]
     m = actual.margins
     degenerate = is_degenerate(m.phase_margin_deg, m.ms, m.mt)
-    return checks, [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
+    return tuple(checks), [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
+
+
+def _sampled_checks(sampled: SampledActual, plan: VaryPlan) -> tuple[tuple[Check, ...], list[str]]:
+    """The checks of the sampled loop of a row (as `cdm design --sample-time` checks discrete.actual, and
+    the target and the torque limit as on the continuous loops), and its failures."""
+    from .assessment import is_degenerate, target_rise_check, torque_limit_check
+    from .sampled_loop import sampled_actual_checks
+
+    checks = sampled_actual_checks(sampled, plan.requirements, plan.output)
+    if plan.target is not None:
+        checks.append(target_rise_check(plan.target, getattr(sampled, plan.target.output)))
+    if plan.torque_max is not None:
+        checks.append(torque_limit_check(plan.torque_max, sampled.load_step_torque_peak))
+    m = sampled.margins
+    if not sampled.stable or m is None:
+        return tuple(checks), ["unstable"]
+    degenerate = is_degenerate(m.phase_margin_deg, m.ms, m.mt)
+    return tuple(checks), [c.name for c in checks if not c.met] + (["degenerate"] if degenerate else [])
+
+
+def _sampled_row(plant: DrivePlant, plan: VaryPlan) -> tuple[SampledActual | None, str | None]:
+    """The sampled loop on one drive as built, or None and why it is refused (too many samples of delay,
+    or numbers that leave floating point: core.drive.sampled_loop)."""
+    from .sampled_loop import sampled_actual
+
+    assert plan.sampled is not None
+    try:
+        return sampled_actual(plant, plan.sampled.controller, plan.sampled.computation_delay, plan.load_torque), None
+    except InfeasibleDesign as why:
+        return None, str(why)
 
 
 def vary_block(plan: VaryPlan, block: int, progress: Callable[[int, int], None] | None = None) -> list[VaryRow]:
@@ -342,59 +398,95 @@ def vary_block(plan: VaryPlan, block: int, progress: Callable[[int, int], None] 
             )
             continue
         i, a = results[k]
-        ideal_checks, ideal_failed = _checks(i, plan.requirements, plan.output)
-        real_checks, real_failed = _checks(a, plan.requirements, plan.output)
-        failed = tuple(f"ideal {f}" for f in ideal_failed) + tuple(f"as built {f}" for f in real_failed)
+        ideal_checks, ideal_failed = _checks(i, plan)
+        real_checks, real_failed = _checks(a, plan)
+        failed = [f"ideal {f}" for f in ideal_failed] + [f"as built {f}" for f in real_failed]
+        sampled, sampled_checks, refused = None, (), None
+        if plan.sampled is not None:
+            plant = plants[k]
+            assert plant is not None
+            sampled, refused = _sampled_row(plant, plan)
+            if sampled is None:
+                failed.append(f"sampled not computed: {refused}")
+            else:
+                sampled_checks, sampled_failed = _sampled_checks(sampled, plan)
+                failed += [f"sampled {f}" for f in sampled_failed]
         out.append(
             VaryRow(
-                first + k, tuple(float(c) for c in row), plants[k], i, a, ideal_checks, real_checks, not failed, failed
+                first + k,
+                tuple(float(c) for c in row),
+                plants[k],
+                i,
+                a,
+                ideal_checks,
+                real_checks,
+                not failed,
+                tuple(failed),
+                None,
+                sampled,
+                sampled_checks,
+                refused,
             )
         )
     return out
 
 
 # -- the summary: worst cases and the share that meets the requirements ------------------------
-# (metric, which loop, larger is worse): read from a VaryRow by `metric_value`
+# (metric, larger is worse): read from a loop of a VaryRow by `metric_value`
 SUMMARY_METRICS = (
     ("phase_margin_deg", False),
     ("gain_margin", False),
     ("ms", True),
     ("mt", True),
+    ("delay_margin_s", False),
     ("load_overshoot_pct", True),
     ("load_rise_time_s", True),
     ("load_settling_time_s", True),
     ("drive_overshoot_pct", True),
+    ("drive_rise_time_s", True),
     ("load_step_peak", True),
     ("load_step_recovery_time_s", True),
+    ("load_step_torque_peak", True),
 )
+LOOPS = ("ideal", "as_built", "sampled")  # the loops of a row, as VaryRow names them
 
 
-def metric_value(figures, metric: str) -> float | None:
-    """One figure of an AsBuiltRow by its summary name; None where it does not exist."""
+def metric_value(figures: AsBuiltRow | SampledActual | None, metric: str) -> float | None:
+    """One figure of a loop of a row (AsBuiltRow, or SampledActual of the sampled loop) by its summary
+    name; None where it does not exist."""
     if figures is None:
         return None
-    actual = figures.actual
-    m = actual.margins
-    if metric in ("phase_margin_deg", "gain_margin", "ms", "mt"):
-        if not m.stable:
+    steps: SampledActual | ActualAssessment
+    if isinstance(figures, SampledActual):
+        stable, m, steps, delay_margin = figures.stable, figures.margins, figures, figures.delay_margin_s
+    else:
+        m, steps = figures.actual.margins, figures.actual
+        stable, delay_margin = m.stable, m.delay_margin
+    disturbance, torque = figures.disturbance, figures.load_step_torque_peak
+    if metric in ("phase_margin_deg", "gain_margin", "ms", "mt", "delay_margin_s"):
+        if not stable or m is None:
             return None
+        if metric == "delay_margin_s":
+            return delay_margin
         value = getattr(m, metric)
         return math.inf if metric == "gain_margin" and value is None else value
+    if metric == "load_step_torque_peak":
+        return torque
     if metric.startswith("load_step_"):
-        if figures.disturbance is None:
+        if disturbance is None:
             return None
-        d = figures.disturbance["load"]
+        d = disturbance["load"]
         return d.peak_deviation if metric == "load_step_peak" else d.recovery_time_s
     output, name = metric.split("_", 1)
-    steps = getattr(actual, output)
-    return None if steps is None else getattr(steps, name)
+    step = getattr(steps, output)
+    return None if step is None else getattr(step, name)
 
 
 @dataclass(frozen=True)
 class WorstCase:
     """The worst value of one figure over the stable rows, and the row (index, changes) that gives it."""
 
-    loop: str  # "ideal" or "as_built"
+    loop: str  # "ideal", "as_built" or "sampled"
     metric: str
     value: float | None
     index: int | None
@@ -404,7 +496,8 @@ class WorstCase:
 @dataclass(frozen=True)
 class VarySummary:
     """rows: how many; met: how many meet everything (share_met = met / rows); unstable and invalid
-    counts per loop; worst: a WorstCase per loop and metric."""
+    counts per loop (unstable_sampled: None without a sample time; sampled_refused: rows whose sampled
+    loop was not computed); worst: a WorstCase per loop and metric."""
 
     rows: int
     met: int
@@ -412,26 +505,33 @@ class VarySummary:
     unstable_ideal: int
     unstable_as_built: int
     invalid: int
-    worst: tuple
+    worst: tuple[WorstCase, ...]
+    unstable_sampled: int | None = None
+    sampled_refused: int = 0
 
 
 class SummaryBuilder:
     """Accumulates VarySummary block by block (streamed rows are dropped after `add`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, sampled: bool = False) -> None:
         self.rows = self.met = self.unstable_ideal = self.unstable_as_built = self.invalid = 0
-        self._worst: dict = {}
+        self.unstable_sampled = self.sampled_refused = 0
+        self._loops = LOOPS if sampled else LOOPS[:2]
+        self._worst: dict[tuple[str, str], tuple[float, int, tuple[float, ...]]] = {}
 
     def add(self, rows: Sequence[VaryRow]) -> None:
         for row in rows:
             self.rows += 1
             self.met += row.met
-            if row.plant is None:
+            if row.plant is None or row.ideal is None or row.as_built is None:
                 self.invalid += 1
                 continue
             self.unstable_ideal += not row.ideal.actual.margins.stable
             self.unstable_as_built += not row.as_built.actual.margins.stable
-            for loop, figures in (("ideal", row.ideal), ("as_built", row.as_built)):
+            self.unstable_sampled += row.sampled is not None and not row.sampled.stable
+            self.sampled_refused += row.sampled_refused is not None
+            for loop in self._loops:
+                figures = getattr(row, loop)
                 for metric, larger_worse in SUMMARY_METRICS:
                     value = metric_value(figures, metric)
                     if value is None or math.isnan(value):
@@ -444,7 +544,7 @@ class SummaryBuilder:
 
     def result(self) -> VarySummary:
         worst = []
-        for loop in ("ideal", "as_built"):
+        for loop in self._loops:
             for metric, _ in SUMMARY_METRICS:
                 value, index, changes = self._worst.get((loop, metric), (None, None, None))
                 worst.append(WorstCase(loop, metric, value, index, changes))
@@ -456,4 +556,6 @@ class SummaryBuilder:
             self.unstable_as_built,
             self.invalid,
             tuple(worst),
+            self.unstable_sampled if len(self._loops) == 3 else None,
+            self.sampled_refused,
         )
