@@ -13,18 +13,20 @@ from .drive import VaryRun
 SHOWN_ROWS = 30  # as many rows as `cdm vary`'s table shows
 
 
-def loop_verdicts(row: dict[str, Any]) -> tuple[bool, bool]:
-    """(ideal loop met, as-built loop met) of one row of `cdm vary`'s JSON, as the row's own verdict
-    says: its `failed` lists each reason with the loop it belongs to (`ideal ...`, `as built ...`),
-    and a change that makes no drive (`no drive: ...`) fails both."""
+def loop_verdicts(row: dict[str, Any]) -> tuple[bool, bool, bool]:
+    """(ideal loop met, as-built loop met, sampled loop met) of one row of `cdm vary`'s JSON, as the
+    row's own verdict says: its `failed` lists each reason with the loop it belongs to (`ideal ...`,
+    `as built ...`, `sampled ...`; without a sample time no reason is the sampled loop's), and a change
+    that makes no drive (`no drive: ...`) fails every loop."""
     if row["met"]:
-        return True, True
+        return True, True, True
     reasons = row["failed"].split("; ")
     if any(r.startswith("no drive") for r in reasons):
-        return False, False
+        return False, False, False
     return (
         not any(r.startswith("ideal ") for r in reasons),
         not any(r.startswith("as built ") for r in reasons),
+        not any(r.startswith("sampled ") for r in reasons),
     )
 
 
@@ -40,7 +42,10 @@ class VaryReview:
         The JSON's ``all_met``: False where the command exits 1.
     ideal_met, as_built_met : int
         Rows whose ideal loop, and whose loop as built, is stable, not degenerate and meets every
-        requirement (``summary["met"]`` counts the rows where both do).
+        requirement, the target and the torque limit (``summary["met"]`` counts the rows where every
+        loop does).
+    sampled_met : int or None
+        With a sample time: rows whose sampled loop on the drive as built does; None without.
     rows : tuple of dict
         The first `SHOWN_ROWS` rows of the JSON.
     points : dict
@@ -61,7 +66,8 @@ class VaryReview:
     all_met: bool
     ideal_met: int
     as_built_met: int
-    rows: tuple
+    sampled_met: int | None
+    rows: tuple[dict[str, Any], ...]
     points: dict[str, list]
     failures: tuple[str, ...]
     form: str
@@ -71,13 +77,14 @@ class VaryReview:
 
 def vary_review(run: VaryRun) -> VaryReview:
     """Consume the rows of `run` (made with keep_points=True) once and gather its review."""
-    ideal_met = as_built_met = 0
+    ideal_met = as_built_met = sampled_met = 0
     shown: list[dict[str, Any]] = []
     for block in run.row_blocks():
         for row in block:
-            ideal, as_built = loop_verdicts(row)
+            ideal, as_built, sampled = loop_verdicts(row)
             ideal_met += ideal
             as_built_met += as_built
+            sampled_met += sampled
         shown.extend(block[: max(0, SHOWN_ROWS - len(shown))])
     from ..core.drive.vary import DERIVED_FIELDS
 
@@ -93,6 +100,7 @@ def vary_review(run: VaryRun) -> VaryReview:
         all_met=run.all_met,
         ideal_met=ideal_met,
         as_built_met=as_built_met,
+        sampled_met=sampled_met if run.setup.plan.sampled is not None else None,
         rows=tuple(shown),
         points=run.points,
         failures=tuple(run.first_failures),

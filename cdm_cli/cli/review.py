@@ -178,6 +178,7 @@ def vary_page(review, spec: SpecText) -> str:
         "all_met": review.all_met,
         "ideal_met": review.ideal_met,
         "as_built_met": review.as_built_met,
+        "sampled_met": review.sampled_met,
         "form": review.form,
         "nominal": review.nominal,
         "gains": review.gains,

@@ -116,7 +116,19 @@ def simulation_figure(data: dict, path: Path) -> None:
     _save(draw_simulation(data), path)
 
 
-LOOP_STYLES = {"ideal": ("tab:blue", "ideal plant (9)"), "as_built": ("tab:orange", "drive as built")}
+LOOP_STYLES = {
+    "ideal": ("tab:blue", "ideal plant (9)"),
+    "as_built": ("tab:orange", "drive as built"),
+    "sampled": ("tab:green", "sampled, as built"),
+}
+
+
+def _loop_styles(points: dict) -> list[tuple[str, tuple[str, str]]]:
+    """The loops the rows carry (the sampled one only with a sample time), with their colour and label."""
+    rows = len(points["change"])
+    return [(loop, style) for loop, style in LOOP_STYLES.items() if len(points.get(loop, ())) == rows]
+
+
 VECTOR_DOTS = 2000  # drives drawn as vector dots; more are drawn as one raster image inside the SVG
 
 
@@ -158,7 +170,7 @@ def _worst_marks(axis, points: dict, summary: dict | None) -> None:
     if not summary:
         return
     worst = {(w["loop"], w["metric"]): w for w in summary["worst"]}
-    for loop, (color, label) in LOOP_STYLES.items():
+    for loop, (color, label) in _loop_styles(points):
         pairs = _pairs(points, loop)
         for metric, marker, words in (("ms", "D", "largest Ms"), ("phase_margin_deg", "s", "least phase margin")):
             case = worst.get((loop, metric))
@@ -184,7 +196,7 @@ def robustness_cloud_panel(axis, points: dict, meta: dict, summary: dict | None 
 
     size, raster = _dots(points)
     unstable, every_ms = [], []
-    for loop, (color, label) in LOOP_STYLES.items():
+    for loop, (color, label) in _loop_styles(points):
         pairs = _pairs(points, loop)
         drawn = np.isfinite(pairs).all(axis=1)
         unstable.append(f"{int((~drawn).sum())} {label}")
@@ -236,7 +248,7 @@ def change_panel(axis, points: dict, meta: dict) -> None:
     first = meta["parameters"][0]["name"]
     size, raster = _dots(points)
     change = 100 * np.asarray(points["change"], dtype=float)
-    for loop, (color, label) in LOOP_STYLES.items():
+    for loop, (color, label) in _loop_styles(points):
         pairs = _pairs(points, loop)
         drawn = np.isfinite(pairs).all(axis=1)
         axis.scatter(
@@ -279,7 +291,7 @@ def vary_title(meta: dict, unstable: list[str]) -> str:
 def draw_vary_drive(points: dict, meta: dict, summary: dict | None = None) -> Figure:
     """`cdm vary SPEC --plot`: the robustness cloud (robustness_cloud_panel) beside the phase margins
     against the first parameter's change. points: {"ideal": [(ms, pm)], "as_built": [(ms, pm)],
-    "change": [...]}, one entry per row in row order; summary: the JSON's, whose worst rows are ringed."""
+    "sampled": [(ms, pm)] (empty without a sample time), "change": [...]}, one entry per row in row order; summary: the JSON's, whose worst rows are ringed."""
     import textwrap
 
     figure, (scatter, against) = new_figure(1, 2, figsize=(13, 5.2))

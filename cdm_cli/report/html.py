@@ -449,30 +449,40 @@ def _count_cell(count: int, total: int, check: str, plant: str) -> str:
 def vary_verdict_section(review: dict) -> str:
     """The share of drives that meet the spec, ideal plant, drive as built and both (the summary's
     `met` and `share_met`, the exit code's verdict), and the stable loops of each."""
-    summary = review["summary"]
+    summary, meta = review["summary"], review["meta"]
     total, invalid = summary["rows"], summary["invalid"]
-    columns = ["check", "ideal plant", "drive as built", "both: the verdict"]
+    sampled = review.get("sampled_met") is not None
+    columns = ["check", "ideal plant", "drive as built"] + (["sampled, as built"] if sampled else [])
+    columns.append("every loop: the verdict" if sampled else "both: the verdict")
     stable = (
         '<th scope="row">closed loop stable</th>'
         + _count_cell(total - invalid - summary["unstable_ideal"], total, "stable", "ideal")
         + _count_cell(total - invalid - summary["unstable_as_built"], total, "stable", "actual")
+        + (_count_cell(total - invalid - summary["unstable_sampled"], total, "stable", "sampled") if sampled else "")
         + "<td>—</td>"
     )
     meets = (
         '<th scope="row">meets the spec: stable, not degenerate, every requirement met</th>'
         + _count_cell(review["ideal_met"], total, "meets_spec", "ideal")
         + _count_cell(review["as_built_met"], total, "meets_spec", "actual")
+        + (_count_cell(review["sampled_met"], total, "meets_spec", "sampled") if sampled else "")
         + _count_cell(summary["met"], total, "meets_spec", "both")
     )
-    limits = review["meta"]["requirements"]
-    stated = ", ".join(requirement_label({"name": k, "limit": v}) for k, v in limits.items())
+    limits = meta["requirements"]
+    stated = [requirement_label({"name": k, "limit": v}) for k, v in limits.items()]
+    if meta.get("target"):
+        t = meta["target"]
+        stated.append(f"target: {t['output']} rise time 10-90 % <= {text_cell(t['rise_time_s'])} {meta['time_unit']}")
+    if meta.get("torque_max") is not None:
+        stated.append(f"torque limit: the load step's peak motor torque < {text_cell(meta['torque_max'])} N m")
+    loops = "every loop" if sampled else "both its loops"
     note = (
         "<p>"
         + escape(
-            f"The spec's requirements: {stated}; a drive meets the spec when both its loops are stable, "
+            f"The spec's requirements: {', '.join(stated)}; a drive meets the spec when {loops} are stable, "
             "not degenerate (PM >= 1 deg, Ms and Mt <= 100) and meet them."
-            if limits
-            else "The spec states no requirements: a drive meets it when both its loops are stable and not "
+            if stated
+            else f"The spec states no requirements: a drive meets it when {loops} are stable and not "
             "degenerate (PM >= 1 deg, Ms and Mt <= 100)."
         )
         + "</p>"
@@ -575,6 +585,9 @@ WORST_LABELS = {
     "drive_overshoot_pct": ("drive overshoot (largest)", "%"),
     "load_step_peak": ("load-step peak deviation (largest)", "rad/s"),
     "load_step_recovery_time_s": ("load-step recovery 2 % (longest)", "s"),
+    "delay_margin_s": ("delay margin (least)", "s"),
+    "drive_rise_time_s": ("drive rise time 10-90 % (longest)", "s"),
+    "load_step_torque_peak": ("load-step motor torque peak (largest)", "N m"),
 }
 
 
@@ -590,11 +603,14 @@ def vary_worst_section(review: dict) -> str:
     """The worst value of each figure over the stable rows, ideal and as built, with the drive that gives it."""
     normalized = review["meta"]["time_unit"] == "normalized"
     worst = {(w["loop"], w["metric"]): w for w in review["summary"]["worst"]}
+    loops = [("ideal", "ideal plant"), ("as_built", "drive as built")]
+    if review.get("sampled_met") is not None:
+        loops.append(("sampled", "sampled, as built"))
     rows = []
     for metric, (label, unit) in WORST_LABELS.items():
-        unit = "" if normalized and unit in ("s", "rad/s") else unit
+        unit = "" if normalized and unit in ("s", "rad/s", "N m") else unit
         cells = f'<th scope="row">{escape(label)}</th>'
-        for loop in ("ideal", "as_built"):
+        for loop, _ in loops:
             case = worst.get((loop, metric))
             if case is None:
                 cells += "<td>—</td><td>—</td>"
@@ -606,7 +622,7 @@ def vary_worst_section(review: dict) -> str:
         "Worst cases",
         table(
             "worst case of each figure over the stable drives, and the drive that gives it",
-            ["figure", "ideal plant", "drive giving it", "drive as built", "drive giving it"],
+            ["figure"] + [c for _, name in loops for c in (name, "drive giving it")],
             rows,
             "worst-table",
         ),

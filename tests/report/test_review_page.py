@@ -254,6 +254,8 @@ VARY_CASES = {
     "as-built": ["drive-as-built.yaml", "--param", "Jl=-20%:+20%", "--param", "delay_s=0:+300%", "--points", "3"],
     # normalized, an unstable drive among them, none meets phase_margin_min_deg
     "none": ["paper-q08.yaml", "--param", "q=-10%:+10%", "--points", "5"],
+    # the sampled controller on each drive as built beside the continuous loops; the torque limit checked
+    "sampled": ["measured-drive.yaml", "--param", "Jl=-20%:+20%", "--points", "3", "--sample-time", "1e-4"],
 }
 
 
@@ -267,15 +269,19 @@ def vary_pages(tmp_path_factory):
     return out
 
 
-def _loop_meets(row: dict, loop: str, limits: dict) -> bool:
+def _loop_meets(row: dict, loop: str, limits: dict, data: dict | None = None) -> bool:
     """Whether one loop of a JSON row meets the spec, decided here from the row's own figures: stable,
-    not degenerate (PM >= 1 deg, Ms and Mt <= 100, paper-independent rule of docs/conventions), and
-    each stated limit held."""
+    not degenerate (PM >= 1 deg, Ms and Mt <= 100, paper-independent rule of docs/conventions), each
+    stated limit held, and the torque limit above the load step's peak motor torque (data: the JSON)."""
     if not row[f"{loop}_stable"]:
         return False
     pm, ms, mt = row[f"{loop}_phase_margin_deg"], row[f"{loop}_ms"], row[f"{loop}_mt"]
     if pm < 1 or ms > 100 or mt > 100:
         return False
+    if data is not None and data["torque_max"] is not None:
+        assert data["target"] is None  # the cases above state no target
+        if not row[f"{loop}_load_step_torque_peak_nm"] < data["torque_max"]:
+            return False
     checks = {
         "phase_margin_min_deg": lambda limit: pm >= limit,
         "ms_max": lambda limit: ms <= limit,
@@ -294,17 +300,15 @@ def _expected_vary_cells(data: dict) -> dict:
         share = 100 * count / total
         return f"{count} of {total} ({share:.4g} %)"
 
-    ideal = sum(_loop_meets(r, "ideal", limits) for r in rows)
-    built = sum(_loop_meets(r, "as_built", limits) for r in rows)
-    both = sum(_loop_meets(r, "ideal", limits) and _loop_meets(r, "as_built", limits) for r in rows)
-    assert both == summary["met"] and len(rows) == total
-    return {
-        ("stable", "ideal"): text(total - summary["unstable_ideal"] - summary["invalid"]),
-        ("stable", "actual"): text(total - summary["unstable_as_built"] - summary["invalid"]),
-        ("meets_spec", "ideal"): text(ideal),
-        ("meets_spec", "actual"): text(built),
-        ("meets_spec", "both"): text(both),
-    }
+    loops = {"ideal": "ideal", "as_built": "actual"} | ({"sampled": "sampled"} if data["sampled"] else {})
+    meets = {loop: [_loop_meets(r, loop, limits, data) for r in rows] for loop in loops}
+    every = sum(all(meets[loop][k] for loop in loops) for k in range(len(rows)))
+    assert every == summary["met"] and len(rows) == total
+    out = {("meets_spec", "both"): text(every)}
+    for loop, plant in loops.items():
+        out[("stable", plant)] = text(total - summary[f"unstable_{loop}"] - summary["invalid"])
+        out[("meets_spec", plant)] = text(sum(meets[loop]))
+    return out
 
 
 @pytest.mark.parametrize("name", sorted(VARY_CASES))

@@ -182,14 +182,8 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
 
 
 # Not done yet: sweep-q neither checks a target and requirements on its rows nor refuses them (the specs
-# of the papers carry both and are swept), and vary simulates no torque limit yet does not refuse it (the
-# README's drive, with its limit, is varied), nor does vary check the target on its rows yet (they check
-# the requirements, ideal and as built); strict, so that this list must shrink when it is done.
-NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))} | {
-    ("vary", "actuator.torque_max"),
-    ("vary", "target.rise_time"),
-    ("vary", "target.output"),
-}
+# of the papers carry both and are swept); strict, so that this list must shrink when it is done.
+NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))}
 
 
 def _marks(command: str, field: str) -> list:

@@ -205,6 +205,6 @@ def test_streamed_rows_are_the_json_round_trip_of_the_rows():
     setup = vary_plan(SPEC, params={"Jl": ("normal", 0.1), "delay_s": (25.0, 30.0)}, samples=30, seed=2)
     streamed = [row for block in VaryRun(setup, keep_points=False).row_blocks() for row in block]
     names = [p.name for p in setup.plan.parameters]
-    wanted = _json_data([vary_row_to_dict(r, names, False) for r in setup.block(0)])
+    wanted = _json_data([vary_row_to_dict(r, names, False, setup.plan) for r in setup.block(0)])
     assert json.dumps(streamed) == json.dumps(wanted)
     assert any(r["as_built_stable"] is False for r in streamed)
