@@ -1209,12 +1209,17 @@ def _vary_sampling(sample_time: Any, method: str, computation_delay: int | None)
 
 
 def _sampled_vary(loaded: DesignSpec, result: TwoMassDesign, sample_time: float, computation_delay: int | None) -> Any:
-    """core.drive.vary.SampledVary: the controller and computation delay of `sampled_as_built`."""
+    """core.drive.vary.SampledVary: the controller and computation delay of `sampled_as_built`. A sample
+    time that `cdm design --sample-time` refuses on the nominal drive (more samples of delay than the
+    sampled margins take exactly) is refused here too, exit 3; a varied drive beyond it is a row not met."""
+    from ..core.drive.sampled_loop import loop_in_w
     from ..core.drive.vary import SampledVary
     from .sampled import sampled_controller, spec_computation_delay
 
     controller = sampled_controller(result, sample_time, None, "clamp", None)
-    return SampledVary(controller, spec_computation_delay(loaded, computation_delay))
+    delay = spec_computation_delay(loaded, computation_delay)
+    loop_in_w(loaded.to_drive(), controller, delay)  # InfeasibleDesign, as design says it
+    return SampledVary(controller, delay)
 
 
 def _vary_counts(nominal: Any, changes: list, points: Any, samples: Any, seed: Any) -> tuple[int, int | None, int]:
