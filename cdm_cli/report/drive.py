@@ -582,7 +582,7 @@ def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
 def _sampled_figures_to_dict(actual, normalized: bool) -> dict[str, Any]:
     """The `sampled_` columns of a row: the columns of `_figures_to_dict` for the sampled loop
     (core.drive.sampled_loop.SampledActual; all null when not computed), and the delay margin in samples."""
-    out = {key: None for key in _figures_to_dict("sampled", None, normalized)}
+    out: dict[str, Any] = dict.fromkeys(_figures_to_dict("sampled", None, normalized))
     out["sampled_delay_margin_samples"] = None
     if actual is None:
         return out

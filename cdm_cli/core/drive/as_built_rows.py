@@ -229,7 +229,7 @@ def _unstable_counts(num, den, delay, poles, degree, grid: _Grid) -> np.ndarray:
 def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """core.zoom.zoom_maximum on every row at once: (max, argmax) on [lo, hi] per row."""
     rows = np.arange(lo.size)
-    best = where = None
+    best, where = np.full(lo.size, -np.inf), lo.copy()
     for _ in range(24):
         s = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _POINTS + 1)
         v = values_of(s)
@@ -428,7 +428,7 @@ def _horizons(
     groups: dict[int, list[int]] = {}
     for k, loop in enumerate(loops):
         groups.setdefault(loop.characteristic.size, []).append(k)
-    from ..response.batched import MODAL_TOLERANCE
+    from ..response import MODAL_TOLERANCE
 
     for size, members in groups.items():
         den = np.array([loops[k].characteristic for k in members])

@@ -72,7 +72,8 @@ def vary_plants(design: TwoMassDesign, plants: Sequence[TwoMassPlant], changes: 
         loops.append((numerator, denominator, ra))
     width = max(d.size for _, d, _ in loops)
     margins = loop_margins_rows(
-        stack_high_first([n for n, _, _ in loops], width), stack_high_first([d for _, d, _ in loops], width)
+        stack_high_first([np.asarray(n, float) for n, _, _ in loops], width),
+        stack_high_first([np.asarray(d, float) for _, d, _ in loops], width),
     )
     closed_loops = [np.trim_zeros(np.polyadd(d, n), "f") for n, d, _ in loops]
     outputs = [
@@ -255,6 +256,7 @@ def monte_carlo_changes(plan: VaryPlan, block: int) -> np.ndarray:
     parameters in the order given, each a column of the block's size: uniform on [low, high], or
     normal(0, sigma) with every draw at or below -100 % drawn again. A block is thus a pure function
     of the plan and its index, whichever process computes it."""
+    assert plan.samples is not None  # a Monte-Carlo plan
     size = min(plan.block_size, plan.samples - block * plan.block_size)
     generator = np.random.Generator(np.random.PCG64(np.random.SeedSequence(plan.seed, spawn_key=(block,))))
     columns = []
@@ -370,7 +372,7 @@ def vary_block(plan: VaryPlan, block: int, progress: Callable[[int, int], None] 
             plants.append(None)
             reasons.append(str(why))
     valid = [k for k, p in enumerate(plants) if p is not None]
-    built = [plants[k] for k in valid]
+    built = [p for p in plants if p is not None]
     ideal_plants = [dataclasses.replace(p, cs=0.0, bl=0.0, torque_lag_s=0.0, delay_s=0.0) for p in built]
     ideal = as_built_rows(ideal_plants, plan.controller, plan.load_torque)
     real = [k for k, p in enumerate(built) if not p.ideal]
@@ -378,10 +380,11 @@ def vary_block(plan: VaryPlan, block: int, progress: Callable[[int, int], None] 
     as_built = list(ideal)
     for k, row in zip(real, computed):
         as_built[k] = row
-    out = []
+    out: list[VaryRow] = []
     results = dict(zip(valid, zip(ideal, as_built)))
     for k, row in enumerate(changes):
         if k not in results:
+            reason = str(reasons[k])
             out.append(
                 VaryRow(
                     first + k,
@@ -392,8 +395,8 @@ def vary_block(plan: VaryPlan, block: int, progress: Callable[[int, int], None] 
                     (),
                     (),
                     False,
-                    ("no drive: " + reasons[k],),
-                    reasons[k],
+                    ("no drive: " + reason,),
+                    reason,
                 )
             )
             continue
@@ -401,7 +404,9 @@ def vary_block(plan: VaryPlan, block: int, progress: Callable[[int, int], None] 
         ideal_checks, ideal_failed = _checks(i, plan)
         real_checks, real_failed = _checks(a, plan)
         failed = [f"ideal {f}" for f in ideal_failed] + [f"as built {f}" for f in real_failed]
-        sampled, sampled_checks, refused = None, (), None
+        sampled: SampledActual | None = None
+        sampled_checks: tuple[Check, ...] = ()
+        refused: str | None = None
         if plan.sampled is not None:
             plant = plants[k]
             assert plant is not None
