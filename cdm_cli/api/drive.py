@@ -1303,18 +1303,9 @@ def vary_blocks(
     >>> [[row.met for row in block] for block in blocks]
     [[True, True, True]]
     """
-    setup = vary_plan(
-        spec,
-        param,
-        change=change,
-        points=points,
-        params=params,
-        samples=samples,
-        seed=seed,
-        sample_time=sample_time,
-        method=method,
-        computation_delay=computation_delay,
-    )
+    grid: dict[str, Any] = {"change": change, "points": points, "params": params, "samples": samples, "seed": seed}
+    sampling: dict[str, Any] = {"sample_time": sample_time, "method": method, "computation_delay": computation_delay}
+    setup = vary_plan(spec, param, **grid, **sampling)
     return _blocks(setup, progress)
 
 
@@ -1457,18 +1448,9 @@ def vary(
     """
     from ..core.drive.vary import SummaryBuilder
 
-    setup = vary_plan(
-        spec,
-        param,
-        change=change,
-        points=points,
-        params=params,
-        samples=samples,
-        seed=seed,
-        sample_time=sample_time,
-        method=method,
-        computation_delay=computation_delay,
-    )
+    grid: dict[str, Any] = {"change": change, "points": points, "params": params, "samples": samples, "seed": seed}
+    sampling: dict[str, Any] = {"sample_time": sample_time, "method": method, "computation_delay": computation_delay}
+    setup = vary_plan(spec, param, **grid, **sampling)
     summary = SummaryBuilder(setup.plan.sampled is not None)
     rows: list[VaryRow] = []
     for block in _blocks(setup, progress):

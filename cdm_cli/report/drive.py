@@ -553,56 +553,57 @@ def vary_meta(setup) -> dict[str, Any]:
 
 def _figures_to_dict(prefix: str, figures, normalized: bool) -> dict[str, Any]:
     """The flat columns of one loop of a row (asbuilt_rows.AsBuiltRow): `prefix_...`."""
+    if figures is None:
+        return _loop_columns(prefix, normalized)
+    actual = figures.actual
+    m = actual.margins
+    # the delay margin: null where unbounded (no gain crossing)
+    return _loop_columns(prefix, normalized, m.stable, m, m.delay_margin, actual, figures.disturbance)
+
+
+def _loop_columns(
+    prefix: str,
+    normalized: bool,
+    stable: bool | None = None,
+    margins: Any = None,
+    delay_margin: float | None = None,
+    steps: Any = None,
+    disturbance: dict | None = None,
+) -> dict[str, bool | float | None]:
+    """The flat columns of one loop: `prefix_stable`, the margins (of a stable loop), the `load_`/`drive_`
+    step metrics of `steps` and the load step's figures; all null where the loop was not computed."""
     speed = "" if normalized else "_rad_s"
     keys = ["stable", "phase_margin_deg", "gain_margin", "ms", "mt", "delay_margin_s"]
     keys += [f"{o}_{m}" for o in ("load", "drive") for m in ("rise_time_s", "settling_time_s", "overshoot_pct")]
     keys += [f"load_step_peak{speed}", "load_step_recovery_time_s", "load_step_drive_peak" + speed]
     out: dict[str, bool | float | None] = {f"{prefix}_{k}": None for k in keys}
-    if figures is None:
-        return out
-    actual = figures.actual
-    m = actual.margins
-    out[f"{prefix}_stable"] = m.stable
-    if m.stable:
+    out[f"{prefix}_stable"] = stable
+    if stable and margins is not None:
         for k in ("phase_margin_deg", "gain_margin", "ms", "mt"):
-            out[f"{prefix}_{k}"] = json_number(getattr(m, k))
-        out[f"{prefix}_delay_margin_s"] = json_number(m.delay_margin)  # null: unbounded (no gain crossing)
+            out[f"{prefix}_{k}"] = json_number(getattr(margins, k))
+        out[f"{prefix}_delay_margin_s"] = json_number(delay_margin)
     for o in ("load", "drive"):
-        steps = getattr(actual, o)
-        if steps is not None:
+        metrics = None if steps is None else getattr(steps, o)
+        if metrics is not None:
             for k in ("rise_time_s", "settling_time_s", "overshoot_pct"):
-                out[f"{prefix}_{o}_{k}"] = json_number(getattr(steps, k))
-    if figures.disturbance is not None:
-        out[f"{prefix}_load_step_peak{speed}"] = json_number(figures.disturbance["load"].peak_deviation)
-        out[f"{prefix}_load_step_recovery_time_s"] = json_number(figures.disturbance["load"].recovery_time_s)
-        out[f"{prefix}_load_step_drive_peak{speed}"] = json_number(figures.disturbance["drive"].peak_deviation)
+                out[f"{prefix}_{o}_{k}"] = json_number(getattr(metrics, k))
+    if disturbance is not None:
+        out[f"{prefix}_load_step_peak{speed}"] = json_number(disturbance["load"].peak_deviation)
+        out[f"{prefix}_load_step_recovery_time_s"] = json_number(disturbance["load"].recovery_time_s)
+        out[f"{prefix}_load_step_drive_peak{speed}"] = json_number(disturbance["drive"].peak_deviation)
     return out
 
 
 def _sampled_figures_to_dict(actual, normalized: bool) -> dict[str, Any]:
     """The `sampled_` columns of a row: the columns of `_figures_to_dict` for the sampled loop
     (core.drive.sampled_loop.SampledActual; all null when not computed), and the delay margin in samples."""
-    out: dict[str, Any] = dict.fromkeys(_figures_to_dict("sampled", None, normalized))
-    out["sampled_delay_margin_samples"] = None
     if actual is None:
-        return out
-    speed = "" if normalized else "_rad_s"
-    m = actual.margins
-    out["sampled_stable"] = actual.stable
-    if actual.stable and m is not None:
-        for k in ("phase_margin_deg", "gain_margin", "ms", "mt"):
-            out[f"sampled_{k}"] = json_number(getattr(m, k))
-        out["sampled_delay_margin_s"] = json_number(actual.delay_margin_s)
-        out["sampled_delay_margin_samples"] = json_number(actual.delay_margin_samples)
-    for o in ("load", "drive"):
-        steps = getattr(actual, o)
-        if steps is not None:
-            for k in ("rise_time_s", "settling_time_s", "overshoot_pct"):
-                out[f"sampled_{o}_{k}"] = json_number(getattr(steps, k))
-    if actual.disturbance is not None:
-        out[f"sampled_load_step_peak{speed}"] = json_number(actual.disturbance["load"].peak_deviation)
-        out["sampled_load_step_recovery_time_s"] = json_number(actual.disturbance["load"].recovery_time_s)
-        out[f"sampled_load_step_drive_peak{speed}"] = json_number(actual.disturbance["drive"].peak_deviation)
+        return {**_loop_columns("sampled", normalized), "sampled_delay_margin_samples": None}
+    out: dict[str, Any] = _loop_columns(
+        "sampled", normalized, actual.stable, actual.margins, actual.delay_margin_s, actual, actual.disturbance
+    )
+    stable = actual.stable and actual.margins is not None
+    out["sampled_delay_margin_samples"] = json_number(actual.delay_margin_samples) if stable else None
     return out
 
 
