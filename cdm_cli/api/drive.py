@@ -1165,9 +1165,6 @@ def vary_plan(
     >>> setup.plan.blocks, [len(setup.block(b)) for b in (0, 2)]
     (3, [1000, 500])
     """
-    from ..core.drive.as_built_loop import SpeedController
-    from ..core.drive.vary import VaryPlan
-
     loaded, _ = _design_spec(spec)
     changes = _vary_changes(param, change, params)
     nominal = _nominal_drive(loaded)
@@ -1175,10 +1172,27 @@ def vary_plan(
     points, samples, seed = _vary_counts(nominal, changes, points, samples, seed)
     sample_time = _vary_sampling(sample_time, method, computation_delay)
     result, _ = design_of(loaded)
-    target = loaded.to_target()
+    sampled = None if sample_time is None else _sampled_vary(loaded, result, sample_time, computation_delay)
+    return VarySetup(loaded, result, _vary_plan_of(loaded, result, nominal, changes, (points, samples, seed), sampled))
+
+
+def _vary_plan_of(
+    loaded: DesignSpec,
+    result: TwoMassDesign,
+    nominal: Any,
+    changes: list,
+    counts: tuple[int, int | None, int],
+    sampled: Any,
+) -> Any:
+    """core.drive.vary.VaryPlan of a checked request: the spec's load torque, requirements, target and
+    torque limit; counts = (points, samples, seed)."""
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.vary import VaryPlan
+
+    target, (points, samples, seed) = loaded.to_target(), counts
     controller = SpeedController.from_gains(result.physical_gains)
     load_torque, output = loaded.disturbance.load_torque, target.output if target else "load"
-    plan = VaryPlan(
+    return VaryPlan(
         nominal,
         controller,
         tuple(changes),
@@ -1190,9 +1204,8 @@ def vary_plan(
         seed,
         target=target,
         torque_max=loaded.actuator.torque_max,
-        sampled=None if sample_time is None else _sampled_vary(loaded, result, sample_time, computation_delay),
+        sampled=sampled,
     )
-    return VarySetup(loaded, result, plan)
 
 
 def _vary_sampling(sample_time: Any, method: str, computation_delay: int | None) -> float | None:
