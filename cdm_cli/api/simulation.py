@@ -613,7 +613,7 @@ def _run_checks(loaded: DesignSpec, drive: DrivePlant, controller: Any, run: Any
     loop as built (delay exact). Without a reference step the time-domain ones are not checked
     (their names are returned beside the checks)."""
     from ..core.drive.as_built_response import assess_actual
-    from ..core.drive.assessment import Check, loop_requirement_checks
+    from ..core.drive.assessment import loop_requirement_checks, target_rise_check
 
     target = loaded.to_target()
     output = target.output if target else "load"
@@ -625,9 +625,5 @@ def _run_checks(loaded: DesignSpec, drive: DrivePlant, controller: Any, run: Any
         unchecked = tuple(c.name for c in checks if c.name in timed) + (("target.rise_time",) if target else ())
         return tuple(c for c in checks if c.name not in timed), unchecked
     if target is not None:
-        checks.append(
-            Check(
-                "target_rise_time_s", target.rise_time_s, metrics.rise_time_s, metrics.rise_time_s <= target.rise_time_s
-            )
-        )
+        checks.append(target_rise_check(target, metrics))
     return tuple(checks), ()

@@ -40,7 +40,15 @@ from ..response import step_metrics_rows
 from .as_built import DrivePlant
 from .as_built_loop import SpeedController
 from .as_built_response import DriveAssessment, assess_drive
-from .assessment import DEGENERATE_PEAK, DEGENERATE_PHASE_MARGIN_DEG, Assessment, Requirements, Target, assess_design
+from .assessment import (
+    DEGENERATE_PEAK,
+    DEGENERATE_PHASE_MARGIN_DEG,
+    Assessment,
+    Requirements,
+    Target,
+    assess_design,
+    target_rise_check,
+)
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
 from .tune_rows import LoopRows, tune_rows
 from .twomass import NOMINAL_GAMMA, MipdGains, TwoMassDesign, TwoMassPlant, closed_loop_rows, loop_polynomial_rows
@@ -325,7 +333,7 @@ def tune_free_gamma4(
 def _target_met(result: TuneResult, target: Target) -> bool:
     actual = result.drive.actual if result.drive is not None else None
     metrics = getattr(actual, target.output) if actual is not None else getattr(result.assessment, target.output)
-    return metrics is not None and metrics.rise_time_s <= target.rise_time_s
+    return target_rise_check(target, metrics).met
 
 
 def _fastest_rise(search: Search, gamma3: Sequence[float], output: str, points: int) -> float:
