@@ -68,7 +68,7 @@ class VaryReview:
     as_built_met: int
     sampled_met: int | None
     rows: tuple[dict[str, Any], ...]
-    points: dict[str, list]
+    points: dict[str, list[Any]]
     failures: tuple[str, ...]
     form: str
     nominal: dict[str, Any]

@@ -28,7 +28,7 @@ from .as_built import DrivePlant
 from .as_built_loop import SpeedController
 from .as_built_response import ActualAssessment
 from .as_built_rows import AsBuiltRow
-from .assessment import Check, Target
+from .assessment import Check, Requirements, Target
 from .sampled_controller import SampledController
 from .sampled_loop import SampledActual
 from .twomass import TwoMassDesign, TwoMassPlant
@@ -45,7 +45,7 @@ class Variation:
     mt: float | None
     load: StepMetrics | None  # physical seconds (normalized time for the model (13))
     drive: StepMetrics | None
-    numerators: dict  # in sigma: {"load": ..., "drive": ...}
+    numerators: dict[str, np.ndarray]  # in sigma: {"load": ..., "drive": ...}
     closed_loop: np.ndarray  # in sigma
 
 
@@ -90,7 +90,7 @@ def vary_plants(design: TwoMassDesign, plants: Sequence[TwoMassPlant], changes: 
         metrics = {output: step.get((k, output)) for output in ("load", "drive")}
         stable = bool(margins.stable[k])
 
-        def kept(values) -> float | None:  # no margins for a loop that does not settle
+        def kept(values: np.ndarray) -> float | None:  # no margins for a loop that does not settle
             value = float(values[k])  # noqa: B023 - called in this iteration
             return value if stable and not np.isnan(value) else None  # noqa: B023 - called in this iteration
 
@@ -112,7 +112,9 @@ def vary_plants(design: TwoMassDesign, plants: Sequence[TwoMassPlant], changes: 
     return result
 
 
-def variation_checks(variation: Variation, requirements, output: str = "load", target=None):
+def variation_checks(
+    variation: Variation, requirements: Requirements, output: str = "load", target: Target | None = None
+) -> tuple[list[Check], bool]:
     """The spec's requirements on one variation (overshoot and settling of `output`), its target
     (assessment.Target: the rise time of its output, check `target_rise_time_s`), and whether
     the varied loop is degenerate (phase margin < 1 deg, Ms or Mt > 100)."""
@@ -135,7 +137,9 @@ def variation_checks(variation: Variation, requirements, output: str = "load", t
     return checks, degenerate
 
 
-def variation_curves(variation: Variation, omega_a0: float, end_s: float, points: int = 600):
+def variation_curves(
+    variation: Variation, omega_a0: float, end_s: float, points: int = 600
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t in s, load, drive) samples of one variation's step responses, for pictures."""
     curves = [
         step_samples(variation.numerators[o], variation.closed_loop, end_s * omega_a0, points)
@@ -173,15 +177,15 @@ class NominalDrive:
     """The nominal values of the fields of a drive spec and how the mechanics follow from them."""
 
     form: str  # "physical", "measured" or "normalized"
-    values: (
-        dict  # the given fields (Jm, Jl, Ks; or Jm or J with omega_a, omega_r or f_a_hz, f_r_hz; or q), and the losses
-    )
+    # the given fields (Jm, Jl, Ks; or Jm or J with omega_a, omega_r or f_a_hz, f_r_hz; or q), and the losses
+    values: dict[str, float]
 
     def value(self, name: str) -> float:
         """The nominal value of a field, a derived one (Jl, Ks of a measured drive) included."""
-        return self.values[name] if name in self.values else getattr(self.drive({}), name)
+        value: float = self.values[name] if name in self.values else getattr(self.drive({}), name)
+        return value
 
-    def drive(self, factors: dict) -> DrivePlant:
+    def drive(self, factors: dict[str, float]) -> DrivePlant:
         """The drive as built with each named field times its factor (1 + change); ValueError,
         saying why, when the changed fields make no two-mass drive."""
         from .as_built import DrivePlant
@@ -224,7 +228,7 @@ class VaryPlan:
 
     nominal: NominalDrive
     controller: SpeedController
-    parameters: tuple  # of ParameterChange
+    parameters: tuple[ParameterChange, ...]
     load_torque: float
     requirements: Any  # assessment.Requirements
     output: str  # the output the requirements refer to, "load" or "drive"
@@ -495,7 +499,7 @@ class WorstCase:
     metric: str
     value: float | None
     index: int | None
-    changes: tuple | None
+    changes: tuple[float, ...] | None
 
 
 @dataclass(frozen=True)
