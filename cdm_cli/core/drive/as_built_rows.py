@@ -42,8 +42,9 @@ functions, which lengthen the horizon.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows, ma
 from ..numerics.zoom import _POINTS
 from ..poly import polybatch as pb
 from ..poly.polybatch import stack_high_first
-from ..response import step_metrics_rows
+from ..response import StepMetrics, step_metrics_rows
 from ..response.batched import _ModalRows
 from .as_built import DrivePlant
 from .as_built_loop import ClosedLoop, SpeedController, closed_loop, delayed_margins, loop_polynomials
@@ -93,16 +94,25 @@ def _angles(w: np.ndarray, roots: np.ndarray, mask: np.ndarray | None = None) ->
     if roots.shape[1] == 0:
         return 0.0
     angles = np.arctan2(w[..., None] - roots.imag[:, None, :], -roots.real[:, None, :])
-    return np.sum(angles if mask is None else np.where(mask[:, None, :], angles, 0.0), axis=-1)
+    total: np.ndarray = np.sum(angles if mask is None else np.where(mask[:, None, :], angles, 0.0), axis=-1)
+    return total
 
 
 def _phase_rows(w: np.ndarray, zeros: np.ndarray, poles: np.ndarray, base: np.ndarray, delay: np.ndarray) -> np.ndarray:
     """arg L(jw) per row (rows, freq) as the sum of factor angles minus w T (numerics.delayed.DelayedLoop.phase);
     the roots of one group of loops, without padding (_group_margins)."""
-    return base[:, None] + _angles(w, zeros) - _angles(w, poles) - w * delay[:, None]
+    phase: np.ndarray = base[:, None] + _angles(w, zeros) - _angles(w, poles) - w * delay[:, None]
+    return phase
 
 
-def _checked_phase(w: np.ndarray, parts, zeros, poles, base, delay) -> tuple[np.ndarray, np.ndarray]:
+def _checked_phase(
+    w: np.ndarray,
+    parts: tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]],
+    zeros: np.ndarray,
+    poles: np.ndarray,
+    base: np.ndarray,
+    delay: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """`_phase_rows` on the grid w > 0 from arg N_r(jw) and arg D_r(jw), the factor angles of the roots
     with Re r <= 0 summed only at every _CHECK_EVERY-th frequency; False in the second array for a
     row where that fails. parts: for N_r and D_r, (np.angle less the angles of the roots with
@@ -134,7 +144,8 @@ def _checked_phase(w: np.ndarray, parts, zeros, poles, base, delay) -> tuple[np.
 def _values(w: np.ndarray, num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> np.ndarray:
     """L(jw) per row; num and den ascending rows, w (rows, freq)."""
     s = 1j * w
-    return pb.polyval(s, num) / pb.polyval(s, den) * np.exp(-s * delay[:, None])
+    loop: np.ndarray = pb.polyval(s, num) / pb.polyval(s, den) * np.exp(-s * delay[:, None])
+    return loop
 
 
 @dataclass(frozen=True)
@@ -153,14 +164,18 @@ class _Grid:
 
     @property
     def loop(self) -> np.ndarray:
-        return self.n / self.d * self.e
+        loop: np.ndarray = self.n / self.d * self.e
+        return loop
 
     @property
     def q(self) -> np.ndarray:
-        return self.d + self.n * self.e
+        q: np.ndarray = self.d + self.n * self.e
+        return q
 
 
-def _grid_values(w: np.ndarray, num, den, delay, zeros, poles) -> tuple[np.ndarray, ...]:
+def _grid_values(
+    w: np.ndarray, num: np.ndarray, den: np.ndarray, delay: np.ndarray, zeros: np.ndarray, poles: np.ndarray
+) -> tuple[np.ndarray, ...]:
     """On w, per row: N_r(jw), D_r(jw), e^{-jwT}, arg Q(jw), and for N_r and D_r the parts of
     `_checked_phase` (np.angle less the factor angles of the roots with Re r > 0, and those)."""
     grid = np.broadcast_to(w, (num.shape[0], w.size))
@@ -173,7 +188,15 @@ def _grid_values(w: np.ndarray, num, den, delay, zeros, poles) -> tuple[np.ndarr
     return (n_val, d_val, e_val, np.angle(d_val + n_val * e_val), *parts)
 
 
-def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
+def _grid_rows(
+    num: np.ndarray,
+    den: np.ndarray,
+    delay: np.ndarray,
+    zeros: np.ndarray,
+    poles: np.ndarray,
+    base: np.ndarray,
+    crossings: np.ndarray,
+) -> _Grid | None:
     """One grid for all rows (module docstring); None when it would exceed numerics.delayed's bound."""
     roots = np.concatenate((zeros, poles), axis=1)
     magnitudes = np.abs(roots[np.isfinite(roots)])
@@ -213,7 +236,9 @@ def _grid_rows(num, den, delay, zeros, poles, base, crossings) -> _Grid | None:
     return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val, q_angle, ok)
 
 
-def _unstable_counts(num, den, delay, poles, degree, grid: _Grid) -> np.ndarray:
+def _unstable_counts(
+    num: np.ndarray, den: np.ndarray, delay: np.ndarray, poles: np.ndarray, degree: int, grid: _Grid
+) -> np.ndarray:
     """numerics.delayed._closed_loop_unstable_roots row by row; NaN where the count is not an integer."""
     q = grid.q
     on_axis = np.min(np.abs(q) / (np.abs(grid.d) + np.abs(grid.n)), axis=1) < 1e-12
@@ -226,7 +251,9 @@ def _unstable_counts(num, den, delay, poles, degree, grid: _Grid) -> np.ndarray:
     return np.where(on_axis, 1.0, count)
 
 
-def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _zoom_rows(
+    values_of: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """core.zoom.zoom_maximum on every row at once: (max, argmax) on [lo, hi] per row."""
     rows = np.arange(lo.size)
     best, where = np.full(lo.size, -np.inf), lo.copy()
@@ -242,7 +269,9 @@ def _zoom_rows(values_of, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, n
     return best, where
 
 
-def _peak_rows(values_of, w: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _peak_rows(
+    values_of: Callable[[np.ndarray, np.ndarray], np.ndarray], w: np.ndarray, values: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """numerics.delayed._peak row by row: the grid maximum of `values` (rows, w), polished between its
     neighbours on values_of."""
     rows = values.shape[0]
@@ -260,7 +289,15 @@ def _peak_rows(values_of, w: np.ndarray, values: np.ndarray) -> tuple[np.ndarray
     return best, where
 
 
-def _phase_crossing_gains(num, den, delay, zeros, poles, base, grid: _Grid):
+def _phase_crossing_gains(
+    num: np.ndarray,
+    den: np.ndarray,
+    delay: np.ndarray,
+    zeros: np.ndarray,
+    poles: np.ndarray,
+    base: np.ndarray,
+    grid: _Grid,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """1/|L| at every phase crossing, per row a list (numerics.delayed.delayed_margins' search)."""
     rows = num.shape[0]
     w, phase = grid.w, grid.phase
@@ -268,7 +305,7 @@ def _phase_crossing_gains(num, den, delay, zeros, poles, base, grid: _Grid):
     r, c = np.nonzero(np.diff(index, axis=1) != 0)
     level = (2 * np.maximum(index[r, c], index[r, c + 1]) - 1) * math.pi
 
-    def phase_at(x, which):  # x (brackets,), each at the row `which`
+    def phase_at(x: np.ndarray, which: np.ndarray) -> np.ndarray:  # x (brackets,), each at the row `which`
         return _phase_rows(x[:, None], zeros[which], poles[which], base[which], delay[which])[:, 0]
 
     found = _bisect(lambda x: phase_at(x, r) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
@@ -290,7 +327,7 @@ def _phase_crossing_gains(num, den, delay, zeros, poles, base, grid: _Grid):
     return r, found, 1.0 / np.abs(values)
 
 
-def _group_margins(num, den, delay) -> list[Margins | None]:
+def _group_margins(num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> list[Margins | None]:
     """Margins of the rows of one degree (ascending rows), None for a row left to delayed_margins."""
     rows = num.shape[0]
     rational = loop_margins_rows(num[:, ::-1], den[:, ::-1], with_poles=False)
@@ -318,12 +355,14 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     pms = np.where(np.isfinite(crossings), pms, np.nan)
     r, found, gains = _phase_crossing_gains(num, den, delay, zeros, poles, base, grid)
 
-    def s_mag(x, sub=slice(None)):
-        return 1.0 / np.abs(1.0 + _values(x, num[sub], den[sub], delay[sub]))
+    def s_mag(x: np.ndarray, sub: np.ndarray | slice = slice(None)) -> np.ndarray:
+        magnitude: np.ndarray = 1.0 / np.abs(1.0 + _values(x, num[sub], den[sub], delay[sub]))
+        return magnitude
 
-    def t_mag(x, sub=slice(None)):
+    def t_mag(x: np.ndarray, sub: np.ndarray | slice = slice(None)) -> np.ndarray:
         value = _values(x, num[sub], den[sub], delay[sub])
-        return np.abs(value / (1.0 + value))
+        magnitude: np.ndarray = np.abs(value / (1.0 + value))
+        return magnitude
 
     loop = grid.loop[:, 1:]
     ms, w_ms = _peak_rows(s_mag, grid.w[1:], 1.0 / np.abs(1.0 + loop))
@@ -352,14 +391,23 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     return out
 
 
-def _margins(crossings, pms, gains, found, stable: bool, peaks, delay_margin) -> Margins:
+def _margins(
+    crossings: np.ndarray,
+    pms: np.ndarray,
+    gains: np.ndarray,
+    found: np.ndarray,
+    stable: bool,
+    peaks: tuple[tuple[float, float], tuple[float, float]],
+    delay_margin: tuple[float, float],
+) -> Margins:
     """One row's Margins from its crossings, its peaks ((Ms, w), (Mt, w)) and its delay margin (theta, w),
     as numerics.delayed.delayed_margins builds them."""
     peak_s, peak_t = peaks
     ok = np.isfinite(crossings)
     order = np.argsort(crossings[ok])
-    crossings, pms = tuple(float(x) for x in crossings[ok][order]), tuple(float(x) for x in pms[ok][order])
-    best = int(np.argmin(np.abs(pms))) if pms else None
+    at = tuple(float(x) for x in crossings[ok][order])
+    margins = tuple(float(x) for x in pms[ok][order])
+    best = int(np.argmin(np.abs(margins))) if margins else None
     up = gains > 1.0
     gm = float(np.min(gains[up])) if up.any() else math.inf
     w_gm = float(found[up][np.argmin(gains[up])]) if up.any() else None
@@ -370,10 +418,10 @@ def _margins(crossings, pms, gains, found, stable: bool, peaks, delay_margin) ->
     ms, w_ms = (float(peak_s[0]), float(peak_s[1])) if peak_s[0] >= 1.0 else (1.0, math.inf)
     dm, w_dm = delay_margin
     return Margins(
-        phase_margin_deg=pms[best] if best is not None else None,
-        phase_margin_frequency_rad_s=crossings[best] if best is not None else None,
-        gain_crossings_rad_s=crossings,
-        phase_margins_deg=pms,
+        phase_margin_deg=margins[best] if best is not None else None,
+        phase_margin_frequency_rad_s=at[best] if best is not None else None,
+        gain_crossings_rad_s=at,
+        phase_margins_deg=margins,
         gain_margin=gm if stable else None,
         gain_margin_lower=gm_lower if stable else None,
         gain_margin_frequency_rad_s=w_gm if stable else None,
@@ -460,8 +508,8 @@ class _Figures:
     the load step's (DisturbanceMetrics)."""
 
     h: float
-    reference: dict
-    disturbance: dict
+    reference: dict[str, StepMetrics | None]
+    disturbance: dict[str, DisturbanceMetrics]
     torque_peak: float  # max |motor torque| after the load step, normalized units
 
 
@@ -476,7 +524,7 @@ def linear_figures(
     figures of those samples; None for a row whose trace would be longer than _MAX_ROW_STEPS or has
     not settled by its horizon (the one-plant functions lengthen it)."""
     out: list[_Figures | None] = [None] * len(plants)
-    groups: dict[tuple[int, int], list] = {}
+    groups: dict[tuple[int, int], list[tuple[int, float, int]]] = {}  # (row, step, steps)
     for k, (p, c, horizon) in enumerate(zip(plants, controllers, horizons)):
         h = default_step(p)
         steps = int(math.ceil(horizon / h - 1e-9))
@@ -500,7 +548,7 @@ def linear_figures(
     return out
 
 
-def _augmented(matrices: list, delay: int) -> np.ndarray:
+def _augmented(matrices: list[tuple[np.ndarray, ...]], delay: int) -> np.ndarray:
     """The recursion x_(j+1) = Phi x_j + C u + g0 y_j + g1 y_(j+1) of core.drive.simulate, y_j = w_m(j - delay)
     (0 before t = 0), as z_(j+1) = A z_j on z = (x, w_m(j - delay) .. w_m(j - 1), u) per row, u the
     two constant inputs (r, T_L); without a delay y = w_m is inside Phi and g0 = g1 = 0."""
@@ -520,7 +568,7 @@ def _augmented(matrices: list, delay: int) -> np.ndarray:
     return a
 
 
-def _torque_rows(matrices: list, delay: int, size: int) -> np.ndarray:
+def _torque_rows(matrices: list[tuple[np.ndarray, ...]], delay: int, size: int) -> np.ndarray:
     """The motor torque v = c_v x + d_v y as a row on z of `_augmented` per row (rows, size):
     y is w_m(j - delay), the first delayed sample, or w_m itself without a delay."""
     n = matrices[0][0].shape[0]
@@ -530,7 +578,9 @@ def _torque_rows(matrices: list, delay: int, size: int) -> np.ndarray:
     return rows
 
 
-def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) -> tuple[np.ndarray, np.ndarray]:
+def _run(
+    matrices: list[tuple[np.ndarray, ...]], delay: int, load_torques: Sequence[float], steps: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Samples ((reference step, load step), (w_m, w_l), rows, steps + 1) of the recursion of
     `_augmented` from rest (without a delay the load step only, the reference step left 0), and the
     motor torque (rows, steps + 1) of the load step; _POWER_STEPS steps per product: the outputs of
@@ -566,7 +616,9 @@ def _run(matrices: list, delay: int, load_torques: Sequence[float], steps: int) 
     return samples, torque
 
 
-def _sampled_figures(samples: np.ndarray, torque: np.ndarray, items: list, delay: int) -> list[_Figures | None]:
+def _sampled_figures(
+    samples: np.ndarray, torque: np.ndarray, items: list[tuple[int, float, int]], delay: int
+) -> list[_Figures | None]:
     """The figures of each row of `_run`'s samples and load-step torque (row r: items[r] = (k, h, steps));
     the torque peak as the deviation peaks (the parabola through the largest |v| sample); None where the
     traces have not settled (core.drive.as_built_response.simulate_until_settled's test on each run;
@@ -577,7 +629,7 @@ def _sampled_figures(samples: np.ndarray, torque: np.ndarray, items: list, delay
     t = np.arange(width)[None, :] * h[:, None]  # as np.arange(steps + 1) * h, row by row
     valid = np.arange(width)[None, :] < ends[:, None]
     settled = np.ones(len(items), bool)
-    reference: tuple = ([None] * len(items),) * 2
+    reference: tuple[Sequence[StepMetrics | None], ...] = ([None] * len(items),) * 2
     if delay:
         motor, load = samples[0, 0, :, :width], samples[0, 1, :, :width]
         settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
@@ -611,18 +663,23 @@ class AsBuiltRow:
     normalized plant), where the torque limit would first bite (None where disturbance is)."""
 
     actual: ActualAssessment
-    disturbance: dict | None
+    disturbance: dict[str, DisturbanceMetrics] | None
     load_step_torque_peak: float | None = None
 
 
-def _physical_disturbance(metrics: dict, wa: float) -> dict:
+def _physical_disturbance(metrics: dict[str, DisturbanceMetrics], wa: float) -> dict[str, DisturbanceMetrics]:
     return {
         key: DisturbanceMetrics(m.peak_deviation, m.peak_time_s / wa, m.recovery_time_s / wa, m.iae / wa)
         for key, m in metrics.items()
     }
 
 
-def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, progress=None) -> list[AsBuiltRow]:
+def as_built_rows(
+    plants: Sequence[DrivePlant],
+    controller: SpeedController | Sequence[SpeedController],
+    load_torque: float,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[AsBuiltRow]:
     """assess_actual and load_step_figures of the controller (one SpeedController for every plant,
     or one per plant) on every plant (module docstring); progress(done, total) after each stage."""
     from .as_built_response import controller_simulable
@@ -643,7 +700,7 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, 
             _exact_references([closed[j] for j, k in enumerate(stable) if plants[k].delay_s == 0]),
         )
     )
-    responses: dict[int, tuple] = {}
+    responses: dict[int, tuple[Any, str, float | None, Any, float]] = {}  # (reference, method, h, disturbance, torque)
     sampled = linear_figures(
         [p for p, _, _ in subset],
         [c for _, c, _ in subset],
@@ -680,13 +737,13 @@ def as_built_rows(plants: Sequence[DrivePlant], controller, load_torque: float, 
     return out
 
 
-def _exact_references(loops: list[ClosedLoop]) -> list[dict]:
+def _exact_references(loops: list[ClosedLoop]) -> list[dict[str, StepMetrics | None]]:
     """{load, drive} reference-step metrics of delay-free loops (closed_loop), exact (core.response), all at once."""
     jobs = [(j, key) for j in range(len(loops)) for key in ("load", "drive")]
     metrics = step_metrics_rows(
         [loops[j].reference[key] for j, key in jobs], [loops[j].characteristic for j, _ in jobs]
     )
-    out: list[dict] = [{} for _ in loops]
+    out: list[dict[str, StepMetrics | None]] = [{} for _ in loops]
     for (j, key), m in zip(jobs, metrics):
         out[j][key] = m
     return out
