@@ -601,24 +601,45 @@ def test_sigterm_while_blocked_writing_into_a_fifo(tmp_path):
     )
     with open(fifo, "rb") as reader:
         assert reader.read(1000).startswith(b"q,")  # 1 kB of 600 kB: the rest waits in cdm
-        time.sleep(0.2)
+        wait_until(lambda: blocked_writing(child), "cdm blocked in write(2) on the FIFO", child)
         child.send_signal(signal.SIGTERM)
         assert child.wait(30) == 143
     assert child.stderr.read() == "cdm: terminated\n"
     assert stat.S_ISFIFO(fifo.lstat().st_mode) and temporaries(tmp_path) == []
 
 
-def wait_until_caught(pid: int, signum: int, timeout: float = 60.0) -> None:
-    """Until the process has a handler for the signal: its bit in SigCgt of /proc/PID/status
-    (proc(5)), set once cdm's command has started; before, the default action would end it."""
+def wait_until(condition, what: str, child: subprocess.Popen, timeout: float = 60.0) -> None:
+    """Until condition() holds, polled: the state a signal is meant to find, whatever the load
+    (a fixed pause lost the race on a busy machine). The child ending first fails the test."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        status = Path(f"/proc/{pid}/status").read_text()
-        caught = int(next(line for line in status.splitlines() if line.startswith("SigCgt:")).split()[1], 16)
-        if caught >> (signum - 1) & 1:
+        assert child.poll() is None, f"the child ended ({child.returncode}) before {what}"
+        if condition():
             return
-        time.sleep(0.05)
-    raise AssertionError(f"no handler for signal {signum} after {timeout} s")
+        time.sleep(0.02)
+    raise AssertionError(f"not {what} after {timeout} s")
+
+
+def _proc_status(pid: int, field: str) -> str:
+    """A field of /proc/PID/status (proc(5))."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    return next(line for line in status.splitlines() if line.startswith(f"{field}:")).split()[1]
+
+
+def blocked_writing(child: subprocess.Popen) -> bool:
+    """The child's main thread sleeps in the kernel's pipe write (/proc/PID/wchan, proc(5); a FIFO is a
+    pipe): write(2) waits for a reader."""
+    wchan = Path(f"/proc/{child.pid}/wchan").read_text()
+    return _proc_status(child.pid, "State") == "S" and wchan.endswith("pipe_write")
+
+
+def computing(child: subprocess.Popen) -> bool:
+    """cdm's command is under way: every ending signal it catches has its handler (their bits in
+    SigCgt, proc(5); common.guarded sets them just before the command's try block), and the sweep's
+    worker threads exist (/proc/PID/task: they are started inside the command, after its handlers)."""
+    caught = int(_proc_status(child.pid, "SigCgt"), 16)
+    handlers = all(caught >> (signum - 1) & 1 for signum in files.ENDING_SIGNALS)
+    return handlers and len(os.listdir(f"/proc/{child.pid}/task")) > 1
 
 
 def test_sigterm_while_computing_writes_nothing(tmp_path):
@@ -631,8 +652,9 @@ def test_sigterm_while_computing_writes_nothing(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    wait_until_caught(child.pid, signal.SIGTERM)  # a fixed pause lost the race on a busy machine
-    time.sleep(0.5)
+    # Sent once the command computes: a signal between two handlers' installation, or before the
+    # command's try block, would end it otherwise (a fixed pause lost that race on a busy machine).
+    wait_until(lambda: computing(child), "the sweep computing", child)
     child.send_signal(signal.SIGTERM)
     assert child.wait(30) == 143
     assert child.stderr.read() == "cdm: terminated\n"
