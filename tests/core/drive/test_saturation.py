@@ -97,11 +97,10 @@ class Reference:
         dxi = {"on": e, "frozen": 0.0, "track": e + (command - u) / tracking}.get(integ)
         if integ == "slide":
             dxi = self.slide_rate(t, x, side)
-        out = np.concatenate((dm, [dxi]))
-        if self.kind == "mipd":
-            du = 0.0 if integ == "slide" else (-u + GAINS.Ki * x[4] - GAINS.Kp * y - GAINS.Kd * dy) / GAINS.Td
-            out = np.append(out, du)
-        return out
+        if self.kind != "mipd":
+            return np.array([*dm, dxi])
+        du = 0.0 if integ == "slide" else (-u + GAINS.Ki * x[4] - GAINS.Kp * y - GAINS.Kd * dy) / GAINS.Td
+        return np.array([*dm, dxi, du])
 
     def error(self, t, x):
         return self.R - self.measured(t, x, 0.0)[0]
@@ -292,9 +291,10 @@ def sample(pieces, t, index):
     starts = np.array([a for a, _, _ in pieces])
     which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(pieces) - 1)
     out = np.empty(t.size)
-    for k in np.unique(which):
-        mask = which == k
-        out[mask] = pieces[k][2](t[mask])[index]
+    # t ascending: each segment's instants are one run of t, read as a slice
+    runs = [0, *(np.flatnonzero(np.diff(which)) + 1), t.size]
+    for a, b in zip(runs[:-1], runs[1:]):
+        out[a:b] = pieces[which[a]][2](t[a:b])[index]
     return out
 
 
@@ -446,10 +446,11 @@ def exact_figures(pieces, index, R, t_load, t_end):
 
     def peak(lo, hi, f):
         grid = np.linspace(lo, hi, 20_001)
-        k = int(np.argmax(f(sample(pieces, grid, index))))
+        on_grid = f(sample(pieces, grid, index))
+        k = int(np.argmax(on_grid))
         a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
         best = minimize_scalar(lambda s: -f(value(s)), bounds=(a, b), method="bounded", options={"xatol": 1e-13})
-        return max(f(value(float(best.x))), float(f(sample(pieces, grid, index))[k]))
+        return max(f(value(float(best.x))), float(on_grid[k]))
 
     def last_exit(lo, hi, excess):
         grid = np.linspace(lo, hi, 20_001)
