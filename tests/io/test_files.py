@@ -628,8 +628,11 @@ def _proc_status(pid: int, field: str) -> str:
 
 def blocked_writing(child: subprocess.Popen) -> bool:
     """The child's main thread sleeps in the kernel's pipe write (/proc/PID/wchan, proc(5); a FIFO is a
-    pipe): write(2) waits for a reader."""
+    pipe): write(2) waits for a reader. A kernel that does not show wchan ("0") gets a pause instead."""
     wchan = Path(f"/proc/{child.pid}/wchan").read_text()
+    if wchan == "0":
+        time.sleep(0.2)
+        return True
     return _proc_status(child.pid, "State") == "S" and wchan.endswith("pipe_write")
 
 
