@@ -43,13 +43,12 @@ def _cpu() -> float:
     return total + own.user + own.system + own.children_user + own.children_system
 
 
-@pytest.hookimpl(tryfirst=True)
+@pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    _TIMES[item.nodeid] = -_cpu()
-
-
-def pytest_runtest_logfinish(nodeid, location):
-    _TIMES[nodeid] += _cpu()
+    """Around setup, call and teardown, in the process that runs the test (an xdist worker)."""
+    start = _cpu()
+    yield
+    _TIMES[item.nodeid] = _cpu() - start
 
 
 def pytest_sessionfinish(session):
