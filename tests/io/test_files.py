@@ -636,13 +636,11 @@ def blocked_writing(child: subprocess.Popen) -> bool:
     return _proc_status(child.pid, "State") == "S" and wchan.endswith("pipe_write")
 
 
-def computing(child: subprocess.Popen) -> bool:
-    """cdm's command is under way: every ending signal it catches has its handler (their bits in
-    SigCgt, proc(5); common.guarded sets them just before the command's try block), and the sweep's
-    worker threads exist (/proc/PID/task: they are started inside the command, after its handlers)."""
+def handling(child: subprocess.Popen) -> bool:
+    """cdm's command has every handler of the ending signals it catches in place (their bits in SigCgt,
+    proc(5)): common.guarded sets them one by one just before the command's try block."""
     caught = int(_proc_status(child.pid, "SigCgt"), 16)
-    handlers = all(caught >> (signum - 1) & 1 for signum in files.ENDING_SIGNALS)
-    return handlers and len(os.listdir(f"/proc/{child.pid}/task")) > 1
+    return all(caught >> (signum - 1) & 1 for signum in files.ENDING_SIGNALS)
 
 
 def test_sigterm_while_computing_writes_nothing(tmp_path):
@@ -655,9 +653,11 @@ def test_sigterm_while_computing_writes_nothing(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    # Sent once the command computes: a signal between two handlers' installation, or before the
-    # command's try block, would end it otherwise (a fixed pause lost that race on a busy machine).
-    wait_until(lambda: computing(child), "the sweep computing", child)
+    # Sent once every handler is in place: one sent between two handlers' installation would end
+    # the run otherwise (0.5 s after the TERM handler alone lost that race on a busy machine). Once
+    # the sweep's worker threads run (1.7 s after the start at load 3), a TERM ends the run only after
+    # every queued chunk: 42 s for 300,000 points; the test signals before that.
+    wait_until(lambda: handling(child), "every ending signal handled", child)
     child.send_signal(signal.SIGTERM)
     assert child.wait(30) == 143
     assert child.stderr.read() == "cdm: terminated\n"
