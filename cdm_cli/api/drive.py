@@ -6,6 +6,7 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -34,9 +35,11 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from ..core.drive.as_built import DrivePlant
     from ..core.drive.as_built_curves import DriveCurves
     from ..core.drive.as_built_response import DriveAssessment
-    from ..core.drive.assessment import Assessment, DesignCurves
+    from ..core.drive.as_built_rows import AsBuiltRow
+    from ..core.drive.assessment import Assessment, DesignCurves, Requirements, Target
     from ..core.drive.discrete import SampledDesign
     from ..core.drive.sweep import SweepResult
+    from ..core.drive.sweep_checks import SweepChecks
     from ..core.drive.tune import TuneResult
     from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
     from ..core.drive.vary import Variation
@@ -348,10 +351,15 @@ _SWEEP_LABELS = {
 
 
 def sweep_columns_with_disturbance(
-    result: SweepResult, parameter: str | None, load_torque: float, drive: DrivePlant | None = None
+    result: SweepResult,
+    parameter: str | None,
+    load_torque: float,
+    drive: DrivePlant | None = None,
+    as_built: dict[int, AsBuiltRow] | None = None,
 ) -> dict:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included;
-    with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too."""
+    with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too
+    (`as_built`: those rows when already computed)."""
     from ..core.drive.sweep import load_step_peaks
     from ..report.drive import as_built_sweep_columns, disturbance_columns
     from ..report.serialize import sweep_columns
@@ -360,15 +368,13 @@ def sweep_columns_with_disturbance(
     peaks = load_step_peaks(result)
     columns.update(disturbance_columns(result, peaks, parameter, load_torque))
     if drive is not None and not drive.ideal:
-        columns.update(
-            as_built_sweep_columns(_sweep_as_built(result, drive, load_torque), result.q_values.size, parameter is None)
-        )
+        rows = _sweep_as_built(result, drive, load_torque) if as_built is None else as_built
+        columns.update(as_built_sweep_columns(rows, result.q_values.size, parameter is None))
     return columns
 
 
 def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) -> dict:
     """{row: AsBuiltRow} of each feasible design of the sweep on its plant with the drive's losses, lag and delay."""
-    import dataclasses
 
     import numpy as np
 
@@ -397,6 +403,133 @@ def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) 
 
 
 @dataclass(frozen=True)
+class RowRange:
+    """Consecutive rows first..last (indices from 0, both included) and the swept values there."""
+
+    first: int
+    last: int
+    low: float  # the swept value (q, or the spec's field) at row first
+    high: float  # and at row last
+
+    @property
+    def count(self) -> int:
+        return self.last - self.first + 1
+
+
+@dataclass(frozen=True)
+class SweepVerdict:
+    """Which rows of a sweep meet the spec, decided from core.drive.sweep_checks.SweepChecks.
+
+    A row meets the spec when it has a design whose ideal loop is stable, not degenerate and meets
+    the target and every requirement, and whose loop on the drive as built (where the spec has
+    one) is stable and meets every requirement: as `cdm design` judges that design. A row without
+    a design (below the bound of (34)) misses the spec when the spec states a target or a
+    requirement; with none stated it is a row of the map, as in a sweep without a spec.
+
+    Attributes
+    ----------
+    rows, met : int
+        The rows, and those that meet the spec.
+    infeasible : int
+        Rows without a design.
+    unstable, unstable_as_built, degenerate : int
+        Rows with a design whose ideal loop, or loop as built (None without a drive as built), is
+        unstable; whose ideal loop is degenerate.
+    failed : tuple of (str, int)
+        Per check column (``ideal_<check>_met``, ``as_built_<check>_met``): the rows with a design
+        that miss it.
+    missed : tuple of RowRange
+        Every row that misses the spec, as runs of consecutive rows.
+    stated : bool
+        The spec states a target or a requirement.
+    """
+
+    rows: int
+    met: int
+    infeasible: int
+    unstable: int
+    unstable_as_built: int | None
+    degenerate: int
+    failed: tuple[tuple[str, int], ...]
+    missed: tuple[RowRange, ...]
+    stated: bool
+
+    @property
+    def missed_count(self) -> int:
+        return sum(r.count for r in self.missed)
+
+    @property
+    def share_met(self) -> float:
+        """The share of the rows that meet the spec, 0 to 1."""
+        return self.met / self.rows if self.rows else 0.0
+
+    @property
+    def all_met(self) -> bool:
+        return not self.missed
+
+    def then(self, later: SweepVerdict) -> SweepVerdict:
+        """The verdict of this block of rows followed by the `later` one (its indices already of the whole sweep)."""
+        missed = list(self.missed)
+        for run in later.missed:
+            if missed and missed[-1].last + 1 == run.first:
+                missed[-1] = RowRange(missed[-1].first, run.last, missed[-1].low, run.high)
+            else:
+                missed.append(run)
+        failed = dict(self.failed)
+        for name, count in later.failed:
+            failed[name] = failed.get(name, 0) + count
+        as_built = (self.unstable_as_built, later.unstable_as_built)
+        return SweepVerdict(
+            self.rows + later.rows,
+            self.met + later.met,
+            self.infeasible + later.infeasible,
+            self.unstable + later.unstable,
+            None if None in as_built else sum(a or 0 for a in as_built),
+            self.degenerate + later.degenerate,
+            tuple(failed.items()),
+            tuple(missed),
+            self.stated,
+        )
+
+
+def _runs(rows: Any, values: Any, offset: int) -> tuple[RowRange, ...]:
+    """The rows (sorted indices within a block) as runs of consecutive rows, indexed from offset."""
+    import numpy as np
+
+    if rows.size == 0:
+        return ()
+    breaks = np.nonzero(np.diff(rows) > 1)[0]
+    starts, ends = np.append(rows[0], rows[breaks + 1]), np.append(rows[breaks], rows[-1])
+    return tuple(
+        RowRange(int(a) + offset, int(b) + offset, float(values[a]), float(values[b]))
+        for a, b in zip(starts.tolist(), ends.tolist())
+    )
+
+
+def _sweep_verdict(
+    result: SweepResult, checks: SweepChecks, x: Any, stated: bool, as_built: dict[int, AsBuiltRow] | None, offset: int
+) -> SweepVerdict:
+    """The SweepVerdict of a sweep (or of one block of it, starting at row `offset`); x: the swept values."""
+    import numpy as np
+
+    feasible, met = result.feasible, checks.met
+    missed = ~met & (feasible | stated)
+    failed = [(f"ideal_{n}_met", int(np.count_nonzero(feasible & ~m))) for n, m in checks.ideal.items()]
+    failed += [(f"as_built_{n}_met", int(np.count_nonzero(feasible & ~m))) for n, m in (checks.as_built or {}).items()]
+    return SweepVerdict(
+        rows=int(feasible.size),
+        met=int(np.count_nonzero(met)),
+        infeasible=int(np.count_nonzero(~feasible)),
+        unstable=int(np.count_nonzero(feasible & ~result.stable)),
+        unstable_as_built=None if as_built is None else sum(not r.actual.margins.stable for r in as_built.values()),
+        degenerate=int(np.count_nonzero(result.degenerate)),
+        failed=tuple(failed),
+        missed=_runs(np.nonzero(missed)[0], x, offset),
+        stated=stated,
+    )
+
+
+@dataclass(frozen=True)
 class SweepReport:
     """The nominal m-IPD design over a family of plants, as ``cdm sweep-q`` reports it.
 
@@ -415,6 +548,9 @@ class SweepReport:
     points: int
     load_torque: float = 1.0  # N m, for the load-step peak column of a physical sweep
     drive: DrivePlant | None = None  # the spec's drive as built (its losses, lag and delay), if any
+    checks: SweepChecks | None = None  # the spec's target and requirements on each row (core.drive.sweep_checks)
+    verdict: SweepVerdict | None = None  # which rows meet the spec; of the whole sweep, or of a block
+    as_built: dict[int, AsBuiltRow] | None = None  # the designs on their drives as built, by row
 
     @property
     def degenerate_count(self) -> int:
@@ -424,12 +560,22 @@ class SweepReport:
         return int(np.count_nonzero(self.result.degenerate))
 
     @property
+    def all_met(self) -> bool:
+        """Every row meets the spec (SweepVerdict.all_met): where the command exits 0."""
+        return self.verdict is None or self.verdict.all_met
+
+    @property
     def label(self) -> str:
         """What was swept, with its unit, for axes."""
         return _SWEEP_LABELS[self.parameter or "q"]
 
+    target: Target | None = None  # the spec's, checked on the rows
+    requirements: Requirements | None = None
+
     def meta(self) -> dict[str, Any]:
-        """The fields of the JSON beside its rows."""
+        """The fields of the JSON before its rows."""
+        from ..report.serialize import sweep_spec_to_dict
+
         r = self.result
         return {
             "gamma": list(r.gamma),
@@ -438,19 +584,36 @@ class SweepReport:
             "tau_max": r.tau_max,
             "parameter": self.parameter or "q",
             "points": self.points,
+            **sweep_spec_to_dict(self.target, self.requirements),
         }
 
     def columns(self) -> dict[str, Any]:
         """The ordered columns of the sweep (arrays), as in its CSV."""
-        return sweep_columns_with_disturbance(self.result, self.parameter, self.load_torque, self.drive)
+        from ..report.serialize import sweep_check_columns
+
+        columns = sweep_columns_with_disturbance(
+            self.result, self.parameter, self.load_torque, self.drive, self.as_built
+        )
+        if self.checks is not None:
+            columns.update(sweep_check_columns(self.checks))
+        return columns
+
+    def tail(self) -> dict[str, Any]:
+        """The fields of the JSON after its rows: ``summary`` (SweepVerdict) and ``all_met``."""
+        from ..report.serialize import sweep_verdict_to_dict
+
+        return {
+            "summary": None if self.verdict is None else sweep_verdict_to_dict(self.verdict),
+            "all_met": self.all_met,
+        }
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""
+        """The JSON of ``cdm sweep-q -f json``: the meta fields, ``rows``, ``summary`` and ``all_met``."""
         import json
 
         from ..report.encode import sweep_to_json
 
-        return json.loads(sweep_to_json(self.meta(), self.columns()))
+        return json.loads(sweep_to_json(self.meta(), self.columns(), self.tail()))
 
     def to_control(self) -> list[dict[str, TransferFunction] | None]:
         """One mapping per plant with the keys of `DesignReport.to_control`, None where infeasible."""
@@ -494,9 +657,38 @@ class _SweepPlan:
     points: int
     load_torque: float
     drive: DrivePlant | None = None
+    target: Target | None = None
+    requirements: Requirements | None = None
 
-    def report(self, result: SweepResult) -> SweepReport:
-        return SweepReport(result, self.parameter, self.points, self.load_torque, self.drive)
+    def report(self, result: SweepResult, offset: int = 0) -> SweepReport:
+        """The report of the sweep, or of the block of it whose first row is row `offset`: its rows
+        checked against the spec's target and requirements, ideal and on the drive as built."""
+        import numpy as np
+
+        from ..core.drive.assessment import Requirements
+        from ..core.drive.sweep_checks import sweep_checks
+
+        drive = self.drive if self.drive is not None and not self.drive.ideal else None
+        as_built = None if drive is None else _sweep_as_built(result, drive, self.load_torque)
+        requirements = self.requirements or Requirements()
+        checks = sweep_checks(result, self.target, requirements, as_built)
+        stated = self.target is not None or any(v is not None for v in vars(requirements).values())
+        x = np.broadcast_to(
+            getattr(result.plants, self.parameter) if self.parameter else result.q_values, result.q_values.shape
+        )
+        verdict = _sweep_verdict(result, checks, x, stated, as_built, offset)
+        return SweepReport(
+            result,
+            self.parameter,
+            self.points,
+            self.load_torque,
+            self.drive,
+            checks,
+            verdict,
+            as_built,
+            self.target,
+            self.requirements,
+        )
 
 
 def _sweep_plan(
@@ -547,6 +739,8 @@ def _sweep_plan(
         points,
         loaded.disturbance.load_torque,
         loaded.to_drive(),
+        loaded.to_target(),
+        loaded.to_requirements(),
     )
 
 
@@ -683,7 +877,19 @@ def sweep_q_blocks(
 
     plan = _sweep_plan(spec, param, bounds, points, gamma, log)
     _require_feasible(plan)
-    return (plan.report(result) for result in sweep_blocks(plan.plants, plan.ratios, progress, block=BLOCK))
+    return _reports(plan, sweep_blocks(plan.plants, plan.ratios, progress, block=BLOCK))
+
+
+def _reports(plan: _SweepPlan, results: Iterator[SweepResult]) -> Iterator[SweepReport]:
+    """The report of each block of the sweep, its verdict that of the rows so far: the last block's
+    is the whole sweep's."""
+    offset, verdict = 0, None
+    for result in results:
+        report = plan.report(result, offset)
+        block = report.verdict
+        verdict = block if verdict is None or block is None else verdict.then(block)
+        offset += result.q_values.size
+        yield dataclasses.replace(report, verdict=verdict)
 
 
 # -- cdm tune -----------------------------------------------------------------------------

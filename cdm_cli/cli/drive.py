@@ -187,59 +187,65 @@ def sweep_q(
     try:
         if format in (Format.json, Format.csv) and plot is None:
             # CSV and JSON are written block by block as the sweep computes them.
-            degenerate = _stream_sweep(sweep_q_blocks(spec, progress=progress, **arguments), format, output)
+            verdict = _stream_sweep(sweep_q_blocks(spec, progress=progress, **arguments), format, output)
         else:
-            degenerate = _write_sweep(sweep_api(spec, progress=progress, **arguments), format, output, plot)
+            verdict = _write_sweep(sweep_api(spec, progress=progress, **arguments), format, output, plot)
     finally:
         progress.close()
-    if degenerate:
+    if verdict.degenerate:
         sys.stderr.write(
-            f"cdm: {degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
+            f"cdm: {verdict.degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
             "or Ms or Mt over 100): see the degenerate column\n"
         )
+    if not verdict.all_met:
+        from ..report.tables import sweep_miss_message
+
+        sys.stderr.write(f"cdm: {sweep_miss_message(verdict, param or 'q')}\n")
         raise typer.Exit(1)
 
 
-def _write_sweep(report, format: Format, output: Path | None, plot: Path | None) -> int:
-    """The whole sweep as one text (and the picture); returns the number of degenerate rows."""
+def _write_sweep(report, format: Format, output: Path | None, plot: Path | None):
+    """The whole sweep as one text (and the picture); returns its verdict (api.drive.SweepVerdict)."""
     from ..report.encode import sweep_to_csv, sweep_to_json
     from ..report.tables import sweep_table
 
     meta, columns = report.meta(), report.columns()
     if format is Format.json:
-        text = sweep_to_json(meta, columns)
+        text = sweep_to_json(meta, columns, report.tail())
     elif format is Format.csv:
         text = sweep_to_csv(columns)
     else:
-        text = render_tables(sweep_table(meta, columns), format, output)
+        text = render_tables(sweep_table(meta, columns, report.tail()["summary"]), format, output)
     write_output(text, output)
     if plot is not None:
         from ..plots.figures import sweep_figure
 
         sweep_figure(columns, meta, report.parameter or "q", report.label, plot)
-    return report.degenerate_count
+    return report.verdict
 
 
-def _stream_sweep(blocks, format: Format, output: Path | None) -> int:
+def _stream_sweep(blocks, format: Format, output: Path | None):
     """The sweep to CSV or JSON block by block (api.sweep_q_blocks): each block is formatted,
-    written and dropped, so memory stays that of one block. Returns the number of degenerate rows."""
+    written and dropped, so memory stays that of one block. Returns the verdict of the whole sweep."""
     import itertools
 
     from ..report.encode import sweep_csv_blocks, sweep_json_blocks
 
     first = next(blocks)
-    degenerate = 0
+    last = first
 
     def columns():
-        nonlocal degenerate
+        nonlocal last
         for report in itertools.chain([first], blocks):
-            block = report.columns()
-            degenerate += report.degenerate_count
-            yield block
+            last = report
+            yield report.columns()
 
-    text = sweep_json_blocks(first.meta(), columns()) if format is Format.json else sweep_csv_blocks(columns())
+    if format is Format.json:
+        text = sweep_json_blocks(first.meta(), columns(), lambda: last.tail())
+    else:
+        text = sweep_csv_blocks(columns())
     write_output_blocks(text, output)
-    return degenerate
+    return last.verdict
 
 
 class Objective(str, Enum):

@@ -10,7 +10,7 @@ import csv
 import io
 import json
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 
@@ -81,9 +81,9 @@ def to_csv_rows(rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any]) -> str:
-    """{..meta.., "rows": [{column: value}]}; NaN and inf become null."""
-    return "".join(sweep_json_blocks(meta, [columns]))
+def sweep_to_json(meta: dict[str, Any], columns: dict[str, Any], tail: dict[str, Any] | None = None) -> str:
+    """{..meta.., "rows": [{column: value}], ..tail..}; NaN and inf become null."""
+    return "".join(sweep_json_blocks(meta, [columns], None if tail is None else lambda: tail))
 
 
 def _column_text(values: Any, missing: str) -> list[str] | None:
@@ -120,9 +120,12 @@ def _row_slices(blocks: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
             yield {n: np.asarray(v)[start : start + _TEXT_ROWS] for n, v in columns.items()}
 
 
-def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) -> Iterator[str]:
+def sweep_json_blocks(
+    meta: dict[str, Any], blocks: Iterable[dict[str, Any]], after: Callable[[], dict[str, Any]] | None = None
+) -> Iterator[str]:
     """sweep_to_json of the concatenated blocks of columns, as text one block at a time
-    (the same bytes): a long sweep is written as it is computed, never held whole."""
+    (the same bytes): a long sweep is written as it is computed, never held whole. after() gives
+    the fields after the rows, once every block has passed."""
     import numpy as np
 
     meta = {k: json_number(v) if isinstance(v, float) else v for k, v in meta.items()}
@@ -146,6 +149,9 @@ def sweep_json_blocks(meta: dict[str, Any], blocks: Iterable[dict[str, Any]]) ->
         if rows:
             yield ("\n    " if first else ",\n    ") + ",\n    ".join(rows)
             first = False
+    if after is not None:  # the fields after the rows, laid out as to_json lays out the whole
+        fields = to_json({"rows": [], **after()})
+        tail = tail.split("]", 1)[0] + "]," + fields.split("],", 1)[1]
     yield tail if not first else "]" + tail.split("]", 1)[1]
 
 

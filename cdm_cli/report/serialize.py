@@ -12,7 +12,9 @@ from typing import TYPE_CHECKING, Any
 from .encode import json_number
 
 if TYPE_CHECKING:  # pragma: no cover - types only: the verdicts come made, with the results
-    from ..core.drive.assessment import Assessment
+    from ..api.drive import SweepVerdict
+    from ..core.drive.assessment import Assessment, Requirements, Target
+    from ..core.drive.sweep_checks import SweepChecks
     from ..core.drive.twomass import MipdGains, TwoMassDesign
     from ..core.response import StepMetrics
 
@@ -167,6 +169,46 @@ def sweep_columns(result, parameter: str | None = None) -> dict[str, Any]:
             }
         )
     return columns
+
+
+def sweep_spec_to_dict(target: Target | None, requirements: Requirements | None) -> dict[str, Any]:
+    """The target and the stated requirements a sweep checks on its rows, for its JSON."""
+    stated = {k: v for k, v in vars(requirements).items() if v is not None} if requirements else {}
+    return {
+        "target": None if target is None else {"rise_time_s": target.rise_time_s, "output": target.output},
+        "requirements": stated,
+    }
+
+
+def sweep_check_columns(checks: SweepChecks) -> dict[str, Any]:
+    """The columns of the checks of a sweep's rows (core.drive.sweep_checks.SweepChecks): each stated
+    check on the ideal loop (`ideal_<check>_met`) and on the drive as built (`as_built_<check>_met`),
+    with a drive as built whether each loop meets the spec (`ideal_met`, `as_built_met`), then `met`."""
+    columns: dict[str, Any] = {f"ideal_{name}_met": met for name, met in checks.ideal.items()}
+    columns.update({f"as_built_{name}_met": met for name, met in (checks.as_built or {}).items()})
+    if checks.as_built_met is not None:
+        columns.update({"ideal_met": checks.ideal_met, "as_built_met": checks.as_built_met})
+    columns["met"] = checks.met
+    return columns
+
+
+def sweep_verdict_to_dict(verdict: SweepVerdict) -> dict[str, Any]:
+    """api.drive.SweepVerdict as plain data: counts, the share met, and the rows that miss the spec."""
+    return {
+        "rows": verdict.rows,
+        "met": verdict.met,
+        "share_met": verdict.share_met,
+        "missed": verdict.missed_count,
+        "infeasible": verdict.infeasible,
+        "unstable": verdict.unstable,
+        "unstable_as_built": verdict.unstable_as_built,
+        "degenerate": verdict.degenerate,
+        "failed": dict(verdict.failed),
+        "missed_rows": [
+            {"first": r.first, "last": r.last, "from": json_number(r.low), "to": json_number(r.high)}
+            for r in verdict.missed
+        ],
+    }
 
 
 # -- polynomial toolkit ---------------------------------------------------------

@@ -7,7 +7,7 @@ import math
 from typing import Any
 
 from .drive import delay_margin_cell
-from .encode import one_line, plain_text, text_cell
+from .encode import one_line, plain_text, share_percent, text_cell
 
 
 def design_tables(data: dict[str, Any]) -> list:
@@ -150,8 +150,38 @@ def _check_renderables(data: dict[str, Any], normalized: bool, seconds: str) -> 
     return renderables
 
 
-def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) -> list:
-    """A rich table of at most `limit` evenly spaced rows of the sweep."""
+def sweep_miss_message(verdict: Any, name: str) -> str:
+    """The warning of a sweep some of whose rows miss the spec (api.drive.SweepVerdict): how many,
+    why, and which (the first five runs of rows, with the swept values `name` there)."""
+    reasons = [
+        f"{count} {what}"
+        for count, what in (
+            (verdict.infeasible if verdict.stated else 0, "without a design"),
+            (verdict.unstable, "unstable"),
+            (verdict.unstable_as_built or 0, "unstable as built"),
+            (verdict.degenerate, "degenerate"),
+        )
+        if count
+    ]
+    reasons += [f"{count} miss {column}" for column, count in verdict.failed if count]
+    runs = [
+        f"row {r.first} ({name} {r.low:.6g})"
+        if r.count == 1
+        else f"rows {r.first}-{r.last} ({name} {r.low:.6g} to {r.high:.6g})"
+        for r in verdict.missed[:5]
+    ]
+    more = ", ..." if len(verdict.missed) > 5 else ""
+    return (
+        f"{verdict.missed_count} of {verdict.rows} rows of the sweep miss the spec ({', '.join(reasons)}): "
+        f"{', '.join(runs)}{more}; see the met column"
+    )
+
+
+def sweep_table(
+    meta: dict[str, Any], columns: dict[str, Any], summary: dict[str, Any] | None = None, limit: int = 25
+) -> list:
+    """A rich table of at most `limit` evenly spaced rows of the sweep, and with `summary` (the
+    JSON's) how many rows meet the spec."""
     import numpy as np
     from rich.table import Table
     from rich.text import Text
@@ -161,17 +191,23 @@ def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) 
     headers = {
         "q": "q",
         "feasible": "ok",
+        "met": "met",
+        "ideal_met": "met ideal",
+        "as_built_met": "met as built",
         "tau": "tau",
         "Kp": "Kp*",
         "Ki": "Ki*",
         "Kd": "Kd*",
         "Td": "Td*",
         "phase_margin_deg": "PM deg",
+        "as_built_phase_margin_deg": "PM as built",
         "gain_margin": "GM",
         "ms": "Ms",
+        "as_built_ms": "Ms as built",
         "drive_overshoot_pct": "OS drive %",
         "drive_rise_time": "rise drive",
     }
+    headers = {name: header for name, header in headers.items() if name in columns}
     first = next(iter(columns))
     if first != "q":
         headers = {first: first, **headers}
@@ -196,7 +232,22 @@ def sweep_table(meta: dict[str, Any], columns: dict[str, Any], limit: int = 25) 
             f"q bound of (34): {meta['q_bound']:.6g}; tau_min, tau_max = {text_cell(meta['tau_min'])}, {text_cell(meta['tau_max'])}"
         )
     )
+    if summary is not None:
+        notes.append(Text(_sweep_spec_line(meta, summary, "as_built_met" in columns)))
     return notes
+
+
+def _sweep_spec_line(meta: dict[str, Any], summary: dict[str, Any], as_built: bool) -> str:
+    """What `met` checks, and how many rows meet it."""
+    target, requirements = meta["target"], meta["requirements"]
+    stated = [f"target rise time ({target['output']}) <= {target['rise_time_s']:g}"] if target else []
+    stated += [f"{name} {value:g}" for name, value in requirements.items()]
+    checked = f"the spec's {'; '.join(stated)}" if stated else "no target or requirement stated"
+    where = (
+        " on the ideal plant and the drive as built (the target on the ideal plant, as cdm design)" if as_built else ""
+    )
+    share = share_percent(summary["met"], summary["rows"])
+    return f"met: stable, not degenerate, {checked}{where}: {summary['met']} of {summary['rows']} rows ({share})"
 
 
 def key_value_table(title: str, rows: list[tuple[str, str]]):

@@ -117,7 +117,7 @@ def test_sampled_design_json_is_the_command_json(method):
 def test_sweep_json_is_the_command_json(args, kwargs):
     code, data, _ = _command("sweep-q", *args)
     report = cdm_cli.sweep_q(**kwargs)
-    assert code == 0
+    assert code == (0 if report.all_met else 1)  # the specs' targets and requirements are missed at some rows
     assert _json(report) == data == report.to_dict()
     assert len(data["rows"]) == data["points"]
 
@@ -154,8 +154,11 @@ def test_sweep_blocks_are_the_sweep(monkeypatch):
     blocks = [block.to_dict() for block in cdm_cli.sweep_q_blocks(**kwargs)]
     assert [len(b["rows"]) for b in blocks] == [14, 14, 12]
     assert [row for b in blocks for row in b["rows"]] == whole["rows"]
-    meta = {k: v for k, v in whole.items() if k != "rows"}
-    assert meta["points"] == 40 and all({k: v for k, v in b.items() if k != "rows"} == meta for b in blocks)
+    after = ("rows", "summary", "all_met")  # the verdict of a block is that of the rows up to its end
+    meta = {k: v for k, v in whole.items() if k not in after}
+    assert meta["points"] == 40 and all({k: v for k, v in b.items() if k not in after} == meta for b in blocks)
+    assert [b["summary"]["rows"] for b in blocks] == [14, 28, 40]
+    assert blocks[-1]["summary"] == whole["summary"] and blocks[-1]["all_met"] == whole["all_met"]
 
 
 def test_a_sweep_without_a_feasible_point_is_refused_as_the_command_refuses_it():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -38,6 +38,17 @@ _INERTIA_UNITS = {1e3: "g m^2", 1e4: "kg cm^2", 1e6: "kg mm^2", 1e7: "g cm^2", 1
 class Target:
     rise_time_s: float
     output: Output = "load"
+
+
+# The limits of Requirements, each (name, is an upper limit), in the order they are checked and reported.
+REQUIREMENT_LIMITS = (
+    ("overshoot_max_pct", True),
+    ("settling_time_max_s", True),
+    ("phase_margin_min_deg", False),
+    ("gain_margin_min", False),
+    ("ms_max", True),
+    ("mt_max", True),
+)
 
 
 @dataclass(frozen=True)
@@ -85,7 +96,7 @@ class Assessment:
     @property
     def all_met(self) -> bool:
         target_met = self.target is None or self.target.met
-        return self.margins.stable and not self.degenerate and target_met and all(c.met for c in self.checks)
+        return bool(loop_met(self.margins.stable, self.degenerate, target_met, all(c.met for c in self.checks)))
 
 
 def is_degenerate(phase_margin_deg: float | None, ms: float | None, mt: float | None) -> bool:
@@ -180,7 +191,7 @@ def _target_check(
     target: Target, metrics: StepMetrics | None, design: TwoMassDesign, reachable: Reachable | None
 ) -> TargetCheck:
     achieved = None if metrics is None else metrics.rise_time_s
-    met = achieved is not None and achieved <= target.rise_time_s
+    met = bool(rise_time_met(target, achieved))
     u = time_unit(design.plant)
     if achieved is None:
         note = "the closed loop is unstable: no rise time"
@@ -213,23 +224,47 @@ def requirement_checks(
 ) -> list[Check]:
     """The stated limits against measured values; a missing value (unstable loop) fails.
     A gain margin of inf (unbounded) meets any minimum."""
-    rows = [
-        ("overshoot_max_pct", req.overshoot_max_pct, overshoot_pct, True),
-        ("settling_time_max_s", req.settling_time_max_s, settling_time_s, True),
-        ("phase_margin_min_deg", req.phase_margin_min_deg, phase_margin_deg, False),
-        ("gain_margin_min", req.gain_margin_min, gain_margin, False),
-        ("ms_max", req.ms_max, ms, True),
-        ("mt_max", req.mt_max, mt, True),
+    rows = requirement_rows(req, overshoot_pct, settling_time_s, phase_margin_deg, gain_margin, ms, mt)
+    return [Check(name, limit, value, bool(met)) for name, limit, value, met in rows]
+
+
+def within_limit(measured: Any, limit: float, is_upper: bool) -> Any:
+    """Whether a measured value (a number, None, or an array of them) lies within a limit, as a bool
+    or a bool array: an upper limit is met by a value at most the limit, a lower one by a value at
+    least the limit; a missing value (None, NaN) fails, an unbounded one (inf) meets a minimum."""
+    values = np.asarray(np.nan if measured is None else measured, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return values <= limit if is_upper else values >= limit
+
+
+def requirement_rows(
+    req: Requirements,
+    overshoot_pct: Any,
+    settling_time_s: Any,
+    phase_margin_deg: Any,
+    gain_margin: Any,
+    ms: Any,
+    mt: Any,
+) -> list[tuple[str, float, Any, Any]]:
+    """(name, limit, value, met) of each stated limit, in the order of REQUIREMENT_LIMITS: the values
+    are numbers (met a bool) or arrays of rows (met a bool array), as within_limit takes them."""
+    measured = (overshoot_pct, settling_time_s, phase_margin_deg, gain_margin, ms, mt)
+    return [
+        (name, getattr(req, name), value, within_limit(value, getattr(req, name), is_upper))
+        for (name, is_upper), value in zip(REQUIREMENT_LIMITS, measured)
+        if getattr(req, name) is not None
     ]
-    checks = []
-    for name, limit, measured, is_upper in rows:
-        if limit is None:
-            continue
-        met = (
-            measured is not None and not math.isnan(measured) and (measured <= limit if is_upper else measured >= limit)
-        )
-        checks.append(Check(name, limit, measured, bool(met)))
-    return checks
+
+
+def rise_time_met(target: Target, achieved: Any) -> Any:
+    """The target: the rise time (a number, None, or an array) at most the target's; a missing one fails."""
+    return within_limit(achieved, target.rise_time_s, True)
+
+
+def loop_met(stable: Any, degenerate: Any, target_met: Any, checks_met: Any) -> Any:
+    """A loop meets its spec: stable, not degenerate, the target and every requirement met
+    (bools, or bool arrays of rows)."""
+    return np.logical_and(np.logical_and(stable, np.logical_not(degenerate)), np.logical_and(target_met, checks_met))
 
 
 def loop_requirement_checks(req: Requirements, metrics: StepMetrics | None, margins: Margins) -> list[Check]:

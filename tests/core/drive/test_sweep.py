@@ -36,9 +36,13 @@ REQUIRED_COLUMNS = [
 
 
 def _sweep(*args):
+    """The JSON of a sweep; it exits 1 exactly when some row misses the spec (benchmark-drive's
+    target and requirements are missed at some plants of a sweep)."""
     result = runner.invoke(app, ["sweep-q", *args, "--format", "json"])
-    assert result.exit_code == 0, result.output
-    return json.loads(result.stdout)
+    assert result.exit_code in (0, 1), result.output
+    data = json.loads(result.stdout)
+    assert result.exit_code == (0 if data["all_met"] else 1), result.output
+    return data
 
 
 def _design(spec_text, tmp_path):
@@ -237,11 +241,10 @@ def test_streamed_sweep_is_the_whole_sweep(monkeypatch):
     runner = CliRunner()
     streamed = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.95", "-n", "40", "-f", "csv"])
     assert streamed.exit_code == 0
-    from cdm_cli.api.drive import sweep_columns_with_disturbance
+    from cdm_cli.api.drive import sweep_q
 
-    assert streamed.stdout == sweep_to_csv(
-        sweep_columns_with_disturbance(sweep_mipd(TwoMassPlant.from_q(qs), (2.5, 2, 2, 2)), None, 1.0)
-    )
+    whole_report = sweep_q(bounds=(0.2, 0.95), points=40)  # one sweep_mipd over all 40 points
+    assert streamed.stdout == sweep_to_csv(whole_report.columns())
     as_json = runner.invoke(app, ["sweep-q", "--from", "0.2", "--to", "0.95", "-n", "40", "-f", "json"])
     rows = json_module.loads(as_json.stdout)["rows"]
     assert len(rows) == 40 and rows[-1]["q"] == whole["q"][-1]
