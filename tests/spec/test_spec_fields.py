@@ -185,7 +185,7 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
 # of the papers carry both and are swept), and vary simulates no torque limit yet does not refuse it (the
 # README's drive, with its limit, is varied), nor does vary check the target on its rows yet (they check
 # the requirements, ideal and as built); strict, so that this list must shrink when it is done.
-NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))} | {
+NOT_YET: set[tuple[str, str]] = set() | {
     ("vary", "actuator.torque_max"),
     ("vary", "target.rise_time"),
     ("vary", "target.output"),
