@@ -129,8 +129,11 @@ def design(
         "(34) are kept as infeasible rows, and a sweep with no feasible point exits 3. With a SPEC, "
         "--param sweeps one plant field (Jm, Jl or Ks; q for a normalized spec) with the others held, "
         "and adds physical gains and times in s; where the spec's drive has damping, friction, a torque lag "
-        "or a delay, each point's design on it too (as_built_ columns, dashed in --plot). "
-        "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "or a delay, each point's design on it too (as_built_ columns, dashed in --plot). Each row is judged "
+        "as cdm design judges its design: the spec's target on the ideal loop, every requirement on the ideal "
+        "loop and on the drive as built (ideal_<check>_met, as_built_<check>_met), stable and not degenerate "
+        "(met; the JSON's summary counts and lists the rows that miss, --plot marks them); exit 1 when a row "
+        "misses, naming the rows. Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples(
         "cdm sweep-q --from 0.25 --to 0.95 --points 200 -f csv -o sweep.csv --plot sweep.png",

@@ -13,6 +13,8 @@ from ..errors import SpecError
 from ..io.files import check_output, write_file
 
 if TYPE_CHECKING:
+    import numpy as np
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 PICTURE_SUFFIXES = (".png", ".svg")
@@ -222,6 +224,7 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
         )
         ax_ms.plot(x, columns["as_built_ms"], color="tab:red", linestyle="--", label="Ms, drive as built")
     peak_axis(ax_ms, list(columns["ms"]) + (list(columns["as_built_ms"]) if as_built else []), "Ms", "tab:red")
+    _mark_sweep_misses(ax_pm, x, feasible, columns, meta)
     ax_pm.set_title(
         "robustness of the loop (35)" + (": ideal plant (solid), drive as built (dashed)" if as_built else ""),
         fontsize=10,
@@ -259,6 +262,25 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     ax_pm.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper right")
     fit_layout(figure)
     return figure
+
+
+def _mark_sweep_misses(axis: Axes, x: np.ndarray, feasible: np.ndarray, columns: dict, meta: dict) -> None:
+    """The rows with a design that miss the spec (the `met` column), as marks along the foot of the
+    robustness axis; rows without a design are shaded already."""
+    import numpy as np
+
+    if "met" not in columns:
+        return
+    missed = feasible & ~np.asarray(columns["met"], dtype=bool)
+    if missed.any():
+        axis.plot(
+            x[missed],
+            np.full(int(missed.sum()), 0.03),
+            "x",
+            color="black",
+            transform=axis.get_xaxis_transform(),
+            label="misses the spec" if meta.get("target") or meta.get("requirements") else "unstable or degenerate",
+        )
 
 
 def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Path) -> None:

@@ -238,16 +238,16 @@ def sweep_table(
 
 
 def _sweep_spec_line(meta: dict[str, Any], summary: dict[str, Any], as_built: bool) -> str:
-    """What `met` checks, and how many rows meet it."""
+    """How many rows meet the spec, and what `met` checks."""
     target, requirements = meta["target"], meta["requirements"]
-    stated = [f"target rise time ({target['output']}) <= {target['rise_time_s']:g}"] if target else []
-    stated += [f"{name} {value:g}" for name, value in requirements.items()]
-    checked = f"the spec's {'; '.join(stated)}" if stated else "no target or requirement stated"
-    where = (
-        " on the ideal plant and the drive as built (the target on the ideal plant, as cdm design)" if as_built else ""
-    )
+    parts = ["stable, not degenerate"]
+    if requirements:
+        loops = "ideal plant and the drive as built" if as_built else "ideal plant"
+        parts.append(", ".join(f"{name} {value:g}" for name, value in requirements.items()) + f" on the {loops}")
+    if target:
+        parts.append(f"the target rise time ({target['output']}) <= {target['rise_time_s']:g} on the ideal plant")
     share = share_percent(summary["met"], summary["rows"])
-    return f"met: stable, not degenerate, {checked}{where}: {summary['met']} of {summary['rows']} rows ({share})"
+    return f"met: {summary['met']} of {summary['rows']} rows ({share}): " + "; ".join(parts)
 
 
 def key_value_table(title: str, rows: list[tuple[str, str]]):
