@@ -287,9 +287,9 @@ def test_nan_and_inf_have_one_rule():
     assert cells[0]["tau"] == "" and cells[1]["gain_margin"] == ""
     table = _run(*args, env={"COLUMNS": "200"}).stdout
     first = next(line for line in table.splitlines() if line.strip().startswith("0.2 "))
-    assert first.split()[1:4] == ["no", "—", "—"]
+    assert first.split()[1:5] == ["no", "no", "—", "—"]  # ok, met, tau, Kp*
     markdown = _run(*args, "-f", "markdown").stdout
-    assert "| 0.2 | no | — | — |" in markdown
+    assert "| 0.2 | no | no | — | — |" in markdown
     assert "nan" not in table.lower() + markdown.lower() and "inf" not in (table + markdown).replace("infeasible", "")
 
 
