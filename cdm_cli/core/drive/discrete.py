@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
-from ...errors import CdmError, InfeasibleDesign
+from ...errors import CdmError
 from ..numerics.sampling import controllable_realization as _controllable
 from ..numerics.sampling import tustin_in_w
 from ..numerics.sampling import zoh as _zoh
@@ -190,37 +190,26 @@ def _sampled_margins(
     """Margins of L = C_y P on the unit circle, z = +-1 included, exactly in w (margins.sampled_margins);
     each crossing and peak is checked against L evaluated directly in z, and refused when they differ by
     more than 1e-6 plus the rounding error of the z-domain controller polynomials there."""
-    from ..numerics.margins import sampled_margins
+    from ..numerics.margins import checked_sampled_margins
 
     plant_num, plant_den = _zoh_in_w(a_p, b_p, drive, 0.0, sample_time)
     controller_num, controller_den = _controller_in_w(design.physical_gains, sample_time, method)
     num, den = np.polymul(controller_num, plant_num), np.polymul(controller_den, plant_den)
-    margins = sampled_margins(num, den, sample_time)
-    checked = [
-        w
-        for w in (
-            margins.phase_margin_frequency_rad_s,
-            margins.gain_margin_frequency_rad_s,
-            margins.ms_frequency_rad_s,
-            margins.mt_frequency_rad_s,
-            *margins.gain_crossings_rad_s,
-        )
-        if w is not None and 0 < w < math.pi / sample_time
-    ]
-    if checked:
-        nu = np.tan(np.asarray(checked) * sample_time / 2)
-        in_w = np.polyval(num, 1j * nu) / np.polyval(den, 1j * nu)
-        direct = loop_at(np.asarray(checked))
-        z = np.exp(1j * np.asarray(checked) * sample_time)
+
+    def tolerance(w: np.ndarray) -> np.ndarray:
+        z = np.exp(1j * w * sample_time)
         # Its coefficients cancel where the roots crowd at z = 1: that error is the check's own.
         own = 16 * np.finfo(float).eps * sum(np.sum(np.abs(c)) / np.abs(np.polyval(c, z)) for c in controller_z)
-        if not np.all(np.abs(in_w - direct) <= (1e-6 + own) * np.maximum(np.abs(direct), 1.0)):
-            raise InfeasibleDesign(
-                f"the margins of the loop sampled every {sample_time:g} leave floating point: the loop in w and "
-                f"in z differ by {float(np.max(np.abs(in_w - direct) / np.maximum(np.abs(direct), 1.0))):.2g} "
-                "(relative); a sample time nearer the loop's time scale keeps them"
-            )
-    return margins
+        allowed: np.ndarray = np.asarray(1e-6 + own)
+        return allowed
+
+    def refusal(error: float) -> str:
+        return (
+            f"the margins of the loop sampled every {sample_time:g} leave floating point: the loop in w and "
+            f"in z differ by {error:.2g} (relative); a sample time nearer the loop's time scale keeps them"
+        )
+
+    return checked_sampled_margins(num, den, sample_time, loop_at, tolerance, refusal)
 
 
 def _plant_state_space(design: TwoMassDesign) -> tuple[np.ndarray, np.ndarray]:

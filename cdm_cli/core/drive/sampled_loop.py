@@ -130,34 +130,22 @@ def loop_in_z(
 
 
 def _checked_margins(plant: DrivePlant, controller: SampledController, computation_delay: int) -> Margins:
-    from ..numerics.margins import sampled_margins
+    """margins.checked_sampled_margins of the loop in w, checked against loop_in_z to _CHECK."""
+    from ..numerics.margins import checked_sampled_margins
 
     T = controller.sample_time_s
     num, den = loop_in_w(plant, controller, computation_delay)
-    margins = sampled_margins(num, den, T)
-    frequencies = [
-        w
-        for w in (
-            margins.phase_margin_frequency_rad_s,
-            margins.gain_margin_frequency_rad_s,
-            margins.ms_frequency_rad_s,
-            margins.mt_frequency_rad_s,
-            *margins.gain_crossings_rad_s,
+
+    def refusal(error: float) -> str:
+        return (
+            f"the margins of the loop sampled every {T:g} s on the drive as built leave floating point: "
+            f"the loop in w and in z differ by {error:.2g} (relative); a sample time nearer the loop's "
+            "time scale keeps them"
         )
-        if w is not None and 0 < w < math.pi / T
-    ]
-    if frequencies:
-        nu = np.tan(np.asarray(frequencies) * T / 2)
-        in_w = np.polyval(num, 1j * nu) / np.polyval(den, 1j * nu)
-        direct = loop_in_z(plant, controller, computation_delay, frequencies)
-        error = float(np.max(np.abs(in_w - direct) / np.maximum(np.abs(direct), 1.0)))
-        if not error <= _CHECK:
-            raise InfeasibleDesign(
-                f"the margins of the loop sampled every {T:g} s on the drive as built leave floating point: "
-                f"the loop in w and in z differ by {error:.2g} (relative); a sample time nearer the loop's "
-                "time scale keeps them"
-            )
-    return margins
+
+    return checked_sampled_margins(
+        num, den, T, lambda w: loop_in_z(plant, controller, computation_delay, w), lambda w: _CHECK, refusal
+    )
 
 
 def _delay_margin(margins: Margins) -> float | None:

@@ -39,10 +39,13 @@ costs a few array operations; `loop_margins` is the one-loop case.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ...errors import InfeasibleDesign
 from ..poly import polybatch as pb
 from ..poly.ratios import is_hurwitz_rows
 from ..poly.roots import certified_roots, uncertain_note
@@ -378,6 +381,41 @@ def sampled_margins(num_w: Coefficients, den_w: Coefficients, sample_time: float
         stable=m.stable,
         closed_loop_poles=(),
     )
+
+
+def checked_sampled_margins(
+    num_w: Coefficients,
+    den_w: Coefficients,
+    sample_time: float,
+    loop_in_z: Callable[[FloatArray], ComplexArray],
+    tolerance: Callable[[FloatArray], FloatArray | float],
+    refusal: Callable[[float], str],
+) -> Margins:
+    """`sampled_margins` of the loop num_w/den_w, each crossing and peak inside (0, pi/T) checked against
+    the loop evaluated directly in z, loop_in_z(w): where the two differ by more than tolerance(w)
+    relative to max(|L|, 1), the margins have left floating point, and InfeasibleDesign says
+    refusal(the largest relative difference)."""
+    margins = sampled_margins(num_w, den_w, sample_time)
+    checked = [
+        w
+        for w in (
+            margins.phase_margin_frequency_rad_s,
+            margins.gain_margin_frequency_rad_s,
+            margins.ms_frequency_rad_s,
+            margins.mt_frequency_rad_s,
+            *margins.gain_crossings_rad_s,
+        )
+        if w is not None and 0 < w < math.pi / sample_time
+    ]
+    if checked:
+        w = np.asarray(checked)
+        nu = np.tan(w * sample_time / 2)
+        in_w = np.polyval(num_w, 1j * nu) / np.polyval(den_w, 1j * nu)
+        direct = loop_in_z(w)
+        scale = np.maximum(np.abs(direct), 1.0)
+        if not np.all(np.abs(in_w - direct) <= tolerance(w) * scale):
+            raise InfeasibleDesign(refusal(float(np.max(np.abs(in_w - direct) / scale))))
+    return margins
 
 
 def sampled_loop_margins(num_z: Coefficients, den_z: Coefficients, sample_time: float) -> Margins:

@@ -327,6 +327,29 @@ def test_sampled_margins_against_python_control_and_brute_force(num, den):
     assert m.gain_margin == pytest.approx(_brute_force_sampled_gain_margin(num, den), rel=1e-9)
 
 
+def test_checked_sampled_margins_compare_the_loop_in_w_with_the_loop_in_z():
+    """L(z) = (0.1 z + 0.08)/(z^2 - 1.6 z + 0.6), T = 0.1, given in w by the bilinear map: the loop evaluated
+    directly in z is the same loop, so the margins are those of sampled_margins; a loop in z off by a
+    factor 1 + 1e-4 differs from it by 1e-4 |L|/max(|L|, 1) at the checked frequencies (|L| = 1 at the gain
+    crossing, so exactly 1e-4 there), beyond a tolerance of 1e-6: refused, the refusal given that error."""
+    from cdm_cli.core.numerics.margins import bilinear, checked_sampled_margins, sampled_margins
+    from cdm_cli.errors import InfeasibleDesign
+
+    num_z, den_z, T = [0.1, 0.08], [1.0, -1.6, 0.6], 0.1
+    num_w, den_w = bilinear(num_z, den_z)
+
+    def in_z(w):
+        z = np.exp(1j * w * T)
+        return np.polyval(num_z, z) / np.polyval(den_z, z)
+
+    checked = checked_sampled_margins(num_w, den_w, T, in_z, lambda w: 1e-6, lambda e: f"off by {e:.3g}")
+    assert checked == sampled_margins(num_w, den_w, T)
+    with pytest.raises(InfeasibleDesign, match=r"^off by 0\.0001$"):
+        checked_sampled_margins(
+            num_w, den_w, T, lambda w: (1 + 1e-4) * in_z(w), lambda w: 1e-6, lambda e: f"off by {e:.3g}"
+        )
+
+
 def test_an_unstable_loop_has_no_sensitivity_peaks():
     """L = (10 s + 5) / (s^2 (s^2 + s + 1)): P = s^4 + s^3 + s^2 + 10 s + 5, whose Routh array has
     the third row 1 - 10 = -9 < 0: unstable. max |S(jw)| is finite (about 1.01) but says nothing of
