@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .figures import fit_layout, new_figure
+from .figures import fit_layout, new_figure, requirement_line
 
 # Bound under this module's own name, so that a test can capture the figure here (tests/test_cli_drive.py).
 from .figures import save_figure as _save
@@ -201,22 +201,8 @@ def robustness_cloud_panel(axis, points: dict, meta: dict, summary: dict | None 
         )
     _worst_marks(axis, points, summary)
     limits = meta.get("requirements", {})
-    if "phase_margin_min_deg" in limits:
-        axis.axhline(
-            limits["phase_margin_min_deg"],
-            color="tab:red",
-            linestyle="--",
-            linewidth=1,
-            label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
-        )
-    if "ms_max" in limits:
-        axis.axvline(
-            limits["ms_max"],
-            color="tab:purple",
-            linestyle=":",
-            linewidth=1.2,
-            label=f"required Ms <= {limits['ms_max']:g}",
-        )
+    requirement_line(axis, limits, "phase_margin_min_deg")
+    if requirement_line(axis, limits, "ms_max", vertical=True) is not None:
         every_ms.append(limits["ms_max"])
     _plain_axis(axis, "x", every_ms)
     _plain_axis(axis, "y", [])
@@ -249,15 +235,7 @@ def change_panel(axis, points: dict, meta: dict) -> None:
             edgecolors="none",
             rasterized=raster,
         )
-    limits = meta.get("requirements", {})
-    if "phase_margin_min_deg" in limits:
-        axis.axhline(
-            limits["phase_margin_min_deg"],
-            color="tab:red",
-            linestyle="--",
-            linewidth=1,
-            label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
-        )
+    requirement_line(axis, meta.get("requirements", {}), "phase_margin_min_deg")
     _plain_axis(axis, "x", [])
     _plain_axis(axis, "y", [])
     axis.margins(y=0.08)

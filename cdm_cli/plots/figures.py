@@ -186,6 +186,26 @@ def save_figure(figure, path: Path, dpi: int = DPI, *, replace_link: bool = Fals
     write_file(path, buffer.getvalue(), replace_link=replace_link)
 
 
+# How a requirement's limit is drawn: (colour, line style, width, label with the limit).
+_LIMIT_LINES = {
+    "phase_margin_min_deg": ("tab:red", "--", 1, "required phase margin >= {:g} deg"),
+    "ms_max": ("tab:purple", ":", 1.2, "required Ms <= {:g}"),
+}
+
+
+def requirement_line(axis: Axes, limits: dict, name: str, vertical: bool = False) -> float | None:
+    """The spec's limit `name` (phase_margin_min_deg or ms_max, from the JSON's `requirements`) as a
+    line across the axis (vertical: at that abscissa), labelled for the legend; the limit, or None
+    where the spec states none."""
+    if name not in limits:
+        return None
+    color, style, width, label = _LIMIT_LINES[name]
+    line = axis.axvline if vertical else axis.axhline
+    line(limits[name], color=color, linestyle=style, linewidth=width, label=label.format(limits[name]))
+    limit: float = limits[name]
+    return limit
+
+
 def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     """Fig. 8 (tau1, tau2 with the limits), Fig. 14 (gains) and the robustness, against x."""
     import numpy as np
@@ -223,7 +243,11 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
             label="phase margin, drive as built",
         )
         ax_ms.plot(x, columns["as_built_ms"], color="tab:red", linestyle="--", label="Ms, drive as built")
-    peak_axis(ax_ms, list(columns["ms"]) + (list(columns["as_built_ms"]) if as_built else []), "Ms", "tab:red")
+    limits = meta.get("requirements") or {}  # the spec's, which the rows are checked against
+    requirement_line(ax_pm, limits, "phase_margin_min_deg")
+    ms_limit = requirement_line(ax_ms, limits, "ms_max")
+    every_ms = list(columns["ms"]) + (list(columns["as_built_ms"]) if as_built else [])
+    peak_axis(ax_ms, every_ms + ([] if ms_limit is None else [ms_limit]), "Ms", "tab:red")
     _mark_sweep_misses(ax_pm, x, feasible, columns, meta)
     ax_pm.set_title(
         "robustness of the loop (35)" + (": ideal plant (solid), drive as built (dashed)" if as_built else ""),
@@ -258,8 +282,7 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
         )
     ax_tau.legend(fontsize=8, loc="center right")
     ax_gain.legend(fontsize=8, loc="best")
-    lines = ax_pm.get_legend_handles_labels()[0] + ax_ms.get_legend_handles_labels()[0]
-    ax_pm.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper right")
+    combined_legend(ax_pm, ax_ms, fontsize=8, loc="upper right")
     fit_layout(figure)
     return figure
 
@@ -324,11 +347,7 @@ def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, titl
     right.semilogy(ratio_index, gamma_star, "v:", color="tab:orange", label="gamma_i* (stability limit)")
     right.semilogy([0, 1], [1.0, tau], "-", color="tab:green", label=f"tau = {tau:.4g}")
     right.set_ylabel("gamma_i, gamma_i*, tau")
-    lines = axis.get_legend_handles_labels()
-    more = right.get_legend_handles_labels()
-    axis.legend(
-        lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2
-    )
+    combined_legend(axis, right, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     axis.set_title(title, fontsize=10)
 
 
@@ -508,8 +527,7 @@ def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = Fa
         axis.grid(True, alpha=0.3)
     bottom.legend(fontsize=8, loc="best")
     top.set_title(f"trade-off over tau; chosen tau = {best_tau:.4g} (objective {objective})", fontsize=10)
-    lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
-    top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
+    combined_legend(top, ms, fontsize=8, loc="best")
     fit_layout(figure)
     return figure
 

@@ -331,6 +331,19 @@ def test_sweep_figure_draws_the_columns_against_q():
     assert robustness.get_xlabel() == report.label
 
 
+def test_sweep_figure_marks_the_rows_that_miss_the_spec_and_draws_its_limits():
+    """benchmark-drive (target 0.05 s, overshoot 2 %, phase margin 15 deg) swept over Jl: the rows
+    with a design whose `met` is false are marked at their Jl, and the phase margin limit is drawn."""
+    report = api.sweep_q(str(SPECS / "benchmark-drive.yaml"), param="Jl", bounds=(0.001, 0.012), points=12)
+    columns, meta = report.columns(), report.meta()
+    missed = columns["feasible"] & ~columns["met"]
+    assert missed.any() and columns["met"].any()  # both kinds of rows, so the marks can be wrong
+    robustness = _panels(draw_sweep(columns, meta, "Jl", report.label))["robustness of the loop (35)"]
+    np.testing.assert_array_equal(_line(robustness, "misses the spec").get_xdata(), columns["Jl"][missed])
+    limit = _line(robustness, "required phase margin >= 15 deg")
+    assert list(limit.get_ydata()) == [15.0, 15.0]
+
+
 def test_no_plots_module_imports_a_private_name_of_another():
     """The shared drawing helpers have public names (plots/figures.py); a private name stays in its module."""
     paths = sorted((ROOT / "cdm_cli" / "plots").glob("*.py"))
