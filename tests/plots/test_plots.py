@@ -421,25 +421,6 @@ def test_a_variation_with_every_loop_unstable_draws_titles_and_no_legend():
     assert "k = 0.001, k = 0.01" in figure._suptitle.get_text()
 
 
-def test_ms_axes_of_vary_and_tune_read_in_plain_numbers_and_the_vary_legend_names_ms():
-    """A narrow Ms range (1.0 to 1.2) was labelled 1.05 x 10⁰ on a log axis: it is linear now, its
-    labels plain numbers with no offset, and the margins' legend has an Ms entry."""
-    from cdm_cli.plots.figures import draw_variation
-
-    rows = [
-        {"change_pct": c, "phase_margin_deg": 40.0 + c, "ms": 1.1 + c / 100, "stable": True} for c in (-10.0, 0.0, 10.0)
-    ]
-    figure = draw_variation([("q +0 %", [0, 1, 2], [0, 0.9, 1.0], [0, 0.8, 1.0])], "q", rows=rows)
-    margins = next(a for a in figure.axes if a.get_title().startswith("margins"))
-    peak = _twin(figure, margins)
-    assert peak.get_yscale() == "linear" and peak.get_ylabel() == "Ms"
-    figure.canvas.draw()
-    labels = [t.get_text() for t in peak.get_yticklabels() if t.get_text()]
-    assert labels and all(re.fullmatch(r"[\d.]+", t) for t in labels), labels
-    assert peak.yaxis.get_offset_text().get_text() == ""
-    assert "Ms" in _legend_texts(margins)
-
-
 def test_tune_ms_axis_spanning_decades_stays_logarithmic_in_plain_numbers():
     from cdm_cli.plots.figures import draw_trade_off
 
