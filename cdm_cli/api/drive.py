@@ -375,7 +375,6 @@ def sweep_columns_with_disturbance(
 
 def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) -> dict:
     """{row: AsBuiltRow} of each feasible design of the sweep on its plant with the drive's losses, lag and delay."""
-
     import numpy as np
 
     from ..core.drive.as_built_loop import SpeedController
@@ -541,6 +540,11 @@ class SweepReport:
         The swept physical field (Jm, Jl, Ks), or None for a sweep of q.
     points : int
         The number of plants.
+    checks : core.drive.sweep_checks.SweepChecks
+        The spec's target and requirements on every row, ideal and on the drive as built.
+    verdict : SweepVerdict
+        Which rows meet the spec: of the whole sweep, or (sweep_q_blocks) of the rows up to the
+        end of this block.
     """
 
     result: SweepResult
@@ -551,6 +555,8 @@ class SweepReport:
     checks: SweepChecks | None = None  # the spec's target and requirements on each row (core.drive.sweep_checks)
     verdict: SweepVerdict | None = None  # which rows meet the spec; of the whole sweep, or of a block
     as_built: dict[int, AsBuiltRow] | None = None  # the designs on their drives as built, by row
+    target: Target | None = None  # the spec's, checked on the rows
+    requirements: Requirements | None = None
 
     @property
     def degenerate_count(self) -> int:
@@ -568,9 +574,6 @@ class SweepReport:
     def label(self) -> str:
         """What was swept, with its unit, for axes."""
         return _SWEEP_LABELS[self.parameter or "q"]
-
-    target: Target | None = None  # the spec's, checked on the rows
-    requirements: Requirements | None = None
 
     def meta(self) -> dict[str, Any]:
         """The fields of the JSON before its rows."""
@@ -797,7 +800,9 @@ def sweep_q(
     -------
     SweepReport
         ``to_dict()`` is the JSON of ``cdm sweep-q``: a row per plant, with
-        ``feasible`` false and null values below the bound of (34).
+        ``feasible`` false and null values below the bound of (34), the spec's target and
+        requirements checked on each row (``met``), and ``summary`` (`verdict`): the rows that
+        meet the spec; ``all_met`` is False where the command exits 1.
         `sweep_q_blocks` gives the same rows block by block.
 
     Raises
