@@ -181,15 +181,9 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
     assert changed[:2] != base[:2], f"{command} ignores {field}: the output is the same when it changes"
 
 
-# Not done yet: sweep-q neither checks a target and requirements on its rows nor refuses them (the specs
-# of the papers carry both and are swept), and vary simulates no torque limit yet does not refuse it (the
-# README's drive, with its limit, is varied), nor does vary check the target on its rows yet (they check
-# the requirements, ideal and as built); strict, so that this list must shrink when it is done.
-NOT_YET: set[tuple[str, str]] = set() | {
-    ("vary", "actuator.torque_max"),
-    ("vary", "target.rise_time"),
-    ("vary", "target.output"),
-}
+# Not done yet: the (command, field) pairs that are neither used nor refused; strict, so that this list
+# must shrink when one is done. Every command now uses or refuses every field.
+NOT_YET: set[tuple[str, str]] = set()
 
 
 def _marks(command: str, field: str) -> list:
