@@ -181,9 +181,9 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
     assert changed[:2] != base[:2], f"{command} ignores {field}: the output is the same when it changes"
 
 
-# Not done yet: sweep-q neither checks a target and requirements on its rows nor refuses them (the specs
-# of the papers carry both and are swept); strict, so that this list must shrink when it is done.
-NOT_YET = {("sweep-q", f) for f in _fields(EVERY_FIELD) if f.startswith(("requirements.", "target."))}
+# Not done yet: the (command, field) pairs that are neither used nor refused; strict, so that this list
+# must shrink when one is done. Every command now uses or refuses every field.
+NOT_YET: set[tuple[str, str]] = set()
 
 
 def _marks(command: str, field: str) -> list:
