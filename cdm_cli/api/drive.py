@@ -11,7 +11,7 @@ import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from numbers import Real
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from ..errors import ArgumentError, SpecError
 from ..numerals import as_float
@@ -34,16 +34,19 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 
     from ..core.drive.as_built import DrivePlant
     from ..core.drive.as_built_curves import DriveCurves
-    from ..core.drive.as_built_response import DriveAssessment
+    from ..core.drive.as_built_response import DisturbanceMetrics, DriveAssessment
     from ..core.drive.as_built_rows import AsBuiltRow
-    from ..core.drive.assessment import Assessment, DesignCurves, Requirements, Target
-    from ..core.drive.discrete import SampledDesign
+    from ..core.drive.assessment import Assessment, Check, DesignCurves, Requirements, Target
+    from ..core.drive.discrete import Method, SampledDesign
+    from ..core.drive.sampled_loop import SampledActual
     from ..core.drive.sweep import SweepResult
     from ..core.drive.sweep_checks import SweepChecks
-    from ..core.drive.tune import TuneResult
+    from ..core.drive.tune import Objective, TuneResult
     from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
-    from ..core.drive.vary import Variation, VaryRow, VarySummary
+    from ..core.drive.vary import NominalDrive, ParameterChange, SampledVary, Variation, VaryPlan, VaryRow, VarySummary
     from ..spec import DesignSpec
+
+SampledAsBuilt = tuple["SampledActual", tuple["Check", ...]]  # sampled_as_built: the loop and its checks
 
 
 # -- cdm design -----------------------------------------------------------------------
@@ -75,7 +78,7 @@ class DesignReport:
     assessment: Assessment
     sampled: SampledDesign | None
     drive: DriveAssessment
-    sampled_actual: tuple[Any, tuple] | None  # (core.drive.sampled_loop.SampledActual, checks) or None
+    sampled_actual: SampledAsBuilt | None
     all_met: bool  # stable (ideal, sampled, actual and sampled actual loop), not degenerate, every requirement met
     warnings: tuple[str, ...]  # the assessment's, then those of the drive as built
 
@@ -134,7 +137,7 @@ def _figure_curves(
     plant: Any,
     load_torque: float,
     actual: Any = None,
-    disturbance: dict | None = None,
+    disturbance: dict[str, DisturbanceMetrics] | None = None,
     simulable: bool = True,
 ) -> tuple[DesignCurves, DriveCurves]:
     """The curves of the figures over 1.5 times the slowest settling or recovery the report found."""
@@ -172,7 +175,7 @@ def _design_verdict(
     assessment: Assessment,
     sampled: SampledDesign | None,
     drive: DriveAssessment | None,
-    sampled_actual: tuple[Any, tuple] | None,
+    sampled_actual: SampledAsBuilt | None,
 ) -> tuple[bool, tuple[str, ...]]:
     """(all_met, warnings) of a design: the ideal loop's, the sampled loop's, the sampled controller's
     on the drive as built (stable, every requirement met) and, on a drive as built (damping,
@@ -215,7 +218,7 @@ def _sampled_actual(
     computation_delay: int | None,
     requirements: Any,
     output: str,
-) -> tuple[Any, tuple] | None:
+) -> SampledAsBuilt | None:
     """The Tustin controller, as `cdm export` writes it, sampled on the drive as built, with its checks;
     None without a sample time or with another method."""
     _check_computation_delay(sample_time, method, computation_delay)
@@ -305,7 +308,7 @@ def design(
     from ..core.drive.assessment import assess_design
 
     loaded, _ = _design_spec(spec)
-    sample_time = _sampling(sample_time, method)
+    sample_time, checked_method = _sampling(sample_time, method)
     result, reachable = design_of(loaded)
     target, requirements = loaded.to_target(), loaded.to_requirements()
     output = target.output if target else "load"
@@ -314,18 +317,19 @@ def design(
     if sample_time is not None:
         from ..core.drive.discrete import sample_design
 
-        sampled = sample_design(result, sample_time, method, requirements, output)
+        sampled = sample_design(result, sample_time, checked_method, requirements, output)
     sampled_actual = _sampled_actual(loaded, result, sample_time, method, computation_delay, requirements, output)
     drive = _on_drive_as_built(loaded, result, assessment, output)
     verdict = _design_verdict(assessment, sampled, drive, sampled_actual)
     return DesignReport(loaded, result, assessment, sampled, drive, sampled_actual, *verdict)
 
 
-def _sampling(sample_time: Any, method: str) -> float | None:
-    """The sample time (None or a positive number) and the method, checked."""
+def _sampling(sample_time: Any, method: str) -> tuple[float | None, Method]:
+    """(the sample time: None or a positive number, the method), checked."""
     if method not in ("tustin", "zoh"):
         raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
-    return None if sample_time is None else _positive(sample_time, "the sample time")
+    checked = None if sample_time is None else _positive(sample_time, "the sample time")
+    return checked, cast("Method", method)
 
 
 def _on_drive_as_built(loaded: DesignSpec, result: TwoMassDesign, assessment: Assessment, output: str) -> Any:
@@ -356,7 +360,7 @@ def sweep_columns_with_disturbance(
     load_torque: float,
     drive: DrivePlant | None = None,
     as_built: dict[int, AsBuiltRow] | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included;
     with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too
     (`as_built`: those rows when already computed)."""
@@ -373,7 +377,7 @@ def sweep_columns_with_disturbance(
     return columns
 
 
-def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) -> dict:
+def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) -> dict[int, AsBuiltRow]:
     """{row: AsBuiltRow} of each feasible design of the sweep on its plant with the drive's losses, lag and delay."""
     import numpy as np
 
@@ -616,7 +620,8 @@ class SweepReport:
 
         from ..report.encode import sweep_to_json
 
-        return json.loads(sweep_to_json(self.meta(), self.columns(), self.tail()))
+        data: dict[str, Any] = json.loads(sweep_to_json(self.meta(), self.columns(), self.tail()))
+        return data
 
     def to_control(self) -> list[dict[str, TransferFunction] | None]:
         """One mapping per plant with the keys of `DesignReport.to_control`, None where infeasible."""
@@ -633,7 +638,7 @@ class SweepReport:
             if not r.feasible[k]:
                 systems.append(None)
                 continue
-            plant = TwoMassPlant(**{name: float(v[k]) for name, v in fields.items()})
+            plant = TwoMassPlant(Jm=float(fields["Jm"][k]), Jl=float(fields["Jl"][k]), Ks=float(fields["Ks"][k]))
             systems.append(_two_mass_systems(plant, MipdGains(**{n: float(v[k]) for n, v in gains.items()})))
         return systems
 
@@ -715,9 +720,9 @@ def _sweep_plan(
         low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
         if not 0.0 < low <= high < 1.0:
             raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
-        return _SweepPlan(
-            TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None, points, 1.0
-        )
+        # a family: TwoMassPlant holds arrays too (its docstring)
+        family_of_q = TwoMassPlant.from_q(spacing(low, high, points))  # type: ignore[arg-type]
+        return _SweepPlan(family_of_q, ratios or list(NOMINAL_GAMMA), None, points, 1.0)
     loaded, label = _design_spec(spec)
 
     loaded.refuse(("actuator.torque_max",), "cdm sweep-q", "it simulates no torque limit")
@@ -734,7 +739,7 @@ def _sweep_plan(
     if param == "Ks":
         # q does not depend on Ks, so the family's q would be one scalar and the sweep one
         # row; every field as an array keeps one row per plant.
-        family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
+        family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))  # type: ignore[arg-type]
     return _SweepPlan(
         family,
         ratios or loaded.ratios,
@@ -922,7 +927,7 @@ class TuneReport:
     limits: Any = None  # core.drive.tune.Limits of the fastest objective
     nominal_actual: Any = None  # the nominal design's margins on the drive as built (core.numerics.margins.Margins)
     sampled: SampledDesign | None = None  # the tuned controller sampled, checked as `cdm design --sample-time` does
-    sampled_actual: tuple[Any, tuple] | None = None  # and sampled on the drive as built (Tustin), as in DesignReport
+    sampled_actual: SampledAsBuilt | None = None  # and sampled on the drive as built (Tustin), as in DesignReport
 
     @property
     def design(self) -> TwoMassDesign:
@@ -971,6 +976,7 @@ class TuneReport:
         drive as built beside it, which the search judges where the spec has damping, friction, a
         torque lag or a delay (as `DesignReport.curves`)."""
         drive = self.tuned.drive
+        assert drive is not None  # tune assesses the tuned design on the drive, ideal or as built
         return _figure_curves(
             self.tuned.design,
             self.tuned.assessment,
@@ -1064,24 +1070,25 @@ def tune(
     overshoot, rise, pm_min, ms_limit = _tune_arguments(
         objective, overshoot_max_pct, rise_time_max_s, phase_margin_min_deg, ms_max
     )
-    sample_time = _sampling(sample_time, method)
+    checked_objective = cast("Objective", objective)  # one of the three: _tune_arguments checked it
+    sample_time, checked_method = _sampling(sample_time, method)
     _check_computation_delay(sample_time, method, computation_delay)
     loaded, names, nominal_ratios = _tune_spec(spec, free)
     limits, overshoot = _fastest_limits(objective, pm_min, ms_limit, overshoot, loaded.to_requirements())
     plant = loaded.plant.to_plant()
     search = _search(loaded, plant, overshoot, rise, limits)
     if "gamma3" in names:
-        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, overshoot, rise, search=search)
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], checked_objective, overshoot, rise, search=search)
     else:
-        result = tune_free_gamma4(plant, nominal_ratios[:3], objective, overshoot, rise, search=search)
+        result = tune_free_gamma4(plant, nominal_ratios[:3], checked_objective, overshoot, rise, search=search)
     nominal = _nominal(plant, nominal_ratios)
-    sampled = _tune_sampled(loaded, result.design, sample_time, method, computation_delay)
+    sampled = _tune_sampled(loaded, result.design, sample_time, checked_method, computation_delay)
     return TuneReport(loaded, result, nominal, overshoot, rise, limits, _nominal_actual(nominal, search), *sampled)
 
 
 def _tune_sampled(
-    loaded: DesignSpec, tuned: TwoMassDesign, sample_time: float | None, method: str, computation_delay: int | None
-) -> tuple[SampledDesign | None, tuple[Any, tuple] | None]:
+    loaded: DesignSpec, tuned: TwoMassDesign, sample_time: float | None, method: Method, computation_delay: int | None
+) -> tuple[SampledDesign | None, SampledAsBuilt | None]:
     """The tuned controller sampled and checked as `design` checks a design: (sampled, sampled_actual)."""
     if sample_time is None:
         return None, None
@@ -1124,7 +1131,10 @@ def _tune_arguments(
     if objective not in ("phase-margin", "ms", "fastest"):
         raise SpecError(f"objective {objective!r}: expected 'phase-margin', 'ms' or 'fastest'")
     if overshoot is not None and (
-        isinstance(overshoot, bool) or not isinstance(overshoot, Real) or not 0 <= overshoot < float("inf")
+        isinstance(overshoot, bool)
+        or not isinstance(overshoot, Real)
+        # typeshed's numbers.Real declares no comparisons with int and float
+        or not 0 <= overshoot < float("inf")  # type: ignore[operator]
     ):
         raise SpecError(f"overshoot_max_pct must be a finite number >= 0, got {overshoot!r}")
     rise = None if rise_time_max_s is None else _positive(rise_time_max_s, "rise_time_max_s")
@@ -1134,7 +1144,7 @@ def _tune_arguments(
             "phase_margin_min_deg and ms_max are the limits of the 'fastest' objective; "
             "for the others put them in the spec's requirements"
         )
-    return overshoot, rise, pm_min, ms_limit
+    return None if overshoot is None else float(overshoot), rise, pm_min, ms_limit
 
 
 def _fastest_limits(
@@ -1167,8 +1177,8 @@ def _nominal_actual(nominal: tuple[TwoMassDesign, Assessment] | None, search: An
 
 def _free_ratios(free: str | Sequence[str] | None, loaded: DesignSpec) -> list[str]:
     """The ratios tune searches: the argument's, else the spec's, else gamma_4 alone."""
-    names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
-    names = names or loaded.free or ["gamma4"]
+    given = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
+    names: list[str] = given or list(loaded.free) or ["gamma4"]
     if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
         raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
     return names
@@ -1208,9 +1218,9 @@ class VarySetup:
 
     spec: DesignSpec
     design: TwoMassDesign
-    plan: Any
+    plan: VaryPlan
 
-    def block(self, index: int, progress: Callable[[int, int], None] | None = None) -> list:
+    def block(self, index: int, progress: Callable[[int, int], None] | None = None) -> list[VaryRow]:
         """The rows (core.drive.vary.VaryRow) of block `index`: a pure function of the plan and the index."""
         from ..core.drive.vary import vary_block
 
@@ -1223,7 +1233,7 @@ class VarySetup:
         return vary_meta(self)
 
 
-def _change_of(name: str, value: Any) -> Any:
+def _change_of(name: str, value: Any) -> ParameterChange:
     """One parameter's change: (low, high) relative changes, or ("normal", sigma)."""
     from ..core.drive.vary import ParameterChange
 
@@ -1238,7 +1248,7 @@ def _change_of(name: str, value: Any) -> Any:
     return ParameterChange(name, low, high)
 
 
-def _nominal_drive(loaded: DesignSpec) -> Any:
+def _nominal_drive(loaded: DesignSpec) -> NominalDrive:
     from ..core.drive.vary import NominalDrive
 
     plant = loaded.plant
@@ -1249,6 +1259,7 @@ def _nominal_drive(loaded: DesignSpec) -> Any:
         "delay_s": loaded.sensor.delay_s,
     }
     if plant.form == "normalized":
+        assert plant.q is not None  # the normalized form is given by q
         return NominalDrive("normalized", {"q": plant.q, **losses})
     if plant.form == "measured":
         given = {
@@ -1257,10 +1268,12 @@ def _nominal_drive(loaded: DesignSpec) -> Any:
             if getattr(plant, k) is not None
         }
         return NominalDrive("measured", {**given, **losses})
+    # _one_form: the physical form gives all three
+    assert plant.Jm is not None and plant.Jl is not None and plant.Ks is not None
     return NominalDrive("physical", {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks, **losses})
 
 
-def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None:
+def _check_changes(nominal: NominalDrive, changes: list[ParameterChange], argument: str = "param") -> None:
     """SpecError, naming the parameter, for a field this spec does not have or cannot move."""
     from ..core.drive.vary import DERIVED_FIELDS, LOSS_FIELDS
 
@@ -1291,7 +1304,7 @@ def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None
                 )
 
 
-def _vary_changes(param: str | None, change: Sequence[float], params: Any | None) -> list:
+def _vary_changes(param: str | None, change: Sequence[float], params: Any | None) -> list[ParameterChange]:
     """The ParameterChange of each varied field, from `params` or from the older `param` and `change`."""
     if params is None:
         if param is None:
@@ -1390,11 +1403,11 @@ def vary_plan(
 def _vary_plan_of(
     loaded: DesignSpec,
     result: TwoMassDesign,
-    nominal: Any,
-    changes: list,
+    nominal: NominalDrive,
+    changes: list[ParameterChange],
     counts: tuple[int, int | None, int],
-    sampled: Any,
-) -> Any:
+    sampled: SampledVary | None,
+) -> VaryPlan:
     """core.drive.vary.VaryPlan of a checked request: the spec's load torque, requirements, target and
     torque limit; counts = (points, samples, seed)."""
     from ..core.drive.as_built_loop import SpeedController
@@ -1421,18 +1434,20 @@ def _vary_plan_of(
 
 def _vary_sampling(sample_time: Any, method: str, computation_delay: int | None) -> float | None:
     """The sample time of vary's sampled rows, checked as design checks its own; Tustin only."""
-    sample_time = _sampling(sample_time, method)
-    if sample_time is not None and method != "tustin":
+    checked, _ = _sampling(sample_time, method)
+    if checked is not None and method != "tustin":
         raise ArgumentError(
             "{method} zoh: the sampled rows of vary run the Tustin controller `cdm export` writes on each "
             "drive as built; give {method} tustin",
             "method",
         )
-    _check_computation_delay(sample_time, method, computation_delay)
-    return sample_time
+    _check_computation_delay(checked, method, computation_delay)
+    return checked
 
 
-def _sampled_vary(loaded: DesignSpec, result: TwoMassDesign, sample_time: float, computation_delay: int | None) -> Any:
+def _sampled_vary(
+    loaded: DesignSpec, result: TwoMassDesign, sample_time: float, computation_delay: int | None
+) -> SampledVary:
     """core.drive.vary.SampledVary: the controller and computation delay of `sampled_as_built`. A sample
     time that `cdm design --sample-time` refuses on the nominal drive (more samples of delay than the
     sampled margins take exactly) is refused here too, exit 3; a varied drive beyond it is a row not met."""
@@ -1446,7 +1461,9 @@ def _sampled_vary(loaded: DesignSpec, result: TwoMassDesign, sample_time: float,
     return SampledVary(controller, delay)
 
 
-def _vary_counts(nominal: Any, changes: list, points: Any, samples: Any, seed: Any) -> tuple[int, int | None, int]:
+def _vary_counts(
+    nominal: NominalDrive, changes: list[ParameterChange], points: Any, samples: Any, seed: Any
+) -> tuple[int, int | None, int]:
     """(points, samples, seed) checked: a grid within MAX_VARY_ROWS rows and uniform changes only, or
     a Monte-Carlo of at most MAX_VARY_ROWS samples; the seed a whole number >= 0."""
     points = _count(points, "points", MAX_VARY_POINTS)
@@ -1466,7 +1483,7 @@ def _vary_counts(nominal: Any, changes: list, points: Any, samples: Any, seed: A
     return points, samples, seed
 
 
-def _check_grid_corners(nominal: Any, changes: list) -> None:
+def _check_grid_corners(nominal: NominalDrive, changes: list[ParameterChange]) -> None:
     """A grid whose corners make no drive (q outside (0, 1), w_a at or above w_r) is refused before any work."""
     import itertools
 
@@ -1491,7 +1508,7 @@ def vary_blocks(
     method: str = "tustin",
     computation_delay: int | None = None,
     progress: Callable[[int, int], None] | None = None,
-) -> Iterator[list]:
+) -> Iterator[list[VaryRow]]:
     """`vary` block by block, for runs too long to hold: checked when called, then one list of
     core.drive.vary.VaryRow per block of core.drive.vary.MONTE_CARLO_BLOCK rows, in order.
 
@@ -1533,7 +1550,7 @@ def vary_blocks(
     return _blocks(setup, progress)
 
 
-def _blocks(setup: VarySetup, progress: Callable[[int, int], None] | None) -> Iterator[list]:
+def _blocks(setup: VarySetup, progress: Callable[[int, int], None] | None) -> Iterator[list[VaryRow]]:
     plan = setup.plan
     for b in range(plan.blocks):
         rows = setup.block(b)
@@ -1709,7 +1726,7 @@ class VaryRun:
         self.setup = setup
         self._progress = progress
         self._builder = SummaryBuilder(setup.plan.sampled is not None)
-        self.points: dict[str, list] = {"ideal": [], "as_built": [], "sampled": [], "change": []}
+        self.points: dict[str, list[Any]] = {"ideal": [], "as_built": [], "sampled": [], "change": []}
         self._keep_points = keep_points  # False: no picture, so no (Ms, PM) per row held
         self._loops = ("ideal", "as_built", "sampled") if setup.plan.sampled is not None else ("ideal", "as_built")
         self.first_failures: list[str] = []  # the first five rows that fail, described
@@ -1738,7 +1755,7 @@ class VaryRun:
             yield [_plain_row(vary_row_to_dict(row, names, normalized, self.setup.plan)) for row in block]
 
     @property
-    def summary(self) -> Any:
+    def summary(self) -> VarySummary:
         """core.drive.vary.VarySummary of the rows consumed so far."""
         return self._builder.result()
 
