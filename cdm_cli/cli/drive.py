@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -104,17 +104,19 @@ def design(
     from .review import design_page, spec_source
 
     check_picture(plot)
-    source = spec_source(spec) if format is Format.html else spec
+    text = spec_source(spec) if format is Format.html else None
+    source = spec if text is None else text
     report = design_api(source, sample_time=sample_time, method=method.value, computation_delay=computation_delay)
     data = report.to_dict()
     curves = report.curves() if plot is not None or format is Format.html else None
-    if format is Format.html:
-        write_output(design_page(report, source, curves), output)
+    if text is not None:
+        write_output(design_page(report, text, curves), output)
     else:
         emit(data, format, output, design_report_tables)
     if plot is not None:
         from ..plots.figures import design_figure
 
+        assert curves is not None  # computed above for the plot
         design_figure(*curves, data, plot)
     if not report.all_met:
         raise typer.Exit(1)
@@ -185,7 +187,7 @@ def sweep_q(
         if not (0.0 < start < float("inf") and 0.0 < stop < float("inf")):
             raise typer.BadParameter(f"--from and --to must be positive and finite, got {start} and {stop}")
         low, high = start, stop
-    arguments = dict(param=param, bounds=(low, high), points=points, gamma=ratios, log=log)
+    arguments: dict[str, Any] = {"param": param, "bounds": (low, high), "points": points, "gamma": ratios, "log": log}
     progress = Progress(points, "sweeping")
     try:
         if format in (Format.json, Format.csv) and plot is None:
@@ -650,7 +652,7 @@ def _vary_drive(
     progress = Progress(total, "varying", minimum=VARY_PROGRESS_FROM)
     run = VaryRun(setup, progress, keep_points=plot is not None or html)
     try:
-        if html:
+        if text is not None:
             from ..api.vary_review import vary_review
             from .review import vary_page
 
