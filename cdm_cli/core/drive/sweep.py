@@ -210,7 +210,8 @@ def _check_rows(
     bounds = np.searchsorted(index, np.arange(0, size + CHUNK, CHUNK))
     parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
     done = 0
-    with ThreadPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+    pool = ThreadPoolExecutor(max_workers=min(2, os.cpu_count() or 1))
+    try:
         futures = [pool.submit(checks, part) for part in parts]
         for future in as_completed(futures):
             part, margins, drive = future.result()
@@ -230,6 +231,12 @@ def _check_rows(
             done += rows.size
             if progress:
                 progress(done, index.size)
+    except BaseException:
+        # An ending signal (raised here by its handler) or an error: the queued chunks are dropped, not
+        # computed, so that the command ends at once; leaving a `with` block would wait for all of them.
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress | None = None) -> SweepResult:

@@ -272,3 +272,30 @@ def test_degenerate_points_are_flagged_and_exit_1():
     assert runner.invoke(app, args).exit_code == 1
     ordinary = runner.invoke(app, ["sweep-q", "-n", "20", "-f", "json"])
     assert ordinary.exit_code == 0 and not any(r["degenerate"] for r in json_module.loads(ordinary.stdout)["rows"])
+
+
+def test_an_ending_signal_drops_the_queued_chunks(monkeypatch):
+    """A signal's handler raises in the thread that waits on the chunks (here the progress callback
+    raises in its place): the chunks still queued are dropped, not computed, so that the command ends
+    at once. At most the chunk just read and the two in the workers' hands are computed, of the 40."""
+    import threading
+    import time
+
+    from cdm_cli.core.drive import sweep
+    from cdm_cli.core.drive.twomass import TwoMassPlant
+
+    computed = []
+    margins_rows = sweep.loop_margins_rows
+    monkeypatch.setattr(sweep, "loop_margins_rows", lambda *a, **k: computed.append(1) or margins_rows(*a, **k))
+
+    def ended(done, total):
+        raise KeyboardInterrupt
+
+    before = threading.active_count()
+    with pytest.raises(KeyboardInterrupt):
+        sweep.sweep_mipd(TwoMassPlant.from_q(np.linspace(0.3, 0.9, 40 * sweep.CHUNK)), (2.5, 2, 2, 2), ended)
+    deadline = time.monotonic() + 60
+    while threading.active_count() > before and time.monotonic() < deadline:
+        time.sleep(0.05)  # the chunks in the workers' hands run to their end
+    assert threading.active_count() == before
+    assert 1 <= len(computed) <= 4
