@@ -181,22 +181,8 @@ def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
     assert changed[:2] != base[:2], f"{command} ignores {field}: the output is the same when it changes"
 
 
-# Not done yet: the (command, field) pairs that are neither used nor refused; strict, so that this list
-# must shrink when one is done. Every command now uses or refuses every field.
-NOT_YET: set[tuple[str, str]] = set()
-
-
-def _marks(command: str, field: str) -> list:
-    marks = []
-    if (command, field) in NOT_YET:
-        marks.append(pytest.mark.xfail(strict=True, reason="not used yet, nor refused"))
-    return marks
-
-
 CASES = [
-    pytest.param(command, field, marks=_marks(command, field), id=f"{command}-{field}")
-    for command in COMMANDS
-    for field in _fields(EVERY_FIELD)
+    pytest.param(command, field, id=f"{command}-{field}") for command in COMMANDS for field in _fields(EVERY_FIELD)
 ]
 
 
