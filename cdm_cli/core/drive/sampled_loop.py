@@ -15,12 +15,14 @@ z = -1 included). The plant in w is taken from Psi = int_0^T e^(A t) dt, so that
 Phi - I = A Psi keeps its digits at a fast sample time; z^-1 = (1 - w)/(1 + w). Each crossing
 and peak is checked against L evaluated directly in z (solves with zI - Phi), and refused
 beyond 1e-6. Stability comes from the eigenvalues of the closed loop
-(sampled_simulation.linear_loop_matrix) and must agree with the w-domain Routh test.
+(sampled_simulation.linear_loop) and must agree with the w-domain Routh test.
 
 The delay margin is the smallest added loop delay that closes a phase margin, PM_i / w_i over
 the |L| = 1 crossings; in samples it is exact for whole samples (z^-n = e^(-j w n T)). Step and
 load-step figures are the samples of the linear loop (no torque limit) from
-core.drive.sampled_simulation, with the metrics of core.drive.as_built_response.
+core.drive.sampled_simulation, with the metrics of core.drive.as_built_response: from rest under
+a constant input they follow z[k+1] = M z[k] + f of the loop's matrix (linear_runs), which equals
+the exported controller run sample by sample (simulate_sampled) to round-off.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -38,7 +40,7 @@ from ..numerics.margins import Margins
 from ..response import StepMetrics
 from .as_built import DrivePlant
 from .sampled_controller import SampledController
-from .sampled_simulation import drive_state_space, linear_loop_matrix, sampled_plant
+from .sampled_simulation import drive_state_space, linear_loop, linear_runs, sampled_plant, simulate_sampled
 
 if TYPE_CHECKING:
     from .as_built_response import DisturbanceMetrics
@@ -175,15 +177,22 @@ def _delay_margin(margins: Margins) -> float | None:
 
 
 def sampled_actual(
-    plant: DrivePlant, controller: SampledController, computation_delay: int, load_torque: float
+    plant: DrivePlant,
+    controller: SampledController,
+    computation_delay: int,
+    load_torque: float,
+    runs: Literal["matrix", "exported"] = "matrix",
 ) -> SampledActual:
-    """The sampled loop on the drive as built, linear (module docstring)."""
+    """The sampled loop on the drive as built, linear (module docstring). `runs`: the step and the load
+    step by the matrix of the loop (sampled_simulation.linear_runs, its columns steps of the exported
+    controller), or by the exported controller run sample by sample ("exported", simulate_sampled):
+    the same linear loop, to round-off; the matrix is several times faster."""
     from .as_built_response import sampled_disturbance_metrics, sampled_step_metrics
-    from .sampled_simulation import simulate_sampled
 
     linear = SampledController(controller.sample_time_s, controller.Ki, controller.Kp, controller.Kd, controller.Td)
     T = controller.sample_time_s
-    largest = float(np.max(np.abs(np.linalg.eigvals(linear_loop_matrix(plant, linear, computation_delay)))))
+    loop = linear_loop(plant, linear, computation_delay)
+    largest = float(np.max(np.abs(np.linalg.eigvals(loop.matrix))))
     stable = largest < 1.0
     margins = _checked_margins(plant, linear, computation_delay)
     warnings = []
@@ -199,25 +208,21 @@ def sampled_actual(
             T, computation_delay, False, largest, None, None, None, None, None, load_torque, tuple(warnings)
         )
     count = int(min(max(12.0 / -math.log(largest), 200), _MAX_SAMPLES)) if largest > 0 else 200
-    duration = (count - 1) * T
-    step = simulate_sampled(
-        plant,
-        linear,
-        reference=1.0,
-        load_torque=0.0,
-        load_at_s=0.0,
-        duration_s=duration,
-        computation_delay=computation_delay,
-    )
-    load = simulate_sampled(
-        plant,
-        linear,
-        reference=0.0,
-        load_torque=load_torque,
-        load_at_s=0.0,
-        duration_s=duration,
-        computation_delay=computation_delay,
-    )
+    if runs == "matrix":
+        step, load = linear_runs(plant, linear, loop, ((1.0, 0.0), (0.0, load_torque)), count)
+    else:
+        step, load = (
+            simulate_sampled(
+                plant,
+                linear,
+                reference=reference,
+                load_torque=torque,
+                load_at_s=0.0,
+                duration_s=(count - 1) * T,
+                computation_delay=computation_delay,
+            )
+            for reference, torque in ((1.0, 0.0), (0.0, load_torque))
+        )
     metrics = {
         name: sampled_step_metrics(step.t, speed, 1.0)
         for name, speed in (("load", step.load_speed), ("drive", step.motor_speed))

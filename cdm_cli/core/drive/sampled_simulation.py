@@ -215,10 +215,25 @@ def _trace(
     )
 
 
-def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computation_delay: int) -> np.ndarray:
-    """The closed loop without the limit as x+ = M x over z = [drive, controller state, the last
-    `lag` values of p, the last N commands]: each column is one step of the same loop as
-    simulate_sampled from a unit state (the controller is linear without its limit)."""
+@dataclass(frozen=True)
+class LinearLoop:
+    """The closed loop without the limit over z = [drive, controller state, the last `lag` values of p,
+    the last N commands]: z[k+1] = matrix z[k] + reference r + load T_L[k], the measured speed
+    y[k] = measured @ z[k] and the command u[k] = command @ z[k] + command_reference r."""
+
+    matrix: np.ndarray
+    reference: np.ndarray
+    load: np.ndarray
+    measured: np.ndarray
+    command: np.ndarray
+    command_reference: float
+    drive_states: int
+    computation_delay: int
+
+
+def linear_loop(plant: DrivePlant, controller: SampledController, computation_delay: int) -> LinearLoop:
+    """The loop of simulate_sampled without the limit, each column one step of the exported controller
+    (linear without its limit) and the drive from a unit state or input."""
     from .codegen import python_controller
 
     linear = SampledController(controller.sample_time_s, controller.Ki, controller.Kp, controller.Kd, controller.Td)
@@ -233,25 +248,87 @@ def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computa
             f"stability of the sampled loop is decided for up to {MAX_LOOP_DELAY} (its eigenvalues, one per "
             "sample of delay); give a longer sample time"
         )
-    matrix = np.zeros((size, size))
-    for column in range(size):
-        z = np.zeros(size)
-        z[column] = 1.0
+    # columns: the unit states, then r = 1 and T_L = 1 from rest
+    probes = np.eye(size, size + 2)
+    inputs = np.zeros((2, size + 2))
+    inputs[0, size], inputs[1, size + 1] = 1.0, 1.0
+    steps, measured, command = np.zeros((size, size + 2)), np.zeros(size + 2), np.zeros(size + 2)
+    for column in range(size + 2):
+        z, r, load = probes[:, column], inputs[0, column], inputs[1, column]
         x, c, p, u = z[:n], z[n : n + m], z[n + m : n + m + lag], z[n + m + lag :]
         for name, value in zip(fields, c):
             setattr(ctrl, name, float(value))
         y = float(x[0]) if lag == 0 else float(p[-1])  # p[k - lag]
-        u_new = ctrl.step(0.0, y)
+        u_new = ctrl.step(r, y)
         u_applied = u_new if nc == 0 else float(u[-1])
-        v = np.array([u_applied, 0.0])
+        v = np.array([u_applied, load])
         p_new = model.c_p @ x + model.d_p @ v
-        matrix[:n, column] = model.phi @ x + model.gamma @ v
-        matrix[n : n + m, column] = [getattr(ctrl, name) for name in fields]
+        steps[:n, column] = model.phi @ x + model.gamma @ v
+        steps[n : n + m, column] = [getattr(ctrl, name) for name in fields]
         if lag:
-            matrix[n + m : n + m + lag, column] = np.concatenate(([p_new], p[:-1]))
+            steps[n + m : n + m + lag, column] = np.concatenate(([p_new], p[:-1]))
         if nc:
-            matrix[n + m + lag :, column] = np.concatenate(([u_new], u[:-1]))
-    return matrix
+            steps[n + m + lag :, column] = np.concatenate(([u_new], u[:-1]))
+        measured[column], command[column] = y, u_new
+    return LinearLoop(
+        steps[:, :size],
+        steps[:, size],
+        steps[:, size + 1],
+        measured[:size],
+        command[:size],
+        float(command[size]),
+        n,
+        nc,
+    )
+
+
+def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computation_delay: int) -> np.ndarray:
+    """x+ = M x of linear_loop, the loop without the limit from its state alone."""
+    return linear_loop(plant, controller, computation_delay).matrix
+
+
+_BLOCK = 4096  # samples doubled up to this many, then taken a block at a time
+
+
+def _forced_samples(matrix: np.ndarray, forcing: np.ndarray, outputs: np.ndarray, count: int) -> np.ndarray:
+    """outputs @ z[k], k < count, of z[k+1] = M z[k] + f from z[0] = 0, each column of `forcing` one run:
+    (count, outputs, runs). From rest under a constant input z[k + B] = M^B z[k] + z[B], so the
+    samples are doubled (B = 1, 2, 4, ...) up to _BLOCK, then continued a block of B at a time."""
+    known = np.stack((np.zeros_like(forcing), forcing))  # z[0], z[1]
+    power, width = matrix, 1  # M^B, B
+    while width < _BLOCK and width + 1 < count:
+        known = np.concatenate((known, power @ known[1:] + known[width]))
+        power, width = power @ power, 2 * width
+    parts, total, chunk = [outputs @ known], known.shape[0], known[1:]
+    while total < count:
+        chunk = power @ chunk + known[width]
+        parts.append(outputs @ chunk)
+        total += width
+    samples: np.ndarray = np.concatenate(parts)[:count]
+    return samples
+
+
+def linear_runs(
+    plant: DrivePlant,
+    controller: SampledController,
+    loop: LinearLoop,
+    inputs: tuple[tuple[float, float], ...],
+    count: int,
+) -> list[SampledTrace]:
+    """simulate_sampled without the limit from rest, the load torque from t = 0, by the loop's
+    matrix: one trace of `count` samples for each (reference, load torque) of `inputs`."""
+    n, nc = loop.drive_states, loop.computation_delay
+    size = loop.matrix.shape[0]
+    forcing = np.column_stack([r * loop.reference + load * loop.load for r, load in inputs])
+    outputs = np.vstack((np.eye(n, size), loop.measured, loop.command))
+    samples = _forced_samples(loop.matrix, forcing, outputs, count)
+    traces = []
+    for run, (r, load) in enumerate(inputs):
+        states, measured = samples[:, :n, run], samples[:, n, run]
+        command = samples[:, n + 1, run] + loop.command_reference * r
+        applied = np.concatenate((np.zeros(min(nc, count)), command[: max(count - nc, 0)]))
+        traces.append(_trace(plant, controller, states, measured, command, applied, r, load, 0, nc))
+    return traces
 
 
 def sampled_loop_stable(plant: DrivePlant, controller: SampledController, computation_delay: int) -> tuple[bool, float]:
