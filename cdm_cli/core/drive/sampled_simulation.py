@@ -294,16 +294,17 @@ def _forced_samples(matrix: np.ndarray, forcing: np.ndarray, outputs: np.ndarray
     """outputs @ z[k], k < count, of z[k+1] = M z[k] + f from z[0] = 0, each column of `forcing` one run:
     (count, outputs, runs). From rest under a constant input z[k + B] = M^B z[k] + z[B], so the
     samples are doubled (B = 1, 2, 4, ...) up to _BLOCK, then continued a block of B at a time."""
-    known = np.stack((np.zeros_like(forcing), forcing))  # z[0], z[1]
-    power, width = matrix, 1  # M^B, B
-    while width < _BLOCK and width + 1 < count:
-        known = np.concatenate((known, power @ known[1:] + known[width]))
-        power, width = power @ power, 2 * width
-    parts, total, chunk = [outputs @ known], known.shape[0], known[1:]
-    while total < count:
-        chunk = power @ chunk + known[width]
-        parts.append(outputs @ chunk)
-        total += width
+    with np.errstate(over="ignore", invalid="ignore"):  # numbers out of floating point: _trace refuses them
+        known = np.stack((np.zeros_like(forcing), forcing))  # z[0], z[1]
+        power, width = matrix, 1  # M^B, B
+        while width < _BLOCK and width + 1 < count:
+            known = np.concatenate((known, power @ known[1:] + known[width]))
+            power, width = power @ power, 2 * width
+        parts, total, chunk = [outputs @ known], known.shape[0], known[1:]
+        while total < count:
+            chunk = power @ chunk + known[width]
+            parts.append(outputs @ chunk)
+            total += width
     samples: np.ndarray = np.concatenate(parts)[:count]
     return samples
 
@@ -316,7 +317,10 @@ def linear_runs(
     count: int,
 ) -> list[SampledTrace]:
     """simulate_sampled without the limit from rest, the load torque from t = 0, by the loop's
-    matrix: one trace of `count` samples for each (reference, load torque) of `inputs`."""
+    matrix: one trace of `count` samples for each (reference, load torque) of `inputs`. A controller
+    with a torque limit is refused: the matrix is the loop without it."""
+    if controller.limited:
+        raise ValueError("linear_runs: the loop's matrix has no torque limit; simulate_sampled runs a limited one")
     n, nc = loop.drive_states, loop.computation_delay
     size = loop.matrix.shape[0]
     forcing = np.column_stack([r * loop.reference + load * loop.load for r, load in inputs])
