@@ -13,6 +13,7 @@ letters, digits, spaces and harmless punctuation and writes every other characte
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -293,14 +294,21 @@ class ExportedController(Protocol):
     def step(self, reference: float, motor_speed: float) -> float: ...
 
 
-def python_controller(controller: SampledController) -> ExportedController:
-    """An instance of the Controller class of `python_module`, compiled in memory: the controller
-    `cdm simulate --sample-time` runs is the one `cdm export --language python` writes."""
+@functools.lru_cache(maxsize=16)
+def _exported_class(controller: SampledController) -> type[ExportedController]:
+    """The Controller class of `python_module`, compiled in memory once per controller (the rows of
+    `cdm vary` share one)."""
     provenance = Provenance(None, "", "", "", 0, "")
     namespace: dict[str, Any] = {"__name__": "cdm_exported_controller"}  # the globals of exec'd code
     exec(compile(python_module(controller, provenance), "<cdm export>", "exec"), namespace)  # noqa: S102
-    exported: ExportedController = namespace["Controller"]()
+    exported: type[ExportedController] = namespace["Controller"]
     return exported
+
+
+def python_controller(controller: SampledController) -> ExportedController:
+    """A new instance, at rest, of the Controller class of `python_module`: the controller
+    `cdm simulate --sample-time` runs is the one `cdm export --language python` writes."""
+    return _exported_class(controller)()
 
 
 HEADER_NAME = re.compile(r"[A-Za-z0-9_.-]{1,100}\.h")

@@ -287,26 +287,33 @@ def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computa
     return linear_loop(plant, controller, computation_delay).matrix
 
 
-_BLOCK = 4096  # samples doubled up to this many, then taken a block at a time
+_PRODUCT = 2**18  # multiply-adds of one product of the doubling: smaller ones stay on one thread of the BLAS
+_NORMAL = np.finfo(float).tiny  # the smallest normal double; _trace refuses figures below tiny/eps
 
 
 def _forced_samples(matrix: np.ndarray, forcing: np.ndarray, outputs: np.ndarray, count: int) -> np.ndarray:
     """outputs @ z[k], k < count, of z[k+1] = M z[k] + f from z[0] = 0, each column of `forcing` one run:
     (count, outputs, runs). From rest under a constant input z[k + B] = M^B z[k] + z[B], so the
-    samples are doubled (B = 1, 2, 4, ...) up to _BLOCK, then continued a block of B at a time."""
+    samples are doubled (B = 1, 2, 4, ...) while a product stays within _PRODUCT, then continued a
+    block of B at a time. The samples are held as (state, sample, run): each product is one matrix product."""
+    size, runs = forcing.shape
+    block = 1 << max(0, (_PRODUCT // (size * size * runs)).bit_length() - 1)  # B at most, a power of two
     with np.errstate(over="ignore", invalid="ignore"):  # numbers out of floating point: _trace refuses them
-        known = np.stack((np.zeros_like(forcing), forcing))  # z[0], z[1]
+        known = np.stack((np.zeros_like(forcing), forcing), axis=1)  # z[0], z[1]
         power, width = matrix, 1  # M^B, B
-        while width < _BLOCK and width + 1 < count:
-            known = np.concatenate((known, power @ known[1:] + known[width]))
+        while width < block and width + 1 < count:
+            later = (power @ known[:, 1:].reshape(size, -1)).reshape(size, width, runs) + known[:, width : width + 1]
+            known = np.concatenate((known, later), axis=1)
             power, width = power @ power, 2 * width
-        parts, total, chunk = [outputs @ known], known.shape[0], known[1:]
+            power[np.abs(power) < _NORMAL] = 0.0  # subnormal powers of fast poles: slow, and below round-off
+        parts, total, chunk = [outputs @ known.reshape(size, -1)], known.shape[1], known[:, 1:]
         while total < count:
-            chunk = power @ chunk + known[width]
-            parts.append(outputs @ chunk)
+            chunk = (power @ chunk.reshape(size, -1)).reshape(size, width, runs) + known[:, width : width + 1]
+            parts.append(outputs @ chunk.reshape(size, -1))
             total += width
-    samples: np.ndarray = np.concatenate(parts)[:count]
-    return samples
+    samples = np.concatenate(parts, axis=1).reshape(outputs.shape[0], -1, runs)[:, :count]
+    ordered: np.ndarray = samples.transpose(1, 0, 2)
+    return ordered
 
 
 def linear_runs(
