@@ -287,33 +287,32 @@ def linear_loop_matrix(plant: DrivePlant, controller: SampledController, computa
     return linear_loop(plant, controller, computation_delay).matrix
 
 
-_PRODUCT = 2**18  # multiply-adds of one product of the doubling: smaller ones stay on one thread of the BLAS
+_BLOCK = 64  # samples of one block of linear_runs
 _NORMAL = np.finfo(float).tiny  # the smallest normal double; _trace refuses figures below tiny/eps
 
 
 def _forced_samples(matrix: np.ndarray, forcing: np.ndarray, outputs: np.ndarray, count: int) -> np.ndarray:
     """outputs @ z[k], k < count, of z[k+1] = M z[k] + f from z[0] = 0, each column of `forcing` one run:
-    (count, outputs, runs). From rest under a constant input z[k + B] = M^B z[k] + z[B], so the
-    samples are doubled (B = 1, 2, 4, ...) while a product stays within _PRODUCT, then continued a
-    block of B at a time. The samples are held as (state, sample, run): each product is one matrix product."""
+    (count, outputs, runs). With B = _BLOCK, z[jB + i] = M^i z[jB] + z[i] for i = 1 .. B: the powers
+    M^1 .. M^B and z[1] .. z[B] by the recursion itself, then one matrix product per block, so that
+    the round-off grows as in the recursion."""
     size, runs = forcing.shape
-    block = 1 << max(0, (_PRODUCT // (size * size * runs)).bit_length() - 1)  # B at most, a power of two
+    block = min(_BLOCK, max(count - 1, 1))
+    powers, start = np.empty((block, size, size)), np.empty((block, size, runs))  # M^i, z[i], i = 1 .. B
     with np.errstate(over="ignore", invalid="ignore"):  # numbers out of floating point: _trace refuses them
-        known = np.stack((np.zeros_like(forcing), forcing), axis=1)  # z[0], z[1]
-        power, width = matrix, 1  # M^B, B
-        while width < block and width + 1 < count:
-            later = (power @ known[:, 1:].reshape(size, -1)).reshape(size, width, runs) + known[:, width : width + 1]
-            known = np.concatenate((known, later), axis=1)
-            power, width = power @ power, 2 * width
-            power[np.abs(power) < _NORMAL] = 0.0  # subnormal powers of fast poles: slow, and below round-off
-        parts, total, chunk = [outputs @ known.reshape(size, -1)], known.shape[1], known[:, 1:]
+        powers[0], start[0] = matrix, forcing
+        for i in range(1, block):
+            powers[i] = matrix @ powers[i - 1]
+            start[i] = matrix @ start[i - 1] + forcing
+        powers[np.abs(powers) < _NORMAL] = 0.0  # subnormal powers of fast poles: slow, and below round-off
+        stacked, offsets = powers.reshape(block * size, size), start.reshape(block * size, runs)
+        parts, current, total = [outputs @ np.zeros((size, runs)), outputs @ start], start[-1], 1 + block
         while total < count:
-            chunk = (power @ chunk.reshape(size, -1)).reshape(size, width, runs) + known[:, width : width + 1]
-            parts.append(outputs @ chunk.reshape(size, -1))
-            total += width
-    samples = np.concatenate(parts, axis=1).reshape(outputs.shape[0], -1, runs)[:, :count]
-    ordered: np.ndarray = samples.transpose(1, 0, 2)
-    return ordered
+            samples = (stacked @ current + offsets).reshape(block, size, runs)
+            parts.append(outputs @ samples)
+            current, total = samples[-1], total + block
+    wanted: np.ndarray = np.concatenate([part.reshape(-1, outputs.shape[0], runs) for part in parts])[:count]
+    return wanted
 
 
 def linear_runs(

@@ -100,7 +100,7 @@ def test_the_figures_by_the_matrix_are_the_exported_controller_s_on_random_drive
 def test_the_traces_by_the_matrix_are_the_exported_controller_s_sample_by_sample(
     lag: float, delay_samples: float, computation_delay: int
 ) -> None:
-    """9001 samples: past the doubling, a block of samples at a time, the last block in part."""
+    """9001 samples: 140 blocks of 64 after the first 65, the last one in part."""
     nominal, gains = _nominal()
     T = 1e-4
     drive = dataclasses.replace(nominal, torque_lag_s=lag, delay_s=delay_samples * T, bl=0.01)
