@@ -148,21 +148,22 @@ def simulate_sampled(
     lag, nc = model.lag, computation_delay
     r = float(reference)
     step = ctrl.step
-    for k in range(steps + 1):
-        if lag == 0:
-            y = float(states[k, 0])
-        else:
-            y = float(pick[k - lag]) if k >= lag else 0.0
-        measured[k] = y
-        command[k] = step(r, y)
-        applied[k] = command[k - nc] if k >= nc else 0.0
-        buffer[:n] = states[k]
-        buffer[n] = applied[k]
-        buffer[n + 1] = load_torque if k >= load_index else 0.0
-        result = stacked @ buffer
-        pick[k] = result[n]
-        if k < steps:
-            states[k + 1] = result[:n]
+    with np.errstate(over="ignore", invalid="ignore"):  # numbers out of floating point: _trace refuses them
+        for k in range(steps + 1):
+            if lag == 0:
+                y = float(states[k, 0])
+            else:
+                y = float(pick[k - lag]) if k >= lag else 0.0
+            measured[k] = y
+            command[k] = step(r, y)
+            applied[k] = command[k - nc] if k >= nc else 0.0
+            buffer[:n] = states[k]
+            buffer[n] = applied[k]
+            buffer[n + 1] = load_torque if k >= load_index else 0.0
+            result = stacked @ buffer
+            pick[k] = result[n]
+            if k < steps:
+                states[k + 1] = result[:n]
     return _trace(plant, controller, states, measured, command, applied, r, load_torque, load_index, nc)
 
 

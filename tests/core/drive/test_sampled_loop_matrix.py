@@ -125,6 +125,7 @@ def test_the_traces_by_the_matrix_are_the_exported_controller_s_sample_by_sample
         assert np.array_equal(trace.load_torque, slow.load_torque)
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # refused with a message, not warned of on the way
 @pytest.mark.parametrize("load_torque", [1e-300, 1.7e308])
 def test_a_load_step_out_of_floating_point_is_refused_as_the_exported_run_refuses_it(load_torque: float) -> None:
     nominal, gains = _nominal()
