@@ -47,6 +47,8 @@ from .assessment import (
     Requirements,
     Target,
     assess_design,
+    requirement_rows,
+    rise_time_met,
     target_rise_check,
 )
 from .families import design_mipd_free_gamma4, free_tau_interval, tau_grid
@@ -193,18 +195,12 @@ def _spec_feasible(figures: Figures, spec: SpecConstraints) -> np.ndarray:
     overshoot = getattr(figures, f"{output}_overshoot_pct")
     settling = getattr(figures, f"{output}_settling_time_s")
     if spec.target is not None:
-        ok &= rise <= spec.target.rise_time_s
-    req = spec.requirements
-    for limit, values, upper in (
-        (req.overshoot_max_pct, overshoot, True),
-        (req.settling_time_max_s, settling, True),
-        (req.phase_margin_min_deg, figures.phase_margin_deg, False),
-        (req.gain_margin_min, figures.gain_margin, False),
-        (req.ms_max, figures.ms, True),
-        (req.mt_max, figures.mt, True),
-    ):
-        if limit is not None:
-            ok &= (values <= limit) if upper else (values >= limit)
+        ok &= rise_time_met(spec.target, rise)
+    rows = requirement_rows(
+        spec.requirements, overshoot, settling, figures.phase_margin_deg, figures.gain_margin, figures.ms, figures.mt
+    )
+    for _, _, _, met in rows:
+        ok &= met
     return ok
 
 
