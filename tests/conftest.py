@@ -18,6 +18,33 @@ def root() -> Path:
     return ROOT
 
 
+# -- the click command of the cdm app, built once per test process -----------------------------
+# typer.testing.CliRunner.invoke builds the click command from the Typer app at every call: some
+# 40-60 ms of evaluating each command's annotations twice (inspect.signature and get_type_hints),
+# once per run in a process of the tool, but several hundred times in a test process. The app is
+# built at import and never changed afterwards, so the command built from it is the same each time.
+def _cached_cdm_command():
+    import functools
+
+    import typer.testing
+
+    from cdm_cli.cli import app
+
+    build = typer.testing._get_command
+
+    @functools.cache
+    def cdm_command():
+        return build(app)
+
+    def get_command(typer_app):
+        return cdm_command() if typer_app is app else build(typer_app)
+
+    typer.testing._get_command = get_command
+
+
+_cached_cdm_command()
+
+
 def _precision() -> int:
     mpmath = sys.modules.get("mpmath")
     return mpmath.mp.dps if mpmath is not None else 15  # mpmath's default
