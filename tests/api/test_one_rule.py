@@ -4,6 +4,7 @@ length of functions (the package's rule: no function over 80 lines)."""
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -26,6 +27,15 @@ ENTRY_POINTS = [
     ["solve"],
     ["loop"],
 ]
+
+
+@functools.cache
+def _package_nodes() -> tuple[tuple[Path, tuple[ast.AST, ...]], ...]:
+    """Every module of the package and the nodes of its tree (ast.walk), parsed and walked once for
+    the checks below, which only read them."""
+    return tuple(
+        (p, tuple(ast.walk(ast.parse(p.read_text(encoding="utf-8"))))) for p in sorted((ROOT / "cdm_cli").rglob("*.py"))
+    )
 
 
 def _message(path: Path) -> str:
@@ -82,11 +92,8 @@ def test_the_bounds_are_written_once():
     for name in ("MAX_ORDER", "MAX_SWEEP_POINTS", "MAX_VARY_POINTS"):
         assigned = [
             p
-            for p in (ROOT / "cdm_cli").rglob("*.py")
-            if any(
-                isinstance(n, ast.Assign) and any(getattr(t, "id", None) == name for t in n.targets)
-                for n in ast.walk(ast.parse(p.read_text(encoding="utf-8")))
-            )
+            for p, nodes in _package_nodes()
+            if any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == name for t in n.targets) for n in nodes)
         ]
         assert [p.relative_to(ROOT).as_posix() for p in assigned] == ["cdm_cli/limits.py"], name
 
@@ -129,8 +136,8 @@ def test_no_function_is_over_80_lines():
     formatter writes it, and the command line's option declarations) and the numpydoc docstring are
     declarations and documentation, not steps, and do not count."""
     long = []
-    for path in sorted((ROOT / "cdm_cli").rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for path, nodes in _package_nodes():
+        for node in nodes:
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 has_docstring = ast.get_docstring(node) is not None and len(node.body) > 1
                 first = node.body[1] if has_docstring else node.body[0]
