@@ -18,7 +18,8 @@ from cdm_cli.cli import app
 ROOT = Path(__file__).resolve().parents[2]
 SPECS = ROOT / "specs"
 runner = CliRunner()
-COMMANDS = sorted(get_command(app).commands)
+CDM = get_command(app)  # the click command, built once: typer takes some 50 ms per build
+COMMANDS = sorted(CDM.commands)
 
 
 def _run(*args: str, env: dict | None = None):
@@ -47,7 +48,7 @@ def test_h_is_help_and_every_help_ends_with_examples(command):
 @pytest.mark.parametrize("command", COMMANDS)
 def test_every_option_in_the_examples_exists(command):
     """The examples are checked against the command's options, so that they cannot rot."""
-    sub = get_command(app).commands[command]
+    sub = CDM.commands[command]
     known = {name for param in sub.params for name in getattr(param, "opts", [])}
     for line in sub.epilog.split("\b\n", 1)[1].splitlines():
         words = shlex.split(line.split("   #")[0], comments=False)
