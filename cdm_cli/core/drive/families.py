@@ -341,10 +341,13 @@ def design_for_rise_time(
         for _ in range(60):
             mid = 0.5 * (lo + hi)
             r = _rise_time(design_mipd_free_gamma4(plant, gamma3, mid), output)
+            before = lo, hi
             if (r <= wanted) == lo_fast:
                 lo = mid
             else:
                 hi = mid
+            if (lo, hi) == before:  # no double left between them: every later step would repeat this one
+                break
         design = design_mipd_free_gamma4(plant, gamma3, lo if lo_fast else hi)
         margins = loop_margins(*loop_polynomials(plant.q, design.gains))
         candidates.append((margins.phase_margin_deg if margins.stable else -np.inf, design))
