@@ -1,9 +1,10 @@
 """A pre-imported `python -m cdm_cli`, forked once per run: the tests' child processes without the start-up.
 
 Started once per test process (see `cdm_child` in conftest.py) with the environment the tests give
-their children. It imports every module of the package, then waits on two Unix sockets: the test
-process's own (argv[1], connected; its end of file stops the server) and a listening one (argv[2]),
-to which tests/cdm_forked.py connects once per run, so that a shell command's `cdm` is forked too.
+their children. It imports every module of the package and builds the app's click command, then
+waits on two Unix sockets: the test process's own (argv[1], connected; its end of file stops the
+server) and a listening one (argv[2]), to which tests/cdm_forked.py connects once per run, so that
+a shell command's `cdm` is forked too.
 For each request (JSON: argv, cwd, env, umask, rlimits; and the three descriptors that become stdin,
 stdout and stderr, passed with SCM_RIGHTS) it forks; the child applies the request and runs
 `cdm_cli` as `-m` does (runpy, run_name="__main__"), at top level, so that its exit status, its
@@ -31,6 +32,15 @@ import cdm_cli  # noqa: E402
 for module in pkgutil.walk_packages(cdm_cli.__path__, "cdm_cli."):
     if module.name != "cdm_cli.__main__":
         __import__(module.name)
+
+# The click command of the app, built here once too: `app()` has typer build it from the commands'
+# annotations at every run (some 50 ms), the same command each time; each child gets its own copy.
+import typer.main  # noqa: E402
+
+from cdm_cli.cli import app  # noqa: E402
+
+_COMMAND, _build = typer.main.get_command(app), typer.main.get_command
+typer.main.get_command = lambda typer_app: _COMMAND if typer_app is app else _build(typer_app)
 
 # What the imports made is left out of the collector's view: the children's exit does not walk it
 # (0.06 s instead of 0.2 s each); every child still exits through the interpreter's own shutdown.
