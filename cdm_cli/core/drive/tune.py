@@ -12,7 +12,9 @@ requirements, the search drops them (`relaxed`) and the design returned misses
 them: the command then exits 1.
 
 On a drive as built (damping, friction, torque lag or delay: core.drive.as_built) the
-objective and every constraint are those of the loop on that drive: the
+objective and every constraint are those of the loop on that drive, and the
+ideal loop (9) must also pass the design's verdict (stable, not degenerate, the
+spec's target and requirements: _ideal_loop_met): the
 candidates are ranked by core.drive.tune_rows, and the best is checked exactly
 (core.drive.as_built_response.assess_drive, the delay exact); should the exact figures miss
 a constraint that the rows met, or cannot be computed (numerics.delayed.resolvable_rows: the delay
@@ -47,6 +49,7 @@ from .assessment import (
     Requirements,
     Target,
     assess_design,
+    degenerate_rows,
     requirement_rows,
     rise_time_met,
     target_rise_check,
@@ -204,6 +207,15 @@ def _spec_feasible(figures: Figures, spec: SpecConstraints) -> np.ndarray:
     return ok
 
 
+def _ideal_loop_met(figures: Figures, stable: np.ndarray, spec: SpecConstraints) -> np.ndarray:
+    """Elementwise: the ideal loop (9) as the design's verdict judges it beside the drive as built
+    (Assessment.all_met): stable, not degenerate, the spec's target and requirements met. A design tuned
+    on the drive as built must meet it too, or the command would exit 1 on the loop it did not search."""
+    sound = ~degenerate_rows(figures.phase_margin_deg, figures.ms, figures.mt, stable)
+    ok: np.ndarray = np.asarray(stable, bool) & sound
+    return ok & _spec_feasible(figures, spec) if not spec.empty else ok
+
+
 def _feasible(figures: Figures, stable: np.ndarray, search: Search) -> np.ndarray:
     """Elementwise: every constraint of the module docstring on the figures of one loop per tau."""
     pm, ms, mt = figures.phase_margin_deg, figures.ms, figures.mt
@@ -278,7 +290,8 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
     if built is not None:
         actual = tune_rows(built, _controllers(designs))
         # A row whose exact check cannot resolve the delay's phase cannot be shown to meet anything.
-        return replace(trade, actual=actual, feasible=_feasible(actual, actual.stable, search) & actual.resolvable)
+        within = _feasible(actual, actual.stable, search) & actual.resolvable
+        return replace(trade, actual=actual, feasible=within & _ideal_loop_met(trade, margins.stable, search.spec))
     return replace(trade, feasible=_feasible(trade, margins.stable, search))
 
 
@@ -588,7 +601,7 @@ def _verified(
             drive = _assess_on_drive(design, search)
         except InfeasibleDesign:  # its exact figures cannot be computed, so it cannot be shown to meet the limits
             return None
-        if not _exact_feasible(drive, search):
+        if not (_exact_feasible(drive, search) and assessment.all_met):
             return None
         assert trade.actual is not None and drive.actual is not None  # the scan and the check ran on the drive as built
         found, again = trade.actual.phase_margin_deg[best], drive.actual.margins.phase_margin_deg

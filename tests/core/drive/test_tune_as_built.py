@@ -292,3 +292,45 @@ def test_unreachable_rise_time_with_gamma3_free_says_so(tmp_path):
     assert "not reachable with gamma_3 and gamma_4 free; the nearest is 0.026" in result.output
     assert "another family: I-PD (controller: i-pd)" in result.output
     assert "no design of these families with these constraints reaches it" in result.output
+
+
+def _ideal_phase_margins(plant: dict, gains: dict) -> list[float]:
+    """Every gain crossing's phase margin (deg) of the ideal loop (9): the I-PD feedback
+    (Kd s^2 + Kp s + Ki) / (s (Td s + 1)) times torque -> motor speed of the undamped drive,
+    (Jl s^2 + Ks) / (s (Jm Jl s^2 + (Jm + Jl) Ks)), written here from the mechanics."""
+    Jm, Jl, Ks = plant["Jm"], plant["Jl"], plant["Ks"]
+
+    def loop(w):
+        s = 1j * w
+        controller = (gains["Kd"] * s**2 + gains["Kp"] * s + gains["Ki"]) / (s * (gains["Td"] * s + 1.0))
+        return controller * (Jl * s**2 + Ks) / (s * (Jm * Jl * s**2 + (Jm + Jl) * Ks))
+
+    wa = math.sqrt(Ks / Jl)
+    w = np.geomspace(1e-3 * wa, 1e3 * wa, 200_000)
+    excess = np.abs(loop(w)) - 1.0
+    margins = []
+    for k in np.nonzero(np.sign(excess[:-1]) != np.sign(excess[1:]))[0]:
+        lo, hi = w[k], w[k + 1]
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if np.sign(abs(loop(mid)) - 1.0) == np.sign(excess[k]) else (lo, mid)
+        margins.append((math.degrees(np.angle(loop(lo))) + 360.0) % 360.0 - 180.0)
+    return margins
+
+
+def test_tuned_on_the_drive_as_built_also_meets_the_requirements_on_the_ideal_loop():
+    """specs/drive-as-built.yaml with gamma_3 and gamma_4 free: the search ranks the loop as built, but the
+    verdict also judges the ideal loop (9) against the spec's phase_margin_min_deg 17 and ms_max 5. The
+    best design as built had an ideal crossing margin of -81 deg, and the command exited 1 on a loop it
+    had not constrained; the scan now keeps only designs that pass both. The ideal loop's margins are
+    computed here from the mechanics (|L| = 1 bracketed on a dense grid and bisected), to 1e-6 deg; the
+    reported one is the crossing closest to -180 deg (core.numerics.margins.Margins)."""
+    result = runner.invoke(app, ["tune", "specs/drive-as-built.yaml", "--free", "gamma3,gamma4", "-f", "json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["all_met"] and data["search"]["loop"] == "as_built"
+    assert all(r["met"] for r in data["requirements"] + data["actual"]["requirements"])
+    margins = _ideal_phase_margins(data["plant"]["physical"], data["gains"]["physical"])
+    assert sorted(margins) == pytest.approx(sorted(data["robustness"]["phase_margins_deg"]), abs=1e-6)
+    assert min(margins, key=abs) == pytest.approx(data["robustness"]["phase_margin_deg"], abs=1e-6)
+    assert data["robustness"]["phase_margin_deg"] >= 17.0
