@@ -49,6 +49,12 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 SampledAsBuilt = tuple["SampledActual", tuple["Check", ...]]  # sampled_as_built: the loop and its checks
 
 
+def sampled_as_built_met(sampled_actual: SampledAsBuilt) -> bool:
+    """The verdict of the sampled controller on the drive as built: stable, every requirement met."""
+    actual, checks = sampled_actual
+    return bool(actual.stable) and all(c.met for c in checks)
+
+
 # -- cdm design -----------------------------------------------------------------------
 @dataclass(frozen=True)
 class DesignReport:
@@ -93,7 +99,9 @@ class DesignReport:
         if self.sampled_actual is not None:
             from ..report.drive import sampled_actual_to_dict
 
-            data["discrete"]["actual"] = sampled_actual_to_dict(*self.sampled_actual)
+            data["discrete"]["actual"] = sampled_actual_to_dict(
+                *self.sampled_actual, sampled_as_built_met(self.sampled_actual)
+            )
         add_drive_to_dict(data, self.spec, self.drive)
         data["all_met"], data["warnings"] = self.all_met, list(self.warnings)
         return _json_data(data)
@@ -184,8 +192,7 @@ def _design_verdict(
     if sampled is not None:
         all_met = all_met and sampled.all_met
     if sampled_actual is not None:
-        actual_sampled, checks = sampled_actual
-        all_met = all_met and bool(actual_sampled.stable) and all(c.met for c in checks)
+        all_met = all_met and sampled_as_built_met(sampled_actual)
     if drive is None:  # a tuned design on the ideal plant (9)
         return all_met, tuple(warnings)
     if drive.load_within_torque_limit is False:
@@ -965,7 +972,9 @@ class TuneReport:
         if self.sampled_actual is not None:
             from ..report.drive import sampled_actual_to_dict
 
-            data["discrete"]["actual"] = sampled_actual_to_dict(*self.sampled_actual)
+            data["discrete"]["actual"] = sampled_actual_to_dict(
+                *self.sampled_actual, sampled_as_built_met(self.sampled_actual)
+            )
         add_drive_to_dict(data, self.spec, self.tuned.drive)
         all_met, warnings = self.verdict
         data["all_met"], data["warnings"] = all_met, list(warnings) + list(self.tuned.warnings)

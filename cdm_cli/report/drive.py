@@ -295,8 +295,9 @@ def simulation_to_dict(name, design, run, baseline=None, traces: str | None = "l
     return data
 
 
-def sampled_actual_to_dict(actual, checks) -> dict[str, Any]:
-    """`discrete.actual` of cdm design: the controller as exported on the drive as built, sampled."""
+def sampled_actual_to_dict(actual, checks, all_met: bool) -> dict[str, Any]:
+    """`discrete.actual` of cdm design: the controller as exported on the drive as built, sampled;
+    `all_met` is the API's verdict (api.drive.sampled_as_built_met)."""
     m = actual.margins
 
     def number(name):
@@ -338,7 +339,7 @@ def sampled_actual_to_dict(actual, checks) -> dict[str, Any]:
         ],
         "warnings": list(actual.warnings),
     }
-    data["all_met"] = actual.stable and all(c.met for c in checks)
+    data["all_met"] = all_met
     return data
 
 
