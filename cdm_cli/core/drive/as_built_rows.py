@@ -326,6 +326,13 @@ def _group_margins(num, den, delay) -> list[Margins | None]:
     loop = grid.loop[:, 1:]
     ms, w_ms = _peak_rows(s_mag, grid.w[1:], 1.0 / np.abs(1.0 + loop))
     mt, w_mt = _peak_rows(t_mag, grid.w[1:], np.abs(loop / (1.0 + loop)))
+    # w = 0 is a candidate too, as in numerics.delayed: S(0) = D(0)/(D(0) + N(0)), T(0) = N(0)/(D(0) + N(0))
+    closed_at_zero = np.abs(den[:, 0] + num[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_zero, t_zero = np.abs(den[:, 0]) / closed_at_zero, np.abs(num[:, 0]) / closed_at_zero
+    higher_s, higher_t = (closed_at_zero > 0) & (s_zero > ms), (closed_at_zero > 0) & (t_zero > mt)
+    ms, w_ms = np.where(higher_s, s_zero, ms), np.where(higher_s, 0.0, w_ms)
+    mt, w_mt = np.where(higher_t, t_zero, mt), np.where(higher_t, 0.0, w_mt)
     delay_margins = delay_margin_rows(crossings, pms, counts == 0)
     for j, k in enumerate(keep):
         if np.isnan(counts[j]) or not grid.ok[j]:
