@@ -72,22 +72,31 @@ class CdmChild:
     def __init__(self, env: dict[str, str]):
         import socket
         import subprocess
+        import tempfile
 
         self.env = dict(env)
         self._socket, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        # Where tests/cdm_forked.py (the `cdm` of a shell command) reaches the same server.
+        self._folder = tempfile.TemporaryDirectory(prefix="cdm-fork-server-")
+        self.address = os.path.join(self._folder.name, "socket")
+        listener = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        listener.bind(self.address)
+        listener.listen()
         self._server = subprocess.Popen(
-            [sys.executable, str(ROOT / "tests" / "cdm_zygote.py"), str(theirs.fileno())],
+            [sys.executable, str(ROOT / "tests" / "cdm_zygote.py"), str(theirs.fileno()), str(listener.fileno())],
             cwd=ROOT,
             env=self.env,
-            pass_fds=[theirs.fileno()],
+            pass_fds=[theirs.fileno(), listener.fileno()],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
         )
         theirs.close()
+        listener.close()
 
     def close(self) -> None:
         self._socket.close()  # the server reads end of file and exits
         self._server.wait(timeout=30)
+        self._folder.cleanup()
 
     def run(
         self,
@@ -174,44 +183,43 @@ class CdmChild:
 CHILD_ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
 
 
+class CdmExec:
+    """The same runs as CdmChild, each by `python -m cdm_cli` from scratch (start-up included): what the
+    fork server saves is measured against this (tests/README.md), with CDM_TESTS_EXEC=1 in the environment."""
+
+    address = None  # no server: the shell commands of tests/docs/test_docs.py exec `python -m cdm_cli` too
+
+    def __init__(self, env: dict[str, str]):
+        self.env = dict(env)
+
+    def run(self, args, *, stdin=None, stdout=None, stderr=None, timeout=60.0, umask=None, rlimits=None):
+        import resource
+        import subprocess
+
+        def apply() -> None:  # in the child, before exec
+            if umask is not None:
+                os.umask(umask)
+            for name, limits in (rlimits or {}).items():
+                resource.setrlimit(getattr(resource, name), tuple(limits))
+
+        return subprocess.run(
+            [sys.executable, "-m", "cdm_cli", *map(str, args)],
+            cwd=ROOT,
+            env=self.env,
+            stdin=stdin if stdin is not None else subprocess.DEVNULL,
+            stdout=stdout if stdout is not None else subprocess.PIPE,
+            stderr=stderr if stderr is not None else subprocess.PIPE,
+            text=True,
+            timeout=timeout,
+            preexec_fn=apply,
+        )
+
+
 @pytest.fixture(scope="session")
 def cdm_child():
+    if os.environ.get("CDM_TESTS_EXEC"):
+        yield CdmExec(CHILD_ENV)
+        return
     child = CdmChild(CHILD_ENV)
     yield child
     child.close()
-
-
-# -- order: the heavy tests first, shared among the workers ----------------------------------
-def _weight(item) -> float:
-    marker = item.get_closest_marker("heavy")
-    return marker.args[0] if marker.args else 1.0
-
-
-def pytest_collection_modifyitems(config, items):
-    """Tests marked `heavy(seconds)` start first. Under pytest-xdist `--dist worksteal` each of the N
-    workers is first given one contiguous N-th of the list, and takes from the others' queues only
-    when it is done: so the list is cut into N parts, each beginning with its share of the heavy
-    tests, then light tests in their order. The heavy tests of one module stay together, in their
-    order, on one worker (they share results; the module with the most seconds goes first, each to
-    the part with the least so far). A worker idle at the end steals light tests, and the workers
-    end together. Results that heavy tests share are session-scoped, since this order splits modules."""
-    modules: dict[str, list] = {}
-    for item in items:
-        if item.get_closest_marker("heavy"):
-            modules.setdefault(item.nodeid.split("::")[0], []).append(item)
-    if not modules:
-        return
-    light = [item for item in items if not item.get_closest_marker("heavy")]
-    workers = getattr(config, "workerinput", {}).get("workercount", 1)
-    parts, loads = [[] for _ in range(workers)], [0.0] * workers
-    for group in sorted(modules.values(), key=lambda group: sum(map(_weight, group)), reverse=True):
-        j = loads.index(min(loads))
-        parts[j] += group
-        loads[j] += sum(map(_weight, group))
-    ordered, left = [], len(items)
-    for j, part in enumerate(parts):  # as worksteal splits: part j gets left // (workers - j) tests
-        fill = max(left // (workers - j) - len(part), 0)
-        ordered += part + light[:fill]
-        light = light[fill:]
-        left -= len(part) + fill
-    items[:] = ordered + light
