@@ -6,11 +6,12 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from numbers import Real
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from ..errors import ArgumentError, SpecError
 from ..numerals import as_float
@@ -33,14 +34,19 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
 
     from ..core.drive.as_built import DrivePlant
     from ..core.drive.as_built_curves import DriveCurves
-    from ..core.drive.as_built_response import DriveAssessment
-    from ..core.drive.assessment import Assessment, DesignCurves
-    from ..core.drive.discrete import SampledDesign
+    from ..core.drive.as_built_response import DisturbanceMetrics, DriveAssessment
+    from ..core.drive.as_built_rows import AsBuiltRow
+    from ..core.drive.assessment import Assessment, Check, DesignCurves, Requirements, Target
+    from ..core.drive.discrete import Method, SampledDesign
+    from ..core.drive.sampled_loop import SampledActual
     from ..core.drive.sweep import SweepResult
-    from ..core.drive.tune import TuneResult
+    from ..core.drive.sweep_checks import SweepChecks
+    from ..core.drive.tune import Objective, TuneResult
     from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
-    from ..core.drive.vary import Variation
+    from ..core.drive.vary import NominalDrive, ParameterChange, SampledVary, Variation, VaryPlan, VaryRow, VarySummary
     from ..spec import DesignSpec
+
+SampledAsBuilt = tuple["SampledActual", tuple["Check", ...]]  # sampled_as_built: the loop and its checks
 
 
 # -- cdm design -----------------------------------------------------------------------
@@ -72,7 +78,7 @@ class DesignReport:
     assessment: Assessment
     sampled: SampledDesign | None
     drive: DriveAssessment
-    sampled_actual: tuple[Any, tuple] | None  # (core.drive.sampled_loop.SampledActual, checks) or None
+    sampled_actual: SampledAsBuilt | None
     all_met: bool  # stable (ideal, sampled, actual and sampled actual loop), not degenerate, every requirement met
     warnings: tuple[str, ...]  # the assessment's, then those of the drive as built
 
@@ -131,7 +137,7 @@ def _figure_curves(
     plant: Any,
     load_torque: float,
     actual: Any = None,
-    disturbance: dict | None = None,
+    disturbance: dict[str, DisturbanceMetrics] | None = None,
     simulable: bool = True,
 ) -> tuple[DesignCurves, DriveCurves]:
     """The curves of the figures over 1.5 times the slowest settling or recovery the report found."""
@@ -169,7 +175,7 @@ def _design_verdict(
     assessment: Assessment,
     sampled: SampledDesign | None,
     drive: DriveAssessment | None,
-    sampled_actual: tuple[Any, tuple] | None,
+    sampled_actual: SampledAsBuilt | None,
 ) -> tuple[bool, tuple[str, ...]]:
     """(all_met, warnings) of a design: the ideal loop's, the sampled loop's, the sampled controller's
     on the drive as built (stable, every requirement met) and, on a drive as built (damping,
@@ -212,7 +218,7 @@ def _sampled_actual(
     computation_delay: int | None,
     requirements: Any,
     output: str,
-) -> tuple[Any, tuple] | None:
+) -> SampledAsBuilt | None:
     """The Tustin controller, as `cdm export` writes it, sampled on the drive as built, with its checks;
     None without a sample time or with another method."""
     _check_computation_delay(sample_time, method, computation_delay)
@@ -302,7 +308,7 @@ def design(
     from ..core.drive.assessment import assess_design
 
     loaded, _ = _design_spec(spec)
-    sample_time = _sampling(sample_time, method)
+    sample_time, checked_method = _sampling(sample_time, method)
     result, reachable = design_of(loaded)
     target, requirements = loaded.to_target(), loaded.to_requirements()
     output = target.output if target else "load"
@@ -311,18 +317,19 @@ def design(
     if sample_time is not None:
         from ..core.drive.discrete import sample_design
 
-        sampled = sample_design(result, sample_time, method, requirements, output)
+        sampled = sample_design(result, sample_time, checked_method, requirements, output)
     sampled_actual = _sampled_actual(loaded, result, sample_time, method, computation_delay, requirements, output)
     drive = _on_drive_as_built(loaded, result, assessment, output)
     verdict = _design_verdict(assessment, sampled, drive, sampled_actual)
     return DesignReport(loaded, result, assessment, sampled, drive, sampled_actual, *verdict)
 
 
-def _sampling(sample_time: Any, method: str) -> float | None:
-    """The sample time (None or a positive number) and the method, checked."""
+def _sampling(sample_time: Any, method: str) -> tuple[float | None, Method]:
+    """(the sample time: None or a positive number, the method), checked."""
     if method not in ("tustin", "zoh"):
         raise SpecError(f"method {method!r}: expected 'tustin' or 'zoh'")
-    return None if sample_time is None else _positive(sample_time, "the sample time")
+    checked = None if sample_time is None else _positive(sample_time, "the sample time")
+    return checked, cast("Method", method)
 
 
 def _on_drive_as_built(loaded: DesignSpec, result: TwoMassDesign, assessment: Assessment, output: str) -> Any:
@@ -348,10 +355,15 @@ _SWEEP_LABELS = {
 
 
 def sweep_columns_with_disturbance(
-    result: SweepResult, parameter: str | None, load_torque: float, drive: DrivePlant | None = None
-) -> dict:
+    result: SweepResult,
+    parameter: str | None,
+    load_torque: float,
+    drive: DrivePlant | None = None,
+    as_built: dict[int, AsBuiltRow] | None = None,
+) -> dict[str, Any]:
     """The columns of a sweep (or of one streamed block of it), the load-torque step peak included;
-    with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too."""
+    with a drive as built (a spec with damping, friction, torque lag or delay) each design on it too
+    (`as_built`: those rows when already computed)."""
     from ..core.drive.sweep import load_step_peaks
     from ..report.drive import as_built_sweep_columns, disturbance_columns
     from ..report.serialize import sweep_columns
@@ -360,16 +372,13 @@ def sweep_columns_with_disturbance(
     peaks = load_step_peaks(result)
     columns.update(disturbance_columns(result, peaks, parameter, load_torque))
     if drive is not None and not drive.ideal:
-        columns.update(
-            as_built_sweep_columns(_sweep_as_built(result, drive, load_torque), result.q_values.size, parameter is None)
-        )
+        rows = _sweep_as_built(result, drive, load_torque) if as_built is None else as_built
+        columns.update(as_built_sweep_columns(rows, result.q_values.size, parameter is None))
     return columns
 
 
-def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) -> dict:
+def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) -> dict[int, AsBuiltRow]:
     """{row: AsBuiltRow} of each feasible design of the sweep on its plant with the drive's losses, lag and delay."""
-    import dataclasses
-
     import numpy as np
 
     from ..core.drive.as_built_loop import SpeedController
@@ -397,6 +406,133 @@ def _sweep_as_built(result: SweepResult, drive: DrivePlant, load_torque: float) 
 
 
 @dataclass(frozen=True)
+class RowRange:
+    """Consecutive rows first..last (indices from 0, both included) and the swept values there."""
+
+    first: int
+    last: int
+    low: float  # the swept value (q, or the spec's field) at row first
+    high: float  # and at row last
+
+    @property
+    def count(self) -> int:
+        return self.last - self.first + 1
+
+
+@dataclass(frozen=True)
+class SweepVerdict:
+    """Which rows of a sweep meet the spec, decided from core.drive.sweep_checks.SweepChecks.
+
+    A row meets the spec when it has a design whose ideal loop is stable, not degenerate and meets
+    the target and every requirement, and whose loop on the drive as built (where the spec has
+    one) is stable and meets every requirement: as `cdm design` judges that design. A row without
+    a design (below the bound of (34)) misses the spec when the spec states a target or a
+    requirement; with none stated it is a row of the map, as in a sweep without a spec.
+
+    Attributes
+    ----------
+    rows, met : int
+        The rows, and those that meet the spec.
+    infeasible : int
+        Rows without a design.
+    unstable, unstable_as_built, degenerate : int
+        Rows with a design whose ideal loop, or loop as built (None without a drive as built), is
+        unstable; whose ideal loop is degenerate.
+    failed : tuple of (str, int)
+        Per check column (``ideal_<check>_met``, ``as_built_<check>_met``): the rows with a design
+        that miss it.
+    missed : tuple of RowRange
+        Every row that misses the spec, as runs of consecutive rows.
+    stated : bool
+        The spec states a target or a requirement.
+    """
+
+    rows: int
+    met: int
+    infeasible: int
+    unstable: int
+    unstable_as_built: int | None
+    degenerate: int
+    failed: tuple[tuple[str, int], ...]
+    missed: tuple[RowRange, ...]
+    stated: bool
+
+    @property
+    def missed_count(self) -> int:
+        return sum(r.count for r in self.missed)
+
+    @property
+    def share_met(self) -> float:
+        """The share of the rows that meet the spec, 0 to 1."""
+        return self.met / self.rows if self.rows else 0.0
+
+    @property
+    def all_met(self) -> bool:
+        return not self.missed
+
+    def then(self, later: SweepVerdict) -> SweepVerdict:
+        """The verdict of this block of rows followed by the `later` one (its indices already of the whole sweep)."""
+        missed = list(self.missed)
+        for run in later.missed:
+            if missed and missed[-1].last + 1 == run.first:
+                missed[-1] = RowRange(missed[-1].first, run.last, missed[-1].low, run.high)
+            else:
+                missed.append(run)
+        failed = dict(self.failed)
+        for name, count in later.failed:
+            failed[name] = failed.get(name, 0) + count
+        as_built = (self.unstable_as_built, later.unstable_as_built)
+        return SweepVerdict(
+            self.rows + later.rows,
+            self.met + later.met,
+            self.infeasible + later.infeasible,
+            self.unstable + later.unstable,
+            None if None in as_built else sum(a or 0 for a in as_built),
+            self.degenerate + later.degenerate,
+            tuple(failed.items()),
+            tuple(missed),
+            self.stated,
+        )
+
+
+def _runs(rows: Any, values: Any, offset: int) -> tuple[RowRange, ...]:
+    """The rows (sorted indices within a block) as runs of consecutive rows, indexed from offset."""
+    import numpy as np
+
+    if rows.size == 0:
+        return ()
+    breaks = np.nonzero(np.diff(rows) > 1)[0]
+    starts, ends = np.append(rows[0], rows[breaks + 1]), np.append(rows[breaks], rows[-1])
+    return tuple(
+        RowRange(int(a) + offset, int(b) + offset, float(values[a]), float(values[b]))
+        for a, b in zip(starts.tolist(), ends.tolist())
+    )
+
+
+def _sweep_verdict(
+    result: SweepResult, checks: SweepChecks, x: Any, stated: bool, as_built: dict[int, AsBuiltRow] | None, offset: int
+) -> SweepVerdict:
+    """The SweepVerdict of a sweep (or of one block of it, starting at row `offset`); x: the swept values."""
+    import numpy as np
+
+    feasible, met = result.feasible, checks.met
+    missed = ~met & (feasible | stated)
+    failed = [(f"ideal_{n}_met", int(np.count_nonzero(feasible & ~m))) for n, m in checks.ideal.items()]
+    failed += [(f"as_built_{n}_met", int(np.count_nonzero(feasible & ~m))) for n, m in (checks.as_built or {}).items()]
+    return SweepVerdict(
+        rows=int(feasible.size),
+        met=int(np.count_nonzero(met)),
+        infeasible=int(np.count_nonzero(~feasible)),
+        unstable=int(np.count_nonzero(feasible & ~result.stable)),
+        unstable_as_built=None if as_built is None else sum(not r.actual.margins.stable for r in as_built.values()),
+        degenerate=int(np.count_nonzero(result.degenerate)),
+        failed=tuple(failed),
+        missed=_runs(np.nonzero(missed)[0], x, offset),
+        stated=stated,
+    )
+
+
+@dataclass(frozen=True)
 class SweepReport:
     """The nominal m-IPD design over a family of plants, as ``cdm sweep-q`` reports it.
 
@@ -408,6 +544,11 @@ class SweepReport:
         The swept physical field (Jm, Jl, Ks), or None for a sweep of q.
     points : int
         The number of plants.
+    checks : core.drive.sweep_checks.SweepChecks
+        The spec's target and requirements on every row, ideal and on the drive as built.
+    verdict : SweepVerdict
+        Which rows meet the spec: of the whole sweep, or (sweep_q_blocks) of the rows up to the
+        end of this block.
     """
 
     result: SweepResult
@@ -415,6 +556,11 @@ class SweepReport:
     points: int
     load_torque: float = 1.0  # N m, for the load-step peak column of a physical sweep
     drive: DrivePlant | None = None  # the spec's drive as built (its losses, lag and delay), if any
+    checks: SweepChecks | None = None  # the spec's target and requirements on each row (core.drive.sweep_checks)
+    verdict: SweepVerdict | None = None  # which rows meet the spec; of the whole sweep, or of a block
+    as_built: dict[int, AsBuiltRow] | None = None  # the designs on their drives as built, by row
+    target: Target | None = None  # the spec's, checked on the rows
+    requirements: Requirements | None = None
 
     @property
     def degenerate_count(self) -> int:
@@ -424,12 +570,19 @@ class SweepReport:
         return int(np.count_nonzero(self.result.degenerate))
 
     @property
+    def all_met(self) -> bool:
+        """Every row meets the spec (SweepVerdict.all_met): where the command exits 0."""
+        return self.verdict is None or self.verdict.all_met
+
+    @property
     def label(self) -> str:
         """What was swept, with its unit, for axes."""
         return _SWEEP_LABELS[self.parameter or "q"]
 
     def meta(self) -> dict[str, Any]:
-        """The fields of the JSON beside its rows."""
+        """The fields of the JSON before its rows."""
+        from ..report.serialize import sweep_spec_to_dict
+
         r = self.result
         return {
             "gamma": list(r.gamma),
@@ -438,19 +591,37 @@ class SweepReport:
             "tau_max": r.tau_max,
             "parameter": self.parameter or "q",
             "points": self.points,
+            **sweep_spec_to_dict(self.target, self.requirements),
         }
 
     def columns(self) -> dict[str, Any]:
         """The ordered columns of the sweep (arrays), as in its CSV."""
-        return sweep_columns_with_disturbance(self.result, self.parameter, self.load_torque, self.drive)
+        from ..report.serialize import sweep_check_columns
+
+        columns = sweep_columns_with_disturbance(
+            self.result, self.parameter, self.load_torque, self.drive, self.as_built
+        )
+        if self.checks is not None:
+            columns.update(sweep_check_columns(self.checks))
+        return columns
+
+    def tail(self) -> dict[str, Any]:
+        """The fields of the JSON after its rows: ``summary`` (SweepVerdict) and ``all_met``."""
+        from ..report.serialize import sweep_verdict_to_dict
+
+        return {
+            "summary": None if self.verdict is None else sweep_verdict_to_dict(self.verdict),
+            "all_met": self.all_met,
+        }
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``cdm sweep-q -f json``: the meta fields and ``rows``."""
+        """The JSON of ``cdm sweep-q -f json``: the meta fields, ``rows``, ``summary`` and ``all_met``."""
         import json
 
         from ..report.encode import sweep_to_json
 
-        return json.loads(sweep_to_json(self.meta(), self.columns()))
+        data: dict[str, Any] = json.loads(sweep_to_json(self.meta(), self.columns(), self.tail()))
+        return data
 
     def to_control(self) -> list[dict[str, TransferFunction] | None]:
         """One mapping per plant with the keys of `DesignReport.to_control`, None where infeasible."""
@@ -467,7 +638,7 @@ class SweepReport:
             if not r.feasible[k]:
                 systems.append(None)
                 continue
-            plant = TwoMassPlant(**{name: float(v[k]) for name, v in fields.items()})
+            plant = TwoMassPlant(Jm=float(fields["Jm"][k]), Jl=float(fields["Jl"][k]), Ks=float(fields["Ks"][k]))
             systems.append(_two_mass_systems(plant, MipdGains(**{n: float(v[k]) for n, v in gains.items()})))
         return systems
 
@@ -494,9 +665,38 @@ class _SweepPlan:
     points: int
     load_torque: float
     drive: DrivePlant | None = None
+    target: Target | None = None
+    requirements: Requirements | None = None
 
-    def report(self, result: SweepResult) -> SweepReport:
-        return SweepReport(result, self.parameter, self.points, self.load_torque, self.drive)
+    def report(self, result: SweepResult, offset: int = 0) -> SweepReport:
+        """The report of the sweep, or of the block of it whose first row is row `offset`: its rows
+        checked against the spec's target and requirements, ideal and on the drive as built."""
+        import numpy as np
+
+        from ..core.drive.assessment import Requirements
+        from ..core.drive.sweep_checks import sweep_checks
+
+        drive = self.drive if self.drive is not None and not self.drive.ideal else None
+        as_built = None if drive is None else _sweep_as_built(result, drive, self.load_torque)
+        requirements = self.requirements or Requirements()
+        checks = sweep_checks(result, self.target, requirements, as_built)
+        stated = self.target is not None or any(v is not None for v in vars(requirements).values())
+        x = np.broadcast_to(
+            getattr(result.plants, self.parameter) if self.parameter else result.q_values, result.q_values.shape
+        )
+        verdict = _sweep_verdict(result, checks, x, stated, as_built, offset)
+        return SweepReport(
+            result,
+            self.parameter,
+            self.points,
+            self.load_torque,
+            self.drive,
+            checks,
+            verdict,
+            as_built,
+            self.target,
+            self.requirements,
+        )
 
 
 def _sweep_plan(
@@ -520,9 +720,9 @@ def _sweep_plan(
         low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
         if not 0.0 < low <= high < 1.0:
             raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
-        return _SweepPlan(
-            TwoMassPlant.from_q(spacing(low, high, points)), ratios or list(NOMINAL_GAMMA), None, points, 1.0
-        )
+        # a family: TwoMassPlant holds arrays too (its docstring)
+        family_of_q = TwoMassPlant.from_q(spacing(low, high, points))  # type: ignore[arg-type]
+        return _SweepPlan(family_of_q, ratios or list(NOMINAL_GAMMA), None, points, 1.0)
     loaded, label = _design_spec(spec)
 
     loaded.refuse(("actuator.torque_max",), "cdm sweep-q", "it simulates no torque limit")
@@ -539,7 +739,7 @@ def _sweep_plan(
     if param == "Ks":
         # q does not depend on Ks, so the family's q would be one scalar and the sweep one
         # row; every field as an array keeps one row per plant.
-        family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))
+        family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))  # type: ignore[arg-type]
     return _SweepPlan(
         family,
         ratios or loaded.ratios,
@@ -547,6 +747,8 @@ def _sweep_plan(
         points,
         loaded.disturbance.load_torque,
         loaded.to_drive(),
+        loaded.to_target(),
+        loaded.to_requirements(),
     )
 
 
@@ -603,7 +805,9 @@ def sweep_q(
     -------
     SweepReport
         ``to_dict()`` is the JSON of ``cdm sweep-q``: a row per plant, with
-        ``feasible`` false and null values below the bound of (34).
+        ``feasible`` false and null values below the bound of (34), the spec's target and
+        requirements checked on each row (``met``), and ``summary`` (`verdict`): the rows that
+        meet the spec; ``all_met`` is False where the command exits 1.
         `sweep_q_blocks` gives the same rows block by block.
 
     Raises
@@ -683,7 +887,19 @@ def sweep_q_blocks(
 
     plan = _sweep_plan(spec, param, bounds, points, gamma, log)
     _require_feasible(plan)
-    return (plan.report(result) for result in sweep_blocks(plan.plants, plan.ratios, progress, block=BLOCK))
+    return _reports(plan, sweep_blocks(plan.plants, plan.ratios, progress, block=BLOCK))
+
+
+def _reports(plan: _SweepPlan, results: Iterator[SweepResult]) -> Iterator[SweepReport]:
+    """The report of each block of the sweep, its verdict that of the rows so far: the last block's
+    is the whole sweep's."""
+    offset, verdict = 0, None
+    for result in results:
+        report = plan.report(result, offset)
+        block = report.verdict
+        verdict = block if verdict is None or block is None else verdict.then(block)
+        offset += result.q_values.size
+        yield dataclasses.replace(report, verdict=verdict)
 
 
 # -- cdm tune -----------------------------------------------------------------------------
@@ -711,7 +927,7 @@ class TuneReport:
     limits: Any = None  # core.drive.tune.Limits of the fastest objective
     nominal_actual: Any = None  # the nominal design's margins on the drive as built (core.numerics.margins.Margins)
     sampled: SampledDesign | None = None  # the tuned controller sampled, checked as `cdm design --sample-time` does
-    sampled_actual: tuple[Any, tuple] | None = None  # and sampled on the drive as built (Tustin), as in DesignReport
+    sampled_actual: SampledAsBuilt | None = None  # and sampled on the drive as built (Tustin), as in DesignReport
 
     @property
     def design(self) -> TwoMassDesign:
@@ -760,6 +976,7 @@ class TuneReport:
         drive as built beside it, which the search judges where the spec has damping, friction, a
         torque lag or a delay (as `DesignReport.curves`)."""
         drive = self.tuned.drive
+        assert drive is not None  # tune assesses the tuned design on the drive, ideal or as built
         return _figure_curves(
             self.tuned.design,
             self.tuned.assessment,
@@ -853,24 +1070,25 @@ def tune(
     overshoot, rise, pm_min, ms_limit = _tune_arguments(
         objective, overshoot_max_pct, rise_time_max_s, phase_margin_min_deg, ms_max
     )
-    sample_time = _sampling(sample_time, method)
+    checked_objective = cast("Objective", objective)  # one of the three: _tune_arguments checked it
+    sample_time, checked_method = _sampling(sample_time, method)
     _check_computation_delay(sample_time, method, computation_delay)
     loaded, names, nominal_ratios = _tune_spec(spec, free)
     limits, overshoot = _fastest_limits(objective, pm_min, ms_limit, overshoot, loaded.to_requirements())
     plant = loaded.plant.to_plant()
     search = _search(loaded, plant, overshoot, rise, limits)
     if "gamma3" in names:
-        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], objective, overshoot, rise, search=search)
+        result = tune_free_gamma3_gamma4(plant, nominal_ratios[:2], checked_objective, overshoot, rise, search=search)
     else:
-        result = tune_free_gamma4(plant, nominal_ratios[:3], objective, overshoot, rise, search=search)
+        result = tune_free_gamma4(plant, nominal_ratios[:3], checked_objective, overshoot, rise, search=search)
     nominal = _nominal(plant, nominal_ratios)
-    sampled = _tune_sampled(loaded, result.design, sample_time, method, computation_delay)
+    sampled = _tune_sampled(loaded, result.design, sample_time, checked_method, computation_delay)
     return TuneReport(loaded, result, nominal, overshoot, rise, limits, _nominal_actual(nominal, search), *sampled)
 
 
 def _tune_sampled(
-    loaded: DesignSpec, tuned: TwoMassDesign, sample_time: float | None, method: str, computation_delay: int | None
-) -> tuple[SampledDesign | None, tuple[Any, tuple] | None]:
+    loaded: DesignSpec, tuned: TwoMassDesign, sample_time: float | None, method: Method, computation_delay: int | None
+) -> tuple[SampledDesign | None, SampledAsBuilt | None]:
     """The tuned controller sampled and checked as `design` checks a design: (sampled, sampled_actual)."""
     if sample_time is None:
         return None, None
@@ -913,7 +1131,10 @@ def _tune_arguments(
     if objective not in ("phase-margin", "ms", "fastest"):
         raise SpecError(f"objective {objective!r}: expected 'phase-margin', 'ms' or 'fastest'")
     if overshoot is not None and (
-        isinstance(overshoot, bool) or not isinstance(overshoot, Real) or not 0 <= overshoot < float("inf")
+        isinstance(overshoot, bool)
+        or not isinstance(overshoot, Real)
+        # typeshed's numbers.Real declares no comparisons with int and float
+        or not 0 <= overshoot < float("inf")  # type: ignore[operator]
     ):
         raise SpecError(f"overshoot_max_pct must be a finite number >= 0, got {overshoot!r}")
     rise = None if rise_time_max_s is None else _positive(rise_time_max_s, "rise_time_max_s")
@@ -923,7 +1144,7 @@ def _tune_arguments(
             "phase_margin_min_deg and ms_max are the limits of the 'fastest' objective; "
             "for the others put them in the spec's requirements"
         )
-    return overshoot, rise, pm_min, ms_limit
+    return None if overshoot is None else float(overshoot), rise, pm_min, ms_limit
 
 
 def _fastest_limits(
@@ -956,8 +1177,8 @@ def _nominal_actual(nominal: tuple[TwoMassDesign, Assessment] | None, search: An
 
 def _free_ratios(free: str | Sequence[str] | None, loaded: DesignSpec) -> list[str]:
     """The ratios tune searches: the argument's, else the spec's, else gamma_4 alone."""
-    names = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
-    names = names or loaded.free or ["gamma4"]
+    given = [f.strip() for f in free.split(",")] if isinstance(free, str) else (list(free) if free else None)
+    names: list[str] = given or list(loaded.free) or ["gamma4"]
     if sorted(names) not in (["gamma4"], ["gamma3", "gamma4"]):
         raise SpecError(f"free {free!r}: give gamma4, or gamma3 and gamma4")
     return names
@@ -997,9 +1218,9 @@ class VarySetup:
 
     spec: DesignSpec
     design: TwoMassDesign
-    plan: Any
+    plan: VaryPlan
 
-    def block(self, index: int, progress: Callable[[int, int], None] | None = None) -> list:
+    def block(self, index: int, progress: Callable[[int, int], None] | None = None) -> list[VaryRow]:
         """The rows (core.drive.vary.VaryRow) of block `index`: a pure function of the plan and the index."""
         from ..core.drive.vary import vary_block
 
@@ -1012,7 +1233,7 @@ class VarySetup:
         return vary_meta(self)
 
 
-def _change_of(name: str, value: Any) -> Any:
+def _change_of(name: str, value: Any) -> ParameterChange:
     """One parameter's change: (low, high) relative changes, or ("normal", sigma)."""
     from ..core.drive.vary import ParameterChange
 
@@ -1027,7 +1248,7 @@ def _change_of(name: str, value: Any) -> Any:
     return ParameterChange(name, low, high)
 
 
-def _nominal_drive(loaded: DesignSpec) -> Any:
+def _nominal_drive(loaded: DesignSpec) -> NominalDrive:
     from ..core.drive.vary import NominalDrive
 
     plant = loaded.plant
@@ -1038,6 +1259,7 @@ def _nominal_drive(loaded: DesignSpec) -> Any:
         "delay_s": loaded.sensor.delay_s,
     }
     if plant.form == "normalized":
+        assert plant.q is not None  # the normalized form is given by q
         return NominalDrive("normalized", {"q": plant.q, **losses})
     if plant.form == "measured":
         given = {
@@ -1046,10 +1268,12 @@ def _nominal_drive(loaded: DesignSpec) -> Any:
             if getattr(plant, k) is not None
         }
         return NominalDrive("measured", {**given, **losses})
+    # _one_form: the physical form gives all three
+    assert plant.Jm is not None and plant.Jl is not None and plant.Ks is not None
     return NominalDrive("physical", {"Jm": plant.Jm, "Jl": plant.Jl, "Ks": plant.Ks, **losses})
 
 
-def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None:
+def _check_changes(nominal: NominalDrive, changes: list[ParameterChange], argument: str = "param") -> None:
     """SpecError, naming the parameter, for a field this spec does not have or cannot move."""
     from ..core.drive.vary import DERIVED_FIELDS, LOSS_FIELDS
 
@@ -1080,7 +1304,7 @@ def _check_changes(nominal: Any, changes: list, argument: str = "param") -> None
                 )
 
 
-def _vary_changes(param: str | None, change: Sequence[float], params: Any | None) -> list:
+def _vary_changes(param: str | None, change: Sequence[float], params: Any | None) -> list[ParameterChange]:
     """The ParameterChange of each varied field, from `params` or from the older `param` and `change`."""
     if params is None:
         if param is None:
@@ -1105,6 +1329,9 @@ def vary_plan(
     params: Any | None = None,
     samples: int | None = None,
     seed: int = 0,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
 ) -> VarySetup:
     """Check a ``cdm vary`` of a design spec and design its fixed controller; no row is computed.
 
@@ -1128,6 +1355,16 @@ def vary_plan(
     seed : int
         The Monte-Carlo seed (core.drive.vary.monte_carlo_changes: block b draws from
         SeedSequence(seed, spawn_key=(b,))).
+    sample_time : float, optional
+        Also run the sampled controller on each drive as built, as ``cdm design --sample-time``
+        checks it (JSON ``discrete.actual``): the Tustin controller `cdm export` writes, zero-order
+        hold, damping, torque lag, the measurement delay with its fraction of a sample and the
+        computation delay; its figures (``sampled_`` columns) count in the verdict.
+    method : {'tustin'}
+        The discretization of the sampled rows: Tustin, the form `cdm export` writes ('zoh' is refused).
+    computation_delay : int, optional
+        With `sample_time`: samples from the measurement to the command's application; default
+        the spec's ``sampling.computation_delay``, else 1.
 
     Returns
     -------
@@ -1152,25 +1389,81 @@ def vary_plan(
     >>> setup.plan.blocks, [len(setup.block(b)) for b in (0, 2)]
     (3, [1000, 500])
     """
-    from ..core.drive.as_built_loop import SpeedController
-    from ..core.drive.vary import VaryPlan
-
     loaded, _ = _design_spec(spec)
     changes = _vary_changes(param, change, params)
     nominal = _nominal_drive(loaded)
     _check_changes(nominal, changes)
     points, samples, seed = _vary_counts(nominal, changes, points, samples, seed)
+    sample_time = _vary_sampling(sample_time, method, computation_delay)
     result, _ = design_of(loaded)
-    target = loaded.to_target()
+    sampled = None if sample_time is None else _sampled_vary(loaded, result, sample_time, computation_delay)
+    return VarySetup(loaded, result, _vary_plan_of(loaded, result, nominal, changes, (points, samples, seed), sampled))
+
+
+def _vary_plan_of(
+    loaded: DesignSpec,
+    result: TwoMassDesign,
+    nominal: NominalDrive,
+    changes: list[ParameterChange],
+    counts: tuple[int, int | None, int],
+    sampled: SampledVary | None,
+) -> VaryPlan:
+    """core.drive.vary.VaryPlan of a checked request: the spec's load torque, requirements, target and
+    torque limit; counts = (points, samples, seed)."""
+    from ..core.drive.as_built_loop import SpeedController
+    from ..core.drive.vary import VaryPlan
+
+    target, (points, samples, seed) = loaded.to_target(), counts
     controller = SpeedController.from_gains(result.physical_gains)
     load_torque, output = loaded.disturbance.load_torque, target.output if target else "load"
-    plan = VaryPlan(
-        nominal, controller, tuple(changes), load_torque, loaded.to_requirements(), output, points, samples, seed
+    return VaryPlan(
+        nominal,
+        controller,
+        tuple(changes),
+        load_torque,
+        loaded.to_requirements(),
+        output,
+        points,
+        samples,
+        seed,
+        target=target,
+        torque_max=loaded.actuator.torque_max,
+        sampled=sampled,
     )
-    return VarySetup(loaded, result, plan)
 
 
-def _vary_counts(nominal: Any, changes: list, points: Any, samples: Any, seed: Any) -> tuple[int, int | None, int]:
+def _vary_sampling(sample_time: Any, method: str, computation_delay: int | None) -> float | None:
+    """The sample time of vary's sampled rows, checked as design checks its own; Tustin only."""
+    checked, _ = _sampling(sample_time, method)
+    if checked is not None and method != "tustin":
+        raise ArgumentError(
+            "{method} zoh: the sampled rows of vary run the Tustin controller `cdm export` writes on each "
+            "drive as built; give {method} tustin",
+            "method",
+        )
+    _check_computation_delay(checked, method, computation_delay)
+    return checked
+
+
+def _sampled_vary(
+    loaded: DesignSpec, result: TwoMassDesign, sample_time: float, computation_delay: int | None
+) -> SampledVary:
+    """core.drive.vary.SampledVary: the controller and computation delay of `sampled_as_built`. A sample
+    time that `cdm design --sample-time` refuses on the nominal drive (more samples of delay than the
+    sampled margins take exactly) is refused here too, exit 3; a varied drive beyond it is a row not met."""
+    from ..core.drive.sampled_loop import loop_in_w
+    from ..core.drive.vary import SampledVary
+    from .sampled import sampled_controller, spec_computation_delay
+
+    controller = sampled_controller(result, sample_time, None, "clamp", None)
+    delay = spec_computation_delay(loaded, computation_delay)
+    loop_in_w(loaded.to_drive(), controller, delay)  # InfeasibleDesign, as design says it
+    return SampledVary(controller, delay)
+
+
+def _vary_counts(
+    nominal: NominalDrive, changes: list[ParameterChange], points: Any, samples: Any, seed: Any
+) -> tuple[int, int | None, int]:
     """(points, samples, seed) checked: a grid within MAX_VARY_ROWS rows and uniform changes only, or
     a Monte-Carlo of at most MAX_VARY_ROWS samples; the seed a whole number >= 0."""
     points = _count(points, "points", MAX_VARY_POINTS)
@@ -1190,7 +1483,7 @@ def _vary_counts(nominal: Any, changes: list, points: Any, samples: Any, seed: A
     return points, samples, seed
 
 
-def _check_grid_corners(nominal: Any, changes: list) -> None:
+def _check_grid_corners(nominal: NominalDrive, changes: list[ParameterChange]) -> None:
     """A grid whose corners make no drive (q outside (0, 1), w_a at or above w_r) is refused before any work."""
     import itertools
 
@@ -1211,8 +1504,11 @@ def vary_blocks(
     params: Any | None = None,
     samples: int | None = None,
     seed: int = 0,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
     progress: Callable[[int, int], None] | None = None,
-) -> Iterator[list]:
+) -> Iterator[list[VaryRow]]:
     """`vary` block by block, for runs too long to hold: checked when called, then one list of
     core.drive.vary.VaryRow per block of core.drive.vary.MONTE_CARLO_BLOCK rows, in order.
 
@@ -1222,7 +1518,7 @@ def vary_blocks(
 
     Parameters
     ----------
-    spec, param, change, points, params, samples, seed
+    spec, param, change, points, params, samples, seed, sample_time, method, computation_delay
         As for `vary_plan`.
     progress : callable, optional
         Called as ``progress(done, total)``, counting rows over the whole run.
@@ -1248,11 +1544,13 @@ def vary_blocks(
     >>> [[row.met for row in block] for block in blocks]
     [[True, True, True]]
     """
-    setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
+    grid: dict[str, Any] = {"change": change, "points": points, "params": params, "samples": samples, "seed": seed}
+    sampling: dict[str, Any] = {"sample_time": sample_time, "method": method, "computation_delay": computation_delay}
+    setup = vary_plan(spec, param, **grid, **sampling)
     return _blocks(setup, progress)
 
 
-def _blocks(setup: VarySetup, progress: Callable[[int, int], None] | None) -> Iterator[list]:
+def _blocks(setup: VarySetup, progress: Callable[[int, int], None] | None) -> Iterator[list[VaryRow]]:
     plan = setup.plan
     for b in range(plan.blocks):
         rows = setup.block(b)
@@ -1267,23 +1565,25 @@ class VaryReport:
 
     Attributes
     ----------
-    spec : DesignSpec
-        The validated spec.
-    design : TwoMassDesign
-        The controller, designed for the nominal plant and held fixed.
     setup : VarySetup
-        The plan of the run.
+        The plan of the run, with the spec and the fixed controller (``spec``, ``design``).
     rows : tuple of core.drive.vary.VaryRow
-        One per drive: its plant, the ideal and the as-built figures, the checks, met and failed.
+        One per drive: its plant, the ideal, the as-built (and sampled) figures, the checks, met and failed.
     summary : core.drive.vary.VarySummary
         Worst case per figure and loop, with the row that gives it; the share that meets the spec.
     """
 
-    spec: DesignSpec
-    design: TwoMassDesign
     setup: VarySetup
-    rows: tuple
-    summary: Any
+    rows: tuple[VaryRow, ...]
+    summary: VarySummary
+
+    @property
+    def spec(self) -> DesignSpec:
+        return self.setup.spec
+
+    @property
+    def design(self) -> TwoMassDesign:
+        return self.setup.design
 
     @property
     def parameter(self) -> str:
@@ -1320,7 +1620,7 @@ class VaryReport:
         return _json_data(
             {
                 **self.setup.meta(),
-                "rows": [vary_row_to_dict(r, names, normalized) for r in self.rows],
+                "rows": [vary_row_to_dict(r, names, normalized, self.setup.plan) for r in self.rows],
                 "summary": vary_summary_to_dict(self.summary, names),
                 "all_met": self.all_met,
             }
@@ -1341,6 +1641,9 @@ def vary(
     params: Any | None = None,
     samples: int | None = None,
     seed: int = 0,
+    sample_time: float | None = None,
+    method: str = "tustin",
+    computation_delay: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> VaryReport:
     """Hold the nominal controller and vary the drive (``cdm vary``): a grid or Monte-Carlo.
@@ -1352,6 +1655,8 @@ def vary(
     param, change, points, params, samples, seed
         As for `vary_plan`: one field over `change`, or several by `params`, on a grid of `points`
         values each, or `samples` random drives from `seed`.
+    sample_time, method, computation_delay
+        As for `vary_plan`: also the sampled controller on each drive as built.
     progress : callable, optional
         Called as ``progress(done, total)`` as the rows are computed.
 
@@ -1384,13 +1689,15 @@ def vary(
     """
     from ..core.drive.vary import SummaryBuilder
 
-    setup = vary_plan(spec, param, change=change, points=points, params=params, samples=samples, seed=seed)
-    summary = SummaryBuilder()
-    rows: list = []
+    grid: dict[str, Any] = {"change": change, "points": points, "params": params, "samples": samples, "seed": seed}
+    sampling: dict[str, Any] = {"sample_time": sample_time, "method": method, "computation_delay": computation_delay}
+    setup = vary_plan(spec, param, **grid, **sampling)
+    summary = SummaryBuilder(setup.plan.sampled is not None)
+    rows: list[VaryRow] = []
     for block in _blocks(setup, progress):
         summary.add(block)
         rows.extend(block)
-    return VaryReport(setup.spec, setup.design, setup, tuple(rows), summary.result())
+    return VaryReport(setup, tuple(rows), summary.result())
 
 
 def _plain_row(row: dict[str, Any]) -> dict[str, Any]:
@@ -1418,9 +1725,10 @@ class VaryRun:
 
         self.setup = setup
         self._progress = progress
-        self._builder = SummaryBuilder()
-        self.points: dict[str, list] = {"ideal": [], "as_built": [], "change": []}
+        self._builder = SummaryBuilder(setup.plan.sampled is not None)
+        self.points: dict[str, list[Any]] = {"ideal": [], "as_built": [], "sampled": [], "change": []}
         self._keep_points = keep_points  # False: no picture, so no (Ms, PM) per row held
+        self._loops = ("ideal", "as_built", "sampled") if setup.plan.sampled is not None else ("ideal", "as_built")
         self.first_failures: list[str] = []  # the first five rows that fail, described
 
     def meta(self) -> dict[str, Any]:
@@ -1436,7 +1744,7 @@ class VaryRun:
         for block in _blocks(self.setup, self._progress):
             self._builder.add(block)
             for row in block:
-                for loop in ("ideal", "as_built") if self._keep_points else ():
+                for loop in self._loops if self._keep_points else ():
                     figures = getattr(row, loop)
                     self.points[loop].append((metric_value(figures, "ms"), metric_value(figures, "phase_margin_deg")))
                 if self._keep_points:
@@ -1444,10 +1752,10 @@ class VaryRun:
                 if not row.met and len(self.first_failures) < 5:
                     shown = ", ".join(f"{n} {signed_change(change_percent(c))} %" for n, c in zip(names, row.changes))
                     self.first_failures.append(f"{shown}: {'; '.join(row.failed)}")
-            yield [_plain_row(vary_row_to_dict(row, names, normalized)) for row in block]
+            yield [_plain_row(vary_row_to_dict(row, names, normalized, self.setup.plan)) for row in block]
 
     @property
-    def summary(self) -> Any:
+    def summary(self) -> VarySummary:
         """core.drive.vary.VarySummary of the rows consumed so far."""
         return self._builder.result()
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -104,17 +104,19 @@ def design(
     from .review import design_page, spec_source
 
     check_picture(plot)
-    source = spec_source(spec) if format is Format.html else spec
+    text = spec_source(spec) if format is Format.html else None
+    source = spec if text is None else text
     report = design_api(source, sample_time=sample_time, method=method.value, computation_delay=computation_delay)
     data = report.to_dict()
     curves = report.curves() if plot is not None or format is Format.html else None
-    if format is Format.html:
-        write_output(design_page(report, source, curves), output)
+    if text is not None:
+        write_output(design_page(report, text, curves), output)
     else:
         emit(data, format, output, design_report_tables)
     if plot is not None:
         from ..plots.figures import design_figure
 
+        assert curves is not None  # computed above for the plot
         design_figure(*curves, data, plot)
     if not report.all_met:
         raise typer.Exit(1)
@@ -129,8 +131,11 @@ def design(
         "(34) are kept as infeasible rows, and a sweep with no feasible point exits 3. With a SPEC, "
         "--param sweeps one plant field (Jm, Jl or Ks; q for a normalized spec) with the others held, "
         "and adds physical gains and times in s; where the spec's drive has damping, friction, a torque lag "
-        "or a delay, each point's design on it too (as_built_ columns, dashed in --plot). "
-        "Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
+        "or a delay, each point's design on it too (as_built_ columns, dashed in --plot). Each row is judged "
+        "as cdm design judges its design: the spec's target on the ideal loop, every requirement on the ideal "
+        "loop and on the drive as built (ideal_<check>_met, as_built_<check>_met), stable and not degenerate "
+        "(met; the JSON's summary counts and lists the rows that miss, --plot marks them); exit 1 when a row "
+        "misses, naming the rows. Times without _s are normalized (t* = w_a t). " + METRICS_HELP + " " + EXIT_CODES_HELP
     ),
     epilog=examples(
         "cdm sweep-q --from 0.25 --to 0.95 --points 200 -f csv -o sweep.csv --plot sweep.png",
@@ -182,64 +187,70 @@ def sweep_q(
         if not (0.0 < start < float("inf") and 0.0 < stop < float("inf")):
             raise typer.BadParameter(f"--from and --to must be positive and finite, got {start} and {stop}")
         low, high = start, stop
-    arguments = dict(param=param, bounds=(low, high), points=points, gamma=ratios, log=log)
+    arguments: dict[str, Any] = {"param": param, "bounds": (low, high), "points": points, "gamma": ratios, "log": log}
     progress = Progress(points, "sweeping")
     try:
         if format in (Format.json, Format.csv) and plot is None:
             # CSV and JSON are written block by block as the sweep computes them.
-            degenerate = _stream_sweep(sweep_q_blocks(spec, progress=progress, **arguments), format, output)
+            verdict = _stream_sweep(sweep_q_blocks(spec, progress=progress, **arguments), format, output)
         else:
-            degenerate = _write_sweep(sweep_api(spec, progress=progress, **arguments), format, output, plot)
+            verdict = _write_sweep(sweep_api(spec, progress=progress, **arguments), format, output, plot)
     finally:
         progress.close()
-    if degenerate:
+    if verdict.degenerate:
         sys.stderr.write(
-            f"cdm: {degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
+            f"cdm: {verdict.degenerate} point(s) of the sweep have a degenerate design (phase margin under 1 deg, "
             "or Ms or Mt over 100): see the degenerate column\n"
         )
+    if not verdict.all_met:
+        from ..report.tables import sweep_miss_message
+
+        sys.stderr.write(f"cdm: {sweep_miss_message(verdict, param or 'q')}\n")
         raise typer.Exit(1)
 
 
-def _write_sweep(report, format: Format, output: Path | None, plot: Path | None) -> int:
-    """The whole sweep as one text (and the picture); returns the number of degenerate rows."""
+def _write_sweep(report, format: Format, output: Path | None, plot: Path | None):
+    """The whole sweep as one text (and the picture); returns its verdict (api.drive.SweepVerdict)."""
     from ..report.encode import sweep_to_csv, sweep_to_json
     from ..report.tables import sweep_table
 
     meta, columns = report.meta(), report.columns()
     if format is Format.json:
-        text = sweep_to_json(meta, columns)
+        text = sweep_to_json(meta, columns, report.tail())
     elif format is Format.csv:
         text = sweep_to_csv(columns)
     else:
-        text = render_tables(sweep_table(meta, columns), format, output)
+        text = render_tables(sweep_table(meta, columns, report.tail()["summary"]), format, output)
     write_output(text, output)
     if plot is not None:
         from ..plots.figures import sweep_figure
 
         sweep_figure(columns, meta, report.parameter or "q", report.label, plot)
-    return report.degenerate_count
+    return report.verdict
 
 
-def _stream_sweep(blocks, format: Format, output: Path | None) -> int:
+def _stream_sweep(blocks, format: Format, output: Path | None):
     """The sweep to CSV or JSON block by block (api.sweep_q_blocks): each block is formatted,
-    written and dropped, so memory stays that of one block. Returns the number of degenerate rows."""
+    written and dropped, so memory stays that of one block. Returns the verdict of the whole sweep."""
     import itertools
 
     from ..report.encode import sweep_csv_blocks, sweep_json_blocks
 
     first = next(blocks)
-    degenerate = 0
+    last = first
 
     def columns():
-        nonlocal degenerate
+        nonlocal last
         for report in itertools.chain([first], blocks):
-            block = report.columns()
-            degenerate += report.degenerate_count
-            yield block
+            last = report
+            yield report.columns()
 
-    text = sweep_json_blocks(first.meta(), columns()) if format is Format.json else sweep_csv_blocks(columns())
+    if format is Format.json:
+        text = sweep_json_blocks(first.meta(), columns(), lambda: last.tail())
+    else:
+        text = sweep_csv_blocks(columns())
     write_output_blocks(text, output)
-    return degenerate
+    return last.verdict
 
 
 class Objective(str, Enum):
@@ -486,9 +497,13 @@ def parse_param(text: str) -> tuple[str, object]:
         "NAME=normal:SIGMA), reproducible from --seed. Every row gives the ideal plant's figures (ideal_) "
         "and the drive as built's (as_built_: damping, friction, torque lag, the delay exact in the "
         "margins): stability, phase and gain margin, Ms, Mt, load and drive step metrics and the "
-        "load-torque step; then a summary: the worst case of each figure and the row that gives it, and "
-        "the share of drives that meet the spec. Exits 1 when any ideal or as-built loop is unstable, "
-        "degenerate or fails a requirement. The older --param NAME --from -20% --to +20% still works. "
+        "load-torque step with its peak motor torque; with --sample-time the sampled controller's on each "
+        "drive as built too (sampled_). Each loop is checked against the spec's requirements, its target "
+        "(the rise time of target.output's speed, as cdm design checks it) and its torque limit (the linear "
+        "load step's peak motor torque below actuator.torque_max, so that its figures hold under the "
+        "limit); then a summary: the worst case of each figure and the row that gives it, and "
+        "the share of drives that meet the spec. Exits 1 when any ideal, as-built or sampled loop is unstable, "
+        "degenerate or fails a requirement, the target or the torque limit. The older --param NAME --from -20% --to +20% still works. "
         "With a loop spec (cdm solve/loop), --param names one of its parameters: the controller is held, "
         "and each row gives stability, margins, the step metrics of every output and the peak control "
         "effort; --stability-range adds the exact stable interval of the parameter. "
@@ -501,6 +516,7 @@ def parse_param(text: str) -> tuple[str, object]:
         "cdm vary specs/measured-drive.yaml --param Jl=-20%:+20% --param delay_s=0:+100% -f json",
         "cdm vary specs/measured-drive.yaml --param Jl=normal:10% --param torque_lag_s=-50%:+50% "
         "--samples 10000 --seed 7 -f csv -o mc.csv --plot mc.png",
+        "cdm vary specs/measured-drive.yaml --param Jl=-20%:+20% --sample-time 1e-4 --computation-delay 1",
         "cdm vary specs/acc-benchmark.yaml --param k --from -50% --to +100% --stability-range",
     ),
 )
@@ -547,6 +563,29 @@ def vary(
             "e.g. --plot vary.png."
         ),
     ] = None,
+    sample_time: Annotated[
+        float | None,
+        typer.Option(
+            "--sample-time",
+            callback=positive_time,
+            help="Also run the sampled controller (tustin, as cdm export writes it) on each drive as built, as "
+            "cdm design --sample-time checks discrete.actual: ZOH, damping, torque lag, the measurement delay "
+            "(fractions of a sample exact) and --computation-delay; its figures are the sampled_ columns and "
+            "count in the verdict, e.g. --sample-time 1e-4.",
+        ),
+    ] = None,
+    method: Annotated[
+        Method,
+        typer.Option("--method", help="Discretization of the sampled rows: tustin only, e.g. --method tustin."),
+    ] = Method.tustin,
+    computation_delay: Annotated[
+        int | None,
+        typer.Option(
+            "--computation-delay",
+            help="With --sample-time: samples from the measurement to the command's application (default: the "
+            "spec's sampling.computation_delay, else 1; 0 allowed), e.g. --computation-delay 0.",
+        ),
+    ] = None,
     stability: Annotated[
         bool,
         typer.Option(
@@ -567,7 +606,10 @@ def vary(
             "--from/--to go with one bare --param NAME; with --param NAME=LOW:HIGH give the range there"
         )
     source = read_once(spec)
+    sampling = {"sample_time": sample_time, "method": method.value, "computation_delay": computation_delay}
     if spec_kind_of(source) == "loop":
+        if sample_time is not None or computation_delay is not None:
+            raise typer.BadParameter("--sample-time and --computation-delay apply to a design spec's drive")
         if not legacy or samples is not None:
             raise typer.BadParameter("a loop spec varies one parameter: --param NAME --from LOW --to HIGH")
         if format is Format.html:
@@ -583,7 +625,7 @@ def vary(
     params = dict([(param[0], (low, high))] if legacy else [parse_param(p) for p in param])
     if len(params) != len(param):
         raise typer.BadParameter("give each --param once")
-    _vary_drive(source, params, points, samples, seed, format, output, plot)
+    _vary_drive(source, params, points, samples, seed, format, output, plot, sampling)
 
 
 def _vary_drive(
@@ -595,6 +637,7 @@ def _vary_drive(
     format: Format,
     output: Path | None,
     plot: Path | None,
+    sampling: dict,
 ) -> None:
     """`cdm vary` on a design spec: rows streamed to CSV and JSON, the summary after them."""
     from ..api.drive import VaryRun, vary_plan
@@ -604,12 +647,12 @@ def _vary_drive(
     check_picture(plot)
     html = format is Format.html
     text = spec_source(source) if html else None
-    setup = vary_plan(text or source, params=params, points=points, samples=samples, seed=seed)
+    setup = vary_plan(text or source, params=params, points=points, samples=samples, seed=seed, **sampling)
     total = setup.plan.rows
     progress = Progress(total, "varying", minimum=VARY_PROGRESS_FROM)
     run = VaryRun(setup, progress, keep_points=plot is not None or html)
     try:
-        if html:
+        if text is not None:
             from ..api.vary_review import vary_review
             from .review import vary_page
 
@@ -648,7 +691,9 @@ def _vary_drive(
         failing = summary.rows - summary.met
         sys.stderr.write(
             f"cdm: {failing} of {summary.rows} varied drives fail (unstable: {summary.unstable_ideal} "
-            f"ideal, {summary.unstable_as_built} as built): "
+            f"ideal, {summary.unstable_as_built} as built"
+            + ("" if summary.unstable_sampled is None else f", {summary.unstable_sampled} sampled")
+            + "): "
             + " | ".join(run.first_failures)
             + (" | ..." if failing > len(run.first_failures) else "")
             + "\n"

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .figures import fit_layout, new_figure
+from .figures import fit_layout, new_figure, requirement_line
 
 # Bound under this module's own name, so that a test can capture the figure here (tests/test_cli_drive.py).
 from .figures import save_figure as _save
@@ -116,7 +116,19 @@ def simulation_figure(data: dict, path: Path) -> None:
     _save(draw_simulation(data), path)
 
 
-LOOP_STYLES = {"ideal": ("tab:blue", "ideal plant (9)"), "as_built": ("tab:orange", "drive as built")}
+LOOP_STYLES = {
+    "ideal": ("tab:blue", "ideal plant (9)"),
+    "as_built": ("tab:orange", "drive as built"),
+    "sampled": ("tab:green", "sampled, as built"),
+}
+
+
+def _loop_styles(points: dict) -> list[tuple[str, tuple[str, str]]]:
+    """The loops the rows carry (the sampled one only with a sample time), with their colour and label."""
+    rows = len(points["change"])
+    return [(loop, style) for loop, style in LOOP_STYLES.items() if len(points.get(loop, ())) == rows]
+
+
 VECTOR_DOTS = 2000  # drives drawn as vector dots; more are drawn as one raster image inside the SVG
 
 
@@ -158,7 +170,7 @@ def _worst_marks(axis, points: dict, summary: dict | None) -> None:
     if not summary:
         return
     worst = {(w["loop"], w["metric"]): w for w in summary["worst"]}
-    for loop, (color, label) in LOOP_STYLES.items():
+    for loop, (color, label) in _loop_styles(points):
         pairs = _pairs(points, loop)
         for metric, marker, words in (("ms", "D", "largest Ms"), ("phase_margin_deg", "s", "least phase margin")):
             case = worst.get((loop, metric))
@@ -184,7 +196,7 @@ def robustness_cloud_panel(axis, points: dict, meta: dict, summary: dict | None 
 
     size, raster = _dots(points)
     unstable, every_ms = [], []
-    for loop, (color, label) in LOOP_STYLES.items():
+    for loop, (color, label) in _loop_styles(points):
         pairs = _pairs(points, loop)
         drawn = np.isfinite(pairs).all(axis=1)
         unstable.append(f"{int((~drawn).sum())} {label}")
@@ -201,22 +213,8 @@ def robustness_cloud_panel(axis, points: dict, meta: dict, summary: dict | None 
         )
     _worst_marks(axis, points, summary)
     limits = meta.get("requirements", {})
-    if "phase_margin_min_deg" in limits:
-        axis.axhline(
-            limits["phase_margin_min_deg"],
-            color="tab:red",
-            linestyle="--",
-            linewidth=1,
-            label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
-        )
-    if "ms_max" in limits:
-        axis.axvline(
-            limits["ms_max"],
-            color="tab:purple",
-            linestyle=":",
-            linewidth=1.2,
-            label=f"required Ms <= {limits['ms_max']:g}",
-        )
+    requirement_line(axis, limits, "phase_margin_min_deg")
+    if requirement_line(axis, limits, "ms_max", vertical=True) is not None:
         every_ms.append(limits["ms_max"])
     _plain_axis(axis, "x", every_ms)
     _plain_axis(axis, "y", [])
@@ -236,7 +234,7 @@ def change_panel(axis, points: dict, meta: dict) -> None:
     first = meta["parameters"][0]["name"]
     size, raster = _dots(points)
     change = 100 * np.asarray(points["change"], dtype=float)
-    for loop, (color, label) in LOOP_STYLES.items():
+    for loop, (color, label) in _loop_styles(points):
         pairs = _pairs(points, loop)
         drawn = np.isfinite(pairs).all(axis=1)
         axis.scatter(
@@ -249,15 +247,7 @@ def change_panel(axis, points: dict, meta: dict) -> None:
             edgecolors="none",
             rasterized=raster,
         )
-    limits = meta.get("requirements", {})
-    if "phase_margin_min_deg" in limits:
-        axis.axhline(
-            limits["phase_margin_min_deg"],
-            color="tab:red",
-            linestyle="--",
-            linewidth=1,
-            label=f"required phase margin >= {limits['phase_margin_min_deg']:g} deg",
-        )
+    requirement_line(axis, meta.get("requirements", {}), "phase_margin_min_deg")
     _plain_axis(axis, "x", [])
     _plain_axis(axis, "y", [])
     axis.margins(y=0.08)
@@ -279,7 +269,7 @@ def vary_title(meta: dict, unstable: list[str]) -> str:
 def draw_vary_drive(points: dict, meta: dict, summary: dict | None = None) -> Figure:
     """`cdm vary SPEC --plot`: the robustness cloud (robustness_cloud_panel) beside the phase margins
     against the first parameter's change. points: {"ideal": [(ms, pm)], "as_built": [(ms, pm)],
-    "change": [...]}, one entry per row in row order; summary: the JSON's, whose worst rows are ringed."""
+    "sampled": [(ms, pm)] (empty without a sample time), "change": [...]}, one entry per row in row order; summary: the JSON's, whose worst rows are ringed."""
     import textwrap
 
     figure, (scatter, against) = new_figure(1, 2, figsize=(13, 5.2))

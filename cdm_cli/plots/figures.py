@@ -13,6 +13,8 @@ from ..errors import SpecError
 from ..io.files import check_output, write_file
 
 if TYPE_CHECKING:
+    import numpy as np
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 PICTURE_SUFFIXES = (".png", ".svg")
@@ -184,6 +186,26 @@ def save_figure(figure, path: Path, dpi: int = DPI, *, replace_link: bool = Fals
     write_file(path, buffer.getvalue(), replace_link=replace_link)
 
 
+# How a requirement's limit is drawn: (colour, line style, width, label with the limit).
+_LIMIT_LINES = {
+    "phase_margin_min_deg": ("tab:red", "--", 1, "required phase margin >= {:g} deg"),
+    "ms_max": ("tab:purple", ":", 1.2, "required Ms <= {:g}"),
+}
+
+
+def requirement_line(axis: Axes, limits: dict, name: str, vertical: bool = False) -> float | None:
+    """The spec's limit `name` (phase_margin_min_deg or ms_max, from the JSON's `requirements`) as a
+    line across the axis (vertical: at that abscissa), labelled for the legend; the limit, or None
+    where the spec states none."""
+    if name not in limits:
+        return None
+    color, style, width, label = _LIMIT_LINES[name]
+    line = axis.axvline if vertical else axis.axhline
+    line(limits[name], color=color, linestyle=style, linewidth=width, label=label.format(limits[name]))
+    limit: float = limits[name]
+    return limit
+
+
 def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
     """Fig. 8 (tau1, tau2 with the limits), Fig. 14 (gains) and the robustness, against x."""
     import numpy as np
@@ -221,7 +243,12 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
             label="phase margin, drive as built",
         )
         ax_ms.plot(x, columns["as_built_ms"], color="tab:red", linestyle="--", label="Ms, drive as built")
-    peak_axis(ax_ms, list(columns["ms"]) + (list(columns["as_built_ms"]) if as_built else []), "Ms", "tab:red")
+    limits = meta.get("requirements") or {}  # the spec's, which the rows are checked against
+    requirement_line(ax_pm, limits, "phase_margin_min_deg")
+    ms_limit = requirement_line(ax_ms, limits, "ms_max")
+    every_ms = list(columns["ms"]) + (list(columns["as_built_ms"]) if as_built else [])
+    peak_axis(ax_ms, every_ms + ([] if ms_limit is None else [ms_limit]), "Ms", "tab:red")
+    _mark_sweep_misses(ax_pm, x, feasible, columns, meta)
     ax_pm.set_title(
         "robustness of the loop (35)" + (": ideal plant (solid), drive as built (dashed)" if as_built else ""),
         fontsize=10,
@@ -255,10 +282,28 @@ def draw_sweep(columns: dict, meta: dict, x_name: str, x_label: str) -> Figure:
         )
     ax_tau.legend(fontsize=8, loc="center right")
     ax_gain.legend(fontsize=8, loc="best")
-    lines = ax_pm.get_legend_handles_labels()[0] + ax_ms.get_legend_handles_labels()[0]
-    ax_pm.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper right")
+    combined_legend(ax_pm, ax_ms, fontsize=8, loc="upper right")
     fit_layout(figure)
     return figure
+
+
+def _mark_sweep_misses(axis: Axes, x: np.ndarray, feasible: np.ndarray, columns: dict, meta: dict) -> None:
+    """The rows with a design that miss the spec (the `met` column), as marks along the foot of the
+    robustness axis; rows without a design are shaded already."""
+    import numpy as np
+
+    if "met" not in columns:
+        return
+    missed = feasible & ~np.asarray(columns["met"], dtype=bool)
+    if missed.any():
+        axis.plot(
+            x[missed],
+            np.full(int(missed.sum()), 0.03),
+            "x",
+            color="black",
+            transform=axis.get_xaxis_transform(),
+            label="misses the spec" if meta.get("target") or meta.get("requirements") else "unstable or degenerate",
+        )
 
 
 def sweep_figure(columns: dict, meta: dict, x_name: str, x_label: str, path: Path) -> None:
@@ -302,11 +347,7 @@ def diagram_axes(axis, coefficients, gamma, gamma_star, tau, overlays=None, titl
     right.semilogy(ratio_index, gamma_star, "v:", color="tab:orange", label="gamma_i* (stability limit)")
     right.semilogy([0, 1], [1.0, tau], "-", color="tab:green", label=f"tau = {tau:.4g}")
     right.set_ylabel("gamma_i, gamma_i*, tau")
-    lines = axis.get_legend_handles_labels()
-    more = right.get_legend_handles_labels()
-    axis.legend(
-        lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2
-    )
+    combined_legend(axis, right, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     axis.set_title(title, fontsize=10)
 
 
@@ -486,8 +527,7 @@ def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = Fa
         axis.grid(True, alpha=0.3)
     bottom.legend(fontsize=8, loc="best")
     top.set_title(f"trade-off over tau; chosen tau = {best_tau:.4g} (objective {objective})", fontsize=10)
-    lines = top.get_legend_handles_labels()[0] + ms.get_legend_handles_labels()[0]
-    top.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="best")
+    combined_legend(top, ms, fontsize=8, loc="best")
     fit_layout(figure)
     return figure
 
@@ -495,79 +535,6 @@ def draw_trade_off(trade, best_tau: float, objective: str, normalized: bool = Fa
 def trade_off_figure(trade, best_tau: float, objective: str, path: Path, normalized: bool = False) -> None:
     """draw_trade_off, saved to path (.png or .svg): written whole or not at all."""
     save_figure(draw_trade_off(trade, best_tau, objective, normalized=normalized), path)
-
-
-def draw_variation(
-    curves: list,
-    parameter: str,
-    unstable: Sequence[str] = (),
-    rows: Sequence[dict] = (),
-    normalized: bool = False,
-    stacked: bool = False,
-) -> Figure:
-    """Step responses of load and drive speed for each plant variation (Fig. 13), and the phase
-    margin and Ms against the change, with the unstable variations shaded; side by side, or one
-    above the other (stacked, for a page)."""
-    import numpy as np
-
-    panels = 3 if rows else 2
-    if stacked:
-        figure, axes = new_figure(panels, 1, figsize=(7.5, 3.4 * panels))
-    else:
-        figure, axes = new_figure(1, panels, figsize=(6 * panels, 4.8))
-    load_axis, drive_axis = axes[0], axes[1]
-    drive_axis.sharey(load_axis)
-    if unstable:
-        figure.suptitle(f"unstable, not drawn: {', '.join(unstable)}", color="tab:red", fontsize=10)
-    for label, t, load, drive in curves:
-        load_axis.plot(t, load, label=label)
-        drive_axis.plot(t, drive, label=label)
-    for axis, name in ((load_axis, "load"), (drive_axis, "drive")):
-        axis.axhline(1.0, color="gray", linewidth=0.6)
-        axis.set_xlabel("time (normalized, w_a = 1)" if normalized else "time [s]")
-        axis.set_title(f"{name} speed, fixed controller, {parameter} varied (Fig. 13)", fontsize=10)
-        axis.grid(True, alpha=0.3)
-    load_axis.set_ylabel("speed / reference")
-    drive_axis.legend(fontsize=8)
-    if rows:
-        margins = axes[2]
-        change = np.array([r["change_pct"] for r in rows], dtype=float)
-        pm = np.array([np.nan if r["phase_margin_deg"] is None else r["phase_margin_deg"] for r in rows], dtype=float)
-        ms = np.array([np.nan if r["ms"] is None else r["ms"] for r in rows], dtype=float)
-        bad = np.array([not r["stable"] for r in rows])
-        margins.plot(change, pm, "o-", color="tab:blue", label="phase margin")
-        margins.set_ylabel("phase margin [deg]", color="tab:blue")
-        margins.set_xlabel(f"change of {parameter} [%]")
-        peak = margins.twinx()
-        peak.plot(change, ms, "s--", color="tab:red", label="Ms")
-        peak_axis(peak, ms, "Ms", "tab:red")
-        if bad.any():
-            # Shade each unstable variation up to halfway to its neighbours.
-            edges = np.concatenate(([change[0]], 0.5 * (change[:-1] + change[1:]), [change[-1]]))
-            for k in np.nonzero(bad)[0]:
-                low, high = edges[k], edges[k + 1]
-                if high == low:
-                    low, high = low - 0.5, high + 0.5
-                margins.axvspan(
-                    low, high, color="tab:red", alpha=0.15, label="unstable" if k == np.nonzero(bad)[0][0] else None
-                )
-        margins.set_title("margins of the varied loop (none where it is unstable)", fontsize=10)
-        margins.grid(True, alpha=0.3)
-        combined_legend(margins, peak, fontsize=8, loc="best")
-    fit_layout(figure)
-    return figure
-
-
-def variation_figure(
-    curves: list,
-    parameter: str,
-    path: Path,
-    unstable: Sequence[str] = (),
-    rows: Sequence[dict] = (),
-    normalized: bool = False,
-) -> None:
-    """draw_variation, saved to path (.png or .svg): written whole or not at all."""
-    save_figure(draw_variation(curves, parameter, unstable=unstable, rows=rows, normalized=normalized), path)
 
 
 def draw_loop(data: dict, step) -> Figure:

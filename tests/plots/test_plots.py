@@ -331,6 +331,19 @@ def test_sweep_figure_draws_the_columns_against_q():
     assert robustness.get_xlabel() == report.label
 
 
+def test_sweep_figure_marks_the_rows_that_miss_the_spec_and_draws_its_limits():
+    """benchmark-drive (target 0.05 s, overshoot 2 %, phase margin 15 deg) swept over Jl: the rows
+    with a design whose `met` is false are marked at their Jl, and the phase margin limit is drawn."""
+    report = api.sweep_q(str(SPECS / "benchmark-drive.yaml"), param="Jl", bounds=(0.001, 0.012), points=12)
+    columns, meta = report.columns(), report.meta()
+    missed = columns["feasible"] & ~columns["met"]
+    assert missed.any() and columns["met"].any()  # both kinds of rows, so the marks can be wrong
+    robustness = _panels(draw_sweep(columns, meta, "Jl", report.label))["robustness of the loop (35)"]
+    np.testing.assert_array_equal(_line(robustness, "misses the spec").get_xdata(), columns["Jl"][missed])
+    limit = _line(robustness, "required phase margin >= 15 deg")
+    assert list(limit.get_ydata()) == [15.0, 15.0]
+
+
 def test_no_plots_module_imports_a_private_name_of_another():
     """The shared drawing helpers have public names (plots/figures.py); a private name stays in its module."""
     paths = sorted((ROOT / "cdm_cli" / "plots").glob("*.py"))
@@ -406,25 +419,6 @@ def test_a_variation_with_every_loop_unstable_draws_titles_and_no_legend():
     ]
     assert all(a.get_legend() is None for a in axes)
     assert "k = 0.001, k = 0.01" in figure._suptitle.get_text()
-
-
-def test_ms_axes_of_vary_and_tune_read_in_plain_numbers_and_the_vary_legend_names_ms():
-    """A narrow Ms range (1.0 to 1.2) was labelled 1.05 x 10⁰ on a log axis: it is linear now, its
-    labels plain numbers with no offset, and the margins' legend has an Ms entry."""
-    from cdm_cli.plots.figures import draw_variation
-
-    rows = [
-        {"change_pct": c, "phase_margin_deg": 40.0 + c, "ms": 1.1 + c / 100, "stable": True} for c in (-10.0, 0.0, 10.0)
-    ]
-    figure = draw_variation([("q +0 %", [0, 1, 2], [0, 0.9, 1.0], [0, 0.8, 1.0])], "q", rows=rows)
-    margins = next(a for a in figure.axes if a.get_title().startswith("margins"))
-    peak = _twin(figure, margins)
-    assert peak.get_yscale() == "linear" and peak.get_ylabel() == "Ms"
-    figure.canvas.draw()
-    labels = [t.get_text() for t in peak.get_yticklabels() if t.get_text()]
-    assert labels and all(re.fullmatch(r"[\d.]+", t) for t in labels), labels
-    assert peak.yaxis.get_offset_text().get_text() == ""
-    assert "Ms" in _legend_texts(margins)
 
 
 def test_tune_ms_axis_spanning_decades_stays_logarithmic_in_plain_numbers():

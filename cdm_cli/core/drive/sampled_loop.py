@@ -15,12 +15,14 @@ z = -1 included). The plant in w is taken from Psi = int_0^T e^(A t) dt, so that
 Phi - I = A Psi keeps its digits at a fast sample time; z^-1 = (1 - w)/(1 + w). Each crossing
 and peak is checked against L evaluated directly in z (solves with zI - Phi), and refused
 beyond 1e-6. Stability comes from the eigenvalues of the closed loop
-(sampled_simulation.linear_loop_matrix) and must agree with the w-domain Routh test.
+(sampled_simulation.linear_loop) and must agree with the w-domain Routh test.
 
 The delay margin is the smallest added loop delay that closes a phase margin, PM_i / w_i over
 the |L| = 1 crossings; in samples it is exact for whole samples (z^-n = e^(-j w n T)). Step and
 load-step figures are the samples of the linear loop (no torque limit) from
-core.drive.sampled_simulation, with the metrics of core.drive.as_built_response.
+core.drive.sampled_simulation, with the metrics of core.drive.as_built_response: from rest under
+a constant input they follow z[k+1] = M z[k] + f of the loop's matrix (linear_runs), which equals
+the exported controller run sample by sample (simulate_sampled) to round-off.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -38,10 +40,11 @@ from ..numerics.margins import Margins
 from ..response import StepMetrics
 from .as_built import DrivePlant
 from .sampled_controller import SampledController
-from .sampled_simulation import drive_state_space, linear_loop_matrix, sampled_plant
+from .sampled_simulation import drive_state_space, linear_loop, linear_runs, sampled_plant, simulate_sampled
 
 if TYPE_CHECKING:
     from .as_built_response import DisturbanceMetrics
+    from .assessment import Check, Requirements
 
 _CHECK = 1e-6  # relative agreement of L in w and in z at each crossing and peak
 _MAX_SAMPLES = 400_000
@@ -63,6 +66,7 @@ class SampledActual:
     disturbance: dict[str, DisturbanceMetrics] | None  # {"load", "drive"}: after the load-torque step
     load_torque: float
     warnings: tuple[str, ...] = ()
+    load_step_torque_peak: float | None = None  # max |motor torque| of the load step, N m (exact at the samples)
 
     @property
     def delay_margin_samples(self) -> float | None:
@@ -130,34 +134,22 @@ def loop_in_z(
 
 
 def _checked_margins(plant: DrivePlant, controller: SampledController, computation_delay: int) -> Margins:
-    from ..numerics.margins import sampled_margins
+    """margins.checked_sampled_margins of the loop in w, checked against loop_in_z to _CHECK."""
+    from ..numerics.margins import checked_sampled_margins
 
     T = controller.sample_time_s
     num, den = loop_in_w(plant, controller, computation_delay)
-    margins = sampled_margins(num, den, T)
-    frequencies = [
-        w
-        for w in (
-            margins.phase_margin_frequency_rad_s,
-            margins.gain_margin_frequency_rad_s,
-            margins.ms_frequency_rad_s,
-            margins.mt_frequency_rad_s,
-            *margins.gain_crossings_rad_s,
+
+    def refusal(error: float) -> str:
+        return (
+            f"the margins of the loop sampled every {T:g} s on the drive as built leave floating point: "
+            f"the loop in w and in z differ by {error:.2g} (relative); a sample time nearer the loop's "
+            "time scale keeps them"
         )
-        if w is not None and 0 < w < math.pi / T
-    ]
-    if frequencies:
-        nu = np.tan(np.asarray(frequencies) * T / 2)
-        in_w = np.polyval(num, 1j * nu) / np.polyval(den, 1j * nu)
-        direct = loop_in_z(plant, controller, computation_delay, frequencies)
-        error = float(np.max(np.abs(in_w - direct) / np.maximum(np.abs(direct), 1.0)))
-        if not error <= _CHECK:
-            raise InfeasibleDesign(
-                f"the margins of the loop sampled every {T:g} s on the drive as built leave floating point: "
-                f"the loop in w and in z differ by {error:.2g} (relative); a sample time nearer the loop's "
-                "time scale keeps them"
-            )
-    return margins
+
+    return checked_sampled_margins(
+        num, den, T, lambda w: loop_in_z(plant, controller, computation_delay, w), lambda w: _CHECK, refusal
+    )
 
 
 def _delay_margin(margins: Margins) -> float | None:
@@ -173,15 +165,22 @@ def _delay_margin(margins: Margins) -> float | None:
 
 
 def sampled_actual(
-    plant: DrivePlant, controller: SampledController, computation_delay: int, load_torque: float
+    plant: DrivePlant,
+    controller: SampledController,
+    computation_delay: int,
+    load_torque: float,
+    runs: Literal["matrix", "exported"] = "matrix",
 ) -> SampledActual:
-    """The sampled loop on the drive as built, linear (module docstring)."""
+    """The sampled loop on the drive as built, linear (module docstring). `runs`: the step and the load
+    step by the matrix of the loop (sampled_simulation.linear_runs, its columns steps of the exported
+    controller), or by the exported controller run sample by sample ("exported", simulate_sampled):
+    the same linear loop, to round-off; the matrix is several times faster."""
     from .as_built_response import sampled_disturbance_metrics, sampled_step_metrics
-    from .sampled_simulation import simulate_sampled
 
     linear = SampledController(controller.sample_time_s, controller.Ki, controller.Kp, controller.Kd, controller.Td)
     T = controller.sample_time_s
-    largest = float(np.max(np.abs(np.linalg.eigvals(linear_loop_matrix(plant, linear, computation_delay)))))
+    loop = linear_loop(plant, linear, computation_delay)
+    largest = float(np.max(np.abs(np.linalg.eigvals(loop.matrix))))
     stable = largest < 1.0
     margins = _checked_margins(plant, linear, computation_delay)
     warnings = []
@@ -197,25 +196,21 @@ def sampled_actual(
             T, computation_delay, False, largest, None, None, None, None, None, load_torque, tuple(warnings)
         )
     count = int(min(max(12.0 / -math.log(largest), 200), _MAX_SAMPLES)) if largest > 0 else 200
-    duration = (count - 1) * T
-    step = simulate_sampled(
-        plant,
-        linear,
-        reference=1.0,
-        load_torque=0.0,
-        load_at_s=0.0,
-        duration_s=duration,
-        computation_delay=computation_delay,
-    )
-    load = simulate_sampled(
-        plant,
-        linear,
-        reference=0.0,
-        load_torque=load_torque,
-        load_at_s=0.0,
-        duration_s=duration,
-        computation_delay=computation_delay,
-    )
+    if runs == "matrix":
+        step, load = linear_runs(plant, linear, loop, ((1.0, 0.0), (0.0, load_torque)), count)
+    else:
+        step, load = (
+            simulate_sampled(
+                plant,
+                linear,
+                reference=reference,
+                load_torque=torque,
+                load_at_s=0.0,
+                duration_s=(count - 1) * T,
+                computation_delay=computation_delay,
+            )
+            for reference, torque in ((1.0, 0.0), (0.0, load_torque))
+        )
     metrics = {
         name: sampled_step_metrics(step.t, speed, 1.0)
         for name, speed in (("load", step.load_speed), ("drive", step.motor_speed))
@@ -236,4 +231,23 @@ def sampled_actual(
         disturbance,
         load_torque,
         tuple(warnings),
+        # the held command moves the lag's output monotonically within a sample: its peak is at one
+        float(np.max(np.abs(load.motor_torque))),
+    )
+
+
+def sampled_actual_checks(actual: SampledActual, requirements: Requirements, output: str) -> list[Check]:
+    """The requirements on the sampled loop: overshoot and settling of `output`, the margins; an unstable
+    loop (no margins or metrics) misses each."""
+    from .assessment import requirement_checks
+
+    m, metrics = actual.margins, getattr(actual, output)
+    return requirement_checks(
+        requirements,
+        metrics.overshoot_pct if metrics else None,
+        metrics.settling_time_s if metrics else None,
+        m.phase_margin_deg if m else None,
+        m.gain_margin if m else None,
+        m.ms if m else None,
+        m.mt if m else None,
     )
