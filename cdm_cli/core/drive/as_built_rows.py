@@ -492,14 +492,20 @@ def _horizons(
     return [h if h is not None else response_horizon(p, c) for h, p, c in zip(out, plants, controllers)]
 
 
-def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float) -> tuple[np.ndarray, ...]:
-    """(Phi, constant input per column, g0, g1, c_v, d_v) of core.drive.simulate's linear mode on the step h;
-    the motor torque is v = c_v x + d_v y (y the measured speed; no reference path on the load step)."""
-    feedback = plant.delay_s == 0
-    A, Bz, By, (cv, _, dv_y) = _model(plant, controller, 0, False)
-    matrix = _discretize(A, Bz, By, h, feedback)
-    n = A.shape[0]
-    return matrix[:, :n], matrix[:, n : n + 2], matrix[:, n + 3], matrix[:, n + 4], cv, np.array(dv_y)
+def _step_matrices(
+    plants: Sequence[DrivePlant], controllers: Sequence[SpeedController], steps: Sequence[float]
+) -> tuple[np.ndarray, ...]:
+    """Per row (rows of one layout: lag, filter and whether there is a delay alike), stacked: Phi, the
+    constant input columns (r, T_L), g0, g1, c_v and d_v of core.drive.simulate's linear mode on its
+    step h; the motor torque is v = c_v x + d_v y (y the measured speed; no reference path on the load
+    step). The matrix exponentials of all rows are taken in one call (each as alone)."""
+    feedback = plants[0].delay_s == 0
+    models = [_model(p, c, 0, False) for p, c in zip(plants, controllers)]
+    A, Bz, By = (np.array([m[i] for m in models]) for i in range(3))
+    matrix = _discretize(A, Bz, By, np.array(steps, dtype=float), feedback)
+    n = A.shape[-1]
+    cv, dv = np.array([m[3][0] for m in models]), np.array([m[3][2] for m in models], dtype=float)
+    return matrix[:, :, :n], matrix[:, :, n : n + 2], matrix[:, :, n + 3], matrix[:, :, n + 4], cv, dv
 
 
 @dataclass(frozen=True)
@@ -540,27 +546,29 @@ def linear_figures(
             while stop < len(items) and (stop - start + 1) * (items[stop][2] + 1) <= _TRACE_BUDGET:
                 stop += 1
             part = items[start:stop]
-            matrices = [_step_matrices(plants[k], controllers[k], h) for k, h, _ in part]
-            samples, torque = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
-            for (k, _, _), figures in zip(part, _sampled_figures(samples, torque, part, delay)):
+            matrices = _step_matrices(
+                [plants[k] for k, _, _ in part], [controllers[k] for k, _, _ in part], [h for _, h, _ in part]
+            )
+            samples = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
+            for (k, _, _), figures in zip(part, _sampled_figures(samples, part)):
                 out[k] = figures
             start = stop
     return out
 
 
-def _augmented(matrices: list[tuple[np.ndarray, ...]], delay: int) -> np.ndarray:
+def _augmented(matrices: tuple[np.ndarray, ...], delay: int) -> np.ndarray:
     """The recursion x_(j+1) = Phi x_j + C u + g0 y_j + g1 y_(j+1) of core.drive.simulate, y_j = w_m(j - delay)
     (0 before t = 0), as z_(j+1) = A z_j on z = (x, w_m(j - delay) .. w_m(j - 1), u) per row, u the
     two constant inputs (r, T_L); without a delay y = w_m is inside Phi and g0 = g1 = 0."""
-    phi = np.array([m[0] for m in matrices])
+    phi = matrices[0]
     rows, n = phi.shape[0], phi.shape[1]
     size = n + delay + 2
     a = np.zeros((rows, size, size))
     a[:, :n, :n] = phi
-    a[:, :n, n + delay :] = [m[1] for m in matrices]
+    a[:, :n, n + delay :] = matrices[1]
     if delay:
-        a[:, :n, n] += [m[2] for m in matrices]
-        a[:, :n, n + 1 if delay >= 2 else 0] += [m[3] for m in matrices]
+        a[:, :n, n] += matrices[2]
+        a[:, :n, n + 1 if delay >= 2 else 0] += matrices[3]
         for i in range(delay - 1):
             a[:, n + i, n + i + 1] = 1.0
         a[:, n + delay - 1, 0] = 1.0
@@ -568,25 +576,33 @@ def _augmented(matrices: list[tuple[np.ndarray, ...]], delay: int) -> np.ndarray
     return a
 
 
-def _torque_rows(matrices: list[tuple[np.ndarray, ...]], delay: int, size: int) -> np.ndarray:
+def _torque_rows(matrices: tuple[np.ndarray, ...], delay: int, size: int) -> np.ndarray:
     """The motor torque v = c_v x + d_v y as a row on z of `_augmented` per row (rows, size):
     y is w_m(j - delay), the first delayed sample, or w_m itself without a delay."""
-    n = matrices[0][0].shape[0]
-    rows = np.zeros((len(matrices), size))
-    rows[:, :n] = [m[4] for m in matrices]
-    rows[:, n if delay else 0] += [m[5] for m in matrices]
+    n = matrices[0].shape[1]
+    rows = np.zeros((matrices[0].shape[0], size))
+    rows[:, :n] = matrices[4]
+    rows[:, n if delay else 0] += matrices[5]
     return rows
 
 
-def _run(
-    matrices: list[tuple[np.ndarray, ...]], delay: int, load_torques: Sequence[float], steps: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Samples ((reference step, load step), (w_m, w_l), rows, steps + 1) of the recursion of
-    `_augmented` from rest (without a delay the load step only, the reference step left 0), and the
-    motor torque (rows, steps + 1) of the load step; _POWER_STEPS steps per product: the outputs of
-    steps j + 1 .. j + B are (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l; the torque row of
-    `_torque_rows` for the load step only) and z_(j+B) = A^B z_j, so that the same samples as step by
-    step (to rounding) come from few products."""
+@dataclass(frozen=True)
+class _Samples:
+    """The samples of `_run` per row (rows, steps + 1), from t = 0: (w_m, w_l) of the unit reference step
+    (None without a delay: it is exact there, and not simulated), (w_m, w_l) of the load step and
+    its motor torque."""
+
+    reference: tuple[np.ndarray, np.ndarray] | None
+    load_step: tuple[np.ndarray, np.ndarray]
+    torque: np.ndarray
+
+
+def _run(matrices: tuple[np.ndarray, ...], delay: int, load_torques: Sequence[float], steps: int) -> _Samples:
+    """The samples of the recursion of `_augmented` from rest, _POWER_STEPS steps per product: the
+    outputs of steps j + 1 .. j + B are (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l, or the torque
+    row of `_torque_rows`) and z_(j+B) = A^B z_j, so that the same samples as step by step (to
+    rounding) come from few products. The states z_0, z_B, z_2B, .. of every row are found first,
+    and each output of all of them is then one product per row."""
     a = _augmented(matrices, delay)
     rows, size = a.shape[0], a.shape[1]
     powers = [a[:, :2, :]]
@@ -595,9 +611,10 @@ def _run(
     torque_powers = [(_torque_rows(matrices, delay, size)[:, None, :] @ a)]
     for _ in range(_POWER_STEPS - 1):
         torque_powers.append(torque_powers[-1] @ a)
+    stacked = np.concatenate(powers, axis=1)  # (rows, (step, output), size)
+    # per output, (size, step) per row: the states (block, size) times it give (block, step) per row
+    outputs = [np.ascontiguousarray(stacked[:, o::2, :].transpose(0, 2, 1)) for o in range(2)]
     torque_outputs = np.ascontiguousarray(np.concatenate(torque_powers, axis=1).transpose(0, 2, 1))
-    # per row: z^T (2 columns, size) times outputs^T (size, (step, output)) is the cheaper product
-    outputs = np.ascontiguousarray(np.concatenate(powers, axis=1).transpose(0, 2, 1))
     jump = np.ascontiguousarray(a.transpose(0, 2, 1))  # (A^T)^B z^T = (A^B z)^T
     for _ in range(int(math.log2(_POWER_STEPS))):
         jump = jump @ jump
@@ -606,23 +623,27 @@ def _run(
     z[:, 1, size - 1] = load_torques
     z = z if delay else z[:, 1:]  # without a delay the reference step is exact (_exact_references)
     blocks = -(-steps // _POWER_STEPS)
-    samples = np.zeros((2, 2, rows, blocks * _POWER_STEPS + 1))
-    torque = np.zeros((rows, blocks * _POWER_STEPS + 1))  # v(0) = 0: at rest, and no reference
+    starts = np.empty((z.shape[1], rows, blocks, size))  # z_(b B) per input, row and block
     for b in range(blocks):
-        block = (z @ outputs).reshape(rows, z.shape[1], _POWER_STEPS, 2)
-        samples[2 - z.shape[1] :, :, :, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = block.transpose(1, 3, 0, 2)
-        torque[:, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = (z[:, -1:] @ torque_outputs)[:, 0]
+        starts[:, :, b] = z.transpose(1, 0, 2)
         z = z @ jump
-    return samples, torque
+
+    def trace(start: np.ndarray, output: np.ndarray) -> np.ndarray:
+        samples = np.empty((rows, blocks * _POWER_STEPS + 1))
+        samples[:, 0] = 0.0  # at rest; the torque too: v(0) = 0 without a reference
+        np.matmul(start, output, out=samples[:, 1:].reshape(rows, blocks, _POWER_STEPS))
+        return samples
+
+    load_step = (trace(starts[-1], outputs[0]), trace(starts[-1], outputs[1]))
+    reference = (trace(starts[0], outputs[0]), trace(starts[0], outputs[1])) if delay else None
+    return _Samples(reference, load_step, trace(starts[-1], torque_outputs))
 
 
-def _sampled_figures(
-    samples: np.ndarray, torque: np.ndarray, items: list[tuple[int, float, int]], delay: int
-) -> list[_Figures | None]:
-    """The figures of each row of `_run`'s samples and load-step torque (row r: items[r] = (k, h, steps));
-    the torque peak as the deviation peaks (the parabola through the largest |v| sample); None where the
-    traces have not settled (core.drive.as_built_response.simulate_until_settled's test on each run;
-    without a delay the load step's only: the reference step is exact there, and not simulated)."""
+def _sampled_figures(samples: _Samples, items: list[tuple[int, float, int]]) -> list[_Figures | None]:
+    """The figures of each row of `_run`'s samples (row r: items[r] = (k, h, steps)); the torque peak as
+    the deviation peaks (the parabola through the largest |v| sample); None where the traces have not
+    settled (core.drive.as_built_response.simulate_until_settled's test on each run; without a delay
+    the load step's only: the reference step is exact there, and not simulated)."""
     h = np.array([item[1] for item in items])
     ends = np.array([item[2] + 1 for item in items])
     width = int(ends.max())
@@ -630,15 +651,15 @@ def _sampled_figures(
     valid = np.arange(width)[None, :] < ends[:, None]
     settled = np.ones(len(items), bool)
     reference: tuple[Sequence[StepMetrics | None], ...] = ([None] * len(items),) * 2
-    if delay:
-        motor, load = samples[0, 0, :, :width], samples[0, 1, :, :width]
+    if samples.reference is not None:
+        motor, load = samples.reference[0][:, :width], samples.reference[1][:, :width]
         settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
         reference = (sampled_step_metrics_rows(t, load, 1.0, ends), sampled_step_metrics_rows(t, motor, 1.0, ends))
-    motor, load = samples[1, 0, :, :width], samples[1, 1, :, :width]
+    motor, load = samples.load_step[0][:, :width], samples.load_step[1][:, :width]
     scale = np.maximum(np.max(np.where(valid, np.maximum(np.abs(load), np.abs(motor)), 0.0), axis=1), 1e-300)
     settled &= settled_rows(t, (load, motor), 0.0, scale, ends)
     disturbance = (sampled_disturbance_metrics_rows(t, load, ends), sampled_disturbance_metrics_rows(t, motor, ends))
-    torque_peaks = _parabola_peak(t, np.abs(torque[:, :width]), ends)[0]
+    torque_peaks = _parabola_peak(t, np.abs(samples.torque[:, :width]), ends)[0]
     return [
         _Figures(
             float(h[r]),

@@ -422,27 +422,29 @@ def _model(
     return A, Bz, By, (cv, dv_r, dv_y)
 
 
-def _discretize(A: np.ndarray, Bz: np.ndarray, By: np.ndarray, h: float, feedback: bool) -> np.ndarray:
-    """One matrix [Phi, Gamma_zoh, G0 - G1, G1] with x+ = Phi x + Gz v + G0 y_k + G1 (y_k+1 - y_k).
+def _discretize(A: np.ndarray, Bz: np.ndarray, By: np.ndarray, h: float | np.ndarray, feedback: bool) -> np.ndarray:
+    """One matrix [Phi, Gamma_zoh, G0 - G1, G1] with x+ = Phi x + Gz v + G0 y_k + G1 (y_k+1 - y_k);
+    or a stack of them: A (..., n, n), Bz (..., n, 3), By (..., n) and h (...), each as alone.
 
     Van Loan: expm([[A, B, 0], [0, 0, I], [0, 0, 0]] h) holds Phi, int_0^h e^{As} ds B and
     int_0^h e^{As} (h - s) ds B; the first-order-hold terms are G0 = the second, G1 = the third / h.
     With feedback (no delay) y = w_m is inside A and the y columns vanish.
     """
-    n = A.shape[0]
+    n = A.shape[-1]
+    step = np.asarray(h, dtype=float)[..., None, None]
     if feedback:
         A = A.copy()
-        A[:, 0] += By
-        By = np.zeros(n)
-    B = np.column_stack((Bz, By))
-    m = B.shape[1]
-    big = np.zeros((n + 2 * m, n + 2 * m))
-    big[:n, :n], big[:n, n : n + m] = A * h, B * h
-    big[n : n + m, n + m :] = np.eye(m) * h
+        A[..., :, 0] += By
+        By = np.zeros(By.shape)
+    B = np.concatenate((Bz, By[..., None]), axis=-1)
+    m = B.shape[-1]
+    big = np.zeros(A.shape[:-2] + (n + 2 * m, n + 2 * m))
+    big[..., :n, :n], big[..., :n, n : n + m] = A * step, B * step
+    big[..., n : n + m, n + m :] = np.eye(m) * step
     E = expm(big)
-    phi, g0, g1 = E[:n, :n], E[:n, n : n + m], E[:n, n + m :] / h
-    gz, g0y, g1y = g0[:, :3], g0[:, 3], g1[:, 3]
-    return np.column_stack((phi, gz, g0y - g1y, g1y))
+    phi, g0, g1 = E[..., :n, :n], E[..., :n, n : n + m], E[..., :n, n + m :] / step
+    gz, g0y, g1y = g0[..., :3], g0[..., 3:], g1[..., 3:]
+    return np.concatenate((phi, gz, g0y - g1y, g1y), axis=-1)
 
 
 def default_step(plant: DrivePlant) -> float:
