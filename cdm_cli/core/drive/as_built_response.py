@@ -374,9 +374,13 @@ def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlan
     )
     given = (controller.ki, controller.kp, controller.kd, controller.Td, controller.kr)
     scaled_gains = (ctrl.ki, ctrl.kp, ctrl.kd, ctrl.Td, ctrl.kr)
-    if any(
-        np.any(~np.isfinite(b) | ((np.asarray(a) != 0) & (np.asarray(b) == 0))) for a, b in zip(given, scaled_gains)
-    ):
+    if all(isinstance(b, float) for b in given + scaled_gains):  # one controller: the test on plain numbers
+        lost = any(not math.isfinite(b) or (a != 0 and b == 0) for a, b in zip(given, scaled_gains))
+    else:
+        lost = any(
+            np.any(~np.isfinite(b) | ((np.asarray(a) != 0) & (np.asarray(b) == 0))) for a, b in zip(given, scaled_gains)
+        )
+    if lost:
         raise InfeasibleDesign(
             f"the controller's gains leave floating point in the normalized units of the drive "
             f"(w_a = {wa:.3g} rad/s, torque unit {torque:.3g} N m): check the units of Jm, Jl and Ks"

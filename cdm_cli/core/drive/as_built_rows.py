@@ -8,7 +8,7 @@ what the stacked method resolves is computed by those functions themselves.
 Margins (`delayed_margins_rows`): the method of core.numerics.delayed.delayed_margins
 on one frequency grid shared by the rows of a group (the loops of one degree,
 in the normalized units of core.drive.as_built_response.normalize):
-  * gain crossings: the rational part's, from core.numerics.margins.loop_margins_rows;
+  * gain crossings: the rational part's, from core.numerics.margins.gain_crossings_rows;
     the phase there is the angle of L(jw) with the delay;
   * the grid runs from 1e-3 of the smallest mark (pole, zero, 1/T_m, crossing)
     of any row to beyond ten times the largest, until |L| < 0.01 on every row,
@@ -53,7 +53,7 @@ from ..numerics.delayed import MAX_GRID as _MAX_GRID
 from ..numerics.delayed import PER_DECADE as _PER_DECADE
 from ..numerics.delayed import PHASE_STEP as _PHASE_STEP
 from ..numerics.delayed import bisect as _bisect
-from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows, margins_of_row
+from ..numerics.margins import Margins, delay_margin_rows, gain_crossings_rows, loop_margins_rows, margins_of_row
 from ..numerics.zoom import _POINTS
 from ..poly import polybatch as pb
 from ..poly.polybatch import stack_high_first
@@ -222,12 +222,13 @@ def _grid_rows(
         extra = np.minimum(np.ceil(jump[coarse] / _PHASE_STEP), 1000).astype(int)
         if w.size + extra.sum() > _MAX_GRID // max(1, num.shape[0]) + w.size:
             return None
-        inserted = np.concatenate(
-            [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(w[:-1][coarse], w[1:][coarse], extra)]
-        )
+        # k points evenly inside each coarse step (a, b): a + i (b - a)/(k + 1), as np.linspace(a, b, k + 2)[1:-1]
+        within = np.arange(extra.sum()) - np.repeat(np.cumsum(extra) - extra, extra) + 1
+        width = (w[1:][coarse] - w[:-1][coarse]) / (extra + 1)
+        inserted = within * np.repeat(width, extra) + np.repeat(w[:-1][coarse], extra)
         added = _grid_values(inserted, num, den, delay, zeros, poles)
         w, order = np.unique(np.concatenate((w, inserted)), return_index=True)
-        values = tuple(np.concatenate((old, new), axis=1)[:, order] for old, new in zip(values, added))
+        values = tuple(np.take(np.concatenate((old, new), axis=1), order, axis=1) for old, new in zip(values, added))
     else:
         phase, ok = _checked_phase(w, (values[4:6], values[6:8]), zeros, poles, base, delay)
     ok &= np.all(np.abs(np.diff(phase, axis=1)) < math.pi, axis=1)
@@ -330,7 +331,7 @@ def _phase_crossing_gains(
 def _group_margins(num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> list[Margins | None]:
     """Margins of the rows of one degree (ascending rows), None for a row left to delayed_margins."""
     rows = num.shape[0]
-    rational = loop_margins_rows(num[:, ::-1], den[:, ::-1], with_poles=False)
+    gain_crossings = gain_crossings_rows(num[:, ::-1], den[:, ::-1])
     zeros, poles = pb.roots(num), pb.roots(den)
     # One degree per group: the padding of the numerator's roots is a whole NaN column.
     zeros, poles = zeros[:, np.isfinite(zeros).any(axis=0)], poles[:, np.isfinite(poles).any(axis=0)]
@@ -345,7 +346,7 @@ def _group_margins(num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> list[
     if keep.size == 0:
         return out
     num, den, delay, zeros, poles, base = num[keep], den[keep], delay[keep], zeros[keep], poles[keep], base[keep]
-    crossings = rational.gain_crossings[keep]
+    crossings = gain_crossings[keep]
     grid = _grid_rows(num, den, delay, zeros, poles, base, crossings)
     if grid is None:
         return out

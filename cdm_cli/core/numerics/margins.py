@@ -202,6 +202,22 @@ def limit_values(n: np.ndarray, d: np.ndarray) -> np.ndarray:
     return out
 
 
+def _gain_crossings(n: np.ndarray, d: np.ndarray) -> FloatArray:
+    """The |L(jw)| = 1 crossings of the loops n/d (ascending rows), NaN-padded: the positive real roots
+    of |N(jw)|^2 - |D(jw)|^2 in w^2, checked on L itself after polishing."""
+    crossing = pb.even_at_jw(pb.polyadd(pb.polymul(n, pb.mirror(n)), -pb.polymul(d, pb.mirror(d))))
+    w_gain = np.sqrt(pb.positive_real_roots(crossing))
+    at = 1j * w_gain
+    return np.where(np.abs(np.abs(pb.polyval(at, n) / pb.polyval(at, d)) - 1.0) < 1e-6, w_gain, np.nan)
+
+
+def gain_crossings_rows(num: np.ndarray, den: np.ndarray) -> FloatArray:
+    """The gain crossings of loop_margins_rows(num, den) alone (rows as there), for a caller that
+    finds every other margin by its own method (the loops with a delay of core.drive.as_built_rows)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _gain_crossings(_ascending_rows(num), _ascending_rows(den))
+
+
 def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True) -> MarginRows:
     """Margins of the loops num[k]/den[k] (2-D, highest power first, zero-padded in front).
 
@@ -222,10 +238,7 @@ def loop_margins_rows(num: np.ndarray, den: np.ndarray, with_poles: bool = True)
         return small
 
     with np.errstate(invalid="ignore", divide="ignore"):
-        # Gain crossings |L(jw)| = 1, checked on L itself after polishing.
-        crossing = pb.even_at_jw(pb.polyadd(pb.polymul(n, pb.mirror(n)), -pb.polymul(d, pb.mirror(d))))
-        w_gain = np.sqrt(pb.positive_real_roots(crossing))
-        w_gain = np.where(np.abs(np.abs(loop_at(w_gain)) - 1.0) < 1e-6, w_gain, np.nan)
+        w_gain = _gain_crossings(n, d)
         pms = (np.degrees(np.angle(loop_at(w_gain))) + 360.0) % 360.0 - 180.0
         order = np.argmin(np.where(np.isnan(pms), np.inf, np.abs(pms)), axis=1)
         rows = np.arange(n.shape[0])
