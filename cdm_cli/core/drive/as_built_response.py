@@ -63,25 +63,32 @@ class ActualAssessment:
     step_s: float | None  # the simulation step, with a delay
 
 
+def _held(ends: np.ndarray, width: int) -> int:
+    """The number of leading columns that every row holds (rows as for `_crossing`): the mask of the
+    unheld rest is needed only from there on."""
+    return min(int(ends.min()), width) if ends.size else width
+
+
 def _crossing(t: np.ndarray, y: np.ndarray, level: float, ends: np.ndarray) -> np.ndarray:
     """Per row the first instant at which y reaches level (linear interpolation); NaN if never.
     t and y (rows, samples); row r holds ends[r] samples, the rest is ignored."""
     rows = np.arange(y.shape[0])
-    above = (y >= level) & (np.arange(y.shape[1]) < ends[:, None])
-    k = np.argmax(above, axis=1)
+    above = y >= level
+    k = np.argmax(above, axis=1)  # the first sample at the level; one past the row's end is none
     before = np.maximum(k - 1, 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         value = t[rows, before] + (level - y[rows, before]) / (y[rows, k] - y[rows, before]) * (
             t[rows, k] - t[rows, before]
         )
-    return np.where(~above[rows, k], math.nan, np.where(k == 0, t[rows, 0], value))
+    return np.where(~above[rows, k] | (k >= ends), math.nan, np.where(k == 0, t[rows, 0], value))
 
 
 def _last_exit(t: np.ndarray, outside: np.ndarray, excess: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """Per row the last instant at which the signal leaves its band (0 if never outside, inf if still
-    outside at its last sample); excess = |signal| - band; rows as for `_crossing`."""
+    outside at its last sample); excess = |signal| - band; rows as for `_crossing` (outside is changed)."""
     rows = np.arange(outside.shape[0])
-    outside = outside & (np.arange(outside.shape[1]) < ends[:, None])
+    held = _held(ends, outside.shape[1])
+    outside[:, held:] &= np.arange(held, outside.shape[1]) < ends[:, None]
     k = outside.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
     after = np.minimum(k + 1, outside.shape[1] - 1)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -144,14 +151,20 @@ def _recovery_and_iae(
     """recovery_time_s (the last exit from 2 % of the peak) and iae (trapezoids, as np.trapezoid) per row."""
     band = RECOVERY_BAND * peak[:, None]
     recovery = _last_exit(t, magnitude > band, magnitude - band, ends)
-    terms = np.diff(t, axis=1) * (magnitude[:, 1:] + magnitude[:, :-1]) / 2.0
+    terms = magnitude[:, 1:] + magnitude[:, :-1]
+    terms *= np.diff(t, axis=1)  # the trapezoids, in place: diff(t) (m_1 + m_0) / 2
+    terms /= 2.0
     iae = np.array([np.add.reduce(row[: end - 1]) for row, end in zip(terms, ends)])  # each row summed alone
     return recovery, iae
 
 
 def sampled_disturbance_metrics_rows(t: np.ndarray, d: np.ndarray, ends: np.ndarray) -> list[DisturbanceMetrics]:
     """Metrics of deviation samples d(t) per row (module docstring; rows as sampled_step_metrics_rows)."""
-    magnitude = np.abs(d)
+    return magnitude_metrics_rows(t, np.abs(d), ends)
+
+
+def magnitude_metrics_rows(t: np.ndarray, magnitude: np.ndarray, ends: np.ndarray) -> list[DisturbanceMetrics]:
+    """sampled_disturbance_metrics_rows of deviations d given as |d| (a caller that has it already)."""
     peak, when = _parabola_peak(t, magnitude, ends)
     recovery, iae = _recovery_and_iae(t, magnitude, peak, ends)
     return [

@@ -64,13 +64,14 @@ from .as_built_loop import ClosedLoop, SpeedController, closed_loop, delayed_mar
 from .as_built_response import (
     ActualAssessment,
     DisturbanceMetrics,
+    _held,
     _parabola_peak,
     disturbance_responses,
     load_step_torque_peak,
+    magnitude_metrics_rows,
     normalize,
     reference_responses,
     response_horizon,
-    sampled_disturbance_metrics_rows,
     sampled_step_metrics_rows,
     settled_rows,
 )
@@ -78,7 +79,7 @@ from .assessment import physical_margins
 from .simulate import _discretize, _model, default_step, delay_steps
 
 _MAX_ROW_STEPS = 400_000  # longer traces are left to the one-plant simulation
-_TRACE_BUDGET = 1_500_000  # rows x samples held at once by linear_figures (4 doubles each)
+_TRACE_BUDGET = 160_000  # rows x samples held at once by linear_figures (4 doubles each)
 _POWER_STEPS = 128  # steps per product in _run (a power of 2)
 _MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid x roots)
 _CHECK_EVERY = 16  # _checked_phase sums the factor angles at every 16th frequency of the grid
@@ -649,7 +650,6 @@ def _sampled_figures(samples: _Samples, items: list[tuple[int, float, int]]) -> 
     ends = np.array([item[2] + 1 for item in items])
     width = int(ends.max())
     t = np.arange(width)[None, :] * h[:, None]  # as np.arange(steps + 1) * h, row by row
-    valid = np.arange(width)[None, :] < ends[:, None]
     settled = np.ones(len(items), bool)
     reference: tuple[Sequence[StepMetrics | None], ...] = ([None] * len(items),) * 2
     if samples.reference is not None:
@@ -657,9 +657,15 @@ def _sampled_figures(samples: _Samples, items: list[tuple[int, float, int]]) -> 
         settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
         reference = (sampled_step_metrics_rows(t, load, 1.0, ends), sampled_step_metrics_rows(t, motor, 1.0, ends))
     motor, load = samples.load_step[0][:, :width], samples.load_step[1][:, :width]
-    scale = np.maximum(np.max(np.where(valid, np.maximum(np.abs(load), np.abs(motor)), 0.0), axis=1), 1e-300)
+    magnitudes = (np.abs(load), np.abs(motor))
+    larger = np.maximum(*magnitudes)
+    held = _held(ends, width)  # the columns every row holds; the rest only up to each row's end
+    tail = np.where(np.arange(held, width) < ends[:, None], larger[:, held:], 0.0)
+    scale = np.maximum(
+        np.maximum(np.max(larger[:, :held], axis=1, initial=0.0), np.max(tail, axis=1, initial=0.0)), 1e-300
+    )
     settled &= settled_rows(t, (load, motor), 0.0, scale, ends)
-    disturbance = (sampled_disturbance_metrics_rows(t, load, ends), sampled_disturbance_metrics_rows(t, motor, ends))
+    disturbance = tuple(magnitude_metrics_rows(t, m, ends) for m in magnitudes)
     torque_peaks = _parabola_peak(t, np.abs(samples.torque[:, :width]), ends)[0]
     return [
         _Figures(
