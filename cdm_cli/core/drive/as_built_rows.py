@@ -189,6 +189,11 @@ def _grid_values(
     return (n_val, d_val, e_val, np.angle(d_val + n_val * e_val), *parts)
 
 
+def _positive(values: tuple[np.ndarray, ...]) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """The parts of `_checked_phase` from `_grid_values` on (0, w): those on w > 0."""
+    return tuple(v[:, 1:] for v in values[4:6]), tuple(v[:, 1:] for v in values[6:8])
+
+
 def _grid_rows(
     num: np.ndarray,
     den: np.ndarray,
@@ -211,10 +216,11 @@ def _grid_rows(
     else:
         return None
     w = np.geomspace(low, high, int(_PER_DECADE * math.log10(high / low)) + 2)
-    values = _grid_values(w, num, den, delay, zeros, poles)
+    # w = 0 is evaluated with the grid, as column 0 of the values (each point is evaluated alone)
+    values = _grid_values(np.concatenate(([0.0], w)), num, den, delay, zeros, poles)
     for _ in range(6):
-        phase, ok = _checked_phase(w, (values[4:6], values[6:8]), zeros, poles, base, delay)
-        q_phase = np.unwrap(values[3], axis=1)
+        phase, ok = _checked_phase(w, _positive(values), zeros, poles, base, delay)
+        q_phase = np.unwrap(values[3][:, 1:], axis=1)
         jumps = np.maximum(np.abs(np.diff(phase, axis=1)), np.abs(np.diff(q_phase, axis=1)))
         jump = np.max(jumps[ok], axis=0, initial=0.0)  # a row that failed the check goes elsewhere
         coarse = jump > _PHASE_STEP
@@ -229,13 +235,12 @@ def _grid_rows(
         inserted = within * np.repeat(width, extra) + np.repeat(w[:-1][coarse], extra)
         added = _grid_values(inserted, num, den, delay, zeros, poles)
         w, order = np.unique(np.concatenate((w, inserted)), return_index=True)
+        order = np.concatenate(([0], order + 1))  # column 0 (w = 0) stays first
         values = tuple(np.take(np.concatenate((old, new), axis=1), order, axis=1) for old, new in zip(values, added))
     else:
-        phase, ok = _checked_phase(w, (values[4:6], values[6:8]), zeros, poles, base, delay)
+        phase, ok = _checked_phase(w, _positive(values), zeros, poles, base, delay)
     ok &= np.all(np.abs(np.diff(phase, axis=1)) < math.pi, axis=1)
-    at_zero = _grid_values(np.zeros(1), num, den, delay, zeros, poles)
-    n_val, d_val, e_val, q_angle = (np.concatenate((z, v), axis=1) for z, v in zip(at_zero[:4], values[:4]))
-    return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val, q_angle, ok)
+    return _Grid(np.concatenate(([0.0], w)), phase, *values[:4], ok)
 
 
 def _unstable_counts(
