@@ -61,17 +61,42 @@ class SpeedController:
         return np.array([self.kd, self.kp, self.ki])
 
 
+def _float_row(a: Sequence[float] | np.ndarray) -> np.ndarray:
+    """a as a 1-D float array (itself when it is one already: a vary builds thousands of loops)."""
+    if isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == np.float64:
+        return a
+    return np.atleast_1d(np.asarray(a, dtype=float))
+
+
 def _mul(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> np.ndarray:
     """The product of two polynomials, highest power first: np.polymul's values without its poly1d
     objects, which cost more than the product when a vary builds thousands of loops."""
-    return np.convolve(np.atleast_1d(np.asarray(a, dtype=float)), np.atleast_1d(np.asarray(b, dtype=float)))
+    return np.convolve(_float_row(a), _float_row(b))
+
+
+def _padded(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """a and b zero-padded in front to one length, as np.polyadd and np.polysub pad them."""
+    if a.size < b.size:
+        a = np.concatenate((np.zeros(b.size - a.size), a))
+    elif b.size < a.size:
+        b = np.concatenate((np.zeros(a.size - b.size), b))
+    return a, b
+
+
+def _lead_trimmed(p: np.ndarray) -> np.ndarray:
+    """numerics.delayed.trim of a 1-D float row (p from its first non-zero coefficient on, [0.] for
+    the zero polynomial), by a scan of the few coefficients rather than np.flatnonzero."""
+    for k, value in enumerate(p.tolist()):
+        if value != 0:
+            return p[k:]
+    return np.array([0.0])
 
 
 def loop_polynomials(plant: DrivePlant, controller: SpeedController) -> tuple[np.ndarray, np.ndarray]:
     """(N_r, D_r) of the rational part of the loop, highest power first: L = N_r/D_r e^{-s T_m}."""
     numerator = _mul(controller.feedback_numerator(), plant.torque_numerators()["drive"])
     denominator = _mul(_mul(controller.denominator(), plant.denominator()), plant.torque_lag())
-    return _trim(numerator), _trim(denominator)
+    return _lead_trimmed(numerator), _lead_trimmed(denominator)
 
 
 @dataclass(frozen=True)
@@ -96,14 +121,16 @@ def closed_loop(
     the last by the identity M_l N_d - N_l M_d = -s D(s) of the damped two-mass mechanics.
     """
     numerator, denominator = loop if loop is not None else loop_polynomials(plant, controller)
-    phi = _trim(np.polyadd(denominator, numerator))
+    phi = _lead_trimmed(np.add(*_padded(_float_row(denominator), _float_row(numerator))))
     torque = plant.torque_numerators()
     load = plant.load_torque_numerators()
     a_lag = _mul(controller.denominator(), plant.torque_lag())
-    reference = {k: _trim(_mul(controller.reference_numerator(), torque[k])) for k in ("load", "drive")}
+    reference = {k: _lead_trimmed(_mul(controller.reference_numerator(), torque[k])) for k in ("load", "drive")}
     disturbance = {
-        "drive": _trim(_mul(load["drive"], a_lag)),
-        "load": _trim(np.polysub(_mul(load["load"], a_lag), _mul([1.0, 0.0], controller.feedback_numerator()))),
+        "drive": _lead_trimmed(_mul(load["drive"], a_lag)),
+        "load": _lead_trimmed(
+            np.subtract(*_padded(_mul(load["load"], a_lag), _mul([1.0, 0.0], controller.feedback_numerator())))
+        ),
     }
     return ClosedLoop(phi, reference, disturbance)
 

@@ -9,6 +9,7 @@ References, each computed separately:
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -104,3 +105,62 @@ def test_run_is_the_recursion_stepped_one_step_at_a_time(delay):
                 scale = np.max(np.abs(want))
                 assert scale > 0
                 assert np.max(np.abs(got[r, : steps + 1] - want)) <= 1e-12 * scale
+
+
+def test_lead_trimmed_is_numerics_trim():
+    """Rows with leading zeros (-0.0 among them), a NaN, and the zero polynomial: as numerics.delayed.trim."""
+    from cdm_cli.core.drive.as_built_loop import _lead_trimmed
+    from cdm_cli.core.numerics.delayed import trim
+
+    for row in ([0.0, -0.0, 2.0, 0.0], [3.0, 0.0], [-0.0, 1e-300], [0.0, np.nan, 1.0], [0.0, 0.0], [5.0]):
+        p = np.array(row)
+        assert np.array_equal(_lead_trimmed(p), trim(p), equal_nan=True)
+
+
+def test_closed_loop_is_its_formulas_with_numpys_polynomial_functions():
+    """closed_loop of damped drives with and without lag, m-IPD and PI controllers: its polynomials equal
+    (bit for bit) the formulas of its docstring written with np.polyadd, np.polysub, np.polymul and
+    numerics.delayed.trim."""
+    from cdm_cli.core.drive.as_built_loop import closed_loop, loop_polynomials
+    from cdm_cli.core.numerics.delayed import trim
+
+    plants, mipd = _rows(4, 0.0)
+    plants += [dataclasses.replace(p, torque_lag_s=0.0, cs=0.0) for p in plants[:2]]
+    for controller in (mipd, SpeedController(ki=0.3, kp=0.9, kr=0.5)):
+        for plant in plants:
+            loop = closed_loop(plant, controller)
+            num, den = loop_polynomials(plant, controller)
+            a_lag = np.polymul(controller.denominator(), plant.torque_lag())
+            torque, load = plant.torque_numerators(), plant.load_torque_numerators()
+            wanted = {
+                "characteristic": trim(np.polyadd(den, num)),
+                "reference load": trim(np.polymul(controller.reference_numerator(), torque["load"])),
+                "reference drive": trim(np.polymul(controller.reference_numerator(), torque["drive"])),
+                "load_torque drive": trim(np.polymul(load["drive"], a_lag)),
+                "load_torque load": trim(
+                    np.polysub(np.polymul(load["load"], a_lag), np.polymul([1.0, 0.0], controller.feedback_numerator()))
+                ),
+            }
+            got = {
+                "characteristic": loop.characteristic,
+                **{f"reference {k}": v for k, v in loop.reference.items()},
+                **{f"load_torque {k}": v for k, v in loop.load_torque.items()},
+            }
+            for key, want in wanted.items():
+                assert np.array_equal(got[key], want), key
+
+
+def test_gain_crossings_rows_are_loop_margins_rows_crossings():
+    """k/(s (s + 1)) for k = 0.5, 2, 10: |L(jw)| = 1 at w^2 = (sqrt(1 + 4 k^2) - 1)/2 (from
+    w^2 (w^2 + 1) = k^2), to 1e-12; and equal to loop_margins_rows' crossings."""
+    from cdm_cli.core.numerics.margins import gain_crossings_rows, loop_margins_rows
+
+    gains = np.array([0.5, 2.0, 10.0])
+    num = np.column_stack((np.zeros(3), np.zeros(3), gains))
+    den = np.tile([1.0, 1.0, 0.0], (3, 1))
+    found = gain_crossings_rows(num, den)
+    assert np.array_equal(found, loop_margins_rows(num, den).gain_crossings, equal_nan=True)
+    for row, k in zip(found, gains):
+        crossings = row[np.isfinite(row)]
+        assert crossings.size == 1
+        assert crossings[0] == pytest.approx(math.sqrt((math.sqrt(1 + 4 * k**2) - 1) / 2), rel=1e-12)
