@@ -20,7 +20,7 @@ With T_m = 0 the loop is rational and `delayed_margins` is core.numerics.margins
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -133,6 +133,63 @@ def closed_loop(
         ),
     }
     return ClosedLoop(phi, reference, disturbance)
+
+
+def _mul_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`_mul` of every row of a with the same row of b (rows of one width each, highest power first)."""
+    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
+    for j in range(b.shape[1]):
+        out[:, j : j + a.shape[1]] += a * b[:, j : j + 1]
+    return out
+
+
+def _padded_rows(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`_padded` of rows: zeros in front of the narrower stack."""
+    width = max(a.shape[1], b.shape[1])
+    return (np.pad(a, ((0, 0), (width - a.shape[1], 0))), np.pad(b, ((0, 0), (width - b.shape[1], 0))))
+
+
+def closed_loops_rows(
+    plants: Sequence[DrivePlant], controllers: Sequence[SpeedController]
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[ClosedLoop]]:
+    """loop_polynomials and closed_loop of every (plant, controller) pair, the products taken on the
+    rows of all pairs alike (the same lag and filter) at once: the same polynomials to rounding."""
+    loops: list[tuple[np.ndarray, np.ndarray]] = [(np.zeros(0), np.zeros(0))] * len(plants)
+    closed: list[ClosedLoop | None] = [None] * len(plants)
+    groups: dict[tuple[bool, bool], list[int]] = {}
+    for k, (p, c) in enumerate(zip(plants, controllers)):
+        groups.setdefault((p.torque_lag_s > 0, c.Td > 0), []).append(k)
+    for members in groups.values():
+
+        def stack(f: Callable[[DrivePlant, SpeedController], np.ndarray]) -> np.ndarray:
+            return np.array([f(plants[k], controllers[k]) for k in members], dtype=float)  # noqa: B023
+
+        feedback = stack(lambda p, c: c.feedback_numerator())
+        torque = {key: stack(lambda p, c: p.torque_numerators()[key]) for key in ("load", "drive")}  # noqa: B023
+        load = {key: stack(lambda p, c: p.load_torque_numerators()[key]) for key in ("load", "drive")}  # noqa: B023
+        a_lag = _mul_rows(stack(lambda p, c: c.denominator()), stack(lambda p, c: p.torque_lag()))
+        numerator = _mul_rows(feedback, torque["drive"])
+        denominator = _mul_rows(
+            _mul_rows(stack(lambda p, c: c.denominator()), stack(lambda p, c: p.denominator())),
+            stack(lambda p, c: p.torque_lag()),
+        )
+        phi = np.add(*_padded_rows(denominator, numerator))
+        reference = {
+            key: _mul_rows(stack(lambda p, c: c.reference_numerator()), torque[key]) for key in ("load", "drive")
+        }
+        derivative = np.tile([1.0, 0.0], (len(members), 1))
+        disturbance = {
+            "drive": _mul_rows(load["drive"], a_lag),
+            "load": np.subtract(*_padded_rows(_mul_rows(load["load"], a_lag), _mul_rows(derivative, feedback))),
+        }
+        for j, k in enumerate(members):
+            loops[k] = (_lead_trimmed(numerator[j]), _lead_trimmed(denominator[j]))
+            closed[k] = ClosedLoop(
+                _lead_trimmed(phi[j]),
+                {key: _lead_trimmed(value[j]) for key, value in reference.items()},
+                {key: _lead_trimmed(value[j]) for key, value in disturbance.items()},
+            )
+    return loops, [c for c in closed if c is not None]
 
 
 # -- margins with the exact delay ------------------------------------------------------

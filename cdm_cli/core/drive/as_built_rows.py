@@ -60,7 +60,7 @@ from ..poly.polybatch import stack_high_first
 from ..response import StepMetrics, step_metrics_rows
 from ..response.batched import _ModalRows
 from .as_built import DrivePlant
-from .as_built_loop import ClosedLoop, SpeedController, closed_loop, delayed_margins, loop_polynomials
+from .as_built_loop import ClosedLoop, SpeedController, closed_loops_rows, delayed_margins
 from .as_built_response import (
     ActualAssessment,
     DisturbanceMetrics,
@@ -719,13 +719,13 @@ def as_built_rows(
 
     controllers = [controller] * len(plants) if isinstance(controller, SpeedController) else list(controller)
     scaled = [normalize(p, c) for p, c in zip(plants, controllers)]
-    loops = [loop_polynomials(p, c) for p, c, _ in scaled]
+    loops, closed_loops = closed_loops_rows([p for p, _, _ in scaled], [c for _, c, _ in scaled])
     margins = delayed_margins_rows(loops, [p.delay_s for p, _, _ in scaled])
     stable = [k for k, m in enumerate(margins) if m.stable and controller_simulable(controllers[k], plants[k])]
     if progress:
         progress(len(plants) - len(stable), len(plants))
     subset = [scaled[k] for k in stable]
-    closed = [closed_loop(scaled[k][0], scaled[k][1], loops[k]) for k in stable]  # the delay is not read
+    closed = [closed_loops[k] for k in stable]  # the delay is not read
     horizons = _horizons([p for p, _, _ in subset], [c for _, c, _ in subset], closed)
     exact = dict(
         zip(

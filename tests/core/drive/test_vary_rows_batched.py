@@ -164,3 +164,30 @@ def test_gain_crossings_rows_are_loop_margins_rows_crossings():
         crossings = row[np.isfinite(row)]
         assert crossings.size == 1
         assert crossings[0] == pytest.approx(math.sqrt((math.sqrt(1 + 4 * k**2) - 1) / 2), rel=1e-12)
+
+
+def test_closed_loops_rows_are_each_loop_alone():
+    """Drives with and without lag, under an m-IPD and a PI controller, in one call: each loop's N_r,
+    D_r and closed-loop polynomials are loop_polynomials' and closed_loop's (each pair alone) to
+    1e-13 of the polynomial's largest coefficient (products of one to three factors, summed in
+    another order), of the same degree."""
+    from cdm_cli.core.drive.as_built_loop import closed_loop, closed_loops_rows, loop_polynomials
+
+    plants, mipd = _rows(6, 0.0)
+    plants += [dataclasses.replace(p, torque_lag_s=0.0) for p in plants[:3]]
+    pi = SpeedController(ki=0.3, kp=0.9, kr=0.5)
+    pairs = [(p, c) for p in plants for c in (mipd, pi)]
+    loops, closed = closed_loops_rows([p for p, _ in pairs], [c for _, c in pairs])
+
+    def same(got, want):
+        assert got.shape == want.shape
+        assert np.max(np.abs(got - want)) <= 1e-13 * np.max(np.abs(want))
+
+    for (p, c), loop, together in zip(pairs, loops, closed):
+        alone = closed_loop(p, c)
+        for got, want in zip(loop, loop_polynomials(p, c)):
+            same(got, want)
+        same(together.characteristic, alone.characteristic)
+        for key in ("load", "drive"):
+            same(together.reference[key], alone.reference[key])
+            same(together.load_torque[key], alone.load_torque[key])
