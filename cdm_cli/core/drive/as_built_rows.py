@@ -277,10 +277,10 @@ def _zoom_rows(
 
 
 def _peak_rows(
-    values_of: Callable[[np.ndarray, np.ndarray], np.ndarray], w: np.ndarray, values: np.ndarray
+    values_on: Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]], w: np.ndarray, values: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """numerics.delayed._peak row by row: the grid maximum of `values` (rows, w), polished between its
-    neighbours on values_of."""
+    neighbours on values_on(rows), the function on those rows."""
     rows = values.shape[0]
     k = np.argmax(values, axis=1)
     index = np.arange(rows)
@@ -288,7 +288,7 @@ def _peak_rows(
     inner = (k > 0) & (k < w.size - 1)
     if inner.any():
         sub = np.nonzero(inner)[0]
-        zoomed, at = _zoom_rows(lambda s: values_of(s, sub), w[k[sub] - 1], w[k[sub] + 1])
+        zoomed, at = _zoom_rows(values_on(sub), w[k[sub] - 1], w[k[sub] + 1])
         better = zoomed > best[sub]
         best[sub] = np.where(better, zoomed, best[sub])
         where = where.astype(float)
@@ -312,23 +312,27 @@ def _phase_crossing_gains(
     r, c = np.nonzero(np.diff(index, axis=1) != 0)
     level = (2 * np.maximum(index[r, c], index[r, c + 1]) - 1) * math.pi
 
-    def phase_at(x: np.ndarray, which: np.ndarray) -> np.ndarray:  # x (brackets,), each at the row `which`
-        return _phase_rows(x[:, None], zeros[which], poles[which], base[which], delay[which])[:, 0]
+    def phase_on(which: np.ndarray | slice) -> Callable[[np.ndarray], np.ndarray]:
+        """arg L at x (brackets,), bracket i on the row which[i] (its roots gathered once)."""
+        z, p, b, d = zeros[which], poles[which], base[which], delay[which]
+        return lambda x: _phase_rows(x[:, None], z, p, b, d)[:, 0]
 
-    found = _bisect(lambda x: phase_at(x, r) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
-    genuine = np.abs(phase_at(found, r) - level) < 1e-6 if r.size else np.zeros(0, bool)
+    on_brackets = phase_on(r)
+    found = _bisect(lambda x: on_brackets(x) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
+    genuine = np.abs(on_brackets(found) - level) < 1e-6 if r.size else np.zeros(0, bool)
     r, found = r[genuine], found[genuine]
     # Beyond the grid: the next odd multiple of pi below the last grid phase (delayed_margins).
     every = np.arange(rows)
+    on_rows = phase_on(slice(None))
     top = np.full(rows, w[-1])
-    level_next = (2 * np.floor((phase_at(top, every) + math.pi) / (2 * math.pi)) - 1) * math.pi
+    level_next = (2 * np.floor((on_rows(top) + math.pi) / (2 * math.pi)) - 1) * math.pi
     span = top.copy()
     for _ in range(200):
-        above = phase_at(top + span, every) > level_next
+        above = on_rows(top + span) > level_next
         if not above.any():
             break
         span = np.where(above, 2.0 * span, span)
-    last = _bisect(lambda x: phase_at(x, every) - level_next, top.copy(), top + span)
+    last = _bisect(lambda x: on_rows(x) - level_next, top.copy(), top + span)
     r, found = np.concatenate((r, every)), np.concatenate((found, last))
     values = _values(found[:, None], num[r], den[r], delay[r])[:, 0]
     return r, found, 1.0 / np.abs(values)
@@ -362,13 +366,18 @@ def _group_margins(num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> list[
     pms = np.where(np.isfinite(crossings), pms, np.nan)
     r, found, gains = _phase_crossing_gains(num, den, delay, zeros, poles, base, grid)
 
-    def s_mag(x: np.ndarray, sub: np.ndarray | slice = slice(None)) -> np.ndarray:
-        magnitude: np.ndarray = 1.0 / np.abs(1.0 + _values(x, num[sub], den[sub], delay[sub]))
-        return magnitude
+    def s_mag(sub: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:  # |S| on the rows sub, gathered once
+        n, d, t = num[sub], den[sub], delay[sub]
+        return lambda x: 1.0 / np.abs(1.0 + _values(x, n, d, t))
 
-    def t_mag(x: np.ndarray, sub: np.ndarray | slice = slice(None)) -> np.ndarray:
-        value = _values(x, num[sub], den[sub], delay[sub])
-        magnitude: np.ndarray = np.abs(value / (1.0 + value))
+    def t_mag(sub: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:  # |T| on the rows sub
+        n, d, t = num[sub], den[sub], delay[sub]
+
+        def magnitude(x: np.ndarray) -> np.ndarray:
+            value = _values(x, n, d, t)
+            out: np.ndarray = np.abs(value / (1.0 + value))
+            return out
+
         return magnitude
 
     loop = grid.loop[:, 1:]
