@@ -240,7 +240,8 @@ def _grid_rows(
     else:
         phase, ok = _checked_phase(w, _positive(values), zeros, poles, base, delay)
     ok &= np.all(np.abs(np.diff(phase, axis=1)) < math.pi, axis=1)
-    return _Grid(np.concatenate(([0.0], w)), phase, *values[:4], ok)
+    n_val, d_val, e_val, q_angle = values[:4]
+    return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val, q_angle, ok)
 
 
 def _unstable_counts(
