@@ -7,6 +7,7 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -198,16 +199,25 @@ def _json_data(data: dict[str, Any] | list[dict[str, Any]]) -> dict[str, Any] | 
 
 
 # -- checks of arguments ------------------------------------------------------------
+def _real(value: Any) -> int | float | None:
+    """value as a number the range checks can compare (typeshed's numbers.Real declares no
+    comparisons with int and float): an int for a whole number, Python's or numpy's, so that it
+    compares exactly however large; a float for any other real, numpy's scalars too. None where
+    value is not a real number, or is a bool (not a number here)."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        return None
+    return int(value) if isinstance(value, Integral) else float(value)
+
+
 def _positive(value: Any, what: str) -> float:
-    # typeshed's numbers.Real declares no comparisons
-    if isinstance(value, bool) or not isinstance(value, Real) or not 0 < value < float("inf"):  # type: ignore[operator]
+    number = _real(value)
+    if number is None or not 0 < number < math.inf:
         raise SpecError(f"{what} must be a positive finite number, got {value!r}")
-    return float(value)
+    return float(number)
 
 
 def _count(value: Any, what: str, largest: int) -> int:
-    # typeshed's numbers.Integral declares no comparisons
-    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= largest:  # type: ignore[operator]
+    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= int(value) <= largest:
         raise SpecError(f"{what} must be a whole number from 1 to {largest}, got {value!r}")
     return int(value)
 

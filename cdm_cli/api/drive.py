@@ -10,7 +10,6 @@ import dataclasses
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from numbers import Real
 from typing import TYPE_CHECKING, Any, cast
 
 from ..errors import ArgumentError, SpecError
@@ -25,6 +24,7 @@ from ._shared import (
     _json_data,
     _pair,
     _positive,
+    _real,
     design_of,
 )
 from ._systems import _sampled_systems, _two_mass_systems
@@ -44,6 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are 
     from ..core.drive.tune import Objective, TuneResult
     from ..core.drive.twomass import TwoMassDesign, TwoMassPlant
     from ..core.drive.vary import NominalDrive, ParameterChange, SampledVary, Variation, VaryPlan, VaryRow, VarySummary
+    from ..core.numerics.arrays import Elementwise
     from ..spec import DesignSpec
 
 SampledAsBuilt = tuple["SampledActual", tuple["Check", ...]]  # sampled_as_built: the loop and its checks
@@ -659,7 +660,7 @@ def _ratios(gamma: Any) -> list[float] | None:
 class _SweepPlan:
     """What a sweep computes: the family of plants and the ratios, checked, before any design."""
 
-    plants: TwoMassPlant
+    plants: TwoMassPlant[Elementwise]
     ratios: list[float]
     parameter: str | None
     points: int
@@ -720,8 +721,7 @@ def _sweep_plan(
         low, high = (0.25, 0.95) if bounds is None else _pair(bounds, "bounds")
         if not 0.0 < low <= high < 1.0:
             raise SpecError(f"bounds of q: need 0 < low <= high < 1, got {low} and {high}")
-        # a family: TwoMassPlant holds arrays too (its docstring)
-        family_of_q = TwoMassPlant.from_q(spacing(low, high, points))  # type: ignore[arg-type]
+        family_of_q: TwoMassPlant[Elementwise] = TwoMassPlant.from_q(spacing(low, high, points))
         return _SweepPlan(family_of_q, ratios or list(NOMINAL_GAMMA), None, points, 1.0)
     loaded, label = _design_spec(spec)
 
@@ -739,7 +739,8 @@ def _sweep_plan(
     if param == "Ks":
         # q does not depend on Ks, so the family's q would be one scalar and the sweep one
         # row; every field as an array keeps one row per plant.
-        family = TwoMassPlant(*(np.broadcast_to(getattr(family, f), (points,)) for f in ("Jm", "Jl", "Ks")))  # type: ignore[arg-type]
+        Jm, Jl, Ks = (np.broadcast_to(field, (points,)) for field in (family.Jm, family.Jl, family.Ks))
+        family = TwoMassPlant(Jm=Jm, Jl=Jl, Ks=Ks)
     return _SweepPlan(
         family,
         ratios or loaded.ratios,
@@ -1130,12 +1131,8 @@ def _tune_arguments(
     phase-margin floor, Ms ceiling), each None where not given."""
     if objective not in ("phase-margin", "ms", "fastest"):
         raise SpecError(f"objective {objective!r}: expected 'phase-margin', 'ms' or 'fastest'")
-    if overshoot is not None and (
-        isinstance(overshoot, bool)
-        or not isinstance(overshoot, Real)
-        # typeshed's numbers.Real declares no comparisons with int and float
-        or not 0 <= overshoot < float("inf")  # type: ignore[operator]
-    ):
+    bound = None if overshoot is None else _real(overshoot)
+    if overshoot is not None and (bound is None or not 0 <= bound < math.inf):
         raise SpecError(f"overshoot_max_pct must be a finite number >= 0, got {overshoot!r}")
     rise = None if rise_time_max_s is None else _positive(rise_time_max_s, "rise_time_max_s")
     pm_min, ms_limit = _tune_limit(phase_margin_min_deg, "phase_margin_min_deg"), _tune_limit(ms_max, "ms_max")
@@ -1144,7 +1141,7 @@ def _tune_arguments(
             "phase_margin_min_deg and ms_max are the limits of the 'fastest' objective; "
             "for the others put them in the spec's requirements"
         )
-    return None if overshoot is None else float(overshoot), rise, pm_min, ms_limit
+    return None if bound is None else float(bound), rise, pm_min, ms_limit
 
 
 def _fastest_limits(

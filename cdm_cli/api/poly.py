@@ -7,14 +7,15 @@ The papers cited as [000]_ and [001]_ are listed in the docstring of `cdm_cli.ap
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from numbers import Integral, Real
+from numbers import Integral
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError
 from ..numerals import as_float
-from ._shared import MAX_ORDER, SpecSource, _design_spec, _json_data, design_of
+from ._shared import MAX_ORDER, SpecSource, _design_spec, _json_data, _real, design_of
 from ._systems import _tf, _two_mass_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -198,8 +199,7 @@ def _orders(orders: Any, lowest: int, too_low: str) -> list[int]:
 
 def _finite_positive(*named: tuple[str, Any]) -> bool:
     """Whether every value is a number above 0 and finite (bool is not a number here)."""
-    # typeshed's numbers.Real declares no comparisons
-    return all(not isinstance(v, bool) and isinstance(v, Real) and 0 < v < float("inf") for _, v in named)  # type: ignore[operator]
+    return all((number := _real(v)) is not None and 0 < number < math.inf for _, v in named)
 
 
 def _all_pole(coefficients: Sequence[float] | np.ndarray) -> dict[str, TransferFunction]:

@@ -12,7 +12,7 @@ from numbers import Real
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ArgumentError
-from ._shared import SpecSource, _design_spec, _json_data, design_of
+from ._shared import SpecSource, _design_spec, _json_data, _real, design_of
 from ._systems import _drive_systems
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; the imports are heavy
@@ -210,14 +210,14 @@ def _at_least(name: str, value: Any, allow_zero: bool = False) -> float | None:
     """None, or a finite number above 0 (at least 0 with allow_zero)."""
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, Real):
+    number = _real(value)
+    if number is None:
         raise ArgumentError(f"{{{name}}} must be a number, got {value!r}", name)
-    # typeshed's numbers.Real declares no comparisons with int and float
-    if not ((0 <= value if allow_zero else 0 < value) and math.isfinite(value)):  # type: ignore[operator]
+    if not ((0 <= number if allow_zero else 0 < number) and math.isfinite(number)):
         raise ArgumentError(
             f"{{{name}}} must be {'non-negative' if allow_zero else 'positive'} and finite, got {value}", name
         )
-    return float(value)
+    return float(number)
 
 
 def simulate(
@@ -594,12 +594,12 @@ def _changes(vary: Any) -> Changes:
         )
     out = []
     for name, change in vary.items():
-        # typeshed's numbers.Real declares no comparisons with int and float
-        if isinstance(change, bool) or not isinstance(change, Real) or not -1.0 < change < math.inf:  # type: ignore[operator]
+        number = _real(change)
+        if number is None or not -1.0 < number < math.inf:
             raise ArgumentError(
                 f"{{vary}} {name}: a relative change must be a number above -1 (-100 %), got {change!r}", "vary"
             )
-        out.append((str(name), float(change)))
+        out.append((str(name), float(number)))
     return tuple(out)
 
 

@@ -18,6 +18,7 @@ from .loader import parse_yaml, read_text, source_name, validate
 
 if TYPE_CHECKING:
     from ..core.drive.as_built import DrivePlant
+    from ..core.numerics.arrays import Elementwise
 
 
 class PlantSpec(StrictModel):
@@ -132,17 +133,16 @@ class PlantSpec(StrictModel):
         if parameter not in self.fields:
             raise SpecError(f"this spec's plant is given by {', '.join(self.fields)}")
 
-    def family(self, parameter: str, values) -> TwoMassPlant:
+    def family(self, parameter: str, values) -> TwoMassPlant[Elementwise]:
         """This plant with one field replaced by an array of values, the others held."""
         self.check_parameter(parameter)
         if parameter == "q":
             if not all(0.0 < v < 1.0 for v in (values.min(), values.max())):
                 raise SpecError("the values must lie in (0, 1)")
             return TwoMassPlant.from_q(values)
-        held: dict[str, float | np.ndarray] = dict(self.physical())
+        held: dict[str, Elementwise] = dict(self.physical())
         held[parameter] = values
-        # A family: one field an array, which TwoMassPlant holds too (its docstring).
-        return TwoMassPlant(Jm=held["Jm"], Jl=held["Jl"], Ks=held["Ks"])  # type: ignore[arg-type]
+        return TwoMassPlant(Jm=held["Jm"], Jl=held["Jl"], Ks=held["Ks"])
 
 
 class TargetSpec(StrictModel):

@@ -22,11 +22,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Generic
 
 import numpy as np
 
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import OneOrFamily
 from ..numerics.delayed import delayed_margins as generic_delayed_margins
 from ..numerics.delayed import trim as _trim
 from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows
@@ -37,19 +38,21 @@ from .as_built import DrivePlant
 
 
 @dataclass(frozen=True)
-class SpeedController:
-    """u = [ki (r - y)/s + kr r - (kp + kd s) y] / (Td s + 1), physical units (module docstring)."""
+class SpeedController(Generic[OneOrFamily]):
+    """u = [ki (r - y)/s + kr r - (kp + kd s) y] / (Td s + 1), physical units (module docstring).
 
-    ki: float
-    kp: float
-    kd: float = 0.0
-    Td: float = 0.0
-    kr: float = 0.0
+    `SpeedController[Elementwise]` holds arrays of gains, one controller per row."""
+
+    ki: OneOrFamily
+    kp: OneOrFamily
+    kd: OneOrFamily = 0.0
+    Td: OneOrFamily = 0.0
+    kr: OneOrFamily = 0.0
 
     @classmethod
     def from_gains(cls, gains: MipdGains) -> SpeedController:
         """Paper 000's m-IPD (and I-PD, IP) from its physical gains (15)-(18)."""
-        return cls(ki=float(gains.Ki), kp=float(gains.Kp), kd=float(gains.Kd), Td=float(gains.Td))
+        return SpeedController(ki=float(gains.Ki), kp=float(gains.Kp), kd=float(gains.Kd), Td=float(gains.Td))
 
     def denominator(self) -> np.ndarray:
         return np.array([self.Td, 1.0, 0.0]) if self.Td > 0 else np.array([1.0, 0.0])

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...errors import InfeasibleDesign, VerificationError
+from ..numerics.arrays import OneOrFamily
 from ..numerics.margins import Margins, loop_margins_rows
 from ..numerics.zoom import zoom_last_exit, zoom_maximum
 from ..poly.polybatch import stack_high_first
@@ -345,7 +346,9 @@ class _Scales:
     torque: float  # T = torque T*, Jm omega_a / q as in (15)
 
 
-def normalize(plant: DrivePlant, controller: SpeedController) -> tuple[DrivePlant, SpeedController, _Scales]:
+def normalize(
+    plant: DrivePlant, controller: SpeedController[OneOrFamily]
+) -> tuple[DrivePlant, SpeedController[OneOrFamily], _Scales]:
     """The same loop in the normalized units of (13): t* = w_a t, torque / (Jm w_a / q), speeds as they are.
 
     Then Jm* = q, Jl* = Ks* = 1 - q, and the gains are those of (15)-(18) read backwards,

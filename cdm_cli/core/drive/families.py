@@ -41,10 +41,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import Elementwise
 from ..poly.ratios import coefficients_from_ratios
 from .twomass import (
     NOMINAL_GAMMA,
-    Elementwise,
     MipdGains,
     TauChoice,
     TwoMassDesign,

@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import Elementwise
 from ..numerics.margins import MarginRows, loop_margins_rows
 from ..poly.ratios import coefficients_from_ratios
 from ..response import StepResponse, family_peaks, family_step_metrics
@@ -56,7 +57,7 @@ class SweepResult:
     Frequencies are not reported per row.
     """
 
-    plants: TwoMassPlant  # fields are arrays
+    plants: TwoMassPlant[Elementwise]  # fields are arrays, or some held as floats
     gamma: tuple[float, ...]
     q_bound: float
     tau_min: float
@@ -66,8 +67,8 @@ class SweepResult:
     tau2: np.ndarray
     tau: np.ndarray  # the root used, tau2 where admissible, else tau1
     chosen: np.ndarray  # 2, 1, or 0 for none
-    gains: MipdGains  # normalized, arrays
-    physical_gains: MipdGains  # arrays
+    gains: MipdGains[Elementwise]  # normalized, arrays
+    physical_gains: MipdGains[Elementwise]  # arrays
     phase_margin_deg: np.ndarray
     gain_margin: np.ndarray
     ms: np.ndarray
@@ -93,14 +94,14 @@ class SweepResult:
         return degenerate
 
 
-def _family_q(plants: TwoMassPlant) -> np.ndarray:
+def _family_q(plants: TwoMassPlant[Elementwise]) -> np.ndarray:
     """q per member of the family; a Ks sweep leaves q constant, so broadcast it to the family."""
     shape = np.broadcast(np.asarray(plants.Jm), np.asarray(plants.Jl), np.asarray(plants.Ks)).shape
     return np.array(np.broadcast_to(np.asarray(plants.q, dtype=float), shape or (1,)), dtype=float)
 
 
 def _feasibility(
-    plants: TwoMassPlant, gamma: tuple[float, ...]
+    plants: TwoMassPlant[Elementwise], gamma: tuple[float, ...]
 ) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """q, tau_min, tau_max, tau1, tau2, the root chosen and feasibility per member (closed forms)."""
     q = _family_q(plants)
@@ -120,25 +121,24 @@ def _feasibility(
     return q, tau_min, tau_max, tau1, tau2, chosen, feasible
 
 
-def any_feasible(plants: TwoMassPlant, gamma: Sequence[float]) -> bool:
+def any_feasible(plants: TwoMassPlant[Elementwise], gamma: Sequence[float]) -> bool:
     """Whether some member of the family has a design (the closed forms only, no checks)."""
     return bool(_feasibility(plants, tuple(float(g) for g in gamma))[-1].any())
 
 
-def _part(plants: TwoMassPlant, size: int, part: slice) -> TwoMassPlant:
+def _part(plants: TwoMassPlant[Elementwise], size: int, part: slice) -> TwoMassPlant[Elementwise]:
     """The members `part` of a family of `size` plants."""
 
-    def cut(field: float) -> np.ndarray:
+    def cut(field: Elementwise) -> np.ndarray:
         value = np.asarray(field)
         members: np.ndarray = np.broadcast_to(value, (size,))[part].copy() if value.ndim else value
         return members
 
-    # A family's fields are arrays, which TwoMassPlant holds too (its docstring).
-    return replace(plants, Jm=cut(plants.Jm), Jl=cut(plants.Jl), Ks=cut(plants.Ks))  # type: ignore[arg-type]
+    return replace(plants, Jm=cut(plants.Jm), Jl=cut(plants.Jl), Ks=cut(plants.Ks))
 
 
 def sweep_blocks(
-    plants: TwoMassPlant, gamma: Sequence[float], progress: Progress | None = None, block: int = BLOCK
+    plants: TwoMassPlant[Elementwise], gamma: Sequence[float], progress: Progress | None = None, block: int = BLOCK
 ) -> Iterator[SweepResult]:
     """sweep_mipd of the family, one block of `block` consecutive members at a time: the
     rows are the same, and a consumer that writes each block out and drops it keeps the
@@ -239,7 +239,9 @@ def _check_rows(
     pool.shutdown()
 
 
-def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress | None = None) -> SweepResult:
+def sweep_mipd(
+    plants: TwoMassPlant[Elementwise], gamma: Sequence[float], progress: Progress | None = None
+) -> SweepResult:
     """The nominal m-IPD design and its checks for every plant of the family."""
     gamma = tuple(float(g) for g in gamma)
     q, tau_min, tau_max, tau1, tau2, chosen, feasible = _feasibility(plants, gamma)
@@ -251,7 +253,7 @@ def sweep_mipd(plants: TwoMassPlant, gamma: Sequence[float], progress: Progress 
     index = np.nonzero(feasible)[0]
     if index.size:
         _check_rows(q, tau, gamma, index, columns, stable, progress)
-    normalized = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])  # type: ignore[arg-type]  # a family's gains: arrays
+    normalized: MipdGains[Elementwise] = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])
     unstable = ~stable
     for name in ("load_rise", "load_settle", "load_over", "drive_rise", "drive_settle", "drive_over"):
         columns[name][unstable] = np.nan

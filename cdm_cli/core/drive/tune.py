@@ -35,6 +35,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from ...errors import InfeasibleDesign, VerificationError
+from ..numerics.arrays import Elementwise
 from ..numerics.margins import loop_margins_rows
 from ..response import step_metrics_rows
 from .as_built import DrivePlant
@@ -224,13 +225,13 @@ def _feasible(figures: Figures, stable: np.ndarray, search: Search) -> np.ndarra
     return ok & _spec_feasible(figures, search.spec) if not search.spec.empty else ok
 
 
-def _controllers(designs: Sequence[TwoMassDesign]) -> SpeedController:
-    """The designs' physical gains as one SpeedController of arrays (core.drive.tune_rows)."""
+def _controllers(designs: Sequence[TwoMassDesign]) -> SpeedController[Elementwise]:
+    """The designs' physical gains as one SpeedController of arrays, one controller per row, as
+    core.drive.tune_rows takes them."""
     gains = {
         name: np.array([float(getattr(d.physical_gains, name)) for d in designs]) for name in ("Ki", "Kp", "Kd", "Td")
     }
-    # one controller per row: array gains, as tune_rows takes them
-    return SpeedController(ki=gains["Ki"], kp=gains["Kp"], kd=gains["Kd"], Td=gains["Td"])  # type: ignore[arg-type]
+    return SpeedController(ki=gains["Ki"], kp=gains["Kp"], kd=gains["Kd"], Td=gains["Td"])
 
 
 def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> TradeOff:
@@ -239,7 +240,7 @@ def _evaluate(search: Search, gamma3: Sequence[float], taus: np.ndarray) -> Trad
     # The loops (35) and closed loops (19) of all candidates as rows.
     columns = {name: np.array([getattr(d.gains, name) for d in designs]) for name in ("Kp", "Ki", "Kd", "Td")}
     # the candidates' gains as arrays, one entry per tau, as twomass's row functions take them
-    gains = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])  # type: ignore[arg-type]
+    gains: MipdGains[Elementwise] = MipdGains(columns["Kp"], columns["Ki"], columns["Kd"], columns["Td"])
     q = np.full(taus.size, float(plant.q))
     numerator, denominator = loop_polynomial_rows(q, gains)
     margins = loop_margins_rows(numerator, denominator, with_poles=False)

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics.arrays import Elementwise
 from ..numerics.delayed import resolvable_rows
 from ..numerics.margins import loop_margins_rows
 from ..poly import polybatch as pb
@@ -130,7 +131,7 @@ def _ascending(p: np.ndarray, rows: int) -> np.ndarray:
 
 def _step_rows(
     plant: DrivePlant,
-    ctrl: SpeedController,
+    ctrl: SpeedController[Elementwise],
     numerator: np.ndarray,
     denominator: np.ndarray,
     rows: np.ndarray,
@@ -158,7 +159,9 @@ def _step_rows(
     return {"load": metrics[:count], "drive": metrics[count:]}
 
 
-def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarray | None = None) -> LoopRows:
+def tune_rows(
+    drive: DrivePlant, controllers: SpeedController[Elementwise], needed: np.ndarray | None = None
+) -> LoopRows:
     """The figures of the controllers on the drive as built (module docstring), times in the drive's unit
     (s, or normalized time for the model (13)).
 
@@ -171,7 +174,7 @@ def tune_rows(drive: DrivePlant, controllers: SpeedController, needed: np.ndarra
         name: np.broadcast_to(np.asarray(getattr(ctrl, name), dtype=float), (count,))
         for name in ("ki", "kp", "kd", "Td", "kr")
     }
-    ctrl = SpeedController(**gains)  # type: ignore[arg-type]  # one controller per row: array gains
+    ctrl = SpeedController(**gains)
     # L_r = b_y N_d / (s (Td s + 1) D (T s + 1)), as rows of ascending coefficients.
     feedback = np.column_stack((gains["ki"], gains["kp"], gains["kd"]))
     numerator = pb.polymul(feedback, _ascending(plant.torque_numerators()["drive"], count))

@@ -14,21 +14,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import overload
+from typing import Generic, overload
 
 import numpy as np
 
 from ...errors import InfeasibleDesign, VerificationError
-from ..numerics.arrays import Coefficients
+from ..numerics.arrays import Coefficients, Elementwise, FloatArray, OneOrFamily
 from ..poly.ratios import characteristic_ratios, coefficients_from_ratios
 
 NOMINAL_GAMMA = (2.5, 2.0, 2.0, 2.0)  # eq. (7)
 ASSIGNMENT_TOLERANCE = 1e-9
 ROUNDING_LIMIT = 1e-3  # relative: rebuilt ratios that rounding may move further are refused
-
-
-# A number, or an array of numbers for a family of plants (the functions below work elementwise).
-Elementwise = float | np.ndarray
 
 
 @overload
@@ -41,37 +37,38 @@ def _plain(value: Elementwise) -> Elementwise:
 
 
 @dataclass(frozen=True)
-class TwoMassPlant:
+class TwoMassPlant(Generic[OneOrFamily]):
     """Motor inertia Jm and load inertia Jl in kg m^2, shaft stiffness Ks in N m/rad.
 
-    The fields may also be numpy arrays (a family of plants, as in a sweep).
+    `TwoMassPlant` is one plant; `TwoMassPlant[Elementwise]` is a family (as in a sweep), whose
+    fields may be numpy arrays.
 
     The normalized model (13) is the plant Jm = q, Jl = 1 - q, Ks = 1 - q,
     for which w_a = 1 and the physical and normalized gains coincide.
     """
 
-    Jm: float
-    Jl: float
-    Ks: float
+    Jm: OneOrFamily
+    Jl: OneOrFamily
+    Ks: OneOrFamily
     normalized: bool = False
 
     @property
-    def q(self) -> float:
+    def q(self) -> OneOrFamily:
         """Inertia ratio q = Jm / (Jm + Jl), eq. (12)."""
         return self.Jm / (self.Jm + self.Jl)
 
     @property
-    def omega_a(self) -> float:
+    def omega_a(self) -> OneOrFamily:
         """Anti-resonance w_a = sqrt(Ks / Jl) in rad/s, eq. (10)."""
         return _plain(np.sqrt(self.Ks / self.Jl))
 
     @property
-    def omega_r(self) -> float:
+    def omega_r(self) -> OneOrFamily:
         """Resonance w_r = sqrt(Ks (1/Jm + 1/Jl)) in rad/s, eq. (10)."""
         return _plain(np.sqrt(self.Ks * (1.0 / self.Jm + 1.0 / self.Jl)))
 
     @classmethod
-    def from_q(cls, q: float) -> TwoMassPlant:
+    def from_q(cls, q: OneOrFamily) -> TwoMassPlant[OneOrFamily]:
         """The normalized model (13)-(14): w_a = 1, w_r = 1/sqrt(q)."""
         if not np.all((0.0 < np.asarray(q)) & (np.asarray(q) < 1.0)):
             raise ValueError("q must lie in (0, 1)")
@@ -79,11 +76,13 @@ class TwoMassPlant:
 
 
 @dataclass(frozen=True)
-class MipdGains:
-    Kp: float
-    Ki: float
-    Kd: float
-    Td: float
+class MipdGains(Generic[OneOrFamily]):
+    """The m-IPD gains of one plant, or (`MipdGains[Elementwise]`) arrays of them for a family."""
+
+    Kp: OneOrFamily
+    Ki: OneOrFamily
+    Kd: OneOrFamily
+    Td: OneOrFamily
 
 
 @dataclass(frozen=True)
@@ -229,8 +228,13 @@ def characteristic_coefficients_rows(q: np.ndarray, tau: np.ndarray, gamma: Sequ
     return rows
 
 
-def gains_from_coefficients(coefficients: Coefficients, q: Elementwise) -> MipdGains:
-    """Solve (26) for the normalized gains.
+@overload
+def gains_from_coefficients(coefficients: Coefficients, q: float) -> MipdGains: ...
+@overload
+def gains_from_coefficients(coefficients: FloatArray, q: FloatArray) -> MipdGains[Elementwise]: ...
+def gains_from_coefficients(coefficients: Coefficients, q: Elementwise) -> MipdGains | MipdGains[Elementwise]:
+    """Solve (26) for the normalized gains: of one plant (a5..a0 and a float q), or of a family
+    (rows of a5..a0 and one q per row).
 
     Rows 1, 2, 5 and 6 of (26) give K_i* = a0, K_p* = a1, K_d* = a4 - q and
     T_d* = a5 / q directly; rows 3 and 4 are the consistency conditions (27)-(28),
@@ -238,11 +242,10 @@ def gains_from_coefficients(coefficients: Coefficients, q: Elementwise) -> MipdG
     """
     a = np.asarray(coefficients, dtype=float)
     a5, a4, a1, a0 = a[..., 0], a[..., 1], a[..., 4], a[..., 5]
-    # Rows of coefficients (a family) give arrays of gains; MipdGains holds those too.
-    return MipdGains(Kp=_plain(a1), Ki=_plain(a0), Kd=_plain(a4 - q), Td=_plain(a5 / q))  # type: ignore[arg-type]
+    return MipdGains(Kp=_plain(a1), Ki=_plain(a0), Kd=_plain(a4 - q), Td=_plain(a5 / q))
 
 
-def physical_gains(gains: MipdGains, plant: TwoMassPlant) -> MipdGains:
+def physical_gains(gains: MipdGains[OneOrFamily], plant: TwoMassPlant[OneOrFamily]) -> MipdGains[OneOrFamily]:
     """Eqs. (15)-(18); (17) read as K_d = K_d* Jm / q, by the same normalization."""
     q, wa, jm = plant.q, plant.omega_a, plant.Jm
     return MipdGains(
@@ -253,7 +256,7 @@ def physical_gains(gains: MipdGains, plant: TwoMassPlant) -> MipdGains:
     )
 
 
-def loop_polynomial_rows(q: Elementwise, gains: MipdGains) -> tuple[np.ndarray, np.ndarray]:
+def loop_polynomial_rows(q: Elementwise, gains: MipdGains[OneOrFamily]) -> tuple[np.ndarray, np.ndarray]:
     """Numerators and denominators of the normalized loop (35), one row per q (q and the gains
     numbers or arrays), highest power first:
 
@@ -269,7 +272,7 @@ def loop_polynomial_rows(q: Elementwise, gains: MipdGains) -> tuple[np.ndarray, 
     return numerator, denominator
 
 
-def closed_loop_rows(q: Elementwise, gains: MipdGains) -> np.ndarray:
+def closed_loop_rows(q: Elementwise, gains: MipdGains[OneOrFamily]) -> np.ndarray:
     """Characteristic polynomials (19) per row: numerator + denominator of (35), all of width 6."""
     numerator, denominator = loop_polynomial_rows(q, gains)
     closed: np.ndarray = denominator.copy()
