@@ -622,6 +622,41 @@ def picture_option(help_text: str):
     return typer.Option("--plot", help=help_text)
 
 
+# -- the sampled controller: --sample-time, --method, --computation-delay ----------------------------
+class Method(str, Enum):
+    tustin = "tustin"
+    zoh = "zoh"
+
+
+def positive_time(value: float | None) -> float | None:
+    if value is not None and not 0 < value < float("inf"):
+        raise typer.BadParameter(f"{value}: the sample time must be positive and finite")
+    return value
+
+
+def sample_time_option(use: str, *, checked: bool = True):
+    """--sample-time, s; `use` says what the command does with it. checked: a time that is not
+    positive and finite is refused here (positive_time); else the API refuses it."""
+    return typer.Option(
+        "--sample-time", callback=positive_time if checked else None, help=f"{use}, e.g. --sample-time 1e-4."
+    )
+
+
+def method_option(help_text: str = "Discretization of the controller, e.g. --method zoh."):
+    return typer.Option("--method", help=help_text)
+
+
+ComputationDelayOption = Annotated[
+    int | None,
+    typer.Option(
+        "--computation-delay",
+        help="With --sample-time (tustin): samples from the measurement to the command's application, for "
+        "the sampled controller on the drive as built (default: the spec's sampling.computation_delay, else 1; "
+        "0 allowed), e.g. --computation-delay 0.",
+    ),
+]
+
+
 def check_picture(plot: Path | None) -> None:
     if plot is not None:
         from ..plots.figures import check_picture_path

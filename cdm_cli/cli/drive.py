@@ -17,9 +17,11 @@ from .common import (
     EXIT_CODES_HELP,
     METRICS_HELP,
     VARY_PROGRESS_FROM,
+    ComputationDelayOption,
     DebugOption,
     Format,
     FormatOption,
+    Method,
     OutputOption,
     Progress,
     ReviewFormatOption,
@@ -28,23 +30,14 @@ from .common import (
     emit,
     examples,
     guarded,
+    method_option,
     parse_ratios,
     picture_option,
     render_tables,
+    sample_time_option,
     write_output,
     write_output_blocks,
 )
-
-
-class Method(str, Enum):
-    tustin = "tustin"
-    zoh = "zoh"
-
-
-def positive_time(value: float | None) -> float | None:
-    if value is not None and not 0 < value < float("inf"):
-        raise typer.BadParameter(f"{value}: the sample time must be positive and finite")
-    return value
 
 
 @command(
@@ -78,25 +71,15 @@ def design(
     ] = None,
     sample_time: Annotated[
         float | None,
-        typer.Option(
-            "--sample-time",
-            callback=positive_time,
-            help="Also discretize the controller with this sample time, s, and check the sampled loop: on the "
+        sample_time_option(
+            "Also discretize the controller with this sample time, s, and check the sampled loop: on the "
             "ideal plant (discrete) and, with tustin, on the drive as built with ZOH, damping, torque lag, the "
             "measurement delay (fractions of a sample exact) and --computation-delay (discrete.actual: margins, "
-            "delay margin, step and load-step figures).",
+            "delay margin, step and load-step figures)"
         ),
     ] = None,
-    method: Annotated[Method, typer.Option("--method", help="Discretization of the controller.")] = Method.tustin,
-    computation_delay: Annotated[
-        int | None,
-        typer.Option(
-            "--computation-delay",
-            help="With --sample-time (tustin): samples from the measurement to the command's "
-            "application, for the sampled loop on the drive as built, discrete.actual (default: the spec's "
-            "sampling.computation_delay, else 1; 0 allowed). Example: --computation-delay 0.",
-        ),
-    ] = None,
+    method: Annotated[Method, method_option()] = Method.tustin,
+    computation_delay: ComputationDelayOption = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import design as design_api
@@ -345,25 +328,14 @@ def tune(
     ] = None,
     sample_time: Annotated[
         float | None,
-        typer.Option(
-            "--sample-time",
-            callback=positive_time,
-            help="Also discretize the tuned controller with this sample time, s, and check it as cdm design "
+        sample_time_option(
+            "Also discretize the tuned controller with this sample time, s, and check it as cdm design "
             "--sample-time does: on the ideal plant (discrete) and, with tustin, on the drive as built "
-            "(discrete.actual); its verdict counts in the exit code, e.g. --sample-time 1e-4.",
+            "(discrete.actual); its verdict counts in the exit code"
         ),
     ] = None,
-    method: Annotated[
-        Method, typer.Option("--method", help="Discretization of the controller, e.g. --method zoh.")
-    ] = Method.tustin,
-    computation_delay: Annotated[
-        int | None,
-        typer.Option(
-            "--computation-delay",
-            help="With --sample-time (tustin): samples from the measurement to the command's application "
-            "(default: the spec's sampling.computation_delay, else 1; 0 allowed), e.g. --computation-delay 0.",
-        ),
-    ] = None,
+    method: Annotated[Method, method_option()] = Method.tustin,
+    computation_delay: ComputationDelayOption = None,
     debug: DebugOption = False,
 ) -> None:
     from ..api import tune as tune_api
@@ -565,27 +537,17 @@ def vary(
     ] = None,
     sample_time: Annotated[
         float | None,
-        typer.Option(
-            "--sample-time",
-            callback=positive_time,
-            help="Also run the sampled controller (tustin, as cdm export writes it) on each drive as built, as "
+        sample_time_option(
+            "Also run the sampled controller (tustin, as cdm export writes it) on each drive as built, as "
             "cdm design --sample-time checks discrete.actual: ZOH, damping, torque lag, the measurement delay "
             "(fractions of a sample exact) and --computation-delay; its figures are the sampled_ columns and "
-            "count in the verdict, e.g. --sample-time 1e-4.",
+            "count in the verdict"
         ),
     ] = None,
     method: Annotated[
-        Method,
-        typer.Option("--method", help="Discretization of the sampled rows: tustin only, e.g. --method tustin."),
+        Method, method_option("Discretization of the sampled rows: tustin only, e.g. --method tustin.")
     ] = Method.tustin,
-    computation_delay: Annotated[
-        int | None,
-        typer.Option(
-            "--computation-delay",
-            help="With --sample-time: samples from the measurement to the command's application (default: the "
-            "spec's sampling.computation_delay, else 1; 0 allowed), e.g. --computation-delay 0.",
-        ),
-    ] = None,
+    computation_delay: ComputationDelayOption = None,
     stability: Annotated[
         bool,
         typer.Option(

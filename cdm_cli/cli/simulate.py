@@ -11,6 +11,7 @@ import typer
 
 from .common import (
     EXIT_CODES_HELP,
+    ComputationDelayOption,
     DebugOption,
     Format,
     OutputOption,
@@ -21,6 +22,7 @@ from .common import (
     option,
     picture_option,
     render_tables,
+    sample_time_option,
     write_output,
     write_output_blocks,
 )
@@ -133,23 +135,14 @@ def simulate(
     ] = None,
     sample_time: Annotated[
         float | None,
-        typer.Option(
-            "--sample-time",
-            help="Run the controller sampled every T s, as `cdm export` writes it (Tustin, with "
+        sample_time_option(
+            "Run the controller sampled every T s, as `cdm export` writes it (Tustin, with "
             "its torque limit and anti-windup), on the continuous drive, exact between samples; the trace is at "
-            "the samples, with the controller's measured_speed and torque_command. "
-            "Example: --sample-time 1e-4.",
+            "the samples, with the controller's measured_speed and torque_command",
+            checked=False,
         ),
     ] = None,
-    computation_delay: Annotated[
-        int | None,
-        typer.Option(
-            "--computation-delay",
-            help="With --sample-time: samples from the measurement to the command's "
-            "application (default: the spec's sampling.computation_delay, else 1; 0 allowed). "
-            "Example: --computation-delay 0.",
-        ),
-    ] = None,
+    computation_delay: ComputationDelayOption = None,
     baseline: Annotated[Baseline | None, typer.Option("--baseline", help="Also simulate the PI baseline (pi).")] = None,
     alpha: Annotated[
         float | None, typer.Option("--alpha", help="PI bandwidth, rad/s (default: fastest load settling).")
