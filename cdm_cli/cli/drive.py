@@ -193,7 +193,7 @@ def sweep_q(
 
 
 def _write_sweep(report, format: Format, output: Path | None, plot: Path | None):
-    """The whole sweep as one text (and the picture); returns its verdict (api.drive.SweepVerdict)."""
+    """The whole sweep as one text (and the picture); returns its verdict (core.drive.sweep_checks.SweepVerdict)."""
     from ..report.encode import sweep_to_csv, sweep_to_json
     from ..report.tables import sweep_table
 

@@ -12,9 +12,8 @@ from typing import TYPE_CHECKING, Any
 from .encode import json_number
 
 if TYPE_CHECKING:  # pragma: no cover - types only: the verdicts come made, with the results
-    from ..api.drive import SweepVerdict
     from ..core.drive.assessment import Assessment, Requirements, Target
-    from ..core.drive.sweep_checks import SweepChecks
+    from ..core.drive.sweep_checks import SweepChecks, SweepVerdict
     from ..core.drive.twomass import MipdGains, TwoMassDesign
     from ..core.response import StepMetrics
 
@@ -193,7 +192,7 @@ def sweep_check_columns(checks: SweepChecks) -> dict[str, Any]:
 
 
 def sweep_verdict_to_dict(verdict: SweepVerdict) -> dict[str, Any]:
-    """api.drive.SweepVerdict as plain data: counts, the share met, and the rows that miss the spec."""
+    """core.drive.sweep_checks.SweepVerdict as plain data: counts, the share met, and the rows that miss the spec."""
     return {
         "rows": verdict.rows,
         "met": verdict.met,

@@ -12,6 +12,8 @@ from .encode import one_line, plain_text, share_percent, text_cell
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only; rich is imported where it draws
     from rich.console import RenderableType
 
+    from ..core.drive.sweep_checks import SweepVerdict
+
 
 def design_tables(data: dict[str, Any]) -> list:
     """rich renderables for the design report; a normalized plant's times are labelled normalized."""
@@ -153,8 +155,8 @@ def _check_renderables(data: dict[str, Any], normalized: bool, seconds: str) -> 
     return renderables
 
 
-def sweep_miss_message(verdict: Any, name: str) -> str:
-    """The warning of a sweep some of whose rows miss the spec (api.drive.SweepVerdict): how many,
+def sweep_miss_message(verdict: SweepVerdict, name: str) -> str:
+    """The warning of a sweep some of whose rows miss the spec (core.drive.sweep_checks.SweepVerdict): how many,
     why, and which (the first five runs of rows, with the swept values `name` there)."""
     reasons = [
         f"{count} {what}"
