@@ -6,7 +6,8 @@ message names ("cannot use a, b of this spec", or the message of a refused contr
 choice); they are left out of the spec, and every other field must change the command's output
 (stdout and exit code) when it changes. Changes are large enough to move any check they enter
 (a requirement from easily met to surely missed). name and description are free text, shown or
-not, and are not walked.
+not, and are not walked. The command's output on the unchanged spec (its base) is made once per
+test session and shared by the test processes (Bases).
 """
 
 import copy
@@ -124,15 +125,27 @@ COMMANDS = {
     "simulate": ["simulate", "{}", "-f", "json"],
     "diagram": ["diagram", "--spec", "{}", "-f", "json"],
 }
+# tune's own optimum (the largest phase margin as built) is slower than design's: its load speed
+# rises in 0.056 s and its drive speed in 0.064 s (design's: 0.031 s and 0.044 s), so its target
+# is 0.06 s, again met by the load speed and missed by the drive's. A requirement that no tau meets
+# then gives the best design without the spec, which meets the target, and tune computes the hint
+# of a target not reached (scans over gamma_3 and the other families, some 2.5 s) only where the
+# target itself is changed.
+SPECS = {"tune": {**EVERY_FIELD, "target": {"rise_time": 0.06, "output": "load"}}}
 
 
-def _run(folder: Path, command: str, spec: dict, field: str = ""):
-    path = folder / "spec.yaml"
-    path.write_text(json.dumps(spec))  # JSON is YAML
+def _arguments(command: str, field: str) -> list[str]:
+    """The command line of the walk of `field`, the spec's path as {}."""
     arguments = COMMANDS[command]
     if field == "plant.Jl":  # sweep-q and vary of Jl replace the spec's Jl by the command line's values
         arguments = [a if a != "Jl" else "Ks" for a in arguments]
         arguments = [{"2e-3": "30", "3e-3": "40"}.get(a, a) for a in arguments]
+    return arguments
+
+
+def _run(folder: Path, arguments: list[str], spec: dict) -> tuple[int, str, str]:
+    path = folder / "spec.yaml"
+    path.write_text(json.dumps(spec))  # JSON is YAML
     result = runner.invoke(app, [a.replace("{}", str(path)) for a in arguments])
     assert result.exit_code != 4, result.output
     return result.exit_code, result.stdout, result.output
@@ -143,32 +156,65 @@ def _refused(output: str) -> list[str]:
     return match.group(1).split(", ") if match else []
 
 
-_BASES: dict = {}
-
-
-def _base(command: str, spec: dict, field: str):
+def _made_base(arguments: list[str], spec: dict) -> tuple[dict, list[str], tuple[int, str, str]]:
     """(the spec without the fields the command refuses, those fields, the command's output on it)."""
-    key = (command, json.dumps(spec, sort_keys=True), field == "plant.Jl")
-    if key not in _BASES:
-        with tempfile.TemporaryDirectory() as folder:
-            base = _run(Path(folder), command, spec, field)
-            refused: list[str] = []
-            while base[0] == 2 and _refused(base[2]):
-                named = _refused(base[2])
-                refused += named
-                for field in named:
-                    spec = _without(spec, field)
-                base = _run(Path(folder), command, spec, field)
-        assert base[0] != 2, f"{command}: {base[2]}"
-        _BASES[key] = (spec, refused, base)
-    return _BASES[key]
+    with tempfile.TemporaryDirectory() as folder:
+        base = _run(Path(folder), arguments, spec)
+        refused: list[str] = []
+        while base[0] == 2 and _refused(base[2]):
+            named = _refused(base[2])
+            refused += named
+            for name in named:
+                spec = _without(spec, name)
+            base = _run(Path(folder), arguments, spec)
+    assert base[0] != 2, f"{arguments[0]}: {base[2]}"
+    return spec, refused, base
 
 
-def _check_field(tmp_path, command: str, spec: dict, field: str) -> None:
-    kept, refused, base = _base(command, spec, field)
+class Bases:
+    """The bases of the walk, each made once per test session: a JSON file per command line and
+    spec in a folder that every test process of the session shares (pytest-xdist's workers have
+    their base temporary folders side by side in the session's), made under a lock on that file,
+    so that the workers that split this module make each base once between them."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+
+    def get(self, arguments: list[str], spec: dict) -> tuple[dict, list[str], tuple[int, str, str]]:
+        import fcntl
+        import hashlib
+
+        key = hashlib.sha256(json.dumps([arguments, spec], sort_keys=True).encode()).hexdigest()
+        path = self.folder / f"{key}.json"
+        with open(self.folder / f"{key}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not path.exists():
+                made = _made_base(arguments, spec)
+                temporary = path.with_suffix(".partial")
+                temporary.write_text(json.dumps(made))
+                temporary.replace(path)  # whole or not at all
+        kept, refused, (code, stdout, output) = json.loads(path.read_text())
+        return kept, refused, (code, stdout, output)
+
+
+@pytest.fixture(scope="session")
+def bases(tmp_path_factory) -> Bases:
+    import os
+
+    session = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        session = session.parent  # the session's folder, above this worker's own
+    folder = session / "spec-fields-bases"
+    folder.mkdir(exist_ok=True)
+    return Bases(folder)
+
+
+def _check_field(tmp_path, bases: Bases, command: str, spec: dict, field: str) -> None:
+    arguments = _arguments(command, field)
+    kept, refused, base = bases.get(arguments, spec)
     if field in refused or (field.startswith("target.") and any(f.startswith("target.") for f in refused)):
-        return  # refused by name, exit 2 (_base); a target goes whole
-    changed = _run(tmp_path, command, _changed(kept, field, command), field)
+        return  # refused by name, exit 2 (_made_base); a target goes whole
+    changed = _run(tmp_path, arguments, _changed(kept, field, command))
     if changed[0] == 2:
         # refused by name: the message says which field (or its value) it cannot take
         key = field.split(".")[-1]
@@ -187,17 +233,28 @@ CASES = [
 
 
 @pytest.mark.parametrize("command, field", CASES)
-def test_every_field_is_used_or_refused(tmp_path, command, field):
-    _check_field(tmp_path, command, EVERY_FIELD, field)
+def test_every_field_is_used_or_refused(tmp_path, bases, command, field):
+    _check_field(tmp_path, bases, command, SPECS.get(command, EVERY_FIELD), field)
 
 
 @pytest.mark.parametrize("command", ["design", "simulate"])
 @pytest.mark.parametrize("field", ["plant.Jm", "plant.omega_a", "plant.omega_r"])
-def test_every_field_of_the_measured_form_is_used(tmp_path, command, field):
-    _check_field(tmp_path, command, MEASURED, field)
+def test_every_field_of_the_measured_form_is_used(tmp_path, bases, command, field):
+    _check_field(tmp_path, bases, command, MEASURED, field)
 
 
-def test_identify_writes_only_fields_that_design_uses(tmp_path, root):
+def test_a_base_after_a_refusal_keeps_the_command_line_of_its_field(bases):
+    """sweep-q refuses actuator.torque_max; the walk of plant.Jl sweeps Ks, and its base must be that
+    sweep too after the refused field is left out, or the base and the change differ by the command
+    line alone and the walk of Jl cannot fail."""
+    arguments = _arguments("sweep-q", "plant.Jl")
+    assert "Ks" in arguments and "Jl" not in arguments
+    kept, refused, base = bases.get(arguments, EVERY_FIELD)
+    assert refused == ["actuator.torque_max"] and "torque_max" not in kept["actuator"]
+    assert json.loads(base[1])["parameter"] == "Ks"
+
+
+def test_identify_writes_only_fields_that_design_uses(tmp_path, bases, root):
     """The spec identify writes, walked through design: each of its fields changes the design's output."""
     import yaml
 
@@ -210,7 +267,7 @@ def test_identify_writes_only_fields_that_design_uses(tmp_path, root):
     assert {"plant", "actuator", "sensor", "gamma"} <= set(spec)
     for field in _fields(spec):
         if field != "free":  # not written by identify
-            _check_field(tmp_path, "design", spec, field)
+            _check_field(tmp_path, bases, "design", spec, field)
 
 
 def test_refusal_names_the_fields_and_exits_2(tmp_path, root):
