@@ -130,7 +130,8 @@ COMMANDS = {
 # is 0.06 s, again met by the load speed and missed by the drive's. A requirement that no tau meets
 # then gives the best design without the spec, which meets the target, and tune computes the hint
 # of a target not reached (scans over gamma_3 and the other families, some 2.5 s) only where the
-# target itself is changed.
+# target itself is changed. (At 0.04 s the optimum sits at tau_min, where each exact check of the
+# delayed loop resolves a fast derivative pole: some 3 s per run.)
 SPECS = {"tune": {**EVERY_FIELD, "target": {"rise_time": 0.06, "output": "load"}}}
 
 
