@@ -20,13 +20,14 @@ With T_m = 0 the loop is rational and `delayed_margins` is core.numerics.margins
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Generic
 
 import numpy as np
 
 from ...errors import InfeasibleDesign
+from ..numerics.arrays import OneOrFamily
 from ..numerics.delayed import delayed_margins as generic_delayed_margins
 from ..numerics.delayed import trim as _trim
 from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows
@@ -37,19 +38,21 @@ from .as_built import DrivePlant
 
 
 @dataclass(frozen=True)
-class SpeedController:
-    """u = [ki (r - y)/s + kr r - (kp + kd s) y] / (Td s + 1), physical units (module docstring)."""
+class SpeedController(Generic[OneOrFamily]):
+    """u = [ki (r - y)/s + kr r - (kp + kd s) y] / (Td s + 1), physical units (module docstring).
 
-    ki: float
-    kp: float
-    kd: float = 0.0
-    Td: float = 0.0
-    kr: float = 0.0
+    `SpeedController[Elementwise]` holds arrays of gains, one controller per row."""
+
+    ki: OneOrFamily
+    kp: OneOrFamily
+    kd: OneOrFamily = 0.0
+    Td: OneOrFamily = 0.0
+    kr: OneOrFamily = 0.0
 
     @classmethod
     def from_gains(cls, gains: MipdGains) -> SpeedController:
         """Paper 000's m-IPD (and I-PD, IP) from its physical gains (15)-(18)."""
-        return cls(ki=float(gains.Ki), kp=float(gains.Kp), kd=float(gains.Kd), Td=float(gains.Td))
+        return SpeedController(ki=float(gains.Ki), kp=float(gains.Kp), kd=float(gains.Kd), Td=float(gains.Td))
 
     def denominator(self) -> np.ndarray:
         return np.array([self.Td, 1.0, 0.0]) if self.Td > 0 else np.array([1.0, 0.0])
@@ -61,17 +64,42 @@ class SpeedController:
         return np.array([self.kd, self.kp, self.ki])
 
 
+def _float_row(a: Sequence[float] | np.ndarray) -> np.ndarray:
+    """a as a 1-D float array (itself when it is one already: a vary builds thousands of loops)."""
+    if isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == np.float64:
+        return a
+    return np.atleast_1d(np.asarray(a, dtype=float))
+
+
 def _mul(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> np.ndarray:
     """The product of two polynomials, highest power first: np.polymul's values without its poly1d
     objects, which cost more than the product when a vary builds thousands of loops."""
-    return np.convolve(np.atleast_1d(np.asarray(a, dtype=float)), np.atleast_1d(np.asarray(b, dtype=float)))
+    return np.convolve(_float_row(a), _float_row(b))
+
+
+def _padded(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """a and b zero-padded in front to one length, as np.polyadd and np.polysub pad them."""
+    if a.size < b.size:
+        a = np.concatenate((np.zeros(b.size - a.size), a))
+    elif b.size < a.size:
+        b = np.concatenate((np.zeros(a.size - b.size), b))
+    return a, b
+
+
+def _lead_trimmed(p: np.ndarray) -> np.ndarray:
+    """numerics.delayed.trim of a 1-D float row (p from its first non-zero coefficient on, [0.] for
+    the zero polynomial), by a scan of the few coefficients rather than np.flatnonzero."""
+    for k, value in enumerate(p.tolist()):
+        if value != 0:
+            return p[k:]
+    return np.array([0.0])
 
 
 def loop_polynomials(plant: DrivePlant, controller: SpeedController) -> tuple[np.ndarray, np.ndarray]:
     """(N_r, D_r) of the rational part of the loop, highest power first: L = N_r/D_r e^{-s T_m}."""
     numerator = _mul(controller.feedback_numerator(), plant.torque_numerators()["drive"])
     denominator = _mul(_mul(controller.denominator(), plant.denominator()), plant.torque_lag())
-    return _trim(numerator), _trim(denominator)
+    return _lead_trimmed(numerator), _lead_trimmed(denominator)
 
 
 @dataclass(frozen=True)
@@ -96,16 +124,75 @@ def closed_loop(
     the last by the identity M_l N_d - N_l M_d = -s D(s) of the damped two-mass mechanics.
     """
     numerator, denominator = loop if loop is not None else loop_polynomials(plant, controller)
-    phi = _trim(np.polyadd(denominator, numerator))
+    phi = _lead_trimmed(np.add(*_padded(_float_row(denominator), _float_row(numerator))))
     torque = plant.torque_numerators()
     load = plant.load_torque_numerators()
     a_lag = _mul(controller.denominator(), plant.torque_lag())
-    reference = {k: _trim(_mul(controller.reference_numerator(), torque[k])) for k in ("load", "drive")}
+    reference = {k: _lead_trimmed(_mul(controller.reference_numerator(), torque[k])) for k in ("load", "drive")}
     disturbance = {
-        "drive": _trim(_mul(load["drive"], a_lag)),
-        "load": _trim(np.polysub(_mul(load["load"], a_lag), _mul([1.0, 0.0], controller.feedback_numerator()))),
+        "drive": _lead_trimmed(_mul(load["drive"], a_lag)),
+        "load": _lead_trimmed(
+            np.subtract(*_padded(_mul(load["load"], a_lag), _mul([1.0, 0.0], controller.feedback_numerator())))
+        ),
     }
     return ClosedLoop(phi, reference, disturbance)
+
+
+def _mul_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`_mul` of every row of a with the same row of b (rows of one width each, highest power first)."""
+    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
+    for j in range(b.shape[1]):
+        out[:, j : j + a.shape[1]] += a * b[:, j : j + 1]
+    return out
+
+
+def _padded_rows(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`_padded` of rows: zeros in front of the narrower stack."""
+    width = max(a.shape[1], b.shape[1])
+    return (np.pad(a, ((0, 0), (width - a.shape[1], 0))), np.pad(b, ((0, 0), (width - b.shape[1], 0))))
+
+
+def closed_loops_rows(
+    plants: Sequence[DrivePlant], controllers: Sequence[SpeedController]
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[ClosedLoop]]:
+    """loop_polynomials and closed_loop of every (plant, controller) pair, the products taken on the
+    rows of all pairs alike (the same lag and filter) at once: the same polynomials to rounding."""
+    loops: list[tuple[np.ndarray, np.ndarray]] = [(np.zeros(0), np.zeros(0))] * len(plants)
+    closed: list[ClosedLoop | None] = [None] * len(plants)
+    groups: dict[tuple[bool, bool], list[int]] = {}
+    for k, (p, c) in enumerate(zip(plants, controllers)):
+        groups.setdefault((p.torque_lag_s > 0, c.Td > 0), []).append(k)
+    for members in groups.values():
+
+        def stack(f: Callable[[DrivePlant, SpeedController], np.ndarray]) -> np.ndarray:
+            return np.array([f(plants[k], controllers[k]) for k in members], dtype=float)  # noqa: B023
+
+        feedback = stack(lambda p, c: c.feedback_numerator())
+        torque = {key: stack(lambda p, c: p.torque_numerators()[key]) for key in ("load", "drive")}  # noqa: B023
+        load = {key: stack(lambda p, c: p.load_torque_numerators()[key]) for key in ("load", "drive")}  # noqa: B023
+        a_lag = _mul_rows(stack(lambda p, c: c.denominator()), stack(lambda p, c: p.torque_lag()))
+        numerator = _mul_rows(feedback, torque["drive"])
+        denominator = _mul_rows(
+            _mul_rows(stack(lambda p, c: c.denominator()), stack(lambda p, c: p.denominator())),
+            stack(lambda p, c: p.torque_lag()),
+        )
+        phi = np.add(*_padded_rows(denominator, numerator))
+        reference = {
+            key: _mul_rows(stack(lambda p, c: c.reference_numerator()), torque[key]) for key in ("load", "drive")
+        }
+        derivative = np.tile([1.0, 0.0], (len(members), 1))
+        disturbance = {
+            "drive": _mul_rows(load["drive"], a_lag),
+            "load": np.subtract(*_padded_rows(_mul_rows(load["load"], a_lag), _mul_rows(derivative, feedback))),
+        }
+        for j, k in enumerate(members):
+            loops[k] = (_lead_trimmed(numerator[j]), _lead_trimmed(denominator[j]))
+            closed[k] = ClosedLoop(
+                _lead_trimmed(phi[j]),
+                {key: _lead_trimmed(value[j]) for key, value in reference.items()},
+                {key: _lead_trimmed(value[j]) for key, value in disturbance.items()},
+            )
+    return loops, [c for c in closed if c is not None]
 
 
 # -- margins with the exact delay ------------------------------------------------------

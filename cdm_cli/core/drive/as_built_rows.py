@@ -8,7 +8,7 @@ what the stacked method resolves is computed by those functions themselves.
 Margins (`delayed_margins_rows`): the method of core.numerics.delayed.delayed_margins
 on one frequency grid shared by the rows of a group (the loops of one degree,
 in the normalized units of core.drive.as_built_response.normalize):
-  * gain crossings: the rational part's, from core.numerics.margins.loop_margins_rows;
+  * gain crossings: the rational part's, from core.numerics.margins.gain_crossings_rows;
     the phase there is the angle of L(jw) with the delay;
   * the grid runs from 1e-3 of the smallest mark (pole, zero, 1/T_m, crossing)
     of any row to beyond ten times the largest, until |L| < 0.01 on every row,
@@ -53,24 +53,25 @@ from ..numerics.delayed import MAX_GRID as _MAX_GRID
 from ..numerics.delayed import PER_DECADE as _PER_DECADE
 from ..numerics.delayed import PHASE_STEP as _PHASE_STEP
 from ..numerics.delayed import bisect as _bisect
-from ..numerics.margins import Margins, delay_margin_rows, loop_margins_rows, margins_of_row
+from ..numerics.margins import Margins, delay_margin_rows, gain_crossings_rows, loop_margins_rows, margins_of_row
 from ..numerics.zoom import _POINTS
 from ..poly import polybatch as pb
 from ..poly.polybatch import stack_high_first
 from ..response import StepMetrics, step_metrics_rows
 from ..response.batched import _ModalRows
 from .as_built import DrivePlant
-from .as_built_loop import ClosedLoop, SpeedController, closed_loop, delayed_margins, loop_polynomials
+from .as_built_loop import ClosedLoop, SpeedController, closed_loops_rows, delayed_margins
 from .as_built_response import (
     ActualAssessment,
     DisturbanceMetrics,
+    _held,
     _parabola_peak,
     disturbance_responses,
     load_step_torque_peak,
+    magnitude_metrics_rows,
     normalize,
     reference_responses,
     response_horizon,
-    sampled_disturbance_metrics_rows,
     sampled_step_metrics_rows,
     settled_rows,
 )
@@ -78,7 +79,7 @@ from .assessment import physical_margins
 from .simulate import _discretize, _model, default_step, delay_steps
 
 _MAX_ROW_STEPS = 400_000  # longer traces are left to the one-plant simulation
-_TRACE_BUDGET = 1_500_000  # rows x samples held at once by linear_figures (4 doubles each)
+_TRACE_BUDGET = 160_000  # rows x samples held at once by linear_figures (4 doubles each)
 _POWER_STEPS = 128  # steps per product in _run (a power of 2)
 _MARGIN_ROWS = 64  # rows sharing one frequency grid (the arrays are rows x grid x roots)
 _CHECK_EVERY = 16  # _checked_phase sums the factor angles at every 16th frequency of the grid
@@ -188,6 +189,11 @@ def _grid_values(
     return (n_val, d_val, e_val, np.angle(d_val + n_val * e_val), *parts)
 
 
+def _positive(values: tuple[np.ndarray, ...]) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """The parts of `_checked_phase` from `_grid_values` on (0, w): those on w > 0."""
+    return tuple(v[:, 1:] for v in values[4:6]), tuple(v[:, 1:] for v in values[6:8])
+
+
 def _grid_rows(
     num: np.ndarray,
     den: np.ndarray,
@@ -210,10 +216,11 @@ def _grid_rows(
     else:
         return None
     w = np.geomspace(low, high, int(_PER_DECADE * math.log10(high / low)) + 2)
-    values = _grid_values(w, num, den, delay, zeros, poles)
+    # w = 0 is evaluated with the grid, as column 0 of the values (each point is evaluated alone)
+    values = _grid_values(np.concatenate(([0.0], w)), num, den, delay, zeros, poles)
     for _ in range(6):
-        phase, ok = _checked_phase(w, (values[4:6], values[6:8]), zeros, poles, base, delay)
-        q_phase = np.unwrap(values[3], axis=1)
+        phase, ok = _checked_phase(w, _positive(values), zeros, poles, base, delay)
+        q_phase = np.unwrap(values[3][:, 1:], axis=1)
         jumps = np.maximum(np.abs(np.diff(phase, axis=1)), np.abs(np.diff(q_phase, axis=1)))
         jump = np.max(jumps[ok], axis=0, initial=0.0)  # a row that failed the check goes elsewhere
         coarse = jump > _PHASE_STEP
@@ -222,17 +229,18 @@ def _grid_rows(
         extra = np.minimum(np.ceil(jump[coarse] / _PHASE_STEP), 1000).astype(int)
         if w.size + extra.sum() > _MAX_GRID // max(1, num.shape[0]) + w.size:
             return None
-        inserted = np.concatenate(
-            [np.linspace(a, b, k + 2)[1:-1] for a, b, k in zip(w[:-1][coarse], w[1:][coarse], extra)]
-        )
+        # k points evenly inside each coarse step (a, b): a + i (b - a)/(k + 1), as np.linspace(a, b, k + 2)[1:-1]
+        within = np.arange(extra.sum()) - np.repeat(np.cumsum(extra) - extra, extra) + 1
+        width = (w[1:][coarse] - w[:-1][coarse]) / (extra + 1)
+        inserted = within * np.repeat(width, extra) + np.repeat(w[:-1][coarse], extra)
         added = _grid_values(inserted, num, den, delay, zeros, poles)
         w, order = np.unique(np.concatenate((w, inserted)), return_index=True)
-        values = tuple(np.concatenate((old, new), axis=1)[:, order] for old, new in zip(values, added))
+        order = np.concatenate(([0], order + 1))  # column 0 (w = 0) stays first
+        values = tuple(np.take(np.concatenate((old, new), axis=1), order, axis=1) for old, new in zip(values, added))
     else:
-        phase, ok = _checked_phase(w, (values[4:6], values[6:8]), zeros, poles, base, delay)
+        phase, ok = _checked_phase(w, _positive(values), zeros, poles, base, delay)
     ok &= np.all(np.abs(np.diff(phase, axis=1)) < math.pi, axis=1)
-    at_zero = _grid_values(np.zeros(1), num, den, delay, zeros, poles)
-    n_val, d_val, e_val, q_angle = (np.concatenate((z, v), axis=1) for z, v in zip(at_zero[:4], values[:4]))
+    n_val, d_val, e_val, q_angle = values[:4]
     return _Grid(np.concatenate(([0.0], w)), phase, n_val, d_val, e_val, q_angle, ok)
 
 
@@ -270,10 +278,10 @@ def _zoom_rows(
 
 
 def _peak_rows(
-    values_of: Callable[[np.ndarray, np.ndarray], np.ndarray], w: np.ndarray, values: np.ndarray
+    values_on: Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]], w: np.ndarray, values: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """numerics.delayed._peak row by row: the grid maximum of `values` (rows, w), polished between its
-    neighbours on values_of."""
+    neighbours on values_on(rows), the function on those rows."""
     rows = values.shape[0]
     k = np.argmax(values, axis=1)
     index = np.arange(rows)
@@ -281,7 +289,7 @@ def _peak_rows(
     inner = (k > 0) & (k < w.size - 1)
     if inner.any():
         sub = np.nonzero(inner)[0]
-        zoomed, at = _zoom_rows(lambda s: values_of(s, sub), w[k[sub] - 1], w[k[sub] + 1])
+        zoomed, at = _zoom_rows(values_on(sub), w[k[sub] - 1], w[k[sub] + 1])
         better = zoomed > best[sub]
         best[sub] = np.where(better, zoomed, best[sub])
         where = where.astype(float)
@@ -305,23 +313,27 @@ def _phase_crossing_gains(
     r, c = np.nonzero(np.diff(index, axis=1) != 0)
     level = (2 * np.maximum(index[r, c], index[r, c + 1]) - 1) * math.pi
 
-    def phase_at(x: np.ndarray, which: np.ndarray) -> np.ndarray:  # x (brackets,), each at the row `which`
-        return _phase_rows(x[:, None], zeros[which], poles[which], base[which], delay[which])[:, 0]
+    def phase_on(which: np.ndarray | slice) -> Callable[[np.ndarray], np.ndarray]:
+        """arg L at x (brackets,), bracket i on the row which[i] (its roots gathered once)."""
+        z, p, b, d = zeros[which], poles[which], base[which], delay[which]
+        return lambda x: _phase_rows(x[:, None], z, p, b, d)[:, 0]
 
-    found = _bisect(lambda x: phase_at(x, r) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
-    genuine = np.abs(phase_at(found, r) - level) < 1e-6 if r.size else np.zeros(0, bool)
+    on_brackets = phase_on(r)
+    found = _bisect(lambda x: on_brackets(x) - level, w[1:][c].copy(), w[1:][c + 1].copy()) if r.size else np.zeros(0)
+    genuine = np.abs(on_brackets(found) - level) < 1e-6 if r.size else np.zeros(0, bool)
     r, found = r[genuine], found[genuine]
     # Beyond the grid: the next odd multiple of pi below the last grid phase (delayed_margins).
     every = np.arange(rows)
+    on_rows = phase_on(slice(None))
     top = np.full(rows, w[-1])
-    level_next = (2 * np.floor((phase_at(top, every) + math.pi) / (2 * math.pi)) - 1) * math.pi
+    level_next = (2 * np.floor((on_rows(top) + math.pi) / (2 * math.pi)) - 1) * math.pi
     span = top.copy()
     for _ in range(200):
-        above = phase_at(top + span, every) > level_next
+        above = on_rows(top + span) > level_next
         if not above.any():
             break
         span = np.where(above, 2.0 * span, span)
-    last = _bisect(lambda x: phase_at(x, every) - level_next, top.copy(), top + span)
+    last = _bisect(lambda x: on_rows(x) - level_next, top.copy(), top + span)
     r, found = np.concatenate((r, every)), np.concatenate((found, last))
     values = _values(found[:, None], num[r], den[r], delay[r])[:, 0]
     return r, found, 1.0 / np.abs(values)
@@ -330,7 +342,7 @@ def _phase_crossing_gains(
 def _group_margins(num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> list[Margins | None]:
     """Margins of the rows of one degree (ascending rows), None for a row left to delayed_margins."""
     rows = num.shape[0]
-    rational = loop_margins_rows(num[:, ::-1], den[:, ::-1], with_poles=False)
+    gain_crossings = gain_crossings_rows(num[:, ::-1], den[:, ::-1])
     zeros, poles = pb.roots(num), pb.roots(den)
     # One degree per group: the padding of the numerator's roots is a whole NaN column.
     zeros, poles = zeros[:, np.isfinite(zeros).any(axis=0)], poles[:, np.isfinite(poles).any(axis=0)]
@@ -345,7 +357,7 @@ def _group_margins(num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> list[
     if keep.size == 0:
         return out
     num, den, delay, zeros, poles, base = num[keep], den[keep], delay[keep], zeros[keep], poles[keep], base[keep]
-    crossings = rational.gain_crossings[keep]
+    crossings = gain_crossings[keep]
     grid = _grid_rows(num, den, delay, zeros, poles, base, crossings)
     if grid is None:
         return out
@@ -355,13 +367,18 @@ def _group_margins(num: np.ndarray, den: np.ndarray, delay: np.ndarray) -> list[
     pms = np.where(np.isfinite(crossings), pms, np.nan)
     r, found, gains = _phase_crossing_gains(num, den, delay, zeros, poles, base, grid)
 
-    def s_mag(x: np.ndarray, sub: np.ndarray | slice = slice(None)) -> np.ndarray:
-        magnitude: np.ndarray = 1.0 / np.abs(1.0 + _values(x, num[sub], den[sub], delay[sub]))
-        return magnitude
+    def s_mag(sub: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:  # |S| on the rows sub, gathered once
+        n, d, t = num[sub], den[sub], delay[sub]
+        return lambda x: 1.0 / np.abs(1.0 + _values(x, n, d, t))
 
-    def t_mag(x: np.ndarray, sub: np.ndarray | slice = slice(None)) -> np.ndarray:
-        value = _values(x, num[sub], den[sub], delay[sub])
-        magnitude: np.ndarray = np.abs(value / (1.0 + value))
+    def t_mag(sub: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:  # |T| on the rows sub
+        n, d, t = num[sub], den[sub], delay[sub]
+
+        def magnitude(x: np.ndarray) -> np.ndarray:
+            value = _values(x, n, d, t)
+            out: np.ndarray = np.abs(value / (1.0 + value))
+            return out
+
         return magnitude
 
     loop = grid.loop[:, 1:]
@@ -492,14 +509,20 @@ def _horizons(
     return [h if h is not None else response_horizon(p, c) for h, p, c in zip(out, plants, controllers)]
 
 
-def _step_matrices(plant: DrivePlant, controller: SpeedController, h: float) -> tuple[np.ndarray, ...]:
-    """(Phi, constant input per column, g0, g1, c_v, d_v) of core.drive.simulate's linear mode on the step h;
-    the motor torque is v = c_v x + d_v y (y the measured speed; no reference path on the load step)."""
-    feedback = plant.delay_s == 0
-    A, Bz, By, (cv, _, dv_y) = _model(plant, controller, 0, False)
-    matrix = _discretize(A, Bz, By, h, feedback)
-    n = A.shape[0]
-    return matrix[:, :n], matrix[:, n : n + 2], matrix[:, n + 3], matrix[:, n + 4], cv, np.array(dv_y)
+def _step_matrices(
+    plants: Sequence[DrivePlant], controllers: Sequence[SpeedController], steps: Sequence[float]
+) -> tuple[np.ndarray, ...]:
+    """Per row (rows of one layout: lag, filter and whether there is a delay alike), stacked: Phi, the
+    constant input columns (r, T_L), g0, g1, c_v and d_v of core.drive.simulate's linear mode on its
+    step h; the motor torque is v = c_v x + d_v y (y the measured speed; no reference path on the load
+    step). The matrix exponentials of all rows are taken in one call (each as alone)."""
+    feedback = plants[0].delay_s == 0
+    models = [_model(p, c, 0, False) for p, c in zip(plants, controllers)]
+    A, Bz, By = (np.array([m[i] for m in models]) for i in range(3))
+    matrix = _discretize(A, Bz, By, np.array(steps, dtype=float), feedback)
+    n = A.shape[-1]
+    cv, dv = np.array([m[3][0] for m in models]), np.array([m[3][2] for m in models], dtype=float)
+    return matrix[:, :, :n], matrix[:, :, n : n + 2], matrix[:, :, n + 3], matrix[:, :, n + 4], cv, dv
 
 
 @dataclass(frozen=True)
@@ -540,27 +563,29 @@ def linear_figures(
             while stop < len(items) and (stop - start + 1) * (items[stop][2] + 1) <= _TRACE_BUDGET:
                 stop += 1
             part = items[start:stop]
-            matrices = [_step_matrices(plants[k], controllers[k], h) for k, h, _ in part]
-            samples, torque = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
-            for (k, _, _), figures in zip(part, _sampled_figures(samples, torque, part, delay)):
+            matrices = _step_matrices(
+                [plants[k] for k, _, _ in part], [controllers[k] for k, _, _ in part], [h for _, h, _ in part]
+            )
+            samples = _run(matrices, delay, [load_torques[k] for k, _, _ in part], part[-1][2])
+            for (k, _, _), figures in zip(part, _sampled_figures(samples, part)):
                 out[k] = figures
             start = stop
     return out
 
 
-def _augmented(matrices: list[tuple[np.ndarray, ...]], delay: int) -> np.ndarray:
+def _augmented(matrices: tuple[np.ndarray, ...], delay: int) -> np.ndarray:
     """The recursion x_(j+1) = Phi x_j + C u + g0 y_j + g1 y_(j+1) of core.drive.simulate, y_j = w_m(j - delay)
     (0 before t = 0), as z_(j+1) = A z_j on z = (x, w_m(j - delay) .. w_m(j - 1), u) per row, u the
     two constant inputs (r, T_L); without a delay y = w_m is inside Phi and g0 = g1 = 0."""
-    phi = np.array([m[0] for m in matrices])
+    phi = matrices[0]
     rows, n = phi.shape[0], phi.shape[1]
     size = n + delay + 2
     a = np.zeros((rows, size, size))
     a[:, :n, :n] = phi
-    a[:, :n, n + delay :] = [m[1] for m in matrices]
+    a[:, :n, n + delay :] = matrices[1]
     if delay:
-        a[:, :n, n] += [m[2] for m in matrices]
-        a[:, :n, n + 1 if delay >= 2 else 0] += [m[3] for m in matrices]
+        a[:, :n, n] += matrices[2]
+        a[:, :n, n + 1 if delay >= 2 else 0] += matrices[3]
         for i in range(delay - 1):
             a[:, n + i, n + i + 1] = 1.0
         a[:, n + delay - 1, 0] = 1.0
@@ -568,25 +593,33 @@ def _augmented(matrices: list[tuple[np.ndarray, ...]], delay: int) -> np.ndarray
     return a
 
 
-def _torque_rows(matrices: list[tuple[np.ndarray, ...]], delay: int, size: int) -> np.ndarray:
+def _torque_rows(matrices: tuple[np.ndarray, ...], delay: int, size: int) -> np.ndarray:
     """The motor torque v = c_v x + d_v y as a row on z of `_augmented` per row (rows, size):
     y is w_m(j - delay), the first delayed sample, or w_m itself without a delay."""
-    n = matrices[0][0].shape[0]
-    rows = np.zeros((len(matrices), size))
-    rows[:, :n] = [m[4] for m in matrices]
-    rows[:, n if delay else 0] += [m[5] for m in matrices]
+    n = matrices[0].shape[1]
+    rows = np.zeros((matrices[0].shape[0], size))
+    rows[:, :n] = matrices[4]
+    rows[:, n if delay else 0] += matrices[5]
     return rows
 
 
-def _run(
-    matrices: list[tuple[np.ndarray, ...]], delay: int, load_torques: Sequence[float], steps: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Samples ((reference step, load step), (w_m, w_l), rows, steps + 1) of the recursion of
-    `_augmented` from rest (without a delay the load step only, the reference step left 0), and the
-    motor torque (rows, steps + 1) of the load step; _POWER_STEPS steps per product: the outputs of
-    steps j + 1 .. j + B are (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l; the torque row of
-    `_torque_rows` for the load step only) and z_(j+B) = A^B z_j, so that the same samples as step by
-    step (to rounding) come from few products."""
+@dataclass(frozen=True)
+class _Samples:
+    """The samples of `_run` per row (rows, steps + 1), from t = 0: (w_m, w_l) of the unit reference step
+    (None without a delay: it is exact there, and not simulated), (w_m, w_l) of the load step and
+    its motor torque."""
+
+    reference: tuple[np.ndarray, np.ndarray] | None
+    load_step: tuple[np.ndarray, np.ndarray]
+    torque: np.ndarray
+
+
+def _run(matrices: tuple[np.ndarray, ...], delay: int, load_torques: Sequence[float], steps: int) -> _Samples:
+    """The samples of the recursion of `_augmented` from rest, _POWER_STEPS steps per product: the
+    outputs of steps j + 1 .. j + B are (E A, E A^2, .., E A^B) z_j (E picks w_m, w_l, or the torque
+    row of `_torque_rows`) and z_(j+B) = A^B z_j, so that the same samples as step by step (to
+    rounding) come from few products. The states z_0, z_B, z_2B, .. of every row are found first,
+    and each output of all of them is then one product per row."""
     a = _augmented(matrices, delay)
     rows, size = a.shape[0], a.shape[1]
     powers = [a[:, :2, :]]
@@ -595,9 +628,10 @@ def _run(
     torque_powers = [(_torque_rows(matrices, delay, size)[:, None, :] @ a)]
     for _ in range(_POWER_STEPS - 1):
         torque_powers.append(torque_powers[-1] @ a)
+    stacked = np.concatenate(powers, axis=1)  # (rows, (step, output), size)
+    # per output, (size, step) per row: the states (block, size) times it give (block, step) per row
+    outputs = [np.ascontiguousarray(stacked[:, o::2, :].transpose(0, 2, 1)) for o in range(2)]
     torque_outputs = np.ascontiguousarray(np.concatenate(torque_powers, axis=1).transpose(0, 2, 1))
-    # per row: z^T (2 columns, size) times outputs^T (size, (step, output)) is the cheaper product
-    outputs = np.ascontiguousarray(np.concatenate(powers, axis=1).transpose(0, 2, 1))
     jump = np.ascontiguousarray(a.transpose(0, 2, 1))  # (A^T)^B z^T = (A^B z)^T
     for _ in range(int(math.log2(_POWER_STEPS))):
         jump = jump @ jump
@@ -606,39 +640,48 @@ def _run(
     z[:, 1, size - 1] = load_torques
     z = z if delay else z[:, 1:]  # without a delay the reference step is exact (_exact_references)
     blocks = -(-steps // _POWER_STEPS)
-    samples = np.zeros((2, 2, rows, blocks * _POWER_STEPS + 1))
-    torque = np.zeros((rows, blocks * _POWER_STEPS + 1))  # v(0) = 0: at rest, and no reference
+    starts = np.empty((z.shape[1], rows, blocks, size))  # z_(b B) per input, row and block
     for b in range(blocks):
-        block = (z @ outputs).reshape(rows, z.shape[1], _POWER_STEPS, 2)
-        samples[2 - z.shape[1] :, :, :, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = block.transpose(1, 3, 0, 2)
-        torque[:, b * _POWER_STEPS + 1 : (b + 1) * _POWER_STEPS + 1] = (z[:, -1:] @ torque_outputs)[:, 0]
+        starts[:, :, b] = z.transpose(1, 0, 2)
         z = z @ jump
-    return samples, torque
+
+    def trace(start: np.ndarray, output: np.ndarray) -> np.ndarray:
+        samples = np.empty((rows, blocks * _POWER_STEPS + 1))
+        samples[:, 0] = 0.0  # at rest; the torque too: v(0) = 0 without a reference
+        np.matmul(start, output, out=samples[:, 1:].reshape(rows, blocks, _POWER_STEPS))
+        return samples
+
+    load_step = (trace(starts[-1], outputs[0]), trace(starts[-1], outputs[1]))
+    reference = (trace(starts[0], outputs[0]), trace(starts[0], outputs[1])) if delay else None
+    return _Samples(reference, load_step, trace(starts[-1], torque_outputs))
 
 
-def _sampled_figures(
-    samples: np.ndarray, torque: np.ndarray, items: list[tuple[int, float, int]], delay: int
-) -> list[_Figures | None]:
-    """The figures of each row of `_run`'s samples and load-step torque (row r: items[r] = (k, h, steps));
-    the torque peak as the deviation peaks (the parabola through the largest |v| sample); None where the
-    traces have not settled (core.drive.as_built_response.simulate_until_settled's test on each run;
-    without a delay the load step's only: the reference step is exact there, and not simulated)."""
+def _sampled_figures(samples: _Samples, items: list[tuple[int, float, int]]) -> list[_Figures | None]:
+    """The figures of each row of `_run`'s samples (row r: items[r] = (k, h, steps)); the torque peak as
+    the deviation peaks (the parabola through the largest |v| sample); None where the traces have not
+    settled (core.drive.as_built_response.simulate_until_settled's test on each run; without a delay
+    the load step's only: the reference step is exact there, and not simulated)."""
     h = np.array([item[1] for item in items])
     ends = np.array([item[2] + 1 for item in items])
     width = int(ends.max())
     t = np.arange(width)[None, :] * h[:, None]  # as np.arange(steps + 1) * h, row by row
-    valid = np.arange(width)[None, :] < ends[:, None]
     settled = np.ones(len(items), bool)
     reference: tuple[Sequence[StepMetrics | None], ...] = ([None] * len(items),) * 2
-    if delay:
-        motor, load = samples[0, 0, :, :width], samples[0, 1, :, :width]
+    if samples.reference is not None:
+        motor, load = samples.reference[0][:, :width], samples.reference[1][:, :width]
         settled = settled_rows(t, (load, motor), 1.0, np.ones(len(items)), ends)
         reference = (sampled_step_metrics_rows(t, load, 1.0, ends), sampled_step_metrics_rows(t, motor, 1.0, ends))
-    motor, load = samples[1, 0, :, :width], samples[1, 1, :, :width]
-    scale = np.maximum(np.max(np.where(valid, np.maximum(np.abs(load), np.abs(motor)), 0.0), axis=1), 1e-300)
+    motor, load = samples.load_step[0][:, :width], samples.load_step[1][:, :width]
+    magnitudes = (np.abs(load), np.abs(motor))
+    larger = np.maximum(*magnitudes)
+    held = _held(ends, width)  # the columns every row holds; the rest only up to each row's end
+    tail = np.where(np.arange(held, width) < ends[:, None], larger[:, held:], 0.0)
+    scale = np.maximum(
+        np.maximum(np.max(larger[:, :held], axis=1, initial=0.0), np.max(tail, axis=1, initial=0.0)), 1e-300
+    )
     settled &= settled_rows(t, (load, motor), 0.0, scale, ends)
-    disturbance = (sampled_disturbance_metrics_rows(t, load, ends), sampled_disturbance_metrics_rows(t, motor, ends))
-    torque_peaks = _parabola_peak(t, np.abs(torque[:, :width]), ends)[0]
+    disturbance = tuple(magnitude_metrics_rows(t, m, ends) for m in magnitudes)
+    torque_peaks = _parabola_peak(t, np.abs(samples.torque[:, :width]), ends)[0]
     return [
         _Figures(
             float(h[r]),
@@ -686,13 +729,13 @@ def as_built_rows(
 
     controllers = [controller] * len(plants) if isinstance(controller, SpeedController) else list(controller)
     scaled = [normalize(p, c) for p, c in zip(plants, controllers)]
-    loops = [loop_polynomials(p, c) for p, c, _ in scaled]
+    loops, closed_loops = closed_loops_rows([p for p, _, _ in scaled], [c for _, c, _ in scaled])
     margins = delayed_margins_rows(loops, [p.delay_s for p, _, _ in scaled])
     stable = [k for k, m in enumerate(margins) if m.stable and controller_simulable(controllers[k], plants[k])]
     if progress:
         progress(len(plants) - len(stable), len(plants))
     subset = [scaled[k] for k in stable]
-    closed = [closed_loop(scaled[k][0], scaled[k][1], loops[k]) for k in stable]  # the delay is not read
+    closed = [closed_loops[k] for k in stable]  # the delay is not read
     horizons = _horizons([p for p, _, _ in subset], [c for _, c, _ in subset], closed)
     exact = dict(
         zip(
