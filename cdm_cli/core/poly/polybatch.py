@@ -20,7 +20,13 @@ def stack_high_first(polynomials: Iterable[Coefficients | float], width: int | N
     front to `width` (default: the widest); the form loop_margins_rows takes."""
     rows = [np.atleast_1d(np.asarray(p, dtype=np.float64)) for p in polynomials]
     width = max(p.size for p in rows) if width is None else width
-    return np.array([np.pad(p, (width - p.size, 0)) for p in rows]).reshape(len(rows), width)
+    # One zero array filled row by row: np.pad per row costs ~40 us each, the most of a vary block's stacking.
+    stacked = np.zeros((len(rows), width))
+    for k, p in enumerate(rows):
+        if p.size > width:
+            raise ValueError(f"a polynomial of {p.size} coefficients does not fit in width {width}")
+        stacked[k, width - p.size :] = p
+    return stacked
 
 
 def polymul(a: FloatArray, b: FloatArray) -> FloatArray:

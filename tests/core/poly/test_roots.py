@@ -139,3 +139,16 @@ def test_batched_roots_set_exact_zero_roots_and_solve_the_rest():
         listed = np.sort_complex(row[~np.isnan(row)])
         np.testing.assert_allclose(listed, np.sort_complex(np.array(roots, dtype=complex)), atol=1e-12)
         assert np.sum(listed == 0) == roots.count(0)  # exactly zero, not 1e-17
+
+
+def test_stacked_polynomials_are_zero_padded_in_front():
+    """stack_high_first against the rows written out by hand: zeros in front of each polynomial,
+    highest power first, to the widest or to a given width; a wider polynomial than the width is refused."""
+    from cdm_cli.core.poly.polybatch import stack_high_first
+
+    rows = [[2.0, 3.0], 5.0, np.array([1.0, -1.0, 0.5, 4.0])]
+    assert stack_high_first(rows).tolist() == [[0, 0, 2, 3], [0, 0, 0, 5], [1, -1, 0.5, 4]]
+    assert stack_high_first(rows, 5).tolist() == [[0, 0, 0, 2, 3], [0, 0, 0, 0, 5], [0, 1, -1, 0.5, 4]]
+    assert stack_high_first([], 3).shape == (0, 3)
+    with pytest.raises(ValueError, match="does not fit"):
+        stack_high_first(rows, 3)
