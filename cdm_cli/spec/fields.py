@@ -12,9 +12,13 @@ def finite_number(value: Any) -> float:
     """A finite int or float as a float (bools and text refused), for the number fields."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"expected a number, got {value!r}")
-    if not math.isfinite(value):
+    try:
+        number = float(value)
+    except OverflowError:  # an int past the float range (a spec given as a dict to the API)
+        raise ValueError(f"expected a finite number, got an integer of {int(value).bit_length()} bits") from None
+    if not math.isfinite(number):
         raise ValueError(f"expected a finite number, got {value}")
-    return float(value)
+    return number
 
 
 Number = Annotated[float, BeforeValidator(finite_number)]

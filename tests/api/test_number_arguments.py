@@ -181,3 +181,13 @@ def test_a_long_double_beyond_the_floats_is_refused_not_returned_as_inf_or_zero(
         with pytest.raises(SpecError, match="positive finite number"):
             _positive(value, "x")
         assert _finite_positive(("x", value)) is False
+
+
+@pytest.mark.parametrize("value", [HUGE, -HUGE])
+def test_a_spec_field_beyond_the_floats_is_refused_by_name(value):
+    """A spec given to the API as a dict can hold a Python int of any size (a YAML file cannot: the
+    loader refuses its digits first). Before, float() raised OverflowError out of the spec's validation."""
+    from cdm_cli import design
+
+    with pytest.raises(SpecError, match=r"plant\.Jm: expected a finite number, got an integer of 1329 bits"):
+        design({"plant": {"Jm": value, "Jl": 2.4e-3, "Ks": 39.2}})
