@@ -51,6 +51,7 @@ from .assessment import (
     Target,
     assess_design,
     degenerate_rows,
+    loop_met,
     requirement_rows,
     rise_time_met,
     target_rise_check,
@@ -212,9 +213,10 @@ def _ideal_loop_met(figures: Figures, stable: np.ndarray, spec: SpecConstraints)
     """Elementwise: the ideal loop (9) as the design's verdict judges it beside the drive as built
     (Assessment.all_met): stable, not degenerate, the spec's target and requirements met. A design tuned
     on the drive as built must meet it too, or the command would exit 1 on the loop it did not search."""
-    sound = ~degenerate_rows(figures.phase_margin_deg, figures.ms, figures.mt, stable)
-    ok: np.ndarray = np.asarray(stable, bool) & sound
-    return ok & _spec_feasible(figures, spec) if not spec.empty else ok
+    degenerate = degenerate_rows(figures.phase_margin_deg, figures.ms, figures.mt, stable)
+    spec_met = _spec_feasible(figures, spec) if not spec.empty else True
+    met: np.ndarray = np.asarray(loop_met(stable, degenerate, spec_met, True), bool)
+    return met
 
 
 def _feasible(figures: Figures, stable: np.ndarray, search: Search) -> np.ndarray:
