@@ -561,7 +561,7 @@ class _SweepPlan:
         as_built = None if drive is None else _sweep_as_built(result, drive, self.load_torque)
         requirements = self.requirements or Requirements()
         checks = sweep_checks(result, self.target, requirements, as_built)
-        stated = self.target is not None or any(v is not None for v in vars(requirements).values())
+        stated = self.target is not None or requirements.stated
         x = np.broadcast_to(
             getattr(result.plants, self.parameter) if self.parameter else result.q_values, result.q_values.shape
         )

@@ -62,6 +62,11 @@ class Requirements:
     ms_max: float | None = None
     mt_max: float | None = None
 
+    @property
+    def stated(self) -> bool:
+        """Any limit is given."""
+        return self != Requirements()
+
 
 @dataclass(frozen=True)
 class Check:

@@ -158,7 +158,7 @@ class SpecConstraints:
 
     @property
     def empty(self) -> bool:
-        return self.target is None and self.requirements == Requirements()
+        return self.target is None and not self.requirements.stated
 
 
 @dataclass(frozen=True)
